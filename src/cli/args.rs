@@ -1,0 +1,193 @@
+//! Parsers and validators for values shared by several subcommands: number lists, e, φ, paths.
+//!
+//! A LIST is `0.25`, `0.25,0.4` or `start:stop:step` (stop included when it lies on the grid,
+//! within a relative 1e-9 of a step, so `0.05:0.15:0.05` gives three values despite round-off).
+
+use std::path::Path;
+
+use crate::error::InputError;
+
+/// The most values one LIST may expand to: beyond this a typo (a step of 1e-9) is far likelier
+/// than intent, and the work would not finish.
+pub const MAX_LIST_LEN: usize = 100_000;
+
+/// The freezing point of hard spheres: above it the homogeneous fluid is not the stable phase and
+/// the Carnahan–Starling χ used by the theory no longer describes it.
+pub const PHI_FREEZING: f64 = 0.494;
+
+/// Above this solids fraction the Enskog Navier–Stokes theory is least reliable (velocity
+/// correlations): accepted with a warning.
+pub const PHI_WARN: f64 = 0.3;
+
+/// Parse one finite number given for `option`.
+pub fn parse_number(option: &str, text: &str) -> Result<f64, InputError> {
+    let trimmed = text.trim();
+    let value: f64 = trimmed
+        .parse()
+        .map_err(|_| InputError::new(option, format!("'{trimmed}' is not a number")))?;
+    if !value.is_finite() {
+        return Err(InputError::new(
+            option,
+            format!("'{trimmed}' is not a finite number (NaN and inf are not allowed)"),
+        ));
+    }
+    Ok(value)
+}
+
+/// Parse a LIST (`x`, `x,y,…` or `start:stop:step`) given for `option`.
+pub fn parse_list(option: &str, text: &str) -> Result<Vec<f64>, InputError> {
+    let text = text.trim();
+    if text.is_empty() {
+        return Err(InputError::new(
+            option,
+            "empty list: give a value, a comma list or start:stop:step",
+        ));
+    }
+    if text.contains(':') {
+        let parts: Vec<&str> = text.split(':').collect();
+        if parts.len() != 3 {
+            return Err(InputError::new(
+                option,
+                format!("'{text}' is not a range: write start:stop:step, e.g. 0.05:0.15:0.05"),
+            ));
+        }
+        let start = parse_number(option, parts[0])?;
+        let stop = parse_number(option, parts[1])?;
+        let step = parse_number(option, parts[2])?;
+        return expand_range(option, start, stop, step);
+    }
+    text.split(',')
+        .map(|part| {
+            if part.trim().is_empty() {
+                Err(InputError::new(
+                    option,
+                    format!("'{text}' has an empty entry between commas"),
+                ))
+            } else {
+                parse_number(option, part)
+            }
+        })
+        .collect()
+}
+
+/// Expand `start:stop:step` into its values, stop included when it is on the grid.
+fn expand_range(option: &str, start: f64, stop: f64, step: f64) -> Result<Vec<f64>, InputError> {
+    if step <= 0.0 {
+        return Err(InputError::new(
+            option,
+            format!("range step must be positive, got {step}"),
+        ));
+    }
+    if stop < start {
+        return Err(InputError::new(
+            option,
+            format!("reversed range: stop {stop} is below start {start}"),
+        ));
+    }
+    let intervals = (stop - start) / step;
+    if intervals + 1.0 > MAX_LIST_LEN as f64 {
+        return Err(InputError::new(
+            option,
+            format!(
+                "range {start}:{stop}:{step} has {:.0} values, more than {MAX_LIST_LEN}: use a larger step",
+                intervals.floor() + 1.0
+            ),
+        ));
+    }
+    let count = (intervals + 1e-9).floor() as usize + 1;
+    // Values are start + i·step (not a running sum) so round-off does not accumulate.
+    Ok((0..count).map(|i| start + i as f64 * step).collect())
+}
+
+/// Check restitution coefficients: each must lie in (0, 1].
+pub fn check_restitution(option: &str, values: &[f64]) -> Result<(), InputError> {
+    for &e in values {
+        if !(e > 0.0 && e <= 1.0) {
+            return Err(InputError::new(
+                option,
+                format!("restitution {e} is outside the allowed range (0, 1]"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Check solids fractions: each must lie in (0, 0.494). Returns one warning line for values above
+/// 0.3, where the theory is least reliable.
+pub fn check_phi(option: &str, values: &[f64]) -> Result<Vec<String>, InputError> {
+    let mut warnings = Vec::new();
+    for &phi in values {
+        if !(phi > 0.0 && phi < PHI_FREEZING) {
+            return Err(InputError::new(
+                option,
+                format!(
+                    "solids fraction {phi} is outside the allowed range (0, {PHI_FREEZING}) (0.494 is the hard-sphere freezing point)"
+                ),
+            ));
+        }
+        if phi > PHI_WARN && warnings.is_empty() {
+            warnings.push(format!(
+                "warning: {option} {phi} is above {PHI_WARN}, where the Enskog Navier–Stokes theory is least reliable"
+            ));
+        }
+    }
+    Ok(warnings)
+}
+
+/// Check that an output file can be created: its folder must exist.
+pub fn check_output_file(option: &str, path: &Path) -> Result<(), InputError> {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => return Ok(()),
+    };
+    if !parent.is_dir() {
+        return Err(InputError::new(
+            option,
+            format!(
+                "the folder '{}' of '{}' does not exist: create it or choose another path",
+                parent.display(),
+                path.display()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_range_includes_its_stop_despite_round_off() {
+        let v = parse_list("--phi", "0.05:0.15:0.05").unwrap();
+        assert_eq!(v.len(), 3);
+        assert!((v[2] - 0.15).abs() < 1e-15);
+    }
+
+    #[test]
+    fn lists_and_single_values_parse() {
+        assert_eq!(parse_list("--e", "0.25").unwrap(), vec![0.25]);
+        assert_eq!(parse_list("--e", "0.25, 0.4").unwrap(), vec![0.25, 0.4]);
+    }
+
+    #[test]
+    fn malformed_lists_name_the_option() {
+        for bad in [
+            "", "0.2,,0.3", "1:0:0.1", "0:1:0", "0:1:-0.1", "nan", "inf", "0:1", "abc",
+        ] {
+            let err = parse_list("--phi", bad).unwrap_err();
+            assert_eq!(err.option, "--phi", "{bad}");
+        }
+    }
+
+    #[test]
+    fn restitution_and_phi_ranges_are_enforced() {
+        assert!(check_restitution("--e", &[1.0, 0.01]).is_ok());
+        assert!(check_restitution("--e", &[0.0]).is_err());
+        assert!(check_restitution("--e", &[1.0001]).is_err());
+        assert!(check_phi("--phi", &[0.0]).is_err());
+        assert!(check_phi("--phi", &[0.494]).is_err());
+        assert_eq!(check_phi("--phi", &[0.1]).unwrap().len(), 0);
+        assert_eq!(check_phi("--phi", &[0.35]).unwrap().len(), 1);
+    }
+}

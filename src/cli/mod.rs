@@ -1,0 +1,104 @@
+//! The command line: subcommands, their dispatch, and how errors become exit codes.
+//!
+//! Every subcommand lives in its own file with an `Args` struct (clap derive) and a `run`
+//! function. Errors reach [`main_with_args`], which prints exactly one line `error: …` and returns
+//! exit code 2 for bad input ([`InputError`], or a command line clap rejects) and 1 otherwise.
+
+pub mod adapters;
+pub mod args;
+pub mod theory;
+
+use std::ffi::OsString;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use crate::error::{InputError, EXIT_BAD_INPUT, EXIT_FAILURE};
+
+/// Freely cooling granular gases: when do they turn unstable to vortices and clusters, and what
+/// does kinetic theory say?
+#[derive(Debug, Parser)]
+#[command(name = "granhcs-gpu", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands (DESIGN §6). Each is added when it does real work.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Kinetic theory: transport coefficients, critical lengths L_vortex/d and L_cluster/d, growth rates.
+    Theory(theory::TheoryArgs),
+    /// List the wgpu adapters (GPUs and software drivers) and say which one would be used.
+    Adapters(adapters::AdaptersArgs),
+}
+
+/// Run a parsed command.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Theory(args) => theory::run(args),
+        Command::Adapters(args) => adapters::run(args),
+    }
+}
+
+/// Parse `args`, run, print any error as one line, and return the exit code.
+pub fn main_with_args<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(err) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                err.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                let _ = err.print();
+                return if err.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
+                    ExitCode::from(EXIT_BAD_INPUT)
+                } else {
+                    ExitCode::SUCCESS
+                };
+            }
+            eprintln!("{}", one_line_clap_error(&err));
+            return ExitCode::from(EXIT_BAD_INPUT);
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            if let Some(input) = err.downcast_ref::<InputError>() {
+                eprintln!("error: {input}");
+                ExitCode::from(EXIT_BAD_INPUT)
+            } else {
+                // `{:#}` joins the context chain on one line: "while X: because Y".
+                eprintln!("error: {err:#}");
+                ExitCode::from(EXIT_FAILURE)
+            }
+        }
+    }
+}
+
+/// Clap's messages span several lines (usage, tips); keep the `error:` line and the list of
+/// allowed values, joined into one line.
+fn one_line_clap_error(err: &clap::Error) -> String {
+    let text = err.render().to_string();
+    let mut parts: Vec<String> = Vec::new();
+    for line in text.lines().map(str::trim) {
+        if line.starts_with("error:") || line.starts_with("[possible values:") {
+            parts.push(line.to_string());
+        }
+    }
+    if parts.is_empty() {
+        parts.push(format!(
+            "error: {}",
+            text.lines().next().unwrap_or("invalid command line")
+        ));
+    }
+    parts.join(" ")
+}

@@ -1,0 +1,1 @@
+//! GPU access (placeholder until the GPU module lands).

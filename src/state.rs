@@ -1,0 +1,1 @@
+//! The particle state shared by every engine and observer (placeholder).

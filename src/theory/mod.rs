@@ -1,0 +1,1 @@
+//! Kinetic theory (placeholder until the theory module lands).

@@ -6,10 +6,12 @@
 //!   critical lengths, growth rates of the linearised equations, Haff's cooling rate.
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
+//! - [`edmd`]: event-driven hard spheres, the exact reference engine, and its all-pairs control.
 //! - [`cli`]: the command line.
 //! - [`error`]: the input error shared by all modules.
 
 pub mod cli;
+pub mod edmd;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;

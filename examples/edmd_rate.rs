@@ -1,0 +1,61 @@
+//! Collisions per second of the edmd engine on one core, for BENCHMARKS.md: elastic melt of 10
+//! cpp first (untimed), then `EPP` collisions per particle timed, the way the DynamO recipe in
+//! `shared/bench/dynamo/` times `dynarun`. Usage:
+//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale]`.
+
+use std::time::Instant;
+
+use granhcs_gpu::edmd::{CalendarQueue, Edmd, EdmdConfig, EventQueue, HeapQueue};
+use granhcs_gpu::state::initial_state;
+
+fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool) {
+    let state = initial_state(n, phi, 1.0, 1).expect("initial state");
+    let mut sim = Edmd::new(&state, EdmdConfig::elastic(), q).expect("engine");
+    sim.run_collisions((10.0 * n as f64 / 2.0) as u64, |_| {});
+    sim.set_restitution(e).expect("e");
+    let start = sim.collisions();
+    let target = start + (epp * n as f64 / 2.0) as u64;
+    let t0 = Instant::now();
+    let ev0 = sim.events();
+    // Rescale to T = 1 every cpp, as the run protocol does.
+    let per_cpp = (n as u64 / 2).max(1);
+    while sim.collisions() < target {
+        let next = (sim.collisions() + per_cpp).min(target);
+        if sim.run_collisions(next, |_| {}) != granhcs_gpu::edmd::RunEnd::Reached {
+            println!(
+                "stopped: collapse or no events at {} collisions",
+                sim.collisions()
+            );
+            break;
+        }
+        if rescale {
+            let t = sim.temperature();
+            sim.scale_velocities((1.0 / t).sqrt());
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let coll = sim.collisions() - start;
+    println!(
+        "N={n} phi={phi} e={e} queue={} cells/side={} collisions={coll} events={} wall={wall:.3}s collisions/s={:.3e} events/s={:.3e}",
+        std::any::type_name::<Q>().rsplit("::").next().unwrap_or("?"),
+        sim.cells_per_side(),
+        sim.events() - ev0,
+        coll as f64 / wall,
+        (sim.events() - ev0) as f64 / wall
+    );
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let get = |i: usize, d: &str| a.get(i).cloned().unwrap_or_else(|| d.to_string());
+    let n: usize = get(1, "10976").parse().expect("N");
+    let phi: f64 = get(2, "0.05").parse().expect("phi");
+    let e: f64 = get(3, "1.0").parse().expect("e");
+    let epp: f64 = get(4, "100").parse().expect("EPP");
+    let queue = get(5, "heap");
+    let rescale = get(6, "rescale") == "rescale";
+    match queue.as_str() {
+        "calendar" => run(n, phi, e, epp, CalendarQueue::new(), rescale),
+        _ => run(n, phi, e, epp, HeapQueue::new(), rescale),
+    }
+}

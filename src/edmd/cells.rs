@@ -1,0 +1,123 @@
+//! The cell grid of the event-driven engine: M³ cubic cells of side L/M ≥ d, linked lists of the
+//! particles in each cell, the periodic images of neighbour cells, and the wall-crossing time.
+//!
+//! With cells at least one diameter wide, two spheres can touch only if they sit in neighbouring
+//! cells (the 27 around and including a particle's own). With M ≥ 3 the 27 neighbours of a cell
+//! are distinct cells, and each is reached through exactly one periodic image, the shift returned
+//! by [`CellGrid::neighbour`]. Using that shift instead of the minimum image keeps M = 3 correct
+//! (there two spheres in "adjacent" cells can be more than L/2 apart along an axis).
+
+use glam::DVec3;
+
+use super::dynamics::wall_time;
+use super::event::NONE;
+
+/// The cell grid and its linked lists.
+#[derive(Debug, Clone)]
+pub struct CellGrid {
+    /// Cells per side, M ≥ 3.
+    pub per_side: u32,
+    /// Cell side L/M.
+    pub side: f64,
+    /// Box side L.
+    pub box_length: f64,
+    /// First particle of each cell, or [`NONE`].
+    pub head: Vec<u32>,
+    /// Previous particle in the same cell, or [`NONE`] (next links live with the particles).
+    pub prev: Vec<u32>,
+}
+
+/// The cell coordinates of a cell index.
+#[inline]
+pub fn coords(cell: u32, m: u32) -> [u32; 3] {
+    [cell / (m * m), (cell / m) % m, cell % m]
+}
+
+impl CellGrid {
+    /// A grid of `per_side`³ empty cells for `n` particles in a box of side `box_length`.
+    pub fn new(box_length: f64, per_side: u32, n: usize) -> Self {
+        Self {
+            per_side,
+            side: box_length / per_side as f64,
+            box_length,
+            head: vec![NONE; (per_side as usize).pow(3)],
+            prev: vec![NONE; n],
+        }
+    }
+
+    /// Index of a cell from its coordinates.
+    #[inline]
+    pub fn index(&self, c: [u32; 3]) -> u32 {
+        (c[0] * self.per_side + c[1]) * self.per_side + c[2]
+    }
+
+    /// The cell holding a position in [0, L)³ (clamped, so a round-off at L stays in the grid).
+    #[inline]
+    pub fn cell_of(&self, x: DVec3) -> u32 {
+        let m = self.per_side;
+        let c = |v: f64| ((v / self.side).floor().max(0.0) as u32).min(m - 1);
+        self.index([c(x.x), c(x.y), c(x.z)])
+    }
+
+    /// The neighbour of cell coordinates `c` at offset `d` (each component −1, 0, 1): its index
+    /// and the shift to add to the positions of its particles to get the image next to `c`.
+    #[inline]
+    pub fn neighbour(&self, c: [u32; 3], d: [i32; 3]) -> (u32, DVec3) {
+        let m = self.per_side as i32;
+        let mut shift = [0.0; 3];
+        let mut n = [0u32; 3];
+        for k in 0..3 {
+            let mut v = c[k] as i32 + d[k];
+            if v < 0 {
+                v += m;
+                shift[k] = -self.box_length;
+            } else if v >= m {
+                v -= m;
+                shift[k] = self.box_length;
+            }
+            n[k] = v as u32;
+        }
+        (self.index(n), DVec3::from_array(shift))
+    }
+
+    /// Time until a particle at `x` moving at `v` leaves cell `c`, with the axis and direction
+    /// (+1 or −1) of the wall it crosses.
+    #[inline]
+    pub fn crossing(&self, c: [u32; 3], x: DVec3, v: DVec3) -> (f64, u8, i8) {
+        let mut best = (f64::INFINITY, 0u8, 1i8);
+        for k in 0..3 {
+            let lower = c[k] as f64 * self.side;
+            let upper = lower + self.side;
+            let t = wall_time(x[k], v[k], lower, upper);
+            if t < best.0 {
+                best = (t, k as u8, if v[k] > 0.0 { 1 } else { -1 });
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn neighbours_across_the_boundary_carry_the_periodic_shift() {
+        let g = CellGrid::new(3.0, 3, 0);
+        let (idx, shift) = g.neighbour([0, 2, 1], [-1, 1, 0]);
+        assert_eq!(coords(idx, 3), [2, 0, 1]);
+        assert_eq!(shift, DVec3::new(-3.0, 3.0, 0.0));
+    }
+
+    #[test]
+    fn the_crossing_is_on_the_wall_the_velocity_points_to() {
+        let g = CellGrid::new(10.0, 5, 0);
+        let (t, axis, dir) = g.crossing(
+            [1, 1, 1],
+            DVec3::new(2.5, 3.9, 3.0),
+            DVec3::new(1.0, 1.0, 0.0),
+        );
+        assert_eq!((axis, dir), (1, 1));
+        assert!((t - 0.1).abs() < 1e-12);
+    }
+}

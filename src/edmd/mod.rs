@@ -1,0 +1,20 @@
+//! edmd: event-driven molecular dynamics of smooth inelastic hard spheres in a periodic cube, the
+//! exact reference engine of granhcs-gpu (DESIGN §4).
+//!
+//! Split as STYLE principle 13 asks: the collision rule ([`collision`]), free flight and root
+//! finding ([`dynamics`]), the cell grid and its crossings ([`cells`]), the event records
+//! ([`event`]), the queues behind a trait ([`queue`]), the engine itself ([`sim`]) and the slow
+//! all-pairs control it is tested against ([`reference`]). Observers see [`event::Collision`]
+//! records and copies of the state; they never touch the engine.
+
+pub mod cells;
+pub mod collision;
+pub mod dynamics;
+pub mod event;
+pub mod queue;
+pub mod reference;
+pub mod sim;
+
+pub use queue::{CalendarQueue, EventQueue, HeapQueue, QueueKind, ReferenceQueue};
+pub use reference::ReferenceEdmd;
+pub use sim::{CollapseCriterion, CollapseInfo, Edmd, EdmdConfig, EdmdError, RunEnd, Step};

@@ -1,0 +1,704 @@
+//! The event-driven engine: cell list, one queue entry per particle with lazy invalidation, and
+//! delayed states (a particle's position is advanced only when an event touches it).
+//!
+//! Bookkeeping (DESIGN §4). Each particle stores its position at its own time stamp `t`; its
+//! position now is x + v (now − t). It owns one live queue entry: the earlier of its best
+//! predicted collision and its next cell-wall crossing ([`NextEvent`]). Invariant: for every pair
+//! that will collide next, the member that changed last (velocity or neighbourhood) has predicted
+//! it, and either holds it or holds an earlier event whose processing repeats the prediction.
+//! Hence:
+//! - after a collision both partners predict against all 27 neighbour cells;
+//! - after a crossing the particle only scans the 9 cells that became neighbours and keeps its
+//!   stored collision (its trajectory did not change), unless that partner has collided since;
+//! - a popped collision whose partner has collided since (its count changed) is stale: the
+//!   particle predicts again from scratch.
+//!
+//! Inelastic collapse (infinitely many collisions in a finite time, McNamara & Young 1992) is
+//! detected when one particle suffers [`CollapseCriterion::count`] consecutive collisions each
+//! less than [`CollapseCriterion::interval`] after its previous one. The optional TC model
+//! (Luding & McNamara 1998) makes a collision elastic when either partner collided less than
+//! `tc` before, which removes the collapse.
+
+use glam::DVec3;
+
+use super::cells::{coords, CellGrid};
+use super::collision::collide;
+use super::dynamics::pair_collision_time;
+use super::event::{Collision, NextEvent, QueueEntry, NONE};
+use super::queue::EventQueue;
+use crate::state::{minimum_image, wrap_position, ParticleState};
+
+/// Failures of the event-driven engine.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EdmdError {
+    /// The box holds fewer than 3 cells of side ≥ d per side.
+    #[error("box side L/d = {box_length:.3} is below 3: the event-driven engine needs at least 3 cells of one diameter per side; use more particles (--n) or a lower --phi")]
+    BoxTooSmall {
+        /// Box side in units of d.
+        box_length: f64,
+    },
+    /// Two spheres of the starting state overlap.
+    #[error("spheres {i} and {j} of the starting state overlap (distance {distance:.6} < 1): hard spheres cannot start overlapping")]
+    Overlap {
+        /// First sphere.
+        i: usize,
+        /// Second sphere.
+        j: usize,
+        /// Their centre distance in units of d.
+        distance: f64,
+    },
+    /// A position or velocity is NaN or infinite.
+    #[error("particle {0} has a non-finite position or velocity")]
+    NonFinite(usize),
+    /// The restitution coefficient is outside (0, 1].
+    #[error("restitution {0} is outside (0, 1]")]
+    Restitution(f64),
+}
+
+/// When a particle counts as collapsing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollapseCriterion {
+    /// A collision less than this engine time after the particle's previous one is "rapid".
+    /// Default 1e-9 (units of d/√(T0/m), the time to cross a diameter at the rescaled
+    /// temperature T0 = 1): reached only after dozens of geometrically shrinking collision
+    /// intervals, and about 10⁻⁹ of a mean free time in a fluid.
+    pub interval: f64,
+    /// This many consecutive rapid collisions of one particle mean collapse. Default 20: in the
+    /// three-sphere collapse the normal velocities shrink by ~2.5 per collision and reach
+    /// round-off (after which the cluster moves rigidly) within ~40 collisions, so the count must
+    /// be well below that; a fluid never gives even two such collisions in a row.
+    pub count: u32,
+}
+
+impl Default for CollapseCriterion {
+    fn default() -> Self {
+        Self {
+            interval: 1e-9,
+            count: 20,
+        }
+    }
+}
+
+/// What the engine simulates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdmdConfig {
+    /// Normal restitution coefficient e in (0, 1].
+    pub restitution: f64,
+    /// TC model: a collision within this engine time of either partner's previous collision is
+    /// elastic. `None` switches it off.
+    pub tc: Option<f64>,
+    /// Collapse detection.
+    pub collapse: CollapseCriterion,
+}
+
+impl EdmdConfig {
+    /// Elastic spheres, no TC, default collapse criterion.
+    pub fn elastic() -> Self {
+        Self {
+            restitution: 1.0,
+            tc: None,
+            collapse: CollapseCriterion::default(),
+        }
+    }
+}
+
+/// How a run of [`Edmd::run_collisions`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// The requested number of collisions was reached.
+    Reached,
+    /// Inelastic collapse was detected (see [`Edmd::collapsed`]).
+    Collapsed,
+    /// No event is left (all particles at rest or flying apart forever).
+    NoEvents,
+}
+
+/// The result of one processed event.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Step {
+    /// A pair collided.
+    Collision(Collision),
+    /// A particle crossed a cell wall.
+    Crossing,
+    /// The queue is empty.
+    Idle,
+}
+
+/// Where collapse was detected.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollapseInfo {
+    /// The particle with too many rapid collisions.
+    pub particle: usize,
+    /// Engine time.
+    pub time: f64,
+    /// Collisions so far.
+    pub collisions: u64,
+}
+
+/// One particle: position at its own time `t`, velocity, collision count and the next particle in
+/// its cell. 64 bytes: one cache line per neighbour visited in the pair loop.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Particle {
+    x: DVec3,
+    v: DVec3,
+    t: f64,
+    count: u32,
+    next: u32,
+}
+
+/// The event-driven hard-sphere engine over event queue `Q`.
+pub struct Edmd<Q: EventQueue> {
+    config: EdmdConfig,
+    p: Vec<Particle>,
+    cell: Vec<u32>,
+    next: Vec<NextEvent>,
+    last_collision: Vec<f64>,
+    rapid: Vec<u32>,
+    grid: CellGrid,
+    queue: Q,
+    now: f64,
+    elapsed_before: f64,
+    collisions: u64,
+    events: u64,
+    stale: u64,
+    collapsed: Option<CollapseInfo>,
+}
+
+impl<Q: EventQueue> std::fmt::Debug for Edmd<Q> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Edmd")
+            .field("n", &self.p.len())
+            .field("now", &self.now)
+            .field("collisions", &self.collisions)
+            .field("events", &self.events)
+            .field("queue", &self.queue.name())
+            .finish()
+    }
+}
+
+impl<Q: EventQueue> Edmd<Q> {
+    /// An engine at time 0 from `state` (positions wrapped into the box; overlaps refused).
+    pub fn new(state: &ParticleState, config: EdmdConfig, queue: Q) -> Result<Self, EdmdError> {
+        if !(config.restitution > 0.0 && config.restitution <= 1.0) {
+            return Err(EdmdError::Restitution(config.restitution));
+        }
+        let l = state.box_length;
+        let per_side = if l.is_finite() { l.floor() as u64 } else { 0 };
+        if per_side < 3 {
+            return Err(EdmdError::BoxTooSmall { box_length: l });
+        }
+        let n = state.n();
+        // Cap the grid at 2^10 per side (10⁹ cells); bigger boxes still work with wider cells.
+        let per_side = per_side.min(1024) as u32;
+        let mut grid = CellGrid::new(l, per_side, n);
+        let mut p = Vec::with_capacity(n);
+        let mut cell = Vec::with_capacity(n);
+        for i in 0..n {
+            let (x, v) = (state.positions[i], state.velocities[i]);
+            if !(x.is_finite() && v.is_finite()) {
+                return Err(EdmdError::NonFinite(i));
+            }
+            let x = wrap_position(x, l);
+            let c = grid.cell_of(x);
+            p.push(Particle {
+                x,
+                v,
+                t: 0.0,
+                count: 0,
+                next: grid.head[c as usize],
+            });
+            if grid.head[c as usize] != NONE {
+                grid.prev[grid.head[c as usize] as usize] = i as u32;
+            }
+            grid.head[c as usize] = i as u32;
+            cell.push(c);
+        }
+        let mut sim = Self {
+            config,
+            p,
+            cell,
+            next: vec![NextEvent::EMPTY; n],
+            last_collision: vec![f64::NEG_INFINITY; n],
+            rapid: vec![0; n],
+            grid,
+            queue,
+            now: 0.0,
+            elapsed_before: 0.0,
+            collisions: 0,
+            events: 0,
+            stale: 0,
+            collapsed: None,
+        };
+        sim.check_overlaps()?;
+        sim.predict_all();
+        Ok(sim)
+    }
+
+    /// Refuse overlapping starts (a round-off of 1e-9 in the distance is tolerated: dumps carry
+    /// positions to limited precision, and a touching pair is resolved by the overlap rule).
+    fn check_overlaps(&self) -> Result<(), EdmdError> {
+        for i in 0..self.p.len() {
+            let c = coords(self.cell[i], self.grid.per_side);
+            for d in NEIGHBOURS {
+                let (nc, shift) = self.grid.neighbour(c, d);
+                let mut b = self.grid.head[nc as usize];
+                while b != NONE {
+                    let j = b as usize;
+                    if j > i {
+                        let r = self.p[i].x - (self.p[j].x + shift);
+                        let dist = r.length();
+                        if dist < 1.0 - 1e-9 {
+                            return Err(EdmdError::Overlap {
+                                i,
+                                j,
+                                distance: dist,
+                            });
+                        }
+                    }
+                    b = self.p[j].next;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Predict every particle's next event and rebuild the queue.
+    fn predict_all(&mut self) {
+        for i in 0..self.p.len() {
+            self.advance(i);
+            self.predict_full_record(i);
+        }
+        self.rebuild_queue();
+    }
+
+    /// Empty the queue and push every particle's stored next event (stamps bumped).
+    fn rebuild_queue(&mut self) {
+        let n = self.p.len();
+        let mut sum = 0.0;
+        let mut finite = 0usize;
+        for ne in &self.next {
+            let t = ne.time();
+            if t.is_finite() {
+                sum += t - self.now;
+                finite += 1;
+            }
+        }
+        let mean_delay = if finite > 0 { sum / finite as f64 } else { 1.0 };
+        self.queue.reset(self.now, mean_delay, n);
+        for i in 0..n {
+            self.push(i);
+        }
+    }
+
+    /// Number of particles.
+    pub fn n(&self) -> usize {
+        self.p.len()
+    }
+
+    /// Engine time since the last rescale or rebase.
+    pub fn time(&self) -> f64 {
+        self.now
+    }
+
+    /// Engine time since the start, summed over rebases (in the units of each segment).
+    pub fn total_time(&self) -> f64 {
+        self.elapsed_before + self.now
+    }
+
+    /// Collisions processed.
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+
+    /// Events processed: collisions and cell crossings (stale queue entries are not counted).
+    pub fn events(&self) -> u64 {
+        self.events
+    }
+
+    /// Stale queue entries popped and dropped, plus collisions found stale and re-predicted.
+    pub fn stale_events(&self) -> u64 {
+        self.stale
+    }
+
+    /// Cells per side of the grid.
+    pub fn cells_per_side(&self) -> u32 {
+        self.grid.per_side
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &EdmdConfig {
+        &self.config
+    }
+
+    /// Change the restitution (after an elastic melt). Predictions do not depend on it.
+    pub fn set_restitution(&mut self, e: f64) -> Result<(), EdmdError> {
+        if !(e > 0.0 && e <= 1.0) {
+            return Err(EdmdError::Restitution(e));
+        }
+        self.config.restitution = e;
+        Ok(())
+    }
+
+    /// Switch the TC model on (`Some(tc)`) or off.
+    pub fn set_tc(&mut self, tc: Option<f64>) {
+        self.config.tc = tc;
+    }
+
+    /// Where collapse was detected, if it was.
+    pub fn collapsed(&self) -> Option<CollapseInfo> {
+        self.collapsed
+    }
+
+    /// Advance particle `i` to now.
+    #[inline]
+    fn advance(&mut self, i: usize) {
+        let p = &mut self.p[i];
+        p.x += p.v * (self.now - p.t);
+        p.t = self.now;
+    }
+
+    /// Bring every particle to now (positions exact up to round-off, wrapped into the box).
+    pub fn synchronize(&mut self) {
+        for i in 0..self.p.len() {
+            self.advance(i);
+        }
+    }
+
+    /// Copy the state at the current time into `state` (resized as needed).
+    pub fn write_state(&mut self, state: &mut ParticleState) {
+        self.synchronize();
+        state.box_length = self.grid.box_length;
+        state.positions.clear();
+        state.velocities.clear();
+        for p in &self.p {
+            state
+                .positions
+                .push(wrap_position(p.x, self.grid.box_length));
+            state.velocities.push(p.v);
+        }
+    }
+
+    /// The state at the current time.
+    pub fn state(&mut self) -> ParticleState {
+        let mut s = ParticleState {
+            box_length: self.grid.box_length,
+            positions: Vec::new(),
+            velocities: Vec::new(),
+        };
+        self.write_state(&mut s);
+        s
+    }
+
+    /// Kinetic energy Σ ½ v² (m = 1).
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * self.p.iter().map(|p| p.v.length_squared()).sum::<f64>()
+    }
+
+    /// Total momentum Σ v.
+    pub fn momentum(&self) -> DVec3 {
+        self.p.iter().map(|p| p.v).sum()
+    }
+
+    /// Granular temperature m⟨V²⟩/3 relative to the mean velocity.
+    pub fn temperature(&self) -> f64 {
+        let n = self.p.len() as f64;
+        let mean = self.momentum() / n;
+        self.p
+            .iter()
+            .map(|p| (p.v - mean).length_squared())
+            .sum::<f64>()
+            / (3.0 * n)
+    }
+
+    /// Multiply all velocities by `factor` > 0 and restart the clock at 0. For hard spheres this
+    /// only relabels time: every predicted event keeps its order, at delay/`factor` from now, so
+    /// the sequence of collisions is unchanged (tested).
+    pub fn scale_velocities(&mut self, factor: f64) {
+        assert!(
+            factor > 0.0 && factor.is_finite(),
+            "rescale factor {factor}"
+        );
+        self.synchronize();
+        let now = self.now;
+        let map = |t: f64| (t - now) / factor;
+        for i in 0..self.p.len() {
+            let p = &mut self.p[i];
+            p.v *= factor;
+            p.t = 0.0;
+            let ne = &mut self.next[i];
+            ne.collision_time = map(ne.collision_time);
+            ne.crossing_time = map(ne.crossing_time);
+            let last = &mut self.last_collision[i];
+            *last = map(*last);
+        }
+        self.elapsed_before += now;
+        self.now = 0.0;
+        self.rebuild_queue();
+    }
+
+    /// Push particle `i`'s stored next event under a fresh stamp (no push if it has none).
+    #[inline]
+    fn push(&mut self, i: usize) {
+        let ne = &mut self.next[i];
+        ne.stamp = ne.stamp.wrapping_add(1);
+        let time = ne.time();
+        if time.is_finite() {
+            self.queue.push(QueueEntry {
+                time,
+                particle: i as u32,
+                stamp: ne.stamp,
+            });
+        }
+    }
+
+    /// Best collision of particle `i` (at now) with the particles of cell `nc` seen through
+    /// `shift`, folded into `best` = (time, partner, partner count).
+    #[inline(always)]
+    fn scan_cell(
+        &self,
+        i: usize,
+        xi: DVec3,
+        vi: DVec3,
+        nc: u32,
+        shift: DVec3,
+        best: &mut (f64, u32, u32),
+    ) {
+        let now = self.now;
+        let mut b = self.grid.head[nc as usize];
+        while b != NONE {
+            let pb = &self.p[b as usize];
+            if b as usize != i {
+                let xb = pb.x + pb.v * (now - pb.t) + shift;
+                if let Some(dt) = pair_collision_time(xi - xb, vi - pb.v) {
+                    let t = now + dt;
+                    if t < best.0 {
+                        *best = (t, b, pb.count);
+                    }
+                }
+            }
+            b = pb.next;
+        }
+    }
+
+    /// Predict particle `i`'s collisions against all 27 neighbour cells and its next crossing.
+    /// `i` must be at now.
+    fn predict_full_record(&mut self, i: usize) {
+        let (xi, vi) = (self.p[i].x, self.p[i].v);
+        let c = coords(self.cell[i], self.grid.per_side);
+        let mut best = (f64::INFINITY, NONE, 0u32);
+        for d in NEIGHBOURS {
+            let (nc, shift) = self.grid.neighbour(c, d);
+            self.scan_cell(i, xi, vi, nc, shift, &mut best);
+        }
+        let (dt, axis, dir) = self.grid.crossing(c, xi, vi);
+        let ne = &mut self.next[i];
+        ne.collision_time = best.0;
+        ne.partner = best.1;
+        ne.partner_count = best.2;
+        ne.crossing_time = self.now + dt;
+        ne.crossing_axis = axis;
+        ne.crossing_dir = dir;
+    }
+
+    /// Process the next valid event.
+    pub fn step(&mut self) -> Step {
+        loop {
+            let Some(entry) = self.queue.pop() else {
+                return Step::Idle;
+            };
+            let i = entry.particle as usize;
+            if entry.stamp != self.next[i].stamp {
+                self.stale += 1;
+                continue;
+            }
+            self.now = entry.time;
+            let ne = self.next[i];
+            if ne.crossing_time <= ne.collision_time {
+                self.events += 1;
+                self.cross(i, ne.crossing_axis as usize, ne.crossing_dir);
+                return Step::Crossing;
+            }
+            let j = ne.partner as usize;
+            if self.p[j].count != ne.partner_count {
+                // The partner collided since: predict again from scratch.
+                self.stale += 1;
+                self.advance(i);
+                self.predict_full_record(i);
+                self.push(i);
+                continue;
+            }
+            self.events += 1;
+            return Step::Collision(self.collide(i, j));
+        }
+    }
+
+    /// Move particle `i` into the next cell along `axis` (direction `dir`), wrapping across the
+    /// box, and update its prediction with the 9 cells that became neighbours.
+    fn cross(&mut self, i: usize, axis: usize, dir: i8) {
+        self.advance(i);
+        let m = self.grid.per_side;
+        let old = self.cell[i];
+        let mut c = coords(old, m);
+        if dir > 0 {
+            if c[axis] == m - 1 {
+                c[axis] = 0;
+                self.p[i].x[axis] -= self.grid.box_length;
+            } else {
+                c[axis] += 1;
+            }
+        } else if c[axis] == 0 {
+            c[axis] = m - 1;
+            self.p[i].x[axis] += self.grid.box_length;
+        } else {
+            c[axis] -= 1;
+        }
+        let new = self.grid.index(c);
+        self.unlink(i, old);
+        self.link(i, new);
+        self.cell[i] = new;
+
+        let ne = self.next[i];
+        let partner_valid =
+            ne.partner == NONE || self.p[ne.partner as usize].count == ne.partner_count;
+        if !partner_valid {
+            self.predict_full_record(i);
+        } else {
+            let (xi, vi) = (self.p[i].x, self.p[i].v);
+            let mut best = (ne.collision_time, ne.partner, ne.partner_count);
+            let mut d = [0i32; 3];
+            d[axis] = dir as i32;
+            let (o1, o2) = ((axis + 1) % 3, (axis + 2) % 3);
+            for a in -1..=1 {
+                for b in -1..=1 {
+                    d[o1] = a;
+                    d[o2] = b;
+                    let (nc, shift) = self.grid.neighbour(c, d);
+                    self.scan_cell(i, xi, vi, nc, shift, &mut best);
+                }
+            }
+            let (dt, axis, dir) = self.grid.crossing(c, xi, vi);
+            let ne = &mut self.next[i];
+            ne.collision_time = best.0;
+            ne.partner = best.1;
+            ne.partner_count = best.2;
+            ne.crossing_time = self.now + dt;
+            ne.crossing_axis = axis;
+            ne.crossing_dir = dir;
+        }
+        self.push(i);
+    }
+
+    #[inline]
+    fn unlink(&mut self, i: usize, cell: u32) {
+        let prev = self.grid.prev[i];
+        let next = self.p[i].next;
+        if prev == NONE {
+            self.grid.head[cell as usize] = next;
+        } else {
+            self.p[prev as usize].next = next;
+        }
+        if next != NONE {
+            self.grid.prev[next as usize] = prev;
+        }
+    }
+
+    #[inline]
+    fn link(&mut self, i: usize, cell: u32) {
+        let head = self.grid.head[cell as usize];
+        self.p[i].next = head;
+        self.grid.prev[i] = NONE;
+        if head != NONE {
+            self.grid.prev[head as usize] = i as u32;
+        }
+        self.grid.head[cell as usize] = i as u32;
+    }
+
+    /// Collide `i` and `j` now and predict both again.
+    fn collide(&mut self, i: usize, j: usize) -> Collision {
+        self.advance(i);
+        self.advance(j);
+        let r = minimum_image(self.p[i].x - self.p[j].x, self.grid.box_length);
+        let normal = r / r.length();
+        let mut e = self.config.restitution;
+        if let Some(tc) = self.config.tc {
+            if self.now - self.last_collision[i] < tc || self.now - self.last_collision[j] < tc {
+                e = 1.0;
+            }
+        }
+        let (vi, vj) = (self.p[i].v, self.p[j].v);
+        let approach = (vi - vj).dot(normal);
+        let (vi2, vj2) = collide(vi, vj, normal, e);
+        self.p[i].v = vi2;
+        self.p[j].v = vj2;
+        self.p[i].count = self.p[i].count.wrapping_add(1);
+        self.p[j].count = self.p[j].count.wrapping_add(1);
+        self.collisions += 1;
+        for k in [i, j] {
+            if self.now - self.last_collision[k] < self.config.collapse.interval {
+                self.rapid[k] += 1;
+                if self.rapid[k] >= self.config.collapse.count && self.collapsed.is_none() {
+                    self.collapsed = Some(CollapseInfo {
+                        particle: k,
+                        time: self.now,
+                        collisions: self.collisions,
+                    });
+                }
+            } else {
+                self.rapid[k] = 0;
+            }
+            self.last_collision[k] = self.now;
+        }
+        self.predict_full_record(i);
+        self.predict_full_record(j);
+        self.push(i);
+        self.push(j);
+        let (a, b, normal) = if i < j {
+            (i, j, normal)
+        } else {
+            (j, i, -normal)
+        };
+        Collision {
+            time: self.now,
+            pair: (a as u32, b as u32),
+            approach,
+            normal,
+            restitution: e,
+        }
+    }
+
+    /// Process events until `target` collisions in total have happened, collapse is detected, or
+    /// no event is left; every collision is shown to `observer`.
+    pub fn run_collisions(&mut self, target: u64, mut observer: impl FnMut(&Collision)) -> RunEnd {
+        while self.collisions < target {
+            if self.collapsed.is_some() {
+                return RunEnd::Collapsed;
+            }
+            match self.step() {
+                Step::Collision(c) => observer(&c),
+                Step::Crossing => {}
+                Step::Idle => return RunEnd::NoEvents,
+            }
+        }
+        if self.collapsed.is_some() {
+            RunEnd::Collapsed
+        } else {
+            RunEnd::Reached
+        }
+    }
+}
+
+/// The 27 offsets of a cell's neighbourhood (itself included).
+const NEIGHBOURS: [[i32; 3]; 27] = {
+    let mut out = [[0; 3]; 27];
+    let mut k = 0;
+    while k < 27 {
+        out[k] = [
+            (k / 9) as i32 - 1,
+            ((k / 3) % 3) as i32 - 1,
+            (k % 3) as i32 - 1,
+        ];
+        k += 1;
+    }
+    out
+};

@@ -1,0 +1,296 @@
+//! The event-driven engine against its all-pairs reference, exact invariants, round-off rules,
+//! inelastic collapse and the TC model; the queue contract for every queue.
+
+use glam::DVec3;
+use granhcs_gpu::edmd::event::QueueEntry;
+use granhcs_gpu::edmd::{
+    CalendarQueue, Edmd, EdmdConfig, EdmdError, EventQueue, HeapQueue, ReferenceEdmd,
+    ReferenceQueue, RunEnd, Step,
+};
+use granhcs_gpu::state::{initial_state, ParticleState};
+use rand::{Rng, SeedableRng};
+
+fn config(e: f64) -> EdmdConfig {
+    EdmdConfig {
+        restitution: e,
+        ..EdmdConfig::elastic()
+    }
+}
+
+/// Collision pairs of the fast engine, in order.
+fn fast_pairs<Q: EventQueue>(state: &ParticleState, e: f64, q: Q, count: usize) -> Vec<(u32, u32)> {
+    let mut sim = Edmd::new(state, config(e), q).unwrap();
+    let mut pairs = Vec::with_capacity(count);
+    sim.run_collisions(count as u64, |c| pairs.push(c.pair));
+    pairs
+}
+
+#[test]
+fn the_fast_engine_collides_the_same_pairs_as_the_all_pairs_reference() {
+    // N = 4000 at phi = 0.05 (L = 34.7, 34 cells per side), 10⁴ collisions ≈ 5 cpp, inelastic so
+    // that the velocity update matters; both queues. Chaos parts two exact trajectories after some
+    // tens of cpp; over 5 cpp round-off differences stay ~1e-12 relative, far below the spacing
+    // between consecutive events, so the sequences must agree exactly.
+    let state = initial_state(4000, 0.05, 1.0, 2024).unwrap();
+    let count = 10_000;
+    let mut reference = ReferenceEdmd::new(&state, 0.8).unwrap();
+    let expected: Vec<(u32, u32)> = (0..count)
+        .map(|_| {
+            let (a, b) = reference.step().unwrap();
+            (a as u32, b as u32)
+        })
+        .collect();
+    for (name, got) in [
+        ("heap", fast_pairs(&state, 0.8, HeapQueue::new(), count)),
+        (
+            "calendar",
+            fast_pairs(&state, 0.8, CalendarQueue::new(), count),
+        ),
+    ] {
+        let first_difference = expected.iter().zip(&got).position(|(a, b)| a != b);
+        assert_eq!(got.len(), count, "{name}");
+        assert_eq!(first_difference, None, "{name}: first differing collision");
+    }
+}
+
+#[test]
+fn energy_and_momentum_are_conserved_to_round_off_at_e_1() {
+    // 2·10⁵ collisions (100 cpp) at N = 4000: each collision changes the energy by a few ulps,
+    // a random walk of ~√(2·10⁵)·1e-16 ≈ 5e-14 relative; 1e-11 leaves room yet catches any
+    // systematic loss (a wrong normal or an inelastic update loses ~1e-3 per collision).
+    let state = initial_state(4000, 0.1, 1.0, 5).unwrap();
+    let e0 = state.kinetic_energy();
+    let mut sim = Edmd::new(&state, config(1.0), CalendarQueue::new()).unwrap();
+    assert_eq!(sim.run_collisions(200_000, |_| {}), RunEnd::Reached);
+    let s = sim.state();
+    assert!(
+        ((s.kinetic_energy() - e0) / e0).abs() < 1e-11,
+        "dE/E = {}",
+        (s.kinetic_energy() - e0) / e0
+    );
+    assert!(
+        s.total_momentum().length() < 1e-9,
+        "P = {}",
+        s.total_momentum()
+    );
+    assert!(
+        s.min_pair_distance_all_pairs() > 1.0 - 1e-9,
+        "overlap after 10⁵ collisions"
+    );
+}
+
+#[test]
+fn inelastic_collisions_lose_exactly_the_energy_the_rule_says() {
+    // Sum of (1 − e²)/4 (v12·n)² over the collisions = the kinetic energy lost, to round-off.
+    let state = initial_state(1000, 0.05, 1.0, 9).unwrap();
+    let e0 = state.kinetic_energy();
+    let mut sim = Edmd::new(&state, config(0.6), HeapQueue::new()).unwrap();
+    let mut lost = 0.0;
+    sim.run_collisions(20_000, |c| {
+        lost += 0.25 * (1.0 - c.restitution.powi(2)) * c.approach.powi(2)
+    });
+    let e1 = sim.kinetic_energy();
+    assert!(lost > 0.1 * e0, "too little loss to test: {lost}");
+    assert!(
+        ((e0 - e1) - lost).abs() < 1e-10 * e0,
+        "lost {} vs {}",
+        e0 - e1,
+        lost
+    );
+}
+
+/// Three spheres on the x axis of a large box: sphere 0 moving at +1 towards spheres 1 and 2 at
+/// rest, `gap` apart; sphere 0 reaches sphere 1 at t = 3. Steps until t > 6 (the burst of
+/// collisions is over) or collapse; returns (collisions, collapsed).
+fn three_on_a_line(e: f64, tc: Option<f64>, gap: f64) -> (u64, bool) {
+    let y = 10.0;
+    let state = ParticleState {
+        box_length: 20.0,
+        positions: vec![
+            DVec3::new(4.0, y, y),
+            DVec3::new(8.0, y, y),
+            DVec3::new(9.0 + gap, y, y),
+        ],
+        velocities: vec![DVec3::X, DVec3::ZERO, DVec3::ZERO],
+    };
+    let mut sim = Edmd::new(
+        &state,
+        EdmdConfig {
+            restitution: e,
+            tc,
+            ..EdmdConfig::elastic()
+        },
+        HeapQueue::new(),
+    )
+    .unwrap();
+    while sim.time() <= 6.0 && sim.collapsed().is_none() {
+        assert_ne!(sim.step(), Step::Idle);
+        assert!(
+            sim.collisions() < 1_000_000,
+            "runaway at t = {}",
+            sim.time()
+        );
+    }
+    (sim.collisions(), sim.collapsed().is_some())
+}
+
+#[test]
+fn three_spheres_on_a_line_collapse_below_7_minus_4_sqrt_3_and_not_above() {
+    // McNamara & Young, Phys. Fluids A 4, 496 (1992): three inelastic rods collide infinitely
+    // often in finite time iff e < 7 − 4√3 ≈ 0.0718. At e = 0.05 the engine must report
+    // collapse; at e = 0.1 (and 0.08, just above the threshold) the burst ends after finitely many
+    // collisions and the spheres fly apart.
+    // Two starts: spheres 1 and 2 touching (the burst happens at one instant) and 0.3 apart (the
+    // collision intervals shrink geometrically towards a finite collapse time).
+    for gap in [0.0, 0.3] {
+        let (n, collapsed) = three_on_a_line(0.05, None, gap);
+        assert!(
+            collapsed,
+            "gap {gap}, e = 0.05: no collapse after {n} collisions"
+        );
+        assert!(n < 1000, "collapse took {n} collisions to detect");
+        for e in [0.1, 0.08] {
+            let (n, collapsed) = three_on_a_line(e, None, gap);
+            assert!(
+                !collapsed && n < 1000,
+                "gap {gap}, e = {e}: {n} collisions, collapsed {collapsed}"
+            );
+        }
+        // The TC model (Luding & McNamara 1998) makes the rapid collisions elastic: no collapse.
+        let (n, collapsed) = three_on_a_line(0.05, Some(1e-4), gap);
+        assert!(
+            !collapsed && n < 100,
+            "gap {gap}, TC: {n} collisions, collapsed {collapsed}"
+        );
+    }
+}
+
+fn two_spheres(distance: f64, closing_speed: f64) -> ParticleState {
+    ParticleState {
+        box_length: 10.0,
+        positions: vec![
+            DVec3::new(5.0, 5.0, 5.0),
+            DVec3::new(5.0 + distance, 5.0, 5.0),
+        ],
+        velocities: vec![
+            DVec3::new(0.5 * closing_speed, 0.0, 0.0),
+            DVec3::new(-0.5 * closing_speed, 0.0, 0.0),
+        ],
+    }
+}
+
+#[test]
+fn an_approaching_pair_found_overlapping_collides_at_once() {
+    // A round-off overlap (distance 1 − 1e-12) with the pair closing: collide at t = 0.
+    let mut sim = Edmd::new(
+        &two_spheres(1.0 - 1e-12, 1.0),
+        config(0.5),
+        HeapQueue::new(),
+    )
+    .unwrap();
+    match sim.step() {
+        Step::Collision(c) => {
+            assert_eq!(c.time, 0.0);
+            assert_eq!(c.pair, (0, 1));
+        }
+        other => panic!("expected a collision at once, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_separating_pair_never_recollides_even_when_overlapping() {
+    // Overlapping by round-off but separating, and then a collided pair (which separates): in
+    // the periodic box of side 10 they meet again only through an image, after travelling ~8.
+    for state in [two_spheres(1.0 - 1e-12, -1.0), two_spheres(3.0, 1.0)] {
+        let mut sim = Edmd::new(&state, config(0.9), HeapQueue::new()).unwrap();
+        let mut times = Vec::new();
+        while sim.time() < 6.0 {
+            if let Step::Collision(c) = sim.step() {
+                times.push(c.time);
+            }
+        }
+        assert!(times.len() <= 1, "re-collided at {times:?}");
+        if let Some(t) = times.first() {
+            assert!((t - 2.0).abs() < 1e-12, "first contact at {t}");
+        }
+    }
+}
+
+#[test]
+fn boxes_below_three_diameters_and_overlapping_starts_are_refused_with_a_reason() {
+    // N = 2 at phi = 0.05 gives L = 2.76: fewer than 3 cells of side 1.
+    let small = initial_state(2, 0.05, 1.0, 1).unwrap();
+    let err = Edmd::new(&small, config(1.0), HeapQueue::new()).unwrap_err();
+    assert!(matches!(err, EdmdError::BoxTooSmall { .. }));
+    assert!(err.to_string().contains("--n"), "{err}");
+    // N = 2 at phi = 0.001 (L = 10.2) runs.
+    let dilute = initial_state(2, 0.001, 1.0, 1).unwrap();
+    let mut sim = Edmd::new(&dilute, config(1.0), HeapQueue::new()).unwrap();
+    assert_eq!(sim.run_collisions(10, |_| {}), RunEnd::Reached);
+    let err = Edmd::new(&two_spheres(0.5, 0.0), config(1.0), HeapQueue::new()).unwrap_err();
+    assert!(
+        matches!(err, EdmdError::Overlap { i: 0, j: 1, .. }),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_dense_fcc_start_at_phi_045_melts_without_overlaps() {
+    // phi = 0.45 starts from the fcc lattice (random placement jams near 0.38); 10 cpp of elastic
+    // melt must keep every pair apart.
+    let state = initial_state(2048, 0.45, 1.0, 3).unwrap();
+    let mut sim = Edmd::new(&state, config(1.0), CalendarQueue::new()).unwrap();
+    assert_eq!(sim.run_collisions(10 * 1024, |_| {}), RunEnd::Reached);
+    let s = sim.state();
+    assert!(s.min_pair_distance_all_pairs() > 1.0 - 1e-9);
+    assert!((s.temperature() - 1.0).abs() < 1e-10);
+}
+
+/// The queue contract (STYLE principle 8): random pushes and pops, never earlier than the last
+/// popped time, must pop in the same order as the reference list.
+fn check_event_queue<Q: EventQueue>(mut q: Q) {
+    let mut reference = ReferenceQueue::new();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(77);
+    q.reset(0.0, 1.0, 500);
+    reference.reset(0.0, 1.0, 500);
+    let mut now = 0.0;
+    for step in 0..200_000u32 {
+        let pushes = if step < 500 {
+            1
+        } else {
+            rng.random_range(0..3)
+        };
+        for _ in 0..pushes {
+            // Mostly near-future events, some far beyond the calendar, some exact ties.
+            let dt = match rng.random_range(0..10) {
+                0 => 1e3 * rng.random::<f64>(),
+                1 => 0.0,
+                _ => rng.random::<f64>().powi(3) * 2.0,
+            };
+            let e = QueueEntry {
+                time: now + dt,
+                particle: rng.random_range(0..500),
+                stamp: step,
+            };
+            q.push(e);
+            reference.push(e);
+        }
+        assert_eq!(q.len(), reference.len());
+        let (a, b) = (q.pop(), reference.pop());
+        assert_eq!(
+            a.map(|e| e.key()),
+            b.map(|e| e.key()),
+            "{} at step {step}",
+            q.name()
+        );
+        if let Some(e) = a {
+            now = e.time;
+        }
+    }
+}
+
+#[test]
+fn every_queue_pops_in_the_order_of_the_reference_list() {
+    check_event_queue(HeapQueue::new());
+    check_event_queue(CalendarQueue::new());
+}

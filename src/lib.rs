@@ -7,6 +7,7 @@
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
 //! - [`edmd`]: event-driven hard spheres, the exact reference engine, and its all-pairs control.
+//! - [`protocol`]: the run protocol (melt, rescaling, cpp clock, observers) and its result files.
 //! - [`cli`]: the command line.
 //! - [`error`]: the input error shared by all modules.
 
@@ -15,5 +16,6 @@ pub mod edmd;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod protocol;
 pub mod state;
 pub mod theory;

@@ -6,6 +6,7 @@
 
 pub mod adapters;
 pub mod args;
+pub mod run;
 pub mod theory;
 
 use std::ffi::OsString;
@@ -28,6 +29,8 @@ pub struct Cli {
 /// The subcommands (DESIGN §6). Each is added when it does real work.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Simulate one scene (default: e = 0.4, phi = 0.05, N = 2096, 400 cpp) and print the verdict.
+    Run(Box<run::RunArgs>),
     /// Kinetic theory: transport coefficients, critical lengths L_vortex/d and L_cluster/d, growth rates.
     Theory(theory::TheoryArgs),
     /// List the wgpu adapters (GPUs and software drivers) and say which one would be used.
@@ -37,6 +40,7 @@ pub enum Command {
 /// Run a parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Run(args) => run::run(*args),
         Command::Theory(args) => theory::run(args),
         Command::Adapters(args) => adapters::run(args),
     }

@@ -411,9 +411,13 @@ impl<Q: EventQueue> Edmd<Q> {
             / (3.0 * n)
     }
 
-    /// Multiply all velocities by `factor` > 0 and restart the clock at 0. For hard spheres this
-    /// only relabels time: every predicted event keeps its order, at delay/`factor` from now, so
-    /// the sequence of collisions is unchanged (tested).
+    /// Replace every velocity v by `factor`·(v − v̄), v̄ the mean velocity, and restart the clock
+    /// at 0. For hard spheres this only relabels time: relative velocities, hence every
+    /// predicted collision, keep their order at delay/`factor` from now, so the sequence of
+    /// collisions is unchanged (tested). Removing v̄ matters: the total momentum is zero only to
+    /// round-off, and repeated rescaling by factors > 1 (a cooling gas) would otherwise amplify
+    /// that drift until the whole gas streams across the cells (after ~250 cpp at e = 0.4, where
+    /// the cumulative factor reaches 10¹⁵). Cell crossings are predicted again.
     pub fn scale_velocities(&mut self, factor: f64) {
         assert!(
             factor > 0.0 && factor.is_finite(),
@@ -421,14 +425,19 @@ impl<Q: EventQueue> Edmd<Q> {
         );
         self.synchronize();
         let now = self.now;
+        let mean = self.momentum() / self.p.len() as f64;
         let map = |t: f64| (t - now) / factor;
+        let m = self.grid.per_side;
         for i in 0..self.p.len() {
             let p = &mut self.p[i];
-            p.v *= factor;
+            p.v = (p.v - mean) * factor;
             p.t = 0.0;
+            let (dt, axis, dir) = self.grid.crossing(coords(self.cell[i], m), p.x, p.v);
             let ne = &mut self.next[i];
             ne.collision_time = map(ne.collision_time);
-            ne.crossing_time = map(ne.crossing_time);
+            ne.crossing_time = dt;
+            ne.crossing_axis = axis;
+            ne.crossing_dir = dir;
             let last = &mut self.last_collision[i];
             *last = map(*last);
         }

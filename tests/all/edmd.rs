@@ -294,3 +294,28 @@ fn every_queue_pops_in_the_order_of_the_reference_list() {
     check_event_queue(HeapQueue::new());
     check_event_queue(CalendarQueue::new());
 }
+
+#[test]
+fn rescaling_velocities_does_not_change_the_sequence_of_collisions() {
+    // DESIGN §1: for hard spheres a common velocity factor only relabels time. Same seed, one run
+    // rescaled every 50 collisions (to T0, and by arbitrary factors 3 and 0.2), one not: the
+    // same pairs over the first cpp (1000 collisions at N = 2000) and after it (3 cpp in all).
+    let state = initial_state(2000, 0.05, 1.0, 8).unwrap();
+    let plain = fast_pairs(&state, 0.4, CalendarQueue::new(), 3000);
+    for factors in [None, Some([3.0, 0.2])] {
+        let mut sim = Edmd::new(&state, config(0.4), CalendarQueue::new()).unwrap();
+        let mut pairs = Vec::new();
+        let mut k = 0;
+        while pairs.len() < 3000 {
+            sim.run_collisions(sim.collisions() + 50, |c| pairs.push(c.pair));
+            let f = match factors {
+                None => (1.0 / sim.temperature()).sqrt(),
+                Some(f) => f[k % 2],
+            };
+            sim.scale_velocities(f);
+            k += 1;
+        }
+        let first_difference = plain.iter().zip(&pairs).position(|(a, b)| a != b);
+        assert_eq!(first_difference, None, "factors {factors:?}");
+    }
+}

@@ -4,3 +4,4 @@
 
 mod common;
 mod edmd;
+mod run_cli;

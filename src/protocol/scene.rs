@@ -1,0 +1,166 @@
+//! The scene: what one `run` simulates, as a TOML file and/or command-line flags (DESIGN §1, §6).
+//!
+//! Every field documents its units and why its default is what it is. The resolved scene (N and
+//! L both filled in) is embedded whole in `result.json`, so a result describes itself.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::cli::args::{check_phi, check_restitution};
+use crate::edmd::QueueKind;
+use crate::error::InputError;
+use crate::state::{box_length_for, n_for};
+
+/// The default N: the paper's Fig. 1 system (e = 0.4, φ = 0.05, N = 2096).
+pub const DEFAULT_N: usize = 2096;
+/// The most particles a run accepts: about 150 bytes each in edmd (15 GB at this limit).
+pub const MAX_N: usize = 100_000_000;
+
+/// One simulation: physics, protocol and outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// Normal restitution coefficient e in (0, 1]. Default 0.4 (paper Fig. 1).
+    pub e: f64,
+    /// Solids fraction φ = Nπd³/(6L³) in (0, 0.494). Default 0.05 (paper Fig. 1).
+    pub phi: f64,
+    /// Number of spheres; give this or `l_over_d` (default 2096 when neither is given).
+    pub n: Option<usize>,
+    /// Box side L/d; N is then rounded from it and L recomputed so that φ is exact.
+    pub l_over_d: Option<f64>,
+    /// Collisions per particle to run after the melt. Default 400 (the paper's runs).
+    pub cpp: f64,
+    /// Collisions per particle between samples. Default 10 (the paper's spectra sampling).
+    pub sample_every: f64,
+    /// Collisions per particle between velocity rescalings to T0 = 1. Default 1: T then never
+    /// drops below e^−0.33 of T0 between rescalings even at e = 0.25, and one rescale costs about
+    /// one event per particle (1% of a cpp).
+    pub rescale_every: f64,
+    /// Elastic melt before dissipation starts, in collisions per particle. Default 10 (DESIGN §1);
+    /// skipped when starting `from` a dump.
+    pub melt_cpp: f64,
+    /// Seed of the initial state. Default 1.
+    pub seed: u64,
+    /// TC model (Luding & McNamara 1998): collisions within this time (units of d/√(T0/m), the
+    /// rescaled clock) of either partner's previous one are elastic. Off by default.
+    pub tc: Option<f64>,
+    /// Event queue of edmd (`heap` or `calendar`). Default calendar: measured faster at every N
+    /// in BENCHMARKS.md.
+    pub queue: QueueKind,
+    /// Sample the R and P spectra (and run the instability detector). Default true; a Haff-law
+    /// run sets it false and computes no spectra.
+    pub spectra: bool,
+    /// Write an extended-XYZ dump every this many cpp. Off by default.
+    pub dump_every: Option<f64>,
+    /// Draw the paper's Figs. 1–2 at the end. Default false.
+    pub pictures: bool,
+    /// Start from this dump instead of a fresh state (no melt).
+    pub from: Option<PathBuf>,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Self {
+            e: 0.4,
+            phi: 0.05,
+            n: None,
+            l_over_d: None,
+            cpp: 400.0,
+            sample_every: 10.0,
+            rescale_every: 1.0,
+            melt_cpp: 10.0,
+            seed: 1,
+            tc: None,
+            queue: QueueKind::Calendar,
+            spectra: true,
+            dump_every: None,
+            pictures: false,
+            from: None,
+        }
+    }
+}
+
+impl Scene {
+    /// Parse a scene from TOML text (unknown keys refused, naming the file).
+    pub fn from_toml(text: &str, file: &str) -> Result<Self, InputError> {
+        toml::from_str(text).map_err(|e| {
+            InputError::new(
+                file,
+                format!("not a valid scene: {}", e.message().replace('\n', " ")),
+            )
+        })
+    }
+
+    /// Check every value (naming the option to change) and fill in both N and L/d.
+    pub fn resolve(mut self) -> Result<Self, InputError> {
+        check_restitution("--e", &[self.e])?;
+        check_phi("--phi", &[self.phi])?;
+        let positive = |opt: &str, v: f64| -> Result<(), InputError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(InputError::new(
+                    opt,
+                    format!("{v} must be a positive number"),
+                ))
+            }
+        };
+        positive("--cpp", self.cpp)?;
+        positive("--sample-every", self.sample_every)?;
+        positive("rescale_every", self.rescale_every)?;
+        if !(self.melt_cpp.is_finite() && self.melt_cpp >= 0.0) {
+            return Err(InputError::new("melt_cpp", "must be zero or positive"));
+        }
+        if let Some(tc) = self.tc {
+            positive("--tc", tc)?;
+        }
+        if let Some(d) = self.dump_every {
+            positive("--dump-every", d)?;
+        }
+        let n = match (self.n, self.l_over_d) {
+            (Some(_), Some(_)) => {
+                return Err(InputError::new(
+                    "--n",
+                    "give either --n or --l-over-d, not both",
+                ))
+            }
+            (Some(n), None) => n,
+            (None, Some(l)) => {
+                positive("--l-over-d", l)?;
+                n_for(l, self.phi)
+            }
+            (None, None) => DEFAULT_N,
+        };
+        if n < 2 {
+            return Err(InputError::new(
+                "--n",
+                format!("{n} particles: at least 2 are needed"),
+            ));
+        }
+        if n > MAX_N {
+            return Err(InputError::new(
+                "--n",
+                format!("{n} particles is above the limit of {MAX_N} (about 150 bytes each)"),
+            ));
+        }
+        let l = box_length_for(n, self.phi);
+        if l < 3.0 {
+            return Err(InputError::new(
+                if self.l_over_d.is_some() { "--l-over-d" } else { "--n" },
+                format!(
+                    "N = {n} at phi = {} gives L/d = {l:.3}, below the 3 diameters edmd needs: use more particles or a lower --phi",
+                    self.phi
+                ),
+            ));
+        }
+        self.n = Some(n);
+        self.l_over_d = Some(l);
+        Ok(self)
+    }
+
+    /// N (after [`Scene::resolve`]).
+    pub fn particles(&self) -> usize {
+        self.n.unwrap_or(DEFAULT_N)
+    }
+}

@@ -1,0 +1,262 @@
+//! `granhcs-gpu run`: the protocol (melt, rescaling, collapse, TC) and the result files' contract
+//! (DESIGN §6), through the library and through the binary.
+
+use std::path::Path;
+use std::process::Command;
+
+use granhcs_gpu::protocol::{run_edmd, Observer, Scene};
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+}
+
+fn scene(e: f64, phi: f64, n: usize, cpp: f64) -> Scene {
+    Scene {
+        e,
+        phi,
+        n: Some(n),
+        cpp,
+        spectra: false,
+        ..Scene::default()
+    }
+    .resolve()
+    .unwrap()
+}
+
+fn run(s: &Scene) -> granhcs_gpu::protocol::RunRecord {
+    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
+    run_edmd(s, None, &mut observers, &mut |_| {}).unwrap().0
+}
+
+#[test]
+fn a_dense_gas_at_e_005_collapses_and_the_tc_model_prevents_it() {
+    // Inelastic collapse (McNamara & Young 1994) sets in within a few cpp at e = 0.05, phi = 0.25;
+    // the TC model (Luding & McNamara 1998, tc = 1e-4) makes the run reach its 30 cpp.
+    let plain = run(&scene(0.05, 0.25, 1000, 30.0));
+    assert!(
+        plain.collapsed,
+        "no collapse: reached {} cpp",
+        plain.cpp_reached
+    );
+    assert!(plain.cpp_reached < 30.0);
+    let tc = run(&Scene {
+        tc: Some(1e-4),
+        ..scene(0.05, 0.25, 1000, 30.0)
+    });
+    assert!(!tc.collapsed, "collapsed at {} cpp with TC", tc.cpp_reached);
+    assert!((tc.cpp_reached - 30.0).abs() < 1e-9);
+}
+
+#[test]
+fn the_physical_temperature_is_reconstructed_through_the_rescalings() {
+    // e = 1: no cooling, T stays T0 = 1 to round-off and time advances at the Enskog rate.
+    // e = 0.8: T falls (Haff) while the engine is rescaled every cpp; the reconstructed T must
+    // fall monotonically by orders of magnitude, and the time grow.
+    let elastic = run(&scene(1.0, 0.05, 1000, 20.0));
+    for r in &elastic.rows {
+        assert!(
+            (r.temperature - 1.0).abs() < 1e-9,
+            "T = {} at {} cpp",
+            r.temperature,
+            r.cpp
+        );
+    }
+    let cooling = run(&scene(0.8, 0.05, 1000, 100.0));
+    assert_eq!(cooling.rows.len(), 11);
+    let last = cooling.rows.last().unwrap();
+    // First-Sonine rate at e = 0.8 is 0.121 per cpp: T(100) ≈ e^−12 ≈ 6e-6.
+    assert!(
+        last.temperature < 1e-4 && last.temperature > 1e-7,
+        "T(100) = {}",
+        last.temperature
+    );
+    for w in cooling.rows.windows(2) {
+        assert!(w[1].temperature < w[0].temperature && w[1].time > w[0].time);
+    }
+    assert!(cooling.velocity_scale > 100.0);
+}
+
+fn read_json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn out_dir(name: &str) -> std::path::PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn run_writes_result_json_and_timeseries_csv_with_the_contract_keys() {
+    let dir = out_dir("run-contract");
+    let out = bin()
+        .args([
+            "run",
+            "--backend",
+            "edmd",
+            "--e",
+            "0.25",
+            "--phi",
+            "0.05",
+            "--n",
+            "600",
+        ])
+        .args([
+            "--cpp",
+            "40",
+            "--sample-every",
+            "10",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("verdict:"), "{stdout}");
+    let r = read_json(&dir.join("result.json"));
+    for key in [
+        "engine",
+        "adapter",
+        "seed",
+        "e",
+        "phi",
+        "n",
+        "l_over_d",
+        "cpp_reached",
+        "collapsed",
+        "wall_s",
+        "scene",
+        "version",
+        "git_rev",
+        "vortex",
+        "cluster",
+        "collisions",
+        "events",
+        "timing",
+    ] {
+        assert!(r.get(key).is_some(), "result.json lacks {key}");
+    }
+    assert_eq!(r["engine"], "edmd");
+    assert_eq!(r["n"], 600);
+    assert_eq!(r["seed"], 3);
+    for field in ["vortex", "cluster"] {
+        for key in ["unstable", "onset_cpp", "mean_pct_diff", "shell"] {
+            assert!(r[field].get(key).is_some(), "{field} lacks {key}");
+        }
+    }
+    // cpp_reached = 2·collisions/N, and the scene is embedded whole.
+    let n = r["n"].as_f64().unwrap();
+    let cpp = r["cpp_reached"].as_f64().unwrap();
+    assert!((cpp - 2.0 * r["collisions"].as_f64().unwrap() / n).abs() < 1e-12);
+    assert_eq!(r["scene"]["e"], 0.25);
+    assert!(r["events"].as_u64().unwrap() >= r["collisions"].as_u64().unwrap());
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&header[..4], &["cpp", "time", "temperature", "a2"]);
+    assert_eq!(lines.count(), 5, "samples at 0, 10, 20, 30, 40 cpp");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_physics_on_a_rerun() {
+    let mut results = Vec::new();
+    for k in 0..2 {
+        let dir = out_dir(&format!("run-seed-{k}"));
+        let status = bin()
+            .args([
+                "run", "--e", "0.4", "--n", "500", "--cpp", "20", "--seed", "11", "--out",
+            ])
+            .arg(&dir)
+            .output()
+            .unwrap()
+            .status;
+        assert!(status.success());
+        let mut r = read_json(&dir.join("result.json"));
+        // Wall-clock figures differ between runs; everything else must not.
+        for key in ["wall_s", "timing", "collisions_per_s"] {
+            r.as_object_mut().unwrap().remove(key);
+        }
+        results.push((
+            r,
+            std::fs::read_to_string(dir.join("timeseries.csv")).unwrap(),
+        ));
+    }
+    assert_eq!(results[0], results[1]);
+}
+
+#[test]
+fn bad_input_is_refused_before_any_work_naming_the_option() {
+    for (args, option) in [
+        (vec!["--e", "1.5"], "--e"),
+        (vec!["--phi", "0.6"], "--phi"),
+        (vec!["--n", "2", "--phi", "0.05"], "--n"),
+        (vec!["--cpp", "-1"], "--cpp"),
+        (vec!["--sample-every", "0"], "--sample-every"),
+        (vec!["--l-over-d", "2"], "--l-over-d"),
+        (vec!["--pictures"], "--pictures"),
+    ] {
+        let out = bin().arg("run").args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(option), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+}
+
+#[test]
+fn a_scene_file_sets_the_run_and_flags_override_it() {
+    let dir = out_dir("run-scene");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("scene.toml");
+    std::fs::write(
+        &file,
+        "e = 0.9\nphi = 0.1\nn = 400\ncpp = 10\nspectra = false\n",
+    )
+    .unwrap();
+    let out = bin()
+        .arg("run")
+        .arg(&file)
+        .args(["--cpp", "5", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = read_json(&dir.join("result.json"));
+    assert_eq!(r["e"], 0.9);
+    assert_eq!(r["n"], 400);
+    assert_eq!(r["cpp_reached"], 5.0);
+    std::fs::write(&file, "e = 0.9\nbogus = 1\n").unwrap();
+    let out = bin().arg("run").arg(&file).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bogus"));
+}
+
+#[test]
+fn the_total_momentum_stays_zero_through_hundreds_of_rescalings() {
+    // Regression: rescaling by factors > 1 every cpp multiplies the round-off momentum (1e-15)
+    // by the cumulative factor (e^{0.143·cpp} at e = 0.4: 10¹⁸ at 290 cpp), until the whole gas
+    // drifts and cell crossings swamp the run. The rescale removes the mean velocity, so |P|/√T
+    // must stay at round-off.
+    let s = scene(0.4, 0.05, 500, 300.0);
+    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
+    let (record, state) = run_edmd(&s, None, &mut observers, &mut |_| {}).unwrap();
+    assert!(
+        record.velocity_scale > 1e15,
+        "S = {}",
+        record.velocity_scale
+    );
+    let p = state.total_momentum().length() / state.temperature().sqrt();
+    assert!(p < 1e-9, "|P|/sqrt(T) = {p}");
+}

@@ -1,21 +1,40 @@
 //! Collisions per second of the edmd engine on one core, for BENCHMARKS.md: elastic melt of 10
 //! cpp first (untimed), then `EPP` collisions per particle timed, the way the DynamO recipe in
 //! `shared/bench/dynamo/` times `dynarun`. Usage:
-//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale]`.
+//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL]`.
 
 use std::time::Instant;
 
 use granhcs_gpu::edmd::{CalendarQueue, Edmd, EdmdConfig, EventQueue, HeapQueue};
 use granhcs_gpu::state::initial_state;
 
-fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool) {
+/// CPU time of this thread in seconds (/proc/thread-self/schedstat; wall time elsewhere), so
+/// that the figure is not distorted by other processes sharing the core.
+fn cpu_seconds(wall: &Instant) -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+        .map(|ns| ns * 1e-9)
+        .unwrap_or_else(|| wall.elapsed().as_secs_f64())
+}
+
+fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool, cell: f64) {
     let state = initial_state(n, phi, 1.0, 1).expect("initial state");
-    let mut sim = Edmd::new(&state, EdmdConfig::elastic(), q).expect("engine");
+    let config = EdmdConfig {
+        min_cell_side: cell,
+        ..EdmdConfig::elastic()
+    };
+    let mut sim = Edmd::new(&state, config, q).expect("engine");
     sim.run_collisions((10.0 * n as f64 / 2.0) as u64, |_| {});
     sim.set_restitution(e).expect("e");
     let start = sim.collisions();
     let target = start + (epp * n as f64 / 2.0) as u64;
     let t0 = Instant::now();
+    let c0 = cpu_seconds(&t0);
     let ev0 = sim.events();
     // Rescale to T = 1 every cpp, as the run protocol does.
     let per_cpp = (n as u64 / 2).max(1);
@@ -34,14 +53,15 @@ fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool)
         }
     }
     let wall = t0.elapsed().as_secs_f64();
+    let cpu = cpu_seconds(&t0) - c0;
     let coll = sim.collisions() - start;
     println!(
-        "N={n} phi={phi} e={e} queue={} cells/side={} collisions={coll} events={} wall={wall:.3}s collisions/s={:.3e} events/s={:.3e}",
+        "N={n} phi={phi} e={e} queue={} cells/side={} collisions={coll} events={} wall={wall:.3}s cpu={cpu:.3}s collisions/s(cpu)={:.3e} events/s(cpu)={:.3e}",
         std::any::type_name::<Q>().rsplit("::").next().unwrap_or("?"),
         sim.cells_per_side(),
         sim.events() - ev0,
-        coll as f64 / wall,
-        (sim.events() - ev0) as f64 / wall
+        coll as f64 / cpu,
+        (sim.events() - ev0) as f64 / cpu
     );
 }
 
@@ -54,8 +74,9 @@ fn main() {
     let epp: f64 = get(4, "100").parse().expect("EPP");
     let queue = get(5, "heap");
     let rescale = get(6, "rescale") == "rescale";
+    let cell: f64 = get(7, "1.0").parse().expect("cell side");
     match queue.as_str() {
-        "calendar" => run(n, phi, e, epp, CalendarQueue::new(), rescale),
-        _ => run(n, phi, e, epp, HeapQueue::new(), rescale),
+        "calendar" => run(n, phi, e, epp, CalendarQueue::new(), rescale, cell),
+        _ => run(n, phi, e, epp, HeapQueue::new(), rescale, cell),
     }
 }

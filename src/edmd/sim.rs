@@ -55,6 +55,9 @@ pub enum EdmdError {
     Restitution(f64),
 }
 
+/// Default smallest cell side, in units of d.
+pub const DEFAULT_MIN_CELL_SIDE: f64 = 1.0;
+
 /// When a particle counts as collapsing.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CollapseCriterion {
@@ -89,6 +92,10 @@ pub struct EdmdConfig {
     pub tc: Option<f64>,
     /// Collapse detection.
     pub collapse: CollapseCriterion,
+    /// Smallest cell side (≥ 1 = d). Wider cells mean fewer crossing events but more pairs per
+    /// prediction; see BENCHMARKS.md for the measured best. Ignored where it would leave fewer
+    /// than 3 cells per side.
+    pub min_cell_side: f64,
 }
 
 impl EdmdConfig {
@@ -98,6 +105,7 @@ impl EdmdConfig {
             restitution: 1.0,
             tc: None,
             collapse: CollapseCriterion::default(),
+            min_cell_side: DEFAULT_MIN_CELL_SIDE,
         }
     }
 }
@@ -188,6 +196,8 @@ impl<Q: EventQueue> Edmd<Q> {
         if per_side < 3 {
             return Err(EdmdError::BoxTooSmall { box_length: l });
         }
+        let wide = (l / config.min_cell_side.max(1.0)).floor() as u64;
+        let per_side = if wide >= 3 { wide } else { per_side };
         let n = state.n();
         // Cap the grid at 2^10 per side (10⁹ cells); bigger boxes still work with wider cells.
         let per_side = per_side.min(1024) as u32;

@@ -319,3 +319,182 @@ fn rescaling_velocities_does_not_change_the_sequence_of_collisions() {
         assert_eq!(first_difference, None, "factors {factors:?}");
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Physics validations. Each states the expected value, its source and why the tolerance is what
+// it is. Long ones are ignored by default; TESTING.md has the command and their last results.
+
+use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_edmd, Observer, RunRecord, Scene};
+
+/// Carnahan–Starling contact value χ = (1 − φ/2)/(1 − φ)³ (THEORY.md).
+fn chi_cs(phi: f64) -> f64 {
+    (1.0 - phi / 2.0) / (1.0 - phi).powi(3)
+}
+
+/// THEORY.md's first-Sonine a2 = 16(1−α)(1−2α²)/(81 − 17α + 30α²(1−α)) (GD99), computed here
+/// until `theory` is merged.
+fn a2_sonine(a: f64) -> f64 {
+    16.0 * (1.0 - a) * (1.0 - 2.0 * a * a) / (81.0 - 17.0 * a + 30.0 * a * a * (1.0 - a))
+}
+
+/// THEORY.md's first-Sonine cooling rate per collision per particle,
+/// −d ln T/d cpp = (1/3)(1−α²)(1 + 3a2/16)/(1 − a2/16).
+fn haff_rate_sonine(a: f64) -> f64 {
+    let a2 = a2_sonine(a);
+    (1.0 - a * a) / 3.0 * (1.0 + 3.0 * a2 / 16.0) / (1.0 - a2 / 16.0)
+}
+
+fn protocol_run(e: f64, phi: f64, n: usize, cpp: f64, sample_every: f64, seed: u64) -> RunRecord {
+    let scene = Scene {
+        e,
+        phi,
+        n: Some(n),
+        cpp,
+        sample_every,
+        seed,
+        spectra: false,
+        ..Scene::default()
+    }
+    .resolve()
+    .unwrap();
+    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
+    run_edmd(&scene, None, &mut observers, &mut |_| {})
+        .unwrap()
+        .0
+}
+
+#[test]
+fn the_theory_helpers_match_the_values_quoted_in_theory_md() {
+    // THEORY.md: "≈ −0.3231 at α = 0.25". Guards the local copies of the formulas above.
+    assert!(
+        (haff_rate_sonine(0.25) - 0.3231).abs() < 1e-4,
+        "{}",
+        haff_rate_sonine(0.25)
+    );
+    assert_eq!(a2_sonine(1.0), 0.0);
+}
+
+#[test]
+fn the_elastic_collision_frequency_is_enskog_with_carnahan_starling_chi() {
+    // In equilibrium the collision frequency per particle is exactly ω = 4√π n d² g(d) √(T/m)
+    // (Chapman & Cowling; g(d) the contact value), and Carnahan–Starling gives g(d) within
+    // 0.5% up to φ = 0.3 (Kolafa, Labík & Malijevský, PCCP 6, 2335 (2004), Table 4). Measured
+    // over 40 cpp of N = 2000 after the melt: ~4·10⁴ collisions, a Poisson-like error of 0.5%.
+    // Tolerance 2% (the issue's).
+    for phi in [0.05, 0.15, 0.25] {
+        let r = protocol_run(1.0, phi, 2000, 40.0, 40.0, 4);
+        let n_density = 6.0 * phi / std::f64::consts::PI;
+        let omega_enskog = 4.0 * std::f64::consts::PI.sqrt() * n_density * chi_cs(phi);
+        let omega = r.cpp_reached / r.time;
+        let rel = omega / omega_enskog - 1.0;
+        assert!(
+            rel.abs() < 0.02,
+            "phi = {phi}: omega = {omega}, Enskog {omega_enskog} ({rel:+.4})"
+        );
+    }
+}
+
+#[test]
+fn energy_and_momentum_are_conserved_over_a_million_elastic_collisions() {
+    // 10⁶ collisions at N = 2000, phi = 0.15: a random walk of round-off, ~√10⁶·1e-16 = 1e-13
+    // relative; 1e-10 catches any systematic error (one wrong collision loses ~1e-4).
+    let state = initial_state(2000, 0.15, 1.0, 12).unwrap();
+    let e0 = state.kinetic_energy();
+    let mut sim = Edmd::new(&state, config(1.0), CalendarQueue::new()).unwrap();
+    assert_eq!(sim.run_collisions(1_000_000, |_| {}), RunEnd::Reached);
+    let rel = (sim.kinetic_energy() - e0) / e0;
+    assert!(rel.abs() < 1e-10, "dE/E = {rel}");
+    assert!(sim.momentum().length() < 1e-9, "P = {}", sim.momentum());
+}
+
+/// Cooling rate −d ln T/d cpp fitted over cpp 20–cpp of `replicas` runs (the first 20 cpp are
+/// the relaxation of a2 from its Maxwellian 0 to the HCS value), with its standard error.
+fn measured_haff_rate(e: f64, n: usize, cpp: f64, replicas: u64) -> (f64, f64) {
+    let rates: Vec<f64> = (0..replicas)
+        .map(|k| {
+            let r = protocol_run(e, 0.05, n, cpp, 5.0, 100 + k);
+            assert!(!r.collapsed);
+            -log_temperature_slope(&r.rows, 20.0, cpp).unwrap()
+        })
+        .collect();
+    let m = rates.iter().sum::<f64>() / rates.len() as f64;
+    let var = rates.iter().map(|r| (r - m).powi(2)).sum::<f64>() / (rates.len() as f64 - 1.0);
+    (m, (var / rates.len() as f64).sqrt())
+}
+
+#[test]
+#[ignore = "validation: ~15 s on one core"]
+fn haff_cooling_rate_per_collision_matches_first_sonine_theory() {
+    // THEORY.md: −d ln T/d cpp = (1/3)(1−α²)(1+3a2/16)/(1−a2/16), 0.0631 at e = 0.9 (within 2%)
+    // and 0.2860 at e = 0.4 (within 4%); the tolerances: exact
+    // hard spheres cool more slowly per collision than first Sonine at strong dissipation, 2–4%
+    // in boxes below L_vortex). Boxes: e = 0.4 in L = 20 = 0.69 L_vortex (modified Sonine
+    // L_vortex = 28.8 at phi = 0.05); e = 0.9 in L = 27.7 (L_vortex ≈ 64). Four replicas of 400
+    // cpp each: the replica scatter of the rate is ~0.5%, well inside the tolerance.
+    for (e, n, tol) in [(0.9, 2000, 0.02), (0.4, 764, 0.04)] {
+        let (rate, se) = measured_haff_rate(e, n, 400.0, 4);
+        let theory = haff_rate_sonine(e);
+        let rel = rate / theory - 1.0;
+        println!(
+            "Haff e = {e}: measured {rate:.5} ± {se:.5}, first Sonine {theory:.5} ({rel:+.4})"
+        );
+        assert!(rel.abs() < tol, "e = {e}: {rate} vs {theory} ({rel:+.4})");
+    }
+}
+
+#[test]
+fn haff_cooling_rate_is_close_to_theory_in_a_short_run() {
+    // The quick version of the validation above (one replica of 100 cpp at e = 0.4, L = 20):
+    // the same first-Sonine 0.2860 within 6% (4% model error plus ~2% scatter of one short run).
+    let (rate, _) = measured_haff_rate(0.4, 764, 100.0, 2);
+    let theory = haff_rate_sonine(0.4);
+    assert!((rate / theory - 1.0).abs() < 0.06, "{rate} vs {theory}");
+}
+
+#[test]
+#[ignore = "validation: ~25 s on one core"]
+fn the_hcs_a2_matches_first_sonine_within_the_known_model_error() {
+    // THEORY.md's first-Sonine a2 (van Noije & Ernst 1998): 0.0847 at e = 0.4, −0.0126 at
+    // e = 0.8. It neglects the higher Sonine terms, which DSMC and MD of the HCS resolve
+    // (Huthmann, Orza & Brito, Granular Matter 2, 189 (2000); Santos & Montanero, Granular
+    // Matter 11, 157 (2009), a2 against α): of order 0.01 at α = 0.4 and a few 1e-3 at α = 0.8,
+    // hence the margins 0.015 and 0.005 on top of twice the statistical error. Average over
+    // cpp 50–400 sampled every 2 cpp (175 samples, ~1 cpp correlation) of 6 replicas: the
+    // standard error is estimated from the replica scatter.
+    for (e, n, margin) in [(0.8, 2000, 0.005), (0.4, 1000, 0.015)] {
+        let values: Vec<f64> = (0..6)
+            .map(|k| {
+                let r = protocol_run(e, 0.05, n, 400.0, 2.0, 200 + k);
+                mean_a2(&r.rows, 50.0, 400.0).unwrap()
+            })
+            .collect();
+        let m = values.iter().sum::<f64>() / values.len() as f64;
+        let var = values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (values.len() as f64 - 1.0);
+        let se = (var / values.len() as f64).sqrt();
+        let theory = a2_sonine(e);
+        println!("a2 e = {e}: measured {m:.5} ± {se:.5}, first Sonine {theory:.5}");
+        assert!(
+            (m - theory).abs() < 2.0 * se + margin,
+            "e = {e}: a2 {m} ± {se} vs {theory}"
+        );
+    }
+}
+
+#[test]
+#[ignore = "validation: ~20 s, 0.6 GB peak"]
+fn a_million_spheres_and_a_box_of_200_diameters_run() {
+    // N = 10⁶ at phi = 0.05 (L/d = 218) and L/d = 200 at phi = 0.05 (N = 763 944): 1 cpp each of
+    // elastic collisions, with no overlap found by the engine's own check at a restart.
+    for n in [1_000_000, granhcs_gpu::state::n_for(200.0, 0.05)] {
+        let state = initial_state(n, 0.05, 1.0, 1).unwrap();
+        let mut sim = Edmd::new(&state, config(0.5), CalendarQueue::new()).unwrap();
+        assert_eq!(sim.run_collisions(n as u64 / 2, |_| {}), RunEnd::Reached);
+        let after = sim.state();
+        assert!(Edmd::new(&after, config(0.5), HeapQueue::new()).is_ok());
+        if let Ok(status) = std::fs::read_to_string("/proc/self/status") {
+            for line in status.lines().filter(|l| l.starts_with("VmHWM")) {
+                println!("N = {n}: {line}");
+            }
+        }
+    }
+}

@@ -260,3 +260,29 @@ fn the_total_momentum_stays_zero_through_hundreds_of_rescalings() {
     let p = state.total_momentum().length() / state.temperature().sqrt();
     assert!(p < 1e-9, "|P|/sqrt(T) = {p}");
 }
+
+#[test]
+fn extreme_scenes_run_or_are_refused_with_a_clear_message() {
+    // phi = 0.001 (L/d = 80 for N = 1000: a mean free path longer than the box) and phi = 0.45
+    // (fcc start) run; e = 1 does not cool.
+    for (e, phi, n) in [(0.5, 0.001, 1000), (0.9, 0.45, 1372), (1.0, 0.05, 500)] {
+        let r = run(&scene(e, phi, n, 5.0));
+        assert!(
+            (r.cpp_reached - 5.0).abs() < 1e-9,
+            "e {e} phi {phi}: {}",
+            r.cpp_reached
+        );
+        if e == 1.0 {
+            assert!((r.rows.last().unwrap().temperature - 1.0).abs() < 1e-9);
+        }
+    }
+    // N = 2 at phi = 0.05 has L/d = 2.76 < 3: refused naming --n.
+    let err = Scene {
+        n: Some(2),
+        ..Scene::default()
+    }
+    .resolve()
+    .unwrap_err();
+    assert_eq!(err.option, "--n");
+    assert!(err.message.contains("below the 3 diameters"), "{err}");
+}

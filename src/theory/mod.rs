@@ -1,1 +1,124 @@
-//! Kinetic theory (placeholder until the theory module lands).
+//! Enskog kinetic theory of the homogeneous cooling state of smooth inelastic hard spheres at
+//! Navier–Stokes order, in the standard and modified first Sonine approximations (THEORY.md):
+//! transport coefficients, the critical lengths L_vortex/d and L_cluster/d, growth rates of the
+//! linearised equations, Haff's cooling rate per collision, and the figure of the critical lengths.
+//!
+//! Everything is a pure f64 function of (e, φ, variant); [`evaluate`] gathers one point.
+
+pub mod chi;
+pub mod critical;
+pub mod eigen;
+pub mod haff;
+pub mod plot;
+pub mod sonine;
+pub mod stability;
+pub mod transport;
+
+pub use eigen::Complex;
+pub use sonine::Sonine;
+pub use stability::Hydro;
+
+/// Every quantity of THEORY.md at one (e, φ, variant). Reduced quantities as in GD99; lengths in
+/// units of d.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coefficients {
+    /// Restitution coefficient e (α).
+    pub e: f64,
+    /// Solids fraction φ.
+    pub phi: f64,
+    /// The Sonine variant.
+    pub sonine: Sonine,
+    /// χ (Carnahan–Starling).
+    pub chi: f64,
+    /// ∂φ ln χ.
+    pub dlnchi_dphi: f64,
+    /// HCS cumulant a₂.
+    pub a2: f64,
+    /// Reduced pressure p*.
+    pub p_star: f64,
+    /// Reduced cooling rate ζ₀*.
+    pub zeta0: f64,
+    /// Collision frequency ν_η*.
+    pub nu_eta: f64,
+    /// Collision frequency ν_κ* (= ν_μ*).
+    pub nu_kappa: f64,
+    /// Kinetic shear viscosity η_k*.
+    pub eta_k: f64,
+    /// Bulk viscosity γ*.
+    pub gamma: f64,
+    /// Shear viscosity η*.
+    pub eta: f64,
+    /// Kinetic thermal conductivity κ_k*.
+    pub kappa_k: f64,
+    /// Thermal conductivity κ*.
+    pub kappa: f64,
+    /// Kinetic diffusive heat conductivity μ_k*.
+    pub mu_k: f64,
+    /// Diffusive heat conductivity μ*.
+    pub mu: f64,
+    /// g = 1 + φ ∂φ ln χ.
+    pub g: f64,
+    /// C_p = 1 + φ ∂φ ln p*.
+    pub cp: f64,
+    /// L_vortex/d; `None` where the transverse mode is stable at every L.
+    pub l_vortex: Option<f64>,
+    /// L_cluster/d; `None` where the longitudinal mode is stable at every L.
+    pub l_cluster: Option<f64>,
+    /// d ln T/d(cpp) in the HCS (negative).
+    pub dlnt_dcpp: f64,
+}
+
+impl Coefficients {
+    /// −d ln T/d(cpp), the contract's `haff_rate`.
+    pub fn haff_rate(&self) -> f64 {
+        -self.dlnt_dcpp
+    }
+
+    /// The dimensional coefficients for growth rates.
+    pub fn hydro(&self) -> Hydro {
+        Hydro::new(self)
+    }
+
+    /// Which instability sets in at the smaller box: `Some("vortex")`, `Some("cluster")`, or
+    /// `None` where neither is unstable at any L.
+    pub fn first_instability(&self) -> Option<&'static str> {
+        match (self.l_vortex, self.l_cluster) {
+            (Some(v), Some(c)) => Some(if v <= c { "vortex" } else { "cluster" }),
+            (Some(_), None) => Some("vortex"),
+            (None, Some(_)) => Some("cluster"),
+            (None, None) => None,
+        }
+    }
+}
+
+/// Evaluate THEORY.md at restitution `e` ∈ (0, 1] and solids fraction `phi` ∈ (0, 0.494).
+pub fn evaluate(e: f64, phi: f64, sonine: Sonine) -> Coefficients {
+    let t = transport::transport(e, phi, sonine);
+    let zeta0 = chi::zeta0_star(e, phi);
+    let g = chi::g_factor(phi);
+    let cp = chi::c_p(e, phi);
+    Coefficients {
+        e,
+        phi,
+        sonine,
+        chi: chi::chi(phi),
+        dlnchi_dphi: chi::dlnchi_dphi(phi),
+        a2: chi::a2(e),
+        p_star: chi::p_star(e, phi),
+        zeta0,
+        nu_eta: sonine.nu_eta(e, phi),
+        nu_kappa: sonine.nu_kappa(e, phi),
+        eta_k: t.eta_k,
+        gamma: t.gamma,
+        eta: t.eta,
+        kappa_k: t.kappa_k,
+        kappa: t.kappa,
+        mu_k: t.mu_k,
+        mu: t.mu,
+        g,
+        cp,
+        l_vortex: critical::l_vortex(phi, t.eta, zeta0),
+        l_cluster: critical::l_cluster(phi, t.kappa, t.mu, zeta0, cp, g),
+        dlnt_dcpp: haff::dlnt_dcpp(e),
+    }
+}

@@ -1,0 +1,238 @@
+//! The figure of the critical lengths L_vortex/d and L_cluster/d against φ for each e and Sonine
+//! variant (the theory curves of the paper's Figs. 3–4), as SVG or PNG through plotters.
+//!
+//! Text is laid out with the bundled DejaVu Sans (assets/fonts/, Bitstream Vera licence), so the
+//! figure needs neither system fonts nor fontconfig on a bare machine.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::{evaluate, Sonine};
+use crate::error::InputError;
+
+/// The bundled font, registered under [`FAMILY`].
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+/// The family name every text style of the figure uses.
+const FAMILY: &str = "sans-serif";
+/// Points per curve: smooth at the figure's width.
+const CURVE_POINTS: usize = 201;
+
+/// A failure while drawing or writing the figure.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The bundled font could not be parsed (a broken build).
+    #[error("the bundled font assets/fonts/DejaVuSans.ttf could not be registered")]
+    Font,
+    /// Drawing or writing the file failed.
+    #[error("could not draw '{path}': {message}")]
+    Draw {
+        /// The figure's path.
+        path: String,
+        /// What the backend reported.
+        message: String,
+    },
+}
+
+/// The image formats, chosen by extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageFormat {
+    /// Scalable vector graphics (`.svg`).
+    Svg,
+    /// Portable network graphics (`.png`).
+    Png,
+}
+
+/// The format of `path` by its extension (case-insensitive), or an input error for `option`.
+pub fn check_extension(option: &str, path: &Path) -> Result<ImageFormat, InputError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("svg") => Ok(ImageFormat::Svg),
+        Some("png") => Ok(ImageFormat::Png),
+        _ => Err(InputError::new(
+            option,
+            format!(
+                "'{}' must end in .svg or .png (the figure's format)",
+                path.display()
+            ),
+        )),
+    }
+}
+
+fn register_font() -> Result<(), PlotError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED
+        .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err(PlotError::Font)
+    }
+}
+
+/// One curve of the figure.
+struct Curve {
+    label: String,
+    color: RGBColor,
+    dashed: bool,
+    points: Vec<(f64, f64)>,
+    markers: Vec<(f64, f64)>,
+}
+
+/// Vortex curves in blues and purples, cluster curves in reds and oranges; one shade per e.
+const VORTEX_COLORS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(148, 103, 189),
+    RGBColor(23, 150, 170),
+    RGBColor(60, 60, 60),
+];
+const CLUSTER_COLORS: [RGBColor; 4] = [
+    RGBColor(214, 39, 40),
+    RGBColor(255, 127, 14),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+];
+
+fn curves(es: &[f64], phis: &[f64], variants: &[Sonine]) -> (Vec<Curve>, (f64, f64)) {
+    let lo = phis.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = phis.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // A single φ gives a window around it, so there is still a curve to see.
+    let (lo, hi) = if hi > lo {
+        (lo, hi)
+    } else {
+        ((0.5 * lo).max(1e-3), (1.5 * hi).min(0.49))
+    };
+    let grid: Vec<f64> = (0..CURVE_POINTS)
+        .map(|i| lo + (hi - lo) * i as f64 / (CURVE_POINTS - 1) as f64)
+        .collect();
+    let mut out = Vec::new();
+    for (ie, &e) in es.iter().enumerate() {
+        for &s in variants {
+            for (mode, colors) in [("vortex", VORTEX_COLORS), ("cluster", CLUSTER_COLORS)] {
+                let pick = |phi: f64| {
+                    let c = evaluate(e, phi, s);
+                    let l = if mode == "vortex" {
+                        c.l_vortex
+                    } else {
+                        c.l_cluster
+                    };
+                    l.map(|l| (phi, l))
+                };
+                out.push(Curve {
+                    label: format!("L_{mode}/d, e = {e}, {}", s.name()),
+                    color: colors[ie % colors.len()],
+                    dashed: s == Sonine::Standard,
+                    points: grid.iter().filter_map(|&p| pick(p)).collect(),
+                    markers: phis.iter().filter_map(|&p| pick(p)).collect(),
+                });
+            }
+        }
+    }
+    (out, (lo, hi))
+}
+
+/// Draw L_vortex/d and L_cluster/d against φ ∈ [min φ, max φ] for every e and variant into
+/// `path` (`.svg` or `.png`): solid lines modified, dashed standard (as in the paper), markers at
+/// the listed φ.
+pub fn plot_critical_lengths(
+    path: &Path,
+    es: &[f64],
+    phis: &[f64],
+    variants: &[Sonine],
+) -> Result<(), PlotError> {
+    register_font()?;
+    let draw_err = |message: String| PlotError::Draw {
+        path: path.display().to_string(),
+        message,
+    };
+    let format = check_extension("--plot", path).map_err(|e| draw_err(e.message))?;
+    let size = (1000, 700);
+    match format {
+        ImageFormat::Svg => {
+            let root = SVGBackend::new(path, size).into_drawing_area();
+            draw(&root, es, phis, variants).map_err(draw_err)?;
+            root.present().map_err(|e| draw_err(e.to_string()))
+        }
+        ImageFormat::Png => {
+            let root = BitMapBackend::new(path, size).into_drawing_area();
+            draw(&root, es, phis, variants).map_err(draw_err)?;
+            root.present().map_err(|e| draw_err(e.to_string()))
+        }
+    }
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    es: &[f64],
+    phis: &[f64],
+    variants: &[Sonine],
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(err)?;
+    let (curves, (lo, hi)) = curves(es, phis, variants);
+    let ymax = curves
+        .iter()
+        .flat_map(|c| c.points.iter().map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .fold(0.0f64, f64::max);
+    let ymax = if ymax > 0.0 { 1.08 * ymax } else { 1.0 };
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            "Critical lengths of the HCS (Enskog, Navier–Stokes order; Garzó 2005)",
+            (FAMILY, 24),
+        )
+        .margin(16)
+        .x_label_area_size(56)
+        .y_label_area_size(72)
+        .build_cartesian_2d(lo..hi, 0.0..ymax)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("solids fraction φ (dimensionless)")
+        .y_desc("critical box length L/d (particle diameters)")
+        .light_line_style(RGBColor(238, 238, 238))
+        .axis_desc_style((FAMILY, 20))
+        .label_style((FAMILY, 16))
+        .draw()
+        .map_err(err)?;
+    for c in &curves {
+        let style = c.color.stroke_width(2);
+        let color = c.color;
+        if c.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(c.points.clone(), 10, 6, style))
+                .map_err(err)?
+                .label(c.label.clone())
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (8, 0)], color.stroke_width(2))
+                        + PathElement::new(vec![(13, 0), (21, 0)], color.stroke_width(2))
+                });
+        } else {
+            chart
+                .draw_series(LineSeries::new(c.points.clone(), style))
+                .map_err(err)?
+                .label(c.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 21, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .draw_series(c.markers.iter().map(|&p| Circle::new(p, 4, color.filled())))
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FAMILY, 15))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}

@@ -143,6 +143,9 @@ struct Row {
     /// The ζ_U used in the longitudinal growth rates (0: GD99's value is not implemented).
     zeta_u: f64,
     first_instability: Option<&'static str>,
+    /// κ*C_p ≤ μ*: negative effective heat diffusivity, no critical length (see
+    /// [`Coefficients::heat_mode_ill_posed`]).
+    heat_mode_ill_posed: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     l_over_d: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -193,6 +196,7 @@ impl Row {
             mu_k: c.mu_k,
             zeta_u: ZETA_U,
             first_instability: c.first_instability(),
+            heat_mode_ill_posed: c.heat_mode_ill_posed(),
             l_over_d: growth.map(|(l, _)| l),
             growth_rates,
         }
@@ -398,7 +402,11 @@ fn table(points: &[Coefficients], rows: &[Row], inputs: &Inputs) -> String {
             c.cp,
             c.g,
             opt(c.l_vortex),
-            opt(c.l_cluster),
+            if c.heat_mode_ill_posed() {
+                "ill-posed".to_string()
+            } else {
+                opt(c.l_cluster)
+            },
             c.first_instability().unwrap_or("none"),
         );
     }
@@ -424,6 +432,9 @@ fn table(points: &[Coefficients], rows: &[Row], inputs: &Inputs) -> String {
             for &s in &inputs.variants {
                 if let Some(c) = at(s) {
                     let order = match (c.l_vortex, c.l_cluster) {
+                        _ if c.heat_mode_ill_posed() => {
+                            "kappa*·Cp < mu*: heat mode ill-posed, no L_cluster".to_string()
+                        }
                         (Some(v), Some(l)) if v < l => "L_vortex < L_cluster".to_string(),
                         (Some(v), Some(l)) if l < v => "L_cluster < L_vortex".to_string(),
                         (Some(_), Some(_)) => "L_vortex = L_cluster".to_string(),

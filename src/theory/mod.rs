@@ -79,9 +79,20 @@ impl Coefficients {
         Hydro::new(self)
     }
 
+    /// Whether the longitudinal equations are ill-posed: κ*C_p − μ* ≤ 0 while the gas cools, so
+    /// the effective heat diffusivity is negative and short waves grow at every L (the standard
+    /// variant below e ≈ 0.19 in the dilute limit, 0.17 at φ = 0.1; never the modified one in
+    /// (0, 1]). L_cluster is then `None`, though not because the mode is stable.
+    pub fn heat_mode_ill_posed(&self) -> bool {
+        self.zeta0 > 0.0 && self.kappa * self.cp - self.mu <= 0.0
+    }
+
     /// Which instability sets in at the smaller box: `Some("vortex")`, `Some("cluster")`, or
-    /// `None` where neither is unstable at any L.
+    /// `None` where neither is unstable at any L or the heat mode is ill-posed.
     pub fn first_instability(&self) -> Option<&'static str> {
+        if self.heat_mode_ill_posed() {
+            return None;
+        }
         match (self.l_vortex, self.l_cluster) {
             (Some(v), Some(c)) => Some(if v <= c { "vortex" } else { "cluster" }),
             (Some(_), None) => Some("vortex"),

@@ -2,4 +2,6 @@
 //!
 //! Each module tests one part of the program; `common` holds shared helpers.
 
+mod cli_theory;
 mod common;
+mod theory;

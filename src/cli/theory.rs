@@ -3,6 +3,7 @@
 //! optionally the figure of L_vortex/d and L_cluster/d against φ.
 
 use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::PathBuf;
 
 use serde::Serialize;
@@ -12,11 +13,15 @@ use crate::error::InputError;
 use crate::theory::stability::ZETA_U;
 use crate::theory::{evaluate, plot, Coefficients, Sonine};
 
+/// The most output rows (points, or points × wavenumbers) one call may produce: beyond this a
+/// typo in a range is likelier than intent, and the output would not be readable anyway.
+pub const MAX_ROWS: usize = 1_000_000;
+
 /// Options of `theory`.
 #[derive(Debug, clap::Args)]
 pub struct TheoryArgs {
     /// Restitution coefficient(s) e, dimensionless, each in (0, 1]: a value, a comma list or
-    /// start:stop:step [default: 0.25,0.4, the paper's Figs. 3–4].
+    /// start:stop:step. The default is the paper's Figs. 3–4.
     #[arg(
         long,
         value_name = "LIST",
@@ -26,7 +31,7 @@ pub struct TheoryArgs {
     pub e: String,
 
     /// Solids fraction(s) φ = πnd³/6, dimensionless, each in (0, 0.494) (warning above 0.3): a
-    /// value, a comma list or start:stop:step [default: 0.05:0.15:0.05].
+    /// value, a comma list or start:stop:step. The default is the paper's range.
     #[arg(
         long,
         value_name = "LIST",
@@ -42,7 +47,8 @@ pub struct TheoryArgs {
 
     /// Output format on stdout: a human-readable table, CSV with a header, or a JSON array of
     /// objects (keys e, phi, sonine, chi, a2, zeta0, eta, kappa, mu, cp, g, l_vortex, l_cluster,
-    /// haff_rate, then extras; lengths in units of d, null where stable at every L).
+    /// haff_rate, then extras; lengths in units of d, null where stable at every L or, for
+    /// l_cluster, where heat_mode_ill_posed is true; haff_rate is −d ln T/d(cpp)).
     #[arg(long, value_enum, default_value_t = Format::Table)]
     pub format: Format,
 
@@ -225,6 +231,13 @@ fn validate(args: &TheoryArgs) -> Result<(Inputs, Vec<String>), InputError> {
     check_restitution("--e", &es)?;
     let phis = tidy(parse_list("--phi", &args.phi)?);
     let warnings = check_phi("--phi", &phis)?;
+    let rows = es.len() * phis.len() * args.sonine.variants().len();
+    if rows > MAX_ROWS {
+        return Err(InputError::new(
+            "--e",
+            format!("--e and --phi give {rows} points, more than {MAX_ROWS}: use fewer values"),
+        ));
+    }
     let growth = match (&args.k, &args.l_over_d) {
         (Some(k), Some(l)) => {
             let ks = parse_list("--k", k)?;
@@ -239,6 +252,15 @@ fn validate(args: &TheoryArgs) -> Result<(Inputs, Vec<String>), InputError> {
                 return Err(InputError::new(
                     "--l-over-d",
                     format!("box length {l} (in units of d) must be positive"),
+                ));
+            }
+            if ks.len() * rows > MAX_ROWS {
+                return Err(InputError::new(
+                    "--k",
+                    format!(
+                        "{} wavenumbers at {rows} points give more than {MAX_ROWS} growth rates: use fewer",
+                        ks.len()
+                    ),
                 ));
             }
             Some((l, ks))
@@ -293,7 +315,16 @@ pub fn run(args: TheoryArgs) -> anyhow::Result<()> {
         Format::Csv => csv(&rows)?,
         Format::Table => table(&points, &rows, &inputs),
     };
-    print!("{text}");
+    // A closed pipe (`theory | head`) is not an error worth a panic or a message.
+    let mut stdout = std::io::stdout().lock();
+    if let Err(e) = stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            return Err(anyhow::Error::new(e).context("writing the theory output to stdout"));
+        }
+    }
     if let Some(path) = &args.plot {
         plot::plot_critical_lengths(path, &inputs.es, &inputs.phis, &inputs.variants)?;
         eprintln!("wrote {}", path.display());

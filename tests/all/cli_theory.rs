@@ -342,3 +342,53 @@ fn bad_plot_paths() {
         assert!(!path.exists());
     }
 }
+
+#[test]
+fn too_many_points_are_refused() {
+    assert_bad(
+        &["--e", "0.001:1:0.00001", "--phi", "0.001:0.4:0.0001"],
+        "--e",
+    );
+    assert_bad(
+        &[
+            "--phi",
+            "0.01:0.4:0.0001",
+            "--k",
+            "1:1000:1",
+            "--l-over-d",
+            "10",
+        ],
+        "--k",
+    );
+}
+
+#[test]
+fn a_closed_pipe_is_not_a_panic() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+        .args(["theory", "--format", "csv", "--phi", "0.01:0.4:0.0001"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read one byte, then close the pipe before the ~2 MB of output is written.
+    let mut first = [0u8; 1];
+    child
+        .stdout
+        .as_mut()
+        .unwrap()
+        .read_exact(&mut first)
+        .unwrap();
+    drop(child.stdout.take());
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(status.success(), "{status:?}: {err}");
+}

@@ -3,7 +3,8 @@
 //!
 //! Module map (see ARCHITECTURE.md):
 //! - [`theory`]: Enskog Navier–Stokes transport coefficients (standard and modified Sonine),
-//!   critical lengths, growth rates of the linearised equations, Haff's cooling rate.
+//!   critical lengths, growth rates of the linearised equations (with a 3×3 complex eigenvalue
+//!   solver), Haff's cooling rate, and the SVG/PNG figure of the critical lengths.
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
 //! - [`cli`]: the command line.

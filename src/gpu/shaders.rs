@@ -1,0 +1,116 @@
+//! The WGSL sources in `shaders/`, and how one kernel's source is put together and checked.
+//!
+//! WGSL has no `#include`: a kernel's source is `common.wgsl` followed by the kernel file. The f64
+//! variant replaces the one line `alias real = f32;` of `common.wgsl` with `alias real = f64;`
+//! (textual substitution; every kernel writes its float type as `real`). [`parse`] runs naga's
+//! parser and validator on the result, so a broken kernel is reported with its file and line
+//! before wgpu sees it, and it gives the kernel's workgroup size, so the host never repeats a
+//! `WG_SIZE`.
+
+use wgpu::naga;
+
+use super::{GpuError, Precision};
+
+/// `shaders/common.wgsl`: declarations shared by every kernel (no entry point).
+pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
+
+/// The line of [`COMMON`] that the f64 variant replaces.
+pub const REAL_F32_LINE: &str = "alias real = f32;";
+
+/// One kernel file of `shaders/`, entry point `main`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Kernel {
+    /// File name in `shaders/`, e.g. `reduce_energy.wgsl`.
+    pub file: &'static str,
+    /// The file's text.
+    pub source: &'static str,
+}
+
+/// `shaders/reduce_energy.wgsl`: velocities → per-workgroup (energy, momentum) sums.
+pub const REDUCE_ENERGY: Kernel = Kernel {
+    file: "reduce_energy.wgsl",
+    source: include_str!("../../shaders/reduce_energy.wgsl"),
+};
+
+/// `shaders/reduce_partials.wgsl`: vec4 partial sums → fewer partial sums.
+pub const REDUCE_PARTIALS: Kernel = Kernel {
+    file: "reduce_partials.wgsl",
+    source: include_str!("../../shaders/reduce_partials.wgsl"),
+};
+
+/// Every kernel compiled into the program.
+pub const KERNELS: &[Kernel] = &[REDUCE_ENERGY, REDUCE_PARTIALS];
+
+/// The entry point every kernel file defines.
+pub const ENTRY_POINT: &str = "main";
+
+/// The line of [`COMMON`] that the f64 variant puts in place of [`REAL_F32_LINE`].
+pub const REAL_F64_LINE: &str = "alias real = f64;";
+
+/// The complete source of `kernel_source` (a kernel file's text) at `precision`: common
+/// declarations first, then the kernel. For f64, every line of `common.wgsl` that is exactly
+/// [`REAL_F32_LINE`] (there is one; a test checks) becomes [`REAL_F64_LINE`]; whole lines only,
+/// so a mention of the alias in a comment is left alone.
+pub fn compose(kernel_source: &str, precision: Precision) -> String {
+    let mut out = String::with_capacity(COMMON.len() + kernel_source.len() + 1);
+    for line in COMMON.lines() {
+        let line = match precision {
+            Precision::F64 if line.trim() == REAL_F32_LINE => REAL_F64_LINE,
+            _ => line,
+        };
+        out.push_str(line);
+        out.push('\n');
+    }
+    out.push_str(kernel_source);
+    out
+}
+
+/// The precision a composed source declares: `Some` when exactly one line is
+/// [`REAL_F32_LINE`] or [`REAL_F64_LINE`] and no line is the other.
+pub fn real_type(source: &str) -> Option<Precision> {
+    let count = |wanted: &str| source.lines().filter(|l| l.trim() == wanted).count();
+    match (count(REAL_F32_LINE), count(REAL_F64_LINE)) {
+        (1, 0) => Some(Precision::F32),
+        (0, 1) => Some(Precision::F64),
+        _ => None,
+    }
+}
+
+/// naga's validator capabilities for `precision`: nothing beyond core WGSL, plus FLOAT64 for f64.
+pub fn capabilities(precision: Precision) -> naga::valid::Capabilities {
+    match precision {
+        Precision::F32 => naga::valid::Capabilities::empty(),
+        Precision::F64 => naga::valid::Capabilities::FLOAT64,
+    }
+}
+
+/// Parse and validate a composed source with naga. `file` names it in messages, as
+/// `common.wgsl+FILE`: line numbers count from the first line of `common.wgsl`.
+pub fn parse(file: &str, source: &str, precision: Precision) -> Result<naga::Module, GpuError> {
+    let fail = |message: String| GpuError::ShaderCompile {
+        shader: file.to_string(),
+        precision: precision.wgsl_type(),
+        message,
+    };
+    let path = format!("common.wgsl+{file}");
+    let module = naga::front::wgsl::parse_str(source)
+        .map_err(|e| fail(e.emit_to_string_with_path(source, &path)))?;
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), capabilities(precision))
+        .validate(&module)
+        .map_err(|e| fail(e.emit_to_string_with_path(source, &path)))?;
+    Ok(module)
+}
+
+/// The workgroup size of entry point `main` in a parsed kernel.
+pub fn workgroup_size(file: &str, module: &naga::Module) -> Result<[u32; 3], GpuError> {
+    module
+        .entry_points
+        .iter()
+        .find(|ep| ep.name == ENTRY_POINT)
+        .map(|ep| ep.workgroup_size)
+        .ok_or_else(|| GpuError::ShaderCompile {
+            shader: file.to_string(),
+            precision: "any",
+            message: format!("no entry point `{ENTRY_POINT}`"),
+        })
+}

@@ -1,1 +1,52 @@
-//! Helpers shared by the integration tests.
+//! Helpers shared by the integration tests: the GPU context (or a skip that says so), the lock
+//! that keeps GPU tests serial.
+
+#[cfg(feature = "gpu")]
+pub(crate) use gpu_helpers::*;
+
+#[cfg(feature = "gpu")]
+mod gpu_helpers {
+    use std::io::Write;
+    use std::sync::{Mutex, MutexGuard, OnceLock, PoisonError};
+
+    use granhcs_gpu::gpu::{GpuContext, GpuError};
+
+    /// The one device every GPU test shares, or `None` when there is no adapter. Behind a mutex:
+    /// holding the guard is what makes GPU tests run one at a time.
+    static GPU: OnceLock<Option<Mutex<GpuContext>>> = OnceLock::new();
+
+    /// Whether `GRANHCS_REQUIRE_GPU=1`: then a test that would skip for lack of an adapter fails.
+    pub(crate) fn require_gpu() -> bool {
+        std::env::var("GRANHCS_REQUIRE_GPU").is_ok_and(|v| v == "1")
+    }
+
+    /// Print a line that the test harness does not capture, so skips are seen in every run.
+    pub(crate) fn note(line: &str) {
+        let _ = writeln!(std::io::stderr(), "{line}");
+    }
+
+    /// The shared GPU context, locked for the caller's test; `None` (after printing
+    /// `TEST: skipped: no adapter`) when wgpu finds no adapter. With `GRANHCS_REQUIRE_GPU=1` a
+    /// missing adapter panics instead. Any other failure to open the device panics.
+    pub(crate) fn gpu_or_skip(test: &str) -> Option<MutexGuard<'static, GpuContext>> {
+        let slot = GPU.get_or_init(|| {
+            granhcs_gpu::gpu::quiet_vulkan_loader();
+            match GpuContext::new(None) {
+                Ok(ctx) => Some(Mutex::new(ctx)),
+                Err(GpuError::NoAdapter) => None,
+                Err(err) => panic!("an adapter exists but the device did not open: {err}"),
+            }
+        });
+        match slot {
+            // A test that panicked while holding the lock leaves the context usable.
+            Some(lock) => Some(lock.lock().unwrap_or_else(PoisonError::into_inner)),
+            None if require_gpu() => {
+                panic!("{test}: no adapter, and GRANHCS_REQUIRE_GPU=1 makes a skip a failure")
+            }
+            None => {
+                note(&format!("{test}: skipped: no adapter"));
+                None
+            }
+        }
+    }
+}

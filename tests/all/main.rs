@@ -3,3 +3,5 @@
 //! Each module tests one part of the program; `common` holds shared helpers.
 
 mod common;
+#[cfg(feature = "gpu")]
+mod gpu;

@@ -138,7 +138,7 @@ pub fn compile(
         return Err(GpuError::ShaderCompile {
             shader: kernel.file.to_string(),
             precision: precision.wgsl_type(),
-            message: err.to_string(),
+            message: shaders::one_line(&err.to_string()),
         });
     }
     Ok(CompiledKernel {
@@ -232,7 +232,7 @@ impl EnergyKernels {
         if let Some(err) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Device {
                 during: "the energy reduction".to_string(),
-                message: err.to_string(),
+                message: shaders::one_line(&err.to_string()),
             });
         }
 

@@ -84,21 +84,58 @@ pub fn capabilities(precision: Precision) -> naga::valid::Capabilities {
     }
 }
 
-/// Parse and validate a composed source with naga. `file` names it in messages, as
-/// `common.wgsl+FILE`: line numbers count from the first line of `common.wgsl`.
+/// Parse and validate a composed source (from [`compose`]) with naga. Errors are one line,
+/// `FILE:LINE:COLUMN: message: cause: …`, with the position mapped back to `common.wgsl` or to
+/// the kernel file `file`.
 pub fn parse(file: &str, source: &str, precision: Precision) -> Result<naga::Module, GpuError> {
-    let fail = |message: String| GpuError::ShaderCompile {
-        shader: file.to_string(),
-        precision: precision.wgsl_type(),
-        message,
+    let fail = |location: Option<naga::SourceLocation>, message: String| {
+        let place = match location {
+            Some(loc) => {
+                let common_lines = COMMON.lines().count() as u32;
+                if loc.line_number <= common_lines {
+                    format!("common.wgsl:{}:{}", loc.line_number, loc.line_position)
+                } else {
+                    let line = loc.line_number - common_lines;
+                    format!("{file}:{line}:{}", loc.line_position)
+                }
+            }
+            None => file.to_string(),
+        };
+        GpuError::ShaderCompile {
+            shader: file.to_string(),
+            precision: precision.wgsl_type(),
+            message: format!("{place}: {message}"),
+        }
     };
-    let path = format!("common.wgsl+{file}");
     let module = naga::front::wgsl::parse_str(source)
-        .map_err(|e| fail(e.emit_to_string_with_path(source, &path)))?;
+        .map_err(|e| fail(e.location(source), e.message().to_string()))?;
     naga::valid::Validator::new(naga::valid::ValidationFlags::all(), capabilities(precision))
         .validate(&module)
-        .map_err(|e| fail(e.emit_to_string_with_path(source, &path)))?;
+        .map_err(|e| fail(e.location(source), error_chain(e.as_inner())))?;
     Ok(module)
+}
+
+/// An error and its sources on one line, joined by `: `.
+pub fn error_chain(err: &dyn std::error::Error) -> String {
+    let mut text = err.to_string();
+    let mut source = err.source();
+    while let Some(cause) = source {
+        text.push_str(": ");
+        text.push_str(&cause.to_string());
+        source = cause.source();
+    }
+    text
+}
+
+/// A multi-line message (wgpu's errors span several lines) as one line: trimmed lines joined
+/// by `; `, without wgpu's `Caused by:` headings.
+pub fn one_line(message: &str) -> String {
+    message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && *l != "Caused by:")
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// The workgroup size of entry point `main` in a parsed kernel.

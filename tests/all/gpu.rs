@@ -626,6 +626,54 @@ fn poisoned_outputs_read_back_as_nan_until_the_kernels_overwrite_them() {
 }
 
 #[test]
+fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
+    // naga alone (no device): a type error on the kernel's third line.
+    let broken = "// broken\n@compute @workgroup_size(64)\nfn main() { let x: u32 = 1.5; }\n";
+    let source = shaders::compose(broken, Precision::F32);
+    let err = shaders::parse("broken.wgsl", &source, Precision::F32).unwrap_err();
+    let GpuError::ShaderCompile {
+        shader, message, ..
+    } = &err
+    else {
+        panic!("{err:?}");
+    };
+    assert_eq!(shader, "broken.wgsl");
+    assert!(message.starts_with("broken.wgsl:3:"), "{message}");
+    assert_eq!(err.to_string().lines().count(), 1, "{err}");
+    // Through the device path too, with a kernel that naga accepts but the tree cannot use.
+    let Some(ctx) =
+        gpu_or_skip("a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line")
+    else {
+        return;
+    };
+    let odd = shaders::Kernel {
+        file: "odd.wgsl",
+        source: "// odd\n@compute @workgroup_size(3)\nfn main() {}\n",
+    };
+    let layout = granhcs_gpu::gpu::kernels::reduction_layout(&ctx.device);
+    let err = granhcs_gpu::gpu::kernels::compile(&ctx, odd, Precision::F32, &layout).unwrap_err();
+    assert!(
+        matches!(&err, GpuError::ShaderCompile { shader, .. } if shader == "odd.wgsl"),
+        "{err}"
+    );
+    // Valid WGSL that wgpu rejects at pipeline creation (a binding the layout lacks): caught by
+    // the error scope, not by wgpu's default handler (which would panic).
+    let unbound = shaders::Kernel {
+        file: "unbound.wgsl",
+        source: "// unbound\n@group(0) @binding(3) var<storage, read_write> x: array<f32>;\n\
+                 @compute @workgroup_size(64)\nfn main() { x[0] = 1.0; }\n",
+    };
+    let err =
+        granhcs_gpu::gpu::kernels::compile(&ctx, unbound, Precision::F32, &layout).unwrap_err();
+    assert!(
+        matches!(&err, GpuError::ShaderCompile { shader, .. } if shader == "unbound.wgsl"),
+        "{err}"
+    );
+    assert_eq!(err.to_string().lines().count(), 1, "{err}");
+    println!("wgpu's message: {err}");
+}
+
+#[test]
 fn bad_reduction_input_is_an_error_not_a_panic() {
     let Some(ctx) = gpu_or_skip("bad_reduction_input_is_an_error_not_a_panic") else {
         return;

@@ -4,4 +4,6 @@
 
 mod cli_theory;
 mod common;
+#[cfg(feature = "gpu")]
+mod gpu;
 mod theory;

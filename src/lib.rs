@@ -4,6 +4,7 @@
 //! Module map (see ARCHITECTURE.md):
 //! - [`theory`]: Enskog Navier–Stokes transport coefficients (standard and modified Sonine),
 //!   critical lengths, growth rates of the linearised equations, Haff's cooling rate.
+//! - [`spectra`]: Fourier spectra of mass and momentum (direct sums and the mesh method).
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
 //! - [`cli`]: the command line.
@@ -13,5 +14,6 @@ pub mod cli;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod spectra;
 pub mod state;
 pub mod theory;

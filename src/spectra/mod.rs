@@ -1,0 +1,234 @@
+//! Fourier spectra of mass and momentum (paper Eqs. 2–6, DESIGN §2): per-mode amplitudes
+//! ρ̂(k), p̂(k) and the shell sums R(s), P(s) and the transverse P⊥(s).
+//!
+//! ρ̂(k) = (m/2π) Σ_j exp(i k·x_j) and p̂(k) = (m/2π) Σ_j u_j exp(i k·x_j) for k = 2πn/L, with
+//! m = 1 (DESIGN §1; [`Spectra::scaled_to_mass`] rescales for another uniform mass). Shells are
+//! defined in [`modes`]. Three ways to compute the amplitudes, each checking the next:
+//! - [`direct::naive_amplitudes`]: sin/cos per particle and mode; the slow, obviously correct
+//!   control;
+//! - [`direct::amplitudes`]: per-axis phase tables (one complex exponential per particle and axis,
+//!   then products), rayon-parallel; exact to round-off;
+//! - [`mesh::amplitudes`]: deposit onto an M³ grid with a B-spline window, 3-D FFT, deconvolve;
+//!   approximate (aliasing), fast for large N.
+//!
+//! [`Method::Auto`] picks by the rule in [`choose_method`].
+
+pub mod direct;
+pub mod mesh;
+pub mod modes;
+
+use glam::DVec3;
+use rustfft::num_complex::Complex64;
+
+use crate::state::ParticleState;
+pub use modes::Mode;
+
+/// The largest number of shells accepted: the direct cost grows like S³ and the mesh grid
+/// like (16·S)³; beyond 32 shells neither is what this program is for (the detector needs 3).
+pub const MAX_SHELLS: usize = 32;
+
+/// Failures of a spectra computation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpectraError {
+    /// Zero or too many shells asked for.
+    #[error("--shells: {0} is outside the allowed range 1..={MAX_SHELLS}")]
+    BadShells(usize),
+    /// The box side is not a positive finite number.
+    #[error("--box: the box side {0} is not a positive finite number")]
+    BadBox(f64),
+    /// A position or velocity is NaN or infinite.
+    #[error("particle {index} has a non-finite position or velocity")]
+    NonFinite {
+        /// Index of the offending particle.
+        index: usize,
+    },
+    /// The mesh grid cannot represent the requested shells.
+    #[error("mesh grid {grid}³ is too coarse for {shells} shells: it needs more than {min} points per side")]
+    GridTooCoarse {
+        /// Points per side asked for.
+        grid: usize,
+        /// Shells asked for.
+        shells: usize,
+        /// 2·S: below this, the requested modes alias onto each other.
+        min: usize,
+    },
+}
+
+/// Amplitudes of the half-space modes of shells 1..=S (see [`modes::is_half_space`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeAmplitudes {
+    /// Box side L the modes refer to.
+    pub box_length: f64,
+    /// Number of shells.
+    pub shells: usize,
+    /// The half-space modes, in the order of [`modes::half_modes`].
+    pub modes: Vec<Mode>,
+    /// ρ̂(k) for each mode (m = 1).
+    pub rho: Vec<Complex64>,
+    /// p̂(k) for each mode, x, y, z components (m = 1).
+    pub p: Vec<[Complex64; 3]>,
+}
+
+impl ModeAmplitudes {
+    /// Shell sums R(s), P(s), P⊥(s) over all modes of each shell (both members of each ±k pair).
+    pub fn spectra(&self) -> Spectra {
+        let s = self.shells;
+        let mut r = vec![0.0; s];
+        let mut p = vec![0.0; s];
+        let mut p_transverse = vec![0.0; s];
+        for (i, &m) in self.modes.iter().enumerate() {
+            let shell = modes::shell_of(m) - 1;
+            let p2: f64 = self.p[i].iter().map(|c| c.norm_sqr()).sum();
+            // p̂⊥ = p̂ − (p̂·k̂)k̂ ⇒ |p̂⊥|² = |p̂|² − |p̂·k̂|² (k̂ real).
+            let khat = DVec3::new(m[0] as f64, m[1] as f64, m[2] as f64).normalize();
+            let pk = self.p[i][0] * khat.x + self.p[i][1] * khat.y + self.p[i][2] * khat.z;
+            // Each half-space mode stands for itself and its mirror −k (equal moduli).
+            r[shell] += 2.0 * self.rho[i].norm_sqr();
+            p[shell] += 2.0 * p2;
+            p_transverse[shell] += 2.0 * (p2 - pk.norm_sqr()).max(0.0);
+        }
+        Spectra {
+            modes_per_shell: modes::modes_per_shell(s),
+            r,
+            p,
+            p_transverse,
+        }
+    }
+}
+
+/// Shell spectra of one state.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Spectra {
+    /// Modes in each shell (6, 26, 90, …).
+    pub modes_per_shell: Vec<usize>,
+    /// R(s) = Σ_shell |ρ̂|², s = 1..=S (index s − 1).
+    pub r: Vec<f64>,
+    /// P(s) = Σ_shell |p̂|².
+    pub p: Vec<f64>,
+    /// P⊥(s) = Σ_shell |p̂ − (p̂·k̂)k̂|²: the shear (vortex) part of P alone.
+    pub p_transverse: Vec<f64>,
+}
+
+impl Spectra {
+    /// The spectra for particles of mass `mass` instead of 1 (ρ̂ and p̂ are proportional to m, so
+    /// every sum scales with m²; `u` stays the velocity).
+    pub fn scaled_to_mass(mut self, mass: f64) -> Self {
+        let f = mass * mass;
+        for v in self
+            .r
+            .iter_mut()
+            .chain(self.p.iter_mut())
+            .chain(self.p_transverse.iter_mut())
+        {
+            *v *= f;
+        }
+        self
+    }
+}
+
+/// B-spline mass-assignment windows for the mesh method (order = points per axis).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Window {
+    /// Cloud in cell (order 2, linear).
+    Cic,
+    /// Triangular-shaped cloud (order 3, quadratic).
+    Tsc,
+    /// Piecewise cubic spline (order 4).
+    Pcs,
+}
+
+impl Window {
+    /// Grid points per axis the window touches (its B-spline order p); its Fourier transform is
+    /// sinc(k h/2)^p per axis.
+    pub fn order(self) -> usize {
+        match self {
+            Window::Cic => 2,
+            Window::Tsc => 3,
+            Window::Pcs => 4,
+        }
+    }
+}
+
+/// How to compute the amplitudes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// Pick by N and S with [`choose_method`].
+    Auto,
+    /// Phase-table direct sum ([`direct::amplitudes`]): exact.
+    Direct,
+    /// Grid and FFT ([`mesh::amplitudes`]) with `grid` points per side.
+    Mesh {
+        /// The deposit window.
+        window: Window,
+        /// Points per side M of the grid.
+        grid: usize,
+    },
+}
+
+/// Above this many particle-mode products (N × half-space modes) the mesh method is used.
+///
+/// Why this number: the direct sum costs about N·H complex multiply-adds (H = half-space modes,
+/// 128 for S = 4), the mesh about 4·N·p³ deposits (p = 3) plus four 3-D FFTs of (16·S)³ points,
+/// which for S = 4 is a fixed ≈ 10 ms. The benches (BENCHMARKS.md, "Spectra") put the crossing
+/// near N ≈ 10⁵ at S = 4; 10⁷ products is N ≈ 8·10⁴ there. Below it the exact method is also
+/// fast enough (≲ 10 ms on 2 cores) that there is nothing to gain from approximating.
+pub const DIRECT_MAX_PRODUCTS: usize = 10_000_000;
+
+/// The method [`Method::Auto`] uses for `n` particles and `shells` shells:
+/// direct (exact) while N × H ≤ [`DIRECT_MAX_PRODUCTS`] (H = half-space modes of shells 1..S),
+/// otherwise the mesh with the TSC window on a grid of [`mesh::default_grid`]`(S)` points per side.
+/// Above [`MESH_MAX_SHELLS`] shells it is always direct: the grid would need (16·S)³ points.
+pub fn choose_method(n: usize, shells: usize) -> Method {
+    let h = modes::half_modes(shells).len();
+    if shells > MESH_MAX_SHELLS || n.saturating_mul(h) <= DIRECT_MAX_PRODUCTS {
+        Method::Direct
+    } else {
+        Method::Mesh {
+            window: Window::Tsc,
+            grid: mesh::default_grid(shells),
+        }
+    }
+}
+
+/// The most shells [`choose_method`] hands to the mesh: 8 shells need a 128³ grid (two complex
+/// grids of 34 MB each); more would cost more memory than the direct sum costs time.
+pub const MESH_MAX_SHELLS: usize = 8;
+
+/// Check the inputs shared by every method.
+fn validate(state: &ParticleState, shells: usize) -> Result<(), SpectraError> {
+    if shells == 0 || shells > MAX_SHELLS {
+        return Err(SpectraError::BadShells(shells));
+    }
+    if !(state.box_length.is_finite() && state.box_length > 0.0) {
+        return Err(SpectraError::BadBox(state.box_length));
+    }
+    for (index, (x, u)) in state.positions.iter().zip(&state.velocities).enumerate() {
+        if !(x.is_finite() && u.is_finite()) {
+            return Err(SpectraError::NonFinite { index });
+        }
+    }
+    Ok(())
+}
+
+/// Amplitudes of shells 1..=`shells` by `method`.
+pub fn amplitudes(
+    state: &ParticleState,
+    shells: usize,
+    method: Method,
+) -> Result<ModeAmplitudes, SpectraError> {
+    validate(state, shells)?;
+    match method {
+        Method::Auto => amplitudes(state, shells, choose_method(state.n(), shells)),
+        Method::Direct => Ok(direct::amplitudes(state, shells)),
+        Method::Mesh { window, grid } => mesh::amplitudes(state, shells, window, grid),
+    }
+}
+
+/// Shell spectra R, P, P⊥ of shells 1..=`shells` (m = 1) by `method`.
+pub fn spectra(
+    state: &ParticleState,
+    shells: usize,
+    method: Method,
+) -> Result<Spectra, SpectraError> {
+    Ok(amplitudes(state, shells, method)?.spectra())
+}

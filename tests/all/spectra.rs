@@ -1,0 +1,377 @@
+//! Spectra on planted fields with exact amplitudes, on the ideal gas against its expectation, and
+//! the three methods against each other (naive sin/cos → phase tables → mesh).
+
+use std::f64::consts::PI;
+
+use glam::DVec3;
+use granhcs_gpu::spectra::{self, direct, mesh, modes, Method, Spectra, Window};
+use granhcs_gpu::state::{maxwellian_velocities, ParticleState};
+use rand::{Rng, SeedableRng};
+
+/// (m/2π)² with m = 1: |ρ̂|² and |p̂|² carry it (paper Eqs. 2–3).
+const PREF2: f64 = 1.0 / (4.0 * PI * PI);
+
+fn tsc(shells: usize) -> Method {
+    Method::Mesh {
+        window: Window::Tsc,
+        grid: mesh::default_grid(shells),
+    }
+}
+
+/// Spectra of `state` by the naive control, the phase tables and the TSC mesh, each with the
+/// tolerances the planted tests hold it to: (relative error of a lit shell, dark shells over the
+/// lit one). The direct sums are exact up to round-off: amplitudes carry ~1e-16·N, so dark
+/// shells sit near 1e-30 of the lit one and 1e-20 is loose. The mesh carries aliases: on these
+/// lattices the lattice's own Fourier peaks (amplitude N/2π, twice the lit wave's) at
+/// n' = n − 64·j fold onto mode n weighted by (sin(πn/64)/(π − πn/64))³, 2.9·10⁻⁴ at n = 4
+/// (TSC, M = 64): (2·2.9e-4)² ≈ 3·10⁻⁷ per mode of shell 4; measured dark/lit ratios reach
+/// 1.0·10⁻⁶ (period L/2 wave, shell 4), so 1e-5 dark and 1e-3 on the lit shell.
+fn all_methods(state: &ParticleState, shells: usize) -> [(Spectra, f64, f64); 3] {
+    [
+        (
+            direct::naive_amplitudes(state, shells).spectra(),
+            1e-12,
+            1e-20,
+        ),
+        (
+            spectra::spectra(state, shells, Method::Direct).unwrap(),
+            1e-12,
+            1e-20,
+        ),
+        (
+            spectra::spectra(state, shells, tsc(shells)).unwrap(),
+            1e-3,
+            1e-5,
+        ),
+    ]
+}
+
+/// Particles on planes x_i = (i + 0.3)L/M, plane i holding `occupancy[i]` copies of a K×K grid in
+/// (y, z) (overlaps are allowed: the spectra are defined for any positions). For K = 5 every mode
+/// with 0 < |b| or |c| ≤ 4 sums to zero over the (y, z) grid, so only (a, 0, 0) modes survive,
+/// with ρ̂ = (m/2π) K² Σ_i occupancy_i exp(2πi a (i + 0.3)/M).
+fn planes(occupancy: &[usize], box_length: f64) -> ParticleState {
+    let (m, k) = (occupancy.len(), 5);
+    let mut positions = Vec::new();
+    for (i, &q) in occupancy.iter().enumerate() {
+        for _ in 0..q {
+            for j in 0..k {
+                for l in 0..k {
+                    positions.push(DVec3::new(
+                        (i as f64 + 0.3) * box_length / m as f64,
+                        (j as f64 + 0.1) * box_length / k as f64,
+                        (l as f64 + 0.7) * box_length / k as f64,
+                    ));
+                }
+            }
+        }
+    }
+    let velocities = vec![DVec3::ZERO; positions.len()];
+    ParticleState {
+        box_length,
+        positions,
+        velocities,
+    }
+}
+
+/// The occupancies q_i = q0 (1 + A cos(2π w i/M)) with q0 = 2, A = 1: integers for M/w = 6
+/// (cos(πj/3) ∈ {±1, ±½}). They sample the density n(x) = n̄(1 + A cos(2πwx/L)), whose exact
+/// amplitude is ρ̂(±w,0,0) = (m/2π)·N·A/2 (Σ_i cos² = M/2 holds exactly on the planes).
+fn cosine_occupancy(planes: usize, wavenumber: usize) -> Vec<usize> {
+    (0..planes)
+        .map(|i| {
+            let c = (2.0 * PI * (wavenumber * i) as f64 / planes as f64).cos();
+            (2.0 + 2.0 * c).round() as usize
+        })
+        .collect()
+}
+
+fn assert_close(got: f64, want: f64, rtol: f64, what: &str) {
+    assert!(
+        (got - want).abs() <= rtol * want.abs(),
+        "{what}: got {got}, want {want} (rtol {rtol})"
+    );
+}
+
+#[test]
+fn a_density_wave_of_period_l_lights_up_r1_with_its_exact_amplitude() {
+    // 6 planes, occupancies 4,3,1,0,1,3: the first x-alias is a = ±5 (shell 5), outside S = 4.
+    let state = planes(&cosine_occupancy(6, 1), 13.0);
+    let n = state.n() as f64;
+    assert_eq!(state.n(), 300);
+    // Two modes (±1,0,0) with |ρ̂|² = (m/2π)² (N A/2)², A = 1.
+    let r1 = 2.0 * PREF2 * (n / 2.0).powi(2);
+    for (spec, tol, dark) in all_methods(&state, 4) {
+        assert_close(spec.r[0], r1, tol, "R(1)");
+        for s in 1..4 {
+            assert!(
+                spec.r[s] < dark * r1,
+                "R({}) = {} should vanish (tol {tol})",
+                s + 1,
+                spec.r[s]
+            );
+        }
+    }
+}
+
+#[test]
+fn a_density_wave_of_period_half_l_lights_up_r2_with_its_exact_amplitude() {
+    // 12 planes repeating 4,3,1,0,1,3: ρ̂ lives at a = ±2 (shell 2); aliases at a = ±10.
+    let state = planes(&cosine_occupancy(12, 2), 9.0);
+    let n = state.n() as f64;
+    let r2 = 2.0 * PREF2 * (n / 2.0).powi(2);
+    for (spec, tol, dark) in all_methods(&state, 4) {
+        assert_close(spec.r[1], r2, tol, "R(2)");
+        for s in [0, 2, 3] {
+            assert!(
+                spec.r[s] < dark * r2,
+                "R({}) = {} should vanish",
+                s + 1,
+                spec.r[s]
+            );
+        }
+    }
+}
+
+/// A simple cubic lattice of 6³ sites (offset from the origin) with velocity field `u(y)`.
+/// Lattice sums of exp(2πi n x_j/L) over 6 points vanish for 0 < |n| ≤ 4, so ρ̂ = 0 in shells 1–4.
+fn lattice_with_flow(box_length: f64, u: impl Fn(f64) -> DVec3) -> ParticleState {
+    let m = 6;
+    let h = box_length / m as f64;
+    let mut positions = Vec::new();
+    for i in 0..m {
+        for j in 0..m {
+            for k in 0..m {
+                positions.push(DVec3::new(
+                    (i as f64 + 0.2) * h,
+                    (j as f64 + 0.45) * h,
+                    (k as f64 + 0.8) * h,
+                ));
+            }
+        }
+    }
+    let velocities = positions.iter().map(|x| u(x.y)).collect();
+    ParticleState {
+        box_length,
+        positions,
+        velocities,
+    }
+}
+
+#[test]
+fn a_shear_flow_lights_up_p1_and_its_transverse_part_with_the_exact_amplitude() {
+    // u_x = U sin(2πy/L): p̂_x(0,±1,0) = (m/2π) U Σ_j sin θ_j e^{±iθ_j} = (m/2π) U (±i N/2), since
+    // over 6 lattice planes Σ sin θ cos θ = 0 and Σ sin² θ = 6/2 exactly. The next y-alias is
+    // b = ±5 (shell 5). Two modes: P(1) = 2 (m U N/(4π))², all of it transverse (p̂ ⊥ k).
+    let (l, u0) = (11.0, 0.7);
+    let state = lattice_with_flow(l, |y| DVec3::new(u0 * (2.0 * PI * y / l).sin(), 0.0, 0.0));
+    let n = state.n() as f64;
+    let p1 = 2.0 * (u0 * n / (4.0 * PI)).powi(2);
+    for (spec, tol, dark) in all_methods(&state, 4) {
+        assert_close(spec.p[0], p1, tol, "P(1)");
+        assert_close(spec.p_transverse[0], p1, tol, "P⊥(1)");
+        for s in 1..4 {
+            assert!(spec.p[s] < dark * p1, "P({}) = {}", s + 1, spec.p[s]);
+        }
+        for s in 0..4 {
+            assert!(
+                spec.r[s] < dark * p1,
+                "R({}) = {} on a lattice",
+                s + 1,
+                spec.r[s]
+            );
+        }
+    }
+}
+
+#[test]
+fn a_longitudinal_wave_lights_up_p1_but_not_its_transverse_part() {
+    // u_y = U sin(2πy/L): the same |p̂| as the shear flow, but p̂ ∥ k, so P⊥(1) = 0.
+    let (l, u0) = (11.0, 0.7);
+    let state = lattice_with_flow(l, |y| DVec3::new(0.0, u0 * (2.0 * PI * y / l).sin(), 0.0));
+    let n = state.n() as f64;
+    let p1 = 2.0 * (u0 * n / (4.0 * PI)).powi(2);
+    for (spec, tol, dark) in all_methods(&state, 4) {
+        assert_close(spec.p[0], p1, tol, "P(1)");
+        assert!(
+            spec.p_transverse[0] < dark * p1,
+            "P⊥(1) = {}",
+            spec.p_transverse[0]
+        );
+    }
+}
+
+/// Independent uniform positions (overlaps allowed) and Maxwellian velocities at T = 1.
+fn ideal_gas(n: usize, box_length: f64, seed: u64) -> ParticleState {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let positions = (0..n)
+        .map(|_| {
+            DVec3::new(
+                rng.random::<f64>() * box_length,
+                rng.random::<f64>() * box_length,
+                rng.random::<f64>() * box_length,
+            )
+        })
+        .collect();
+    let velocities = maxwellian_velocities(n, 1.0, &mut rng);
+    ParticleState {
+        box_length,
+        positions,
+        velocities,
+    }
+}
+
+/// Mean and sample variance.
+fn mean_var(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, var)
+}
+
+#[test]
+fn the_ideal_gas_gives_its_expected_spectra_within_the_spread_over_seeds() {
+    // Expectation: for independent uniform x_j and a lattice k ≠ 0, E e^{ik·(x_j − x_l)} = δ_jl, so
+    // E|Σ_j e^{ik·x_j}|² = N and ⟨R(s)⟩ = modes_s · N m²/(4π²). Given the velocities,
+    // E|Σ_j u_jα e^{ik·x_j}|² = Σ_j u_jα², and Σ_j |u_j|² = 3NT/m exactly (maxwellian_velocities
+    // fixes T = 1 and zero momentum), so ⟨P(s)⟩ = modes_s · 3NmT/(4π²); P⊥ keeps 2 of the 3
+    // components: ⟨P⊥(s)⟩ = (2/3)⟨P(s)⟩.
+    //
+    // Tolerance from the variance: Σ_j e^{ik·x_j}/√N is, for large N, a complex Gaussian, so
+    // |ρ̂(k)|² is exponential (variance = mean²) and different half-space modes are uncorrelated
+    // (their covariance is O(1/N) of the mean², from E e^{i(k−k')·x} = 0 for k ≠ k'). A shell
+    // counts each of its modes_s/2 independent pairs twice, so Var R(s)/⟨R(s)⟩² = 2/modes_s; for P
+    // the three components add three independent exponentials, so Var P/⟨P⟩² = 2/(3·modes_s); for
+    // P⊥ two: 1/modes_s. Over n independent seeds the mean's relative standard error is
+    // √(that/n). We allow 4 standard errors (a false failure has probability ≈ 6·10⁻⁵ per check),
+    // and also check that the sample variance agrees with the derived one within 25% (with 1200
+    // seeds the sample variance of an exponential-like sum has a relative spread ≈ √(8/(modes·n))
+    // ≤ 0.05 for shell 1, so 25% is 5σ).
+    let (n, l, seeds, shells) = (400usize, 10.0, 1200u64, 4usize);
+    let counts = modes::modes_per_shell(shells);
+    let mut r = vec![Vec::new(); shells];
+    let mut p = vec![Vec::new(); shells];
+    let mut pt = vec![Vec::new(); shells];
+    for seed in 0..seeds {
+        let spec = spectra::spectra(&ideal_gas(n, l, 1000 + seed), shells, Method::Direct).unwrap();
+        for s in 0..shells {
+            r[s].push(spec.r[s]);
+            p[s].push(spec.p[s]);
+            pt[s].push(spec.p_transverse[s]);
+        }
+    }
+    let nn = n as f64;
+    for s in 0..shells {
+        let modes_s = counts[s] as f64;
+        let cases = [
+            ("R", &r[s], modes_s * nn * PREF2, 2.0 / modes_s),
+            (
+                "P",
+                &p[s],
+                modes_s * 3.0 * nn * PREF2,
+                2.0 / (3.0 * modes_s),
+            ),
+            ("P⊥", &pt[s], modes_s * 2.0 * nn * PREF2, 1.0 / modes_s),
+        ];
+        for (name, xs, expected, rel_var) in cases {
+            let (mean, var) = mean_var(xs);
+            let se = (rel_var / seeds as f64).sqrt();
+            assert!(
+                (mean / expected - 1.0).abs() < 4.0 * se,
+                "{name}({}) mean {mean} vs expected {expected}: {:.4} standard errors",
+                s + 1,
+                (mean / expected - 1.0) / se
+            );
+            let var_ratio = var / (rel_var * expected * expected);
+            assert!(
+                (0.75..1.25).contains(&var_ratio),
+                "{name}({}) variance ratio {var_ratio} (derived variance is off)",
+                s + 1
+            );
+        }
+    }
+}
+
+#[test]
+fn phase_tables_match_the_naive_sum_to_round_off() {
+    for (n, shells, seed) in [(2, 1, 1), (37, 4, 2), (500, 6, 3), (5000, 2, 4)] {
+        let state = ideal_gas(n, 7.3, seed);
+        let naive = direct::naive_amplitudes(&state, shells);
+        let fast = direct::amplitudes(&state, shells);
+        assert_eq!(naive.modes, fast.modes);
+        // Round-off of ~S complex products per factor, summed over N terms of modulus ≤ |u|.
+        let scale = n as f64 * 5.0 / (2.0 * PI);
+        for i in 0..naive.modes.len() {
+            assert!((naive.rho[i] - fast.rho[i]).norm() < 1e-12 * scale);
+            for c in 0..3 {
+                let d = (naive.p[i][c] - fast.p[i][c]).norm();
+                assert!(
+                    d < 1e-12 * scale,
+                    "n {n} S {shells} mode {:?}: {d:e} vs {scale}",
+                    naive.modes[i]
+                );
+            }
+        }
+    }
+}
+
+/// Largest relative difference of R and P over shells 1..=S between two spectra.
+fn max_rel_diff(a: &Spectra, b: &Spectra) -> f64 {
+    a.r.iter()
+        .zip(&b.r)
+        .chain(a.p.iter().zip(&b.p))
+        .map(|(x, y)| ((x - y) / y).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn mesh_and_direct_agree_on_a_random_gas_of_1e5_particles() {
+    // Measured (seed 5, N = 10⁵, L = 50, S = 4, grid 64³), max relative difference of R and P over
+    // shells 1–4 (also in BENCHMARKS.md): CIC 4.2e-4, TSC 6.1e-5, PCS 2.1e-7. The tolerances are
+    // about 3× the measured values, since the alias error is itself random (it depends on the
+    // configuration); the order of the three is the 1/M^(2p)-like ordering the window theory
+    // predicts, which is what makes the numbers trustworthy and not luck.
+    let state = ideal_gas(100_000, 50.0, 5);
+    let exact = spectra::spectra(&state, 4, Method::Direct).unwrap();
+    for (window, tol) in [
+        (Window::Cic, 1.5e-3),
+        (Window::Tsc, 2e-4),
+        (Window::Pcs, 1e-6),
+    ] {
+        let approx = spectra::spectra(&state, 4, Method::Mesh { window, grid: 64 }).unwrap();
+        let d = max_rel_diff(&approx, &exact);
+        eprintln!("direct vs mesh {window:?} 64³, N = 1e5, shells 1-4: max rel diff {d:.3e}");
+        assert!(d < tol, "{window:?}: {d}");
+    }
+}
+
+#[test]
+fn auto_picks_direct_for_small_systems_and_the_mesh_for_large_ones() {
+    assert_eq!(spectra::choose_method(2096, 4), Method::Direct);
+    assert!(matches!(
+        spectra::choose_method(1_000_000, 4),
+        Method::Mesh { .. }
+    ));
+    assert_eq!(spectra::choose_method(1_000_000, 12), Method::Direct);
+}
+
+#[test]
+fn bad_inputs_are_refused_with_errors_not_panics() {
+    let state = ideal_gas(10, 5.0, 1);
+    assert!(spectra::spectra(&state, 0, Method::Auto).is_err());
+    assert!(spectra::spectra(
+        &state,
+        4,
+        Method::Mesh {
+            window: Window::Tsc,
+            grid: 8
+        }
+    )
+    .is_err());
+    let mut bad = state.clone();
+    bad.positions[3].x = f64::NAN;
+    assert!(spectra::spectra(&bad, 4, Method::Auto).is_err());
+    let mut bad = state;
+    bad.box_length = 0.0;
+    assert!(spectra::spectra(&bad, 4, Method::Auto).is_err());
+}

@@ -8,9 +8,11 @@
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
 //! - [`cli`]: the command line.
+//! - [`detector`]: the instability detector of the paper, one state machine per field.
 //! - [`error`]: the input error shared by all modules.
 
 pub mod cli;
+pub mod detector;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;

@@ -3,4 +3,5 @@
 //! Each module tests one part of the program; `common` holds shared helpers.
 
 mod common;
+mod detector;
 mod spectra;

@@ -1,0 +1,218 @@
+//! The instability detector of the paper (DESIGN §3): a pure state machine per field, fed one
+//! spectrum sample at a time.
+//!
+//! Momentum field (vortices): a sample is *excited* when P(1) > P(2). Once
+//! [`CONSECUTIVE_REQUIRED`] consecutive samples are excited, the detector starts averaging the
+//! percent difference 100·(P(1) − P(2))/P(2) over that sample and every later one, to the end of
+//! the run, whatever those later samples show. The run is unstable when that average is > 0.
+//!
+//! Mass field (clusters): a sample is excited when R(1) > R(2) (one cluster of period L) or
+//! R(2) > R(3) (two clusters, period L/2). Its percent difference is that of the excited shell
+//! against the next one; when both are excited the larger of the two is taken, and when neither
+//! is (later in a run) the larger (less negative) of the two as well: this is "the excited shell
+//! against the next one" extended to every sample, and it keeps a one-cluster run that later
+//! splits into two clusters (paper Fig. 2c) counted as clustered. On an exact tie of the two
+//! differences shell 1 wins (the period-L cluster precedes the period-L/2 one in the paper).
+//!
+//! Comparisons are strict: P(1) = P(2) is not an excitation, and an average of exactly 0 is
+//! stable.
+
+use serde::{Deserialize, Serialize};
+
+/// Consecutive excited samples needed before averaging starts (paper: "once 3 consecutive
+/// measurements show … excitations").
+pub const CONSECUTIVE_REQUIRED: usize = 3;
+
+/// Which spectrum a detector watches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Field {
+    /// Momentum spectrum P: velocity vortices (shear mode).
+    Vortex,
+    /// Mass spectrum R: clusters (heat mode).
+    Cluster,
+}
+
+impl Field {
+    /// Shells a sample must hold: 2 for P(1) vs P(2), 3 for R(2) vs R(3).
+    pub fn shells_needed(self) -> usize {
+        match self {
+            Field::Vortex => 2,
+            Field::Cluster => 3,
+        }
+    }
+}
+
+/// A sample the detector cannot judge.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectorError {
+    /// Too few shells in the sample.
+    #[error("spectrum sample at cpp {cpp} has {got} shells; the {field:?} detector needs {need}")]
+    TooFewShells {
+        /// The sample's cpp.
+        cpp: f64,
+        /// Shells given.
+        got: usize,
+        /// Shells needed.
+        need: usize,
+        /// The detector's field.
+        field: Field,
+    },
+    /// A value is NaN, infinite, negative, or a reference shell is zero (percent difference
+    /// undefined).
+    #[error(
+        "spectrum sample at cpp {cpp}: shell {shell} is {value}, not a positive finite number"
+    )]
+    BadValue {
+        /// The sample's cpp.
+        cpp: f64,
+        /// The shell (1-based).
+        shell: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// Samples must come in increasing cpp.
+    #[error(
+        "spectrum sample at cpp {cpp} comes after cpp {previous}: samples must be in time order"
+    )]
+    OutOfOrder {
+        /// The sample's cpp.
+        cpp: f64,
+        /// The previous sample's cpp.
+        previous: f64,
+    },
+}
+
+/// The verdict for one field; embedded in `result.json` as `vortex` and `cluster` (DESIGN §6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectorResult {
+    /// Average percent difference > 0 (false also when averaging never started).
+    pub unstable: bool,
+    /// cpp of the sample where averaging started (the third consecutive excited one); null if
+    /// it never started.
+    pub onset_cpp: Option<f64>,
+    /// The average percent difference since onset; null if averaging never started.
+    pub mean_pct_diff: Option<f64>,
+    /// The excited shell at onset (1 for vortices; 1 or 2 for clusters); null if none.
+    pub shell: Option<usize>,
+}
+
+/// The state machine for one field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detector {
+    field: Field,
+    consecutive: usize,
+    previous_cpp: Option<f64>,
+    onset_cpp: Option<f64>,
+    shell: Option<usize>,
+    sum_pct: f64,
+    averaged: usize,
+}
+
+impl Detector {
+    /// A fresh detector for `field`.
+    pub fn new(field: Field) -> Self {
+        Self {
+            field,
+            consecutive: 0,
+            previous_cpp: None,
+            onset_cpp: None,
+            shell: None,
+            sum_pct: 0.0,
+            averaged: 0,
+        }
+    }
+
+    /// The field this detector watches.
+    pub fn field(&self) -> Field {
+        self.field
+    }
+
+    /// Feed one sample: `spectrum[s − 1]` is P(s) (vortex) or R(s) (cluster) at `cpp`. Extra
+    /// shells are ignored. On error the detector is unchanged.
+    pub fn push(&mut self, cpp: f64, spectrum: &[f64]) -> Result<(), DetectorError> {
+        let need = self.field.shells_needed();
+        if spectrum.len() < need {
+            return Err(DetectorError::TooFewShells {
+                cpp,
+                got: spectrum.len(),
+                need,
+                field: self.field,
+            });
+        }
+        for (i, &value) in spectrum[..need].iter().enumerate() {
+            // Shell 1 may be 0 (a perfect lattice); the shells used as denominators may not.
+            let ok = value.is_finite() && (value > 0.0 || (i == 0 && value == 0.0));
+            if !ok {
+                return Err(DetectorError::BadValue {
+                    cpp,
+                    shell: i + 1,
+                    value,
+                });
+            }
+        }
+        if let Some(previous) = self.previous_cpp {
+            // NaN fails every comparison, so test the accepted case and negate via is_gt.
+            if cpp.partial_cmp(&previous) != Some(std::cmp::Ordering::Greater) {
+                return Err(DetectorError::OutOfOrder { cpp, previous });
+            }
+        }
+        self.previous_cpp = Some(cpp);
+        let (pct, shell) = percent_difference(self.field, spectrum);
+        if self.onset_cpp.is_none() {
+            if pct > 0.0 {
+                self.consecutive += 1;
+            } else {
+                self.consecutive = 0;
+            }
+            if self.consecutive >= CONSECUTIVE_REQUIRED {
+                self.onset_cpp = Some(cpp);
+                self.shell = Some(shell);
+            }
+        }
+        if self.onset_cpp.is_some() {
+            self.sum_pct += pct;
+            self.averaged += 1;
+        }
+        Ok(())
+    }
+
+    /// The verdict on the samples so far.
+    pub fn result(&self) -> DetectorResult {
+        let mean = (self.averaged > 0).then(|| self.sum_pct / self.averaged as f64);
+        DetectorResult {
+            unstable: mean.is_some_and(|m| m > 0.0),
+            onset_cpp: self.onset_cpp,
+            mean_pct_diff: mean,
+            shell: self.shell,
+        }
+    }
+}
+
+/// The percent difference of one sample and the shell it refers to (module docs).
+fn percent_difference(field: Field, spectrum: &[f64]) -> (f64, usize) {
+    let d = |s: usize| 100.0 * (spectrum[s - 1] - spectrum[s]) / spectrum[s];
+    match field {
+        Field::Vortex => (d(1), 1),
+        Field::Cluster => {
+            let (d1, d2) = (d(1), d(2));
+            if d2 > d1 {
+                (d2, 2)
+            } else {
+                (d1, 1)
+            }
+        }
+    }
+}
+
+/// Run a detector for `field` over a whole sequence of (cpp, spectrum) samples.
+pub fn detect<'a>(
+    field: Field,
+    samples: impl IntoIterator<Item = (f64, &'a [f64])>,
+) -> Result<DetectorResult, DetectorError> {
+    let mut detector = Detector::new(field);
+    for (cpp, spectrum) in samples {
+        detector.push(cpp, spectrum)?;
+    }
+    Ok(detector.result())
+}

@@ -152,7 +152,7 @@ impl Detector {
             }
         }
         if let Some(previous) = self.previous_cpp {
-            // NaN fails every comparison, so test the accepted case and negate via is_gt.
+            // NaN compares as neither greater nor smaller: require Greater, so NaN is refused too.
             if cpp.partial_cmp(&previous) != Some(std::cmp::Ordering::Greater) {
                 return Err(DetectorError::OutOfOrder { cpp, previous });
             }

@@ -9,10 +9,12 @@
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
 //! - [`cli`]: the command line.
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
+//! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).
 //! - [`error`]: the input error shared by all modules.
 
 pub mod cli;
 pub mod detector;
+pub mod dump;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;

@@ -4,4 +4,5 @@
 
 mod common;
 mod detector;
+mod dump;
 mod spectra;

@@ -7,6 +7,8 @@
 //! - [`spectra`]: Fourier spectra of mass and momentum (direct sums and the mesh method).
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
+//! - [`pictures`]: the paper's Figs. 1–2 from any state (velocity field, slab, spectra).
+//! - [`plot_font`]: the bundled font for plotters.
 //! - [`cli`]: the command line.
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
 //! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).
@@ -18,6 +20,8 @@ pub mod dump;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod pictures;
+pub mod plot_font;
 pub mod spectra;
 pub mod state;
 pub mod theory;

@@ -6,6 +6,7 @@
 
 pub mod adapters;
 pub mod args;
+pub mod spectra;
 pub mod theory;
 
 use std::ffi::OsString;
@@ -30,6 +31,8 @@ pub struct Cli {
 pub enum Command {
     /// Kinetic theory: transport coefficients, critical lengths L_vortex/d and L_cluster/d, growth rates.
     Theory(theory::TheoryArgs),
+    /// Spectra R(s), P(s), P⊥(s) of a particle dump (extended XYZ or LAMMPS), ours or another program's.
+    Spectra(spectra::SpectraArgs),
     /// List the wgpu adapters (GPUs and software drivers) and say which one would be used.
     Adapters(adapters::AdaptersArgs),
 }
@@ -39,6 +42,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Theory(args) => theory::run(args),
         Command::Adapters(args) => adapters::run(args),
+        Command::Spectra(args) => spectra::run(args),
     }
 }
 

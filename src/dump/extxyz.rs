@@ -169,13 +169,10 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
     let cx = Context { file };
     let mut lines = text.lines();
     let first = lines.next().unwrap_or("");
-    let n: usize = first.trim().parse().map_err(|_| {
-        cx.err(
-            1,
-            "the number of particles (a whole number) on line 1",
-            first,
-        )
-    })?;
+    let n: usize = first
+        .trim()
+        .parse()
+        .map_err(|_| cx.err(1, "the number of particles (a whole number)", first))?;
     let comment = lines.next().ok_or_else(|| {
         cx.err(
             2,

@@ -263,3 +263,175 @@ fn no_prefix_of_a_valid_file_makes_a_reader_panic() {
         }
     }
 }
+
+/// Run the binary; (exit code, stdout, stderr).
+fn cli(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn cli_json(file: &std::path::Path) -> serde_json::Value {
+    let (code, out, err) = cli(&[
+        "spectra",
+        file.to_str().unwrap(),
+        "--shells",
+        "4",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    serde_json::from_str(&out).unwrap()
+}
+
+fn spectra_of_json(v: &serde_json::Value) -> Spectra {
+    let list = |key: &str| -> Vec<f64> {
+        v[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    Spectra {
+        modes_per_shell: v["modes_per_shell"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_u64().unwrap() as usize)
+            .collect(),
+        r: list("R"),
+        p: list("P"),
+        p_transverse: list("P_transverse"),
+    }
+}
+
+#[test]
+fn the_spectra_command_gives_the_same_numbers_for_ase_lammps_and_our_dump() {
+    let dir = std::env::temp_dir().join(format!("granhcs-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ours_path = dir.join("ours.extxyz");
+    extxyz::write_file(&ours_path, &known_state(), None, None).unwrap();
+    let ours = cli_json(&ours_path);
+    let ase = cli_json(&data("ase_state.extxyz"));
+    let lmp = cli_json(&data("lammps_state.dump"));
+    // The DESIGN §6 contract: these keys, first and in this order.
+    let keys: Vec<&String> = ours.as_object().unwrap().keys().take(5).collect();
+    assert_eq!(keys, ["n", "box", "R", "P", "modes_per_shell"]);
+    assert_eq!(
+        (ours["n"].as_u64(), ours["box"].as_f64()),
+        (Some(64), Some(7.5))
+    );
+    assert_eq!(ours["modes_per_shell"], serde_json::json!([6, 26, 90, 134]));
+    let o = spectra_of_json(&ours);
+    // The CLI prints shortest round-trip numbers, but serde_json's default float parser (without
+    // its float_roundtrip feature) may land one ulp off: compare to 4 ulps.
+    let direct = spectra::spectra(&known_state(), 4, Method::Direct).unwrap();
+    for (a, b) in o.r.iter().chain(&o.p).zip(direct.r.iter().chain(&direct.p)) {
+        assert!((a - b).abs() <= 4.0 * f64::EPSILON * b.abs(), "{a} vs {b}");
+    }
+    assert_spectra_within(&spectra_of_json(&ase), &o, 5.1e-9, 5.1e-9, "ASE via CLI");
+    assert_spectra_within(&spectra_of_json(&lmp), &o, 1e-13, 1e-14, "LAMMPS via CLI");
+    // Mass 2: ρ̂ and p̂ carry m, so R and P are 4× those at m = 1 (velocities are the same).
+    let heavy = spectra_of_json(&cli_json(&data("ase_state_mass2.extxyz")));
+    let light = spectra_of_json(&ase);
+    for s in 0..4 {
+        assert!((heavy.r[s] / light.r[s] - 4.0).abs() < 1e-6);
+        assert!((heavy.p[s] / light.p[s] - 4.0).abs() < 1e-6);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_spectra_command_refuses_bad_input_with_one_line_naming_the_option() {
+    let ase = data("ase_state.extxyz");
+    let ase = ase.to_str().unwrap();
+    let dir = std::env::temp_dir().join(format!("granhcs-cli-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plain = dir.join("plain.xyz");
+    std::fs::write(&plain, "1\nno box here\nX 1 2 3\n").unwrap();
+    let broken = dir.join("broken.extxyz");
+    std::fs::write(
+        &broken,
+        "2\nLattice=\"5 0 0 0 5 0 0 0 5\"\nX 1 2 3\nX 1 two 3\n",
+    )
+    .unwrap();
+    let cases: Vec<(Vec<&str>, i32, &str)> = vec![
+        (vec!["spectra", ase, "--box", "-1"], 2, "error: --box:"),
+        (vec!["spectra", ase, "--box", "abc"], 2, "error: --box:"),
+        (vec!["spectra", ase, "--shells", "0"], 2, "error: --shells:"),
+        (
+            vec!["spectra", ase, "--shells", "33"],
+            2,
+            "error: --shells:",
+        ),
+        (
+            vec!["spectra", ase, "--plot", "/no/such/folder/x.svg"],
+            2,
+            "error: --plot:",
+        ),
+        (vec!["spectra", ase, "--plot", "x.txt"], 2, "error: --plot:"),
+        (vec!["spectra", "/no/such/file"], 2, "error: FILE:"),
+        (vec!["spectra", plain.to_str().unwrap()], 2, "error: --box:"),
+        (
+            vec!["spectra", broken.to_str().unwrap()],
+            1,
+            "broken.extxyz:4: expected a position component",
+        ),
+    ];
+    for (args, code, want) in cases {
+        let (got, out, err) = cli(&args);
+        assert_eq!(got, code, "{args:?}: {err}");
+        assert!(out.is_empty(), "{args:?}: nothing on stdout");
+        assert_eq!(err.lines().count(), 1, "{args:?}: one line: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    // With --box the plain file is fine; without velocities P is null.
+    let (code, out, _) = cli(&[
+        "spectra",
+        plain.to_str().unwrap(),
+        "--box",
+        "5",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(v["P"].is_null() && v["R"].is_array());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_spectra_command_draws_the_pictures_and_the_plot() {
+    let dir = std::env::temp_dir().join(format!("granhcs-cli-pics-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let pics = dir.join("pictures");
+    let plot = dir.join("spectra.svg");
+    let (code, _, err) = cli(&[
+        "spectra",
+        data("lammps_state.dump").to_str().unwrap(),
+        "--pictures",
+        pics.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for name in ["velocity_field", "particles_slab", "spectra"] {
+        let svg = std::fs::read_to_string(pics.join(format!("{name}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg"), "{name}.svg");
+        let png = std::fs::read(pics.join(format!("{name}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}.png");
+    }
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    // Labelled axes with units (lengths in d).
+    assert!(svg.contains("k · d") && svg.contains("4π/L"), "axis labels");
+    let field = std::fs::read_to_string(pics.join("velocity_field.svg")).unwrap();
+    assert!(field.contains("x / d") && field.contains("y / d"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,381 @@
+//! The paper's pictures (Figs. 1–2) from any state: the coarse-grained velocity field as arrows in
+//! a slice, the particles in a slab of thickness L/10, and the spectra R(k), P(k) against k.
+//! SVG or PNG (by the file's extension) through plotters, with the bundled font.
+
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::plot_font::{ensure_registered, FAMILY};
+use crate::spectra::Spectra;
+use crate::state::ParticleState;
+
+/// Cells per side for the velocity field: paper Fig. 1 averages over square cells of side L/5.
+pub const FIELD_CELLS: usize = 5;
+/// The slab of the particle picture is L/10 thick (paper Fig. 2).
+pub const SLAB_FRACTION: f64 = 0.1;
+
+/// A picture that could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+pub enum PicturesError {
+    /// The bundled font could not be parsed (a broken build).
+    #[error("the bundled font assets/fonts/DejaVuSans.ttf could not be registered")]
+    Font,
+    /// The file name does not end in .svg or .png.
+    #[error("'{0}': a picture must end in .svg or .png")]
+    Extension(String),
+    /// Drawing or writing failed.
+    #[error("could not draw '{path}': {message}")]
+    Draw {
+        /// The picture's path.
+        path: String,
+        /// What the backend reported.
+        message: String,
+    },
+}
+
+/// Mean velocity and particle count of each cell of a `cells`³ grid over the box, indexed
+/// `(ix·cells + iy)·cells + iz`. Empty cells have zero velocity.
+pub fn coarse_grained_velocity(state: &ParticleState, cells: usize) -> Vec<(DVec3, usize)> {
+    let mut sum = vec![(DVec3::ZERO, 0usize); cells.pow(3)];
+    let h = state.box_length / cells as f64;
+    let index = |c: f64| ((c / h) as usize).min(cells - 1);
+    for (x, u) in state.positions.iter().zip(&state.velocities) {
+        let i = (index(x.x) * cells + index(x.y)) * cells + index(x.z);
+        sum[i].0 += *u;
+        sum[i].1 += 1;
+    }
+    sum.into_iter()
+        .map(|(s, n)| (if n > 0 { s / n as f64 } else { DVec3::ZERO }, n))
+        .collect()
+}
+
+type DrawResult = Result<(), String>;
+
+/// A figure drawable on any plotters backend.
+trait Picture {
+    /// Pixel size of the figure.
+    fn size(&self) -> (u32, u32);
+    /// Draw onto `root`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult;
+}
+
+/// Write `picture` as SVG or PNG by the extension of `path`.
+fn write_picture(path: &Path, picture: &impl Picture) -> Result<(), PicturesError> {
+    if !ensure_registered() {
+        return Err(PicturesError::Font);
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let fail = |message: String| PicturesError::Draw {
+        path: path.display().to_string(),
+        message,
+    };
+    match ext.as_deref() {
+        Some("svg") => {
+            let root = SVGBackend::new(path, picture.size()).into_drawing_area();
+            picture.draw(&root).map_err(fail)?;
+            root.present().map_err(|e| fail(e.to_string()))
+        }
+        Some("png") => {
+            let root = BitMapBackend::new(path, picture.size()).into_drawing_area();
+            picture.draw(&root).map_err(fail)?;
+            root.present().map_err(|e| fail(e.to_string()))
+        }
+        _ => Err(PicturesError::Extension(path.display().to_string())),
+    }
+}
+
+fn e2s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+/// Paper Fig. 1a–b: mean velocity (u_x, u_y) of the cells of side L/5 in one layer of cells.
+struct VelocityField<'a> {
+    state: &'a ParticleState,
+    layer: usize,
+}
+
+impl Picture for VelocityField<'_> {
+    fn size(&self) -> (u32, u32) {
+        (640, 640)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+        let l = self.state.box_length;
+        let c = FIELD_CELLS;
+        let h = l / c as f64;
+        let cells = coarse_grained_velocity(self.state, c);
+        let layer: Vec<(f64, f64, DVec3)> = (0..c)
+            .flat_map(|ix| (0..c).map(move |iy| (ix, iy)))
+            .map(|(ix, iy)| {
+                let (u, _) = cells[(ix * c + iy) * c + self.layer];
+                ((ix as f64 + 0.5) * h, (iy as f64 + 0.5) * h, u)
+            })
+            .collect();
+        let umax = layer
+            .iter()
+            .map(|(_, _, u)| u.truncate().length())
+            .fold(0.0, f64::max);
+        // The longest arrow spans 0.9 of a cell, so arrows never overlap.
+        let scale = if umax > 0.0 { 0.9 * h / umax } else { 0.0 };
+        root.fill(&WHITE).map_err(e2s)?;
+        let caption = format!(
+            "mean velocity in cells of L/5, z/d in [{:.3}, {:.3}); longest arrow |u| = {umax:.3} √(T0/m)",
+            self.layer as f64 * h,
+            (self.layer + 1) as f64 * h
+        );
+        let mut chart = ChartBuilder::on(root)
+            .caption(caption, (FAMILY, 14))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..l, 0.0..l)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .x_desc("x / d")
+            .y_desc("y / d")
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(e2s)?;
+        let colour = RGBColor(31, 90, 170);
+        for (x, y, u) in layer {
+            let (dx, dy) = (u.x * scale, u.y * scale);
+            let (x0, y0) = (x - dx / 2.0, y - dy / 2.0);
+            let (x1, y1) = (x + dx / 2.0, y + dy / 2.0);
+            let len = (dx * dx + dy * dy).sqrt();
+            let mut paths = vec![vec![(x0, y0), (x1, y1)]];
+            if len > 0.0 {
+                // Arrowhead: two strokes at ±25° from the shaft, 30% of its length.
+                let (ux, uy) = (dx / len, dy / len);
+                let head = 0.3 * len;
+                for sign in [1.0f64, -1.0] {
+                    let (s, co) = (sign * 25f64.to_radians()).sin_cos();
+                    let (hx, hy) = (ux * co - uy * s, ux * s + uy * co);
+                    paths.push(vec![(x1, y1), (x1 - head * hx, y1 - head * hy)]);
+                }
+            }
+            chart
+                .draw_series(
+                    paths
+                        .into_iter()
+                        .map(|p| PathElement::new(p, colour.stroke_width(2))),
+                )
+                .map_err(e2s)?;
+        }
+        Ok(())
+    }
+}
+
+/// Paper Fig. 2a–c: the particles whose centres lie in a slab z ∈ [z0, z0 + L/10), drawn at their
+/// true diameter d.
+struct Slab<'a> {
+    state: &'a ParticleState,
+    z0: f64,
+}
+
+impl Picture for Slab<'_> {
+    fn size(&self) -> (u32, u32) {
+        (640, 640)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+        let l = self.state.box_length;
+        let thickness = SLAB_FRACTION * l;
+        root.fill(&WHITE).map_err(e2s)?;
+        let inside: Vec<DVec3> = self
+            .state
+            .positions
+            .iter()
+            .copied()
+            .filter(|x| (x.z - self.z0).rem_euclid(l) < thickness)
+            .collect();
+        let caption = format!(
+            "{} of {} particles with z/d in [{:.3}, {:.3}) (slab of L/10)",
+            inside.len(),
+            self.state.n(),
+            self.z0,
+            self.z0 + thickness
+        );
+        let mut chart = ChartBuilder::on(root)
+            .caption(caption, (FAMILY, 14))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..l, 0.0..l)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .x_desc("x / d")
+            .y_desc("y / d")
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(e2s)?;
+        let (xr, _) = chart.plotting_area().get_pixel_range();
+        let px_per_d = (xr.end - xr.start) as f64 / l;
+        let radius = (0.5 * px_per_d).max(1.0) as i32;
+        chart
+            .draw_series(
+                inside.iter().map(|x| {
+                    Circle::new((x.x, x.y), radius, RGBColor(200, 60, 40).mix(0.6).filled())
+                }),
+            )
+            .map_err(e2s)?;
+        Ok(())
+    }
+}
+
+/// One curve of the spectra plot: legend, colour, points.
+type Series = (&'static str, RGBColor, Vec<(f64, f64)>);
+
+/// Paper Figs. 1c and 2d: R(k) and P(k), each normalised to its value at k = 4π/L (shell 2), on
+/// a logarithmic axis against k = 2πs/L in units of 1/d.
+struct SpectraPlot<'a> {
+    spectra: &'a Spectra,
+    box_length: f64,
+    with_p: bool,
+}
+
+impl Picture for SpectraPlot<'_> {
+    fn size(&self) -> (u32, u32) {
+        (720, 480)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+        let k = |s: usize| 2.0 * std::f64::consts::PI * s as f64 / self.box_length;
+        let normalised = |v: &[f64]| -> Option<Vec<(f64, f64)>> {
+            let r2 = *v.get(1)?;
+            (r2 > 0.0).then(|| {
+                v.iter()
+                    .enumerate()
+                    .filter(|(_, &x)| x > 0.0)
+                    .map(|(i, &x)| (k(i + 1), x / r2))
+                    .collect()
+            })
+        };
+        let mut series: Vec<Series> = Vec::new();
+        if let Some(r) = normalised(&self.spectra.r) {
+            series.push(("R(k) / R(4π/L)  (mass)", RGBColor(200, 60, 40), r));
+        }
+        if self.with_p {
+            if let Some(p) = normalised(&self.spectra.p) {
+                series.push(("P(k) / P(4π/L)  (momentum)", RGBColor(31, 90, 170), p));
+            }
+        }
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for (_, _, pts) in &series {
+            for &(_, y) in pts {
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+        }
+        if !(lo.is_finite() && hi > 0.0) {
+            (lo, hi) = (0.1, 10.0);
+        }
+        let shells = self.spectra.r.len();
+        root.fill(&WHITE).map_err(e2s)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!("shell spectra, k = 2πs/L, L/d = {:.3}", self.box_length),
+                (FAMILY, 16),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..k(shells) * 1.05, (lo / 2.0..hi * 2.0).log_scale())
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .x_desc("k · d")
+            .y_desc("spectrum / its value at k = 4π/L")
+            .label_style((FAMILY, 14))
+            .draw()
+            .map_err(e2s)?;
+        for (name, colour, pts) in series {
+            chart
+                .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+                .map_err(e2s)?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 4, colour.filled())))
+                .map_err(e2s)?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font((FAMILY, 14))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(e2s)?;
+        Ok(())
+    }
+}
+
+/// Draw the velocity field of cell layer `layer` (0..5 along z) to `path` (.svg or .png).
+pub fn velocity_field(
+    path: &Path,
+    state: &ParticleState,
+    layer: usize,
+) -> Result<(), PicturesError> {
+    write_picture(
+        path,
+        &VelocityField {
+            state,
+            layer: layer.min(FIELD_CELLS - 1),
+        },
+    )
+}
+
+/// Draw the particles with z in [z0, z0 + L/10) to `path` (.svg or .png).
+pub fn particle_slab(path: &Path, state: &ParticleState, z0: f64) -> Result<(), PicturesError> {
+    write_picture(path, &Slab { state, z0 })
+}
+
+/// Draw R(k) and (when `with_p`) P(k) to `path` (.svg or .png).
+pub fn spectra_plot(
+    path: &Path,
+    spectra: &Spectra,
+    box_length: f64,
+    with_p: bool,
+) -> Result<(), PicturesError> {
+    write_picture(
+        path,
+        &SpectraPlot {
+            spectra,
+            box_length,
+            with_p,
+        },
+    )
+}
+
+/// Write all three pictures into `dir` as SVG and PNG: `velocity_field`, `particles_slab`,
+/// `spectra` (`.svg`, `.png`). Returns the files written.
+pub fn write_all(
+    dir: &Path,
+    state: &ParticleState,
+    spectra: &Spectra,
+    with_velocities: bool,
+) -> Result<Vec<PathBuf>, PicturesError> {
+    let mut written = Vec::new();
+    for ext in ["svg", "png"] {
+        if with_velocities {
+            let p = dir.join(format!("velocity_field.{ext}"));
+            velocity_field(&p, state, 0)?;
+            written.push(p);
+        }
+        let p = dir.join(format!("particles_slab.{ext}"));
+        particle_slab(&p, state, 0.0)?;
+        written.push(p);
+        let p = dir.join(format!("spectra.{ext}"));
+        spectra_plot(&p, spectra, state.box_length, with_velocities)?;
+        written.push(p);
+    }
+    Ok(written)
+}

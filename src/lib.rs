@@ -7,6 +7,7 @@
 //! - [`spectra`]: Fourier spectra of mass and momentum (direct sums and the mesh method).
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
+//! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.
 //! - [`pictures`]: the paper's Figs. 1–2 from any state (velocity field, slab, spectra).
 //! - [`plot_font`]: the bundled font for plotters.
 //! - [`cli`]: the command line.
@@ -20,6 +21,7 @@ pub mod dump;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod pair_correlation;
 pub mod pictures;
 pub mod plot_font;
 pub mod spectra;

@@ -5,4 +5,5 @@
 mod common;
 mod detector;
 mod dump;
+mod pair_correlation;
 mod spectra;

@@ -375,3 +375,42 @@ fn bad_inputs_are_refused_with_errors_not_panics() {
     bad.box_length = 0.0;
     assert!(spectra::spectra(&bad, 4, Method::Auto).is_err());
 }
+
+#[test]
+fn the_coarse_grained_velocity_field_averages_each_cell_of_l_over_5() {
+    use granhcs_gpu::pictures::{coarse_grained_velocity, FIELD_CELLS};
+    // 10³ lattice sites, two per cell side of L/5: every cell holds exactly 8 particles.
+    let l = 10.0;
+    let mut positions = Vec::new();
+    for i in 0..10 {
+        for j in 0..10 {
+            for k in 0..10 {
+                positions.push(DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5));
+            }
+        }
+    }
+    // u_x = sin(2πy/L): a cell's mean is the mean of sin over its two y planes, whose sign is
+    // that of sin at the cell centre (cells 0–1 positive, 3–4 negative, 2 straddles 0 → 0).
+    let velocities = positions
+        .iter()
+        .map(|x| DVec3::new((2.0 * PI * x.y / l).sin(), 1.0, -2.0))
+        .collect();
+    let state = ParticleState {
+        box_length: l,
+        positions,
+        velocities,
+    };
+    let cells = coarse_grained_velocity(&state, FIELD_CELLS);
+    for ix in 0..5 {
+        for iy in 0..5 {
+            for iz in 0..5 {
+                let (u, count) = cells[(ix * 5 + iy) * 5 + iz];
+                assert_eq!(count, 8);
+                let y = [2.0 * iy as f64 + 0.5, 2.0 * iy as f64 + 1.5];
+                let want = y.iter().map(|y| (2.0 * PI * y / l).sin()).sum::<f64>() / 2.0;
+                assert!((u.x - want).abs() < 1e-12);
+                assert!((u.y - 1.0).abs() < 1e-12 && (u.z + 2.0).abs() < 1e-12);
+            }
+        }
+    }
+}

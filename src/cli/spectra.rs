@@ -39,8 +39,9 @@ pub struct SpectraArgs {
     #[arg(long, value_enum, default_value_t = OutputFormat::Table)]
     pub format: OutputFormat,
 
-    /// How to compute the amplitudes: auto (direct below ~10⁷ particle-mode products, else the
-    /// mesh), direct (exact), or mesh (TSC window on a (16·S)³ grid, rounded up to a power of two).
+    /// How to compute the amplitudes: auto (the mesh where its estimated cost is under half the
+    /// direct sum's, i.e. N ≳ 10⁵ at S = 4), direct (exact), or mesh (TSC window on a (16·S)³
+    /// grid, rounded up to a power of two; relative error ≈ 10⁻⁴).
     #[arg(long, value_enum, default_value_t = MethodChoice::Auto)]
     pub method: MethodChoice,
 

@@ -21,7 +21,8 @@ use rustfft::{Fft, FftPlanner};
 
 use super::direct::PREFACTOR;
 use super::{modes, ModeAmplitudes, SpectraError, Window};
-use crate::state::ParticleState;
+use crate::state::{wrap_position, ParticleState};
+use glam::DVec3;
 
 /// Default points per side for `shells` shells: the power of two ≥ 16·S. Sixteen points per
 /// wavelength of the highest mode keeps the TSC alias error near 10⁻³ (module docs) while a
@@ -86,13 +87,22 @@ fn window_transform(window: Window, n: i32, m: usize) -> f64 {
 /// write the same cell and the sum order is fixed.
 fn deposit(state: &ParticleState, window: Window, m: usize) -> Vec<[f64; 4]> {
     let p = window.order();
-    let scale = m as f64 / state.box_length;
+    let l = state.box_length;
+    let scale = m as f64 / l;
     let mi = m as i64;
-    // Counting sort of particle indices by first x plane.
-    let start_x: Vec<usize> = state
+    // Counting sort by first x plane, copying (scaled wrapped position, velocity) into bucket
+    // order: each plane then reads its particles from contiguous memory. (Reading them through
+    // an index array instead costs two cache misses per particle and plane, which made the
+    // deposit slower than the whole direct sum at N = 10⁶.) Wrapping first keeps every stencil
+    // index in [−2, M + 1], so any state, even one with unwrapped coordinates, deposits safely.
+    let scaled: Vec<DVec3> = state
         .positions
         .iter()
-        .map(|x| stencil(window, x.x * scale).0.rem_euclid(mi) as usize)
+        .map(|x| wrap_position(*x, l) * scale)
+        .collect();
+    let start_x: Vec<usize> = scaled
+        .iter()
+        .map(|x| stencil(window, x.x).0.rem_euclid(mi) as usize)
         .collect();
     let mut offsets = vec![0usize; m + 1];
     for &s in &start_x {
@@ -102,11 +112,12 @@ fn deposit(state: &ParticleState, window: Window, m: usize) -> Vec<[f64; 4]> {
         offsets[i + 1] += offsets[i];
     }
     let mut fill = offsets.clone();
-    let mut order = vec![0u32; state.n()];
-    for (j, &s) in start_x.iter().enumerate() {
-        order[fill[s]] = j as u32;
+    let mut sorted = vec![(DVec3::ZERO, DVec3::ZERO); state.n()];
+    for ((&s, x), u) in start_x.iter().zip(&scaled).zip(&state.velocities) {
+        sorted[fill[s]] = (*x, *u);
         fill[s] += 1;
     }
+    drop(scaled);
 
     let mut cells = vec![[0.0f64; 4]; m * m * m];
     cells
@@ -115,18 +126,27 @@ fn deposit(state: &ParticleState, window: Window, m: usize) -> Vec<[f64; 4]> {
         .for_each(|(ix, plane)| {
             for o in 0..p {
                 let bucket = (ix + m - o) % m;
-                for &j in &order[offsets[bucket]..offsets[bucket + 1]] {
-                    let j = j as usize;
-                    let x = state.positions[j] * scale;
-                    let u = state.velocities[j];
+                for &(x, u) in &sorted[offsets[bucket]..offsets[bucket + 1]] {
                     let wx = stencil(window, x.x).1[o];
                     let (sy, wy) = stencil(window, x.y);
                     let (sz, wz) = stencil(window, x.z);
+                    // Stencil starts lie in [−2, M] for coordinates in [0, M]: one conditional
+                    // add or subtract wraps them, where rem_euclid would cost a division per cell.
+                    let wrap = |i: i64| -> usize {
+                        (if i < 0 {
+                            i + mi
+                        } else if i >= mi {
+                            i - mi
+                        } else {
+                            i
+                        }) as usize
+                    };
+                    let iz_of: [usize; 4] = std::array::from_fn(|d| wrap(sz + d as i64));
                     for (dy, &wyv) in wy.iter().enumerate().take(p) {
-                        let iy = (sy + dy as i64).rem_euclid(mi) as usize;
+                        let iy = wrap(sy + dy as i64);
                         let wxy = wx * wyv;
                         for (dz, &wzv) in wz.iter().enumerate().take(p) {
-                            let iz = (sz + dz as i64).rem_euclid(mi) as usize;
+                            let iz = iz_of[dz];
                             let w = wxy * wzv;
                             let cell = &mut plane[iy * m + iz];
                             cell[0] += w;
@@ -141,30 +161,61 @@ fn deposit(state: &ParticleState, window: Window, m: usize) -> Vec<[f64; 4]> {
     cells
 }
 
-/// Unnormalised 3-D transform with exp(+2πi n·m/M) (rustfft's "inverse" direction, matching
-/// the sign of paper Eqs. 2–3), in place on an M³ grid laid out (x, y, z) with z contiguous.
-/// Each pass transforms the contiguous axis and then rotates the axes (a, b, c) → (c, a, b);
-/// after three passes every axis is done and the layout is back.
-fn fft3(data: &mut Vec<Complex64>, m: usize, fft: &Arc<dyn Fft<f64>>) {
-    let mut rotated = vec![Complex64::new(0.0, 0.0); data.len()];
-    for _ in 0..3 {
-        data.par_chunks_mut(m).for_each_init(
-            || vec![Complex64::new(0.0, 0.0); fft.get_inplace_scratch_len()],
-            |scratch, row| fft.process_with_scratch(row, scratch),
-        );
-        let src: &[Complex64] = data;
-        rotated
-            .par_chunks_mut(m * m)
-            .enumerate()
-            .for_each(|(c, plane)| {
-                for a in 0..m {
-                    for b in 0..m {
-                        plane[a * m + b] = src[(a * m + b) * m + c];
+/// The unnormalised 3-D transform F(n) = Σ_m G(m) exp(+2πi n·m/M) (rustfft's "inverse"
+/// direction, matching the sign of paper Eqs. 2–3) of an M³ grid laid out (x, y, z) with z
+/// contiguous, pruned to the modes −S ≤ n_α ≤ S that the shells need. Each axis is a full
+/// rustfft transform of length M; after each one only the 2S + 1 wanted frequencies are kept,
+/// so the second and third axes work on (2S + 1)/M of the data. (A full 3-D FFT of 64³ points
+/// costs more than the deposit of 10⁴ particles, and all but 9³ of its outputs were thrown away.)
+/// Returns w³ values, w = 2S + 1, indexed ((a + S)·w + (b + S))·w + (c + S).
+fn pruned_fft3(mut data: Vec<Complex64>, m: usize, shells: usize) -> Vec<Complex64> {
+    let fft: Arc<dyn Fft<f64>> = FftPlanner::<f64>::new().plan_fft_inverse(m);
+    let scratch_len = fft.get_inplace_scratch_len();
+    let w = 2 * shells + 1;
+    let wanted: Vec<usize> = (-(shells as i64)..=shells as i64)
+        .map(|n| n.rem_euclid(m as i64) as usize)
+        .collect();
+    let zero = Complex64::new(0.0, 0.0);
+    // Axis z: every row, in place.
+    data.par_chunks_mut(m).for_each_init(
+        || vec![zero; scratch_len],
+        |scratch, row| fft.process_with_scratch(row, scratch),
+    );
+    // Axis y, per x plane: gather the column (fixed z frequency), transform, keep w frequencies.
+    // Output laid out [ix][jy][jz].
+    let mut reduced = vec![zero; m * w * w];
+    reduced
+        .par_chunks_mut(w * w)
+        .zip(data.par_chunks(m * m))
+        .for_each_init(
+            || (vec![zero; m], vec![zero; scratch_len]),
+            |(line, scratch), (out, plane)| {
+                for (jz, &kz) in wanted.iter().enumerate() {
+                    for (iy, v) in line.iter_mut().enumerate() {
+                        *v = plane[iy * m + kz];
+                    }
+                    fft.process_with_scratch(line, scratch);
+                    for (jy, &ky) in wanted.iter().enumerate() {
+                        out[jy * w + jz] = line[ky];
                     }
                 }
-            });
-        std::mem::swap(data, &mut rotated);
+            },
+        );
+    drop(data);
+    // Axis x: w² lines of length M.
+    let mut result = vec![zero; w * w * w];
+    let mut line = vec![zero; m];
+    let mut scratch = vec![zero; scratch_len];
+    for jyz in 0..w * w {
+        for (ix, v) in line.iter_mut().enumerate() {
+            *v = reduced[ix * w * w + jyz];
+        }
+        fft.process_with_scratch(&mut line, &mut scratch);
+        for (jx, &kx) in wanted.iter().enumerate() {
+            result[jx * w * w + jyz] = line[kx];
+        }
     }
+    result
 }
 
 /// Amplitudes of the half-space modes of shells 1..=`shells` by the mesh method on a `grid`³ grid.
@@ -183,17 +234,17 @@ pub fn amplitudes(
         });
     }
     let cells = deposit(state, window, m);
-    let mut a: Vec<Complex64> = cells.iter().map(|c| Complex64::new(c[0], c[1])).collect();
-    let mut b: Vec<Complex64> = cells.iter().map(|c| Complex64::new(c[2], c[3])).collect();
+    let a: Vec<Complex64> = cells.iter().map(|c| Complex64::new(c[0], c[1])).collect();
+    let b: Vec<Complex64> = cells.iter().map(|c| Complex64::new(c[2], c[3])).collect();
     drop(cells);
-    let fft = FftPlanner::<f64>::new().plan_fft_inverse(m);
-    fft3(&mut a, m, &fft);
-    fft3(&mut b, m, &fft);
+    let a = pruned_fft3(a, m, shells);
+    let b = pruned_fft3(b, m, shells);
 
     let modes = modes::half_modes(shells);
+    let (s, w) = (shells as i32, 2 * shells + 1);
     let index = |n: [i32; 3]| -> usize {
-        let w = |c: i32| (c as i64).rem_euclid(m as i64) as usize;
-        (w(n[0]) * m + w(n[1])) * m + w(n[2])
+        let o = |c: i32| (c + s) as usize;
+        (o(n[0]) * w + o(n[1])) * w + o(n[2])
     };
     let half_i = Complex64::new(0.0, 0.5);
     let mut rho = Vec::with_capacity(modes.len());

@@ -165,34 +165,46 @@ pub enum Method {
     },
 }
 
-/// Above this many particle-mode products (N × half-space modes) the mesh method is used.
-///
-/// Why this number: the direct sum costs about N·H complex multiply-adds (H = half-space modes,
-/// 128 for S = 4), the mesh about 4·N·p³ deposits (p = 3) plus four 3-D FFTs of (16·S)³ points,
-/// which for S = 4 is a fixed ≈ 10 ms. The benches (BENCHMARKS.md, "Spectra") put the crossing
-/// near N ≈ 10⁵ at S = 4; 10⁷ products is N ≈ 8·10⁴ there. Below it the exact method is also
-/// fast enough (≲ 10 ms on 2 cores) that there is nothing to gain from approximating.
-pub const DIRECT_MAX_PRODUCTS: usize = 10_000_000;
-
-/// The method [`Method::Auto`] uses for `n` particles and `shells` shells:
-/// direct (exact) while N × H ≤ [`DIRECT_MAX_PRODUCTS`] (H = half-space modes of shells 1..S),
-/// otherwise the mesh with the TSC window on a grid of [`mesh::default_grid`]`(S)` points per side.
-/// Above [`MESH_MAX_SHELLS`] shells it is always direct: the grid would need (16·S)³ points.
-pub fn choose_method(n: usize, shells: usize) -> Method {
-    let h = modes::half_modes(shells).len();
-    if shells > MESH_MAX_SHELLS || n.saturating_mul(h) <= DIRECT_MAX_PRODUCTS {
-        Method::Direct
-    } else {
-        Method::Mesh {
-            window: Window::Tsc,
-            grid: mesh::default_grid(shells),
-        }
-    }
-}
+/// Cost constants of the rule in [`choose_method`], measured with `benches/spectra.rs` on 2 cores
+/// (BENCHMARKS.md, "Spectra"): seconds per particle-mode product of the direct sum (5.2 ms for
+/// N = 10⁴ × 128 half-space modes) …
+pub const DIRECT_S_PER_PRODUCT: f64 = 4.0e-9;
+/// … seconds per particle and window cell of the mesh deposit (≈ 0.16 µs per particle for the
+/// 27 cells of TSC, from 172 ms at N = 10⁶) …
+pub const MESH_S_PER_DEPOSIT: f64 = 6.0e-9;
+/// … and seconds per grid point of the mesh's fixed part (grids, FFTs: ≈ 9.5 ms for 64³).
+pub const MESH_S_PER_GRID_POINT: f64 = 3.6e-8;
 
 /// The most shells [`choose_method`] hands to the mesh: 8 shells need a 128³ grid (two complex
 /// grids of 34 MB each); more would cost more memory than the direct sum costs time.
 pub const MESH_MAX_SHELLS: usize = 8;
+
+/// Estimated seconds (2 cores) for the direct sum and for the TSC mesh on its default grid.
+pub fn estimated_seconds(n: usize, shells: usize) -> (f64, f64) {
+    let h = modes::half_modes(shells).len() as f64;
+    let m = mesh::default_grid(shells) as f64;
+    let p = Window::Tsc.order() as f64;
+    let direct = DIRECT_S_PER_PRODUCT * n as f64 * h;
+    let mesh = MESH_S_PER_GRID_POINT * m.powi(3) + MESH_S_PER_DEPOSIT * n as f64 * p.powi(3);
+    (direct, mesh)
+}
+
+/// The method [`Method::Auto`] uses for `n` particles and `shells` shells: the mesh (TSC window
+/// on a [`mesh::default_grid`]`(S)`³ grid) when [`estimated_seconds`] says it takes less than half
+/// the time of the direct sum and S ≤ [`MESH_MAX_SHELLS`]; otherwise the direct sum. The factor
+/// two favours the exact method where the saving is small. At S = 4 the switch is at
+/// N ≈ 10⁵ (where the TSC mesh is within 6·10⁻⁵ of the direct sum), at S = 8 near N ≈ 4·10⁴.
+pub fn choose_method(n: usize, shells: usize) -> Method {
+    let (direct, mesh_cost) = estimated_seconds(n, shells);
+    if shells <= MESH_MAX_SHELLS && mesh_cost < 0.5 * direct {
+        Method::Mesh {
+            window: Window::Tsc,
+            grid: mesh::default_grid(shells),
+        }
+    } else {
+        Method::Direct
+    }
+}
 
 /// Check the inputs shared by every method.
 fn validate(state: &ParticleState, shells: usize) -> Result<(), SpectraError> {

@@ -414,3 +414,31 @@ fn the_coarse_grained_velocity_field_averages_each_cell_of_l_over_5() {
         }
     }
 }
+
+#[test]
+fn unwrapped_coordinates_give_the_spectra_of_the_wrapped_state() {
+    // exp(ik·(x + nL)) = exp(ik·x): every method must see a periodic image as the same particle.
+    let state = ideal_gas(3000, 12.0, 8);
+    let mut shifted = state.clone();
+    for (i, x) in shifted.positions.iter_mut().enumerate() {
+        *x += DVec3::new(12.0, -24.0, 36.0) * (i % 3) as f64;
+    }
+    for method in [Method::Direct, tsc(4)] {
+        let a = spectra::spectra(&state, 4, method).unwrap();
+        let b = spectra::spectra(&shifted, 4, method).unwrap();
+        // Round-off: shifts of up to 72 = 6L lose ~3 bits of each coordinate.
+        assert!(
+            max_rel_diff(&b, &a) < 1e-9,
+            "{method:?}: {}",
+            max_rel_diff(&b, &a)
+        );
+    }
+}
+
+#[test]
+fn the_method_rule_switches_to_the_mesh_near_1e5_particles_at_four_shells() {
+    // The documented switch points of spectra::choose_method.
+    let is_mesh = |n, s| matches!(spectra::choose_method(n, s), Method::Mesh { .. });
+    assert!(!is_mesh(50_000, 4) && is_mesh(200_000, 4));
+    assert!(!is_mesh(20_000, 8) && is_mesh(80_000, 8));
+}

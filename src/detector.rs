@@ -205,6 +205,49 @@ fn percent_difference(field: Field, spectrum: &[f64]) -> (f64, usize) {
     }
 }
 
+/// The two detectors of a run (vortices from P, clusters from R), fed together at each sample:
+/// what an engine's per-sample observer holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detectors {
+    /// Watches P(1) vs P(2).
+    pub vortex: Detector,
+    /// Watches R(1) vs R(2) and R(2) vs R(3).
+    pub cluster: Detector,
+}
+
+impl Default for Detectors {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Detectors {
+    /// Fresh detectors for both fields.
+    pub fn new() -> Self {
+        Self {
+            vortex: Detector::new(Field::Vortex),
+            cluster: Detector::new(Field::Cluster),
+        }
+    }
+
+    /// Feed one sample: the mass spectrum `r` and momentum spectrum `p` (index s − 1) at `cpp`.
+    /// Either both detectors take the sample or, on error, neither does.
+    pub fn push(&mut self, cpp: f64, r: &[f64], p: &[f64]) -> Result<(), DetectorError> {
+        let before = self.vortex.clone();
+        self.vortex.push(cpp, p)?;
+        if let Err(e) = self.cluster.push(cpp, r) {
+            self.vortex = before;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// (vortex, cluster) verdicts so far.
+    pub fn results(&self) -> (DetectorResult, DetectorResult) {
+        (self.vortex.result(), self.cluster.result())
+    }
+}
+
 /// Run a detector for `field` over a whole sequence of (cpp, spectrum) samples.
 pub fn detect<'a>(
     field: Field,

@@ -183,3 +183,23 @@ fn the_result_serialises_with_exactly_the_result_json_keys() {
     let back: DetectorResult = serde_json::from_value(json).unwrap();
     assert_eq!(back, r);
 }
+
+#[test]
+fn the_pair_of_detectors_takes_a_sample_into_both_or_neither() {
+    use granhcs_gpu::detector::Detectors;
+    let mut d = Detectors::new();
+    for cpp in [10.0, 20.0, 30.0] {
+        // P excited (25%), R homogeneous.
+        d.push(cpp, &[1.0, 2.0, 4.0], &p_sample(25.0)).unwrap();
+    }
+    let before = d.clone();
+    // A bad R must not let the vortex detector advance alone.
+    assert!(d
+        .push(40.0, &[1.0, f64::NAN, 4.0], &p_sample(25.0))
+        .is_err());
+    assert_eq!(d, before);
+    let (vortex, cluster) = d.results();
+    assert_eq!(vortex.onset_cpp, Some(30.0));
+    assert!(vortex.unstable);
+    assert_eq!(cluster, NEVER);
+}

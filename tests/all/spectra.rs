@@ -244,9 +244,10 @@ fn the_ideal_gas_gives_its_expected_spectra_within_the_spread_over_seeds() {
     // the three components add three independent exponentials, so Var P/⟨P⟩² = 2/(3·modes_s); for
     // P⊥ two: 1/modes_s. Over n independent seeds the mean's relative standard error is
     // √(that/n). We allow 4 standard errors (a false failure has probability ≈ 6·10⁻⁵ per check),
-    // and also check that the sample variance agrees with the derived one within 25% (with 1200
-    // seeds the sample variance of an exponential-like sum has a relative spread ≈ √(8/(modes·n))
-    // ≤ 0.05 for shell 1, so 25% is 5σ).
+    // and also check that the sample variance agrees with the derived one within 25%: a sum of
+    // k iid exponentials has excess kurtosis 6/k, so the sample variance over n seeds has a
+    // relative spread √((2 + 6/k)/n); the worst case, R(1) with k = 3, gives √(4/1200) = 0.058,
+    // so 25% is more than 4σ.
     let (n, l, seeds, shells) = (400usize, 10.0, 1200u64, 4usize);
     let counts = modes::modes_per_shell(shells);
     let mut r = vec![Vec::new(); shells];
@@ -276,6 +277,13 @@ fn the_ideal_gas_gives_its_expected_spectra_within_the_spread_over_seeds() {
         for (name, xs, expected, rel_var) in cases {
             let (mean, var) = mean_var(xs);
             let se = (rel_var / seeds as f64).sqrt();
+            eprintln!(
+                "{name}({}): mean/expected − 1 = {:+.4} ({:+.2} standard errors of {se:.4}), variance ratio {:.3}",
+                s + 1,
+                mean / expected - 1.0,
+                (mean / expected - 1.0) / se,
+                var / (rel_var * expected * expected)
+            );
             assert!(
                 (mean / expected - 1.0).abs() < 4.0 * se,
                 "{name}({}) mean {mean} vs expected {expected}: {:.4} standard errors",

@@ -435,3 +435,20 @@ fn the_spectra_command_draws_the_pictures_and_the_plot() {
     assert!(field.contains("x / d") && field.contains("y / d"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn our_writer_still_writes_the_golden_file_that_ase_was_checked_on() {
+    // tests/data/ours_state.extxyz is our writer's output for the known state at Time = 12.5,
+    // cpp = 40; `python3 tests/data/make_fixtures.py --check-ours` reads it with ASE and checks
+    // the box, positions and velocities (done with ASE 3.30.0 when the file was made). Set
+    // GRANHCS_BLESS=1 to rewrite it after an intended format change, and rerun the check.
+    let mut text = Vec::new();
+    extxyz::write(&mut text, &known_state(), Some(12.5), Some(40.0)).unwrap();
+    let golden = data("ours_state.extxyz");
+    if std::env::var_os("GRANHCS_BLESS").is_some() {
+        std::fs::write(&golden, &text).unwrap();
+    }
+    let want =
+        std::fs::read(&golden).expect("tests/data/ours_state.extxyz (GRANHCS_BLESS=1 makes it)");
+    assert!(want == text, "the extended XYZ writer's output changed");
+}

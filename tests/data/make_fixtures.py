@@ -21,12 +21,19 @@ Files written:
   that the reader must ignore.
 - expected_spectra.json: R(1..4) and P(1..4) of the state (m = 1) by a plain NumPy sum over all
   modes of each shell: an implementation independent of ours.
+
+`python3 tests/data/make_fixtures.py --check-ours` instead reads ours_state.extxyz (written by our
+writer, kept current by the test our_writer_still_writes_the_golden_file_that_ase_was_checked_on)
+with ASE and checks that it sees the cubic box, the positions and the velocities (in
+atoms.arrays["velo"]) of the same state.
 """
+import sys
 import json
 import math
 import os
 
 import numpy as np
+import ase
 from ase import Atoms
 import ase.io
 
@@ -91,5 +98,18 @@ def main():
         f.write("\n")
 
 
+def check_ours():
+    atoms = ase.io.read(os.path.join(HERE, "ours_state.extxyz"), format="extxyz")
+    pos, vel = known_state()
+    assert np.allclose(atoms.cell.array, np.diag([L, L, L]), rtol=0, atol=1e-15), atoms.cell
+    assert np.allclose(atoms.get_positions(), pos, rtol=0, atol=1e-14)
+    assert np.allclose(atoms.arrays["velo"], vel, rtol=0, atol=1e-15)
+    assert atoms.info["Time"] == 12.5 and atoms.info["cpp"] == 40.0, atoms.info
+    print("ASE %s reads ours_state.extxyz: box, %d positions and velocities match" % (ase.__version__, len(atoms)))
+
+
 if __name__ == "__main__":
-    main()
+    if "--check-ours" in sys.argv[1:]:
+        check_ours()
+    else:
+        main()

@@ -5,14 +5,26 @@
 //! - [`theory`]: Enskog Navier–Stokes transport coefficients (standard and modified Sonine),
 //!   critical lengths, growth rates of the linearised equations (with a 3×3 complex eigenvalue
 //!   solver), Haff's cooling rate, and the SVG/PNG figure of the critical lengths.
+//! - [`spectra`]: Fourier spectra of mass and momentum (direct sums and the mesh method).
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
+//! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.
+//! - [`pictures`]: the paper's Figs. 1–2 from any state (velocity field, slab, spectra).
+//! - [`plot_font`]: the bundled font for plotters.
 //! - [`cli`]: the command line.
+//! - [`detector`]: the instability detector of the paper, one state machine per field.
+//! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).
 //! - [`error`]: the input error shared by all modules.
 
 pub mod cli;
+pub mod detector;
+pub mod dump;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod pair_correlation;
+pub mod pictures;
+pub mod plot_font;
+pub mod spectra;
 pub mod state;
 pub mod theory;

@@ -5,7 +5,6 @@
 //! figure needs neither system fonts nor fontconfig on a bare machine.
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -13,10 +12,7 @@ use plotters::prelude::*;
 use super::{evaluate, Sonine};
 use crate::error::InputError;
 
-/// The bundled font, registered under [`FAMILY`].
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-/// The family name every text style of the figure uses.
-const FAMILY: &str = "sans-serif";
+use crate::plot_font::FAMILY;
 /// Points per curve: smooth at the figure's width.
 const CURVE_POINTS: usize = 201;
 
@@ -65,10 +61,7 @@ pub fn check_extension(option: &str, path: &Path) -> Result<ImageFormat, InputEr
 }
 
 fn register_font() -> Result<(), PlotError> {
-    static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok = *REGISTERED
-        .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
-    if ok {
+    if crate::plot_font::ensure_registered() {
         Ok(())
     } else {
         Err(PlotError::Font)

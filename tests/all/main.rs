@@ -4,6 +4,10 @@
 
 mod cli_theory;
 mod common;
+mod detector;
+mod dump;
 #[cfg(feature = "gpu")]
 mod gpu;
+mod pair_correlation;
+mod spectra;
 mod theory;

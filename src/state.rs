@@ -236,7 +236,7 @@ fn random_positions(
     rng: &mut impl Rng,
 ) -> Result<Vec<DVec3>, StateError> {
     // Cells of side ≥ d, so overlaps are only possible with the 27 surrounding cells.
-    let cells_per_side = ((box_length.floor() as usize).max(1)).min(1 << 10);
+    let cells_per_side = (box_length.floor() as usize).clamp(1, 1 << 10);
     let cell_side = box_length / cells_per_side as f64;
     let cell_of = |x: DVec3| -> [usize; 3] {
         let c = |v: f64| ((v / cell_side) as usize).min(cells_per_side - 1);

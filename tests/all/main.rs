@@ -3,3 +3,4 @@
 //! Each module tests one part of the program; `common` holds shared helpers.
 
 mod common;
+mod dem_contact;

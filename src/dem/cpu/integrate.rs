@@ -1,0 +1,105 @@
+//! Velocity-Verlet integration with periodic wrap (mirror of the future `shaders/integrate.wgsl`,
+//! entry points `kick_drift` and `kick`).
+//!
+//! One step of velocity Verlet with m = 1, as LAMMPS' `fix nve` orders it:
+//!   kick_drift: v_{n+½} = v_n + F_n·dt/2,  x_{n+1} = wrap(x_n + v_{n+½}·dt)
+//!   (contact forces F_{n+1} from x_{n+1} and, for the dashpot, v_{n+½})
+//!   kick:       v_{n+1} = v_{n+½} + F_{n+1}·dt/2.
+//! `kick_drift` also writes each particle's squared displacement since the last neighbour-list
+//! build, which the rebuild test reduces. The two-body calibration calls [`kick_one`] and
+//! [`drift_one`], so that it integrates exactly as the engine does.
+
+use rayon::prelude::*;
+
+use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
+use crate::dem::real::{add_scaled3, dot3, minimum_image3, sub3, wrap1, Real, Vec4};
+
+/// One particle's half kick: v + F·dt/2 (m = 1).
+#[inline(always)]
+pub fn kick_one<R: Real>(v: Vec4<R>, f: Vec4<R>, half_dt: R) -> Vec4<R> {
+    add_scaled3(v, half_dt, f)
+}
+
+/// One particle's drift, without wrap: x + v·dt.
+#[inline(always)]
+pub fn drift_one<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R) -> Vec4<R> {
+    add_scaled3(x, dt, v)
+}
+
+/// First half of the step for every particle (one invocation per particle): half kick, drift,
+/// wrap into [0, L)³, squared displacement since the last build.
+///
+/// Bindings in order: grid, sim, forces (read), velocities (read-write), positions (read-write),
+/// positions at the last build (read), squared displacements (write).
+pub fn kick_drift<R: Real>(
+    grid: &GridParams,
+    sim: &SimParams<R>,
+    forces: &[Vec4<R>],
+    velocities: &mut [Vec4<R>],
+    positions: &mut [Vec4<R>],
+    position_at_build: &[Vec4<R>],
+    displacement_sq: &mut [R],
+) {
+    let n = grid.n as usize;
+    velocities[..n]
+        .par_chunks_mut(WORKGROUP_SIZE)
+        .zip(positions[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .zip(displacement_sq[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .enumerate()
+        .for_each(|(workgroup, ((v_wg, x_wg), d_wg))| {
+            for local in 0..v_wg.len() {
+                let gid = workgroup * WORKGROUP_SIZE + local;
+                let v = kick_one(v_wg[local], forces[gid], sim.half_dt);
+                let x = drift_one(x_wg[local], v, sim.dt);
+                let x = [
+                    wrap1(x[0], sim.box_length, sim.inv_box_length),
+                    wrap1(x[1], sim.box_length, sim.inv_box_length),
+                    wrap1(x[2], sim.box_length, sim.inv_box_length),
+                    R::ZERO,
+                ];
+                let moved = minimum_image3(
+                    sub3(x, position_at_build[gid]),
+                    sim.box_length,
+                    sim.inv_box_length,
+                );
+                v_wg[local] = v;
+                x_wg[local] = x;
+                d_wg[local] = dot3(moved, moved);
+            }
+        });
+}
+
+/// Second half of the step for every particle: v_{n+1} = v_{n+½} + F_{n+1}·dt/2.
+///
+/// Bindings in order: grid, sim, forces (read), velocities (read-write).
+pub fn kick<R: Real>(
+    grid: &GridParams,
+    sim: &SimParams<R>,
+    forces: &[Vec4<R>],
+    velocities: &mut [Vec4<R>],
+) {
+    let n = grid.n as usize;
+    velocities[..n]
+        .par_chunks_mut(WORKGROUP_SIZE)
+        .enumerate()
+        .for_each(|(workgroup, v_wg)| {
+            for (local, v) in v_wg.iter_mut().enumerate() {
+                let gid = workgroup * WORKGROUP_SIZE + local;
+                *v = kick_one(*v, forces[gid], sim.half_dt);
+            }
+        });
+}
+
+/// Multiply every velocity by `factor` (the rescale to T0; mirror of a `rescale` entry point).
+///
+/// Bindings in order: grid, factor, velocities (read-write).
+pub fn rescale<R: Real>(grid: &GridParams, factor: R, velocities: &mut [Vec4<R>]) {
+    let n = grid.n as usize;
+    velocities[..n]
+        .par_chunks_mut(WORKGROUP_SIZE)
+        .for_each(|v_wg| {
+            for v in v_wg {
+                *v = [v[0] * factor, v[1] * factor, v[2] * factor, R::ZERO];
+            }
+        });
+}

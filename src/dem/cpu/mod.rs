@@ -1,0 +1,3 @@
+//! The CPU soft-sphere engine (dem-cpu).
+
+pub mod integrate;

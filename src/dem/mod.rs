@@ -1,0 +1,14 @@
+//! The soft-sphere engine (DEM): a calibrated linear spring-dashpot integrated by velocity Verlet
+//! with cell-binned Verlet neighbour lists (DESIGN §4).
+//!
+//! - [`contact_law`]: the force law, stated once.
+//! - [`calibration`]: γ such that the integrator realises the asked restitution; t_c from softness.
+//! - [`params`]: the `#[repr(C)]` parameter blocks the kernels (and later the shaders) read.
+//! - [`real`]: the float type (f32 or f64) and vec4 helpers.
+//! - [`cpu`]: the CPU engine, one file per kernel, the mirror of the future `shaders/*.wgsl`.
+
+pub mod calibration;
+pub mod contact_law;
+pub mod cpu;
+pub mod params;
+pub mod real;

@@ -1,0 +1,180 @@
+//! The floating-point type of the soft-sphere engine (f32 or f64) and the vec4 helpers that
+//! mirror WGSL's `vec4<f32>` / `vec4<f64>` particle buffers.
+//!
+//! Particle buffers hold `[R; 4]` per particle (x, y, z and an unused w), the layout of a WGSL
+//! `array<vec4<f32>>` (a `vec3` in a storage buffer is padded to 16 bytes anyway), so a buffer can
+//! be cast to bytes with bytemuck and uploaded as it is.
+
+use std::fmt::{Debug, Display};
+use std::iter::Sum;
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// A particle vector: x, y, z and an unused w (the layout of WGSL's `vec4`).
+pub type Vec4<R> = [R; 4];
+
+/// The float type the engine runs in: f32 (the GPU's default) or f64.
+///
+/// Only what the kernels use; conversions to and from f64 happen at the engine's boundary.
+pub trait Real:
+    Copy
+    + Send
+    + Sync
+    + Debug
+    + Display
+    + Default
+    + PartialOrd
+    + bytemuck::Pod
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + Sum
+    + 'static
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// ½.
+    const HALF: Self;
+    /// The name given to `--precision` (`f32` or `f64`).
+    const NAME: &'static str;
+    /// Machine epsilon.
+    const EPSILON: Self;
+    /// Nearest value of this type (round to nearest).
+    fn from_f64(x: f64) -> Self;
+    /// Exact widening to f64.
+    fn to_f64(self) -> f64;
+    /// Square root.
+    fn sqrt(self) -> Self;
+    /// Round half away from zero (WGSL's `round` rounds half to even; the two differ only at
+    /// exactly half a box, where both images are equally near).
+    fn round(self) -> Self;
+    /// Largest integer not above.
+    fn floor(self) -> Self;
+    /// Neither NaN nor infinite.
+    fn is_finite(self) -> bool;
+    /// The larger of two values.
+    fn max(self, other: Self) -> Self;
+    /// The smaller of two values.
+    fn min(self, other: Self) -> Self;
+    /// Truncate towards zero to an integer index (callers guarantee range).
+    fn to_u32(self) -> u32;
+}
+
+macro_rules! impl_real {
+    ($t:ty, $name:literal) => {
+        impl Real for $t {
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            const HALF: Self = 0.5;
+            const NAME: &'static str = $name;
+            const EPSILON: Self = <$t>::EPSILON;
+            #[inline(always)]
+            fn from_f64(x: f64) -> Self {
+                x as $t
+            }
+            #[inline(always)]
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                <$t>::sqrt(self)
+            }
+            #[inline(always)]
+            fn round(self) -> Self {
+                <$t>::round(self)
+            }
+            #[inline(always)]
+            fn floor(self) -> Self {
+                <$t>::floor(self)
+            }
+            #[inline(always)]
+            fn is_finite(self) -> bool {
+                <$t>::is_finite(self)
+            }
+            #[inline(always)]
+            fn max(self, other: Self) -> Self {
+                <$t>::max(self, other)
+            }
+            #[inline(always)]
+            fn min(self, other: Self) -> Self {
+                <$t>::min(self, other)
+            }
+            #[inline(always)]
+            fn to_u32(self) -> u32 {
+                self as u32
+            }
+        }
+    };
+}
+
+impl_real!(f32, "f32");
+impl_real!(f64, "f64");
+
+/// a − b on x, y, z (w = 0).
+#[inline(always)]
+pub fn sub3<R: Real>(a: Vec4<R>, b: Vec4<R>) -> Vec4<R> {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2], R::ZERO]
+}
+
+/// a + s·b on x, y, z (w kept from a).
+#[inline(always)]
+pub fn add_scaled3<R: Real>(a: Vec4<R>, s: R, b: Vec4<R>) -> Vec4<R> {
+    [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2], a[3]]
+}
+
+/// a · b on x, y, z.
+#[inline(always)]
+pub fn dot3<R: Real>(a: Vec4<R>, b: Vec4<R>) -> R {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Nearest periodic image of a separation in a cube of side `l` (`inv_l` = 1/l): r − l·round(r/l).
+#[inline(always)]
+pub fn minimum_image3<R: Real>(r: Vec4<R>, l: R, inv_l: R) -> Vec4<R> {
+    [
+        r[0] - l * (r[0] * inv_l).round(),
+        r[1] - l * (r[1] * inv_l).round(),
+        r[2] - l * (r[2] * inv_l).round(),
+        R::ZERO,
+    ]
+}
+
+/// Wrap one coordinate into [0, l): x − l·floor(x/l), with the round-off case x → l folded to 0.
+#[inline(always)]
+pub fn wrap1<R: Real>(x: R, l: R, inv_l: R) -> R {
+    let mut w = x - l * (x * inv_l).floor();
+    // x·(1/l) can round across an integer a few ulps from a multiple of l, leaving w just
+    // outside [0, l); fold it back, and fold an exact l (w + l rounded up) to 0.
+    if w < R::ZERO {
+        w += l;
+    }
+    if w >= l {
+        w -= l;
+    }
+    if w < R::ZERO {
+        w = R::ZERO;
+    }
+    w
+}
+
+/// A vec4 from an f64 vector (w = 0).
+pub fn from_dvec3<R: Real>(v: glam::DVec3) -> Vec4<R> {
+    [
+        R::from_f64(v.x),
+        R::from_f64(v.y),
+        R::from_f64(v.z),
+        R::ZERO,
+    ]
+}
+
+/// The f64 vector of a vec4's x, y, z.
+pub fn to_dvec3<R: Real>(v: Vec4<R>) -> glam::DVec3 {
+    glam::DVec3::new(v[0].to_f64(), v[1].to_f64(), v[2].to_f64())
+}

@@ -4,3 +4,4 @@
 
 mod common;
 mod dem_contact;
+mod dem_cpu;

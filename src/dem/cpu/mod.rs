@@ -1,3 +1,662 @@
-//! The CPU soft-sphere engine (dem-cpu).
+//! The CPU soft-sphere engine (dem-cpu): the kernels of the future WGSL engine run on rayon, one
+//! file per kernel with the shader's name, and the host logic that sequences them.
+//!
+//! One step (velocity Verlet, DESIGN §4):
+//! 1. [`integrate::kick_drift`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt), and
+//!    each particle's squared displacement since the last list build;
+//! 2. [`reduce::reduce_max_displacement`]; if the largest displacement exceeds half the skin,
+//!    rebuild: [`cell_count`](cell_count::cell_count) → [`cell_scan`](cell_scan::cell_scan) →
+//!    [`cell_scatter`](cell_scatter::cell_scatter) → [`neighbour_build`](neighbour_build::neighbour_build)
+//!    (and, on a list overflow, grow the capacity and build again);
+//! 3. [`contact_forces`](contact_forces::contact_forces): F_{n+1} from x_{n+1} and v_{n+½}, contacts,
+//!    new collisions, overlaps;
+//! 4. [`integrate::kick`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
+//!
+//! Every [`DemConfig::check_every`] steps [`reduce::reduce_partials`] + [`reduce::reduce_final`]
+//! give the kinetic energy, momentum, contact and collision counts and the largest overlap; a NaN
+//! or an overlap beyond [`MAX_OVERLAP`] stops the run with an error naming the option to change,
+//! and velocities are rescaled to T0 ([`integrate::rescale`]), which keeps the softness
+//! ε = t_c/t_E fixed (t_E ∝ 1/√T) while the cumulative factor keeps physical time and temperature.
+//!
+//! Buffers are allocated once, in [`DemCpu::with_law`]; a step allocates nothing. The one exception
+//! is a neighbour-list overflow, which grows the list capacity (the GPU host does the same on its
+//! overflow flag); the initial capacity is twice the expected count plus 16, so after the first
+//! build that is rare.
+//!
+//! ## Default skin and rebuild policy (measured)
+//! See [`DEFAULT_SKIN`].
 
+pub mod cell_count;
+pub mod cell_scan;
+pub mod cell_scatter;
+pub mod contact_forces;
 pub mod integrate;
+pub mod neighbour_build;
+pub mod reduce;
+
+use crate::dem::calibration::{
+    calibrate, contact_time_for_softness, Calibration, CalibrationError,
+};
+use crate::dem::contact_law::{SpringDashpot, DIAMETER, M_EFF};
+use crate::dem::params::{GridParams, SimParams};
+use crate::dem::real::{from_dvec3, to_dvec3, wrap1, Real, Vec4};
+use crate::state::ParticleState;
+
+use cell_scan::ScanScratch;
+use reduce::{workgroups, Reduction};
+
+/// Default neighbour-list skin (units of d): see the measurement in BENCHMARKS.md, "dem-cpu".
+pub const DEFAULT_SKIN: f64 = 0.3;
+
+/// Largest overlap accepted, as a fraction of d. At ε = 0.1 (the softest setting the validation
+/// uses) a head-on pair at 8√T0 (a one-in-10⁶ tail speed) overlaps by about 0.23 d, so 0.4 d is
+/// far outside normal operation and still well before spheres pass through each other.
+pub const MAX_OVERLAP: f64 = 0.4;
+
+/// Settings of a dem-cpu run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemConfig {
+    /// Coefficient of restitution e ∈ (0, 1].
+    pub e: f64,
+    /// Softness ε = t_c/t_E at T0 (`--softness`).
+    pub softness: f64,
+    /// Steps per contact S: dt = t_c/S (`--steps-per-contact`).
+    pub steps_per_contact: f64,
+    /// Neighbour-list skin in units of d.
+    pub skin: f64,
+    /// The temperature the run starts at and is rescaled to.
+    pub t0: f64,
+    /// Rescale velocities to T0 at each check (false: let the gas cool, for tests of Haff's law
+    /// in physical time and of energy conservation).
+    pub rescale: bool,
+    /// Steps between checks (reductions, NaN/overlap checks, rescaling). T falls by about
+    /// (1−e²)/3·ε/S per step, 5.6e-5 at e = 0.4, ε = 0.01, S = 50, so 10 steps keep T within
+    /// 6e-4 of T0.
+    pub check_every: u64,
+}
+
+impl Default for DemConfig {
+    fn default() -> Self {
+        Self {
+            e: 0.4,
+            softness: 0.01,
+            steps_per_contact: 50.0,
+            skin: DEFAULT_SKIN,
+            t0: 1.0,
+            rescale: true,
+            check_every: 10,
+        }
+    }
+}
+
+/// Failures of the soft-sphere engine.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DemError {
+    /// The contact law could not be calibrated.
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
+    /// The box cannot hold the cell grid with a unique nearest image.
+    #[error("the box side {box_length} is below twice the neighbour radius {list_radius} (d + skin): use a larger --n or --l-over-d")]
+    BoxTooSmall {
+        /// Box side L.
+        box_length: f64,
+        /// d + skin.
+        list_radius: f64,
+    },
+    /// A non-positive skin or time step.
+    #[error("{option}: {value} must be positive and finite")]
+    NonPositive {
+        /// The option at fault.
+        option: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// NaN or infinity in the velocities or overlaps.
+    #[error("the state became NaN or infinite at step {step}: the time step is too large for the contact, raise --steps-per-contact")]
+    NonFinite {
+        /// The step at which it was found.
+        step: u64,
+    },
+    /// Overlaps beyond [`MAX_OVERLAP`]·d.
+    #[error("an overlap of {overlap:.3} d at step {step} exceeds {MAX_OVERLAP} d: the springs are too soft, lower --softness (or raise --steps-per-contact)")]
+    OverlapRunaway {
+        /// The step at which it was found.
+        step: u64,
+        /// The largest overlap (units of d).
+        overlap: f64,
+    },
+}
+
+/// Every per-run buffer of the engine, in the layout the GPU buffers will have. Allocated once.
+#[derive(Debug, Clone)]
+pub struct DemBuffers<R> {
+    /// Positions in [0, L)³.
+    pub positions: Vec<Vec4<R>>,
+    /// Velocities (v_n between steps, v_{n+½} inside).
+    pub velocities: Vec<Vec4<R>>,
+    /// Contact forces F_n.
+    pub forces: Vec<Vec4<R>>,
+    /// Positions at the last neighbour-list build.
+    pub position_at_build: Vec<Vec4<R>>,
+    /// Squared displacement since the last build.
+    pub displacement_sq: Vec<R>,
+    /// Cell of each particle.
+    pub cell_of: Vec<u32>,
+    /// Slot of each particle within its cell.
+    pub cell_slot: Vec<u32>,
+    /// Particles per cell.
+    pub cell_counts: Vec<u32>,
+    /// First sorted slot of each cell; one longer than the cells (the last entry is N).
+    pub cell_start: Vec<u32>,
+    /// Particle indices sorted by cell.
+    pub sorted_index: Vec<u32>,
+    /// True neighbour count per particle (may exceed the capacity: overflow).
+    pub neighbour_count: Vec<u32>,
+    /// Neighbour lists, `max_neighbours` per particle.
+    pub neighbours: Vec<u32>,
+    /// Current contacts per particle.
+    pub contacts: Vec<u32>,
+    /// Collisions per particle since the start (each collision counts for both partners).
+    pub collisions: Vec<u32>,
+    /// Largest overlap per particle since the last reduction.
+    pub max_overlap: Vec<R>,
+    /// One reduction partial per workgroup.
+    pub partials: Vec<Reduction<R>>,
+    /// One max-displacement partial per workgroup.
+    pub displacement_partials: Vec<R>,
+    /// Scratch of the blocked scan.
+    pub scan: ScanScratch,
+}
+
+impl<R: Real> DemBuffers<R> {
+    /// The capacity of every buffer, in a fixed order (tests check that steps leave it unchanged).
+    pub fn capacities(&self) -> Vec<usize> {
+        vec![
+            self.positions.capacity(),
+            self.velocities.capacity(),
+            self.forces.capacity(),
+            self.position_at_build.capacity(),
+            self.displacement_sq.capacity(),
+            self.cell_of.capacity(),
+            self.cell_slot.capacity(),
+            self.cell_counts.capacity(),
+            self.cell_start.capacity(),
+            self.sorted_index.capacity(),
+            self.neighbour_count.capacity(),
+            self.neighbours.capacity(),
+            self.contacts.capacity(),
+            self.collisions.capacity(),
+            self.max_overlap.capacity(),
+            self.partials.capacity(),
+            self.displacement_partials.capacity(),
+            self.scan.capacity(),
+        ]
+    }
+}
+
+/// The CPU soft-sphere engine in precision `R`.
+#[derive(Debug, Clone)]
+pub struct DemCpu<R: Real> {
+    grid: GridParams,
+    sim: SimParams<R>,
+    law: SpringDashpot,
+    dt: f64,
+    skin: f64,
+    t0: f64,
+    rescale: bool,
+    check_every: u64,
+    calibration: Option<Calibration>,
+    buffers: DemBuffers<R>,
+    steps: u64,
+    rebuilds: u64,
+    capacity_growths: u64,
+    log_velocity_scale: f64,
+    physical_time: f64,
+    last: Reduction<R>,
+}
+
+impl<R: Real> DemCpu<R> {
+    /// An engine for `state` with the calibrated law of `config` (t_c from the softness at the
+    /// state's φ and T0, γ calibrated in precision `R`).
+    pub fn new(state: &ParticleState, config: &DemConfig) -> Result<Self, DemError> {
+        if !(config.softness > 0.0 && config.softness.is_finite()) {
+            return Err(DemError::NonPositive {
+                option: "--softness",
+                value: config.softness,
+            });
+        }
+        let t_c = contact_time_for_softness(config.softness, state.phi(), config.t0);
+        let calibration = calibrate::<R>(config.e, t_c, config.steps_per_contact)?;
+        let mut engine = Self::with_law(state, calibration.law(), calibration.dt, config.skin)?;
+        engine.calibration = Some(calibration);
+        engine.t0 = config.t0;
+        engine.rescale = config.rescale;
+        engine.check_every = config.check_every.max(1);
+        Ok(engine)
+    }
+
+    /// An engine for `state` with an explicit law and time step (tests, and `--from` restarts
+    /// that carry their own law). No rescaling until [`Self::set_rescaling`].
+    pub fn with_law(
+        state: &ParticleState,
+        law: SpringDashpot,
+        dt: f64,
+        skin: f64,
+    ) -> Result<Self, DemError> {
+        if !(skin > 0.0 && skin.is_finite()) {
+            return Err(DemError::NonPositive {
+                option: "skin",
+                value: skin,
+            });
+        }
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(DemError::NonPositive {
+                option: "--steps-per-contact",
+                value: dt,
+            });
+        }
+        let l = state.box_length;
+        let list_radius = DIAMETER + skin;
+        if l < 2.0 * list_radius {
+            return Err(DemError::BoxTooSmall {
+                box_length: l,
+                list_radius,
+            });
+        }
+        let n = state.n();
+        // Cells of side ≥ d + skin; cap the grid at 2^24 cells (N = 10⁶ at φ = 0.05 needs 4.7·10⁶).
+        let cells_per_side = ((l / list_radius).floor() as u32).clamp(1, 256);
+        let n_cells = cells_per_side.pow(3);
+        let (stencil_start, stencil_width) = if cells_per_side >= 3 {
+            (cells_per_side - 1, 3)
+        } else {
+            (0, cells_per_side)
+        };
+        let density = n as f64 / l.powi(3);
+        let expected = density * 4.0 / 3.0 * std::f64::consts::PI * list_radius.powi(3);
+        let max_neighbours = (2.0 * expected).ceil() as u32 + 16;
+        let grid = GridParams {
+            n: n as u32,
+            cells_per_side,
+            n_cells,
+            max_neighbours,
+            stencil_start,
+            stencil_width,
+            _pad0: 0,
+            _pad1: 0,
+        };
+        let sim = SimParams {
+            box_length: R::from_f64(l),
+            inv_box_length: R::from_f64(1.0 / l),
+            inv_cell_side: R::from_f64(cells_per_side as f64 / l),
+            dt: R::from_f64(dt),
+            half_dt: R::from_f64(0.5 * dt),
+            diameter: R::from_f64(DIAMETER),
+            list_radius_sq: R::from_f64(list_radius * list_radius),
+            k: R::from_f64(law.k),
+            gamma_m_eff: R::from_f64(law.gamma * M_EFF),
+            ..Default::default()
+        };
+        let (l_r, inv_l) = (sim.box_length, sim.inv_box_length);
+        let positions: Vec<Vec4<R>> = state
+            .positions
+            .iter()
+            .map(|&x| {
+                let p = from_dvec3::<R>(x);
+                [
+                    wrap1(p[0], l_r, inv_l),
+                    wrap1(p[1], l_r, inv_l),
+                    wrap1(p[2], l_r, inv_l),
+                    R::ZERO,
+                ]
+            })
+            .collect();
+        let velocities: Vec<Vec4<R>> = state.velocities.iter().map(|&v| from_dvec3(v)).collect();
+        let wg = workgroups(n);
+        let buffers = DemBuffers {
+            positions,
+            velocities,
+            forces: vec![[R::ZERO; 4]; n],
+            position_at_build: vec![[R::ZERO; 4]; n],
+            displacement_sq: vec![R::ZERO; n],
+            cell_of: vec![0; n],
+            cell_slot: vec![0; n],
+            cell_counts: vec![0; n_cells as usize],
+            cell_start: vec![0; n_cells as usize + 1],
+            sorted_index: vec![0; n],
+            neighbour_count: vec![0; n],
+            neighbours: vec![0; n * max_neighbours as usize],
+            contacts: vec![0; n],
+            collisions: vec![0; n],
+            max_overlap: vec![R::ZERO; n],
+            partials: vec![Reduction::default(); wg],
+            displacement_partials: vec![R::ZERO; wg],
+            scan: ScanScratch::new(n_cells as usize),
+        };
+        let mut engine = Self {
+            grid,
+            sim,
+            law,
+            dt,
+            skin,
+            t0: state.temperature(),
+            rescale: false,
+            check_every: 10,
+            calibration: None,
+            buffers,
+            steps: 0,
+            rebuilds: 0,
+            capacity_growths: 0,
+            log_velocity_scale: 0.0,
+            physical_time: 0.0,
+            last: Reduction::default(),
+        };
+        // Forces at t = 0 (no collision is counted for pairs already overlapping at the start:
+        // their previous separation is computed from v_0 like any other step's).
+        engine.rebuild();
+        engine.forces_pass();
+        engine.buffers.collisions.fill(0);
+        engine.reduce();
+        Ok(engine)
+    }
+
+    /// Set the neighbour-list capacity per particle and rebuild (growing it again if the lists
+    /// need more). An allocation: for tests of the overflow path and for tuning, never per step.
+    pub fn set_neighbour_capacity(&mut self, max_neighbours: u32) {
+        self.grid.max_neighbours = max_neighbours.max(1);
+        let len = self.grid.n as usize * self.grid.max_neighbours as usize;
+        self.buffers.neighbours = vec![0; len];
+        // The forces of this step stay: the new lists hold the same pairs (a second force pass
+        // would count this step's new collisions twice).
+        self.rebuild();
+    }
+
+    /// Turn rescaling to `t0` at each check on or off.
+    pub fn set_rescaling(&mut self, on: bool, t0: f64) {
+        self.rescale = on;
+        self.t0 = t0;
+    }
+
+    /// One velocity-Verlet step (no checks; see [`Self::advance`]).
+    pub fn step(&mut self) {
+        let b = &mut self.buffers;
+        integrate::kick_drift(
+            &self.grid,
+            &self.sim,
+            &b.forces,
+            &mut b.velocities,
+            &mut b.positions,
+            &b.position_at_build,
+            &mut b.displacement_sq,
+        );
+        let max_d2 = reduce::reduce_max_displacement(
+            &self.grid,
+            &b.displacement_sq,
+            &mut b.displacement_partials,
+        );
+        let half_skin = R::from_f64(0.5 * self.skin);
+        if max_d2 > half_skin * half_skin {
+            self.rebuild();
+        }
+        self.forces_pass();
+        let b = &mut self.buffers;
+        integrate::kick(&self.grid, &self.sim, &b.forces, &mut b.velocities);
+        self.steps += 1;
+        self.physical_time += self.dt * self.log_velocity_scale.exp();
+    }
+
+    /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
+    /// end. Returns the last reduction.
+    pub fn advance(&mut self, steps: u64) -> Result<Reduction<R>, DemError> {
+        for s in 1..=steps {
+            self.step();
+            if s % self.check_every == 0 || s == steps {
+                self.check()?;
+            }
+        }
+        Ok(self.last)
+    }
+
+    /// Reduce, stop on NaN or overlap runaway, rescale to T0 if on.
+    pub fn check(&mut self) -> Result<Reduction<R>, DemError> {
+        let r = self.reduce();
+        if !r.finite {
+            return Err(DemError::NonFinite { step: self.steps });
+        }
+        let overlap = r.max_overlap.to_f64() / DIAMETER;
+        if overlap > MAX_OVERLAP {
+            return Err(DemError::OverlapRunaway {
+                step: self.steps,
+                overlap,
+            });
+        }
+        if self.rescale {
+            let t = self.temperature();
+            if t > 0.0 {
+                let factor = (self.t0 / t).sqrt();
+                integrate::rescale(
+                    &self.grid,
+                    R::from_f64(factor),
+                    &mut self.buffers.velocities,
+                );
+                self.log_velocity_scale += factor.ln();
+                self.reduce();
+            }
+        }
+        Ok(self.last)
+    }
+
+    /// Cell binning and neighbour lists (growing the capacity on overflow).
+    fn rebuild(&mut self) {
+        let b = &mut self.buffers;
+        cell_count::clear_counts(&self.grid, &mut b.cell_counts);
+        cell_count::cell_count(
+            &self.grid,
+            &self.sim,
+            &b.positions,
+            &mut b.cell_of,
+            &mut b.cell_slot,
+            &mut b.cell_counts,
+        );
+        cell_scan::cell_scan(&b.cell_counts, &mut b.cell_start, &mut b.scan);
+        cell_scatter::cell_scatter(
+            &self.grid,
+            &b.cell_of,
+            &b.cell_slot,
+            &b.cell_start,
+            &mut b.sorted_index,
+        );
+        loop {
+            let b = &mut self.buffers;
+            neighbour_build::neighbour_build(
+                &self.grid,
+                &self.sim,
+                &b.positions,
+                &b.cell_start,
+                &b.sorted_index,
+                &mut b.neighbour_count,
+                &mut b.neighbours,
+                &mut b.position_at_build,
+            );
+            // The overflow flag: on the GPU an atomicMax the host reads back.
+            let needed = b.neighbour_count.iter().copied().max().unwrap_or(0);
+            if needed <= self.grid.max_neighbours {
+                break;
+            }
+            self.grid.max_neighbours = needed + needed / 4 + 4;
+            let len = self.grid.n as usize * self.grid.max_neighbours as usize;
+            b.neighbours.resize(len, 0);
+            self.capacity_growths += 1;
+        }
+        self.rebuilds += 1;
+    }
+
+    fn forces_pass(&mut self) {
+        let b = &mut self.buffers;
+        contact_forces::contact_forces(
+            &self.grid,
+            &self.sim,
+            &b.positions,
+            &b.velocities,
+            &b.neighbour_count,
+            &b.neighbours,
+            &mut b.forces,
+            &mut b.contacts,
+            &mut b.collisions,
+            &mut b.max_overlap,
+        );
+    }
+
+    /// Run the reductions now.
+    pub fn reduce(&mut self) -> Reduction<R> {
+        let b = &mut self.buffers;
+        reduce::reduce_partials(
+            &self.grid,
+            &b.velocities,
+            &b.contacts,
+            &b.collisions,
+            &mut b.max_overlap,
+            &mut b.partials,
+        );
+        self.last = reduce::reduce_final(&b.partials);
+        self.last
+    }
+
+    /// The last reduction.
+    pub fn last_reduction(&self) -> Reduction<R> {
+        self.last
+    }
+
+    /// Temperature of the last reduction, T = (2 KE − |P|²/N)/(3N) (m = 1), in simulation units.
+    pub fn temperature(&self) -> f64 {
+        let n = self.grid.n as f64;
+        let p = self.last.momentum;
+        let p2 = (0..3).map(|c| p[c].to_f64().powi(2)).sum::<f64>();
+        (2.0 * self.last.kinetic_energy.to_f64() - p2 / n) / (3.0 * n)
+    }
+
+    /// Physical temperature: the simulated one undone by the cumulative rescale factor.
+    pub fn physical_temperature(&self) -> f64 {
+        self.temperature() * (-2.0 * self.log_velocity_scale).exp()
+    }
+
+    /// Physical time since the start (each step lasts dt times the cumulative rescale factor).
+    pub fn physical_time(&self) -> f64 {
+        self.physical_time
+    }
+
+    /// ln of the cumulative factor by which velocities have been rescaled.
+    pub fn log_velocity_scale(&self) -> f64 {
+        self.log_velocity_scale
+    }
+
+    /// Collisions since the start (as of the last reduction).
+    pub fn collisions(&self) -> u64 {
+        self.last.collisions / 2
+    }
+
+    /// Collisions per particle, cpp = 2·collisions/N (as of the last reduction).
+    pub fn cpp(&self) -> f64 {
+        self.last.collisions as f64 / self.grid.n as f64
+    }
+
+    /// Overlapping pairs now (as of the last reduction).
+    pub fn contacts(&self) -> u64 {
+        self.last.contacts / 2
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Neighbour-list builds so far (including the initial one).
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
+    /// How often the neighbour-list capacity had to grow (an allocation each).
+    pub fn capacity_growths(&self) -> u64 {
+        self.capacity_growths
+    }
+
+    /// The time step.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The contact law in use.
+    pub fn law(&self) -> SpringDashpot {
+        self.law
+    }
+
+    /// The calibration, when the engine was made from a [`DemConfig`].
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.calibration.as_ref()
+    }
+
+    /// The integer parameter block.
+    pub fn grid(&self) -> &GridParams {
+        &self.grid
+    }
+
+    /// The float parameter block.
+    pub fn sim(&self) -> &SimParams<R> {
+        &self.sim
+    }
+
+    /// The buffers (read only: for tests, dumps and observers).
+    pub fn buffers(&self) -> &DemBuffers<R> {
+        &self.buffers
+    }
+
+    /// The state in f64 (positions in [0, L)³, simulated velocities).
+    pub fn to_state(&self) -> ParticleState {
+        ParticleState {
+            box_length: self.sim.box_length.to_f64(),
+            positions: self
+                .buffers
+                .positions
+                .iter()
+                .map(|&x| to_dvec3(x))
+                .collect(),
+            velocities: self
+                .buffers
+                .velocities
+                .iter()
+                .map(|&v| to_dvec3(v))
+                .collect(),
+        }
+    }
+
+    /// Elastic energy Σ_pairs ½ k δ² of the overlapping pairs (serial, f64; for energy checks).
+    pub fn elastic_energy(&self) -> f64 {
+        let b = &self.buffers;
+        let cap = self.grid.max_neighbours as usize;
+        let l = self.sim.box_length.to_f64();
+        let mut energy = 0.0;
+        for i in 0..self.grid.n as usize {
+            let count = (b.neighbour_count[i] as usize).min(cap);
+            for &j in &b.neighbours[i * cap..i * cap + count] {
+                let j = j as usize;
+                if j <= i {
+                    continue;
+                }
+                let r = crate::state::minimum_image(
+                    to_dvec3(b.positions[i]) - to_dvec3(b.positions[j]),
+                    l,
+                );
+                let delta = DIAMETER - r.length();
+                if delta > 0.0 {
+                    energy += 0.5 * self.law.k * delta * delta;
+                }
+            }
+        }
+        energy
+    }
+
+    /// Kinetic energy of the last reduction.
+    pub fn kinetic_energy(&self) -> f64 {
+        self.last.kinetic_energy.to_f64()
+    }
+}

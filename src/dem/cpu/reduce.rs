@@ -1,0 +1,117 @@
+//! Reductions over particles in a two-pass tree: each workgroup reduces its block into a partial,
+//! then one pass combines the partials in order (mirror of the future `shaders/reduce_*.wgsl`).
+//! No float atomics, and the same result on any number of threads (blocks are fixed, and the
+//! partials are combined serially in block order).
+//!
+//! [`reduce_max_displacement`] runs every step (the rebuild test); [`reduce_partials`] +
+//! [`reduce_final`] give kinetic energy, momentum, contacts, collisions and the largest overlap
+//! when an observer or a check needs them.
+
+use rayon::prelude::*;
+
+use crate::dem::params::{GridParams, WORKGROUP_SIZE};
+use crate::dem::real::{dot3, Real, Vec4};
+
+/// One workgroup's (or, after [`reduce_final`], the whole system's) sums and maxima.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Reduction<R> {
+    /// Σ v²/2 (m = 1), including any mean flow.
+    pub kinetic_energy: R,
+    /// Σ v (m = 1); w unused.
+    pub momentum: Vec4<R>,
+    /// Σ of per-particle contact counts: twice the number of overlapping pairs.
+    pub contacts: u64,
+    /// Σ of per-particle collision counts: twice the number of collisions so far.
+    pub collisions: u64,
+    /// Largest overlap since the last reduction.
+    pub max_overlap: R,
+    /// False if any velocity component or overlap is NaN or infinite.
+    pub finite: bool,
+}
+
+/// Number of workgroups (blocks) for `n` invocations.
+pub fn workgroups(n: usize) -> usize {
+    n.div_ceil(WORKGROUP_SIZE)
+}
+
+/// Pass 1: one partial per workgroup. Also resets each particle's running max overlap to 0.
+///
+/// Bindings in order: grid, velocities (read), contacts (read), collisions (read), max overlap
+/// (read-write: reset), partials (write, one per workgroup).
+#[expect(clippy::needless_range_loop, reason = "mirrors WGSL")]
+pub fn reduce_partials<R: Real>(
+    grid: &GridParams,
+    velocities: &[Vec4<R>],
+    contacts: &[u32],
+    collisions: &[u32],
+    max_overlap: &mut [R],
+    partials: &mut [Reduction<R>],
+) {
+    let n = grid.n as usize;
+    partials[..workgroups(n)]
+        .par_iter_mut()
+        .zip(max_overlap[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .enumerate()
+        .for_each(|(workgroup, (partial, overlap_wg))| {
+            let mut acc = Reduction::<R> {
+                finite: true,
+                ..Default::default()
+            };
+            for (local, overlap) in overlap_wg.iter_mut().enumerate() {
+                let gid = workgroup * WORKGROUP_SIZE + local;
+                let v = velocities[gid];
+                acc.kinetic_energy += R::HALF * dot3(v, v);
+                for c in 0..3 {
+                    acc.momentum[c] += v[c];
+                }
+                acc.contacts += u64::from(contacts[gid]);
+                acc.collisions += u64::from(collisions[gid]);
+                acc.max_overlap = acc.max_overlap.max(*overlap);
+                acc.finite &=
+                    v[0].is_finite() && v[1].is_finite() && v[2].is_finite() && overlap.is_finite();
+                *overlap = R::ZERO;
+            }
+            *partial = acc;
+        });
+}
+
+/// Pass 2: combine the partials in block order.
+pub fn reduce_final<R: Real>(partials: &[Reduction<R>]) -> Reduction<R> {
+    let mut total = Reduction::<R> {
+        finite: true,
+        ..Default::default()
+    };
+    for p in partials {
+        total.kinetic_energy += p.kinetic_energy;
+        for c in 0..3 {
+            total.momentum[c] += p.momentum[c];
+        }
+        total.contacts += p.contacts;
+        total.collisions += p.collisions;
+        total.max_overlap = total.max_overlap.max(p.max_overlap);
+        total.finite &= p.finite;
+    }
+    total.finite &= total.kinetic_energy.is_finite();
+    total
+}
+
+/// Largest squared displacement since the last build: a max per workgroup into `partials`, then
+/// over the partials. NaN compares false and is skipped here; [`reduce_partials`] reports it.
+///
+/// Bindings in order: grid, squared displacements (read), partials (write, one per workgroup).
+pub fn reduce_max_displacement<R: Real>(
+    grid: &GridParams,
+    displacement_sq: &[R],
+    partials: &mut [R],
+) -> R {
+    let n = grid.n as usize;
+    partials[..workgroups(n)]
+        .par_iter_mut()
+        .zip(displacement_sq[..n].par_chunks(WORKGROUP_SIZE))
+        .for_each(|(partial, block)| {
+            *partial = block.iter().fold(R::ZERO, |m, &d| m.max(d));
+        });
+    partials[..workgroups(n)]
+        .iter()
+        .fold(R::ZERO, |m, &d| m.max(d))
+}

@@ -1,0 +1,422 @@
+//! The CPU soft-sphere engine (dem-cpu) against its slow controls and exact cases: binning and
+//! scan against serial versions, neighbour lists against the all-pairs search, energy conservation
+//! at e = 1, the calibrated restitution through the whole engine, the collision counter on a
+//! planted case, and no allocation per step.
+
+use glam::DVec3;
+use granhcs_gpu::dem::calibration::{calibrate, two_body_collision};
+use granhcs_gpu::dem::contact_law::SpringDashpot;
+use granhcs_gpu::dem::cpu::cell_count::cell_index;
+use granhcs_gpu::dem::cpu::cell_scan::exclusive_scan_serial;
+use granhcs_gpu::dem::cpu::neighbour_build::all_pairs_lists;
+use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError, DEFAULT_SKIN};
+use granhcs_gpu::dem::real::Real;
+use granhcs_gpu::state::{initial_state, ParticleState};
+
+/// The engine's lists as sorted sets, one per particle.
+fn lists_of<R: Real>(engine: &DemCpu<R>) -> Vec<Vec<u32>> {
+    let b = engine.buffers();
+    let cap = engine.grid().max_neighbours as usize;
+    (0..engine.grid().n as usize)
+        .map(|i| {
+            let count = b.neighbour_count[i] as usize;
+            assert!(count <= cap, "overflow left in place");
+            let mut l = b.neighbours[i * cap..i * cap + count].to_vec();
+            l.sort_unstable();
+            l
+        })
+        .collect()
+}
+
+/// Binning invariants: the counts are the cells' populations, the starts their serial scan, and
+/// the sorted index a permutation with every particle inside its own cell's range.
+fn check_binning<R: Real>(engine: &DemCpu<R>) {
+    let b = engine.buffers();
+    let (grid, sim) = (engine.grid(), engine.sim());
+    let n = grid.n as usize;
+    let mut population = vec![0u32; grid.n_cells as usize];
+    for i in 0..n {
+        let c = cell_index(b.position_at_build[i], grid, sim);
+        assert_eq!(c, b.cell_of[i]);
+        population[c as usize] += 1;
+    }
+    assert_eq!(population, b.cell_counts);
+    assert_eq!(b.cell_start, exclusive_scan_serial(&b.cell_counts));
+    let mut seen = vec![false; n];
+    for c in 0..grid.n_cells as usize {
+        for s in b.cell_start[c]..b.cell_start[c + 1] {
+            let i = b.sorted_index[s as usize] as usize;
+            assert!(!seen[i], "particle {i} twice in the sorted index");
+            seen[i] = true;
+            assert_eq!(b.cell_of[i] as usize, c);
+        }
+    }
+    assert!(seen.iter().all(|&s| s));
+}
+
+/// A calibrated engine at ε = 0.05, S = 50, with rescaling.
+fn engine_f64(n: usize, phi: f64, e: f64, seed: u64) -> DemCpu<f64> {
+    let state = initial_state(n, phi, 1.0, seed).unwrap();
+    DemCpu::<f64>::new(
+        &state,
+        &DemConfig {
+            e,
+            softness: 0.05,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
+    // Both precisions, a dilute and a dense gas, and a box of only 2 cells per side (where a
+    // 27-cell stencil would visit cells twice).
+    for (n, phi) in [(400, 0.05), (400, 0.3), (8, 0.1)] {
+        let state = initial_state(n, phi, 1.0, 5).unwrap();
+        // Soft and coarse so that 600 steps move particles by several skins even at φ = 0.3.
+        let config = DemConfig {
+            softness: 0.1,
+            steps_per_contact: 20.0,
+            ..Default::default()
+        };
+        let mut e64 = DemCpu::<f64>::new(&state, &config).unwrap();
+        let mut e32 = DemCpu::<f32>::new(&state, &config).unwrap();
+        if n == 8 {
+            assert_eq!(e64.grid().cells_per_side, 2);
+        }
+        let mut builds = (0, 0);
+        for _ in 0..600 {
+            if e64.rebuilds() != builds.0 {
+                builds.0 = e64.rebuilds();
+                check_binning(&e64);
+                assert_eq!(
+                    lists_of(&e64),
+                    all_pairs_lists(e64.sim(), &e64.buffers().position_at_build)
+                );
+            }
+            if e32.rebuilds() != builds.1 {
+                builds.1 = e32.rebuilds();
+                check_binning(&e32);
+                assert_eq!(
+                    lists_of(&e32),
+                    all_pairs_lists(e32.sim(), &e32.buffers().position_at_build)
+                );
+            }
+            e64.advance(1).unwrap();
+            e32.advance(1).unwrap();
+        }
+        // The run must have rebuilt, or the loop checked only the initial build.
+        assert!(
+            e64.rebuilds() > 2 && e32.rebuilds() > 2,
+            "n = {n}: {builds:?}"
+        );
+    }
+}
+
+#[test]
+fn the_lists_hold_every_overlapping_pair_at_every_step() {
+    // The skin guarantee: with rebuilds when the largest displacement passes skin/2, no pair that
+    // overlaps now can be missing from the lists built earlier. Checked by all-pairs at radius d
+    // on the current positions, every step, with a deliberately small skin (many rebuilds).
+    let state = initial_state(300, 0.2, 1.0, 9).unwrap();
+    let mut engine = DemCpu::<f64>::new(
+        &state,
+        &DemConfig {
+            softness: 0.1,
+            steps_per_contact: 10.0,
+            skin: 0.05,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut overlapping_seen = 0;
+    for _ in 0..400 {
+        engine.advance(1).unwrap();
+        let lists = lists_of(&engine);
+        let mut sim = *engine.sim();
+        sim.list_radius_sq = 1.0;
+        let overlapping = all_pairs_lists(&sim, &engine.buffers().positions);
+        for (i, partners) in overlapping.iter().enumerate() {
+            for j in partners {
+                assert!(lists[i].binary_search(j).is_ok(), "pair {i}-{j} missed");
+                overlapping_seen += 1;
+            }
+        }
+    }
+    assert!(overlapping_seen > 100, "{overlapping_seen}");
+    assert!(engine.rebuilds() > 10);
+}
+
+#[test]
+fn energy_is_conserved_at_e_1() {
+    // e = 1: no dashpot; velocity Verlet with a linear spring conserves E = KE + Σ ½kδ² up to its
+    // integration error, which comes from the contacts (each begins and ends inside a step) and
+    // must shrink fast with S. N = 500, φ = 0.1, ε = 0.05, ≈ 6 collisions per particle, no
+    // rescaling. Measured |ΔE|/E at the end (largest over 60 samples): S = 25: 2.8e-4 (3.0e-4),
+    // S = 50: 2.1e-5 (2.8e-5), S = 100: 2.0e-6 (9.6e-6), i.e. ~S^-3.5, no secular drift.
+    // Bounds: 1e-4 at S = 50 (3.5× margin on the worst sample), and S = 100 at least 4× better
+    // than S = 50 (a second-order integrator; a force or bookkeeping bug does not converge).
+    let run = |s: f64| -> (f64, f64, f64) {
+        let state = initial_state(500, 0.1, 1.0, 3).unwrap();
+        let config = DemConfig {
+            e: 1.0,
+            softness: 0.05,
+            steps_per_contact: s,
+            rescale: false,
+            ..Default::default()
+        };
+        let mut engine = DemCpu::<f64>::new(&state, &config).unwrap();
+        assert_eq!(engine.law().gamma, 0.0);
+        let energy = |e: &DemCpu<f64>| e.kinetic_energy() + e.elastic_energy();
+        let e0 = energy(&engine);
+        let mut worst = 0.0f64;
+        let steps = (120.0 * s) as u64;
+        for _ in 0..60 {
+            engine.advance(steps / 60).unwrap();
+            worst = worst.max((energy(&engine) - e0).abs() / e0);
+            let p = engine.last_reduction().momentum;
+            assert!((p[0].abs() + p[1].abs() + p[2].abs()) < 1e-10, "{p:?}");
+        }
+        ((energy(&engine) - e0).abs() / e0, worst, engine.cpp())
+    };
+    let (end50, worst50, cpp) = run(50.0);
+    assert!(cpp > 5.0, "too few collisions: {cpp}");
+    assert!(
+        end50 < 1e-4 && worst50 < 1e-4,
+        "S = 50: end {end50}, worst {worst50}"
+    );
+    let (end100, _, _) = run(100.0);
+    assert!(end100 < end50 / 4.0, "S = 100: {end100} vs S = 50: {end50}");
+}
+
+/// Two spheres approaching head-on along `u` at relative speed 1 in a box of side 10, centred on
+/// `center`, with the contact starting at `phase` of the second step (as in the calibration).
+fn planted_pair(u: DVec3, center: DVec3, phase: f64, dt: f64) -> ParticleState {
+    let u = u.normalize();
+    let s = 1.0 + dt * (1.0 + phase);
+    let l = 10.0;
+    let wrap = |x: DVec3| granhcs_gpu::state::wrap_position(x, l);
+    ParticleState {
+        box_length: l,
+        positions: vec![wrap(center - 0.5 * s * u), wrap(center + 0.5 * s * u)],
+        velocities: vec![0.5 * u, -0.5 * u],
+    }
+}
+
+#[test]
+fn a_two_body_collision_through_the_whole_engine_gives_the_calibrated_restitution() {
+    // The engine must reproduce the calibration's collision phase by phase (same arithmetic up to
+    // the wrap and the nearest image: 1e-9 in f64, 1e-4 in f32 where positions near L = 10 carry
+    // 1e-6 absolute rounding on overlaps of ~1e-2), including across the periodic boundary.
+    let c64 = calibrate::<f64>(0.4, 0.05, 20.0).unwrap();
+    let c32 = calibrate::<f32>(0.4, 0.05, 20.0).unwrap();
+    let mut mean = 0.0;
+    let phases = 16;
+    for j in 0..phases {
+        let phase = (j as f64 + 0.5) / phases as f64;
+        for (u, center) in [
+            (DVec3::X, DVec3::splat(5.0)),
+            (DVec3::new(1.0, -2.0, 0.5), DVec3::new(0.1, 9.9, 5.0)),
+        ] {
+            let expect = two_body_collision::<f64>(
+                c64.k,
+                c64.gamma,
+                c64.dt,
+                1.0,
+                u.normalize().to_array(),
+                phase,
+                [0.0; 3],
+                10_000,
+            )
+            .unwrap()
+            .restitution;
+            let state = planted_pair(u, center, phase, c64.dt);
+            let e64 = run_pair::<f64>(&state, c64.law(), c64.dt, u);
+            assert!(
+                (e64 - expect).abs() < 1e-9,
+                "phase {phase}: {e64} vs {expect}"
+            );
+            let state = planted_pair(u, center, phase, c32.dt);
+            let e32 = run_pair::<f32>(&state, c32.law(), c32.dt, u);
+            assert!(
+                (e32 - expect).abs() < 1e-4,
+                "f32 phase {phase}: {e32} vs {expect}"
+            );
+            if u == DVec3::X {
+                mean += e64 / phases as f64;
+            }
+        }
+    }
+    // Sixteen phases average the phase dependence (spread 0.04 at S = 20) to about the spread
+    // over 16 (midpoint rule on a function with one jump): e within 0.04/16 = 2.5e-3.
+    assert!((mean - 0.4).abs() < 2.5e-3, "mean {mean}");
+}
+
+/// Run a planted pair until it separates; the restitution along `u`.
+fn run_pair<R: Real>(state: &ParticleState, law: SpringDashpot, dt: f64, u: DVec3) -> f64 {
+    let u = u.normalize();
+    let mut engine = DemCpu::<R>::with_law(state, law, dt, DEFAULT_SKIN).unwrap();
+    let mut touched = false;
+    for _ in 0..10_000 {
+        engine.advance(1).unwrap();
+        if engine.contacts() > 0 {
+            touched = true;
+        } else if touched {
+            assert_eq!(engine.collisions(), 1);
+            let s = engine.to_state();
+            return -(s.velocities[0] - s.velocities[1]).dot(u);
+        }
+    }
+    panic!("the pair never separated");
+}
+
+#[test]
+fn the_collision_counter_counts_a_planted_set_of_collisions_exactly() {
+    // 27 pairs on a lattice of spacing 12 (L = 36), each approaching at speed v0 ∈ [0.5, 2] with
+    // impact parameter b: they collide iff b < d. b avoids 0.98–1.02 (where rounding could decide)
+    // and includes grazing 0.9–0.98 contacts of a few steps. S = 10, where testing the old overlap
+    // with the end-of-step velocity would miss 14–19% of contacts (DESIGN §4). Rebounding spheres
+    // travel at most 4·1 + 0.75 from their centre in the run, so pairs never meet each other.
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(42);
+    let (mut positions, mut velocities) = (Vec::new(), Vec::new());
+    let mut expected = 0;
+    for a in 0..3 {
+        for b_ in 0..3 {
+            for c in 0..3 {
+                let center = DVec3::new(a as f64, b_ as f64, c as f64) * 12.0 + 6.0;
+                let u = DVec3::new(rng.random(), rng.random(), rng.random()) - 0.5;
+                let u = u.normalize();
+                let w = u.any_orthonormal_vector();
+                let b: f64 = match rng.random_range(0..3) {
+                    0 => rng.random_range(0.0..0.9),
+                    1 => rng.random_range(0.9..0.98),
+                    _ => rng.random_range(1.02..1.6),
+                };
+                if b < 1.0 {
+                    expected += 1;
+                }
+                let v0: f64 = rng.random_range(0.5..2.0);
+                positions.push(center - 0.75 * u + 0.5 * b * w);
+                positions.push(center + 0.75 * u - 0.5 * b * w);
+                velocities.push(0.5 * v0 * u);
+                velocities.push(-0.5 * v0 * u);
+            }
+        }
+    }
+    let state = ParticleState {
+        box_length: 36.0,
+        positions,
+        velocities,
+    };
+    let c = calibrate::<f64>(0.4, 0.05, 10.0).unwrap();
+    let mut engine = DemCpu::<f64>::with_law(&state, c.law(), c.dt, DEFAULT_SKIN).unwrap();
+    engine.advance((4.0 / c.dt) as u64).unwrap();
+    assert!(expected > 10 && expected < 27, "a poor draw: {expected}");
+    assert_eq!(engine.collisions(), expected);
+    assert_eq!(engine.contacts(), 0);
+}
+
+#[test]
+fn a_step_allocates_nothing_and_runs_are_deterministic() {
+    // Buffers are allocated once: after warm-up, thousands of steps with rebuilds leave every
+    // capacity and every buffer address unchanged. Fixed workgroup blocks and serial combination
+    // of partials make two runs bitwise equal whatever rayon's scheduling.
+    let mut a = engine_f64(600, 0.15, 0.4, 21);
+    let mut b = engine_f64(600, 0.15, 0.4, 21);
+    let capacities = a.buffers().capacities();
+    let addresses = (
+        a.buffers().positions.as_ptr(),
+        a.buffers().neighbours.as_ptr(),
+        a.buffers().partials.as_ptr(),
+    );
+    let rebuilds = a.rebuilds();
+    a.advance(2000).unwrap();
+    b.advance(2000).unwrap();
+    assert!(a.rebuilds() > rebuilds + 5, "{}", a.rebuilds());
+    assert_eq!(a.capacity_growths(), 0);
+    assert_eq!(a.buffers().capacities(), capacities);
+    assert_eq!(
+        (
+            a.buffers().positions.as_ptr(),
+            a.buffers().neighbours.as_ptr(),
+            a.buffers().partials.as_ptr()
+        ),
+        addresses
+    );
+    assert_eq!(a.to_state(), b.to_state());
+    assert_eq!(a.collisions(), b.collisions());
+}
+
+#[test]
+fn a_list_overflow_grows_the_capacity_instead_of_losing_pairs() {
+    let mut engine = engine_f64(400, 0.3, 0.4, 2);
+    engine.set_neighbour_capacity(2);
+    assert!(engine.capacity_growths() >= 1);
+    assert!(engine.grid().max_neighbours > 2);
+    assert_eq!(
+        lists_of(&engine),
+        all_pairs_lists(engine.sim(), &engine.buffers().position_at_build)
+    );
+    engine.advance(50).unwrap();
+}
+
+#[test]
+fn rescaling_holds_t0_and_keeps_the_physical_clock() {
+    // With rescaling, T returns to T0 at each check (to round-off) while the cumulative factor
+    // records the cooling: physical T = T·exp(−2 ln F) must fall, and a run without rescaling from
+    // the same state must reach the same physical T at the same physical time only approximately
+    // (the contacts differ), so here: physical T strictly below T0 and the factor above 1.
+    let mut engine = engine_f64(500, 0.1, 0.4, 8);
+    engine.advance(3000).unwrap();
+    assert!(
+        (engine.temperature() - 1.0).abs() < 1e-12,
+        "{}",
+        engine.temperature()
+    );
+    assert!(engine.log_velocity_scale() > 0.0);
+    assert!(engine.physical_temperature() < 0.99);
+    assert!(engine.physical_time() > engine.steps() as f64 * engine.dt());
+    // Haff per cpp (a first look; the 2% comparison with edmd is a validation test): d ln T/d cpp
+    // = −(1 − e²)/3 · (1 + 3a2/16) ≈ −0.28 at e = 0.4. Over ~3 cpp: within 20% (few collisions,
+    // start from a Maxwellian, and ε = 0.05 is soft).
+    let rate = -engine.physical_temperature().ln() / engine.cpp();
+    assert!(engine.cpp() > 2.0, "{}", engine.cpp());
+    assert!(
+        (rate - 0.28).abs() < 0.056,
+        "rate {rate} over {} cpp",
+        engine.cpp()
+    );
+}
+
+#[test]
+fn a_runaway_or_a_nan_stops_with_the_option_to_change() {
+    // A spring so soft that spheres pass deep into each other: an overlap runaway naming
+    // --softness. A time step beyond the Verlet stability limit (ω dt > 2): NaN or runaway.
+    let state = initial_state(400, 0.2, 1.0, 4).unwrap();
+    let soft = DemCpu::<f64>::new(
+        &state,
+        &DemConfig {
+            softness: 5.0,
+            ..Default::default()
+        },
+    );
+    let err = soft.unwrap().advance(5000).unwrap_err();
+    assert!(matches!(err, DemError::OverlapRunaway { .. }), "{err}");
+    assert!(err.to_string().contains("--softness"));
+
+    let law = SpringDashpot::nominal(0.4, 0.01);
+    let mut unstable = DemCpu::<f64>::with_law(&state, law, 0.01, DEFAULT_SKIN).unwrap();
+    let err = unstable.advance(20_000).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            DemError::NonFinite { .. } | DemError::OverlapRunaway { .. }
+        ),
+        "{err}"
+    );
+    assert!(
+        err.to_string().contains("--steps-per-contact") || err.to_string().contains("--softness")
+    );
+}

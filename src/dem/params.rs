@@ -45,8 +45,8 @@ pub struct GridParams {
 pub struct SimParams<R> {
     /// Box side L (units of d).
     pub box_length: R,
-    /// 1/L.
-    pub inv_box_length: R,
+    /// L/2 (the nearest-image fold).
+    pub half_box_length: R,
     /// cells_per_side / L (multiply a coordinate in [0, L) to get its cell coordinate).
     pub inv_cell_side: R,
     /// Time step dt = t_c/S.

@@ -64,6 +64,8 @@ pub trait Real:
     fn min(self, other: Self) -> Self;
     /// Truncate towards zero to an integer index (callers guarantee range).
     fn to_u32(self) -> u32;
+    /// 1 for true, 0 for false (branch-free selects, WGSL's `select`).
+    fn from_bool(b: bool) -> Self;
 }
 
 macro_rules! impl_real {
@@ -110,6 +112,10 @@ macro_rules! impl_real {
             fn to_u32(self) -> u32 {
                 self as u32
             }
+            #[inline(always)]
+            fn from_bool(b: bool) -> Self {
+                u8::from(b) as $t
+            }
         }
     };
 }
@@ -135,9 +141,28 @@ pub fn dot3<R: Real>(a: Vec4<R>, b: Vec4<R>) -> R {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// Nearest periodic image of a separation in a cube of side `l` (`inv_l` = 1/l): r − l·round(r/l).
+/// Nearest periodic image of a separation in a cube of side `l` (`half_l` = l/2), for separations
+/// in (−3l/2, 3l/2): differences of two wrapped positions, or displacements of less than a box.
+/// A compare and one subtraction per component (WGSL: `select`), instead of `round`, which is a
+/// library call on baseline x86-64 and cost a third of a step when it was used here.
 #[inline(always)]
-pub fn minimum_image3<R: Real>(r: Vec4<R>, l: R, inv_l: R) -> Vec4<R> {
+pub fn minimum_image3<R: Real>(r: Vec4<R>, l: R, half_l: R) -> Vec4<R> {
+    let fold = |x: R| {
+        if x > half_l {
+            x - l
+        } else if x < -half_l {
+            x + l
+        } else {
+            x
+        }
+    };
+    [fold(r[0]), fold(r[1]), fold(r[2]), R::ZERO]
+}
+
+/// Nearest periodic image for any separation, r − l·round(r/l): the general form, for slow
+/// controls that must not share [`minimum_image3`]'s shortcut.
+pub fn minimum_image3_general<R: Real>(r: Vec4<R>, l: R) -> Vec4<R> {
+    let inv_l = R::ONE / l;
     [
         r[0] - l * (r[0] * inv_l).round(),
         r[1] - l * (r[1] * inv_l).round(),
@@ -146,20 +171,17 @@ pub fn minimum_image3<R: Real>(r: Vec4<R>, l: R, inv_l: R) -> Vec4<R> {
     ]
 }
 
-/// Wrap one coordinate into [0, l): x − l·floor(x/l), with the round-off case x → l folded to 0.
+/// Wrap one coordinate into [0, l), for x in [−l, 2l) (a step moves a particle by less than a
+/// box; the overlap-runaway check stops runs long before that could fail). x − l is exact there
+/// (Sterbenz), and x + l rounding up to exactly l for a tiny negative x is folded to 0.
 #[inline(always)]
-pub fn wrap1<R: Real>(x: R, l: R, inv_l: R) -> R {
-    let mut w = x - l * (x * inv_l).floor();
-    // x·(1/l) can round across an integer a few ulps from a multiple of l, leaving w just
-    // outside [0, l); fold it back, and fold an exact l (w + l rounded up) to 0.
+pub fn wrap1<R: Real>(x: R, l: R) -> R {
+    let mut w = x;
     if w < R::ZERO {
         w += l;
     }
     if w >= l {
         w -= l;
-    }
-    if w < R::ZERO {
-        w = R::ZERO;
     }
     w
 }

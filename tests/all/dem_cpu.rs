@@ -125,7 +125,7 @@ fn the_lists_hold_every_overlapping_pair_at_every_step() {
         &DemConfig {
             softness: 0.1,
             steps_per_contact: 10.0,
-            skin: 0.05,
+            skin: Some(0.05),
             ..Default::default()
         },
     )
@@ -419,4 +419,80 @@ fn a_runaway_or_a_nan_stops_with_the_option_to_change() {
     assert!(
         err.to_string().contains("--steps-per-contact") || err.to_string().contains("--softness")
     );
+}
+
+#[test]
+#[ignore = "measurement: skin timing table for BENCHMARKS.md, ~1 min"]
+fn measure_time_per_step_against_skin() {
+    // RAYON_NUM_THREADS=1 cargo test --release --no-default-features --test all \
+    //   measure_time_per_step_against_skin -- --ignored --nocapture
+    // N = 2096, e = 0.4, ε = 0.01, S = 50, rescaling on, f64 and f32. One engine per skin, warmed
+    // up 300 steps, then 12 rounds of 300 steps each, the skins interleaved within a round so that
+    // load from other processes on this shared machine hits all of them alike; the best round of
+    // each is reported (the least disturbed), with the steps per rebuild over all rounds.
+    // SOFTNESS=0.1 (env) repeats it at ten times the time step.
+    let softness: f64 = std::env::var("SOFTNESS").map_or(0.01, |s| s.parse().unwrap());
+    // None: the default, auto_skin.
+    let skins = [
+        Some(0.05),
+        Some(0.1),
+        Some(0.15),
+        Some(0.2),
+        Some(0.3),
+        Some(0.4),
+        Some(0.6),
+        None,
+    ];
+    for phi in [0.05, 0.15] {
+        let state = initial_state(2096, phi, 1.0, 1).unwrap();
+        let config = |skin| DemConfig {
+            skin,
+            softness,
+            ..Default::default()
+        };
+        let mut e64: Vec<DemCpu<f64>> = skins
+            .iter()
+            .map(|&s| DemCpu::new(&state, &config(s)).unwrap())
+            .collect();
+        let mut e32: Vec<DemCpu<f32>> = skins
+            .iter()
+            .map(|&s| DemCpu::new(&state, &config(s)).unwrap())
+            .collect();
+        let start: Vec<(u64, u64)> = e64
+            .iter_mut()
+            .map(|e| {
+                e.advance(300).unwrap();
+                (e.rebuilds(), e.steps())
+            })
+            .collect();
+        for e in &mut e32 {
+            e.advance(300).unwrap();
+        }
+        let mut best = vec![[f64::INFINITY; 2]; skins.len()];
+        for _ in 0..12 {
+            for k in 0..skins.len() {
+                let t = std::time::Instant::now();
+                e64[k].advance(300).unwrap();
+                best[k][0] = best[k][0].min(t.elapsed().as_secs_f64() / 300.0);
+                let t = std::time::Instant::now();
+                e32[k].advance(300).unwrap();
+                best[k][1] = best[k][1].min(t.elapsed().as_secs_f64() / 300.0);
+            }
+        }
+        for k in 0..skins.len() {
+            let skin = match skins[k] {
+                Some(s) => format!("{s}"),
+                None => format!("auto {:.3}", e64[k].skin()),
+            };
+            let per_rebuild = (e64[k].steps() - start[k].1) as f64
+                / (e64[k].rebuilds() - start[k].0).max(1) as f64;
+            println!(
+                "| {phi} | {skin} | {:.1} | {:.1} | {per_rebuild:.0} | {:.2e} | {:.2e} |",
+                best[k][0] * 1e6,
+                best[k][1] * 1e6,
+                2096.0 / best[k][0],
+                2096.0 / best[k][1],
+            );
+        }
+    }
 }

@@ -10,6 +10,10 @@ use rayon::prelude::*;
 
 use crate::dem::params::WORKGROUP_SIZE;
 
+/// Workgroup blocks per rayon task: a block of 256 counts is ~0.1 µs of work, less than a task's
+/// overhead, and without grouping the scan of 17 576 cells (N = 2096 at φ = 0.05) took 23 µs.
+const BLOCKS_PER_TASK: usize = 32;
+
 /// Scratch for [`cell_scan`]: the block totals of each level, allocated once for a cell count.
 #[derive(Debug, Clone, Default)]
 pub struct ScanScratch {
@@ -58,6 +62,7 @@ fn scan_level(input: &[u32], output: &mut [u32], levels: &mut [Vec<u32>]) -> u32
         .par_chunks_mut(WORKGROUP_SIZE)
         .zip(input.par_chunks(WORKGROUP_SIZE))
         .zip(totals.par_iter_mut())
+        .with_min_len(BLOCKS_PER_TASK)
         .for_each(|((out, inp), total)| *total = scan_block(inp, out));
     // Pass b: scan the block totals in place (the next level up).
     let total = if totals.len() <= WORKGROUP_SIZE {
@@ -69,6 +74,7 @@ fn scan_level(input: &[u32], output: &mut [u32], levels: &mut [Vec<u32>]) -> u32
     output
         .par_chunks_mut(WORKGROUP_SIZE)
         .zip(totals.par_iter())
+        .with_min_len(BLOCKS_PER_TASK)
         .for_each(|(out, &offset)| {
             for x in out {
                 *x += offset;
@@ -85,6 +91,7 @@ fn scan_level_in_place(values: &mut [u32], levels: &mut [Vec<u32>]) -> u32 {
     values
         .par_chunks_mut(WORKGROUP_SIZE)
         .zip(totals.par_iter_mut())
+        .with_min_len(BLOCKS_PER_TASK)
         .for_each(|(block, total)| *total = scan_in_place(block));
     let total = if totals.len() <= WORKGROUP_SIZE {
         scan_in_place(totals)
@@ -94,6 +101,7 @@ fn scan_level_in_place(values: &mut [u32], levels: &mut [Vec<u32>]) -> u32 {
     values
         .par_chunks_mut(WORKGROUP_SIZE)
         .zip(totals.par_iter())
+        .with_min_len(BLOCKS_PER_TASK)
         .for_each(|(block, &offset)| {
             for x in block {
                 *x += offset;

@@ -52,7 +52,7 @@ pub fn contacts_of<R: Real>(
     };
     for &j in list {
         let j = j as usize;
-        let r = minimum_image3(sub3(xi, positions[j]), sim.box_length, sim.inv_box_length);
+        let r = minimum_image3(sub3(xi, positions[j]), sim.box_length, sim.half_box_length);
         let v_rel = sub3(vi, velocities[j]);
         if let Some((f, delta)) = pair_force(r, v_rel, sim.diameter, sim.k, sim.gamma_m_eff) {
             out.force = [

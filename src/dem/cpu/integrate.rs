@@ -5,14 +5,16 @@
 //!   kick_drift: v_{n+½} = v_n + F_n·dt/2,  x_{n+1} = wrap(x_n + v_{n+½}·dt)
 //!   (contact forces F_{n+1} from x_{n+1} and, for the dashpot, v_{n+½})
 //!   kick:       v_{n+1} = v_{n+½} + F_{n+1}·dt/2.
-//! `kick_drift` also writes each particle's squared displacement since the last neighbour-list
-//! build, which the rebuild test reduces. The two-body calibration calls [`kick_one`] and
+//! `kick_drift` also accumulates each particle's displacement since the last neighbour-list build
+//! (Σ v·dt, unwrapped, so no nearest-image fold is needed) and writes its square, which the
+//! rebuild test reduces. Folding x − x_build to the nearest image instead cost a third of this
+//! kernel (measured). The two-body calibration calls [`kick_one`] and
 //! [`drift_one`], so that it integrates exactly as the engine does.
 
 use rayon::prelude::*;
 
 use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
-use crate::dem::real::{add_scaled3, dot3, minimum_image3, sub3, wrap1, Real, Vec4};
+use crate::dem::real::{add_scaled3, dot3, wrap1, Real, Vec4};
 
 /// One particle's half kick: v + F·dt/2 (m = 1).
 #[inline(always)]
@@ -27,44 +29,46 @@ pub fn drift_one<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R) -> Vec4<R> {
 }
 
 /// First half of the step for every particle (one invocation per particle): half kick, drift,
-/// wrap into [0, L)³, squared displacement since the last build.
+/// wrap into [0, L)³, displacement since the last build and its square.
 ///
 /// Bindings in order: grid, sim, forces (read), velocities (read-write), positions (read-write),
-/// positions at the last build (read), squared displacements (write).
+/// displacements since the last build (read-write), squared displacements (write).
 pub fn kick_drift<R: Real>(
     grid: &GridParams,
     sim: &SimParams<R>,
     forces: &[Vec4<R>],
     velocities: &mut [Vec4<R>],
     positions: &mut [Vec4<R>],
-    position_at_build: &[Vec4<R>],
+    displacement: &mut [Vec4<R>],
     displacement_sq: &mut [R],
 ) {
     let n = grid.n as usize;
+    // The invocation id is implicit: workgroup blocks of every buffer are zipped, and within a
+    // block the elements are walked together (no index arithmetic, no bounds checks).
     velocities[..n]
         .par_chunks_mut(WORKGROUP_SIZE)
         .zip(positions[..n].par_chunks_mut(WORKGROUP_SIZE))
         .zip(displacement_sq[..n].par_chunks_mut(WORKGROUP_SIZE))
-        .enumerate()
-        .for_each(|(workgroup, ((v_wg, x_wg), d_wg))| {
-            for local in 0..v_wg.len() {
-                let gid = workgroup * WORKGROUP_SIZE + local;
-                let v = kick_one(v_wg[local], forces[gid], sim.half_dt);
-                let x = drift_one(x_wg[local], v, sim.dt);
-                let x = [
-                    wrap1(x[0], sim.box_length, sim.inv_box_length),
-                    wrap1(x[1], sim.box_length, sim.inv_box_length),
-                    wrap1(x[2], sim.box_length, sim.inv_box_length),
+        .zip(forces[..n].par_chunks(WORKGROUP_SIZE))
+        .zip(displacement[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .for_each(|((((v_wg, x_wg), d_wg), f_wg), b_wg)| {
+            for ((((v, x), d), f), b) in v_wg
+                .iter_mut()
+                .zip(x_wg.iter_mut())
+                .zip(d_wg.iter_mut())
+                .zip(f_wg)
+                .zip(b_wg)
+            {
+                *v = kick_one(*v, *f, sim.half_dt);
+                let moved_to = drift_one(*x, *v, sim.dt);
+                *x = [
+                    wrap1(moved_to[0], sim.box_length),
+                    wrap1(moved_to[1], sim.box_length),
+                    wrap1(moved_to[2], sim.box_length),
                     R::ZERO,
                 ];
-                let moved = minimum_image3(
-                    sub3(x, position_at_build[gid]),
-                    sim.box_length,
-                    sim.inv_box_length,
-                );
-                v_wg[local] = v;
-                x_wg[local] = x;
-                d_wg[local] = dot3(moved, moved);
+                *b = drift_one(*b, *v, sim.dt);
+                *d = dot3(*b, *b);
             }
         });
 }

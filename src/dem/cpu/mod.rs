@@ -24,7 +24,35 @@
 //! build that is rare.
 //!
 //! ## Default skin and rebuild policy (measured)
-//! See [`DEFAULT_SKIN`].
+//! Policy: the lists are rebuilt when the largest displacement since the last build exceeds half
+//! the skin, tested every step (two particles closing from both sides need skin/2 each; checking
+//! costs an accumulation in `kick_drift` and one max-reduction, about 5% of a step). A fixed
+//! rebuild interval would need the same bound plus a margin and cannot guarantee no lost pair.
+//!
+//! Skin: the best skin grows with the distance a particle moves per step and shrinks with the
+//! density (a rebuild costs about 7 steps at N = 2096; a longer list costs every step in
+//! proportion to n·(d + skin)³), so it is not one number. Measured (2026-12-14, 1 thread of a
+//! shared 2-core Xeon, best of 3 × 12 rounds × 300 steps with the skins interleaved; N = 2096,
+//! e = 0.4, S = 50, f64; µs per step and, in brackets, steps per rebuild; the command is the
+//! ignored test `measure_time_per_step_against_skin` in tests/all/dem_cpu.rs):
+//!
+//! | skin | φ=0.05 ε=0.01 | φ=0.15 ε=0.01 | φ=0.05 ε=0.1 | φ=0.15 ε=0.1 |
+//! |------|---------------|---------------|--------------|--------------|
+//! | 0.05 | 31.6 (21)     | 25.6 (92)     | 96.2 (3)     | 62.7 (8)     |
+//! | 0.1  | 27.8 (41)     | 26.3 (180)    | 72.9 (5)     | 50.2 (16)    |
+//! | 0.15 | 26.4 (61)     | 30.4 (277)    | 63.7 (7)     | 49.0 (24)    |
+//! | 0.2  | 26.3 (82)     | 32.2 (360)    | 58.6 (9)     | 48.7 (31)    |
+//! | 0.3  | 28.2 (120)    | 37.4 (600)    | 55.3 (13)    | 50.5 (47)    |
+//! | 0.4  | 31.6 (157)    | 42.9 (720)    | 53.7 (17)    | 55.8 (62)    |
+//! | 0.6  | 35.1 (240)    | 57.0 (1200)   | 54.5 (25)    | 67.5 (92)    |
+//! | auto | 26.7 (73) s=0.180 | 25.8 (97) s=0.052 | 54.6 (23) s=0.569 | 48.4 (26) s=0.165 |
+//!
+//! Minimising rebuild cost ∝ v·dt/s plus list cost ∝ n·(1 + s)³ gives s² ∝ v·dt/n for small s,
+//! so the default is [`auto_skin`]: s = 3.45·√(√T0·dt/n), fitted to the φ = 0.05, ε = 0.01
+//! optimum (0.18) and consistent with φ = 0.15 (0.05); the two ε = 0.1 columns were predicted
+//! (0.57, 0.16) before they were measured. In all four the default is within 2% of the column's
+//! best time, where any single fixed skin loses 15–25% in some column. (f32 runs at the same
+//! speed on the CPU: the code is scalar.)
 
 pub mod cell_count;
 pub mod cell_scan;
@@ -45,8 +73,19 @@ use crate::state::ParticleState;
 use cell_scan::ScanScratch;
 use reduce::{workgroups, Reduction};
 
-/// Default neighbour-list skin (units of d): see the measurement in BENCHMARKS.md, "dem-cpu".
-pub const DEFAULT_SKIN: f64 = 0.3;
+/// A fixed skin (units of d) for tests and explicit setups: the measured optimum at φ = 0.05,
+/// ε = 0.01, S = 50. Runs from a [`DemConfig`] use [`auto_skin`] unless a skin is given.
+pub const DEFAULT_SKIN: f64 = 0.2;
+
+/// Coefficient of [`auto_skin`], fitted to the measured best skin 0.18 at φ = 0.05, ε = 0.01,
+/// S = 50 (dt = 2.60e-4, n = 0.0955): 0.18/√(2.60e-4/0.0955).
+pub const AUTO_SKIN_COEFFICIENT: f64 = 3.45;
+
+/// The default skin (units of d) for time step `dt`, number density `n` (per d³) and temperature
+/// `t0`: 3.45·√(√T0·dt/n), clamped to [0.05, 1]. See the module documentation for the measurement.
+pub fn auto_skin(dt: f64, n: f64, t0: f64) -> f64 {
+    (AUTO_SKIN_COEFFICIENT * (t0.sqrt() * dt / n).sqrt()).clamp(0.05, 1.0)
+}
 
 /// Largest overlap accepted, as a fraction of d. At ε = 0.1 (the softest setting the validation
 /// uses) a head-on pair at 8√T0 (a one-in-10⁶ tail speed) overlaps by about 0.23 d, so 0.4 d is
@@ -62,8 +101,8 @@ pub struct DemConfig {
     pub softness: f64,
     /// Steps per contact S: dt = t_c/S (`--steps-per-contact`).
     pub steps_per_contact: f64,
-    /// Neighbour-list skin in units of d.
-    pub skin: f64,
+    /// Neighbour-list skin in units of d; `None` picks [`auto_skin`].
+    pub skin: Option<f64>,
     /// The temperature the run starts at and is rescaled to.
     pub t0: f64,
     /// Rescale velocities to T0 at each check (false: let the gas cool, for tests of Haff's law
@@ -81,7 +120,7 @@ impl Default for DemConfig {
             e: 0.4,
             softness: 0.01,
             steps_per_contact: 50.0,
-            skin: DEFAULT_SKIN,
+            skin: None,
             t0: 1.0,
             rescale: true,
             check_every: 10,
@@ -138,6 +177,8 @@ pub struct DemBuffers<R> {
     pub forces: Vec<Vec4<R>>,
     /// Positions at the last neighbour-list build.
     pub position_at_build: Vec<Vec4<R>>,
+    /// Displacement since the last build (Σ v·dt, unwrapped).
+    pub displacement: Vec<Vec4<R>>,
     /// Squared displacement since the last build.
     pub displacement_sq: Vec<R>,
     /// Cell of each particle.
@@ -176,6 +217,7 @@ impl<R: Real> DemBuffers<R> {
             self.velocities.capacity(),
             self.forces.capacity(),
             self.position_at_build.capacity(),
+            self.displacement.capacity(),
             self.displacement_sq.capacity(),
             self.cell_of.capacity(),
             self.cell_slot.capacity(),
@@ -227,7 +269,11 @@ impl<R: Real> DemCpu<R> {
         }
         let t_c = contact_time_for_softness(config.softness, state.phi(), config.t0);
         let calibration = calibrate::<R>(config.e, t_c, config.steps_per_contact)?;
-        let mut engine = Self::with_law(state, calibration.law(), calibration.dt, config.skin)?;
+        let density = state.n() as f64 / state.box_length.powi(3);
+        let skin = config
+            .skin
+            .unwrap_or_else(|| auto_skin(calibration.dt, density, config.t0));
+        let mut engine = Self::with_law(state, calibration.law(), calibration.dt, skin)?;
         engine.calibration = Some(calibration);
         engine.t0 = config.t0;
         engine.rescale = config.rescale;
@@ -287,7 +333,7 @@ impl<R: Real> DemCpu<R> {
         };
         let sim = SimParams {
             box_length: R::from_f64(l),
-            inv_box_length: R::from_f64(1.0 / l),
+            half_box_length: R::from_f64(0.5 * l),
             inv_cell_side: R::from_f64(cells_per_side as f64 / l),
             dt: R::from_f64(dt),
             half_dt: R::from_f64(0.5 * dt),
@@ -297,16 +343,18 @@ impl<R: Real> DemCpu<R> {
             gamma_m_eff: R::from_f64(law.gamma * M_EFF),
             ..Default::default()
         };
-        let (l_r, inv_l) = (sim.box_length, sim.inv_box_length);
+        // Wrap in f64 first (a `--from` dump may hold unwrapped positions), then again in R (a
+        // coordinate just below L can round to L).
         let positions: Vec<Vec4<R>> = state
             .positions
             .iter()
             .map(|&x| {
-                let p = from_dvec3::<R>(x);
+                let p = from_dvec3::<R>(crate::state::wrap_position(x, l));
+                let l_r = sim.box_length;
                 [
-                    wrap1(p[0], l_r, inv_l),
-                    wrap1(p[1], l_r, inv_l),
-                    wrap1(p[2], l_r, inv_l),
+                    wrap1(p[0], l_r),
+                    wrap1(p[1], l_r),
+                    wrap1(p[2], l_r),
                     R::ZERO,
                 ]
             })
@@ -318,6 +366,7 @@ impl<R: Real> DemCpu<R> {
             velocities,
             forces: vec![[R::ZERO; 4]; n],
             position_at_build: vec![[R::ZERO; 4]; n],
+            displacement: vec![[R::ZERO; 4]; n],
             displacement_sq: vec![R::ZERO; n],
             cell_of: vec![0; n],
             cell_slot: vec![0; n],
@@ -386,7 +435,7 @@ impl<R: Real> DemCpu<R> {
             &b.forces,
             &mut b.velocities,
             &mut b.positions,
-            &b.position_at_build,
+            &mut b.displacement,
             &mut b.displacement_sq,
         );
         let max_d2 = reduce::reduce_max_displacement(
@@ -408,13 +457,18 @@ impl<R: Real> DemCpu<R> {
     /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
     /// end. Returns the last reduction.
     pub fn advance(&mut self, steps: u64) -> Result<Reduction<R>, DemError> {
-        for s in 1..=steps {
-            self.step();
-            if s % self.check_every == 0 || s == steps {
-                self.check()?;
+        // Run the loop on a rayon worker: each kernel's parallel loop is then started from inside
+        // the pool instead of being injected from outside and waited for on a lock, which cost
+        // about a quarter of a step at N = 2096 on one thread (measured with perf).
+        rayon::scope(|_| {
+            for s in 1..=steps {
+                self.step();
+                if s % self.check_every == 0 || s == steps {
+                    self.check()?;
+                }
             }
-        }
-        Ok(self.last)
+            Ok(self.last)
+        })
     }
 
     /// Reduce, stop on NaN or overlap runaway, rescale to T0 if on.
@@ -477,6 +531,7 @@ impl<R: Real> DemCpu<R> {
                 &mut b.neighbour_count,
                 &mut b.neighbours,
                 &mut b.position_at_build,
+                &mut b.displacement,
             );
             // The overflow flag: on the GPU an atomicMax the host reads back.
             let needed = b.neighbour_count.iter().copied().max().unwrap_or(0);
@@ -578,6 +633,11 @@ impl<R: Real> DemCpu<R> {
     /// How often the neighbour-list capacity had to grow (an allocation each).
     pub fn capacity_growths(&self) -> u64 {
         self.capacity_growths
+    }
+
+    /// The neighbour-list skin in use (units of d).
+    pub fn skin(&self) -> f64 {
+        self.skin
     }
 
     /// The time step.

@@ -5,13 +5,13 @@
 //! each particle's force from its own list without atomics on floats. A list holds at most
 //! `max_neighbours` entries; the true count is written anyway, so the host sees an overflow (a
 //! count above the capacity), grows the capacity to fit and rebuilds, instead of losing pairs.
-//! Each invocation also records its particle's position at the build, from which `kick_drift`
-//! measures the displacement that triggers the next rebuild.
+//! Each invocation also records its particle's position at the build (for checks) and zeroes its
+//! displacement, which `kick_drift` accumulates to trigger the next rebuild.
 
 use rayon::prelude::*;
 
 use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
-use crate::dem::real::{dot3, minimum_image3, sub3, Real, Vec4};
+use crate::dem::real::{dot3, minimum_image3, minimum_image3_general, sub3, Real, Vec4};
 
 use super::cell_count::cell_coordinate;
 
@@ -19,7 +19,8 @@ use super::cell_count::cell_coordinate;
 ///
 /// Bindings in order: grid, sim, positions (read), cell starts (read), sorted index (read),
 /// neighbour counts (write: the true count, possibly above capacity), neighbours (write,
-/// `max_neighbours` per particle), positions at build (write).
+/// `max_neighbours` per particle), positions at build (write), displacements since the build
+/// (write: zeroed).
 #[expect(clippy::too_many_arguments, reason = "mirrors the WGSL bindings")]
 pub fn neighbour_build<R: Real>(
     grid: &GridParams,
@@ -30,6 +31,7 @@ pub fn neighbour_build<R: Real>(
     neighbour_count: &mut [u32],
     neighbours: &mut [u32],
     position_at_build: &mut [Vec4<R>],
+    displacement: &mut [Vec4<R>],
 ) {
     let n = grid.n as usize;
     let cap = grid.max_neighbours as usize;
@@ -37,16 +39,52 @@ pub fn neighbour_build<R: Real>(
         .par_chunks_mut(WORKGROUP_SIZE)
         .zip(neighbours[..n * cap].par_chunks_mut(WORKGROUP_SIZE * cap))
         .zip(position_at_build[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .zip(displacement[..n].par_chunks_mut(WORKGROUP_SIZE))
         .enumerate()
-        .for_each(|(workgroup, ((count_wg, list_wg), build_wg))| {
+        .for_each(|(workgroup, (((count_wg, list_wg), build_wg), moved_wg))| {
             for local in 0..count_wg.len() {
                 let gid = workgroup * WORKGROUP_SIZE + local;
                 let list = &mut list_wg[local * cap..(local + 1) * cap];
                 count_wg[local] =
                     build_one(gid, grid, sim, positions, cell_start, sorted_index, list);
                 build_wg[local] = positions[gid];
+                moved_wg[local] = [R::ZERO; 4];
             }
         });
+}
+
+/// Periodic cell coordinate (c + stencil_start + o) mod m for c < m, o < 3, without a division
+/// (the value is below 3m; two `u32` divisions per stencil cell made rebuilds cost four times
+/// more, measured).
+#[inline(always)]
+fn stencil_cell(c: u32, o: u32, grid: &GridParams) -> u32 {
+    let m = grid.cells_per_side;
+    let mut v = c + grid.stencil_start + o;
+    if v >= m {
+        v -= m;
+    }
+    if v >= m {
+        v -= m;
+    }
+    v
+}
+
+/// The z cells of the stencil as at most two runs of consecutive cells [first, end): cells that are
+/// consecutive in z are consecutive in the sorted index, so one slot range covers a run. Three
+/// single cells per row cost 27 cell visits per particle; in a dilute gas (0.16 particles per
+/// cell at φ = 0.05) those visits, not the pairs, were the build's cost.
+#[inline(always)]
+fn z_runs(cz: u32, grid: &GridParams) -> [(u32, u32); 2] {
+    let m = grid.cells_per_side;
+    if grid.stencil_width < 3 {
+        [(0, m), (0, 0)]
+    } else if cz == 0 {
+        [(0, 2), (m - 1, m)]
+    } else if cz == m - 1 {
+        [(m - 2, m), (0, 1)]
+    } else {
+        [(cz - 1, cz + 2), (0, 0)]
+    }
 }
 
 /// One invocation: scan the stencil cells of particle `gid`, write its list, return its count.
@@ -68,14 +106,15 @@ fn build_one<R: Real>(
         cell_coordinate(xi[2], sim.inv_cell_side, m),
     ];
     let mut count = 0u32;
+    let runs = z_runs(c[2], grid);
     for ox in 0..grid.stencil_width {
-        let cx = (c[0] + grid.stencil_start + ox) % m;
+        let cx = stencil_cell(c[0], ox, grid);
         for oy in 0..grid.stencil_width {
-            let cy = (c[1] + grid.stencil_start + oy) % m;
-            for oz in 0..grid.stencil_width {
-                let cz = (c[2] + grid.stencil_start + oz) % m;
-                let cell = ((cx * m + cy) * m + cz) as usize;
-                for s in cell_start[cell]..cell_start[cell + 1] {
+            let cy = stencil_cell(c[1], oy, grid);
+            let row = (cx * m + cy) * m;
+            for (first, end) in runs {
+                let slots = cell_start[(row + first) as usize]..cell_start[(row + end) as usize];
+                for s in slots {
                     let j = sorted_index[s as usize];
                     if j as usize == gid {
                         continue;
@@ -83,7 +122,7 @@ fn build_one<R: Real>(
                     let r = minimum_image3(
                         sub3(xi, positions[j as usize]),
                         sim.box_length,
-                        sim.inv_box_length,
+                        sim.half_box_length,
                     );
                     if dot3(r, r) < sim.list_radius_sq {
                         if (count as usize) < list.len() {
@@ -98,7 +137,8 @@ fn build_one<R: Real>(
     count
 }
 
-/// The slow control: every pair within d + skin by an O(N²) search, as sorted lists.
+/// The slow control: every pair within d + skin by an O(N²) search with the general nearest
+/// image, as sorted lists.
 pub fn all_pairs_lists<R: Real>(sim: &SimParams<R>, positions: &[Vec4<R>]) -> Vec<Vec<u32>> {
     let n = positions.len();
     let mut lists = vec![Vec::new(); n];
@@ -107,11 +147,7 @@ pub fn all_pairs_lists<R: Real>(sim: &SimParams<R>, positions: &[Vec4<R>]) -> Ve
             if i == j {
                 continue;
             }
-            let r = minimum_image3(
-                sub3(positions[i], positions[j]),
-                sim.box_length,
-                sim.inv_box_length,
-            );
+            let r = minimum_image3_general(sub3(positions[i], positions[j]), sim.box_length);
             if dot3(r, r) < sim.list_radius_sq {
                 lists[i].push(j as u32);
             }

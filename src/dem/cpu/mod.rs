@@ -87,9 +87,11 @@ pub fn auto_skin(dt: f64, n: f64, t0: f64) -> f64 {
     (AUTO_SKIN_COEFFICIENT * (t0.sqrt() * dt / n).sqrt()).clamp(0.05, 1.0)
 }
 
-/// Largest overlap accepted, as a fraction of d. At ε = 0.1 (the softest setting the validation
-/// uses) a head-on pair at 8√T0 (a one-in-10⁶ tail speed) overlaps by about 0.23 d, so 0.4 d is
-/// far outside normal operation and still well before spheres pass through each other.
+/// Largest overlap accepted, as a fraction of d. A head-on pair at 8√T0 (a one-in-10⁶ tail speed)
+/// overlaps by 8√T0·t_c/π times 0.69 at e = 0.4 (1 at e → 1): 0.23 d (0.33 d) at ε = 0.1,
+/// φ = 0.05, the softest setting the validation uses, so 0.4 d is outside normal operation there
+/// and still well before spheres pass through each other. At lower φ the same ε means a longer
+/// t_c and larger overlaps, and this stop is what tells the user to lower `--softness`.
 pub const MAX_OVERLAP: f64 = 0.4;
 
 /// Settings of a dem-cpu run.

@@ -4,7 +4,10 @@
 //! `GRANHCS_BENCH_LARGE=1` adds N = 2·10⁵). Each iteration advances 100 steps (with the engine's
 //! checks and rescaling every 10) at e = 0.4, ε = 0.01, S = 50 and the default skin; criterion's
 //! throughput line is particle-steps per second. Threads: rayon's default, or RAYON_NUM_THREADS.
-#![expect(missing_docs, reason = "criterion_group! generates an undocumented pub fn")]
+#![expect(
+    missing_docs,
+    reason = "criterion_group! generates an undocumented pub fn"
+)]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use granhcs_gpu::dem::cpu::{DemConfig, DemCpu};

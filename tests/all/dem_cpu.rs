@@ -28,30 +28,34 @@ fn lists_of<R: Real>(engine: &DemCpu<R>) -> Vec<Vec<u32>> {
         .collect()
 }
 
-/// Binning invariants: the counts are the cells' populations, the starts their serial scan, and
-/// the sorted index a permutation with every particle inside its own cell's range.
+/// Binning invariants after a build and its spatial sort: the counts are the cells' populations,
+/// the starts their serial scan, every slot of cell c holds a particle inside cell c, and the
+/// sorted index and the particle ids are permutations.
 fn check_binning<R: Real>(engine: &DemCpu<R>) {
     let b = engine.buffers();
     let (grid, sim) = (engine.grid(), engine.sim());
     let n = grid.n as usize;
     let mut population = vec![0u32; grid.n_cells as usize];
-    for i in 0..n {
-        let c = cell_index(b.position_at_build[i], grid, sim);
-        assert_eq!(c, b.cell_of[i]);
-        population[c as usize] += 1;
+    for x in &b.position_at_build {
+        population[cell_index(*x, grid, sim) as usize] += 1;
     }
     assert_eq!(population, b.cell_counts);
     assert_eq!(b.cell_start, exclusive_scan_serial(&b.cell_counts));
-    let mut seen = vec![false; n];
     for c in 0..grid.n_cells as usize {
         for s in b.cell_start[c]..b.cell_start[c + 1] {
-            let i = b.sorted_index[s as usize] as usize;
-            assert!(!seen[i], "particle {i} twice in the sorted index");
-            seen[i] = true;
-            assert_eq!(b.cell_of[i] as usize, c);
+            assert_eq!(
+                cell_index(b.position_at_build[s as usize], grid, sim) as usize,
+                c
+            );
         }
     }
-    assert!(seen.iter().all(|&s| s));
+    for perm in [&b.sorted_index, &b.particle_id] {
+        let mut seen = vec![false; n];
+        for &i in perm.iter() {
+            assert!(!seen[i as usize], "{i} twice");
+            seen[i as usize] = true;
+        }
+    }
 }
 
 /// A calibrated engine at ε = 0.05, S = 50, with rescaling.
@@ -326,25 +330,24 @@ fn a_step_allocates_nothing_and_runs_are_deterministic() {
     let mut a = engine_f64(600, 0.15, 0.4, 21);
     let mut b = engine_f64(600, 0.15, 0.4, 21);
     let capacities = a.buffers().capacities();
-    let addresses = (
-        a.buffers().positions.as_ptr(),
-        a.buffers().neighbours.as_ptr(),
-        a.buffers().partials.as_ptr(),
-    );
+    // The spatial sort swaps front and back buffers, so compare the pair of addresses.
+    let addresses = |e: &DemCpu<f64>| {
+        let b = e.buffers();
+        let mut p = [
+            b.positions.as_ptr() as usize,
+            b.back.positions.as_ptr() as usize,
+        ];
+        p.sort_unstable();
+        (p, b.neighbours.as_ptr(), b.partials.as_ptr())
+    };
+    let before = addresses(&a);
     let rebuilds = a.rebuilds();
     a.advance(2000).unwrap();
     b.advance(2000).unwrap();
     assert!(a.rebuilds() > rebuilds + 5, "{}", a.rebuilds());
     assert_eq!(a.capacity_growths(), 0);
     assert_eq!(a.buffers().capacities(), capacities);
-    assert_eq!(
-        (
-            a.buffers().positions.as_ptr(),
-            a.buffers().neighbours.as_ptr(),
-            a.buffers().partials.as_ptr()
-        ),
-        addresses
-    );
+    assert_eq!(addresses(&a), before);
     assert_eq!(a.to_state(), b.to_state());
     assert_eq!(a.collisions(), b.collisions());
 }
@@ -495,4 +498,45 @@ fn measure_time_per_step_against_skin() {
             );
         }
     }
+}
+
+#[test]
+#[ignore = "measurement: throughput against N for BENCHMARKS.md, ~1 min"]
+fn measure_throughput_against_n() {
+    // RAYON_NUM_THREADS=1 cargo test --release --no-default-features --test all \
+    //   measure_throughput_against_n -- --ignored --nocapture
+    // f32, φ = 0.15, e = 0.4, ε = 0.01, S = 50, default skin: 1000 steps after 200.
+    for n in [2096usize, 20_000, 200_000] {
+        let state = initial_state(n, 0.15, 1.0, 1).unwrap();
+        let mut e = DemCpu::<f32>::new(&state, &DemConfig::default()).unwrap();
+        e.advance(200).unwrap();
+        let t = std::time::Instant::now();
+        e.advance(1000).unwrap();
+        let dt = t.elapsed().as_secs_f64() / 1000.0;
+        println!(
+            "N = {n}: {:.1} us/step, {:.1} M particle-steps/s, skin {:.3}, rebuilds {}",
+            dt * 1e6,
+            n as f64 / dt / 1e6,
+            e.skin(),
+            e.rebuilds()
+        );
+    }
+}
+
+#[test]
+fn the_spatial_sort_is_invisible_from_outside() {
+    // The construction builds lists and so sorts the particles by cell; the state read back must
+    // still be the input state, particle by particle (f64 holds it exactly), and the slots must
+    // really have been permuted (or the test would prove nothing).
+    let state = initial_state(500, 0.1, 1.0, 13).unwrap();
+    let engine = DemCpu::<f64>::new(&state, &DemConfig::default()).unwrap();
+    assert_eq!(engine.to_state(), state);
+    let moved = engine
+        .buffers()
+        .particle_id
+        .iter()
+        .enumerate()
+        .filter(|(slot, &id)| *slot != id as usize)
+        .count();
+    assert!(moved > 400, "{moved}");
 }

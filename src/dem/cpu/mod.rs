@@ -6,8 +6,10 @@
 //!    each particle's squared displacement since the last list build;
 //! 2. [`reduce::reduce_max_displacement`]; if the largest displacement exceeds half the skin,
 //!    rebuild: [`cell_count`](cell_count::cell_count) → [`cell_scan`](cell_scan::cell_scan) →
-//!    [`cell_scatter`](cell_scatter::cell_scatter) → [`neighbour_build`](neighbour_build::neighbour_build)
-//!    (and, on a list overflow, grow the capacity and build again);
+//!    [`cell_scatter`](cell_scatter::cell_scatter) → [`reorder`](reorder::gather) (every
+//!    per-particle buffer into cell order; `particle_id` remembers who is where) →
+//!    [`neighbour_build`](neighbour_build::neighbour_build) (and, on a list overflow, grow the
+//!    capacity and build again);
 //! 3. [`contact_forces`](contact_forces::contact_forces): F_{n+1} from x_{n+1} and v_{n+½}, contacts,
 //!    new collisions, overlaps;
 //! 4. [`integrate::kick`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
@@ -38,20 +40,20 @@
 //!
 //! | skin | φ=0.05 ε=0.01 | φ=0.15 ε=0.01 | φ=0.05 ε=0.1 | φ=0.15 ε=0.1 |
 //! |------|---------------|---------------|--------------|--------------|
-//! | 0.05 | 31.6 (21)     | 25.6 (92)     | 96.2 (3)     | 62.7 (8)     |
-//! | 0.1  | 27.8 (41)     | 26.3 (180)    | 72.9 (5)     | 50.2 (16)    |
-//! | 0.15 | 26.4 (61)     | 30.4 (277)    | 63.7 (7)     | 49.0 (24)    |
-//! | 0.2  | 26.3 (82)     | 32.2 (360)    | 58.6 (9)     | 48.7 (31)    |
-//! | 0.3  | 28.2 (120)    | 37.4 (600)    | 55.3 (13)    | 50.5 (47)    |
-//! | 0.4  | 31.6 (157)    | 42.9 (720)    | 53.7 (17)    | 55.8 (62)    |
-//! | 0.6  | 35.1 (240)    | 57.0 (1200)   | 54.5 (25)    | 67.5 (92)    |
-//! | auto | 26.7 (73) s=0.180 | 25.8 (97) s=0.052 | 54.6 (23) s=0.569 | 48.4 (26) s=0.165 |
+//! | 0.05 | 30.8 (21)     | 25.1 (92)     | 95.5 (3)     | 61.5 (8)     |
+//! | 0.1  | 26.7 (41)     | 25.3 (180)    | 72.0 (5)     | 49.2 (16)    |
+//! | 0.15 | 25.5 (61)     | 27.7 (277)    | 63.4 (7)     | 46.6 (24)    |
+//! | 0.2  | 25.8 (82)     | 28.5 (360)    | 57.3 (9)     | 46.1 (31)    |
+//! | 0.3  | 26.8 (120)    | 33.7 (600)    | 53.8 (13)    | 47.9 (47)    |
+//! | 0.4  | 28.1 (157)    | 40.2 (720)    | 50.9 (17)    | 53.3 (62)    |
+//! | 0.6  | 31.6 (240)    | 53.6 (1200)   | 51.0 (25)    | 64.9 (92)    |
+//! | auto | 25.7 (73) s=0.180 | 25.2 (97) s=0.052 | 50.1 (23) s=0.569 | 45.9 (26) s=0.165 |
 //!
 //! Minimising rebuild cost ∝ v·dt/s plus list cost ∝ n·(1 + s)³ gives s² ∝ v·dt/n for small s,
 //! so the default is [`auto_skin`]: s = 3.45·√(√T0·dt/n), fitted to the φ = 0.05, ε = 0.01
 //! optimum (0.18) and consistent with φ = 0.15 (0.05); the two ε = 0.1 columns were predicted
-//! (0.57, 0.16) before they were measured. In all four the default is within 2% of the column's
-//! best time, where any single fixed skin loses 15–25% in some column. (f32 runs at the same
+//! (0.57, 0.16) before they were measured. In all four the default is within 1% of the column's
+//! best time, where any single fixed skin loses 10–25% in some column. (f32 runs at the same
 //! speed on the CPU: the code is scalar.)
 
 pub mod cell_count;
@@ -61,6 +63,7 @@ pub mod contact_forces;
 pub mod integrate;
 pub mod neighbour_build;
 pub mod reduce;
+pub mod reorder;
 
 use crate::dem::calibration::{
     calibrate, contact_time_for_softness, Calibration, CalibrationError,
@@ -191,7 +194,7 @@ pub struct DemBuffers<R> {
     pub cell_counts: Vec<u32>,
     /// First sorted slot of each cell; one longer than the cells (the last entry is N).
     pub cell_start: Vec<u32>,
-    /// Particle indices sorted by cell.
+    /// Slots (before the spatial sort) in cell order: the gather source of each sorted slot.
     pub sorted_index: Vec<u32>,
     /// True neighbour count per particle (may exceed the capacity: overflow).
     pub neighbour_count: Vec<u32>,
@@ -203,12 +206,35 @@ pub struct DemBuffers<R> {
     pub collisions: Vec<u32>,
     /// Largest overlap per particle since the last reduction.
     pub max_overlap: Vec<R>,
+    /// The particle (index in the state the engine was made from) held in each slot.
+    pub particle_id: Vec<u32>,
+    /// Back buffers of the spatial sort, swapped with the front ones after each gather.
+    pub back: ParticleBackBuffers<R>,
     /// One reduction partial per workgroup.
     pub partials: Vec<Reduction<R>>,
     /// One max-displacement partial per workgroup.
     pub displacement_partials: Vec<R>,
     /// Scratch of the blocked scan.
     pub scan: ScanScratch,
+}
+
+/// The destinations of the spatial sort's gathers, one per per-particle buffer.
+#[derive(Debug, Clone)]
+pub struct ParticleBackBuffers<R> {
+    /// Positions.
+    pub positions: Vec<Vec4<R>>,
+    /// Velocities.
+    pub velocities: Vec<Vec4<R>>,
+    /// Forces.
+    pub forces: Vec<Vec4<R>>,
+    /// Contacts.
+    pub contacts: Vec<u32>,
+    /// Collisions.
+    pub collisions: Vec<u32>,
+    /// Largest overlaps.
+    pub max_overlap: Vec<R>,
+    /// Particle ids.
+    pub particle_id: Vec<u32>,
 }
 
 impl<R: Real> DemBuffers<R> {
@@ -231,6 +257,14 @@ impl<R: Real> DemBuffers<R> {
             self.contacts.capacity(),
             self.collisions.capacity(),
             self.max_overlap.capacity(),
+            self.particle_id.capacity(),
+            self.back.positions.capacity(),
+            self.back.velocities.capacity(),
+            self.back.forces.capacity(),
+            self.back.contacts.capacity(),
+            self.back.collisions.capacity(),
+            self.back.max_overlap.capacity(),
+            self.back.particle_id.capacity(),
             self.partials.capacity(),
             self.displacement_partials.capacity(),
             self.scan.capacity(),
@@ -380,6 +414,16 @@ impl<R: Real> DemCpu<R> {
             contacts: vec![0; n],
             collisions: vec![0; n],
             max_overlap: vec![R::ZERO; n],
+            particle_id: (0..n as u32).collect(),
+            back: ParticleBackBuffers {
+                positions: vec![[R::ZERO; 4]; n],
+                velocities: vec![[R::ZERO; 4]; n],
+                forces: vec![[R::ZERO; 4]; n],
+                contacts: vec![0; n],
+                collisions: vec![0; n],
+                max_overlap: vec![R::ZERO; n],
+                particle_id: vec![0; n],
+            },
             partials: vec![Reduction::default(); wg],
             displacement_partials: vec![R::ZERO; wg],
             scan: ScanScratch::new(n_cells as usize),
@@ -522,6 +566,23 @@ impl<R: Real> DemCpu<R> {
             &b.cell_start,
             &mut b.sorted_index,
         );
+        // Spatial sort: gather every per-particle buffer into cell order, then swap.
+        let g = &self.grid;
+        let k = &b.sorted_index;
+        reorder::gather(g, k, &b.positions, &mut b.back.positions);
+        reorder::gather(g, k, &b.velocities, &mut b.back.velocities);
+        reorder::gather(g, k, &b.forces, &mut b.back.forces);
+        reorder::gather(g, k, &b.contacts, &mut b.back.contacts);
+        reorder::gather(g, k, &b.collisions, &mut b.back.collisions);
+        reorder::gather(g, k, &b.max_overlap, &mut b.back.max_overlap);
+        reorder::gather(g, k, &b.particle_id, &mut b.back.particle_id);
+        std::mem::swap(&mut b.positions, &mut b.back.positions);
+        std::mem::swap(&mut b.velocities, &mut b.back.velocities);
+        std::mem::swap(&mut b.forces, &mut b.back.forces);
+        std::mem::swap(&mut b.contacts, &mut b.back.contacts);
+        std::mem::swap(&mut b.collisions, &mut b.back.collisions);
+        std::mem::swap(&mut b.max_overlap, &mut b.back.max_overlap);
+        std::mem::swap(&mut b.particle_id, &mut b.back.particle_id);
         loop {
             let b = &mut self.buffers;
             neighbour_build::neighbour_build(
@@ -529,7 +590,6 @@ impl<R: Real> DemCpu<R> {
                 &self.sim,
                 &b.positions,
                 &b.cell_start,
-                &b.sorted_index,
                 &mut b.neighbour_count,
                 &mut b.neighbours,
                 &mut b.position_at_build,
@@ -672,22 +732,21 @@ impl<R: Real> DemCpu<R> {
         &self.buffers
     }
 
-    /// The state in f64 (positions in [0, L)³, simulated velocities).
+    /// The state in f64 (positions in [0, L)³, simulated velocities), particles in the order of
+    /// the state the engine was made from (undoing the spatial sort).
     pub fn to_state(&self) -> ParticleState {
+        let b = &self.buffers;
+        let n = self.grid.n as usize;
+        let mut positions = vec![glam::DVec3::ZERO; n];
+        let mut velocities = vec![glam::DVec3::ZERO; n];
+        for (slot, &id) in b.particle_id.iter().enumerate() {
+            positions[id as usize] = to_dvec3(b.positions[slot]);
+            velocities[id as usize] = to_dvec3(b.velocities[slot]);
+        }
         ParticleState {
             box_length: self.sim.box_length.to_f64(),
-            positions: self
-                .buffers
-                .positions
-                .iter()
-                .map(|&x| to_dvec3(x))
-                .collect(),
-            velocities: self
-                .buffers
-                .velocities
-                .iter()
-                .map(|&v| to_dvec3(v))
-                .collect(),
+            positions,
+            velocities,
         }
     }
 

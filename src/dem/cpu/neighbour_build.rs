@@ -17,8 +17,10 @@ use super::cell_count::cell_coordinate;
 
 /// Build every particle's list (one invocation per particle).
 ///
-/// Bindings in order: grid, sim, positions (read), cell starts (read), sorted index (read),
-/// neighbour counts (write: the true count, possibly above capacity), neighbours (write,
+/// Positions are in cell order (see [`super::reorder`]): the particles of cell c are the slots
+/// `cell_start[c] .. cell_start[c + 1]`.
+///
+/// Bindings in order: grid, sim, positions (read, cell-sorted), cell starts (read), neighbour counts (write: the true count, possibly above capacity), neighbours (write,
 /// `max_neighbours` per particle), positions at build (write), displacements since the build
 /// (write: zeroed).
 #[expect(clippy::too_many_arguments, reason = "mirrors the WGSL bindings")]
@@ -27,7 +29,6 @@ pub fn neighbour_build<R: Real>(
     sim: &SimParams<R>,
     positions: &[Vec4<R>],
     cell_start: &[u32],
-    sorted_index: &[u32],
     neighbour_count: &mut [u32],
     neighbours: &mut [u32],
     position_at_build: &mut [Vec4<R>],
@@ -45,8 +46,7 @@ pub fn neighbour_build<R: Real>(
             for local in 0..count_wg.len() {
                 let gid = workgroup * WORKGROUP_SIZE + local;
                 let list = &mut list_wg[local * cap..(local + 1) * cap];
-                count_wg[local] =
-                    build_one(gid, grid, sim, positions, cell_start, sorted_index, list);
+                count_wg[local] = build_one(gid, grid, sim, positions, cell_start, list);
                 build_wg[local] = positions[gid];
                 moved_wg[local] = [R::ZERO; 4];
             }
@@ -95,7 +95,6 @@ fn build_one<R: Real>(
     sim: &SimParams<R>,
     positions: &[Vec4<R>],
     cell_start: &[u32],
-    sorted_index: &[u32],
     list: &mut [u32],
 ) -> u32 {
     let m = grid.cells_per_side;
@@ -114,8 +113,7 @@ fn build_one<R: Real>(
             let row = (cx * m + cy) * m;
             for (first, end) in runs {
                 let slots = cell_start[(row + first) as usize]..cell_start[(row + end) as usize];
-                for s in slots {
-                    let j = sorted_index[s as usize];
+                for j in slots {
                     if j as usize == gid {
                         continue;
                     }

@@ -540,3 +540,67 @@ fn the_spatial_sort_is_invisible_from_outside() {
         .count();
     assert!(moved > 400, "{moved}");
 }
+
+/// Overlapping pairs (i < j, by particle id) of a state, by an all-pairs search.
+fn overlapping_pairs(state: &ParticleState) -> std::collections::HashSet<(usize, usize)> {
+    let mut pairs = std::collections::HashSet::new();
+    for i in 0..state.n() {
+        for j in (i + 1)..state.n() {
+            if state.separation(i, j).length_squared() < 1.0 {
+                pairs.insert((i, j));
+            }
+        }
+    }
+    pairs
+}
+
+#[test]
+fn the_memoryless_collision_count_equals_the_pair_history_count_in_a_gas() {
+    // Slow control: keep the set of overlapping pairs of the previous step and count pairs that
+    // overlap now and did not then. The engine's memoryless test (previous separation from the
+    // drift velocity) must give the same count. DESIGN §4 also says that using the end-of-step
+    // velocity instead misses 2–3% of contacts at S = 50 and 14–19% at S = 10; that variant is
+    // computed here from the same states and its miss fraction checked against those ranges,
+    // widened by the counting noise of 1–2 thousand collisions. Measured here (e = 0.4, φ = 0.2,
+    // ε = 0.1): 12.7% of 2011 at S = 10, 2.5% of 1098 at S = 50; the memoryless count equals
+    // the pair-history count exactly at both.
+    for (s, steps, miss_range) in [(10.0, 1500, (0.10, 0.23)), (50.0, 4000, (0.01, 0.045))] {
+        let state = initial_state(300, 0.2, 1.0, 17).unwrap();
+        let config = DemConfig {
+            softness: 0.1,
+            steps_per_contact: s,
+            ..Default::default()
+        };
+        let mut engine = DemCpu::<f64>::new(&state, &config).unwrap();
+        let dt = engine.dt();
+        let mut previous = overlapping_pairs(&engine.to_state());
+        let (mut exact, mut end_velocity) = (0u64, 0u64);
+        let start = engine.collisions();
+        for _ in 0..steps {
+            engine.advance(1).unwrap();
+            let now_state = engine.to_state();
+            let now = overlapping_pairs(&now_state);
+            for &(i, j) in &now {
+                if !previous.contains(&(i, j)) {
+                    exact += 1;
+                }
+                // x_{n−1} ≈ x_n − v_n·dt with v_n the end-of-step velocity.
+                let back = now_state.separation(i, j)
+                    - (now_state.velocities[i] - now_state.velocities[j]) * dt;
+                if back.length_squared() >= 1.0 {
+                    end_velocity += 1;
+                }
+            }
+            previous = now;
+        }
+        let counted = engine.collisions() - start;
+        assert!(exact > 500, "S = {s}: only {exact} collisions");
+        assert_eq!(counted, exact, "S = {s}");
+        let miss = 1.0 - end_velocity as f64 / exact as f64;
+        assert!(
+            miss > miss_range.0 && miss < miss_range.1,
+            "S = {s}: end-of-step velocity misses {miss:.3} of {exact}"
+        );
+        println!("S = {s}: {exact} collisions, end-of-step velocity misses {miss:.3}");
+    }
+}

@@ -10,6 +10,12 @@
 //! through [`crate::dem::cpu::integrate::kick_one`] / [`drift_one`](crate::dem::cpu::integrate::drift_one)
 //! and [`pair_force`] in the precision `R`, i.e. exactly the arithmetic of the engine's step.
 //!
+//! The trial collisions run at the origin. In f32 that is the best case: in a box, coordinates
+//! near L carry rounding of ulp(L) ≈ 6e-8·L against overlaps of ~v·t_c/π, which adds noise to
+//! each collision and, at L = 200, biases the phase mean by +1.7e-3 at ε = 0.05, S = 50
+//! (measured: the ignored test `measure_f32_restitution_away_from_the_origin`); up to L ≈ 50 the
+//! bias stays within ±3e-4. f64 is unaffected at any box size used here.
+//!
 //! The contact time is set from the softness ε = t_c/t_E, with t_E the Enskog mean time between
 //! collisions of one particle at T0: 1/t_E = 4√π n d² χ(φ) √(T0/m), n = 6φ/π.
 

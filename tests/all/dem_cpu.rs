@@ -604,3 +604,79 @@ fn the_memoryless_collision_count_equals_the_pair_history_count_in_a_gas() {
         println!("S = {s}: {exact} collisions, end-of-step velocity misses {miss:.3}");
     }
 }
+
+#[test]
+fn f32_and_f64_engines_agree_over_a_short_horizon() {
+    // Same state, same law (the f64 calibration, so that only the arithmetic differs), 50 steps
+    // at ε = 0.05, S = 50, φ = 0.15, N = 500 (L = 14): 16 collisions. Particles that did not
+    // collide only carry the f32 rounding of their velocity (measured median |Δv| = 3.4e-8).
+    // Colliding ones differ by the f32 resolution of the overlap: positions near L = 14 carry
+    // ulp ≈ 1e-6, against overlaps of ~5e-3, i.e. 2e-4 relative force noise per step (measured
+    // max |Δv| = 7.2e-4 after one collision). This is f32's real limit, not a bug (the calibration
+    // at the origin does not see it; issue 5 item 5 measures it per contact). Bounds: median
+    // 1e-7, max 5e-3, equal collision counts. A kernel that differs between the precisions (a
+    // missing cast, a wrong f32 constant) is off by ≫ 1e-2 in every contact.
+    let state = initial_state(500, 0.15, 1.0, 23).unwrap();
+    let c = calibrate::<f64>(0.4, 0.05 / 3.06, 50.0).unwrap();
+    let mut e64 = DemCpu::<f64>::with_law(&state, c.law(), c.dt, 0.1).unwrap();
+    let mut e32 = DemCpu::<f32>::with_law(&state, c.law(), c.dt, 0.1).unwrap();
+    e64.advance(50).unwrap();
+    e32.advance(50).unwrap();
+    assert!(e64.collisions() > 5, "{}", e64.collisions());
+    assert_eq!(e64.collisions(), e32.collisions());
+    let (a, b) = (e64.to_state(), e32.to_state());
+    let mut dv: Vec<f64> = a
+        .velocities
+        .iter()
+        .zip(&b.velocities)
+        .map(|(p, q)| (*p - *q).length())
+        .collect();
+    dv.sort_by(f64::total_cmp);
+    let (median, max) = (dv[dv.len() / 2], dv[dv.len() - 1]);
+    assert!(median < 1e-7 && max < 5e-3, "median {median}, max {max}");
+    let dx = a
+        .positions
+        .iter()
+        .zip(&b.positions)
+        .map(|(p, q)| granhcs_gpu::state::minimum_image(*p - *q, a.box_length).length())
+        .fold(0.0f64, f64::max);
+    assert!(dx < 1e-4, "dx {dx}");
+}
+
+#[test]
+#[ignore = "measurement: f32 restitution away from the origin (issue 5 item 5), ~1 s"]
+fn measure_f32_restitution_away_from_the_origin() {
+    // cargo test --release --no-default-features --test all \
+    //   measure_f32_restitution_away_from_the_origin -- --ignored --nocapture
+    // The calibration runs its collisions at the origin, where f32 resolves overlaps finely. In a
+    // box, coordinates near L carry ulp(L) ≈ 6e-8·L of rounding against overlaps of ~5e-3 at
+    // ε = 0.05 (t_c = 0.0163), S = 50, e = 0.4. Measured 2026-12-14 (2048 phases, oblique):
+    // L = 0: 0.400007 [0.3928, 0.4081]; 14: 0.399701 [0.3923, 0.4087]; 50: 0.400313
+    // [0.3916, 0.4109]; 200: 0.401745 [0.3852, 0.4124]. The per-collision noise over 2048 phases
+    // leaves σ ≈ 1e-4 on the mean, so at L = 200 the f32 bias (+1.7e-3) is real: f32 cannot hold
+    // the 1e-4 target there, which is what item 5 asks the engine to warn about.
+    let c = calibrate::<f32>(0.4, 0.0163, 50.0).unwrap();
+    for l in [0.0, 14.0, 50.0, 200.0] {
+        let (mut mean, mut lo, mut hi) = (0.0, f64::INFINITY, 0.0f64);
+        let phases = 2048;
+        for j in 0..phases {
+            let phase = (j as f64 + 0.5) / phases as f64;
+            let center = [l * 0.93, l * 0.71, l * 0.87];
+            let o = two_body_collision::<f32>(
+                c.k,
+                c.gamma,
+                c.dt,
+                1.0,
+                [0.3, 0.5, 0.8],
+                phase,
+                center,
+                10_000,
+            )
+            .unwrap();
+            mean += o.restitution / phases as f64;
+            lo = lo.min(o.restitution);
+            hi = hi.max(o.restitution);
+        }
+        println!("L = {l}: f32 phase mean {mean:.6} [{lo:.4}, {hi:.4}]");
+    }
+}

@@ -394,6 +394,24 @@ fn rescaling_holds_t0_and_keeps_the_physical_clock() {
 }
 
 #[test]
+fn advance_to_cpp_stops_within_one_check_of_the_target() {
+    // One check block (10 steps) holds about N·ω_E·dt/2·10 = 0.5 collisions at N = 500,
+    // φ = 0.1, ε = 0.05, S = 50, i.e. 0.002 cpp; allow 0.01.
+    let mut engine = engine_f64(500, 0.1, 0.4, 31);
+    let steps = engine.advance_to_cpp(1.0, 1_000_000).unwrap();
+    assert!(
+        steps > 0 && engine.cpp() >= 1.0 && engine.cpp() < 1.01,
+        "{}",
+        engine.cpp()
+    );
+    assert_eq!(engine.steps(), steps);
+    // A step limit stops it early.
+    let before = engine.steps();
+    assert_eq!(engine.advance_to_cpp(100.0, 25).unwrap(), 25);
+    assert_eq!(engine.steps(), before + 25);
+}
+
+#[test]
 fn a_runaway_or_a_nan_stops_with_the_option_to_change() {
     // A spring so soft that spheres pass deep into each other: an overlap runaway naming
     // --softness. A time step beyond the Verlet stability limit (ω dt > 2): NaN or runaway.

@@ -517,6 +517,19 @@ impl<R: Real> DemCpu<R> {
         })
     }
 
+    /// Advance in blocks of `check_every` steps until the collisions per particle since the start
+    /// reach `cpp` (overshooting by less than one block), or `max_steps` steps have been taken in
+    /// this call. Returns the steps taken. The clock a run driver needs (DESIGN §1: cpp).
+    pub fn advance_to_cpp(&mut self, cpp: f64, max_steps: u64) -> Result<u64, DemError> {
+        let mut taken = 0;
+        while self.cpp() < cpp && taken < max_steps {
+            let block = self.check_every.min(max_steps - taken);
+            self.advance(block)?;
+            taken += block;
+        }
+        Ok(taken)
+    }
+
     /// Reduce, stop on NaN or overlap runaway, rescale to T0 if on.
     pub fn check(&mut self) -> Result<Reduction<R>, DemError> {
         let r = self.reduce();

@@ -7,7 +7,7 @@
 //! attractive end of the dashpot, a jump of about γ·dt·e in the outgoing speed. Averaged over
 //! uniformly distributed phases (what a gas samples) the bias is smooth in γ, so a bisection on γ,
 //! with k fixed, makes the phase average equal e. Each trial runs two-body head-on collisions
-//! through [`crate::dem::cpu::integrate::kick_one`] / [`drift_one`](crate::dem::cpu::integrate::drift_one)
+//! through [`kick_one`] / [`drift_one`] (the engine's `integrate` functions)
 //! and [`pair_force`] in the precision `R`, i.e. exactly the arithmetic of the engine's step.
 //!
 //! The trial collisions run at the origin. In f32 that is the best case: in a box, coordinates

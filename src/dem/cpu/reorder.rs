@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use crate::dem::params::{GridParams, WORKGROUP_SIZE};
 
-/// dst[k] = src[sorted_index[k]] for every slot k (one invocation per slot).
+/// `dst[k] = src[sorted_index[k]]` for every slot k (one invocation per slot).
 ///
 /// The shader gathers all per-particle buffers in one invocation; the CPU runs one parallel pass
 /// per buffer (the order does not matter: each output depends on one input element).

@@ -1,7 +1,10 @@
 //! The CPU soft-sphere engine (dem-cpu) against its slow controls and exact cases: binning and
-//! scan against serial versions, neighbour lists against the all-pairs search, energy conservation
-//! at e = 1, the calibrated restitution through the whole engine, the collision counter on a
-//! planted case, and no allocation per step.
+//! scan against serial versions, neighbour lists against the all-pairs search (and every
+//! overlapping pair listed at every step), energy conservation at e = 1, the calibrated
+//! restitution through the whole engine, the collision counter on a planted case and against the
+//! pair-history count in a gas, f32 against f64, the spatial sort invisible from outside, no
+//! allocation per step, and the runaway/NaN stops. Ignored tests hold the measurements behind
+//! BENCHMARKS.md (skin table, throughput against N) and the f32 restitution away from the origin.
 
 use glam::DVec3;
 use granhcs_gpu::dem::calibration::{calibrate, two_body_collision};

@@ -64,8 +64,6 @@ pub trait Real:
     fn min(self, other: Self) -> Self;
     /// Truncate towards zero to an integer index (callers guarantee range).
     fn to_u32(self) -> u32;
-    /// 1 for true, 0 for false (branch-free selects, WGSL's `select`).
-    fn from_bool(b: bool) -> Self;
 }
 
 macro_rules! impl_real {
@@ -111,10 +109,6 @@ macro_rules! impl_real {
             #[inline(always)]
             fn to_u32(self) -> u32 {
                 self as u32
-            }
-            #[inline(always)]
-            fn from_bool(b: bool) -> Self {
-                u8::from(b) as $t
             }
         }
     };

@@ -6,6 +6,8 @@
 //!   critical lengths, growth rates of the linearised equations (with a 3×3 complex eigenvalue
 //!   solver), Haff's cooling rate, and the SVG/PNG figure of the critical lengths.
 //! - [`spectra`]: Fourier spectra of mass and momentum (direct sums and the mesh method).
+//!   critical lengths, growth rates of the linearised equations, Haff's cooling rate.
+//! - [`dem`]: the soft-sphere engine: contact law, calibration, the CPU kernels (dem-cpu).
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
 //! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.
@@ -17,6 +19,7 @@
 //! - [`error`]: the input error shared by all modules.
 
 pub mod cli;
+pub mod dem;
 pub mod detector;
 pub mod dump;
 pub mod error;

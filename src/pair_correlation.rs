@@ -11,7 +11,7 @@ use crate::state::{minimum_image, ParticleState};
 /// Carnahan–Starling contact value of the hard-sphere pair correlation,
 /// χ(φ) = (1 − φ/2)/(1 − φ)³ (Carnahan & Starling, J. Chem. Phys. 51, 635 (1969)).
 pub fn carnahan_starling_chi(phi: f64) -> f64 {
-    (1.0 - 0.5 * phi) / (1.0 - phi).powi(3)
+    crate::theory::chi::chi(phi)
 }
 
 /// Failures of a g(r) computation.

@@ -4,6 +4,8 @@
 
 mod cli_theory;
 mod common;
+mod dem_contact;
+mod dem_cpu;
 mod detector;
 mod dump;
 #[cfg(feature = "gpu")]

@@ -1,0 +1,155 @@
+//! Verlet neighbour lists: each particle lists every other particle within d + skin, searching
+//! the cells of its stencil (mirror of the future `shaders/neighbour_build.wgsl`).
+//!
+//! The lists are full (each pair appears in both particles' lists) so that the force pass can sum
+//! each particle's force from its own list without atomics on floats. A list holds at most
+//! `max_neighbours` entries; the true count is written anyway, so the host sees an overflow (a
+//! count above the capacity), grows the capacity to fit and rebuilds, instead of losing pairs.
+//! Each invocation also records its particle's position at the build (for checks) and zeroes its
+//! displacement, which `kick_drift` accumulates to trigger the next rebuild.
+
+use rayon::prelude::*;
+
+use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
+use crate::dem::real::{dot3, minimum_image3, minimum_image3_general, sub3, Real, Vec4};
+
+use super::cell_count::cell_coordinate;
+
+/// Build every particle's list (one invocation per particle).
+///
+/// Positions are in cell order (see [`super::reorder`]): the particles of cell c are the slots
+/// `cell_start[c] .. cell_start[c + 1]`.
+///
+/// Bindings in order: grid, sim, positions (read, cell-sorted), cell starts (read), neighbour counts (write: the true count, possibly above capacity), neighbours (write,
+/// `max_neighbours` per particle), positions at build (write), displacements since the build
+/// (write: zeroed).
+#[expect(clippy::too_many_arguments, reason = "mirrors the WGSL bindings")]
+pub fn neighbour_build<R: Real>(
+    grid: &GridParams,
+    sim: &SimParams<R>,
+    positions: &[Vec4<R>],
+    cell_start: &[u32],
+    neighbour_count: &mut [u32],
+    neighbours: &mut [u32],
+    position_at_build: &mut [Vec4<R>],
+    displacement: &mut [Vec4<R>],
+) {
+    let n = grid.n as usize;
+    let cap = grid.max_neighbours as usize;
+    neighbour_count[..n]
+        .par_chunks_mut(WORKGROUP_SIZE)
+        .zip(neighbours[..n * cap].par_chunks_mut(WORKGROUP_SIZE * cap))
+        .zip(position_at_build[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .zip(displacement[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .enumerate()
+        .for_each(|(workgroup, (((count_wg, list_wg), build_wg), moved_wg))| {
+            for local in 0..count_wg.len() {
+                let gid = workgroup * WORKGROUP_SIZE + local;
+                let list = &mut list_wg[local * cap..(local + 1) * cap];
+                count_wg[local] = build_one(gid, grid, sim, positions, cell_start, list);
+                build_wg[local] = positions[gid];
+                moved_wg[local] = [R::ZERO; 4];
+            }
+        });
+}
+
+/// Periodic cell coordinate (c + stencil_start + o) mod m for c < m, o < 3, without a division
+/// (the value is below 3m; two `u32` divisions per stencil cell made rebuilds cost four times
+/// more, measured).
+#[inline(always)]
+fn stencil_cell(c: u32, o: u32, grid: &GridParams) -> u32 {
+    let m = grid.cells_per_side;
+    let mut v = c + grid.stencil_start + o;
+    if v >= m {
+        v -= m;
+    }
+    if v >= m {
+        v -= m;
+    }
+    v
+}
+
+/// The z cells of the stencil as at most two runs of consecutive cells [first, end): cells that are
+/// consecutive in z are consecutive in the sorted index, so one slot range covers a run. Three
+/// single cells per row cost 27 cell visits per particle; in a dilute gas (0.16 particles per
+/// cell at φ = 0.05) those visits, not the pairs, were the build's cost.
+#[inline(always)]
+fn z_runs(cz: u32, grid: &GridParams) -> [(u32, u32); 2] {
+    let m = grid.cells_per_side;
+    if grid.stencil_width < 3 {
+        [(0, m), (0, 0)]
+    } else if cz == 0 {
+        [(0, 2), (m - 1, m)]
+    } else if cz == m - 1 {
+        [(m - 2, m), (0, 1)]
+    } else {
+        [(cz - 1, cz + 2), (0, 0)]
+    }
+}
+
+/// One invocation: scan the stencil cells of particle `gid`, write its list, return its count.
+#[inline(always)]
+fn build_one<R: Real>(
+    gid: usize,
+    grid: &GridParams,
+    sim: &SimParams<R>,
+    positions: &[Vec4<R>],
+    cell_start: &[u32],
+    list: &mut [u32],
+) -> u32 {
+    let m = grid.cells_per_side;
+    let xi = positions[gid];
+    let c = [
+        cell_coordinate(xi[0], sim.inv_cell_side, m),
+        cell_coordinate(xi[1], sim.inv_cell_side, m),
+        cell_coordinate(xi[2], sim.inv_cell_side, m),
+    ];
+    let mut count = 0u32;
+    let runs = z_runs(c[2], grid);
+    for ox in 0..grid.stencil_width {
+        let cx = stencil_cell(c[0], ox, grid);
+        for oy in 0..grid.stencil_width {
+            let cy = stencil_cell(c[1], oy, grid);
+            let row = (cx * m + cy) * m;
+            for (first, end) in runs {
+                let slots = cell_start[(row + first) as usize]..cell_start[(row + end) as usize];
+                for j in slots {
+                    if j as usize == gid {
+                        continue;
+                    }
+                    let r = minimum_image3(
+                        sub3(xi, positions[j as usize]),
+                        sim.box_length,
+                        sim.half_box_length,
+                    );
+                    if dot3(r, r) < sim.list_radius_sq {
+                        if (count as usize) < list.len() {
+                            list[count as usize] = j;
+                        }
+                        count += 1;
+                    }
+                }
+            }
+        }
+    }
+    count
+}
+
+/// The slow control: every pair within d + skin by an O(N²) search with the general nearest
+/// image, as sorted lists.
+pub fn all_pairs_lists<R: Real>(sim: &SimParams<R>, positions: &[Vec4<R>]) -> Vec<Vec<u32>> {
+    let n = positions.len();
+    let mut lists = vec![Vec::new(); n];
+    for i in 0..n {
+        for j in 0..n {
+            if i == j {
+                continue;
+            }
+            let r = minimum_image3_general(sub3(positions[i], positions[j]), sim.box_length);
+            if dot3(r, r) < sim.list_radius_sq {
+                lists[i].push(j as u32);
+            }
+        }
+    }
+    lists
+}

@@ -7,6 +7,7 @@
 pub mod adapters;
 pub mod args;
 pub mod run;
+pub mod spectra;
 pub mod theory;
 
 use std::ffi::OsString;
@@ -33,6 +34,8 @@ pub enum Command {
     Run(Box<run::RunArgs>),
     /// Kinetic theory: transport coefficients, critical lengths L_vortex/d and L_cluster/d, growth rates.
     Theory(theory::TheoryArgs),
+    /// Spectra R(s), P(s), P⊥(s) of a particle dump (extended XYZ or LAMMPS), ours or another program's.
+    Spectra(spectra::SpectraArgs),
     /// List the wgpu adapters (GPUs and software drivers) and say which one would be used.
     Adapters(adapters::AdaptersArgs),
 }
@@ -43,6 +46,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Run(args) => run::run(*args),
         Command::Theory(args) => theory::run(args),
         Command::Adapters(args) => adapters::run(args),
+        Command::Spectra(args) => spectra::run(args),
     }
 }
 

@@ -2,16 +2,19 @@
 //! `result.json`, `timeseries.csv` and a verdict in plain words (DESIGN §6).
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
 use clap::ValueEnum;
 
+use crate::dump::read_dump;
 use crate::edmd::QueueKind;
 use crate::error::InputError;
+use crate::protocol::observers::{DumpObserver, PicturesObserver, SpectraObserver};
 use crate::protocol::output::{result_json, verdict, write_result, write_timeseries};
 use crate::protocol::{run_edmd, Observer, Progress, Scene};
+use crate::state::ParticleState;
 
 /// Engines `run` can use. Only engines that exist in this build are listed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -163,33 +166,63 @@ pub fn scene_from_args(args: &RunArgs) -> Result<Scene, InputError> {
 }
 
 /// The observers the scene asks for (nothing it does not ask for is computed).
-fn observers_for(scene: &Scene) -> Result<Vec<Box<dyn Observer>>, InputError> {
-    let observers: Vec<Box<dyn Observer>> = Vec::new();
-    if scene.dump_every.is_some() || scene.pictures || scene.from.is_some() {
+fn observers_for(scene: &Scene, out: Option<&Path>) -> Vec<Box<dyn Observer>> {
+    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
+    if scene.spectra {
+        observers.push(Box::new(SpectraObserver::new()));
+    }
+    if let (Some(every), Some(out)) = (scene.dump_every, out) {
+        observers.push(Box::new(DumpObserver::new(out.to_path_buf(), every)));
+    }
+    if let (true, Some(out)) = (scene.pictures, out) {
+        observers.push(Box::new(PicturesObserver::new(out.to_path_buf())));
+    }
+    observers
+}
+
+/// Read the `--from` dump (positions and velocities are both needed).
+fn read_start(path: &Path) -> Result<ParticleState, InputError> {
+    let dump = read_dump(path, None).map_err(|e| InputError::new("--from", e.to_string()))?;
+    if !dump.has_velocities {
         return Err(InputError::new(
-            if scene.from.is_some() {
-                "--from"
-            } else if scene.pictures {
-                "--pictures"
-            } else {
-                "--dump-every"
-            },
-            "dumps and pictures are not in this build yet",
+            "--from",
+            format!(
+                "'{}' has no velocities: a run needs positions and velocities",
+                path.display()
+            ),
         ));
     }
-    Ok(observers)
+    Ok(dump.state)
 }
 
 /// Run `run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let wall = Instant::now();
-    let scene = scene_from_args(&args)?;
+    let mut scene = scene_from_args(&args)?;
+    // A dump fixes N and L (hence phi): the scene takes them from it, and is checked again.
+    let start = match scene.from.clone() {
+        Some(path) => {
+            let state = read_start(&path)?;
+            scene.n = Some(state.n());
+            scene.l_over_d = None;
+            scene.phi = state.phi();
+            scene = scene.resolve()?;
+            println!(
+                "starting from {} (N = {}, phi = {:.6}; no melt)",
+                path.display(),
+                state.n(),
+                scene.phi
+            );
+            Some(state)
+        }
+        None => None,
+    };
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).map_err(|e| {
             InputError::new("--out", format!("cannot create '{}': {e}", out.display()))
         })?;
     }
-    let mut observers = observers_for(&scene)?;
+    let mut observers = observers_for(&scene, args.out.as_deref());
     if args.backend == Backend::Auto {
         println!("engine: edmd (auto: the only engine in this build)");
     }
@@ -222,10 +255,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             ));
         }
     };
-    let (mut record, final_state) = run_edmd(&scene, None, &mut observers, &mut progress)?;
+    let (mut record, final_state) = run_edmd(&scene, start, &mut observers, &mut progress)?;
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
+    let out_clock = Instant::now();
     let mut keys = Vec::new();
     for o in observers.iter_mut() {
         let more = o
@@ -233,7 +267,6 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             .map_err(|m| anyhow::anyhow!("observer {}: {m}", o.name()))?;
         keys.extend(more);
     }
-    let out_clock = Instant::now();
     if let Some(out) = &args.out {
         write_timeseries(&out.join("timeseries.csv"), &record)
             .with_context(|| format!("writing {}", out.join("timeseries.csv").display()))?;

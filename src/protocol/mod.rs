@@ -8,6 +8,7 @@
 //! S·dt, and T_physical = T_engine/S². For hard spheres this is exact (the collision sequence is
 //! unchanged; tested), and it keeps the engine's numbers near 1 however far the gas has cooled.
 
+pub mod observers;
 pub mod output;
 pub mod scene;
 
@@ -71,6 +72,11 @@ pub trait Observer {
     /// Extra `timeseries.csv` columns this observer fills at every sample.
     fn columns(&self) -> Vec<String> {
         Vec::new()
+    }
+    /// `None`: called at every sample (every `sample_every` cpp). `Some(c)`: called every c cpp
+    /// instead (from cpp 0; infinite: never), and then it must have no columns.
+    fn cadence(&self) -> Option<f64> {
+        None
     }
     /// Look at one sample; return one value per column of [`Observer::columns`].
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String>;
@@ -218,7 +224,11 @@ fn run_with<Q: EventQueue>(
     sim.set_tc(scene.tc);
     timing.events_s += clock.elapsed().as_secs_f64();
 
-    let columns: Vec<String> = observers.iter().flat_map(|o| o.columns()).collect();
+    let columns: Vec<String> = observers
+        .iter()
+        .filter(|o| o.cadence().is_none())
+        .flat_map(|o| o.columns())
+        .collect();
     let mut rows = Vec::new();
     let mut snapshot = ParticleState {
         box_length: state.box_length,
@@ -229,6 +239,16 @@ fn run_with<Q: EventQueue>(
     let mut time = 0.0;
     let mut engine_time_counted = 0.0;
     let (mut next_rescale, mut next_sample) = (1u64, 0u64);
+    // Per-observer checkpoints for observers with their own cadence.
+    let cadences: Vec<Option<f64>> = observers.iter().map(|o| o.cadence()).collect();
+    let mut next_own: Vec<u64> = vec![0; observers.len()];
+    let own_at = |k: u64, c: f64| -> u64 {
+        if c.is_finite() {
+            collisions_at(k as f64 * c, n)
+        } else {
+            u64::MAX
+        }
+    };
     let run_clock = Instant::now();
     let mut collapsed = false;
     loop {
@@ -238,7 +258,13 @@ fn run_with<Q: EventQueue>(
         engine_time_counted = t;
         // Sample (before rescaling: the state is the same, only velocities change).
         let sample_at = collisions_at(next_sample as f64 * scene.sample_every, n);
-        if done >= sample_at && !collapsed {
+        let regular = done >= sample_at && !collapsed;
+        let due: Vec<bool> = cadences
+            .iter()
+            .zip(&next_own)
+            .map(|(c, &k)| !collapsed && c.is_some_and(|c| done >= own_at(k, c)))
+            .collect();
+        if regular || due.iter().any(|&d| d) {
             let clock = Instant::now();
             sim.write_state(&mut snapshot);
             let t_engine = snapshot.temperature();
@@ -253,25 +279,38 @@ fn run_with<Q: EventQueue>(
                 velocity_scale: scale,
             };
             let mut extra = Vec::with_capacity(columns.len());
-            for o in observers.iter_mut() {
+            for (k, o) in observers.iter_mut().enumerate() {
+                let call = match cadences[k] {
+                    None => regular,
+                    Some(_) => due[k],
+                };
+                if !call {
+                    continue;
+                }
                 let values = o
                     .sample(&sample)
                     .map_err(|message| ProtocolError::Observer {
                         name: o.name().to_string(),
                         message,
                     })?;
-                extra.extend(values);
+                if cadences[k].is_none() {
+                    extra.extend(values);
+                } else {
+                    next_own[k] += 1;
+                }
             }
-            rows.push(Row {
-                cpp: sample.cpp,
-                time,
-                temperature: sample.temperature,
-                a2: sample.a2,
-                collisions: done,
-                events: sim.events() - melt_events,
-                extra,
-            });
-            next_sample += 1;
+            if regular {
+                rows.push(Row {
+                    cpp: sample.cpp,
+                    time,
+                    temperature: sample.temperature,
+                    a2: sample.a2,
+                    collisions: done,
+                    events: sim.events() - melt_events,
+                    extra,
+                });
+                next_sample += 1;
+            }
             timing.observers_s += clock.elapsed().as_secs_f64();
         }
         if collapsed || done >= end {
@@ -290,7 +329,13 @@ fn run_with<Q: EventQueue>(
         }
         let sample_at = collisions_at(next_sample as f64 * scene.sample_every, n);
         let rescale_at = collisions_at(next_rescale as f64 * scene.rescale_every, n);
-        let target = end.min(sample_at).min(rescale_at).max(done + 1);
+        let own = cadences
+            .iter()
+            .zip(&next_own)
+            .filter_map(|(c, &k)| c.map(|c| own_at(k, c)))
+            .min()
+            .unwrap_or(u64::MAX);
+        let target = end.min(sample_at).min(rescale_at).min(own).max(done + 1);
         let clock = Instant::now();
         let outcome = sim.run_collisions(melt_collisions + target, |_| {});
         timing.events_s += clock.elapsed().as_secs_f64();

@@ -326,23 +326,8 @@ fn rescaling_velocities_does_not_change_the_sequence_of_collisions() {
 
 use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_edmd, Observer, RunRecord, Scene};
 
-/// Carnahan–Starling contact value χ = (1 − φ/2)/(1 − φ)³ (THEORY.md).
-fn chi_cs(phi: f64) -> f64 {
-    (1.0 - phi / 2.0) / (1.0 - phi).powi(3)
-}
-
-/// THEORY.md's first-Sonine a2 = 16(1−α)(1−2α²)/(81 − 17α + 30α²(1−α)) (GD99), computed here
-/// until `theory` is merged.
-fn a2_sonine(a: f64) -> f64 {
-    16.0 * (1.0 - a) * (1.0 - 2.0 * a * a) / (81.0 - 17.0 * a + 30.0 * a * a * (1.0 - a))
-}
-
-/// THEORY.md's first-Sonine cooling rate per collision per particle,
-/// −d ln T/d cpp = (1/3)(1−α²)(1 + 3a2/16)/(1 − a2/16).
-fn haff_rate_sonine(a: f64) -> f64 {
-    let a2 = a2_sonine(a);
-    (1.0 - a * a) / 3.0 * (1.0 + 3.0 * a2 / 16.0) / (1.0 - a2 / 16.0)
-}
+use granhcs_gpu::theory::chi::{a2 as a2_sonine, chi as chi_cs};
+use granhcs_gpu::theory::haff::haff_rate as haff_rate_sonine;
 
 fn protocol_run(e: f64, phi: f64, n: usize, cpp: f64, sample_every: f64, seed: u64) -> RunRecord {
     let scene = Scene {
@@ -361,17 +346,6 @@ fn protocol_run(e: f64, phi: f64, n: usize, cpp: f64, sample_every: f64, seed: u
     run_edmd(&scene, None, &mut observers, &mut |_| {})
         .unwrap()
         .0
-}
-
-#[test]
-fn the_theory_helpers_match_the_values_quoted_in_theory_md() {
-    // THEORY.md: "≈ −0.3231 at α = 0.25". Guards the local copies of the formulas above.
-    assert!(
-        (haff_rate_sonine(0.25) - 0.3231).abs() < 1e-4,
-        "{}",
-        haff_rate_sonine(0.25)
-    );
-    assert_eq!(a2_sonine(1.0), 0.0);
 }
 
 #[test]
@@ -497,4 +471,28 @@ fn a_million_spheres_and_a_box_of_200_diameters_run() {
             }
         }
     }
+}
+
+#[test]
+fn the_elastic_contact_value_of_g_is_carnahan_starling_at_phi_025() {
+    // g(d⁺) of equilibrium hard spheres at phi = 0.25: Carnahan–Starling χ = 2.370, accurate to
+    // 0.3% there (Kolafa, Labík & Malijevský 2004). Measured from 40 snapshots 1 cpp apart of
+    // N = 2000 after the melt (~700 pairs per snapshot within 0.05 of contact: 4% each, 0.6% for
+    // the average), with the line fit over 0.1 d of `contact_value`. Tolerance 2% (the issue's).
+    let state = initial_state(2000, 0.25, 1.0, 21).unwrap();
+    let mut sim = Edmd::new(&state, config(1.0), CalendarQueue::new()).unwrap();
+    sim.run_collisions(10_000, |_| {});
+    let mut sum = 0.0;
+    for k in 1..=40u64 {
+        sim.run_collisions(10_000 + k * 1000, |_| {});
+        let g = granhcs_gpu::pair_correlation::pair_correlation(&sim.state(), 2.0, 80).unwrap();
+        sum += g.contact_value(0.1).unwrap();
+    }
+    let g_contact = sum / 40.0;
+    let rel = g_contact / chi_cs(0.25) - 1.0;
+    assert!(
+        rel.abs() < 0.02,
+        "g(1+) = {g_contact}, CS {} ({rel:+.4})",
+        chi_cs(0.25)
+    );
 }

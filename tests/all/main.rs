@@ -2,6 +2,16 @@
 //!
 //! Each module tests one part of the program; `common` holds shared helpers.
 
+mod cli_theory;
 mod common;
+mod dem_contact;
+mod dem_cpu;
+mod detector;
+mod dump;
 mod edmd;
+#[cfg(feature = "gpu")]
+mod gpu;
+mod pair_correlation;
 mod run_cli;
+mod spectra;
+mod theory;

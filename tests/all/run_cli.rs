@@ -162,7 +162,12 @@ fn run_writes_result_json_and_timeseries_csv_with_the_contract_keys() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(&header[..4], &["cpp", "time", "temperature", "a2"]);
+    for c in ["R1", "R2", "R3", "R4", "P1", "P2", "P3", "P4"] {
+        assert!(header.contains(&c), "timeseries.csv lacks {c}: {header:?}");
+    }
     assert_eq!(lines.count(), 5, "samples at 0, 10, 20, 30, 40 cpp");
+    // The detector ran: `unstable` is a boolean, not null.
+    assert!(r["vortex"]["unstable"].is_boolean() && r["cluster"]["unstable"].is_boolean());
 }
 
 #[test]
@@ -285,4 +290,60 @@ fn extreme_scenes_run_or_are_refused_with_a_clear_message() {
     .unwrap_err();
     assert_eq!(err.option, "--n");
     assert!(err.message.contains("below the 3 diameters"), "{err}");
+}
+
+#[test]
+fn dumps_restart_a_run_and_pictures_are_drawn() {
+    // --dump-every writes extended XYZ; --from starts a second run from the last dump with the
+    // dump's N and box; --pictures draws the paper's figures; a haff-law scene has no spectra.
+    let dir = out_dir("run-dumps");
+    let out = bin()
+        .args([
+            "run",
+            "--n",
+            "400",
+            "--cpp",
+            "20",
+            "--dump-every",
+            "10",
+            "--pictures",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dumps: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "xyz"))
+        .collect();
+    assert_eq!(dumps.len(), 3, "{dumps:?}");
+    for f in ["velocity_field.svg", "particles_slab.png", "spectra.svg"] {
+        assert!(dir.join(f).is_file(), "no {f}");
+    }
+    let last = dumps.iter().max().unwrap();
+    let dir2 = out_dir("run-from");
+    let out = bin()
+        .args(["run", "--cpp", "5", "--no-spectra", "--from"])
+        .arg(last)
+        .arg("--out")
+        .arg(&dir2)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = read_json(&dir2.join("result.json"));
+    assert_eq!(r["n"], 400);
+    assert_eq!(r["melt_collisions"], 0);
+    assert!(r["vortex"]["unstable"].is_null(), "no spectra, no verdict");
+    let header = std::fs::read_to_string(dir2.join("timeseries.csv")).unwrap();
+    assert!(!header.lines().next().unwrap().contains("P1"));
 }

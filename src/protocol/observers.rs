@@ -1,0 +1,160 @@
+//! The observers a scene can switch on: spectra with the instability detector, extended-XYZ
+//! dumps, and the paper's pictures of the final state. Each sees only [`Sample`]s (copies of the
+//! state); none touches the engine.
+
+use std::path::PathBuf;
+
+use serde_json::Value;
+
+use super::{Observer, RunRecord, Sample};
+use crate::detector::Detectors;
+use crate::spectra::{spectra, Method};
+use crate::state::ParticleState;
+
+/// Shells written to `timeseries.csv` (R1…R4, P1…P4, DESIGN §6); the detector needs 3.
+pub const SHELLS: usize = 4;
+
+/// R and P spectra at every sample, fed to the two detectors (vortices from P, clusters from R).
+///
+/// P is computed from the rescaled velocities (T ≈ T0): every shell scales by the same factor
+/// S², so the detector's ratios are those of the physical velocities.
+#[derive(Debug, Default)]
+pub struct SpectraObserver {
+    detectors: Detectors,
+}
+
+impl SpectraObserver {
+    /// Fresh detectors.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Observer for SpectraObserver {
+    fn name(&self) -> &str {
+        "spectra"
+    }
+
+    fn columns(&self) -> Vec<String> {
+        let mut c: Vec<String> = (1..=SHELLS).map(|s| format!("R{s}")).collect();
+        c.extend((1..=SHELLS).map(|s| format!("P{s}")));
+        c
+    }
+
+    fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
+        let sp = spectra(sample.state, SHELLS, Method::Auto).map_err(|e| e.to_string())?;
+        self.detectors
+            .push(sample.cpp, &sp.r, &sp.p)
+            .map_err(|e| e.to_string())?;
+        let mut row = sp.r.clone();
+        row.extend(&sp.p);
+        Ok(row)
+    }
+
+    fn finish(
+        &mut self,
+        _state: &ParticleState,
+        _record: &RunRecord,
+    ) -> Result<Vec<(String, Value)>, String> {
+        let to = |r| serde_json::to_value(r).map_err(|e| e.to_string());
+        Ok(vec![
+            ("vortex".into(), to(self.detectors.vortex.result())?),
+            ("cluster".into(), to(self.detectors.cluster.result())?),
+        ])
+    }
+}
+
+/// Extended-XYZ dumps `DIR/dump-CPP.xyz` every `every` cpp (rescaled velocities, with the
+/// physical time and the cpp in the comment line); readable by `run --from`, ASE and OVITO.
+#[derive(Debug)]
+pub struct DumpObserver {
+    dir: PathBuf,
+    every: f64,
+    written: Vec<PathBuf>,
+}
+
+impl DumpObserver {
+    /// Dumps into `dir` every `every` cpp.
+    pub fn new(dir: PathBuf, every: f64) -> Self {
+        Self {
+            dir,
+            every,
+            written: Vec::new(),
+        }
+    }
+}
+
+impl Observer for DumpObserver {
+    fn name(&self) -> &str {
+        "dump"
+    }
+
+    fn cadence(&self) -> Option<f64> {
+        Some(self.every)
+    }
+
+    fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
+        let path = self.dir.join(format!("dump-{:08.2}.xyz", sample.cpp));
+        crate::dump::extxyz::write_file(&path, sample.state, Some(sample.time), Some(sample.cpp))
+            .map_err(|e| e.to_string())?;
+        self.written.push(path);
+        Ok(Vec::new())
+    }
+
+    fn finish(
+        &mut self,
+        _state: &ParticleState,
+        _record: &RunRecord,
+    ) -> Result<Vec<(String, Value)>, String> {
+        let files: Vec<Value> = self
+            .written
+            .iter()
+            .map(|p| Value::from(p.display().to_string()))
+            .collect();
+        Ok(vec![("dumps".into(), Value::Array(files))])
+    }
+}
+
+/// The paper's Figs. 1–2 of the final state (velocity field in L/5 cells, a slab of L/10, the R
+/// and P spectra) as SVG and PNG in `dir`.
+#[derive(Debug)]
+pub struct PicturesObserver {
+    dir: PathBuf,
+}
+
+impl PicturesObserver {
+    /// Pictures into `dir`.
+    pub fn new(dir: PathBuf) -> Self {
+        Self { dir }
+    }
+}
+
+impl Observer for PicturesObserver {
+    fn name(&self) -> &str {
+        "pictures"
+    }
+
+    fn cadence(&self) -> Option<f64> {
+        // Only the final state is drawn.
+        Some(f64::INFINITY)
+    }
+
+    fn sample(&mut self, _sample: &Sample<'_>) -> Result<Vec<f64>, String> {
+        Ok(Vec::new())
+    }
+
+    fn finish(
+        &mut self,
+        state: &ParticleState,
+        _record: &RunRecord,
+    ) -> Result<Vec<(String, Value)>, String> {
+        let sp = spectra(state, SHELLS, Method::Auto).map_err(|e| e.to_string())?;
+        let files =
+            crate::pictures::write_all(&self.dir, state, &sp, true).map_err(|e| e.to_string())?;
+        let files: Vec<Value> = files
+            .iter()
+            .map(|p| Value::from(p.display().to_string()))
+            .collect();
+        Ok(vec![("pictures".into(), Value::Array(files))])
+    }
+}

@@ -1,10 +1,11 @@
 //! Event queues behind one trait: a binary heap, a calendar (bucket) queue, and a slow reference.
 //!
-//! All three hold [`QueueEntry`]s with lazy invalidation: the engine pushes a new entry whenever a
-//! particle's next event changes and never deletes the old one; the engine drops stale entries
-//! when they are popped. Popping must return the entry with the smallest [`QueueEntry::key`]
-//! (time, then particle), so all queues give the same event sequence, which the contract test in
-//! `tests/all/edmd.rs` checks against [`ReferenceQueue`].
+//! The engine pushes a new entry whenever a particle's next event changes and never deletes the
+//! old one; it drops stale entries (an older stamp) when they are popped. A queue may keep them
+//! (lazy invalidation: [`HeapQueue`], [`ReferenceQueue`]) or let a push supersede the particle's
+//! previous entry ([`CalendarQueue`]). Either way the sequence of *valid* entries popped must be
+//! the same, smallest [`QueueEntry::key`] (time, then particle) first: the contract test in
+//! `tests/all/edmd.rs` checks that against [`ReferenceQueue`].
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -13,7 +14,8 @@ use super::event::QueueEntry;
 
 /// A priority queue of events: smallest time first.
 pub trait EventQueue {
-    /// Add an entry (its time must not be earlier than the last popped time).
+    /// Add an entry (its time must not be earlier than the last popped time). It supersedes
+    /// every earlier entry of the same particle.
     fn push(&mut self, entry: QueueEntry);
     /// Remove and return the entry with the smallest key.
     fn pop(&mut self) -> Option<QueueEntry>;
@@ -91,23 +93,41 @@ impl EventQueue for HeapQueue {
     }
 }
 
-/// A calendar queue (Brown 1988; the bounded priority queue of Paul 2007 used by DynamO):
-/// buckets of width w covering the near future cyclically, an unsorted overflow list beyond it.
+/// A calendar queue (Brown 1988; the bounded priority queue of Paul 2007 that DynamO uses):
+/// buckets of width w covering the near future cyclically, an overflow list beyond it.
 ///
-/// Push is O(1); pop scans the current bucket (a few entries) and skips empty buckets. The
-/// overflow is redistributed each time the calendar completes a cycle. Bucket width is set by
-/// [`EventQueue::reset`] from the mean event delay so that a bucket holds about one live entry.
+/// Intrusive: the queue holds at most one entry per particle (a push supersedes that particle's
+/// previous entry, which is unlinked in O(1)), kept in doubly linked lists threaded through
+/// per-particle nodes, so there are no stale entries to pop and no allocation after
+/// [`EventQueue::reset`]. Push is O(1); pop scans the current bucket (about one entry) and skips
+/// empty buckets; the overflow is redistributed each time the calendar completes a cycle. The
+/// bucket width is set by [`EventQueue::reset`] from the mean event delay so that a bucket holds
+/// about one entry. Particle indices must be below the `particles` given to `reset`.
 #[derive(Debug)]
 pub struct CalendarQueue {
-    buckets: Vec<Vec<QueueEntry>>,
-    overflow: Vec<QueueEntry>,
+    /// First node of each bucket; index `mask + 1` is the overflow list.
+    head: Vec<u32>,
+    nodes: Vec<Node>,
     mask: u64,
     origin: f64,
     inv_width: f64,
     /// Absolute index of the bucket being drained.
     current: u64,
     len: usize,
+    overflow_len: usize,
 }
+
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    time: f64,
+    next: u32,
+    prev: u32,
+    /// The list holding this node, or [`NIL`].
+    slot: u32,
+    stamp: u32,
+}
+
+const NIL: u32 = u32::MAX;
 
 impl Default for CalendarQueue {
     fn default() -> Self {
@@ -119,16 +139,22 @@ impl CalendarQueue {
     /// An empty calendar (sized on the first [`EventQueue::reset`]).
     pub fn new() -> Self {
         let mut q = Self {
-            buckets: Vec::new(),
-            overflow: Vec::new(),
+            head: Vec::new(),
+            nodes: Vec::new(),
             mask: 0,
             origin: 0.0,
             inv_width: 1.0,
             current: 0,
             len: 0,
+            overflow_len: 0,
         };
         q.reset(0.0, 1.0, 1);
         q
+    }
+
+    #[inline]
+    fn overflow_slot(&self) -> u32 {
+        (self.mask + 1) as u32
     }
 
     #[inline]
@@ -140,22 +166,58 @@ impl CalendarQueue {
     }
 
     #[inline]
-    fn horizon(&self) -> u64 {
-        self.current + self.mask + 1
+    fn link(&mut self, i: u32, slot: u32) {
+        let h = self.head[slot as usize];
+        let node = &mut self.nodes[i as usize];
+        node.next = h;
+        node.prev = NIL;
+        node.slot = slot;
+        if h != NIL {
+            self.nodes[h as usize].prev = i;
+        }
+        self.head[slot as usize] = i;
+    }
+
+    #[inline]
+    fn unlink(&mut self, i: u32) {
+        let Node {
+            next, prev, slot, ..
+        } = self.nodes[i as usize];
+        if prev == NIL {
+            self.head[slot as usize] = next;
+        } else {
+            self.nodes[prev as usize].next = next;
+        }
+        if next != NIL {
+            self.nodes[next as usize].prev = prev;
+        }
+        self.nodes[i as usize].slot = NIL;
+    }
+
+    /// Put node `i` (unlinked) into its bucket or the overflow.
+    #[inline]
+    fn place(&mut self, i: u32) {
+        let k = self.index_of(self.nodes[i as usize].time);
+        if k < self.current + self.mask + 1 {
+            self.link(i, (k & self.mask) as u32);
+        } else {
+            self.link(i, self.overflow_slot());
+            self.overflow_len += 1;
+        }
     }
 
     /// Move overflow entries that now fall inside the calendar into their buckets.
     fn redistribute(&mut self) {
-        let horizon = self.horizon();
-        let mut i = 0;
-        while i < self.overflow.len() {
-            let k = self.index_of(self.overflow[i].time);
-            if k < horizon {
-                let e = self.overflow.swap_remove(i);
-                self.buckets[(k & self.mask) as usize].push(e);
-            } else {
-                i += 1;
+        let horizon = self.current + self.mask + 1;
+        let mut i = self.head[self.overflow_slot() as usize];
+        while i != NIL {
+            let next = self.nodes[i as usize].next;
+            if self.index_of(self.nodes[i as usize].time) < horizon {
+                self.unlink(i);
+                self.overflow_len -= 1;
+                self.place(i);
             }
+            i = next;
         }
     }
 }
@@ -163,13 +225,34 @@ impl CalendarQueue {
 impl EventQueue for CalendarQueue {
     #[inline]
     fn push(&mut self, entry: QueueEntry) {
-        let k = self.index_of(entry.time);
-        self.len += 1;
-        if k < self.horizon() {
-            self.buckets[(k & self.mask) as usize].push(entry);
-        } else {
-            self.overflow.push(entry);
+        let i = entry.particle;
+        if i as usize >= self.nodes.len() {
+            // Grow for callers that did not announce this many particles.
+            let n = (i as usize + 1).next_power_of_two();
+            self.nodes.resize(
+                n,
+                Node {
+                    time: 0.0,
+                    next: NIL,
+                    prev: NIL,
+                    slot: NIL,
+                    stamp: 0,
+                },
+            );
         }
+        let slot = self.nodes[i as usize].slot;
+        if slot != NIL {
+            if slot == self.overflow_slot() {
+                self.overflow_len -= 1;
+            }
+            self.unlink(i);
+            self.len -= 1;
+        }
+        let node = &mut self.nodes[i as usize];
+        node.time = entry.time;
+        node.stamp = entry.stamp;
+        self.place(i);
+        self.len += 1;
     }
 
     fn pop(&mut self) -> Option<QueueEntry> {
@@ -177,28 +260,36 @@ impl EventQueue for CalendarQueue {
             return None;
         }
         loop {
-            let b = &mut self.buckets[(self.current & self.mask) as usize];
-            if !b.is_empty() {
-                let mut best = 0;
-                let mut best_key = b[0].key();
-                for (i, e) in b.iter().enumerate().skip(1) {
-                    let k = e.key();
-                    if k < best_key {
+            let mut i = self.head[(self.current & self.mask) as usize];
+            if i != NIL {
+                let mut best = i;
+                let mut best_key = (self.nodes[i as usize].time.to_bits(), i);
+                i = self.nodes[i as usize].next;
+                while i != NIL {
+                    let key = (self.nodes[i as usize].time.to_bits(), i);
+                    if key < best_key {
                         best = i;
-                        best_key = k;
+                        best_key = key;
                     }
+                    i = self.nodes[i as usize].next;
                 }
+                self.unlink(best);
                 self.len -= 1;
-                return Some(b.swap_remove(best));
+                let node = &self.nodes[best as usize];
+                return Some(QueueEntry {
+                    time: node.time,
+                    particle: best,
+                    stamp: node.stamp,
+                });
             }
-            if self.len == self.overflow.len() {
+            if self.len == self.overflow_len {
                 // Every entry is beyond the calendar: jump to the earliest one.
-                let earliest = self
-                    .overflow
-                    .iter()
-                    .map(|e| self.index_of(e.time))
-                    .min()
-                    .unwrap_or(self.current);
+                let mut earliest = u64::MAX;
+                let mut j = self.head[self.overflow_slot() as usize];
+                while j != NIL {
+                    earliest = earliest.min(self.index_of(self.nodes[j as usize].time));
+                    j = self.nodes[j as usize].next;
+                }
                 self.current = earliest;
                 self.redistribute();
                 continue;
@@ -216,25 +307,32 @@ impl EventQueue for CalendarQueue {
 
     fn reset(&mut self, now: f64, mean_delay: f64, particles: usize) {
         let buckets = (2 * particles.max(1)).next_power_of_two().max(16);
-        if self.buckets.len() != buckets {
-            self.buckets = vec![Vec::with_capacity(4); buckets];
-        } else {
-            self.buckets.iter_mut().for_each(Vec::clear);
-        }
-        self.overflow.clear();
+        self.head.clear();
+        self.head.resize(buckets + 1, NIL);
+        self.nodes.clear();
+        self.nodes.resize(
+            particles.max(1),
+            Node {
+                time: 0.0,
+                next: NIL,
+                prev: NIL,
+                slot: NIL,
+                stamp: 0,
+            },
+        );
         self.mask = buckets as u64 - 1;
-        // N live entries spread over ~mean_delay (roughly exponentially): width mean_delay/N puts
-        // about one live entry per bucket, and the 2N buckets reach 2 mean delays ahead.
+        // N entries spread over ~mean_delay (roughly exponentially): width mean_delay/N puts
+        // about one entry per bucket, and the 2N buckets reach 2 mean delays ahead.
         let delay = if mean_delay.is_finite() && mean_delay > 0.0 {
             mean_delay
         } else {
             1.0
         };
-        let width = delay / particles.max(1) as f64;
-        self.inv_width = 1.0 / width;
+        self.inv_width = particles.max(1) as f64 / delay;
         self.origin = now;
         self.current = 0;
         self.len = 0;
+        self.overflow_len = 0;
     }
 
     fn name(&self) -> &'static str {

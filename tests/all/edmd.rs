@@ -246,14 +246,27 @@ fn a_dense_fcc_start_at_phi_045_melts_without_overlaps() {
     assert!((s.temperature() - 1.0).abs() < 1e-10);
 }
 
-/// The queue contract (STYLE principle 8): random pushes and pops, never earlier than the last
-/// popped time, must pop in the same order as the reference list.
+/// The queue contract (STYLE principle 8): random pushes (a push supersedes the particle's earlier
+/// entries, as in the engine) and pops, never earlier than the last popped time; the valid
+/// entries popped (latest stamp of their particle) must come in the same order as from the
+/// reference list.
 fn check_event_queue<Q: EventQueue>(mut q: Q) {
     let mut reference = ReferenceQueue::new();
     let mut rng = rand::rngs::StdRng::seed_from_u64(77);
-    q.reset(0.0, 1.0, 500);
-    reference.reset(0.0, 1.0, 500);
+    let particles = 500;
+    q.reset(0.0, 1.0, particles);
+    reference.reset(0.0, 1.0, particles);
+    let mut latest = vec![u32::MAX; particles];
     let mut now = 0.0;
+    let pop_valid = |q: &mut dyn EventQueue, latest: &[u32]| loop {
+        match q.pop() {
+            None => return None,
+            Some(e) if e.stamp == latest[e.particle as usize] => return Some(e),
+            Some(_) => continue,
+        }
+    };
+    let mut popped = 0;
+    let mut stamp = 0u32;
     for step in 0..200_000u32 {
         let pushes = if step < 500 {
             1
@@ -267,16 +280,20 @@ fn check_event_queue<Q: EventQueue>(mut q: Q) {
                 1 => 0.0,
                 _ => rng.random::<f64>().powi(3) * 2.0,
             };
+            stamp += 1;
             let e = QueueEntry {
                 time: now + dt,
-                particle: rng.random_range(0..500),
-                stamp: step,
+                particle: rng.random_range(0..particles as u32),
+                stamp,
             };
+            latest[e.particle as usize] = stamp;
             q.push(e);
             reference.push(e);
         }
-        assert_eq!(q.len(), reference.len());
-        let (a, b) = (q.pop(), reference.pop());
+        let (a, b) = (
+            pop_valid(&mut q, &latest),
+            pop_valid(&mut reference, &latest),
+        );
         assert_eq!(
             a.map(|e| e.key()),
             b.map(|e| e.key()),
@@ -285,8 +302,11 @@ fn check_event_queue<Q: EventQueue>(mut q: Q) {
         );
         if let Some(e) = a {
             now = e.time;
+            latest[e.particle as usize] = u32::MAX - 1;
+            popped += 1;
         }
     }
+    assert!(popped > 100_000, "{popped} valid pops");
 }
 
 #[test]

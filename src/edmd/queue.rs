@@ -115,6 +115,12 @@ pub struct CalendarQueue {
     current: u64,
     len: usize,
     overflow_len: usize,
+    /// Pops, empty buckets skipped and entries scanned since the last tuning.
+    pops: u64,
+    skipped: u64,
+    scanned: u64,
+    /// Time of the last pop.
+    now: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -147,9 +153,50 @@ impl CalendarQueue {
             current: 0,
             len: 0,
             overflow_len: 0,
+            pops: 0,
+            skipped: 0,
+            scanned: 0,
+            now: 0.0,
         };
         q.reset(0.0, 1.0, 1);
         q
+    }
+
+    /// Re-size the buckets from the entries held now, when the last pops skipped or scanned
+    /// too many (a gas cooling without rescaling spreads its events out in time by orders of
+    /// magnitude; a heating one crowds them).
+    fn tune(&mut self) {
+        let pops = self.pops.max(1);
+        let (skipped, scanned) = (self.skipped / pops, self.scanned / pops);
+        self.pops = 0;
+        self.skipped = 0;
+        self.scanned = 0;
+        if skipped <= 8 && scanned <= 8 {
+            return;
+        }
+        let mut held = Vec::with_capacity(self.len);
+        let (mut sum, mut count) = (0.0, 0usize);
+        for i in 0..self.nodes.len() as u32 {
+            if self.nodes[i as usize].slot != NIL {
+                let node = self.nodes[i as usize];
+                held.push(QueueEntry {
+                    time: node.time,
+                    particle: i,
+                    stamp: node.stamp,
+                });
+                if node.time.is_finite() {
+                    sum += node.time - self.now;
+                    count += 1;
+                }
+            }
+        }
+        let mean = if count > 0 { sum / count as f64 } else { 1.0 };
+        let particles = self.nodes.len();
+        let now = self.now;
+        self.reset(now, mean, particles);
+        for e in held {
+            self.push(e);
+        }
     }
 
     #[inline]
@@ -259,6 +306,10 @@ impl EventQueue for CalendarQueue {
         if self.len == 0 {
             return None;
         }
+        if self.pops >= self.nodes.len() as u64 + 64 {
+            self.tune();
+        }
+        self.pops += 1;
         loop {
             let mut i = self.head[(self.current & self.mask) as usize];
             if i != NIL {
@@ -266,6 +317,7 @@ impl EventQueue for CalendarQueue {
                 let mut best_key = (self.nodes[i as usize].time.to_bits(), i);
                 i = self.nodes[i as usize].next;
                 while i != NIL {
+                    self.scanned += 1;
                     let key = (self.nodes[i as usize].time.to_bits(), i);
                     if key < best_key {
                         best = i;
@@ -276,6 +328,7 @@ impl EventQueue for CalendarQueue {
                 self.unlink(best);
                 self.len -= 1;
                 let node = &self.nodes[best as usize];
+                self.now = node.time;
                 return Some(QueueEntry {
                     time: node.time,
                     particle: best,
@@ -295,6 +348,7 @@ impl EventQueue for CalendarQueue {
                 continue;
             }
             self.current += 1;
+            self.skipped += 1;
             if self.current & self.mask == 0 {
                 self.redistribute();
             }
@@ -333,6 +387,7 @@ impl EventQueue for CalendarQueue {
         self.current = 0;
         self.len = 0;
         self.overflow_len = 0;
+        self.now = now;
     }
 
     fn name(&self) -> &'static str {

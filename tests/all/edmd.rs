@@ -274,12 +274,16 @@ fn check_event_queue<Q: EventQueue>(mut q: Q) {
             rng.random_range(0..3)
         };
         for _ in 0..pushes {
-            // Mostly near-future events, some far beyond the calendar, some exact ties.
-            let dt = match rng.random_range(0..10) {
-                0 => 1e3 * rng.random::<f64>(),
-                1 => 0.0,
-                _ => rng.random::<f64>().powi(3) * 2.0,
-            };
+            // Mostly near-future events, some far beyond the calendar, some exact ties; the
+            // time scale grows 10⁵-fold over the run (a gas cooling without rescaling), which
+            // makes the calendar re-size its buckets.
+            let spread = 10f64.powf(step as f64 / 40_000.0);
+            let dt = spread
+                * match rng.random_range(0..10) {
+                    0 => 1e3 * rng.random::<f64>(),
+                    1 => 0.0,
+                    _ => rng.random::<f64>().powi(3) * 2.0,
+                };
             stamp += 1;
             let e = QueueEntry {
                 time: now + dt,

@@ -1,7 +1,7 @@
 //! Collisions per second of the edmd engine on one core, for BENCHMARKS.md: elastic melt of 10
 //! cpp first (untimed), then `EPP` collisions per particle timed, the way the DynamO recipe in
 //! `shared/bench/dynamo/` times `dynarun`. Usage:
-//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL]`.
+//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL] [TC]`.
 
 use std::time::Instant;
 
@@ -22,7 +22,7 @@ fn cpu_seconds(wall: &Instant) -> f64 {
         .unwrap_or_else(|| wall.elapsed().as_secs_f64())
 }
 
-fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool, cell: f64) {
+fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool, cell: f64, tc: Option<f64>) {
     let state = initial_state(n, phi, 1.0, 1).expect("initial state");
     let config = EdmdConfig {
         min_cell_side: cell,
@@ -31,6 +31,7 @@ fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool,
     let mut sim = Edmd::new(&state, config, q).expect("engine");
     sim.run_collisions((10.0 * n as f64 / 2.0) as u64, |_| {});
     sim.set_restitution(e).expect("e");
+    sim.set_tc(tc);
     let start = sim.collisions();
     let target = start + (epp * n as f64 / 2.0) as u64;
     let t0 = Instant::now();
@@ -56,7 +57,7 @@ fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool,
     let cpu = cpu_seconds(&t0) - c0;
     let coll = sim.collisions() - start;
     println!(
-        "N={n} phi={phi} e={e} queue={} cells/side={} collisions={coll} events={} wall={wall:.3}s cpu={cpu:.3}s collisions/s(cpu)={:.3e} events/s(cpu)={:.3e}",
+        "N={n} phi={phi} e={e} tc={tc:?} queue={} cells/side={} collisions={coll} events={} wall={wall:.3}s cpu={cpu:.3}s collisions/s(cpu)={:.3e} events/s(cpu)={:.3e}",
         std::any::type_name::<Q>().rsplit("::").next().unwrap_or("?"),
         sim.cells_per_side(),
         sim.events() - ev0,
@@ -75,8 +76,9 @@ fn main() {
     let queue = get(5, "heap");
     let rescale = get(6, "rescale") == "rescale";
     let cell: f64 = get(7, "1.0").parse().expect("cell side");
+    let tc: Option<f64> = a.get(8).map(|t| t.parse().expect("tc"));
     match queue.as_str() {
-        "calendar" => run(n, phi, e, epp, CalendarQueue::new(), rescale, cell),
-        _ => run(n, phi, e, epp, HeapQueue::new(), rescale, cell),
+        "calendar" => run(n, phi, e, epp, CalendarQueue::new(), rescale, cell, tc),
+        _ => run(n, phi, e, epp, HeapQueue::new(), rescale, cell, tc),
     }
 }

@@ -22,7 +22,16 @@ fn cpu_seconds(wall: &Instant) -> f64 {
         .unwrap_or_else(|| wall.elapsed().as_secs_f64())
 }
 
-fn run<Q: EventQueue>(n: usize, phi: f64, e: f64, epp: f64, q: Q, rescale: bool, cell: f64, tc: Option<f64>) {
+fn run<Q: EventQueue>(
+    n: usize,
+    phi: f64,
+    e: f64,
+    epp: f64,
+    q: Q,
+    rescale: bool,
+    cell: f64,
+    tc: Option<f64>,
+) {
     let state = initial_state(n, phi, 1.0, 1).expect("initial state");
     let config = EdmdConfig {
         min_cell_side: cell,

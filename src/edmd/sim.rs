@@ -159,6 +159,9 @@ struct Particle {
 pub struct Edmd<Q: EventQueue> {
     config: EdmdConfig,
     p: Vec<Particle>,
+    /// Original index (as in the starting state) of each internal slot: particles are renumbered
+    /// in cell order at every rescale so that neighbours sit close in memory.
+    id: Vec<u32>,
     cell: Vec<u32>,
     next: Vec<NextEvent>,
     last_collision: Vec<f64>,
@@ -227,6 +230,7 @@ impl<Q: EventQueue> Edmd<Q> {
         let mut sim = Self {
             config,
             p,
+            id: (0..n as u32).collect(),
             cell,
             next: vec![NextEvent::EMPTY; n],
             last_collision: vec![f64::NEG_INFINITY; n],
@@ -355,9 +359,12 @@ impl<Q: EventQueue> Edmd<Q> {
         self.config.tc = tc;
     }
 
-    /// Where collapse was detected, if it was.
+    /// Where collapse was detected, if it was (the particle as an index of the starting state).
     pub fn collapsed(&self) -> Option<CollapseInfo> {
-        self.collapsed
+        self.collapsed.map(|c| CollapseInfo {
+            particle: self.id[c.particle] as usize,
+            ..c
+        })
     }
 
     /// Advance particle `i` to now.
@@ -381,11 +388,11 @@ impl<Q: EventQueue> Edmd<Q> {
         state.box_length = self.grid.box_length;
         state.positions.clear();
         state.velocities.clear();
-        for p in &self.p {
-            state
-                .positions
-                .push(wrap_position(p.x, self.grid.box_length));
-            state.velocities.push(p.v);
+        state.positions.resize(self.p.len(), DVec3::ZERO);
+        state.velocities.resize(self.p.len(), DVec3::ZERO);
+        for (p, &id) in self.p.iter().zip(&self.id) {
+            state.positions[id as usize] = wrap_position(p.x, self.grid.box_length);
+            state.velocities[id as usize] = p.v;
         }
     }
 
@@ -453,7 +460,54 @@ impl<Q: EventQueue> Edmd<Q> {
         }
         self.elapsed_before += now;
         self.now = 0.0;
+        self.sort_by_cell();
         self.rebuild_queue();
+    }
+
+    /// Renumber the particles in cell order (all at the same time stamp, between events), so that
+    /// the particles of neighbouring cells are close in memory: at N = 10⁵ the pair loop is
+    /// otherwise bound by cache misses. Observers never see it: collisions and states use the
+    /// original indices.
+    fn sort_by_cell(&mut self) {
+        let n = self.p.len();
+        let mut order = Vec::with_capacity(n);
+        for c in 0..self.grid.head.len() {
+            let mut b = self.grid.head[c];
+            while b != NONE {
+                order.push(b);
+                b = self.p[b as usize].next;
+            }
+        }
+        debug_assert_eq!(order.len(), n);
+        let mut new_of_old = vec![0u32; n];
+        for (new, &old) in order.iter().enumerate() {
+            new_of_old[old as usize] = new as u32;
+        }
+        let gather = |v: &[f64]| -> Vec<f64> { order.iter().map(|&o| v[o as usize]).collect() };
+        self.p = order.iter().map(|&o| self.p[o as usize]).collect();
+        self.id = order.iter().map(|&o| self.id[o as usize]).collect();
+        self.cell = order.iter().map(|&o| self.cell[o as usize]).collect();
+        self.rapid = order.iter().map(|&o| self.rapid[o as usize]).collect();
+        self.last_collision = gather(&self.last_collision);
+        self.next = order
+            .iter()
+            .map(|&o| {
+                let mut ne = self.next[o as usize];
+                if ne.partner != NONE {
+                    ne.partner = new_of_old[ne.partner as usize];
+                }
+                ne
+            })
+            .collect();
+        if let Some(c) = &mut self.collapsed {
+            c.particle = new_of_old[c.particle] as usize;
+        }
+        // Rebuild the cell lists in the new numbering.
+        self.grid.head.iter_mut().for_each(|h| *h = NONE);
+        for i in (0..n).rev() {
+            let c = self.cell[i];
+            self.link(i, c);
+        }
     }
 
     /// Push particle `i`'s stored next event under a fresh stamp (no push if it has none).
@@ -672,6 +726,7 @@ impl<Q: EventQueue> Edmd<Q> {
         self.predict_full_record(j);
         self.push(i);
         self.push(j);
+        let (i, j) = (self.id[i] as usize, self.id[j] as usize);
         let (a, b, normal) = if i < j {
             (i, j, normal)
         } else {

@@ -22,16 +22,28 @@ fn cpu_seconds(wall: &Instant) -> f64 {
         .unwrap_or_else(|| wall.elapsed().as_secs_f64())
 }
 
-fn run<Q: EventQueue>(
+/// One benchmark case.
+#[derive(Clone, Copy)]
+struct Case {
     n: usize,
     phi: f64,
     e: f64,
     epp: f64,
-    q: Q,
     rescale: bool,
     cell: f64,
     tc: Option<f64>,
-) {
+}
+
+fn run<Q: EventQueue>(case: &Case, q: Q) {
+    let Case {
+        n,
+        phi,
+        e,
+        epp,
+        rescale,
+        cell,
+        tc,
+    } = *case;
     let state = initial_state(n, phi, 1.0, 1).expect("initial state");
     let config = EdmdConfig {
         min_cell_side: cell,
@@ -86,8 +98,17 @@ fn main() {
     let rescale = get(6, "rescale") == "rescale";
     let cell: f64 = get(7, "1.0").parse().expect("cell side");
     let tc: Option<f64> = a.get(8).map(|t| t.parse().expect("tc"));
+    let case = Case {
+        n,
+        phi,
+        e,
+        epp,
+        rescale,
+        cell,
+        tc,
+    };
     match queue.as_str() {
-        "calendar" => run(n, phi, e, epp, CalendarQueue::new(), rescale, cell, tc),
-        _ => run(n, phi, e, epp, HeapQueue::new(), rescale, cell, tc),
+        "calendar" => run(&case, CalendarQueue::new()),
+        _ => run(&case, HeapQueue::new()),
     }
 }

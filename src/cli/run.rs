@@ -290,7 +290,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     println!("verdict: {}", verdict(&result));
     if let Some(out) = &args.out {
-        println!("wrote {}/result.json and timeseries.csv", out.display());
+        println!(
+            "wrote {} and {}",
+            out.join("result.json").display(),
+            out.join("timeseries.csv").display()
+        );
     }
     Ok(())
 }

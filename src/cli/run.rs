@@ -19,7 +19,7 @@ use crate::state::ParticleState;
 /// Engines `run` can use. Only engines that exist in this build are listed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
-    /// The fastest engine for the scene (edmd while it is the only one).
+    /// The fastest engine for the scene (edmd while it is the only one `run` drives).
     Auto,
     /// Event-driven hard spheres (exact; one CPU core).
     Edmd,
@@ -224,7 +224,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     let mut observers = observers_for(&scene, args.out.as_deref());
     if args.backend == Backend::Auto {
-        println!("engine: edmd (auto: the only engine in this build)");
+        println!("engine: edmd (auto: the only engine `run` drives so far)");
     }
     let n = scene.particles();
     println!(

@@ -13,6 +13,10 @@
 //! - a popped collision whose partner has collided since (its count changed) is stale: the
 //!   particle predicts again from scratch.
 //!
+//! Velocity rescaling ([`Edmd::scale_velocities`]) synchronises every particle, removes the mean
+//! velocity, maps the predicted times, and renumbers the particles in cell order for memory
+//! locality; collisions and states are always reported with the starting state's indices.
+//!
 //! Inelastic collapse (infinitely many collisions in a finite time, McNamara & Young 1992) is
 //! detected when one particle suffers [`CollapseCriterion::count`] consecutive collisions each
 //! less than [`CollapseCriterion::interval`] after its previous one. The optional TC model

@@ -45,8 +45,8 @@ pub struct Scene {
     /// TC model (Luding & McNamara 1998): collisions within this time (units of d/√(T0/m), the
     /// rescaled clock) of either partner's previous one are elastic. Off by default.
     pub tc: Option<f64>,
-    /// Event queue of edmd (`heap` or `calendar`). Default calendar: measured faster at every N
-    /// in BENCHMARKS.md.
+    /// Event queue of edmd (`heap` or `calendar`). Default calendar: as fast or faster than the
+    /// heap at every N measured in BENCHMARKS.md (1.5× at N = 10 976, φ = 0.05).
     pub queue: QueueKind,
     /// Sample the R and P spectra (and run the instability detector). Default true; a Haff-law
     /// run sets it false and computes no spectra.

@@ -3,8 +3,8 @@
 //
 // Precision. `real` is the floating-point type of particle data and sums. This file says f32;
 // the f64 variant of every kernel is made by replacing the one line `alias real = f32;` with
-// `alias real = f64;` (needs Features::SHADER_F64). Uniform parameters stay f32/u32 in both
-// variants, so one Rust struct describes them.
+// `alias real = f64;` (needs Features::SHADER_F64). ReduceParams stays f32/u32 in both variants;
+// SimParams is in `real`, like its Rust mirror `SimParams<R>` (src/dem/params.rs).
 
 alias real = f32;
 
@@ -21,4 +21,98 @@ struct ReduceParams {
     // Padding to the 16-byte size of a uniform struct.
     _pad0: u32,
     _pad1: u32,
+}
+
+// ---------------------------------------------------------------------------------------------
+// The soft-sphere engine (dem-gpu, DESIGN §4): parameter blocks and helpers shared by its
+// kernels. Keep GridParams and SimParams in sync with src/dem/params.rs and PassParams with
+// src/dem/gpu/params.rs; the test `dem_params_layouts_match_wgsl` compares them through naga.
+
+// Integer sizes of one run (32 bytes).
+struct GridParams {
+    n: u32,
+    cells_per_side: u32,
+    n_cells: u32,
+    max_neighbours: u32,
+    stencil_start: u32,
+    stencil_width: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Float parameters of one run, in `real` (12 members: 48 bytes in f32, 96 in f64).
+struct SimParams {
+    box_length: real,
+    half_box_length: real,
+    inv_cell_side: real,
+    dt: real,
+    half_dt: real,
+    diameter: real,
+    list_radius_sq: real,
+    k: real,
+    gamma_m_eff: real,
+    rebuild_displacement_sq: real,
+    t0: real,
+    _pad2: real,
+}
+
+// One pass of a multi-pass kernel (cell_scan, reduce_final): its input length and a switch
+// (cell_scan: 1 = add the block offsets; reduce_final: 1 = record the result in the history).
+struct PassParams {
+    n: u32,
+    flag: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// The linear index of a workgroup in a 2D grid (more than 65535 workgroups need a second row).
+fn workgroup_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return wid.x + wid.y * nwg.x;
+}
+
+// Cell coordinate of one coordinate in [0, L), clamped to the grid (x·cells/L can round up to
+// `cells` for x a few ulps below L). Mirror of dem::cpu::cell_count::cell_coordinate.
+fn cell_coordinate(x: real, inv_cell_side: real, cells_per_side: u32) -> u32 {
+    let c = u32(max(x * inv_cell_side, real(0.0)));
+    return min(c, cells_per_side - 1u);
+}
+
+// Linear cell index (cx·m + cy)·m + cz of a position.
+fn cell_index(x: vec3<real>, inv_cell_side: real, m: u32) -> u32 {
+    let cx = cell_coordinate(x.x, inv_cell_side, m);
+    let cy = cell_coordinate(x.y, inv_cell_side, m);
+    let cz = cell_coordinate(x.z, inv_cell_side, m);
+    return (cx * m + cy) * m + cz;
+}
+
+// Nearest periodic image of a separation in (−3L/2, 3L/2): a compare and a subtraction per
+// component. Mirror of dem::real::minimum_image3.
+fn minimum_image(r: vec3<real>, l: real, half_l: real) -> vec3<real> {
+    var out = r;
+    out = select(out, out - vec3<real>(l), out > vec3<real>(half_l));
+    out = select(out, out + vec3<real>(l), out < vec3<real>(-half_l));
+    return out;
+}
+
+// Wrap one coordinate in [−L, 2L) into [0, L). Mirror of dem::real::wrap1.
+fn wrap1(x: real, l: real) -> real {
+    var w = x;
+    if w < real(0.0) {
+        w = w + l;
+    }
+    if w >= l {
+        w = w - l;
+    }
+    return w;
+}
+
+// Magnitudes beyond this count as non-finite in the NaN check: WGSL has no isnan, and a compiler
+// may assume NaN away in `x != x`, but `!(abs(x) < BIG)` holds for NaN, ±inf and absurd values.
+// Velocities and overlaps are O(1) in the model's units.
+const NON_FINITE_BOUND: f32 = 1.0e30;
+
+// Whether every component of `v` and `s` is below NON_FINITE_BOUND in magnitude (false for NaN).
+fn is_sane(v: vec3<real>, s: real) -> bool {
+    let b = real(NON_FINITE_BOUND);
+    return all(abs(v) < vec3<real>(b)) && abs(s) < b;
 }

@@ -10,5 +10,7 @@
 pub mod calibration;
 pub mod contact_law;
 pub mod cpu;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod params;
 pub mod real;

@@ -1,5 +1,6 @@
 //! The parameter blocks every kernel reads (`#[repr(C)]`, Pod): the layout the WGSL uniforms will
-//! mirror in `shaders/common.wgsl` (keep in sync with it once it exists).
+//! mirror in `shaders/common.wgsl` (keep in sync with it: the test
+//! `dem_params_layouts_match_wgsl` in tests/all/gpu.rs compares them through naga).
 //!
 //! Two blocks, because WGSL uniforms cannot mix f64 with u32 without padding rules that differ
 //! from Rust's: [`GridParams`] (all u32) and [`SimParams`] (all of the engine's float type). Both
@@ -33,7 +34,7 @@ pub struct GridParams {
     /// Cells of the stencil per dimension: 3, or cells_per_side when fewer (so that no cell is
     /// visited twice in a small box).
     pub stencil_width: u32,
-    /// Padding to 32 bytes.
+    /// Padding to 32 bytes (uniform structs are a multiple of 16 bytes).
     pub _pad0: u32,
     /// Padding to 32 bytes.
     pub _pad1: u32,
@@ -61,10 +62,12 @@ pub struct SimParams<R> {
     pub k: R,
     /// γ m_eff, the dashpot coefficient of δ̇ (calibrated γ).
     pub gamma_m_eff: R,
-    /// Padding to a multiple of four fields.
-    pub _pad0: R,
-    /// Padding to a multiple of four fields.
-    pub _pad1: R,
+    /// (skin/2)²: the lists are rebuilt when a squared displacement since the last build
+    /// exceeds it (read by dem-gpu's `rebuild_test`; dem-cpu tests the same bound on the host).
+    pub rebuild_displacement_sq: R,
+    /// The temperature the velocities are rescaled to (dem-gpu's `rescale` computes its factor
+    /// from it on the device).
+    pub t0: R,
     /// Padding to a multiple of four fields.
     pub _pad2: R,
 }

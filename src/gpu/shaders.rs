@@ -38,8 +38,102 @@ pub const REDUCE_PARTIALS: Kernel = Kernel {
     source: include_str!("../../shaders/reduce_partials.wgsl"),
 };
 
+/// `shaders/cell_count.wgsl`: positions → each particle's cell and slot, cell counts (dem-gpu).
+pub const CELL_COUNT: Kernel = Kernel {
+    file: "cell_count.wgsl",
+    source: include_str!("../../shaders/cell_count.wgsl"),
+};
+
+/// `shaders/cell_scan.wgsl`: one level of the multi-level exclusive scan of the cell counts (dem-gpu).
+pub const CELL_SCAN: Kernel = Kernel {
+    file: "cell_scan.wgsl",
+    source: include_str!("../../shaders/cell_scan.wgsl"),
+};
+
+/// `shaders/cell_scatter.wgsl`: cells and slots → the sorted index (dem-gpu).
+pub const CELL_SCATTER: Kernel = Kernel {
+    file: "cell_scatter.wgsl",
+    source: include_str!("../../shaders/cell_scatter.wgsl"),
+};
+
+/// `shaders/reorder.wgsl`: the spatial sort's gather of every per-particle buffer (dem-gpu).
+pub const REORDER: Kernel = Kernel {
+    file: "reorder.wgsl",
+    source: include_str!("../../shaders/reorder.wgsl"),
+};
+
+/// `shaders/neighbour_build.wgsl`: Verlet lists with the overflow count (dem-gpu).
+pub const NEIGHBOUR_BUILD: Kernel = Kernel {
+    file: "neighbour_build.wgsl",
+    source: include_str!("../../shaders/neighbour_build.wgsl"),
+};
+
+/// `shaders/contact_forces.wgsl`: spring-dashpot forces, contacts, new collisions (dem-gpu).
+pub const CONTACT_FORCES: Kernel = Kernel {
+    file: "contact_forces.wgsl",
+    source: include_str!("../../shaders/contact_forces.wgsl"),
+};
+
+/// `shaders/kick_drift.wgsl`: first half of a velocity-Verlet step (dem-gpu).
+pub const KICK_DRIFT: Kernel = Kernel {
+    file: "kick_drift.wgsl",
+    source: include_str!("../../shaders/kick_drift.wgsl"),
+};
+
+/// `shaders/kick.wgsl`: second half of a velocity-Verlet step (dem-gpu).
+pub const KICK: Kernel = Kernel {
+    file: "kick.wgsl",
+    source: include_str!("../../shaders/kick.wgsl"),
+};
+
+/// `shaders/rescale.wgsl`: velocities rescaled to T0 by a factor computed on the device (dem-gpu).
+pub const RESCALE: Kernel = Kernel {
+    file: "rescale.wgsl",
+    source: include_str!("../../shaders/rescale.wgsl"),
+};
+
+/// `shaders/reduce_particles.wgsl`: particles → per-workgroup energy, momentum, counts, overlap, NaN count (dem-gpu).
+pub const REDUCE_PARTICLES: Kernel = Kernel {
+    file: "reduce_particles.wgsl",
+    source: include_str!("../../shaders/reduce_particles.wgsl"),
+};
+
+/// `shaders/reduce_final.wgsl`: those partials → fewer, the last into the history ring (dem-gpu).
+pub const REDUCE_FINAL: Kernel = Kernel {
+    file: "reduce_final.wgsl",
+    source: include_str!("../../shaders/reduce_final.wgsl"),
+};
+
+/// `shaders/reduce_max_displacement.wgsl`: squared displacements → per-workgroup maxima (dem-gpu).
+pub const REDUCE_MAX_DISPLACEMENT: Kernel = Kernel {
+    file: "reduce_max_displacement.wgsl",
+    source: include_str!("../../shaders/reduce_max_displacement.wgsl"),
+};
+
+/// `shaders/rebuild_test.wgsl`: the rebuild decision as indirect dispatch arguments (dem-gpu).
+pub const REBUILD_TEST: Kernel = Kernel {
+    file: "rebuild_test.wgsl",
+    source: include_str!("../../shaders/rebuild_test.wgsl"),
+};
+
 /// Every kernel compiled into the program.
-pub const KERNELS: &[Kernel] = &[REDUCE_ENERGY, REDUCE_PARTIALS];
+pub const KERNELS: &[Kernel] = &[
+    REDUCE_ENERGY,
+    REDUCE_PARTIALS,
+    CELL_COUNT,
+    CELL_SCAN,
+    CELL_SCATTER,
+    REORDER,
+    NEIGHBOUR_BUILD,
+    CONTACT_FORCES,
+    KICK_DRIFT,
+    KICK,
+    RESCALE,
+    REDUCE_PARTICLES,
+    REDUCE_FINAL,
+    REDUCE_MAX_DISPLACEMENT,
+    REBUILD_TEST,
+];
 
 /// The entry point every kernel file defines.
 pub const ENTRY_POINT: &str = "main";

@@ -14,7 +14,7 @@
 //!    new collisions, overlaps;
 //! 4. [`integrate::kick`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
 //!
-//! Every [`DemConfig::check_every`] steps [`reduce::reduce_partials`] + [`reduce::reduce_final`]
+//! Every [`DemConfig::check_every`] steps [`reduce::reduce_particles`] + [`reduce::reduce_final`]
 //! give the kinetic energy, momentum, contact and collision counts and the largest overlap; a NaN
 //! or an overlap beyond [`MAX_OVERLAP`] stops the run with an error naming the option to change,
 //! and velocities are rescaled to T0 ([`integrate::rescale`]), which keeps the softness
@@ -171,6 +171,97 @@ pub enum DemError {
     },
 }
 
+/// The parameter blocks of a run of `state` with `law`, time step `dt` and neighbour-list `skin`:
+/// the cell grid (cells of side ≥ d + skin), the stencil, the initial list capacity (twice the
+/// expected neighbour count plus 16), and the float constants. Shared by dem-cpu and dem-gpu, so
+/// both engines bin, list and integrate with the same numbers.
+pub fn run_parameters<R: Real>(
+    state: &ParticleState,
+    law: SpringDashpot,
+    dt: f64,
+    skin: f64,
+) -> Result<(GridParams, SimParams<R>), DemError> {
+    if !(skin > 0.0 && skin.is_finite()) {
+        return Err(DemError::NonPositive {
+            option: "skin",
+            value: skin,
+        });
+    }
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(DemError::NonPositive {
+            option: "--steps-per-contact",
+            value: dt,
+        });
+    }
+    let l = state.box_length;
+    let list_radius = DIAMETER + skin;
+    if l < 2.0 * list_radius {
+        return Err(DemError::BoxTooSmall {
+            box_length: l,
+            list_radius,
+        });
+    }
+    let n = state.n();
+    // Cells of side ≥ d + skin; cap the grid at 2^24 cells (N = 10⁶ at φ = 0.05 needs 4.7·10⁶).
+    let cells_per_side = ((l / list_radius).floor() as u32).clamp(1, 256);
+    let n_cells = cells_per_side.pow(3);
+    let (stencil_start, stencil_width) = if cells_per_side >= 3 {
+        (cells_per_side - 1, 3)
+    } else {
+        (0, cells_per_side)
+    };
+    let density = n as f64 / l.powi(3);
+    let expected = density * 4.0 / 3.0 * std::f64::consts::PI * list_radius.powi(3);
+    let max_neighbours = (2.0 * expected).ceil() as u32 + 16;
+    let grid = GridParams {
+        n: n as u32,
+        cells_per_side,
+        n_cells,
+        max_neighbours,
+        stencil_start,
+        stencil_width,
+        _pad0: 0,
+        _pad1: 0,
+    };
+    let sim = SimParams {
+        box_length: R::from_f64(l),
+        half_box_length: R::from_f64(0.5 * l),
+        inv_cell_side: R::from_f64(cells_per_side as f64 / l),
+        dt: R::from_f64(dt),
+        half_dt: R::from_f64(0.5 * dt),
+        diameter: R::from_f64(DIAMETER),
+        list_radius_sq: R::from_f64(list_radius * list_radius),
+        k: R::from_f64(law.k),
+        gamma_m_eff: R::from_f64(law.gamma * M_EFF),
+        rebuild_displacement_sq: R::from_f64(0.25 * skin * skin),
+        t0: R::from_f64(state.temperature()),
+        _pad2: R::ZERO,
+    };
+    Ok((grid, sim))
+}
+
+/// The positions of `state` in precision `R`, wrapped into [0, L)³ (the engines' initial
+/// position buffer, in the state's particle order).
+pub fn initial_positions<R: Real>(state: &ParticleState, sim: &SimParams<R>) -> Vec<Vec4<R>> {
+    let l = state.box_length;
+    // Wrap in f64 first (a `--from` dump may hold unwrapped positions), then again in R (a
+    // coordinate just below L can round to L).
+    state
+        .positions
+        .iter()
+        .map(|&x| {
+            let p = from_dvec3::<R>(crate::state::wrap_position(x, l));
+            let l_r = sim.box_length;
+            [
+                wrap1(p[0], l_r),
+                wrap1(p[1], l_r),
+                wrap1(p[2], l_r),
+                R::ZERO,
+            ]
+        })
+        .collect()
+}
+
 /// Every per-run buffer of the engine, in the layout the GPU buffers will have. Allocated once.
 #[derive(Debug, Clone)]
 pub struct DemBuffers<R> {
@@ -312,6 +403,7 @@ impl<R: Real> DemCpu<R> {
         let mut engine = Self::with_law(state, calibration.law(), calibration.dt, skin)?;
         engine.calibration = Some(calibration);
         engine.t0 = config.t0;
+        engine.sim.t0 = R::from_f64(config.t0);
         engine.rescale = config.rescale;
         engine.check_every = config.check_every.max(1);
         Ok(engine)
@@ -325,76 +417,10 @@ impl<R: Real> DemCpu<R> {
         dt: f64,
         skin: f64,
     ) -> Result<Self, DemError> {
-        if !(skin > 0.0 && skin.is_finite()) {
-            return Err(DemError::NonPositive {
-                option: "skin",
-                value: skin,
-            });
-        }
-        if !(dt > 0.0 && dt.is_finite()) {
-            return Err(DemError::NonPositive {
-                option: "--steps-per-contact",
-                value: dt,
-            });
-        }
-        let l = state.box_length;
-        let list_radius = DIAMETER + skin;
-        if l < 2.0 * list_radius {
-            return Err(DemError::BoxTooSmall {
-                box_length: l,
-                list_radius,
-            });
-        }
-        let n = state.n();
-        // Cells of side ≥ d + skin; cap the grid at 2^24 cells (N = 10⁶ at φ = 0.05 needs 4.7·10⁶).
-        let cells_per_side = ((l / list_radius).floor() as u32).clamp(1, 256);
-        let n_cells = cells_per_side.pow(3);
-        let (stencil_start, stencil_width) = if cells_per_side >= 3 {
-            (cells_per_side - 1, 3)
-        } else {
-            (0, cells_per_side)
-        };
-        let density = n as f64 / l.powi(3);
-        let expected = density * 4.0 / 3.0 * std::f64::consts::PI * list_radius.powi(3);
-        let max_neighbours = (2.0 * expected).ceil() as u32 + 16;
-        let grid = GridParams {
-            n: n as u32,
-            cells_per_side,
-            n_cells,
-            max_neighbours,
-            stencil_start,
-            stencil_width,
-            _pad0: 0,
-            _pad1: 0,
-        };
-        let sim = SimParams {
-            box_length: R::from_f64(l),
-            half_box_length: R::from_f64(0.5 * l),
-            inv_cell_side: R::from_f64(cells_per_side as f64 / l),
-            dt: R::from_f64(dt),
-            half_dt: R::from_f64(0.5 * dt),
-            diameter: R::from_f64(DIAMETER),
-            list_radius_sq: R::from_f64(list_radius * list_radius),
-            k: R::from_f64(law.k),
-            gamma_m_eff: R::from_f64(law.gamma * M_EFF),
-            ..Default::default()
-        };
-        // Wrap in f64 first (a `--from` dump may hold unwrapped positions), then again in R (a
-        // coordinate just below L can round to L).
-        let positions: Vec<Vec4<R>> = state
-            .positions
-            .iter()
-            .map(|&x| {
-                let p = from_dvec3::<R>(crate::state::wrap_position(x, l));
-                let l_r = sim.box_length;
-                [
-                    wrap1(p[0], l_r),
-                    wrap1(p[1], l_r),
-                    wrap1(p[2], l_r),
-                    R::ZERO,
-                ]
-            })
-            .collect();
+        let (grid, sim) = run_parameters::<R>(state, law, dt, skin)?;
+        let n = grid.n as usize;
+        let (n_cells, max_neighbours) = (grid.n_cells, grid.max_neighbours);
+        let positions = initial_positions(state, &sim);
         let velocities: Vec<Vec4<R>> = state.velocities.iter().map(|&v| from_dvec3(v)).collect();
         let wg = workgroups(n);
         let buffers = DemBuffers {
@@ -470,6 +496,7 @@ impl<R: Real> DemCpu<R> {
     pub fn set_rescaling(&mut self, on: bool, t0: f64) {
         self.rescale = on;
         self.t0 = t0;
+        self.sim.t0 = R::from_f64(t0);
     }
 
     /// One velocity-Verlet step (no checks; see [`Self::advance`]).
@@ -640,7 +667,7 @@ impl<R: Real> DemCpu<R> {
     /// Run the reductions now.
     pub fn reduce(&mut self) -> Reduction<R> {
         let b = &mut self.buffers;
-        reduce::reduce_partials(
+        reduce::reduce_particles(
             &self.grid,
             &b.velocities,
             &b.contacts,

@@ -3,7 +3,7 @@
 //! No float atomics, and the same result on any number of threads (blocks are fixed, and the
 //! partials are combined serially in block order).
 //!
-//! [`reduce_max_displacement`] runs every step (the rebuild test); [`reduce_partials`] +
+//! [`reduce_max_displacement`] runs every step (the rebuild test); [`reduce_particles`] +
 //! [`reduce_final`] give kinetic energy, momentum, contacts, collisions and the largest overlap
 //! when an observer or a check needs them.
 
@@ -39,7 +39,7 @@ pub fn workgroups(n: usize) -> usize {
 /// Bindings in order: grid, velocities (read), contacts (read), collisions (read), max overlap
 /// (read-write: reset), partials (write, one per workgroup).
 #[expect(clippy::needless_range_loop, reason = "mirrors WGSL")]
-pub fn reduce_partials<R: Real>(
+pub fn reduce_particles<R: Real>(
     grid: &GridParams,
     velocities: &[Vec4<R>],
     contacts: &[u32],
@@ -96,7 +96,7 @@ pub fn reduce_final<R: Real>(partials: &[Reduction<R>]) -> Reduction<R> {
 }
 
 /// Largest squared displacement since the last build: a max per workgroup into `partials`, then
-/// over the partials. NaN compares false and is skipped here; [`reduce_partials`] reports it.
+/// over the partials. NaN compares false and is skipped here; [`reduce_particles`] reports it.
 ///
 /// Bindings in order: grid, squared displacements (read), partials (write, one per workgroup).
 pub fn reduce_max_displacement<R: Real>(

@@ -1,0 +1,34 @@
+// cell_count.wgsl: cell binning, pass 1 of the counting sort (mirror of src/dem/cpu/cell_count.rs).
+//
+// One invocation takes one particle: it finds the particle's cell and takes the next slot in it,
+// the value atomicAdd on the cell's count returns. The order of particles within a cell is
+// therefore the order the invocations ran in; tests compare binnings up to order within a cell.
+// The counts must be zero before (cell_scan zeroes them as it consumes them, and wgpu creates
+// buffers zeroed). Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 256u;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<uniform> sim: SimParams;
+@group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
+@group(0) @binding(3) var<storage, read_write> cell_of: array<u32>;
+@group(0) @binding(4) var<storage, read_write> cell_slot: array<u32>;
+@group(0) @binding(5) var<storage, read_write> cell_counts: array<atomic<u32>>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says.
+    let n = min(grid.n, min(arrayLength(&positions), arrayLength(&cell_slot)));
+    if i >= n {
+        return;
+    }
+    let c = min(cell_index(positions[i].xyz, sim.inv_cell_side, grid.cells_per_side),
+                arrayLength(&cell_counts) - 1u);
+    cell_of[i] = c;
+    cell_slot[i] = atomicAdd(&cell_counts[c], 1u);
+}

@@ -1,0 +1,32 @@
+// cell_scatter.wgsl: cell binning, pass 3 of the counting sort (mirror of
+// src/dem/cpu/cell_scatter.rs).
+//
+// One invocation takes one particle and writes its index into its cell's range of the sorted
+// index: sorted_index[cell_start[cell_of[i]] + cell_slot[i]] = i. Destinations are distinct (one
+// slot per particle), so invocations never race. Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 256u;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<storage, read> cell_of: array<u32>;
+@group(0) @binding(2) var<storage, read> cell_slot: array<u32>;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(4) var<storage, read_write> sorted_index: array<u32>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says.
+    let n = min(grid.n, min(arrayLength(&cell_of), arrayLength(&cell_slot)));
+    if i >= n {
+        return;
+    }
+    let dest = cell_start[min(cell_of[i], arrayLength(&cell_start) - 1u)] + cell_slot[i];
+    if dest < arrayLength(&sorted_index) {
+        sorted_index[dest] = i;
+    }
+}

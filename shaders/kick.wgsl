@@ -1,0 +1,26 @@
+// kick.wgsl: second half of a velocity-Verlet step (mirror of src/dem/cpu/integrate.rs, kick).
+//
+// One invocation takes one particle: v_{n+1} = v_{n+½} + F_{n+1}·dt/2 (m = 1). Needs common.wgsl
+// prepended.
+
+const WG_SIZE: u32 = 256u;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<uniform> sim: SimParams;
+@group(0) @binding(2) var<storage, read> forces: array<vec4<real>>;
+@group(0) @binding(3) var<storage, read_write> velocities: array<vec4<real>>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says.
+    let n = min(grid.n, min(arrayLength(&velocities), arrayLength(&forces)));
+    if i >= n {
+        return;
+    }
+    velocities[i] = vec4<real>(velocities[i].xyz + sim.half_dt * forces[i].xyz, real(0.0));
+}

@@ -1,0 +1,39 @@
+// kick_drift.wgsl: first half of a velocity-Verlet step (mirror of
+// src/dem/cpu/integrate.rs, kick_drift).
+//
+// One invocation takes one particle: v_{n+½} = v_n + F_n·dt/2 (m = 1), x_{n+1} = wrap(x_n +
+// v_{n+½}·dt) into [0, L)³, and the displacement since the last list build (Σ v·dt, unwrapped)
+// with its square, which reduce_max_displacement and rebuild_test turn into the rebuild decision.
+// Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 256u;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<uniform> sim: SimParams;
+@group(0) @binding(2) var<storage, read> forces: array<vec4<real>>;
+@group(0) @binding(3) var<storage, read_write> velocities: array<vec4<real>>;
+@group(0) @binding(4) var<storage, read_write> positions: array<vec4<real>>;
+@group(0) @binding(5) var<storage, read_write> displacement: array<vec4<real>>;
+@group(0) @binding(6) var<storage, read_write> displacement_sq: array<real>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says.
+    let n = min(grid.n, min(arrayLength(&velocities), arrayLength(&displacement_sq)));
+    if i >= n {
+        return;
+    }
+    let v = velocities[i].xyz + sim.half_dt * forces[i].xyz;
+    velocities[i] = vec4<real>(v, real(0.0));
+    let x = positions[i].xyz + sim.dt * v;
+    let l = sim.box_length;
+    positions[i] = vec4<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l), real(0.0));
+    let b = displacement[i].xyz + sim.dt * v;
+    displacement[i] = vec4<real>(b, real(0.0));
+    displacement_sq[i] = dot(b, b);
+}

@@ -1,0 +1,95 @@
+// neighbour_build.wgsl: Verlet neighbour lists (mirror of src/dem/cpu/neighbour_build.rs).
+//
+// One invocation takes one particle (positions in cell order: the particles of cell c are the
+// slots cell_start[c] .. cell_start[c + 1]) and lists every other particle within d + skin,
+// searching the stencil cells, each row of z cells as at most two runs of consecutive cells. The
+// lists are full (each pair in both lists), so contact_forces sums a particle's force from its own
+// list without float atomics. At most max_neighbours entries are written; the true count is
+// stored anyway, and its largest value goes to stats[0] (atomicMax): the overflow flag the host
+// reads. The invocation also records its position at the build and zeroes its displacement.
+// Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 256u;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<uniform> sim: SimParams;
+@group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(4) var<storage, read_write> neighbour_count: array<u32>;
+@group(0) @binding(5) var<storage, read_write> neighbours: array<u32>;
+@group(0) @binding(6) var<storage, read_write> position_at_build: array<vec4<real>>;
+@group(0) @binding(7) var<storage, read_write> displacement: array<vec4<real>>;
+@group(0) @binding(8) var<storage, read_write> stats: array<atomic<u32>>;
+
+// (c + stencil_start + o) mod m for c < m, o < 3, without a division.
+fn stencil_cell(c: u32, o: u32) -> u32 {
+    let m = grid.cells_per_side;
+    var v = c + grid.stencil_start + o;
+    if v >= m {
+        v = v - m;
+    }
+    if v >= m {
+        v = v - m;
+    }
+    return v;
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says.
+    let n = min(grid.n, min(arrayLength(&positions), arrayLength(&neighbour_count)));
+    if i >= n {
+        return;
+    }
+    let m = grid.cells_per_side;
+    let cap = grid.max_neighbours;
+    let list_end = min((i + 1u) * cap, arrayLength(&neighbours));
+    let xi = positions[i].xyz;
+    let cx = cell_coordinate(xi.x, sim.inv_cell_side, m);
+    let cy = cell_coordinate(xi.y, sim.inv_cell_side, m);
+    let cz = cell_coordinate(xi.z, sim.inv_cell_side, m);
+    // The z cells of the stencil as two runs [first, end) (see dem-cpu's z_runs).
+    var runs = array<vec2<u32>, 2>(vec2<u32>(cz - 1u, cz + 2u), vec2<u32>(0u, 0u));
+    if grid.stencil_width < 3u {
+        runs = array<vec2<u32>, 2>(vec2<u32>(0u, m), vec2<u32>(0u, 0u));
+    } else if cz == 0u {
+        runs = array<vec2<u32>, 2>(vec2<u32>(0u, 2u), vec2<u32>(m - 1u, m));
+    } else if cz == m - 1u {
+        runs = array<vec2<u32>, 2>(vec2<u32>(m - 2u, m), vec2<u32>(0u, 1u));
+    }
+    let last_cell = arrayLength(&cell_start) - 1u;
+    var count = 0u;
+    for (var ox = 0u; ox < grid.stencil_width; ox = ox + 1u) {
+        let sx = stencil_cell(cx, ox);
+        for (var oy = 0u; oy < grid.stencil_width; oy = oy + 1u) {
+            let row = (sx * m + stencil_cell(cy, oy)) * m;
+            for (var r = 0u; r < 2u; r = r + 1u) {
+                let first = cell_start[min(row + runs[r].x, last_cell)];
+                let end = cell_start[min(row + runs[r].y, last_cell)];
+                for (var j = first; j < end; j = j + 1u) {
+                    if j == i {
+                        continue;
+                    }
+                    let d = minimum_image(xi - positions[j].xyz, sim.box_length,
+                                          sim.half_box_length);
+                    if dot(d, d) < sim.list_radius_sq {
+                        let slot = i * cap + count;
+                        if count < cap && slot < list_end {
+                            neighbours[slot] = j;
+                        }
+                        count = count + 1u;
+                    }
+                }
+            }
+        }
+    }
+    neighbour_count[i] = count;
+    atomicMax(&stats[0], count);
+    position_at_build[i] = positions[i];
+    displacement[i] = vec4<real>(real(0.0));
+}

@@ -1,0 +1,47 @@
+// reorder.wgsl: the spatial sort at each neighbour-list build (mirror of src/dem/cpu/reorder.rs):
+// every per-particle buffer is gathered into cell order, so that particles close in space are
+// close in memory.
+//
+// One invocation takes one destination slot k and copies slot index[k] of each source buffer to
+// slot k of each destination. The host dispatches it twice per build: front → back with the
+// sorted index, then back → front with the identity index. (dem-cpu swaps the front and back
+// buffers instead; here the decision to rebuild is taken on the device, and bind groups cannot be
+// swapped conditionally, so the second gather copies back.) Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 256u;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<storage, read> index: array<u32>;
+@group(0) @binding(2) var<storage, read> src_positions: array<vec4<real>>;
+@group(0) @binding(3) var<storage, read> src_velocities: array<vec4<real>>;
+@group(0) @binding(4) var<storage, read> src_forces: array<vec4<real>>;
+@group(0) @binding(5) var<storage, read> src_collisions: array<u32>;
+@group(0) @binding(6) var<storage, read> src_max_overlap: array<real>;
+@group(0) @binding(7) var<storage, read> src_particle_id: array<u32>;
+@group(0) @binding(8) var<storage, read_write> dst_positions: array<vec4<real>>;
+@group(0) @binding(9) var<storage, read_write> dst_velocities: array<vec4<real>>;
+@group(0) @binding(10) var<storage, read_write> dst_forces: array<vec4<real>>;
+@group(0) @binding(11) var<storage, read_write> dst_collisions: array<u32>;
+@group(0) @binding(12) var<storage, read_write> dst_max_overlap: array<real>;
+@group(0) @binding(13) var<storage, read_write> dst_particle_id: array<u32>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let k = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says.
+    let n = min(grid.n, min(arrayLength(&index), arrayLength(&src_positions)));
+    if k >= n {
+        return;
+    }
+    let j = min(index[k], n - 1u);
+    dst_positions[k] = src_positions[j];
+    dst_velocities[k] = src_velocities[j];
+    dst_forces[k] = src_forces[j];
+    dst_collisions[k] = src_collisions[j];
+    dst_max_overlap[k] = src_max_overlap[j];
+    dst_particle_id[k] = src_particle_id[j];
+}

@@ -1,0 +1,45 @@
+// rescale.wgsl: rescale the velocities to T0 with a factor computed on the device (mirror of
+// src/dem/cpu/integrate.rs, rescale, and of the factor in DemCpu::check).
+//
+// One invocation takes one particle. Every invocation computes the same factor from the last
+// reduction (reduce_final's single output: Σ v²/2, Σ v): T = (2 KE − |P|²/N)/(3N), factor =
+// √(T0/T) (1 when T ≤ 0), and multiplies its velocity by it. Invocation 0 writes the factor into
+// the history entry of that reduction, so the host can keep the cumulative factor (physical time
+// and temperature) without a readback per check. Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 256u;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<uniform> sim: SimParams;
+@group(0) @binding(2) var<storage, read> reduction: array<vec4<real>>;
+@group(0) @binding(3) var<storage, read> stats: array<u32>;
+@group(0) @binding(4) var<storage, read_write> velocities: array<vec4<real>>;
+@group(0) @binding(5) var<storage, read_write> history_real: array<vec4<real>>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says.
+    let n = min(grid.n, arrayLength(&velocities));
+    let sums = reduction[0];
+    let nr = real(grid.n);
+    let p = sums.yzw;
+    let t = (real(2.0) * sums.x - dot(p, p) / nr) / (real(3.0) * nr);
+    var factor = real(1.0);
+    if t > real(0.0) {
+        factor = sqrt(sim.t0 / t);
+    }
+    if i == 0u {
+        // The entry reduce_final recorded last: (checks recorded − 1) mod capacity.
+        let slot = (stats[2] + arrayLength(&history_real) / 2u - 1u) % (arrayLength(&history_real) / 2u);
+        history_real[2u * slot + 1u].y = factor;
+    }
+    if i >= n {
+        return;
+    }
+    velocities[i] = vec4<real>(velocities[i].xyz * factor, real(0.0));
+}

@@ -1,0 +1,605 @@
+//! dem-gpu's per-run device data ([`DemGpuBuffers`]): every buffer the kernels bind, allocated
+//! once for a run's N, grid and precision, with the bind groups that tie them to the kernels and
+//! the workgroup grids of every dispatch. A step allocates nothing; only growing the neighbour
+//! capacity (an overflow at the initial build, or an explicit call) reallocates one buffer.
+
+use bytemuck::Pod;
+
+use crate::dem::params::{GridParams, SimParams};
+use crate::dem::real::{Real, Vec4};
+use crate::gpu::kernels::dispatch_grid;
+use crate::gpu::{GpuContext, GpuError};
+
+use super::kernels::DemKernels;
+use super::params::PassParams;
+
+/// Per-entry u32 words of the indirect dispatch arguments (x, y, z).
+pub const ARGS_WORDS: usize = 3;
+
+/// Words of the stats buffer: [0] largest neighbour count at any build (the overflow flag),
+/// [1] rebuilds decided on the device, [2] reductions recorded in the history, [3] unused.
+pub const STATS_WORDS: usize = 4;
+
+/// Every device buffer of one run.
+#[derive(Debug)]
+pub struct DemGpuBuffers {
+    /// `GridParams` (uniform).
+    pub grid: wgpu::Buffer,
+    /// `SimParams<R>` (uniform).
+    pub sim: wgpu::Buffer,
+    /// Positions in [0, L)³ (vec4 per particle, cell order after each build).
+    pub positions: wgpu::Buffer,
+    /// Velocities.
+    pub velocities: wgpu::Buffer,
+    /// Contact forces.
+    pub forces: wgpu::Buffer,
+    /// Positions at the last build.
+    pub position_at_build: wgpu::Buffer,
+    /// Displacements since the last build.
+    pub displacement: wgpu::Buffer,
+    /// Squared displacements since the last build.
+    pub displacement_sq: wgpu::Buffer,
+    /// Cell of each particle.
+    pub cell_of: wgpu::Buffer,
+    /// Slot of each particle in its cell.
+    pub cell_slot: wgpu::Buffer,
+    /// Particles per cell, n_cells + 1 (the last always 0); zero between builds.
+    pub cell_counts: wgpu::Buffer,
+    /// First sorted slot of each cell, n_cells + 1 (the last is N).
+    pub cell_start: wgpu::Buffer,
+    /// The gather source of each sorted slot.
+    pub sorted_index: wgpu::Buffer,
+    /// 0, 1, …, N − 1: the index of reorder's copy back.
+    pub identity_index: wgpu::Buffer,
+    /// True neighbour count per particle.
+    pub neighbour_count: wgpu::Buffer,
+    /// Neighbour lists, max_neighbours per particle.
+    pub neighbours: wgpu::Buffer,
+    /// Contacts per particle.
+    pub contacts: wgpu::Buffer,
+    /// Collisions per particle since the start.
+    pub collisions: wgpu::Buffer,
+    /// Largest overlap per particle since the last reduction.
+    pub max_overlap: wgpu::Buffer,
+    /// The particle held in each slot.
+    pub particle_id: wgpu::Buffer,
+    /// Back buffers of reorder: positions, velocities, forces, collisions, max overlap, ids.
+    pub back: [wgpu::Buffer; 6],
+    /// Level k of the scan: the block totals it writes.
+    pub scan_totals: Vec<wgpu::Buffer>,
+    /// Level k ≥ 1 of the scan: its output (the scanned totals of level k − 1), at index k − 1.
+    pub scan_outputs: Vec<wgpu::Buffer>,
+    /// Workgroup grid of each scan level.
+    pub scan_grids: Vec<(u32, u32)>,
+    /// Pass parameters of each scan level: (scan, add).
+    pub scan_params: Vec<(wgpu::Buffer, wgpu::Buffer)>,
+    /// Max-displacement partials, one per workgroup of particles.
+    pub displacement_partials: wgpu::Buffer,
+    /// Reduction partials (real part: 2 vec4 per partial) of each level.
+    pub reduce_real: Vec<wgpu::Buffer>,
+    /// Reduction partials (u32 part: 1 vec4 per partial) of each level.
+    pub reduce_u32: Vec<wgpu::Buffer>,
+    /// Workgroup grid of each reduction pass (0: reduce_particles; k ≥ 1: reduce_final into k).
+    pub reduce_grids: Vec<(u32, u32)>,
+    /// Pass parameters of each reduce_final pass (into level k + 1, at index k).
+    pub reduce_params: Vec<wgpu::Buffer>,
+    /// The history ring of recorded reductions: real part, 2 vec4 per entry.
+    pub history_real: wgpu::Buffer,
+    /// The history ring: u32 part, 1 vec4 per entry.
+    pub history_u32: wgpu::Buffer,
+    /// The stats words ([`STATS_WORDS`]).
+    pub stats: wgpu::Buffer,
+    /// Indirect arguments of the rebuild when it happens: entry 0 the particle grid, entry
+    /// 1 + k scan level k.
+    pub full_args: wgpu::Buffer,
+    /// The indirect arguments rebuild_test writes (full or zero).
+    pub dispatch_args: wgpu::Buffer,
+    /// MAP_READ buffer of the per-submit readback: stats, then history (real), then history (u32).
+    pub staging: wgpu::Buffer,
+    /// Workgroup grid of the per-particle kernels.
+    pub particle_grid: (u32, u32),
+    /// Entries of the history ring.
+    pub history_capacity: u32,
+}
+
+/// The bind groups of every dispatch.
+#[derive(Debug)]
+pub struct BindGroups {
+    /// cell_count.
+    pub cell_count: wgpu::BindGroup,
+    /// cell_scan's scan pass at each level.
+    pub scan: Vec<wgpu::BindGroup>,
+    /// cell_scan's add pass at each level but the top.
+    pub scan_add: Vec<wgpu::BindGroup>,
+    /// cell_scatter.
+    pub cell_scatter: wgpu::BindGroup,
+    /// reorder, front → back through the sorted index.
+    pub reorder_gather: wgpu::BindGroup,
+    /// reorder, back → front through the identity.
+    pub reorder_copy_back: wgpu::BindGroup,
+    /// neighbour_build.
+    pub neighbour_build: wgpu::BindGroup,
+    /// contact_forces.
+    pub contact_forces: wgpu::BindGroup,
+    /// kick_drift.
+    pub kick_drift: wgpu::BindGroup,
+    /// kick.
+    pub kick: wgpu::BindGroup,
+    /// rescale.
+    pub rescale: wgpu::BindGroup,
+    /// reduce_particles.
+    pub reduce_particles: wgpu::BindGroup,
+    /// reduce_final, level k → k + 1 at index k.
+    pub reduce_final: Vec<wgpu::BindGroup>,
+    /// reduce_max_displacement.
+    pub reduce_max_displacement: wgpu::BindGroup,
+    /// rebuild_test.
+    pub rebuild_test: wgpu::BindGroup,
+}
+
+/// Bytes of a staging region: stats, history real, history u32.
+pub fn staging_layout(history_capacity: u32, real_bytes: u64) -> [(u64, u64); 3] {
+    let stats = (STATS_WORDS * 4) as u64;
+    let real = u64::from(history_capacity) * 2 * 4 * real_bytes;
+    let words = u64::from(history_capacity) * 16;
+    [(0, stats), (stats, real), (stats + real, words)]
+}
+
+impl DemGpuBuffers {
+    /// Allocate every buffer for `grid` and `sim`, upload the parameters, positions and
+    /// velocities, and create the bind groups. The particle buffers start in the given order
+    /// (particle_id = 0, 1, …).
+    #[expect(clippy::too_many_arguments, reason = "one run's whole setup")]
+    pub fn new<R: Real>(
+        ctx: &GpuContext,
+        kernels: &DemKernels,
+        grid: &GridParams,
+        sim: &SimParams<R>,
+        positions: &[Vec4<R>],
+        velocities: &[Vec4<R>],
+        history_capacity: u32,
+        max_per_dimension: u32,
+    ) -> Result<Self, GpuError> {
+        let device = &ctx.device;
+        let n = grid.n as u64;
+        let rb = std::mem::size_of::<R>() as u64;
+        let limit = ctx.limits().max_storage_buffer_binding_size;
+        let neighbour_bytes = n * u64::from(grid.max_neighbours) * 4;
+        if neighbour_bytes > limit {
+            return Err(GpuError::TooLarge {
+                what: format!("the neighbour lists of {n} particles"),
+                bytes: neighbour_bytes,
+                limit,
+            });
+        }
+        let usage =
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+        let uniform = |label: &str, bytes: &[u8]| {
+            let b = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.len() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            ctx.queue.write_buffer(&b, 0, bytes);
+            b
+        };
+        // Exactly sized storage (arrayLength guards depend on it): sizes are multiples of 4,
+        // and at least one element.
+        let exact = |label: &str, bytes: u64| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.max(4),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let vec4 = 4 * rb;
+        let wg = u64::from(kernels.kick.workgroup_size());
+        let groups = |len: u64| len.div_ceil(wg) as u32;
+        let particle_grid = dispatch_grid(groups(n), max_per_dimension);
+
+        let grid_buffer = uniform("grid params", bytemuck::bytes_of(grid));
+        let sim_buffer = uniform("sim params", bytemuck::bytes_of(sim));
+        let positions_buffer = exact("positions", n * vec4);
+        let velocities_buffer = exact("velocities", n * vec4);
+        ctx.queue
+            .write_buffer(&positions_buffer, 0, bytemuck::cast_slice(positions));
+        ctx.queue
+            .write_buffer(&velocities_buffer, 0, bytemuck::cast_slice(velocities));
+        let ids: Vec<u32> = (0..grid.n).collect();
+        let particle_id = exact("particle id", n * 4);
+        ctx.queue
+            .write_buffer(&particle_id, 0, bytemuck::cast_slice(&ids));
+        let identity_index = exact("identity index", n * 4);
+        ctx.queue
+            .write_buffer(&identity_index, 0, bytemuck::cast_slice(&ids));
+
+        // Scan levels: level 0 scans n_cells + 1 counts; each level's block totals are the next
+        // level's input, until one block holds a level.
+        let mut scan_totals = Vec::new();
+        let mut scan_outputs = Vec::new();
+        let mut scan_grids = Vec::new();
+        let mut scan_params = Vec::new();
+        let mut len = u64::from(grid.n_cells) + 1;
+        loop {
+            let g = groups(len);
+            scan_grids.push(dispatch_grid(g, max_per_dimension));
+            scan_params.push((
+                uniform(
+                    "scan params",
+                    bytemuck::bytes_of(&PassParams::new(len as u32, false)),
+                ),
+                uniform(
+                    "scan add params",
+                    bytemuck::bytes_of(&PassParams::new(len as u32, true)),
+                ),
+            ));
+            scan_totals.push(exact("scan block totals", u64::from(g) * 4));
+            if g == 1 {
+                break;
+            }
+            scan_outputs.push(exact("scanned block totals", u64::from(g) * 4));
+            len = u64::from(g);
+        }
+
+        // Reduction levels.
+        let mut reduce_real = Vec::new();
+        let mut reduce_u32 = Vec::new();
+        let mut reduce_grids = Vec::new();
+        let mut reduce_params = Vec::new();
+        let mut len = n;
+        loop {
+            let g = groups(len);
+            reduce_grids.push(dispatch_grid(g, max_per_dimension));
+            if !reduce_real.is_empty() {
+                reduce_params.push(uniform(
+                    "reduce params",
+                    bytemuck::bytes_of(&PassParams::new(len as u32, g == 1)),
+                ));
+            }
+            reduce_real.push(exact("reduction partials (real)", u64::from(g) * 2 * vec4));
+            reduce_u32.push(exact("reduction partials (u32)", u64::from(g) * 16));
+            // At least one reduce_final pass, so that its last pass records the result.
+            if g == 1 && reduce_real.len() > 1 {
+                break;
+            }
+            len = u64::from(g);
+        }
+
+        let args_entries = 1 + scan_grids.len();
+        let mut full: Vec<u32> = vec![particle_grid.0, particle_grid.1, 1];
+        for &(x, y) in &scan_grids {
+            full.extend([x, y, 1]);
+        }
+        let full_args = exact("full rebuild arguments", (args_entries * ARGS_WORDS * 4) as u64);
+        ctx.queue
+            .write_buffer(&full_args, 0, bytemuck::cast_slice(&full));
+        let dispatch_args = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("rebuild dispatch arguments"),
+            size: (args_entries * ARGS_WORDS * 4) as u64,
+            usage: usage | wgpu::BufferUsages::INDIRECT,
+            mapped_at_creation: false,
+        });
+        let history_real = exact("history (real)", u64::from(history_capacity) * 2 * vec4);
+        let history_u32 = exact("history (u32)", u64::from(history_capacity) * 16);
+        let stats = exact("stats", (STATS_WORDS * 4) as u64);
+        let [_, _, (off, last)] = staging_layout(history_capacity, rb);
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dem-gpu staging"),
+            size: off + last,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+
+        let cells = u64::from(grid.n_cells) + 1;
+        Ok(Self {
+            forces: exact("forces", n * vec4),
+            position_at_build: exact("positions at build", n * vec4),
+            displacement: exact("displacements", n * vec4),
+            displacement_sq: exact("squared displacements", n * rb),
+            cell_of: exact("cell of particle", n * 4),
+            cell_slot: exact("slot in cell", n * 4),
+            cell_counts: exact("cell counts", cells * 4),
+            cell_start: exact("cell starts", cells * 4),
+            sorted_index: exact("sorted index", n * 4),
+            identity_index,
+            neighbour_count: exact("neighbour counts", n * 4),
+            neighbours: exact("neighbours", neighbour_bytes),
+            contacts: exact("contacts", n * 4),
+            collisions: exact("collisions", n * 4),
+            max_overlap: exact("max overlap", n * rb),
+            particle_id,
+            back: [
+                exact("back positions", n * vec4),
+                exact("back velocities", n * vec4),
+                exact("back forces", n * vec4),
+                exact("back collisions", n * 4),
+                exact("back max overlap", n * rb),
+                exact("back particle id", n * 4),
+            ],
+            displacement_partials: exact("max displacement partials", u64::from(groups(n)) * rb),
+            grid: grid_buffer,
+            sim: sim_buffer,
+            positions: positions_buffer,
+            velocities: velocities_buffer,
+            scan_totals,
+            scan_outputs,
+            scan_grids,
+            scan_params,
+            reduce_real,
+            reduce_u32,
+            reduce_grids,
+            reduce_params,
+            history_real,
+            history_u32,
+            stats,
+            full_args,
+            dispatch_args,
+            staging,
+            particle_grid,
+            history_capacity,
+        })
+    }
+
+    /// Replace the neighbour lists by a buffer for `max_neighbours` per particle (the bind groups
+    /// must then be made again).
+    pub fn resize_neighbours(
+        &mut self,
+        ctx: &GpuContext,
+        n: u32,
+        max_neighbours: u32,
+    ) -> Result<(), GpuError> {
+        let bytes = u64::from(n) * u64::from(max_neighbours) * 4;
+        let limit = ctx.limits().max_storage_buffer_binding_size;
+        if bytes > limit {
+            return Err(GpuError::TooLarge {
+                what: format!("the neighbour lists of {n} particles"),
+                bytes,
+                limit,
+            });
+        }
+        self.neighbours = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("neighbours"),
+            size: bytes.max(4),
+            usage: self.neighbours.usage(),
+            mapped_at_creation: false,
+        });
+        Ok(())
+    }
+
+    /// The bind groups of every dispatch over these buffers.
+    pub fn bind_groups(&self, device: &wgpu::Device, k: &DemKernels) -> BindGroups {
+        let levels = self.scan_grids.len();
+        let scan_input = |l: usize| {
+            if l == 0 {
+                &self.cell_counts
+            } else {
+                &self.scan_totals[l - 1]
+            }
+        };
+        let scan_output = |l: usize| {
+            if l == 0 {
+                &self.cell_start
+            } else {
+                &self.scan_outputs[l - 1]
+            }
+        };
+        let front = [
+            &self.positions,
+            &self.velocities,
+            &self.forces,
+            &self.collisions,
+            &self.max_overlap,
+            &self.particle_id,
+        ];
+        let back: Vec<&wgpu::Buffer> = self.back.iter().collect();
+        let reorder = |index: &wgpu::Buffer, src: &[&wgpu::Buffer], dst: &[&wgpu::Buffer]| {
+            let mut all = vec![&self.grid, index];
+            all.extend_from_slice(src);
+            all.extend_from_slice(dst);
+            k.reorder.bind(device, &all)
+        };
+        let top = self.reduce_real.len() - 1;
+        BindGroups {
+            cell_count: k.cell_count.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.sim,
+                    &self.positions,
+                    &self.cell_of,
+                    &self.cell_slot,
+                    &self.cell_counts,
+                ],
+            ),
+            scan: (0..levels)
+                .map(|l| {
+                    k.cell_scan.bind(
+                        device,
+                        &[
+                            &self.scan_params[l].0,
+                            scan_input(l),
+                            scan_output(l),
+                            &self.scan_totals[l],
+                        ],
+                    )
+                })
+                .collect(),
+            scan_add: (0..levels - 1)
+                .map(|l| {
+                    k.cell_scan.bind(
+                        device,
+                        &[
+                            &self.scan_params[l].1,
+                            scan_input(l),
+                            scan_output(l),
+                            scan_output(l + 1),
+                        ],
+                    )
+                })
+                .collect(),
+            cell_scatter: k.cell_scatter.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.cell_of,
+                    &self.cell_slot,
+                    &self.cell_start,
+                    &self.sorted_index,
+                ],
+            ),
+            reorder_gather: reorder(&self.sorted_index, &front, &back),
+            reorder_copy_back: reorder(&self.identity_index, &back, &front),
+            neighbour_build: k.neighbour_build.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.sim,
+                    &self.positions,
+                    &self.cell_start,
+                    &self.neighbour_count,
+                    &self.neighbours,
+                    &self.position_at_build,
+                    &self.displacement,
+                    &self.stats,
+                ],
+            ),
+            contact_forces: k.contact_forces.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.sim,
+                    &self.positions,
+                    &self.velocities,
+                    &self.neighbour_count,
+                    &self.neighbours,
+                    &self.forces,
+                    &self.contacts,
+                    &self.collisions,
+                    &self.max_overlap,
+                ],
+            ),
+            kick_drift: k.kick_drift.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.sim,
+                    &self.forces,
+                    &self.velocities,
+                    &self.positions,
+                    &self.displacement,
+                    &self.displacement_sq,
+                ],
+            ),
+            kick: k.kick.bind(
+                device,
+                &[&self.grid, &self.sim, &self.forces, &self.velocities],
+            ),
+            rescale: k.rescale.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.sim,
+                    &self.reduce_real[top],
+                    &self.stats,
+                    &self.velocities,
+                    &self.history_real,
+                ],
+            ),
+            reduce_particles: k.reduce_particles.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.velocities,
+                    &self.contacts,
+                    &self.collisions,
+                    &self.max_overlap,
+                    &self.reduce_real[0],
+                    &self.reduce_u32[0],
+                ],
+            ),
+            reduce_final: (0..top)
+                .map(|l| {
+                    k.reduce_final.bind(
+                        device,
+                        &[
+                            &self.reduce_params[l],
+                            &self.reduce_real[l],
+                            &self.reduce_u32[l],
+                            &self.reduce_real[l + 1],
+                            &self.reduce_u32[l + 1],
+                            &self.history_real,
+                            &self.history_u32,
+                            &self.stats,
+                        ],
+                    )
+                })
+                .collect(),
+            reduce_max_displacement: k.reduce_max_displacement.bind(
+                device,
+                &[&self.grid, &self.displacement_sq, &self.displacement_partials],
+            ),
+            rebuild_test: k.rebuild_test.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.sim,
+                    &self.displacement_partials,
+                    &self.full_args,
+                    &self.dispatch_args,
+                    &self.stats,
+                ],
+            ),
+        }
+    }
+}
+
+/// Read the whole of `buffer` (COPY_SRC) through a new staging buffer: for tests,
+/// dumps and the final state, never per step.
+pub fn read_buffer<T: Pod>(
+    ctx_device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    buffer: &wgpu::Buffer,
+) -> Result<Vec<T>, GpuError> {
+    let size = buffer.size();
+    let staging = ctx_device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = ctx_device.create_command_encoder(&Default::default());
+    encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+    queue.submit([encoder.finish()]);
+    let bytes = map_read(ctx_device, &staging, size)?;
+    Ok(bytemuck::pod_collect_to_vec(&bytes))
+}
+
+/// Map the first `size` bytes of a MAP_READ buffer, wait, copy them out and unmap.
+pub fn map_read(device: &wgpu::Device, staging: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
+    let fail = |message: String| GpuError::Readback {
+        what: "a dem-gpu buffer".to_string(),
+        message,
+    };
+    let slice = staging.slice(0..size);
+    let (sender, receiver) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |result| {
+        // The receiver waits below; if it is gone there is no one to tell.
+        let _ = sender.send(result);
+    });
+    device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| fail(e.to_string()))?;
+    receiver
+        .recv()
+        .map_err(|e| fail(e.to_string()))?
+        .map_err(|e| fail(e.to_string()))?;
+    let bytes = slice
+        .get_mapped_range()
+        .map_err(|e| fail(e.to_string()))?
+        .to_vec();
+    staging.unmap();
+    Ok(bytes)
+}
+

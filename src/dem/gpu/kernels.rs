@@ -1,0 +1,284 @@
+//! dem-gpu's compute pipelines, built once per device and precision ([`DemKernels`]), and each
+//! kernel's bind-group layout, declared once ([`DemKernel::bindings`], in `@binding` order).
+//!
+//! Every kernel shares its name with its file in `shaders/` and with its dem-cpu counterpart in
+//! `src/dem/cpu/` (STYLE principle 1). The test `dem_kernel_bindings_match_wgsl` compares each
+//! declaration here with the `@binding`s naga finds in the WGSL.
+
+use crate::gpu::kernels::{compile, CompiledKernel};
+use crate::gpu::shaders::{self, Kernel};
+use crate::gpu::{GpuContext, GpuError, Precision};
+
+/// How a kernel binds one buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Binding {
+    /// `var<uniform>`.
+    Uniform,
+    /// `var<storage, read>`.
+    Read,
+    /// `var<storage, read_write>`.
+    ReadWrite,
+}
+
+use Binding::{Read, ReadWrite, Uniform};
+
+/// One kernel of the engine: its WGSL file and its bindings in `@binding` order (0, 1, …).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DemKernel {
+    /// The file in `shaders/` (entry point `main`).
+    pub kernel: Kernel,
+    /// The bindings of group 0, in order.
+    pub bindings: &'static [Binding],
+}
+
+/// `cell_count`: grid, sim, positions, cell of particle, slot in cell, cell counts (atomic).
+pub const CELL_COUNT: DemKernel = DemKernel {
+    kernel: shaders::CELL_COUNT,
+    bindings: &[Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite],
+};
+/// `cell_scan`: pass params, input (zeroed as read), output, block sums.
+pub const CELL_SCAN: DemKernel = DemKernel {
+    kernel: shaders::CELL_SCAN,
+    bindings: &[Uniform, ReadWrite, ReadWrite, ReadWrite],
+};
+/// `cell_scatter`: grid, cell of particle, slot in cell, cell starts, sorted index.
+pub const CELL_SCATTER: DemKernel = DemKernel {
+    kernel: shaders::CELL_SCATTER,
+    bindings: &[Uniform, Read, Read, Read, ReadWrite],
+};
+/// `reorder`: grid, index, six sources (positions, velocities, forces, collisions, max overlap,
+/// particle id), six destinations in the same order.
+pub const REORDER: DemKernel = DemKernel {
+    kernel: shaders::REORDER,
+    bindings: &[
+        Uniform, Read, Read, Read, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite,
+        ReadWrite, ReadWrite, ReadWrite,
+    ],
+};
+/// `neighbour_build`: grid, sim, positions, cell starts, neighbour counts, neighbours, positions
+/// at build, displacements, stats (atomic; [0] = largest count).
+pub const NEIGHBOUR_BUILD: DemKernel = DemKernel {
+    kernel: shaders::NEIGHBOUR_BUILD,
+    bindings: &[
+        Uniform, Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+    ],
+};
+/// `contact_forces`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
+/// contacts, collisions, max overlap.
+pub const CONTACT_FORCES: DemKernel = DemKernel {
+    kernel: shaders::CONTACT_FORCES,
+    bindings: &[
+        Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+    ],
+};
+/// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements.
+pub const KICK_DRIFT: DemKernel = DemKernel {
+    kernel: shaders::KICK_DRIFT,
+    bindings: &[Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite],
+};
+/// `kick`: grid, sim, forces, velocities.
+pub const KICK: DemKernel = DemKernel {
+    kernel: shaders::KICK,
+    bindings: &[Uniform, Uniform, Read, ReadWrite],
+};
+/// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).
+pub const RESCALE: DemKernel = DemKernel {
+    kernel: shaders::RESCALE,
+    bindings: &[Uniform, Uniform, Read, Read, ReadWrite, ReadWrite],
+};
+/// `reduce_particles`: grid, velocities, contacts, collisions, max overlap (reset), partials
+/// (real, u32).
+pub const REDUCE_PARTICLES: DemKernel = DemKernel {
+    kernel: shaders::REDUCE_PARTICLES,
+    bindings: &[Uniform, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite],
+};
+/// `reduce_final`: pass params, input partials (real, u32), output partials (real, u32),
+/// history (real, u32), stats (atomic; [2] = reductions recorded).
+pub const REDUCE_FINAL: DemKernel = DemKernel {
+    kernel: shaders::REDUCE_FINAL,
+    bindings: &[
+        Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+    ],
+};
+/// `reduce_max_displacement`: grid, squared displacements, partial maxima.
+pub const REDUCE_MAX_DISPLACEMENT: DemKernel = DemKernel {
+    kernel: shaders::REDUCE_MAX_DISPLACEMENT,
+    bindings: &[Uniform, Read, ReadWrite],
+};
+/// `rebuild_test`: grid, sim, partial maxima, full dispatch arguments, dispatch arguments
+/// (indirect), stats (atomic; [1] = rebuilds).
+pub const REBUILD_TEST: DemKernel = DemKernel {
+    kernel: shaders::REBUILD_TEST,
+    bindings: &[Uniform, Uniform, Read, Read, ReadWrite, ReadWrite],
+};
+
+/// Every kernel of the engine.
+pub const DEM_KERNELS: &[DemKernel] = &[
+    CELL_COUNT,
+    CELL_SCAN,
+    CELL_SCATTER,
+    REORDER,
+    NEIGHBOUR_BUILD,
+    CONTACT_FORCES,
+    KICK_DRIFT,
+    KICK,
+    RESCALE,
+    REDUCE_PARTICLES,
+    REDUCE_FINAL,
+    REDUCE_MAX_DISPLACEMENT,
+    REBUILD_TEST,
+];
+
+/// A compiled kernel of the engine with its bind-group layout.
+#[derive(Debug)]
+pub struct DemPipeline {
+    /// What it is.
+    pub kernel: DemKernel,
+    /// Its layout, from [`DemKernel::bindings`].
+    pub layout: wgpu::BindGroupLayout,
+    /// The pipeline and workgroup size.
+    pub compiled: CompiledKernel,
+}
+
+impl DemPipeline {
+    /// A bind group of `buffers`, one per binding in order (the one place a kernel's buffers are
+    /// bound). Panics if the count differs: that is a bug in the caller, not an input error.
+    pub fn bind(&self, device: &wgpu::Device, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        assert_eq!(
+            buffers.len(),
+            self.kernel.bindings.len(),
+            "{}: wrong number of buffers",
+            self.kernel.kernel.file
+        );
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(self.kernel.kernel.file),
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+
+    /// The workgroup size (x) read from the WGSL.
+    pub fn workgroup_size(&self) -> u32 {
+        self.compiled.workgroup_size
+    }
+}
+
+/// The bind-group layout of `kernel`.
+pub fn layout(device: &wgpu::Device, kernel: &DemKernel) -> wgpu::BindGroupLayout {
+    let entries: Vec<wgpu::BindGroupLayoutEntry> = kernel
+        .bindings
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupLayoutEntry {
+            binding: i as u32,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match b {
+                    Uniform => wgpu::BufferBindingType::Uniform,
+                    Read => wgpu::BufferBindingType::Storage { read_only: true },
+                    ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(kernel.kernel.file),
+        entries: &entries,
+    })
+}
+
+/// Every pipeline of the engine at one precision, built once per device.
+#[derive(Debug)]
+pub struct DemKernels {
+    precision: Precision,
+    /// [`CELL_COUNT`].
+    pub cell_count: DemPipeline,
+    /// [`CELL_SCAN`].
+    pub cell_scan: DemPipeline,
+    /// [`CELL_SCATTER`].
+    pub cell_scatter: DemPipeline,
+    /// [`REORDER`].
+    pub reorder: DemPipeline,
+    /// [`NEIGHBOUR_BUILD`].
+    pub neighbour_build: DemPipeline,
+    /// [`CONTACT_FORCES`].
+    pub contact_forces: DemPipeline,
+    /// [`KICK_DRIFT`].
+    pub kick_drift: DemPipeline,
+    /// [`KICK`].
+    pub kick: DemPipeline,
+    /// [`RESCALE`].
+    pub rescale: DemPipeline,
+    /// [`REDUCE_PARTICLES`].
+    pub reduce_particles: DemPipeline,
+    /// [`REDUCE_FINAL`].
+    pub reduce_final: DemPipeline,
+    /// [`REDUCE_MAX_DISPLACEMENT`].
+    pub reduce_max_displacement: DemPipeline,
+    /// [`REBUILD_TEST`].
+    pub rebuild_test: DemPipeline,
+}
+
+impl DemKernels {
+    /// Compile every kernel at `precision`. f64 needs `SHADER_F64` (else
+    /// [`GpuError::F64Unsupported`]); a device that binds fewer storage buffers per kernel than
+    /// `reorder` needs is [`GpuError::InvalidInput`].
+    pub fn new(ctx: &GpuContext, precision: Precision) -> Result<Self, GpuError> {
+        if !ctx.supports(precision) {
+            return Err(GpuError::F64Unsupported {
+                adapter: ctx.adapter.name.clone(),
+            });
+        }
+        let limit = ctx.limits().max_storage_buffers_per_shader_stage;
+        for k in DEM_KERNELS {
+            let storage = k.bindings.iter().filter(|b| **b != Uniform).count() as u32;
+            if storage > limit {
+                return Err(GpuError::InvalidInput(format!(
+                    "{} binds {storage} storage buffers; the adapter '{}' allows {limit}",
+                    k.kernel.file, ctx.adapter.name
+                )));
+            }
+        }
+        let build = |kernel: DemKernel| -> Result<DemPipeline, GpuError> {
+            let layout = layout(&ctx.device, &kernel);
+            let compiled = compile(ctx, kernel.kernel, precision, &layout)?;
+            Ok(DemPipeline {
+                kernel,
+                layout,
+                compiled,
+            })
+        };
+        Ok(Self {
+            precision,
+            cell_count: build(CELL_COUNT)?,
+            cell_scan: build(CELL_SCAN)?,
+            cell_scatter: build(CELL_SCATTER)?,
+            reorder: build(REORDER)?,
+            neighbour_build: build(NEIGHBOUR_BUILD)?,
+            contact_forces: build(CONTACT_FORCES)?,
+            kick_drift: build(KICK_DRIFT)?,
+            kick: build(KICK)?,
+            rescale: build(RESCALE)?,
+            reduce_particles: build(REDUCE_PARTICLES)?,
+            reduce_final: build(REDUCE_FINAL)?,
+            reduce_max_displacement: build(REDUCE_MAX_DISPLACEMENT)?,
+            rebuild_test: build(REBUILD_TEST)?,
+        })
+    }
+
+    /// The precision the kernels were built for.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+}

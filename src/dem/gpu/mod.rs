@@ -1,0 +1,758 @@
+//! The GPU soft-sphere engine (dem-gpu): the kernels of dem-cpu as WGSL compute shaders, one file
+//! per kernel in `shaders/` with the name of its dem-cpu counterpart, and the host logic that
+//! records them (DESIGN §4).
+//!
+//! Three types, kept apart (STYLE principle 5): [`GpuContext`] (device, queue, adapter),
+//! [`DemKernels`] (pipelines, built once per device and precision, shared through an `Arc`), and
+//! [`DemGpuBuffers`] (one run's data, allocated once). [`DemGpu`] sequences them.
+//!
+//! One step, recorded without any readback:
+//! 1. `kick_drift`; `reduce_max_displacement`; `rebuild_test` (one workgroup) compares the largest
+//!    displacement since the last build with half the skin and writes the indirect dispatch
+//!    arguments of the rebuild: the full workgroup counts, or zeros;
+//! 2. the rebuild, every dispatch indirect (so it costs nothing but empty dispatches when it is not
+//!    due): `cell_count` → `cell_scan` (all levels, scan then add) → `cell_scatter` → `reorder`
+//!    (front → back by the sorted index, then back → front) → `neighbour_build`;
+//! 3. `contact_forces`; 4. `kick`.
+//!
+//! Every [`DemConfig::check_every`] steps, a check: `reduce_particles` + `reduce_final` (the last
+//! pass appends the result to a history ring on the device) and, with rescaling on, `rescale`,
+//! whose factor √(T0/T) is computed on the device from that reduction and written beside it.
+//! Many steps are recorded per submit (up to one history ring of checks); after each submit the
+//! host reads back only the stats words and the ring (a few dozen numbers per check), then
+//! replays the checks in order: NaN and overlap-runaway stops, the neighbour-list overflow flag,
+//! the cumulative rescale factor, physical time. So the rebuild is decided on the device, and the
+//! flags reach the host once per submit: a stop is reported at the first check that failed, but
+//! the device has run on to the end of that submit.
+//!
+//! Where dem-gpu differs from dem-cpu, by design:
+//! - the order of particles within a cell is the order the atomics ran in, so lists and force
+//!   sums are in another order and runs agree to round-off, not bit for bit;
+//! - `reorder` copies back instead of swapping (bind groups cannot be swapped on the device);
+//! - `cell_scan` zeroes the counts it reads, instead of a clearing pass;
+//! - after a rescale the host does not reduce again: the last reduction's energy and momentum are
+//!   scaled by the factor (f², f), equal to a re-reduction up to round-off;
+//! - a neighbour-list overflow after the initial build is an error (naming `--max-neighbours`),
+//!   not a silent regrowth: the steps since the overflowing build missed pairs.
+
+pub mod buffers;
+pub mod kernels;
+pub mod params;
+
+use std::sync::Arc;
+
+use bytemuck::Pod;
+
+use crate::dem::calibration::{calibrate, contact_time_for_softness, Calibration};
+use crate::dem::contact_law::{SpringDashpot, DIAMETER};
+use crate::dem::cpu::reduce::Reduction;
+use crate::dem::cpu::{
+    auto_skin, initial_positions, run_parameters, DemConfig, DemError, MAX_OVERLAP,
+};
+use crate::dem::params::{GridParams, SimParams};
+use crate::dem::real::{from_dvec3, to_dvec3, Real, Vec4};
+use crate::gpu::{GpuContext, GpuError, Precision};
+use crate::state::ParticleState;
+
+pub use buffers::{read_buffer, BindGroups, DemGpuBuffers};
+pub use kernels::{DemKernels, DemPipeline};
+
+/// Checks held by the history ring, hence recorded per submit at most.
+pub const HISTORY_CAPACITY: u32 = 32;
+
+/// Failures of the GPU soft-sphere engine.
+#[derive(Debug, thiserror::Error)]
+pub enum DemGpuError {
+    /// The same failures as dem-cpu (calibration, box, NaN, overlap runaway).
+    #[error(transparent)]
+    Dem(#[from] DemError),
+    /// The device failed, or lacks what was asked (f64).
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    /// A list held more neighbours than its capacity at some build after the first.
+    #[error(
+        "the neighbour lists overflowed by step {step}: a particle had {needed} neighbours \
+         within d + skin, the capacity is {capacity}; raise --max-neighbours to at least {needed}"
+    )]
+    NeighbourOverflow {
+        /// The last step of the submit in which it was seen.
+        step: u64,
+        /// The largest list length found.
+        needed: u32,
+        /// The capacity per particle.
+        capacity: u32,
+    },
+}
+
+/// One kernel (or fixed sequence) run on its own, for tests against dem-cpu.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KernelRun {
+    /// `cell_count` alone.
+    CellCount,
+    /// Every pass of `cell_scan`.
+    CellScan,
+    /// `cell_scatter`.
+    CellScatter,
+    /// Both passes of `reorder`.
+    Reorder,
+    /// `neighbour_build`.
+    NeighbourBuild,
+    /// `contact_forces`.
+    ContactForces,
+    /// `kick_drift`.
+    KickDrift,
+    /// `kick`.
+    Kick,
+    /// `reduce_max_displacement` then `rebuild_test`.
+    RebuildTest,
+}
+
+/// The GPU soft-sphere engine in precision `R`.
+pub struct DemGpu<R: Real> {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    kernels: Arc<DemKernels>,
+    buffers: DemGpuBuffers,
+    bind: BindGroups,
+    grid: GridParams,
+    sim: SimParams<R>,
+    law: SpringDashpot,
+    dt: f64,
+    skin: f64,
+    t0: f64,
+    rescale: bool,
+    check_every: u64,
+    steps_per_submit: u64,
+    calibration: Option<Calibration>,
+    steps: u64,
+    host_rebuilds: u64,
+    device_rebuilds: u64,
+    capacity_growths: u64,
+    log_velocity_scale: f64,
+    physical_time: f64,
+    recorded: u64,
+    submits: u64,
+    last: Reduction<R>,
+    /// The steps of the checks recorded in the current submit (capacity: the ring; no
+    /// allocation per submit).
+    pending: Vec<(u64, bool)>,
+}
+
+impl<R: Real> std::fmt::Debug for DemGpu<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DemGpu")
+            .field("precision", &R::NAME)
+            .field("grid", &self.grid)
+            .field("steps", &self.steps)
+            .finish_non_exhaustive()
+    }
+}
+
+fn dispatch(pass: &mut wgpu::ComputePass, p: &DemPipeline, bg: &wgpu::BindGroup, g: (u32, u32)) {
+    pass.set_pipeline(&p.compiled.pipeline);
+    pass.set_bind_group(0, bg, &[]);
+    pass.dispatch_workgroups(g.0, g.1, 1);
+}
+
+impl<R: Real> DemGpu<R> {
+    /// An engine for `state` with the calibrated law of `config`, as [`DemCpu::new`] sets it up.
+    ///
+    /// [`DemCpu::new`]: crate::dem::cpu::DemCpu::new
+    pub fn new(
+        ctx: &GpuContext,
+        kernels: Arc<DemKernels>,
+        state: &ParticleState,
+        config: &DemConfig,
+    ) -> Result<Self, DemGpuError> {
+        if !(config.softness > 0.0 && config.softness.is_finite()) {
+            return Err(DemError::NonPositive {
+                option: "--softness",
+                value: config.softness,
+            }
+            .into());
+        }
+        let t_c = contact_time_for_softness(config.softness, state.phi(), config.t0);
+        let calibration = calibrate::<R>(config.e, t_c, config.steps_per_contact)
+            .map_err(DemError::from)?;
+        let density = state.n() as f64 / state.box_length.powi(3);
+        let skin = config
+            .skin
+            .unwrap_or_else(|| auto_skin(calibration.dt, density, config.t0));
+        let mut engine = Self::with_law(ctx, kernels, state, calibration.law(), calibration.dt, skin)?;
+        engine.calibration = Some(calibration);
+        engine.check_every = config.check_every.max(1);
+        engine.steps_per_submit = engine.check_every * u64::from(HISTORY_CAPACITY);
+        engine.set_rescaling(config.rescale, config.t0);
+        Ok(engine)
+    }
+
+    /// An engine for `state` with an explicit law, time step and skin (as
+    /// [`DemCpu::with_law`](crate::dem::cpu::DemCpu::with_law); no rescaling until
+    /// [`Self::set_rescaling`]). `kernels` must be of precision `R`.
+    pub fn with_law(
+        ctx: &GpuContext,
+        kernels: Arc<DemKernels>,
+        state: &ParticleState,
+        law: SpringDashpot,
+        dt: f64,
+        skin: f64,
+    ) -> Result<Self, DemGpuError> {
+        if kernels.precision() != precision_of::<R>() {
+            return Err(GpuError::InvalidInput(format!(
+                "the kernels are {} but the engine is {}",
+                kernels.precision().wgsl_type(),
+                R::NAME
+            ))
+            .into());
+        }
+        let (grid, sim) = run_parameters::<R>(state, law, dt, skin)?;
+        let positions = initial_positions(state, &sim);
+        let velocities: Vec<Vec4<R>> = state.velocities.iter().map(|&v| from_dvec3(v)).collect();
+        let max_dim = ctx.limits().max_compute_workgroups_per_dimension;
+        let buffers = DemGpuBuffers::new(
+            ctx,
+            &kernels,
+            &grid,
+            &sim,
+            &positions,
+            &velocities,
+            HISTORY_CAPACITY,
+            max_dim,
+        )?;
+        let bind = buffers.bind_groups(&ctx.device, &kernels);
+        let mut engine = Self {
+            device: ctx.device.clone(),
+            queue: ctx.queue.clone(),
+            kernels,
+            buffers,
+            bind,
+            grid,
+            sim,
+            law,
+            dt,
+            skin,
+            t0: state.temperature(),
+            rescale: false,
+            check_every: 10,
+            steps_per_submit: 10 * u64::from(HISTORY_CAPACITY),
+            calibration: None,
+            steps: 0,
+            host_rebuilds: 0,
+            device_rebuilds: 0,
+            capacity_growths: 0,
+            log_velocity_scale: 0.0,
+            physical_time: 0.0,
+            recorded: 0,
+            submits: 0,
+            last: Reduction::default(),
+            pending: Vec::with_capacity(HISTORY_CAPACITY as usize),
+        };
+        // As dem-cpu: lists and forces at t = 0, then no collision counted so far.
+        engine.rebuild_now()?;
+        engine.run_kernel(KernelRun::ContactForces);
+        let mut encoder = engine.device.create_command_encoder(&Default::default());
+        encoder.clear_buffer(&engine.buffers.collisions, 0, None);
+        engine.queue.submit([encoder.finish()]);
+        engine.reduce()?;
+        Ok(engine)
+    }
+
+    /// Turn rescaling to `t0` at each check on or off.
+    pub fn set_rescaling(&mut self, on: bool, t0: f64) {
+        self.rescale = on;
+        self.t0 = t0;
+        self.sim.t0 = R::from_f64(t0);
+        self.queue
+            .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.sim));
+    }
+
+    /// Steps recorded per submit (rounded to whole checks, at most one history ring of checks).
+    pub fn set_steps_per_submit(&mut self, steps: u64) {
+        self.steps_per_submit = steps.clamp(1, self.check_every * u64::from(HISTORY_CAPACITY));
+    }
+
+    /// Set the neighbour capacity per particle and rebuild (growing it if the lists need more).
+    /// An allocation: for tests of the overflow path and for tuning, never per step.
+    pub fn set_neighbour_capacity(&mut self, max_neighbours: u32) -> Result<(), DemGpuError> {
+        self.resize_lists(max_neighbours.max(1))?;
+        self.rebuild_now()
+    }
+
+    fn resize_lists(&mut self, max_neighbours: u32) -> Result<(), DemGpuError> {
+        self.grid.max_neighbours = max_neighbours;
+        self.queue
+            .write_buffer(&self.buffers.grid, 0, bytemuck::bytes_of(&self.grid));
+        let ctx_limits = self.device.limits().max_storage_buffer_binding_size;
+        let bytes = u64::from(self.grid.n) * u64::from(max_neighbours) * 4;
+        if bytes > ctx_limits {
+            return Err(GpuError::TooLarge {
+                what: format!("the neighbour lists of {} particles", self.grid.n),
+                bytes,
+                limit: ctx_limits,
+            }
+            .into());
+        }
+        self.buffers.neighbours = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("neighbours"),
+            size: bytes.max(4),
+            usage: self.buffers.neighbours.usage(),
+            mapped_at_creation: false,
+        });
+        self.bind = self.buffers.bind_groups(&self.device, &self.kernels);
+        Ok(())
+    }
+
+    /// Bin, sort and build the lists now (direct dispatches), growing the capacity on overflow
+    /// as dem-cpu does (one readback of the stats per build).
+    fn rebuild_now(&mut self) -> Result<(), DemGpuError> {
+        loop {
+            let mut encoder = self.device.create_command_encoder(&Default::default());
+            // The overflow flag is the largest count of any build: reset it for this one.
+            encoder.clear_buffer(&self.buffers.stats, 0, Some(4));
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                self.record_rebuild(&mut pass, false);
+            }
+            self.queue.submit([encoder.finish()]);
+            let stats: Vec<u32> = self.read(&self.buffers.stats)?;
+            self.host_rebuilds += 1;
+            let needed = stats[0];
+            if needed <= self.grid.max_neighbours {
+                return Ok(());
+            }
+            self.resize_lists(needed + needed / 4 + 4)?;
+            self.capacity_growths += 1;
+        }
+    }
+
+    /// Record the rebuild: direct dispatches, or indirect through rebuild_test's arguments.
+    fn record_rebuild(&self, pass: &mut wgpu::ComputePass, indirect: bool) {
+        let (k, b, g) = (&self.kernels, &self.bind, &self.buffers);
+        let run = |pass: &mut wgpu::ComputePass,
+                   p: &DemPipeline,
+                   bg: &wgpu::BindGroup,
+                   grid: (u32, u32),
+                   entry: usize| {
+            if indirect {
+                pass.set_pipeline(&p.compiled.pipeline);
+                pass.set_bind_group(0, bg, &[]);
+                let offset = (entry * buffers::ARGS_WORDS * 4) as u64;
+                pass.dispatch_workgroups_indirect(&g.dispatch_args, offset);
+            } else {
+                dispatch(pass, p, bg, grid);
+            }
+        };
+        let pg = g.particle_grid;
+        run(pass, &k.cell_count, &b.cell_count, pg, 0);
+        let levels = g.scan_grids.len();
+        for l in 0..levels {
+            run(pass, &k.cell_scan, &b.scan[l], g.scan_grids[l], 1 + l);
+        }
+        for l in (0..levels - 1).rev() {
+            run(pass, &k.cell_scan, &b.scan_add[l], g.scan_grids[l], 1 + l);
+        }
+        run(pass, &k.cell_scatter, &b.cell_scatter, pg, 0);
+        run(pass, &k.reorder, &b.reorder_gather, pg, 0);
+        run(pass, &k.reorder, &b.reorder_copy_back, pg, 0);
+        run(pass, &k.neighbour_build, &b.neighbour_build, pg, 0);
+    }
+
+    fn record_step(&self, pass: &mut wgpu::ComputePass) {
+        let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
+        dispatch(pass, &k.kick_drift, &b.kick_drift, pg);
+        dispatch(pass, &k.reduce_max_displacement, &b.reduce_max_displacement, pg);
+        dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
+        self.record_rebuild(pass, true);
+        dispatch(pass, &k.contact_forces, &b.contact_forces, pg);
+        dispatch(pass, &k.kick, &b.kick, pg);
+    }
+
+    fn record_check(&self, pass: &mut wgpu::ComputePass, rescale: bool) {
+        let (k, b, g) = (&self.kernels, &self.bind, &self.buffers);
+        dispatch(pass, &k.reduce_particles, &b.reduce_particles, g.reduce_grids[0]);
+        for (l, bg) in b.reduce_final.iter().enumerate() {
+            dispatch(pass, &k.reduce_final, bg, g.reduce_grids[l + 1]);
+        }
+        if rescale {
+            dispatch(pass, &k.rescale, &b.rescale, g.particle_grid);
+        }
+    }
+
+    /// Run one kernel (or fixed sequence) now on the current buffers, for tests against dem-cpu.
+    pub fn run_kernel(&self, which: KernelRun) {
+        let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            let p = &mut pass;
+            match which {
+                KernelRun::CellCount => dispatch(p, &k.cell_count, &b.cell_count, pg),
+                KernelRun::CellScan => {
+                    let grids = &self.buffers.scan_grids;
+                    for (l, bg) in b.scan.iter().enumerate() {
+                        dispatch(p, &k.cell_scan, bg, grids[l]);
+                    }
+                    for (l, bg) in b.scan_add.iter().enumerate().rev() {
+                        dispatch(p, &k.cell_scan, bg, grids[l]);
+                    }
+                }
+                KernelRun::CellScatter => dispatch(p, &k.cell_scatter, &b.cell_scatter, pg),
+                KernelRun::Reorder => {
+                    dispatch(p, &k.reorder, &b.reorder_gather, pg);
+                    dispatch(p, &k.reorder, &b.reorder_copy_back, pg);
+                }
+                KernelRun::NeighbourBuild => {
+                    dispatch(p, &k.neighbour_build, &b.neighbour_build, pg)
+                }
+                KernelRun::ContactForces => dispatch(p, &k.contact_forces, &b.contact_forces, pg),
+                KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
+                KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
+                KernelRun::RebuildTest => {
+                    dispatch(p, &k.reduce_max_displacement, &b.reduce_max_displacement, pg);
+                    dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1));
+                }
+            }
+        }
+        self.queue.submit([encoder.finish()]);
+    }
+
+    /// One velocity-Verlet step (no checks; see [`Self::advance`]).
+    pub fn step(&mut self) -> Result<(), DemGpuError> {
+        self.submit_block(self.steps + 1, None).map(|_| ())
+    }
+
+    /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
+    /// end, as [`DemCpu::advance`](crate::dem::cpu::DemCpu::advance). Returns the last reduction.
+    pub fn advance(&mut self, steps: u64) -> Result<Reduction<R>, DemGpuError> {
+        let end = self.steps + steps;
+        let start = self.steps;
+        while self.steps < end {
+            let block_end = (self.steps + self.steps_per_submit).min(end);
+            self.submit_block(block_end, Some((start, end)))?;
+        }
+        Ok(self.last)
+    }
+
+    /// Advance in blocks of `check_every` steps until the collisions per particle since the start
+    /// reach `cpp`, or `max_steps` steps have been taken in this call. Returns the steps taken.
+    pub fn advance_to_cpp(&mut self, cpp: f64, max_steps: u64) -> Result<u64, DemGpuError> {
+        let mut taken = 0;
+        while self.cpp() < cpp && taken < max_steps {
+            let block = self.check_every.min(max_steps - taken);
+            self.advance(block)?;
+            taken += block;
+        }
+        Ok(taken)
+    }
+
+    /// Record steps up to `block_end` in one submit, with the checks of an advance over
+    /// (start, end] (`None`: no checks), read the stats and history back and replay the checks.
+    fn submit_block(
+        &mut self,
+        block_end: u64,
+        advance: Option<(u64, u64)>,
+    ) -> Result<(), DemGpuError> {
+        let first = self.steps + 1;
+        self.pending.clear();
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        let mut last_step = self.steps;
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            for t in first..=block_end {
+                self.record_step(&mut pass);
+                last_step = t;
+                if let Some((start, end)) = advance {
+                    let s = t - start;
+                    if s % self.check_every == 0 || t == end {
+                        self.record_check(&mut pass, self.rescale);
+                        self.pending.push((t, self.rescale));
+                        if self.pending.len() == HISTORY_CAPACITY as usize {
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        let history = self.copy_to_staging(&mut encoder);
+        self.queue.submit([encoder.finish()]);
+        self.submits += 1;
+        let (stats, real, words) = self.read_staging(history)?;
+        self.device_rebuilds = u64::from(stats[1]);
+        // Replay the block on the host: physical time per step, the checks in order.
+        let mut result: Result<(), DemGpuError> = Ok(());
+        let mut j = 0;
+        for t in first..=last_step {
+            self.physical_time += self.dt * self.log_velocity_scale.exp();
+            self.steps = t;
+            while j < self.pending.len() && self.pending[j].0 == t {
+                let (step, rescaled) = self.pending[j];
+                let slot = ((self.recorded + j as u64) % u64::from(HISTORY_CAPACITY)) as usize;
+                let (reduction, factor) = history_entry::<R>(&real, &words, slot);
+                j += 1;
+                if result.is_err() {
+                    continue;
+                }
+                self.last = reduction;
+                if let Err(e) = check_reduction(&reduction, step) {
+                    result = Err(DemGpuError::Dem(e));
+                    continue;
+                }
+                if rescaled {
+                    let t_now = self.temperature();
+                    if t_now > 0.0 {
+                        let f = factor.to_f64();
+                        self.log_velocity_scale += f.ln();
+                        self.last.kinetic_energy = R::from_f64(reduction.kinetic_energy.to_f64() * f * f);
+                        for c in 0..3 {
+                            self.last.momentum[c] = R::from_f64(reduction.momentum[c].to_f64() * f);
+                        }
+                    }
+                }
+            }
+        }
+        self.recorded += self.pending.len() as u64;
+        result?;
+        if stats[0] > self.grid.max_neighbours {
+            return Err(DemGpuError::NeighbourOverflow {
+                step: self.steps,
+                needed: stats[0],
+                capacity: self.grid.max_neighbours,
+            });
+        }
+        Ok(())
+    }
+
+    /// Copy the stats and history into the staging buffer; returns the staging layout.
+    fn copy_to_staging(&self, encoder: &mut wgpu::CommandEncoder) -> [(u64, u64); 3] {
+        let b = &self.buffers;
+        let layout = buffers::staging_layout(b.history_capacity, std::mem::size_of::<R>() as u64);
+        for (src, (offset, size)) in [&b.stats, &b.history_real, &b.history_u32]
+            .into_iter()
+            .zip(layout)
+        {
+            encoder.copy_buffer_to_buffer(src, 0, &b.staging, offset, size);
+        }
+        layout
+    }
+
+    #[expect(clippy::type_complexity, reason = "three typed views of one staging buffer")]
+    fn read_staging(
+        &self,
+        layout: [(u64, u64); 3],
+    ) -> Result<(Vec<u32>, Vec<R>, Vec<u32>), GpuError> {
+        let (offset, size) = layout[2];
+        let bytes = buffers::map_read(&self.device, &self.buffers.staging, offset + size)?;
+        let part = |(o, s): (u64, u64)| &bytes[o as usize..(o + s) as usize];
+        Ok((
+            bytemuck::pod_collect_to_vec(part(layout[0])),
+            bytemuck::pod_collect_to_vec(part(layout[1])),
+            bytemuck::pod_collect_to_vec(part(layout[2])),
+        ))
+    }
+
+    /// Run the reductions now (recorded in the history like a check, no rescale) and read them.
+    pub fn reduce(&mut self) -> Result<Reduction<R>, DemGpuError> {
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            self.record_check(&mut pass, false);
+        }
+        let layout = self.copy_to_staging(&mut encoder);
+        self.queue.submit([encoder.finish()]);
+        let (_, real, words) = self.read_staging(layout)?;
+        let slot = (self.recorded % u64::from(HISTORY_CAPACITY)) as usize;
+        self.recorded += 1;
+        self.last = history_entry::<R>(&real, &words, slot).0;
+        Ok(self.last)
+    }
+
+    /// Reduce now and stop on NaN or overlap runaway, as dem-cpu's check (no rescale).
+    pub fn check(&mut self) -> Result<Reduction<R>, DemGpuError> {
+        let r = self.reduce()?;
+        check_reduction(&r, self.steps)?;
+        Ok(r)
+    }
+
+    /// Upload `data` into `buffer` (tests feed kernels dem-cpu's inputs this way).
+    pub fn write<T: Pod>(&self, buffer: &wgpu::Buffer, data: &[T]) {
+        self.queue.write_buffer(buffer, 0, bytemuck::cast_slice(data));
+    }
+
+    /// Fill `buffer` with 0xFF bytes: NaN as f32 or f64, u32::MAX as u32 (STYLE principle 11:
+    /// tests poison outputs before a dispatch so an unwritten value cannot pass).
+    pub fn poison(&self, buffer: &wgpu::Buffer) {
+        self.queue
+            .write_buffer(buffer, 0, &vec![0xFF; buffer.size() as usize]);
+    }
+
+    /// Read a whole buffer back (waits for the device).
+    pub fn read<T: Pod>(&self, buffer: &wgpu::Buffer) -> Result<Vec<T>, GpuError> {
+        read_buffer(&self.device, &self.queue, buffer)
+    }
+
+    /// Upload new parameter blocks (tests: a capacity or constants of their own).
+    pub fn write_params(&mut self, grid: GridParams, sim: SimParams<R>) {
+        self.grid = grid;
+        self.sim = sim;
+        self.queue
+            .write_buffer(&self.buffers.grid, 0, bytemuck::bytes_of(&self.grid));
+        self.queue
+            .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.sim));
+    }
+
+    /// The state in f64, particles in the order of the state the engine was made from.
+    pub fn to_state(&self) -> Result<ParticleState, GpuError> {
+        let b = &self.buffers;
+        let n = self.grid.n as usize;
+        let x: Vec<Vec4<R>> = self.read(&b.positions)?;
+        let v: Vec<Vec4<R>> = self.read(&b.velocities)?;
+        let id: Vec<u32> = self.read(&b.particle_id)?;
+        let mut positions = vec![glam::DVec3::ZERO; n];
+        let mut velocities = vec![glam::DVec3::ZERO; n];
+        for slot in 0..n {
+            positions[id[slot] as usize] = to_dvec3(x[slot]);
+            velocities[id[slot] as usize] = to_dvec3(v[slot]);
+        }
+        Ok(ParticleState {
+            box_length: self.sim.box_length.to_f64(),
+            positions,
+            velocities,
+        })
+    }
+
+    /// The last reduction.
+    pub fn last_reduction(&self) -> Reduction<R> {
+        self.last
+    }
+
+    /// Temperature of the last reduction, T = (2 KE − |P|²/N)/(3N).
+    pub fn temperature(&self) -> f64 {
+        let n = self.grid.n as f64;
+        let p = self.last.momentum;
+        let p2 = (0..3).map(|c| p[c].to_f64().powi(2)).sum::<f64>();
+        (2.0 * self.last.kinetic_energy.to_f64() - p2 / n) / (3.0 * n)
+    }
+
+    /// Physical temperature: the simulated one undone by the cumulative rescale factor.
+    pub fn physical_temperature(&self) -> f64 {
+        self.temperature() * (-2.0 * self.log_velocity_scale).exp()
+    }
+
+    /// Physical time since the start.
+    pub fn physical_time(&self) -> f64 {
+        self.physical_time
+    }
+
+    /// ln of the cumulative rescale factor.
+    pub fn log_velocity_scale(&self) -> f64 {
+        self.log_velocity_scale
+    }
+
+    /// Collisions since the start (as of the last reduction).
+    pub fn collisions(&self) -> u64 {
+        self.last.collisions / 2
+    }
+
+    /// Collisions per particle (as of the last reduction).
+    pub fn cpp(&self) -> f64 {
+        self.last.collisions as f64 / self.grid.n as f64
+    }
+
+    /// Overlapping pairs now (as of the last reduction).
+    pub fn contacts(&self) -> u64 {
+        self.last.contacts / 2
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// List builds so far: those forced by the host (initial, capacity changes) and those the
+    /// device decided (as of the last readback).
+    pub fn rebuilds(&self) -> u64 {
+        self.host_rebuilds + self.device_rebuilds
+    }
+
+    /// Submits so far by [`Self::advance`] and [`Self::step`].
+    pub fn submits(&self) -> u64 {
+        self.submits
+    }
+
+    /// How often the neighbour capacity had to grow.
+    pub fn capacity_growths(&self) -> u64 {
+        self.capacity_growths
+    }
+
+    /// The skin (units of d).
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// The time step.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The contact law.
+    pub fn law(&self) -> SpringDashpot {
+        self.law
+    }
+
+    /// The calibration, when made from a [`DemConfig`].
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.calibration.as_ref()
+    }
+
+    /// The integer parameter block.
+    pub fn grid(&self) -> &GridParams {
+        &self.grid
+    }
+
+    /// The float parameter block.
+    pub fn sim(&self) -> &SimParams<R> {
+        &self.sim
+    }
+
+    /// The device buffers.
+    pub fn buffers(&self) -> &DemGpuBuffers {
+        &self.buffers
+    }
+}
+
+/// The device precision whose buffers hold `R` (f32 or f64, the two [`Real`] types).
+pub fn precision_of<R: Real>() -> Precision {
+    if std::mem::size_of::<R>() == 8 {
+        Precision::F64
+    } else {
+        Precision::F32
+    }
+}
+
+/// dem-cpu's stops on a reduction: NaN (or absurd values), then an overlap beyond
+/// [`MAX_OVERLAP`]·d.
+fn check_reduction<R: Real>(r: &Reduction<R>, step: u64) -> Result<(), DemError> {
+    if !r.finite {
+        return Err(DemError::NonFinite { step });
+    }
+    let overlap = r.max_overlap.to_f64() / DIAMETER;
+    if overlap > MAX_OVERLAP {
+        return Err(DemError::OverlapRunaway { step, overlap });
+    }
+    Ok(())
+}
+
+/// History entry `slot`: the reduction and the rescale factor written beside it.
+fn history_entry<R: Real>(real: &[R], words: &[u32], slot: usize) -> (Reduction<R>, R) {
+    let r = &real[8 * slot..8 * slot + 8];
+    let w = &words[4 * slot..4 * slot + 4];
+    let reduction = Reduction {
+        kinetic_energy: r[0],
+        momentum: [r[1], r[2], r[3], R::ZERO],
+        contacts: u64::from(w[0]),
+        collisions: u64::from(w[1]) | (u64::from(w[2]) << 32),
+        max_overlap: r[4],
+        finite: w[3] == 0,
+    };
+    (reduction, r[5])
+}

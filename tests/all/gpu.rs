@@ -7,10 +7,12 @@
 use std::path::Path;
 use std::process::Command;
 
+use granhcs_gpu::dem::gpu::kernels::{Binding, DEM_KERNELS};
+use granhcs_gpu::dem::gpu::params::{sim_params_layout, GRID_PARAMS_LAYOUT, PASS_PARAMS_LAYOUT};
 use granhcs_gpu::error::InputError;
 use granhcs_gpu::gpu::adapters::{select_adapter, AdapterDescription, DeviceKind, SelectError};
 use granhcs_gpu::gpu::kernels::{dispatch_grid, read_back};
-use granhcs_gpu::gpu::params::REDUCE_PARAMS_LAYOUT;
+use granhcs_gpu::gpu::params::{Member, REDUCE_PARAMS_LAYOUT};
 use granhcs_gpu::gpu::shaders::{self, KERNELS};
 use granhcs_gpu::gpu::{
     EnergyBuffers, EnergyKernels, EnergyMomentum, GpuContext, GpuError, GpuReal, Precision,
@@ -237,9 +239,17 @@ fn the_f64_variant_of_every_kernel_really_binds_f64_data() {
                     ty = &module.types[*base].inner;
                 }
                 let scalar = match ty {
-                    naga::TypeInner::Scalar(s) | naga::TypeInner::Vector { scalar: s, .. } => *s,
+                    naga::TypeInner::Scalar(s)
+                    | naga::TypeInner::Vector { scalar: s, .. }
+                    | naga::TypeInner::Atomic(s) => *s,
                     other => panic!("{}: unexpected storage type {other:?}", kernel.file),
                 };
+                // Integer buffers (cells, lists, counts) are u32 in both variants; every float
+                // buffer must be `real`.
+                if scalar.kind == naga::ScalarKind::Uint {
+                    assert_eq!(scalar.width, 4, "{}: {:?}", kernel.file, var.name);
+                    continue;
+                }
                 assert_eq!(scalar.kind, naga::ScalarKind::Float, "{}", kernel.file);
                 assert_eq!(
                     scalar.width, want,
@@ -314,27 +324,22 @@ fn every_kernel_file_is_compiled_into_the_program_and_follows_the_house_style() 
     }
 }
 
-#[test]
-fn reduce_params_layout_matches_wgsl() {
-    let module = shaders::parse(
-        "common.wgsl",
-        &shaders::compose("", Precision::F32),
-        Precision::F32,
-    )
-    .unwrap();
+/// naga's view of WGSL struct `name` in `common.wgsl` at `precision`: members (name, offset,
+/// scalar type) and size.
+fn wgsl_struct(name: &str, precision: Precision) -> (Vec<(String, usize, String)>, usize) {
+    let module =
+        shaders::parse("common.wgsl", &shaders::compose("", precision), precision).unwrap();
     let (members, size) = module
         .types
         .iter()
         .find_map(|(_, ty)| match (&ty.name, &ty.inner) {
-            (Some(name), naga::TypeInner::Struct { members, span }) if name == "ReduceParams" => {
+            (Some(n), naga::TypeInner::Struct { members, span }) if n == name => {
                 Some((members.clone(), *span))
             }
             _ => None,
         })
-        .expect("struct ReduceParams in common.wgsl");
-    let (rust_members, rust_size) = REDUCE_PARAMS_LAYOUT;
-    assert_eq!(size as usize, rust_size, "size of ReduceParams");
-    let wgsl: Vec<(String, usize, String)> = members
+        .unwrap_or_else(|| panic!("struct {name} in common.wgsl"));
+    let wgsl = members
         .iter()
         .map(|m| {
             let ty = match module.types[m.ty].inner {
@@ -352,14 +357,83 @@ fn reduce_params_layout_matches_wgsl() {
             (m.name.clone().unwrap_or_default(), m.offset as usize, ty)
         })
         .collect();
-    let rust: Vec<(String, usize, String)> = rust_members
+    (wgsl, size as usize)
+}
+
+/// Compare a Rust layout (members, size) with the WGSL struct `name`.
+fn check_layout(name: &str, precision: Precision, rust: (&[Member], usize)) {
+    let (wgsl, size) = wgsl_struct(name, precision);
+    assert_eq!(size, rust.1, "size of {name} ({precision:?})");
+    let rust: Vec<(String, usize, String)> = rust
+        .0
         .iter()
         .map(|&(n, o, t)| (n.to_string(), o, t.to_string()))
         .collect();
     assert_eq!(
         wgsl, rust,
-        "ReduceParams: WGSL (left) and Rust (right) differ"
+        "{name} ({precision:?}): WGSL (left) and Rust (right) differ"
     );
+}
+
+#[test]
+fn reduce_params_layout_matches_wgsl() {
+    check_layout("ReduceParams", Precision::F32, REDUCE_PARAMS_LAYOUT);
+}
+
+#[test]
+fn dem_params_layouts_match_wgsl() {
+    // GridParams and PassParams are u32 in both variants; SimParams is `real`.
+    for precision in [Precision::F32, Precision::F64] {
+        check_layout("GridParams", precision, GRID_PARAMS_LAYOUT);
+        check_layout("PassParams", precision, PASS_PARAMS_LAYOUT);
+    }
+    let (m32, s32) = sim_params_layout::<f32>("f32");
+    check_layout("SimParams", Precision::F32, (&m32, s32));
+    let (m64, s64) = sim_params_layout::<f64>("f64");
+    check_layout("SimParams", Precision::F64, (&m64, s64));
+}
+
+#[test]
+fn dem_kernel_bindings_match_wgsl() {
+    // The one Rust declaration of each kernel's bindings against the WGSL's @bindings: same
+    // count, same order, same kind (uniform, read-only or read-write storage).
+    for kernel in DEM_KERNELS {
+        let file = kernel.kernel.file;
+        let module = shaders::parse(
+            file,
+            &shaders::compose(kernel.kernel.source, Precision::F32),
+            Precision::F32,
+        )
+        .unwrap();
+        let mut found: Vec<(u32, Binding)> = module
+            .global_variables
+            .iter()
+            .filter_map(|(_, var)| {
+                let binding = var.binding.as_ref()?;
+                assert_eq!(binding.group, 0, "{file}");
+                let kind = match var.space {
+                    naga::AddressSpace::Uniform => Binding::Uniform,
+                    naga::AddressSpace::Storage { access } => {
+                        if access.contains(naga::StorageAccess::STORE) {
+                            Binding::ReadWrite
+                        } else {
+                            Binding::Read
+                        }
+                    }
+                    other => panic!("{file}: binding in {other:?}"),
+                };
+                Some((binding.binding, kind))
+            })
+            .collect();
+        found.sort_by_key(|&(b, _)| b);
+        let declared: Vec<(u32, Binding)> = kernel
+            .bindings
+            .iter()
+            .enumerate()
+            .map(|(i, &b)| (i as u32, b))
+            .collect();
+        assert_eq!(found, declared, "{file}: WGSL (left) and Rust (right)");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

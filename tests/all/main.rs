@@ -6,6 +6,8 @@ mod cli_theory;
 mod common;
 mod dem_contact;
 mod dem_cpu;
+#[cfg(feature = "gpu")]
+mod dem_gpu;
 mod detector;
 mod dump;
 #[cfg(feature = "gpu")]

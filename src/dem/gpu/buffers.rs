@@ -172,8 +172,9 @@ impl DemGpuBuffers {
                 limit,
             });
         }
-        let usage =
-            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
         let uniform = |label: &str, bytes: &[u8]| {
             let b = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -272,7 +273,10 @@ impl DemGpuBuffers {
         for &(x, y) in &scan_grids {
             full.extend([x, y, 1]);
         }
-        let full_args = exact("full rebuild arguments", (args_entries * ARGS_WORDS * 4) as u64);
+        let full_args = exact(
+            "full rebuild arguments",
+            (args_entries * ARGS_WORDS * 4) as u64,
+        );
         ctx.queue
             .write_buffer(&full_args, 0, bytemuck::cast_slice(&full));
         let dispatch_args = device.create_buffer(&wgpu::BufferDescriptor {
@@ -538,7 +542,11 @@ impl DemGpuBuffers {
                 .collect(),
             reduce_max_displacement: k.reduce_max_displacement.bind(
                 device,
-                &[&self.grid, &self.displacement_sq, &self.displacement_partials],
+                &[
+                    &self.grid,
+                    &self.displacement_sq,
+                    &self.displacement_partials,
+                ],
             ),
             rebuild_test: k.rebuild_test.bind(
                 device,
@@ -577,7 +585,11 @@ pub fn read_buffer<T: Pod>(
 }
 
 /// Map the first `size` bytes of a MAP_READ buffer, wait, copy them out and unmap.
-pub fn map_read(device: &wgpu::Device, staging: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
+pub fn map_read(
+    device: &wgpu::Device,
+    staging: &wgpu::Buffer,
+    size: u64,
+) -> Result<Vec<u8>, GpuError> {
     let fail = |message: String| GpuError::Readback {
         what: "a dem-gpu buffer".to_string(),
         message,
@@ -602,4 +614,3 @@ pub fn map_read(device: &wgpu::Device, staging: &wgpu::Buffer, size: u64) -> Res
     staging.unmap();
     Ok(bytes)
 }
-

@@ -74,7 +74,9 @@ pub const CONTACT_FORCES: DemKernel = DemKernel {
 /// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements.
 pub const KICK_DRIFT: DemKernel = DemKernel {
     kernel: shaders::KICK_DRIFT,
-    bindings: &[Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite],
+    bindings: &[
+        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+    ],
 };
 /// `kick`: grid, sim, forces, velocities.
 pub const KICK: DemKernel = DemKernel {

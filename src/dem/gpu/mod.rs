@@ -172,13 +172,14 @@ impl<R: Real> DemGpu<R> {
             .into());
         }
         let t_c = contact_time_for_softness(config.softness, state.phi(), config.t0);
-        let calibration = calibrate::<R>(config.e, t_c, config.steps_per_contact)
-            .map_err(DemError::from)?;
+        let calibration =
+            calibrate::<R>(config.e, t_c, config.steps_per_contact).map_err(DemError::from)?;
         let density = state.n() as f64 / state.box_length.powi(3);
         let skin = config
             .skin
             .unwrap_or_else(|| auto_skin(calibration.dt, density, config.t0));
-        let mut engine = Self::with_law(ctx, kernels, state, calibration.law(), calibration.dt, skin)?;
+        let mut engine =
+            Self::with_law(ctx, kernels, state, calibration.law(), calibration.dt, skin)?;
         engine.calibration = Some(calibration);
         engine.check_every = config.check_every.max(1);
         engine.steps_per_submit = engine.check_every * u64::from(HISTORY_CAPACITY);
@@ -360,7 +361,12 @@ impl<R: Real> DemGpu<R> {
     fn record_step(&self, pass: &mut wgpu::ComputePass) {
         let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
         dispatch(pass, &k.kick_drift, &b.kick_drift, pg);
-        dispatch(pass, &k.reduce_max_displacement, &b.reduce_max_displacement, pg);
+        dispatch(
+            pass,
+            &k.reduce_max_displacement,
+            &b.reduce_max_displacement,
+            pg,
+        );
         dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
         self.record_rebuild(pass, true);
         dispatch(pass, &k.contact_forces, &b.contact_forces, pg);
@@ -369,7 +375,12 @@ impl<R: Real> DemGpu<R> {
 
     fn record_check(&self, pass: &mut wgpu::ComputePass, rescale: bool) {
         let (k, b, g) = (&self.kernels, &self.bind, &self.buffers);
-        dispatch(pass, &k.reduce_particles, &b.reduce_particles, g.reduce_grids[0]);
+        dispatch(
+            pass,
+            &k.reduce_particles,
+            &b.reduce_particles,
+            g.reduce_grids[0],
+        );
         for (l, bg) in b.reduce_final.iter().enumerate() {
             dispatch(pass, &k.reduce_final, bg, g.reduce_grids[l + 1]);
         }
@@ -408,7 +419,12 @@ impl<R: Real> DemGpu<R> {
                 KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
                 KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
                 KernelRun::RebuildTest => {
-                    dispatch(p, &k.reduce_max_displacement, &b.reduce_max_displacement, pg);
+                    dispatch(
+                        p,
+                        &k.reduce_max_displacement,
+                        &b.reduce_max_displacement,
+                        pg,
+                    );
                     dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1));
                 }
             }
@@ -502,7 +518,8 @@ impl<R: Real> DemGpu<R> {
                     if t_now > 0.0 {
                         let f = factor.to_f64();
                         self.log_velocity_scale += f.ln();
-                        self.last.kinetic_energy = R::from_f64(reduction.kinetic_energy.to_f64() * f * f);
+                        self.last.kinetic_energy =
+                            R::from_f64(reduction.kinetic_energy.to_f64() * f * f);
                         for c in 0..3 {
                             self.last.momentum[c] = R::from_f64(reduction.momentum[c].to_f64() * f);
                         }
@@ -535,7 +552,10 @@ impl<R: Real> DemGpu<R> {
         layout
     }
 
-    #[expect(clippy::type_complexity, reason = "three typed views of one staging buffer")]
+    #[expect(
+        clippy::type_complexity,
+        reason = "three typed views of one staging buffer"
+    )]
     fn read_staging(
         &self,
         layout: [(u64, u64); 3],
@@ -575,7 +595,8 @@ impl<R: Real> DemGpu<R> {
 
     /// Upload `data` into `buffer` (tests feed kernels dem-cpu's inputs this way).
     pub fn write<T: Pod>(&self, buffer: &wgpu::Buffer, data: &[T]) {
-        self.queue.write_buffer(buffer, 0, bytemuck::cast_slice(data));
+        self.queue
+            .write_buffer(buffer, 0, bytemuck::cast_slice(data));
     }
 
     /// Fill `buffer` with 0xFF bytes: NaN as f32 or f64, u32::MAX as u32 (STYLE principle 11:

@@ -54,11 +54,27 @@ pub const PASS_PARAMS_LAYOUT: (&[Member], usize) = (
 pub const GRID_PARAMS_LAYOUT: (&[Member], usize) = (
     &[
         ("n", offset_of!(GridParams, n), "u32"),
-        ("cells_per_side", offset_of!(GridParams, cells_per_side), "u32"),
+        (
+            "cells_per_side",
+            offset_of!(GridParams, cells_per_side),
+            "u32",
+        ),
         ("n_cells", offset_of!(GridParams, n_cells), "u32"),
-        ("max_neighbours", offset_of!(GridParams, max_neighbours), "u32"),
-        ("stencil_start", offset_of!(GridParams, stencil_start), "u32"),
-        ("stencil_width", offset_of!(GridParams, stencil_width), "u32"),
+        (
+            "max_neighbours",
+            offset_of!(GridParams, max_neighbours),
+            "u32",
+        ),
+        (
+            "stencil_start",
+            offset_of!(GridParams, stencil_start),
+            "u32",
+        ),
+        (
+            "stencil_width",
+            offset_of!(GridParams, stencil_width),
+            "u32",
+        ),
         ("_pad0", offset_of!(GridParams, _pad0), "u32"),
         ("_pad1", offset_of!(GridParams, _pad1), "u32"),
     ],

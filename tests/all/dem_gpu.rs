@@ -1,0 +1,548 @@
+//! The GPU soft-sphere engine (dem-gpu) against dem-cpu: every kernel on dem-cpu's own input
+//! (binning equal up to order within a cell, the multi-level scan exact for 1, 2 and 3 levels,
+//! scatter and reorder exact, lists equal as sets, forces within a named tolerance, one
+//! integration step within round-off, reductions, the rebuild decision), whole runs against
+//! dem-cpu (f32 within drift, f64 within 1e-9 over 1000 steps), and the overflow and NaN stops.
+//! Outputs are poisoned (0xFF bytes: NaN or u32::MAX) before each dispatch.
+
+use std::sync::{Arc, OnceLock};
+
+use granhcs_gpu::dem::cpu::cell_scan::exclusive_scan_serial;
+use granhcs_gpu::dem::cpu::reduce::{reduce_final, reduce_particles, workgroups, Reduction};
+use granhcs_gpu::dem::cpu::{
+    cell_count, cell_scatter, contact_forces, integrate, neighbour_build, DemConfig, DemCpu,
+    DemError,
+};
+use granhcs_gpu::dem::gpu::{precision_of, DemGpu, DemGpuError, DemKernels, KernelRun};
+use granhcs_gpu::dem::real::{Real, Vec4};
+use granhcs_gpu::gpu::{GpuContext, Precision};
+use granhcs_gpu::state::{initial_state, minimum_image, ParticleState};
+
+use crate::common::gpu_or_skip;
+
+/// Forces: |F_gpu − F_cpu| ≤ RTOL · max_i |F_cpu,i| per component (the same pairs summed in the
+/// same order; the difference is fused multiply-adds and sqrt rounding on the device).
+const F32_FORCE_RTOL: f64 = 1e-5;
+/// The same in f64.
+const F64_FORCE_RTOL: f64 = 1e-12;
+
+/// Seed of every state here.
+const SEED: u64 = 0x6465_6d67_7075;
+
+/// The kernels of one precision, compiled once for all tests (the device is shared too).
+fn kernels(ctx: &GpuContext, precision: Precision) -> Arc<DemKernels> {
+    static F32: OnceLock<Arc<DemKernels>> = OnceLock::new();
+    static F64: OnceLock<Arc<DemKernels>> = OnceLock::new();
+    let cell = match precision {
+        Precision::F32 => &F32,
+        Precision::F64 => &F64,
+    };
+    cell.get_or_init(|| Arc::new(DemKernels::new(ctx, precision).unwrap()))
+        .clone()
+}
+
+fn config(softness: f64) -> DemConfig {
+    DemConfig {
+        e: 0.7,
+        softness,
+        ..Default::default()
+    }
+}
+
+/// Both engines on one state.
+fn engines<R: Real>(
+    ctx: &GpuContext,
+    state: &ParticleState,
+    config: &DemConfig,
+) -> (DemCpu<R>, DemGpu<R>) {
+    let cpu = DemCpu::<R>::new(state, config).unwrap();
+    let gpu = DemGpu::<R>::new(ctx, kernels(ctx, precision_of::<R>()), state, config).unwrap();
+    assert_eq!(cpu.grid(), gpu.grid(), "the same run parameters");
+    assert_eq!(cpu.sim(), gpu.sim());
+    (cpu, gpu)
+}
+
+fn max_abs<R: Real>(v: &[Vec4<R>]) -> f64 {
+    v.iter()
+        .flat_map(|x| x[..3].iter().map(|c| c.to_f64().abs()))
+        .fold(0.0, f64::max)
+}
+
+fn max_diff<R: Real>(a: &[Vec4<R>], b: &[Vec4<R>]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..3).map(move |c| (x[c].to_f64() - y[c].to_f64()).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// Every kernel of dem-gpu on dem-cpu's buffers after some steps of a gas with contacts.
+fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
+    let name = R::NAME;
+    let state = initial_state(1000, 0.15, 1.0, SEED).unwrap();
+    let (mut cpu, gpu) = engines::<R>(ctx, &state, &config(0.05));
+    cpu.advance(40).unwrap();
+    let (grid, sim) = (*cpu.grid(), *cpu.sim());
+    let n = grid.n as usize;
+    let cells = grid.n_cells as usize;
+    let c = cpu.buffers().clone();
+    let g = gpu.buffers();
+
+    // cell_count: cells exact, counts exact, slots a permutation 0..count within each cell.
+    let (mut cell_of, mut cell_slot) = (vec![0u32; n], vec![0u32; n]);
+    let mut counts = vec![0u32; cells];
+    cell_count::cell_count(
+        &grid,
+        &sim,
+        &c.positions,
+        &mut cell_of,
+        &mut cell_slot,
+        &mut counts,
+    );
+    gpu.write(&g.positions, &c.positions);
+    gpu.write(&g.cell_counts, &vec![0u32; cells + 1]);
+    gpu.poison(&g.cell_of);
+    gpu.poison(&g.cell_slot);
+    gpu.run_kernel(KernelRun::CellCount);
+    let gpu_cell_of: Vec<u32> = gpu.read(&g.cell_of).unwrap();
+    let gpu_slot: Vec<u32> = gpu.read(&g.cell_slot).unwrap();
+    let gpu_counts: Vec<u32> = gpu.read(&g.cell_counts).unwrap();
+    assert_eq!(gpu_cell_of, cell_of, "{name}: cell_of");
+    assert_eq!(&gpu_counts[..cells], &counts[..], "{name}: counts");
+    assert_eq!(gpu_counts[cells], 0);
+    let mut seen = vec![Vec::new(); cells];
+    for i in 0..n {
+        seen[cell_of[i] as usize].push(gpu_slot[i]);
+    }
+    for (cell, slots) in seen.iter_mut().enumerate() {
+        slots.sort_unstable();
+        assert_eq!(
+            *slots,
+            (0..counts[cell]).collect::<Vec<_>>(),
+            "{name}: slots of {cell}"
+        );
+    }
+
+    // cell_scan: exact, and the counts consumed.
+    gpu.poison(&g.cell_start);
+    gpu.run_kernel(KernelRun::CellScan);
+    let starts: Vec<u32> = gpu.read(&g.cell_start).unwrap();
+    assert_eq!(starts, exclusive_scan_serial(&counts), "{name}: scan");
+    let left: Vec<u32> = gpu.read(&g.cell_counts).unwrap();
+    assert!(left.iter().all(|&x| x == 0), "{name}: counts not consumed");
+
+    // cell_scatter on dem-cpu's slots: exact.
+    let mut sorted = vec![0u32; n];
+    cell_scatter::cell_scatter(&grid, &cell_of, &cell_slot, &starts, &mut sorted);
+    gpu.write(&g.cell_of, &cell_of);
+    gpu.write(&g.cell_slot, &cell_slot);
+    gpu.poison(&g.sorted_index);
+    gpu.run_kernel(KernelRun::CellScatter);
+    assert_eq!(
+        gpu.read::<u32>(&g.sorted_index).unwrap(),
+        sorted,
+        "{name}: scatter"
+    );
+
+    // reorder through that index: exact copies.
+    let ids: Vec<u32> = (0..n as u32).map(|i| i * 7 + 3).collect();
+    gpu.write(&g.velocities, &c.velocities);
+    gpu.write(&g.forces, &c.forces);
+    gpu.write(&g.collisions, &c.collisions);
+    gpu.write(&g.max_overlap, &c.max_overlap);
+    gpu.write(&g.particle_id, &ids);
+    for b in &g.back {
+        gpu.poison(b);
+    }
+    gpu.run_kernel(KernelRun::Reorder);
+    let gather =
+        |v: &[Vec4<R>]| -> Vec<Vec4<R>> { sorted.iter().map(|&s| v[s as usize]).collect() };
+    assert_eq!(
+        gpu.read::<Vec4<R>>(&g.positions).unwrap(),
+        gather(&c.positions)
+    );
+    assert_eq!(
+        gpu.read::<Vec4<R>>(&g.velocities).unwrap(),
+        gather(&c.velocities)
+    );
+    assert_eq!(gpu.read::<Vec4<R>>(&g.forces).unwrap(), gather(&c.forces));
+    let id_read: Vec<u32> = gpu.read(&g.particle_id).unwrap();
+    assert_eq!(
+        id_read,
+        sorted.iter().map(|&s| ids[s as usize]).collect::<Vec<_>>()
+    );
+
+    // neighbour_build on dem-cpu's last build (positions at build, cell starts): counts exact,
+    // lists equal as sets, positions at build copied, displacements zeroed, the flag = max count.
+    let cap = grid.max_neighbours as usize;
+    let mut counts_nb = vec![0u32; n];
+    let mut lists = vec![0u32; n * cap];
+    let mut at_build = vec![[R::ZERO; 4]; n];
+    let mut moved = vec![[R::ONE; 4]; n];
+    neighbour_build::neighbour_build(
+        &grid,
+        &sim,
+        &c.position_at_build,
+        &c.cell_start,
+        &mut counts_nb,
+        &mut lists,
+        &mut at_build,
+        &mut moved,
+    );
+    gpu.write(&g.positions, &c.position_at_build);
+    gpu.write(&g.cell_start, &c.cell_start);
+    gpu.write(&g.stats, &[0u32]);
+    for b in [
+        &g.neighbour_count,
+        &g.neighbours,
+        &g.position_at_build,
+        &g.displacement,
+    ] {
+        gpu.poison(b);
+    }
+    gpu.run_kernel(KernelRun::NeighbourBuild);
+    let gpu_counts_nb: Vec<u32> = gpu.read(&g.neighbour_count).unwrap();
+    assert_eq!(gpu_counts_nb, counts_nb, "{name}: neighbour counts");
+    let gpu_lists: Vec<u32> = gpu.read(&g.neighbours).unwrap();
+    for i in 0..n {
+        let k = counts_nb[i] as usize;
+        assert!(k <= cap);
+        let mut a = gpu_lists[i * cap..i * cap + k].to_vec();
+        let mut b = lists[i * cap..i * cap + k].to_vec();
+        a.sort_unstable();
+        b.sort_unstable();
+        assert_eq!(a, b, "{name}: list of {i}");
+    }
+    assert_eq!(gpu.read::<Vec4<R>>(&g.position_at_build).unwrap(), at_build);
+    assert_eq!(gpu.read::<Vec4<R>>(&g.displacement).unwrap(), moved);
+    let stats: Vec<u32> = gpu.read(&g.stats).unwrap();
+    assert_eq!(
+        stats[0],
+        *counts_nb.iter().max().unwrap(),
+        "{name}: overflow flag"
+    );
+
+    // contact_forces on dem-cpu's current positions, velocities and lists.
+    let mut forces = vec![[R::ZERO; 4]; n];
+    let mut contacts = vec![0u32; n];
+    let mut collisions = c.collisions.clone();
+    let mut overlap = c.max_overlap.clone();
+    contact_forces::contact_forces(
+        &grid,
+        &sim,
+        &c.positions,
+        &c.velocities,
+        &c.neighbour_count,
+        &c.neighbours,
+        &mut forces,
+        &mut contacts,
+        &mut collisions,
+        &mut overlap,
+    );
+    gpu.write(&g.positions, &c.positions);
+    gpu.write(&g.velocities, &c.velocities);
+    gpu.write(&g.neighbour_count, &c.neighbour_count);
+    gpu.write(&g.neighbours, &c.neighbours);
+    gpu.write(&g.collisions, &c.collisions);
+    gpu.write(&g.max_overlap, &c.max_overlap);
+    gpu.poison(&g.forces);
+    gpu.poison(&g.contacts);
+    gpu.run_kernel(KernelRun::ContactForces);
+    let gpu_forces: Vec<Vec4<R>> = gpu.read(&g.forces).unwrap();
+    let scale = max_abs(&forces);
+    let err = max_diff(&gpu_forces, &forces);
+    println!("{name}: forces: max |ΔF| = {err:.3e}, max |F| = {scale:.3e}");
+    assert!(contacts.iter().sum::<u32>() > 20, "a gas with contacts");
+    assert!(
+        err <= force_rtol * scale,
+        "{name}: force error {err:e} > {force_rtol:e}·{scale:e}"
+    );
+    assert_eq!(
+        gpu.read::<u32>(&g.contacts).unwrap(),
+        contacts,
+        "{name}: contacts"
+    );
+    assert_eq!(
+        gpu.read::<u32>(&g.collisions).unwrap(),
+        collisions,
+        "{name}: collisions"
+    );
+    let gpu_overlap: Vec<R> = gpu.read(&g.max_overlap).unwrap();
+    for (a, b) in gpu_overlap.iter().zip(&overlap) {
+        assert!(
+            (a.to_f64() - b.to_f64()).abs() <= 8.0 * R::EPSILON.to_f64(),
+            "{name}: overlap"
+        );
+    }
+
+    // kick_drift and kick: one step within round-off (a few ulps of L and of |v|).
+    let mut v = c.velocities.clone();
+    let mut x = c.positions.clone();
+    let mut disp = c.displacement.clone();
+    let mut disp_sq = vec![R::ZERO; n];
+    integrate::kick_drift(
+        &grid,
+        &sim,
+        &forces,
+        &mut v,
+        &mut x,
+        &mut disp,
+        &mut disp_sq,
+    );
+    gpu.write(&g.forces, &forces);
+    gpu.write(&g.velocities, &c.velocities);
+    gpu.write(&g.positions, &c.positions);
+    gpu.write(&g.displacement, &c.displacement);
+    gpu.poison(&g.displacement_sq);
+    gpu.run_kernel(KernelRun::KickDrift);
+    let eps = R::EPSILON.to_f64();
+    let l = sim.box_length.to_f64();
+    let dv = max_diff(&gpu.read::<Vec4<R>>(&g.velocities).unwrap(), &v);
+    let dx_all: Vec<Vec4<R>> = gpu.read(&g.positions).unwrap();
+    let dx = dx_all
+        .iter()
+        .zip(&x)
+        .flat_map(|(a, b)| {
+            (0..3).map(move |k| {
+                let d = (a[k].to_f64() - b[k].to_f64()).abs();
+                d.min(l - d) // a wrap that rounds the other way is a distance near 0 or L
+            })
+        })
+        .fold(0.0, f64::max);
+    println!("{name}: kick_drift: max |Δv| = {dv:.3e}, max |Δx| = {dx:.3e}");
+    assert!(
+        dv <= 4.0 * eps * max_abs(&v),
+        "{name}: kick_drift velocities {dv:e}"
+    );
+    assert!(dx <= 4.0 * eps * l, "{name}: kick_drift positions {dx:e}");
+    let gpu_disp_sq: Vec<R> = gpu.read(&g.displacement_sq).unwrap();
+    for (a, b) in gpu_disp_sq.iter().zip(&disp_sq) {
+        assert!((a.to_f64() - b.to_f64()).abs() <= 8.0 * eps * b.to_f64().max(1e-30) + 1e-30);
+    }
+    integrate::kick(&grid, &sim, &forces, &mut v);
+    gpu.run_kernel(KernelRun::Kick);
+    let dv = max_diff(&gpu.read::<Vec4<R>>(&g.velocities).unwrap(), &v);
+    assert!(dv <= 8.0 * eps * max_abs(&v), "{name}: kick {dv:e}");
+
+    // The reductions on dem-cpu's current buffers.
+    gpu.write(&g.velocities, &c.velocities);
+    gpu.write(&g.contacts, &c.contacts);
+    gpu.write(&g.collisions, &c.collisions);
+    gpu.write(&g.max_overlap, &c.max_overlap);
+    let mut overlap = c.max_overlap.clone();
+    let mut partials = vec![Reduction::default(); workgroups(n)];
+    reduce_particles(
+        &grid,
+        &c.velocities,
+        &c.contacts,
+        &c.collisions,
+        &mut overlap,
+        &mut partials,
+    );
+    let want = reduce_final(&partials);
+    let mut gpu = gpu;
+    let got = gpu.reduce().unwrap();
+    let rel = (got.kinetic_energy.to_f64() - want.kinetic_energy.to_f64()).abs()
+        / want.kinetic_energy.to_f64();
+    println!("{name}: reduction: KE relative difference {rel:.3e}");
+    assert!(rel <= 64.0 * eps, "{name}: KE {rel:e}");
+    for k in 0..3 {
+        let d = (got.momentum[k].to_f64() - want.momentum[k].to_f64()).abs();
+        assert!(
+            d <= 64.0 * eps * (2.0 * want.kinetic_energy.to_f64()),
+            "{name}: P{k} {d:e}"
+        );
+    }
+    assert_eq!(got.contacts, want.contacts);
+    assert_eq!(got.collisions, want.collisions);
+    assert_eq!(got.max_overlap, want.max_overlap);
+    assert!(got.finite);
+    let reset: Vec<R> = gpu.read(&gpu.buffers().max_overlap).unwrap();
+    assert!(reset.iter().all(|&o| o == R::ZERO), "max overlap reset");
+
+    // The rebuild decision: full arguments just above (skin/2)², zeros at it.
+    let g = gpu.buffers();
+    let full: Vec<u32> = gpu.read(&g.full_args).unwrap();
+    let threshold = sim.rebuild_displacement_sq;
+    for (max, rebuild) in [(threshold, false), (threshold * R::from_f64(1.001), true)] {
+        let mut d = vec![threshold * R::HALF; n];
+        d[n / 2] = max;
+        gpu.write(&g.displacement_sq, &d);
+        gpu.poison(&g.dispatch_args);
+        gpu.run_kernel(KernelRun::RebuildTest);
+        let args: Vec<u32> = gpu.read(&g.dispatch_args).unwrap();
+        let expect: Vec<u32> = if rebuild {
+            full.clone()
+        } else {
+            vec![0; full.len()]
+        };
+        assert_eq!(args, expect, "{name}: rebuild {rebuild}");
+    }
+}
+
+#[test]
+fn every_dem_gpu_kernel_matches_dem_cpu_in_f32() {
+    let Some(ctx) = gpu_or_skip("every_dem_gpu_kernel_matches_dem_cpu_in_f32") else {
+        return;
+    };
+    every_kernel_matches_dem_cpu::<f32>(&ctx, F32_FORCE_RTOL);
+}
+
+#[test]
+fn every_dem_gpu_kernel_matches_dem_cpu_in_f64() {
+    let Some(ctx) = gpu_or_skip("every_dem_gpu_kernel_matches_dem_cpu_in_f64") else {
+        return;
+    };
+    assert!(ctx.has_f64(), "lavapipe has SHADER_F64");
+    every_kernel_matches_dem_cpu::<f64>(&ctx, F64_FORCE_RTOL);
+}
+
+#[test]
+fn the_multi_level_scan_is_exact_for_one_two_and_three_levels() {
+    let Some(ctx) = gpu_or_skip("the_multi_level_scan_is_exact_for_one_two_and_three_levels")
+    else {
+        return;
+    };
+    // 217 cells + 1 (one workgroup), 1729 (two levels), 74 089 (> 256², three levels); none a
+    // multiple of 256. Counts up to 9, a pattern with long runs of zeros like a dilute gas.
+    for (n, phi, levels) in [(100, 0.1, 1), (1000, 0.15, 2), (2000, 0.008, 3)] {
+        let state = initial_state(n, phi, 1.0, SEED).unwrap();
+        let gpu = DemGpu::<f32>::with_law(
+            &ctx,
+            kernels(&ctx, Precision::F32),
+            &state,
+            granhcs_gpu::dem::contact_law::SpringDashpot::nominal(0.7, 0.05),
+            0.001,
+            0.2,
+        )
+        .unwrap();
+        let g = gpu.buffers();
+        assert_eq!(g.scan_grids.len(), levels, "N = {n}: {:?}", g.scan_grids);
+        let cells = gpu.grid().n_cells as usize;
+        let mut counts: Vec<u32> = (0..cells as u32)
+            .map(|i| {
+                if i % 5 == 0 {
+                    (i * 2_654_435_761) >> 28
+                } else {
+                    0
+                }
+            })
+            .collect();
+        counts.push(0);
+        gpu.write(&g.cell_counts, &counts);
+        gpu.poison(&g.cell_start);
+        for b in g.scan_totals.iter().chain(&g.scan_outputs) {
+            gpu.poison(b);
+        }
+        gpu.run_kernel(KernelRun::CellScan);
+        let starts: Vec<u32> = gpu.read(&g.cell_start).unwrap();
+        assert_eq!(
+            starts,
+            exclusive_scan_serial(&counts[..cells]),
+            "{cells} cells"
+        );
+    }
+}
+
+/// Largest position (nearest image) and velocity differences between two states.
+fn state_difference(a: &ParticleState, b: &ParticleState) -> (f64, f64) {
+    let mut dx: f64 = 0.0;
+    let mut dv: f64 = 0.0;
+    for i in 0..a.n() {
+        let r = minimum_image(a.positions[i] - b.positions[i], a.box_length);
+        dx = dx.max(r.abs().max_element());
+        dv = dv.max((a.velocities[i] - b.velocities[i]).abs().max_element());
+    }
+    (dx, dv)
+}
+
+fn run_against_dem_cpu<R: Real>(
+    ctx: &GpuContext,
+    steps: u64,
+) -> (f64, f64, f64, DemCpu<R>, DemGpu<R>) {
+    let state = initial_state(500, 0.1, 1.0, SEED ^ 1).unwrap();
+    let (mut cpu, mut gpu) = engines::<R>(ctx, &state, &config(0.05));
+    cpu.advance(steps).unwrap();
+    gpu.advance(steps).unwrap();
+    let (dx, dv) = state_difference(&cpu.to_state(), &gpu.to_state().unwrap());
+    let dke = (cpu.kinetic_energy() - gpu.last_reduction().kinetic_energy.to_f64()).abs()
+        / cpu.kinetic_energy();
+    println!(
+        "{}: {steps} steps: max |Δx| = {dx:.3e}, max |Δv| = {dv:.3e}, ΔKE/KE = {dke:.3e}, \
+         collisions cpu {} gpu {}, rebuilds cpu {} gpu {}, submits {}",
+        R::NAME,
+        cpu.collisions(),
+        gpu.collisions(),
+        cpu.rebuilds(),
+        gpu.rebuilds(),
+        gpu.submits()
+    );
+    (dx, dv, dke, cpu, gpu)
+}
+
+#[test]
+fn a_run_of_300_steps_matches_dem_cpu_within_f32_drift() {
+    let Some(ctx) = gpu_or_skip("a_run_of_300_steps_matches_dem_cpu_within_f32_drift") else {
+        return;
+    };
+    let (dx, dv, dke, cpu, gpu) = run_against_dem_cpu::<f32>(&ctx, 300);
+    // Measured on lavapipe: 4.8e-6, 2.7e-5, 8.1e-8 (bitwise-equal kernels; the atomics order
+    // the lists differently). A device that fuses multiply-adds drifts more: 20× margin.
+    assert!(
+        dx < 1e-4 && dv < 1e-3 && dke < 2e-6,
+        "{dx:e} {dv:e} {dke:e}"
+    );
+    assert!(cpu.collisions() > 50);
+    assert_eq!(cpu.rebuilds(), gpu.rebuilds());
+    assert!((cpu.physical_time() - gpu.physical_time()).abs() < 1e-6 * cpu.physical_time());
+}
+
+#[test]
+fn a_run_of_1000_steps_matches_dem_cpu_within_1e_9_in_f64() {
+    let Some(ctx) = gpu_or_skip("a_run_of_1000_steps_matches_dem_cpu_within_1e_9_in_f64") else {
+        return;
+    };
+    let (dx, dv, dke, cpu, gpu) = run_against_dem_cpu::<f64>(&ctx, 1000);
+    // Measured on lavapipe: 1.1e-13, 6.7e-13, 4.5e-16.
+    assert!(
+        dx < 1e-9 && dv < 1e-9 && dke < 1e-9,
+        "{dx:e} {dv:e} {dke:e}"
+    );
+    assert_eq!(cpu.collisions(), gpu.collisions());
+    assert_eq!(cpu.rebuilds(), gpu.rebuilds());
+    assert!((cpu.log_velocity_scale() - gpu.log_velocity_scale()).abs() < 1e-9);
+}
+
+#[test]
+fn overflow_and_nan_stop_the_run_with_an_error_naming_the_option() {
+    let Some(ctx) = gpu_or_skip("overflow_and_nan_stop_the_run_with_an_error_naming_the_option")
+    else {
+        return;
+    };
+    let state = initial_state(500, 0.15, 1.0, SEED ^ 2).unwrap();
+    let k = kernels(&ctx, Precision::F32);
+    // A capacity of 2 behind the engine's back, the flag cleared: the next device-side rebuild
+    // overflows, and the host hears of it at the end of that submit.
+    let mut gpu = DemGpu::<f32>::new(&ctx, k.clone(), &state, &config(0.05)).unwrap();
+    let mut grid = *gpu.grid();
+    grid.max_neighbours = 2;
+    gpu.write_params(grid, *gpu.sim());
+    gpu.write(&gpu.buffers().stats, &[0u32]);
+    let err = gpu.advance(3000).unwrap_err();
+    assert!(
+        matches!(err, DemGpuError::NeighbourOverflow { capacity: 2, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("--max-neighbours"), "{err}");
+
+    // A NaN velocity: the next check stops with NonFinite naming --steps-per-contact.
+    let mut gpu = DemGpu::<f32>::new(&ctx, k, &state, &config(0.05)).unwrap();
+    let mut v: Vec<Vec4<f32>> = gpu.read(&gpu.buffers().velocities).unwrap();
+    v[17][1] = f32::NAN;
+    gpu.write(&gpu.buffers().velocities, &v);
+    let err = gpu.advance(25).unwrap_err();
+    assert!(
+        matches!(err, DemGpuError::Dem(DemError::NonFinite { step: 10 })),
+        "{err}"
+    );
+    assert!(err.to_string().contains("--steps-per-contact"), "{err}");
+}

@@ -3,8 +3,12 @@
 //
 // One invocation takes one particle: v_{n+½} = v_n + F_n·dt/2 (m = 1), x_{n+1} = wrap(x_n +
 // v_{n+½}·dt) into [0, L)³, and the displacement since the last list build (Σ v·dt, unwrapped)
-// with its square, which reduce_max_displacement and rebuild_test turn into the rebuild decision.
-// Needs common.wgsl prepended.
+// with its square. A squared displacement above (skin/2)² raises the rebuild flag stats[3]
+// (atomicOr on a u32, rarely taken: at most once per particle per list lifetime), which
+// rebuild_test turns into the rebuild's dispatch arguments. (A tree max-reduction of the squared
+// displacements every step, as dem-cpu does, cost more than kick_drift, contact_forces and kick
+// together on lavapipe: 1.1 ms of 2 ms per step at N = 20 000, for a yes/no answer.) Needs
+// common.wgsl prepended.
 
 const WG_SIZE: u32 = 256u;
 
@@ -15,6 +19,7 @@ const WG_SIZE: u32 = 256u;
 @group(0) @binding(4) var<storage, read_write> positions: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read_write> displacement: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> displacement_sq: array<real>;
+@group(0) @binding(7) var<storage, read_write> stats: array<atomic<u32>>;
 
 @compute @workgroup_size(WG_SIZE)
 fn main(
@@ -35,5 +40,9 @@ fn main(
     positions[i] = vec4<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l), real(0.0));
     let b = displacement[i].xyz + sim.dt * v;
     displacement[i] = vec4<real>(b, real(0.0));
-    displacement_sq[i] = dot(b, b);
+    let d2 = dot(b, b);
+    displacement_sq[i] = d2;
+    if d2 > sim.rebuild_displacement_sq {
+        atomicOr(&stats[3], 1u);
+    }
 }

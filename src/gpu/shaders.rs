@@ -104,13 +104,7 @@ pub const REDUCE_FINAL: Kernel = Kernel {
     source: include_str!("../../shaders/reduce_final.wgsl"),
 };
 
-/// `shaders/reduce_max_displacement.wgsl`: squared displacements → per-workgroup maxima (dem-gpu).
-pub const REDUCE_MAX_DISPLACEMENT: Kernel = Kernel {
-    file: "reduce_max_displacement.wgsl",
-    source: include_str!("../../shaders/reduce_max_displacement.wgsl"),
-};
-
-/// `shaders/rebuild_test.wgsl`: the rebuild decision as indirect dispatch arguments (dem-gpu).
+/// `shaders/rebuild_test.wgsl`: kick_drift's rebuild flag → indirect dispatch arguments (dem-gpu).
 pub const REBUILD_TEST: Kernel = Kernel {
     file: "rebuild_test.wgsl",
     source: include_str!("../../shaders/rebuild_test.wgsl"),
@@ -131,7 +125,6 @@ pub const KERNELS: &[Kernel] = &[
     RESCALE,
     REDUCE_PARTICLES,
     REDUCE_FINAL,
-    REDUCE_MAX_DISPLACEMENT,
     REBUILD_TEST,
 ];
 

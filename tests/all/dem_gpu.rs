@@ -359,14 +359,26 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
     let reset: Vec<R> = gpu.read(&gpu.buffers().max_overlap).unwrap();
     assert!(reset.iter().all(|&o| o == R::ZERO), "max overlap reset");
 
-    // The rebuild decision: full arguments just above (skin/2)², zeros at it.
+    // The rebuild decision. kick_drift raises the flag iff a squared displacement exceeds
+    // (skin/2)² (at rest, so the displacements stay as written); rebuild_test turns the flag into
+    // the full arguments or zeros, consumes it and counts the rebuild.
     let g = gpu.buffers();
     let full: Vec<u32> = gpu.read(&g.full_args).unwrap();
-    let threshold = sim.rebuild_displacement_sq;
-    for (max, rebuild) in [(threshold, false), (threshold * R::from_f64(1.001), true)] {
-        let mut d = vec![threshold * R::HALF; n];
-        d[n / 2] = max;
-        gpu.write(&g.displacement_sq, &d);
+    let threshold = sim.rebuild_displacement_sq.to_f64();
+    let rest = vec![[R::ZERO; 4]; n];
+    for (d, rebuild) in [
+        (threshold.sqrt() * 0.999, false),
+        (threshold.sqrt() * 1.001, true),
+    ] {
+        let mut disp = vec![[R::from_f64(0.5 * d), R::ZERO, R::ZERO, R::ZERO]; n];
+        disp[n / 2] = [R::ZERO, R::from_f64(d), R::ZERO, R::ZERO];
+        gpu.write(&g.forces, &rest);
+        gpu.write(&g.velocities, &rest);
+        gpu.write(&g.displacement, &disp);
+        gpu.write(&g.stats, &[0u32; 4]);
+        gpu.run_kernel(KernelRun::KickDrift);
+        let stats: Vec<u32> = gpu.read(&g.stats).unwrap();
+        assert_eq!(stats[3], u32::from(rebuild), "{name}: flag for {d}");
         gpu.poison(&g.dispatch_args);
         gpu.run_kernel(KernelRun::RebuildTest);
         let args: Vec<u32> = gpu.read(&g.dispatch_args).unwrap();
@@ -376,6 +388,12 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
             vec![0; full.len()]
         };
         assert_eq!(args, expect, "{name}: rebuild {rebuild}");
+        let stats: Vec<u32> = gpu.read(&g.stats).unwrap();
+        assert_eq!(
+            (stats[1], stats[3]),
+            (u32::from(rebuild), 0),
+            "{name}: flag consumed"
+        );
     }
 }
 
@@ -545,4 +563,83 @@ fn overflow_and_nan_stop_the_run_with_an_error_naming_the_option() {
         "{err}"
     );
     assert!(err.to_string().contains("--steps-per-contact"), "{err}");
+}
+
+#[test]
+#[ignore = "measurement: ~1 min on lavapipe; the figures in src/dem/gpu/mod.rs and BENCHMARKS.md"]
+fn measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit() {
+    let Some(ctx) = gpu_or_skip("measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit")
+    else {
+        return;
+    };
+    println!("adapter: {}", ctx.adapter.name);
+    let k = kernels(&ctx, Precision::F32);
+    for (n, phi) in [(2096, 0.15), (20_000, 0.15)] {
+        let state = initial_state(n, phi, 1.0, SEED ^ 3).unwrap();
+        let cfg = DemConfig {
+            e: 0.4,
+            softness: 0.01,
+            ..Default::default()
+        };
+        let steps = if n > 10_000 { 200 } else { 1000 };
+        let mut cpu = DemCpu::<f32>::new(&state, &cfg).unwrap();
+        cpu.advance(100).unwrap();
+        let t = std::time::Instant::now();
+        cpu.advance(steps).unwrap();
+        let cpu_rate = (n as u64 * steps) as f64 / t.elapsed().as_secs_f64();
+        println!("N = {n}, φ = {phi}: dem-cpu f32: {cpu_rate:.3e} particle-steps/s");
+        for per_submit in [10, 100, 320] {
+            let mut gpu = DemGpu::<f32>::new(&ctx, k.clone(), &state, &cfg).unwrap();
+            gpu.set_steps_per_submit(per_submit);
+            gpu.advance(100).unwrap();
+            let t = std::time::Instant::now();
+            gpu.advance(steps).unwrap();
+            let rate = (n as u64 * steps) as f64 / t.elapsed().as_secs_f64();
+            println!(
+                "N = {n}, φ = {phi}: dem-gpu f32, {per_submit} steps/submit: {rate:.3e} \
+                 particle-steps/s ({:.2} of dem-cpu), rebuilds {}",
+                rate / cpu_rate,
+                gpu.rebuilds()
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "measurement: ~20 s on lavapipe; where a dem-gpu step spends its time"]
+fn measure_dem_gpu_time_per_kernel() {
+    let Some(ctx) = gpu_or_skip("measure_dem_gpu_time_per_kernel") else {
+        return;
+    };
+    let k = kernels(&ctx, Precision::F32);
+    let state = initial_state(20_000, 0.15, 1.0, SEED ^ 3).unwrap();
+    let cfg = DemConfig {
+        e: 0.4,
+        softness: 0.01,
+        ..Default::default()
+    };
+    let mut gpu = DemGpu::<f32>::new(&ctx, k, &state, &cfg).unwrap();
+    gpu.advance(50).unwrap();
+    let reps = 40;
+    for which in [
+        KernelRun::KickDrift,
+        KernelRun::RebuildTest,
+        KernelRun::ContactForces,
+        KernelRun::Kick,
+        KernelRun::NeighbourBuild,
+        KernelRun::CellCount,
+        KernelRun::CellScan,
+    ] {
+        gpu.run_kernel(which);
+        let _ = gpu.read::<u32>(&gpu.buffers().stats).unwrap();
+        let t = std::time::Instant::now();
+        for _ in 0..reps {
+            gpu.run_kernel(which);
+        }
+        let _ = gpu.read::<u32>(&gpu.buffers().stats).unwrap();
+        println!(
+            "{which:?}: {:.1} µs per dispatch (N = 20 000, one submit each)",
+            t.elapsed().as_secs_f64() * 1e6 / f64::from(reps)
+        );
+    }
 }

@@ -17,7 +17,8 @@ use super::params::PassParams;
 pub const ARGS_WORDS: usize = 3;
 
 /// Words of the stats buffer: [0] largest neighbour count at any build (the overflow flag),
-/// [1] rebuilds decided on the device, [2] reductions recorded in the history, [3] unused.
+/// [1] rebuilds decided on the device, [2] reductions recorded in the history, [3] the rebuild
+/// flag (raised by kick_drift, consumed by rebuild_test).
 pub const STATS_WORDS: usize = 4;
 
 /// Every device buffer of one run.
@@ -73,8 +74,6 @@ pub struct DemGpuBuffers {
     pub scan_grids: Vec<(u32, u32)>,
     /// Pass parameters of each scan level: (scan, add).
     pub scan_params: Vec<(wgpu::Buffer, wgpu::Buffer)>,
-    /// Max-displacement partials, one per workgroup of particles.
-    pub displacement_partials: wgpu::Buffer,
     /// Reduction partials (real part: 2 vec4 per partial) of each level.
     pub reduce_real: Vec<wgpu::Buffer>,
     /// Reduction partials (u32 part: 1 vec4 per partial) of each level.
@@ -131,8 +130,6 @@ pub struct BindGroups {
     pub reduce_particles: wgpu::BindGroup,
     /// reduce_final, level k → k + 1 at index k.
     pub reduce_final: Vec<wgpu::BindGroup>,
-    /// reduce_max_displacement.
-    pub reduce_max_displacement: wgpu::BindGroup,
     /// rebuild_test.
     pub rebuild_test: wgpu::BindGroup,
 }
@@ -322,7 +319,6 @@ impl DemGpuBuffers {
                 exact("back max overlap", n * rb),
                 exact("back particle id", n * 4),
             ],
-            displacement_partials: exact("max displacement partials", u64::from(groups(n)) * rb),
             grid: grid_buffer,
             sim: sim_buffer,
             positions: positions_buffer,
@@ -494,6 +490,7 @@ impl DemGpuBuffers {
                     &self.positions,
                     &self.displacement,
                     &self.displacement_sq,
+                    &self.stats,
                 ],
             ),
             kick: k.kick.bind(
@@ -540,25 +537,9 @@ impl DemGpuBuffers {
                     )
                 })
                 .collect(),
-            reduce_max_displacement: k.reduce_max_displacement.bind(
-                device,
-                &[
-                    &self.grid,
-                    &self.displacement_sq,
-                    &self.displacement_partials,
-                ],
-            ),
-            rebuild_test: k.rebuild_test.bind(
-                device,
-                &[
-                    &self.grid,
-                    &self.sim,
-                    &self.displacement_partials,
-                    &self.full_args,
-                    &self.dispatch_args,
-                    &self.stats,
-                ],
-            ),
+            rebuild_test: k
+                .rebuild_test
+                .bind(device, &[&self.full_args, &self.dispatch_args, &self.stats]),
         }
     }
 }

@@ -71,11 +71,12 @@ pub const CONTACT_FORCES: DemKernel = DemKernel {
         Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
     ],
 };
-/// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements.
+/// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements,
+/// stats (atomic; [3] = the rebuild flag).
 pub const KICK_DRIFT: DemKernel = DemKernel {
     kernel: shaders::KICK_DRIFT,
     bindings: &[
-        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
     ],
 };
 /// `kick`: grid, sim, forces, velocities.
@@ -102,16 +103,11 @@ pub const REDUCE_FINAL: DemKernel = DemKernel {
         Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
     ],
 };
-/// `reduce_max_displacement`: grid, squared displacements, partial maxima.
-pub const REDUCE_MAX_DISPLACEMENT: DemKernel = DemKernel {
-    kernel: shaders::REDUCE_MAX_DISPLACEMENT,
-    bindings: &[Uniform, Read, ReadWrite],
-};
-/// `rebuild_test`: grid, sim, partial maxima, full dispatch arguments, dispatch arguments
-/// (indirect), stats (atomic; [1] = rebuilds).
+/// `rebuild_test`: full dispatch arguments, dispatch arguments (indirect), stats (atomic; [1] =
+/// rebuilds, [3] = the rebuild flag, consumed).
 pub const REBUILD_TEST: DemKernel = DemKernel {
     kernel: shaders::REBUILD_TEST,
-    bindings: &[Uniform, Uniform, Read, Read, ReadWrite, ReadWrite],
+    bindings: &[Read, ReadWrite, ReadWrite],
 };
 
 /// Every kernel of the engine.
@@ -127,7 +123,6 @@ pub const DEM_KERNELS: &[DemKernel] = &[
     RESCALE,
     REDUCE_PARTICLES,
     REDUCE_FINAL,
-    REDUCE_MAX_DISPLACEMENT,
     REBUILD_TEST,
 ];
 
@@ -226,8 +221,6 @@ pub struct DemKernels {
     pub reduce_particles: DemPipeline,
     /// [`REDUCE_FINAL`].
     pub reduce_final: DemPipeline,
-    /// [`REDUCE_MAX_DISPLACEMENT`].
-    pub reduce_max_displacement: DemPipeline,
     /// [`REBUILD_TEST`].
     pub rebuild_test: DemPipeline,
 }
@@ -274,7 +267,6 @@ impl DemKernels {
             rescale: build(RESCALE)?,
             reduce_particles: build(REDUCE_PARTICLES)?,
             reduce_final: build(REDUCE_FINAL)?,
-            reduce_max_displacement: build(REDUCE_MAX_DISPLACEMENT)?,
             rebuild_test: build(REBUILD_TEST)?,
         })
     }

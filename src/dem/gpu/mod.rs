@@ -7,9 +7,9 @@
 //! [`DemGpuBuffers`] (one run's data, allocated once). [`DemGpu`] sequences them.
 //!
 //! One step, recorded without any readback:
-//! 1. `kick_drift`; `reduce_max_displacement`; `rebuild_test` (one workgroup) compares the largest
-//!    displacement since the last build with half the skin and writes the indirect dispatch
-//!    arguments of the rebuild: the full workgroup counts, or zeros;
+//! 1. `kick_drift`, which raises a flag (an atomicOr on a u32) when a displacement since the last
+//!    build exceeds half the skin; `rebuild_test` (one workgroup) consumes the flag and writes
+//!    the indirect dispatch arguments of the rebuild: the full workgroup counts, or zeros;
 //! 2. the rebuild, every dispatch indirect (so it costs nothing but empty dispatches when it is not
 //!    due): `cell_count` → `cell_scan` (all levels, scan then add) → `cell_scatter` → `reorder`
 //!    (front → back by the sorted index, then back → front) → `neighbour_build`;
@@ -30,6 +30,9 @@
 //!   sums are in another order and runs agree to round-off, not bit for bit;
 //! - `reorder` copies back instead of swapping (bind groups cannot be swapped on the device);
 //! - `cell_scan` zeroes the counts it reads, instead of a clearing pass;
+//! - the rebuild test is a flag raised in `kick_drift`, not dem-cpu's max-reduction of the
+//!   squared displacements (the same decision; the tree reduction and its single-workgroup
+//!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000);
 //! - after a rescale the host does not reduce again: the last reduction's energy and momentum are
 //!   scaled by the factor (f², f), equal to a re-reduction up to round-off;
 //! - a neighbour-list overflow after the initial build is an error (naming `--max-neighbours`),
@@ -103,7 +106,7 @@ pub enum KernelRun {
     KickDrift,
     /// `kick`.
     Kick,
-    /// `reduce_max_displacement` then `rebuild_test`.
+    /// `rebuild_test`.
     RebuildTest,
 }
 
@@ -361,12 +364,6 @@ impl<R: Real> DemGpu<R> {
     fn record_step(&self, pass: &mut wgpu::ComputePass) {
         let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
         dispatch(pass, &k.kick_drift, &b.kick_drift, pg);
-        dispatch(
-            pass,
-            &k.reduce_max_displacement,
-            &b.reduce_max_displacement,
-            pg,
-        );
         dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
         self.record_rebuild(pass, true);
         dispatch(pass, &k.contact_forces, &b.contact_forces, pg);
@@ -418,15 +415,7 @@ impl<R: Real> DemGpu<R> {
                 KernelRun::ContactForces => dispatch(p, &k.contact_forces, &b.contact_forces, pg),
                 KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
                 KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
-                KernelRun::RebuildTest => {
-                    dispatch(
-                        p,
-                        &k.reduce_max_displacement,
-                        &b.reduce_max_displacement,
-                        pg,
-                    );
-                    dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1));
-                }
+                KernelRun::RebuildTest => dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1)),
             }
         }
         self.queue.submit([encoder.finish()]);

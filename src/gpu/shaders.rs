@@ -110,6 +110,18 @@ pub const REBUILD_TEST: Kernel = Kernel {
     source: include_str!("../../shaders/rebuild_test.wgsl"),
 };
 
+/// `shaders/structure_factor.wgsl`: per-workgroup partial sums of exp(i k·x) and u exp(i k·x) (dem-gpu).
+pub const STRUCTURE_FACTOR: Kernel = Kernel {
+    file: "structure_factor.wgsl",
+    source: include_str!("../../shaders/structure_factor.wgsl"),
+};
+
+/// `shaders/structure_factor_sum.wgsl`: those partials summed over workgroups (dem-gpu).
+pub const STRUCTURE_FACTOR_SUM: Kernel = Kernel {
+    file: "structure_factor_sum.wgsl",
+    source: include_str!("../../shaders/structure_factor_sum.wgsl"),
+};
+
 /// Every kernel compiled into the program.
 pub const KERNELS: &[Kernel] = &[
     REDUCE_ENERGY,
@@ -126,6 +138,8 @@ pub const KERNELS: &[Kernel] = &[
     REDUCE_PARTICLES,
     REDUCE_FINAL,
     REBUILD_TEST,
+    STRUCTURE_FACTOR,
+    STRUCTURE_FACTOR_SUM,
 ];
 
 /// The entry point every kernel file defines.

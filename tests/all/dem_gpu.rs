@@ -1,7 +1,8 @@
 //! The GPU soft-sphere engine (dem-gpu) against dem-cpu: every kernel on dem-cpu's own input
 //! (binning equal up to order within a cell, the multi-level scan exact for 1, 2 and 3 levels,
 //! scatter and reorder exact, lists equal as sets, forces within a named tolerance, one
-//! integration step within round-off, reductions, the rebuild decision), whole runs against
+//! integration step within round-off, reductions, the rebuild decision; the mode sums against
+//! spectra::direct), whole runs against
 //! dem-cpu (f32 within drift, f64 within 1e-9 over 1000 steps), and the overflow and NaN stops.
 //! Outputs are poisoned (0xFF bytes: NaN or u32::MAX) before each dispatch.
 
@@ -641,5 +642,65 @@ fn measure_dem_gpu_time_per_kernel() {
             "{which:?}: {:.1} µs per dispatch (N = 20 000, one submit each)",
             t.elapsed().as_secs_f64() * 1e6 / f64::from(reps)
         );
+    }
+}
+
+#[test]
+fn gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance() {
+    let Some(ctx) = gpu_or_skip("gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance")
+    else {
+        return;
+    };
+    // N = 1000 (not a multiple of the workgroup), shells 1–4 (128 half-space modes), both
+    // precisions. Tolerance: each term's phase is good to ~1e-6 (f32 cos/sin of a phase reduced in
+    // `real`), so |Δ| ≤ 1e-6 · Σ|term| (N for ρ̂, Σ|u| for p̂, before the 1/2π): 15× the
+    // measured 6.8e-8 (f32) and 3.8e-8 (f64) on lavapipe.
+    let state = initial_state(1000, 0.1, 1.0, SEED ^ 4).unwrap();
+    let want = granhcs_gpu::spectra::direct::amplitudes(&state, 4);
+    let n = state.n() as f64;
+    let sum_u: f64 = state.velocities.iter().map(|u| u.abs().max_element()).sum();
+    let prefactor = 1.0 / (2.0 * std::f64::consts::PI);
+    for precision in [Precision::F32, Precision::F64] {
+        let k = kernels(&ctx, precision);
+        let law = granhcs_gpu::dem::contact_law::SpringDashpot::nominal(0.7, 0.05);
+        let got = match precision {
+            Precision::F32 => {
+                let mut gpu = DemGpu::<f32>::with_law(&ctx, k, &state, law, 1e-3, 0.2).unwrap();
+                gpu.amplitudes(4).unwrap();
+                let m = gpu.mode_sums().unwrap();
+                gpu.poison(m.partials());
+                gpu.poison(m.sums());
+                gpu.amplitudes(4).unwrap()
+            }
+            Precision::F64 => {
+                let mut gpu = DemGpu::<f64>::with_law(&ctx, k, &state, law, 1e-3, 0.2).unwrap();
+                gpu.amplitudes(4).unwrap();
+                let m = gpu.mode_sums().unwrap();
+                gpu.poison(m.partials());
+                gpu.poison(m.sums());
+                gpu.amplitudes(4).unwrap()
+            }
+        };
+        assert_eq!(got.modes, want.modes);
+        let mut worst_rho: f64 = 0.0;
+        let mut worst_p: f64 = 0.0;
+        for m in 0..want.modes.len() {
+            worst_rho = worst_rho.max((got.rho[m] - want.rho[m]).norm() / (prefactor * n));
+            for c in 0..3 {
+                worst_p = worst_p.max((got.p[m][c] - want.p[m][c]).norm() / (prefactor * sum_u));
+            }
+        }
+        println!(
+            "{precision:?}: mode sums: worst |Δρ̂|/Σ|term| = {worst_rho:.2e}, |Δp̂| = {worst_p:.2e}"
+        );
+        assert!(
+            worst_rho < 1e-5 && worst_p < 1e-5,
+            "{precision:?}: {worst_rho:e} {worst_p:e}"
+        );
+        let (s_gpu, s_cpu) = (got.spectra(), want.spectra());
+        for s in 0..4 {
+            let rel = (s_gpu.r[s] - s_cpu.r[s]).abs() / s_cpu.r[s];
+            assert!(rel < 1e-4, "{precision:?}: R({}) differs by {rel:e}", s + 1);
+        }
     }
 }

@@ -110,6 +110,17 @@ pub const REBUILD_TEST: DemKernel = DemKernel {
     bindings: &[Read, ReadWrite, ReadWrite],
 };
 
+/// `structure_factor`: grid, sim, modes, positions, velocities, partials.
+pub const STRUCTURE_FACTOR: DemKernel = DemKernel {
+    kernel: shaders::STRUCTURE_FACTOR,
+    bindings: &[Uniform, Uniform, Read, Read, Read, ReadWrite],
+};
+/// `structure_factor_sum`: pass params (n = workgroups), partials, sums.
+pub const STRUCTURE_FACTOR_SUM: DemKernel = DemKernel {
+    kernel: shaders::STRUCTURE_FACTOR_SUM,
+    bindings: &[Uniform, Read, ReadWrite],
+};
+
 /// Every kernel of the engine.
 pub const DEM_KERNELS: &[DemKernel] = &[
     CELL_COUNT,
@@ -124,6 +135,8 @@ pub const DEM_KERNELS: &[DemKernel] = &[
     REDUCE_PARTICLES,
     REDUCE_FINAL,
     REBUILD_TEST,
+    STRUCTURE_FACTOR,
+    STRUCTURE_FACTOR_SUM,
 ];
 
 /// A compiled kernel of the engine with its bind-group layout.
@@ -223,6 +236,10 @@ pub struct DemKernels {
     pub reduce_final: DemPipeline,
     /// [`REBUILD_TEST`].
     pub rebuild_test: DemPipeline,
+    /// [`STRUCTURE_FACTOR`].
+    pub structure_factor: DemPipeline,
+    /// [`STRUCTURE_FACTOR_SUM`].
+    pub structure_factor_sum: DemPipeline,
 }
 
 impl DemKernels {
@@ -268,6 +285,8 @@ impl DemKernels {
             reduce_particles: build(REDUCE_PARTICLES)?,
             reduce_final: build(REDUCE_FINAL)?,
             rebuild_test: build(REBUILD_TEST)?,
+            structure_factor: build(STRUCTURE_FACTOR)?,
+            structure_factor_sum: build(STRUCTURE_FACTOR_SUM)?,
         })
     }
 

@@ -41,6 +41,7 @@
 pub mod buffers;
 pub mod kernels;
 pub mod params;
+pub mod structure_factor;
 
 use std::sync::Arc;
 
@@ -59,6 +60,7 @@ use crate::state::ParticleState;
 
 pub use buffers::{read_buffer, BindGroups, DemGpuBuffers};
 pub use kernels::{DemKernels, DemPipeline};
+pub use structure_factor::ModeSums;
 
 /// Checks held by the history ring, hence recorded per submit at most.
 pub const HISTORY_CAPACITY: u32 = 32;
@@ -139,6 +141,8 @@ pub struct DemGpu<R: Real> {
     /// The steps of the checks recorded in the current submit (capacity: the ring; no
     /// allocation per submit).
     pending: Vec<(u64, bool)>,
+    /// The mode-sum buffers of the last shell count asked for (made on first use).
+    mode_sums: Option<ModeSums>,
 }
 
 impl<R: Real> std::fmt::Debug for DemGpu<R> {
@@ -250,6 +254,7 @@ impl<R: Real> DemGpu<R> {
             submits: 0,
             last: Reduction::default(),
             pending: Vec::with_capacity(HISTORY_CAPACITY as usize),
+            mode_sums: None,
         };
         // As dem-cpu: lists and forces at t = 0, then no collision counted so far.
         engine.rebuild_now()?;
@@ -628,6 +633,38 @@ impl<R: Real> DemGpu<R> {
             positions,
             velocities,
         })
+    }
+
+    /// The amplitudes ρ̂(k), p̂(k) of the half-space modes of shells 1..=`shells` from the current
+    /// positions and velocities, summed on the device (the buffers are made on the first call for
+    /// a shell count and reused). Positions stay on the device; 8 numbers per mode come back.
+    pub fn amplitudes(
+        &mut self,
+        shells: usize,
+    ) -> Result<crate::spectra::ModeAmplitudes, GpuError> {
+        if self.mode_sums.as_ref().map(|m| m.shells) != Some(shells) {
+            self.mode_sums = Some(ModeSums::new(
+                &self.device,
+                &self.queue,
+                &self.kernels,
+                &self.buffers,
+                self.grid.n,
+                std::mem::size_of::<R>() as u64,
+                shells,
+            ));
+        }
+        let sums = self.mode_sums.as_ref().expect("made above");
+        sums.amplitudes::<R>(
+            &self.device,
+            &self.queue,
+            &self.kernels,
+            self.sim.box_length.to_f64(),
+        )
+    }
+
+    /// The mode-sum buffers, once [`Self::amplitudes`] has made them (tests poison them).
+    pub fn mode_sums(&self) -> Option<&ModeSums> {
+        self.mode_sums.as_ref()
     }
 
     /// The last reduction.

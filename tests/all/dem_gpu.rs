@@ -2,8 +2,8 @@
 //! (binning equal up to order within a cell, the multi-level scan exact for 1, 2 and 3 levels,
 //! scatter and reorder exact, lists equal as sets, forces within a named tolerance, one
 //! integration step within round-off, reductions, the rebuild decision; the mode sums against
-//! spectra::direct), whole runs against
-//! dem-cpu (f32 within drift, f64 within 1e-9 over 1000 steps), and the overflow and NaN stops.
+//! spectra::direct), whole runs against dem-cpu (f32 within drift, f64 within 1e-9 over 1000
+//! steps), and the overflow and NaN stops.
 //! Outputs are poisoned (0xFF bytes: NaN or u32::MAX) before each dispatch.
 
 use std::sync::{Arc, OnceLock};
@@ -694,7 +694,7 @@ fn gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance() {
             "{precision:?}: mode sums: worst |Δρ̂|/Σ|term| = {worst_rho:.2e}, |Δp̂| = {worst_p:.2e}"
         );
         assert!(
-            worst_rho < 1e-5 && worst_p < 1e-5,
+            worst_rho < 1e-6 && worst_p < 1e-6,
             "{precision:?}: {worst_rho:e} {worst_p:e}"
         );
         let (s_gpu, s_cpu) = (got.spectra(), want.spectra());

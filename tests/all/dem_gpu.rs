@@ -567,7 +567,7 @@ fn overflow_and_nan_stop_the_run_with_an_error_naming_the_option() {
 }
 
 #[test]
-#[ignore = "measurement: ~1 min on lavapipe; the figures in src/dem/gpu/mod.rs and BENCHMARKS.md"]
+#[ignore = "measurement: ~10 s on lavapipe; the figures in src/dem/gpu/mod.rs and BENCHMARKS.md"]
 fn measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit() {
     let Some(ctx) = gpu_or_skip("measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit")
     else {
@@ -607,7 +607,7 @@ fn measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit() {
 }
 
 #[test]
-#[ignore = "measurement: ~20 s on lavapipe; where a dem-gpu step spends its time"]
+#[ignore = "measurement: ~5 s on lavapipe; where a dem-gpu step spends its time"]
 fn measure_dem_gpu_time_per_kernel() {
     let Some(ctx) = gpu_or_skip("measure_dem_gpu_time_per_kernel") else {
         return;

@@ -25,6 +25,28 @@
 //! flags reach the host once per submit: a stop is reported at the first check that failed, but
 //! the device has run on to the end of that submit.
 //!
+//! ## Rebuild decision and steps per submit (measured)
+//! The decision is taken on the device (indirect dispatches), so the host never waits inside a
+//! submit; the alternative, a flag readback every M steps, would stall the queue M times as often
+//! and rebuild up to M − 1 steps late (so it needs a larger skin). Measured on lavapipe
+//! (llvmpipe, LLVM 15.0.6, 256 bits; the shared 2-core build host at load average 6, so ±50%),
+//! 2026-12-14, N = 2096 and 20 000, φ = 0.15, e = 0.4, ε = 0.01, S = 50, f32, particle-steps/s
+//! (command: the ignored test `measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit`
+//! in tests/all/dem_gpu.rs):
+//!
+//! | steps per submit | N = 2096 | N = 20 000 |
+//! |------------------|----------|------------|
+//! | 10               | 4.0e6    | 9.8e6      |
+//! | 100              | 6.6e6    | 1.07e7     |
+//! | 320 (default)    | 6.6e6    | 1.02e7     |
+//!
+//! Per-submit cost (encode, submit, map, wait) shows at small N and 10 steps per submit; from 100
+//! on it is gone. The default records one history ring of checks per submit (320 steps at
+//! check_every = 10). Per kernel at N = 20 000 (one submit each, including ≈ 30 µs of submit):
+//! kick_drift 0.46 ms, contact_forces 0.71 ms, kick 0.21 ms, rebuild_test 0.03 ms; at a rebuild
+//! cell_count 0.28 ms, cell_scan 8.9 ms (59 320 cells, barrier-heavy on lavapipe),
+//! neighbour_build 6.7 ms (the ignored test `measure_dem_gpu_time_per_kernel`).
+//!
 //! Where dem-gpu differs from dem-cpu, by design:
 //! - the order of particles within a cell is the order the atomics ran in, so lists and force
 //!   sums are in another order and runs agree to round-off, not bit for bit;

@@ -704,3 +704,40 @@ fn gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance() {
         }
     }
 }
+
+#[test]
+fn two_dimensional_workgroup_grids_give_the_same_run() {
+    let Some(ctx) = gpu_or_skip("two_dimensional_workgroup_grids_give_the_same_run") else {
+        return;
+    };
+    // At most 3 workgroups along x: N = 1000 needs 4 (a 3 × 2 grid with one idle workgroup), the
+    // scan of 1729 cells 7 (3 × 3), and every kernel must number its workgroups x + y·X and leave
+    // the idle ones harmless. f64, 200 steps, against the engine with the device's limit.
+    let state = initial_state(1000, 0.15, 1.0, SEED ^ 5).unwrap();
+    let cfg = config(0.05);
+    let k = kernels(&ctx, Precision::F64);
+    let cpu = DemCpu::<f64>::new(&state, &cfg).unwrap();
+    let (law, dt, skin) = (cpu.law(), cpu.dt(), cpu.skin());
+    let mut wide = DemGpu::<f64>::with_law(&ctx, k.clone(), &state, law, dt, skin).unwrap();
+    let mut tall = DemGpu::<f64>::with_dispatch_limit(&ctx, k, &state, law, dt, skin, 3).unwrap();
+    assert_eq!(tall.buffers().particle_grid, (3, 2));
+    assert!(
+        tall.buffers().scan_grids[0].1 > 1,
+        "{:?}",
+        tall.buffers().scan_grids
+    );
+    wide.set_rescaling(true, 1.0);
+    tall.set_rescaling(true, 1.0);
+    wide.advance(200).unwrap();
+    tall.advance(200).unwrap();
+    let (dx, dv) = state_difference(&wide.to_state().unwrap(), &tall.to_state().unwrap());
+    println!("2D grids: max |Δx| = {dx:.2e}, max |Δv| = {dv:.2e}");
+    assert!(dx < 1e-12 && dv < 1e-12, "{dx:e} {dv:e}");
+    assert_eq!(wide.collisions(), tall.collisions());
+    assert_eq!(wide.rebuilds(), tall.rebuilds());
+    let a = wide.amplitudes(2).unwrap();
+    let b = tall.amplitudes(2).unwrap();
+    for m in 0..a.modes.len() {
+        assert!((a.rho[m] - b.rho[m]).norm() < 1e-9, "mode {m}");
+    }
+}

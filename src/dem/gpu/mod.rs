@@ -227,6 +227,25 @@ impl<R: Real> DemGpu<R> {
         dt: f64,
         skin: f64,
     ) -> Result<Self, DemGpuError> {
+        let max_dim = ctx.limits().max_compute_workgroups_per_dimension;
+        Self::with_dispatch_limit(ctx, kernels, state, law, dt, skin, max_dim)
+    }
+
+    /// As [`Self::with_law`], with at most `max_per_dimension` workgroups along x per dispatch
+    /// (the device's limit is the default). Tests use a small value to exercise the 2D workgroup
+    /// grids that the scan of 256³ cells or N > 16.7 M need, without allocating gigabytes.
+    pub fn with_dispatch_limit(
+        ctx: &GpuContext,
+        kernels: Arc<DemKernels>,
+        state: &ParticleState,
+        law: SpringDashpot,
+        dt: f64,
+        skin: f64,
+        max_per_dimension: u32,
+    ) -> Result<Self, DemGpuError> {
+        if max_per_dimension == 0 {
+            return Err(GpuError::InvalidInput("max_per_dimension must be ≥ 1".to_string()).into());
+        }
         if kernels.precision() != precision_of::<R>() {
             return Err(GpuError::InvalidInput(format!(
                 "the kernels are {} but the engine is {}",
@@ -238,7 +257,7 @@ impl<R: Real> DemGpu<R> {
         let (grid, sim) = run_parameters::<R>(state, law, dt, skin)?;
         let positions = initial_positions(state, &sim);
         let velocities: Vec<Vec4<R>> = state.velocities.iter().map(|&v| from_dvec3(v)).collect();
-        let max_dim = ctx.limits().max_compute_workgroups_per_dimension;
+        let max_dim = max_per_dimension;
         let buffers = DemGpuBuffers::new(
             ctx,
             &kernels,

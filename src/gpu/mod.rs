@@ -118,7 +118,9 @@ pub enum GpuError {
         message: String,
     },
     /// f64 kernels were asked for on a device without `SHADER_F64`.
-    #[error("the adapter '{adapter}' has no 64-bit float support (SHADER_F64); use f32 precision")]
+    #[error(
+        "the adapter '{adapter}' has no 64-bit float support (SHADER_F64): use --precision f32"
+    )]
     F64Unsupported {
         /// The adapter's name.
         adapter: String,

@@ -532,8 +532,8 @@ fn a_run_of_1000_steps_matches_dem_cpu_within_1e_9_in_f64() {
 }
 
 #[test]
-fn overflow_and_nan_stop_the_run_with_an_error_naming_the_option() {
-    let Some(ctx) = gpu_or_skip("overflow_and_nan_stop_the_run_with_an_error_naming_the_option")
+fn overflow_nan_and_overlap_runaway_stop_the_run_naming_the_option() {
+    let Some(ctx) = gpu_or_skip("overflow_nan_and_overlap_runaway_stop_the_run_naming_the_option")
     else {
         return;
     };
@@ -564,6 +564,22 @@ fn overflow_and_nan_stop_the_run_with_an_error_naming_the_option() {
         "{err}"
     );
     assert!(err.to_string().contains("--steps-per-contact"), "{err}");
+
+    // Springs far too soft (ε = 5): the overlap runaway stop names --softness, as in dem-cpu.
+    let state = initial_state(400, 0.2, 1.0, 4).unwrap();
+    let soft = DemConfig {
+        softness: 5.0,
+        ..Default::default()
+    };
+    let k = kernels(&ctx, Precision::F32);
+    let mut gpu = DemGpu::<f32>::new(&ctx, k, &state, &soft).unwrap();
+    let err = gpu.advance(5000).unwrap_err();
+    assert!(
+        matches!(err, DemGpuError::Dem(DemError::OverlapRunaway { .. })),
+        "{err}"
+    );
+    assert!(err.to_string().contains("--softness"), "{err}");
+    println!("stops: {err}");
 }
 
 #[test]

@@ -16,9 +16,9 @@ use super::params::PassParams;
 /// Per-entry u32 words of the indirect dispatch arguments (x, y, z).
 pub const ARGS_WORDS: usize = 3;
 
-/// Words of the stats buffer: [0] largest neighbour count at any build (the overflow flag),
-/// [1] rebuilds decided on the device, [2] reductions recorded in the history, [3] the rebuild
-/// flag (raised by kick_drift, consumed by rebuild_test).
+/// Words of the stats buffer. Word 0: the largest neighbour count at any build (the overflow
+/// flag); word 1: rebuilds decided on the device; word 2: reductions recorded in the history;
+/// word 3: the rebuild flag (raised by kick_drift, consumed by rebuild_test).
 pub const STATS_WORDS: usize = 4;
 
 /// Every device buffer of one run.

@@ -56,7 +56,7 @@ pub const REORDER: DemKernel = DemKernel {
     ],
 };
 /// `neighbour_build`: grid, sim, positions, cell starts, neighbour counts, neighbours, positions
-/// at build, displacements, stats (atomic; [0] = largest count).
+/// at build, displacements, stats (atomic; word 0: largest count).
 pub const NEIGHBOUR_BUILD: DemKernel = DemKernel {
     kernel: shaders::NEIGHBOUR_BUILD,
     bindings: &[
@@ -72,7 +72,7 @@ pub const CONTACT_FORCES: DemKernel = DemKernel {
     ],
 };
 /// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements,
-/// stats (atomic; [3] = the rebuild flag).
+/// stats (atomic; word 3: the rebuild flag).
 pub const KICK_DRIFT: DemKernel = DemKernel {
     kernel: shaders::KICK_DRIFT,
     bindings: &[
@@ -96,15 +96,15 @@ pub const REDUCE_PARTICLES: DemKernel = DemKernel {
     bindings: &[Uniform, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite],
 };
 /// `reduce_final`: pass params, input partials (real, u32), output partials (real, u32),
-/// history (real, u32), stats (atomic; [2] = reductions recorded).
+/// history (real, u32), stats (atomic; word 2: reductions recorded).
 pub const REDUCE_FINAL: DemKernel = DemKernel {
     kernel: shaders::REDUCE_FINAL,
     bindings: &[
         Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
     ],
 };
-/// `rebuild_test`: full dispatch arguments, dispatch arguments (indirect), stats (atomic; [1] =
-/// rebuilds, [3] = the rebuild flag, consumed).
+/// `rebuild_test`: full dispatch arguments, dispatch arguments (indirect), stats (atomic; word 1:
+/// rebuilds, word 3: the rebuild flag, consumed).
 pub const REBUILD_TEST: DemKernel = DemKernel {
     kernel: shaders::REBUILD_TEST,
     bindings: &[Read, ReadWrite, ReadWrite],

@@ -1,7 +1,7 @@
 //! The parameter block of dem-gpu's multi-pass kernels ([`PassParams`]) and the member lists that
 //! the layout test `dem_params_layouts_match_wgsl` (tests/all/gpu.rs) compares with naga's view of
 //! `shaders/common.wgsl`, for [`PassParams`] and for the engine blocks
-//! [`GridParams`](crate::dem::params::GridParams) and [`SimParams`] shared with dem-cpu.
+//! [`GridParams`] and [`SimParams`] shared with dem-cpu.
 
 use std::mem::{offset_of, size_of};
 

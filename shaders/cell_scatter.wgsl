@@ -21,7 +21,7 @@ fn main(
 ) {
     let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
     // Bounds guard: never past the buffers, whatever grid.n says.
-    let n = min(grid.n, min(arrayLength(&cell_of), arrayLength(&cell_slot)));
+    let n = min(grid.n * grid.replicas, min(arrayLength(&cell_of), arrayLength(&cell_slot)));
     if i >= n {
         return;
     }

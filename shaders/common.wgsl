@@ -36,7 +36,8 @@ struct GridParams {
     max_neighbours: u32,
     stencil_start: u32,
     stencil_width: u32,
-    _pad0: u32,
+    // Replicas side by side: replica r owns slots r·n .. (r + 1)·n and cells r·n_cells ...
+    replicas: u32,
     _pad1: u32,
 }
 
@@ -56,12 +57,14 @@ struct SimParams {
     _pad2: real,
 }
 
-// One pass of a multi-pass kernel (cell_scan, reduce_final): its input length and a switch
+// One pass of a multi-pass kernel (cell_scan, reduce_final, structure_factor_sum): its input
+// length (per replica) and a switch
 // (cell_scan: 1 = add the block offsets; reduce_final: 1 = record the result in the history).
 struct PassParams {
     n: u32,
     flag: u32,
-    _pad0: u32,
+    // reduce_final: replicas reduced side by side, `n` inputs each.
+    replicas: u32,
     _pad1: u32,
 }
 

@@ -18,7 +18,7 @@ fn main(
 ) {
     let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
     // Bounds guard: never past the buffers, whatever grid.n says.
-    let n = min(grid.n, min(arrayLength(&velocities), arrayLength(&forces)));
+    let n = min(grid.n * grid.replicas, min(arrayLength(&velocities), arrayLength(&forces)));
     if i >= n {
         return;
     }

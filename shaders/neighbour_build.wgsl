@@ -42,7 +42,7 @@ fn main(
 ) {
     let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
     // Bounds guard: never past the buffers, whatever grid.n says.
-    let n = min(grid.n, min(arrayLength(&positions), arrayLength(&neighbour_count)));
+    let n = min(grid.n * grid.replicas, min(arrayLength(&positions), arrayLength(&neighbour_count)));
     if i >= n {
         return;
     }
@@ -63,11 +63,14 @@ fn main(
         runs = array<vec2<u32>, 2>(vec2<u32>(m - 2u, m), vec2<u32>(0u, 1u));
     }
     let last_cell = arrayLength(&cell_start) - 1u;
+    let replica_cells = (i / grid.n) * grid.n_cells;
     var count = 0u;
     for (var ox = 0u; ox < grid.stencil_width; ox = ox + 1u) {
         let sx = stencil_cell(cx, ox);
         for (var oy = 0u; oy < grid.stencil_width; oy = oy + 1u) {
-            let row = (sx * m + stencil_cell(cy, oy)) * m;
+            // Cells of this particle's replica only (replica-major cells, so a replica's
+            // particles are slots r·n .. (r + 1)·n after the sort).
+            let row = replica_cells + (sx * m + stencil_cell(cy, oy)) * m;
             for (var r = 0u; r < 2u; r = r + 1u) {
                 let first = cell_start[min(row + runs[r].x, last_cell)];
                 let end = cell_start[min(row + runs[r].y, last_cell)];

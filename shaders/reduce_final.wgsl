@@ -1,12 +1,13 @@
 // reduce_final.wgsl: later passes of the engine's reductions (mirror of src/dem/cpu/reduce.rs,
 // reduce_final): partials → fewer partials, in the layout of reduce_particles.wgsl.
 //
-// One invocation reads one partial; one workgroup combines WG_SIZE of them by a tree in workgroup
-// memory (no float atomics) into one partial. The host runs this pass until one partial is left
-// (at least once). On that last pass (params.flag = 1) invocation 0 of the single workgroup also
-// appends the result to the history ring (slot = checks recorded mod capacity, counted in
-// stats[2]), with a rescale factor of 1 that rescale.wgsl overwrites when it runs: the host reads
-// a whole submit's checks at once. Needs common.wgsl prepended.
+// Inner passes (params.flag = 0): one invocation reads one partial; one workgroup combines WG_SIZE
+// of one replica's partials by a tree in workgroup memory (no float atomics) into one partial.
+// The host runs them until each replica has at most WG_SIZE partials left, then the last pass
+// (params.flag = 1, always run, one workgroup) combines each replica's partials into its result,
+// writes the results to `out_*` (one per replica) and appends them to the history ring under one
+// slot (slot = reductions recorded mod capacity, counted in stats[2]), each with a rescale factor
+// of 1 that rescale.wgsl overwrites when it runs: the host reads a whole submit's checks at once. Needs common.wgsl prepended.
 
 // A power of two (the tree halves it).
 const WG_SIZE: u32 = 256u;
@@ -29,30 +30,8 @@ fn add64(a: vec2<u32>, b: vec2<u32>) -> vec2<u32> {
     return vec2<u32>(lo, a.y + b.y + select(0u, 1u, lo < a.x));
 }
 
-@compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let group = workgroup_index(wid, nwg);
-    let i = group * WG_SIZE + lid;
-    // Bounds guard: never past the buffers, whatever params.n says.
-    let n = min(params.n, min(arrayLength(&in_real) / 2u, arrayLength(&in_u32)));
-
-    var sum = vec4<real>(real(0.0));
-    var deepest = real(0.0);
-    var count = vec4<u32>(0u);
-    if i < n {
-        sum = in_real[2u * i];
-        deepest = in_real[2u * i + 1u].x;
-        count = in_u32[i];
-    }
-    sh_sum[lid] = sum;
-    sh_max[lid] = deepest;
-    sh_count[lid] = count;
-    workgroupBarrier();
-
+// The tree over sh_*: on return, element 0 holds the workgroup's combination.
+fn tree(lid: u32) {
     for (var stride = WG_SIZE / 2u; stride > 0u; stride = stride / 2u) {
         if lid < stride {
             sh_sum[lid] = sh_sum[lid] + sh_sum[lid + stride];
@@ -63,27 +42,86 @@ fn main(
         }
         workgroupBarrier();
     }
+}
 
-    if lid != 0u {
+// Load input partial `index` (or zeros) into this invocation's slot of sh_*.
+fn load(lid: u32, index: u32, valid: bool) {
+    var sum = vec4<real>(real(0.0));
+    var deepest = real(0.0);
+    var count = vec4<u32>(0u);
+    if valid {
+        sum = in_real[2u * index];
+        deepest = in_real[2u * index + 1u].x;
+        count = in_u32[index];
+    }
+    sh_sum[lid] = sum;
+    sh_max[lid] = deepest;
+    sh_count[lid] = count;
+    workgroupBarrier();
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let group = workgroup_index(wid, nwg);
+    // Bounds guard: never past the buffers, whatever params says.
+    let available = min(arrayLength(&in_real) / 2u, arrayLength(&in_u32));
+    let per_in = params.n;
+
+    if params.flag == 0u {
+        // An inner pass: replica r's ⌈n / WG⌉ workgroups each combine WG_SIZE of its n inputs.
+        let per_out = (per_in + WG_SIZE - 1u) / WG_SIZE;
+        let replica = group / per_out;
+        let local = (group % per_out) * WG_SIZE + lid;
+        let index = replica * per_in + local;
+        load(lid, index, local < per_in && replica < params.replicas && index < available);
+        tree(lid);
+        if lid == 0u && 2u * group + 1u < arrayLength(&out_real) && group < arrayLength(&out_u32) {
+            out_real[2u * group] = sh_sum[0];
+            out_real[2u * group + 1u] = vec4<real>(sh_max[0], real(1.0), real(0.0), real(0.0));
+            out_u32[group] = sh_count[0];
+        }
         return;
     }
-    let total_real = sh_sum[0];
-    let extra = vec4<real>(sh_max[0], real(1.0), real(0.0), real(0.0));
-    var total_u32 = sh_count[0];
-    // A non-finite sum (from finite but huge terms) is reported too.
-    if !is_sane(total_real.xyz, total_real.w) {
-        total_u32.w = total_u32.w + 1u;
+
+    // The last pass: one workgroup (n ≤ WG_SIZE inputs per replica) combines each replica's
+    // inputs in turn and records them all under one history slot.
+    let capacity = min(arrayLength(&history_real) / 2u, arrayLength(&history_u32))
+        / max(params.replicas, 1u);
+    var slot = 0u;
+    if lid == 0u && capacity > 0u {
+        slot = atomicLoad(&stats[2]) % capacity;
     }
-    if 2u * group + 1u < arrayLength(&out_real) && group < arrayLength(&out_u32) {
-        out_real[2u * group] = total_real;
-        out_real[2u * group + 1u] = extra;
-        out_u32[group] = total_u32;
+    for (var replica = 0u; replica < params.replicas; replica = replica + 1u) {
+        let index = replica * per_in + lid;
+        load(lid, index, lid < per_in && index < available);
+        tree(lid);
+        if lid == 0u {
+            let total_real = sh_sum[0];
+            let extra = vec4<real>(sh_max[0], real(1.0), real(0.0), real(0.0));
+            var total_u32 = sh_count[0];
+            // A non-finite sum (from finite but huge terms) is reported too.
+            if !is_sane(total_real.xyz, total_real.w) {
+                total_u32.w = total_u32.w + 1u;
+            }
+            if 2u * replica + 1u < arrayLength(&out_real) && replica < arrayLength(&out_u32) {
+                out_real[2u * replica] = total_real;
+                out_real[2u * replica + 1u] = extra;
+                out_u32[replica] = total_u32;
+            }
+            let entry = slot * params.replicas + replica;
+            if capacity > 0u {
+                history_real[2u * entry] = total_real;
+                history_real[2u * entry + 1u] = extra;
+                history_u32[entry] = total_u32;
+            }
+        }
+        workgroupBarrier();
     }
-    let capacity = min(arrayLength(&history_real) / 2u, arrayLength(&history_u32));
-    if params.flag == 1u && group == 0u && capacity > 0u {
-        let slot = atomicAdd(&stats[2], 1u) % capacity;
-        history_real[2u * slot] = total_real;
-        history_real[2u * slot + 1u] = extra;
-        history_u32[slot] = total_u32;
+    if lid == 0u {
+        atomicAdd(&stats[2], 1u);
     }
 }

@@ -1,7 +1,8 @@
 // reduce_particles.wgsl: pass 1 of the engine's reductions (mirror of src/dem/cpu/reduce.rs,
 // reduce_particles): particles → one partial per workgroup.
 //
-// One invocation reads one particle; one workgroup combines its WG_SIZE terms by a tree in
+// Each replica has its own ⌈n / WG_SIZE⌉ workgroups (replica-major), so no workgroup mixes two
+// replicas. One invocation reads one particle; one workgroup combines its WG_SIZE terms by a tree in
 // workgroup memory (no float atomics, the same order on every run) into
 //   partials_real[2g]     = (Σ v²/2, Σ vx, Σ vy, Σ vz),
 //   partials_real[2g + 1] = (max overlap, 0, 0, 0),
@@ -37,14 +38,17 @@ fn main(
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
     let group = workgroup_index(wid, nwg);
-    let i = group * WG_SIZE + lid;
-    // Bounds guard: never past the buffers, whatever grid.n says.
-    let n = min(grid.n, min(arrayLength(&velocities), arrayLength(&max_overlap)));
+    let per_replica = (grid.n + WG_SIZE - 1u) / WG_SIZE;
+    let replica = group / per_replica;
+    let local = (group % per_replica) * WG_SIZE + lid;
+    let i = replica * grid.n + local;
+    // Bounds guard: never past the buffers, whatever grid says.
+    let n = min(grid.n * grid.replicas, min(arrayLength(&velocities), arrayLength(&max_overlap)));
 
     var sum = vec4<real>(real(0.0));
     var deepest = real(0.0);
     var count = vec4<u32>(0u);
-    if i < n {
+    if local < grid.n && i < n {
         let v = velocities[i].xyz;
         let overlap = max_overlap[i];
         sum = vec4<real>(real(0.5) * dot(v, v), v);

@@ -33,7 +33,7 @@ fn main(
 ) {
     let k = workgroup_index(wid, nwg) * WG_SIZE + lid;
     // Bounds guard: never past the buffers, whatever grid.n says.
-    let n = min(grid.n, min(arrayLength(&index), arrayLength(&src_positions)));
+    let n = min(grid.n * grid.replicas, min(arrayLength(&index), arrayLength(&src_positions)));
     if k >= n {
         return;
     }

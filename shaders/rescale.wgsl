@@ -1,10 +1,10 @@
 // rescale.wgsl: rescale the velocities to T0 with a factor computed on the device (mirror of
 // src/dem/cpu/integrate.rs, rescale, and of the factor in DemCpu::check).
 //
-// One invocation takes one particle. Every invocation computes the same factor from the last
-// reduction (reduce_final's single output: Σ v²/2, Σ v): T = (2 KE − |P|²/N)/(3N), factor =
-// √(T0/T) (1 when T ≤ 0), and multiplies its velocity by it. Invocation 0 writes the factor into
-// the history entry of that reduction, so the host can keep the cumulative factor (physical time
+// One invocation takes one particle of replica r = i / n. Every invocation of a replica computes
+// the same factor from that replica's last reduction (reduce_final's output r: Σ v²/2, Σ v):
+// T = (2 KE − |P|²/N)/(3N), factor = √(T0/T) (1 when T ≤ 0), and multiplies its velocity by it.
+// The replica's first invocation writes the factor into the replica's history entry, so the host can keep the cumulative factor (physical time
 // and temperature) without a readback per check. Needs common.wgsl prepended.
 
 const WG_SIZE: u32 = 256u;
@@ -24,8 +24,9 @@ fn main(
 ) {
     let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
     // Bounds guard: never past the buffers, whatever grid.n says.
-    let n = min(grid.n, arrayLength(&velocities));
-    let sums = reduction[0];
+    let n = min(grid.n * grid.replicas, arrayLength(&velocities));
+    let replica = min(i / grid.n, grid.replicas - 1u);
+    let sums = reduction[2u * replica];
     let nr = real(grid.n);
     let p = sums.yzw;
     let t = (real(2.0) * sums.x - dot(p, p) / nr) / (real(3.0) * nr);
@@ -33,10 +34,11 @@ fn main(
     if t > real(0.0) {
         factor = sqrt(sim.t0 / t);
     }
-    if i == 0u {
-        // The entry reduce_final recorded last: (checks recorded − 1) mod capacity.
-        let slot = (stats[2] + arrayLength(&history_real) / 2u - 1u) % (arrayLength(&history_real) / 2u);
-        history_real[2u * slot + 1u].y = factor;
+    if i < n && i % grid.n == 0u {
+        // The entry reduce_final recorded last: (checks recorded − 1) mod capacity, replica r.
+        let capacity = arrayLength(&history_real) / (2u * grid.replicas);
+        let slot = (stats[2] + capacity - 1u) % capacity;
+        history_real[2u * (slot * grid.replicas + replica) + 1u].y = factor;
     }
     if i >= n {
         return;

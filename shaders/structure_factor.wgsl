@@ -2,7 +2,8 @@
 // Σ exp(i k·x) and Σ u exp(i k·x) over one block of particles, for every half-space mode of
 // shells 1..S (mirror of src/spectra/direct.rs, the phase-table direct sum).
 //
-// One workgroup takes WG_SIZE particles and copies them to workgroup memory; then each invocation
+// One workgroup takes WG_SIZE particles of one replica (each replica has its own ⌈n / WG_SIZE⌉
+// workgroups, replica-major) and copies them to workgroup memory; then each invocation
 // takes modes lid, lid + WG_SIZE, … and sums its mode over the block's particles, serially and in
 // slot order (no atomics, no tree: the same order on every run). It writes two vec4 per
 // (workgroup, mode) to `partials`: (Re ρ, Im ρ, Re px, Im px), (Re py, Im py, Re pz, Im pz).
@@ -30,13 +31,15 @@ fn main(
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
     let group = workgroup_index(wid, nwg);
-    let first = group * WG_SIZE;
-    // Bounds guard: never past the buffers, whatever grid.n says.
-    let n = min(grid.n, min(arrayLength(&positions), arrayLength(&velocities)));
-    let i = first + lid;
+    let per_replica = (grid.n + WG_SIZE - 1u) / WG_SIZE;
+    let replica = group / per_replica;
+    let first = (group % per_replica) * WG_SIZE;
+    // Bounds guard: never past the buffers, whatever grid says.
+    let total = min(grid.n * grid.replicas, min(arrayLength(&positions), arrayLength(&velocities)));
+    let i = replica * grid.n + first + lid;
     var x = vec4<real>(real(0.0));
     var v = vec4<real>(real(0.0));
-    if i < n {
+    if first + lid < grid.n && i < total {
         x = positions[i];
         v = velocities[i];
     }
@@ -45,8 +48,8 @@ fn main(
     workgroupBarrier();
 
     var count = 0u;
-    if first < n {
-        count = min(WG_SIZE, n - first);
+    if first < grid.n && replica < grid.replicas {
+        count = min(WG_SIZE, grid.n - first);
     }
     let h = arrayLength(&modes);
     let inv_l = real(1.0) / sim.box_length;

@@ -1,8 +1,9 @@
 // structure_factor_sum.wgsl: the reduction pass of structure_factor.wgsl: each mode's partial sums
 // over all workgroups.
 //
-// One invocation takes one output vec4 q (two per mode) and adds partials[g·2H + q] over the
-// params.n workgroups g serially, in workgroup order (no atomics; the same order on every run).
+// One invocation takes one output vec4 q (two per mode and replica; replica r's are r·2H ..
+// (r + 1)·2H) and adds partials[(r·G + g)·2H + q mod 2H] over the G = params.n workgroups g of
+// replica r serially, in workgroup order (no atomics; the same order on every run).
 // Needs common.wgsl prepended.
 
 const WG_SIZE: u32 = 64u;
@@ -19,14 +20,20 @@ fn main(
 ) {
     let q = workgroup_index(wid, nwg) * WG_SIZE + lid;
     // Bounds guard: never past either buffer.
-    let width = arrayLength(&sums);
-    if q >= width {
+    let width = arrayLength(&sums) / max(params.replicas, 1u);
+    if q >= width * params.replicas {
         return;
     }
-    let groups = min(params.n, arrayLength(&partials) / width);
+    let replica = q / width;
+    let column = q % width;
+    let groups = params.n;
+    let len = arrayLength(&partials);
     var total = vec4<real>(real(0.0));
     for (var g = 0u; g < groups; g = g + 1u) {
-        total = total + partials[g * width + q];
+        let index = (replica * groups + g) * width + column;
+        if index < len {
+            total = total + partials[index];
+        }
     }
     sums[q] = total;
 }

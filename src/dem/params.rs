@@ -34,8 +34,9 @@ pub struct GridParams {
     /// Cells of the stencil per dimension: 3, or cells_per_side when fewer (so that no cell is
     /// visited twice in a small box).
     pub stencil_width: u32,
-    /// Padding to 32 bytes (uniform structs are a multiple of 16 bytes).
-    pub _pad0: u32,
+    /// Independent replicas held side by side (dem-gpu batches; 1 in dem-cpu). Replica r owns
+    /// particle slots r·n .. (r + 1)·n and cells r·n_cells .. (r + 1)·n_cells.
+    pub replicas: u32,
     /// Padding to 32 bytes.
     pub _pad1: u32,
 }

@@ -757,3 +757,49 @@ fn two_dimensional_workgroup_grids_give_the_same_run() {
         assert!((a.rho[m] - b.rho[m]).norm() < 1e-9, "mode {m}");
     }
 }
+
+#[test]
+fn a_batch_of_replicas_equals_the_single_runs() {
+    let Some(ctx) = gpu_or_skip("a_batch_of_replicas_equals_the_single_runs") else {
+        return;
+    };
+    // B = 3 replicas of N = 500 (not a multiple of the workgroup, so workgroups would straddle
+    // replicas if the reductions were not segmented), same N, L and law, different seeds; f64,
+    // 300 steps with rescaling, against three single-replica engines.
+    let states: Vec<ParticleState> = (0..3)
+        .map(|r| initial_state(500, 0.1, 1.0, SEED ^ (10 + r)).unwrap())
+        .collect();
+    let cfg = config(0.05);
+    let k = kernels(&ctx, Precision::F64);
+    let mut batch = DemGpu::<f64>::new_batch(&ctx, k.clone(), &states, &cfg).unwrap();
+    assert_eq!(batch.replicas(), 3);
+    batch.advance(300).unwrap();
+    let batch_states = batch.to_states().unwrap();
+    let batch_modes = batch.replica_amplitudes(2).unwrap();
+    for (r, state) in states.iter().enumerate() {
+        let mut single = DemGpu::<f64>::new(&ctx, k.clone(), state, &cfg).unwrap();
+        single.advance(300).unwrap();
+        let (dx, dv) = state_difference(&single.to_state().unwrap(), &batch_states[r]);
+        println!("replica {r}: max |Δx| = {dx:.2e}, max |Δv| = {dv:.2e}");
+        assert!(dx < 1e-9 && dv < 1e-9, "replica {r}: {dx:e} {dv:e}");
+        assert_eq!(
+            single.collisions() * 2,
+            batch.replica_reduction(r).collisions
+        );
+        assert!(single.collisions() > 10);
+        let dl = (single.log_velocity_scale() - batch.replica_log_velocity_scale(r)).abs();
+        assert!(dl < 1e-12, "replica {r}: log scale {dl:e}");
+        let dt = (single.physical_time() - batch.replica_physical_time(r)).abs();
+        assert!(
+            dt < 1e-12 * single.physical_time(),
+            "replica {r}: time {dt:e}"
+        );
+        let modes = single.amplitudes(2).unwrap();
+        for m in 0..modes.modes.len() {
+            assert!(
+                (modes.rho[m] - batch_modes[r].rho[m]).norm() < 1e-9,
+                "replica {r}"
+            );
+        }
+    }
+}

@@ -220,7 +220,7 @@ pub fn run_parameters<R: Real>(
         max_neighbours,
         stencil_start,
         stencil_width,
-        _pad0: 0,
+        replicas: 1,
         _pad1: 0,
     };
     let sim = SimParams {

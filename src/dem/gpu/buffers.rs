@@ -97,8 +97,10 @@ pub struct DemGpuBuffers {
     pub staging: wgpu::Buffer,
     /// Workgroup grid of the per-particle kernels.
     pub particle_grid: (u32, u32),
-    /// Entries of the history ring.
+    /// Checks held by the history ring (each an entry per replica).
     pub history_capacity: u32,
+    /// Replicas side by side.
+    pub replicas: u32,
 }
 
 /// The bind groups of every dispatch.
@@ -134,11 +136,12 @@ pub struct BindGroups {
     pub rebuild_test: wgpu::BindGroup,
 }
 
-/// Bytes of a staging region: stats, history real, history u32.
-pub fn staging_layout(history_capacity: u32, real_bytes: u64) -> [(u64, u64); 3] {
+/// (offset, bytes) of the staging regions: stats, history real, history u32, for a ring of
+/// `entries` entries (checks × replicas).
+pub fn staging_layout(entries: u32, real_bytes: u64) -> [(u64, u64); 3] {
     let stats = (STATS_WORDS * 4) as u64;
-    let real = u64::from(history_capacity) * 2 * 4 * real_bytes;
-    let words = u64::from(history_capacity) * 16;
+    let real = u64::from(entries) * 2 * 4 * real_bytes;
+    let words = u64::from(entries) * 16;
     [(0, stats), (stats, real), (stats + real, words)]
 }
 
@@ -158,7 +161,10 @@ impl DemGpuBuffers {
         max_per_dimension: u32,
     ) -> Result<Self, GpuError> {
         let device = &ctx.device;
-        let n = grid.n as u64;
+        // Every per-particle buffer holds all replicas side by side.
+        let replicas = u64::from(grid.replicas.max(1));
+        let per_replica = grid.n as u64;
+        let n = per_replica * replicas;
         let rb = std::mem::size_of::<R>() as u64;
         let limit = ctx.limits().max_storage_buffer_binding_size;
         let neighbour_bytes = n * u64::from(grid.max_neighbours) * 4;
@@ -205,7 +211,7 @@ impl DemGpuBuffers {
             .write_buffer(&positions_buffer, 0, bytemuck::cast_slice(positions));
         ctx.queue
             .write_buffer(&velocities_buffer, 0, bytemuck::cast_slice(velocities));
-        let ids: Vec<u32> = (0..grid.n).collect();
+        let ids: Vec<u32> = (0..n as u32).collect();
         let particle_id = exact("particle id", n * 4);
         ctx.queue
             .write_buffer(&particle_id, 0, bytemuck::cast_slice(&ids));
@@ -219,7 +225,7 @@ impl DemGpuBuffers {
         let mut scan_outputs = Vec::new();
         let mut scan_grids = Vec::new();
         let mut scan_params = Vec::new();
-        let mut len = u64::from(grid.n_cells) + 1;
+        let mut len = u64::from(grid.n_cells) * replicas + 1;
         loop {
             let g = groups(len);
             scan_grids.push(dispatch_grid(g, max_per_dimension));
@@ -241,28 +247,40 @@ impl DemGpuBuffers {
             len = u64::from(g);
         }
 
-        // Reduction levels.
+        // Reduction levels, each replica with its own partials (replica-major): level 0 from
+        // reduce_particles, inner reduce_final passes while a replica has more than a workgroup
+        // of partials, then the last pass (one workgroup, one result per replica, recorded).
         let mut reduce_real = Vec::new();
         let mut reduce_u32 = Vec::new();
         let mut reduce_grids = Vec::new();
         let mut reduce_params = Vec::new();
-        let mut len = n;
+        let b32 = replicas as u32;
+        let mut per = u64::from(groups(per_replica));
+        let mut push_level = |count: u64, grid: (u32, u32)| {
+            reduce_grids.push(grid);
+            reduce_real.push(exact("reduction partials (real)", count * 2 * vec4));
+            reduce_u32.push(exact("reduction partials (u32)", count * 16));
+        };
+        push_level(
+            per * replicas,
+            dispatch_grid((per * replicas) as u32, max_per_dimension),
+        );
         loop {
-            let g = groups(len);
-            reduce_grids.push(dispatch_grid(g, max_per_dimension));
-            if !reduce_real.is_empty() {
-                reduce_params.push(uniform(
-                    "reduce params",
-                    bytemuck::bytes_of(&PassParams::new(len as u32, g == 1)),
-                ));
-            }
-            reduce_real.push(exact("reduction partials (real)", u64::from(g) * 2 * vec4));
-            reduce_u32.push(exact("reduction partials (u32)", u64::from(g) * 16));
-            // At least one reduce_final pass, so that its last pass records the result.
-            if g == 1 && reduce_real.len() > 1 {
+            let last = per <= wg;
+            reduce_params.push(uniform(
+                "reduce params",
+                bytemuck::bytes_of(&PassParams::for_replicas(per as u32, last, b32)),
+            ));
+            if last {
+                push_level(replicas, (1, 1));
                 break;
             }
-            len = u64::from(g);
+            let next = u64::from(groups(per));
+            push_level(
+                next * replicas,
+                dispatch_grid((next * replicas) as u32, max_per_dimension),
+            );
+            per = next;
         }
 
         let args_entries = 1 + scan_grids.len();
@@ -282,10 +300,11 @@ impl DemGpuBuffers {
             usage: usage | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
-        let history_real = exact("history (real)", u64::from(history_capacity) * 2 * vec4);
-        let history_u32 = exact("history (u32)", u64::from(history_capacity) * 16);
+        let entries = u64::from(history_capacity) * replicas;
+        let history_real = exact("history (real)", entries * 2 * vec4);
+        let history_u32 = exact("history (u32)", entries * 16);
         let stats = exact("stats", (STATS_WORDS * 4) as u64);
-        let [_, _, (off, last)] = staging_layout(history_capacity, rb);
+        let [_, _, (off, last)] = staging_layout(entries as u32, rb);
         let staging = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("dem-gpu staging"),
             size: off + last,
@@ -293,7 +312,7 @@ impl DemGpuBuffers {
             mapped_at_creation: false,
         });
 
-        let cells = u64::from(grid.n_cells) + 1;
+        let cells = u64::from(grid.n_cells) * replicas + 1;
         Ok(Self {
             forces: exact("forces", n * vec4),
             position_at_build: exact("positions at build", n * vec4),
@@ -339,6 +358,7 @@ impl DemGpuBuffers {
             staging,
             particle_grid,
             history_capacity,
+            replicas: b32,
         })
     }
 

@@ -47,6 +47,17 @@
 //! cell_count 0.28 ms, cell_scan 8.9 ms (59 320 cells, barrier-heavy on lavapipe),
 //! neighbour_build 6.7 ms (the ignored test `measure_dem_gpu_time_per_kernel`).
 //!
+//! ## Batches
+//! [`DemGpu::new_batch`] holds B replicas (same N, L and law; different states) side by side in
+//! the same buffers and advances them in the same dispatches: replica r owns particle slots
+//! r·N .. (r + 1)·N and cells r·n_cells .. (r + 1)·n_cells (cells are replica-major, so the spatial
+//! sort keeps each replica's slots in place and the neighbour search never leaves a replica). The
+//! reductions are segmented (each replica its own workgroups; the last pass one result per
+//! replica), the rescale factor is each replica's own, the history ring holds B entries per check,
+//! and the host keeps each replica's cumulative factor and physical time. The rebuild flag is
+//! shared: all replicas rebuild when one needs it (correct, and cheaper than B decisions). The
+//! accessors without `replica_` refer to replica 0; a stop in any replica stops the batch.
+//!
 //! Where dem-gpu differs from dem-cpu, by design:
 //! - the order of particles within a cell is the order the atomics ran in, so lists and force
 //!   sums are in another order and runs agree to round-off, not bit for bit;
@@ -155,11 +166,11 @@ pub struct DemGpu<R: Real> {
     host_rebuilds: u64,
     device_rebuilds: u64,
     capacity_growths: u64,
-    log_velocity_scale: f64,
-    physical_time: f64,
+    log_velocity_scale: Vec<f64>,
+    physical_time: Vec<f64>,
     recorded: u64,
     submits: u64,
-    last: Reduction<R>,
+    last: Vec<Reduction<R>>,
     /// The steps of the checks recorded in the current submit (capacity: the ring; no
     /// allocation per submit).
     pending: Vec<(u64, bool)>,
@@ -193,6 +204,21 @@ impl<R: Real> DemGpu<R> {
         state: &ParticleState,
         config: &DemConfig,
     ) -> Result<Self, DemGpuError> {
+        Self::new_batch(ctx, kernels, std::slice::from_ref(state), config)
+    }
+
+    /// A batch of independent replicas, one per state (same N and box; different seeds), advanced
+    /// in the same dispatches, with the law of `config` calibrated at the first state's φ.
+    /// Accessors without `replica_` refer to replica 0.
+    pub fn new_batch(
+        ctx: &GpuContext,
+        kernels: Arc<DemKernels>,
+        states: &[ParticleState],
+        config: &DemConfig,
+    ) -> Result<Self, DemGpuError> {
+        let state = states
+            .first()
+            .ok_or_else(|| GpuError::InvalidInput("a batch needs at least one state".into()))?;
         if !(config.softness > 0.0 && config.softness.is_finite()) {
             return Err(DemError::NonPositive {
                 option: "--softness",
@@ -207,8 +233,16 @@ impl<R: Real> DemGpu<R> {
         let skin = config
             .skin
             .unwrap_or_else(|| auto_skin(calibration.dt, density, config.t0));
-        let mut engine =
-            Self::with_law(ctx, kernels, state, calibration.law(), calibration.dt, skin)?;
+        let max_dim = ctx.limits().max_compute_workgroups_per_dimension;
+        let mut engine = Self::batch_with_dispatch_limit(
+            ctx,
+            kernels,
+            states,
+            calibration.law(),
+            calibration.dt,
+            skin,
+            max_dim,
+        )?;
         engine.calibration = Some(calibration);
         engine.check_every = config.check_every.max(1);
         engine.steps_per_submit = engine.check_every * u64::from(HISTORY_CAPACITY);
@@ -243,6 +277,37 @@ impl<R: Real> DemGpu<R> {
         skin: f64,
         max_per_dimension: u32,
     ) -> Result<Self, DemGpuError> {
+        let states = std::slice::from_ref(state);
+        Self::batch_with_dispatch_limit(ctx, kernels, states, law, dt, skin, max_per_dimension)
+    }
+
+    /// A batch of replicas (one per state: same N and box side) with an explicit law, time
+    /// step and skin, and at most `max_per_dimension` workgroups along x per dispatch.
+    pub fn batch_with_dispatch_limit(
+        ctx: &GpuContext,
+        kernels: Arc<DemKernels>,
+        states: &[ParticleState],
+        law: SpringDashpot,
+        dt: f64,
+        skin: f64,
+        max_per_dimension: u32,
+    ) -> Result<Self, DemGpuError> {
+        let state = states
+            .first()
+            .ok_or_else(|| GpuError::InvalidInput("a batch needs at least one state".into()))?;
+        if let Some(other) = states
+            .iter()
+            .find(|s| s.n() != state.n() || s.box_length != state.box_length)
+        {
+            return Err(GpuError::InvalidInput(format!(
+                "the replicas of a batch share N and L: {} particles in L = {} against {} in L = {}",
+                other.n(),
+                other.box_length,
+                state.n(),
+                state.box_length
+            ))
+            .into());
+        }
         if max_per_dimension == 0 {
             return Err(GpuError::InvalidInput("max_per_dimension must be ≥ 1".to_string()).into());
         }
@@ -254,9 +319,19 @@ impl<R: Real> DemGpu<R> {
             ))
             .into());
         }
-        let (grid, sim) = run_parameters::<R>(state, law, dt, skin)?;
-        let positions = initial_positions(state, &sim);
-        let velocities: Vec<Vec4<R>> = state.velocities.iter().map(|&v| from_dvec3(v)).collect();
+        let (mut grid, sim) = run_parameters::<R>(state, law, dt, skin)?;
+        let replicas = u32::try_from(states.len())
+            .map_err(|_| GpuError::InvalidInput("too many replicas".into()))?;
+        grid.replicas = replicas;
+        let positions: Vec<Vec4<R>> = states
+            .iter()
+            .flat_map(|s| initial_positions(s, &sim))
+            .collect();
+        let velocities: Vec<Vec4<R>> = states
+            .iter()
+            .flat_map(|s| s.velocities.iter().map(|&v| from_dvec3(v)))
+            .collect();
+        let b = replicas as usize;
         let max_dim = max_per_dimension;
         let buffers = DemGpuBuffers::new(
             ctx,
@@ -289,11 +364,11 @@ impl<R: Real> DemGpu<R> {
             host_rebuilds: 0,
             device_rebuilds: 0,
             capacity_growths: 0,
-            log_velocity_scale: 0.0,
-            physical_time: 0.0,
+            log_velocity_scale: vec![0.0; b],
+            physical_time: vec![0.0; b],
             recorded: 0,
             submits: 0,
-            last: Reduction::default(),
+            last: vec![Reduction::default(); b],
             pending: Vec::with_capacity(HISTORY_CAPACITY as usize),
             mode_sums: None,
         };
@@ -333,10 +408,10 @@ impl<R: Real> DemGpu<R> {
         self.queue
             .write_buffer(&self.buffers.grid, 0, bytemuck::bytes_of(&self.grid));
         let ctx_limits = self.device.limits().max_storage_buffer_binding_size;
-        let bytes = u64::from(self.grid.n) * u64::from(max_neighbours) * 4;
+        let bytes = self.particles() as u64 * u64::from(max_neighbours) * 4;
         if bytes > ctx_limits {
             return Err(GpuError::TooLarge {
-                what: format!("the neighbour lists of {} particles", self.grid.n),
+                what: format!("the neighbour lists of {} particles", self.particles()),
                 bytes,
                 limit: ctx_limits,
             }
@@ -481,14 +556,19 @@ impl<R: Real> DemGpu<R> {
             let block_end = (self.steps + self.steps_per_submit).min(end);
             self.submit_block(block_end, Some((start, end)))?;
         }
-        Ok(self.last)
+        Ok(self.last[0])
     }
 
     /// Advance in blocks of `check_every` steps until the collisions per particle since the start
     /// reach `cpp`, or `max_steps` steps have been taken in this call. Returns the steps taken.
     pub fn advance_to_cpp(&mut self, cpp: f64, max_steps: u64) -> Result<u64, DemGpuError> {
         let mut taken = 0;
-        while self.cpp() < cpp && taken < max_steps {
+        let least = |e: &Self| {
+            (0..e.replicas())
+                .map(|r| e.replica_cpp(r))
+                .fold(f64::INFINITY, f64::min)
+        };
+        while least(self) < cpp && taken < max_steps {
             let block = self.check_every.min(max_steps - taken);
             self.advance(block)?;
             taken += block;
@@ -529,34 +609,39 @@ impl<R: Real> DemGpu<R> {
         self.submits += 1;
         let (stats, real, words) = self.read_staging(history)?;
         self.device_rebuilds = u64::from(stats[1]);
-        // Replay the block on the host: physical time per step, the checks in order.
+        // Replay the block on the host: physical time per step, the checks in order, each
+        // replica on its own.
+        let replicas = self.replicas();
         let mut result: Result<(), DemGpuError> = Ok(());
         let mut j = 0;
         for t in first..=last_step {
-            self.physical_time += self.dt * self.log_velocity_scale.exp();
+            for r in 0..replicas {
+                self.physical_time[r] += self.dt * self.log_velocity_scale[r].exp();
+            }
             self.steps = t;
             while j < self.pending.len() && self.pending[j].0 == t {
                 let (step, rescaled) = self.pending[j];
                 let slot = ((self.recorded + j as u64) % u64::from(HISTORY_CAPACITY)) as usize;
-                let (reduction, factor) = history_entry::<R>(&real, &words, slot);
                 j += 1;
-                if result.is_err() {
-                    continue;
-                }
-                self.last = reduction;
-                if let Err(e) = check_reduction(&reduction, step) {
-                    result = Err(DemGpuError::Dem(e));
-                    continue;
-                }
-                if rescaled {
-                    let t_now = self.temperature();
-                    if t_now > 0.0 {
+                for r in 0..replicas {
+                    let (reduction, factor) =
+                        history_entry::<R>(&real, &words, slot * replicas + r);
+                    if result.is_err() {
+                        continue;
+                    }
+                    self.last[r] = reduction;
+                    if let Err(e) = check_reduction(&reduction, step) {
+                        result = Err(DemGpuError::Dem(e));
+                        continue;
+                    }
+                    if rescaled && self.replica_temperature(r) > 0.0 {
                         let f = factor.to_f64();
-                        self.log_velocity_scale += f.ln();
-                        self.last.kinetic_energy =
+                        self.log_velocity_scale[r] += f.ln();
+                        self.last[r].kinetic_energy =
                             R::from_f64(reduction.kinetic_energy.to_f64() * f * f);
                         for c in 0..3 {
-                            self.last.momentum[c] = R::from_f64(reduction.momentum[c].to_f64() * f);
+                            self.last[r].momentum[c] =
+                                R::from_f64(reduction.momentum[c].to_f64() * f);
                         }
                     }
                 }
@@ -577,7 +662,8 @@ impl<R: Real> DemGpu<R> {
     /// Copy the stats and history into the staging buffer; returns the staging layout.
     fn copy_to_staging(&self, encoder: &mut wgpu::CommandEncoder) -> [(u64, u64); 3] {
         let b = &self.buffers;
-        let layout = buffers::staging_layout(b.history_capacity, std::mem::size_of::<R>() as u64);
+        let entries = b.history_capacity * b.replicas;
+        let layout = buffers::staging_layout(entries, std::mem::size_of::<R>() as u64);
         for (src, (offset, size)) in [&b.stats, &b.history_real, &b.history_u32]
             .into_iter()
             .zip(layout)
@@ -617,14 +703,20 @@ impl<R: Real> DemGpu<R> {
         let (_, real, words) = self.read_staging(layout)?;
         let slot = (self.recorded % u64::from(HISTORY_CAPACITY)) as usize;
         self.recorded += 1;
-        self.last = history_entry::<R>(&real, &words, slot).0;
-        Ok(self.last)
+        let replicas = self.replicas();
+        for r in 0..replicas {
+            self.last[r] = history_entry::<R>(&real, &words, slot * replicas + r).0;
+        }
+        Ok(self.last[0])
     }
 
-    /// Reduce now and stop on NaN or overlap runaway, as dem-cpu's check (no rescale).
+    /// Reduce now and stop on NaN or overlap runaway in any replica, as dem-cpu's check (no
+    /// rescale). Returns replica 0's reduction.
     pub fn check(&mut self) -> Result<Reduction<R>, DemGpuError> {
         let r = self.reduce()?;
-        check_reduction(&r, self.steps)?;
+        for last in &self.last {
+            check_reduction(last, self.steps)?;
+        }
         Ok(r)
     }
 
@@ -656,24 +748,42 @@ impl<R: Real> DemGpu<R> {
             .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.sim));
     }
 
-    /// The state in f64, particles in the order of the state the engine was made from.
+    /// The state of replica 0 in f64, particles in the order of the state it was made from.
     pub fn to_state(&self) -> Result<ParticleState, GpuError> {
+        Ok(self.to_states()?.swap_remove(0))
+    }
+
+    /// Every replica's state in f64, particles in the order of the states the batch was made
+    /// from (undoing the spatial sort).
+    pub fn to_states(&self) -> Result<Vec<ParticleState>, GpuError> {
         let b = &self.buffers;
         let n = self.grid.n as usize;
         let x: Vec<Vec4<R>> = self.read(&b.positions)?;
         let v: Vec<Vec4<R>> = self.read(&b.velocities)?;
         let id: Vec<u32> = self.read(&b.particle_id)?;
-        let mut positions = vec![glam::DVec3::ZERO; n];
-        let mut velocities = vec![glam::DVec3::ZERO; n];
-        for slot in 0..n {
-            positions[id[slot] as usize] = to_dvec3(x[slot]);
-            velocities[id[slot] as usize] = to_dvec3(v[slot]);
+        let mut states: Vec<ParticleState> = (0..self.replicas())
+            .map(|_| ParticleState {
+                box_length: self.sim.box_length.to_f64(),
+                positions: vec![glam::DVec3::ZERO; n],
+                velocities: vec![glam::DVec3::ZERO; n],
+            })
+            .collect();
+        for slot in 0..self.particles() {
+            let (r, j) = (id[slot] as usize / n, id[slot] as usize % n);
+            states[r].positions[j] = to_dvec3(x[slot]);
+            states[r].velocities[j] = to_dvec3(v[slot]);
         }
-        Ok(ParticleState {
-            box_length: self.sim.box_length.to_f64(),
-            positions,
-            velocities,
-        })
+        Ok(states)
+    }
+
+    /// Replicas side by side.
+    pub fn replicas(&self) -> usize {
+        self.grid.replicas as usize
+    }
+
+    /// Particles in all replicas.
+    pub fn particles(&self) -> usize {
+        self.grid.n as usize * self.replicas()
     }
 
     /// The amplitudes ρ̂(k), p̂(k) of the half-space modes of shells 1..=`shells` from the current
@@ -683,6 +793,14 @@ impl<R: Real> DemGpu<R> {
         &mut self,
         shells: usize,
     ) -> Result<crate::spectra::ModeAmplitudes, GpuError> {
+        Ok(self.replica_amplitudes(shells)?.swap_remove(0))
+    }
+
+    /// The amplitudes of every replica (as [`Self::amplitudes`], one dispatch pair for all).
+    pub fn replica_amplitudes(
+        &mut self,
+        shells: usize,
+    ) -> Result<Vec<crate::spectra::ModeAmplitudes>, GpuError> {
         if self.mode_sums.as_ref().map(|m| m.shells) != Some(shells) {
             self.mode_sums = Some(ModeSums::new(
                 &self.device,
@@ -690,6 +808,7 @@ impl<R: Real> DemGpu<R> {
                 &self.kernels,
                 &self.buffers,
                 self.grid.n,
+                self.grid.replicas,
                 std::mem::size_of::<R>() as u64,
                 shells,
             ));
@@ -708,47 +827,72 @@ impl<R: Real> DemGpu<R> {
         self.mode_sums.as_ref()
     }
 
-    /// The last reduction.
+    /// The last reduction of replica 0.
     pub fn last_reduction(&self) -> Reduction<R> {
-        self.last
+        self.last[0]
     }
 
-    /// Temperature of the last reduction, T = (2 KE − |P|²/N)/(3N).
+    /// The last reduction of replica `r`.
+    pub fn replica_reduction(&self, r: usize) -> Reduction<R> {
+        self.last[r]
+    }
+
+    /// Temperature of replica 0's last reduction, T = (2 KE − |P|²/N)/(3N).
     pub fn temperature(&self) -> f64 {
+        self.replica_temperature(0)
+    }
+
+    /// Temperature of replica `r`'s last reduction.
+    pub fn replica_temperature(&self, r: usize) -> f64 {
         let n = self.grid.n as f64;
-        let p = self.last.momentum;
+        let p = self.last[r].momentum;
         let p2 = (0..3).map(|c| p[c].to_f64().powi(2)).sum::<f64>();
-        (2.0 * self.last.kinetic_energy.to_f64() - p2 / n) / (3.0 * n)
+        (2.0 * self.last[r].kinetic_energy.to_f64() - p2 / n) / (3.0 * n)
     }
 
-    /// Physical temperature: the simulated one undone by the cumulative rescale factor.
+    /// Physical temperature of replica 0: the simulated one undone by its cumulative factor.
     pub fn physical_temperature(&self) -> f64 {
-        self.temperature() * (-2.0 * self.log_velocity_scale).exp()
+        self.temperature() * (-2.0 * self.log_velocity_scale[0]).exp()
     }
 
-    /// Physical time since the start.
+    /// Physical time of replica 0 since the start.
     pub fn physical_time(&self) -> f64 {
-        self.physical_time
+        self.physical_time[0]
     }
 
-    /// ln of the cumulative rescale factor.
+    /// Physical time of replica `r` (each replica has its own rescale factors).
+    pub fn replica_physical_time(&self, r: usize) -> f64 {
+        self.physical_time[r]
+    }
+
+    /// ln of replica 0's cumulative rescale factor.
     pub fn log_velocity_scale(&self) -> f64 {
-        self.log_velocity_scale
+        self.log_velocity_scale[0]
     }
 
-    /// Collisions since the start (as of the last reduction).
+    /// ln of replica `r`'s cumulative rescale factor.
+    pub fn replica_log_velocity_scale(&self, r: usize) -> f64 {
+        self.log_velocity_scale[r]
+    }
+
+    /// Collisions in replica 0 since the start (as of the last reduction).
     pub fn collisions(&self) -> u64 {
-        self.last.collisions / 2
+        self.last[0].collisions / 2
     }
 
-    /// Collisions per particle (as of the last reduction).
+    /// Collisions per particle in replica 0 (as of the last reduction).
     pub fn cpp(&self) -> f64 {
-        self.last.collisions as f64 / self.grid.n as f64
+        self.replica_cpp(0)
     }
 
-    /// Overlapping pairs now (as of the last reduction).
+    /// Collisions per particle in replica `r`.
+    pub fn replica_cpp(&self, r: usize) -> f64 {
+        self.last[r].collisions as f64 / self.grid.n as f64
+    }
+
+    /// Overlapping pairs in replica 0 now (as of the last reduction).
     pub fn contacts(&self) -> u64 {
-        self.last.contacts / 2
+        self.last[0].contacts / 2
     }
 
     /// Steps taken.

@@ -21,19 +21,24 @@ pub struct PassParams {
     /// `cell_scan`: 1 = add the block offsets (0 = scan blocks); `reduce_final`: 1 = this is the
     /// last pass, record the result in the history ring.
     pub flag: u32,
-    /// Padding to 16 bytes.
-    pub _pad0: u32,
+    /// `reduce_final`: replicas reduced side by side (each reads its own `n` inputs).
+    pub replicas: u32,
     /// Padding to 16 bytes.
     pub _pad1: u32,
 }
 
 impl PassParams {
-    /// A pass over `n` items with switch `flag`.
+    /// A pass over `n` items with switch `flag`, for one replica.
     pub fn new(n: u32, flag: bool) -> Self {
+        Self::for_replicas(n, flag, 1)
+    }
+
+    /// A pass over `n` items per replica for `replicas` replicas side by side.
+    pub fn for_replicas(n: u32, flag: bool, replicas: u32) -> Self {
         Self {
             n,
             flag: u32::from(flag),
-            _pad0: 0,
+            replicas,
             _pad1: 0,
         }
     }
@@ -44,7 +49,7 @@ pub const PASS_PARAMS_LAYOUT: (&[Member], usize) = (
     &[
         ("n", offset_of!(PassParams, n), "u32"),
         ("flag", offset_of!(PassParams, flag), "u32"),
-        ("_pad0", offset_of!(PassParams, _pad0), "u32"),
+        ("replicas", offset_of!(PassParams, replicas), "u32"),
         ("_pad1", offset_of!(PassParams, _pad1), "u32"),
     ],
     size_of::<PassParams>(),
@@ -75,7 +80,7 @@ pub const GRID_PARAMS_LAYOUT: (&[Member], usize) = (
             offset_of!(GridParams, stencil_width),
             "u32",
         ),
-        ("_pad0", offset_of!(GridParams, _pad0), "u32"),
+        ("replicas", offset_of!(GridParams, replicas), "u32"),
         ("_pad1", offset_of!(GridParams, _pad1), "u32"),
     ],
     size_of::<GridParams>(),

@@ -29,6 +29,7 @@ pub struct ModeSums {
     sum: wgpu::BindGroup,
     grid: (u32, u32),
     sum_grid: (u32, u32),
+    replicas: usize,
     // Kept alive for the bind groups.
     _mode_buffer: wgpu::Buffer,
     _params: wgpu::Buffer,
@@ -42,6 +43,7 @@ impl ModeSums {
         kernels: &DemKernels,
         b: &DemGpuBuffers,
         n: u32,
+        replicas: u32,
         real_bytes: u64,
         shells: usize,
     ) -> Self {
@@ -61,6 +63,7 @@ impl ModeSums {
         let h = modes.len() as u64;
         let wg = u64::from(kernels.structure_factor.workgroup_size());
         let groups = u64::from(n).div_ceil(wg);
+        let batch = u64::from(replicas);
         let max_dim = device.limits().max_compute_workgroups_per_dimension;
         let usage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
@@ -76,11 +79,11 @@ impl ModeSums {
         let vec4 = 4 * real_bytes;
         let mode_buffer = buffer("modes", h * 16, usage);
         queue.write_buffer(&mode_buffer, 0, bytemuck::cast_slice(&codes));
-        let partials = buffer("mode partials", groups * h * 2 * vec4, usage);
-        let sums = buffer("mode sums", h * 2 * vec4, usage);
+        let partials = buffer("mode partials", batch * groups * h * 2 * vec4, usage);
+        let sums = buffer("mode sums", batch * h * 2 * vec4, usage);
         let staging = buffer(
             "mode sums staging",
-            h * 2 * vec4,
+            batch * h * 2 * vec4,
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
         let params = device.create_buffer(&wgpu::BufferDescriptor {
@@ -92,7 +95,7 @@ impl ModeSums {
         queue.write_buffer(
             &params,
             0,
-            bytemuck::bytes_of(&PassParams::new(groups as u32, false)),
+            bytemuck::bytes_of(&PassParams::for_replicas(groups as u32, false, replicas)),
         );
         let accumulate = kernels.structure_factor.bind(
             device,
@@ -117,21 +120,23 @@ impl ModeSums {
             staging,
             accumulate,
             sum,
-            grid: dispatch_grid(groups as u32, max_dim),
-            sum_grid: dispatch_grid((2 * h).div_ceil(sum_wg) as u32, max_dim),
+            grid: dispatch_grid((batch * groups) as u32, max_dim),
+            sum_grid: dispatch_grid((batch * 2 * h).div_ceil(sum_wg) as u32, max_dim),
+            replicas: replicas as usize,
             _mode_buffer: mode_buffer,
             _params: params,
         }
     }
 
-    /// Run both passes on the current positions and velocities and read the amplitudes back.
+    /// Run both passes on the current positions and velocities and read every replica's
+    /// amplitudes back.
     pub fn amplitudes<R: bytemuck::Pod + crate::dem::real::Real>(
         &self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         kernels: &DemKernels,
         box_length: f64,
-    ) -> Result<ModeAmplitudes, crate::gpu::GpuError> {
+    ) -> Result<Vec<ModeAmplitudes>, crate::gpu::GpuError> {
         let mut encoder = device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -143,21 +148,29 @@ impl ModeSums {
             pass.dispatch_workgroups(self.sum_grid.0, self.sum_grid.1, 1);
         }
         let h = self.modes.len();
-        let bytes = (h * 8 * std::mem::size_of::<R>()) as u64;
+        let bytes = (self.replicas * h * 8 * std::mem::size_of::<R>()) as u64;
         encoder.copy_buffer_to_buffer(&self.sums, 0, &self.staging, 0, bytes);
         queue.submit([encoder.finish()]);
         let raw = map_read(device, &self.staging, bytes)?;
         let v: Vec<R> = bytemuck::pod_collect_to_vec(&raw);
         let c = |k: usize| Complex64::new(v[k].to_f64(), v[k + 1].to_f64()) * PREFACTOR;
-        Ok(ModeAmplitudes {
-            box_length,
-            shells: self.shells,
-            modes: self.modes.clone(),
-            rho: (0..h).map(|m| c(8 * m)).collect(),
-            p: (0..h)
-                .map(|m| [c(8 * m + 2), c(8 * m + 4), c(8 * m + 6)])
-                .collect(),
-        })
+        Ok((0..self.replicas)
+            .map(|r| {
+                let base = 8 * h * r;
+                ModeAmplitudes {
+                    box_length,
+                    shells: self.shells,
+                    modes: self.modes.clone(),
+                    rho: (0..h).map(|m| c(base + 8 * m)).collect(),
+                    p: (0..h)
+                        .map(|m| {
+                            let k = base + 8 * m;
+                            [c(k + 2), c(k + 4), c(k + 6)]
+                        })
+                        .collect(),
+                }
+            })
+            .collect())
     }
 
     /// The partial-sum buffer (tests poison it).

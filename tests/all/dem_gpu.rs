@@ -620,6 +620,24 @@ fn measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit() {
             );
         }
     }
+    // Batches: B × 2096 in the same dispatches.
+    let cfg = DemConfig {
+        e: 0.4,
+        softness: 0.01,
+        ..Default::default()
+    };
+    for b in [4u64, 16] {
+        let states: Vec<ParticleState> = (0..b)
+            .map(|r| initial_state(2096, 0.15, 1.0, SEED ^ (100 + r)).unwrap())
+            .collect();
+        let mut gpu = DemGpu::<f32>::new_batch(&ctx, k.clone(), &states, &cfg).unwrap();
+        gpu.advance(100).unwrap();
+        let steps = 500;
+        let t = std::time::Instant::now();
+        gpu.advance(steps).unwrap();
+        let rate = (2096 * b * steps) as f64 / t.elapsed().as_secs_f64();
+        println!("B = {b} × 2096, φ = 0.15: dem-gpu f32 batch: {rate:.3e} particle-steps/s");
+    }
 }
 
 #[test]

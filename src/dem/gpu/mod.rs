@@ -807,8 +807,7 @@ impl<R: Real> DemGpu<R> {
                 &self.queue,
                 &self.kernels,
                 &self.buffers,
-                self.grid.n,
-                self.grid.replicas,
+                &self.grid,
                 std::mem::size_of::<R>() as u64,
                 shells,
             ));

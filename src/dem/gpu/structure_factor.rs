@@ -5,6 +5,7 @@
 
 use rustfft::num_complex::Complex64;
 
+use crate::dem::params::GridParams;
 use crate::gpu::kernels::dispatch_grid;
 use crate::spectra::{modes, ModeAmplitudes};
 
@@ -36,17 +37,18 @@ pub struct ModeSums {
 }
 
 impl ModeSums {
-    /// Buffers for the modes of shells 1..=`shells` over the particles of `b`.
+    /// Buffers for the modes of shells 1..=`shells` over the particles of `b` (`grid.n` per
+    /// replica, `grid.replicas` replicas).
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         kernels: &DemKernels,
         b: &DemGpuBuffers,
-        n: u32,
-        replicas: u32,
+        grid: &GridParams,
         real_bytes: u64,
         shells: usize,
     ) -> Self {
+        let (n, replicas) = (grid.n, grid.replicas);
         let modes = modes::half_modes(shells);
         let s = shells as i32;
         let codes: Vec<[u32; 4]> = modes

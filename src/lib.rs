@@ -7,7 +7,9 @@
 //!   solver), Haff's cooling rate, and the SVG/PNG figure of the critical lengths.
 //! - [`spectra`]: Fourier spectra of mass and momentum (direct sums and the mesh method).
 //!   critical lengths, growth rates of the linearised equations, Haff's cooling rate.
-//! - [`dem`]: the soft-sphere engine: contact law, calibration, the CPU kernels (dem-cpu).
+//! - [`dem`]: the soft-sphere engine: contact law, calibration, the CPU kernels (dem-cpu) and,
+//!   with feature `gpu`, the same kernels in WGSL (dem-gpu, with batches of replicas and the mode
+//!   sums of the spectra on the device).
 //! - [`state`]: the particle state every engine and observer shares, and seeded initial states.
 //! - `gpu` (feature `gpu`): adapter choice, device, compute kernels in `shaders/`.
 //! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.

@@ -3,9 +3,10 @@
 //!
 //! - [`contact_law`]: the force law, stated once.
 //! - [`calibration`]: γ such that the integrator realises the asked restitution; t_c from softness.
-//! - [`params`]: the `#[repr(C)]` parameter blocks the kernels (and later the shaders) read.
+//! - [`params`]: the `#[repr(C)]` parameter blocks the kernels and the shaders read.
 //! - [`real`]: the float type (f32 or f64) and vec4 helpers.
-//! - [`cpu`]: the CPU engine, one file per kernel, the mirror of the future `shaders/*.wgsl`.
+//! - [`cpu`]: the CPU engine, one file per kernel, the mirror of `shaders/*.wgsl`.
+//! - `gpu` (feature `gpu`): the GPU engine dem-gpu, those kernels in WGSL.
 
 pub mod calibration;
 pub mod contact_law;

@@ -1,5 +1,5 @@
 //! Cell binning, pass 1 of the counting sort: each particle finds its cell and takes the next
-//! slot in it (mirror of the future `shaders/cell_count.wgsl`).
+//! slot in it (mirror of `shaders/cell_count.wgsl`).
 //!
 //! On the GPU the slot is the value `atomicAdd(&cell_counts[c], 1u)` returns, so the order of
 //! particles within a cell is whatever order the invocations ran in. The CPU runs the invocations

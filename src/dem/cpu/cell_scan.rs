@@ -1,5 +1,5 @@
 //! Cell binning, pass 2 of the counting sort: exclusive prefix sum of the cell counts, giving each
-//! cell's first slot in the sorted index (mirror of the future `shaders/cell_scan.wgsl`).
+//! cell's first slot in the sorted index (mirror of `shaders/cell_scan.wgsl`).
 //!
 //! A blocked scan, the shape a multi-level workgroup scan has: each workgroup scans its block of
 //! [`WORKGROUP_SIZE`] counts and writes its block total; the block totals are scanned the same way

@@ -1,5 +1,5 @@
 //! Cell binning, pass 3 of the counting sort: each particle writes its index into its cell's
-//! range of the sorted index (mirror of the future `shaders/cell_scatter.wgsl`).
+//! range of the sorted index (mirror of `shaders/cell_scatter.wgsl`).
 
 use crate::dem::params::GridParams;
 

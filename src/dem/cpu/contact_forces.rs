@@ -1,5 +1,5 @@
 //! Contact forces: each particle sums the spring-dashpot forces of its own neighbour list (no
-//! atomics on floats) and counts its contacts and its new collisions (mirror of the future
+//! atomics on floats) and counts its contacts and its new collisions (mirror of
 //! `shaders/contact_forces.wgsl`).
 //!
 //! A new collision is a pair that overlaps after this step's drift and did not before it. The

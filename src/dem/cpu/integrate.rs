@@ -1,5 +1,5 @@
-//! Velocity-Verlet integration with periodic wrap (mirror of the future `shaders/integrate.wgsl`,
-//! entry points `kick_drift` and `kick`).
+//! Velocity-Verlet integration with periodic wrap (mirror of `shaders/kick_drift.wgsl`,
+//! `shaders/kick.wgsl` and `shaders/rescale.wgsl`, one file per entry point on the GPU).
 //!
 //! One step of velocity Verlet with m = 1, as LAMMPS' `fix nve` orders it:
 //!   kick_drift: v_{n+½} = v_n + F_n·dt/2,  x_{n+1} = wrap(x_n + v_{n+½}·dt)

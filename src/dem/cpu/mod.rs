@@ -1,4 +1,4 @@
-//! The CPU soft-sphere engine (dem-cpu): the kernels of the future WGSL engine run on rayon, one
+//! The CPU soft-sphere engine (dem-cpu): the kernels of the WGSL engine (dem-gpu) run on rayon, one
 //! file per kernel with the shader's name, and the host logic that sequences them.
 //!
 //! One step (velocity Verlet, DESIGN §4):

@@ -1,5 +1,5 @@
 //! Verlet neighbour lists: each particle lists every other particle within d + skin, searching
-//! the cells of its stencil (mirror of the future `shaders/neighbour_build.wgsl`).
+//! the cells of its stencil (mirror of `shaders/neighbour_build.wgsl`).
 //!
 //! The lists are full (each pair appears in both particles' lists) so that the force pass can sum
 //! each particle's force from its own list without atomics on floats. A list holds at most

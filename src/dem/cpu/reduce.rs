@@ -1,5 +1,7 @@
 //! Reductions over particles in a two-pass tree: each workgroup reduces its block into a partial,
-//! then one pass combines the partials in order (mirror of the future `shaders/reduce_*.wgsl`).
+//! then one pass combines the partials in order (mirror of `shaders/reduce_particles.wgsl` and
+//! `shaders/reduce_final.wgsl`; dem-gpu replaces the max-displacement reduction by a flag raised
+//! in `kick_drift.wgsl`).
 //! No float atomics, and the same result on any number of threads (blocks are fixed, and the
 //! partials are combined serially in block order).
 //!

@@ -1,5 +1,5 @@
 //! Spatial sort at each neighbour-list build: every per-particle buffer is gathered into cell
-//! order, so that particles close in space are close in memory (mirror of the future
+//! order, so that particles close in space are close in memory (mirror of
 //! `shaders/reorder.wgsl`, one invocation per sorted slot).
 //!
 //! Without it, the list build and the force pass read positions and cell starts at random

@@ -1,0 +1,39 @@
+// structure_factor_sum.wgsl: the reduction pass of structure_factor.wgsl: each mode's partial sums
+// over all workgroups.
+//
+// One invocation takes one output vec4 q (two per mode and replica; replica r's are r·2H ..
+// (r + 1)·2H) and adds partials[(r·G + g)·2H + q mod 2H] over the G = params.n workgroups g of
+// replica r serially, in workgroup order (no atomics; the same order on every run).
+// Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 64u;
+
+@group(0) @binding(0) var<uniform> params: PassParams;
+@group(0) @binding(1) var<storage, read> partials: array<vec4<real>>;
+@group(0) @binding(2) var<storage, read_write> sums: array<vec4<real>>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let q = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past either buffer.
+    let width = arrayLength(&sums) / max(params.replicas, 1u);
+    if q >= width * params.replicas {
+        return;
+    }
+    let replica = q / width;
+    let column = q % width;
+    let groups = params.n;
+    let len = arrayLength(&partials);
+    var total = vec4<real>(real(0.0));
+    for (var g = 0u; g < groups; g = g + 1u) {
+        let index = (replica * groups + g) * width + column;
+        if index < len {
+            total = total + partials[index];
+        }
+    }
+    sums[q] = total;
+}

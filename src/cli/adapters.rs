@@ -59,8 +59,7 @@ pub fn run(args: AdaptersArgs) -> anyhow::Result<()> {
         AdaptersFormat::Table => table(&adapters, &choice),
         AdaptersFormat::Json => json(&adapters, &choice)?,
     };
-    println!("{text}");
-    Ok(())
+    super::write_stdout(&format!("{text}\n"))
 }
 
 /// Run `adapters` in a build without GPU support: a failure (exit 1).

@@ -92,6 +92,21 @@ where
     }
 }
 
+/// Write `text` to stdout. A closed pipe (`granhcs-gpu … | head`, `| grep -q`) is not an error
+/// worth a panic or a message: the reader has what it wanted.
+pub fn write_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        Err(e) => Err(anyhow::Error::new(e).context("writing to stdout")),
+        Ok(()) => Ok(()),
+    }
+}
+
 /// Clap's messages span several lines (usage, tips); keep the `error:` line and the list of
 /// allowed values, joined into one line.
 fn one_line_clap_error(err: &clap::Error) -> String {

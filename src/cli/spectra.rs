@@ -2,7 +2,6 @@
 //! dump, ours or another program's (DESIGN §6), as a table or JSON, with optional pictures.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 
 use serde::Serialize;
@@ -253,9 +252,5 @@ pub fn run(args: SpectraArgs) -> anyhow::Result<()> {
             t
         }
     };
-    // A closed pipe (`| head`) is not an error worth a message.
-    match std::io::stdout().write_all(text.as_bytes()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-        other => Ok(other?),
-    }
+    super::write_stdout(&text)
 }

@@ -3,7 +3,6 @@
 //! optionally the figure of L_vortex/d and L_cluster/d against φ.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::PathBuf;
 
 use serde::Serialize;
@@ -315,16 +314,7 @@ pub fn run(args: TheoryArgs) -> anyhow::Result<()> {
         Format::Csv => csv(&rows)?,
         Format::Table => table(&points, &rows, &inputs),
     };
-    // A closed pipe (`theory | head`) is not an error worth a panic or a message.
-    let mut stdout = std::io::stdout().lock();
-    if let Err(e) = stdout
-        .write_all(text.as_bytes())
-        .and_then(|()| stdout.flush())
-    {
-        if e.kind() != std::io::ErrorKind::BrokenPipe {
-            return Err(anyhow::Error::new(e).context("writing the theory output to stdout"));
-        }
-    }
+    super::write_stdout(&text)?;
     if let Some(path) = &args.plot {
         plot::plot_critical_lengths(path, &inputs.es, &inputs.phis, &inputs.variants)?;
         eprintln!("wrote {}", path.display());

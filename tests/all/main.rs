@@ -13,6 +13,8 @@ mod dump;
 mod edmd;
 #[cfg(feature = "gpu")]
 mod gpu;
+#[cfg(feature = "gpu")]
+mod gpu_bench;
 mod pair_correlation;
 mod run_cli;
 mod spectra;

@@ -14,7 +14,7 @@
 #   GRANHCS_CHECK_QUICK=1    small sizes and few steps (for lavapipe / a CPU-only machine)
 #   GRANHCS_CHECK_NS         the N list, e.g. "10000 100000 1000000"
 #   GRANHCS_CHECK_BATCHES    the B list for B x 2096, e.g. "64 256"
-#   GRANHCS_CHECK_STEPS      timed steps per benchmark (default 1000; 500 at N >= 1e6; quick: 30)
+#   GRANHCS_CHECK_STEPS      timed steps per benchmark (default 2000; 1000 at N·B >= 1e6; quick: 50)
 #   GRANHCS_CHECK_BUDGET_S   the whole run's budget in seconds (default 470)
 #   GRANHCS_CHECK_SKIP_TESTS=1  benchmark only
 # See docs/gpu-check.md.
@@ -37,8 +37,8 @@ mkdir -p "$(dirname "$summary")" "$logs"
 work="$(mktemp -d "${TMPDIR:-/tmp}/gpu-check.XXXXXX")"
 
 if [[ "$quick" == 1 ]]; then
-    ns=${GRANHCS_CHECK_NS:-"2096 10000"}
-    batches=${GRANHCS_CHECK_BATCHES:-"4"}
+    ns=${GRANHCS_CHECK_NS:-"10000 100000"}
+    batches=${GRANHCS_CHECK_BATCHES:-"4 16"}
 else
     ns=${GRANHCS_CHECK_NS:-"10000 100000 1000000"}
     batches=${GRANHCS_CHECK_BATCHES:-"64 256"}
@@ -158,11 +158,11 @@ bench() { # bench N B
     if [[ -n "${GRANHCS_CHECK_STEPS:-}" ]]; then
         steps=$GRANHCS_CHECK_STEPS
     elif [[ "$quick" == 1 ]]; then
-        steps=30
+        steps=50
     elif ((n * b >= 1000000)); then
-        steps=500
-    else
         steps=1000
+    else
+        steps=2000
     fi
     limit=$(((n * b >= 1000000) ? 150 : 60))
     run_step "bench-N$n-B$b" "$limit" env GRANHCS_REQUIRE_GPU=1 GRANHCS_BENCH_N="$n" \

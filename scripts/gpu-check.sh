@@ -45,6 +45,7 @@ else
 fi
 
 : >"$summary"
+failures=0
 say() { printf '%s\n' "$*" | tee -a "$summary"; }
 # Seconds left of the budget, less a reserve for writing the summary.
 left() { echo $((budget - (SECONDS - start_s) - 5)); }
@@ -133,6 +134,7 @@ if run_step adapters 30 "$bin" adapters; then
     sed 's/^/  /' "$logs/adapters.log" >>"$summary"
 else
     say "adapter: FAILED (rc $?): $(tail -n 3 "$logs/adapters.log" | tr '\n' ' ')"
+    failures=$((failures + 1))
 fi
 
 # --- GPU tests, serial, a skip is a failure. ---------------------------------------------------
@@ -150,6 +152,7 @@ else
         say "tests: no result line (rc $rc$([[ $rc == 124 ]] && echo ', timed out')): $passed passed, $failed failed before it stopped"
     fi
     grep '^test .* \.\.\. FAILED$' "$logs/tests.log" | sed 's/^/  /' >>"$summary" || true
+    if ((rc != 0)); then failures=$((failures + 1)); fi
 fi
 
 # --- Benchmark: particle-steps/s. ---------------------------------------------------------------
@@ -174,12 +177,16 @@ bench() { # bench N B
     if [[ -n "$line" ]]; then
         say "$line"
     else
-        say "particle_steps_per_s N=$n B=$b value=FAILED (rc $rc$([[ $rc == 124 ]] && echo ', timed out')): $(grep -m1 -E 'panicked|Error|error' "$logs/bench-N$n-B$b.log" | cut -c1-200 || true)"
+        say "particle_steps_per_s N=$n B=$b value=FAILED (rc $rc$([[ $rc == 124 ]] && echo ', timed out')): $({ grep -m1 -E 'panicked|Error|error' "$logs/bench-N$n-B$b.log" || tail -n 1 "$logs/bench-N$n-B$b.log"; } | cut -c1-200)"
+        failures=$((failures + 1))
     fi
 }
 for n in $ns; do bench "$n" 1; done
 for b in $batches; do bench 2096 "$b"; done
 
+say "failed steps: $failures"
 say "elapsed: $((SECONDS - start_s)) s of a $budget s budget; logs in $logs"
 rm -rf "$work"
 echo "gpu-check: summary in $summary" >&2
+# The summary is always written; the status says whether every step succeeded.
+((failures == 0))

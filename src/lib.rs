@@ -33,6 +33,7 @@ pub mod pair_correlation;
 pub mod pictures;
 pub mod plot_font;
 pub mod protocol;
+pub mod scan;
 pub mod spectra;
 pub mod state;
 pub mod theory;

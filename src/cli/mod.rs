@@ -6,7 +6,9 @@
 
 pub mod adapters;
 pub mod args;
+pub mod merge;
 pub mod run;
+pub mod scan;
 pub mod spectra;
 pub mod theory;
 
@@ -32,6 +34,10 @@ pub struct Cli {
 pub enum Command {
     /// Simulate one scene (default: e = 0.4, phi = 0.05, N = 2096, 400 cpp) and print the verdict.
     Run(Box<run::RunArgs>),
+    /// Replica scan of the critical L/d over (e, phi, L/d): replicas.jsonl, report.json, the plot.
+    Scan(Box<scan::ScanArgs>),
+    /// Combine scan shards (replicas.jsonl of several folders) and rebuild the report.
+    Merge(merge::MergeArgs),
     /// Kinetic theory: transport coefficients, critical lengths L_vortex/d and L_cluster/d, growth rates.
     Theory(theory::TheoryArgs),
     /// Spectra R(s), P(s), P⊥(s) of a particle dump (extended XYZ or LAMMPS), ours or another program's.
@@ -44,6 +50,8 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(args) => run::run(*args),
+        Command::Scan(args) => scan::run(*args),
+        Command::Merge(args) => merge::run(args),
         Command::Theory(args) => theory::run(args),
         Command::Adapters(args) => adapters::run(args),
         Command::Spectra(args) => spectra::run(args),

@@ -1,0 +1,45 @@
+//! Replica scans of the paper's protocol (DESIGN §5): the (e, φ, L/d, replica) work list and its
+//! seeds ([`grid`]), running it with resume and shards ([`runner`]), the critical-size brackets with
+//! Clopper–Pearson intervals and the 85% rule ([`brackets`]), and `report.json` ([`report`]).
+
+pub mod brackets;
+pub mod grid;
+pub mod report;
+pub mod runner;
+
+/// Failures of a scan or a merge while running (bad input is an [`crate::error::InputError`]).
+#[derive(Debug, thiserror::Error)]
+pub enum ScanError {
+    /// Reading or writing a scan file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A replica run failed.
+    #[error("replica e = {e}, phi = {phi}, L/d = {l_over_d}, #{replica}: {message}")]
+    Replica {
+        /// Restitution.
+        e: f64,
+        /// Solids fraction.
+        phi: f64,
+        /// Box size asked for.
+        l_over_d: f64,
+        /// Replica index.
+        replica: usize,
+        /// What went wrong.
+        message: String,
+    },
+    /// A line of replicas.jsonl that is not the last is corrupt.
+    #[error("{path}: line {line} is not a replica record ({message}); only a truncated last line is repaired")]
+    Corrupt {
+        /// The file.
+        path: String,
+        /// 1-based line number.
+        line: usize,
+        /// The parser's message.
+        message: String,
+    },
+}

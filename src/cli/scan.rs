@@ -9,7 +9,7 @@ use clap::ValueEnum;
 
 use crate::cli::args::{check_phi, check_restitution, parse_list};
 use crate::error::InputError;
-use crate::scan::grid::{shard_of, work_list, Shard, MAX_RUNS};
+use crate::scan::grid::{shard_of, work_list_points, Preset, Shard, MAX_RUNS};
 use crate::scan::report::write_all;
 use crate::scan::runner::{pending, read_existing, run_items, RunConfig, REPLICAS_FILE};
 
@@ -20,18 +20,32 @@ pub enum ScanBackend {
     Edmd,
 }
 
+/// The presets of `--preset`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PresetArg {
+    /// The paper's Fig. 3: L_cluster at e = 0.25 and 0.4.
+    PaperFig3,
+    /// The paper's Fig. 4: L_vortex and L_cluster at e = 0.25.
+    PaperFig4,
+}
+
 /// Options of `scan`.
 #[derive(Debug, clap::Args)]
 pub struct ScanArgs {
     /// Restitution coefficients e in (0, 1]: `x`, `x,y,…` or `start:stop:step` [default: 0.25].
-    #[arg(long, default_value = "0.25")]
-    pub e: String,
+    #[arg(long)]
+    pub e: Option<String>,
     /// Solids fractions φ in (0, 0.494), a LIST as for --e [default: 0.05].
-    #[arg(long, default_value = "0.05")]
-    pub phi: String,
+    #[arg(long)]
+    pub phi: Option<String>,
     /// Box sizes L/d (particle diameters, each ≥ 3), a LIST as for --e [default: 10:20:2].
-    #[arg(long, default_value = "10:20:2")]
-    pub l_over_d: String,
+    #[arg(long)]
+    pub l_over_d: Option<String>,
+    /// The paper's points instead of --e/--phi/--l-over-d: `paper-fig3` (clusters, e = 0.25 and
+    /// 0.4) or `paper-fig4` (vortices and clusters, e = 0.25), φ = 0.05, 0.10, 0.15, L/d in whole
+    /// diameters from 0.8× to 1.2× the theory values [default: none].
+    #[arg(long, value_enum, conflicts_with_all = ["e", "phi", "l_over_d"])]
+    pub preset: Option<PresetArg>,
     /// Replicas R per (e, φ, L/d) (the paper: 50) [default: 50].
     #[arg(long, default_value_t = 50)]
     pub replicas: usize,
@@ -85,20 +99,33 @@ pub fn check_out_dir(option: &str, out: &Path) -> Result<(), InputError> {
 
 /// Run `scan`.
 pub fn run(args: ScanArgs) -> anyhow::Result<()> {
-    let es = parse_list("--e", &args.e)?;
-    check_restitution("--e", &es)?;
-    let phis = parse_list("--phi", &args.phi)?;
-    for w in check_phi("--phi", &phis)? {
-        eprintln!("{w}");
-    }
-    let sizes = parse_list("--l-over-d", &args.l_over_d)?;
-    if let Some(&l) = sizes.iter().find(|&&l| l < 3.0) {
-        return Err(InputError::new(
-            "--l-over-d",
-            format!("{l} is below the 3 diameters edmd needs"),
-        )
-        .into());
-    }
+    let points: Vec<(f64, f64, Vec<f64>)> = match args.preset {
+        Some(p) => match p {
+            PresetArg::PaperFig3 => Preset::PaperFig3,
+            PresetArg::PaperFig4 => Preset::PaperFig4,
+        }
+        .points(),
+        None => {
+            let es = parse_list("--e", args.e.as_deref().unwrap_or("0.25"))?;
+            check_restitution("--e", &es)?;
+            let phis = parse_list("--phi", args.phi.as_deref().unwrap_or("0.05"))?;
+            for w in check_phi("--phi", &phis)? {
+                eprintln!("{w}");
+            }
+            let sizes = parse_list("--l-over-d", args.l_over_d.as_deref().unwrap_or("10:20:2"))?;
+            if let Some(&l) = sizes.iter().find(|&&l| l < 3.0) {
+                return Err(InputError::new(
+                    "--l-over-d",
+                    format!("{l} is below the 3 diameters edmd needs"),
+                )
+                .into());
+            }
+            es.iter()
+                .flat_map(|&e| phis.iter().map(move |&phi| (e, phi)))
+                .map(|(e, phi)| (e, phi, sizes.clone()))
+                .collect()
+        }
+    };
     if args.replicas == 0 {
         return Err(InputError::new("--replicas", "must be at least 1").into());
     }
@@ -115,7 +142,10 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     if args.jobs == Some(0) {
         return Err(InputError::new("--jobs", "must be at least 1").into());
     }
-    let runs = es.len() as u128 * phis.len() as u128 * sizes.len() as u128 * args.replicas as u128;
+    let runs: u128 = points
+        .iter()
+        .map(|p| p.2.len() as u128 * args.replicas as u128)
+        .sum();
     if runs > MAX_RUNS as u128 {
         return Err(InputError::new(
             "--replicas",
@@ -129,11 +159,11 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     };
     check_out_dir("--out", &args.out)?;
     // Every size must make a valid scene (N ≥ 2, L ≥ 3) before any run starts.
-    for &phi in &phis {
-        for &l in &sizes {
+    for (e, phi, sizes) in &points {
+        for &l in sizes {
             crate::protocol::Scene {
-                e: es[0],
-                phi,
+                e: *e,
+                phi: *phi,
                 l_over_d: Some(l),
                 cpp: args.cpp,
                 ..Default::default()
@@ -147,10 +177,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             format!("cannot create '{}': {e}", args.out.display()),
         )
     })?;
-    let items = shard_of(
-        work_list(&es, &phis, &sizes, args.replicas, args.seed),
-        shard,
-    );
+    let items = shard_of(work_list_points(&points, args.replicas, args.seed), shard);
     let path = args.out.join(REPLICAS_FILE);
     let existing = read_existing(&path)?;
     if let Some(m) = &existing.repaired {

@@ -125,6 +125,61 @@ pub fn work_list(
     v
 }
 
+/// The work list of points that each have their own sizes: `(e, φ, sizes)`, R replicas each.
+pub fn work_list_points(
+    points: &[(f64, f64, Vec<f64>)],
+    replicas: usize,
+    scan_seed: u64,
+) -> Vec<WorkItem> {
+    points
+        .iter()
+        .flat_map(|(e, phi, sizes)| work_list(&[*e], &[*phi], sizes, replicas, scan_seed))
+        .collect()
+}
+
+/// The presets of the paper's figures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    /// Fig. 3: clusters at e = 0.25 and 0.4, φ = 0.05, 0.10, 0.15.
+    PaperFig3,
+    /// Fig. 4: vortices and clusters at e = 0.25, φ = 0.05, 0.10, 0.15.
+    PaperFig4,
+}
+
+impl Preset {
+    /// The points with their L/d grids: whole diameters from 0.8× the smallest to 1.2× the largest
+    /// theory value (both Sonine variants; the modes the figure shows), at least 3.
+    pub fn points(self) -> Vec<(f64, f64, Vec<f64>)> {
+        use crate::theory::{evaluate, Sonine};
+        let (es, vortex): (&[f64], bool) = match self {
+            Preset::PaperFig3 => (&[0.25, 0.4], false),
+            Preset::PaperFig4 => (&[0.25], true),
+        };
+        let mut out = Vec::new();
+        for &e in es {
+            for phi in [0.05, 0.10, 0.15] {
+                let mut ls = Vec::new();
+                for s in [Sonine::Standard, Sonine::Modified] {
+                    let c = evaluate(e, phi, s);
+                    ls.extend(c.l_cluster);
+                    if vortex {
+                        ls.extend(c.l_vortex);
+                    }
+                }
+                let lo = (0.8 * ls.iter().copied().fold(f64::INFINITY, f64::min))
+                    .floor()
+                    .max(3.0);
+                let hi = (1.2 * ls.iter().copied().fold(0.0, f64::max))
+                    .ceil()
+                    .max(lo);
+                let sizes = (lo as usize..=hi as usize).map(|l| l as f64).collect();
+                out.push((e, phi, sizes));
+            }
+        }
+        out
+    }
+}
+
 /// The items of `shard`.
 pub fn shard_of(items: Vec<WorkItem>, shard: Shard) -> Vec<WorkItem> {
     items

@@ -409,3 +409,28 @@ fn bad_scan_input_is_refused_with_one_line_and_exit_2() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn presets_cover_the_theory_values_and_exclude_explicit_grids() {
+    use granhcs_gpu::scan::grid::Preset;
+    use granhcs_gpu::theory::{evaluate, Sonine};
+    let fig3 = Preset::PaperFig3.points();
+    assert_eq!(fig3.len(), 6, "e = 0.25, 0.4 × phi = 0.05, 0.10, 0.15");
+    let fig4 = Preset::PaperFig4.points();
+    assert_eq!(fig4.len(), 3);
+    for (e, phi, sizes) in &fig4 {
+        for s in [Sonine::Standard, Sonine::Modified] {
+            let c = evaluate(*e, *phi, s);
+            for l in [c.l_vortex.unwrap(), c.l_cluster.unwrap()] {
+                assert!(sizes[0] < l && l < *sizes.last().unwrap(), "{e} {phi}: {l}");
+            }
+        }
+    }
+    let o = bin()
+        .args(["scan", "--preset", "paper-fig4", "--e", "0.3", "--out"])
+        .arg(tmp("preset"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--preset"));
+}

@@ -17,5 +17,6 @@ mod gpu;
 mod gpu_bench;
 mod pair_correlation;
 mod run_cli;
+mod scan;
 mod spectra;
 mod theory;

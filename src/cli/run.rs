@@ -1,28 +1,56 @@
 //! `granhcs-gpu run`: one simulation of a scene (TOML and/or flags) on the chosen engine, with
 //! `result.json`, `timeseries.csv` and a verdict in plain words (DESIGN §6).
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
 use clap::ValueEnum;
+use serde_json::json;
 
 use crate::dump::read_dump;
 use crate::edmd::QueueKind;
 use crate::error::InputError;
+use crate::protocol::dem::{cpu_engine, melted_state, run_dem, DemPrecision, DemSettings};
 use crate::protocol::observers::{DumpObserver, PicturesObserver, SpectraObserver};
 use crate::protocol::output::{result_json, verdict, write_result, write_timeseries};
-use crate::protocol::{run_edmd, Observer, Progress, Scene};
+use crate::protocol::{run_edmd, Observer, Progress, RunRecord, Scene};
 use crate::state::ParticleState;
 
-/// Engines `run` can use. Only engines that exist in this build are listed.
+/// Engines `run` can use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
-    /// The fastest engine for the scene (edmd while it is the only one `run` drives).
+    /// The engine predicted fastest for the scene by the measured cost model (see
+    /// [`choose_backend`]): edmd for the paper's systems.
     Auto,
     /// Event-driven hard spheres (exact; one CPU core).
     Edmd,
+    /// Soft spheres on the CPU (rayon; all cores).
+    DemCpu,
+    /// Soft spheres on a GPU through wgpu (needs the `gpu` feature and an adapter).
+    DemGpu,
+}
+
+impl Backend {
+    /// The name in result.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Auto => "auto",
+            Backend::Edmd => "edmd",
+            Backend::DemCpu => "dem-cpu",
+            Backend::DemGpu => "dem-gpu",
+        }
+    }
+}
+
+/// `--precision`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PrecisionArg {
+    /// 32-bit floats (dem-gpu's default).
+    F32,
+    /// 64-bit floats (dem-cpu's default; on dem-gpu only where the adapter has SHADER_F64).
+    F64,
 }
 
 /// Event queue choice (a developer knob; both give the same collisions).
@@ -91,6 +119,157 @@ pub struct RunArgs {
     /// edmd's event queue [default: calendar].
     #[arg(long, value_enum)]
     pub queue: Option<QueueArg>,
+    /// dem: softness ε = t_c/t_E, the contact time over the Enskog mean free time at T0
+    /// [default: 0.01, the setting validated against edmd].
+    #[arg(long, value_name = "EPS")]
+    pub softness: Option<f64>,
+    /// dem: time steps per contact S, dt = t_c/S [default: 50].
+    #[arg(long, value_name = "S")]
+    pub steps_per_contact: Option<f64>,
+    /// dem: float precision [default: f64 on dem-cpu (as fast as f32 there), f32 on dem-gpu].
+    #[arg(long, value_enum)]
+    pub precision: Option<PrecisionArg>,
+    /// Independent replicas with seeds SEED, SEED+1, …: DIR/replica-000/… and DIR/replicas.jsonl
+    /// (dem-gpu advances them in one batch; edmd and dem-cpu run them one after another)
+    /// [default: 1].
+    #[arg(long, value_name = "B")]
+    pub replicas: Option<usize>,
+    /// dem-gpu: adapter to use (a case-insensitive part of its name, see `adapters`)
+    /// [default: the best device type].
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
+    /// dem: neighbour-list capacity per particle [default: twice the expected count plus 16,
+    /// grown on dem-cpu, an error naming this option on dem-gpu].
+    #[arg(long, value_name = "M")]
+    pub max_neighbours: Option<u32>,
+}
+
+/// Measured edmd speed behind `auto` (BENCHMARKS.md: calendar queue, N = 2096, φ = 0.05, one core
+/// of the build host): collisions per second.
+pub const EDMD_COLLISIONS_PER_S: f64 = 5.7e5;
+/// Particle-steps per second assumed for dem-gpu on a hardware GPU in `auto`: issue 6's H100
+/// target (not yet measured; lavapipe measures 2–10·10⁶, far below dem-cpu).
+pub const GPU_PARTICLE_STEPS_PER_S: f64 = 2.0e9;
+
+/// The `auto` cost rule: predicted wall seconds per cpp of edmd, N/2 collisions at
+/// [`EDMD_COLLISIONS_PER_S`], against dem-gpu, N·S/ε particle-steps (S/ε steps per mean free
+/// time) at [`GPU_PARTICLE_STEPS_PER_S`] on a hardware adapter. dem-gpu needs S/ε = 5 000 steps per
+/// cpp at the defaults, so with these figures edmd is predicted faster at every N (by 2.8×);
+/// dem-cpu (8·10⁷ particle-steps/s) is never chosen. Returns the engine and the reason.
+pub fn choose_backend(scene: &Scene) -> (Backend, String) {
+    let n = scene.particles() as f64;
+    let edmd = n / 2.0 / EDMD_COLLISIONS_PER_S;
+    let gpu = n * 50.0 / 0.01 / GPU_PARTICLE_STEPS_PER_S;
+    let why = format!(
+        "auto: predicted {edmd:.2e} s/cpp on edmd against {gpu:.2e} s/cpp on dem-gpu even on a \
+         hardware GPU at {GPU_PARTICLE_STEPS_PER_S:.0e} particle-steps/s (ε = 0.01, S = 50): \
+         edmd is the fastest engine for this scene"
+    );
+    (Backend::Edmd, why)
+}
+
+/// The dem settings from the flags (defaults per engine), checked.
+fn dem_settings(args: &RunArgs, backend: Backend) -> Result<DemSettings, InputError> {
+    let softness = args.softness.unwrap_or(0.01);
+    if !(softness > 0.0 && softness <= 1.0) {
+        return Err(InputError::new(
+            "--softness",
+            format!("{softness} is outside the allowed range (0, 1]"),
+        ));
+    }
+    let s = args.steps_per_contact.unwrap_or(50.0);
+    if !(5.0..=100_000.0).contains(&s) {
+        return Err(InputError::new(
+            "--steps-per-contact",
+            format!("{s} is outside the allowed range [5, 100000]"),
+        ));
+    }
+    if args.max_neighbours == Some(0) {
+        return Err(InputError::new("--max-neighbours", "must be at least 1"));
+    }
+    let precision = match (args.precision, backend) {
+        (Some(PrecisionArg::F32), _) => DemPrecision::F32,
+        (Some(PrecisionArg::F64), _) => DemPrecision::F64,
+        (None, Backend::DemGpu) => DemPrecision::F32,
+        (None, _) => DemPrecision::F64,
+    };
+    Ok(DemSettings {
+        softness,
+        steps_per_contact: s,
+        precision,
+        max_neighbours: args.max_neighbours,
+    })
+}
+
+/// Refuse options that do not apply to `backend` (one line naming the option).
+fn check_options(args: &RunArgs, backend: Backend) -> Result<(), InputError> {
+    let dem_only = [
+        ("--softness", args.softness.is_some()),
+        ("--steps-per-contact", args.steps_per_contact.is_some()),
+        ("--precision", args.precision.is_some()),
+        ("--max-neighbours", args.max_neighbours.is_some()),
+        ("--adapter", args.adapter.is_some()),
+    ];
+    let edmd_only = [
+        ("--tc", args.tc.is_some()),
+        ("--queue", args.queue.is_some()),
+    ];
+    match backend {
+        Backend::Edmd | Backend::Auto => {
+            if let Some((name, _)) = dem_only.iter().find(|o| o.1) {
+                return Err(InputError::new(
+                    *name,
+                    format!(
+                        "applies to --backend dem-cpu or dem-gpu only, and the engine is edmd{}",
+                        if args.backend == Backend::Auto {
+                            " (auto's choice)"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            }
+        }
+        Backend::DemCpu | Backend::DemGpu => {
+            if let Some((name, _)) = edmd_only.iter().find(|o| o.1) {
+                return Err(InputError::new(
+                    *name,
+                    format!("applies to --backend edmd only, not {}", backend.name()),
+                ));
+            }
+            if backend == Backend::DemCpu && args.adapter.is_some() {
+                return Err(InputError::new(
+                    "--adapter",
+                    "applies to --backend dem-gpu only (dem-cpu runs on the CPU)",
+                ));
+            }
+        }
+    }
+    if args.replicas == Some(0) {
+        return Err(InputError::new("--replicas", "must be at least 1"));
+    }
+    if args.replicas.unwrap_or(1) > 1 {
+        if args.out.is_none() {
+            return Err(InputError::new(
+                "--replicas",
+                "needs --out DIR for DIR/replica-000/… and DIR/replicas.jsonl",
+            ));
+        }
+        if args.from.is_some() {
+            return Err(InputError::new(
+                "--replicas",
+                "with --from every replica would start from the same state: give one seed each instead",
+            ));
+        }
+    }
+    #[cfg(not(feature = "gpu"))]
+    if backend == Backend::DemGpu {
+        return Err(InputError::new(
+            "--backend",
+            "dem-gpu is not in this build (built without the `gpu` feature): use dem-cpu, or rebuild with default features",
+        ));
+    }
+    Ok(())
 }
 
 /// The scene from the file (if any) with the flags applied, resolved and checked.
@@ -195,6 +374,124 @@ fn read_start(path: &Path) -> Result<ParticleState, InputError> {
     Ok(dump.state)
 }
 
+/// One replica's outputs: observers' final keys, timeseries.csv and result.json in `out`, and the
+/// result object.
+fn finish_replica(
+    scene: &Scene,
+    mut record: RunRecord,
+    state: &ParticleState,
+    observers: &mut [Box<dyn Observer>],
+    out: Option<&Path>,
+    wall_s: f64,
+    dem: Option<(&DemKeys, Backend)>,
+) -> anyhow::Result<serde_json::Value> {
+    let out_clock = Instant::now();
+    let mut keys = Vec::new();
+    for o in observers.iter_mut() {
+        let more = o
+            .finish(state, &record)
+            .map_err(|m| anyhow::anyhow!("observer {}: {m}", o.name()))?;
+        keys.extend(more);
+    }
+    if let Some(out) = out {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        write_timeseries(&out.join("timeseries.csv"), &record)
+            .with_context(|| format!("writing {}", out.join("timeseries.csv").display()))?;
+    }
+    record.timing.output_s = out_clock.elapsed().as_secs_f64();
+    let mut result = result_json(scene, &record, keys, wall_s);
+    if let (Some((d, backend)), Some(m)) = (dem, result.as_object_mut()) {
+        m.insert("engine".into(), json!(backend.name()));
+        m.insert("adapter".into(), json!(d.adapter));
+        for k in ["events", "queue", "tc"] {
+            m.remove(k);
+        }
+        m.insert("steps".into(), json!(record.events));
+        m.insert("dt".into(), json!(d.dt));
+        m.insert("softness".into(), json!(d.settings.softness));
+        m.insert(
+            "steps_per_contact".into(),
+            json!(d.settings.steps_per_contact),
+        );
+        m.insert("precision".into(), json!(d.settings.precision.name()));
+        m.insert("max_neighbours".into(), json!(d.settings.max_neighbours));
+        m.insert("batch_replicas".into(), json!(d.batch));
+        m.insert("melt_engine".into(), json!("edmd"));
+        let engine_s = record.timing.events_s;
+        let (ps, cs) = if engine_s > 0.0 {
+            (
+                (record.n * d.batch) as f64 * record.events as f64 / engine_s,
+                record.collisions as f64 * d.batch as f64 / engine_s,
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        // For a batch: the whole batch's throughput (all replicas advance in the same steps).
+        m.insert("particle_steps_per_s".into(), json!(ps));
+        m.insert("collisions_per_s".into(), json!(cs));
+    }
+    if let Some(out) = out {
+        write_result(&out.join("result.json"), &result)
+            .with_context(|| format!("writing {}", out.join("result.json").display()))?;
+    }
+    Ok(result)
+}
+
+/// What a dem result adds to result.json.
+#[derive(Debug)]
+struct DemKeys {
+    adapter: String,
+    dt: f64,
+    settings: DemSettings,
+    batch: usize,
+}
+
+/// The line of `replicas.jsonl` for one replica (the keys `scan` writes, DESIGN §6).
+pub fn replica_line(result: &serde_json::Value, replica: usize) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    m.insert("replica".into(), json!(replica));
+    for k in [
+        "e",
+        "phi",
+        "l_over_d",
+        "n",
+        "seed",
+        "engine",
+        "adapter",
+        "collapsed",
+        "cpp_reached",
+        "vortex",
+        "cluster",
+        "softness",
+        "steps_per_contact",
+        "precision",
+        "haff_rate_measured",
+        "a2_mean",
+        "wall_s",
+    ] {
+        m.insert(
+            k.into(),
+            result.get(k).cloned().unwrap_or(serde_json::Value::Null),
+        );
+    }
+    serde_json::Value::Object(m)
+}
+
+fn print_result(result: &serde_json::Value, prefix: &str) {
+    let rate = result["haff_rate_measured"]
+        .as_f64()
+        .map_or(String::new(), |r| {
+            format!(", cooling rate -dlnT/dcpp = {r:.4}")
+        });
+    println!(
+        "{prefix}reached {:.1} cpp ({} collisions) in {:.2} s{rate}",
+        result["cpp_reached"].as_f64().unwrap_or(0.0),
+        result["collisions"],
+        result["wall_s"].as_f64().unwrap_or(0.0),
+    );
+    println!("{prefix}verdict: {}", verdict(result));
+}
+
 /// Run `run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let wall = Instant::now();
@@ -217,24 +514,48 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
+    let backend = match args.backend {
+        Backend::Auto => {
+            check_options(&args, Backend::Auto)?;
+            let (b, why) = choose_backend(&scene);
+            println!("engine: {} ({why})", b.name());
+            b
+        }
+        b => b,
+    };
+    check_options(&args, backend)?;
+    let settings = dem_settings(&args, backend)?;
+    let replicas = args.replicas.unwrap_or(1);
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).map_err(|e| {
             InputError::new("--out", format!("cannot create '{}': {e}", out.display()))
         })?;
     }
-    let mut observers = observers_for(&scene, args.out.as_deref());
-    if args.backend == Backend::Auto {
-        println!("engine: edmd (auto: the only engine `run` drives so far)");
-    }
     let n = scene.particles();
+    let dem_words = match backend {
+        Backend::DemCpu | Backend::DemGpu => format!(
+            ", softness {}, {} steps per contact, {}",
+            settings.softness,
+            settings.steps_per_contact,
+            settings.precision.name()
+        ),
+        _ => String::new(),
+    };
     println!(
-        "edmd: e = {}, phi = {}, N = {n}, L/d = {:.3}, {} cpp after a {}-cpp elastic melt, seed {}",
+        "{}: e = {}, phi = {}, N = {n}, L/d = {:.3}, {} cpp after a {}-cpp elastic melt{}, seed {}{}{dem_words}",
+        backend.name(),
         scene.e,
         scene.phi,
         scene.l_over_d.unwrap_or(0.0),
         scene.cpp,
         scene.melt_cpp,
-        scene.seed
+        if backend == Backend::Edmd { "" } else { " (by edmd)" },
+        scene.seed,
+        if replicas > 1 {
+            format!(" (+0..{replicas} for {replicas} replicas)")
+        } else {
+            String::new()
+        }
     );
     let interactive = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
     let bar = if interactive {
@@ -255,46 +576,204 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             ));
         }
     };
-    let (mut record, final_state) = run_edmd(&scene, start, &mut observers, &mut progress)?;
+    // Replica r: seed + r, in DIR/replica-rrr when there are several.
+    let scene_of = |r: usize| {
+        let mut s = scene.clone();
+        s.seed = scene.seed + r as u64;
+        s
+    };
+    let out_of = |r: usize| -> Option<PathBuf> {
+        let out = args.out.as_ref()?;
+        Some(if replicas > 1 {
+            out.join(format!("replica-{r:03}"))
+        } else {
+            out.clone()
+        })
+    };
+    let mut jsonl = match (&args.out, replicas > 1) {
+        (Some(out), true) => {
+            let path = out.join("replicas.jsonl");
+            Some((
+                std::fs::File::create(&path)
+                    .with_context(|| format!("creating {}", path.display()))?,
+                path,
+            ))
+        }
+        _ => None,
+    };
+    let mut emit = |result: &serde_json::Value, r: usize| -> anyhow::Result<()> {
+        let prefix = if replicas > 1 {
+            format!("replica {r}: ")
+        } else {
+            String::new()
+        };
+        print_result(result, &prefix);
+        if let Some((file, path)) = &mut jsonl {
+            writeln!(file, "{}", replica_line(result, r))
+                .and_then(|()| file.flush())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        Ok(())
+    };
+    match backend {
+        Backend::Edmd | Backend::Auto => {
+            let mut start = start;
+            for r in 0..replicas {
+                let clock = Instant::now();
+                let s = scene_of(r);
+                let out = out_of(r);
+                let mut observers = observers_for(&s, out.as_deref());
+                let (record, final_state) =
+                    run_edmd(&s, start.take(), &mut observers, &mut progress)?;
+                let result = finish_replica(
+                    &s,
+                    record,
+                    &final_state,
+                    &mut observers,
+                    out.as_deref(),
+                    clock.elapsed().as_secs_f64(),
+                    None,
+                )?;
+                emit(&result, r)?;
+            }
+        }
+        Backend::DemCpu => {
+            let mut start = start;
+            for r in 0..replicas {
+                let clock = Instant::now();
+                let s = scene_of(r);
+                let out = out_of(r);
+                let (state, melt) = melted_state(&s, s.seed, start.take())?;
+                let mut engine = cpu_engine(&state, s.e, &settings)?;
+                let dt = engine.dt();
+                let mut observers = vec![observers_for(&s, out.as_deref())];
+                let (record, final_state) =
+                    run_dem(&s, engine.as_mut(), &mut observers, &[melt], &mut progress)?
+                        .swap_remove(0);
+                let keys = DemKeys {
+                    adapter: "cpu".into(),
+                    dt,
+                    settings,
+                    batch: 1,
+                };
+                let result = finish_replica(
+                    &s,
+                    record,
+                    &final_state,
+                    &mut observers[0],
+                    out.as_deref(),
+                    clock.elapsed().as_secs_f64(),
+                    Some((&keys, backend)),
+                )?;
+                emit(&result, r)?;
+            }
+        }
+        Backend::DemGpu => {
+            #[cfg(not(feature = "gpu"))]
+            return Err(InputError::new(
+                "--backend",
+                format!(
+                    "dem-gpu is not in this build (refused after {:.1} s)",
+                    wall.elapsed().as_secs_f64()
+                ),
+            )
+            .into());
+            #[cfg(feature = "gpu")]
+            {
+                let ctx = open_gpu(&args, settings.precision)?;
+                let mut states = Vec::with_capacity(replicas);
+                let mut melts = Vec::with_capacity(replicas);
+                let mut start = start;
+                for r in 0..replicas {
+                    let s = scene_of(r);
+                    let (state, melt) = melted_state(&s, s.seed, start.take())?;
+                    states.push(state);
+                    melts.push(melt);
+                }
+                let mut engine =
+                    crate::protocol::dem::gpu_engine(&ctx, &states, scene.e, &settings)?;
+                drop(states);
+                let dt = engine.dt();
+                let mut observers: Vec<Vec<Box<dyn Observer>>> = (0..replicas)
+                    .map(|r| observers_for(&scene_of(r), out_of(r).as_deref()))
+                    .collect();
+                let runs = run_dem(
+                    &scene,
+                    engine.as_mut(),
+                    &mut observers,
+                    &melts,
+                    &mut progress,
+                )?;
+                let keys = DemKeys {
+                    adapter: ctx.adapter.name.clone(),
+                    dt,
+                    settings,
+                    batch: replicas,
+                };
+                let wall_s = wall.elapsed().as_secs_f64();
+                for (r, (record, final_state)) in runs.into_iter().enumerate() {
+                    let result = finish_replica(
+                        &scene_of(r),
+                        record,
+                        &final_state,
+                        &mut observers[r],
+                        out_of(r).as_deref(),
+                        wall_s,
+                        Some((&keys, backend)),
+                    )?;
+                    emit(&result, r)?;
+                }
+            }
+        }
+    }
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
-    let out_clock = Instant::now();
-    let mut keys = Vec::new();
-    for o in observers.iter_mut() {
-        let more = o
-            .finish(&final_state, &record)
-            .map_err(|m| anyhow::anyhow!("observer {}: {m}", o.name()))?;
-        keys.extend(more);
-    }
     if let Some(out) = &args.out {
-        write_timeseries(&out.join("timeseries.csv"), &record)
-            .with_context(|| format!("writing {}", out.join("timeseries.csv").display()))?;
-    }
-    record.timing.output_s = out_clock.elapsed().as_secs_f64();
-    let result = result_json(&scene, &record, keys, wall.elapsed().as_secs_f64());
-    if let Some(out) = &args.out {
-        write_result(&out.join("result.json"), &result)
-            .with_context(|| format!("writing {}", out.join("result.json").display()))?;
-    }
-    println!(
-        "reached {:.1} cpp ({} collisions, {} events) in {:.2} s: {:.3e} collisions/s",
-        record.cpp_reached,
-        record.collisions,
-        record.events,
-        record.timing.events_s,
-        result["collisions_per_s"].as_f64().unwrap_or(0.0)
-    );
-    if let Some(rate) = result["haff_rate_measured"].as_f64() {
-        println!("cooling rate -dlnT/dcpp = {rate:.4}");
-    }
-    println!("verdict: {}", verdict(&result));
-    if let Some(out) = &args.out {
-        println!(
-            "wrote {} and {}",
-            out.join("result.json").display(),
-            out.join("timeseries.csv").display()
-        );
+        if replicas > 1 {
+            println!(
+                "wrote {} and {replicas} replica folders",
+                out.join("replicas.jsonl").display()
+            );
+        } else {
+            println!(
+                "wrote {} and {}",
+                out.join("result.json").display(),
+                out.join("timeseries.csv").display()
+            );
+        }
     }
     Ok(())
+}
+
+/// Open the dem-gpu device (`--adapter`), refusing f64 where the adapter lacks SHADER_F64.
+#[cfg(feature = "gpu")]
+fn open_gpu(args: &RunArgs, precision: DemPrecision) -> anyhow::Result<crate::gpu::GpuContext> {
+    use crate::gpu::{adapters::DeviceKind, GpuContext, GpuError};
+    crate::gpu::quiet_vulkan_loader();
+    let ctx = match GpuContext::new(args.adapter.as_deref()) {
+        Ok(ctx) => ctx,
+        Err(e @ GpuError::NoMatchingAdapter { .. }) => {
+            return Err(InputError::new("--adapter", e.to_string()).into())
+        }
+        Err(e) => return Err(InputError::new("--backend", format!("dem-gpu: {e}")).into()),
+    };
+    if precision == DemPrecision::F64 && !ctx.has_f64() {
+        return Err(InputError::new(
+            "--precision",
+            format!(
+                "f64 needs SHADER_F64, which the adapter '{}' lacks: use --precision f32",
+                ctx.adapter.name
+            ),
+        )
+        .into());
+    }
+    println!("adapter: {} ({})", ctx.adapter.name, ctx.reason);
+    if ctx.adapter.device_type == DeviceKind::Cpu {
+        println!(
+            "note: '{}' is a software driver on the CPU cores: dem-cpu is faster on this machine",
+            ctx.adapter.name
+        );
+    }
+    Ok(ctx)
 }

@@ -8,6 +8,7 @@
 //! S·dt, and T_physical = T_engine/S². For hard spheres this is exact (the collision sequence is
 //! unchanged; tested), and it keeps the engine's numbers near 1 however far the gas has cooled.
 
+pub mod dem;
 pub mod observers;
 pub mod output;
 pub mod scene;
@@ -33,6 +34,9 @@ pub enum ProtocolError {
     /// The engine refused the state or configuration.
     #[error(transparent)]
     Engine(#[from] EdmdError),
+    /// The soft-sphere engine stopped (the message names the option to change).
+    #[error("{0}")]
+    Dem(String),
     /// An observer failed.
     #[error("observer {name}: {message}")]
     Observer {
@@ -63,6 +67,9 @@ pub struct Sample<'a> {
     pub state: &'a ParticleState,
     /// The cumulative rescale factor S.
     pub velocity_scale: f64,
+    /// Shell spectra (shells 1..=4) already computed by the engine (dem-gpu sums the modes on
+    /// the device); `None`: observers compute them from `state`.
+    pub spectra: Option<&'a crate::spectra::Spectra>,
 }
 
 /// A sampling observer: energy, spectra, detector, dumps, pictures.
@@ -177,7 +184,7 @@ pub fn run_edmd(
     }
 }
 
-fn collisions_at(cpp: f64, n: usize) -> u64 {
+pub(crate) fn collisions_at(cpp: f64, n: usize) -> u64 {
     (cpp * n as f64 / 2.0).round() as u64
 }
 
@@ -277,6 +284,7 @@ fn run_with<Q: EventQueue>(
                 a2: snapshot.a2(),
                 state: &snapshot,
                 velocity_scale: scale,
+                spectra: None,
             };
             let mut extra = Vec::with_capacity(columns.len());
             for (k, o) in observers.iter_mut().enumerate() {

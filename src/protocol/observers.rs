@@ -42,7 +42,15 @@ impl Observer for SpectraObserver {
     }
 
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
-        let sp = spectra(sample.state, SHELLS, Method::Auto).map_err(|e| e.to_string())?;
+        let computed;
+        let sp = match sample.spectra {
+            Some(sp) => sp,
+            None => {
+                computed =
+                    spectra(sample.state, SHELLS, Method::Auto).map_err(|e| e.to_string())?;
+                &computed
+            }
+        };
         self.detectors
             .push(sample.cpp, &sp.r, &sp.p)
             .map_err(|e| e.to_string())?;

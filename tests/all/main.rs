@@ -15,5 +15,6 @@ mod edmd;
 mod gpu;
 mod pair_correlation;
 mod run_cli;
+mod run_dem;
 mod spectra;
 mod theory;

@@ -348,3 +348,86 @@ mod gpu {
         assert_eq!(a["vortex"]["unstable"], b["vortex"]["unstable"]);
     }
 }
+
+/// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√(T̄) over the samples (T̄ the geometric mean
+/// of the interval's ends), which removes the cooling.
+fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
+    let (mut c, mut t) = (0.0, 0.0);
+    for w in rows.windows(2) {
+        c += w[1].cpp - w[0].cpp;
+        t += (w[1].time - w[0].time) * (w[0].temperature * w[1].temperature).powf(0.25);
+    }
+    c / t
+}
+
+/// issue 5 item 4: dem-cpu (ε = 0.01, S = 50, f64) against edmd from the same melted states,
+/// N = 2096, φ = 0.05, 40 cpp, 3 seeds each: Haff rate per cpp within 2%, a2 (e = 0.4, from
+/// 10 cpp) within 0.01, reduced collision frequency within 2%. Prints the table; the last
+/// results are in TESTING.md.
+#[test]
+#[ignore = "validation: dem-cpu against edmd, about 2 minutes"]
+fn validate_dem_cpu_against_edmd_haff_rate_a2_and_collision_frequency() {
+    use granhcs_gpu::protocol::dem::{
+        cpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
+    };
+    use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_edmd, Scene};
+    let softnesses: Vec<f64> = std::env::var("GRANHCS_SOFTNESS")
+        .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or_else(|_| vec![0.01]);
+    let mut failures = Vec::new();
+    for e in [0.4, 0.8] {
+        for &softness in &softnesses {
+            let (mut ed, mut dm) = ([0.0; 3], [0.0; 3]);
+            let seeds = 3;
+            for seed in 1..=seeds {
+                let scene = Scene {
+                    e,
+                    phi: 0.05,
+                    n: Some(2096),
+                    cpp: 40.0,
+                    sample_every: 1.0,
+                    spectra: false,
+                    seed,
+                    ..Scene::default()
+                };
+                let scene = scene.resolve().unwrap();
+                let (edmd, _) = run_edmd(&scene, None, &mut [], &mut |_| {}).unwrap();
+                let (state, melt) = melted_state(&scene, seed, None).unwrap();
+                let settings = DemSettings {
+                    softness,
+                    steps_per_contact: 50.0,
+                    precision: DemPrecision::F64,
+                    max_neighbours: None,
+                };
+                let mut engine = cpu_engine(&state, e, &settings).unwrap();
+                let (dem, _) = run_dem(
+                    &scene,
+                    engine.as_mut(),
+                    &mut [Vec::new()],
+                    &[melt],
+                    &mut |_| {},
+                )
+                .unwrap()
+                .swap_remove(0);
+                for (acc, rec) in [(&mut ed, &edmd), (&mut dm, &dem)] {
+                    acc[0] += -log_temperature_slope(&rec.rows, 0.0, 40.0).unwrap() / seeds as f64;
+                    acc[1] += mean_a2(&rec.rows, 10.0, 40.0).unwrap() / seeds as f64;
+                    acc[2] += reduced_frequency(&rec.rows) / seeds as f64;
+                }
+            }
+            let d_rate = dm[0] / ed[0] - 1.0;
+            let d_a2 = dm[1] - ed[1];
+            let d_freq = dm[2] / ed[2] - 1.0;
+            println!(
+                "e = {e}, eps = {softness}: haff edmd {:.5} dem {:.5} ({:+.2}%), a2 edmd {:.4} dem {:.4} ({d_a2:+.4}), nu/sqrtT edmd {:.4} dem {:.4} ({:+.2}%)",
+                ed[0], dm[0], 100.0 * d_rate, ed[1], dm[1], ed[2], dm[2], 100.0 * d_freq
+            );
+            if softness == 0.01
+                && (d_rate.abs() > 0.02 || d_freq.abs() > 0.02 || (e == 0.4 && d_a2.abs() > 0.01))
+            {
+                failures.push((e, d_rate, d_a2, d_freq));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "outside tolerance: {failures:?}");
+}

@@ -1,6 +1,8 @@
 //! `granhcs-gpu merge DIR... --out DIR`: combine the `replicas.jsonl` of scan shards (each
 //! replica once, by its (e, φ, L/d, replica) key) and rebuild the report from them.
 
+use super::outln;
+
 use std::collections::HashSet;
 use std::path::PathBuf;
 
@@ -57,7 +59,7 @@ pub fn run(args: MergeArgs) -> anyhow::Result<()> {
     write_lines(&args.out.join(REPLICAS_FILE), &lines)?;
     let table = write_all(&args.out, &lines)?;
     print!("{table}");
-    println!(
+    outln!(
         "merged {} replicas from {} folders into {}",
         lines.len(),
         args.dirs.len(),

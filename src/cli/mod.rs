@@ -100,6 +100,15 @@ where
     }
 }
 
+/// `println!` for status lines that must not panic on a closed pipe (`granhcs-gpu run | head`):
+/// the results are in files by then, so a reader that stopped listening loses nothing.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        let _ = $crate::cli::write_stdout(&format!("{}\n", format_args!($($arg)*)));
+    }};
+}
+pub(crate) use outln;
+
 /// Write `text` to stdout. A closed pipe (`granhcs-gpu … | head`, `| grep -q`) is not an error
 /// worth a panic or a message: the reader has what it wanted.
 pub fn write_stdout(text: &str) -> anyhow::Result<()> {

@@ -3,6 +3,8 @@
 //! when the command is run again), then `DIR/report.json`, `DIR/report.md`, `DIR/critical.svg`
 //! and the table on stdout.
 
+use super::outln;
+
 use std::path::{Path, PathBuf};
 
 use clap::ValueEnum;
@@ -187,7 +189,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    println!(
+    outln!(
         "scan: {} replica runs in this shard ({}/{}), {} already done, {} to run on {jobs} threads ({} cpp each)",
         items.len(),
         shard.index,
@@ -209,7 +211,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     let all = read_existing(&path)?;
     let table = write_all(&args.out, &all.lines)?;
     print!("{table}");
-    println!(
+    outln!(
         "wrote {}, {}, {} and {}",
         path.display(),
         args.out.join("report.json").display(),

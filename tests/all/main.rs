@@ -17,6 +17,7 @@ mod gpu;
 mod gpu_bench;
 mod pair_correlation;
 mod run_cli;
+mod run_dem;
 mod scan;
 mod spectra;
 mod theory;

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use glam::DVec3;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -90,6 +91,29 @@ fn write_picture(path: &Path, picture: &impl Picture) -> Result<(), PicturesErro
     }
 }
 
+/// The square x–y chart of one box face (both velocity-field and slab pictures use it).
+fn box_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    l: f64,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, String> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, (FAMILY, 14))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..l, 0.0..l)
+        .map_err(e2s)?;
+    chart
+        .configure_mesh()
+        .x_desc("x / d")
+        .y_desc("y / d")
+        .label_style((FAMILY, 14))
+        .draw()
+        .map_err(e2s)?;
+    Ok(chart)
+}
+
 fn e2s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
@@ -129,20 +153,7 @@ impl Picture for VelocityField<'_> {
             self.layer as f64 * h,
             (self.layer + 1) as f64 * h
         );
-        let mut chart = ChartBuilder::on(root)
-            .caption(caption, (FAMILY, 14))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..l, 0.0..l)
-            .map_err(e2s)?;
-        chart
-            .configure_mesh()
-            .x_desc("x / d")
-            .y_desc("y / d")
-            .label_style((FAMILY, 14))
-            .draw()
-            .map_err(e2s)?;
+        let mut chart = box_chart(root, &caption, l)?;
         let colour = RGBColor(31, 90, 170);
         for (x, y, u) in layer {
             let (dx, dy) = (u.x * scale, u.y * scale);
@@ -202,20 +213,7 @@ impl Picture for Slab<'_> {
             self.z0,
             self.z0 + thickness
         );
-        let mut chart = ChartBuilder::on(root)
-            .caption(caption, (FAMILY, 14))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..l, 0.0..l)
-            .map_err(e2s)?;
-        chart
-            .configure_mesh()
-            .x_desc("x / d")
-            .y_desc("y / d")
-            .label_style((FAMILY, 14))
-            .draw()
-            .map_err(e2s)?;
+        let mut chart = box_chart(root, &caption, l)?;
         let (xr, _) = chart.plotting_area().get_pixel_range();
         let px_per_d = (xr.end - xr.start) as f64 / l;
         let radius = (0.5 * px_per_d).max(1.0) as i32;

@@ -360,74 +360,277 @@ fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
     c / t
 }
 
-/// issue 5 item 4: dem-cpu (ε = 0.01, S = 50, f64) against edmd from the same melted states,
-/// N = 2096, φ = 0.05, 40 cpp, 3 seeds each: Haff rate per cpp within 2%, a2 (e = 0.4, from
-/// 10 cpp) within 0.01, reduced collision frequency within 2%. Prints the table; the last
-/// results are in TESTING.md.
+/// Mean and standard error over replicas.
+fn mean_se(v: &[f64]) -> (f64, f64) {
+    let m = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / m;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (m - 1.0);
+    (mean, (var / m).sqrt())
+}
+
+/// What one replica of one engine measured: Haff rate per cpp over the whole run, a2 and the
+/// reduced collision frequency from `from_cpp`, and R(1..=4), P(1..=4) averaged over the samples
+/// from `from_cpp` (empty without spectra).
+struct ReplicaMeasure {
+    haff: f64,
+    a2: f64,
+    frequency: f64,
+    spectra: Vec<f64>,
+}
+
+fn measure(rows: &[granhcs_gpu::protocol::Row], from_cpp: f64, to_cpp: f64) -> ReplicaMeasure {
+    use granhcs_gpu::protocol::{log_temperature_slope, mean_a2};
+    let late: Vec<_> = rows.iter().filter(|r| r.cpp >= from_cpp).collect();
+    let width = late.first().map_or(0, |r| r.extra.len());
+    let spectra = (0..width)
+        .map(|c| late.iter().map(|r| r.extra[c]).sum::<f64>() / late.len() as f64)
+        .collect();
+    ReplicaMeasure {
+        haff: -log_temperature_slope(rows, 0.0, to_cpp).unwrap(),
+        a2: mean_a2(rows, from_cpp, to_cpp).unwrap(),
+        frequency: reduced_frequency(rows),
+        spectra,
+    }
+}
+
+/// One validation system: (φ, e, box, replicas, cpp). Boxes below the smaller critical length
+/// of `granhcs-gpu theory --sonine standard` stay homogeneous: φ = 0.05, N = 2096 (L = 28.0
+/// against L_vortex = 29.5 at e = 0.4, 42.2 at e = 0.8); φ = 0.15, L = 8 (N = 147) at e = 0.4
+/// (L_vortex = 8.84) and L = 12 (N = 495) at e = 0.8 (L_vortex = 14.0). The small φ = 0.15
+/// boxes need more replicas and cpp: a2 of N = 147 spheres scatters by about 0.1 per sample.
+struct System {
+    phi: f64,
+    e: f64,
+    n: Option<usize>,
+    l_over_d: Option<f64>,
+    seeds: u64,
+    cpp: f64,
+}
+
+const SYSTEMS: [System; 4] = [
+    System {
+        phi: 0.05,
+        e: 0.4,
+        n: Some(2096),
+        l_over_d: None,
+        seeds: 6,
+        cpp: 40.0,
+    },
+    System {
+        phi: 0.05,
+        e: 0.8,
+        n: Some(2096),
+        l_over_d: None,
+        seeds: 6,
+        cpp: 40.0,
+    },
+    System {
+        phi: 0.15,
+        e: 0.4,
+        n: None,
+        l_over_d: Some(8.0),
+        seeds: 32,
+        cpp: 100.0,
+    },
+    System {
+        phi: 0.15,
+        e: 0.8,
+        n: None,
+        l_over_d: Some(12.0),
+        seeds: 12,
+        cpp: 100.0,
+    },
+];
+
+/// R(s) and P(s)/T for s = 1..=4 at every sample, T the temperature of the sampled (rescaled)
+/// velocities. P is quadratic in the velocities: edmd rescales every cpp and samples just before
+/// a rescale (T ≈ e^{−0.25} at e = 0.4), dem every 10 steps (T ≈ 1), so raw P(s) differ by that
+/// factor (+29% at e = 0.4, measured) while P(s)/T is the same physics.
+struct ReducedSpectra;
+
+impl granhcs_gpu::protocol::Observer for ReducedSpectra {
+    fn name(&self) -> &str {
+        "reduced spectra"
+    }
+    fn columns(&self) -> Vec<String> {
+        let mut c: Vec<String> = (1..=4).map(|s| format!("R{s}")).collect();
+        c.extend((1..=4).map(|s| format!("P{s}/T")));
+        c
+    }
+    fn sample(&mut self, sample: &granhcs_gpu::protocol::Sample<'_>) -> Result<Vec<f64>, String> {
+        let sp = granhcs_gpu::spectra::spectra(sample.state, 4, granhcs_gpu::spectra::Method::Auto)
+            .map_err(|e| e.to_string())?;
+        let t = sample.state.temperature();
+        let mut row = sp.r.clone();
+        row.extend(sp.p.iter().map(|p| p / t));
+        Ok(row)
+    }
+}
+
+/// A comma list from the environment variable `name`, or `default`.
+fn env_list(name: &str, default: &[f64]) -> Vec<f64> {
+    std::env::var(name)
+        .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or_else(|_| default.to_vec())
+}
+
+/// issue 5 item 4: dem-cpu (f64) against edmd from the same melted states, replica by replica,
+/// in the four [`SYSTEMS`] (φ = 0.05 and 0.15, e = 0.4 and 0.8, homogeneous boxes). At ε = 0.01,
+/// S = 50 it asserts: Haff rate per cpp (−d ln T/d cpp, least squares over the run) within 2%,
+/// a2 at e = 0.4 (mean from 10 cpp) within 0.01, the reduced collision frequency ν/√T within 2%
+/// (the tolerances of issue 5), and R(s), P(s)/T for s = 1..3 (time means from 10 cpp) within
+/// their replica scatter: |Δ| below 4 standard errors of the difference of the two engines'
+/// replica means (24 comparisons; with about 10–60 degrees of freedom a 4σ bound gives a false
+/// alarm in a few % of runs, a systematic difference of one replica σ is caught at φ = 0.15).
+/// Prints the table; the last results are in TESTING.md and BENCHMARKS.md.
+///
+/// `GRANHCS_PHI=0.05` (or 0.15) picks the systems, `GRANHCS_SOFTNESS=0.1,0.03` and
+/// `GRANHCS_STEPS=10,20,100` run other ε and S (asserted only at ε = 0.01, S = 50; the spectra
+/// only there).
 #[test]
-#[ignore = "validation: dem-cpu against edmd, about 2 minutes"]
+#[ignore = "validation: dem-cpu against edmd at phi 0.05 and 0.15, about 20 minutes on 2 shared cores"]
 fn validate_dem_cpu_against_edmd_haff_rate_a2_and_collision_frequency() {
+    // cargo test --release --test all validate_dem_cpu_against_edmd -- --ignored --nocapture
     use granhcs_gpu::protocol::dem::{
         cpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
     };
-    use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_edmd, Scene};
-    let softnesses: Vec<f64> = std::env::var("GRANHCS_SOFTNESS")
-        .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
-        .unwrap_or_else(|_| vec![0.01]);
+    use granhcs_gpu::protocol::{run_edmd, Observer, Scene};
+    use rayon::prelude::*;
+    let phis = env_list("GRANHCS_PHI", &[0.05, 0.15]);
+    let softnesses = env_list("GRANHCS_SOFTNESS", &[0.01]);
+    let steps = env_list("GRANHCS_STEPS", &[50.0]);
     let mut failures = Vec::new();
-    for e in [0.4, 0.8] {
+    for sys in SYSTEMS.iter().filter(|s| phis.contains(&s.phi)) {
         for &softness in &softnesses {
-            let (mut ed, mut dm) = ([0.0; 3], [0.0; 3]);
-            let seeds = 3;
-            for seed in 1..=seeds {
-                let scene = Scene {
-                    e,
-                    phi: 0.05,
-                    n: Some(2096),
-                    cpp: 40.0,
-                    sample_every: 1.0,
-                    spectra: false,
-                    seed,
-                    ..Scene::default()
+            for &s in &steps {
+                let asserted = softness == 0.01 && s == 50.0;
+                let clock = std::time::Instant::now();
+                let pairs: Vec<(ReplicaMeasure, ReplicaMeasure)> = (1..=sys.seeds)
+                    .into_par_iter()
+                    .map(|seed| {
+                        let scene = Scene {
+                            e: sys.e,
+                            phi: sys.phi,
+                            n: sys.n,
+                            l_over_d: sys.l_over_d,
+                            cpp: sys.cpp,
+                            sample_every: 1.0,
+                            spectra: asserted,
+                            seed,
+                            ..Scene::default()
+                        }
+                        .resolve()
+                        .unwrap();
+                        let observers = || -> Vec<Box<dyn Observer>> {
+                            if asserted {
+                                vec![Box::new(ReducedSpectra)]
+                            } else {
+                                Vec::new()
+                            }
+                        };
+                        let mut obs = observers();
+                        let (edmd, _) = run_edmd(&scene, None, &mut obs, &mut |_| {}).unwrap();
+                        assert!(!edmd.collapsed, "edmd collapsed, seed {seed}");
+                        let (state, melt) = melted_state(&scene, seed, None).unwrap();
+                        let settings = DemSettings {
+                            softness,
+                            steps_per_contact: s,
+                            precision: DemPrecision::F64,
+                            max_neighbours: None,
+                        };
+                        let mut engine = cpu_engine(&state, sys.e, &settings).unwrap();
+                        let (dem, _) = run_dem(
+                            &scene,
+                            engine.as_mut(),
+                            &mut [observers()],
+                            &[melt],
+                            &mut |_| {},
+                        )
+                        .unwrap()
+                        .swap_remove(0);
+                        (
+                            measure(&edmd.rows, 10.0, sys.cpp),
+                            measure(&dem.rows, 10.0, sys.cpp),
+                        )
+                    })
+                    .collect();
+                let pick = |f: &dyn Fn(&ReplicaMeasure) -> f64, dem: bool| -> (f64, f64) {
+                    let v: Vec<f64> = pairs
+                        .iter()
+                        .map(|(a, b)| f(if dem { b } else { a }))
+                        .collect();
+                    mean_se(&v)
                 };
-                let scene = scene.resolve().unwrap();
-                let (edmd, _) = run_edmd(&scene, None, &mut [], &mut |_| {}).unwrap();
-                let (state, melt) = melted_state(&scene, seed, None).unwrap();
-                let settings = DemSettings {
-                    softness,
-                    steps_per_contact: 50.0,
-                    precision: DemPrecision::F64,
-                    max_neighbours: None,
-                };
-                let mut engine = cpu_engine(&state, e, &settings).unwrap();
-                let (dem, _) = run_dem(
-                    &scene,
-                    engine.as_mut(),
-                    &mut [Vec::new()],
-                    &[melt],
-                    &mut |_| {},
-                )
-                .unwrap()
-                .swap_remove(0);
-                for (acc, rec) in [(&mut ed, &edmd), (&mut dm, &dem)] {
-                    acc[0] += -log_temperature_slope(&rec.rows, 0.0, 40.0).unwrap() / seeds as f64;
-                    acc[1] += mean_a2(&rec.rows, 10.0, 40.0).unwrap() / seeds as f64;
-                    acc[2] += reduced_frequency(&rec.rows) / seeds as f64;
+                let stat = |f: &dyn Fn(&ReplicaMeasure) -> f64| (pick(f, false), pick(f, true));
+                let (he, hd) = stat(&|m| m.haff);
+                let (ae, ad) = stat(&|m| m.a2);
+                let (fe, fd) = stat(&|m| m.frequency);
+                let d_rate = hd.0 / he.0 - 1.0;
+                let d_a2 = ad.0 - ae.0;
+                let d_freq = fd.0 / fe.0 - 1.0;
+                println!(
+                    "phi = {}, e = {}, N = {}, eps = {softness}, S = {s}, {} seeds x {} cpp ({:.0} s): haff edmd {:.5}±{:.5} dem {:.5}±{:.5} ({:+.2}%), a2 edmd {:.4}±{:.4} dem {:.4}±{:.4} ({d_a2:+.4}), nu/sqrtT edmd {:.4} dem {:.4} ({:+.2}%)",
+                    sys.phi,
+                    sys.e,
+                    scene_n(sys),
+                    sys.seeds,
+                    sys.cpp,
+                    clock.elapsed().as_secs_f64(),
+                    he.0, he.1, hd.0, hd.1,
+                    100.0 * d_rate,
+                    ae.0, ae.1, ad.0, ad.1,
+                    fe.0, fd.0,
+                    100.0 * d_freq
+                );
+                if !asserted {
+                    continue;
                 }
-            }
-            let d_rate = dm[0] / ed[0] - 1.0;
-            let d_a2 = dm[1] - ed[1];
-            let d_freq = dm[2] / ed[2] - 1.0;
-            println!(
-                "e = {e}, eps = {softness}: haff edmd {:.5} dem {:.5} ({:+.2}%), a2 edmd {:.4} dem {:.4} ({d_a2:+.4}), nu/sqrtT edmd {:.4} dem {:.4} ({:+.2}%)",
-                ed[0], dm[0], 100.0 * d_rate, ed[1], dm[1], ed[2], dm[2], 100.0 * d_freq
-            );
-            if softness == 0.01
-                && (d_rate.abs() > 0.02 || d_freq.abs() > 0.02 || (e == 0.4 && d_a2.abs() > 0.01))
-            {
-                failures.push((e, d_rate, d_a2, d_freq));
+                if d_rate.abs() > 0.02 || d_freq.abs() > 0.02 || (sys.e == 0.4 && d_a2.abs() > 0.01)
+                {
+                    failures.push(format!(
+                        "phi {} e {}: haff {d_rate:+.4} a2 {d_a2:+.4} freq {d_freq:+.4}",
+                        sys.phi, sys.e
+                    ));
+                }
+                // Shells 1..3 of R (columns 0..3) and P (columns 4..7).
+                for (name, offset) in [("R", 0), ("P/T", 4)] {
+                    for shell in 0..3 {
+                        let c = offset + shell;
+                        let (e, d) = stat(&|m| m.spectra[c]);
+                        let sd = |se: f64| se * (sys.seeds as f64).sqrt();
+                        let z = (d.0 - e.0) / (e.1 * e.1 + d.1 * d.1).sqrt();
+                        println!(
+                            "    {name}({}) edmd {:.3}±{:.3} (replica sd {:.3}) dem {:.3}±{:.3} (sd {:.3}): diff {:+.3} = {z:+.2} standard errors, {:+.2} replica sd",
+                            shell + 1,
+                            e.0, e.1, sd(e.1), d.0, d.1, sd(d.1),
+                            d.0 - e.0,
+                            (d.0 - e.0) / (0.5 * (sd(e.1) + sd(d.1)))
+                        );
+                        if z.abs() > 4.0 {
+                            failures.push(format!(
+                                "phi {} e {}: {name}({}) {z:+.2} standard errors",
+                                sys.phi,
+                                sys.e,
+                                shell + 1
+                            ));
+                        }
+                    }
+                }
             }
         }
     }
     assert!(failures.is_empty(), "outside tolerance: {failures:?}");
+}
+
+/// N of a validation system (from L when L is given).
+fn scene_n(sys: &System) -> usize {
+    granhcs_gpu::protocol::Scene {
+        phi: sys.phi,
+        n: sys.n,
+        l_over_d: sys.l_over_d,
+        ..Default::default()
+    }
+    .resolve()
+    .unwrap()
+    .particles()
 }

@@ -527,6 +527,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     check_options(&args, backend)?;
     let settings = dem_settings(&args, backend)?;
+    if matches!(backend, Backend::DemCpu | Backend::DemGpu) {
+        for w in crate::protocol::dem::check_settings(&scene, &settings)? {
+            eprintln!("warning: {w}");
+        }
+    }
     let replicas = args.replicas.unwrap_or(1);
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).map_err(|e| {

@@ -39,6 +39,21 @@ pub const CALIBRATION_TOLERANCE: f64 = 1e-4;
 /// can make physical.
 pub const MIN_STEPS_PER_CONTACT: f64 = 4.0;
 
+/// Largest accepted phase spread of the realised restitution, relative to what it disturbs (see
+/// [`Calibration::relative_spread`]): above it a run warns, naming `--steps-per-contact`.
+///
+/// Measured (the ignored test `measure_calibration_against_steps_per_contact_at_small_e` in
+/// tests/all/extremes.rs, 2048 phases, f64 and f32 alike): the calibrated phase mean reaches e
+/// within 1e-5 at every S ≥ 6 and every e from 0.05 to 0.999, but the spread max − min over the
+/// phase, ∝ 1/S, is S·spread/e = 6.2 at e = 0.05, 4.9 at 0.1, 3.3 at 0.2, 1.9 at 0.4: the
+/// dashpot-dominated law needs three times the steps of e = 0.4 for the same relative scatter of
+/// the outgoing speed. Near e = 1 the spread is small against e but not against the dissipation
+/// 1 − e²: at e = 0.999 some phases *gain* energy below S ≈ 15. A bound of 0.25 (±12.5%) keeps
+/// the default S = 50 quiet from e = 0.05 to 0.999 (measured also at 0.1, 0.2, 0.8, 0.9, 0.99) and
+/// asks for S ≳ 26 at e = 0.05, S ≳ 9 at
+/// e = 0.4, S ≳ 25 at e = 0.999 (the exact table is in docs/extremes.md).
+pub const MAX_RELATIVE_PHASE_SPREAD: f64 = 0.25;
+
 /// Why a calibration could not be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CalibrationError {
@@ -61,7 +76,7 @@ pub enum CalibrationError {
         t_c: f64,
     },
     /// A trial collision did not end (over-damped or unstable).
-    #[error("a two-body test collision did not end within {steps} steps (γ = {gamma}): raise --steps-per-contact")]
+    #[error("a two-body test collision did not end within {steps} steps (γ = {gamma:.1}): raise --steps-per-contact")]
     NoSeparation {
         /// Steps run.
         steps: usize,
@@ -307,6 +322,27 @@ impl Calibration {
         } else {
             self.gamma / self.gamma_nominal
         }
+    }
+
+    /// The phase spread of the realised restitution relative to what it disturbs: the outgoing
+    /// normal speed (spread/e) and the energy a collision dissipates (2e·spread/(1 − e²), the
+    /// spread of 1 − e_r²); the larger of the two. 0 at e = 1 (no dashpot; the elastic error is
+    /// the energy test's business).
+    pub fn relative_spread(&self) -> f64 {
+        if self.e >= 1.0 {
+            return 0.0;
+        }
+        let spread = self.calibrated.spread();
+        (spread / self.e).max(2.0 * self.e * spread / (1.0 - self.e * self.e))
+    }
+
+    /// The steps per contact at which [`Self::relative_spread`] falls to
+    /// [`MAX_RELATIVE_PHASE_SPREAD`], from spread ∝ 1/S (measured; near e = 1 the spread falls
+    /// faster, so this is an upper estimate), rounded up; `None` when it already does.
+    pub fn steps_needed(&self) -> Option<f64> {
+        let r = self.relative_spread();
+        (r > MAX_RELATIVE_PHASE_SPREAD)
+            .then(|| (self.steps_per_contact * r / MAX_RELATIVE_PHASE_SPREAD).ceil())
     }
 
     /// The calibrated law.

@@ -194,3 +194,44 @@ pub fn from_dvec3<R: Real>(v: glam::DVec3) -> Vec4<R> {
 pub fn to_dvec3<R: Real>(v: Vec4<R>) -> glam::DVec3 {
     glam::DVec3::new(v[0].to_f64(), v[1].to_f64(), v[2].to_f64())
 }
+
+/// The spacing of f32 values at `x` > 0 (one unit in the last place).
+pub fn ulp_f32(x: f64) -> f64 {
+    let f = x.abs() as f32;
+    (f32::from_bits(f.to_bits() + 1) - f) as f64
+}
+
+/// f32 position resolution of a run: ρ = ulp_f32(L)/(√T0·dt), the rounding of the largest
+/// coordinates against the distance a pair closing at the thermal speed √T0 moves in one step.
+/// In f64 the same ratio is 2⁻²⁹ times smaller and never matters here.
+///
+/// Measured (the ignored test `measure_energy_error_per_contact_in_f32_and_f64` in
+/// tests/all/extremes.rs; elastic head-on pairs at unit speed placed all over the box, 1024
+/// phases; φ = 0.05, ε = 0.03 … 0.0003, S = 20 and 50, L = 28 … 200): f64's energy error per
+/// contact is that of the integrator alone (rms 1.9e-5 at S = 50, 2.9e-4 at S = 20, at every L
+/// and ε); f32's rms is below [`F32_ENERGY_ERROR_COEFFICIENT`]·√ρ at every point (ρ = 0.007,
+/// the default box of N = 2096: 2.1e-3; ρ = 0.06, L = 200 at ε = 0.01: 6.9e-3; ρ = 0.59:
+/// 3.0e-2), and near ρ = 1 a collision in f32 no longer ends (the pair cannot resolve its own
+/// motion).
+pub fn f32_resolution_ratio(box_length: f64, dt: f64, t0: f64) -> f64 {
+    ulp_f32(box_length) / (t0.sqrt() * dt)
+}
+
+/// Upper envelope of the measured f32 energy error per contact: rms ≤ 0.15·√ρ (largest measured
+/// ratio 0.124, at S = 20; see [`f32_resolution_ratio`]).
+pub const F32_ENERGY_ERROR_COEFFICIENT: f64 = 0.15;
+
+/// f32 is refused above this ρ: a step moves a pair by fewer than two ulps of its coordinates,
+/// the energy error per contact reaches several % (3e-2 measured at ρ = 0.59) and just above it
+/// collisions stop ending.
+pub const F32_MAX_RESOLUTION_RATIO: f64 = 0.5;
+
+/// f32 warns when its energy error per contact, [`F32_ENERGY_ERROR_COEFFICIENT`]·√ρ, exceeds this
+/// fraction of the energy a collision is meant to dissipate, 1 − e² (so always at e = 1): a random
+/// 5% error on each collision's dissipation is the largest we call good enough.
+pub const F32_MAX_ERROR_FRACTION_OF_DISSIPATION: f64 = 0.05;
+
+/// The f32 energy error per contact predicted for ρ (the measured envelope).
+pub fn f32_energy_error_per_contact(rho: f64) -> f64 {
+    F32_ENERGY_ERROR_COEFFICIENT * rho.sqrt()
+}

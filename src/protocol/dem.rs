@@ -22,9 +22,18 @@
 use std::time::Instant;
 
 use super::{Observer, Progress, ProtocolError, Row, RunRecord, Sample, Scene, Timing, T0};
-use crate::dem::cpu::{DemConfig, DemCpu};
+use crate::dem::calibration::{
+    calibrate_with_phases, contact_time_for_softness, CalibrationError, CALIBRATION_PHASES,
+    MAX_RELATIVE_PHASE_SPREAD,
+};
+use crate::dem::cpu::{DemConfig, DemCpu, MAX_OVERLAP};
 use crate::dem::real::Real;
+use crate::dem::real::{
+    f32_energy_error_per_contact, f32_resolution_ratio, ulp_f32,
+    F32_MAX_ERROR_FRACTION_OF_DISSIPATION, F32_MAX_RESOLUTION_RATIO,
+};
 use crate::edmd::{CalendarQueue, Edmd, EdmdConfig, EdmdError, RunEnd};
+use crate::error::InputError;
 use crate::spectra::Spectra;
 use crate::state::{initial_state, ParticleState};
 
@@ -76,6 +85,151 @@ impl DemSettings {
             check_every: 10,
         }
     }
+}
+
+/// The limits of a dem run that can be known before any work (docs/extremes.md): `Err` refuses
+/// it (one line naming the option to change), `Ok` holds the warnings to print. Checks, in the
+/// run's precision, with `scene` resolved (its L is the box the run will have):
+///
+/// - the softness against the density: a pair meeting at the thermal speed must not overlap by
+///   more than [`MAX_OVERLAP`] (refused naming `--softness`, with the largest ε that passes);
+/// - the calibration itself (about 0.1 s): where a test collision does not end or the phase mean
+///   cannot reach e, the time step is too large for the contact: refused naming
+///   `--steps-per-contact` with the least S that calibrates (e = 0.05 needs 6: at S = 5 its
+///   dashpot over-damps the discrete collision);
+/// - the phase spread of the realised restitution against [`MAX_RELATIVE_PHASE_SPREAD`]: a
+///   warning naming `--steps-per-contact` with the S that meets it;
+/// - f32's resolution of the box against the step ([`f32_resolution_ratio`]): refused above
+///   [`F32_MAX_RESOLUTION_RATIO`], a warning where its energy error per contact exceeds
+///   [`F32_MAX_ERROR_FRACTION_OF_DISSIPATION`] of 1 − e², both naming `--precision`.
+pub fn check_settings(scene: &Scene, settings: &DemSettings) -> Result<Vec<String>, InputError> {
+    let e = scene.e;
+    let s = settings.steps_per_contact;
+    let t_c = contact_time_for_softness(settings.softness, scene.phi, T0);
+    let box_length = scene
+        .l_over_d
+        .unwrap_or_else(|| crate::state::box_length_for(scene.particles(), scene.phi));
+    // A pair meeting at the thermal speed √T0 overlaps by up to √T0·t_c/π (undamped; less with
+    // the dashpot). Beyond MAX_OVERLAP the engine would stop at the first such contact, and the
+    // two-body trials of the calibration (at unit speed) pass through each other: the springs
+    // are too soft for this density (t_E, hence t_c = ε t_E, grows like 1/φ).
+    let overlap = T0.sqrt() * t_c / std::f64::consts::PI;
+    if overlap > MAX_OVERLAP {
+        let softness_max = settings.softness * MAX_OVERLAP / overlap;
+        return Err(InputError::new(
+            "--softness",
+            format!(
+                "{} at phi = {} gives the contact time t_c = {t_c:.3}, in which a pair meeting at the thermal speed overlaps by {overlap:.2} d, beyond the {MAX_OVERLAP} d the engine stops at: use --softness {softness_max:.3} or less",
+                settings.softness, scene.phi
+            ),
+        ));
+    }
+    let calibrate_in = |s: f64, phases: usize| match settings.precision {
+        DemPrecision::F32 => calibrate_with_phases::<f32>(e, t_c, s, phases),
+        DemPrecision::F64 => calibrate_with_phases::<f64>(e, t_c, s, phases),
+    };
+    let cal = match calibrate_in(s, CALIBRATION_PHASES) {
+        Ok(cal) => cal,
+        Err(CalibrationError::Restitution { .. }) => {
+            return Err(InputError::new("--e", format!("{e} must lie in (0, 1]")))
+        }
+        Err(CalibrationError::ContactTime { t_c }) => {
+            return Err(InputError::new(
+                "--softness",
+                format!("gives the contact time {t_c}, which must be positive and finite"),
+            ))
+        }
+        Err(err) => {
+            // The least S that calibrates, by whole steps (a few cheap trials: each one
+            // that fails ends within ~S steps per phase).
+            let least = (1..=64)
+                .map(|k| s.floor() + k as f64)
+                .find(|&s| calibrate_in(s, 256).is_ok());
+            let limit = least.map_or_else(|| "far more".to_string(), |l| format!("at least {l}"));
+            return Err(InputError::new(
+                "--steps-per-contact",
+                format!(
+                    "{s} steps per contact make the time step t_c/S too large for the contact at e = {e} ({err}); this e needs {limit}"
+                ),
+            ));
+        }
+    };
+    let mut warnings = Vec::new();
+    if let Some(estimate) = cal.steps_needed() {
+        // The estimate assumes spread ∝ 1/S; near e = 1 it falls faster, so search below it
+        // (calibrations with 256 phases, a few hundredths of a second each).
+        let fine = |s: f64| {
+            calibrate_in(s, 256).is_ok_and(|c| c.relative_spread() <= MAX_RELATIVE_PHASE_SPREAD)
+        };
+        let (mut lo, mut hi) = (s.floor(), estimate);
+        while !fine(hi) && hi < 1e5 {
+            (lo, hi) = (hi, 2.0 * hi);
+        }
+        while hi - lo > 1.0 {
+            let mid = (0.5 * (lo + hi)).floor();
+            if fine(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let spread = cal.calibrated.spread();
+        let what = if spread / e >= cal.relative_spread() {
+            format!(
+                "the restitution of a collision varies by ±{:.0}% of e",
+                50.0 * spread / e
+            )
+        } else {
+            format!(
+                "the energy a collision dissipates, 1 − e², varies by ±{:.0}% (phases up to {:.5} {})",
+                50.0 * cal.relative_spread(),
+                cal.calibrated.max,
+                if cal.calibrated.max > 1.0 {
+                    "gain energy"
+                } else {
+                    "dissipate least"
+                }
+            )
+        };
+        warnings.push(format!(
+            "--steps-per-contact {s}: at e = {e} {what} with where the contact begins within a step (the mean over phases is calibrated to e; above ±{:.1}% the run is not trusted): use --steps-per-contact {hi} or more",
+            50.0 * MAX_RELATIVE_PHASE_SPREAD
+        ));
+    }
+    if settings.precision == DemPrecision::F32 {
+        let rho = f32_resolution_ratio(box_length, cal.dt, T0);
+        let error = f32_energy_error_per_contact(rho);
+        let why = format!(
+            "f32 rounds coordinates up to L = {box_length:.1} to {:.1e}, {rho:.3} of the {:.1e} a pair closes per step at the thermal speed (dt = {:.2e}), an energy error of up to {error:.1e} per contact (measured envelope 0.15·√ratio)",
+            ulp_f32(box_length),
+            T0.sqrt() * cal.dt,
+            cal.dt
+        );
+        if rho > F32_MAX_RESOLUTION_RATIO {
+            return Err(InputError::new(
+                "--precision",
+                format!(
+                    "f32 cannot resolve this run: {why}, and above a ratio of {F32_MAX_RESOLUTION_RATIO} collisions stop ending: use --precision f64 (or a larger --softness, fewer --steps-per-contact, a smaller box)"
+                ),
+            ));
+        }
+        let dissipation = 1.0 - e * e;
+        if e >= 1.0 {
+            // No dissipation to compare with: warn where f32's error per contact is 50× f64's
+            // (1.9e-5 at S = 50).
+            if error > 1e-3 {
+                warnings.push(format!(
+                "--precision f32: {why}; an elastic run (e = 1) conserves energy to about 2e-5 per contact in f64 at S = 50: use --precision f64 for energy conservation"
+                ));
+            }
+        } else if error > F32_MAX_ERROR_FRACTION_OF_DISSIPATION * dissipation {
+            warnings.push(format!(
+                "--precision f32: {why}, more than {:.0}% of the {dissipation:.3} of the normal energy a collision at e = {e} dissipates: use --precision f64 for this run",
+                100.0 * F32_MAX_ERROR_FRACTION_OF_DISSIPATION
+            ));
+        }
+    }
+    Ok(warnings)
 }
 
 /// A dem engine holding one or more replicas, as the protocol drives it.

@@ -11,6 +11,7 @@ mod dem_gpu;
 mod detector;
 mod dump;
 mod edmd;
+mod extremes;
 #[cfg(feature = "gpu")]
 mod gpu;
 #[cfg(feature = "gpu")]

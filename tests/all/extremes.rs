@@ -1,0 +1,682 @@
+// φ = 0.45: the fcc start melted by edmd, then 3 cpp at e = 0.8, ε = 0.01, S = 50, N = 500
+// (ν/√T = 26 per particle per unit time, 35× the φ = 0.05 rate, so contacts are frequent
+// and often simultaneous). Same melted state on both engines. Measured (seeds 1–3): Haff
+// rate +0.3 … +1.2%, ν/√T −0.2 … −0.3% (ε = 0.03: ν −0.7 … −1.1%; ε = 0.003: within
+// ±0.05%). Bounds 3% and 1.5%: about 2.5× and 4.5× the largest measured paired difference
+// at ε = 0.01 (paired runs decorrelate within a few cpp, so the scatter of a 3-cpp rate is
+// about ±1%).
+//! The extremes table (docs/extremes.md, issue 8 item 3; issue 5 item 5): one test per row that
+//! no other file covers. The limits of the soft-sphere engines in e, φ, N, L/d, ε, S, run length
+//! and precision: what works, what warns, what is refused and with which message. Rows checked
+//! elsewhere name their test in docs/extremes.md. Ignored tests hold the measurements the limits
+//! were chosen from.
+
+use granhcs_gpu::dem::calibration::{calibrate, contact_time_for_softness, two_body_collision};
+use granhcs_gpu::dem::contact_law::SpringDashpot;
+use granhcs_gpu::dem::real::Real;
+
+/// A quasi-random point of [0, L)³ for the j-th trial collision (the R3 sequence), so that the
+/// f32 rounding of coordinates of every size in the box is sampled.
+fn centre(j: usize, l: f64) -> [f64; 3] {
+    let a = [0.819_172_513_4, 0.671_043_606_6, 0.549_520_940_6];
+    a.map(|a| l * ((0.5 + a * (j + 1) as f64) % 1.0))
+}
+
+/// Energy error per contact of an elastic (γ = 0) head-on collision at relative speed 1 in
+/// precision `R`, for contact time `t_c`, S steps per contact, the pair centred at quasi-random
+/// points of a box of side `l` (`l` = 0: at the origin): mean and rms over `trials` phases and
+/// points of 1 − e_r², the fraction of the kinetic energy of the normal motion lost (or gained);
+/// `None` if a collision did not end (f32 near ρ = 1, see `f32_resolution_ratio`).
+fn elastic_energy_error<R: Real>(t_c: f64, s: f64, l: f64, trials: usize) -> Option<(f64, f64)> {
+    let law = SpringDashpot::nominal(1.0, t_c);
+    let dt = t_c / s;
+    let (mut mean, mut sq) = (0.0, 0.0);
+    for j in 0..trials {
+        let phase = (j as f64 + 0.5) / trials as f64;
+        let o = two_body_collision::<R>(
+            law.k,
+            0.0,
+            dt,
+            1.0,
+            [0.3, 0.5, 0.8],
+            phase,
+            centre(j, l),
+            100 * s as usize,
+        )?;
+        let err = 1.0 - o.restitution * o.restitution;
+        mean += err / trials as f64;
+        sq += err * err / trials as f64;
+    }
+    Some((mean, sq.sqrt()))
+}
+
+#[test]
+#[ignore = "measurement: calibration error and phase spread against S at small e (issue 5 item 5), ~20 s"]
+fn measure_calibration_against_steps_per_contact_at_small_e() {
+    // cargo test --release --test all measure_calibration_against_steps_per_contact_at_small_e \
+    //   -- --ignored --nocapture
+    for e in [0.05, 0.1, 0.2, 0.4, 0.8, 0.9, 0.99, 0.999] {
+        for s in [5.0, 6.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0, 100.0] {
+            for precision in ["f64", "f32"] {
+                let c = if precision == "f64" {
+                    calibrate::<f64>(e, 0.0163, s)
+                } else {
+                    calibrate::<f32>(e, 0.0163, s)
+                };
+                match c {
+                    Ok(c) => println!(
+                        "e = {e}, S = {s}, {precision}: calibrated {:.6} (err {:+.1e}) [{:.4}, {:.4}] spread {:.4} = {:.3} e, gamma factor {:.4}, nominal {:.5} (err {:+.4}), contact steps {}..{}",
+                        c.calibrated.mean,
+                        c.calibrated.mean - e,
+                        c.calibrated.min,
+                        c.calibrated.max,
+                        c.calibrated.spread(),
+                        c.calibrated.spread() / e,
+                        c.gamma_factor(),
+                        c.nominal.mean,
+                        c.nominal.mean - e,
+                        c.calibrated.contact_steps_min,
+                        c.calibrated.contact_steps_max
+                    ),
+                    Err(err) => println!("e = {e}, S = {s}, {precision}: {err}"),
+                }
+            }
+        }
+    }
+}
+
+#[test]
+#[ignore = "measurement: energy error per contact in f32 and f64 against eps and L (issue 5 item 5), ~30 s"]
+fn measure_energy_error_per_contact_in_f32_and_f64() {
+    // cargo test --release --test all measure_energy_error_per_contact_in_f32_and_f64 \
+    //   -- --ignored --nocapture
+    let phi = 0.05;
+    for softness in [0.03, 0.01, 0.003, 0.001, 0.0003] {
+        let t_c = contact_time_for_softness(softness, phi, 1.0);
+        for s in [20.0, 50.0] {
+            let dt = t_c / s;
+            for l in [0.0, 28.0, 100.0, 200.0] {
+                let (m64, r64) = elastic_energy_error::<f64>(t_c, s, l, 1024).unwrap();
+                let Some((m32, r32)) = elastic_energy_error::<f32>(t_c, s, l, 1024) else {
+                    println!("eps = {softness}, S = {s}, L = {l}: f32: a collision did not end");
+                    continue;
+                };
+                // ulp of f32 at the largest coordinate, against the distance a pair closes per
+                // step at relative speed 1.
+                let ulp = if l > 0.0 {
+                    (l as f32).next_up_ulp()
+                } else {
+                    0.0
+                };
+                println!(
+                    "eps = {softness}, S = {s}, L = {l}: t_c {t_c:.3e}, dt {dt:.2e}, ulp32(L)/dt {:.3}; f64 mean {m64:+.2e} rms {r64:.2e}; f32 mean {m32:+.2e} rms {r32:.2e}",
+                    ulp / dt
+                );
+            }
+        }
+    }
+}
+
+/// The spacing of f32 values at x (for the measurement printout).
+trait UlpOf {
+    fn next_up_ulp(self) -> f64;
+}
+
+impl UlpOf for f32 {
+    fn next_up_ulp(self) -> f64 {
+        (f32::from_bits(self.to_bits() + 1) - self) as f64
+    }
+}
+
+/// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√(T̄) over the samples.
+fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
+    let (mut c, mut t) = (0.0, 0.0);
+    for w in rows.windows(2) {
+        c += w[1].cpp - w[0].cpp;
+        t += (w[1].time - w[0].time) * (w[0].temperature * w[1].temperature).powf(0.25);
+    }
+    c / t
+}
+
+/// edmd and dem-cpu (f64) from the same melted state: (Haff rate per cpp, ν/√T) of each, and
+/// dem-cpu's largest overlap and contacts per particle at the end.
+fn dem_against_edmd(
+    e: f64,
+    phi: f64,
+    n: usize,
+    cpp: f64,
+    softness: f64,
+    s: f64,
+    seed: u64,
+) -> ((f64, f64), (f64, f64)) {
+    use granhcs_gpu::protocol::dem::{
+        cpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
+    };
+    use granhcs_gpu::protocol::{log_temperature_slope, run_edmd, Scene};
+    let scene = Scene {
+        e,
+        phi,
+        n: Some(n),
+        cpp,
+        sample_every: 0.25,
+        spectra: false,
+        seed,
+        ..Scene::default()
+    }
+    .resolve()
+    .unwrap();
+    let (edmd, _) = run_edmd(&scene, None, &mut [], &mut |_| {}).unwrap();
+    let (state, melt) = melted_state(&scene, seed, None).unwrap();
+    let settings = DemSettings {
+        softness,
+        steps_per_contact: s,
+        precision: DemPrecision::F64,
+        max_neighbours: None,
+    };
+    let mut engine = cpu_engine(&state, e, &settings).unwrap();
+    let (dem, _) = run_dem(
+        &scene,
+        engine.as_mut(),
+        &mut [Vec::new()],
+        &[melt],
+        &mut |_| {},
+    )
+    .unwrap()
+    .swap_remove(0);
+    let m = |rows: &[granhcs_gpu::protocol::Row]| {
+        (
+            -log_temperature_slope(rows, 0.0, cpp).unwrap(),
+            reduced_frequency(rows),
+        )
+    };
+    (m(&edmd.rows), m(&dem.rows))
+}
+
+#[test]
+#[ignore = "measurement: dem-cpu against edmd at phi = 0.45 against eps, ~1 min"]
+fn measure_dense_gas_against_edmd() {
+    // cargo test --release --test all measure_dense_gas_against_edmd -- --ignored --nocapture
+    for softness in [0.03, 0.01, 0.003] {
+        for seed in 1..=3 {
+            let clock = std::time::Instant::now();
+            let (ed, dm) = dem_against_edmd(0.8, 0.45, 500, 3.0, softness, 50.0, seed);
+            println!(
+                "phi 0.45, e 0.8, N 500, eps {softness}, seed {seed}: haff edmd {:.4} dem {:.4} ({:+.2}%), nu/sqrtT edmd {:.4} dem {:.4} ({:+.2}%) [{:.1} s]",
+                ed.0,
+                dm.0,
+                100.0 * (dm.0 / ed.0 - 1.0),
+                ed.1,
+                dm.1,
+                100.0 * (dm.1 / ed.1 - 1.0),
+                clock.elapsed().as_secs_f64()
+            );
+        }
+    }
+}
+
+/// VmHWM (peak resident memory) of this process in kB, where /proc exists.
+fn peak_rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+#[test]
+#[ignore = "validation: dem-cpu with a million spheres (memory and speed), ~1 min, ~1 GB"]
+fn dem_cpu_runs_a_million_spheres() {
+    // cargo test --release --test all dem_cpu_runs_a_million_spheres -- --ignored --nocapture
+    // N = 10⁶ at φ = 0.05 (L/d = 218.8, grid 185³ cells at the default skin), ε = 0.01, S = 50,
+    // e = 0.4, from a random placement (no melt: the placement has no overlaps), both precisions.
+    // Asserts: it runs 200 steps without error, momentum stays zero, and the peak resident memory
+    // stays below 1 kB per particle (the buffers are ~0.4 kB per particle in f64; see
+    // TESTING.md for the measured figures).
+    use granhcs_gpu::dem::cpu::{DemConfig, DemCpu};
+    let n = 1_000_000;
+    let clock = std::time::Instant::now();
+    let state = granhcs_gpu::state::initial_state(n, 0.05, 1.0, 1).unwrap();
+    println!(
+        "N = {n}: state in {:.1} s, VmHWM {:?} kB",
+        clock.elapsed().as_secs_f64(),
+        peak_rss_kb()
+    );
+    fn run<R: Real>(state: &granhcs_gpu::state::ParticleState) -> (f64, f64, f64) {
+        let config = DemConfig {
+            e: 0.4,
+            softness: 0.01,
+            ..Default::default()
+        };
+        let clock = std::time::Instant::now();
+        let mut engine = DemCpu::<R>::new(state, &config).unwrap();
+        let setup = clock.elapsed().as_secs_f64();
+        engine.advance(10).unwrap();
+        let clock = std::time::Instant::now();
+        let steps = 200;
+        let red = engine.advance(steps).unwrap();
+        let per_step = clock.elapsed().as_secs_f64() / steps as f64;
+        let p = red.momentum;
+        let p =
+            (p[0].to_f64().abs() + p[1].to_f64().abs() + p[2].to_f64().abs()) / state.n() as f64;
+        assert!(p < 1e-5, "{} momentum per particle {p}", R::NAME);
+        (setup, per_step, engine.cpp())
+    }
+    let base = peak_rss_kb();
+    let (setup, per_step, cpp) = run::<f64>(&state);
+    let after64 = peak_rss_kb();
+    let (setup32, per_step32, _) = run::<f32>(&state);
+    let after32 = peak_rss_kb();
+    println!(
+        "N = {n}: f64 setup {setup:.1} s, {:.1} ms/step ({:.2e} particle-steps/s), {cpp:.3} cpp in 210 steps; f32 setup {setup32:.1} s, {:.1} ms/step; VmHWM before {base:?}, after f64 {after64:?}, after f32 {after32:?} kB (load {})",
+        1e3 * per_step,
+        n as f64 / per_step,
+        1e3 * per_step32,
+        std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim()
+    );
+    if let (Some(b), Some(a)) = (base, after64) {
+        let per_particle = (a.saturating_sub(b) * 1024) as f64 / n as f64;
+        println!("f64 engine: {per_particle:.0} bytes per particle");
+        assert!(per_particle < 1024.0, "{per_particle} bytes per particle");
+    }
+}
+
+fn bin() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+}
+
+/// Run `run ARGS`; returns (exit code, stderr).
+fn run_cli(args: &[&str]) -> (Option<i32>, String) {
+    let out = bin().arg("run").args(args).output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// A refusal: exit 2, one `error:` line naming `option` and containing `words`.
+fn assert_refused(args: &[&str], option: &str, words: &str) {
+    let clock = std::time::Instant::now();
+    let (code, err) = run_cli(args);
+    assert_eq!(code, Some(2), "{args:?}: {err}");
+    assert_eq!(
+        err.trim().lines().count(),
+        1,
+        "{args:?}: not one line: {err}"
+    );
+    assert!(err.starts_with("error:"), "{err}");
+    assert!(
+        err.contains(option),
+        "{args:?}: '{err}' does not name {option}"
+    );
+    assert!(
+        err.contains(words),
+        "{args:?}: '{err}' does not say '{words}'"
+    );
+    // Before heavy work: no melt, no state of the asked N.
+    assert!(
+        clock.elapsed().as_secs_f64() < 5.0,
+        "{args:?} took {:?}",
+        clock.elapsed()
+    );
+}
+
+/// The settings check of a resolved scene.
+fn check(
+    e: f64,
+    phi: f64,
+    l_over_d: f64,
+    softness: f64,
+    s: f64,
+    precision: granhcs_gpu::protocol::dem::DemPrecision,
+) -> Result<Vec<String>, granhcs_gpu::error::InputError> {
+    use granhcs_gpu::protocol::dem::{check_settings, DemSettings};
+    let scene = granhcs_gpu::protocol::Scene {
+        e,
+        phi,
+        l_over_d: Some(l_over_d),
+        ..Default::default()
+    }
+    .resolve()
+    .unwrap();
+    check_settings(
+        &scene,
+        &DemSettings {
+            softness,
+            steps_per_contact: s,
+            precision,
+            max_neighbours: None,
+        },
+    )
+}
+
+/// The S a spread warning asks for ("use --steps-per-contact S or more").
+fn asked_steps(warning: &str) -> f64 {
+    warning
+        .split("use --steps-per-contact ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no S in '{warning}'"))
+}
+
+#[test]
+fn e_0999_calibrates_to_1e_4_in_both_precisions() {
+    // Issue 5 item 5: the calibration must still reach the 1e-4 target (DESIGN §4) at e = 0.999,
+    // where γ is 1/800 of its e = 0.4 value and the Verlet error is of the size of 1 − e. Measured
+    // error ≤ 1e-7 at every S from 5 to 100 in both precisions (TESTING.md).
+    for s in [10.0, 50.0] {
+        let c64 = calibrate::<f64>(0.999, 0.0163, s).unwrap();
+        let c32 = calibrate::<f32>(0.999, 0.0163, s).unwrap();
+        for c in [c64, c32] {
+            assert!(
+                (c.calibrated.mean - 0.999).abs() < 1e-4,
+                "S = {s} {}: {}",
+                c.precision,
+                c.calibrated.mean
+            );
+            // Every phase stays dissipative at S = 50 (measured max 0.9991); at S = 10 some gain
+            // energy (max 1.0012), which is what the spread warning is for.
+            if s == 50.0 {
+                assert!(c.calibrated.max < 1.0, "{:?}", c.calibrated);
+            }
+        }
+    }
+    use granhcs_gpu::protocol::dem::DemPrecision::F64;
+    assert!(check(0.999, 0.05, 28.0, 0.01, 50.0, F64)
+        .unwrap()
+        .is_empty());
+    // S = 10 warns (some phases gain energy); the S it asks for is found by calibrating (the
+    // 1/S estimate would say 168): the measured spread at e = 0.999 is quiet from S ≈ 25–30 on.
+    let w = check(0.999, 0.05, 28.0, 0.01, 10.0, F64).unwrap();
+    assert!(w.len() == 1 && w[0].contains("gain energy"), "{w:?}");
+    let asked = asked_steps(&w[0]);
+    assert!((15.0..=40.0).contains(&asked), "{w:?}");
+}
+
+#[test]
+fn e_005_needs_6_steps_per_contact_and_warns_below_about_26() {
+    // The dashpot-dominated law (γ t_c = 6): calibrated to 1e-5 from S = 6 up (measured), not at
+    // S = 5 (a test collision does not end), and its phase spread is 6.2/S of e against 1.9/S at
+    // e = 0.4 (MAX_RELATIVE_PHASE_SPREAD's measurement), so it warns below S ≈ 26.
+    use granhcs_gpu::dem::calibration::MAX_RELATIVE_PHASE_SPREAD;
+    use granhcs_gpu::protocol::dem::DemPrecision::{F32, F64};
+    for s in [6.0, 20.0, 100.0] {
+        let c = calibrate::<f64>(0.05, 0.0163, s).unwrap();
+        assert!((c.calibrated.mean - 0.05).abs() < 1e-4, "S = {s}: {c:?}");
+    }
+    assert!(calibrate::<f64>(0.05, 0.0163, 5.0).is_err());
+    // spread ∝ 1/S: S·spread/e = 6.7 at S = 20, 6.2 at S = 100 (measured).
+    let a = calibrate::<f64>(0.05, 0.0163, 20.0).unwrap();
+    let b = calibrate::<f64>(0.05, 0.0163, 100.0).unwrap();
+    let (ka, kb) = (20.0 * a.calibrated.spread(), 100.0 * b.calibrated.spread());
+    assert!((ka / kb - 1.0).abs() < 0.15, "{ka} {kb}");
+    assert!((kb / 0.05 - 6.2).abs() < 0.3, "{kb}");
+    assert!(a.relative_spread() > MAX_RELATIVE_PHASE_SPREAD);
+    for precision in [F64, F32] {
+        let err = check(0.05, 0.05, 28.0, 0.01, 5.0, precision).unwrap_err();
+        assert_eq!(err.option, "--steps-per-contact");
+        assert!(err.message.contains("at least 6"), "{err}");
+        let w = check(0.05, 0.05, 28.0, 0.01, 20.0, precision).unwrap();
+        // The S it asks for (found by calibrating): 26–27 from the measured 6.2–6.7/S.
+        assert!(w.len() == 1 && w[0].contains("e = 0.05"), "{w:?}");
+        let asked = asked_steps(&w[0]);
+        assert!((24.0..=30.0).contains(&asked), "{w:?}");
+        assert!(check(0.05, 0.05, 28.0, 0.01, 50.0, precision)
+            .unwrap()
+            .is_empty());
+    }
+}
+
+#[test]
+fn a_time_step_too_large_for_the_contact_is_refused_with_the_limit() {
+    // Below 5 steps per contact for any e (velocity Verlet's stability limit is S = π/2; the CLI
+    // bound keeps a margin) and, at e = 0.05, below the 6 the calibration needs.
+    assert_refused(
+        &["--backend", "dem-cpu", "--steps-per-contact", "4"],
+        "--steps-per-contact",
+        "[5, 100000]",
+    );
+    assert_refused(
+        &[
+            "--backend",
+            "dem-cpu",
+            "--e",
+            "0.05",
+            "--steps-per-contact",
+            "5",
+        ],
+        "--steps-per-contact",
+        "at least 6",
+    );
+}
+
+#[test]
+fn f32_in_a_large_stiff_box_warns_or_is_refused_naming_precision() {
+    // L/d = 200 at φ = 0.05 (N = 763 944). The energy error per contact of f32 there, measured by
+    // the two-body collisions of `elastic_energy_error` spread over the box, against f64's:
+    // ε = 0.003, S = 50 (ρ = 0.196): f32 rms 2.0e-2, f64 1.9e-5 (the integrator's own error).
+    use granhcs_gpu::dem::real::{f32_energy_error_per_contact, f32_resolution_ratio};
+    use granhcs_gpu::protocol::dem::DemPrecision::{F32, F64};
+    let t_c = contact_time_for_softness(0.003, 0.05, 1.0);
+    let (_, rms32) = elastic_energy_error::<f32>(t_c, 50.0, 200.0, 512).unwrap();
+    let (_, rms64) = elastic_energy_error::<f64>(t_c, 50.0, 200.0, 512).unwrap();
+    let rho = f32_resolution_ratio(200.0, t_c / 50.0, 1.0);
+    assert!(rms64 < 3e-5, "f64 {rms64}");
+    assert!(rms32 > 100.0 * rms64, "f32 {rms32} f64 {rms64}");
+    // The documented envelope holds (and is not loose by more than 10×).
+    let bound = f32_energy_error_per_contact(rho);
+    assert!(
+        rms32 < bound && rms32 > 0.1 * bound,
+        "{rms32} against {bound}"
+    );
+    // ε = 0.001: ρ = 0.59 > 0.5, refused in f32, fine in f64.
+    let err = check(0.4, 0.05, 200.0, 0.001, 50.0, F32).unwrap_err();
+    assert_eq!(err.option, "--precision");
+    assert!(err.message.contains("f64"), "{err}");
+    assert!(check(0.4, 0.05, 200.0, 0.001, 50.0, F64)
+        .unwrap()
+        .is_empty());
+    // ε = 0.01: ρ = 0.059, predicted error 3.6e-2 per contact: below 5% of 1 − e² at e = 0.4
+    // (0.84), above it at e = 0.8 (0.36): quiet, then a warning naming --precision.
+    assert!(check(0.4, 0.05, 200.0, 0.01, 50.0, F32).unwrap().is_empty());
+    let w = check(0.8, 0.05, 200.0, 0.01, 50.0, F32).unwrap();
+    assert!(w.len() == 1 && w[0].contains("--precision f64"), "{w:?}");
+    assert!(check(0.8, 0.05, 200.0, 0.01, 50.0, F64).unwrap().is_empty());
+    // e = 1 in f32: no dissipation to compare with; warns against f64's energy conservation.
+    let w = check(1.0, 0.05, 28.0, 0.01, 50.0, F32).unwrap();
+    assert!(w.len() == 1 && w[0].contains("elastic"), "{w:?}");
+    assert!(check(1.0, 0.05, 28.0, 0.01, 50.0, F64).unwrap().is_empty());
+    // The default box of N = 2096 (L = 28) at e = 0.8 is quiet in f32 (ρ = 0.007).
+    assert!(check(0.8, 0.05, 28.0, 0.01, 50.0, F32).unwrap().is_empty());
+    // Through the CLI: refused before the state of 763 944 spheres is made.
+    assert_refused(
+        &[
+            "--backend",
+            "dem-cpu",
+            "--precision",
+            "f32",
+            "--l-over-d",
+            "200",
+            "--softness",
+            "0.001",
+        ],
+        "--precision",
+        "f32 cannot resolve",
+    );
+}
+
+#[test]
+fn a_dense_gas_at_phi_045_runs_on_dem_cpu_and_agrees_with_edmd() {
+    // φ = 0.45: the fcc start melted by edmd, then 3 cpp at e = 0.8, ε = 0.01, S = 50, N = 500
+    // (ν/√T = 26 per particle per unit time, 35× the φ = 0.05 rate, so contacts are frequent and
+    // often simultaneous). Same melted state on both engines. Measured (seeds 1–3): Haff rate +0.3 … +1.2%, ν/√T
+    // −0.2 … −0.3% (ε = 0.03: ν −0.7 … −1.1%; ε = 0.003: within ±0.05%). Bounds 3% and 1.5%: about
+    // 2.5× and 4.5× the largest measured paired difference at ε = 0.01 (paired runs decorrelate within
+    // a few cpp, so the scatter of a 3-cpp rate is about ±1%).
+    let (ed, dm) = dem_against_edmd(0.8, 0.45, 500, 3.0, 0.01, 50.0, 1);
+    assert!((dm.0 / ed.0 - 1.0).abs() < 0.03, "Haff {ed:?} {dm:?}");
+    assert!((dm.1 / ed.1 - 1.0).abs() < 0.015, "nu {ed:?} {dm:?}");
+}
+
+#[test]
+fn an_overlap_runaway_stops_a_cli_run_naming_softness() {
+    // ε = 1 at φ = 0.01 (t_c = t_E = 7.2): a pair at the thermal speed would overlap by 2.3 d:
+    // refused before any work, naming --softness with the largest ε that passes (0.17).
+    assert_refused(
+        &[
+            "--backend",
+            "dem-cpu",
+            "--softness",
+            "1",
+            "--phi",
+            "0.01",
+            "--n",
+            "300",
+        ],
+        "--softness",
+        "0.17",
+    );
+    // ε = 0.15 (t_c = 1.08): a pair at the thermal speed overlaps by 0.34 d < MAX_OVERLAP = 0.4 d,
+    // so the run starts, but the faster pairs of the Maxwellian pass 0.4 d within the first
+    // cpp: the run stops with an error naming --softness (exit 1: the input was legal, the run
+    // failed).
+    let (code, err) = run_cli(&[
+        "--backend",
+        "dem-cpu",
+        "--softness",
+        "0.15",
+        "--phi",
+        "0.01",
+        "--n",
+        "300",
+        "--cpp",
+        "2",
+        "--no-spectra",
+    ]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("--softness"), "{err}");
+    assert!(err.contains("overlap"), "{err}");
+}
+
+#[cfg(feature = "gpu")]
+mod gpu {
+    use super::*;
+    use crate::common::gpu_or_skip;
+
+    #[test]
+    fn dem_gpu_refuses_what_dem_cpu_refuses_and_runs_a_dense_gas() {
+        // The settings check is the protocol's, shared by both dem engines, and runs before the
+        // adapter is opened: these refusals need no GPU.
+        assert_refused(
+            &[
+                "--backend",
+                "dem-gpu",
+                "--e",
+                "0.05",
+                "--steps-per-contact",
+                "5",
+            ],
+            "--steps-per-contact",
+            "at least 6",
+        );
+        assert_refused(
+            &[
+                "--backend",
+                "dem-gpu",
+                "--l-over-d",
+                "200",
+                "--softness",
+                "0.001",
+            ],
+            "--precision",
+            "f32 cannot resolve",
+        );
+        assert_refused(
+            &["--backend", "dem-gpu", "--softness", "1", "--phi", "0.01"],
+            "--softness",
+            "0.17",
+        );
+        // φ = 0.45 (fcc start melted by edmd), N = 256, 0.5 cpp in f32 (lavapipe: a few s).
+        let Some(_ctx) = gpu_or_skip("dem_gpu_refuses_what_dem_cpu_refuses_and_runs_a_dense_gas")
+        else {
+            return;
+        };
+        let (code, err) = run_cli(&[
+            "--backend",
+            "dem-gpu",
+            "--phi",
+            "0.45",
+            "--n",
+            "256",
+            "--cpp",
+            "0.5",
+            "--sample-every",
+            "0.5",
+            "--no-spectra",
+        ]);
+        assert_eq!(code, Some(0), "{err}");
+    }
+}
+
+#[test]
+fn dem_cpu_runs_through_the_inelastic_collapse_that_stops_edmd() {
+    // e = 0.05, φ = 0.25, N = 1000: edmd collapses within a few cpp (run_cli.rs
+    // `a_dense_gas_at_e_005_collapses_and_the_tc_model_prevents_it`); soft spheres cannot (a
+    // contact lasts t_c, so no infinite sequence of collisions in finite time). dem-cpu at the
+    // default ε = 0.01, S = 50 (no spread warning at e = 0.05) runs 3 cpp and cools.
+    use granhcs_gpu::protocol::dem::{
+        cpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
+    };
+    use granhcs_gpu::protocol::Scene;
+    let scene = Scene {
+        e: 0.05,
+        phi: 0.25,
+        n: Some(1000),
+        cpp: 3.0,
+        sample_every: 1.0,
+        spectra: false,
+        ..Scene::default()
+    }
+    .resolve()
+    .unwrap();
+    let settings = DemSettings {
+        softness: 0.01,
+        steps_per_contact: 50.0,
+        precision: DemPrecision::F64,
+        max_neighbours: None,
+    };
+    assert!(
+        granhcs_gpu::protocol::dem::check_settings(&scene, &settings)
+            .unwrap()
+            .is_empty()
+    );
+    let (state, melt) = melted_state(&scene, 1, None).unwrap();
+    let mut engine = cpu_engine(&state, 0.05, &settings).unwrap();
+    let (record, _) = run_dem(
+        &scene,
+        engine.as_mut(),
+        &mut [Vec::new()],
+        &[melt],
+        &mut |_| {},
+    )
+    .unwrap()
+    .swap_remove(0);
+    assert!(record.cpp_reached >= 3.0 && !record.collapsed);
+    // Haff: −d ln T/d cpp ≈ 0.34 (1 − e²) (0.286 at e = 0.4, `granhcs-gpu theory`), so after
+    // 3 cpp T ≈ e^{−1.0} = 0.37; below 0.5 says it cooled at about that rate.
+    assert!(record.rows.last().unwrap().temperature < 0.5);
+}
+
+#[test]
+fn a_box_below_twice_the_list_radius_is_refused_naming_n_or_l() {
+    // The cell grid needs L ≥ 2(d + skin) for a unique nearest image: N = 4 at φ = 0.01 has
+    // L = 5.94, refused with a skin of 2 (list radius 3), accepted with the default skin.
+    use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError};
+    let state = granhcs_gpu::state::initial_state(4, 0.01, 1.0, 1).unwrap();
+    let config = DemConfig {
+        skin: Some(2.0),
+        ..Default::default()
+    };
+    let err = DemCpu::<f64>::new(&state, &config).unwrap_err();
+    assert!(matches!(err, DemError::BoxTooSmall { .. }), "{err}");
+    assert!(err.to_string().contains("--l-over-d"), "{err}");
+    assert!(DemCpu::<f64>::new(&state, &DemConfig::default()).is_ok());
+}

@@ -12,6 +12,12 @@
 
 const WG_SIZE: u32 = 256u;
 
+// Pipeline constant: first finish the previous step's second kick, v_n = v_{n−½} + F_n·dt/2 (the
+// work of kick.wgsl, the same arithmetic), in the same pass over the particle. The host records
+// this variant for every step not followed by a check or the end of a submit, so those steps
+// need no kick dispatch and no second pass over forces and velocities.
+override KICK_FIRST: bool = false;
+
 @group(0) @binding(0) var<uniform> grid: GridParams;
 @group(0) @binding(1) var<uniform> sim: SimParams;
 @group(0) @binding(2) var<storage, read> forces: array<vec4<real>>;
@@ -33,7 +39,12 @@ fn main(
     if i >= n {
         return;
     }
-    let v = velocities[i].xyz + sim.half_dt * forces[i].xyz;
+    let f = forces[i].xyz;
+    var v = velocities[i].xyz;
+    if KICK_FIRST {
+        v = v + sim.half_dt * f;
+    }
+    v = v + sim.half_dt * f;
     velocities[i] = vec4<real>(v, real(0.0));
     let x = positions[i].xyz + sim.dt * v;
     let l = sim.box_length;

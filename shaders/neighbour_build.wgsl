@@ -92,7 +92,12 @@ fn main(
         }
     }
     neighbour_count[i] = count;
-    atomicMax(&stats[0], count);
+    // A plain load first: the line is shared read-only until a count beats the maximum, so the
+    // invocations do not all serialise on one atomic (the same maximum as an unconditional
+    // atomicMax).
+    if count > atomicLoad(&stats[0]) {
+        atomicMax(&stats[0], count);
+    }
     position_at_build[i] = positions[i];
     displacement[i] = vec4<real>(real(0.0));
 }

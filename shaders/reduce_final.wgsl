@@ -6,8 +6,9 @@
 // The host runs them until each replica has at most WG_SIZE partials left, then the last pass
 // (params.flag = 1, always run, one workgroup) combines each replica's partials into its result,
 // writes the results to `out_*` (one per replica) and appends them to the history ring under one
-// slot (slot = reductions recorded mod capacity, counted in stats[2]), each with a rescale factor
-// of 1 that rescale.wgsl overwrites when it runs: the host reads a whole submit's checks at once. Needs common.wgsl prepended.
+// slot (slot = reductions recorded mod capacity, counted in stats[2]), each as (sums), (max
+// overlap, rescale factor, Σ w², Σ w⁴) with a factor of 1 that rescale.wgsl overwrites when it
+// runs: the host reads a whole submit's checks at once. Needs common.wgsl prepended.
 
 // A power of two (the tree halves it).
 const WG_SIZE: u32 = 256u;
@@ -22,7 +23,8 @@ const WG_SIZE: u32 = 256u;
 @group(0) @binding(7) var<storage, read_write> stats: array<atomic<u32>>;
 
 var<workgroup> sh_sum: array<vec4<real>, WG_SIZE>;
-var<workgroup> sh_max: array<real, WG_SIZE>;
+// (max overlap, unused, Σ w², Σ w⁴): see reduce_particles.wgsl.
+var<workgroup> sh_extra: array<vec4<real>, WG_SIZE>;
 var<workgroup> sh_count: array<vec4<u32>, WG_SIZE>;
 
 fn add64(a: vec2<u32>, b: vec2<u32>) -> vec2<u32> {
@@ -35,7 +37,9 @@ fn tree(lid: u32) {
     for (var stride = WG_SIZE / 2u; stride > 0u; stride = stride / 2u) {
         if lid < stride {
             sh_sum[lid] = sh_sum[lid] + sh_sum[lid + stride];
-            sh_max[lid] = max(sh_max[lid], sh_max[lid + stride]);
+            let e = sh_extra[lid];
+            let f = sh_extra[lid + stride];
+            sh_extra[lid] = vec4<real>(max(e.x, f.x), real(0.0), e.z + f.z, e.w + f.w);
             let a = sh_count[lid];
             let b = sh_count[lid + stride];
             sh_count[lid] = vec4<u32>(a.x + b.x, add64(a.yz, b.yz), a.w + b.w);
@@ -47,15 +51,15 @@ fn tree(lid: u32) {
 // Load input partial `index` (or zeros) into this invocation's slot of sh_*.
 fn load(lid: u32, index: u32, valid: bool) {
     var sum = vec4<real>(real(0.0));
-    var deepest = real(0.0);
+    var extra = vec4<real>(real(0.0));
     var count = vec4<u32>(0u);
     if valid {
         sum = in_real[2u * index];
-        deepest = in_real[2u * index + 1u].x;
+        extra = in_real[2u * index + 1u];
         count = in_u32[index];
     }
     sh_sum[lid] = sum;
-    sh_max[lid] = deepest;
+    sh_extra[lid] = extra;
     sh_count[lid] = count;
     workgroupBarrier();
 }
@@ -81,7 +85,8 @@ fn main(
         tree(lid);
         if lid == 0u && 2u * group + 1u < arrayLength(&out_real) && group < arrayLength(&out_u32) {
             out_real[2u * group] = sh_sum[0];
-            out_real[2u * group + 1u] = vec4<real>(sh_max[0], real(1.0), real(0.0), real(0.0));
+            let e = sh_extra[0];
+            out_real[2u * group + 1u] = vec4<real>(e.x, real(1.0), e.z, e.w);
             out_u32[group] = sh_count[0];
         }
         return;
@@ -101,7 +106,8 @@ fn main(
         tree(lid);
         if lid == 0u {
             let total_real = sh_sum[0];
-            let extra = vec4<real>(sh_max[0], real(1.0), real(0.0), real(0.0));
+            let e = sh_extra[0];
+            let extra = vec4<real>(e.x, real(1.0), e.z, e.w);
             var total_u32 = sh_count[0];
             // A non-finite sum (from finite but huge terms) is reported too.
             if !is_sane(total_real.xyz, total_real.w) {

@@ -1,17 +1,28 @@
 // reduce_particles.wgsl: pass 1 of the engine's reductions (mirror of src/dem/cpu/reduce.rs,
 // reduce_particles): particles → one partial per workgroup.
 //
-// Each replica has its own ⌈n / WG_SIZE⌉ workgroups (replica-major), so no workgroup mixes two
-// replicas. One invocation reads one particle; one workgroup combines its WG_SIZE terms by a tree in
+// One workgroup takes a block of WG_SIZE² particles of one replica (each replica has its own
+// ⌈n / WG_SIZE²⌉ workgroups, replica-major, so no workgroup mixes two replicas); one invocation
+// accumulates WG_SIZE of them serially, strided by WG_SIZE (neighbouring invocations read
+// neighbouring particles), then the workgroup combines its WG_SIZE accumulators by a tree in
 // workgroup memory (no float atomics, the same order on every run) into
 //   partials_real[2g]     = (Σ v²/2, Σ vx, Σ vy, Σ vz),
-//   partials_real[2g + 1] = (max overlap, 0, 0, 0),
+//   partials_real[2g + 1] = (max overlap, 0, Σ w², Σ w⁴),   w = v − u_ref,
 //   partials_u32[g]       = (Σ contacts, Σ collisions as a 64-bit (lo, hi) pair, non-finite count).
-// The invocation also resets its particle's running max overlap to 0. Invocations past the last
-// particle add zeros. reduce_final combines the partials. Needs common.wgsl prepended.
+// u_ref is the replica's mean velocity at the previous reduction (reduce_final's last output,
+// `last_totals`, zero before the first): the moments of a2 = ⟨w⁴⟩/(5⟨w²⟩²/3) − 1 about the mean,
+// in one pass (the mean moves between checks only by the round-off of the pair forces and by
+// the rescale of an already near-zero mean). The invocation also resets each particle's running
+// max overlap to 0. Particles past the last add nothing. reduce_final combines the partials.
+//
+// Why serial accumulation: a workgroup barrier on lavapipe switches between the coroutines of
+// every 8-lane slice of the workgroup, so the tree's cost is per workgroup; one workgroup per
+// 256 particles made the reduction cost 3.4 ms at N = 20 000 (a third of a step's kernels,
+// amortised over 10 steps), one per 4096 particles ≈ 0.1 ms. On a GPU the loads stay coalesced.
+// Needs common.wgsl prepended.
 
-// A power of two (the tree halves it).
-const WG_SIZE: u32 = 256u;
+// A power of two (the tree halves it); the host sizes the partials by WG_SIZE² particles.
+const WG_SIZE: u32 = 64u;
 
 @group(0) @binding(0) var<uniform> grid: GridParams;
 @group(0) @binding(1) var<storage, read> velocities: array<vec4<real>>;
@@ -20,9 +31,10 @@ const WG_SIZE: u32 = 256u;
 @group(0) @binding(4) var<storage, read_write> max_overlap: array<real>;
 @group(0) @binding(5) var<storage, read_write> partials_real: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> partials_u32: array<vec4<u32>>;
+@group(0) @binding(7) var<storage, read> last_totals: array<vec4<real>>;
 
 var<workgroup> sh_sum: array<vec4<real>, WG_SIZE>;
-var<workgroup> sh_max: array<real, WG_SIZE>;
+var<workgroup> sh_extra: array<vec4<real>, WG_SIZE>;
 var<workgroup> sh_count: array<vec4<u32>, WG_SIZE>;
 
 // (lo, hi) + (lo, hi) with carry: 64-bit sums of 32-bit counts.
@@ -38,33 +50,52 @@ fn main(
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
     let group = workgroup_index(wid, nwg);
-    let per_replica = (grid.n + WG_SIZE - 1u) / WG_SIZE;
+    let block = WG_SIZE * WG_SIZE;
+    let per_replica = (grid.n + block - 1u) / block;
     let replica = group / per_replica;
-    let local = (group % per_replica) * WG_SIZE + lid;
-    let i = replica * grid.n + local;
+    let first = (group % per_replica) * block;
     // Bounds guard: never past the buffers, whatever grid says.
     let n = min(grid.n * grid.replicas, min(arrayLength(&velocities), arrayLength(&max_overlap)));
 
+    // The reference velocity: the previous mean, when there is a sane one.
+    var u = vec3<real>(real(0.0));
+    if 2u * replica < arrayLength(&last_totals) && grid.n > 0u {
+        let p = last_totals[2u * replica].yzw / real(grid.n);
+        if is_sane(p, real(0.0)) {
+            u = p;
+        }
+    }
+
     var sum = vec4<real>(real(0.0));
-    var deepest = real(0.0);
+    var extra = vec4<real>(real(0.0));
     var count = vec4<u32>(0u);
-    if local < grid.n && i < n {
+    for (var k = 0u; k < WG_SIZE; k = k + 1u) {
+        let local = first + k * WG_SIZE + lid;
+        let i = replica * grid.n + local;
+        if local >= grid.n || i >= n {
+            break;
+        }
         let v = velocities[i].xyz;
         let overlap = max_overlap[i];
-        sum = vec4<real>(real(0.5) * dot(v, v), v);
-        deepest = overlap;
-        count = vec4<u32>(contacts[i], collisions[i], 0u, select(1u, 0u, is_sane(v, overlap)));
+        let w = v - u;
+        let w2 = dot(w, w);
+        sum = sum + vec4<real>(real(0.5) * dot(v, v), v);
+        extra = vec4<real>(max(extra.x, overlap), real(0.0), extra.z + w2, extra.w + w2 * w2);
+        let c = add64(count.yz, vec2<u32>(collisions[i], 0u));
+        count = vec4<u32>(count.x + contacts[i], c, count.w + select(1u, 0u, is_sane(v, overlap)));
         max_overlap[i] = real(0.0);
     }
     sh_sum[lid] = sum;
-    sh_max[lid] = deepest;
+    sh_extra[lid] = extra;
     sh_count[lid] = count;
     workgroupBarrier();
 
     for (var stride = WG_SIZE / 2u; stride > 0u; stride = stride / 2u) {
         if lid < stride {
             sh_sum[lid] = sh_sum[lid] + sh_sum[lid + stride];
-            sh_max[lid] = max(sh_max[lid], sh_max[lid + stride]);
+            let e = sh_extra[lid];
+            let f = sh_extra[lid + stride];
+            sh_extra[lid] = vec4<real>(max(e.x, f.x), real(0.0), e.z + f.z, e.w + f.w);
             let a = sh_count[lid];
             let b = sh_count[lid + stride];
             sh_count[lid] = vec4<u32>(a.x + b.x, add64(a.yz, b.yz), a.w + b.w);
@@ -75,7 +106,7 @@ fn main(
     if lid == 0u && 2u * group + 1u < arrayLength(&partials_real)
         && group < arrayLength(&partials_u32) {
         partials_real[2u * group] = sh_sum[0];
-        partials_real[2u * group + 1u] = vec4<real>(sh_max[0], real(0.0), real(0.0), real(0.0));
+        partials_real[2u * group + 1u] = sh_extra[0];
         partials_u32[group] = sh_count[0];
     }
 }

@@ -211,8 +211,22 @@ pub fn select_adapter(
 
 /// A wgpu instance on the native backends (Vulkan, Metal, DX12), honouring `WGPU_BACKEND` and
 /// the other `WGPU_*` variables that wgpu reads.
+///
+/// Without wgpu's indirect-call validation (`InstanceFlags::VALIDATION_INDIRECT_CALL`, on by
+/// default in release builds): it records an extra one-workgroup dispatch, two pipeline and bind
+/// group switches and two barriers before every indirect dispatch, to clamp arguments that a
+/// shader wrote. dem-gpu's only indirect arguments are written by `rebuild_test.wgsl`, which
+/// copies either the host's workgroup counts (computed within the device limits by
+/// `dispatch_grid`) or zeros, so there is nothing to clamp; and the validation doubled the
+/// dispatches of a step (8 of its 13 are the indirect rebuild; measured on lavapipe in
+/// BENCHMARKS.md, dem-gpu). `WGPU_VALIDATION_INDIRECT_CALL=1`
+/// turns it back on (the environment is read after this default).
 pub fn instance() -> wgpu::Instance {
-    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+    let mut descriptor = wgpu::InstanceDescriptor::new_without_display_handle();
+    descriptor
+        .flags
+        .remove(wgpu::InstanceFlags::VALIDATION_INDIRECT_CALL);
+    wgpu::Instance::new(descriptor.with_env())
 }
 
 /// Every adapter wgpu finds, with its description, in wgpu's order.

@@ -87,6 +87,21 @@ pub fn compile(
     precision: Precision,
     layout: &wgpu::BindGroupLayout,
 ) -> Result<CompiledKernel, GpuError> {
+    compile_with(ctx, kernel, precision, layout, &[])
+}
+
+/// As [`compile`], with values for the kernel's `override` constants.
+///
+/// Workgroup memory is not zero-initialised: every kernel here writes its `sh_` slots before a
+/// barrier and reads them after it, and wgpu's default zeroing costs a loop and one more barrier
+/// per workgroup (on lavapipe a barrier switches between every 8-lane slice of the workgroup).
+pub fn compile_with(
+    ctx: &GpuContext,
+    kernel: Kernel,
+    precision: Precision,
+    layout: &wgpu::BindGroupLayout,
+    constants: &[(&str, f64)],
+) -> Result<CompiledKernel, GpuError> {
     let source = shaders::compose(kernel.source, precision);
     if shaders::real_type(&source) != Some(precision) {
         return Err(GpuError::ShaderCompile {
@@ -131,7 +146,10 @@ pub fn compile(
             layout: Some(&pipeline_layout),
             module: &shader,
             entry_point: Some(shaders::ENTRY_POINT),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                zero_initialize_workgroup_memory: false,
+            },
             cache: None,
         });
     if let Some(err) = pollster::block_on(scope.pop()) {

@@ -583,103 +583,6 @@ fn overflow_nan_and_overlap_runaway_stop_the_run_naming_the_option() {
 }
 
 #[test]
-#[ignore = "measurement: ~10 s on lavapipe; the figures in src/dem/gpu/mod.rs and BENCHMARKS.md"]
-fn measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit() {
-    let Some(ctx) = gpu_or_skip("measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit")
-    else {
-        return;
-    };
-    println!("adapter: {}", ctx.adapter.name);
-    let k = kernels(&ctx, Precision::F32);
-    for (n, phi) in [(2096, 0.15), (20_000, 0.15)] {
-        let state = initial_state(n, phi, 1.0, SEED ^ 3).unwrap();
-        let cfg = DemConfig {
-            e: 0.4,
-            softness: 0.01,
-            ..Default::default()
-        };
-        let steps = if n > 10_000 { 200 } else { 1000 };
-        let mut cpu = DemCpu::<f32>::new(&state, &cfg).unwrap();
-        cpu.advance(100).unwrap();
-        let t = std::time::Instant::now();
-        cpu.advance(steps).unwrap();
-        let cpu_rate = (n as u64 * steps) as f64 / t.elapsed().as_secs_f64();
-        println!("N = {n}, φ = {phi}: dem-cpu f32: {cpu_rate:.3e} particle-steps/s");
-        for per_submit in [10, 100, 320] {
-            let mut gpu = DemGpu::<f32>::new(&ctx, k.clone(), &state, &cfg).unwrap();
-            gpu.set_steps_per_submit(per_submit);
-            gpu.advance(100).unwrap();
-            let t = std::time::Instant::now();
-            gpu.advance(steps).unwrap();
-            let rate = (n as u64 * steps) as f64 / t.elapsed().as_secs_f64();
-            println!(
-                "N = {n}, φ = {phi}: dem-gpu f32, {per_submit} steps/submit: {rate:.3e} \
-                 particle-steps/s ({:.2} of dem-cpu), rebuilds {}",
-                rate / cpu_rate,
-                gpu.rebuilds()
-            );
-        }
-    }
-    // Batches: B × 2096 in the same dispatches.
-    let cfg = DemConfig {
-        e: 0.4,
-        softness: 0.01,
-        ..Default::default()
-    };
-    for b in [4u64, 16] {
-        let states: Vec<ParticleState> = (0..b)
-            .map(|r| initial_state(2096, 0.15, 1.0, SEED ^ (100 + r)).unwrap())
-            .collect();
-        let mut gpu = DemGpu::<f32>::new_batch(&ctx, k.clone(), &states, &cfg).unwrap();
-        gpu.advance(100).unwrap();
-        let steps = 500;
-        let t = std::time::Instant::now();
-        gpu.advance(steps).unwrap();
-        let rate = (2096 * b * steps) as f64 / t.elapsed().as_secs_f64();
-        println!("B = {b} × 2096, φ = 0.15: dem-gpu f32 batch: {rate:.3e} particle-steps/s");
-    }
-}
-
-#[test]
-#[ignore = "measurement: ~5 s on lavapipe; where a dem-gpu step spends its time"]
-fn measure_dem_gpu_time_per_kernel() {
-    let Some(ctx) = gpu_or_skip("measure_dem_gpu_time_per_kernel") else {
-        return;
-    };
-    let k = kernels(&ctx, Precision::F32);
-    let state = initial_state(20_000, 0.15, 1.0, SEED ^ 3).unwrap();
-    let cfg = DemConfig {
-        e: 0.4,
-        softness: 0.01,
-        ..Default::default()
-    };
-    let mut gpu = DemGpu::<f32>::new(&ctx, k, &state, &cfg).unwrap();
-    gpu.advance(50).unwrap();
-    let reps = 40;
-    for which in [
-        KernelRun::KickDrift,
-        KernelRun::RebuildTest,
-        KernelRun::ContactForces,
-        KernelRun::Kick,
-        KernelRun::NeighbourBuild,
-        KernelRun::CellCount,
-        KernelRun::CellScan,
-    ] {
-        gpu.run_kernel(which);
-        let _ = gpu.read::<u32>(&gpu.buffers().stats).unwrap();
-        let t = std::time::Instant::now();
-        for _ in 0..reps {
-            gpu.run_kernel(which);
-        }
-        let _ = gpu.read::<u32>(&gpu.buffers().stats).unwrap();
-        println!(
-            "{which:?}: {:.1} µs per dispatch (N = 20 000, one submit each)",
-            t.elapsed().as_secs_f64() * 1e6 / f64::from(reps)
-        );
-    }
-}
-
-#[test]
 fn gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance() {
     let Some(ctx) = gpu_or_skip("gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance")
     else {
@@ -819,5 +722,72 @@ fn a_batch_of_replicas_equals_the_single_runs() {
                 "replica {r}"
             );
         }
+    }
+}
+
+/// a2 from the device's moments (no state readback) against [`ParticleState::a2`] of the state
+/// read back. First a batch of two replicas whose velocities carry different mean flows, no
+/// rescaling (the moments are centred on the previous reduction's mean, so the second reduction
+/// is exactly centred); then 200 steps with rescaling to T0 at every check from states without
+/// a mean flow (the reduction is taken before the rescale, the state after it: a2 is scale-free).
+/// Expected: equal up to the round-off of sums of N = 1000 terms (f32: a few 1e-6 in ratios of
+/// O(1); tolerance 1e-4, still 500× below a2's statistical scatter ≈ 0.05 at this N; f64: 1e-10).
+#[test]
+fn device_a2_equals_the_a2_of_the_state_read_back() {
+    let Some(ctx) = gpu_or_skip("device_a2_equals_the_a2_of_the_state_read_back") else {
+        return;
+    };
+    fn check<R: Real>(ctx: &GpuContext, tol: f64) {
+        let states = |flow: f64| -> Vec<ParticleState> {
+            (0..2u64)
+                .map(|r| {
+                    let mut s = initial_state(1000, 0.1, 1.0, SEED ^ (7 + r)).unwrap();
+                    let u = glam::DVec3::new(0.3 * (r as f64 + 1.0), -0.2, 0.1) * flow;
+                    for v in &mut s.velocities {
+                        *v += u;
+                    }
+                    s
+                })
+                .collect()
+        };
+        let k = kernels(ctx, precision_of::<R>());
+        let mut cfg = config(0.05);
+        cfg.rescale = false;
+        let mut gpu = DemGpu::<R>::new_batch(ctx, k.clone(), &states(1.0), &cfg).unwrap();
+        // The constructor's reduction was centred on zero; this one is on the mean.
+        gpu.reduce().unwrap();
+        let read = gpu.to_states().unwrap();
+        for (r, state) in read.iter().enumerate() {
+            let (got, want) = (gpu.replica_a2(r), state.a2());
+            println!(
+                "{}: mean flow, replica {r}: a2 device {got:.10}, state {want:.10}",
+                R::NAME
+            );
+            assert!(
+                (got - want).abs() <= tol,
+                "{}: {got} against {want}",
+                R::NAME
+            );
+        }
+        cfg.rescale = true;
+        let mut gpu = DemGpu::<R>::new_batch(ctx, k, &states(0.0), &cfg).unwrap();
+        gpu.advance(200).unwrap();
+        let read = gpu.to_states().unwrap();
+        for (r, state) in read.iter().enumerate() {
+            let (got, want) = (gpu.replica_a2(r), state.a2());
+            println!(
+                "{}: 200 rescaled steps, replica {r}: a2 {got:.10} against {want:.10}",
+                R::NAME
+            );
+            assert!(
+                (got - want).abs() <= tol,
+                "{}: {got} against {want}",
+                R::NAME
+            );
+        }
+    }
+    check::<f32>(&ctx, 1e-4);
+    if ctx.supports(Precision::F64) {
+        check::<f64>(&ctx, 1e-10);
     }
 }

@@ -77,3 +77,174 @@ fn bench_dem_gpu_particle_steps() {
         "particle_steps_per_s N={n} B={b} steps={steps} phi={phi} precision=f32 value={value:.4e}"
     );
 }
+
+/// CPU seconds of this process so far (all threads: lavapipe's workers and rayon's alike), from
+/// the nanosecond run times in /proc/self/task/*/schedstat (threads that have exited are not
+/// counted; lavapipe's and rayon's pools live as long as the process). On a shared host the wall
+/// clock measures the share of the cores a run got; CPU seconds per particle-step measure the
+/// work, whatever the load.
+fn cpu_seconds() -> f64 {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return f64::NAN;
+    };
+    let mut ns = 0u64;
+    for t in tasks.flatten() {
+        let stat = std::fs::read_to_string(t.path().join("schedstat")).unwrap_or_default();
+        ns += stat
+            .split_whitespace()
+            .next()
+            .and_then(|v| v.parse::<u64>().ok())
+            .unwrap_or(0);
+    }
+    ns as f64 * 1e-9
+}
+
+/// Wall and CPU seconds of `f`.
+fn timed(f: impl FnOnce()) -> (f64, f64) {
+    let (t, c) = (Instant::now(), cpu_seconds());
+    f();
+    (t.elapsed().as_secs_f64(), cpu_seconds() - c)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+#[ignore = "measurement: ~2 min on lavapipe; BENCHMARKS.md (dem-gpu): dem-gpu against dem-cpu"]
+fn measure_dem_gpu_throughput_against_dem_cpu() {
+    let Some(ctx) = gpu_or_skip("measure_dem_gpu_throughput_against_dem_cpu") else {
+        return;
+    };
+    println!("adapter: {}", ctx.adapter.name);
+    let kernels = std::sync::Arc::new(DemKernels::new(&ctx, Precision::F32).unwrap());
+    let cfg = DemConfig {
+        e: 0.4,
+        softness: 0.01,
+        ..Default::default()
+    };
+    let rounds = env_u64("GRANHCS_BENCH_ROUNDS", 3) as usize;
+    let cases = [(2096, 0.05), (2096, 0.15), (20_000, 0.05), (20_000, 0.15)];
+    for (n, phi) in cases {
+        let state = initial_state(n, phi, 1.0, SEED ^ 3).unwrap();
+        // About 2·10⁷ particle-steps per timing: ~0.3 s of dem-cpu, ~1 s of dem-gpu.
+        let steps = (20_000_000 / n as u64).max(100);
+        let mut cpu = granhcs_gpu::dem::cpu::DemCpu::<f32>::new(&state, &cfg).unwrap();
+        let mut gpu = DemGpu::<f32>::new(&ctx, kernels.clone(), &state, &cfg).unwrap();
+        cpu.advance(100).unwrap();
+        gpu.advance(100).unwrap();
+        let ps = (n as u64 * steps) as f64;
+        let (mut cw, mut cc, mut gw, mut gc, mut ratio) = (vec![], vec![], vec![], vec![], vec![]);
+        // Alternate the engines so that both see the same load on the shared host.
+        for _ in 0..rounds {
+            let (w, c) = timed(|| {
+                cpu.advance(steps).unwrap();
+            });
+            cw.push(ps / w);
+            cc.push(ps / c);
+            let (w2, c2) = timed(|| {
+                gpu.advance(steps).unwrap();
+            });
+            gw.push(ps / w2);
+            gc.push(ps / c2);
+            ratio.push(w / w2);
+        }
+        println!(
+            "N = {n}, φ = {phi}: dem-cpu {:.3e} particle-steps/s ({:.3e} per CPU second), \
+             dem-gpu {:.3e} ({:.3e} per CPU second), dem-gpu/dem-cpu {:.2} (wall, median of \
+             {rounds}), {:.2} (CPU seconds); dem-gpu rebuilds {} in {} steps, {} submits",
+            median(cw.clone()),
+            median(cc.clone()),
+            median(gw.clone()),
+            median(gc.clone()),
+            median(ratio),
+            median(gc) / median(cc),
+            gpu.rebuilds(),
+            gpu.steps(),
+            gpu.submits()
+        );
+    }
+    for b in [4u64, 16] {
+        let states: Vec<ParticleState> = (0..b)
+            .map(|r| initial_state(2096, 0.15, 1.0, SEED ^ (100 + r)).unwrap())
+            .collect();
+        let mut gpu = DemGpu::<f32>::new_batch(&ctx, kernels.clone(), &states, &cfg).unwrap();
+        gpu.advance(100).unwrap();
+        let steps = 20_000_000 / (2096 * b);
+        let (w, c) = timed(|| {
+            gpu.advance(steps).unwrap();
+        });
+        let ps = (2096 * b * steps) as f64;
+        println!(
+            "B = {b} × 2096, φ = 0.15: dem-gpu batch {:.3e} particle-steps/s ({:.3e} per CPU \
+             second)",
+            ps / w,
+            ps / c
+        );
+    }
+}
+
+#[test]
+#[ignore = "measurement: ~20 s on lavapipe; where a dem-gpu step spends its time"]
+fn measure_dem_gpu_time_per_kernel() {
+    use granhcs_gpu::dem::gpu::KernelRun;
+    let Some(ctx) = gpu_or_skip("measure_dem_gpu_time_per_kernel") else {
+        return;
+    };
+    let kernels = std::sync::Arc::new(DemKernels::new(&ctx, Precision::F32).unwrap());
+    let cfg = DemConfig {
+        e: 0.4,
+        softness: 0.01,
+        ..Default::default()
+    };
+    for n in [2096, 20_000] {
+        let state = initial_state(n, 0.15, 1.0, SEED ^ 3).unwrap();
+        let mut gpu = DemGpu::<f32>::new(&ctx, kernels.clone(), &state, &cfg).unwrap();
+        gpu.advance(50).unwrap();
+        let steps = 400;
+        let (w, c) = timed(|| {
+            gpu.advance(steps).unwrap();
+        });
+        println!(
+            "N = {n}: a whole step {:.1} µs ({:.1} CPU µs), {} rebuilds so far",
+            w * 1e6 / steps as f64,
+            c * 1e6 / steps as f64,
+            gpu.rebuilds()
+        );
+        // Each kernel recorded `reps` times in one pass, one submit: the time per dispatch
+        // without the per-submit cost (and, for the indirect rebuild, with zero workgroups: the
+        // cost of the empty dispatches of a step without a rebuild).
+        for which in [
+            KernelRun::KickDrift,
+            KernelRun::RebuildTest,
+            KernelRun::IndirectRebuild,
+            KernelRun::ContactForces,
+            KernelRun::Kick,
+            KernelRun::Reduce,
+            KernelRun::CellCount,
+            KernelRun::CellScan,
+            KernelRun::CellScatter,
+            KernelRun::Reorder,
+            KernelRun::NeighbourBuild,
+        ]
+        .into_iter()
+        .filter(|w| {
+            std::env::var("GRANHCS_BENCH_KERNELS")
+                .map_or(true, |k| k.split(',').any(|k| format!("{w:?}") == k))
+        }) {
+            let reps = env_u64("GRANHCS_BENCH_REPS", 100) as u32;
+            gpu.run_kernel_repeated(which, 1);
+            let _ = gpu.read::<u32>(&gpu.buffers().stats).unwrap();
+            let (w, c) = timed(|| {
+                gpu.run_kernel_repeated(which, reps);
+                let _ = gpu.read::<u32>(&gpu.buffers().stats).unwrap();
+            });
+            println!(
+                "N = {n}: {which:?}: {:.1} µs ({:.1} CPU µs) per recording",
+                w * 1e6 / f64::from(reps),
+                c * 1e6 / f64::from(reps)
+            );
+        }
+    }
+}

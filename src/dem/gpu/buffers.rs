@@ -16,6 +16,10 @@ use super::params::PassParams;
 /// Per-entry u32 words of the indirect dispatch arguments (x, y, z).
 pub const ARGS_WORDS: usize = 3;
 
+/// Inputs per workgroup of `cell_scan` (its `BLOCK`: 64 invocations × 4 inputs); keep in sync
+/// with shaders/cell_scan.wgsl (the 1-, 2- and 3-level exactness test fails on a mismatch).
+pub const SCAN_BLOCK: u64 = 256;
+
 /// Words of the stats buffer. Word 0: the largest neighbour count at any build (the overflow
 /// flag); word 1: rebuilds decided on the device; word 2: reductions recorded in the history;
 /// word 3: the rebuild flag (raised by kick_drift, consumed by rebuild_test).
@@ -227,7 +231,7 @@ impl DemGpuBuffers {
         let mut scan_params = Vec::new();
         let mut len = u64::from(grid.n_cells) * replicas + 1;
         loop {
-            let g = groups(len);
+            let g = len.div_ceil(SCAN_BLOCK) as u32;
             scan_grids.push(dispatch_grid(g, max_per_dimension));
             scan_params.push((
                 uniform(
@@ -255,7 +259,11 @@ impl DemGpuBuffers {
         let mut reduce_grids = Vec::new();
         let mut reduce_params = Vec::new();
         let b32 = replicas as u32;
-        let mut per = u64::from(groups(per_replica));
+        // reduce_particles: one workgroup per WG² particles (each invocation sums WG of them,
+        // see the shader); reduce_final: one per WG partials.
+        let wp = u64::from(kernels.reduce_particles.workgroup_size());
+        let wf = u64::from(kernels.reduce_final.workgroup_size());
+        let mut per = per_replica.div_ceil(wp * wp).max(1);
         let mut push_level = |count: u64, grid: (u32, u32)| {
             reduce_grids.push(grid);
             reduce_real.push(exact("reduction partials (real)", count * 2 * vec4));
@@ -266,7 +274,7 @@ impl DemGpuBuffers {
             dispatch_grid((per * replicas) as u32, max_per_dimension),
         );
         loop {
-            let last = per <= wg;
+            let last = per <= wf;
             reduce_params.push(uniform(
                 "reduce params",
                 bytemuck::bytes_of(&PassParams::for_replicas(per as u32, last, b32)),
@@ -275,7 +283,7 @@ impl DemGpuBuffers {
                 push_level(replicas, (1, 1));
                 break;
             }
-            let next = u64::from(groups(per));
+            let next = per.div_ceil(wf);
             push_level(
                 next * replicas,
                 dispatch_grid((next * replicas) as u32, max_per_dimension),
@@ -538,6 +546,7 @@ impl DemGpuBuffers {
                     &self.max_overlap,
                     &self.reduce_real[0],
                     &self.reduce_u32[0],
+                    &self.reduce_real[top],
                 ],
             ),
             reduce_final: (0..top)

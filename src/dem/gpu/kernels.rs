@@ -5,7 +5,7 @@
 //! `src/dem/cpu/` (STYLE principle 1). The test `dem_kernel_bindings_match_wgsl` compares each
 //! declaration here with the `@binding`s naga finds in the WGSL.
 
-use crate::gpu::kernels::{compile, CompiledKernel};
+use crate::gpu::kernels::{compile_with, CompiledKernel};
 use crate::gpu::shaders::{self, Kernel};
 use crate::gpu::{GpuContext, GpuError, Precision};
 
@@ -90,10 +90,12 @@ pub const RESCALE: DemKernel = DemKernel {
     bindings: &[Uniform, Uniform, Read, Read, ReadWrite, ReadWrite],
 };
 /// `reduce_particles`: grid, velocities, contacts, collisions, max overlap (reset), partials
-/// (real, u32).
+/// (real, u32), the previous reduction's totals (the reference of the a2 moments).
 pub const REDUCE_PARTICLES: DemKernel = DemKernel {
     kernel: shaders::REDUCE_PARTICLES,
-    bindings: &[Uniform, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite],
+    bindings: &[
+        Uniform, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, Read,
+    ],
 };
 /// `reduce_final`: pass params, input partials (real, u32), output partials (real, u32),
 /// history (real, u32), stats (atomic; word 2: reductions recorded).
@@ -226,6 +228,9 @@ pub struct DemKernels {
     pub contact_forces: DemPipeline,
     /// [`KICK_DRIFT`].
     pub kick_drift: DemPipeline,
+    /// [`KICK_DRIFT`] with `KICK_FIRST = true`: the previous step's kick, then kick_drift (the
+    /// same bind groups as `kick_drift`).
+    pub kick_kick_drift: DemPipeline,
     /// [`KICK`].
     pub kick: DemPipeline,
     /// [`RESCALE`].
@@ -264,13 +269,14 @@ impl DemKernels {
         }
         let build = |kernel: DemKernel| -> Result<DemPipeline, GpuError> {
             let layout = layout(&ctx.device, &kernel);
-            let compiled = compile(ctx, kernel.kernel, precision, &layout)?;
+            let compiled = compile_with(ctx, kernel.kernel, precision, &layout, &[])?;
             Ok(DemPipeline {
                 kernel,
                 layout,
                 compiled,
             })
         };
+        let kick_drift = build(KICK_DRIFT)?;
         Ok(Self {
             precision,
             cell_count: build(CELL_COUNT)?,
@@ -279,7 +285,19 @@ impl DemKernels {
             reorder: build(REORDER)?,
             neighbour_build: build(NEIGHBOUR_BUILD)?,
             contact_forces: build(CONTACT_FORCES)?,
-            kick_drift: build(KICK_DRIFT)?,
+            kick_kick_drift: DemPipeline {
+                kernel: KICK_DRIFT,
+                // kick_drift's own layout, so that its bind groups serve both pipelines.
+                layout: kick_drift.layout.clone(),
+                compiled: compile_with(
+                    ctx,
+                    KICK_DRIFT.kernel,
+                    precision,
+                    &kick_drift.layout,
+                    &[("KICK_FIRST", 1.0)],
+                )?,
+            },
+            kick_drift,
             kick: build(KICK)?,
             rescale: build(RESCALE)?,
             reduce_particles: build(REDUCE_PARTICLES)?,

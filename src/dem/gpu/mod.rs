@@ -143,6 +143,11 @@ pub enum KernelRun {
     Kick,
     /// `rebuild_test`.
     RebuildTest,
+    /// The rebuild as a step records it: indirect, through the arguments `rebuild_test` last
+    /// wrote (zeros between rebuilds: the cost of a step's empty rebuild dispatches).
+    IndirectRebuild,
+    /// `reduce_particles` and every `reduce_final` pass (a check, without rescale).
+    Reduce,
 }
 
 /// The GPU soft-sphere engine in precision `R`.
@@ -171,6 +176,9 @@ pub struct DemGpu<R: Real> {
     recorded: u64,
     submits: u64,
     last: Vec<Reduction<R>>,
+    /// Σ w², Σ w⁴ (w = v − the previous mean) of each replica's last reduction: the moments of
+    /// a2, scale-free, so a rescale after the reduction does not change what they give.
+    moments: Vec<[f64; 2]>,
     /// The steps of the checks recorded in the current submit (capacity: the ring; no
     /// allocation per submit).
     pending: Vec<(u64, bool)>,
@@ -369,6 +377,7 @@ impl<R: Real> DemGpu<R> {
             recorded: 0,
             submits: 0,
             last: vec![Reduction::default(); b],
+            moments: vec![[f64::NAN; 2]; b],
             pending: Vec::with_capacity(HISTORY_CAPACITY as usize),
             mode_sums: None,
         };
@@ -482,13 +491,23 @@ impl<R: Real> DemGpu<R> {
         run(pass, &k.neighbour_build, &b.neighbour_build, pg, 0);
     }
 
-    fn record_step(&self, pass: &mut wgpu::ComputePass) {
+    /// Record one step. `kick_first`: the previous step's second kick was deferred, so this
+    /// step's kick_drift does it first (`kick_kick_drift`); `kick_last`: end with the kick (before
+    /// a check or the end of a submit, where full-step velocities are needed), else defer it.
+    fn record_step(&self, pass: &mut wgpu::ComputePass, kick_first: bool, kick_last: bool) {
         let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
-        dispatch(pass, &k.kick_drift, &b.kick_drift, pg);
+        let kick_drift = if kick_first {
+            &k.kick_kick_drift
+        } else {
+            &k.kick_drift
+        };
+        dispatch(pass, kick_drift, &b.kick_drift, pg);
         dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
         self.record_rebuild(pass, true);
         dispatch(pass, &k.contact_forces, &b.contact_forces, pg);
-        dispatch(pass, &k.kick, &b.kick, pg);
+        if kick_last {
+            dispatch(pass, &k.kick, &b.kick, pg);
+        }
     }
 
     fn record_check(&self, pass: &mut wgpu::ComputePass, rescale: bool) {
@@ -509,34 +528,46 @@ impl<R: Real> DemGpu<R> {
 
     /// Run one kernel (or fixed sequence) now on the current buffers, for tests against dem-cpu.
     pub fn run_kernel(&self, which: KernelRun) {
+        self.run_kernel_repeated(which, 1);
+    }
+
+    /// Record `which` `reps` times in one pass and submit (profiling: the time per dispatch
+    /// without the per-submit cost).
+    pub fn run_kernel_repeated(&self, which: KernelRun, reps: u32) {
         let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
         let mut encoder = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             let p = &mut pass;
-            match which {
-                KernelRun::CellCount => dispatch(p, &k.cell_count, &b.cell_count, pg),
-                KernelRun::CellScan => {
-                    let grids = &self.buffers.scan_grids;
-                    for (l, bg) in b.scan.iter().enumerate() {
-                        dispatch(p, &k.cell_scan, bg, grids[l]);
+            for _ in 0..reps {
+                match which {
+                    KernelRun::CellCount => dispatch(p, &k.cell_count, &b.cell_count, pg),
+                    KernelRun::CellScan => {
+                        let grids = &self.buffers.scan_grids;
+                        for (l, bg) in b.scan.iter().enumerate() {
+                            dispatch(p, &k.cell_scan, bg, grids[l]);
+                        }
+                        for (l, bg) in b.scan_add.iter().enumerate().rev() {
+                            dispatch(p, &k.cell_scan, bg, grids[l]);
+                        }
                     }
-                    for (l, bg) in b.scan_add.iter().enumerate().rev() {
-                        dispatch(p, &k.cell_scan, bg, grids[l]);
+                    KernelRun::CellScatter => dispatch(p, &k.cell_scatter, &b.cell_scatter, pg),
+                    KernelRun::Reorder => {
+                        dispatch(p, &k.reorder, &b.reorder_gather, pg);
+                        dispatch(p, &k.reorder, &b.reorder_copy_back, pg);
                     }
+                    KernelRun::NeighbourBuild => {
+                        dispatch(p, &k.neighbour_build, &b.neighbour_build, pg)
+                    }
+                    KernelRun::ContactForces => {
+                        dispatch(p, &k.contact_forces, &b.contact_forces, pg)
+                    }
+                    KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
+                    KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
+                    KernelRun::RebuildTest => dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1)),
+                    KernelRun::IndirectRebuild => self.record_rebuild(p, true),
+                    KernelRun::Reduce => self.record_check(p, false),
                 }
-                KernelRun::CellScatter => dispatch(p, &k.cell_scatter, &b.cell_scatter, pg),
-                KernelRun::Reorder => {
-                    dispatch(p, &k.reorder, &b.reorder_gather, pg);
-                    dispatch(p, &k.reorder, &b.reorder_copy_back, pg);
-                }
-                KernelRun::NeighbourBuild => {
-                    dispatch(p, &k.neighbour_build, &b.neighbour_build, pg)
-                }
-                KernelRun::ContactForces => dispatch(p, &k.contact_forces, &b.contact_forces, pg),
-                KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
-                KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
-                KernelRun::RebuildTest => dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1)),
             }
         }
         self.queue.submit([encoder.finish()]);
@@ -589,17 +620,20 @@ impl<R: Real> DemGpu<R> {
         let mut last_step = self.steps;
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
+            let mut kick_deferred = false;
             for t in first..=block_end {
-                self.record_step(&mut pass);
+                let check = advance
+                    .is_some_and(|(start, end)| (t - start) % self.check_every == 0 || t == end);
+                // The last step of the block kicks (also where the ring fills: that is a check).
+                let kick_last = check || t == block_end;
+                self.record_step(&mut pass, kick_deferred, kick_last);
+                kick_deferred = !kick_last;
                 last_step = t;
-                if let Some((start, end)) = advance {
-                    let s = t - start;
-                    if s % self.check_every == 0 || t == end {
-                        self.record_check(&mut pass, self.rescale);
-                        self.pending.push((t, self.rescale));
-                        if self.pending.len() == HISTORY_CAPACITY as usize {
-                            break;
-                        }
+                if check {
+                    self.record_check(&mut pass, self.rescale);
+                    self.pending.push((t, self.rescale));
+                    if self.pending.len() == HISTORY_CAPACITY as usize {
+                        break;
                     }
                 }
             }
@@ -624,12 +658,13 @@ impl<R: Real> DemGpu<R> {
                 let slot = ((self.recorded + j as u64) % u64::from(HISTORY_CAPACITY)) as usize;
                 j += 1;
                 for r in 0..replicas {
-                    let (reduction, factor) =
+                    let (reduction, factor, moments) =
                         history_entry::<R>(&real, &words, slot * replicas + r);
                     if result.is_err() {
                         continue;
                     }
                     self.last[r] = reduction;
+                    self.moments[r] = moments;
                     if let Err(e) = check_reduction(&reduction, step) {
                         result = Err(DemGpuError::Dem(e));
                         continue;
@@ -705,7 +740,9 @@ impl<R: Real> DemGpu<R> {
         self.recorded += 1;
         let replicas = self.replicas();
         for r in 0..replicas {
-            self.last[r] = history_entry::<R>(&real, &words, slot * replicas + r).0;
+            let (reduction, _, moments) = history_entry::<R>(&real, &words, slot * replicas + r);
+            self.last[r] = reduction;
+            self.moments[r] = moments;
         }
         Ok(self.last[0])
     }
@@ -849,6 +886,24 @@ impl<R: Real> DemGpu<R> {
         (2.0 * self.last[r].kinetic_energy.to_f64() - p2 / n) / (3.0 * n)
     }
 
+    /// The fourth cumulant a2 = ⟨w⁴⟩ / (5⟨w²⟩²/3) − 1 of replica 0's velocities at the last
+    /// reduction ([`ParticleState::a2`]'s definition), from the moments summed on the device:
+    /// no state readback.
+    pub fn a2(&self) -> f64 {
+        self.replica_a2(0)
+    }
+
+    /// a2 of replica `r` at its last reduction (see [`Self::a2`]). The moments are about the
+    /// mean velocity of the reduction before (the reference must be known before the pass);
+    /// the mean moves between checks only by round-off, and a shift δ of the centre changes a2
+    /// by O(|δ|/√T · skewness), far below a2's statistical error.
+    pub fn replica_a2(&self, r: usize) -> f64 {
+        let n = self.grid.n as f64;
+        let [s2, s4] = self.moments[r];
+        let (m2, m4) = (s2 / n, s4 / n);
+        m4 / (5.0 * m2 * m2 / 3.0) - 1.0
+    }
+
     /// Physical temperature of replica 0: the simulated one undone by its cumulative factor.
     pub fn physical_temperature(&self) -> f64 {
         self.temperature() * (-2.0 * self.log_velocity_scale[0]).exp()
@@ -973,8 +1028,9 @@ fn check_reduction<R: Real>(r: &Reduction<R>, step: u64) -> Result<(), DemError>
     Ok(())
 }
 
-/// History entry `slot`: the reduction and the rescale factor written beside it.
-fn history_entry<R: Real>(real: &[R], words: &[u32], slot: usize) -> (Reduction<R>, R) {
+/// History entry `slot`: the reduction, the rescale factor written beside it, and the moments
+/// Σ w², Σ w⁴ of a2.
+fn history_entry<R: Real>(real: &[R], words: &[u32], slot: usize) -> (Reduction<R>, R, [f64; 2]) {
     let r = &real[8 * slot..8 * slot + 8];
     let w = &words[4 * slot..4 * slot + 4];
     let reduction = Reduction {
@@ -985,5 +1041,5 @@ fn history_entry<R: Real>(real: &[R], words: &[u32], slot: usize) -> (Reduction<
         max_overlap: r[4],
         finite: w[3] == 0,
     };
-    (reduction, r[5])
+    (reduction, r[5], [r[6].to_f64(), r[7].to_f64()])
 }

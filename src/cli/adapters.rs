@@ -2,7 +2,9 @@
 //! why.
 //!
 //! `--format table` (default) prints one row per adapter, the chosen one marked `*`, then a
-//! line `chosen: #INDEX NAME: REASON`. `--format json` prints one object:
+//! line `speed: …` (the dem-gpu speed `run --backend auto` assumes on the chosen adapter:
+//! measured for lavapipe, an estimate for hardware GPUs), then a line `chosen: #INDEX NAME:
+//! REASON`. `--format json` prints one object:
 //!
 //! ```json
 //! {"adapters": [{"index": 0, "name": "...", "backend": "vulkan", "device_type": "cpu",
@@ -144,6 +146,11 @@ fn table(
         out.push(line(row));
     }
     let chosen = &adapters[choice.index];
+    let software = chosen.device_type == crate::gpu::DeviceKind::Cpu;
+    out.push(format!(
+        "speed: {}",
+        super::run::dem_gpu_speed_note(software)
+    ));
     out.push(format!(
         "chosen: #{} {}: {}",
         chosen.index, chosen.name, choice.reason

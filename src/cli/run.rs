@@ -149,9 +149,32 @@ pub struct RunArgs {
 /// Measured edmd speed behind `auto` (BENCHMARKS.md: calendar queue, N = 2096, φ = 0.05, one core
 /// of the build host): collisions per second.
 pub const EDMD_COLLISIONS_PER_S: f64 = 5.7e5;
-/// Particle-steps per second assumed for dem-gpu on a hardware GPU in `auto`: issue 6's H100
-/// target (not yet measured; lavapipe measures 2–10·10⁶, far below dem-cpu).
+/// Particle-steps per second **assumed** for dem-gpu on a hardware GPU in `auto`: an estimate,
+/// not a measurement. It is issue 6's target for an H100-class GPU at N = 10⁶, φ = 0.15, f32,
+/// set from published figures (GPU MD codes ≈ 1.5·10⁸ particle-steps/s on older cards, GPU DEM
+/// codes ≈ 3·10⁸) and the H100's bandwidth; no hardware GPU has run dem-gpu yet
+/// (`scripts/gpu-check.sh` measures it; BENCHMARKS.md, dem-gpu).
 pub const GPU_PARTICLE_STEPS_PER_S: f64 = 2.0e9;
+/// Particle-steps per second of dem-gpu on lavapipe (Mesa's software Vulkan driver), measured on
+/// the 2-core build host (BENCHMARKS.md, dem-gpu: 0.9–1.1·10⁷ at N = 2096–20 000, f32, at load
+/// average ≈ 12): the figure `auto` and the notes quote for a software adapter.
+pub const LAVAPIPE_PARTICLE_STEPS_PER_S: f64 = 1.0e7;
+
+/// One line on the dem-gpu speed `auto` assumes for an adapter: measured for a software driver
+/// (lavapipe), an estimate for hardware. Quoted by `run` and `adapters`.
+pub fn dem_gpu_speed_note(software: bool) -> String {
+    if software {
+        format!(
+            "dem-gpu on a software driver runs on the CPU cores: measured {LAVAPIPE_PARTICLE_STEPS_PER_S:.0e} \
+             particle-steps/s on lavapipe (2 cores), below dem-cpu on the same cores"
+        )
+    } else {
+        format!(
+            "dem-gpu on a hardware GPU: {GPU_PARTICLE_STEPS_PER_S:.0e} particle-steps/s is an \
+             estimate (issue 6's H100 target from published GPU MD/DEM figures), not yet measured"
+        )
+    }
+}
 
 /// The `auto` cost rule: predicted wall seconds per cpp of edmd, N/2 collisions at
 /// [`EDMD_COLLISIONS_PER_S`], against dem-gpu, N·S/ε particle-steps (S/ε steps per mean free
@@ -162,10 +185,13 @@ pub fn choose_backend(scene: &Scene) -> (Backend, String) {
     let n = scene.particles() as f64;
     let edmd = n / 2.0 / EDMD_COLLISIONS_PER_S;
     let gpu = n * 50.0 / 0.01 / GPU_PARTICLE_STEPS_PER_S;
+    let lavapipe = n * 50.0 / 0.01 / LAVAPIPE_PARTICLE_STEPS_PER_S;
     let why = format!(
         "auto: predicted {edmd:.2e} s/cpp on edmd against {gpu:.2e} s/cpp on dem-gpu even on a \
-         hardware GPU at {GPU_PARTICLE_STEPS_PER_S:.0e} particle-steps/s (ε = 0.01, S = 50): \
-         edmd is the fastest engine for this scene"
+         hardware GPU at an estimated (not measured) {GPU_PARTICLE_STEPS_PER_S:.0e} \
+         particle-steps/s, {lavapipe:.2e} s/cpp on lavapipe at the measured \
+         {LAVAPIPE_PARTICLE_STEPS_PER_S:.0e} (ε = 0.01, S = 50): edmd is the fastest engine for \
+         this scene"
     );
     (Backend::Edmd, why)
 }
@@ -773,8 +799,10 @@ fn open_gpu(args: &RunArgs, precision: DemPrecision) -> anyhow::Result<crate::gp
     outln!("adapter: {} ({})", ctx.adapter.name, ctx.reason);
     if ctx.adapter.device_type == DeviceKind::Cpu {
         outln!(
-            "note: '{}' is a software driver on the CPU cores: dem-cpu is faster on this machine",
-            ctx.adapter.name
+            "note: '{}' is a software driver on the CPU cores: dem-cpu is faster on this machine \
+             ({})",
+            ctx.adapter.name,
+            dem_gpu_speed_note(true)
         );
     }
     Ok(ctx)

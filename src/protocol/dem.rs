@@ -101,6 +101,11 @@ pub trait DemEngine {
     fn spectra(&mut self) -> Result<Option<Vec<Spectra>>, String> {
         Ok(None)
     }
+    /// a2 of replica `r` now, where the engine computes it itself (dem-gpu: from moments summed
+    /// on the device); `None`: from the state.
+    fn a2(&self, _r: usize) -> Option<f64> {
+        None
+    }
     /// Steps taken.
     fn steps(&self) -> u64;
     /// Time step (engine units).
@@ -258,24 +263,48 @@ pub fn run_dem(
                     .collect()
             })
             .collect();
-        if regular || due.iter().flatten().any(|&d| d) {
+        let own_due = due.iter().flatten().any(|&d| d);
+        if regular || own_due {
             let t_obs = Instant::now();
-            states = engine.states().map_err(ProtocolError::Dem)?;
             let spectra = if regular {
                 engine.spectra().map_err(ProtocolError::Dem)?
             } else {
                 None
             };
+            // Where the engine gives a2 and the spectra (dem-gpu, on the device), the state is read
+            // back only for the first and last samples and for own-cadence observers (dumps);
+            // the other samples see a state without particles, which the spectra observer does
+            // not read when it is handed the spectra.
+            let a2: Option<Vec<f64>> = (0..b).map(|r| engine.a2(r)).collect();
+            let read = states.is_empty()
+                || least >= scene.cpp
+                || own_due
+                || a2.is_none()
+                || (regular && spectra.is_none());
+            if read {
+                states = engine.states().map_err(ProtocolError::Dem)?;
+            }
+            let blank: Vec<ParticleState> = if read {
+                Vec::new()
+            } else {
+                let empty = |s: &ParticleState| ParticleState {
+                    box_length: s.box_length,
+                    positions: Vec::new(),
+                    velocities: Vec::new(),
+                };
+                states.iter().map(empty).collect()
+            };
+            let shown = if read { &states } else { &blank };
             for r in 0..b {
                 let scale = engine.log_velocity_scale(r).exp();
-                let state = &states[r];
+                let state = &shown[r];
                 let sample = Sample {
                     index: next_sample as usize,
                     cpp: engine.cpp(r),
                     collisions: engine.collisions(r),
                     time: engine.physical_time(r),
                     temperature: engine.temperature(r) / (scale * scale),
-                    a2: state.a2(),
+                    a2: a2.as_ref().map_or_else(|| state.a2(), |a| a[r]),
                     state,
                     velocity_scale: scale,
                     spectra: spectra.as_ref().map(|s| &s[r]),
@@ -424,6 +453,9 @@ mod gpu_engine {
         }
         fn states(&mut self) -> Result<Vec<ParticleState>, String> {
             self.0.to_states().map_err(|e| e.to_string())
+        }
+        fn a2(&self, r: usize) -> Option<f64> {
+            Some(self.0.replica_a2(r))
         }
         fn spectra(&mut self) -> Result<Option<Vec<Spectra>>, String> {
             let a = self

@@ -791,3 +791,112 @@ fn device_a2_equals_the_a2_of_the_state_read_back() {
         check::<f64>(&ctx, 1e-10);
     }
 }
+
+/// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√(T̄) over the samples (T̄ the geometric mean
+/// of the interval's ends), which removes the cooling (as in run_dem.rs's dem-cpu validation).
+fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
+    let (mut c, mut t) = (0.0, 0.0);
+    for w in rows.windows(2) {
+        c += w[1].cpp - w[0].cpp;
+        t += (w[1].time - w[0].time) * (w[0].temperature * w[1].temperature).powf(0.25);
+    }
+    c / t
+}
+
+/// Issue 6 item 4 (last part): dem-gpu (ε = 0.01, S = 50, f32, lavapipe or any adapter) against
+/// edmd, the exact hard-sphere reference, from the same melted states: N = 2096, φ = 0.05,
+/// 40 cpp, seeds 1–3 (one batch of 3 replicas), e = 0.4 and 0.8. Tolerances are dem-cpu's (issue
+/// 5 item 4, TESTING.md): the Haff cooling rate per cpp (−d ln T/d cpp over 0–40 cpp, mean of the
+/// seeds) within 2% (the softness error is O(ε) ≈ 1%, the seed-to-seed scatter of the same
+/// melted states ≈ 0.5%), a2 (mean over 10–40 cpp, e = 0.4, where a2 ≈ 0.08 is resolved) within
+/// 0.01, and ν/√T within 2%. a2 comes from the device moments (no state readback). Prints the
+/// table; the last result is in TESTING.md.
+#[test]
+#[ignore = "validation: dem-gpu against edmd on lavapipe, about 10 minutes on 2 shared cores"]
+fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
+    use granhcs_gpu::protocol::dem::{
+        gpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
+    };
+    use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_edmd, Scene};
+    let Some(ctx) =
+        gpu_or_skip("validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency")
+    else {
+        return;
+    };
+    println!("adapter: {}", ctx.adapter.name);
+    let seeds = 3u64;
+    let mut failures = Vec::new();
+    for e in [0.4, 0.8] {
+        let scene = |seed| {
+            Scene {
+                e,
+                phi: 0.05,
+                n: Some(2096),
+                cpp: 40.0,
+                sample_every: 1.0,
+                spectra: false,
+                seed,
+                ..Scene::default()
+            }
+            .resolve()
+            .unwrap()
+        };
+        let mut ed = [0.0; 3];
+        let mut states = Vec::new();
+        let mut melts = Vec::new();
+        for seed in 1..=seeds {
+            let (edmd, _) = run_edmd(&scene(seed), None, &mut [], &mut |_| {}).unwrap();
+            ed[0] += -log_temperature_slope(&edmd.rows, 0.0, 40.0).unwrap() / seeds as f64;
+            ed[1] += mean_a2(&edmd.rows, 10.0, 40.0).unwrap() / seeds as f64;
+            ed[2] += reduced_frequency(&edmd.rows) / seeds as f64;
+            let (state, melt) = melted_state(&scene(seed), seed, None).unwrap();
+            states.push(state);
+            melts.push(melt);
+        }
+        let settings = DemSettings {
+            softness: 0.01,
+            steps_per_contact: 50.0,
+            precision: DemPrecision::F32,
+            max_neighbours: None,
+        };
+        let t = std::time::Instant::now();
+        let mut engine = gpu_engine(&ctx, &states, e, &settings).unwrap();
+        let mut observers: Vec<Vec<Box<dyn granhcs_gpu::protocol::Observer>>> =
+            (0..seeds).map(|_| Vec::new()).collect();
+        let records = run_dem(
+            &scene(1),
+            engine.as_mut(),
+            &mut observers,
+            &melts,
+            &mut |_| {},
+        )
+        .unwrap();
+        let mut dm = [0.0; 3];
+        for (rec, _) in &records {
+            dm[0] += -log_temperature_slope(&rec.rows, 0.0, 40.0).unwrap() / seeds as f64;
+            dm[1] += mean_a2(&rec.rows, 10.0, 40.0).unwrap() / seeds as f64;
+            dm[2] += reduced_frequency(&rec.rows) / seeds as f64;
+        }
+        let d_rate = dm[0] / ed[0] - 1.0;
+        let d_a2 = dm[1] - ed[1];
+        let d_freq = dm[2] / ed[2] - 1.0;
+        println!(
+            "e = {e}, eps = 0.01, f32, {seeds} replicas in one batch ({:.0} s): haff edmd {:.5} \
+             dem-gpu {:.5} ({:+.2}%), a2 edmd {:.4} dem-gpu {:.4} ({d_a2:+.4}), nu/sqrtT edmd \
+             {:.4} dem-gpu {:.4} ({:+.2}%)",
+            t.elapsed().as_secs_f64(),
+            ed[0],
+            dm[0],
+            100.0 * d_rate,
+            ed[1],
+            dm[1],
+            ed[2],
+            dm[2],
+            100.0 * d_freq
+        );
+        if d_rate.abs() > 0.02 || d_freq.abs() > 0.02 || (e == 0.4 && d_a2.abs() > 0.01) {
+            failures.push((e, d_rate, d_a2, d_freq));
+        }
+    }
+    assert!(failures.is_empty(), "outside tolerance: {failures:?}");
+}

@@ -821,6 +821,13 @@ fn adapters_table_lists_every_adapter_and_marks_the_chosen_one() {
         "{stdout}"
     );
     assert!(lines.last().unwrap().starts_with("chosen: #"), "{stdout}");
+    // The dem-gpu speed auto assumes: measured for a software driver, labelled an estimate for
+    // hardware.
+    let speed = lines[lines.len() - 2];
+    assert!(speed.starts_with("speed: "), "{stdout}");
+    let software = ctx.adapter.device_type == granhcs_gpu::gpu::DeviceKind::Cpu;
+    let word = if software { "measured" } else { "estimate" };
+    assert!(speed.contains(word), "{speed}");
 }
 
 #[test]

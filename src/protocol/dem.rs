@@ -248,6 +248,9 @@ pub fn run_dem(
     let mut next_sample = 0u64;
     let mut engine_s = 0.0;
     let mut states: Vec<ParticleState> = Vec::new();
+    // Steps at the last sample and at the last state readback (they differ only where the
+    // engine gives a2 and the spectra itself).
+    let (mut sampled_at, mut read_at) = (None, None);
     loop {
         let target = next_sample as f64 * scene.sample_every;
         let least = (0..b).map(|r| engine.cpp(r)).fold(f64::INFINITY, f64::min);
@@ -281,8 +284,10 @@ pub fn run_dem(
                 || own_due
                 || a2.is_none()
                 || (regular && spectra.is_none());
+            sampled_at = Some(engine.steps());
             if read {
                 states = engine.states().map_err(ProtocolError::Dem)?;
+                read_at = sampled_at;
             }
             let blank: Vec<ParticleState> = if read {
                 Vec::new()
@@ -380,7 +385,7 @@ pub fn run_dem(
             },
         });
     }
-    if states.is_empty() {
+    if states.is_empty() || read_at != sampled_at {
         states = engine.states().map_err(ProtocolError::Dem)?;
     }
     let mut out = Vec::with_capacity(b);

@@ -810,9 +810,12 @@ fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
 /// seeds) within 2% (the softness error is O(ε) ≈ 1%, the seed-to-seed scatter of the same
 /// melted states ≈ 0.5%), a2 (mean over 10–40 cpp, e = 0.4, where a2 ≈ 0.08 is resolved) within
 /// 0.01, and ν/√T within 2%. a2 comes from the device moments (no state readback). Prints the
-/// table; the last result is in TESTING.md.
+/// table, with each seed's a2 and the standard error of the mean a2 difference (the runs
+/// decorrelate by chaos within a few cpp, so the engines' a2 are independent samples);
+/// `GRANHCS_SEEDS=K` runs seeds 1..=K in one batch and `GRANHCS_E=0.4` only that e. The last
+/// result is in TESTING.md.
 #[test]
-#[ignore = "validation: dem-gpu against edmd on lavapipe, about 10 minutes on 2 shared cores"]
+#[ignore = "validation: dem-gpu against edmd on lavapipe, about 15 minutes on 2 shared cores"]
 fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
     use granhcs_gpu::protocol::dem::{
         gpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
@@ -824,9 +827,13 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
         return;
     };
     println!("adapter: {}", ctx.adapter.name);
-    let seeds = 3u64;
+    let seeds: u64 = std::env::var("GRANHCS_SEEDS").map_or(3, |v| v.parse().unwrap());
+    let es: Vec<f64> = std::env::var("GRANHCS_E").map_or_else(
+        |_| vec![0.4, 0.8],
+        |v| v.split(',').map(|x| x.parse().unwrap()).collect(),
+    );
     let mut failures = Vec::new();
-    for e in [0.4, 0.8] {
+    for e in es {
         let scene = |seed| {
             Scene {
                 e,
@@ -842,12 +849,14 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
             .unwrap()
         };
         let mut ed = [0.0; 3];
+        let mut ed_a2 = Vec::new();
         let mut states = Vec::new();
         let mut melts = Vec::new();
         for seed in 1..=seeds {
             let (edmd, _) = run_edmd(&scene(seed), None, &mut [], &mut |_| {}).unwrap();
             ed[0] += -log_temperature_slope(&edmd.rows, 0.0, 40.0).unwrap() / seeds as f64;
-            ed[1] += mean_a2(&edmd.rows, 10.0, 40.0).unwrap() / seeds as f64;
+            ed_a2.push(mean_a2(&edmd.rows, 10.0, 40.0).unwrap());
+            ed[1] += ed_a2[ed_a2.len() - 1] / seeds as f64;
             ed[2] += reduced_frequency(&edmd.rows) / seeds as f64;
             let (state, melt) = melted_state(&scene(seed), seed, None).unwrap();
             states.push(state);
@@ -872,14 +881,23 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
         )
         .unwrap();
         let mut dm = [0.0; 3];
+        let mut dm_a2 = Vec::new();
         for (rec, _) in &records {
             dm[0] += -log_temperature_slope(&rec.rows, 0.0, 40.0).unwrap() / seeds as f64;
-            dm[1] += mean_a2(&rec.rows, 10.0, 40.0).unwrap() / seeds as f64;
+            dm_a2.push(mean_a2(&rec.rows, 10.0, 40.0).unwrap());
+            dm[1] += dm_a2[dm_a2.len() - 1] / seeds as f64;
             dm[2] += reduced_frequency(&rec.rows) / seeds as f64;
         }
         let d_rate = dm[0] / ed[0] - 1.0;
         let d_a2 = dm[1] - ed[1];
         let d_freq = dm[2] / ed[2] - 1.0;
+        // Standard error of the mean a2 difference from the seed-to-seed scatter.
+        let var = |x: &[f64]| {
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() as f64 - 1.0).max(1.0)
+        };
+        let se = ((var(&ed_a2) + var(&dm_a2)) / seeds as f64).sqrt();
+        println!("e = {e}: a2 per seed, edmd {ed_a2:.4?}, dem-gpu {dm_a2:.4?}; standard error of the difference {se:.4}");
         println!(
             "e = {e}, eps = 0.01, f32, {seeds} replicas in one batch ({:.0} s): haff edmd {:.5} \
              dem-gpu {:.5} ({:+.2}%), a2 edmd {:.4} dem-gpu {:.4} ({d_a2:+.4}), nu/sqrtT edmd \

@@ -13,11 +13,15 @@
 //! 2. the rebuild, every dispatch indirect (so it costs nothing but empty dispatches when it is not
 //!    due): `cell_count` → `cell_scan` (all levels, scan then add) → `cell_scatter` → `reorder`
 //!    (front → back by the sorted index, then back → front) → `neighbour_build`;
-//! 3. `contact_forces`; 4. `kick`.
+//! 3. `contact_forces`; 4. `kick`, only before a check or at the end of a submit: elsewhere the
+//!    next step's kick_drift does it first (the `kick_kick_drift` pipeline, kick_drift.wgsl with
+//!    `KICK_FIRST`), one pass over forces and velocities instead of two.
 //!
 //! Every [`DemConfig::check_every`] steps, a check: `reduce_particles` + `reduce_final` (the last
 //! pass appends the result to a history ring on the device) and, with rescaling on, `rescale`,
 //! whose factor √(T0/T) is computed on the device from that reduction and written beside it.
+//! The reduction also sums Σ w², Σ w⁴ (w = v − the previous mean), so a2 ([`DemGpu::a2`]) needs
+//! no state readback.
 //! Many steps are recorded per submit (up to one history ring of checks); after each submit the
 //! host reads back only the stats words and the ring (a few dozen numbers per check), then
 //! replays the checks in order: NaN and overlap-runaway stops, the neighbour-list overflow flag,
@@ -25,27 +29,23 @@
 //! flags reach the host once per submit: a stop is reported at the first check that failed, but
 //! the device has run on to the end of that submit.
 //!
-//! ## Rebuild decision and steps per submit (measured)
+//! ## Rebuild decision, steps per submit and where the time goes (measured)
 //! The decision is taken on the device (indirect dispatches), so the host never waits inside a
 //! submit; the alternative, a flag readback every M steps, would stall the queue M times as often
-//! and rebuild up to M − 1 steps late (so it needs a larger skin). Measured on lavapipe
-//! (llvmpipe, LLVM 15.0.6, 256 bits; the shared 2-core build host at load average 6, so ±50%),
-//! 2026-12-14, N = 2096 and 20 000, φ = 0.15, e = 0.4, ε = 0.01, S = 50, f32, particle-steps/s
-//! (command: the ignored test `measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit`
-//! in tests/all/dem_gpu.rs):
-//!
-//! | steps per submit | N = 2096 | N = 20 000 |
-//! |------------------|----------|------------|
-//! | 10               | 4.0e6    | 9.8e6      |
-//! | 100              | 6.6e6    | 1.07e7     |
-//! | 320 (default)    | 6.6e6    | 1.02e7     |
-//!
-//! Per-submit cost (encode, submit, map, wait) shows at small N and 10 steps per submit; from 100
-//! on it is gone. The default records one history ring of checks per submit (320 steps at
-//! check_every = 10). Per kernel at N = 20 000 (one submit each, including ≈ 30 µs of submit):
-//! kick_drift 0.46 ms, contact_forces 0.71 ms, kick 0.21 ms, rebuild_test 0.03 ms; at a rebuild
-//! cell_count 0.28 ms, cell_scan 8.9 ms (59 320 cells, barrier-heavy on lavapipe),
-//! neighbour_build 6.7 ms (the ignored test `measure_dem_gpu_time_per_kernel`).
+//! and rebuild up to M − 1 steps late (so it needs a larger skin). Steps per submit: 10 → 100
+//! took N = 2096 from 4.0e6 to 6.6e6 particle-steps/s on lavapipe; from 100 on the per-submit cost
+//! (encode, submit, map, wait) is gone, and the default records one history ring of checks (320
+//! steps at check_every = 10). Per kernel on lavapipe (llvmpipe, LLVM 15.0.6, 256 bits; CPU µs
+//! per dispatch, 100 recorded in one pass; the ignored test `measure_dem_gpu_time_per_kernel` in
+//! tests/all/gpu_bench.rs; 2026-12-14, the shared 2-core host at load average ≈ 15, so ±30%),
+//! N = 20 000, φ = 0.15: kick_drift ≈ 0.6–1.1 ms, contact_forces 1.1 ms, kick 0.2–0.3 ms,
+//! rebuild_test 0.01 ms, the 8 empty rebuild dispatches 0.02 ms, a check 0.5 ms; at a rebuild
+//! (every ≈ 70 steps) cell_count 0.4 ms, cell_scan 2.8 ms, reorder 1.7 ms, neighbour_build 7 ms.
+//! What made it faster on lavapipe (BENCHMARKS.md, dem-gpu, before/after): no wgpu
+//! indirect-call validation (it doubled a step's dispatches: [`crate::gpu::adapters::instance`]),
+//! reductions of WG² particles per workgroup (3.4 → 0.5 ms: a barrier on llvmpipe switches
+//! between every 8-lane slice of the workgroup), a scan of 64 invocations × 4 inputs
+//! (9–10 → 2.8 ms), the fused kick, and no zeroing of workgroup memory.
 //!
 //! ## Batches
 //! [`DemGpu::new_batch`] holds B replicas (same N, L and law; different states) side by side in
@@ -146,7 +146,9 @@ pub enum KernelRun {
     /// The rebuild as a step records it: indirect, through the arguments `rebuild_test` last
     /// wrote (zeros between rebuilds: the cost of a step's empty rebuild dispatches).
     IndirectRebuild,
-    /// `reduce_particles` and every `reduce_final` pass (a check, without rescale).
+    /// `reduce_particles` and every `reduce_final` pass (a check, without rescale). For
+    /// profiling only: it appends to the device's history ring behind the host's back, so the
+    /// engine must not advance afterwards.
     Reduce,
 }
 

@@ -66,6 +66,11 @@
 //! - the rebuild test is a flag raised in `kick_drift`, not dem-cpu's max-reduction of the
 //!   squared displacements (the same decision; the tree reduction and its single-workgroup
 //!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000);
+//! - `reduce_particles` takes WG² = 4096 particles per workgroup (dem-cpu: blocks of 256), so
+//!   the sums agree to round-off, not bit for bit; it also sums the a2 moments, which dem-cpu
+//!   leaves to [`ParticleState::a2`] of its state;
+//! - the second kick of a step is fused into the next step's kick_drift where no check follows
+//!   (the same arithmetic in one pass);
 //! - after a rescale the host does not reduce again: the last reduction's energy and momentum are
 //!   scaled by the factor (f², f), equal to a re-reduction up to round-off;
 //! - a neighbour-list overflow after the initial build is an error (naming `--max-neighbours`),

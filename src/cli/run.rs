@@ -156,8 +156,9 @@ pub const EDMD_COLLISIONS_PER_S: f64 = 5.7e5;
 /// (`scripts/gpu-check.sh` measures it; BENCHMARKS.md, dem-gpu).
 pub const GPU_PARTICLE_STEPS_PER_S: f64 = 2.0e9;
 /// Particle-steps per second of dem-gpu on lavapipe (Mesa's software Vulkan driver), measured on
-/// the 2-core build host (BENCHMARKS.md, dem-gpu: 0.9–1.1·10⁷ at N = 2096–20 000, f32, at load
-/// average ≈ 12): the figure `auto` and the notes quote for a software adapter.
+/// the 2-core build host (BENCHMARKS.md, dem-gpu, 2026-12-14: 0.7–1.1·10⁷ per wall second at
+/// N = 2096–20 000, f32, at load average ≈ 12, 2–7·10⁶ at 18; 1.0–1.3·10⁷ per CPU second at
+/// N = 20 000): the figure `auto` and the notes quote for a software adapter.
 pub const LAVAPIPE_PARTICLE_STEPS_PER_S: f64 = 1.0e7;
 
 /// One line on the dem-gpu speed `auto` assumes for an adapter: measured for a software driver

@@ -805,7 +805,10 @@ fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
 
 /// Issue 6 item 4 (last part): dem-gpu (ε = 0.01, S = 50, f32, lavapipe or any adapter) against
 /// edmd, the exact hard-sphere reference, from the same melted states: N = 2096, φ = 0.05,
-/// 40 cpp, seeds 1–3 (one batch of 3 replicas), e = 0.4 and 0.8. Tolerances are dem-cpu's (issue
+/// 40 cpp, seeds 1–9 (one batch of 9 replicas), e = 0.4 and 0.8. Nine seeds, not dem-cpu's three:
+/// dem-gpu's runs are not reproducible (f32, atomics order; chaos decorrelates them within a few
+/// cpp), and a seed's 30-cpp mean of a2 scatters by ≈ 0.01, so with three seeds the standard
+/// error of the a2 difference (≈ 0.008) is as large as the tolerance; with nine it is 0.005. Tolerances are dem-cpu's (issue
 /// 5 item 4, TESTING.md): the Haff cooling rate per cpp (−d ln T/d cpp over 0–40 cpp, mean of the
 /// seeds) within 2% (the softness error is O(ε) ≈ 1%, the seed-to-seed scatter of the same
 /// melted states ≈ 0.5%), a2 (mean over 10–40 cpp, e = 0.4, where a2 ≈ 0.08 is resolved) within
@@ -815,7 +818,7 @@ fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
 /// `GRANHCS_SEEDS=K` runs seeds 1..=K in one batch and `GRANHCS_E=0.4` only that e. The last
 /// result is in TESTING.md.
 #[test]
-#[ignore = "validation: dem-gpu against edmd on lavapipe, about 15 minutes on 2 shared cores"]
+#[ignore = "validation: dem-gpu against edmd on lavapipe, about 30 minutes on 2 shared cores"]
 fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
     use granhcs_gpu::protocol::dem::{
         gpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
@@ -827,7 +830,7 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
         return;
     };
     println!("adapter: {}", ctx.adapter.name);
-    let seeds: u64 = std::env::var("GRANHCS_SEEDS").map_or(3, |v| v.parse().unwrap());
+    let seeds: u64 = std::env::var("GRANHCS_SEEDS").map_or(9, |v| v.parse().unwrap());
     let es: Vec<f64> = std::env::var("GRANHCS_E").map_or_else(
         |_| vec![0.4, 0.8],
         |v| v.split(',').map(|x| x.parse().unwrap()).collect(),

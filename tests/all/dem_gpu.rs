@@ -727,9 +727,10 @@ fn a_batch_of_replicas_equals_the_single_runs() {
 
 /// a2 from the device's moments (no state readback) against [`ParticleState::a2`] of the state
 /// read back. First a batch of two replicas whose velocities carry different mean flows, no
-/// rescaling (the moments are centred on the previous reduction's mean, so the second reduction
-/// is exactly centred); then 200 steps with rescaling to T0 at every check from states without
-/// a mean flow (the reduction is taken before the rescale, the state after it: a2 is scale-free).
+/// rescaling, right after construction (the moments are centred on the previous reduction's
+/// mean; the constructor reduces twice, so the second is exactly centred); then 200 steps with
+/// rescaling to T0 at every check from states without a mean flow (the reduction is taken before
+/// the rescale, the state after it: a2 is scale-free).
 /// Expected: equal up to the round-off of sums of N = 1000 terms (f32: a few 1e-6 in ratios of
 /// O(1); tolerance 1e-4, still 500× below a2's statistical scatter ≈ 0.05 at this N; f64: 1e-10).
 #[test]
@@ -753,9 +754,8 @@ fn device_a2_equals_the_a2_of_the_state_read_back() {
         let k = kernels(ctx, precision_of::<R>());
         let mut cfg = config(0.05);
         cfg.rescale = false;
-        let mut gpu = DemGpu::<R>::new_batch(ctx, k.clone(), &states(1.0), &cfg).unwrap();
-        // The constructor's reduction was centred on zero; this one is on the mean.
-        gpu.reduce().unwrap();
+        let gpu = DemGpu::<R>::new_batch(ctx, k.clone(), &states(1.0), &cfg).unwrap();
+        // The constructor reduces twice, so its a2 is centred on the mean already.
         let read = gpu.to_states().unwrap();
         for (r, state) in read.iter().enumerate() {
             let (got, want) = (gpu.replica_a2(r), state.a2());

@@ -394,6 +394,9 @@ impl<R: Real> DemGpu<R> {
         let mut encoder = engine.device.create_command_encoder(&Default::default());
         encoder.clear_buffer(&engine.buffers.collisions, 0, None);
         engine.queue.submit([encoder.finish()]);
+        // Twice: the a2 moments of a reduction are centred on the previous one's mean, and
+        // before the first there is none (a state from a dump may carry a mean flow).
+        engine.reduce()?;
         engine.reduce()?;
         Ok(engine)
     }

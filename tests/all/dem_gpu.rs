@@ -583,103 +583,6 @@ fn overflow_nan_and_overlap_runaway_stop_the_run_naming_the_option() {
 }
 
 #[test]
-#[ignore = "measurement: ~10 s on lavapipe; the figures in src/dem/gpu/mod.rs and BENCHMARKS.md"]
-fn measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit() {
-    let Some(ctx) = gpu_or_skip("measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit")
-    else {
-        return;
-    };
-    println!("adapter: {}", ctx.adapter.name);
-    let k = kernels(&ctx, Precision::F32);
-    for (n, phi) in [(2096, 0.15), (20_000, 0.15)] {
-        let state = initial_state(n, phi, 1.0, SEED ^ 3).unwrap();
-        let cfg = DemConfig {
-            e: 0.4,
-            softness: 0.01,
-            ..Default::default()
-        };
-        let steps = if n > 10_000 { 200 } else { 1000 };
-        let mut cpu = DemCpu::<f32>::new(&state, &cfg).unwrap();
-        cpu.advance(100).unwrap();
-        let t = std::time::Instant::now();
-        cpu.advance(steps).unwrap();
-        let cpu_rate = (n as u64 * steps) as f64 / t.elapsed().as_secs_f64();
-        println!("N = {n}, φ = {phi}: dem-cpu f32: {cpu_rate:.3e} particle-steps/s");
-        for per_submit in [10, 100, 320] {
-            let mut gpu = DemGpu::<f32>::new(&ctx, k.clone(), &state, &cfg).unwrap();
-            gpu.set_steps_per_submit(per_submit);
-            gpu.advance(100).unwrap();
-            let t = std::time::Instant::now();
-            gpu.advance(steps).unwrap();
-            let rate = (n as u64 * steps) as f64 / t.elapsed().as_secs_f64();
-            println!(
-                "N = {n}, φ = {phi}: dem-gpu f32, {per_submit} steps/submit: {rate:.3e} \
-                 particle-steps/s ({:.2} of dem-cpu), rebuilds {}",
-                rate / cpu_rate,
-                gpu.rebuilds()
-            );
-        }
-    }
-    // Batches: B × 2096 in the same dispatches.
-    let cfg = DemConfig {
-        e: 0.4,
-        softness: 0.01,
-        ..Default::default()
-    };
-    for b in [4u64, 16] {
-        let states: Vec<ParticleState> = (0..b)
-            .map(|r| initial_state(2096, 0.15, 1.0, SEED ^ (100 + r)).unwrap())
-            .collect();
-        let mut gpu = DemGpu::<f32>::new_batch(&ctx, k.clone(), &states, &cfg).unwrap();
-        gpu.advance(100).unwrap();
-        let steps = 500;
-        let t = std::time::Instant::now();
-        gpu.advance(steps).unwrap();
-        let rate = (2096 * b * steps) as f64 / t.elapsed().as_secs_f64();
-        println!("B = {b} × 2096, φ = 0.15: dem-gpu f32 batch: {rate:.3e} particle-steps/s");
-    }
-}
-
-#[test]
-#[ignore = "measurement: ~5 s on lavapipe; where a dem-gpu step spends its time"]
-fn measure_dem_gpu_time_per_kernel() {
-    let Some(ctx) = gpu_or_skip("measure_dem_gpu_time_per_kernel") else {
-        return;
-    };
-    let k = kernels(&ctx, Precision::F32);
-    let state = initial_state(20_000, 0.15, 1.0, SEED ^ 3).unwrap();
-    let cfg = DemConfig {
-        e: 0.4,
-        softness: 0.01,
-        ..Default::default()
-    };
-    let mut gpu = DemGpu::<f32>::new(&ctx, k, &state, &cfg).unwrap();
-    gpu.advance(50).unwrap();
-    let reps = 40;
-    for which in [
-        KernelRun::KickDrift,
-        KernelRun::RebuildTest,
-        KernelRun::ContactForces,
-        KernelRun::Kick,
-        KernelRun::NeighbourBuild,
-        KernelRun::CellCount,
-        KernelRun::CellScan,
-    ] {
-        gpu.run_kernel(which);
-        let _ = gpu.read::<u32>(&gpu.buffers().stats).unwrap();
-        let t = std::time::Instant::now();
-        for _ in 0..reps {
-            gpu.run_kernel(which);
-        }
-        let _ = gpu.read::<u32>(&gpu.buffers().stats).unwrap();
-        println!(
-            "{which:?}: {:.1} µs per dispatch (N = 20 000, one submit each)",
-            t.elapsed().as_secs_f64() * 1e6 / f64::from(reps)
-        );
-    }
-}
-
-#[test]
 fn gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance() {
     let Some(ctx) = gpu_or_skip("gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance")
     else {
@@ -820,4 +723,201 @@ fn a_batch_of_replicas_equals_the_single_runs() {
             );
         }
     }
+}
+
+/// a2 from the device's moments (no state readback) against [`ParticleState::a2`] of the state
+/// read back. First a batch of two replicas whose velocities carry different mean flows, no
+/// rescaling, right after construction (the moments are centred on the previous reduction's
+/// mean; the constructor reduces twice, so the second is exactly centred); then 200 steps with
+/// rescaling to T0 at every check from states without a mean flow (the reduction is taken before
+/// the rescale, the state after it: a2 is scale-free).
+/// Expected: equal up to the round-off of sums of N = 1000 terms (f32: a few 1e-6 in ratios of
+/// O(1); tolerance 1e-4, still 500× below a2's statistical scatter ≈ 0.05 at this N; f64: 1e-10).
+#[test]
+fn device_a2_equals_the_a2_of_the_state_read_back() {
+    let Some(ctx) = gpu_or_skip("device_a2_equals_the_a2_of_the_state_read_back") else {
+        return;
+    };
+    fn check<R: Real>(ctx: &GpuContext, tol: f64) {
+        let states = |flow: f64| -> Vec<ParticleState> {
+            (0..2u64)
+                .map(|r| {
+                    let mut s = initial_state(1000, 0.1, 1.0, SEED ^ (7 + r)).unwrap();
+                    let u = glam::DVec3::new(0.3 * (r as f64 + 1.0), -0.2, 0.1) * flow;
+                    for v in &mut s.velocities {
+                        *v += u;
+                    }
+                    s
+                })
+                .collect()
+        };
+        let k = kernels(ctx, precision_of::<R>());
+        let mut cfg = config(0.05);
+        cfg.rescale = false;
+        let gpu = DemGpu::<R>::new_batch(ctx, k.clone(), &states(1.0), &cfg).unwrap();
+        // The constructor reduces twice, so its a2 is centred on the mean already.
+        let read = gpu.to_states().unwrap();
+        for (r, state) in read.iter().enumerate() {
+            let (got, want) = (gpu.replica_a2(r), state.a2());
+            println!(
+                "{}: mean flow, replica {r}: a2 device {got:.10}, state {want:.10}",
+                R::NAME
+            );
+            assert!(
+                (got - want).abs() <= tol,
+                "{}: {got} against {want}",
+                R::NAME
+            );
+        }
+        cfg.rescale = true;
+        let mut gpu = DemGpu::<R>::new_batch(ctx, k, &states(0.0), &cfg).unwrap();
+        gpu.advance(200).unwrap();
+        let read = gpu.to_states().unwrap();
+        for (r, state) in read.iter().enumerate() {
+            let (got, want) = (gpu.replica_a2(r), state.a2());
+            println!(
+                "{}: 200 rescaled steps, replica {r}: a2 {got:.10} against {want:.10}",
+                R::NAME
+            );
+            assert!(
+                (got - want).abs() <= tol,
+                "{}: {got} against {want}",
+                R::NAME
+            );
+        }
+    }
+    check::<f32>(&ctx, 1e-4);
+    if ctx.supports(Precision::F64) {
+        check::<f64>(&ctx, 1e-10);
+    }
+}
+
+/// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√(T̄) over the samples (T̄ the geometric mean
+/// of the interval's ends), which removes the cooling (as in run_dem.rs's dem-cpu validation).
+fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
+    let (mut c, mut t) = (0.0, 0.0);
+    for w in rows.windows(2) {
+        c += w[1].cpp - w[0].cpp;
+        t += (w[1].time - w[0].time) * (w[0].temperature * w[1].temperature).powf(0.25);
+    }
+    c / t
+}
+
+/// Issue 6 item 4 (last part): dem-gpu (ε = 0.01, S = 50, f32, lavapipe or any adapter) against
+/// edmd, the exact hard-sphere reference, from the same melted states: N = 2096, φ = 0.05,
+/// 40 cpp, seeds 1–9 (one batch of 9 replicas), e = 0.4 and 0.8. Nine seeds, not dem-cpu's three:
+/// dem-gpu's runs are not reproducible (f32, atomics order; chaos decorrelates them within a few
+/// cpp), and a seed's 30-cpp mean of a2 scatters by ≈ 0.01, so with three seeds the standard
+/// error of the a2 difference (≈ 0.008) is as large as the tolerance; with nine it is 0.005. Tolerances are dem-cpu's (issue
+/// 5 item 4, TESTING.md): the Haff cooling rate per cpp (−d ln T/d cpp over 0–40 cpp, mean of the
+/// seeds) within 2% (the softness error is O(ε) ≈ 1%, the seed-to-seed scatter of the same
+/// melted states ≈ 0.5%), a2 (mean over 10–40 cpp, e = 0.4, where a2 ≈ 0.08 is resolved) within
+/// 0.01, and ν/√T within 2%. a2 comes from the device moments (no state readback). Prints the
+/// table, with each seed's a2 and the standard error of the mean a2 difference (the runs
+/// decorrelate by chaos within a few cpp, so the engines' a2 are independent samples);
+/// `GRANHCS_SEEDS=K` runs seeds 1..=K in one batch and `GRANHCS_E=0.4` only that e. The last
+/// result is in TESTING.md.
+#[test]
+#[ignore = "validation: dem-gpu against edmd on lavapipe, about 30 minutes on 2 shared cores"]
+fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
+    use granhcs_gpu::protocol::dem::{
+        gpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
+    };
+    use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_edmd, Scene};
+    let Some(ctx) =
+        gpu_or_skip("validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency")
+    else {
+        return;
+    };
+    println!("adapter: {}", ctx.adapter.name);
+    let seeds: u64 = std::env::var("GRANHCS_SEEDS").map_or(9, |v| v.parse().unwrap());
+    let es: Vec<f64> = std::env::var("GRANHCS_E").map_or_else(
+        |_| vec![0.4, 0.8],
+        |v| v.split(',').map(|x| x.parse().unwrap()).collect(),
+    );
+    let mut failures = Vec::new();
+    for e in es {
+        let scene = |seed| {
+            Scene {
+                e,
+                phi: 0.05,
+                n: Some(2096),
+                cpp: 40.0,
+                sample_every: 1.0,
+                spectra: false,
+                seed,
+                ..Scene::default()
+            }
+            .resolve()
+            .unwrap()
+        };
+        let mut ed = [0.0; 3];
+        let mut ed_a2 = Vec::new();
+        let mut states = Vec::new();
+        let mut melts = Vec::new();
+        for seed in 1..=seeds {
+            let (edmd, _) = run_edmd(&scene(seed), None, &mut [], &mut |_| {}).unwrap();
+            ed[0] += -log_temperature_slope(&edmd.rows, 0.0, 40.0).unwrap() / seeds as f64;
+            ed_a2.push(mean_a2(&edmd.rows, 10.0, 40.0).unwrap());
+            ed[1] += ed_a2[ed_a2.len() - 1] / seeds as f64;
+            ed[2] += reduced_frequency(&edmd.rows) / seeds as f64;
+            let (state, melt) = melted_state(&scene(seed), seed, None).unwrap();
+            states.push(state);
+            melts.push(melt);
+        }
+        let settings = DemSettings {
+            softness: 0.01,
+            steps_per_contact: 50.0,
+            precision: DemPrecision::F32,
+            max_neighbours: None,
+        };
+        let t = std::time::Instant::now();
+        let mut engine = gpu_engine(&ctx, &states, e, &settings).unwrap();
+        let mut observers: Vec<Vec<Box<dyn granhcs_gpu::protocol::Observer>>> =
+            (0..seeds).map(|_| Vec::new()).collect();
+        let records = run_dem(
+            &scene(1),
+            engine.as_mut(),
+            &mut observers,
+            &melts,
+            &mut |_| {},
+        )
+        .unwrap();
+        let mut dm = [0.0; 3];
+        let mut dm_a2 = Vec::new();
+        for (rec, _) in &records {
+            dm[0] += -log_temperature_slope(&rec.rows, 0.0, 40.0).unwrap() / seeds as f64;
+            dm_a2.push(mean_a2(&rec.rows, 10.0, 40.0).unwrap());
+            dm[1] += dm_a2[dm_a2.len() - 1] / seeds as f64;
+            dm[2] += reduced_frequency(&rec.rows) / seeds as f64;
+        }
+        let d_rate = dm[0] / ed[0] - 1.0;
+        let d_a2 = dm[1] - ed[1];
+        let d_freq = dm[2] / ed[2] - 1.0;
+        // Standard error of the mean a2 difference from the seed-to-seed scatter.
+        let var = |x: &[f64]| {
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() as f64 - 1.0).max(1.0)
+        };
+        let se = ((var(&ed_a2) + var(&dm_a2)) / seeds as f64).sqrt();
+        println!("e = {e}: a2 per seed, edmd {ed_a2:.4?}, dem-gpu {dm_a2:.4?}; standard error of the difference {se:.4}");
+        println!(
+            "e = {e}, eps = 0.01, f32, {seeds} replicas in one batch ({:.0} s): haff edmd {:.5} \
+             dem-gpu {:.5} ({:+.2}%), a2 edmd {:.4} dem-gpu {:.4} ({d_a2:+.4}), nu/sqrtT edmd \
+             {:.4} dem-gpu {:.4} ({:+.2}%)",
+            t.elapsed().as_secs_f64(),
+            ed[0],
+            dm[0],
+            100.0 * d_rate,
+            ed[1],
+            dm[1],
+            ed[2],
+            dm[2],
+            100.0 * d_freq
+        );
+        if d_rate.abs() > 0.02 || d_freq.abs() > 0.02 || (e == 0.4 && d_a2.abs() > 0.01) {
+            failures.push((e, d_rate, d_a2, d_freq));
+        }
+    }
+    assert!(failures.is_empty(), "outside tolerance: {failures:?}");
 }

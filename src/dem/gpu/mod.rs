@@ -13,11 +13,15 @@
 //! 2. the rebuild, every dispatch indirect (so it costs nothing but empty dispatches when it is not
 //!    due): `cell_count` → `cell_scan` (all levels, scan then add) → `cell_scatter` → `reorder`
 //!    (front → back by the sorted index, then back → front) → `neighbour_build`;
-//! 3. `contact_forces`; 4. `kick`.
+//! 3. `contact_forces`; 4. `kick`, only before a check or at the end of a submit: elsewhere the
+//!    next step's kick_drift does it first (the `kick_kick_drift` pipeline, kick_drift.wgsl with
+//!    `KICK_FIRST`), one pass over forces and velocities instead of two.
 //!
 //! Every [`DemConfig::check_every`] steps, a check: `reduce_particles` + `reduce_final` (the last
 //! pass appends the result to a history ring on the device) and, with rescaling on, `rescale`,
 //! whose factor √(T0/T) is computed on the device from that reduction and written beside it.
+//! The reduction also sums Σ w², Σ w⁴ (w = v − the previous mean), so a2 ([`DemGpu::a2`]) needs
+//! no state readback.
 //! Many steps are recorded per submit (up to one history ring of checks); after each submit the
 //! host reads back only the stats words and the ring (a few dozen numbers per check), then
 //! replays the checks in order: NaN and overlap-runaway stops, the neighbour-list overflow flag,
@@ -25,27 +29,23 @@
 //! flags reach the host once per submit: a stop is reported at the first check that failed, but
 //! the device has run on to the end of that submit.
 //!
-//! ## Rebuild decision and steps per submit (measured)
+//! ## Rebuild decision, steps per submit and where the time goes (measured)
 //! The decision is taken on the device (indirect dispatches), so the host never waits inside a
 //! submit; the alternative, a flag readback every M steps, would stall the queue M times as often
-//! and rebuild up to M − 1 steps late (so it needs a larger skin). Measured on lavapipe
-//! (llvmpipe, LLVM 15.0.6, 256 bits; the shared 2-core build host at load average 6, so ±50%),
-//! 2026-12-14, N = 2096 and 20 000, φ = 0.15, e = 0.4, ε = 0.01, S = 50, f32, particle-steps/s
-//! (command: the ignored test `measure_dem_gpu_throughput_against_dem_cpu_and_steps_per_submit`
-//! in tests/all/dem_gpu.rs):
-//!
-//! | steps per submit | N = 2096 | N = 20 000 |
-//! |------------------|----------|------------|
-//! | 10               | 4.0e6    | 9.8e6      |
-//! | 100              | 6.6e6    | 1.07e7     |
-//! | 320 (default)    | 6.6e6    | 1.02e7     |
-//!
-//! Per-submit cost (encode, submit, map, wait) shows at small N and 10 steps per submit; from 100
-//! on it is gone. The default records one history ring of checks per submit (320 steps at
-//! check_every = 10). Per kernel at N = 20 000 (one submit each, including ≈ 30 µs of submit):
-//! kick_drift 0.46 ms, contact_forces 0.71 ms, kick 0.21 ms, rebuild_test 0.03 ms; at a rebuild
-//! cell_count 0.28 ms, cell_scan 8.9 ms (59 320 cells, barrier-heavy on lavapipe),
-//! neighbour_build 6.7 ms (the ignored test `measure_dem_gpu_time_per_kernel`).
+//! and rebuild up to M − 1 steps late (so it needs a larger skin). Steps per submit: 10 → 100
+//! took N = 2096 from 4.0e6 to 6.6e6 particle-steps/s on lavapipe; from 100 on the per-submit cost
+//! (encode, submit, map, wait) is gone, and the default records one history ring of checks (320
+//! steps at check_every = 10). Per kernel on lavapipe (llvmpipe, LLVM 15.0.6, 256 bits; CPU µs
+//! per dispatch, 100 recorded in one pass; the ignored test `measure_dem_gpu_time_per_kernel` in
+//! tests/all/gpu_bench.rs; 2026-12-14, the shared 2-core host at load average ≈ 15, so ±30%),
+//! N = 20 000, φ = 0.15: kick_drift ≈ 0.6–1.1 ms, contact_forces 1.1 ms, kick 0.2–0.3 ms,
+//! rebuild_test 0.01 ms, the 8 empty rebuild dispatches 0.02 ms, a check 0.5 ms; at a rebuild
+//! (every ≈ 70 steps) cell_count 0.4 ms, cell_scan 2.8 ms, reorder 1.7 ms, neighbour_build 7 ms.
+//! What made it faster on lavapipe (BENCHMARKS.md, dem-gpu, before/after): no wgpu
+//! indirect-call validation (it doubled a step's dispatches: [`crate::gpu::adapters::instance`]),
+//! reductions of WG² particles per workgroup (3.4 → 0.5 ms: a barrier on llvmpipe switches
+//! between every 8-lane slice of the workgroup), a scan of 64 invocations × 4 inputs
+//! (9–10 → 2.8 ms), the fused kick, and no zeroing of workgroup memory.
 //!
 //! ## Batches
 //! [`DemGpu::new_batch`] holds B replicas (same N, L and law; different states) side by side in
@@ -66,6 +66,11 @@
 //! - the rebuild test is a flag raised in `kick_drift`, not dem-cpu's max-reduction of the
 //!   squared displacements (the same decision; the tree reduction and its single-workgroup
 //!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000);
+//! - `reduce_particles` takes WG² = 4096 particles per workgroup (dem-cpu: blocks of 256), so
+//!   the sums agree to round-off, not bit for bit; it also sums the a2 moments, which dem-cpu
+//!   leaves to [`ParticleState::a2`] of its state;
+//! - the second kick of a step is fused into the next step's kick_drift where no check follows
+//!   (the same arithmetic in one pass);
 //! - after a rescale the host does not reduce again: the last reduction's energy and momentum are
 //!   scaled by the factor (f², f), equal to a re-reduction up to round-off;
 //! - a neighbour-list overflow after the initial build is an error (naming `--max-neighbours`),
@@ -143,6 +148,13 @@ pub enum KernelRun {
     Kick,
     /// `rebuild_test`.
     RebuildTest,
+    /// The rebuild as a step records it: indirect, through the arguments `rebuild_test` last
+    /// wrote (zeros between rebuilds: the cost of a step's empty rebuild dispatches).
+    IndirectRebuild,
+    /// `reduce_particles` and every `reduce_final` pass (a check, without rescale). For
+    /// profiling only: it appends to the device's history ring behind the host's back, so the
+    /// engine must not advance afterwards.
+    Reduce,
 }
 
 /// The GPU soft-sphere engine in precision `R`.
@@ -171,6 +183,9 @@ pub struct DemGpu<R: Real> {
     recorded: u64,
     submits: u64,
     last: Vec<Reduction<R>>,
+    /// Σ w², Σ w⁴ (w = v − the previous mean) of each replica's last reduction: the moments of
+    /// a2, scale-free, so a rescale after the reduction does not change what they give.
+    moments: Vec<[f64; 2]>,
     /// The steps of the checks recorded in the current submit (capacity: the ring; no
     /// allocation per submit).
     pending: Vec<(u64, bool)>,
@@ -369,6 +384,7 @@ impl<R: Real> DemGpu<R> {
             recorded: 0,
             submits: 0,
             last: vec![Reduction::default(); b],
+            moments: vec![[f64::NAN; 2]; b],
             pending: Vec::with_capacity(HISTORY_CAPACITY as usize),
             mode_sums: None,
         };
@@ -378,6 +394,9 @@ impl<R: Real> DemGpu<R> {
         let mut encoder = engine.device.create_command_encoder(&Default::default());
         encoder.clear_buffer(&engine.buffers.collisions, 0, None);
         engine.queue.submit([encoder.finish()]);
+        // Twice: the a2 moments of a reduction are centred on the previous one's mean, and
+        // before the first there is none (a state from a dump may carry a mean flow).
+        engine.reduce()?;
         engine.reduce()?;
         Ok(engine)
     }
@@ -482,13 +501,23 @@ impl<R: Real> DemGpu<R> {
         run(pass, &k.neighbour_build, &b.neighbour_build, pg, 0);
     }
 
-    fn record_step(&self, pass: &mut wgpu::ComputePass) {
+    /// Record one step. `kick_first`: the previous step's second kick was deferred, so this
+    /// step's kick_drift does it first (`kick_kick_drift`); `kick_last`: end with the kick (before
+    /// a check or the end of a submit, where full-step velocities are needed), else defer it.
+    fn record_step(&self, pass: &mut wgpu::ComputePass, kick_first: bool, kick_last: bool) {
         let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
-        dispatch(pass, &k.kick_drift, &b.kick_drift, pg);
+        let kick_drift = if kick_first {
+            &k.kick_kick_drift
+        } else {
+            &k.kick_drift
+        };
+        dispatch(pass, kick_drift, &b.kick_drift, pg);
         dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
         self.record_rebuild(pass, true);
         dispatch(pass, &k.contact_forces, &b.contact_forces, pg);
-        dispatch(pass, &k.kick, &b.kick, pg);
+        if kick_last {
+            dispatch(pass, &k.kick, &b.kick, pg);
+        }
     }
 
     fn record_check(&self, pass: &mut wgpu::ComputePass, rescale: bool) {
@@ -509,34 +538,46 @@ impl<R: Real> DemGpu<R> {
 
     /// Run one kernel (or fixed sequence) now on the current buffers, for tests against dem-cpu.
     pub fn run_kernel(&self, which: KernelRun) {
+        self.run_kernel_repeated(which, 1);
+    }
+
+    /// Record `which` `reps` times in one pass and submit (profiling: the time per dispatch
+    /// without the per-submit cost).
+    pub fn run_kernel_repeated(&self, which: KernelRun, reps: u32) {
         let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
         let mut encoder = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             let p = &mut pass;
-            match which {
-                KernelRun::CellCount => dispatch(p, &k.cell_count, &b.cell_count, pg),
-                KernelRun::CellScan => {
-                    let grids = &self.buffers.scan_grids;
-                    for (l, bg) in b.scan.iter().enumerate() {
-                        dispatch(p, &k.cell_scan, bg, grids[l]);
+            for _ in 0..reps {
+                match which {
+                    KernelRun::CellCount => dispatch(p, &k.cell_count, &b.cell_count, pg),
+                    KernelRun::CellScan => {
+                        let grids = &self.buffers.scan_grids;
+                        for (l, bg) in b.scan.iter().enumerate() {
+                            dispatch(p, &k.cell_scan, bg, grids[l]);
+                        }
+                        for (l, bg) in b.scan_add.iter().enumerate().rev() {
+                            dispatch(p, &k.cell_scan, bg, grids[l]);
+                        }
                     }
-                    for (l, bg) in b.scan_add.iter().enumerate().rev() {
-                        dispatch(p, &k.cell_scan, bg, grids[l]);
+                    KernelRun::CellScatter => dispatch(p, &k.cell_scatter, &b.cell_scatter, pg),
+                    KernelRun::Reorder => {
+                        dispatch(p, &k.reorder, &b.reorder_gather, pg);
+                        dispatch(p, &k.reorder, &b.reorder_copy_back, pg);
                     }
+                    KernelRun::NeighbourBuild => {
+                        dispatch(p, &k.neighbour_build, &b.neighbour_build, pg)
+                    }
+                    KernelRun::ContactForces => {
+                        dispatch(p, &k.contact_forces, &b.contact_forces, pg)
+                    }
+                    KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
+                    KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
+                    KernelRun::RebuildTest => dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1)),
+                    KernelRun::IndirectRebuild => self.record_rebuild(p, true),
+                    KernelRun::Reduce => self.record_check(p, false),
                 }
-                KernelRun::CellScatter => dispatch(p, &k.cell_scatter, &b.cell_scatter, pg),
-                KernelRun::Reorder => {
-                    dispatch(p, &k.reorder, &b.reorder_gather, pg);
-                    dispatch(p, &k.reorder, &b.reorder_copy_back, pg);
-                }
-                KernelRun::NeighbourBuild => {
-                    dispatch(p, &k.neighbour_build, &b.neighbour_build, pg)
-                }
-                KernelRun::ContactForces => dispatch(p, &k.contact_forces, &b.contact_forces, pg),
-                KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
-                KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
-                KernelRun::RebuildTest => dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1)),
             }
         }
         self.queue.submit([encoder.finish()]);
@@ -589,17 +630,20 @@ impl<R: Real> DemGpu<R> {
         let mut last_step = self.steps;
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
+            let mut kick_deferred = false;
             for t in first..=block_end {
-                self.record_step(&mut pass);
+                let check = advance
+                    .is_some_and(|(start, end)| (t - start) % self.check_every == 0 || t == end);
+                // The last step of the block kicks (also where the ring fills: that is a check).
+                let kick_last = check || t == block_end;
+                self.record_step(&mut pass, kick_deferred, kick_last);
+                kick_deferred = !kick_last;
                 last_step = t;
-                if let Some((start, end)) = advance {
-                    let s = t - start;
-                    if s % self.check_every == 0 || t == end {
-                        self.record_check(&mut pass, self.rescale);
-                        self.pending.push((t, self.rescale));
-                        if self.pending.len() == HISTORY_CAPACITY as usize {
-                            break;
-                        }
+                if check {
+                    self.record_check(&mut pass, self.rescale);
+                    self.pending.push((t, self.rescale));
+                    if self.pending.len() == HISTORY_CAPACITY as usize {
+                        break;
                     }
                 }
             }
@@ -624,12 +668,13 @@ impl<R: Real> DemGpu<R> {
                 let slot = ((self.recorded + j as u64) % u64::from(HISTORY_CAPACITY)) as usize;
                 j += 1;
                 for r in 0..replicas {
-                    let (reduction, factor) =
+                    let (reduction, factor, moments) =
                         history_entry::<R>(&real, &words, slot * replicas + r);
                     if result.is_err() {
                         continue;
                     }
                     self.last[r] = reduction;
+                    self.moments[r] = moments;
                     if let Err(e) = check_reduction(&reduction, step) {
                         result = Err(DemGpuError::Dem(e));
                         continue;
@@ -705,7 +750,9 @@ impl<R: Real> DemGpu<R> {
         self.recorded += 1;
         let replicas = self.replicas();
         for r in 0..replicas {
-            self.last[r] = history_entry::<R>(&real, &words, slot * replicas + r).0;
+            let (reduction, _, moments) = history_entry::<R>(&real, &words, slot * replicas + r);
+            self.last[r] = reduction;
+            self.moments[r] = moments;
         }
         Ok(self.last[0])
     }
@@ -849,6 +896,24 @@ impl<R: Real> DemGpu<R> {
         (2.0 * self.last[r].kinetic_energy.to_f64() - p2 / n) / (3.0 * n)
     }
 
+    /// The fourth cumulant a2 = ⟨w⁴⟩ / (5⟨w²⟩²/3) − 1 of replica 0's velocities at the last
+    /// reduction ([`ParticleState::a2`]'s definition), from the moments summed on the device:
+    /// no state readback.
+    pub fn a2(&self) -> f64 {
+        self.replica_a2(0)
+    }
+
+    /// a2 of replica `r` at its last reduction (see [`Self::a2`]). The moments are about the
+    /// mean velocity of the reduction before (the reference must be known before the pass);
+    /// the mean moves between checks only by round-off, and a shift δ of the centre changes a2
+    /// by O(|δ|/√T · skewness), far below a2's statistical error.
+    pub fn replica_a2(&self, r: usize) -> f64 {
+        let n = self.grid.n as f64;
+        let [s2, s4] = self.moments[r];
+        let (m2, m4) = (s2 / n, s4 / n);
+        m4 / (5.0 * m2 * m2 / 3.0) - 1.0
+    }
+
     /// Physical temperature of replica 0: the simulated one undone by its cumulative factor.
     pub fn physical_temperature(&self) -> f64 {
         self.temperature() * (-2.0 * self.log_velocity_scale[0]).exp()
@@ -973,8 +1038,9 @@ fn check_reduction<R: Real>(r: &Reduction<R>, step: u64) -> Result<(), DemError>
     Ok(())
 }
 
-/// History entry `slot`: the reduction and the rescale factor written beside it.
-fn history_entry<R: Real>(real: &[R], words: &[u32], slot: usize) -> (Reduction<R>, R) {
+/// History entry `slot`: the reduction, the rescale factor written beside it, and the moments
+/// Σ w², Σ w⁴ of a2.
+fn history_entry<R: Real>(real: &[R], words: &[u32], slot: usize) -> (Reduction<R>, R, [f64; 2]) {
     let r = &real[8 * slot..8 * slot + 8];
     let w = &words[4 * slot..4 * slot + 4];
     let reduction = Reduction {
@@ -985,5 +1051,5 @@ fn history_entry<R: Real>(real: &[R], words: &[u32], slot: usize) -> (Reduction<
         max_overlap: r[4],
         finite: w[3] == 0,
     };
-    (reduction, r[5])
+    (reduction, r[5], [r[6].to_f64(), r[7].to_f64()])
 }

@@ -16,11 +16,13 @@
 //! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.
 //! - [`pictures`]: the paper's Figs. 1–2 from any state (velocity field, slab, spectra).
 //! - [`plot_font`]: the bundled font for plotters.
+//! - [`bench`]: the engines timed side by side, and the speed–accuracy trade.
 //! - [`cli`]: the command line.
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
 //! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).
 //! - [`error`]: the input error shared by all modules.
 
+pub mod bench;
 pub mod cli;
 pub mod dem;
 pub mod detector;

@@ -6,6 +6,7 @@
 
 pub mod adapters;
 pub mod args;
+pub mod bench;
 pub mod merge;
 pub mod run;
 pub mod scan;
@@ -42,6 +43,8 @@ pub enum Command {
     Theory(theory::TheoryArgs),
     /// Spectra R(s), P(s), P⊥(s) of a particle dump (extended XYZ or LAMMPS), ours or another program's.
     Spectra(spectra::SpectraArgs),
+    /// Time the engines on identical systems (collisions/s, particle-steps/s, s per 100 cpp, ratios); --trade: error against cost.
+    Bench(Box<bench::BenchArgs>),
     /// List the wgpu adapters (GPUs and software drivers) and say which one would be used.
     Adapters(adapters::AdaptersArgs),
 }
@@ -53,6 +56,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Scan(args) => scan::run(*args),
         Command::Merge(args) => merge::run(args),
         Command::Theory(args) => theory::run(args),
+        Command::Bench(args) => bench::run(*args),
         Command::Adapters(args) => adapters::run(args),
         Command::Spectra(args) => spectra::run(args),
     }

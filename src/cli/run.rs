@@ -172,14 +172,16 @@ pub fn choose_backend(scene: &Scene) -> (Backend, String) {
 
 /// The dem settings from the flags (defaults per engine), checked.
 fn dem_settings(args: &RunArgs, backend: Backend) -> Result<DemSettings, InputError> {
-    let softness = args.softness.unwrap_or(0.01);
+    let softness = args.softness.unwrap_or(crate::dem::cpu::DEFAULT_SOFTNESS);
     if !(softness > 0.0 && softness <= 1.0) {
         return Err(InputError::new(
             "--softness",
             format!("{softness} is outside the allowed range (0, 1]"),
         ));
     }
-    let s = args.steps_per_contact.unwrap_or(50.0);
+    let s = args
+        .steps_per_contact
+        .unwrap_or(crate::dem::cpu::DEFAULT_STEPS_PER_CONTACT);
     if !(5.0..=100_000.0).contains(&s) {
         return Err(InputError::new(
             "--steps-per-contact",

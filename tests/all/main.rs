@@ -2,6 +2,7 @@
 //!
 //! Each module tests one part of the program; `common` holds shared helpers.
 
+mod bench_cli;
 mod cli_theory;
 mod common;
 mod dem_contact;

@@ -76,6 +76,14 @@ use crate::state::ParticleState;
 use cell_scan::ScanScratch;
 use reduce::{workgroups, Reduction};
 
+/// The default softness ε = t_c/t_E of `run` and `bench` (`--softness`): see BENCHMARKS.md,
+/// "The trade: Pareto front", and docs/trade/trade.md for the measurement it is chosen from.
+pub const DEFAULT_SOFTNESS: f64 = 0.01;
+
+/// The default steps per contact S of `run` and `bench` (`--steps-per-contact`), chosen with
+/// [`DEFAULT_SOFTNESS`] from the same measurement.
+pub const DEFAULT_STEPS_PER_CONTACT: f64 = 50.0;
+
 /// A fixed skin (units of d) for tests and explicit setups: the measured optimum at φ = 0.05,
 /// ε = 0.01, S = 50. Runs from a [`DemConfig`] use [`auto_skin`] unless a skin is given.
 pub const DEFAULT_SKIN: f64 = 0.2;
@@ -123,8 +131,8 @@ impl Default for DemConfig {
     fn default() -> Self {
         Self {
             e: 0.4,
-            softness: 0.01,
-            steps_per_contact: 50.0,
+            softness: DEFAULT_SOFTNESS,
+            steps_per_contact: DEFAULT_STEPS_PER_CONTACT,
             skin: None,
             t0: 1.0,
             rescale: true,

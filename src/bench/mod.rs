@@ -1,0 +1,732 @@
+//! Throughput of the engines on identical systems, measured in one process (`granhcs-gpu bench`,
+//! DESIGN §6): collisions/s, particle-steps/s and the figure a user waits for, wall seconds per
+//! 100 cpp, with the ratio between engines on the same work.
+//!
+//! Method. For every system (N, φ, e) one melted state is made (the run protocol's elastic melt,
+//! [`melted_state`]) and every engine starts from it. Each engine is warmed up (`warmup_cpp`, so
+//! that neighbour lists and queues have their steady-state size), then measured in windows of at
+//! least `cpp` collisions per particle and [`MIN_WINDOW_S`] seconds; the engines take turns window
+//! by window (a load spike from other processes then hits all of them alike) and the best of
+//! `repeats` windows is kept. Velocities are rescaled to T0 as in `run` (edmd every cpp, dem every
+//! 10 steps), so the work is that of a real run of the paper's protocol, observers excluded.
+//!
+//! The trade between accuracy and cost is in [`trade`].
+
+pub mod trade;
+
+use std::time::Instant;
+
+use serde_json::{json, Value};
+
+use crate::dem::cpu::{DemConfig, DemCpu};
+use crate::dem::real::Real;
+use crate::edmd::{CalendarQueue, Edmd, EdmdConfig, RunEnd};
+use crate::protocol::dem::{melted_state, DemPrecision};
+use crate::protocol::{Scene, T0};
+use crate::state::ParticleState;
+
+/// The shortest measured window (seconds): shorter ones are dominated by timer and scheduling
+/// noise (edmd runs 2 cpp of N = 2096 in about 4 ms).
+pub const MIN_WINDOW_S: f64 = 0.2;
+
+/// An engine `bench` can time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// Event-driven hard spheres (one core).
+    Edmd,
+    /// Soft spheres on the CPU (rayon).
+    DemCpu,
+    /// Soft spheres through wgpu.
+    DemGpu,
+}
+
+impl Engine {
+    /// The name used on the command line and in the records.
+    pub fn name(self) -> &'static str {
+        match self {
+            Engine::Edmd => "edmd",
+            Engine::DemCpu => "dem-cpu",
+            Engine::DemGpu => "dem-gpu",
+        }
+    }
+
+    /// Parse a name of [`Engine::name`].
+    pub fn parse(text: &str) -> Option<Self> {
+        match text.trim() {
+            "edmd" => Some(Engine::Edmd),
+            "dem-cpu" => Some(Engine::DemCpu),
+            "dem-gpu" => Some(Engine::DemGpu),
+            _ => None,
+        }
+    }
+}
+
+/// One system every engine runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct System {
+    /// Particles.
+    pub n: usize,
+    /// Solids fraction.
+    pub phi: f64,
+    /// Restitution.
+    pub e: f64,
+}
+
+/// One soft-sphere setting.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemPoint {
+    /// Softness ε.
+    pub softness: f64,
+    /// Steps per contact S.
+    pub steps_per_contact: f64,
+    /// Precision; `None`: the engine's default (f64 on dem-cpu, f32 on dem-gpu, as in `run`).
+    pub precision: Option<DemPrecision>,
+}
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchPlan {
+    /// Engines, in the order of the table (the first one that runs is the ratios' reference).
+    pub engines: Vec<Engine>,
+    /// Systems.
+    pub systems: Vec<System>,
+    /// Soft-sphere settings (every dem engine runs each).
+    pub dem_points: Vec<DemPoint>,
+    /// dem-cpu thread counts (each its own rayon pool); edmd is single-threaded.
+    pub threads: Vec<usize>,
+    /// Collisions per particle of one measured window (at least; see [`MIN_WINDOW_S`]).
+    pub cpp: f64,
+    /// Warm-up before the first window, in cpp.
+    pub warmup_cpp: f64,
+    /// Windows per engine; the best is kept.
+    pub repeats: usize,
+    /// edmd's TC model (`--tc`), for systems that collapse without it.
+    pub tc: Option<f64>,
+    /// dem-gpu adapter (substring of its name).
+    pub adapter: Option<String>,
+    /// Seed of the initial state.
+    pub seed: u64,
+}
+
+/// One measured (or skipped) engine on one system: a line of the table, an object of the JSON.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    /// Engine name.
+    pub engine: &'static str,
+    /// "cpu" for the CPU engines, else the wgpu adapter's name.
+    pub adapter: String,
+    /// Threads the engine ran on (edmd 1; dem-cpu its pool; dem-gpu 1 host thread).
+    pub threads: usize,
+    /// Cores of this machine (`available_parallelism`).
+    pub cores: usize,
+    /// The system.
+    pub system: System,
+    /// The soft-sphere setting (`None` for edmd).
+    pub dem: Option<(f64, f64, DemPrecision)>,
+    /// Best window: collisions per second of wall time.
+    pub collisions_per_s: Option<f64>,
+    /// Best window: particle-steps per second (dem only).
+    pub particle_steps_per_s: Option<f64>,
+    /// Best window: wall seconds per 100 collisions per particle.
+    pub wall_s_per_100cpp: Option<f64>,
+    /// cpp of the best window.
+    pub window_cpp: Option<f64>,
+    /// CPU seconds over wall seconds of the best window, all threads of the process: about
+    /// `threads` on an idle machine, less where other processes held the cores. Throughput per
+    /// CPU second is the throughput divided by this.
+    pub cpu_per_wall: Option<f64>,
+    /// The engine whose wall_s_per_100cpp the ratio divides (the first one in the plan that ran).
+    pub reference: Option<&'static str>,
+    /// reference's wall_s_per_100cpp / this one's: above 1, this engine does the same work faster.
+    pub speedup: Option<f64>,
+    /// edmd: inelastic collapses met (each restarted from the melted state).
+    pub collapses: u64,
+    /// Why the engine did not run, when it did not.
+    pub skipped: Option<String>,
+    /// The 1-minute load average when the record was made.
+    pub load_average: Option<f64>,
+}
+
+impl Record {
+    /// The JSON object of DESIGN §6 (`bench`), plus `window_cpp`, `cpu_per_wall`, `reference`, `speedup`,
+    /// `collapses`, `skipped`, `load_average`, `version` and `git_rev`.
+    pub fn to_json(&self) -> Value {
+        let (softness, spc, precision) = match self.dem {
+            Some((s, k, p)) => (json!(s), json!(k), json!(p.name())),
+            None => (Value::Null, Value::Null, Value::Null),
+        };
+        json!({
+            "engine": self.engine,
+            "adapter": self.adapter,
+            "threads": self.threads,
+            "cores": self.cores,
+            "n": self.system.n,
+            "phi": self.system.phi,
+            "e": self.system.e,
+            "softness": softness,
+            "steps_per_contact": spc,
+            "precision": precision,
+            "collisions_per_s": self.collisions_per_s,
+            "particle_steps_per_s": self.particle_steps_per_s,
+            "wall_s_per_100cpp": self.wall_s_per_100cpp,
+            "window_cpp": self.window_cpp,
+            "cpu_per_wall": self.cpu_per_wall,
+            "reference": self.reference,
+            "speedup": self.speedup,
+            "collapses": self.collapses,
+            "skipped": self.skipped,
+            "load_average": self.load_average,
+            "version": crate::protocol::output::VERSION,
+            "git_rev": crate::protocol::output::git_rev(),
+        })
+    }
+}
+
+/// Cores of this machine.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The 1-minute load average (Linux `/proc/loadavg`), `None` elsewhere.
+pub fn load_average() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// CPU seconds used so far by every thread of this process (Linux: the sum of
+/// `/proc/self/task/*/schedstat`, nanoseconds on a CPU); `None` elsewhere. On a shared machine
+/// wall time includes the time other processes held the cores; CPU time does not, so throughput
+/// per CPU second is the fairer per-core figure (it still includes their cache pollution).
+pub fn process_cpu_s() -> Option<f64> {
+    let mut total = 0u64;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let path = task.ok()?.path().join("schedstat");
+        // A thread may exit between the listing and the read: skip it.
+        if let Ok(text) = std::fs::read_to_string(path) {
+            total += text.split_whitespace().next()?.parse::<u64>().ok()?;
+        }
+    }
+    Some(total as f64 * 1e-9)
+}
+
+/// One measured window.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Window {
+    /// Wall seconds.
+    pub wall_s: f64,
+    /// CPU seconds of the whole process during the window (0 where unknown).
+    pub cpu_s: f64,
+    /// Collisions per particle advanced.
+    pub cpp: f64,
+    /// Collisions.
+    pub collisions: u64,
+    /// Particle-steps (dem), 0 for edmd.
+    pub particle_steps: u64,
+}
+
+impl Window {
+    fn wall_per_100cpp(&self) -> f64 {
+        100.0 * self.wall_s / self.cpp
+    }
+}
+
+/// CPU seconds since `start` (0 where unknown).
+pub(crate) fn cpu_since(start: Option<f64>) -> f64 {
+    match (start, process_cpu_s()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 0.0,
+    }
+}
+
+/// An engine held across windows.
+trait Runner {
+    /// Advance at least `cpp` and [`MIN_WINDOW_S`]; time it.
+    fn window(&mut self, cpp: f64) -> Result<Window, String>;
+    /// Collapses met so far.
+    fn collapses(&self) -> u64 {
+        0
+    }
+}
+
+/// edmd from the melted state, rescaled to T0 every cpp (the `run` protocol's default).
+struct EdmdRunner {
+    start: ParticleState,
+    e: f64,
+    tc: Option<f64>,
+    sim: Edmd<CalendarQueue>,
+    collapses: u64,
+}
+
+impl EdmdRunner {
+    fn fresh(
+        start: &ParticleState,
+        e: f64,
+        tc: Option<f64>,
+    ) -> Result<Edmd<CalendarQueue>, String> {
+        let mut sim = Edmd::new(start, EdmdConfig::elastic(), CalendarQueue::new())
+            .map_err(|e| e.to_string())?;
+        sim.set_restitution(e).map_err(|e| e.to_string())?;
+        sim.set_tc(tc);
+        Ok(sim)
+    }
+
+    fn new(start: &ParticleState, e: f64, tc: Option<f64>) -> Result<Self, String> {
+        Ok(Self {
+            sim: Self::fresh(start, e, tc)?,
+            start: start.clone(),
+            e,
+            tc,
+            collapses: 0,
+        })
+    }
+
+    /// One cpp (N/2 collisions) then a rescale; a collapse restarts from the melted state.
+    fn one_cpp(&mut self) -> Result<u64, String> {
+        let n = self.sim.n() as u64;
+        let before = self.sim.collisions();
+        let end = self.sim.run_collisions(before + n.div_ceil(2), |_| {});
+        let done = self.sim.collisions() - before;
+        match end {
+            RunEnd::Reached => {
+                let t = self.sim.temperature();
+                if t > 0.0 {
+                    self.sim.scale_velocities((T0 / t).sqrt());
+                }
+            }
+            RunEnd::Collapsed => {
+                self.collapses += 1;
+                if self.collapses > 100 {
+                    return Err("edmd collapses at every restart: use --tc".into());
+                }
+                self.sim = Self::fresh(&self.start, self.e, self.tc)?;
+            }
+            RunEnd::NoEvents => return Err("edmd: no events (box too small)".into()),
+        }
+        Ok(done)
+    }
+}
+
+impl Runner for EdmdRunner {
+    fn window(&mut self, cpp: f64) -> Result<Window, String> {
+        let n = self.sim.n() as f64;
+        let cpu0 = process_cpu_s();
+        let clock = Instant::now();
+        let mut collisions = 0;
+        while 2.0 * collisions as f64 / n < cpp || clock.elapsed().as_secs_f64() < MIN_WINDOW_S {
+            collisions += self.one_cpp()?;
+        }
+        Ok(Window {
+            wall_s: clock.elapsed().as_secs_f64(),
+            cpu_s: cpu_since(cpu0),
+            cpp: 2.0 * collisions as f64 / n,
+            collisions,
+            particle_steps: 0,
+        })
+    }
+    fn collapses(&self) -> u64 {
+        self.collapses
+    }
+}
+
+/// dem-cpu in its own rayon pool of `threads`.
+struct DemCpuRunner<R: Real> {
+    engine: DemCpu<R>,
+    pool: rayon::ThreadPool,
+}
+
+impl<R: Real> Runner for DemCpuRunner<R> {
+    fn window(&mut self, cpp: f64) -> Result<Window, String> {
+        let engine = &mut self.engine;
+        self.pool.install(|| {
+            let n = engine.grid().n as f64;
+            let (c0, s0, k0) = (engine.cpp(), engine.steps(), engine.collisions());
+            let cpu0 = process_cpu_s();
+            let clock = Instant::now();
+            let mut goal = c0;
+            while engine.cpp() - c0 < cpp || clock.elapsed().as_secs_f64() < MIN_WINDOW_S {
+                goal += cpp.min(1.0);
+                engine
+                    .advance_to_cpp(goal, u64::MAX)
+                    .map_err(|e| e.to_string())?;
+            }
+            Ok(Window {
+                wall_s: clock.elapsed().as_secs_f64(),
+                cpu_s: cpu_since(cpu0),
+                cpp: engine.cpp() - c0,
+                collisions: engine.collisions() - k0,
+                particle_steps: (engine.steps() - s0) * n as u64,
+            })
+        })
+    }
+}
+
+fn dem_cpu_runner(
+    state: &ParticleState,
+    e: f64,
+    point: (f64, f64, DemPrecision),
+    threads: usize,
+    warmup_cpp: f64,
+) -> Result<Box<dyn Runner>, String> {
+    fn make<R: Real + 'static>(
+        state: &ParticleState,
+        config: &DemConfig,
+        threads: usize,
+        warmup_cpp: f64,
+    ) -> Result<Box<dyn Runner>, String> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| e.to_string())?;
+        let mut engine = DemCpu::<R>::new(state, config).map_err(|e| e.to_string())?;
+        pool.install(|| engine.advance_to_cpp(warmup_cpp, u64::MAX))
+            .map_err(|e| e.to_string())?;
+        Ok(Box::new(DemCpuRunner { engine, pool }))
+    }
+    let config = DemConfig {
+        e,
+        softness: point.0,
+        steps_per_contact: point.1,
+        ..DemConfig::default()
+    };
+    match point.2 {
+        DemPrecision::F32 => make::<f32>(state, &config, threads, warmup_cpp),
+        DemPrecision::F64 => make::<f64>(state, &config, threads, warmup_cpp),
+    }
+}
+
+#[cfg(feature = "gpu")]
+mod gpu_runner {
+    use super::{Runner, Window, MIN_WINDOW_S};
+    use crate::protocol::dem::{gpu_engine, DemEngine, DemPrecision, DemSettings};
+    use crate::state::ParticleState;
+    use std::time::Instant;
+
+    /// dem-gpu through the protocol's engine (each window ends with the check readback, so it
+    /// includes waiting for the device).
+    pub(super) struct DemGpuRunner(pub(super) Box<dyn DemEngine>);
+
+    impl Runner for DemGpuRunner {
+        fn window(&mut self, cpp: f64) -> Result<Window, String> {
+            let e = &mut self.0;
+            let (c0, s0, k0) = (e.cpp(0), e.steps(), e.collisions(0));
+            let cpu0 = super::process_cpu_s();
+            let clock = Instant::now();
+            let mut goal = c0;
+            while e.cpp(0) - c0 < cpp || clock.elapsed().as_secs_f64() < MIN_WINDOW_S {
+                goal += cpp.min(1.0);
+                e.advance_to_cpp(goal)?;
+            }
+            let wall_s = clock.elapsed().as_secs_f64();
+            let cpu_s = super::cpu_since(cpu0);
+            let n = e.states()?.first().map_or(0, ParticleState::n) as u64;
+            Ok(Window {
+                wall_s,
+                cpu_s,
+                cpp: e.cpp(0) - c0,
+                collisions: e.collisions(0) - k0,
+                particle_steps: (e.steps() - s0) * n,
+            })
+        }
+    }
+
+    pub(super) fn make(
+        ctx: &crate::gpu::GpuContext,
+        state: &ParticleState,
+        e: f64,
+        point: (f64, f64, DemPrecision),
+        warmup_cpp: f64,
+    ) -> Result<Box<dyn Runner>, String> {
+        let settings = DemSettings {
+            softness: point.0,
+            steps_per_contact: point.1,
+            precision: point.2,
+            max_neighbours: None,
+        };
+        let mut engine = gpu_engine(ctx, std::slice::from_ref(state), e, &settings)
+            .map_err(|e| e.to_string())?;
+        engine.advance_to_cpp(warmup_cpp)?;
+        Ok(Box::new(DemGpuRunner(engine)))
+    }
+}
+
+/// The device dem-gpu runs on, or why it cannot run.
+pub struct Device {
+    #[cfg(feature = "gpu")]
+    ctx: Result<crate::gpu::GpuContext, String>,
+}
+
+impl std::fmt::Debug for Device {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.adapter_name())
+    }
+}
+
+impl Device {
+    /// Open the adapter (`name`: a substring of its name) when `wanted`; otherwise none.
+    pub fn open(wanted: bool, name: Option<&str>) -> Self {
+        #[cfg(feature = "gpu")]
+        {
+            let ctx = if wanted {
+                crate::gpu::quiet_vulkan_loader();
+                crate::gpu::GpuContext::new(name).map_err(|e| e.to_string())
+            } else {
+                Err("not asked for".into())
+            };
+            Self { ctx }
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            let _ = (wanted, name);
+            Self {}
+        }
+    }
+
+    /// The adapter's name, or why there is none.
+    pub fn adapter_name(&self) -> String {
+        #[cfg(feature = "gpu")]
+        {
+            match &self.ctx {
+                Ok(c) => c.adapter.name.clone(),
+                Err(e) => format!("none ({e})"),
+            }
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            "none (this build has no gpu feature)".into()
+        }
+    }
+
+    /// Why dem-gpu cannot run `precision` here, or `None` when it can.
+    pub fn unavailable(&self, precision: DemPrecision) -> Option<String> {
+        #[cfg(feature = "gpu")]
+        {
+            match &self.ctx {
+                Err(e) => Some(format!("no adapter: {e}")),
+                Ok(c) if precision == DemPrecision::F64 && !c.has_f64() => Some(format!(
+                    "f64 needs SHADER_F64, which '{}' lacks",
+                    c.adapter.name
+                )),
+                Ok(_) => None,
+            }
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            let _ = precision;
+            Some("this build has no gpu feature (built with --no-default-features)".into())
+        }
+    }
+
+    fn runner(
+        &self,
+        state: &ParticleState,
+        e: f64,
+        point: (f64, f64, DemPrecision),
+        warmup_cpp: f64,
+    ) -> Result<Box<dyn Runner>, String> {
+        #[cfg(feature = "gpu")]
+        {
+            match &self.ctx {
+                Ok(ctx) => gpu_runner::make(ctx, state, e, point, warmup_cpp),
+                Err(e) => Err(e.clone()),
+            }
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            let _ = (state, e, point, warmup_cpp);
+            Err("no gpu feature".into())
+        }
+    }
+}
+
+/// The melted state of `system` (seed `seed`): the state every engine starts from.
+pub fn melted(system: System, seed: u64) -> Result<ParticleState, String> {
+    let scene = Scene {
+        e: system.e,
+        phi: system.phi,
+        n: Some(system.n),
+        seed,
+        spectra: false,
+        ..Scene::default()
+    }
+    .resolve()
+    .map_err(|e| e.to_string())?;
+    melted_state(&scene, seed, None)
+        .map(|(s, _)| s)
+        .map_err(|e| e.to_string())
+}
+
+/// Run the plan. `line` receives each finished record (for a live table). Records of one system
+/// share a reference (the first engine of the plan that ran on it).
+pub fn run_plan(
+    plan: &BenchPlan,
+    device: &Device,
+    mut line: impl FnMut(&Record),
+) -> Result<Vec<Record>, String> {
+    let cores = cores();
+    let mut all = Vec::new();
+    for &system in &plan.systems {
+        let state = melted(system, plan.seed)?;
+        // (template record, runner) for every engine setting on this system.
+        let mut runners: Vec<(Record, Option<Box<dyn Runner>>)> = Vec::new();
+        let blank = |engine: Engine, adapter: String, threads: usize, dem| Record {
+            engine: engine.name(),
+            adapter,
+            threads,
+            cores,
+            system,
+            dem,
+            collisions_per_s: None,
+            particle_steps_per_s: None,
+            wall_s_per_100cpp: None,
+            window_cpp: None,
+            cpu_per_wall: None,
+            reference: None,
+            speedup: None,
+            collapses: 0,
+            skipped: None,
+            load_average: None,
+        };
+        for &engine in &plan.engines {
+            match engine {
+                Engine::Edmd => {
+                    let r = EdmdRunner::new(&state, system.e, plan.tc)?;
+                    runners.push((blank(engine, "cpu".into(), 1, None), Some(Box::new(r))));
+                }
+                Engine::DemCpu => {
+                    for p in &plan.dem_points {
+                        let point = (
+                            p.softness,
+                            p.steps_per_contact,
+                            p.precision.unwrap_or(DemPrecision::F64),
+                        );
+                        for &t in &plan.threads {
+                            let r = dem_cpu_runner(&state, system.e, point, t, plan.warmup_cpp)?;
+                            runners.push((blank(engine, "cpu".into(), t, Some(point)), Some(r)));
+                        }
+                    }
+                }
+                Engine::DemGpu => {
+                    for p in &plan.dem_points {
+                        let point = (
+                            p.softness,
+                            p.steps_per_contact,
+                            p.precision.unwrap_or(DemPrecision::F32),
+                        );
+                        let mut rec = blank(engine, device.adapter_name(), 1, Some(point));
+                        match device.unavailable(point.2) {
+                            Some(why) => {
+                                rec.adapter = "none".into();
+                                rec.skipped = Some(why);
+                                runners.push((rec, None));
+                            }
+                            None => {
+                                let r = device.runner(&state, system.e, point, plan.warmup_cpp)?;
+                                runners.push((rec, Some(r)));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // Interleave: every engine's window k before any engine's window k + 1.
+        let mut best: Vec<Option<Window>> = vec![None; runners.len()];
+        for _ in 0..plan.repeats.max(1) {
+            for (k, (_, runner)) in runners.iter_mut().enumerate() {
+                let Some(runner) = runner else { continue };
+                let w = runner.window(plan.cpp)?;
+                if best[k].is_none_or(|b| w.wall_per_100cpp() < b.wall_per_100cpp()) {
+                    best[k] = Some(w);
+                }
+            }
+        }
+        let load = load_average();
+        let mut records: Vec<Record> = Vec::new();
+        for ((mut rec, runner), w) in runners.into_iter().zip(best) {
+            if let (Some(runner), Some(w)) = (runner, w) {
+                rec.collisions_per_s = Some(w.collisions as f64 / w.wall_s);
+                rec.particle_steps_per_s =
+                    (rec.engine != "edmd").then(|| w.particle_steps as f64 / w.wall_s);
+                rec.wall_s_per_100cpp = Some(w.wall_per_100cpp());
+                rec.window_cpp = Some(w.cpp);
+                rec.cpu_per_wall = (w.cpu_s > 0.0).then(|| w.cpu_s / w.wall_s);
+                rec.collapses = runner.collapses();
+            }
+            rec.load_average = load;
+            records.push(rec);
+        }
+        let reference = records
+            .iter()
+            .find(|r| r.wall_s_per_100cpp.is_some())
+            .map(|r| (r.engine, r.wall_s_per_100cpp.unwrap_or(f64::NAN)));
+        for rec in &mut records {
+            if let (Some((name, base)), Some(w)) = (reference, rec.wall_s_per_100cpp) {
+                rec.reference = Some(name);
+                rec.speedup = Some(base / w);
+            }
+            line(rec);
+        }
+        all.extend(records);
+    }
+    Ok(all)
+}
+
+/// The table: one line per record, the ratio to the system's reference engine last.
+pub fn table_header() -> String {
+    format!(
+        "{:<8} {:>7} {:>5} {:>4} {:>7} {:>5} {:>4} {:>3} {:>11} {:>11} {:>10} {:>9}  {}",
+        "engine",
+        "n",
+        "phi",
+        "e",
+        "eps",
+        "S",
+        "prec",
+        "thr",
+        "coll/s",
+        "p-steps/s",
+        "s/100cpp",
+        "speedup",
+        "adapter"
+    )
+}
+
+/// One line of the table for `r`.
+pub fn table_line(r: &Record) -> String {
+    let num = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
+    let (eps, s, p) = match r.dem {
+        Some((e, s, p)) => (format!("{e}"), format!("{s}"), p.name().to_string()),
+        None => ("-".into(), "-".into(), "-".into()),
+    };
+    let speedup = match (r.speedup, r.reference) {
+        (Some(x), Some(name)) => format!("{x:.3}× {name}"),
+        _ => "-".into(),
+    };
+    let mut line = format!(
+        "{:<8} {:>7} {:>5} {:>4} {:>7} {:>5} {:>4} {:>3} {:>11} {:>11} {:>10} {:>9}  {}",
+        r.engine,
+        r.system.n,
+        r.system.phi,
+        r.system.e,
+        eps,
+        s,
+        p,
+        r.threads,
+        num(r.collisions_per_s),
+        num(r.particle_steps_per_s),
+        r.wall_s_per_100cpp
+            .map_or("-".to_string(), |v| format!("{v:.3}")),
+        speedup,
+        r.adapter
+    );
+    if let Some(why) = &r.skipped {
+        line.push_str(&format!("  skipped: {why}"));
+    }
+    if r.collapses > 0 {
+        line.push_str(&format!("  ({} collapses, restarted)", r.collapses));
+    }
+    line
+}

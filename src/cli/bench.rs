@@ -1,0 +1,411 @@
+//! `granhcs-gpu bench`: the engines timed on identical systems in one process (a table with the
+//! ratios, or JSON per DESIGN §6), and with `--trade` the speed–accuracy trade of dem-cpu against
+//! edmd (table, CSV, Pareto plot) written to `--out`.
+
+use super::outln;
+
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+
+use crate::bench::trade::{self, TradePlan};
+use crate::bench::{
+    run_plan, table_header, table_line, BenchPlan, DemPoint, Device, Engine, System,
+};
+use crate::cli::args::{check_phi, check_restitution, parse_list};
+use crate::dem::cpu::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+use crate::error::InputError;
+use crate::protocol::dem::DemPrecision;
+use crate::state::box_length_for;
+
+/// Output format of `bench`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BenchFormat {
+    /// A table with the ratios, for people.
+    Table,
+    /// An array of objects (DESIGN §6 keys), for scripts.
+    Json,
+}
+
+/// Options of `bench`.
+#[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
+pub struct BenchArgs {
+    /// Engines, comma-separated: edmd, dem-cpu, dem-gpu. The first that runs is the reference of
+    /// the ratios [default: edmd,dem-cpu,dem-gpu].
+    #[arg(long, value_name = "LIST")]
+    pub engines: Option<String>,
+    /// Particle counts (LIST) [default: 2096].
+    #[arg(long, value_name = "LIST")]
+    pub n: Option<String>,
+    /// Solids fractions (LIST) [default: 0.05].
+    #[arg(long, value_name = "LIST")]
+    pub phi: Option<String>,
+    /// Restitution coefficients (LIST) [default: 0.4].
+    #[arg(long, value_name = "LIST")]
+    pub e: Option<String>,
+    /// dem: softness values ε = t_c/t_E (LIST) [default: the run default; with --trade
+    /// 0.001,0.003,0.01,0.03,0.1].
+    #[arg(long, value_name = "LIST")]
+    pub softness: Option<String>,
+    /// dem: steps per contact (LIST) [default: the run default; with --trade 10,20,50,100].
+    #[arg(long, value_name = "LIST")]
+    pub steps_per_contact: Option<String>,
+    /// dem: precisions, f32 and/or f64 (comma list) [default: f64 on dem-cpu, f32 on dem-gpu;
+    /// with --trade f64,f32].
+    #[arg(long, value_name = "LIST")]
+    pub precision: Option<String>,
+    /// dem-cpu thread counts (LIST; each a rayon pool of its own) [default: all cores; with
+    /// --trade 1].
+    #[arg(long, value_name = "LIST")]
+    pub threads: Option<String>,
+    /// Collisions per particle of each measured window (at least 0.2 s is timed) [default: 1];
+    /// with --trade the cpp of each run [default: 20].
+    #[arg(long, value_name = "C")]
+    pub cpp: Option<f64>,
+    /// Warm-up before the first window, in cpp [default: 0.3].
+    #[arg(long, value_name = "C")]
+    pub warmup_cpp: Option<f64>,
+    /// Windows per engine, interleaved between engines; the best is reported [default: 3].
+    #[arg(long, value_name = "R")]
+    pub repeats: Option<usize>,
+    /// edmd's TC model (as in `run --tc`), for systems that collapse without it.
+    #[arg(long, value_name = "TC", num_args = 0..=1, default_missing_value = "1e-4")]
+    pub tc: Option<f64>,
+    /// dem-gpu adapter (a case-insensitive part of its name) [default: the best device type].
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
+    /// Seed of the initial state [default: 1].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output format [default: table].
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: BenchFormat,
+    /// Measure the speed–accuracy trade of dem-cpu against edmd instead (one N, φ, e): writes
+    /// trade.csv, trade.md, pareto.svg and pareto.png to --out.
+    #[arg(long)]
+    pub trade: bool,
+    /// --trade: dem seeds per point [default: 2].
+    #[arg(long, value_name = "R")]
+    pub seeds: Option<u64>,
+    /// --trade: edmd seeds (the reference) [default: 16].
+    #[arg(long, value_name = "R")]
+    pub edmd_seeds: Option<u64>,
+    /// --trade: skip points whose S/ε (steps per cpp) is above this [default: 20000, which
+    /// leaves out ε = 0.001 at S ≥ 50 and ε = 0.003 at S = 100: hours on a shared 2-core host].
+    #[arg(long, value_name = "STEPS")]
+    pub max_steps_per_cpp: Option<f64>,
+    /// --trade: output folder (created if missing).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn positive(option: &str, v: f64) -> Result<f64, InputError> {
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(InputError::new(
+            option,
+            format!("{v} must be positive and finite"),
+        ))
+    }
+}
+
+fn counts(option: &str, text: &str, lo: usize, hi: usize) -> Result<Vec<usize>, InputError> {
+    parse_list(option, text)?
+        .into_iter()
+        .map(|v| {
+            if v.fract() != 0.0 || v < lo as f64 || v > hi as f64 {
+                Err(InputError::new(
+                    option,
+                    format!("{v} is not a whole number in [{lo}, {hi}]"),
+                ))
+            } else {
+                Ok(v as usize)
+            }
+        })
+        .collect()
+}
+
+fn precisions(text: &str) -> Result<Vec<DemPrecision>, InputError> {
+    text.split(',')
+        .map(|p| match p.trim() {
+            "f32" => Ok(DemPrecision::F32),
+            "f64" => Ok(DemPrecision::F64),
+            other => Err(InputError::new(
+                "--precision",
+                format!("'{other}' is not a precision: write f32, f64 or f32,f64"),
+            )),
+        })
+        .collect()
+}
+
+/// The plan from the flags, checked (every refusal happens here, before any work).
+fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), InputError> {
+    let engines: Vec<Engine> = args
+        .engines
+        .as_deref()
+        .unwrap_or("edmd,dem-cpu,dem-gpu")
+        .split(',')
+        .map(|name| {
+            Engine::parse(name).ok_or_else(|| {
+                InputError::new(
+                    "--engines",
+                    format!(
+                        "'{}' is not an engine: choose from edmd, dem-cpu, dem-gpu",
+                        name.trim()
+                    ),
+                )
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let ns = counts("--n", args.n.as_deref().unwrap_or("2096"), 2, 10_000_000)?;
+    let phis = parse_list("--phi", args.phi.as_deref().unwrap_or("0.05"))?;
+    for w in check_phi("--phi", &phis)? {
+        eprintln!("{w}");
+    }
+    let es = parse_list("--e", args.e.as_deref().unwrap_or("0.4"))?;
+    check_restitution("--e", &es)?;
+    let (soft_default, spc_default) = if args.trade {
+        ("0.001,0.003,0.01,0.03,0.1", "10,20,50,100")
+    } else {
+        ("", "")
+    };
+    let softness = match args.softness.as_deref() {
+        Some(t) => parse_list("--softness", t)?,
+        None if args.trade => parse_list("--softness", soft_default)?,
+        None => vec![DEFAULT_SOFTNESS],
+    };
+    for &s in &softness {
+        if !(s > 0.0 && s <= 1.0) {
+            return Err(InputError::new(
+                "--softness",
+                format!("{s} is outside the allowed range (0, 1]"),
+            ));
+        }
+    }
+    let spc = match args.steps_per_contact.as_deref() {
+        Some(t) => parse_list("--steps-per-contact", t)?,
+        None if args.trade => parse_list("--steps-per-contact", spc_default)?,
+        None => vec![DEFAULT_STEPS_PER_CONTACT],
+    };
+    for &s in &spc {
+        if !(5.0..=100_000.0).contains(&s) {
+            return Err(InputError::new(
+                "--steps-per-contact",
+                format!("{s} is outside the allowed range [5, 100000]"),
+            ));
+        }
+    }
+    let precision: Vec<Option<DemPrecision>> = match args.precision.as_deref() {
+        Some(t) => precisions(t)?.into_iter().map(Some).collect(),
+        None if args.trade => vec![Some(DemPrecision::F64), Some(DemPrecision::F32)],
+        None => vec![None],
+    };
+    let threads = match args.threads.as_deref() {
+        Some(t) => counts("--threads", t, 1, 1024)?,
+        None if args.trade => vec![1],
+        None => vec![super::super::bench::cores()],
+    };
+    let cpp = positive(
+        "--cpp",
+        args.cpp.unwrap_or(if args.trade { 20.0 } else { 1.0 }),
+    )?;
+    if cpp > 1e5 {
+        return Err(InputError::new("--cpp", format!("{cpp} is above 100000")));
+    }
+    let warmup_cpp = args.warmup_cpp.unwrap_or(0.3);
+    if !(warmup_cpp >= 0.0 && warmup_cpp.is_finite()) {
+        return Err(InputError::new(
+            "--warmup-cpp",
+            format!("{warmup_cpp} must be zero or positive"),
+        ));
+    }
+    let repeats = args.repeats.unwrap_or(3);
+    if repeats == 0 {
+        return Err(InputError::new("--repeats", "must be at least 1"));
+    }
+    if let Some(tc) = args.tc {
+        positive("--tc", tc)?;
+    }
+    let mut systems = Vec::new();
+    for &n in &ns {
+        for &phi in &phis {
+            // dem needs a box of at least twice d + skin (skin ≤ 1): refuse before the melt.
+            let l = box_length_for(n, phi);
+            if l < 4.0 && engines.iter().any(|&e| e != Engine::Edmd) {
+                return Err(InputError::new(
+                    "--n",
+                    format!("N = {n} at φ = {phi} gives a box of {l:.2} d, below the 4 d the dem engines need"),
+                ));
+            }
+            for &e in &es {
+                systems.push(System { n, phi, e });
+            }
+        }
+    }
+    let dem_points = softness
+        .iter()
+        .flat_map(|&s| {
+            spc.iter().flat_map({
+                let precision = precision.clone();
+                move |&k| {
+                    precision.clone().into_iter().map(move |p| DemPoint {
+                        softness: s,
+                        steps_per_contact: k,
+                        precision: p,
+                    })
+                }
+            })
+        })
+        .collect();
+    Ok((
+        BenchPlan {
+            engines,
+            systems,
+            dem_points,
+            threads,
+            cpp,
+            warmup_cpp,
+            repeats,
+            tc: args.tc,
+            adapter: args.adapter.clone(),
+            seed: args.seed.unwrap_or(1),
+        },
+        precision,
+    ))
+}
+
+/// Run `bench`.
+pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    let (plan, precision) = plan(&args)?;
+    if args.trade {
+        return run_trade(&args, &plan, &precision);
+    }
+    for flag in [
+        ("--seeds", args.seeds.is_some()),
+        ("--edmd-seeds", args.edmd_seeds.is_some()),
+        ("--out", args.out.is_some()),
+        ("--max-steps-per-cpp", args.max_steps_per_cpp.is_some()),
+    ] {
+        if flag.1 {
+            return Err(InputError::new(flag.0, "applies to --trade only").into());
+        }
+    }
+    let wants_gpu = plan.engines.contains(&Engine::DemGpu);
+    let device = Device::open(wants_gpu, plan.adapter.as_deref());
+    let table = args.format == BenchFormat::Table;
+    if table {
+        outln!(
+            "bench: {} system(s), best of {} windows of ≥ {} cpp (≥ {} s), engines interleaved; \
+             {} cores, load average {}",
+            plan.systems.len(),
+            plan.repeats,
+            plan.cpp,
+            crate::bench::MIN_WINDOW_S,
+            crate::bench::cores(),
+            crate::bench::load_average().map_or("?".into(), |l| format!("{l:.2}"))
+        );
+        if wants_gpu {
+            outln!("dem-gpu adapter: {}", device.adapter_name());
+        }
+        outln!("{}", table_header());
+    }
+    let mut skipped_said = false;
+    let records = run_plan(&plan, &device, |r| {
+        if table {
+            outln!("{}", table_line(r));
+        }
+        if let (Some(why), false) = (&r.skipped, skipped_said) {
+            eprintln!("note: {} was skipped: {why}", r.engine);
+            skipped_said = true;
+        }
+    })
+    .map_err(|e| anyhow::anyhow!("bench: {e}"))?;
+    if table {
+        outln!(
+            "speedup: the reference's wall seconds per 100 cpp over this engine's (same system); \
+             load average at the end {}",
+            crate::bench::load_average().map_or("?".into(), |l| format!("{l:.2}"))
+        );
+    } else {
+        let json: Vec<_> = records.iter().map(|r| r.to_json()).collect();
+        outln!("{}", serde_json::to_string_pretty(&json)?);
+    }
+    Ok(())
+}
+
+fn run_trade(
+    args: &BenchArgs,
+    plan: &BenchPlan,
+    precision: &[Option<DemPrecision>],
+) -> anyhow::Result<()> {
+    let Some(out) = &args.out else {
+        return Err(
+            InputError::new("--out", "--trade needs --out DIR for its table and plot").into(),
+        );
+    };
+    if plan.systems.len() != 1 {
+        return Err(InputError::new(
+            "--n",
+            "--trade measures one system: give one --n, one --phi and one --e",
+        )
+        .into());
+    }
+    if plan.threads.len() != 1 {
+        return Err(InputError::new("--threads", "--trade takes one thread count").into());
+    }
+    if args.engines.is_some() {
+        return Err(InputError::new(
+            "--engines",
+            "--trade compares dem-cpu against edmd; the engines are fixed",
+        )
+        .into());
+    }
+    let seeds = args.seeds.unwrap_or(2);
+    if seeds == 0 || args.edmd_seeds == Some(0) {
+        return Err(InputError::new("--seeds", "must be at least 1").into());
+    }
+    let mut softness: Vec<f64> = plan.dem_points.iter().map(|p| p.softness).collect();
+    softness.dedup();
+    let mut spc: Vec<f64> = Vec::new();
+    for p in &plan.dem_points {
+        if !spc.contains(&p.steps_per_contact) {
+            spc.push(p.steps_per_contact);
+        }
+    }
+    let trade_plan = TradePlan {
+        system: plan.systems[0],
+        softness,
+        steps_per_contact: spc,
+        precisions: precision
+            .iter()
+            .map(|p| p.unwrap_or(DemPrecision::F64))
+            .collect(),
+        cpp: plan.cpp,
+        seeds,
+        edmd_seeds: args.edmd_seeds.unwrap_or(16),
+        threads: plan.threads[0],
+        max_steps_per_cpp: positive(
+            "--max-steps-per-cpp",
+            args.max_steps_per_cpp.unwrap_or(20_000.0),
+        )?,
+    };
+    let command: String = std::env::args()
+        .skip(1)
+        .fold("granhcs-gpu".to_string(), |acc, a| acc + " " + &a);
+    let result = trade::measure(&trade_plan, |line| eprintln!("trade: {line}"))
+        .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
+    trade::write_all(&result, out, &command).map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
+    let text = trade::markdown(
+        &result,
+        trade::choose_default(&result.points, 0.02),
+        &command,
+    );
+    outln!("{text}");
+    outln!(
+        "wrote {}/trade.csv, trade.md, pareto.svg, pareto.png",
+        out.display()
+    );
+    Ok(())
+}

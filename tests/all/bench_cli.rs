@@ -1,0 +1,166 @@
+//! `granhcs-gpu bench`: the JSON contract of DESIGN §6, identities between its numbers, the
+//! dem-gpu skip, and every bad input (exit 2, one `error:` line naming the option).
+
+use std::process::Command;
+
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+}
+
+fn bench_json(args: &[&str]) -> Vec<Value> {
+    let out = bin().arg("bench").args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("bench --format json parses");
+    v.as_array().expect("an array of records").clone()
+}
+
+const KEYS: [&str; 14] = [
+    "engine",
+    "adapter",
+    "threads",
+    "cores",
+    "n",
+    "phi",
+    "e",
+    "softness",
+    "steps_per_contact",
+    "precision",
+    "collisions_per_s",
+    "particle_steps_per_s",
+    "wall_s_per_100cpp",
+    "speedup",
+];
+
+#[test]
+fn bench_json_has_the_contract_keys_and_its_numbers_are_consistent() {
+    let n = 2096.0;
+    let records = bench_json(&[
+        "--engines",
+        "edmd,dem-cpu",
+        "--n",
+        "2096",
+        "--phi",
+        "0.05",
+        "--e",
+        "0.4",
+        "--cpp",
+        "1",
+        "--repeats",
+        "1",
+        "--threads",
+        "1",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(records.len(), 2);
+    for r in &records {
+        for k in KEYS {
+            assert!(r.get(k).is_some(), "key {k} missing in {r}");
+        }
+        assert_eq!(r["n"], 2096);
+        assert_eq!(r["threads"], 1);
+        assert!(r["cores"].as_u64().unwrap() >= 1);
+        // By definition wall_s_per_100cpp = 100 cpp · (N/2 collisions per cpp) / (collisions/s).
+        let c = r["collisions_per_s"].as_f64().unwrap();
+        let w = r["wall_s_per_100cpp"].as_f64().unwrap();
+        assert!(c > 0.0 && w > 0.0, "{r}");
+        assert!((w * c / (50.0 * n) - 1.0).abs() < 1e-9, "{r}");
+    }
+    let (edmd, dem) = (&records[0], &records[1]);
+    assert_eq!(edmd["engine"], "edmd");
+    assert!(edmd["particle_steps_per_s"].is_null() && edmd["softness"].is_null());
+    assert_eq!(edmd["speedup"].as_f64().unwrap(), 1.0);
+    assert_eq!(dem["engine"], "dem-cpu");
+    assert_eq!(dem["adapter"], "cpu");
+    assert_eq!(dem["precision"], "f64");
+    let ratio =
+        edmd["wall_s_per_100cpp"].as_f64().unwrap() / dem["wall_s_per_100cpp"].as_f64().unwrap();
+    assert!((dem["speedup"].as_f64().unwrap() / ratio - 1.0).abs() < 1e-9);
+    // One cpp is about t_E = t_c/ε = S·dt/ε, so a dem collision costs 2S/ε particle-steps
+    // (N particle-steps per step, N/2 collisions per cpp): 10⁴ at ε = 0.01, S = 50. The measured
+    // frequency differs from Enskog's ω_E by the a2 correction (≈ 1.5%) and the softness (≈ 1%);
+    // the window's ≥ 1 cpp holds ≥ 1048 collisions (±3%), so 10% is over three standard errors.
+    // (At N = 500 a finite-size offset of about +5% adds to it.)
+    let per_collision =
+        dem["particle_steps_per_s"].as_f64().unwrap() / dem["collisions_per_s"].as_f64().unwrap();
+    let expected = 2.0 * 50.0 / 0.01;
+    assert!(
+        (per_collision / expected - 1.0).abs() < 0.1,
+        "{per_collision} particle-steps per collision, expected ≈ {expected}"
+    );
+}
+
+#[test]
+fn bench_table_lists_every_engine_and_says_why_dem_gpu_was_skipped() {
+    // Without the gpu feature, or with no adapter, dem-gpu is skipped with the reason; with an
+    // adapter (lavapipe here) it runs, and its line shows the adapter's name.
+    let out = bin()
+        .args([
+            "bench",
+            "--engines",
+            "edmd,dem-gpu",
+            "--n",
+            "500",
+            "--cpp",
+            "0.1",
+            "--warmup-cpp",
+            "0",
+            "--repeats",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(table.contains("speedup"), "{table}");
+    let gpu_line = table
+        .lines()
+        .find(|l| l.starts_with("dem-gpu ") && l.contains(" 500 "))
+        .expect("a dem-gpu line");
+    if gpu_line.contains("skipped:") {
+        assert!(stderr.contains("dem-gpu was skipped"), "{stderr}");
+    } else {
+        assert!(gpu_line.contains('×'), "{gpu_line}");
+    }
+}
+
+#[test]
+fn bench_refuses_bad_input_naming_the_option() {
+    for (args, option) in [
+        (&["--engines", "edmd,lammps"][..], "--engines"),
+        (&["--n", "1.5"], "--n"),
+        (&["--n", "1"], "--n"),
+        (&["--n", "10", "--phi", "0.3"], "--n"),
+        (&["--phi", "0.6"], "--phi"),
+        (&["--e", "0"], "--e"),
+        (&["--softness", "0"], "--softness"),
+        (&["--steps-per-contact", "2"], "--steps-per-contact"),
+        (&["--precision", "f16"], "--precision"),
+        (&["--threads", "0"], "--threads"),
+        (&["--cpp", "-1"], "--cpp"),
+        (&["--repeats", "0"], "--repeats"),
+        (&["--seeds", "3"], "--seeds"),
+        (&["--trade"], "--out"),
+        (&["--trade", "--out", "x", "--phi", "0.05,0.1"], "--n"),
+    ] {
+        let out = bin().arg("bench").args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.starts_with("error:") && err.contains(option),
+            "{args:?}: {err}"
+        );
+    }
+}

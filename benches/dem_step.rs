@@ -6,7 +6,10 @@
 //! there is none). Add `-- --quick` for a fast look; `GRANHCS_BENCH_LARGE=1` adds N = 2·10⁵ (and
 //! 10⁶ for dem-gpu). Each iteration advances 100 steps (with the engine's
 //! checks and rescaling every 10) at e = 0.4, ε = 0.01, S = 50 and the default skin; criterion's
-//! throughput line is particle-steps per second. Threads: rayon's default, or RAYON_NUM_THREADS.
+//! throughput line is particle-steps per second. Threads: rayon's default, or RAYON_NUM_THREADS;
+//! `GRANHCS_BENCH_THREADS=1,2` runs dem-cpu once per listed count, each in its own rayon pool
+//! (group `dem-cpu/PRECISION/tT`), so 1 and 2 threads are measured in the same run (issue 5
+//! item 6). The side-by-side comparison with LAMMPS is `scripts/bench-lammps.sh`.
 #![expect(
     missing_docs,
     reason = "criterion_group! generates an undocumented pub fn"
@@ -19,16 +22,28 @@ use granhcs_gpu::state::initial_state;
 
 const STEPS_PER_ITERATION: u64 = 100;
 
-fn bench_engine<R: Real>(c: &mut Criterion, n: usize, phi: f64) {
+fn bench_engine<R: Real>(c: &mut Criterion, n: usize, phi: f64, threads: Option<usize>) {
     let state = initial_state(n, phi, 1.0, 1).expect("initial state");
     let mut engine = DemCpu::<R>::new(&state, &DemConfig::default()).expect("engine");
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        builder = builder.num_threads(t);
+    }
+    let pool = builder.build().expect("thread pool");
     // Warm up past the first rebuilds so the lists have their steady-state size.
-    engine.advance(500).expect("warm-up");
-    let mut group = c.benchmark_group(format!("dem-cpu/{}", R::NAME));
+    pool.install(|| engine.advance(500)).expect("warm-up");
+    let name = match threads {
+        Some(t) => format!("dem-cpu/{}/t{t}", R::NAME),
+        None => format!("dem-cpu/{}", R::NAME),
+    };
+    let mut group = c.benchmark_group(name);
     group.throughput(Throughput::Elements(n as u64 * STEPS_PER_ITERATION));
     group.sample_size(10);
     group.bench_function(BenchmarkId::new(format!("phi={phi}"), n), |b| {
-        b.iter(|| engine.advance(STEPS_PER_ITERATION).expect("step"))
+        b.iter(|| {
+            pool.install(|| engine.advance(STEPS_PER_ITERATION))
+                .expect("step")
+        })
     });
     group.finish();
 }
@@ -38,10 +53,25 @@ fn dem_step(c: &mut Criterion) {
     if std::env::var_os("GRANHCS_BENCH_LARGE").is_some() {
         sizes.push(200_000);
     }
+    let threads: Vec<Option<usize>> = match std::env::var("GRANHCS_BENCH_THREADS") {
+        Ok(list) => list
+            .split(',')
+            .map(|t| {
+                Some(
+                    t.trim()
+                        .parse()
+                        .expect("GRANHCS_BENCH_THREADS: a comma list of counts"),
+                )
+            })
+            .collect(),
+        Err(_) => vec![None],
+    };
     for &n in &sizes {
         for phi in [0.05, 0.15] {
-            bench_engine::<f32>(c, n, phi);
-            bench_engine::<f64>(c, n, phi);
+            for &t in &threads {
+                bench_engine::<f32>(c, n, phi, t);
+                bench_engine::<f64>(c, n, phi, t);
+            }
         }
     }
 }

@@ -677,7 +677,7 @@ pub fn run_plan(
 /// The table: one line per record, the ratio to the system's reference engine last.
 pub fn table_header() -> String {
     format!(
-        "{:<8} {:>7} {:>5} {:>4} {:>7} {:>5} {:>4} {:>3} {:>11} {:>11} {:>10} {:>9}  {}",
+        "{:<8} {:>7} {:>5} {:>4} {:>7} {:>5} {:>4} {:>3} {:>11} {:>11} {:>10} {:>8} {:>13}  {}",
         "engine",
         "n",
         "phi",
@@ -689,6 +689,7 @@ pub fn table_header() -> String {
         "coll/s",
         "p-steps/s",
         "s/100cpp",
+        "cpu/wall",
         "speedup",
         "adapter"
     )
@@ -706,7 +707,7 @@ pub fn table_line(r: &Record) -> String {
         _ => "-".into(),
     };
     let mut line = format!(
-        "{:<8} {:>7} {:>5} {:>4} {:>7} {:>5} {:>4} {:>3} {:>11} {:>11} {:>10} {:>9}  {}",
+        "{:<8} {:>7} {:>5} {:>4} {:>7} {:>5} {:>4} {:>3} {:>11} {:>11} {:>10} {:>8} {:>13}  {}",
         r.engine,
         r.system.n,
         r.system.phi,
@@ -719,6 +720,8 @@ pub fn table_line(r: &Record) -> String {
         num(r.particle_steps_per_s),
         r.wall_s_per_100cpp
             .map_or("-".to_string(), |v| format!("{v:.3}")),
+        r.cpu_per_wall
+            .map_or("-".to_string(), |v| format!("{v:.2}")),
         speedup,
         r.adapter
     );

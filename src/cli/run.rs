@@ -125,7 +125,8 @@ pub struct RunArgs {
     /// [default: 0.01, the setting validated against edmd].
     #[arg(long, value_name = "EPS")]
     pub softness: Option<f64>,
-    /// dem: time steps per contact S, dt = t_c/S [default: 50].
+    /// dem: time steps per contact S, dt = t_c/S [default: 20, chosen from the measured trade,
+    /// BENCHMARKS.md].
     #[arg(long, value_name = "S")]
     pub steps_per_contact: Option<f64>,
     /// dem: float precision [default: f64 on dem-cpu (as fast as f32 there), f32 on dem-gpu].
@@ -147,7 +148,9 @@ pub struct RunArgs {
 }
 
 /// Measured edmd speed behind `auto` (BENCHMARKS.md: calendar queue, N = 2096, φ = 0.05, one core
-/// of the build host): collisions per second.
+/// of the build host): collisions per second. Re-measured by `granhcs-gpu bench` (BENCHMARKS.md,
+/// "The trade: Pareto front", 2026-12-14): 5.2–6.2e5 collisions per CPU second at N = 2096, so
+/// the constant stands.
 pub const EDMD_COLLISIONS_PER_S: f64 = 5.7e5;
 /// Particle-steps per second assumed for dem-gpu on a hardware GPU in `auto`: issue 6's H100
 /// target (not yet measured; lavapipe measures 2–10·10⁶, far below dem-cpu).
@@ -155,16 +158,21 @@ pub const GPU_PARTICLE_STEPS_PER_S: f64 = 2.0e9;
 
 /// The `auto` cost rule: predicted wall seconds per cpp of edmd, N/2 collisions at
 /// [`EDMD_COLLISIONS_PER_S`], against dem-gpu, N·S/ε particle-steps (S/ε steps per mean free
-/// time) at [`GPU_PARTICLE_STEPS_PER_S`] on a hardware adapter. dem-gpu needs S/ε = 5 000 steps per
-/// cpp at the defaults, so with these figures edmd is predicted faster at every N (by 2.8×);
-/// dem-cpu (8·10⁷ particle-steps/s) is never chosen. Returns the engine and the reason.
+/// time) at [`GPU_PARTICLE_STEPS_PER_S`] on a hardware adapter. dem-gpu needs S/ε = 2 000 steps per
+/// cpp at the defaults (ε = 0.01, S = 20), so with these figures edmd is predicted faster at every
+/// N, by 1.14× (2.8× while the default S was 50). The margin is thin: edmd's rate falls with N
+/// (2.2e5 collisions/s at N = 10⁵, BENCHMARKS.md), which would make dem-gpu faster at large N if
+/// the H100 figure is reached; that needs the H100 measurement before the rule changes
+/// (BENCHMARKS.md, "The trade: Pareto front", break-even). dem-cpu (5–8·10⁷ particle-steps per
+/// CPU second, measured again by `bench`) is never chosen. Returns the engine and the reason.
 pub fn choose_backend(scene: &Scene) -> (Backend, String) {
     let n = scene.particles() as f64;
     let edmd = n / 2.0 / EDMD_COLLISIONS_PER_S;
-    let gpu = n * 50.0 / 0.01 / GPU_PARTICLE_STEPS_PER_S;
+    use crate::dem::cpu::{DEFAULT_SOFTNESS as EPS, DEFAULT_STEPS_PER_CONTACT as S};
+    let gpu = n * S / EPS / GPU_PARTICLE_STEPS_PER_S;
     let why = format!(
         "auto: predicted {edmd:.2e} s/cpp on edmd against {gpu:.2e} s/cpp on dem-gpu even on a \
-         hardware GPU at {GPU_PARTICLE_STEPS_PER_S:.0e} particle-steps/s (ε = 0.01, S = 50): \
+         hardware GPU at {GPU_PARTICLE_STEPS_PER_S:.0e} particle-steps/s (ε = {EPS}, S = {S}): \
          edmd is the fastest engine for this scene"
     );
     (Backend::Edmd, why)

@@ -83,13 +83,14 @@ fn bench_json_has_the_contract_keys_and_its_numbers_are_consistent() {
         edmd["wall_s_per_100cpp"].as_f64().unwrap() / dem["wall_s_per_100cpp"].as_f64().unwrap();
     assert!((dem["speedup"].as_f64().unwrap() / ratio - 1.0).abs() < 1e-9);
     // One cpp is about t_E = t_c/ε = S·dt/ε, so a dem collision costs 2S/ε particle-steps
-    // (N particle-steps per step, N/2 collisions per cpp): 10⁴ at ε = 0.01, S = 50. The measured
+    // (N particle-steps per step, N/2 collisions per cpp): 4000 at the defaults ε = 0.01, S = 20. The measured
     // frequency differs from Enskog's ω_E by the a2 correction (≈ 1.5%) and the softness (≈ 1%);
     // the window's ≥ 1 cpp holds ≥ 1048 collisions (±3%), so 10% is over three standard errors.
     // (At N = 500 a finite-size offset of about +5% adds to it.)
     let per_collision =
         dem["particle_steps_per_s"].as_f64().unwrap() / dem["collisions_per_s"].as_f64().unwrap();
-    let expected = 2.0 * 50.0 / 0.01;
+    use granhcs_gpu::dem::cpu::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+    let expected = 2.0 * DEFAULT_STEPS_PER_CONTACT / DEFAULT_SOFTNESS;
     assert!(
         (per_collision / expected - 1.0).abs() < 0.1,
         "{per_collision} particle-steps per collision, expected ≈ {expected}"

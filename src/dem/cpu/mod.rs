@@ -76,13 +76,20 @@ use crate::state::ParticleState;
 use cell_scan::ScanScratch;
 use reduce::{workgroups, Reduction};
 
-/// The default softness ε = t_c/t_E of `run` and `bench` (`--softness`): see BENCHMARKS.md,
-/// "The trade: Pareto front", and docs/trade/trade.md for the measurement it is chosen from.
+/// The default softness ε = t_c/t_E of `run` and `bench` (`--softness`), chosen from the trade
+/// (BENCHMARKS.md, "The trade: Pareto front"; docs/trade/trade.md): at N = 2096, φ = 0.05,
+/// e = 0.4 the Haff rate and collision frequency of ε ≤ 0.01 agree with edmd within the
+/// measurement's ±0.5%, where ε = 0.03 is a resolved −1% and ε = 0.1 −3%.
 pub const DEFAULT_SOFTNESS: f64 = 0.01;
 
-/// The default steps per contact S of `run` and `bench` (`--steps-per-contact`), chosen with
-/// [`DEFAULT_SOFTNESS`] from the same measurement.
-pub const DEFAULT_STEPS_PER_CONTACT: f64 = 50.0;
+/// The default steps per contact S of `run` and `bench` (`--steps-per-contact`), from the same
+/// measurement: S = 10…100 made no resolved difference to the error at any ε (the calibration
+/// fixes the mean restitution at every S), and the cost is ∝ S. Not 10: the realised restitution
+/// of one collision depends on the contact's phase within a step, with a spread ∝ 1/S (0.390–0.405
+/// at e = 0.4, S = 50, about ±2% of e: issue 5 item 1), a per-collision noise hard spheres do not
+/// have; S = 20 keeps it near ±5% at 2.5× less cost than S = 50, S = 10 would double it. (Was 50 until 2026-12-14.) The engine's own
+/// [`DemConfig::default`] keeps S = 50, the setting of the kernel-level tests.
+pub const DEFAULT_STEPS_PER_CONTACT: f64 = 20.0;
 
 /// A fixed skin (units of d) for tests and explicit setups: the measured optimum at φ = 0.05,
 /// ε = 0.01, S = 50. Runs from a [`DemConfig`] use [`auto_skin`] unless a skin is given.
@@ -131,8 +138,8 @@ impl Default for DemConfig {
     fn default() -> Self {
         Self {
             e: 0.4,
-            softness: DEFAULT_SOFTNESS,
-            steps_per_contact: DEFAULT_STEPS_PER_CONTACT,
+            softness: 0.01,
+            steps_per_contact: 50.0,
             skin: None,
             t0: 1.0,
             rescale: true,

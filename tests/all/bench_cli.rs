@@ -165,3 +165,44 @@ fn bench_refuses_bad_input_naming_the_option() {
         );
     }
 }
+
+/// The trade's bookkeeping on planted points: the standard error of the mean, the Pareto front
+/// (a point is on it unless another is at most as costly and as wrong, and better in one), and
+/// the default rule (cheapest point within the tolerance at two standard errors).
+#[test]
+fn the_trade_marks_the_pareto_front_and_picks_the_cheapest_accurate_point() {
+    use granhcs_gpu::bench::trade::{
+        choose_default, mark_pareto, Estimate, Observables, TradePoint,
+    };
+    use granhcs_gpu::protocol::dem::DemPrecision;
+    // Samples 1, 2, 3: mean 2, sample variance 1, standard error 1/√3.
+    let e = Estimate::of(&[1.0, 2.0, 3.0]);
+    assert!((e.mean - 2.0).abs() < 1e-15 && (e.se - 1.0 / 3f64.sqrt()).abs() < 1e-15);
+    let point = |cost: f64, haff: f64, se: f64| TradePoint {
+        softness: 0.01,
+        steps_per_contact: 20.0,
+        precision: DemPrecision::F64,
+        dem: Observables::default(),
+        haff_error: Estimate { mean: haff, se },
+        a2_error: Estimate::default(),
+        frequency_error: Estimate { mean: 0.0, se: 0.0 },
+        cpu_s_per_100cpp: cost,
+        particle_steps_per_cpu_s: 1.0,
+        pareto: false,
+    };
+    // (cost, error): A (1, 3%) front, B (2, 1%) front, C (3, 2%) dominated by B, D (4, 0.5%) front.
+    let mut pts = vec![
+        point(1.0, -0.03, 0.001),
+        point(2.0, 0.01, 0.004),
+        point(3.0, -0.02, 0.001),
+        point(4.0, 0.005, 0.001),
+    ];
+    mark_pareto(&mut pts);
+    let front: Vec<bool> = pts.iter().map(|p| p.pareto).collect();
+    assert_eq!(front, [true, true, false, true]);
+    // Within 2% at 2 se: B (1% + 0.8%) and D qualify, A and C do not; B is cheaper.
+    assert_eq!(choose_default(&pts, 0.02).unwrap().cpu_s_per_100cpp, 2.0);
+    // Within 1.5%: B's 1.8% fails, D remains.
+    assert_eq!(choose_default(&pts, 0.015).unwrap().cpu_s_per_100cpp, 4.0);
+    assert!(choose_default(&pts, 0.001).is_none());
+}

@@ -49,7 +49,7 @@ pub const MIN_STEPS_PER_CONTACT: f64 = 4.0;
 /// dashpot-dominated law needs three times the steps of e = 0.4 for the same relative scatter of
 /// the outgoing speed. Near e = 1 the spread is small against e but not against the dissipation
 /// 1 − e²: at e = 0.999 some phases *gain* energy below S ≈ 15. A bound of 0.25 (±12.5%) keeps
-/// the default S = 50 quiet from e = 0.05 to 0.999 (measured also at 0.1, 0.2, 0.8, 0.9, 0.99) and
+/// S = 50 and the default S = 30 quiet from e = 0.05 to 0.999 (measured also at 0.1, 0.2, 0.8, 0.9, 0.99) and
 /// asks for S ≳ 26 at e = 0.05, S ≳ 9 at
 /// e = 0.4, S ≳ 25 at e = 0.999 (the exact table is in docs/extremes.md).
 pub const MAX_RELATIVE_PHASE_SPREAD: f64 = 0.25;

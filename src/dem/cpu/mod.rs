@@ -76,6 +76,25 @@ use crate::state::ParticleState;
 use cell_scan::ScanScratch;
 use reduce::{workgroups, Reduction};
 
+/// The default softness ε = t_c/t_E of `run` and `bench` (`--softness`), chosen from the trade
+/// (BENCHMARKS.md, "The trade: Pareto front"; docs/trade/trade.md): at N = 2096, φ = 0.05,
+/// e = 0.4 the Haff rate and collision frequency of ε ≤ 0.01 agree with edmd within the
+/// measurement's ±0.5%, where ε = 0.03 is a resolved −1% and ε = 0.1 −3%.
+pub const DEFAULT_SOFTNESS: f64 = 0.01;
+
+/// The default steps per contact S of `run`, `scan` and `bench` (`--steps-per-contact`), from two
+/// measurements. The trade (BENCHMARKS.md, "The trade: Pareto front"; docs/trade/trade.md) and
+/// the S sweep at ε = 0.01 (BENCHMARKS.md, "Against S"): S = 10…100 made no resolved difference
+/// to the Haff rate, a2 or the collision frequency (the calibration fixes the phase-mean
+/// restitution at every S ≥ 6), and the cost is ∝ S. The extremes (docs/extremes.md,
+/// [`crate::dem::calibration::MAX_RELATIVE_PHASE_SPREAD`]): the realised restitution of a single
+/// collision spreads over the contact phase ∝ 1/S, and the least S that keeps that spread within
+/// ±12.5% is 26 at e = 0.05 and 25 at e = 0.999 (9–16 in between). S = 30 is the round value
+/// above both: quiet at every e from 0.05 to 0.999 and 1.7× cheaper than the earlier 50. (The
+/// trade alone would allow 20, which warns at the extreme e.) The engine's own
+/// [`DemConfig::default`] keeps S = 50, the setting of the kernel-level tests.
+pub const DEFAULT_STEPS_PER_CONTACT: f64 = 30.0;
+
 /// A fixed skin (units of d) for tests and explicit setups: the measured optimum at φ = 0.05,
 /// ε = 0.01, S = 50. Runs from a [`DemConfig`] use [`auto_skin`] unless a skin is given.
 pub const DEFAULT_SKIN: f64 = 0.2;

@@ -1,0 +1,208 @@
+//! `granhcs-gpu bench`: the JSON contract of DESIGN §6, identities between its numbers, the
+//! dem-gpu skip, and every bad input (exit 2, one `error:` line naming the option).
+
+use std::process::Command;
+
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+}
+
+fn bench_json(args: &[&str]) -> Vec<Value> {
+    let out = bin().arg("bench").args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("bench --format json parses");
+    v.as_array().expect("an array of records").clone()
+}
+
+const KEYS: [&str; 14] = [
+    "engine",
+    "adapter",
+    "threads",
+    "cores",
+    "n",
+    "phi",
+    "e",
+    "softness",
+    "steps_per_contact",
+    "precision",
+    "collisions_per_s",
+    "particle_steps_per_s",
+    "wall_s_per_100cpp",
+    "speedup",
+];
+
+#[test]
+fn bench_json_has_the_contract_keys_and_its_numbers_are_consistent() {
+    let n = 2096.0;
+    let records = bench_json(&[
+        "--engines",
+        "edmd,dem-cpu",
+        "--n",
+        "2096",
+        "--phi",
+        "0.05",
+        "--e",
+        "0.4",
+        "--cpp",
+        "1",
+        "--repeats",
+        "1",
+        "--threads",
+        "1",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(records.len(), 2);
+    for r in &records {
+        for k in KEYS {
+            assert!(r.get(k).is_some(), "key {k} missing in {r}");
+        }
+        assert_eq!(r["n"], 2096);
+        assert_eq!(r["threads"], 1);
+        assert!(r["cores"].as_u64().unwrap() >= 1);
+        // By definition wall_s_per_100cpp = 100 cpp · (N/2 collisions per cpp) / (collisions/s).
+        let c = r["collisions_per_s"].as_f64().unwrap();
+        let w = r["wall_s_per_100cpp"].as_f64().unwrap();
+        assert!(c > 0.0 && w > 0.0, "{r}");
+        assert!((w * c / (50.0 * n) - 1.0).abs() < 1e-9, "{r}");
+    }
+    let (edmd, dem) = (&records[0], &records[1]);
+    assert_eq!(edmd["engine"], "edmd");
+    assert!(edmd["particle_steps_per_s"].is_null() && edmd["softness"].is_null());
+    assert_eq!(edmd["speedup"].as_f64().unwrap(), 1.0);
+    assert_eq!(dem["engine"], "dem-cpu");
+    assert_eq!(dem["adapter"], "cpu");
+    assert_eq!(dem["precision"], "f64");
+    let ratio =
+        edmd["wall_s_per_100cpp"].as_f64().unwrap() / dem["wall_s_per_100cpp"].as_f64().unwrap();
+    assert!((dem["speedup"].as_f64().unwrap() / ratio - 1.0).abs() < 1e-9);
+    // One cpp is about t_E = t_c/ε = S·dt/ε, so a dem collision costs 2S/ε particle-steps
+    // (N particle-steps per step, N/2 collisions per cpp): 4000 at the defaults ε = 0.01, S = 20. The measured
+    // frequency differs from Enskog's ω_E by the a2 correction (≈ 1.5%) and the softness (≈ 1%);
+    // the window's ≥ 1 cpp holds ≥ 1048 collisions (±3%), so 10% is over three standard errors.
+    // (At N = 500 a finite-size offset of about +5% adds to it.)
+    let per_collision =
+        dem["particle_steps_per_s"].as_f64().unwrap() / dem["collisions_per_s"].as_f64().unwrap();
+    use granhcs_gpu::dem::cpu::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+    let expected = 2.0 * DEFAULT_STEPS_PER_CONTACT / DEFAULT_SOFTNESS;
+    assert!(
+        (per_collision / expected - 1.0).abs() < 0.1,
+        "{per_collision} particle-steps per collision, expected ≈ {expected}"
+    );
+}
+
+#[test]
+fn bench_table_lists_every_engine_and_says_why_dem_gpu_was_skipped() {
+    // Without the gpu feature, or with no adapter, dem-gpu is skipped with the reason; with an
+    // adapter (lavapipe here) it runs, and its line shows the adapter's name.
+    let out = bin()
+        .args([
+            "bench",
+            "--engines",
+            "edmd,dem-gpu",
+            "--n",
+            "500",
+            "--cpp",
+            "0.1",
+            "--warmup-cpp",
+            "0",
+            "--repeats",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(table.contains("speedup"), "{table}");
+    let gpu_line = table
+        .lines()
+        .find(|l| l.starts_with("dem-gpu ") && l.contains(" 500 "))
+        .expect("a dem-gpu line");
+    if gpu_line.contains("skipped:") {
+        assert!(stderr.contains("dem-gpu was skipped"), "{stderr}");
+    } else {
+        assert!(gpu_line.contains('×'), "{gpu_line}");
+    }
+}
+
+#[test]
+fn bench_refuses_bad_input_naming_the_option() {
+    for (args, option) in [
+        (&["--engines", "edmd,lammps"][..], "--engines"),
+        (&["--n", "1.5"], "--n"),
+        (&["--n", "1"], "--n"),
+        (&["--n", "10", "--phi", "0.3"], "--n"),
+        (&["--phi", "0.6"], "--phi"),
+        (&["--e", "0"], "--e"),
+        (&["--softness", "0"], "--softness"),
+        (&["--steps-per-contact", "2"], "--steps-per-contact"),
+        (&["--precision", "f16"], "--precision"),
+        (&["--threads", "0"], "--threads"),
+        (&["--cpp", "-1"], "--cpp"),
+        (&["--repeats", "0"], "--repeats"),
+        (&["--seeds", "3"], "--seeds"),
+        (&["--trade"], "--out"),
+        (&["--trade", "--out", "x", "--phi", "0.05,0.1"], "--n"),
+    ] {
+        let out = bin().arg("bench").args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.starts_with("error:") && err.contains(option),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+/// The trade's bookkeeping on planted points: the standard error of the mean, the Pareto front
+/// (a point is on it unless another is at most as costly and as wrong, and better in one), and
+/// the default rule (cheapest point within the tolerance at two standard errors).
+#[test]
+fn the_trade_marks_the_pareto_front_and_picks_the_cheapest_accurate_point() {
+    use granhcs_gpu::bench::trade::{
+        choose_default, mark_pareto, Estimate, Observables, TradePoint,
+    };
+    use granhcs_gpu::protocol::dem::DemPrecision;
+    // Samples 1, 2, 3: mean 2, sample variance 1, standard error 1/√3.
+    let e = Estimate::of(&[1.0, 2.0, 3.0]);
+    assert!((e.mean - 2.0).abs() < 1e-15 && (e.se - 1.0 / 3f64.sqrt()).abs() < 1e-15);
+    let point = |cost: f64, haff: f64, se: f64| TradePoint {
+        softness: 0.01,
+        steps_per_contact: 20.0,
+        precision: DemPrecision::F64,
+        dem: Observables::default(),
+        haff_error: Estimate { mean: haff, se },
+        a2_error: Estimate::default(),
+        frequency_error: Estimate { mean: 0.0, se: 0.0 },
+        cpu_s_per_100cpp: cost,
+        particle_steps_per_cpu_s: 1.0,
+        pareto: false,
+    };
+    // (cost, error): A (1, 3%) front, B (2, 1%) front, C (3, 2%) dominated by B, D (4, 0.5%) front.
+    let mut pts = vec![
+        point(1.0, -0.03, 0.001),
+        point(2.0, 0.01, 0.004),
+        point(3.0, -0.02, 0.001),
+        point(4.0, 0.005, 0.001),
+    ];
+    mark_pareto(&mut pts);
+    let front: Vec<bool> = pts.iter().map(|p| p.pareto).collect();
+    assert_eq!(front, [true, true, false, true]);
+    // Within 2% at 2 se: B (1% + 0.8%) and D qualify, A and C do not; B is cheaper.
+    assert_eq!(choose_default(&pts, 0.02).unwrap().cpu_s_per_100cpp, 2.0);
+    // Within 1.5%: B's 1.8% fails, D remains.
+    assert_eq!(choose_default(&pts, 0.015).unwrap().cpu_s_per_100cpp, 4.0);
+    assert!(choose_default(&pts, 0.001).is_none());
+}

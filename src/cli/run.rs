@@ -172,24 +172,42 @@ pub fn choose_backend(scene: &Scene) -> (Backend, String) {
 
 /// The dem settings from the flags (defaults per engine), checked.
 fn dem_settings(args: &RunArgs, backend: Backend) -> Result<DemSettings, InputError> {
-    let softness = args.softness.unwrap_or(0.01);
+    dem_settings_from(
+        args.softness,
+        args.steps_per_contact,
+        args.precision,
+        args.max_neighbours,
+        backend,
+    )
+}
+
+/// The dem settings from `--softness`, `--steps-per-contact`, `--precision` and
+/// `--max-neighbours` (defaults per engine), checked; shared by `run` and `scan`.
+pub fn dem_settings_from(
+    softness: Option<f64>,
+    steps_per_contact: Option<f64>,
+    precision: Option<PrecisionArg>,
+    max_neighbours: Option<u32>,
+    backend: Backend,
+) -> Result<DemSettings, InputError> {
+    let softness = softness.unwrap_or(0.01);
     if !(softness > 0.0 && softness <= 1.0) {
         return Err(InputError::new(
             "--softness",
             format!("{softness} is outside the allowed range (0, 1]"),
         ));
     }
-    let s = args.steps_per_contact.unwrap_or(50.0);
+    let s = steps_per_contact.unwrap_or(50.0);
     if !(5.0..=100_000.0).contains(&s) {
         return Err(InputError::new(
             "--steps-per-contact",
             format!("{s} is outside the allowed range [5, 100000]"),
         ));
     }
-    if args.max_neighbours == Some(0) {
+    if max_neighbours == Some(0) {
         return Err(InputError::new("--max-neighbours", "must be at least 1"));
     }
-    let precision = match (args.precision, backend) {
+    let precision = match (precision, backend) {
         (Some(PrecisionArg::F32), _) => DemPrecision::F32,
         (Some(PrecisionArg::F64), _) => DemPrecision::F64,
         (None, Backend::DemGpu) => DemPrecision::F32,
@@ -199,7 +217,7 @@ fn dem_settings(args: &RunArgs, backend: Backend) -> Result<DemSettings, InputEr
         softness,
         steps_per_contact: s,
         precision,
-        max_neighbours: args.max_neighbours,
+        max_neighbours,
     })
 }
 
@@ -403,34 +421,7 @@ fn finish_replica(
     record.timing.output_s = out_clock.elapsed().as_secs_f64();
     let mut result = result_json(scene, &record, keys, wall_s);
     if let (Some((d, backend)), Some(m)) = (dem, result.as_object_mut()) {
-        m.insert("engine".into(), json!(backend.name()));
-        m.insert("adapter".into(), json!(d.adapter));
-        for k in ["events", "queue", "tc"] {
-            m.remove(k);
-        }
-        m.insert("steps".into(), json!(record.events));
-        m.insert("dt".into(), json!(d.dt));
-        m.insert("softness".into(), json!(d.settings.softness));
-        m.insert(
-            "steps_per_contact".into(),
-            json!(d.settings.steps_per_contact),
-        );
-        m.insert("precision".into(), json!(d.settings.precision.name()));
-        m.insert("max_neighbours".into(), json!(d.settings.max_neighbours));
-        m.insert("batch_replicas".into(), json!(d.batch));
-        m.insert("melt_engine".into(), json!("edmd"));
-        let engine_s = record.timing.events_s;
-        let (ps, cs) = if engine_s > 0.0 {
-            (
-                (record.n * d.batch) as f64 * record.events as f64 / engine_s,
-                record.collisions as f64 * d.batch as f64 / engine_s,
-            )
-        } else {
-            (0.0, 0.0)
-        };
-        // For a batch: the whole batch's throughput (all replicas advance in the same steps).
-        m.insert("particle_steps_per_s".into(), json!(ps));
-        m.insert("collisions_per_s".into(), json!(cs));
+        insert_dem_keys(m, &record, d, backend);
     }
     if let Some(out) = out {
         write_result(&out.join("result.json"), &result)
@@ -441,11 +432,53 @@ fn finish_replica(
 
 /// What a dem result adds to result.json.
 #[derive(Debug)]
-struct DemKeys {
-    adapter: String,
-    dt: f64,
-    settings: DemSettings,
-    batch: usize,
+pub struct DemKeys {
+    /// Adapter name ("cpu" for dem-cpu).
+    pub adapter: String,
+    /// Time step.
+    pub dt: f64,
+    /// The dem options.
+    pub settings: DemSettings,
+    /// Replicas advanced together (the GPU batch; 1 on dem-cpu).
+    pub batch: usize,
+}
+
+/// Turn edmd's result keys into a dem result's (DESIGN §6: `steps`, `dt`, `softness`,
+/// `steps_per_contact`, `precision`, …); shared by `run` and `scan`.
+pub fn insert_dem_keys(
+    m: &mut serde_json::Map<String, serde_json::Value>,
+    record: &RunRecord,
+    d: &DemKeys,
+    backend: Backend,
+) {
+    m.insert("engine".into(), json!(backend.name()));
+    m.insert("adapter".into(), json!(d.adapter));
+    for k in ["events", "queue", "tc"] {
+        m.remove(k);
+    }
+    m.insert("steps".into(), json!(record.events));
+    m.insert("dt".into(), json!(d.dt));
+    m.insert("softness".into(), json!(d.settings.softness));
+    m.insert(
+        "steps_per_contact".into(),
+        json!(d.settings.steps_per_contact),
+    );
+    m.insert("precision".into(), json!(d.settings.precision.name()));
+    m.insert("max_neighbours".into(), json!(d.settings.max_neighbours));
+    m.insert("batch_replicas".into(), json!(d.batch));
+    m.insert("melt_engine".into(), json!("edmd"));
+    let engine_s = record.timing.events_s;
+    let (ps, cs) = if engine_s > 0.0 {
+        (
+            (record.n * d.batch) as f64 * record.events as f64 / engine_s,
+            record.collisions as f64 * d.batch as f64 / engine_s,
+        )
+    } else {
+        (0.0, 0.0)
+    };
+    // For a batch: the whole batch's throughput (all replicas advance in the same steps).
+    m.insert("particle_steps_per_s".into(), json!(ps));
+    m.insert("collisions_per_s".into(), json!(cs));
 }
 
 /// The line of `replicas.jsonl` for one replica (the keys `scan` writes, DESIGN §6).
@@ -751,9 +784,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
 /// Open the dem-gpu device (`--adapter`), refusing f64 where the adapter lacks SHADER_F64.
 #[cfg(feature = "gpu")]
 fn open_gpu(args: &RunArgs, precision: DemPrecision) -> anyhow::Result<crate::gpu::GpuContext> {
+    open_gpu_adapter(args.adapter.as_deref(), precision)
+}
+
+/// Open the dem-gpu device whose name contains `adapter` (the best one when `None`), refusing
+/// f64 where it lacks SHADER_F64; shared by `run` and `scan`.
+#[cfg(feature = "gpu")]
+pub fn open_gpu_adapter(
+    adapter: Option<&str>,
+    precision: DemPrecision,
+) -> anyhow::Result<crate::gpu::GpuContext> {
     use crate::gpu::{adapters::DeviceKind, GpuContext, GpuError};
     crate::gpu::quiet_vulkan_loader();
-    let ctx = match GpuContext::new(args.adapter.as_deref()) {
+    let ctx = match GpuContext::new(adapter) {
         Ok(ctx) => ctx,
         Err(e @ GpuError::NoMatchingAdapter { .. }) => {
             return Err(InputError::new("--adapter", e.to_string()).into())

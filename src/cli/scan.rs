@@ -5,21 +5,45 @@
 
 use super::outln;
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use clap::ValueEnum;
+use serde_json::json;
 
 use crate::cli::args::{check_phi, check_restitution, parse_list};
+use crate::cli::run::{choose_backend, dem_settings_from, Backend, PrecisionArg};
 use crate::error::InputError;
+use crate::scan::bisect::{self, Tolerance};
+use crate::scan::brackets::Replica;
 use crate::scan::grid::{shard_of, work_list_points, Preset, Shard, MAX_RUNS};
 use crate::scan::report::write_all;
-use crate::scan::runner::{pending, read_existing, run_items, RunConfig, REPLICAS_FILE};
+use crate::scan::runner::{pending, read_existing, run_items, Engine, RunConfig, REPLICAS_FILE};
 
 /// Engines `scan` can drive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ScanBackend {
+    /// The engine `run --backend auto` picks for the scan's first point (its measured cost
+    /// rule: edmd for the paper's systems).
+    Auto,
     /// Event-driven hard spheres (exact; one CPU core per replica).
     Edmd,
+    /// Soft spheres on the CPU, one replica per thread (--jobs).
+    DemCpu,
+    /// Soft spheres on a GPU: the replicas of a size advance as batches of --jobs.
+    DemGpu,
+}
+
+/// `--early-stop`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum EarlyStop {
+    /// On where no replica can collapse (dem-cpu, dem-gpu), off on edmd.
+    Auto,
+    /// A size is unstable at its first unstable replica, even on edmd (the 85% rule then sees
+    /// only the replicas run).
+    On,
+    /// Every size runs all R replicas.
+    Off,
 }
 
 /// The presets of `--preset`.
@@ -54,16 +78,46 @@ pub struct ScanArgs {
     /// Engine [default: edmd].
     #[arg(long, value_enum, default_value = "edmd")]
     pub backend: ScanBackend,
+    /// dem: softness ε = t_c/t_E (as `run`) [default: 0.01].
+    #[arg(long, value_name = "EPS")]
+    pub softness: Option<f64>,
+    /// dem: time steps per contact S, dt = t_c/S [default: 50].
+    #[arg(long, value_name = "S")]
+    pub steps_per_contact: Option<f64>,
+    /// dem: float precision [default: f64 on dem-cpu, f32 on dem-gpu].
+    #[arg(long, value_enum)]
+    pub precision: Option<PrecisionArg>,
+    /// dem-gpu: adapter to use (a case-insensitive part of its name, see `adapters`)
+    /// [default: the best device type].
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
+    /// Bisect in L/d per (e, φ) instead of running a full grid: between the two sizes of
+    /// --l-over-d (a stable and an unstable one), or without it between 0.8× and 1.2× the theory
+    /// values (the preset's ends with --preset); one sequence of sizes serves both modes
+    /// [default: off, the full grid].
+    #[arg(long)]
+    pub bisect: bool,
+    /// Bisection: stop a mode when its bracket is at most this wide: diameters (`1`) or percent of
+    /// the lower bound (`5%`) [default: 1].
+    #[arg(long, value_name = "T", requires = "bisect")]
+    pub tolerance: Option<String>,
+    /// Bisection: stop a size at its first unstable replica (for the modes that need the size)
+    /// [default: auto: on for dem engines, off for edmd, where collapse makes the 85% rule need
+    /// all R replicas].
+    #[arg(long, value_enum, default_value = "auto", requires = "bisect")]
+    pub early_stop: EarlyStop,
     /// Scan seed: every replica's seed is derived from it and (e, φ, L/d, replica) [default: 1].
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Collisions per particle per replica after the melt (the paper: 400) [default: 400].
     #[arg(long, default_value_t = 400.0)]
     pub cpp: f64,
-    /// Run only shard i of n (0 ≤ i < n) of the (e, φ, L/d, replica) list [default: 0/1, all].
+    /// Run only shard i of n (0 ≤ i < n) of the (e, φ, L/d, replica) list, or of the (e, φ)
+    /// points with --bisect [default: 0/1, all].
     #[arg(long, value_name = "i/n")]
     pub shard: Option<String>,
-    /// Replicas run at once, one thread each [default: the number of CPU cores].
+    /// Replicas run at once: threads on the CPU, the batch size on dem-gpu [default: the number of
+    /// CPU cores; R on dem-gpu].
     #[arg(long)]
     pub jobs: Option<usize>,
     /// TC model against inelastic collapse (rescaled time units d/√(T0/m)) [default: off; 1e-4
@@ -99,8 +153,90 @@ pub fn check_out_dir(option: &str, out: &Path) -> Result<(), InputError> {
     Ok(())
 }
 
+/// The engine of the scan from the flags, checked (dem options only with a dem engine, --tc
+/// only with edmd), and whether it can collapse.
+fn engine_from(args: &ScanArgs, first: Option<(f64, f64, f64)>) -> anyhow::Result<Engine> {
+    let backend = match args.backend {
+        ScanBackend::Auto => {
+            let (e, phi, l) = first.unwrap_or((0.25, 0.05, 10.0));
+            let scene = crate::protocol::Scene {
+                e,
+                phi,
+                l_over_d: Some(l),
+                ..Default::default()
+            }
+            .resolve()?;
+            let (b, why) = choose_backend(&scene);
+            outln!("engine: {} ({why})", b.name());
+            b
+        }
+        ScanBackend::Edmd => Backend::Edmd,
+        ScanBackend::DemCpu => Backend::DemCpu,
+        ScanBackend::DemGpu => Backend::DemGpu,
+    };
+    let dem_only = [
+        ("--softness", args.softness.is_some()),
+        ("--steps-per-contact", args.steps_per_contact.is_some()),
+        ("--precision", args.precision.is_some()),
+        ("--adapter", args.adapter.is_some()),
+    ];
+    match backend {
+        Backend::DemCpu | Backend::DemGpu => {
+            if args.tc.is_some() {
+                return Err(InputError::new(
+                    "--tc",
+                    format!("applies to --backend edmd only, not {}", backend.name()),
+                )
+                .into());
+            }
+            if backend == Backend::DemCpu && args.adapter.is_some() {
+                return Err(InputError::new(
+                    "--adapter",
+                    "applies to --backend dem-gpu only (dem-cpu runs on the CPU)",
+                )
+                .into());
+            }
+        }
+        _ => {
+            if let Some((name, _)) = dem_only.iter().find(|o| o.1) {
+                return Err(InputError::new(
+                    *name,
+                    "applies to --backend dem-cpu or dem-gpu only, and the engine is edmd",
+                )
+                .into());
+            }
+        }
+    }
+    let settings = dem_settings_from(
+        args.softness,
+        args.steps_per_contact,
+        args.precision,
+        None,
+        backend,
+    )?;
+    Ok(match backend {
+        Backend::DemCpu => Engine::DemCpu(settings),
+        Backend::DemGpu => {
+            #[cfg(feature = "gpu")]
+            {
+                let ctx =
+                    crate::cli::run::open_gpu_adapter(args.adapter.as_deref(), settings.precision)?;
+                Engine::DemGpu(settings, std::sync::Arc::new(ctx))
+            }
+            #[cfg(not(feature = "gpu"))]
+            return Err(InputError::new(
+                "--backend",
+                "dem-gpu is not in this build (built without the `gpu` feature): use dem-cpu, or rebuild with default features",
+            )
+            .into());
+        }
+        _ => Engine::Edmd { tc: args.tc },
+    })
+}
+
 /// Run `scan`.
 pub fn run(args: ScanArgs) -> anyhow::Result<()> {
+    let explicit_sizes = args.l_over_d.is_some();
     let points: Vec<(f64, f64, Vec<f64>)> = match args.preset {
         Some(p) => match p {
             PresetArg::PaperFig3 => Preset::PaperFig3,
@@ -144,10 +280,46 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     if args.jobs == Some(0) {
         return Err(InputError::new("--jobs", "must be at least 1").into());
     }
-    let runs: u128 = points
-        .iter()
-        .map(|p| p.2.len() as u128 * args.replicas as u128)
-        .sum();
+    let tolerance = Tolerance::parse(args.tolerance.as_deref().unwrap_or("1"))?;
+    // Bisection ends per point: the two given sizes, the preset's ends, or theory's.
+    let ends: Vec<(f64, f64, (f64, f64))> = if args.bisect {
+        let mut v = Vec::new();
+        for (e, phi, sizes) in &points {
+            let end = if explicit_sizes {
+                match sizes.as_slice() {
+                    [a, b] if a < b => (*a, *b),
+                    _ => {
+                        return Err(InputError::new(
+                            "--l-over-d",
+                            "with --bisect give exactly two sizes, a stable one and a larger unstable one (e.g. 8,20), or leave it out for the theory's ends",
+                        )
+                        .into())
+                    }
+                }
+            } else if args.preset.is_some() {
+                (sizes[0], *sizes.last().unwrap_or(&sizes[0]))
+            } else {
+                bisect::theory_ends(*e, *phi)
+            };
+            v.push((*e, *phi, end));
+        }
+        v
+    } else {
+        Vec::new()
+    };
+    let runs: u128 = if args.bisect {
+        ends.iter()
+            .map(|p| {
+                bisect::full_grid_runs(p.2, tolerance, args.replicas) as u128
+                    + (2 * bisect::MAX_EXPANSIONS * args.replicas) as u128
+            })
+            .sum()
+    } else {
+        points
+            .iter()
+            .map(|p| p.2.len() as u128 * args.replicas as u128)
+            .sum()
+    };
     if runs > MAX_RUNS as u128 {
         return Err(InputError::new(
             "--replicas",
@@ -160,63 +332,177 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
         None => Shard::ALL,
     };
     check_out_dir("--out", &args.out)?;
-    // Every size must make a valid scene (N ≥ 2, L ≥ 3) before any run starts.
-    for (e, phi, sizes) in &points {
-        for &l in sizes {
-            crate::protocol::Scene {
-                e: *e,
-                phi: *phi,
-                l_over_d: Some(l),
-                cpp: args.cpp,
-                ..Default::default()
+    // Every size must make a valid scene (N ≥ 2, L ≥ 3) before any run starts; with --bisect the
+    // ends and the farthest expansions.
+    let mut check_sizes: Vec<(f64, f64, f64)> = Vec::new();
+    if args.bisect {
+        for (e, phi, (lo, hi)) in &ends {
+            let far = hi * bisect::EXPANSION.powi(bisect::MAX_EXPANSIONS as i32);
+            for l in [*lo, *hi, far, bisect::MIN_SIZE.max(lo / 2.0)] {
+                check_sizes.push((*e, *phi, l));
             }
-            .resolve()?;
+        }
+    } else {
+        for (e, phi, sizes) in &points {
+            check_sizes.extend(sizes.iter().map(|&l| (*e, *phi, l)));
         }
     }
+    for &(e, phi, l) in &check_sizes {
+        crate::protocol::Scene {
+            e,
+            phi,
+            l_over_d: Some(l),
+            cpp: args.cpp,
+            ..Default::default()
+        }
+        .resolve()?;
+    }
+    let engine = engine_from(&args, check_sizes.first().copied())?;
+    let is_gpu = engine.name() == "dem-gpu";
     std::fs::create_dir_all(&args.out).map_err(|e| {
         InputError::new(
             "--out",
             format!("cannot create '{}': {e}", args.out.display()),
         )
     })?;
-    let items = shard_of(work_list_points(&points, args.replicas, args.seed), shard);
     let path = args.out.join(REPLICAS_FILE);
     let existing = read_existing(&path)?;
     if let Some(m) = &existing.repaired {
         eprintln!("warning: {m}");
     }
-    let todo = pending(&items, &existing.lines);
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    outln!(
-        "scan: {} replica runs in this shard ({}/{}), {} already done, {} to run on {jobs} threads ({} cpp each)",
-        items.len(),
-        shard.index,
-        shard.count,
-        items.len() - todo.len(),
-        todo.len(),
-        args.cpp
-    );
-    let cfg = RunConfig {
-        cpp: args.cpp,
-        tc: args.tc,
-        jobs,
+    let jobs = args.jobs.unwrap_or_else(|| {
+        if is_gpu {
+            args.replicas
+        } else {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        }
+    });
+    let early_stop = match args.early_stop {
+        EarlyStop::On => true,
+        EarlyStop::Off => false,
+        EarlyStop::Auto => !engine.can_collapse(),
     };
-    run_items(&todo, &cfg, &path, &|done, total| {
+    let mut cfg = RunConfig {
+        cpp: args.cpp,
+        engine,
+        jobs,
+        plan: json!({"kind": "grid", "replicas": args.replicas}),
+        plans: Vec::new(),
+    };
+    let progress = |done: usize, total: usize| {
         if done == total || done % 10 == 0 {
             eprintln!("scan: {done}/{total} replicas finished");
         }
-    })?;
+    };
+    if args.bisect {
+        let mine: Vec<(f64, f64, (f64, f64))> = ends
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| k % shard.count == shard.index)
+            .map(|(_, p)| *p)
+            .collect();
+        cfg.plans = mine
+            .iter()
+            .map(|(e, phi, (lo, hi))| {
+                (
+                    *e,
+                    *phi,
+                    json!({
+                        "kind": "bisect",
+                        "replicas": args.replicas,
+                        "lo": lo,
+                        "hi": hi,
+                        "tolerance": tolerance.text(),
+                        "early_stop": early_stop,
+                    }),
+                )
+            })
+            .collect();
+        let settings = bisect::Settings {
+            replicas: args.replicas,
+            tolerance,
+            early_stop,
+            chunk: jobs,
+            seed: args.seed,
+        };
+        outln!(
+            "scan: bisecting {} of {} (e, phi) points in this shard ({}/{}), {} replicas per size, tolerance {}, early stop {}, on {} ({jobs} at once, {} cpp each)",
+            mine.len(),
+            ends.len(),
+            shard.index,
+            shard.count,
+            args.replicas,
+            tolerance.text(),
+            if early_stop { "on" } else { "off" },
+            cfg.engine.name(),
+            args.cpp
+        );
+        let mut round = 0;
+        loop {
+            let lines = read_existing(&path)?.lines;
+            let todo = bisect_pending(&mine, &settings, &lines);
+            if todo.is_empty() {
+                break;
+            }
+            round += 1;
+            eprintln!("scan: round {round}: {} replicas to run", todo.len());
+            run_items(&todo, &cfg, &path, &progress)?;
+        }
+    } else {
+        let items = shard_of(work_list_points(&points, args.replicas, args.seed), shard);
+        let todo = pending(&items, &existing.lines);
+        outln!(
+            "scan: {} replica runs in this shard ({}/{}), {} already done, {} to run on {} ({jobs} at once, {} cpp each)",
+            items.len(),
+            shard.index,
+            shard.count,
+            items.len() - todo.len(),
+            todo.len(),
+            cfg.engine.name(),
+            args.cpp
+        );
+        run_items(&todo, &cfg, &path, &progress)?;
+    }
     let all = read_existing(&path)?;
     let table = write_all(&args.out, &all.lines)?;
     print!("{table}");
     outln!(
-        "wrote {}, {}, {} and {}",
+        "wrote {}, {}, {} and the figures (critical-*.svg/png, growth-*.svg/png)",
         path.display(),
         args.out.join("report.json").display(),
         args.out.join("report.md").display(),
-        args.out.join("critical.svg").display()
     );
     Ok(())
+}
+
+/// The replicas every point of `mine` needs next (empty: all bisections finished).
+pub fn bisect_pending(
+    mine: &[(f64, f64, (f64, f64))],
+    settings: &bisect::Settings,
+    lines: &[serde_json::Value],
+) -> Vec<crate::scan::grid::WorkItem> {
+    let mut todo = Vec::new();
+    for &(e, phi, end) in mine {
+        let mut done: HashMap<u64, HashMap<usize, bisect::Outcome>> = HashMap::new();
+        for v in lines {
+            let Ok(r) = Replica::from_json(v) else {
+                continue;
+            };
+            if r.e != e || r.phi != phi {
+                continue;
+            }
+            done.entry(r.l_over_d.to_bits()).or_default().insert(
+                r.replica,
+                bisect::Outcome {
+                    reached: r.reached(),
+                    vortex: r.vortex == Some(true),
+                    cluster: r.cluster == Some(true),
+                },
+            );
+        }
+        if let bisect::Step::Pending(items) = bisect::replay(e, phi, end, settings, &done) {
+            todo.extend(items);
+        }
+    }
+    todo
 }

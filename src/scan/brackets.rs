@@ -30,6 +30,9 @@ pub struct Replica {
     pub vortex: Option<bool>,
     /// Cluster verdict.
     pub cluster: Option<bool>,
+    /// The replicas the scan planned per size (`plan.replicas` of the line; `None` in lines of
+    /// older scans): a size with fewer runs and no unstable replica is not known to be stable.
+    pub planned: Option<usize>,
 }
 
 impl Replica {
@@ -48,6 +51,7 @@ impl Replica {
             cpp_target: f("cpp_target")?,
             vortex: v["vortex"]["unstable"].as_bool(),
             cluster: v["cluster"]["unstable"].as_bool(),
+            planned: v["plan"]["replicas"].as_u64().map(|r| r as usize),
         })
     }
 
@@ -126,6 +130,10 @@ pub struct Fraction {
     pub ci95: (f64, f64),
     /// Fails the 85% rule.
     pub excluded: bool,
+    /// All planned replicas ran (see [`Replica::planned`]); an incomplete size with no unstable
+    /// replica (a bisection stopped early for the other mode, or one shard of a grid) is never
+    /// a lower bound.
+    pub complete: bool,
 }
 
 /// The bracket of one (e, φ, mode).
@@ -168,7 +176,9 @@ pub fn bracket(e: f64, phi: f64, mode: Mode, records: &[&Replica]) -> Bracket {
             .count();
         let of = reached.len();
         let excluded = (of as f64) < MIN_REACHED_SHARE * at.len() as f64 || of == 0;
+        let planned = at.iter().filter_map(|r| r.planned).max().unwrap_or(0);
         fractions.push(Fraction {
+            complete: at.len() >= planned,
             l_over_d: l,
             unstable,
             of,
@@ -180,7 +190,7 @@ pub fn bracket(e: f64, phi: f64, mode: Mode, records: &[&Replica]) -> Bracket {
     let counted: Vec<&Fraction> = fractions.iter().filter(|f| !f.excluded).collect();
     let lower = counted
         .iter()
-        .filter(|f| f.unstable == 0)
+        .filter(|f| f.unstable == 0 && f.complete)
         .map(|f| f.l_over_d)
         .fold(None, |m: Option<f64>, l| Some(m.map_or(l, |m| m.max(l))));
     let upper = counted

@@ -100,6 +100,7 @@ pub fn report_json(points: &[Point], engine: &str, cpp: Option<f64>) -> Value {
                     "ci95": [f.ci95.0, f.ci95.1],
                     "runs": f.runs,
                     "excluded": f.excluded,
+                    "complete": f.complete,
                 })).collect::<Vec<_>>(),
                 "theory": {"standard": p.standard, "modified": p.modified},
                 "agrees": {"standard": p.agrees(p.standard), "modified": p.agrees(p.modified)},

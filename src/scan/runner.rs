@@ -13,23 +13,75 @@ use serde_json::{json, Value};
 
 use super::brackets::Replica;
 use super::grid::{key, Key, WorkItem};
-use super::ScanError;
+use super::{growth, ScanError};
+use crate::cli::run::{insert_dem_keys, Backend, DemKeys};
+use crate::protocol::dem::{cpu_engine, melted_state, run_dem, DemSettings};
 use crate::protocol::observers::SpectraObserver;
 use crate::protocol::output::result_json;
-use crate::protocol::{run_edmd, Observer, Scene};
+use crate::protocol::{run_edmd, Observer, RunRecord, Scene};
+use crate::state::ParticleState;
 
 /// The file name of the replica records inside a scan folder.
 pub const REPLICAS_FILE: &str = "replicas.jsonl";
 
+/// The engine of a scan and its options.
+#[derive(Debug, Clone)]
+pub enum Engine {
+    /// Event-driven hard spheres; TC model time when `Some`.
+    Edmd {
+        /// TC model time (off when `None`).
+        tc: Option<f64>,
+    },
+    /// Soft spheres on the CPU, one replica per thread.
+    DemCpu(DemSettings),
+    /// Soft spheres on a GPU: the replicas of one size advance as batches of `jobs`.
+    #[cfg(feature = "gpu")]
+    DemGpu(DemSettings, std::sync::Arc<crate::gpu::GpuContext>),
+}
+
+impl Engine {
+    /// The name in the replica lines.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Engine::Edmd { .. } => "edmd",
+            Engine::DemCpu(_) => "dem-cpu",
+            #[cfg(feature = "gpu")]
+            Engine::DemGpu(..) => "dem-gpu",
+        }
+    }
+
+    /// Whether a replica can end in inelastic collapse (hard spheres only): where it cannot, a
+    /// size's verdict can stop at its first unstable replica (DESIGN §5).
+    pub fn can_collapse(&self) -> bool {
+        matches!(self, Engine::Edmd { .. })
+    }
+}
+
 /// How each replica runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct RunConfig {
     /// Collisions per particle after the melt.
     pub cpp: f64,
-    /// TC model time (edmd), off when `None`.
-    pub tc: Option<f64>,
-    /// Replicas run at the same time (threads).
+    /// The engine.
+    pub engine: Engine,
+    /// Replicas run at the same time (threads on the CPU, the batch size on the GPU).
     pub jobs: usize,
+    /// The scan's plan, stored in every line as `plan` (`{"kind", "replicas", …}`): what the
+    /// report needs to know of the scan beyond the replicas (R for completeness, the bisection's
+    /// ends and tolerance for the saved runs).
+    pub plan: Value,
+    /// Per-point plans `(e, φ, plan)` that replace `plan` for their point (a bisection's ends).
+    pub plans: Vec<(f64, f64, Value)>,
+}
+
+impl RunConfig {
+    /// The plan stored in the lines of point (e, φ).
+    pub fn plan_of(&self, e: f64, phi: f64) -> Value {
+        self.plans
+            .iter()
+            .find(|p| p.0 == e && p.1 == phi)
+            .map_or_else(|| self.plan.clone(), |p| p.2.clone())
+    }
 }
 
 /// The records of a replicas.jsonl file, and a message when its last line had to be dropped.
@@ -116,43 +168,172 @@ pub fn write_lines(path: &Path, lines: &[Value]) -> Result<(), ScanError> {
     std::fs::rename(&tmp, path).map_err(io)
 }
 
-/// Run one replica on edmd and return its replicas.jsonl record: `result.json`'s keys (DESIGN
-/// §6) with `l_over_d` the grid value, plus `replica`, `l_over_d_actual` and `cpp_target`.
-pub fn run_replica(item: &WorkItem, cfg: &RunConfig) -> Result<Value, ScanError> {
-    let fail = |message: String| ScanError::Replica {
-        e: item.e,
-        phi: item.phi,
-        l_over_d: item.l_over_d,
-        replica: item.replica,
-        message,
+fn scene_of(item: &WorkItem, cfg: &RunConfig) -> Result<Scene, String> {
+    let tc = match cfg.engine {
+        Engine::Edmd { tc } => tc,
+        _ => None,
     };
-    let wall = Instant::now();
-    let scene = Scene {
+    Scene {
         e: item.e,
         phi: item.phi,
         l_over_d: Some(item.l_over_d),
         cpp: cfg.cpp,
         seed: item.seed,
-        tc: cfg.tc,
+        tc,
         ..Scene::default()
     }
     .resolve()
-    .map_err(|e| fail(e.to_string()))?;
-    let mut observers: Vec<Box<dyn Observer>> = vec![Box::new(SpectraObserver::new())];
-    let (record, state) =
-        run_edmd(&scene, None, &mut observers, &mut |_| {}).map_err(|e| fail(e.to_string()))?;
+    .map_err(|e| e.to_string())
+}
+
+fn failure(item: &WorkItem) -> impl Fn(String) -> ScanError + '_ {
+    move |message| ScanError::Replica {
+        e: item.e,
+        phi: item.phi,
+        l_over_d: item.l_over_d,
+        replica: item.replica,
+        message,
+    }
+}
+
+/// The replicas.jsonl record of a finished run: `result.json`'s keys (DESIGN §6) with
+/// `l_over_d` the grid value, plus `replica`, `l_over_d_actual`, `cpp_target`, `plan` and
+/// `growth` (the fitted growth rates of [`super::growth`]).
+fn record_line(
+    item: &WorkItem,
+    cfg: &RunConfig,
+    scene: &Scene,
+    (record, state): (&RunRecord, &ParticleState),
+    mut observers: Vec<Box<dyn Observer>>,
+    wall_s: f64,
+    dem: Option<&DemKeys>,
+) -> Result<Value, ScanError> {
+    let fail = failure(item);
     let mut keys = Vec::new();
     for o in observers.iter_mut() {
-        keys.extend(o.finish(&state, &record).map_err(fail)?);
+        keys.extend(o.finish(state, record).map_err(&fail)?);
     }
-    let mut v = result_json(&scene, &record, keys, wall.elapsed().as_secs_f64());
+    let mut v = result_json(scene, record, keys, wall_s);
     if let Value::Object(m) = &mut v {
+        if let Some(d) = dem {
+            let backend = match cfg.engine.name() {
+                "dem-gpu" => Backend::DemGpu,
+                _ => Backend::DemCpu,
+            };
+            insert_dem_keys(m, record, d, backend);
+        }
         m.insert("l_over_d".into(), json!(item.l_over_d));
         m.insert("replica".into(), json!(item.replica));
         m.insert("l_over_d_actual".into(), json!(record.box_length));
         m.insert("cpp_target".into(), json!(cfg.cpp));
+        m.insert("plan".into(), cfg.plan_of(item.e, item.phi));
+        let unstable = |k: &str| m.get(k).and_then(|x| x["unstable"].as_bool()) == Some(true);
+        let g = growth::record_growth(record, unstable("vortex"), unstable("cluster"));
+        m.insert("growth".into(), g);
     }
     Ok(v)
+}
+
+/// Run one replica (edmd or dem-cpu) and return its replicas.jsonl record.
+pub fn run_replica(item: &WorkItem, cfg: &RunConfig) -> Result<Value, ScanError> {
+    let fail = failure(item);
+    let wall = Instant::now();
+    let scene = scene_of(item, cfg).map_err(&fail)?;
+    let mut observers: Vec<Box<dyn Observer>> = vec![Box::new(SpectraObserver::new())];
+    match &cfg.engine {
+        Engine::Edmd { .. } => {
+            let (record, state) = run_edmd(&scene, None, &mut observers, &mut |_| {})
+                .map_err(|e| fail(e.to_string()))?;
+            let wall_s = wall.elapsed().as_secs_f64();
+            record_line(
+                item,
+                cfg,
+                &scene,
+                (&record, &state),
+                observers,
+                wall_s,
+                None,
+            )
+        }
+        Engine::DemCpu(settings) => {
+            let (state, melt) =
+                melted_state(&scene, scene.seed, None).map_err(|e| fail(e.to_string()))?;
+            let mut engine =
+                cpu_engine(&state, scene.e, settings).map_err(|e| fail(e.to_string()))?;
+            let dt = engine.dt();
+            let mut lists = vec![observers];
+            let (record, state) =
+                run_dem(&scene, engine.as_mut(), &mut lists, &[melt], &mut |_| {})
+                    .map_err(|e| fail(e.to_string()))?
+                    .swap_remove(0);
+            let keys = DemKeys {
+                adapter: "cpu".into(),
+                dt,
+                settings: *settings,
+                batch: 1,
+            };
+            let wall_s = wall.elapsed().as_secs_f64();
+            let observers = lists.swap_remove(0);
+            record_line(
+                item,
+                cfg,
+                &scene,
+                (&record, &state),
+                observers,
+                wall_s,
+                Some(&keys),
+            )
+        }
+        #[cfg(feature = "gpu")]
+        Engine::DemGpu(..) => run_batch(std::slice::from_ref(item), cfg).map(|mut v| v.remove(0)),
+    }
+}
+
+/// Run `items` (one (e, φ, L/d), different replicas) as one dem-gpu batch; their records in
+/// order. `wall_s` of each is the batch's wall time.
+#[cfg(feature = "gpu")]
+pub fn run_batch(items: &[WorkItem], cfg: &RunConfig) -> Result<Vec<Value>, ScanError> {
+    let Engine::DemGpu(settings, ctx) = &cfg.engine else {
+        return items.iter().map(|w| run_replica(w, cfg)).collect();
+    };
+    let first = &items[0];
+    let fail = failure(first);
+    let wall = Instant::now();
+    let mut scenes = Vec::with_capacity(items.len());
+    let mut states = Vec::with_capacity(items.len());
+    let mut melts = Vec::with_capacity(items.len());
+    for w in items {
+        let s = scene_of(w, cfg).map_err(failure(w))?;
+        let (state, melt) =
+            melted_state(&s, s.seed, None).map_err(|e| failure(w)(e.to_string()))?;
+        states.push(state);
+        melts.push(melt);
+        scenes.push(s);
+    }
+    let mut engine = crate::protocol::dem::gpu_engine(ctx, &states, first.e, settings)
+        .map_err(|e| fail(e.to_string()))?;
+    drop(states);
+    let dt = engine.dt();
+    let mut lists: Vec<Vec<Box<dyn Observer>>> = items
+        .iter()
+        .map(|_| vec![Box::new(SpectraObserver::new()) as Box<dyn Observer>])
+        .collect();
+    let runs = run_dem(&scenes[0], engine.as_mut(), &mut lists, &melts, &mut |_| {})
+        .map_err(|e| fail(e.to_string()))?;
+    let keys = DemKeys {
+        adapter: ctx.adapter.name.clone(),
+        dt,
+        settings: *settings,
+        batch: items.len(),
+    };
+    let wall_s = wall.elapsed().as_secs_f64();
+    runs.into_iter()
+        .zip(lists)
+        .zip(items.iter().zip(&scenes))
+        .map(|(((record, state), obs), (w, s))| {
+            record_line(w, cfg, s, (&record, &state), obs, wall_s, Some(&keys))
+        })
+        .collect()
 }
 
 /// The items of `items` not yet in `existing`.
@@ -189,9 +370,8 @@ pub fn run_items(
         .num_threads(cfg.jobs.max(1))
         .build()
         .map_err(|e| io(std::io::Error::other(e.to_string())))?;
-    pool.install(|| {
-        todo.par_iter().with_max_len(1).try_for_each(|item| {
-            let line = run_replica(item, cfg)?;
+    let write = |lines: Vec<Value>| -> Result<(), ScanError> {
+        for line in lines {
             let mut text = line.to_string();
             text.push('\n');
             {
@@ -202,7 +382,38 @@ pub fn run_items(
             let mut d = done.lock().unwrap_or_else(|p| p.into_inner());
             *d += 1;
             on_done(*d, todo.len());
-            Ok(())
-        })
+        }
+        Ok(())
+    };
+    #[cfg(feature = "gpu")]
+    if let Engine::DemGpu(..) = cfg.engine {
+        // One batch per (e, φ, L/d), at most `jobs` replicas each, one after another: the
+        // device is shared, the batch is what fills it.
+        for group in batches(todo, cfg.jobs.max(1)) {
+            write(run_batch(&group, cfg)?)?;
+        }
+        return Ok(());
+    }
+    pool.install(|| {
+        todo.par_iter()
+            .with_max_len(1)
+            .try_for_each(|item| write(vec![run_replica(item, cfg)?]))
     })
+}
+
+/// `todo` cut into batches of at most `size` items of the same (e, φ, L/d), in order.
+pub fn batches(todo: &[WorkItem], size: usize) -> Vec<Vec<WorkItem>> {
+    let mut out: Vec<Vec<WorkItem>> = Vec::new();
+    for w in todo {
+        match out.last_mut() {
+            Some(b)
+                if b.len() < size
+                    && (b[0].e, b[0].phi, b[0].l_over_d) == (w.e, w.phi, w.l_over_d) =>
+            {
+                b.push(*w)
+            }
+            _ => out.push(vec![*w]),
+        }
+    }
+    out
 }

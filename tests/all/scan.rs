@@ -31,6 +31,7 @@ fn rec(l: f64, replica: usize, unstable: bool, collapsed: bool) -> Replica {
         cpp_target: 400.0,
         vortex: Some(unstable),
         cluster: Some(false),
+        planned: None,
     }
 }
 
@@ -433,4 +434,79 @@ fn presets_cover_the_theory_values_and_exclude_explicit_grids() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--preset"));
+}
+
+#[test]
+fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
+    // Tiny boxes (N = 24 and 41 at phi = 0.1) and a soft, coarse contact so that it takes
+    // a fraction of a second; the contract, not the physics, is under test here.
+    let out = tmp("dem-cpu");
+    let args = [
+        "scan",
+        "--e",
+        "0.25",
+        "--phi",
+        "0.1",
+        "--l-over-d",
+        "5,6",
+        "--replicas",
+        "2",
+        "--cpp",
+        "20",
+        "--backend",
+        "dem-cpu",
+        "--softness",
+        "0.05",
+        "--steps-per-contact",
+        "10",
+        "--precision",
+        "f32",
+        "--jobs",
+        "2",
+        "--out",
+    ];
+    let o = bin().args(args).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let lines = replicas(&out);
+    assert_eq!(lines.len(), 4);
+    for v in lines.values() {
+        assert_eq!(v["engine"], "dem-cpu");
+        assert_eq!(v["softness"], 0.05);
+        assert_eq!(v["steps_per_contact"], 10.0);
+        assert_eq!(v["precision"], "f32");
+        assert_eq!(v["plan"]["replicas"], 2);
+        assert!(v["growth"].get("vortex").is_some() && v["growth"].get("cluster").is_some());
+        assert!(v["cpp_reached"].as_f64().unwrap() >= 20.0);
+    }
+    // Same seeds as edmd's scan of the same grid (seeds depend on the point only).
+    let o = bin().args(args).arg(&out).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("0 to run"));
+    assert_eq!(replicas(&out), lines);
+    // Options of the other engine are refused before any run.
+    for (bad, option) in [
+        (
+            &["--backend", "edmd", "--softness", "0.01"][..],
+            "--softness",
+        ),
+        (&["--backend", "dem-cpu", "--tc", "1e-4"][..], "--tc"),
+        (
+            &["--backend", "dem-cpu", "--softness", "2"][..],
+            "--softness",
+        ),
+        (&["--backend", "dem-cpu", "--adapter", "x"][..], "--adapter"),
+    ] {
+        let never = tmp("dem-never");
+        let o = bin()
+            .arg("scan")
+            .args(bad)
+            .arg("--out")
+            .arg(&never)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {err}");
+        assert!(err.contains(option), "{bad:?}: {err}");
+        assert!(!never.exists());
+    }
+    let _ = std::fs::remove_dir_all(out);
 }

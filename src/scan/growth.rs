@@ -1,0 +1,283 @@
+//! Measured growth rates of the unstable modes (issue 7, item 7): in an unstable replica, the
+//! exponential growth of P(1) (vortex) or R(1) (cluster) against cpp, fitted over the window
+//! where it is exponential, beside the theory's s(k = 2π/L) per cpp of both Sonine variants.
+//!
+//! **Convention.** A squared amplitude grows at twice the amplitude's rate (THEORY.md, "Growth
+//! rates"), so the stored `rate` is half the fitted slope of ln X(1) against cpp: directly the
+//! s(k)/ω of [`crate::theory::Hydro`] (amplitude growth per collision per particle).
+//!
+//! **Window rule** (one rule for both fields, on y = ln X(1) at the samples):
+//! - the floor is the median of the first three samples (cpp 0–20 at the default sampling): the
+//!   thermal level before the instability has grown;
+//! - the rise Δ = max y − floor must be at least [`MIN_RISE`] (ln 20: a twentyfold growth), else
+//!   there is no exponential stretch to fit and the rate is `null`;
+//! - the window starts at the first sample from which y stays above floor + 0.3Δ for three
+//!   consecutive samples (a sustained rise out of the noise, as the detector's three samples) and
+//!   ends at the first later sample with y ≥ floor + 0.7Δ (before saturation bends the curve);
+//! - the rate is the least-squares slope over the window (at least three samples), halved, with
+//!   its standard error.
+//!
+//! The 30–70% cut keeps out both the noisy floor and the nonlinear top: on a logistic curve
+//! X = F(1 + G/(1 + G/S)), G = exp(2sc), S = 10⁴, the local slope inside the window is within 6%
+//! of 2s at both ends (the test derives its tolerance from this).
+
+use serde_json::{json, Value};
+
+use super::brackets::Mode;
+use crate::protocol::RunRecord;
+use crate::theory::{evaluate, Hydro, Sonine};
+
+/// The least rise of ln X(1) above its floor that has an exponential stretch worth fitting.
+pub const MIN_RISE: f64 = 2.995_732_273_553_991; // ln 20
+
+/// Lower and upper cut of the window, as fractions of the rise.
+pub const WINDOW: (f64, f64) = (0.3, 0.7);
+
+/// One fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GrowthFit {
+    /// Amplitude growth rate per cpp (half the slope of ln X(1)).
+    pub rate: f64,
+    /// Its standard error from the least-squares residuals.
+    pub stderr: f64,
+    /// cpp of the window's first sample.
+    pub from_cpp: f64,
+    /// cpp of its last sample.
+    pub to_cpp: f64,
+    /// Samples in the window.
+    pub samples: usize,
+}
+
+impl GrowthFit {
+    /// The replica line's object.
+    pub fn to_json(self) -> Value {
+        json!({
+            "rate": self.rate,
+            "stderr": self.stderr,
+            "from_cpp": self.from_cpp,
+            "to_cpp": self.to_cpp,
+            "samples": self.samples,
+        })
+    }
+}
+
+/// Least-squares slope of y against x and its standard error (`None` below 3 points).
+pub fn slope(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
+    let n = x.len();
+    if n < 3 || y.len() != n {
+        return None;
+    }
+    let nf = n as f64;
+    let mx = x.iter().sum::<f64>() / nf;
+    let my = y.iter().sum::<f64>() / nf;
+    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let b = sxy / sxx;
+    let ssr: f64 = x
+        .iter()
+        .zip(y)
+        .map(|(a, c)| {
+            let r = c - my - b * (a - mx);
+            r * r
+        })
+        .sum();
+    Some((b, (ssr / (nf - 2.0) / sxx).sqrt()))
+}
+
+/// Fit the growth of a positive series `x1` sampled at `cpp` by the window rule of the module
+/// documentation; `None` where there is no exponential stretch.
+pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
+    if cpp.len() != x1.len() || cpp.len() < 5 || x1.iter().any(|v| v.is_nan() || *v <= 0.0) {
+        return None;
+    }
+    let y: Vec<f64> = x1.iter().map(|v| v.ln()).collect();
+    let mut head: Vec<f64> = y[..3].to_vec();
+    head.sort_by(f64::total_cmp);
+    let floor = head[1];
+    let top = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let rise = top - floor;
+    if rise < MIN_RISE {
+        return None;
+    }
+    let (lo, hi) = (floor + WINDOW.0 * rise, floor + WINDOW.1 * rise);
+    let start = (0..y.len().saturating_sub(2)).find(|&i| y[i..i + 3].iter().all(|&v| v >= lo))?;
+    let end = (start..y.len()).find(|&j| y[j] >= hi)?;
+    let (b, se) = slope(&cpp[start..=end], &y[start..=end])?;
+    Some(GrowthFit {
+        rate: 0.5 * b,
+        stderr: 0.5 * se,
+        from_cpp: cpp[start],
+        to_cpp: cpp[end],
+        samples: end - start + 1,
+    })
+}
+
+/// The column `name` of a record's rows with their cpp (`None` when it was not sampled).
+fn column(record: &RunRecord, name: &str) -> Option<(Vec<f64>, Vec<f64>)> {
+    let k = record.columns.iter().position(|c| c == name)?;
+    let (c, v) = record
+        .rows
+        .iter()
+        .filter_map(|r| r.extra.get(k).map(|&x| (r.cpp, x)))
+        .unzip();
+    Some((c, v))
+}
+
+/// The replica line's `growth`: `{"vortex": fit or null, "cluster": fit or null}`, fitted only
+/// where the detector found the mode unstable (P(1) for vortices, R(1) for clusters).
+pub fn record_growth(record: &RunRecord, vortex: bool, cluster: bool) -> Value {
+    let one = |unstable: bool, col: &str| -> Value {
+        if !unstable {
+            return Value::Null;
+        }
+        column(record, col)
+            .and_then(|(c, v)| fit(&c, &v))
+            .map_or(Value::Null, GrowthFit::to_json)
+    };
+    json!({"vortex": one(vortex, "P1"), "cluster": one(cluster, "R1")})
+}
+
+/// The theory's amplitude growth rate per cpp of `mode` at k = 2π/L (L in d): s⊥(k)/ω for
+/// vortices, the largest real longitudinal eigenvalue over ω for clusters (ζ_U = 0, see
+/// [`crate::theory::stability::ZETA_U`]).
+pub fn theory_rate(e: f64, phi: f64, l_over_d: f64, mode: Mode, sonine: Sonine) -> f64 {
+    let h: Hydro = evaluate(e, phi, sonine).hydro();
+    let k = 2.0 * std::f64::consts::PI / l_over_d;
+    match mode {
+        Mode::Vortex => h.s_transverse_per_cpp(k),
+        Mode::Cluster => h.s_longitudinal_per_cpp(k)[0].re,
+    }
+}
+
+/// The growth rates of one (e, φ, L/d, mode) over its replicas.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GrowthPoint {
+    /// Restitution.
+    pub e: f64,
+    /// Solids fraction.
+    pub phi: f64,
+    /// Grid L/d.
+    pub l_over_d: f64,
+    /// Mean actual box side of the replicas (what k = 2π/L uses).
+    pub l_actual: f64,
+    /// The mode.
+    pub mode: Mode,
+    /// Replicas found unstable in this mode.
+    pub unstable: usize,
+    /// Their fitted rates.
+    pub rates: Vec<f64>,
+    /// Theory (standard, modified) at k = 2π/l_actual.
+    pub theory: (f64, f64),
+}
+
+impl GrowthPoint {
+    /// Mean of the fitted rates.
+    pub fn mean(&self) -> Option<f64> {
+        (!self.rates.is_empty()).then(|| self.rates.iter().sum::<f64>() / self.rates.len() as f64)
+    }
+
+    /// Sample standard deviation (`None` below 2 fits).
+    pub fn std(&self) -> Option<f64> {
+        let m = self.mean()?;
+        let n = self.rates.len();
+        (n >= 2).then(|| {
+            (self.rates.iter().map(|r| (r - m) * (r - m)).sum::<f64>() / (n - 1) as f64).sqrt()
+        })
+    }
+
+    /// The report's object.
+    pub fn to_json(&self) -> Value {
+        let n = self.rates.len();
+        json!({
+            "e": self.e,
+            "phi": self.phi,
+            "l_over_d": self.l_over_d,
+            "l_over_d_actual": self.l_actual,
+            "mode": self.mode.name(),
+            "unstable": self.unstable,
+            "fitted": n,
+            "mean": self.mean(),
+            "std": self.std(),
+            "sem": self.std().map(|s| s / (n as f64).sqrt()),
+            "theory": {"standard": self.theory.0, "modified": self.theory.1},
+        })
+    }
+}
+
+/// The growth points of a scan's lines: every (e, φ, L/d) with at least one unstable replica,
+/// per mode, in ascending order.
+pub fn points(lines: &[Value]) -> Vec<GrowthPoint> {
+    let mut keys: Vec<(f64, f64, f64)> = lines
+        .iter()
+        .filter_map(|v| {
+            Some((
+                v["e"].as_f64()?,
+                v["phi"].as_f64()?,
+                v["l_over_d"].as_f64()?,
+            ))
+        })
+        .collect();
+    keys.sort_by(|a, b| {
+        a.0.total_cmp(&b.0)
+            .then(a.1.total_cmp(&b.1))
+            .then(a.2.total_cmp(&b.2))
+    });
+    keys.dedup();
+    let mut out = Vec::new();
+    for mode in Mode::BOTH {
+        for &(e, phi, l) in &keys {
+            let here: Vec<&Value> = lines
+                .iter()
+                .filter(|v| {
+                    v["e"].as_f64() == Some(e)
+                        && v["phi"].as_f64() == Some(phi)
+                        && v["l_over_d"].as_f64() == Some(l)
+                        && v[mode.name()]["unstable"].as_bool() == Some(true)
+                })
+                .collect();
+            if here.is_empty() {
+                continue;
+            }
+            let rates: Vec<f64> = here
+                .iter()
+                .filter_map(|v| v["growth"][mode.name()]["rate"].as_f64())
+                .collect();
+            let ls: Vec<f64> = here
+                .iter()
+                .map(|v| v["l_over_d_actual"].as_f64().unwrap_or(l))
+                .collect();
+            let l_actual = ls.iter().sum::<f64>() / ls.len() as f64;
+            out.push(GrowthPoint {
+                e,
+                phi,
+                l_over_d: l,
+                l_actual,
+                mode,
+                unstable: here.len(),
+                rates,
+                theory: (
+                    theory_rate(e, phi, l_actual, mode, Sonine::Standard),
+                    theory_rate(e, phi, l_actual, mode, Sonine::Modified),
+                ),
+            });
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flat_noise_has_no_growth() {
+        let c: Vec<f64> = (0..41).map(|i| 10.0 * i as f64).collect();
+        let x: Vec<f64> = (0..41)
+            .map(|i| 1.0 + 0.3 * ((i * 7 % 5) as f64 / 5.0))
+            .collect();
+        assert_eq!(fit(&c, &x), None);
+    }
+}

@@ -99,19 +99,23 @@ pub struct ScanArgs {
     pub bisect: bool,
     /// Bisection: stop a mode when its bracket is at most this wide: diameters (`1`) or percent of
     /// the lower bound (`5%`) [default: 1].
-    #[arg(long, value_name = "T", requires = "bisect")]
+    #[arg(long, value_name = "T")]
     pub tolerance: Option<String>,
     /// Bisection: stop a size at its first unstable replica (for the modes that need the size)
     /// [default: auto: on for dem engines, off for edmd, where collapse makes the 85% rule need
     /// all R replicas].
-    #[arg(long, value_enum, default_value = "auto", requires = "bisect")]
-    pub early_stop: EarlyStop,
+    #[arg(long, value_enum)]
+    pub early_stop: Option<EarlyStop>,
     /// Scan seed: every replica's seed is derived from it and (e, φ, L/d, replica) [default: 1].
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Collisions per particle per replica after the melt (the paper: 400) [default: 400].
     #[arg(long, default_value_t = 400.0)]
     pub cpp: f64,
+    /// Collisions per particle between spectrum samples (the detector and the growth fits read
+    /// them; the paper: 10) [default: 10].
+    #[arg(long, default_value_t = 10.0, value_name = "C")]
+    pub sample_every: f64,
     /// Run only shard i of n (0 ≤ i < n) of the (e, φ, L/d, replica) list, or of the (e, φ)
     /// points with --bisect [default: 0/1, all].
     #[arg(long, value_name = "i/n")]
@@ -280,6 +284,29 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     if args.jobs == Some(0) {
         return Err(InputError::new("--jobs", "must be at least 1").into());
     }
+    if !(args.sample_every.is_finite() && args.sample_every > 0.0 && args.sample_every <= args.cpp)
+    {
+        return Err(InputError::new(
+            "--sample-every",
+            format!(
+                "{} must be positive and at most --cpp {}",
+                args.sample_every, args.cpp
+            ),
+        )
+        .into());
+    }
+    for (name, given) in [
+        ("--tolerance", args.tolerance.is_some()),
+        ("--early-stop", args.early_stop.is_some()),
+    ] {
+        if given && !args.bisect {
+            return Err(InputError::new(
+                name,
+                "applies to --bisect only (a full grid runs every size's R replicas)",
+            )
+            .into());
+        }
+    }
     let tolerance = Tolerance::parse(args.tolerance.as_deref().unwrap_or("1"))?;
     // Bisection ends per point: the two given sizes, the preset's ends, or theory's.
     let ends: Vec<(f64, f64, (f64, f64))> = if args.bisect {
@@ -338,7 +365,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     if args.bisect {
         for (e, phi, (lo, hi)) in &ends {
             let far = hi * bisect::EXPANSION.powi(bisect::MAX_EXPANSIONS as i32);
-            for l in [*lo, *hi, far, bisect::MIN_SIZE.max(lo / 2.0)] {
+            for l in [*lo, *hi, far] {
                 check_sizes.push((*e, *phi, l));
             }
         }
@@ -377,13 +404,14 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             std::thread::available_parallelism().map_or(1, |n| n.get())
         }
     });
-    let early_stop = match args.early_stop {
+    let early_stop = match args.early_stop.unwrap_or(EarlyStop::Auto) {
         EarlyStop::On => true,
         EarlyStop::Off => false,
         EarlyStop::Auto => !engine.can_collapse(),
     };
     let mut cfg = RunConfig {
         cpp: args.cpp,
+        sample_every: args.sample_every,
         engine,
         jobs,
         plan: json!({"kind": "grid", "replicas": args.replicas}),
@@ -424,6 +452,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             early_stop,
             chunk: jobs,
             seed: args.seed,
+            min_size: bisect::MIN_SIZE,
         };
         outln!(
             "scan: bisecting {} of {} (e, phi) points in this shard ({}/{}), {} replicas per size, tolerance {}, early stop {}, on {} ({jobs} at once, {} cpp each)",
@@ -475,6 +504,24 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The smallest L/d (on the bisection's 0.01 d grid, from 3 d up) that makes a valid scene at
+/// (e, φ): N is rounded from L/d and L recomputed, which can fall below the 3 d edmd needs.
+pub fn smallest_size(e: f64, phi: f64) -> f64 {
+    (300..3000)
+        .map(|h| h as f64 / 100.0)
+        .find(|&l| {
+            crate::protocol::Scene {
+                e,
+                phi,
+                l_over_d: Some(l),
+                ..Default::default()
+            }
+            .resolve()
+            .is_ok()
+        })
+        .unwrap_or(30.0)
+}
+
 /// The replicas every point of `mine` needs next (empty: all bisections finished).
 pub fn bisect_pending(
     mine: &[(f64, f64, (f64, f64))],
@@ -500,7 +547,11 @@ pub fn bisect_pending(
                 },
             );
         }
-        if let bisect::Step::Pending(items) = bisect::replay(e, phi, end, settings, &done) {
+        let s = bisect::Settings {
+            min_size: smallest_size(e, phi),
+            ..*settings
+        };
+        if let bisect::Step::Pending(items) = bisect::replay(e, phi, end, &s, &done) {
             todo.extend(items);
         }
     }

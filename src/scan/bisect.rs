@@ -16,13 +16,16 @@
 //! counted (reached the final cpp without collapse) replica is unstable; stable: all R replicas
 //! ran and none is; undecided otherwise, or when the size fails the 85% rule. With early stopping
 //! a size stops at the first replica index after which every mode that needs the size (whose open
-//! bracket contains it, or whose proposal it is) is unstable; replicas past that index that ran
-//! in parallel are kept in replicas.jsonl (the report counts them) but do not steer the sequence.
+//! bracket contains it, or whose proposal it is) is unstable. Replicas run in aligned blocks of
+//! `--jobs` (a started block is finished); those past the stopping index are kept in
+//! replicas.jsonl (the report counts them) but do not steer the sequence, so the sizes visited do
+//! not depend on `--jobs`, and for a given `--jobs` the replicas run do not depend on when the
+//! scan was killed.
 //! Early stopping is on by default only where no replica can collapse (the dem engines): with
 //! collapse, the 85% rule needs all R replicas of a size (DESIGN §5).
 //!
 //! **Expansion.** When the lower end is not stable for a mode, the next size is the smallest so
-//! far divided by 1.25 (not below 3 d); when no size is unstable, the largest times 1.25; at most
+//! far divided by 1.25 (not below [`Settings::min_size`]); when no size is unstable, the largest times 1.25; at most
 //! [`MAX_EXPANSIONS`] each way, then the mode is left not bracketed. Sizes are rounded to 0.01 d.
 
 use std::collections::HashMap;
@@ -114,6 +117,9 @@ pub struct Settings {
     pub chunk: usize,
     /// The scan seed.
     pub seed: u64,
+    /// The smallest size an expansion may reach (at least [`MIN_SIZE`]; the CLI raises it to the
+    /// smallest L/d whose rounded N still makes a box of 3 d at the point's φ).
+    pub min_size: f64,
 }
 
 /// What the bisection needs of one finished replica.
@@ -203,7 +209,9 @@ fn bracket_of(visits: &[Visit], k: usize) -> (Option<f64>, Option<f64>) {
 
 /// The size a mode asks for next and its priority (expansions first, then the bracket width
 /// in tolerances); `None`: converged or given up.
-fn proposal(visits: &[Visit], k: usize, ends: (f64, f64), tol: Tolerance) -> Option<(f64, f64)> {
+fn proposal(visits: &[Visit], k: usize, ends: (f64, f64), s: &Settings) -> Option<(f64, f64)> {
+    let tol = s.tolerance;
+    let min_size = s.min_size.max(MIN_SIZE);
     let sizes: Vec<f64> = visits.iter().map(|v| v.size).collect();
     let smallest = sizes.iter().copied().fold(f64::INFINITY, f64::min);
     let largest = sizes.iter().copied().fold(0.0, f64::max);
@@ -216,8 +224,8 @@ fn proposal(visits: &[Visit], k: usize, ends: (f64, f64), tol: Tolerance) -> Opt
         }
         (None, Some(_)) => {
             let expanded_down = sizes.iter().filter(|&&s| s < ends.0).count();
-            let s = round((smallest / EXPANSION).max(MIN_SIZE));
-            (expanded_down < MAX_EXPANSIONS && s < smallest).then_some((s, f64::INFINITY))
+            let next = (round(smallest / EXPANSION)).max((min_size / RESOLUTION).ceil() / 100.0);
+            (expanded_down < MAX_EXPANSIONS && next < smallest).then_some((next, f64::INFINITY))
         }
         (Some(lo), Some(up)) => {
             let w = tol.width(lo);
@@ -243,9 +251,8 @@ pub fn replay(
             0 => (ends.0, [true, true]),
             1 => (ends.1, [true, true]),
             _ => {
-                let props: Vec<Option<(f64, f64)>> = (0..2)
-                    .map(|k| proposal(&visits, k, ends, s.tolerance))
-                    .collect();
+                let props: Vec<Option<(f64, f64)>> =
+                    (0..2).map(|k| proposal(&visits, k, ends, s)).collect();
                 let pick = match (props[0], props[1]) {
                     (None, None) => None,
                     (Some(a), None) => Some(a.0),
@@ -267,34 +274,46 @@ pub fn replay(
             return Step::Done(visits.iter().map(|v| v.size).collect());
         }
         let at = done.get(&size.to_bits());
+        let finished = |r: usize| at.is_some_and(|m| m.contains_key(&r));
         let mut taken: Vec<Outcome> = Vec::new();
-        let mut missing: Vec<usize> = Vec::new();
+        let mut stop_at = None;
         for r in 0..s.replicas {
-            match at.and_then(|m| m.get(&r)) {
-                Some(o) if missing.is_empty() => {
-                    taken.push(*o);
-                    let stop = s.early_stop
-                        && verdicts(&taken, s.replicas)
-                            .iter()
-                            .zip(needs)
-                            .all(|(v, n)| !n || *v == Verdict::Unstable);
-                    if stop {
-                        break;
-                    }
-                }
-                Some(_) => {}
-                None => missing.push(r),
+            let Some(o) = at.and_then(|m| m.get(&r)) else {
+                break;
+            };
+            taken.push(*o);
+            if s.early_stop
+                && verdicts(&taken, s.replicas)
+                    .iter()
+                    .zip(needs)
+                    .all(|(v, n)| !n || *v == Verdict::Unstable)
+            {
+                stop_at = Some(r);
+                break;
             }
         }
-        if !missing.is_empty() {
-            let limit = if s.early_stop {
-                s.chunk.max(1)
-            } else {
-                usize::MAX
-            };
-            let items = missing
+        // Replicas run in aligned blocks of `chunk` (all R without early stopping), and a block
+        // once started is finished even past the stopping index: so the replicas run are a
+        // function of the finished ones and the block size, whatever the kill point.
+        let chunk = if s.early_stop {
+            s.chunk.max(1)
+        } else {
+            s.replicas
+        };
+        let block_of = |r: usize| {
+            let b = r / chunk * chunk;
+            b..(b + chunk).min(s.replicas)
+        };
+        let next: Vec<usize> = match stop_at {
+            Some(i) => block_of(i).filter(|&r| !finished(r)).collect(),
+            None if taken.len() < s.replicas => {
+                block_of(taken.len()).filter(|&r| !finished(r)).collect()
+            }
+            None => Vec::new(),
+        };
+        if !next.is_empty() {
+            let items = next
                 .into_iter()
-                .take(limit)
                 .map(|r| WorkItem {
                     e,
                     phi,

@@ -7,8 +7,9 @@
 //! s(k)/ω of [`crate::theory::Hydro`] (amplitude growth per collision per particle).
 //!
 //! **Window rule** (one rule for both fields, on y = ln X(1) at the samples):
-//! - the floor is the median of the first three samples (cpp 0–20 at the default sampling): the
-//!   thermal level before the instability has grown;
+//! - the floor is the first sample (cpp 0, the melted equilibrium state): the thermal level
+//!   before anything has grown (a median of the first samples is biased upwards where the growth
+//!   is fast enough to show within them, as at L = 18, e = 0.25, φ = 0.1);
 //! - the rise Δ = max y − floor must be at least [`MIN_RISE`] (ln 20: a twentyfold growth), else
 //!   there is no exponential stretch to fit and the rate is `null`;
 //! - the window starts at the first sample from which y stays above floor + 0.3Δ for three
@@ -16,6 +17,10 @@
 //!   ends at the first later sample with y ≥ floor + 0.7Δ (before saturation bends the curve);
 //! - the rate is the least-squares slope over the window (at least three samples), halved, with
 //!   its standard error.
+//!
+//! Sampling: the scan's default of a sample every 10 cpp (the paper's) leaves only a few samples
+//! in the window where growth is fast; `scan --sample-every 2` resolves it (it also shortens the
+//! detector's three consecutive samples to 6 cpp).
 //!
 //! The 30–70% cut keeps out both the noisy floor and the nonlinear top: on a logistic curve
 //! X = F(1 + G/(1 + G/S)), G = exp(2sc), S = 10⁴, the local slope inside the window is within 6%
@@ -94,9 +99,7 @@ pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
         return None;
     }
     let y: Vec<f64> = x1.iter().map(|v| v.ln()).collect();
-    let mut head: Vec<f64> = y[..3].to_vec();
-    head.sort_by(f64::total_cmp);
-    let floor = head[1];
+    let floor = y[0];
     let top = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let rise = top - floor;
     if rise < MIN_RISE {

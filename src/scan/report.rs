@@ -1,5 +1,8 @@
-//! `report.json` (DESIGN §6), the Markdown table and the critical-size figure of a scan, all
-//! rebuilt from replicas.jsonl alone (so `merge` gives the same report as an unsharded scan).
+//! `report.json` (DESIGN §6), the Markdown table and the figures of a scan, all rebuilt from
+//! replicas.jsonl alone (so `merge` gives the same report as an unsharded scan): the critical
+//! sizes per mode (the paper's Figs. 3–4) and the measured growth rates beside theory, each as
+//! SVG and PNG, plus `critical.svg` with both modes; report.json adds `growth` (per (e, φ, L/d,
+//! mode)) and `bisection` (runs against the full grid; `null` for a grid scan).
 //!
 //! Per (e, φ, mode): the bracket of [`super::brackets`], both Sonine variants' critical length,
 //! and `agrees` per variant: the theory value lies inside [lower, upper] widened by one grid step
@@ -7,10 +10,13 @@
 
 use std::path::Path;
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde_json::{json, Value};
 
+use super::bisect;
 use super::brackets::{bracket, Bracket, Mode, Replica, Status};
+use super::growth::{self, theory_rate, GrowthPoint};
 use crate::plot_font::{ensure_registered, FAMILY};
 use crate::theory::{evaluate, Sonine};
 
@@ -157,15 +163,71 @@ pub fn table(points: &[Point]) -> String {
     s
 }
 
-/// Draw critical L/d against φ: both theory curves per (e, mode) and the MD brackets as bars
-/// (SVG). The caption names the engine and R.
-pub fn plot(path: &Path, points: &[Point], engine: &str) -> Result<(), String> {
+/// Line colours, one per e (and mode in the combined figure).
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(60, 60, 60),
+];
+
+/// What the captions say about the runs.
+#[derive(Debug, Clone)]
+pub struct Caption {
+    /// Engine name (with softness for dem).
+    pub engine: String,
+    /// Replicas per size (the most at any size).
+    pub replicas: usize,
+    /// Final cpp.
+    pub cpp: Option<f64>,
+}
+
+impl Caption {
+    fn text(&self) -> String {
+        let cpp = self.cpp.map_or(String::new(), |c| format!(", {c} cpp"));
+        format!("{}, R = {}{cpp}", self.engine, self.replicas)
+    }
+}
+
+type DrawResult = Result<(), String>;
+
+/// Render `draw` into `path` as SVG or PNG by its extension.
+fn render<F, G>(path: &Path, size: (u32, u32), svg: F, png: G) -> DrawResult
+where
+    F: FnOnce(&DrawingArea<SVGBackend, Shift>) -> DrawResult,
+    G: FnOnce(&DrawingArea<BitMapBackend, Shift>) -> DrawResult,
+{
     if !ensure_registered() {
         return Err("the bundled font could not be registered".into());
     }
-    let root = SVGBackend::new(path, (1000, 700)).into_drawing_area();
-    let err = |e: DrawingAreaErrorKind<std::io::Error>| e.to_string();
+    if path.extension().and_then(|e| e.to_str()) == Some("png") {
+        let root = BitMapBackend::new(path, size).into_drawing_area();
+        png(&root)?;
+        root.present().map_err(|e| e.to_string())
+    } else {
+        let root = SVGBackend::new(path, size).into_drawing_area();
+        svg(&root)?;
+        root.present().map_err(|e| e.to_string())
+    }
+}
+
+/// Draw critical L/d against φ for `modes` (the paper's Figs. 3–4): both theory curves per
+/// (e, mode), solid modified and dashed standard as in the paper, and the MD brackets as bars
+/// from lower to upper with a dot at the critical value.
+fn draw_critical<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    points: &[Point],
+    modes: &[Mode],
+    caption: &Caption,
+) -> DrawResult {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(err)?;
+    let points: Vec<&Point> = points
+        .iter()
+        .filter(|p| modes.contains(&p.bracket.mode))
+        .collect();
     let mut es: Vec<f64> = points.iter().map(|p| p.bracket.e).collect();
     es.sort_by(f64::total_cmp);
     es.dedup();
@@ -178,16 +240,20 @@ pub fn plot(path: &Path, points: &[Point], engine: &str) -> Result<(), String> {
             .filter(|p| p.1.is_finite())
             .collect()
     };
-    let mut ymax: f64 = points
+    let ymax: f64 = points
         .iter()
         .flat_map(|p| [p.bracket.upper, p.bracket.lower, p.standard, p.modified])
         .flatten()
         .fold(0.0, f64::max);
-    ymax = if ymax > 0.0 { ymax * 1.5 } else { 10.0 };
-    let r = points.iter().map(|p| p.bracket.replicas).max().unwrap_or(0);
-    let mut chart = ChartBuilder::on(&root)
+    let ymax = if ymax > 0.0 { ymax * 1.5 } else { 10.0 };
+    let what = match modes {
+        [Mode::Vortex] => "L_vortex/d",
+        [Mode::Cluster] => "L_cluster/d",
+        _ => "Critical L/d",
+    };
+    let mut chart = ChartBuilder::on(root)
         .caption(
-            format!("Critical box size: MD brackets ({engine}, R = {r}) and theory"),
+            format!("{what}: MD brackets ({}) and theory", caption.text()),
             (FAMILY, 22),
         )
         .margin(16)
@@ -203,15 +269,14 @@ pub fn plot(path: &Path, points: &[Point], engine: &str) -> Result<(), String> {
         .label_style((FAMILY, 16))
         .draw()
         .map_err(err)?;
-    let palette = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
     let mut k = 0;
     for &e in &es {
-        for mode in Mode::BOTH {
-            let color = palette[k % palette.len()];
+        for &mode in modes {
+            let color = PALETTE[k % PALETTE.len()];
             k += 1;
             for (s, dashed) in [(Sonine::Standard, true), (Sonine::Modified, false)] {
                 let pts = curve(e, mode, s);
-                let label = format!("{} e={e} {:?}", mode.name(), s);
+                let label = format!("{} e = {e}, {} Sonine", mode.name(), s.name());
                 if dashed {
                     chart
                         .draw_series(DashedLineSeries::new(pts, 8, 5, color.stroke_width(2)))
@@ -230,7 +295,12 @@ pub fn plot(path: &Path, points: &[Point], engine: &str) -> Result<(), String> {
                         });
                 }
             }
-            let dx = if mode == Mode::Vortex { -0.002 } else { 0.002 };
+            // Vortex bars left of φ, cluster bars right of it, so both fit in the combined plot.
+            let dx = match (modes.len(), mode) {
+                (1, _) => 0.0,
+                (_, Mode::Vortex) => -0.002,
+                _ => 0.002,
+            };
             for p in points
                 .iter()
                 .filter(|p| p.bracket.e == e && p.bracket.mode == mode)
@@ -239,10 +309,17 @@ pub fn plot(path: &Path, points: &[Point], engine: &str) -> Result<(), String> {
                 if let (Some(lo), Some(up)) = (b.lower, b.upper) {
                     let x = b.phi + dx;
                     chart
-                        .draw_series(std::iter::once(PathElement::new(
-                            vec![(x, lo), (x, up)],
-                            color.stroke_width(3),
-                        )))
+                        .draw_series([
+                            PathElement::new(vec![(x, lo), (x, up)], color.stroke_width(3)),
+                            PathElement::new(
+                                vec![(x - 0.001, lo), (x + 0.001, lo)],
+                                color.stroke_width(2),
+                            ),
+                            PathElement::new(
+                                vec![(x - 0.001, up), (x + 0.001, up)],
+                                color.stroke_width(2),
+                            ),
+                        ])
                         .map_err(err)?;
                     if let Some(c) = b.critical {
                         chart
@@ -261,37 +338,339 @@ pub fn plot(path: &Path, points: &[Point], engine: &str) -> Result<(), String> {
         .label_font((FAMILY, 14))
         .draw()
         .map_err(err)?;
-    root.present().map_err(|e| e.to_string())
+    Ok(())
 }
 
-/// Rebuild `report.json`, `report.md` and `critical.svg` in `dir` from `lines`; returns the table.
+/// Draw the critical-size figure of `modes` into `path` (`.svg` or `.png`).
+pub fn plot(path: &Path, points: &[Point], modes: &[Mode], caption: &Caption) -> DrawResult {
+    render(
+        path,
+        (1000, 700),
+        |r| draw_critical(r, points, modes, caption),
+        |r| draw_critical(r, points, modes, caption),
+    )
+}
+
+/// Draw the measured growth rates of `mode` against L/d (mean ± standard deviation over the
+/// fitted replicas of each size) beside the theory's s(2π/L)/ω of both variants per (e, φ).
+fn draw_growth<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    growth: &[GrowthPoint],
+    pairs: &[(f64, f64)],
+    sizes: (f64, f64),
+    mode: Mode,
+    caption: &Caption,
+) -> DrawResult {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(err)?;
+    let here: Vec<&GrowthPoint> = growth.iter().filter(|g| g.mode == mode).collect();
+    let (x0, x1) = (0.8 * sizes.0, 1.2 * sizes.1);
+    let curve = |e: f64, phi: f64, s: Sonine| -> Vec<(f64, f64)> {
+        (0..=120)
+            .map(|i| x0 + (x1 - x0) * i as f64 / 120.0)
+            .map(|l| (l, theory_rate(e, phi, l, mode, s)))
+            .filter(|p| p.1.is_finite())
+            .collect()
+    };
+    let mut ys: Vec<f64> = Vec::new();
+    for &(e, phi) in pairs {
+        ys.extend(curve(e, phi, Sonine::Modified).iter().map(|p| p.1));
+        ys.extend(curve(e, phi, Sonine::Standard).iter().map(|p| p.1));
+    }
+    for g in &here {
+        if let Some(m) = g.mean() {
+            let sd = g.std().unwrap_or(0.0);
+            ys.extend([m - sd, m + sd]);
+        }
+    }
+    let ymax = ys.iter().copied().fold(0.01f64, f64::max) * 1.2;
+    let ymin = ys.iter().copied().fold(0.0f64, f64::min).max(-ymax);
+    let fitted: usize = here.iter().map(|g| g.rates.len()).sum();
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!(
+                "{} growth rate: {fitted} fitted unstable replicas ({}) and theory",
+                mode.name(),
+                caption.text()
+            ),
+            (FAMILY, 22),
+        )
+        .margin(16)
+        .x_label_area_size(56)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, ymin..ymax)
+        .map_err(err)?;
+    let field = if mode == Mode::Vortex { "P(1)" } else { "R(1)" };
+    chart
+        .configure_mesh()
+        .x_desc("box size L/d (particle diameters)")
+        .y_desc(format!("amplitude growth per cpp, ½ d ln {field}/d cpp"))
+        .axis_desc_style((FAMILY, 18))
+        .label_style((FAMILY, 16))
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(x0, 0.0), (x1, 0.0)],
+            BLACK.stroke_width(1),
+        )))
+        .map_err(err)?;
+    for (k, &(e, phi)) in pairs.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                curve(e, phi, Sonine::Modified),
+                color.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(format!("e = {e}, φ = {phi}, modified Sonine"))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 21, y)], color.stroke_width(2))
+            });
+        chart
+            .draw_series(DashedLineSeries::new(
+                curve(e, phi, Sonine::Standard),
+                8,
+                5,
+                color.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(format!("e = {e}, φ = {phi}, standard Sonine"))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2))
+            });
+        for g in here.iter().filter(|g| g.e == e && g.phi == phi) {
+            let Some(m) = g.mean() else { continue };
+            let sd = g.std().unwrap_or(0.0);
+            let x = g.l_actual;
+            chart
+                .draw_series([PathElement::new(
+                    vec![(x, m - sd), (x, m + sd)],
+                    color.stroke_width(2),
+                )])
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Circle::new((x, m), 4, color.filled())))
+                .map_err(err)?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FAMILY, 14))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Draw the growth-rate figure of `mode` into `path` (`.svg` or `.png`).
+pub fn plot_growth(
+    path: &Path,
+    growth: &[GrowthPoint],
+    pairs: &[(f64, f64)],
+    sizes: (f64, f64),
+    mode: Mode,
+    caption: &Caption,
+) -> DrawResult {
+    render(
+        path,
+        (1000, 700),
+        |r| draw_growth(r, growth, pairs, sizes, mode, caption),
+        |r| draw_growth(r, growth, pairs, sizes, mode, caption),
+    )
+}
+
+/// The bisection summary of `report.json` (`null` for a full grid): per point the sizes visited,
+/// the runs, and the runs of the full grid at the tolerance's spacing between the same ends
+/// ([`bisect::full_grid_runs`]), with the totals.
+pub fn bisection_json(lines: &[Value]) -> Value {
+    let mut pts: Vec<(f64, f64, Value)> = Vec::new();
+    for v in lines {
+        let plan = &v["plan"];
+        if plan["kind"] != "bisect" {
+            continue;
+        }
+        let (Some(e), Some(phi)) = (v["e"].as_f64(), v["phi"].as_f64()) else {
+            continue;
+        };
+        if !pts.iter().any(|p| p.0 == e && p.1 == phi) {
+            pts.push((e, phi, plan.clone()));
+        }
+    }
+    if pts.is_empty() {
+        return Value::Null;
+    }
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let (mut runs_all, mut full_all) = (0usize, 0usize);
+    let mut out = Vec::new();
+    for (e, phi, plan) in pts {
+        let here: Vec<&Value> = lines
+            .iter()
+            .filter(|v| v["e"].as_f64() == Some(e) && v["phi"].as_f64() == Some(phi))
+            .collect();
+        let mut sizes: Vec<f64> = here.iter().filter_map(|v| v["l_over_d"].as_f64()).collect();
+        sizes.sort_by(f64::total_cmp);
+        sizes.dedup();
+        let ends = (
+            plan["lo"].as_f64().unwrap_or(0.0),
+            plan["hi"].as_f64().unwrap_or(0.0),
+        );
+        let tol = bisect::Tolerance::parse(plan["tolerance"].as_str().unwrap_or("1"))
+            .unwrap_or(bisect::Tolerance::Absolute(1.0));
+        let r = plan["replicas"].as_u64().unwrap_or(0) as usize;
+        let full = bisect::full_grid_runs(ends, tol, r);
+        runs_all += here.len();
+        full_all += full;
+        out.push(json!({
+            "e": e,
+            "phi": phi,
+            "lo": ends.0,
+            "hi": ends.1,
+            "tolerance": tol.text(),
+            "early_stop": plan["early_stop"],
+            "replicas": r,
+            "sizes": sizes,
+            "runs": here.len(),
+            "full_grid_runs": full,
+            "saved": full as i64 - here.len() as i64,
+        }));
+    }
+    json!({
+        "points": out,
+        "runs": runs_all,
+        "full_grid_runs": full_all,
+        "saved": full_all as i64 - runs_all as i64,
+    })
+}
+
+/// The Markdown table of the growth rates beside theory.
+pub fn growth_table(growth: &[GrowthPoint]) -> String {
+    if growth.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\nGrowth rates of unstable replicas (amplitude per cpp, ½ d ln X(1)/d cpp over the exponential window) beside theory s(k = 2π/L)/ω:\n\n\
+         | e | phi | L/d | mode | unstable | fitted | mean | std | s std | s mod |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let f = |v: Option<f64>| v.map_or("–".into(), |x| format!("{x:.4}"));
+    for g in growth {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} |\n",
+            g.e,
+            g.phi,
+            g.l_over_d,
+            g.mode.name(),
+            g.unstable,
+            g.rates.len(),
+            f(g.mean()),
+            f(g.std()),
+            g.theory.0,
+            g.theory.1
+        ));
+    }
+    s
+}
+
+/// The figures a scan folder gets.
+pub const FIGURES: [&str; 7] = [
+    "critical.svg",
+    "critical-vortex.svg",
+    "critical-vortex.png",
+    "critical-cluster.svg",
+    "critical-cluster.png",
+    "growth-vortex.svg",
+    "growth-cluster.svg",
+];
+
+/// Rebuild `report.json`, `report.md` and the figures (`critical.svg` with both modes,
+/// `critical-vortex.svg/.png`, `critical-cluster.svg/.png`, `growth-vortex.svg/.png`,
+/// `growth-cluster.svg/.png`) in `dir` from `lines`; returns the Markdown.
 pub fn write_all(dir: &Path, lines: &[Value]) -> Result<String, super::ScanError> {
     let records: Vec<Replica> = lines
         .iter()
         .filter_map(|v| Replica::from_json(v).ok())
         .collect();
-    let engine = lines
-        .first()
+    let first = lines.first();
+    let engine = first
         .and_then(|v| v["engine"].as_str())
         .unwrap_or("edmd")
         .to_string();
+    let engine_words = match first.and_then(|v| v["softness"].as_f64()) {
+        Some(eps) if engine != "edmd" => format!(
+            "{engine}, ε = {eps}, S = {}, {}",
+            first.map_or(Value::Null, |v| v["steps_per_contact"].clone()),
+            first.and_then(|v| v["precision"].as_str()).unwrap_or("?")
+        ),
+        _ => engine.clone(),
+    };
     let cpp = records.first().map(|r| r.cpp_target);
     let pts = points(&records);
+    let growth = growth::points(lines);
     let io = |p: &Path| {
         let p = p.display().to_string();
         move |source| super::ScanError::Io { path: p, source }
     };
-    let report = report_json(&pts, &engine, cpp);
+    let mut report = report_json(&pts, &engine, cpp);
+    let bisection = bisection_json(lines);
+    if let Value::Object(m) = &mut report {
+        m.insert(
+            "growth".into(),
+            Value::Array(growth.iter().map(GrowthPoint::to_json).collect()),
+        );
+        m.insert("bisection".into(), bisection.clone());
+    }
     let path = dir.join("report.json");
     let text = serde_json::to_string_pretty(&report).unwrap_or_default() + "\n";
     std::fs::write(&path, text).map_err(io(&path))?;
-    let t = table(&pts);
+    let mut t = table(&pts);
+    if !bisection.is_null() {
+        t.push_str(&format!(
+            "\nBisection: {} replica runs against {} for the full grid at the tolerance's spacing ({} saved).\n",
+            bisection["runs"], bisection["full_grid_runs"], bisection["saved"]
+        ));
+    }
+    t.push_str(&growth_table(&growth));
     let path = dir.join("report.md");
     std::fs::write(&path, &t).map_err(io(&path))?;
-    let path = dir.join("critical.svg");
-    plot(&path, &pts, &engine).map_err(|m| super::ScanError::Io {
-        path: path.display().to_string(),
-        source: std::io::Error::other(m),
-    })?;
+    let caption = Caption {
+        engine: engine_words,
+        replicas: pts.iter().map(|p| p.bracket.replicas).max().unwrap_or(0),
+        cpp,
+    };
+    let fig = |name: &str, r: DrawResult| {
+        r.map_err(|m| super::ScanError::Io {
+            path: dir.join(name).display().to_string(),
+            source: std::io::Error::other(m),
+        })
+    };
+    fig(
+        "critical.svg",
+        plot(&dir.join("critical.svg"), &pts, &Mode::BOTH, &caption),
+    )?;
+    let mut pairs: Vec<(f64, f64)> = records.iter().map(|r| (r.e, r.phi)).collect();
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    pairs.dedup();
+    let sizes = records.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
+        (lo.min(r.l_over_d), hi.max(r.l_over_d))
+    });
+    let sizes = if sizes.0.is_finite() {
+        sizes
+    } else {
+        (3.0, 30.0)
+    };
+    for mode in Mode::BOTH {
+        for ext in ["svg", "png"] {
+            let name = format!("critical-{}.{ext}", mode.name());
+            fig(&name, plot(&dir.join(&name), &pts, &[mode], &caption))?;
+            let name = format!("growth-{}.{ext}", mode.name());
+            fig(
+                &name,
+                plot_growth(&dir.join(&name), &growth, &pairs, sizes, mode, &caption),
+            )?;
+        }
+    }
     Ok(t)
 }

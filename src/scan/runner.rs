@@ -62,6 +62,8 @@ impl Engine {
 pub struct RunConfig {
     /// Collisions per particle after the melt.
     pub cpp: f64,
+    /// Collisions per particle between samples.
+    pub sample_every: f64,
     /// The engine.
     pub engine: Engine,
     /// Replicas run at the same time (threads on the CPU, the batch size on the GPU).
@@ -178,6 +180,7 @@ fn scene_of(item: &WorkItem, cfg: &RunConfig) -> Result<Scene, String> {
         phi: item.phi,
         l_over_d: Some(item.l_over_d),
         cpp: cfg.cpp,
+        sample_every: cfg.sample_every,
         seed: item.seed,
         tc,
         ..Scene::default()

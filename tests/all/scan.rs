@@ -510,3 +510,368 @@ fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// A synthetic engine for the bisection: replica r at size L is vortex-unstable iff
+/// L ≥ 12.3 + δ_r and cluster-unstable iff L ≥ 16.6 + δ'_r, with δ in [0, 2) hashed from r, and
+/// (for `collapse`) replica 7 collapses everywhere. Unstable sets grow with L, as in the HCS.
+fn oracle(l: f64, r: usize, collapse: bool) -> granhcs_gpu::scan::bisect::Outcome {
+    let h = |salt: u64| {
+        let x = replica_seed(salt, 0.0, 0.0, 0.0, r);
+        (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0
+    };
+    granhcs_gpu::scan::bisect::Outcome {
+        reached: !(collapse && r == 7),
+        vortex: l >= 12.3 + h(1),
+        cluster: l >= 16.6 + h(2),
+    }
+}
+
+fn oracle_record(l: f64, r: usize, planned: usize) -> Replica {
+    let o = oracle(l, r, false);
+    Replica {
+        e: 0.25,
+        phi: 0.1,
+        l_over_d: l,
+        replica: r,
+        collapsed: !o.reached,
+        cpp_reached: 400.0,
+        cpp_target: 400.0,
+        vortex: Some(o.vortex),
+        cluster: Some(o.cluster),
+        planned: Some(planned),
+    }
+}
+
+type Done = std::collections::HashMap<
+    u64,
+    std::collections::HashMap<usize, granhcs_gpu::scan::bisect::Outcome>,
+>;
+
+/// Drive `replay` to the end from `done`, returning the finished replicas in the order run.
+fn drive(
+    settings: &granhcs_gpu::scan::bisect::Settings,
+    done: &mut Done,
+    order: &mut Vec<(f64, usize)>,
+) -> Vec<f64> {
+    use granhcs_gpu::scan::bisect::{replay, Step};
+    loop {
+        match replay(0.25, 0.1, (8.0, 24.0), settings, done) {
+            Step::Done(sizes) => return sizes,
+            Step::Pending(items) => {
+                assert!(!items.is_empty());
+                for w in items {
+                    assert_eq!(
+                        w.seed,
+                        replica_seed(settings.seed, 0.25, 0.1, w.l_over_d, w.replica)
+                    );
+                    done.entry(w.l_over_d.to_bits())
+                        .or_default()
+                        .insert(w.replica, oracle(w.l_over_d, w.replica, false));
+                    order.push((w.l_over_d, w.replica));
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn bisection_finds_the_full_grid_bracket_resumes_and_saves_runs() {
+    use granhcs_gpu::scan::bisect::{Settings, Tolerance};
+    const R: usize = 10;
+    // The paper's way: every whole diameter from 8 to 24, R replicas each.
+    let grid: Vec<Replica> = (8..=24)
+        .flat_map(|l| (0..R).map(move |r| oracle_record(l as f64, r, R)))
+        .collect();
+    let refs: Vec<&Replica> = grid.iter().collect();
+    let want: Vec<_> = Mode::BOTH
+        .map(|m| bracket(0.25, 0.1, m, &refs))
+        .map(|b| (b.status, b.lower, b.upper))
+        .to_vec();
+    assert!(want.iter().all(|w| w.0 == Status::Bracketed), "{want:?}");
+    for (early_stop, chunk) in [(false, 1), (true, 1), (true, 3)] {
+        let s = Settings {
+            replicas: R,
+            tolerance: Tolerance::Absolute(1.0),
+            early_stop,
+            chunk,
+            seed: 5,
+            min_size: 3.0,
+        };
+        let mut done = Done::new();
+        let mut order = Vec::new();
+        let sizes = drive(&s, &mut done, &mut order);
+        // The brackets the report computes from the bisection's replicas equal the grid's.
+        let recs: Vec<Replica> = order.iter().map(|&(l, r)| oracle_record(l, r, R)).collect();
+        let refs: Vec<&Replica> = recs.iter().collect();
+        let got: Vec<_> = Mode::BOTH
+            .map(|m| bracket(0.25, 0.1, m, &refs))
+            .map(|b| (b.status, b.lower, b.upper))
+            .to_vec();
+        assert_eq!(
+            got, want,
+            "early stop {early_stop}, chunk {chunk}: sizes {sizes:?}"
+        );
+        assert!(
+            order.len() < grid.len() * 6 / 10,
+            "{} runs against the grid's {}: sizes {sizes:?}",
+            order.len(),
+            grid.len()
+        );
+        // Early stopping runs fewer replicas, and the chunk (--jobs) never changes the sizes.
+        if early_stop {
+            let mut d1 = Done::new();
+            let sizes1 = drive(&Settings { chunk: 1, ..s }, &mut d1, &mut Vec::new());
+            assert_eq!(sizes, sizes1);
+            let mut without = Vec::new();
+            drive(
+                &Settings {
+                    early_stop: false,
+                    ..s
+                },
+                &mut Done::new(),
+                &mut without,
+            );
+            assert!(
+                order.len() < without.len() * 6 / 10,
+                "early stop: {} runs, without: {}",
+                order.len(),
+                without.len()
+            );
+        }
+        // Killed after k finished replicas and resumed: the same replicas, the same sizes.
+        for k in [1, 7, order.len() / 2, order.len() - 1] {
+            let mut part = Done::new();
+            for &(l, r) in &order[..k] {
+                part.entry(l.to_bits())
+                    .or_default()
+                    .insert(r, oracle(l, r, false));
+            }
+            let mut rest = Vec::new();
+            let again = drive(&s, &mut part, &mut rest);
+            assert_eq!(again, sizes, "resumed after {k}");
+            let mut all: Vec<(f64, usize)> = order[..k].to_vec();
+            all.extend(rest);
+            let mut a = all.clone();
+            let mut b = order.clone();
+            a.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+            b.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+            assert_eq!(a, b, "resumed after {k}");
+        }
+    }
+    // With early stopping the tolerance is honoured: both final brackets at most 1 d wide.
+    for w in &want {
+        assert!(w.2.unwrap() - w.1.unwrap() <= 1.0 + 1e-9);
+    }
+}
+
+const BISECT: [&str; 12] = [
+    "--e",
+    "0.25",
+    "--phi",
+    "0.1,0.15",
+    "--l-over-d",
+    "4,9",
+    "--bisect",
+    "--replicas",
+    "2",
+    "--cpp",
+    "40",
+    "--jobs",
+];
+
+fn bisect_scan(out: &Path, extra: &[&str]) -> std::process::Output {
+    let o = bin()
+        .arg("scan")
+        .args(BISECT)
+        .args(["1", "--seed", "3"])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "scan failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+#[test]
+fn bisecting_scan_resumes_shards_over_points_and_reports_the_saving() {
+    let full = tmp("bisect-full");
+    bisect_scan(&full, &[]);
+    let want = replicas(&full);
+    let text = std::fs::read_to_string(full.join("replicas.jsonl")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(
+        lines.len() >= 8,
+        "both ends of both points: {}",
+        lines.len()
+    );
+    // Killed after k replicas (the file holds the first k lines): resumed, it ends the same.
+    for k in [1, 5, lines.len() - 1] {
+        let cut = tmp(&format!("bisect-cut{k}"));
+        std::fs::create_dir_all(&cut).unwrap();
+        std::fs::write(cut.join("replicas.jsonl"), lines[..k].join("\n") + "\n").unwrap();
+        bisect_scan(&cut, &[]);
+        assert_eq!(replicas(&cut), want, "resumed after {k} lines");
+        assert_eq!(report(&cut), report(&full));
+        let _ = std::fs::remove_dir_all(cut);
+    }
+    // Shards over (e, phi) points, merged, equal the unsharded scan.
+    let (a, b, m) = (tmp("bisect-s0"), tmp("bisect-s1"), tmp("bisect-m"));
+    bisect_scan(&a, &["--shard", "0/2"]);
+    bisect_scan(&b, &["--shard", "1/2"]);
+    let phis = |d: &Path| -> Vec<String> {
+        let mut v: Vec<String> = replicas(d).values().map(|x| x["phi"].to_string()).collect();
+        v.dedup();
+        v
+    };
+    assert_eq!(
+        phis(&a),
+        vec!["0.1".to_string()],
+        "shard 0 holds point 0 only"
+    );
+    let o = bin()
+        .arg("merge")
+        .arg(&a)
+        .arg(&b)
+        .arg("--out")
+        .arg(&m)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert_eq!(replicas(&m), want);
+    assert_eq!(report(&m), report(&full));
+    // The saving against the full grid at the tolerance's spacing (4..9 by 1: 6 sizes × 2).
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(full.join("report.json")).unwrap()).unwrap();
+    let bis = &r["bisection"];
+    assert_eq!(bis["points"].as_array().unwrap().len(), 2);
+    assert_eq!(bis["points"][0]["full_grid_runs"], 12);
+    assert_eq!(
+        bis["runs"].as_u64().unwrap() as usize,
+        want.len(),
+        "every run counted"
+    );
+    assert_eq!(
+        bis["saved"].as_i64().unwrap(),
+        bis["full_grid_runs"].as_i64().unwrap() - want.len() as i64
+    );
+    assert!(std::fs::read_to_string(full.join("report.md"))
+        .unwrap()
+        .contains("Bisection:"));
+    // The figures: per mode, SVG and PNG, non-trivial, with the engine and R in the caption.
+    for mode in ["vortex", "cluster"] {
+        for kind in ["critical", "growth"] {
+            let svg = std::fs::read_to_string(full.join(format!("{kind}-{mode}.svg"))).unwrap();
+            assert!(
+                svg.contains("<svg") && svg.len() > 5_000,
+                "{kind}-{mode}.svg"
+            );
+            assert!(svg.contains("edmd, R = 2"), "{kind}-{mode}.svg caption");
+            let png = std::fs::read(full.join(format!("{kind}-{mode}.png"))).unwrap();
+            assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{kind}-{mode}.png");
+            assert!(
+                png.len() > 10_000,
+                "{kind}-{mode}.png is {} bytes",
+                png.len()
+            );
+        }
+    }
+    assert!(full.join("critical.svg").is_file());
+    // Bad bisection input: one line, exit 2, nothing written.
+    for (bad, option) in [
+        (&["--bisect", "--l-over-d", "5,6,7"][..], "--l-over-d"),
+        (&["--bisect", "--l-over-d", "9,5"][..], "--l-over-d"),
+        (&["--bisect", "--tolerance", "0"][..], "--tolerance"),
+        (&["--bisect", "--tolerance", "150%"][..], "--tolerance"),
+        (&["--tolerance", "1"][..], "--tolerance"),
+        (&["--early-stop", "on"][..], "--early-stop"),
+    ] {
+        let never = tmp("bisect-never");
+        let o = bin()
+            .arg("scan")
+            .args(bad)
+            .arg("--out")
+            .arg(&never)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {err}");
+        assert!(err.contains(option), "{bad:?}: {err}");
+        assert!(!never.exists());
+    }
+    for d in [full, a, b, m] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn growth_fit_recovers_a_noisy_exponential_and_theory_crosses_zero_at_the_critical_size() {
+    use granhcs_gpu::scan::growth::{fit, theory_rate};
+    use granhcs_gpu::theory::{evaluate, Sonine};
+    // X = F (1 + G/(1 + G/S)), G = exp(2 s c): noise floor F, exponential growth of the
+    // amplitude at s per cpp, saturation at S·F; times log-normal noise of 10%, sampled every
+    // 2 cpp. The window rule's bias on this shape is below 6% of s (module documentation of
+    // scan::growth: the local slope at both window ends), the noise adds a few fit standard
+    // errors: tolerance 6% of s + 4 standard errors.
+    let mut state = 12345u64;
+    let mut gauss = || {
+        let mut u = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (a, b) = (u(), u());
+        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+    };
+    for s in [0.01, 0.03, 0.08] {
+        let c: Vec<f64> = (0..=300).map(|i| 2.0 * i as f64).collect();
+        let x: Vec<f64> = c
+            .iter()
+            .map(|&c| {
+                let g = (2.0 * s * c).exp();
+                1e3 * (1.0 + g / (1.0 + g / 1e4)) * (0.1 * gauss()).exp()
+            })
+            .collect();
+        let f = fit(&c, &x).expect("a fit");
+        let tol = 0.06 * s + 4.0 * f.stderr;
+        assert!(
+            (f.rate - s).abs() < tol,
+            "s = {s}: fitted {f:?}, tolerance {tol}"
+        );
+        assert!(f.samples >= 3);
+        // The window lies on the rise: after the floor, before saturation (ln S/(2s) cpp).
+        assert!(f.to_cpp < (1e4f64).ln() / (2.0 * s) + 10.0, "{f:?}");
+    }
+    // Theory: s(2π/L) changes sign at the closed-form critical lengths of src/theory (Eqs. 7–8),
+    // which the growth rates come from independently (eigenvalues against closed forms).
+    for sonine in [Sonine::Standard, Sonine::Modified] {
+        let c = evaluate(0.25, 0.1, sonine);
+        for (mode, l) in [
+            (Mode::Vortex, c.l_vortex.unwrap()),
+            (Mode::Cluster, c.l_cluster.unwrap()),
+        ] {
+            assert!(
+                theory_rate(0.25, 0.1, 0.99 * l, mode, sonine) < 0.0,
+                "{mode:?} {sonine:?}"
+            );
+            assert!(
+                theory_rate(0.25, 0.1, 1.01 * l, mode, sonine) > 0.0,
+                "{mode:?} {sonine:?}"
+            );
+            assert!(theory_rate(0.25, 0.1, l, mode, sonine).abs() < 1e-6);
+        }
+        // Far above threshold the vortex rate tends to ζ/(2ω) = half the Haff rate per cpp
+        // (THEORY.md: s⊥ = ζ/2 − ηk²/n, ζ/ω = −d ln T/d cpp).
+        let big = theory_rate(0.25, 0.1, 1e4, Mode::Vortex, sonine);
+        assert!(
+            (big - 0.5 * c.haff_rate()).abs() < 1e-3 * big,
+            "{big} vs {}",
+            c.haff_rate()
+        );
+    }
+}

@@ -232,7 +232,16 @@ fn draw_critical<DB: DrawingBackend>(
     es.sort_by(f64::total_cmp);
     es.dedup();
     let phi_max = points.iter().map(|p| p.bracket.phi).fold(0.0, f64::max);
-    let (x0, x1) = (0.005, (phi_max * 1.25).max(0.06));
+    let phi_min = points
+        .iter()
+        .map(|p| p.bracket.phi)
+        .fold(f64::INFINITY, f64::min);
+    let x0 = if phi_min.is_finite() {
+        (0.5 * phi_min).max(0.005)
+    } else {
+        0.005
+    };
+    let x1 = (phi_max * 1.25).max(x0 + 0.05);
     let curve = |e: f64, mode: Mode, s: Sonine| -> Vec<(f64, f64)> {
         (0..=100)
             .map(|i| x0 + (x1 - x0) * i as f64 / 100.0)
@@ -246,6 +255,13 @@ fn draw_critical<DB: DrawingBackend>(
         .flatten()
         .fold(0.0, f64::max);
     let ymax = if ymax > 0.0 { ymax * 1.5 } else { 10.0 };
+    // Curve points above the frame are dropped (plotters would draw them along its top edge).
+    let curve = |e: f64, mode: Mode, s: Sonine| -> Vec<(f64, f64)> {
+        curve(e, mode, s)
+            .into_iter()
+            .filter(|p| p.1 <= ymax)
+            .collect()
+    };
     let what = match modes {
         [Mode::Vortex] => "L_vortex/d",
         [Mode::Cluster] => "L_cluster/d",
@@ -385,6 +401,13 @@ fn draw_growth<DB: DrawingBackend>(
     }
     let ymax = ys.iter().copied().fold(0.01f64, f64::max) * 1.2;
     let ymin = ys.iter().copied().fold(0.0f64, f64::min).max(-ymax);
+    // Curve points outside the frame are dropped (plotters would draw them along its edge).
+    let curve = |e: f64, phi: f64, s: Sonine| -> Vec<(f64, f64)> {
+        curve(e, phi, s)
+            .into_iter()
+            .filter(|p| p.1 >= ymin && p.1 <= ymax)
+            .collect()
+    };
     let fitted: usize = here.iter().map(|g| g.rates.len()).sum();
     let mut chart = ChartBuilder::on(root)
         .caption(

@@ -875,3 +875,47 @@ fn growth_fit_recovers_a_noisy_exponential_and_theory_crosses_zero_at_the_critic
         );
     }
 }
+
+#[cfg(feature = "gpu")]
+#[test]
+fn dem_gpu_scan_runs_a_size_as_one_batch() {
+    // Holding the lock keeps GPU work serial (the binary opens its own device).
+    let Some(_ctx) = crate::common::gpu_or_skip("dem_gpu_scan_runs_a_size_as_one_batch") else {
+        return;
+    };
+    let out = tmp("dem-gpu");
+    let o = bin()
+        .args([
+            "scan",
+            "--e",
+            "0.25",
+            "--phi",
+            "0.1",
+            "--l-over-d",
+            "6",
+            "--replicas",
+            "2",
+            "--cpp",
+            "20",
+            "--backend",
+            "dem-gpu",
+            "--softness",
+            "0.05",
+            "--steps-per-contact",
+            "10",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let lines = replicas(&out);
+    assert_eq!(lines.len(), 2);
+    for v in lines.values() {
+        assert_eq!(v["engine"], "dem-gpu");
+        assert_eq!(v["precision"], "f32");
+        assert_eq!(v["batch_replicas"], 2, "--jobs defaults to R on dem-gpu");
+        assert!(v["cpp_reached"].as_f64().unwrap() >= 20.0);
+    }
+    let _ = std::fs::remove_dir_all(out);
+}

@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # A scan as a Slurm job array: array task i runs `scan --shard i/n` into its own folder, and a
 # dependent job merges the shards into one report (DESIGN §5; shards are over the
-# (e, phi, L/d, replica) list, every replica's seed is derived from --seed and its point, so the
-# merged report equals an unsharded scan's).
+# (e, phi, L/d, replica) list, or over the (e, phi) points with --bisect; every replica's seed is
+# derived from --seed and its point, so the merged report equals an unsharded scan's).
 #
 # Usage (on the login node; BIN must be visible to the compute nodes):
 #   scripts/slurm-scan.sh OUT N_SHARDS [scan options without --shard/--out...]
 # e.g.
 #   scripts/slurm-scan.sh /scratch/fig3 64 --e 0.25,0.4 --phi 0.05,0.1,0.15 \
 #       --l-over-d 8:30:2 --replicas 50 --jobs 1
+#   scripts/slurm-scan.sh /scratch/fig3b 6 --preset paper-fig3 --bisect --jobs 4  # a point a task
 # writes OUT/shard-0 … OUT/shard-(N-1) and OUT/merged/{replicas.jsonl,report.json,report.md,
-# critical.svg}. A killed task resumes when resubmitted (`sbatch --array=i`): the shard folder's
+# critical*.svg/png, growth-*.svg/png}. A killed task resumes when resubmitted (`sbatch --array=i`): the shard folder's
 # replicas.jsonl is read first. Set SBATCH_EXTRA for site flags (partition, account, time), and
 # SCAN_WAIT=1 to block until the merge has finished (as scripts/slurm-check.sh does).
 set -euo pipefail

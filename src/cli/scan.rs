@@ -393,6 +393,13 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
         )
     })?;
     let path = args.out.join(REPLICAS_FILE);
+    // An empty file even for a shard with nothing to do (more shards than points), so that
+    // `merge` takes every shard's folder.
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .map_err(|e| InputError::new("--out", format!("cannot write '{}': {e}", path.display())))?;
     let existing = read_existing(&path)?;
     if let Some(m) = &existing.repaired {
         eprintln!("warning: {m}");

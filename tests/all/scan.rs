@@ -733,10 +733,18 @@ fn bisecting_scan_resumes_shards_over_points_and_reports_the_saving() {
         vec!["0.1".to_string()],
         "shard 0 holds point 0 only"
     );
+    // More shards than points: an empty shard still leaves a replicas.jsonl to merge.
+    let c = tmp("bisect-s2");
+    bisect_scan(&c, &["--shard", "2/3"]);
+    assert_eq!(
+        std::fs::read_to_string(c.join("replicas.jsonl")).unwrap(),
+        ""
+    );
     let o = bin()
         .arg("merge")
         .arg(&a)
         .arg(&b)
+        .arg(&c)
         .arg("--out")
         .arg(&m)
         .output()
@@ -803,7 +811,7 @@ fn bisecting_scan_resumes_shards_over_points_and_reports_the_saving() {
         assert!(err.contains(option), "{bad:?}: {err}");
         assert!(!never.exists());
     }
-    for d in [full, a, b, m] {
+    for d in [full, a, b, c, m] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

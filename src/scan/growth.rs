@@ -10,8 +10,14 @@
 //! - the floor is the first sample (cpp 0, the melted equilibrium state): the thermal level
 //!   before anything has grown (a median of the first samples is biased upwards where the growth
 //!   is fast enough to show within them, as at L = 18, e = 0.25, φ = 0.1);
-//! - the rise Δ = max y − floor must be at least [`MIN_RISE`] (ln 20: a twentyfold growth), else
-//!   there is no exponential stretch to fit and the rate is `null`;
+//! - the first saturation is where the running maximum of y, once [`MIN_RISE`] above the floor,
+//!   has not grown for [`STALL`] = 3 samples; only the samples up to that maximum are used (after
+//!   the fast exponential rise an unstable box often drifts up slowly for hundreds of cpp: at
+//!   e = 0.25, φ = 0.05, L = 35, ln P(1) rises 3.8 in 40 cpp, then 2.4 more over 360 cpp, and a
+//!   window cut from the whole rise lands on that drift, at a tenth of the rate); a rise that
+//!   turns into a drift without such a pause is fitted over its whole rise, drift included;
+//! - the rise Δ = max y − floor up to there must be at least [`MIN_RISE`] (ln 20: a twentyfold
+//!   growth), else there is no exponential stretch to fit and the rate is `null`;
 //! - the window starts at the first sample from which y stays above floor + 0.3Δ for three
 //!   consecutive samples (a sustained rise out of the noise, as the detector's three samples) and
 //!   ends at the first later sample with y ≥ floor + 0.7Δ (before saturation bends the curve);
@@ -34,6 +40,9 @@ use crate::theory::{evaluate, Hydro, Sonine};
 
 /// The least rise of ln X(1) above its floor that has an exponential stretch worth fitting.
 pub const MIN_RISE: f64 = 2.995_732_273_553_991; // ln 20
+
+/// Samples without a new maximum that mark the first saturation.
+pub const STALL: usize = 3;
 
 /// Lower and upper cut of the window, as fractions of the rise.
 pub const WINDOW: (f64, f64) = (0.3, 0.7);
@@ -100,6 +109,22 @@ pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
     }
     let y: Vec<f64> = x1.iter().map(|v| v.ln()).collect();
     let floor = y[0];
+    // The first saturation: the running maximum, once MIN_RISE above the floor, has not grown
+    // for STALL samples. Later slow drifts (the nonlinear regime) are not part of the fit.
+    let (mut best, mut best_i, mut since) = (y[0], 0, 0);
+    let mut last = y.len() - 1;
+    for (i, &v) in y.iter().enumerate().skip(1) {
+        if v > best {
+            (best, best_i, since) = (v, i, 0);
+        } else {
+            since += 1;
+            if since >= STALL && best - floor >= MIN_RISE {
+                last = best_i;
+                break;
+            }
+        }
+    }
+    let y = &y[..=last];
     let top = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let rise = top - floor;
     if rise < MIN_RISE {

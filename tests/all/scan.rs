@@ -855,6 +855,25 @@ fn growth_fit_recovers_a_noisy_exponential_and_theory_crosses_zero_at_the_critic
         // The window lies on the rise: after the floor, before saturation (ln S/(2s) cpp).
         assert!(f.to_cpp < (1e4f64).ln() / (2.0 * s) + 10.0, "{f:?}");
     }
+    // A fast rise to a first saturation (S = 200, reached at ln 200/(2s) ≈ 44 cpp), a pause, then
+    // a slow drift up from 100 cpp (as edmd's unstable boxes do: e = 0.25, φ = 0.05, L = 35):
+    // the fit keeps to the rise and does not return the drift's 0.005 (a window cut from the whole
+    // rise, drift included, would end on the drift, past 100 cpp). With S = 200 the window
+    // ends nearer saturation than above, where the local slope is 0.85·2s: tolerance 15% of s
+    // plus 4 standard errors. Samples every 5 cpp (10 leave fewer than 3 in the window).
+    let s = 0.06;
+    let c: Vec<f64> = (0..=80).map(|i| 5.0 * i as f64).collect();
+    let x: Vec<f64> = c
+        .iter()
+        .map(|&c| {
+            let g = (2.0 * s * c).exp();
+            let drift = 0.01 * (c - 100.0).max(0.0);
+            1e3 * (1.0 + g / (1.0 + g / 200.0)) * (drift + 0.05 * gauss()).exp()
+        })
+        .collect();
+    let f = fit(&c, &x).expect("a fit");
+    assert!(f.to_cpp <= 60.0, "{f:?}");
+    assert!((f.rate - s).abs() < 0.15 * s + 4.0 * f.stderr, "{f:?}");
     // Theory: s(2π/L) changes sign at the closed-form critical lengths of src/theory (Eqs. 7–8),
     // which the growth rates come from independently (eigenvalues against closed forms).
     for sonine in [Sonine::Standard, Sonine::Modified] {

@@ -21,3 +21,4 @@ mod run_dem;
 mod scan;
 mod spectra;
 mod theory;
+mod validation_scan;

@@ -1,0 +1,195 @@
+//! Validation of `scan` against the paper (issue 7 item 6; results in VALIDATION.md): edmd replica
+//! scans at e = 0.25, φ = 0.10 and 0.15, 400 and 800 cpp, R = 30, L/d step 0.25. Ignored (minutes
+//! to an hour on 2 cores); run with
+//!
+//! ```text
+//! cargo test --release --test all validation_edmd -- --ignored --nocapture --test-threads 1
+//! ```
+//!
+//! `GRANHCS_VALIDATION_OUT=DIR` keeps the scan folders in DIR (DIR/p10-400, …, the layout of
+//! scripts/validation-edmd.sh); a scan already there resumes and runs nothing new, so the test
+//! re-checks a finished validation in seconds.
+//!
+//! What is asserted is the paper's qualitative finding (Fig. 4: vortices appear at smaller L/d
+//! than clusters, the opposite of the standard-Sonine prediction) and its Fig. 3 statement that the
+//! modified-Sonine L_cluster is the better one. The paper's quantitative agreement with the
+//! modified values within a bracket is NOT asserted: this engine's thresholds lie 10–30% above
+//! both theories (VALIDATION.md records the numbers).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+
+/// The scan grid of scripts/validation-edmd.sh for φ (must stay equal to it).
+fn grid(phi: f64) -> &'static str {
+    if phi < 0.125 {
+        "10:21:0.25"
+    } else {
+        "7:13:0.25"
+    }
+}
+
+const REPLICAS: usize = 30;
+
+/// Run (or resume) the scan of (φ, cpp) and return its report.json.
+fn scan(phi: f64, cpp: u32) -> (Value, Option<PathBuf>) {
+    let keep = std::env::var_os("GRANHCS_VALIDATION_OUT").map(PathBuf::from);
+    let root = keep.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("granhcs-validation-{}", std::process::id()))
+    });
+    std::fs::create_dir_all(&root).unwrap();
+    let name = format!("p{}-{cpp}", (phi * 100.0).round() as u32);
+    let out = root.join(&name);
+    let status = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+        .args(["scan", "--e", "0.25", "--phi", &phi.to_string()])
+        .args(["--l-over-d", grid(phi), "--replicas", &REPLICAS.to_string()])
+        .args(["--cpp", &cpp.to_string(), "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success(), "scan {name} failed");
+    check_records(&out, cpp);
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    (report, keep.is_none().then_some(root))
+}
+
+/// A kept folder could hold another cpp's records (resume keys do not include cpp): refuse it.
+fn check_records(out: &Path, cpp: u32) {
+    let text = std::fs::read_to_string(out.join("replicas.jsonl")).unwrap();
+    for line in text.lines() {
+        let v: Value = serde_json::from_str(line).unwrap();
+        assert_eq!(
+            v["cpp_target"].as_f64(),
+            Some(f64::from(cpp)),
+            "{} holds a record of another cpp",
+            out.display()
+        );
+    }
+}
+
+fn point<'a>(report: &'a Value, mode: &str) -> &'a Value {
+    report["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["mode"] == mode)
+        .unwrap()
+}
+
+/// (L/d, unstable, of, CP 95% interval) of the sizes that count (the 85% rule).
+fn fractions(p: &Value) -> Vec<(f64, u64, u64, f64, f64)> {
+    p["fractions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["excluded"] == false)
+        .map(|f| {
+            (
+                f["l_over_d"].as_f64().unwrap(),
+                f["unstable"].as_u64().unwrap(),
+                f["of"].as_u64().unwrap(),
+                f["ci95"][0].as_f64().unwrap(),
+                f["ci95"][1].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn theory(p: &Value, sonine: &str) -> f64 {
+    p["theory"][sonine].as_f64().unwrap_or_else(|| {
+        panic!("no theory.{sonine} in {}", p["theory"]);
+    })
+}
+
+/// The checks on one (φ, cpp); tolerances: one grid step (0.25, the resolution of a bracket) and
+/// the 95% Clopper–Pearson intervals of the unstable fractions (R = 30 per size).
+fn check(phi: f64, cpp: u32) {
+    let (report, tmp) = scan(phi, cpp);
+    let v = point(&report, "vortex");
+    let c = point(&report, "cluster");
+    let step = v["grid_step"].as_f64().unwrap();
+    println!(
+        "phi {phi}, {cpp} cpp: vortex {} [{}, {}], cluster {} [{}, {}]; theory vortex std {} mod {}, cluster std {} mod {}",
+        v["status"], v["lower"], v["upper"], c["status"], c["lower"], c["upper"],
+        theory(v, "standard"), theory(v, "modified"), theory(c, "standard"), theory(c, "modified")
+    );
+    // The vortex onset is sharp (VALIDATION.md: 0 of 30 to most of 30 within two grid steps), so
+    // its bracket must close, with no unstable size below a stable one.
+    assert_eq!(v["status"], "bracketed", "vortex: {v}");
+    let v_up = v["upper"].as_f64().unwrap();
+    // Fig. 4's ordering L_vortex < L_cluster, as brackets: the smallest size with a cluster lies
+    // above the smallest size with a vortex by more than one grid step. (Standard Sonine predicts
+    // the opposite: L_cluster < L_vortex at both φ.)
+    let c_up = c["upper"].as_f64().expect("some size must show clusters");
+    assert!(
+        c_up > v_up + step,
+        "first cluster size {c_up} not above the first vortex size {v_up} + {step}"
+    );
+    // ... and as fractions: at no counted size are clusters significantly (95% CP) more frequent
+    // than vortices, and at some size vortices are significantly more frequent than clusters.
+    let fv = fractions(v);
+    let fc = fractions(c);
+    let mut vortex_ahead = false;
+    for (a, b) in fv.iter().zip(&fc) {
+        assert_eq!(a.0, b.0);
+        assert!(
+            b.3 <= a.4,
+            "L/d {}: clusters {}/{} significantly above vortices {}/{}",
+            a.0,
+            b.1,
+            b.2,
+            a.1,
+            a.2
+        );
+        vortex_ahead |= a.3 > b.4;
+    }
+    assert!(
+        vortex_ahead,
+        "no size where vortices are significantly more frequent than clusters"
+    );
+    // Fig. 3: the standard-Sonine L_cluster is far too small: every counted size up to it and one
+    // grid step beyond shows no cluster in R replicas (their CP upper bound is 1 − 0.025^(1/R) ≈
+    // 0.116), and the measured cluster onset is nearer the modified than the standard value.
+    let std_c = theory(c, "standard");
+    let mod_c = theory(c, "modified");
+    for f in fc.iter().filter(|f| f.0 <= std_c + step) {
+        assert_eq!(
+            f.1, 0,
+            "L/d {}: clusters below the standard L_cluster {std_c}",
+            f.0
+        );
+    }
+    assert!(
+        (c_up - mod_c).abs() < (c_up - std_c).abs(),
+        "cluster onset {c_up} nearer standard {std_c} than modified {mod_c}"
+    );
+    if let Some(d) = tmp {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+#[ignore = "validation: edmd scan, about 5 min on 2 cores; see VALIDATION.md"]
+fn validation_edmd_phi015_400cpp() {
+    check(0.15, 400);
+}
+
+#[test]
+#[ignore = "validation: edmd scan, about 15 min on 2 cores; see VALIDATION.md"]
+fn validation_edmd_phi010_400cpp() {
+    check(0.10, 400);
+}
+
+#[test]
+#[ignore = "validation: edmd scan, about 10 min on 2 cores; see VALIDATION.md"]
+fn validation_edmd_phi015_800cpp() {
+    check(0.15, 800);
+}
+
+#[test]
+#[ignore = "validation: edmd scan, about 30 min on 2 cores; see VALIDATION.md"]
+fn validation_edmd_phi010_800cpp() {
+    check(0.10, 800);
+}

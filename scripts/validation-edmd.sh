@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Validation (issue 7 item 6 and its done-when, VALIDATION.md): the edmd replica scans at
-# e = 0.25, phi = 0.10 and 0.15, 400 and 800 cpp, R = 30, L/d step 0.25 bracketing both modes'
+# e = 0.25, phi = 0.10 and 0.15, 400 cpp (R = 30) and 800 cpp (R = 20), L/d step 0.25 bracketing both modes'
 # standard and modified values, then `scan --preset paper-fig3 --replicas 10`. Each scan resumes
 # from OUT/<name>/replicas.jsonl when rerun. Wall time and load go to OUT/progress.
 #
@@ -17,8 +17,12 @@ names=("$@")
 mkdir -p "$out"
 for name in "${names[@]}"; do
   case $name in
-    p10-*) args=(--e 0.25 --phi 0.10 --l-over-d 10:21:0.25 --replicas 30 --cpp "${name#p10-}") ;;
-    p15-*) args=(--e 0.25 --phi 0.15 --l-over-d 7:13:0.25 --replicas 30 --cpp "${name#p15-}") ;;
+    p10-400) args=(--e 0.25 --phi 0.10 --l-over-d 10:21:0.25 --replicas 30 --cpp 400) ;;
+    p15-400) args=(--e 0.25 --phi 0.15 --l-over-d 7:13:0.25 --replicas 30 --cpp 400) ;;
+    # 800 cpp costs twice as much: R = 20, and at phi = 0.10 step 0.5 and no sizes below 12.5 (the coarse
+    # 800-cpp scan had 0/10 unstable replicas of either mode below 14.5).
+    p10-800) args=(--e 0.25 --phi 0.10 --l-over-d 12.5:20:0.5 --replicas 20 --cpp 800) ;;
+    p15-800) args=(--e 0.25 --phi 0.15 --l-over-d 7:13:0.25 --replicas 20 --cpp 800) ;;
     fig3) args=(--preset paper-fig3 --replicas 10) ;;
     *) echo "error: unknown scan name '$name'" >&2; exit 2 ;;
   esac

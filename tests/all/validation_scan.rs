@@ -1,5 +1,5 @@
 //! Validation of `scan` against the paper (issue 7 item 6; results in VALIDATION.md): edmd replica
-//! scans at e = 0.25, φ = 0.10 and 0.15, 400 and 800 cpp, R = 30, L/d step 0.25. Ignored (minutes
+//! scans at e = 0.25, φ = 0.10 and 0.15, 400 cpp (R = 30) and 800 cpp (R = 20), L/d step 0.25. Ignored (minutes
 //! to an hour on 2 cores); run with
 //!
 //! ```text
@@ -21,16 +21,15 @@ use std::process::Command;
 
 use serde_json::Value;
 
-/// The scan grid of scripts/validation-edmd.sh for φ (must stay equal to it).
-fn grid(phi: f64) -> &'static str {
-    if phi < 0.125 {
-        "10:21:0.25"
-    } else {
-        "7:13:0.25"
+/// The L/d grid and R of scripts/validation-edmd.sh for (φ, cpp) (must stay equal to it).
+fn grid(phi: f64, cpp: u32) -> (&'static str, usize) {
+    match (phi < 0.125, cpp) {
+        (true, 400) => ("10:21:0.25", 30),
+        (true, _) => ("12.5:20:0.5", 20),
+        (false, 400) => ("7:13:0.25", 30),
+        (false, _) => ("7:13:0.25", 20),
     }
 }
-
-const REPLICAS: usize = 30;
 
 /// Run (or resume) the scan of (φ, cpp) and return its report.json.
 fn scan(phi: f64, cpp: u32) -> (Value, Option<PathBuf>) {
@@ -41,9 +40,10 @@ fn scan(phi: f64, cpp: u32) -> (Value, Option<PathBuf>) {
     std::fs::create_dir_all(&root).unwrap();
     let name = format!("p{}-{cpp}", (phi * 100.0).round() as u32);
     let out = root.join(&name);
+    let (sizes, replicas) = grid(phi, cpp);
     let status = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
         .args(["scan", "--e", "0.25", "--phi", &phi.to_string()])
-        .args(["--l-over-d", grid(phi), "--replicas", &REPLICAS.to_string()])
+        .args(["--l-over-d", sizes, "--replicas", &replicas.to_string()])
         .args(["--cpp", &cpp.to_string(), "--out"])
         .arg(&out)
         .status()
@@ -103,8 +103,8 @@ fn theory(p: &Value, sonine: &str) -> f64 {
     })
 }
 
-/// The checks on one (φ, cpp); tolerances: one grid step (0.25, the resolution of a bracket) and
-/// the 95% Clopper–Pearson intervals of the unstable fractions (R = 30 per size).
+/// The checks on one (φ, cpp); tolerances: one grid step (0.25 or 0.5, a bracket's resolution) and
+/// the 95% Clopper–Pearson intervals of the unstable fractions (R = 20 or 30 per size).
 fn check(phi: f64, cpp: u32) {
     let (report, tmp) = scan(phi, cpp);
     let v = point(&report, "vortex");
@@ -115,9 +115,23 @@ fn check(phi: f64, cpp: u32) {
         v["status"], v["lower"], v["upper"], c["status"], c["lower"], c["upper"],
         theory(v, "standard"), theory(v, "modified"), theory(c, "standard"), theory(c, "modified")
     );
-    // The vortex onset is sharp (VALIDATION.md: 0 of 30 to most of 30 within two grid steps), so
-    // its bracket must close, with no unstable size below a stable one.
-    assert_eq!(v["status"], "bracketed", "vortex: {v}");
+    let fv = fractions(v);
+    let fc = fractions(c);
+    // The grid spans the vortex onset: no vortex in R replicas at its smallest size, and at its
+    // largest counted size the fraction's CP lower bound above 1/2. The bracket itself may be
+    // `inconsistent` (one vortex in 30 at a size below a 0/30 one: the onset is gradual, from
+    // a few percent to most replicas over about two diameters, VALIDATION.md), so the ordering
+    // below uses the first unstable size and the fractions, not the critical value.
+    let (first, last) = (fv.first().unwrap(), fv.last().unwrap());
+    assert_eq!(first.1, 0, "vortex at the smallest size {}", first.0);
+    assert!(
+        last.3 > 0.5,
+        "vortex fraction at {} only {}/{}",
+        last.0,
+        last.1,
+        last.2
+    );
+    assert_ne!(v["status"], "not_bracketed", "vortex: {v}");
     let v_up = v["upper"].as_f64().unwrap();
     // Fig. 4's ordering L_vortex < L_cluster, as brackets: the smallest size with a cluster lies
     // above the smallest size with a vortex by more than one grid step. (Standard Sonine predicts
@@ -129,8 +143,6 @@ fn check(phi: f64, cpp: u32) {
     );
     // ... and as fractions: at no counted size are clusters significantly (95% CP) more frequent
     // than vortices, and at some size vortices are significantly more frequent than clusters.
-    let fv = fractions(v);
-    let fc = fractions(c);
     let mut vortex_ahead = false;
     for (a, b) in fv.iter().zip(&fc) {
         assert_eq!(a.0, b.0);
@@ -151,7 +163,7 @@ fn check(phi: f64, cpp: u32) {
     );
     // Fig. 3: the standard-Sonine L_cluster is far too small: every counted size up to it and one
     // grid step beyond shows no cluster in R replicas (their CP upper bound is 1 − 0.025^(1/R) ≈
-    // 0.116), and the measured cluster onset is nearer the modified than the standard value.
+    // 0.12–0.17), and the measured cluster onset is nearer the modified than the standard value.
     let std_c = theory(c, "standard");
     let mod_c = theory(c, "modified");
     for f in fc.iter().filter(|f| f.0 <= std_c + step) {

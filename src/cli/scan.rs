@@ -424,6 +424,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
         plan: json!({"kind": "grid", "replicas": args.replicas}),
         plans: Vec::new(),
     };
+    check_resume_matches(&existing.lines, &cfg)?;
     let progress = |done: usize, total: usize| {
         if done == total || done % 10 == 0 {
             eprintln!("scan: {done}/{total} replicas finished");
@@ -563,4 +564,52 @@ pub fn bisect_pending(
         }
     }
     todo
+}
+
+/// Refuse to resume a folder whose finished replicas were run with other physics than this
+/// call's (engine, `--cpp`, `--tc`, `--softness`, `--steps-per-contact`, `--precision`):
+/// mixing them would silently pool two run lengths or two models in one bracket. One line naming
+/// the option, before any replica runs.
+fn check_resume_matches(lines: &[serde_json::Value], cfg: &RunConfig) -> Result<(), InputError> {
+    let mut wanted: Vec<(&str, &str, serde_json::Value)> = vec![
+        ("engine", "--backend", json!(cfg.engine.name())),
+        ("cpp_target", "--cpp", json!(cfg.cpp)),
+    ];
+    match &cfg.engine {
+        Engine::Edmd { tc } => wanted.push(("tc", "--tc", json!(tc))),
+        Engine::DemCpu(d) => push_dem_keys(&mut wanted, d),
+        #[cfg(feature = "gpu")]
+        Engine::DemGpu(d, _) => push_dem_keys(&mut wanted, d),
+    }
+    for line in lines {
+        for (key, option, value) in &wanted {
+            let Some(old) = line.get(*key) else { continue };
+            let same = match (old.as_f64(), value.as_f64()) {
+                (Some(a), Some(b)) => (a - b).abs() <= 1e-12 * a.abs().max(b.abs()),
+                _ => old == value,
+            };
+            if !same {
+                return Err(InputError::new(
+                    *option,
+                    format!(
+                        "this folder's replicas.jsonl holds replicas run with {key} = {old}, this call asks {value}: resume with the same arguments or choose another --out"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn push_dem_keys(
+    wanted: &mut Vec<(&str, &str, serde_json::Value)>,
+    d: &crate::protocol::dem::DemSettings,
+) {
+    wanted.push(("softness", "--softness", json!(d.softness)));
+    wanted.push((
+        "steps_per_contact",
+        "--steps-per-contact",
+        json!(d.steps_per_contact),
+    ));
+    wanted.push(("precision", "--precision", json!(d.precision.name())));
 }

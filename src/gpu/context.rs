@@ -30,12 +30,19 @@ impl std::fmt::Debug for GpuContext {
     }
 }
 
+/// Environment variable that opens the device without `SHADER_F64` even where the adapter has it
+/// (see [`GpuContext::new`]).
+pub const NO_F64_ENV: &str = "GRANHCS_GPU_NO_F64";
+
 impl GpuContext {
     /// Open the adapter that [`adapters::select_adapter`] picks for `name` (a case-insensitive
     /// substring of the adapter name; `None`: the best device type).
     ///
     /// The device gets the adapter's own limits (not WebGPU's defaults, whose 128 MiB storage
-    /// binding would cap N needlessly) and `SHADER_F64` when the adapter has it.
+    /// binding would cap N needlessly) and `SHADER_F64` when the adapter has it, unless
+    /// [`NO_F64_ENV`] is set: then the device is opened as an adapter without SHADER_F64 would
+    /// be, so that the f32-only path (and its refusal of `--precision f64`) is testable on
+    /// lavapipe, which has f64.
     pub fn new(name: Option<&str>) -> Result<Self, GpuError> {
         let instance = adapters::instance();
         let mut found = adapters::enumerate(&instance);
@@ -43,7 +50,7 @@ impl GpuContext {
         let choice = adapters::select_adapter(&descriptions, name)?;
         let (adapter, description) = found.swap_remove(choice.index);
 
-        let has_f64 = description.shader_f64;
+        let has_f64 = description.shader_f64 && std::env::var_os(NO_F64_ENV).is_none();
         let mut required_features = wgpu::Features::empty();
         if has_f64 {
             required_features |= wgpu::Features::SHADER_F64;

@@ -497,6 +497,9 @@ fn f32_in_a_large_stiff_box_warns_or_is_refused_naming_precision() {
             "200",
             "--softness",
             "0.001",
+            // S = 50 as in the checks above (ρ ∝ S: at the default 30, ρ = 0.35 passes).
+            "--steps-per-contact",
+            "50",
         ],
         "--precision",
         "f32 cannot resolve",
@@ -585,6 +588,8 @@ mod gpu {
                 "200",
                 "--softness",
                 "0.001",
+                "--steps-per-contact",
+                "50",
             ],
             "--precision",
             "f32 cannot resolve",
@@ -613,6 +618,35 @@ mod gpu {
             "--no-spectra",
         ]);
         assert_eq!(code, Some(0), "{err}");
+    }
+
+    #[test]
+    fn dem_gpu_refuses_f64_on_an_adapter_without_shader_f64() {
+        // lavapipe has SHADER_F64; GRANHCS_GPU_NO_F64 opens it as an adapter without it would be
+        // opened (src/gpu/context.rs), so the refusal of docs/extremes.md is reached for real.
+        let Some(_ctx) = gpu_or_skip("dem_gpu_refuses_f64_on_an_adapter_without_shader_f64") else {
+            return;
+        };
+        let out = bin()
+            .env(granhcs_gpu::gpu::context::NO_F64_ENV, "1")
+            .args([
+                "run",
+                "--backend",
+                "dem-gpu",
+                "--precision",
+                "f64",
+                "--n",
+                "64",
+            ])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        let line = err.lines().find(|l| l.starts_with("error:")).unwrap_or("");
+        assert!(
+            line.contains("--precision") && line.contains("SHADER_F64") && line.contains("f32"),
+            "{err}"
+        );
     }
 }
 

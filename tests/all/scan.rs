@@ -482,6 +482,18 @@ fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
     let o = bin().args(args).arg(&out).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).contains("0 to run"));
     assert_eq!(replicas(&out), lines);
+    // Resuming with other physics (run length, contact) is refused, naming the option, and the
+    // folder is left as it was: pooling two run lengths in one bracket would be silent.
+    for (i, option, value) in [(10, "--cpp", "30"), (16, "--steps-per-contact", "12")] {
+        let mut other = args;
+        assert_eq!(other[i - 1], option);
+        other[i] = value;
+        let o = bin().args(other).arg(&out).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{option}: {err}");
+        assert!(err.contains(option) && err.contains("resume"), "{err}");
+        assert_eq!(replicas(&out), lines);
+    }
     // Options of the other engine are refused before any run.
     for (bad, option) in [
         (

@@ -621,6 +621,49 @@ mod gpu {
     }
 
     #[test]
+    #[ignore = "validation: dem-gpu with a million spheres on the adapter, ~1 min on lavapipe"]
+    fn dem_gpu_runs_a_million_spheres() {
+        // GRANHCS_REQUIRE_GPU=1 cargo test --release --test all dem_gpu_runs_a_million_spheres -- --ignored --nocapture
+        // N = 10⁶ at φ = 0.05 (L/d = 218.8), the defaults (ε = 0.01, S = 30, f32), 0.02 cpp
+        // after the edmd melt, through the CLI: it must fit the adapter's storage-binding limit
+        // (lavapipe: 128 MiB) and run without an overflow, NaN or overlap stop. Measured
+        // 2026-12-14 on lavapipe (2 cores, idle): 70 steps, 1.47e7 particle-steps/s, 64 s in
+        // all (the melt of 10⁶ spheres included).
+        let Some(_ctx) = gpu_or_skip("dem_gpu_runs_a_million_spheres") else {
+            return;
+        };
+        let out = std::env::temp_dir().join(format!("granhcs-extremes-1e6-{}", std::process::id()));
+        let o = bin()
+            .args([
+                "run",
+                "--backend",
+                "dem-gpu",
+                "--n",
+                "1000000",
+                "--cpp",
+                "0.02",
+            ])
+            .args(["--sample-every", "0.01", "--no-spectra", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("result.json")).unwrap())
+                .unwrap();
+        assert_eq!(r["n"], 1_000_000);
+        assert!(r["cpp_reached"].as_f64().unwrap() >= 0.02, "{r}");
+        assert!(r["steps"].as_u64().unwrap() > 0);
+        println!(
+            "N = 10⁶ on dem-gpu: {} steps, {:.3e} particle-steps/s, wall {:.1} s",
+            r["steps"],
+            r["particle_steps_per_s"].as_f64().unwrap_or(f64::NAN),
+            r["wall_s"].as_f64().unwrap_or(f64::NAN)
+        );
+        let _ = std::fs::remove_dir_all(out);
+    }
+
+    #[test]
     fn dem_gpu_refuses_f64_on_an_adapter_without_shader_f64() {
         // lavapipe has SHADER_F64; GRANHCS_GPU_NO_F64 opens it as an adapter without it would be
         // opened (src/gpu/context.rs), so the refusal of docs/extremes.md is reached for real.

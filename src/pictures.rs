@@ -304,14 +304,7 @@ impl Picture for SpectraPlot<'_> {
                 .draw_series(pts.into_iter().map(|p| Circle::new(p, 4, colour.filled())))
                 .map_err(e2s)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font((FAMILY, 14))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(e2s)?;
+        crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.8)?;
         Ok(())
     }
 }

@@ -18,3 +18,26 @@ pub fn ensure_registered() -> bool {
     *REGISTERED
         .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok())
 }
+
+/// Draw a chart's series legend as every figure of the program does: a white box of the given
+/// opacity with a black border, our font at `size` px, at `position`.
+pub fn draw_legend<'a, DB, CT>(
+    chart: &mut plotters::chart::ChartContext<'a, DB, CT>,
+    position: plotters::chart::SeriesLabelPosition,
+    size: u32,
+    opacity: f64,
+) -> Result<(), String>
+where
+    DB: plotters::prelude::DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+{
+    use plotters::style::{Color, BLACK, WHITE};
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(opacity))
+        .border_style(BLACK)
+        .label_font((FAMILY, size))
+        .draw()
+        .map_err(|e| e.to_string())
+}

@@ -650,13 +650,6 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(err)?;
+    crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
     Ok(())
 }

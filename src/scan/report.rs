@@ -346,14 +346,7 @@ fn draw_critical<DB: DrawingBackend>(
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, 14))
-        .draw()
-        .map_err(err)?;
+    crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
     Ok(())
 }
 
@@ -477,14 +470,7 @@ fn draw_growth<DB: DrawingBackend>(
                 .map_err(err)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, 14))
-        .draw()
-        .map_err(err)?;
+    crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.85)?;
     Ok(())
 }
 

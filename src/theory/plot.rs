@@ -219,13 +219,6 @@ fn draw<DB: DrawingBackend>(
             .draw_series(c.markers.iter().map(|&p| Circle::new(p, 4, color.filled())))
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, 15))
-        .draw()
-        .map_err(err)?;
+    crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15, 0.85)?;
     Ok(())
 }

@@ -701,3 +701,67 @@ fn measure_f32_restitution_away_from_the_origin() {
         println!("L = {l}: f32 phase mean {mean:.6} [{lo:.4}, {hi:.4}]");
     }
 }
+
+/// Steps through the slow path: [`DemCpu::step`] (kick_drift, max displacement, rebuild,
+/// contact_forces, kick: one kernel at a time) with [`DemCpu::check`] where `advance` checks.
+fn advance_kernel_by_kernel<R: Real>(engine: &mut DemCpu<R>, steps: u64, check_every: u64) {
+    for s in 1..=steps {
+        engine.step();
+        if s % check_every == 0 || s == steps {
+            engine.check().unwrap();
+        }
+    }
+}
+
+#[test]
+fn the_fused_step_equals_the_kernel_by_kernel_step_bit_for_bit() {
+    // advance runs force_kick_drift (one pass: forces, the closing half kick, the next step's
+    // half kick and drift) between checks; step runs the unfused kernels. The fused pass does
+    // the same operations in the same order, so the two must agree exactly: positions,
+    // velocities, forces, counters, rebuild decisions, the rescaling and the physical clock.
+    // Soft and coarse (ε = 0.1, S = 20) so that 250 steps hold several rebuilds and contacts;
+    // blocks of 7 and a tail of 250 mod 7 cover check steps at block ends and at the end.
+    fn compare<R: Real>(phi: f64) {
+        let state = initial_state(500, phi, 1.0, 33).unwrap();
+        let config = DemConfig {
+            softness: 0.1,
+            steps_per_contact: 20.0,
+            check_every: 7,
+            ..Default::default()
+        };
+        let mut fused = DemCpu::<R>::new(&state, &config).unwrap();
+        let mut slow = DemCpu::<R>::new(&state, &config).unwrap();
+        fused.advance(130).unwrap();
+        fused.advance(120).unwrap();
+        advance_kernel_by_kernel(&mut slow, 130, 7);
+        advance_kernel_by_kernel(&mut slow, 120, 7);
+        assert!(
+            fused.rebuilds() > 3,
+            "{}: {} rebuilds",
+            R::NAME,
+            fused.rebuilds()
+        );
+        assert!(
+            fused.collisions() > 50,
+            "{}: {}",
+            R::NAME,
+            fused.collisions()
+        );
+        assert_eq!(fused.rebuilds(), slow.rebuilds());
+        assert_eq!(fused.steps(), slow.steps());
+        let (a, b) = (fused.buffers(), slow.buffers());
+        assert!(a.positions == b.positions, "{}: positions", R::NAME);
+        assert!(a.velocities == b.velocities, "{}: velocities", R::NAME);
+        assert!(a.forces == b.forces, "{}: forces", R::NAME);
+        assert_eq!(a.contacts, b.contacts);
+        assert_eq!(a.collisions, b.collisions);
+        assert_eq!(a.particle_id, b.particle_id);
+        assert_eq!(fused.physical_time(), slow.physical_time());
+        assert_eq!(fused.log_velocity_scale(), slow.log_velocity_scale());
+        assert_eq!(fused.last_reduction(), slow.last_reduction());
+    }
+    for phi in [0.05, 0.25] {
+        compare::<f64>(phi);
+        compare::<f32>(phi);
+    }
+}

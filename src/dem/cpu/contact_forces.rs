@@ -63,19 +63,25 @@ pub fn contacts_of<R: Real>(
             ];
             out.contacts += 1;
             out.max_overlap = out.max_overlap.max(delta);
-            // Separation before the drift: r − v_rel·dt (|r| < d ≪ L/2, so no new image).
-            let r_prev = [
-                r[0] - v_rel[0] * sim.dt,
-                r[1] - v_rel[1] * sim.dt,
-                r[2] - v_rel[2] * sim.dt,
-                R::ZERO,
-            ];
-            if dot3(r_prev, r_prev) >= d2 {
+            if is_new_collision(r, v_rel, sim.dt, d2) {
                 out.new_collisions += 1;
             }
         }
     }
     out
+}
+
+/// Whether an overlapping pair at separation `r` (relative drift velocity `v_rel`) was apart
+/// before this step's drift: |r − v_rel·dt|² ≥ d² (|r| < d ≪ L/2, so no new image).
+#[inline(always)]
+pub fn is_new_collision<R: Real>(r: Vec4<R>, v_rel: Vec4<R>, dt: R, d2: R) -> bool {
+    let r_prev = [
+        r[0] - v_rel[0] * dt,
+        r[1] - v_rel[1] * dt,
+        r[2] - v_rel[2] * dt,
+        R::ZERO,
+    ];
+    dot3(r_prev, r_prev) >= d2
 }
 
 /// Forces, contact counts, collision counts and overlaps of every particle (one invocation per

@@ -60,8 +60,10 @@ pub mod cell_count;
 pub mod cell_scan;
 pub mod cell_scatter;
 pub mod contact_forces;
+pub mod force_kick_drift;
 pub mod integrate;
 pub mod neighbour_build;
+pub mod pack_pairs;
 pub mod reduce;
 pub mod reorder;
 
@@ -74,7 +76,8 @@ use crate::dem::real::{from_dvec3, to_dvec3, wrap1, Real, Vec4};
 use crate::state::ParticleState;
 
 use cell_scan::ScanScratch;
-use reduce::{workgroups, Reduction};
+use force_kick_drift::{PackedPairs, Then};
+use reduce::{max_of, workgroups, Reduction};
 
 /// The default softness ε = t_c/t_E of `run` and `bench` (`--softness`), chosen from the trade
 /// (BENCHMARKS.md, "The trade: Pareto front"; docs/trade/trade.md): at N = 2096, φ = 0.05,
@@ -310,6 +313,12 @@ pub struct DemBuffers<R> {
     pub neighbour_count: Vec<u32>,
     /// Neighbour lists, `max_neighbours` per particle.
     pub neighbours: Vec<u32>,
+    /// The lists packed per workgroup (dem-cpu's fast path, [`pack_pairs`]): partner slots.
+    pub pair_partner: Vec<u32>,
+    /// The owner of each packed pair: its slot within the workgroup.
+    pub pair_owner: Vec<u8>,
+    /// Packed pairs per workgroup.
+    pub pair_count: Vec<u32>,
     /// Current contacts per particle.
     pub contacts: Vec<u32>,
     /// Collisions per particle since the start (each collision counts for both partners).
@@ -364,6 +373,9 @@ impl<R: Real> DemBuffers<R> {
             self.sorted_index.capacity(),
             self.neighbour_count.capacity(),
             self.neighbours.capacity(),
+            self.pair_partner.capacity(),
+            self.pair_owner.capacity(),
+            self.pair_count.capacity(),
             self.contacts.capacity(),
             self.collisions.capacity(),
             self.max_overlap.capacity(),
@@ -397,6 +409,9 @@ pub struct DemCpu<R: Real> {
     buffers: DemBuffers<R>,
     steps: u64,
     rebuilds: u64,
+    /// Bound on every particle's distance from its position at the last build (see
+    /// [`Self::moved_past_half_skin`]).
+    drift_bound: f64,
     capacity_growths: u64,
     log_velocity_scale: f64,
     physical_time: f64,
@@ -456,6 +471,9 @@ impl<R: Real> DemCpu<R> {
             sorted_index: vec![0; n],
             neighbour_count: vec![0; n],
             neighbours: vec![0; n * max_neighbours as usize],
+            pair_partner: vec![0; n * max_neighbours as usize],
+            pair_owner: vec![0; n * max_neighbours as usize],
+            pair_count: vec![0; wg],
             contacts: vec![0; n],
             collisions: vec![0; n],
             max_overlap: vec![R::ZERO; n],
@@ -486,6 +504,7 @@ impl<R: Real> DemCpu<R> {
             buffers,
             steps: 0,
             rebuilds: 0,
+            drift_bound: 0.0,
             capacity_growths: 0,
             log_velocity_scale: 0.0,
             physical_time: 0.0,
@@ -506,6 +525,8 @@ impl<R: Real> DemCpu<R> {
         self.grid.max_neighbours = max_neighbours.max(1);
         let len = self.grid.n as usize * self.grid.max_neighbours as usize;
         self.buffers.neighbours = vec![0; len];
+        self.buffers.pair_partner = vec![0; len];
+        self.buffers.pair_owner = vec![0; len];
         // The forces of this step stay: the new lists hold the same pairs (a second force pass
         // would count this step's new collisions twice).
         self.rebuild();
@@ -530,13 +551,9 @@ impl<R: Real> DemCpu<R> {
             &mut b.displacement,
             &mut b.displacement_sq,
         );
-        let max_d2 = reduce::reduce_max_displacement(
-            &self.grid,
-            &b.displacement_sq,
-            &mut b.displacement_partials,
-        );
-        let half_skin = R::from_f64(0.5 * self.skin);
-        if max_d2 > half_skin * half_skin {
+        let max_v2 =
+            reduce::reduce_max_speed_sq(&self.grid, &b.velocities, &mut b.displacement_partials);
+        if self.moved_past_half_skin(max_v2) {
             self.rebuild();
         }
         self.forces_pass();
@@ -546,16 +563,85 @@ impl<R: Real> DemCpu<R> {
         self.physical_time += self.dt * self.log_velocity_scale.exp();
     }
 
+    /// The rebuild test after a drift whose largest squared speed was `max_v2`: adds the largest
+    /// speed times dt to the bound on every particle's distance from its position at the last
+    /// build (|Σ v_i dt| ≤ Σ max_j |v_j| dt) and says whether the bound passed half the skin.
+    fn moved_past_half_skin(&mut self, max_v2: R) -> bool {
+        self.drift_bound += max_v2.to_f64().sqrt() * self.dt;
+        self.drift_bound > 0.5 * self.skin
+    }
+
     /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
     /// end. Returns the last reduction.
+    ///
+    /// The fast path: each step is one fused pass ([`force_kick_drift`]) that also opens the next
+    /// step, so between checks a step walks the particles once instead of four times; a step
+    /// that a check follows stops at v_{n+1}. The result equals [`Self::step`] repeated, with
+    /// [`Self::check`] at the same steps, bit for bit (tested).
     pub fn advance(&mut self, steps: u64) -> Result<Reduction<R>, DemError> {
         // Run the loop on a rayon worker: each kernel's parallel loop is then started from inside
         // the pool instead of being injected from outside and waited for on a lock, which cost
         // about a quarter of a step at N = 2096 on one thread (measured with perf).
         rayon::scope(|_| {
+            // True when the last pass already kicked and drifted into the next step.
+            let mut opened = false;
             for s in 1..=steps {
-                self.step();
-                if s % self.check_every == 0 || s == steps {
+                let check_now = s % self.check_every == 0 || s == steps;
+                let max_v2 = if opened {
+                    max_of(&self.buffers.displacement_partials[..workgroups(self.grid.n as usize)])
+                } else {
+                    let b = &mut self.buffers;
+                    integrate::kick_drift(
+                        &self.grid,
+                        &self.sim,
+                        &b.forces,
+                        &mut b.velocities,
+                        &mut b.positions,
+                        &mut b.displacement,
+                        &mut b.displacement_sq,
+                    );
+                    reduce::reduce_max_speed_sq(
+                        &self.grid,
+                        &b.velocities,
+                        &mut b.displacement_partials,
+                    )
+                };
+                if self.moved_past_half_skin(max_v2) {
+                    self.rebuild();
+                }
+                let then = if check_now {
+                    Then::Stop
+                } else {
+                    Then::KickDrift
+                };
+                let b = &mut self.buffers;
+                force_kick_drift::force_kick_drift(
+                    &self.grid,
+                    &self.sim,
+                    &b.positions,
+                    &b.velocities,
+                    PackedPairs {
+                        partner: &b.pair_partner,
+                        owner: &b.pair_owner,
+                        count: &b.pair_count,
+                    },
+                    &mut b.back.positions,
+                    &mut b.back.velocities,
+                    &mut b.forces,
+                    &mut b.contacts,
+                    &mut b.collisions,
+                    &mut b.max_overlap,
+                    &mut b.displacement_partials,
+                    then,
+                );
+                std::mem::swap(&mut b.velocities, &mut b.back.velocities);
+                if then == Then::KickDrift {
+                    std::mem::swap(&mut b.positions, &mut b.back.positions);
+                }
+                opened = then == Then::KickDrift;
+                self.steps += 1;
+                self.physical_time += self.dt * self.log_velocity_scale.exp();
+                if check_now {
                     self.check()?;
                 }
             }
@@ -662,9 +748,21 @@ impl<R: Real> DemCpu<R> {
             self.grid.max_neighbours = needed + needed / 4 + 4;
             let len = self.grid.n as usize * self.grid.max_neighbours as usize;
             b.neighbours.resize(len, 0);
+            b.pair_partner.resize(len, 0);
+            b.pair_owner.resize(len, 0);
             self.capacity_growths += 1;
         }
+        let b = &mut self.buffers;
+        pack_pairs::pack_pairs(
+            &self.grid,
+            &b.neighbour_count,
+            &b.neighbours,
+            &mut b.pair_partner,
+            &mut b.pair_owner,
+            &mut b.pair_count,
+        );
         self.rebuilds += 1;
+        self.drift_bound = 0.0;
     }
 
     fn forces_pass(&mut self) {

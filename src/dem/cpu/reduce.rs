@@ -113,7 +113,30 @@ pub fn reduce_max_displacement<R: Real>(
         .for_each(|(partial, block)| {
             *partial = block.iter().fold(R::ZERO, |m, &d| m.max(d));
         });
+    max_of(&partials[..workgroups(n)])
+}
+
+/// Largest squared speed |v|²: a max per workgroup into `partials`, then over the partials (the
+/// rebuild bound of dem-cpu, see `DemCpu::advance`; NaN is skipped here and reported by
+/// [`reduce_particles`]).
+///
+/// Bindings in order: grid, velocities (read), partials (write, one per workgroup).
+pub fn reduce_max_speed_sq<R: Real>(
+    grid: &GridParams,
+    velocities: &[Vec4<R>],
+    partials: &mut [R],
+) -> R {
+    let n = grid.n as usize;
     partials[..workgroups(n)]
-        .iter()
-        .fold(R::ZERO, |m, &d| m.max(d))
+        .par_iter_mut()
+        .zip(velocities[..n].par_chunks(WORKGROUP_SIZE))
+        .for_each(|(partial, block)| {
+            *partial = block.iter().fold(R::ZERO, |m, v| m.max(dot3(*v, *v)));
+        });
+    max_of(&partials[..workgroups(n)])
+}
+
+/// The largest of `partials` (0 when empty): pass 2 of a max reduction, in block order.
+pub fn max_of<R: Real>(partials: &[R]) -> R {
+    partials.iter().fold(R::ZERO, |m, &d| m.max(d))
 }

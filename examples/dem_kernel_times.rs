@@ -36,9 +36,15 @@ fn main() {
 
 fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
     let state = initial_state(n, phi, 1.0, 1).expect("state");
+    // SKIN=s overrides the default auto_skin (for tuning it).
+    let skin = std::env::var("SKIN")
+        .ok()
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse().expect("SKIN: a number"));
     let config = DemConfig {
         softness: eps,
         steps_per_contact: 50.0,
+        skin,
         ..DemConfig::default()
     };
     let mut engine = DemCpu::<R>::new(&state, &config).expect("engine");

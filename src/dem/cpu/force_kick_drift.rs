@@ -1,11 +1,12 @@
 //! The fused fast path of the step: one pass over the particles computes each one's contact force,
 //! closes its step with the second half kick and, unless a check follows, opens the next step with
-//! the first half kick and the drift (the CPU counterpart of `shaders/force_kick_drift.wgsl`).
+//! the first half kick and the drift (dem-cpu's fast path; the unfused kernels it replaces are
+//! the ones dem-gpu mirrors kernel by kernel).
 //!
-//! Why: the unfused step (`kick_drift`, `reduce_max_displacement`, `contact_forces`, `kick`) walks
-//! every per-particle buffer four times; at the paper's dilute densities a particle has about one
-//! list entry, so those walks, not the pairs, were most of a step (`examples/dem_kernel_times.rs`:
-//! kick_drift + max displacement + kick were a third of the step at N = 19 652, φ = 0.15).
+//! Why: the unfused step (`kick_drift`, the max reduction, `contact_forces`, `kick`) walks every
+//! per-particle buffer four times; at the paper's dilute densities a particle has about one list
+//! entry, so those walks, not the pairs, were most of a step (`examples/dem_kernel_times.rs`:
+//! kick_drift + max reduction + kick were a third of the step at N = 19 652, φ = 0.15).
 //!
 //! Every neighbour reads the positions and velocities of this step, so the new ones go to back
 //! buffers (`positions_out`, `velocities_out`) that the engine swaps in after the pass. The

@@ -1,18 +1,25 @@
 //! The CPU soft-sphere engine (dem-cpu): the kernels of the WGSL engine (dem-gpu) run on rayon, one
 //! file per kernel with the shader's name, and the host logic that sequences them.
 //!
-//! One step (velocity Verlet, DESIGN §4):
-//! 1. [`integrate::kick_drift`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt), and
-//!    each particle's squared displacement since the last list build;
-//! 2. [`reduce::reduce_max_displacement`]; if the largest displacement exceeds half the skin,
+//! One step (velocity Verlet, DESIGN §4), as the kernels run it ([`DemCpu::step`], the mirror of
+//! dem-gpu kernel by kernel):
+//! 1. [`integrate::kick_drift`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt);
+//! 2. [`reduce::reduce_max_speed_sq`]; if the rebuild bound passes half the skin (below),
 //!    rebuild: [`cell_count`](cell_count::cell_count) → [`cell_scan`](cell_scan::cell_scan) →
 //!    [`cell_scatter`](cell_scatter::cell_scatter) → [`reorder`](reorder::gather) (every
 //!    per-particle buffer into cell order; `particle_id` remembers who is where) →
 //!    [`neighbour_build`](neighbour_build::neighbour_build) (and, on a list overflow, grow the
-//!    capacity and build again);
+//!    capacity and build again) → [`pack_pairs`](pack_pairs::pack_pairs);
 //! 3. [`contact_forces`](contact_forces::contact_forces): F_{n+1} from x_{n+1} and v_{n+½}, contacts,
 //!    new collisions, overlaps;
 //! 4. [`integrate::kick`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
+//!
+//! [`DemCpu::advance`], what runs use, does the same in one pass per step: 3, 4 and the next
+//! step's 1 fused ([`force_kick_drift`](force_kick_drift::force_kick_drift)) over the packed
+//! lists, with the same arithmetic in the same order, so its result is bit for bit that of
+//! [`DemCpu::step`] (tested). Measured on one thread (`examples/dem_kernel_times.rs`, N = 19 652,
+//! φ = 0.15, ε = 0.048, f64, load 3–5): 3.3–3.7·10⁷ particle-steps per CPU second kernel by
+//! kernel, 5.1–5.8·10⁷ fused.
 //!
 //! Every [`DemConfig::check_every`] steps [`reduce::reduce_particles`] + [`reduce::reduce_final`]
 //! give the kinetic energy, momentum, contact and collision counts and the largest overlap; a NaN
@@ -26,10 +33,18 @@
 //! build that is rare.
 //!
 //! ## Default skin and rebuild policy (measured)
-//! Policy: the lists are rebuilt when the largest displacement since the last build exceeds half
-//! the skin, tested every step (two particles closing from both sides need skin/2 each; checking
-//! costs an accumulation in `kick_drift` and one max-reduction, about 5% of a step). A fixed
-//! rebuild interval would need the same bound plus a margin and cannot guarantee no lost pair.
+//! Policy: the lists are rebuilt when a bound on every particle's distance from its position at
+//! the last build passes half the skin, tested every step (two particles closing from both sides
+//! need skin/2 each). The bound is Σ_steps max_j |v_j|·dt ≥ |Σ_steps v_i·dt| for every i: one
+//! max-reduction of |v|² per step, which the fused pass computes on the fly, instead of a
+//! per-particle displacement read and written every step (that stream was a third of the fused
+//! pass at N = 2·10⁵, where the buffers leave the cache). Between rebuilds (tens of steps) a
+//! particle flies free (its mean free time is S/ε ≈ 10³ steps), so the fastest particle's path
+//! is nearly the largest displacement and the bound rebuilds about as often (measured: 47 against
+//! 48 rebuilds in 2000 steps at N = 19 652, φ = 0.15; 195 against 196 in 10⁴ at N = 2048,
+//! φ = 0.05). A fixed rebuild interval would need the same bound plus a margin and cannot
+//! guarantee no lost pair. (`kick_drift` still accumulates the per-particle displacement: it is
+//! the mirror of dem-gpu's kernel, whose rebuild flag uses it.)
 //!
 //! Skin: the best skin grows with the distance a particle moves per step and shrinks with the
 //! density (a rebuild costs about 7 steps at N = 2096; a longer list costs every step in
@@ -54,7 +69,11 @@
 //! optimum (0.18) and consistent with φ = 0.15 (0.05); the two ε = 0.1 columns were predicted
 //! (0.57, 0.16) before they were measured. In all four the default is within 1% of the column's
 //! best time, where any single fixed skin loses 10–25% in some column. (f32 runs at the same
-//! speed on the CPU: the code is scalar.)
+//! speed on the CPU: the code is scalar.) The table predates the fused pass, which made a list
+//! entry cheaper; rechecked on the fused path at the LAMMPS comparison's systems
+//! (`SKIN=… examples/dem_kernel_times`, per CPU second, load 3.5–5): N = 2048, φ = 0.05,
+//! ε = 0.036: auto (0.34) 6.8–7.1·10⁷, 0.5 6.2·10⁷, 0.7 4.3·10⁷; N = 19 652, φ = 0.15, ε = 0.048:
+//! auto (0.11) 5.1–5.5·10⁷, 0.2 5.4·10⁷, 0.3 3.7·10⁷. The default stays.
 
 pub mod cell_count;
 pub mod cell_scan;

@@ -86,6 +86,12 @@ pub const KICK: Kernel = Kernel {
     source: include_str!("../../shaders/kick.wgsl"),
 };
 
+/// `shaders/force_kick_drift.wgsl`: contact_forces, kick and the next kick_drift in one pass (dem-gpu).
+pub const FORCE_KICK_DRIFT: Kernel = Kernel {
+    file: "force_kick_drift.wgsl",
+    source: include_str!("../../shaders/force_kick_drift.wgsl"),
+};
+
 /// `shaders/rescale.wgsl`: velocities rescaled to T0 by a factor computed on the device (dem-gpu).
 pub const RESCALE: Kernel = Kernel {
     file: "rescale.wgsl",
@@ -134,6 +140,7 @@ pub const KERNELS: &[Kernel] = &[
     CONTACT_FORCES,
     KICK_DRIFT,
     KICK,
+    FORCE_KICK_DRIFT,
     RESCALE,
     REDUCE_PARTICLES,
     REDUCE_FINAL,

@@ -921,3 +921,184 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
     }
     assert!(failures.is_empty(), "outside tolerance: {failures:?}");
 }
+
+/// force_kick_drift (contact_forces, kick and the next kick_drift in one pass, DESIGN §4's fast
+/// path) against the unfused kernels it replaces, dem-cpu's kernels one by one.
+/// 1. The kernel alone, on one engine's buffers after 40 steps of a gas with contacts: the
+///    fused pass and contact_forces → kick → kick_drift on the same input give the same
+///    positions, velocities, displacements, collision counts and overlap maxima **bit for bit**
+///    (the same loop over the same list, the same operations in the same order; the force stays
+///    in a register instead of a round trip through memory, which does not round), in f32 and
+///    f64; force_kick (DRIFT = false) the same forces, contacts and v after the first kick.
+/// 2. Whole runs, 600 steps with rescaling and rebuilds, the fused engine in blocks of 25 steps
+///    (an odd number of buffer swaps per submit: the copy back is exercised) against the
+///    unfused one in one block: f32 with N = 256 (one workgroup per dispatch, so the binning's
+///    atomics run in one order and both build the same lists) bit for bit; f64 with N = 1000
+///    (the atomics of 4 workgroups race, so the lists' order and the force sums' rounding
+///    differ) within 1e-12, the bound of `two_dimensional_workgroup_grids_give_the_same_run`.
+#[test]
+fn fused_steps_equal_unfused_steps() {
+    let Some(ctx) = gpu_or_skip("fused_steps_equal_unfused_steps") else {
+        return;
+    };
+    fused_kernel_equals_unfused_kernels::<f32>(&ctx);
+    fused_kernel_equals_unfused_kernels::<f64>(&ctx);
+    let bits = |s: &ParticleState| -> Vec<u64> {
+        s.positions
+            .iter()
+            .chain(&s.velocities)
+            .flat_map(|v| v.to_array())
+            .map(f64::to_bits)
+            .collect()
+    };
+    for (n, f64_run) in [(256, false), (1000, true)] {
+        let state = initial_state(n, 0.15, 1.0, SEED ^ 20).unwrap();
+        let cfg = config(0.05);
+        let run = |fused: bool| -> (ParticleState, [f64; 4], [u64; 3]) {
+            macro_rules! go {
+                ($r:ty) => {{
+                    let k = kernels(&ctx, precision_of::<$r>());
+                    let mut gpu = DemGpu::<$r>::new(&ctx, k, &state, &cfg).unwrap();
+                    gpu.set_rescaling(true, 1.0);
+                    gpu.set_fused(fused);
+                    if fused {
+                        gpu.set_steps_per_submit(25);
+                    }
+                    gpu.advance(600).unwrap();
+                    let r = gpu.last_reduction();
+                    (
+                        gpu.to_state().unwrap(),
+                        [
+                            r.kinetic_energy.to_f64(),
+                            gpu.log_velocity_scale(),
+                            gpu.physical_time(),
+                            gpu.a2(),
+                        ],
+                        [gpu.collisions(), gpu.contacts(), gpu.rebuilds()],
+                    )
+                }};
+            }
+            if f64_run {
+                go!(f64)
+            } else {
+                go!(f32)
+            }
+        };
+        let (fs, fr, fc) = run(true);
+        let (us, ur, uc) = run(false);
+        let (dx, dv) = state_difference(&fs, &us);
+        println!(
+            "fused against unfused, N = {n}, {}: max |Δx| = {dx:.2e}, max |Δv| = {dv:.2e}, \
+             collisions, contacts, rebuilds {fc:?} / {uc:?}",
+            if f64_run { "f64" } else { "f32" }
+        );
+        assert!(
+            fc[0] > 50 && fc[2] > 1,
+            "collisions and rebuilds happen: {fc:?}"
+        );
+        assert_eq!(fc, uc, "N = {n}: collisions, contacts, rebuilds");
+        if f64_run {
+            assert!(dx < 1e-12 && dv < 1e-12, "{dx:e} {dv:e}");
+            for (a, b) in fr.iter().zip(&ur) {
+                assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{fr:?} {ur:?}");
+            }
+        } else {
+            assert!(bits(&fs) == bits(&us), "f32, N = {n}: {dx:e} {dv:e}");
+            assert_eq!(fr, ur, "f32, N = {n}: KE, ln scale, time, a2");
+        }
+    }
+}
+
+/// Part 1 of `fused_steps_equal_unfused_steps`: the kernels alone on the same input.
+fn fused_kernel_equals_unfused_kernels<R: Real>(ctx: &GpuContext) {
+    let name = R::NAME;
+    let state = initial_state(1000, 0.15, 1.0, SEED ^ 21).unwrap();
+    let k = kernels(ctx, precision_of::<R>());
+    let mut gpu = DemGpu::<R>::new(ctx, k, &state, &config(0.05)).unwrap();
+    gpu.advance(40).unwrap();
+    // After advance the velocities are full-step; one kick_drift makes the input of a fused
+    // step (x_n, v_{n−½}), with lists valid for it.
+    gpu.run_kernel(KernelRun::KickDrift);
+    let g = gpu.buffers();
+    let x: Vec<Vec4<R>> = gpu.read(&g.positions).unwrap();
+    let v: Vec<Vec4<R>> = gpu.read(&g.velocities).unwrap();
+    let disp: Vec<Vec4<R>> = gpu.read(&g.displacement).unwrap();
+    let coll: Vec<u32> = gpu.read(&g.collisions).unwrap();
+    let overlap: Vec<R> = gpu.read(&g.max_overlap).unwrap();
+    let restore = || {
+        gpu.write(&g.positions, &x);
+        gpu.write(&g.velocities, &v);
+        gpu.write(&g.displacement, &disp);
+        gpu.write(&g.collisions, &coll);
+        gpu.write(&g.max_overlap, &overlap);
+    };
+    let raw = |b: &wgpu::Buffer| -> Vec<u8> { gpu.read(b).unwrap() };
+    // Unfused: contact_forces, kick → forces, contacts, v_n; then kick_drift → v_{n+½}, x_{n+1}.
+    gpu.poison(&g.forces);
+    gpu.poison(&g.contacts);
+    gpu.run_kernel(KernelRun::ContactForces);
+    gpu.run_kernel(KernelRun::Kick);
+    let (forces, contacts, v_n) = (raw(&g.forces), raw(&g.contacts), raw(&g.velocities));
+    let (coll_n, overlap_n) = (raw(&g.collisions), raw(&g.max_overlap));
+    assert!(
+        gpu.read::<u32>(&g.contacts).unwrap().iter().any(|&c| c > 0),
+        "{name}: the input has contacts"
+    );
+    gpu.run_kernel(KernelRun::KickDrift);
+    let unfused = [
+        raw(&g.positions),
+        raw(&g.velocities),
+        raw(&g.displacement),
+        coll_n.clone(),
+        overlap_n.clone(),
+    ];
+    // force_kick (DRIFT = false): the forces, contacts and v_n, x_n copied.
+    restore();
+    for b in [&g.forces, &g.contacts, &g.back[0], &g.back[1]] {
+        gpu.poison(b);
+    }
+    gpu.run_kernel(KernelRun::ForceKick);
+    assert!(raw(&g.forces) == forces, "{name}: force_kick forces");
+    assert!(raw(&g.contacts) == contacts, "{name}: force_kick contacts");
+    assert!(raw(&g.back[1]) == v_n, "{name}: force_kick velocities");
+    assert!(
+        raw(&g.back[0]) == raw(&g.positions),
+        "{name}: force_kick positions"
+    );
+    assert!(
+        raw(&g.collisions) == coll_n,
+        "{name}: force_kick collisions"
+    );
+    assert!(
+        raw(&g.max_overlap) == overlap_n,
+        "{name}: force_kick overlap"
+    );
+    // force_kick_drift: everything of the three unfused kernels.
+    restore();
+    gpu.poison(&g.back[0]);
+    gpu.poison(&g.back[1]);
+    gpu.run_kernel(KernelRun::ForceKickDrift);
+    let fused = [
+        raw(&g.back[0]),
+        raw(&g.back[1]),
+        raw(&g.displacement),
+        raw(&g.collisions),
+        raw(&g.max_overlap),
+    ];
+    for (what, (a, b)) in [
+        "positions",
+        "velocities",
+        "displacements",
+        "collisions",
+        "overlap",
+    ]
+    .iter()
+    .zip(fused.iter().zip(&unfused))
+    {
+        assert!(
+            a == b,
+            "{name}: force_kick_drift {what} differ from the unfused kernels'"
+        );
+    }
+    println!("{name}: force_kick_drift equals contact_forces → kick → kick_drift bit for bit");
+}

@@ -221,6 +221,8 @@ fn measure_dem_gpu_time_per_kernel() {
             KernelRun::IndirectRebuild,
             KernelRun::ContactForces,
             KernelRun::Kick,
+            KernelRun::ForceKickDrift,
+            KernelRun::ForceKick,
             KernelRun::Reduce,
             KernelRun::CellCount,
             KernelRun::CellScan,

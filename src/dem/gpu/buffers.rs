@@ -128,6 +128,9 @@ pub struct BindGroups {
     pub contact_forces: wgpu::BindGroup,
     /// kick_drift.
     pub kick_drift: wgpu::BindGroup,
+    /// force_kick_drift (and force_kick): reads this set's positions and velocities, writes the
+    /// other set's.
+    pub force_kick_drift: wgpu::BindGroup,
     /// kick.
     pub kick: wgpu::BindGroup,
     /// rescale.
@@ -396,8 +399,37 @@ impl DemGpuBuffers {
         Ok(())
     }
 
-    /// The bind groups of every dispatch over these buffers.
+    /// The bind groups of every dispatch over these buffers (positions and velocities in
+    /// `positions`, `velocities`).
     pub fn bind_groups(&self, device: &wgpu::Device, k: &DemKernels) -> BindGroups {
+        self.bind_groups_for(device, k, false)
+    }
+
+    /// The bind groups with the current positions and velocities in `positions`, `velocities`
+    /// (`swapped` false) or in reorder's back buffers `back[0]`, `back[1]` (`swapped` true; the
+    /// front pair is then reorder's scratch). force_kick_drift writes into the other pair, so
+    /// the host alternates the two sets from one fused step to the next.
+    pub fn bind_groups_for(
+        &self,
+        device: &wgpu::Device,
+        k: &DemKernels,
+        swapped: bool,
+    ) -> BindGroups {
+        let (pos, vel, other_pos, other_vel) = if swapped {
+            (
+                &self.back[0],
+                &self.back[1],
+                &self.positions,
+                &self.velocities,
+            )
+        } else {
+            (
+                &self.positions,
+                &self.velocities,
+                &self.back[0],
+                &self.back[1],
+            )
+        };
         let levels = self.scan_grids.len();
         let scan_input = |l: usize| {
             if l == 0 {
@@ -414,14 +446,16 @@ impl DemGpuBuffers {
             }
         };
         let front = [
-            &self.positions,
-            &self.velocities,
+            pos,
+            vel,
             &self.forces,
             &self.collisions,
             &self.max_overlap,
             &self.particle_id,
         ];
-        let back: Vec<&wgpu::Buffer> = self.back.iter().collect();
+        let mut back: Vec<&wgpu::Buffer> = self.back.iter().collect();
+        back[0] = other_pos;
+        back[1] = other_vel;
         let reorder = |index: &wgpu::Buffer, src: &[&wgpu::Buffer], dst: &[&wgpu::Buffer]| {
             let mut all = vec![&self.grid, index];
             all.extend_from_slice(src);
@@ -435,7 +469,7 @@ impl DemGpuBuffers {
                 &[
                     &self.grid,
                     &self.sim,
-                    &self.positions,
+                    pos,
                     &self.cell_of,
                     &self.cell_slot,
                     &self.cell_counts,
@@ -484,7 +518,7 @@ impl DemGpuBuffers {
                 &[
                     &self.grid,
                     &self.sim,
-                    &self.positions,
+                    pos,
                     &self.cell_start,
                     &self.neighbour_count,
                     &self.neighbours,
@@ -498,8 +532,8 @@ impl DemGpuBuffers {
                 &[
                     &self.grid,
                     &self.sim,
-                    &self.positions,
-                    &self.velocities,
+                    pos,
+                    vel,
                     &self.neighbour_count,
                     &self.neighbours,
                     &self.forces,
@@ -514,17 +548,35 @@ impl DemGpuBuffers {
                     &self.grid,
                     &self.sim,
                     &self.forces,
-                    &self.velocities,
-                    &self.positions,
+                    vel,
+                    pos,
                     &self.displacement,
                     &self.displacement_sq,
                     &self.stats,
                 ],
             ),
-            kick: k.kick.bind(
+            force_kick_drift: k.force_kick_drift.bind(
                 device,
-                &[&self.grid, &self.sim, &self.forces, &self.velocities],
+                &[
+                    &self.grid,
+                    &self.sim,
+                    pos,
+                    vel,
+                    &self.neighbour_count,
+                    &self.neighbours,
+                    &self.forces,
+                    &self.contacts,
+                    &self.collisions,
+                    &self.max_overlap,
+                    &self.displacement,
+                    other_pos,
+                    other_vel,
+                    &self.stats,
+                ],
             ),
+            kick: k
+                .kick
+                .bind(device, &[&self.grid, &self.sim, &self.forces, vel]),
             rescale: k.rescale.bind(
                 device,
                 &[
@@ -532,7 +584,7 @@ impl DemGpuBuffers {
                     &self.sim,
                     &self.reduce_real[top],
                     &self.stats,
-                    &self.velocities,
+                    vel,
                     &self.history_real,
                 ],
             ),
@@ -540,7 +592,7 @@ impl DemGpuBuffers {
                 device,
                 &[
                     &self.grid,
-                    &self.velocities,
+                    vel,
                     &self.contacts,
                     &self.collisions,
                     &self.max_overlap,

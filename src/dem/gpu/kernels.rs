@@ -84,6 +84,16 @@ pub const KICK: DemKernel = DemKernel {
     kernel: shaders::KICK,
     bindings: &[Uniform, Uniform, Read, ReadWrite],
 };
+/// `force_kick_drift`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
+/// contacts, collisions, max overlap, displacements, positions out, velocities out, stats
+/// (atomic; word 3: the rebuild flag).
+pub const FORCE_KICK_DRIFT: DemKernel = DemKernel {
+    kernel: shaders::FORCE_KICK_DRIFT,
+    bindings: &[
+        Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+        ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+    ],
+};
 /// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).
 pub const RESCALE: DemKernel = DemKernel {
     kernel: shaders::RESCALE,
@@ -133,6 +143,7 @@ pub const DEM_KERNELS: &[DemKernel] = &[
     CONTACT_FORCES,
     KICK_DRIFT,
     KICK,
+    FORCE_KICK_DRIFT,
     RESCALE,
     REDUCE_PARTICLES,
     REDUCE_FINAL,
@@ -233,6 +244,11 @@ pub struct DemKernels {
     pub kick_kick_drift: DemPipeline,
     /// [`KICK`].
     pub kick: DemPipeline,
+    /// [`FORCE_KICK_DRIFT`]: force, both kicks and the drift (the steps between checks).
+    pub force_kick_drift: DemPipeline,
+    /// [`FORCE_KICK_DRIFT`] with `DRIFT = false`: force and the first kick only (the step before
+    /// a check; the same bind groups as `force_kick_drift`).
+    pub force_kick: DemPipeline,
     /// [`RESCALE`].
     pub rescale: DemPipeline,
     /// [`REDUCE_PARTICLES`].
@@ -277,6 +293,7 @@ impl DemKernels {
             })
         };
         let kick_drift = build(KICK_DRIFT)?;
+        let force_kick_drift = build(FORCE_KICK_DRIFT)?;
         Ok(Self {
             precision,
             cell_count: build(CELL_COUNT)?,
@@ -299,6 +316,18 @@ impl DemKernels {
             },
             kick_drift,
             kick: build(KICK)?,
+            force_kick: DemPipeline {
+                kernel: FORCE_KICK_DRIFT,
+                layout: force_kick_drift.layout.clone(),
+                compiled: compile_with(
+                    ctx,
+                    FORCE_KICK_DRIFT.kernel,
+                    precision,
+                    &force_kick_drift.layout,
+                    &[("DRIFT", 0.0)],
+                )?,
+            },
+            force_kick_drift,
             rescale: build(RESCALE)?,
             reduce_particles: build(REDUCE_PARTICLES)?,
             reduce_final: build(REDUCE_FINAL)?,

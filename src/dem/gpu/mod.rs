@@ -17,6 +17,18 @@
 //!    next step's kick_drift does it first (the `kick_kick_drift` pipeline, kick_drift.wgsl with
 //!    `KICK_FIRST`), one pass over forces and velocities instead of two.
 //!
+//! That is the unfused path, dem-cpu's kernels one by one ([`DemGpu::set_fused`]`(false)`, the
+//! slow control). The default records `force_kick_drift` instead of steps 3, 4 and the next
+//! step's 1: one pass per particle computes F_n, v_n = v_{n−½} + F_n·dt/2, v_{n+½} = v_n +
+//! F_n·dt/2 and x_{n+1}, and raises the rebuild flag, so a step between checks is rebuild_test,
+//! the indirect rebuild and one force_kick_drift. Its outputs go to the other pair of
+//! position/velocity buffers (reorder's back pair), so two bind group sets alternate; before a
+//! check (and at the end of a submit) the `force_kick` pipeline (`DRIFT = false`) stops after the
+//! first kick, and the next step starts with kick_drift. An odd submit ends with one copy back
+//! to the front pair. On lavapipe this is 20% less CPU per step at N = 2096 and 20 000
+//! (BENCHMARKS.md, dem-gpu); the results are the same bit for bit (test
+//! `fused_steps_equal_unfused_steps`).
+//!
 //! Every [`DemConfig::check_every`] steps, a check: `reduce_particles` + `reduce_final` (the last
 //! pass appends the result to a history ring on the device) and, with rescaling on, `rescale`,
 //! whose factor √(T0/T) is computed on the device from that reduction and written beside it.
@@ -146,6 +158,11 @@ pub enum KernelRun {
     KickDrift,
     /// `kick`.
     Kick,
+    /// `force_kick_drift` (reads the front positions and velocities, writes the back pair:
+    /// reorder's back buffers `back[0]`, `back[1]`).
+    ForceKickDrift,
+    /// `force_kick_drift` with `DRIFT = false` (the same buffers).
+    ForceKick,
     /// `rebuild_test`.
     RebuildTest,
     /// The rebuild as a step records it: indirect, through the arguments `rebuild_test` last
@@ -163,7 +180,12 @@ pub struct DemGpu<R: Real> {
     queue: wgpu::Queue,
     kernels: Arc<DemKernels>,
     buffers: DemGpuBuffers,
-    bind: BindGroups,
+    /// The bind groups with the current positions and velocities in the front buffers (0) or
+    /// in reorder's back buffers (1): force_kick_drift writes the other pair. Between submits
+    /// the front pair is current.
+    bind: [BindGroups; 2],
+    /// Record force_kick_drift (the default) or the unfused kernels (the slow control).
+    fused: bool,
     grid: GridParams,
     sim: SimParams<R>,
     law: SpringDashpot,
@@ -358,13 +380,17 @@ impl<R: Real> DemGpu<R> {
             HISTORY_CAPACITY,
             max_dim,
         )?;
-        let bind = buffers.bind_groups(&ctx.device, &kernels);
+        let bind = [
+            buffers.bind_groups_for(&ctx.device, &kernels, false),
+            buffers.bind_groups_for(&ctx.device, &kernels, true),
+        ];
         let mut engine = Self {
             device: ctx.device.clone(),
             queue: ctx.queue.clone(),
             kernels,
             buffers,
             bind,
+            fused: true,
             grid,
             sim,
             law,
@@ -410,6 +436,18 @@ impl<R: Real> DemGpu<R> {
             .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.sim));
     }
 
+    /// Record steps with force_kick_drift (`true`, the default) or with the unfused kernels
+    /// kick_drift, contact_forces and kick, dem-cpu's kernels one by one (`false`: the slow
+    /// control; the test `fused_steps_equal_unfused_steps` compares the two).
+    pub fn set_fused(&mut self, fused: bool) {
+        self.fused = fused;
+    }
+
+    /// Whether steps are recorded with force_kick_drift.
+    pub fn fused(&self) -> bool {
+        self.fused
+    }
+
     /// Steps recorded per submit (rounded to whole checks, at most one history ring of checks).
     pub fn set_steps_per_submit(&mut self, steps: u64) {
         self.steps_per_submit = steps.clamp(1, self.check_every * u64::from(HISTORY_CAPACITY));
@@ -442,7 +480,12 @@ impl<R: Real> DemGpu<R> {
             usage: self.buffers.neighbours.usage(),
             mapped_at_creation: false,
         });
-        self.bind = self.buffers.bind_groups(&self.device, &self.kernels);
+        self.bind = [
+            self.buffers
+                .bind_groups_for(&self.device, &self.kernels, false),
+            self.buffers
+                .bind_groups_for(&self.device, &self.kernels, true),
+        ];
         Ok(())
     }
 
@@ -455,7 +498,7 @@ impl<R: Real> DemGpu<R> {
             encoder.clear_buffer(&self.buffers.stats, 0, Some(4));
             {
                 let mut pass = encoder.begin_compute_pass(&Default::default());
-                self.record_rebuild(&mut pass, false);
+                self.record_rebuild(&mut pass, 0, false);
             }
             self.queue.submit([encoder.finish()]);
             let stats: Vec<u32> = self.read(&self.buffers.stats)?;
@@ -469,9 +512,10 @@ impl<R: Real> DemGpu<R> {
         }
     }
 
-    /// Record the rebuild: direct dispatches, or indirect through rebuild_test's arguments.
-    fn record_rebuild(&self, pass: &mut wgpu::ComputePass, indirect: bool) {
-        let (k, b, g) = (&self.kernels, &self.bind, &self.buffers);
+    /// Record the rebuild on bind group set `cur`: direct dispatches, or indirect through
+    /// rebuild_test's arguments.
+    fn record_rebuild(&self, pass: &mut wgpu::ComputePass, cur: usize, indirect: bool) {
+        let (k, b, g) = (&self.kernels, &self.bind[cur], &self.buffers);
         let run = |pass: &mut wgpu::ComputePass,
                    p: &DemPipeline,
                    bg: &wgpu::BindGroup,
@@ -505,7 +549,7 @@ impl<R: Real> DemGpu<R> {
     /// step's kick_drift does it first (`kick_kick_drift`); `kick_last`: end with the kick (before
     /// a check or the end of a submit, where full-step velocities are needed), else defer it.
     fn record_step(&self, pass: &mut wgpu::ComputePass, kick_first: bool, kick_last: bool) {
-        let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
+        let (k, b, pg) = (&self.kernels, &self.bind[0], self.buffers.particle_grid);
         let kick_drift = if kick_first {
             &k.kick_kick_drift
         } else {
@@ -513,15 +557,44 @@ impl<R: Real> DemGpu<R> {
         };
         dispatch(pass, kick_drift, &b.kick_drift, pg);
         dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
-        self.record_rebuild(pass, true);
+        self.record_rebuild(pass, 0, true);
         dispatch(pass, &k.contact_forces, &b.contact_forces, pg);
         if kick_last {
             dispatch(pass, &k.kick, &b.kick, pg);
         }
     }
 
-    fn record_check(&self, pass: &mut wgpu::ComputePass, rescale: bool) {
-        let (k, b, g) = (&self.kernels, &self.bind, &self.buffers);
+    /// Record one step with force_kick_drift on bind group set `cur`; returns the set that is
+    /// current after it. `drifted`: the previous step's force_kick_drift already did this step's
+    /// kick_drift (else kick_drift runs first: the first step of a submit, or after a check);
+    /// `kick_last`: stop after the first kick (force_kick), before a check or the end of a
+    /// submit, where full-step velocities are needed. Per step between checks this records
+    /// rebuild_test, the indirect rebuild and one force_kick_drift, against kick_drift,
+    /// rebuild_test, the rebuild and contact_forces unfused.
+    fn record_fused_step(
+        &self,
+        pass: &mut wgpu::ComputePass,
+        cur: usize,
+        drifted: bool,
+        kick_last: bool,
+    ) -> usize {
+        let (k, b, pg) = (&self.kernels, &self.bind[cur], self.buffers.particle_grid);
+        if !drifted {
+            dispatch(pass, &k.kick_drift, &b.kick_drift, pg);
+        }
+        dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
+        self.record_rebuild(pass, cur, true);
+        let fkd = if kick_last {
+            &k.force_kick
+        } else {
+            &k.force_kick_drift
+        };
+        dispatch(pass, fkd, &b.force_kick_drift, pg);
+        1 - cur
+    }
+
+    fn record_check(&self, pass: &mut wgpu::ComputePass, cur: usize, rescale: bool) {
+        let (k, b, g) = (&self.kernels, &self.bind[cur], &self.buffers);
         dispatch(
             pass,
             &k.reduce_particles,
@@ -544,7 +617,7 @@ impl<R: Real> DemGpu<R> {
     /// Record `which` `reps` times in one pass and submit (profiling: the time per dispatch
     /// without the per-submit cost).
     pub fn run_kernel_repeated(&self, which: KernelRun, reps: u32) {
-        let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
+        let (k, b, pg) = (&self.kernels, &self.bind[0], self.buffers.particle_grid);
         let mut encoder = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -575,8 +648,12 @@ impl<R: Real> DemGpu<R> {
                     KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
                     KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
                     KernelRun::RebuildTest => dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1)),
-                    KernelRun::IndirectRebuild => self.record_rebuild(p, true),
-                    KernelRun::Reduce => self.record_check(p, false),
+                    KernelRun::ForceKickDrift => {
+                        dispatch(p, &k.force_kick_drift, &b.force_kick_drift, pg)
+                    }
+                    KernelRun::ForceKick => dispatch(p, &k.force_kick, &b.force_kick_drift, pg),
+                    KernelRun::IndirectRebuild => self.record_rebuild(p, 0, true),
+                    KernelRun::Reduce => self.record_check(p, 0, false),
                 }
             }
         }
@@ -628,6 +705,9 @@ impl<R: Real> DemGpu<R> {
         self.pending.clear();
         let mut encoder = self.device.create_command_encoder(&Default::default());
         let mut last_step = self.steps;
+        // The bind group set whose positions and velocities are current (force_kick_drift
+        // alternates them).
+        let mut cur = 0;
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             let mut kick_deferred = false;
@@ -636,16 +716,28 @@ impl<R: Real> DemGpu<R> {
                     .is_some_and(|(start, end)| (t - start) % self.check_every == 0 || t == end);
                 // The last step of the block kicks (also where the ring fills: that is a check).
                 let kick_last = check || t == block_end;
-                self.record_step(&mut pass, kick_deferred, kick_last);
+                if self.fused {
+                    cur = self.record_fused_step(&mut pass, cur, kick_deferred, kick_last);
+                } else {
+                    self.record_step(&mut pass, kick_deferred, kick_last);
+                }
                 kick_deferred = !kick_last;
                 last_step = t;
                 if check {
-                    self.record_check(&mut pass, self.rescale);
+                    self.record_check(&mut pass, cur, self.rescale);
                     self.pending.push((t, self.rescale));
                     if self.pending.len() == HISTORY_CAPACITY as usize {
                         break;
                     }
                 }
+            }
+        }
+        if cur == 1 {
+            // Between submits the front pair is current (dumps, spectra, tests and the direct
+            // rebuild bind it): one copy of 2 N vec4 per submit.
+            let b = &self.buffers;
+            for (src, dst) in [(&b.back[0], &b.positions), (&b.back[1], &b.velocities)] {
+                encoder.copy_buffer_to_buffer(src, 0, dst, 0, dst.size());
             }
         }
         let history = self.copy_to_staging(&mut encoder);
@@ -741,7 +833,7 @@ impl<R: Real> DemGpu<R> {
         let mut encoder = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
-            self.record_check(&mut pass, false);
+            self.record_check(&mut pass, 0, false);
         }
         let layout = self.copy_to_staging(&mut encoder);
         self.queue.submit([encoder.finish()]);

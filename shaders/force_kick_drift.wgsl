@@ -1,0 +1,125 @@
+// force_kick_drift.wgsl: contact_forces, the step's second kick and the next step's kick_drift in
+// one pass over a particle (mirror of src/dem/cpu/force_kick_drift.rs; the unfused kernels
+// contact_forces.wgsl, kick.wgsl and kick_drift.wgsl stay the kernel-by-kernel mirror of dem-cpu
+// and the slow control).
+//
+// One invocation takes one particle i at x_n, v_{n−½} (after the drift and any rebuild of step n):
+// 1. F_n from its own list, exactly as contact_forces.wgsl (the same loop, the same arithmetic,
+//    the same order; keep the two in step: the test `fused_steps_equal_unfused_steps` compares the
+//    paths), with the contact count, the new collisions and the deepest overlap;
+// 2. v_n = v_{n−½} + F_n·dt/2 (kick.wgsl's arithmetic);
+// 3. with DRIFT (the default): v_{n+½} = v_n + F_n·dt/2, x_{n+1} = wrap(x_n + v_{n+½}·dt), the
+//    displacement since the build and the rebuild flag, as kick_drift.wgsl.
+// Neighbours read x_j and v_j while others move, so the new x and v go to a second pair of
+// buffers (`positions_out`, `velocities_out`): the host alternates two bind groups.
+//
+// What the fast path (DRIFT) leaves out, because nobody reads it before it is written again:
+// the forces (only the kick after a check needs F_n, and that step runs with DRIFT = false),
+// the contact counts (read by the reduction only, after a DRIFT = false step) and the squared
+// displacements (read by no kernel; kick_drift.wgsl writes them for its test). A collision
+// count or an overlap maximum is only read and written where it changes (a pair in contact):
+// on llvmpipe each buffer access of a non-uniform index is a loop over the lanes with a bounds
+// check, and most particles touch none most steps. Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 256u;
+
+// Pipeline constant. true: force, both kicks and the drift (the steps between checks). false:
+// stop after the first kick, v_n (a check follows, which reduces and rescales v_n): forces and
+// contacts are written, x_n is copied to positions_out unchanged.
+override DRIFT: bool = true;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<uniform> sim: SimParams;
+@group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
+@group(0) @binding(3) var<storage, read> velocities: array<vec4<real>>;
+@group(0) @binding(4) var<storage, read> neighbour_count: array<u32>;
+@group(0) @binding(5) var<storage, read> neighbours: array<u32>;
+@group(0) @binding(6) var<storage, read_write> forces: array<vec4<real>>;
+@group(0) @binding(7) var<storage, read_write> contacts: array<u32>;
+@group(0) @binding(8) var<storage, read_write> collisions: array<u32>;
+@group(0) @binding(9) var<storage, read_write> max_overlap: array<real>;
+@group(0) @binding(10) var<storage, read_write> displacement: array<vec4<real>>;
+@group(0) @binding(11) var<storage, read_write> positions_out: array<vec4<real>>;
+@group(0) @binding(12) var<storage, read_write> velocities_out: array<vec4<real>>;
+@group(0) @binding(13) var<storage, read_write> stats: array<atomic<u32>>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says (the outputs are as long as the
+    // inputs: the host binds two buffers of one size).
+    let n = min(
+        grid.n * grid.replicas,
+        min(min(arrayLength(&positions), arrayLength(&positions_out)),
+            min(arrayLength(&velocities_out), arrayLength(&displacement))),
+    );
+    if i >= n {
+        return;
+    }
+    // 1. The force, as contact_forces.wgsl.
+    let cap = grid.max_neighbours;
+    let count = min(neighbour_count[i], cap);
+    let list_start = i * cap;
+    let list_end = min(list_start + count, arrayLength(&neighbours));
+    let xi = positions[i].xyz;
+    let vi = velocities[i].xyz;
+    let d = sim.diameter;
+    let d2 = d * d;
+    var force = vec3<real>(real(0.0));
+    var in_contact = 0u;
+    var new_collisions = 0u;
+    var deepest = real(0.0);
+    for (var s = list_start; s < list_end; s = s + 1u) {
+        let j = min(neighbours[s], n - 1u);
+        let r = minimum_image(xi - positions[j].xyz, sim.box_length, sim.half_box_length);
+        let dist2 = dot(r, r);
+        if dist2 >= d2 {
+            continue;
+        }
+        let v_rel = vi - velocities[j].xyz;
+        let dist = sqrt(dist2);
+        let n_hat = r * (real(1.0) / dist);
+        let delta = d - dist;
+        let delta_dot = -dot(n_hat, v_rel);
+        let f = sim.k * delta + sim.gamma_m_eff * delta_dot;
+        force = force + f * n_hat;
+        in_contact = in_contact + 1u;
+        deepest = max(deepest, delta);
+        // Separation before the drift (|r| < d ≪ L/2, so no new image).
+        let r_prev = r - v_rel * sim.dt;
+        if dot(r_prev, r_prev) >= d2 {
+            new_collisions = new_collisions + 1u;
+        }
+    }
+    if new_collisions > 0u {
+        collisions[i] = collisions[i] + new_collisions;
+    }
+    // max(m, 0) = m for the maximum m ≥ 0 that the reduction resets to 0.
+    if in_contact > 0u {
+        max_overlap[i] = max(max_overlap[i], deepest);
+    }
+    // 2. v_n, as kick.wgsl (the force in a register is the value it would store and read back).
+    var v = vi + sim.half_dt * force;
+    if !DRIFT {
+        forces[i] = vec4<real>(force, real(0.0));
+        contacts[i] = in_contact;
+        velocities_out[i] = vec4<real>(v, real(0.0));
+        positions_out[i] = vec4<real>(xi, real(0.0));
+        return;
+    }
+    // 3. v_{n+½}, x_{n+1}, the displacement and the rebuild flag, as kick_drift.wgsl.
+    v = v + sim.half_dt * force;
+    velocities_out[i] = vec4<real>(v, real(0.0));
+    let x = xi + sim.dt * v;
+    let l = sim.box_length;
+    positions_out[i] = vec4<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l), real(0.0));
+    let b = displacement[i].xyz + sim.dt * v;
+    displacement[i] = vec4<real>(b, real(0.0));
+    if dot(b, b) > sim.rebuild_displacement_sq {
+        atomicOr(&stats[3], 1u);
+    }
+}

@@ -95,8 +95,12 @@ pub struct DemGpuBuffers {
     /// Indirect arguments of the rebuild when it happens: entry 0 the particle grid, entry
     /// 1 + k scan level k.
     pub full_args: wgpu::Buffer,
-    /// The indirect arguments rebuild_test writes (full or zero).
+    /// The indirect arguments rebuild_test writes (full or zero): the unfused path.
     pub dispatch_args: wgpu::Buffer,
+    /// The fused path's indirect arguments of the rebuild, one per bind group set: the drift
+    /// into step t writes the full arguments into the buffer of step t's set when a rebuild is
+    /// due and zeroes the other (the one the step before read).
+    pub drift_args: [wgpu::Buffer; 2],
     /// MAP_READ buffer of the per-submit readback: stats, then history (real), then history (u32).
     pub staging: wgpu::Buffer,
     /// Workgroup grid of the per-particle kernels.
@@ -311,6 +315,18 @@ impl DemGpuBuffers {
             usage: usage | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
+        let args_buffer = |label: &str| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (args_entries * ARGS_WORDS * 4) as u64,
+                usage: usage | wgpu::BufferUsages::INDIRECT,
+                mapped_at_creation: false,
+            })
+        };
+        let drift_args = [
+            args_buffer("rebuild arguments (set 0)"),
+            args_buffer("rebuild arguments (set 1)"),
+        ];
         let entries = u64::from(history_capacity) * replicas;
         let history_real = exact("history (real)", entries * 2 * vec4);
         let history_u32 = exact("history (u32)", entries * 16);
@@ -366,6 +382,7 @@ impl DemGpuBuffers {
             stats,
             full_args,
             dispatch_args,
+            drift_args,
             staging,
             particle_grid,
             history_capacity,
@@ -415,6 +432,11 @@ impl DemGpuBuffers {
         k: &DemKernels,
         swapped: bool,
     ) -> BindGroups {
+        let (this_args, other_args) = if swapped {
+            (&self.drift_args[1], &self.drift_args[0])
+        } else {
+            (&self.drift_args[0], &self.drift_args[1])
+        };
         let (pos, vel, other_pos, other_vel) = if swapped {
             (
                 &self.back[0],
@@ -553,6 +575,9 @@ impl DemGpuBuffers {
                     &self.displacement,
                     &self.displacement_sq,
                     &self.stats,
+                    &self.full_args,
+                    this_args,
+                    other_args,
                 ],
             ),
             force_kick_drift: k.force_kick_drift.bind(
@@ -572,6 +597,9 @@ impl DemGpuBuffers {
                     other_pos,
                     other_vel,
                     &self.stats,
+                    &self.full_args,
+                    other_args,
+                    this_args,
                 ],
             ),
             kick: k

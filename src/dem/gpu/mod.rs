@@ -20,8 +20,9 @@
 //! That is the unfused path, dem-cpu's kernels one by one ([`DemGpu::set_fused`]`(false)`, the
 //! slow control). The default records `force_kick_drift` instead of steps 3, 4 and the next
 //! step's 1: one pass per particle computes F_n, v_n = v_{n−½} + F_n·dt/2, v_{n+½} = v_n +
-//! F_n·dt/2 and x_{n+1}, and raises the rebuild flag, so a step between checks is rebuild_test,
-//! the indirect rebuild and one force_kick_drift. Its outputs go to the other pair of
+//! F_n·dt/2 and x_{n+1}, and takes the rebuild decision itself (a particle past half the skin
+//! writes the rebuild's indirect arguments, no rebuild_test), so a step between checks is the
+//! indirect rebuild and one force_kick_drift. Its outputs go to the other pair of
 //! position/velocity buffers (reorder's back pair), so two bind group sets alternate; before a
 //! check (and at the end of a submit) the `force_kick` pipeline (`DRIFT = false`) stops after the
 //! first kick, and the next step starts with kick_drift. An odd submit ends with one copy back
@@ -498,7 +499,7 @@ impl<R: Real> DemGpu<R> {
             encoder.clear_buffer(&self.buffers.stats, 0, Some(4));
             {
                 let mut pass = encoder.begin_compute_pass(&Default::default());
-                self.record_rebuild(&mut pass, 0, false);
+                self.record_rebuild(&mut pass, 0, None);
             }
             self.queue.submit([encoder.finish()]);
             let stats: Vec<u32> = self.read(&self.buffers.stats)?;
@@ -512,20 +513,25 @@ impl<R: Real> DemGpu<R> {
         }
     }
 
-    /// Record the rebuild on bind group set `cur`: direct dispatches, or indirect through
-    /// rebuild_test's arguments.
-    fn record_rebuild(&self, pass: &mut wgpu::ComputePass, cur: usize, indirect: bool) {
+    /// Record the rebuild on bind group set `cur`: direct dispatches (`args` None), or indirect
+    /// through `args` (rebuild_test's, or the fused path's of set `cur`).
+    fn record_rebuild(
+        &self,
+        pass: &mut wgpu::ComputePass,
+        cur: usize,
+        args: Option<&wgpu::Buffer>,
+    ) {
         let (k, b, g) = (&self.kernels, &self.bind[cur], &self.buffers);
         let run = |pass: &mut wgpu::ComputePass,
                    p: &DemPipeline,
                    bg: &wgpu::BindGroup,
                    grid: (u32, u32),
                    entry: usize| {
-            if indirect {
+            if let Some(args) = args {
                 pass.set_pipeline(&p.compiled.pipeline);
                 pass.set_bind_group(0, bg, &[]);
                 let offset = (entry * buffers::ARGS_WORDS * 4) as u64;
-                pass.dispatch_workgroups_indirect(&g.dispatch_args, offset);
+                pass.dispatch_workgroups_indirect(args, offset);
             } else {
                 dispatch(pass, p, bg, grid);
             }
@@ -557,7 +563,7 @@ impl<R: Real> DemGpu<R> {
         };
         dispatch(pass, kick_drift, &b.kick_drift, pg);
         dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
-        self.record_rebuild(pass, 0, true);
+        self.record_rebuild(pass, 0, Some(&self.buffers.dispatch_args));
         dispatch(pass, &k.contact_forces, &b.contact_forces, pg);
         if kick_last {
             dispatch(pass, &k.kick, &b.kick, pg);
@@ -569,8 +575,9 @@ impl<R: Real> DemGpu<R> {
     /// kick_drift (else kick_drift runs first: the first step of a submit, or after a check);
     /// `kick_last`: stop after the first kick (force_kick), before a check or the end of a
     /// submit, where full-step velocities are needed. Per step between checks this records
-    /// rebuild_test, the indirect rebuild and one force_kick_drift, against kick_drift,
-    /// rebuild_test, the rebuild and contact_forces unfused.
+    /// the indirect rebuild and one force_kick_drift, against kick_drift, rebuild_test, the
+    /// rebuild and contact_forces unfused: the drift kernels write the rebuild's arguments
+    /// themselves, into set `cur`'s buffer (see force_kick_drift.wgsl).
     fn record_fused_step(
         &self,
         pass: &mut wgpu::ComputePass,
@@ -580,10 +587,9 @@ impl<R: Real> DemGpu<R> {
     ) -> usize {
         let (k, b, pg) = (&self.kernels, &self.bind[cur], self.buffers.particle_grid);
         if !drifted {
-            dispatch(pass, &k.kick_drift, &b.kick_drift, pg);
+            dispatch(pass, &k.kick_drift_args, &b.kick_drift, pg);
         }
-        dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
-        self.record_rebuild(pass, cur, true);
+        self.record_rebuild(pass, cur, Some(&self.buffers.drift_args[cur]));
         let fkd = if kick_last {
             &k.force_kick
         } else {
@@ -652,7 +658,9 @@ impl<R: Real> DemGpu<R> {
                         dispatch(p, &k.force_kick_drift, &b.force_kick_drift, pg)
                     }
                     KernelRun::ForceKick => dispatch(p, &k.force_kick, &b.force_kick_drift, pg),
-                    KernelRun::IndirectRebuild => self.record_rebuild(p, 0, true),
+                    KernelRun::IndirectRebuild => {
+                        self.record_rebuild(p, 0, Some(&self.buffers.dispatch_args))
+                    }
                     KernelRun::Reduce => self.record_check(p, 0, false),
                 }
             }
@@ -708,6 +716,13 @@ impl<R: Real> DemGpu<R> {
         // The bind group set whose positions and velocities are current (force_kick_drift
         // alternates them).
         let mut cur = 0;
+        // The fused path's argument buffers start clear: each step clears the one the step
+        // before read, but the last step of a submit leaves its own.
+        if self.fused {
+            for args in &self.buffers.drift_args {
+                encoder.clear_buffer(args, 0, None);
+            }
+        }
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             let mut kick_deferred = false;

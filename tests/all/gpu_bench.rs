@@ -212,6 +212,18 @@ fn measure_dem_gpu_time_per_kernel() {
             c * 1e6 / steps as f64,
             gpu.rebuilds()
         );
+        // The same in submits of one check each (10 steps), as advance_to_cpp records them
+        // (the run protocol and `bench`): the per-submit cost of waiting for the device.
+        let (w, c) = timed(|| {
+            for _ in 0..steps / 10 {
+                gpu.advance(10).unwrap();
+            }
+        });
+        println!(
+            "N = {n}: a whole step in submits of 10 {:.1} µs ({:.1} CPU µs)",
+            w * 1e6 / steps as f64,
+            c * 1e6 / steps as f64,
+        );
         // Each kernel recorded `reps` times in one pass, one submit: the time per dispatch
         // without the per-submit cost (and, for the indirect rebuild, with zero workgroups: the
         // cost of the empty dispatches of a step without a rebuild).

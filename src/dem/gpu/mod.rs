@@ -78,7 +78,12 @@
 //! - `cell_scan` zeroes the counts it reads, instead of a clearing pass;
 //! - the rebuild test is a flag raised in `kick_drift`, not dem-cpu's max-reduction of the
 //!   squared displacements (the same decision; the tree reduction and its single-workgroup
-//!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000);
+//!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000); on the fused
+//!   path the drift kernels write the rebuild's indirect arguments themselves (no
+//!   rebuild_test), the same decision again;
+//! - force_kick_drift leaves out what nobody reads before it is rewritten (forces and contact
+//!   counts between checks, the squared displacements), and reads and writes a collision count
+//!   or an overlap maximum only where it changes;
 //! - `reduce_particles` takes WG² = 4096 particles per workgroup (dem-cpu: blocks of 256), so
 //!   the sums agree to round-off, not bit for bit; it also sums the a2 moments, which dem-cpu
 //!   leaves to [`ParticleState::a2`] of its state;

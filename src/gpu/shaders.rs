@@ -116,6 +116,12 @@ pub const REBUILD_TEST: Kernel = Kernel {
     source: include_str!("../../shaders/rebuild_test.wgsl"),
 };
 
+/// `shaders/cpp_gate.wgsl`: advance_to_cpp's stop on the device, after each check (dem-gpu).
+pub const CPP_GATE: Kernel = Kernel {
+    file: "cpp_gate.wgsl",
+    source: include_str!("../../shaders/cpp_gate.wgsl"),
+};
+
 /// `shaders/structure_factor.wgsl`: per-workgroup partial sums of exp(i k·x) and u exp(i k·x) (dem-gpu).
 pub const STRUCTURE_FACTOR: Kernel = Kernel {
     file: "structure_factor.wgsl",
@@ -145,6 +151,7 @@ pub const KERNELS: &[Kernel] = &[
     REDUCE_PARTICLES,
     REDUCE_FINAL,
     REBUILD_TEST,
+    CPP_GATE,
     STRUCTURE_FACTOR,
     STRUCTURE_FACTOR_SUM,
 ];

@@ -1102,3 +1102,95 @@ fn fused_kernel_equals_unfused_kernels<R: Real>(ctx: &GpuContext) {
     }
     println!("{name}: force_kick_drift equals contact_forces → kick → kick_drift bit for bit");
 }
+
+/// advance_to_cpp on the fused path records up to a history ring of check blocks per submit and
+/// stops on the device (cpp_gate) at the first check that reaches the goal; the unfused path
+/// submits one block at a time and stops on the host. Expected: the same steps taken, the same
+/// checks (rescale factors, physical time) and the same state, bit for bit in f32 at N = 256
+/// (one workgroup: the binning's atomics run in one order, as in
+/// `fused_steps_equal_unfused_steps`), within 1e-12 in f64 for a batch of two replicas of 500
+/// (the least replica's cpp decides); check_every = 10 (every check on the front buffers) and
+/// 7 (odd: a stop on the back pair, copied back after the readback); and far fewer submits.
+#[test]
+fn advance_to_cpp_stops_at_the_same_check_in_one_submit() {
+    let Some(ctx) = gpu_or_skip("advance_to_cpp_stops_at_the_same_check_in_one_submit") else {
+        return;
+    };
+    for (check_every, batch) in [(10, false), (7, false), (10, true)] {
+        let n = if batch { 500 } else { 256 };
+        let states: Vec<ParticleState> = (0..if batch { 2 } else { 1 })
+            .map(|r| initial_state(n, 0.15, 1.0, SEED ^ (30 + r)).unwrap())
+            .collect();
+        let cfg = DemConfig {
+            check_every,
+            ..config(0.05)
+        };
+        macro_rules! go {
+            ($r:ty, $fused:expr) => {{
+                let k = kernels(&ctx, precision_of::<$r>());
+                let mut gpu = DemGpu::<$r>::new_batch(&ctx, k, &states, &cfg).unwrap();
+                gpu.set_rescaling(true, 1.0);
+                gpu.set_fused($fused);
+                let before = gpu.submits();
+                // A goal, then a step cap that ends on a partial block (123 = 12 · 10 + 3 =
+                // 17 · 7 + 4) before the next goal, then that goal.
+                let a = gpu.advance_to_cpp(0.05, u64::MAX).unwrap();
+                let capped = gpu.advance_to_cpp(0.3, 123).unwrap();
+                assert_eq!(capped, 123);
+                let b = gpu.advance_to_cpp(0.3, u64::MAX).unwrap();
+                let states = gpu.to_states().unwrap();
+                let scalars: Vec<f64> = (0..gpu.replicas())
+                    .flat_map(|r| {
+                        [
+                            gpu.replica_cpp(r),
+                            gpu.replica_log_velocity_scale(r),
+                            gpu.replica_physical_time(r),
+                        ]
+                    })
+                    .collect();
+                (a, b, gpu.steps(), states, scalars, gpu.submits() - before)
+            }};
+        }
+        let (fused, unfused) = if batch {
+            (go!(f64, true), go!(f64, false))
+        } else {
+            (go!(f32, true), go!(f32, false))
+        };
+        println!(
+            "advance_to_cpp, check_every {check_every}, batch {batch}: steps {} + {} / {} + {}, \
+             submits fused {} unfused {}",
+            fused.0, fused.1, unfused.0, unfused.1, fused.5, unfused.5
+        );
+        assert_eq!(
+            (fused.0, fused.1, fused.2),
+            (unfused.0, unfused.1, unfused.2)
+        );
+        assert!(
+            fused.0 > 50 && fused.1 > 0,
+            "both goals take steps: {:?}",
+            (fused.0, fused.1)
+        );
+        assert!(
+            fused.5 * 5 < unfused.5,
+            "submits {} against {}",
+            fused.5,
+            unfused.5
+        );
+        for (a, b) in fused.3.iter().zip(&unfused.3) {
+            let (dx, dv) = state_difference(a, b);
+            if batch {
+                assert!(dx < 1e-12 && dv < 1e-12, "{dx:e} {dv:e}");
+            } else {
+                assert!(dx == 0.0 && dv == 0.0, "{dx:e} {dv:e}");
+            }
+        }
+        for (a, b) in fused.4.iter().zip(&unfused.4) {
+            assert!(
+                (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+                "{:?} {:?}",
+                fused.4,
+                unfused.4
+            );
+        }
+    }
+}

@@ -101,6 +101,14 @@ pub struct DemGpuBuffers {
     /// into step t writes the full arguments into the buffer of step t's set when a rebuild is
     /// due and zeroes the other (the one the step before read).
     pub drift_args: [wgpu::Buffer; 2],
+    /// The fused path's indirect arguments of every per-particle, reduction and rescale dispatch
+    /// (entry 0 the particle grid, entry 1 + k reduction pass k), reset from `gate_full` at the
+    /// start of each submit and zeroed by cpp_gate when advance_to_cpp's goal is reached.
+    pub gate_args: wgpu::Buffer,
+    /// The full values of `gate_args`.
+    pub gate_full: wgpu::Buffer,
+    /// cpp_gate's goal: collisions (low, high word) and replicas.
+    pub goal: wgpu::Buffer,
     /// MAP_READ buffer of the per-submit readback: stats, then history (real), then history (u32).
     pub staging: wgpu::Buffer,
     /// Workgroup grid of the per-particle kernels.
@@ -145,6 +153,8 @@ pub struct BindGroups {
     pub reduce_final: Vec<wgpu::BindGroup>,
     /// rebuild_test.
     pub rebuild_test: wgpu::BindGroup,
+    /// cpp_gate.
+    pub cpp_gate: wgpu::BindGroup,
 }
 
 /// (offset, bytes) of the staging regions: stats, history real, history u32, for a ring of
@@ -327,6 +337,22 @@ impl DemGpuBuffers {
             args_buffer("rebuild arguments (set 0)"),
             args_buffer("rebuild arguments (set 1)"),
         ];
+        let mut gate: Vec<u32> = vec![particle_grid.0, particle_grid.1, 1];
+        for &(x, y) in &reduce_grids {
+            gate.extend([x, y, 1]);
+        }
+        let gate_full = exact("full gate arguments", (gate.len() * 4) as u64);
+        ctx.queue
+            .write_buffer(&gate_full, 0, bytemuck::cast_slice(&gate));
+        let gate_args = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("gate arguments"),
+            size: (gate.len() * 4) as u64,
+            usage: usage | wgpu::BufferUsages::INDIRECT,
+            mapped_at_creation: false,
+        });
+        ctx.queue
+            .write_buffer(&gate_args, 0, bytemuck::cast_slice(&gate));
+        let goal = exact("cpp goal", 12);
         let entries = u64::from(history_capacity) * replicas;
         let history_real = exact("history (real)", entries * 2 * vec4);
         let history_u32 = exact("history (u32)", entries * 16);
@@ -383,6 +409,9 @@ impl DemGpuBuffers {
             full_args,
             dispatch_args,
             drift_args,
+            gate_args,
+            gate_full,
+            goal,
             staging,
             particle_grid,
             history_capacity,
@@ -646,6 +675,10 @@ impl DemGpuBuffers {
                     )
                 })
                 .collect(),
+            cpp_gate: k.cpp_gate.bind(
+                device,
+                &[&self.reduce_u32[top], &self.goal, &self.gate_args],
+            ),
             rebuild_test: k
                 .rebuild_test
                 .bind(device, &[&self.full_args, &self.dispatch_args, &self.stats]),

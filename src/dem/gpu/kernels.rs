@@ -124,6 +124,13 @@ pub const REBUILD_TEST: DemKernel = DemKernel {
     bindings: &[Read, ReadWrite, ReadWrite],
 };
 
+/// `cpp_gate`: the final reduction (u32 part), the goal (collisions low, high; replicas), the
+/// gated dispatches' indirect arguments.
+pub const CPP_GATE: DemKernel = DemKernel {
+    kernel: shaders::CPP_GATE,
+    bindings: &[Read, Read, ReadWrite],
+};
+
 /// `structure_factor`: grid, sim, modes, positions, velocities, partials.
 pub const STRUCTURE_FACTOR: DemKernel = DemKernel {
     kernel: shaders::STRUCTURE_FACTOR,
@@ -150,6 +157,7 @@ pub const DEM_KERNELS: &[DemKernel] = &[
     REDUCE_PARTICLES,
     REDUCE_FINAL,
     REBUILD_TEST,
+    CPP_GATE,
     STRUCTURE_FACTOR,
     STRUCTURE_FACTOR_SUM,
 ];
@@ -263,6 +271,8 @@ pub struct DemKernels {
     pub reduce_final: DemPipeline,
     /// [`REBUILD_TEST`].
     pub rebuild_test: DemPipeline,
+    /// [`CPP_GATE`].
+    pub cpp_gate: DemPipeline,
     /// [`STRUCTURE_FACTOR`].
     pub structure_factor: DemPipeline,
     /// [`STRUCTURE_FACTOR_SUM`].
@@ -349,6 +359,7 @@ impl DemKernels {
             reduce_particles: build(REDUCE_PARTICLES)?,
             reduce_final: build(REDUCE_FINAL)?,
             rebuild_test: build(REBUILD_TEST)?,
+            cpp_gate: build(CPP_GATE)?,
             structure_factor: build(STRUCTURE_FACTOR)?,
             structure_factor_sum: build(STRUCTURE_FACTOR_SUM)?,
         })

@@ -216,7 +216,7 @@ pub struct DemGpu<R: Real> {
     moments: Vec<[f64; 2]>,
     /// The steps of the checks recorded in the current submit (capacity: the ring; no
     /// allocation per submit).
-    pending: Vec<(u64, bool)>,
+    pending: Vec<(u64, bool, usize)>,
     /// The mode-sum buffers of the last shell count asked for (made on first use).
     mode_sums: Option<ModeSums>,
 }
@@ -235,6 +235,21 @@ fn dispatch(pass: &mut wgpu::ComputePass, p: &DemPipeline, bg: &wgpu::BindGroup,
     pass.set_pipeline(&p.compiled.pipeline);
     pass.set_bind_group(0, bg, &[]);
     pass.dispatch_workgroups(g.0, g.1, 1);
+}
+
+/// A per-particle, reduction or rescale dispatch of the fused path: indirect through entry
+/// `entry` of the gate arguments (full, or zeroed by cpp_gate once advance_to_cpp's goal is
+/// reached).
+fn gated(
+    pass: &mut wgpu::ComputePass,
+    p: &DemPipeline,
+    bg: &wgpu::BindGroup,
+    gate: &wgpu::Buffer,
+    entry: usize,
+) {
+    pass.set_pipeline(&p.compiled.pipeline);
+    pass.set_bind_group(0, bg, &[]);
+    pass.dispatch_workgroups_indirect(gate, (entry * buffers::ARGS_WORDS * 4) as u64);
 }
 
 impl<R: Real> DemGpu<R> {
@@ -590,9 +605,9 @@ impl<R: Real> DemGpu<R> {
         drifted: bool,
         kick_last: bool,
     ) -> usize {
-        let (k, b, pg) = (&self.kernels, &self.bind[cur], self.buffers.particle_grid);
+        let (k, b, gate) = (&self.kernels, &self.bind[cur], &self.buffers.gate_args);
         if !drifted {
-            dispatch(pass, &k.kick_drift_args, &b.kick_drift, pg);
+            gated(pass, &k.kick_drift_args, &b.kick_drift, gate, 0);
         }
         self.record_rebuild(pass, cur, Some(&self.buffers.drift_args[cur]));
         let fkd = if kick_last {
@@ -600,23 +615,37 @@ impl<R: Real> DemGpu<R> {
         } else {
             &k.force_kick_drift
         };
-        dispatch(pass, fkd, &b.force_kick_drift, pg);
+        gated(pass, fkd, &b.force_kick_drift, gate, 0);
         1 - cur
     }
 
-    fn record_check(&self, pass: &mut wgpu::ComputePass, cur: usize, rescale: bool) {
+    /// Record a check on bind group set `cur`: direct dispatches, or (`gated`, the fused path)
+    /// indirect through the gate arguments.
+    fn record_check(&self, pass: &mut wgpu::ComputePass, cur: usize, rescale: bool, gated: bool) {
         let (k, b, g) = (&self.kernels, &self.bind[cur], &self.buffers);
-        dispatch(
+        let run = |pass: &mut wgpu::ComputePass,
+                   p: &DemPipeline,
+                   bg: &wgpu::BindGroup,
+                   grid: (u32, u32),
+                   entry: usize| {
+            if gated {
+                self::gated(pass, p, bg, &g.gate_args, entry);
+            } else {
+                dispatch(pass, p, bg, grid);
+            }
+        };
+        run(
             pass,
             &k.reduce_particles,
             &b.reduce_particles,
             g.reduce_grids[0],
+            1,
         );
         for (l, bg) in b.reduce_final.iter().enumerate() {
-            dispatch(pass, &k.reduce_final, bg, g.reduce_grids[l + 1]);
+            run(pass, &k.reduce_final, bg, g.reduce_grids[l + 1], l + 2);
         }
         if rescale {
-            dispatch(pass, &k.rescale, &b.rescale, g.particle_grid);
+            run(pass, &k.rescale, &b.rescale, g.particle_grid, 0);
         }
     }
 
@@ -666,7 +695,7 @@ impl<R: Real> DemGpu<R> {
                     KernelRun::IndirectRebuild => {
                         self.record_rebuild(p, 0, Some(&self.buffers.dispatch_args))
                     }
-                    KernelRun::Reduce => self.record_check(p, 0, false),
+                    KernelRun::Reduce => self.record_check(p, 0, false, false),
                 }
             }
         }
@@ -675,7 +704,7 @@ impl<R: Real> DemGpu<R> {
 
     /// One velocity-Verlet step (no checks; see [`Self::advance`]).
     pub fn step(&mut self) -> Result<(), DemGpuError> {
-        self.submit_block(self.steps + 1, None).map(|_| ())
+        self.submit_block(self.steps + 1, None, None).map(|_| ())
     }
 
     /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
@@ -685,13 +714,19 @@ impl<R: Real> DemGpu<R> {
         let start = self.steps;
         while self.steps < end {
             let block_end = (self.steps + self.steps_per_submit).min(end);
-            self.submit_block(block_end, Some((start, end)))?;
+            self.submit_block(block_end, Some((start, end)), None)?;
         }
         Ok(self.last[0])
     }
 
     /// Advance in blocks of `check_every` steps until the collisions per particle since the start
     /// reach `cpp`, or `max_steps` steps have been taken in this call. Returns the steps taken.
+    ///
+    /// The fused path records up to a history ring of such blocks per submit, each check
+    /// followed by cpp_gate, which empties every later dispatch of the submit once the goal is
+    /// reached: the same steps, checks and stop as one submit per block (the unfused path, and
+    /// a block shorter than `check_every` at the end of `max_steps`), without waiting for the
+    /// device after every block.
     pub fn advance_to_cpp(&mut self, cpp: f64, max_steps: u64) -> Result<u64, DemGpuError> {
         let mut taken = 0;
         let least = |e: &Self| {
@@ -700,19 +735,32 @@ impl<R: Real> DemGpu<R> {
                 .fold(f64::INFINITY, f64::min)
         };
         while least(self) < cpp && taken < max_steps {
-            let block = self.check_every.min(max_steps - taken);
-            self.advance(block)?;
-            taken += block;
+            let blocks = ((max_steps - taken) / self.check_every).min(u64::from(HISTORY_CAPACITY));
+            if !self.fused || blocks == 0 || !cpp.is_finite() {
+                let block = self.check_every.min(max_steps - taken);
+                self.advance(block)?;
+                taken += block;
+                continue;
+            }
+            let start = self.steps;
+            let end = start + blocks * self.check_every;
+            let goal = collisions_goal(cpp, self.grid.n);
+            self.submit_block(end, Some((start, end)), Some(goal))?;
+            taken += self.steps - start;
         }
         Ok(taken)
     }
 
     /// Record steps up to `block_end` in one submit, with the checks of an advance over
     /// (start, end] (`None`: no checks), read the stats and history back and replay the checks.
+    /// `goal`: the collision count at which every replica has reached advance_to_cpp's goal
+    /// ([`collisions_goal`]); each check is then followed by cpp_gate, and the submit stops
+    /// (on the device) at the first check that reaches it.
     fn submit_block(
         &mut self,
         block_end: u64,
         advance: Option<(u64, u64)>,
+        goal: Option<u64>,
     ) -> Result<(), DemGpuError> {
         let first = self.steps + 1;
         self.pending.clear();
@@ -724,10 +772,18 @@ impl<R: Real> DemGpu<R> {
         // The fused path's argument buffers start clear: each step clears the one the step
         // before read, but the last step of a submit leaves its own.
         if self.fused {
-            for args in &self.buffers.drift_args {
+            let b = &self.buffers;
+            for args in &b.drift_args {
                 encoder.clear_buffer(args, 0, None);
             }
+            encoder.copy_buffer_to_buffer(&b.gate_full, 0, &b.gate_args, 0, b.gate_full.size());
+            if let Some(goal) = goal {
+                let words = [goal as u32, (goal >> 32) as u32, self.grid.replicas];
+                self.queue
+                    .write_buffer(&b.goal, 0, bytemuck::cast_slice(&words));
+            }
         }
+        let goal = goal.filter(|_| self.fused);
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             let mut kick_deferred = false;
@@ -744,27 +800,49 @@ impl<R: Real> DemGpu<R> {
                 kick_deferred = !kick_last;
                 last_step = t;
                 if check {
-                    self.record_check(&mut pass, cur, self.rescale);
-                    self.pending.push((t, self.rescale));
+                    self.record_check(&mut pass, cur, self.rescale, self.fused);
+                    if goal.is_some() {
+                        let b = &self.bind[cur];
+                        dispatch(&mut pass, &self.kernels.cpp_gate, &b.cpp_gate, (1, 1));
+                    }
+                    self.pending.push((t, self.rescale, cur));
                     if self.pending.len() == HISTORY_CAPACITY as usize {
                         break;
                     }
                 }
             }
         }
-        if cur == 1 {
-            // Between submits the front pair is current (dumps, spectra, tests and the direct
-            // rebuild bind it): one copy of 2 N vec4 per submit.
-            let b = &self.buffers;
-            for (src, dst) in [(&b.back[0], &b.positions), (&b.back[1], &b.velocities)] {
-                encoder.copy_buffer_to_buffer(src, 0, dst, 0, dst.size());
-            }
+        // Between submits the front pair is current (dumps, spectra, tests and the direct
+        // rebuild bind it): one copy of 2 N vec4 when a submit ends on the back pair. With a
+        // goal the end is known after the readback (a copy in a second submit, which nothing
+        // waits for); at check_every even it never happens, each check falls on the front.
+        if cur == 1 && goal.is_none() {
+            self.copy_back(&mut encoder);
         }
         let history = self.copy_to_staging(&mut encoder);
         self.queue.submit([encoder.finish()]);
         self.submits += 1;
         let (stats, real, words) = self.read_staging(history)?;
         self.device_rebuilds = u64::from(stats[1]);
+        if goal.is_some() {
+            // The checks that ran (reduce_final counts them); the submit stopped after the last.
+            let ran = (u64::from(stats[2]).wrapping_sub(self.recorded) & 0xFFFF_FFFF) as usize;
+            if ran == 0 || ran > self.pending.len() {
+                return Err(GpuError::InvalidInput(format!(
+                    "cpp_gate: {ran} of {} checks ran",
+                    self.pending.len()
+                ))
+                .into());
+            }
+            self.pending.truncate(ran);
+            let &(stop, _, parity) = self.pending.last().expect("ran ≥ 1");
+            last_step = stop;
+            if parity == 1 {
+                let mut encoder = self.device.create_command_encoder(&Default::default());
+                self.copy_back(&mut encoder);
+                self.queue.submit([encoder.finish()]);
+            }
+        }
         // Replay the block on the host: physical time per step, the checks in order, each
         // replica on its own.
         let replicas = self.replicas();
@@ -776,7 +854,7 @@ impl<R: Real> DemGpu<R> {
             }
             self.steps = t;
             while j < self.pending.len() && self.pending[j].0 == t {
-                let (step, rescaled) = self.pending[j];
+                let (step, rescaled, _) = self.pending[j];
                 let slot = ((self.recorded + j as u64) % u64::from(HISTORY_CAPACITY)) as usize;
                 j += 1;
                 for r in 0..replicas {
@@ -816,6 +894,14 @@ impl<R: Real> DemGpu<R> {
         Ok(())
     }
 
+    /// Copy the back pair of positions and velocities to the front pair.
+    fn copy_back(&self, encoder: &mut wgpu::CommandEncoder) {
+        let b = &self.buffers;
+        for (src, dst) in [(&b.back[0], &b.positions), (&b.back[1], &b.velocities)] {
+            encoder.copy_buffer_to_buffer(src, 0, dst, 0, dst.size());
+        }
+    }
+
     /// Copy the stats and history into the staging buffer; returns the staging layout.
     fn copy_to_staging(&self, encoder: &mut wgpu::CommandEncoder) -> [(u64, u64); 3] {
         let b = &self.buffers;
@@ -853,7 +939,7 @@ impl<R: Real> DemGpu<R> {
         let mut encoder = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
-            self.record_check(&mut pass, 0, false);
+            self.record_check(&mut pass, 0, false, false);
         }
         let layout = self.copy_to_staging(&mut encoder);
         self.queue.submit([encoder.finish()]);
@@ -1135,6 +1221,21 @@ pub fn precision_of<R: Real>() -> Precision {
     } else {
         Precision::F32
     }
+}
+
+/// The least collision count c (both partners counted, as in a reduction) of a replica of `n`
+/// particles with c / n ≥ `cpp` in f64, the host's test in advance_to_cpp: cpp_gate stops the
+/// device exactly where the host would.
+fn collisions_goal(cpp: f64, n: u32) -> u64 {
+    let n = f64::from(n);
+    let mut c = (cpp * n).ceil().max(0.0) as u64;
+    while c > 0 && (c - 1) as f64 / n >= cpp {
+        c -= 1;
+    }
+    while (c as f64) / n < cpp {
+        c += 1;
+    }
+    c
 }
 
 /// dem-cpu's stops on a reduction: NaN (or absurd values), then an overlap beyond

@@ -41,6 +41,13 @@
 //! the cumulative rescale factor, physical time. So the rebuild is decided on the device, and the
 //! flags reach the host once per submit: a stop is reported at the first check that failed, but
 //! the device has run on to the end of that submit.
+//! [`DemGpu::advance_to_cpp`] (the run protocol's and `bench`'s way to advance) stops at the
+//! first check whose collisions reach a goal. On the fused path it too records up to a ring of
+//! checks per submit: after each check `cpp_gate` compares the reduction's collision counts with
+//! the goal and, once reached, zeroes the indirect arguments of every later per-particle,
+//! reduction and rescale dispatch (on the fused path those are all indirect), so the rest of
+//! the submit is empty dispatches and the host replays the checks that ran; the unfused path
+//! submits one check at a time and decides on the host, as dem-cpu.
 //!
 //! ## Rebuild decision, steps per submit and where the time goes (measured)
 //! The decision is taken on the device (indirect dispatches), so the host never waits inside a

@@ -86,6 +86,12 @@ pub const KICK: Kernel = Kernel {
     source: include_str!("../../shaders/kick.wgsl"),
 };
 
+/// `shaders/force_kick_drift.wgsl`: contact_forces, kick and the next kick_drift in one pass (dem-gpu).
+pub const FORCE_KICK_DRIFT: Kernel = Kernel {
+    file: "force_kick_drift.wgsl",
+    source: include_str!("../../shaders/force_kick_drift.wgsl"),
+};
+
 /// `shaders/rescale.wgsl`: velocities rescaled to T0 by a factor computed on the device (dem-gpu).
 pub const RESCALE: Kernel = Kernel {
     file: "rescale.wgsl",
@@ -108,6 +114,12 @@ pub const REDUCE_FINAL: Kernel = Kernel {
 pub const REBUILD_TEST: Kernel = Kernel {
     file: "rebuild_test.wgsl",
     source: include_str!("../../shaders/rebuild_test.wgsl"),
+};
+
+/// `shaders/cpp_gate.wgsl`: advance_to_cpp's stop on the device, after each check (dem-gpu).
+pub const CPP_GATE: Kernel = Kernel {
+    file: "cpp_gate.wgsl",
+    source: include_str!("../../shaders/cpp_gate.wgsl"),
 };
 
 /// `shaders/structure_factor.wgsl`: per-workgroup partial sums of exp(i k·x) and u exp(i k·x) (dem-gpu).
@@ -134,10 +146,12 @@ pub const KERNELS: &[Kernel] = &[
     CONTACT_FORCES,
     KICK_DRIFT,
     KICK,
+    FORCE_KICK_DRIFT,
     RESCALE,
     REDUCE_PARTICLES,
     REDUCE_FINAL,
     REBUILD_TEST,
+    CPP_GATE,
     STRUCTURE_FACTOR,
     STRUCTURE_FACTOR_SUM,
 ];

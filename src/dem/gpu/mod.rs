@@ -17,6 +17,19 @@
 //!    next step's kick_drift does it first (the `kick_kick_drift` pipeline, kick_drift.wgsl with
 //!    `KICK_FIRST`), one pass over forces and velocities instead of two.
 //!
+//! That is the unfused path, dem-cpu's kernels one by one ([`DemGpu::set_fused`]`(false)`, the
+//! slow control). The default records `force_kick_drift` instead of steps 3, 4 and the next
+//! step's 1: one pass per particle computes F_n, v_n = v_{n−½} + F_n·dt/2, v_{n+½} = v_n +
+//! F_n·dt/2 and x_{n+1}, and takes the rebuild decision itself (a particle past half the skin
+//! writes the rebuild's indirect arguments, no rebuild_test), so a step between checks is the
+//! indirect rebuild and one force_kick_drift. Its outputs go to the other pair of
+//! position/velocity buffers (reorder's back pair), so two bind group sets alternate; before a
+//! check (and at the end of a submit) the `force_kick` pipeline (`DRIFT = false`) stops after the
+//! first kick, and the next step starts with kick_drift. An odd submit ends with one copy back
+//! to the front pair. On lavapipe this is 20% less CPU per step at N = 2096 and 20 000
+//! (BENCHMARKS.md, dem-gpu); the results are the same bit for bit (test
+//! `fused_steps_equal_unfused_steps`).
+//!
 //! Every [`DemConfig::check_every`] steps, a check: `reduce_particles` + `reduce_final` (the last
 //! pass appends the result to a history ring on the device) and, with rescaling on, `rescale`,
 //! whose factor √(T0/T) is computed on the device from that reduction and written beside it.
@@ -28,6 +41,13 @@
 //! the cumulative rescale factor, physical time. So the rebuild is decided on the device, and the
 //! flags reach the host once per submit: a stop is reported at the first check that failed, but
 //! the device has run on to the end of that submit.
+//! [`DemGpu::advance_to_cpp`] (the run protocol's and `bench`'s way to advance) stops at the
+//! first check whose collisions reach a goal. On the fused path it too records up to a ring of
+//! checks per submit: after each check `cpp_gate` compares the reduction's collision counts with
+//! the goal and, once reached, zeroes the indirect arguments of every later per-particle,
+//! reduction and rescale dispatch (on the fused path those are all indirect), so the rest of
+//! the submit is empty dispatches and the host replays the checks that ran; the unfused path
+//! submits one check at a time and decides on the host, as dem-cpu.
 //!
 //! ## Rebuild decision, steps per submit and where the time goes (measured)
 //! The decision is taken on the device (indirect dispatches), so the host never waits inside a
@@ -65,7 +85,12 @@
 //! - `cell_scan` zeroes the counts it reads, instead of a clearing pass;
 //! - the rebuild test is a flag raised in `kick_drift`, not dem-cpu's max-reduction of the
 //!   squared displacements (the same decision; the tree reduction and its single-workgroup
-//!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000);
+//!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000); on the fused
+//!   path the drift kernels write the rebuild's indirect arguments themselves (no
+//!   rebuild_test), the same decision again;
+//! - force_kick_drift leaves out what nobody reads before it is rewritten (forces and contact
+//!   counts between checks, the squared displacements), and reads and writes a collision count
+//!   or an overlap maximum only where it changes;
 //! - `reduce_particles` takes WG² = 4096 particles per workgroup (dem-cpu: blocks of 256), so
 //!   the sums agree to round-off, not bit for bit; it also sums the a2 moments, which dem-cpu
 //!   leaves to [`ParticleState::a2`] of its state;
@@ -146,6 +171,11 @@ pub enum KernelRun {
     KickDrift,
     /// `kick`.
     Kick,
+    /// `force_kick_drift` (reads the front positions and velocities, writes the back pair:
+    /// reorder's back buffers `back[0]`, `back[1]`).
+    ForceKickDrift,
+    /// `force_kick_drift` with `DRIFT = false` (the same buffers).
+    ForceKick,
     /// `rebuild_test`.
     RebuildTest,
     /// The rebuild as a step records it: indirect, through the arguments `rebuild_test` last
@@ -163,7 +193,12 @@ pub struct DemGpu<R: Real> {
     queue: wgpu::Queue,
     kernels: Arc<DemKernels>,
     buffers: DemGpuBuffers,
-    bind: BindGroups,
+    /// The bind groups with the current positions and velocities in the front buffers (0) or
+    /// in reorder's back buffers (1): force_kick_drift writes the other pair. Between submits
+    /// the front pair is current.
+    bind: [BindGroups; 2],
+    /// Record force_kick_drift (the default) or the unfused kernels (the slow control).
+    fused: bool,
     grid: GridParams,
     sim: SimParams<R>,
     law: SpringDashpot,
@@ -188,7 +223,7 @@ pub struct DemGpu<R: Real> {
     moments: Vec<[f64; 2]>,
     /// The steps of the checks recorded in the current submit (capacity: the ring; no
     /// allocation per submit).
-    pending: Vec<(u64, bool)>,
+    pending: Vec<(u64, bool, usize)>,
     /// The mode-sum buffers of the last shell count asked for (made on first use).
     mode_sums: Option<ModeSums>,
 }
@@ -207,6 +242,21 @@ fn dispatch(pass: &mut wgpu::ComputePass, p: &DemPipeline, bg: &wgpu::BindGroup,
     pass.set_pipeline(&p.compiled.pipeline);
     pass.set_bind_group(0, bg, &[]);
     pass.dispatch_workgroups(g.0, g.1, 1);
+}
+
+/// A per-particle, reduction or rescale dispatch of the fused path: indirect through entry
+/// `entry` of the gate arguments (full, or zeroed by cpp_gate once advance_to_cpp's goal is
+/// reached).
+fn gated(
+    pass: &mut wgpu::ComputePass,
+    p: &DemPipeline,
+    bg: &wgpu::BindGroup,
+    gate: &wgpu::Buffer,
+    entry: usize,
+) {
+    pass.set_pipeline(&p.compiled.pipeline);
+    pass.set_bind_group(0, bg, &[]);
+    pass.dispatch_workgroups_indirect(gate, (entry * buffers::ARGS_WORDS * 4) as u64);
 }
 
 impl<R: Real> DemGpu<R> {
@@ -358,13 +408,17 @@ impl<R: Real> DemGpu<R> {
             HISTORY_CAPACITY,
             max_dim,
         )?;
-        let bind = buffers.bind_groups(&ctx.device, &kernels);
+        let bind = [
+            buffers.bind_groups_for(&ctx.device, &kernels, false),
+            buffers.bind_groups_for(&ctx.device, &kernels, true),
+        ];
         let mut engine = Self {
             device: ctx.device.clone(),
             queue: ctx.queue.clone(),
             kernels,
             buffers,
             bind,
+            fused: true,
             grid,
             sim,
             law,
@@ -410,6 +464,18 @@ impl<R: Real> DemGpu<R> {
             .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.sim));
     }
 
+    /// Record steps with force_kick_drift (`true`, the default) or with the unfused kernels
+    /// kick_drift, contact_forces and kick, dem-cpu's kernels one by one (`false`: the slow
+    /// control; the test `fused_steps_equal_unfused_steps` compares the two).
+    pub fn set_fused(&mut self, fused: bool) {
+        self.fused = fused;
+    }
+
+    /// Whether steps are recorded with force_kick_drift.
+    pub fn fused(&self) -> bool {
+        self.fused
+    }
+
     /// Steps recorded per submit (rounded to whole checks, at most one history ring of checks).
     pub fn set_steps_per_submit(&mut self, steps: u64) {
         self.steps_per_submit = steps.clamp(1, self.check_every * u64::from(HISTORY_CAPACITY));
@@ -442,7 +508,12 @@ impl<R: Real> DemGpu<R> {
             usage: self.buffers.neighbours.usage(),
             mapped_at_creation: false,
         });
-        self.bind = self.buffers.bind_groups(&self.device, &self.kernels);
+        self.bind = [
+            self.buffers
+                .bind_groups_for(&self.device, &self.kernels, false),
+            self.buffers
+                .bind_groups_for(&self.device, &self.kernels, true),
+        ];
         Ok(())
     }
 
@@ -455,7 +526,7 @@ impl<R: Real> DemGpu<R> {
             encoder.clear_buffer(&self.buffers.stats, 0, Some(4));
             {
                 let mut pass = encoder.begin_compute_pass(&Default::default());
-                self.record_rebuild(&mut pass, false);
+                self.record_rebuild(&mut pass, 0, None);
             }
             self.queue.submit([encoder.finish()]);
             let stats: Vec<u32> = self.read(&self.buffers.stats)?;
@@ -469,19 +540,25 @@ impl<R: Real> DemGpu<R> {
         }
     }
 
-    /// Record the rebuild: direct dispatches, or indirect through rebuild_test's arguments.
-    fn record_rebuild(&self, pass: &mut wgpu::ComputePass, indirect: bool) {
-        let (k, b, g) = (&self.kernels, &self.bind, &self.buffers);
+    /// Record the rebuild on bind group set `cur`: direct dispatches (`args` None), or indirect
+    /// through `args` (rebuild_test's, or the fused path's of set `cur`).
+    fn record_rebuild(
+        &self,
+        pass: &mut wgpu::ComputePass,
+        cur: usize,
+        args: Option<&wgpu::Buffer>,
+    ) {
+        let (k, b, g) = (&self.kernels, &self.bind[cur], &self.buffers);
         let run = |pass: &mut wgpu::ComputePass,
                    p: &DemPipeline,
                    bg: &wgpu::BindGroup,
                    grid: (u32, u32),
                    entry: usize| {
-            if indirect {
+            if let Some(args) = args {
                 pass.set_pipeline(&p.compiled.pipeline);
                 pass.set_bind_group(0, bg, &[]);
                 let offset = (entry * buffers::ARGS_WORDS * 4) as u64;
-                pass.dispatch_workgroups_indirect(&g.dispatch_args, offset);
+                pass.dispatch_workgroups_indirect(args, offset);
             } else {
                 dispatch(pass, p, bg, grid);
             }
@@ -505,7 +582,7 @@ impl<R: Real> DemGpu<R> {
     /// step's kick_drift does it first (`kick_kick_drift`); `kick_last`: end with the kick (before
     /// a check or the end of a submit, where full-step velocities are needed), else defer it.
     fn record_step(&self, pass: &mut wgpu::ComputePass, kick_first: bool, kick_last: bool) {
-        let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
+        let (k, b, pg) = (&self.kernels, &self.bind[0], self.buffers.particle_grid);
         let kick_drift = if kick_first {
             &k.kick_kick_drift
         } else {
@@ -513,26 +590,69 @@ impl<R: Real> DemGpu<R> {
         };
         dispatch(pass, kick_drift, &b.kick_drift, pg);
         dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
-        self.record_rebuild(pass, true);
+        self.record_rebuild(pass, 0, Some(&self.buffers.dispatch_args));
         dispatch(pass, &k.contact_forces, &b.contact_forces, pg);
         if kick_last {
             dispatch(pass, &k.kick, &b.kick, pg);
         }
     }
 
-    fn record_check(&self, pass: &mut wgpu::ComputePass, rescale: bool) {
-        let (k, b, g) = (&self.kernels, &self.bind, &self.buffers);
-        dispatch(
+    /// Record one step with force_kick_drift on bind group set `cur`; returns the set that is
+    /// current after it. `drifted`: the previous step's force_kick_drift already did this step's
+    /// kick_drift (else kick_drift runs first: the first step of a submit, or after a check);
+    /// `kick_last`: stop after the first kick (force_kick), before a check or the end of a
+    /// submit, where full-step velocities are needed. Per step between checks this records
+    /// the indirect rebuild and one force_kick_drift, against kick_drift, rebuild_test, the
+    /// rebuild and contact_forces unfused: the drift kernels write the rebuild's arguments
+    /// themselves, into set `cur`'s buffer (see force_kick_drift.wgsl).
+    fn record_fused_step(
+        &self,
+        pass: &mut wgpu::ComputePass,
+        cur: usize,
+        drifted: bool,
+        kick_last: bool,
+    ) -> usize {
+        let (k, b, gate) = (&self.kernels, &self.bind[cur], &self.buffers.gate_args);
+        if !drifted {
+            gated(pass, &k.kick_drift_args, &b.kick_drift, gate, 0);
+        }
+        self.record_rebuild(pass, cur, Some(&self.buffers.drift_args[cur]));
+        let fkd = if kick_last {
+            &k.force_kick
+        } else {
+            &k.force_kick_drift
+        };
+        gated(pass, fkd, &b.force_kick_drift, gate, 0);
+        1 - cur
+    }
+
+    /// Record a check on bind group set `cur`: direct dispatches, or (`gated`, the fused path)
+    /// indirect through the gate arguments.
+    fn record_check(&self, pass: &mut wgpu::ComputePass, cur: usize, rescale: bool, gated: bool) {
+        let (k, b, g) = (&self.kernels, &self.bind[cur], &self.buffers);
+        let run = |pass: &mut wgpu::ComputePass,
+                   p: &DemPipeline,
+                   bg: &wgpu::BindGroup,
+                   grid: (u32, u32),
+                   entry: usize| {
+            if gated {
+                self::gated(pass, p, bg, &g.gate_args, entry);
+            } else {
+                dispatch(pass, p, bg, grid);
+            }
+        };
+        run(
             pass,
             &k.reduce_particles,
             &b.reduce_particles,
             g.reduce_grids[0],
+            1,
         );
         for (l, bg) in b.reduce_final.iter().enumerate() {
-            dispatch(pass, &k.reduce_final, bg, g.reduce_grids[l + 1]);
+            run(pass, &k.reduce_final, bg, g.reduce_grids[l + 1], l + 2);
         }
         if rescale {
-            dispatch(pass, &k.rescale, &b.rescale, g.particle_grid);
+            run(pass, &k.rescale, &b.rescale, g.particle_grid, 0);
         }
     }
 
@@ -544,7 +664,7 @@ impl<R: Real> DemGpu<R> {
     /// Record `which` `reps` times in one pass and submit (profiling: the time per dispatch
     /// without the per-submit cost).
     pub fn run_kernel_repeated(&self, which: KernelRun, reps: u32) {
-        let (k, b, pg) = (&self.kernels, &self.bind, self.buffers.particle_grid);
+        let (k, b, pg) = (&self.kernels, &self.bind[0], self.buffers.particle_grid);
         let mut encoder = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -575,8 +695,14 @@ impl<R: Real> DemGpu<R> {
                     KernelRun::KickDrift => dispatch(p, &k.kick_drift, &b.kick_drift, pg),
                     KernelRun::Kick => dispatch(p, &k.kick, &b.kick, pg),
                     KernelRun::RebuildTest => dispatch(p, &k.rebuild_test, &b.rebuild_test, (1, 1)),
-                    KernelRun::IndirectRebuild => self.record_rebuild(p, true),
-                    KernelRun::Reduce => self.record_check(p, false),
+                    KernelRun::ForceKickDrift => {
+                        dispatch(p, &k.force_kick_drift, &b.force_kick_drift, pg)
+                    }
+                    KernelRun::ForceKick => dispatch(p, &k.force_kick, &b.force_kick_drift, pg),
+                    KernelRun::IndirectRebuild => {
+                        self.record_rebuild(p, 0, Some(&self.buffers.dispatch_args))
+                    }
+                    KernelRun::Reduce => self.record_check(p, 0, false, false),
                 }
             }
         }
@@ -585,7 +711,7 @@ impl<R: Real> DemGpu<R> {
 
     /// One velocity-Verlet step (no checks; see [`Self::advance`]).
     pub fn step(&mut self) -> Result<(), DemGpuError> {
-        self.submit_block(self.steps + 1, None).map(|_| ())
+        self.submit_block(self.steps + 1, None, None).map(|_| ())
     }
 
     /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
@@ -595,13 +721,19 @@ impl<R: Real> DemGpu<R> {
         let start = self.steps;
         while self.steps < end {
             let block_end = (self.steps + self.steps_per_submit).min(end);
-            self.submit_block(block_end, Some((start, end)))?;
+            self.submit_block(block_end, Some((start, end)), None)?;
         }
         Ok(self.last[0])
     }
 
     /// Advance in blocks of `check_every` steps until the collisions per particle since the start
     /// reach `cpp`, or `max_steps` steps have been taken in this call. Returns the steps taken.
+    ///
+    /// The fused path records up to a history ring of such blocks per submit, each check
+    /// followed by cpp_gate, which empties every later dispatch of the submit once the goal is
+    /// reached: the same steps, checks and stop as one submit per block (the unfused path, and
+    /// a block shorter than `check_every` at the end of `max_steps`), without waiting for the
+    /// device after every block.
     pub fn advance_to_cpp(&mut self, cpp: f64, max_steps: u64) -> Result<u64, DemGpuError> {
         let mut taken = 0;
         let least = |e: &Self| {
@@ -610,24 +742,55 @@ impl<R: Real> DemGpu<R> {
                 .fold(f64::INFINITY, f64::min)
         };
         while least(self) < cpp && taken < max_steps {
-            let block = self.check_every.min(max_steps - taken);
-            self.advance(block)?;
-            taken += block;
+            let blocks = ((max_steps - taken) / self.check_every).min(u64::from(HISTORY_CAPACITY));
+            if !self.fused || blocks == 0 || !cpp.is_finite() {
+                let block = self.check_every.min(max_steps - taken);
+                self.advance(block)?;
+                taken += block;
+                continue;
+            }
+            let start = self.steps;
+            let end = start + blocks * self.check_every;
+            let goal = collisions_goal(cpp, self.grid.n);
+            self.submit_block(end, Some((start, end)), Some(goal))?;
+            taken += self.steps - start;
         }
         Ok(taken)
     }
 
     /// Record steps up to `block_end` in one submit, with the checks of an advance over
     /// (start, end] (`None`: no checks), read the stats and history back and replay the checks.
+    /// `goal`: the collision count at which every replica has reached advance_to_cpp's goal
+    /// ([`collisions_goal`]); each check is then followed by cpp_gate, and the submit stops
+    /// (on the device) at the first check that reaches it.
     fn submit_block(
         &mut self,
         block_end: u64,
         advance: Option<(u64, u64)>,
+        goal: Option<u64>,
     ) -> Result<(), DemGpuError> {
         let first = self.steps + 1;
         self.pending.clear();
         let mut encoder = self.device.create_command_encoder(&Default::default());
         let mut last_step = self.steps;
+        // The bind group set whose positions and velocities are current (force_kick_drift
+        // alternates them).
+        let mut cur = 0;
+        // The fused path's argument buffers start clear: each step clears the one the step
+        // before read, but the last step of a submit leaves its own.
+        if self.fused {
+            let b = &self.buffers;
+            for args in &b.drift_args {
+                encoder.clear_buffer(args, 0, None);
+            }
+            encoder.copy_buffer_to_buffer(&b.gate_full, 0, &b.gate_args, 0, b.gate_full.size());
+            if let Some(goal) = goal {
+                let words = [goal as u32, (goal >> 32) as u32, self.grid.replicas];
+                self.queue
+                    .write_buffer(&b.goal, 0, bytemuck::cast_slice(&words));
+            }
+        }
+        let goal = goal.filter(|_| self.fused);
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             let mut kick_deferred = false;
@@ -636,23 +799,57 @@ impl<R: Real> DemGpu<R> {
                     .is_some_and(|(start, end)| (t - start) % self.check_every == 0 || t == end);
                 // The last step of the block kicks (also where the ring fills: that is a check).
                 let kick_last = check || t == block_end;
-                self.record_step(&mut pass, kick_deferred, kick_last);
+                if self.fused {
+                    cur = self.record_fused_step(&mut pass, cur, kick_deferred, kick_last);
+                } else {
+                    self.record_step(&mut pass, kick_deferred, kick_last);
+                }
                 kick_deferred = !kick_last;
                 last_step = t;
                 if check {
-                    self.record_check(&mut pass, self.rescale);
-                    self.pending.push((t, self.rescale));
+                    self.record_check(&mut pass, cur, self.rescale, self.fused);
+                    if goal.is_some() {
+                        let b = &self.bind[cur];
+                        dispatch(&mut pass, &self.kernels.cpp_gate, &b.cpp_gate, (1, 1));
+                    }
+                    self.pending.push((t, self.rescale, cur));
                     if self.pending.len() == HISTORY_CAPACITY as usize {
                         break;
                     }
                 }
             }
         }
+        // Between submits the front pair is current (dumps, spectra, tests and the direct
+        // rebuild bind it): one copy of 2 N vec4 when a submit ends on the back pair. With a
+        // goal the end is known after the readback (a copy in a second submit, which nothing
+        // waits for); at check_every even it never happens, each check falls on the front.
+        if cur == 1 && goal.is_none() {
+            self.copy_back(&mut encoder);
+        }
         let history = self.copy_to_staging(&mut encoder);
         self.queue.submit([encoder.finish()]);
         self.submits += 1;
         let (stats, real, words) = self.read_staging(history)?;
         self.device_rebuilds = u64::from(stats[1]);
+        if goal.is_some() {
+            // The checks that ran (reduce_final counts them); the submit stopped after the last.
+            let ran = (u64::from(stats[2]).wrapping_sub(self.recorded) & 0xFFFF_FFFF) as usize;
+            if ran == 0 || ran > self.pending.len() {
+                return Err(GpuError::InvalidInput(format!(
+                    "cpp_gate: {ran} of {} checks ran",
+                    self.pending.len()
+                ))
+                .into());
+            }
+            self.pending.truncate(ran);
+            let &(stop, _, parity) = self.pending.last().expect("ran ≥ 1");
+            last_step = stop;
+            if parity == 1 {
+                let mut encoder = self.device.create_command_encoder(&Default::default());
+                self.copy_back(&mut encoder);
+                self.queue.submit([encoder.finish()]);
+            }
+        }
         // Replay the block on the host: physical time per step, the checks in order, each
         // replica on its own.
         let replicas = self.replicas();
@@ -664,7 +861,7 @@ impl<R: Real> DemGpu<R> {
             }
             self.steps = t;
             while j < self.pending.len() && self.pending[j].0 == t {
-                let (step, rescaled) = self.pending[j];
+                let (step, rescaled, _) = self.pending[j];
                 let slot = ((self.recorded + j as u64) % u64::from(HISTORY_CAPACITY)) as usize;
                 j += 1;
                 for r in 0..replicas {
@@ -704,6 +901,14 @@ impl<R: Real> DemGpu<R> {
         Ok(())
     }
 
+    /// Copy the back pair of positions and velocities to the front pair.
+    fn copy_back(&self, encoder: &mut wgpu::CommandEncoder) {
+        let b = &self.buffers;
+        for (src, dst) in [(&b.back[0], &b.positions), (&b.back[1], &b.velocities)] {
+            encoder.copy_buffer_to_buffer(src, 0, dst, 0, dst.size());
+        }
+    }
+
     /// Copy the stats and history into the staging buffer; returns the staging layout.
     fn copy_to_staging(&self, encoder: &mut wgpu::CommandEncoder) -> [(u64, u64); 3] {
         let b = &self.buffers;
@@ -741,7 +946,7 @@ impl<R: Real> DemGpu<R> {
         let mut encoder = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
-            self.record_check(&mut pass, false);
+            self.record_check(&mut pass, 0, false, false);
         }
         let layout = self.copy_to_staging(&mut encoder);
         self.queue.submit([encoder.finish()]);
@@ -1023,6 +1228,21 @@ pub fn precision_of<R: Real>() -> Precision {
     } else {
         Precision::F32
     }
+}
+
+/// The least collision count c (both partners counted, as in a reduction) of a replica of `n`
+/// particles with c / n ≥ `cpp` in f64, the host's test in advance_to_cpp: cpp_gate stops the
+/// device exactly where the host would.
+fn collisions_goal(cpp: f64, n: u32) -> u64 {
+    let n = f64::from(n);
+    let mut c = (cpp * n).ceil().max(0.0) as u64;
+    while c > 0 && (c - 1) as f64 / n >= cpp {
+        c -= 1;
+    }
+    while (c as f64) / n < cpp {
+        c += 1;
+    }
+    c
 }
 
 /// dem-cpu's stops on a reduction: NaN (or absurd values), then an overlap beyond

@@ -1,7 +1,11 @@
 //! The fused fast path of the step: one pass over the particles computes each one's contact force,
 //! closes its step with the second half kick and, unless a check follows, opens the next step with
-//! the first half kick and the drift (dem-cpu's fast path; the unfused kernels it replaces are
-//! the ones dem-gpu mirrors kernel by kernel).
+//! the first half kick and the drift: dem-cpu's fast path, the counterpart of
+//! `shaders/force_kick_drift.wgsl` (same name, same kicks and drift in the same order). Where the
+//! two differ, each for its hardware: the CPU walks per-workgroup packed pairs (see
+//! [`super::pack_pairs`]) where the shader loops over each particle's own list, and the CPU tests
+//! for a rebuild on a max-speed bound (`DemCpu::advance`) where the shader raises a per-particle
+//! displacement flag. The unfused kernels stay the kernel-by-kernel mirror of dem-gpu.
 //!
 //! Why: the unfused step (`kick_drift`, the max reduction, `contact_forces`, `kick`) walks every
 //! per-particle buffer four times; at the paper's dilute densities a particle has about one list

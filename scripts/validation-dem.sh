@@ -6,7 +6,8 @@
 # scan records (grid L/d, replica index, cpp_target) into OUT/scan/replicas.jsonl and
 # `granhcs-gpu merge` builds the same report.json / report.md as `scan` would.
 #
-# usage: scripts/validation-dem.sh OUT E PHI CPP R SIZE... [env: BIN, SOFTNESS (0.01), SEED (7)]
+# usage: scripts/validation-dem.sh OUT E PHI CPP R SIZE... [env: BIN, SOFTNESS (0.01), STEPS (the
+#   engine's default steps per contact), SEED (7)]
 #   e.g. nice scripts/validation-dem.sh /tmp/val/dem-p15-400 0.25 0.15 400 20 9 9.5 10 10.5
 set -euo pipefail
 [ $# -ge 6 ] || { echo "usage: $0 OUT E PHI CPP R SIZE..." >&2; exit 2; }
@@ -14,6 +15,8 @@ out=$1 e=$2 phi=$3 cpp=$4 reps=$5
 shift 5
 bin=${BIN:-target/release/granhcs-gpu}
 eps=${SOFTNESS:-0.01}
+steps=()
+[ -n "${STEPS:-}" ] && steps=(--steps-per-contact "$STEPS")
 seed0=${SEED:-7}
 # One core per replica: the host is shared (rayon would take every core).
 export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-1}
@@ -28,7 +31,7 @@ for l in "$@"; do
       mkdir -p "$out/L$l"
       # Seeds distinct per (size index, replica); the same arguments give the same seeds.
       "$bin" run --backend dem-cpu --softness "$eps" --e "$e" --phi "$phi" --l-over-d "$l" \
-        --cpp "$cpp" --seed $((seed0 + 1000 * i + k)) --out "$d" > "$d.log" 2>&1
+        "${steps[@]}" --cpp "$cpp" --seed $((seed0 + 1000 * i + k)) --out "$d" > "$d.log" 2>&1
     fi
   done
   echo "validation-dem: L/d = $l done ($(($(date +%s) - t0)) s)"

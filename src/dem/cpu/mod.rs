@@ -704,7 +704,16 @@ impl<R: Real> DemCpu<R> {
                     &mut self.buffers.velocities,
                 );
                 self.log_velocity_scale += factor.ln();
-                self.reduce();
+                // The reduction of the rescaled velocities, without a second pass over them:
+                // the sums scale exactly in real arithmetic (round-off apart), and the overlaps
+                // were reset by the reduction above, so a second pass would read zeros. (It was
+                // one of a check's three passes over the particles.)
+                let f = R::from_f64(factor);
+                self.last.kinetic_energy = self.last.kinetic_energy * f * f;
+                for c in 0..3 {
+                    self.last.momentum[c] = self.last.momentum[c] * f;
+                }
+                self.last.max_overlap = R::ZERO;
             }
         }
         Ok(self.last)

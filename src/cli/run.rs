@@ -161,7 +161,8 @@ pub const GPU_PARTICLE_STEPS_PER_S: f64 = 2.0e9;
 /// Particle-steps per second of dem-gpu on lavapipe (Mesa's software Vulkan driver), measured on
 /// the 2-core build host (BENCHMARKS.md, dem-gpu, 2026-12-14: 0.7–1.1·10⁷ per wall second at
 /// N = 2096–20 000, f32, at load average ≈ 12, 2–7·10⁶ at 18; 1.0–1.3·10⁷ per CPU second at
-/// N = 20 000): the figure `auto` and the notes quote for a software adapter.
+/// N = 20 000; 1.1–1.45·10⁷ per wall second after the fused pass, 2026-12-15): the figure `auto`
+/// and the notes quote for a software adapter.
 pub const LAVAPIPE_PARTICLE_STEPS_PER_S: f64 = 1.0e7;
 
 /// One line on the dem-gpu speed `auto` assumes for an adapter: measured for a software driver
@@ -187,8 +188,10 @@ pub fn dem_gpu_speed_note(software: bool) -> String {
 /// N, by 1.7× (2.8× while the default S was 50). The margin is thin: edmd's rate falls with N
 /// (2.2e5 collisions/s at N = 10⁵, BENCHMARKS.md), which would make dem-gpu faster at large N if
 /// the H100 figure is reached; that needs the H100 measurement before the rule changes
-/// (BENCHMARKS.md, "The trade: Pareto front", break-even). dem-cpu (5–8·10⁷ particle-steps per
-/// CPU second, measured again by `bench`) is never chosen. Returns the engine and the reason.
+/// (BENCHMARKS.md, "The trade: Pareto front", break-even). dem-cpu (4–7·10⁷ particle-steps per
+/// CPU second on one thread, 6.7–8.9·10⁷ per wall second on two, with its fused pass: `bench`,
+/// 2026-12-15) is never chosen: at the defaults it needs N·3 000 particle-steps per cpp, some
+/// 35× edmd's cost. Returns the engine and the reason.
 pub fn choose_backend(scene: &Scene) -> (Backend, String) {
     let n = scene.particles() as f64;
     let edmd = n / 2.0 / EDMD_COLLISIONS_PER_S;

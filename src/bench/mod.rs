@@ -520,6 +520,44 @@ impl Device {
         }
     }
 
+    /// Whether the adapter is a software driver on the CPU cores (lavapipe): its work is then
+    /// CPU time of this process.
+    pub fn is_software(&self) -> bool {
+        #[cfg(feature = "gpu")]
+        {
+            self.ctx
+                .as_ref()
+                .is_ok_and(|c| c.adapter.device_type == crate::gpu::adapters::DeviceKind::Cpu)
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            false
+        }
+    }
+
+    /// dem-gpu as a protocol engine for the batch `states` with `settings` (the trade's runs,
+    /// [`trade`]), or why it cannot be made.
+    pub fn dem_engine(
+        &self,
+        states: &[ParticleState],
+        e: f64,
+        settings: &crate::protocol::dem::DemSettings,
+    ) -> Result<Box<dyn crate::protocol::dem::DemEngine>, String> {
+        #[cfg(feature = "gpu")]
+        {
+            match &self.ctx {
+                Ok(ctx) => crate::protocol::dem::gpu_engine(ctx, states, e, settings)
+                    .map_err(|e| e.to_string()),
+                Err(e) => Err(e.clone()),
+            }
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            let _ = (states, e, settings);
+            Err("this build has no gpu feature".into())
+        }
+    }
+
     fn runner(
         &self,
         state: &ParticleState,

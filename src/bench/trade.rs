@@ -1,10 +1,12 @@
-//! The speed–accuracy trade of the soft-sphere engines (issue 8 item 2): for each softness ε,
-//! steps per contact S and precision, the error against edmd (same e, φ, N) in the Haff rate per
-//! cpp, a2 and the reduced collision frequency ν/√T, and the cost in wall seconds per 100 cpp;
-//! the Pareto front of error against cost, drawn as SVG and PNG; the default (ε, S) chosen from it.
+//! The speed–accuracy trade of the soft-sphere engines (issue 8 item 2): for each engine
+//! (dem-cpu, dem-gpu), softness ε, steps per contact S and precision, the error against edmd
+//! (same e, φ, N) in the Haff rate per cpp, a2 and the reduced collision frequency ν/√T, and the
+//! cost in CPU seconds per 100 cpp; the Pareto front of error against cost over both engines'
+//! points, drawn as SVG and PNG; the default (ε, S) chosen from it.
 //!
-//! Method. edmd runs `edmd_seeds` seeds, dem-cpu `seeds` seeds (the first ones of edmd's, so each
-//! dem replica starts from the same melted state as an edmd one), all with the run protocol
+//! Method. edmd runs `edmd_seeds` seeds, each dem engine `seeds` seeds (the first ones of edmd's,
+//! so each dem replica starts from the same melted state as an edmd one), one run per seed (as
+//! `run` does; dem-gpu with a batch of one replica), all with the run protocol
 //! (melt, rescaling to T0, samples every cpp, no spectra) over `cpp` collisions per particle.
 //! Per run: the Haff rate −d ln T/d cpp (least squares over the whole run), the mean a2 from
 //! `a2_from` cpp on (a2 relaxes within a few cpp), ν/√T = Σ Δcpp / Σ Δt·√T̄. The errors are
@@ -13,8 +15,13 @@
 //! of the Haff-rate and frequency errors in absolute value. The cost is CPU seconds (all threads
 //! of the process, [`super::process_cpu_s`]) per 100 cpp on `threads` threads: on the shared
 //! machine the wall time of a run included up to 3× of other processes' time, CPU time does not.
-//! dem's includes its edmd melt (10 cpp of edmd, under 1% of a dem run); edmd's is scaled by
-//! cpp/(cpp + melt) to remove its melt. Points with S/ε above `max_steps_per_cpp` are skipped.
+//! dem-cpu's includes its edmd melt (10 cpp of edmd, under 1% of a dem run); edmd's is scaled by
+//! cpp/(cpp + melt) to remove its melt. dem-gpu's is the process's CPU seconds during `run_dem`
+//! only: on a software adapter (lavapipe) the device's threads are this process's threads, so it
+//! is the CPU cost of the emulated GPU; on a real GPU it is only the host's share (the GPU's own
+//! time is not in it, and wall seconds are the figure there). It leaves out the melt and the
+//! engine's construction (shader compilation, a one-off of seconds on lavapipe that a long run
+//! pays once). Points with S/ε above `max_steps_per_cpp` are skipped.
 
 use std::io::Write;
 use std::path::Path;
@@ -22,7 +29,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::System;
+use super::{Device, Engine, System};
 use crate::dem::cpu::DemCpu;
 use crate::dem::real::Real;
 use crate::plot_font::FAMILY;
@@ -50,6 +57,37 @@ pub struct TradePlan {
     pub threads: usize,
     /// Skip points whose S/ε (steps per cpp, the cost) exceeds this.
     pub max_steps_per_cpp: f64,
+    /// The dem engines measured, in order ([`Engine::DemCpu`], [`Engine::DemGpu`]).
+    pub engines: Vec<Engine>,
+    /// dem-gpu's softness values (a smaller grid: on lavapipe a point costs 10–100× dem-cpu's).
+    pub gpu_softness: Vec<f64>,
+    /// dem-gpu's steps per contact.
+    pub gpu_steps_per_contact: Vec<f64>,
+}
+
+impl TradePlan {
+    /// The (ε, S) grid `engine` runs.
+    pub fn grid(&self, engine: Engine) -> (&[f64], &[f64]) {
+        match engine {
+            Engine::DemGpu => (&self.gpu_softness, &self.gpu_steps_per_contact),
+            _ => (&self.softness, &self.steps_per_contact),
+        }
+    }
+
+    /// Every S of either grid, in order of first appearance (the plot's colours).
+    pub fn all_steps_per_contact(&self) -> Vec<f64> {
+        let mut all: Vec<f64> = Vec::new();
+        for &s in self
+            .steps_per_contact
+            .iter()
+            .chain(&self.gpu_steps_per_contact)
+        {
+            if !all.contains(&s) {
+                all.push(s);
+            }
+        }
+        all
+    }
 }
 
 /// Mean and standard error of the mean of some samples.
@@ -89,6 +127,8 @@ pub struct Observables {
 /// One point of the trade.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TradePoint {
+    /// The dem engine ([`Engine::DemCpu`] or [`Engine::DemGpu`]).
+    pub engine: Engine,
     /// Softness ε.
     pub softness: f64,
     /// Steps per contact S.
@@ -141,6 +181,12 @@ pub struct Trade {
     pub edmd_cpu_s_per_100cpp: f64,
     /// The points.
     pub points: Vec<TradePoint>,
+    /// dem-gpu's adapter name (`None` when dem-gpu was not measured).
+    pub gpu_adapter: Option<String>,
+    /// Whether that adapter is a software driver on the CPU (lavapipe).
+    pub gpu_software: bool,
+    /// The 1-minute load average when the measurement began.
+    pub load_start: Option<f64>,
 }
 
 /// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√T̄ over the samples (T̄ the geometric mean
@@ -200,7 +246,7 @@ fn scene(plan: &TradePlan, seed: u64) -> Result<Scene, String> {
     .map_err(|e| e.to_string())
 }
 
-fn dem_run<R: Real + 'static>(
+fn dem_cpu_run<R: Real + 'static>(
     scene: &Scene,
     settings: &DemSettings,
     pool: &rayon::ThreadPool,
@@ -216,12 +262,43 @@ fn dem_run<R: Real + 'static>(
     })
 }
 
-/// Measure the trade; `progress` gets one line per finished point.
-pub fn measure(plan: &TradePlan, mut progress: impl FnMut(&str)) -> Result<Trade, String> {
+/// One dem-gpu run of `scene` on `device`; returns the record and the CPU seconds of the process
+/// during `run_dem` (see the module documentation) and of the engine's construction.
+fn dem_gpu_run(
+    scene: &Scene,
+    settings: &DemSettings,
+    device: &Device,
+) -> Result<(RunRecord, f64, f64), String> {
+    let (state, melt) = melted_state(scene, scene.seed, None).map_err(|e| e.to_string())?;
+    let cpu0 = super::process_cpu_s();
+    let mut engine = device.dem_engine(std::slice::from_ref(&state), scene.e, settings)?;
+    let setup_s = super::cpu_since(cpu0);
+    let cpu0 = super::process_cpu_s();
+    let rec = run_dem(
+        scene,
+        engine.as_mut(),
+        &mut [Vec::new()],
+        &[melt],
+        &mut |_| {},
+    )
+    .map(|mut v| v.swap_remove(0).0)
+    .map_err(|e| e.to_string())?;
+    Ok((rec, super::cpu_since(cpu0), setup_s))
+}
+
+/// Measure the trade; `progress` gets one line per finished point. `device` is dem-gpu's adapter
+/// (unused when the plan has no dem-gpu); dem-gpu's f64 points are skipped, with a line, where
+/// the adapter lacks SHADER_F64.
+pub fn measure(
+    plan: &TradePlan,
+    device: &Device,
+    mut progress: impl FnMut(&str),
+) -> Result<Trade, String> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(plan.threads)
         .build()
         .map_err(|e| e.to_string())?;
+    let load_start = super::load_average();
     let mut edmd_runs = Vec::new();
     let mut edmd_cpu_s = 0.0;
     for seed in 1..=plan.edmd_seeds.max(plan.seeds) {
@@ -251,55 +328,82 @@ pub fn measure(plan: &TradePlan, mut progress: impl FnMut(&str)) -> Result<Trade
         edmd.frequency.se
     ));
     let mut points = Vec::new();
-    for &precision in &plan.precisions {
-        for &s in &plan.steps_per_contact {
-            for &eps in &plan.softness {
-                if s / eps > plan.max_steps_per_cpp {
-                    progress(&format!(
-                        "eps {eps} S {s} {}: skipped, S/eps = {:.0} steps per cpp is above --max-steps-per-cpp",
+    let mut gpu_adapter = None;
+    for &engine in &plan.engines {
+        if engine == Engine::DemGpu {
+            gpu_adapter = Some(device.adapter_name());
+        }
+        let (softness, spc) = plan.grid(engine);
+        for &precision in &plan.precisions {
+            if engine == Engine::DemGpu {
+                if let Some(why) = device.unavailable(precision) {
+                    progress(&format!("dem-gpu {}: skipped, {why}", precision.name()));
+                    continue;
+                }
+            }
+            for &s in spc {
+                for &eps in softness {
+                    let name = engine.name();
+                    if s / eps > plan.max_steps_per_cpp {
+                        progress(&format!(
+                        "{name} eps {eps} S {s} {}: skipped, S/eps = {:.0} steps per cpp is above --max-steps-per-cpp",
                         precision.name(),
                         s / eps
                     ));
-                    continue;
-                }
-                let settings = DemSettings {
-                    softness: eps,
-                    steps_per_contact: s,
-                    precision,
-                    max_neighbours: None,
-                };
-                let mut runs = Vec::new();
-                let cpu0 = super::process_cpu_s();
-                for seed in 1..=plan.seeds {
-                    let sc = scene(plan, seed)?;
-                    let rec = match precision {
-                        DemPrecision::F32 => dem_run::<f32>(&sc, &settings, &pool),
-                        DemPrecision::F64 => dem_run::<f64>(&sc, &settings, &pool),
+                        continue;
                     }
-                    .map_err(|e| format!("eps {eps}, S {s}, {}: {e}", precision.name()))?;
-                    runs.push(rec);
-                }
-                let dem = observe(&runs, plan.cpp);
-                let engine_s = super::cpu_since(cpu0);
-                let cpp: f64 = runs.iter().map(|r| r.cpp_reached).sum();
-                let steps: u64 = runs.iter().map(|r| r.events).sum();
-                let p = TradePoint {
-                    softness: eps,
-                    steps_per_contact: s,
-                    precision,
-                    dem,
-                    haff_error: ratio_error(dem.haff_rate, edmd.haff_rate),
-                    a2_error: Estimate {
-                        mean: dem.a2.mean - edmd.a2.mean,
-                        se: dem.a2.se.hypot(edmd.a2.se),
-                    },
-                    frequency_error: ratio_error(dem.frequency, edmd.frequency),
-                    cpu_s_per_100cpp: 100.0 * engine_s / cpp,
-                    particle_steps_per_cpu_s: steps as f64 * plan.system.n as f64 / engine_s,
-                    pareto: false,
-                };
-                progress(&format!(
-                    "eps {eps} S {s} {}: haff {:+.2}% ± {:.2}, a2 {:+.4} ± {:.4}, nu {:+.2}% ± {:.2}, {:.2} s/100cpp",
+                    let settings = DemSettings {
+                        softness: eps,
+                        steps_per_contact: s,
+                        precision,
+                        max_neighbours: None,
+                    };
+                    let mut runs = Vec::new();
+                    let cpu0 = super::process_cpu_s();
+                    let (mut gpu_s, mut setup_s) = (0.0, 0.0);
+                    for seed in 1..=plan.seeds {
+                        let sc = scene(plan, seed)?;
+                        let rec = match (engine, precision) {
+                            (Engine::DemGpu, _) => {
+                                dem_gpu_run(&sc, &settings, device).map(|(r, c, k)| {
+                                    gpu_s += c;
+                                    setup_s += k;
+                                    r
+                                })
+                            }
+                            (_, DemPrecision::F32) => dem_cpu_run::<f32>(&sc, &settings, &pool),
+                            (_, DemPrecision::F64) => dem_cpu_run::<f64>(&sc, &settings, &pool),
+                        }
+                        .map_err(|e| {
+                            format!("{name} eps {eps}, S {s}, {}: {e}", precision.name())
+                        })?;
+                        runs.push(rec);
+                    }
+                    let dem = observe(&runs, plan.cpp);
+                    let engine_s = match engine {
+                        Engine::DemGpu => gpu_s,
+                        _ => super::cpu_since(cpu0),
+                    };
+                    let cpp: f64 = runs.iter().map(|r| r.cpp_reached).sum();
+                    let steps: u64 = runs.iter().map(|r| r.events).sum();
+                    let p = TradePoint {
+                        engine,
+                        softness: eps,
+                        steps_per_contact: s,
+                        precision,
+                        dem,
+                        haff_error: ratio_error(dem.haff_rate, edmd.haff_rate),
+                        a2_error: Estimate {
+                            mean: dem.a2.mean - edmd.a2.mean,
+                            se: dem.a2.se.hypot(edmd.a2.se),
+                        },
+                        frequency_error: ratio_error(dem.frequency, edmd.frequency),
+                        cpu_s_per_100cpp: 100.0 * engine_s / cpp,
+                        particle_steps_per_cpu_s: steps as f64 * plan.system.n as f64 / engine_s,
+                        pareto: false,
+                    };
+                    progress(&format!(
+                    "{name} eps {eps} S {s} {}: haff {:+.2}% ± {:.2}, a2 {:+.4} ± {:.4}, nu {:+.2}% ± {:.2}, {:.2} CPU s/100cpp{}",
                     precision.name(),
                     100.0 * p.haff_error.mean,
                     100.0 * p.haff_error.se,
@@ -307,9 +411,15 @@ pub fn measure(plan: &TradePlan, mut progress: impl FnMut(&str)) -> Result<Trade
                     p.a2_error.se,
                     100.0 * p.frequency_error.mean,
                     100.0 * p.frequency_error.se,
-                    p.cpu_s_per_100cpp
+                    p.cpu_s_per_100cpp,
+                    if engine == Engine::DemGpu {
+                        format!(" (+ {setup_s:.1} CPU s of engine construction, not counted)")
+                    } else {
+                        String::new()
+                    }
                 ));
-                points.push(p);
+                    points.push(p);
+                }
             }
         }
     }
@@ -319,6 +429,9 @@ pub fn measure(plan: &TradePlan, mut progress: impl FnMut(&str)) -> Result<Trade
         edmd,
         edmd_cpu_s_per_100cpp: 100.0 * edmd_engine_s / edmd_cpp,
         points,
+        gpu_adapter,
+        gpu_software: device.is_software(),
+        load_start,
     })
 }
 
@@ -371,7 +484,8 @@ pub fn csv(trade: &Trade) -> String {
     for p in &trade.points {
         let d = &p.dem;
         out.push_str(&format!(
-            "dem-cpu,{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            p.engine.name(),
             p.softness,
             p.steps_per_contact,
             p.precision.name(),
@@ -396,28 +510,72 @@ pub fn csv(trade: &Trade) -> String {
     out
 }
 
-/// `trade.md`: the same numbers as a Markdown table, in percent.
-pub fn markdown(trade: &Trade, chosen: Option<&TradePoint>, command: &str) -> String {
+/// The default rule's choice for `engine`'s points alone (see [`choose_default`]).
+pub fn choose_default_for(
+    points: &[TradePoint],
+    engine: Engine,
+    tolerance: f64,
+) -> Option<TradePoint> {
+    let own: Vec<TradePoint> = points
+        .iter()
+        .filter(|p| p.engine == engine)
+        .copied()
+        .collect();
+    choose_default(&own, tolerance).copied()
+}
+
+/// `trade.md`: the same numbers as a Markdown table, in percent, with the facts a reader needs
+/// to weigh them (command, commit, load, adapter, what the cost of each engine is).
+pub fn markdown(trade: &Trade, command: &str) -> String {
     let p = &trade.plan;
+    let load = |l: Option<f64>| l.map_or("?".into(), |l| format!("{l:.2}"));
+    let engines: Vec<&str> = p.engines.iter().map(|e| e.name()).collect();
     let mut out = format!(
-        "# The trade: dem-cpu against edmd (N = {}, φ = {}, e = {})\n\n\
-         Generated by `{command}` ({} cpp per run, dem {} seeds, edmd {} seeds, dem-cpu on {} \
-         thread(s); date {}, load average {}). Errors are dem/edmd − 1 (a2: dem − edmd) ± one \
-         standard error of the seed means; cost is CPU seconds (the dem-cpu threads) per 100 cpp. ★ marks \
-         the Pareto front of max(|Haff|, |ν|) against cost.\n\n\
-         edmd: Haff rate {:.5} ± {:.5} per cpp, a2 {:.4} ± {:.4}, ν/√T {:.4} ± {:.4}, \
-         {:.3} CPU s per 100 cpp.\n\n\
-         | ε | S | precision | Haff rate | a2 | ν/√T | CPU s / 100 cpp | particle-steps per CPU s | front |\n\
-         |---|---|---|---|---|---|---|---|---|\n",
+        "# The trade: {} against edmd (N = {}, φ = {}, e = {})\n\n\
+         Generated by `{command}` at commit `{}` ({} cpp per run, dem {} seeds, edmd {} seeds, \
+         dem-cpu on {} thread(s); finished {}; 1-minute load average {} at the start, {} at the \
+         end, on {} cores shared with other work). Errors are dem/edmd − 1 (a2: dem − edmd) ± one \
+         standard error of the seed means. Cost is CPU seconds per 100 cpp: for dem-cpu all \
+         threads of the process during the runs (its edmd melt included), for edmd one core. \
+         ★ marks the Pareto front of max(|Haff|, |ν|) against cost, both engines' points in one \
+         front.\n\n",
+        engines.join(" and "),
         p.system.n,
         p.system.phi,
         p.system.e,
+        crate::protocol::output::git_rev(),
         p.cpp,
         p.seeds,
         p.edmd_seeds.max(p.seeds),
         p.threads,
         utc_date(),
-        super::load_average().map_or("?".into(), |l| format!("{l:.2}")),
+        load(trade.load_start),
+        load(super::load_average()),
+        super::cores(),
+    );
+    if let Some(adapter) = &trade.gpu_adapter {
+        if trade.gpu_software {
+            out.push_str(&format!(
+                "dem-gpu ran on '{adapter}', a software Vulkan driver on this machine's CPU cores: \
+                 its cost column is the CPU seconds of this process during `run_dem` (the \
+                 driver's threads are the process's), i.e. what the emulated GPU costs the CPU, \
+                 **not a GPU's time**. It leaves out the engine's construction (shader \
+                 compilation, paid once per run). dem-gpu ran a smaller grid (ε × S below): on \
+                 this driver a point costs several times dem-cpu's.\n\n"
+            ));
+        } else {
+            out.push_str(&format!(
+                "dem-gpu ran on '{adapter}': its cost column is the host CPU seconds of this \
+                 process during `run_dem`, not the GPU's time (wall seconds are the figure for \
+                 a GPU: `granhcs-gpu bench`).\n\n"
+            ));
+        }
+    }
+    out.push_str(&format!(
+        "edmd: Haff rate {:.5} ± {:.5} per cpp, a2 {:.4} ± {:.4}, ν/√T {:.4} ± {:.4}, \
+         {:.3} CPU s per 100 cpp.\n\n\
+         | engine | ε | S | precision | Haff rate | a2 | ν/√T | CPU s / 100 cpp | particle-steps per CPU s | front |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
         trade.edmd.haff_rate.mean,
         trade.edmd.haff_rate.se,
         trade.edmd.a2.mean,
@@ -425,10 +583,11 @@ pub fn markdown(trade: &Trade, chosen: Option<&TradePoint>, command: &str) -> St
         trade.edmd.frequency.mean,
         trade.edmd.frequency.se,
         trade.edmd_cpu_s_per_100cpp,
-    );
+    ));
     for q in &trade.points {
         out.push_str(&format!(
-            "| {} | {} | {} | {:+.2}% ± {:.2} | {:+.4} ± {:.4} | {:+.2}% ± {:.2} | {:.3} | {:.2e} | {} |\n",
+            "| {} | {} | {} | {} | {:+.2}% ± {:.2} | {:+.4} ± {:.4} | {:+.2}% ± {:.2} | {:.3} | {:.2e} | {} |\n",
+            q.engine.name(),
             q.softness,
             q.steps_per_contact,
             q.precision.name(),
@@ -443,18 +602,30 @@ pub fn markdown(trade: &Trade, chosen: Option<&TradePoint>, command: &str) -> St
             if q.pareto { "★" } else { "" }
         ));
     }
-    match chosen {
-        Some(c) => out.push_str(&format!(
-            "\nDefault rule (`choose_default`, tolerance 2%): the cheapest point whose Haff-rate \
-             and ν errors are within 2% at two standard errors: ε = {}, S = {}, {} \
-             ({:.3} CPU s per 100 cpp).\n",
-            c.softness,
-            c.steps_per_contact,
-            c.precision.name(),
-            c.cpu_s_per_100cpp
-        )),
-        None => out.push_str("\nNo point is within 2% at two standard errors.\n"),
+    out.push_str(
+        "\nDefault rule (`choose_default`, tolerance 2%): the cheapest point whose Haff-rate and \
+         ν errors are within 2% at two standard errors, per engine:\n",
+    );
+    for &engine in &p.engines {
+        match choose_default_for(&trade.points, engine, 0.02) {
+            Some(c) => out.push_str(&format!(
+                "- {}: ε = {}, S = {}, {} ({:.3} CPU s per 100 cpp).\n",
+                engine.name(),
+                c.softness,
+                c.steps_per_contact,
+                c.precision.name(),
+                c.cpu_s_per_100cpp
+            )),
+            None => out.push_str(&format!(
+                "- {}: no point is within 2% at two standard errors.\n",
+                engine.name()
+            )),
+        }
     }
+    out.push_str(
+        "\nThe defaults actually chosen (ε = 0.01, S = 30) and why they differ from this rule: \
+         BENCHMARKS.md, \"The trade: Pareto front\".\n",
+    );
     out
 }
 
@@ -484,7 +655,6 @@ pub fn utc_date() -> String {
 /// Write `trade.csv`, `trade.md`, `pareto.svg` and `pareto.png` into `dir`.
 pub fn write_all(trade: &Trade, dir: &Path, command: &str) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
-    let chosen = choose_default(&trade.points, 0.02);
     let write = |name: &str, text: &str| -> Result<(), String> {
         let path = dir.join(name);
         std::fs::File::create(&path)
@@ -492,7 +662,7 @@ pub fn write_all(trade: &Trade, dir: &Path, command: &str) -> Result<(), String>
             .map_err(|e| format!("writing {}: {e}", path.display()))
     };
     write("trade.csv", &csv(trade))?;
-    write("trade.md", &markdown(trade, chosen, command))?;
+    write("trade.md", &markdown(trade, command))?;
     plot(trade, &dir.join("pareto.svg"))?;
     plot(trade, &dir.join("pareto.png"))
 }
@@ -547,8 +717,15 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
     let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
-                "dem-cpu against edmd: error against cost (N = {}, φ = {}, e = {})",
-                p.system.n, p.system.phi, p.system.e
+                "{} against edmd: error against cost (N = {}, φ = {}, e = {})",
+                p.engines
+                    .iter()
+                    .map(|e| e.name())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                p.system.n,
+                p.system.phi,
+                p.system.e
             ),
             (FAMILY, 22),
         )
@@ -595,57 +772,86 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
         .map_err(err)?
         .label("Pareto front")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(1)));
-    for (k, &s) in p.steps_per_contact.iter().enumerate() {
+    // Colour by S, marker by engine and precision: dem-cpu f64 filled circle, f32 triangle;
+    // dem-gpu f64 filled square, f32 cross.
+    for (k, &s) in p.all_steps_per_contact().iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
-        for &prec in &p.precisions {
-            let pts: Vec<&TradePoint> = trade
-                .points
-                .iter()
-                .filter(|q| q.steps_per_contact == s && q.precision == prec)
-                .collect();
-            if pts.is_empty() {
-                continue;
-            }
-            for q in &pts {
-                let (x, y, se) = (q.cpu_s_per_100cpp, 100.0 * q.error(), 100.0 * q.error_se());
-                chart
-                    .draw_series(LineSeries::new(
-                        [(x, (y - se).max(0.0)), (x, y + se)],
-                        color.mix(0.5).stroke_width(1),
-                    ))
-                    .map_err(err)?;
-                chart
-                    .draw_series([Text::new(
-                        format!("ε={}", q.softness),
-                        (x * 1.04, y),
-                        (FAMILY, 12).into_font().color(&color),
-                    )])
-                    .map_err(err)?;
-            }
-            let xy: Vec<(f64, f64)> = pts
-                .iter()
-                .map(|q| (q.cpu_s_per_100cpp, 100.0 * q.error()))
-                .collect();
-            let label = format!("S = {s}, {}", prec.name());
-            match prec {
-                DemPrecision::F64 => {
-                    chart
-                        .draw_series(xy.iter().map(|&c| Circle::new(c, 5, color.filled())))
-                        .map_err(err)?
-                        .label(label)
-                        .legend(move |(x, y)| Circle::new((x + 10, y), 5, color.filled()));
+        for &engine in &p.engines {
+            for &prec in &p.precisions {
+                let pts: Vec<&TradePoint> = trade
+                    .points
+                    .iter()
+                    .filter(|q| {
+                        q.engine == engine && q.steps_per_contact == s && q.precision == prec
+                    })
+                    .collect();
+                if pts.is_empty() {
+                    continue;
                 }
-                DemPrecision::F32 => {
+                for q in &pts {
+                    let (x, y, se) = (q.cpu_s_per_100cpp, 100.0 * q.error(), 100.0 * q.error_se());
                     chart
-                        .draw_series(
-                            xy.iter()
-                                .map(|&c| TriangleMarker::new(c, 6, color.stroke_width(2))),
-                        )
-                        .map_err(err)?
-                        .label(label)
-                        .legend(move |(x, y)| {
-                            TriangleMarker::new((x + 10, y), 6, color.stroke_width(2))
-                        });
+                        .draw_series(LineSeries::new(
+                            [(x, (y - se).max(0.0)), (x, y + se)],
+                            color.mix(0.5).stroke_width(1),
+                        ))
+                        .map_err(err)?;
+                    chart
+                        .draw_series([Text::new(
+                            format!("ε={}", q.softness),
+                            (x * 1.04, y),
+                            (FAMILY, 12).into_font().color(&color),
+                        )])
+                        .map_err(err)?;
+                }
+                let xy: Vec<(f64, f64)> = pts
+                    .iter()
+                    .map(|q| (q.cpu_s_per_100cpp, 100.0 * q.error()))
+                    .collect();
+                let label = format!("{} S = {s}, {}", engine.name(), prec.name());
+                match (engine, prec) {
+                    (Engine::DemGpu, DemPrecision::F64) => {
+                        chart
+                            .draw_series(xy.iter().map(|&c| {
+                                EmptyElement::at(c)
+                                    + Rectangle::new([(-5, -5), (5, 5)], color.filled())
+                            }))
+                            .map_err(err)?
+                            .label(label)
+                            .legend(move |(x, y)| {
+                                Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], color.filled())
+                            });
+                    }
+                    (Engine::DemGpu, DemPrecision::F32) => {
+                        chart
+                            .draw_series(
+                                xy.iter().map(|&c| Cross::new(c, 5, color.stroke_width(2))),
+                            )
+                            .map_err(err)?
+                            .label(label)
+                            .legend(move |(x, y)| {
+                                Cross::new((x + 10, y), 5, color.stroke_width(2))
+                            });
+                    }
+                    (_, DemPrecision::F64) => {
+                        chart
+                            .draw_series(xy.iter().map(|&c| Circle::new(c, 5, color.filled())))
+                            .map_err(err)?
+                            .label(label)
+                            .legend(move |(x, y)| Circle::new((x + 10, y), 5, color.filled()));
+                    }
+                    (_, DemPrecision::F32) => {
+                        chart
+                            .draw_series(
+                                xy.iter()
+                                    .map(|&c| TriangleMarker::new(c, 6, color.stroke_width(2))),
+                            )
+                            .map_err(err)?
+                            .label(label)
+                            .legend(move |(x, y)| {
+                                TriangleMarker::new((x + 10, y), 6, color.stroke_width(2))
+                            });
+                    }
                 }
             }
         }

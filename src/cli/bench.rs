@@ -1,6 +1,6 @@
 //! `granhcs-gpu bench`: the engines timed on identical systems in one process (a table with the
-//! ratios, or JSON per DESIGN §6), and with `--trade` the speed–accuracy trade of dem-cpu against
-//! edmd (table, CSV, Pareto plot) written to `--out`.
+//! ratios, or JSON per DESIGN §6), and with `--trade` the speed–accuracy trade of dem-cpu and
+//! dem-gpu against edmd (table, CSV, Pareto plot) written to `--out`.
 
 use super::outln;
 
@@ -45,10 +45,12 @@ pub struct BenchArgs {
     #[arg(long, value_name = "LIST")]
     pub e: Option<String>,
     /// dem: softness values ε = t_c/t_E (LIST) [default: the run default; with --trade
-    /// 0.001,0.003,0.01,0.03,0.1].
+    /// 0.001,0.003,0.01,0.03,0.1 for dem-cpu and 0.01,0.03,0.1 for dem-gpu; given, both
+    /// engines run the list].
     #[arg(long, value_name = "LIST")]
     pub softness: Option<String>,
-    /// dem: steps per contact (LIST) [default: the run default; with --trade 10,20,50,100].
+    /// dem: steps per contact (LIST) [default: the run default; with --trade 10,20,50,100 for
+    /// dem-cpu and 10,20,50 for dem-gpu; given, both engines run the list].
     #[arg(long, value_name = "LIST")]
     pub steps_per_contact: Option<String>,
     /// dem: precisions, f32 and/or f64 (comma list) [default: f64 on dem-cpu, f32 on dem-gpu;
@@ -81,10 +83,14 @@ pub struct BenchArgs {
     /// Output format [default: table].
     #[arg(long, value_enum, default_value = "table")]
     pub format: BenchFormat,
-    /// Measure the speed–accuracy trade of dem-cpu against edmd instead (one N, φ, e): writes
-    /// trade.csv, trade.md, pareto.svg and pareto.png to --out.
+    /// Measure the speed–accuracy trade of the dem engines against edmd instead (one N, φ, e):
+    /// writes trade.csv, trade.md, pareto.svg and pareto.png to --out.
     #[arg(long)]
     pub trade: bool,
+    /// --trade: the dem engines measured, comma-separated: dem-cpu, dem-gpu [default:
+    /// dem-cpu,dem-gpu where an adapter opens, else dem-cpu with a note].
+    #[arg(long, value_name = "LIST")]
+    pub trade_engines: Option<String>,
     /// --trade: dem seeds per point [default: 2].
     #[arg(long, value_name = "R")]
     pub seeds: Option<u64>,
@@ -92,7 +98,7 @@ pub struct BenchArgs {
     #[arg(long, value_name = "R")]
     pub edmd_seeds: Option<u64>,
     /// --trade: skip points whose S/ε (steps per cpp) is above this [default: 20000, which
-    /// leaves out ε = 0.001 at S ≥ 50 and ε = 0.003 at S = 100: hours on a shared 2-core host].
+    /// leaves out ε = 0.001 at S ≥ 50 and ε = 0.003 at S = 100: 10–20 CPU minutes more].
     #[arg(long, value_name = "STEPS")]
     pub max_steps_per_cpp: Option<f64>,
     /// --trade: output folder (created if missing).
@@ -140,6 +146,30 @@ fn precisions(text: &str) -> Result<Vec<DemPrecision>, InputError> {
         .collect()
 }
 
+/// `--trade-engines`: dem-cpu and/or dem-gpu.
+fn trade_engines(text: &str) -> Result<Vec<Engine>, InputError> {
+    let mut out = Vec::new();
+    for name in text.split(',') {
+        match Engine::parse(name) {
+            Some(e @ (Engine::DemCpu | Engine::DemGpu)) => {
+                if !out.contains(&e) {
+                    out.push(e);
+                }
+            }
+            _ => {
+                return Err(InputError::new(
+                    "--trade-engines",
+                    format!(
+                        "'{}' is not a dem engine: choose from dem-cpu, dem-gpu (edmd is the reference)",
+                        name.trim()
+                    ),
+                ))
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// The plan from the flags, checked (every refusal happens here, before any work).
 fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), InputError> {
     let engines: Vec<Engine> = args
@@ -159,6 +189,9 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), Inpu
             })
         })
         .collect::<Result<_, _>>()?;
+    if let Some(t) = &args.trade_engines {
+        trade_engines(t)?;
+    }
     let ns = counts("--n", args.n.as_deref().unwrap_or("2096"), 2, 10_000_000)?;
     let phis = parse_list("--phi", args.phi.as_deref().unwrap_or("0.05"))?;
     for w in check_phi("--phi", &phis)? {
@@ -287,6 +320,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         ("--edmd-seeds", args.edmd_seeds.is_some()),
         ("--out", args.out.is_some()),
         ("--max-steps-per-cpp", args.max_steps_per_cpp.is_some()),
+        ("--trade-engines", args.trade_engines.is_some()),
     ] {
         if flag.1 {
             return Err(InputError::new(flag.0, "applies to --trade only").into());
@@ -358,7 +392,7 @@ fn run_trade(
     if args.engines.is_some() {
         return Err(InputError::new(
             "--engines",
-            "--trade compares dem-cpu against edmd; the engines are fixed",
+            "--trade compares the dem engines against edmd: choose them with --trade-engines",
         )
         .into());
     }
@@ -366,12 +400,35 @@ fn run_trade(
     if seeds == 0 || args.edmd_seeds == Some(0) {
         return Err(InputError::new("--seeds", "must be at least 1").into());
     }
-    let mut softness: Vec<f64> = plan.dem_points.iter().map(|p| p.softness).collect();
-    softness.dedup();
-    let mut spc: Vec<f64> = Vec::new();
-    for p in &plan.dem_points {
-        if !spc.contains(&p.steps_per_contact) {
-            spc.push(p.steps_per_contact);
+    let softness = softness_of(plan);
+    let spc = spc_of(plan);
+    let max_steps_per_cpp = positive(
+        "--max-steps-per-cpp",
+        args.max_steps_per_cpp.unwrap_or(20_000.0),
+    )?;
+    // The adapter opens last, after every flag is checked (it takes a moment).
+    let mut engines = match &args.trade_engines {
+        Some(t) => trade_engines(t)?,
+        None => vec![Engine::DemCpu, Engine::DemGpu],
+    };
+    let wants_gpu = engines.contains(&Engine::DemGpu);
+    let device = Device::open(wants_gpu, plan.adapter.as_deref());
+    if wants_gpu {
+        if let Some(why) = device.unavailable(DemPrecision::F32) {
+            if args.adapter.is_some() {
+                return Err(InputError::new("--adapter", format!("dem-gpu: {why}")).into());
+            }
+            if args.trade_engines.is_some() {
+                return Err(InputError::new(
+                    "--trade-engines",
+                    format!("dem-gpu cannot run here: {why}"),
+                )
+                .into());
+            }
+            eprintln!("note: dem-gpu was skipped in the trade: {why}");
+            engines.retain(|&e| e != Engine::DemGpu);
+        } else {
+            eprintln!("trade: dem-gpu on {}", device.adapter_name());
         }
     }
     let trade_plan = TradePlan {
@@ -386,26 +443,51 @@ fn run_trade(
         seeds,
         edmd_seeds: args.edmd_seeds.unwrap_or(16),
         threads: plan.threads[0],
-        max_steps_per_cpp: positive(
-            "--max-steps-per-cpp",
-            args.max_steps_per_cpp.unwrap_or(20_000.0),
-        )?,
+        max_steps_per_cpp,
+        engines,
+        // dem-gpu's smaller default grid (see --softness, --steps-per-contact).
+        gpu_softness: match args.softness {
+            Some(_) => softness_of(plan),
+            None => vec![0.01, 0.03, 0.1],
+        },
+        gpu_steps_per_contact: match args.steps_per_contact {
+            Some(_) => spc_of(plan),
+            None => vec![10.0, 20.0, 50.0],
+        },
     };
     let command: String = std::env::args()
         .skip(1)
         .fold("granhcs-gpu".to_string(), |acc, a| acc + " " + &a);
-    let result = trade::measure(&trade_plan, |line| eprintln!("trade: {line}"))
+    let result = trade::measure(&trade_plan, &device, |line| eprintln!("trade: {line}"))
         .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
     trade::write_all(&result, out, &command).map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
-    let text = trade::markdown(
-        &result,
-        trade::choose_default(&result.points, 0.02),
-        &command,
-    );
+    let text = trade::markdown(&result, &command);
     outln!("{text}");
     outln!(
         "wrote {}/trade.csv, trade.md, pareto.svg, pareto.png",
         out.display()
     );
     Ok(())
+}
+
+/// The plan's softness values, in order, once each.
+fn softness_of(plan: &BenchPlan) -> Vec<f64> {
+    let mut all: Vec<f64> = Vec::new();
+    for p in &plan.dem_points {
+        if !all.contains(&p.softness) {
+            all.push(p.softness);
+        }
+    }
+    all
+}
+
+/// The plan's steps per contact, in order, once each.
+fn spc_of(plan: &BenchPlan) -> Vec<f64> {
+    let mut all: Vec<f64> = Vec::new();
+    for p in &plan.dem_points {
+        if !all.contains(&p.steps_per_contact) {
+            all.push(p.steps_per_contact);
+        }
+    }
+    all
 }

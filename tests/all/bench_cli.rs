@@ -1,5 +1,6 @@
 //! `granhcs-gpu bench`: the JSON contract of DESIGN §6, identities between its numbers, the
-//! dem-gpu skip, and every bad input (exit 2, one `error:` line naming the option).
+//! dem-gpu skip, every bad input (exit 2, one `error:` line naming the option), and the trade
+//! (its CSV's engine column, dem-gpu's points, the Pareto front over both engines).
 
 use std::process::Command;
 
@@ -154,6 +155,23 @@ fn bench_refuses_bad_input_naming_the_option() {
         (&["--seeds", "3"], "--seeds"),
         (&["--trade"], "--out"),
         (&["--trade", "--out", "x", "--phi", "0.05,0.1"], "--n"),
+        (
+            &["--trade", "--out", "x", "--trade-engines", "edmd"],
+            "--trade-engines",
+        ),
+        (
+            &["--trade", "--out", "x", "--trade-engines", "dem-cpu,lammps"],
+            "--trade-engines",
+        ),
+        (&["--trade-engines", "dem-cpu"], "--trade-engines"),
+        (
+            &["--trade", "--out", "x", "--adapter", "no-such-adapter"],
+            "--adapter",
+        ),
+        (
+            &["--trade", "--out", "x", "--engines", "dem-cpu"],
+            "--engines",
+        ),
     ] {
         let out = bin().arg("bench").args(args).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");
@@ -172,13 +190,15 @@ fn bench_refuses_bad_input_naming_the_option() {
 #[test]
 fn the_trade_marks_the_pareto_front_and_picks_the_cheapest_accurate_point() {
     use granhcs_gpu::bench::trade::{
-        choose_default, mark_pareto, Estimate, Observables, TradePoint,
+        choose_default, choose_default_for, mark_pareto, Estimate, Observables, TradePoint,
     };
+    use granhcs_gpu::bench::Engine;
     use granhcs_gpu::protocol::dem::DemPrecision;
     // Samples 1, 2, 3: mean 2, sample variance 1, standard error 1/√3.
     let e = Estimate::of(&[1.0, 2.0, 3.0]);
     assert!((e.mean - 2.0).abs() < 1e-15 && (e.se - 1.0 / 3f64.sqrt()).abs() < 1e-15);
     let point = |cost: f64, haff: f64, se: f64| TradePoint {
+        engine: Engine::DemCpu,
         softness: 0.01,
         steps_per_contact: 20.0,
         precision: DemPrecision::F64,
@@ -205,4 +225,178 @@ fn the_trade_marks_the_pareto_front_and_picks_the_cheapest_accurate_point() {
     // Within 1.5%: B's 1.8% fails, D remains.
     assert_eq!(choose_default(&pts, 0.015).unwrap().cpu_s_per_100cpp, 4.0);
     assert!(choose_default(&pts, 0.001).is_none());
+    // Both engines' points form one front. dem-gpu: E (5, 0.2%) is on it (the most accurate),
+    // F (2.5, 1%) is dominated by dem-cpu's B (2, 1%), G (0.5, 5%) is on it (the cheapest);
+    // dem-cpu's H (0.6, 6%) is dominated by dem-gpu's G alone, and A, B, D stay on it.
+    let gpu = |cost, haff| TradePoint {
+        engine: Engine::DemGpu,
+        ..point(cost, haff, 0.0)
+    };
+    pts.extend([
+        gpu(5.0, 0.002),
+        gpu(2.5, 0.01),
+        gpu(0.5, 0.05),
+        point(0.6, 0.06, 0.0),
+    ]);
+    mark_pareto(&mut pts);
+    let front: Vec<bool> = pts.iter().map(|p| p.pareto).collect();
+    assert_eq!(front, [true, true, false, true, true, false, true, false]);
+    // The default rule per engine: dem-gpu's E and F are within 2% (F: 1%, se 0), F is cheaper;
+    // dem-cpu's choice is B as before.
+    let g = choose_default_for(&pts, Engine::DemGpu, 0.02).unwrap();
+    assert_eq!((g.engine, g.cpu_s_per_100cpp), (Engine::DemGpu, 2.5));
+    let c = choose_default_for(&pts, Engine::DemCpu, 0.02).unwrap();
+    assert_eq!((c.engine, c.cpu_s_per_100cpp), (Engine::DemCpu, 2.0));
+}
+
+type CsvRow = std::collections::HashMap<String, String>;
+
+/// A tiny trade (N = 500, ε = 0.1, S = 10, 2 cpp) through the command line, returning the rows
+/// of trade.csv as header → value maps. `extra` adds flags.
+fn tiny_trade(dir: &std::path::Path, extra: &[&str]) -> Vec<CsvRow> {
+    tiny_trade_with(dir, extra, &[]).0
+}
+
+/// [`tiny_trade`] with environment variables `env`; also returns stderr.
+fn tiny_trade_with(
+    dir: &std::path::Path,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> (Vec<CsvRow>, String) {
+    let out = bin()
+        .envs(env.iter().copied())
+        .args([
+            "bench",
+            "--trade",
+            "--n",
+            "500",
+            "--softness",
+            "0.1",
+            "--steps-per-contact",
+            "10",
+            "--cpp",
+            "2",
+            "--seeds",
+            "1",
+            "--edmd-seeds",
+            "2",
+            "--out",
+        ])
+        .arg(dir)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{extra:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["trade.csv", "trade.md", "pareto.svg", "pareto.png"] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let text = std::fs::read_to_string(dir.join("trade.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert_eq!(header, granhcs_gpu::bench::trade::CSV_HEADER);
+    let keys: Vec<&str> = header.split(',').collect();
+    let rows = lines
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            assert_eq!(v.len(), keys.len(), "{l}");
+            keys.iter()
+                .zip(v)
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        })
+        .collect();
+    (rows, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn number(row: &CsvRow, key: &str) -> f64 {
+    row[key]
+        .parse()
+        .unwrap_or_else(|_| panic!("{key} = {:?}", row[key]))
+}
+
+#[test]
+fn the_trade_csv_names_the_engine_of_every_row() {
+    let dir = std::env::temp_dir().join(format!("granhcs-trade-cpu-{}", std::process::id()));
+    let rows = tiny_trade(&dir, &["--trade-engines", "dem-cpu", "--precision", "f64"]);
+    let engines: Vec<&str> = rows.iter().map(|r| r["engine"].as_str()).collect();
+    assert_eq!(engines, ["edmd", "dem-cpu"]);
+    let dem = &rows[1];
+    assert_eq!(
+        (dem["softness"].as_str(), dem["precision"].as_str()),
+        ("0.1", "f64")
+    );
+    // error = max(|Haff error|, |ν error|) by definition; the cost is positive.
+    let e = number(dem, "error");
+    let (h, f) = (number(dem, "haff_error"), number(dem, "frequency_error"));
+    assert!(e.is_finite() && e == h.abs().max(f.abs()), "{dem:?}");
+    assert!(number(dem, "cpu_s_per_100cpp") > 0.0);
+    let md = std::fs::read_to_string(dir.join("trade.md")).unwrap();
+    assert!(md.contains("| dem-cpu | 0.1 | 10 | f64 |"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Without an adapter (the Vulkan loader pointed at no driver) the default engines shrink to
+/// dem-cpu with one note saying why; where an adapter opens anyway (another backend), dem-gpu's
+/// rows are there instead.
+#[test]
+fn the_trade_without_an_adapter_runs_dem_cpu_and_says_dem_gpu_was_skipped() {
+    let dir = std::env::temp_dir().join(format!("granhcs-trade-noadapter-{}", std::process::id()));
+    let (rows, stderr) = tiny_trade_with(
+        &dir,
+        &["--precision", "f64"],
+        &[
+            ("VK_ICD_FILENAMES", "/nonexistent.json"),
+            ("VK_DRIVER_FILES", "/nonexistent.json"),
+        ],
+    );
+    let engines: Vec<&str> = rows.iter().map(|r| r["engine"].as_str()).collect();
+    if stderr.contains("dem-gpu was skipped") {
+        assert_eq!(engines, ["edmd", "dem-cpu"], "{stderr}");
+        assert_eq!(stderr.matches("dem-gpu was skipped").count(), 1, "{stderr}");
+    } else {
+        assert_eq!(engines, ["edmd", "dem-cpu", "dem-gpu"], "{stderr}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// dem-gpu in the trade on the adapter (lavapipe here): its rows are filled and finite, and its
+/// Haff rate agrees with dem-cpu's on the same melted state. Both integrate the same model with
+/// the same scheme; even if rounding (f32 on both) decorrelates the trajectories within 2 cpp, a
+/// single N = 500 replica's Haff rate over 2 cpp scatters by about 2.3% (edmd's two seeds here: a
+/// standard error of 1.6% of the mean), so two independent ones differ by under 10% (3 standard
+/// deviations of the difference); a broken GPU path (no contacts, no rescale) misses by far more.
+#[cfg(feature = "gpu")]
+#[test]
+fn the_trade_runs_dem_gpu_and_its_errors_are_finite() {
+    let Some(_gpu) = crate::common::gpu_or_skip("the_trade_runs_dem_gpu_and_its_errors_are_finite")
+    else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("granhcs-trade-gpu-{}", std::process::id()));
+    let rows = tiny_trade(
+        &dir,
+        &["--trade-engines", "dem-cpu,dem-gpu", "--precision", "f32"],
+    );
+    let engines: Vec<&str> = rows.iter().map(|r| r["engine"].as_str()).collect();
+    assert_eq!(engines, ["edmd", "dem-cpu", "dem-gpu"]);
+    let (cpu, gpu) = (&rows[1], &rows[2]);
+    for key in [
+        "haff_error",
+        "a2_error",
+        "frequency_error",
+        "error",
+        "cpu_s_per_100cpp",
+    ] {
+        assert!(number(gpu, key).is_finite(), "{key}: {gpu:?}");
+    }
+    assert!(number(gpu, "cpu_s_per_100cpp") > 0.0);
+    let (hc, hg) = (number(cpu, "haff_rate"), number(gpu, "haff_rate"));
+    assert!((hg / hc - 1.0).abs() < 0.1, "dem-gpu {hg}, dem-cpu {hc}");
+    let md = std::fs::read_to_string(dir.join("trade.md")).unwrap();
+    assert!(md.contains("| dem-gpu | 0.1 | 10 | f32 |"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

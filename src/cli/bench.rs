@@ -97,8 +97,9 @@ pub struct BenchArgs {
     /// --trade: edmd seeds (the reference) [default: 16].
     #[arg(long, value_name = "R")]
     pub edmd_seeds: Option<u64>,
-    /// --trade: skip points whose S/ε (steps per cpp) is above this [default: 20000, which
-    /// leaves out ε = 0.001 at S ≥ 50 and ε = 0.003 at S = 100: 10–20 CPU minutes more].
+    /// --trade: skip points whose S/ε (steps per cpp, what a point costs) is above this
+    /// [default: 20000, which leaves out ε = 0.001 at S ≥ 50 and ε = 0.003 at S = 100, the
+    /// costliest third of the default grid; scripts/bench-trade.sh passes 100000].
     #[arg(long, value_name = "STEPS")]
     pub max_steps_per_cpp: Option<f64>,
     /// --trade: output folder (created if missing).

@@ -525,6 +525,112 @@ pub fn choose_default_for(
     choose_default(&own, tolerance).copied()
 }
 
+/// Read back a `trade.csv` written by [`csv`] (to redraw the plot without measuring again,
+/// `bench --trade --replot`): the edmd row and the points. The plan's engines, grids and
+/// precisions are those of the rows, in order; `system` is the one measured (the CSV does not
+/// hold it); what the CSV does not hold either (cpp, seeds, threads, adapter, load) is 0 or
+/// `None`, so the result is for [`csv`] and [`plot`], not for [`markdown`].
+pub fn read_csv(text: &str, system: System) -> Result<Trade, String> {
+    let mut lines = text.lines();
+    if lines.next() != Some(CSV_HEADER) {
+        return Err("the first line is not trade.csv's header".into());
+    }
+    let mut edmd = None;
+    let mut points = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let bad = |what: &str| format!("line {}: {what}", k + 2);
+        let v: Vec<&str> = line.split(',').collect();
+        if v.len() != CSV_HEADER.split(',').count() {
+            return Err(bad("wrong number of columns"));
+        }
+        let num = |i: usize| -> Result<f64, String> {
+            v[i].parse::<f64>()
+                .map_err(|_| bad(&format!("'{}' is not a number", v[i])))
+        };
+        let est = |i: usize| -> Result<Estimate, String> {
+            Ok(Estimate {
+                mean: num(i)?,
+                se: num(i + 1)?,
+            })
+        };
+        let obs = Observables {
+            haff_rate: est(4)?,
+            a2: est(8)?,
+            frequency: est(12)?,
+        };
+        if v[0] == "edmd" {
+            edmd = Some((obs, num(17)?));
+            continue;
+        }
+        let engine = match Engine::parse(v[0]) {
+            Some(e @ (Engine::DemCpu | Engine::DemGpu)) => e,
+            _ => return Err(bad(&format!("'{}' is not a dem engine", v[0]))),
+        };
+        let precision = match v[3] {
+            "f32" => DemPrecision::F32,
+            "f64" => DemPrecision::F64,
+            other => return Err(bad(&format!("'{other}' is not a precision"))),
+        };
+        points.push(TradePoint {
+            engine,
+            softness: num(1)?,
+            steps_per_contact: num(2)?,
+            precision,
+            dem: obs,
+            haff_error: est(6)?,
+            a2_error: est(10)?,
+            frequency_error: est(14)?,
+            cpu_s_per_100cpp: num(17)?,
+            particle_steps_per_cpu_s: num(18)?,
+            pareto: v[19] == "true",
+        });
+    }
+    let (edmd, edmd_cost) = edmd.ok_or("no edmd row")?;
+    let mut engines: Vec<Engine> = Vec::new();
+    let mut precisions: Vec<DemPrecision> = Vec::new();
+    let (mut cpu_grid, mut gpu_grid) = ((Vec::new(), Vec::new()), (Vec::new(), Vec::new()));
+    for q in &points {
+        if !engines.contains(&q.engine) {
+            engines.push(q.engine);
+        }
+        if !precisions.contains(&q.precision) {
+            precisions.push(q.precision);
+        }
+        let (eps, spc): &mut (Vec<f64>, Vec<f64>) = match q.engine {
+            Engine::DemGpu => &mut gpu_grid,
+            _ => &mut cpu_grid,
+        };
+        if !eps.contains(&q.softness) {
+            eps.push(q.softness);
+        }
+        if !spc.contains(&q.steps_per_contact) {
+            spc.push(q.steps_per_contact);
+        }
+    }
+    Ok(Trade {
+        plan: TradePlan {
+            system,
+            softness: cpu_grid.0,
+            steps_per_contact: cpu_grid.1,
+            precisions,
+            cpp: 0.0,
+            seeds: 0,
+            edmd_seeds: 0,
+            threads: 0,
+            max_steps_per_cpp: f64::INFINITY,
+            engines,
+            gpu_softness: gpu_grid.0,
+            gpu_steps_per_contact: gpu_grid.1,
+        },
+        edmd,
+        edmd_cpu_s_per_100cpp: edmd_cost,
+        points,
+        gpu_adapter: None,
+        gpu_software: false,
+        load_start: None,
+    })
+}
+
 /// `trade.md`: the same numbers as a Markdown table, in percent, with the facts a reader needs
 /// to weigh them (command, commit, load, adapter, what the cost of each engine is).
 pub fn markdown(trade: &Trade, command: &str) -> String {
@@ -676,7 +782,7 @@ pub fn write_all(trade: &Trade, dir: &Path, command: &str) -> Result<(), String>
     plot(trade, &dir.join("pareto.png"))
 }
 
-/// Colours by S (one per listed S), markers by precision (circle f64, triangle f32).
+/// Colours by S (one per listed S); markers by engine and precision (see [`draw`]).
 const COLORS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -716,12 +822,27 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
         .chain([trade.edmd_cpu_s_per_100cpp]);
     let (lo, hi) = costs.fold((f64::INFINITY, 0.0f64), |(l, h), c| (l.min(c), h.max(c)));
     let (lo, hi) = (lo / 1.5, hi * 1.5);
+    // Headroom above the data for the legend in the upper right (edmd, the front, one line per
+    // S and per engine and precision), so that it covers no point: each line takes about 3% of
+    // the plot's height.
+    let mut s_seen: Vec<u64> = Vec::new();
+    let mut kinds: Vec<(Engine, DemPrecision)> = Vec::new();
+    for q in &trade.points {
+        if !s_seen.contains(&q.steps_per_contact.to_bits()) {
+            s_seen.push(q.steps_per_contact.to_bits());
+        }
+        if !kinds.contains(&(q.engine, q.precision)) {
+            kinds.push((q.engine, q.precision));
+        }
+    }
+    let legend_lines = (2 + s_seen.len() + kinds.len()) as f64;
     let ymax = trade
         .points
         .iter()
         .map(|p| 100.0 * (p.error() + p.error_se()))
         .fold(1.0f64, f64::max)
-        * 1.1;
+        * 1.1
+        / (1.0 - 0.032 * legend_lines).max(0.4);
     let p = &trade.plan;
     let mut chart = ChartBuilder::on(root)
         .caption(
@@ -817,7 +938,6 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
                     .iter()
                     .map(|q| (q.cpu_s_per_100cpp, 100.0 * q.error()))
                     .collect();
-                let label = format!("{} S = {s}, {}", engine.name(), prec.name());
                 match (engine, prec) {
                     (Engine::DemGpu, DemPrecision::F64) => {
                         chart
@@ -825,29 +945,19 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
                                 EmptyElement::at(c)
                                     + Rectangle::new([(-5, -5), (5, 5)], color.filled())
                             }))
-                            .map_err(err)?
-                            .label(label)
-                            .legend(move |(x, y)| {
-                                Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], color.filled())
-                            });
+                            .map_err(err)?;
                     }
                     (Engine::DemGpu, DemPrecision::F32) => {
                         chart
                             .draw_series(
                                 xy.iter().map(|&c| Cross::new(c, 5, color.stroke_width(2))),
                             )
-                            .map_err(err)?
-                            .label(label)
-                            .legend(move |(x, y)| {
-                                Cross::new((x + 10, y), 5, color.stroke_width(2))
-                            });
+                            .map_err(err)?;
                     }
                     (_, DemPrecision::F64) => {
                         chart
                             .draw_series(xy.iter().map(|&c| Circle::new(c, 5, color.filled())))
-                            .map_err(err)?
-                            .label(label)
-                            .legend(move |(x, y)| Circle::new((x + 10, y), 5, color.filled()));
+                            .map_err(err)?;
                     }
                     (_, DemPrecision::F32) => {
                         chart
@@ -855,14 +965,56 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
                                 xy.iter()
                                     .map(|&c| TriangleMarker::new(c, 6, color.stroke_width(2))),
                             )
-                            .map_err(err)?
-                            .label(label)
-                            .legend(move |(x, y)| {
-                                TriangleMarker::new((x + 10, y), 6, color.stroke_width(2))
-                            });
+                            .map_err(err)?;
                     }
                 }
             }
+        }
+    }
+    // The legend: one line per S (its colour) and one per engine and precision drawn (its
+    // marker, in grey), not one per combination, so that it stays short.
+    for (k, &s) in p.all_steps_per_contact().iter().enumerate() {
+        let color = COLORS[k % COLORS.len()];
+        if !trade.points.iter().any(|q| q.steps_per_contact == s) {
+            continue;
+        }
+        chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(err)?
+            .label(format!("S = {s}"))
+            .legend(move |(x, y)| {
+                Rectangle::new([(x + 3, y - 4), (x + 17, y + 4)], color.filled())
+            });
+    }
+    let grey = RGBColor(80, 80, 80);
+    for &engine in &p.engines {
+        for &prec in &p.precisions {
+            if !trade
+                .points
+                .iter()
+                .any(|q| q.engine == engine && q.precision == prec)
+            {
+                continue;
+            }
+            let label = format!("{} {}", engine.name(), prec.name());
+            let series = chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(err)?
+                .label(label);
+            match (engine, prec) {
+                (Engine::DemGpu, DemPrecision::F64) => series.legend(move |(x, y)| {
+                    Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], grey.filled())
+                }),
+                (Engine::DemGpu, DemPrecision::F32) => {
+                    series.legend(move |(x, y)| Cross::new((x + 10, y), 5, grey.stroke_width(2)))
+                }
+                (_, DemPrecision::F64) => {
+                    series.legend(move |(x, y)| Circle::new((x + 10, y), 5, grey.filled()))
+                }
+                (_, DemPrecision::F32) => series.legend(move |(x, y)| {
+                    TriangleMarker::new((x + 10, y), 6, grey.stroke_width(2))
+                }),
+            };
         }
     }
     crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;

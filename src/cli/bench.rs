@@ -105,6 +105,10 @@ pub struct BenchArgs {
     /// --trade: output folder (created if missing).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// --trade: redraw pareto.svg and pareto.png from --out's trade.csv (give the --n, --phi and
+    /// --e it was measured at), measuring nothing.
+    #[arg(long)]
+    pub replot: bool,
 }
 
 fn positive(option: &str, v: f64) -> Result<f64, InputError> {
@@ -322,6 +326,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         ("--out", args.out.is_some()),
         ("--max-steps-per-cpp", args.max_steps_per_cpp.is_some()),
         ("--trade-engines", args.trade_engines.is_some()),
+        ("--replot", args.replot),
     ] {
         if flag.1 {
             return Err(InputError::new(flag.0, "applies to --trade only").into());
@@ -396,6 +401,23 @@ fn run_trade(
             "--trade compares the dem engines against edmd: choose them with --trade-engines",
         )
         .into());
+    }
+    if args.replot {
+        let path = out.join("trade.csv");
+        let text = std::fs::read_to_string(&path).map_err(|e| {
+            InputError::new("--replot", format!("cannot read {}: {e}", path.display()))
+        })?;
+        let result = trade::read_csv(&text, plan.systems[0])
+            .map_err(|e| InputError::new("--replot", format!("{}: {e}", path.display())))?;
+        for name in ["pareto.svg", "pareto.png"] {
+            trade::plot(&result, &out.join(name))
+                .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
+        }
+        outln!(
+            "redrew {}/pareto.svg and pareto.png from trade.csv",
+            out.display()
+        );
+        return Ok(());
     }
     let seeds = args.seeds.unwrap_or(2);
     if seeds == 0 || args.edmd_seeds == Some(0) {

@@ -164,6 +164,7 @@ fn bench_refuses_bad_input_naming_the_option() {
             "--trade-engines",
         ),
         (&["--trade-engines", "dem-cpu"], "--trade-engines"),
+        (&["--replot"], "--replot"),
         (
             &["--trade", "--out", "x", "--adapter", "no-such-adapter"],
             "--adapter",
@@ -336,6 +337,60 @@ fn the_trade_csv_names_the_engine_of_every_row() {
     assert!(number(dem, "cpu_s_per_100cpp") > 0.0);
     let md = std::fs::read_to_string(dir.join("trade.md")).unwrap();
     assert!(md.contains("| dem-cpu | 0.1 | 10 | f64 |"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--replot` redraws the plot from trade.csv alone, and the CSV reads back to itself: reading
+/// it and writing it again gives the same text, digit for digit (Rust prints the shortest
+/// decimal that parses back to the same f64).
+#[test]
+fn the_trade_csv_reads_back_and_replots() {
+    let dir = std::env::temp_dir().join(format!("granhcs-trade-replot-{}", std::process::id()));
+    tiny_trade(&dir, &["--trade-engines", "dem-cpu"]);
+    let text = std::fs::read_to_string(dir.join("trade.csv")).unwrap();
+    use granhcs_gpu::bench::{trade, System};
+    let system = System {
+        n: 500,
+        phi: 0.05,
+        e: 0.4,
+    };
+    let back = trade::read_csv(&text, system).unwrap();
+    assert_eq!(back.points.len(), 2);
+    assert_eq!(trade::csv(&back), text);
+    assert!(trade::read_csv("engine,x\n", system).is_err());
+    for f in ["pareto.svg", "pareto.png"] {
+        std::fs::remove_file(dir.join(f)).unwrap();
+    }
+    let out = bin()
+        .args(["bench", "--trade", "--replot", "--n", "500", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["pareto.svg", "pareto.png"] {
+        assert!(dir.join(f).is_file(), "{f} not redrawn");
+    }
+    assert_eq!(
+        std::fs::read_to_string(dir.join("trade.csv")).unwrap(),
+        text
+    );
+    // Without a trade.csv: one error line naming --replot.
+    let empty = dir.join("none");
+    let out = bin()
+        .args(["bench", "--trade", "--replot", "--out"])
+        .arg(&empty)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("error:") && err.contains("--replot") && err.trim().lines().count() == 1,
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

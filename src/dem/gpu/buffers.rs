@@ -95,8 +95,20 @@ pub struct DemGpuBuffers {
     /// Indirect arguments of the rebuild when it happens: entry 0 the particle grid, entry
     /// 1 + k scan level k.
     pub full_args: wgpu::Buffer,
-    /// The indirect arguments rebuild_test writes (full or zero).
+    /// The indirect arguments rebuild_test writes (full or zero): the unfused path.
     pub dispatch_args: wgpu::Buffer,
+    /// The fused path's indirect arguments of the rebuild, one per bind group set: the drift
+    /// into step t writes the full arguments into the buffer of step t's set when a rebuild is
+    /// due and zeroes the other (the one the step before read).
+    pub drift_args: [wgpu::Buffer; 2],
+    /// The fused path's indirect arguments of every per-particle, reduction and rescale dispatch
+    /// (entry 0 the particle grid, entry 1 + k reduction pass k), reset from `gate_full` at the
+    /// start of each submit and zeroed by cpp_gate when advance_to_cpp's goal is reached.
+    pub gate_args: wgpu::Buffer,
+    /// The full values of `gate_args`.
+    pub gate_full: wgpu::Buffer,
+    /// cpp_gate's goal: collisions (low, high word) and replicas.
+    pub goal: wgpu::Buffer,
     /// MAP_READ buffer of the per-submit readback: stats, then history (real), then history (u32).
     pub staging: wgpu::Buffer,
     /// Workgroup grid of the per-particle kernels.
@@ -128,6 +140,9 @@ pub struct BindGroups {
     pub contact_forces: wgpu::BindGroup,
     /// kick_drift.
     pub kick_drift: wgpu::BindGroup,
+    /// force_kick_drift (and force_kick): reads this set's positions and velocities, writes the
+    /// other set's.
+    pub force_kick_drift: wgpu::BindGroup,
     /// kick.
     pub kick: wgpu::BindGroup,
     /// rescale.
@@ -138,6 +153,8 @@ pub struct BindGroups {
     pub reduce_final: Vec<wgpu::BindGroup>,
     /// rebuild_test.
     pub rebuild_test: wgpu::BindGroup,
+    /// cpp_gate.
+    pub cpp_gate: wgpu::BindGroup,
 }
 
 /// (offset, bytes) of the staging regions: stats, history real, history u32, for a ring of
@@ -308,6 +325,34 @@ impl DemGpuBuffers {
             usage: usage | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
+        let args_buffer = |label: &str| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: (args_entries * ARGS_WORDS * 4) as u64,
+                usage: usage | wgpu::BufferUsages::INDIRECT,
+                mapped_at_creation: false,
+            })
+        };
+        let drift_args = [
+            args_buffer("rebuild arguments (set 0)"),
+            args_buffer("rebuild arguments (set 1)"),
+        ];
+        let mut gate: Vec<u32> = vec![particle_grid.0, particle_grid.1, 1];
+        for &(x, y) in &reduce_grids {
+            gate.extend([x, y, 1]);
+        }
+        let gate_full = exact("full gate arguments", (gate.len() * 4) as u64);
+        ctx.queue
+            .write_buffer(&gate_full, 0, bytemuck::cast_slice(&gate));
+        let gate_args = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("gate arguments"),
+            size: (gate.len() * 4) as u64,
+            usage: usage | wgpu::BufferUsages::INDIRECT,
+            mapped_at_creation: false,
+        });
+        ctx.queue
+            .write_buffer(&gate_args, 0, bytemuck::cast_slice(&gate));
+        let goal = exact("cpp goal", 12);
         let entries = u64::from(history_capacity) * replicas;
         let history_real = exact("history (real)", entries * 2 * vec4);
         let history_u32 = exact("history (u32)", entries * 16);
@@ -363,6 +408,10 @@ impl DemGpuBuffers {
             stats,
             full_args,
             dispatch_args,
+            drift_args,
+            gate_args,
+            gate_full,
+            goal,
             staging,
             particle_grid,
             history_capacity,
@@ -396,8 +445,42 @@ impl DemGpuBuffers {
         Ok(())
     }
 
-    /// The bind groups of every dispatch over these buffers.
+    /// The bind groups of every dispatch over these buffers (positions and velocities in
+    /// `positions`, `velocities`).
     pub fn bind_groups(&self, device: &wgpu::Device, k: &DemKernels) -> BindGroups {
+        self.bind_groups_for(device, k, false)
+    }
+
+    /// The bind groups with the current positions and velocities in `positions`, `velocities`
+    /// (`swapped` false) or in reorder's back buffers `back[0]`, `back[1]` (`swapped` true; the
+    /// front pair is then reorder's scratch). force_kick_drift writes into the other pair, so
+    /// the host alternates the two sets from one fused step to the next.
+    pub fn bind_groups_for(
+        &self,
+        device: &wgpu::Device,
+        k: &DemKernels,
+        swapped: bool,
+    ) -> BindGroups {
+        let (this_args, other_args) = if swapped {
+            (&self.drift_args[1], &self.drift_args[0])
+        } else {
+            (&self.drift_args[0], &self.drift_args[1])
+        };
+        let (pos, vel, other_pos, other_vel) = if swapped {
+            (
+                &self.back[0],
+                &self.back[1],
+                &self.positions,
+                &self.velocities,
+            )
+        } else {
+            (
+                &self.positions,
+                &self.velocities,
+                &self.back[0],
+                &self.back[1],
+            )
+        };
         let levels = self.scan_grids.len();
         let scan_input = |l: usize| {
             if l == 0 {
@@ -414,14 +497,16 @@ impl DemGpuBuffers {
             }
         };
         let front = [
-            &self.positions,
-            &self.velocities,
+            pos,
+            vel,
             &self.forces,
             &self.collisions,
             &self.max_overlap,
             &self.particle_id,
         ];
-        let back: Vec<&wgpu::Buffer> = self.back.iter().collect();
+        let mut back: Vec<&wgpu::Buffer> = self.back.iter().collect();
+        back[0] = other_pos;
+        back[1] = other_vel;
         let reorder = |index: &wgpu::Buffer, src: &[&wgpu::Buffer], dst: &[&wgpu::Buffer]| {
             let mut all = vec![&self.grid, index];
             all.extend_from_slice(src);
@@ -435,7 +520,7 @@ impl DemGpuBuffers {
                 &[
                     &self.grid,
                     &self.sim,
-                    &self.positions,
+                    pos,
                     &self.cell_of,
                     &self.cell_slot,
                     &self.cell_counts,
@@ -484,7 +569,7 @@ impl DemGpuBuffers {
                 &[
                     &self.grid,
                     &self.sim,
-                    &self.positions,
+                    pos,
                     &self.cell_start,
                     &self.neighbour_count,
                     &self.neighbours,
@@ -498,8 +583,8 @@ impl DemGpuBuffers {
                 &[
                     &self.grid,
                     &self.sim,
-                    &self.positions,
-                    &self.velocities,
+                    pos,
+                    vel,
                     &self.neighbour_count,
                     &self.neighbours,
                     &self.forces,
@@ -514,17 +599,41 @@ impl DemGpuBuffers {
                     &self.grid,
                     &self.sim,
                     &self.forces,
-                    &self.velocities,
-                    &self.positions,
+                    vel,
+                    pos,
                     &self.displacement,
                     &self.displacement_sq,
                     &self.stats,
+                    &self.full_args,
+                    this_args,
+                    other_args,
                 ],
             ),
-            kick: k.kick.bind(
+            force_kick_drift: k.force_kick_drift.bind(
                 device,
-                &[&self.grid, &self.sim, &self.forces, &self.velocities],
+                &[
+                    &self.grid,
+                    &self.sim,
+                    pos,
+                    vel,
+                    &self.neighbour_count,
+                    &self.neighbours,
+                    &self.forces,
+                    &self.contacts,
+                    &self.collisions,
+                    &self.max_overlap,
+                    &self.displacement,
+                    other_pos,
+                    other_vel,
+                    &self.stats,
+                    &self.full_args,
+                    other_args,
+                    this_args,
+                ],
             ),
+            kick: k
+                .kick
+                .bind(device, &[&self.grid, &self.sim, &self.forces, vel]),
             rescale: k.rescale.bind(
                 device,
                 &[
@@ -532,7 +641,7 @@ impl DemGpuBuffers {
                     &self.sim,
                     &self.reduce_real[top],
                     &self.stats,
-                    &self.velocities,
+                    vel,
                     &self.history_real,
                 ],
             ),
@@ -540,7 +649,7 @@ impl DemGpuBuffers {
                 device,
                 &[
                     &self.grid,
-                    &self.velocities,
+                    vel,
                     &self.contacts,
                     &self.collisions,
                     &self.max_overlap,
@@ -566,6 +675,10 @@ impl DemGpuBuffers {
                     )
                 })
                 .collect(),
+            cpp_gate: k.cpp_gate.bind(
+                device,
+                &[&self.reduce_u32[top], &self.goal, &self.gate_args],
+            ),
             rebuild_test: k
                 .rebuild_test
                 .bind(device, &[&self.full_args, &self.dispatch_args, &self.stats]),

@@ -72,17 +72,29 @@ pub const CONTACT_FORCES: DemKernel = DemKernel {
     ],
 };
 /// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements,
-/// stats (atomic; word 3: the rebuild flag).
+/// stats (atomic; word 3: the rebuild flag; word 1: rebuilds, with `WRITE_ARGS`), full rebuild
+/// arguments, the argument buffers to set and to clear (with `WRITE_ARGS`).
 pub const KICK_DRIFT: DemKernel = DemKernel {
     kernel: shaders::KICK_DRIFT,
     bindings: &[
-        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read,
+        ReadWrite, ReadWrite,
     ],
 };
 /// `kick`: grid, sim, forces, velocities.
 pub const KICK: DemKernel = DemKernel {
     kernel: shaders::KICK,
     bindings: &[Uniform, Uniform, Read, ReadWrite],
+};
+/// `force_kick_drift`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
+/// contacts, collisions, max overlap, displacements, positions out, velocities out, stats
+/// (atomic; word 1: rebuilds), full rebuild arguments, the argument buffers to set and to clear.
+pub const FORCE_KICK_DRIFT: DemKernel = DemKernel {
+    kernel: shaders::FORCE_KICK_DRIFT,
+    bindings: &[
+        Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+        ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read, ReadWrite, ReadWrite,
+    ],
 };
 /// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).
 pub const RESCALE: DemKernel = DemKernel {
@@ -112,6 +124,13 @@ pub const REBUILD_TEST: DemKernel = DemKernel {
     bindings: &[Read, ReadWrite, ReadWrite],
 };
 
+/// `cpp_gate`: the final reduction (u32 part), the goal (collisions low, high; replicas), the
+/// gated dispatches' indirect arguments.
+pub const CPP_GATE: DemKernel = DemKernel {
+    kernel: shaders::CPP_GATE,
+    bindings: &[Read, Read, ReadWrite],
+};
+
 /// `structure_factor`: grid, sim, modes, positions, velocities, partials.
 pub const STRUCTURE_FACTOR: DemKernel = DemKernel {
     kernel: shaders::STRUCTURE_FACTOR,
@@ -133,10 +152,12 @@ pub const DEM_KERNELS: &[DemKernel] = &[
     CONTACT_FORCES,
     KICK_DRIFT,
     KICK,
+    FORCE_KICK_DRIFT,
     RESCALE,
     REDUCE_PARTICLES,
     REDUCE_FINAL,
     REBUILD_TEST,
+    CPP_GATE,
     STRUCTURE_FACTOR,
     STRUCTURE_FACTOR_SUM,
 ];
@@ -231,8 +252,17 @@ pub struct DemKernels {
     /// [`KICK_DRIFT`] with `KICK_FIRST = true`: the previous step's kick, then kick_drift (the
     /// same bind groups as `kick_drift`).
     pub kick_kick_drift: DemPipeline,
+    /// [`KICK_DRIFT`] with `WRITE_ARGS = true`: the fused path's kick_drift (after a check and
+    /// at the start of a submit), which takes the rebuild decision itself (the same bind
+    /// groups as `kick_drift`).
+    pub kick_drift_args: DemPipeline,
     /// [`KICK`].
     pub kick: DemPipeline,
+    /// [`FORCE_KICK_DRIFT`]: force, both kicks and the drift (the steps between checks).
+    pub force_kick_drift: DemPipeline,
+    /// [`FORCE_KICK_DRIFT`] with `DRIFT = false`: force and the first kick only (the step before
+    /// a check; the same bind groups as `force_kick_drift`).
+    pub force_kick: DemPipeline,
     /// [`RESCALE`].
     pub rescale: DemPipeline,
     /// [`REDUCE_PARTICLES`].
@@ -241,6 +271,8 @@ pub struct DemKernels {
     pub reduce_final: DemPipeline,
     /// [`REBUILD_TEST`].
     pub rebuild_test: DemPipeline,
+    /// [`CPP_GATE`].
+    pub cpp_gate: DemPipeline,
     /// [`STRUCTURE_FACTOR`].
     pub structure_factor: DemPipeline,
     /// [`STRUCTURE_FACTOR_SUM`].
@@ -277,6 +309,7 @@ impl DemKernels {
             })
         };
         let kick_drift = build(KICK_DRIFT)?;
+        let force_kick_drift = build(FORCE_KICK_DRIFT)?;
         Ok(Self {
             precision,
             cell_count: build(CELL_COUNT)?,
@@ -297,12 +330,36 @@ impl DemKernels {
                     &[("KICK_FIRST", 1.0)],
                 )?,
             },
+            kick_drift_args: DemPipeline {
+                kernel: KICK_DRIFT,
+                layout: kick_drift.layout.clone(),
+                compiled: compile_with(
+                    ctx,
+                    KICK_DRIFT.kernel,
+                    precision,
+                    &kick_drift.layout,
+                    &[("WRITE_ARGS", 1.0)],
+                )?,
+            },
             kick_drift,
             kick: build(KICK)?,
+            force_kick: DemPipeline {
+                kernel: FORCE_KICK_DRIFT,
+                layout: force_kick_drift.layout.clone(),
+                compiled: compile_with(
+                    ctx,
+                    FORCE_KICK_DRIFT.kernel,
+                    precision,
+                    &force_kick_drift.layout,
+                    &[("DRIFT", 0.0)],
+                )?,
+            },
+            force_kick_drift,
             rescale: build(RESCALE)?,
             reduce_particles: build(REDUCE_PARTICLES)?,
             reduce_final: build(REDUCE_FINAL)?,
             rebuild_test: build(REBUILD_TEST)?,
+            cpp_gate: build(CPP_GATE)?,
             structure_factor: build(STRUCTURE_FACTOR)?,
             structure_factor_sum: build(STRUCTURE_FACTOR_SUM)?,
         })

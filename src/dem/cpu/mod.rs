@@ -100,8 +100,11 @@ use reduce::{max_of, workgroups, Reduction};
 
 /// The default softness ε = t_c/t_E of `run` and `bench` (`--softness`), chosen from the trade
 /// (BENCHMARKS.md, "The trade: Pareto front"; docs/trade/trade.md): at N = 2096, φ = 0.05,
-/// e = 0.4 the Haff rate and collision frequency of ε ≤ 0.01 agree with edmd within the
-/// measurement's ±0.5%, where ε = 0.03 is a resolved −1% and ε = 0.1 −3%.
+/// e = 0.4, pooled over S, ε = 0.01 is −0.7% in the Haff rate (−0.5% for S ≤ 50) and −0.2% in
+/// the collision frequency ν against edmd, where ε = 0.03 is a resolved −0.8% in both (ν's
+/// deficit repeats in both engines and both runs) and ε = 0.1 −3%; ε ≤ 0.003 gains < 0.4% for
+/// 3× the cost. The trade's own cheapest-within-2% rule picks ε = 0.03; the default keeps
+/// ε = 0.01 for ν, the clock of every observable.
 pub const DEFAULT_SOFTNESS: f64 = 0.01;
 
 /// The default steps per contact S of `run`, `scan` and `bench` (`--steps-per-contact`), from two

@@ -714,7 +714,7 @@ impl<R: Real> DemCpu<R> {
                 let f = R::from_f64(factor);
                 self.last.kinetic_energy = self.last.kinetic_energy * f * f;
                 for c in 0..3 {
-                    self.last.momentum[c] = self.last.momentum[c] * f;
+                    self.last.momentum[c] *= f;
                 }
                 self.last.max_overlap = R::ZERO;
             }

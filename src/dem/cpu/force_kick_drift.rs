@@ -15,17 +15,17 @@
 //! Every neighbour reads the positions and velocities of this step, so the new ones go to back
 //! buffers (`positions_out`, `velocities_out`) that the engine swaps in after the pass. The
 //! arithmetic is that of the unfused kernels in the same order (two [`kick_one`] with F·dt/2, then
-//! [`drift_one`] and the wrap), so a fused run equals the kernel-by-kernel run bit for bit
+//! [`super::integrate::drift_wrapped`]), so a fused run equals the kernel-by-kernel run bit for bit
 //! (tested in tests/all/dem_cpu.rs); the unfused kernels stay as its slow control and as the
 //! kernel-by-kernel mirror of dem-gpu.
 
 use rayon::prelude::*;
 
 use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
-use crate::dem::real::{dot3, minimum_image3, sub3, wrap1, Real, Vec4};
+use crate::dem::real::{dot3, minimum_image3, sub3, Real, Vec4};
 
 use super::contact_forces::is_new_collision;
-use super::integrate::{drift_one, kick_one};
+use super::integrate::{drift_wrapped, kick_one};
 use crate::dem::contact_law::pair_force;
 
 /// What the pass does after the force and the closing half kick.
@@ -128,13 +128,7 @@ pub fn force_kick_drift<R: Real>(
                         continue;
                     }
                     let v_half = kick_one(v_full, force, sim.half_dt);
-                    let moved_to = drift_one(positions[gid], v_half, sim.dt);
-                    x_wg[local] = [
-                        wrap1(moved_to[0], sim.box_length),
-                        wrap1(moved_to[1], sim.box_length),
-                        wrap1(moved_to[2], sim.box_length),
-                        R::ZERO,
-                    ];
+                    x_wg[local] = drift_wrapped(positions[gid], v_half, sim.dt, sim.box_length);
                     v_wg[local] = v_half;
                     max_v2 = max_v2.max(dot3(v_half, v_half));
                 }

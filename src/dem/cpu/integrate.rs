@@ -28,6 +28,19 @@ pub fn drift_one<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R) -> Vec4<R> {
     add_scaled3(x, dt, v)
 }
 
+/// One particle's drift wrapped into [0, L)³: wrap(x + v·dt), w = 0. Shared by [`kick_drift`]
+/// and the fused pass (`force_kick_drift`), so both move particles with the same arithmetic.
+#[inline(always)]
+pub fn drift_wrapped<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R, box_length: R) -> Vec4<R> {
+    let moved_to = drift_one(x, v, dt);
+    [
+        wrap1(moved_to[0], box_length),
+        wrap1(moved_to[1], box_length),
+        wrap1(moved_to[2], box_length),
+        R::ZERO,
+    ]
+}
+
 /// First half of the step for every particle (one invocation per particle): half kick, drift,
 /// wrap into [0, L)³, displacement since the last build and its square.
 ///
@@ -60,13 +73,7 @@ pub fn kick_drift<R: Real>(
                 .zip(b_wg)
             {
                 *v = kick_one(*v, *f, sim.half_dt);
-                let moved_to = drift_one(*x, *v, sim.dt);
-                *x = [
-                    wrap1(moved_to[0], sim.box_length),
-                    wrap1(moved_to[1], sim.box_length),
-                    wrap1(moved_to[2], sim.box_length),
-                    R::ZERO,
-                ];
+                *x = drift_wrapped(*x, *v, sim.dt, sim.box_length);
                 *b = drift_one(*b, *v, sim.dt);
                 *d = dot3(*b, *b);
             }

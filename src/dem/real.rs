@@ -9,7 +9,13 @@ use std::fmt::{Debug, Display};
 use std::iter::Sum;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// A particle vector: x, y, z and an unused w (the layout of WGSL's `vec4`).
+/// A particle vector: x, y, z and an unused w (the layout of WGSL's `vec4`). Every engine buffer
+/// keeps w = 0, and the element-wise helpers below ([`sub3`], [`add_scaled3`],
+/// [`minimum_image3`], and `integrate::drift_wrapped`) treat w like x, y and z, which keeps it 0
+/// (0 − 0, 0 + s·0, fold(0), wrap(0)). Why: four equal lanes are one 256-bit operation in f64
+/// under AVX2 (dem-cpu's fused pass, `force_kick_drift`) where three lanes and a constant w
+/// were a 128-bit pair, a scalar and shuffles; that was a quarter of the pass (measured at
+/// N = 2048, φ = 0.05). x, y and z are computed exactly as before, bit for bit.
 pub type Vec4<R> = [R; 4];
 
 /// The float type the engine runs in: f32 (the GPU's default) or f64.
@@ -117,16 +123,21 @@ macro_rules! impl_real {
 impl_real!(f32, "f32");
 impl_real!(f64, "f64");
 
-/// a − b on x, y, z (w = 0).
+/// a − b, lane by lane (w − w = 0; see [`Vec4`]).
 #[inline(always)]
 pub fn sub3<R: Real>(a: Vec4<R>, b: Vec4<R>) -> Vec4<R> {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2], R::ZERO]
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]]
 }
 
-/// a + s·b on x, y, z (w kept from a).
+/// a + s·b, lane by lane (w stays 0; see [`Vec4`]).
 #[inline(always)]
 pub fn add_scaled3<R: Real>(a: Vec4<R>, s: R, b: Vec4<R>) -> Vec4<R> {
-    [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2], a[3]]
+    [
+        a[0] + s * b[0],
+        a[1] + s * b[1],
+        a[2] + s * b[2],
+        a[3] + s * b[3],
+    ]
 }
 
 /// a · b on x, y, z.
@@ -138,7 +149,8 @@ pub fn dot3<R: Real>(a: Vec4<R>, b: Vec4<R>) -> R {
 /// Nearest periodic image of a separation in a cube of side `l` (`half_l` = l/2), for separations
 /// in (−3l/2, 3l/2): differences of two wrapped positions, or displacements of less than a box.
 /// A compare and one subtraction per component (WGSL: `select`), instead of `round`, which is a
-/// library call on baseline x86-64 and cost a third of a step when it was used here.
+/// library call on baseline x86-64 and cost a third of a step when it was used here. w is folded
+/// too (it stays 0; see [`Vec4`]).
 #[inline(always)]
 pub fn minimum_image3<R: Real>(r: Vec4<R>, l: R, half_l: R) -> Vec4<R> {
     let fold = |x: R| {
@@ -150,7 +162,7 @@ pub fn minimum_image3<R: Real>(r: Vec4<R>, l: R, half_l: R) -> Vec4<R> {
             x
         }
     };
-    [fold(r[0]), fold(r[1]), fold(r[2]), R::ZERO]
+    [fold(r[0]), fold(r[1]), fold(r[2]), fold(r[3])]
 }
 
 /// Nearest periodic image for any separation, r − l·round(r/l): the general form, for slow

@@ -719,6 +719,8 @@ fn the_fused_step_equals_the_kernel_by_kernel_step_bit_for_bit() {
     // half kick and drift) between checks; step runs the unfused kernels. The fused pass does
     // the same operations in the same order, so the two must agree exactly: positions,
     // velocities, forces, counters, rebuild decisions, the rescaling and the physical clock.
+    // On an x86-64 CPU with AVX2 the fused pass runs its AVX2 build and the unfused kernels the
+    // baseline one, so this is also the test that the two instruction sets agree bit for bit.
     // Soft and coarse (ε = 0.1, S = 20) so that 250 steps hold several rebuilds and contacts;
     // blocks of 7 and a tail of 250 mod 7 cover check steps at block ends and at the end.
     fn compare<R: Real>(phi: f64) {

@@ -71,7 +71,7 @@ pub fn force_kick_drift<R: Real>(
     let n = grid.n as usize;
     let w = WORKGROUP_SIZE;
     let region = w * grid.max_neighbours as usize;
-    let d2 = sim.diameter * sim.diameter;
+    let simd = Simd::detect();
     positions_out[..n]
         .par_chunks_mut(w)
         .zip(velocities_out[..n].par_chunks_mut(w))
@@ -83,60 +83,166 @@ pub fn force_kick_drift<R: Real>(
         .enumerate()
         .for_each(
             |(workgroup, ((((((x_wg, v_wg), f_wg), c_wg), n_wg), o_wg), partial))| {
-                let base = workgroup * w;
-                let len = v_wg.len();
-                // Forces and contacts start from zero each step; collisions and overlaps
-                // accumulate. The forces gather on the stack and reach `forces` only when a
-                // check follows (one stream of writes fewer per step).
-                let mut force_of = [[R::ZERO; 4]; WORKGROUP_SIZE];
-                c_wg.fill(0);
                 let count = pairs.count[workgroup] as usize;
-                let partners = &pairs.partner[workgroup * region..workgroup * region + count];
-                let owners = &pairs.owner[workgroup * region..workgroup * region + count];
-                for (&j, &local) in partners.iter().zip(owners) {
-                    let (i, j, local) = (base + local as usize, j as usize, local as usize);
-                    let r = minimum_image3(
-                        sub3(positions[i], positions[j]),
-                        sim.box_length,
-                        sim.half_box_length,
-                    );
-                    // Most listed pairs are apart: test before loading the velocities.
-                    if dot3(r, r) >= d2 {
-                        continue;
-                    }
-                    let v_rel = sub3(velocities[i], velocities[j]);
-                    if let Some((f, delta)) =
-                        pair_force(r, v_rel, sim.diameter, sim.k, sim.gamma_m_eff)
-                    {
-                        let acc = &mut force_of[local];
-                        *acc = [acc[0] + f[0], acc[1] + f[1], acc[2] + f[2], R::ZERO];
-                        c_wg[local] += 1;
-                        o_wg[local] = o_wg[local].max(delta);
-                        if is_new_collision(r, v_rel, sim.dt, d2) {
-                            n_wg[local] += 1;
-                        }
-                    }
-                }
-                let mut max_v2 = R::ZERO;
-                for local in 0..len {
-                    let gid = base + local;
-                    let force = force_of[local];
-                    let v_full = kick_one(velocities[gid], force, sim.half_dt);
-                    if then == Then::Stop {
-                        f_wg[local] = force;
-                        v_wg[local] = v_full;
-                        continue;
-                    }
-                    let v_half = kick_one(v_full, force, sim.half_dt);
-                    x_wg[local] = drift_wrapped(positions[gid], v_half, sim.dt, sim.box_length);
-                    v_wg[local] = v_half;
-                    max_v2 = max_v2.max(dot3(v_half, v_half));
-                }
-                if then == Then::KickDrift {
-                    *partial = max_v2;
-                }
+                let at = workgroup * region;
+                let group = Workgroup {
+                    base: workgroup * w,
+                    partners: &pairs.partner[at..at + count],
+                    owners: &pairs.owner[at..at + count],
+                    positions_out: x_wg,
+                    velocities_out: v_wg,
+                    forces: f_wg,
+                    contacts: c_wg,
+                    collisions: n_wg,
+                    max_overlap: o_wg,
+                    speed_partial: partial,
+                };
+                simd.run(sim, positions, velocities, group, then);
             },
         );
+}
+
+/// One workgroup's share of the pass: its packed pairs and its slices of the outputs.
+struct Workgroup<'a, R> {
+    /// Slot of the workgroup's first particle.
+    base: usize,
+    partners: &'a [u32],
+    owners: &'a [u8],
+    positions_out: &'a mut [Vec4<R>],
+    velocities_out: &'a mut [Vec4<R>],
+    forces: &'a mut [Vec4<R>],
+    contacts: &'a mut [u32],
+    collisions: &'a mut [u32],
+    max_overlap: &'a mut [R],
+    speed_partial: &'a mut R,
+}
+
+/// Which instruction set the pass runs in, detected once per pass. The arithmetic is the same
+/// IEEE operations in the same order in both (Rust never contracts a·b + c into an FMA), so the
+/// results are the same bit for bit; AVX2 only lets a `Vec4` of f64 live in one 256-bit register
+/// instead of two 128-bit halves and a shuffle. On baseline x86-64 (SSE2) a particle's kicks,
+/// drift and wrap took about 100 instructions; in AVX2 the pass costs about a quarter less
+/// (`examples/dem_kernel_times.rs`, N = 2048, φ = 0.05; BENCHMARKS.md, dem-cpu).
+#[derive(Debug, Clone, Copy)]
+enum Simd {
+    Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Simd {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Simd::Avx2;
+        }
+        Simd::Baseline
+    }
+
+    #[inline(always)]
+    fn run<R: Real>(
+        self,
+        sim: &SimParams<R>,
+        positions: &[Vec4<R>],
+        velocities: &[Vec4<R>],
+        group: Workgroup<'_, R>,
+        then: Then,
+    ) {
+        match self {
+            Simd::Baseline => workgroup_pass(sim, positions, velocities, group, then),
+            // SAFETY: `detect` saw AVX2 on this CPU.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { workgroup_pass_avx2(sim, positions, velocities, group, then) },
+        }
+    }
+}
+
+/// [`workgroup_pass`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn workgroup_pass_avx2<R: Real>(
+    sim: &SimParams<R>,
+    positions: &[Vec4<R>],
+    velocities: &[Vec4<R>],
+    group: Workgroup<'_, R>,
+    then: Then,
+) {
+    workgroup_pass(sim, positions, velocities, group, then);
+}
+
+/// One workgroup: first its pairs in one flat loop, accumulating each owner's force, contacts,
+/// new collisions and largest overlap exactly as [`super::contact_forces::contacts_of`] does
+/// (same pairs, same order, same arithmetic), then its particles' kicks and drift.
+#[inline(always)]
+fn workgroup_pass<R: Real>(
+    sim: &SimParams<R>,
+    positions: &[Vec4<R>],
+    velocities: &[Vec4<R>],
+    group: Workgroup<'_, R>,
+    then: Then,
+) {
+    let Workgroup {
+        base,
+        partners,
+        owners,
+        positions_out: x_wg,
+        velocities_out: v_wg,
+        forces: f_wg,
+        contacts: c_wg,
+        collisions: n_wg,
+        max_overlap: o_wg,
+        speed_partial,
+    } = group;
+    let d2 = sim.diameter * sim.diameter;
+    let len = v_wg.len();
+    // Forces and contacts start from zero each step; collisions and overlaps accumulate. The
+    // forces gather on the stack and reach `forces` only when a check follows (one stream of
+    // writes fewer per step).
+    let mut force_of = [[R::ZERO; 4]; WORKGROUP_SIZE];
+    c_wg.fill(0);
+    for (&j, &local) in partners.iter().zip(owners) {
+        let (i, j, local) = (base + local as usize, j as usize, local as usize);
+        let r = minimum_image3(
+            sub3(positions[i], positions[j]),
+            sim.box_length,
+            sim.half_box_length,
+        );
+        // Most listed pairs are apart: test before loading the velocities.
+        if dot3(r, r) >= d2 {
+            continue;
+        }
+        let v_rel = sub3(velocities[i], velocities[j]);
+        if let Some((f, delta)) = pair_force(r, v_rel, sim.diameter, sim.k, sim.gamma_m_eff) {
+            let acc = &mut force_of[local];
+            *acc = [acc[0] + f[0], acc[1] + f[1], acc[2] + f[2], R::ZERO];
+            c_wg[local] += 1;
+            o_wg[local] = o_wg[local].max(delta);
+            if is_new_collision(r, v_rel, sim.dt, d2) {
+                n_wg[local] += 1;
+            }
+        }
+    }
+    let mut max_v2 = R::ZERO;
+    for local in 0..len {
+        let gid = base + local;
+        let force = force_of[local];
+        let v_full = kick_one(velocities[gid], force, sim.half_dt);
+        if then == Then::Stop {
+            f_wg[local] = force;
+            v_wg[local] = v_full;
+            continue;
+        }
+        let v_half = kick_one(v_full, force, sim.half_dt);
+        x_wg[local] = drift_wrapped(positions[gid], v_half, sim.dt, sim.box_length);
+        v_wg[local] = v_half;
+        max_v2 = max_v2.max(dot3(v_half, v_half));
+    }
+    if then == Then::KickDrift {
+        *speed_partial = max_v2;
+    }
 }
 
 /// The packed lists of [`super::pack_pairs`], read-only.

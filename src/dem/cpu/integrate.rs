@@ -28,7 +28,8 @@ pub fn drift_one<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R) -> Vec4<R> {
     add_scaled3(x, dt, v)
 }
 
-/// One particle's drift wrapped into [0, L)³: wrap(x + v·dt), w = 0. Shared by [`kick_drift`]
+/// One particle's drift wrapped into [0, L)³: wrap(x + v·dt), w wrapped too (it stays 0; see
+/// [`crate::dem::real::Vec4`]). Shared by [`kick_drift`]
 /// and the fused pass (`force_kick_drift`), so both move particles with the same arithmetic.
 #[inline(always)]
 pub fn drift_wrapped<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R, box_length: R) -> Vec4<R> {
@@ -37,7 +38,7 @@ pub fn drift_wrapped<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R, box_length: R) -> V
         wrap1(moved_to[0], box_length),
         wrap1(moved_to[1], box_length),
         wrap1(moved_to[2], box_length),
-        R::ZERO,
+        wrap1(moved_to[3], box_length),
     ]
 }
 

@@ -77,19 +77,27 @@ fn engine_f64(n: usize, phi: f64, e: f64, seed: u64) -> DemCpu<f64> {
 
 #[test]
 fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
-    // Both precisions, a dilute and a dense gas, and a box of only 2 cells per side (where a
-    // 27-cell stencil would visit cells twice).
-    for (n, phi) in [(400, 0.05), (400, 0.3), (8, 0.1)] {
+    // Both precisions, a dilute and a dense gas, and boxes of only 2 cells per side (where a
+    // 27-cell stencil would visit cells twice). The last case's skin makes 2 cells of 1.9 d
+    // hold about 15 particles per stencil run, more than the build gathers without a branch
+    // (neighbour_build's RUN_CHUNK = 8), so its fallback, a run tested in place, is compared too.
+    for (n, phi, skin) in [
+        (400, 0.05, None),
+        (400, 0.3, None),
+        (8, 0.1, None),
+        (60, 0.3, Some(0.9)),
+    ] {
         let state = initial_state(n, phi, 1.0, 5).unwrap();
         // Soft and coarse so that 600 steps move particles by several skins even at φ = 0.3.
         let config = DemConfig {
             softness: 0.1,
             steps_per_contact: 20.0,
+            skin,
             ..Default::default()
         };
         let mut e64 = DemCpu::<f64>::new(&state, &config).unwrap();
         let mut e32 = DemCpu::<f32>::new(&state, &config).unwrap();
-        if n == 8 {
+        if n == 8 || n == 60 {
             assert_eq!(e64.grid().cells_per_side, 2);
         }
         let mut builds = (0, 0);

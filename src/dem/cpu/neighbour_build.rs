@@ -87,6 +87,11 @@ fn z_runs(cz: u32, grid: &GridParams) -> [(u32, u32); 2] {
     }
 }
 
+/// Longest stencil run whose slots are gathered without a branch (see [`build_one`]).
+const RUN_CHUNK: usize = 8;
+/// Room for the gathered candidates: 18 runs (9 rows of at most two z runs) of RUN_CHUNK.
+const CANDIDATES: usize = 18 * RUN_CHUNK;
+
 /// One invocation: scan the stencil cells of particle `gid`, write its list, return its count.
 #[inline(always)]
 fn build_one<R: Real>(
@@ -106,6 +111,29 @@ fn build_one<R: Real>(
     ];
     let mut count = 0u32;
     let last = list.len() - 1;
+    // Branch-free append: write j at the next place (the last one once full, which only an
+    // overflow reaches, and an overflow rebuilds every list) and count it if it is a partner.
+    // About one candidate in ten is, and the branch this replaces was mispredicted often enough
+    // to matter (the build went from about 190 to 145 ns per particle at N = 19 652, φ = 0.15,
+    // one thread).
+    let mut test = |j: u32| {
+        let r = minimum_image3(
+            sub3(xi, positions[j as usize]),
+            sim.box_length,
+            sim.half_box_length,
+        );
+        let partner = (dot3(r, r) < sim.list_radius_sq) & (j as usize != gid);
+        list[(count as usize).min(last)] = j;
+        count += u32::from(partner);
+    };
+    // The candidates are gathered first and tested in one loop: a stencil run holds 0–2
+    // particles in a dilute gas, so a loop per run exited unpredictably nine times per particle
+    // (most of a build at φ = 0.05). A run of up to RUN_CHUNK slots is written as RUN_CHUNK
+    // consecutive slot numbers without a branch and the write position moves by its length;
+    // a longer run (dense gases, tiny boxes) flushes the gathered ones and is tested in place.
+    // The lists are the same, in the same order.
+    let mut candidates = [0u32; CANDIDATES];
+    let mut gathered = 0usize;
     let runs = z_runs(c[2], grid);
     for ox in 0..grid.stencil_width {
         let cx = stencil_cell(c[0], ox, grid);
@@ -113,26 +141,26 @@ fn build_one<R: Real>(
             let cy = stencil_cell(c[1], oy, grid);
             let row = (cx * m + cy) * m;
             for (first, end) in runs {
-                let slots = cell_start[(row + first) as usize]..cell_start[(row + end) as usize];
-                for j in slots {
-                    let r = minimum_image3(
-                        sub3(xi, positions[j as usize]),
-                        sim.box_length,
-                        sim.half_box_length,
-                    );
-                    // Branch-free append: write j at the next place (the last one once full,
-                    // which only an overflow reaches, and an overflow rebuilds every list) and
-                    // count it if it is a partner. About one candidate in ten is, and the
-                    // branch this replaces was mispredicted often enough to matter (the build
-                    // went from about 190 to 145 ns per particle at N = 19 652, φ = 0.15, one
-                    // thread). The lists are the same, in the same order.
-                    let partner = (dot3(r, r) < sim.list_radius_sq) & (j as usize != gid);
-                    list[(count as usize).min(last)] = j;
-                    count += u32::from(partner);
+                let start = cell_start[(row + first) as usize];
+                let stop = cell_start[(row + end) as usize];
+                let len = (stop - start) as usize;
+                if len <= RUN_CHUNK && gathered + RUN_CHUNK <= CANDIDATES {
+                    for (k, slot) in candidates[gathered..gathered + RUN_CHUNK]
+                        .iter_mut()
+                        .enumerate()
+                    {
+                        *slot = start + k as u32;
+                    }
+                    gathered += len;
+                } else {
+                    candidates[..gathered].iter().for_each(|&j| test(j));
+                    gathered = 0;
+                    (start..stop).for_each(&mut test);
                 }
             }
         }
     }
+    candidates[..gathered].iter().for_each(|&j| test(j));
     count
 }
 

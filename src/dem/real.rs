@@ -123,6 +123,19 @@ macro_rules! impl_real {
 impl_real!(f32, "f32");
 impl_real!(f64, "f64");
 
+/// The larger of a running maximum `m` (never NaN) and `x`, keeping `m` when `x` is NaN: the
+/// same value as `m.max(x)`, in one compare and select. `max`'s NaN handling sat on the
+/// loop-carried chain of every per-workgroup max (the largest |v|² of dem-cpu's rebuild bound)
+/// and made a pass over 2048 particles slower than the same work split in two passes (measured).
+#[inline(always)]
+pub fn larger<R: Real>(m: R, x: R) -> R {
+    if x > m {
+        x
+    } else {
+        m
+    }
+}
+
 /// a − b, lane by lane (w − w = 0; see [`Vec4`]).
 #[inline(always)]
 pub fn sub3<R: Real>(a: Vec4<R>, b: Vec4<R>) -> Vec4<R> {

@@ -22,17 +22,21 @@
 use rayon::prelude::*;
 
 use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
-use crate::dem::real::{dot3, minimum_image3, sub3, Real, Vec4};
+use crate::dem::real::{dot3, larger, minimum_image3, sub3, Real, Vec4};
 
 use super::contact_forces::is_new_collision;
 use super::integrate::{drift_wrapped, kick_one};
+use super::reduce::Reduction;
 use crate::dem::contact_law::pair_force;
 
 /// What the pass does after the force and the closing half kick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Then {
-    /// Stop at v_{n+1} (a check, a rescale or the end of `advance` follows): writes
-    /// `velocities_out` only; positions, displacements and partials are left alone.
+    /// Stop at v_{n+1} (a check follows): writes `velocities_out` and `forces`, and runs the
+    /// check's first reduction pass on the way (each workgroup's [`Reduction`] partial from
+    /// v_{n+1} and its counters, resetting the running max overlap, exactly as
+    /// [`super::reduce::reduce_particles`] would next); positions and the max-speed partials are
+    /// left alone. One pass over the particles fewer per check.
     Stop,
     /// Open the next step: v_{n+3/2} = v_{n+1} + F·dt/2, x_{n+2} = wrap(x_{n+1} + v_{n+3/2}·dt),
     /// and the largest |v_{n+3/2}|² per workgroup (the rebuild bound, see `DemCpu::advance`).
@@ -51,7 +55,8 @@ pub enum Then {
 /// Bindings in order: grid, sim, positions (read), velocities (read), pair partners, owners and
 /// counts per workgroup (read), positions out (write), velocities out (write), forces (write),
 /// contacts (write), collisions (read-write), max overlap (read-write), max-speed partials
-/// (write, one per workgroup), then.
+/// (write, one per workgroup), reduction partials (write with [`Then::Stop`], one per
+/// workgroup), then.
 #[expect(clippy::too_many_arguments, reason = "mirrors the WGSL bindings")]
 pub fn force_kick_drift<R: Real>(
     grid: &GridParams,
@@ -66,6 +71,7 @@ pub fn force_kick_drift<R: Real>(
     collisions: &mut [u32],
     max_overlap: &mut [R],
     speed_partials: &mut [R],
+    reduction_partials: &mut [Reduction<R>],
     then: Then,
 ) {
     let n = grid.n as usize;
@@ -80,9 +86,10 @@ pub fn force_kick_drift<R: Real>(
         .zip(collisions[..n].par_chunks_mut(w))
         .zip(max_overlap[..n].par_chunks_mut(w))
         .zip(speed_partials[..n.div_ceil(w)].par_iter_mut())
+        .zip(reduction_partials[..n.div_ceil(w)].par_iter_mut())
         .enumerate()
         .for_each(
-            |(workgroup, ((((((x_wg, v_wg), f_wg), c_wg), n_wg), o_wg), partial))| {
+            |(workgroup, (((((((x_wg, v_wg), f_wg), c_wg), n_wg), o_wg), partial), reduction))| {
                 let count = pairs.count[workgroup] as usize;
                 let at = workgroup * region;
                 let group = Workgroup {
@@ -96,6 +103,7 @@ pub fn force_kick_drift<R: Real>(
                     collisions: n_wg,
                     max_overlap: o_wg,
                     speed_partial: partial,
+                    reduction,
                 };
                 simd.run(sim, positions, velocities, group, then);
             },
@@ -115,6 +123,7 @@ struct Workgroup<'a, R> {
     collisions: &'a mut [u32],
     max_overlap: &'a mut [R],
     speed_partial: &'a mut R,
+    reduction: &'a mut Reduction<R>,
 }
 
 /// Which instruction set the pass runs in, detected once per pass. The arithmetic is the same
@@ -148,11 +157,24 @@ impl Simd {
         group: Workgroup<'_, R>,
         then: Then,
     ) {
-        match self {
-            Simd::Baseline => workgroup_pass(sim, positions, velocities, group, then),
-            // SAFETY: `detect` saw AVX2 on this CPU.
+        // `then` becomes a constant so that each variant's particle loop is compiled on its own
+        // (with both in one loop, the unused reduction slowed the common KickDrift pass).
+        match (self, then) {
+            (Simd::Baseline, Then::KickDrift) => {
+                workgroup_pass::<R, false>(sim, positions, velocities, group);
+            }
+            (Simd::Baseline, Then::Stop) => {
+                workgroup_pass::<R, true>(sim, positions, velocities, group);
+            }
+            // SAFETY (both): `detect` saw AVX2 on this CPU.
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { workgroup_pass_avx2(sim, positions, velocities, group, then) },
+            (Simd::Avx2, Then::KickDrift) => unsafe {
+                workgroup_pass_avx2::<R, false>(sim, positions, velocities, group);
+            },
+            #[cfg(target_arch = "x86_64")]
+            (Simd::Avx2, Then::Stop) => unsafe {
+                workgroup_pass_avx2::<R, true>(sim, positions, velocities, group);
+            },
         }
     }
 }
@@ -163,26 +185,24 @@ impl Simd {
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn workgroup_pass_avx2<R: Real>(
+unsafe fn workgroup_pass_avx2<R: Real, const STOP: bool>(
     sim: &SimParams<R>,
     positions: &[Vec4<R>],
     velocities: &[Vec4<R>],
     group: Workgroup<'_, R>,
-    then: Then,
 ) {
-    workgroup_pass(sim, positions, velocities, group, then);
+    workgroup_pass::<R, STOP>(sim, positions, velocities, group);
 }
 
-/// One workgroup: first its pairs in one flat loop, accumulating each owner's force, contacts,
+/// One workgroup (`STOP`: [`Then::Stop`]): first its pairs in one flat loop, accumulating each owner's force, contacts,
 /// new collisions and largest overlap exactly as [`super::contact_forces::contacts_of`] does
 /// (same pairs, same order, same arithmetic), then its particles' kicks and drift.
 #[inline(always)]
-fn workgroup_pass<R: Real>(
+fn workgroup_pass<R: Real, const STOP: bool>(
     sim: &SimParams<R>,
     positions: &[Vec4<R>],
     velocities: &[Vec4<R>],
     group: Workgroup<'_, R>,
-    then: Then,
 ) {
     let Workgroup {
         base,
@@ -195,6 +215,7 @@ fn workgroup_pass<R: Real>(
         collisions: n_wg,
         max_overlap: o_wg,
         speed_partial,
+        reduction,
     } = group;
     let d2 = sim.diameter * sim.diameter;
     let len = v_wg.len();
@@ -226,21 +247,26 @@ fn workgroup_pass<R: Real>(
         }
     }
     let mut max_v2 = R::ZERO;
+    let mut reduced = Reduction::empty();
     for local in 0..len {
         let gid = base + local;
         let force = force_of[local];
         let v_full = kick_one(velocities[gid], force, sim.half_dt);
-        if then == Then::Stop {
+        if STOP {
             f_wg[local] = force;
             v_wg[local] = v_full;
+            reduced.add_particle(v_full, c_wg[local], n_wg[local], o_wg[local]);
+            o_wg[local] = R::ZERO;
             continue;
         }
         let v_half = kick_one(v_full, force, sim.half_dt);
         x_wg[local] = drift_wrapped(positions[gid], v_half, sim.dt, sim.box_length);
         v_wg[local] = v_half;
-        max_v2 = max_v2.max(dot3(v_half, v_half));
+        max_v2 = larger(max_v2, dot3(v_half, v_half));
     }
-    if then == Then::KickDrift {
+    if STOP {
+        *reduction = reduced;
+    } else {
         *speed_partial = max_v2;
     }
 }

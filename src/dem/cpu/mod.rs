@@ -598,7 +598,9 @@ impl<R: Real> DemCpu<R> {
     ///
     /// The fast path: each step is one fused pass ([`force_kick_drift`]) that also opens the next
     /// step, so between checks a step walks the particles once instead of four times; a step
-    /// that a check follows stops at v_{n+1}. The result equals [`Self::step`] repeated, with
+    /// that a check follows stops at v_{n+1} and runs the check's first reduction pass on the
+    /// way, and the step after a check starts with [`integrate::kick_drift_max_speed`] (kick,
+    /// drift and the rebuild bound in one pass). The result equals [`Self::step`] repeated, with
     /// [`Self::check`] at the same steps, bit for bit (tested).
     pub fn advance(&mut self, steps: u64) -> Result<Reduction<R>, DemError> {
         // Run the loop on a rayon worker: each kernel's parallel loop is then started from inside
@@ -609,25 +611,19 @@ impl<R: Real> DemCpu<R> {
             let mut opened = false;
             for s in 1..=steps {
                 let check_now = s % self.check_every == 0 || s == steps;
-                let max_v2 = if opened {
-                    max_of(&self.buffers.displacement_partials[..workgroups(self.grid.n as usize)])
-                } else {
+                if !opened {
                     let b = &mut self.buffers;
-                    integrate::kick_drift(
+                    integrate::kick_drift_max_speed(
                         &self.grid,
                         &self.sim,
                         &b.forces,
                         &mut b.velocities,
                         &mut b.positions,
-                        &mut b.displacement,
-                        &mut b.displacement_sq,
-                    );
-                    reduce::reduce_max_speed_sq(
-                        &self.grid,
-                        &b.velocities,
                         &mut b.displacement_partials,
-                    )
-                };
+                    );
+                }
+                let max_v2 =
+                    max_of(&self.buffers.displacement_partials[..workgroups(self.grid.n as usize)]);
                 if self.moved_past_half_skin(max_v2) {
                     self.rebuild();
                 }
@@ -654,6 +650,7 @@ impl<R: Real> DemCpu<R> {
                     &mut b.collisions,
                     &mut b.max_overlap,
                     &mut b.displacement_partials,
+                    &mut b.partials,
                     then,
                 );
                 std::mem::swap(&mut b.velocities, &mut b.back.velocities);
@@ -664,7 +661,9 @@ impl<R: Real> DemCpu<R> {
                 self.steps += 1;
                 self.physical_time += self.dt * self.log_velocity_scale.exp();
                 if check_now {
-                    self.check()?;
+                    // The Stop pass ran the reduction's first pass.
+                    self.last = reduce::reduce_final(&self.buffers.partials);
+                    self.check_reduced()?;
                 }
             }
             Ok(self.last)
@@ -686,7 +685,13 @@ impl<R: Real> DemCpu<R> {
 
     /// Reduce, stop on NaN or overlap runaway, rescale to T0 if on.
     pub fn check(&mut self) -> Result<Reduction<R>, DemError> {
-        let r = self.reduce();
+        self.reduce();
+        self.check_reduced()
+    }
+
+    /// [`Self::check`] after its reduction (`self.last` is current).
+    fn check_reduced(&mut self) -> Result<Reduction<R>, DemError> {
+        let r = self.last;
         if !r.finite {
             return Err(DemError::NonFinite { step: self.steps });
         }

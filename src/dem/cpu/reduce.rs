@@ -12,7 +12,7 @@
 use rayon::prelude::*;
 
 use crate::dem::params::{GridParams, WORKGROUP_SIZE};
-use crate::dem::real::{dot3, Real, Vec4};
+use crate::dem::real::{dot3, larger, Real, Vec4};
 
 /// One workgroup's (or, after [`reduce_final`], the whole system's) sums and maxima.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -31,6 +31,33 @@ pub struct Reduction<R> {
     pub finite: bool,
 }
 
+impl<R: Real> Reduction<R> {
+    /// Nothing reduced yet (finite).
+    pub fn empty() -> Self {
+        Self {
+            finite: true,
+            ..Default::default()
+        }
+    }
+
+    /// Add one particle (velocity, contact and collision counts, running max overlap): pass 1's
+    /// step, shared by [`reduce_particles`] and dem-cpu's fused pass (`force_kick_drift` before
+    /// a check), which must reduce in the same order with the same arithmetic.
+    #[inline(always)]
+    #[expect(clippy::needless_range_loop, reason = "mirrors WGSL")]
+    pub fn add_particle(&mut self, v: Vec4<R>, contacts: u32, collisions: u32, overlap: R) {
+        self.kinetic_energy += R::HALF * dot3(v, v);
+        for c in 0..3 {
+            self.momentum[c] += v[c];
+        }
+        self.contacts += u64::from(contacts);
+        self.collisions += u64::from(collisions);
+        self.max_overlap = larger(self.max_overlap, overlap);
+        self.finite &=
+            v[0].is_finite() && v[1].is_finite() && v[2].is_finite() && overlap.is_finite();
+    }
+}
+
 /// Number of workgroups (blocks) for `n` invocations.
 pub fn workgroups(n: usize) -> usize {
     n.div_ceil(WORKGROUP_SIZE)
@@ -40,7 +67,6 @@ pub fn workgroups(n: usize) -> usize {
 ///
 /// Bindings in order: grid, velocities (read), contacts (read), collisions (read), max overlap
 /// (read-write: reset), partials (write, one per workgroup).
-#[expect(clippy::needless_range_loop, reason = "mirrors WGSL")]
 pub fn reduce_particles<R: Real>(
     grid: &GridParams,
     velocities: &[Vec4<R>],
@@ -55,22 +81,10 @@ pub fn reduce_particles<R: Real>(
         .zip(max_overlap[..n].par_chunks_mut(WORKGROUP_SIZE))
         .enumerate()
         .for_each(|(workgroup, (partial, overlap_wg))| {
-            let mut acc = Reduction::<R> {
-                finite: true,
-                ..Default::default()
-            };
+            let mut acc = Reduction::empty();
             for (local, overlap) in overlap_wg.iter_mut().enumerate() {
                 let gid = workgroup * WORKGROUP_SIZE + local;
-                let v = velocities[gid];
-                acc.kinetic_energy += R::HALF * dot3(v, v);
-                for c in 0..3 {
-                    acc.momentum[c] += v[c];
-                }
-                acc.contacts += u64::from(contacts[gid]);
-                acc.collisions += u64::from(collisions[gid]);
-                acc.max_overlap = acc.max_overlap.max(*overlap);
-                acc.finite &=
-                    v[0].is_finite() && v[1].is_finite() && v[2].is_finite() && overlap.is_finite();
+                acc.add_particle(velocities[gid], contacts[gid], collisions[gid], *overlap);
                 *overlap = R::ZERO;
             }
             *partial = acc;
@@ -79,10 +93,7 @@ pub fn reduce_particles<R: Real>(
 
 /// Pass 2: combine the partials in block order.
 pub fn reduce_final<R: Real>(partials: &[Reduction<R>]) -> Reduction<R> {
-    let mut total = Reduction::<R> {
-        finite: true,
-        ..Default::default()
-    };
+    let mut total = Reduction::<R>::empty();
     for p in partials {
         total.kinetic_energy += p.kinetic_energy;
         for c in 0..3 {

@@ -73,17 +73,20 @@ fn stencil_cell(c: u32, o: u32, grid: &GridParams) -> u32 {
 /// consecutive in z are consecutive in the sorted index, so one slot range covers a run. Three
 /// single cells per row cost 27 cell visits per particle; in a dilute gas (0.16 particles per
 /// cell at φ = 0.05) those visits, not the pairs, were the build's cost.
+/// Also returns how many of the two are used: the second only where the stencil wraps around
+/// the z faces (2 in m particles), and visiting an empty second run in every row had been a
+/// third of a build's run visits.
 #[inline(always)]
-fn z_runs(cz: u32, grid: &GridParams) -> [(u32, u32); 2] {
+fn z_runs(cz: u32, grid: &GridParams) -> ([(u32, u32); 2], usize) {
     let m = grid.cells_per_side;
     if grid.stencil_width < 3 {
-        [(0, m), (0, 0)]
+        ([(0, m), (0, 0)], 1)
     } else if cz == 0 {
-        [(0, 2), (m - 1, m)]
+        ([(0, 2), (m - 1, m)], 2)
     } else if cz == m - 1 {
-        [(m - 2, m), (0, 1)]
+        ([(m - 2, m), (0, 1)], 2)
     } else {
-        [(cz - 1, cz + 2), (0, 0)]
+        ([(cz - 1, cz + 2), (0, 0)], 1)
     }
 }
 
@@ -134,13 +137,14 @@ fn build_one<R: Real>(
     // The lists are the same, in the same order.
     let mut candidates = [0u32; CANDIDATES];
     let mut gathered = 0usize;
-    let runs = z_runs(c[2], grid);
+    let (runs, used_runs) = z_runs(c[2], grid);
+    let runs = &runs[..used_runs];
     for ox in 0..grid.stencil_width {
         let cx = stencil_cell(c[0], ox, grid);
         for oy in 0..grid.stencil_width {
             let cy = stencil_cell(c[1], oy, grid);
             let row = (cx * m + cy) * m;
-            for (first, end) in runs {
+            for &(first, end) in runs {
                 let start = cell_start[(row + first) as usize];
                 let stop = cell_start[(row + end) as usize];
                 let len = (stop - start) as usize;

@@ -2,8 +2,9 @@
 //! scan against serial versions, neighbour lists against the all-pairs search (and every
 //! overlapping pair listed at every step), energy conservation at e = 1, the calibrated
 //! restitution through the whole engine, the collision counter on a planted case and against the
-//! pair-history count in a gas, f32 against f64, the spatial sort invisible from outside, no
-//! allocation per step, and the runaway/NaN stops. Ignored tests hold the measurements behind
+//! pair-history count in a gas, f32 against f64, the fused pass in AVX2 against its baseline
+//! build, the spatial sort invisible from outside, no allocation per step, and the runaway/NaN
+//! stops. Ignored tests hold the measurements behind
 //! BENCHMARKS.md (skin table, throughput against N) and the f32 restitution away from the origin.
 
 use glam::DVec3;
@@ -11,6 +12,7 @@ use granhcs_gpu::dem::calibration::{calibrate, two_body_collision};
 use granhcs_gpu::dem::contact_law::SpringDashpot;
 use granhcs_gpu::dem::cpu::cell_count::cell_index;
 use granhcs_gpu::dem::cpu::cell_scan::exclusive_scan_serial;
+use granhcs_gpu::dem::cpu::force_kick_drift::{force_kick_drift, PackedPairs, Simd, Then};
 use granhcs_gpu::dem::cpu::neighbour_build::all_pairs_lists;
 use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError, DEFAULT_SKIN};
 use granhcs_gpu::dem::real::Real;
@@ -774,4 +776,85 @@ fn the_fused_step_equals_the_kernel_by_kernel_step_bit_for_bit() {
         compare::<f64>(phi);
         compare::<f32>(phi);
     }
+}
+
+#[test]
+fn the_fused_pass_is_the_same_in_avx2_and_baseline() {
+    // force_kick_drift's body is compiled twice, for the target's baseline and, on x86-64, for
+    // AVX2, and the engine picks one at run time. Both run the same IEEE operations in the same
+    // order (Rust does not contract into FMAs), so every output must be equal exactly: both
+    // variants of the pass, f32 and f64, on a dense soft gas where many listed pairs overlap.
+    // On a CPU without AVX2 both runs take the baseline, and the test says so.
+    fn compare<R: Real>() {
+        let state = initial_state(500, 0.25, 1.0, 7).unwrap();
+        let config = DemConfig {
+            softness: 0.1,
+            steps_per_contact: 20.0,
+            ..Default::default()
+        };
+        let mut engine = DemCpu::<R>::new(&state, &config).unwrap();
+        engine.advance(77).unwrap();
+        let (grid, sim) = (*engine.grid(), *engine.sim());
+        for then in [Then::KickDrift, Then::Stop] {
+            let run = |simd: Simd| {
+                let mut copy = engine.buffers().clone();
+                let b = &mut copy;
+                force_kick_drift(
+                    &grid,
+                    &sim,
+                    &b.positions,
+                    &b.velocities,
+                    PackedPairs {
+                        partner: &b.pair_partner,
+                        owner: &b.pair_owner,
+                        count: &b.pair_count,
+                    },
+                    &mut b.back.positions,
+                    &mut b.back.velocities,
+                    &mut b.forces,
+                    &mut b.contacts,
+                    &mut b.collisions,
+                    &mut b.max_overlap,
+                    &mut b.displacement_partials,
+                    &mut b.partials,
+                    then,
+                    simd,
+                );
+                copy
+            };
+            let (fast, slow) = (run(Simd::detect()), run(Simd::Baseline));
+            let what = format!("{} {then:?}", R::NAME);
+            assert!(
+                fast.back.velocities == slow.back.velocities,
+                "{what}: velocities"
+            );
+            assert!(fast.forces == slow.forces, "{what}: forces");
+            assert_eq!(fast.contacts, slow.contacts, "{what}");
+            assert_eq!(fast.collisions, slow.collisions, "{what}");
+            assert!(fast.max_overlap == slow.max_overlap, "{what}: overlaps");
+            match then {
+                Then::KickDrift => {
+                    assert!(
+                        fast.back.positions == slow.back.positions,
+                        "{what}: positions"
+                    );
+                    assert!(
+                        fast.displacement_partials == slow.displacement_partials,
+                        "{what}: speeds"
+                    );
+                }
+                Then::Stop => {
+                    assert!(fast.partials == slow.partials, "{what}: reductions");
+                    // The contact path must have run: overlapping pairs at this density.
+                    let overlapping: u32 = fast.contacts.iter().sum();
+                    assert!(overlapping > 20, "{what}: {overlapping} contacts");
+                }
+            }
+        }
+    }
+    if Simd::detect() == Simd::Baseline {
+        println!("no AVX2 on this CPU: both runs take the baseline build");
+    }
+    compare::<f64>();
+    compare::<f32>();
 }

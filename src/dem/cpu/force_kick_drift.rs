@@ -56,7 +56,8 @@ pub enum Then {
 /// counts per workgroup (read), positions out (write), velocities out (write), forces (write),
 /// contacts (write), collisions (read-write), max overlap (read-write), max-speed partials
 /// (write, one per workgroup), reduction partials (write with [`Then::Stop`], one per
-/// workgroup), then.
+/// workgroup), then, and the instruction set to run in ([`Simd::detect`]; the engine detects it
+/// once).
 #[expect(clippy::too_many_arguments, reason = "mirrors the WGSL bindings")]
 pub fn force_kick_drift<R: Real>(
     grid: &GridParams,
@@ -73,11 +74,11 @@ pub fn force_kick_drift<R: Real>(
     speed_partials: &mut [R],
     reduction_partials: &mut [Reduction<R>],
     then: Then,
+    simd: Simd,
 ) {
     let n = grid.n as usize;
     let w = WORKGROUP_SIZE;
     let region = w * grid.max_neighbours as usize;
-    let simd = Simd::detect();
     positions_out[..n]
         .par_chunks_mut(w)
         .zip(velocities_out[..n].par_chunks_mut(w))
@@ -126,21 +127,24 @@ struct Workgroup<'a, R> {
     reduction: &'a mut Reduction<R>,
 }
 
-/// Which instruction set the pass runs in, detected once per pass. The arithmetic is the same
-/// IEEE operations in the same order in both (Rust never contracts a·b + c into an FMA), so the
-/// results are the same bit for bit; AVX2 only lets a `Vec4` of f64 live in one 256-bit register
+/// Which instruction set the pass runs in. The arithmetic is the same IEEE operations in the same
+/// order in both (Rust never contracts a·b + c into an FMA), so the results are the same bit for
+/// bit (tested: tests/all/dem_cpu.rs, `the_fused_pass_is_the_same_in_avx2_and_baseline`); AVX2 only lets a `Vec4` of f64 live in one 256-bit register
 /// instead of two 128-bit halves and a shuffle. On baseline x86-64 (SSE2) a particle's kicks,
 /// drift and wrap took about 100 instructions; in AVX2 the pass costs about a quarter less
 /// (`examples/dem_kernel_times.rs`, N = 2048, φ = 0.05; BENCHMARKS.md, dem-cpu).
-#[derive(Debug, Clone, Copy)]
-enum Simd {
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Simd {
+    /// The target's baseline (SSE2 on x86-64; NEON on aarch64).
     Baseline,
+    /// x86-64 with AVX2.
     #[cfg(target_arch = "x86_64")]
     Avx2,
 }
 
 impl Simd {
-    fn detect() -> Self {
+    /// The best this CPU has.
+    pub fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             return Simd::Avx2;

@@ -434,6 +434,8 @@ pub struct DemCpu<R: Real> {
     /// Bound on every particle's distance from its position at the last build (see
     /// [`Self::moved_past_half_skin`]).
     drift_bound: f64,
+    /// The fused pass's instruction set, detected once.
+    simd: force_kick_drift::Simd,
     capacity_growths: u64,
     log_velocity_scale: f64,
     physical_time: f64,
@@ -527,6 +529,7 @@ impl<R: Real> DemCpu<R> {
             steps: 0,
             rebuilds: 0,
             drift_bound: 0.0,
+            simd: force_kick_drift::Simd::detect(),
             capacity_growths: 0,
             log_velocity_scale: 0.0,
             physical_time: 0.0,
@@ -652,6 +655,7 @@ impl<R: Real> DemCpu<R> {
                     &mut b.displacement_partials,
                     &mut b.partials,
                     then,
+                    self.simd,
                 );
                 std::mem::swap(&mut b.velocities, &mut b.back.velocities);
                 if then == Then::KickDrift {

@@ -119,3 +119,44 @@ fn is_sane(v: vec3<real>, s: real) -> bool {
     let b = real(NON_FINITE_BOUND);
     return all(abs(v) < vec3<real>(b)) && abs(s) < b;
 }
+
+// What a particle's contacts sum to over its list (contact_forces.wgsl, force_kick_drift.wgsl).
+struct ContactSums {
+    force: vec3<real>,
+    // Contacts now, and contacts new since the step before (a pair overlapping now whose
+    // separation before the drift, r − v_rel·dt, did not).
+    in_contact: u32,
+    new_collisions: u32,
+    // The deepest overlap.
+    deepest: real,
+}
+
+// One overlapping pair (|r| < d; `p` is the kernel's `sim`) added to `acc`: the linear
+// spring-dashpot force
+// F = (k δ + γ m_eff δ̇) n̂, unclamped (mirror of dem::contact_law). The one copy of the pair
+// arithmetic of both force kernels, so that the fused and unfused paths agree bit for bit
+// (test `fused_steps_equal_unfused_steps`).
+fn add_contact(
+    acc: ContactSums,
+    r: vec3<real>,
+    dist2: real,
+    v_rel: vec3<real>,
+    p: SimParams,
+) -> ContactSums {
+    var out = acc;
+    let d = p.diameter;
+    let dist = sqrt(dist2);
+    let n_hat = r * (real(1.0) / dist);
+    let delta = d - dist;
+    let delta_dot = -dot(n_hat, v_rel);
+    let f = p.k * delta + p.gamma_m_eff * delta_dot;
+    out.force = out.force + f * n_hat;
+    out.in_contact = out.in_contact + 1u;
+    out.deepest = max(out.deepest, delta);
+    // Separation before the drift (|r| < d ≪ L/2, so no new image).
+    let r_prev = r - v_rel * p.dt;
+    if dot(r_prev, r_prev) >= d * d {
+        out.new_collisions = out.new_collisions + 1u;
+    }
+    return out;
+}

@@ -4,8 +4,8 @@
 // One invocation takes one particle and sums the linear spring-dashpot forces of its own list,
 // F = (k δ + γ m_eff δ̇) n̂, unclamped, no float atomics. It counts its contacts, adds its new
 // collisions (a pair overlapping now whose separation before the drift, r − v_rel·dt, did not) to
-// its running count, and keeps the largest overlap since the last reduction. Needs common.wgsl
-// prepended.
+// its running count, and keeps the largest overlap since the last reduction. The pair arithmetic
+// is common.wgsl's add_contact, shared with force_kick_drift.wgsl. Needs common.wgsl prepended.
 
 const WG_SIZE: u32 = 256u;
 
@@ -38,36 +38,30 @@ fn main(
     let list_end = min(list_start + count, arrayLength(&neighbours));
     let xi = positions[i].xyz;
     let vi = velocities[i].xyz;
-    let d = sim.diameter;
-    let d2 = d * d;
-    var force = vec3<real>(real(0.0));
-    var in_contact = 0u;
-    var new_collisions = 0u;
-    var deepest = real(0.0);
-    for (var s = list_start; s < list_end; s = s + 1u) {
-        let j = min(neighbours[s], n - 1u);
-        let r = minimum_image(xi - positions[j].xyz, sim.box_length, sim.half_box_length);
-        let dist2 = dot(r, r);
-        if dist2 >= d2 {
-            continue;
+    let d2 = sim.diameter * sim.diameter;
+    var sums = ContactSums(vec3<real>(real(0.0)), 0u, 0u, real(0.0));
+    // A do-while over the list: on llvmpipe every loop iteration runs for all 8 lanes of a SIMD
+    // slice, and the iteration whose test ends the loop runs its body masked; most particles
+    // list 0 or 1 partners, so the test after the body saves about one body per slice.
+    var s = list_start;
+    loop {
+        if s < list_end {
+            let j = min(neighbours[s], n - 1u);
+            let r = minimum_image(xi - positions[j].xyz, sim.box_length, sim.half_box_length);
+            let dist2 = dot(r, r);
+            // Not `dist2 < d2`: a NaN separation counts as a contact, as in dem-cpu, so that
+            // it reaches the force and the NaN check.
+            if !(dist2 >= d2) {
+                sums = add_contact(sums, r, dist2, vi - velocities[j].xyz, sim);
+            }
         }
-        let v_rel = vi - velocities[j].xyz;
-        let dist = sqrt(dist2);
-        let n_hat = r * (real(1.0) / dist);
-        let delta = d - dist;
-        let delta_dot = -dot(n_hat, v_rel);
-        let f = sim.k * delta + sim.gamma_m_eff * delta_dot;
-        force = force + f * n_hat;
-        in_contact = in_contact + 1u;
-        deepest = max(deepest, delta);
-        // Separation before the drift (|r| < d ≪ L/2, so no new image).
-        let r_prev = r - v_rel * sim.dt;
-        if dot(r_prev, r_prev) >= d2 {
-            new_collisions = new_collisions + 1u;
+        s = s + 1u;
+        if s >= list_end {
+            break;
         }
     }
-    forces[i] = vec4<real>(force, real(0.0));
-    contacts[i] = in_contact;
-    collisions[i] = collisions[i] + new_collisions;
-    max_overlap[i] = max(max_overlap[i], deepest);
+    forces[i] = vec4<real>(sums.force, real(0.0));
+    contacts[i] = sums.in_contact;
+    collisions[i] = collisions[i] + sums.new_collisions;
+    max_overlap[i] = max(max_overlap[i], sums.deepest);
 }

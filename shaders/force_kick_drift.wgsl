@@ -4,9 +4,10 @@
 // and the slow control).
 //
 // One invocation takes one particle i at x_n, v_{n−½} (after the drift and any rebuild of step n):
-// 1. F_n from its own list, exactly as contact_forces.wgsl (the same loop, the same arithmetic,
-//    the same order; keep the two in step: the test `fused_steps_equal_unfused_steps` compares the
-//    paths), with the contact count, the new collisions and the deepest overlap;
+// 1. F_n from its own list, exactly as contact_forces.wgsl (the same loop, the same order, and the
+//    pair arithmetic in one place, common.wgsl's add_contact; the test
+//    `fused_steps_equal_unfused_steps` compares the paths), with the contact count, the new
+//    collisions and the deepest overlap;
 // 2. v_n = v_{n−½} + F_n·dt/2 (kick.wgsl's arithmetic);
 // 3. with DRIFT (the default): v_{n+½} = v_n + F_n·dt/2, x_{n+1} = wrap(x_n + v_{n+½}·dt), the
 //    displacement since the build and the rebuild flag, as kick_drift.wgsl.
@@ -79,52 +80,46 @@ fn main(
     let list_end = min(list_start + count, arrayLength(&neighbours));
     let xi = positions[i].xyz;
     let vi = velocities[i].xyz;
-    let d = sim.diameter;
-    let d2 = d * d;
-    var force = vec3<real>(real(0.0));
-    var in_contact = 0u;
-    var new_collisions = 0u;
-    var deepest = real(0.0);
-    for (var s = list_start; s < list_end; s = s + 1u) {
-        let j = min(neighbours[s], n - 1u);
-        let r = minimum_image(xi - positions[j].xyz, sim.box_length, sim.half_box_length);
-        let dist2 = dot(r, r);
-        if dist2 >= d2 {
-            continue;
+    let d2 = sim.diameter * sim.diameter;
+    var sums = ContactSums(vec3<real>(real(0.0)), 0u, 0u, real(0.0));
+    // A do-while over the list: on llvmpipe every loop iteration runs for all 8 lanes of a SIMD
+    // slice, and the iteration whose test ends the loop runs its body masked; most particles
+    // list 0 or 1 partners, so the test after the body saves about one body per slice.
+    var s = list_start;
+    loop {
+        if s < list_end {
+            let j = min(neighbours[s], n - 1u);
+            let r = minimum_image(xi - positions[j].xyz, sim.box_length, sim.half_box_length);
+            let dist2 = dot(r, r);
+            // Not `dist2 < d2`: a NaN separation counts as a contact, as in dem-cpu, so that
+            // it reaches the force and the NaN check.
+            if !(dist2 >= d2) {
+                sums = add_contact(sums, r, dist2, vi - velocities[j].xyz, sim);
+            }
         }
-        let v_rel = vi - velocities[j].xyz;
-        let dist = sqrt(dist2);
-        let n_hat = r * (real(1.0) / dist);
-        let delta = d - dist;
-        let delta_dot = -dot(n_hat, v_rel);
-        let f = sim.k * delta + sim.gamma_m_eff * delta_dot;
-        force = force + f * n_hat;
-        in_contact = in_contact + 1u;
-        deepest = max(deepest, delta);
-        // Separation before the drift (|r| < d ≪ L/2, so no new image).
-        let r_prev = r - v_rel * sim.dt;
-        if dot(r_prev, r_prev) >= d2 {
-            new_collisions = new_collisions + 1u;
+        s = s + 1u;
+        if s >= list_end {
+            break;
         }
     }
-    if new_collisions > 0u {
-        collisions[i] = collisions[i] + new_collisions;
+    if sums.new_collisions > 0u {
+        collisions[i] = collisions[i] + sums.new_collisions;
     }
     // max(m, 0) = m for the maximum m ≥ 0 that the reduction resets to 0.
-    if in_contact > 0u {
-        max_overlap[i] = max(max_overlap[i], deepest);
+    if sums.in_contact > 0u {
+        max_overlap[i] = max(max_overlap[i], sums.deepest);
     }
     // 2. v_n, as kick.wgsl (the force in a register is the value it would store and read back).
-    var v = vi + sim.half_dt * force;
+    var v = vi + sim.half_dt * sums.force;
     if !DRIFT {
-        forces[i] = vec4<real>(force, real(0.0));
-        contacts[i] = in_contact;
+        forces[i] = vec4<real>(sums.force, real(0.0));
+        contacts[i] = sums.in_contact;
         velocities_out[i] = vec4<real>(v, real(0.0));
         positions_out[i] = vec4<real>(xi, real(0.0));
         return;
     }
     // 3. v_{n+½}, x_{n+1}, the displacement and the rebuild decision, as kick_drift.wgsl.
-    v = v + sim.half_dt * force;
+    v = v + sim.half_dt * sums.force;
     velocities_out[i] = vec4<real>(v, real(0.0));
     let x = xi + sim.dt * v;
     let l = sim.box_length;

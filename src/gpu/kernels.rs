@@ -126,12 +126,22 @@ pub fn compile_with(
     }
     let label = format!("{} ({})", kernel.file, precision.wgsl_type());
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let shader = ctx
-        .device
-        .create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(&label),
-            source: wgpu::ShaderSource::Wgsl(source.into()),
-        });
+    let desc = wgpu::ShaderModuleDescriptor {
+        label: Some(&label),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    };
+    // wgpu's default checks less one: naga's bounds checks stay, but not the counter it adds to
+    // every loop (`force_loop_bounding`) so that an endless loop cannot hang a driver that
+    // assumes forward progress. Every loop in shaders/ runs over a bounded integer range (a
+    // list, a block, a cell run, a level), and the counter cost 5% of a dem-gpu step on
+    // lavapipe (BENCHMARKS.md, dem-gpu).
+    let checks = wgpu::ShaderRuntimeChecks {
+        force_loop_bounding: false,
+        ..wgpu::ShaderRuntimeChecks::checked()
+    };
+    // SAFETY: the only check left out is the loop bound, and no kernel loops without bound
+    // (above); the bounds checks that keep an index inside its buffer are kept.
+    let shader = unsafe { ctx.device.create_shader_module_trusted(desc, checks) };
     let pipeline_layout = ctx
         .device
         .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

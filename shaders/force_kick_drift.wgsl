@@ -14,14 +14,12 @@
 // Neighbours read x_j and v_j while others move, so the new x and v go to a second pair of
 // buffers (`positions_out`, `velocities_out`): the host alternates two bind groups.
 //
-// The rebuild decision without rebuild_test (one dispatch fewer per step): a particle whose
-// displacement exceeds half the skin copies the rebuild's full dispatch arguments into
-// `args_set`, the buffer of the next step's indirect rebuild, and the first to do so (the one
-// whose exchange finds a zero workgroup count) counts the rebuild in stats[1]; invocation 0
-// zeroes `args_clear`, the buffer this step's rebuild read, for the step after. The host
-// alternates the two argument buffers with the bind groups and clears both at the start of a
-// submit (src/dem/gpu/mod.rs, record_fused_step). The flag stats[3] is rebuild_test's, for
-// the unfused path, and is not raised here.
+// The rebuild decision: a particle whose displacement exceeds half the skin raises the flag
+// stats[3], as kick_drift.wgsl does, and the next step's rebuild_test turns it into the
+// rebuild's indirect arguments. (The drift kernels once wrote those arguments themselves, one
+// dispatch fewer per step, but on llvmpipe the code of a branch runs masked for every 8-lane
+// slice whether or not a lane takes it, and the argument writes and clears, with their loops,
+// cost more than the dispatch from N ≈ 2 000 up: BENCHMARKS.md, dem-gpu.)
 //
 // What the fast path (DRIFT) leaves out, because nobody reads it before it is written again:
 // the forces (only the kick after a check needs F_n, and that step runs with DRIFT = false),
@@ -52,9 +50,6 @@ override DRIFT: bool = true;
 @group(0) @binding(11) var<storage, read_write> positions_out: array<vec4<real>>;
 @group(0) @binding(12) var<storage, read_write> velocities_out: array<vec4<real>>;
 @group(0) @binding(13) var<storage, read_write> stats: array<atomic<u32>>;
-@group(0) @binding(14) var<storage, read> full_args: array<u32>;
-@group(0) @binding(15) var<storage, read_write> args_set: array<atomic<u32>>;
-@group(0) @binding(16) var<storage, read_write> args_clear: array<atomic<u32>>;
 
 @compute @workgroup_size(WG_SIZE)
 fn main(
@@ -127,26 +122,6 @@ fn main(
     let b = displacement[i].xyz + sim.dt * v;
     displacement[i] = vec4<real>(b, real(0.0));
     if dot(b, b) > sim.rebuild_displacement_sq {
-        request_rebuild();
-    }
-    if i == 0u {
-        for (var k = 0u; k < arrayLength(&args_clear); k = k + 1u) {
-            atomicStore(&args_clear[k], 0u);
-        }
-    }
-}
-
-// Write the full rebuild arguments into args_set (the same words from every invocation that
-// asks, hence atomics: no data race); count the rebuild once.
-fn request_rebuild() {
-    let len = min(arrayLength(&full_args), arrayLength(&args_set));
-    if len == 0u {
-        return;
-    }
-    if atomicExchange(&args_set[0], full_args[0]) == 0u {
-        atomicAdd(&stats[1], 1u);
-    }
-    for (var k = 1u; k < len; k = k + 1u) {
-        atomicStore(&args_set[k], full_args[k]);
+        atomicOr(&stats[3], 1u);
     }
 }

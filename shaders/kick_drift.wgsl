@@ -18,12 +18,6 @@ const WG_SIZE: u32 = 256u;
 // need no kick dispatch and no second pass over forces and velocities.
 override KICK_FIRST: bool = false;
 
-// Pipeline constant: take the rebuild decision as force_kick_drift.wgsl does (the fused path,
-// which has no rebuild_test): write the full rebuild arguments into `args_set` and count the
-// rebuild, and zero `args_clear`. Off (the unfused path), only the flag stats[3] is raised and
-// the argument buffers are not touched.
-override WRITE_ARGS: bool = false;
-
 @group(0) @binding(0) var<uniform> grid: GridParams;
 @group(0) @binding(1) var<uniform> sim: SimParams;
 @group(0) @binding(2) var<storage, read> forces: array<vec4<real>>;
@@ -32,9 +26,6 @@ override WRITE_ARGS: bool = false;
 @group(0) @binding(5) var<storage, read_write> displacement: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> displacement_sq: array<real>;
 @group(0) @binding(7) var<storage, read_write> stats: array<atomic<u32>>;
-@group(0) @binding(8) var<storage, read> full_args: array<u32>;
-@group(0) @binding(9) var<storage, read_write> args_set: array<atomic<u32>>;
-@group(0) @binding(10) var<storage, read_write> args_clear: array<atomic<u32>>;
 
 @compute @workgroup_size(WG_SIZE)
 fn main(
@@ -63,29 +54,6 @@ fn main(
     let d2 = dot(b, b);
     displacement_sq[i] = d2;
     if d2 > sim.rebuild_displacement_sq {
-        if WRITE_ARGS {
-            request_rebuild();
-        } else {
-            atomicOr(&stats[3], 1u);
-        }
-    }
-    if WRITE_ARGS && i == 0u {
-        for (var k = 0u; k < arrayLength(&args_clear); k = k + 1u) {
-            atomicStore(&args_clear[k], 0u);
-        }
-    }
-}
-
-// As in force_kick_drift.wgsl: the full rebuild arguments into args_set, the rebuild counted once.
-fn request_rebuild() {
-    let len = min(arrayLength(&full_args), arrayLength(&args_set));
-    if len == 0u {
-        return;
-    }
-    if atomicExchange(&args_set[0], full_args[0]) == 0u {
-        atomicAdd(&stats[1], 1u);
-    }
-    for (var k = 1u; k < len; k = k + 1u) {
-        atomicStore(&args_set[k], full_args[k]);
+        atomicOr(&stats[3], 1u);
     }
 }

@@ -95,12 +95,8 @@ pub struct DemGpuBuffers {
     /// Indirect arguments of the rebuild when it happens: entry 0 the particle grid, entry
     /// 1 + k scan level k.
     pub full_args: wgpu::Buffer,
-    /// The indirect arguments rebuild_test writes (full or zero): the unfused path.
+    /// The indirect arguments rebuild_test writes (full or zero) for the next rebuild.
     pub dispatch_args: wgpu::Buffer,
-    /// The fused path's indirect arguments of the rebuild, one per bind group set: the drift
-    /// into step t writes the full arguments into the buffer of step t's set when a rebuild is
-    /// due and zeroes the other (the one the step before read).
-    pub drift_args: [wgpu::Buffer; 2],
     /// The fused path's indirect arguments of every per-particle, reduction and rescale dispatch
     /// (entry 0 the particle grid, entry 1 + k reduction pass k), reset from `gate_full` at the
     /// start of each submit and zeroed by cpp_gate when advance_to_cpp's goal is reached.
@@ -325,18 +321,6 @@ impl DemGpuBuffers {
             usage: usage | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
-        let args_buffer = |label: &str| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: (args_entries * ARGS_WORDS * 4) as u64,
-                usage: usage | wgpu::BufferUsages::INDIRECT,
-                mapped_at_creation: false,
-            })
-        };
-        let drift_args = [
-            args_buffer("rebuild arguments (set 0)"),
-            args_buffer("rebuild arguments (set 1)"),
-        ];
         let mut gate: Vec<u32> = vec![particle_grid.0, particle_grid.1, 1];
         for &(x, y) in &reduce_grids {
             gate.extend([x, y, 1]);
@@ -408,7 +392,6 @@ impl DemGpuBuffers {
             stats,
             full_args,
             dispatch_args,
-            drift_args,
             gate_args,
             gate_full,
             goal,
@@ -461,11 +444,6 @@ impl DemGpuBuffers {
         k: &DemKernels,
         swapped: bool,
     ) -> BindGroups {
-        let (this_args, other_args) = if swapped {
-            (&self.drift_args[1], &self.drift_args[0])
-        } else {
-            (&self.drift_args[0], &self.drift_args[1])
-        };
         let (pos, vel, other_pos, other_vel) = if swapped {
             (
                 &self.back[0],
@@ -604,9 +582,6 @@ impl DemGpuBuffers {
                     &self.displacement,
                     &self.displacement_sq,
                     &self.stats,
-                    &self.full_args,
-                    this_args,
-                    other_args,
                 ],
             ),
             force_kick_drift: k.force_kick_drift.bind(
@@ -626,9 +601,6 @@ impl DemGpuBuffers {
                     other_pos,
                     other_vel,
                     &self.stats,
-                    &self.full_args,
-                    other_args,
-                    this_args,
                 ],
             ),
             kick: k

@@ -72,13 +72,11 @@ pub const CONTACT_FORCES: DemKernel = DemKernel {
     ],
 };
 /// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements,
-/// stats (atomic; word 3: the rebuild flag; word 1: rebuilds, with `WRITE_ARGS`), full rebuild
-/// arguments, the argument buffers to set and to clear (with `WRITE_ARGS`).
+/// stats (atomic; word 3: the rebuild flag).
 pub const KICK_DRIFT: DemKernel = DemKernel {
     kernel: shaders::KICK_DRIFT,
     bindings: &[
-        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read,
-        ReadWrite, ReadWrite,
+        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
     ],
 };
 /// `kick`: grid, sim, forces, velocities.
@@ -88,12 +86,12 @@ pub const KICK: DemKernel = DemKernel {
 };
 /// `force_kick_drift`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
 /// contacts, collisions, max overlap, displacements, positions out, velocities out, stats
-/// (atomic; word 1: rebuilds), full rebuild arguments, the argument buffers to set and to clear.
+/// (atomic; word 3: the rebuild flag).
 pub const FORCE_KICK_DRIFT: DemKernel = DemKernel {
     kernel: shaders::FORCE_KICK_DRIFT,
     bindings: &[
         Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-        ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read, ReadWrite, ReadWrite,
+        ReadWrite, ReadWrite, ReadWrite, ReadWrite,
     ],
 };
 /// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).
@@ -252,10 +250,6 @@ pub struct DemKernels {
     /// [`KICK_DRIFT`] with `KICK_FIRST = true`: the previous step's kick, then kick_drift (the
     /// same bind groups as `kick_drift`).
     pub kick_kick_drift: DemPipeline,
-    /// [`KICK_DRIFT`] with `WRITE_ARGS = true`: the fused path's kick_drift (after a check and
-    /// at the start of a submit), which takes the rebuild decision itself (the same bind
-    /// groups as `kick_drift`).
-    pub kick_drift_args: DemPipeline,
     /// [`KICK`].
     pub kick: DemPipeline,
     /// [`FORCE_KICK_DRIFT`]: force, both kicks and the drift (the steps between checks).
@@ -328,17 +322,6 @@ impl DemKernels {
                     precision,
                     &kick_drift.layout,
                     &[("KICK_FIRST", 1.0)],
-                )?,
-            },
-            kick_drift_args: DemPipeline {
-                kernel: KICK_DRIFT,
-                layout: kick_drift.layout.clone(),
-                compiled: compile_with(
-                    ctx,
-                    KICK_DRIFT.kernel,
-                    precision,
-                    &kick_drift.layout,
-                    &[("WRITE_ARGS", 1.0)],
                 )?,
             },
             kick_drift,

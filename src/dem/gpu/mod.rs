@@ -20,9 +20,8 @@
 //! That is the unfused path, dem-cpu's kernels one by one ([`DemGpu::set_fused`]`(false)`, the
 //! slow control). The default records `force_kick_drift` instead of steps 3, 4 and the next
 //! step's 1: one pass per particle computes F_n, v_n = v_{n−½} + F_n·dt/2, v_{n+½} = v_n +
-//! F_n·dt/2 and x_{n+1}, and takes the rebuild decision itself (a particle past half the skin
-//! writes the rebuild's indirect arguments, no rebuild_test), so a step between checks is the
-//! indirect rebuild and one force_kick_drift. Its outputs go to the other pair of
+//! F_n·dt/2 and x_{n+1}, and raises the rebuild flag as kick_drift does, so a step between
+//! checks is rebuild_test, the indirect rebuild and one force_kick_drift. Its outputs go to the other pair of
 //! position/velocity buffers (reorder's back pair), so two bind group sets alternate; before a
 //! check (and at the end of a submit) the `force_kick` pipeline (`DRIFT = false`) stops after the
 //! first kick, and the next step starts with kick_drift. An odd submit ends with one copy back
@@ -85,9 +84,7 @@
 //! - `cell_scan` zeroes the counts it reads, instead of a clearing pass;
 //! - the rebuild test is a flag raised in `kick_drift`, not dem-cpu's max-reduction of the
 //!   squared displacements (the same decision; the tree reduction and its single-workgroup
-//!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000); on the fused
-//!   path the drift kernels write the rebuild's indirect arguments themselves (no
-//!   rebuild_test), the same decision again;
+//!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000);
 //! - force_kick_drift leaves out what nobody reads before it is rewritten (forces and contact
 //!   counts between checks, the squared displacements), and reads and writes a collision count
 //!   or an overlap maximum only where it changes;
@@ -602,9 +599,9 @@ impl<R: Real> DemGpu<R> {
     /// kick_drift (else kick_drift runs first: the first step of a submit, or after a check);
     /// `kick_last`: stop after the first kick (force_kick), before a check or the end of a
     /// submit, where full-step velocities are needed. Per step between checks this records
-    /// the indirect rebuild and one force_kick_drift, against kick_drift, rebuild_test, the
-    /// rebuild and contact_forces unfused: the drift kernels write the rebuild's arguments
-    /// themselves, into set `cur`'s buffer (see force_kick_drift.wgsl).
+    /// rebuild_test, the indirect rebuild and one force_kick_drift, against kick_drift,
+    /// rebuild_test, the rebuild and contact_forces unfused: the drift kernels raise the
+    /// rebuild flag as kick_drift does (see force_kick_drift.wgsl).
     fn record_fused_step(
         &self,
         pass: &mut wgpu::ComputePass,
@@ -614,9 +611,10 @@ impl<R: Real> DemGpu<R> {
     ) -> usize {
         let (k, b, gate) = (&self.kernels, &self.bind[cur], &self.buffers.gate_args);
         if !drifted {
-            gated(pass, &k.kick_drift_args, &b.kick_drift, gate, 0);
+            gated(pass, &k.kick_drift, &b.kick_drift, gate, 0);
         }
-        self.record_rebuild(pass, cur, Some(&self.buffers.drift_args[cur]));
+        dispatch(pass, &k.rebuild_test, &b.rebuild_test, (1, 1));
+        self.record_rebuild(pass, cur, Some(&self.buffers.dispatch_args));
         let fkd = if kick_last {
             &k.force_kick
         } else {
@@ -776,13 +774,8 @@ impl<R: Real> DemGpu<R> {
         // The bind group set whose positions and velocities are current (force_kick_drift
         // alternates them).
         let mut cur = 0;
-        // The fused path's argument buffers start clear: each step clears the one the step
-        // before read, but the last step of a submit leaves its own.
         if self.fused {
             let b = &self.buffers;
-            for args in &b.drift_args {
-                encoder.clear_buffer(args, 0, None);
-            }
             encoder.copy_buffer_to_buffer(&b.gate_full, 0, &b.gate_args, 0, b.gate_full.size());
             if let Some(goal) = goal {
                 let words = [goal as u32, (goal >> 32) as u32, self.grid.replicas];

@@ -160,3 +160,13 @@ fn add_contact(
     }
     return out;
 }
+
+// The rebuild decision of the drift kernels (kick_drift.wgsl, force_kick_drift.wgsl; `p` is the
+// kernel's `sim`): whether the wrapped position `x` lies more than half the skin from the
+// position at the last build. dem-cpu compares the running sum Σ v·dt instead, the same
+// displacement up to round-off (both positions lie in [0, L), so one minimum image suffices);
+// this way the drift reads one vector per particle instead of reading and writing one.
+fn moved_past_half_skin(x: vec3<real>, at_build: vec3<real>, p: SimParams) -> bool {
+    let e = minimum_image(x - at_build, p.box_length, p.half_box_length);
+    return dot(e, e) > p.rebuild_displacement_sq;
+}

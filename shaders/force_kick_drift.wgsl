@@ -9,13 +9,14 @@
 //    `fused_steps_equal_unfused_steps` compares the paths), with the contact count, the new
 //    collisions and the deepest overlap;
 // 2. v_n = v_{n−½} + F_n·dt/2 (kick.wgsl's arithmetic);
-// 3. with DRIFT (the default): v_{n+½} = v_n + F_n·dt/2, x_{n+1} = wrap(x_n + v_{n+½}·dt), the
-//    displacement since the build and the rebuild flag, as kick_drift.wgsl.
+// 3. with DRIFT (the default): v_{n+½} = v_n + F_n·dt/2, x_{n+1} = wrap(x_n + v_{n+½}·dt) and
+//    the rebuild flag, as kick_drift.wgsl.
 // Neighbours read x_j and v_j while others move, so the new x and v go to a second pair of
 // buffers (`positions_out`, `velocities_out`): the host alternates two bind groups.
 //
-// The rebuild decision: a particle whose displacement exceeds half the skin raises the flag
-// stats[3], as kick_drift.wgsl does, and the next step's rebuild_test turns it into the
+// The rebuild decision: a particle more than half the skin from its position at the build
+// (common.wgsl's moved_past_half_skin; the list length comes with that position, in w, so one
+// load serves both) raises the flag stats[3], as kick_drift.wgsl does, and the next step's rebuild_test turns it into the
 // rebuild's indirect arguments. (The drift kernels once wrote those arguments themselves, one
 // dispatch fewer per step, but on llvmpipe the code of a branch runs masked for every 8-lane
 // slice whether or not a lane takes it, and the argument writes and clears, with their loops,
@@ -23,11 +24,12 @@
 //
 // What the fast path (DRIFT) leaves out, because nobody reads it before it is written again:
 // the forces (only the kick after a check needs F_n, and that step runs with DRIFT = false),
-// the contact counts (read by the reduction only, after a DRIFT = false step) and the squared
+// the contact counts (read by the reduction only, after a DRIFT = false step) and the running
 // displacements (read by no kernel; kick_drift.wgsl writes them for its test). A collision
 // count or an overlap maximum is only read and written where it changes (a pair in contact):
 // on llvmpipe each buffer access of a non-uniform index is a loop over the lanes with a bounds
-// check, and most particles touch none most steps. Needs common.wgsl prepended.
+// check (a masked one, for lanes that skip it, is cheaper but not free), and most particles touch
+// none most steps. Needs common.wgsl prepended.
 
 const WG_SIZE: u32 = 256u;
 
@@ -40,16 +42,16 @@ override DRIFT: bool = true;
 @group(0) @binding(1) var<uniform> sim: SimParams;
 @group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
 @group(0) @binding(3) var<storage, read> velocities: array<vec4<real>>;
-@group(0) @binding(4) var<storage, read> neighbour_count: array<u32>;
+// neighbour_build's positions at the build, the list length in w (neighbour_count's value).
+@group(0) @binding(4) var<storage, read> position_at_build: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read> neighbours: array<u32>;
 @group(0) @binding(6) var<storage, read_write> forces: array<vec4<real>>;
 @group(0) @binding(7) var<storage, read_write> contacts: array<u32>;
 @group(0) @binding(8) var<storage, read_write> collisions: array<u32>;
 @group(0) @binding(9) var<storage, read_write> max_overlap: array<real>;
-@group(0) @binding(10) var<storage, read_write> displacement: array<vec4<real>>;
-@group(0) @binding(11) var<storage, read_write> positions_out: array<vec4<real>>;
-@group(0) @binding(12) var<storage, read_write> velocities_out: array<vec4<real>>;
-@group(0) @binding(13) var<storage, read_write> stats: array<atomic<u32>>;
+@group(0) @binding(10) var<storage, read_write> positions_out: array<vec4<real>>;
+@group(0) @binding(11) var<storage, read_write> velocities_out: array<vec4<real>>;
+@group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 
 @compute @workgroup_size(WG_SIZE)
 fn main(
@@ -63,14 +65,15 @@ fn main(
     let n = min(
         grid.n * grid.replicas,
         min(min(arrayLength(&positions), arrayLength(&positions_out)),
-            min(arrayLength(&velocities_out), arrayLength(&displacement))),
+            min(arrayLength(&velocities_out), arrayLength(&position_at_build))),
     );
     if i >= n {
         return;
     }
     // 1. The force, as contact_forces.wgsl.
     let cap = grid.max_neighbours;
-    let count = min(neighbour_count[i], cap);
+    let at_build = position_at_build[i];
+    let count = min(u32(at_build.w), cap);
     let list_start = i * cap;
     let list_end = min(list_start + count, arrayLength(&neighbours));
     let xi = positions[i].xyz;
@@ -118,10 +121,9 @@ fn main(
     velocities_out[i] = vec4<real>(v, real(0.0));
     let x = xi + sim.dt * v;
     let l = sim.box_length;
-    positions_out[i] = vec4<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l), real(0.0));
-    let b = displacement[i].xyz + sim.dt * v;
-    displacement[i] = vec4<real>(b, real(0.0));
-    if dot(b, b) > sim.rebuild_displacement_sq {
+    let wrapped = vec3<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l));
+    positions_out[i] = vec4<real>(wrapped, real(0.0));
+    if moved_past_half_skin(wrapped, at_build.xyz, sim) {
         atomicOr(&stats[3], 1u);
     }
 }

@@ -3,9 +3,10 @@
 //
 // One invocation takes one particle: v_{n+½} = v_n + F_n·dt/2 (m = 1), x_{n+1} = wrap(x_n +
 // v_{n+½}·dt) into [0, L)³, and the displacement since the last list build (Σ v·dt, unwrapped)
-// with its square. A squared displacement above (skin/2)² raises the rebuild flag stats[3]
-// (atomicOr on a u32, rarely taken: at most once per particle per list lifetime), which
-// rebuild_test turns into the rebuild's dispatch arguments. (A tree max-reduction of the squared
+// with its square. A new position more than half the skin from the position at the last build
+// (common.wgsl's moved_past_half_skin: the same displacement up to round-off) raises the rebuild
+// flag stats[3] (atomicOr on a u32, rarely taken: at most once per particle per list lifetime),
+// which rebuild_test turns into the rebuild's dispatch arguments. (A tree max-reduction of the squared
 // displacements every step, as dem-cpu does, cost more than kick_drift, contact_forces and kick
 // together on lavapipe: 1.1 ms of 2 ms per step at N = 20 000, for a yes/no answer.) Needs
 // common.wgsl prepended.
@@ -26,6 +27,7 @@ override KICK_FIRST: bool = false;
 @group(0) @binding(5) var<storage, read_write> displacement: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> displacement_sq: array<real>;
 @group(0) @binding(7) var<storage, read_write> stats: array<atomic<u32>>;
+@group(0) @binding(8) var<storage, read> position_at_build: array<vec4<real>>;
 
 @compute @workgroup_size(WG_SIZE)
 fn main(
@@ -35,7 +37,11 @@ fn main(
 ) {
     let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
     // Bounds guard: never past the buffers, whatever grid.n says.
-    let n = min(grid.n * grid.replicas, min(arrayLength(&velocities), arrayLength(&displacement_sq)));
+    let n = min(
+        grid.n * grid.replicas,
+        min(min(arrayLength(&velocities), arrayLength(&displacement_sq)),
+            arrayLength(&position_at_build)),
+    );
     if i >= n {
         return;
     }
@@ -48,12 +54,14 @@ fn main(
     velocities[i] = vec4<real>(v, real(0.0));
     let x = positions[i].xyz + sim.dt * v;
     let l = sim.box_length;
-    positions[i] = vec4<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l), real(0.0));
+    let wrapped = vec3<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l));
+    positions[i] = vec4<real>(wrapped, real(0.0));
+    // The running displacement and its square, dem-cpu's (its test compares them); the
+    // decision is common.wgsl's, from the position at the build, as force_kick_drift's.
     let b = displacement[i].xyz + sim.dt * v;
     displacement[i] = vec4<real>(b, real(0.0));
-    let d2 = dot(b, b);
-    displacement_sq[i] = d2;
-    if d2 > sim.rebuild_displacement_sq {
+    displacement_sq[i] = dot(b, b);
+    if moved_past_half_skin(wrapped, position_at_build[i].xyz, sim) {
         atomicOr(&stats[3], 1u);
     }
 }

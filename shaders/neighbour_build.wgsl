@@ -6,7 +6,8 @@
 // lists are full (each pair in both lists), so contact_forces sums a particle's force from its own
 // list without float atomics. At most max_neighbours entries are written; the true count is
 // stored anyway, and its largest value goes to stats[0] (atomicMax): the overflow flag the host
-// reads. The invocation also records its position at the build and zeroes its displacement.
+// reads. The invocation also records its position at the build (with the count in w) and zeroes
+// its displacement.
 // Needs common.wgsl prepended.
 
 const WG_SIZE: u32 = 256u;
@@ -98,6 +99,10 @@ fn main(
     if count > atomicLoad(&stats[0]) {
         atomicMax(&stats[0], count);
     }
-    position_at_build[i] = positions[i];
+    // The position at the build, with the true count in w: the drift kernels decide the next
+    // rebuild from x − x_build, and force_kick_drift takes its list length from the same load
+    // (on llvmpipe each storage access costs about as much per particle as the arithmetic of a
+    // step: BENCHMARKS.md, dem-gpu). Exact in f32 up to 2^24 entries.
+    position_at_build[i] = vec4<real>(xi, real(count));
     displacement[i] = vec4<real>(real(0.0));
 }

@@ -213,7 +213,17 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
         b.sort_unstable();
         assert_eq!(a, b, "{name}: list of {i}");
     }
-    assert_eq!(gpu.read::<Vec4<R>>(&g.position_at_build).unwrap(), at_build);
+    // The positions at build carry the list length in w (force_kick_drift reads both in one
+    // load); dem-cpu's hold 0 there.
+    let gpu_at_build: Vec<Vec4<R>> = gpu.read(&g.position_at_build).unwrap();
+    for (i, (a, b)) in gpu_at_build.iter().zip(&at_build).enumerate() {
+        assert_eq!(a[..3], b[..3], "{name}: position at build of {i}");
+        assert_eq!(
+            a[3].to_f64(),
+            f64::from(counts_nb[i]),
+            "{name}: count in w of {i}"
+        );
+    }
     assert_eq!(gpu.read::<Vec4<R>>(&g.displacement).unwrap(), moved);
     let stats: Vec<u32> = gpu.read(&g.stats).unwrap();
     assert_eq!(
@@ -360,22 +370,48 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
     let reset: Vec<R> = gpu.read(&gpu.buffers().max_overlap).unwrap();
     assert!(reset.iter().all(|&o| o == R::ZERO), "max overlap reset");
 
-    // The rebuild decision. kick_drift raises the flag iff a squared displacement exceeds
-    // (skin/2)² (at rest, so the displacements stay as written); rebuild_test turns the flag into
-    // the full arguments or zeros, consumes it and counts the rebuild.
+    // The rebuild decision. kick_drift raises the flag iff a position lies more than skin/2 from
+    // its position at the build (dem-cpu: the squared running displacement above (skin/2)², the
+    // same displacement up to round-off; at rest, so the positions stay as written, one of them
+    // moved across the periodic boundary: the minimum image counts); rebuild_test turns the
+    // flag into the full arguments or zeros, consumes it and counts the rebuild.
     let g = gpu.buffers();
     let full: Vec<u32> = gpu.read(&g.full_args).unwrap();
     let threshold = sim.rebuild_displacement_sq.to_f64();
     let rest = vec![[R::ZERO; 4]; n];
+    let l = sim.box_length.to_f64();
+    let at_rest: Vec<Vec4<R>> = (0..n)
+        .map(|i| {
+            let x = l * (i as f64 + 0.5) / n as f64;
+            [
+                R::from_f64(x),
+                R::from_f64(0.5 * l),
+                R::from_f64(0.25 * l),
+                R::ZERO,
+            ]
+        })
+        .collect();
     for (d, rebuild) in [
         (threshold.sqrt() * 0.999, false),
         (threshold.sqrt() * 1.001, true),
     ] {
-        let mut disp = vec![[R::from_f64(0.5 * d), R::ZERO, R::ZERO, R::ZERO]; n];
-        disp[n / 2] = [R::ZERO, R::from_f64(d), R::ZERO, R::ZERO];
+        // Everyone moved by d/2 along x since the build, particle n/2 by d along y, particle 0
+        // by d/2 across x = 0.
+        let mut built: Vec<Vec4<R>> = at_rest
+            .iter()
+            .map(|p| [R::from_f64(p[0].to_f64() - 0.5 * d), p[1], p[2], R::ZERO])
+            .collect();
+        built[n / 2] = [
+            at_rest[n / 2][0],
+            R::from_f64(0.5 * l - d),
+            at_rest[n / 2][2],
+            R::ZERO,
+        ];
+        built[0][0] = R::from_f64(at_rest[0][0].to_f64() - 0.5 * d + l);
         gpu.write(&g.forces, &rest);
         gpu.write(&g.velocities, &rest);
-        gpu.write(&g.displacement, &disp);
+        gpu.write(&g.positions, &at_rest);
+        gpu.write(&g.position_at_build, &built);
         gpu.write(&g.stats, &[0u32; 4]);
         gpu.run_kernel(KernelRun::KickDrift);
         let stats: Vec<u32> = gpu.read(&g.stats).unwrap();
@@ -926,7 +962,7 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
 /// path) against the unfused kernels it replaces, dem-cpu's kernels one by one.
 /// 1. The kernel alone, on one engine's buffers after 40 steps of a gas with contacts: the
 ///    fused pass and contact_forces → kick → kick_drift on the same input give the same
-///    positions, velocities, displacements, collision counts and overlap maxima **bit for bit**
+///    positions, velocities, rebuild flag, collision counts and overlap maxima **bit for bit**
 ///    (the same loop over the same list, the same operations in the same order; the force stays
 ///    in a register instead of a round trip through memory, which does not round), in f32 and
 ///    f64; force_kick (DRIFT = false) the same forces, contacts and v after the first kick.
@@ -1044,11 +1080,13 @@ fn fused_kernel_equals_unfused_kernels<R: Real>(ctx: &GpuContext) {
         gpu.read::<u32>(&g.contacts).unwrap().iter().any(|&c| c > 0),
         "{name}: the input has contacts"
     );
+    gpu.write(&g.stats, &[0u32; 4]);
     gpu.run_kernel(KernelRun::KickDrift);
+    let flag = |stats: Vec<u32>| stats[3].to_le_bytes().to_vec();
     let unfused = [
         raw(&g.positions),
         raw(&g.velocities),
-        raw(&g.displacement),
+        flag(gpu.read(&g.stats).unwrap()),
         coll_n.clone(),
         overlap_n.clone(),
     ];
@@ -1077,18 +1115,19 @@ fn fused_kernel_equals_unfused_kernels<R: Real>(ctx: &GpuContext) {
     restore();
     gpu.poison(&g.back[0]);
     gpu.poison(&g.back[1]);
+    gpu.write(&g.stats, &[0u32; 4]);
     gpu.run_kernel(KernelRun::ForceKickDrift);
     let fused = [
         raw(&g.back[0]),
         raw(&g.back[1]),
-        raw(&g.displacement),
+        flag(gpu.read(&g.stats).unwrap()),
         raw(&g.collisions),
         raw(&g.max_overlap),
     ];
     for (what, (a, b)) in [
         "positions",
         "velocities",
-        "displacements",
+        "rebuild flags",
         "collisions",
         "overlap",
     ]

@@ -72,11 +72,11 @@ pub const CONTACT_FORCES: DemKernel = DemKernel {
     ],
 };
 /// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements,
-/// stats (atomic; word 3: the rebuild flag).
+/// stats (atomic; word 3: the rebuild flag), positions at build (the rebuild decision).
 pub const KICK_DRIFT: DemKernel = DemKernel {
     kernel: shaders::KICK_DRIFT,
     bindings: &[
-        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read,
     ],
 };
 /// `kick`: grid, sim, forces, velocities.
@@ -84,14 +84,14 @@ pub const KICK: DemKernel = DemKernel {
     kernel: shaders::KICK,
     bindings: &[Uniform, Uniform, Read, ReadWrite],
 };
-/// `force_kick_drift`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
-/// contacts, collisions, max overlap, displacements, positions out, velocities out, stats
-/// (atomic; word 3: the rebuild flag).
+/// `force_kick_drift`: grid, sim, positions, velocities, positions at build (with the list
+/// lengths), neighbours, forces, contacts, collisions, max overlap, positions out, velocities
+/// out, stats (atomic; word 3: the rebuild flag).
 pub const FORCE_KICK_DRIFT: DemKernel = DemKernel {
     kernel: shaders::FORCE_KICK_DRIFT,
     bindings: &[
         Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-        ReadWrite, ReadWrite, ReadWrite, ReadWrite,
+        ReadWrite, ReadWrite, ReadWrite,
     ],
 };
 /// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).

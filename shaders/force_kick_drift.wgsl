@@ -25,11 +25,13 @@
 // What the fast path (DRIFT) leaves out, because nobody reads it before it is written again:
 // the forces (only the kick after a check needs F_n, and that step runs with DRIFT = false),
 // the contact counts (read by the reduction only, after a DRIFT = false step) and the running
-// displacements (read by no kernel; kick_drift.wgsl writes them for its test). A collision
-// count or an overlap maximum is only read and written where it changes (a pair in contact):
-// on llvmpipe each buffer access of a non-uniform index is a loop over the lanes with a bounds
-// check (a masked one, for lanes that skip it, is cheaper but not free), and most particles touch
-// none most steps. Needs common.wgsl prepended.
+// displacements (read by no kernel; kick_drift.wgsl writes them for its test). The new
+// collisions and the deepest overlap ride in the w components of v and x (0 everywhere else)
+// until the step before the check adds them to their buffers: on llvmpipe each buffer access of
+// a non-uniform index is a loop over the 8 lanes of a slice with a bounds check, run masked even
+// where no lane takes its branch, and most particles touch no contact most steps. Every other
+// kernel reads x and v as .xyz, and the w components are 0 again from the step before the check
+// on (reductions, rescale, the host's reads). Needs common.wgsl prepended.
 
 const WG_SIZE: u32 = 256u;
 
@@ -76,8 +78,10 @@ fn main(
     let count = min(u32(at_build.w), cap);
     let list_start = i * cap;
     let list_end = min(list_start + count, arrayLength(&neighbours));
-    let xi = positions[i].xyz;
-    let vi = velocities[i].xyz;
+    let xi4 = positions[i];
+    let vi4 = velocities[i];
+    let xi = xi4.xyz;
+    let vi = vi4.xyz;
     let d2 = sim.diameter * sim.diameter;
     var sums = ContactSums(vec3<real>(real(0.0)), 0u, 0u, real(0.0));
     // A do-while over the list: on llvmpipe every loop iteration runs for all 8 lanes of a SIMD
@@ -100,29 +104,31 @@ fn main(
             break;
         }
     }
-    if sums.new_collisions > 0u {
-        collisions[i] = collisions[i] + sums.new_collisions;
-    }
+    // The new collisions and the deepest overlap since the last check, carried in the w
+    // components of v and x (unused otherwise) from one DRIFT step to the next, then added to
+    // the buffers by the step before the check (DRIFT = false): the same integer sum and the
+    // same maximum as updating the buffers every step, without the four (masked) accesses.
     // max(m, 0) = m for the maximum m ≥ 0 that the reduction resets to 0.
-    if sums.in_contact > 0u {
-        max_overlap[i] = max(max_overlap[i], sums.deepest);
-    }
+    let carried_collisions = vi4.w + real(sums.new_collisions);
+    let carried_overlap = max(xi4.w, sums.deepest);
     // 2. v_n, as kick.wgsl (the force in a register is the value it would store and read back).
     var v = vi + sim.half_dt * sums.force;
     if !DRIFT {
         forces[i] = vec4<real>(sums.force, real(0.0));
         contacts[i] = sums.in_contact;
+        collisions[i] = collisions[i] + u32(carried_collisions);
+        max_overlap[i] = max(max_overlap[i], carried_overlap);
         velocities_out[i] = vec4<real>(v, real(0.0));
         positions_out[i] = vec4<real>(xi, real(0.0));
         return;
     }
     // 3. v_{n+½}, x_{n+1}, the displacement and the rebuild decision, as kick_drift.wgsl.
     v = v + sim.half_dt * sums.force;
-    velocities_out[i] = vec4<real>(v, real(0.0));
+    velocities_out[i] = vec4<real>(v, carried_collisions);
     let x = xi + sim.dt * v;
     let l = sim.box_length;
     let wrapped = vec3<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l));
-    positions_out[i] = vec4<real>(wrapped, real(0.0));
+    positions_out[i] = vec4<real>(wrapped, carried_overlap);
     if moved_past_half_skin(wrapped, at_build.xyz, sim) {
         atomicOr(&stats[3], 1u);
     }

@@ -1117,12 +1117,41 @@ fn fused_kernel_equals_unfused_kernels<R: Real>(ctx: &GpuContext) {
     gpu.poison(&g.back[1]);
     gpu.write(&g.stats, &[0u32; 4]);
     gpu.run_kernel(KernelRun::ForceKickDrift);
+    // Between checks force_kick_drift carries the new collisions and the deepest overlap in the
+    // w components of v and x instead of updating the buffers (the step before a check adds
+    // them): the buffers it left alone plus what it carried must be the unfused kernels'.
+    let x_out: Vec<Vec4<R>> = gpu.read(&g.back[0]).unwrap();
+    let v_out: Vec<Vec4<R>> = gpu.read(&g.back[1]).unwrap();
+    let coll_left: Vec<u32> = gpu.read(&g.collisions).unwrap();
+    let overlap_left: Vec<R> = gpu.read(&g.max_overlap).unwrap();
+    assert!(
+        coll_left == coll && overlap_left == overlap,
+        "{name}: buffers left alone"
+    );
+    let carried_coll: Vec<u32> = coll
+        .iter()
+        .zip(&v_out)
+        .map(|(&c, v)| c + v[3].to_f64() as u32)
+        .collect();
+    let carried_overlap: Vec<R> = overlap
+        .iter()
+        .zip(&x_out)
+        .map(|(&o, x)| if x[3] > o { x[3] } else { o })
+        .collect();
+    assert!(
+        x_out.iter().any(|x| x[3] > R::ZERO),
+        "{name}: the step has overlaps to carry"
+    );
+    let xyz = |v: &[Vec4<R>]| -> Vec<u8> {
+        let zeroed: Vec<Vec4<R>> = v.iter().map(|a| [a[0], a[1], a[2], R::ZERO]).collect();
+        bytemuck::cast_slice(&zeroed).to_vec()
+    };
     let fused = [
-        raw(&g.back[0]),
-        raw(&g.back[1]),
+        xyz(&x_out),
+        xyz(&v_out),
         flag(gpu.read(&g.stats).unwrap()),
-        raw(&g.collisions),
-        raw(&g.max_overlap),
+        bytemuck::cast_slice(&carried_coll).to_vec(),
+        bytemuck::cast_slice(&carried_overlap).to_vec(),
     ];
     for (what, (a, b)) in [
         "positions",

@@ -86,8 +86,12 @@
 //!   squared displacements (the same decision; the tree reduction and its single-workgroup
 //!   final pass cost 1.1 ms of about 2 ms per step on lavapipe at N = 20 000);
 //! - force_kick_drift leaves out what nobody reads before it is rewritten (forces and contact
-//!   counts between checks, the squared displacements), and reads and writes a collision count
-//!   or an overlap maximum only where it changes;
+//!   counts between checks, the running displacements), and between checks carries the new
+//!   collisions and the deepest overlap in the w components of v and x, added to their buffers
+//!   by the step before the check (the same integer sum and maximum);
+//! - the rebuild decision compares x with the position at the build (dem-cpu: the running
+//!   displacement Σ v·dt; the same up to round-off), and the position at the build carries the
+//!   list length in w, so the fused drift reads one vector for both;
 //! - `reduce_particles` takes WG² = 4096 particles per workgroup (dem-cpu: blocks of 256), so
 //!   the sums agree to round-off, not bit for bit; it also sums the a2 moments, which dem-cpu
 //!   leaves to [`ParticleState::a2`] of its state;

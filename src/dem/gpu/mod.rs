@@ -64,7 +64,12 @@
 //! indirect-call validation (it doubled a step's dispatches: [`crate::gpu::adapters::instance`]),
 //! reductions of WG² particles per workgroup (3.4 → 0.5 ms: a barrier on llvmpipe switches
 //! between every 8-lane slice of the workgroup), a scan of 64 invocations × 4 inputs
-//! (9–10 → 2.8 ms), the fused kick, and no zeroing of workgroup memory.
+//! (9–10 → 2.8 ms), the fused kick, and no zeroing of workgroup memory. Later (BENCHMARKS.md,
+//! dem-gpu, "Fewer storage accesses per particle"; 11–35% less CPU per step): llvmpipe runs both
+//! sides of every branch for every 8-lane slice and loops over the lanes for each storage
+//! access, so the pair loops are do-whiles, the fused pass reads x_build and the list length in
+//! one vector, carries collisions and overlaps in w between checks and raises a flag instead of
+//! writing the rebuild arguments, and naga's loop counters are off.
 //!
 //! ## Batches
 //! [`DemGpu::new_batch`] holds B replicas (same N, L and law; different states) side by side in

@@ -4,31 +4,34 @@
 // and the slow control).
 //
 // One invocation takes one particle i at x_n, v_{n−½} (after the drift and any rebuild of step n):
-// 1. F_n from its own list, exactly as contact_forces.wgsl (the same loop, the same arithmetic,
-//    the same order; keep the two in step: the test `fused_steps_equal_unfused_steps` compares the
-//    paths), with the contact count, the new collisions and the deepest overlap;
+// 1. F_n from its own list, exactly as contact_forces.wgsl (the same loop, the same order, and the
+//    pair arithmetic in one place, common.wgsl's add_contact; the test
+//    `fused_steps_equal_unfused_steps` compares the paths), with the contact count, the new
+//    collisions and the deepest overlap;
 // 2. v_n = v_{n−½} + F_n·dt/2 (kick.wgsl's arithmetic);
-// 3. with DRIFT (the default): v_{n+½} = v_n + F_n·dt/2, x_{n+1} = wrap(x_n + v_{n+½}·dt), the
-//    displacement since the build and the rebuild flag, as kick_drift.wgsl.
+// 3. with DRIFT (the default): v_{n+½} = v_n + F_n·dt/2, x_{n+1} = wrap(x_n + v_{n+½}·dt) and
+//    the rebuild flag, as kick_drift.wgsl.
 // Neighbours read x_j and v_j while others move, so the new x and v go to a second pair of
 // buffers (`positions_out`, `velocities_out`): the host alternates two bind groups.
 //
-// The rebuild decision without rebuild_test (one dispatch fewer per step): a particle whose
-// displacement exceeds half the skin copies the rebuild's full dispatch arguments into
-// `args_set`, the buffer of the next step's indirect rebuild, and the first to do so (the one
-// whose exchange finds a zero workgroup count) counts the rebuild in stats[1]; invocation 0
-// zeroes `args_clear`, the buffer this step's rebuild read, for the step after. The host
-// alternates the two argument buffers with the bind groups and clears both at the start of a
-// submit (src/dem/gpu/mod.rs, record_fused_step). The flag stats[3] is rebuild_test's, for
-// the unfused path, and is not raised here.
+// The rebuild decision: a particle more than half the skin from its position at the build
+// (common.wgsl's moved_past_half_skin; the list length comes with that position, in w, so one
+// load serves both) raises the flag stats[3], as kick_drift.wgsl does, and the next step's rebuild_test turns it into the
+// rebuild's indirect arguments. (The drift kernels once wrote those arguments themselves, one
+// dispatch fewer per step, but on llvmpipe the code of a branch runs masked for every 8-lane
+// slice whether or not a lane takes it, and the argument writes and clears, with their loops,
+// cost more than the dispatch from N ≈ 2 000 up: BENCHMARKS.md, dem-gpu.)
 //
 // What the fast path (DRIFT) leaves out, because nobody reads it before it is written again:
 // the forces (only the kick after a check needs F_n, and that step runs with DRIFT = false),
-// the contact counts (read by the reduction only, after a DRIFT = false step) and the squared
-// displacements (read by no kernel; kick_drift.wgsl writes them for its test). A collision
-// count or an overlap maximum is only read and written where it changes (a pair in contact):
-// on llvmpipe each buffer access of a non-uniform index is a loop over the lanes with a bounds
-// check, and most particles touch none most steps. Needs common.wgsl prepended.
+// the contact counts (read by the reduction only, after a DRIFT = false step) and the running
+// displacements (read by no kernel; kick_drift.wgsl writes them for its test). The new
+// collisions and the deepest overlap ride in the w components of v and x (0 everywhere else)
+// until the step before the check adds them to their buffers: on llvmpipe each buffer access of
+// a non-uniform index is a loop over the 8 lanes of a slice with a bounds check, run masked even
+// where no lane takes its branch, and most particles touch no contact most steps. Every other
+// kernel reads x and v as .xyz, and the w components are 0 again from the step before the check
+// on (reductions, rescale, the host's reads). Needs common.wgsl prepended.
 
 const WG_SIZE: u32 = 256u;
 
@@ -41,19 +44,16 @@ override DRIFT: bool = true;
 @group(0) @binding(1) var<uniform> sim: SimParams;
 @group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
 @group(0) @binding(3) var<storage, read> velocities: array<vec4<real>>;
-@group(0) @binding(4) var<storage, read> neighbour_count: array<u32>;
+// neighbour_build's positions at the build, the list length in w (neighbour_count's value).
+@group(0) @binding(4) var<storage, read> position_at_build: array<vec4<real>>;
 @group(0) @binding(5) var<storage, read> neighbours: array<u32>;
 @group(0) @binding(6) var<storage, read_write> forces: array<vec4<real>>;
 @group(0) @binding(7) var<storage, read_write> contacts: array<u32>;
 @group(0) @binding(8) var<storage, read_write> collisions: array<u32>;
 @group(0) @binding(9) var<storage, read_write> max_overlap: array<real>;
-@group(0) @binding(10) var<storage, read_write> displacement: array<vec4<real>>;
-@group(0) @binding(11) var<storage, read_write> positions_out: array<vec4<real>>;
-@group(0) @binding(12) var<storage, read_write> velocities_out: array<vec4<real>>;
-@group(0) @binding(13) var<storage, read_write> stats: array<atomic<u32>>;
-@group(0) @binding(14) var<storage, read> full_args: array<u32>;
-@group(0) @binding(15) var<storage, read_write> args_set: array<atomic<u32>>;
-@group(0) @binding(16) var<storage, read_write> args_clear: array<atomic<u32>>;
+@group(0) @binding(10) var<storage, read_write> positions_out: array<vec4<real>>;
+@group(0) @binding(11) var<storage, read_write> velocities_out: array<vec4<real>>;
+@group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 
 @compute @workgroup_size(WG_SIZE)
 fn main(
@@ -67,91 +67,69 @@ fn main(
     let n = min(
         grid.n * grid.replicas,
         min(min(arrayLength(&positions), arrayLength(&positions_out)),
-            min(arrayLength(&velocities_out), arrayLength(&displacement))),
+            min(arrayLength(&velocities_out), arrayLength(&position_at_build))),
     );
     if i >= n {
         return;
     }
     // 1. The force, as contact_forces.wgsl.
     let cap = grid.max_neighbours;
-    let count = min(neighbour_count[i], cap);
+    let at_build = position_at_build[i];
+    let count = min(u32(at_build.w), cap);
     let list_start = i * cap;
     let list_end = min(list_start + count, arrayLength(&neighbours));
-    let xi = positions[i].xyz;
-    let vi = velocities[i].xyz;
-    let d = sim.diameter;
-    let d2 = d * d;
-    var force = vec3<real>(real(0.0));
-    var in_contact = 0u;
-    var new_collisions = 0u;
-    var deepest = real(0.0);
-    for (var s = list_start; s < list_end; s = s + 1u) {
-        let j = min(neighbours[s], n - 1u);
-        let r = minimum_image(xi - positions[j].xyz, sim.box_length, sim.half_box_length);
-        let dist2 = dot(r, r);
-        if dist2 >= d2 {
-            continue;
+    let xi4 = positions[i];
+    let vi4 = velocities[i];
+    let xi = xi4.xyz;
+    let vi = vi4.xyz;
+    let d2 = sim.diameter * sim.diameter;
+    var sums = ContactSums(vec3<real>(real(0.0)), 0u, 0u, real(0.0));
+    // A do-while over the list: on llvmpipe every loop iteration runs for all 8 lanes of a SIMD
+    // slice, and the iteration whose test ends the loop runs its body masked; most particles
+    // list 0 or 1 partners, so the test after the body saves about one body per slice.
+    var s = list_start;
+    loop {
+        if s < list_end {
+            let j = min(neighbours[s], n - 1u);
+            let r = minimum_image(xi - positions[j].xyz, sim.box_length, sim.half_box_length);
+            let dist2 = dot(r, r);
+            // Not `dist2 < d2`: a NaN separation counts as a contact, as in dem-cpu, so that
+            // it reaches the force and the NaN check.
+            if !(dist2 >= d2) {
+                sums = add_contact(sums, r, dist2, vi - velocities[j].xyz, sim);
+            }
         }
-        let v_rel = vi - velocities[j].xyz;
-        let dist = sqrt(dist2);
-        let n_hat = r * (real(1.0) / dist);
-        let delta = d - dist;
-        let delta_dot = -dot(n_hat, v_rel);
-        let f = sim.k * delta + sim.gamma_m_eff * delta_dot;
-        force = force + f * n_hat;
-        in_contact = in_contact + 1u;
-        deepest = max(deepest, delta);
-        // Separation before the drift (|r| < d ≪ L/2, so no new image).
-        let r_prev = r - v_rel * sim.dt;
-        if dot(r_prev, r_prev) >= d2 {
-            new_collisions = new_collisions + 1u;
+        s = s + 1u;
+        if s >= list_end {
+            break;
         }
     }
-    if new_collisions > 0u {
-        collisions[i] = collisions[i] + new_collisions;
-    }
+    // The new collisions and the deepest overlap since the last check, carried in the w
+    // components of v and x (unused otherwise) from one DRIFT step to the next, then added to
+    // the buffers by the step before the check (DRIFT = false): the same integer sum and the
+    // same maximum as updating the buffers every step, without the four (masked) accesses.
     // max(m, 0) = m for the maximum m ≥ 0 that the reduction resets to 0.
-    if in_contact > 0u {
-        max_overlap[i] = max(max_overlap[i], deepest);
-    }
+    let carried_collisions = vi4.w + real(sums.new_collisions);
+    let carried_overlap = max(xi4.w, sums.deepest);
     // 2. v_n, as kick.wgsl (the force in a register is the value it would store and read back).
-    var v = vi + sim.half_dt * force;
+    var v = vi + sim.half_dt * sums.force;
     if !DRIFT {
-        forces[i] = vec4<real>(force, real(0.0));
-        contacts[i] = in_contact;
+        forces[i] = vec4<real>(sums.force, real(0.0));
+        contacts[i] = sums.in_contact;
+        collisions[i] = collisions[i] + u32(carried_collisions);
+        max_overlap[i] = max(max_overlap[i], carried_overlap);
         velocities_out[i] = vec4<real>(v, real(0.0));
         positions_out[i] = vec4<real>(xi, real(0.0));
         return;
     }
     // 3. v_{n+½}, x_{n+1}, the displacement and the rebuild decision, as kick_drift.wgsl.
-    v = v + sim.half_dt * force;
-    velocities_out[i] = vec4<real>(v, real(0.0));
+    v = v + sim.half_dt * sums.force;
+    velocities_out[i] = vec4<real>(v, carried_collisions);
     let x = xi + sim.dt * v;
     let l = sim.box_length;
-    positions_out[i] = vec4<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l), real(0.0));
-    let b = displacement[i].xyz + sim.dt * v;
-    displacement[i] = vec4<real>(b, real(0.0));
-    if dot(b, b) > sim.rebuild_displacement_sq {
-        request_rebuild();
-    }
-    if i == 0u {
-        for (var k = 0u; k < arrayLength(&args_clear); k = k + 1u) {
-            atomicStore(&args_clear[k], 0u);
-        }
-    }
-}
-
-// Write the full rebuild arguments into args_set (the same words from every invocation that
-// asks, hence atomics: no data race); count the rebuild once.
-fn request_rebuild() {
-    let len = min(arrayLength(&full_args), arrayLength(&args_set));
-    if len == 0u {
-        return;
-    }
-    if atomicExchange(&args_set[0], full_args[0]) == 0u {
-        atomicAdd(&stats[1], 1u);
-    }
-    for (var k = 1u; k < len; k = k + 1u) {
-        atomicStore(&args_set[k], full_args[k]);
+    let wrapped = vec3<real>(wrap1(x.x, l), wrap1(x.y, l), wrap1(x.z, l));
+    positions_out[i] = vec4<real>(wrapped, carried_overlap);
+    if moved_past_half_skin(wrapped, at_build.xyz, sim) {
+        atomicOr(&stats[3], 1u);
     }
 }

@@ -12,7 +12,7 @@ use granhcs_gpu::dem::calibration::{calibrate, two_body_collision};
 use granhcs_gpu::dem::contact_law::SpringDashpot;
 use granhcs_gpu::dem::cpu::cell_count::cell_index;
 use granhcs_gpu::dem::cpu::cell_scan::exclusive_scan_serial;
-use granhcs_gpu::dem::cpu::force_kick_drift::{force_kick_drift, PackedPairs, Simd, Then};
+use granhcs_gpu::dem::cpu::force_kick_drift::{Simd, Then};
 use granhcs_gpu::dem::cpu::neighbour_build::all_pairs_lists;
 use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError, DEFAULT_SKIN};
 use granhcs_gpu::dem::real::Real;
@@ -798,28 +798,7 @@ fn the_fused_pass_is_the_same_in_avx2_and_baseline() {
         for then in [Then::KickDrift, Then::Stop] {
             let run = |simd: Simd| {
                 let mut copy = engine.buffers().clone();
-                let b = &mut copy;
-                force_kick_drift(
-                    &grid,
-                    &sim,
-                    &b.positions,
-                    &b.velocities,
-                    PackedPairs {
-                        partner: &b.pair_partner,
-                        owner: &b.pair_owner,
-                        count: &b.pair_count,
-                    },
-                    &mut b.back.positions,
-                    &mut b.back.velocities,
-                    &mut b.forces,
-                    &mut b.contacts,
-                    &mut b.collisions,
-                    &mut b.max_overlap,
-                    &mut b.displacement_partials,
-                    &mut b.partials,
-                    then,
-                    simd,
-                );
+                copy.force_kick_drift(&grid, &sim, then, simd);
                 copy
             };
             let (fast, slow) = (run(Simd::detect()), run(Simd::Baseline));

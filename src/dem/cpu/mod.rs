@@ -379,6 +379,39 @@ pub struct ParticleBackBuffers<R> {
 }
 
 impl<R: Real> DemBuffers<R> {
+    /// One fused pass ([`force_kick_drift::force_kick_drift`]) on these buffers: reads the front
+    /// positions and velocities and the packed lists, writes the back pair (which the caller
+    /// swaps in), the forces, counters and partials.
+    pub fn force_kick_drift(
+        &mut self,
+        grid: &GridParams,
+        sim: &SimParams<R>,
+        then: Then,
+        simd: force_kick_drift::Simd,
+    ) {
+        force_kick_drift::force_kick_drift(
+            grid,
+            sim,
+            &self.positions,
+            &self.velocities,
+            PackedPairs {
+                partner: &self.pair_partner,
+                owner: &self.pair_owner,
+                count: &self.pair_count,
+            },
+            &mut self.back.positions,
+            &mut self.back.velocities,
+            &mut self.forces,
+            &mut self.contacts,
+            &mut self.collisions,
+            &mut self.max_overlap,
+            &mut self.displacement_partials,
+            &mut self.partials,
+            then,
+            simd,
+        );
+    }
+
     /// The capacity of every buffer, in a fixed order (tests check that steps leave it unchanged).
     pub fn capacities(&self) -> Vec<usize> {
         vec![
@@ -635,28 +668,9 @@ impl<R: Real> DemCpu<R> {
                 } else {
                     Then::KickDrift
                 };
+                self.buffers
+                    .force_kick_drift(&self.grid, &self.sim, then, self.simd);
                 let b = &mut self.buffers;
-                force_kick_drift::force_kick_drift(
-                    &self.grid,
-                    &self.sim,
-                    &b.positions,
-                    &b.velocities,
-                    PackedPairs {
-                        partner: &b.pair_partner,
-                        owner: &b.pair_owner,
-                        count: &b.pair_count,
-                    },
-                    &mut b.back.positions,
-                    &mut b.back.velocities,
-                    &mut b.forces,
-                    &mut b.contacts,
-                    &mut b.collisions,
-                    &mut b.max_overlap,
-                    &mut b.displacement_partials,
-                    &mut b.partials,
-                    then,
-                    self.simd,
-                );
                 std::mem::swap(&mut b.velocities, &mut b.back.velocities);
                 if then == Then::KickDrift {
                     std::mem::swap(&mut b.positions, &mut b.back.positions);

@@ -9,8 +9,8 @@ use std::time::Instant;
 
 use granhcs_gpu::bench::process_cpu_s;
 use granhcs_gpu::dem::cpu::{
-    cell_count, cell_scan, cell_scatter, contact_forces, integrate, neighbour_build, reduce,
-    reorder, DemConfig, DemCpu,
+    cell_count, cell_scan, cell_scatter, integrate, neighbour_build, reduce, reorder, DemConfig,
+    DemCpu,
 };
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::state::initial_state;
@@ -127,18 +127,7 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
                 );
             }
             let t3 = Instant::now();
-            contact_forces::contact_forces(
-                &grid,
-                &sim,
-                &b.positions,
-                &b.velocities,
-                &b.neighbour_count,
-                &b.neighbours,
-                &mut b.forces,
-                &mut b.contacts,
-                &mut b.collisions,
-                &mut b.max_overlap,
-            );
+            b.contact_forces(&grid, &sim);
             let t4 = Instant::now();
             integrate::kick(&grid, &sim, &b.forces, &mut b.velocities);
             let t5 = Instant::now();

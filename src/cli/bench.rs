@@ -423,8 +423,8 @@ fn run_trade(
     if seeds == 0 || args.edmd_seeds == Some(0) {
         return Err(InputError::new("--seeds", "must be at least 1").into());
     }
-    let softness = softness_of(plan);
-    let spc = spc_of(plan);
+    let softness = distinct_of(plan, |p| p.softness);
+    let spc = distinct_of(plan, |p| p.steps_per_contact);
     let max_steps_per_cpp = positive(
         "--max-steps-per-cpp",
         args.max_steps_per_cpp.unwrap_or(20_000.0),
@@ -470,11 +470,11 @@ fn run_trade(
         engines,
         // dem-gpu's smaller default grid (see --softness, --steps-per-contact).
         gpu_softness: match args.softness {
-            Some(_) => softness_of(plan),
+            Some(_) => distinct_of(plan, |p| p.softness),
             None => vec![0.01, 0.03, 0.1],
         },
         gpu_steps_per_contact: match args.steps_per_contact {
-            Some(_) => spc_of(plan),
+            Some(_) => distinct_of(plan, |p| p.steps_per_contact),
             None => vec![10.0, 20.0, 50.0],
         },
     };
@@ -493,23 +493,12 @@ fn run_trade(
     Ok(())
 }
 
-/// The plan's softness values, in order, once each.
-fn softness_of(plan: &BenchPlan) -> Vec<f64> {
+/// One field of the plan's dem points (softness, steps per contact), in order, once each.
+fn distinct_of(plan: &BenchPlan, field: impl Fn(&DemPoint) -> f64) -> Vec<f64> {
     let mut all: Vec<f64> = Vec::new();
-    for p in &plan.dem_points {
-        if !all.contains(&p.softness) {
-            all.push(p.softness);
-        }
-    }
-    all
-}
-
-/// The plan's steps per contact, in order, once each.
-fn spc_of(plan: &BenchPlan) -> Vec<f64> {
-    let mut all: Vec<f64> = Vec::new();
-    for p in &plan.dem_points {
-        if !all.contains(&p.steps_per_contact) {
-            all.push(p.steps_per_contact);
+    for value in plan.dem_points.iter().map(field) {
+        if !all.contains(&value) {
+            all.push(value);
         }
     }
     all

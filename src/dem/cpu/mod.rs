@@ -379,6 +379,23 @@ pub struct ParticleBackBuffers<R> {
 }
 
 impl<R: Real> DemBuffers<R> {
+    /// The unfused force pass ([`contact_forces::contact_forces`]) on these buffers, over each
+    /// particle's own list.
+    pub fn contact_forces(&mut self, grid: &GridParams, sim: &SimParams<R>) {
+        contact_forces::contact_forces(
+            grid,
+            sim,
+            &self.positions,
+            &self.velocities,
+            &self.neighbour_count,
+            &self.neighbours,
+            &mut self.forces,
+            &mut self.contacts,
+            &mut self.collisions,
+            &mut self.max_overlap,
+        );
+    }
+
     /// One fused pass ([`force_kick_drift::force_kick_drift`]) on these buffers: reads the front
     /// positions and velocities and the packed lists, writes the back pair (which the caller
     /// swaps in), the forces, counters and partials.
@@ -820,19 +837,7 @@ impl<R: Real> DemCpu<R> {
     }
 
     fn forces_pass(&mut self) {
-        let b = &mut self.buffers;
-        contact_forces::contact_forces(
-            &self.grid,
-            &self.sim,
-            &b.positions,
-            &b.velocities,
-            &b.neighbour_count,
-            &b.neighbours,
-            &mut b.forces,
-            &mut b.contacts,
-            &mut b.collisions,
-            &mut b.max_overlap,
-        );
+        self.buffers.contact_forces(&self.grid, &self.sim);
     }
 
     /// Run the reductions now.

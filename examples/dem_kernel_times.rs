@@ -124,6 +124,7 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
                     &mut b.neighbours,
                     &mut b.position_at_build,
                     &mut b.displacement,
+                    granhcs_gpu::dem::cpu::force_kick_drift::Simd::detect(),
                 );
             }
             let t3 = Instant::now();

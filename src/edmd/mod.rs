@@ -4,7 +4,7 @@
 //! Split as STYLE principle 13 asks: the collision rule ([`collision`]), free flight and root
 //! finding ([`dynamics`]), the cell grid and its crossings ([`cells`]), the event records
 //! ([`event`]), the queues behind a trait ([`queue`]), the engine itself ([`sim`]) and the slow
-//! all-pairs control it is tested against ([`reference`]). Observers see [`event::Collision`]
+//! all-pairs control it is tested against ([`mod@reference`]). Observers see [`event::Collision`]
 //! records and copies of the state; they never touch the engine.
 
 pub mod cells;

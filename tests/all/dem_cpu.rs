@@ -13,7 +13,7 @@ use granhcs_gpu::dem::contact_law::SpringDashpot;
 use granhcs_gpu::dem::cpu::cell_count::cell_index;
 use granhcs_gpu::dem::cpu::cell_scan::exclusive_scan_serial;
 use granhcs_gpu::dem::cpu::force_kick_drift::{Simd, Then};
-use granhcs_gpu::dem::cpu::neighbour_build::all_pairs_lists;
+use granhcs_gpu::dem::cpu::neighbour_build::{self, all_pairs_lists};
 use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError, DEFAULT_SKIN};
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::state::{initial_state, ParticleState};
@@ -82,7 +82,7 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
     // Both precisions, a dilute and a dense gas, and boxes of only 2 cells per side (where a
     // 27-cell stencil would visit cells twice). The last case's skin makes 2 cells of 1.9 d
     // hold about 15 particles per stencil run, more than the build gathers without a branch
-    // (neighbour_build's RUN_CHUNK = 8), so its fallback, a run tested in place, is compared too.
+    // (neighbour_build's RUN_CHUNK = 8), so its fallback, a run tested in pieces, is compared too.
     for (n, phi, skin) in [
         (400, 0.05, None),
         (400, 0.3, None),
@@ -775,6 +775,65 @@ fn the_fused_step_equals_the_kernel_by_kernel_step_bit_for_bit() {
     for phi in [0.05, 0.25] {
         compare::<f64>(phi);
         compare::<f32>(phi);
+    }
+}
+
+#[test]
+fn the_build_is_the_same_in_avx2_and_baseline() {
+    // neighbour_build tests its candidates four at a time in AVX2 (f64, on x86-64 CPUs that have
+    // it) and one by one otherwise, with the same arithmetic in the same order: the lists must be
+    // equal exactly, order included, since the pass sums forces in list order. A dense gas, where
+    // many candidates are partners, and a 2-cell box whose 15-particle stencil runs take the
+    // build's fallback (tested in pieces), in both precisions.
+    fn compare<R: Real>(n: usize, phi: f64, skin: Option<f64>) {
+        let state = initial_state(n, phi, 1.0, 3).unwrap();
+        let config = DemConfig {
+            softness: 0.1,
+            steps_per_contact: 20.0,
+            skin,
+            ..Default::default()
+        };
+        let mut engine = DemCpu::<R>::new(&state, &config).unwrap();
+        engine.advance(50).unwrap();
+        let (grid, sim) = (*engine.grid(), *engine.sim());
+        let cap = grid.max_neighbours as usize;
+        let build = |simd: Simd| {
+            let mut b = engine.buffers().clone();
+            neighbour_build::neighbour_build(
+                &grid,
+                &sim,
+                &b.positions,
+                &b.cell_start,
+                &mut b.neighbour_count,
+                &mut b.neighbours,
+                &mut b.position_at_build,
+                &mut b.displacement,
+                simd,
+            );
+            let lists: Vec<Vec<u32>> = (0..n)
+                .map(|i| {
+                    let count = (b.neighbour_count[i] as usize).min(cap);
+                    b.neighbours[i * cap..i * cap + count].to_vec()
+                })
+                .collect();
+            (b.neighbour_count, lists)
+        };
+        let (fast, slow) = (build(Simd::detect()), build(Simd::Baseline));
+        assert_eq!(fast.0, slow.0, "{} n = {n}: counts", R::NAME);
+        assert_eq!(fast.1, slow.1, "{} n = {n}: lists", R::NAME);
+        let entries: u32 = fast.0.iter().sum();
+        assert!(
+            entries as usize > n,
+            "{} n = {n}: {entries} entries",
+            R::NAME
+        );
+    }
+    if Simd::detect() == Simd::Baseline {
+        println!("no AVX2 on this CPU: both builds take the scalar test");
+    }
+    for (n, phi, skin) in [(500, 0.25, None), (60, 0.3, Some(0.9))] {
+        compare::<f64>(n, phi, skin);
+        compare::<f32>(n, phi, skin);
     }
 }
 

@@ -188,6 +188,7 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
         &mut lists,
         &mut at_build,
         &mut moved,
+        granhcs_gpu::dem::cpu::force_kick_drift::Simd::detect(),
     );
     gpu.write(&g.positions, &c.position_at_build);
     gpu.write(&g.cell_start, &c.cell_start);

@@ -165,10 +165,10 @@ impl Simd {
         // (with both in one loop, the unused reduction slowed the common KickDrift pass).
         match (self, then) {
             (Simd::Baseline, Then::KickDrift) => {
-                workgroup_pass::<R, false>(sim, positions, velocities, group);
+                workgroup_pass::<R, false, false>(sim, positions, velocities, group);
             }
             (Simd::Baseline, Then::Stop) => {
-                workgroup_pass::<R, true>(sim, positions, velocities, group);
+                workgroup_pass::<R, true, false>(sim, positions, velocities, group);
             }
             // SAFETY (both): `detect` saw AVX2 on this CPU.
             #[cfg(target_arch = "x86_64")]
@@ -195,14 +195,15 @@ unsafe fn workgroup_pass_avx2<R: Real, const STOP: bool>(
     velocities: &[Vec4<R>],
     group: Workgroup<'_, R>,
 ) {
-    workgroup_pass::<R, STOP>(sim, positions, velocities, group);
+    workgroup_pass::<R, STOP, true>(sim, positions, velocities, group);
 }
 
-/// One workgroup (`STOP`: [`Then::Stop`]): first its pairs in one flat loop, accumulating each owner's force, contacts,
-/// new collisions and largest overlap exactly as [`super::contact_forces::contacts_of`] does
-/// (same pairs, same order, same arithmetic), then its particles' kicks and drift.
+/// One workgroup (`STOP`: [`Then::Stop`]; `AVX2`: compiled inside [`workgroup_pass_avx2`]):
+/// first its pairs in one flat loop, accumulating each owner's force, contacts, new collisions
+/// and largest overlap exactly as [`super::contact_forces::contacts_of`] does (same pairs, same
+/// order, same arithmetic), then its particles' kicks and drift.
 #[inline(always)]
-fn workgroup_pass<R: Real, const STOP: bool>(
+fn workgroup_pass<R: Real, const STOP: bool, const AVX2: bool>(
     sim: &SimParams<R>,
     positions: &[Vec4<R>],
     velocities: &[Vec4<R>],
@@ -228,8 +229,12 @@ fn workgroup_pass<R: Real, const STOP: bool>(
     // writes fewer per step).
     let mut force_of = [[R::ZERO; 4]; WORKGROUP_SIZE];
     c_wg.fill(0);
-    for (&j, &local) in partners.iter().zip(owners) {
-        let (i, j, local) = (base + local as usize, j as usize, local as usize);
+    let mut pair = |k: usize| {
+        let (i, j, local) = (
+            base + owners[k] as usize,
+            partners[k] as usize,
+            owners[k] as usize,
+        );
         let r = minimum_image3(
             sub3(positions[i], positions[j]),
             sim.box_length,
@@ -237,7 +242,7 @@ fn workgroup_pass<R: Real, const STOP: bool>(
         );
         // Most listed pairs are apart: test before loading the velocities.
         if dot3(r, r) >= d2 {
-            continue;
+            return;
         }
         let v_rel = sub3(velocities[i], velocities[j]);
         if let Some((f, delta)) = pair_force(r, v_rel, sim.diameter, sim.k, sim.gamma_m_eff) {
@@ -249,7 +254,23 @@ fn workgroup_pass<R: Real, const STOP: bool>(
                 n_wg[local] += 1;
             }
         }
+    };
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 && std::any::TypeId::of::<R>() == std::any::TypeId::of::<f64>() {
+        // R is f64: the casts change the type's name only (bytemuck checks sizes).
+        let x: &[Vec4<f64>] = bytemuck::cast_slice(positions);
+        let (l, half_l, d2) = (
+            sim.box_length.to_f64(),
+            sim.half_box_length.to_f64(),
+            d2.to_f64(),
+        );
+        // SAFETY: AVX2 is only set inside `workgroup_pass_avx2`, which runs on AVX2 CPUs.
+        unsafe { close_pairs_avx2(x, base, partners, owners, l, half_l, d2, &mut pair) };
+    } else {
+        (0..partners.len()).for_each(&mut pair);
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    (0..partners.len()).for_each(&mut pair);
     let mut max_v2 = R::ZERO;
     let mut reduced = Reduction::empty();
     for local in 0..len {
@@ -273,6 +294,47 @@ fn workgroup_pass<R: Real, const STOP: bool>(
     } else {
         *speed_partial = max_v2;
     }
+}
+
+/// Call `pair(k)` for every packed pair k that may be in contact, in order: the pairs in fours
+/// through [`super::avx2`]'s filter (exactly the scalar `dot3(r, r) >= d²` skip, NaN passing),
+/// the rest one by one. `pair` repeats the scalar test, so the filter only saves work: about one
+/// listed pair in ten is in contact at the paper's densities, and the fold's branches were a
+/// third of the pass.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the pass's pair state, passed through"
+)]
+unsafe fn close_pairs_avx2(
+    positions: &[Vec4<f64>],
+    base: usize,
+    partners: &[u32],
+    owners: &[u8],
+    l: f64,
+    half_l: f64,
+    d2: f64,
+    pair: &mut impl FnMut(usize),
+) {
+    use super::avx2::{not_at_or_above, Columns, Fold};
+    let fold = Fold::new(l, half_l);
+    let whole = partners.len() / 4 * 4;
+    for start in (0..whole).step_by(4) {
+        let js: &[u32; 4] = partners[start..start + 4].try_into().expect("four");
+        let is: &[u8; 4] = owners[start..start + 4].try_into().expect("four");
+        let them = Columns::of(js.map(|j| &positions[j as usize]));
+        let owners_at = Columns::of(is.map(|i| &positions[base + i as usize]));
+        let mut close = not_at_or_above(fold.squared_distance(owners_at, them), d2);
+        while close != 0 {
+            pair(start + close.trailing_zeros() as usize);
+            close &= close - 1;
+        }
+    }
+    (whole..partners.len()).for_each(pair);
 }
 
 /// The packed lists of [`super::pack_pairs`], read-only.

@@ -75,6 +75,8 @@
 //! ε = 0.036: auto (0.34) 6.8–7.1·10⁷, 0.5 6.2·10⁷, 0.7 4.3·10⁷; N = 19 652, φ = 0.15, ε = 0.048:
 //! auto (0.11) 5.1–5.5·10⁷, 0.2 5.4·10⁷, 0.3 3.7·10⁷. The default stays.
 
+#[cfg(target_arch = "x86_64")]
+pub mod avx2;
 pub mod cell_count;
 pub mod cell_scan;
 pub mod cell_scatter;
@@ -810,6 +812,7 @@ impl<R: Real> DemCpu<R> {
                 &mut b.neighbours,
                 &mut b.position_at_build,
                 &mut b.displacement,
+                self.simd,
             );
             // The overflow flag: on the GPU an atomicMax the host reads back.
             let needed = b.neighbour_count.iter().copied().max().unwrap_or(0);

@@ -14,6 +14,7 @@ use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
 use crate::dem::real::{dot3, minimum_image3, minimum_image3_general, sub3, Real, Vec4};
 
 use super::cell_count::cell_coordinate;
+use super::force_kick_drift::Simd;
 
 /// Build every particle's list (one invocation per particle).
 ///
@@ -33,6 +34,7 @@ pub fn neighbour_build<R: Real>(
     neighbours: &mut [u32],
     position_at_build: &mut [Vec4<R>],
     displacement: &mut [Vec4<R>],
+    simd: Simd,
 ) {
     let n = grid.n as usize;
     let cap = grid.max_neighbours as usize;
@@ -43,10 +45,18 @@ pub fn neighbour_build<R: Real>(
         .zip(displacement[..n].par_chunks_mut(WORKGROUP_SIZE))
         .enumerate()
         .for_each(|(workgroup, (((count_wg, list_wg), build_wg), moved_wg))| {
+            let search = Search {
+                grid,
+                sim,
+                positions,
+                cell_start,
+                simd,
+            };
+            let mut candidates = [0u32; CANDIDATES + LANES];
             for local in 0..count_wg.len() {
                 let gid = workgroup * WORKGROUP_SIZE + local;
                 let list = &mut list_wg[local * cap..(local + 1) * cap];
-                count_wg[local] = build_one(gid, grid, sim, positions, cell_start, list);
+                count_wg[local] = search.build_one(gid, list, &mut candidates);
                 build_wg[local] = positions[gid];
                 moved_wg[local] = [R::ZERO; 4];
             }
@@ -90,82 +100,192 @@ fn z_runs(cz: u32, grid: &GridParams) -> ([(u32, u32); 2], usize) {
     }
 }
 
-/// Longest stencil run whose slots are gathered without a branch (see [`build_one`]).
+/// Longest stencil run whose slots are gathered without a branch (see [`Search::build_one`]).
 const RUN_CHUNK: usize = 8;
 /// Room for the gathered candidates: 18 runs (9 rows of at most two z runs) of RUN_CHUNK.
 const CANDIDATES: usize = 18 * RUN_CHUNK;
+/// Lanes of the vector candidate test: the candidate array has this many slots of room past its
+/// last run for the padding.
+const LANES: usize = 4;
 
-/// One invocation: scan the stencil cells of particle `gid`, write its list, return its count.
-#[inline(always)]
-fn build_one<R: Real>(
-    gid: usize,
-    grid: &GridParams,
-    sim: &SimParams<R>,
-    positions: &[Vec4<R>],
-    cell_start: &[u32],
-    list: &mut [u32],
-) -> u32 {
-    let m = grid.cells_per_side;
-    let xi = positions[gid];
-    let c = [
-        cell_coordinate(xi[0], sim.inv_cell_side, m),
-        cell_coordinate(xi[1], sim.inv_cell_side, m),
-        cell_coordinate(xi[2], sim.inv_cell_side, m),
-    ];
-    let mut count = 0u32;
-    let last = list.len() - 1;
-    // Branch-free append: write j at the next place (the last one once full, which only an
-    // overflow reaches, and an overflow rebuilds every list) and count it if it is a partner.
-    // About one candidate in ten is, and the branch this replaces was mispredicted often enough
-    // to matter (the build went from about 190 to 145 ns per particle at N = 19 652, φ = 0.15,
-    // one thread).
-    let mut test = |j: u32| {
-        let r = minimum_image3(
-            sub3(xi, positions[j as usize]),
-            sim.box_length,
-            sim.half_box_length,
-        );
-        let partner = (dot3(r, r) < sim.list_radius_sq) & (j as usize != gid);
-        list[(count as usize).min(last)] = j;
-        count += u32::from(partner);
-    };
-    // The candidates are gathered first and tested in one loop: a stencil run holds 0–2
-    // particles in a dilute gas, so a loop per run exited unpredictably nine times per particle
-    // (most of a build at φ = 0.05). A run of up to RUN_CHUNK slots is written as RUN_CHUNK
-    // consecutive slot numbers without a branch and the write position moves by its length;
-    // a longer run (dense gases, tiny boxes) flushes the gathered ones and is tested in place.
-    // The lists are the same, in the same order.
-    let mut candidates = [0u32; CANDIDATES];
-    let mut gathered = 0usize;
-    let (runs, used_runs) = z_runs(c[2], grid);
-    let runs = &runs[..used_runs];
-    for ox in 0..grid.stencil_width {
-        let cx = stencil_cell(c[0], ox, grid);
-        for oy in 0..grid.stencil_width {
-            let cy = stencil_cell(c[1], oy, grid);
-            let row = (cx * m + cy) * m;
-            for &(first, end) in runs {
-                let start = cell_start[(row + first) as usize];
-                let stop = cell_start[(row + end) as usize];
-                let len = (stop - start) as usize;
-                if len <= RUN_CHUNK && gathered + RUN_CHUNK <= CANDIDATES {
-                    for (k, slot) in candidates[gathered..gathered + RUN_CHUNK]
-                        .iter_mut()
-                        .enumerate()
-                    {
-                        *slot = start + k as u32;
+/// What every invocation reads: the bindings of [`neighbour_build`] that are read-only.
+#[derive(Clone, Copy)]
+struct Search<'a, R> {
+    grid: &'a GridParams,
+    sim: &'a SimParams<R>,
+    /// Cell-sorted positions.
+    positions: &'a [Vec4<R>],
+    cell_start: &'a [u32],
+    simd: Simd,
+}
+
+impl<R: Real> Search<'_, R> {
+    /// One invocation: scan the stencil cells of particle `gid`, write its list, return its count.
+    #[inline(always)]
+    fn build_one(
+        self,
+        gid: usize,
+        list: &mut [u32],
+        candidates: &mut [u32; CANDIDATES + LANES],
+    ) -> u32 {
+        let Search {
+            grid,
+            sim,
+            positions,
+            cell_start,
+            ..
+        } = self;
+        let m = grid.cells_per_side;
+        let xi = positions[gid];
+        let c = [
+            cell_coordinate(xi[0], sim.inv_cell_side, m),
+            cell_coordinate(xi[1], sim.inv_cell_side, m),
+            cell_coordinate(xi[2], sim.inv_cell_side, m),
+        ];
+        let mut count = 0u32;
+        // The candidates are gathered first and tested in one loop: a stencil run holds 0–2
+        // particles in a dilute gas, so a loop per run exited unpredictably nine times per particle
+        // (most of a build at φ = 0.05). A run of up to RUN_CHUNK slots is written as RUN_CHUNK
+        // consecutive slot numbers without a branch and the write position moves by its length;
+        // a longer run (dense gases, tiny boxes) flushes the gathered ones and is tested in pieces
+        // of at most CANDIDATES. The lists are the same, in the same order.
+        let mut gathered = 0usize;
+        let (runs, used_runs) = z_runs(c[2], grid);
+        let runs = &runs[..used_runs];
+        for ox in 0..grid.stencil_width {
+            let cx = stencil_cell(c[0], ox, grid);
+            for oy in 0..grid.stencil_width {
+                let cy = stencil_cell(c[1], oy, grid);
+                let row = (cx * m + cy) * m;
+                for &(first, end) in runs {
+                    let start = cell_start[(row + first) as usize];
+                    let stop = cell_start[(row + end) as usize];
+                    let len = (stop - start) as usize;
+                    if len <= RUN_CHUNK && gathered + RUN_CHUNK <= CANDIDATES {
+                        for (k, slot) in candidates[gathered..gathered + RUN_CHUNK]
+                            .iter_mut()
+                            .enumerate()
+                        {
+                            *slot = start + k as u32;
+                        }
+                        gathered += len;
+                    } else {
+                        let mut flush = |candidates: &mut [u32; CANDIDATES + LANES], len| {
+                            self.test_candidates(xi, gid, candidates, len, list, &mut count);
+                        };
+                        flush(candidates, gathered);
+                        gathered = 0;
+                        for piece_start in (start..stop).step_by(CANDIDATES) {
+                            let piece = piece_start..stop.min(piece_start + CANDIDATES as u32);
+                            let len = piece.len();
+                            for (slot, j) in candidates.iter_mut().zip(piece) {
+                                *slot = j;
+                            }
+                            flush(candidates, len);
+                        }
                     }
-                    gathered += len;
-                } else {
-                    candidates[..gathered].iter().for_each(|&j| test(j));
-                    gathered = 0;
-                    (start..stop).for_each(&mut test);
                 }
             }
         }
+        self.test_candidates(xi, gid, candidates, gathered, list, &mut count);
+        count
     }
-    candidates[..gathered].iter().for_each(|&j| test(j));
-    count
+
+    /// Test `candidates[..gathered]` against particle `gid` at `xi` and append the partners to
+    /// `list`, in order. The append is branch-free: each candidate is written at the next place (the
+    /// last one once full, which only an overflow reaches, and an overflow rebuilds every list) and
+    /// counted if it is a partner; about one candidate in twenty is, and the branch this replaced was
+    /// mispredicted often enough to matter (the build went from about 190 to 145 ns per particle at
+    /// N = 19 652, φ = 0.15, one thread). In f64 on an AVX2 CPU four candidates are tested at once: their
+    /// positions are transposed into x, y and z vectors, folded to the nearest image with compares
+    /// and blends instead of branches, with the same arithmetic in the same order as the scalar test
+    /// (so the same lists): the scalar test, about 45 instructions and six branches per candidate,
+    /// was most of a build.
+    #[inline(always)]
+    fn test_candidates(
+        self,
+        xi: Vec4<R>,
+        gid: usize,
+        candidates: &mut [u32; CANDIDATES + LANES],
+        gathered: usize,
+        list: &mut [u32],
+        count: &mut u32,
+    ) {
+        let Search {
+            sim,
+            positions,
+            simd,
+            ..
+        } = self;
+        #[cfg(target_arch = "x86_64")]
+        if simd == Simd::Avx2 && std::any::TypeId::of::<R>() == std::any::TypeId::of::<f64>() {
+            // R is f64: the casts change the type's name only (bytemuck checks sizes).
+            let positions: &[Vec4<f64>] = bytemuck::cast_slice(positions);
+            let sim: &SimParams<f64> = bytemuck::cast_ref(sim);
+            let xi: Vec4<f64> = bytemuck::cast(xi);
+            // Pad to whole vectors with the particle itself, which is never its own partner.
+            let padded = gathered.div_ceil(LANES) * LANES;
+            candidates[gathered..padded].fill(gid as u32);
+            // SAFETY: `Simd::Avx2` is only detected on a CPU with AVX2.
+            unsafe {
+                test_candidates_avx2(
+                    xi,
+                    gid as u32,
+                    sim,
+                    positions,
+                    &candidates[..padded],
+                    list,
+                    count,
+                )
+            };
+            return;
+        }
+        let last = list.len() - 1;
+        for &j in &candidates[..gathered] {
+            let r = minimum_image3(
+                sub3(xi, positions[j as usize]),
+                sim.box_length,
+                sim.half_box_length,
+            );
+            let partner = (dot3(r, r) < sim.list_radius_sq) & (j as usize != gid);
+            list[(*count as usize).min(last)] = j;
+            *count += u32::from(partner);
+        }
+    }
+}
+
+/// [`Search::test_candidates`] in f64, four candidates at a time; `candidates.len()` is a multiple of
+/// four.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn test_candidates_avx2(
+    xi: Vec4<f64>,
+    gid: u32,
+    sim: &SimParams<f64>,
+    positions: &[Vec4<f64>],
+    candidates: &[u32],
+    list: &mut [u32],
+    count: &mut u32,
+) {
+    use super::avx2::{below, equal_to, Columns, Fold};
+    let last = list.len() - 1;
+    let fold = Fold::new(sim.box_length, sim.half_box_length);
+    let me = Columns::splat(xi);
+    let mut n = *count;
+    for four in candidates.chunks_exact(4) {
+        let four: &[u32; 4] = four.try_into().expect("four");
+        let them = Columns::of(four.map(|j| &positions[j as usize]));
+        let near = below(fold.squared_distance(me, them), sim.list_radius_sq);
+        let partners = near & !equal_to(four, gid);
+        for (k, &j) in four.iter().enumerate() {
+            list[(n as usize).min(last)] = j;
+            n += (partners >> k) & 1;
+        }
+    }
+    *count = n;
 }
 
 /// The slow control: every pair within d + skin by an O(N²) search with the general nearest

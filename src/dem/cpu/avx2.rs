@@ -144,3 +144,49 @@ pub unsafe fn equal_to(slots: &[u32; 4], slot: u32) -> u32 {
     let eq = _mm_cmpeq_epi32(v, _mm_set1_epi32(slot as i32));
     _mm_movemask_ps(_mm_castsi128_ps(eq)) as u32
 }
+
+/// One particle's closing and opening half kicks and its wrapped drift, in f64 in one 256-bit
+/// register per vector: v_full = v + (dt/2)·F, v_half = v_full + (dt/2)·F,
+/// x_new = wrap(x + dt·v_half), and |v_half|²; the same operations in the same order as
+/// `kick_one` twice, `drift_wrapped` and `dot3` (lane by lane, w included), so the same bits.
+/// Returns (x_new, v_half, |v_half|²).
+///
+/// Why: LLVM built the scalar version's kicks as two 128-bit halves and the drift as one 256-bit
+/// vector, with inserts between them.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub unsafe fn kick_kick_drift(
+    x: &Vec4<f64>,
+    v: &Vec4<f64>,
+    f: &Vec4<f64>,
+    half_dt: f64,
+    dt: f64,
+    l: f64,
+) -> (Vec4<f64>, Vec4<f64>, f64) {
+    let kick = _mm256_mul_pd(_mm256_set1_pd(half_dt), _mm256_loadu_pd(f.as_ptr()));
+    let v_full = _mm256_add_pd(_mm256_loadu_pd(v.as_ptr()), kick);
+    let v_half = _mm256_add_pd(v_full, kick);
+    let moved = _mm256_add_pd(
+        _mm256_loadu_pd(x.as_ptr()),
+        _mm256_mul_pd(_mm256_set1_pd(dt), v_half),
+    );
+    // wrap1 lane by lane: + L below 0, then − L at or above L (NaN stays).
+    let l = _mm256_set1_pd(l);
+    let below = _mm256_cmp_pd::<_CMP_LT_OQ>(moved, _mm256_setzero_pd());
+    let up = _mm256_blendv_pd(moved, _mm256_add_pd(moved, l), below);
+    let beyond = _mm256_cmp_pd::<_CMP_GE_OQ>(up, l);
+    let wrapped = _mm256_blendv_pd(up, _mm256_sub_pd(up, l), beyond);
+    // dot3's order: (x·x + y·y) + z·z.
+    let squares = _mm256_mul_pd(v_half, v_half);
+    let xy = _mm256_castpd256_pd128(squares);
+    let zw = _mm256_extractf128_pd::<1>(squares);
+    let speed2 = _mm_cvtsd_f64(_mm_add_sd(_mm_add_sd(xy, _mm_unpackhi_pd(xy, xy)), zw));
+    let mut x_new = [0.0; 4];
+    let mut v_new = [0.0; 4];
+    _mm256_storeu_pd(x_new.as_mut_ptr(), wrapped);
+    _mm256_storeu_pd(v_new.as_mut_ptr(), v_half);
+    (x_new, v_new, speed2)
+}

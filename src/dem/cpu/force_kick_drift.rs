@@ -284,6 +284,24 @@ fn workgroup_pass<R: Real, const STOP: bool, const AVX2: bool>(
             o_wg[local] = R::ZERO;
             continue;
         }
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 && std::any::TypeId::of::<R>() == std::any::TypeId::of::<f64>() {
+            // R is f64 (as in the pair filter above); the same arithmetic as the lines below.
+            let cast = |a: &Vec4<R>| -> Vec4<f64> { bytemuck::cast(*a) };
+            let (x, v, f) = (cast(&positions[gid]), cast(&velocities[gid]), cast(&force));
+            let (h, dt, l) = (
+                sim.half_dt.to_f64(),
+                sim.dt.to_f64(),
+                sim.box_length.to_f64(),
+            );
+            // SAFETY: AVX2 is only set inside `workgroup_pass_avx2`, which runs on AVX2 CPUs.
+            let (x_new, v_half, speed2) =
+                unsafe { super::avx2::kick_kick_drift(&x, &v, &f, h, dt, l) };
+            x_wg[local] = bytemuck::cast(x_new);
+            v_wg[local] = bytemuck::cast(v_half);
+            max_v2 = larger(max_v2, R::from_f64(speed2));
+            continue;
+        }
         let v_half = kick_one(v_full, force, sim.half_dt);
         x_wg[local] = drift_wrapped(positions[gid], v_half, sim.dt, sim.box_length);
         v_wg[local] = v_half;

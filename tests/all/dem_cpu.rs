@@ -79,8 +79,9 @@ fn engine_f64(n: usize, phi: f64, e: f64, seed: u64) -> DemCpu<f64> {
 
 #[test]
 fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
-    // Both precisions, a dilute and a dense gas, and boxes of only 2 cells per side (where a
-    // 27-cell stencil would visit cells twice). The last case's skin makes 2 cells of 1.9 d
+    // Both precisions, a dilute and a dense gas, boxes of only 2 cells per side (where a
+    // 27-cell stencil would visit cells twice and the engine's half-stencil build gives way to
+    // the full one), and of 3 and 4 cells per side (the half stencil's smallest). The last case's skin makes 2 cells of 1.9 d
     // hold about 15 particles per stencil run, more than the build gathers without a branch
     // (neighbour_build's RUN_CHUNK = 8), so its fallback, a run tested in pieces, is compared too.
     for (n, phi, skin) in [
@@ -88,6 +89,8 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
         (400, 0.3, None),
         (8, 0.1, None),
         (60, 0.3, Some(0.9)),
+        (27, 0.1, Some(0.6)),
+        (64, 0.1, Some(0.4)),
     ] {
         let state = initial_state(n, phi, 1.0, 5).unwrap();
         // Soft and coarse so that 600 steps move particles by several skins even at φ = 0.3.
@@ -99,8 +102,12 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
         };
         let mut e64 = DemCpu::<f64>::new(&state, &config).unwrap();
         let mut e32 = DemCpu::<f32>::new(&state, &config).unwrap();
-        if n == 8 || n == 60 {
-            assert_eq!(e64.grid().cells_per_side, 2);
+        match n {
+            8 | 60 => assert_eq!(e64.grid().cells_per_side, 2),
+            // The smallest boxes that take the half-stencil build, where its forward rows wrap.
+            27 => assert_eq!(e64.grid().cells_per_side, 3),
+            64 => assert_eq!(e64.grid().cells_per_side, 4),
+            _ => {}
         }
         let mut builds = (0, 0);
         for _ in 0..600 {
@@ -780,9 +787,11 @@ fn the_fused_step_equals_the_kernel_by_kernel_step_bit_for_bit() {
 
 #[test]
 fn the_build_is_the_same_in_avx2_and_baseline() {
-    // neighbour_build tests its candidates four at a time in AVX2 (f64, on x86-64 CPUs that have
-    // it) and one by one otherwise, with the same arithmetic in the same order: the lists must be
-    // equal exactly, order included, since the pass sums forces in list order. A dense gas, where
+    // neighbour_build (the GPU's mirror) and half_stencil_build (the engine's) test their
+    // candidates four at a time in AVX2 (f64, on x86-64 CPUs that have it) and one by one
+    // otherwise, with the same arithmetic in the same order: each build's lists must be equal
+    // exactly, order included, since the pass sums forces in list order; and the two builds
+    // must find the same pairs. A dense gas, where
     // many candidates are partners, and a 2-cell box whose 15-particle stencil runs take the
     // build's fallback (tested in pieces), in both precisions.
     fn compare<R: Real>(n: usize, phi: f64, skin: Option<f64>) {
@@ -797,19 +806,34 @@ fn the_build_is_the_same_in_avx2_and_baseline() {
         engine.advance(50).unwrap();
         let (grid, sim) = (*engine.grid(), *engine.sim());
         let cap = grid.max_neighbours as usize;
-        let build = |simd: Simd| {
+        let build = |simd: Simd, half: bool| {
             let mut b = engine.buffers().clone();
-            neighbour_build::neighbour_build(
-                &grid,
-                &sim,
-                &b.positions,
-                &b.cell_start,
-                &mut b.neighbour_count,
-                &mut b.neighbours,
-                &mut b.position_at_build,
-                &mut b.displacement,
-                simd,
-            );
+            if half {
+                neighbour_build::half_stencil_build(
+                    &grid,
+                    &sim,
+                    &b.positions,
+                    &b.cell_start,
+                    &mut b.neighbour_count,
+                    &mut b.neighbours,
+                    &mut b.position_at_build,
+                    &mut b.displacement,
+                    simd,
+                    &mut b.forward_count,
+                );
+            } else {
+                neighbour_build::neighbour_build(
+                    &grid,
+                    &sim,
+                    &b.positions,
+                    &b.cell_start,
+                    &mut b.neighbour_count,
+                    &mut b.neighbours,
+                    &mut b.position_at_build,
+                    &mut b.displacement,
+                    simd,
+                );
+            }
             let lists: Vec<Vec<u32>> = (0..n)
                 .map(|i| {
                     let count = (b.neighbour_count[i] as usize).min(cap);
@@ -818,20 +842,41 @@ fn the_build_is_the_same_in_avx2_and_baseline() {
                 .collect();
             (b.neighbour_count, lists)
         };
-        let (fast, slow) = (build(Simd::detect()), build(Simd::Baseline));
-        assert_eq!(fast.0, slow.0, "{} n = {n}: counts", R::NAME);
-        assert_eq!(fast.1, slow.1, "{} n = {n}: lists", R::NAME);
-        let entries: u32 = fast.0.iter().sum();
-        assert!(
-            entries as usize > n,
-            "{} n = {n}: {entries} entries",
+        for half in [false, true] {
+            let (fast, slow) = (build(Simd::detect(), half), build(Simd::Baseline, half));
+            let what = format!("{} n = {n}, half stencil {half}", R::NAME);
+            assert_eq!(fast.0, slow.0, "{what}: counts");
+            assert_eq!(fast.1, slow.1, "{what}: lists");
+            let entries: u32 = fast.0.iter().sum();
+            assert!(entries as usize > n, "{what}: {entries} entries");
+        }
+        // The engine's half-stencil build finds the mirror's pairs, in another order.
+        let sorted = |mut lists: Vec<Vec<u32>>| {
+            lists.iter_mut().for_each(|l| l.sort_unstable());
+            lists
+        };
+        let (full, half) = (build(Simd::detect(), false), build(Simd::detect(), true));
+        assert_eq!(
+            full.0,
+            half.0,
+            "{} n = {n}: counts of the two builds",
+            R::NAME
+        );
+        assert_eq!(
+            sorted(full.1),
+            sorted(half.1),
+            "{} n = {n}: the two builds",
             R::NAME
         );
     }
     if Simd::detect() == Simd::Baseline {
         println!("no AVX2 on this CPU: both builds take the scalar test");
     }
-    for (n, phi, skin) in [(500, 0.25, None), (60, 0.3, Some(0.9))] {
+    for (n, phi, skin) in [
+        (500, 0.25, None),
+        (60, 0.3, Some(0.9)),
+        (64, 0.3, Some(0.4)),
+    ] {
         compare::<f64>(n, phi, skin);
         compare::<f32>(n, phi, skin);
     }

@@ -8,8 +8,9 @@
 //!    rebuild: [`cell_count`](cell_count::cell_count) → [`cell_scan`](cell_scan::cell_scan) →
 //!    [`cell_scatter`](cell_scatter::cell_scatter) → [`reorder`](reorder::gather) (every
 //!    per-particle buffer into cell order; `particle_id` remembers who is where) →
-//!    [`neighbour_build`](neighbour_build::neighbour_build) (and, on a list overflow, grow the
-//!    capacity and build again) → [`pack_pairs`](pack_pairs::pack_pairs);
+//!    [`half_stencil_build`](neighbour_build::half_stencil_build) (the lists of the GPU's
+//!    [`neighbour_build`](neighbour_build::neighbour_build), as sets, from half the search; on a
+//!    list overflow, grow the capacity and build again) → [`pack_pairs`](pack_pairs::pack_pairs);
 //! 3. [`contact_forces`](contact_forces::contact_forces): F_{n+1} from x_{n+1} and v_{n+½}, contacts,
 //!    new collisions, overlaps;
 //! 4. [`integrate::kick`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
@@ -335,6 +336,8 @@ pub struct DemBuffers<R> {
     pub sorted_index: Vec<u32>,
     /// True neighbour count per particle (may exceed the capacity: overflow).
     pub neighbour_count: Vec<u32>,
+    /// Scratch of the fast build: each list's forward count ([`neighbour_build::half_stencil_build`]).
+    pub forward_count: Vec<u32>,
     /// Neighbour lists, `max_neighbours` per particle.
     pub neighbours: Vec<u32>,
     /// The lists packed per workgroup (dem-cpu's fast path, [`pack_pairs`]): partner slots.
@@ -546,6 +549,7 @@ impl<R: Real> DemCpu<R> {
             cell_start: vec![0; n_cells as usize + 1],
             sorted_index: vec![0; n],
             neighbour_count: vec![0; n],
+            forward_count: vec![0; n],
             neighbours: vec![0; n * max_neighbours as usize],
             pair_partner: vec![0; n * max_neighbours as usize],
             pair_owner: vec![0; n * max_neighbours as usize],
@@ -803,7 +807,7 @@ impl<R: Real> DemCpu<R> {
         std::mem::swap(&mut b.particle_id, &mut b.back.particle_id);
         loop {
             let b = &mut self.buffers;
-            neighbour_build::neighbour_build(
+            neighbour_build::half_stencil_build(
                 &self.grid,
                 &self.sim,
                 &b.positions,
@@ -813,6 +817,7 @@ impl<R: Real> DemCpu<R> {
                 &mut b.position_at_build,
                 &mut b.displacement,
                 self.simd,
+                &mut b.forward_count,
             );
             // The overflow flag: on the GPU an atomicMax the host reads back.
             let needed = b.neighbour_count.iter().copied().max().unwrap_or(0);

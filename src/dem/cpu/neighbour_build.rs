@@ -7,6 +7,10 @@
 //! count above the capacity), grows the capacity to fit and rebuilds, instead of losing pairs.
 //! Each invocation also records its particle's position at the build (for checks) and zeroes its
 //! displacement, which `kick_drift` accumulates to trigger the next rebuild.
+//!
+//! [`neighbour_build`] is the GPU kernel's mirror (tests compare the two); the engine builds with
+//! [`half_stencil_build`], which finds the same pairs from half the search and lists them in
+//! another order (tested against both the mirror and the all-pairs control).
 
 use rayon::prelude::*;
 
@@ -191,6 +195,98 @@ impl<R: Real> Search<'_, R> {
         count
     }
 
+    /// One invocation of [`half_stencil_build`] (3 or more cells per side): the partners of
+    /// `gid` in the forward half of its stencil, written to `list`; returns their count.
+    #[inline(always)]
+    fn build_forward(
+        self,
+        gid: usize,
+        list: &mut [u32],
+        candidates: &mut [u32; CANDIDATES + LANES],
+    ) -> u32 {
+        let Search {
+            grid,
+            sim,
+            positions,
+            cell_start,
+            ..
+        } = self;
+        let m = grid.cells_per_side;
+        let xi = positions[gid];
+        let c = [
+            cell_coordinate(xi[0], sim.inv_cell_side, m),
+            cell_coordinate(xi[1], sim.inv_cell_side, m),
+            cell_coordinate(xi[2], sim.inv_cell_side, m),
+        ];
+        // The forward runs' slot ranges first, so that the gathering below is one loop (a
+        // closure called from several places was not inlined, and cost a fifth of the build).
+        // stencil_cell's offsets 0, 1, 2 are −1, 0, +1 (3 or more cells per side).
+        let (cx, cy, cz) = (c[0], c[1], c[2] as usize);
+        let (x_next, y_last, y_next) = (
+            stencil_cell(cx, 2, grid),
+            stencil_cell(cy, 0, grid),
+            stencil_cell(cy, 2, grid),
+        );
+        let mut bounds = [(0u32, 0u32); 10];
+        let mut used = 0;
+        let (runs, used_runs) = z_runs(c[2], grid);
+        for (rx, ry) in [
+            (x_next, y_last),
+            (x_next, cy),
+            (x_next, y_next),
+            (cx, y_next),
+        ] {
+            let row = ((rx * m + ry) * m) as usize;
+            for &(first, end) in &runs[..used_runs] {
+                bounds[used] = (
+                    cell_start[row + first as usize],
+                    cell_start[row + end as usize],
+                );
+                used += 1;
+            }
+        }
+        // The own row: the later slots of the own cell, then cell z + 1 (wrapping to 0).
+        let own = ((cx * m + cy) * m) as usize;
+        let after = gid as u32 + 1;
+        if cz + 1 < m as usize {
+            bounds[used] = (after, cell_start[own + cz + 2]);
+            used += 1;
+        } else {
+            bounds[used] = (after, cell_start[own + cz + 1]);
+            bounds[used + 1] = (cell_start[own], cell_start[own + 1]);
+            used += 2;
+        }
+        // As in `build_one`: runs of up to RUN_CHUNK slots gathered without a branch, longer
+        // ones tested in pieces after the gathered ones.
+        let mut count = 0u32;
+        let mut gathered = 0usize;
+        for &(start, stop) in &bounds[..used] {
+            let len = (stop - start) as usize;
+            if len <= RUN_CHUNK && gathered + RUN_CHUNK <= CANDIDATES {
+                for (k, slot) in candidates[gathered..gathered + RUN_CHUNK]
+                    .iter_mut()
+                    .enumerate()
+                {
+                    *slot = start + k as u32;
+                }
+                gathered += len;
+            } else {
+                self.test_candidates(xi, gid, candidates, gathered, list, &mut count);
+                gathered = 0;
+                for piece_start in (start..stop).step_by(CANDIDATES) {
+                    let piece = piece_start..stop.min(piece_start + CANDIDATES as u32);
+                    let len = piece.len();
+                    for (slot, j) in candidates.iter_mut().zip(piece) {
+                        *slot = j;
+                    }
+                    self.test_candidates(xi, gid, candidates, len, list, &mut count);
+                }
+            }
+        }
+        self.test_candidates(xi, gid, candidates, gathered, list, &mut count);
+        count
+    }
+
     /// Test `candidates[..gathered]` against particle `gid` at `xi` and append the partners to
     /// `list`, in order. The append is branch-free: each candidate is written at the next place (the
     /// last one once full, which only an overflow reaches, and an overflow rebuilds every list) and
@@ -286,6 +382,93 @@ unsafe fn test_candidates_avx2(
         }
     }
     *count = n;
+}
+
+/// dem-cpu's fast build (not mirrored on the GPU): the same lists as [`neighbour_build`] as sets,
+/// from half the search. Each particle tests only the forward half of its stencil (the cells
+/// one row further in x, the next row in y, the next cell in z, and the later slots of its own
+/// cell), which finds each pair once, from one of its two particles; a serial pass then appends
+/// every pair to the other particle's list. A list holds its forward partners in search order,
+/// then its backward ones in increasing slot order, deterministically at any thread count.
+///
+/// Why: the candidate test and the gathering of stencil runs were most of a rebuild, and a
+/// rebuild was about a quarter of a step at N = 2 048, φ = 0.15, where the lists are rebuilt
+/// every 37 steps (BENCHMARKS.md, dem-cpu). Boxes of fewer than 3 cells per side, where the
+/// stencil wraps onto itself, take [`neighbour_build`].
+///
+/// Bindings and outputs as [`neighbour_build`]'s (the true counts, possibly above capacity, an
+/// overflow the host grows the capacity for; the lists; the positions at the build; the zeroed
+/// displacements), then the simd choice and a scratch buffer of N counts (overwritten).
+#[expect(clippy::too_many_arguments, reason = "neighbour_build's bindings")]
+pub fn half_stencil_build<R: Real>(
+    grid: &GridParams,
+    sim: &SimParams<R>,
+    positions: &[Vec4<R>],
+    cell_start: &[u32],
+    neighbour_count: &mut [u32],
+    neighbours: &mut [u32],
+    position_at_build: &mut [Vec4<R>],
+    displacement: &mut [Vec4<R>],
+    simd: Simd,
+    forward_count: &mut [u32],
+) {
+    if grid.stencil_width < 3 {
+        neighbour_build(
+            grid,
+            sim,
+            positions,
+            cell_start,
+            neighbour_count,
+            neighbours,
+            position_at_build,
+            displacement,
+            simd,
+        );
+        return;
+    }
+    let n = grid.n as usize;
+    let cap = grid.max_neighbours as usize;
+    neighbour_count[..n]
+        .par_chunks_mut(WORKGROUP_SIZE)
+        .zip(neighbours[..n * cap].par_chunks_mut(WORKGROUP_SIZE * cap))
+        .zip(position_at_build[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .zip(displacement[..n].par_chunks_mut(WORKGROUP_SIZE))
+        .enumerate()
+        .for_each(|(workgroup, (((count_wg, list_wg), build_wg), moved_wg))| {
+            let search = Search {
+                grid,
+                sim,
+                positions,
+                cell_start,
+                simd,
+            };
+            let mut candidates = [0u32; CANDIDATES + LANES];
+            for local in 0..count_wg.len() {
+                let gid = workgroup * WORKGROUP_SIZE + local;
+                let list = &mut list_wg[local * cap..(local + 1) * cap];
+                count_wg[local] = search.build_forward(gid, list, &mut candidates);
+                build_wg[local] = positions[gid];
+                moved_wg[local] = [R::ZERO; 4];
+            }
+        });
+    forward_count[..n].copy_from_slice(&neighbour_count[..n]);
+    add_backward_partners(cap, &forward_count[..n], neighbour_count, neighbours);
+}
+
+/// The second half of [`half_stencil_build`]: append i to the list of every forward partner j
+/// of i, for i in increasing order (so each list's backward part is in increasing order). A
+/// count can pass the capacity (an overflow, which the host grows the capacity for and
+/// rebuilds): entries past it land on the last place, as in [`neighbour_build`].
+/// `forward` holds each list's forward count, before the backward partners raise `counts`.
+fn add_backward_partners(cap: usize, forward: &[u32], counts: &mut [u32], lists: &mut [u32]) {
+    for (i, &forward_i) in forward.iter().enumerate() {
+        for k in 0..(forward_i as usize).min(cap) {
+            let j = lists[i * cap + k] as usize;
+            let at = (counts[j] as usize).min(cap - 1);
+            lists[j * cap + at] = i as u32;
+            counts[j] += 1;
+        }
+    }
 }
 
 /// The slow control: every pair within d + skin by an O(N²) search with the general nearest

@@ -488,7 +488,7 @@ fn env_list(name: &str, default: &[f64]) -> Vec<f64> {
 /// `GRANHCS_STEPS=10,20,100` run other ε and S (asserted only at ε = 0.01, S = 50; the spectra
 /// only there).
 #[test]
-#[ignore = "validation: dem-cpu against edmd at phi 0.05 and 0.15, about 20 minutes on 2 shared cores"]
+#[ignore = "validation: dem-cpu against edmd at phi 0.05 and 0.15, about 70 s on 2 idle cores"]
 fn validate_dem_cpu_against_edmd_haff_rate_a2_and_collision_frequency() {
     // cargo test --release --test all validate_dem_cpu_against_edmd -- --ignored --nocapture
     use granhcs_gpu::protocol::dem::{

@@ -120,6 +120,11 @@ struct Search<'a, R> {
     /// Cell-sorted positions.
     positions: &'a [Vec4<R>],
     cell_start: &'a [u32],
+    /// Read only on x86-64, where there is an AVX2 variant to choose.
+    #[cfg_attr(
+        not(target_arch = "x86_64"),
+        expect(dead_code, reason = "only x86-64 has a variant to choose")
+    )]
     simd: Simd,
 }
 
@@ -307,14 +312,9 @@ impl<R: Real> Search<'_, R> {
         list: &mut [u32],
         count: &mut u32,
     ) {
-        let Search {
-            sim,
-            positions,
-            simd,
-            ..
-        } = self;
+        let Search { sim, positions, .. } = self;
         #[cfg(target_arch = "x86_64")]
-        if simd == Simd::Avx2 && std::any::TypeId::of::<R>() == std::any::TypeId::of::<f64>() {
+        if self.simd == Simd::Avx2 && std::any::TypeId::of::<R>() == std::any::TypeId::of::<f64>() {
             // R is f64: the casts change the type's name only (bytemuck checks sizes).
             let positions: &[Vec4<f64>] = bytemuck::cast_slice(positions);
             let sim: &SimParams<f64> = bytemuck::cast_ref(sim);

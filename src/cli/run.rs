@@ -16,7 +16,9 @@ use crate::edmd::QueueKind;
 use crate::error::InputError;
 use crate::protocol::dem::{cpu_engine, melted_state, run_dem, DemPrecision, DemSettings};
 use crate::protocol::observers::{DumpObserver, PicturesObserver, SpectraObserver};
-use crate::protocol::output::{result_json, verdict, write_result, write_timeseries};
+use crate::protocol::output::{
+    insert_dem_keys, result_json, verdict, write_result, write_timeseries, DemKeys,
+};
 use crate::protocol::{run_edmd, Observer, Progress, RunRecord, Scene};
 use crate::state::ParticleState;
 
@@ -459,64 +461,13 @@ fn finish_replica(
     record.timing.output_s = out_clock.elapsed().as_secs_f64();
     let mut result = result_json(scene, &record, keys, wall_s);
     if let (Some((d, backend)), Some(m)) = (dem, result.as_object_mut()) {
-        insert_dem_keys(m, &record, d, backend);
+        insert_dem_keys(m, &record, d, backend.name());
     }
     if let Some(out) = out {
         write_result(&out.join("result.json"), &result)
             .with_context(|| format!("writing {}", out.join("result.json").display()))?;
     }
     Ok(result)
-}
-
-/// What a dem result adds to result.json.
-#[derive(Debug)]
-pub struct DemKeys {
-    /// Adapter name ("cpu" for dem-cpu).
-    pub adapter: String,
-    /// Time step.
-    pub dt: f64,
-    /// The dem options.
-    pub settings: DemSettings,
-    /// Replicas advanced together (the GPU batch; 1 on dem-cpu).
-    pub batch: usize,
-}
-
-/// Turn edmd's result keys into a dem result's (DESIGN §6: `steps`, `dt`, `softness`,
-/// `steps_per_contact`, `precision`, …); shared by `run` and `scan`.
-pub fn insert_dem_keys(
-    m: &mut serde_json::Map<String, serde_json::Value>,
-    record: &RunRecord,
-    d: &DemKeys,
-    backend: Backend,
-) {
-    m.insert("engine".into(), json!(backend.name()));
-    m.insert("adapter".into(), json!(d.adapter));
-    for k in ["events", "queue", "tc"] {
-        m.remove(k);
-    }
-    m.insert("steps".into(), json!(record.events));
-    m.insert("dt".into(), json!(d.dt));
-    m.insert("softness".into(), json!(d.settings.softness));
-    m.insert(
-        "steps_per_contact".into(),
-        json!(d.settings.steps_per_contact),
-    );
-    m.insert("precision".into(), json!(d.settings.precision.name()));
-    m.insert("max_neighbours".into(), json!(d.settings.max_neighbours));
-    m.insert("batch_replicas".into(), json!(d.batch));
-    m.insert("melt_engine".into(), json!("edmd"));
-    let engine_s = record.timing.events_s;
-    let (ps, cs) = if engine_s > 0.0 {
-        (
-            (record.n * d.batch) as f64 * record.events as f64 / engine_s,
-            record.collisions as f64 * d.batch as f64 / engine_s,
-        )
-    } else {
-        (0.0, 0.0)
-    };
-    // For a batch: the whole batch's throughput (all replicas advance in the same steps).
-    m.insert("particle_steps_per_s".into(), json!(ps));
-    m.insert("collisions_per_s".into(), json!(cs));
 }
 
 /// The line of `replicas.jsonl` for one replica (the keys `scan` writes, DESIGN §6).

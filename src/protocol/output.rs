@@ -6,6 +6,7 @@ use std::path::Path;
 
 use serde_json::{json, Map, Value};
 
+use super::dem::DemSettings;
 use super::{log_temperature_slope, mean_a2, RunRecord, Scene};
 
 /// The crate version.
@@ -19,6 +20,53 @@ pub fn git_rev() -> &'static str {
 /// The detector fields of `result.json` when no detector ran (a scene without spectra).
 pub fn no_verdict() -> Value {
     json!({"unstable": null, "onset_cpp": null, "mean_pct_diff": null, "shell": null})
+}
+
+/// What a dem result adds to result.json.
+#[derive(Debug)]
+pub struct DemKeys {
+    /// Adapter name ("cpu" for dem-cpu).
+    pub adapter: String,
+    /// Time step.
+    pub dt: f64,
+    /// The dem options.
+    pub settings: DemSettings,
+    /// Replicas advanced together (the GPU batch; 1 on dem-cpu).
+    pub batch: usize,
+}
+
+/// Turn edmd's result keys into a dem result's (DESIGN §6: `steps`, `dt`, `softness`,
+/// `steps_per_contact`, `precision`, …); shared by `run` and `scan`
+/// (`engine`: `dem-cpu` or `dem-gpu`).
+pub fn insert_dem_keys(m: &mut Map<String, Value>, record: &RunRecord, d: &DemKeys, engine: &str) {
+    m.insert("engine".into(), json!(engine));
+    m.insert("adapter".into(), json!(d.adapter));
+    for k in ["events", "queue", "tc"] {
+        m.remove(k);
+    }
+    m.insert("steps".into(), json!(record.events));
+    m.insert("dt".into(), json!(d.dt));
+    m.insert("softness".into(), json!(d.settings.softness));
+    m.insert(
+        "steps_per_contact".into(),
+        json!(d.settings.steps_per_contact),
+    );
+    m.insert("precision".into(), json!(d.settings.precision.name()));
+    m.insert("max_neighbours".into(), json!(d.settings.max_neighbours));
+    m.insert("batch_replicas".into(), json!(d.batch));
+    m.insert("melt_engine".into(), json!("edmd"));
+    let engine_s = record.timing.events_s;
+    let (ps, cs) = if engine_s > 0.0 {
+        (
+            (record.n * d.batch) as f64 * record.events as f64 / engine_s,
+            record.collisions as f64 * d.batch as f64 / engine_s,
+        )
+    } else {
+        (0.0, 0.0)
+    };
+    // For a batch: the whole batch's throughput (all replicas advance in the same steps).
+    m.insert("particle_steps_per_s".into(), json!(ps));
+    m.insert("collisions_per_s".into(), json!(cs));
 }
 
 /// Build `result.json`. `observer_keys` are what the observers returned at the end (the detector

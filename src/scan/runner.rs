@@ -14,10 +14,9 @@ use serde_json::{json, Value};
 use super::brackets::Replica;
 use super::grid::{key, Key, WorkItem};
 use super::{growth, ScanError};
-use crate::cli::run::{insert_dem_keys, Backend, DemKeys};
 use crate::protocol::dem::{cpu_engine, melted_state, run_dem, DemSettings};
 use crate::protocol::observers::SpectraObserver;
-use crate::protocol::output::result_json;
+use crate::protocol::output::{insert_dem_keys, result_json, DemKeys};
 use crate::protocol::{run_edmd, Observer, RunRecord, Scene};
 use crate::state::ParticleState;
 
@@ -219,11 +218,7 @@ fn record_line(
     let mut v = result_json(scene, record, keys, wall_s);
     if let Value::Object(m) = &mut v {
         if let Some(d) = dem {
-            let backend = match cfg.engine.name() {
-                "dem-gpu" => Backend::DemGpu,
-                _ => Backend::DemCpu,
-            };
-            insert_dem_keys(m, record, d, backend);
+            insert_dem_keys(m, record, d, cfg.engine.name());
         }
         m.insert("l_over_d".into(), json!(item.l_over_d));
         m.insert("replica".into(), json!(item.replica));

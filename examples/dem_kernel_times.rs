@@ -8,9 +8,9 @@
 use std::time::Instant;
 
 use granhcs_gpu::bench::process_cpu_s;
+use granhcs_gpu::dem::cpu::force_kick_drift::Simd;
 use granhcs_gpu::dem::cpu::{
-    cell_count, cell_scan, cell_scatter, integrate, neighbour_build, reduce, reorder, DemConfig,
-    DemCpu,
+    cell_count, cell_scan, cell_scatter, integrate, reduce, reorder, DemConfig, DemCpu, ListBuild,
 };
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::state::initial_state;
@@ -115,17 +115,7 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
                 std::mem::swap(&mut b.positions, &mut b.back.positions);
                 std::mem::swap(&mut b.velocities, &mut b.back.velocities);
                 std::mem::swap(&mut b.forces, &mut b.back.forces);
-                neighbour_build::neighbour_build(
-                    &grid,
-                    &sim,
-                    &b.positions,
-                    &b.cell_start,
-                    &mut b.neighbour_count,
-                    &mut b.neighbours,
-                    &mut b.position_at_build,
-                    &mut b.displacement,
-                    granhcs_gpu::dem::cpu::force_kick_drift::Simd::detect(),
-                );
+                b.build_lists(&grid, &sim, Simd::detect(), ListBuild::HalfStencil);
             }
             let t3 = Instant::now();
             b.contact_forces(&grid, &sim);

@@ -13,8 +13,8 @@ use granhcs_gpu::dem::contact_law::SpringDashpot;
 use granhcs_gpu::dem::cpu::cell_count::cell_index;
 use granhcs_gpu::dem::cpu::cell_scan::exclusive_scan_serial;
 use granhcs_gpu::dem::cpu::force_kick_drift::{Simd, Then};
-use granhcs_gpu::dem::cpu::neighbour_build::{self, all_pairs_lists};
-use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError, DEFAULT_SKIN};
+use granhcs_gpu::dem::cpu::neighbour_build::all_pairs_lists;
+use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError, ListBuild, DEFAULT_SKIN};
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::state::{initial_state, ParticleState};
 
@@ -808,32 +808,12 @@ fn the_build_is_the_same_in_avx2_and_baseline() {
         let cap = grid.max_neighbours as usize;
         let build = |simd: Simd, half: bool| {
             let mut b = engine.buffers().clone();
-            if half {
-                neighbour_build::half_stencil_build(
-                    &grid,
-                    &sim,
-                    &b.positions,
-                    &b.cell_start,
-                    &mut b.neighbour_count,
-                    &mut b.neighbours,
-                    &mut b.position_at_build,
-                    &mut b.displacement,
-                    simd,
-                    &mut b.forward_count,
-                );
+            let which = if half {
+                ListBuild::HalfStencil
             } else {
-                neighbour_build::neighbour_build(
-                    &grid,
-                    &sim,
-                    &b.positions,
-                    &b.cell_start,
-                    &mut b.neighbour_count,
-                    &mut b.neighbours,
-                    &mut b.position_at_build,
-                    &mut b.displacement,
-                    simd,
-                );
-            }
+                ListBuild::Mirror
+            };
+            b.build_lists(&grid, &sim, simd, which);
             let lists: Vec<Vec<u32>> = (0..n)
                 .map(|i| {
                     let count = (b.neighbour_count[i] as usize).min(cap);

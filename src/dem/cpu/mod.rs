@@ -383,7 +383,53 @@ pub struct ParticleBackBuffers<R> {
     pub particle_id: Vec<u32>,
 }
 
+/// Which neighbour build fills the lists ([`DemBuffers::build_lists`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ListBuild {
+    /// [`neighbour_build::neighbour_build`], the GPU kernel's mirror.
+    Mirror,
+    /// [`neighbour_build::half_stencil_build`], the engine's: the same pairs from half the
+    /// search, in another order.
+    HalfStencil,
+}
+
 impl<R: Real> DemBuffers<R> {
+    /// Fill the neighbour lists of these buffers (cell-sorted positions and cell starts in;
+    /// counts, lists, positions at build and zeroed displacements out) with `build`.
+    pub fn build_lists(
+        &mut self,
+        grid: &GridParams,
+        sim: &SimParams<R>,
+        simd: force_kick_drift::Simd,
+        build: ListBuild,
+    ) {
+        match build {
+            ListBuild::Mirror => neighbour_build::neighbour_build(
+                grid,
+                sim,
+                &self.positions,
+                &self.cell_start,
+                &mut self.neighbour_count,
+                &mut self.neighbours,
+                &mut self.position_at_build,
+                &mut self.displacement,
+                simd,
+            ),
+            ListBuild::HalfStencil => neighbour_build::half_stencil_build(
+                grid,
+                sim,
+                &self.positions,
+                &self.cell_start,
+                &mut self.neighbour_count,
+                &mut self.neighbours,
+                &mut self.position_at_build,
+                &mut self.displacement,
+                simd,
+                &mut self.forward_count,
+            ),
+        }
+    }
+
     /// The unfused force pass ([`contact_forces::contact_forces`]) on these buffers, over each
     /// particle's own list.
     pub fn contact_forces(&mut self, grid: &GridParams, sim: &SimParams<R>) {
@@ -807,18 +853,7 @@ impl<R: Real> DemCpu<R> {
         std::mem::swap(&mut b.particle_id, &mut b.back.particle_id);
         loop {
             let b = &mut self.buffers;
-            neighbour_build::half_stencil_build(
-                &self.grid,
-                &self.sim,
-                &b.positions,
-                &b.cell_start,
-                &mut b.neighbour_count,
-                &mut b.neighbours,
-                &mut b.position_at_build,
-                &mut b.displacement,
-                self.simd,
-                &mut b.forward_count,
-            );
+            b.build_lists(&self.grid, &self.sim, self.simd, ListBuild::HalfStencil);
             // The overflow flag: on the GPU an atomicMax the host reads back.
             let needed = b.neighbour_count.iter().copied().max().unwrap_or(0);
             if needed <= self.grid.max_neighbours {

@@ -40,31 +40,60 @@ pub fn neighbour_build<R: Real>(
     displacement: &mut [Vec4<R>],
     simd: Simd,
 ) {
-    let n = grid.n as usize;
-    let cap = grid.max_neighbours as usize;
-    neighbour_count[..n]
-        .par_chunks_mut(WORKGROUP_SIZE)
-        .zip(neighbours[..n * cap].par_chunks_mut(WORKGROUP_SIZE * cap))
-        .zip(position_at_build[..n].par_chunks_mut(WORKGROUP_SIZE))
-        .zip(displacement[..n].par_chunks_mut(WORKGROUP_SIZE))
-        .enumerate()
-        .for_each(|(workgroup, (((count_wg, list_wg), build_wg), moved_wg))| {
-            let search = Search {
-                grid,
-                sim,
-                positions,
-                cell_start,
-                simd,
-            };
-            let mut candidates = [0u32; CANDIDATES + LANES];
-            for local in 0..count_wg.len() {
-                let gid = workgroup * WORKGROUP_SIZE + local;
-                let list = &mut list_wg[local * cap..(local + 1) * cap];
-                count_wg[local] = search.build_one(gid, list, &mut candidates);
-                build_wg[local] = positions[gid];
-                moved_wg[local] = [R::ZERO; 4];
-            }
-        });
+    let search = Search {
+        grid,
+        sim,
+        positions,
+        cell_start,
+        simd,
+    };
+    let lists = Lists {
+        neighbour_count,
+        neighbours,
+        position_at_build,
+        displacement,
+    };
+    lists.fill(search, Search::build_one);
+}
+
+/// The per-particle outputs of a build: counts, lists, positions at build, displacements.
+struct Lists<'a, R> {
+    neighbour_count: &'a mut [u32],
+    neighbours: &'a mut [u32],
+    position_at_build: &'a mut [Vec4<R>],
+    displacement: &'a mut [Vec4<R>],
+}
+
+impl<R: Real> Lists<'_, R> {
+    /// Run `build_one` (a [`Search`] method: particle, its list, the candidate scratch → count)
+    /// for every particle, one workgroup per rayon task, and record each particle's position at
+    /// the build and zero its displacement.
+    #[inline(always)]
+    fn fill<'s>(
+        self,
+        search: Search<'s, R>,
+        build_one: impl Fn(Search<'s, R>, usize, &mut [u32], &mut [u32; CANDIDATES + LANES]) -> u32
+            + Sync,
+    ) {
+        let n = search.grid.n as usize;
+        let cap = search.grid.max_neighbours as usize;
+        self.neighbour_count[..n]
+            .par_chunks_mut(WORKGROUP_SIZE)
+            .zip(self.neighbours[..n * cap].par_chunks_mut(WORKGROUP_SIZE * cap))
+            .zip(self.position_at_build[..n].par_chunks_mut(WORKGROUP_SIZE))
+            .zip(self.displacement[..n].par_chunks_mut(WORKGROUP_SIZE))
+            .enumerate()
+            .for_each(|(workgroup, (((count_wg, list_wg), build_wg), moved_wg))| {
+                let mut candidates = [0u32; CANDIDATES + LANES];
+                for local in 0..count_wg.len() {
+                    let gid = workgroup * WORKGROUP_SIZE + local;
+                    let list = &mut list_wg[local * cap..(local + 1) * cap];
+                    count_wg[local] = build_one(search, gid, list, &mut candidates);
+                    build_wg[local] = search.positions[gid];
+                    moved_wg[local] = [R::ZERO; 4];
+                }
+            });
+    }
 }
 
 /// Periodic cell coordinate (c + stencil_start + o) mod m for c < m, o < 3, without a division
@@ -138,26 +167,15 @@ impl<R: Real> Search<'_, R> {
         candidates: &mut [u32; CANDIDATES + LANES],
     ) -> u32 {
         let Search {
-            grid,
-            sim,
-            positions,
-            cell_start,
-            ..
+            grid, cell_start, ..
         } = self;
         let m = grid.cells_per_side;
-        let xi = positions[gid];
-        let c = [
-            cell_coordinate(xi[0], sim.inv_cell_side, m),
-            cell_coordinate(xi[1], sim.inv_cell_side, m),
-            cell_coordinate(xi[2], sim.inv_cell_side, m),
-        ];
+        let (xi, c) = self.position_and_cell(gid);
         let mut count = 0u32;
         // The candidates are gathered first and tested in one loop: a stencil run holds 0–2
         // particles in a dilute gas, so a loop per run exited unpredictably nine times per particle
-        // (most of a build at φ = 0.05). A run of up to RUN_CHUNK slots is written as RUN_CHUNK
-        // consecutive slot numbers without a branch and the write position moves by its length;
-        // a longer run (dense gases, tiny boxes) flushes the gathered ones and is tested in pieces
-        // of at most CANDIDATES. The lists are the same, in the same order.
+        // (most of a build at φ = 0.05); see `gather_run`. The lists are the same, in the same
+        // order.
         let mut gathered = 0usize;
         let (runs, used_runs) = z_runs(c[2], grid);
         let runs = &runs[..used_runs];
@@ -169,30 +187,15 @@ impl<R: Real> Search<'_, R> {
                 for &(first, end) in runs {
                     let start = cell_start[(row + first) as usize];
                     let stop = cell_start[(row + end) as usize];
-                    let len = (stop - start) as usize;
-                    if len <= RUN_CHUNK && gathered + RUN_CHUNK <= CANDIDATES {
-                        for (k, slot) in candidates[gathered..gathered + RUN_CHUNK]
-                            .iter_mut()
-                            .enumerate()
-                        {
-                            *slot = start + k as u32;
-                        }
-                        gathered += len;
-                    } else {
-                        let mut flush = |candidates: &mut [u32; CANDIDATES + LANES], len| {
-                            self.test_candidates(xi, gid, candidates, len, list, &mut count);
-                        };
-                        flush(candidates, gathered);
-                        gathered = 0;
-                        for piece_start in (start..stop).step_by(CANDIDATES) {
-                            let piece = piece_start..stop.min(piece_start + CANDIDATES as u32);
-                            let len = piece.len();
-                            for (slot, j) in candidates.iter_mut().zip(piece) {
-                                *slot = j;
-                            }
-                            flush(candidates, len);
-                        }
-                    }
+                    self.gather_run(
+                        xi,
+                        gid,
+                        (start, stop),
+                        candidates,
+                        &mut gathered,
+                        list,
+                        &mut count,
+                    );
                 }
             }
         }
@@ -210,19 +213,10 @@ impl<R: Real> Search<'_, R> {
         candidates: &mut [u32; CANDIDATES + LANES],
     ) -> u32 {
         let Search {
-            grid,
-            sim,
-            positions,
-            cell_start,
-            ..
+            grid, cell_start, ..
         } = self;
         let m = grid.cells_per_side;
-        let xi = positions[gid];
-        let c = [
-            cell_coordinate(xi[0], sim.inv_cell_side, m),
-            cell_coordinate(xi[1], sim.inv_cell_side, m),
-            cell_coordinate(xi[2], sim.inv_cell_side, m),
-        ];
+        let (xi, c) = self.position_and_cell(gid);
         // The forward runs' slot ranges first, so that the gathering below is one loop (a
         // closure called from several places was not inlined, and cost a fifth of the build).
         // stencil_cell's offsets 0, 1, 2 are −1, 0, +1 (3 or more cells per side).
@@ -261,35 +255,69 @@ impl<R: Real> Search<'_, R> {
             bounds[used + 1] = (cell_start[own], cell_start[own + 1]);
             used += 2;
         }
-        // As in `build_one`: runs of up to RUN_CHUNK slots gathered without a branch, longer
-        // ones tested in pieces after the gathered ones.
+        // Gathered and tested as in `build_one`.
         let mut count = 0u32;
         let mut gathered = 0usize;
-        for &(start, stop) in &bounds[..used] {
-            let len = (stop - start) as usize;
-            if len <= RUN_CHUNK && gathered + RUN_CHUNK <= CANDIDATES {
-                for (k, slot) in candidates[gathered..gathered + RUN_CHUNK]
-                    .iter_mut()
-                    .enumerate()
-                {
-                    *slot = start + k as u32;
-                }
-                gathered += len;
-            } else {
-                self.test_candidates(xi, gid, candidates, gathered, list, &mut count);
-                gathered = 0;
-                for piece_start in (start..stop).step_by(CANDIDATES) {
-                    let piece = piece_start..stop.min(piece_start + CANDIDATES as u32);
-                    let len = piece.len();
-                    for (slot, j) in candidates.iter_mut().zip(piece) {
-                        *slot = j;
-                    }
-                    self.test_candidates(xi, gid, candidates, len, list, &mut count);
-                }
-            }
+        for &run in &bounds[..used] {
+            self.gather_run(xi, gid, run, candidates, &mut gathered, list, &mut count);
         }
         self.test_candidates(xi, gid, candidates, gathered, list, &mut count);
         count
+    }
+
+    /// Particle `gid`'s position and cell coordinates.
+    #[inline(always)]
+    fn position_and_cell(self, gid: usize) -> (Vec4<R>, [u32; 3]) {
+        let (sim, m) = (self.sim, self.grid.cells_per_side);
+        let xi = self.positions[gid];
+        let c = [
+            cell_coordinate(xi[0], sim.inv_cell_side, m),
+            cell_coordinate(xi[1], sim.inv_cell_side, m),
+            cell_coordinate(xi[2], sim.inv_cell_side, m),
+        ];
+        (xi, c)
+    }
+
+    /// Add the slots `start..stop` of one stencil run to `candidates[..gathered]`. A run of up
+    /// to RUN_CHUNK slots is written as RUN_CHUNK consecutive slot numbers without a branch and
+    /// the write position moves by its length; a longer run (dense gases, tiny boxes) first has
+    /// the gathered ones tested, then is tested itself in pieces of at most CANDIDATES.
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the build's state, kept in registers"
+    )]
+    #[inline(always)]
+    fn gather_run(
+        self,
+        xi: Vec4<R>,
+        gid: usize,
+        (start, stop): (u32, u32),
+        candidates: &mut [u32; CANDIDATES + LANES],
+        gathered: &mut usize,
+        list: &mut [u32],
+        count: &mut u32,
+    ) {
+        let len = (stop - start) as usize;
+        if len <= RUN_CHUNK && *gathered + RUN_CHUNK <= CANDIDATES {
+            for (k, slot) in candidates[*gathered..*gathered + RUN_CHUNK]
+                .iter_mut()
+                .enumerate()
+            {
+                *slot = start + k as u32;
+            }
+            *gathered += len;
+            return;
+        }
+        self.test_candidates(xi, gid, candidates, *gathered, list, count);
+        *gathered = 0;
+        for piece_start in (start..stop).step_by(CANDIDATES) {
+            let piece = piece_start..stop.min(piece_start + CANDIDATES as u32);
+            let len = piece.len();
+            for (slot, j) in candidates.iter_mut().zip(piece) {
+                *slot = j;
+            }
+            self.test_candidates(xi, gid, candidates, len, list, count);
+        }
     }
 
     /// Test `candidates[..gathered]` against particle `gid` at `xi` and append the partners to
@@ -426,31 +454,21 @@ pub fn half_stencil_build<R: Real>(
         );
         return;
     }
-    let n = grid.n as usize;
-    let cap = grid.max_neighbours as usize;
-    neighbour_count[..n]
-        .par_chunks_mut(WORKGROUP_SIZE)
-        .zip(neighbours[..n * cap].par_chunks_mut(WORKGROUP_SIZE * cap))
-        .zip(position_at_build[..n].par_chunks_mut(WORKGROUP_SIZE))
-        .zip(displacement[..n].par_chunks_mut(WORKGROUP_SIZE))
-        .enumerate()
-        .for_each(|(workgroup, (((count_wg, list_wg), build_wg), moved_wg))| {
-            let search = Search {
-                grid,
-                sim,
-                positions,
-                cell_start,
-                simd,
-            };
-            let mut candidates = [0u32; CANDIDATES + LANES];
-            for local in 0..count_wg.len() {
-                let gid = workgroup * WORKGROUP_SIZE + local;
-                let list = &mut list_wg[local * cap..(local + 1) * cap];
-                count_wg[local] = search.build_forward(gid, list, &mut candidates);
-                build_wg[local] = positions[gid];
-                moved_wg[local] = [R::ZERO; 4];
-            }
-        });
+    let search = Search {
+        grid,
+        sim,
+        positions,
+        cell_start,
+        simd,
+    };
+    let lists = Lists {
+        neighbour_count: &mut *neighbour_count,
+        neighbours: &mut *neighbours,
+        position_at_build,
+        displacement,
+    };
+    lists.fill(search, Search::build_forward);
+    let (n, cap) = (grid.n as usize, grid.max_neighbours as usize);
     forward_count[..n].copy_from_slice(&neighbour_count[..n]);
     add_backward_partners(cap, &forward_count[..n], neighbour_count, neighbours);
 }

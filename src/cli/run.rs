@@ -190,10 +190,10 @@ pub fn dem_gpu_speed_note(software: bool) -> String {
 /// N, by 1.7× (2.8× while the default S was 50). The margin is thin: edmd's rate falls with N
 /// (2.2e5 collisions/s at N = 10⁵, BENCHMARKS.md), which would make dem-gpu faster at large N if
 /// the H100 figure is reached; that needs the H100 measurement before the rule changes
-/// (BENCHMARKS.md, "The trade: Pareto front", break-even). dem-cpu (4–7·10⁷ particle-steps per
-/// CPU second on one thread, 6.7–8.9·10⁷ per wall second on two, with its fused pass: `bench`,
-/// 2026-12-15) is never chosen: at the defaults it needs N·3 000 particle-steps per cpp, some
-/// 35× edmd's cost. Returns the engine and the reason.
+/// (BENCHMARKS.md, "The trade: Pareto front", break-even). dem-cpu (1.0–1.6·10⁸ particle-steps
+/// per second on one thread on the paper's systems at ε = 0.01, S = 50, 36–60× edmd's wall time
+/// per cpp there: `bench`, 2026-12-15 05:13 UTC) is never chosen: at the defaults it needs
+/// N·3 000 particle-steps per cpp, some 20–35× edmd's cost. Returns the engine and the reason.
 pub fn choose_backend(scene: &Scene) -> (Backend, String) {
     let n = scene.particles() as f64;
     let edmd = n / 2.0 / EDMD_COLLISIONS_PER_S;

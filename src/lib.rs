@@ -16,7 +16,7 @@
 //! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.
 //! - [`pictures`]: the paper's Figs. 1–2 from any state (velocity field, slab, spectra).
 //! - [`plot_font`]: the bundled font for plotters.
-//! - [`bench`]: the engines timed side by side, and the speed–accuracy trade.
+//! - [`mod@bench`]: the engines timed side by side, and the speed–accuracy trade.
 //! - [`cli`]: the command line.
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
 //! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).

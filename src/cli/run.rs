@@ -131,7 +131,7 @@ pub struct RunArgs {
     /// BENCHMARKS.md].
     #[arg(long, value_name = "S")]
     pub steps_per_contact: Option<f64>,
-    /// dem: float precision [default: f64 on dem-cpu (as fast as f32 there, faster with AVX2), f32 on dem-gpu].
+    /// dem: float precision [default: f64 on dem-cpu (as fast as f32 there), f32 on dem-gpu].
     #[arg(long, value_enum)]
     pub precision: Option<PrecisionArg>,
     /// Independent replicas with seeds SEED, SEED+1, …: DIR/replica-000/… and DIR/replicas.jsonl

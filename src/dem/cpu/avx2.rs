@@ -1,5 +1,6 @@
-//! Four squared nearest-image distances at once in f64 with AVX2: the filter that the neighbour
-//! build and the fused pass run before their scalar work, on x86-64 CPUs that have AVX2.
+//! Four squared nearest-image distances at once with AVX2, in f64 (256-bit vectors) and f32
+//! (128-bit): the filter that the neighbour builds and the fused pass run before their scalar
+//! work, on x86-64 CPUs that have AVX2; and the fused pass's kicks and drift in f64.
 //!
 //! Why: both loops test many pairs and keep few (the build keeps about one candidate in twenty,
 //! the pass finds about one listed pair in ten in contact), and the scalar test, a nearest-image
@@ -11,28 +12,195 @@
 
 use std::arch::x86_64::*;
 
-use crate::dem::real::Vec4;
+use crate::dem::real::{Real, Vec4};
 
-/// The box for the fold: L, L/2 and −L/2 in every lane.
-#[derive(Clone, Copy)]
-pub struct Fold {
-    l: __m256d,
-    half_l: __m256d,
-    minus_half_l: __m256d,
+/// A precision's four-lane vector and the operations the filter needs (f64: `__m256d`, f32:
+/// `__m128`, both used with AVX2's VEX encoding).
+///
+/// # Safety
+/// Every method needs a CPU with AVX2.
+pub(super) trait Lanes: Real {
+    /// Four values of this precision.
+    type V: Copy;
+    /// `x` in every lane.
+    unsafe fn splat(x: Self) -> Self::V;
+    /// Four positions (rows x, y, z, w) transposed into their x, y and z columns.
+    unsafe fn columns(p: [&Vec4<Self>; 4]) -> [Self::V; 3];
+    /// a + b.
+    unsafe fn v_add(a: Self::V, b: Self::V) -> Self::V;
+    /// a − b.
+    unsafe fn v_sub(a: Self::V, b: Self::V) -> Self::V;
+    /// a · b.
+    unsafe fn v_mul(a: Self::V, b: Self::V) -> Self::V;
+    /// `if_set` where `mask` (a lane's sign bit) is set, else `a`.
+    unsafe fn blend(a: Self::V, if_set: Self::V, mask: Self::V) -> Self::V;
+    /// Mask of a > b (false for NaN).
+    unsafe fn greater(a: Self::V, b: Self::V) -> Self::V;
+    /// Mask of a < b (false for NaN).
+    unsafe fn less(a: Self::V, b: Self::V) -> Self::V;
+    /// Mask of !(a ≥ b) (true for NaN).
+    unsafe fn not_at_or_above(a: Self::V, b: Self::V) -> Self::V;
+    /// Bit k set where lane k of the mask is.
+    unsafe fn bits(mask: Self::V) -> u32;
 }
 
-impl Fold {
+impl Lanes for f64 {
+    type V = __m256d;
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn splat(x: f64) -> __m256d {
+        _mm256_set1_pd(x)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn columns(p: [&Vec4<f64>; 4]) -> [__m256d; 3] {
+        let [p0, p1, p2, p3] = p.map(|row| _mm256_loadu_pd(row.as_ptr()));
+        let xz01 = _mm256_unpacklo_pd(p0, p1);
+        let yw01 = _mm256_unpackhi_pd(p0, p1);
+        let xz23 = _mm256_unpacklo_pd(p2, p3);
+        let yw23 = _mm256_unpackhi_pd(p2, p3);
+        [
+            _mm256_permute2f128_pd::<0x20>(xz01, xz23),
+            _mm256_permute2f128_pd::<0x20>(yw01, yw23),
+            _mm256_permute2f128_pd::<0x31>(xz01, xz23),
+        ]
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn v_add(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_add_pd(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn v_sub(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_sub_pd(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn v_mul(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_mul_pd(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn blend(a: __m256d, if_set: __m256d, mask: __m256d) -> __m256d {
+        _mm256_blendv_pd(a, if_set, mask)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn greater(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_cmp_pd::<_CMP_GT_OQ>(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn less(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn not_at_or_above(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_cmp_pd::<_CMP_NGE_UQ>(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn bits(mask: __m256d) -> u32 {
+        _mm256_movemask_pd(mask) as u32
+    }
+}
+
+impl Lanes for f32 {
+    type V = __m128;
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn splat(x: f32) -> __m128 {
+        _mm_set1_ps(x)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn columns(p: [&Vec4<f32>; 4]) -> [__m128; 3] {
+        let [p0, p1, p2, p3] = p.map(|row| _mm_loadu_ps(row.as_ptr()));
+        let xy01 = _mm_unpacklo_ps(p0, p1);
+        let zw01 = _mm_unpackhi_ps(p0, p1);
+        let xy23 = _mm_unpacklo_ps(p2, p3);
+        let zw23 = _mm_unpackhi_ps(p2, p3);
+        [
+            _mm_movelh_ps(xy01, xy23),
+            _mm_movehl_ps(xy23, xy01),
+            _mm_movelh_ps(zw01, zw23),
+        ]
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn v_add(a: __m128, b: __m128) -> __m128 {
+        _mm_add_ps(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn v_sub(a: __m128, b: __m128) -> __m128 {
+        _mm_sub_ps(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn v_mul(a: __m128, b: __m128) -> __m128 {
+        _mm_mul_ps(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn blend(a: __m128, if_set: __m128, mask: __m128) -> __m128 {
+        _mm_blendv_ps(a, if_set, mask)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn greater(a: __m128, b: __m128) -> __m128 {
+        _mm_cmp_ps::<_CMP_GT_OQ>(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn less(a: __m128, b: __m128) -> __m128 {
+        _mm_cmp_ps::<_CMP_LT_OQ>(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn not_at_or_above(a: __m128, b: __m128) -> __m128 {
+        _mm_cmp_ps::<_CMP_NGE_UQ>(a, b)
+    }
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn bits(mask: __m128) -> u32 {
+        _mm_movemask_ps(mask) as u32
+    }
+}
+
+/// Whether `R` is `L` (to call a [`Lanes`] path from code generic over [`Real`]).
+pub(super) fn is<R: 'static, L: 'static>() -> bool {
+    std::any::TypeId::of::<R>() == std::any::TypeId::of::<L>()
+}
+
+/// The box for the fold: L, L/2 and −L/2 in every lane.
+pub(super) struct Fold<L: Lanes> {
+    l: L::V,
+    half_l: L::V,
+    minus_half_l: L::V,
+}
+
+impl<L: Lanes> Clone for Fold<L> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<L: Lanes> Copy for Fold<L> {}
+
+impl<L: Lanes> Fold<L> {
     /// The fold of a cube of side `l` (`half_l` = l/2).
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub unsafe fn new(l: f64, half_l: f64) -> Self {
+    pub(super) unsafe fn new(l: L, half_l: L) -> Self {
         Self {
-            l: _mm256_set1_pd(l),
-            half_l: _mm256_set1_pd(half_l),
-            minus_half_l: _mm256_set1_pd(-half_l),
+            l: L::splat(l),
+            half_l: L::splat(half_l),
+            minus_half_l: L::splat(-half_l),
         }
     }
 
@@ -43,11 +211,9 @@ impl Fold {
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    unsafe fn fold(self, x: __m256d) -> __m256d {
-        let above = _mm256_cmp_pd::<_CMP_GT_OQ>(x, self.half_l);
-        let below = _mm256_cmp_pd::<_CMP_LT_OQ>(x, self.minus_half_l);
-        let x_down = _mm256_blendv_pd(x, _mm256_sub_pd(x, self.l), above);
-        _mm256_blendv_pd(x_down, _mm256_add_pd(x, self.l), below)
+    unsafe fn fold(self, x: L::V) -> L::V {
+        let x_down = L::blend(x, L::v_sub(x, self.l), L::greater(x, self.half_l));
+        L::blend(x_down, L::v_add(x, self.l), L::less(x, self.minus_half_l))
     }
 
     /// |nearest image of (a − b)|² in four lanes, from a's and b's coordinates as columns:
@@ -57,58 +223,45 @@ impl Fold {
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub unsafe fn squared_distance(self, a: Columns, b: Columns) -> __m256d {
-        let rx = self.fold(_mm256_sub_pd(a.x, b.x));
-        let ry = self.fold(_mm256_sub_pd(a.y, b.y));
-        let rz = self.fold(_mm256_sub_pd(a.z, b.z));
+    pub(super) unsafe fn squared_distance(self, a: Columns<L>, b: Columns<L>) -> L::V {
+        let [rx, ry, rz] = [0, 1, 2].map(|c| self.fold(L::v_sub(a.0[c], b.0[c])));
         // dot3's order: (x·x + y·y) + z·z.
-        _mm256_add_pd(
-            _mm256_add_pd(_mm256_mul_pd(rx, rx), _mm256_mul_pd(ry, ry)),
-            _mm256_mul_pd(rz, rz),
+        L::v_add(
+            L::v_add(L::v_mul(rx, rx), L::v_mul(ry, ry)),
+            L::v_mul(rz, rz),
         )
     }
 }
 
 /// The x, y and z coordinates of four positions, one vector each.
-#[derive(Clone, Copy)]
-pub struct Columns {
-    x: __m256d,
-    y: __m256d,
-    z: __m256d,
-}
+pub(super) struct Columns<L: Lanes>([L::V; 3]);
 
-impl Columns {
+impl<L: Lanes> Clone for Columns<L> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<L: Lanes> Copy for Columns<L> {}
+
+impl<L: Lanes> Columns<L> {
     /// One position in all four lanes.
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub unsafe fn splat(p: Vec4<f64>) -> Self {
-        Self {
-            x: _mm256_set1_pd(p[0]),
-            y: _mm256_set1_pd(p[1]),
-            z: _mm256_set1_pd(p[2]),
-        }
+    pub(super) unsafe fn splat(p: Vec4<L>) -> Self {
+        Self([L::splat(p[0]), L::splat(p[1]), L::splat(p[2])])
     }
 
-    /// Four positions (rows x, y, z, w) transposed into columns.
+    /// Four positions transposed into columns.
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub unsafe fn of(p: [&Vec4<f64>; 4]) -> Self {
-        let [p0, p1, p2, p3] = p.map(|row| _mm256_loadu_pd(row.as_ptr()));
-        let xz01 = _mm256_unpacklo_pd(p0, p1);
-        let yw01 = _mm256_unpackhi_pd(p0, p1);
-        let xz23 = _mm256_unpacklo_pd(p2, p3);
-        let yw23 = _mm256_unpackhi_pd(p2, p3);
-        Self {
-            x: _mm256_permute2f128_pd::<0x20>(xz01, xz23),
-            y: _mm256_permute2f128_pd::<0x20>(yw01, yw23),
-            z: _mm256_permute2f128_pd::<0x31>(xz01, xz23),
-        }
+    pub(super) unsafe fn of(p: [&Vec4<L>; 4]) -> Self {
+        Self(L::columns(p))
     }
 }
 
@@ -118,8 +271,8 @@ impl Columns {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline]
-pub unsafe fn below(r2: __m256d, limit: f64) -> u32 {
-    _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_set1_pd(limit))) as u32
+pub(super) unsafe fn below<L: Lanes>(r2: L::V, limit: L) -> u32 {
+    L::bits(L::less(r2, L::splat(limit)))
 }
 
 /// Bit k set where lane k of `r2` is not at or above `limit` (true for NaN): the complement of
@@ -129,8 +282,8 @@ pub unsafe fn below(r2: __m256d, limit: f64) -> u32 {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline]
-pub unsafe fn not_at_or_above(r2: __m256d, limit: f64) -> u32 {
-    _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(r2, _mm256_set1_pd(limit))) as u32
+pub(super) unsafe fn not_at_or_above<L: Lanes>(r2: L::V, limit: L) -> u32 {
+    L::bits(L::not_at_or_above(r2, L::splat(limit)))
 }
 
 /// Bit k set where `slots[k]` equals `slot`.
@@ -139,7 +292,7 @@ pub unsafe fn not_at_or_above(r2: __m256d, limit: f64) -> u32 {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline]
-pub unsafe fn equal_to(slots: &[u32; 4], slot: u32) -> u32 {
+pub(super) unsafe fn equal_to(slots: &[u32; 4], slot: u32) -> u32 {
     let v = _mm_loadu_si128(slots.as_ptr().cast());
     let eq = _mm_cmpeq_epi32(v, _mm_set1_epi32(slot as i32));
     _mm_movemask_ps(_mm_castsi128_ps(eq)) as u32
@@ -158,7 +311,7 @@ pub unsafe fn equal_to(slots: &[u32; 4], slot: u32) -> u32 {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline]
-pub unsafe fn kick_kick_drift(
+pub(super) unsafe fn kick_kick_drift(
     x: &Vec4<f64>,
     v: &Vec4<f64>,
     f: &Vec4<f64>,

@@ -256,18 +256,24 @@ fn workgroup_pass<R: Real, const STOP: bool, const AVX2: bool>(
         }
     };
     #[cfg(target_arch = "x86_64")]
-    if AVX2 && std::any::TypeId::of::<R>() == std::any::TypeId::of::<f64>() {
-        // R is f64: the casts change the type's name only (bytemuck checks sizes).
-        let x: &[Vec4<f64>] = bytemuck::cast_slice(positions);
-        let (l, half_l, d2) = (
-            sim.box_length.to_f64(),
-            sim.half_box_length.to_f64(),
-            d2.to_f64(),
-        );
-        // SAFETY: AVX2 is only set inside `workgroup_pass_avx2`, which runs on AVX2 CPUs.
-        unsafe { close_pairs_avx2(x, base, partners, owners, l, half_l, d2, &mut pair) };
-    } else {
-        (0..partners.len()).for_each(&mut pair);
+    {
+        use super::avx2::is;
+        use bytemuck::{cast, cast_slice};
+        let (l, half_l) = (sim.box_length, sim.half_box_length);
+        // R is f64 or f32 (`is`): the casts change the type's name only (bytemuck checks the
+        // sizes). SAFETY (both): AVX2 is only set inside `workgroup_pass_avx2`, which runs on
+        // AVX2 CPUs.
+        if AVX2 && is::<R, f64>() {
+            let (l, half_l, d2) = (cast::<R, f64>(l), cast(half_l), cast(d2));
+            let x = cast_slice(positions);
+            unsafe { close_pairs_avx2(x, base, partners, owners, (l, half_l, d2), &mut pair) };
+        } else if AVX2 && is::<R, f32>() {
+            let (l, half_l, d2) = (cast::<R, f32>(l), cast(half_l), cast(d2));
+            let x = cast_slice(positions);
+            unsafe { close_pairs_avx2(x, base, partners, owners, (l, half_l, d2), &mut pair) };
+        } else {
+            (0..partners.len()).for_each(&mut pair);
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
     (0..partners.len()).for_each(&mut pair);
@@ -285,7 +291,7 @@ fn workgroup_pass<R: Real, const STOP: bool, const AVX2: bool>(
             continue;
         }
         #[cfg(target_arch = "x86_64")]
-        if AVX2 && std::any::TypeId::of::<R>() == std::any::TypeId::of::<f64>() {
+        if AVX2 && super::avx2::is::<R, f64>() {
             // R is f64 (as in the pair filter above); the same arithmetic as the lines below.
             let cast = |a: &Vec4<R>| -> Vec4<f64> { bytemuck::cast(*a) };
             let (x, v, f) = (cast(&positions[gid]), cast(&velocities[gid]), cast(&force));
@@ -324,18 +330,12 @@ fn workgroup_pass<R: Real, const STOP: bool, const AVX2: bool>(
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[expect(
-    clippy::too_many_arguments,
-    reason = "the pass's pair state, passed through"
-)]
-unsafe fn close_pairs_avx2(
-    positions: &[Vec4<f64>],
+unsafe fn close_pairs_avx2<L: super::avx2::Lanes>(
+    positions: &[Vec4<L>],
     base: usize,
     partners: &[u32],
     owners: &[u8],
-    l: f64,
-    half_l: f64,
-    d2: f64,
+    (l, half_l, d2): (L, L, L),
     pair: &mut impl FnMut(usize),
 ) {
     use super::avx2::{not_at_or_above, Columns, Fold};
@@ -346,7 +346,7 @@ unsafe fn close_pairs_avx2(
         let is: &[u8; 4] = owners[start..start + 4].try_into().expect("four");
         let them = Columns::of(js.map(|j| &positions[j as usize]));
         let owners_at = Columns::of(is.map(|i| &positions[base + i as usize]));
-        let mut close = not_at_or_above(fold.squared_distance(owners_at, them), d2);
+        let mut close = not_at_or_above::<L>(fold.squared_distance(owners_at, them), d2);
         while close != 0 {
             pair(start + close.trailing_zeros() as usize);
             close &= close - 1;

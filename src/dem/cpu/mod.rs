@@ -77,7 +77,7 @@
 //! auto (0.11) 5.1–5.5·10⁷, 0.2 5.4·10⁷, 0.3 3.7·10⁷. The default stays.
 
 #[cfg(target_arch = "x86_64")]
-pub mod avx2;
+mod avx2;
 pub mod cell_count;
 pub mod cell_scan;
 pub mod cell_scatter;

@@ -342,27 +342,34 @@ impl<R: Real> Search<'_, R> {
     ) {
         let Search { sim, positions, .. } = self;
         #[cfg(target_arch = "x86_64")]
-        if self.simd == Simd::Avx2 && std::any::TypeId::of::<R>() == std::any::TypeId::of::<f64>() {
-            // R is f64: the casts change the type's name only (bytemuck checks sizes).
-            let positions: &[Vec4<f64>] = bytemuck::cast_slice(positions);
-            let sim: &SimParams<f64> = bytemuck::cast_ref(sim);
-            let xi: Vec4<f64> = bytemuck::cast(xi);
+        if self.simd == Simd::Avx2 {
+            use super::avx2::is;
+            use bytemuck::{cast, cast_ref, cast_slice};
             // Pad to whole vectors with the particle itself, which is never its own partner.
             let padded = gathered.div_ceil(LANES) * LANES;
             candidates[gathered..padded].fill(gid as u32);
-            // SAFETY: `Simd::Avx2` is only detected on a CPU with AVX2.
-            unsafe {
-                test_candidates_avx2(
-                    xi,
-                    gid as u32,
-                    sim,
-                    positions,
-                    &candidates[..padded],
-                    list,
-                    count,
-                )
-            };
-            return;
+            let four = &candidates[..padded];
+            // R is f64 or f32 (`is`): the casts change the type's name only (bytemuck checks
+            // the sizes).
+            // SAFETY (both): `Simd::Avx2` is only detected on a CPU with AVX2.
+            if is::<R, f64>() {
+                let (x, p, xi) = (
+                    cast_slice(positions),
+                    cast_ref(sim),
+                    cast::<_, Vec4<f64>>(xi),
+                );
+                unsafe { test_candidates_avx2(xi, gid as u32, p, x, four, list, count) };
+                return;
+            }
+            if is::<R, f32>() {
+                let (x, p, xi) = (
+                    cast_slice(positions),
+                    cast_ref(sim),
+                    cast::<_, Vec4<f32>>(xi),
+                );
+                unsafe { test_candidates_avx2(xi, gid as u32, p, x, four, list, count) };
+                return;
+            }
         }
         let last = list.len() - 1;
         for &j in &candidates[..gathered] {
@@ -378,18 +385,18 @@ impl<R: Real> Search<'_, R> {
     }
 }
 
-/// [`Search::test_candidates`] in f64, four candidates at a time; `candidates.len()` is a multiple of
+/// [`Search::test_candidates`] in f64 or f32, four candidates at a time; `candidates.len()` is a multiple of
 /// four.
 ///
 /// # Safety
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn test_candidates_avx2(
-    xi: Vec4<f64>,
+unsafe fn test_candidates_avx2<L: super::avx2::Lanes>(
+    xi: Vec4<L>,
     gid: u32,
-    sim: &SimParams<f64>,
-    positions: &[Vec4<f64>],
+    sim: &SimParams<L>,
+    positions: &[Vec4<L>],
     candidates: &[u32],
     list: &mut [u32],
     count: &mut u32,
@@ -402,7 +409,7 @@ unsafe fn test_candidates_avx2(
     for four in candidates.chunks_exact(4) {
         let four: &[u32; 4] = four.try_into().expect("four");
         let them = Columns::of(four.map(|j| &positions[j as usize]));
-        let near = below(fold.squared_distance(me, them), sim.list_radius_sq);
+        let near = below::<L>(fold.squared_distance(me, them), sim.list_radius_sq);
         let partners = near & !equal_to(four, gid);
         for (k, &j) in four.iter().enumerate() {
             list[(n as usize).min(last)] = j;

@@ -262,3 +262,137 @@ fn measure_dem_gpu_time_per_kernel() {
         }
     }
 }
+
+/// The kernel of [`measure_storage_and_uniform_reads`]: v and a copy of x stored per particle
+/// (the stores of any one-pass step), x_i read as `OWN` and, with `GATHER`, x at a listed index
+/// read as `OTHER`. `x[…]` reads a storage buffer, `xu[…]` a uniform one (4096 vectors, 64 KiB:
+/// lavapipe's maxUniformBufferRange), `f32(…)` reads nothing.
+const ACCESS_KERNEL: &str = r#"
+@group(0) @binding(0) var<storage, read> x: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> v: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> list: array<u32>;
+@group(0) @binding(3) var<storage, read_write> x_out: array<vec4<f32>>;
+@group(0) @binding(4) var<uniform> xu: array<vec4<f32>, 4096>;
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) g: vec3<u32>) {
+    let i = g.x;
+    if i >= arrayLength(&v) { return; }
+    let xi = OWN;
+    var f = vec4<f32>(0.0);
+    if GATHER {
+        let j = list[i];
+        let r = xi - OTHER;
+        if dot(r, r) < 1.0 { f = r; }
+    }
+    let vi = v[i] * 0.999 + f * 1e-3;
+    v[i] = vi;
+    x_out[i] = xi + vi * 1e-3;
+}
+"#;
+
+#[test]
+#[ignore = "measurement: ~5 s on lavapipe; BENCHMARKS.md (dem-gpu): storage against uniform reads"]
+fn measure_storage_and_uniform_reads() {
+    use wgpu::util::DeviceExt;
+    let Some(ctx) = gpu_or_skip("measure_storage_and_uniform_reads") else {
+        return;
+    };
+    let dev = &ctx.device;
+    let n = env_u64("GRANHCS_BENCH_N", 200_000) as u32;
+    println!(
+        "{} ({}), N = {n}",
+        ctx.adapter.name, ctx.adapter.driver_info
+    );
+    let data: Vec<f32> = (0..4 * n).map(|k| (k % 97) as f32).collect();
+    let list: Vec<u32> = (0..n).map(|k| (k * 7919 + 13) % n).collect();
+    let buffer = |bytes: &[u8], usage| {
+        dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents: bytes,
+            usage,
+        })
+    };
+    let storage = wgpu::BufferUsages::STORAGE;
+    let buffers = [
+        buffer(bytemuck::cast_slice(&data), storage),
+        buffer(bytemuck::cast_slice(&data), storage),
+        buffer(bytemuck::cast_slice(&list), storage),
+        buffer(bytemuck::cast_slice(&data), storage),
+        buffer(
+            bytemuck::cast_slice(&data[..4 * 4096]),
+            wgpu::BufferUsages::UNIFORM,
+        ),
+    ];
+    let variants = [
+        ("no read of x", "vec4<f32>(f32(i))", "vec4<f32>(f32(j))"),
+        ("x_i from storage", "x[i]", "x[j]"),
+        // The same 64 KiB as the uniform reads, so that both gathers hit the same caches.
+        ("x_i from storage, j < 4096", "x[i]", "x[j & 4095u]"),
+        (
+            "x_i from uniform, j < 4096",
+            "xu[i & 4095u]",
+            "xu[j & 4095u]",
+        ),
+    ];
+    for gather in [false, true] {
+        for (name, own, other) in variants {
+            let source = ACCESS_KERNEL
+                .replace("OWN", own)
+                .replace("OTHER", other)
+                .replace("GATHER", if gather { "true" } else { "false" });
+            let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: None,
+                source: wgpu::ShaderSource::Wgsl(source.as_str().into()),
+            });
+            let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: None,
+                layout: None,
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+            // The automatic layout holds only the bindings the body names.
+            let body = &source[source.find("fn main").unwrap()..];
+            let entries: Vec<_> = ["x[", "v[", "list[", "x_out[", "xu["]
+                .iter()
+                .zip(&buffers)
+                .enumerate()
+                .filter(|(_, (name, _))| body.contains(*name))
+                .map(|(b, (_, buf))| wgpu::BindGroupEntry {
+                    binding: b as u32,
+                    resource: buf.as_entire_binding(),
+                })
+                .collect();
+            let bind_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            });
+            let dispatches = (40 * 200_000 / n).max(10);
+            let run = |dispatches: u32| {
+                let mut encoder = dev.create_command_encoder(&Default::default());
+                for _ in 0..dispatches {
+                    let mut pass = encoder.begin_compute_pass(&Default::default());
+                    pass.set_pipeline(&pipeline);
+                    pass.set_bind_group(0, &bind_group, &[]);
+                    pass.dispatch_workgroups(n.div_ceil(64), 1, 1);
+                }
+                ctx.queue.submit([encoder.finish()]);
+                dev.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+            };
+            run(3);
+            let per_particle = 1e9 / (f64::from(dispatches) * f64::from(n));
+            let (mut wall, mut cpu) = (f64::INFINITY, f64::INFINITY);
+            for _ in 0..5 {
+                let (w, c) = timed(|| run(dispatches));
+                wall = wall.min(w * per_particle);
+                cpu = cpu.min(c * per_particle);
+            }
+            let what = if gather { " + a gather" } else { "" };
+            println!(
+                "{name}{what}: {cpu:.1} ns of CPU, {wall:.1} ns wall per particle (best of 5)"
+            );
+        }
+    }
+}

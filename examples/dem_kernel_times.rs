@@ -53,12 +53,12 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
     println!(
         "N {n}, phi {phi}, softness {eps}, {}, skin {:.3} d, list capacity {}",
         R::NAME,
-        engine.skin(),
-        engine.grid().max_neighbours
+        engine.setup().skin,
+        engine.setup().grid.max_neighbours
     );
 
     // 1. Each unfused kernel on its own (DemCpu::step's sequence, on a copy of the buffers).
-    let (grid, sim) = (*engine.grid(), *engine.sim());
+    let (grid, sim) = (engine.setup().grid, engine.setup().sim);
     let mut b = engine.buffers().clone();
     let names = [
         "kick_drift",
@@ -69,7 +69,7 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
     ];
     let mut t = [0.0f64; 5];
     let mut rebuilds = 0;
-    let half_skin = R::from_f64(0.5 * engine.skin());
+    let half_skin = R::from_f64(0.5 * engine.setup().skin);
     rayon::scope(|_| {
         for _ in 0..steps {
             let t0 = Instant::now();

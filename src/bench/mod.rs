@@ -342,7 +342,7 @@ impl<R: Real> Runner for DemCpuRunner<R> {
     fn window(&mut self, cpp: f64) -> Result<Window, String> {
         let engine = &mut self.engine;
         self.pool.install(|| {
-            let n = engine.grid().n as f64;
+            let n = engine.setup().grid.n as f64;
             let (c0, s0, k0) = (engine.cpp(), engine.steps(), engine.collisions());
             let cpu0 = process_cpu_s();
             let clock = Instant::now();

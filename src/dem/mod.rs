@@ -5,6 +5,7 @@
 //! - [`calibration`]: γ such that the integrator realises the asked restitution; t_c from softness.
 //! - [`params`]: the `#[repr(C)]` parameter blocks the kernels and the shaders read.
 //! - [`real`]: the float type (f32 or f64) and vec4 helpers.
+//! - [`setup`]: what both engines fix when they are made (law, step, skin, parameter blocks).
 //! - [`cpu`]: the CPU engine, one file per kernel, the mirror of `shaders/*.wgsl`.
 //! - `gpu` (feature `gpu`): the GPU engine dem-gpu, those kernels in WGSL.
 
@@ -15,3 +16,4 @@ pub mod cpu;
 pub mod gpu;
 pub mod params;
 pub mod real;
+pub mod setup;

@@ -304,10 +304,10 @@ impl<R: Real> DemEngine for CpuEngine<R> {
         self.0.steps()
     }
     fn dt(&self) -> f64 {
-        self.0.dt()
+        self.0.setup().dt
     }
     fn cells_per_side(&self) -> u32 {
-        self.0.grid().cells_per_side
+        self.0.setup().grid.cells_per_side
     }
 }
 
@@ -627,10 +627,10 @@ mod gpu_engine {
             self.0.steps()
         }
         fn dt(&self) -> f64 {
-            self.0.dt()
+            self.0.setup().dt
         }
         fn cells_per_side(&self) -> u32 {
-            self.0.grid().cells_per_side
+            self.0.setup().grid.cells_per_side
         }
     }
 

@@ -21,8 +21,8 @@ use granhcs_gpu::state::{initial_state, ParticleState};
 /// The engine's lists as sorted sets, one per particle.
 fn lists_of<R: Real>(engine: &DemCpu<R>) -> Vec<Vec<u32>> {
     let b = engine.buffers();
-    let cap = engine.grid().max_neighbours as usize;
-    (0..engine.grid().n as usize)
+    let cap = engine.setup().grid.max_neighbours as usize;
+    (0..engine.setup().grid.n as usize)
         .map(|i| {
             let count = b.neighbour_count[i] as usize;
             assert!(count <= cap, "overflow left in place");
@@ -38,7 +38,7 @@ fn lists_of<R: Real>(engine: &DemCpu<R>) -> Vec<Vec<u32>> {
 /// sorted index and the particle ids are permutations.
 fn check_binning<R: Real>(engine: &DemCpu<R>) {
     let b = engine.buffers();
-    let (grid, sim) = (engine.grid(), engine.sim());
+    let (grid, sim) = (&engine.setup().grid, &engine.setup().sim);
     let n = grid.n as usize;
     let mut population = vec![0u32; grid.n_cells as usize];
     for x in &b.position_at_build {
@@ -103,10 +103,10 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
         let mut e64 = DemCpu::<f64>::new(&state, &config).unwrap();
         let mut e32 = DemCpu::<f32>::new(&state, &config).unwrap();
         match n {
-            8 | 60 => assert_eq!(e64.grid().cells_per_side, 2),
+            8 | 60 => assert_eq!(e64.setup().grid.cells_per_side, 2),
             // The smallest boxes that take the half-stencil build, where its forward rows wrap.
-            27 => assert_eq!(e64.grid().cells_per_side, 3),
-            64 => assert_eq!(e64.grid().cells_per_side, 4),
+            27 => assert_eq!(e64.setup().grid.cells_per_side, 3),
+            64 => assert_eq!(e64.setup().grid.cells_per_side, 4),
             _ => {}
         }
         let mut builds = (0, 0);
@@ -116,7 +116,7 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
                 check_binning(&e64);
                 assert_eq!(
                     lists_of(&e64),
-                    all_pairs_lists(e64.sim(), &e64.buffers().position_at_build)
+                    all_pairs_lists(&e64.setup().sim, &e64.buffers().position_at_build)
                 );
             }
             if e32.rebuilds() != builds.1 {
@@ -124,7 +124,7 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
                 check_binning(&e32);
                 assert_eq!(
                     lists_of(&e32),
-                    all_pairs_lists(e32.sim(), &e32.buffers().position_at_build)
+                    all_pairs_lists(&e32.setup().sim, &e32.buffers().position_at_build)
                 );
             }
             e64.advance(1).unwrap();
@@ -158,7 +158,7 @@ fn the_lists_hold_every_overlapping_pair_at_every_step() {
     for _ in 0..400 {
         engine.advance(1).unwrap();
         let lists = lists_of(&engine);
-        let mut sim = *engine.sim();
+        let mut sim = engine.setup().sim;
         sim.list_radius_sq = 1.0;
         let overlapping = all_pairs_lists(&sim, &engine.buffers().positions);
         for (i, partners) in overlapping.iter().enumerate() {
@@ -191,7 +191,7 @@ fn energy_is_conserved_at_e_1() {
             ..Default::default()
         };
         let mut engine = DemCpu::<f64>::new(&state, &config).unwrap();
-        assert_eq!(engine.law().gamma, 0.0);
+        assert_eq!(engine.setup().law.gamma, 0.0);
         let energy = |e: &DemCpu<f64>| e.kinetic_energy() + e.elastic_energy();
         let e0 = energy(&engine);
         let mut worst = 0.0f64;
@@ -377,10 +377,10 @@ fn a_list_overflow_grows_the_capacity_instead_of_losing_pairs() {
     let mut engine = engine_f64(400, 0.3, 0.4, 2);
     engine.set_neighbour_capacity(2);
     assert!(engine.capacity_growths() >= 1);
-    assert!(engine.grid().max_neighbours > 2);
+    assert!(engine.setup().grid.max_neighbours > 2);
     assert_eq!(
         lists_of(&engine),
-        all_pairs_lists(engine.sim(), &engine.buffers().position_at_build)
+        all_pairs_lists(&engine.setup().sim, &engine.buffers().position_at_build)
     );
     engine.advance(50).unwrap();
 }
@@ -400,7 +400,7 @@ fn rescaling_holds_t0_and_keeps_the_physical_clock() {
     );
     assert!(engine.log_velocity_scale() > 0.0);
     assert!(engine.physical_temperature() < 0.99);
-    assert!(engine.physical_time() > engine.steps() as f64 * engine.dt());
+    assert!(engine.physical_time() > engine.steps() as f64 * engine.setup().dt);
     // Haff per cpp (a first look; the 2% comparison with edmd is a validation test): d ln T/d cpp
     // = −(1 − e²)/3 · (1 + 3a2/16) ≈ −0.28 at e = 0.4. Over ~3 cpp: within 20% (few collisions,
     // start from a Maxwellian, and ε = 0.05 is soft).
@@ -523,7 +523,7 @@ fn measure_time_per_step_against_skin() {
         for k in 0..skins.len() {
             let skin = match skins[k] {
                 Some(s) => format!("{s}"),
-                None => format!("auto {:.3}", e64[k].skin()),
+                None => format!("auto {:.3}", e64[k].setup().skin),
             };
             let per_rebuild = (e64[k].steps() - start[k].1) as f64
                 / (e64[k].rebuilds() - start[k].0).max(1) as f64;
@@ -555,7 +555,7 @@ fn measure_throughput_against_n() {
             "N = {n}: {:.1} us/step, {:.1} M particle-steps/s, skin {:.3}, rebuilds {}",
             dt * 1e6,
             n as f64 / dt / 1e6,
-            e.skin(),
+            e.setup().skin,
             e.rebuilds()
         );
     }
@@ -610,7 +610,7 @@ fn the_memoryless_collision_count_equals_the_pair_history_count_in_a_gas() {
             ..Default::default()
         };
         let mut engine = DemCpu::<f64>::new(&state, &config).unwrap();
-        let dt = engine.dt();
+        let dt = engine.setup().dt;
         let mut previous = overlapping_pairs(&engine.to_state());
         let (mut exact, mut end_velocity) = (0u64, 0u64);
         let start = engine.collisions();
@@ -804,7 +804,7 @@ fn the_build_is_the_same_in_avx2_and_baseline() {
         };
         let mut engine = DemCpu::<R>::new(&state, &config).unwrap();
         engine.advance(50).unwrap();
-        let (grid, sim) = (*engine.grid(), *engine.sim());
+        let (grid, sim) = (engine.setup().grid, engine.setup().sim);
         let cap = grid.max_neighbours as usize;
         let build = |simd: Simd, half: bool| {
             let mut b = engine.buffers().clone();
@@ -878,7 +878,7 @@ fn the_fused_pass_is_the_same_in_avx2_and_baseline() {
         };
         let mut engine = DemCpu::<R>::new(&state, &config).unwrap();
         engine.advance(77).unwrap();
-        let (grid, sim) = (*engine.grid(), *engine.sim());
+        let (grid, sim) = (engine.setup().grid, engine.setup().sim);
         for then in [Then::KickDrift, Then::Stop] {
             let run = |simd: Simd| {
                 let mut copy = engine.buffers().clone();

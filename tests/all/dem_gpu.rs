@@ -58,8 +58,12 @@ fn engines<R: Real>(
 ) -> (DemCpu<R>, DemGpu<R>) {
     let cpu = DemCpu::<R>::new(state, config).unwrap();
     let gpu = DemGpu::<R>::new(ctx, kernels(ctx, precision_of::<R>()), state, config).unwrap();
-    assert_eq!(cpu.grid(), gpu.grid(), "the same run parameters");
-    assert_eq!(cpu.sim(), gpu.sim());
+    assert_eq!(
+        cpu.setup().grid,
+        gpu.setup().grid,
+        "the same run parameters"
+    );
+    assert_eq!(cpu.setup().sim, gpu.setup().sim);
     (cpu, gpu)
 }
 
@@ -82,7 +86,7 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
     let state = initial_state(1000, 0.15, 1.0, SEED).unwrap();
     let (mut cpu, gpu) = engines::<R>(ctx, &state, &config(0.05));
     cpu.advance(40).unwrap();
-    let (grid, sim) = (*cpu.grid(), *cpu.sim());
+    let (grid, sim) = (cpu.setup().grid, cpu.setup().sim);
     let n = grid.n as usize;
     let cells = grid.n_cells as usize;
     let c = cpu.buffers().clone();
@@ -473,7 +477,7 @@ fn the_multi_level_scan_is_exact_for_one_two_and_three_levels() {
         .unwrap();
         let g = gpu.buffers();
         assert_eq!(g.scan_grids.len(), levels, "N = {n}: {:?}", g.scan_grids);
-        let cells = gpu.grid().n_cells as usize;
+        let cells = gpu.setup().grid.n_cells as usize;
         let mut counts: Vec<u32> = (0..cells as u32)
             .map(|i| {
                 if i % 5 == 0 {
@@ -579,9 +583,9 @@ fn overflow_nan_and_overlap_runaway_stop_the_run_naming_the_option() {
     // A capacity of 2 behind the engine's back, the flag cleared: the next device-side rebuild
     // overflows, and the host hears of it at the end of that submit.
     let mut gpu = DemGpu::<f32>::new(&ctx, k.clone(), &state, &config(0.05)).unwrap();
-    let mut grid = *gpu.grid();
+    let mut grid = gpu.setup().grid;
     grid.max_neighbours = 2;
-    gpu.write_params(grid, *gpu.sim());
+    gpu.write_params(grid, gpu.setup().sim);
     gpu.write(&gpu.buffers().stats, &[0u32]);
     let err = gpu.advance(3000).unwrap_err();
     assert!(
@@ -691,7 +695,7 @@ fn two_dimensional_workgroup_grids_give_the_same_run() {
     let cfg = config(0.05);
     let k = kernels(&ctx, Precision::F64);
     let cpu = DemCpu::<f64>::new(&state, &cfg).unwrap();
-    let (law, dt, skin) = (cpu.law(), cpu.dt(), cpu.skin());
+    let (law, dt, skin) = (cpu.setup().law, cpu.setup().dt, cpu.setup().skin);
     let mut wide = DemGpu::<f64>::with_law(&ctx, k.clone(), &state, law, dt, skin).unwrap();
     let mut tall = DemGpu::<f64>::with_dispatch_limit(&ctx, k, &state, law, dt, skin, 3).unwrap();
     assert_eq!(tall.buffers().particle_grid, (3, 2));

@@ -89,12 +89,11 @@ pub mod pack_pairs;
 pub mod reduce;
 pub mod reorder;
 
-use crate::dem::calibration::{
-    calibrate, contact_time_for_softness, Calibration, CalibrationError,
-};
-use crate::dem::contact_law::{SpringDashpot, DIAMETER, M_EFF};
+use crate::dem::calibration::CalibrationError;
+use crate::dem::contact_law::{SpringDashpot, DIAMETER};
 use crate::dem::params::{GridParams, SimParams};
 use crate::dem::real::{from_dvec3, to_dvec3, wrap1, Real, Vec4};
+use crate::dem::setup::RunSetup;
 use crate::state::ParticleState;
 
 use cell_scan::ScanScratch;
@@ -216,75 +215,6 @@ pub enum DemError {
         /// The largest overlap (units of d).
         overlap: f64,
     },
-}
-
-/// The parameter blocks of a run of `state` with `law`, time step `dt` and neighbour-list `skin`:
-/// the cell grid (cells of side ≥ d + skin), the stencil, the initial list capacity (twice the
-/// expected neighbour count plus 16), and the float constants. Shared by dem-cpu and dem-gpu, so
-/// both engines bin, list and integrate with the same numbers.
-pub fn run_parameters<R: Real>(
-    state: &ParticleState,
-    law: SpringDashpot,
-    dt: f64,
-    skin: f64,
-) -> Result<(GridParams, SimParams<R>), DemError> {
-    if !(skin > 0.0 && skin.is_finite()) {
-        return Err(DemError::NonPositive {
-            option: "skin",
-            value: skin,
-        });
-    }
-    if !(dt > 0.0 && dt.is_finite()) {
-        return Err(DemError::NonPositive {
-            option: "--steps-per-contact",
-            value: dt,
-        });
-    }
-    let l = state.box_length;
-    let list_radius = DIAMETER + skin;
-    if l < 2.0 * list_radius {
-        return Err(DemError::BoxTooSmall {
-            box_length: l,
-            list_radius,
-        });
-    }
-    let n = state.n();
-    // Cells of side ≥ d + skin; cap the grid at 2^24 cells (N = 10⁶ at φ = 0.05 needs 4.7·10⁶).
-    let cells_per_side = ((l / list_radius).floor() as u32).clamp(1, 256);
-    let n_cells = cells_per_side.pow(3);
-    let (stencil_start, stencil_width) = if cells_per_side >= 3 {
-        (cells_per_side - 1, 3)
-    } else {
-        (0, cells_per_side)
-    };
-    let density = n as f64 / l.powi(3);
-    let expected = density * 4.0 / 3.0 * std::f64::consts::PI * list_radius.powi(3);
-    let max_neighbours = (2.0 * expected).ceil() as u32 + 16;
-    let grid = GridParams {
-        n: n as u32,
-        cells_per_side,
-        n_cells,
-        max_neighbours,
-        stencil_start,
-        stencil_width,
-        replicas: 1,
-        _pad1: 0,
-    };
-    let sim = SimParams {
-        box_length: R::from_f64(l),
-        half_box_length: R::from_f64(0.5 * l),
-        inv_cell_side: R::from_f64(cells_per_side as f64 / l),
-        dt: R::from_f64(dt),
-        half_dt: R::from_f64(0.5 * dt),
-        diameter: R::from_f64(DIAMETER),
-        list_radius_sq: R::from_f64(list_radius * list_radius),
-        k: R::from_f64(law.k),
-        gamma_m_eff: R::from_f64(law.gamma * M_EFF),
-        rebuild_displacement_sq: R::from_f64(0.25 * skin * skin),
-        t0: R::from_f64(state.temperature()),
-        _pad2: R::ZERO,
-    };
-    Ok((grid, sim))
 }
 
 /// The positions of `state` in precision `R`, wrapped into [0, L)³ (the engines' initial
@@ -520,15 +450,7 @@ impl<R: Real> DemBuffers<R> {
 /// The CPU soft-sphere engine in precision `R`.
 #[derive(Debug, Clone)]
 pub struct DemCpu<R: Real> {
-    grid: GridParams,
-    sim: SimParams<R>,
-    law: SpringDashpot,
-    dt: f64,
-    skin: f64,
-    t0: f64,
-    rescale: bool,
-    check_every: u64,
-    calibration: Option<Calibration>,
+    setup: RunSetup<R>,
     buffers: DemBuffers<R>,
     steps: u64,
     rebuilds: u64,
@@ -547,25 +469,7 @@ impl<R: Real> DemCpu<R> {
     /// An engine for `state` with the calibrated law of `config` (t_c from the softness at the
     /// state's φ and T0, γ calibrated in precision `R`).
     pub fn new(state: &ParticleState, config: &DemConfig) -> Result<Self, DemError> {
-        if !(config.softness > 0.0 && config.softness.is_finite()) {
-            return Err(DemError::NonPositive {
-                option: "--softness",
-                value: config.softness,
-            });
-        }
-        let t_c = contact_time_for_softness(config.softness, state.phi(), config.t0);
-        let calibration = calibrate::<R>(config.e, t_c, config.steps_per_contact)?;
-        let density = state.n() as f64 / state.box_length.powi(3);
-        let skin = config
-            .skin
-            .unwrap_or_else(|| auto_skin(calibration.dt, density, config.t0));
-        let mut engine = Self::with_law(state, calibration.law(), calibration.dt, skin)?;
-        engine.calibration = Some(calibration);
-        engine.t0 = config.t0;
-        engine.sim.t0 = R::from_f64(config.t0);
-        engine.rescale = config.rescale;
-        engine.check_every = config.check_every.max(1);
-        Ok(engine)
+        Self::from_setup(state, RunSetup::calibrated(state, config)?)
     }
 
     /// An engine for `state` with an explicit law and time step (tests, and `--from` restarts
@@ -576,7 +480,12 @@ impl<R: Real> DemCpu<R> {
         dt: f64,
         skin: f64,
     ) -> Result<Self, DemError> {
-        let (grid, sim) = run_parameters::<R>(state, law, dt, skin)?;
+        Self::from_setup(state, RunSetup::with_law(state, law, dt, skin)?)
+    }
+
+    /// An engine for `state` with `setup` (made for this state).
+    pub fn from_setup(state: &ParticleState, setup: RunSetup<R>) -> Result<Self, DemError> {
+        let (grid, sim) = (setup.grid, setup.sim);
         let n = grid.n as usize;
         let (n_cells, max_neighbours) = (grid.n_cells, grid.max_neighbours);
         let positions = initial_positions(state, &sim);
@@ -618,15 +527,7 @@ impl<R: Real> DemCpu<R> {
             scan: ScanScratch::new(n_cells as usize),
         };
         let mut engine = Self {
-            grid,
-            sim,
-            law,
-            dt,
-            skin,
-            t0: state.temperature(),
-            rescale: false,
-            check_every: 10,
-            calibration: None,
+            setup,
             buffers,
             steps: 0,
             rebuilds: 0,
@@ -649,8 +550,8 @@ impl<R: Real> DemCpu<R> {
     /// Set the neighbour-list capacity per particle and rebuild (growing it again if the lists
     /// need more). An allocation: for tests of the overflow path and for tuning, never per step.
     pub fn set_neighbour_capacity(&mut self, max_neighbours: u32) {
-        self.grid.max_neighbours = max_neighbours.max(1);
-        let len = self.grid.n as usize * self.grid.max_neighbours as usize;
+        self.setup.grid.max_neighbours = max_neighbours.max(1);
+        let len = self.setup.grid.n as usize * self.setup.grid.max_neighbours as usize;
         self.buffers.neighbours = vec![0; len];
         self.buffers.pair_partner = vec![0; len];
         self.buffers.pair_owner = vec![0; len];
@@ -661,41 +562,47 @@ impl<R: Real> DemCpu<R> {
 
     /// Turn rescaling to `t0` at each check on or off.
     pub fn set_rescaling(&mut self, on: bool, t0: f64) {
-        self.rescale = on;
-        self.t0 = t0;
-        self.sim.t0 = R::from_f64(t0);
+        self.setup.set_rescaling(on, t0);
     }
 
     /// One velocity-Verlet step (no checks; see [`Self::advance`]).
     pub fn step(&mut self) {
         let b = &mut self.buffers;
         integrate::kick_drift(
-            &self.grid,
-            &self.sim,
+            &self.setup.grid,
+            &self.setup.sim,
             &b.forces,
             &mut b.velocities,
             &mut b.positions,
             &mut b.displacement,
             &mut b.displacement_sq,
         );
-        let max_v2 =
-            reduce::reduce_max_speed_sq(&self.grid, &b.velocities, &mut b.displacement_partials);
+        let max_v2 = reduce::reduce_max_speed_sq(
+            &self.setup.grid,
+            &b.velocities,
+            &mut b.displacement_partials,
+        );
         if self.moved_past_half_skin(max_v2) {
             self.rebuild();
         }
         self.forces_pass();
         let b = &mut self.buffers;
-        integrate::kick(&self.grid, &self.sim, &b.forces, &mut b.velocities);
+        integrate::kick(
+            &self.setup.grid,
+            &self.setup.sim,
+            &b.forces,
+            &mut b.velocities,
+        );
         self.steps += 1;
-        self.physical_time += self.dt * self.log_velocity_scale.exp();
+        self.physical_time += self.setup.dt * self.log_velocity_scale.exp();
     }
 
     /// The rebuild test after a drift whose largest squared speed was `max_v2`: adds the largest
     /// speed times dt to the bound on every particle's distance from its position at the last
     /// build (|Σ v_i dt| ≤ Σ max_j |v_j| dt) and says whether the bound passed half the skin.
     fn moved_past_half_skin(&mut self, max_v2: R) -> bool {
-        self.drift_bound += max_v2.to_f64().sqrt() * self.dt;
-        self.drift_bound > 0.5 * self.skin
+        self.drift_bound += max_v2.to_f64().sqrt() * self.setup.dt;
+        self.drift_bound > 0.5 * self.setup.skin
     }
 
     /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
@@ -715,20 +622,21 @@ impl<R: Real> DemCpu<R> {
             // True when the last pass already kicked and drifted into the next step.
             let mut opened = false;
             for s in 1..=steps {
-                let check_now = s % self.check_every == 0 || s == steps;
+                let check_now = s % self.setup.check_every == 0 || s == steps;
                 if !opened {
                     let b = &mut self.buffers;
                     integrate::kick_drift_max_speed(
-                        &self.grid,
-                        &self.sim,
+                        &self.setup.grid,
+                        &self.setup.sim,
                         &b.forces,
                         &mut b.velocities,
                         &mut b.positions,
                         &mut b.displacement_partials,
                     );
                 }
-                let max_v2 =
-                    max_of(&self.buffers.displacement_partials[..workgroups(self.grid.n as usize)]);
+                let max_v2 = max_of(
+                    &self.buffers.displacement_partials[..workgroups(self.setup.grid.n as usize)],
+                );
                 if self.moved_past_half_skin(max_v2) {
                     self.rebuild();
                 }
@@ -738,7 +646,7 @@ impl<R: Real> DemCpu<R> {
                     Then::KickDrift
                 };
                 self.buffers
-                    .force_kick_drift(&self.grid, &self.sim, then, self.simd);
+                    .force_kick_drift(&self.setup.grid, &self.setup.sim, then, self.simd);
                 let b = &mut self.buffers;
                 std::mem::swap(&mut b.velocities, &mut b.back.velocities);
                 if then == Then::KickDrift {
@@ -746,7 +654,7 @@ impl<R: Real> DemCpu<R> {
                 }
                 opened = then == Then::KickDrift;
                 self.steps += 1;
-                self.physical_time += self.dt * self.log_velocity_scale.exp();
+                self.physical_time += self.setup.dt * self.log_velocity_scale.exp();
                 if check_now {
                     // The Stop pass ran the reduction's first pass.
                     self.last = reduce::reduce_final(&self.buffers.partials);
@@ -763,7 +671,7 @@ impl<R: Real> DemCpu<R> {
     pub fn advance_to_cpp(&mut self, cpp: f64, max_steps: u64) -> Result<u64, DemError> {
         let mut taken = 0;
         while self.cpp() < cpp && taken < max_steps {
-            let block = self.check_every.min(max_steps - taken);
+            let block = self.setup.check_every.min(max_steps - taken);
             self.advance(block)?;
             taken += block;
         }
@@ -789,12 +697,12 @@ impl<R: Real> DemCpu<R> {
                 overlap,
             });
         }
-        if self.rescale {
+        if self.setup.rescale {
             let t = self.temperature();
             if t > 0.0 {
-                let factor = (self.t0 / t).sqrt();
+                let factor = (self.setup.t0 / t).sqrt();
                 integrate::rescale(
-                    &self.grid,
+                    &self.setup.grid,
                     R::from_f64(factor),
                     &mut self.buffers.velocities,
                 );
@@ -817,10 +725,10 @@ impl<R: Real> DemCpu<R> {
     /// Cell binning and neighbour lists (growing the capacity on overflow).
     fn rebuild(&mut self) {
         let b = &mut self.buffers;
-        cell_count::clear_counts(&self.grid, &mut b.cell_counts);
+        cell_count::clear_counts(&self.setup.grid, &mut b.cell_counts);
         cell_count::cell_count(
-            &self.grid,
-            &self.sim,
+            &self.setup.grid,
+            &self.setup.sim,
             &b.positions,
             &mut b.cell_of,
             &mut b.cell_slot,
@@ -828,14 +736,14 @@ impl<R: Real> DemCpu<R> {
         );
         cell_scan::cell_scan(&b.cell_counts, &mut b.cell_start, &mut b.scan);
         cell_scatter::cell_scatter(
-            &self.grid,
+            &self.setup.grid,
             &b.cell_of,
             &b.cell_slot,
             &b.cell_start,
             &mut b.sorted_index,
         );
         // Spatial sort: gather every per-particle buffer into cell order, then swap.
-        let g = &self.grid;
+        let g = &self.setup.grid;
         let k = &b.sorted_index;
         reorder::gather(g, k, &b.positions, &mut b.back.positions);
         reorder::gather(g, k, &b.velocities, &mut b.back.velocities);
@@ -853,14 +761,19 @@ impl<R: Real> DemCpu<R> {
         std::mem::swap(&mut b.particle_id, &mut b.back.particle_id);
         loop {
             let b = &mut self.buffers;
-            b.build_lists(&self.grid, &self.sim, self.simd, ListBuild::HalfStencil);
+            b.build_lists(
+                &self.setup.grid,
+                &self.setup.sim,
+                self.simd,
+                ListBuild::HalfStencil,
+            );
             // The overflow flag: on the GPU an atomicMax the host reads back.
             let needed = b.neighbour_count.iter().copied().max().unwrap_or(0);
-            if needed <= self.grid.max_neighbours {
+            if needed <= self.setup.grid.max_neighbours {
                 break;
             }
-            self.grid.max_neighbours = needed + needed / 4 + 4;
-            let len = self.grid.n as usize * self.grid.max_neighbours as usize;
+            self.setup.grid.max_neighbours = needed + needed / 4 + 4;
+            let len = self.setup.grid.n as usize * self.setup.grid.max_neighbours as usize;
             b.neighbours.resize(len, 0);
             b.pair_partner.resize(len, 0);
             b.pair_owner.resize(len, 0);
@@ -868,7 +781,7 @@ impl<R: Real> DemCpu<R> {
         }
         let b = &mut self.buffers;
         pack_pairs::pack_pairs(
-            &self.grid,
+            &self.setup.grid,
             &b.neighbour_count,
             &b.neighbours,
             &mut b.pair_partner,
@@ -880,14 +793,15 @@ impl<R: Real> DemCpu<R> {
     }
 
     fn forces_pass(&mut self) {
-        self.buffers.contact_forces(&self.grid, &self.sim);
+        self.buffers
+            .contact_forces(&self.setup.grid, &self.setup.sim);
     }
 
     /// Run the reductions now.
     pub fn reduce(&mut self) -> Reduction<R> {
         let b = &mut self.buffers;
         reduce::reduce_particles(
-            &self.grid,
+            &self.setup.grid,
             &b.velocities,
             &b.contacts,
             &b.collisions,
@@ -905,7 +819,7 @@ impl<R: Real> DemCpu<R> {
 
     /// Temperature of the last reduction, T = (2 KE − |P|²/N)/(3N) (m = 1), in simulation units.
     pub fn temperature(&self) -> f64 {
-        let n = self.grid.n as f64;
+        let n = self.setup.grid.n as f64;
         let p = self.last.momentum;
         let p2 = (0..3).map(|c| p[c].to_f64().powi(2)).sum::<f64>();
         (2.0 * self.last.kinetic_energy.to_f64() - p2 / n) / (3.0 * n)
@@ -933,7 +847,7 @@ impl<R: Real> DemCpu<R> {
 
     /// Collisions per particle, cpp = 2·collisions/N (as of the last reduction).
     pub fn cpp(&self) -> f64 {
-        self.last.collisions as f64 / self.grid.n as f64
+        self.last.collisions as f64 / self.setup.grid.n as f64
     }
 
     /// Overlapping pairs now (as of the last reduction).
@@ -956,34 +870,9 @@ impl<R: Real> DemCpu<R> {
         self.capacity_growths
     }
 
-    /// The neighbour-list skin in use (units of d).
-    pub fn skin(&self) -> f64 {
-        self.skin
-    }
-
-    /// The time step.
-    pub fn dt(&self) -> f64 {
-        self.dt
-    }
-
-    /// The contact law in use.
-    pub fn law(&self) -> SpringDashpot {
-        self.law
-    }
-
-    /// The calibration, when the engine was made from a [`DemConfig`].
-    pub fn calibration(&self) -> Option<&Calibration> {
-        self.calibration.as_ref()
-    }
-
-    /// The integer parameter block.
-    pub fn grid(&self) -> &GridParams {
-        &self.grid
-    }
-
-    /// The float parameter block.
-    pub fn sim(&self) -> &SimParams<R> {
-        &self.sim
+    /// The law, step, skin, rescaling and parameter blocks of the run.
+    pub fn setup(&self) -> &RunSetup<R> {
+        &self.setup
     }
 
     /// The buffers (read only: for tests, dumps and observers).
@@ -995,7 +884,7 @@ impl<R: Real> DemCpu<R> {
     /// the state the engine was made from (undoing the spatial sort).
     pub fn to_state(&self) -> ParticleState {
         let b = &self.buffers;
-        let n = self.grid.n as usize;
+        let n = self.setup.grid.n as usize;
         let mut positions = vec![glam::DVec3::ZERO; n];
         let mut velocities = vec![glam::DVec3::ZERO; n];
         for (slot, &id) in b.particle_id.iter().enumerate() {
@@ -1003,7 +892,7 @@ impl<R: Real> DemCpu<R> {
             velocities[id as usize] = to_dvec3(b.velocities[slot]);
         }
         ParticleState {
-            box_length: self.sim.box_length.to_f64(),
+            box_length: self.setup.sim.box_length.to_f64(),
             positions,
             velocities,
         }
@@ -1012,10 +901,10 @@ impl<R: Real> DemCpu<R> {
     /// Elastic energy Σ_pairs ½ k δ² of the overlapping pairs (serial, f64; for energy checks).
     pub fn elastic_energy(&self) -> f64 {
         let b = &self.buffers;
-        let cap = self.grid.max_neighbours as usize;
-        let l = self.sim.box_length.to_f64();
+        let cap = self.setup.grid.max_neighbours as usize;
+        let l = self.setup.sim.box_length.to_f64();
         let mut energy = 0.0;
-        for i in 0..self.grid.n as usize {
+        for i in 0..self.setup.grid.n as usize {
             let count = (b.neighbour_count[i] as usize).min(cap);
             for &j in &b.neighbours[i * cap..i * cap + count] {
                 let j = j as usize;
@@ -1028,7 +917,7 @@ impl<R: Real> DemCpu<R> {
                 );
                 let delta = DIAMETER - r.length();
                 if delta > 0.0 {
-                    energy += 0.5 * self.law.k * delta * delta;
+                    energy += 0.5 * self.setup.law.k * delta * delta;
                 }
             }
         }

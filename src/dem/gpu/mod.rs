@@ -116,14 +116,12 @@ use std::sync::Arc;
 
 use bytemuck::Pod;
 
-use crate::dem::calibration::{calibrate, contact_time_for_softness, Calibration};
 use crate::dem::contact_law::{SpringDashpot, DIAMETER};
 use crate::dem::cpu::reduce::Reduction;
-use crate::dem::cpu::{
-    auto_skin, initial_positions, run_parameters, DemConfig, DemError, MAX_OVERLAP,
-};
+use crate::dem::cpu::{initial_positions, DemConfig, DemError, MAX_OVERLAP};
 use crate::dem::params::{GridParams, SimParams};
 use crate::dem::real::{from_dvec3, to_dvec3, Real, Vec4};
+use crate::dem::setup::RunSetup;
 use crate::gpu::{GpuContext, GpuError, Precision};
 use crate::state::ParticleState;
 
@@ -205,16 +203,8 @@ pub struct DemGpu<R: Real> {
     bind: [BindGroups; 2],
     /// Record force_kick_drift (the default) or the unfused kernels (the slow control).
     fused: bool,
-    grid: GridParams,
-    sim: SimParams<R>,
-    law: SpringDashpot,
-    dt: f64,
-    skin: f64,
-    t0: f64,
-    rescale: bool,
-    check_every: u64,
+    setup: RunSetup<R>,
     steps_per_submit: u64,
-    calibration: Option<Calibration>,
     steps: u64,
     host_rebuilds: u64,
     device_rebuilds: u64,
@@ -238,7 +228,7 @@ impl<R: Real> std::fmt::Debug for DemGpu<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("DemGpu")
             .field("precision", &R::NAME)
-            .field("grid", &self.grid)
+            .field("grid", &self.setup.grid)
             .field("steps", &self.steps)
             .finish_non_exhaustive()
     }
@@ -290,35 +280,9 @@ impl<R: Real> DemGpu<R> {
         let state = states
             .first()
             .ok_or_else(|| GpuError::InvalidInput("a batch needs at least one state".into()))?;
-        if !(config.softness > 0.0 && config.softness.is_finite()) {
-            return Err(DemError::NonPositive {
-                option: "--softness",
-                value: config.softness,
-            }
-            .into());
-        }
-        let t_c = contact_time_for_softness(config.softness, state.phi(), config.t0);
-        let calibration =
-            calibrate::<R>(config.e, t_c, config.steps_per_contact).map_err(DemError::from)?;
-        let density = state.n() as f64 / state.box_length.powi(3);
-        let skin = config
-            .skin
-            .unwrap_or_else(|| auto_skin(calibration.dt, density, config.t0));
+        let setup = RunSetup::calibrated(state, config)?;
         let max_dim = ctx.limits().max_compute_workgroups_per_dimension;
-        let mut engine = Self::batch_with_dispatch_limit(
-            ctx,
-            kernels,
-            states,
-            calibration.law(),
-            calibration.dt,
-            skin,
-            max_dim,
-        )?;
-        engine.calibration = Some(calibration);
-        engine.check_every = config.check_every.max(1);
-        engine.steps_per_submit = engine.check_every * u64::from(HISTORY_CAPACITY);
-        engine.set_rescaling(config.rescale, config.t0);
-        Ok(engine)
+        Self::batch_from_setup(ctx, kernels, states, setup, max_dim)
     }
 
     /// An engine for `state` with an explicit law, time step and skin (as
@@ -366,6 +330,22 @@ impl<R: Real> DemGpu<R> {
         let state = states
             .first()
             .ok_or_else(|| GpuError::InvalidInput("a batch needs at least one state".into()))?;
+        let setup = RunSetup::with_law(state, law, dt, skin)?;
+        Self::batch_from_setup(ctx, kernels, states, setup, max_per_dimension)
+    }
+
+    /// A batch of replicas (one per state: same N and box side) with `setup` (made for the first
+    /// state), at most `max_per_dimension` workgroups along x per dispatch.
+    pub fn batch_from_setup(
+        ctx: &GpuContext,
+        kernels: Arc<DemKernels>,
+        states: &[ParticleState],
+        mut setup: RunSetup<R>,
+        max_per_dimension: u32,
+    ) -> Result<Self, DemGpuError> {
+        let state = states
+            .first()
+            .ok_or_else(|| GpuError::InvalidInput("a batch needs at least one state".into()))?;
         if let Some(other) = states
             .iter()
             .find(|s| s.n() != state.n() || s.box_length != state.box_length)
@@ -390,10 +370,10 @@ impl<R: Real> DemGpu<R> {
             ))
             .into());
         }
-        let (mut grid, sim) = run_parameters::<R>(state, law, dt, skin)?;
         let replicas = u32::try_from(states.len())
             .map_err(|_| GpuError::InvalidInput("too many replicas".into()))?;
-        grid.replicas = replicas;
+        setup.grid.replicas = replicas;
+        let (grid, sim) = (setup.grid, setup.sim);
         let positions: Vec<Vec4<R>> = states
             .iter()
             .flat_map(|s| initial_positions(s, &sim))
@@ -425,16 +405,8 @@ impl<R: Real> DemGpu<R> {
             buffers,
             bind,
             fused: true,
-            grid,
-            sim,
-            law,
-            dt,
-            skin,
-            t0: state.temperature(),
-            rescale: false,
-            check_every: 10,
-            steps_per_submit: 10 * u64::from(HISTORY_CAPACITY),
-            calibration: None,
+            steps_per_submit: setup.check_every * u64::from(HISTORY_CAPACITY),
+            setup,
             steps: 0,
             host_rebuilds: 0,
             device_rebuilds: 0,
@@ -463,11 +435,9 @@ impl<R: Real> DemGpu<R> {
 
     /// Turn rescaling to `t0` at each check on or off.
     pub fn set_rescaling(&mut self, on: bool, t0: f64) {
-        self.rescale = on;
-        self.t0 = t0;
-        self.sim.t0 = R::from_f64(t0);
+        self.setup.set_rescaling(on, t0);
         self.queue
-            .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.sim));
+            .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.setup.sim));
     }
 
     /// Record steps with force_kick_drift (`true`, the default) or with the unfused kernels
@@ -484,7 +454,8 @@ impl<R: Real> DemGpu<R> {
 
     /// Steps recorded per submit (rounded to whole checks, at most one history ring of checks).
     pub fn set_steps_per_submit(&mut self, steps: u64) {
-        self.steps_per_submit = steps.clamp(1, self.check_every * u64::from(HISTORY_CAPACITY));
+        self.steps_per_submit =
+            steps.clamp(1, self.setup.check_every * u64::from(HISTORY_CAPACITY));
     }
 
     /// Set the neighbour capacity per particle and rebuild (growing it if the lists need more).
@@ -495,9 +466,9 @@ impl<R: Real> DemGpu<R> {
     }
 
     fn resize_lists(&mut self, max_neighbours: u32) -> Result<(), DemGpuError> {
-        self.grid.max_neighbours = max_neighbours;
+        self.setup.grid.max_neighbours = max_neighbours;
         self.queue
-            .write_buffer(&self.buffers.grid, 0, bytemuck::bytes_of(&self.grid));
+            .write_buffer(&self.buffers.grid, 0, bytemuck::bytes_of(&self.setup.grid));
         let ctx_limits = self.device.limits().max_storage_buffer_binding_size;
         let bytes = self.particles() as u64 * u64::from(max_neighbours) * 4;
         if bytes > ctx_limits {
@@ -538,7 +509,7 @@ impl<R: Real> DemGpu<R> {
             let stats: Vec<u32> = self.read(&self.buffers.stats)?;
             self.host_rebuilds += 1;
             let needed = stats[0];
-            if needed <= self.grid.max_neighbours {
+            if needed <= self.setup.grid.max_neighbours {
                 return Ok(());
             }
             self.resize_lists(needed + needed / 4 + 4)?;
@@ -749,16 +720,17 @@ impl<R: Real> DemGpu<R> {
                 .fold(f64::INFINITY, f64::min)
         };
         while least(self) < cpp && taken < max_steps {
-            let blocks = ((max_steps - taken) / self.check_every).min(u64::from(HISTORY_CAPACITY));
+            let blocks =
+                ((max_steps - taken) / self.setup.check_every).min(u64::from(HISTORY_CAPACITY));
             if !self.fused || blocks == 0 || !cpp.is_finite() {
-                let block = self.check_every.min(max_steps - taken);
+                let block = self.setup.check_every.min(max_steps - taken);
                 self.advance(block)?;
                 taken += block;
                 continue;
             }
             let start = self.steps;
-            let end = start + blocks * self.check_every;
-            let goal = collisions_goal(cpp, self.grid.n);
+            let end = start + blocks * self.setup.check_every;
+            let goal = collisions_goal(cpp, self.setup.grid.n);
             self.submit_block(end, Some((start, end)), Some(goal))?;
             taken += self.steps - start;
         }
@@ -787,7 +759,7 @@ impl<R: Real> DemGpu<R> {
             let b = &self.buffers;
             encoder.copy_buffer_to_buffer(&b.gate_full, 0, &b.gate_args, 0, b.gate_full.size());
             if let Some(goal) = goal {
-                let words = [goal as u32, (goal >> 32) as u32, self.grid.replicas];
+                let words = [goal as u32, (goal >> 32) as u32, self.setup.grid.replicas];
                 self.queue
                     .write_buffer(&b.goal, 0, bytemuck::cast_slice(&words));
             }
@@ -797,8 +769,9 @@ impl<R: Real> DemGpu<R> {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             let mut kick_deferred = false;
             for t in first..=block_end {
-                let check = advance
-                    .is_some_and(|(start, end)| (t - start) % self.check_every == 0 || t == end);
+                let check = advance.is_some_and(|(start, end)| {
+                    (t - start) % self.setup.check_every == 0 || t == end
+                });
                 // The last step of the block kicks (also where the ring fills: that is a check).
                 let kick_last = check || t == block_end;
                 if self.fused {
@@ -809,12 +782,12 @@ impl<R: Real> DemGpu<R> {
                 kick_deferred = !kick_last;
                 last_step = t;
                 if check {
-                    self.record_check(&mut pass, cur, self.rescale, self.fused);
+                    self.record_check(&mut pass, cur, self.setup.rescale, self.fused);
                     if goal.is_some() {
                         let b = &self.bind[cur];
                         dispatch(&mut pass, &self.kernels.cpp_gate, &b.cpp_gate, (1, 1));
                     }
-                    self.pending.push((t, self.rescale, cur));
+                    self.pending.push((t, self.setup.rescale, cur));
                     if self.pending.len() == HISTORY_CAPACITY as usize {
                         break;
                     }
@@ -859,7 +832,7 @@ impl<R: Real> DemGpu<R> {
         let mut j = 0;
         for t in first..=last_step {
             for r in 0..replicas {
-                self.physical_time[r] += self.dt * self.log_velocity_scale[r].exp();
+                self.physical_time[r] += self.setup.dt * self.log_velocity_scale[r].exp();
             }
             self.steps = t;
             while j < self.pending.len() && self.pending[j].0 == t {
@@ -893,11 +866,11 @@ impl<R: Real> DemGpu<R> {
         }
         self.recorded += self.pending.len() as u64;
         result?;
-        if stats[0] > self.grid.max_neighbours {
+        if stats[0] > self.setup.grid.max_neighbours {
             return Err(DemGpuError::NeighbourOverflow {
                 step: self.steps,
                 needed: stats[0],
-                capacity: self.grid.max_neighbours,
+                capacity: self.setup.grid.max_neighbours,
             });
         }
         Ok(())
@@ -994,12 +967,12 @@ impl<R: Real> DemGpu<R> {
 
     /// Upload new parameter blocks (tests: a capacity or constants of their own).
     pub fn write_params(&mut self, grid: GridParams, sim: SimParams<R>) {
-        self.grid = grid;
-        self.sim = sim;
+        self.setup.grid = grid;
+        self.setup.sim = sim;
         self.queue
-            .write_buffer(&self.buffers.grid, 0, bytemuck::bytes_of(&self.grid));
+            .write_buffer(&self.buffers.grid, 0, bytemuck::bytes_of(&self.setup.grid));
         self.queue
-            .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.sim));
+            .write_buffer(&self.buffers.sim, 0, bytemuck::bytes_of(&self.setup.sim));
     }
 
     /// The state of replica 0 in f64, particles in the order of the state it was made from.
@@ -1011,13 +984,13 @@ impl<R: Real> DemGpu<R> {
     /// from (undoing the spatial sort).
     pub fn to_states(&self) -> Result<Vec<ParticleState>, GpuError> {
         let b = &self.buffers;
-        let n = self.grid.n as usize;
+        let n = self.setup.grid.n as usize;
         let x: Vec<Vec4<R>> = self.read(&b.positions)?;
         let v: Vec<Vec4<R>> = self.read(&b.velocities)?;
         let id: Vec<u32> = self.read(&b.particle_id)?;
         let mut states: Vec<ParticleState> = (0..self.replicas())
             .map(|_| ParticleState {
-                box_length: self.sim.box_length.to_f64(),
+                box_length: self.setup.sim.box_length.to_f64(),
                 positions: vec![glam::DVec3::ZERO; n],
                 velocities: vec![glam::DVec3::ZERO; n],
             })
@@ -1032,12 +1005,12 @@ impl<R: Real> DemGpu<R> {
 
     /// Replicas side by side.
     pub fn replicas(&self) -> usize {
-        self.grid.replicas as usize
+        self.setup.grid.replicas as usize
     }
 
     /// Particles in all replicas.
     pub fn particles(&self) -> usize {
-        self.grid.n as usize * self.replicas()
+        self.setup.grid.n as usize * self.replicas()
     }
 
     /// The amplitudes ρ̂(k), p̂(k) of the half-space modes of shells 1..=`shells` from the current
@@ -1061,7 +1034,7 @@ impl<R: Real> DemGpu<R> {
                 &self.queue,
                 &self.kernels,
                 &self.buffers,
-                &self.grid,
+                &self.setup.grid,
                 std::mem::size_of::<R>() as u64,
                 shells,
             ));
@@ -1071,7 +1044,7 @@ impl<R: Real> DemGpu<R> {
             &self.device,
             &self.queue,
             &self.kernels,
-            self.sim.box_length.to_f64(),
+            self.setup.sim.box_length.to_f64(),
         )
     }
 
@@ -1097,7 +1070,7 @@ impl<R: Real> DemGpu<R> {
 
     /// Temperature of replica `r`'s last reduction.
     pub fn replica_temperature(&self, r: usize) -> f64 {
-        let n = self.grid.n as f64;
+        let n = self.setup.grid.n as f64;
         let p = self.last[r].momentum;
         let p2 = (0..3).map(|c| p[c].to_f64().powi(2)).sum::<f64>();
         (2.0 * self.last[r].kinetic_energy.to_f64() - p2 / n) / (3.0 * n)
@@ -1115,7 +1088,7 @@ impl<R: Real> DemGpu<R> {
     /// the mean moves between checks only by round-off, and a shift δ of the centre changes a2
     /// by O(|δ|/√T · skewness), far below a2's statistical error.
     pub fn replica_a2(&self, r: usize) -> f64 {
-        let n = self.grid.n as f64;
+        let n = self.setup.grid.n as f64;
         let [s2, s4] = self.moments[r];
         let (m2, m4) = (s2 / n, s4 / n);
         m4 / (5.0 * m2 * m2 / 3.0) - 1.0
@@ -1158,7 +1131,7 @@ impl<R: Real> DemGpu<R> {
 
     /// Collisions per particle in replica `r`.
     pub fn replica_cpp(&self, r: usize) -> f64 {
-        self.last[r].collisions as f64 / self.grid.n as f64
+        self.last[r].collisions as f64 / self.setup.grid.n as f64
     }
 
     /// Overlapping pairs in replica 0 now (as of the last reduction).
@@ -1187,34 +1160,9 @@ impl<R: Real> DemGpu<R> {
         self.capacity_growths
     }
 
-    /// The skin (units of d).
-    pub fn skin(&self) -> f64 {
-        self.skin
-    }
-
-    /// The time step.
-    pub fn dt(&self) -> f64 {
-        self.dt
-    }
-
-    /// The contact law.
-    pub fn law(&self) -> SpringDashpot {
-        self.law
-    }
-
-    /// The calibration, when made from a [`DemConfig`].
-    pub fn calibration(&self) -> Option<&Calibration> {
-        self.calibration.as_ref()
-    }
-
-    /// The integer parameter block.
-    pub fn grid(&self) -> &GridParams {
-        &self.grid
-    }
-
-    /// The float parameter block.
-    pub fn sim(&self) -> &SimParams<R> {
-        &self.sim
+    /// The law, step, skin, rescaling and parameter blocks of the run (as dem-cpu's).
+    pub fn setup(&self) -> &RunSetup<R> {
+        &self.setup
     }
 
     /// The device buffers.

@@ -21,6 +21,7 @@
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
 //! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).
 //! - [`error`]: the input error shared by all modules.
+//! - [`ranges`]: the accepted ranges of e and φ, checked by the CLI and scene files alike.
 
 pub mod bench;
 pub mod cli;
@@ -35,6 +36,7 @@ pub mod pair_correlation;
 pub mod pictures;
 pub mod plot_font;
 pub mod protocol;
+pub mod ranges;
 pub mod scan;
 pub mod spectra;
 pub mod state;

@@ -1,4 +1,5 @@
-//! Parsers and validators for values shared by several subcommands: number lists, e, φ, paths.
+//! Parsers and validators for values shared by several subcommands: number lists, paths (the
+//! ranges of e and φ are [`crate::ranges`]'s, shared with scene files).
 //!
 //! A LIST is `0.25`, `0.25,0.4` or `start:stop:step` (stop included when it lies on the grid,
 //! within a relative 1e-9 of a step, so `0.05:0.15:0.05` gives three values despite round-off).
@@ -10,14 +11,6 @@ use crate::error::InputError;
 /// The most values one LIST may expand to: beyond this a typo (a step of 1e-9) is far likelier
 /// than intent, and the work would not finish.
 pub const MAX_LIST_LEN: usize = 100_000;
-
-/// The freezing point of hard spheres: above it the homogeneous fluid is not the stable phase and
-/// the Carnahan–Starling χ used by the theory no longer describes it.
-pub const PHI_FREEZING: f64 = 0.494;
-
-/// Above this solids fraction the Enskog Navier–Stokes theory is least reliable (velocity
-/// correlations): accepted with a warning.
-pub const PHI_WARN: f64 = 0.3;
 
 /// Parse one finite number given for `option`.
 pub fn parse_number(option: &str, text: &str) -> Result<f64, InputError> {
@@ -99,41 +92,6 @@ fn expand_range(option: &str, start: f64, stop: f64, step: f64) -> Result<Vec<f6
     Ok((0..count).map(|i| start + i as f64 * step).collect())
 }
 
-/// Check restitution coefficients: each must lie in (0, 1].
-pub fn check_restitution(option: &str, values: &[f64]) -> Result<(), InputError> {
-    for &e in values {
-        if !(e > 0.0 && e <= 1.0) {
-            return Err(InputError::new(
-                option,
-                format!("restitution {e} is outside the allowed range (0, 1]"),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Check solids fractions: each must lie in (0, 0.494). Returns one warning line for values above
-/// 0.3, where the theory is least reliable.
-pub fn check_phi(option: &str, values: &[f64]) -> Result<Vec<String>, InputError> {
-    let mut warnings = Vec::new();
-    for &phi in values {
-        if !(phi > 0.0 && phi < PHI_FREEZING) {
-            return Err(InputError::new(
-                option,
-                format!(
-                    "solids fraction {phi} is outside the allowed range (0, {PHI_FREEZING}) (0.494 is the hard-sphere freezing point)"
-                ),
-            ));
-        }
-        if phi > PHI_WARN && warnings.is_empty() {
-            warnings.push(format!(
-                "warning: {option} {phi} is above {PHI_WARN}, where the Enskog Navier–Stokes theory is least reliable"
-            ));
-        }
-    }
-    Ok(warnings)
-}
-
 /// Check that an output file can be created: its folder must exist.
 pub fn check_output_file(option: &str, path: &Path) -> Result<(), InputError> {
     let parent = match path.parent() {
@@ -178,16 +136,5 @@ mod tests {
             let err = parse_list("--phi", bad).unwrap_err();
             assert_eq!(err.option, "--phi", "{bad}");
         }
-    }
-
-    #[test]
-    fn restitution_and_phi_ranges_are_enforced() {
-        assert!(check_restitution("--e", &[1.0, 0.01]).is_ok());
-        assert!(check_restitution("--e", &[0.0]).is_err());
-        assert!(check_restitution("--e", &[1.0001]).is_err());
-        assert!(check_phi("--phi", &[0.0]).is_err());
-        assert!(check_phi("--phi", &[0.494]).is_err());
-        assert_eq!(check_phi("--phi", &[0.1]).unwrap().len(), 0);
-        assert_eq!(check_phi("--phi", &[0.35]).unwrap().len(), 1);
     }
 }

@@ -12,10 +12,11 @@ use crate::bench::trade::{self, TradePlan};
 use crate::bench::{
     run_plan, table_header, table_line, BenchPlan, DemPoint, Device, Engine, System,
 };
-use crate::cli::args::{check_phi, check_restitution, parse_list};
+use crate::cli::args::parse_list;
 use crate::dem::cpu::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use crate::error::InputError;
 use crate::protocol::dem::DemPrecision;
+use crate::ranges::{check_phi, check_restitution};
 use crate::state::box_length_for;
 
 /// Output format of `bench`.

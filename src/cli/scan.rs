@@ -11,9 +11,10 @@ use std::path::{Path, PathBuf};
 use clap::ValueEnum;
 use serde_json::json;
 
-use crate::cli::args::{check_phi, check_restitution, parse_list};
+use crate::cli::args::parse_list;
 use crate::cli::run::{choose_backend, dem_settings_from, Backend, PrecisionArg};
 use crate::error::InputError;
+use crate::ranges::{check_phi, check_restitution};
 use crate::scan::bisect::{self, Tolerance};
 use crate::scan::brackets::Replica;
 use crate::scan::grid::{shard_of, work_list_points, Preset, Shard, MAX_RUNS};

@@ -7,8 +7,9 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
-use crate::cli::args::{check_output_file, check_phi, check_restitution, parse_list, parse_number};
+use crate::cli::args::{check_output_file, parse_list, parse_number};
 use crate::error::InputError;
+use crate::ranges::{check_phi, check_restitution};
 use crate::theory::stability::ZETA_U;
 use crate::theory::{evaluate, plot, Coefficients, Sonine};
 

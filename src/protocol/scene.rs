@@ -7,9 +7,9 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use crate::cli::args::{check_phi, check_restitution};
 use crate::edmd::QueueKind;
 use crate::error::InputError;
+use crate::ranges::{check_phi, check_restitution};
 use crate::state::{box_length_for, n_for};
 
 /// The default N: the paper's Fig. 1 system (e = 0.4, φ = 0.05, N = 2096).

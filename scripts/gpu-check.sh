@@ -2,9 +2,11 @@
 # gpu-check.sh: on a machine with a real GPU (NVIDIA) but no Rust toolchain and no network, run
 # the prebuilt binaries that scripts/gpu-pack.sh put in PACK_DIR: unpack the Vulkan loader, point
 # Vulkan at the NVIDIA driver if no ICD is found, list the adapters, run the GPU tests with
-# GRANHCS_REQUIRE_GPU=1, and measure dem-gpu's particle-steps/s (N = 1e4, 1e5, 1e6 and batches of
-# B x 2096; phi = 0.15, f32). Everything within 8 minutes; each step has its own timeout and a
-# failing step does not stop the rest. Writes a summary to one file.
+# GRANHCS_REQUIRE_GPU=1, measure dem-gpu's particle-steps/s (N = 1e4, 1e5, 1e6 and batches of
+# B x 2096; phi = 0.15, f32), then validate dem-gpu's physics against edmd on the device (Haff
+# rate, a2, collision frequency; the ignored test of tests/all/dem_gpu.rs). Everything within 8
+# minutes; each step has its own timeout and a failing step does not stop the rest. Writes a
+# summary to one file.
 #
 #   bash scripts/gpu-check.sh [PACK_DIR]          (default .gpu-pack)
 #
@@ -16,7 +18,9 @@
 #   GRANHCS_CHECK_BATCHES    the B list for B x 2096, e.g. "64 256"
 #   GRANHCS_CHECK_STEPS      timed steps per benchmark (default 2000; 1000 at N·B >= 1e6; quick: 50)
 #   GRANHCS_CHECK_BUDGET_S   the whole run's budget in seconds (default 470)
-#   GRANHCS_CHECK_SKIP_TESTS=1  benchmark only
+#   GRANHCS_CHECK_SKIP_TESTS=1  no GPU tests
+#   GRANHCS_CHECK_VALIDATE   1: the validation against edmd (default in full mode), 0: not (quick)
+#   GRANHCS_CHECK_SEEDS      replicas of that validation (default 9, one batch per e)
 # See docs/gpu-check.md.
 set -euo pipefail
 
@@ -183,6 +187,23 @@ bench() { # bench N B
 }
 for n in $ns; do bench "$n" 1; done
 for b in $batches; do bench 2096 "$b"; done
+
+# --- Physics on the device: dem-gpu against edmd (after the benchmark, so that its figures are
+# never lost to the time this takes). On an H100 the 2 x 9 replicas of 40 cpp take seconds; on
+# lavapipe about 15 minutes, hence off in quick mode.
+if [[ "${GRANHCS_CHECK_VALIDATE:-$([[ "$quick" == 1 ]] && echo 0 || echo 1)}" == 1 ]]; then
+    rc=0
+    run_step validate 240 env GRANHCS_REQUIRE_GPU=1 GRANHCS_SEEDS="${GRANHCS_CHECK_SEEDS:-9}" \
+        "$tests" --ignored --exact \
+        dem_gpu::validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency \
+        --nocapture --test-threads=1 || rc=$?
+    verdict="$([[ $rc == 0 ]] && echo passed || echo "FAILED (rc $rc$([[ $rc == 124 ]] && echo ', timed out'))")"
+    say "validation against edmd (Haff rate and nu/sqrtT within 2%, a2 at e = 0.4 within 0.01): $verdict"
+    grep -E '^e = .*(replicas in one batch|standard error)' "$logs/validate.log" | sed 's/^/  /' | tee -a "$summary" || true
+    if ((rc != 0)); then failures=$((failures + 1)); fi
+else
+    say "validation against edmd: skipped (GRANHCS_CHECK_VALIDATE=0; default in quick mode)"
+fi
 
 say "failed steps: $failures"
 say "elapsed: $((SECONDS - start_s)) s of a $budget s budget; logs in $logs"

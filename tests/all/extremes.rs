@@ -117,6 +117,150 @@ fn measure_energy_error_per_contact_in_f32_and_f64() {
     }
 }
 
+/// How a precision holds positions, for [`energy_error_by_positions`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Positions {
+    /// The engines' way: x ← x + v·dt, separation x_i − x_j (coordinates of size L rounded).
+    Plain,
+    /// x = x_b + u with u ← u + v·dt since an anchor x_b (the build's position): the drift no
+    /// longer accumulates rounding, but the separation is still x_i − x_j of rounded x.
+    DriftFromAnchor,
+    /// Separation (x_b,i − x_b,j) + (u_i − u_j): the anchors' difference is exact for nearby
+    /// anchors (Sterbenz), and u carries the motion at the resolution of its own small size.
+    Anchored,
+}
+
+/// [`elastic_energy_error`]'s collisions (the same geometry, phases and box points, the engine's
+/// kick, drift and pair force) with positions held the way `how` says: mean and rms of 1 − e_r²;
+/// `None` if a collision did not end.
+fn energy_error_by_positions<R: Real>(
+    t_c: f64,
+    s: f64,
+    l: f64,
+    trials: usize,
+    how: Positions,
+) -> Option<(f64, f64)> {
+    use granhcs_gpu::dem::contact_law::{pair_force, DIAMETER};
+    use granhcs_gpu::dem::cpu::integrate::{drift_one, kick_one};
+    use granhcs_gpu::dem::real::{sub3, Vec4};
+    let law = SpringDashpot::nominal(1.0, t_c);
+    let dt = t_c / s;
+    let (dt_r, half_dt, k, d) = (
+        R::from_f64(dt),
+        R::from_f64(0.5 * dt),
+        R::from_f64(law.k),
+        R::from_f64(DIAMETER),
+    );
+    let direction = [0.3, 0.5, 0.8];
+    let norm = direction.iter().map(|c: &f64| c * c).sum::<f64>().sqrt();
+    let unit = direction.map(|c| c / norm);
+    let (mut mean, mut sq) = (0.0, 0.0);
+    for j in 0..trials {
+        let phase = (j as f64 + 0.5) / trials as f64;
+        let c = centre(j, l);
+        let separation = DIAMETER + dt * (1.0 + phase);
+        let vec = |a: [f64; 3]| -> Vec4<R> {
+            [
+                R::from_f64(a[0]),
+                R::from_f64(a[1]),
+                R::from_f64(a[2]),
+                R::ZERO,
+            ]
+        };
+        let at = |s: f64| vec([0, 1, 2].map(|i| c[i] + s * unit[i]));
+        let anchor = [at(-0.5 * separation), at(0.5 * separation)];
+        let mut x = anchor;
+        let mut u = [[R::ZERO; 4]; 2];
+        let mut v = [vec(unit.map(|c| 0.5 * c)), vec(unit.map(|c| -0.5 * c))];
+        let approach = |v: &[Vec4<R>; 2]| -> f64 {
+            (0..3)
+                .map(|i| (v[0][i].to_f64() - v[1][i].to_f64()) * unit[i])
+                .sum()
+        };
+        let before = approach(&v);
+        let mut f = [[R::ZERO; 4]; 2];
+        let mut contact_steps = 0;
+        let mut restitution = None;
+        for _ in 0..100 * s as usize {
+            for p in 0..2 {
+                v[p] = kick_one(v[p], f[p], half_dt);
+                match how {
+                    Positions::Plain => x[p] = drift_one(x[p], v[p], dt_r),
+                    Positions::DriftFromAnchor => {
+                        u[p] = drift_one(u[p], v[p], dt_r);
+                        x[p] = [0, 1, 2, 3].map(|i| anchor[p][i] + u[p][i]);
+                    }
+                    Positions::Anchored => u[p] = drift_one(u[p], v[p], dt_r),
+                }
+            }
+            let r = match how {
+                Positions::Anchored => {
+                    let (a, b) = (sub3(anchor[0], anchor[1]), sub3(u[0], u[1]));
+                    [0, 1, 2, 3].map(|i| a[i] + b[i])
+                }
+                _ => sub3(x[0], x[1]),
+            };
+            let overlapping = match pair_force(r, sub3(v[0], v[1]), d, k, R::ZERO) {
+                Some((force, _)) => {
+                    contact_steps += 1;
+                    f = [force, [-force[0], -force[1], -force[2], R::ZERO]];
+                    true
+                }
+                None => {
+                    f = [[R::ZERO; 4]; 2];
+                    false
+                }
+            };
+            for p in 0..2 {
+                v[p] = kick_one(v[p], f[p], half_dt);
+            }
+            if contact_steps > 0 && !overlapping {
+                restitution = Some(-approach(&v) / before);
+                break;
+            }
+        }
+        let err = 1.0 - restitution? * restitution?;
+        mean += err / trials as f64;
+        sq += err * err / trials as f64;
+    }
+    Some((mean, sq.sqrt()))
+}
+
+#[test]
+#[ignore = "measurement: f32's energy error per contact with positions anchored at the build, ~20 s"]
+fn measure_f32_energy_error_with_anchored_positions() {
+    // cargo test --release --test all measure_f32_energy_error_with_anchored_positions \
+    //   -- --ignored --nocapture
+    // docs/extremes.md, Precision: what would lift f32's limit in large boxes.
+    let phi = 0.05;
+    let fmt = |r: Option<(f64, f64)>| match r {
+        Some((m, rms)) => format!("rms {rms:.2e} mean {m:+.2e}"),
+        None => "a collision did not end".to_string(),
+    };
+    for softness in [0.01, 0.003, 0.001] {
+        let t_c = contact_time_for_softness(softness, phi, 1.0);
+        for s in [20.0, 50.0] {
+            for l in [28.0, 100.0, 200.0, 1000.0] {
+                let plain = energy_error_by_positions::<f32>(t_c, s, l, 1024, Positions::Plain);
+                // The control: the local loop is the engine's collision, bit for bit.
+                assert_eq!(
+                    plain,
+                    elastic_energy_error::<f32>(t_c, s, l, 1024),
+                    "the plain loop must be two_body_collision's"
+                );
+                let rho = (l as f32).next_up_ulp() / (t_c / s);
+                println!(
+                    "eps = {softness}, S = {s}, L = {l}, rho {rho:.3}: f64 {}; f32 plain {}; drift from anchor {}; anchored {}",
+                    fmt(elastic_energy_error::<f64>(t_c, s, l, 1024)),
+                    fmt(plain),
+                    fmt(energy_error_by_positions::<f32>(t_c, s, l, 1024, Positions::DriftFromAnchor)),
+                    fmt(energy_error_by_positions::<f32>(t_c, s, l, 1024, Positions::Anchored)),
+                );
+            }
+        }
+    }
+}
+
 /// The spacing of f32 values at x (for the measurement printout).
 trait UlpOf {
     fn next_up_ulp(self) -> f64;

@@ -227,7 +227,7 @@ fn energy_error_by_positions<R: Real>(
 }
 
 #[test]
-#[ignore = "measurement: f32's energy error per contact with positions anchored at the build, ~20 s"]
+#[ignore = "measurement: f32's energy error per contact with positions anchored at the build, ~1 s"]
 fn measure_f32_energy_error_with_anchored_positions() {
     // cargo test --release --test all measure_f32_energy_error_with_anchored_positions \
     //   -- --ignored --nocapture

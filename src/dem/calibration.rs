@@ -22,7 +22,7 @@
 use rayon::prelude::*;
 
 use super::contact_law::{pair_force, SpringDashpot, DIAMETER, M_EFF};
-use super::cpu::integrate::{drift_one, kick_one};
+use super::integrator::{drift_one, kick_one};
 use super::real::{sub3, Real, Vec4};
 
 /// Phases sampled per trial γ (midpoints (j + ½)/P). The phase-averaged e of P discrete phases

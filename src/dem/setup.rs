@@ -1,12 +1,14 @@
 //! What the two soft-sphere engines (dem-cpu, dem-gpu) fix when they are made, held once for
 //! both: the contact law and its calibration, the time step, the skin, the rescaling, and the
-//! parameter blocks their kernels read ([`RunSetup`], from [`run_parameters`]).
+//! parameter blocks their kernels read ([`RunSetup`], from [`run_parameters`]), and the initial
+//! position buffer ([`initial_positions`]).
 
 use crate::dem::calibration::{calibrate, contact_time_for_softness, Calibration};
+use crate::dem::config::{auto_skin, DemConfig};
 use crate::dem::contact_law::{SpringDashpot, DIAMETER, M_EFF};
-use crate::dem::cpu::{auto_skin, DemConfig, DemError};
+use crate::dem::error::DemError;
 use crate::dem::params::{GridParams, SimParams};
-use crate::dem::real::Real;
+use crate::dem::real::{from_dvec3, wrap1, Real, Vec4};
 use crate::state::ParticleState;
 
 /// The settings of one soft-sphere run that both engines share, in f64 and as the kernels'
@@ -154,4 +156,26 @@ pub fn run_parameters<R: Real>(
         _pad2: R::ZERO,
     };
     Ok((grid, sim))
+}
+
+/// The positions of `state` in precision `R`, wrapped into [0, L)³ (the engines' initial
+/// position buffer, in the state's particle order).
+pub fn initial_positions<R: Real>(state: &ParticleState, sim: &SimParams<R>) -> Vec<Vec4<R>> {
+    let l = state.box_length;
+    // Wrap in f64 first (a `--from` dump may hold unwrapped positions), then again in R (a
+    // coordinate just below L can round to L).
+    state
+        .positions
+        .iter()
+        .map(|&x| {
+            let p = from_dvec3::<R>(crate::state::wrap_position(x, l));
+            let l_r = sim.box_length;
+            [
+                wrap1(p[0], l_r),
+                wrap1(p[1], l_r),
+                wrap1(p[2], l_r),
+                R::ZERO,
+            ]
+        })
+        .collect()
 }

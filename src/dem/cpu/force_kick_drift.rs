@@ -25,9 +25,9 @@ use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
 use crate::dem::real::{dot3, larger, minimum_image3, sub3, Real, Vec4};
 
 use super::contact_forces::is_new_collision;
-use super::integrate::{drift_wrapped, kick_one};
-use super::reduce::Reduction;
 use crate::dem::contact_law::pair_force;
+use crate::dem::integrator::{drift_wrapped, kick_one};
+use crate::dem::reduction::Reduction;
 
 /// What the pass does after the force and the closing half kick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

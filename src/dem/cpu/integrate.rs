@@ -8,39 +8,16 @@
 //! `kick_drift` also accumulates each particle's displacement since the last neighbour-list build
 //! (Σ v·dt, unwrapped, so no nearest-image fold is needed) and writes its square, which the
 //! rebuild test reduces. Folding x − x_build to the nearest image instead cost a third of this
-//! kernel (measured). The two-body calibration calls [`kick_one`] and
-//! [`drift_one`], so that it integrates exactly as the engine does.
+//! kernel (measured). The per-particle steps are [`crate::dem::integrator`]'s, which the two-body
+//! calibration calls too.
 
 use rayon::prelude::*;
 
 use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
-use crate::dem::real::{add_scaled3, dot3, larger, wrap1, Real, Vec4};
+use crate::dem::real::{dot3, larger, Real, Vec4};
 
-/// One particle's half kick: v + F·dt/2 (m = 1).
-#[inline(always)]
-pub fn kick_one<R: Real>(v: Vec4<R>, f: Vec4<R>, half_dt: R) -> Vec4<R> {
-    add_scaled3(v, half_dt, f)
-}
-
-/// One particle's drift, without wrap: x + v·dt.
-#[inline(always)]
-pub fn drift_one<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R) -> Vec4<R> {
-    add_scaled3(x, dt, v)
-}
-
-/// One particle's drift wrapped into [0, L)³: wrap(x + v·dt), w wrapped too (it stays 0; see
-/// [`crate::dem::real::Vec4`]). Shared by [`kick_drift`]
-/// and the fused pass (`force_kick_drift`), so both move particles with the same arithmetic.
-#[inline(always)]
-pub fn drift_wrapped<R: Real>(x: Vec4<R>, v: Vec4<R>, dt: R, box_length: R) -> Vec4<R> {
-    let moved_to = drift_one(x, v, dt);
-    [
-        wrap1(moved_to[0], box_length),
-        wrap1(moved_to[1], box_length),
-        wrap1(moved_to[2], box_length),
-        wrap1(moved_to[3], box_length),
-    ]
-}
+// At their old path for callers outside `dem/` (tests/all/extremes.rs).
+pub use crate::dem::integrator::{drift_one, drift_wrapped, kick_one};
 
 /// First half of the step for every particle (one invocation per particle): half kick, drift,
 /// wrap into [0, L)³, displacement since the last build and its square.

@@ -47,34 +47,6 @@
 //! guarantee no lost pair. (`kick_drift` still accumulates the per-particle displacement: it is
 //! the mirror of dem-gpu's kernel, whose rebuild flag uses it.)
 //!
-//! Skin: the best skin grows with the distance a particle moves per step and shrinks with the
-//! density (a rebuild costs about 7 steps at N = 2096; a longer list costs every step in
-//! proportion to n·(d + skin)³), so it is not one number. Measured (2026-12-14, 1 thread of a
-//! shared 2-core Xeon, best of 3 × 12 rounds × 300 steps with the skins interleaved; N = 2096,
-//! e = 0.4, S = 50, f64; µs per step and, in brackets, steps per rebuild; the command is the
-//! ignored test `measure_time_per_step_against_skin` in tests/all/dem_cpu.rs):
-//!
-//! | skin | φ=0.05 ε=0.01 | φ=0.15 ε=0.01 | φ=0.05 ε=0.1 | φ=0.15 ε=0.1 |
-//! |------|---------------|---------------|--------------|--------------|
-//! | 0.05 | 30.8 (21)     | 25.1 (92)     | 95.5 (3)     | 61.5 (8)     |
-//! | 0.1  | 26.7 (41)     | 25.3 (180)    | 72.0 (5)     | 49.2 (16)    |
-//! | 0.15 | 25.5 (61)     | 27.7 (277)    | 63.4 (7)     | 46.6 (24)    |
-//! | 0.2  | 25.8 (82)     | 28.5 (360)    | 57.3 (9)     | 46.1 (31)    |
-//! | 0.3  | 26.8 (120)    | 33.7 (600)    | 53.8 (13)    | 47.9 (47)    |
-//! | 0.4  | 28.1 (157)    | 40.2 (720)    | 50.9 (17)    | 53.3 (62)    |
-//! | 0.6  | 31.6 (240)    | 53.6 (1200)   | 51.0 (25)    | 64.9 (92)    |
-//! | auto | 25.7 (73) s=0.180 | 25.2 (97) s=0.052 | 50.1 (23) s=0.569 | 45.9 (26) s=0.165 |
-//!
-//! Minimising rebuild cost ∝ v·dt/s plus list cost ∝ n·(1 + s)³ gives s² ∝ v·dt/n for small s,
-//! so the default is [`auto_skin`]: s = 3.45·√(√T0·dt/n), fitted to the φ = 0.05, ε = 0.01
-//! optimum (0.18) and consistent with φ = 0.15 (0.05); the two ε = 0.1 columns were predicted
-//! (0.57, 0.16) before they were measured. In all four the default is within 1% of the column's
-//! best time, where any single fixed skin loses 10–25% in some column. (f32 runs at the same
-//! speed on the CPU: the code is scalar.) The table predates the fused pass, which made a list
-//! entry cheaper; rechecked on the fused path at the LAMMPS comparison's systems
-//! (`SKIN=… examples/dem_kernel_times`, per CPU second, load 3.5–5): N = 2048, φ = 0.05,
-//! ε = 0.036: auto (0.34) 6.8–7.1·10⁷, 0.5 6.2·10⁷, 0.7 4.3·10⁷; N = 19 652, φ = 0.15, ε = 0.048:
-//! auto (0.11) 5.1–5.5·10⁷, 0.2 5.4·10⁷, 0.3 3.7·10⁷. The default stays.
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
@@ -89,155 +61,27 @@ pub mod pack_pairs;
 pub mod reduce;
 pub mod reorder;
 
-use crate::dem::calibration::CalibrationError;
 use crate::dem::contact_law::{SpringDashpot, DIAMETER};
 use crate::dem::params::{GridParams, SimParams};
-use crate::dem::real::{from_dvec3, to_dvec3, wrap1, Real, Vec4};
+use crate::dem::real::{from_dvec3, to_dvec3, Real, Vec4};
+use crate::dem::reduction::Reduction;
 use crate::dem::setup::RunSetup;
 use crate::state::ParticleState;
 
+// The shared core at its old paths, for code outside `dem/` that still imports it from here (to
+// be removed once every caller imports from `dem::config`, `dem::error` and `dem::setup`).
+// (The engine's own code imports the same items: `DemConfig`, `DemError`, `MAX_OVERLAP`,
+// `initial_positions` are used here through these lines.)
+pub use crate::dem::config::{
+    auto_skin, DemConfig, AUTO_SKIN_COEFFICIENT, DEFAULT_SKIN, DEFAULT_SOFTNESS,
+    DEFAULT_STEPS_PER_CONTACT, MAX_OVERLAP,
+};
+pub use crate::dem::error::DemError;
+pub use crate::dem::setup::initial_positions;
+
 use cell_scan::ScanScratch;
 use force_kick_drift::{PackedPairs, Then};
-use reduce::{max_of, workgroups, Reduction};
-
-/// The default softness ε = t_c/t_E of `run` and `bench` (`--softness`), chosen from the trade
-/// (BENCHMARKS.md, "The trade: Pareto front"; docs/trade/trade.md): at N = 2096, φ = 0.05,
-/// e = 0.4, pooled over S, ε = 0.01 is −0.7% in the Haff rate (−0.5% for S ≤ 50) and −0.2% in
-/// the collision frequency ν against edmd, where ε = 0.03 is a resolved −0.8% in both (ν's
-/// deficit repeats in both engines and both runs) and ε = 0.1 −3%; ε ≤ 0.003 gains < 0.4% for
-/// 3× the cost. The trade's own cheapest-within-2% rule picks ε = 0.03; the default keeps
-/// ε = 0.01 for ν, the clock of every observable.
-pub const DEFAULT_SOFTNESS: f64 = 0.01;
-
-/// The default steps per contact S of `run`, `scan` and `bench` (`--steps-per-contact`), from two
-/// measurements. The trade (BENCHMARKS.md, "The trade: Pareto front"; docs/trade/trade.md) and
-/// the S sweep at ε = 0.01 (BENCHMARKS.md, "Against S"): S = 10…100 made no resolved difference
-/// to the Haff rate, a2 or the collision frequency (the calibration fixes the phase-mean
-/// restitution at every S ≥ 6), and the cost is ∝ S. The extremes (docs/extremes.md,
-/// [`crate::dem::calibration::MAX_RELATIVE_PHASE_SPREAD`]): the realised restitution of a single
-/// collision spreads over the contact phase ∝ 1/S, and the least S that keeps that spread within
-/// ±12.5% is 26 at e = 0.05 and 25 at e = 0.999 (9–16 in between). S = 30 is the round value
-/// above both: quiet at every e from 0.05 to 0.999 and 1.7× cheaper than the earlier 50. (The
-/// trade alone would allow 20, which warns at the extreme e.) The engine's own
-/// [`DemConfig::default`] keeps S = 50, the setting of the kernel-level tests.
-pub const DEFAULT_STEPS_PER_CONTACT: f64 = 30.0;
-
-/// A fixed skin (units of d) for tests and explicit setups: the measured optimum at φ = 0.05,
-/// ε = 0.01, S = 50. Runs from a [`DemConfig`] use [`auto_skin`] unless a skin is given.
-pub const DEFAULT_SKIN: f64 = 0.2;
-
-/// Coefficient of [`auto_skin`], fitted to the measured best skin 0.18 at φ = 0.05, ε = 0.01,
-/// S = 50 (dt = 2.60e-4, n = 0.0955): 0.18/√(2.60e-4/0.0955).
-pub const AUTO_SKIN_COEFFICIENT: f64 = 3.45;
-
-/// The default skin (units of d) for time step `dt`, number density `n` (per d³) and temperature
-/// `t0`: 3.45·√(√T0·dt/n), clamped to [0.05, 1]. See the module documentation for the measurement.
-pub fn auto_skin(dt: f64, n: f64, t0: f64) -> f64 {
-    (AUTO_SKIN_COEFFICIENT * (t0.sqrt() * dt / n).sqrt()).clamp(0.05, 1.0)
-}
-
-/// Largest overlap accepted, as a fraction of d. A head-on pair at 8√T0 (a one-in-10⁶ tail speed)
-/// overlaps by 8√T0·t_c/π times 0.69 at e = 0.4 (1 at e → 1): 0.23 d (0.33 d) at ε = 0.1,
-/// φ = 0.05, the softest setting the validation uses, so 0.4 d is outside normal operation there
-/// and still well before spheres pass through each other. At lower φ the same ε means a longer
-/// t_c and larger overlaps, and this stop is what tells the user to lower `--softness`.
-pub const MAX_OVERLAP: f64 = 0.4;
-
-/// Settings of a dem-cpu run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DemConfig {
-    /// Coefficient of restitution e ∈ (0, 1].
-    pub e: f64,
-    /// Softness ε = t_c/t_E at T0 (`--softness`).
-    pub softness: f64,
-    /// Steps per contact S: dt = t_c/S (`--steps-per-contact`).
-    pub steps_per_contact: f64,
-    /// Neighbour-list skin in units of d; `None` picks [`auto_skin`].
-    pub skin: Option<f64>,
-    /// The temperature the run starts at and is rescaled to.
-    pub t0: f64,
-    /// Rescale velocities to T0 at each check (false: let the gas cool, for tests of Haff's law
-    /// in physical time and of energy conservation).
-    pub rescale: bool,
-    /// Steps between checks (reductions, NaN/overlap checks, rescaling). T falls by about
-    /// (1−e²)/3·ε/S per step, 5.6e-5 at e = 0.4, ε = 0.01, S = 50, so 10 steps keep T within
-    /// 6e-4 of T0.
-    pub check_every: u64,
-}
-
-impl Default for DemConfig {
-    fn default() -> Self {
-        Self {
-            e: 0.4,
-            softness: 0.01,
-            steps_per_contact: 50.0,
-            skin: None,
-            t0: 1.0,
-            rescale: true,
-            check_every: 10,
-        }
-    }
-}
-
-/// Failures of the soft-sphere engine.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum DemError {
-    /// The contact law could not be calibrated.
-    #[error(transparent)]
-    Calibration(#[from] CalibrationError),
-    /// The box cannot hold the cell grid with a unique nearest image.
-    #[error("the box side {box_length} is below twice the neighbour radius {list_radius} (d + skin): use a larger --n or --l-over-d")]
-    BoxTooSmall {
-        /// Box side L.
-        box_length: f64,
-        /// d + skin.
-        list_radius: f64,
-    },
-    /// A non-positive skin or time step.
-    #[error("{option}: {value} must be positive and finite")]
-    NonPositive {
-        /// The option at fault.
-        option: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// NaN or infinity in the velocities or overlaps.
-    #[error("the state became NaN or infinite at step {step}: the time step is too large for the contact, raise --steps-per-contact")]
-    NonFinite {
-        /// The step at which it was found.
-        step: u64,
-    },
-    /// Overlaps beyond [`MAX_OVERLAP`]·d.
-    #[error("an overlap of {overlap:.3} d at step {step} exceeds {MAX_OVERLAP} d: the springs are too soft, lower --softness (or raise --steps-per-contact)")]
-    OverlapRunaway {
-        /// The step at which it was found.
-        step: u64,
-        /// The largest overlap (units of d).
-        overlap: f64,
-    },
-}
-
-/// The positions of `state` in precision `R`, wrapped into [0, L)³ (the engines' initial
-/// position buffer, in the state's particle order).
-pub fn initial_positions<R: Real>(state: &ParticleState, sim: &SimParams<R>) -> Vec<Vec4<R>> {
-    let l = state.box_length;
-    // Wrap in f64 first (a `--from` dump may hold unwrapped positions), then again in R (a
-    // coordinate just below L can round to L).
-    state
-        .positions
-        .iter()
-        .map(|&x| {
-            let p = from_dvec3::<R>(crate::state::wrap_position(x, l));
-            let l_r = sim.box_length;
-            [
-                wrap1(p[0], l_r),
-                wrap1(p[1], l_r),
-                wrap1(p[2], l_r),
-                R::ZERO,
-            ]
-        })
-        .collect()
-}
+use reduce::{max_of, workgroups};
 
 /// Every per-run buffer of the engine, in the layout the GPU buffers will have. Allocated once.
 #[derive(Debug, Clone)]

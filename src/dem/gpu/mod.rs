@@ -116,12 +116,13 @@ use std::sync::Arc;
 
 use bytemuck::Pod;
 
+use crate::dem::config::{DemConfig, MAX_OVERLAP};
 use crate::dem::contact_law::{SpringDashpot, DIAMETER};
-use crate::dem::cpu::reduce::Reduction;
-use crate::dem::cpu::{initial_positions, DemConfig, DemError, MAX_OVERLAP};
+use crate::dem::error::DemError;
 use crate::dem::params::{GridParams, SimParams};
 use crate::dem::real::{from_dvec3, to_dvec3, Real, Vec4};
-use crate::dem::setup::RunSetup;
+use crate::dem::reduction::Reduction;
+use crate::dem::setup::{initial_positions, RunSetup};
 use crate::gpu::{GpuContext, GpuError, Precision};
 use crate::state::ParticleState;
 

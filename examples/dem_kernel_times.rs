@@ -8,10 +8,12 @@
 use std::time::Instant;
 
 use granhcs_gpu::bench::process_cpu_s;
-use granhcs_gpu::dem::cpu::force_kick_drift::Simd;
-use granhcs_gpu::dem::cpu::{
-    cell_count, cell_scan, cell_scatter, integrate, reduce, reorder, DemConfig, DemCpu, ListBuild,
+use granhcs_gpu::dem::config::DemConfig;
+use granhcs_gpu::dem::cpu::fast::{rebuild_bound, Simd};
+use granhcs_gpu::dem::cpu::mirror::{
+    cell_count, cell_scan, cell_scatter, kick, kick_drift, reorder,
 };
+use granhcs_gpu::dem::cpu::{DemCpu, ListBuild};
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::state::initial_state;
 
@@ -73,7 +75,7 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
     rayon::scope(|_| {
         for _ in 0..steps {
             let t0 = Instant::now();
-            integrate::kick_drift(
+            kick_drift::kick_drift(
                 &grid,
                 &sim,
                 &b.forces,
@@ -83,7 +85,7 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
                 &mut b.displacement_sq,
             );
             let t1 = Instant::now();
-            let m = reduce::reduce_max_displacement(
+            let m = rebuild_bound::reduce_max_displacement(
                 &grid,
                 &b.displacement_sq,
                 &mut b.displacement_partials,
@@ -120,7 +122,7 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
             let t3 = Instant::now();
             b.contact_forces(&grid, &sim);
             let t4 = Instant::now();
-            integrate::kick(&grid, &sim, &b.forces, &mut b.velocities);
+            kick::kick(&grid, &sim, &b.forces, &mut b.velocities);
             let t5 = Instant::now();
             for (k, (x, y)) in [(t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5)]
                 .iter()

@@ -15,6 +15,11 @@ use super::real::Real;
 /// as the shaders' `const WG_SIZE` will.
 pub const WORKGROUP_SIZE: usize = 256;
 
+/// Number of workgroups (blocks of [`WORKGROUP_SIZE`]) for `n` invocations.
+pub fn workgroups(n: usize) -> usize {
+    n.div_ceil(WORKGROUP_SIZE)
+}
+
 /// Integer sizes of one run: particle count, cell grid, neighbour-list capacity.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]

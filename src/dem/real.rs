@@ -11,9 +11,9 @@ use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// A particle vector: x, y, z and an unused w (the layout of WGSL's `vec4`). Every engine buffer
 /// keeps w = 0, and the element-wise helpers below ([`sub3`], [`add_scaled3`],
-/// [`minimum_image3`], and `integrate::drift_wrapped`) treat w like x, y and z, which keeps it 0
+/// [`minimum_image3`], and `integrator::drift_wrapped`) treat w like x, y and z, which keeps it 0
 /// (0 − 0, 0 + s·0, fold(0), wrap(0)). Why: four equal lanes are one 256-bit operation in f64
-/// under AVX2 (dem-cpu's fused pass, `force_kick_drift`) where three lanes and a constant w
+/// under AVX2 (dem-cpu's fused pass, `packed_step`) where three lanes and a constant w
 /// were a 128-bit pair, a scalar and shuffles; that was a quarter of the pass (measured at
 /// N = 2048, φ = 0.05). x, y and z are computed exactly as before, bit for bit.
 pub type Vec4<R> = [R; 4];

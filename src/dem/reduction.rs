@@ -31,7 +31,7 @@ impl<R: Real> Reduction<R> {
     }
 
     /// Add one particle (velocity, contact and collision counts, running max overlap): pass 1's
-    /// step, shared by dem-cpu's `reduce_particles` (the mirror of the shader) and its fused pass (`force_kick_drift` before
+    /// step, shared by dem-cpu's `reduce_particles` (the mirror of the shader) and its fused pass (`packed_step` before
     /// a check), which must reduce in the same order with the same arithmetic.
     #[inline(always)]
     #[expect(clippy::needless_range_loop, reason = "mirrors WGSL")]

@@ -9,12 +9,14 @@
 
 use glam::DVec3;
 use granhcs_gpu::dem::calibration::{calibrate, two_body_collision};
+use granhcs_gpu::dem::config::{DemConfig, DEFAULT_SKIN};
 use granhcs_gpu::dem::contact_law::SpringDashpot;
-use granhcs_gpu::dem::cpu::cell_count::cell_index;
-use granhcs_gpu::dem::cpu::cell_scan::exclusive_scan_serial;
-use granhcs_gpu::dem::cpu::force_kick_drift::{Simd, Then};
-use granhcs_gpu::dem::cpu::neighbour_build::all_pairs_lists;
-use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError, ListBuild, DEFAULT_SKIN};
+use granhcs_gpu::dem::cpu::fast::{Simd, Then};
+use granhcs_gpu::dem::cpu::mirror::cell_count::cell_index;
+use granhcs_gpu::dem::cpu::mirror::cell_scan::exclusive_scan_serial;
+use granhcs_gpu::dem::cpu::mirror::neighbour_build::all_pairs_lists;
+use granhcs_gpu::dem::cpu::{DemCpu, ListBuild};
+use granhcs_gpu::dem::error::DemError;
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::state::{initial_state, ParticleState};
 
@@ -882,7 +884,7 @@ fn the_fused_pass_is_the_same_in_avx2_and_baseline() {
         for then in [Then::KickDrift, Then::Stop] {
             let run = |simd: Simd| {
                 let mut copy = engine.buffers().clone();
-                copy.force_kick_drift(&grid, &sim, then, simd);
+                copy.packed_step(&grid, &sim, then, simd);
                 copy
             };
             let (fast, slow) = (run(Simd::detect()), run(Simd::Baseline));

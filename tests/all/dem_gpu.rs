@@ -8,14 +8,18 @@
 
 use std::sync::{Arc, OnceLock};
 
-use granhcs_gpu::dem::cpu::cell_scan::exclusive_scan_serial;
-use granhcs_gpu::dem::cpu::reduce::{reduce_final, reduce_particles, workgroups, Reduction};
-use granhcs_gpu::dem::cpu::{
-    cell_count, cell_scatter, contact_forces, integrate, neighbour_build, DemConfig, DemCpu,
-    DemError,
+use granhcs_gpu::dem::config::DemConfig;
+use granhcs_gpu::dem::cpu::mirror::cell_scan::exclusive_scan_serial;
+use granhcs_gpu::dem::cpu::mirror::{
+    cell_count, cell_scatter, contact_forces, kick, kick_drift, neighbour_build, reduce_final,
+    reduce_particles,
 };
+use granhcs_gpu::dem::cpu::DemCpu;
+use granhcs_gpu::dem::error::DemError;
 use granhcs_gpu::dem::gpu::{precision_of, DemGpu, DemGpuError, DemKernels, KernelRun};
+use granhcs_gpu::dem::params::workgroups;
 use granhcs_gpu::dem::real::{Real, Vec4};
+use granhcs_gpu::dem::reduction::Reduction;
 use granhcs_gpu::gpu::{GpuContext, Precision};
 use granhcs_gpu::state::{initial_state, minimum_image, ParticleState};
 
@@ -192,7 +196,7 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
         &mut lists,
         &mut at_build,
         &mut moved,
-        granhcs_gpu::dem::cpu::force_kick_drift::Simd::detect(),
+        granhcs_gpu::dem::cpu::fast::Simd::detect(),
     );
     gpu.write(&g.positions, &c.position_at_build);
     gpu.write(&g.cell_start, &c.cell_start);
@@ -295,7 +299,7 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
     let mut x = c.positions.clone();
     let mut disp = c.displacement.clone();
     let mut disp_sq = vec![R::ZERO; n];
-    integrate::kick_drift(
+    kick_drift::kick_drift(
         &grid,
         &sim,
         &forces,
@@ -334,7 +338,7 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
     for (a, b) in gpu_disp_sq.iter().zip(&disp_sq) {
         assert!((a.to_f64() - b.to_f64()).abs() <= 8.0 * eps * b.to_f64().max(1e-30) + 1e-30);
     }
-    integrate::kick(&grid, &sim, &forces, &mut v);
+    kick::kick(&grid, &sim, &forces, &mut v);
     gpu.run_kernel(KernelRun::Kick);
     let dv = max_diff(&gpu.read::<Vec4<R>>(&g.velocities).unwrap(), &v);
     assert!(dv <= 8.0 * eps * max_abs(&v), "{name}: kick {dv:e}");

@@ -3,29 +3,30 @@
 //!
 //! One step (velocity Verlet, DESIGN §4), as the kernels run it ([`DemCpu::step`], the mirror of
 //! dem-gpu kernel by kernel):
-//! 1. [`integrate::kick_drift`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt);
-//! 2. [`reduce::reduce_max_speed_sq`]; if the rebuild bound passes half the skin (below),
-//!    rebuild: [`cell_count`](cell_count::cell_count) → [`cell_scan`](cell_scan::cell_scan) →
-//!    [`cell_scatter`](cell_scatter::cell_scatter) → [`reorder`](reorder::gather) (every
+//! 1. [`mirror::kick_drift`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt);
+//! 2. [`reduce_max_speed_sq`]; if the rebuild bound passes half the skin (below),
+//!    rebuild: [`cell_count`](mirror::cell_count) → [`cell_scan`](mirror::cell_scan) →
+//!    [`cell_scatter`](mirror::cell_scatter) → [`reorder`](mirror::gather) (every
 //!    per-particle buffer into cell order; `particle_id` remembers who is where) →
-//!    [`half_stencil_build`](neighbour_build::half_stencil_build) (the lists of the GPU's
-//!    [`neighbour_build`](neighbour_build::neighbour_build), as sets, from half the search; on a
-//!    list overflow, grow the capacity and build again) → [`pack_pairs`](pack_pairs::pack_pairs);
-//! 3. [`contact_forces`](contact_forces::contact_forces): F_{n+1} from x_{n+1} and v_{n+½}, contacts,
+//!    [`half_stencil_build`](fast::half_stencil_build) (the lists of the GPU's
+//!    [`neighbour_build`](mirror::neighbour_build), as sets, from half the search; on a
+//!    list overflow, grow the capacity and build again) → [`pack_pairs`](fast::pack_pairs);
+//! 3. [`contact_forces`](mirror::contact_forces): F_{n+1} from x_{n+1} and v_{n+½}, contacts,
 //!    new collisions, overlaps;
-//! 4. [`integrate::kick`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
+//! 4. [`mirror::kick`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
 //!
 //! [`DemCpu::advance`], what runs use, does the same in one pass per step: 3, 4 and the next
-//! step's 1 fused ([`force_kick_drift`](force_kick_drift::force_kick_drift)) over the packed
+//! step's 1 fused ([`packed_step`](fast::packed_step): dem-cpu's own pass, not the
+//! shader `force_kick_drift.wgsl`, which fuses the same step by another algorithm) over the packed
 //! lists, with the same arithmetic in the same order, so its result is bit for bit that of
 //! [`DemCpu::step`] (tested). Measured on one thread (`examples/dem_kernel_times.rs`, N = 19 652,
 //! φ = 0.15, ε = 0.048, f64, load 3–5): 3.3–3.7·10⁷ particle-steps per CPU second kernel by
 //! kernel, 5.1–5.8·10⁷ fused.
 //!
-//! Every [`DemConfig::check_every`] steps [`reduce::reduce_particles`] + [`reduce::reduce_final`]
+//! Every [`DemConfig::check_every`] steps [`mirror::reduce_particles`] + [`mirror::reduce_final`]
 //! give the kinetic energy, momentum, contact and collision counts and the largest overlap; a NaN
 //! or an overlap beyond [`MAX_OVERLAP`] stops the run with an error naming the option to change,
-//! and velocities are rescaled to T0 ([`integrate::rescale`]), which keeps the softness
+//! and velocities are rescaled to T0 ([`mirror::rescale`]), which keeps the softness
 //! ε = t_c/t_E fixed (t_E ∝ 1/√T) while the cumulative factor keeps physical time and temperature.
 //!
 //! Buffers are allocated once, in [`DemCpu::with_law`]; a step allocates nothing. The one exception
@@ -48,18 +49,14 @@
 //! the mirror of dem-gpu's kernel, whose rebuild flag uses it.)
 //!
 
-#[cfg(target_arch = "x86_64")]
-mod avx2;
-pub mod cell_count;
-pub mod cell_scan;
-pub mod cell_scatter;
-pub mod contact_forces;
-pub mod force_kick_drift;
-pub mod integrate;
-pub mod neighbour_build;
-pub mod pack_pairs;
-pub mod reduce;
-pub mod reorder;
+pub mod fast;
+pub mod mirror;
+
+/// The per-particle velocity-Verlet steps at their old path, for callers outside `dem/`
+/// (tests/all/extremes.rs); they live in [`crate::dem::integrator`].
+pub mod integrate {
+    pub use crate::dem::integrator::{drift_one, drift_wrapped, kick_one};
+}
 
 use crate::dem::contact_law::{SpringDashpot, DIAMETER};
 use crate::dem::params::{GridParams, SimParams};
@@ -79,9 +76,14 @@ pub use crate::dem::config::{
 pub use crate::dem::error::DemError;
 pub use crate::dem::setup::initial_positions;
 
-use cell_scan::ScanScratch;
-use force_kick_drift::{PackedPairs, Then};
-use reduce::{max_of, workgroups};
+use crate::dem::params::workgroups;
+use fast::rebuild_bound::{max_of, reduce_max_speed_sq};
+use fast::{PackedPairs, Simd, Then};
+use mirror::cell_scan::ScanScratch;
+use mirror::{
+    cell_count, cell_scan, cell_scatter, contact_forces, kick, kick_drift, neighbour_build,
+    reduce_final, reduce_particles, reorder, rescale,
+};
 
 /// Every per-run buffer of the engine, in the layout the GPU buffers will have. Allocated once.
 #[derive(Debug, Clone)]
@@ -110,7 +112,7 @@ pub struct DemBuffers<R> {
     pub sorted_index: Vec<u32>,
     /// True neighbour count per particle (may exceed the capacity: overflow).
     pub neighbour_count: Vec<u32>,
-    /// Scratch of the fast build: each list's forward count ([`neighbour_build::half_stencil_build`]).
+    /// Scratch of the fast build: each list's forward count ([`fast::half_stencil_build`]).
     pub forward_count: Vec<u32>,
     /// Neighbour lists, `max_neighbours` per particle.
     pub neighbours: Vec<u32>,
@@ -162,7 +164,7 @@ pub struct ParticleBackBuffers<R> {
 pub enum ListBuild {
     /// [`neighbour_build::neighbour_build`], the GPU kernel's mirror.
     Mirror,
-    /// [`neighbour_build::half_stencil_build`], the engine's: the same pairs from half the
+    /// [`fast::half_stencil_build`], the engine's: the same pairs from half the
     /// search, in another order.
     HalfStencil,
 }
@@ -174,7 +176,7 @@ impl<R: Real> DemBuffers<R> {
         &mut self,
         grid: &GridParams,
         sim: &SimParams<R>,
-        simd: force_kick_drift::Simd,
+        simd: Simd,
         build: ListBuild,
     ) {
         match build {
@@ -189,7 +191,7 @@ impl<R: Real> DemBuffers<R> {
                 &mut self.displacement,
                 simd,
             ),
-            ListBuild::HalfStencil => neighbour_build::half_stencil_build(
+            ListBuild::HalfStencil => fast::half_stencil_build(
                 grid,
                 sim,
                 &self.positions,
@@ -221,17 +223,11 @@ impl<R: Real> DemBuffers<R> {
         );
     }
 
-    /// One fused pass ([`force_kick_drift::force_kick_drift`]) on these buffers: reads the front
+    /// One fused pass ([`fast::packed_step`]) on these buffers: reads the front
     /// positions and velocities and the packed lists, writes the back pair (which the caller
     /// swaps in), the forces, counters and partials.
-    pub fn force_kick_drift(
-        &mut self,
-        grid: &GridParams,
-        sim: &SimParams<R>,
-        then: Then,
-        simd: force_kick_drift::Simd,
-    ) {
-        force_kick_drift::force_kick_drift(
+    pub fn packed_step(&mut self, grid: &GridParams, sim: &SimParams<R>, then: Then, simd: Simd) {
+        fast::packed_step(
             grid,
             sim,
             &self.positions,
@@ -302,7 +298,7 @@ pub struct DemCpu<R: Real> {
     /// [`Self::moved_past_half_skin`]).
     drift_bound: f64,
     /// The fused pass's instruction set, detected once.
-    simd: force_kick_drift::Simd,
+    simd: Simd,
     capacity_growths: u64,
     log_velocity_scale: f64,
     physical_time: f64,
@@ -376,7 +372,7 @@ impl<R: Real> DemCpu<R> {
             steps: 0,
             rebuilds: 0,
             drift_bound: 0.0,
-            simd: force_kick_drift::Simd::detect(),
+            simd: Simd::detect(),
             capacity_growths: 0,
             log_velocity_scale: 0.0,
             physical_time: 0.0,
@@ -412,7 +408,7 @@ impl<R: Real> DemCpu<R> {
     /// One velocity-Verlet step (no checks; see [`Self::advance`]).
     pub fn step(&mut self) {
         let b = &mut self.buffers;
-        integrate::kick_drift(
+        kick_drift(
             &self.setup.grid,
             &self.setup.sim,
             &b.forces,
@@ -421,7 +417,7 @@ impl<R: Real> DemCpu<R> {
             &mut b.displacement,
             &mut b.displacement_sq,
         );
-        let max_v2 = reduce::reduce_max_speed_sq(
+        let max_v2 = reduce_max_speed_sq(
             &self.setup.grid,
             &b.velocities,
             &mut b.displacement_partials,
@@ -431,7 +427,7 @@ impl<R: Real> DemCpu<R> {
         }
         self.forces_pass();
         let b = &mut self.buffers;
-        integrate::kick(
+        kick(
             &self.setup.grid,
             &self.setup.sim,
             &b.forces,
@@ -452,10 +448,10 @@ impl<R: Real> DemCpu<R> {
     /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
     /// end. Returns the last reduction.
     ///
-    /// The fast path: each step is one fused pass ([`force_kick_drift`]) that also opens the next
+    /// The fast path: each step is one fused pass ([`fast::packed_step`]) that also opens the next
     /// step, so between checks a step walks the particles once instead of four times; a step
     /// that a check follows stops at v_{n+1} and runs the check's first reduction pass on the
-    /// way, and the step after a check starts with [`integrate::kick_drift_max_speed`] (kick,
+    /// way, and the step after a check starts with [`fast::kick_drift_max_speed`] (kick,
     /// drift and the rebuild bound in one pass). The result equals [`Self::step`] repeated, with
     /// [`Self::check`] at the same steps, bit for bit (tested).
     pub fn advance(&mut self, steps: u64) -> Result<Reduction<R>, DemError> {
@@ -469,7 +465,7 @@ impl<R: Real> DemCpu<R> {
                 let check_now = s % self.setup.check_every == 0 || s == steps;
                 if !opened {
                     let b = &mut self.buffers;
-                    integrate::kick_drift_max_speed(
+                    fast::kick_drift_max_speed(
                         &self.setup.grid,
                         &self.setup.sim,
                         &b.forces,
@@ -490,7 +486,7 @@ impl<R: Real> DemCpu<R> {
                     Then::KickDrift
                 };
                 self.buffers
-                    .force_kick_drift(&self.setup.grid, &self.setup.sim, then, self.simd);
+                    .packed_step(&self.setup.grid, &self.setup.sim, then, self.simd);
                 let b = &mut self.buffers;
                 std::mem::swap(&mut b.velocities, &mut b.back.velocities);
                 if then == Then::KickDrift {
@@ -501,7 +497,7 @@ impl<R: Real> DemCpu<R> {
                 self.physical_time += self.setup.dt * self.log_velocity_scale.exp();
                 if check_now {
                     // The Stop pass ran the reduction's first pass.
-                    self.last = reduce::reduce_final(&self.buffers.partials);
+                    self.last = reduce_final(&self.buffers.partials);
                     self.check_reduced()?;
                 }
             }
@@ -545,7 +541,7 @@ impl<R: Real> DemCpu<R> {
             let t = self.temperature();
             if t > 0.0 {
                 let factor = (self.setup.t0 / t).sqrt();
-                integrate::rescale(
+                rescale(
                     &self.setup.grid,
                     R::from_f64(factor),
                     &mut self.buffers.velocities,
@@ -624,7 +620,7 @@ impl<R: Real> DemCpu<R> {
             self.capacity_growths += 1;
         }
         let b = &mut self.buffers;
-        pack_pairs::pack_pairs(
+        fast::pack_pairs(
             &self.setup.grid,
             &b.neighbour_count,
             &b.neighbours,
@@ -644,7 +640,7 @@ impl<R: Real> DemCpu<R> {
     /// Run the reductions now.
     pub fn reduce(&mut self) -> Reduction<R> {
         let b = &mut self.buffers;
-        reduce::reduce_particles(
+        reduce_particles(
             &self.setup.grid,
             &b.velocities,
             &b.contacts,
@@ -652,7 +648,7 @@ impl<R: Real> DemCpu<R> {
             &mut b.max_overlap,
             &mut b.partials,
         );
-        self.last = reduce::reduce_final(&b.partials);
+        self.last = reduce_final(&b.partials);
         self.last
     }
 

@@ -9,7 +9,7 @@
 //! displacement, which `kick_drift` accumulates to trigger the next rebuild.
 //!
 //! [`neighbour_build`] is the GPU kernel's mirror (tests compare the two); the engine builds with
-//! [`half_stencil_build`], which finds the same pairs from half the search and lists them in
+//! [`crate::dem::cpu::fast::half_stencil_build`], which finds the same pairs from half the search and lists them in
 //! another order (tested against both the mirror and the all-pairs control).
 
 use rayon::prelude::*;
@@ -18,7 +18,7 @@ use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
 use crate::dem::real::{dot3, minimum_image3, minimum_image3_general, sub3, Real, Vec4};
 
 use super::cell_count::cell_coordinate;
-use super::force_kick_drift::Simd;
+use crate::dem::cpu::fast::Simd;
 
 /// Build every particle's list (one invocation per particle).
 ///
@@ -57,11 +57,11 @@ pub fn neighbour_build<R: Real>(
 }
 
 /// The per-particle outputs of a build: counts, lists, positions at build, displacements.
-struct Lists<'a, R> {
-    neighbour_count: &'a mut [u32],
-    neighbours: &'a mut [u32],
-    position_at_build: &'a mut [Vec4<R>],
-    displacement: &'a mut [Vec4<R>],
+pub(in crate::dem::cpu) struct Lists<'a, R> {
+    pub(in crate::dem::cpu) neighbour_count: &'a mut [u32],
+    pub(in crate::dem::cpu) neighbours: &'a mut [u32],
+    pub(in crate::dem::cpu) position_at_build: &'a mut [Vec4<R>],
+    pub(in crate::dem::cpu) displacement: &'a mut [Vec4<R>],
 }
 
 impl<R: Real> Lists<'_, R> {
@@ -69,7 +69,7 @@ impl<R: Real> Lists<'_, R> {
     /// for every particle, one workgroup per rayon task, and record each particle's position at
     /// the build and zero its displacement.
     #[inline(always)]
-    fn fill<'s>(
+    pub(in crate::dem::cpu) fn fill<'s>(
         self,
         search: Search<'s, R>,
         build_one: impl Fn(Search<'s, R>, usize, &mut [u32], &mut [u32; CANDIDATES + LANES]) -> u32
@@ -100,7 +100,7 @@ impl<R: Real> Lists<'_, R> {
 /// (the value is below 3m; two `u32` divisions per stencil cell made rebuilds cost four times
 /// more, measured).
 #[inline(always)]
-fn stencil_cell(c: u32, o: u32, grid: &GridParams) -> u32 {
+pub(in crate::dem::cpu) fn stencil_cell(c: u32, o: u32, grid: &GridParams) -> u32 {
     let m = grid.cells_per_side;
     let mut v = c + grid.stencil_start + o;
     if v >= m {
@@ -120,7 +120,7 @@ fn stencil_cell(c: u32, o: u32, grid: &GridParams) -> u32 {
 /// the z faces (2 in m particles), and visiting an empty second run in every row had been a
 /// third of a build's run visits.
 #[inline(always)]
-fn z_runs(cz: u32, grid: &GridParams) -> ([(u32, u32); 2], usize) {
+pub(in crate::dem::cpu) fn z_runs(cz: u32, grid: &GridParams) -> ([(u32, u32); 2], usize) {
     let m = grid.cells_per_side;
     if grid.stencil_width < 3 {
         ([(0, m), (0, 0)], 1)
@@ -136,25 +136,25 @@ fn z_runs(cz: u32, grid: &GridParams) -> ([(u32, u32); 2], usize) {
 /// Longest stencil run whose slots are gathered without a branch (see [`Search::build_one`]).
 const RUN_CHUNK: usize = 8;
 /// Room for the gathered candidates: 18 runs (9 rows of at most two z runs) of RUN_CHUNK.
-const CANDIDATES: usize = 18 * RUN_CHUNK;
+pub(in crate::dem::cpu) const CANDIDATES: usize = 18 * RUN_CHUNK;
 /// Lanes of the vector candidate test: the candidate array has this many slots of room past its
 /// last run for the padding.
-const LANES: usize = 4;
+pub(in crate::dem::cpu) const LANES: usize = 4;
 
 /// What every invocation reads: the bindings of [`neighbour_build`] that are read-only.
 #[derive(Clone, Copy)]
-struct Search<'a, R> {
-    grid: &'a GridParams,
-    sim: &'a SimParams<R>,
+pub(in crate::dem::cpu) struct Search<'a, R> {
+    pub(in crate::dem::cpu) grid: &'a GridParams,
+    pub(in crate::dem::cpu) sim: &'a SimParams<R>,
     /// Cell-sorted positions.
-    positions: &'a [Vec4<R>],
-    cell_start: &'a [u32],
+    pub(in crate::dem::cpu) positions: &'a [Vec4<R>],
+    pub(in crate::dem::cpu) cell_start: &'a [u32],
     /// Read only on x86-64, where there is an AVX2 variant to choose.
     #[cfg_attr(
         not(target_arch = "x86_64"),
         expect(dead_code, reason = "only x86-64 has a variant to choose")
     )]
-    simd: Simd,
+    pub(in crate::dem::cpu) simd: Simd,
 }
 
 impl<R: Real> Search<'_, R> {
@@ -203,71 +203,9 @@ impl<R: Real> Search<'_, R> {
         count
     }
 
-    /// One invocation of [`half_stencil_build`] (3 or more cells per side): the partners of
-    /// `gid` in the forward half of its stencil, written to `list`; returns their count.
-    #[inline(always)]
-    fn build_forward(
-        self,
-        gid: usize,
-        list: &mut [u32],
-        candidates: &mut [u32; CANDIDATES + LANES],
-    ) -> u32 {
-        let Search {
-            grid, cell_start, ..
-        } = self;
-        let m = grid.cells_per_side;
-        let (xi, c) = self.position_and_cell(gid);
-        // The forward runs' slot ranges first, so that the gathering below is one loop (a
-        // closure called from several places was not inlined, and cost a fifth of the build).
-        // stencil_cell's offsets 0, 1, 2 are −1, 0, +1 (3 or more cells per side).
-        let (cx, cy, cz) = (c[0], c[1], c[2] as usize);
-        let (x_next, y_last, y_next) = (
-            stencil_cell(cx, 2, grid),
-            stencil_cell(cy, 0, grid),
-            stencil_cell(cy, 2, grid),
-        );
-        let mut bounds = [(0u32, 0u32); 10];
-        let mut used = 0;
-        let (runs, used_runs) = z_runs(c[2], grid);
-        for (rx, ry) in [
-            (x_next, y_last),
-            (x_next, cy),
-            (x_next, y_next),
-            (cx, y_next),
-        ] {
-            let row = ((rx * m + ry) * m) as usize;
-            for &(first, end) in &runs[..used_runs] {
-                bounds[used] = (
-                    cell_start[row + first as usize],
-                    cell_start[row + end as usize],
-                );
-                used += 1;
-            }
-        }
-        // The own row: the later slots of the own cell, then cell z + 1 (wrapping to 0).
-        let own = ((cx * m + cy) * m) as usize;
-        let after = gid as u32 + 1;
-        if cz + 1 < m as usize {
-            bounds[used] = (after, cell_start[own + cz + 2]);
-            used += 1;
-        } else {
-            bounds[used] = (after, cell_start[own + cz + 1]);
-            bounds[used + 1] = (cell_start[own], cell_start[own + 1]);
-            used += 2;
-        }
-        // Gathered and tested as in `build_one`.
-        let mut count = 0u32;
-        let mut gathered = 0usize;
-        for &run in &bounds[..used] {
-            self.gather_run(xi, gid, run, candidates, &mut gathered, list, &mut count);
-        }
-        self.test_candidates(xi, gid, candidates, gathered, list, &mut count);
-        count
-    }
-
     /// Particle `gid`'s position and cell coordinates.
     #[inline(always)]
-    fn position_and_cell(self, gid: usize) -> (Vec4<R>, [u32; 3]) {
+    pub(in crate::dem::cpu) fn position_and_cell(self, gid: usize) -> (Vec4<R>, [u32; 3]) {
         let (sim, m) = (self.sim, self.grid.cells_per_side);
         let xi = self.positions[gid];
         let c = [
@@ -287,7 +225,7 @@ impl<R: Real> Search<'_, R> {
         reason = "the build's state, kept in registers"
     )]
     #[inline(always)]
-    fn gather_run(
+    pub(in crate::dem::cpu) fn gather_run(
         self,
         xi: Vec4<R>,
         gid: usize,
@@ -331,7 +269,7 @@ impl<R: Real> Search<'_, R> {
     /// (so the same lists): the scalar test, about 45 instructions and six branches per candidate,
     /// was most of a build.
     #[inline(always)]
-    fn test_candidates(
+    pub(in crate::dem::cpu) fn test_candidates(
         self,
         xi: Vec4<R>,
         gid: usize,
@@ -343,7 +281,7 @@ impl<R: Real> Search<'_, R> {
         let Search { sim, positions, .. } = self;
         #[cfg(target_arch = "x86_64")]
         if self.simd == Simd::Avx2 {
-            use super::avx2::is;
+            use crate::dem::cpu::fast::avx2::is;
             use bytemuck::{cast, cast_ref, cast_slice};
             // Pad to whole vectors with the particle itself, which is never its own partner.
             let padded = gathered.div_ceil(LANES) * LANES;
@@ -392,7 +330,7 @@ impl<R: Real> Search<'_, R> {
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn test_candidates_avx2<L: super::avx2::Lanes>(
+unsafe fn test_candidates_avx2<L: crate::dem::cpu::fast::avx2::Lanes>(
     xi: Vec4<L>,
     gid: u32,
     sim: &SimParams<L>,
@@ -401,7 +339,7 @@ unsafe fn test_candidates_avx2<L: super::avx2::Lanes>(
     list: &mut [u32],
     count: &mut u32,
 ) {
-    use super::avx2::{below, equal_to, Columns, Fold};
+    use crate::dem::cpu::fast::avx2::{below, equal_to, Columns, Fold};
     let last = list.len() - 1;
     let fold = Fold::new(sim.box_length, sim.half_box_length);
     let me = Columns::splat(xi);
@@ -417,83 +355,6 @@ unsafe fn test_candidates_avx2<L: super::avx2::Lanes>(
         }
     }
     *count = n;
-}
-
-/// dem-cpu's fast build (not mirrored on the GPU): the same lists as [`neighbour_build`] as sets,
-/// from half the search. Each particle tests only the forward half of its stencil (the cells
-/// one row further in x, the next row in y, the next cell in z, and the later slots of its own
-/// cell), which finds each pair once, from one of its two particles; a serial pass then appends
-/// every pair to the other particle's list. A list holds its forward partners in search order,
-/// then its backward ones in increasing slot order, deterministically at any thread count.
-///
-/// Why: the candidate test and the gathering of stencil runs were most of a rebuild, and a
-/// rebuild was about a quarter of a step at N = 2 048, φ = 0.15, where the lists are rebuilt
-/// every 37 steps (BENCHMARKS.md, dem-cpu). Boxes of fewer than 3 cells per side, where the
-/// stencil wraps onto itself, take [`neighbour_build`].
-///
-/// Bindings and outputs as [`neighbour_build`]'s (the true counts, possibly above capacity, an
-/// overflow the host grows the capacity for; the lists; the positions at the build; the zeroed
-/// displacements), then the simd choice and a scratch buffer of N counts (overwritten).
-#[expect(clippy::too_many_arguments, reason = "neighbour_build's bindings")]
-pub fn half_stencil_build<R: Real>(
-    grid: &GridParams,
-    sim: &SimParams<R>,
-    positions: &[Vec4<R>],
-    cell_start: &[u32],
-    neighbour_count: &mut [u32],
-    neighbours: &mut [u32],
-    position_at_build: &mut [Vec4<R>],
-    displacement: &mut [Vec4<R>],
-    simd: Simd,
-    forward_count: &mut [u32],
-) {
-    if grid.stencil_width < 3 {
-        neighbour_build(
-            grid,
-            sim,
-            positions,
-            cell_start,
-            neighbour_count,
-            neighbours,
-            position_at_build,
-            displacement,
-            simd,
-        );
-        return;
-    }
-    let search = Search {
-        grid,
-        sim,
-        positions,
-        cell_start,
-        simd,
-    };
-    let lists = Lists {
-        neighbour_count: &mut *neighbour_count,
-        neighbours: &mut *neighbours,
-        position_at_build,
-        displacement,
-    };
-    lists.fill(search, Search::build_forward);
-    let (n, cap) = (grid.n as usize, grid.max_neighbours as usize);
-    forward_count[..n].copy_from_slice(&neighbour_count[..n]);
-    add_backward_partners(cap, &forward_count[..n], neighbour_count, neighbours);
-}
-
-/// The second half of [`half_stencil_build`]: append i to the list of every forward partner j
-/// of i, for i in increasing order (so each list's backward part is in increasing order). A
-/// count can pass the capacity (an overflow, which the host grows the capacity for and
-/// rebuilds): entries past it land on the last place, as in [`neighbour_build`].
-/// `forward` holds each list's forward count, before the backward partners raise `counts`.
-fn add_backward_partners(cap: usize, forward: &[u32], counts: &mut [u32], lists: &mut [u32]) {
-    for (i, &forward_i) in forward.iter().enumerate() {
-        for k in 0..(forward_i as usize).min(cap) {
-            let j = lists[i * cap + k] as usize;
-            let at = (counts[j] as usize).min(cap - 1);
-            lists[j * cap + at] = i as u32;
-            counts[j] += 1;
-        }
-    }
 }
 
 /// The slow control: every pair within d + skin by an O(N²) search with the general nearest

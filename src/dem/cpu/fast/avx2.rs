@@ -19,7 +19,7 @@ use crate::dem::real::{Real, Vec4};
 ///
 /// # Safety
 /// Every method needs a CPU with AVX2.
-pub(super) trait Lanes: Real {
+pub(in crate::dem::cpu) trait Lanes: Real {
     /// Four values of this precision.
     type V: Copy;
     /// `x` in every lane.
@@ -171,12 +171,12 @@ impl Lanes for f32 {
 }
 
 /// Whether `R` is `L` (to call a [`Lanes`] path from code generic over [`Real`]).
-pub(super) fn is<R: 'static, L: 'static>() -> bool {
+pub(in crate::dem::cpu) fn is<R: 'static, L: 'static>() -> bool {
     std::any::TypeId::of::<R>() == std::any::TypeId::of::<L>()
 }
 
 /// The box for the fold: L, L/2 and −L/2 in every lane.
-pub(super) struct Fold<L: Lanes> {
+pub(in crate::dem::cpu) struct Fold<L: Lanes> {
     l: L::V,
     half_l: L::V,
     minus_half_l: L::V,
@@ -196,7 +196,7 @@ impl<L: Lanes> Fold<L> {
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(super) unsafe fn new(l: L, half_l: L) -> Self {
+    pub(in crate::dem::cpu) unsafe fn new(l: L, half_l: L) -> Self {
         Self {
             l: L::splat(l),
             half_l: L::splat(half_l),
@@ -223,7 +223,7 @@ impl<L: Lanes> Fold<L> {
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(super) unsafe fn squared_distance(self, a: Columns<L>, b: Columns<L>) -> L::V {
+    pub(in crate::dem::cpu) unsafe fn squared_distance(self, a: Columns<L>, b: Columns<L>) -> L::V {
         let [rx, ry, rz] = [0, 1, 2].map(|c| self.fold(L::v_sub(a.0[c], b.0[c])));
         // dot3's order: (x·x + y·y) + z·z.
         L::v_add(
@@ -234,7 +234,7 @@ impl<L: Lanes> Fold<L> {
 }
 
 /// The x, y and z coordinates of four positions, one vector each.
-pub(super) struct Columns<L: Lanes>([L::V; 3]);
+pub(in crate::dem::cpu) struct Columns<L: Lanes>([L::V; 3]);
 
 impl<L: Lanes> Clone for Columns<L> {
     fn clone(&self) -> Self {
@@ -250,7 +250,7 @@ impl<L: Lanes> Columns<L> {
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(super) unsafe fn splat(p: Vec4<L>) -> Self {
+    pub(in crate::dem::cpu) unsafe fn splat(p: Vec4<L>) -> Self {
         Self([L::splat(p[0]), L::splat(p[1]), L::splat(p[2])])
     }
 
@@ -260,7 +260,7 @@ impl<L: Lanes> Columns<L> {
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
     #[inline]
-    pub(super) unsafe fn of(p: [&Vec4<L>; 4]) -> Self {
+    pub(in crate::dem::cpu) unsafe fn of(p: [&Vec4<L>; 4]) -> Self {
         Self(L::columns(p))
     }
 }
@@ -271,7 +271,7 @@ impl<L: Lanes> Columns<L> {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline]
-pub(super) unsafe fn below<L: Lanes>(r2: L::V, limit: L) -> u32 {
+pub(in crate::dem::cpu) unsafe fn below<L: Lanes>(r2: L::V, limit: L) -> u32 {
     L::bits(L::less(r2, L::splat(limit)))
 }
 
@@ -282,7 +282,7 @@ pub(super) unsafe fn below<L: Lanes>(r2: L::V, limit: L) -> u32 {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline]
-pub(super) unsafe fn not_at_or_above<L: Lanes>(r2: L::V, limit: L) -> u32 {
+pub(in crate::dem::cpu) unsafe fn not_at_or_above<L: Lanes>(r2: L::V, limit: L) -> u32 {
     L::bits(L::not_at_or_above(r2, L::splat(limit)))
 }
 
@@ -292,7 +292,7 @@ pub(super) unsafe fn not_at_or_above<L: Lanes>(r2: L::V, limit: L) -> u32 {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline]
-pub(super) unsafe fn equal_to(slots: &[u32; 4], slot: u32) -> u32 {
+pub(in crate::dem::cpu) unsafe fn equal_to(slots: &[u32; 4], slot: u32) -> u32 {
     let v = _mm_loadu_si128(slots.as_ptr().cast());
     let eq = _mm_cmpeq_epi32(v, _mm_set1_epi32(slot as i32));
     _mm_movemask_ps(_mm_castsi128_ps(eq)) as u32
@@ -311,7 +311,7 @@ pub(super) unsafe fn equal_to(slots: &[u32; 4], slot: u32) -> u32 {
 /// The CPU must have AVX2.
 #[target_feature(enable = "avx2")]
 #[inline]
-pub(super) unsafe fn kick_kick_drift(
+pub(in crate::dem::cpu) unsafe fn kick_kick_drift(
     x: &Vec4<f64>,
     v: &Vec4<f64>,
     f: &Vec4<f64>,

@@ -1,8 +1,8 @@
-//! The fused fast path of the step: one pass over the particles computes each one's contact force,
-//! closes its step with the second half kick and, unless a check follows, opens the next step with
-//! the first half kick and the drift: dem-cpu's fast path, the counterpart of
-//! `shaders/force_kick_drift.wgsl` (same name, same kicks and drift in the same order). Where the
-//! two differ, each for its hardware: the CPU walks per-workgroup packed pairs (see
+//! dem-cpu's packed step, the fused fast path of the step: one pass over the particles computes
+//! each one's contact force, closes its step with the second half kick and, unless a check
+//! follows, opens the next step with the first half kick and the drift. It does what
+//! `shaders/force_kick_drift.wgsl` does (the same kicks and drift in the same order) by another
+//! algorithm, hence another name: the CPU walks per-workgroup packed pairs (see
 //! [`super::pack_pairs`]) where the shader loops over each particle's own list, and the CPU tests
 //! for a rebuild on a max-speed bound (`DemCpu::advance`) where the shader raises a per-particle
 //! displacement flag. The unfused kernels stay the kernel-by-kernel mirror of dem-gpu.
@@ -15,7 +15,7 @@
 //! Every neighbour reads the positions and velocities of this step, so the new ones go to back
 //! buffers (`positions_out`, `velocities_out`) that the engine swaps in after the pass. The
 //! arithmetic is that of the unfused kernels in the same order (two [`kick_one`] with F·dt/2, then
-//! [`super::integrate::drift_wrapped`]), so a fused run equals the kernel-by-kernel run bit for bit
+//! [`drift_wrapped`]), so a fused run equals the kernel-by-kernel run bit for bit
 //! (tested in tests/all/dem_cpu.rs); the unfused kernels stay as its slow control and as the
 //! kernel-by-kernel mirror of dem-gpu.
 
@@ -24,7 +24,9 @@ use rayon::prelude::*;
 use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
 use crate::dem::real::{dot3, larger, minimum_image3, sub3, Real, Vec4};
 
-use super::contact_forces::is_new_collision;
+use crate::dem::cpu::mirror::contact_forces::is_new_collision;
+
+use super::Simd;
 use crate::dem::contact_law::pair_force;
 use crate::dem::integrator::{drift_wrapped, kick_one};
 use crate::dem::reduction::Reduction;
@@ -35,7 +37,7 @@ pub enum Then {
     /// Stop at v_{n+1} (a check follows): writes `velocities_out` and `forces`, and runs the
     /// check's first reduction pass on the way (each workgroup's [`Reduction`] partial from
     /// v_{n+1} and its counters, resetting the running max overlap, exactly as
-    /// [`super::reduce::reduce_particles`] would next); positions and the max-speed partials are
+    /// [`crate::dem::cpu::mirror::reduce_particles`] would next); positions and the max-speed partials are
     /// left alone. One pass over the particles fewer per check.
     Stop,
     /// Open the next step: v_{n+3/2} = v_{n+1} + F·dt/2, x_{n+2} = wrap(x_{n+1} + v_{n+3/2}·dt),
@@ -46,10 +48,10 @@ pub enum Then {
 
 /// The fused pass, one workgroup at a time: first the workgroup's pairs in one flat loop (see
 /// [`super::pack_pairs`]), accumulating each owner's force, contacts, new collisions and largest
-/// overlap exactly as [`super::contact_forces::contacts_of`] does (same pairs, same order, same
+/// overlap exactly as [`crate::dem::cpu::mirror::contact_forces::contacts_of`] does (same pairs, same order, same
 /// arithmetic), then a loop over the workgroup's particles for the kicks and the drift. Reads
 /// x_{n+1} (`positions`) and v_{n+½} (`velocities`); writes F_{n+1} (`forces`), the contact
-/// counters as [`super::contact_forces::contact_forces`] does, and the new velocities (and, with
+/// counters as [`crate::dem::cpu::mirror::contact_forces::contact_forces`] does, and the new velocities (and, with
 /// [`Then::KickDrift`], positions and the max-speed partials).
 ///
 /// Bindings in order: grid, sim, positions (read), velocities (read), pair partners, owners and
@@ -59,7 +61,7 @@ pub enum Then {
 /// workgroup), then, and the instruction set to run in ([`Simd::detect`]; the engine detects it
 /// once).
 #[expect(clippy::too_many_arguments, reason = "mirrors the WGSL bindings")]
-pub fn force_kick_drift<R: Real>(
+pub fn packed_step<R: Real>(
     grid: &GridParams,
     sim: &SimParams<R>,
     positions: &[Vec4<R>],
@@ -127,31 +129,7 @@ struct Workgroup<'a, R> {
     reduction: &'a mut Reduction<R>,
 }
 
-/// Which instruction set the pass runs in. The arithmetic is the same IEEE operations in the same
-/// order in both (Rust never contracts a·b + c into an FMA), so the results are the same bit for
-/// bit (tested: tests/all/dem_cpu.rs, `the_fused_pass_is_the_same_in_avx2_and_baseline`); AVX2 only lets a `Vec4` of f64 live in one 256-bit register
-/// instead of two 128-bit halves and a shuffle. On baseline x86-64 (SSE2) a particle's kicks,
-/// drift and wrap took about 100 instructions; in AVX2 the pass costs about a quarter less
-/// (`examples/dem_kernel_times.rs`, N = 2048, φ = 0.05; BENCHMARKS.md, dem-cpu).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Simd {
-    /// The target's baseline (SSE2 on x86-64; NEON on aarch64).
-    Baseline,
-    /// x86-64 with AVX2.
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-}
-
 impl Simd {
-    /// The best this CPU has.
-    pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return Simd::Avx2;
-        }
-        Simd::Baseline
-    }
-
     #[inline(always)]
     fn run<R: Real>(
         self,
@@ -200,7 +178,7 @@ unsafe fn workgroup_pass_avx2<R: Real, const STOP: bool>(
 
 /// One workgroup (`STOP`: [`Then::Stop`]; `AVX2`: compiled inside [`workgroup_pass_avx2`]):
 /// first its pairs in one flat loop, accumulating each owner's force, contacts, new collisions
-/// and largest overlap exactly as [`super::contact_forces::contacts_of`] does (same pairs, same
+/// and largest overlap exactly as [`crate::dem::cpu::mirror::contact_forces::contacts_of`] does (same pairs, same
 /// order, same arithmetic), then its particles' kicks and drift.
 #[inline(always)]
 fn workgroup_pass<R: Real, const STOP: bool, const AVX2: bool>(

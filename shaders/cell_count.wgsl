@@ -1,9 +1,10 @@
-// cell_count.wgsl: cell binning, pass 1 of the counting sort (mirror of src/dem/cpu/cell_count.rs).
+// cell_count.wgsl: cell binning, pass 1 of the counting sort (mirror of src/dem/cpu/mirror/cell_count.rs).
 //
 // One invocation takes one particle: it finds the particle's cell (in its replica's range of
 // cells) and takes the next slot in it,
 // the value atomicAdd on the cell's count returns. The order of particles within a cell is
-// therefore the order the invocations ran in; tests compare binnings up to order within a cell.
+// therefore the order the atomics landed in; cell_rank.wgsl then makes it the order of index
+// (tests compare this pass's slots up to order within a cell).
 // The counts must be zero before (cell_scan zeroes them as it consumes them, and wgpu creates
 // buffers zeroed). Needs common.wgsl prepended.
 

@@ -1,5 +1,5 @@
 // cell_scan.wgsl: cell binning, pass 2 of the counting sort: exclusive prefix sum of the cell
-// counts (mirror of src/dem/cpu/cell_scan.rs), one level of a multi-level workgroup scan.
+// counts (mirror of src/dem/cpu/mirror/cell_scan.rs), one level of a multi-level workgroup scan.
 //
 // Scan pass (params.flag = 0): one workgroup scans a block of BLOCK inputs: each invocation
 // sums PER_INVOCATION consecutive inputs serially, the workgroup scans those WG_SIZE sums in

@@ -1,5 +1,5 @@
 // cell_scatter.wgsl: cell binning, pass 3 of the counting sort (mirror of
-// src/dem/cpu/cell_scatter.rs).
+// src/dem/cpu/mirror/cell_scatter.rs).
 //
 // One invocation takes one particle and writes its index into its cell's range of the sorted
 // index: sorted_index[cell_start[cell_of[i]] + cell_slot[i]] = i. Destinations are distinct (one

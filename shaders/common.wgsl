@@ -3,25 +3,10 @@
 //
 // Precision. `real` is the floating-point type of particle data and sums. This file says f32;
 // the f64 variant of every kernel is made by replacing the one line `alias real = f32;` with
-// `alias real = f64;` (needs Features::SHADER_F64). ReduceParams stays f32/u32 in both variants;
+// `alias real = f64;` (needs Features::SHADER_F64). The integer blocks stay u32 in both variants;
 // SimParams is in `real`, like its Rust mirror `SimParams<R>` (src/dem/params.rs).
 
 alias real = f32;
-
-// Parameters of one pass of a reduction (reduce_energy.wgsl, reduce_partials.wgsl).
-// Keep in sync with `ReduceParams` in src/gpu/params.rs: same members, order, types and padding
-// (16 bytes); the test `reduce_params_layout_matches_wgsl` compares them through naga.
-struct ReduceParams {
-    // Number of input items of this pass: particles (reduce_energy) or partial sums
-    // (reduce_partials).
-    n: u32,
-    // Particle mass m, in units of the particle mass (1 in the model of DESIGN §1); read by
-    // reduce_energy only.
-    mass: f32,
-    // Padding to the 16-byte size of a uniform struct.
-    _pad0: u32,
-    _pad1: u32,
-}
 
 // ---------------------------------------------------------------------------------------------
 // The soft-sphere engine (dem-gpu, DESIGN §4): parameter blocks and helpers shared by its
@@ -109,15 +94,29 @@ fn wrap1(x: real, l: real) -> real {
     return w;
 }
 
-// Magnitudes beyond this count as non-finite in the NaN check: WGSL has no isnan, and a compiler
-// may assume NaN away in `x != x`, but `!(abs(x) < BIG)` holds for NaN, ±inf and absurd values.
-// Velocities and overlaps are O(1) in the model's units.
+// Magnitudes beyond this count as non-finite in the NaN check (overflow: velocities, positions
+// and overlaps are O(1), at most O(L), in the model's units).
 const NON_FINITE_BOUND: f32 = 1.0e30;
 
-// Whether every component of `v` and `s` is below NON_FINITE_BOUND in magnitude (false for NaN).
+// The exponent field of an f32: all ones in NaN and ±inf only.
+const F32_EXPONENT: u32 = 0x7f800000u;
+
+// Whether no component of `v` is NaN or ±inf, by the bits of its f32 value (an f64 beyond f32's
+// range converts to ±inf, and the magnitude test of is_sane catches it anyway). A bit test,
+// because WGSL has no isnan and a driver compiling with fast-math may assume NaN away in any
+// float comparison (`x != x` folded to false, `!(abs(x) < b)` to `abs(x) >= b`, both false for
+// NaN), but not in an integer comparison of the bits.
+fn finite_bits(v: vec3<real>) -> bool {
+    let e = bitcast<vec3<u32>>(vec3<f32>(v)) & vec3<u32>(F32_EXPONENT);
+    return all(e != vec3<u32>(F32_EXPONENT));
+}
+
+// Whether every component of `v` and `s` is finite (bit test) and below NON_FINITE_BOUND in
+// magnitude (false for NaN, ±inf and overflowing values).
 fn is_sane(v: vec3<real>, s: real) -> bool {
     let b = real(NON_FINITE_BOUND);
-    return all(abs(v) < vec3<real>(b)) && abs(s) < b;
+    return finite_bits(v) && finite_bits(vec3<real>(s)) && all(abs(v) < vec3<real>(b))
+        && abs(s) < b;
 }
 
 // What a particle's contacts sum to over its list (contact_forces.wgsl, force_kick_drift.wgsl).

@@ -1,5 +1,5 @@
 // contact_forces.wgsl: contact forces, contacts and new collisions (mirror of
-// src/dem/cpu/contact_forces.rs and of the law in src/dem/contact_law.rs).
+// src/dem/cpu/mirror/contact_forces.rs and of the law in src/dem/contact_law.rs).
 //
 // One invocation takes one particle and sums the linear spring-dashpot forces of its own list,
 // F = (k δ + γ m_eff δ̇) n̂, unclamped, no float atomics. It counts its contacts, adds its new
@@ -20,6 +20,11 @@ const WG_SIZE: u32 = 256u;
 @group(0) @binding(8) var<storage, read_write> collisions: array<u32>;
 @group(0) @binding(9) var<storage, read_write> max_overlap: array<real>;
 
+// dem-gpu's `slot_major` variant (src/dem/gpu/variants.rs): entry k of particle i's list at
+// k·N + i (the entries k of neighbouring invocations side by side, coalesced across a warp)
+// instead of i·cap + k (each invocation's list contiguous, what lavapipe's lanes want).
+override SLOT_MAJOR: bool = false;
+
 @compute @workgroup_size(WG_SIZE)
 fn main(
     @builtin(local_invocation_index) lid: u32,
@@ -34,8 +39,10 @@ fn main(
     }
     let cap = grid.max_neighbours;
     let count = min(neighbour_count[i], cap);
-    let list_start = i * cap;
-    let list_end = min(list_start + count, arrayLength(&neighbours));
+    // Entry k at list_start + k·stride: i·cap + k, or k·N + i with SLOT_MAJOR.
+    let stride = select(1u, grid.n * grid.replicas, SLOT_MAJOR);
+    let list_start = select(i * cap, i, SLOT_MAJOR);
+    let list_end = min(list_start + count * stride, arrayLength(&neighbours));
     let xi = positions[i].xyz;
     let vi = velocities[i].xyz;
     let d2 = sim.diameter * sim.diameter;
@@ -55,7 +62,7 @@ fn main(
                 sums = add_contact(sums, r, dist2, vi - velocities[j].xyz, sim);
             }
         }
-        s = s + 1u;
+        s = s + stride;
         if s >= list_end {
             break;
         }

@@ -1,7 +1,8 @@
 // force_kick_drift.wgsl: contact_forces, the step's second kick and the next step's kick_drift in
-// one pass over a particle (mirror of src/dem/cpu/force_kick_drift.rs; the unfused kernels
-// contact_forces.wgsl, kick.wgsl and kick_drift.wgsl stay the kernel-by-kernel mirror of dem-cpu
-// and the slow control).
+// one pass over a particle. It has no CPU mirror file: dem-cpu's fused pass
+// (src/dem/cpu/fast/packed_step.rs) does the same step by another algorithm, and this kernel is
+// tested against the unfused kernels contact_forces.wgsl, kick.wgsl and kick_drift.wgsl, which
+// stay the kernel-by-kernel mirror of dem-cpu and the slow control.
 //
 // One invocation takes one particle i at x_n, v_{n−½} (after the drift and any rebuild of step n):
 // 1. F_n from its own list, exactly as contact_forces.wgsl (the same loop, the same order, and the
@@ -55,6 +56,11 @@ override DRIFT: bool = true;
 @group(0) @binding(11) var<storage, read_write> velocities_out: array<vec4<real>>;
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 
+// dem-gpu's `slot_major` variant (src/dem/gpu/variants.rs): entry k of particle i's list at
+// k·N + i (the entries k of neighbouring invocations side by side, coalesced across a warp)
+// instead of i·cap + k (each invocation's list contiguous, what lavapipe's lanes want).
+override SLOT_MAJOR: bool = false;
+
 @compute @workgroup_size(WG_SIZE)
 fn main(
     @builtin(local_invocation_index) lid: u32,
@@ -76,8 +82,10 @@ fn main(
     let cap = grid.max_neighbours;
     let at_build = position_at_build[i];
     let count = min(u32(at_build.w), cap);
-    let list_start = i * cap;
-    let list_end = min(list_start + count, arrayLength(&neighbours));
+    // Entry k at list_start + k·stride: i·cap + k, or k·N + i with SLOT_MAJOR.
+    let stride = select(1u, grid.n * grid.replicas, SLOT_MAJOR);
+    let list_start = select(i * cap, i, SLOT_MAJOR);
+    let list_end = min(list_start + count * stride, arrayLength(&neighbours));
     let xi4 = positions[i];
     let vi4 = velocities[i];
     let xi = xi4.xyz;
@@ -99,7 +107,7 @@ fn main(
                 sums = add_contact(sums, r, dist2, vi - velocities[j].xyz, sim);
             }
         }
-        s = s + 1u;
+        s = s + stride;
         if s >= list_end {
             break;
         }

@@ -1,4 +1,4 @@
-// kick.wgsl: second half of a velocity-Verlet step (mirror of src/dem/cpu/integrate.rs, kick).
+// kick.wgsl: second half of a velocity-Verlet step (mirror of src/dem/cpu/mirror/kick.rs).
 //
 // One invocation takes one particle: v_{n+1} = v_{n+½} + F_{n+1}·dt/2 (m = 1). Needs common.wgsl
 // prepended.

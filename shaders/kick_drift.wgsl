@@ -1,5 +1,5 @@
 // kick_drift.wgsl: first half of a velocity-Verlet step (mirror of
-// src/dem/cpu/integrate.rs, kick_drift).
+// src/dem/cpu/mirror/kick_drift.rs).
 //
 // One invocation takes one particle: v_{n+½} = v_n + F_n·dt/2 (m = 1), x_{n+1} = wrap(x_n +
 // v_{n+½}·dt) into [0, L)³, and the displacement since the last list build (Σ v·dt, unwrapped)

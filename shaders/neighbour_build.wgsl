@@ -1,4 +1,4 @@
-// neighbour_build.wgsl: Verlet neighbour lists (mirror of src/dem/cpu/neighbour_build.rs).
+// neighbour_build.wgsl: Verlet neighbour lists (mirror of src/dem/cpu/mirror/neighbour_build.rs).
 //
 // One invocation takes one particle (positions in cell order: the particles of cell c are the
 // slots cell_start[c] .. cell_start[c + 1]) and lists every other particle within d + skin,
@@ -35,6 +35,11 @@ fn stencil_cell(c: u32, o: u32) -> u32 {
     return v;
 }
 
+// dem-gpu's `slot_major` variant (src/dem/gpu/variants.rs): entry k of particle i's list at
+// k·N + i (the entries k of neighbouring invocations side by side, coalesced across a warp)
+// instead of i·cap + k (each invocation's list contiguous, what lavapipe's lanes want).
+override SLOT_MAJOR: bool = false;
+
 @compute @workgroup_size(WG_SIZE)
 fn main(
     @builtin(local_invocation_index) lid: u32,
@@ -49,7 +54,12 @@ fn main(
     }
     let m = grid.cells_per_side;
     let cap = grid.max_neighbours;
-    let list_end = min((i + 1u) * cap, arrayLength(&neighbours));
+    // Entry k at list_start + k·stride: i·cap + k, or k·N + i with SLOT_MAJOR (`count < cap`
+    // keeps either inside the list).
+    let stride = select(1u, grid.n * grid.replicas, SLOT_MAJOR);
+    let list_start = select(i * cap, i, SLOT_MAJOR);
+    let list_end = select(min((i + 1u) * cap, arrayLength(&neighbours)),
+                          arrayLength(&neighbours), SLOT_MAJOR);
     let xi = positions[i].xyz;
     let cx = cell_coordinate(xi.x, sim.inv_cell_side, m);
     let cy = cell_coordinate(xi.y, sim.inv_cell_side, m);
@@ -82,7 +92,7 @@ fn main(
                     let d = minimum_image(xi - positions[j].xyz, sim.box_length,
                                           sim.half_box_length);
                     if dot(d, d) < sim.list_radius_sq {
-                        let slot = i * cap + count;
+                        let slot = list_start + count * stride;
                         if count < cap && slot < list_end {
                             neighbours[slot] = j;
                         }

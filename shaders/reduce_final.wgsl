@@ -1,5 +1,6 @@
-// reduce_final.wgsl: later passes of the engine's reductions (mirror of src/dem/cpu/reduce.rs,
-// reduce_final): partials → fewer partials, in the layout of reduce_particles.wgsl.
+// reduce_final.wgsl: later passes of the engine's reductions (mirror of
+// src/dem/cpu/mirror/reduce_final.rs): partials → fewer partials, in the layout of
+// reduce_particles.wgsl.
 //
 // Inner passes (params.flag = 0): one invocation reads one partial; one workgroup combines WG_SIZE
 // of one replica's partials by a tree in workgroup memory (no float atomics) into one partial.

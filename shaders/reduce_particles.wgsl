@@ -1,14 +1,16 @@
-// reduce_particles.wgsl: pass 1 of the engine's reductions (mirror of src/dem/cpu/reduce.rs,
-// reduce_particles): particles → one partial per workgroup.
+// reduce_particles.wgsl: pass 1 of the engine's reductions (mirror of
+// src/dem/cpu/mirror/reduce_particles.rs): particles → one partial per workgroup.
 //
-// One workgroup takes a block of WG_SIZE² particles of one replica (each replica has its own
-// ⌈n / WG_SIZE²⌉ workgroups, replica-major, so no workgroup mixes two replicas); one invocation
-// accumulates WG_SIZE of them serially, strided by WG_SIZE (neighbouring invocations read
+// One workgroup takes a block of WG_SIZE · PER_INVOCATION particles of one replica (each replica
+// has its own ⌈n / block⌉ workgroups, replica-major, so no workgroup mixes two replicas); one
+// invocation accumulates PER_INVOCATION of them serially, strided by WG_SIZE (neighbouring invocations read
 // neighbouring particles), then the workgroup combines its WG_SIZE accumulators by a tree in
 // workgroup memory (no float atomics, the same order on every run) into
 //   partials_real[2g]     = (Σ v²/2, Σ vx, Σ vy, Σ vz),
 //   partials_real[2g + 1] = (max overlap, 0, Σ w², Σ w⁴),   w = v − u_ref,
-//   partials_u32[g]       = (Σ contacts, Σ collisions as a 64-bit (lo, hi) pair, non-finite count).
+//   partials_u32[g]       = (Σ contacts, Σ collisions as a 64-bit (lo, hi) pair, non-finite count:
+//                            particles with a NaN, infinite or overflowing velocity, overlap or
+//                            position).
 // u_ref is the replica's mean velocity at the previous reduction (reduce_final's last output,
 // `last_totals`, zero before the first): the moments of a2 = ⟨w⁴⟩/(5⟨w²⟩²/3) − 1 about the mean,
 // in one pass (the mean moves between checks only by the round-off of the pair forces and by
@@ -21,8 +23,12 @@
 // amortised over 10 steps), one per 4096 particles ≈ 0.1 ms. On a GPU the loads stay coalesced.
 // Needs common.wgsl prepended.
 
-// A power of two (the tree halves it); the host sizes the partials by WG_SIZE² particles.
+// A power of two (the tree halves it); the host sizes the partials by WG_SIZE · PER_INVOCATION
+// particles per workgroup. dem-gpu's `wide_reduce` variant (src/dem/gpu/variants.rs) rewrites
+// these two lines to 256 invocations of 4 particles, the shape for a hardware GPU.
 const WG_SIZE: u32 = 64u;
+// Particles each invocation accumulates serially, strided by WG_SIZE.
+const PER_INVOCATION: u32 = 64u;
 
 @group(0) @binding(0) var<uniform> grid: GridParams;
 @group(0) @binding(1) var<storage, read> velocities: array<vec4<real>>;
@@ -32,6 +38,7 @@ const WG_SIZE: u32 = 64u;
 @group(0) @binding(5) var<storage, read_write> partials_real: array<vec4<real>>;
 @group(0) @binding(6) var<storage, read_write> partials_u32: array<vec4<u32>>;
 @group(0) @binding(7) var<storage, read> last_totals: array<vec4<real>>;
+@group(0) @binding(8) var<storage, read> positions: array<vec4<real>>;
 
 var<workgroup> sh_sum: array<vec4<real>, WG_SIZE>;
 var<workgroup> sh_extra: array<vec4<real>, WG_SIZE>;
@@ -50,12 +57,15 @@ fn main(
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
     let group = workgroup_index(wid, nwg);
-    let block = WG_SIZE * WG_SIZE;
+    let block = WG_SIZE * PER_INVOCATION;
     let per_replica = (grid.n + block - 1u) / block;
     let replica = group / per_replica;
     let first = (group % per_replica) * block;
     // Bounds guard: never past the buffers, whatever grid says.
-    let n = min(grid.n * grid.replicas, min(arrayLength(&velocities), arrayLength(&max_overlap)));
+    let n = min(
+        grid.n * grid.replicas,
+        min(arrayLength(&velocities), min(arrayLength(&max_overlap), arrayLength(&positions))),
+    );
 
     // The reference velocity: the previous mean, when there is a sane one.
     var u = vec3<real>(real(0.0));
@@ -69,7 +79,7 @@ fn main(
     var sum = vec4<real>(real(0.0));
     var extra = vec4<real>(real(0.0));
     var count = vec4<u32>(0u);
-    for (var k = 0u; k < WG_SIZE; k = k + 1u) {
+    for (var k = 0u; k < PER_INVOCATION; k = k + 1u) {
         let local = first + k * WG_SIZE + lid;
         let i = replica * grid.n + local;
         if local >= grid.n || i >= n {
@@ -82,7 +92,10 @@ fn main(
         sum = sum + vec4<real>(real(0.5) * dot(v, v), v);
         extra = vec4<real>(max(extra.x, overlap), real(0.0), extra.z + w2, extra.w + w2 * w2);
         let c = add64(count.yz, vec2<u32>(collisions[i], 0u));
-        count = vec4<u32>(count.x + contacts[i], c, count.w + select(1u, 0u, is_sane(v, overlap)));
+        // Positions too: a NaN position adds no force (its distance tests are false), so its
+        // velocity can stay finite while the particle is lost. (w may carry counters: not read.)
+        let sane = is_sane(v, overlap) && is_sane(positions[i].xyz, real(0.0));
+        count = vec4<u32>(count.x + contacts[i], c, count.w + select(1u, 0u, sane));
         max_overlap[i] = real(0.0);
     }
     sh_sum[lid] = sum;

@@ -1,4 +1,4 @@
-// reorder.wgsl: the spatial sort at each neighbour-list build (mirror of src/dem/cpu/reorder.rs):
+// reorder.wgsl: the spatial sort at each neighbour-list build (mirror of src/dem/cpu/mirror/reorder.rs):
 // every per-particle buffer is gathered into cell order, so that particles close in space are
 // close in memory.
 //

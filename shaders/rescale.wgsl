@@ -1,5 +1,5 @@
 // rescale.wgsl: rescale the velocities to T0 with a factor computed on the device (mirror of
-// src/dem/cpu/integrate.rs, rescale, and of the factor in DemCpu::check).
+// src/dem/cpu/mirror/rescale.rs, and of the factor in DemCpu::check).
 //
 // One invocation takes one particle of replica r = i / n. Every invocation of a replica computes
 // the same factor from that replica's last reduction (reduce_final's output r: Σ v²/2, Σ v):

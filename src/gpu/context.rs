@@ -6,8 +6,8 @@ use super::{GpuError, Precision};
 
 /// An opened device and queue, with the description of the adapter and why it was chosen.
 ///
-/// Open it once per process and share it: kernels ([`super::EnergyKernels`]) and buffers
-/// ([`super::EnergyBuffers`]) are built against it.
+/// Open it once per process and share it: kernels and buffers (dem-gpu's
+/// `crate::dem::gpu::DemKernels` and `DemGpuBuffers`) are built against it.
 pub struct GpuContext {
     /// The logical device.
     pub device: wgpu::Device,

@@ -3,29 +3,22 @@
 //!
 //! The three kinds of object are kept apart (STYLE principle 5):
 //! - [`GpuContext`] (in [`context`]): device, queue, and what we know about the adapter, opened once;
-//! - kernels (in [`kernels`]): compute pipelines, built once per device and precision;
-//! - buffers (in [`buffers`]): the data of one computation, built per problem size.
+//! - kernels (in [`kernels`]): how a compute pipeline is compiled, once per device and precision;
+//! - buffers: the data of one computation, built per problem size by the engine that owns them
+//!   (dem-gpu's in `crate::dem::gpu::buffers`).
 //!
 //! [`adapters`] holds adapter enumeration and the choice of adapter, the latter as a pure function
-//! over adapter descriptions so it is tested without a device. [`shaders`] holds the WGSL sources
-//! and how a kernel's source is put together (common declarations + kernel, f32 or f64), and
-//! [`params`] the `#[repr(C)]` structs that mirror WGSL structs.
-//!
-//! The first kernels are the energy and momentum reduction that the soft-sphere engine
-//! (DESIGN §4) needs to sample T and to compute its rescale factor on the device.
+//! over adapter descriptions so it is tested without a device. [`shaders`] holds how a kernel's
+//! source is put together (common declarations + kernel, f32 or f64) and checked; the kernels
+//! are listed once, in the registry of the engine that runs them (`crate::dem::gpu::kernels`).
 
 pub mod adapters;
-pub mod buffers;
 pub mod context;
 pub mod kernels;
-pub mod params;
 pub mod shaders;
 
 pub use adapters::{select_adapter, AdapterChoice, AdapterDescription, DeviceKind, SelectError};
-pub use buffers::EnergyBuffers;
 pub use context::GpuContext;
-pub use kernels::{EnergyKernels, EnergyMomentum};
-pub use params::ReduceParams;
 
 use crate::error::InputError;
 

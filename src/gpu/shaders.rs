@@ -17,144 +17,15 @@ pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
 /// The line of [`COMMON`] that the f64 variant replaces.
 pub const REAL_F32_LINE: &str = "alias real = f32;";
 
-/// One kernel file of `shaders/`, entry point `main`.
+/// One kernel file of `shaders/`, entry point `main` (the kernels themselves are listed once, in
+/// the registry of their engine: `crate::dem::gpu::kernels`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Kernel {
-    /// File name in `shaders/`, e.g. `reduce_energy.wgsl`.
+    /// File name in `shaders/`, e.g. `kick.wgsl`.
     pub file: &'static str,
     /// The file's text.
     pub source: &'static str,
 }
-
-/// `shaders/reduce_energy.wgsl`: velocities → per-workgroup (energy, momentum) sums.
-pub const REDUCE_ENERGY: Kernel = Kernel {
-    file: "reduce_energy.wgsl",
-    source: include_str!("../../shaders/reduce_energy.wgsl"),
-};
-
-/// `shaders/reduce_partials.wgsl`: vec4 partial sums → fewer partial sums.
-pub const REDUCE_PARTIALS: Kernel = Kernel {
-    file: "reduce_partials.wgsl",
-    source: include_str!("../../shaders/reduce_partials.wgsl"),
-};
-
-/// `shaders/cell_count.wgsl`: positions → each particle's cell and slot, cell counts (dem-gpu).
-pub const CELL_COUNT: Kernel = Kernel {
-    file: "cell_count.wgsl",
-    source: include_str!("../../shaders/cell_count.wgsl"),
-};
-
-/// `shaders/cell_scan.wgsl`: one level of the multi-level exclusive scan of the cell counts (dem-gpu).
-pub const CELL_SCAN: Kernel = Kernel {
-    file: "cell_scan.wgsl",
-    source: include_str!("../../shaders/cell_scan.wgsl"),
-};
-
-/// `shaders/cell_scatter.wgsl`: cells and slots → the sorted index (dem-gpu).
-pub const CELL_SCATTER: Kernel = Kernel {
-    file: "cell_scatter.wgsl",
-    source: include_str!("../../shaders/cell_scatter.wgsl"),
-};
-
-/// `shaders/reorder.wgsl`: the spatial sort's gather of every per-particle buffer (dem-gpu).
-pub const REORDER: Kernel = Kernel {
-    file: "reorder.wgsl",
-    source: include_str!("../../shaders/reorder.wgsl"),
-};
-
-/// `shaders/neighbour_build.wgsl`: Verlet lists with the overflow count (dem-gpu).
-pub const NEIGHBOUR_BUILD: Kernel = Kernel {
-    file: "neighbour_build.wgsl",
-    source: include_str!("../../shaders/neighbour_build.wgsl"),
-};
-
-/// `shaders/contact_forces.wgsl`: spring-dashpot forces, contacts, new collisions (dem-gpu).
-pub const CONTACT_FORCES: Kernel = Kernel {
-    file: "contact_forces.wgsl",
-    source: include_str!("../../shaders/contact_forces.wgsl"),
-};
-
-/// `shaders/kick_drift.wgsl`: first half of a velocity-Verlet step (dem-gpu).
-pub const KICK_DRIFT: Kernel = Kernel {
-    file: "kick_drift.wgsl",
-    source: include_str!("../../shaders/kick_drift.wgsl"),
-};
-
-/// `shaders/kick.wgsl`: second half of a velocity-Verlet step (dem-gpu).
-pub const KICK: Kernel = Kernel {
-    file: "kick.wgsl",
-    source: include_str!("../../shaders/kick.wgsl"),
-};
-
-/// `shaders/force_kick_drift.wgsl`: contact_forces, kick and the next kick_drift in one pass (dem-gpu).
-pub const FORCE_KICK_DRIFT: Kernel = Kernel {
-    file: "force_kick_drift.wgsl",
-    source: include_str!("../../shaders/force_kick_drift.wgsl"),
-};
-
-/// `shaders/rescale.wgsl`: velocities rescaled to T0 by a factor computed on the device (dem-gpu).
-pub const RESCALE: Kernel = Kernel {
-    file: "rescale.wgsl",
-    source: include_str!("../../shaders/rescale.wgsl"),
-};
-
-/// `shaders/reduce_particles.wgsl`: particles → per-workgroup energy, momentum, counts, overlap, NaN count (dem-gpu).
-pub const REDUCE_PARTICLES: Kernel = Kernel {
-    file: "reduce_particles.wgsl",
-    source: include_str!("../../shaders/reduce_particles.wgsl"),
-};
-
-/// `shaders/reduce_final.wgsl`: those partials → fewer, the last into the history ring (dem-gpu).
-pub const REDUCE_FINAL: Kernel = Kernel {
-    file: "reduce_final.wgsl",
-    source: include_str!("../../shaders/reduce_final.wgsl"),
-};
-
-/// `shaders/rebuild_test.wgsl`: kick_drift's rebuild flag → indirect dispatch arguments (dem-gpu).
-pub const REBUILD_TEST: Kernel = Kernel {
-    file: "rebuild_test.wgsl",
-    source: include_str!("../../shaders/rebuild_test.wgsl"),
-};
-
-/// `shaders/cpp_gate.wgsl`: advance_to_cpp's stop on the device, after each check (dem-gpu).
-pub const CPP_GATE: Kernel = Kernel {
-    file: "cpp_gate.wgsl",
-    source: include_str!("../../shaders/cpp_gate.wgsl"),
-};
-
-/// `shaders/structure_factor.wgsl`: per-workgroup partial sums of exp(i k·x) and u exp(i k·x) (dem-gpu).
-pub const STRUCTURE_FACTOR: Kernel = Kernel {
-    file: "structure_factor.wgsl",
-    source: include_str!("../../shaders/structure_factor.wgsl"),
-};
-
-/// `shaders/structure_factor_sum.wgsl`: those partials summed over workgroups (dem-gpu).
-pub const STRUCTURE_FACTOR_SUM: Kernel = Kernel {
-    file: "structure_factor_sum.wgsl",
-    source: include_str!("../../shaders/structure_factor_sum.wgsl"),
-};
-
-/// Every kernel compiled into the program.
-pub const KERNELS: &[Kernel] = &[
-    REDUCE_ENERGY,
-    REDUCE_PARTIALS,
-    CELL_COUNT,
-    CELL_SCAN,
-    CELL_SCATTER,
-    REORDER,
-    NEIGHBOUR_BUILD,
-    CONTACT_FORCES,
-    KICK_DRIFT,
-    KICK,
-    FORCE_KICK_DRIFT,
-    RESCALE,
-    REDUCE_PARTICLES,
-    REDUCE_FINAL,
-    REBUILD_TEST,
-    CPP_GATE,
-    STRUCTURE_FACTOR,
-    STRUCTURE_FACTOR_SUM,
-];
 
 /// The entry point every kernel file defines.
 pub const ENTRY_POINT: &str = "main";
@@ -251,6 +122,20 @@ pub fn one_line(message: &str) -> String {
         .filter(|l| !l.is_empty() && *l != "Caused by:")
         .collect::<Vec<_>>()
         .join("; ")
+}
+
+/// The value of the module-scope `const NAME: u32 = …u;` of a parsed kernel, if it declares one
+/// as a literal (a host that sizes buffers by a kernel's constant reads it here instead of
+/// repeating it).
+pub fn u32_constant(module: &naga::Module, name: &str) -> Option<u32> {
+    module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .and_then(|(_, c)| match module.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::U32(v)) => Some(v),
+            _ => None,
+        })
 }
 
 /// The workgroup size of entry point `main` in a parsed kernel.

@@ -11,12 +11,14 @@ use std::sync::{Arc, OnceLock};
 use granhcs_gpu::dem::config::DemConfig;
 use granhcs_gpu::dem::cpu::mirror::cell_scan::exclusive_scan_serial;
 use granhcs_gpu::dem::cpu::mirror::{
-    cell_count, cell_scatter, contact_forces, kick, kick_drift, neighbour_build, reduce_final,
-    reduce_particles,
+    cell_count, cell_rank, cell_scatter, contact_forces, kick, kick_drift, neighbour_build,
+    reduce_final, reduce_particles,
 };
 use granhcs_gpu::dem::cpu::DemCpu;
 use granhcs_gpu::dem::error::DemError;
-use granhcs_gpu::dem::gpu::{precision_of, DemGpu, DemGpuError, DemKernels, KernelRun};
+use granhcs_gpu::dem::gpu::{
+    precision_of, DemGpu, DemGpuError, DemKernels, GpuVariants, KernelRun,
+};
 use granhcs_gpu::dem::params::workgroups;
 use granhcs_gpu::dem::real::{Real, Vec4};
 use granhcs_gpu::dem::reduction::Reduction;
@@ -25,11 +27,41 @@ use granhcs_gpu::state::{initial_state, minimum_image, ParticleState};
 
 use crate::common::gpu_or_skip;
 
-/// Forces: |F_gpu − F_cpu| ≤ RTOL · max_i |F_cpu,i| per component (the same pairs summed in the
-/// same order; the difference is fused multiply-adds and sqrt rounding on the device).
+/// Forces: |F_gpu − F_cpu| ≤ RTOL · max_i |F_cpu,i| + [`driver_force_error`] per component (the
+/// same pairs summed in the same order; the difference is fused multiply-adds and the rounding of
+/// the device's sqrt and division).
 const F32_FORCE_RTOL: f64 = 1e-5;
 /// The same in f64.
 const F64_FORCE_RTOL: f64 = 1e-12;
+
+/// ulps of error a conforming driver may give `sqrt` (WGSL and Vulkan: inherited from
+/// 1/inverseSqrt, that is inverseSqrt's 2 ulps plus the division's 2.5).
+const SQRT_ULPS: f64 = 4.5;
+/// ulps of error a conforming driver may give a division x/y (WGSL and Vulkan: 2.5).
+const DIV_ULPS: f64 = 2.5;
+
+/// The absolute force error a conforming driver's approximate sqrt and division allow, beyond the
+/// correctly rounded arithmetic of dem-cpu (lavapipe rounds both correctly; a GPU need not). Per
+/// pair, r = sqrt(r²) is off by SQRT_ULPS relative, so δ = d − r by SQRT_ULPS·ε·d absolute and
+/// the spring k·δ by k·SQRT_ULPS·ε·d; n̂ = r·(1/r) is off by (SQRT_ULPS + DIV_ULPS + 1)·ε
+/// relative, which moves the pair force |f| ≤ k·δ_max + γm·|v_rel|_max and the dashpot's
+/// δ̇ = −n̂·v_rel by that much. A particle sums `max_contacts` pairs. ε is the precision's unit
+/// roundoff (f32 2⁻²⁴ for values in [½, 1), here bounded by the machine epsilon, twice that).
+fn driver_force_error(
+    eps: f64,
+    k: f64,
+    gamma_m_eff: f64,
+    deepest: f64,
+    max_speed: f64,
+    max_contacts: u32,
+) -> f64 {
+    let v_rel = 2.0 * max_speed;
+    let n_hat = (SQRT_ULPS + DIV_ULPS + 1.0) * eps;
+    let per_pair = k * SQRT_ULPS * eps * 1.0 // d = 1
+        + n_hat * (k * deepest + gamma_m_eff * v_rel)
+        + gamma_m_eff * n_hat * v_rel;
+    f64::from(max_contacts) * per_pair
+}
 
 /// Seed of every state here.
 const SEED: u64 = 0x6465_6d67_7075;
@@ -152,6 +184,39 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
         "{name}: scatter"
     );
 
+    // cell_rank: from slots in another order within each cell (reversed, as atomics could have
+    // landed), scattered, the rank of index in each cell is dem-cpu's slot exactly (its serial
+    // cell_count runs in index order), on the GPU and in the mirror; scattered again by those
+    // ranks, the sorted index is dem-cpu's.
+    let reversed: Vec<u32> = (0..n)
+        .map(|i| counts[cell_of[i] as usize] - 1 - cell_slot[i])
+        .collect();
+    let mut unordered = vec![0u32; n];
+    cell_scatter::cell_scatter(&grid, &cell_of, &reversed, &starts, &mut unordered);
+    assert_ne!(
+        unordered, sorted,
+        "{name}: a cell with two particles, reversed"
+    );
+    let mut ranks = vec![0u32; n];
+    cell_rank::cell_rank(&grid, &cell_of, &starts, &unordered, &mut ranks);
+    assert_eq!(ranks, cell_slot, "{name}: mirror cell_rank");
+    gpu.write(&g.cell_slot, &reversed);
+    gpu.run_kernel(KernelRun::CellScatter);
+    assert_eq!(gpu.read::<u32>(&g.sorted_index).unwrap(), unordered);
+    gpu.poison(&g.cell_slot);
+    gpu.run_kernel(KernelRun::CellRank);
+    assert_eq!(
+        gpu.read::<u32>(&g.cell_slot).unwrap(),
+        cell_slot,
+        "{name}: cell_rank"
+    );
+    gpu.run_kernel(KernelRun::CellScatter);
+    assert_eq!(
+        gpu.read::<u32>(&g.sorted_index).unwrap(),
+        sorted,
+        "{name}: scatter by rank"
+    );
+
     // reorder through that index: exact copies.
     let ids: Vec<u32> = (0..n as u32).map(|i| i * 7 + 3).collect();
     gpu.write(&g.velocities, &c.velocities);
@@ -212,7 +277,7 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
     gpu.run_kernel(KernelRun::NeighbourBuild);
     let gpu_counts_nb: Vec<u32> = gpu.read(&g.neighbour_count).unwrap();
     assert_eq!(gpu_counts_nb, counts_nb, "{name}: neighbour counts");
-    let gpu_lists: Vec<u32> = gpu.read(&g.neighbours).unwrap();
+    let gpu_lists: Vec<u32> = gpu.read_lists().unwrap();
     for i in 0..n {
         let k = counts_nb[i] as usize;
         assert!(k <= cap);
@@ -261,7 +326,7 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
     gpu.write(&g.positions, &c.positions);
     gpu.write(&g.velocities, &c.velocities);
     gpu.write(&g.neighbour_count, &c.neighbour_count);
-    gpu.write(&g.neighbours, &c.neighbours);
+    gpu.write_lists(&c.neighbours);
     gpu.write(&g.collisions, &c.collisions);
     gpu.write(&g.max_overlap, &c.max_overlap);
     gpu.poison(&g.forces);
@@ -270,11 +335,21 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
     let gpu_forces: Vec<Vec4<R>> = gpu.read(&g.forces).unwrap();
     let scale = max_abs(&forces);
     let err = max_diff(&gpu_forces, &forces);
-    println!("{name}: forces: max |ΔF| = {err:.3e}, max |F| = {scale:.3e}");
+    let driver = driver_force_error(
+        R::EPSILON.to_f64(),
+        sim.k.to_f64(),
+        sim.gamma_m_eff.to_f64(),
+        overlap.iter().fold(0.0, |m: f64, o| m.max(o.to_f64())),
+        max_abs(&c.velocities),
+        *contacts.iter().max().unwrap(),
+    );
+    println!(
+        "{name}: forces: max |ΔF| = {err:.3e}, max |F| = {scale:.3e}, driver allowance {driver:.3e}"
+    );
     assert!(contacts.iter().sum::<u32>() > 20, "a gas with contacts");
     assert!(
-        err <= force_rtol * scale,
-        "{name}: force error {err:e} > {force_rtol:e}·{scale:e}"
+        err <= force_rtol * scale + driver,
+        "{name}: force error {err:e} > {force_rtol:e}·{scale:e} + {driver:e}"
     );
     assert_eq!(
         gpu.read::<u32>(&g.contacts).unwrap(),
@@ -286,10 +361,12 @@ fn every_kernel_matches_dem_cpu<R: Real>(ctx: &GpuContext, force_rtol: f64) {
         collisions,
         "{name}: collisions"
     );
+    // δ = d − sqrt(r²): the driver's sqrt is good to SQRT_ULPS ulps of r ≤ d = 1 (below
+    // SQRT_ULPS·ε), plus the subtraction's rounding: within 8ε.
     let gpu_overlap: Vec<R> = gpu.read(&g.max_overlap).unwrap();
     for (a, b) in gpu_overlap.iter().zip(&overlap) {
         assert!(
-            (a.to_f64() - b.to_f64()).abs() <= 8.0 * R::EPSILON.to_f64(),
+            (a.to_f64() - b.to_f64()).abs() <= (SQRT_ULPS + 3.5) * R::EPSILON.to_f64(),
             "{name}: overlap"
         );
     }
@@ -609,6 +686,29 @@ fn overflow_nan_and_overlap_runaway_stop_the_run_naming_the_option() {
         "{err}"
     );
     assert!(err.to_string().contains("--steps-per-contact"), "{err}");
+
+    // A NaN position (its distance tests are false, so no force carries it into a velocity) and
+    // an infinite velocity: the checks' bit tests stop the run at the first check all the same.
+    for (what, slot, value) in [
+        ("position", 0usize, f32::NAN),
+        ("velocity", 1, f32::INFINITY),
+    ] {
+        let k = kernels(&ctx, Precision::F32);
+        let mut gpu = DemGpu::<f32>::new(&ctx, k, &state, &config(0.05)).unwrap();
+        let buffer = if slot == 0 {
+            &gpu.buffers().positions
+        } else {
+            &gpu.buffers().velocities
+        };
+        let mut x: Vec<Vec4<f32>> = gpu.read(buffer).unwrap();
+        x[17][2] = value;
+        gpu.write(buffer, &x);
+        let err = gpu.advance(25).unwrap_err();
+        assert!(
+            matches!(err, DemGpuError::Dem(DemError::NonFinite { step: 10 })),
+            "{what}: {err}"
+        );
+    }
 
     // Springs far too soft (ε = 5): the overlap runaway stop names --softness, as in dem-cpu.
     let state = initial_state(400, 0.2, 1.0, 4).unwrap();
@@ -1269,5 +1369,117 @@ fn advance_to_cpp_stops_at_the_same_check_in_one_submit() {
                 unfused.4
             );
         }
+    }
+}
+
+// The A/B switches (no device).
+
+#[test]
+fn variants_parse_by_name_and_refuse_unknown_names() {
+    assert_eq!(GpuVariants::parse("").unwrap(), GpuVariants::default());
+    assert_eq!(GpuVariants::parse("none").unwrap(), GpuVariants::default());
+    assert_eq!(GpuVariants::parse("all").unwrap(), GpuVariants::all());
+    let one = GpuVariants::parse(" wide_reduce ").unwrap();
+    assert!(one.wide_reduce && !one.chunked_submit);
+    assert_eq!(one.names(), "wide_reduce");
+    assert_eq!(
+        GpuVariants::all().names(),
+        "chunked_submit,wide_reduce,slot_major"
+    );
+    assert_eq!(GpuVariants::default().names(), "none");
+    let err = GpuVariants::parse("chunked_submit,fast")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("GRANHCS_GPU_VARIANTS") && err.contains("'fast'"),
+        "{err}"
+    );
+    assert!(
+        err.contains("chunked_submit, wide_reduce, slot_major"),
+        "{err}"
+    );
+}
+
+#[test]
+fn lists_transpose_to_slot_major_and_back() {
+    // 3 particles, 2 entries: row-major [a0 a1 b0 b1 c0 c1] ↔ slot-major [a0 b0 c0 a1 b1 c1].
+    let rows = [10, 11, 20, 21, 30, 31];
+    let slots = granhcs_gpu::dem::gpu::variants::transpose_lists(&rows, 3, 2, true);
+    assert_eq!(slots, [10, 20, 30, 11, 21, 31]);
+    assert_eq!(
+        granhcs_gpu::dem::gpu::variants::transpose_lists(&slots, 3, 2, false),
+        rows
+    );
+}
+
+#[test]
+fn the_wide_reduce_source_rewrites_both_sizes_and_validates() {
+    use granhcs_gpu::dem::gpu::kernels::reduce_particles_source;
+    use granhcs_gpu::gpu::shaders;
+    let wide = GpuVariants {
+        wide_reduce: true,
+        ..Default::default()
+    };
+    for (variants, wg, per) in [(GpuVariants::default(), 64, 64), (wide, 256, 4)] {
+        let source = reduce_particles_source(variants).unwrap();
+        for precision in [Precision::F32, Precision::F64] {
+            let file = "reduce_particles.wgsl";
+            let module =
+                shaders::parse(file, &shaders::compose(&source, precision), precision).unwrap();
+            assert_eq!(shaders::workgroup_size(file, &module).unwrap(), [wg, 1, 1]);
+            assert_eq!(shaders::u32_constant(&module, "PER_INVOCATION"), Some(per));
+        }
+    }
+}
+
+#[test]
+fn every_variant_gives_the_default_run_to_round_off() {
+    // Each A/B switch on its own, and all at once, against the default kernels on one state:
+    // the same collisions and rebuilds, positions and velocities within round-off (only
+    // wide_reduce sums in another order, which moves the rescale factor by an ulp or so; f64, so
+    // 300 steps of a chaotic gas amplify that to far below 1e-9, as the f64 run against dem-cpu).
+    let Some(ctx) = gpu_or_skip("every_variant_gives_the_default_run_to_round_off") else {
+        return;
+    };
+    if !ctx.supports(Precision::F64) {
+        return;
+    }
+    let state = initial_state(500, 0.1, 1.0, SEED ^ 9).unwrap();
+    let run = |variants: GpuVariants| {
+        let k = Arc::new(DemKernels::with_variants(&ctx, Precision::F64, variants).unwrap());
+        let mut gpu = DemGpu::<f64>::new(&ctx, k, &state, &config(0.05)).unwrap();
+        gpu.advance(300).unwrap();
+        let cpp = gpu.advance_to_cpp(gpu.cpp() + 0.5, 10_000).unwrap();
+        (
+            gpu.to_state().unwrap(),
+            gpu.collisions(),
+            gpu.rebuilds(),
+            cpp,
+        )
+    };
+    let base = run(GpuVariants::default());
+    let mut each: Vec<GpuVariants> = GpuVariants::NAMES
+        .iter()
+        .map(|name| GpuVariants::parse(name).unwrap())
+        .collect();
+    each.push(GpuVariants::all());
+    for variants in each {
+        let got = run(variants);
+        let (dx, dv) = state_difference(&base.0, &got.0);
+        println!(
+            "{}: max |Δx| = {dx:.3e}, max |Δv| = {dv:.3e}",
+            variants.names()
+        );
+        assert!(
+            dx < 1e-9 && dv < 1e-9,
+            "{}: {dx:e} {dv:e}",
+            variants.names()
+        );
+        assert_eq!(
+            (got.1, got.2, got.3),
+            (base.1, base.2, base.3),
+            "{}",
+            variants.names()
+        );
     }
 }

@@ -1,34 +1,24 @@
-//! The GPU module: adapter choice (pure, no device), shader validation and struct layouts (naga,
-//! no device), the energy and momentum reduction against a CPU sum (device; lavapipe in CI), and
-//! the `adapters` command.
+//! The GPU module: adapter choice (pure, no device), shader validation, struct layouts and the
+//! kernel registry (naga, no device), compile errors (device; lavapipe in CI), and the `adapters`
+//! command.
 //!
 //! Tests that need a device take it from `common::gpu_or_skip`, which also serialises them.
 
 use std::path::Path;
 use std::process::Command;
 
-use granhcs_gpu::dem::gpu::kernels::{Binding, DEM_KERNELS};
-use granhcs_gpu::dem::gpu::params::{sim_params_layout, GRID_PARAMS_LAYOUT, PASS_PARAMS_LAYOUT};
+use granhcs_gpu::dem::gpu::kernels::{Binding, DEM_KERNELS, KICK};
+use granhcs_gpu::dem::gpu::params::{
+    sim_params_layout, Member, GRID_PARAMS_LAYOUT, PASS_PARAMS_LAYOUT,
+};
 use granhcs_gpu::error::InputError;
 use granhcs_gpu::gpu::adapters::{select_adapter, AdapterDescription, DeviceKind, SelectError};
-use granhcs_gpu::gpu::kernels::{dispatch_grid, read_back};
-use granhcs_gpu::gpu::params::{Member, REDUCE_PARAMS_LAYOUT};
-use granhcs_gpu::gpu::shaders::{self, KERNELS};
-use granhcs_gpu::gpu::{
-    EnergyBuffers, EnergyKernels, EnergyMomentum, GpuContext, GpuError, GpuReal, Precision,
-};
-use rand::{Rng, SeedableRng};
+use granhcs_gpu::gpu::kernels::{compile_with, dispatch_grid};
+use granhcs_gpu::gpu::shaders::{self, Kernel};
+use granhcs_gpu::gpu::{GpuError, Precision};
 use wgpu::naga;
 
-use crate::common::{gpu_or_skip, note};
-
-/// Seed of every random velocity set here (STYLE principle 11).
-const SEED: u64 = 0x6772_616e_6863_7332;
-
-/// The particle counts of the reduction tests: one particle, one short of a workgroup, exactly
-/// one, one over (two workgroups and a second pass), many workgroups, and more than 256² (three
-/// passes) that is not a multiple of anything.
-const NS: [usize; 6] = [1, 255, 256, 257, 10_000, 1_000_003];
+use crate::common::gpu_or_skip;
 
 // ---------------------------------------------------------------------------------------------
 // Adapter choice: a pure function over descriptions.
@@ -194,6 +184,11 @@ fn wgsl_files() -> Vec<(String, String)> {
     files
 }
 
+/// Every kernel compiled into the program: the registry's files.
+fn kernel_files() -> Vec<Kernel> {
+    DEM_KERNELS.iter().map(|k| k.kernel).collect()
+}
+
 #[test]
 fn every_wgsl_file_in_shaders_validates_with_naga_in_f32_and_f64() {
     let files = wgsl_files();
@@ -219,7 +214,7 @@ fn the_f64_variant_of_every_kernel_really_binds_f64_data() {
     // common.wgsl, which was in its header comment, so the "f64" kernels were f32 kernels that
     // read f64 buffers as pairs of f32 (lavapipe returned garbage and unwritten halves).
     assert_eq!(shaders::real_type(shaders::COMMON), Some(Precision::F32));
-    for kernel in KERNELS {
+    for kernel in kernel_files() {
         for precision in [Precision::F32, Precision::F64] {
             let source = shaders::compose(kernel.source, precision);
             assert_eq!(
@@ -269,11 +264,11 @@ fn every_kernel_file_is_compiled_into_the_program_and_follows_the_house_style() 
     assert_eq!(
         kernels.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(),
         {
-            let mut listed: Vec<&str> = KERNELS.iter().map(|k| k.file).collect();
+            let mut listed: Vec<&str> = kernel_files().iter().map(|k| k.file).collect();
             listed.sort();
             listed
         },
-        "shaders/ and gpu::shaders::KERNELS list different kernels"
+        "shaders/ and the registry dem::gpu::kernels::DEM_KERNELS list different kernels"
     );
     for (name, text) in &files {
         assert!(
@@ -289,7 +284,7 @@ fn every_kernel_file_is_compiled_into_the_program_and_follows_the_house_style() 
         }
     }
     for (name, text) in kernels {
-        let kernel = KERNELS.iter().find(|k| k.file == name).unwrap();
+        let kernel = kernel_files().into_iter().find(|k| k.file == name).unwrap();
         assert_eq!(kernel.source, text.as_str(), "{name}: stale include_str!");
         assert!(text.contains("const WG_SIZE"), "{name}: const WG_SIZE");
         assert!(
@@ -376,11 +371,6 @@ fn check_layout(name: &str, precision: Precision, rust: (&[Member], usize)) {
 }
 
 #[test]
-fn reduce_params_layout_matches_wgsl() {
-    check_layout("ReduceParams", Precision::F32, REDUCE_PARAMS_LAYOUT);
-}
-
-#[test]
 fn dem_params_layouts_match_wgsl() {
     // GridParams and PassParams are u32 in both variants; SimParams is `real`.
     for precision in [Precision::F32, Precision::F64] {
@@ -436,269 +426,6 @@ fn dem_kernel_bindings_match_wgsl() {
     }
 }
 
-// ---------------------------------------------------------------------------------------------
-// The reduction on the device, against the CPU.
-
-/// Seeded velocities: normal with unit variance about a nonzero mean, so the momentum is far
-/// from zero and its relative error means something.
-fn velocities(n: usize) -> Vec<[f64; 3]> {
-    let mut rng = rand::rngs::StdRng::seed_from_u64(SEED ^ n as u64);
-    let mean = [0.3, -0.2, 0.1];
-    (0..n)
-        .map(|_| mean.map(|m| m + rng.sample::<f64, _>(rand_distr::StandardNormal)))
-        .collect()
-}
-
-/// Neumaier-compensated sum: the CPU reference, accurate to a few f64 ulps of Σ|x|.
-fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
-    let (mut sum, mut c) = (0.0f64, 0.0f64);
-    for x in values {
-        let t = sum + x;
-        c += if sum.abs() >= x.abs() {
-            (sum - t) + x
-        } else {
-            (x - t) + sum
-        };
-        sum = t;
-    }
-    sum + c
-}
-
-/// The CPU's (energy, px, py, pz) in f64 from the same inputs the device got, and Σ|term| of
-/// each component (the scale that summation error is measured against).
-fn cpu_sums<T: GpuReal>(v: &[[T; 3]], mass: f32) -> ([f64; 4], [f64; 4]) {
-    let m = f64::from(mass);
-    let term = |p: &[T; 3], k: usize| -> f64 {
-        let [x, y, z] = p.map(GpuReal::to_f64);
-        match k {
-            0 => 0.5 * m * (x * x + y * y + z * z),
-            _ => m * [x, y, z][k - 1],
-        }
-    };
-    let sums = [0, 1, 2, 3].map(|k| compensated_sum(v.iter().map(|p| term(p, k))));
-    let scales = [0, 1, 2, 3].map(|k| compensated_sum(v.iter().map(|p| term(p, k).abs())));
-    (sums, scales)
-}
-
-fn as_array(r: EnergyMomentum) -> [f64; 4] {
-    [
-        r.kinetic_energy,
-        r.momentum[0],
-        r.momentum[1],
-        r.momentum[2],
-    ]
-}
-
-/// Build buffers, upload, poison every output, reduce.
-fn reduce<T: GpuReal>(
-    ctx: &GpuContext,
-    kernels: &EnergyKernels,
-    v: &[[T; 3]],
-    mass: f32,
-    max_per_dimension: Option<u32>,
-) -> (EnergyMomentum, EnergyBuffers) {
-    let buffers = match max_per_dimension {
-        Some(max) => EnergyBuffers::with_dispatch_limit(ctx, kernels, v.len(), max),
-        None => EnergyBuffers::new(ctx, kernels, v.len()),
-    }
-    .unwrap();
-    buffers.write_velocities(ctx, v).unwrap();
-    buffers.poison(ctx);
-    let result = kernels.reduce(ctx, &buffers, mass).unwrap();
-    (result, buffers)
-}
-
-/// Largest |gpu − cpu| / Σ|term| over the four components.
-fn worst_relative_error(gpu: [f64; 4], cpu: [f64; 4], scales: [f64; 4]) -> f64 {
-    (0..4)
-        .map(|k| {
-            assert!(
-                gpu[k].is_finite(),
-                "component {k} is {}: an output was not written",
-                gpu[k]
-            );
-            (gpu[k] - cpu[k]).abs() / scales[k]
-        })
-        .fold(0.0, f64::max)
-}
-
-#[test]
-fn reduce_energy_f32_matches_the_cpu_within_the_tree_summation_bound() {
-    let Some(ctx) =
-        gpu_or_skip("reduce_energy_f32_matches_the_cpu_within_the_tree_summation_bound")
-    else {
-        return;
-    };
-    let kernels = EnergyKernels::new(&ctx, Precision::F32).unwrap();
-    let mass = 1.0;
-    for n in NS {
-        let v: Vec<[f32; 3]> = velocities(n).iter().map(|p| p.map(|x| x as f32)).collect();
-        let (gpu, buffers) = reduce(&ctx, &kernels, &v, mass, None);
-        let (cpu, scales) = cpu_sums(&v, mass);
-        // Tolerance. Any order of summing N terms errs by at most (N − 1)·u·Σ|term| (u = ε/2,
-        // first order; Higham, Accuracy and Stability, §4.2); a tree's bound has its depth d in
-        // place of N − 1, d = Σ log2(WG) over the passes (8 per pass: 24 at N = 10⁶). Each term
-        // carries at most 4 roundings of its own (three products and two sums for ½m|v|², one
-        // product for m v, less with FMA). So |error| ≤ (d + 4)·u·Σ|term|; we allow (d + 4)·ε,
-        // twice that. Loose enough for any reordering inside the tree, tight enough that one
-        // particle lost out of 10⁴ fails; the exact-count test catches one lost out of 10⁶.
-        let depth = buffers.summation_depth();
-        let tolerance = f64::from(depth + 4) * f64::from(f32::EPSILON);
-        let error = worst_relative_error(as_array(gpu), cpu, scales);
-        println!(
-            "f32 N = {n}: passes {}, depth {depth}, worst |Δ|/Σ|term| = {error:.3e}, \
-             tolerance {tolerance:.3e}",
-            buffers.passes()
-        );
-        assert!(
-            error <= tolerance,
-            "N = {n}: error {error:e} > tolerance {tolerance:e}"
-        );
-    }
-}
-
-#[test]
-fn reduce_energy_f64_matches_the_cpu_to_1e_12() {
-    let Some(ctx) = gpu_or_skip("reduce_energy_f64_matches_the_cpu_to_1e_12") else {
-        return;
-    };
-    if !ctx.has_f64() {
-        note("reduce_energy_f64_matches_the_cpu_to_1e_12: skipped: adapter has no SHADER_F64");
-        return;
-    }
-    let kernels = EnergyKernels::new(&ctx, Precision::F64).unwrap();
-    let mass = 1.0;
-    for n in NS {
-        let v = velocities(n);
-        let (gpu, buffers) = reduce(&ctx, &kernels, &v, mass, None);
-        let (cpu, scales) = cpu_sums(&v, mass);
-        // Relative to Σ|term| (for the energy, the energy itself). The bound of the f32 test
-        // gives (24 + 4)·2⁻⁵³ ≈ 3e-15 here; 1e-12 is the contract, with room for a device whose
-        // f64 is not correctly rounded.
-        let error = worst_relative_error(as_array(gpu), cpu, scales);
-        println!(
-            "f64 N = {n}: passes {}, worst |Δ|/Σ|term| = {error:.3e}",
-            buffers.passes()
-        );
-        assert!(error <= 1e-12, "N = {n}: relative error {error:e} > 1e-12");
-    }
-}
-
-#[test]
-fn reduce_energy_counts_every_particle_exactly_once() {
-    let Some(ctx) = gpu_or_skip("reduce_energy_counts_every_particle_exactly_once") else {
-        return;
-    };
-    // v = (1, −1, 2) and m = 2: each particle adds exactly (6, 2, −2, 4). Every partial sum is an
-    // integer below 2²⁴, so even f32 sums it exactly: one particle lost or counted twice shows.
-    let mass = 2.0;
-    let mut precisions = vec![Precision::F32];
-    if ctx.has_f64() {
-        precisions.push(Precision::F64);
-    }
-    for precision in precisions {
-        let kernels = EnergyKernels::new(&ctx, precision).unwrap();
-        for n in NS {
-            let result = match precision {
-                Precision::F32 => {
-                    reduce(&ctx, &kernels, &vec![[1.0f32, -1.0, 2.0]; n], mass, None).0
-                }
-                Precision::F64 => {
-                    reduce(&ctx, &kernels, &vec![[1.0f64, -1.0, 2.0]; n], mass, None).0
-                }
-            };
-            let n = n as f64;
-            assert_eq!(
-                as_array(result),
-                [6.0 * n, 2.0 * n, -2.0 * n, 4.0 * n],
-                "{precision:?} N = {n}"
-            );
-        }
-    }
-}
-
-#[test]
-fn a_2d_workgroup_grid_gives_bit_for_bit_the_result_of_a_1d_grid() {
-    let Some(ctx) = gpu_or_skip("a_2d_workgroup_grid_gives_bit_for_bit_the_result_of_a_1d_grid")
-    else {
-        return;
-    };
-    // More than 65535 workgroups need a 2D grid (N > 16.7 M); a small limit forces it here.
-    // Workgroup g = x + y·X sums the same particles in the same order either way, and the
-    // extra workgroups of the last row must write nothing.
-    let kernels = EnergyKernels::new(&ctx, Precision::F32).unwrap();
-    for (n, limit) in [(10_000, 7), (1_000_003, 100), (257, 1)] {
-        let v: Vec<[f32; 3]> = velocities(n).iter().map(|p| p.map(|x| x as f32)).collect();
-        let (one_d, _) = reduce(&ctx, &kernels, &v, 1.0, None);
-        let (two_d, buffers) = reduce(&ctx, &kernels, &v, 1.0, Some(limit));
-        assert!(
-            buffers.grids[0].1 > 1,
-            "N = {n}: the grid is not 2D: {:?}",
-            buffers.grids
-        );
-        assert_eq!(
-            as_array(one_d).map(f64::to_bits),
-            as_array(two_d).map(f64::to_bits),
-            "N = {n}"
-        );
-    }
-}
-
-#[test]
-fn the_reduction_is_deterministic_and_exactly_linear_in_the_mass() {
-    let Some(ctx) = gpu_or_skip("the_reduction_is_deterministic_and_exactly_linear_in_the_mass")
-    else {
-        return;
-    };
-    let kernels = EnergyKernels::new(&ctx, Precision::F32).unwrap();
-    let v: Vec<[f32; 3]> = velocities(10_000)
-        .iter()
-        .map(|p| p.map(|x| x as f32))
-        .collect();
-    let (first, _) = reduce(&ctx, &kernels, &v, 1.0, None);
-    let (again, _) = reduce(&ctx, &kernels, &v, 1.0, None);
-    assert_eq!(
-        as_array(first).map(f64::to_bits),
-        as_array(again).map(f64::to_bits)
-    );
-    // Scaling by a power of two is exact in floating point, so m = 4 gives exactly 4×.
-    let (heavy, _) = reduce(&ctx, &kernels, &v, 4.0, None);
-    assert_eq!(as_array(heavy), as_array(first).map(|x| 4.0 * x));
-}
-
-#[test]
-fn poisoned_outputs_read_back_as_nan_until_the_kernels_overwrite_them() {
-    let Some(ctx) =
-        gpu_or_skip("poisoned_outputs_read_back_as_nan_until_the_kernels_overwrite_them")
-    else {
-        return;
-    };
-    for precision in [Precision::F32, Precision::F64] {
-        if !ctx.supports(precision) {
-            continue;
-        }
-        let kernels = EnergyKernels::new(&ctx, precision).unwrap();
-        let buffers = EnergyBuffers::new(&ctx, &kernels, 257).unwrap();
-        buffers.poison(&ctx);
-        let staged = read_back(&ctx, &buffers.staging, 4 * precision.bytes(), precision).unwrap();
-        assert!(
-            staged.iter().all(|x| x.is_nan()),
-            "{precision:?}: poison did not land: {staged:?}"
-        );
-        match precision {
-            Precision::F32 => buffers.write_velocities(&ctx, &vec![[0.5f32; 3]; 257]),
-            Precision::F64 => buffers.write_velocities(&ctx, &vec![[0.5f64; 3]; 257]),
-        }
-        .unwrap();
-        let result = kernels.reduce(&ctx, &buffers, 1.0).unwrap();
-        assert_eq!(
-            as_array(result),
-            [257.0 * 0.375, 128.5, 128.5, 128.5],
-            "{precision:?}"
-        );
-    }
-}
-
 #[test]
 fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
     // naga alone (no device): a type error on the kernel's third line.
@@ -724,21 +451,22 @@ fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
         file: "odd.wgsl",
         source: "// odd\n@compute @workgroup_size(3)\nfn main() {}\n",
     };
-    let layout = granhcs_gpu::gpu::kernels::reduction_layout(&ctx.device);
-    let err = granhcs_gpu::gpu::kernels::compile(&ctx, odd, Precision::F32, &layout).unwrap_err();
+    // Any layout serves: the kernel fails on its workgroup size before the layout matters.
+    let layout = granhcs_gpu::dem::gpu::kernels::layout(&ctx.device, &KICK);
+    let err = compile_with(&ctx, odd, Precision::F32, &layout, &[]).unwrap_err();
     assert!(
         matches!(&err, GpuError::ShaderCompile { shader, .. } if shader == "odd.wgsl"),
         "{err}"
     );
-    // Valid WGSL that wgpu rejects at pipeline creation (a binding the layout lacks): caught by
-    // the error scope, not by wgpu's default handler (which would panic).
+    // Valid WGSL that wgpu rejects at pipeline creation (a binding the layout lacks: `kick` has
+    // bindings 0-3): caught by the error scope, not by wgpu's default handler (which would
+    // panic).
     let unbound = shaders::Kernel {
         file: "unbound.wgsl",
-        source: "// unbound\n@group(0) @binding(3) var<storage, read_write> x: array<f32>;\n\
+        source: "// unbound\n@group(0) @binding(7) var<storage, read_write> x: array<f32>;\n\
                  @compute @workgroup_size(64)\nfn main() { x[0] = 1.0; }\n",
     };
-    let err =
-        granhcs_gpu::gpu::kernels::compile(&ctx, unbound, Precision::F32, &layout).unwrap_err();
+    let err = compile_with(&ctx, unbound, Precision::F32, &layout, &[]).unwrap_err();
     assert!(
         matches!(&err, GpuError::ShaderCompile { shader, .. } if shader == "unbound.wgsl"),
         "{err}"
@@ -748,29 +476,46 @@ fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
 }
 
 #[test]
-fn bad_reduction_input_is_an_error_not_a_panic() {
-    let Some(ctx) = gpu_or_skip("bad_reduction_input_is_an_error_not_a_panic") else {
-        return;
-    };
-    let kernels = EnergyKernels::new(&ctx, Precision::F32).unwrap();
-    assert!(matches!(
-        EnergyBuffers::new(&ctx, &kernels, 0),
-        Err(GpuError::InvalidInput(_))
-    ));
-    let buffers = EnergyBuffers::new(&ctx, &kernels, 10).unwrap();
-    assert!(matches!(
-        buffers.write_velocities(&ctx, &[[1.0f32; 3]; 9]),
-        Err(GpuError::InvalidInput(_))
-    ));
-    assert!(matches!(
-        buffers.write_velocities(&ctx, &[[1.0f64; 3]; 10]),
-        Err(GpuError::InvalidInput(_))
-    ));
-    let too_many = (ctx.limits().max_storage_buffer_binding_size / 12 + 1) as usize;
-    assert!(matches!(
-        EnergyBuffers::new(&ctx, &kernels, too_many),
-        Err(GpuError::TooLarge { .. })
-    ));
+fn every_registered_kernel_names_a_comparison_test_that_exists() {
+    // The registry names, for each kernel, the test that compares it with its CPU counterpart;
+    // that test must exist in tests/all/, and a kernel with a CPU mirror file has it under its
+    // own name in src/dem/cpu/mirror/.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let tests: String = std::fs::read_dir(root.join("tests/all"))
+        .unwrap()
+        .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap())
+        .collect();
+    let mirrored = [
+        "cell_count",
+        "cell_rank",
+        "cell_scan",
+        "cell_scatter",
+        "reorder",
+        "neighbour_build",
+        "contact_forces",
+        "kick_drift",
+        "kick",
+        "rescale",
+        "reduce_particles",
+        "reduce_final",
+    ];
+    for kernel in DEM_KERNELS {
+        let test = kernel.compared_by;
+        assert!(
+            tests.contains(&format!("fn {test}()")),
+            "{}: no test `{test}` in tests/all",
+            kernel.kernel.file
+        );
+        let stem = kernel.kernel.file.trim_end_matches(".wgsl");
+        let mirror = root.join(format!("src/dem/cpu/mirror/{stem}.rs"));
+        assert_eq!(
+            mirror.exists(),
+            mirrored.contains(&stem),
+            "{}: mirror file {}",
+            kernel.kernel.file,
+            mirror.display()
+        );
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,10 +1,12 @@
 //! The CPU soft-sphere engine (dem-cpu): the kernels of the WGSL engine (dem-gpu) run on rayon, one
-//! file per kernel with the shader's name, and the host logic that sequences them.
+//! file per kernel with the shader's name ([`mirror`]), the engine's own fast paths beside them
+//! ([`fast`]), and the host logic that sequences them. Its settings, errors and reduction are the
+//! shared core's ([`crate::dem::config`], [`crate::dem::error`], [`crate::dem::reduction`]).
 //!
 //! One step (velocity Verlet, DESIGN §4), as the kernels run it ([`DemCpu::step`], the mirror of
 //! dem-gpu kernel by kernel):
 //! 1. [`mirror::kick_drift`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt);
-//! 2. [`reduce_max_speed_sq`]; if the rebuild bound passes half the skin (below),
+//! 2. [`fast::rebuild_bound::reduce_max_speed_sq`]; if the rebuild bound passes half the skin (below),
 //!    rebuild: [`cell_count`](mirror::cell_count) → [`cell_scan`](mirror::cell_scan) →
 //!    [`cell_scatter`](mirror::cell_scatter) → [`reorder`](mirror::gather) (every
 //!    per-particle buffer into cell order; `particle_id` remembers who is where) →
@@ -34,7 +36,7 @@
 //! overflow flag); the initial capacity is twice the expected count plus 16, so after the first
 //! build that is rare.
 //!
-//! ## Default skin and rebuild policy (measured)
+//! ## Rebuild policy (measured; the default skin is [`crate::dem::config`]'s)
 //! Policy: the lists are rebuilt when a bound on every particle's distance from its position at
 //! the last build passes half the skin, tested every step (two particles closing from both sides
 //! need skin/2 each). The bound is Σ_steps max_j |v_j|·dt ≥ |Σ_steps v_i·dt| for every i: one

@@ -126,6 +126,8 @@ pub struct BindGroups {
     pub scan_add: Vec<wgpu::BindGroup>,
     /// cell_scatter.
     pub cell_scatter: wgpu::BindGroup,
+    /// cell_rank.
+    pub cell_rank: wgpu::BindGroup,
     /// reorder, front → back through the sorted index.
     pub reorder_gather: wgpu::BindGroup,
     /// reorder, back → front through the identity.
@@ -272,11 +274,12 @@ impl DemGpuBuffers {
         let mut reduce_grids = Vec::new();
         let mut reduce_params = Vec::new();
         let b32 = replicas as u32;
-        // reduce_particles: one workgroup per WG² particles (each invocation sums WG of them,
-        // see the shader); reduce_final: one per WG partials.
+        // reduce_particles: one workgroup per WG · PER_INVOCATION particles (see the shader);
+        // reduce_final: one per WG partials.
         let wp = u64::from(kernels.reduce_particles.workgroup_size());
         let wf = u64::from(kernels.reduce_final.workgroup_size());
-        let mut per = per_replica.div_ceil(wp * wp).max(1);
+        let block = wp * u64::from(kernels.reduce_per_invocation());
+        let mut per = per_replica.div_ceil(block).max(1);
         let mut push_level = |count: u64, grid: (u32, u32)| {
             reduce_grids.push(grid);
             reduce_real.push(exact("reduction partials (real)", count * 2 * vec4));
@@ -540,6 +543,16 @@ impl DemGpuBuffers {
                     &self.sorted_index,
                 ],
             ),
+            cell_rank: k.cell_rank.bind(
+                device,
+                &[
+                    &self.grid,
+                    &self.cell_of,
+                    &self.cell_start,
+                    &self.sorted_index,
+                    &self.cell_slot,
+                ],
+            ),
             reorder_gather: reorder(&self.sorted_index, &front, &back),
             reorder_copy_back: reorder(&self.identity_index, &back, &front),
             neighbour_build: k.neighbour_build.bind(
@@ -628,6 +641,7 @@ impl DemGpuBuffers {
                     &self.reduce_real[0],
                     &self.reduce_u32[0],
                     &self.reduce_real[top],
+                    pos,
                 ],
             ),
             reduce_final: (0..top)

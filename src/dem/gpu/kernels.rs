@@ -1,13 +1,20 @@
-//! dem-gpu's compute pipelines, built once per device and precision ([`DemKernels`]), and each
-//! kernel's bind-group layout, declared once ([`DemKernel::bindings`], in `@binding` order).
+//! dem-gpu's kernel registry, written once: the [`dem_kernels!`] table below gives every kernel's
+//! WGSL file (included into the program), its bind-group layout ([`DemKernel::bindings`], in
+//! `@binding` order), the test that compares it with its CPU counterpart
+//! ([`DemKernel::compared_by`]), its pipeline variants (override constants), and from those the
+//! list [`DEM_KERNELS`] and the pipelines [`DemKernels`], built once per device and precision.
 //!
-//! Every kernel shares its name with its file in `shaders/` and with its dem-cpu counterpart in
-//! `src/dem/cpu/` (STYLE principle 1). The test `dem_kernel_bindings_match_wgsl` compares each
-//! declaration here with the `@binding`s naga finds in the WGSL.
+//! Every kernel shares its name with its file in `shaders/` and, where it has one, with its CPU
+//! mirror in `src/dem/cpu/mirror/` (STYLE principle 1). Tests in tests/all/gpu.rs compare each
+//! declaration here with the `@binding`s naga finds in the WGSL, check that `shaders/` holds
+//! exactly these kernels, and that each named comparison test exists.
 
-use crate::gpu::kernels::{compile_with, CompiledKernel};
-use crate::gpu::shaders::{self, Kernel};
+use crate::gpu::kernels::{compile_source, compile_with, CompiledKernel};
+use crate::gpu::shaders;
+use crate::gpu::shaders::Kernel;
 use crate::gpu::{GpuContext, GpuError, Precision};
+
+use super::variants::{GpuVariants, WIDE_REDUCE_INVOCATIONS, WIDE_REDUCE_PER_INVOCATION};
 
 /// How a kernel binds one buffer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -22,143 +29,189 @@ pub enum Binding {
 
 use Binding::{Read, ReadWrite, Uniform};
 
-/// One kernel of the engine: its WGSL file and its bindings in `@binding` order (0, 1, …).
+/// One kernel of the engine: its WGSL file, its bindings in `@binding` order (0, 1, …) and the
+/// test that compares it with its CPU counterpart.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DemKernel {
     /// The file in `shaders/` (entry point `main`).
     pub kernel: Kernel,
     /// The bindings of group 0, in order.
     pub bindings: &'static [Binding],
+    /// The test function (in tests/all/) that checks this kernel against its CPU mirror or the
+    /// host logic it replaces.
+    pub compared_by: &'static str,
 }
 
-/// `cell_count`: grid, sim, positions, cell of particle, slot in cell, cell counts (atomic).
-pub const CELL_COUNT: DemKernel = DemKernel {
-    kernel: shaders::CELL_COUNT,
-    bindings: &[Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite],
-};
-/// `cell_scan`: pass params, input (zeroed as read), output, block sums.
-pub const CELL_SCAN: DemKernel = DemKernel {
-    kernel: shaders::CELL_SCAN,
-    bindings: &[Uniform, ReadWrite, ReadWrite, ReadWrite],
-};
-/// `cell_scatter`: grid, cell of particle, slot in cell, cell starts, sorted index.
-pub const CELL_SCATTER: DemKernel = DemKernel {
-    kernel: shaders::CELL_SCATTER,
-    bindings: &[Uniform, Read, Read, Read, ReadWrite],
-};
-/// `reorder`: grid, index, six sources (positions, velocities, forces, collisions, max overlap,
-/// particle id), six destinations in the same order.
-pub const REORDER: DemKernel = DemKernel {
-    kernel: shaders::REORDER,
-    bindings: &[
+/// The registry: for each kernel, its doc line, `name: CONST [bindings] compared_by "test"`,
+/// then its pipeline variants `variant(OVERRIDE = value)` sharing its layout. The file is
+/// `shaders/<name>.wgsl`; the pipeline field of [`DemKernels`] is `<name>`.
+macro_rules! dem_kernels {
+    ($(
+        $(#[$attr:meta])*
+        $name:ident: $konst:ident [$($binding:ident),* $(,)?] compared_by $test:literal
+        $(, $(#[$vattr:meta])* $variant:ident($key:literal = $value:literal))*;
+    )*) => {
+        $(
+            $(#[$attr])*
+            pub const $konst: DemKernel = DemKernel {
+                kernel: Kernel {
+                    file: concat!(stringify!($name), ".wgsl"),
+                    source: include_str!(concat!(
+                        env!("CARGO_MANIFEST_DIR"), "/shaders/", stringify!($name), ".wgsl"
+                    )),
+                },
+                bindings: &[$($binding),*],
+                compared_by: $test,
+            };
+        )*
+
+        /// Every kernel of the engine, in registry order.
+        pub const DEM_KERNELS: &[DemKernel] = &[$($konst),*];
+
+        /// Every pipeline of the engine at one precision, built once per device: one field per
+        /// kernel of the registry, with its name, and one per variant.
+        #[derive(Debug)]
+        pub struct DemKernels {
+            precision: Precision,
+            variants: GpuVariants,
+            /// Particles each `reduce_particles` invocation sums (its `PER_INVOCATION`).
+            reduce_per_invocation: u32,
+            $(
+                #[doc = concat!("`", stringify!($name), ".wgsl` ([`", stringify!($konst), "`]).")]
+                pub $name: DemPipeline,
+                $(
+                    $(#[$vattr])*
+                    pub $variant: DemPipeline,
+                )*
+            )*
+        }
+
+        impl DemKernels {
+            /// Build every pipeline of the registry at `precision` (see [`DemKernels::new`]).
+            fn build_all(
+                ctx: &GpuContext,
+                precision: Precision,
+                variants: GpuVariants,
+            ) -> Result<Self, GpuError> {
+                $(
+                    let $name = {
+                        let layout = layout(&ctx.device, &$konst);
+                        let constants = variant_constants(stringify!($name), variants);
+                        let compiled =
+                            compile_with(ctx, $konst.kernel, precision, &layout, &constants)?;
+                        DemPipeline { kernel: $konst, layout, compiled }
+                    };
+                    $(
+                        // The kernel's own layout, so that its bind groups serve both pipelines.
+                        let $variant = DemPipeline {
+                            kernel: $konst,
+                            layout: $name.layout.clone(),
+                            compiled: compile_with(
+                                ctx,
+                                $konst.kernel,
+                                precision,
+                                &$name.layout,
+                                &[
+                                    variant_constants(stringify!($name), variants),
+                                    vec![($key, $value)],
+                                ]
+                                .concat(),
+                            )?,
+                        };
+                    )*
+                )*
+                Ok(Self {
+                    precision,
+                    variants,
+                    reduce_per_invocation: 0,
+                    $($name, $($variant,)*)*
+                })
+            }
+        }
+    };
+}
+
+dem_kernels! {
+    /// `cell_count`: grid, sim, positions, cell of particle, slot in cell, cell counts (atomic).
+    cell_count: CELL_COUNT [Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `cell_rank`: grid, cell of particle, cell starts, sorted index, slot in cell (the
+    /// deterministic slot: rank of index within the cell).
+    cell_rank: CELL_RANK [Uniform, Read, Read, Read, ReadWrite]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `cell_scan`: pass params, input (zeroed as read), output, block sums.
+    cell_scan: CELL_SCAN [Uniform, ReadWrite, ReadWrite, ReadWrite]
+        compared_by "the_multi_level_scan_is_exact_for_one_two_and_three_levels";
+    /// `cell_scatter`: grid, cell of particle, slot in cell, cell starts, sorted index.
+    cell_scatter: CELL_SCATTER [Uniform, Read, Read, Read, ReadWrite]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `reorder`: grid, index, six sources (positions, velocities, forces, collisions, max
+    /// overlap, particle id), six destinations in the same order.
+    reorder: REORDER [
         Uniform, Read, Read, Read, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite,
         ReadWrite, ReadWrite, ReadWrite,
-    ],
-};
-/// `neighbour_build`: grid, sim, positions, cell starts, neighbour counts, neighbours, positions
-/// at build, displacements, stats (atomic; word 0: largest count).
-pub const NEIGHBOUR_BUILD: DemKernel = DemKernel {
-    kernel: shaders::NEIGHBOUR_BUILD,
-    bindings: &[
+    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `neighbour_build`: grid, sim, positions, cell starts, neighbour counts, neighbours,
+    /// positions at build, displacements, stats (atomic; word 0: largest count).
+    neighbour_build: NEIGHBOUR_BUILD [
         Uniform, Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-    ],
-};
-/// `contact_forces`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
-/// contacts, collisions, max overlap.
-pub const CONTACT_FORCES: DemKernel = DemKernel {
-    kernel: shaders::CONTACT_FORCES,
-    bindings: &[
+    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `contact_forces`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
+    /// contacts, collisions, max overlap.
+    contact_forces: CONTACT_FORCES [
         Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-    ],
-};
-/// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared displacements,
-/// stats (atomic; word 3: the rebuild flag), positions at build (the rebuild decision).
-pub const KICK_DRIFT: DemKernel = DemKernel {
-    kernel: shaders::KICK_DRIFT,
-    bindings: &[
+    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared
+    /// displacements, stats (atomic; word 3: the rebuild flag), positions at build (the rebuild
+    /// decision).
+    kick_drift: KICK_DRIFT [
         Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read,
-    ],
-};
-/// `kick`: grid, sim, forces, velocities.
-pub const KICK: DemKernel = DemKernel {
-    kernel: shaders::KICK,
-    bindings: &[Uniform, Uniform, Read, ReadWrite],
-};
-/// `force_kick_drift`: grid, sim, positions, velocities, positions at build (with the list
-/// lengths), neighbours, forces, contacts, collisions, max overlap, positions out, velocities
-/// out, stats (atomic; word 3: the rebuild flag).
-pub const FORCE_KICK_DRIFT: DemKernel = DemKernel {
-    kernel: shaders::FORCE_KICK_DRIFT,
-    bindings: &[
+    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32",
+        /// [`KICK_DRIFT`] with `KICK_FIRST = true`: the previous step's kick, then kick_drift
+        /// (the same bind groups as `kick_drift`).
+        kick_kick_drift("KICK_FIRST" = 1.0);
+    /// `kick`: grid, sim, forces, velocities.
+    kick: KICK [Uniform, Uniform, Read, ReadWrite]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `force_kick_drift`: grid, sim, positions, velocities, positions at build (with the list
+    /// lengths), neighbours, forces, contacts, collisions, max overlap, positions out,
+    /// velocities out, stats (atomic; word 3: the rebuild flag).
+    force_kick_drift: FORCE_KICK_DRIFT [
         Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
         ReadWrite, ReadWrite, ReadWrite,
-    ],
-};
-/// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).
-pub const RESCALE: DemKernel = DemKernel {
-    kernel: shaders::RESCALE,
-    bindings: &[Uniform, Uniform, Read, Read, ReadWrite, ReadWrite],
-};
-/// `reduce_particles`: grid, velocities, contacts, collisions, max overlap (reset), partials
-/// (real, u32), the previous reduction's totals (the reference of the a2 moments).
-pub const REDUCE_PARTICLES: DemKernel = DemKernel {
-    kernel: shaders::REDUCE_PARTICLES,
-    bindings: &[
-        Uniform, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, Read,
-    ],
-};
-/// `reduce_final`: pass params, input partials (real, u32), output partials (real, u32),
-/// history (real, u32), stats (atomic; word 2: reductions recorded).
-pub const REDUCE_FINAL: DemKernel = DemKernel {
-    kernel: shaders::REDUCE_FINAL,
-    bindings: &[
+    ] compared_by "fused_steps_equal_unfused_steps",
+        /// [`FORCE_KICK_DRIFT`] with `DRIFT = false`: force and the first kick only (the step
+        /// before a check; the same bind groups as `force_kick_drift`).
+        force_kick("DRIFT" = 0.0);
+    /// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).
+    rescale: RESCALE [Uniform, Uniform, Read, Read, ReadWrite, ReadWrite]
+        compared_by "a_run_of_1000_steps_matches_dem_cpu_within_1e_9_in_f64";
+    /// `reduce_particles`: grid, velocities, contacts, collisions, max overlap (reset), partials
+    /// (real, u32), the previous reduction's totals (the reference of the a2 moments),
+    /// positions (the NaN check).
+    reduce_particles: REDUCE_PARTICLES [
+        Uniform, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read,
+    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `reduce_final`: pass params, input partials (real, u32), output partials (real, u32),
+    /// history (real, u32), stats (atomic; word 2: reductions recorded).
+    reduce_final: REDUCE_FINAL [
         Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-    ],
-};
-/// `rebuild_test`: full dispatch arguments, dispatch arguments (indirect), stats (atomic; word 1:
-/// rebuilds, word 3: the rebuild flag, consumed).
-pub const REBUILD_TEST: DemKernel = DemKernel {
-    kernel: shaders::REBUILD_TEST,
-    bindings: &[Read, ReadWrite, ReadWrite],
-};
-
-/// `cpp_gate`: the final reduction (u32 part), the goal (collisions low, high; replicas), the
-/// gated dispatches' indirect arguments.
-pub const CPP_GATE: DemKernel = DemKernel {
-    kernel: shaders::CPP_GATE,
-    bindings: &[Read, Read, ReadWrite],
-};
-
-/// `structure_factor`: grid, sim, modes, positions, velocities, partials.
-pub const STRUCTURE_FACTOR: DemKernel = DemKernel {
-    kernel: shaders::STRUCTURE_FACTOR,
-    bindings: &[Uniform, Uniform, Read, Read, Read, ReadWrite],
-};
-/// `structure_factor_sum`: pass params (n = workgroups), partials, sums.
-pub const STRUCTURE_FACTOR_SUM: DemKernel = DemKernel {
-    kernel: shaders::STRUCTURE_FACTOR_SUM,
-    bindings: &[Uniform, Read, ReadWrite],
-};
-
-/// Every kernel of the engine.
-pub const DEM_KERNELS: &[DemKernel] = &[
-    CELL_COUNT,
-    CELL_SCAN,
-    CELL_SCATTER,
-    REORDER,
-    NEIGHBOUR_BUILD,
-    CONTACT_FORCES,
-    KICK_DRIFT,
-    KICK,
-    FORCE_KICK_DRIFT,
-    RESCALE,
-    REDUCE_PARTICLES,
-    REDUCE_FINAL,
-    REBUILD_TEST,
-    CPP_GATE,
-    STRUCTURE_FACTOR,
-    STRUCTURE_FACTOR_SUM,
-];
+    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `rebuild_test`: full dispatch arguments, dispatch arguments (indirect), stats (atomic;
+    /// word 1: rebuilds, word 3: the rebuild flag, consumed).
+    rebuild_test: REBUILD_TEST [Read, ReadWrite, ReadWrite]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    /// `cpp_gate`: the final reduction (u32 part), the goal (collisions low, high; replicas),
+    /// the gated dispatches' indirect arguments.
+    cpp_gate: CPP_GATE [Read, Read, ReadWrite]
+        compared_by "advance_to_cpp_stops_at_the_same_check_in_one_submit";
+    /// `structure_factor`: grid, sim, modes, positions, velocities, partials.
+    structure_factor: STRUCTURE_FACTOR [Uniform, Uniform, Read, Read, Read, ReadWrite]
+        compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance";
+    /// `structure_factor_sum`: pass params (n = workgroups), partials, sums.
+    structure_factor_sum: STRUCTURE_FACTOR_SUM [Uniform, Read, ReadWrite]
+        compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance";
+}
 
 /// A compiled kernel of the engine with its bind-group layout.
 #[derive(Debug)]
@@ -229,55 +282,21 @@ pub fn layout(device: &wgpu::Device, kernel: &DemKernel) -> wgpu::BindGroupLayou
     })
 }
 
-/// Every pipeline of the engine at one precision, built once per device.
-#[derive(Debug)]
-pub struct DemKernels {
-    precision: Precision,
-    /// [`CELL_COUNT`].
-    pub cell_count: DemPipeline,
-    /// [`CELL_SCAN`].
-    pub cell_scan: DemPipeline,
-    /// [`CELL_SCATTER`].
-    pub cell_scatter: DemPipeline,
-    /// [`REORDER`].
-    pub reorder: DemPipeline,
-    /// [`NEIGHBOUR_BUILD`].
-    pub neighbour_build: DemPipeline,
-    /// [`CONTACT_FORCES`].
-    pub contact_forces: DemPipeline,
-    /// [`KICK_DRIFT`].
-    pub kick_drift: DemPipeline,
-    /// [`KICK_DRIFT`] with `KICK_FIRST = true`: the previous step's kick, then kick_drift (the
-    /// same bind groups as `kick_drift`).
-    pub kick_kick_drift: DemPipeline,
-    /// [`KICK`].
-    pub kick: DemPipeline,
-    /// [`FORCE_KICK_DRIFT`]: force, both kicks and the drift (the steps between checks).
-    pub force_kick_drift: DemPipeline,
-    /// [`FORCE_KICK_DRIFT`] with `DRIFT = false`: force and the first kick only (the step before
-    /// a check; the same bind groups as `force_kick_drift`).
-    pub force_kick: DemPipeline,
-    /// [`RESCALE`].
-    pub rescale: DemPipeline,
-    /// [`REDUCE_PARTICLES`].
-    pub reduce_particles: DemPipeline,
-    /// [`REDUCE_FINAL`].
-    pub reduce_final: DemPipeline,
-    /// [`REBUILD_TEST`].
-    pub rebuild_test: DemPipeline,
-    /// [`CPP_GATE`].
-    pub cpp_gate: DemPipeline,
-    /// [`STRUCTURE_FACTOR`].
-    pub structure_factor: DemPipeline,
-    /// [`STRUCTURE_FACTOR_SUM`].
-    pub structure_factor_sum: DemPipeline,
-}
-
 impl DemKernels {
     /// Compile every kernel at `precision`. f64 needs `SHADER_F64` (else
     /// [`GpuError::F64Unsupported`]); a device that binds fewer storage buffers per kernel than
     /// `reorder` needs is [`GpuError::InvalidInput`].
+    /// The variants are [`GpuVariants::from_env`]'s (an unknown name is an error).
     pub fn new(ctx: &GpuContext, precision: Precision) -> Result<Self, GpuError> {
+        Self::with_variants(ctx, precision, GpuVariants::from_env()?)
+    }
+
+    /// As [`Self::new`], with the variants given.
+    pub fn with_variants(
+        ctx: &GpuContext,
+        precision: Precision,
+        variants: GpuVariants,
+    ) -> Result<Self, GpuError> {
         if !ctx.supports(precision) {
             return Err(GpuError::F64Unsupported {
                 adapter: ctx.adapter.name.clone(),
@@ -293,63 +312,78 @@ impl DemKernels {
                 )));
             }
         }
-        let build = |kernel: DemKernel| -> Result<DemPipeline, GpuError> {
-            let layout = layout(&ctx.device, &kernel);
-            let compiled = compile_with(ctx, kernel.kernel, precision, &layout, &[])?;
-            Ok(DemPipeline {
-                kernel,
-                layout,
-                compiled,
-            })
-        };
-        let kick_drift = build(KICK_DRIFT)?;
-        let force_kick_drift = build(FORCE_KICK_DRIFT)?;
-        Ok(Self {
-            precision,
-            cell_count: build(CELL_COUNT)?,
-            cell_scan: build(CELL_SCAN)?,
-            cell_scatter: build(CELL_SCATTER)?,
-            reorder: build(REORDER)?,
-            neighbour_build: build(NEIGHBOUR_BUILD)?,
-            contact_forces: build(CONTACT_FORCES)?,
-            kick_kick_drift: DemPipeline {
-                kernel: KICK_DRIFT,
-                // kick_drift's own layout, so that its bind groups serve both pipelines.
-                layout: kick_drift.layout.clone(),
-                compiled: compile_with(
-                    ctx,
-                    KICK_DRIFT.kernel,
-                    precision,
-                    &kick_drift.layout,
-                    &[("KICK_FIRST", 1.0)],
-                )?,
-            },
-            kick_drift,
-            kick: build(KICK)?,
-            force_kick: DemPipeline {
-                kernel: FORCE_KICK_DRIFT,
-                layout: force_kick_drift.layout.clone(),
-                compiled: compile_with(
-                    ctx,
-                    FORCE_KICK_DRIFT.kernel,
-                    precision,
-                    &force_kick_drift.layout,
-                    &[("DRIFT", 0.0)],
-                )?,
-            },
-            force_kick_drift,
-            rescale: build(RESCALE)?,
-            reduce_particles: build(REDUCE_PARTICLES)?,
-            reduce_final: build(REDUCE_FINAL)?,
-            rebuild_test: build(REBUILD_TEST)?,
-            cpp_gate: build(CPP_GATE)?,
-            structure_factor: build(STRUCTURE_FACTOR)?,
-            structure_factor_sum: build(STRUCTURE_FACTOR_SUM)?,
-        })
+        let mut kernels = Self::build_all(ctx, precision, variants)?;
+        let source = reduce_particles_source(variants)?;
+        let file = REDUCE_PARTICLES.kernel.file;
+        let module = shaders::parse(file, &shaders::compose(&source, precision), precision)?;
+        kernels.reduce_per_invocation = shaders::u32_constant(&module, "PER_INVOCATION")
+            .ok_or_else(|| GpuError::ShaderCompile {
+                shader: file.to_string(),
+                precision: precision.wgsl_type(),
+                message: "no `const PER_INVOCATION: u32` literal".to_string(),
+            })?;
+        if variants.wide_reduce {
+            let layout = &kernels.reduce_particles.layout;
+            kernels.reduce_particles.compiled =
+                compile_source(ctx, file, &source, precision, layout, &[])?;
+        }
+        Ok(kernels)
+    }
+
+    /// The A/B switches these kernels were built with (the engines record with them too).
+    pub fn variants(&self) -> GpuVariants {
+        self.variants
+    }
+
+    /// Particles per `reduce_particles` invocation: a workgroup sums its workgroup size times
+    /// this many (the host sizes the partials by it).
+    pub fn reduce_per_invocation(&self) -> u32 {
+        self.reduce_per_invocation
     }
 
     /// The precision the kernels were built for.
     pub fn precision(&self) -> Precision {
         self.precision
+    }
+}
+
+/// The text of `reduce_particles.wgsl` for `variants`: the file as it is, or with `wide_reduce`
+/// its two size constants rewritten to [`WIDE_REDUCE_INVOCATIONS`] invocations of
+/// [`WIDE_REDUCE_PER_INVOCATION`] particles (an error if the file no longer has those lines).
+pub fn reduce_particles_source(variants: GpuVariants) -> Result<String, GpuError> {
+    let source = REDUCE_PARTICLES.kernel.source;
+    if !variants.wide_reduce {
+        return Ok(source.to_string());
+    }
+    let lines = [
+        (
+            "const WG_SIZE: u32 = 64u;".to_string(),
+            format!("const WG_SIZE: u32 = {WIDE_REDUCE_INVOCATIONS}u;"),
+        ),
+        (
+            "const PER_INVOCATION: u32 = 64u;".to_string(),
+            format!("const PER_INVOCATION: u32 = {WIDE_REDUCE_PER_INVOCATION}u;"),
+        ),
+    ];
+    let mut out = source.to_string();
+    for (old, new) in &lines {
+        if out.matches(old.as_str()).count() != 1 {
+            return Err(GpuError::InvalidInput(format!(
+                "wide_reduce: reduce_particles.wgsl must have the line `{old}` once"
+            )));
+        }
+        out = out.replace(old.as_str(), new);
+    }
+    Ok(out)
+}
+
+/// The override constants that `variants` sets in the kernel `name`: `SLOT_MAJOR` in the three
+/// kernels that touch the neighbour lists (only those declare it).
+fn variant_constants(name: &str, variants: GpuVariants) -> Vec<(&'static str, f64)> {
+    let lists = ["neighbour_build", "contact_forces", "force_kick_drift"];
+    if variants.slot_major && lists.contains(&name) {
+        vec![("SLOT_MAJOR", 1.0)]
+    } else {
+        Vec::new()
     }
 }

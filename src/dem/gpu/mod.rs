@@ -11,7 +11,8 @@
 //!    build exceeds half the skin; `rebuild_test` (one workgroup) consumes the flag and writes
 //!    the indirect dispatch arguments of the rebuild: the full workgroup counts, or zeros;
 //! 2. the rebuild, every dispatch indirect (so it costs nothing but empty dispatches when it is not
-//!    due): `cell_count` → `cell_scan` (all levels, scan then add) → `cell_scatter` → `reorder`
+//!    due): `cell_count` → `cell_scan` (all levels, scan then add) → `cell_scatter` →
+//!    `cell_rank` → `cell_scatter` (the order within a cell by index) → `reorder`
 //!    (front → back by the sorted index, then back → front) → `neighbour_build`;
 //! 3. `contact_forces`; 4. `kick`, only before a check or at the end of a submit: elsewhere the
 //!    next step's kick_drift does it first (the `kick_kick_drift` pipeline, kick_drift.wgsl with
@@ -71,6 +72,13 @@
 //! one vector, carries collisions and overlaps in w between checks and raises a flag instead of
 //! writing the rebuild arguments, and naga's loop counters are off.
 //!
+//! ## A/B variants
+//! [`GpuVariants`] (environment variable `GRANHCS_GPU_VARIANTS`, read when the kernels are
+//! built) switches on kernel and recording shapes meant for a hardware GPU beside the ones
+//! measured fastest on lavapipe (the default): `chunked_submit` (a block goes to the queue every
+//! few checks, so the device runs while the host records) and `wide_reduce` (reduce_particles
+//! with 256 invocations of 4 particles). See `variants.rs`.
+//!
 //! ## Batches
 //! [`DemGpu::new_batch`] holds B replicas (same N, L and law; different states) side by side in
 //! the same buffers and advances them in the same dispatches: replica r owns particle slots
@@ -83,8 +91,10 @@
 //! accessors without `replica_` refer to replica 0; a stop in any replica stops the batch.
 //!
 //! Where dem-gpu differs from dem-cpu, by design:
-//! - the order of particles within a cell is the order the atomics ran in, so lists and force
-//!   sums are in another order and runs agree to round-off, not bit for bit;
+//! - the slot of a particle in its cell is first the order the atomics ran in, then its rank of
+//!   index (`cell_rank`, a second `cell_scatter`), so the cell order, the lists and the force
+//!   sums are dem-cpu's mirror's on any GPU (dem-cpu's engine lists from half the stencil, in
+//!   another order, so runs agree to round-off, not bit for bit);
 //! - `reorder` copies back instead of swapping (bind groups cannot be swapped on the device);
 //! - `cell_scan` zeroes the counts it reads, instead of a clearing pass;
 //! - the rebuild test is a flag raised in `kick_drift`, not dem-cpu's max-reduction of the
@@ -97,11 +107,15 @@
 //! - the rebuild decision compares x with the position at the build (dem-cpu: the running
 //!   displacement Σ v·dt; the same up to round-off), and the position at the build carries the
 //!   list length in w, so the fused drift reads one vector for both;
-//! - `reduce_particles` takes WG² = 4096 particles per workgroup (dem-cpu: blocks of 256), so
+//! - `reduce_particles` takes WG² = 4096 particles per workgroup (1024 with the `wide_reduce`
+//!   variant; dem-cpu: blocks of 256), so
 //!   the sums agree to round-off, not bit for bit; it also sums the a2 moments, which dem-cpu
 //!   leaves to [`ParticleState::a2`] of its state;
 //! - the second kick of a step is fused into the next step's kick_drift where no check follows
 //!   (the same arithmetic in one pass);
+//! - the check's NaN test also reads the positions (a NaN position adds no force, so its velocity
+//!   can stay finite), by a bit test on the exponent that fast-math cannot fold away; dem-cpu
+//!   tests velocities and overlaps with `is_finite`;
 //! - after a rescale the host does not reduce again: the last reduction's energy and momentum are
 //!   scaled by the factor (f², f), equal to a re-reduction up to round-off;
 //! - a neighbour-list overflow after the initial build is an error (naming `--max-neighbours`),
@@ -111,6 +125,7 @@ pub mod buffers;
 pub mod kernels;
 pub mod params;
 pub mod structure_factor;
+pub mod variants;
 
 use std::sync::Arc;
 
@@ -129,6 +144,7 @@ use crate::state::ParticleState;
 pub use buffers::{read_buffer, BindGroups, DemGpuBuffers};
 pub use kernels::{DemKernels, DemPipeline};
 pub use structure_factor::ModeSums;
+pub use variants::GpuVariants;
 
 /// Checks held by the history ring, hence recorded per submit at most.
 pub const HISTORY_CAPACITY: u32 = 32;
@@ -166,6 +182,8 @@ pub enum KernelRun {
     CellScan,
     /// `cell_scatter`.
     CellScatter,
+    /// `cell_rank`.
+    CellRank,
     /// Both passes of `reorder`.
     Reorder,
     /// `neighbour_build`.
@@ -550,6 +568,10 @@ impl<R: Real> DemGpu<R> {
         for l in (0..levels - 1).rev() {
             run(pass, &k.cell_scan, &b.scan_add[l], g.scan_grids[l], 1 + l);
         }
+        // The atomics' order, then the rank of index within each cell, then scattered again:
+        // the order within a cell by index, whatever order the atomics landed in.
+        run(pass, &k.cell_scatter, &b.cell_scatter, pg, 0);
+        run(pass, &k.cell_rank, &b.cell_rank, pg, 0);
         run(pass, &k.cell_scatter, &b.cell_scatter, pg, 0);
         run(pass, &k.reorder, &b.reorder_gather, pg, 0);
         run(pass, &k.reorder, &b.reorder_copy_back, pg, 0);
@@ -661,6 +683,7 @@ impl<R: Real> DemGpu<R> {
                         }
                     }
                     KernelRun::CellScatter => dispatch(p, &k.cell_scatter, &b.cell_scatter, pg),
+                    KernelRun::CellRank => dispatch(p, &k.cell_rank, &b.cell_rank, pg),
                     KernelRun::Reorder => {
                         dispatch(p, &k.reorder, &b.reorder_gather, pg);
                         dispatch(p, &k.reorder, &b.reorder_copy_back, pg);
@@ -766,34 +789,58 @@ impl<R: Real> DemGpu<R> {
             }
         }
         let goal = goal.filter(|_| self.fused);
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            let mut kick_deferred = false;
-            for t in first..=block_end {
-                let check = advance.is_some_and(|(start, end)| {
-                    (t - start) % self.setup.check_every == 0 || t == end
-                });
-                // The last step of the block kicks (also where the ring fills: that is a check).
-                let kick_last = check || t == block_end;
-                if self.fused {
-                    cur = self.record_fused_step(&mut pass, cur, kick_deferred, kick_last);
-                } else {
-                    self.record_step(&mut pass, kick_deferred, kick_last);
-                }
-                kick_deferred = !kick_last;
-                last_step = t;
-                if check {
-                    self.record_check(&mut pass, cur, self.setup.rescale, self.fused);
-                    if goal.is_some() {
-                        let b = &self.bind[cur];
-                        dispatch(&mut pass, &self.kernels.cpp_gate, &b.cpp_gate, (1, 1));
+        // With `chunked_submit`, the block goes to the queue every CHECKS_PER_CHUNK checks, so
+        // the device runs while the host records the rest; else in one command buffer.
+        let chunk = if self.kernels.variants().chunked_submit {
+            variants::CHECKS_PER_CHUNK
+        } else {
+            usize::MAX
+        };
+        let mut kick_deferred = false;
+        let mut t = first;
+        loop {
+            let mut chunk_checks = 0;
+            let mut ring_full = false;
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                while t <= block_end {
+                    let check = advance.is_some_and(|(start, end)| {
+                        (t - start) % self.setup.check_every == 0 || t == end
+                    });
+                    // The last step of the block kicks (also where the ring fills: that is a
+                    // check).
+                    let kick_last = check || t == block_end;
+                    if self.fused {
+                        cur = self.record_fused_step(&mut pass, cur, kick_deferred, kick_last);
+                    } else {
+                        self.record_step(&mut pass, kick_deferred, kick_last);
                     }
-                    self.pending.push((t, self.setup.rescale, cur));
-                    if self.pending.len() == HISTORY_CAPACITY as usize {
-                        break;
+                    kick_deferred = !kick_last;
+                    last_step = t;
+                    t += 1;
+                    if check {
+                        self.record_check(&mut pass, cur, self.setup.rescale, self.fused);
+                        if goal.is_some() {
+                            let b = &self.bind[cur];
+                            dispatch(&mut pass, &self.kernels.cpp_gate, &b.cpp_gate, (1, 1));
+                        }
+                        self.pending.push((last_step, self.setup.rescale, cur));
+                        chunk_checks += 1;
+                        if self.pending.len() == HISTORY_CAPACITY as usize {
+                            ring_full = true;
+                            break;
+                        }
+                        if chunk_checks == chunk {
+                            break;
+                        }
                     }
                 }
             }
+            if ring_full || t > block_end {
+                break;
+            }
+            self.queue.submit([encoder.finish()]);
+            encoder = self.device.create_command_encoder(&Default::default());
         }
         // Between submits the front pair is current (dumps, spectra, tests and the direct
         // rebuild bind it): one copy of 2 N vec4 when a submit ends on the back pair. With a
@@ -964,6 +1011,29 @@ impl<R: Real> DemGpu<R> {
     /// Read a whole buffer back (waits for the device).
     pub fn read<T: Pod>(&self, buffer: &wgpu::Buffer) -> Result<Vec<T>, GpuError> {
         read_buffer(&self.device, &self.queue, buffer)
+    }
+
+    /// The neighbour lists read back in the layout i·cap + k (dem-cpu's), whatever layout the
+    /// kernels store them in (`slot_major`: k·N + i).
+    pub fn read_lists(&self) -> Result<Vec<u32>, GpuError> {
+        let lists: Vec<u32> = self.read(&self.buffers.neighbours)?;
+        Ok(self.lists_layout(&lists, false))
+    }
+
+    /// Upload neighbour lists given in the layout i·cap + k (dem-cpu's) into the kernels' layout.
+    pub fn write_lists(&self, lists: &[u32]) {
+        let stored = self.lists_layout(lists, true);
+        self.write(&self.buffers.neighbours, &stored);
+    }
+
+    /// `lists` converted to the kernels' layout (`to_device`) or from it.
+    fn lists_layout(&self, lists: &[u32], to_device: bool) -> Vec<u32> {
+        if !self.kernels.variants().slot_major {
+            return lists.to_vec();
+        }
+        let total = (self.setup.grid.n * self.setup.grid.replicas) as usize;
+        let cap = self.setup.grid.max_neighbours as usize;
+        variants::transpose_lists(&lists[..total * cap], total, cap, to_device)
     }
 
     /// Upload new parameter blocks (tests: a capacity or constants of their own).

@@ -8,7 +8,9 @@ use std::mem::{offset_of, size_of};
 use bytemuck::{Pod, Zeroable};
 
 use crate::dem::params::{GridParams, SimParams};
-use crate::gpu::params::Member;
+/// One member of a mirrored struct: name, byte offset, WGSL type (what the layout tests compare
+/// with naga's view of the WGSL struct).
+pub type Member = (&'static str, usize, &'static str);
 
 /// One pass of `cell_scan.wgsl` or `reduce_final.wgsl`: the pass's input length and a switch.
 ///

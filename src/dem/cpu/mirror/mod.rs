@@ -10,6 +10,7 @@
 //! `structure_factor` and `structure_factor_sum` against `crate::spectra`'s direct sum.
 
 pub mod cell_count;
+pub mod cell_rank;
 pub mod cell_scan;
 pub mod cell_scatter;
 pub mod contact_forces;
@@ -22,6 +23,7 @@ pub mod reorder;
 pub mod rescale;
 
 pub use cell_count::{cell_count, clear_counts};
+pub use cell_rank::cell_rank;
 pub use cell_scan::cell_scan;
 pub use cell_scatter::cell_scatter;
 pub use contact_forces::contact_forces;

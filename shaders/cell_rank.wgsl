@@ -1,0 +1,41 @@
+// cell_rank.wgsl: cell binning, the deterministic slot (mirror of src/dem/cpu/mirror/cell_rank.rs).
+//
+// cell_count's slot of a particle in its cell is the value its atomicAdd returned, so the order
+// within a cell is the order in which the atomics landed, which no GPU promises. This pass, run
+// after a first cell_scatter, replaces each particle's slot by its rank of index within its cell:
+// the number of particles of the same cell with a lower index (the cell's run of the sorted
+// index holds exactly the cell's particles, in whatever order). A second cell_scatter with these
+// slots gives the sorted index in increasing index within each cell, the order dem-cpu's serial
+// cell_count gives, so binning, lists and force sums are the same on every run and every
+// conforming GPU. A cell holds a few particles, so the O(count²) work per cell is small.
+// Needs common.wgsl prepended.
+
+const WG_SIZE: u32 = 256u;
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<storage, read> cell_of: array<u32>;
+@group(0) @binding(2) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(3) var<storage, read> sorted_index: array<u32>;
+@group(0) @binding(4) var<storage, read_write> cell_slot: array<u32>;
+
+@compute @workgroup_size(WG_SIZE)
+fn main(
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+    // Bounds guard: never past the buffers, whatever grid.n says.
+    let n = min(grid.n * grid.replicas, min(arrayLength(&cell_of), arrayLength(&cell_slot)));
+    if i >= n {
+        return;
+    }
+    let c = min(cell_of[i], arrayLength(&cell_start) - 2u);
+    let first = cell_start[c];
+    let end = min(cell_start[c + 1u], arrayLength(&sorted_index));
+    var rank = 0u;
+    for (var s = first; s < end; s = s + 1u) {
+        rank = rank + select(0u, 1u, sorted_index[s] < i);
+    }
+    cell_slot[i] = rank;
+}

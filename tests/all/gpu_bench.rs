@@ -56,6 +56,8 @@ fn bench_dem_gpu_particle_steps() {
         .collect();
     println!("states: {:.2} s", t.elapsed().as_secs_f64());
     let kernels = std::sync::Arc::new(DemKernels::new(&ctx, Precision::F32).unwrap());
+    // The A/B switches in force (GRANHCS_GPU_VARIANTS; "none" is the default shapes).
+    println!("variants: {}", kernels.variants().names());
     let mut gpu = if b == 1 {
         DemGpu::<f32>::new(&ctx, kernels, &states[0], &cfg).unwrap()
     } else {

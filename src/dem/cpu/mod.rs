@@ -5,30 +5,30 @@
 //!
 //! One step (velocity Verlet, DESIGN §4), as the kernels run it ([`DemCpu::step`], the mirror of
 //! dem-gpu kernel by kernel):
-//! 1. [`mirror::kick_drift`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt);
+//! 1. [`mirror::kick_drift()`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt);
 //! 2. [`fast::rebuild_bound::reduce_max_speed_sq`]; if the rebuild bound passes half the skin (below),
-//!    rebuild: [`cell_count`](mirror::cell_count) → [`cell_scan`](mirror::cell_scan) →
-//!    [`cell_scatter`](mirror::cell_scatter) → [`reorder`](mirror::gather) (every
+//!    rebuild: [`mirror::cell_count()`] → [`mirror::cell_scan()`] →
+//!    [`mirror::cell_scatter()`] → [`reorder`](mirror::gather) (every
 //!    per-particle buffer into cell order; `particle_id` remembers who is where) →
-//!    [`half_stencil_build`](fast::half_stencil_build) (the lists of the GPU's
-//!    [`neighbour_build`](mirror::neighbour_build), as sets, from half the search; on a
-//!    list overflow, grow the capacity and build again) → [`pack_pairs`](fast::pack_pairs);
-//! 3. [`contact_forces`](mirror::contact_forces): F_{n+1} from x_{n+1} and v_{n+½}, contacts,
+//!    [`fast::half_stencil_build()`] (the lists of the GPU's
+//!    [`mirror::neighbour_build()`], as sets, from half the search; on a
+//!    list overflow, grow the capacity and build again) → [`fast::pack_pairs()`];
+//! 3. [`mirror::contact_forces()`]: F_{n+1} from x_{n+1} and v_{n+½}, contacts,
 //!    new collisions, overlaps;
-//! 4. [`mirror::kick`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
+//! 4. [`mirror::kick()`]: v_{n+1} = v_{n+½} + F_{n+1} dt/2.
 //!
 //! [`DemCpu::advance`], what runs use, does the same in one pass per step: 3, 4 and the next
-//! step's 1 fused ([`packed_step`](fast::packed_step): dem-cpu's own pass, not the
+//! step's 1 fused ([`fast::packed_step()`]: dem-cpu's own pass, not the
 //! shader `force_kick_drift.wgsl`, which fuses the same step by another algorithm) over the packed
 //! lists, with the same arithmetic in the same order, so its result is bit for bit that of
 //! [`DemCpu::step`] (tested). Measured on one thread (`examples/dem_kernel_times.rs`, N = 19 652,
 //! φ = 0.15, ε = 0.048, f64, load 3–5): 3.3–3.7·10⁷ particle-steps per CPU second kernel by
 //! kernel, 5.1–5.8·10⁷ fused.
 //!
-//! Every [`DemConfig::check_every`] steps [`mirror::reduce_particles`] + [`mirror::reduce_final`]
+//! Every [`DemConfig::check_every`] steps [`mirror::reduce_particles()`] + [`mirror::reduce_final()`]
 //! give the kinetic energy, momentum, contact and collision counts and the largest overlap; a NaN
 //! or an overlap beyond [`MAX_OVERLAP`] stops the run with an error naming the option to change,
-//! and velocities are rescaled to T0 ([`mirror::rescale`]), which keeps the softness
+//! and velocities are rescaled to T0 ([`mirror::rescale()`]), which keeps the softness
 //! ε = t_c/t_E fixed (t_E ∝ 1/√T) while the cumulative factor keeps physical time and temperature.
 //!
 //! Buffers are allocated once, in [`DemCpu::with_law`]; a step allocates nothing. The one exception
@@ -114,11 +114,11 @@ pub struct DemBuffers<R> {
     pub sorted_index: Vec<u32>,
     /// True neighbour count per particle (may exceed the capacity: overflow).
     pub neighbour_count: Vec<u32>,
-    /// Scratch of the fast build: each list's forward count ([`fast::half_stencil_build`]).
+    /// Scratch of the fast build: each list's forward count ([`fast::half_stencil_build()`]).
     pub forward_count: Vec<u32>,
     /// Neighbour lists, `max_neighbours` per particle.
     pub neighbours: Vec<u32>,
-    /// The lists packed per workgroup (dem-cpu's fast path, [`pack_pairs`]): partner slots.
+    /// The lists packed per workgroup (dem-cpu's fast path, [`fast::pack_pairs()`]): partner slots.
     pub pair_partner: Vec<u32>,
     /// The owner of each packed pair: its slot within the workgroup.
     pub pair_owner: Vec<u8>,
@@ -166,7 +166,7 @@ pub struct ParticleBackBuffers<R> {
 pub enum ListBuild {
     /// [`neighbour_build::neighbour_build`], the GPU kernel's mirror.
     Mirror,
-    /// [`fast::half_stencil_build`], the engine's: the same pairs from half the
+    /// [`fast::half_stencil_build()`], the engine's: the same pairs from half the
     /// search, in another order.
     HalfStencil,
 }
@@ -225,7 +225,7 @@ impl<R: Real> DemBuffers<R> {
         );
     }
 
-    /// One fused pass ([`fast::packed_step`]) on these buffers: reads the front
+    /// One fused pass ([`fast::packed_step()`]) on these buffers: reads the front
     /// positions and velocities and the packed lists, writes the back pair (which the caller
     /// swaps in), the forces, counters and partials.
     pub fn packed_step(&mut self, grid: &GridParams, sim: &SimParams<R>, then: Then, simd: Simd) {
@@ -450,10 +450,10 @@ impl<R: Real> DemCpu<R> {
     /// Advance `steps` steps, checking (and rescaling, if on) every `check_every` steps and at the
     /// end. Returns the last reduction.
     ///
-    /// The fast path: each step is one fused pass ([`fast::packed_step`]) that also opens the next
+    /// The fast path: each step is one fused pass ([`fast::packed_step()`]) that also opens the next
     /// step, so between checks a step walks the particles once instead of four times; a step
     /// that a check follows stops at v_{n+1} and runs the check's first reduction pass on the
-    /// way, and the step after a check starts with [`fast::kick_drift_max_speed`] (kick,
+    /// way, and the step after a check starts with [`fast::kick_drift_max_speed()`] (kick,
     /// drift and the rebuild bound in one pass). The result equals [`Self::step`] repeated, with
     /// [`Self::check`] at the same steps, bit for bit (tested).
     pub fn advance(&mut self, steps: u64) -> Result<Reduction<R>, DemError> {

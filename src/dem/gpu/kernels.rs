@@ -1,4 +1,4 @@
-//! dem-gpu's kernel registry, written once: the [`dem_kernels!`] table below gives every kernel's
+//! dem-gpu's kernel registry, written once: the `dem_kernels!` table below gives every kernel's
 //! WGSL file (included into the program), its bind-group layout ([`DemKernel::bindings`], in
 //! `@binding` order), the test that compares it with its CPU counterpart
 //! ([`DemKernel::compared_by`]), its pipeline variants (override constants), and from those the

@@ -1,5 +1,5 @@
 //! dem-cpu's own neighbour-list build (no shader has it): the lists of the GPU's
-//! `neighbour_build` (its mirror: [`crate::dem::cpu::mirror::neighbour_build`]), as sets, from
+//! `neighbour_build` (its mirror: [`crate::dem::cpu::mirror::neighbour_build()`]), as sets, from
 //! half the search.
 
 use crate::dem::cpu::mirror::neighbour_build::{

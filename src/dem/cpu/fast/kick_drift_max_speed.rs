@@ -1,4 +1,4 @@
-//! dem-cpu's own first half step after a check: [`super::super::mirror::kick_drift`]'s kick,
+//! dem-cpu's own first half step after a check: [`super::super::mirror::kick_drift()`]'s kick,
 //! drift and wrap with the rebuild bound's max-speed partials in the same pass (no shader has
 //! it: dem-gpu raises a displacement flag instead).
 
@@ -8,7 +8,7 @@ use crate::dem::integrator::{drift_wrapped, kick_one};
 use crate::dem::params::{GridParams, SimParams, WORKGROUP_SIZE};
 use crate::dem::real::{dot3, larger, Real, Vec4};
 
-/// dem-cpu's fast path's first half step after a check: [`kick_drift`]'s kick, drift and wrap
+/// dem-cpu's fast path's first half step after a check: `kick_drift`'s kick, drift and wrap
 /// (the same arithmetic) and, in the same pass, each workgroup's largest |v_{n+½}|² into
 /// `speed_partials` (the rebuild bound, see `DemCpu::advance`). It leaves out the displacement
 /// stream, which only the kernel-by-kernel mirror of dem-gpu keeps. One pass where

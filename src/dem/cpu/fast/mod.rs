@@ -2,11 +2,11 @@
 //! does, by an algorithm shaped for a CPU, and is tested against that sequence (bit for bit where
 //! the arithmetic is the same, as sets where only the order differs).
 //!
-//! - [`packed_step`]: the fused force, kick and drift pass over [`pack_pairs`]' packed lists
+//! - [`packed_step`](mod@packed_step): the fused force, kick and drift pass over [`pack_pairs`](mod@pack_pairs)' packed lists
 //!   (what `contact_forces` + `kick` + the next `kick_drift` do; dem-gpu's fused pass,
 //!   `force_kick_drift.wgsl`, is another algorithm for the same step);
-//! - [`half_stencil_build`]: the lists of `neighbour_build` from half the search;
-//! - [`kick_drift_max_speed`] and [`rebuild_bound`]: the rebuild test on a max-speed bound (dem-gpu
+//! - [`half_stencil_build`](mod@half_stencil_build): the lists of `neighbour_build` from half the search;
+//! - [`kick_drift_max_speed`](mod@kick_drift_max_speed) and [`rebuild_bound`]: the rebuild test on a max-speed bound (dem-gpu
 //!   raises a displacement flag instead);
 //! - `avx2` (x86-64): the pair filter and the kicks of the passes above in AVX2, chosen at run
 //!   time by [`Simd`].

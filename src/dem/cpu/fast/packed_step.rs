@@ -3,7 +3,7 @@
 //! follows, opens the next step with the first half kick and the drift. It does what
 //! `shaders/force_kick_drift.wgsl` does (the same kicks and drift in the same order) by another
 //! algorithm, hence another name: the CPU walks per-workgroup packed pairs (see
-//! [`super::pack_pairs`]) where the shader loops over each particle's own list, and the CPU tests
+//! [`super::pack_pairs()`]) where the shader loops over each particle's own list, and the CPU tests
 //! for a rebuild on a max-speed bound (`DemCpu::advance`) where the shader raises a per-particle
 //! displacement flag. The unfused kernels stay the kernel-by-kernel mirror of dem-gpu.
 //!
@@ -37,7 +37,7 @@ pub enum Then {
     /// Stop at v_{n+1} (a check follows): writes `velocities_out` and `forces`, and runs the
     /// check's first reduction pass on the way (each workgroup's [`Reduction`] partial from
     /// v_{n+1} and its counters, resetting the running max overlap, exactly as
-    /// [`crate::dem::cpu::mirror::reduce_particles`] would next); positions and the max-speed partials are
+    /// [`crate::dem::cpu::mirror::reduce_particles()`] would next); positions and the max-speed partials are
     /// left alone. One pass over the particles fewer per check.
     Stop,
     /// Open the next step: v_{n+3/2} = v_{n+1} + F·dt/2, x_{n+2} = wrap(x_{n+1} + v_{n+3/2}·dt),
@@ -47,7 +47,7 @@ pub enum Then {
 }
 
 /// The fused pass, one workgroup at a time: first the workgroup's pairs in one flat loop (see
-/// [`super::pack_pairs`]), accumulating each owner's force, contacts, new collisions and largest
+/// [`super::pack_pairs()`]), accumulating each owner's force, contacts, new collisions and largest
 /// overlap exactly as [`crate::dem::cpu::mirror::contact_forces::contacts_of`] does (same pairs, same order, same
 /// arithmetic), then a loop over the workgroup's particles for the kicks and the drift. Reads
 /// x_{n+1} (`positions`) and v_{n+½} (`velocities`); writes F_{n+1} (`forces`), the contact
@@ -333,7 +333,7 @@ unsafe fn close_pairs_avx2<L: super::avx2::Lanes>(
     (whole..partners.len()).for_each(pair);
 }
 
-/// The packed lists of [`super::pack_pairs`], read-only.
+/// The packed lists of [`super::pack_pairs()`], read-only.
 #[derive(Debug, Clone, Copy)]
 pub struct PackedPairs<'a> {
     /// Partner slot of each pair.

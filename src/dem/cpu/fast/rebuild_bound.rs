@@ -9,7 +9,7 @@ use crate::dem::params::{workgroups, GridParams, WORKGROUP_SIZE};
 use crate::dem::real::{dot3, Real, Vec4};
 
 /// Largest squared displacement since the last build: a max per workgroup into `partials`, then
-/// over the partials. NaN compares false and is skipped here; [`crate::dem::cpu::mirror::reduce_particles`] reports it.
+/// over the partials. NaN compares false and is skipped here; [`crate::dem::cpu::mirror::reduce_particles()`] reports it.
 ///
 /// Bindings in order: grid, squared displacements (read), partials (write, one per workgroup).
 pub fn reduce_max_displacement<R: Real>(
@@ -29,7 +29,7 @@ pub fn reduce_max_displacement<R: Real>(
 
 /// Largest squared speed |v|²: a max per workgroup into `partials`, then over the partials (the
 /// rebuild bound of dem-cpu, see `DemCpu::advance`; NaN is skipped here and reported by
-/// [`crate::dem::cpu::mirror::reduce_particles`]).
+/// [`crate::dem::cpu::mirror::reduce_particles()`]).
 ///
 /// Bindings in order: grid, velocities (read), partials (write, one per workgroup).
 pub fn reduce_max_speed_sq<R: Real>(

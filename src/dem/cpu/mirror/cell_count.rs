@@ -5,7 +5,7 @@
 //! particles within a cell is whatever order the invocations ran in. The CPU runs the invocations
 //! in slot order on one thread (the pass is O(N) with a tiny body and runs only at a rebuild), so
 //! its order within a cell is by current slot and the whole engine is deterministic. dem-gpu
-//! makes its order the same with `cell_rank` (see [`super::cell_rank`]); tests compare this
+//! makes its order the same with `cell_rank` (see [`super::cell_rank()`]); tests compare this
 //! pass's slots up to order within a cell.
 
 use crate::dem::params::{GridParams, SimParams};

@@ -1,5 +1,5 @@
 //! The first half of a velocity-Verlet step with periodic wrap (mirror of
-//! `shaders/kick_drift.wgsl`; the second half is [`super::kick`], the rescale [`super::rescale`]).
+//! `shaders/kick_drift.wgsl`; the second half is [`super::kick()`], the rescale [`super::rescale()`]).
 //!
 //! One step of velocity Verlet with m = 1, as LAMMPS' `fix nve` orders it:
 //!   kick_drift: v_{n+½} = v_n + F_n·dt/2,  x_{n+1} = wrap(x_n + v_{n+½}·dt)

@@ -9,7 +9,7 @@
 //! displacement, which `kick_drift` accumulates to trigger the next rebuild.
 //!
 //! [`neighbour_build`] is the GPU kernel's mirror (tests compare the two); the engine builds with
-//! [`crate::dem::cpu::fast::half_stencil_build`], which finds the same pairs from half the search and lists them in
+//! [`crate::dem::cpu::fast::half_stencil_build()`], which finds the same pairs from half the search and lists them in
 //! another order (tested against both the mirror and the all-pairs control).
 
 use rayon::prelude::*;

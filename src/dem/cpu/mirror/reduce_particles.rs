@@ -1,5 +1,5 @@
 //! Pass 1 of the check's reduction over particles: each workgroup reduces its block into a
-//! partial (mirror of `shaders/reduce_particles.wgsl`; pass 2 is [`super::reduce_final`]).
+//! partial (mirror of `shaders/reduce_particles.wgsl`; pass 2 is [`super::reduce_final()`]).
 //! No float atomics, and the same result on any number of threads (blocks are fixed, and the
 //! partials are combined serially in block order).
 

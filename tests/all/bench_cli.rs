@@ -7,7 +7,7 @@ use std::process::Command;
 use serde_json::Value;
 
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    Command::new(crate::common::bin_path())
 }
 
 fn bench_json(args: &[&str]) -> Vec<Value> {

@@ -25,7 +25,7 @@ const CONTRACT_KEYS: [&str; 14] = [
 ];
 
 fn theory(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    Command::new(crate::common::bin_path())
         .arg("theory")
         .args(args)
         .output()
@@ -42,7 +42,7 @@ fn stderr(o: &Output) -> String {
 
 /// A scratch folder per test under the target dir (no tempfile dependency).
 fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("cli_theory_{name}"));
+    let dir = crate::common::scratch_root().join(format!("cli_theory_{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -366,7 +366,7 @@ fn too_many_points_are_refused() {
 fn a_closed_pipe_is_not_a_panic() {
     use std::io::Read;
     use std::process::Stdio;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    let mut child = Command::new(crate::common::bin_path())
         .args(["theory", "--format", "csv", "--phi", "0.01:0.4:0.0001"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

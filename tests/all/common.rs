@@ -1,5 +1,32 @@
-//! Helpers shared by the integration tests: the GPU context (or a skip that says so), the lock
-//! that keeps GPU tests serial.
+//! Helpers shared by the integration tests: where the program and the source tree are, the GPU
+//! context (or a skip that says so), the lock that keeps GPU tests serial.
+
+use std::path::PathBuf;
+
+/// The program under test: `GRANHCS_BIN` when set, else the binary cargo built beside these
+/// tests. A test binary carried to another machine without the build tree (scripts/gpu-pack.sh,
+/// scripts/gpu-check.sh) is given the carried program this way. Every test that launches the
+/// program resolves it here.
+pub(crate) fn bin_path() -> PathBuf {
+    std::env::var_os("GRANHCS_BIN").map_or_else(
+        || PathBuf::from(env!("CARGO_BIN_EXE_granhcs-gpu")),
+        PathBuf::from,
+    )
+}
+
+/// Where tests write their scratch folders: `GRANHCS_TARGET_TMPDIR` when set (a folder of the
+/// carried check's own), else cargo's `target/tmp`.
+pub(crate) fn scratch_root() -> PathBuf {
+    std::env::var_os("GRANHCS_TARGET_TMPDIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_TARGET_TMPDIR")), PathBuf::from)
+}
+
+/// The source tree's root (for `shaders/` and `tests/data/`): `GRANHCS_SOURCE_DIR` when set (the
+/// pack, which carries both), else the tree these tests were built from.
+pub(crate) fn source_dir() -> PathBuf {
+    std::env::var_os("GRANHCS_SOURCE_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+}
 
 #[cfg(feature = "gpu")]
 pub(crate) use gpu_helpers::*;

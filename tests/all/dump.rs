@@ -10,9 +10,7 @@ use granhcs_gpu::spectra::{self, modes, Method, Spectra};
 use granhcs_gpu::state::ParticleState;
 
 fn data(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
+    crate::common::source_dir().join("tests/data").join(name)
 }
 
 /// The state of tests/data/make_fixtures.py, by the same formula.
@@ -266,7 +264,7 @@ fn no_prefix_of_a_valid_file_makes_a_reader_panic() {
 
 /// Run the binary; (exit code, stdout, stderr).
 fn cli(args: &[&str]) -> (i32, String, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    let out = std::process::Command::new(crate::common::bin_path())
         .args(args)
         .output()
         .unwrap();

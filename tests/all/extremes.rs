@@ -423,7 +423,7 @@ fn dem_cpu_runs_a_million_spheres() {
 }
 
 fn bin() -> std::process::Command {
-    std::process::Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    std::process::Command::new(crate::common::bin_path())
 }
 
 /// Run `run ARGS`; returns (exit code, stderr).

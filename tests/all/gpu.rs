@@ -4,7 +4,6 @@
 //!
 //! Tests that need a device take it from `common::gpu_or_skip`, which also serialises them.
 
-use std::path::Path;
 use std::process::Command;
 
 use granhcs_gpu::dem::gpu::kernels::{Binding, DEM_KERNELS};
@@ -176,7 +175,7 @@ fn dispatch_grid_covers_every_group_within_the_limit() {
 // Shaders and layouts: naga, no device.
 
 fn shader_dir() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders")
+    crate::common::source_dir().join("shaders")
 }
 
 /// Every `.wgsl` file in `shaders/`, with its text.
@@ -777,7 +776,7 @@ fn bad_reduction_input_is_an_error_not_a_panic() {
 // `granhcs-gpu adapters`.
 
 fn adapters_command(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    Command::new(crate::common::bin_path())
         .arg("adapters")
         .args(args)
         .output()
@@ -899,7 +898,7 @@ fn adapters_with_an_unknown_name_exits_2_naming_adapter_and_the_choices() {
 fn adapters_with_no_adapter_exits_1_and_says_how_to_get_one() {
     // WGPU_BACKEND=noop selects only wgpu's no-op backend, which this build does not compile:
     // wgpu then sees no adapter on any machine. No device is used, so no lock is needed.
-    let out = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    let out = Command::new(crate::common::bin_path())
         .arg("adapters")
         .env("WGPU_BACKEND", "noop")
         .output()

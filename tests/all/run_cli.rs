@@ -8,7 +8,7 @@ use granhcs_gpu::protocol::{run_edmd, Observer, Scene};
 use serde_json::Value;
 
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    Command::new(crate::common::bin_path())
 }
 
 fn scene(e: f64, phi: f64, n: usize, cpp: f64) -> Scene {
@@ -82,7 +82,7 @@ fn read_json(path: &Path) -> Value {
 }
 
 fn out_dir(name: &str) -> std::path::PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let dir = crate::common::scratch_root().join(name);
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }

@@ -12,7 +12,7 @@ struct Scratch(std::path::PathBuf);
 
 impl Scratch {
     fn new(name: &str) -> Self {
-        let p = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("run_dem-{name}"));
+        let p = crate::common::scratch_root().join(format!("run_dem-{name}"));
         let _ = std::fs::remove_dir_all(&p);
         std::fs::create_dir_all(&p).unwrap();
         Self(p)
@@ -29,7 +29,7 @@ impl Drop for Scratch {
 }
 
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    Command::new(crate::common::bin_path())
 }
 
 fn run(args: &[&str]) -> Output {

@@ -11,7 +11,7 @@ use granhcs_gpu::scan::grid::{replica_seed, shard_of, work_list, Shard};
 use serde_json::Value;
 
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    Command::new(crate::common::bin_path())
 }
 
 fn tmp(name: &str) -> PathBuf {

@@ -41,7 +41,7 @@ fn scan(phi: f64, cpp: u32) -> (Value, Option<PathBuf>) {
     let name = format!("p{}-{cpp}", (phi * 100.0).round() as u32);
     let out = root.join(&name);
     let (sizes, replicas) = grid(phi, cpp);
-    let status = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    let status = Command::new(crate::common::bin_path())
         .args(["scan", "--e", "0.25", "--phi", &phi.to_string()])
         .args(["--l-over-d", sizes, "--replicas", &replicas.to_string()])
         .args(["--cpp", &cpp.to_string(), "--out"])

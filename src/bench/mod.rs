@@ -12,6 +12,7 @@
 //!
 //! The trade between accuracy and cost is in [`trade`].
 
+pub mod gpu_cost;
 pub mod trade;
 
 use std::time::Instant;

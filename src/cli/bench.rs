@@ -110,6 +110,11 @@ pub struct BenchArgs {
     /// --e it was measured at), measuring nothing.
     #[arg(long)]
     pub replot: bool,
+    /// Print dem-gpu's cost model instead, measuring nothing: per kernel the bytes per particle,
+    /// per step the dispatches and barriers, and the predicted particle-steps/s on an H100 for
+    /// each --n [default: 10000,100000,1000000] and for batches of 16 to 1024 × 2096 spheres.
+    #[arg(long)]
+    pub cost_model: bool,
 }
 
 fn positive(option: &str, v: f64) -> Result<f64, InputError> {
@@ -318,6 +323,9 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), Inpu
 /// Run `bench`.
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let (plan, precision) = plan(&args)?;
+    if args.cost_model {
+        return cost_model(&args, &plan);
+    }
     if args.trade {
         return run_trade(&args, &plan, &precision);
     }
@@ -503,4 +511,45 @@ fn distinct_of(plan: &BenchPlan, field: impl Fn(&DemPoint) -> f64) -> Vec<f64> {
         }
     }
     all
+}
+
+/// `--cost-model`: dem-gpu's predicted cost ([`crate::bench::gpu_cost`]) for each φ and dem
+/// point of the plan (precision: f32 unless f64 is asked for, as dem-gpu runs).
+fn cost_model(args: &BenchArgs, plan: &BenchPlan) -> anyhow::Result<()> {
+    let mut ns: Vec<usize> = Vec::new();
+    for s in &plan.systems {
+        if !ns.contains(&s.n) {
+            ns.push(s.n);
+        }
+    }
+    if args.n.is_none() {
+        ns = vec![10_000, 100_000, 1_000_000];
+    }
+    let mut phis: Vec<f64> = Vec::new();
+    for s in &plan.systems {
+        if !phis.contains(&s.phi) {
+            phis.push(s.phi);
+        }
+    }
+    for &phi in &phis {
+        for p in &plan.dem_points {
+            let real_bytes = if p.precision == Some(DemPrecision::F64) {
+                8
+            } else {
+                4
+            };
+            outln!(
+                "{}",
+                crate::bench::gpu_cost::report(
+                    phi,
+                    p.softness,
+                    p.steps_per_contact,
+                    real_bytes,
+                    &ns,
+                    &[16, 64, 256, 1024],
+                )
+            );
+        }
+    }
+    Ok(())
 }

@@ -17,6 +17,8 @@ mod extremes;
 mod gpu;
 #[cfg(feature = "gpu")]
 mod gpu_bench;
+#[cfg(feature = "gpu")]
+mod gpu_cost;
 mod pair_correlation;
 mod run_cli;
 mod run_dem;

@@ -1,0 +1,129 @@
+//! dem-gpu's cost model (src/bench/gpu_cost.rs) against the shaders it describes: every storage
+//! binding of every modelled kernel is in the model, with the element size naga finds in the WGSL
+//! (f32 and f64), and a binding the model writes is `read_write` in the shader and in the
+//! kernel's declared layout (src/dem/gpu/kernels.rs). A shader that gains, loses or widens a
+//! buffer fails here until the model says what it costs.
+
+use granhcs_gpu::bench::gpu_cost::{Element, KERNELS};
+use granhcs_gpu::dem::gpu::kernels::{Binding, DEM_KERNELS};
+use granhcs_gpu::gpu::shaders;
+use granhcs_gpu::gpu::Precision;
+use wgpu::naga;
+
+/// naga's view of one storage binding: its element stride in bytes and whether it is writable.
+fn storage_bindings(
+    file: &str,
+    source: &str,
+    precision: Precision,
+) -> Vec<(u32, String, u32, bool)> {
+    let module = shaders::parse(file, &shaders::compose(source, precision), precision).unwrap();
+    let mut out = Vec::new();
+    for (_, var) in module.global_variables.iter() {
+        let naga::AddressSpace::Storage { access } = var.space else {
+            continue;
+        };
+        let binding = var
+            .binding
+            .as_ref()
+            .expect("storage variables are bound")
+            .binding;
+        let stride = match &module.types[var.ty].inner {
+            naga::TypeInner::Array { stride, .. } => *stride,
+            other => panic!("{file}: binding {binding} is not an array: {other:?}"),
+        };
+        let writable = access.contains(naga::StorageAccess::STORE);
+        out.push((
+            binding,
+            var.name.clone().unwrap_or_default(),
+            stride,
+            writable,
+        ));
+    }
+    out
+}
+
+#[test]
+fn gpu_cost_model_matches_the_shaders() {
+    for k in KERNELS {
+        let declared = DEM_KERNELS
+            .iter()
+            .find(|d| d.kernel.file == k.file)
+            .unwrap_or_else(|| panic!("{}: no such kernel in DEM_KERNELS", k.file));
+        for (precision, real_bytes) in [(Precision::F32, 4), (Precision::F64, 8)] {
+            let bindings = storage_bindings(k.file, declared.kernel.source, precision);
+            // Every storage binding of the shader is modelled...
+            for (binding, name, _, _) in &bindings {
+                assert!(
+                    k.accesses
+                        .iter()
+                        .any(|a| a.binding == *binding && a.name == name),
+                    "{} ({}): the shader's binding {binding} `{name}` is not in the cost model",
+                    k.name,
+                    k.file
+                );
+            }
+            // ... and every modelled access is a storage binding of that name and element size.
+            for a in k.accesses {
+                let (_, _, stride, writable) = bindings
+                    .iter()
+                    .find(|(b, n, _, _)| *b == a.binding && n == a.name)
+                    .unwrap_or_else(|| {
+                        panic!(
+                            "{}: the model's binding {} `{}` is not in the shader",
+                            k.name, a.binding, a.name
+                        )
+                    });
+                assert_eq!(
+                    u64::from(*stride),
+                    a.element.bytes(real_bytes),
+                    "{} {precision:?}: `{}` is {stride} bytes per element in the shader, {:?} in the model",
+                    k.name,
+                    a.name,
+                    a.element
+                );
+                if a.writes > 0.0 {
+                    assert!(
+                        *writable,
+                        "{}: the model writes `{}`, which the shader only reads",
+                        k.name, a.name
+                    );
+                    assert_eq!(
+                        declared.bindings[a.binding as usize],
+                        Binding::ReadWrite,
+                        "{}: `{}` written but not declared ReadWrite in kernels.rs",
+                        k.name,
+                        a.name
+                    );
+                }
+            }
+        }
+    }
+    // The real type follows the precision; u32 data does not (a sanity check of Element itself).
+    assert_eq!(Element::Vec4Real.bytes(8), 32);
+    assert_eq!(Element::U32.bytes(8), 4);
+}
+
+#[test]
+fn every_kernel_of_the_fused_step_is_modelled() {
+    // The kernels `DemGpu::submit_block` records on the default (fused) path; structure_factor
+    // (spectra, not a step), contact_forces and kick (the unfused control) are not in it.
+    for file in [
+        "rebuild_test.wgsl",
+        "force_kick_drift.wgsl",
+        "kick_drift.wgsl",
+        "reduce_particles.wgsl",
+        "reduce_final.wgsl",
+        "rescale.wgsl",
+        "cpp_gate.wgsl",
+        "cell_count.wgsl",
+        "cell_scan.wgsl",
+        "cell_scatter.wgsl",
+        "reorder.wgsl",
+        "neighbour_build.wgsl",
+    ] {
+        assert!(
+            KERNELS.iter().any(|k| k.file == file),
+            "{file} is not modelled"
+        );
+    }
+}

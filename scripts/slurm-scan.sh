@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A scan as a Slurm job array: array task i runs `scan --shard i/n` into its own folder, and a
-# dependent job merges the shards into one report (DESIGN §5; shards are over the
-# (e, phi, L/d, replica) list, or over the (e, phi) points with --bisect; every replica's seed is
+# dependent job merges the shards into one report (docs/model.md §5, docs/scan.md; shards are
+# over the (e, phi, L/d, replica) list, or over the (e, phi) points with --bisect; every replica's seed is
 # derived from --seed and its point, so the merged report equals an unsharded scan's).
 #
 # Usage (on the login node; BIN must be visible to the compute nodes):

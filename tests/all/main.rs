@@ -12,6 +12,7 @@ mod dem_gpu;
 mod detector;
 mod dump;
 mod edmd;
+mod example_scene;
 mod extremes;
 #[cfg(feature = "gpu")]
 mod gpu;

@@ -160,6 +160,29 @@ pub struct KernelCost {
 use Element::{Real, Vec4Real, Vec4U32, U32};
 use Per::{Candidate, Cell, Contact, Dispatch, ListEntry, Partial, Particle};
 
+/// force_kick_drift.wgsl's accesses; its two pipelines (DRIFT true and false) differ only in the
+/// writes (and the collision and overlap reads) given.
+macro_rules! force_kick_accesses {
+    (forces $fw:expr, contacts $cw:expr, collisions $kr:expr, $kw:expr,
+     max_overlap $mr:expr, $mw:expr, stats $sw:expr) => {
+        [
+            a(2, "positions", Vec4Real, 1.0, 0.0, Particle, false),
+            a(2, "positions", Vec4Real, 1.0, 0.0, ListEntry, true),
+            a(3, "velocities", Vec4Real, 1.0, 0.0, Particle, false),
+            a(3, "velocities", Vec4Real, 1.0, 0.0, Contact, true),
+            a(4, "position_at_build", Vec4Real, 1.0, 0.0, Particle, false),
+            a(5, "neighbours", U32, 1.0, 0.0, ListEntry, false),
+            a(6, "forces", Vec4Real, 0.0, $fw, Particle, false),
+            a(7, "contacts", U32, 0.0, $cw, Particle, false),
+            a(8, "collisions", U32, $kr, $kw, Particle, false),
+            a(9, "max_overlap", Real, $mr, $mw, Particle, false),
+            a(10, "positions_out", Vec4Real, 0.0, 1.0, Particle, false),
+            a(11, "velocities_out", Vec4Real, 0.0, 1.0, Particle, false),
+            a(12, "stats", U32, 0.0, $sw, Dispatch, false),
+        ]
+    };
+}
+
 /// The kernels of the default (fused) path, as recorded by `DemGpu::submit_block`.
 pub const KERNELS: &[KernelCost] = &[
     KernelCost {
@@ -177,42 +200,17 @@ pub const KERNELS: &[KernelCost] = &[
         name: "force_kick_drift",
         file: "force_kick_drift.wgsl",
         when: When::Step,
-        accesses: &[
-            a(2, "positions", Vec4Real, 1.0, 0.0, Particle, false),
-            a(2, "positions", Vec4Real, 1.0, 0.0, ListEntry, true),
-            a(3, "velocities", Vec4Real, 1.0, 0.0, Particle, false),
-            a(3, "velocities", Vec4Real, 1.0, 0.0, Contact, true),
-            a(4, "position_at_build", Vec4Real, 1.0, 0.0, Particle, false),
-            a(5, "neighbours", U32, 1.0, 0.0, ListEntry, false),
-            a(6, "forces", Vec4Real, 0.0, 0.0, Particle, false),
-            a(7, "contacts", U32, 0.0, 0.0, Particle, false),
-            a(8, "collisions", U32, 0.0, 0.0, Particle, false),
-            a(9, "max_overlap", Real, 0.0, 0.0, Particle, false),
-            a(10, "positions_out", Vec4Real, 0.0, 1.0, Particle, false),
-            a(11, "velocities_out", Vec4Real, 0.0, 1.0, Particle, false),
-            a(12, "stats", U32, 0.0, 1.0, Dispatch, false),
-        ],
+        accesses: &force_kick_accesses!(forces 0.0, contacts 0.0, collisions 0.0, 0.0,
+            max_overlap 0.0, 0.0, stats 1.0),
     },
-    // The step before a check: DRIFT = false (force_kick) replaces force_kick_drift.
+    // The step before a check: DRIFT = false (force_kick) replaces force_kick_drift and stores
+    // what the check reads (forces, contacts, the collisions and overlaps carried in w).
     KernelCost {
         name: "force_kick",
         file: "force_kick_drift.wgsl",
         when: When::Check,
-        accesses: &[
-            a(2, "positions", Vec4Real, 1.0, 0.0, Particle, false),
-            a(2, "positions", Vec4Real, 1.0, 0.0, ListEntry, true),
-            a(3, "velocities", Vec4Real, 1.0, 0.0, Particle, false),
-            a(3, "velocities", Vec4Real, 1.0, 0.0, Contact, true),
-            a(4, "position_at_build", Vec4Real, 1.0, 0.0, Particle, false),
-            a(5, "neighbours", U32, 1.0, 0.0, ListEntry, false),
-            a(6, "forces", Vec4Real, 0.0, 1.0, Particle, false),
-            a(7, "contacts", U32, 0.0, 1.0, Particle, false),
-            a(8, "collisions", U32, 1.0, 1.0, Particle, false),
-            a(9, "max_overlap", Real, 1.0, 1.0, Particle, false),
-            a(10, "positions_out", Vec4Real, 0.0, 1.0, Particle, false),
-            a(11, "velocities_out", Vec4Real, 0.0, 1.0, Particle, false),
-            a(12, "stats", U32, 0.0, 0.0, Dispatch, false),
-        ],
+        accesses: &force_kick_accesses!(forces 1.0, contacts 1.0, collisions 1.0, 1.0,
+            max_overlap 1.0, 1.0, stats 0.0),
     },
     KernelCost {
         name: "reduce_particles",

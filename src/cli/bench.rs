@@ -516,6 +516,36 @@ fn distinct_of(plan: &BenchPlan, field: impl Fn(&DemPoint) -> f64) -> Vec<f64> {
 /// `--cost-model`: dem-gpu's predicted cost ([`crate::bench::gpu_cost`]) for each φ and dem
 /// point of the plan (precision: f32 unless f64 is asked for, as dem-gpu runs).
 fn cost_model(args: &BenchArgs, plan: &BenchPlan) -> anyhow::Result<()> {
+    // The model reads N, φ, ε, S and the precision; a flag that only a measurement reads would be
+    // silently ignored here, so it is refused.
+    for flag in [
+        ("--trade", args.trade),
+        ("--engines", args.engines.is_some()),
+        ("--e", args.e.is_some()),
+        ("--threads", args.threads.is_some()),
+        ("--cpp", args.cpp.is_some()),
+        ("--warmup-cpp", args.warmup_cpp.is_some()),
+        ("--repeats", args.repeats.is_some()),
+        ("--tc", args.tc.is_some()),
+        ("--adapter", args.adapter.is_some()),
+        ("--seed", args.seed.is_some()),
+        ("--format", args.format != BenchFormat::Table),
+        ("--trade-engines", args.trade_engines.is_some()),
+        ("--seeds", args.seeds.is_some()),
+        ("--edmd-seeds", args.edmd_seeds.is_some()),
+        ("--max-steps-per-cpp", args.max_steps_per_cpp.is_some()),
+        ("--out", args.out.is_some()),
+        ("--replot", args.replot),
+    ] {
+        if flag.1 {
+            return Err(InputError::new(
+                flag.0,
+                "does not apply to --cost-model (it reads --n, --phi, --softness, \
+                 --steps-per-contact and --precision only)",
+            )
+            .into());
+        }
+    }
     let mut ns: Vec<usize> = Vec::new();
     for s in &plan.systems {
         if !ns.contains(&s.n) {

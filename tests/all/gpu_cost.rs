@@ -127,3 +127,44 @@ fn every_kernel_of_the_fused_step_is_modelled() {
         );
     }
 }
+
+#[test]
+fn bench_cost_model_prints_the_prediction_and_refuses_flags_it_would_ignore() {
+    let out = std::process::Command::new(crate::common::bin_path())
+        .args(["bench", "--cost-model", "--n", "1000000", "--phi", "0.15"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    for want in [
+        "force_kick_drift",
+        "neighbour_build",
+        "1000000   1",
+        "goal 2e9",
+    ] {
+        assert!(text.contains(want), "no '{want}' in:\n{text}");
+    }
+    for flag in [
+        &["--trade"][..],
+        &["--e", "0.4"],
+        &["--format", "json"],
+        &["--out", "x"],
+    ] {
+        let out = std::process::Command::new(crate::common::bin_path())
+            .args(["bench", "--cost-model"])
+            .args(flag)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{flag:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.starts_with("error: ") && err.contains(flag[0]),
+            "{flag:?}: {err}"
+        );
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+}

@@ -12,11 +12,14 @@ mod dem_gpu;
 mod detector;
 mod dump;
 mod edmd;
+mod example_scene;
 mod extremes;
 #[cfg(feature = "gpu")]
 mod gpu;
 #[cfg(feature = "gpu")]
 mod gpu_bench;
+#[cfg(feature = "gpu")]
+mod gpu_cost;
 mod pair_correlation;
 mod run_cli;
 mod run_dem;

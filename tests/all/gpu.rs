@@ -479,7 +479,7 @@ fn every_registered_kernel_names_a_comparison_test_that_exists() {
     // The registry names, for each kernel, the test that compares it with its CPU counterpart;
     // that test must exist in tests/all/, and a kernel with a CPU mirror file has it under its
     // own name in src/dem/cpu/mirror/.
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = crate::common::source_dir();
     let tests: String = std::fs::read_dir(root.join("tests/all"))
         .unwrap()
         .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap())

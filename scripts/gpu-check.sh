@@ -353,12 +353,12 @@ for n in $ns; do bench "$n" 1; done
 for b in $batches; do bench 2096 "$b"; done
 
 # --- A/B of kernel variants (full mode). ----------------------------------------------------------
-# >>> VARIANTS: the coordinator wires the names here. Each name in GRANHCS_CHECK_VARIANTS (or the
-# default list below, empty until the switch exists) is passed to the program as
+# >>> VARIANTS: each name in GRANHCS_CHECK_VARIANTS (or the default list below: the switches of
+# src/dem/gpu/variants.rs, each alone, then `all` of them together) is passed to the program as
 # $variant_env=NAME (GRANHCS_CHECK_VARIANT_ENV overrides the variable's name) and timed against
 # the default at N = 10^6 and B = 256 x 2096, default and variant alternating (A B A B), so a
 # drift of the machine hits both; the summary gives each variant's ratio to the default.
-variants=${GRANHCS_CHECK_VARIANTS:-""}
+variants=${GRANHCS_CHECK_VARIANTS:-"chunked_submit wide_reduce slot_major all"}
 # <<< VARIANTS
 if [[ "$mode" == full && -n "$variants" ]]; then
     for size in "1000000 1" "2096 256"; do

@@ -10,8 +10,9 @@ use serde::Serialize;
 use crate::cli::args::{check_output_file, parse_list, parse_number};
 use crate::error::InputError;
 use crate::ranges::{check_phi, check_restitution};
+use crate::theory::measured::{evaluate_measured, zeta_scale, ZetaScope};
 use crate::theory::stability::ZETA_U;
-use crate::theory::{evaluate, plot, Coefficients, Sonine};
+use crate::theory::{evaluate, haff, plot, Coefficients, Sonine};
 
 /// The most output rows (points, or points × wavenumbers) one call may produce: beyond this a
 /// typo in a range is likelier than intent, and the output would not be readable anyway.
@@ -62,6 +63,19 @@ pub struct TheoryArgs {
     #[arg(long, value_name = "X", allow_hyphen_values = true)]
     pub l_over_d: Option<String>,
 
+    /// Measured cooling rate(s) R = −d ln T/d(cpp) (each > 0; a value, a comma list or
+    /// start:stop:step): every point is evaluated once per R with ζ₀* scaled by R/haff_rate(e)
+    /// (docs/theory-measured-zeta.md); rows gain cooling_rate, zeta_scale and zeta_scope, and
+    /// haff_rate stays the theory's [default: the theory's own rate].
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    pub cooling_rate: Option<String>,
+
+    /// Where the scaled ζ₀* of --cooling-rate enters: everywhere (the stability conditions and
+    /// the transport coefficients η*, κ*, μ*) or stability (the critical lengths and growth
+    /// rates only). Needs --cooling-rate.
+    #[arg(long, value_enum)]
+    pub zeta_scope: Option<ZetaScopeChoice>,
+
     /// Draw L_vortex/d and L_cluster/d against φ (from the smallest to the largest --phi) for each
     /// e and variant into FILE.svg or FILE.png; its folder must exist [default: no figure].
     #[arg(long, value_name = "FILE")]
@@ -86,6 +100,25 @@ impl SonineChoice {
             SonineChoice::Standard => vec![Sonine::Standard],
             SonineChoice::Modified => vec![Sonine::Modified],
             SonineChoice::Both => Sonine::ALL.to_vec(),
+        }
+    }
+}
+
+/// `--zeta-scope`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ZetaScopeChoice {
+    /// Stability conditions and transport coefficients (the default).
+    Everywhere,
+    /// Stability conditions only.
+    Stability,
+}
+
+impl ZetaScopeChoice {
+    /// The theory's scope.
+    pub fn scope(self) -> ZetaScope {
+        match self {
+            ZetaScopeChoice::Everywhere => ZetaScope::Everywhere,
+            ZetaScopeChoice::Stability => ZetaScope::Stability,
         }
     }
 }
@@ -137,6 +170,13 @@ struct Row {
     l_cluster: Option<f64>,
     haff_rate: f64,
     // Extras.
+    /// The cooling rate −d ln T/d(cpp) the row was evaluated with: haff_rate unless
+    /// --cooling-rate gave a measured one.
+    cooling_rate: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    zeta_scale: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    zeta_scope: Option<&'static str>,
     dlnt_dcpp: f64,
     dlnchi_dphi: f64,
     p_star: f64,
@@ -159,7 +199,7 @@ struct Row {
 }
 
 impl Row {
-    fn new(c: &Coefficients, growth: Option<(f64, &[f64])>) -> Self {
+    fn new(c: &Coefficients, growth: Option<(f64, &[f64])>, scope: Option<ZetaScope>) -> Self {
         let growth_rates = growth.map(|(l, ks)| {
             let h = c.hydro();
             ks.iter()
@@ -190,8 +230,12 @@ impl Row {
             g: c.g,
             l_vortex: c.l_vortex,
             l_cluster: c.l_cluster,
-            haff_rate: c.haff_rate(),
-            dlnt_dcpp: c.dlnt_dcpp,
+            // The theory's own rate whatever ζ₀* the row used (the contract's meaning).
+            haff_rate: haff::haff_rate(c.e),
+            cooling_rate: c.haff_rate(),
+            zeta_scale: scope.map(|_| zeta_scale(c.e, c.haff_rate())),
+            zeta_scope: scope.map(ZetaScope::name),
+            dlnt_dcpp: haff::dlnt_dcpp(c.e),
             dlnchi_dphi: c.dlnchi_dphi,
             p_star: c.p_star,
             nu_eta: c.nu_eta,
@@ -215,6 +259,8 @@ struct Inputs {
     phis: Vec<f64>,
     variants: Vec<Sonine>,
     growth: Option<(f64, Vec<f64>)>,
+    /// The measured cooling rates and where they enter (`None`: the plain theory).
+    cooling: Option<(Vec<f64>, ZetaScope)>,
 }
 
 /// Round list values to 12 significant digits, so that a range's 0.15000000000000002 is the
@@ -279,6 +325,43 @@ fn validate(args: &TheoryArgs) -> Result<(Inputs, Vec<String>), InputError> {
             ))
         }
     };
+    let cooling = match (&args.cooling_rate, args.zeta_scope) {
+        (Some(list), scope) => {
+            let rates = tidy(parse_list("--cooling-rate", list)?);
+            if let Some(bad) = rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+                return Err(InputError::new(
+                    "--cooling-rate",
+                    format!("cooling rate {bad} per cpp must be a positive number"),
+                ));
+            }
+            if rates.len() * rows > MAX_ROWS {
+                return Err(InputError::new(
+                    "--cooling-rate",
+                    format!(
+                        "{} rates at {rows} points give more than {MAX_ROWS} rows: use fewer",
+                        rates.len()
+                    ),
+                ));
+            }
+            if args.plot.is_some() {
+                return Err(InputError::new(
+                    "--plot",
+                    "draws the plain theory: leave out --plot or --cooling-rate",
+                ));
+            }
+            Some((
+                rates,
+                scope.map_or(ZetaScope::default(), ZetaScopeChoice::scope),
+            ))
+        }
+        (None, Some(_)) => {
+            return Err(InputError::new(
+                "--zeta-scope",
+                "is only used with --cooling-rate (where the measured ζ₀* enters)",
+            ))
+        }
+        (None, None) => None,
+    };
     if let Some(path) = &args.plot {
         plot::check_extension("--plot", path)?;
         check_output_file("--plot", path)?;
@@ -289,6 +372,7 @@ fn validate(args: &TheoryArgs) -> Result<(Inputs, Vec<String>), InputError> {
             phis,
             variants: args.sonine.variants(),
             growth,
+            cooling,
         },
         warnings,
     ))
@@ -300,16 +384,10 @@ pub fn run(args: TheoryArgs) -> anyhow::Result<()> {
     for w in warnings {
         eprintln!("{w}");
     }
-    let mut points = Vec::new();
-    for &e in &inputs.es {
-        for &phi in &inputs.phis {
-            for &s in &inputs.variants {
-                points.push(evaluate(e, phi, s));
-            }
-        }
-    }
+    let points = evaluate_all(&inputs);
     let growth = inputs.growth.as_ref().map(|(l, ks)| (*l, ks.as_slice()));
-    let rows: Vec<Row> = points.iter().map(|c| Row::new(c, growth)).collect();
+    let scope = inputs.cooling.as_ref().map(|c| c.1);
+    let rows: Vec<Row> = points.iter().map(|c| Row::new(c, growth, scope)).collect();
     let text = match args.format {
         Format::Json => serde_json::to_string_pretty(&rows)? + "\n",
         Format::Csv => csv(&rows)?,
@@ -321,6 +399,26 @@ pub fn run(args: TheoryArgs) -> anyhow::Result<()> {
         eprintln!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// Every (e, φ, variant) point, once per measured cooling rate when there are any.
+fn evaluate_all(inputs: &Inputs) -> Vec<Coefficients> {
+    let mut points = Vec::new();
+    for &e in &inputs.es {
+        for &phi in &inputs.phis {
+            for &s in &inputs.variants {
+                match &inputs.cooling {
+                    None => points.push(evaluate(e, phi, s)),
+                    Some((rates, scope)) => points.extend(
+                        rates
+                            .iter()
+                            .map(|&r| evaluate_measured(e, phi, s, r, *scope)),
+                    ),
+                }
+            }
+        }
+    }
+    points
 }
 
 /// CSV: the JSON keys as header (null as an empty field); with growth rates, one line per k.
@@ -408,6 +506,13 @@ fn table(points: &[Coefficients], rows: &[Row], inputs: &Inputs) -> String {
         "L_cluster/d",
         "first"
     );
+    let measured = inputs.cooling.is_some();
+    if measured {
+        let _ = writeln!(
+            out,
+            "(each row with ζ0* scaled by R/haff_rate: R = the cooling_rate column, ζ0* and L as evaluated)"
+        );
+    }
     for c in points {
         let _ = writeln!(
             out,
@@ -431,6 +536,11 @@ fn table(points: &[Coefficients], rows: &[Row], inputs: &Inputs) -> String {
             },
             c.first_instability().unwrap_or("none"),
         );
+        if measured {
+            // The cooling rate on the row's own line, so the columns above stay as they were.
+            out.pop();
+            let _ = writeln!(out, "  cooling_rate {:.5}", c.haff_rate());
+        }
     }
     let _ = writeln!(out);
     for &e in &inputs.es {
@@ -442,8 +552,9 @@ fn table(points: &[Coefficients], rows: &[Row], inputs: &Inputs) -> String {
         );
     }
     // The paper's statements: which instability comes first per variant, and how far apart the
-    // two variants' L_cluster are.
-    for &e in &inputs.es {
+    // two variants' L_cluster are (of the plain theory: with several cooling rates per point the
+    // statements would mix them).
+    for &e in inputs.es.iter().filter(|_| !measured) {
         for &phi in &inputs.phis {
             let at = |s: Sonine| {
                 points

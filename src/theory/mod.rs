@@ -1,7 +1,8 @@
 //! Enskog kinetic theory of the homogeneous cooling state of smooth inelastic hard spheres at
 //! Navier–Stokes order, in the standard and modified first Sonine approximations (THEORY.md):
 //! transport coefficients, the critical lengths L_vortex/d and L_cluster/d, growth rates of the
-//! linearised equations, Haff's cooling rate per collision, and the figure of the critical lengths.
+//! linearised equations, Haff's cooling rate per collision, the figure of the critical lengths,
+//! and the same with a measured cooling rate ([`measured`]).
 //!
 //! Everything is a pure f64 function of (e, φ, variant); [`evaluate`] gathers one point.
 
@@ -9,6 +10,7 @@ pub mod chi;
 pub mod critical;
 pub mod eigen;
 pub mod haff;
+pub mod measured;
 pub mod plot;
 pub mod sonine;
 pub mod stability;
@@ -104,8 +106,26 @@ impl Coefficients {
 
 /// Evaluate THEORY.md at restitution `e` ∈ (0, 1] and solids fraction `phi` ∈ (0, 0.494).
 pub fn evaluate(e: f64, phi: f64, sonine: Sonine) -> Coefficients {
-    let t = transport::transport(e, phi, sonine);
-    let zeta0 = chi::zeta0_star(e, phi);
+    evaluate_with(e, phi, sonine, 1.0, measured::ZetaScope::Everywhere)
+}
+
+/// [`evaluate`] with the reduced cooling rate ζ₀* multiplied by `zeta_scale` where `scope` says
+/// ([`measured`]): in the stability conditions (critical lengths, growth rates, Haff's rate) and,
+/// for [`measured::ZetaScope::Everywhere`], in the transport coefficients too. `zeta_scale` = 1
+/// is the plain theory whatever the scope.
+pub fn evaluate_with(
+    e: f64,
+    phi: f64,
+    sonine: Sonine,
+    zeta_scale: f64,
+    scope: measured::ZetaScope,
+) -> Coefficients {
+    let zeta_theory = chi::zeta0_star(e, phi);
+    let zeta0 = zeta_scale * zeta_theory;
+    let t = match scope {
+        measured::ZetaScope::Everywhere => transport::transport_with_zeta0(e, phi, sonine, zeta0),
+        measured::ZetaScope::Stability => transport::transport(e, phi, sonine),
+    };
     let g = chi::g_factor(phi);
     let cp = chi::c_p(e, phi);
     Coefficients {
@@ -130,6 +150,6 @@ pub fn evaluate(e: f64, phi: f64, sonine: Sonine) -> Coefficients {
         cp,
         l_vortex: critical::l_vortex(phi, t.eta, zeta0),
         l_cluster: critical::l_cluster(phi, t.kappa, t.mu, zeta0, cp, g),
-        dlnt_dcpp: haff::dlnt_dcpp(e),
+        dlnt_dcpp: zeta_scale * haff::dlnt_dcpp(e),
     }
 }

@@ -28,9 +28,14 @@ pub struct Transport {
 
 /// The transport coefficients at restitution `e`, solids fraction `phi`, in variant `sonine`.
 pub fn transport(e: f64, phi: f64, sonine: Sonine) -> Transport {
+    transport_with_zeta0(e, phi, sonine, zeta0_star(e, phi))
+}
+
+/// The transport coefficients with the reduced cooling rate ζ₀* given instead of the theory's
+/// (items 1, 4 and 6 contain it; [`super::measured`] passes a measured one).
+pub fn transport_with_zeta0(e: f64, phi: f64, sonine: Sonine, z: f64) -> Transport {
     let x = chi(phi);
     let a = a2(e);
-    let z = zeta0_star(e, phi);
     let dl = dlnchi_dphi(phi);
     let nu_eta = sonine.nu_eta(e, phi);
     let nu_kappa = sonine.nu_kappa(e, phi);

@@ -392,3 +392,75 @@ fn a_closed_pipe_is_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(status.success(), "{status:?}: {err}");
 }
+
+// --- theory --cooling-rate (issue 17, item 2) ---
+
+#[test]
+fn cooling_rate_scales_zeta_and_keeps_the_contract_keys() {
+    let plain = json(&["--e", "0.25", "--phi", "0.1"]);
+    let haff = plain[0]["haff_rate"].as_f64().unwrap();
+    // R = haff_rate reproduces the plain theory (both scopes), with cooling_rate = haff_rate. The
+    // CLI rounds list values to 12 significant digits, and L_cluster's argument (κ*C_p − μ*) is a
+    // difference that amplifies that rounding ~100-fold here: 1e-9 (the library's own test holds
+    // R = haff_rate to 1e-12, tests/all/theory.rs).
+    for scope in ["everywhere", "stability"] {
+        let same = json(&[
+            "--e",
+            "0.25",
+            "--phi",
+            "0.1",
+            "--cooling-rate",
+            &format!("{haff}"),
+            "--zeta-scope",
+            scope,
+        ]);
+        assert_eq!(same.len(), plain.len());
+        for (a, b) in same.iter().zip(&plain) {
+            for k in CONTRACT_KEYS {
+                assert!(a.get(k).is_some(), "{k} missing");
+            }
+            for k in ["l_vortex", "l_cluster", "eta", "kappa", "mu", "zeta0"] {
+                let (x, y) = (a[k].as_f64().unwrap(), b[k].as_f64().unwrap());
+                assert!((x - y).abs() <= 1e-9 * y.abs(), "{scope} {k}: {x} vs {y}");
+            }
+            assert_eq!(a["zeta_scope"], scope);
+            assert!((a["cooling_rate"].as_f64().unwrap() - haff).abs() < 1e-11);
+        }
+    }
+    // Two rates: two rows per point; haff_rate keeps the theory's value, cooling_rate the given
+    // one. With the scope `stability` only ζ₀* in L ∝ 1/√ζ₀* changes: L(R) = L·√(haff/R).
+    let rows = json(&[
+        "--e",
+        "0.25",
+        "--phi",
+        "0.1",
+        "--sonine",
+        "modified",
+        "--cooling-rate",
+        "0.25,0.3",
+        "--zeta-scope",
+        "stability",
+    ]);
+    assert_eq!(rows.len(), 2);
+    let l0 = plain[1]["l_vortex"].as_f64().unwrap();
+    for (row, r) in rows.iter().zip([0.25, 0.3]) {
+        assert_eq!(row["sonine"], "modified");
+        assert!((row["haff_rate"].as_f64().unwrap() - haff).abs() < 1e-15);
+        assert!((row["cooling_rate"].as_f64().unwrap() - r).abs() < 1e-15);
+        let want = l0 * (haff / r).sqrt();
+        let got = row["l_vortex"].as_f64().unwrap();
+        assert!((got - want).abs() < 1e-12 * want, "{got} vs {want}");
+    }
+    // The plain theory's rows say which rate they used.
+    assert!((plain[0]["cooling_rate"].as_f64().unwrap() - haff).abs() < 1e-15);
+    assert!(plain[0].get("zeta_scope").is_none());
+}
+
+#[test]
+fn bad_cooling_rates() {
+    for r in ["0", "-0.2", "abc", "nan"] {
+        assert_bad(&["--cooling-rate", r], "--cooling-rate");
+    }
+    assert_bad(&["--zeta-scope", "stability"], "--zeta-scope");
+    assert_bad(&["--cooling-rate", "0.3", "--plot", "x.svg"], "--plot");
+}

@@ -770,3 +770,81 @@ fn eigen_random_matrices_satisfy_trace_and_determinant() {
         assert!(complex.is_empty() || (complex.len() == 2 && *complex[0] == complex[1].conj()));
     }
 }
+
+// --- The theory with a measured cooling rate (src/theory/measured.rs) ---
+
+#[test]
+fn measured_rate_equal_to_haff_is_the_plain_theory() {
+    use granhcs_gpu::theory::measured::{evaluate_measured, ZetaScope};
+    for (e, phi) in grid() {
+        for s in Sonine::ALL {
+            let plain = evaluate(e, phi, s);
+            for scope in [ZetaScope::Everywhere, ZetaScope::Stability] {
+                let m = evaluate_measured(e, phi, s, haff::haff_rate(e), scope);
+                // R/haff_rate = 1 up to one rounding: 1e-12 leaves ample room.
+                for (a, b, what) in [
+                    (m.zeta0, plain.zeta0, "zeta0"),
+                    (m.eta, plain.eta, "eta"),
+                    (m.kappa, plain.kappa, "kappa"),
+                    (m.mu, plain.mu, "mu"),
+                    (m.haff_rate(), plain.haff_rate(), "haff"),
+                ] {
+                    assert!(
+                        (a - b).abs() <= 1e-12 * b.abs().max(1e-300),
+                        "{what} at e {e} phi {phi}: {a} vs {b}"
+                    );
+                }
+                for (a, b) in [(m.l_vortex, plain.l_vortex), (m.l_cluster, plain.l_cluster)] {
+                    match (a, b) {
+                        (Some(a), Some(b)) => assert_rel(a, b, 1e-12, "L"),
+                        (a, b) => assert_eq!(a.is_some(), b.is_some()),
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn measured_rate_scales_the_lengths_as_derived_by_hand() {
+    use granhcs_gpu::theory::measured::{evaluate_measured, ZetaScope};
+    let (e, s) = (0.25, Sonine::Modified);
+    let haff = haff::haff_rate(e);
+    let r = 0.8 * haff;
+    // Stability only: η*, κ*, μ* unchanged, L_vortex ∝ (ζ₀*)^(−1/2) and L_cluster ∝ (ζ₀*)^(−1/2)
+    // (G05's closed forms), so both grow by 1/√0.8 exactly (round-off: 1e-12).
+    for phi in [0.05, 0.1, 0.15] {
+        let p = evaluate(e, phi, s);
+        let m = evaluate_measured(e, phi, s, r, ZetaScope::Stability);
+        assert_rel(
+            m.l_vortex.unwrap(),
+            p.l_vortex.unwrap() / 0.8f64.sqrt(),
+            1e-12,
+            "L_vortex",
+        );
+        assert_rel(
+            m.l_cluster.unwrap(),
+            p.l_cluster.unwrap() / 0.8f64.sqrt(),
+            1e-12,
+            "L_cluster",
+        );
+        assert_rel(m.eta, p.eta, 1e-15, "eta unchanged");
+    }
+    // Everywhere, dilute limit (BDKS98): η* = 1/(ν_η* − ζ*/2) with ζ* → 0.8ζ*, so
+    // L_vortex(R)/L_vortex = √[(ν_η* − ζ*/2)/(0.8(ν_η* − 0.8ζ*/2))]. At φ = 1e-7 the collisional
+    // corrections are O(φ) ≈ 1e-7 relative; tolerance 1e-6.
+    let phi = 1e-7;
+    let nu = s.nu_eta(e, phi);
+    let z = chi::zeta0_star(e, phi);
+    let want = ((nu - 0.5 * z) / (0.8 * (nu - 0.4 * z))).sqrt();
+    let p = evaluate(e, phi, s);
+    let m = evaluate_measured(e, phi, s, r, ZetaScope::Everywhere);
+    assert_rel(
+        m.l_vortex.unwrap() / p.l_vortex.unwrap(),
+        want,
+        1e-6,
+        "dilute vortex ratio",
+    );
+    assert_rel(m.eta, 1.0 / (nu - 0.4 * z), 1e-6, "dilute eta");
+    assert_rel(m.haff_rate(), r, 1e-15, "the theory cools at R");
+}

@@ -9,6 +9,8 @@
 //! unchanged; tested), and it keeps the engine's numbers near 1 however far the gas has cooled.
 
 pub mod dem;
+pub mod growth_sampling;
+pub mod mode_energy;
 pub mod observers;
 pub mod output;
 pub mod scene;

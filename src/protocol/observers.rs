@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use serde_json::Value;
 
+use super::mode_energy::{self, ModeEnergyRecorder};
 use super::{Observer, RunRecord, Sample};
 use crate::detector::Detectors;
 use crate::spectra::{spectra, Method};
@@ -14,13 +15,15 @@ use crate::state::ParticleState;
 /// Shells written to `timeseries.csv` (R1…R4, P1…P4, DESIGN §6); the detector needs 3.
 pub const SHELLS: usize = 4;
 
-/// R and P spectra at every sample, fed to the two detectors (vortices from P, clusters from R).
+/// R and P spectra at every sample, fed to the two detectors (vortices from P, clusters from R),
+/// and the energy in the lowest momentum modes ([`mode_energy`]).
 ///
 /// P is computed from the rescaled velocities (T ≈ T0): every shell scales by the same factor
 /// S², so the detector's ratios are those of the physical velocities.
 #[derive(Debug, Default)]
 pub struct SpectraObserver {
     detectors: Detectors,
+    energy: ModeEnergyRecorder,
 }
 
 impl SpectraObserver {
@@ -38,6 +41,7 @@ impl Observer for SpectraObserver {
     fn columns(&self) -> Vec<String> {
         let mut c: Vec<String> = (1..=SHELLS).map(|s| format!("R{s}")).collect();
         c.extend((1..=SHELLS).map(|s| format!("P{s}")));
+        c.extend(mode_energy::columns());
         c
     }
 
@@ -56,6 +60,7 @@ impl Observer for SpectraObserver {
             .map_err(|e| e.to_string())?;
         let mut row = sp.r.clone();
         row.extend(&sp.p);
+        row.extend(self.energy.sample(sample));
         Ok(row)
     }
 
@@ -65,9 +70,16 @@ impl Observer for SpectraObserver {
         _record: &RunRecord,
     ) -> Result<Vec<(String, Value)>, String> {
         let to = |r| serde_json::to_value(r).map_err(|e| e.to_string());
+        let (vortex, cluster) = self.detectors.results();
+        let onset = [&vortex, &cluster]
+            .iter()
+            .filter(|r| r.unstable)
+            .filter_map(|r| r.onset_cpp)
+            .reduce(f64::min);
         Ok(vec![
-            ("vortex".into(), to(self.detectors.vortex.result())?),
-            ("cluster".into(), to(self.detectors.cluster.result())?),
+            ("vortex".into(), to(vortex)?),
+            ("cluster".into(), to(cluster)?),
+            ("mode_energy".into(), self.energy.summary(onset)),
         ])
     }
 }

@@ -11,8 +11,8 @@
 //!   before anything has grown (a median of the first samples is biased upwards where the growth
 //!   is fast enough to show within them, as at L = 18, e = 0.25, φ = 0.1);
 //! - the first saturation is where the running maximum of y, once [`MIN_RISE`] above the floor,
-//!   has not grown for [`STALL`] = 3 samples; only the samples up to that maximum are used (after
-//!   the fast exponential rise an unstable box often drifts up slowly for hundreds of cpp: at
+//!   has not grown for [`STALL`] = 3 samples and at least [`STALL_CPP`] = 5 cpp; only the
+//!   samples up to that maximum are used (after the fast exponential rise an unstable box often drifts up slowly for hundreds of cpp: at
 //!   e = 0.25, φ = 0.05, L = 35, ln P(1) rises 3.8 in 40 cpp, then 2.4 more over 360 cpp, and a
 //!   window cut from the whole rise lands on that drift, at a tenth of the rate); a rise that
 //!   turns into a drift without such a pause is fitted over its whole rise, drift included;
@@ -24,9 +24,11 @@
 //! - the rate is the least-squares slope over the window (at least three samples), halved, with
 //!   its standard error.
 //!
-//! Sampling: the scan's default of a sample every 10 cpp (the paper's) leaves only a few samples
-//! in the window where growth is fast; `scan --sample-every 2` resolves it (it also shortens the
-//! detector's three consecutive samples to 6 cpp).
+//! Sampling: the scan's default of a sample every 10 cpp (the paper's) leaves only one or two
+//! samples in the window where growth is fast (issue 17: fitted rates 2.5–4× too low). Scans
+//! therefore fit the dense samples of [`crate::protocol::growth_sampling`] (every cpp while a
+//! field grows, `growth.dense = true` in the replica line); the regular columns remain the
+//! fallback (dem-gpu batches, older lines).
 //!
 //! The 30–70% cut keeps out both the noisy floor and the nonlinear top: on a logistic curve
 //! X = F(1 + G/(1 + G/S)), G = exp(2sc), S = 10⁴, the local slope inside the window is within 6%
@@ -41,8 +43,12 @@ use crate::theory::{evaluate, Hydro, Sonine};
 /// The least rise of ln X(1) above its floor that has an exponential stretch worth fitting.
 pub const MIN_RISE: f64 = 2.995_732_273_553_991; // ln 20
 
-/// Samples without a new maximum that mark the first saturation.
+/// Samples without a new maximum that mark the first saturation …
 pub const STALL: usize = 3;
+
+/// … spanning at least this many cpp: with dense samples (every cpp) three samples are too short
+/// a pause, the noise of a slow rise makes them; with the regular 10 cpp, three samples are 30.
+pub const STALL_CPP: f64 = 5.0;
 
 /// Lower and upper cut of the window, as fractions of the rise.
 pub const WINDOW: (f64, f64) = (0.3, 0.7);
@@ -101,6 +107,29 @@ pub fn slope(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     Some((b, (ssr / (nf - 2.0) / sxx).sqrt()))
 }
 
+/// The first saturation of y = ln X(1) sampled at `cpp` (module documentation): the index of the
+/// running maximum once it is [`MIN_RISE`] above the floor y[0] and has not grown for [`STALL`]
+/// samples spanning at least [`STALL_CPP`]; `None` where that has not happened (yet).
+pub fn first_saturation(cpp: &[f64], y: &[f64]) -> Option<usize> {
+    let floor = *y.first()?;
+    let (mut best, mut best_i, mut since) = (floor, 0, 0);
+    for (i, &v) in y.iter().enumerate().skip(1) {
+        if v > best {
+            (best, best_i, since) = (v, i, 0);
+        } else {
+            since += 1;
+            let long = cpp
+                .get(i)
+                .zip(cpp.get(best_i))
+                .is_some_and(|(a, b)| a - b >= STALL_CPP);
+            if since >= STALL && long && best - floor >= MIN_RISE {
+                return Some(best_i);
+            }
+        }
+    }
+    None
+}
+
 /// Fit the growth of a positive series `x1` sampled at `cpp` by the window rule of the module
 /// documentation; `None` where there is no exponential stretch.
 pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
@@ -109,21 +138,8 @@ pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
     }
     let y: Vec<f64> = x1.iter().map(|v| v.ln()).collect();
     let floor = y[0];
-    // The first saturation: the running maximum, once MIN_RISE above the floor, has not grown
-    // for STALL samples. Later slow drifts (the nonlinear regime) are not part of the fit.
-    let (mut best, mut best_i, mut since) = (y[0], 0, 0);
-    let mut last = y.len() - 1;
-    for (i, &v) in y.iter().enumerate().skip(1) {
-        if v > best {
-            (best, best_i, since) = (v, i, 0);
-        } else {
-            since += 1;
-            if since >= STALL && best - floor >= MIN_RISE {
-                last = best_i;
-                break;
-            }
-        }
-    }
+    // Later slow drifts (the nonlinear regime) are not part of the fit.
+    let last = first_saturation(cpp, &y).unwrap_or(y.len() - 1);
     let y = &y[..=last];
     let top = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let rise = top - floor;
@@ -154,18 +170,33 @@ fn column(record: &RunRecord, name: &str) -> Option<(Vec<f64>, Vec<f64>)> {
     Some((c, v))
 }
 
-/// The replica line's `growth`: `{"vortex": fit or null, "cluster": fit or null}`, fitted only
-/// where the detector found the mode unstable (P(1) for vortices, R(1) for clusters).
-pub fn record_growth(record: &RunRecord, vortex: bool, cluster: bool) -> Value {
-    let one = |unstable: bool, col: &str| -> Value {
+/// The replica line's `growth`: `{"vortex": fit or null, "cluster": fit or null, "dense": bool}`,
+/// fitted only where the detector found the mode unstable (P(1) for vortices, R(1) for
+/// clusters). `dense`: the fits of the dense sampler
+/// ([`crate::protocol::growth_sampling`], its `growth_dense` value) when it ran, else the
+/// regular samples' columns (`dense: false`).
+pub fn record_growth(
+    record: &RunRecord,
+    dense: Option<&Value>,
+    vortex: bool,
+    cluster: bool,
+) -> Value {
+    let one = |unstable: bool, mode: &str, col: &str| -> Value {
         if !unstable {
             return Value::Null;
         }
-        column(record, col)
-            .and_then(|(c, v)| fit(&c, &v))
-            .map_or(Value::Null, GrowthFit::to_json)
+        match dense {
+            Some(d) => d[mode].clone(),
+            None => column(record, col)
+                .and_then(|(c, v)| fit(&c, &v))
+                .map_or(Value::Null, GrowthFit::to_json),
+        }
     };
-    json!({"vortex": one(vortex, "P1"), "cluster": one(cluster, "R1")})
+    json!({
+        "vortex": one(vortex, "vortex", "P1"),
+        "cluster": one(cluster, "cluster", "R1"),
+        "dense": dense.is_some(),
+    })
 }
 
 /// The theory's amplitude growth rate per cpp of `mode` at k = 2π/L (L in d): s⊥(k)/ω for
@@ -291,6 +322,134 @@ pub fn points(lines: &[Value]) -> Vec<GrowthPoint> {
                     theory_rate(e, phi, l_actual, mode, Sonine::Modified),
                 ),
             });
+        }
+    }
+    out
+}
+
+/// The zero crossing of the measured growth rates of one (e, φ, mode) in L: a fourth threshold
+/// estimate (issue 17, item 4). Both theories give a rate linear in x = 1/L² near the
+/// threshold (s⊥ = ζ/2 − (η/n)(2π)²x exactly; the longitudinal branch to first order), so the
+/// fitted rates of the unstable replicas, one point each at their box's x, are fitted by least
+/// squares s = a + b·x, and the crossing is x₀ = −a/b, L₀ = x₀^(−1/2). Its 95% interval is
+/// Fieller's for the ratio −a/b with Student's t at n − 2 degrees of freedom (mapped to L); an
+/// end is `None` when the slope is not significantly negative (the interval is unbounded).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZeroCrossing {
+    /// L/d where the fitted rate is zero.
+    pub l_zero: f64,
+    /// Lower end of its 95% interval.
+    pub lower95: Option<f64>,
+    /// Upper end.
+    pub upper95: Option<f64>,
+    /// Fitted rates used.
+    pub rates: usize,
+    /// Distinct sizes among them.
+    pub sizes: usize,
+}
+
+impl ZeroCrossing {
+    /// The report's object.
+    pub fn to_json(self) -> Value {
+        json!({
+            "l_zero": self.l_zero,
+            "l_zero_lower95": self.lower95,
+            "l_zero_upper95": self.upper95,
+            "rates": self.rates,
+            "sizes": self.sizes,
+        })
+    }
+}
+
+/// Student's t two-sided 95% quantile at `dof` degrees of freedom, from the beta quantile:
+/// P(|T| > t) = I_x(ν/2, ½) with x = ν/(ν + t²).
+pub fn student_t95(dof: usize) -> f64 {
+    let nu = dof as f64;
+    let x = super::brackets::beta_quantile(0.05, 0.5 * nu, 0.5);
+    (nu * (1.0 - x) / x).sqrt()
+}
+
+/// The zero crossing of rates `(L, rate)` (module documentation of [`ZeroCrossing`]); `None`
+/// below 3 rates or 2 sizes, or where the fitted slope in 1/L² is not negative.
+pub fn zero_crossing(points: &[(f64, f64)]) -> Option<ZeroCrossing> {
+    let n = points.len();
+    let mut ls: Vec<f64> = points.iter().map(|p| p.0).collect();
+    ls.sort_by(f64::total_cmp);
+    ls.dedup();
+    if n < 3 || ls.len() < 2 {
+        return None;
+    }
+    let x: Vec<f64> = points.iter().map(|p| 1.0 / (p.0 * p.0)).collect();
+    let y: Vec<f64> = points.iter().map(|p| p.1).collect();
+    let nf = n as f64;
+    let mx = x.iter().sum::<f64>() / nf;
+    let my = y.iter().sum::<f64>() / nf;
+    let sxx: f64 = x.iter().map(|v| (v - mx) * (v - mx)).sum();
+    let sxy: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let b = sxy / sxx;
+    let a = my - b * mx;
+    if b >= 0.0 || a <= 0.0 {
+        return None;
+    }
+    let ssr: f64 = x.iter().zip(&y).map(|(u, v)| (v - a - b * u).powi(2)).sum();
+    let s2 = ssr / (nf - 2.0);
+    // Covariance of (a, b).
+    let (vbb, vab, vaa) = (s2 / sxx, -mx * s2 / sxx, s2 * (1.0 / nf + mx * mx / sxx));
+    let x0 = -a / b;
+    let t2 = student_t95(n - 2).powi(2);
+    // Fieller: the x with (a + b x)² ≤ t² Var(a + b x), a quadratic in x.
+    let qa = b * b - t2 * vbb;
+    let qb = 2.0 * (a * b - t2 * vab);
+    let qc = a * a - t2 * vaa;
+    let (lower, upper) = if qa > 0.0 && qb * qb - 4.0 * qa * qc >= 0.0 {
+        let r = (qb * qb - 4.0 * qa * qc).sqrt();
+        let (x1, x2) = ((-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa));
+        // Larger x is the smaller L; an x ≤ 0 is no box at all (unbounded L).
+        let l_of = |x: f64| (x > 0.0).then(|| 1.0 / x.sqrt());
+        (l_of(x2.max(x1)), l_of(x1.min(x2)))
+    } else {
+        (None, None)
+    };
+    Some(ZeroCrossing {
+        l_zero: 1.0 / x0.sqrt(),
+        lower95: lower,
+        upper95: upper,
+        rates: n,
+        sizes: ls.len(),
+    })
+}
+
+/// A zero crossing with its point: (e, φ, mode, crossing).
+pub type PointCrossing = (f64, f64, Mode, ZeroCrossing);
+
+/// The zero crossings of a scan's lines per (e, φ, mode) with at least one.
+pub fn zero_crossings(lines: &[Value]) -> Vec<PointCrossing> {
+    let mut out = Vec::new();
+    let mut eps: Vec<(f64, f64)> = lines
+        .iter()
+        .filter_map(|v| Some((v["e"].as_f64()?, v["phi"].as_f64()?)))
+        .collect();
+    eps.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    eps.dedup();
+    for mode in Mode::BOTH {
+        for &(e, phi) in &eps {
+            let pts: Vec<(f64, f64)> = lines
+                .iter()
+                .filter(|v| v["e"].as_f64() == Some(e) && v["phi"].as_f64() == Some(phi))
+                .filter(|v| v[mode.name()]["unstable"].as_bool() == Some(true))
+                .filter_map(|v| {
+                    let l = v["l_over_d_actual"]
+                        .as_f64()
+                        .or_else(|| v["l_over_d"].as_f64())?;
+                    Some((l, v["growth"][mode.name()]["rate"].as_f64()?))
+                })
+                .collect();
+            if let Some(z) = zero_crossing(&pts) {
+                out.push((e, phi, mode, z));
+            }
         }
     }
     out

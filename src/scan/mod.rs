@@ -1,10 +1,13 @@
 //! Replica scans of the paper's protocol (DESIGN §5): the (e, φ, L/d, replica) work list and its
 //! seeds ([`grid`]), running it with resume and shards ([`runner`]), the critical-size brackets with
 //! Clopper–Pearson intervals and the 85% rule ([`brackets`]), bisection in L/d ([`bisect`]),
-//! measured growth rates ([`growth`]), and `report.json` with its figures ([`report`]).
+//! the R-independent logistic fit of the unstable fraction ([`fit`]), measured growth rates and
+//! their zero crossing ([`growth`]), and `report.json` with its figures ([`report`]).
 
 pub mod bisect;
 pub mod brackets;
+pub mod cooling;
+pub mod fit;
 pub mod grid;
 pub mod growth;
 pub mod report;

@@ -10,13 +10,16 @@
 
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde_json::{json, Value};
 
 use super::bisect;
 use super::brackets::{bracket, Bracket, Mode, Replica, Status};
-use super::growth::{self, theory_rate, GrowthPoint};
+use super::cooling::{self, SizeRate};
+use super::fit::{self, Fit, PAPER_REPLICAS};
+use super::growth::{self, theory_rate, GrowthPoint, PointCrossing, ZeroCrossing};
 use crate::plot_font::{ensure_registered, FAMILY};
 use crate::theory::{evaluate, Sonine};
 
@@ -31,6 +34,14 @@ pub struct Point {
     pub modified: Option<f64>,
     /// Smallest spacing of the sizes (the widening of `agrees`).
     pub step: Option<f64>,
+    /// The R-independent threshold: the logistic fit of the unstable fraction ([`fit`]).
+    pub fit: Option<Fit>,
+    /// The stable replicas' cooling rate per size ([`cooling`]; filled by [`add_measured`]).
+    pub cooling: Vec<SizeRate>,
+    /// The measured-ζ theory's self-consistent critical length (standard, modified).
+    pub measured_zeta: (Option<f64>, Option<f64>),
+    /// The zero crossing of the fitted growth rates in L ([`growth::zero_crossing`]).
+    pub zero_crossing: Option<ZeroCrossing>,
 }
 
 impl Point {
@@ -73,15 +84,84 @@ pub fn points(records: &[Replica]) -> Vec<Point> {
             .map(|w| w[1] - w[0])
             .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.min(d))));
         for mode in Mode::BOTH {
+            let bracket = bracket(e, phi, mode, &here);
             out.push(Point {
-                bracket: bracket(e, phi, mode, &here),
+                fit: fit_of(&bracket),
+                bracket,
                 standard: theory_length(e, phi, mode, Sonine::Standard),
                 modified: theory_length(e, phi, mode, Sonine::Modified),
                 step,
+                cooling: Vec::new(),
+                measured_zeta: (None, None),
+                zero_crossing: None,
             });
         }
     }
     out
+}
+
+/// The logistic fit of a bracket's counted sizes (those that pass the 85% rule).
+fn fit_of(b: &Bracket) -> Option<Fit> {
+    let counts: Vec<fit::Count> = b
+        .fractions
+        .iter()
+        .filter(|f| !f.excluded)
+        .map(|f| fit::Count {
+            l: f.l_over_d,
+            unstable: f.unstable,
+            of: f.of,
+        })
+        .collect();
+    fit::fit(&counts)
+}
+
+/// Fill each point's measured cooling rates, measured-ζ theory and growth-rate zero crossing
+/// from the scan's lines.
+pub fn add_measured(points: &mut [Point], lines: &[Value]) {
+    let crossings = growth::zero_crossings(lines);
+    for p in points.iter_mut() {
+        p.zero_crossing = crossings
+            .iter()
+            .find(|c| (c.0, c.1, c.2) == (p.bracket.e, p.bracket.phi, p.bracket.mode))
+            .map(|c| c.3);
+        let (e, phi, mode) = (p.bracket.e, p.bracket.phi, p.bracket.mode);
+        p.cooling = cooling::size_rates(lines, e, phi);
+        let scope = crate::theory::measured::ZetaScope::default();
+        let sc = |s| cooling::self_consistent(e, phi, mode, s, &p.cooling, scope);
+        p.measured_zeta = (sc(Sonine::Standard), sc(Sonine::Modified));
+    }
+}
+
+/// The grid a paper-protocol scan of this point would run: from its smallest to its largest
+/// size in steps of its smallest spacing.
+fn paper_grid(p: &Point) -> Vec<f64> {
+    let sizes: Vec<f64> = p.bracket.fractions.iter().map(|f| f.l_over_d).collect();
+    let (Some(&lo), Some(&hi), Some(step)) = (sizes.first(), sizes.last(), p.step) else {
+        return sizes;
+    };
+    let k = ((hi - lo) / step).round() as usize;
+    (0..=k).map(|i| lo + step * i as f64).collect()
+}
+
+/// The `fit` object of a point (`null` without a fit) and the bracket R = 50 would most likely
+/// have drawn on [`paper_grid`].
+fn fit_json(p: &Point) -> (Value, Value) {
+    let Some(f) = p.fit else {
+        return (Value::Null, Value::Null);
+    };
+    let fit = json!({
+        "l_half": f.l_half,
+        "l_half_lower95": f.lower95,
+        "l_half_upper95": f.upper95,
+        "width": f.width(),
+    });
+    let likely = fit::likely_bracket(&f, &paper_grid(p), PAPER_REPLICAS).map_or(
+        Value::Null,
+        |(lower, upper, prob)| {
+            json!({"replicas": PAPER_REPLICAS, "lower": lower, "upper": upper, "probability": prob})
+        },
+    );
+    (fit, likely)
 }
 
 /// `report.json`: `{"engine", "cpp", "points": [...]}` with the keys of DESIGN §6 per point;
@@ -91,6 +171,7 @@ pub fn report_json(points: &[Point], engine: &str, cpp: Option<f64>) -> Value {
         .iter()
         .map(|p| {
             let b = &p.bracket;
+            let (fit, likely) = fit_json(p);
             json!({
                 "e": b.e,
                 "phi": b.phi,
@@ -108,8 +189,16 @@ pub fn report_json(points: &[Point], engine: &str, cpp: Option<f64>) -> Value {
                     "excluded": f.excluded,
                     "complete": f.complete,
                 })).collect::<Vec<_>>(),
-                "theory": {"standard": p.standard, "modified": p.modified},
+                "theory": {
+                    "standard": p.standard,
+                    "modified": p.modified,
+                    "measured_zeta": {"standard": p.measured_zeta.0, "modified": p.measured_zeta.1},
+                },
                 "agrees": {"standard": p.agrees(p.standard), "modified": p.agrees(p.modified)},
+                "fit": fit,
+                "paper_bracket_r50": likely,
+                "cooling": cooling::rates_json(&p.cooling),
+                "zero_crossing": p.zero_crossing.map_or(Value::Null, ZeroCrossing::to_json),
                 "grid_step": p.step,
                 "replicas": b.replicas,
                 "runs": b.runs,
@@ -159,6 +248,86 @@ pub fn table(points: &[Point]) -> String {
             opt(p.modified),
             agrees
         ));
+    }
+    s
+}
+
+/// The Markdown table of the four threshold estimates per point (issue 17): the paper's
+/// bracket, the logistic fit's L½ with its 95% interval and 10–90% width, the bracket R = 50
+/// would most likely have drawn, both theories plain and with the measured cooling rate, and the
+/// zero crossing of the growth rates; then the measured cooling rates per size.
+pub fn thresholds_table(points: &[Point]) -> String {
+    let f = |v: Option<f64>| v.map_or("–".into(), |x| format!("{x:.2}"));
+    let mut s = String::from(
+        "\nThresholds: paper bracket, logistic fit L½ [95%] (10–90% width), the bracket R = 50 would most likely draw, theory (plain and measured ζ) and the zero crossing of the growth rates [95%]:\n\n\
+         | e | phi | mode | bracket | L½ [95%] | width | R = 50 bracket (p) | L std | L mod | L std, ζ meas | L mod, ζ meas | zero crossing [95%] |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for p in points {
+        let b = &p.bracket;
+        let (fit, likely) = fit_json(p);
+        let half = if fit.is_null() {
+            "–".to_string()
+        } else {
+            format!(
+                "{} [{}, {}]",
+                f(fit["l_half"].as_f64()),
+                f(fit["l_half_lower95"].as_f64()),
+                f(fit["l_half_upper95"].as_f64())
+            )
+        };
+        let likely = if likely.is_null() {
+            "–".to_string()
+        } else {
+            format!(
+                "[{}, {}] ({:.2})",
+                f(likely["lower"].as_f64()),
+                f(likely["upper"].as_f64()),
+                likely["probability"].as_f64().unwrap_or(0.0)
+            )
+        };
+        let zero = p.zero_crossing.map_or("–".to_string(), |z| {
+            format!("{} [{}, {}]", f(Some(z.l_zero)), f(z.lower95), f(z.upper95))
+        });
+        s.push_str(&format!(
+            "| {} | {} | {} | [{}, {}] | {half} | {} | {likely} | {} | {} | {} | {} | {zero} |\n",
+            b.e,
+            b.phi,
+            b.mode.name(),
+            f(b.lower),
+            f(b.upper),
+            f(fit["width"].as_f64()),
+            f(p.standard),
+            f(p.modified),
+            f(p.measured_zeta.0),
+            f(p.measured_zeta.1),
+        ));
+    }
+    let mut seen: Vec<(f64, f64)> = Vec::new();
+    let mut rates = String::new();
+    for p in points {
+        let (e, phi) = (p.bracket.e, p.bracket.phi);
+        if seen.contains(&(e, phi)) || p.cooling.is_empty() {
+            continue;
+        }
+        seen.push((e, phi));
+        let sizes: Vec<String> = p
+            .cooling
+            .iter()
+            .map(|r| {
+                let sem = r.sem.map_or(String::new(), |x| format!(" ± {x:.4}"));
+                format!("L/d = {}: {:.4}{sem} ({})", r.l_over_d, r.mean, r.replicas)
+            })
+            .collect();
+        rates.push_str(&format!(
+            "- e = {e}, φ = {phi} (Haff {:.4}): {}\n",
+            crate::theory::haff::haff_rate(e),
+            sizes.join("; ")
+        ));
+    }
+    if !rates.is_empty() {
+        s.push_str("\nCooling rate −d ln T/d cpp of the stable replicas per size (mean ± standard error, replicas):\n\n");
+        s.push_str(&rates);
     }
     s
 }
@@ -344,9 +513,49 @@ fn draw_critical<DB: DrawingBackend>(
                     }
                 }
             }
+            draw_fit_markers(&mut chart, &points, e, mode, color, dx)?;
         }
     }
     crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
+    Ok(())
+}
+
+/// The fit and measured-ζ markers of one (e, mode) on a critical-size chart, beside the
+/// bracket bar at φ + `dx`: the logistic fit's L½ as a cross with its 95% interval as a thin
+/// bar, and the measured-ζ modified-Sonine length as a triangle.
+fn draw_fit_markers<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    points: &[&Point],
+    e: f64,
+    mode: Mode,
+    color: RGBColor,
+    dx: f64,
+) -> DrawResult {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    for p in points
+        .iter()
+        .filter(|p| p.bracket.e == e && p.bracket.mode == mode)
+    {
+        let x = p.bracket.phi + dx + if dx < 0.0 { -0.001 } else { 0.001 };
+        if let Some(f) = p.fit {
+            if let (Some(lo), Some(up)) = (f.lower95, f.upper95) {
+                chart
+                    .draw_series([PathElement::new(
+                        vec![(x, lo), (x, up)],
+                        color.stroke_width(1),
+                    )])
+                    .map_err(err)?;
+            }
+            chart
+                .draw_series([Cross::new((x, f.l_half), 5, color.stroke_width(2))])
+                .map_err(err)?;
+        }
+        if let Some(l) = p.measured_zeta.1 {
+            chart
+                .draw_series([TriangleMarker::new((x, l), 5, color.filled())])
+                .map_err(err)?;
+        }
+    }
     Ok(())
 }
 
@@ -365,6 +574,7 @@ pub fn plot(path: &Path, points: &[Point], modes: &[Mode], caption: &Caption) ->
 fn draw_growth<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     growth: &[GrowthPoint],
+    crossings: &[PointCrossing],
     pairs: &[(f64, f64)],
     sizes: (f64, f64),
     mode: Mode,
@@ -470,14 +680,53 @@ fn draw_growth<DB: DrawingBackend>(
                 .map_err(err)?;
         }
     }
+    draw_zero_crossings(&mut chart, crossings, pairs, mode, (x0, x1))?;
     crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.85)?;
+    Ok(())
+}
+
+/// The zero crossings of the fitted growth rates of `mode` on the growth chart: a diamond at
+/// (L₀, 0) with its 95% interval as a horizontal bar (clipped to the frame [x0, x1]).
+fn draw_zero_crossings<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    crossings: &[PointCrossing],
+    pairs: &[(f64, f64)],
+    mode: Mode,
+    (x0, x1): (f64, f64),
+) -> DrawResult {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    for (k, &(e, phi)) in pairs.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        for c in crossings
+            .iter()
+            .filter(|c| c.0 == e && c.1 == phi && c.2 == mode)
+        {
+            let z = c.3;
+            let lo = z.lower95.unwrap_or(x0).max(x0);
+            let up = z.upper95.unwrap_or(x1).min(x1);
+            if lo < up {
+                chart
+                    .draw_series([PathElement::new(
+                        vec![(lo, 0.0), (up, 0.0)],
+                        color.stroke_width(3),
+                    )])
+                    .map_err(err)?;
+            }
+            if z.l_zero >= x0 && z.l_zero <= x1 {
+                chart
+                    .draw_series([EmptyElement::at((z.l_zero, 0.0))
+                        + Polygon::new(vec![(0, -7), (7, 0), (0, 7), (-7, 0)], color.filled())])
+                    .map_err(err)?;
+            }
+        }
+    }
     Ok(())
 }
 
 /// Draw the growth-rate figure of `mode` into `path` (`.svg` or `.png`).
 pub fn plot_growth(
     path: &Path,
-    growth: &[GrowthPoint],
+    (growth, crossings): (&[GrowthPoint], &[PointCrossing]),
     pairs: &[(f64, f64)],
     sizes: (f64, f64),
     mode: Mode,
@@ -486,8 +735,8 @@ pub fn plot_growth(
     render(
         path,
         (1000, 700),
-        |r| draw_growth(r, growth, pairs, sizes, mode, caption),
-        |r| draw_growth(r, growth, pairs, sizes, mode, caption),
+        |r| draw_growth(r, growth, crossings, pairs, sizes, mode, caption),
+        |r| draw_growth(r, growth, crossings, pairs, sizes, mode, caption),
     )
 }
 
@@ -616,8 +865,10 @@ pub fn write_all(dir: &Path, lines: &[Value]) -> Result<String, super::ScanError
         _ => engine.clone(),
     };
     let cpp = records.first().map(|r| r.cpp_target);
-    let pts = points(&records);
+    let mut pts = points(&records);
+    add_measured(&mut pts, lines);
     let growth = growth::points(lines);
+    let crossings = growth::zero_crossings(lines);
     let io = |p: &Path| {
         let p = p.display().to_string();
         move |source| super::ScanError::Io { path: p, source }
@@ -641,6 +892,7 @@ pub fn write_all(dir: &Path, lines: &[Value]) -> Result<String, super::ScanError
             bisection["runs"], bisection["full_grid_runs"], bisection["saved"]
         ));
     }
+    t.push_str(&thresholds_table(&pts));
     t.push_str(&growth_table(&growth));
     let path = dir.join("report.md");
     std::fs::write(&path, &t).map_err(io(&path))?;
@@ -677,7 +929,14 @@ pub fn write_all(dir: &Path, lines: &[Value]) -> Result<String, super::ScanError
             let name = format!("growth-{}.{ext}", mode.name());
             fig(
                 &name,
-                plot_growth(&dir.join(&name), &growth, &pairs, sizes, mode, &caption),
+                plot_growth(
+                    &dir.join(&name),
+                    (&growth, &crossings),
+                    &pairs,
+                    sizes,
+                    mode,
+                    &caption,
+                ),
             )?;
         }
     }

@@ -15,6 +15,7 @@ use super::brackets::Replica;
 use super::grid::{key, Key, WorkItem};
 use super::{growth, ScanError};
 use crate::protocol::dem::{cpu_engine, melted_state, run_dem, DemSettings};
+use crate::protocol::growth_sampling::GrowthSampler;
 use crate::protocol::observers::SpectraObserver;
 use crate::protocol::output::{insert_dem_keys, result_json, DemKeys};
 use crate::protocol::{run_edmd, Observer, RunRecord, Scene};
@@ -225,8 +226,14 @@ fn record_line(
         m.insert("l_over_d_actual".into(), json!(record.box_length));
         m.insert("cpp_target".into(), json!(cfg.cpp));
         m.insert("plan".into(), cfg.plan_of(item.e, item.phi));
+        let dense = m.remove("growth_dense");
         let unstable = |k: &str| m.get(k).and_then(|x| x["unstable"].as_bool()) == Some(true);
-        let g = growth::record_growth(record, unstable("vortex"), unstable("cluster"));
+        let g = growth::record_growth(
+            record,
+            dense.as_ref(),
+            unstable("vortex"),
+            unstable("cluster"),
+        );
         m.insert("growth".into(), g);
     }
     Ok(v)
@@ -237,7 +244,10 @@ pub fn run_replica(item: &WorkItem, cfg: &RunConfig) -> Result<Value, ScanError>
     let fail = failure(item);
     let wall = Instant::now();
     let scene = scene_of(item, cfg).map_err(&fail)?;
-    let mut observers: Vec<Box<dyn Observer>> = vec![Box::new(SpectraObserver::new())];
+    let mut observers: Vec<Box<dyn Observer>> = vec![
+        Box::new(SpectraObserver::new()),
+        Box::new(GrowthSampler::new()),
+    ];
     match &cfg.engine {
         Engine::Edmd { .. } => {
             let (record, state) = run_edmd(&scene, None, &mut observers, &mut |_| {})

@@ -11,10 +11,12 @@
 //! - [`mesh::amplitudes`]: deposit onto an M³ grid with a B-spline window, 3-D FFT, deconvolve;
 //!   approximate (aliasing), fast for large N.
 //!
-//! [`Method::Auto`] picks by the rule in [`choose_method`].
+//! [`Method::Auto`] picks by the rule in [`choose_method`]. [`mode_energy`] splits the kinetic
+//! energy of the lowest modes into transverse and longitudinal parts.
 
 pub mod direct;
 pub mod mesh;
+pub mod mode_energy;
 pub mod modes;
 
 use glam::DVec3;

@@ -23,4 +23,5 @@ mod run_dem;
 mod scan;
 mod spectra;
 mod theory;
+mod thresholds;
 mod validation_scan;

@@ -450,3 +450,124 @@ fn the_method_rule_switches_to_the_mesh_near_1e5_particles_at_four_shells() {
     assert!(!is_mesh(50_000, 4) && is_mesh(200_000, 4));
     assert!(!is_mesh(20_000, 8) && is_mesh(80_000, 8));
 }
+
+// --- Where the kinetic energy is (issue 17, item 1): src/spectra/mode_energy.rs ---
+
+/// N uniformly random positions in a box of side `l` with Maxwellian velocities at T = 1.
+fn random_gas(n: usize, l: f64, seed: u64) -> ParticleState {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let positions = (0..n)
+        .map(|_| DVec3::new(rng.random(), rng.random(), rng.random()) * l)
+        .collect();
+    ParticleState {
+        box_length: l,
+        positions,
+        velocities: maxwellian_velocities(n, 1.0, &mut rng),
+    }
+}
+
+/// The mode energies written out as their definition reads, independently of the phase tables
+/// and the half-space doubling: for every n with |n|² = 1, 2, 3 (both members of each pair),
+/// p̃ = Σ_j u_j (cos k·x_j + i sin k·x_j), E⊥ = |p̃ − (p̃·k̂)k̂|²/(2N), E∥ = |p̃·k̂|²/(2N).
+fn mode_energy_by_direct_sum(s: &ParticleState) -> ([f64; 3], [f64; 3]) {
+    let (mut t, mut l) = ([0.0; 3], [0.0; 3]);
+    let n = s.n() as f64;
+    for a in -2i32..=2 {
+        for b in -2i32..=2 {
+            for c in -2i32..=2 {
+                let q = a * a + b * b + c * c;
+                if !(1..=3).contains(&q) {
+                    continue;
+                }
+                let nv = DVec3::new(a as f64, b as f64, c as f64);
+                let k = nv * (2.0 * PI / s.box_length);
+                let (mut re, mut im) = (DVec3::ZERO, DVec3::ZERO);
+                for (x, u) in s.positions.iter().zip(&s.velocities) {
+                    let ph = k.dot(*x);
+                    re += *u * ph.cos();
+                    im += *u * ph.sin();
+                }
+                let kh = nv.normalize();
+                let par = re.dot(kh).powi(2) + im.dot(kh).powi(2);
+                let all = re.length_squared() + im.length_squared();
+                l[q as usize - 1] += par / (2.0 * n);
+                t[q as usize - 1] += (all - par) / (2.0 * n);
+            }
+        }
+    }
+    (t, l)
+}
+
+#[test]
+fn mode_energy_matches_a_direct_sum_over_particles() {
+    use granhcs_gpu::spectra::mode_energy::mode_energy;
+    // A gas with a planted shear wave u_y = 0.5 cos(2πx/L) on |n|² = 1, so the transverse part
+    // is far above the thermal level and both paths must agree on a large and a small number.
+    let mut s = random_gas(700, 11.0, 5);
+    for (x, u) in s.positions.iter().zip(s.velocities.iter_mut()) {
+        u.y += 0.5 * (2.0 * PI * x.x / 11.0).cos();
+    }
+    let m = mode_energy(&s).unwrap();
+    let (t, l) = mode_energy_by_direct_sum(&s);
+    // Both are sums of ~N terms of size ~1 in f64: round-off ~1e-16·√N relative; 1e-12 is the
+    // issue's bound and leaves three orders of magnitude.
+    for q in 0..3 {
+        assert!(
+            (m.transverse[q] - t[q]).abs() <= 1e-12 * t[q],
+            "t{q}: {} vs {}",
+            m.transverse[q],
+            t[q]
+        );
+        assert!(
+            (m.longitudinal[q] - l[q]).abs() <= 1e-12 * l[q],
+            "l{q}: {} vs {}",
+            m.longitudinal[q],
+            l[q]
+        );
+    }
+    // The planted wave: E⊥(|n|²=1) ≈ N·0.25/4 = 43.75 above a thermal level ~6·T = 6.
+    assert!(m.transverse[0] > 30.0, "{m:?}");
+    assert!((m.total - s.kinetic_energy()).abs() < 1e-12 * m.total);
+}
+
+#[test]
+fn mode_energy_of_an_equilibrium_gas_is_equipartition() {
+    use granhcs_gpu::spectra::mode_energy::{mode_energy, MODES_PER_SQUARED_SHELL};
+    // e = 1 equilibrium: independent Maxwellian velocities (uniform positions). Expected: every
+    // multiple of equipartition is 1 and the thermal ratio is 1 (module documentation).
+    // Scatter of one sample: the M modes of a shell are M/2 independent complex vectors; the
+    // transverse part holds 2 complex = 4 real Gaussian components each, so E⊥ ∝ χ² with
+    // ν⊥ = 2M degrees of freedom (relative variance 2/ν⊥), E∥ with ν∥ = M; dividing by the
+    // total energy (3N degrees of freedom) adds 2/(3N). Over K independent samples the mean
+    // multiple has σ = √((2/ν + 2/(3N))/K); we allow 4σ (a false failure in ~1/16000 per value).
+    let (n, k) = (500usize, 400usize);
+    let mut sum_t = [0.0; 3];
+    let mut sum_l = [0.0; 3];
+    let mut sum_ratio = 0.0;
+    for seed in 0..k as u64 {
+        let m = mode_energy(&random_gas(n, 20.0, 1000 + seed)).unwrap();
+        let (t, l) = (m.transverse_equipartition(), m.longitudinal_equipartition());
+        for q in 0..3 {
+            sum_t[q] += t[q] / k as f64;
+            sum_l[q] += l[q] / k as f64;
+        }
+        sum_ratio += m.thermal_ratio() / k as f64;
+    }
+    for q in 0..3 {
+        let modes = MODES_PER_SQUARED_SHELL[q] as f64;
+        for (what, mean, dof) in [
+            ("transverse", sum_t[q], 2.0 * modes),
+            ("longitudinal", sum_l[q], modes),
+        ] {
+            let sigma = ((2.0 / dof + 2.0 / (3.0 * n as f64)) / k as f64).sqrt();
+            assert!(
+                (mean - 1.0).abs() <= 4.0 * sigma,
+                "{what} |n|² = {}: {mean} against 1 ± {sigma}",
+                q + 1
+            );
+        }
+    }
+    // The thermal ratio: the 78 mode degrees of freedom out of 3N fluctuate with the same
+    // χ² law; σ of one sample ≈ (78/3N)·√(2/78) ≈ 0.0088, over K samples 4.5σ ≈ 0.002.
+    assert!((sum_ratio - 1.0).abs() < 0.002, "thermal ratio {sum_ratio}");
+}

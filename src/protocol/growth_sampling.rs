@@ -1,0 +1,130 @@
+//! Dense samples of R(1) and P(1) while a mode grows (issue 17, item 4), for the growth-rate fit
+//! of [`crate::scan::growth`]: at e = 0.25 P(1) grows e-fold in a few cpp and saturates by about
+//! 20 cpp, so the regular samples every 10 cpp leave one or two points in the exponential window.
+//!
+//! An own-cadence observer (no `timeseries.csv` columns, so the detector and its three
+//! consecutive samples are untouched), called every [`DENSE_EVERY`] cpp. The adaptive rule
+//! keeps the cost small: shell 1 (6 modes, 3 amplitudes) is computed
+//! - every call while a field is *active*: its last value is more than [`WAKE_RISE`] above its
+//!   floor (the cpp-0 value) in ln and it has not reached its first saturation
+//!   ([`crate::scan::growth::first_saturation`]);
+//! - otherwise only every [`QUIET_EVERY`] cpp (a stable replica costs a fifth of a dense one).
+//!
+//! Since the fit's window starts at 30% of a rise of at least ln 20 ≈ 3 (0.9 above the floor),
+//! waking at 0.5 above it puts the window inside the dense stretch. At the end it fits both
+//! fields and returns them as `growth_dense` ({"vortex", "cluster", "samples", "every_cpp"});
+//! the scan keeps a fit only for a mode the detector found unstable.
+
+use serde_json::{json, Value};
+
+use super::{Observer, RunRecord, Sample};
+use crate::scan::growth::{first_saturation, fit, GrowthFit};
+use crate::spectra::{spectra, Method};
+use crate::state::ParticleState;
+
+/// cpp between calls.
+pub const DENSE_EVERY: f64 = 1.0;
+
+/// cpp between computed samples while no field is active.
+pub const QUIET_EVERY: f64 = 5.0;
+
+/// Rise of ln X(1) above its floor that makes a field active.
+pub const WAKE_RISE: f64 = 0.5;
+
+/// One field's dense series.
+#[derive(Debug, Default)]
+struct Series {
+    cpp: Vec<f64>,
+    x: Vec<f64>,
+}
+
+impl Series {
+    /// Growing and not yet saturated.
+    fn active(&self) -> bool {
+        let (Some(&first), Some(&last)) = (self.x.first(), self.x.last()) else {
+            return false;
+        };
+        let y: Vec<f64> = self.x.iter().map(|v| v.ln()).collect();
+        last.ln() - first.ln() > WAKE_RISE && first_saturation(&self.cpp, &y).is_none()
+    }
+
+    fn fit(&self) -> Option<GrowthFit> {
+        fit(&self.cpp, &self.x)
+    }
+}
+
+/// The dense sampler of R(1) (clusters) and P(1) (vortices).
+#[derive(Debug, Default)]
+pub struct GrowthSampler {
+    cluster: Series,
+    vortex: Series,
+    last_computed: Option<f64>,
+}
+
+impl GrowthSampler {
+    /// Empty series.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Whether the sample at `cpp` is computed (the module's adaptive rule).
+    fn wanted(&self, cpp: f64) -> bool {
+        match self.last_computed {
+            None => true,
+            Some(c) => {
+                cpp - c >= QUIET_EVERY - 1e-9 || self.cluster.active() || self.vortex.active()
+            }
+        }
+    }
+
+    /// The fits of both fields and the sampling, as the `growth_dense` value.
+    pub fn summary(&self) -> Value {
+        let one = |s: &Series| s.fit().map_or(Value::Null, GrowthFit::to_json);
+        json!({
+            "vortex": one(&self.vortex),
+            "cluster": one(&self.cluster),
+            "samples": self.vortex.cpp.len(),
+            "every_cpp": DENSE_EVERY,
+        })
+    }
+}
+
+impl Observer for GrowthSampler {
+    fn name(&self) -> &str {
+        "growth-sampling"
+    }
+
+    fn cadence(&self) -> Option<f64> {
+        Some(DENSE_EVERY)
+    }
+
+    fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
+        if sample.state.n() == 0 || !self.wanted(sample.cpp) {
+            return Ok(Vec::new());
+        }
+        let sp = spectra(sample.state, 1, Method::Direct).map_err(|e| e.to_string())?;
+        self.last_computed = Some(sample.cpp);
+        // P(1) over the temperature of the velocities it was computed from: the velocity field
+        // in units of the thermal speed (THEORY.md's w = u/√T), whose growth the theory's s⊥
+        // gives, free of the cooling between two rescalings.
+        let t_engine = sample.state.temperature();
+        let p1 = if t_engine > 0.0 {
+            sp.p[0] / t_engine
+        } else {
+            f64::NAN
+        };
+        for (s, v) in [(&mut self.cluster, sp.r[0]), (&mut self.vortex, p1)] {
+            s.cpp.push(sample.cpp);
+            s.x.push(v);
+        }
+        Ok(Vec::new())
+    }
+
+    fn finish(
+        &mut self,
+        _state: &ParticleState,
+        _record: &RunRecord,
+    ) -> Result<Vec<(String, Value)>, String> {
+        Ok(vec![("growth_dense".into(), self.summary())])
+    }
+}

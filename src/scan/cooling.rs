@@ -49,7 +49,9 @@ pub fn size_rates(lines: &[Value], e: f64, phi: f64) -> Vec<SizeRate> {
     by_size.sort_by(|a, b| a.0.total_cmp(&b.0));
     by_size
         .into_iter()
-        .map(|(l, rates)| {
+        .map(|(l, mut rates)| {
+            // In a fixed order, so that a merge of shards (other line order) gives the same sums.
+            rates.sort_by(f64::total_cmp);
             let n = rates.len();
             let mean = rates.iter().sum::<f64>() / n as f64;
             let sem = (n >= 2).then(|| {

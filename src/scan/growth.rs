@@ -436,7 +436,7 @@ pub fn zero_crossings(lines: &[Value]) -> Vec<PointCrossing> {
     eps.dedup();
     for mode in Mode::BOTH {
         for &(e, phi) in &eps {
-            let pts: Vec<(f64, f64)> = lines
+            let mut pts: Vec<(f64, f64)> = lines
                 .iter()
                 .filter(|v| v["e"].as_f64() == Some(e) && v["phi"].as_f64() == Some(phi))
                 .filter(|v| v[mode.name()]["unstable"].as_bool() == Some(true))
@@ -447,6 +447,8 @@ pub fn zero_crossings(lines: &[Value]) -> Vec<PointCrossing> {
                     Some((l, v["growth"][mode.name()]["rate"].as_f64()?))
                 })
                 .collect();
+            // A fixed order, so that a merge of shards (other line order) gives the same sums.
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
             if let Some(z) = zero_crossing(&pts) {
                 out.push((e, phi, mode, z));
             }

@@ -532,10 +532,32 @@ fn draw_fit_markers<DB: DrawingBackend>(
     dx: f64,
 ) -> DrawResult {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    for p in points
+    let here: Vec<&&Point> = points
         .iter()
         .filter(|p| p.bracket.e == e && p.bracket.mode == mode)
-    {
+        .collect();
+    // One legend entry per marker kind (an empty series carries the label).
+    if here.iter().any(|p| p.fit.is_some()) {
+        chart
+            .draw_series(std::iter::empty::<Cross<(f64, f64), i32>>())
+            .map_err(err)?
+            .label(format!(
+                "{} e = {e}, L½ of the logistic fit (95%)",
+                mode.name()
+            ))
+            .legend(move |(x, y)| Cross::new((x + 10, y), 5, color.stroke_width(2)));
+    }
+    if here.iter().any(|p| p.measured_zeta.1.is_some()) {
+        chart
+            .draw_series(std::iter::empty::<TriangleMarker<(f64, f64), i32>>())
+            .map_err(err)?
+            .label(format!(
+                "{} e = {e}, modified Sonine with measured ζ",
+                mode.name()
+            ))
+            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, color.filled()));
+    }
+    for p in here {
         let x = p.bracket.phi + dx + if dx < 0.0 { -0.001 } else { 0.001 };
         if let Some(f) = p.fit {
             if let (Some(lo), Some(up)) = (f.lower95, f.upper95) {

@@ -15,6 +15,7 @@ mod edmd;
 mod extremes;
 #[cfg(feature = "gpu")]
 mod gpu;
+mod golden;
 #[cfg(feature = "gpu")]
 mod gpu_bench;
 mod pair_correlation;

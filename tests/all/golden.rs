@@ -1,0 +1,269 @@
+//! The output files key for key against the ones the binary wrote at 688dfd3, before the glue
+//! between the engines was redesigned (issue 16): `tests/golden/688dfd3/` holds what
+//! `run`, `scan` and `bench --format json` wrote there with fixed seeds. Every key must still be
+//! there and no key may have appeared or vanished; every value that is deterministic (all but wall
+//! time, throughput, timing and the git revision) must be equal, and timeseries.csv equal byte for
+//! byte: edmd and dem-cpu are deterministic for a seed (dem-cpu's reductions have a fixed order),
+//! dem-gpu on the same adapter too (lavapipe; on another adapter only the keys are compared).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+
+/// Keys whose values depend on the machine's speed or the build, not on the physics.
+const VOLATILE: &[&str] = &[
+    "wall_s",
+    "timing",
+    "collisions_per_s",
+    "particle_steps_per_s",
+    "git_rev",
+];
+
+fn golden(dir: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden/688dfd3")
+        .join(dir)
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let p = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("golden-{name}"));
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+fn bin(args: &[&str], out: Option<&Path>) -> String {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"));
+    cmd.args(args);
+    if let Some(out) = out {
+        cmd.arg("--out").arg(out);
+    }
+    let o = cmd.output().unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?} failed: {}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// `new` has exactly `old`'s keys, recursively; with `values`, equal values too (except
+/// [`VOLATILE`] keys).
+fn same_json(at: &str, old: &Value, new: &Value, values: bool) {
+    match (old, new) {
+        (Value::Object(a), Value::Object(b)) => {
+            let ka: Vec<&String> = a.keys().collect();
+            let mut missing: Vec<&&String> = ka.iter().filter(|k| !b.contains_key(**k)).collect();
+            let mut extra: Vec<&String> = b.keys().filter(|k| !a.contains_key(*k)).collect();
+            missing.sort();
+            extra.sort();
+            assert!(
+                missing.is_empty() && extra.is_empty(),
+                "{at}: keys missing {missing:?}, keys added {extra:?}"
+            );
+            for (k, v) in a {
+                if !VOLATILE.contains(&k.as_str()) {
+                    same_json(&format!("{at}.{k}"), v, &b[k], values);
+                }
+            }
+        }
+        _ if values => assert_eq!(old, new, "{at}: value changed"),
+        _ => {}
+    }
+}
+
+/// A replicas.jsonl's lines in a fixed order (scans finish replicas in any order).
+fn lines(text: &str) -> Vec<Value> {
+    let mut v: Vec<Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let key = |x: &Value| {
+        (
+            x["l_over_d"].as_f64().unwrap_or(0.0).to_bits(),
+            x["replica"].as_u64().unwrap_or(0),
+        )
+    };
+    v.sort_by_key(key);
+    v
+}
+
+/// Compare the files `files` (relative to the folder) of a fresh output folder with the golden
+/// one; `values`: the values too (false where another adapter ran).
+fn compare(name: &str, new: &Path, files: &[&str], values: bool) {
+    for f in files {
+        let old_text = read(&golden(name).join(f));
+        let new_text = read(&new.join(f));
+        let at = format!("{name}/{f}");
+        if f.ends_with(".csv") {
+            if values {
+                assert_eq!(old_text, new_text, "{at} changed");
+            } else {
+                let header = |t: &str| t.lines().next().map(str::to_string);
+                assert_eq!(header(&old_text), header(&new_text), "{at}: header changed");
+            }
+        } else if f.ends_with(".jsonl") {
+            let (a, b) = (lines(&old_text), lines(&new_text));
+            assert_eq!(a.len(), b.len(), "{at}: line count");
+            for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+                same_json(&format!("{at}:{k}"), x, y, values);
+            }
+        } else {
+            let (a, b): (Value, Value) = (
+                serde_json::from_str(&old_text).unwrap(),
+                serde_json::from_str(&new_text).unwrap(),
+            );
+            same_json(&at, &a, &b, values);
+        }
+    }
+}
+
+const RUN: &[&str] = &["run", "--e", "0.4", "--phi", "0.05", "--seed", "3"];
+const SINGLE: &[&str] = &["result.json", "timeseries.csv"];
+const REPLICAS: &[&str] = &[
+    "replicas.jsonl",
+    "replica-001/result.json",
+    "replica-001/timeseries.csv",
+];
+
+fn run_case(name: &str, extra: &[&str], files: &[&str], values: bool) {
+    let out = scratch(name);
+    let args: Vec<&str> = RUN.iter().chain(extra).copied().collect();
+    bin(&args, Some(&out));
+    compare(name, &out, files, values);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+fn scan_case(name: &str, extra: &[&str], values: bool) {
+    let out = scratch(name);
+    let args: Vec<&str> = ["scan", "--e", "0.4", "--phi", "0.05", "--replicas", "2"]
+        .iter()
+        .chain(extra)
+        .copied()
+        .collect();
+    bin(&args, Some(&out));
+    compare(name, &out, &["replicas.jsonl"], values);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn run_edmd_files_are_key_for_key_and_value_for_value_those_of_688dfd3() {
+    let args = ["--backend", "edmd", "--n", "1000", "--cpp", "50"];
+    run_case("run-edmd", &args, SINGLE, true);
+    let args = [
+        "--backend",
+        "edmd",
+        "--n",
+        "500",
+        "--cpp",
+        "20",
+        "--replicas",
+        "2",
+    ];
+    run_case("run-edmd-rep", &args, REPLICAS, true);
+}
+
+#[test]
+fn run_dem_cpu_files_are_key_for_key_and_value_for_value_those_of_688dfd3() {
+    let args = ["--backend", "dem-cpu", "--n", "500", "--cpp", "5"];
+    run_case("run-demcpu", &args, SINGLE, true);
+    let args = [
+        "--backend",
+        "dem-cpu",
+        "--n",
+        "300",
+        "--cpp",
+        "3",
+        "--max-neighbours",
+        "40",
+        "--replicas",
+        "2",
+    ];
+    run_case("run-demcpu-rep", &args, REPLICAS, true);
+}
+
+#[test]
+fn scan_lines_are_key_for_key_and_value_for_value_those_of_688dfd3() {
+    let args = ["--l-over-d", "8,10", "--cpp", "20", "--seed", "5"];
+    scan_case("scan-edmd", &args, true);
+    let args = [
+        "--backend",
+        "dem-cpu",
+        "--l-over-d",
+        "7",
+        "--cpp",
+        "2",
+        "--sample-every",
+        "1",
+        "--seed",
+        "5",
+        "--jobs",
+        "1",
+    ];
+    scan_case("scan-demcpu", &args, true);
+}
+
+#[test]
+fn bench_json_has_the_keys_and_systems_of_688dfd3() {
+    let text = bin(
+        &[
+            "bench",
+            "--engines",
+            "edmd,dem-cpu",
+            "--n",
+            "300",
+            "--cpp",
+            "0.5",
+            "--repeats",
+            "1",
+            "--format",
+            "json",
+        ],
+        None,
+    );
+    let new: Vec<Value> = serde_json::from_str(&text).unwrap();
+    let old: Vec<Value> = serde_json::from_str(&read(&golden("bench.json"))).unwrap();
+    assert_eq!(new.len(), 2);
+    for (a, b) in old.iter().zip(&new) {
+        same_json("bench.json", a, b, false);
+        for k in ["engine", "n", "phi", "e", "softness", "steps_per_contact"] {
+            assert_eq!(a[k], b[k], "bench.json: {k}");
+        }
+    }
+}
+
+#[cfg(feature = "gpu")]
+#[test]
+fn run_and_scan_dem_gpu_files_are_key_for_key_those_of_688dfd3() {
+    let Some(ctx) =
+        crate::common::gpu_or_skip("run_and_scan_dem_gpu_files_are_key_for_key_those_of_688dfd3")
+    else {
+        return;
+    };
+    // The golden files were written on lavapipe: values are compared on the same adapter only.
+    let old: Value = serde_json::from_str(&read(&golden("run-demgpu/result.json"))).unwrap();
+    let values = old["adapter"].as_str() == Some(ctx.adapter.name.as_str());
+    drop(ctx);
+    let small = ["--backend", "dem-gpu", "--n", "300", "--cpp", "3"];
+    run_case("run-demgpu", &small, SINGLE, values);
+    let args: Vec<&str> = small.iter().chain(&["--replicas", "2"]).copied().collect();
+    run_case("run-demgpu-rep", &args, REPLICAS, values);
+    let args = [
+        "--backend",
+        "dem-gpu",
+        "--l-over-d",
+        "7",
+        "--cpp",
+        "2",
+        "--sample-every",
+        "1",
+        "--seed",
+        "5",
+    ];
+    scan_case("scan-demgpu", &args, values);
+}

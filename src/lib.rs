@@ -29,12 +29,14 @@ pub mod dem;
 pub mod detector;
 pub mod dump;
 pub mod edmd;
+pub mod engine;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod pair_correlation;
 pub mod pictures;
 pub mod plot_font;
+pub mod precision;
 pub mod protocol;
 pub mod ranges;
 pub mod scan;

@@ -16,53 +16,25 @@ pub mod trade;
 
 use std::time::Instant;
 
-use serde_json::{json, Value};
+use serde_json::Value;
 
-use crate::dem::cpu::{DemConfig, DemCpu};
-use crate::dem::real::Real;
-use crate::edmd::{CalendarQueue, Edmd, EdmdConfig, RunEnd};
-use crate::protocol::dem::{melted_state, DemPrecision};
-use crate::protocol::{Scene, T0};
+use crate::engine::edmd::edmd_engine;
+use crate::protocol::dem::{
+    cpu_engine, default_precision, melted_state, DemPrecision, DemSettings,
+};
+use crate::protocol::engine::{Engine as ProtocolEngine, Stop};
+use crate::protocol::Scene;
 use crate::state::ParticleState;
 
 /// The shortest measured window (seconds): shorter ones are dominated by timer and scheduling
 /// noise (edmd runs 2 cpp of N = 2096 in about 4 ms).
 pub const MIN_WINDOW_S: f64 = 0.2;
 
-/// An engine `bench` can time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Engine {
-    /// Event-driven hard spheres (one core).
-    Edmd,
-    /// Soft spheres on the CPU (rayon).
-    DemCpu,
-    /// Soft spheres through wgpu.
-    DemGpu,
-}
-
-impl Engine {
-    /// The name used on the command line and in the records.
-    pub fn name(self) -> &'static str {
-        match self {
-            Engine::Edmd => "edmd",
-            Engine::DemCpu => "dem-cpu",
-            Engine::DemGpu => "dem-gpu",
-        }
-    }
-
-    /// Parse a name of [`Engine::name`].
-    pub fn parse(text: &str) -> Option<Self> {
-        match text.trim() {
-            "edmd" => Some(Engine::Edmd),
-            "dem-cpu" => Some(Engine::DemCpu),
-            "dem-gpu" => Some(Engine::DemGpu),
-            _ => None,
-        }
-    }
-}
+/// The engines `bench` can time: the one engine kind of every layer.
+pub use crate::protocol::engine::EngineKind as Engine;
 
 /// One system every engine runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct System {
     /// Particles.
     pub n: usize,
@@ -81,6 +53,18 @@ pub struct DemPoint {
     pub steps_per_contact: f64,
     /// Precision; `None`: the engine's default (f64 on dem-cpu, f32 on dem-gpu, as in `run`).
     pub precision: Option<DemPrecision>,
+}
+
+impl DemPoint {
+    /// The settings `engine` runs this point with (its default precision where none is given).
+    pub fn settings(&self, engine: Engine, max_neighbours: Option<u32>) -> DemSettings {
+        DemSettings {
+            softness: self.softness,
+            steps_per_contact: self.steps_per_contact,
+            precision: self.precision.unwrap_or_else(|| default_precision(engine)),
+            max_neighbours,
+        }
+    }
 }
 
 /// What to measure.
@@ -106,6 +90,8 @@ pub struct BenchPlan {
     pub adapter: Option<String>,
     /// Seed of the initial state.
     pub seed: u64,
+    /// dem: neighbour-list capacity per particle (`--max-neighbours`; `None`: the default).
+    pub max_neighbours: Option<u32>,
 }
 
 /// One measured (or skipped) engine on one system: a line of the table, an object of the JSON.
@@ -151,35 +137,70 @@ impl Record {
     /// The JSON object of DESIGN §6 (`bench`), plus `window_cpp`, `cpu_per_wall`, `reference`, `speedup`,
     /// `collapses`, `skipped`, `load_average`, `version` and `git_rev`.
     pub fn to_json(&self) -> Value {
-        let (softness, spc, precision) = match self.dem {
-            Some((s, k, p)) => (json!(s), json!(k), json!(p.name())),
-            None => (Value::Null, Value::Null, Value::Null),
+        let (softness, steps_per_contact, precision) = match self.dem {
+            Some((s, k, p)) => (Some(s), Some(k), Some(p)),
+            None => (None, None, None),
         };
-        json!({
-            "engine": self.engine,
-            "adapter": self.adapter,
-            "threads": self.threads,
-            "cores": self.cores,
-            "n": self.system.n,
-            "phi": self.system.phi,
-            "e": self.system.e,
-            "softness": softness,
-            "steps_per_contact": spc,
-            "precision": precision,
-            "collisions_per_s": self.collisions_per_s,
-            "particle_steps_per_s": self.particle_steps_per_s,
-            "wall_s_per_100cpp": self.wall_s_per_100cpp,
-            "window_cpp": self.window_cpp,
-            "cpu_per_wall": self.cpu_per_wall,
-            "reference": self.reference,
-            "speedup": self.speedup,
-            "collapses": self.collapses,
-            "skipped": self.skipped,
-            "load_average": self.load_average,
-            "version": crate::protocol::output::VERSION,
-            "git_rev": crate::protocol::output::git_rev(),
-        })
+        let line = RecordJson {
+            engine: self.engine,
+            adapter: &self.adapter,
+            threads: self.threads,
+            cores: self.cores,
+            system: self.system,
+            dem: DemColumns {
+                softness,
+                steps_per_contact,
+                precision,
+            },
+            collisions_per_s: self.collisions_per_s,
+            particle_steps_per_s: self.particle_steps_per_s,
+            wall_s_per_100cpp: self.wall_s_per_100cpp,
+            window_cpp: self.window_cpp,
+            cpu_per_wall: self.cpu_per_wall,
+            reference: self.reference,
+            speedup: self.speedup,
+            collapses: self.collapses,
+            skipped: self.skipped.as_deref(),
+            load_average: self.load_average,
+            version: crate::protocol::output::VERSION,
+            git_rev: crate::protocol::output::git_rev(),
+        };
+        serde_json::to_value(line).unwrap_or(Value::Null)
     }
+}
+
+/// One object of `bench --format json` (DESIGN §6), typed; the keys in this order.
+#[derive(serde::Serialize)]
+struct RecordJson<'a> {
+    engine: &'static str,
+    adapter: &'a str,
+    threads: usize,
+    cores: usize,
+    #[serde(flatten)]
+    system: System,
+    /// The dem setting (null on edmd, which has none).
+    #[serde(flatten)]
+    dem: DemColumns,
+    collisions_per_s: Option<f64>,
+    particle_steps_per_s: Option<f64>,
+    wall_s_per_100cpp: Option<f64>,
+    window_cpp: Option<f64>,
+    cpu_per_wall: Option<f64>,
+    reference: Option<&'static str>,
+    speedup: Option<f64>,
+    collapses: u64,
+    skipped: Option<&'a str>,
+    load_average: Option<f64>,
+    version: &'static str,
+    git_rev: &'static str,
+}
+
+/// The dem columns of a bench record.
+#[derive(serde::Serialize)]
+struct DemColumns {
+    softness: Option<f64>,
+    steps_per_contact: Option<f64>,
+    precision: Option<DemPrecision>,
 }
 
 /// Cores of this machine.
@@ -252,205 +273,142 @@ trait Runner {
     }
 }
 
-/// edmd from the melted state, rescaled to T0 every cpp (the `run` protocol's default).
-struct EdmdRunner {
-    start: ParticleState,
-    e: f64,
-    tc: Option<f64>,
-    sim: Edmd<CalendarQueue>,
+/// Makes an engine from the melted state (again after a collapse).
+type Make = Box<dyn Fn() -> Result<Box<dyn ProtocolEngine>, String> + Send + Sync>;
+
+/// Any engine through the protocol's engine interface, rescaled to T0 as in `run` (edmd every
+/// cpp, dem every check); dem-cpu in its own rayon pool. An edmd collapse restarts the engine
+/// from the melted state. dem-gpu's windows end with the check readback, so they include waiting
+/// for the device.
+struct EngineRunner {
+    /// Makes the engine again after a collapse (edmd); `None`: it cannot collapse.
+    restart: Option<Make>,
+    engine: Box<dyn ProtocolEngine>,
+    pool: Option<rayon::ThreadPool>,
+    n: u64,
     collapses: u64,
 }
 
-impl EdmdRunner {
-    fn fresh(
-        start: &ParticleState,
-        e: f64,
-        tc: Option<f64>,
-    ) -> Result<Edmd<CalendarQueue>, String> {
-        let mut sim = Edmd::new(start, EdmdConfig::elastic(), CalendarQueue::new())
+impl EngineRunner {
+    /// Warm `engine` up to `warmup_cpp` and wrap it.
+    fn boxed(
+        mut engine: Box<dyn ProtocolEngine>,
+        restart: Option<Make>,
+        pool: Option<rayon::ThreadPool>,
+        n: usize,
+        warmup_cpp: f64,
+    ) -> Result<Box<dyn Runner>, String> {
+        if warmup_cpp > 0.0 {
+            let mut warm = || engine.advance_to_cpp(warmup_cpp);
+            match &pool {
+                Some(p) => p.install(warm),
+                None => warm(),
+            }
             .map_err(|e| e.to_string())?;
-        sim.set_restitution(e).map_err(|e| e.to_string())?;
-        sim.set_tc(tc);
-        Ok(sim)
-    }
-
-    fn new(start: &ParticleState, e: f64, tc: Option<f64>) -> Result<Self, String> {
-        Ok(Self {
-            sim: Self::fresh(start, e, tc)?,
-            start: start.clone(),
-            e,
-            tc,
-            collapses: 0,
-        })
-    }
-
-    /// One cpp (N/2 collisions) then a rescale; a collapse restarts from the melted state.
-    fn one_cpp(&mut self) -> Result<u64, String> {
-        let n = self.sim.n() as u64;
-        let before = self.sim.collisions();
-        let end = self.sim.run_collisions(before + n.div_ceil(2), |_| {});
-        let done = self.sim.collisions() - before;
-        match end {
-            RunEnd::Reached => {
-                let t = self.sim.temperature();
-                if t > 0.0 {
-                    self.sim.scale_velocities((T0 / t).sqrt());
-                }
-            }
-            RunEnd::Collapsed => {
-                self.collapses += 1;
-                if self.collapses > 100 {
-                    return Err("edmd collapses at every restart: use --tc".into());
-                }
-                self.sim = Self::fresh(&self.start, self.e, self.tc)?;
-            }
-            RunEnd::NoEvents => return Err("edmd: no events (box too small)".into()),
         }
-        Ok(done)
+        Ok(Box::new(EngineRunner {
+            restart,
+            engine,
+            pool,
+            n: n as u64,
+            collapses: 0,
+        }))
     }
-}
 
-impl Runner for EdmdRunner {
-    fn window(&mut self, cpp: f64) -> Result<Window, String> {
-        let n = self.sim.n() as f64;
+    fn measure(&mut self, cpp: f64) -> Result<Window, String> {
+        let start = |e: &dyn ProtocolEngine| (e.cpp(0), e.steps(), e.collisions(0));
+        let (mut c0, mut s0, mut k0) = start(self.engine.as_ref());
+        let (mut done_cpp, mut done_steps, mut done_collisions) = (0.0, 0, 0);
         let cpu0 = process_cpu_s();
         let clock = Instant::now();
-        let mut collisions = 0;
-        while 2.0 * collisions as f64 / n < cpp || clock.elapsed().as_secs_f64() < MIN_WINDOW_S {
-            collisions += self.one_cpp()?;
+        let mut goal = c0;
+        while done_cpp + self.engine.cpp(0) - c0 < cpp
+            || clock.elapsed().as_secs_f64() < MIN_WINDOW_S
+        {
+            goal += cpp.min(1.0);
+            self.engine
+                .advance_to_cpp(goal)
+                .map_err(|e| e.to_string())?;
+            match self.engine.stop() {
+                None => {}
+                Some(Stop::Collapsed) => {
+                    self.collapses += 1;
+                    if self.collapses > 100 {
+                        return Err("edmd collapses at every restart: use --tc".into());
+                    }
+                    done_cpp += self.engine.cpp(0) - c0;
+                    done_steps += self.engine.steps() - s0;
+                    done_collisions += self.engine.collisions(0) - k0;
+                    let Some(make) = &self.restart else {
+                        return Err("the engine collapsed and cannot restart".into());
+                    };
+                    self.engine = make()?;
+                    (c0, s0, k0) = start(self.engine.as_ref());
+                    goal = c0;
+                }
+                Some(Stop::NoEvents) => return Err("edmd: no events (box too small)".into()),
+            }
         }
+        let e = &self.engine;
         Ok(Window {
             wall_s: clock.elapsed().as_secs_f64(),
             cpu_s: cpu_since(cpu0),
-            cpp: 2.0 * collisions as f64 / n,
-            collisions,
-            particle_steps: 0,
+            cpp: done_cpp + e.cpp(0) - c0,
+            collisions: done_collisions + e.collisions(0) - k0,
+            particle_steps: (done_steps + e.steps() - s0) * self.n,
         })
+    }
+}
+
+impl Runner for EngineRunner {
+    fn window(&mut self, cpp: f64) -> Result<Window, String> {
+        match self.pool.take() {
+            Some(p) => {
+                let w = p.install(|| self.measure(cpp));
+                self.pool = Some(p);
+                w
+            }
+            None => self.measure(cpp),
+        }
     }
     fn collapses(&self) -> u64 {
         self.collapses
     }
 }
 
-/// dem-cpu in its own rayon pool of `threads`.
-struct DemCpuRunner<R: Real> {
-    engine: DemCpu<R>,
-    pool: rayon::ThreadPool,
+/// edmd from the melted `state` (no melt again), restarted from it after a collapse.
+fn edmd_runner(state: &ParticleState, e: f64, tc: Option<f64>) -> Result<Box<dyn Runner>, String> {
+    let scene = Scene {
+        e,
+        phi: state.phi(),
+        n: Some(state.n()),
+        tc,
+        spectra: false,
+        ..Scene::default()
+    };
+    let start = state.clone();
+    let make: Make = Box::new(move || {
+        edmd_engine(&scene, Some(start.clone()))
+            .map(|(e, _)| e)
+            .map_err(|e| e.to_string())
+    });
+    EngineRunner::boxed(make()?, Some(make), None, state.n(), 0.0)
 }
 
-impl<R: Real> Runner for DemCpuRunner<R> {
-    fn window(&mut self, cpp: f64) -> Result<Window, String> {
-        let engine = &mut self.engine;
-        self.pool.install(|| {
-            let n = engine.setup().grid.n as f64;
-            let (c0, s0, k0) = (engine.cpp(), engine.steps(), engine.collisions());
-            let cpu0 = process_cpu_s();
-            let clock = Instant::now();
-            let mut goal = c0;
-            while engine.cpp() - c0 < cpp || clock.elapsed().as_secs_f64() < MIN_WINDOW_S {
-                goal += cpp.min(1.0);
-                engine
-                    .advance_to_cpp(goal, u64::MAX)
-                    .map_err(|e| e.to_string())?;
-            }
-            Ok(Window {
-                wall_s: clock.elapsed().as_secs_f64(),
-                cpu_s: cpu_since(cpu0),
-                cpp: engine.cpp() - c0,
-                collisions: engine.collisions() - k0,
-                particle_steps: (engine.steps() - s0) * n as u64,
-            })
-        })
-    }
-}
-
+/// dem-cpu on `threads` threads from `state` with `settings`, warmed up.
 fn dem_cpu_runner(
     state: &ParticleState,
     e: f64,
-    point: (f64, f64, DemPrecision),
+    settings: &DemSettings,
     threads: usize,
     warmup_cpp: f64,
 ) -> Result<Box<dyn Runner>, String> {
-    fn make<R: Real + 'static>(
-        state: &ParticleState,
-        config: &DemConfig,
-        threads: usize,
-        warmup_cpp: f64,
-    ) -> Result<Box<dyn Runner>, String> {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| e.to_string())?;
-        let mut engine = DemCpu::<R>::new(state, config).map_err(|e| e.to_string())?;
-        pool.install(|| engine.advance_to_cpp(warmup_cpp, u64::MAX))
-            .map_err(|e| e.to_string())?;
-        Ok(Box::new(DemCpuRunner { engine, pool }))
-    }
-    let config = DemConfig {
-        e,
-        softness: point.0,
-        steps_per_contact: point.1,
-        ..DemConfig::default()
-    };
-    match point.2 {
-        DemPrecision::F32 => make::<f32>(state, &config, threads, warmup_cpp),
-        DemPrecision::F64 => make::<f64>(state, &config, threads, warmup_cpp),
-    }
-}
-
-#[cfg(feature = "gpu")]
-mod gpu_runner {
-    use super::{Runner, Window, MIN_WINDOW_S};
-    use crate::protocol::dem::{gpu_engine, DemEngine, DemPrecision, DemSettings};
-    use crate::state::ParticleState;
-    use std::time::Instant;
-
-    /// dem-gpu through the protocol's engine (each window ends with the check readback, so it
-    /// includes waiting for the device).
-    pub(super) struct DemGpuRunner(pub(super) Box<dyn DemEngine>);
-
-    impl Runner for DemGpuRunner {
-        fn window(&mut self, cpp: f64) -> Result<Window, String> {
-            let e = &mut self.0;
-            let (c0, s0, k0) = (e.cpp(0), e.steps(), e.collisions(0));
-            let cpu0 = super::process_cpu_s();
-            let clock = Instant::now();
-            let mut goal = c0;
-            while e.cpp(0) - c0 < cpp || clock.elapsed().as_secs_f64() < MIN_WINDOW_S {
-                goal += cpp.min(1.0);
-                e.advance_to_cpp(goal)?;
-            }
-            let wall_s = clock.elapsed().as_secs_f64();
-            let cpu_s = super::cpu_since(cpu0);
-            let n = e.states()?.first().map_or(0, ParticleState::n) as u64;
-            Ok(Window {
-                wall_s,
-                cpu_s,
-                cpp: e.cpp(0) - c0,
-                collisions: e.collisions(0) - k0,
-                particle_steps: (e.steps() - s0) * n,
-            })
-        }
-    }
-
-    pub(super) fn make(
-        ctx: &crate::gpu::GpuContext,
-        state: &ParticleState,
-        e: f64,
-        point: (f64, f64, DemPrecision),
-        warmup_cpp: f64,
-    ) -> Result<Box<dyn Runner>, String> {
-        let settings = DemSettings {
-            softness: point.0,
-            steps_per_contact: point.1,
-            precision: point.2,
-            max_neighbours: None,
-        };
-        let mut engine = gpu_engine(ctx, std::slice::from_ref(state), e, &settings)
-            .map_err(|e| e.to_string())?;
-        engine.advance_to_cpp(warmup_cpp)?;
-        Ok(Box::new(DemGpuRunner(engine)))
-    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| e.to_string())?;
+    let engine = cpu_engine(state, e, settings).map_err(|e| e.to_string())?;
+    EngineRunner::boxed(engine, None, Some(pool), state.n(), warmup_cpp)
 }
 
 /// The device dem-gpu runs on, or why it cannot run.
@@ -562,21 +520,11 @@ impl Device {
         &self,
         state: &ParticleState,
         e: f64,
-        point: (f64, f64, DemPrecision),
+        settings: &DemSettings,
         warmup_cpp: f64,
     ) -> Result<Box<dyn Runner>, String> {
-        #[cfg(feature = "gpu")]
-        {
-            match &self.ctx {
-                Ok(ctx) => gpu_runner::make(ctx, state, e, point, warmup_cpp),
-                Err(e) => Err(e.clone()),
-            }
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            let _ = (state, e, point, warmup_cpp);
-            Err("no gpu feature".into())
-        }
+        let engine = self.dem_engine(std::slice::from_ref(state), e, settings)?;
+        EngineRunner::boxed(engine, None, None, state.n(), warmup_cpp)
     }
 }
 
@@ -631,28 +579,31 @@ pub fn run_plan(
         for &engine in &plan.engines {
             match engine {
                 Engine::Edmd => {
-                    let r = EdmdRunner::new(&state, system.e, plan.tc)?;
-                    runners.push((blank(engine, "cpu".into(), 1, None), Some(Box::new(r))));
+                    let r = edmd_runner(&state, system.e, plan.tc)?;
+                    runners.push((blank(engine, "cpu".into(), 1, None), Some(r)));
                 }
                 Engine::DemCpu => {
                     for p in &plan.dem_points {
+                        let settings = p.settings(engine, plan.max_neighbours);
                         let point = (
-                            p.softness,
-                            p.steps_per_contact,
-                            p.precision.unwrap_or(DemPrecision::F64),
+                            settings.softness,
+                            settings.steps_per_contact,
+                            settings.precision,
                         );
                         for &t in &plan.threads {
-                            let r = dem_cpu_runner(&state, system.e, point, t, plan.warmup_cpp)?;
+                            let r =
+                                dem_cpu_runner(&state, system.e, &settings, t, plan.warmup_cpp)?;
                             runners.push((blank(engine, "cpu".into(), t, Some(point)), Some(r)));
                         }
                     }
                 }
                 Engine::DemGpu => {
                     for p in &plan.dem_points {
+                        let settings = p.settings(engine, plan.max_neighbours);
                         let point = (
-                            p.softness,
-                            p.steps_per_contact,
-                            p.precision.unwrap_or(DemPrecision::F32),
+                            settings.softness,
+                            settings.steps_per_contact,
+                            settings.precision,
                         );
                         let mut rec = blank(engine, device.adapter_name(), 1, Some(point));
                         match device.unavailable(point.2) {
@@ -662,7 +613,8 @@ pub fn run_plan(
                                 runners.push((rec, None));
                             }
                             None => {
-                                let r = device.runner(&state, system.e, point, plan.warmup_cpp)?;
+                                let r =
+                                    device.runner(&state, system.e, &settings, plan.warmup_cpp)?;
                                 runners.push((rec, Some(r)));
                             }
                         }

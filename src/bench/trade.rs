@@ -30,11 +30,11 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{Device, Engine, System};
-use crate::dem::cpu::DemCpu;
-use crate::dem::real::Real;
 use crate::plot_font::FAMILY;
-use crate::protocol::dem::{melted_state, run_dem, CpuEngine, DemPrecision, DemSettings};
-use crate::protocol::{log_temperature_slope, mean_a2, run_edmd, Row, RunRecord, Scene};
+use crate::protocol::dem::{cpu_engine, melted_state, DemPrecision, DemSettings};
+use crate::protocol::{
+    log_temperature_slope, mean_a2, run_edmd, run_engine, Row, RunRecord, Scene,
+};
 
 /// What the trade measures.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,6 +63,8 @@ pub struct TradePlan {
     pub gpu_softness: Vec<f64>,
     /// dem-gpu's steps per contact.
     pub gpu_steps_per_contact: Vec<f64>,
+    /// Neighbour-list capacity per particle (`--max-neighbours`; `None`: the default).
+    pub max_neighbours: Option<u32>,
 }
 
 impl TradePlan {
@@ -247,43 +249,28 @@ fn scene(plan: &TradePlan, seed: u64) -> Result<Scene, String> {
     .map_err(|e| e.to_string())
 }
 
-fn dem_cpu_run<R: Real + 'static>(
-    scene: &Scene,
-    settings: &DemSettings,
-    pool: &rayon::ThreadPool,
-) -> Result<RunRecord, String> {
-    let (state, melt) = melted_state(scene, scene.seed, None).map_err(|e| e.to_string())?;
-    let config = settings.config(scene.e);
-    let engine = DemCpu::<R>::new(&state, &config).map_err(|e| e.to_string())?;
-    let mut engine = CpuEngine(engine);
-    pool.install(|| {
-        run_dem(scene, &mut engine, &mut [Vec::new()], &[melt], &mut |_| {})
-            .map(|mut v| v.swap_remove(0).0)
-            .map_err(|e| e.to_string())
-    })
-}
-
-/// One dem-gpu run of `scene` on `device`; returns the record and the CPU seconds of the process
-/// during `run_dem` (see the module documentation) and of the engine's construction.
-fn dem_gpu_run(
+/// One dem run of `scene` on `engine` (dem-cpu on `pool`, dem-gpu on `device`), melted as
+/// every run is; returns the record and the CPU seconds of the process during the run loop and
+/// during the engine's construction (see the module documentation).
+fn dem_run(
+    engine: Engine,
     scene: &Scene,
     settings: &DemSettings,
     device: &Device,
+    pool: &rayon::ThreadPool,
 ) -> Result<(RunRecord, f64, f64), String> {
     let (state, melt) = melted_state(scene, scene.seed, None).map_err(|e| e.to_string())?;
     let cpu0 = super::process_cpu_s();
-    let mut engine = device.dem_engine(std::slice::from_ref(&state), scene.e, settings)?;
+    let mut dem = match engine {
+        Engine::DemGpu => device.dem_engine(std::slice::from_ref(&state), scene.e, settings)?,
+        _ => cpu_engine(&state, scene.e, settings).map_err(|e| e.to_string())?,
+    };
     let setup_s = super::cpu_since(cpu0);
     let cpu0 = super::process_cpu_s();
-    let rec = run_dem(
-        scene,
-        engine.as_mut(),
-        &mut [Vec::new()],
-        &[melt],
-        &mut |_| {},
-    )
-    .map(|mut v| v.swap_remove(0).0)
-    .map_err(|e| e.to_string())?;
+    let rec = pool
+        .install(|| run_engine(scene, dem.as_mut(), &mut [Vec::new()], &[melt], &mut |_| {}))
+        .map(|mut v| v.swap_remove(0).0)
+        .map_err(|e| e.to_string())?;
     Ok((rec, super::cpu_since(cpu0), setup_s))
 }
 
@@ -357,27 +344,22 @@ pub fn measure(
                         softness: eps,
                         steps_per_contact: s,
                         precision,
-                        max_neighbours: None,
+                        max_neighbours: plan.max_neighbours,
                     };
                     let mut runs = Vec::new();
                     let cpu0 = super::process_cpu_s();
                     let (mut gpu_s, mut setup_s) = (0.0, 0.0);
                     for seed in 1..=plan.seeds {
                         let sc = scene(plan, seed)?;
-                        let rec = match (engine, precision) {
-                            (Engine::DemGpu, _) => {
-                                dem_gpu_run(&sc, &settings, device).map(|(r, c, k)| {
-                                    gpu_s += c;
-                                    setup_s += k;
-                                    r
-                                })
-                            }
-                            (_, DemPrecision::F32) => dem_cpu_run::<f32>(&sc, &settings, &pool),
-                            (_, DemPrecision::F64) => dem_cpu_run::<f64>(&sc, &settings, &pool),
-                        }
-                        .map_err(|e| {
-                            format!("{name} eps {eps}, S {s}, {}: {e}", precision.name())
-                        })?;
+                        let rec = dem_run(engine, &sc, &settings, device, &pool)
+                            .map(|(r, c, k)| {
+                                gpu_s += c;
+                                setup_s += k;
+                                r
+                            })
+                            .map_err(|e| {
+                                format!("{name} eps {eps}, S {s}, {}: {e}", precision.name())
+                            })?;
                         runs.push(rec);
                     }
                     let dem = observe(&runs, plan.cpp);
@@ -386,7 +368,7 @@ pub fn measure(
                         _ => super::cpu_since(cpu0),
                     };
                     let cpp: f64 = runs.iter().map(|r| r.cpp_reached).sum();
-                    let steps: u64 = runs.iter().map(|r| r.events).sum();
+                    let steps: u64 = runs.iter().map(RunRecord::steps).sum();
                     let p = TradePoint {
                         engine,
                         softness: eps,
@@ -618,6 +600,7 @@ pub fn read_csv(text: &str, system: System) -> Result<Trade, String> {
             edmd_seeds: 0,
             threads: 0,
             max_steps_per_cpp: f64::INFINITY,
+            max_neighbours: None,
             engines,
             gpu_softness: gpu_grid.0,
             gpu_steps_per_contact: gpu_grid.1,

@@ -149,7 +149,7 @@ fn table(
     let software = chosen.device_type == crate::gpu::DeviceKind::Cpu;
     out.push(format!(
         "speed: {}",
-        super::run::dem_gpu_speed_note(software)
+        crate::engine::cost::dem_gpu_speed_note(software)
     ));
     out.push(format!(
         "chosen: #{} {}: {}",

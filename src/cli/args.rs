@@ -138,3 +138,50 @@ mod tests {
         }
     }
 }
+
+/// The engine options `run` and `scan` share (flattened into both; `bench` takes the dem
+/// settings as LISTs and flattens [`DeviceArgs`]).
+#[derive(Debug, Clone, clap::Args)]
+pub struct DemArgs {
+    /// dem: softness ε = t_c/t_E, the contact time over the Enskog mean free time at T0
+    /// [default: 0.01, the setting validated against edmd].
+    #[arg(long, value_name = "EPS")]
+    pub softness: Option<f64>,
+    /// dem: time steps per contact S, dt = t_c/S [default: 30, chosen from the measured trade,
+    /// BENCHMARKS.md].
+    #[arg(long, value_name = "S")]
+    pub steps_per_contact: Option<f64>,
+    /// dem: float precision [default: f64 on dem-cpu (as fast as f32 there), f32 on dem-gpu].
+    #[arg(long, value_enum)]
+    pub precision: Option<crate::precision::Precision>,
+    /// `--adapter` and `--max-neighbours`.
+    #[command(flatten)]
+    pub device: DeviceArgs,
+}
+
+/// The device options every command that runs an engine takes (`run`, `scan`, `bench`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct DeviceArgs {
+    /// dem-gpu: adapter to use (a case-insensitive part of its name, see `adapters`)
+    /// [default: the best device type].
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
+    /// dem: neighbour-list capacity per particle [default: twice the expected count plus 16,
+    /// grown on dem-cpu, an error naming this option on dem-gpu].
+    #[arg(long, value_name = "M")]
+    pub max_neighbours: Option<u32>,
+}
+
+impl DemArgs {
+    /// The options as the engine layer takes them; `edmd_only`: the edmd-only options given.
+    pub fn options(&self, edmd_only: Vec<&'static str>) -> crate::engine::EngineOptions {
+        crate::engine::EngineOptions {
+            softness: self.softness,
+            steps_per_contact: self.steps_per_contact,
+            precision: self.precision,
+            max_neighbours: self.device.max_neighbours,
+            adapter: self.device.adapter.clone(),
+            edmd_only,
+        }
+    }
+}

@@ -12,10 +12,9 @@ use crate::bench::trade::{self, TradePlan};
 use crate::bench::{
     run_plan, table_header, table_line, BenchPlan, DemPoint, Device, Engine, System,
 };
-use crate::cli::args::parse_list;
-use crate::dem::cpu::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+use crate::cli::args::{parse_list, DeviceArgs};
 use crate::error::InputError;
-use crate::protocol::dem::DemPrecision;
+use crate::protocol::dem::{DemPrecision, DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use crate::ranges::{check_phi, check_restitution};
 use crate::state::box_length_for;
 
@@ -75,9 +74,9 @@ pub struct BenchArgs {
     /// edmd's TC model (as in `run --tc`), for systems that collapse without it.
     #[arg(long, value_name = "TC", num_args = 0..=1, default_missing_value = "1e-4")]
     pub tc: Option<f64>,
-    /// dem-gpu adapter (a case-insensitive part of its name) [default: the best device type].
-    #[arg(long, value_name = "NAME")]
-    pub adapter: Option<String>,
+    /// `--adapter` (dem-gpu) and `--max-neighbours` (dem), as `run`'s.
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Seed of the initial state [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
@@ -308,8 +307,9 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), Inpu
             warmup_cpp,
             repeats,
             tc: args.tc,
-            adapter: args.adapter.clone(),
+            adapter: args.device.adapter.clone(),
             seed: args.seed.unwrap_or(1),
+            max_neighbours: args.device.max_neighbours,
         },
         precision,
     ))
@@ -439,7 +439,7 @@ fn run_trade(
     let device = Device::open(wants_gpu, plan.adapter.as_deref());
     if wants_gpu {
         if let Some(why) = device.unavailable(DemPrecision::F32) {
-            if args.adapter.is_some() {
+            if args.device.adapter.is_some() {
                 return Err(InputError::new("--adapter", format!("dem-gpu: {why}")).into());
             }
             if args.trade_engines.is_some() {
@@ -468,6 +468,7 @@ fn run_trade(
         edmd_seeds: args.edmd_seeds.unwrap_or(16),
         threads: plan.threads[0],
         max_steps_per_cpp,
+        max_neighbours: plan.max_neighbours,
         engines,
         // dem-gpu's smaller default grid (see --softness, --steps-per-contact).
         gpu_softness: match args.softness {

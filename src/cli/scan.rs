@@ -11,29 +11,15 @@ use std::path::{Path, PathBuf};
 use clap::ValueEnum;
 use serde_json::json;
 
-use crate::cli::args::parse_list;
-use crate::cli::run::{choose_backend, dem_settings_from, Backend, PrecisionArg};
+use crate::cli::args::{parse_list, DemArgs};
 use crate::error::InputError;
+use crate::protocol::engine::{EngineChoice, EngineKind};
 use crate::ranges::{check_phi, check_restitution};
 use crate::scan::bisect::{self, Tolerance};
 use crate::scan::brackets::Replica;
 use crate::scan::grid::{shard_of, work_list_points, Preset, Shard, MAX_RUNS};
 use crate::scan::report::write_all;
-use crate::scan::runner::{pending, read_existing, run_items, Engine, RunConfig, REPLICAS_FILE};
-
-/// Engines `scan` can drive.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ScanBackend {
-    /// The engine `run --backend auto` picks for the scan's first point (its measured cost
-    /// rule: edmd for the paper's systems).
-    Auto,
-    /// Event-driven hard spheres (exact; one CPU core per replica).
-    Edmd,
-    /// Soft spheres on the CPU, one replica per thread (--jobs).
-    DemCpu,
-    /// Soft spheres on a GPU: the replicas of a size advance as batches of --jobs.
-    DemGpu,
-}
+use crate::scan::runner::{pending, read_existing, run_items, RunConfig, REPLICAS_FILE};
 
 /// `--early-stop`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -76,22 +62,14 @@ pub struct ScanArgs {
     /// Replicas R per (e, φ, L/d) (the paper: 50) [default: 50].
     #[arg(long, default_value_t = 50)]
     pub replicas: usize,
-    /// Engine [default: edmd].
+    /// Engine [default: edmd]: dem-cpu runs one replica per thread (--jobs), dem-gpu advances
+    /// the replicas of a size as batches of --jobs; auto is `run --backend auto`'s choice for the
+    /// scan's first point.
     #[arg(long, value_enum, default_value = "edmd")]
-    pub backend: ScanBackend,
-    /// dem: softness ε = t_c/t_E (as `run`) [default: 0.01].
-    #[arg(long, value_name = "EPS")]
-    pub softness: Option<f64>,
-    /// dem: time steps per contact S, dt = t_c/S [default: 50].
-    #[arg(long, value_name = "S")]
-    pub steps_per_contact: Option<f64>,
-    /// dem: float precision [default: f64 on dem-cpu, f32 on dem-gpu].
-    #[arg(long, value_enum)]
-    pub precision: Option<PrecisionArg>,
-    /// dem-gpu: adapter to use (a case-insensitive part of its name, see `adapters`)
-    /// [default: the best device type].
-    #[arg(long, value_name = "NAME")]
-    pub adapter: Option<String>,
+    pub backend: EngineChoice,
+    /// The dem and device options, as `run`'s.
+    #[command(flatten)]
+    pub dem: DemArgs,
     /// Bisect in L/d per (e, φ) instead of running a full grid: between the two sizes of
     /// --l-over-d (a stable and an unstable one), or without it between 0.8× and 1.2× the theory
     /// values (the preset's ends with --preset); one sequence of sizes serves both modes
@@ -159,10 +137,19 @@ pub fn check_out_dir(option: &str, out: &Path) -> Result<(), InputError> {
 }
 
 /// The engine of the scan from the flags, checked (dem options only with a dem engine, --tc
-/// only with edmd), and whether it can collapse.
-fn engine_from(args: &ScanArgs, first: Option<(f64, f64, f64)>) -> anyhow::Result<Engine> {
-    let backend = match args.backend {
-        ScanBackend::Auto => {
+/// only with edmd); `first`: the scan's first point, for auto.
+fn engine_from(
+    args: &ScanArgs,
+    first: Option<(f64, f64, f64)>,
+) -> anyhow::Result<crate::engine::EngineSpec> {
+    let edmd_only = if args.tc.is_some() {
+        vec!["--tc"]
+    } else {
+        Vec::new()
+    };
+    let options = args.dem.options(edmd_only);
+    let kind = match args.backend {
+        EngineChoice::Auto => {
             let (e, phi, l) = first.unwrap_or((0.25, 0.05, 10.0));
             let scene = crate::protocol::Scene {
                 e,
@@ -171,72 +158,18 @@ fn engine_from(args: &ScanArgs, first: Option<(f64, f64, f64)>) -> anyhow::Resul
                 ..Default::default()
             }
             .resolve()?;
-            let (b, why) = choose_backend(&scene);
-            outln!("engine: {} ({why})", b.name());
-            b
+            let choice = options.choose(scene.particles())?;
+            outln!("engine: {} ({})", choice.engine.name(), choice.reason);
+            choice.engine
         }
-        ScanBackend::Edmd => Backend::Edmd,
-        ScanBackend::DemCpu => Backend::DemCpu,
-        ScanBackend::DemGpu => Backend::DemGpu,
+        EngineChoice::Kind(k) => k,
     };
-    let dem_only = [
-        ("--softness", args.softness.is_some()),
-        ("--steps-per-contact", args.steps_per_contact.is_some()),
-        ("--precision", args.precision.is_some()),
-        ("--adapter", args.adapter.is_some()),
-    ];
-    match backend {
-        Backend::DemCpu | Backend::DemGpu => {
-            if args.tc.is_some() {
-                return Err(InputError::new(
-                    "--tc",
-                    format!("applies to --backend edmd only, not {}", backend.name()),
-                )
-                .into());
-            }
-            if backend == Backend::DemCpu && args.adapter.is_some() {
-                return Err(InputError::new(
-                    "--adapter",
-                    "applies to --backend dem-gpu only (dem-cpu runs on the CPU)",
-                )
-                .into());
-            }
-        }
-        _ => {
-            if let Some((name, _)) = dem_only.iter().find(|o| o.1) {
-                return Err(InputError::new(
-                    *name,
-                    "applies to --backend dem-cpu or dem-gpu only, and the engine is edmd",
-                )
-                .into());
-            }
-        }
+    options.check_apply(kind, false)?;
+    let (spec, notes) = options.spec(kind)?;
+    for line in notes {
+        outln!("{line}");
     }
-    let settings = dem_settings_from(
-        args.softness,
-        args.steps_per_contact,
-        args.precision,
-        None,
-        backend,
-    )?;
-    Ok(match backend {
-        Backend::DemCpu => Engine::DemCpu(settings),
-        Backend::DemGpu => {
-            #[cfg(feature = "gpu")]
-            {
-                let ctx =
-                    crate::cli::run::open_gpu_adapter(args.adapter.as_deref(), settings.precision)?;
-                Engine::DemGpu(settings, std::sync::Arc::new(ctx))
-            }
-            #[cfg(not(feature = "gpu"))]
-            return Err(InputError::new(
-                "--backend",
-                "dem-gpu is not in this build (built without the `gpu` feature): use dem-cpu, or rebuild with default features",
-            )
-            .into());
-        }
-        _ => Engine::Edmd { tc: args.tc },
-    })
+    Ok(spec)
 }
 
 /// Run `scan`.
@@ -386,7 +319,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
         .resolve()?;
     }
     let engine = engine_from(&args, check_sizes.first().copied())?;
-    let is_gpu = engine.name() == "dem-gpu";
+    let is_gpu = engine.kind() == EngineKind::DemGpu;
     std::fs::create_dir_all(&args.out).map_err(|e| {
         InputError::new(
             "--out",
@@ -415,12 +348,13 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     let early_stop = match args.early_stop.unwrap_or(EarlyStop::Auto) {
         EarlyStop::On => true,
         EarlyStop::Off => false,
-        EarlyStop::Auto => !engine.can_collapse(),
+        EarlyStop::Auto => !engine.kind().can_collapse(),
     };
     let mut cfg = RunConfig {
         cpp: args.cpp,
         sample_every: args.sample_every,
         engine,
+        tc: args.tc,
         jobs,
         plan: json!({"kind": "grid", "replicas": args.replicas}),
         plans: Vec::new(),
@@ -472,7 +406,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             args.replicas,
             tolerance.text(),
             if early_stop { "on" } else { "off" },
-            cfg.engine.name(),
+            cfg.engine.kind().name(),
             args.cpp
         );
         let mut round = 0;
@@ -496,7 +430,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             shard.count,
             items.len() - todo.len(),
             todo.len(),
-            cfg.engine.name(),
+            cfg.engine.kind().name(),
             args.cpp
         );
         run_items(&todo, &cfg, &path, &progress)?;
@@ -573,14 +507,20 @@ pub fn bisect_pending(
 /// the option, before any replica runs.
 fn check_resume_matches(lines: &[serde_json::Value], cfg: &RunConfig) -> Result<(), InputError> {
     let mut wanted: Vec<(&str, &str, serde_json::Value)> = vec![
-        ("engine", "--backend", json!(cfg.engine.name())),
+        ("engine", "--backend", json!(cfg.engine.kind().name())),
         ("cpp_target", "--cpp", json!(cfg.cpp)),
     ];
-    match &cfg.engine {
-        Engine::Edmd { tc } => wanted.push(("tc", "--tc", json!(tc))),
-        Engine::DemCpu(d) => push_dem_keys(&mut wanted, d),
-        #[cfg(feature = "gpu")]
-        Engine::DemGpu(d, _) => push_dem_keys(&mut wanted, d),
+    match cfg.engine.dem_settings() {
+        None => wanted.push(("tc", "--tc", json!(cfg.tc))),
+        Some(d) => {
+            wanted.push(("softness", "--softness", json!(d.softness)));
+            wanted.push((
+                "steps_per_contact",
+                "--steps-per-contact",
+                json!(d.steps_per_contact),
+            ));
+            wanted.push(("precision", "--precision", json!(d.precision.name())));
+        }
     }
     for line in lines {
         for (key, option, value) in &wanted {
@@ -600,17 +540,4 @@ fn check_resume_matches(lines: &[serde_json::Value], cfg: &RunConfig) -> Result<
         }
     }
     Ok(())
-}
-
-fn push_dem_keys(
-    wanted: &mut Vec<(&str, &str, serde_json::Value)>,
-    d: &crate::protocol::dem::DemSettings,
-) {
-    wanted.push(("softness", "--softness", json!(d.softness)));
-    wanted.push((
-        "steps_per_contact",
-        "--steps-per-contact",
-        json!(d.steps_per_contact),
-    ));
-    wanted.push(("precision", "--precision", json!(d.precision.name())));
 }

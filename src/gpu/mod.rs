@@ -29,33 +29,8 @@ pub use params::ReduceParams;
 
 use crate::error::InputError;
 
-/// Floating-point precision of the particle data on the device.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Precision {
-    /// 32-bit floats: every adapter.
-    F32,
-    /// 64-bit floats: adapters with `Features::SHADER_F64` (lavapipe has it; many GPUs run it
-    /// at a small fraction of the f32 rate).
-    F64,
-}
-
-impl Precision {
-    /// The WGSL scalar type name, `f32` or `f64`.
-    pub fn wgsl_type(self) -> &'static str {
-        match self {
-            Precision::F32 => "f32",
-            Precision::F64 => "f64",
-        }
-    }
-
-    /// Bytes per scalar.
-    pub fn bytes(self) -> u64 {
-        match self {
-            Precision::F32 => 4,
-            Precision::F64 => 8,
-        }
-    }
-}
+/// The precision, declared once for every layer (`crate::precision`).
+pub use crate::precision::Precision;
 
 /// A host scalar type that matches a device [`Precision`] (f32 or f64).
 pub trait GpuReal: bytemuck::Pod {

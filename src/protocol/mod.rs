@@ -9,17 +9,17 @@
 //! unchanged; tested), and it keeps the engine's numbers near 1 however far the gas has cooled.
 
 pub mod dem;
+pub mod engine;
 pub mod observers;
 pub mod output;
 pub mod scene;
 
 use std::time::Instant;
 
-use crate::edmd::{
-    CalendarQueue, Edmd, EdmdConfig, EdmdError, EventQueue, HeapQueue, QueueKind, RunEnd,
-};
-use crate::state::{initial_state, ParticleState, StateError};
+use crate::edmd::EdmdError;
+use crate::state::{ParticleState, StateError};
 
+pub use engine::{Engine, EngineError, EngineKeys, EngineKind, Stop};
 pub use scene::Scene;
 
 /// Temperature the rescaling keeps (units of m·(d/time)²): the initial temperature.
@@ -37,6 +37,17 @@ pub enum ProtocolError {
     /// The soft-sphere engine stopped (the message names the option to change).
     #[error("{0}")]
     Dem(String),
+    /// An output file could not be written.
+    #[error("writing {path}: {source}")]
+    Write {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// An engine failed while running.
+    #[error(transparent)]
+    Run(#[from] EngineError),
     /// An observer failed.
     #[error("observer {name}: {message}")]
     Observer {
@@ -138,8 +149,6 @@ pub struct RunRecord {
     pub cpp_reached: f64,
     /// Collisions after the melt.
     pub collisions: u64,
-    /// Events after the melt (collisions and cell crossings).
-    pub events: u64,
     /// Collisions of the melt.
     pub melt_collisions: u64,
     /// Whether inelastic collapse ended the run.
@@ -150,14 +159,28 @@ pub struct RunRecord {
     pub velocity_scale: f64,
     /// Cells per side of the engine's grid.
     pub cells_per_side: u32,
-    /// The queue used.
-    pub queue: &'static str,
+    /// The engine that ran.
+    pub engine: EngineKind,
+    /// "cpu" for the CPU engines, else the wgpu adapter's name.
+    pub adapter: String,
+    /// The engine's own result keys.
+    pub engine_keys: EngineKeys,
     /// The observers' column names.
     pub columns: Vec<String>,
     /// The time series.
     pub rows: Vec<Row>,
     /// Where the time went.
     pub timing: Timing,
+}
+
+impl RunRecord {
+    /// The engine's own work after the melt: edmd's events, a dem engine's steps.
+    pub fn steps(&self) -> u64 {
+        match &self.engine_keys {
+            EngineKeys::Edmd { events, .. } => *events,
+            EngineKeys::Dem(d) => d.steps,
+        }
+    }
 }
 
 /// Progress as shown on a terminal.
@@ -171,214 +194,231 @@ pub struct Progress {
     pub collisions_per_s: f64,
 }
 
-/// Run `scene` (resolved) on edmd from `start` (or a fresh state), with the given observers.
+/// Run `scene` (resolved) on edmd from `start` (or a fresh state, melted by edmd itself), with
+/// the given observers.
 pub fn run_edmd(
     scene: &Scene,
     start: Option<ParticleState>,
     observers: &mut [Box<dyn Observer>],
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(RunRecord, ParticleState), ProtocolError> {
-    match scene.queue {
-        QueueKind::Heap => run_with(scene, start, observers, progress, HeapQueue::new()),
-        QueueKind::Calendar => run_with(scene, start, observers, progress, CalendarQueue::new()),
-    }
+    let mut engine = crate::engine::edmd::EdmdEngine::new(scene, start)?;
+    let melt = engine.melt_collisions();
+    run_engine_with(scene, &mut engine, &mut [observers], &[melt], progress)
+        .map(|mut v| v.swap_remove(0))
 }
 
 pub(crate) fn collisions_at(cpp: f64, n: usize) -> u64 {
     (cpp * n as f64 / 2.0).round() as u64
 }
 
-fn run_with<Q: EventQueue>(
+/// The run loop of every engine: the dissipative part of `scene` on `engine` (made from melted
+/// states), one observer list per replica, `melt_collisions` the melt's collisions of each.
+/// Samples every `sample_every` cpp (and at each observer's own cadence) once every replica has
+/// reached it; returns each replica's record and final state.
+pub fn run_engine(
     scene: &Scene,
-    start: Option<ParticleState>,
-    observers: &mut [Box<dyn Observer>],
+    engine: &mut dyn Engine,
+    observers: &mut [Vec<Box<dyn Observer>>],
+    melt_collisions: &[u64],
     progress: &mut dyn FnMut(&Progress),
-    queue: Q,
-) -> Result<(RunRecord, ParticleState), ProtocolError> {
-    let queue_name = queue.name();
-    let from_dump = start.is_some();
-    let state = match start {
-        Some(s) => s,
-        None => initial_state(scene.particles(), scene.phi, T0, scene.seed)?,
-    };
-    let n = state.n();
-    let mut timing = Timing::default();
-    let clock = Instant::now();
-    let mut sim = Edmd::new(&state, EdmdConfig::elastic(), queue)?;
-    // Melt: elastic collisions so that positions carry the equilibrium pair structure.
-    let melt = if from_dump {
-        0
-    } else {
-        collisions_at(scene.melt_cpp, n)
-    };
-    if sim.run_collisions(melt, |_| {}) == RunEnd::NoEvents && melt > 0 {
-        return Err(EdmdError::BoxTooSmall {
-            box_length: state.box_length,
-        }
-        .into());
-    }
-    let melt_collisions = sim.collisions();
-    let melt_events = sim.events();
-    // Start the dissipative run at exactly T0 (the melt conserves energy to round-off; a dump may
-    // be at any temperature, and its physical T is then reported relative to it).
-    let t_start = sim.temperature();
-    let mut scale = 1.0;
-    if t_start > 0.0 {
-        let f = (T0 / t_start).sqrt();
-        sim.scale_velocities(f);
-    }
-    sim.set_restitution(scene.e)?;
-    sim.set_tc(scene.tc);
-    timing.events_s += clock.elapsed().as_secs_f64();
+) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
+    let mut lists: Vec<&mut [Box<dyn Observer>]> =
+        observers.iter_mut().map(|o| o.as_mut_slice()).collect();
+    run_engine_with(scene, engine, &mut lists, melt_collisions, progress)
+}
 
-    let columns: Vec<String> = observers
+fn run_engine_with(
+    scene: &Scene,
+    engine: &mut dyn Engine,
+    observers: &mut [&mut [Box<dyn Observer>]],
+    melt_collisions: &[u64],
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
+    let b = engine.replicas();
+    assert_eq!(observers.len(), b, "one observer list per replica");
+    assert_eq!(melt_collisions.len(), b, "one melt count per replica");
+    let clock = Instant::now();
+    let mut timings = vec![Timing::default(); b];
+    let columns: Vec<String> = observers[0]
         .iter()
         .filter(|o| o.cadence().is_none())
         .flat_map(|o| o.columns())
         .collect();
-    let mut rows = Vec::new();
-    let mut snapshot = ParticleState {
-        box_length: state.box_length,
-        positions: Vec::new(),
-        velocities: Vec::new(),
-    };
-    let end = collisions_at(scene.cpp, n);
-    let mut time = 0.0;
-    let mut engine_time_counted = 0.0;
-    let (mut next_rescale, mut next_sample) = (1u64, 0u64);
-    // Per-observer checkpoints for observers with their own cadence.
-    let cadences: Vec<Option<f64>> = observers.iter().map(|o| o.cadence()).collect();
-    let mut next_own: Vec<u64> = vec![0; observers.len()];
-    let own_at = |k: u64, c: f64| -> u64 {
-        if c.is_finite() {
-            collisions_at(k as f64 * c, n)
-        } else {
-            u64::MAX
-        }
-    };
-    let run_clock = Instant::now();
-    let mut collapsed = false;
+    let cadences: Vec<Vec<Option<f64>>> = observers
+        .iter()
+        .map(|os| os.iter().map(|o| o.cadence()).collect())
+        .collect();
+    let mut next_own: Vec<Vec<u64>> = cadences.iter().map(|c| vec![0; c.len()]).collect();
+    let mut rows: Vec<Vec<Row>> = vec![Vec::new(); b];
+    let mut next_sample = 0u64;
+    let mut engine_s = engine.setup_s();
+    let mut states: Vec<ParticleState> = Vec::new();
+    let all_reached = |engine: &dyn Engine, cpp: f64| (0..b).all(|r| engine.reached(r, cpp));
+    // Steps at the last sample and at the last state readback (they differ only where the
+    // engine gives a2 and the spectra itself).
+    let mut read_at = None;
     loop {
-        let done = sim.collisions() - melt_collisions;
-        let t = sim.time();
-        time += scale * (t - engine_time_counted);
-        engine_time_counted = t;
-        // Sample (before rescaling: the state is the same, only velocities change).
-        let sample_at = collisions_at(next_sample as f64 * scene.sample_every, n);
-        let regular = done >= sample_at && !collapsed;
-        let due: Vec<bool> = cadences
-            .iter()
-            .zip(&next_own)
-            .map(|(c, &k)| !collapsed && c.is_some_and(|c| done >= own_at(k, c)))
+        if engine.stop().is_some() {
+            break;
+        }
+        let target = next_sample as f64 * scene.sample_every;
+        let regular = all_reached(engine, target);
+        let due: Vec<Vec<bool>> = (0..b)
+            .map(|r| {
+                cadences[r]
+                    .iter()
+                    .zip(&next_own[r])
+                    .map(|(c, &k)| {
+                        c.is_some_and(|c| c.is_finite() && engine.reached(r, k as f64 * c))
+                    })
+                    .collect()
+            })
             .collect();
-        if regular || due.iter().any(|&d| d) {
-            let clock = Instant::now();
-            sim.write_state(&mut snapshot);
-            let t_engine = snapshot.temperature();
-            let sample = Sample {
-                index: next_sample as usize,
-                cpp: 2.0 * done as f64 / n as f64,
-                collisions: done,
-                time,
-                temperature: t_engine / (scale * scale),
-                a2: snapshot.a2(),
-                state: &snapshot,
-                velocity_scale: scale,
-                spectra: None,
-            };
-            let mut extra = Vec::with_capacity(columns.len());
-            for (k, o) in observers.iter_mut().enumerate() {
-                let call = match cadences[k] {
-                    None => regular,
-                    Some(_) => due[k],
+        let own_due = due.iter().flatten().any(|&d| d);
+        let at_end = all_reached(engine, scene.cpp);
+        if regular || own_due {
+            let t_obs = Instant::now();
+            let spectra = if regular { engine.spectra()? } else { None };
+            // Where the engine gives a2 and the spectra (dem-gpu, on the device), the state is
+            // read back only for the first and last samples and for own-cadence observers
+            // (dumps); the other samples see a state without particles, which the spectra
+            // observer does not read when it is handed the spectra.
+            let a2: Option<Vec<f64>> = (0..b).map(|r| engine.a2(r)).collect();
+            let read = states.is_empty()
+                || at_end
+                || own_due
+                || a2.is_none()
+                || (regular && spectra.is_none());
+            if read {
+                states = engine.states()?;
+                read_at = Some(engine.steps());
+            }
+            let blank: Vec<ParticleState> = if read {
+                Vec::new()
+            } else {
+                let empty = |s: &ParticleState| ParticleState {
+                    box_length: s.box_length,
+                    positions: Vec::new(),
+                    velocities: Vec::new(),
                 };
-                if !call {
-                    continue;
+                states.iter().map(empty).collect()
+            };
+            let shown = if read { &states } else { &blank };
+            for r in 0..b {
+                let scale = engine.velocity_scale(r);
+                let state = &shown[r];
+                let t_engine = engine.temperature(r).unwrap_or_else(|| state.temperature());
+                let sample = Sample {
+                    index: next_sample as usize,
+                    cpp: engine.cpp(r),
+                    collisions: engine.collisions(r),
+                    time: engine.physical_time(r),
+                    temperature: t_engine / (scale * scale),
+                    a2: a2.as_ref().map_or_else(|| state.a2(), |a| a[r]),
+                    state,
+                    velocity_scale: scale,
+                    spectra: spectra.as_ref().map(|s| &s[r]),
+                };
+                let mut extra = Vec::with_capacity(columns.len());
+                for (k, o) in observers[r].iter_mut().enumerate() {
+                    let call = match cadences[r][k] {
+                        None => regular,
+                        Some(_) => due[r][k],
+                    };
+                    if !call {
+                        continue;
+                    }
+                    let values = o
+                        .sample(&sample)
+                        .map_err(|message| ProtocolError::Observer {
+                            name: o.name().to_string(),
+                            message,
+                        })?;
+                    if cadences[r][k].is_none() {
+                        extra.extend(values);
+                    } else {
+                        next_own[r][k] += 1;
+                    }
                 }
-                let values = o
-                    .sample(&sample)
-                    .map_err(|message| ProtocolError::Observer {
-                        name: o.name().to_string(),
-                        message,
-                    })?;
-                if cadences[k].is_none() {
-                    extra.extend(values);
-                } else {
-                    next_own[k] += 1;
+                if regular {
+                    rows[r].push(Row {
+                        cpp: sample.cpp,
+                        time: sample.time,
+                        temperature: sample.temperature,
+                        a2: sample.a2,
+                        collisions: sample.collisions,
+                        events: engine.events(r),
+                        extra,
+                    });
                 }
             }
             if regular {
-                rows.push(Row {
-                    cpp: sample.cpp,
-                    time,
-                    temperature: sample.temperature,
-                    a2: sample.a2,
-                    collisions: done,
-                    events: sim.events() - melt_events,
-                    extra,
-                });
                 next_sample += 1;
             }
-            timing.observers_s += clock.elapsed().as_secs_f64();
+            let spent = t_obs.elapsed().as_secs_f64();
+            for t in &mut timings {
+                t.observers_s += spent / b as f64;
+            }
         }
-        if collapsed || done >= end {
+        if at_end {
             break;
         }
-        let rescale_at = collisions_at(next_rescale as f64 * scene.rescale_every, n);
-        if done >= rescale_at {
-            let t_engine = sim.temperature();
-            if t_engine > 0.0 {
-                let f = (T0 / t_engine).sqrt();
-                sim.scale_velocities(f);
-                scale *= f;
-                engine_time_counted = 0.0;
-            }
-            next_rescale += 1;
-        }
-        let sample_at = collisions_at(next_sample as f64 * scene.sample_every, n);
-        let rescale_at = collisions_at(next_rescale as f64 * scene.rescale_every, n);
-        let own = cadences
-            .iter()
-            .zip(&next_own)
-            .filter_map(|(c, &k)| c.map(|c| own_at(k, c)))
-            .min()
-            .unwrap_or(u64::MAX);
-        let target = end.min(sample_at).min(rescale_at).min(own).max(done + 1);
-        let clock = Instant::now();
-        let outcome = sim.run_collisions(melt_collisions + target, |_| {});
-        timing.events_s += clock.elapsed().as_secs_f64();
-        match outcome {
-            RunEnd::Reached => {}
-            RunEnd::Collapsed => collapsed = true,
-            RunEnd::NoEvents => break,
-        }
-        let wall = run_clock.elapsed().as_secs_f64();
-        let done = sim.collisions() - melt_collisions;
+        let sample_at = next_sample as f64 * scene.sample_every;
+        let own = (0..b)
+            .flat_map(|r| {
+                cadences[r]
+                    .iter()
+                    .zip(&next_own[r])
+                    .filter_map(|(c, &k)| c.filter(|c| c.is_finite()).map(|c| k as f64 * c))
+                    .collect::<Vec<_>>()
+            })
+            .fold(f64::INFINITY, f64::min);
+        let goal = scene.cpp.min(sample_at).min(own);
+        let t_run = Instant::now();
+        engine.advance_to_cpp(goal)?;
+        engine_s += t_run.elapsed().as_secs_f64();
+        let least = (0..b).map(|r| engine.cpp(r)).fold(f64::INFINITY, f64::min);
+        let wall = clock.elapsed().as_secs_f64();
+        let collisions: u64 = (0..b).map(|r| engine.collisions(r)).sum();
         progress(&Progress {
-            cpp: 2.0 * done as f64 / n as f64,
+            cpp: least,
             target_cpp: scene.cpp,
-            collisions_per_s: if wall > 0.0 { done as f64 / wall } else { 0.0 },
+            collisions_per_s: if wall > 0.0 {
+                collisions as f64 / wall
+            } else {
+                0.0
+            },
         });
     }
-    let done = sim.collisions() - melt_collisions;
-    let final_state = sim.state();
-    let record = RunRecord {
-        n,
-        box_length: state.box_length,
-        cpp_reached: 2.0 * done as f64 / n as f64,
-        collisions: done,
-        events: sim.events() - melt_events,
-        melt_collisions,
-        collapsed,
-        time,
-        velocity_scale: scale,
-        cells_per_side: sim.cells_per_side(),
-        queue: queue_name,
-        columns,
-        rows,
-        timing,
-    };
-    Ok((record, final_state))
+    if states.is_empty() || read_at != Some(engine.steps()) {
+        states = engine.states()?;
+    }
+    let collapsed = engine.stop() == Some(Stop::Collapsed);
+    let mut out = Vec::with_capacity(b);
+    for (r, state) in states.into_iter().enumerate() {
+        let mut timing = timings[r];
+        timing.events_s = engine_s;
+        let record = RunRecord {
+            n: state.n(),
+            box_length: state.box_length,
+            cpp_reached: engine.cpp(r),
+            collisions: engine.collisions(r),
+            melt_collisions: melt_collisions[r],
+            collapsed,
+            time: engine.physical_time(r),
+            velocity_scale: engine.velocity_scale(r),
+            cells_per_side: engine.cells_per_side(),
+            engine: engine.kind(),
+            adapter: engine.adapter(),
+            engine_keys: engine.keys(r),
+            columns: columns.clone(),
+            rows: std::mem::take(&mut rows[r]),
+            timing,
+        };
+        out.push((record, state));
+    }
+    Ok(out)
 }
 
 /// Least-squares slope of ln T against cpp over the rows with `from ≤ cpp ≤ to`: the measured

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde_json::{json, Map, Value};
 
-use super::dem::DemSettings;
+use super::engine::{EngineKeys, EngineKind};
 use super::{log_temperature_slope, mean_a2, RunRecord, Scene};
 
 /// The crate version.
@@ -22,125 +22,234 @@ pub fn no_verdict() -> Value {
     json!({"unstable": null, "onset_cpp": null, "mean_pct_diff": null, "shell": null})
 }
 
-/// What a dem result adds to result.json.
-#[derive(Debug)]
-pub struct DemKeys {
-    /// Adapter name ("cpu" for dem-cpu).
+/// `result.json` (DESIGN §6), typed: the keys every engine has, then the engine's own keys and
+/// the observers' (the detector's `vortex` and `cluster` have their fixed place; any other
+/// observer's summary keys are appended). Serialised key for key as the contract says.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RunResult {
+    /// The engine that ran.
+    pub engine: EngineKind,
+    /// "cpu" for the CPU engines, else the wgpu adapter's name.
     pub adapter: String,
-    /// Time step.
-    pub dt: f64,
-    /// The dem options.
-    pub settings: DemSettings,
-    /// Replicas advanced together (the GPU batch; 1 on dem-cpu).
-    pub batch: usize,
+    /// Seed of the initial state.
+    pub seed: u64,
+    /// Restitution.
+    pub e: f64,
+    /// Solids fraction.
+    pub phi: f64,
+    /// Particles.
+    pub n: usize,
+    /// Box side L/d (a scan's line: the grid value, the box in `l_over_d_actual`).
+    pub l_over_d: f64,
+    /// cpp reached after the melt.
+    pub cpp_reached: f64,
+    /// Whether inelastic collapse ended the run.
+    pub collapsed: bool,
+    /// Wall seconds of the whole run.
+    pub wall_s: f64,
+    /// The resolved scene.
+    pub scene: Scene,
+    /// The crate version.
+    pub version: &'static str,
+    /// The git revision of the build.
+    pub git_rev: &'static str,
+    /// The detector's vortex verdict ([`no_verdict`] without spectra).
+    pub vortex: Value,
+    /// The detector's cluster verdict.
+    pub cluster: Value,
+    /// Collisions after the melt.
+    pub collisions: u64,
+    /// Collisions of the melt.
+    pub melt_collisions: u64,
+    /// Cells per side of the engine's grid.
+    pub cells_per_side: u32,
+    /// Physical time at the end.
+    pub time: f64,
+    /// The cumulative velocity rescale factor S at the end.
+    pub velocity_scale: f64,
+    /// −d ln T/d cpp fitted over the whole run (THEORY.md's haff_rate is the same quantity).
+    pub haff_rate_measured: Option<f64>,
+    /// Mean a2 from cpp 50 (or the end, if sooner) on.
+    pub a2_mean: Option<f64>,
+    /// Collisions per second of engine time (edmd: melt included; dem: the batch's).
+    pub collisions_per_s: f64,
+    /// Where the time went.
+    pub timing: TimingKeys,
+    /// The engine's own keys.
+    #[serde(flatten)]
+    pub engine_keys: EngineKeys,
+    /// dem: particle-steps per second of engine time (the batch's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub particle_steps_per_s: Option<f64>,
+    /// Every other observer's summary keys, in their order.
+    #[serde(flatten)]
+    pub observers: Map<String, Value>,
 }
 
-/// Turn edmd's result keys into a dem result's (DESIGN §6: `steps`, `dt`, `softness`,
-/// `steps_per_contact`, `precision`, …); shared by `run` and `scan`
-/// (`engine`: `dem-cpu` or `dem-gpu`).
-pub fn insert_dem_keys(m: &mut Map<String, Value>, record: &RunRecord, d: &DemKeys, engine: &str) {
-    m.insert("engine".into(), json!(engine));
-    m.insert("adapter".into(), json!(d.adapter));
-    for k in ["events", "queue", "tc"] {
-        m.remove(k);
+/// `timing` of result.json.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct TimingKeys {
+    /// Seconds in the engine (edmd: melt included).
+    pub events_s: f64,
+    /// Seconds in observers.
+    pub observers_s: f64,
+    /// Seconds writing outputs.
+    pub output_s: f64,
+}
+
+impl RunResult {
+    /// The result of a finished run. `observer_keys` are what the observers returned at the end
+    /// (the detector gives `vortex` and `cluster`); `wall_s` is the whole run's wall time.
+    pub fn new(
+        scene: &Scene,
+        record: &RunRecord,
+        observer_keys: Vec<(String, Value)>,
+        wall_s: f64,
+    ) -> Self {
+        let mut observers: Map<String, Value> = observer_keys.into_iter().collect();
+        let vortex = observers.remove("vortex").unwrap_or_else(no_verdict);
+        let cluster = observers.remove("cluster").unwrap_or_else(no_verdict);
+        let engine_s = record.timing.events_s;
+        let per_s = |x: f64| if engine_s > 0.0 { x / engine_s } else { 0.0 };
+        let (collisions_per_s, particle_steps_per_s) = match &record.engine_keys {
+            EngineKeys::Edmd { .. } => (
+                per_s((record.collisions + record.melt_collisions) as f64),
+                None,
+            ),
+            // For a batch: the whole batch's throughput (all replicas advance in the same steps).
+            EngineKeys::Dem(d) => {
+                let b = d.batch_replicas as f64;
+                (
+                    per_s(record.collisions as f64 * b),
+                    Some(per_s(record.n as f64 * b * d.steps as f64)),
+                )
+            }
+        };
+        RunResult {
+            engine: record.engine,
+            adapter: record.adapter.clone(),
+            seed: scene.seed,
+            e: scene.e,
+            phi: scene.phi,
+            n: record.n,
+            l_over_d: record.box_length,
+            cpp_reached: record.cpp_reached,
+            collapsed: record.collapsed,
+            wall_s,
+            scene: scene.clone(),
+            version: VERSION,
+            git_rev: git_rev(),
+            vortex,
+            cluster,
+            collisions: record.collisions,
+            melt_collisions: record.melt_collisions,
+            cells_per_side: record.cells_per_side,
+            time: record.time,
+            velocity_scale: record.velocity_scale,
+            haff_rate_measured: log_temperature_slope(&record.rows, 0.0, f64::INFINITY).map(|s| -s),
+            a2_mean: mean_a2(
+                &record.rows,
+                50.0_f64.min(record.cpp_reached),
+                f64::INFINITY,
+            ),
+            collisions_per_s,
+            timing: TimingKeys {
+                events_s: record.timing.events_s,
+                observers_s: record.timing.observers_s,
+                output_s: record.timing.output_s,
+            },
+            engine_keys: record.engine_keys.clone(),
+            particle_steps_per_s,
+            observers,
+        }
     }
-    m.insert("steps".into(), json!(record.events));
-    m.insert("dt".into(), json!(d.dt));
-    m.insert("softness".into(), json!(d.settings.softness));
-    m.insert(
-        "steps_per_contact".into(),
-        json!(d.settings.steps_per_contact),
-    );
-    m.insert("precision".into(), json!(d.settings.precision.name()));
-    m.insert("max_neighbours".into(), json!(d.settings.max_neighbours));
-    m.insert("batch_replicas".into(), json!(d.batch));
-    m.insert("melt_engine".into(), json!("edmd"));
-    let engine_s = record.timing.events_s;
-    let (ps, cs) = if engine_s > 0.0 {
-        (
-            (record.n * d.batch) as f64 * record.events as f64 / engine_s,
-            record.collisions as f64 * d.batch as f64 / engine_s,
-        )
-    } else {
-        (0.0, 0.0)
-    };
-    // For a batch: the whole batch's throughput (all replicas advance in the same steps).
-    m.insert("particle_steps_per_s".into(), json!(ps));
-    m.insert("collisions_per_s".into(), json!(cs));
+
+    /// As a JSON object (what result.json holds).
+    pub fn to_value(&self) -> Value {
+        serde_json::to_value(self).unwrap_or(Value::Null)
+    }
 }
 
-/// Build `result.json`. `observer_keys` are what the observers returned at the end (the detector
-/// gives `vortex` and `cluster`); `wall_s` is the whole run's wall time.
+/// A line of `run --replicas`' replicas.jsonl: the keys `scan` writes that a replica has
+/// (DESIGN §6), typed; the dem settings are null on edmd.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ReplicaLine {
+    /// Replica number (its seed is the scene's plus this).
+    pub replica: usize,
+    /// Restitution.
+    pub e: f64,
+    /// Solids fraction.
+    pub phi: f64,
+    /// Box side L/d.
+    pub l_over_d: f64,
+    /// Particles.
+    pub n: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Engine.
+    pub engine: EngineKind,
+    /// Adapter.
+    pub adapter: String,
+    /// Whether inelastic collapse ended the run.
+    pub collapsed: bool,
+    /// cpp reached.
+    pub cpp_reached: f64,
+    /// The vortex verdict.
+    pub vortex: Value,
+    /// The cluster verdict.
+    pub cluster: Value,
+    /// dem: softness.
+    pub softness: Option<f64>,
+    /// dem: steps per contact.
+    pub steps_per_contact: Option<f64>,
+    /// dem: precision.
+    pub precision: Option<crate::precision::Precision>,
+    /// Measured cooling rate.
+    pub haff_rate_measured: Option<f64>,
+    /// Mean a2.
+    pub a2_mean: Option<f64>,
+    /// Wall seconds.
+    pub wall_s: f64,
+}
+
+impl ReplicaLine {
+    /// The line of replica `replica` with result `r`.
+    pub fn new(r: &RunResult, replica: usize) -> Self {
+        let dem = match &r.engine_keys {
+            EngineKeys::Dem(d) => Some(d),
+            EngineKeys::Edmd { .. } => None,
+        };
+        ReplicaLine {
+            replica,
+            e: r.e,
+            phi: r.phi,
+            l_over_d: r.l_over_d,
+            n: r.n,
+            seed: r.seed,
+            engine: r.engine,
+            adapter: r.adapter.clone(),
+            collapsed: r.collapsed,
+            cpp_reached: r.cpp_reached,
+            vortex: r.vortex.clone(),
+            cluster: r.cluster.clone(),
+            softness: dem.map(|d| d.softness),
+            steps_per_contact: dem.map(|d| d.steps_per_contact),
+            precision: dem.map(|d| d.precision),
+            haff_rate_measured: r.haff_rate_measured,
+            a2_mean: r.a2_mean,
+            wall_s: r.wall_s,
+        }
+    }
+}
+
+/// Build `result.json` as a JSON object (see [`RunResult`]).
 pub fn result_json(
     scene: &Scene,
     record: &RunRecord,
     observer_keys: Vec<(String, Value)>,
     wall_s: f64,
 ) -> Value {
-    let mut extra: Map<String, Value> = observer_keys.into_iter().collect();
-    let vortex = extra.remove("vortex").unwrap_or_else(no_verdict);
-    let cluster = extra.remove("cluster").unwrap_or_else(no_verdict);
-    let mut m = Map::new();
-    m.insert("engine".into(), json!("edmd"));
-    // No GPU adapter: edmd runs on one CPU core.
-    m.insert("adapter".into(), json!("cpu"));
-    m.insert("seed".into(), json!(scene.seed));
-    m.insert("e".into(), json!(scene.e));
-    m.insert("phi".into(), json!(scene.phi));
-    m.insert("n".into(), json!(record.n));
-    m.insert("l_over_d".into(), json!(record.box_length));
-    m.insert("cpp_reached".into(), json!(record.cpp_reached));
-    m.insert("collapsed".into(), json!(record.collapsed));
-    m.insert("wall_s".into(), json!(wall_s));
-    m.insert(
-        "scene".into(),
-        serde_json::to_value(scene).unwrap_or(Value::Null),
-    );
-    m.insert("version".into(), json!(VERSION));
-    m.insert("git_rev".into(), json!(git_rev()));
-    m.insert("vortex".into(), vortex);
-    m.insert("cluster".into(), cluster);
-    m.insert("collisions".into(), json!(record.collisions));
-    m.insert("events".into(), json!(record.events));
-    m.insert("melt_collisions".into(), json!(record.melt_collisions));
-    m.insert("tc".into(), json!(scene.tc));
-    m.insert("queue".into(), json!(record.queue));
-    m.insert("cells_per_side".into(), json!(record.cells_per_side));
-    m.insert("time".into(), json!(record.time));
-    m.insert("velocity_scale".into(), json!(record.velocity_scale));
-    // −d ln T/d cpp fitted over the whole run (THEORY.md's haff_rate is the same quantity).
-    m.insert(
-        "haff_rate_measured".into(),
-        json!(log_temperature_slope(&record.rows, 0.0, f64::INFINITY).map(|s| -s)),
-    );
-    m.insert(
-        "a2_mean".into(),
-        json!(mean_a2(
-            &record.rows,
-            50.0_f64.min(record.cpp_reached),
-            f64::INFINITY
-        )),
-    );
-    m.insert(
-        "collisions_per_s".into(),
-        json!(if record.timing.events_s > 0.0 {
-            (record.collisions + record.melt_collisions) as f64 / record.timing.events_s
-        } else {
-            0.0
-        }),
-    );
-    m.insert(
-        "timing".into(),
-        json!({
-            "events_s": record.timing.events_s,
-            "observers_s": record.timing.observers_s,
-            "output_s": record.timing.output_s,
-        }),
-    );
-    for (k, v) in extra {
-        m.insert(k, v);
-    }
-    Value::Object(m)
+    RunResult::new(scene, record, observer_keys, wall_s).to_value()
 }
 
 /// Write `timeseries.csv`: cpp, physical time and temperature, a2, collisions, events, then the

@@ -7,54 +7,19 @@ use std::collections::HashSet;
 use std::io::Write;
 use std::path::Path;
 use std::sync::Mutex;
-use std::time::Instant;
 
-use serde_json::{json, Value};
+use serde_json::Value;
 
 use super::brackets::Replica;
 use super::grid::{key, Key, WorkItem};
 use super::{growth, ScanError};
-use crate::protocol::dem::{cpu_engine, melted_state, run_dem, DemSettings};
+use crate::engine::{run_replicas, EngineSpec, Finished};
 use crate::protocol::observers::SpectraObserver;
-use crate::protocol::output::{insert_dem_keys, result_json, DemKeys};
-use crate::protocol::{run_edmd, Observer, RunRecord, Scene};
-use crate::state::ParticleState;
+use crate::protocol::output::RunResult;
+use crate::protocol::{Observer, ProtocolError, Scene};
 
 /// The file name of the replica records inside a scan folder.
 pub const REPLICAS_FILE: &str = "replicas.jsonl";
-
-/// The engine of a scan and its options.
-#[derive(Debug, Clone)]
-pub enum Engine {
-    /// Event-driven hard spheres; TC model time when `Some`.
-    Edmd {
-        /// TC model time (off when `None`).
-        tc: Option<f64>,
-    },
-    /// Soft spheres on the CPU, one replica per thread.
-    DemCpu(DemSettings),
-    /// Soft spheres on a GPU: the replicas of one size advance as batches of `jobs`.
-    #[cfg(feature = "gpu")]
-    DemGpu(DemSettings, std::sync::Arc<crate::gpu::GpuContext>),
-}
-
-impl Engine {
-    /// The name in the replica lines.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Engine::Edmd { .. } => "edmd",
-            Engine::DemCpu(_) => "dem-cpu",
-            #[cfg(feature = "gpu")]
-            Engine::DemGpu(..) => "dem-gpu",
-        }
-    }
-
-    /// Whether a replica can end in inelastic collapse (hard spheres only): where it cannot, a
-    /// size's verdict can stop at its first unstable replica (DESIGN §5).
-    pub fn can_collapse(&self) -> bool {
-        matches!(self, Engine::Edmd { .. })
-    }
-}
 
 /// How each replica runs.
 #[derive(Debug, Clone)]
@@ -64,7 +29,9 @@ pub struct RunConfig {
     /// Collisions per particle between samples.
     pub sample_every: f64,
     /// The engine.
-    pub engine: Engine,
+    pub engine: EngineSpec,
+    /// edmd's TC model time (off when `None`).
+    pub tc: Option<f64>,
     /// Replicas run at the same time (threads on the CPU, the batch size on the GPU).
     pub jobs: usize,
     /// The scan's plan, stored in every line as `plan` (`{"kind", "replicas", …}`): what the
@@ -170,10 +137,6 @@ pub fn write_lines(path: &Path, lines: &[Value]) -> Result<(), ScanError> {
 }
 
 fn scene_of(item: &WorkItem, cfg: &RunConfig) -> Result<Scene, String> {
-    let tc = match cfg.engine {
-        Engine::Edmd { tc } => tc,
-        _ => None,
-    };
     Scene {
         e: item.e,
         phi: item.phi,
@@ -181,7 +144,7 @@ fn scene_of(item: &WorkItem, cfg: &RunConfig) -> Result<Scene, String> {
         cpp: cfg.cpp,
         sample_every: cfg.sample_every,
         seed: item.seed,
-        tc,
+        tc: cfg.tc,
         ..Scene::default()
     }
     .resolve()
@@ -201,137 +164,91 @@ fn failure(item: &WorkItem) -> impl Fn(String) -> ScanError + '_ {
 /// The replicas.jsonl record of a finished run: `result.json`'s keys (DESIGN §6) with
 /// `l_over_d` the grid value, plus `replica`, `l_over_d_actual`, `cpp_target`, `plan` and
 /// `growth` (the fitted growth rates of [`super::growth`]).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ScanLine {
+    /// The run's result, `l_over_d` set to the grid value.
+    #[serde(flatten)]
+    pub result: RunResult,
+    /// Replica number within its size.
+    pub replica: usize,
+    /// The box side the run had (N is rounded from the grid's L/d).
+    pub l_over_d_actual: f64,
+    /// The cpp asked for.
+    pub cpp_target: f64,
+    /// The scan's plan for this point.
+    pub plan: Value,
+    /// The fitted growth rates.
+    pub growth: Value,
+}
+
 fn record_line(
     item: &WorkItem,
     cfg: &RunConfig,
-    scene: &Scene,
-    (record, state): (&RunRecord, &ParticleState),
-    mut observers: Vec<Box<dyn Observer>>,
-    wall_s: f64,
-    dem: Option<&DemKeys>,
+    mut finished: Finished,
 ) -> Result<Value, ScanError> {
-    let fail = failure(item);
-    let mut keys = Vec::new();
-    for o in observers.iter_mut() {
-        keys.extend(o.finish(state, record).map_err(&fail)?);
-    }
-    let mut v = result_json(scene, record, keys, wall_s);
-    if let Value::Object(m) = &mut v {
-        if let Some(d) = dem {
-            insert_dem_keys(m, record, d, cfg.engine.name());
-        }
-        m.insert("l_over_d".into(), json!(item.l_over_d));
-        m.insert("replica".into(), json!(item.replica));
-        m.insert("l_over_d_actual".into(), json!(record.box_length));
-        m.insert("cpp_target".into(), json!(cfg.cpp));
-        m.insert("plan".into(), cfg.plan_of(item.e, item.phi));
-        let unstable = |k: &str| m.get(k).and_then(|x| x["unstable"].as_bool()) == Some(true);
-        let g = growth::record_growth(record, unstable("vortex"), unstable("cluster"));
-        m.insert("growth".into(), g);
-    }
-    Ok(v)
-}
-
-/// Run one replica (edmd or dem-cpu) and return its replicas.jsonl record.
-pub fn run_replica(item: &WorkItem, cfg: &RunConfig) -> Result<Value, ScanError> {
-    let fail = failure(item);
-    let wall = Instant::now();
-    let scene = scene_of(item, cfg).map_err(&fail)?;
-    let mut observers: Vec<Box<dyn Observer>> = vec![Box::new(SpectraObserver::new())];
-    match &cfg.engine {
-        Engine::Edmd { .. } => {
-            let (record, state) = run_edmd(&scene, None, &mut observers, &mut |_| {})
-                .map_err(|e| fail(e.to_string()))?;
-            let wall_s = wall.elapsed().as_secs_f64();
-            record_line(
-                item,
-                cfg,
-                &scene,
-                (&record, &state),
-                observers,
-                wall_s,
-                None,
-            )
-        }
-        Engine::DemCpu(settings) => {
-            let (state, melt) =
-                melted_state(&scene, scene.seed, None).map_err(|e| fail(e.to_string()))?;
-            let mut engine =
-                cpu_engine(&state, scene.e, settings).map_err(|e| fail(e.to_string()))?;
-            let dt = engine.dt();
-            let mut lists = vec![observers];
-            let (record, state) =
-                run_dem(&scene, engine.as_mut(), &mut lists, &[melt], &mut |_| {})
-                    .map_err(|e| fail(e.to_string()))?
-                    .swap_remove(0);
-            let keys = DemKeys {
-                adapter: "cpu".into(),
-                dt,
-                settings: *settings,
-                batch: 1,
-            };
-            let wall_s = wall.elapsed().as_secs_f64();
-            let observers = lists.swap_remove(0);
-            record_line(
-                item,
-                cfg,
-                &scene,
-                (&record, &state),
-                observers,
-                wall_s,
-                Some(&keys),
-            )
-        }
-        #[cfg(feature = "gpu")]
-        Engine::DemGpu(..) => run_batch(std::slice::from_ref(item), cfg).map(|mut v| v.remove(0)),
-    }
-}
-
-/// Run `items` (one (e, φ, L/d), different replicas) as one dem-gpu batch; their records in
-/// order. `wall_s` of each is the batch's wall time.
-#[cfg(feature = "gpu")]
-pub fn run_batch(items: &[WorkItem], cfg: &RunConfig) -> Result<Vec<Value>, ScanError> {
-    let Engine::DemGpu(settings, ctx) = &cfg.engine else {
-        return items.iter().map(|w| run_replica(w, cfg)).collect();
+    let mut result = finished
+        .result(None)
+        .map_err(|e| failure(item)(e.to_string()))?;
+    result.l_over_d = item.l_over_d;
+    let unstable = |v: &Value| v["unstable"].as_bool() == Some(true);
+    let growth = growth::record_growth(
+        &finished.record,
+        unstable(&result.vortex),
+        unstable(&result.cluster),
+    );
+    let line = ScanLine {
+        result,
+        replica: item.replica,
+        l_over_d_actual: finished.record.box_length,
+        cpp_target: cfg.cpp,
+        plan: cfg.plan_of(item.e, item.phi),
+        growth,
     };
-    let first = &items[0];
-    let fail = failure(first);
-    let wall = Instant::now();
-    let mut scenes = Vec::with_capacity(items.len());
-    let mut states = Vec::with_capacity(items.len());
-    let mut melts = Vec::with_capacity(items.len());
-    for w in items {
-        let s = scene_of(w, cfg).map_err(failure(w))?;
-        let (state, melt) =
-            melted_state(&s, s.seed, None).map_err(|e| failure(w)(e.to_string()))?;
-        states.push(state);
-        melts.push(melt);
-        scenes.push(s);
-    }
-    let mut engine = crate::protocol::dem::gpu_engine(ctx, &states, first.e, settings)
-        .map_err(|e| fail(e.to_string()))?;
-    drop(states);
-    let dt = engine.dt();
-    let mut lists: Vec<Vec<Box<dyn Observer>>> = items
+    serde_json::to_value(&line).map_err(|e| failure(item)(e.to_string()))
+}
+
+/// Run `items` (one (e, φ, L/d), different replicas): one after another, or as one batch on
+/// dem-gpu; their records in order. On dem-gpu `wall_s` of each is the batch's wall time.
+pub fn run_group(items: &[WorkItem], cfg: &RunConfig) -> Result<Vec<Value>, ScanError> {
+    let scenes = items
         .iter()
-        .map(|_| vec![Box::new(SpectraObserver::new()) as Box<dyn Observer>])
-        .collect();
-    let runs = run_dem(&scenes[0], engine.as_mut(), &mut lists, &melts, &mut |_| {})
-        .map_err(|e| fail(e.to_string()))?;
-    let keys = DemKeys {
-        adapter: ctx.adapter.name.clone(),
-        dt,
-        settings: *settings,
-        batch: items.len(),
-    };
-    let wall_s = wall.elapsed().as_secs_f64();
-    runs.into_iter()
-        .zip(lists)
-        .zip(items.iter().zip(&scenes))
-        .map(|(((record, state), obs), (w, s))| {
-            record_line(w, cfg, s, (&record, &state), obs, wall_s, Some(&keys))
-        })
-        .collect()
+        .map(|w| scene_of(w, cfg).map_err(failure(w)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut lines = Vec::with_capacity(items.len());
+    run_replicas(
+        &cfg.engine,
+        &scenes,
+        None,
+        &mut |_| vec![Box::new(SpectraObserver::new()) as Box<dyn Observer>],
+        &mut |_| {},
+        |r, finished| -> Result<(), GroupError> {
+            lines.push(record_line(&items[r], cfg, finished)?);
+            Ok(())
+        },
+    )
+    .map_err(|e| match e {
+        GroupError::Scan(e) => e,
+        GroupError::Protocol(e) => failure(&items[0])(e.to_string()),
+    })?;
+    Ok(lines)
+}
+
+/// A group's failure: in the protocol (named after the group's first replica) or in its lines.
+enum GroupError {
+    Protocol(ProtocolError),
+    Scan(ScanError),
+}
+
+impl From<ProtocolError> for GroupError {
+    fn from(e: ProtocolError) -> Self {
+        GroupError::Protocol(e)
+    }
+}
+
+impl From<ScanError> for GroupError {
+    fn from(e: ScanError) -> Self {
+        GroupError::Scan(e)
+    }
 }
 
 /// The items of `items` not yet in `existing`.
@@ -383,19 +300,18 @@ pub fn run_items(
         }
         Ok(())
     };
-    #[cfg(feature = "gpu")]
-    if let Engine::DemGpu(..) = cfg.engine {
+    if cfg.engine.batches() {
         // One batch per (e, φ, L/d), at most `jobs` replicas each, one after another: the
         // device is shared, the batch is what fills it.
         for group in batches(todo, cfg.jobs.max(1)) {
-            write(run_batch(&group, cfg)?)?;
+            write(run_group(&group, cfg)?)?;
         }
         return Ok(());
     }
     pool.install(|| {
         todo.par_iter()
             .with_max_len(1)
-            .try_for_each(|item| write(vec![run_replica(item, cfg)?]))
+            .try_for_each(|item| write(run_group(std::slice::from_ref(item), cfg)?))
     })
 }
 

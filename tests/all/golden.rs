@@ -4,7 +4,10 @@
 //! there and no key may have appeared or vanished; every value that is deterministic (all but wall
 //! time, throughput, timing and the git revision) must be equal, and timeseries.csv equal byte for
 //! byte: edmd and dem-cpu are deterministic for a seed (dem-cpu's reductions have a fixed order),
-//! dem-gpu on the same adapter too (lavapipe; on another adapter only the keys are compared).
+//! a single dem-gpu replica on the same adapter too (lavapipe; on another adapter only the keys
+//! are compared). A dem-gpu *batch* is not reproducible even at 688dfd3 (three runs of the
+//! 2-replica case gave replica 0 a cpp_reached of 3.2933, 3.2800 and 3.2867 on lavapipe): there
+//! only the keys are compared.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -251,8 +254,9 @@ fn run_and_scan_dem_gpu_files_are_key_for_key_those_of_688dfd3() {
     drop(ctx);
     let small = ["--backend", "dem-gpu", "--n", "300", "--cpp", "3"];
     run_case("run-demgpu", &small, SINGLE, values);
+    // A batch: keys only (see the module documentation).
     let args: Vec<&str> = small.iter().chain(&["--replicas", "2"]).copied().collect();
-    run_case("run-demgpu-rep", &args, REPLICAS, values);
+    run_case("run-demgpu-rep", &args, REPLICAS, false);
     let args = [
         "--backend",
         "dem-gpu",
@@ -265,5 +269,5 @@ fn run_and_scan_dem_gpu_files_are_key_for_key_those_of_688dfd3() {
         "--seed",
         "5",
     ];
-    scan_case("scan-demgpu", &args, values);
+    scan_case("scan-demgpu", &args, false);
 }

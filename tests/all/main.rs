@@ -12,10 +12,11 @@ mod dem_gpu;
 mod detector;
 mod dump;
 mod edmd;
+mod engine_contract;
 mod extremes;
+mod golden;
 #[cfg(feature = "gpu")]
 mod gpu;
-mod golden;
 #[cfg(feature = "gpu")]
 mod gpu_bench;
 mod pair_correlation;

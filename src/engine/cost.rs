@@ -112,6 +112,9 @@ pub fn rate_at(table: &[(f64, f64)], n: f64) -> f64 {
         .position(|p| p.0 >= n)
         .unwrap_or(table.len() - 1);
     let (a, b) = (table[k - 1], table[k]);
+    if b.0 == n {
+        return b.1;
+    }
     let t = (n.ln() - a.0.ln()) / (b.0.ln() - a.0.ln());
     (a.1.ln() + t * (b.1.ln() - a.1.ln())).exp()
 }

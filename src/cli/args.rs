@@ -139,6 +139,29 @@ mod tests {
     }
 }
 
+/// Check that `out` can be created: its parent folder must exist.
+pub fn check_out_dir(option: &str, out: &Path) -> Result<(), InputError> {
+    if let Some(parent) = out.parent() {
+        if !parent.as_os_str().is_empty() && !parent.is_dir() {
+            return Err(InputError::new(
+                option,
+                format!(
+                    "the parent folder '{}' of '{}' does not exist",
+                    parent.display(),
+                    out.display()
+                ),
+            ));
+        }
+    }
+    if out.exists() && !out.is_dir() {
+        return Err(InputError::new(
+            option,
+            format!("'{}' exists and is not a folder", out.display()),
+        ));
+    }
+    Ok(())
+}
+
 /// The engine options `run` and `scan` share (flattened into both; `bench` takes the dem
 /// settings as LISTs and flattens [`DeviceArgs`]).
 #[derive(Debug, Clone, clap::Args)]

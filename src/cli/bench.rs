@@ -197,6 +197,7 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), Inpu
     if let Some(t) = &args.trade_engines {
         trade_engines(t)?;
     }
+    crate::protocol::dem::check_max_neighbours(args.device.max_neighbours)?;
     let ns = counts("--n", args.n.as_deref().unwrap_or("2096"), 2, 10_000_000)?;
     let phis = parse_list("--phi", args.phi.as_deref().unwrap_or("0.05"))?;
     for w in check_phi("--phi", &phis)? {

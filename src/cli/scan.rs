@@ -6,7 +6,7 @@
 use super::outln;
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::ValueEnum;
 use serde_json::json;
@@ -113,28 +113,8 @@ pub struct ScanArgs {
     pub out: PathBuf,
 }
 
-/// Check that `out` can be created: its parent folder must exist.
-pub fn check_out_dir(option: &str, out: &Path) -> Result<(), InputError> {
-    if let Some(parent) = out.parent() {
-        if !parent.as_os_str().is_empty() && !parent.is_dir() {
-            return Err(InputError::new(
-                option,
-                format!(
-                    "the parent folder '{}' of '{}' does not exist",
-                    parent.display(),
-                    out.display()
-                ),
-            ));
-        }
-    }
-    if out.exists() && !out.is_dir() {
-        return Err(InputError::new(
-            option,
-            format!("'{}' exists and is not a folder", out.display()),
-        ));
-    }
-    Ok(())
-}
+/// `--out`'s check, shared with `merge` (it lives in [`crate::cli::args`]).
+pub use crate::cli::args::check_out_dir;
 
 /// The engine of the scan from the flags, checked (dem options only with a dem engine, --tc
 /// only with edmd); `first`: the scan's first point, for auto.

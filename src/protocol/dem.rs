@@ -42,6 +42,14 @@ pub const SHELLS: usize = super::observers::SHELLS;
 /// The float precision of a dem run: [`crate::precision::Precision`] under its old name.
 pub use crate::precision::Precision as DemPrecision;
 
+/// `--max-neighbours`: at least 1 where given (shared by every command that takes it).
+pub fn check_max_neighbours(max_neighbours: Option<u32>) -> Result<(), InputError> {
+    if max_neighbours == Some(0) {
+        return Err(InputError::new("--max-neighbours", "must be at least 1"));
+    }
+    Ok(())
+}
+
 /// The precision a dem engine runs at when `--precision` is not given: f32 on dem-gpu (every
 /// adapter has it; f64 runs at a fraction of the rate on most GPUs), f64 on dem-cpu (as fast as
 /// f32 there, BENCHMARKS.md).
@@ -90,9 +98,7 @@ impl DemSettings {
                 format!("{s} is outside the allowed range [5, 100000]"),
             ));
         }
-        if max_neighbours == Some(0) {
-            return Err(InputError::new("--max-neighbours", "must be at least 1"));
-        }
+        check_max_neighbours(max_neighbours)?;
         Ok(DemSettings {
             softness,
             steps_per_contact: s,

@@ -185,6 +185,23 @@ fn bench_refuses_bad_input_naming_the_option() {
     }
 }
 
+/// `--max-neighbours` (shared with `run` and `scan`, and now handed to bench's dem engines) is
+/// checked as `run` checks it: refused at 0, naming it, in one line with exit 2.
+#[test]
+fn bench_checks_max_neighbours_like_run() {
+    let out = bin()
+        .args(["bench", "--engines", "dem-cpu", "--max-neighbours", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("error:") && err.contains("--max-neighbours"),
+        "{err}"
+    );
+}
+
 /// The trade's bookkeeping on planted points: the standard error of the mean, the Pareto front
 /// (a point is on it unless another is at most as costly and as wrong, and better in one), and
 /// the default rule (cheapest point within the tolerance at two standard errors).

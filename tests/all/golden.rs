@@ -4,10 +4,10 @@
 //! there and no key may have appeared or vanished; every value that is deterministic (all but wall
 //! time, throughput, timing and the git revision) must be equal, and timeseries.csv equal byte for
 //! byte: edmd and dem-cpu are deterministic for a seed (dem-cpu's reductions have a fixed order),
-//! a single dem-gpu replica on the same adapter too (lavapipe; on another adapter only the keys
-//! are compared). A dem-gpu *batch* is not reproducible even at 688dfd3 (three runs of the
-//! 2-replica case gave replica 0 a cpp_reached of 3.2933, 3.2800 and 3.2867 on lavapipe): there
-//! only the keys are compared.
+//! dem-gpu is not: on lavapipe at 688dfd3 three runs of one replica gave `time` 4.648033184,
+//! 4.648026198 and 4.648033184, and three of the 2-replica batch gave replica 0 a cpp_reached of
+//! 3.2933, 3.2800 and 3.2867 (the device's atomics order the float sums differently from run to
+//! run), so for dem-gpu only the keys are compared.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -97,7 +97,7 @@ fn lines(text: &str) -> Vec<Value> {
 }
 
 /// Compare the files `files` (relative to the folder) of a fresh output folder with the golden
-/// one; `values`: the values too (false where another adapter ran).
+/// one; `values`: the values too (false for dem-gpu, which is not reproducible run to run).
 fn compare(name: &str, new: &Path, files: &[&str], values: bool) {
     for f in files {
         let old_text = read(&golden(name).join(f));
@@ -248,13 +248,10 @@ fn run_and_scan_dem_gpu_files_are_key_for_key_those_of_688dfd3() {
     else {
         return;
     };
-    // The golden files were written on lavapipe: values are compared on the same adapter only.
-    let old: Value = serde_json::from_str(&read(&golden("run-demgpu/result.json"))).unwrap();
-    let values = old["adapter"].as_str() == Some(ctx.adapter.name.as_str());
     drop(ctx);
+    // Keys only: dem-gpu is not reproducible run to run (see the module documentation).
     let small = ["--backend", "dem-gpu", "--n", "300", "--cpp", "3"];
-    run_case("run-demgpu", &small, SINGLE, values);
-    // A batch: keys only (see the module documentation).
+    run_case("run-demgpu", &small, SINGLE, false);
     let args: Vec<&str> = small.iter().chain(&["--replicas", "2"]).copied().collect();
     run_case("run-demgpu-rep", &args, REPLICAS, false);
     let args = [

@@ -12,10 +12,9 @@ use crate::bench::trade::{self, TradePlan};
 use crate::bench::{
     run_plan, table_header, table_line, BenchPlan, DemPoint, Device, Engine, System,
 };
-use crate::cli::args::parse_list;
-use crate::dem::cpu::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+use crate::cli::args::{parse_list, DeviceArgs};
 use crate::error::InputError;
-use crate::protocol::dem::DemPrecision;
+use crate::protocol::dem::{DemPrecision, DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use crate::ranges::{check_phi, check_restitution};
 use crate::state::box_length_for;
 
@@ -75,9 +74,9 @@ pub struct BenchArgs {
     /// edmd's TC model (as in `run --tc`), for systems that collapse without it.
     #[arg(long, value_name = "TC", num_args = 0..=1, default_missing_value = "1e-4")]
     pub tc: Option<f64>,
-    /// dem-gpu adapter (a case-insensitive part of its name) [default: the best device type].
-    #[arg(long, value_name = "NAME")]
-    pub adapter: Option<String>,
+    /// `--adapter` (dem-gpu) and `--max-neighbours` (dem), as `run`'s.
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Seed of the initial state [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
@@ -203,6 +202,7 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), Inpu
     if let Some(t) = &args.trade_engines {
         trade_engines(t)?;
     }
+    crate::protocol::dem::check_max_neighbours(args.device.max_neighbours)?;
     let ns = counts("--n", args.n.as_deref().unwrap_or("2096"), 2, 10_000_000)?;
     let phis = parse_list("--phi", args.phi.as_deref().unwrap_or("0.05"))?;
     for w in check_phi("--phi", &phis)? {
@@ -313,8 +313,9 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), Inpu
             warmup_cpp,
             repeats,
             tc: args.tc,
-            adapter: args.adapter.clone(),
+            adapter: args.device.adapter.clone(),
             seed: args.seed.unwrap_or(1),
+            max_neighbours: args.device.max_neighbours,
         },
         precision,
     ))
@@ -447,7 +448,7 @@ fn run_trade(
     let device = Device::open(wants_gpu, plan.adapter.as_deref());
     if wants_gpu {
         if let Some(why) = device.unavailable(DemPrecision::F32) {
-            if args.adapter.is_some() {
+            if args.device.adapter.is_some() {
                 return Err(InputError::new("--adapter", format!("dem-gpu: {why}")).into());
             }
             if args.trade_engines.is_some() {
@@ -476,6 +477,7 @@ fn run_trade(
         edmd_seeds: args.edmd_seeds.unwrap_or(16),
         threads: plan.threads[0],
         max_steps_per_cpp,
+        max_neighbours: plan.max_neighbours,
         engines,
         // dem-gpu's smaller default grid (see --softness, --steps-per-contact).
         gpu_softness: match args.softness {
@@ -527,7 +529,8 @@ fn cost_model(args: &BenchArgs, plan: &BenchPlan) -> anyhow::Result<()> {
         ("--warmup-cpp", args.warmup_cpp.is_some()),
         ("--repeats", args.repeats.is_some()),
         ("--tc", args.tc.is_some()),
-        ("--adapter", args.adapter.is_some()),
+        ("--adapter", args.device.adapter.is_some()),
+        ("--max-neighbours", args.device.max_neighbours.is_some()),
         ("--seed", args.seed.is_some()),
         ("--format", args.format != BenchFormat::Table),
         ("--trade-engines", args.trade_engines.is_some()),

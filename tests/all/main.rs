@@ -12,8 +12,10 @@ mod dem_gpu;
 mod detector;
 mod dump;
 mod edmd;
+mod engine_contract;
 mod example_scene;
 mod extremes;
+mod golden;
 #[cfg(feature = "gpu")]
 mod gpu;
 #[cfg(feature = "gpu")]

@@ -2,7 +2,8 @@
 //! ranges of e and φ are [`crate::ranges`]'s, shared with scene files).
 //!
 //! A LIST is `0.25`, `0.25,0.4` or `start:stop:step` (stop included when it lies on the grid,
-//! within a relative 1e-9 of a step, so `0.05:0.15:0.05` gives three values despite round-off).
+//! within a relative 1e-9 of a step, so `0.05:0.15:0.05` gives three values despite round-off), each
+//! value rounded to the decimals typed (so the grid holds 0.12, not 0.12000000000000001).
 
 use std::path::Path;
 
@@ -47,7 +48,16 @@ pub fn parse_list(option: &str, text: &str) -> Result<Vec<f64>, InputError> {
         let start = parse_number(option, parts[0])?;
         let stop = parse_number(option, parts[1])?;
         let step = parse_number(option, parts[2])?;
-        return expand_range(option, start, stop, step);
+        let values = expand_range(option, start, stop, step)?;
+        // start + i·step carries binary round-off (0.05 + 0.07 = 0.12000000000000001): round each
+        // value to the decimals the user typed, so the grid holds the numbers of the command line.
+        return Ok(match (typed_decimals(parts[0]), typed_decimals(parts[2])) {
+            (Some(a), Some(b)) => values
+                .into_iter()
+                .map(|v| round_to_decimals(v, a.max(b)))
+                .collect(),
+            _ => values,
+        });
     }
     text.split(',')
         .map(|part| {
@@ -92,6 +102,24 @@ fn expand_range(option: &str, start: f64, stop: f64, step: f64) -> Result<Vec<f6
     Ok((0..count).map(|i| start + i as f64 * step).collect())
 }
 
+/// The decimals a number was typed with (`0.05` → 2, `1e-4` → 4, `2.5e3` → 0); `None` beyond 17,
+/// where no decimal rounding can be exact.
+fn typed_decimals(text: &str) -> Option<usize> {
+    let t = text.trim().to_ascii_lowercase();
+    let (mantissa, exponent) = match t.split_once('e') {
+        Some((m, x)) => (m.to_string(), x.parse::<i64>().ok()?),
+        None => (t.clone(), 0),
+    };
+    let after_point = mantissa.split_once('.').map_or(0, |(_, f)| f.len()) as i64;
+    let d = (after_point - exponent).max(0);
+    (d <= 17).then_some(d as usize)
+}
+
+/// `v` rounded to `decimals` decimal places (the nearest double to that decimal number).
+fn round_to_decimals(v: f64, decimals: usize) -> f64 {
+    format!("{v:.decimals$}").parse().unwrap_or(v)
+}
+
 /// Check that an output file can be created: its folder must exist.
 pub fn check_output_file(option: &str, path: &Path) -> Result<(), InputError> {
     let parent = match path.parent() {
@@ -120,6 +148,25 @@ mod tests {
         let v = parse_list("--phi", "0.05:0.15:0.05").unwrap();
         assert_eq!(v.len(), 3);
         assert!((v[2] - 0.15).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_range_gives_the_decimals_typed() {
+        // 0.05 + 0.07 is 0.12000000000000001 in binary: the grid must hold the 0.12 typed.
+        assert_eq!(
+            parse_list("--e", "0.05:0.12:0.07").unwrap(),
+            vec![0.05, 0.12]
+        );
+        let phis = parse_list("--phi", "0.01:0.45:0.01").unwrap();
+        assert_eq!(phis.len(), 45);
+        for (i, phi) in phis.iter().enumerate() {
+            let typed: f64 = format!("0.{:02}", i + 1).parse().unwrap();
+            assert_eq!(*phi, typed, "value {i}");
+        }
+        assert_eq!(
+            parse_list("--x", "1e-4:3e-4:1e-4").unwrap(),
+            vec![1e-4, 2e-4, 3e-4]
+        );
     }
 
     #[test]

@@ -393,6 +393,8 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             format!("cannot create '{}': {e}", args.out.display()),
         )
     })?;
+    // One owner per folder: held until this function returns.
+    let _lock = crate::scan::folder::claim(&args.out, "--out")?;
     let path = args.out.join(REPLICAS_FILE);
     // An empty file even for a shard with nothing to do (more shards than points), so that
     // `merge` takes every shard's folder.
@@ -425,7 +427,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
         plan: json!({"kind": "grid", "replicas": args.replicas}),
         plans: Vec::new(),
     };
-    check_resume_matches(&existing.lines, &cfg)?;
+    check_folder(&args, &cfg, &points, &existing)?;
     let progress = |done: usize, total: usize| {
         if done == total || done % 10 == 0 {
             eprintln!("scan: {done}/{total} replicas finished");
@@ -567,50 +569,60 @@ pub fn bisect_pending(
     todo
 }
 
-/// Refuse to resume a folder whose finished replicas were run with other physics than this
-/// call's (engine, `--cpp`, `--tc`, `--softness`, `--steps-per-contact`, `--precision`):
-/// mixing them would silently pool two run lengths or two models in one bracket. One line naming
-/// the option, before any replica runs.
-fn check_resume_matches(lines: &[serde_json::Value], cfg: &RunConfig) -> Result<(), InputError> {
-    let mut wanted: Vec<(&str, &str, serde_json::Value)> = vec![
-        ("engine", "--backend", json!(cfg.engine.name())),
-        ("cpp_target", "--cpp", json!(cfg.cpp)),
-    ];
-    match &cfg.engine {
-        Engine::Edmd { tc } => wanted.push(("tc", "--tc", json!(tc))),
-        Engine::DemCpu(d) => push_dem_keys(&mut wanted, d),
+/// Resume only what this call would have run itself: refuse (one line naming the option) lines
+/// or a stored plan from another engine, seed, run length, sampling or model, store the plan
+/// on first use, and report lines that repeat a replica with another verdict or lie outside this
+/// call's (e, φ) points.
+fn check_folder(
+    args: &ScanArgs,
+    cfg: &RunConfig,
+    points: &[(f64, f64, Vec<f64>)],
+    existing: &crate::scan::runner::Existing,
+) -> Result<(), InputError> {
+    let mut plan = serde_json::Map::new();
+    let dem = match &cfg.engine {
+        Engine::Edmd { .. } => None,
+        Engine::DemCpu(d) => Some(d),
         #[cfg(feature = "gpu")]
-        Engine::DemGpu(d, _) => push_dem_keys(&mut wanted, d),
+        Engine::DemGpu(d, _) => Some(d),
+    };
+    plan.insert("engine".into(), json!(cfg.engine.name()));
+    plan.insert("cpp".into(), json!(cfg.cpp));
+    plan.insert("sample_every".into(), json!(cfg.sample_every));
+    plan.insert("seed".into(), json!(args.seed));
+    plan.insert("tc".into(), json!(args.tc));
+    plan.insert("softness".into(), json!(dem.map(|d| d.softness)));
+    plan.insert(
+        "steps_per_contact".into(),
+        json!(dem.map(|d| d.steps_per_contact)),
+    );
+    plan.insert("precision".into(), json!(dem.map(|d| d.precision.name())));
+    plan.insert(
+        "max_neighbours".into(),
+        json!(dem.and_then(|d| d.max_neighbours)),
+    );
+    crate::scan::folder::check_and_store(&args.out, &plan, &existing.lines)?;
+    for c in &existing.conflicts {
+        eprintln!("warning: {c}");
     }
-    for line in lines {
-        for (key, option, value) in &wanted {
-            let Some(old) = line.get(*key) else { continue };
-            let same = match (old.as_f64(), value.as_f64()) {
-                (Some(a), Some(b)) => (a - b).abs() <= 1e-12 * a.abs().max(b.abs()),
-                _ => old == value,
-            };
-            if !same {
-                return Err(InputError::new(
-                    *option,
-                    format!(
-                        "this folder's replicas.jsonl holds replicas run with {key} = {old}, this call asks {value}: resume with the same arguments or choose another --out"
-                    ),
-                ));
-            }
-        }
+    let outside: Vec<&serde_json::Value> = existing
+        .lines
+        .iter()
+        .filter(|v| {
+            !points
+                .iter()
+                .any(|p| v["e"].as_f64() == Some(p.0) && v["phi"].as_f64() == Some(p.1))
+        })
+        .collect();
+    if let Some(v) = outside.first() {
+        eprintln!(
+            "warning: {} of {}'s {} replicas are at (e, phi) points outside this call's grid (e.g. e = {}, phi = {}): the report includes them",
+            outside.len(),
+            args.out.display(),
+            existing.lines.len(),
+            v["e"],
+            v["phi"]
+        );
     }
     Ok(())
-}
-
-fn push_dem_keys(
-    wanted: &mut Vec<(&str, &str, serde_json::Value)>,
-    d: &crate::protocol::dem::DemSettings,
-) {
-    wanted.push(("softness", "--softness", json!(d.softness)));
-    wanted.push((
-        "steps_per_contact",
-        "--steps-per-contact",
-        json!(d.steps_per_contact),
-    ));
-    wanted.push(("precision", "--precision", json!(d.precision.name())));
 }

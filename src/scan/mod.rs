@@ -5,6 +5,7 @@
 
 pub mod bisect;
 pub mod brackets;
+pub mod folder;
 pub mod grid;
 pub mod growth;
 pub mod report;

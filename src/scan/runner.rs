@@ -3,7 +3,7 @@
 //! lines already there are read first and their replicas skipped. A truncated or corrupt last
 //! line (the machine died mid-write) is reported, removed and its replica rerun.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::io::Write;
 use std::path::Path;
 use std::sync::Mutex;
@@ -85,24 +85,41 @@ impl RunConfig {
     }
 }
 
-/// The records of a replicas.jsonl file, and a message when its last line had to be dropped.
+/// The records of a replicas.jsonl file, and what reading it found.
 #[derive(Debug, Default)]
 pub struct Existing {
     /// The parsed lines, first occurrence of each key only.
     pub lines: Vec<Value>,
-    /// What was repaired, for the user.
+    /// What was repaired (or, read only, would be), for the user.
     pub repaired: Option<String>,
+    /// Lines that repeat a replica with another verdict (the first is kept), for the user.
+    pub conflicts: Vec<String>,
+    /// Whether the file on disk differs from `lines` in more than repeated lines (a torn or
+    /// corrupt last line, blank lines, no final newline).
+    pub needs_rewrite: bool,
 }
 
-/// The key of a record line.
+/// The key of a record line: the exact bits of (e, φ, L/d) as written (JSON floats are written
+/// and parsed exactly: serde_json's `float_roundtrip`) and the replica index.
 pub fn line_key(v: &Value) -> Result<Key, String> {
     let r = Replica::from_json(v)?;
     Ok(key(r.e, r.phi, r.l_over_d, r.replica))
 }
 
-/// Read `path` (missing: empty). A bad last line is dropped and the file rewritten without it
-/// (`repaired` says so); a bad line before the last is an error, never silently skipped.
-pub fn read_existing(path: &Path) -> Result<Existing, ScanError> {
+/// What a line says happened: collapsed, cpp reached, vortex and cluster verdicts.
+fn verdict(v: &Value) -> (Value, Value, Value, Value) {
+    (
+        v["collapsed"].clone(),
+        v["cpp_reached"].clone(),
+        v["vortex"]["unstable"].clone(),
+        v["cluster"]["unstable"].clone(),
+    )
+}
+
+/// Read `path` (missing: empty) without changing it: a bad last line is left out (`repaired`
+/// says so), a bad line before the last is an error, never silently skipped, and a repeated
+/// replica with another verdict is listed in `conflicts`.
+pub fn read_lines(path: &Path) -> Result<Existing, ScanError> {
     let io = |source| ScanError::Io {
         path: path.display().to_string(),
         source,
@@ -113,53 +130,78 @@ pub fn read_existing(path: &Path) -> Result<Existing, ScanError> {
         Err(e) => return Err(io(e)),
     };
     let raw: Vec<&str> = text.lines().collect();
-    let mut out = Existing::default();
-    let mut seen = HashSet::new();
-    let mut rewrite = !text.is_empty() && !text.ends_with('\n');
+    let mut out = Existing {
+        needs_rewrite: !text.is_empty() && !text.ends_with('\n'),
+        ..Existing::default()
+    };
+    // Key → (1-based line, index in out.lines).
+    let mut seen: HashMap<Key, (usize, usize)> = HashMap::new();
     for (i, line) in raw.iter().enumerate() {
         if line.trim().is_empty() {
-            rewrite = true;
+            out.needs_rewrite = true;
             continue;
         }
-        let parsed: Result<Value, String> = serde_json::from_str::<Value>(line)
+        let parsed = serde_json::from_str::<Value>(line)
             .map_err(|e| e.to_string())
-            .and_then(|v| line_key(&v).map(|k| (v, k)))
-            .map(|(v, k)| {
-                if seen.insert(k) {
-                    out.lines.push(v.clone());
+            .and_then(|v| line_key(&v).map(|k| (v, k)));
+        match parsed {
+            Ok((v, k)) => match seen.get(&k) {
+                None => {
+                    seen.insert(k, (i + 1, out.lines.len()));
+                    out.lines.push(v);
                 }
-                v
-            });
-        if let Err(message) = parsed {
-            if i + 1 == raw.len() {
+                Some(&(first, at)) => {
+                    if verdict(&out.lines[at]) != verdict(&v) {
+                        out.conflicts.push(format!(
+                            "{}: line {} repeats the replica of line {first} (e = {}, phi = {}, L/d = {}, #{}) with another verdict: line {first} is kept",
+                            path.display(),
+                            i + 1,
+                            v["e"],
+                            v["phi"],
+                            v["l_over_d"],
+                            v["replica"]
+                        ));
+                    }
+                }
+            },
+            Err(message) if i + 1 == raw.len() => {
                 out.repaired = Some(format!(
                     "{}: line {} is truncated or corrupt ({message}): removed, its replica runs again",
                     path.display(),
                     i + 1
                 ));
-                rewrite = true;
-            } else {
+                out.needs_rewrite = true;
+            }
+            Err(message) => {
                 return Err(ScanError::Corrupt {
                     path: path.display().to_string(),
                     line: i + 1,
                     message,
-                });
+                })
             }
         }
     }
-    if rewrite {
+    Ok(out)
+}
+
+/// [`read_lines`], then the file rewritten without what was left out when it has to be (a torn
+/// last line; only the folder's owner may do this: `scan`, under its lock).
+pub fn read_existing(path: &Path) -> Result<Existing, ScanError> {
+    let out = read_lines(path)?;
+    if out.needs_rewrite {
         write_lines(path, &out.lines)?;
     }
     Ok(out)
 }
 
-/// Write `lines` to `path`, one per line (replacing it; through a temporary file and a rename).
+/// Write `lines` to `path`, one per line (replacing it; through a temporary file of this process
+/// and a rename, so a reader never sees half a file).
 pub fn write_lines(path: &Path, lines: &[Value]) -> Result<(), ScanError> {
     let io = |source| ScanError::Io {
         path: path.display().to_string(),
         source,
     };
-    let tmp = path.with_extension("jsonl.tmp");
+    let tmp = path.with_extension(format!("jsonl.tmp.{}", std::process::id()));
     let mut text = String::new();
     for v in lines {
         text.push_str(&v.to_string());

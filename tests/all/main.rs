@@ -21,6 +21,7 @@ mod pair_correlation;
 mod run_cli;
 mod run_dem;
 mod scan;
+mod scan_folder;
 mod spectra;
 mod theory;
 mod validation_scan;

@@ -1,0 +1,486 @@
+//! A scan folder's numbers, owner and meaning (issue 19, items 1–3): replica keys survive the
+//! JSON round trip (a finished scan run again runs nothing, for random grids), one process owns a
+//! folder at a time, resuming or merging refuses replicas of another seed, sampling, run length or
+//! engine, merge never rewrites its inputs, and a closed stdout pipe ends a scan quietly.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use granhcs_gpu::cli::args::parse_list;
+use granhcs_gpu::scan::grid::{replica_seed, work_list};
+use granhcs_gpu::scan::runner::{pending, read_existing};
+use rand::{Rng, SeedableRng};
+use serde_json::{json, Value};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("granhcs-folder-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A small grid: 2 points × 1 size × 2 replicas of 20 cpp (about a second in release).
+const SMALL: [&str; 12] = [
+    "--e",
+    "0.5",
+    "--phi",
+    "0.1,0.15",
+    "--l-over-d",
+    "5",
+    "--replicas",
+    "2",
+    "--cpp",
+    "20",
+    "--sample-every",
+    "2",
+];
+
+fn scan(out: &Path, extra: &[&str]) -> std::process::Output {
+    bin()
+        .arg("scan")
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn text(o: &std::process::Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn lines_of(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("replicas.jsonl"))
+        .unwrap()
+        .lines()
+        .map(String::from)
+        .collect()
+}
+
+/// A replica record as the runner writes it, reduced to what the key and the brackets read.
+fn record(e: f64, phi: f64, l: f64, r: usize) -> Value {
+    json!({"e": e, "phi": phi, "l_over_d": l, "replica": r, "collapsed": false,
+           "cpp_reached": 10.0, "cpp_target": 10.0,
+           "vortex": {"unstable": false}, "cluster": {"unstable": false}})
+}
+
+#[test]
+fn for_random_grids_a_finished_scan_run_again_runs_nothing() {
+    // Property: every replica written to replicas.jsonl is found again as done. Grids of random
+    // decimal starts and steps (seeded), both as `parse_list` gives them and as raw
+    // start + i·step sums, whose binary round-off (0.12000000000000001) is what JSON readers
+    // without exact float parsing read back 1 ulp off.
+    let mut rng = rand::rngs::StdRng::seed_from_u64(19);
+    let dir = tmp("property");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("replicas.jsonl");
+    for case in 0..40 {
+        let start = rng.random_range(1..40) as f64 / 100.0;
+        let step = rng.random_range(1..97) as f64 / 1000.0;
+        let count = rng.random_range(2..12);
+        let stop = start + step * (count - 1) as f64;
+        let typed = parse_list("--phi", &format!("{start}:{stop}:{step}")).unwrap();
+        let raw: Vec<f64> = (0..count).map(|i| start + i as f64 * step).collect();
+        let sizes: Vec<f64> = (0..3)
+            .map(|_| rng.random_range(300..2000) as f64 / 100.0 + rng.random::<f64>() * 1e-3)
+            .collect();
+        for phis in [typed, raw] {
+            let es: Vec<f64> = phis.iter().map(|p| 1.0 - p).collect();
+            let items = work_list(&es, &phis, &sizes, 2, case);
+            let mut text = String::new();
+            for w in &items {
+                text.push_str(&record(w.e, w.phi, w.l_over_d, w.replica).to_string());
+                text.push('\n');
+            }
+            std::fs::write(&path, text).unwrap();
+            let existing = read_existing(&path).unwrap();
+            assert_eq!(existing.lines.len(), items.len(), "case {case}");
+            let todo = pending(&items, &existing.lines);
+            assert!(
+                todo.is_empty(),
+                "case {case}: {} of {} replicas would run again, e.g. {:?}",
+                todo.len(),
+                items.len(),
+                todo[0]
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_reported_scans_end_and_rerun_nothing() {
+    // issue 19's first case: 45 points of phi; the second run must find all 45 done.
+    let dir = tmp("phi45");
+    let args = [
+        "--e",
+        "0.5",
+        "--phi",
+        "0.01:0.45:0.01",
+        "--l-over-d",
+        "8",
+        "--replicas",
+        "1",
+        "--cpp",
+        "2",
+        "--sample-every",
+        "1",
+    ];
+    let o = scan(&dir, &args);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let o = scan(&dir, &args);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("45 already done, 0 to run"), "{out}");
+    assert_eq!(lines_of(&dir).len(), 45);
+    // The grid holds the values typed: 0.07, not 0.07000000000000001.
+    let mut phis: Vec<f64> = lines_of(&dir)
+        .iter()
+        .map(|l| {
+            serde_json::from_str::<Value>(l).unwrap()["phi"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect();
+    phis.sort_by(f64::total_cmp);
+    for (i, p) in phis.iter().enumerate() {
+        assert_eq!(*p, format!("0.{:02}", i + 1).parse::<f64>().unwrap());
+    }
+
+    // issue 19's second case: a bisection whose keys never matched ran for ever. The sequence
+    // of one point visits at most MAX_SIZES = 64 sizes of R = 2 replicas: more lines than
+    // 2 points × 64 × 2 mean it does not end, and the scan is stopped as failed.
+    let dir2 = tmp("bisect");
+    let mut child = bin()
+        .args([
+            "scan",
+            "--e",
+            "0.05:0.12:0.07",
+            "--phi",
+            "0.1",
+            "--l-over-d",
+            "5,9",
+            "--replicas",
+            "2",
+            "--cpp",
+            "5",
+            "--sample-every",
+            "1",
+            "--bisect",
+            "--out",
+        ])
+        .arg(&dir2)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        let n =
+            std::fs::read_to_string(dir2.join("replicas.jsonl")).map_or(0, |t| t.lines().count());
+        if n > 2 * 64 * 2 {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("the bisection wrote {n} lines, more than it can need: it does not end");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    assert!(status.success());
+    let before = lines_of(&dir2).len();
+    let o = bin()
+        .args([
+            "scan",
+            "--e",
+            "0.05:0.12:0.07",
+            "--phi",
+            "0.1",
+            "--l-over-d",
+            "5,9",
+            "--replicas",
+            "2",
+            "--cpp",
+            "5",
+            "--sample-every",
+            "1",
+            "--bisect",
+            "--out",
+        ])
+        .arg(&dir2)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert_eq!(
+        lines_of(&dir2).len(),
+        before,
+        "a finished bisection reruns nothing"
+    );
+    for d in [dir, dir2] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn a_second_scan_on_a_folder_in_use_is_refused_and_a_dead_owner_is_taken_over() {
+    let dir = tmp("lock");
+    // A long scan holds the folder.
+    let mut owner = bin()
+        .args([
+            "scan",
+            "--e",
+            "0.5",
+            "--phi",
+            "0.1",
+            "--l-over-d",
+            "6",
+            "--replicas",
+            "50",
+            "--jobs",
+            "1",
+            "--cpp",
+            "400",
+            "--out",
+        ])
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let file = dir.join("replicas.jsonl");
+    while !file.exists() {
+        assert!(owner.try_wait().unwrap().is_none(), "the owner ended early");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let o = scan(&dir, &SMALL);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("error: --out:") && err.contains("in use"),
+        "{err}"
+    );
+    // A merge into the folder is refused the same way.
+    let o = bin()
+        .arg("merge")
+        .arg(&dir)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    // Killed (kill -9 leaves the lock behind): the next scan takes the folder over.
+    owner.kill().unwrap();
+    owner.wait().unwrap();
+    assert!(
+        dir.join("scan.lock").exists(),
+        "a killed owner leaves its lock"
+    );
+    std::fs::remove_file(dir.join("scan.json")).unwrap();
+    std::fs::remove_file(&file).unwrap();
+    let o = scan(&dir, &SMALL);
+    assert!(o.status.success(), "{}", text(&o).1);
+    assert!(
+        !dir.join("scan.lock").exists(),
+        "the lock is released at the end"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn resuming_refuses_every_option_that_changes_a_replica() {
+    let dir = tmp("resume");
+    let o = scan(&dir, &SMALL);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let refused = |extra: &[&str], option: &str| {
+        // SMALL with the options of `extra` replaced or added.
+        let mut args: Vec<&str> = SMALL.to_vec();
+        if let Some(i) = args.iter().position(|a| *a == extra[0]) {
+            args[i + 1] = extra[1];
+            args.extend_from_slice(&extra[2..]);
+        } else {
+            args.extend_from_slice(extra);
+        }
+        let o = scan(&dir, &args);
+        let (_, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{extra:?}: {err}");
+        assert!(
+            err.starts_with(&format!("error: {option}:")),
+            "{extra:?}: {err}"
+        );
+    };
+    let cases: [(&[&str], &str); 5] = [
+        (&["--seed", "4"], "--seed"),
+        (&["--sample-every", "5"], "--sample-every"),
+        (&["--tc"], "--tc"),
+        (&["--backend", "dem-cpu"], "--backend"),
+        (&["--seed", "2", "--tc", "1e-3"], "--tc"),
+    ];
+    for (extra, option) in cases {
+        refused(extra, option);
+    }
+    // Without the stored plan (a folder of an older version) the lines alone still tell.
+    std::fs::remove_file(dir.join("scan.json")).unwrap();
+    refused(&["--seed", "4"], "--seed");
+    refused(&["--sample-every", "5"], "--sample-every");
+    // The same arguments resume (and store the plan again).
+    let o = scan(&dir, &SMALL);
+    assert!(
+        text(&o).0.contains("4 already done, 0 to run"),
+        "{}",
+        text(&o).0
+    );
+    assert!(dir.join("scan.json").exists());
+    // More replicas or more points are fine: they do not change a finished replica.
+    let mut more: Vec<&str> = SMALL.to_vec();
+    more[7] = "3";
+    let o = scan(&dir, &more);
+    assert!(
+        text(&o).0.contains("4 already done, 2 to run"),
+        "{}",
+        text(&o).0
+    );
+
+    // A line repeated with another verdict, and a line of another (e, phi) point: reported.
+    let lines = lines_of(&dir);
+    let mut twin: Value = serde_json::from_str(&lines[0]).unwrap();
+    let flipped = !twin["cluster"]["unstable"].as_bool().unwrap();
+    twin["cluster"]["unstable"] = json!(flipped);
+    let mut stranger: Value = serde_json::from_str(&lines[1]).unwrap();
+    stranger["e"] = json!(0.9);
+    let seed = replica_seed(
+        1,
+        0.9,
+        stranger["phi"].as_f64().unwrap(),
+        stranger["l_over_d"].as_f64().unwrap(),
+        stranger["replica"].as_u64().unwrap() as usize,
+    );
+    stranger["seed"] = json!(seed);
+    let mut all = lines.join("\n");
+    all.push_str(&format!("\n{twin}\n{stranger}\n"));
+    std::fs::write(dir.join("replicas.jsonl"), all).unwrap();
+    let o = scan(&dir, &more);
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("with another verdict"), "{err}");
+    assert!(err.contains("outside this call's grid"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn merge_refuses_shards_of_different_scans_and_never_rewrites_them() {
+    let (a, b, c, m) = (tmp("m-a"), tmp("m-b"), tmp("m-c"), tmp("m-out"));
+    assert!(scan(&a, &[&SMALL[..], &["--shard", "0/2"]].concat())
+        .status
+        .success());
+    assert!(scan(&b, &[&SMALL[..], &["--shard", "1/2"]].concat())
+        .status
+        .success());
+    let mut other = SMALL.to_vec();
+    other[9] = "10";
+    assert!(scan(&c, &[&other[..], &["--shard", "1/2"]].concat())
+        .status
+        .success());
+    let merge = |dirs: &[&Path], out: &Path| {
+        let mut cmd = bin();
+        cmd.arg("merge");
+        for d in dirs {
+            cmd.arg(d);
+        }
+        cmd.arg("--out").arg(out).output().unwrap()
+    };
+    // cpp 20 with cpp 10: refused.
+    let o = merge(&[&a, &c], &m);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("not shards of one scan") && err.contains("cpp"),
+        "{err}"
+    );
+    // Another engine in the lines, without a stored plan to tell: refused too.
+    let d = tmp("m-d");
+    std::fs::create_dir_all(&d).unwrap();
+    let relabelled: String = lines_of(&b)
+        .iter()
+        .map(|l| l.replace("\"engine\":\"edmd\"", "\"engine\":\"dem-cpu\"") + "\n")
+        .collect();
+    std::fs::write(d.join("replicas.jsonl"), relabelled).unwrap();
+    let o = merge(&[&a, &d], &m);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o).1);
+    assert!(text(&o).1.contains("engine"), "{}", text(&o).1);
+    // Another seed: refused (the stored plans tell).
+    let e = tmp("m-e");
+    assert!(scan(
+        &e,
+        &[&SMALL[..], &["--shard", "1/2", "--seed", "7"]].concat()
+    )
+    .status
+    .success());
+    let o = merge(&[&a, &e], &m);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).1.contains("seed"), "{}", text(&o).1);
+
+    // A shard with a torn last line is read, not repaired: its file stays byte for byte.
+    let shard = b.join("replicas.jsonl");
+    let mut torn = std::fs::read_to_string(&shard).unwrap();
+    torn.push_str("{\"e\":0.5,\"phi\"");
+    std::fs::write(&shard, &torn).unwrap();
+    let o = merge(&[&a, &b], &m);
+    let (_, err) = text(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("truncated or corrupt"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&shard).unwrap(),
+        torn,
+        "merge rewrote a shard"
+    );
+    assert_eq!(lines_of(&m).len(), 4);
+    // The merged folder is a scan folder of the same plan: the scan resumes it with nothing to do.
+    let o = scan(&m, &SMALL);
+    assert!(
+        text(&o).0.contains("4 already done, 0 to run"),
+        "{}",
+        text(&o).0
+    );
+    for x in [a, b, c, d, e, m] {
+        let _ = std::fs::remove_dir_all(x);
+    }
+}
+
+#[test]
+fn a_closed_stdout_pipe_ends_a_scan_quietly() {
+    // `scan … | head -1`: the reader goes away after one line.
+    let dir = tmp("pipe");
+    let mut child = bin()
+        .arg("scan")
+        .args(SMALL)
+        .arg("--out")
+        .arg(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(!first.is_empty());
+    // stdout is dropped (closed) here; the scan goes on to print its table into the closed pipe.
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(out.status.code(), Some(101), "{err}");
+    assert!(
+        dir.join("report.json").exists(),
+        "the results are written before the table"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

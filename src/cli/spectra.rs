@@ -153,10 +153,24 @@ pub fn run(args: SpectraArgs) -> anyhow::Result<()> {
         .into());
     }
 
+    // Every reading failure is bad input (exit 2): the file is what the user must change.
     let d = dump::read_dump(&args.file, box_length).map_err(|e| match e {
-        DumpError::NoBox { .. } => anyhow::Error::new(InputError::new("--box", e.to_string())),
-        other => anyhow::Error::new(other),
+        DumpError::NoBox { .. } => InputError::new("--box", e.to_string()),
+        other => InputError::new("FILE", other.to_string()),
     })?;
+    if d.state.n() == 0 {
+        return Err(InputError::new(
+            "FILE",
+            format!(
+                "'{}' holds no particles: the spectra need at least one",
+                args.file.display()
+            ),
+        )
+        .into());
+    }
+    for note in &d.notes {
+        eprintln!("note: {note}");
+    }
     let method = match args.method {
         MethodChoice::Auto => spectra::choose_method(d.state.n(), args.shells),
         MethodChoice::Direct => Method::Direct,

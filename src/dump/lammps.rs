@@ -129,6 +129,8 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
             };
             let id_col = col(&["id"]);
             let mass_col = col(&["mass"]);
+            let radius_col = col(&["radius"]);
+            let diameter_col = col(&["diameter"]);
 
             let b = bounds.ok_or_else(|| {
                 cx.err(
@@ -180,6 +182,12 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
                 } else {
                     x -= DVec3::new(b[0].0, b[1].0, b[2].0);
                 }
+                if let Some(c) = radius_col {
+                    cx.unit_radius(line_no, f(c, "the radius")?, t[c])?;
+                }
+                if let Some(c) = diameter_col {
+                    cx.unit_radius(line_no, 0.5 * f(c, "the diameter")?, t[c])?;
+                }
                 let v = match vel_cols {
                     Some(c) => DVec3::new(f(c[0], "vx")?, f(c[1], "vy")?, f(c[2], "vz")?),
                     None => DVec3::ZERO,
@@ -227,6 +235,7 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
                 time,
                 cpp: None,
                 format: Format::Lammps,
+                notes: Vec::new(),
             });
         } else {
             // Unknown sections (future LAMMPS items) have one value line; skip it.

@@ -38,6 +38,8 @@ pub struct Dump {
     pub cpp: Option<f64>,
     /// The format it was read from.
     pub format: Format,
+    /// What the reader assumed for the user to be told (e.g. masses taken from the species).
+    pub notes: Vec<String>,
 }
 
 /// A dump that could not be read or written. Displayed on one line.
@@ -96,6 +98,29 @@ impl Context<'_> {
             expected: expected.into(),
             found: shorten(found),
         }
+    }
+
+    /// Check a particle's stated radius: lengths here are in units of the diameter d, so every
+    /// sphere must have radius ½ (a file in other units would silently give wrong spectra and a
+    /// wrong φ). Refused, with the factor that converts the file.
+    pub(crate) fn unit_radius(
+        &self,
+        line: usize,
+        radius: f64,
+        token: &str,
+    ) -> Result<(), DumpError> {
+        if (2.0 * radius - 1.0).abs() <= 1e-9 {
+            return Ok(());
+        }
+        Err(self.err(
+            line,
+            format!(
+                "radius 0.5 (lengths are in particle diameters d; this file's spheres have diameter {}: multiply its positions and box by {})",
+                2.0 * radius,
+                1.0 / (2.0 * radius)
+            ),
+            token,
+        ))
     }
 
     /// Parse a finite float or say what was expected.

@@ -93,9 +93,10 @@ fn our_extended_xyz_reads_back_exactly() {
         "shortest round-trip numbers give the same bits"
     );
     assert!(back.has_velocities);
+    // The file states the unit mass (its masses column, for ASE's get_velocities()).
     assert_eq!(
         (back.time, back.cpp, back.mass),
-        (Some(3.25), Some(120.0), None)
+        (Some(3.25), Some(120.0), Some(1.0))
     );
     assert_eq!(back.format, Format::ExtXyz);
     std::fs::remove_dir_all(&dir).ok();
@@ -200,9 +201,24 @@ fn malformed_files_give_one_line_with_file_line_and_what_was_expected() {
             "bad.dump:2: expected Properties=name:type:count",
         ),
         (
-            "1\nLattice=\"5 0 0 0 5 0 0 0 5\" Properties=species:S:1:pos:R:3:momenta:R:3\nH 1 2 3 1 1 1\n"
+            "2\nLattice=\"5 0 0 0 5 0 0 0 5\" Properties=species:S:1:pos:R:3:momenta:R:3\nH 1 2 3 1 1 1\nHe 1 2 3 1 1 1\n"
                 .into(),
-            "bad.dump:3: expected a masses:R:1 column",
+            "bad.dump:4: expected the mass 1.008 of species H on line 3",
+        ),
+        (
+            "1\nLattice=\"5 0 0 0 5 0 0 0 5\" Properties=species:S:1:pos:R:3:radius:R:1\nX 1 2 3 0.7\n"
+                .into(),
+            "bad.dump:3: expected radius 0.5",
+        ),
+        (
+            "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 5\n0 5\n0 5\nITEM: ATOMS id x y z diameter\n1 0 0 0 2\n"
+                .into(),
+            "bad.dump:10: expected radius 0.5",
+        ),
+        (
+            "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 5\n0 5\n0 5\nITEM: ATOMS id x y z radius\n1 0 0 0 1\n"
+                .into(),
+            "bad.dump:10: expected radius 0.5",
         ),
         (
             "2\nLattice=\"5 0 0 0 5 0 0 0 5\" Properties=species:S:1:pos:R:3:masses:R:1\nX 1 2 3 1\nX 1 2 3 2\n"
@@ -362,6 +378,14 @@ fn the_spectra_command_refuses_bad_input_with_one_line_naming_the_option() {
         "2\nLattice=\"5 0 0 0 5 0 0 0 5\"\nX 1 2 3\nX 1 two 3\n",
     )
     .unwrap();
+    let empty = dir.join("empty.extxyz");
+    std::fs::write(&empty, "0\nLattice=\"5 0 0 0 5 0 0 0 5\"\n").unwrap();
+    let wide = dir.join("wide.extxyz");
+    std::fs::write(
+        &wide,
+        "1\nLattice=\"5 0 0 0 5 0 0 0 5\" Properties=species:S:1:pos:R:3:radius:R:1\nX 1 2 3 1\n",
+    )
+    .unwrap();
     let cases: Vec<(Vec<&str>, i32, &str)> = vec![
         (vec!["spectra", ase, "--box", "-1"], 2, "error: --box:"),
         (vec!["spectra", ase, "--box", "abc"], 2, "error: --box:"),
@@ -379,10 +403,21 @@ fn the_spectra_command_refuses_bad_input_with_one_line_naming_the_option() {
         (vec!["spectra", ase, "--plot", "x.txt"], 2, "error: --plot:"),
         (vec!["spectra", "/no/such/file"], 2, "error: FILE:"),
         (vec!["spectra", plain.to_str().unwrap()], 2, "error: --box:"),
+        // A file the user must change is bad input: exit 2, like every other.
         (
             vec!["spectra", broken.to_str().unwrap()],
-            1,
+            2,
             "broken.extxyz:4: expected a position component",
+        ),
+        (
+            vec!["spectra", empty.to_str().unwrap()],
+            2,
+            "holds no particles",
+        ),
+        (
+            vec!["spectra", wide.to_str().unwrap()],
+            2,
+            "expected radius 0.5",
         ),
     ];
     for (args, code, want) in cases {

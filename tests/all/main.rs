@@ -2,6 +2,7 @@
 //!
 //! Each module tests one part of the program; `common` holds shared helpers.
 
+mod ase;
 mod bench_cli;
 mod cli_theory;
 mod common;

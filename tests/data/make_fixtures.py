@@ -25,7 +25,7 @@ Files written:
 `python3 tests/data/make_fixtures.py --check-ours` instead reads ours_state.extxyz (written by our
 writer, kept current by the test our_writer_still_writes_the_golden_file_that_ase_was_checked_on)
 with ASE and checks that it sees the cubic box, the positions and the velocities (in
-atoms.arrays["velo"]) of the same state.
+atoms.arrays["velo"] and get_velocities()) of the same state.
 """
 import sys
 import json
@@ -104,6 +104,8 @@ def check_ours():
     assert np.allclose(atoms.cell.array, np.diag([L, L, L]), rtol=0, atol=1e-15), atoms.cell
     assert np.allclose(atoms.get_positions(), pos, rtol=0, atol=1e-14)
     assert np.allclose(atoms.arrays["velo"], vel, rtol=0, atol=1e-15)
+    # ASE's own velocities: the momenta and masses columns (mass 1).
+    assert np.allclose(atoms.get_velocities(), vel, rtol=0, atol=1e-15)
     assert atoms.info["Time"] == 12.5 and atoms.info["cpp"] == 40.0, atoms.info
     print("ASE %s reads ours_state.extxyz: box, %d positions and velocities match" % (ase.__version__, len(atoms)))
 

@@ -1,0 +1,226 @@
+//! Round trips through the real ASE (issue 19, item 8): ASE reads our extended XYZ with the
+//! velocities (`get_velocities()`, through the momenta and masses columns), and we read the files
+//! ASE writes, an ordinary `Atoms('Ar…')` with momenta and no masses column included.
+//!
+//! Needs a Python with the `ase` package (`pip install ase`, or Debian's `python3-ase`; see
+//! [`python_with_ase`]). Without it the tests say "skipped"; with `GRANHCS_REQUIRE_ASE=1` (set by
+//! CI) a missing ASE is a failure instead.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use glam::DVec3;
+use granhcs_gpu::dump::{self, extxyz};
+use granhcs_gpu::state::initial_state;
+use serde_json::Value;
+
+fn require_ase() -> bool {
+    std::env::var("GRANHCS_REQUIRE_ASE").is_ok_and(|v| v == "1")
+}
+
+/// The first Python that imports ASE: `$GRANHCS_PYTHON` when set, else `python3` on the PATH,
+/// else the system's `/usr/bin/python3` (where Debian's python3-ase installs).
+fn python_with_ase() -> Option<String> {
+    let candidates: Vec<String> = match std::env::var("GRANHCS_PYTHON") {
+        Ok(p) => vec![p],
+        Err(_) => vec!["python3".into(), "/usr/bin/python3".into()],
+    };
+    candidates.into_iter().find(|py| {
+        Command::new(py)
+            .args(["-c", "import ase"])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    })
+}
+
+/// Run `script` with a Python that has ASE; its stdout, or `None` (after saying "skipped") when
+/// there is none. With GRANHCS_REQUIRE_ASE=1 a missing ASE panics instead.
+fn python(test: &str, script: &str) -> Option<String> {
+    let Some(py) = python_with_ase() else {
+        assert!(
+            !require_ase(),
+            "{test}: no python3 with ASE (pip install ase, or apt-get install python3-ase), and GRANHCS_REQUIRE_ASE=1 makes a skip a failure"
+        );
+        let _ = writeln!(std::io::stderr(), "{test}: skipped: no python3 with ASE");
+        return None;
+    };
+    let o = Command::new(&py).args(["-c", script]).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{test}: {py} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    Some(String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("granhcs-ase-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn vectors(v: &Value) -> Vec<DVec3> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            DVec3::new(
+                r[0].as_f64().unwrap(),
+                r[1].as_f64().unwrap(),
+                r[2].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn py_path(p: &Path) -> String {
+    format!("{:?}", p.to_str().unwrap())
+}
+
+#[test]
+fn ase_reads_our_velocities_box_and_positions() {
+    let dir = tmp("ours");
+    let state = initial_state(50, 0.1, 1.0, 3).unwrap();
+    let file = dir.join("ours.extxyz");
+    extxyz::write_file(&file, &state, Some(2.5), Some(10.0)).unwrap();
+    let script = format!(
+        "import json, ase.io\n\
+         a = ase.io.read({})\n\
+         print(json.dumps({{'v': a.get_velocities().tolist(), 'x': a.get_positions().tolist(),\n\
+           'cell': a.get_cell().tolist(), 'm': a.get_masses().tolist(), 'pbc': a.get_pbc().tolist()}}))",
+        py_path(&file)
+    );
+    let Some(out) = python("ase_reads_our_velocities_box_and_positions", &script) else {
+        return;
+    };
+    let v: Value = serde_json::from_str(&out).unwrap();
+    // Written in shortest round-trip form and read by numpy as doubles: exact; the velocities
+    // are momenta / mass 1, also exact.
+    assert_eq!(vectors(&v["x"]), state.positions);
+    assert_eq!(
+        vectors(&v["v"]),
+        state.velocities,
+        "get_velocities() of our file"
+    );
+    assert!(v["m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|m| m.as_f64() == Some(1.0)));
+    let l = state.box_length;
+    assert_eq!(
+        vectors(&v["cell"]),
+        vec![
+            DVec3::new(l, 0.0, 0.0),
+            DVec3::new(0.0, l, 0.0),
+            DVec3::new(0.0, 0.0, l)
+        ]
+    );
+    assert_eq!(v["pbc"], serde_json::json!([true, true, true]));
+    // And we read our own file back exactly (velo first; OVITO's column is kept).
+    let d = dump::read_dump(&file, None).unwrap();
+    assert_eq!(d.state, state);
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(
+        text.contains(":velo:R:3:") && text.contains(":radius:R:1"),
+        "OVITO's columns"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn we_read_what_ase_writes_with_masses_from_the_species() {
+    let dir = tmp("theirs");
+    let ar = dir.join("argon.extxyz");
+    let x = dir.join("dummy.extxyz");
+    let heavy = dir.join("masses.extxyz");
+    // An ordinary ASE file: Atoms('Ar500') with momenta, no masses column; a dummy-atom one; and
+    // one with explicit masses (ASE writes the masses column when they are set).
+    let script = format!(
+        "import json, numpy as np, ase.io\n\
+         from ase import Atoms\n\
+         rng = np.random.default_rng(5)\n\
+         out = {{}}\n\
+         for name, sym, path, masses in [('ar', 'Ar500', {ar}, None), ('x', 'X500', {x}, None), ('m', 'X500', {heavy}, 2.5)]:\n\
+         \x20   a = Atoms(sym, positions=rng.uniform(0, 12, (500, 3)), cell=[12, 12, 12], pbc=True)\n\
+         \x20   if masses is not None: a.set_masses([masses] * 500)\n\
+         \x20   a.set_momenta(rng.normal(size=(500, 3)))\n\
+         \x20   ase.io.write(path, a, format='extxyz')\n\
+         \x20   out[name] = {{'v': a.get_velocities().tolist(), 'x': a.get_positions().tolist(), 'm': float(a.get_masses()[0])}}\n\
+         print(json.dumps(out))",
+        ar = py_path(&ar),
+        x = py_path(&x),
+        heavy = py_path(&heavy),
+    );
+    let Some(out) = python(
+        "we_read_what_ase_writes_with_masses_from_the_species",
+        &script,
+    ) else {
+        return;
+    };
+    let want: Value = serde_json::from_str(&out).unwrap();
+    for (name, path, note) in [
+        (
+            "ar",
+            &ar,
+            Some("species Ar's standard atomic weight 39.948"),
+        ),
+        ("x", &x, Some("species 'X' is no element")),
+        ("m", &heavy, None),
+    ] {
+        let d = dump::read_dump(path, None).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(d.has_velocities, "{name}");
+        assert_eq!(
+            d.mass,
+            want[name]["m"].as_f64(),
+            "{name}: the mass ASE uses"
+        );
+        // ASE writes 8 decimals (%16.8f): positions within 5e-9 (wrapped into the box), the
+        // velocities within 5e-9 / m of ASE's own get_velocities().
+        let m = d.mass.unwrap();
+        for (i, (got, v)) in d
+            .state
+            .velocities
+            .iter()
+            .zip(vectors(&want[name]["v"]))
+            .enumerate()
+        {
+            assert!(
+                (*got - v).abs().max_element() <= 5.1e-9 / m,
+                "{name} #{i}: {got} vs {v}"
+            );
+        }
+        for (i, (got, x)) in d
+            .state
+            .positions
+            .iter()
+            .zip(vectors(&want[name]["x"]))
+            .enumerate()
+        {
+            let diff = (*got - x).abs();
+            assert!(diff.max_element() <= 5.1e-9, "{name} #{i}: {got} vs {x}");
+        }
+        match note {
+            Some(n) => assert!(
+                d.notes.len() == 1 && d.notes[0].contains(n),
+                "{name}: {:?}",
+                d.notes
+            ),
+            None => assert!(d.notes.is_empty(), "{name}: {:?}", d.notes),
+        }
+    }
+    // The command says what it assumed.
+    let o = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+        .arg("spectra")
+        .arg(&ar)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("note: "),
+        "the assumption is said"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -15,7 +15,8 @@
 //! - [`protocol`]: the run protocol (melt, rescaling, cpp clock, observers) and its result files.
 //! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.
 //! - [`pictures`]: the paper's Figs. 1–2 from any state (velocity field, slab, spectra).
-//! - [`plot_font`]: the bundled font for plotters.
+//! - [`plot`]: the figures' shared drawing (output, axes and ticks, legends, bracket marks, the
+//!   bundled font); [`plot_font`] is its font's old path.
 //! - [`mod@bench`]: the engines timed side by side, and the speed–accuracy trade.
 //! - [`cli`]: the command line.
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
@@ -34,6 +35,7 @@ pub mod error;
 pub mod gpu;
 pub mod pair_correlation;
 pub mod pictures;
+pub mod plot;
 pub mod plot_font;
 pub mod protocol;
 pub mod ranges;

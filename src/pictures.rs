@@ -1,6 +1,6 @@
 //! The paper's pictures (Figs. 1–2) from any state: the coarse-grained velocity field as arrows in
 //! a slice, the particles in a slab of thickness L/10, and the spectra R(k), P(k) against k.
-//! SVG or PNG (by the file's extension) through plotters, with the bundled font.
+//! SVG or PNG (by the file's extension) through the shared [`crate::plot`].
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +9,9 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::plot_font::{ensure_registered, FAMILY};
+use crate::plot::axes::{draw_mesh, log_axis, AxisText, Scale};
+use crate::plot::font::FAMILY;
+use crate::plot::{e2s, render, DrawResult, Figure, ImageFormat};
 use crate::spectra::Spectra;
 use crate::state::ParticleState;
 
@@ -21,14 +23,11 @@ pub const SLAB_FRACTION: f64 = 0.1;
 /// A picture that could not be drawn or written.
 #[derive(Debug, thiserror::Error)]
 pub enum PicturesError {
-    /// The bundled font could not be parsed (a broken build).
-    #[error("the bundled font assets/fonts/DejaVuSans.ttf could not be registered")]
-    Font,
     /// The file name does not end in .svg or .png.
     #[error("'{0}': a picture must end in .svg or .png")]
     Extension(String),
-    /// Drawing or writing failed.
-    #[error("could not draw '{path}': {message}")]
+    /// Drawing or writing failed (or the bundled font could not be registered).
+    #[error("{message}")]
     Draw {
         /// The picture's path.
         path: String,
@@ -53,42 +52,15 @@ pub fn coarse_grained_velocity(state: &ParticleState, cells: usize) -> Vec<(DVec
         .collect()
 }
 
-type DrawResult = Result<(), String>;
-
-/// A figure drawable on any plotters backend.
-trait Picture {
-    /// Pixel size of the figure.
-    fn size(&self) -> (u32, u32);
-    /// Draw onto `root`.
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult;
-}
-
 /// Write `picture` as SVG or PNG by the extension of `path`.
-fn write_picture(path: &Path, picture: &impl Picture) -> Result<(), PicturesError> {
-    if !ensure_registered() {
-        return Err(PicturesError::Font);
+fn write_picture(path: &Path, picture: &impl Figure) -> Result<(), PicturesError> {
+    if ImageFormat::of(path).is_none() {
+        return Err(PicturesError::Extension(path.display().to_string()));
     }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    let fail = |message: String| PicturesError::Draw {
+    render(path, picture).map_err(|message| PicturesError::Draw {
         path: path.display().to_string(),
         message,
-    };
-    match ext.as_deref() {
-        Some("svg") => {
-            let root = SVGBackend::new(path, picture.size()).into_drawing_area();
-            picture.draw(&root).map_err(fail)?;
-            root.present().map_err(|e| fail(e.to_string()))
-        }
-        Some("png") => {
-            let root = BitMapBackend::new(path, picture.size()).into_drawing_area();
-            picture.draw(&root).map_err(fail)?;
-            root.present().map_err(|e| fail(e.to_string()))
-        }
-        _ => Err(PicturesError::Extension(path.display().to_string())),
-    }
+    })
 }
 
 /// The square x–y chart of one box face (both velocity-field and slab pictures use it).
@@ -104,18 +76,16 @@ fn box_chart<'a, DB: DrawingBackend>(
         .y_label_area_size(50)
         .build_cartesian_2d(0.0..l, 0.0..l)
         .map_err(e2s)?;
-    chart
-        .configure_mesh()
-        .x_desc("x / d")
-        .y_desc("y / d")
-        .label_style((FAMILY, 14))
-        .draw()
-        .map_err(e2s)?;
+    draw_mesh(
+        &mut chart,
+        ("x / d", Scale::Linear),
+        ("y / d", Scale::Linear),
+        AxisText {
+            desc: 14,
+            labels: 14,
+        },
+    )?;
     Ok(chart)
-}
-
-fn e2s<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
 }
 
 /// Paper Fig. 1a–b: mean velocity (u_x, u_y) of the cells of side L/5 in one layer of cells.
@@ -124,7 +94,7 @@ struct VelocityField<'a> {
     layer: usize,
 }
 
-impl Picture for VelocityField<'_> {
+impl Figure for VelocityField<'_> {
     fn size(&self) -> (u32, u32) {
         (640, 640)
     }
@@ -190,7 +160,7 @@ struct Slab<'a> {
     z0: f64,
 }
 
-impl Picture for Slab<'_> {
+impl Figure for Slab<'_> {
     fn size(&self) -> (u32, u32) {
         (640, 640)
     }
@@ -239,7 +209,7 @@ struct SpectraPlot<'a> {
     with_p: bool,
 }
 
-impl Picture for SpectraPlot<'_> {
+impl Figure for SpectraPlot<'_> {
     fn size(&self) -> (u32, u32) {
         (720, 480)
     }
@@ -258,11 +228,19 @@ impl Picture for SpectraPlot<'_> {
         };
         let mut series: Vec<Series> = Vec::new();
         if let Some(r) = normalised(&self.spectra.r) {
-            series.push(("R(k) / R(4π/L)  (mass)", RGBColor(200, 60, 40), r));
+            series.push((
+                "R(k) / R(4π/L): mass, R = Σ_shell |ρ̂(k)|²",
+                RGBColor(200, 60, 40),
+                r,
+            ));
         }
         if self.with_p {
             if let Some(p) = normalised(&self.spectra.p) {
-                series.push(("P(k) / P(4π/L)  (momentum)", RGBColor(31, 90, 170), p));
+                series.push((
+                    "P(k) / P(4π/L): momentum, P = Σ_shell |p̂(k)|²",
+                    RGBColor(31, 90, 170),
+                    p,
+                ));
             }
         }
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
@@ -279,21 +257,29 @@ impl Picture for SpectraPlot<'_> {
         root.fill(&WHITE).map_err(e2s)?;
         let mut chart = ChartBuilder::on(root)
             .caption(
-                format!("shell spectra, k = 2πs/L, L/d = {:.3}", self.box_length),
-                (FAMILY, 16),
+                format!(
+                    "shell spectra, k = 2πs/L, L/d = {}; ρ̂, p̂ = (m/2π) Σ_j (1, u_j) exp(ik·x_j)",
+                    crate::plot::axes::tick_label(self.box_length)
+                ),
+                (FAMILY, 15),
             )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..k(shells) * 1.05, (lo / 2.0..hi * 2.0).log_scale())
+            .build_cartesian_2d(0.0..k(shells) * 1.05, log_axis(lo / 2.0..hi * 2.0))
             .map_err(e2s)?;
-        chart
-            .configure_mesh()
-            .x_desc("k · d")
-            .y_desc("spectrum / its value at k = 4π/L")
-            .label_style((FAMILY, 14))
-            .draw()
-            .map_err(e2s)?;
+        draw_mesh(
+            &mut chart,
+            ("k · d", Scale::Linear),
+            (
+                "spectrum / its value at k = 4π/L (shell 2), log",
+                Scale::Log,
+            ),
+            AxisText {
+                desc: 14,
+                labels: 14,
+            },
+        )?;
         for (name, colour, pts) in series {
             chart
                 .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
@@ -304,7 +290,7 @@ impl Picture for SpectraPlot<'_> {
                 .draw_series(pts.into_iter().map(|p| Circle::new(p, 4, colour.filled())))
                 .map_err(e2s)?;
         }
-        crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.8)?;
+        crate::plot::font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.8)?;
         Ok(())
     }
 }

@@ -32,7 +32,7 @@ use plotters::prelude::*;
 use super::{Device, Engine, System};
 use crate::dem::cpu::DemCpu;
 use crate::dem::real::Real;
-use crate::plot_font::FAMILY;
+use crate::plot::font::FAMILY;
 use crate::protocol::dem::{melted_state, run_dem, CpuEngine, DemPrecision, DemSettings};
 use crate::protocol::{log_temperature_slope, mean_a2, run_edmd, Row, RunRecord, Scene};
 
@@ -795,20 +795,19 @@ const COLORS: [RGBColor; 6] = [
 /// The Pareto plot: error (%) against cost (s per 100 cpp, log), error bars of one standard
 /// error, the front joined by a line, edmd's cost as a vertical line (its error is 0).
 pub fn plot(trade: &Trade, path: &Path) -> Result<(), String> {
-    if !crate::plot_font::ensure_registered() {
-        return Err("the bundled font could not be registered".into());
+    crate::plot::render(path, &TradeFigure(trade))
+}
+
+/// The Pareto plot of one trade, for the shared [`crate::plot::render`].
+struct TradeFigure<'a>(&'a Trade);
+
+impl crate::plot::Figure for TradeFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 700)
     }
-    let size = (1000, 700);
-    let is_svg = path.extension().is_some_and(|e| e == "svg");
-    let err = |e: String| format!("drawing {}: {e}", path.display());
-    if is_svg {
-        let root = SVGBackend::new(path, size).into_drawing_area();
-        draw(&root, trade).map_err(err)?;
-        root.present().map_err(|e| err(e.to_string()))
-    } else {
-        let root = BitMapBackend::new(path, size).into_drawing_area();
-        draw(&root, trade).map_err(err)?;
-        root.present().map_err(|e| err(e.to_string()))
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        draw(root, self.0)
     }
 }
 
@@ -862,17 +861,26 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
         .margin(16)
         .x_label_area_size(56)
         .y_label_area_size(72)
-        .build_cartesian_2d((lo..hi).log_scale(), 0.0..ymax)
+        .build_cartesian_2d(crate::plot::axes::log_axis(lo..hi), 0.0..ymax)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("cost: CPU seconds per 100 collisions per particle (log)")
-        .y_desc("error: max(|Haff rate|, |ν/√T|) against edmd (%)")
-        .light_line_style(RGBColor(238, 238, 238))
-        .axis_desc_style((FAMILY, 18))
-        .label_style((FAMILY, 15))
-        .draw()
-        .map_err(err)?;
+    {
+        use crate::plot::axes::{draw_mesh, AxisText, Scale};
+        draw_mesh(
+            &mut chart,
+            (
+                "cost: CPU seconds per 100 collisions per particle (log)",
+                Scale::Log,
+            ),
+            (
+                "error: max(|Haff rate|, |ν/√T|) against edmd (%)",
+                Scale::Linear,
+            ),
+            AxisText {
+                desc: 18,
+                labels: 15,
+            },
+        )?;
+    }
     // edmd: exact, at its cost.
     let gray = RGBColor(90, 90, 90);
     chart
@@ -1017,6 +1025,6 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
             };
         }
     }
-    crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
+    crate::plot::font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
     Ok(())
 }

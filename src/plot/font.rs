@@ -1,7 +1,7 @@
-//! Registers the bundled DejaVu Sans with plotters, so figures lay out text without system fonts.
+//! The bundled DejaVu Sans registered with plotters, so figures lay out text without system fonts.
 //!
 //! The font is assets/fonts/DejaVuSans.ttf (Bitstream Vera licence beside it). Every figure of the
-//! program (theory curves, pictures, spectra plots) registers it through [`ensure_registered`].
+//! program registers it through [`ensure_registered`] ([`super::render`] does).
 
 use std::sync::OnceLock;
 
@@ -10,7 +10,7 @@ use plotters::style::FontStyle;
 /// The family name every text style of our figures uses.
 pub const FAMILY: &str = "sans-serif";
 
-static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Register the bundled font once; false if it could not be parsed (a broken build).
 pub fn ensure_registered() -> bool {

@@ -17,7 +17,10 @@ use serde_json::{json, Value};
 use super::bisect;
 use super::brackets::{bracket, Bracket, Mode, Replica, Status};
 use super::growth::{self, theory_rate, GrowthPoint};
-use crate::plot_font::{ensure_registered, FAMILY};
+use crate::plot::axes::{draw_mesh, AxisText, Scale};
+use crate::plot::font::FAMILY;
+use crate::plot::marks::{draw_bound, legend_entries, Bound, Drawn};
+use crate::plot::{render, DrawResult, Figure};
 use crate::theory::{evaluate, Sonine};
 
 /// One row of the report.
@@ -191,25 +194,63 @@ impl Caption {
     }
 }
 
-type DrawResult = Result<(), String>;
+/// The critical-size figure of some modes.
+struct CriticalFigure<'a> {
+    points: &'a [Point],
+    modes: &'a [Mode],
+    caption: &'a Caption,
+}
 
-/// Render `draw` into `path` as SVG or PNG by its extension.
-fn render<F, G>(path: &Path, size: (u32, u32), svg: F, png: G) -> DrawResult
-where
-    F: FnOnce(&DrawingArea<SVGBackend, Shift>) -> DrawResult,
-    G: FnOnce(&DrawingArea<BitMapBackend, Shift>) -> DrawResult,
-{
-    if !ensure_registered() {
-        return Err("the bundled font could not be registered".into());
+impl Figure for CriticalFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 700)
     }
-    if path.extension().and_then(|e| e.to_str()) == Some("png") {
-        let root = BitMapBackend::new(path, size).into_drawing_area();
-        png(&root)?;
-        root.present().map_err(|e| e.to_string())
-    } else {
-        let root = SVGBackend::new(path, size).into_drawing_area();
-        svg(&root)?;
-        root.present().map_err(|e| e.to_string())
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+        draw_critical(root, self.points, self.modes, self.caption)
+    }
+}
+
+/// The growth-rate figure of one mode.
+struct GrowthFigure<'a> {
+    growth: &'a [GrowthPoint],
+    pairs: &'a [(f64, f64)],
+    sizes: (f64, f64),
+    mode: Mode,
+    caption: &'a Caption,
+}
+
+impl Figure for GrowthFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 700)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+        draw_growth(
+            root,
+            self.growth,
+            self.pairs,
+            self.sizes,
+            self.mode,
+            self.caption,
+        )
+    }
+}
+
+/// What a bracket says of its critical size, as the shared marks draw it.
+fn bound_of(b: &Bracket) -> Option<Bound> {
+    match (b.status, b.lower, b.upper) {
+        (Status::Inconsistent, Some(lower), Some(upper)) => {
+            Some(Bound::Inconsistent { lower, upper })
+        }
+        (_, Some(lower), Some(upper)) => Some(Bound::Between {
+            lower,
+            upper,
+            critical: b.critical,
+        }),
+        (_, Some(lower), None) => Some(Bound::Above(lower)),
+        (_, None, Some(upper)) => Some(Bound::Below(upper)),
+        (_, None, None) => None,
     }
 }
 
@@ -277,14 +318,16 @@ fn draw_critical<DB: DrawingBackend>(
         .y_label_area_size(72)
         .build_cartesian_2d(x0..x1, 0.0..ymax)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("solids fraction φ")
-        .y_desc("critical L/d (particle diameters)")
-        .axis_desc_style((FAMILY, 20))
-        .label_style((FAMILY, 16))
-        .draw()
-        .map_err(err)?;
+    draw_mesh(
+        &mut chart,
+        ("solids fraction φ", Scale::Linear),
+        ("critical L/d (particle diameters)", Scale::Linear),
+        AxisText {
+            desc: 20,
+            labels: 16,
+        },
+    )?;
+    let mut drawn = Drawn::default();
     let mut k = 0;
     for &e in &es {
         for &mode in modes {
@@ -321,32 +364,14 @@ fn draw_critical<DB: DrawingBackend>(
                 .iter()
                 .filter(|p| p.bracket.e == e && p.bracket.mode == mode)
             {
-                let b = &p.bracket;
-                if let (Some(lo), Some(up)) = (b.lower, b.upper) {
-                    let x = b.phi + dx;
-                    chart
-                        .draw_series([
-                            PathElement::new(vec![(x, lo), (x, up)], color.stroke_width(3)),
-                            PathElement::new(
-                                vec![(x - 0.001, lo), (x + 0.001, lo)],
-                                color.stroke_width(2),
-                            ),
-                            PathElement::new(
-                                vec![(x - 0.001, up), (x + 0.001, up)],
-                                color.stroke_width(2),
-                            ),
-                        ])
-                        .map_err(err)?;
-                    if let Some(c) = b.critical {
-                        chart
-                            .draw_series(std::iter::once(Circle::new((x, c), 4, color.filled())))
-                            .map_err(err)?;
-                    }
+                if let Some(bound) = bound_of(&p.bracket) {
+                    draw_bound(&mut chart, p.bracket.phi + dx, bound, color, &mut drawn)?;
                 }
             }
         }
     }
-    crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
+    legend_entries(&mut chart, drawn)?;
+    crate::plot::font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
     Ok(())
 }
 
@@ -354,9 +379,11 @@ fn draw_critical<DB: DrawingBackend>(
 pub fn plot(path: &Path, points: &[Point], modes: &[Mode], caption: &Caption) -> DrawResult {
     render(
         path,
-        (1000, 700),
-        |r| draw_critical(r, points, modes, caption),
-        |r| draw_critical(r, points, modes, caption),
+        &CriticalFigure {
+            points,
+            modes,
+            caption,
+        },
     )
 }
 
@@ -417,14 +444,18 @@ fn draw_growth<DB: DrawingBackend>(
         .build_cartesian_2d(x0..x1, ymin..ymax)
         .map_err(err)?;
     let field = if mode == Mode::Vortex { "P(1)" } else { "R(1)" };
-    chart
-        .configure_mesh()
-        .x_desc("box size L/d (particle diameters)")
-        .y_desc(format!("amplitude growth per cpp, ½ d ln {field}/d cpp"))
-        .axis_desc_style((FAMILY, 18))
-        .label_style((FAMILY, 16))
-        .draw()
-        .map_err(err)?;
+    draw_mesh(
+        &mut chart,
+        ("box size L/d (particle diameters)", Scale::Linear),
+        (
+            &format!("amplitude growth per cpp, ½ d ln {field}/d cpp"),
+            Scale::Linear,
+        ),
+        AxisText {
+            desc: 18,
+            labels: 16,
+        },
+    )?;
     chart
         .draw_series(std::iter::once(PathElement::new(
             vec![(x0, 0.0), (x1, 0.0)],
@@ -470,7 +501,7 @@ fn draw_growth<DB: DrawingBackend>(
                 .map_err(err)?;
         }
     }
-    crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.85)?;
+    crate::plot::font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.85)?;
     Ok(())
 }
 
@@ -485,9 +516,13 @@ pub fn plot_growth(
 ) -> DrawResult {
     render(
         path,
-        (1000, 700),
-        |r| draw_growth(r, growth, pairs, sizes, mode, caption),
-        |r| draw_growth(r, growth, pairs, sizes, mode, caption),
+        &GrowthFigure {
+            growth,
+            pairs,
+            sizes,
+            mode,
+            caption,
+        },
     )
 }
 

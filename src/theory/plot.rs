@@ -11,61 +11,33 @@ use plotters::prelude::*;
 
 use super::{evaluate, Sonine};
 use crate::error::InputError;
+use crate::plot::axes::{draw_mesh, AxisText, Scale};
+use crate::plot::font::FAMILY;
+pub use crate::plot::ImageFormat;
+use crate::plot::{render, DrawResult, Figure};
 
-use crate::plot_font::FAMILY;
 /// Points per curve: smooth at the figure's width.
 const CURVE_POINTS: usize = 201;
 
 /// A failure while drawing or writing the figure.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
-    /// The bundled font could not be parsed (a broken build).
-    #[error("the bundled font assets/fonts/DejaVuSans.ttf could not be registered")]
-    Font,
-    /// Drawing or writing the file failed.
-    #[error("could not draw '{path}': {message}")]
-    Draw {
-        /// The figure's path.
-        path: String,
-        /// What the backend reported.
-        message: String,
-    },
-}
-
-/// The image formats, chosen by extension.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ImageFormat {
-    /// Scalable vector graphics (`.svg`).
-    Svg,
-    /// Portable network graphics (`.png`).
-    Png,
+    /// Drawing or writing the file failed (or the bundled font could not be registered).
+    #[error("{0}")]
+    Draw(String),
 }
 
 /// The format of `path` by its extension (case-insensitive), or an input error for `option`.
 pub fn check_extension(option: &str, path: &Path) -> Result<ImageFormat, InputError> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("svg") => Ok(ImageFormat::Svg),
-        Some("png") => Ok(ImageFormat::Png),
-        _ => Err(InputError::new(
+    ImageFormat::of(path).ok_or_else(|| {
+        InputError::new(
             option,
             format!(
                 "'{}' must end in .svg or .png (the figure's format)",
                 path.display()
             ),
-        )),
-    }
-}
-
-fn register_font() -> Result<(), PlotError> {
-    if crate::plot_font::ensure_registered() {
-        Ok(())
-    } else {
-        Err(PlotError::Font)
-    }
+        )
+    })
 }
 
 /// One curve of the figure.
@@ -138,24 +110,24 @@ pub fn plot_critical_lengths(
     phis: &[f64],
     variants: &[Sonine],
 ) -> Result<(), PlotError> {
-    register_font()?;
-    let draw_err = |message: String| PlotError::Draw {
-        path: path.display().to_string(),
-        message,
-    };
-    let format = check_extension("--plot", path).map_err(|e| draw_err(e.message))?;
-    let size = (1000, 700);
-    match format {
-        ImageFormat::Svg => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
-            draw(&root, es, phis, variants).map_err(draw_err)?;
-            root.present().map_err(|e| draw_err(e.to_string()))
-        }
-        ImageFormat::Png => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
-            draw(&root, es, phis, variants).map_err(draw_err)?;
-            root.present().map_err(|e| draw_err(e.to_string()))
-        }
+    check_extension("--plot", path).map_err(|e| PlotError::Draw(e.to_string()))?;
+    render(path, &CriticalLengths { es, phis, variants }).map_err(PlotError::Draw)
+}
+
+/// The theory figure's inputs.
+struct CriticalLengths<'a> {
+    es: &'a [f64],
+    phis: &'a [f64],
+    variants: &'a [Sonine],
+}
+
+impl Figure for CriticalLengths<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 700)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+        draw(root, self.es, self.phis, self.variants)
     }
 }
 
@@ -164,7 +136,7 @@ fn draw<DB: DrawingBackend>(
     es: &[f64],
     phis: &[f64],
     variants: &[Sonine],
-) -> Result<(), String> {
+) -> DrawResult {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(err)?;
     let (curves, (lo, hi)) = curves(es, phis, variants);
@@ -184,15 +156,18 @@ fn draw<DB: DrawingBackend>(
         .y_label_area_size(72)
         .build_cartesian_2d(lo..hi, 0.0..ymax)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("solids fraction φ (dimensionless)")
-        .y_desc("critical box length L/d (particle diameters)")
-        .light_line_style(RGBColor(238, 238, 238))
-        .axis_desc_style((FAMILY, 20))
-        .label_style((FAMILY, 16))
-        .draw()
-        .map_err(err)?;
+    draw_mesh(
+        &mut chart,
+        ("solids fraction φ (dimensionless)", Scale::Linear),
+        (
+            "critical box length L/d (particle diameters)",
+            Scale::Linear,
+        ),
+        AxisText {
+            desc: 20,
+            labels: 16,
+        },
+    )?;
     for c in &curves {
         let style = c.color.stroke_width(2);
         let color = c.color;
@@ -219,6 +194,6 @@ fn draw<DB: DrawingBackend>(
             .draw_series(c.markers.iter().map(|&p| Circle::new(p, 4, color.filled())))
             .map_err(err)?;
     }
-    crate::plot_font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15, 0.85)?;
+    crate::plot::font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15, 0.85)?;
     Ok(())
 }

@@ -14,6 +14,7 @@ mod detector;
 mod dump;
 mod edmd;
 mod extremes;
+mod figures;
 #[cfg(feature = "gpu")]
 mod gpu;
 #[cfg(feature = "gpu")]

@@ -1,0 +1,79 @@
+//! The drawing every figure of the program shares (theory's critical lengths, the pictures and
+//! spectra plots, a scan's critical-size and growth figures, the bench trade's Pareto plot): the
+//! file output by extension with the bundled font ([`font`]), axes whose ticks read as a person
+//! writes numbers and whose log axes are labelled at every decade ([`axes`]), and the marks of a
+//! critical-size bracket: bars, one-sided bounds as arrows, inconsistent brackets marked as such
+//! ([`marks`]).
+
+pub mod axes;
+pub mod font;
+pub mod marks;
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// What drawing returns: the backend's error as text.
+pub type DrawResult = Result<(), String>;
+
+/// A figure drawable on any plotters backend (SVG or bitmap).
+pub trait Figure {
+    /// Pixel size.
+    fn size(&self) -> (u32, u32);
+    /// Draw onto `root`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult;
+}
+
+/// The image formats, by extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageFormat {
+    /// Scalable vector graphics (`.svg`).
+    Svg,
+    /// Portable network graphics (`.png`).
+    Png,
+}
+
+impl ImageFormat {
+    /// The format of `path` by its extension (case-insensitive); `None` for anything else.
+    pub fn of(path: &Path) -> Option<Self> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("svg") => Some(ImageFormat::Svg),
+            Some("png") => Some(ImageFormat::Png),
+            _ => None,
+        }
+    }
+}
+
+/// Write `figure` to `path` as SVG or PNG by its extension, with the bundled font.
+pub fn render(path: &Path, figure: &impl Figure) -> DrawResult {
+    if !font::ensure_registered() {
+        return Err("the bundled font assets/fonts/DejaVuSans.ttf could not be registered".into());
+    }
+    let fail = |m: String| format!("could not draw '{}': {m}", path.display());
+    match ImageFormat::of(path) {
+        Some(ImageFormat::Svg) => {
+            let root = SVGBackend::new(path, figure.size()).into_drawing_area();
+            figure.draw(&root).map_err(fail)?;
+            root.present().map_err(|e| fail(e.to_string()))
+        }
+        Some(ImageFormat::Png) => {
+            let root = BitMapBackend::new(path, figure.size()).into_drawing_area();
+            figure.draw(&root).map_err(fail)?;
+            root.present().map_err(|e| fail(e.to_string()))
+        }
+        None => Err(format!(
+            "'{}': a figure must end in .svg or .png",
+            path.display()
+        )),
+    }
+}
+
+/// A drawing error as text.
+pub fn e2s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}

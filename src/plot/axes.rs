@@ -141,7 +141,7 @@ mod tests {
     fn ticks_read_as_written() {
         assert_eq!(tick_label(0.1 + 0.2), "0.3");
         assert_eq!(tick_label(-0.0), "0");
-        assert_eq!(tick_label(-1e-17), "0");
+        assert_eq!(tick_label_in(-1e-17, 1.0), "0");
         assert_eq!(tick_label(400.0), "400");
         assert_eq!(tick_label(12.5), "12.5");
         assert_eq!(tick_label(-0.05), "-0.05");

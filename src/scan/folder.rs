@@ -93,9 +93,10 @@ pub fn claim(dir: &Path, option: &str) -> Result<FolderLock, InputError> {
                 return Err(InputError::new(
                     option,
                     format!(
-                        "'{}' is in use by another scan or merge (process {} per {}): wait for it, or choose another {option}",
+                        "'{}' is in use by another scan or merge (process {} on host '{}', per {}): wait for it, choose another {option}, or delete the lock if that process is gone",
                         dir.display(),
                         held.split_whitespace().next().unwrap_or("?"),
+                        held.split_whitespace().nth(1).unwrap_or(""),
                         lock.display()
                     ),
                 ));

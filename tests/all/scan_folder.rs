@@ -157,25 +157,26 @@ fn the_reported_scans_end_and_rerun_nothing() {
     // issue 19's second case: a bisection whose keys never matched ran for ever. The sequence
     // of one point visits at most MAX_SIZES = 64 sizes of R = 2 replicas: more lines than
     // 2 points × 64 × 2 mean it does not end, and the scan is stopped as failed.
+    const BISECT: [&str; 15] = [
+        "scan",
+        "--e",
+        "0.05:0.12:0.07",
+        "--phi",
+        "0.1",
+        "--l-over-d",
+        "5,9",
+        "--replicas",
+        "2",
+        "--cpp",
+        "5",
+        "--sample-every",
+        "1",
+        "--bisect",
+        "--out",
+    ];
     let dir2 = tmp("bisect");
     let mut child = bin()
-        .args([
-            "scan",
-            "--e",
-            "0.05:0.12:0.07",
-            "--phi",
-            "0.1",
-            "--l-over-d",
-            "5,9",
-            "--replicas",
-            "2",
-            "--cpp",
-            "5",
-            "--sample-every",
-            "1",
-            "--bisect",
-            "--out",
-        ])
+        .args(BISECT)
         .arg(&dir2)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -196,27 +197,7 @@ fn the_reported_scans_end_and_rerun_nothing() {
     };
     assert!(status.success());
     let before = lines_of(&dir2).len();
-    let o = bin()
-        .args([
-            "scan",
-            "--e",
-            "0.05:0.12:0.07",
-            "--phi",
-            "0.1",
-            "--l-over-d",
-            "5,9",
-            "--replicas",
-            "2",
-            "--cpp",
-            "5",
-            "--sample-every",
-            "1",
-            "--bisect",
-            "--out",
-        ])
-        .arg(&dir2)
-        .output()
-        .unwrap();
+    let o = bin().args(BISECT).arg(&dir2).output().unwrap();
     assert!(o.status.success());
     assert_eq!(
         lines_of(&dir2).len(),

@@ -8,6 +8,7 @@ pub mod bisect;
 pub mod brackets;
 pub mod cooling;
 pub mod fit;
+pub mod folder;
 pub mod grid;
 pub mod growth;
 pub mod report;

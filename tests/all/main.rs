@@ -2,6 +2,7 @@
 //!
 //! Each module tests one part of the program; `common` holds shared helpers.
 
+mod ase;
 mod bench_cli;
 mod cli_theory;
 mod common;
@@ -15,6 +16,7 @@ mod edmd;
 mod engine_contract;
 mod example_scene;
 mod extremes;
+mod figures;
 mod golden;
 #[cfg(feature = "gpu")]
 mod gpu;
@@ -26,6 +28,7 @@ mod pair_correlation;
 mod run_cli;
 mod run_dem;
 mod scan;
+mod scan_folder;
 mod spectra;
 mod theory;
 mod thresholds;

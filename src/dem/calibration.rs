@@ -118,6 +118,8 @@ pub struct CollisionOutcome {
     pub contact_steps: usize,
     /// Largest overlap seen.
     pub max_overlap: f64,
+    /// Steps integrated, approach and separation included (the cost of the trial).
+    pub steps: usize,
 }
 
 /// Restitution statistics over the contact phases.
@@ -135,6 +137,8 @@ pub struct PhaseStats {
     pub contact_steps_min: usize,
     /// Most steps in contact.
     pub contact_steps_max: usize,
+    /// Steps integrated over all phases (the cost of the trial).
+    pub steps: u64,
 }
 
 impl PhaseStats {
@@ -199,7 +203,7 @@ pub fn two_body_collision<R: Real>(
     };
     let before = approach(&v);
     let (mut contact_steps, mut max_overlap) = (0usize, 0.0f64);
-    for _ in 0..max_steps {
+    for step in 1..=max_steps {
         for p in 0..2 {
             v[p] = kick_one(v[p], f[p], half_dt);
             x[p] = drift_one(x[p], v[p], dt_r);
@@ -224,6 +228,7 @@ pub fn two_body_collision<R: Real>(
                 restitution: -approach(&v) / before,
                 contact_steps,
                 max_overlap,
+                steps: step,
             });
         }
     }
@@ -265,6 +270,7 @@ pub fn phase_stats_at<R: Real>(
         max: f64::NEG_INFINITY,
         contact_steps_min: usize::MAX,
         contact_steps_max: 0,
+        steps: 0,
     };
     // Serial sum in phase order: the same result on any number of threads.
     for o in outcomes {
@@ -277,6 +283,7 @@ pub fn phase_stats_at<R: Real>(
         stats.max = stats.max.max(o.restitution);
         stats.contact_steps_min = stats.contact_steps_min.min(o.contact_steps);
         stats.contact_steps_max = stats.contact_steps_max.max(o.contact_steps);
+        stats.steps += o.steps as u64;
     }
     stats.mean /= phases as f64;
     Ok(stats)
@@ -312,6 +319,11 @@ pub struct Calibration {
     pub nominal: PhaseStats,
     /// `f32` or `f64`: the precision the trials ran in.
     pub precision: &'static str,
+    /// Phase-averaged trials run (each [`PhaseStats`] one), the nominal one included.
+    pub trials: usize,
+    /// Two-body steps integrated over all trials: the calibration's cost (about 20 ns each on
+    /// one core in f64).
+    pub steps: u64,
 }
 
 impl Calibration {
@@ -388,7 +400,13 @@ pub fn calibrate_with_phases<R: Real>(
     let dt = t_c / steps_per_contact;
     let nominal_law = SpringDashpot::nominal(e, t_c);
     let k = nominal_law.k;
-    let mean = |gamma: f64| phase_stats::<R>(k, gamma, dt, phases);
+    let (mut trials, mut steps) = (0usize, 0u64);
+    let mut mean = |gamma: f64| {
+        let stats = phase_stats::<R>(k, gamma, dt, phases)?;
+        trials += 1;
+        steps += stats.steps;
+        Ok::<_, CalibrationError>(stats)
+    };
     let nominal = mean(nominal_law.gamma)?;
     let mut result = Calibration {
         e,
@@ -401,24 +419,35 @@ pub fn calibrate_with_phases<R: Real>(
         calibrated: nominal,
         nominal,
         precision: R::NAME,
+        trials: 0,
+        steps: 0,
     };
     if e == 1.0 {
         // Elastic: no dashpot at all, so energy is conserved by the spring alone; there is
         // nothing to calibrate (the phase average is 1 up to the O(1/S²) Verlet error).
+        result.trials = 1;
+        result.steps = nominal.steps;
         return Ok(result);
     }
-    // e̅(γ) decreases with γ. Bracket: γ = 0 gives e̅ ≈ 1 > e. The upper end starts at the
-    // nominal γ and moves half-way towards critical damping 2√(k/m_eff) until e̅ falls below e
-    // (beyond critical damping the overlap never returns to zero and no collision ends).
+    // The root of f(γ) = e̅(γ) − e, which decreases with γ, by a safeguarded secant (Illinois)
+    // in a bracket [lo, hi] with f(lo) > 0 > f(hi). f is nearly linear in γ (the discrete bias
+    // is a smooth shift of the damping), so the secant lands within the tolerance in a few
+    // trials where bisection from [0, γ_critical/2] took 25–60: at e → 1 the root, about
+    // −2 ln e/t_c, is 10⁻⁶ of that bracket (56 s of calibrations at e = 0.999999, issue 19).
+    // Bracket: f(0) (elastic, e̅ ≈ 1, measured because 1 − e can be as small as its Verlet
+    // error) and the nominal γ; the upper end doubles, at most half-way to critical damping
+    // 2√(k/m_eff) (beyond it the overlap never returns to zero and no collision ends), until
+    // f < 0.
     let gamma_critical = 2.0 * (k / M_EFF).sqrt();
-    let (mut lo, mut hi) = (0.0, nominal_law.gamma);
-    let mut hi_stats = nominal;
+    let (mut lo, mut f_lo) = (0.0, mean(0.0)?.mean - e);
+    let (mut hi, mut hi_stats) = (nominal_law.gamma, nominal);
     let mut widenings = 0;
     while hi_stats.mean > e {
         widenings += 1;
-        hi += 0.5 * (gamma_critical - hi);
+        (lo, f_lo) = (hi, hi_stats.mean - e);
+        hi = (2.0 * hi).min(hi + 0.5 * (gamma_critical - hi));
         hi_stats = match mean(hi) {
-            Ok(stats) if widenings < 30 => stats,
+            Ok(stats) if widenings < 60 => stats,
             _ => {
                 return Err(CalibrationError::NotReached {
                     e,
@@ -428,26 +457,48 @@ pub fn calibrate_with_phases<R: Real>(
             }
         };
     }
-    let mut best = (f64::INFINITY, nominal_law.gamma, nominal);
+    let mut f_hi = hi_stats.mean - e;
+    let mut best = (f_hi.abs(), hi, hi_stats);
+    // Which end moved last (Illinois: halve the other end's f when one end keeps moving).
+    let mut side = 0i8;
     for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
+        // Resolution beyond 1e-3 of the tolerance is spent on round-off. The phase mean is a
+        // staircase at fine scale (each phase's collision gains or loses a step at some γ: steps
+        // of about 0.7e/S/phases, 2e-7 at e = 0.05, S = 10), where the secant can only shrink the
+        // bracket: a γ resolved to 1e-9 moves e̅ by less than 1e-9.
+        if best.0 < 1e-3 * CALIBRATION_TOLERANCE || hi - lo < 1e-9 * hi {
+            break;
+        }
+        let secant = hi - f_hi * (hi - lo) / (f_hi - f_lo);
+        // Inside the bracket, or bisect (round-off in f can put the secant outside).
+        let mid = if secant > lo && secant < hi {
+            secant
+        } else {
+            0.5 * (lo + hi)
+        };
         let stats = mean(mid)?;
         let err = stats.mean - e;
         if err.abs() < best.0 {
             best = (err.abs(), mid, stats);
         }
         if err > 0.0 {
-            lo = mid;
+            (lo, f_lo) = (mid, err);
+            if side == -1 {
+                f_hi *= 0.5;
+            }
+            side = -1;
         } else {
-            hi = mid;
-        }
-        // Resolution beyond 1e-3 of the tolerance is spent on round-off.
-        if err.abs() < 1e-3 * CALIBRATION_TOLERANCE || hi - lo < 1e-14 * nominal_law.gamma {
-            break;
+            (hi, f_hi) = (mid, err);
+            if side == 1 {
+                f_lo *= 0.5;
+            }
+            side = 1;
         }
     }
     result.gamma = best.1;
     result.calibrated = best.2;
+    result.trials = trials;
+    result.steps = steps;
     if best.0 > CALIBRATION_TOLERANCE {
         return Err(CalibrationError::NotReached {
             e,

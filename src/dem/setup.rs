@@ -29,6 +29,9 @@ pub struct RunSetup<R> {
     pub rescale: bool,
     /// Steps between checks (reductions, NaN and overlap checks, rescaling).
     pub check_every: u64,
+    /// Steps between rescales (when `rescale`): a check rescales where
+    /// [`crate::dem::rescaling::rescales_at`] says; 1 rescales at every check.
+    pub rescale_every: u64,
     /// The calibration, when the setup was made from a [`DemConfig`].
     pub calibration: Option<Calibration>,
 }
@@ -53,6 +56,12 @@ impl<R: Real> RunSetup<R> {
         setup.calibration = Some(calibration);
         setup.set_rescaling(config.rescale, config.t0);
         setup.check_every = config.check_every.max(1);
+        setup.rescale_every = crate::dem::rescaling::rescale_interval(
+            config.e,
+            config.softness,
+            config.steps_per_contact,
+            setup.check_every,
+        );
         Ok(setup)
     }
 
@@ -75,8 +84,15 @@ impl<R: Real> RunSetup<R> {
             t0: state.temperature(),
             rescale: false,
             check_every: 10,
+            rescale_every: 1,
             calibration: None,
         })
+    }
+
+    /// Whether the check at step `step` rescales (rescaling on and the interval due).
+    pub fn rescales_at(&self, step: u64) -> bool {
+        self.rescale
+            && crate::dem::rescaling::rescales_at(step, self.rescale_every, self.check_every)
     }
 
     /// Turn rescaling to `t0` at each check on or off (`sim.t0` follows).

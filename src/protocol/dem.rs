@@ -155,6 +155,11 @@ pub fn check_settings(scene: &Scene, settings: &DemSettings) -> Result<Vec<Strin
         }
     };
     let mut warnings = Vec::new();
+    warnings.extend(crate::dem::accuracy::accuracy_warnings(
+        scene.phi,
+        scene.particles(),
+        settings.softness,
+    ));
     if let Some(estimate) = cal.steps_needed() {
         // The estimate assumes spread ∝ 1/S; near e = 1 it falls faster, so search below it
         // (calibrations with 256 phases, a few hundredths of a second each).

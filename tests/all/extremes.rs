@@ -293,9 +293,28 @@ fn dem_against_edmd(
     s: f64,
     seed: u64,
 ) -> ((f64, f64), (f64, f64)) {
-    use granhcs_gpu::protocol::dem::{
-        cpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
-    };
+    dem_against_edmd_rescaled(e, phi, n, cpp, softness, s, seed, None)
+}
+
+/// [`dem_against_edmd`] with the dem engine rescaling every `rescale_every` steps (`Some(1)`: at
+/// every check, as the engines did before issue 19 item 5; `None`: the engine's own interval).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the scene, the dem settings and the override"
+)]
+fn dem_against_edmd_rescaled(
+    e: f64,
+    phi: f64,
+    n: usize,
+    cpp: f64,
+    softness: f64,
+    s: f64,
+    seed: u64,
+    rescale_every: Option<u64>,
+) -> ((f64, f64), (f64, f64)) {
+    use granhcs_gpu::dem::cpu::DemCpu;
+    use granhcs_gpu::dem::setup::RunSetup;
+    use granhcs_gpu::protocol::dem::{melted_state, run_dem, CpuEngine, DemPrecision, DemSettings};
     use granhcs_gpu::protocol::{log_temperature_slope, run_edmd, Scene};
     let scene = Scene {
         e,
@@ -317,16 +336,15 @@ fn dem_against_edmd(
         precision: DemPrecision::F64,
         max_neighbours: None,
     };
-    let mut engine = cpu_engine(&state, e, &settings).unwrap();
-    let (dem, _) = run_dem(
-        &scene,
-        engine.as_mut(),
-        &mut [Vec::new()],
-        &[melt],
-        &mut |_| {},
-    )
-    .unwrap()
-    .swap_remove(0);
+    // As `cpu_engine` makes it (DemCpu::new is from_setup of the calibrated setup).
+    let mut setup = RunSetup::<f64>::calibrated(&state, &settings.config(e)).unwrap();
+    if let Some(every) = rescale_every {
+        setup.rescale_every = every;
+    }
+    let mut engine = CpuEngine(DemCpu::from_setup(&state, setup).unwrap());
+    let (dem, _) = run_dem(&scene, &mut engine, &mut [Vec::new()], &[melt], &mut |_| {})
+        .unwrap()
+        .swap_remove(0);
     let m = |rows: &[granhcs_gpu::protocol::Row]| {
         (
             -log_temperature_slope(rows, 0.0, cpp).unwrap(),
@@ -765,6 +783,50 @@ mod gpu {
     }
 
     #[test]
+    fn dem_gpu_gives_the_same_timeseries_for_the_same_seed() {
+        // Issue 19 item 5: two identical dem-gpu scans differed in 1 replica of 9. Two identical
+        // batched runs (N = 256, 3 replicas, 2 cpp, a sample every 0.25 cpp, f32) must write the
+        // same timeseries.csv for every replica, byte for byte: nothing in a run may depend on
+        // the order in which the device's threads finish (the binning's atomics).
+        let Some(_ctx) = gpu_or_skip("dem_gpu_gives_the_same_timeseries_for_the_same_seed") else {
+            return;
+        };
+        let base = std::env::temp_dir().join(format!("granhcs-determinism-{}", std::process::id()));
+        let run = |name: &str| -> Vec<Vec<u8>> {
+            let out = base.join(name);
+            let (code, err) = run_cli(&[
+                "--backend",
+                "dem-gpu",
+                "--n",
+                "256",
+                "--cpp",
+                "2",
+                "--sample-every",
+                "0.25",
+                "--replicas",
+                "3",
+                "--seed",
+                "7",
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            assert_eq!(code, Some(0), "{err}");
+            (0..3)
+                .map(|r| {
+                    let file = out.join(format!("replica-{r:03}")).join("timeseries.csv");
+                    std::fs::read(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()))
+                })
+                .collect()
+        };
+        let (first, second) = (run("a"), run("b"));
+        let _ = std::fs::remove_dir_all(&base);
+        for (r, (a, b)) in first.iter().zip(&second).enumerate() {
+            assert!(a.len() > 100, "replica {r}: a short timeseries");
+            assert!(a == b, "replica {r}: the two runs' timeseries differ");
+        }
+    }
+
+    #[test]
     #[ignore = "validation: dem-gpu with a million spheres on the adapter, ~1 min on lavapipe"]
     fn dem_gpu_runs_a_million_spheres() {
         // GRANHCS_REQUIRE_GPU=1 cargo test --release --test all dem_gpu_runs_a_million_spheres -- --ignored --nocapture
@@ -900,4 +962,292 @@ fn a_box_below_twice_the_list_radius_is_refused_naming_n_or_l() {
     assert!(matches!(err, DemError::BoxTooSmall { .. }), "{err}");
     assert!(err.to_string().contains("--l-over-d"), "{err}");
     assert!(DemCpu::<f64>::new(&state, &DemConfig::default()).is_ok());
+}
+
+/// An elastic (e = 1) dem-cpu engine (f64, checks every 10 steps) for the melted state of `n`
+/// spheres at φ = 0.05 of `seed`; `rescale_every` overrides the engine's rescale interval (steps).
+fn elastic_engine(
+    n: usize,
+    softness: f64,
+    s: f64,
+    rescale: bool,
+    rescale_every: Option<u64>,
+    seed: u64,
+) -> granhcs_gpu::dem::cpu::DemCpu<f64> {
+    use granhcs_gpu::dem::cpu::{DemConfig, DemCpu};
+    use granhcs_gpu::dem::setup::RunSetup;
+    use granhcs_gpu::protocol::dem::melted_state;
+    use granhcs_gpu::protocol::Scene;
+    let scene = Scene {
+        e: 1.0,
+        n: Some(n),
+        seed,
+        ..Scene::default()
+    }
+    .resolve()
+    .unwrap();
+    let (state, _) = melted_state(&scene, seed, None).unwrap();
+    let config = DemConfig {
+        e: 1.0,
+        softness,
+        steps_per_contact: s,
+        rescale,
+        ..DemConfig::default()
+    };
+    let mut setup = RunSetup::<f64>::calibrated(&state, &config).unwrap();
+    if let Some(every) = rescale_every {
+        setup.rescale_every = every;
+    }
+    DemCpu::from_setup(&state, setup).unwrap()
+}
+
+/// The cooling of an elastic (e = 1) dem-cpu run of `n` spheres at φ = 0.05 from the melted state
+/// of `seed`, for `cpp` collisions per particle, checks every 10 steps: the slope −d ln T/d cpp
+/// of the physical temperature (a least-squares line through one sample per cpp), the same slope
+/// of the total energy KE + Σ ½kδ² (meaningful without rescaling only), and the mean elastic
+/// share P/KE at the samples. `rescale_every`: steps between rescales (`Some(1)`: at every
+/// check, the engines before issue 19; `None`: the engine's own interval); `rescale`: off
+/// for a free elastic run.
+fn elastic_cooling(
+    n: usize,
+    softness: f64,
+    s: f64,
+    rescale: bool,
+    rescale_every: Option<u64>,
+    cpp: f64,
+    seed: u64,
+) -> (f64, f64, f64) {
+    let mut engine = elastic_engine(n, softness, s, rescale, rescale_every, seed);
+    let (mut kinetic, mut total, mut share) = (Vec::new(), Vec::new(), 0.0);
+    for c in 0..=cpp as usize {
+        engine.advance_to_cpp(c as f64, u64::MAX).unwrap();
+        let x = engine.cpp();
+        kinetic.push((x, engine.physical_temperature().ln()));
+        let p = engine.elastic_energy();
+        total.push((x, (engine.kinetic_energy() + p).ln()));
+        share += p / engine.kinetic_energy() / (cpp + 1.0);
+    }
+    (-log_slope(&kinetic), -log_slope(&total), share)
+}
+
+/// Least-squares slope of the points (x, y).
+fn log_slope(pts: &[(f64, f64)]) -> f64 {
+    let m = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mx, my) = (sx / m, sy / m);
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+#[test]
+#[ignore = "measurement: the causes of dem's cooling at e = 1 (issue 19 item 5), ~1 min"]
+fn measure_the_cooling_at_e_1_against_its_candidate_causes() {
+    // cargo test --release --test all measure_the_cooling_at_e_1 -- --ignored --nocapture
+    // 1. The integrator, contact by contact: elastic head-on pairs, 1024 phases (f64).
+    let t_c = contact_time_for_softness(0.01, 0.05, 1.0);
+    for s in [20.0, 30.0, 50.0, 100.0] {
+        let (mean, rms) = elastic_energy_error::<f64>(t_c, s, 0.0, 1024).unwrap();
+        println!("two-body, S = {s}: 1 - e_r^2 mean {mean:+.2e}, rms {rms:.2e}; Haff-equivalent -dlnE/dcpp = mean/3 = {:+.1e}", mean / 3.0);
+    }
+    // 2. Whole runs: rescaling at every check (before), free (no rescaling), every 100 and
+    //    1000 steps, the engine's interval.
+    for (n, eps, s, rescale, every) in [
+        (300, 0.01, 30.0, true, Some(1)),
+        (300, 0.01, 30.0, false, None),
+        (300, 0.01, 30.0, true, Some(100)),
+        (300, 0.01, 30.0, true, Some(1000)),
+        (300, 0.01, 30.0, true, None),
+        (300, 0.01, 100.0, true, Some(1)),
+        (300, 0.003, 30.0, true, Some(1)),
+        (3000, 0.01, 30.0, true, Some(1)),
+        (3000, 0.01, 30.0, true, None),
+    ] {
+        for seed in [1, 2, 3] {
+            let t = std::time::Instant::now();
+            let (kinetic, total, share) = elastic_cooling(n, eps, s, rescale, every, 10.0, seed);
+            println!(
+                "N = {n}, eps = {eps}, S = {s}, rescale {rescale} every {every:?} steps, seed {seed}: -dlnT/dcpp {kinetic:+.2e}, -dlnE/dcpp {total:+.2e}, P/KE {share:.2e} ({:.1} s)",
+                t.elapsed().as_secs_f64()
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "measurement: dem-cpu against edmd at e = 0.99, rescaling at every check and at the engine's interval, ~2 min"]
+fn measure_e_099_against_edmd() {
+    // cargo test --release --test all measure_e_099_against_edmd -- --ignored --nocapture
+    for n in [300, 1000] {
+        for every in [Some(1), None] {
+            let mut ratios = Vec::new();
+            for seed in 1..=6 {
+                let ((edmd, _), (dem, _)) =
+                    dem_against_edmd_rescaled(0.99, 0.05, n, 10.0, 0.01, 30.0, seed, every);
+                println!("N = {n}, rescale every {every:?}, seed {seed}: Haff per cpp edmd {edmd:.5}, dem {dem:.5}, dem/edmd - 1 = {:+.3}", dem / edmd - 1.0);
+                ratios.push(dem / edmd - 1.0);
+            }
+            let m = ratios.iter().sum::<f64>() / ratios.len() as f64;
+            let sd = (ratios.iter().map(|r| (r - m).powi(2)).sum::<f64>()
+                / (ratios.len() - 1) as f64)
+                .sqrt();
+            println!(
+                "N = {n}, rescale every {every:?}: mean {m:+.4} ± {:.4} (sd {sd:.4})",
+                sd / (ratios.len() as f64).sqrt()
+            );
+        }
+    }
+}
+
+/// The physical total energy (KE + Σ ½kδ²)·F⁻² of an elastic dem-cpu run (N = 300, φ = 0.05,
+/// ε = 0.01, S = 30, rescaling on as every run has it, checks every 10 steps) from the melted
+/// state of `seed`: its relative change from cpp 1 to cpp 21, with the engine's rescale interval
+/// (`None`) or an override in steps (`Some(1)`: every check, the engines before issue 19).
+/// F is the cumulative velocity factor: a rescale by s is the physical system with its
+/// velocities and its stiffness seen in units scaled by s, so what the physical gas conserves
+/// is the simulated total energy divided by F².
+fn elastic_energy_change(seed: u64, rescale_every: Option<u64>) -> f64 {
+    let mut engine = elastic_engine(300, 0.01, 30.0, true, rescale_every, seed);
+    let mut physical_energy = |cpp: f64| {
+        engine.advance_to_cpp(cpp, u64::MAX).unwrap();
+        (engine.kinetic_energy() + engine.elastic_energy())
+            * (-2.0 * engine.log_velocity_scale()).exp()
+    };
+    // From cpp 1: the melted state has no overlaps, and the first contacts take up the elastic
+    // share (about 2.5e-3 of KE at ε = 0.01) out of the kinetic energy.
+    let start = physical_energy(1.0);
+    physical_energy(21.0) / start - 1.0
+}
+
+#[test]
+fn an_elastic_dem_run_conserves_its_total_energy_through_the_rescalings() {
+    // Issue 19 item 5: at e = 1 dem-cpu and dem-gpu lost 0.1% of T per cpp (N = 300). The cause
+    // was the rescaling at every check (src/dem/rescaling.rs): each rescale scales KE but not
+    // the elastic energy P of the open contacts, a bias −E[ΔP²]/(2 KE²) per rescale, 300 times
+    // a cpp. Measured over cpp 1 → 21 (seeds 1–6, 2026-12-21): rescaling at every check
+    // −1.65e-2 … −1.78e-2; the engine's interval (one rescale per 10 cpp at e = 1) −7.5e-5 …
+    // +3.4e-5; no rescale at all −1.2e-4 … +2.1e-4.
+    //
+    // The bound is the integrator's error. Velocity Verlet conserves a shadow energy inside a
+    // contact, but the force switches on and off inside a step, so each contact changes the
+    // energy by a random amount with (nearly) zero mean: head-on, 1 − e_r² has rms 8.6e-5 and
+    // phase mean below 1e-8 at S = 30, ∝ S⁻³ (`measure_the_cooling_at_e_1_against_its_candidate_causes`);
+    // in the gas, where most contacts are oblique and the error scales with the whole relative
+    // speed, the same runs without rescaling walk by an rms 1.2e-4 over 20 cpp (6 seeds above,
+    // a per-contact rms near 1e-3 through (2/3)·rms·√(C/(2N))). Bound 4e-4 on each of 3 seeds:
+    // 3× that rms, 2× the largest free change, 40× below rescaling at every check (the control).
+    for seed in 1..=3 {
+        let change = elastic_energy_change(seed, None);
+        assert!(change.abs() < 4e-4, "seed {seed}: {change:+.2e}");
+    }
+    let before = elastic_energy_change(1, Some(1));
+    assert!(before < -4e-3, "rescaling at every check: {before:+.2e}");
+}
+
+#[test]
+fn e_0999999_calibrates_in_a_few_trials() {
+    // Issue 19 item 5: the calibration at e = 0.999999 took 56 s before any output. Bisection
+    // from [0, γ_critical/2] must shrink its bracket 10⁶-fold before it reaches the root
+    // γ ≈ −2 ln e/t_c: 25–60 phase-averaged trials per calibration, and `check_settings` runs
+    // a dozen calibrations to find the S it asks for. The secant search (calibration.rs) takes
+    // MEASURED_TRIALS. Bound: 12 trials for e ≥ 0.9, 40 below (at small e and S the phase mean is
+    // a staircase at 1e-6 and the search ends by shrinking the bracket), each at most 2048
+    // phases × 3S steps (a contact is S steps plus the approach and separation).
+    let t_c = contact_time_for_softness(0.01, 0.05, 1.0);
+    let mut failures = Vec::new();
+    for e in [0.05, 0.4, 0.9, 0.99, 0.999, 0.999999] {
+        for s in [10.0, 30.0, 100.0] {
+            let c = calibrate::<f64>(e, t_c, s).unwrap();
+            println!(
+                "e = {e}, S = {s}: {} trials, {} steps, error {:+.1e}",
+                c.trials,
+                c.steps,
+                c.calibrated.mean - e
+            );
+            let most = if e >= 0.9 { 12 } else { 40 };
+            let per_trial = 2048 * (3.0 * s) as u64;
+            if (c.calibrated.mean - e).abs() > 1e-5
+                || c.trials > most
+                || c.steps > c.trials as u64 * per_trial
+            {
+                failures.push((e, s, c.trials, c.steps, c.calibrated.mean));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+#[test]
+fn dem_cools_as_edmd_does_at_e_099() {
+    // Issue 19 item 5: dem cooled 8–11% faster than edmd at e = 0.99 (the rescaling bias, see
+    // `an_elastic_dem_run_conserves_its_total_energy_through_the_rescalings`). dem-cpu (f64,
+    // ε = 0.01, S = 30) and edmd from the same melted states, N = 300, φ = 0.05, 10 cpp, seeds
+    // 1–6: the mean over seeds of dem's Haff rate per cpp over edmd's, minus 1. Measured
+    // (`measure_e_099_against_edmd`, 2026-12-21): rescaling at every check +10.1% ± 1.8%
+    // (+2.8% ± 1.0% at N = 1000: the bias ∝ 1/N); the engine's interval −0.4% ± 1.5%
+    // (N = 1000: −0.2% ± 1.0%). Expected: agreement within the trade table's accuracy at
+    // ε = 0.01 (docs/trade/trade.md: −1.0% … 0% at S = 10–100, e = 0.4). Tolerance 6%: that 1%
+    // plus 3 standard errors of a 6-seed mean, from the per-seed scatter of the ratio, 3.7–4.5%
+    // (a 10-cpp rate carries the noise of 1500 collisions' dissipation on each engine).
+    let ratios: Vec<f64> = (1..=6)
+        .map(|seed| {
+            let ((edmd, _), (dem, _)) = dem_against_edmd(0.99, 0.05, 300, 10.0, 0.01, 30.0, seed);
+            dem / edmd - 1.0
+        })
+        .collect();
+    let mean = ratios.iter().sum::<f64>() / 6.0;
+    assert!(mean.abs() < 0.06, "{ratios:?}: mean {mean:+.4}");
+}
+
+#[test]
+#[ignore = "measurement: dem-cpu against edmd at small N (issue 19 item 5), ~1 min"]
+fn measure_small_n_against_edmd() {
+    // cargo test --release --test all measure_small_n_against_edmd -- --ignored --nocapture
+    for e in [0.9, 0.99] {
+        for n in [4, 10, 30, 100] {
+            for every in [Some(1), None] {
+                let mut ratios = Vec::new();
+                for seed in 1..=8 {
+                    let ((edmd, _), (dem, _)) =
+                        dem_against_edmd_rescaled(e, 0.05, n, 20.0, 0.01, 30.0, seed, every);
+                    ratios.push(dem / edmd);
+                }
+                let m = ratios.iter().sum::<f64>() / ratios.len() as f64;
+                let sd = (ratios.iter().map(|r| (r - m).powi(2)).sum::<f64>()
+                    / (ratios.len() - 1) as f64)
+                    .sqrt();
+                println!(
+                    "e = {e}, N = {n}, rescale every {every:?}: dem/edmd Haff rate {m:.3} ± {:.3}",
+                    sd / (ratios.len() as f64).sqrt()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+#[ignore = "measurement: dem-cpu against edmd against the softness at phi = 0.05 and 0.3 (issue 19 item 5), ~1 min"]
+fn measure_softness_against_edmd() {
+    // cargo test --release --test all measure_softness_against_edmd -- --ignored --nocapture
+    for (phi, eps) in [
+        (0.05, 0.03),
+        (0.05, 0.1),
+        (0.3, 0.01),
+        (0.3, 0.03),
+        (0.3, 0.1),
+        (0.3, 0.3),
+        (0.3, 1.0),
+    ] {
+        let mut ratios = Vec::new();
+        for seed in 1..=3 {
+            let ((edmd, _), (dem, _)) = dem_against_edmd(0.8, phi, 1000, 10.0, eps, 30.0, seed);
+            ratios.push(dem / edmd - 1.0);
+        }
+        let m = ratios.iter().sum::<f64>() / 3.0;
+        let sd = (ratios.iter().map(|r| (r - m).powi(2)).sum::<f64>() / 2.0).sqrt();
+        println!(
+            "e = 0.8, phi = {phi}, eps = {eps}: dem/edmd - 1 (Haff rate) {m:+.4} ± {:.4} {ratios:?}",
+            sd / 3f64.sqrt()
+        );
+    }
 }

@@ -697,7 +697,7 @@ impl<R: Real> DemCpu<R> {
                 overlap,
             });
         }
-        if self.setup.rescale {
+        if self.setup.rescales_at(self.steps) {
             let t = self.temperature();
             if t > 0.0 {
                 let factor = (self.setup.t0 / t).sqrt();

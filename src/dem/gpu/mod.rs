@@ -782,12 +782,13 @@ impl<R: Real> DemGpu<R> {
                 kick_deferred = !kick_last;
                 last_step = t;
                 if check {
-                    self.record_check(&mut pass, cur, self.setup.rescale, self.fused);
+                    let rescale = self.setup.rescales_at(t);
+                    self.record_check(&mut pass, cur, rescale, self.fused);
                     if goal.is_some() {
                         let b = &self.bind[cur];
                         dispatch(&mut pass, &self.kernels.cpp_gate, &b.cpp_gate, (1, 1));
                     }
-                    self.pending.push((t, self.setup.rescale, cur));
+                    self.pending.push((t, rescale, cur));
                     if self.pending.len() == HISTORY_CAPACITY as usize {
                         break;
                     }

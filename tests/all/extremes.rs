@@ -782,36 +782,40 @@ mod gpu {
         assert_eq!(code, Some(0), "{err}");
     }
 
-    #[test]
-    fn dem_gpu_gives_the_same_timeseries_for_the_same_seed() {
-        // Issue 19 item 5: two identical dem-gpu scans differed in 1 replica of 9. Two identical
-        // batched runs (N = 256, 3 replicas, 2 cpp, a sample every 0.25 cpp, f32) must write the
-        // same timeseries.csv for every replica, byte for byte: nothing in a run may depend on
-        // the order in which the device's threads finish (the binning's atomics).
-        let Some(_ctx) = gpu_or_skip("dem_gpu_gives_the_same_timeseries_for_the_same_seed") else {
-            return;
+    /// Two identical batched dem-gpu runs (`n` spheres, `replicas` replicas, `cpp` cpp, a sample
+    /// every 0.25 cpp, seed `seed`, f32): the replicas whose timeseries.csv differ between them.
+    fn replicas_that_differ(
+        test: &str,
+        n: usize,
+        replicas: usize,
+        cpp: f64,
+        seed: u64,
+    ) -> Vec<usize> {
+        let Some(_ctx) = gpu_or_skip(test) else {
+            return Vec::new();
         };
-        let base = std::env::temp_dir().join(format!("granhcs-determinism-{}", std::process::id()));
+        let base =
+            std::env::temp_dir().join(format!("granhcs-determinism-{test}-{}", std::process::id()));
         let run = |name: &str| -> Vec<Vec<u8>> {
             let out = base.join(name);
             let (code, err) = run_cli(&[
                 "--backend",
                 "dem-gpu",
                 "--n",
-                "256",
+                &n.to_string(),
                 "--cpp",
-                "2",
+                &cpp.to_string(),
                 "--sample-every",
                 "0.25",
                 "--replicas",
-                "3",
+                &replicas.to_string(),
                 "--seed",
-                "7",
+                &seed.to_string(),
                 "--out",
                 out.to_str().unwrap(),
             ]);
             assert_eq!(code, Some(0), "{err}");
-            (0..3)
+            (0..replicas)
                 .map(|r| {
                     let file = out.join(format!("replica-{r:03}")).join("timeseries.csv");
                     std::fs::read(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()))
@@ -820,10 +824,38 @@ mod gpu {
         };
         let (first, second) = (run("a"), run("b"));
         let _ = std::fs::remove_dir_all(&base);
-        for (r, (a, b)) in first.iter().zip(&second).enumerate() {
-            assert!(a.len() > 100, "replica {r}: a short timeseries");
-            assert!(a == b, "replica {r}: the two runs' timeseries differ");
-        }
+        assert!(first.iter().all(|a| a.len() > 100), "a short timeseries");
+        (0..replicas).filter(|&r| first[r] != second[r]).collect()
+    }
+
+    #[test]
+    fn dem_gpu_gives_the_same_timeseries_for_the_same_seed() {
+        // Issue 19 item 5: two identical dem-gpu scans differed in 1 replica of 9. Nothing in a
+        // run may depend on the order in which the device's threads finish (the binning's
+        // atomics): two identical batched runs must write the same timeseries.csv for every
+        // replica, byte for byte. Small: N = 256, 3 replicas, 2 cpp (a few s on lavapipe).
+        let test = "dem_gpu_gives_the_same_timeseries_for_the_same_seed";
+        let differ = replicas_that_differ(test, 256, 3, 2.0, 7);
+        assert!(
+            differ.is_empty(),
+            "replicas {differ:?} differ between two identical runs"
+        );
+    }
+
+    #[test]
+    #[ignore = "validation: dem-gpu determinism at N = 2000, 4 replicas, 2 cpp, ~1 min on lavapipe"]
+    fn dem_gpu_gives_the_same_timeseries_for_the_same_seed_at_n_2000() {
+        // GRANHCS_REQUIRE_GPU=1 cargo test --release --test all dem_gpu_gives_the_same_timeseries_for_the_same_seed_at_n_2000 -- --ignored
+        // The same as above where the races are frequent enough to show: on lavapipe at
+        // 688dfd3 + issue 19's rescaling, replica 2 of 4 differed (from byte 123, the second
+        // sample) in each of two pairs of runs (2026-12-21), while 1 cpp and N = 256 showed
+        // nothing. Engineer dem's deterministic binning (slot by rank of index) is the fix.
+        let test = "dem_gpu_gives_the_same_timeseries_for_the_same_seed_at_n_2000";
+        let differ = replicas_that_differ(test, 2000, 4, 2.0, 3);
+        assert!(
+            differ.is_empty(),
+            "replicas {differ:?} differ between two identical runs"
+        );
     }
 
     #[test]

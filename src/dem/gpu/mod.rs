@@ -819,12 +819,13 @@ impl<R: Real> DemGpu<R> {
                     last_step = t;
                     t += 1;
                     if check {
-                        self.record_check(&mut pass, cur, self.setup.rescale, self.fused);
+                        let rescale = self.setup.rescales_at(last_step);
+                        self.record_check(&mut pass, cur, rescale, self.fused);
                         if goal.is_some() {
                             let b = &self.bind[cur];
                             dispatch(&mut pass, &self.kernels.cpp_gate, &b.cpp_gate, (1, 1));
                         }
-                        self.pending.push((last_step, self.setup.rescale, cur));
+                        self.pending.push((last_step, rescale, cur));
                         chunk_checks += 1;
                         if self.pending.len() == HISTORY_CAPACITY as usize {
                             ring_full = true;

@@ -1,4 +1,4 @@
-//! The instability detector of the paper (DESIGN §3): a pure state machine per field, fed one
+//! The instability detector of the paper (docs/model.md §3): a pure state machine per field, fed one
 //! spectrum sample at a time.
 //!
 //! Momentum field (vortices): a sample is *excited* when P(1) > P(2). Once
@@ -83,7 +83,7 @@ pub enum DetectorError {
     },
 }
 
-/// The verdict for one field; embedded in `result.json` as `vortex` and `cluster` (DESIGN §6).
+/// The verdict for one field; embedded in `result.json` as `vortex` and `cluster` (docs/output-contract.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DetectorResult {
     /// Average percent difference > 0 (false also when averaging never started).

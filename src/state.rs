@@ -1,6 +1,6 @@
 //! The particle state that every engine and observer shares, and seeded initial states.
 //!
-//! Units (DESIGN §1): diameter d = 1, mass m = 1, temperature T = m⟨V²⟩/3 with V the velocity
+//! Units (docs/model.md §1): diameter d = 1, mass m = 1, temperature T = m⟨V²⟩/3 with V the velocity
 //! relative to the mean. Positions live in the periodic cube [0, L)³. Everything is f64 here;
 //! the GPU engine converts at its boundary.
 
@@ -49,7 +49,7 @@ pub fn box_length_for(n: usize, phi: f64) -> f64 {
 }
 
 /// Number of spheres (rounded, at least 2) for a box of side `l_over_d` at solids fraction `phi`.
-/// Recompute the box with [`box_length_for`] so that φ is exact (DESIGN §1).
+/// Recompute the box with [`box_length_for`] so that φ is exact (docs/model.md §1).
 pub fn n_for(l_over_d: f64, phi: f64) -> usize {
     ((6.0 * phi * l_over_d.powi(3) / std::f64::consts::PI).round() as usize).max(2)
 }

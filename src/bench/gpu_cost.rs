@@ -224,6 +224,8 @@ pub const KERNELS: &[KernelCost] = &[
             a(5, "partials_real", Vec4Real, 0.0, 2.0, Partial, false),
             a(6, "partials_u32", Vec4U32, 0.0, 1.0, Partial, false),
             a(7, "last_totals", Vec4Real, 1.0, 0.0, Dispatch, false),
+            // The NaN/overflow bit test reads positions as well as velocities.
+            a(8, "positions", Vec4Real, 1.0, 0.0, Particle, false),
         ],
     },
     // Every pass of the reduction after reduce_particles (the inner ones and the last, which
@@ -300,15 +302,30 @@ pub const KERNELS: &[KernelCost] = &[
             a(3, "block_sums", U32, 1.0 / 256.0, 1.0 / 256.0, Cell, false),
         ],
     },
+    // Twice per rebuild: once with cell_count's atomic slots, once with cell_rank's (the
+    // deterministic order within a cell).
     KernelCost {
         name: "cell_scatter",
         file: "cell_scatter.wgsl",
         when: When::Rebuild,
         accesses: &[
+            a(1, "cell_of", U32, 2.0, 0.0, Particle, false),
+            a(2, "cell_slot", U32, 2.0, 0.0, Particle, false),
+            a(3, "cell_start", U32, 2.0, 0.0, Particle, true),
+            a(4, "sorted_index", U32, 0.0, 2.0, Particle, true),
+        ],
+    },
+    // Each particle's rank of index in its cell: its cell's run of the sorted index (the
+    // particles per cell, a 27th of the stencil's candidates) and the run's two ends.
+    KernelCost {
+        name: "cell_rank",
+        file: "cell_rank.wgsl",
+        when: When::Rebuild,
+        accesses: &[
             a(1, "cell_of", U32, 1.0, 0.0, Particle, false),
-            a(2, "cell_slot", U32, 1.0, 0.0, Particle, false),
-            a(3, "cell_start", U32, 1.0, 0.0, Particle, true),
-            a(4, "sorted_index", U32, 0.0, 1.0, Particle, true),
+            a(2, "cell_start", U32, 2.0, 0.0, Particle, true),
+            a(3, "sorted_index", U32, 1.0 / 27.0, 0.0, Candidate, true),
+            a(4, "cell_slot", U32, 0.0, 1.0, Particle, false),
         ],
     },
     // Two dispatches (gather front → back, copy back → front): two of everything per particle.
@@ -552,11 +569,11 @@ pub fn kernel_bytes(k: &KernelCost, c: &CostInputs, s: &Sizes) -> Bytes {
     out
 }
 
-/// Dispatches of one run of `k` (reorder: 2; cell_scan: scan and add per level but the last;
-/// reduce_final: its passes).
+/// Dispatches of one run of `k` (reorder: 2; cell_scatter: 2, before and after cell_rank;
+/// cell_scan: scan and add per level but the last; reduce_final: its passes).
 pub fn kernel_dispatches(k: &KernelCost, s: &Sizes) -> u32 {
     match k.name {
-        "reorder" => 2,
+        "reorder" | "cell_scatter" => 2,
         "cell_scan" => 2 * s.scan_levels - 1,
         "reduce_final" => s.reduce_final_passes,
         _ => 1,
@@ -852,15 +869,16 @@ mod tests {
 
     #[test]
     fn the_step_counts_the_dispatches_that_submit_block_records() {
-        // Per step: rebuild_test, the rebuild (cell_count 1, cell_scan 2L − 1, cell_scatter 1,
-        // reorder 2, neighbour_build 1: 2L + 4) and force_kick_drift or force_kick; per check
+        // Per step: rebuild_test, the rebuild (cell_count 1, cell_scan 2L − 1, cell_scatter 2,
+        // cell_rank 1, reorder 2, neighbour_build 1: 2L + 6) and force_kick_drift or force_kick;
+        // per check
         // (1 in 10 steps): kick_drift, reduce_particles, the reduce_final passes, rescale,
         // cpp_gate.
         let c = CostInputs::new(1_000_000, 1, 0.15, 0.01, 30.0, 4);
         let p = predict(&c, H100_BANDWIDTH);
         let l = f64::from(p.sizes.scan_levels);
         let per_check = 1.0 + 1.0 + f64::from(p.sizes.reduce_final_passes) + 1.0 + 1.0;
-        let expected = 1.0 + (2.0 * l + 4.0) + 1.0 + per_check / 10.0;
+        let expected = 1.0 + (2.0 * l + 6.0) + 1.0 + per_check / 10.0;
         assert!(
             (p.dispatches_per_step - expected).abs() < 1e-12,
             "{}",

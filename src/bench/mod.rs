@@ -1,5 +1,5 @@
 //! Throughput of the engines on identical systems, measured in one process (`granhcs-gpu bench`,
-//! DESIGN §6): collisions/s, particle-steps/s and the figure a user waits for, wall seconds per
+//! docs/output-contract.md): collisions/s, particle-steps/s and the figure a user waits for, wall seconds per
 //! 100 cpp, with the ratio between engines on the same work.
 //!
 //! Method. For every system (N, φ, e) one melted state is made (the run protocol's elastic melt,
@@ -135,7 +135,7 @@ pub struct Record {
 }
 
 impl Record {
-    /// The JSON object of DESIGN §6 (`bench`), plus `window_cpp`, `cpu_per_wall`, `reference`, `speedup`,
+    /// The JSON object of docs/output-contract.md (`bench`), plus `window_cpp`, `cpu_per_wall`, `reference`, `speedup`,
     /// `collapses`, `skipped`, `load_average`, `version` and `git_rev`.
     pub fn to_json(&self) -> Value {
         let (softness, steps_per_contact, precision) = match self.dem {
@@ -170,7 +170,7 @@ impl Record {
     }
 }
 
-/// One object of `bench --format json` (DESIGN §6), typed; the keys in this order.
+/// One object of `bench --format json` (docs/output-contract.md), typed; the keys in this order.
 #[derive(serde::Serialize)]
 struct RecordJson<'a> {
     engine: &'static str,

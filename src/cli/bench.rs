@@ -1,5 +1,5 @@
 //! `granhcs-gpu bench`: the engines timed on identical systems in one process (a table with the
-//! ratios, or JSON per DESIGN §6), and with `--trade` the speed–accuracy trade of dem-cpu and
+//! ratios, or JSON per docs/output-contract.md), and with `--trade` the speed–accuracy trade of dem-cpu and
 //! dem-gpu against edmd (table, CSV, Pareto plot) written to `--out`.
 
 use super::outln;
@@ -23,7 +23,7 @@ use crate::state::box_length_for;
 pub enum BenchFormat {
     /// A table with the ratios, for people.
     Table,
-    /// An array of objects (DESIGN §6 keys), for scripts.
+    /// An array of objects (docs/output-contract.md keys), for scripts.
     Json,
 }
 

@@ -30,7 +30,7 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// The subcommands (DESIGN §6). Each is added when it does real work.
+/// The subcommands (docs/output-contract.md). Each is added when it does real work.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Simulate one scene (default: e = 0.4, phi = 0.05, N = 2096, 400 cpp) and print the verdict.

@@ -1,5 +1,5 @@
 //! `granhcs-gpu run`: one simulation of a scene (TOML and/or flags) on the chosen engine, with
-//! `result.json`, `timeseries.csv` and a verdict in plain words (DESIGN §6).
+//! `result.json`, `timeseries.csv` and a verdict in plain words (docs/output-contract.md).
 
 use super::outln;
 

@@ -1,5 +1,5 @@
 //! `granhcs-gpu spectra FILE`: the mass and momentum spectra R(s), P(s) (and P⊥) of any particle
-//! dump, ours or another program's (DESIGN §6), as a table or JSON, with optional pictures.
+//! dump, ours or another program's (docs/output-contract.md), as a table or JSON, with optional pictures.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -76,7 +76,7 @@ pub enum MethodChoice {
     Mesh,
 }
 
-/// The JSON output: the DESIGN §6 keys first, extensions after.
+/// The JSON output: the docs/output-contract.md keys first, extensions after.
 #[derive(Debug, Serialize)]
 struct Output {
     n: usize,

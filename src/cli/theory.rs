@@ -1,5 +1,5 @@
 //! `granhcs-gpu theory`: transport coefficients, critical lengths and growth rates of the
-//! kinetic theory (THEORY.md) over grids of e and φ, as a table, CSV or JSON (DESIGN §6), and
+//! kinetic theory (docs/theory.md) over grids of e and φ, as a table, CSV or JSON (docs/output-contract.md), and
 //! optionally the figure of L_vortex/d and L_cluster/d against φ.
 
 use std::fmt::Write as _;
@@ -152,7 +152,7 @@ struct Growth {
     s_longitudinal: [Eigen; 3],
 }
 
-/// One output row: the DESIGN §6 contract keys first, in order, then extras.
+/// One output row: the docs/output-contract.md contract keys first, in order, then extras.
 #[derive(Debug, Clone, Serialize)]
 struct Row {
     e: f64,
@@ -486,7 +486,7 @@ fn table(points: &[Coefficients], rows: &[Row], inputs: &Inputs) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "Enskog Navier–Stokes theory (THEORY.md); lengths in units of d, reduced coefficients as in GD99"
+        "Enskog Navier–Stokes theory (docs/theory.md); lengths in units of d, reduced coefficients as in GD99"
     );
     let _ = writeln!(
         out,

@@ -1,5 +1,5 @@
 //! Calibration of the dashpot: the γ for which velocity Verlet, at the engine's precision and time
-//! step, realises the asked restitution e on average over contact phases (DESIGN §4).
+//! step, realises the asked restitution e on average over contact phases (docs/model.md §4).
 //!
 //! The continuous-time formulas of [`super::contact_law`] give e exactly only for dt → 0. With
 //! dt = t_c/S the realised restitution of one head-on collision depends on where inside a step the
@@ -31,7 +31,7 @@ use super::real::{sub3, Real, Vec4};
 /// the 1e-4 target, at about 0.1 s per calibration on one core at S = 100.
 pub const CALIBRATION_PHASES: usize = 2048;
 
-/// The asked accuracy of the phase-averaged restitution (DESIGN §4).
+/// The asked accuracy of the phase-averaged restitution (docs/model.md §4).
 pub const CALIBRATION_TOLERANCE: f64 = 1e-4;
 
 /// Fewest steps per contact accepted: velocity Verlet is unstable for ω·dt ≥ 2 (S ≤ π/2), and

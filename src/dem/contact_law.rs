@@ -1,5 +1,5 @@
 //! The soft-sphere contact law, stated once for the CPU: a linear spring-dashpot along the line of
-//! centres, no tangential force, no clamping (DESIGN §4).
+//! centres, no tangential force, no clamping (docs/model.md §4).
 //!
 //! For a pair i, j with r = x_i − x_j (nearest image), n̂ = r/|r|, overlap δ = d − |r| > 0 and
 //! overlap rate δ̇ = −n̂·(v_i − v_j), the force on i is F = (k δ + γ m_eff δ̇) n̂ and the force on j
@@ -15,11 +15,11 @@
 
 use super::real::{dot3, Real, Vec4};
 
-/// Particle mass (DESIGN §1: m = 1; the kernels divide forces by nothing).
+/// Particle mass (docs/model.md §1: m = 1; the kernels divide forces by nothing).
 pub const MASS: f64 = 1.0;
 /// Effective mass of a pair of equal spheres, m/2.
 pub const M_EFF: f64 = MASS / 2.0;
-/// Particle diameter (DESIGN §1: d = 1).
+/// Particle diameter (docs/model.md §1: d = 1).
 pub const DIAMETER: f64 = 1.0;
 
 /// Spring constant k and damping rate γ (per unit effective mass, units 1/time, as LAMMPS'

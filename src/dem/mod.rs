@@ -1,5 +1,5 @@
 //! The soft-sphere engine (DEM): a calibrated linear spring-dashpot integrated by velocity Verlet
-//! with cell-binned Verlet neighbour lists (DESIGN §4).
+//! with cell-binned Verlet neighbour lists (docs/model.md §4).
 //!
 //! - [`contact_law`]: the force law, stated once.
 //! - [`accuracy`]: warnings for settings outside what the engines do accurately (measured).

@@ -1,5 +1,5 @@
 //! The smooth inelastic hard-sphere collision rule, as a pure function of the two velocities, the
-//! contact normal and the restitution coefficient (DESIGN §4).
+//! contact normal and the restitution coefficient (docs/model.md §4).
 //!
 //! v1' = v1 − (1+e)/2 (v12·n̂) n̂,  v2' = v2 + (1+e)/2 (v12·n̂) n̂, with v12 = v1 − v2 and n̂ the unit
 //! vector from sphere 2 to sphere 1. Equal masses: momentum is conserved exactly in exact

@@ -1,5 +1,5 @@
 //! edmd: event-driven molecular dynamics of smooth inelastic hard spheres in a periodic cube, the
-//! exact reference engine of granhcs-gpu (DESIGN §4).
+//! exact reference engine of granhcs-gpu (docs/model.md §4).
 //!
 //! Split as STYLE principle 13 asks: the collision rule ([`collision`]), free flight and root
 //! finding ([`dynamics`]), the cell grid and its crossings ([`cells`]), the event records

@@ -1,7 +1,7 @@
 //! The event-driven engine: cell list, one queue entry per particle with lazy invalidation, and
 //! delayed states (a particle's position is advanced only when an event touches it).
 //!
-//! Bookkeeping (DESIGN §4). Each particle stores its position at its own time stamp `t`; its
+//! Bookkeeping (docs/model.md §4). Each particle stores its position at its own time stamp `t`; its
 //! position now is x + v (now − t). It owns one live queue entry: the earlier of its best
 //! predicted collision and its next cell-wall crossing ([`NextEvent`]). Invariant: for every pair
 //! that will collide next, the member that changed last (velocity or neighbourhood) has predicted

@@ -9,7 +9,7 @@
 //! no overlaps (hard spheres at most touch).
 //!
 //! **Clock and samples.** cpp is the dem collision counter (a new overlap after a drift counts
-//! one collision, DESIGN §4) since the hand-over. The engine advances in blocks of its check
+//! one collision, docs/model.md §4) since the hand-over. The engine advances in blocks of its check
 //! interval (10 steps) until every replica has reached the next sample's cpp; a sample is taken
 //! at the cpp actually reached (at most one block past the target: about 0.002 cpp at ε = 0.01,
 //! S = 50). Velocities are rescaled to T0 at every check (every 10 steps), which keeps ε fixed;
@@ -151,6 +151,19 @@ impl DemSettings {
 ///   [`F32_MAX_RESOLUTION_RATIO`], a warning where its energy error per contact exceeds
 ///   [`F32_MAX_ERROR_FRACTION_OF_DISSIPATION`] of 1 − e², both naming `--precision`.
 pub fn check_settings(scene: &Scene, settings: &DemSettings) -> Result<Vec<String>, InputError> {
+    // The soft-sphere engines rescale when T can have fallen by 1% (src/dem/rescaling.rs: each
+    // rescale of a spring gas costs energy, so they rescale as seldom as the cooling allows); a
+    // scene's `rescale_every` is edmd's, and would be silently ignored here.
+    if scene.rescale_every != Scene::default().rescale_every {
+        return Err(InputError::new(
+            "rescale_every",
+            format!(
+                "{} cpp applies to edmd only: dem-cpu and dem-gpu rescale to T0 when T can have \
+                 fallen by 1% (src/dem/rescaling.rs); remove it from the scene or use --backend edmd",
+                scene.rescale_every
+            ),
+        ));
+    }
     let e = scene.e;
     let s = settings.steps_per_contact;
     let t_c = contact_time_for_softness(settings.softness, scene.phi, T0);

@@ -43,7 +43,7 @@ impl EngineKind {
     }
 
     /// Whether a replica can end in inelastic collapse (hard spheres only): where it cannot, a
-    /// scan's verdict on a size can stop at its first unstable replica (DESIGN §5).
+    /// scan's verdict on a size can stop at its first unstable replica (docs/model.md §5).
     pub fn can_collapse(self) -> bool {
         self == EngineKind::Edmd
     }
@@ -113,7 +113,7 @@ pub enum EngineError {
     Dem(String),
 }
 
-/// The engine's own keys of `result.json` and `replicas.jsonl` (DESIGN §6), typed: flattened
+/// The engine's own keys of `result.json` and `replicas.jsonl` (docs/output-contract.md), typed: flattened
 /// into the result beside the keys every engine has.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 #[serde(untagged)]
@@ -131,7 +131,7 @@ pub enum EngineKeys {
     Dem(DemKeys),
 }
 
-/// What a dem result adds to result.json (DESIGN §6).
+/// What a dem result adds to result.json (docs/output-contract.md).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct DemKeys {
     /// Steps taken (the batch's: every replica takes the same steps).

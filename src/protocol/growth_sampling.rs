@@ -105,7 +105,7 @@ impl Observer for GrowthSampler {
         let sp = spectra(sample.state, 1, Method::Direct).map_err(|e| e.to_string())?;
         self.last_computed = Some(sample.cpp);
         // P(1) over the temperature of the velocities it was computed from: the velocity field
-        // in units of the thermal speed (THEORY.md's w = u/√T), whose growth the theory's s⊥
+        // in units of the thermal speed (docs/theory.md's w = u/√T), whose growth the theory's s⊥
         // gives, free of the cooling between two rescalings.
         let t_engine = sample.state.temperature();
         let p1 = if t_engine > 0.0 {

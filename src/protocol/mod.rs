@@ -1,4 +1,4 @@
-//! The run protocol of the paper (DESIGN §1, §3): initial state, elastic melt, dissipation with
+//! The run protocol of the paper (docs/model.md §1, §3): initial state, elastic melt, dissipation with
 //! velocity rescaling to T0 (the cumulative factor kept, so that physical time and temperature
 //! are reconstructed), the clock in collisions per particle (cpp), samples for the observers, and
 //! the end at the requested cpp or at inelastic collapse.

@@ -12,7 +12,7 @@ use crate::detector::Detectors;
 use crate::spectra::{spectra, Method};
 use crate::state::ParticleState;
 
-/// Shells written to `timeseries.csv` (R1…R4, P1…P4, DESIGN §6); the detector needs 3.
+/// Shells written to `timeseries.csv` (R1…R4, P1…P4, docs/output-contract.md); the detector needs 3.
 pub const SHELLS: usize = 4;
 
 /// R and P spectra at every sample, fed to the two detectors (vortices from P, clusters from R),

@@ -1,4 +1,4 @@
-//! `result.json` and `timeseries.csv` of a run, with exactly the keys and columns of DESIGN §6
+//! `result.json` and `timeseries.csv` of a run, with exactly the keys and columns of docs/output-contract.md
 //! (other tools read them: extend, never rename).
 
 use std::io::Write;
@@ -22,7 +22,7 @@ pub fn no_verdict() -> Value {
     json!({"unstable": null, "onset_cpp": null, "mean_pct_diff": null, "shell": null})
 }
 
-/// `result.json` (DESIGN §6), typed: the keys every engine has, then the engine's own keys and
+/// `result.json` (docs/output-contract.md), typed: the keys every engine has, then the engine's own keys and
 /// the observers' (the detector's `vortex` and `cluster` have their fixed place; any other
 /// observer's summary keys are appended). Serialised key for key as the contract says.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -67,7 +67,7 @@ pub struct RunResult {
     pub time: f64,
     /// The cumulative velocity rescale factor S at the end.
     pub velocity_scale: f64,
-    /// −d ln T/d cpp fitted over the whole run (THEORY.md's haff_rate is the same quantity).
+    /// −d ln T/d cpp fitted over the whole run (docs/theory.md's haff_rate is the same quantity).
     pub haff_rate_measured: Option<f64>,
     /// Mean a2 from cpp 50 (or the end, if sooner) on.
     pub a2_mean: Option<f64>,
@@ -171,7 +171,7 @@ impl RunResult {
 }
 
 /// A line of `run --replicas`' replicas.jsonl: the keys `scan` writes that a replica has
-/// (DESIGN §6), typed; the dem settings are null on edmd.
+/// (docs/output-contract.md), typed; the dem settings are null on edmd.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct ReplicaLine {
     /// Replica number (its seed is the scene's plus this).

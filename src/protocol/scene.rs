@@ -1,4 +1,4 @@
-//! The scene: what one `run` simulates, as a TOML file and/or command-line flags (DESIGN §1, §6).
+//! The scene: what one `run` simulates, as a TOML file and/or command-line flags (docs/model.md §1, §6).
 //!
 //! Every field documents its units and why its default is what it is. The resolved scene (N and
 //! L both filled in) is embedded whole in `result.json`, so a result describes itself.
@@ -37,7 +37,7 @@ pub struct Scene {
     /// drops below e^−0.33 of T0 between rescalings even at e = 0.25, and one rescale costs about
     /// one event per particle (1% of a cpp).
     pub rescale_every: f64,
-    /// Elastic melt before dissipation starts, in collisions per particle. Default 10 (DESIGN §1);
+    /// Elastic melt before dissipation starts, in collisions per particle. Default 10 (docs/model.md §1);
     /// skipped when starting `from` a dump.
     pub melt_cpp: f64,
     /// Seed of the initial state. Default 1.

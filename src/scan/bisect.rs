@@ -1,4 +1,4 @@
-//! Bisection in L/d (issue 7, item 2; DESIGN §5): per (e, φ) point, between a known stable and a
+//! Bisection in L/d (issue 7, item 2; docs/model.md §5): per (e, φ) point, between a known stable and a
 //! known unstable size, instead of the paper's full grid.
 //!
 //! **One sequence driven by both modes.** Every replica gives a vortex and a cluster verdict, so
@@ -22,7 +22,7 @@
 //! not depend on `--jobs`, and for a given `--jobs` the replicas run do not depend on when the
 //! scan was killed.
 //! Early stopping is on by default only where no replica can collapse (the dem engines): with
-//! collapse, the 85% rule needs all R replicas of a size (DESIGN §5).
+//! collapse, the 85% rule needs all R replicas of a size (docs/model.md §5).
 //!
 //! **Expansion.** When the lower end is not stable for a mode, the next size is the smallest so
 //! far divided by 1.25 (not below [`Settings::min_size`]); when no size is unstable, the largest times 1.25; at most

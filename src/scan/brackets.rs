@@ -1,4 +1,4 @@
-//! Critical-size brackets from replica records (DESIGN §5): per (e, φ, mode), the lower bound
+//! Critical-size brackets from replica records (docs/model.md §5): per (e, φ, mode), the lower bound
 //! (largest L/d with no unstable replica), the upper bound (smallest L/d with at least one), their
 //! mean, `inconsistent` when lower > upper, the paper's 85% rule, and the unstable fraction per
 //! size with its Clopper–Pearson 95% interval (the beta quantile computed here, no dependency).

@@ -2,7 +2,7 @@
 //! exponential growth of P(1) (vortex) or R(1) (cluster) against cpp, fitted over the window
 //! where it is exponential, beside the theory's s(k = 2π/L) per cpp of both Sonine variants.
 //!
-//! **Convention.** A squared amplitude grows at twice the amplitude's rate (THEORY.md, "Growth
+//! **Convention.** A squared amplitude grows at twice the amplitude's rate (docs/theory.md, "Growth
 //! rates"), so the stored `rate` is half the fitted slope of ln X(1) against cpp: directly the
 //! s(k)/ω of [`crate::theory::Hydro`] (amplitude growth per collision per particle).
 //!

@@ -1,4 +1,4 @@
-//! Replica scans of the paper's protocol (DESIGN §5): the (e, φ, L/d, replica) work list and its
+//! Replica scans of the paper's protocol (docs/model.md §5): the (e, φ, L/d, replica) work list and its
 //! seeds ([`grid`]), running it with resume and shards ([`runner`]), the critical-size brackets with
 //! Clopper–Pearson intervals and the 85% rule ([`brackets`]), bisection in L/d ([`bisect`]),
 //! the R-independent logistic fit of the unstable fraction ([`fit`]), measured growth rates and

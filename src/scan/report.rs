@@ -1,4 +1,4 @@
-//! `report.json` (DESIGN §6), the Markdown table and the figures of a scan, all rebuilt from
+//! `report.json` (docs/output-contract.md), the Markdown table and the figures of a scan, all rebuilt from
 //! replicas.jsonl alone (so `merge` gives the same report as an unsharded scan): the critical
 //! sizes per mode (the paper's Figs. 3–4) and the measured growth rates beside theory, each as
 //! SVG and PNG, plus `critical.svg` with both modes; report.json adds `growth` (per (e, φ, L/d,
@@ -167,7 +167,7 @@ fn fit_json(p: &Point) -> (Value, Value) {
     (fit, likely)
 }
 
-/// `report.json`: `{"engine", "cpp", "points": [...]}` with the keys of DESIGN §6 per point;
+/// `report.json`: `{"engine", "cpp", "points": [...]}` with the keys of docs/output-contract.md per point;
 /// `excluded` lists the sizes that fail the 85% rule.
 pub fn report_json(points: &[Point], engine: &str, cpp: Option<f64>) -> Value {
     let pts: Vec<Value> = points

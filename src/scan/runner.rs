@@ -204,7 +204,7 @@ fn failure(item: &WorkItem) -> impl Fn(String) -> ScanError + '_ {
     }
 }
 
-/// The replicas.jsonl record of a finished run: `result.json`'s keys (DESIGN §6) with
+/// The replicas.jsonl record of a finished run: `result.json`'s keys (docs/output-contract.md) with
 /// `l_over_d` the grid value, plus `replica`, `l_over_d_actual`, `cpp_target`, `plan` and
 /// `growth` (the fitted growth rates of [`super::growth`]).
 #[derive(Debug, Clone, serde::Serialize)]

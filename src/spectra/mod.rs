@@ -1,8 +1,8 @@
-//! Fourier spectra of mass and momentum (paper Eqs. 2–6, DESIGN §2): per-mode amplitudes
+//! Fourier spectra of mass and momentum (paper Eqs. 2–6, docs/model.md §2): per-mode amplitudes
 //! ρ̂(k), p̂(k) and the shell sums R(s), P(s) and the transverse P⊥(s).
 //!
 //! ρ̂(k) = (m/2π) Σ_j exp(i k·x_j) and p̂(k) = (m/2π) Σ_j u_j exp(i k·x_j) for k = 2πn/L, with
-//! m = 1 (DESIGN §1; [`Spectra::scaled_to_mass`] rescales for another uniform mass). Shells are
+//! m = 1 (docs/model.md §1; [`Spectra::scaled_to_mass`] rescales for another uniform mass). Shells are
 //! defined in [`modes`]. Three ways to compute the amplitudes, each checking the next:
 //! - [`direct::naive_amplitudes`]: sin/cos per particle and mode; the slow, obviously correct
 //!   control;

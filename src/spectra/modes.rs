@@ -1,4 +1,4 @@
-//! Wave vectors of the periodic box grouped into spherical shells (DESIGN §2, paper Eqs. 4–6).
+//! Wave vectors of the periodic box grouped into spherical shells (docs/model.md §2, paper Eqs. 4–6).
 //!
 //! A mode is an integer triple n = (a, b, c) with k = 2πn/L. Shell s (s = 1, 2, …) holds the modes
 //! with s − 1 < |n| ≤ s, i.e. (s − 1)² < |n|² ≤ s² in integers, so no square root decides a

@@ -1,6 +1,6 @@
 //! The state-dependent ingredients shared by both Sonine variants: χ (Carnahan–Starling), ∂φ ln χ,
 //! the HCS cumulant a₂, the reduced pressure p*, the cooling rate ζ₀*, and the factors g and C_p
-//! of the linear stability analysis (THEORY.md, "Ingredients" and "Critical lengths").
+//! of the linear stability analysis (docs/theory.md §2 and "Critical lengths").
 
 /// Pair correlation at contact, Carnahan–Starling: χ = (1 − φ/2)/(1 − φ)³.
 pub fn chi(phi: f64) -> f64 {

@@ -1,4 +1,4 @@
-//! Closed-form critical lengths of G05 (PAPER.md Eqs. 7–8) in units of d:
+//! Closed-form critical lengths of G05 (the paper's Eqs. 7–8) in units of d:
 //! L_vortex = (5π/4)√π λ_B √(η*/ζ₀*) and
 //! L_cluster = (5π/4)√(5π/2) λ_B √((κ*C_p − μ*)/(ζ₀*(2g − C_p))), with λ_B/d = 1/(6√2 φ)
 //! (the paper's χλ₀, λ₀ being the Enskog mean free path λ_B/χ).

@@ -1,5 +1,5 @@
 //! Homogeneous cooling (Haff's law) per collision per particle: the collision frequency ω in the
-//! first Sonine approximation and d ln T/d(cpp) = −ζ/ω (THEORY.md, "Cooling (Haff)").
+//! first Sonine approximation and d ln T/d(cpp) = −ζ/ω (docs/theory.md §7).
 
 use std::f64::consts::PI;
 
@@ -18,7 +18,7 @@ pub fn dlnt_dcpp(e: f64) -> f64 {
     -(1.0 - e * e) * (1.0 + 3.0 * a / 16.0) / (3.0 * (1.0 - a / 16.0))
 }
 
-/// The contract's `haff_rate`: −d ln T/d(cpp) = ζ/ω ≥ 0 (DESIGN §6).
+/// The contract's `haff_rate`: −d ln T/d(cpp) = ζ/ω ≥ 0 (docs/output-contract.md).
 pub fn haff_rate(e: f64) -> f64 {
     -dlnt_dcpp(e)
 }

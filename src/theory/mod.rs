@@ -1,5 +1,5 @@
 //! Enskog kinetic theory of the homogeneous cooling state of smooth inelastic hard spheres at
-//! Navier–Stokes order, in the standard and modified first Sonine approximations (THEORY.md):
+//! Navier–Stokes order, in the standard and modified first Sonine approximations (docs/theory.md):
 //! transport coefficients, the critical lengths L_vortex/d and L_cluster/d, growth rates of the
 //! linearised equations, Haff's cooling rate per collision, the figure of the critical lengths,
 //! and the same with a measured cooling rate ([`measured`]).
@@ -20,7 +20,7 @@ pub use eigen::Complex;
 pub use sonine::Sonine;
 pub use stability::Hydro;
 
-/// Every quantity of THEORY.md at one (e, φ, variant). Reduced quantities as in GD99; lengths in
+/// Every quantity of docs/theory.md at one (e, φ, variant). Reduced quantities as in GD99; lengths in
 /// units of d.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coefficients {
@@ -104,7 +104,7 @@ impl Coefficients {
     }
 }
 
-/// Evaluate THEORY.md at restitution `e` ∈ (0, 1] and solids fraction `phi` ∈ (0, 0.494).
+/// Evaluate docs/theory.md at restitution `e` ∈ (0, 1] and solids fraction `phi` ∈ (0, 0.494).
 pub fn evaluate(e: f64, phi: f64, sonine: Sonine) -> Coefficients {
     evaluate_with(e, phi, sonine, 1.0, measured::ZetaScope::Everywhere)
 }

@@ -1,5 +1,5 @@
 //! The two first-Sonine variants and the collision frequencies ν_η*, ν_κ* (= ν_μ*) they give;
-//! this is the only place where the variants differ (THEORY.md, "Collision frequencies").
+//! this is the only place where the variants differ (docs/theory.md §3).
 
 use super::chi::{a2, chi};
 

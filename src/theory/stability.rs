@@ -1,4 +1,4 @@
-//! Growth rates of the Navier–Stokes–Enskog equations linearised about the HCS (THEORY.md,
+//! Growth rates of the Navier–Stokes–Enskog equations linearised about the HCS (docs/theory.md,
 //! "Growth rates"; Garzó, PRE 72, 021106 (2005)): the transverse rate s⊥(k), the three
 //! eigenvalues of the longitudinal 3×3 matrix, both per unit time at T = m = d = 1 and per
 //! collision per particle, and the critical wavenumbers found numerically as their zero crossings
@@ -67,7 +67,7 @@ impl Hydro {
         0.5 * self.zeta - self.eta * k * k / self.n
     }
 
-    /// The longitudinal matrix M(k) acting on (δn/n, δT/T, w∥) (THEORY.md).
+    /// The longitudinal matrix M(k) acting on (δn/n, δT/T, w∥) (docs/theory.md).
     pub fn longitudinal_matrix(&self, k: f64) -> [[f64; 3]; 3] {
         let d_kappa = 2.0 * self.kappa / (3.0 * self.n);
         let d_mu = 2.0 * self.mu / 3.0;

@@ -1,4 +1,4 @@
-//! Reduced Navier–Stokes transport coefficients of the Enskog equation (THEORY.md items 1–7):
+//! Reduced Navier–Stokes transport coefficients of the Enskog equation (docs/theory.md items 1–7):
 //! η_k*, γ*, η*, κ_k*, κ*, μ_k*, μ*. The formulas are the same for both variants; the variant
 //! enters through ν_η* and ν_κ* only.
 

@@ -212,7 +212,7 @@ fn we_read_what_ase_writes_with_masses_from_the_species() {
         }
     }
     // The command says what it assumed.
-    let o = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    let o = Command::new(crate::common::bin_path())
         .arg("spectra")
         .arg(&ar)
         .output()

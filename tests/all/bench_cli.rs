@@ -1,4 +1,4 @@
-//! `granhcs-gpu bench`: the JSON contract of DESIGN §6, identities between its numbers, the
+//! `granhcs-gpu bench`: the JSON contract of docs/output-contract.md, identities between its numbers, the
 //! dem-gpu skip, every bad input (exit 2, one `error:` line naming the option), and the trade
 //! (its CSV's engine column, dem-gpu's points, the Pareto front over both engines).
 

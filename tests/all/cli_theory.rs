@@ -1,4 +1,4 @@
-//! Tests of `granhcs-gpu theory`: the DESIGN §6 contract (JSON keys, CSV header), the table's
+//! Tests of `granhcs-gpu theory`: the docs/output-contract.md contract (JSON keys, CSV header), the table's
 //! statements, growth rates, the figure, and every bad input (exit code 2, one `error:` line
 //! naming the option).
 
@@ -75,7 +75,7 @@ fn json_has_every_contract_key_in_every_row() {
         }
         assert!(obj["l_vortex"].as_f64().unwrap() > 0.0);
         assert!(obj["l_cluster"].as_f64().unwrap() > 0.0);
-        // haff_rate is −d ln T/d cpp (DESIGN §6): 0.3231 at e = 0.25 (THEORY.md).
+        // haff_rate is −d ln T/d cpp (docs/output-contract.md): 0.3231 at e = 0.25 (docs/theory.md).
         assert!((obj["haff_rate"].as_f64().unwrap() - 0.3231).abs() < 1e-4);
         assert_eq!(obj["zeta_u"].as_f64(), Some(0.0));
     }

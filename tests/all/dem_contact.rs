@@ -1,4 +1,4 @@
-//! The soft-sphere contact law and its calibration (DESIGN §4): what velocity Verlet does to the
+//! The soft-sphere contact law and its calibration (docs/model.md §4): what velocity Verlet does to the
 //! restitution over the contact phase, and that the calibrated γ puts the phase average on e.
 
 use granhcs_gpu::dem::calibration::{
@@ -13,7 +13,7 @@ const T_C: f64 = 0.02;
 
 #[test]
 fn uncalibrated_velocity_verlet_at_e_0_4_and_s_50_gives_the_documented_phase_range() {
-    // DESIGN §4: at e = 0.4, S = 50, velocity Verlet gives 0.390–0.405 over the phase, mean
+    // docs/model.md §4: at e = 0.4, S = 50, velocity Verlet gives 0.390–0.405 over the phase, mean
     // ≈ 0.3965 (and LAMMPS in.collide, one phase: 0.405). Quoted to three decimals, hence the
     // half-unit tolerances on the ends and ±5e-4 on the mean.
     let law = SpringDashpot::nominal(0.4, T_C);
@@ -28,7 +28,7 @@ fn uncalibrated_velocity_verlet_at_e_0_4_and_s_50_gives_the_documented_phase_ran
 
 #[test]
 fn f32_and_f64_both_calibrate_to_1e_4_at_several_e_and_s() {
-    // DESIGN §4: the phase-averaged restitution equals e within 1e-4 in both precisions. The
+    // docs/model.md §4: the phase-averaged restitution equals e within 1e-4 in both precisions. The
     // calibration re-measures its own result; here the result is measured again independently of
     // its bookkeeping (a fresh phase scan with twice the phases).
     for (e, s) in [
@@ -98,7 +98,7 @@ fn the_phase_averaged_restitution_does_not_depend_on_impact_speed_or_direction()
 
 #[test]
 fn the_phase_spread_shrinks_like_one_over_s() {
-    // DESIGN §4: the spread over the phase shrinks like 1/S (the last step's dashpot impulse
+    // docs/model.md §4: the spread over the phase shrinks like 1/S (the last step's dashpot impulse
     // γ·dt·e appears or not). Fit log(spread) = a + p·log S over S = 10, 20, 50, 100: measured
     // p = −1.07 (the O(1/S²) terms steepen it slightly at S = 10). Tolerance ±0.15 in p: a
     // 1/S² law (p = −2) or a constant (p = 0) fails by far.

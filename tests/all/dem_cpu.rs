@@ -302,7 +302,7 @@ fn the_collision_counter_counts_a_planted_set_of_collisions_exactly() {
     // 27 pairs on a lattice of spacing 12 (L = 36), each approaching at speed v0 ∈ [0.5, 2] with
     // impact parameter b: they collide iff b < d. b avoids 0.98–1.02 (where rounding could decide)
     // and includes grazing 0.9–0.98 contacts of a few steps. S = 10, where testing the old overlap
-    // with the end-of-step velocity would miss 14–19% of contacts (DESIGN §4). Rebounding spheres
+    // with the end-of-step velocity would miss 14–19% of contacts (docs/model.md §4). Rebounding spheres
     // travel at most 4·1 + 0.75 from their centre in the run, so pairs never meet each other.
     use rand::{Rng, SeedableRng};
     let mut rng = rand::rngs::StdRng::seed_from_u64(42);
@@ -598,7 +598,7 @@ fn overlapping_pairs(state: &ParticleState) -> std::collections::HashSet<(usize,
 fn the_memoryless_collision_count_equals_the_pair_history_count_in_a_gas() {
     // Slow control: keep the set of overlapping pairs of the previous step and count pairs that
     // overlap now and did not then. The engine's memoryless test (previous separation from the
-    // drift velocity) must give the same count. DESIGN §4 also says that using the end-of-step
+    // drift velocity) must give the same count. docs/model.md §4 also says that using the end-of-step
     // velocity instead misses 2–3% of contacts at S = 50 and 14–19% at S = 10; that variant is
     // computed here from the same states and its miss fraction checked against those ranges,
     // widened by the counting noise of 1–2 thousand collisions. Measured here (e = 0.4, φ = 0.2,

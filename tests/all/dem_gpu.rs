@@ -1067,7 +1067,7 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
     assert!(failures.is_empty(), "outside tolerance: {failures:?}");
 }
 
-/// force_kick_drift (contact_forces, kick and the next kick_drift in one pass, DESIGN §4's fast
+/// force_kick_drift (contact_forces, kick and the next kick_drift in one pass, docs/model.md §4's fast
 /// path) against the unfused kernels it replaces, dem-cpu's kernels one by one.
 /// 1. The kernel alone, on one engine's buffers after 40 steps of a gas with contacts: the
 ///    fused pass and contact_forces → kick → kick_drift on the same input give the same

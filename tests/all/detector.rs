@@ -1,4 +1,4 @@
-//! The instability detector on synthetic spectrum sequences (DESIGN §3).
+//! The instability detector on synthetic spectrum sequences (docs/model.md §3).
 //!
 //! Spectra are built from chosen percent differences with values that are exact in binary
 //! (P(2) = 4, P(1) = 4·(1 + pct/100) with pct a multiple of 25), so the expected averages are

@@ -335,7 +335,7 @@ fn the_spectra_command_gives_the_same_numbers_for_ase_lammps_and_our_dump() {
     let ours = cli_json(&ours_path);
     let ase = cli_json(&data("ase_state.extxyz"));
     let lmp = cli_json(&data("lammps_state.dump"));
-    // The DESIGN §6 contract: these keys, first and in this order.
+    // The docs/output-contract.md contract: these keys, first and in this order.
     let keys: Vec<&String> = ours.as_object().unwrap().keys().take(5).collect();
     assert_eq!(keys, ["n", "box", "R", "P", "modes_per_shell"]);
     assert_eq!(

@@ -321,7 +321,7 @@ fn every_queue_pops_in_the_order_of_the_reference_list() {
 
 #[test]
 fn rescaling_velocities_does_not_change_the_sequence_of_collisions() {
-    // DESIGN §1: for hard spheres a common velocity factor only relabels time. Same seed, one run
+    // docs/model.md §1: for hard spheres a common velocity factor only relabels time. Same seed, one run
     // rescaled every 50 collisions (to T0, and by arbitrary factors 3 and 0.2), one not: the
     // same pairs over the first cpp (1000 collisions at N = 2000) and after it (3 cpp in all).
     let state = initial_state(2000, 0.05, 1.0, 8).unwrap();
@@ -423,7 +423,7 @@ fn measured_haff_rate(e: f64, n: usize, cpp: f64, replicas: u64) -> (f64, f64) {
 #[test]
 #[ignore = "validation: ~15 s on one core"]
 fn haff_cooling_rate_per_collision_matches_first_sonine_theory() {
-    // THEORY.md: −d ln T/d cpp = (1/3)(1−α²)(1+3a2/16)/(1−a2/16), 0.0631 at e = 0.9 (within 2%)
+    // docs/theory.md: −d ln T/d cpp = (1/3)(1−α²)(1+3a2/16)/(1−a2/16), 0.0631 at e = 0.9 (within 2%)
     // and 0.2860 at e = 0.4 (within 4%); the tolerances: exact
     // hard spheres cool more slowly per collision than first Sonine at strong dissipation, 2–4%
     // in boxes below L_vortex). Boxes: e = 0.4 in L = 20 = 0.69 L_vortex (modified Sonine
@@ -452,7 +452,7 @@ fn haff_cooling_rate_is_close_to_theory_in_a_short_run() {
 #[test]
 #[ignore = "validation: ~25 s on one core"]
 fn the_hcs_a2_matches_first_sonine_within_the_known_model_error() {
-    // THEORY.md's first-Sonine a2 (van Noije & Ernst 1998): 0.0847 at e = 0.4, −0.0126 at
+    // docs/theory.md's first-Sonine a2 (van Noije & Ernst 1998): 0.0847 at e = 0.4, −0.0126 at
     // e = 0.8. It neglects the higher Sonine terms, which DSMC and MD of the HCS resolve
     // (Huthmann, Orza & Brito, Granular Matter 2, 189 (2000); Santos & Montanero, Granular
     // Matter 11, 157 (2009), a2 against α): of order 0.01 at α = 0.4 and a few 1e-3 at α = 0.8,

@@ -16,13 +16,13 @@
 //! - **The cpp clock.** The run ends at the cpp asked for, at most one check block past it on a
 //!   dem engine (10 steps ≈ 10/(S/ε) cpp) and to the collision on edmd; the samples are at or
 //!   past multiples of `sample_every`.
-//! - **Haff.** At e = 0.8 the measured −d ln T/d cpp agrees with theory (THEORY.md, first Sonine
+//! - **Haff.** At e = 0.8 the measured −d ln T/d cpp agrees with theory (docs/theory.md, first Sonine
 //!   approximation: ζ/ω = 0.1200 + a₂ terms) within 6%: the theory's own error against edmd at
 //!   this e is ~1% (tests/all/theory.rs, run_dem.rs's validation), a single short run of N = 500
 //!   fits its slope to ~1–2% (ln T falls by 1.2 over 10 cpp, the noise of ln T per sample is
 //!   √(2/3N) ≈ 0.04), and ε = 0.01 adds ≤ 0.5% (BENCHMARKS.md, the trade).
 //! - **Result keys.** result.json holds the keys every engine has, plus exactly its engine's
-//!   own (DESIGN §6): the sets of the golden files written at 688dfd3.
+//!   own (docs/output-contract.md): the sets of the golden files written at 688dfd3.
 
 use granhcs_gpu::engine::{run_replicas, EngineSpec};
 use granhcs_gpu::precision::Precision;
@@ -121,7 +121,7 @@ fn scene(e: f64, n: usize, cpp: f64, sample_every: f64) -> Scene {
 
 /// The keys of a golden result.json.
 fn golden_keys(dir: &str) -> Vec<String> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+    let path = crate::common::source_dir()
         .join("tests/golden/688dfd3")
         .join(dir)
         .join("result.json");
@@ -190,7 +190,14 @@ fn contract(kind: EngineKind) {
         EngineKind::DemCpu => "run-demcpu",
         EngineKind::DemGpu => "run-demgpu",
     };
-    let mut keys: Vec<String> = result.as_object().unwrap().keys().cloned().collect();
+    // 688dfd3's keys, plus only those the contract gained since (golden.rs's ADDED).
+    let mut keys: Vec<String> = result
+        .as_object()
+        .unwrap()
+        .keys()
+        .filter(|k| !crate::golden::ADDED.iter().any(|(n, _)| n == k))
+        .cloned()
+        .collect();
     keys.sort();
     assert_eq!(keys, golden_keys(golden), "{name}: result.json keys");
     assert_eq!(result["engine"], name);

@@ -524,7 +524,7 @@ fn asked_steps(warning: &str) -> f64 {
 
 #[test]
 fn e_0999_calibrates_to_1e_4_in_both_precisions() {
-    // Issue 5 item 5: the calibration must still reach the 1e-4 target (DESIGN §4) at e = 0.999,
+    // Issue 5 item 5: the calibration must still reach the 1e-4 target (docs/model.md §4) at e = 0.999,
     // where γ is 1/800 of its e = 0.4 value and the Verlet error is of the size of 1 − e. Measured
     // error ≤ 1e-7 at every S from 5 to 100 in both precisions (TESTING.md).
     for s in [10.0, 50.0] {

@@ -10,7 +10,7 @@ use granhcs_gpu::scan::brackets::{Bracket, Mode, Status};
 use granhcs_gpu::scan::report::{plot, Caption, Point};
 
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    Command::new(crate::common::bin_path())
 }
 
 fn tmp(name: &str) -> PathBuf {

@@ -1,13 +1,22 @@
 //! The output files key for key against the ones the binary wrote at 688dfd3, before the glue
 //! between the engines was redesigned (issue 16): `tests/golden/688dfd3/` holds what
-//! `run`, `scan` and `bench --format json` wrote there with fixed seeds. Every key must still be
-//! there and no key may have appeared or vanished; every value that is deterministic (all but wall
-//! time, throughput, timing and the git revision) must be equal, and timeseries.csv equal byte for
-//! byte: edmd and dem-cpu are deterministic for a seed (dem-cpu's reductions have a fixed order),
-//! dem-gpu is not: on lavapipe at 688dfd3 three runs of one replica gave `time` 4.648033184,
-//! 4.648026198 and 4.648033184, and three of the 2-replica batch gave replica 0 a cpp_reached of
-//! 3.2933, 3.2800 and 3.2867 (the device's atomics order the float sums differently from run to
-//! run), so for dem-gpu only the keys are compared.
+//! `run`, `scan` and `bench --format json` wrote there with fixed seeds. The output contract may
+//! grow but never rename (docs/output-contract.md): every key of 688dfd3 must still be there, and
+//! a key that appeared since must be one of [`ADDED`], each named with the issue that added it;
+//! timeseries.csv keeps 688dfd3's columns first, in their order.
+//!
+//! Values: at the redesign (issue 16) edmd and dem-cpu were compared value for value and
+//! timeseries.csv byte for byte, and passed. Since then two issues changed values on purpose,
+//! so what is compared is:
+//! - edmd: every deterministic value (all but [`VOLATILE`]) and the old columns of
+//!   timeseries.csv byte for byte, except the scan lines' `growth`, which issue 17 item 4
+//!   replaced by a fit of dense samples (the old fit was 2.5–4x low);
+//! - dem-cpu: the keys only, since issue 19 item 5 rescales to T0 only as often as the softness
+//!   needs (src/dem/rescaling.rs), which changes every dem trajectory after the first rescale;
+//! - dem-gpu: the keys only: at 688dfd3 three runs of one replica gave `time` 4.648033184,
+//!   4.648026198 and 4.648033184, and three of the 2-replica batch gave replica 0 a cpp_reached
+//!   of 3.2933, 3.2800 and 3.2867 (the device's atomics ordered the float sums differently from
+//!   run to run).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -23,20 +32,36 @@ const VOLATILE: &[&str] = &[
     "git_rev",
 ];
 
+/// Keys added to the contract since 688dfd3, with the issue that added them.
+pub(crate) const ADDED: &[(&str, &str)] = &[
+    // issue 17 item 1: the energy in the lowest momentum modes (result.json, replica lines).
+    ("mode_energy", "17"),
+    // issue 17 item 4: whether the growth fit used the dense samples.
+    ("dense", "17"),
+];
+
+/// Keys whose values changed on purpose since 688dfd3 (see the module documentation).
+const CHANGED: &[&str] = &["growth"];
+
+/// timeseries.csv columns added since 688dfd3 (issue 17 item 1), after the old ones.
+fn added_column(c: &str) -> bool {
+    c == "temperature_thermal" || c.starts_with("ke_")
+}
+
 fn golden(dir: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    crate::common::source_dir()
         .join("tests/golden/688dfd3")
         .join(dir)
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let p = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("golden-{name}"));
+    let p = crate::common::scratch_root().join(format!("golden-{name}"));
     let _ = std::fs::remove_dir_all(&p);
     p
 }
 
 fn bin(args: &[&str], out: Option<&Path>) -> String {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"));
+    let mut cmd = Command::new(crate::common::bin_path());
     cmd.args(args);
     if let Some(out) = out {
         cmd.arg("--out").arg(out);
@@ -55,28 +80,53 @@ fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// `new` has exactly `old`'s keys, recursively; with `values`, equal values too (except
-/// [`VOLATILE`] keys).
+/// `new` has every key of `old`, recursively, and no other key but [`ADDED`] ones; with `values`,
+/// equal values too (except [`VOLATILE`] and [`CHANGED`] keys).
 fn same_json(at: &str, old: &Value, new: &Value, values: bool) {
     match (old, new) {
         (Value::Object(a), Value::Object(b)) => {
-            let ka: Vec<&String> = a.keys().collect();
-            let mut missing: Vec<&&String> = ka.iter().filter(|k| !b.contains_key(**k)).collect();
-            let mut extra: Vec<&String> = b.keys().filter(|k| !a.contains_key(*k)).collect();
+            let mut missing: Vec<&String> = a.keys().filter(|k| !b.contains_key(*k)).collect();
+            let mut extra: Vec<&String> = b
+                .keys()
+                .filter(|k| !a.contains_key(*k) && !ADDED.iter().any(|(n, _)| n == k))
+                .collect();
             missing.sort();
             extra.sort();
             assert!(
                 missing.is_empty() && extra.is_empty(),
-                "{at}: keys missing {missing:?}, keys added {extra:?}"
+                "{at}: keys missing {missing:?}, keys added {extra:?} (a new key goes into ADDED \
+                 with its issue; an old key is never removed or renamed)"
             );
             for (k, v) in a {
                 if !VOLATILE.contains(&k.as_str()) {
+                    let values = values && !CHANGED.contains(&k.as_str());
                     same_json(&format!("{at}.{k}"), v, &b[k], values);
                 }
             }
         }
         _ if values => assert_eq!(old, new, "{at}: value changed"),
         _ => {}
+    }
+}
+
+/// timeseries.csv: 688dfd3's columns first, in order, then only [`added_column`]s; with
+/// `values`, the old columns of every line byte for byte.
+fn same_csv(at: &str, old: &str, new: &str, values: bool) {
+    let cells = |line: &str| line.split(',').map(str::to_string).collect::<Vec<_>>();
+    let (old_lines, new_lines): (Vec<&str>, Vec<&str>) =
+        (old.lines().collect(), new.lines().collect());
+    let (oh, nh) = (cells(old_lines[0]), cells(new_lines[0]));
+    assert!(
+        nh.len() >= oh.len() && nh[..oh.len()] == oh[..],
+        "{at}: the old columns {oh:?} are not first in {nh:?}"
+    );
+    let extra: Vec<&String> = nh[oh.len()..].iter().filter(|c| !added_column(c)).collect();
+    assert!(extra.is_empty(), "{at}: columns added {extra:?}");
+    if values {
+        assert_eq!(old_lines.len(), new_lines.len(), "{at}: rows");
+        for (k, (a, b)) in old_lines.iter().zip(&new_lines).enumerate().skip(1) {
+            assert_eq!(cells(a)[..], cells(b)[..oh.len()], "{at}: row {k} changed");
+        }
     }
 }
 
@@ -104,12 +154,7 @@ fn compare(name: &str, new: &Path, files: &[&str], values: bool) {
         let new_text = read(&new.join(f));
         let at = format!("{name}/{f}");
         if f.ends_with(".csv") {
-            if values {
-                assert_eq!(old_text, new_text, "{at} changed");
-            } else {
-                let header = |t: &str| t.lines().next().map(str::to_string);
-                assert_eq!(header(&old_text), header(&new_text), "{at}: header changed");
-            }
+            same_csv(&at, &old_text, &new_text, values);
         } else if f.ends_with(".jsonl") {
             let (a, b) = (lines(&old_text), lines(&new_text));
             assert_eq!(a.len(), b.len(), "{at}: line count");
@@ -172,9 +217,9 @@ fn run_edmd_files_are_key_for_key_and_value_for_value_those_of_688dfd3() {
 }
 
 #[test]
-fn run_dem_cpu_files_are_key_for_key_and_value_for_value_those_of_688dfd3() {
+fn run_dem_cpu_files_are_key_for_key_those_of_688dfd3() {
     let args = ["--backend", "dem-cpu", "--n", "500", "--cpp", "5"];
-    run_case("run-demcpu", &args, SINGLE, true);
+    run_case("run-demcpu", &args, SINGLE, false);
     let args = [
         "--backend",
         "dem-cpu",
@@ -187,7 +232,7 @@ fn run_dem_cpu_files_are_key_for_key_and_value_for_value_those_of_688dfd3() {
         "--replicas",
         "2",
     ];
-    run_case("run-demcpu-rep", &args, REPLICAS, true);
+    run_case("run-demcpu-rep", &args, REPLICAS, false);
 }
 
 #[test]
@@ -208,7 +253,7 @@ fn scan_lines_are_key_for_key_and_value_for_value_those_of_688dfd3() {
         "--jobs",
         "1",
     ];
-    scan_case("scan-demcpu", &args, true);
+    scan_case("scan-demcpu", &args, false);
 }
 
 #[test]

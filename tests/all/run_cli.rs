@@ -1,5 +1,5 @@
 //! `granhcs-gpu run`: the protocol (melt, rescaling, collapse, TC) and the result files' contract
-//! (DESIGN §6), through the library and through the binary.
+//! (docs/output-contract.md), through the library and through the binary.
 
 use std::path::Path;
 use std::process::Command;

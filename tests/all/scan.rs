@@ -1,6 +1,6 @@
 //! `granhcs-gpu scan` and `merge`: brackets on synthetic replicas, Clopper–Pearson values, seeds,
 //! resume after a kill or a truncated line, shards merged against an unsharded scan, the
-//! report.json contract (DESIGN §6), and bad input refused with exit code 2.
+//! report.json contract (docs/output-contract.md), and bad input refused with exit code 2.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -905,7 +905,7 @@ fn growth_fit_recovers_a_noisy_exponential_and_theory_crosses_zero_at_the_critic
             assert!(theory_rate(0.25, 0.1, l, mode, sonine).abs() < 1e-6);
         }
         // Far above threshold the vortex rate tends to ζ/(2ω) = half the Haff rate per cpp
-        // (THEORY.md: s⊥ = ζ/2 − ηk²/n, ζ/ω = −d ln T/d cpp).
+        // (docs/theory.md: s⊥ = ζ/2 − ηk²/n, ζ/ω = −d ln T/d cpp).
         let big = theory_rate(0.25, 0.1, 1e4, Mode::Vortex, sonine);
         assert!(
             (big - 0.5 * c.haff_rate()).abs() < 1e-3 * big,

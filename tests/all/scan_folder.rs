@@ -14,7 +14,7 @@ use rand::{Rng, SeedableRng};
 use serde_json::{json, Value};
 
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_granhcs-gpu"))
+    Command::new(crate::common::bin_path())
 }
 
 fn tmp(name: &str) -> PathBuf {

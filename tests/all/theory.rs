@@ -1,5 +1,5 @@
 //! Tests of the kinetic theory (src/theory): independent reference values, every check of
-//! THEORY.md, the paper's statements, closed-form against numerical critical lengths, and the
+//! docs/theory.md, the paper's statements, closed-form against numerical critical lengths, and the
 //! 3×3 eigenvalue solver.
 
 use std::f64::consts::PI;
@@ -36,9 +36,9 @@ fn grid() -> Vec<(f64, f64)> {
 // Independent values.
 
 /// Reference values from tests/data/theory_reference.py: an independent transcription of
-/// THEORY.md in Python/mpmath at 40 digits (not generated from the Rust code), which computes the
+/// docs/theory.md in Python/mpmath at 40 digits (not generated from the Rust code), which computes the
 /// critical lengths through the dimensional route (k⊥² = ρζ/(2η), k∥² = (3/4)nζ(2g−C_p)/(C_pκ−nμ),
-/// L = 2π/k) rather than through the closed forms of PAPER.md Eqs. 7–8, so agreement also checks
+/// L = 2π/k) rather than through the closed forms of the paper's Eqs. 7–8, so agreement also checks
 /// those prefactors. Columns: χ, a₂, ζ₀*, η*, κ*, μ*, C_p, g, L_vortex/d, L_cluster/d, haff_rate.
 /// Tolerance 1e-12 relative: f64 evaluation of these rational expressions loses at most a few
 /// hundred ulps (the worst is μ* at e = 0.8, where the terms of the numerator partly cancel).
@@ -246,7 +246,7 @@ fn a_hand_computed_point() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// THEORY.md checks.
+// docs/theory.md §8 checks.
 
 #[test]
 fn dilute_limit_gives_the_bdks98_forms() {
@@ -278,7 +278,7 @@ fn dilute_limit_gives_the_bdks98_forms() {
 
 #[test]
 fn dilute_standard_values_match_the_published_bdks98_numbers() {
-    // Independent of THEORY.md's algebra: BDKS98 give at α = 1 the elastic Boltzmann values
+    // Independent of docs/theory.md's algebra: BDKS98 give at α = 1 the elastic Boltzmann values
     // η* = κ* = 1 and μ* = 0 in these units (first Sonine, by construction of η₀ and κ₀).
     for s in Sonine::ALL {
         let c = evaluate(1.0, 1e-12, s);
@@ -291,7 +291,7 @@ fn dilute_standard_values_match_the_published_bdks98_numbers() {
 #[test]
 fn elastic_limit() {
     // α = 1: a₂ = ζ* = μ* = 0 exactly; η* = (1/χ)(1 + 8φχ/5)² + 768φ²χ/(25π),
-    // κ* = (1/χ)(1 + 12φχ/5)² + 512φ²χ/(25π) (THEORY.md). Same algebra rearranged: 1e-13.
+    // κ* = (1/χ)(1 + 12φχ/5)² + 512φ²χ/(25π) (docs/theory.md). Same algebra rearranged: 1e-13.
     for phi in [0.01, 0.05, 0.15, 0.3, 0.45] {
         for s in Sonine::ALL {
             let c = evaluate(1.0, phi, s);
@@ -347,7 +347,7 @@ fn l_vortex_grows_as_one_over_sqrt_one_minus_alpha() {
     reason = "the digits are mpmath's, pasted as printed"
 )]
 fn haff_rate_at_alpha_quarter() {
-    // THEORY.md: d ln T/d(cpp) = −(1/3)(1−α²)(1+3a₂/16)/(1−a₂/16) ≈ −0.3231 at α = 0.25; the
+    // docs/theory.md: d ln T/d(cpp) = −(1/3)(1−α²)(1+3a₂/16)/(1−a₂/16) ≈ −0.3231 at α = 0.25; the
     // exact value −0.32308467741935484 is from tests/data/theory_reference.py (mpmath).
     let r = haff::dlnt_dcpp(0.25);
     assert!((r + 0.3231).abs() < 5e-5, "{r}");
@@ -406,7 +406,7 @@ fn variants_differ_only_in_the_collision_frequencies() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The paper's statements (PAPER.md, Figs. 3–4).
+// The paper's statements (the paper, Figs. 3–4).
 
 #[test]
 fn paper_alpha_quarter_orders_the_instabilities_oppositely() {
@@ -472,7 +472,7 @@ fn numerical_zero_crossings_equal_the_closed_forms() {
                 1e-8,
                 &format!("L_cluster e={e} phi={phi} {s}"),
             );
-            // The dimensional closed forms of THEORY.md's derivation agree with Eqs. 7–8.
+            // The dimensional closed forms of docs/theory.md's derivation agree with Eqs. 7–8.
             assert_rel(
                 2.0 * PI / h.k_vortex().unwrap(),
                 c.l_vortex.unwrap(),

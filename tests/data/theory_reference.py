@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
-"""Independent reference values for tests/all/theory.rs, written from /work/shared/THEORY.md
+"""Independent reference values for tests/all/theory.rs, written from docs/theory.md
 (not from the Rust code), evaluated with mpmath at 40 significant digits.
 
 Critical lengths are computed here through the dimensional derivation route
 (k_perp^2 = rho*zeta/(2 eta), k_par^2 = (3/4) n zeta (2g - Cp)/(Cp kappa - n mu/T), L = 2 pi/k,
-with m = T = d = 1) rather than through PAPER.md Eqs. 7-8, so that agreement also checks the
+with m = T = d = 1) rather than through the paper's Eqs. 7-8, so that agreement also checks the
 prefactors of the closed forms. Run: python3 tests/data/theory_reference.py
 """
 from mpmath import mp, mpf, pi, sqrt

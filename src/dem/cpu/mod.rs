@@ -3,7 +3,7 @@
 //! ([`fast`]), and the host logic that sequences them. Its settings, errors and reduction are the
 //! shared core's ([`crate::dem::config`], [`crate::dem::error`], [`crate::dem::reduction`]).
 //!
-//! One step (velocity Verlet, DESIGN §4), as the kernels run it ([`DemCpu::step`], the mirror of
+//! One step (velocity Verlet, docs/model.md §4), as the kernels run it ([`DemCpu::step`], the mirror of
 //! dem-gpu kernel by kernel):
 //! 1. [`mirror::kick_drift()`]: v_{n+½} = v_n + F_n dt/2, x_{n+1} = wrap(x_n + v_{n+½} dt);
 //! 2. [`fast::rebuild_bound::reduce_max_speed_sq`]; if the rebuild bound passes half the skin (below),
@@ -509,7 +509,7 @@ impl<R: Real> DemCpu<R> {
 
     /// Advance in blocks of `check_every` steps until the collisions per particle since the start
     /// reach `cpp` (overshooting by less than one block), or `max_steps` steps have been taken in
-    /// this call. Returns the steps taken. The clock a run driver needs (DESIGN §1: cpp).
+    /// this call. Returns the steps taken. The clock a run driver needs (docs/model.md §1: cpp).
     pub fn advance_to_cpp(&mut self, cpp: f64, max_steps: u64) -> Result<u64, DemError> {
         let mut taken = 0;
         while self.cpp() < cpp && taken < max_steps {

@@ -1,6 +1,6 @@
 //! The GPU soft-sphere engine (dem-gpu): the kernels of dem-cpu as WGSL compute shaders, one file
 //! per kernel in `shaders/` with the name of its dem-cpu counterpart, and the host logic that
-//! records them (DESIGN §4).
+//! records them (docs/model.md §4).
 //!
 //! Three types, kept apart (STYLE principle 5): [`GpuContext`] (device, queue, adapter),
 //! [`DemKernels`] (pipelines, built once per device and precision, shared through an `Arc`), and

@@ -4,7 +4,7 @@
 //!
 //! A new collision is a pair that overlaps after this step's drift and did not before it. The
 //! previous separation is recomputed from the drift velocity, r_{n−1} = r_n − (v_i − v_j)·dt
-//! (x_{n−1} = x_n − v_{n−½}·dt, DESIGN §4), which is exact and needs no memory of past contacts.
+//! (x_{n−1} = x_n − v_{n−½}·dt, docs/model.md §4), which is exact and needs no memory of past contacts.
 //! (Testing with the end-of-step velocity instead misses 2–3% of contacts at S = 50, 14–19% at
 //! S = 10.) Every pair is seen by both partners, so each partner counts the collision once: the
 //! sum over particles is twice the number of collisions, and cpp = Σ_i collisions_i / N.

@@ -1384,7 +1384,7 @@ fn variants_parse_by_name_and_refuse_unknown_names() {
     assert_eq!(one.names(), "wide_reduce");
     assert_eq!(
         GpuVariants::all().names(),
-        "chunked_submit,wide_reduce,slot_major"
+        "chunked_submit,wide_reduce,slot_major,per_replica_reduce"
     );
     assert_eq!(GpuVariants::default().names(), "none");
     let err = GpuVariants::parse("chunked_submit,fast")
@@ -1398,6 +1398,32 @@ fn variants_parse_by_name_and_refuse_unknown_names() {
         err.contains("chunked_submit, wide_reduce, slot_major"),
         "{err}"
     );
+}
+
+#[test]
+fn an_invalid_variants_variable_is_one_line_naming_it() {
+    // What variants_from_env returns for each value std::env::var can give (the variable itself
+    // is not set here: the kernels of tests running beside this one read it).
+    use std::env::VarError;
+    assert_eq!(
+        GpuVariants::from_var(Err(VarError::NotPresent)),
+        Ok(GpuVariants::default())
+    );
+    assert_eq!(
+        GpuVariants::from_var(Ok("per_replica_reduce".into())),
+        Ok(GpuVariants {
+            per_replica_reduce: true,
+            ..GpuVariants::default()
+        })
+    );
+    for bad in [
+        GpuVariants::from_var(Ok("wide_reduce,per_replica".into())),
+        GpuVariants::from_var(Err(VarError::NotUnicode("\u{0}".into()))),
+    ] {
+        let reason = bad.unwrap_err();
+        assert!(reason.starts_with("GRANHCS_GPU_VARIANTS: "), "{reason}");
+        assert!(!reason.contains('\n'), "{reason}");
+    }
 }
 
 #[test]
@@ -1434,28 +1460,39 @@ fn the_wide_reduce_source_rewrites_both_sizes_and_validates() {
 
 #[test]
 fn every_variant_gives_the_default_run_to_round_off() {
-    // Each A/B switch on its own, and all at once, against the default kernels on one state:
-    // the same collisions and rebuilds, positions and velocities within round-off (only
-    // wide_reduce sums in another order, which moves the rescale factor by an ulp or so; f64, so
-    // 300 steps of a chaotic gas amplify that to far below 1e-9, as the f64 run against dem-cpu).
+    // Each A/B switch on its own, and all at once, against the default kernels on one batch of
+    // B = 3 replicas (so per_replica_reduce runs 3 workgroups and cpp_gate judges 3 replicas;
+    // N = 500 is not a multiple of any workgroup): the same collisions, rebuilds and cpp stop,
+    // positions and velocities within round-off in every replica. Only wide_reduce sums in
+    // another order, which moves the rescale factor by an ulp or so (f64, so 300 steps of a
+    // chaotic gas amplify that to far below 1e-9, as the f64 run against dem-cpu); every other
+    // variant does the same arithmetic in the same order, so it must give the same bits.
+    // Then advance_to_cpp (the gate, one submit per ring of checks).
     let Some(ctx) = gpu_or_skip("every_variant_gives_the_default_run_to_round_off") else {
         return;
     };
     if !ctx.supports(Precision::F64) {
         return;
     }
-    let state = initial_state(500, 0.1, 1.0, SEED ^ 9).unwrap();
+    let states: Vec<ParticleState> = (0..3)
+        .map(|r| initial_state(500, 0.1, 1.0, SEED ^ (9 + 7 * r)).unwrap())
+        .collect();
     let run = |variants: GpuVariants| {
         let k = Arc::new(DemKernels::with_variants(&ctx, Precision::F64, variants).unwrap());
-        let mut gpu = DemGpu::<f64>::new(&ctx, k, &state, &config(0.05)).unwrap();
+        let mut gpu = DemGpu::<f64>::new_batch(&ctx, k, &states, &config(0.05)).unwrap();
+        // Blocks of 75 steps: 4 blocks in the advance, so chunked_submit records each while the
+        // one before is in flight, in 2 chunks each, and an odd block ends between checks on
+        // the back pair (the copy back).
+        gpu.set_steps_per_submit(75);
         gpu.advance(300).unwrap();
-        let cpp = gpu.advance_to_cpp(gpu.cpp() + 0.5, 10_000).unwrap();
-        (
-            gpu.to_state().unwrap(),
-            gpu.collisions(),
-            gpu.rebuilds(),
-            cpp,
-        )
+        assert_eq!(gpu.submits(), 4);
+        // The gate stops when the last replica reaches the goal.
+        let least = (0..3)
+            .map(|r| gpu.replica_cpp(r))
+            .fold(f64::INFINITY, f64::min);
+        let steps = gpu.advance_to_cpp(least + 0.5, 10_000).unwrap();
+        let cpp: Vec<u64> = (0..3).map(|r| gpu.replica_cpp(r).to_bits()).collect();
+        (gpu.to_states().unwrap(), cpp, gpu.rebuilds(), steps)
     };
     let base = run(GpuVariants::default());
     let mut each: Vec<GpuVariants> = GpuVariants::NAMES
@@ -1465,19 +1502,30 @@ fn every_variant_gives_the_default_run_to_round_off() {
     each.push(GpuVariants::all());
     for variants in each {
         let got = run(variants);
-        let (dx, dv) = state_difference(&base.0, &got.0);
-        println!(
-            "{}: max |Δx| = {dx:.3e}, max |Δv| = {dv:.3e}",
-            variants.names()
-        );
-        assert!(
-            dx < 1e-9 && dv < 1e-9,
-            "{}: {dx:e} {dv:e}",
-            variants.names()
-        );
+        for r in 0..3 {
+            let (dx, dv) = state_difference(&base.0[r], &got.0[r]);
+            println!(
+                "{} replica {r}: max |Δx| = {dx:.3e}, max |Δv| = {dv:.3e}",
+                variants.names()
+            );
+            if variants.wide_reduce {
+                assert!(
+                    dx < 1e-9 && dv < 1e-9,
+                    "{} replica {r}: {dx:e} {dv:e}",
+                    variants.names()
+                );
+            } else {
+                assert_eq!(
+                    (&got.0[r].positions, &got.0[r].velocities),
+                    (&base.0[r].positions, &base.0[r].velocities),
+                    "{} replica {r}: not the same bits",
+                    variants.names()
+                );
+            }
+        }
         assert_eq!(
-            (got.1, got.2, got.3),
-            (base.1, base.2, base.3),
+            (&got.1, got.2, got.3),
+            (&base.1, base.2, base.3),
             "{}",
             variants.names()
         );

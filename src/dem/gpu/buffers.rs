@@ -105,8 +105,10 @@ pub struct DemGpuBuffers {
     pub gate_full: wgpu::Buffer,
     /// cpp_gate's goal: collisions (low, high word) and replicas.
     pub goal: wgpu::Buffer,
-    /// MAP_READ buffer of the per-submit readback: stats, then history (real), then history (u32).
-    pub staging: wgpu::Buffer,
+    /// MAP_READ buffers of the per-submit readback: stats, then history (real), then history
+    /// (u32). Blocks alternate between the two ([`super::DemGpu`] with `chunked_submit` maps one
+    /// while it records into the other).
+    pub staging: [wgpu::Buffer; 2],
     /// Workgroup grid of the per-particle kernels.
     pub particle_grid: (u32, u32),
     /// Checks held by the history ring (each an entry per replica).
@@ -268,7 +270,8 @@ impl DemGpuBuffers {
 
         // Reduction levels, each replica with its own partials (replica-major): level 0 from
         // reduce_particles, inner reduce_final passes while a replica has more than a workgroup
-        // of partials, then the last pass (one workgroup, one result per replica, recorded).
+        // of partials, then the last pass (one workgroup, or one per replica with
+        // `per_replica_reduce`; one result per replica, recorded).
         let mut reduce_real = Vec::new();
         let mut reduce_u32 = Vec::new();
         let mut reduce_grids = Vec::new();
@@ -296,7 +299,13 @@ impl DemGpuBuffers {
                 bytemuck::bytes_of(&PassParams::for_replicas(per as u32, last, b32)),
             ));
             if last {
-                push_level(replicas, (1, 1));
+                // One workgroup for all replicas, or one per replica (`per_replica_reduce`).
+                let grid = if kernels.variants().per_replica_reduce {
+                    dispatch_grid(b32, max_per_dimension)
+                } else {
+                    (1, 1)
+                };
+                push_level(replicas, grid);
                 break;
             }
             let next = per.div_ceil(wf);
@@ -345,11 +354,15 @@ impl DemGpuBuffers {
         let history_u32 = exact("history (u32)", entries * 16);
         let stats = exact("stats", (STATS_WORDS * 4) as u64);
         let [_, _, (off, last)] = staging_layout(entries as u32, rb);
-        let staging = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("dem-gpu staging"),
-            size: off + last,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
+        // Two, so that a block's readback can be mapped while the next block records
+        // (`chunked_submit`); otherwise only the first is used.
+        let staging = ["dem-gpu staging 0", "dem-gpu staging 1"].map(|label| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: off + last,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
         });
 
         let cells = u64::from(grid.n_cells) * replicas + 1;
@@ -699,27 +712,60 @@ pub fn map_read(
     staging: &wgpu::Buffer,
     size: u64,
 ) -> Result<Vec<u8>, GpuError> {
-    let fail = |message: String| GpuError::Readback {
-        what: "a dem-gpu buffer".to_string(),
-        message,
-    };
-    let slice = staging.slice(0..size);
-    let (sender, receiver) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |result| {
-        // The receiver waits below; if it is gone there is no one to tell.
-        let _ = sender.send(result);
-    });
-    device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| fail(e.to_string()))?;
-    receiver
-        .recv()
-        .map_err(|e| fail(e.to_string()))?
-        .map_err(|e| fail(e.to_string()))?;
-    let bytes = slice
-        .get_mapped_range()
-        .map_err(|e| fail(e.to_string()))?
-        .to_vec();
-    staging.unmap();
-    Ok(bytes)
+    MappedRead::start(staging, size).finish(device, staging, None)
+}
+
+/// A map of a MAP_READ buffer requested ([`MappedRead::start`]) and not yet waited for
+/// ([`MappedRead::finish`]): in between, the host may record and submit more work (that does
+/// not touch this buffer) while the device runs up to the readback's copy.
+#[derive(Debug)]
+pub struct MappedRead {
+    size: u64,
+    done: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
+}
+
+impl MappedRead {
+    /// Ask for the first `size` bytes of `staging` to be mapped once the work submitted so far
+    /// that uses it is done.
+    pub fn start(staging: &wgpu::Buffer, size: u64) -> Self {
+        let (sender, done) = std::sync::mpsc::channel();
+        staging
+            .slice(0..size)
+            .map_async(wgpu::MapMode::Read, move |result| {
+                // The receiver waits in finish; if it is gone there is no one to tell.
+                let _ = sender.send(result);
+            });
+        Self { size, done }
+    }
+
+    /// Wait for `submission` (`None`: everything submitted so far), then copy the mapped bytes
+    /// out and unmap `staging` (the buffer given to [`Self::start`]).
+    pub fn finish(
+        self,
+        device: &wgpu::Device,
+        staging: &wgpu::Buffer,
+        submission: Option<wgpu::SubmissionIndex>,
+    ) -> Result<Vec<u8>, GpuError> {
+        let fail = |message: String| GpuError::Readback {
+            what: "a dem-gpu buffer".to_string(),
+            message,
+        };
+        device
+            .poll(wgpu::PollType::Wait {
+                submission_index: submission,
+                timeout: None,
+            })
+            .map_err(|e| fail(e.to_string()))?;
+        self.done
+            .recv()
+            .map_err(|e| fail(e.to_string()))?
+            .map_err(|e| fail(e.to_string()))?;
+        let slice = staging.slice(0..self.size);
+        let bytes = slice
+            .get_mapped_range()
+            .map_err(|e| fail(e.to_string()))?
+            .to_vec();
+        staging.unmap();
+        Ok(bytes)
+    }
 }

@@ -196,7 +196,11 @@ dem_kernels! {
     /// history (real, u32), stats (atomic; word 2: reductions recorded).
     reduce_final: REDUCE_FINAL [
         Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32",
+        /// [`REDUCE_FINAL`] with `COUNT_ONLY = true`: counts a check in stats word 2 and
+        /// nothing else; recorded after the last pass with the `per_replica_reduce` variant
+        /// (the same bind group as that pass).
+        reduce_count("COUNT_ONLY" = 1.0);
     /// `rebuild_test`: full dispatch arguments, dispatch arguments (indirect), stats (atomic;
     /// word 1: rebuilds, word 3: the rebuild flag, consumed).
     rebuild_test: REBUILD_TEST [Read, ReadWrite, ReadWrite]
@@ -378,12 +382,17 @@ pub fn reduce_particles_source(variants: GpuVariants) -> Result<String, GpuError
 }
 
 /// The override constants that `variants` sets in the kernel `name`: `SLOT_MAJOR` in the three
-/// kernels that touch the neighbour lists (only those declare it).
+/// kernels that touch the neighbour lists, `PER_REPLICA` in the two that finish a batch's
+/// check (only those declare them).
 fn variant_constants(name: &str, variants: GpuVariants) -> Vec<(&'static str, f64)> {
     let lists = ["neighbour_build", "contact_forces", "force_kick_drift"];
+    let finish = ["reduce_final", "cpp_gate"];
+    let mut constants = Vec::new();
     if variants.slot_major && lists.contains(&name) {
-        vec![("SLOT_MAJOR", 1.0)]
-    } else {
-        Vec::new()
+        constants.push(("SLOT_MAJOR", 1.0));
     }
+    if variants.per_replica_reduce && finish.contains(&name) {
+        constants.push(("PER_REPLICA", 1.0));
+    }
+    constants
 }

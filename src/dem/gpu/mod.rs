@@ -76,8 +76,11 @@
 //! [`GpuVariants`] (environment variable `GRANHCS_GPU_VARIANTS`, read when the kernels are
 //! built) switches on kernel and recording shapes meant for a hardware GPU beside the ones
 //! measured fastest on lavapipe (the default): `chunked_submit` (a block goes to the queue every
-//! few checks, so the device runs while the host records) and `wide_reduce` (reduce_particles
-//! with 256 invocations of 4 particles). See `variants.rs`.
+//! few checks, so the device runs while the host records, and `advance` records the next
+//! block before it waits for a block's readback), `wide_reduce` (reduce_particles
+//! with 256 invocations of 4 particles), `slot_major` (lists at k·N + i) and
+//! `per_replica_reduce` (a batch's last reduction pass in one workgroup per replica, and
+//! cpp_gate judging the replicas in parallel). See `variants.rs`.
 //!
 //! ## Batches
 //! [`DemGpu::new_batch`] holds B replicas (same N, L and law; different states) side by side in
@@ -236,9 +239,8 @@ pub struct DemGpu<R: Real> {
     /// Σ w², Σ w⁴ (w = v − the previous mean) of each replica's last reduction: the moments of
     /// a2, scale-free, so a rescale after the reduction does not change what they give.
     moments: Vec<[f64; 2]>,
-    /// The steps of the checks recorded in the current submit (capacity: the ring; no
-    /// allocation per submit).
-    pending: Vec<(u64, bool, usize)>,
+    /// The staging buffer the next block reads back through (blocks alternate).
+    staging_turn: usize,
     /// The mode-sum buffers of the last shell count asked for (made on first use).
     mode_sums: Option<ModeSums>,
 }
@@ -436,7 +438,7 @@ impl<R: Real> DemGpu<R> {
             submits: 0,
             last: vec![Reduction::default(); b],
             moments: vec![[f64::NAN; 2]; b],
-            pending: Vec::with_capacity(HISTORY_CAPACITY as usize),
+            staging_turn: 0,
             mode_sums: None,
         };
         // As dem-cpu: lists and forces at t = 0, then no collision counted so far.
@@ -652,6 +654,13 @@ impl<R: Real> DemGpu<R> {
         for (l, bg) in b.reduce_final.iter().enumerate() {
             run(pass, &k.reduce_final, bg, g.reduce_grids[l + 1], l + 2);
         }
+        if k.variants().per_replica_reduce {
+            // The last pass (B workgroups) left the count to this dispatch: gated by the same
+            // arguments (only its first invocation counts, whatever the grid).
+            let last = b.reduce_final.len();
+            let bg = b.reduce_final.last().expect("a reduction has a last pass");
+            run(pass, &k.reduce_count, bg, (1, 1), last + 1);
+        }
         if rescale {
             run(pass, &k.rescale, &b.rescale, g.particle_grid, 0);
         }
@@ -721,9 +730,43 @@ impl<R: Real> DemGpu<R> {
     pub fn advance(&mut self, steps: u64) -> Result<Reduction<R>, DemGpuError> {
         let end = self.steps + steps;
         let start = self.steps;
-        while self.steps < end {
-            let block_end = (self.steps + self.steps_per_submit).min(end);
-            self.submit_block(block_end, Some((start, end)), None)?;
+        if !self.kernels.variants().chunked_submit {
+            while self.steps < end {
+                let block_end = (self.steps + self.steps_per_submit).min(end);
+                self.submit_block(block_end, Some((start, end)), None)?;
+            }
+            return Ok(self.last[0]);
+        }
+        // chunked_submit: block k + 1 is recorded (and its chunks submitted) before block k's
+        // readback is waited for, so the device is never idle while the host records, and
+        // block k's map completes in the background. Nothing recorded depends on a block's
+        // readback here (no goal: every check of a block runs). After a stop in block k the
+        // device has also run block k + 1, which is drained, not replayed.
+        let mut in_flight: Option<InFlight> = None;
+        let mut recorded_to = self.steps;
+        while recorded_to < end {
+            let block_end = (recorded_to + self.steps_per_submit).min(end);
+            let next = self.record_block(recorded_to + 1, block_end, Some((start, end)), None);
+            recorded_to = next.last_step;
+            if let Some(block) = in_flight.replace(next) {
+                if let Err(e) = self.finish_block(block) {
+                    if let Some(next) = in_flight.take() {
+                        // The error is the one to report; this only frees the staging buffer.
+                        // The device counted the drained block's checks (all ran: no goal),
+                        // so the host does too, and later reductions find their slots.
+                        let _ = next.read.finish(
+                            &self.device,
+                            &self.buffers.staging[next.staging],
+                            Some(next.submission),
+                        );
+                        self.recorded += next.pending.len() as u64;
+                    }
+                    return Err(e);
+                }
+            }
+        }
+        if let Some(block) = in_flight {
+            self.finish_block(block)?;
         }
         Ok(self.last[0])
     }
@@ -772,10 +815,25 @@ impl<R: Real> DemGpu<R> {
         advance: Option<(u64, u64)>,
         goal: Option<u64>,
     ) -> Result<(), DemGpuError> {
-        let first = self.steps + 1;
-        self.pending.clear();
+        let block = self.record_block(self.steps + 1, block_end, advance, goal);
+        self.finish_block(block)
+    }
+
+    /// Record steps `first ..= block_end` (fewer if the history ring fills first: see
+    /// [`InFlight::last_step`]) as [`Self::submit_block`] describes, submit them with the copy
+    /// of the stats and history into the next staging buffer, and ask for that buffer's map;
+    /// [`Self::finish_block`] waits for it and replays. Touches no host state that a replay
+    /// reads, so a block may be recorded while the one before it is still in flight.
+    fn record_block(
+        &mut self,
+        first: u64,
+        block_end: u64,
+        advance: Option<(u64, u64)>,
+        goal: Option<u64>,
+    ) -> InFlight {
+        let mut pending = Vec::with_capacity(HISTORY_CAPACITY as usize);
         let mut encoder = self.device.create_command_encoder(&Default::default());
-        let mut last_step = self.steps;
+        let mut last_step = first - 1;
         // The bind group set whose positions and velocities are current (force_kick_drift
         // alternates them).
         let mut cur = 0;
@@ -824,9 +882,9 @@ impl<R: Real> DemGpu<R> {
                             let b = &self.bind[cur];
                             dispatch(&mut pass, &self.kernels.cpp_gate, &b.cpp_gate, (1, 1));
                         }
-                        self.pending.push((last_step, self.setup.rescale, cur));
+                        pending.push((last_step, self.setup.rescale, cur));
                         chunk_checks += 1;
-                        if self.pending.len() == HISTORY_CAPACITY as usize {
+                        if pending.len() == HISTORY_CAPACITY as usize {
                             ring_full = true;
                             break;
                         }
@@ -840,6 +898,8 @@ impl<R: Real> DemGpu<R> {
                 break;
             }
             self.queue.submit([encoder.finish()]);
+            // Let wgpu retire what has finished (never waits).
+            let _ = self.device.poll(wgpu::PollType::Poll);
             encoder = self.device.create_command_encoder(&Default::default());
         }
         // Between submits the front pair is current (dumps, spectra, tests and the direct
@@ -849,23 +909,56 @@ impl<R: Real> DemGpu<R> {
         if cur == 1 && goal.is_none() {
             self.copy_back(&mut encoder);
         }
-        let history = self.copy_to_staging(&mut encoder);
-        self.queue.submit([encoder.finish()]);
+        let staging = self.staging_turn;
+        self.staging_turn = 1 - staging;
+        let layout = self.copy_to_staging(&mut encoder, staging);
+        let submission = self.queue.submit([encoder.finish()]);
         self.submits += 1;
-        let (stats, real, words) = self.read_staging(history)?;
+        let (offset, size) = layout[2];
+        InFlight {
+            first,
+            last_step,
+            gated: goal.is_some(),
+            pending,
+            staging,
+            layout,
+            submission,
+            read: buffers::MappedRead::start(&self.buffers.staging[staging], offset + size),
+        }
+    }
+
+    /// Wait for `block`'s readback and replay its checks on the host (see
+    /// [`Self::submit_block`]).
+    fn finish_block(&mut self, block: InFlight) -> Result<(), DemGpuError> {
+        let InFlight {
+            first,
+            mut last_step,
+            gated,
+            mut pending,
+            staging,
+            layout,
+            submission,
+            read,
+        } = block;
+        let bytes = read.finish(
+            &self.device,
+            &self.buffers.staging[staging],
+            Some(submission),
+        )?;
+        let (stats, real, words) = staging_parts::<R>(&bytes, layout);
         self.device_rebuilds = u64::from(stats[1]);
-        if goal.is_some() {
+        if gated {
             // The checks that ran (reduce_final counts them); the submit stopped after the last.
             let ran = (u64::from(stats[2]).wrapping_sub(self.recorded) & 0xFFFF_FFFF) as usize;
-            if ran == 0 || ran > self.pending.len() {
+            if ran == 0 || ran > pending.len() {
                 return Err(GpuError::InvalidInput(format!(
                     "cpp_gate: {ran} of {} checks ran",
-                    self.pending.len()
+                    pending.len()
                 ))
                 .into());
             }
-            self.pending.truncate(ran);
-            let &(stop, _, parity) = self.pending.last().expect("ran ≥ 1");
+            pending.truncate(ran);
+            let &(stop, _, parity) = pending.last().expect("ran ≥ 1");
             last_step = stop;
             if parity == 1 {
                 let mut encoder = self.device.create_command_encoder(&Default::default());
@@ -883,8 +976,8 @@ impl<R: Real> DemGpu<R> {
                 self.physical_time[r] += self.setup.dt * self.log_velocity_scale[r].exp();
             }
             self.steps = t;
-            while j < self.pending.len() && self.pending[j].0 == t {
-                let (step, rescaled, _) = self.pending[j];
+            while j < pending.len() && pending[j].0 == t {
+                let (step, rescaled, _) = pending[j];
                 let slot = ((self.recorded + j as u64) % u64::from(HISTORY_CAPACITY)) as usize;
                 j += 1;
                 for r in 0..replicas {
@@ -912,7 +1005,7 @@ impl<R: Real> DemGpu<R> {
                 }
             }
         }
-        self.recorded += self.pending.len() as u64;
+        self.recorded += pending.len() as u64;
         result?;
         if stats[0] > self.setup.grid.max_neighbours {
             return Err(DemGpuError::NeighbourOverflow {
@@ -932,8 +1025,8 @@ impl<R: Real> DemGpu<R> {
         }
     }
 
-    /// Copy the stats and history into the staging buffer; returns the staging layout.
-    fn copy_to_staging(&self, encoder: &mut wgpu::CommandEncoder) -> [(u64, u64); 3] {
+    /// Copy the stats and history into staging buffer `which`; returns the staging layout.
+    fn copy_to_staging(&self, encoder: &mut wgpu::CommandEncoder, which: usize) -> [(u64, u64); 3] {
         let b = &self.buffers;
         let entries = b.history_capacity * b.replicas;
         let layout = buffers::staging_layout(entries, std::mem::size_of::<R>() as u64);
@@ -941,27 +1034,9 @@ impl<R: Real> DemGpu<R> {
             .into_iter()
             .zip(layout)
         {
-            encoder.copy_buffer_to_buffer(src, 0, &b.staging, offset, size);
+            encoder.copy_buffer_to_buffer(src, 0, &b.staging[which], offset, size);
         }
         layout
-    }
-
-    #[expect(
-        clippy::type_complexity,
-        reason = "three typed views of one staging buffer"
-    )]
-    fn read_staging(
-        &self,
-        layout: [(u64, u64); 3],
-    ) -> Result<(Vec<u32>, Vec<R>, Vec<u32>), GpuError> {
-        let (offset, size) = layout[2];
-        let bytes = buffers::map_read(&self.device, &self.buffers.staging, offset + size)?;
-        let part = |(o, s): (u64, u64)| &bytes[o as usize..(o + s) as usize];
-        Ok((
-            bytemuck::pod_collect_to_vec(part(layout[0])),
-            bytemuck::pod_collect_to_vec(part(layout[1])),
-            bytemuck::pod_collect_to_vec(part(layout[2])),
-        ))
     }
 
     /// Run the reductions now (recorded in the history like a check, no rescale) and read them.
@@ -971,9 +1046,11 @@ impl<R: Real> DemGpu<R> {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             self.record_check(&mut pass, 0, false, false);
         }
-        let layout = self.copy_to_staging(&mut encoder);
+        let layout = self.copy_to_staging(&mut encoder, 0);
         self.queue.submit([encoder.finish()]);
-        let (_, real, words) = self.read_staging(layout)?;
+        let (offset, size) = layout[2];
+        let bytes = buffers::map_read(&self.device, &self.buffers.staging[0], offset + size)?;
+        let (_, real, words) = staging_parts::<R>(&bytes, layout);
         let slot = (self.recorded % u64::from(HISTORY_CAPACITY)) as usize;
         self.recorded += 1;
         let replicas = self.replicas();
@@ -1240,6 +1317,35 @@ impl<R: Real> DemGpu<R> {
     pub fn buffers(&self) -> &DemGpuBuffers {
         &self.buffers
     }
+}
+
+/// A block recorded and submitted by [`DemGpu::record_block`], its readback not yet replayed.
+#[derive(Debug)]
+struct InFlight {
+    /// Its first step.
+    first: u64,
+    /// Its last step recorded (the block's end, or where the history ring filled).
+    last_step: u64,
+    /// Followed each check by cpp_gate (the device may have stopped early).
+    gated: bool,
+    /// The checks recorded: (step, rescaled, bind group set current after it).
+    pending: Vec<(u64, bool, usize)>,
+    /// The staging buffer it reads back through, and that buffer's layout.
+    staging: usize,
+    layout: [(u64, u64); 3],
+    /// Its last submit (the readback's copy).
+    submission: wgpu::SubmissionIndex,
+    read: buffers::MappedRead,
+}
+
+/// The stats words, history (real) and history (u32) in a staging buffer's bytes.
+fn staging_parts<R: Real>(bytes: &[u8], layout: [(u64, u64); 3]) -> (Vec<u32>, Vec<R>, Vec<u32>) {
+    let part = |(o, s): (u64, u64)| &bytes[o as usize..(o + s) as usize];
+    (
+        bytemuck::pod_collect_to_vec(part(layout[0])),
+        bytemuck::pod_collect_to_vec(part(layout[1])),
+        bytemuck::pod_collect_to_vec(part(layout[2])),
+    )
 }
 
 /// The device precision whose buffers hold `R` (f32 or f64, the two [`Real`] types).

@@ -32,8 +32,11 @@ pub const WIDE_REDUCE_PER_INVOCATION: u32 = 4;
 pub struct GpuVariants {
     /// `chunked_submit`: submit the steps of a block in command buffers of
     /// [`CHECKS_PER_CHUNK`] checks as they are recorded, instead of recording the whole block
-    /// (320 steps at check_every = 10) and then submitting and waiting. The readback still
-    /// waits once, at the end of the block.
+    /// (320 steps at check_every = 10) and then submitting and waiting; and in `advance`,
+    /// record (and submit) block k + 1 before waiting for block k's readback, which is mapped
+    /// asynchronously into one of two staging buffers, so the device never waits for the host
+    /// to record. (advance_to_cpp waits per block as before: whether the next block runs
+    /// depends on the readback.)
     pub chunked_submit: bool,
     /// `wide_reduce`: `reduce_particles` with [`WIDE_REDUCE_INVOCATIONS`] invocations of
     /// [`WIDE_REDUCE_PER_INVOCATION`] particles each (1024 per workgroup, many workgroups in
@@ -47,6 +50,15 @@ pub struct GpuVariants {
     /// `force_kick_drift`) take it as the override constant `SLOT_MAJOR`; the host reads and
     /// writes lists through `DemGpu::read_lists` / `write_lists`, which convert.
     pub slot_major: bool,
+    /// `per_replica_reduce`: the last pass of a batch's reduction in one workgroup per replica
+    /// (B workgroups side by side, each writing its replica's result and history entry under
+    /// the slot it reads from stats word 2), then a one-invocation pass (`reduce_count`, the
+    /// next dispatch, so every workgroup has read the slot before it moves) that counts the
+    /// check; and `cpp_gate` judging the B replicas in parallel across its invocations, which
+    /// the kernel boundary orders after all B results. Instead of one workgroup reducing the
+    /// B replicas in turn and one invocation comparing them in turn. The same arithmetic per
+    /// replica, so the same bits.
+    pub per_replica_reduce: bool,
 }
 
 impl GpuVariants {
@@ -54,7 +66,12 @@ impl GpuVariants {
     pub const ENV: &'static str = "GRANHCS_GPU_VARIANTS";
 
     /// Every switch's name, in the order [`Self::names`] lists them.
-    pub const NAMES: [&'static str; 3] = ["chunked_submit", "wide_reduce", "slot_major"];
+    pub const NAMES: [&'static str; 4] = [
+        "chunked_submit",
+        "wide_reduce",
+        "slot_major",
+        "per_replica_reduce",
+    ];
 
     /// Every variant on.
     pub fn all() -> Self {
@@ -62,11 +79,13 @@ impl GpuVariants {
             chunked_submit: true,
             wide_reduce: true,
             slot_major: true,
+            per_replica_reduce: true,
         }
     }
 
-    /// The variants named in `list` (comma separated; `all`, `none` or empty allowed).
-    pub fn parse(list: &str) -> Result<Self, GpuError> {
+    /// The variants named in `list` (comma separated; `all`, `none` or empty allowed), or the
+    /// one-line reason it is invalid, naming [`Self::ENV`] and the known names.
+    pub fn parse(list: &str) -> Result<Self, String> {
         let mut v = Self::default();
         for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             match name {
@@ -75,28 +94,45 @@ impl GpuVariants {
                 "chunked_submit" => v.chunked_submit = true,
                 "wide_reduce" => v.wide_reduce = true,
                 "slot_major" => v.slot_major = true,
+                "per_replica_reduce" => v.per_replica_reduce = true,
                 other => {
-                    return Err(GpuError::InvalidInput(format!(
+                    return Err(format!(
                         "{}: unknown variant '{other}'; the variants are {}, all, none",
                         Self::ENV,
                         Self::NAMES.join(", ")
-                    )))
+                    ))
                 }
             }
         }
         Ok(v)
     }
 
-    /// The variants of [`Self::ENV`] (the defaults when it is unset).
-    pub fn from_env() -> Result<Self, GpuError> {
-        match std::env::var(Self::ENV) {
+    /// The variants of a value of [`Self::ENV`] as `std::env::var` returns it (the defaults
+    /// when it is unset), or the one-line reason it is invalid.
+    pub fn from_var(var: Result<String, std::env::VarError>) -> Result<Self, String> {
+        match var {
             Ok(list) => Self::parse(&list),
             Err(std::env::VarError::NotPresent) => Ok(Self::default()),
-            Err(std::env::VarError::NotUnicode(_)) => Err(GpuError::InvalidInput(format!(
-                "{}: not valid UTF-8",
-                Self::ENV
-            ))),
+            Err(std::env::VarError::NotUnicode(_)) => {
+                Err(format!("{}: not valid UTF-8", Self::ENV))
+            }
         }
+    }
+
+    /// The variants of [`Self::ENV`] (the defaults when it is unset); an invalid value is
+    /// [`GpuError::InvalidInput`].
+    pub fn from_env() -> Result<Self, GpuError> {
+        variants_from_env().map_err(GpuError::InvalidInput)
+    }
+
+    /// The switches of this list, in [`Self::NAMES`] order.
+    fn switches(&self) -> [bool; 4] {
+        [
+            self.chunked_submit,
+            self.wide_reduce,
+            self.slot_major,
+            self.per_replica_reduce,
+        ]
     }
 
     /// The names of the switches that are on, comma separated (`none` when none is): what a
@@ -104,7 +140,7 @@ impl GpuVariants {
     pub fn names(&self) -> String {
         let on: Vec<&str> = Self::NAMES
             .iter()
-            .zip([self.chunked_submit, self.wide_reduce, self.slot_major])
+            .zip(self.switches())
             .filter_map(|(name, on)| on.then_some(*name))
             .collect();
         if on.is_empty() {
@@ -113,6 +149,14 @@ impl GpuVariants {
             on.join(",")
         }
     }
+}
+
+/// The variants of [`GpuVariants::ENV`], or the one-line reason it is invalid (starting with
+/// `GRANHCS_GPU_VARIANTS: `): what a program checks with its other options, before any heavy
+/// work, to print `error: <reason>` and exit 2 (the kernels read the same variable later, with
+/// the same result).
+pub fn variants_from_env() -> Result<GpuVariants, String> {
+    GpuVariants::from_var(std::env::var(GpuVariants::ENV))
 }
 
 /// Neighbour lists of `total` particles with `cap` entries each, from the layout i·cap + k to

@@ -1480,6 +1480,10 @@ fn every_variant_gives_the_default_run_to_round_off() {
     let run = |variants: GpuVariants| {
         let k = Arc::new(DemKernels::with_variants(&ctx, Precision::F64, variants).unwrap());
         let mut gpu = DemGpu::<f64>::new_batch(&ctx, k, &states, &config(0.05)).unwrap();
+        // The switch took effect: the last reduction pass runs a workgroup per replica.
+        let last_pass = *gpu.buffers().reduce_grids.last().unwrap();
+        let want = if variants.per_replica_reduce { 3 } else { 1 };
+        assert_eq!(last_pass, (want, 1), "{}", variants.names());
         // Blocks of 75 steps: 4 blocks in the advance, so chunked_submit records each while the
         // one before is in flight, in 2 chunks each, and an odd block ends between checks on
         // the back pair (the copy back).

@@ -352,30 +352,6 @@ bench() {
 for n in $ns; do bench "$n" 1; done
 for b in $batches; do bench 2096 "$b"; done
 
-# --- A/B of kernel variants (full mode). ----------------------------------------------------------
-# >>> VARIANTS: each name in GRANHCS_CHECK_VARIANTS (or the default list below: the switches of
-# src/dem/gpu/variants.rs, each alone, then `all` of them together) is passed to the program as
-# $variant_env=NAME (GRANHCS_CHECK_VARIANT_ENV overrides the variable's name) and timed against
-# the default at N = 10^6 and B = 256 x 2096, default and variant alternating (A B A B), so a
-# drift of the machine hits both; the summary gives each variant's ratio to the default.
-variants=${GRANHCS_CHECK_VARIANTS:-"chunked_submit wide_reduce slot_major all"}
-# <<< VARIANTS
-if [[ "$mode" == full && -n "$variants" ]]; then
-    for size in "1000000 1" "2096 256"; do
-        read -r n b <<<"$size"
-        for v in $variants; do
-            bench "$n" "$b" default && a1=$(cat "$work/last-value")
-            bench "$n" "$b" "$v" && b1=$(cat "$work/last-value")
-            bench "$n" "$b" default && a2=$(cat "$work/last-value")
-            bench "$n" "$b" "$v" && b2=$(cat "$work/last-value")
-            say "A/B N=$n B=$b $v/default: $(awk -v a1="${a1:-0}" -v a2="${a2:-0}" -v b1="${b1:-0}" -v b2="${b2:-0}" \
-                'BEGIN { if (a1 + a2 > 0 && b1 + b2 > 0) printf "%.3f (default %.3e, %.3e; variant %.3e, %.3e)", (b1 + b2) / (a1 + a2), a1, a2, b1, b2; else print "no figure" }')"
-        done
-    done
-elif [[ "$mode" == full ]]; then
-    say "A/B of kernel variants: none given (GRANHCS_CHECK_VARIANTS; see the VARIANTS block of gpu-check.sh)"
-fi
-
 # --- Physics on the device: dem-gpu against edmd (full mode, after the benchmark, so that its
 # figures are never lost to the time this takes). On lavapipe one seed takes about a minute. ----
 if [[ "${GRANHCS_CHECK_VALIDATE:-$([[ "$mode" == quick ]] && echo 0 || echo 1)}" == 1 ]]; then
@@ -393,6 +369,31 @@ if [[ "${GRANHCS_CHECK_VALIDATE:-$([[ "$mode" == quick ]] && echo 0 || echo 1)}"
     fi
 else
     say "validation against edmd: skipped ($mode mode; GRANHCS_CHECK_VALIDATE=1 runs it)"
+fi
+
+# --- A/B of kernel variants (full mode), last: the validation above matters more, and each
+# A/B run is cut to the budget that is left. ----------------------------------------------------------
+# >>> VARIANTS: each name in GRANHCS_CHECK_VARIANTS (or the default list below: the switches of
+# src/dem/gpu/variants.rs, each alone, then `all` of them together) is passed to the program as
+# $variant_env=NAME (GRANHCS_CHECK_VARIANT_ENV overrides the variable's name) and timed against
+# the default at N = 10^6 and B = 256 x 2096, default and variant alternating (A B A B), so a
+# drift of the machine hits both; the summary gives each variant's ratio to the default.
+variants=${GRANHCS_CHECK_VARIANTS:-"chunked_submit wide_reduce slot_major per_replica_reduce all"}
+# <<< VARIANTS
+if [[ "$mode" == full && -n "$variants" ]]; then
+    for size in "1000000 1" "2096 256"; do
+        read -r n b <<<"$size"
+        for v in $variants; do
+            bench "$n" "$b" default && a1=$(cat "$work/last-value")
+            bench "$n" "$b" "$v" && b1=$(cat "$work/last-value")
+            bench "$n" "$b" default && a2=$(cat "$work/last-value")
+            bench "$n" "$b" "$v" && b2=$(cat "$work/last-value")
+            say "A/B N=$n B=$b $v/default: $(awk -v a1="${a1:-0}" -v a2="${a2:-0}" -v b1="${b1:-0}" -v b2="${b2:-0}" \
+                'BEGIN { if (a1 + a2 > 0 && b1 + b2 > 0) printf "%.3f (default %.3e, %.3e; variant %.3e, %.3e)", (b1 + b2) / (a1 + a2), a1, a2, b1, b2; else print "no figure" }')"
+        done
+    done
+elif [[ "$mode" == full ]]; then
+    say "A/B of kernel variants: none given (GRANHCS_CHECK_VARIANTS; see the VARIANTS block of gpu-check.sh)"
 fi
 
 finish

@@ -89,6 +89,13 @@ where
             return ExitCode::from(EXIT_BAD_INPUT);
         }
     };
+    // The A/B switches of dem-gpu's kernels (GRANHCS_GPU_VARIANTS, src/dem/gpu/variants.rs): a
+    // bad value is bad input, said before any work.
+    #[cfg(feature = "gpu")]
+    if let Err(reason) = crate::dem::gpu::variants::variants_from_env() {
+        eprintln!("error: {reason}");
+        return ExitCode::from(EXIT_BAD_INPUT);
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

@@ -8,7 +8,8 @@
 #                                 unpacked there and registered with ldconfig
 #   deb-x/*.deb                   the X client libraries the driver's libGLX_nvidia links, for
 #                                 when the image lacks them (unpacked privately, never into /)
-#   shaders/, tests/data/, examples/scene.toml   what the tests read from the source tree
+#   shaders/, tests/data/, tests/all/, src/dem/cpu/mirror/, examples/scene.toml
+#                                 what the tests read from the source tree
 #                                 (GRANHCS_SOURCE_DIR points the tests here)
 #   gpu-check.sh, MANIFEST        the check, and what was built from which commit
 # The pack must stay under 64 MiB (the device tool's carry limit).
@@ -69,6 +70,11 @@ download "$pack/deb-x" "${x_debs[@]}"
 cp scripts/gpu-check.sh "$pack/gpu-check.sh"
 cp -r shaders "$pack/shaders"
 cp -r tests/data "$pack/tests/data"
+# The kernel registry's test reads the test sources (each kernel names its comparison test) and
+# the CPU mirror's file names; a few hundred kB of text.
+cp -r tests/all "$pack/tests/all"
+mkdir -p "$pack/src/dem/cpu"
+cp -r src/dem/cpu/mirror "$pack/src/dem/cpu/mirror"
 cp examples/scene.toml "$pack/examples/scene.toml"
 
 # The newest glibc symbol version the binaries need: the GPU machine's glibc must be at least that

@@ -140,9 +140,25 @@ pub fn write_stdout(text: &str) -> anyhow::Result<()> {
 fn one_line_clap_error(err: &clap::Error) -> String {
     let text = err.render().to_string();
     let mut parts: Vec<String> = Vec::new();
+    // After "the following required arguments were not provided:" clap lists them one per
+    // indented line: those are the options to name, so they join the line (comma-separated).
+    let mut listing = false;
     for line in text.lines().map(str::trim) {
         if line.starts_with("error:") || line.starts_with("[possible values:") {
+            listing = line.ends_with("not provided:");
             parts.push(line.to_string());
+        } else if listing && !line.is_empty() {
+            let sep = if parts.last().is_some_and(|p| p.ends_with(':')) {
+                ""
+            } else {
+                ","
+            };
+            if let Some(last) = parts.last_mut() {
+                last.push_str(sep);
+            }
+            parts.push(line.to_string());
+        } else {
+            listing = false;
         }
     }
     if parts.is_empty() {

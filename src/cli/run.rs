@@ -12,11 +12,12 @@ use clap::ValueEnum;
 use crate::cli::args::DemArgs;
 use crate::dump::read_dump;
 use crate::edmd::QueueKind;
-use crate::engine::{run_replicas, EngineOptions};
+use crate::engine::{budget, run_replicas, EngineOptions};
 use crate::error::InputError;
 use crate::protocol::engine::{EngineChoice, EngineKind};
 use crate::protocol::observers::{DumpObserver, PicturesObserver, SpectraObserver};
 use crate::protocol::output::{verdict, ReplicaLine};
+use crate::protocol::start::check_start_state;
 use crate::protocol::{Observer, Progress, Scene};
 use crate::state::ParticleState;
 
@@ -129,6 +130,74 @@ fn check_replicas(args: &RunArgs) -> Result<(), InputError> {
     Ok(())
 }
 
+/// Refuse the flags a `--from` dump makes meaningless: it fixes N and the box (hence φ), and a
+/// run from it has no melt.
+fn check_from_flags(args: &RunArgs) -> Result<(), InputError> {
+    let fixed = [
+        ("--n", args.n.is_some(), "N"),
+        ("--phi", args.phi.is_some(), "phi"),
+        ("--l-over-d", args.l_over_d.is_some(), "the box"),
+        (
+            "--melt-cpp",
+            args.melt_cpp.is_some(),
+            "the start (a run from a dump has no melt)",
+        ),
+    ];
+    match fixed.iter().find(|f| f.1) {
+        Some((flag, _, what)) => Err(InputError::new(
+            *flag,
+            format!("cannot be given with --from: the dump fixes {what}; drop {flag} (or --from)"),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Refuse samples the run cannot take: none after the cpp-0 one (`--sample-every` above `--cpp`,
+/// given explicitly; `scan` refuses the same), or finer than one collision (2/N cpp: edmd's
+/// clock is whole collisions, so such samples were silently clipped).
+fn check_sampling(args: &RunArgs, scene: &Scene) -> Result<(), InputError> {
+    if args.sample_every.is_some() && scene.sample_every > scene.cpp {
+        return Err(InputError::new(
+            "--sample-every",
+            format!(
+                "{} is above --cpp {}: the only sample would be the one at cpp 0, and a verdict needs more; use --sample-every {} or less",
+                scene.sample_every, scene.cpp, scene.cpp
+            ),
+        ));
+    }
+    let one_collision = 2.0 / scene.particles() as f64;
+    if scene.sample_every < one_collision {
+        return Err(InputError::new(
+            "--sample-every",
+            format!(
+                "{} cpp is finer than one collision (2/N = {one_collision:.3e} cpp at N = {}): samples cannot be closer than that; use --sample-every {one_collision:.3e} or more",
+                scene.sample_every,
+                scene.particles()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The seeds of `replicas` replicas (seed, seed + 1, …), refused naming `--seed` where they
+/// would wrap past 2⁶⁴ − 1 to 0 (and repeat another run's seeds).
+fn replica_seeds(seed: u64, replicas: usize) -> Result<Vec<u64>, InputError> {
+    (0..replicas as u64)
+        .map(|r| {
+            seed.checked_add(r).ok_or_else(|| {
+                InputError::new(
+                    "--seed",
+                    format!(
+                        "{seed} + {} replicas passes 2^64 - 1 (the seeds would wrap to 0): use --seed {} or less",
+                        replicas,
+                        u64::MAX - (replicas as u64 - 1)
+                    ),
+                )
+            })
+        })
+        .collect()
+}
+
 /// The scene from the file (if any) with the flags applied, resolved and checked.
 pub fn scene_from_args(args: &RunArgs) -> Result<Scene, InputError> {
     let mut scene = match &args.scene {
@@ -219,6 +288,7 @@ fn observers_for(scene: &Scene, out: Option<&Path>) -> Vec<Box<dyn Observer>> {
 /// Read the `--from` dump (positions and velocities are both needed).
 fn read_start(path: &Path) -> Result<ParticleState, InputError> {
     let dump = read_dump(path, None).map_err(|e| InputError::new("--from", e.to_string()))?;
+    let file = path.display().to_string();
     if !dump.has_velocities {
         return Err(InputError::new(
             "--from",
@@ -228,6 +298,7 @@ fn read_start(path: &Path) -> Result<ParticleState, InputError> {
             ),
         ));
     }
+    check_start_state(&dump.state, "--from", &file)?;
     Ok(dump.state)
 }
 
@@ -249,14 +320,21 @@ fn print_result(result: &serde_json::Value, prefix: &str) {
 /// Run `run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut scene = scene_from_args(&args)?;
-    // A dump fixes N and L (hence phi): the scene takes them from it, and is checked again.
+    // A dump fixes N and L (hence phi): the scene takes them from it, and is checked again (a
+    // failure is the dump's, so it names --from).
     let start = match scene.from.clone() {
         Some(path) => {
+            check_from_flags(&args)?;
             let state = read_start(&path)?;
             scene.n = Some(state.n());
             scene.l_over_d = None;
             scene.phi = state.phi();
-            scene = scene.resolve()?;
+            scene = scene.resolve().map_err(|e| {
+                InputError::new(
+                    "--from",
+                    format!("'{}' gives a scene that is refused: {e}", path.display()),
+                )
+            })?;
             outln!(
                 "starting from {} (N = {}, phi = {:.6}; no melt)",
                 path.display(),
@@ -278,13 +356,42 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     options.check_apply(kind, args.backend == EngineChoice::Auto)?;
     check_replicas(&args)?;
+    check_sampling(&args, &scene)?;
+    let replicas = args.replicas.unwrap_or(1);
+    let seeds = replica_seeds(scene.seed, replicas)?;
+    let n_option = if scene.from.is_some() {
+        "--from"
+    } else if args.l_over_d.is_some() {
+        "--l-over-d"
+    } else {
+        "--n"
+    };
+    let batched = kind == EngineKind::DemGpu;
+    budget::check_memory(
+        kind,
+        scene.particles(),
+        if batched { replicas } else { 1 },
+        budget::mem_available_bytes(),
+        n_option,
+    )?;
+    let cost_note = budget::check_time(
+        kind,
+        budget::predicted_s_per_cpp(&options, kind, scene.particles()),
+        scene.cpp
+            + if scene.from.is_some() {
+                0.0
+            } else {
+                scene.melt_cpp
+            },
+        replicas,
+        batched,
+    )?;
     let settings = options.dem_settings(kind)?;
     if kind.is_dem() {
         for w in crate::protocol::dem::check_settings(&scene, &settings)? {
             eprintln!("warning: {w}");
         }
     }
-    let replicas = args.replicas.unwrap_or(1);
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).map_err(|e| {
             InputError::new("--out", format!("cannot create '{}': {e}", out.display()))
@@ -317,6 +424,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             String::new()
         }
     );
+    if let Some(line) = cost_note {
+        outln!("{line}");
+    }
     let (spec, notes) = options.spec(kind)?;
     for line in notes {
         outln!("{line}");
@@ -341,9 +451,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
     };
     // Replica r: seed + r, in DIR/replica-rrr when there are several.
-    let scenes: Vec<Scene> = (0..replicas)
-        .map(|r| Scene {
-            seed: scene.seed + r as u64,
+    let scenes: Vec<Scene> = seeds
+        .iter()
+        .map(|&seed| Scene {
+            seed,
             ..scene.clone()
         })
         .collect();

@@ -15,6 +15,7 @@ pub mod mode_energy;
 pub mod observers;
 pub mod output;
 pub mod scene;
+pub mod start;
 
 use std::time::Instant;
 

@@ -27,6 +27,7 @@ mod gpu_cost;
 mod pair_correlation;
 mod run_cli;
 mod run_dem;
+mod run_refusals;
 mod scan;
 mod scan_folder;
 mod spectra;

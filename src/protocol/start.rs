@@ -1,0 +1,137 @@
+//! Checks on a state a run starts from that it did not make itself (`run --from DUMP`): a box at
+//! least one diameter wide, no overlapping spheres, a finite, non-zero temperature. Each failure
+//! is one line naming `--from` and the real cause, said before any engine is built (an engine
+//! would otherwise report it as something else: dem's "springs too soft", edmd's rescale factor 0).
+
+use glam::DVec3;
+
+use crate::error::InputError;
+use crate::state::{minimum_image, ParticleState};
+
+/// Two spheres closer than this (in d) overlap. A dump is written with `{:e}` (17 significant
+/// digits), and edmd's contacts are at 1 within a few ulp, so only a real overlap is this far in.
+pub const OVERLAP_TOLERANCE: f64 = 1e-9;
+
+/// Refuse a start state that no engine can run (`option` is the flag that gave it).
+pub fn check_start_state(
+    state: &ParticleState,
+    option: &str,
+    file: &str,
+) -> Result<(), InputError> {
+    let l = state.box_length;
+    if !(l.is_finite() && l >= 1.0) {
+        return Err(InputError::new(
+            option,
+            format!("'{file}' has a box of side L = {l} d, smaller than one diameter: a periodic box must hold a sphere"),
+        ));
+    }
+    if state.n() < 2 {
+        return Err(InputError::new(
+            option,
+            format!(
+                "'{file}' has {} particles: at least 2 are needed",
+                state.n()
+            ),
+        ));
+    }
+    let t = state.temperature();
+    if !(t.is_finite() && t > 0.0) {
+        return Err(InputError::new(
+            option,
+            format!(
+                "'{file}' has velocities whose temperature is {t:e} (infinite, NaN or zero): a run rescales the temperature to T0 = 1 and needs a finite, positive one"
+            ),
+        ));
+    }
+    if let Some((i, j, r)) = first_overlap(state) {
+        return Err(InputError::new(
+            option,
+            format!(
+                "'{file}' has particles {} and {} overlapping (centres {r:.6} d apart, below one diameter): the spheres are hard, a start state must have none",
+                i + 1,
+                j + 1
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The first pair (i < j) closer than 1 − [`OVERLAP_TOLERANCE`], by a cell list (cells of side
+/// ≥ 1, so every overlapping pair is in neighbouring cells); all pairs when the box holds fewer
+/// than 3 cells a side (neighbours would repeat).
+pub fn first_overlap(state: &ParticleState) -> Option<(usize, usize, f64)> {
+    let l = state.box_length;
+    let limit = (1.0 - OVERLAP_TOLERANCE).powi(2);
+    let close = |i: usize, j: usize| -> Option<(usize, usize, f64)> {
+        let r2 = minimum_image(state.positions[i] - state.positions[j], l).length_squared();
+        (r2 < limit).then(|| (i.min(j), i.max(j), r2.sqrt()))
+    };
+    let per_side = (l.floor() as usize).min(1 << 10);
+    if per_side < 3 {
+        for i in 0..state.n() {
+            for j in (i + 1)..state.n() {
+                if let Some(hit) = close(i, j) {
+                    return Some(hit);
+                }
+            }
+        }
+        return None;
+    }
+    let side = l / per_side as f64;
+    let cell = |x: DVec3| -> [usize; 3] {
+        let c = |v: f64| ((v.rem_euclid(l) / side) as usize).min(per_side - 1);
+        [c(x.x), c(x.y), c(x.z)]
+    };
+    let index = |c: [usize; 3]| (c[0] * per_side + c[1]) * per_side + c[2];
+    let mut cells: std::collections::HashMap<usize, Vec<usize>> = Default::default();
+    for (i, x) in state.positions.iter().enumerate() {
+        cells.entry(index(cell(*x))).or_default().push(i);
+    }
+    for (i, x) in state.positions.iter().enumerate() {
+        let c = cell(*x);
+        for dx in [per_side - 1, 0, 1] {
+            for dy in [per_side - 1, 0, 1] {
+                for dz in [per_side - 1, 0, 1] {
+                    let nc = [
+                        (c[0] + dx) % per_side,
+                        (c[1] + dy) % per_side,
+                        (c[2] + dz) % per_side,
+                    ];
+                    for &j in cells.get(&index(nc)).into_iter().flatten() {
+                        if j > i {
+                            if let Some(hit) = close(i, j) {
+                                return Some(hit);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cell_list_finds_the_same_overlaps_as_all_pairs() {
+        // The slow control: a fresh random state (no overlaps) and the same with one sphere moved
+        // onto another, against min_pair_distance_all_pairs.
+        let mut state = crate::state::initial_state(500, 0.2, 1.0, 3).unwrap();
+        assert!(state.min_pair_distance_all_pairs() >= 1.0 - OVERLAP_TOLERANCE);
+        assert_eq!(first_overlap(&state), None);
+        state.positions[77] = state.positions[12] + DVec3::new(0.3, 0.2, 0.0);
+        let hit = first_overlap(&state).expect("the moved sphere overlaps");
+        assert_eq!((hit.0, hit.1), (12, 77));
+        assert!((hit.2 - state.min_pair_distance_all_pairs()).abs() < 1e-12);
+        // Across the periodic boundary.
+        let mut state = crate::state::initial_state(500, 0.2, 1.0, 3).unwrap();
+        let l = state.box_length;
+        state.positions[0] = DVec3::new(0.1, 5.0, 5.0);
+        state.positions[1] = DVec3::new(l - 0.2, 5.0, 5.0);
+        assert!(state.separation(0, 1).length() < 0.31);
+        assert!(first_overlap(&state).is_some());
+    }
+}

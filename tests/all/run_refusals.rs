@@ -1,0 +1,244 @@
+//! `granhcs-gpu run` refuses what it would otherwise ignore, clip, wrap or crash on (issue 19,
+//! items 3 and 4): one line `error: …` naming the option to change, exit status 2, before any
+//! heavy work.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+/// A scratch folder of this module's own, emptied.
+fn scratch(name: &str) -> PathBuf {
+    let dir = crate::common::scratch_root()
+        .join("run-refusals")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// An extended-XYZ dump of particles at `positions` with velocities `velocities` in a box of
+/// side `l` (the format `run --dump-every` writes, without momenta).
+fn write_dump(
+    dir: &std::path::Path,
+    l: f64,
+    positions: &[[f64; 3]],
+    velocities: &[[f64; 3]],
+) -> PathBuf {
+    let mut text = format!(
+        "{}\nLattice=\"{l} 0 0 0 {l} 0 0 0 {l}\" Properties=species:S:1:pos:R:3:velo:R:3:masses:R:1:radius:R:1 pbc=\"T T T\"\n",
+        positions.len()
+    );
+    for (x, v) in positions.iter().zip(velocities) {
+        text.push_str(&format!(
+            "X {:e} {:e} {:e} {:e} {:e} {:e} 1 0.5\n",
+            x[0], x[1], x[2], v[0], v[1], v[2]
+        ));
+    }
+    let path = dir.join("start.xyz");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Eight spheres on a simple cubic lattice of spacing 2 in a box of side 4 (no overlaps, L/d = 4),
+/// with velocities of zero total momentum scaled by `speed`.
+fn lattice_dump(dir: &std::path::Path, speed: f64) -> PathBuf {
+    let mut positions = Vec::new();
+    let mut velocities = Vec::new();
+    for i in 0..8 {
+        positions.push([
+            1.0 + 2.0 * (i & 1) as f64,
+            1.0 + 2.0 * ((i >> 1) & 1) as f64,
+            1.0 + 2.0 * ((i >> 2) & 1) as f64,
+        ]);
+        let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+        velocities.push([sign * speed, 0.5 * sign * speed, -0.25 * sign * speed]);
+    }
+    write_dump(dir, 4.0, &positions, &velocities)
+}
+
+/// Run `granhcs-gpu run ARGS` and check it is refused with one line naming `option` (and every
+/// word of `words`), exit 2.
+fn refused(args: &[&str], option: &str, words: &[&str]) {
+    let out = Command::new(crate::common::bin_path())
+        .arg("run")
+        .args(args)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
+    assert!(err.starts_with("error: "), "{args:?}: {err}");
+    assert!(
+        err.contains(option),
+        "{args:?}: does not name {option}: {err}"
+    );
+    for w in words {
+        assert!(err.contains(w), "{args:?}: does not say '{w}': {err}");
+    }
+}
+
+#[test]
+fn a_dump_fixes_n_phi_and_the_melt_so_those_flags_are_refused_with_from() {
+    let dir = scratch("from-flags");
+    let dump = lattice_dump(&dir, 1.0);
+    let dump = dump.to_str().unwrap();
+    for (flag, value) in [
+        ("--n", "400"),
+        ("--phi", "0.1"),
+        ("--l-over-d", "10"),
+        ("--melt-cpp", "5"),
+    ] {
+        refused(
+            &["--from", dump, flag, value, "--cpp", "1"],
+            flag,
+            &["--from"],
+        );
+    }
+}
+
+#[test]
+fn a_run_shorter_than_one_sample_is_refused() {
+    // A verdict from the cpp-0 sample alone is no verdict; scan refuses the same.
+    refused(
+        &["--cpp", "1", "--sample-every", "5", "--n", "500"],
+        "--sample-every",
+        &["--cpp"],
+    );
+}
+
+#[test]
+fn a_sample_finer_than_one_collision_is_refused() {
+    // One collision advances the cpp count by 2/N = 0.004 at N = 500: a sample every 0.001 cpp
+    // cannot be taken (edmd's clock is whole collisions), so it is refused, not clipped.
+    refused(
+        &["--n", "500", "--cpp", "1", "--sample-every", "0.001"],
+        "--sample-every",
+        &["collision"],
+    );
+}
+
+#[test]
+fn a_run_that_would_never_end_is_refused_with_its_predicted_cost() {
+    refused(
+        &["--cpp", "1e30", "--backend", "edmd"],
+        "--cpp",
+        &["predicted"],
+    );
+    refused(
+        &["--cpp", "1e30", "--backend", "dem-cpu"],
+        "--cpp",
+        &["predicted"],
+    );
+}
+
+#[test]
+fn replica_seeds_that_would_wrap_past_2_to_the_64_are_refused() {
+    let dir = scratch("seed-wrap");
+    refused(
+        &[
+            "--seed",
+            "18446744073709551615",
+            "--replicas",
+            "2",
+            "--n",
+            "500",
+            "--cpp",
+            "1",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        "--seed",
+        &[],
+    );
+}
+
+#[test]
+fn a_missing_required_argument_is_one_line_naming_it() {
+    let out = Command::new(crate::common::bin_path())
+        .args(["scan", "--phi", "0.1"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "not one line: {err}");
+    assert!(err.contains("--out"), "does not name --out: {err}");
+}
+
+#[test]
+fn a_dump_with_overlapping_spheres_says_overlap() {
+    let dir = scratch("overlap");
+    let dump = write_dump(
+        &dir,
+        10.0,
+        &[[1.0, 1.0, 1.0], [1.5, 1.0, 1.0], [5.0, 5.0, 5.0]],
+        &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+    );
+    for backend in ["edmd", "dem-cpu"] {
+        refused(
+            &[
+                "--from",
+                dump.to_str().unwrap(),
+                "--cpp",
+                "1",
+                "--backend",
+                backend,
+            ],
+            "--from",
+            &["overlap"],
+        );
+    }
+}
+
+#[test]
+fn a_dump_whose_box_is_smaller_than_a_diameter_names_the_box() {
+    let dir = scratch("tiny-box");
+    let dump = write_dump(
+        &dir,
+        0.8,
+        &[[0.1, 0.1, 0.1], [0.5, 0.5, 0.5]],
+        &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
+    );
+    let out = Command::new(crate::common::bin_path())
+        .args(["run", "--cpp", "1", "--from", dump.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--from") && err.contains("box"), "{err}");
+    assert!(!err.contains("--phi"), "blames --phi: {err}");
+}
+
+#[test]
+fn a_dump_with_velocities_whose_energy_overflows_is_refused_not_a_panic() {
+    // 1e300² overflows f64: the temperature is infinite and edmd's rescale factor 0 (a panic,
+    // exit 101, before this was refused).
+    let dir = scratch("huge-velocities");
+    let dump = lattice_dump(&dir, 1e300);
+    for backend in ["edmd", "dem-cpu"] {
+        refused(
+            &[
+                "--from",
+                dump.to_str().unwrap(),
+                "--cpp",
+                "1",
+                "--backend",
+                backend,
+            ],
+            "--from",
+            &["velocit"],
+        );
+    }
+    // All at rest: no temperature to rescale to.
+    let dump = lattice_dump(&dir, 0.0);
+    refused(
+        &[
+            "--from",
+            dump.to_str().unwrap(),
+            "--cpp",
+            "1",
+            "--backend",
+            "edmd",
+        ],
+        "--from",
+        &["velocit"],
+    );
+}

@@ -12,7 +12,7 @@ use clap::ValueEnum;
 use crate::cli::args::DemArgs;
 use crate::dump::read_dump;
 use crate::edmd::QueueKind;
-use crate::engine::{budget, run_replicas, EngineOptions};
+use crate::engine::{budget, run_replicas_streaming, EngineOptions};
 use crate::error::InputError;
 use crate::protocol::engine::{EngineChoice, EngineKind};
 use crate::protocol::observers::{DumpObserver, PicturesObserver, SpectraObserver};
@@ -477,11 +477,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
         _ => None,
     };
-    run_replicas(
+    // timeseries.csv grows as the samples arrive (result.json comes at the end).
+    run_replicas_streaming(
         &spec,
         &scenes,
         start,
         &mut |r| observers_for(&scenes[r], out_of(r).as_deref()),
+        &|r| out_of(r).map(|d| d.join("timeseries.csv")),
         &mut progress,
         |r, mut finished| -> anyhow::Result<()> {
             let typed = finished.result(out_of(r).as_deref())?;

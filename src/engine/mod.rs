@@ -17,7 +17,7 @@ use crate::error::InputError;
 use crate::protocol::dem::{melted_state, DemSettings};
 use crate::protocol::engine::{Engine, EngineKind};
 use crate::protocol::output::{write_result, write_timeseries, RunResult};
-use crate::protocol::{run_engine, Observer, Progress, ProtocolError, RunRecord, Scene};
+use crate::protocol::{run_engine_streaming, Observer, Progress, ProtocolError, RunRecord, Scene};
 use crate::state::ParticleState;
 
 /// An engine and its options, as every command asks for it (edmd's TC model and queue are in
@@ -156,6 +156,20 @@ pub fn run_replicas<E: From<ProtocolError>>(
     start: Option<ParticleState>,
     observers: &mut dyn FnMut(usize) -> Vec<Box<dyn Observer>>,
     progress: &mut dyn FnMut(&Progress),
+    done: impl FnMut(usize, Finished) -> Result<(), E>,
+) -> Result<(), E> {
+    run_replicas_streaming(spec, scenes, start, observers, &|_| None, progress, done)
+}
+
+/// [`run_replicas`], with replica r's `timeseries.csv` written row by row as the run goes to
+/// `timeseries(r)` (when `Some`): a run killed part way leaves the rows it had.
+pub fn run_replicas_streaming<E: From<ProtocolError>>(
+    spec: &EngineSpec,
+    scenes: &[Scene],
+    start: Option<ParticleState>,
+    observers: &mut dyn FnMut(usize) -> Vec<Box<dyn Observer>>,
+    timeseries: &dyn Fn(usize) -> Option<std::path::PathBuf>,
+    progress: &mut dyn FnMut(&Progress),
     mut done: impl FnMut(usize, Finished) -> Result<(), E>,
 ) -> Result<(), E> {
     let groups: Vec<std::ops::Range<usize>> = if spec.batches() {
@@ -169,7 +183,15 @@ pub fn run_replicas<E: From<ProtocolError>>(
         let mine = &scenes[group.clone()];
         let (mut engine, melts) = spec.build(mine, start.take())?;
         let mut lists: Vec<Vec<Box<dyn Observer>>> = group.clone().map(&mut *observers).collect();
-        let runs = run_engine(&mine[0], engine.as_mut(), &mut lists, &melts, progress)?;
+        let paths: Vec<Option<std::path::PathBuf>> = group.clone().map(timeseries).collect();
+        let runs = run_engine_streaming(
+            &mine[0],
+            engine.as_mut(),
+            &mut lists,
+            &melts,
+            &paths,
+            progress,
+        )?;
         let wall_s = clock.elapsed().as_secs_f64();
         for ((r, (record, state)), observers) in group.zip(runs).zip(lists) {
             let finished = Finished {

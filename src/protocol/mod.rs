@@ -207,8 +207,15 @@ pub fn run_edmd(
 ) -> Result<(RunRecord, ParticleState), ProtocolError> {
     let mut engine = crate::engine::edmd::EdmdEngine::new(scene, start)?;
     let melt = engine.melt_collisions();
-    run_engine_with(scene, &mut engine, &mut [observers], &[melt], progress)
-        .map(|mut v| v.swap_remove(0))
+    run_engine_with(
+        scene,
+        &mut engine,
+        &mut [observers],
+        &[melt],
+        &[None],
+        progress,
+    )
+    .map(|mut v| v.swap_remove(0))
 }
 
 pub(crate) fn collisions_at(cpp: f64, n: usize) -> u64 {
@@ -226,9 +233,66 @@ pub fn run_engine(
     melt_collisions: &[u64],
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
+    let none = vec![None; observers.len()];
+    run_engine_streaming(scene, engine, observers, melt_collisions, &none, progress)
+}
+
+/// [`run_engine`], writing replica r's `timeseries.csv` rows to `timeseries[r]` (when given) as
+/// each sample is taken, flushed, so that a run killed part way leaves the rows it had (the
+/// caller writes the whole file again at the end, the same text).
+pub fn run_engine_streaming(
+    scene: &Scene,
+    engine: &mut dyn Engine,
+    observers: &mut [Vec<Box<dyn Observer>>],
+    melt_collisions: &[u64],
+    timeseries: &[Option<std::path::PathBuf>],
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
     let mut lists: Vec<&mut [Box<dyn Observer>]> =
         observers.iter_mut().map(|o| o.as_mut_slice()).collect();
-    run_engine_with(scene, engine, &mut lists, melt_collisions, progress)
+    run_engine_with(
+        scene,
+        engine,
+        &mut lists,
+        melt_collisions,
+        timeseries,
+        progress,
+    )
+}
+
+/// A `timeseries.csv` written row by row as the run goes.
+struct StreamedTimeseries {
+    path: std::path::PathBuf,
+    file: std::io::BufWriter<std::fs::File>,
+}
+
+impl StreamedTimeseries {
+    fn create(path: &std::path::Path, columns: &[String]) -> Result<Self, ProtocolError> {
+        let fail = |source| ProtocolError::Write {
+            path: path.display().to_string(),
+            source,
+        };
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(fail)?;
+        }
+        let mut file = std::io::BufWriter::new(std::fs::File::create(path).map_err(fail)?);
+        output::write_timeseries_header(&mut file, columns)
+            .and_then(|()| std::io::Write::flush(&mut file))
+            .map_err(fail)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+        })
+    }
+
+    fn row(&mut self, row: &Row) -> Result<(), ProtocolError> {
+        output::write_timeseries_row(&mut self.file, row)
+            .and_then(|()| std::io::Write::flush(&mut self.file))
+            .map_err(|source| ProtocolError::Write {
+                path: self.path.display().to_string(),
+                source,
+            })
+    }
 }
 
 fn run_engine_with(
@@ -236,9 +300,15 @@ fn run_engine_with(
     engine: &mut dyn Engine,
     observers: &mut [&mut [Box<dyn Observer>]],
     melt_collisions: &[u64],
+    timeseries: &[Option<std::path::PathBuf>],
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
     let b = engine.replicas();
+    assert_eq!(
+        timeseries.len(),
+        b,
+        "one timeseries path (or none) per replica"
+    );
     assert_eq!(observers.len(), b, "one observer list per replica");
     assert_eq!(melt_collisions.len(), b, "one melt count per replica");
     let clock = Instant::now();
@@ -248,6 +318,14 @@ fn run_engine_with(
         .filter(|o| o.cadence().is_none())
         .flat_map(|o| o.columns())
         .collect();
+    let mut streams: Vec<Option<StreamedTimeseries>> = timeseries
+        .iter()
+        .map(|p| {
+            p.as_deref()
+                .map(|p| StreamedTimeseries::create(p, &columns))
+                .transpose()
+        })
+        .collect::<Result<_, _>>()?;
     let cadences: Vec<Vec<Option<f64>>> = observers
         .iter()
         .map(|os| os.iter().map(|o| o.cadence()).collect())
@@ -354,6 +432,9 @@ fn run_engine_with(
                         events: engine.events(r),
                         extra,
                     });
+                    if let (Some(stream), Some(row)) = (&mut streams[r], rows[r].last()) {
+                        stream.row(row)?;
+                    }
                 }
             }
             if regular {

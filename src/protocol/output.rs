@@ -7,7 +7,7 @@ use std::path::Path;
 use serde_json::{json, Map, Value};
 
 use super::engine::{EngineKeys, EngineKind};
-use super::{log_temperature_slope, mean_a2, RunRecord, Scene};
+use super::{log_temperature_slope, mean_a2, Row, RunRecord, Scene};
 
 /// The crate version.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -256,23 +256,34 @@ pub fn result_json(
 /// observers' columns.
 pub fn write_timeseries(path: &Path, record: &RunRecord) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    write!(w, "cpp,time,temperature,a2,collisions,events")?;
-    for c in &record.columns {
-        write!(w, ",{c}")?;
-    }
-    writeln!(w)?;
+    write_timeseries_header(&mut w, &record.columns)?;
     for r in &record.rows {
-        write!(
-            w,
-            "{},{},{},{},{},{}",
-            r.cpp, r.time, r.temperature, r.a2, r.collisions, r.events
-        )?;
-        for v in &r.extra {
-            write!(w, ",{v}")?;
-        }
-        writeln!(w)?;
+        write_timeseries_row(&mut w, r)?;
     }
     w.flush()
+}
+
+/// The header line of `timeseries.csv`: the fixed columns, then the observers' `columns`.
+pub fn write_timeseries_header(w: &mut impl Write, columns: &[String]) -> std::io::Result<()> {
+    write!(w, "cpp,time,temperature,a2,collisions,events")?;
+    for c in columns {
+        write!(w, ",{c}")?;
+    }
+    writeln!(w)
+}
+
+/// One row of `timeseries.csv` (the same text whether streamed as the run goes or written at
+/// the end).
+pub fn write_timeseries_row(w: &mut impl Write, r: &Row) -> std::io::Result<()> {
+    write!(
+        w,
+        "{},{},{},{},{},{}",
+        r.cpp, r.time, r.temperature, r.a2, r.collisions, r.events
+    )?;
+    for v in &r.extra {
+        write!(w, ",{v}")?;
+    }
+    writeln!(w)
 }
 
 /// Write `result.json` (pretty, keys in the order above).

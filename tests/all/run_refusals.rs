@@ -242,3 +242,60 @@ fn a_dump_with_velocities_whose_energy_overflows_is_refused_not_a_panic() {
         &["velocit"],
     );
 }
+
+#[test]
+fn a_killed_run_leaves_the_timeseries_rows_it_had() {
+    // timeseries.csv is written row by row as the samples arrive (flushed), result.json at the
+    // end: a run killed part way leaves its rows (before: an empty folder). The run would take
+    // an hour (10⁷ cpp); it is killed as soon as three rows after the header are there, or after
+    // 60 s, which fails the test.
+    let dir = scratch("killed");
+    let mut child = Command::new(crate::common::bin_path())
+        .args([
+            "run",
+            "--backend",
+            "edmd",
+            "--n",
+            "500",
+            "--cpp",
+            "10000000",
+            "--sample-every",
+            "1",
+            "--no-spectra",
+            "--out",
+        ])
+        .arg(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let csv = dir.join("timeseries.csv");
+    let waited = std::time::Instant::now();
+    let mut text = String::new();
+    while waited.elapsed().as_secs() < 60 {
+        text = std::fs::read_to_string(&csv).unwrap_or_default();
+        if text.lines().count() >= 4 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines.len() >= 4, "no rows while the run went: {text:?}");
+    assert!(
+        lines[0].starts_with("cpp,time,temperature,a2,collisions,events"),
+        "{}",
+        lines[0]
+    );
+    let first: Vec<f64> = lines[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(
+        first[0], 0.0,
+        "the first row is the cpp-0 sample: {}",
+        lines[1]
+    );
+    assert!(
+        !dir.join("result.json").exists(),
+        "result.json before the end"
+    );
+}

@@ -434,7 +434,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let interactive = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
     let bar = if interactive {
         let bar = indicatif::ProgressBar::new((scene.cpp * 10.0).round() as u64);
-        if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {msg} ETA {eta}") {
+        // `wide_msg` truncates the message to the terminal's width: a bar line that wrapped (80
+        // columns) made the final clear erase the line above it, the verdict.
+        if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} ETA {eta} {wide_msg}")
+        {
             bar.set_style(style);
         }
         Some(bar)
@@ -493,7 +496,16 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             } else {
                 String::new()
             };
-            print_result(&result, &prefix);
+            // The bar is finished (one replica) or set aside (several) before the verdict is
+            // printed, so that no redraw or final clear lands on it.
+            match &bar {
+                Some(bar) if replicas == 1 => {
+                    bar.finish_and_clear();
+                    print_result(&result, &prefix);
+                }
+                Some(bar) => bar.suspend(|| print_result(&result, &prefix)),
+                None => print_result(&result, &prefix),
+            }
             if let Some((file, path)) = &mut jsonl {
                 let line = serde_json::to_string(&ReplicaLine::new(&typed, r))?;
                 writeln!(file, "{line}")
@@ -506,13 +518,15 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
-    if let Some(out) = &args.out {
-        if replicas > 1 {
+    match &args.out {
+        None => outln!("nothing was written (give --out DIR for result.json and timeseries.csv)"),
+        Some(out) if replicas > 1 => {
             outln!(
                 "wrote {} and {replicas} replica folders",
                 out.join("replicas.jsonl").display()
             );
-        } else {
+        }
+        Some(out) => {
             outln!(
                 "wrote {} and {}",
                 out.join("result.json").display(),

@@ -299,3 +299,32 @@ fn a_killed_run_leaves_the_timeseries_rows_it_had() {
         "result.json before the end"
     );
 }
+
+#[test]
+fn on_an_80_column_terminal_the_verdict_stays_and_a_run_without_out_says_so() {
+    // Under a pseudo-terminal (util-linux `script`) of 80 columns the progress bar is drawn; the
+    // verdict must come after the bar's last erase (ESC[2K), not before it, where the final
+    // clear wiped it. Skipped where `script` is missing.
+    if Command::new("script").arg("--version").output().is_err() {
+        eprintln!("a_verdict_under_a_pty: skipped: no `script` (util-linux)");
+        return;
+    }
+    let bin = crate::common::bin_path();
+    let inner = format!(
+        "stty cols 80 2>/dev/null; '{}' run --backend edmd --n 2096 --cpp 300 --no-spectra",
+        bin.display()
+    );
+    let out = Command::new("script")
+        .args(["-qec", &inner, "/dev/null"])
+        .env_remove("CI")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    let after_last_erase = text.rsplit("\x1b[2K").next().unwrap_or("");
+    assert!(
+        after_last_erase.contains("verdict:"),
+        "the verdict is not after the bar's last erase: {text:?}"
+    );
+    assert!(text.contains("nothing was written"), "{text:?}");
+}

@@ -76,6 +76,21 @@ fn refused(args: &[&str], option: &str, words: &[&str]) {
     }
 }
 
+/// `run --from DUMP --cpp 1` on edmd and on dem-cpu is refused naming `--from` and saying `word`.
+fn refused_from_on_each_engine(dump: &std::path::Path, word: &str) {
+    for backend in ["edmd", "dem-cpu"] {
+        let args = [
+            "--from",
+            dump.to_str().unwrap(),
+            "--cpp",
+            "1",
+            "--backend",
+            backend,
+        ];
+        refused(&args, "--from", &[word]);
+    }
+}
+
 #[test]
 fn a_dump_fixes_n_phi_and_the_melt_so_those_flags_are_refused_with_from() {
     let dir = scratch("from-flags");
@@ -172,20 +187,7 @@ fn a_dump_with_overlapping_spheres_says_overlap() {
         &[[1.0, 1.0, 1.0], [1.5, 1.0, 1.0], [5.0, 5.0, 5.0]],
         &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
     );
-    for backend in ["edmd", "dem-cpu"] {
-        refused(
-            &[
-                "--from",
-                dump.to_str().unwrap(),
-                "--cpp",
-                "1",
-                "--backend",
-                backend,
-            ],
-            "--from",
-            &["overlap"],
-        );
-    }
+    refused_from_on_each_engine(&dump, "overlap");
 }
 
 #[test]
@@ -213,20 +215,7 @@ fn a_dump_with_velocities_whose_energy_overflows_is_refused_not_a_panic() {
     // exit 101, before this was refused).
     let dir = scratch("huge-velocities");
     let dump = lattice_dump(&dir, 1e300);
-    for backend in ["edmd", "dem-cpu"] {
-        refused(
-            &[
-                "--from",
-                dump.to_str().unwrap(),
-                "--cpp",
-                "1",
-                "--backend",
-                backend,
-            ],
-            "--from",
-            &["velocit"],
-        );
-    }
+    refused_from_on_each_engine(&dump, "velocit");
     // All at rest: no temperature to rescale to.
     let dump = lattice_dump(&dir, 0.0);
     refused(

@@ -40,6 +40,31 @@ pub enum PresetArg {
     PaperFig3,
     /// The paper's Fig. 4: L_vortex and L_cluster at e = 0.25.
     PaperFig4,
+    /// Both figures in one scan, the e = 0.25 replicas shared: Fig. 4's points and Fig. 3's
+    /// e = 0.4 (clusters).
+    PaperFigs,
+}
+
+/// The modes of `--modes`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModesArg {
+    /// Vortex brackets steer the bisection.
+    Vortex,
+    /// Cluster brackets steer the bisection.
+    Cluster,
+    /// Both.
+    Both,
+}
+
+impl ModesArg {
+    /// `[vortex, cluster]`.
+    fn steering(self) -> [bool; 2] {
+        match self {
+            ModesArg::Vortex => [true, false],
+            ModesArg::Cluster => [false, true],
+            ModesArg::Both => [true, true],
+        }
+    }
 }
 
 /// Options of `scan`.
@@ -55,8 +80,9 @@ pub struct ScanArgs {
     #[arg(long)]
     pub l_over_d: Option<String>,
     /// The paper's points instead of --e/--phi/--l-over-d: `paper-fig3` (clusters, e = 0.25 and
-    /// 0.4) or `paper-fig4` (vortices and clusters, e = 0.25), φ = 0.05, 0.10, 0.15, L/d in whole
-    /// diameters from 0.8× to 1.2× the theory values [default: none].
+    /// 0.4), `paper-fig4` (vortices and clusters, e = 0.25) or `paper-figs` (both figures, the
+    /// e = 0.25 replicas shared), φ = 0.05, 0.10, 0.15, L/d in whole diameters from 0.8× to 1.2×
+    /// the theory values of the modes the figure shows; with --bisect those modes steer.
     #[arg(long, value_enum, conflicts_with_all = ["e", "phi", "l_over_d"])]
     pub preset: Option<PresetArg>,
     /// Replicas R per (e, φ, L/d) (the paper: 50) [default: 50].
@@ -80,6 +106,11 @@ pub struct ScanArgs {
     /// the lower bound (`5%`) [default: 1].
     #[arg(long, value_name = "T")]
     pub tolerance: Option<String>,
+    /// Bisection: the modes whose brackets choose the next size (the other mode still gets a
+    /// verdict at every size run, its bracket not narrowed) [default: both; a preset's figure
+    /// modes].
+    #[arg(long, value_enum)]
+    pub modes: Option<ModesArg>,
     /// Bisection: stop a size at its first unstable replica (for the modes that need the size)
     /// [default: auto: on for dem engines, off for edmd, where collapse makes the 85% rule need
     /// all R replicas].
@@ -155,12 +186,19 @@ fn engine_from(
 /// Run `scan`.
 pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     let explicit_sizes = args.l_over_d.is_some();
-    let points: Vec<(f64, f64, Vec<f64>)> = match args.preset {
-        Some(p) => match p {
-            PresetArg::PaperFig3 => Preset::PaperFig3,
-            PresetArg::PaperFig4 => Preset::PaperFig4,
-        }
-        .points(),
+    let preset = args.preset.map(|p| match p {
+        PresetArg::PaperFig3 => Preset::PaperFig3,
+        PresetArg::PaperFig4 => Preset::PaperFig4,
+        PresetArg::PaperFigs => Preset::PaperFigs,
+    });
+    // The modes that steer a bisection at e: --modes, else the preset's figure, else both.
+    let steering = |e: f64| match (args.modes, preset) {
+        (Some(m), _) => m.steering(),
+        (None, Some(p)) => p.steering(e),
+        (None, None) => [true, true],
+    };
+    let points: Vec<(f64, f64, Vec<f64>)> = match preset {
+        Some(p) => p.points(),
         None => {
             let es = parse_list("--e", args.e.as_deref().unwrap_or("0.25"))?;
             check_restitution("--e", &es)?;
@@ -212,6 +250,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     for (name, given) in [
         ("--tolerance", args.tolerance.is_some()),
         ("--early-stop", args.early_stop.is_some()),
+        ("--modes", args.modes.is_some()),
     ] {
         if given && !args.bisect {
             return Err(InputError::new(
@@ -223,7 +262,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     }
     let tolerance = Tolerance::parse(args.tolerance.as_deref().unwrap_or("1"))?;
     // Bisection ends per point: the two given sizes, the preset's ends, or theory's.
-    let ends: Vec<(f64, f64, (f64, f64))> = if args.bisect {
+    let ends: Vec<(f64, f64, (f64, f64), [bool; 2])> = if args.bisect {
         let mut v = Vec::new();
         for (e, phi, sizes) in &points {
             let end = if explicit_sizes {
@@ -242,7 +281,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             } else {
                 bisect::theory_ends(*e, *phi)
             };
-            v.push((*e, *phi, end));
+            v.push((*e, *phi, end, steering(*e)));
         }
         v
     } else {
@@ -277,7 +316,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     // ends and the farthest expansions.
     let mut check_sizes: Vec<(f64, f64, f64)> = Vec::new();
     if args.bisect {
-        for (e, phi, (lo, hi)) in &ends {
+        for (e, phi, (lo, hi), _) in &ends {
             let far = hi * bisect::EXPANSION.powi(bisect::MAX_EXPANSIONS as i32);
             for l in [*lo, *hi, far] {
                 check_sizes.push((*e, *phi, l));
@@ -348,7 +387,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
         }
     };
     if args.bisect {
-        let mine: Vec<(f64, f64, (f64, f64))> = ends
+        let mine: Vec<(f64, f64, (f64, f64), [bool; 2])> = ends
             .iter()
             .enumerate()
             .filter(|(k, _)| k % shard.count == shard.index)
@@ -356,7 +395,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             .collect();
         cfg.plans = mine
             .iter()
-            .map(|(e, phi, (lo, hi))| {
+            .map(|(e, phi, (lo, hi), steer)| {
                 (
                     *e,
                     *phi,
@@ -367,6 +406,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
                         "hi": hi,
                         "tolerance": tolerance.text(),
                         "early_stop": early_stop,
+                        "modes": bisect::steering_names(*steer),
                     }),
                 )
             })
@@ -378,6 +418,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             chunk: jobs,
             seed: args.seed,
             min_size: bisect::MIN_SIZE,
+            steering: [true, true],
         };
         outln!(
             "scan: bisecting {} of {} (e, phi) points in this shard ({}/{}), {} replicas per size, tolerance {}, early stop {}, on {} ({jobs} at once, {} cpp each)",
@@ -449,12 +490,12 @@ pub fn smallest_size(e: f64, phi: f64) -> f64 {
 
 /// The replicas every point of `mine` needs next (empty: all bisections finished).
 pub fn bisect_pending(
-    mine: &[(f64, f64, (f64, f64))],
+    mine: &[(f64, f64, (f64, f64), [bool; 2])],
     settings: &bisect::Settings,
     lines: &[serde_json::Value],
 ) -> Vec<crate::scan::grid::WorkItem> {
     let mut todo = Vec::new();
-    for &(e, phi, end) in mine {
+    for &(e, phi, end, steering) in mine {
         let mut done: HashMap<u64, HashMap<usize, bisect::Outcome>> = HashMap::new();
         for v in lines {
             let Ok(r) = Replica::from_json(v) else {
@@ -474,6 +515,7 @@ pub fn bisect_pending(
         }
         let s = bisect::Settings {
             min_size: smallest_size(e, phi),
+            steering,
             ..*settings
         };
         if let bisect::Step::Pending(items) = bisect::replay(e, phi, end, &s, &done) {

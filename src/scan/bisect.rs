@@ -24,6 +24,10 @@
 //! Early stopping is on by default only where no replica can collapse (the dem engines): with
 //! collapse, the 85% rule needs all R replicas of a size (docs/model.md §5).
 //!
+//! **Steering modes.** `Settings::steering` names the modes whose brackets drive the sequence
+//! (default both; the paper's Fig. 3 shows clusters only, so its preset steers by clusters at
+//! e = 0.4 and saves the vortex-only sizes). The other mode still gets verdicts at every size run.
+//!
 //! **Expansion.** When the lower end is not stable for a mode, the next size is the smallest so
 //! far divided by 1.25 (not below [`Settings::min_size`]); when no size is unstable, the largest times 1.25; at most
 //! [`MAX_EXPANSIONS`] each way, then the mode is left not bracketed. Sizes are rounded to 0.01 d.
@@ -120,6 +124,20 @@ pub struct Settings {
     /// The smallest size an expansion may reach (at least [`MIN_SIZE`]; the CLI raises it to the
     /// smallest L/d whose rounded N still makes a box of 3 d at the point's φ).
     pub min_size: f64,
+    /// The modes that steer the sequence (`[vortex, cluster]`; `--modes`, or the preset's figure).
+    /// A mode that does not steer still gets a verdict at every size run, so the report gives
+    /// its bracket, only not narrowed to the tolerance.
+    pub steering: [bool; 2],
+}
+
+/// Steering modes (`[vortex, cluster]`) as written in the plan (`["vortex", "cluster"]`).
+pub fn steering_names(steering: [bool; 2]) -> Vec<&'static str> {
+    Mode::BOTH
+        .iter()
+        .zip(steering)
+        .filter(|(_, s)| *s)
+        .map(|(m, _)| m.name())
+        .collect()
 }
 
 /// What the bisection needs of one finished replica.
@@ -248,11 +266,16 @@ pub fn replay(
     loop {
         // The next size and the modes that need it.
         let (size, needs): (f64, [bool; 2]) = match visits.len() {
-            0 => (ends.0, [true, true]),
-            1 => (ends.1, [true, true]),
+            0 => (ends.0, s.steering),
+            1 => (ends.1, s.steering),
             _ => {
-                let props: Vec<Option<(f64, f64)>> =
-                    (0..2).map(|k| proposal(&visits, k, ends, s)).collect();
+                let props: Vec<Option<(f64, f64)>> = (0..2)
+                    .map(|k| {
+                        s.steering[k]
+                            .then(|| proposal(&visits, k, ends, s))
+                            .flatten()
+                    })
+                    .collect();
                 let pick = match (props[0], props[1]) {
                     (None, None) => None,
                     (Some(a), None) => Some(a.0),
@@ -264,8 +287,9 @@ pub fn replay(
                 };
                 let needs = [0, 1].map(|k| {
                     let (lo, up) = bracket_of(&visits, k);
-                    props[k].is_some_and(|p| p.0 == size)
-                        || (lo.is_none_or(|l| size > l) && up.is_none_or(|u| size < u))
+                    s.steering[k]
+                        && (props[k].is_some_and(|p| p.0 == size)
+                            || (lo.is_none_or(|l| size > l) && up.is_none_or(|u| size < u)))
                 });
                 (size, needs)
             }

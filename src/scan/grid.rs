@@ -144,6 +144,9 @@ pub enum Preset {
     PaperFig3,
     /// Fig. 4: vortices and clusters at e = 0.25, φ = 0.05, 0.10, 0.15.
     PaperFig4,
+    /// Both figures in one scan: e = 0.25 (both modes, shared by the two figures) and e = 0.4
+    /// (clusters), φ = 0.05, 0.10, 0.15.
+    PaperFigs,
 }
 
 impl Preset {
@@ -151,12 +154,13 @@ impl Preset {
     /// theory value (both Sonine variants; the modes the figure shows), at least 3.
     pub fn points(self) -> Vec<(f64, f64, Vec<f64>)> {
         use crate::theory::{evaluate, Sonine};
-        let (es, vortex): (&[f64], bool) = match self {
-            Preset::PaperFig3 => (&[0.25, 0.4], false),
-            Preset::PaperFig4 => (&[0.25], true),
+        let es: &[f64] = match self {
+            Preset::PaperFig3 | Preset::PaperFigs => &[0.25, 0.4],
+            Preset::PaperFig4 => &[0.25],
         };
         let mut out = Vec::new();
         for &e in es {
+            let vortex = self.steering(e)[0];
             for phi in [0.05, 0.10, 0.15] {
                 let mut ls = Vec::new();
                 for s in [Sonine::Standard, Sonine::Modified] {
@@ -177,6 +181,18 @@ impl Preset {
             }
         }
         out
+    }
+}
+
+impl Preset {
+    /// The modes (`[vortex, cluster]`) the figures show at `e`: the ones whose brackets steer a
+    /// bisection and set the grid's range.
+    pub fn steering(self, e: f64) -> [bool; 2] {
+        match self {
+            Preset::PaperFig3 => [false, true],
+            Preset::PaperFig4 => [true, true],
+            Preset::PaperFigs => [e == 0.25, true],
+        }
     }
 }
 

@@ -848,6 +848,8 @@ pub fn bisection_json(lines: &[Value]) -> Value {
             "hi": ends.1,
             "tolerance": tol.text(),
             "early_stop": plan["early_stop"],
+            // The modes that steered (plans before `--modes` had both).
+            "modes": if plan["modes"].is_array() { plan["modes"].clone() } else { json!(["vortex", "cluster"]) },
             "replicas": r,
             "sizes": sizes,
             "runs": here.len(),
@@ -951,6 +953,22 @@ pub fn write_all(dir: &Path, lines: &[Value]) -> Result<String, super::ScanError
             "\nBisection: {} replica runs against {} for the full grid at the tolerance's spacing ({} saved).\n",
             bisection["runs"], bisection["full_grid_runs"], bisection["saved"]
         ));
+        for p in bisection["points"].as_array().into_iter().flatten() {
+            let modes: Vec<&str> = p["modes"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(Value::as_str)
+                .collect();
+            if modes.len() < 2 {
+                t.push_str(&format!(
+                    "At e = {}, phi = {} only {} steered the bisection: the other mode's bracket is not narrowed to the tolerance.\n",
+                    p["e"],
+                    p["phi"],
+                    modes.join(", ")
+                ));
+            }
+        }
     }
     t.push_str(&thresholds_table(&pts));
     t.push_str(&growth_table(&growth));

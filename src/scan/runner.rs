@@ -319,7 +319,6 @@ pub fn run_items(
     path: &Path,
     on_done: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(), ScanError> {
-    use rayon::prelude::*;
     let io = |source| ScanError::Io {
         path: path.display().to_string(),
         source,
@@ -358,11 +357,44 @@ pub fn run_items(
         }
         return Ok(());
     }
-    pool.install(|| {
-        todo.par_iter()
-            .with_max_len(1)
-            .try_for_each(|item| write(run_group(std::slice::from_ref(item), cfg)?))
-    })
+    // Longest first (the cost of a replica is ∝ N ∝ φ (L/d)³ at a fixed cpp), each worker taking
+    // the next one as it frees: the round ends when its last, smallest replicas end, so cores
+    // do not idle behind one big replica started last (list scheduling, LPT).
+    let order = longest_first(todo);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failed: Mutex<Option<ScanError>> = Mutex::new(None);
+    pool.scope(|scope| {
+        for _ in 0..cfg.jobs.max(1) {
+            scope.spawn(|_| loop {
+                if failed.lock().map(|f| f.is_some()).unwrap_or(true) {
+                    return;
+                }
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&i) = order.get(k) else {
+                    return;
+                };
+                let result =
+                    run_group(std::slice::from_ref(&todo[i]), cfg).and_then(|lines| write(lines));
+                if let Err(e) = result {
+                    let mut f = failed.lock().unwrap_or_else(|p| p.into_inner());
+                    f.get_or_insert(e);
+                    return;
+                }
+            });
+        }
+    });
+    match failed.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// The indices of `todo` by decreasing cost φ (L/d)³ (ties: in order).
+pub fn longest_first(todo: &[WorkItem]) -> Vec<usize> {
+    let cost = |w: &WorkItem| w.phi * w.l_over_d.powi(3);
+    let mut order: Vec<usize> = (0..todo.len()).collect();
+    order.sort_by(|&a, &b| cost(&todo[b]).total_cmp(&cost(&todo[a])).then(a.cmp(&b)));
+    order
 }
 
 /// `todo` cut into batches of at most `size` items of the same (e, φ, L/d), in order.
@@ -380,4 +412,28 @@ pub fn batches(todo: &[WorkItem], size: usize) -> Vec<Vec<WorkItem>> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn longest_first_orders_by_particle_count_and_keeps_ties_in_order() {
+        let item = |phi: f64, l: f64, replica: usize| WorkItem {
+            e: 0.25,
+            phi,
+            l_over_d: l,
+            replica,
+            seed: 0,
+        };
+        // N ∝ φ L³: 0.05·20³ = 400 > 0.15·12³ = 259.2 > 0.1·12³ = 172.8.
+        let todo = [
+            item(0.1, 12.0, 0),
+            item(0.05, 20.0, 0),
+            item(0.15, 12.0, 0),
+            item(0.05, 20.0, 1),
+        ];
+        assert_eq!(longest_first(&todo), vec![1, 3, 2, 0]);
+    }
 }

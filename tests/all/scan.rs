@@ -427,6 +427,16 @@ fn presets_cover_the_theory_values_and_exclude_explicit_grids() {
             }
         }
     }
+    // Both figures: Fig. 4's e = 0.25 points (shared by Fig. 3) and Fig. 3's e = 0.4 ones; the
+    // bisection is steered by the modes each figure shows.
+    let figs = Preset::PaperFigs.points();
+    let mut expected: Vec<_> = fig4.clone();
+    expected.extend(fig3.iter().filter(|p| p.0 == 0.4).cloned());
+    assert_eq!(figs, expected);
+    assert_eq!(Preset::PaperFigs.steering(0.25), [true, true]);
+    assert_eq!(Preset::PaperFigs.steering(0.4), [false, true]);
+    assert_eq!(Preset::PaperFig3.steering(0.25), [false, true]);
+    assert_eq!(Preset::PaperFig4.steering(0.25), [true, true]);
     let o = bin()
         .args(["scan", "--preset", "paper-fig4", "--e", "0.3", "--out"])
         .arg(tmp("preset"))
@@ -608,6 +618,7 @@ fn bisection_finds_the_full_grid_bracket_resumes_and_saves_runs() {
             chunk,
             seed: 5,
             min_size: 3.0,
+            steering: [true, true],
         };
         let mut done = Done::new();
         let mut order = Vec::new();
@@ -673,6 +684,54 @@ fn bisection_finds_the_full_grid_bracket_resumes_and_saves_runs() {
     // With early stopping the tolerance is honoured: both final brackets at most 1 d wide.
     for w in &want {
         assert!(w.2.unwrap() - w.1.unwrap() <= 1.0 + 1e-9);
+    }
+}
+
+/// `Settings::steering`: steered by one mode, the bisection finds that mode's full-grid bracket
+/// with fewer runs than when both steer, and never visits a size only the other mode asks for;
+/// the other mode's bracket from the same replicas still holds the grid's (it is wider or equal).
+#[test]
+fn bisection_steered_by_one_mode_finds_its_bracket_with_fewer_runs() {
+    use granhcs_gpu::scan::bisect::{Settings, Tolerance};
+    const R: usize = 10;
+    let grid: Vec<Replica> = (8..=24)
+        .flat_map(|l| (0..R).map(move |r| oracle_record(l as f64, r, R)))
+        .collect();
+    let refs: Vec<&Replica> = grid.iter().collect();
+    let want = Mode::BOTH.map(|m| bracket(0.25, 0.1, m, &refs));
+    let both = Settings {
+        replicas: R,
+        tolerance: Tolerance::Absolute(1.0),
+        early_stop: false,
+        chunk: 1,
+        seed: 5,
+        min_size: 3.0,
+        steering: [true, true],
+    };
+    let mut all_runs = Vec::new();
+    drive(&both, &mut Done::new(), &mut all_runs);
+    for (k, steering) in [(0, [true, false]), (1, [false, true])] {
+        let mut order = Vec::new();
+        let sizes = drive(&Settings { steering, ..both }, &mut Done::new(), &mut order);
+        let recs: Vec<Replica> = order.iter().map(|&(l, r)| oracle_record(l, r, R)).collect();
+        let refs: Vec<&Replica> = recs.iter().collect();
+        let got = Mode::BOTH.map(|m| bracket(0.25, 0.1, m, &refs));
+        assert_eq!(
+            (got[k].status, got[k].lower, got[k].upper),
+            (want[k].status, want[k].lower, want[k].upper),
+            "steered by {steering:?}: sizes {sizes:?}"
+        );
+        assert!(
+            order.len() < all_runs.len(),
+            "steered by {steering:?}: {} runs, both modes: {}",
+            order.len(),
+            all_runs.len()
+        );
+        // The other mode: whatever it has is a true (if wider) bracket of the grid's.
+        let o = &got[1 - k];
+        if let (Some(lo), Some(up)) = (o.lower, o.upper) {
+            assert!(lo <= want[1 - k].lower.unwrap() && up >= want[1 - k].upper.unwrap());
+        }
     }
 }
 

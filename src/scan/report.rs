@@ -549,7 +549,7 @@ fn draw_critical<DB: DrawingBackend>(
 
 /// The fit and measured-ζ markers of one (e, mode) on a critical-size chart, beside the
 /// bracket bar at φ + `dx`: the logistic fit's L½ as a cross with its 95% interval as a thin
-/// bar, and the measured-ζ modified-Sonine length as a triangle.
+/// bar, and the measured-ζ lengths as triangles (modified Sonine filled, standard hollow).
 fn draw_fit_markers<DB: DrawingBackend>(
     chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     points: &[&Point],
@@ -584,6 +584,16 @@ fn draw_fit_markers<DB: DrawingBackend>(
             ))
             .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, color.filled()));
     }
+    if here.iter().any(|p| p.measured_zeta.0.is_some()) {
+        chart
+            .draw_series(std::iter::empty::<TriangleMarker<(f64, f64), i32>>())
+            .map_err(err)?
+            .label(format!(
+                "{} e = {e}, standard Sonine with measured ζ",
+                mode.name()
+            ))
+            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, color.stroke_width(1)));
+    }
     for p in here {
         let x = p.bracket.phi + dx + if dx < 0.0 { -0.001 } else { 0.001 };
         if let Some(f) = p.fit {
@@ -602,6 +612,11 @@ fn draw_fit_markers<DB: DrawingBackend>(
         if let Some(l) = p.measured_zeta.1 {
             chart
                 .draw_series([TriangleMarker::new((x, l), 5, color.filled())])
+                .map_err(err)?;
+        }
+        if let Some(l) = p.measured_zeta.0 {
+            chart
+                .draw_series([TriangleMarker::new((x, l), 5, color.stroke_width(1))])
                 .map_err(err)?;
         }
     }

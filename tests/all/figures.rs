@@ -269,6 +269,51 @@ fn brackets_one_sided_bounds_and_inconsistent_points_are_drawn_as_what_they_are(
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The paper-figure markers of issue 17 item 5: the fit's L½ with its interval and both
+/// measured-ζ theories each get a legend entry when a point has them, and none when not.
+#[test]
+fn fit_and_measured_zeta_markers_are_in_the_legend() {
+    let dir = tmp("fit-marks");
+    let caption = Caption {
+        engine: "edmd".into(),
+        replicas: 50,
+        cpp: Some(400.0),
+    };
+    let mut p = point(0.1, Some(16.0), Some(16.6), Status::Bracketed);
+    p.fit = Some(granhcs_gpu::scan::fit::Fit {
+        l_half: 19.7,
+        lower95: Some(18.6),
+        upper95: Some(24.3),
+        scale: 0.75,
+    });
+    p.measured_zeta = (Some(17.0), Some(16.7));
+    let svg = dir.join("critical.svg");
+    plot(&svg, &[p], &[Mode::Cluster], &caption).unwrap();
+    let labels = texts(&svg);
+    for want in [
+        "L½ of the logistic fit (95%)",
+        "modified Sonine with measured ζ",
+        "standard Sonine with measured ζ",
+    ] {
+        assert!(
+            labels.iter().any(|t| t.contains(want)),
+            "{want}: {labels:?}"
+        );
+    }
+    let bare = dir.join("bare.svg");
+    plot(
+        &bare,
+        &[point(0.1, Some(16.0), Some(16.6), Status::Bracketed)],
+        &[Mode::Cluster],
+        &caption,
+    )
+    .unwrap();
+    assert!(!texts(&bare)
+        .iter()
+        .any(|t| t.contains("measured ζ") || t.contains("L½")));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn the_trade_plot_labels_its_log_axis_at_every_decade() {
     let dir = tmp("trade");

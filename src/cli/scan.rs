@@ -183,6 +183,9 @@ fn engine_from(
     Ok(spec)
 }
 
+/// A point to bisect: (e, φ, its initial ends, the steering modes `[vortex, cluster]`).
+pub type BisectPoint = (f64, f64, (f64, f64), [bool; 2]);
+
 /// Run `scan`.
 pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     let explicit_sizes = args.l_over_d.is_some();
@@ -262,7 +265,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     }
     let tolerance = Tolerance::parse(args.tolerance.as_deref().unwrap_or("1"))?;
     // Bisection ends per point: the two given sizes, the preset's ends, or theory's.
-    let ends: Vec<(f64, f64, (f64, f64), [bool; 2])> = if args.bisect {
+    let ends: Vec<BisectPoint> = if args.bisect {
         let mut v = Vec::new();
         for (e, phi, sizes) in &points {
             let end = if explicit_sizes {
@@ -387,7 +390,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
         }
     };
     if args.bisect {
-        let mine: Vec<(f64, f64, (f64, f64), [bool; 2])> = ends
+        let mine: Vec<BisectPoint> = ends
             .iter()
             .enumerate()
             .filter(|(k, _)| k % shard.count == shard.index)
@@ -490,7 +493,7 @@ pub fn smallest_size(e: f64, phi: f64) -> f64 {
 
 /// The replicas every point of `mine` needs next (empty: all bisections finished).
 pub fn bisect_pending(
-    mine: &[(f64, f64, (f64, f64), [bool; 2])],
+    mine: &[BisectPoint],
     settings: &bisect::Settings,
     lines: &[serde_json::Value],
 ) -> Vec<crate::scan::grid::WorkItem> {

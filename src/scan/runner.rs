@@ -373,8 +373,7 @@ pub fn run_items(
                 let Some(&i) = order.get(k) else {
                     return;
                 };
-                let result =
-                    run_group(std::slice::from_ref(&todo[i]), cfg).and_then(|lines| write(lines));
+                let result = run_group(std::slice::from_ref(&todo[i]), cfg).and_then(&write);
                 if let Err(e) = result {
                     let mut f = failed.lock().unwrap_or_else(|p| p.into_inner());
                     f.get_or_insert(e);

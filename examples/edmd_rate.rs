@@ -1,6 +1,6 @@
 //! Collisions per second of the edmd engine on one core, for BENCHMARKS.md: elastic melt of 10
 //! cpp first (untimed), then `EPP` collisions per particle timed, the way the DynamO recipe in
-//! `shared/bench/dynamo/` times `dynarun`. Usage:
+//! (docs/peers/dynamo.md) times `dynarun`. Usage:
 //! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL] [TC]`.
 
 use std::time::Instant;

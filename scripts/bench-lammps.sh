@@ -2,11 +2,11 @@
 # dem-cpu against LAMMPS (pair_style gran/hooke), side by side on this machine (issue 5 item 6).
 #
 # The same system in both: fcc-sized N = 4k³ (2 048, 19 652, 202 612), φ = 0.05 and 0.15, e = 0.4,
-# the k, γ and dt of ../shared/bench/lammps/params.py (t_c = τ_mf/50, dt = t_c/50). In
+# the k, γ and dt of docs/peers/lammps/params.py (t_c = τ_mf/50, dt = t_c/50; docs/peers/lammps.md). In
 # granhcs-gpu's terms that is softness ε = t_c·ω_E (0.0363 at φ = 0.05, 0.0481 at 0.15) and
 # S = 50; dem-cpu calibrates γ so that the phase-averaged e is 0.4 (LAMMPS realises 0.405), which
 # does not change the work. Skins: LAMMPS 0.5 (φ = 0.05) and 0.3 (φ = 0.15), its fastest of
-# 0.2–1.2 (recipe README); dem-cpu its default auto_skin. Threads: 1 and 2 (LAMMPS: MPI ranks).
+# 0.2–1.2 (docs/peers/lammps.md); dem-cpu its default auto_skin. Threads: 1 and 2 (LAMMPS: MPI ranks).
 # Repeats are interleaved (LAMMPS, dem-cpu, LAMMPS, …) and the best of REPS is reported.
 #
 # Usage: scripts/bench-lammps.sh [OUT.csv]   (env: LAMMPS_DIR, REPS=3, NS="2048 19652 202612",
@@ -16,7 +16,7 @@
 #   dem-cpu from bench's cpu_per_wall; the fairer per-core figure on a shared machine), load1.
 #   Then a summary: best of REPS per engine, and dem-cpu/LAMMPS ratios of both figures.
 set -euo pipefail
-LAMMPS_DIR=${LAMMPS_DIR:-/work/shared/bench/lammps}
+LAMMPS_DIR=${LAMMPS_DIR:-$(cd "$(dirname "$0")/../docs/peers/lammps" && pwd)}
 REPS=${REPS:-3}
 NS=${NS:-"2048 19652 202612"}
 PHIS=${PHIS:-"0.05 0.15"}

@@ -4,34 +4,15 @@
 //! the overlap stop ([`MAX_OVERLAP`]).
 //!
 //! ## Default skin (measured)
-//! Skin: the best skin grows with the distance a particle moves per step and shrinks with the
-//! density (a rebuild costs about 7 steps at N = 2096; a longer list costs every step in
-//! proportion to n·(d + skin)³), so it is not one number. Measured (2026-12-14, 1 thread of a
-//! shared 2-core Xeon, best of 3 × 12 rounds × 300 steps with the skins interleaved; N = 2096,
-//! e = 0.4, S = 50, f64; µs per step and, in brackets, steps per rebuild; the command is the
-//! ignored test `measure_time_per_step_against_skin` in tests/all/dem_cpu.rs):
-//!
-//! | skin | φ=0.05 ε=0.01 | φ=0.15 ε=0.01 | φ=0.05 ε=0.1 | φ=0.15 ε=0.1 |
-//! |------|---------------|---------------|--------------|--------------|
-//! | 0.05 | 30.8 (21)     | 25.1 (92)     | 95.5 (3)     | 61.5 (8)     |
-//! | 0.1  | 26.7 (41)     | 25.3 (180)    | 72.0 (5)     | 49.2 (16)    |
-//! | 0.15 | 25.5 (61)     | 27.7 (277)    | 63.4 (7)     | 46.6 (24)    |
-//! | 0.2  | 25.8 (82)     | 28.5 (360)    | 57.3 (9)     | 46.1 (31)    |
-//! | 0.3  | 26.8 (120)    | 33.7 (600)    | 53.8 (13)    | 47.9 (47)    |
-//! | 0.4  | 28.1 (157)    | 40.2 (720)    | 50.9 (17)    | 53.3 (62)    |
-//! | 0.6  | 31.6 (240)    | 53.6 (1200)   | 51.0 (25)    | 64.9 (92)    |
-//! | auto | 25.7 (73) s=0.180 | 25.2 (97) s=0.052 | 50.1 (23) s=0.569 | 45.9 (26) s=0.165 |
-//!
-//! Minimising rebuild cost ∝ v·dt/s plus list cost ∝ n·(1 + s)³ gives s² ∝ v·dt/n for small s,
-//! so the default is [`auto_skin`]: s = 3.45·√(√T0·dt/n), fitted to the φ = 0.05, ε = 0.01
-//! optimum (0.18) and consistent with φ = 0.15 (0.05); the two ε = 0.1 columns were predicted
-//! (0.57, 0.16) before they were measured. In all four the default is within 1% of the column's
-//! best time, where any single fixed skin loses 10–25% in some column. (f32 runs at the same
-//! speed on the CPU: the code is scalar.) The table predates the fused pass, which made a list
-//! entry cheaper; rechecked on the fused path at the LAMMPS comparison's systems
-//! (`SKIN=… examples/dem_kernel_times`, per CPU second, load 3.5–5): N = 2048, φ = 0.05,
-//! ε = 0.036: auto (0.34) 6.8–7.1·10⁷, 0.5 6.2·10⁷, 0.7 4.3·10⁷; N = 19 652, φ = 0.15, ε = 0.048:
-//! auto (0.11) 5.1–5.5·10⁷, 0.2 5.4·10⁷, 0.3 3.7·10⁷. The default stays.
+//! The best skin grows with the distance a particle moves per step and shrinks with the density
+//! (a rebuild costs about 7 steps at N = 2096; a longer list costs every step in proportion to
+//! n·(d + skin)³), so it is not one number. Minimising rebuild cost ∝ v·dt/s plus list cost
+//! ∝ n·(1 + s)³ gives s² ∝ v·dt/n for small s, so the default is [`auto_skin`]:
+//! s = 3.45·√(√T0·dt/n), fitted to the measured optimum at φ = 0.05, ε = 0.01 and within 1% of the
+//! best time at every φ and ε measured, where any fixed skin loses 10–25% somewhere. The
+//! measurements (time per step against the skin, and the recheck on the fused path):
+//! docs/benchmarks-log.md, "Neighbour-list skin and rebuild policy"; the command is the ignored
+//! test `measure_time_per_step_against_skin` in tests/all/dem_cpu.rs.
 
 /// The default softness ε = t_c/t_E of `run` and `bench` (`--softness`), chosen from the trade
 /// (BENCHMARKS.md, "The trade: Pareto front"; docs/trade/trade.md): at N = 2096, φ = 0.05,

@@ -162,7 +162,7 @@ fn the_contact_lasts_t_c_within_one_step_at_every_phase() {
 fn the_softness_sets_t_c_through_the_enskog_collision_time() {
     // 1/t_E = 4√π n χ √T0 with n = 6φ/π, χ = (1 − φ/2)/(1 − φ)³. At φ = 0.05: n = 0.0954930,
     // χ = 0.975/0.857375 = 1.137192, 4√π = 7.089815, so 1/t_E = 0.769910 (hand evaluation, 6
-    // digits). ../shared/bench/lammps/README.md quotes ε = 0.0363 for its t_c = τ_mf/50 at
+    // digits). docs/peers/lammps.md quotes ε = 0.0363 for its t_c = τ_mf/50 at
     // φ = 0.05, i.e. t_c·ω_E with τ_mf = 1/(√2 π n).
     let rate = enskog_collision_rate(0.05, 1.0);
     assert!((rate - 0.769910).abs() < 2e-6, "{rate}");

@@ -210,15 +210,16 @@ pub fn check_out_dir(option: &str, out: &Path) -> Result<(), InputError> {
 }
 
 /// The engine options `run` and `scan` share (flattened into both; `bench` takes the dem
-/// settings as LISTs and flattens [`DeviceArgs`]).
+/// settings as LISTs and flattens `DeviceArgs`). Their help texts say each default in one
+/// `[default: …]` (tests/all/cli_messages.rs holds them to the code's constants).
 #[derive(Debug, Clone, clap::Args)]
 pub struct DemArgs {
     /// dem: softness ε = t_c/t_E, the contact time over the Enskog mean free time at T0
     /// [default: 0.01, the setting validated against edmd].
     #[arg(long, value_name = "EPS")]
     pub softness: Option<f64>,
-    /// dem: time steps per contact S, dt = t_c/S [default: 30, chosen from the measured trade,
-    /// BENCHMARKS.md].
+    /// dem: time steps per contact S, dt = t_c/S [default: 30, from the measured speed–accuracy
+    /// trade and the restitution's spread over the contact phase, docs/run.md].
     #[arg(long, value_name = "S")]
     pub steps_per_contact: Option<f64>,
     /// dem: float precision [default: f64 on dem-cpu (as fast as f32 there), f32 on dem-gpu].

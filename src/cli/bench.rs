@@ -61,8 +61,8 @@ pub struct BenchArgs {
     /// --trade 1].
     #[arg(long, value_name = "LIST")]
     pub threads: Option<String>,
-    /// Collisions per particle of each measured window (at least 0.2 s is timed) [default: 1];
-    /// with --trade the cpp of each run [default: 20].
+    /// Collisions per particle of each measured window (at least 0.2 s is timed); with --trade
+    /// the cpp of each run [default: 1; 20 with --trade].
     #[arg(long, value_name = "C")]
     pub cpp: Option<f64>,
     /// Warm-up before the first window, in cpp [default: 0.3].
@@ -80,7 +80,7 @@ pub struct BenchArgs {
     /// Seed of the initial state [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Output format [default: table].
+    /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: BenchFormat,
     /// Measure the speed–accuracy trade of the dem engines against edmd instead (one N, φ, e):
@@ -423,10 +423,8 @@ fn run_trade(
             trade::plot(&result, &out.join(name))
                 .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
         }
-        outln!(
-            "redrew {}/pareto.svg and pareto.png from trade.csv",
-            out.display()
-        );
+        eprintln!("redrawn from {}", path.display());
+        super::wrote::say_wrote(&[out.join("pareto.svg"), out.join("pareto.png")]);
         return Ok(());
     }
     let seeds = args.seeds.unwrap_or(2);
@@ -497,10 +495,11 @@ fn run_trade(
     trade::write_all(&result, out, &command).map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
     let text = trade::markdown(&result, &command);
     outln!("{text}");
-    outln!(
-        "wrote {}/trade.csv, trade.md, pareto.svg, pareto.png",
-        out.display()
-    );
+    let files: Vec<PathBuf> = ["trade.csv", "trade.md", "pareto.svg", "pareto.png"]
+        .iter()
+        .map(|name| out.join(name))
+        .collect();
+    super::wrote::say_wrote(&files);
     Ok(())
 }
 

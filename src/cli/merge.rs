@@ -119,5 +119,8 @@ pub fn run(args: MergeArgs) -> anyhow::Result<()> {
         args.dirs.len(),
         args.out.display()
     );
+    let mut files = vec![args.out.join(REPLICAS_FILE)];
+    files.extend(super::wrote::report_files(&args.out));
+    super::wrote::say_wrote(&files);
     Ok(())
 }

@@ -12,6 +12,7 @@ pub mod run;
 pub mod scan;
 pub mod spectra;
 pub mod theory;
+pub mod wrote;
 
 use std::ffi::OsString;
 use std::process::ExitCode;

@@ -349,7 +349,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let kind = match args.backend {
         EngineChoice::Auto => {
             let choice = options.choose(scene.particles())?;
-            outln!("engine: {} ({})", choice.engine.name(), choice.reason);
+            outln!("{}", choice.reason);
             choice.engine
         }
         EngineChoice::Kind(k) => k,
@@ -481,6 +481,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         _ => None,
     };
     // timeseries.csv grows as the samples arrive (result.json comes at the end).
+    let mut written: Vec<PathBuf> = jsonl.iter().map(|j| j.1.clone()).collect();
     run_replicas_streaming(
         &spec,
         &scenes,
@@ -491,6 +492,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         |r, mut finished| -> anyhow::Result<()> {
             let typed = finished.result(out_of(r).as_deref())?;
             let result = typed.to_value();
+            if let Some(dir) = out_of(r) {
+                written.extend(super::wrote::run_files(&dir, &result));
+            }
             let prefix = if replicas > 1 {
                 format!("replica {r}: ")
             } else {
@@ -519,20 +523,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         bar.finish_and_clear();
     }
     match &args.out {
-        None => outln!("nothing was written (give --out DIR for result.json and timeseries.csv)"),
-        Some(out) if replicas > 1 => {
-            outln!(
-                "wrote {} and {replicas} replica folders",
-                out.join("replicas.jsonl").display()
-            );
+        None => {
+            eprintln!("nothing was written (give --out DIR for result.json and timeseries.csv)")
         }
-        Some(out) => {
-            outln!(
-                "wrote {} and {}",
-                out.join("result.json").display(),
-                out.join("timeseries.csv").display()
-            );
-        }
+        Some(_) => super::wrote::say_wrote(&written),
     }
     Ok(())
 }

@@ -5,6 +5,8 @@
 
 use super::outln;
 
+pub mod progress;
+
 use std::collections::HashMap;
 use std::path::PathBuf;
 
@@ -59,10 +61,10 @@ pub struct ScanArgs {
     /// diameters from 0.8× to 1.2× the theory values [default: none].
     #[arg(long, value_enum, conflicts_with_all = ["e", "phi", "l_over_d"])]
     pub preset: Option<PresetArg>,
-    /// Replicas R per (e, φ, L/d) (the paper: 50) [default: 50].
+    /// Replicas R per (e, φ, L/d) (the paper: 50).
     #[arg(long, default_value_t = 50)]
     pub replicas: usize,
-    /// Engine [default: edmd]: dem-cpu runs one replica per thread (--jobs), dem-gpu advances
+    /// Engine: dem-cpu runs one replica per thread (--jobs), dem-gpu advances
     /// the replicas of a size as batches of --jobs; auto is `run --backend auto`'s choice for the
     /// scan's first point.
     #[arg(long, value_enum, default_value = "edmd")]
@@ -85,14 +87,14 @@ pub struct ScanArgs {
     /// all R replicas].
     #[arg(long, value_enum)]
     pub early_stop: Option<EarlyStop>,
-    /// Scan seed: every replica's seed is derived from it and (e, φ, L/d, replica) [default: 1].
+    /// Scan seed: every replica's seed is derived from it and (e, φ, L/d, replica).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Collisions per particle per replica after the melt (the paper: 400) [default: 400].
+    /// Collisions per particle per replica after the melt (the paper: 400).
     #[arg(long, default_value_t = 400.0)]
     pub cpp: f64,
     /// Collisions per particle between spectrum samples (the detector and the growth fits read
-    /// them; the paper: 10) [default: 10].
+    /// them; the paper: 10).
     #[arg(long, default_value_t = 10.0, value_name = "C")]
     pub sample_every: f64,
     /// Run only shard i of n (0 ≤ i < n) of the (e, φ, L/d, replica) list, or of the (e, φ)
@@ -139,7 +141,7 @@ fn engine_from(
             }
             .resolve()?;
             let choice = options.choose(scene.particles())?;
-            outln!("engine: {} ({})", choice.engine.name(), choice.reason);
+            outln!("{}", choice.reason);
             choice.engine
         }
         EngineChoice::Kind(k) => k,
@@ -342,11 +344,6 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
         plans: Vec::new(),
     };
     check_folder(&args, &cfg, &points, &existing)?;
-    let progress = |done: usize, total: usize| {
-        if done == total || done % 10 == 0 {
-            eprintln!("scan: {done}/{total} replicas finished");
-        }
-    };
     if args.bisect {
         let mine: Vec<(f64, f64, (f64, f64))> = ends
             .iter()
@@ -400,7 +397,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             }
             round += 1;
             eprintln!("scan: round {round}: {} replicas to run", todo.len());
-            run_items(&todo, &cfg, &path, &progress)?;
+            run_with_progress(&todo, &cfg, &path)?;
         }
     } else {
         let items = shard_of(work_list_points(&points, args.replicas, args.seed), shard);
@@ -415,18 +412,39 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             cfg.engine.kind().name(),
             args.cpp
         );
-        run_items(&todo, &cfg, &path, &progress)?;
+        run_with_progress(&todo, &cfg, &path)?;
     }
     let all = read_existing(&path)?;
     let table = write_all(&args.out, &all.lines)?;
-    print!("{table}");
-    outln!(
-        "wrote {}, {}, {} and the figures (critical-*.svg/png, growth-*.svg/png)",
-        path.display(),
-        args.out.join("report.json").display(),
-        args.out.join("report.md").display(),
-    );
+    crate::cli::write_stdout(&table)?;
+    let mut files = vec![path.clone()];
+    files.extend(crate::cli::wrote::report_files(&args.out));
+    crate::cli::wrote::say_wrote(&files);
     Ok(())
+}
+
+/// [`run_items`] with the progress of [`progress::ScanProgress`] (a bar with an ETA on a
+/// terminal, a plain line per replica otherwise), each replica weighed by its N; the bar is
+/// cleared before this returns.
+fn run_with_progress(
+    todo: &[crate::scan::grid::WorkItem],
+    cfg: &RunConfig,
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
+    let particles = |w: &crate::scan::grid::WorkItem| {
+        crate::protocol::Scene {
+            e: w.e,
+            phi: w.phi,
+            l_over_d: Some(w.l_over_d),
+            ..Default::default()
+        }
+        .resolve()
+        .map_or(1.0, |s| s.particles() as f64)
+    };
+    let progress = progress::ScanProgress::new(todo, particles);
+    let result = run_items(todo, cfg, path, &|item| progress.replica_done(item));
+    progress.finish();
+    Ok(result?)
 }
 
 /// The smallest L/d (on the bisection's 0.01 d grid, from 3 d up) that makes a valid scene at

@@ -186,8 +186,10 @@ pub fn run(args: SpectraArgs) -> anyhow::Result<()> {
         _ => "direct".to_string(),
     };
 
+    let mut written = Vec::new();
     if let Some(plot) = &args.plot {
         pictures::spectra_plot(plot, &spec, d.state.box_length, d.has_velocities)?;
+        written.push(plot.clone());
     }
     if let Some(dir) = &args.pictures {
         std::fs::create_dir_all(dir).map_err(|e| {
@@ -196,7 +198,7 @@ pub fn run(args: SpectraArgs) -> anyhow::Result<()> {
                 format!("cannot create '{}': {e}", dir.display()),
             )
         })?;
-        pictures::write_all(dir, &d.state, &spec, d.has_velocities)?;
+        written.extend(pictures::write_all(dir, &d.state, &spec, d.has_velocities)?);
     }
     if !d.has_velocities {
         eprintln!(
@@ -266,5 +268,7 @@ pub fn run(args: SpectraArgs) -> anyhow::Result<()> {
             t
         }
     };
-    super::write_stdout(&text)
+    super::write_stdout(&text)?;
+    super::wrote::say_wrote(&written);
+    Ok(())
 }

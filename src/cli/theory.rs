@@ -396,7 +396,7 @@ pub fn run(args: TheoryArgs) -> anyhow::Result<()> {
     super::write_stdout(&text)?;
     if let Some(path) = &args.plot {
         plot::plot_critical_lengths(path, &inputs.es, &inputs.phis, &inputs.variants)?;
-        eprintln!("wrote {}", path.display());
+        super::wrote::say_wrote(std::slice::from_ref(path));
     }
     Ok(())
 }

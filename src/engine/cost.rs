@@ -93,7 +93,8 @@ pub struct Choice {
     pub engine: EngineKind,
     /// Every engine that can run, cheapest first.
     pub predictions: Vec<Prediction>,
-    /// One sentence: the figures behind the choice.
+    /// One sentence: the choice, then the figures behind it (`auto chose edmd, the fastest engine
+    /// for N = 2096: predicted … s per cpp on edmd (…) against … s on dem-cpu (…) and …`).
     pub reason: String,
 }
 
@@ -160,38 +161,40 @@ pub fn choose(q: &CostQuery) -> Choice {
     // Cheapest first; edmd (exact) wins ties.
     predictions.sort_by(|a, b| a.s_per_cpp.total_cmp(&b.s_per_cpp));
     let best = predictions[0];
-    let figure = |p: &Prediction| match p.engine {
+    // One sentence a researcher reads at a glance: the choice first, then its figures.
+    // `unit`: "s per cpp" for the first figure, "s" for the ones compared with it.
+    let figure = |p: &Prediction, unit: &str| match p.engine {
         EngineKind::Edmd => format!(
-            "{:.2e} s/cpp on edmd ({edmd_rate:.1e} collisions/s at this N)",
+            "{:.2e} {unit} on edmd ({edmd_rate:.1e} collisions/s)",
             p.s_per_cpp
         ),
         EngineKind::DemCpu => format!(
-            "{:.2e} s/cpp on dem-cpu ({cpu_rate:.1e} particle-steps/s on {} cores)",
+            "{:.2e} {unit} on dem-cpu ({cpu_rate:.1e} particle-steps/s on {} cores)",
             p.s_per_cpp, q.cores
         ),
         EngineKind::DemGpu => format!(
-            "{:.2e} s/cpp on dem-gpu ({:.0e} particle-steps/s, {})",
+            "{:.2e} {unit} on dem-gpu ({:.0e} particle-steps/s, {})",
             p.s_per_cpp,
             gpu.map_or(0.0, |g| g.0),
             gpu.map_or("", |g| g.1)
         ),
     };
-    let others: Vec<String> = predictions[1..].iter().map(figure).collect();
+    let others: Vec<String> = predictions[1..].iter().map(|p| figure(p, "s")).collect();
     let reason = format!(
-        "auto: predicted {} against {} at N = {}, ε = {}, S = {} ({} steps per cpp){}: {} is the \
-         fastest engine for this scene",
-        figure(&best),
-        others.join(" and "),
+        "auto chose {}, the fastest engine for N = {}: predicted {} against {}, the dem engines \
+         at ε = {}, S = {} ({} steps per cpp){}.",
+        best.engine.name(),
         q.n,
+        figure(&best, "s per cpp"),
+        others.join(" and "),
         q.softness,
         q.steps_per_contact,
         steps_per_cpp,
         if gpu.is_none() {
-            ", no adapter for dem-gpu"
+            "; no adapter for dem-gpu"
         } else {
             ""
         },
-        best.engine.name()
     );
     Choice {
         engine: best.engine,
@@ -278,7 +281,12 @@ mod tests {
         for adapter in [AdapterProfile::None, AdapterProfile::Software, ESTIMATE] {
             let c = choose(&query(2096, 0.01, 30.0, 2, adapter));
             assert_eq!(c.engine, EngineKind::Edmd, "{}", c.reason);
-            assert!(c.reason.starts_with("auto: predicted"), "{}", c.reason);
+            assert!(
+                c.reason
+                    .starts_with("auto chose edmd, the fastest engine for N = 2096: predicted"),
+                "{}",
+                c.reason
+            );
         }
     }
 
@@ -290,7 +298,11 @@ mod tests {
         for cores in [1, 2] {
             let c = choose(&query(200_000, 0.1, 10.0, cores, AdapterProfile::None));
             assert_eq!(c.engine, EngineKind::DemCpu, "{}", c.reason);
-            assert!(c.reason.contains("dem-cpu is the fastest"), "{}", c.reason);
+            assert!(
+                c.reason.starts_with("auto chose dem-cpu, the fastest"),
+                "{}",
+                c.reason
+            );
         }
         // A software adapter does not change it: lavapipe is slower than dem-cpu.
         let c = choose(&query(200_000, 0.1, 10.0, 2, AdapterProfile::Software));

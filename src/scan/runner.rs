@@ -312,12 +312,13 @@ pub fn pending(items: &[WorkItem], existing: &[Value]) -> Vec<WorkItem> {
 }
 
 /// Run `todo` with `cfg.jobs` threads, appending each finished replica's line to `path` and
-/// flushing it at once. `on_done(done, total)` is called after each line.
+/// flushing it at once. `on_done(item)` is called after each item's line is written (the caller
+/// counts and weighs them: the CLI's progress and ETA).
 pub fn run_items(
     todo: &[WorkItem],
     cfg: &RunConfig,
     path: &Path,
-    on_done: &(dyn Fn(usize, usize) + Sync),
+    on_done: &(dyn Fn(&WorkItem) + Sync),
 ) -> Result<(), ScanError> {
     use rayon::prelude::*;
     let io = |source| ScanError::Io {
@@ -330,13 +331,12 @@ pub fn run_items(
         .open(path)
         .map_err(io)?;
     let file = Mutex::new(file);
-    let done = Mutex::new(0usize);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.jobs.max(1))
         .build()
         .map_err(|e| io(std::io::Error::other(e.to_string())))?;
-    let write = |lines: Vec<Value>| -> Result<(), ScanError> {
-        for line in lines {
+    let write = |items: &[WorkItem], lines: Vec<Value>| -> Result<(), ScanError> {
+        for (item, line) in items.iter().zip(lines) {
             let mut text = line.to_string();
             text.push('\n');
             {
@@ -344,9 +344,7 @@ pub fn run_items(
                 f.write_all(text.as_bytes()).map_err(io)?;
                 f.flush().map_err(io)?;
             }
-            let mut d = done.lock().unwrap_or_else(|p| p.into_inner());
-            *d += 1;
-            on_done(*d, todo.len());
+            on_done(item);
         }
         Ok(())
     };
@@ -354,14 +352,15 @@ pub fn run_items(
         // One batch per (e, φ, L/d), at most `jobs` replicas each, one after another: the
         // device is shared, the batch is what fills it.
         for group in batches(todo, cfg.jobs.max(1)) {
-            write(run_group(&group, cfg)?)?;
+            write(&group, run_group(&group, cfg)?)?;
         }
         return Ok(());
     }
     pool.install(|| {
-        todo.par_iter()
-            .with_max_len(1)
-            .try_for_each(|item| write(run_group(std::slice::from_ref(item), cfg)?))
+        todo.par_iter().with_max_len(1).try_for_each(|item| {
+            let one = std::slice::from_ref(item);
+            write(one, run_group(one, cfg)?)
+        })
     })
 }
 

@@ -4,6 +4,7 @@
 
 mod ase;
 mod bench_cli;
+mod cli_messages;
 mod cli_theory;
 mod common;
 mod dem_contact;

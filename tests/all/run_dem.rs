@@ -244,7 +244,10 @@ fn run_dem_options_are_refused_with_exit_2_naming_the_option() {
 fn run_auto_says_which_engine_and_why() {
     let out = run(&["--n", "250", "--cpp", "1", "--no-spectra"]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("engine: edmd (auto: predicted"), "{text}");
+    assert!(
+        text.contains("auto chose edmd, the fastest engine for N = 250: predicted"),
+        "{text}"
+    );
 }
 
 /// dem-cpu against edmd on the same melted state (N = 500, e = 0.8, 20 cpp): cooling rate per cpp

@@ -47,6 +47,13 @@ fn wrote(stderr: &str) -> Vec<String> {
         .collect()
 }
 
+/// Every file a `wrote:` line named exists.
+fn assert_all_exist(files: &[String]) {
+    for f in files {
+        assert!(Path::new(f).is_file(), "named but missing: {f}");
+    }
+}
+
 /// `inner` (a shell command) under a pseudo-terminal of 80 columns (util-linux `script`), its
 /// output as the terminal got it; `None` where `script` is missing.
 fn under_pty(inner: &str) -> Option<String> {
@@ -98,9 +105,7 @@ fn run_names_its_files_dumps_and_pictures_and_without_out_says_nothing_was_writt
         "{files:?}"
     );
     assert!(stderr.contains("(3 files)"), "{stderr}");
-    for f in &files {
-        assert!(Path::new(f).is_file(), "named but missing: {f}");
-    }
+    assert_all_exist(&files);
     assert!(
         !stdout.contains("wrote"),
         "the file list is on stderr: {stdout}"
@@ -162,9 +167,7 @@ fn spectra_theory_and_merge_name_the_files_they_wrote() {
             >= 2,
         "{files:?}"
     );
-    for f in &files {
-        assert!(Path::new(f).is_file(), "named but missing: {f}");
-    }
+    assert_all_exist(&files);
     // --format json keeps stdout one JSON document.
     let out = bin()
         .arg("spectra")
@@ -243,9 +246,7 @@ fn scan_in_a_pipe_prints_plain_progress_lines_and_names_its_report_files() {
     ] {
         assert!(files.contains(&dir.join(f).display().to_string()), "{f}");
     }
-    for f in &files {
-        assert!(Path::new(f).is_file(), "named but missing: {f}");
-    }
+    assert_all_exist(&files);
     // Every file of the folder is named, apart from the folder's own bookkeeping.
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
@@ -267,9 +268,7 @@ fn scan_in_a_pipe_prints_plain_progress_lines_and_names_its_report_files() {
     let (_, stderr) = ok(&out);
     let files = wrote(&stderr);
     assert_eq!(files.len(), 12, "{files:?}");
-    for f in &files {
-        assert!(Path::new(f).is_file(), "named but missing: {f}");
-    }
+    assert_all_exist(&files);
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! `granhcs-gpu run`: one simulation of a scene (TOML and/or flags) on the chosen engine, with
 //! `result.json`, `timeseries.csv` and a verdict in plain words (docs/output-contract.md).
 
+mod restart;
+
 use super::outln;
 
 use std::io::{IsTerminal, Write};
@@ -10,16 +12,13 @@ use anyhow::Context;
 use clap::ValueEnum;
 
 use crate::cli::args::DemArgs;
-use crate::dump::read_dump;
-use crate::edmd::QueueKind;
 use crate::engine::{budget, run_replicas_streaming, EngineOptions};
 use crate::error::InputError;
+use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{EngineChoice, EngineKind};
 use crate::protocol::observers::{DumpObserver, PicturesObserver, SpectraObserver};
 use crate::protocol::output::{verdict, ReplicaLine};
-use crate::protocol::start::check_start_state;
 use crate::protocol::{Observer, Progress, Scene};
-use crate::state::ParticleState;
 
 /// Event queue choice (a developer knob; both give the same collisions).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -52,7 +51,8 @@ pub struct RunArgs {
     /// Box side L/d (N is rounded from it, L recomputed so that φ is exact).
     #[arg(long)]
     pub l_over_d: Option<f64>,
-    /// Collisions per particle to run after the melt [default: 400].
+    /// Collisions per particle after the melt at which the run ends (from a dump of ours: on
+    /// the dump's continued count) [default: 400].
     #[arg(long)]
     pub cpp: Option<f64>,
     /// Collisions per particle between samples [default: 10].
@@ -65,9 +65,16 @@ pub struct RunArgs {
     /// without it).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Start from this extended-XYZ dump instead of a fresh state (no melt).
+    /// Start from this extended-XYZ dump instead of a fresh state (no melt). A dump of ours
+    /// continues its run: e, the engine and its options, the seed and the TC model are taken
+    /// from it, and the cpp count and time go on from its cpp (so --cpp is where the continued
+    /// run ends); a flag that contradicts it is refused.
     #[arg(long)]
     pub from: Option<PathBuf>,
+    /// With --from: run with the flags (and scene-file keys) given where they contradict the
+    /// dump's values, instead of refusing them.
+    #[arg(long)]
+    pub override_dump: bool,
     /// Write an extended-XYZ dump every C collisions per particle (needs --out).
     #[arg(long, value_name = "C")]
     pub dump_every: Option<f64>,
@@ -130,40 +137,39 @@ fn check_replicas(args: &RunArgs) -> Result<(), InputError> {
     Ok(())
 }
 
-/// Refuse the flags a `--from` dump makes meaningless: it fixes N and the box (hence φ), and a
-/// run from it has no melt.
-fn check_from_flags(args: &RunArgs) -> Result<(), InputError> {
-    let fixed = [
-        ("--n", args.n.is_some(), "N"),
-        ("--phi", args.phi.is_some(), "phi"),
-        ("--l-over-d", args.l_over_d.is_some(), "the box"),
-        (
-            "--melt-cpp",
-            args.melt_cpp.is_some(),
-            "the start (a run from a dump has no melt)",
-        ),
-    ];
-    match fixed.iter().find(|f| f.1) {
-        Some((flag, _, what)) => Err(InputError::new(
-            *flag,
-            format!("cannot be given with --from: the dump fixes {what}; drop {flag} (or --from)"),
-        )),
-        None => Ok(()),
-    }
-}
-
-/// Refuse samples the run cannot take: none after the cpp-0 one (`--sample-every` above `--cpp`,
-/// given explicitly; `scan` refuses the same), or finer than one collision (2/N cpp: edmd's
-/// clock is whole collisions, so such samples were silently clipped).
+/// Refuse samples the run cannot take: none after the one at its start (`--sample-every` above
+/// the run's length, whether given or the default 10 above a short `--cpp`; `scan` refuses the
+/// same), or finer than one collision (2/N cpp: edmd's clock is whole collisions, so such
+/// samples were silently clipped). A run from a dump is as long as from the dump's cpp to --cpp.
 fn check_sampling(args: &RunArgs, scene: &Scene) -> Result<(), InputError> {
-    if args.sample_every.is_some() && scene.sample_every > scene.cpp {
-        return Err(InputError::new(
-            "--sample-every",
+    let length = scene.cpp - scene.origin.cpp;
+    if scene.sample_every > length {
+        let run = if scene.origin.is_fresh() {
+            format!("--cpp {}", scene.cpp)
+        } else {
             format!(
-                "{} is above --cpp {}: the only sample would be the one at cpp 0, and a verdict needs more; use --sample-every {} or less",
-                scene.sample_every, scene.cpp, scene.cpp
-            ),
-        ));
+                "the {length} cpp from the dump's cpp {} to --cpp {}",
+                scene.origin.cpp, scene.cpp
+            )
+        };
+        let start = scene.origin.cpp;
+        return Err(if args.sample_every.is_some() {
+            InputError::new(
+                "--sample-every",
+                format!(
+                    "{} is above {run}: the only sample would be the one at cpp {start}, and a verdict needs more; use --sample-every {length} or less",
+                    scene.sample_every
+                ),
+            )
+        } else {
+            InputError::new(
+                "--cpp",
+                format!(
+                    "{run} is shorter than one sample interval (--sample-every {}, the default or the scene's): the only sample would be the one at cpp {start}, and a verdict needs more; give --sample-every {length} or less, or a longer --cpp",
+                    scene.sample_every
+                ),
+            )
+        });
     }
     let one_collision = 2.0 / scene.particles() as f64;
     if scene.sample_every < one_collision {
@@ -242,10 +248,7 @@ pub fn scene_from_args(args: &RunArgs) -> Result<Scene, InputError> {
         scene.melt_cpp = v;
     }
     if let Some(q) = args.queue {
-        scene.queue = match q {
-            QueueArg::Heap => QueueKind::Heap,
-            QueueArg::Calendar => QueueKind::Calendar,
-        };
+        scene.queue = restart::queue_kind(q);
     }
     if let Some(v) = args.dump_every {
         scene.dump_every = Some(v);
@@ -255,6 +258,12 @@ pub fn scene_from_args(args: &RunArgs) -> Result<Scene, InputError> {
     }
     if let Some(p) = &args.from {
         scene.from = Some(p.clone());
+    }
+    if args.override_dump && scene.from.is_none() {
+        return Err(InputError::new(
+            "--override-dump",
+            "applies only with --from DUMP (it lets flags win over the dump's values)",
+        ));
     }
     let needs_out = scene.dump_every.is_some() || scene.pictures;
     if needs_out && args.out.is_none() {
@@ -270,36 +279,26 @@ pub fn scene_from_args(args: &RunArgs) -> Result<Scene, InputError> {
     scene.resolve()
 }
 
-/// The observers the scene asks for (nothing it does not ask for is computed).
-fn observers_for(scene: &Scene, out: Option<&Path>) -> Vec<Box<dyn Observer>> {
+/// The observers the scene asks for (nothing it does not ask for is computed); the dumps carry
+/// the run (`kind`, `dem`) so that `run --from` continues it.
+fn observers_for(
+    scene: &Scene,
+    out: Option<&Path>,
+    kind: EngineKind,
+    dem: &DemSettings,
+) -> Vec<Box<dyn Observer>> {
     let mut observers: Vec<Box<dyn Observer>> = Vec::new();
     if scene.spectra {
         observers.push(Box::new(SpectraObserver::new()));
     }
     if let (Some(every), Some(out)) = (scene.dump_every, out) {
-        observers.push(Box::new(DumpObserver::new(out.to_path_buf(), every)));
+        let keys = restart::dump_keys(scene, kind, dem);
+        observers.push(Box::new(DumpObserver::new(out.to_path_buf(), every, keys)));
     }
     if let (true, Some(out)) = (scene.pictures, out) {
         observers.push(Box::new(PicturesObserver::new(out.to_path_buf())));
     }
     observers
-}
-
-/// Read the `--from` dump (positions and velocities are both needed).
-fn read_start(path: &Path) -> Result<ParticleState, InputError> {
-    let dump = read_dump(path, None).map_err(|e| InputError::new("--from", e.to_string()))?;
-    let file = path.display().to_string();
-    if !dump.has_velocities {
-        return Err(InputError::new(
-            "--from",
-            format!(
-                "'{}' has no velocities: a run needs positions and velocities",
-                path.display()
-            ),
-        ));
-    }
-    check_start_state(&dump.state, "--from", &file)?;
-    Ok(dump.state)
 }
 
 fn print_result(result: &serde_json::Value, prefix: &str) {
@@ -320,43 +319,33 @@ fn print_result(result: &serde_json::Value, prefix: &str) {
 /// Run `run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut scene = scene_from_args(&args)?;
-    // A dump fixes N and L (hence phi): the scene takes them from it, and is checked again (a
-    // failure is the dump's, so it names --from).
-    let start = match scene.from.clone() {
-        Some(path) => {
-            check_from_flags(&args)?;
-            let state = read_start(&path)?;
-            scene.n = Some(state.n());
-            scene.l_over_d = None;
-            scene.phi = state.phi();
-            scene = scene.resolve().map_err(|e| {
-                InputError::new(
-                    "--from",
-                    format!("'{}' gives a scene that is refused: {e}", path.display()),
-                )
-            })?;
-            outln!(
-                "starting from {} (N = {}, phi = {:.6}; no melt)",
-                path.display(),
-                state.n(),
-                scene.phi
-            );
-            Some(state)
-        }
+    let mut options = engine_options(&args);
+    // A dump fixes N and L (hence phi), and one of ours the rest of the run it continues
+    // (restart.rs): the scene and the dem options take them from it, and are checked again.
+    let restart = match scene.from.clone() {
+        Some(path) => Some(restart::restart(&args, &mut scene, &mut options, &path)?),
         None => None,
     };
-    let options = engine_options(&args);
-    let kind = match args.backend {
-        EngineChoice::Auto => {
+    check_sampling(&args, &scene)?;
+    let (start, dumped_engine) = match restart {
+        Some(r) => {
+            outln!("{}", r.line);
+            (Some(r.state), r.engine)
+        }
+        None => (None, None),
+    };
+    let by_auto = args.backend == EngineChoice::Auto && dumped_engine.is_none();
+    let kind = match (dumped_engine, args.backend) {
+        (Some(k), _) => k,
+        (None, EngineChoice::Auto) => {
             let choice = options.choose(scene.particles())?;
             outln!("engine: {} ({})", choice.engine.name(), choice.reason);
             choice.engine
         }
-        EngineChoice::Kind(k) => k,
+        (None, EngineChoice::Kind(k)) => k,
     };
-    options.check_apply(kind, args.backend == EngineChoice::Auto)?;
+    options.check_apply(kind, by_auto)?;
     check_replicas(&args)?;
-    check_sampling(&args, &scene)?;
     let replicas = args.replicas.unwrap_or(1);
     let seeds = replica_seeds(scene.seed, replicas)?;
     let n_option = if scene.from.is_some() {
@@ -377,7 +366,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let cost_note = budget::check_time(
         kind,
         budget::predicted_s_per_cpp(&options, kind, scene.particles()),
-        scene.cpp
+        scene.cpp - scene.origin.cpp
             + if scene.from.is_some() {
                 0.0
             } else {
@@ -485,7 +474,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         &spec,
         &scenes,
         start,
-        &mut |r| observers_for(&scenes[r], out_of(r).as_deref()),
+        &mut |r| observers_for(&scenes[r], out_of(r).as_deref(), kind, &settings),
         &|r| out_of(r).map(|d| d.join("timeseries.csv")),
         &mut progress,
         |r, mut finished| -> anyhow::Result<()> {

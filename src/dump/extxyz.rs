@@ -2,8 +2,8 @@
 //!
 //! Frame layout: line 1 is N; line 2 is `key=value` pairs (values in double quotes may hold
 //! spaces), of which we use `Lattice="ax ay az bx by bz cx cy cz"` (must be a cube),
-//! `Properties=name:type:count:…` (column layout; types S, R, I, L), `Time=` and `cpp=`; then N
-//! lines of columns. A file without `Properties` is plain XYZ: `species x y z`.
+//! `Properties=name:type:count:…` (column layout; types S, R, I, L), `Time=`, `cpp=` and the run
+//! keys of [`super::run_keys`]; then N lines of columns. A file without `Properties` is plain XYZ: `species x y z`.
 //!
 //! Velocities are read from a column named `velo` (libAtoms/QUIP and OVITO), `vel`,
 //! `velocities` or `velocity`; failing that, from `momenta` divided by the masses (what ASE
@@ -23,7 +23,7 @@ use std::path::Path;
 
 use glam::DVec3;
 
-use super::{finish_state, Context, Dump, DumpError, Format};
+use super::{finish_state, Context, Dump, DumpError, Format, RunKeys};
 use crate::state::ParticleState;
 
 /// Write one frame of `state` to `out`, with the time and cpp in the comment line when given.
@@ -32,6 +32,17 @@ pub fn write(
     state: &ParticleState,
     time: Option<f64>,
     cpp: Option<f64>,
+) -> std::io::Result<()> {
+    write_with_run(out, state, time, cpp, &RunKeys::default())
+}
+
+/// [`write`], with the run the state was taken from (`run`'s keys after `cpp`).
+pub fn write_with_run(
+    out: &mut impl Write,
+    state: &ParticleState,
+    time: Option<f64>,
+    cpp: Option<f64>,
+    run: &RunKeys,
 ) -> std::io::Result<()> {
     let l = state.box_length;
     writeln!(out, "{}", state.n())?;
@@ -45,6 +56,7 @@ pub fn write(
     if let Some(c) = cpp {
         write!(out, " cpp={c:e}")?;
     }
+    run.write(out)?;
     writeln!(out, " pbc=\"T T T\"")?;
     // Unit mass: the momenta are the velocities.
     for (x, v) in state.positions.iter().zip(&state.velocities) {
@@ -64,13 +76,24 @@ pub fn write_file(
     time: Option<f64>,
     cpp: Option<f64>,
 ) -> Result<(), DumpError> {
+    write_file_with_run(path, state, time, cpp, &RunKeys::default())
+}
+
+/// [`write_file`], with the run the state was taken from ([`write_with_run`]).
+pub fn write_file_with_run(
+    path: &Path,
+    state: &ParticleState,
+    time: Option<f64>,
+    cpp: Option<f64>,
+    run: &RunKeys,
+) -> Result<(), DumpError> {
     let io = |source| DumpError::Io {
         file: path.display().to_string(),
         source,
     };
     let file = std::fs::File::create(path).map_err(io)?;
     let mut out = std::io::BufWriter::new(file);
-    write(&mut out, state, time, cpp).map_err(io)?;
+    write_with_run(&mut out, state, time, cpp, run).map_err(io)?;
     out.flush().map_err(io)
 }
 
@@ -234,6 +257,7 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
     };
     let time = number("Time")?;
     let cpp = number("cpp")?;
+    let run = RunKeys::read(&cx, get)?;
 
     let columns = match get("Properties") {
         Some(spec) => parse_properties(&cx, spec)?,
@@ -354,6 +378,7 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
         mass,
         time,
         cpp,
+        run,
         format: Format::ExtXyz,
         notes,
     })

@@ -234,6 +234,8 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
                 mass,
                 time,
                 cpp: None,
+                // LAMMPS writes no run keys, and we write no LAMMPS dumps (docs/run.md).
+                run: super::RunKeys::default(),
                 format: Format::Lammps,
                 notes: Vec::new(),
             });

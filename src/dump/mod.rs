@@ -1,5 +1,6 @@
 //! Particle dumps: extended XYZ (written and read; OVITO and ASE open ours, we read theirs) and
-//! LAMMPS text dumps (read).
+//! LAMMPS text dumps (read). Our extended XYZ also carries the run it was taken from
+//! ([`run_keys`]), so that `run --from` continues that run.
 //!
 //! Every reader returns a [`Dump`] or a [`DumpError`] whose message is one line naming the file,
 //! the line number and what was expected there; no input makes a reader panic. Files with several
@@ -9,8 +10,11 @@
 
 pub mod extxyz;
 pub mod lammps;
+pub mod run_keys;
 
 use std::path::Path;
+
+pub use run_keys::RunKeys;
 
 use crate::state::{wrap_position, ParticleState};
 
@@ -36,6 +40,8 @@ pub struct Dump {
     pub time: Option<f64>,
     /// Collisions per particle (`cpp=` in our extended XYZ).
     pub cpp: Option<f64>,
+    /// The run the dump was taken from (our extended XYZ; empty for other files).
+    pub run: RunKeys,
     /// The format it was read from.
     pub format: Format,
     /// What the reader assumed for the user to be told (e.g. masses taken from the species).

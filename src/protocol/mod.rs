@@ -7,6 +7,10 @@
 //! rescale factors so far. Positions are the same, so an engine time step dt is a physical step
 //! S·dt, and T_physical = T_engine/S². For hard spheres this is exact (the collision sequence is
 //! unchanged; tested), and it keeps the engine's numbers near 1 however far the gas has cooled.
+//!
+//! A run continued from a dump ([`start::Origin`], the scene's `origin`) counts on from the
+//! dump's cpp, collisions and time, and its S starts at the dump's: the loop adds the origin to
+//! what the engine counts from its own start, so engines know nothing of restarts.
 
 pub mod dem;
 pub mod engine;
@@ -330,12 +334,37 @@ fn run_engine_with(
         .iter()
         .map(|os| os.iter().map(|o| o.cadence()).collect())
         .collect();
-    let mut next_own: Vec<Vec<u64>> = cadences.iter().map(|c| vec![0; c.len()]).collect();
+    // The clock of the run this one continues (zero for a fresh run): what the engine counts
+    // from its own start is added to it, and goals are handed to the engine relative to it.
+    let origin = scene.origin;
+    let reached =
+        |engine: &dyn Engine, r: usize, cpp: f64| engine.reached(r, (cpp - origin.cpp).max(0.0));
+    // Samples: the start, then the multiples of sample_every above it (0, s, 2s, … when fresh);
+    // own cadences likewise continue on their grid.
+    let first_sample = origin.first_index(scene.sample_every);
+    let sample_target = |k: u64| {
+        if k == 0 {
+            origin.cpp
+        } else {
+            (first_sample + k) as f64 * scene.sample_every
+        }
+    };
+    let mut next_own: Vec<Vec<u64>> = cadences
+        .iter()
+        .map(|c| {
+            c.iter()
+                .map(|c| match c {
+                    Some(c) if c.is_finite() => origin.first_index(*c),
+                    _ => 0,
+                })
+                .collect()
+        })
+        .collect();
     let mut rows: Vec<Vec<Row>> = vec![Vec::new(); b];
     let mut next_sample = 0u64;
     let mut engine_s = engine.setup_s();
     let mut states: Vec<ParticleState> = Vec::new();
-    let all_reached = |engine: &dyn Engine, cpp: f64| (0..b).all(|r| engine.reached(r, cpp));
+    let all_reached = |engine: &dyn Engine, cpp: f64| (0..b).all(|r| reached(engine, r, cpp));
     // Steps at the last sample and at the last state readback (they differ only where the
     // engine gives a2 and the spectra itself).
     let mut read_at = None;
@@ -343,7 +372,7 @@ fn run_engine_with(
         if engine.stop().is_some() {
             break;
         }
-        let target = next_sample as f64 * scene.sample_every;
+        let target = sample_target(next_sample);
         let regular = all_reached(engine, target);
         let due: Vec<Vec<bool>> = (0..b)
             .map(|r| {
@@ -351,7 +380,7 @@ fn run_engine_with(
                     .iter()
                     .zip(&next_own[r])
                     .map(|(c, &k)| {
-                        c.is_some_and(|c| c.is_finite() && engine.reached(r, k as f64 * c))
+                        c.is_some_and(|c| c.is_finite() && reached(engine, r, k as f64 * c))
                     })
                     .collect()
             })
@@ -387,14 +416,14 @@ fn run_engine_with(
             };
             let shown = if read { &states } else { &blank };
             for r in 0..b {
-                let scale = engine.velocity_scale(r);
+                let scale = origin.velocity_scale * engine.velocity_scale(r);
                 let state = &shown[r];
                 let t_engine = engine.temperature(r).unwrap_or_else(|| state.temperature());
                 let sample = Sample {
                     index: next_sample as usize,
-                    cpp: engine.cpp(r),
-                    collisions: engine.collisions(r),
-                    time: engine.physical_time(r),
+                    cpp: origin.cpp + engine.cpp(r),
+                    collisions: origin.collisions + engine.collisions(r),
+                    time: origin.time + origin.velocity_scale * engine.physical_time(r),
                     temperature: t_engine / (scale * scale),
                     a2: a2.as_ref().map_or_else(|| state.a2(), |a| a[r]),
                     state,
@@ -448,7 +477,7 @@ fn run_engine_with(
         if at_end {
             break;
         }
-        let sample_at = next_sample as f64 * scene.sample_every;
+        let sample_at = sample_target(next_sample);
         let own = (0..b)
             .flat_map(|r| {
                 cadences[r]
@@ -460,9 +489,9 @@ fn run_engine_with(
             .fold(f64::INFINITY, f64::min);
         let goal = scene.cpp.min(sample_at).min(own);
         let t_run = Instant::now();
-        engine.advance_to_cpp(goal)?;
+        engine.advance_to_cpp(goal - origin.cpp)?;
         engine_s += t_run.elapsed().as_secs_f64();
-        let least = (0..b).map(|r| engine.cpp(r)).fold(f64::INFINITY, f64::min);
+        let least = origin.cpp + (0..b).map(|r| engine.cpp(r)).fold(f64::INFINITY, f64::min);
         let wall = clock.elapsed().as_secs_f64();
         let collisions: u64 = (0..b).map(|r| engine.collisions(r)).sum();
         progress(&Progress {
@@ -486,12 +515,12 @@ fn run_engine_with(
         let record = RunRecord {
             n: state.n(),
             box_length: state.box_length,
-            cpp_reached: engine.cpp(r),
-            collisions: engine.collisions(r),
+            cpp_reached: origin.cpp + engine.cpp(r),
+            collisions: origin.collisions + engine.collisions(r),
             melt_collisions: melt_collisions[r],
             collapsed,
-            time: engine.physical_time(r),
-            velocity_scale: engine.velocity_scale(r),
+            time: origin.time + origin.velocity_scale * engine.physical_time(r),
+            velocity_scale: origin.velocity_scale * engine.velocity_scale(r),
             cells_per_side: engine.cells_per_side(),
             engine: engine.kind(),
             adapter: engine.adapter(),

@@ -9,6 +9,7 @@ use serde_json::Value;
 use super::mode_energy::{self, ModeEnergyRecorder};
 use super::{Observer, RunRecord, Sample};
 use crate::detector::Detectors;
+use crate::dump::RunKeys;
 use crate::spectra::{spectra, Method};
 use crate::state::ParticleState;
 
@@ -85,20 +86,24 @@ impl Observer for SpectraObserver {
 }
 
 /// Extended-XYZ dumps `DIR/dump-CPP.xyz` every `every` cpp (rescaled velocities, with the
-/// physical time and the cpp in the comment line); readable by `run --from`, ASE and OVITO.
+/// physical time, the cpp, the rescaling factor and the run's parameters in the comment line,
+/// [`crate::dump::run_keys`]); readable by `run --from` (which continues the run), ASE and OVITO.
 #[derive(Debug)]
 pub struct DumpObserver {
     dir: PathBuf,
     every: f64,
+    run: RunKeys,
     written: Vec<PathBuf>,
 }
 
 impl DumpObserver {
-    /// Dumps into `dir` every `every` cpp.
-    pub fn new(dir: PathBuf, every: f64) -> Self {
+    /// Dumps into `dir` every `every` cpp of the run `run` describes (its `velocity_scale` is
+    /// filled in at each dump).
+    pub fn new(dir: PathBuf, every: f64, run: RunKeys) -> Self {
         Self {
             dir,
             every,
+            run,
             written: Vec::new(),
         }
     }
@@ -115,8 +120,18 @@ impl Observer for DumpObserver {
 
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
         let path = self.dir.join(format!("dump-{:08.2}.xyz", sample.cpp));
-        crate::dump::extxyz::write_file(&path, sample.state, Some(sample.time), Some(sample.cpp))
-            .map_err(|e| e.to_string())?;
+        let run = RunKeys {
+            velocity_scale: Some(sample.velocity_scale),
+            ..self.run.clone()
+        };
+        crate::dump::extxyz::write_file_with_run(
+            &path,
+            sample.state,
+            Some(sample.time),
+            Some(sample.cpp),
+            &run,
+        )
+        .map_err(|e| e.to_string())?;
         self.written.push(path);
         Ok(Vec::new())
     }

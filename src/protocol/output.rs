@@ -111,16 +111,15 @@ impl RunResult {
         let cluster = observers.remove("cluster").unwrap_or_else(no_verdict);
         let engine_s = record.timing.events_s;
         let per_s = |x: f64| if engine_s > 0.0 { x / engine_s } else { 0.0 };
+        // This run's own collisions (a run continued from a dump counts on from the dump's).
+        let own = record.collisions - scene.origin.collisions.min(record.collisions);
         let (collisions_per_s, particle_steps_per_s) = match &record.engine_keys {
-            EngineKeys::Edmd { .. } => (
-                per_s((record.collisions + record.melt_collisions) as f64),
-                None,
-            ),
+            EngineKeys::Edmd { .. } => (per_s((own + record.melt_collisions) as f64), None),
             // For a batch: the whole batch's throughput (all replicas advance in the same steps).
             EngineKeys::Dem(d) => {
                 let b = d.batch_replicas as f64;
                 (
-                    per_s(record.collisions as f64 * b),
+                    per_s(own as f64 * b),
                     Some(per_s(record.n as f64 * b * d.steps as f64)),
                 )
             }

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+use super::start::Origin;
 use crate::edmd::QueueKind;
 use crate::error::InputError;
 use crate::ranges::{check_phi, check_restitution};
@@ -29,7 +30,8 @@ pub struct Scene {
     pub n: Option<usize>,
     /// Box side L/d; N is then rounded from it and L recomputed so that φ is exact.
     pub l_over_d: Option<f64>,
-    /// Collisions per particle to run after the melt. Default 400 (the paper's runs).
+    /// Collisions per particle after the melt at which the run ends. Default 400 (the paper's
+    /// runs). A run continued from a dump counts on from the dump's cpp (docs/run.md).
     pub cpp: f64,
     /// Collisions per particle between samples. Default 10 (the paper's spectra sampling).
     pub sample_every: f64,
@@ -57,6 +59,11 @@ pub struct Scene {
     pub pictures: bool,
     /// Start from this dump instead of a fresh state (no melt).
     pub from: Option<PathBuf>,
+    /// Where the run starts on the clock of the run it continues (a `from` dump of ours: its
+    /// cpp, time and rescaling factor; docs/run.md "Restarts"). Not a key of the scene file or
+    /// of result.json's `scene`: it is read from the dump, so the scene still reruns as written.
+    #[serde(skip)]
+    pub origin: Origin,
 }
 
 impl Default for Scene {
@@ -77,6 +84,7 @@ impl Default for Scene {
             dump_every: None,
             pictures: false,
             from: None,
+            origin: Origin::default(),
         }
     }
 }

@@ -1,7 +1,8 @@
-//! Checks on a state a run starts from that it did not make itself (`run --from DUMP`): a box at
-//! least one diameter wide, no overlapping spheres, a finite, non-zero temperature. Each failure
-//! is one line naming `--from` and the real cause, said before any engine is built (an engine
-//! would otherwise report it as something else: dem's "springs too soft", edmd's rescale factor 0).
+//! A state a run starts from that it did not make itself (`run --from DUMP`): the checks on it (a
+//! box at least one diameter wide, no overlapping spheres, a finite, non-zero temperature; each
+//! failure one line naming `--from` and the real cause, said before any engine is built, where an
+//! engine would report it as something else: dem's "springs too soft", edmd's rescale factor 0),
+//! and the [`Origin`] of a run that continues another's clock.
 
 use glam::DVec3;
 
@@ -12,11 +13,15 @@ use crate::state::{minimum_image, ParticleState};
 /// digits), and edmd's contacts are at 1 within a few ulp, so only a real overlap is this far in.
 pub const OVERLAP_TOLERANCE: f64 = 1e-9;
 
-/// Refuse a start state that no engine can run (`option` is the flag that gave it).
+/// Refuse a start state that no engine can run (`option` is the flag that gave it). `soft`: the
+/// engine is a soft-sphere one, on which spheres in contact overlap (a dem dump has such pairs),
+/// so only overlaps beyond its largest, [`crate::dem::cpu::MAX_OVERLAP`], are refused; on edmd
+/// every overlap is.
 pub fn check_start_state(
     state: &ParticleState,
     option: &str,
     file: &str,
+    soft: bool,
 ) -> Result<(), InputError> {
     let l = state.box_length;
     if !(l.is_finite() && l >= 1.0) {
@@ -43,7 +48,20 @@ pub fn check_start_state(
             ),
         ));
     }
-    if let Some((i, j, r)) = first_overlap(state) {
+    if soft {
+        let limit = crate::dem::cpu::MAX_OVERLAP;
+        if let Some((i, j, r)) = first_closer_than(state, 1.0 - limit) {
+            return Err(InputError::new(
+                option,
+                format!(
+                    "'{file}' has particles {} and {} overlapping by {:.6} d (centres {r:.6} d apart), more than the {limit} d the soft-sphere engines allow",
+                    i + 1,
+                    j + 1,
+                    1.0 - r
+                ),
+            ));
+        }
+    } else if let Some((i, j, r)) = first_overlap(state) {
         return Err(InputError::new(
             option,
             format!(
@@ -60,8 +78,14 @@ pub fn check_start_state(
 /// ≥ 1, so every overlapping pair is in neighbouring cells); all pairs when the box holds fewer
 /// than 3 cells a side (neighbours would repeat).
 pub fn first_overlap(state: &ParticleState) -> Option<(usize, usize, f64)> {
+    first_closer_than(state, 1.0 - OVERLAP_TOLERANCE)
+}
+
+/// The first pair (i < j) whose centres are closer than `distance` ≤ 1 (the cell list of
+/// [`first_overlap`]).
+pub fn first_closer_than(state: &ParticleState, distance: f64) -> Option<(usize, usize, f64)> {
     let l = state.box_length;
-    let limit = (1.0 - OVERLAP_TOLERANCE).powi(2);
+    let limit = distance.powi(2);
     let close = |i: usize, j: usize| -> Option<(usize, usize, f64)> {
         let r2 = minimum_image(state.positions[i] - state.positions[j], l).length_squared();
         (r2 < limit).then(|| (i.min(j), i.max(j), r2.sqrt()))
@@ -109,6 +133,61 @@ pub fn first_overlap(state: &ParticleState) -> Option<(usize, usize, f64)> {
         }
     }
     None
+}
+
+/// Where a run starts on the clock of the run it continues: zero cpp, collisions and time and a
+/// unit rescaling factor for a fresh run (and for a dump that does not say where it was taken);
+/// for `run --from` a dump of ours, the dump's cpp, physical time and rescaling factor. The run
+/// loop adds it to what the engine counts from its own start (docs/run.md "Restarts").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Origin {
+    /// Collisions per particle since the melt at the start.
+    pub cpp: f64,
+    /// Collisions since the melt at the start (cpp·N/2).
+    pub collisions: u64,
+    /// Physical time since the melt at the start.
+    pub time: f64,
+    /// The factor S between the engine's velocities at its start and the physical ones.
+    pub velocity_scale: f64,
+}
+
+impl Default for Origin {
+    fn default() -> Self {
+        Self {
+            cpp: 0.0,
+            collisions: 0,
+            time: 0.0,
+            velocity_scale: 1.0,
+        }
+    }
+}
+
+impl Origin {
+    /// The origin of a run continued from a dump of `state` taken at `cpp` and physical `time`
+    /// with cumulative rescaling factor `velocity_scale` (the dump's velocities are that factor
+    /// times the physical ones). Every engine starts by scaling the state to exactly T0, one
+    /// more factor √(T0/T), which the origin's factor includes.
+    pub fn continuing(state: &ParticleState, cpp: f64, time: f64, velocity_scale: f64) -> Self {
+        let t = state.temperature();
+        Self {
+            cpp,
+            collisions: crate::protocol::collisions_at(cpp, state.n()),
+            time,
+            velocity_scale: velocity_scale * (crate::protocol::T0 / t).sqrt(),
+        }
+    }
+
+    /// Whether this is the start of a fresh count (cpp 0).
+    pub fn is_fresh(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The first of the points 0, `every`, 2·`every`, … at or above this origin (within
+    /// round-off of a dump taken at one of them), as its index: samples and dumps continue on
+    /// the grid of the run that was continued.
+    pub fn first_index(&self, every: f64) -> u64 {
+        (self.cpp / every + 1e-9).floor().max(0.0) as u64
+    }
 }
 
 #[cfg(test)]

@@ -224,3 +224,52 @@ fn we_read_what_ase_writes_with_masses_from_the_species() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn ase_keeps_the_run_keys_of_our_dump_in_info_and_writes_them_back() {
+    // The keys `run --from` continues a run with (docs/output-contract.md "Dumps") are plain
+    // comment-line pairs: ASE puts them into atoms.info (and still reads the particles), and a
+    // file ASE writes from those atoms carries them back to us unchanged.
+    let dir = tmp("run-keys");
+    let state = initial_state(50, 0.1, 1.0, 3).unwrap();
+    let keys = dump::RunKeys {
+        e: Some(0.25),
+        phi: Some(0.1),
+        engine: Some("edmd".into()),
+        seed: Some(7),
+        velocity_scale: Some(1.2345678901234567e5),
+        rescale_every: Some(1.0),
+        melt_cpp: Some(10.0),
+        tc: Some(None),
+        queue: Some("calendar".into()),
+        ..Default::default()
+    };
+    let file = dir.join("ours.extxyz");
+    let again = dir.join("again.extxyz");
+    extxyz::write_file_with_run(&file, &state, Some(2.5), Some(100.0), &keys).unwrap();
+    let script = format!(
+        "import json, ase.io\n\
+         a = ase.io.read({})\n\
+         ase.io.write({}, a, format='extxyz')\n\
+         print(json.dumps({{k: (v.item() if hasattr(v, 'item') else v) for k, v in a.info.items()}}))",
+        py_path(&file),
+        py_path(&again)
+    );
+    let Some(out) = python(
+        "ase_keeps_the_run_keys_of_our_dump_in_info_and_writes_them_back",
+        &script,
+    ) else {
+        return;
+    };
+    let info: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(info["e"], 0.25, "{info}");
+    assert_eq!(info["engine"], "edmd");
+    assert_eq!(info["seed"], 7);
+    assert_eq!(info["velocity_scale"], 1.2345678901234567e5);
+    assert_eq!(info["tc"], "off", "not a boolean");
+    assert_eq!(info["cpp"], 100.0);
+    let back = dump::read_dump(&again, None).unwrap();
+    assert_eq!(back.run, keys, "ASE's rewrite carries the same run");
+    assert_eq!((back.time, back.cpp), (Some(2.5), Some(100.0)));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -717,6 +717,8 @@ fn an_overlap_runaway_stops_a_cli_run_naming_softness() {
         "300",
         "--cpp",
         "2",
+        "--sample-every",
+        "1",
         "--no-spectra",
     ]);
     assert_eq!(code, Some(1), "{err}");

@@ -218,7 +218,18 @@ fn run_edmd_files_are_key_for_key_and_value_for_value_those_of_688dfd3() {
 
 #[test]
 fn run_dem_cpu_files_are_key_for_key_those_of_688dfd3() {
-    let args = ["--backend", "dem-cpu", "--n", "500", "--cpp", "5"];
+    // Keys only, so an explicit --sample-every (issue 19 item 3 refuses --cpp below the default
+    // 10) changes nothing compared.
+    let args = [
+        "--backend",
+        "dem-cpu",
+        "--n",
+        "500",
+        "--cpp",
+        "5",
+        "--sample-every",
+        "5",
+    ];
     run_case("run-demcpu", &args, SINGLE, false);
     let args = [
         "--backend",
@@ -226,6 +237,8 @@ fn run_dem_cpu_files_are_key_for_key_those_of_688dfd3() {
         "--n",
         "300",
         "--cpp",
+        "3",
+        "--sample-every",
         "3",
         "--max-neighbours",
         "40",
@@ -295,7 +308,16 @@ fn run_and_scan_dem_gpu_files_are_key_for_key_those_of_688dfd3() {
     };
     drop(ctx);
     // Keys only: dem-gpu is not reproducible run to run (see the module documentation).
-    let small = ["--backend", "dem-gpu", "--n", "300", "--cpp", "3"];
+    let small = [
+        "--backend",
+        "dem-gpu",
+        "--n",
+        "300",
+        "--cpp",
+        "3",
+        "--sample-every",
+        "3",
+    ];
     run_case("run-demgpu", &small, SINGLE, false);
     let args: Vec<&str> = small.iter().chain(&["--replicas", "2"]).copied().collect();
     run_case("run-demgpu-rep", &args, REPLICAS, false);

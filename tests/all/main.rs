@@ -25,6 +25,7 @@ mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
 mod pair_correlation;
+mod restart;
 mod run_cli;
 mod run_dem;
 mod run_refusals;

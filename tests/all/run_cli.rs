@@ -229,7 +229,7 @@ fn a_scene_file_sets_the_run_and_flags_override_it() {
     let out = bin()
         .arg("run")
         .arg(&file)
-        .args(["--cpp", "5", "--out"])
+        .args(["--cpp", "5", "--sample-every", "5", "--out"])
         .arg(&dir)
         .output()
         .unwrap();
@@ -295,7 +295,8 @@ fn extreme_scenes_run_or_are_refused_with_a_clear_message() {
 #[test]
 fn dumps_restart_a_run_and_pictures_are_drawn() {
     // --dump-every writes extended XYZ; --from starts a second run from the last dump with the
-    // dump's N and box; --pictures draws the paper's figures; a haff-law scene has no spectra.
+    // dump's N and box, continuing its count (cpp 20 → 25); --pictures draws the paper's
+    // figures; a haff-law scene has no spectra.
     let dir = out_dir("run-dumps");
     let out = bin()
         .args([
@@ -329,7 +330,15 @@ fn dumps_restart_a_run_and_pictures_are_drawn() {
     let last = dumps.iter().max().unwrap();
     let dir2 = out_dir("run-from");
     let out = bin()
-        .args(["run", "--cpp", "5", "--no-spectra", "--from"])
+        .args([
+            "run",
+            "--cpp",
+            "25",
+            "--sample-every",
+            "5",
+            "--no-spectra",
+            "--from",
+        ])
         .arg(last)
         .arg("--out")
         .arg(&dir2)

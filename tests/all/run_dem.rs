@@ -242,7 +242,15 @@ fn run_dem_options_are_refused_with_exit_2_naming_the_option() {
 
 #[test]
 fn run_auto_says_which_engine_and_why() {
-    let out = run(&["--n", "250", "--cpp", "1", "--no-spectra"]);
+    let out = run(&[
+        "--n",
+        "250",
+        "--cpp",
+        "1",
+        "--sample-every",
+        "1",
+        "--no-spectra",
+    ]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("engine: edmd (auto: predicted"), "{text}");
 }

@@ -121,6 +121,105 @@ fn a_run_shorter_than_one_sample_is_refused() {
 }
 
 #[test]
+fn a_run_shorter_than_the_default_sample_interval_is_refused() {
+    // --cpp 5 with the default --sample-every 10: the same cpp-0-only verdict, refused naming
+    // --cpp and saying how to sample the short run (issue 19, item 3).
+    refused(
+        &["--cpp", "5", "--n", "500", "--backend", "edmd"],
+        "--cpp",
+        &["--sample-every 10", "--sample-every 5 or less"],
+    );
+    // A scene file's cpp likewise.
+    let dir = scratch("short-scene");
+    let file = dir.join("short.toml");
+    std::fs::write(&file, "cpp = 2\nn = 500\n").unwrap();
+    refused(&[file.to_str().unwrap()], "--cpp", &["--sample-every"]);
+}
+
+#[test]
+fn a_scene_file_that_disagrees_with_the_dump_is_refused_and_one_that_agrees_runs() {
+    // A scene file's n, phi, l_over_d (and e, seed, … of a dump that carries its run) were
+    // silently replaced by the dump's; now a contradiction is one line naming the file's key.
+    let dir = scratch("scene-and-dump");
+    let state = granhcs_gpu::state::initial_state(300, 0.05, 1.0, 3).unwrap();
+    let dump = dir.join("start.xyz");
+    granhcs_gpu::dump::extxyz::write_file(&dump, &state, None, None).unwrap();
+    let d = dump.to_str().unwrap();
+    let scene = dir.join("scene.toml");
+    let s = scene.to_str().unwrap();
+    for (text, key) in [
+        ("n = 400\nphi = 0.05\n", "n"),
+        ("n = 300\nphi = 0.1\n", "phi"),
+        ("l_over_d = 20\nphi = 0.05\n", "l_over_d"),
+    ] {
+        std::fs::write(&scene, text).unwrap();
+        refused(
+            &[s, "--from", d, "--cpp", "2", "--sample-every", "1"],
+            &format!("{s}: {key}"),
+            &["disagrees", "N = 300"],
+        );
+    }
+    // The same N and phi as the dump's: the file can restart its own run.
+    std::fs::write(&scene, "n = 300\nphi = 0.05\ne = 0.7\n").unwrap();
+    let out = Command::new(crate::common::bin_path())
+        .args(["run", s, "--from", d, "--cpp", "2", "--sample-every", "1"])
+        .args(["--no-spectra", "--backend", "edmd"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains(&format!("e = 0.7 ({s}: e)")), "{text}");
+    // A dump that carries its run (e = 0.5): the file's e = 0.7 contradicts it.
+    let first = dir.join("first");
+    let run = Command::new(crate::common::bin_path())
+        .args([
+            "run",
+            "--backend",
+            "edmd",
+            "--e",
+            "0.5",
+            "--n",
+            "300",
+            "--cpp",
+            "2",
+        ])
+        .args([
+            "--sample-every",
+            "1",
+            "--dump-every",
+            "2",
+            "--no-spectra",
+            "--out",
+        ])
+        .arg(&first)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let ours = first.join("dump-00002.00.xyz");
+    refused(
+        &[
+            s,
+            "--from",
+            ours.to_str().unwrap(),
+            "--cpp",
+            "4",
+            "--sample-every",
+            "1",
+        ],
+        &format!("{s}: e"),
+        &["e = 0.5", "--override-dump"],
+    );
+}
+
+#[test]
 fn a_sample_finer_than_one_collision_is_refused() {
     // One collision advances the cpp count by 2/N = 0.004 at N = 500: a sample every 0.001 cpp
     // cannot be taken (edmd's clock is whole collisions), so it is refused, not clipped.
@@ -157,6 +256,8 @@ fn replica_seeds_that_would_wrap_past_2_to_the_64_are_refused() {
             "--n",
             "500",
             "--cpp",
+            "1",
+            "--sample-every",
             "1",
             "--out",
             dir.to_str().unwrap(),

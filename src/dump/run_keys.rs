@@ -1,0 +1,168 @@
+//! The run a dump of ours was taken from, as `key=value` pairs of the extended-XYZ comment line:
+//! what `run --from` needs to continue that run (docs/run.md "Restarts"; every key with its unit:
+//! docs/output-contract.md "Dumps").
+//!
+//! ASE puts unknown comment-line keys into `atoms.info` and OVITO into the frame's global
+//! attributes, so both still read the file (tests/all/ase.rs runs the real ASE on it). Values
+//! are plain numbers (Rust's shortest round-trip form, so that a restart reads back the very bits
+//! written) or single words; none is `T` or `F`, which ASE would turn into booleans. A file
+//! without these keys (an older dump of ours, ASE's, LAMMPS') gives `None` for each.
+
+use std::io::Write;
+
+use super::{Context, DumpError};
+
+/// The keys, in the order they are written.
+pub const KEYS: [&str; 13] = [
+    "e",
+    "phi",
+    "engine",
+    "seed",
+    "velocity_scale",
+    "rescale_every",
+    "melt_cpp",
+    "tc",
+    "queue",
+    "softness",
+    "steps_per_contact",
+    "precision",
+    "max_neighbours",
+];
+
+/// The value of `tc` when the TC model is off.
+pub const TC_OFF: &str = "off";
+
+/// The run parameters a dump carries besides `Time` and `cpp` (each `None` where the file does
+/// not say). Engine names, queues and precisions are kept as written; `run --from` checks them.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunKeys {
+    /// Restitution coefficient e.
+    pub e: Option<f64>,
+    /// Solids fraction φ of the scene (exact; the box and N give it to round-off).
+    pub phi: Option<f64>,
+    /// The engine that ran (`edmd`, `dem-cpu`, `dem-gpu`).
+    pub engine: Option<String>,
+    /// The seed of the initial state the run started from.
+    pub seed: Option<u64>,
+    /// The cumulative rescaling factor S at the dump: the dump's velocities are S times the
+    /// physical ones (its temperature is near T0), so the physical temperature is T/S².
+    pub velocity_scale: Option<f64>,
+    /// The scene's `rescale_every` (cpp).
+    pub rescale_every: Option<f64>,
+    /// The elastic melt the run started with (cpp).
+    pub melt_cpp: Option<f64>,
+    /// The TC model's time (`Some(None)`: off), edmd.
+    pub tc: Option<Option<f64>>,
+    /// edmd's event queue (`calendar`, `heap`).
+    pub queue: Option<String>,
+    /// dem: softness ε.
+    pub softness: Option<f64>,
+    /// dem: steps per contact S.
+    pub steps_per_contact: Option<f64>,
+    /// dem: float precision (`f32`, `f64`).
+    pub precision: Option<String>,
+    /// dem: the neighbour-list capacity asked for (`--max-neighbours`), where one was.
+    pub max_neighbours: Option<u32>,
+}
+
+impl RunKeys {
+    /// Whether the file carries none of the keys (an older or a foreign dump).
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Write the keys that are set, each as ` key=value` (a leading space each).
+    pub fn write(&self, out: &mut impl Write) -> std::io::Result<()> {
+        let words = |out: &mut dyn Write, key: &str, v: &Option<String>| match v {
+            Some(v) => write!(out, " {key}={v}"),
+            None => Ok(()),
+        };
+        // Numbers people read (e, φ, S, …) in plain form, the ones that span decades in
+        // scientific form (a plain 1e300 would be 301 digits); both round-trip exactly.
+        let plain = |out: &mut dyn Write, key: &str, v: Option<f64>| match v {
+            Some(v) => write!(out, " {key}={v}"),
+            None => Ok(()),
+        };
+        plain(out, "e", self.e)?;
+        plain(out, "phi", self.phi)?;
+        words(out, "engine", &self.engine)?;
+        if let Some(s) = self.seed {
+            write!(out, " seed={s}")?;
+        }
+        if let Some(s) = self.velocity_scale {
+            write!(out, " velocity_scale={s:e}")?;
+        }
+        plain(out, "rescale_every", self.rescale_every)?;
+        plain(out, "melt_cpp", self.melt_cpp)?;
+        match self.tc {
+            Some(Some(tc)) => write!(out, " tc={tc:e}")?,
+            Some(None) => write!(out, " tc={TC_OFF}")?,
+            None => {}
+        }
+        words(out, "queue", &self.queue)?;
+        plain(out, "softness", self.softness)?;
+        plain(out, "steps_per_contact", self.steps_per_contact)?;
+        words(out, "precision", &self.precision)?;
+        if let Some(m) = self.max_neighbours {
+            write!(out, " max_neighbours={m}")?;
+        }
+        Ok(())
+    }
+
+    /// Read the keys from the comment line's pairs (`get` finds a key's value); a key present
+    /// with a value of the wrong kind is a parse error on line 2.
+    pub(crate) fn read<'a>(
+        cx: &Context,
+        get: impl Fn(&str) -> Option<&'a str>,
+    ) -> Result<Self, DumpError> {
+        let number = |key: &str| -> Result<Option<f64>, DumpError> {
+            get(key)
+                .map(|v| cx.float(2, &format!("{key}=<number>"), v))
+                .transpose()
+        };
+        let whole = |key: &str| -> Result<Option<u64>, DumpError> {
+            get(key)
+                .map(|v| {
+                    v.parse::<u64>()
+                        .map_err(|_| cx.err(2, format!("{key}=<a whole number ≥ 0>"), v))
+                })
+                .transpose()
+        };
+        let word = |key: &str| get(key).map(str::to_string);
+        let tc = match get("tc") {
+            None => None,
+            Some(v) if v.eq_ignore_ascii_case(TC_OFF) => Some(None),
+            Some(v) => Some(Some(cx.float(
+                2,
+                &format!("tc=<number> or tc={TC_OFF}"),
+                v,
+            )?)),
+        };
+        let max_neighbours = whole("max_neighbours")?
+            .map(|m| {
+                u32::try_from(m).map_err(|_| {
+                    cx.err(
+                        2,
+                        "max_neighbours=<a whole number below 2^32>",
+                        &m.to_string(),
+                    )
+                })
+            })
+            .transpose()?;
+        Ok(Self {
+            e: number("e")?,
+            phi: number("phi")?,
+            engine: word("engine"),
+            seed: whole("seed")?,
+            velocity_scale: number("velocity_scale")?,
+            rescale_every: number("rescale_every")?,
+            melt_cpp: number("melt_cpp")?,
+            tc,
+            queue: word("queue"),
+            softness: number("softness")?,
+            steps_per_contact: number("steps_per_contact")?,
+            precision: word("precision"),
+            max_neighbours,
+        })
+    }
+}

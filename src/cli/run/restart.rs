@@ -33,11 +33,11 @@ pub(super) const OVERRIDE: &str = "--override-dump";
 /// or `--backend` overrode it), and the line that says what was taken.
 pub(super) struct Restart {
     /// The dump's state (rescaled velocities).
-    pub state: ParticleState,
+    pub(super) state: ParticleState,
     /// The engine to run on when the dump chose it.
-    pub engine: Option<EngineKind>,
+    pub(super) engine: Option<EngineKind>,
     /// One line: what was taken from the dump, what was given, what is a default.
-    pub line: String,
+    pub(super) line: String,
 }
 
 /// The run keys a restart writes into its own dumps, and a fresh run into its: the scene, the

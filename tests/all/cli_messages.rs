@@ -112,7 +112,16 @@ fn run_names_its_files_dumps_and_pictures_and_without_out_says_nothing_was_writt
     );
     // Without --out: one line, also in a pipe, and no file list.
     let out = bin()
-        .args(["run", "--n", "300", "--cpp", "5", "--no-spectra"])
+        .args([
+            "run",
+            "--n",
+            "300",
+            "--cpp",
+            "5",
+            "--sample-every",
+            "1",
+            "--no-spectra",
+        ])
         .output()
         .unwrap();
     let (_, stderr) = ok(&out);
@@ -133,6 +142,8 @@ fn spectra_theory_and_merge_name_the_files_they_wrote() {
             "300",
             "--cpp",
             "2",
+            "--sample-every",
+            "1",
             "--dump-every",
             "2",
             "--out",

@@ -397,15 +397,30 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         String::new()
     };
+    // A restart has no melt: it runs from the dump's cpp to --cpp.
+    let span = if scene.from.is_some() {
+        format!(
+            "cpp {} to {} from the dump (no melt)",
+            scene.origin.cpp, scene.cpp
+        )
+    } else {
+        format!(
+            "{} cpp after a {}-cpp elastic melt{}",
+            scene.cpp,
+            scene.melt_cpp,
+            if kind == EngineKind::Edmd {
+                ""
+            } else {
+                " (by edmd)"
+            }
+        )
+    };
     outln!(
-        "{}: e = {}, phi = {}, N = {n}, L/d = {:.3}, {} cpp after a {}-cpp elastic melt{}, seed {}{}{dem_words}",
+        "{}: e = {}, phi = {}, N = {n}, L/d = {:.3}, {span}, seed {}{}{dem_words}",
         kind.name(),
         scene.e,
         scene.phi,
         scene.l_over_d.unwrap_or(0.0),
-        scene.cpp,
-        scene.melt_cpp,
-        if kind == EngineKind::Edmd { "" } else { " (by edmd)" },
         scene.seed,
         if replicas > 1 {
             format!(" (+0..{replicas} for {replicas} replicas)")

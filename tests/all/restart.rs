@@ -158,6 +158,11 @@ fn restart_agrees_with_one_run(engine: &[&str], n: &str, first: f64, end: f64, s
                 && said.contains("continuing at cpp"),
             "the restart says what it took: {said}"
         );
+        // The engine line names the span run, not a melt that did not happen.
+        assert!(
+            said.contains("from the dump (no melt)") && !said.contains("elastic melt"),
+            "{said}"
+        );
         let (rr, fr) = (result(&r), result(&f));
         // Every scene key but `from` (the dump the restart came from), with cpp = end.
         let (rs, fs) = (

@@ -441,7 +441,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             }
             round += 1;
             eprintln!("scan: round {round}: {} replicas to run", todo.len());
-            run_with_progress(&todo, &cfg, &path)?;
+            run_with_progress(&todo, &cfg, &path, Some(round))?;
         }
     } else {
         let items = shard_of(work_list_points(&points, args.replicas, args.seed), shard);
@@ -456,7 +456,7 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
             cfg.engine.kind().name(),
             args.cpp
         );
-        run_with_progress(&todo, &cfg, &path)?;
+        run_with_progress(&todo, &cfg, &path, None)?;
     }
     let all = read_existing(&path)?;
     let table = write_all(&args.out, &all.lines)?;
@@ -469,11 +469,12 @@ pub fn run(args: ScanArgs) -> anyhow::Result<()> {
 
 /// [`run_items`] with the progress of [`progress::ScanProgress`] (a bar with an ETA on a
 /// terminal, a plain line per replica otherwise), each replica weighed by its N; the bar is
-/// cleared before this returns.
+/// cleared before this returns. `round`: the bisection round (its ETA is the round's).
 fn run_with_progress(
     todo: &[crate::scan::grid::WorkItem],
     cfg: &RunConfig,
     path: &std::path::Path,
+    round: Option<usize>,
 ) -> anyhow::Result<()> {
     let particles = |w: &crate::scan::grid::WorkItem| {
         crate::protocol::Scene {
@@ -485,7 +486,10 @@ fn run_with_progress(
         .resolve()
         .map_or(1.0, |s| s.particles() as f64)
     };
-    let progress = progress::ScanProgress::new(todo, particles);
+    let mut progress = progress::ScanProgress::new(todo, particles);
+    if let Some(r) = round {
+        progress = progress.in_round(r);
+    }
     let result = run_items(todo, cfg, path, &|item| progress.replica_done(item));
     progress.finish();
     Ok(result?)

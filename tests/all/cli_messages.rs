@@ -519,3 +519,30 @@ fn no_doc_comment_holds_a_measured_table() {
         rows.join("\n")
     );
 }
+
+/// A bisection's later sizes follow from each round's verdicts, so its progress lines give the
+/// round and say that the time left is the round's (a whole-scan ETA would promise too early an
+/// end: `scan --preset paper-figs --bisect` said "about 5 min left" of 21 at its start).
+#[test]
+fn a_bisecting_scan_says_its_eta_is_the_rounds() {
+    let dir = scratch("msg-scan-rounds");
+    let out = bin()
+        .args(["scan", "--e", "0.25", "--phi", "0.15", "--l-over-d", "4,9"])
+        .args(["--bisect", "--replicas", "2", "--cpp", "40", "--jobs", "1"])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let (_, stderr) = ok(&out);
+    let lines: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.contains(" replicas (e = "))
+        .collect();
+    assert!(!lines.is_empty(), "{stderr}");
+    assert!(
+        lines
+            .iter()
+            .all(|l| l.starts_with("scan round ") && l.ends_with(" left in this round")),
+        "{stderr}"
+    );
+}

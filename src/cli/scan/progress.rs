@@ -25,6 +25,9 @@ pub struct ScanProgress {
     /// (replicas done, their summed weight).
     done: Mutex<(usize, f64)>,
     weight: Box<dyn Fn(&WorkItem) -> f64 + Send + Sync>,
+    /// The bisection round this call runs (`None`: a grid). A bisection's later sizes follow
+    /// from this round's verdicts, so its ETA is the round's, and the line says so.
+    round: Option<usize>,
 }
 
 impl ScanProgress {
@@ -64,7 +67,14 @@ impl ScanProgress {
             total_weight,
             done: Mutex::new((0, 0.0)),
             weight: Box::new(weight),
+            round: None,
         }
+    }
+
+    /// The progress of bisection round `round`: the ETA is the round's.
+    pub fn in_round(mut self, round: usize) -> Self {
+        self.round = Some(round);
+        self
     }
 
     /// Called by `run_items` after each replica's line is written.
@@ -77,19 +87,25 @@ impl ScanProgress {
         };
         let elapsed = self.start.elapsed().as_secs_f64();
         let left = eta_s(elapsed, done_weight, self.total_weight);
-        let counts = format!("scan: {done}/{} replicas", self.total);
+        let (counts, scope) = match self.round {
+            Some(r) => (
+                format!("scan round {r}: {done}/{} replicas", self.total),
+                " in this round",
+            ),
+            None => (format!("scan: {done}/{} replicas", self.total), ""),
+        };
         match &self.bar {
             Some(bar) => {
                 let fraction = done_weight / self.total_weight.max(f64::MIN_POSITIVE);
                 bar.set_position((fraction.min(1.0) * BAR_STEPS as f64).round() as u64);
                 bar.set_message(format!(
-                    "{counts}, {} elapsed, ETA {}",
+                    "{counts}, {} elapsed, ETA {}{scope}",
                     duration_words(elapsed),
                     duration_words(left)
                 ));
             }
             None => eprintln!(
-                "{counts} (e = {}, phi = {}, L/d = {}, replica {}), {} elapsed, about {} left",
+                "{counts} (e = {}, phi = {}, L/d = {}, replica {}), {} elapsed, about {} left{scope}",
                 item.e,
                 item.phi,
                 item.l_over_d,
@@ -166,5 +182,12 @@ mod tests {
         let d = *p.done.lock().unwrap();
         assert_eq!(d, (1, 1000.0));
         assert_eq!(eta_s(1.0, d.1, p.total_weight), 8.0);
+        assert_eq!(p.round, None);
+        assert_eq!(
+            ScanProgress::with_terminal(&todo, weight, false)
+                .in_round(3)
+                .round,
+            Some(3)
+        );
     }
 }

@@ -16,7 +16,7 @@
 //! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.
 //! - [`pictures`]: the paper's Figs. 1–2 from any state (velocity field, slab, spectra).
 //! - [`plot`]: the figures' shared drawing (output, axes and ticks, legends, bracket marks, the
-//!   bundled font); [`plot_font`] is its font's old path.
+//!   bundled font).
 //! - [`mod@bench`]: the engines timed side by side, and the speed–accuracy trade.
 //! - [`cli`]: the command line.
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
@@ -37,7 +37,6 @@ pub mod gpu;
 pub mod pair_correlation;
 pub mod pictures;
 pub mod plot;
-pub mod plot_font;
 pub mod precision;
 pub mod protocol;
 pub mod ranges;

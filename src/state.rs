@@ -229,14 +229,20 @@ pub fn maxwellian_velocities(n: usize, t0: f64, rng: &mut impl Rng) -> Vec<DVec3
     state.velocities
 }
 
+/// Cells per side of the grid that random sequential placement uses for its overlap test: cells
+/// of side ≥ d, so overlaps are only possible with the 27 surrounding cells, at most 2^10 per side.
+/// Its memory grows as (L/d)³, not N: the admission (`engine::admission`) counts it from here.
+pub fn placement_cells_per_side(box_length: f64) -> usize {
+    (box_length.floor() as usize).clamp(1, 1 << 10)
+}
+
 /// Random sequential placement of unit spheres with a cell grid for the overlap test.
 fn random_positions(
     n: usize,
     box_length: f64,
     rng: &mut impl Rng,
 ) -> Result<Vec<DVec3>, StateError> {
-    // Cells of side ≥ d, so overlaps are only possible with the 27 surrounding cells.
-    let cells_per_side = (box_length.floor() as usize).clamp(1, 1 << 10);
+    let cells_per_side = placement_cells_per_side(box_length);
     let cell_side = box_length / cells_per_side as f64;
     let cell_of = |x: DVec3| -> [usize; 3] {
         let c = |v: f64| ((v / cell_side) as usize).min(cells_per_side - 1);

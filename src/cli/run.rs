@@ -12,7 +12,7 @@ use anyhow::Context;
 use clap::ValueEnum;
 
 use crate::cli::args::DemArgs;
-use crate::engine::{budget, run_replicas_streaming, EngineOptions};
+use crate::engine::{admission, run_replicas_streaming, EngineOptions};
 use crate::error::InputError;
 use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{EngineChoice, EngineKind};
@@ -355,26 +355,36 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         "--n"
     };
-    let batched = kind == EngineKind::DemGpu;
-    budget::check_memory(
-        kind,
-        scene.particles(),
-        if batched { replicas } else { 1 },
-        budget::mem_available_bytes(),
-        n_option,
+    // A dem-gpu batch holds and advances every replica at once; the other engines run them
+    // one after another.
+    let at_once = if kind == EngineKind::DemGpu {
+        replicas
+    } else {
+        1
+    };
+    let admitted = admission::admit(
+        &admission::Request {
+            options: &options,
+            works: vec![admission::Work {
+                kind,
+                n: scene.particles(),
+                box_length: crate::state::box_length_for(scene.particles(), scene.phi),
+                engine_cpp: scene.cpp - scene.origin.cpp
+                    + if scene.from.is_some() {
+                        0.0
+                    } else {
+                        scene.melt_cpp
+                    },
+                runs: replicas,
+                placed: scene.from.is_none() && scene.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
+            }],
+            at_once,
+            size_option: n_option,
+            cpp_option: "--cpp",
+        },
+        admission::mem_available_bytes(),
     )?;
-    let cost_note = budget::check_time(
-        kind,
-        budget::predicted_s_per_cpp(&options, kind, scene.particles()),
-        scene.cpp - scene.origin.cpp
-            + if scene.from.is_some() {
-                0.0
-            } else {
-                scene.melt_cpp
-            },
-        replicas,
-        batched,
-    )?;
+    let cost_note = admitted.note;
     let settings = options.dem_settings(kind)?;
     if kind.is_dem() {
         for w in crate::protocol::dem::check_settings(&scene, &settings)? {

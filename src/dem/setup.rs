@@ -136,17 +136,14 @@ pub fn run_parameters<R: Real>(
         });
     }
     let n = state.n();
-    // Cells of side ≥ d + skin; cap the grid at 2^24 cells (N = 10⁶ at φ = 0.05 needs 4.7·10⁶).
-    let cells_per_side = ((l / list_radius).floor() as u32).clamp(1, 256);
+    let cells_per_side = cells_per_side(l, list_radius);
     let n_cells = cells_per_side.pow(3);
     let (stencil_start, stencil_width) = if cells_per_side >= 3 {
         (cells_per_side - 1, 3)
     } else {
         (0, cells_per_side)
     };
-    let density = n as f64 / l.powi(3);
-    let expected = density * 4.0 / 3.0 * std::f64::consts::PI * list_radius.powi(3);
-    let max_neighbours = (2.0 * expected).ceil() as u32 + 16;
+    let max_neighbours = max_neighbours(n, l, list_radius);
     let grid = GridParams {
         n: n as u32,
         cells_per_side,
@@ -194,4 +191,20 @@ pub fn initial_positions<R: Real>(state: &ParticleState, sim: &SimParams<R>) -> 
             ]
         })
         .collect()
+}
+
+/// Cells per side of the contact search's grid in a box of side `l`: cells of side ≥ the list
+/// radius d + skin, at most 2^24 cells (N = 10⁶ at φ = 0.05 needs 4.7·10⁶). Its memory grows as
+/// (L/d)³, not N: the admission (`engine::admission`) counts it from here.
+pub fn cells_per_side(l: f64, list_radius: f64) -> u32 {
+    ((l / list_radius).floor() as u32).clamp(1, 256)
+}
+
+/// Neighbour-list slots per particle for `n` particles in a box of side `l`: twice the expected
+/// number within the list radius, plus 16 (the fluctuations of a dilute gas). The lists hold
+/// three u32 per slot; the admission (`engine::admission`) counts them from here.
+pub fn max_neighbours(n: usize, l: f64, list_radius: f64) -> u32 {
+    let density = n as f64 / l.powi(3);
+    let expected = density * 4.0 / 3.0 * std::f64::consts::PI * list_radius.powi(3);
+    (2.0 * expected).ceil() as u32 + 16
 }

@@ -192,6 +192,20 @@ impl<Q: EventQueue> std::fmt::Debug for Edmd<Q> {
     }
 }
 
+/// Cells per side of the engine's grid in a box of side `l`: cells at least `min_cell_side` (and
+/// d) wide, at least 3 per side (`None`: the box is under 3 d), at most 2^10 per side (10⁹
+/// cells; bigger boxes still work with wider cells). The grid's memory grows as (L/d)³, not N:
+/// the admission (`engine::admission`) counts it from here.
+pub fn cells_per_side(l: f64, min_cell_side: f64) -> Option<u32> {
+    let per_side = if l.is_finite() { l.floor() as u64 } else { 0 };
+    if per_side < 3 {
+        return None;
+    }
+    let wide = (l / min_cell_side.max(1.0)).floor() as u64;
+    let per_side = if wide >= 3 { wide } else { per_side };
+    Some(per_side.min(1024) as u32)
+}
+
 impl<Q: EventQueue> Edmd<Q> {
     /// An engine at time 0 from `state` (positions wrapped into the box; overlaps refused).
     pub fn new(state: &ParticleState, config: EdmdConfig, queue: Q) -> Result<Self, EdmdError> {
@@ -199,15 +213,9 @@ impl<Q: EventQueue> Edmd<Q> {
             return Err(EdmdError::Restitution(config.restitution));
         }
         let l = state.box_length;
-        let per_side = if l.is_finite() { l.floor() as u64 } else { 0 };
-        if per_side < 3 {
-            return Err(EdmdError::BoxTooSmall { box_length: l });
-        }
-        let wide = (l / config.min_cell_side.max(1.0)).floor() as u64;
-        let per_side = if wide >= 3 { wide } else { per_side };
+        let per_side = cells_per_side(l, config.min_cell_side)
+            .ok_or(EdmdError::BoxTooSmall { box_length: l })?;
         let n = state.n();
-        // Cap the grid at 2^10 per side (10⁹ cells); bigger boxes still work with wider cells.
-        let per_side = per_side.min(1024) as u32;
         let mut grid = CellGrid::new(l, per_side, n);
         let mut p = Vec::with_capacity(n);
         let mut cell = Vec::with_capacity(n);

@@ -3,7 +3,7 @@
 //! from, the one sequence melt → engine → run loop → result that `run`, `scan` and the bench's
 //! trade share ([`run_replicas`], [`Finished::result`]), and `auto`'s cost model ([`cost`]).
 
-pub mod budget;
+pub mod admission;
 pub mod cost;
 pub mod dem_cpu;
 #[cfg(feature = "gpu")]

@@ -2,6 +2,7 @@
 //!
 //! Each module tests one part of the program; `common` holds shared helpers.
 
+mod architecture;
 mod ase;
 mod bench_cli;
 mod cli_messages;

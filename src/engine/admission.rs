@@ -1,0 +1,518 @@
+//! The one admission: before any engine allocates, what the work will cost — the memory the
+//! engines will really hold (particles, neighbour lists, cell grids, GPU buffers) and the wall
+//! time from the cost model of [`super::cost`] — checked against the memory this machine has
+//! free and a sane time bound, so that `--cpp 1e30`, `--n 100000000` or a dilute box whose cell
+//! grids outgrow the machine is refused with the figure, naming the option to change, instead
+//! of running for ever or aborting in an allocation. `run` (restarts too), `scan` and `bench`
+//! admit through [`admit`]; the rules and their bounds live here only.
+//!
+//! Cell grids are counted from the engines' own sizing functions ([`crate::state::
+//! placement_cells_per_side`], [`crate::edmd::sim::cells_per_side`], [`crate::dem::setup::
+//! cells_per_side`] and [`crate::dem::setup::max_neighbours`]), so the estimate follows the
+//! code: they grow as (L/d)³, not as N, which is what makes a dilute box expensive today.
+
+use super::cost::{self, AdapterProfile, CostQuery};
+use super::EngineOptions;
+use crate::error::InputError;
+use crate::protocol::engine::EngineKind;
+
+/// Longest predicted wall time a run accepts: one year. Beyond it a run is a typo or a
+/// misunderstanding of cpp (`--cpp 1e30` would take 10²⁷ s), never a plan.
+pub const MAX_PREDICTED_S: f64 = 365.25 * 86_400.0;
+
+/// A predicted wall time above this is said in one line before the run (one minute).
+pub const NOTE_PREDICTED_S: f64 = 60.0;
+
+/// Bytes per particle of the edmd engine beyond its cell grid: 290 B peak resident at N = 10⁷,
+/// φ = 0.05 (issue 19's VmHWM: state, particles, event queue, cells), less that box's grid
+/// heads (10.4 cells per particle at φ = 0.05 with cells of side d, 4 B each: 42 B).
+pub const EDMD_BYTES_PER_PARTICLE: f64 = 248.0;
+
+/// Bytes per cell of the edmd grid (one u32 head per cell; `edmd::cells::CellGrid::head`).
+pub const EDMD_BYTES_PER_CELL: f64 = 4.0;
+
+/// Bytes per particle of a dem engine beyond its neighbour lists and cell grid: 350 B peak at
+/// N = 10⁶, φ = 0.05, f64 (TESTING.md, "dem extremes": the state twice, 2 × 48 B, and the f64
+/// engine's 205–241 B, taken as 350), less that box's lists (18 slots × 12 B = 216 B).
+pub const DEM_BYTES_PER_PARTICLE: f64 = 134.0;
+
+/// Bytes per neighbour-list slot of a dem engine: neighbour, pair partner and pair owner, u32
+/// each (`dem::cpu` buffers and dem-gpu's device buffers alike).
+pub const DEM_BYTES_PER_SLOT: f64 = 12.0;
+
+/// Bytes per cell of a dem grid: the cell counts and cell starts (u32 each) and the scan's
+/// scratch (one u32 per cell at its first level).
+pub const DEM_BYTES_PER_CELL: f64 = 12.0;
+
+/// Bytes per cell of random sequential placement's grid: one `Vec<u32>` header (24 B) per cell;
+/// the indices themselves are counted per particle ([`PLACEMENT_BYTES_PER_PARTICLE`]).
+pub const PLACEMENT_BYTES_PER_CELL: f64 = 24.0;
+
+/// Bytes per particle while placing: the positions (24 B), the cell entries (4 B, doubled for
+/// the vectors' growth) and the velocities drawn after them (24 B).
+pub const PLACEMENT_BYTES_PER_PARTICLE: f64 = 56.0;
+
+/// The skin the dem estimate assumes for the list radius d + skin: the engine's
+/// [`crate::dem::config::DEFAULT_SKIN`] (auto's skin is near it at φ = 0.05; at lower density
+/// it grows, and the lists with it, but they are then a small part of a dilute box).
+const ASSUMED_SKIN: f64 = crate::dem::config::DEFAULT_SKIN;
+
+/// One kind of work an admission is asked about: `runs` replica runs of `n` particles in a box
+/// of side `box_length` on `kind`, each `engine_cpp` collisions per particle (melt included).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Work {
+    /// The engine.
+    pub kind: EngineKind,
+    /// Particles per replica.
+    pub n: usize,
+    /// Box side L/d.
+    pub box_length: f64,
+    /// Collisions per particle each run makes, melt included (a restart: from the dump's cpp).
+    pub engine_cpp: f64,
+    /// Replica runs of this work.
+    pub runs: usize,
+    /// Whether the initial state is placed here (random sequential addition, whose grid is
+    /// counted), rather than read from a dump or put on a lattice.
+    pub placed: bool,
+}
+
+/// Where an estimate's bytes go, at the peak of one replica.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Memory {
+    /// The particles: state and engine arrays that grow with N.
+    pub particles: f64,
+    /// Neighbour lists (dem).
+    pub neighbour_lists: f64,
+    /// Cell grids (placement, edmd, dem), which grow as (L/d)³.
+    pub cell_grids: f64,
+    /// dem-gpu's device buffers (held on the host too where the adapter is a CPU driver).
+    pub gpu_buffers: f64,
+}
+
+impl Memory {
+    /// Bytes in all.
+    pub fn total(&self) -> f64 {
+        self.particles + self.neighbour_lists + self.cell_grids + self.gpu_buffers
+    }
+}
+
+/// The peak memory of one replica of `kind` with `n` particles in a box of side `l`; `placed`:
+/// its initial state is placed at random here. The phases do not overlap (the placement's grid
+/// is freed before the melt, edmd's melt before a dem engine is built), so the peak is the
+/// largest phase.
+pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memory {
+    let n_f = n as f64;
+    let cubed = |m: f64| m * m * m;
+    let placement = if placed {
+        let cells = cubed(crate::state::placement_cells_per_side(l) as f64);
+        Memory {
+            particles: PLACEMENT_BYTES_PER_PARTICLE * n_f,
+            cell_grids: PLACEMENT_BYTES_PER_CELL * cells,
+            ..Memory::default()
+        }
+    } else {
+        Memory::default()
+    };
+    let edmd_cells = crate::edmd::sim::cells_per_side(l, crate::edmd::sim::DEFAULT_MIN_CELL_SIDE)
+        .map_or(0.0, |m| cubed(f64::from(m)));
+    let edmd = Memory {
+        particles: EDMD_BYTES_PER_PARTICLE * n_f,
+        cell_grids: EDMD_BYTES_PER_CELL * edmd_cells,
+        ..Memory::default()
+    };
+    let dem = || {
+        let radius = 1.0 + ASSUMED_SKIN;
+        let cells = cubed(f64::from(crate::dem::setup::cells_per_side(l, radius)));
+        let slots = f64::from(crate::dem::setup::max_neighbours(n, l, radius));
+        Memory {
+            particles: DEM_BYTES_PER_PARTICLE * n_f,
+            neighbour_lists: DEM_BYTES_PER_SLOT * slots * n_f,
+            cell_grids: DEM_BYTES_PER_CELL * cells,
+            gpu_buffers: 0.0,
+        }
+    };
+    let phases = match kind {
+        EngineKind::Edmd => vec![placement, edmd],
+        EngineKind::DemCpu => vec![placement, edmd, dem()],
+        EngineKind::DemGpu => {
+            // The host melts each replica on edmd; the device holds the dem arrays.
+            let device = dem();
+            vec![
+                placement,
+                Memory {
+                    gpu_buffers: device.total(),
+                    ..edmd
+                },
+            ]
+        }
+    };
+    phases.into_iter().fold(
+        Memory::default(),
+        |a, b| if b.total() > a.total() { b } else { a },
+    )
+}
+
+/// The memory this machine has available to a new allocation (`MemAvailable` of /proc/meminfo),
+/// in bytes; `None` where /proc is not there.
+pub fn mem_available_bytes() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// The predicted wall seconds per cpp of `kind` for `n` particles with `options` (the cost
+/// model's prediction; dem-gpu at the adapter `--adapter` selects), or `None` where the model
+/// has no figure (dem-gpu without an adapter).
+pub fn predicted_s_per_cpp(options: &EngineOptions, kind: EngineKind, n: usize) -> Option<f64> {
+    let settings = options.dem_settings(kind).ok()?;
+    let adapter = if kind == EngineKind::DemGpu {
+        cost::adapter_profile(options.adapter.as_deref())
+    } else {
+        AdapterProfile::None
+    };
+    let choice = cost::choose(&CostQuery {
+        n,
+        softness: settings.softness,
+        steps_per_contact: settings.steps_per_contact,
+        cores: std::thread::available_parallelism().map_or(1, |c| c.get()),
+        adapter,
+    });
+    choice
+        .predictions
+        .iter()
+        .find(|p| p.engine == kind)
+        .map(|p| p.s_per_cpp)
+}
+
+/// What an admission is asked: the works a command will start and how it runs them.
+#[derive(Debug, Clone)]
+pub struct Request<'a> {
+    /// The engine options (dem settings, adapter) the works run with.
+    pub options: &'a EngineOptions,
+    /// Every work the command will run.
+    pub works: Vec<Work>,
+    /// Replica runs held and advanced at once: scan's `--jobs`; for `run`, the replicas of a
+    /// dem-gpu batch (one engine advances them together), else 1.
+    pub at_once: usize,
+    /// The option that set N (or the box), named when the memory does not fit.
+    pub size_option: &'static str,
+    /// The option that set the run length, named when the time is beyond [`MAX_PREDICTED_S`].
+    pub cpp_option: &'static str,
+}
+
+/// What an admitted request will cost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Admitted {
+    /// Peak bytes: the largest replica's [`Memory`] times the replicas held at once.
+    pub peak_bytes: f64,
+    /// The largest replica's memory, by part.
+    pub largest: Memory,
+    /// Predicted wall seconds in all (`None`: the cost model has no figure, dem-gpu without an
+    /// adapter).
+    pub seconds: Option<f64>,
+    /// One line to print before the work when it is predicted to take over
+    /// [`NOTE_PREDICTED_S`].
+    pub note: Option<String>,
+}
+
+/// The one admission: estimate `request`'s peak memory and wall time and refuse, naming the
+/// option, when the memory is above `available` bytes (`None`: unknown, nothing refused) or the
+/// time above [`MAX_PREDICTED_S`]. Called before anything is allocated.
+pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, InputError> {
+    let at_once = request.at_once.max(1);
+    let total_runs: usize = request.works.iter().map(|w| w.runs.max(1)).sum();
+    let held = at_once.min(total_runs.max(1));
+    // Memory: the largest replica, `held` of them at once (a scan's jobs may all take it).
+    let mut largest: Option<(&Work, Memory)> = None;
+    for work in &request.works {
+        let m = replica_memory(work.kind, work.n, work.box_length, work.placed);
+        if largest.is_none_or(|(_, l)| m.total() > l.total()) {
+            largest = Some((work, m));
+        }
+    }
+    let (peak_bytes, largest_memory) = match largest {
+        Some((work, memory)) => {
+            let software_gpu = work.kind == EngineKind::DemGpu
+                && matches!(
+                    cost::adapter_profile(request.options.adapter.as_deref()),
+                    AdapterProfile::Software
+                );
+            // A hardware GPU's buffers are in its own memory, which wgpu does not report; a CPU
+            // driver's (lavapipe) are in this machine's.
+            let host = if work.kind == EngineKind::DemGpu && !software_gpu {
+                memory.total() - memory.gpu_buffers
+            } else {
+                memory.total()
+            };
+            let peak = host * held as f64;
+            if let Some(free) = available.filter(|free| peak > *free) {
+                return Err(memory_refusal(request, work, &memory, held, peak, free));
+            }
+            (peak, memory)
+        }
+        None => (0.0, Memory::default()),
+    };
+    // Time: each work's runs in rounds of `at_once` (a dem-gpu batch costs about one run).
+    let mut seconds = Some(0.0);
+    let mut rates = Vec::new();
+    for work in &request.works {
+        match predicted_s_per_cpp(request.options, work.kind, work.n) {
+            Some(s_per_cpp) => {
+                let rounds = work.runs.max(1).div_ceil(at_once) as f64;
+                seconds = seconds.map(|t| t + s_per_cpp * work.engine_cpp * rounds);
+                rates.push((work, s_per_cpp, rounds));
+            }
+            None => seconds = None,
+        }
+    }
+    let Some(total) = seconds else {
+        return Ok(Admitted {
+            peak_bytes,
+            largest: largest_memory,
+            seconds: None,
+            note: None,
+        });
+    };
+    let words = match rates.as_slice() {
+        [(work, s_per_cpp, rounds)] => format!(
+            "predicted {} on {} ({s_per_cpp:.2e} s per cpp from the cost model{})",
+            duration_words(total),
+            work.kind.name(),
+            if *rounds > 1.0 {
+                format!(", {} replicas one after another", work.runs)
+            } else {
+                String::new()
+            }
+        ),
+        _ => format!(
+            "predicted {} for {total_runs} replica runs, {at_once} at once (the cost model's s per cpp at each N)",
+            duration_words(total)
+        ),
+    };
+    if total > MAX_PREDICTED_S {
+        let cpp = request
+            .works
+            .iter()
+            .map(|w| w.engine_cpp)
+            .fold(0.0, f64::max);
+        return Err(InputError::new(
+            request.cpp_option,
+            format!("{cpp} cpp is {words}, beyond the one-year bound: ask for fewer cpp"),
+        ));
+    }
+    Ok(Admitted {
+        peak_bytes,
+        largest: largest_memory,
+        seconds: Some(total),
+        note: (total > NOTE_PREDICTED_S).then(|| format!("cost: {words}")),
+    })
+}
+
+/// The one line that refuses `work` for memory: the figure by part, what the machine has, and
+/// which change helps (fewer particles, or a denser box where the cell grids dominate).
+fn memory_refusal(
+    request: &Request<'_>,
+    work: &Work,
+    memory: &Memory,
+    held: usize,
+    peak: f64,
+    free: f64,
+) -> InputError {
+    let gb = |b: f64| b / 1e9;
+    let mut parts = vec![format!("particles {:.1} GB", gb(memory.particles))];
+    if memory.neighbour_lists > 0.0 {
+        parts.push(format!(
+            "neighbour lists {:.1} GB",
+            gb(memory.neighbour_lists)
+        ));
+    }
+    parts.push(format!("cell grids {:.1} GB", gb(memory.cell_grids)));
+    if memory.gpu_buffers > 0.0 {
+        parts.push(format!("GPU buffers {:.1} GB", gb(memory.gpu_buffers)));
+    }
+    let advice = if memory.cell_grids > 0.5 * memory.total() {
+        "the cell grids grow as (L/d)³, not N: use a smaller box (a higher φ or fewer particles)"
+    } else {
+        "use fewer particles"
+    };
+    InputError::new(
+        request.size_option,
+        format!(
+            "N = {}{} in a box of L = {:.4} d on {} needs about {:.1} GB ({}; measured and derived in engine/admission.rs), and this machine has {:.1} GB available (MemAvailable): {advice}",
+            work.n,
+            if held > 1 { format!(" × {held} replicas at once") } else { String::new() },
+            work.box_length,
+            work.kind.name(),
+            gb(peak),
+            parts.join(", "),
+            gb(free)
+        ),
+    )
+}
+
+/// A duration in the largest unit that keeps it readable ("3.2 h", "4.1e27 years").
+pub fn duration_words(s: f64) -> String {
+    let year = 365.25 * 86_400.0;
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.1} min", s / 60.0)
+    } else if s < 2.0 * 86_400.0 {
+        format!("{:.1} h", s / 3600.0)
+    } else if s < year {
+        format!("{:.1} days", s / 86_400.0)
+    } else {
+        format!("{:.2e} years", s / year)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options() -> EngineOptions {
+        EngineOptions::default()
+    }
+
+    fn work(kind: EngineKind, n: usize, box_length: f64, engine_cpp: f64, runs: usize) -> Work {
+        Work {
+            kind,
+            n,
+            box_length,
+            engine_cpp,
+            runs,
+            placed: true,
+        }
+    }
+
+    fn request(works: Vec<Work>, at_once: usize) -> Request<'static> {
+        static OPTIONS: std::sync::OnceLock<EngineOptions> = std::sync::OnceLock::new();
+        Request {
+            options: OPTIONS.get_or_init(options),
+            works,
+            at_once,
+            size_option: "--n",
+            cpp_option: "--cpp",
+        }
+    }
+
+    #[test]
+    fn edmd_memory_is_the_measured_figure_at_the_measured_density() {
+        // N = 10⁷ at φ = 0.05: L = (10⁷·π/6/0.05)^(1/3) = 471.4, 471³ = 1.045·10⁸ cells of 4 B
+        // (0.42 GB) beside 248 B × 10⁷ (2.48 GB): 2.90 GB, the 290 B per particle measured.
+        let l = crate::state::box_length_for(10_000_000, 0.05);
+        let m = replica_memory(EngineKind::Edmd, 10_000_000, l, false);
+        assert!((m.total() / 1e7 - 290.0).abs() < 2.0, "{m:?}");
+    }
+
+    #[test]
+    fn a_dilute_box_is_refused_for_its_cell_grids_naming_the_size() {
+        // 100 spheres at φ = 10⁻⁷: L = 806.1 d, and the placement grid's 806³ = 5.2·10⁸ cells of
+        // 24 B dominate: 12 519 843 000 B, to the byte the allocation that aborted `run --phi
+        // 1e-7 --n 100` on 99e4dbd ("memory allocation of 12519843000 bytes failed").
+        let l = crate::state::box_length_for(100, 1e-7);
+        let m = replica_memory(EngineKind::Edmd, 100, l, true);
+        assert_eq!(m.cell_grids, 12_519_843_000.0, "{m:?}");
+        let err = admit(
+            &request(vec![work(EngineKind::Edmd, 100, l, 420.0, 1)], 1),
+            Some(10e9),
+        )
+        .unwrap_err();
+        assert_eq!(err.option, "--n");
+        assert!(err.message.contains("cell grids 12.5 GB"), "{err}");
+        assert!(err.message.contains("(L/d)³"), "{err}");
+        // The same N in a dense box is cheap: kilobytes.
+        let dense = crate::state::box_length_for(100, 0.05);
+        assert!(replica_memory(EngineKind::Edmd, 100, dense, true).total() < 1e5);
+    }
+
+    #[test]
+    fn many_particles_are_refused_with_the_figure_and_a_batch_counts_every_replica() {
+        // 10⁸ particles on edmd at φ = 0.05 from a dump: 290 B each is 29 GB, above 23 GB and
+        // below 64 GB.
+        let l = crate::state::box_length_for(100_000_000, 0.05);
+        let one = |kind, runs, at_once, free| {
+            let from_dump = Work {
+                placed: false,
+                ..work(kind, 100_000_000, l, 1.0, runs)
+            };
+            admit(&request(vec![from_dump], at_once), Some(free))
+        };
+        let err = one(EngineKind::Edmd, 1, 1, 23e9).unwrap_err();
+        assert!(err.message.contains("use fewer particles"), "{err}");
+        assert!(err.message.contains("23.0 GB available"), "{err}");
+        assert!(one(EngineKind::Edmd, 1, 1, 64e9).is_ok());
+        // Four replicas held at once (scan --jobs 4, or a dem-gpu batch) need four times that.
+        let err = one(EngineKind::Edmd, 8, 4, 64e9).unwrap_err();
+        assert!(err.message.contains("× 4 replicas at once"), "{err}");
+        // Placed here instead, the placement grid (1015³ cells of 24 B: 25.1 GB) is the peak.
+        let placed = replica_memory(EngineKind::Edmd, 100_000_000, l, true);
+        assert!((placed.cell_grids / 1e9 - 25.1).abs() < 0.05, "{placed:?}");
+        // Without /proc nothing is refused.
+        assert!(admit(
+            &request(vec![work(EngineKind::DemCpu, 100_000_000, l, 1.0, 1)], 1),
+            None
+        )
+        .is_ok());
+    }
+
+    #[test]
+    fn a_run_beyond_a_year_is_refused_and_a_long_one_is_said() {
+        // edmd at N = 2096 in the cost model: about 1.7e-3 s per cpp.
+        let l = crate::state::box_length_for(2096, 0.05);
+        let s = predicted_s_per_cpp(&options(), EngineKind::Edmd, 2096).unwrap();
+        let run = |cpp: f64, runs| {
+            admit(
+                &request(vec![work(EngineKind::Edmd, 2096, l, cpp, runs)], 1),
+                None,
+            )
+        };
+        let err = run(1e30, 1).unwrap_err();
+        assert_eq!(err.option, "--cpp");
+        assert!(err.message.contains("years"), "{err}");
+        assert_eq!(run(400.0, 1).unwrap().note, None);
+        // Long enough to be said (over a minute), in the cost model's own figure.
+        let cpp = 600.0 / s;
+        let note = run(cpp, 1).unwrap().note.unwrap();
+        assert!(
+            note.starts_with("cost: predicted 10.0 min on edmd"),
+            "{note}"
+        );
+        // 8 replicas one after another: 8 times that.
+        let eight = run(cpp, 8).unwrap();
+        assert!((eight.seconds.unwrap() - 4800.0).abs() < 1e-6, "{eight:?}");
+        assert!(eight.note.unwrap().contains("8 replicas one after another"));
+    }
+
+    #[test]
+    fn a_scan_sums_its_works_in_rounds_of_its_jobs() {
+        // Two sizes, 4 replicas each, 2 at once: 2 rounds of each size.
+        let works: Vec<Work> = [1000usize, 3000]
+            .iter()
+            .map(|&n| {
+                work(
+                    EngineKind::Edmd,
+                    n,
+                    crate::state::box_length_for(n, 0.05),
+                    1e4,
+                    4,
+                )
+            })
+            .collect();
+        let expected: f64 = works
+            .iter()
+            .map(|w| predicted_s_per_cpp(&options(), w.kind, w.n).unwrap() * w.engine_cpp * 2.0)
+            .sum();
+        let admitted = admit(&request(works, 2), None).unwrap();
+        assert!((admitted.seconds.unwrap() - expected).abs() < 1e-9 * expected);
+        // The peak is the larger size's replica, twice.
+        let big = replica_memory(
+            EngineKind::Edmd,
+            3000,
+            crate::state::box_length_for(3000, 0.05),
+            true,
+        );
+        assert_eq!(admitted.peak_bytes, 2.0 * big.total());
+    }
+}

@@ -135,6 +135,17 @@ struct Node {
 
 const NIL: u32 = u32::MAX;
 
+impl Node {
+    /// A particle with no entry: in no list, at time 0.
+    const EMPTY: Node = Node {
+        time: 0.0,
+        next: NIL,
+        prev: NIL,
+        slot: NIL,
+        stamp: 0,
+    };
+}
+
 impl Default for CalendarQueue {
     fn default() -> Self {
         Self::new()
@@ -276,16 +287,7 @@ impl EventQueue for CalendarQueue {
         if i as usize >= self.nodes.len() {
             // Grow for callers that did not announce this many particles.
             let n = (i as usize + 1).next_power_of_two();
-            self.nodes.resize(
-                n,
-                Node {
-                    time: 0.0,
-                    next: NIL,
-                    prev: NIL,
-                    slot: NIL,
-                    stamp: 0,
-                },
-            );
+            self.nodes.resize(n, Node::EMPTY);
         }
         let slot = self.nodes[i as usize].slot;
         if slot != NIL {
@@ -364,16 +366,7 @@ impl EventQueue for CalendarQueue {
         self.head.clear();
         self.head.resize(buckets + 1, NIL);
         self.nodes.clear();
-        self.nodes.resize(
-            particles.max(1),
-            Node {
-                time: 0.0,
-                next: NIL,
-                prev: NIL,
-                slot: NIL,
-                stamp: 0,
-            },
-        );
+        self.nodes.resize(particles.max(1), Node::EMPTY);
         self.mask = buckets as u64 - 1;
         // N entries spread over ~mean_delay (roughly exponentially): width mean_delay/N puts
         // about one entry per bucket, and the 2N buckets reach 2 mean delays ahead.

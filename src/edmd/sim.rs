@@ -576,6 +576,20 @@ impl<Q: EventQueue> Edmd<Q> {
             let (nc, shift) = self.grid.neighbour(c, d);
             self.scan_cell(i, xi, vi, nc, shift, &mut best);
         }
+        self.record_prediction(i, c, xi, vi, best);
+    }
+
+    /// Store particle `i`'s predicted collision `best` (time, partner, partner's count) and its
+    /// next wall crossing out of cell `c` (both predictions write the record the same way).
+    #[inline]
+    fn record_prediction(
+        &mut self,
+        i: usize,
+        c: [u32; 3],
+        xi: DVec3,
+        vi: DVec3,
+        best: (f64, u32, u32),
+    ) {
         let (dt, axis, dir) = self.grid.crossing(c, xi, vi);
         let ne = &mut self.next[i];
         ne.collision_time = best.0;
@@ -662,14 +676,7 @@ impl<Q: EventQueue> Edmd<Q> {
                     self.scan_cell(i, xi, vi, nc, shift, &mut best);
                 }
             }
-            let (dt, axis, dir) = self.grid.crossing(c, xi, vi);
-            let ne = &mut self.next[i];
-            ne.collision_time = best.0;
-            ne.partner = best.1;
-            ne.partner_count = best.2;
-            ne.crossing_time = self.now + dt;
-            ne.crossing_axis = axis;
-            ne.crossing_dir = dir;
+            self.record_prediction(i, c, xi, vi, best);
         }
         self.push(i);
     }

@@ -33,12 +33,12 @@ pub const EDMD_BYTES_PER_CELL: f64 = 4.0;
 
 /// Bytes per particle of a dem engine beyond its neighbour lists and cell grid: 350 B peak at
 /// N = 10⁶, φ = 0.05, f64 (TESTING.md, "dem extremes": the state twice, 2 × 48 B, and the f64
-/// engine's 205–241 B, taken as 350), less that box's lists (18 slots × 12 B = 216 B).
-pub const DEM_BYTES_PER_PARTICLE: f64 = 134.0;
+/// engine's 205–241 B, taken as 350), less that box's lists (18 slots × 9 B = 162 B).
+pub const DEM_BYTES_PER_PARTICLE: f64 = 188.0;
 
-/// Bytes per neighbour-list slot of a dem engine: neighbour, pair partner and pair owner, u32
-/// each (`dem::cpu` buffers and dem-gpu's device buffers alike).
-pub const DEM_BYTES_PER_SLOT: f64 = 12.0;
+/// Bytes per neighbour-list slot of a dem engine: the neighbour and its packed pair partner (u32
+/// each) and the pair's owner (u8): `dem::cpu::DemBuffers`.
+pub const DEM_BYTES_PER_SLOT: f64 = 9.0;
 
 /// Bytes per cell of a dem grid: the cell counts and cell starts (u32 each) and the scan's
 /// scratch (one u32 per cell at its first level).

@@ -5,11 +5,10 @@
 use std::ops::Range;
 
 use plotters::coord::combinators::WithKeyPoints;
-use plotters::coord::ranged1d::ValueFormatter;
 use plotters::prelude::*;
 
 use super::font::FAMILY;
-use super::DrawResult;
+use super::{DrawResult, F64Axis};
 
 /// A linear axis tick: the shortest decimal of at most 10 significant digits (which removes the
 /// round-off of the tick arithmetic), no `-0`, exponent form beyond 10⁶ or below 10⁻⁴.
@@ -114,8 +113,8 @@ pub fn draw_mesh<'a, DB, X, Y>(
 ) -> DrawResult
 where
     DB: DrawingBackend + 'a,
-    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
-    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    X: F64Axis,
+    Y: F64Axis,
 {
     let (xr, yr) = (chart.x_range(), chart.y_range());
     let x_label = move |v: &f64| x_scale.label(*v, &xr);

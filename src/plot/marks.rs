@@ -4,10 +4,9 @@
 //! unstable ones: below the smallest); an inconsistent pair (a stable size above an unstable one)
 //! as a dashed bar with crosses, never as an ordinary bar; and the legend entries that say so.
 
-use plotters::coord::ranged1d::ValueFormatter;
 use plotters::prelude::*;
 
-use super::DrawResult;
+use super::{e2s, DrawResult, F64Axis};
 
 /// What is known of one critical size, in the units of the y axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,10 +59,9 @@ pub fn draw_bound<'a, DB, X, Y>(
 ) -> DrawResult
 where
     DB: DrawingBackend + 'a,
-    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
-    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    X: F64Axis,
+    Y: F64Axis,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let cap = |y: f64| {
         EmptyElement::at((x, y))
             + PathElement::new(vec![(-CAP_PX, 0), (CAP_PX, 0)], color.stroke_width(2))
@@ -80,12 +78,12 @@ where
                     vec![(x, lower), (x, upper)],
                     color.stroke_width(3),
                 )])
-                .map_err(err)?;
-            chart.draw_series([cap(lower), cap(upper)]).map_err(err)?;
+                .map_err(e2s)?;
+            chart.draw_series([cap(lower), cap(upper)]).map_err(e2s)?;
             if let Some(c) = critical {
                 chart
                     .draw_series([Circle::new((x, c), 4, color.filled())])
-                    .map_err(err)?;
+                    .map_err(e2s)?;
             }
         }
         Bound::Above(y) | Bound::Below(y) => {
@@ -107,7 +105,7 @@ where
                         ],
                         color.filled(),
                     )])
-                .map_err(err)?;
+                .map_err(e2s)?;
         }
         Bound::Inconsistent { lower, upper } => {
             drawn.inconsistent = true;
@@ -118,10 +116,10 @@ where
                     4,
                     color.stroke_width(2),
                 ))
-                .map_err(err)?;
+                .map_err(e2s)?;
             chart
                 .draw_series([lower, upper].map(|y| Cross::new((x, y), 6, color.stroke_width(2))))
-                .map_err(err)?;
+                .map_err(e2s)?;
         }
     }
     Ok(())
@@ -134,15 +132,14 @@ pub fn legend_entries<'a, DB, X, Y>(
 ) -> DrawResult
 where
     DB: DrawingBackend + 'a,
-    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
-    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    X: F64Axis,
+    Y: F64Axis,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let none = std::iter::empty::<Circle<(f64, f64), i32>>;
     if drawn.between {
         chart
             .draw_series(none())
-            .map_err(err)?
+            .map_err(e2s)?
             .label("MD bracket: largest stable to smallest unstable L/d, ● midpoint")
             .legend(|(x, y)| {
                 EmptyElement::at((x + 10, y))
@@ -153,7 +150,7 @@ where
     if drawn.one_sided {
         chart
             .draw_series(none())
-            .map_err(err)?
+            .map_err(e2s)?
             .label("one-sided MD bound: ↑ all sizes stable, ↓ all unstable")
             .legend(|(x, y)| {
                 EmptyElement::at((x + 10, y))
@@ -164,7 +161,7 @@ where
     if drawn.inconsistent {
         chart
             .draw_series(none())
-            .map_err(err)?
+            .map_err(e2s)?
             .label("inconsistent MD sizes: a stable one (×) above an unstable one (×)")
             .legend(|(x, y)| {
                 EmptyElement::at((x + 10, y)) + Cross::new((0, 0), 5, BLACK.stroke_width(2))

@@ -17,6 +17,19 @@ use plotters::prelude::*;
 /// What drawing returns: the backend's error as text.
 pub type DrawResult = Result<(), String>;
 
+/// An f64 axis of a plotters chart, as every chart here has: the bound the drawing helpers
+/// share, said once.
+pub trait F64Axis:
+    plotters::coord::ranged1d::Ranged<ValueType = f64> + plotters::coord::ranged1d::ValueFormatter<f64>
+{
+}
+
+impl<T> F64Axis for T where
+    T: plotters::coord::ranged1d::Ranged<ValueType = f64>
+        + plotters::coord::ranged1d::ValueFormatter<f64>
+{
+}
+
 /// A figure drawable on any plotters backend (SVG or bitmap).
 pub trait Figure {
     /// Pixel size.

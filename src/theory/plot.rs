@@ -14,7 +14,7 @@ use crate::error::InputError;
 use crate::plot::axes::{draw_mesh, AxisText, Scale};
 use crate::plot::font::FAMILY;
 pub use crate::plot::ImageFormat;
-use crate::plot::{render, DrawResult, Figure};
+use crate::plot::{e2s, render, DrawResult, Figure};
 
 /// Points per curve: smooth at the figure's width.
 const CURVE_POINTS: usize = 201;
@@ -137,8 +137,7 @@ fn draw<DB: DrawingBackend>(
     phis: &[f64],
     variants: &[Sonine],
 ) -> DrawResult {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    root.fill(&WHITE).map_err(err)?;
+    root.fill(&WHITE).map_err(e2s)?;
     let (curves, (lo, hi)) = curves(es, phis, variants);
     let ymax = curves
         .iter()
@@ -155,7 +154,7 @@ fn draw<DB: DrawingBackend>(
         .x_label_area_size(56)
         .y_label_area_size(72)
         .build_cartesian_2d(lo..hi, 0.0..ymax)
-        .map_err(err)?;
+        .map_err(e2s)?;
     draw_mesh(
         &mut chart,
         ("solids fraction φ (dimensionless)", Scale::Linear),
@@ -174,7 +173,7 @@ fn draw<DB: DrawingBackend>(
         if c.dashed {
             chart
                 .draw_series(DashedLineSeries::new(c.points.clone(), 10, 6, style))
-                .map_err(err)?
+                .map_err(e2s)?
                 .label(c.label.clone())
                 .legend(move |(x, y)| {
                     EmptyElement::at((x, y))
@@ -184,7 +183,7 @@ fn draw<DB: DrawingBackend>(
         } else {
             chart
                 .draw_series(LineSeries::new(c.points.clone(), style))
-                .map_err(err)?
+                .map_err(e2s)?
                 .label(c.label.clone())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 21, y)], color.stroke_width(2))
@@ -192,7 +191,7 @@ fn draw<DB: DrawingBackend>(
         }
         chart
             .draw_series(c.markers.iter().map(|&p| Circle::new(p, 4, color.filled())))
-            .map_err(err)?;
+            .map_err(e2s)?;
     }
     crate::plot::font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15, 0.85)?;
     Ok(())

@@ -149,6 +149,19 @@ impl Taker<'_> {
         }
     }
 
+    /// [`Taker::take`] of the scene key `key`, given by the flag `flag.0` where `flag.1`.
+    fn take_key<T: PartialEq + Clone>(
+        &mut self,
+        key: &str,
+        dump: Option<T>,
+        flag: (&str, bool),
+        current: T,
+        show: impl Fn(&T) -> String,
+    ) -> Result<T, InputError> {
+        let source = self.source(flag.0, flag.1, key);
+        self.take(key, dump, source, current, show)
+    }
+
     /// The value of `name` for the run: the dump's (`dump`) unless a given one (`current`,
     /// from `source`) differs, which is refused without [`OVERRIDE`]; `current` where the dump
     /// does not say.
@@ -288,34 +301,24 @@ pub(super) fn restart(
     scene.l_over_d = None;
     scene.phi = phi;
 
-    scene.e = t.take(
-        "e",
-        keys.e,
-        t.source("--e", args.e.is_some(), "e"),
-        scene.e,
-        num,
-    )?;
-    scene.seed = t.take(
+    scene.e = t.take_key("e", keys.e, ("--e", args.e.is_some()), scene.e, num)?;
+    scene.seed = t.take_key(
         "seed",
         keys.seed,
-        t.source("--seed", args.seed.is_some(), "seed"),
+        ("--seed", args.seed.is_some()),
         scene.seed,
         num,
     )?;
-    scene.rescale_every = t.take(
+    // No flag sets these two: only the scene file can contradict the dump.
+    let (rescale_every, melt_cpp) = (scene.rescale_every, scene.melt_cpp);
+    scene.rescale_every = t.take_key(
         "rescale_every",
         keys.rescale_every,
-        t.source("", false, "rescale_every"),
-        scene.rescale_every,
+        ("", false),
+        rescale_every,
         num,
     )?;
-    scene.melt_cpp = t.take(
-        "melt_cpp",
-        keys.melt_cpp,
-        t.source("", false, "melt_cpp"),
-        scene.melt_cpp,
-        num,
-    )?;
+    scene.melt_cpp = t.take_key("melt_cpp", keys.melt_cpp, ("", false), melt_cpp, num)?;
 
     // The engine: the dump's unless --backend names another.
     let dumped_engine = match keys.engine.as_deref() {

@@ -18,17 +18,10 @@ fn bin() -> Command {
     c
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = crate::common::scratch_root().join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
+use crate::common::scratch;
 
 fn ok(out: &Output) -> (String, String) {
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(out.status.success(), "{stdout}{stderr}");
-    (stdout, stderr)
+    crate::common::assert_ok(out, "the command")
 }
 
 /// The files of the one `wrote: ` line in `stderr` (a series `A … B (k files)` as its two ends).

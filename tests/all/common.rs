@@ -1,7 +1,9 @@
-//! Helpers shared by the integration tests: where the program and the source tree are, the GPU
-//! context (or a skip that says so), the lock that keeps GPU tests serial.
+//! Helpers shared by the integration tests: where the program and the source tree are, the
+//! program as a command, its output checked, scratch folders and JSON files read, the GPU context
+//! (or a skip that says so), the lock that keeps GPU tests serial.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 /// The program under test: `GRANHCS_BIN` when set, else the binary cargo built beside these
 /// tests. A test binary carried to another machine without the build tree (scripts/gpu-pack.sh,
@@ -26,6 +28,39 @@ pub(crate) fn scratch_root() -> PathBuf {
 pub(crate) fn source_dir() -> PathBuf {
     std::env::var_os("GRANHCS_SOURCE_DIR")
         .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+}
+
+/// The program under test as a command (stdout and stderr are pipes, so every message takes its
+/// plain form).
+pub(crate) fn bin() -> Command {
+    Command::new(bin_path())
+}
+
+/// `name`'s scratch folder below [`scratch_root`], removed if an earlier run left it (not
+/// created: the commands under test create their `--out`).
+pub(crate) fn scratch(name: &str) -> PathBuf {
+    let dir = scratch_root().join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// `out`'s stdout and stderr, after asserting that the command succeeded (the panic shows both
+/// and `context`, typically the arguments).
+pub(crate) fn assert_ok(out: &Output, context: &str) -> (String, String) {
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        out.status.success(),
+        "{context} failed ({:?}): {stdout}{stderr}",
+        out.status.code()
+    );
+    (stdout, stderr)
+}
+
+/// A JSON file, parsed (panics naming the file).
+pub(crate) fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 #[cfg(feature = "gpu")]

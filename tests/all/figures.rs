@@ -4,14 +4,11 @@
 //! and inconsistent brackets as such, and spectra plots that say how R and P are normalised.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use granhcs_gpu::scan::brackets::{Bracket, Mode, Status};
 use granhcs_gpu::scan::report::{plot, Caption, Point};
 
-fn bin() -> Command {
-    Command::new(crate::common::bin_path())
-}
+use crate::common::bin;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("granhcs-figures-{}-{name}", std::process::id()));

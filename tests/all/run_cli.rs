@@ -1,15 +1,9 @@
 //! `granhcs-gpu run`: the protocol (melt, rescaling, collapse, TC) and the result files' contract
 //! (docs/output-contract.md), through the library and through the binary.
 
-use std::path::Path;
-use std::process::Command;
-
 use granhcs_gpu::protocol::{run_edmd, Observer, Scene};
-use serde_json::Value;
 
-fn bin() -> Command {
-    Command::new(crate::common::bin_path())
-}
+use crate::common::bin;
 
 fn scene(e: f64, phi: f64, n: usize, cpp: f64) -> Scene {
     Scene {
@@ -77,15 +71,9 @@ fn the_physical_temperature_is_reconstructed_through_the_rescalings() {
     assert!(cooling.velocity_scale > 100.0);
 }
 
-fn read_json(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
+use crate::common::read_json;
 
-fn out_dir(name: &str) -> std::path::PathBuf {
-    let dir = crate::common::scratch_root().join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
+use crate::common::scratch as out_dir;
 
 #[test]
 fn run_writes_result_json_and_timeseries_csv_with_the_contract_keys() {
@@ -233,11 +221,7 @@ fn a_scene_file_sets_the_run_and_flags_override_it() {
         .arg(&dir)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, "the command");
     let r = read_json(&dir.join("result.json"));
     assert_eq!(r["e"], 0.9);
     assert_eq!(r["n"], 400);
@@ -313,11 +297,7 @@ fn dumps_restart_a_run_and_pictures_are_drawn() {
         .arg(&dir)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, "the command");
     let dumps: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -344,11 +324,7 @@ fn dumps_restart_a_run_and_pictures_are_drawn() {
         .arg(&dir2)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, "the command");
     let r = read_json(&dir2.join("result.json"));
     assert_eq!(r["n"], 400);
     assert_eq!(r["melt_collisions"], 0);

@@ -167,11 +167,7 @@ fn a_scene_file_that_disagrees_with_the_dump_is_refused_and_one_that_agrees_runs
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, "the command");
     assert!(text.contains(&format!("e = 0.7 ({s}: e)")), "{text}");
     // A dump that carries its run (e = 0.5): the file's e = 0.7 contradicts it.
     let first = dir.join("first");
@@ -198,11 +194,7 @@ fn a_scene_file_that_disagrees_with_the_dump_is_refused_and_one_that_agrees_runs
         .arg(&first)
         .output()
         .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    crate::common::assert_ok(&run, "the command");
     let ours = first.join("dump-00002.00.xyz");
     refused(
         &[

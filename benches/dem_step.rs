@@ -16,7 +16,8 @@
 )]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use granhcs_gpu::dem::cpu::{DemConfig, DemCpu};
+use granhcs_gpu::dem::config::DemConfig;
+use granhcs_gpu::dem::cpu::DemCpu;
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::state::initial_state;
 

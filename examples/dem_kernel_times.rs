@@ -7,7 +7,6 @@
 //! (defaults 19652 0.15 0.0481 2000 f64: the LAMMPS side-by-side system of BENCHMARKS.md).
 use std::time::Instant;
 
-use granhcs_gpu::bench::process_cpu_s;
 use granhcs_gpu::dem::config::DemConfig;
 use granhcs_gpu::dem::cpu::fast::{rebuild_bound, Simd};
 use granhcs_gpu::dem::cpu::mirror::{
@@ -15,6 +14,7 @@ use granhcs_gpu::dem::cpu::mirror::{
 };
 use granhcs_gpu::dem::cpu::{DemCpu, ListBuild};
 use granhcs_gpu::dem::real::Real;
+use granhcs_gpu::machine::process_cpu_s;
 use granhcs_gpu::state::initial_state;
 
 fn main() {

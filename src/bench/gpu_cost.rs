@@ -26,7 +26,7 @@
 //! `cpp_gate` are charged [`SERIAL_REPLICA_S`] per replica per check instead).
 
 use crate::dem::calibration::contact_time_for_softness;
-use crate::dem::cpu::auto_skin;
+use crate::dem::config::auto_skin;
 use crate::dem::params::WORKGROUP_SIZE;
 use crate::protocol::T0;
 

@@ -19,20 +19,18 @@ use std::time::Instant;
 
 use serde_json::Value;
 
-use crate::engine::edmd::edmd_engine;
-use crate::protocol::dem::{
-    cpu_engine, default_precision, melted_state, DemPrecision, DemSettings,
-};
-use crate::protocol::engine::{Engine as ProtocolEngine, Stop};
-use crate::protocol::Scene;
+use crate::engine::edmd::melted_state;
+use crate::engine::EngineSpec;
+use crate::machine::{cores, cpu_since, load_average, process_cpu_s};
+use crate::precision::Precision;
+use crate::protocol::dem::{default_precision, DemSettings};
+use crate::protocol::engine::{Engine, EngineKind, Stop};
+use crate::protocol::{Observer, Paused, RunLoop, Scene};
 use crate::state::ParticleState;
 
 /// The shortest measured window (seconds): shorter ones are dominated by timer and scheduling
 /// noise (edmd runs 2 cpp of N = 2096 in about 4 ms).
 pub const MIN_WINDOW_S: f64 = 0.2;
-
-/// The engines `bench` can time: the one engine kind of every layer.
-pub use crate::protocol::engine::EngineKind as Engine;
 
 /// One system every engine runs.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -53,12 +51,12 @@ pub struct DemPoint {
     /// Steps per contact S.
     pub steps_per_contact: f64,
     /// Precision; `None`: the engine's default (f64 on dem-cpu, f32 on dem-gpu, as in `run`).
-    pub precision: Option<DemPrecision>,
+    pub precision: Option<Precision>,
 }
 
 impl DemPoint {
     /// The settings `engine` runs this point with (its default precision where none is given).
-    pub fn settings(&self, engine: Engine, max_neighbours: Option<u32>) -> DemSettings {
+    pub fn settings(&self, engine: EngineKind, max_neighbours: Option<u32>) -> DemSettings {
         DemSettings {
             softness: self.softness,
             steps_per_contact: self.steps_per_contact,
@@ -72,7 +70,7 @@ impl DemPoint {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BenchPlan {
     /// Engines, in the order of the table (the first one that runs is the ratios' reference).
-    pub engines: Vec<Engine>,
+    pub engines: Vec<EngineKind>,
     /// Systems.
     pub systems: Vec<System>,
     /// Soft-sphere settings (every dem engine runs each).
@@ -109,7 +107,7 @@ pub struct Record {
     /// The system.
     pub system: System,
     /// The soft-sphere setting (`None` for edmd).
-    pub dem: Option<(f64, f64, DemPrecision)>,
+    pub dem: Option<(f64, f64, Precision)>,
     /// Best window: collisions per second of wall time.
     pub collisions_per_s: Option<f64>,
     /// Best window: particle-steps per second (dem only).
@@ -201,38 +199,7 @@ struct RecordJson<'a> {
 struct DemColumns {
     softness: Option<f64>,
     steps_per_contact: Option<f64>,
-    precision: Option<DemPrecision>,
-}
-
-/// Cores of this machine.
-pub fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
-/// The 1-minute load average (Linux `/proc/loadavg`), `None` elsewhere.
-pub fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
-}
-
-/// CPU seconds used so far by every thread of this process (Linux: the sum of
-/// `/proc/self/task/*/schedstat`, nanoseconds on a CPU); `None` elsewhere. On a shared machine
-/// wall time includes the time other processes held the cores; CPU time does not, so throughput
-/// per CPU second is the fairer per-core figure (it still includes their cache pollution).
-pub fn process_cpu_s() -> Option<f64> {
-    let mut total = 0u64;
-    for task in std::fs::read_dir("/proc/self/task").ok()? {
-        let path = task.ok()?.path().join("schedstat");
-        // A thread may exit between the listing and the read: skip it.
-        if let Ok(text) = std::fs::read_to_string(path) {
-            total += text.split_whitespace().next()?.parse::<u64>().ok()?;
-        }
-    }
-    Some(total as f64 * 1e-9)
+    precision: Option<Precision>,
 }
 
 /// One measured window.
@@ -256,68 +223,121 @@ impl Window {
     }
 }
 
-/// CPU seconds since `start` (0 where unknown).
-pub(crate) fn cpu_since(start: Option<f64>) -> f64 {
-    match (start, process_cpu_s()) {
-        (Some(a), Some(b)) => b - a,
-        _ => 0.0,
-    }
-}
-
-/// An engine held across windows.
-trait Runner {
-    /// Advance at least `cpp` and [`MIN_WINDOW_S`]; time it.
-    fn window(&mut self, cpp: f64) -> Result<Window, String>;
-    /// Collapses met so far.
-    fn collapses(&self) -> u64 {
-        0
-    }
-}
-
-/// Makes an engine from the melted state (again after a collapse).
-type Make = Box<dyn Fn() -> Result<Box<dyn ProtocolEngine>, String> + Send + Sync>;
-
-/// Any engine through the protocol's engine interface, rescaled to T0 as in `run` (edmd every
-/// cpp, dem every check); dem-cpu in its own rayon pool. An edmd collapse restarts the engine
-/// from the melted state. dem-gpu's windows end with the check readback, so they include waiting
-/// for the device.
-struct EngineRunner {
-    /// Makes the engine again after a collapse (edmd); `None`: it cannot collapse.
-    restart: Option<Make>,
-    engine: Box<dyn ProtocolEngine>,
+/// One engine setting held across windows: the protocol's run loop ([`RunLoop`], the loop `run`
+/// and `scan` drive) on the engine, paused at the end of each window, so that a window times
+/// what a run does between samples. The bench scene samples once, at its start (before the
+/// warm-up), and never ends; there are no observers. dem-cpu runs in its own rayon pool. An
+/// edmd collapse restarts the engine from the melted state. dem-gpu's windows end where the
+/// loop stops the engine, with its check readback, so they include waiting for the device.
+struct Timed {
+    spec: EngineSpec,
+    scene: Scene,
+    /// The melted state every (re)start begins from.
+    start: ParticleState,
+    engine: Box<dyn Engine>,
+    run: RunLoop,
     pool: Option<rayon::ThreadPool>,
     n: u64,
     collapses: u64,
 }
 
-impl EngineRunner {
-    /// Warm `engine` up to `warmup_cpp` and wrap it.
-    fn boxed(
-        mut engine: Box<dyn ProtocolEngine>,
-        restart: Option<Make>,
+/// The run loop's observer lists for a one-replica engine without observers.
+fn no_observers(none: &mut Vec<Box<dyn Observer>>) -> [&mut [Box<dyn Observer>]; 1] {
+    [none.as_mut_slice()]
+}
+
+impl Timed {
+    /// `spec` started from the melted `state` (restitution `e`, edmd's TC model `tc`) and warmed
+    /// up to `warmup_cpp` through the loop; dem-cpu on `pool`.
+    fn new(
+        spec: EngineSpec,
+        state: &ParticleState,
+        e: f64,
+        tc: Option<f64>,
         pool: Option<rayon::ThreadPool>,
-        n: usize,
         warmup_cpp: f64,
-    ) -> Result<Box<dyn Runner>, String> {
-        if warmup_cpp > 0.0 {
-            let mut warm = || engine.advance_to_cpp(warmup_cpp);
-            match &pool {
-                Some(p) => p.install(warm),
-                None => warm(),
-            }
-            .map_err(|e| e.to_string())?;
-        }
-        Ok(Box::new(EngineRunner {
-            restart,
+    ) -> Result<Self, String> {
+        let scene = Scene {
+            e,
+            phi: state.phi(),
+            n: Some(state.n()),
+            tc,
+            spectra: false,
+            cpp: f64::INFINITY,
+            sample_every: f64::INFINITY,
+            ..Scene::default()
+        };
+        let (engine, run) = Self::start(&spec, &scene, state)?;
+        let mut timed = Timed {
+            spec,
+            scene,
+            start: state.clone(),
             engine,
+            run,
             pool,
-            n: n as u64,
+            n: state.n() as u64,
             collapses: 0,
-        }))
+        };
+        timed.installed(|t| t.advance(warmup_cpp).map(|_| ()))?;
+        Ok(timed)
+    }
+
+    /// The engine from `state` (no melt again) and its loop.
+    fn start(
+        spec: &EngineSpec,
+        scene: &Scene,
+        state: &ParticleState,
+    ) -> Result<(Box<dyn Engine>, RunLoop), String> {
+        let (engine, melts) = spec
+            .build(std::slice::from_ref(scene), Some(state.clone()))
+            .map_err(|e| e.to_string())?;
+        let mut none = Vec::new();
+        let run = RunLoop::new(
+            scene,
+            engine.as_ref(),
+            &no_observers(&mut none),
+            &melts,
+            &[None],
+        )
+        .map_err(|e| e.to_string())?;
+        Ok((engine, run))
+    }
+
+    /// Run `f` in the engine's pool (dem-cpu), else here.
+    fn installed<T: Send>(
+        &mut self,
+        f: impl FnOnce(&mut Self) -> Result<T, String> + Send,
+    ) -> Result<T, String> {
+        match self.pool.take() {
+            Some(p) => {
+                let out = p.install(|| f(self));
+                self.pool = Some(p);
+                out
+            }
+            None => f(self),
+        }
+    }
+
+    /// The loop to `cpp` (the engine's clock); whether the run is over (a stop).
+    fn advance(&mut self, cpp: f64) -> Result<Paused, String> {
+        let mut none = Vec::new();
+        self.run
+            .run_to(
+                self.engine.as_mut(),
+                &mut no_observers(&mut none),
+                cpp,
+                &mut |_| {},
+            )
+            .map_err(|e| e.to_string())
+    }
+
+    /// One window: at least `cpp` and [`MIN_WINDOW_S`], timed.
+    fn window(&mut self, cpp: f64) -> Result<Window, String> {
+        self.installed(|t| t.measure(cpp))
     }
 
     fn measure(&mut self, cpp: f64) -> Result<Window, String> {
-        let start = |e: &dyn ProtocolEngine| (e.cpp(0), e.steps(), e.collisions(0));
+        let start = |e: &dyn Engine| (e.cpp(0), e.steps(), e.collisions(0));
         let (mut c0, mut s0, mut k0) = start(self.engine.as_ref());
         let (mut done_cpp, mut done_steps, mut done_collisions) = (0.0, 0, 0);
         let cpu0 = process_cpu_s();
@@ -327,11 +347,10 @@ impl EngineRunner {
             || clock.elapsed().as_secs_f64() < MIN_WINDOW_S
         {
             goal += cpp.min(1.0);
-            self.engine
-                .advance_to_cpp(goal)
-                .map_err(|e| e.to_string())?;
+            if self.advance(goal)? == Paused::At {
+                continue;
+            }
             match self.engine.stop() {
-                None => {}
                 Some(Stop::Collapsed) => {
                     self.collapses += 1;
                     if self.collapses > 100 {
@@ -340,14 +359,12 @@ impl EngineRunner {
                     done_cpp += self.engine.cpp(0) - c0;
                     done_steps += self.engine.steps() - s0;
                     done_collisions += self.engine.collisions(0) - k0;
-                    let Some(make) = &self.restart else {
-                        return Err("the engine collapsed and cannot restart".into());
-                    };
-                    self.engine = make()?;
+                    (self.engine, self.run) = Self::start(&self.spec, &self.scene, &self.start)?;
                     (c0, s0, k0) = start(self.engine.as_ref());
                     goal = c0;
                 }
                 Some(Stop::NoEvents) => return Err("edmd: no events (box too small)".into()),
+                None => return Err("the bench's run ended".into()),
             }
         }
         let e = &self.engine;
@@ -361,61 +378,11 @@ impl EngineRunner {
     }
 }
 
-impl Runner for EngineRunner {
-    fn window(&mut self, cpp: f64) -> Result<Window, String> {
-        match self.pool.take() {
-            Some(p) => {
-                let w = p.install(|| self.measure(cpp));
-                self.pool = Some(p);
-                w
-            }
-            None => self.measure(cpp),
-        }
-    }
-    fn collapses(&self) -> u64 {
-        self.collapses
-    }
-}
-
-/// edmd from the melted `state` (no melt again), restarted from it after a collapse.
-fn edmd_runner(state: &ParticleState, e: f64, tc: Option<f64>) -> Result<Box<dyn Runner>, String> {
-    let scene = Scene {
-        e,
-        phi: state.phi(),
-        n: Some(state.n()),
-        tc,
-        spectra: false,
-        ..Scene::default()
-    };
-    let start = state.clone();
-    let make: Make = Box::new(move || {
-        edmd_engine(&scene, Some(start.clone()))
-            .map(|(e, _)| e)
-            .map_err(|e| e.to_string())
-    });
-    EngineRunner::boxed(make()?, Some(make), None, state.n(), 0.0)
-}
-
-/// dem-cpu on `threads` threads from `state` with `settings`, warmed up.
-fn dem_cpu_runner(
-    state: &ParticleState,
-    e: f64,
-    settings: &DemSettings,
-    threads: usize,
-    warmup_cpp: f64,
-) -> Result<Box<dyn Runner>, String> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| e.to_string())?;
-    let engine = cpu_engine(state, e, settings).map_err(|e| e.to_string())?;
-    EngineRunner::boxed(engine, None, Some(pool), state.n(), warmup_cpp)
-}
-
-/// The device dem-gpu runs on, or why it cannot run.
+/// The device dem-gpu runs on (opened as every command opens it, [`crate::engine::open_device`]),
+/// or why it cannot run.
 pub struct Device {
     #[cfg(feature = "gpu")]
-    ctx: Result<crate::gpu::GpuContext, String>,
+    ctx: Result<std::sync::Arc<crate::gpu::GpuContext>, String>,
 }
 
 impl std::fmt::Debug for Device {
@@ -430,8 +397,9 @@ impl Device {
         #[cfg(feature = "gpu")]
         {
             let ctx = if wanted {
-                crate::gpu::quiet_vulkan_loader();
-                crate::gpu::GpuContext::new(name).map_err(|e| e.to_string())
+                crate::engine::open_device(name)
+                    .map(std::sync::Arc::new)
+                    .map_err(|e| e.to_string())
             } else {
                 Err("not asked for".into())
             };
@@ -460,12 +428,12 @@ impl Device {
     }
 
     /// Why dem-gpu cannot run `precision` here, or `None` when it can.
-    pub fn unavailable(&self, precision: DemPrecision) -> Option<String> {
+    pub fn unavailable(&self, precision: Precision) -> Option<String> {
         #[cfg(feature = "gpu")]
         {
             match &self.ctx {
                 Err(e) => Some(format!("no adapter: {e}")),
-                Ok(c) if precision == DemPrecision::F64 && !c.has_f64() => Some(format!(
+                Ok(c) if precision == Precision::F64 && !c.has_f64() => Some(format!(
                     "f64 needs SHADER_F64, which '{}' lacks",
                     c.adapter.name
                 )),
@@ -494,38 +462,21 @@ impl Device {
         }
     }
 
-    /// dem-gpu as a protocol engine for the batch `states` with `settings` (the trade's runs,
-    /// [`trade`]), or why it cannot be made.
-    pub fn dem_engine(
-        &self,
-        states: &[ParticleState],
-        e: f64,
-        settings: &crate::protocol::dem::DemSettings,
-    ) -> Result<Box<dyn crate::protocol::dem::DemEngine>, String> {
+    /// dem-gpu with `settings` on this device, as every command asks for it, or why it cannot
+    /// run here.
+    pub fn spec(&self, settings: DemSettings) -> Result<EngineSpec, String> {
         #[cfg(feature = "gpu")]
         {
             match &self.ctx {
-                Ok(ctx) => crate::protocol::dem::gpu_engine(ctx, states, e, settings)
-                    .map_err(|e| e.to_string()),
+                Ok(ctx) => Ok(EngineSpec::DemGpu(settings, ctx.clone())),
                 Err(e) => Err(e.clone()),
             }
         }
         #[cfg(not(feature = "gpu"))]
         {
-            let _ = (states, e, settings);
+            let _ = settings;
             Err("this build has no gpu feature".into())
         }
-    }
-
-    fn runner(
-        &self,
-        state: &ParticleState,
-        e: f64,
-        settings: &DemSettings,
-        warmup_cpp: f64,
-    ) -> Result<Box<dyn Runner>, String> {
-        let engine = self.dem_engine(std::slice::from_ref(state), e, settings)?;
-        EngineRunner::boxed(engine, None, None, state.n(), warmup_cpp)
     }
 }
 
@@ -558,8 +509,8 @@ pub fn run_plan(
     for &system in &plan.systems {
         let state = melted(system, plan.seed)?;
         // (template record, runner) for every engine setting on this system.
-        let mut runners: Vec<(Record, Option<Box<dyn Runner>>)> = Vec::new();
-        let blank = |engine: Engine, adapter: String, threads: usize, dem| Record {
+        let mut runners: Vec<(Record, Option<Timed>)> = Vec::new();
+        let blank = |engine: EngineKind, adapter: String, threads: usize, dem| Record {
             engine: engine.name(),
             adapter,
             threads,
@@ -579,11 +530,12 @@ pub fn run_plan(
         };
         for &engine in &plan.engines {
             match engine {
-                Engine::Edmd => {
-                    let r = edmd_runner(&state, system.e, plan.tc)?;
+                EngineKind::Edmd => {
+                    // No warm-up: edmd has no lists to grow, and its queue is sized at the start.
+                    let r = Timed::new(EngineSpec::Edmd, &state, system.e, plan.tc, None, 0.0)?;
                     runners.push((blank(engine, "cpu".into(), 1, None), Some(r)));
                 }
-                Engine::DemCpu => {
+                EngineKind::DemCpu => {
                     for p in &plan.dem_points {
                         let settings = p.settings(engine, plan.max_neighbours);
                         let point = (
@@ -592,13 +544,23 @@ pub fn run_plan(
                             settings.precision,
                         );
                         for &t in &plan.threads {
-                            let r =
-                                dem_cpu_runner(&state, system.e, &settings, t, plan.warmup_cpp)?;
+                            let pool = rayon::ThreadPoolBuilder::new()
+                                .num_threads(t)
+                                .build()
+                                .map_err(|e| e.to_string())?;
+                            let r = Timed::new(
+                                EngineSpec::DemCpu(settings),
+                                &state,
+                                system.e,
+                                None,
+                                Some(pool),
+                                plan.warmup_cpp,
+                            )?;
                             runners.push((blank(engine, "cpu".into(), t, Some(point)), Some(r)));
                         }
                     }
                 }
-                Engine::DemGpu => {
+                EngineKind::DemGpu => {
                     for p in &plan.dem_points {
                         let settings = p.settings(engine, plan.max_neighbours);
                         let point = (
@@ -614,8 +576,14 @@ pub fn run_plan(
                                 runners.push((rec, None));
                             }
                             None => {
-                                let r =
-                                    device.runner(&state, system.e, &settings, plan.warmup_cpp)?;
+                                let r = Timed::new(
+                                    device.spec(settings)?,
+                                    &state,
+                                    system.e,
+                                    None,
+                                    None,
+                                    plan.warmup_cpp,
+                                )?;
                                 runners.push((rec, Some(r)));
                             }
                         }
@@ -644,7 +612,7 @@ pub fn run_plan(
                 rec.wall_s_per_100cpp = Some(w.wall_per_100cpp());
                 rec.window_cpp = Some(w.cpp);
                 rec.cpu_per_wall = (w.cpu_s > 0.0).then(|| w.cpu_s / w.wall_s);
-                rec.collapses = runner.collapses();
+                rec.collapses = runner.collapses;
             }
             rec.load_average = load;
             records.push(rec);

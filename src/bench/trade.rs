@@ -13,10 +13,10 @@
 //! dem/edmd − 1 of the seed means (a2: the difference), with one standard error from the scatter
 //! of the seeds of both engines added in quadrature. The error a point is ranked by is the larger
 //! of the Haff-rate and frequency errors in absolute value. The cost is CPU seconds (all threads
-//! of the process, [`super::process_cpu_s`]) per 100 cpp on `threads` threads: on the shared
+//! of the process, [`crate::machine::process_cpu_s`]) per 100 cpp on `threads` threads: on the shared
 //! machine the wall time of a run included up to 3× of other processes' time, CPU time does not.
 //! dem-cpu's includes its edmd melt (10 cpp of edmd, under 1% of a dem run); edmd's is scaled by
-//! cpp/(cpp + melt) to remove its melt. dem-gpu's is the process's CPU seconds during `run_dem`
+//! cpp/(cpp + melt) to remove its melt. dem-gpu's is the process's CPU seconds during `run_engine`
 //! only: on a software adapter (lavapipe) the device's threads are this process's threads, so it
 //! is the CPU cost of the emulated GPU; on a real GPU it is only the host's share (the GPU's own
 //! time is not in it, and wall seconds are the figure there). It leaves out the melt and the
@@ -29,12 +29,15 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Device, Engine, System};
+use super::{Device, System};
+use crate::engine::edmd::run_edmd;
+use crate::engine::EngineSpec;
+use crate::machine::{cpu_since, load_averages, process_cpu_s};
 use crate::plot::font::FAMILY;
-use crate::protocol::dem::{cpu_engine, melted_state, DemPrecision, DemSettings};
-use crate::protocol::{
-    log_temperature_slope, mean_a2, run_edmd, run_engine, Row, RunRecord, Scene,
-};
+use crate::precision::Precision;
+use crate::protocol::dem::DemSettings;
+use crate::protocol::engine::EngineKind;
+use crate::protocol::{log_temperature_slope, mean_a2, run_engine, Row, RunRecord, Scene};
 
 /// What the trade measures.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,7 +49,7 @@ pub struct TradePlan {
     /// Steps per contact S.
     pub steps_per_contact: Vec<f64>,
     /// Precisions.
-    pub precisions: Vec<DemPrecision>,
+    pub precisions: Vec<Precision>,
     /// cpp per run.
     pub cpp: f64,
     /// dem seeds per point (1..=seeds).
@@ -57,8 +60,8 @@ pub struct TradePlan {
     pub threads: usize,
     /// Skip points whose S/ε (steps per cpp, the cost) exceeds this.
     pub max_steps_per_cpp: f64,
-    /// The dem engines measured, in order ([`Engine::DemCpu`], [`Engine::DemGpu`]).
-    pub engines: Vec<Engine>,
+    /// The dem engines measured, in order ([`EngineKind::DemCpu`], [`EngineKind::DemGpu`]).
+    pub engines: Vec<EngineKind>,
     /// dem-gpu's softness values (a smaller grid: on lavapipe a point costs 10–100× dem-cpu's).
     pub gpu_softness: Vec<f64>,
     /// dem-gpu's steps per contact.
@@ -69,9 +72,9 @@ pub struct TradePlan {
 
 impl TradePlan {
     /// The (ε, S) grid `engine` runs.
-    pub fn grid(&self, engine: Engine) -> (&[f64], &[f64]) {
+    pub fn grid(&self, engine: EngineKind) -> (&[f64], &[f64]) {
         match engine {
-            Engine::DemGpu => (&self.gpu_softness, &self.gpu_steps_per_contact),
+            EngineKind::DemGpu => (&self.gpu_softness, &self.gpu_steps_per_contact),
             _ => (&self.softness, &self.steps_per_contact),
         }
     }
@@ -129,14 +132,14 @@ pub struct Observables {
 /// One point of the trade.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TradePoint {
-    /// The dem engine ([`Engine::DemCpu`] or [`Engine::DemGpu`]).
-    pub engine: Engine,
+    /// The dem engine ([`EngineKind::DemCpu`] or [`EngineKind::DemGpu`]).
+    pub engine: EngineKind,
     /// Softness ε.
     pub softness: f64,
     /// Steps per contact S.
     pub steps_per_contact: f64,
     /// Precision.
-    pub precision: DemPrecision,
+    pub precision: Precision,
     /// dem's observables.
     pub dem: Observables,
     /// Haff rate: dem/edmd − 1 and its standard error.
@@ -249,29 +252,32 @@ fn scene(plan: &TradePlan, seed: u64) -> Result<Scene, String> {
     .map_err(|e| e.to_string())
 }
 
-/// One dem run of `scene` on `engine` (dem-cpu on `pool`, dem-gpu on `device`), melted as
-/// every run is; returns the record and the CPU seconds of the process during the run loop and
-/// during the engine's construction (see the module documentation).
+/// One dem run of `scene` on `engine` (dem-cpu on `pool`, dem-gpu on `device`), melted and
+/// built as every run is ([`EngineSpec::build`]); returns the record and the CPU seconds of the
+/// process during the run loop and during the melt and the engine's construction (see the
+/// module documentation).
 fn dem_run(
-    engine: Engine,
+    engine: EngineKind,
     scene: &Scene,
     settings: &DemSettings,
     device: &Device,
     pool: &rayon::ThreadPool,
 ) -> Result<(RunRecord, f64, f64), String> {
-    let (state, melt) = melted_state(scene, scene.seed, None).map_err(|e| e.to_string())?;
-    let cpu0 = super::process_cpu_s();
-    let mut dem = match engine {
-        Engine::DemGpu => device.dem_engine(std::slice::from_ref(&state), scene.e, settings)?,
-        _ => cpu_engine(&state, scene.e, settings).map_err(|e| e.to_string())?,
+    let spec = match engine {
+        EngineKind::DemGpu => device.spec(*settings)?,
+        _ => EngineSpec::DemCpu(*settings),
     };
-    let setup_s = super::cpu_since(cpu0);
-    let cpu0 = super::process_cpu_s();
+    let cpu0 = process_cpu_s();
+    let (mut dem, melt) = spec
+        .build(std::slice::from_ref(scene), None)
+        .map_err(|e| e.to_string())?;
+    let setup_s = cpu_since(cpu0);
+    let cpu0 = process_cpu_s();
     let rec = pool
-        .install(|| run_engine(scene, dem.as_mut(), &mut [Vec::new()], &[melt], &mut |_| {}))
+        .install(|| run_engine(scene, dem.as_mut(), &mut [Vec::new()], &melt, &mut |_| {}))
         .map(|mut v| v.swap_remove(0).0)
         .map_err(|e| e.to_string())?;
-    Ok((rec, super::cpu_since(cpu0), setup_s))
+    Ok((rec, cpu_since(cpu0), setup_s))
 }
 
 /// Measure the trade; `progress` gets one line per finished point. `device` is dem-gpu's adapter
@@ -291,9 +297,9 @@ pub fn measure(
     let mut edmd_cpu_s = 0.0;
     for seed in 1..=plan.edmd_seeds.max(plan.seeds) {
         let s = scene(plan, seed)?;
-        let cpu0 = super::process_cpu_s();
+        let cpu0 = process_cpu_s();
         let (rec, _) = run_edmd(&s, None, &mut [], &mut |_| {}).map_err(|e| e.to_string())?;
-        edmd_cpu_s += super::cpu_since(cpu0) * s.cpp / (s.cpp + s.melt_cpp);
+        edmd_cpu_s += cpu_since(cpu0) * s.cpp / (s.cpp + s.melt_cpp);
         if rec.collapsed {
             return Err(format!(
                 "edmd collapsed at {:.1} cpp (seed {seed}): choose a system that stays homogeneous",
@@ -318,12 +324,12 @@ pub fn measure(
     let mut points = Vec::new();
     let mut gpu_adapter = None;
     for &engine in &plan.engines {
-        if engine == Engine::DemGpu {
+        if engine == EngineKind::DemGpu {
             gpu_adapter = Some(device.adapter_name());
         }
         let (softness, spc) = plan.grid(engine);
         for &precision in &plan.precisions {
-            if engine == Engine::DemGpu {
+            if engine == EngineKind::DemGpu {
                 if let Some(why) = device.unavailable(precision) {
                     progress(&format!("dem-gpu {}: skipped, {why}", precision.name()));
                     continue;
@@ -347,7 +353,7 @@ pub fn measure(
                         max_neighbours: plan.max_neighbours,
                     };
                     let mut runs = Vec::new();
-                    let cpu0 = super::process_cpu_s();
+                    let cpu0 = process_cpu_s();
                     let (mut gpu_s, mut setup_s) = (0.0, 0.0);
                     for seed in 1..=plan.seeds {
                         let sc = scene(plan, seed)?;
@@ -364,8 +370,8 @@ pub fn measure(
                     }
                     let dem = observe(&runs, plan.cpp);
                     let engine_s = match engine {
-                        Engine::DemGpu => gpu_s,
-                        _ => super::cpu_since(cpu0),
+                        EngineKind::DemGpu => gpu_s,
+                        _ => cpu_since(cpu0),
                     };
                     let cpp: f64 = runs.iter().map(|r| r.cpp_reached).sum();
                     let steps: u64 = runs.iter().map(RunRecord::steps).sum();
@@ -395,7 +401,7 @@ pub fn measure(
                     100.0 * p.frequency_error.mean,
                     100.0 * p.frequency_error.se,
                     p.cpu_s_per_100cpp,
-                    if engine == Engine::DemGpu {
+                    if engine == EngineKind::DemGpu {
                         format!(" (+ {setup_s:.1} CPU s of engine construction, not counted)")
                     } else {
                         String::new()
@@ -496,7 +502,7 @@ pub fn csv(trade: &Trade) -> String {
 /// The default rule's choice for `engine`'s points alone (see [`choose_default`]).
 pub fn choose_default_for(
     points: &[TradePoint],
-    engine: Engine,
+    engine: EngineKind,
     tolerance: f64,
 ) -> Option<TradePoint> {
     let own: Vec<TradePoint> = points
@@ -544,13 +550,13 @@ pub fn read_csv(text: &str, system: System) -> Result<Trade, String> {
             edmd = Some((obs, num(17)?));
             continue;
         }
-        let engine = match Engine::parse(v[0]) {
-            Some(e @ (Engine::DemCpu | Engine::DemGpu)) => e,
+        let engine = match EngineKind::parse(v[0]) {
+            Some(e @ (EngineKind::DemCpu | EngineKind::DemGpu)) => e,
             _ => return Err(bad(&format!("'{}' is not a dem engine", v[0]))),
         };
         let precision = match v[3] {
-            "f32" => DemPrecision::F32,
-            "f64" => DemPrecision::F64,
+            "f32" => Precision::F32,
+            "f64" => Precision::F64,
             other => return Err(bad(&format!("'{other}' is not a precision"))),
         };
         points.push(TradePoint {
@@ -568,8 +574,8 @@ pub fn read_csv(text: &str, system: System) -> Result<Trade, String> {
         });
     }
     let (edmd, edmd_cost) = edmd.ok_or("no edmd row")?;
-    let mut engines: Vec<Engine> = Vec::new();
-    let mut precisions: Vec<DemPrecision> = Vec::new();
+    let mut engines: Vec<EngineKind> = Vec::new();
+    let mut precisions: Vec<Precision> = Vec::new();
     let (mut cpu_grid, mut gpu_grid) = ((Vec::new(), Vec::new()), (Vec::new(), Vec::new()));
     for q in &points {
         if !engines.contains(&q.engine) {
@@ -579,7 +585,7 @@ pub fn read_csv(text: &str, system: System) -> Result<Trade, String> {
             precisions.push(q.precision);
         }
         let (eps, spc): &mut (Vec<f64>, Vec<f64>) = match q.engine {
-            Engine::DemGpu => &mut gpu_grid,
+            EngineKind::DemGpu => &mut gpu_grid,
             _ => &mut cpu_grid,
         };
         if !eps.contains(&q.softness) {
@@ -647,7 +653,7 @@ pub fn markdown(trade: &Trade, command: &str) -> String {
         if trade.gpu_software {
             out.push_str(&format!(
                 "dem-gpu ran on '{adapter}', a software Vulkan driver on this machine's CPU cores: \
-                 its cost column is the CPU seconds of this process during `run_dem` (the \
+                 its cost column is the CPU seconds of this process during `run_engine` (the \
                  driver's threads are the process's), i.e. what the emulated GPU costs the CPU, \
                  **not a GPU's time**. It leaves out the engine's construction (shader \
                  compilation, paid once per run). dem-gpu ran a smaller grid (ε × S below): on \
@@ -656,7 +662,7 @@ pub fn markdown(trade: &Trade, command: &str) -> String {
         } else {
             out.push_str(&format!(
                 "dem-gpu ran on '{adapter}': its cost column is the host CPU seconds of this \
-                 process during `run_dem`, not the GPU's time (wall seconds are the figure for \
+                 process during `run_engine`, not the GPU's time (wall seconds are the figure for \
                  a GPU: `granhcs-gpu bench`).\n\n"
             ));
         }
@@ -719,35 +725,11 @@ pub fn markdown(trade: &Trade, command: &str) -> String {
     out
 }
 
-/// The 1-, 5- and 15-minute load averages as `uptime` prints them, `a / b / c` (Linux
-/// `/proc/loadavg`), `None` elsewhere.
-pub fn load_averages() -> Option<String> {
-    let text = std::fs::read_to_string("/proc/loadavg").ok()?;
-    let v: Vec<&str> = text.split_whitespace().take(3).collect();
-    (v.len() == 3).then(|| v.join(" / "))
-}
-
-/// The current UTC date and time, `YYYY-MM-DD HH:MM UTC` (no date crate: civil from days).
+/// The current UTC date and time, `YYYY-MM-DD HH:MM UTC`: the minutes of RFC 3339's
+/// `YYYY-MM-DDTHH:MM:SSZ` ([`humantime`]).
 pub fn utc_date() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Howard Hinnant's civil_from_days.
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
-        rem / 3600,
-        (rem % 3600) / 60
-    )
+    let stamp = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
+    format!("{} {} UTC", &stamp[..10], &stamp[11..16])
 }
 
 /// Write `trade.csv`, `trade.md`, `pareto.svg` and `pareto.png` into `dir`.
@@ -808,7 +790,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
     // S and per engine and precision), so that it covers no point: each line takes about 3% of
     // the plot's height.
     let mut s_seen: Vec<u64> = Vec::new();
-    let mut kinds: Vec<(Engine, DemPrecision)> = Vec::new();
+    let mut kinds: Vec<(EngineKind, Precision)> = Vec::new();
     for q in &trade.points {
         if !s_seen.contains(&q.steps_per_contact.to_bits()) {
             s_seen.push(q.steps_per_contact.to_bits());
@@ -930,7 +912,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
                     .map(|q| (q.cpu_s_per_100cpp, 100.0 * q.error()))
                     .collect();
                 match (engine, prec) {
-                    (Engine::DemGpu, DemPrecision::F64) => {
+                    (EngineKind::DemGpu, Precision::F64) => {
                         chart
                             .draw_series(xy.iter().map(|&c| {
                                 EmptyElement::at(c)
@@ -938,19 +920,19 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
                             }))
                             .map_err(err)?;
                     }
-                    (Engine::DemGpu, DemPrecision::F32) => {
+                    (EngineKind::DemGpu, Precision::F32) => {
                         chart
                             .draw_series(
                                 xy.iter().map(|&c| Cross::new(c, 5, color.stroke_width(2))),
                             )
                             .map_err(err)?;
                     }
-                    (_, DemPrecision::F64) => {
+                    (_, Precision::F64) => {
                         chart
                             .draw_series(xy.iter().map(|&c| Circle::new(c, 5, color.filled())))
                             .map_err(err)?;
                     }
-                    (_, DemPrecision::F32) => {
+                    (_, Precision::F32) => {
                         chart
                             .draw_series(
                                 xy.iter()
@@ -993,16 +975,16 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, trade: &Trade) -> Res
                 .map_err(err)?
                 .label(label);
             match (engine, prec) {
-                (Engine::DemGpu, DemPrecision::F64) => series.legend(move |(x, y)| {
+                (EngineKind::DemGpu, Precision::F64) => series.legend(move |(x, y)| {
                     Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], grey.filled())
                 }),
-                (Engine::DemGpu, DemPrecision::F32) => {
+                (EngineKind::DemGpu, Precision::F32) => {
                     series.legend(move |(x, y)| Cross::new((x + 10, y), 5, grey.stroke_width(2)))
                 }
-                (_, DemPrecision::F64) => {
+                (_, Precision::F64) => {
                     series.legend(move |(x, y)| Circle::new((x + 10, y), 5, grey.filled()))
                 }
-                (_, DemPrecision::F32) => series.legend(move |(x, y)| {
+                (_, Precision::F32) => series.legend(move |(x, y)| {
                     TriangleMarker::new((x + 10, y), 6, grey.stroke_width(2))
                 }),
             };

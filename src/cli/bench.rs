@@ -9,12 +9,12 @@ use std::path::PathBuf;
 use clap::ValueEnum;
 
 use crate::bench::trade::{self, TradePlan};
-use crate::bench::{
-    run_plan, table_header, table_line, BenchPlan, DemPoint, Device, Engine, System,
-};
+use crate::bench::{run_plan, table_header, table_line, BenchPlan, DemPoint, Device, System};
 use crate::cli::args::{parse_list, DeviceArgs};
+use crate::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use crate::error::InputError;
-use crate::protocol::dem::{DemPrecision, DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+use crate::precision::Precision;
+use crate::protocol::engine::EngineKind;
 use crate::ranges::{check_phi, check_restitution};
 use crate::state::box_length_for;
 
@@ -143,11 +143,11 @@ fn counts(option: &str, text: &str, lo: usize, hi: usize) -> Result<Vec<usize>, 
         .collect()
 }
 
-fn precisions(text: &str) -> Result<Vec<DemPrecision>, InputError> {
+fn precisions(text: &str) -> Result<Vec<Precision>, InputError> {
     text.split(',')
         .map(|p| match p.trim() {
-            "f32" => Ok(DemPrecision::F32),
-            "f64" => Ok(DemPrecision::F64),
+            "f32" => Ok(Precision::F32),
+            "f64" => Ok(Precision::F64),
             other => Err(InputError::new(
                 "--precision",
                 format!("'{other}' is not a precision: write f32, f64 or f32,f64"),
@@ -157,11 +157,11 @@ fn precisions(text: &str) -> Result<Vec<DemPrecision>, InputError> {
 }
 
 /// `--trade-engines`: dem-cpu and/or dem-gpu.
-fn trade_engines(text: &str) -> Result<Vec<Engine>, InputError> {
+fn trade_engines(text: &str) -> Result<Vec<EngineKind>, InputError> {
     let mut out = Vec::new();
     for name in text.split(',') {
-        match Engine::parse(name) {
-            Some(e @ (Engine::DemCpu | Engine::DemGpu)) => {
+        match EngineKind::parse(name) {
+            Some(e @ (EngineKind::DemCpu | EngineKind::DemGpu)) => {
                 if !out.contains(&e) {
                     out.push(e);
                 }
@@ -181,14 +181,14 @@ fn trade_engines(text: &str) -> Result<Vec<Engine>, InputError> {
 }
 
 /// The plan from the flags, checked (every refusal happens here, before any work).
-fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), InputError> {
-    let engines: Vec<Engine> = args
+fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<Precision>>), InputError> {
+    let engines: Vec<EngineKind> = args
         .engines
         .as_deref()
         .unwrap_or("edmd,dem-cpu,dem-gpu")
         .split(',')
         .map(|name| {
-            Engine::parse(name).ok_or_else(|| {
+            EngineKind::parse(name).ok_or_else(|| {
                 InputError::new(
                     "--engines",
                     format!(
@@ -241,15 +241,15 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), Inpu
             ));
         }
     }
-    let precision: Vec<Option<DemPrecision>> = match args.precision.as_deref() {
+    let precision: Vec<Option<Precision>> = match args.precision.as_deref() {
         Some(t) => precisions(t)?.into_iter().map(Some).collect(),
-        None if args.trade => vec![Some(DemPrecision::F64), Some(DemPrecision::F32)],
+        None if args.trade => vec![Some(Precision::F64), Some(Precision::F32)],
         None => vec![None],
     };
     let threads = match args.threads.as_deref() {
         Some(t) => counts("--threads", t, 1, 1024)?,
         None if args.trade => vec![1],
-        None => vec![super::super::bench::cores()],
+        None => vec![crate::machine::cores()],
     };
     let cpp = positive(
         "--cpp",
@@ -277,7 +277,7 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<DemPrecision>>), Inpu
         for &phi in &phis {
             // dem needs a box of at least twice d + skin (skin ≤ 1): refuse before the melt.
             let l = box_length_for(n, phi);
-            if l < 4.0 && engines.iter().any(|&e| e != Engine::Edmd) {
+            if l < 4.0 && engines.iter().any(|&e| e != EngineKind::Edmd) {
                 return Err(InputError::new(
                     "--n",
                     format!("N = {n} at φ = {phi} gives a box of {l:.2} d, below the 4 d the dem engines need"),
@@ -342,7 +342,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             return Err(InputError::new(flag.0, "applies to --trade only").into());
         }
     }
-    let wants_gpu = plan.engines.contains(&Engine::DemGpu);
+    let wants_gpu = plan.engines.contains(&EngineKind::DemGpu);
     let device = Device::open(wants_gpu, plan.adapter.as_deref());
     let table = args.format == BenchFormat::Table;
     if table {
@@ -353,8 +353,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             plan.repeats,
             plan.cpp,
             crate::bench::MIN_WINDOW_S,
-            crate::bench::cores(),
-            crate::bench::load_average().map_or("?".into(), |l| format!("{l:.2}"))
+            crate::machine::cores(),
+            crate::machine::load_average().map_or("?".into(), |l| format!("{l:.2}"))
         );
         if wants_gpu {
             outln!("dem-gpu adapter: {}", device.adapter_name());
@@ -376,7 +376,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         outln!(
             "speedup: the reference's wall seconds per 100 cpp over this engine's (same system); \
              load average at the end {}",
-            crate::bench::load_average().map_or("?".into(), |l| format!("{l:.2}"))
+            crate::machine::load_average().map_or("?".into(), |l| format!("{l:.2}"))
         );
     } else {
         let json: Vec<_> = records.iter().map(|r| r.to_json()).collect();
@@ -388,7 +388,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
 fn run_trade(
     args: &BenchArgs,
     plan: &BenchPlan,
-    precision: &[Option<DemPrecision>],
+    precision: &[Option<Precision>],
 ) -> anyhow::Result<()> {
     let Some(out) = &args.out else {
         return Err(
@@ -440,12 +440,12 @@ fn run_trade(
     // The adapter opens last, after every flag is checked (it takes a moment).
     let mut engines = match &args.trade_engines {
         Some(t) => trade_engines(t)?,
-        None => vec![Engine::DemCpu, Engine::DemGpu],
+        None => vec![EngineKind::DemCpu, EngineKind::DemGpu],
     };
-    let wants_gpu = engines.contains(&Engine::DemGpu);
+    let wants_gpu = engines.contains(&EngineKind::DemGpu);
     let device = Device::open(wants_gpu, plan.adapter.as_deref());
     if wants_gpu {
-        if let Some(why) = device.unavailable(DemPrecision::F32) {
+        if let Some(why) = device.unavailable(Precision::F32) {
             if args.device.adapter.is_some() {
                 return Err(InputError::new("--adapter", format!("dem-gpu: {why}")).into());
             }
@@ -457,7 +457,7 @@ fn run_trade(
                 .into());
             }
             eprintln!("note: dem-gpu was skipped in the trade: {why}");
-            engines.retain(|&e| e != Engine::DemGpu);
+            engines.retain(|&e| e != EngineKind::DemGpu);
         } else {
             eprintln!("trade: dem-gpu on {}", device.adapter_name());
         }
@@ -468,7 +468,7 @@ fn run_trade(
         steps_per_contact: spc,
         precisions: precision
             .iter()
-            .map(|p| p.unwrap_or(DemPrecision::F64))
+            .map(|p| p.unwrap_or(Precision::F64))
             .collect(),
         cpp: plan.cpp,
         seeds,
@@ -565,7 +565,7 @@ fn cost_model(args: &BenchArgs, plan: &BenchPlan) -> anyhow::Result<()> {
     }
     for &phi in &phis {
         for p in &plan.dem_points {
-            let real_bytes = if p.precision == Some(DemPrecision::F64) {
+            let real_bytes = if p.precision == Some(Precision::F64) {
                 8
             } else {
                 4

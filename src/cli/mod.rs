@@ -92,8 +92,7 @@ where
     };
     // The A/B switches of dem-gpu's kernels (GRANHCS_GPU_VARIANTS, src/dem/gpu/variants.rs): a
     // bad value is bad input, said before any work.
-    #[cfg(feature = "gpu")]
-    if let Err(reason) = crate::dem::gpu::variants::variants_from_env() {
+    if let Err(reason) = crate::engine::check_environment() {
         eprintln!("error: {reason}");
         return ExitCode::from(EXIT_BAD_INPUT);
     }

@@ -15,6 +15,6 @@ pub mod queue;
 pub mod reference;
 pub mod sim;
 
-pub use queue::{CalendarQueue, EventQueue, HeapQueue, QueueKind, ReferenceQueue};
+pub use queue::{CalendarQueue, EventQueue, HeapQueue, ReferenceQueue};
 pub use reference::ReferenceEdmd;
 pub use sim::{CollapseCriterion, CollapseInfo, Edmd, EdmdConfig, EdmdError, RunEnd, Step};

@@ -33,16 +33,6 @@ pub trait EventQueue {
     fn name(&self) -> &'static str;
 }
 
-/// Which queue an engine uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum QueueKind {
-    /// [`HeapQueue`].
-    Heap,
-    /// [`CalendarQueue`].
-    Calendar,
-}
-
 /// Heap element ordered so that [`BinaryHeap`] (a max-heap) pops the smallest key.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct MinEntry(QueueEntry);

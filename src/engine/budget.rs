@@ -33,10 +33,7 @@ pub fn bytes_per_particle(kind: EngineKind) -> f64 {
 /// The memory this machine has available to a new allocation (`MemAvailable` of /proc/meminfo),
 /// in bytes; `None` where /proc is not there.
 pub fn mem_available_bytes() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024.0)
+    crate::machine::mem_available_bytes()
 }
 
 /// Refuse a run of `n` particles on `kind` (`batch` replicas held at once) whose predicted peak

@@ -1,6 +1,7 @@
 //! dem-cpu behind the engine interface: one replica per engine, on the caller's rayon pool.
 
-use crate::dem::cpu::{DemConfig, DemCpu};
+use crate::dem::config::DemConfig;
+use crate::dem::cpu::DemCpu;
 use crate::dem::real::Real;
 use crate::precision::Precision;
 use crate::protocol::dem::DemSettings;
@@ -28,7 +29,7 @@ impl<R: Real> Engine for CpuEngine<R> {
         self.engine
             .advance_to_cpp(cpp, u64::MAX)
             .map(|_| ())
-            .map_err(|e| EngineError::Dem(e.to_string()))
+            .map_err(EngineError::from)
     }
     fn cpp(&self, _r: usize) -> f64 {
         self.engine.cpp()
@@ -76,8 +77,7 @@ pub fn cpu_engine(
         config: &DemConfig,
         settings: &DemSettings,
     ) -> Result<Box<dyn Engine>, ProtocolError> {
-        let mut engine =
-            DemCpu::<R>::new(state, config).map_err(|e| ProtocolError::Dem(e.to_string()))?;
+        let mut engine = DemCpu::<R>::new(state, config).map_err(EngineError::from)?;
         if let Some(c) = settings.max_neighbours {
             engine.set_neighbour_capacity(c);
         }

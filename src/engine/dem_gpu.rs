@@ -4,12 +4,13 @@
 
 use std::sync::Arc;
 
-use crate::dem::gpu::{DemGpu, DemKernels};
+use crate::dem::gpu::{DemGpu, DemGpuError, DemKernels};
 use crate::dem::real::Real;
 use crate::gpu::GpuContext;
 use crate::precision::Precision;
-use crate::protocol::dem::{DemSettings, SHELLS};
+use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{Engine, EngineError, EngineKeys, EngineKind};
+use crate::protocol::observers::SHELLS;
 use crate::protocol::ProtocolError;
 use crate::spectra::Spectra;
 use crate::state::ParticleState;
@@ -25,8 +26,9 @@ pub struct GpuEngine<R: Real> {
     pub adapter: String,
 }
 
-fn dem(e: impl std::fmt::Display) -> EngineError {
-    EngineError::Dem(e.to_string())
+/// dem-gpu's failure (the engine's own, or its device's) as the interface's.
+fn dem(e: impl Into<DemGpuError>) -> EngineError {
+    EngineError::DemGpu(e.into())
 }
 
 impl<R: Real + bytemuck::Pod> Engine for GpuEngine<R> {
@@ -103,15 +105,11 @@ pub fn gpu_engine(
         e: f64,
         settings: &DemSettings,
     ) -> Result<Box<dyn Engine>, ProtocolError> {
-        let dem = |e: String| ProtocolError::Dem(e);
-        let kernels =
-            Arc::new(DemKernels::new(ctx, settings.precision).map_err(|e| dem(e.to_string()))?);
-        let mut engine = DemGpu::<R>::new_batch(ctx, kernels, states, &settings.config(e))
-            .map_err(|e| dem(e.to_string()))?;
+        let kernels = Arc::new(DemKernels::new(ctx, settings.precision).map_err(dem)?);
+        let mut engine =
+            DemGpu::<R>::new_batch(ctx, kernels, states, &settings.config(e)).map_err(dem)?;
         if let Some(c) = settings.max_neighbours {
-            engine
-                .set_neighbour_capacity(c)
-                .map_err(|e| dem(e.to_string()))?;
+            engine.set_neighbour_capacity(c).map_err(dem)?;
         }
         Ok(Box::new(GpuEngine {
             engine,

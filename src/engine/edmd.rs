@@ -1,15 +1,18 @@
 //! edmd behind the engine interface: its own elastic melt on the same simulation (so a run
 //! continues the melt's event sequence), a rescaling to T0 every `rescale_every` cpp inside
 //! `advance_to_cpp`, physical time reconstructed through the rescalings, whole collisions as the
-//! clock (a cpp is reached at `round(cpp·N/2)` collisions), and collapse as a stop.
+//! clock (a cpp is reached at `round(cpp·N/2)` collisions), and collapse as a stop. Also the
+//! one elastic melt every engine starts from ([`melt`]: edmd continues it, the dem engines are
+//! handed its state, [`melted_state`]).
 
 use std::time::Instant;
 
-use crate::edmd::{
-    CalendarQueue, Edmd, EdmdConfig, EdmdError, EventQueue, HeapQueue, QueueKind, RunEnd,
-};
+use crate::edmd::{CalendarQueue, Edmd, EdmdConfig, EdmdError, EventQueue, HeapQueue, RunEnd};
 use crate::protocol::engine::{Engine, EngineError, EngineKeys, EngineKind, Stop};
-use crate::protocol::{collisions_at, ProtocolError, Scene, T0};
+use crate::protocol::scene::QueueKind;
+use crate::protocol::{
+    collisions_at, run_engine_with, Observer, Progress, ProtocolError, RunRecord, Scene, T0,
+};
 use crate::state::{initial_state, ParticleState};
 
 /// One edmd replica.
@@ -50,11 +53,89 @@ pub fn edmd_engine(
     }
 }
 
-impl EdmdEngine<CalendarQueue> {
-    /// The engine with the calendar queue (the default).
-    pub fn new(scene: &Scene, start: Option<ParticleState>) -> Result<Self, ProtocolError> {
-        Self::with_queue(scene, start, CalendarQueue::new())
+/// The state replica `seed` of `scene` starts from: `start` (a dump: no melt) or the scene's
+/// initial state; with the collisions of the elastic melt it is to be given.
+fn start_state(
+    scene: &Scene,
+    seed: u64,
+    start: Option<ParticleState>,
+) -> Result<(ParticleState, u64), ProtocolError> {
+    Ok(match start {
+        Some(s) => (s, 0),
+        None => {
+            let s = initial_state(scene.particles(), scene.phi, T0, seed)?;
+            let melt = collisions_at(scene.melt_cpp, s.n());
+            (s, melt)
+        }
+    })
+}
+
+/// The elastic melt (docs/model.md §1): `collisions` elastic collisions of edmd from `state`, so
+/// that positions carry the equilibrium pair structure. Refused where nothing moves (the box is
+/// too small for a collision).
+fn melt<Q: EventQueue>(
+    state: &ParticleState,
+    collisions: u64,
+    queue: Q,
+) -> Result<Edmd<Q>, EngineError> {
+    let mut sim = Edmd::new(state, EdmdConfig::elastic(), queue)?;
+    if collisions > 0 && sim.run_collisions(collisions, |_| {}) == RunEnd::NoEvents {
+        return Err(EdmdError::BoxTooSmall {
+            box_length: state.box_length,
+        }
+        .into());
     }
+    Ok(sim)
+}
+
+/// The initial state of replica seed `seed` after the elastic melt, at exactly T0, as the dem
+/// engines are handed it; with `start` (a dump) no melt. Returns the state and the melt's
+/// collisions. edmd runs the melt at e = 1, where it is exact (no softness error, energy
+/// conserved to round-off) and fast (10 cpp of N = 2096 take milliseconds, where dem at ε = 0.01,
+/// S = 50 needs 5 000 steps per cpp), and every engine then starts its dissipative run from the
+/// same melted state for a given seed, so dem and edmd runs are comparable replica by replica.
+/// The handed-over state has no overlaps (hard spheres at most touch).
+pub fn melted_state(
+    scene: &Scene,
+    seed: u64,
+    start: Option<ParticleState>,
+) -> Result<(ParticleState, u64), ProtocolError> {
+    let (mut state, collisions) = start_state(scene, seed, start)?;
+    let mut melted = 0;
+    // A dump is not melted again, and needs no edmd (a dem dump may hold overlaps).
+    if collisions > 0 {
+        let mut sim = melt(&state, collisions, CalendarQueue::new())?;
+        melted = sim.collisions();
+        state = sim.state();
+    }
+    let t = state.temperature();
+    if t > 0.0 {
+        let f = (T0 / t).sqrt();
+        for v in &mut state.velocities {
+            *v *= f;
+        }
+    }
+    Ok((state, melted))
+}
+
+/// Run `scene` (resolved) on edmd (the scene's queue) from `start` (or a fresh state, melted by
+/// edmd itself), with the given observers, through the protocol's one run loop.
+pub fn run_edmd(
+    scene: &Scene,
+    start: Option<ParticleState>,
+    observers: &mut [Box<dyn Observer>],
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(RunRecord, ParticleState), ProtocolError> {
+    let (mut engine, melt) = edmd_engine(scene, start)?;
+    run_engine_with(
+        scene,
+        engine.as_mut(),
+        &mut [observers],
+        &[melt],
+        &[None],
+        progress,
+    )
+    .map(|mut v| v.swap_remove(0))
 }
 
 impl<Q: EventQueue> EdmdEngine<Q> {
@@ -65,34 +146,19 @@ impl<Q: EventQueue> EdmdEngine<Q> {
         start: Option<ParticleState>,
         queue: Q,
     ) -> Result<Self, ProtocolError> {
-        let from_dump = start.is_some();
         let queue_name = queue.name();
-        let state = match start {
-            Some(s) => s,
-            None => initial_state(scene.particles(), scene.phi, T0, scene.seed)?,
-        };
+        let (state, collisions) = start_state(scene, scene.seed, start)?;
         let n = state.n();
         let clock = Instant::now();
-        let mut sim = Edmd::new(&state, EdmdConfig::elastic(), queue)?;
-        // Melt: elastic collisions so that positions carry the equilibrium pair structure.
-        let melt = if from_dump {
-            0
-        } else {
-            collisions_at(scene.melt_cpp, n)
-        };
-        if sim.run_collisions(melt, |_| {}) == RunEnd::NoEvents && melt > 0 {
-            return Err(EdmdError::BoxTooSmall {
-                box_length: state.box_length,
-            }
-            .into());
-        }
+        // edmd continues the melt's own simulation (the run goes on from its event sequence).
+        let mut sim = melt(&state, collisions, queue)?;
         // Start the dissipative run at exactly T0 (the melt conserves energy to round-off; a
         // dump may be at any temperature, and its physical T is then reported relative to it).
         let t_start = sim.temperature();
         if t_start > 0.0 {
             sim.scale_velocities((T0 / t_start).sqrt());
         }
-        sim.set_restitution(scene.e)?;
+        sim.set_restitution(scene.e).map_err(EngineError::from)?;
         sim.set_tc(scene.tc);
         let mut engine = Self {
             n,
@@ -111,11 +177,6 @@ impl<Q: EventQueue> EdmdEngine<Q> {
         };
         engine.count_time();
         Ok(engine)
-    }
-
-    /// The melt's collisions.
-    pub fn melt_collisions(&self) -> u64 {
-        self.melt_collisions
     }
 
     fn done(&self) -> u64 {

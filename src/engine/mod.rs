@@ -14,7 +14,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use crate::error::InputError;
-use crate::protocol::dem::{melted_state, DemSettings};
+use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{Engine, EngineKind};
 use crate::protocol::output::{write_result, write_timeseries, RunResult};
 use crate::protocol::{run_engine_streaming, Observer, Progress, ProtocolError, RunRecord, Scene};
@@ -78,7 +78,7 @@ impl EngineSpec {
             }
             EngineSpec::DemCpu(settings) => {
                 let s = &scenes[0];
-                let (state, melt) = melted_state(s, s.seed, start)?;
+                let (state, melt) = edmd::melted_state(s, s.seed, start)?;
                 Ok((dem_cpu::cpu_engine(&state, s.e, settings)?, vec![melt]))
             }
             #[cfg(feature = "gpu")]
@@ -87,7 +87,7 @@ impl EngineSpec {
                 let mut states = Vec::with_capacity(scenes.len());
                 let mut melts = Vec::with_capacity(scenes.len());
                 for s in scenes {
-                    let (state, melt) = melted_state(s, s.seed, start.take())?;
+                    let (state, melt) = edmd::melted_state(s, s.seed, start.take())?;
                     states.push(state);
                     melts.push(melt);
                 }
@@ -207,6 +207,15 @@ pub fn run_replicas_streaming<E: From<ProtocolError>>(
     Ok(())
 }
 
+/// The engine settings read from the environment (dem-gpu's A/B switches, `GRANHCS_GPU_VARIANTS`,
+/// src/dem/gpu/variants.rs), checked: every command checks them before any work, so that a bad
+/// value is bad input; `Err` is the one-line reason. The kernels read the same variable later.
+pub fn check_environment() -> Result<(), String> {
+    #[cfg(feature = "gpu")]
+    crate::dem::gpu::variants::variants_from_env()?;
+    Ok(())
+}
+
 /// The engine options every command takes, parsed but not yet checked (the clap group
 /// `cli::args::EngineArgs` fills it).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -290,7 +299,7 @@ impl EngineOptions {
             n,
             softness: d.softness,
             steps_per_contact: d.steps_per_contact,
-            cores: std::thread::available_parallelism().map_or(1, |c| c.get()),
+            cores: crate::machine::cores(),
             adapter: cost::adapter_profile(self.adapter.as_deref()),
         }))
     }
@@ -319,6 +328,14 @@ impl EngineOptions {
     }
 }
 
+/// The device whose name contains `adapter` (the best one when `None`), as dem-gpu opens it: the
+/// one opening every command shares (`bench` keeps the failure, to skip dem-gpu with its reason).
+#[cfg(feature = "gpu")]
+pub fn open_device(adapter: Option<&str>) -> Result<crate::gpu::GpuContext, crate::gpu::GpuError> {
+    crate::gpu::quiet_vulkan_loader();
+    crate::gpu::GpuContext::new(adapter)
+}
+
 /// Open the dem-gpu device whose name contains `adapter` (the best one when `None`), refusing
 /// f64 where it lacks SHADER_F64; with the lines to print about it (which adapter, and a note
 /// where it is a software driver).
@@ -327,9 +344,8 @@ pub fn open_gpu(
     adapter: Option<&str>,
     precision: crate::precision::Precision,
 ) -> Result<(crate::gpu::GpuContext, Vec<String>), InputError> {
-    use crate::gpu::{adapters::DeviceKind, GpuContext, GpuError};
-    crate::gpu::quiet_vulkan_loader();
-    let ctx = match GpuContext::new(adapter) {
+    use crate::gpu::{adapters::DeviceKind, GpuError};
+    let ctx = match open_device(adapter) {
         Ok(ctx) => ctx,
         Err(e @ GpuError::NoMatchingAdapter { .. }) => {
             return Err(InputError::new("--adapter", e.to_string()))

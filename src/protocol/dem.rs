@@ -1,12 +1,8 @@
-//! The run protocol on the soft-sphere engines (dem-cpu, dem-gpu): the same scenes, initial
-//! state, melt, samples, observers and [`RunRecord`] as [`super::run_edmd`].
+//! The run protocol on the soft-sphere engines (dem-cpu, dem-gpu): their settings, checked
+//! before any work, on the same scenes, samples, observers and [`super::RunRecord`] as edmd.
 //!
 //! **Melt.** The elastic melt is run by edmd at e = 1 and its final state handed to the dem
-//! engine. At e = 1 edmd is exact (no softness error, energy conserved to round-off) and fast
-//! (10 cpp of N = 2096 take milliseconds, where dem at ε = 0.01, S = 50 needs 5 000 steps per
-//! cpp), and every engine then starts its dissipative run from the *same* melted state for a
-//! given seed, so dem and edmd runs are comparable replica by replica. The handed-over state has
-//! no overlaps (hard spheres at most touch).
+//! engine (`crate::engine::edmd::melted_state` says why).
 //!
 //! **Clock and samples.** cpp is the dem collision counter (a new overlap after a drift counts
 //! one collision, docs/model.md §4) since the hand-over. The engine advances in blocks of its check
@@ -20,27 +16,18 @@
 //! others sample slightly past it. dem-cpu runs one replica per engine.
 
 use super::engine::{DemKeys, EngineKind};
-use super::{Observer, Progress, ProtocolError, RunRecord, Scene, T0};
+use super::{Scene, T0};
 use crate::dem::calibration::{
     calibrate_with_phases, contact_time_for_softness, CalibrationError, CALIBRATION_PHASES,
     MAX_RELATIVE_PHASE_SPREAD,
 };
-use crate::dem::cpu::{DemConfig, MAX_OVERLAP};
-/// The dem defaults every command applies (the engines' own, with their reasons).
-pub use crate::dem::cpu::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+use crate::dem::config::{DemConfig, DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT, MAX_OVERLAP};
 use crate::dem::real::{
     f32_energy_error_per_contact, f32_resolution_ratio, ulp_f32,
     F32_MAX_ERROR_FRACTION_OF_DISSIPATION, F32_MAX_RESOLUTION_RATIO,
 };
-use crate::edmd::{CalendarQueue, Edmd, EdmdConfig, EdmdError, RunEnd};
 use crate::error::InputError;
-use crate::state::{initial_state, ParticleState};
-
-/// Shells the engines' own spectra cover (as [`super::observers::SHELLS`]).
-pub const SHELLS: usize = super::observers::SHELLS;
-
-/// The float precision of a dem run: [`crate::precision::Precision`] under its old name.
-pub use crate::precision::Precision as DemPrecision;
+use crate::precision::Precision;
 
 /// `--max-neighbours`: at least 1 where given (shared by every command that takes it).
 pub fn check_max_neighbours(max_neighbours: Option<u32>) -> Result<(), InputError> {
@@ -53,10 +40,10 @@ pub fn check_max_neighbours(max_neighbours: Option<u32>) -> Result<(), InputErro
 /// The precision a dem engine runs at when `--precision` is not given: f32 on dem-gpu (every
 /// adapter has it; f64 runs at a fraction of the rate on most GPUs), f64 on dem-cpu (as fast as
 /// f32 there, BENCHMARKS.md).
-pub fn default_precision(engine: EngineKind) -> DemPrecision {
+pub fn default_precision(engine: EngineKind) -> Precision {
     match engine {
-        EngineKind::DemGpu => DemPrecision::F32,
-        _ => DemPrecision::F64,
+        EngineKind::DemGpu => Precision::F32,
+        _ => Precision::F64,
     }
 }
 
@@ -68,7 +55,7 @@ pub struct DemSettings {
     /// Steps per contact S (`--steps-per-contact`).
     pub steps_per_contact: f64,
     /// Float precision (`--precision`).
-    pub precision: DemPrecision,
+    pub precision: Precision,
     /// Neighbour-list capacity per particle (`--max-neighbours`); `None`: the engine's default.
     pub max_neighbours: Option<u32>,
 }
@@ -80,7 +67,7 @@ impl DemSettings {
     pub fn from_options(
         softness: Option<f64>,
         steps_per_contact: Option<f64>,
-        precision: Option<DemPrecision>,
+        precision: Option<Precision>,
         max_neighbours: Option<u32>,
         engine: EngineKind,
     ) -> Result<Self, InputError> {
@@ -186,8 +173,8 @@ pub fn check_settings(scene: &Scene, settings: &DemSettings) -> Result<Vec<Strin
         ));
     }
     let calibrate_in = |s: f64, phases: usize| match settings.precision {
-        DemPrecision::F32 => calibrate_with_phases::<f32>(e, t_c, s, phases),
-        DemPrecision::F64 => calibrate_with_phases::<f64>(e, t_c, s, phases),
+        Precision::F32 => calibrate_with_phases::<f32>(e, t_c, s, phases),
+        Precision::F64 => calibrate_with_phases::<f64>(e, t_c, s, phases),
     };
     let cal = match calibrate_in(s, CALIBRATION_PHASES) {
         Ok(cal) => cal,
@@ -262,7 +249,7 @@ pub fn check_settings(scene: &Scene, settings: &DemSettings) -> Result<Vec<Strin
             50.0 * MAX_RELATIVE_PHASE_SPREAD
         ));
     }
-    if settings.precision == DemPrecision::F32 {
+    if settings.precision == Precision::F32 {
         let rho = f32_resolution_ratio(box_length, cal.dt, T0);
         let error = f32_energy_error_per_contact(rho);
         let why = format!(
@@ -296,60 +283,4 @@ pub fn check_settings(scene: &Scene, settings: &DemSettings) -> Result<Vec<Strin
         }
     }
     Ok(warnings)
-}
-
-/// The engine interface under its old name.
-pub use super::engine::Engine as DemEngine;
-pub use crate::engine::dem_cpu::{cpu_engine, CpuEngine};
-#[cfg(feature = "gpu")]
-pub use crate::engine::dem_gpu::{gpu_engine, GpuEngine};
-
-/// The initial state of replica seed `seed` after the elastic melt (run by edmd at e = 1, see the
-/// module documentation), at exactly T0; with `start` (a dump) no melt. Returns the state and the
-/// melt's collisions.
-pub fn melted_state(
-    scene: &Scene,
-    seed: u64,
-    start: Option<ParticleState>,
-) -> Result<(ParticleState, u64), ProtocolError> {
-    let (mut state, melt) = match start {
-        Some(s) => (s, 0),
-        None => {
-            let s = initial_state(scene.particles(), scene.phi, T0, seed)?;
-            let melt = super::collisions_at(scene.melt_cpp, s.n());
-            (s, melt)
-        }
-    };
-    let mut collisions = 0;
-    if melt > 0 {
-        let mut sim = Edmd::new(&state, EdmdConfig::elastic(), CalendarQueue::new())?;
-        if sim.run_collisions(melt, |_| {}) == RunEnd::NoEvents {
-            return Err(EdmdError::BoxTooSmall {
-                box_length: state.box_length,
-            }
-            .into());
-        }
-        collisions = sim.collisions();
-        state = sim.state();
-    }
-    let t = state.temperature();
-    if t > 0.0 {
-        let f = (T0 / t).sqrt();
-        for v in &mut state.velocities {
-            *v *= f;
-        }
-    }
-    Ok((state, collisions))
-}
-
-/// Run the dissipative part of `scene` on `engine` (made from melted states), one observer list
-/// per replica: the protocol's one run loop, [`super::run_engine`].
-pub fn run_dem(
-    scene: &Scene,
-    engine: &mut dyn DemEngine,
-    observers: &mut [Vec<Box<dyn Observer>>],
-    melt_collisions: &[u64],
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
-    super::run_engine(scene, engine, observers, melt_collisions, progress)
 }

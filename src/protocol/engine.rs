@@ -3,6 +3,7 @@
 //! the engine's own result keys, typed errors. The adapters that implement it live in
 //! `crate::engine`, next to the engines; the protocol knows nothing of an engine's insides.
 
+use crate::dem::error::DemError;
 use crate::edmd::EdmdError;
 use crate::spectra::Spectra;
 use crate::state::ParticleState;
@@ -102,15 +103,19 @@ pub enum Stop {
     NoEvents,
 }
 
-/// An engine's failure, with the engine's own error kept.
+/// An engine's failure, with the engine's own error kept (each names the option to change).
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
     /// edmd refused the state or configuration.
     #[error(transparent)]
     Edmd(#[from] EdmdError),
-    /// A soft-sphere engine stopped (the message names the option to change).
-    #[error("{0}")]
-    Dem(String),
+    /// dem-cpu refused the settings or stopped (calibration, box, NaN, overlap runaway).
+    #[error(transparent)]
+    Dem(#[from] DemError),
+    /// dem-gpu refused the settings, stopped, or its device failed.
+    #[cfg(feature = "gpu")]
+    #[error(transparent)]
+    DemGpu(#[from] crate::dem::gpu::DemGpuError),
 }
 
 /// The engine's own keys of `result.json` and `replicas.jsonl` (docs/output-contract.md), typed: flattened

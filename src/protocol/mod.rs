@@ -23,7 +23,6 @@ pub mod start;
 
 use std::time::Instant;
 
-use crate::edmd::EdmdError;
 use crate::state::{ParticleState, StateError};
 
 pub use engine::{Engine, EngineError, EngineKeys, EngineKind, Stop};
@@ -38,12 +37,9 @@ pub enum ProtocolError {
     /// The initial state could not be built.
     #[error(transparent)]
     State(#[from] StateError),
-    /// The engine refused the state or configuration.
+    /// An engine refused the state or configuration, or failed while running.
     #[error(transparent)]
-    Engine(#[from] EdmdError),
-    /// The soft-sphere engine stopped (the message names the option to change).
-    #[error("{0}")]
-    Dem(String),
+    Engine(#[from] EngineError),
     /// An output file could not be written.
     #[error("writing {path}: {source}")]
     Write {
@@ -52,9 +48,6 @@ pub enum ProtocolError {
         /// Why.
         source: std::io::Error,
     },
-    /// An engine failed while running.
-    #[error(transparent)]
-    Run(#[from] EngineError),
     /// An observer failed.
     #[error("observer {name}: {message}")]
     Observer {
@@ -201,27 +194,6 @@ pub struct Progress {
     pub collisions_per_s: f64,
 }
 
-/// Run `scene` (resolved) on edmd from `start` (or a fresh state, melted by edmd itself), with
-/// the given observers.
-pub fn run_edmd(
-    scene: &Scene,
-    start: Option<ParticleState>,
-    observers: &mut [Box<dyn Observer>],
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<(RunRecord, ParticleState), ProtocolError> {
-    let mut engine = crate::engine::edmd::EdmdEngine::new(scene, start)?;
-    let melt = engine.melt_collisions();
-    run_engine_with(
-        scene,
-        &mut engine,
-        &mut [observers],
-        &[melt],
-        &[None],
-        progress,
-    )
-    .map(|mut v| v.swap_remove(0))
-}
-
 pub(crate) fn collisions_at(cpp: f64, n: usize) -> u64 {
     (cpp * n as f64 / 2.0).round() as u64
 }
@@ -299,7 +271,337 @@ impl StreamedTimeseries {
     }
 }
 
-fn run_engine_with(
+/// The run loop of every engine, paused and resumed where its caller asks: [`run_engine`] runs
+/// it to the scene's end in one go, and `bench` times it window by window
+/// ([`RunLoop::run_to`]), so that the figures `bench` reports are those of the loop that `run`
+/// and `scan` drive. It holds the loop's bookkeeping only; the engine and the observers are
+/// handed to each call (the same ones every time), so a caller may hold many loops at once.
+pub struct RunLoop {
+    scene: Scene,
+    replicas: usize,
+    clock: Instant,
+    timings: Vec<Timing>,
+    columns: Vec<String>,
+    streams: Vec<Option<StreamedTimeseries>>,
+    cadences: Vec<Vec<Option<f64>>>,
+    next_own: Vec<Vec<u64>>,
+    rows: Vec<Vec<Row>>,
+    next_sample: u64,
+    engine_s: f64,
+    states: Vec<ParticleState>,
+    melt_collisions: Vec<u64>,
+    /// Steps at the last state readback (they differ from the steps at the last sample only
+    /// where the engine gives a2 and the spectra itself).
+    read_at: Option<u64>,
+}
+
+/// Where [`RunLoop::run_to`] left the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Paused {
+    /// Every replica has reached the cpp asked for; the run can go on.
+    At,
+    /// The run is over: the scene's cpp reached, or the engine stopped ([`Engine::stop`]).
+    Over,
+}
+
+impl RunLoop {
+    /// The loop for the dissipative part of `scene` on `engine` (made from melted states), with
+    /// these observer lists (one per replica: their columns and cadences are read here),
+    /// `melt_collisions` the melt's collisions of each replica, and replica r's `timeseries.csv`
+    /// rows written to `timeseries[r]` (when given) as each sample is taken.
+    pub fn new(
+        scene: &Scene,
+        engine: &dyn Engine,
+        observers: &[&mut [Box<dyn Observer>]],
+        melt_collisions: &[u64],
+        timeseries: &[Option<std::path::PathBuf>],
+    ) -> Result<Self, ProtocolError> {
+        let b = engine.replicas();
+        assert_eq!(
+            timeseries.len(),
+            b,
+            "one timeseries path (or none) per replica"
+        );
+        assert_eq!(observers.len(), b, "one observer list per replica");
+        assert_eq!(melt_collisions.len(), b, "one melt count per replica");
+        let clock = Instant::now();
+        let columns: Vec<String> = observers[0]
+            .iter()
+            .filter(|o| o.cadence().is_none())
+            .flat_map(|o| o.columns())
+            .collect();
+        let streams: Vec<Option<StreamedTimeseries>> = timeseries
+            .iter()
+            .map(|p| {
+                p.as_deref()
+                    .map(|p| StreamedTimeseries::create(p, &columns))
+                    .transpose()
+            })
+            .collect::<Result<_, _>>()?;
+        let cadences: Vec<Vec<Option<f64>>> = observers
+            .iter()
+            .map(|os| os.iter().map(|o| o.cadence()).collect())
+            .collect();
+        let origin = scene.origin;
+        // Own cadences continue on their grid (from 0 when fresh).
+        let next_own: Vec<Vec<u64>> = cadences
+            .iter()
+            .map(|c| {
+                c.iter()
+                    .map(|c| match c {
+                        Some(c) if c.is_finite() => origin.first_index(*c),
+                        _ => 0,
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(Self {
+            scene: scene.clone(),
+            replicas: b,
+            clock,
+            timings: vec![Timing::default(); b],
+            columns,
+            streams,
+            cadences,
+            next_own,
+            rows: vec![Vec::new(); b],
+            next_sample: 0,
+            engine_s: engine.setup_s(),
+            states: Vec::new(),
+            melt_collisions: melt_collisions.to_vec(),
+            read_at: None,
+        })
+    }
+
+    /// The cpp of sample `k`: the start, then the multiples of sample_every above it (0, s, 2s,
+    /// … when fresh).
+    fn sample_target(&self, k: u64) -> f64 {
+        let origin = self.scene.origin;
+        if k == 0 {
+            origin.cpp
+        } else {
+            (origin.first_index(self.scene.sample_every) + k) as f64 * self.scene.sample_every
+        }
+    }
+
+    /// Whether replica `r` has reached `cpp` on the clock of the run this one continues (what
+    /// the engine counts from its own start is added to the origin, zero for a fresh run).
+    fn reached(&self, engine: &dyn Engine, r: usize, cpp: f64) -> bool {
+        engine.reached(r, (cpp - self.scene.origin.cpp).max(0.0))
+    }
+
+    fn all_reached(&self, engine: &dyn Engine, cpp: f64) -> bool {
+        (0..self.replicas).all(|r| self.reached(engine, r, cpp))
+    }
+
+    /// Run until every replica has reached `pause` cpp (on the run's clock), sampling on the
+    /// way, or until the run is over. With `pause` at or past the scene's cpp this is the whole
+    /// run, and the engine is asked for the same goals as without pauses.
+    pub fn run_to(
+        &mut self,
+        engine: &mut dyn Engine,
+        observers: &mut [&mut [Box<dyn Observer>]],
+        pause: f64,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Paused, ProtocolError> {
+        let b = self.replicas;
+        let origin = self.scene.origin;
+        loop {
+            if engine.stop().is_some() {
+                return Ok(Paused::Over);
+            }
+            let target = self.sample_target(self.next_sample);
+            let regular = self.all_reached(engine, target);
+            let due: Vec<Vec<bool>> = (0..b)
+                .map(|r| {
+                    self.cadences[r]
+                        .iter()
+                        .zip(&self.next_own[r])
+                        .map(|(c, &k)| {
+                            c.is_some_and(|c| {
+                                c.is_finite() && self.reached(engine, r, k as f64 * c)
+                            })
+                        })
+                        .collect()
+                })
+                .collect();
+            let own_due = due.iter().flatten().any(|&d| d);
+            let at_end = self.all_reached(engine, self.scene.cpp);
+            if regular || own_due {
+                self.sample(engine, observers, regular, &due, own_due || at_end)?;
+            }
+            if at_end {
+                return Ok(Paused::Over);
+            }
+            if self.all_reached(engine, pause) {
+                return Ok(Paused::At);
+            }
+            let sample_at = self.sample_target(self.next_sample);
+            let own = (0..b)
+                .flat_map(|r| {
+                    self.cadences[r]
+                        .iter()
+                        .zip(&self.next_own[r])
+                        .filter_map(|(c, &k)| c.filter(|c| c.is_finite()).map(|c| k as f64 * c))
+                        .collect::<Vec<_>>()
+                })
+                .fold(f64::INFINITY, f64::min);
+            let goal = self.scene.cpp.min(sample_at).min(own).min(pause);
+            let t_run = Instant::now();
+            engine.advance_to_cpp(goal - origin.cpp)?;
+            self.engine_s += t_run.elapsed().as_secs_f64();
+            let least = origin.cpp + (0..b).map(|r| engine.cpp(r)).fold(f64::INFINITY, f64::min);
+            let wall = self.clock.elapsed().as_secs_f64();
+            let collisions: u64 = (0..b).map(|r| engine.collisions(r)).sum();
+            progress(&Progress {
+                cpp: least,
+                target_cpp: self.scene.cpp,
+                collisions_per_s: if wall > 0.0 {
+                    collisions as f64 / wall
+                } else {
+                    0.0
+                },
+            });
+        }
+    }
+
+    /// Take a sample: the regular one (`regular`: rows and every observer without a cadence of
+    /// its own) and/or the own-cadence observers `due`; `must_read`: the state is read back
+    /// whatever the engine gives itself (the last sample, dumps).
+    fn sample(
+        &mut self,
+        engine: &mut dyn Engine,
+        observers: &mut [&mut [Box<dyn Observer>]],
+        regular: bool,
+        due: &[Vec<bool>],
+        must_read: bool,
+    ) -> Result<(), ProtocolError> {
+        let b = self.replicas;
+        let origin = self.scene.origin;
+        let t_obs = Instant::now();
+        let spectra = if regular { engine.spectra()? } else { None };
+        // Where the engine gives a2 and the spectra (dem-gpu, on the device), the state is read
+        // back only for the first and last samples and for own-cadence observers (dumps); the
+        // other samples see a state without particles, which the spectra observer does not read
+        // when it is handed the spectra.
+        let a2: Option<Vec<f64>> = (0..b).map(|r| engine.a2(r)).collect();
+        let read =
+            self.states.is_empty() || must_read || a2.is_none() || (regular && spectra.is_none());
+        if read {
+            self.states = engine.states()?;
+            self.read_at = Some(engine.steps());
+        }
+        let blank: Vec<ParticleState> = if read {
+            Vec::new()
+        } else {
+            let empty = |s: &ParticleState| ParticleState {
+                box_length: s.box_length,
+                positions: Vec::new(),
+                velocities: Vec::new(),
+            };
+            self.states.iter().map(empty).collect()
+        };
+        let shown = if read { &self.states } else { &blank };
+        for r in 0..b {
+            let scale = origin.velocity_scale * engine.velocity_scale(r);
+            let state = &shown[r];
+            let t_engine = engine.temperature(r).unwrap_or_else(|| state.temperature());
+            let sample = Sample {
+                index: self.next_sample as usize,
+                cpp: origin.cpp + engine.cpp(r),
+                collisions: origin.collisions + engine.collisions(r),
+                time: origin.time + origin.velocity_scale * engine.physical_time(r),
+                temperature: t_engine / (scale * scale),
+                a2: a2.as_ref().map_or_else(|| state.a2(), |a| a[r]),
+                state,
+                velocity_scale: scale,
+                spectra: spectra.as_ref().map(|s| &s[r]),
+            };
+            let mut extra = Vec::with_capacity(self.columns.len());
+            for (k, o) in observers[r].iter_mut().enumerate() {
+                let call = match self.cadences[r][k] {
+                    None => regular,
+                    Some(_) => due[r][k],
+                };
+                if !call {
+                    continue;
+                }
+                let values = o
+                    .sample(&sample)
+                    .map_err(|message| ProtocolError::Observer {
+                        name: o.name().to_string(),
+                        message,
+                    })?;
+                if self.cadences[r][k].is_none() {
+                    extra.extend(values);
+                } else {
+                    self.next_own[r][k] += 1;
+                }
+            }
+            if regular {
+                self.rows[r].push(Row {
+                    cpp: sample.cpp,
+                    time: sample.time,
+                    temperature: sample.temperature,
+                    a2: sample.a2,
+                    collisions: sample.collisions,
+                    events: engine.events(r),
+                    extra,
+                });
+                if let (Some(stream), Some(row)) = (&mut self.streams[r], self.rows[r].last()) {
+                    stream.row(row)?;
+                }
+            }
+        }
+        if regular {
+            self.next_sample += 1;
+        }
+        let spent = t_obs.elapsed().as_secs_f64();
+        for t in &mut self.timings {
+            t.observers_s += spent / b as f64;
+        }
+        Ok(())
+    }
+
+    /// End the run: each replica's record and final state.
+    pub fn finish(
+        mut self,
+        engine: &mut dyn Engine,
+    ) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
+        let origin = self.scene.origin;
+        if self.states.is_empty() || self.read_at != Some(engine.steps()) {
+            self.states = engine.states()?;
+        }
+        let collapsed = engine.stop() == Some(Stop::Collapsed);
+        let mut out = Vec::with_capacity(self.replicas);
+        for (r, state) in std::mem::take(&mut self.states).into_iter().enumerate() {
+            let mut timing = self.timings[r];
+            timing.events_s = self.engine_s;
+            let record = RunRecord {
+                n: state.n(),
+                box_length: state.box_length,
+                cpp_reached: origin.cpp + engine.cpp(r),
+                collisions: origin.collisions + engine.collisions(r),
+                melt_collisions: self.melt_collisions[r],
+                collapsed,
+                time: origin.time + origin.velocity_scale * engine.physical_time(r),
+                velocity_scale: origin.velocity_scale * engine.velocity_scale(r),
+                cells_per_side: engine.cells_per_side(),
+                engine: engine.kind(),
+                adapter: engine.adapter(),
+                engine_keys: engine.keys(r),
+                columns: self.columns.clone(),
+                rows: std::mem::take(&mut self.rows[r]),
+                timing,
+            };
+            out.push((record, state));
+        }
+        Ok(out)
+    }
+}
+
+/// [`run_engine_streaming`] with the observer lists borrowed: the whole run, unpaused.
+pub(crate) fn run_engine_with(
     scene: &Scene,
     engine: &mut dyn Engine,
     observers: &mut [&mut [Box<dyn Observer>]],
@@ -307,231 +609,9 @@ fn run_engine_with(
     timeseries: &[Option<std::path::PathBuf>],
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
-    let b = engine.replicas();
-    assert_eq!(
-        timeseries.len(),
-        b,
-        "one timeseries path (or none) per replica"
-    );
-    assert_eq!(observers.len(), b, "one observer list per replica");
-    assert_eq!(melt_collisions.len(), b, "one melt count per replica");
-    let clock = Instant::now();
-    let mut timings = vec![Timing::default(); b];
-    let columns: Vec<String> = observers[0]
-        .iter()
-        .filter(|o| o.cadence().is_none())
-        .flat_map(|o| o.columns())
-        .collect();
-    let mut streams: Vec<Option<StreamedTimeseries>> = timeseries
-        .iter()
-        .map(|p| {
-            p.as_deref()
-                .map(|p| StreamedTimeseries::create(p, &columns))
-                .transpose()
-        })
-        .collect::<Result<_, _>>()?;
-    let cadences: Vec<Vec<Option<f64>>> = observers
-        .iter()
-        .map(|os| os.iter().map(|o| o.cadence()).collect())
-        .collect();
-    // The clock of the run this one continues (zero for a fresh run): what the engine counts
-    // from its own start is added to it, and goals are handed to the engine relative to it.
-    let origin = scene.origin;
-    let reached =
-        |engine: &dyn Engine, r: usize, cpp: f64| engine.reached(r, (cpp - origin.cpp).max(0.0));
-    // Samples: the start, then the multiples of sample_every above it (0, s, 2s, … when fresh);
-    // own cadences likewise continue on their grid.
-    let first_sample = origin.first_index(scene.sample_every);
-    let sample_target = |k: u64| {
-        if k == 0 {
-            origin.cpp
-        } else {
-            (first_sample + k) as f64 * scene.sample_every
-        }
-    };
-    let mut next_own: Vec<Vec<u64>> = cadences
-        .iter()
-        .map(|c| {
-            c.iter()
-                .map(|c| match c {
-                    Some(c) if c.is_finite() => origin.first_index(*c),
-                    _ => 0,
-                })
-                .collect()
-        })
-        .collect();
-    let mut rows: Vec<Vec<Row>> = vec![Vec::new(); b];
-    let mut next_sample = 0u64;
-    let mut engine_s = engine.setup_s();
-    let mut states: Vec<ParticleState> = Vec::new();
-    let all_reached = |engine: &dyn Engine, cpp: f64| (0..b).all(|r| reached(engine, r, cpp));
-    // Steps at the last sample and at the last state readback (they differ only where the
-    // engine gives a2 and the spectra itself).
-    let mut read_at = None;
-    loop {
-        if engine.stop().is_some() {
-            break;
-        }
-        let target = sample_target(next_sample);
-        let regular = all_reached(engine, target);
-        let due: Vec<Vec<bool>> = (0..b)
-            .map(|r| {
-                cadences[r]
-                    .iter()
-                    .zip(&next_own[r])
-                    .map(|(c, &k)| {
-                        c.is_some_and(|c| c.is_finite() && reached(engine, r, k as f64 * c))
-                    })
-                    .collect()
-            })
-            .collect();
-        let own_due = due.iter().flatten().any(|&d| d);
-        let at_end = all_reached(engine, scene.cpp);
-        if regular || own_due {
-            let t_obs = Instant::now();
-            let spectra = if regular { engine.spectra()? } else { None };
-            // Where the engine gives a2 and the spectra (dem-gpu, on the device), the state is
-            // read back only for the first and last samples and for own-cadence observers
-            // (dumps); the other samples see a state without particles, which the spectra
-            // observer does not read when it is handed the spectra.
-            let a2: Option<Vec<f64>> = (0..b).map(|r| engine.a2(r)).collect();
-            let read = states.is_empty()
-                || at_end
-                || own_due
-                || a2.is_none()
-                || (regular && spectra.is_none());
-            if read {
-                states = engine.states()?;
-                read_at = Some(engine.steps());
-            }
-            let blank: Vec<ParticleState> = if read {
-                Vec::new()
-            } else {
-                let empty = |s: &ParticleState| ParticleState {
-                    box_length: s.box_length,
-                    positions: Vec::new(),
-                    velocities: Vec::new(),
-                };
-                states.iter().map(empty).collect()
-            };
-            let shown = if read { &states } else { &blank };
-            for r in 0..b {
-                let scale = origin.velocity_scale * engine.velocity_scale(r);
-                let state = &shown[r];
-                let t_engine = engine.temperature(r).unwrap_or_else(|| state.temperature());
-                let sample = Sample {
-                    index: next_sample as usize,
-                    cpp: origin.cpp + engine.cpp(r),
-                    collisions: origin.collisions + engine.collisions(r),
-                    time: origin.time + origin.velocity_scale * engine.physical_time(r),
-                    temperature: t_engine / (scale * scale),
-                    a2: a2.as_ref().map_or_else(|| state.a2(), |a| a[r]),
-                    state,
-                    velocity_scale: scale,
-                    spectra: spectra.as_ref().map(|s| &s[r]),
-                };
-                let mut extra = Vec::with_capacity(columns.len());
-                for (k, o) in observers[r].iter_mut().enumerate() {
-                    let call = match cadences[r][k] {
-                        None => regular,
-                        Some(_) => due[r][k],
-                    };
-                    if !call {
-                        continue;
-                    }
-                    let values = o
-                        .sample(&sample)
-                        .map_err(|message| ProtocolError::Observer {
-                            name: o.name().to_string(),
-                            message,
-                        })?;
-                    if cadences[r][k].is_none() {
-                        extra.extend(values);
-                    } else {
-                        next_own[r][k] += 1;
-                    }
-                }
-                if regular {
-                    rows[r].push(Row {
-                        cpp: sample.cpp,
-                        time: sample.time,
-                        temperature: sample.temperature,
-                        a2: sample.a2,
-                        collisions: sample.collisions,
-                        events: engine.events(r),
-                        extra,
-                    });
-                    if let (Some(stream), Some(row)) = (&mut streams[r], rows[r].last()) {
-                        stream.row(row)?;
-                    }
-                }
-            }
-            if regular {
-                next_sample += 1;
-            }
-            let spent = t_obs.elapsed().as_secs_f64();
-            for t in &mut timings {
-                t.observers_s += spent / b as f64;
-            }
-        }
-        if at_end {
-            break;
-        }
-        let sample_at = sample_target(next_sample);
-        let own = (0..b)
-            .flat_map(|r| {
-                cadences[r]
-                    .iter()
-                    .zip(&next_own[r])
-                    .filter_map(|(c, &k)| c.filter(|c| c.is_finite()).map(|c| k as f64 * c))
-                    .collect::<Vec<_>>()
-            })
-            .fold(f64::INFINITY, f64::min);
-        let goal = scene.cpp.min(sample_at).min(own);
-        let t_run = Instant::now();
-        engine.advance_to_cpp(goal - origin.cpp)?;
-        engine_s += t_run.elapsed().as_secs_f64();
-        let least = origin.cpp + (0..b).map(|r| engine.cpp(r)).fold(f64::INFINITY, f64::min);
-        let wall = clock.elapsed().as_secs_f64();
-        let collisions: u64 = (0..b).map(|r| engine.collisions(r)).sum();
-        progress(&Progress {
-            cpp: least,
-            target_cpp: scene.cpp,
-            collisions_per_s: if wall > 0.0 {
-                collisions as f64 / wall
-            } else {
-                0.0
-            },
-        });
-    }
-    if states.is_empty() || read_at != Some(engine.steps()) {
-        states = engine.states()?;
-    }
-    let collapsed = engine.stop() == Some(Stop::Collapsed);
-    let mut out = Vec::with_capacity(b);
-    for (r, state) in states.into_iter().enumerate() {
-        let mut timing = timings[r];
-        timing.events_s = engine_s;
-        let record = RunRecord {
-            n: state.n(),
-            box_length: state.box_length,
-            cpp_reached: origin.cpp + engine.cpp(r),
-            collisions: origin.collisions + engine.collisions(r),
-            melt_collisions: melt_collisions[r],
-            collapsed,
-            time: origin.time + origin.velocity_scale * engine.physical_time(r),
-            velocity_scale: origin.velocity_scale * engine.velocity_scale(r),
-            cells_per_side: engine.cells_per_side(),
-            engine: engine.kind(),
-            adapter: engine.adapter(),
-            engine_keys: engine.keys(r),
-            columns: columns.clone(),
-            rows: std::mem::take(&mut rows[r]),
-            timing,
-        };
-        out.push((record, state));
-    }
-    Ok(out)
+    let mut run = RunLoop::new(scene, engine, observers, melt_collisions, timeseries)?;
+    run.run_to(engine, observers, scene.cpp, progress)?;
+    run.finish(engine)
 }
 
 /// Least-squares slope of ln T against cpp over the rows with `from ≤ cpp ≤ to`: the measured

@@ -8,7 +8,6 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::start::Origin;
-use crate::edmd::QueueKind;
 use crate::error::InputError;
 use crate::ranges::{check_phi, check_restitution};
 use crate::state::{box_length_for, n_for};
@@ -17,6 +16,16 @@ use crate::state::{box_length_for, n_for};
 pub const DEFAULT_N: usize = 2096;
 /// The most particles a run accepts: about 150 bytes each in edmd (15 GB at this limit).
 pub const MAX_N: usize = 100_000_000;
+
+/// Which event queue edmd runs on (the scene's `queue`; the engine adapter makes it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QueueKind {
+    /// `crate::edmd::HeapQueue`.
+    Heap,
+    /// `crate::edmd::CalendarQueue`.
+    Calendar,
+}
 
 /// One simulation: physics, protocol and outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -15,7 +15,7 @@ pub const OVERLAP_TOLERANCE: f64 = 1e-9;
 
 /// Refuse a start state that no engine can run (`option` is the flag that gave it). `soft`: the
 /// engine is a soft-sphere one, on which spheres in contact overlap (a dem dump has such pairs),
-/// so only overlaps beyond its largest, [`crate::dem::cpu::MAX_OVERLAP`], are refused; on edmd
+/// so only overlaps beyond its largest, [`crate::dem::config::MAX_OVERLAP`], are refused; on edmd
 /// every overlap is.
 pub fn check_start_state(
     state: &ParticleState,
@@ -49,7 +49,7 @@ pub fn check_start_state(
         ));
     }
     if soft {
-        let limit = crate::dem::cpu::MAX_OVERLAP;
+        let limit = crate::dem::config::MAX_OVERLAP;
         if let Some((i, j, r)) = first_closer_than(state, 1.0 - limit) {
             return Err(InputError::new(
                 option,

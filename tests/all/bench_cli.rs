@@ -90,7 +90,7 @@ fn bench_json_has_the_contract_keys_and_its_numbers_are_consistent() {
     // (At N = 500 a finite-size offset of about +5% adds to it.)
     let per_collision =
         dem["particle_steps_per_s"].as_f64().unwrap() / dem["collisions_per_s"].as_f64().unwrap();
-    use granhcs_gpu::dem::cpu::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+    use granhcs_gpu::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
     let expected = 2.0 * DEFAULT_STEPS_PER_CONTACT / DEFAULT_SOFTNESS;
     assert!(
         (per_collision / expected - 1.0).abs() < 0.1,
@@ -210,16 +210,16 @@ fn the_trade_marks_the_pareto_front_and_picks_the_cheapest_accurate_point() {
     use granhcs_gpu::bench::trade::{
         choose_default, choose_default_for, mark_pareto, Estimate, Observables, TradePoint,
     };
-    use granhcs_gpu::bench::Engine;
-    use granhcs_gpu::protocol::dem::DemPrecision;
+    use granhcs_gpu::precision::Precision;
+    use granhcs_gpu::protocol::engine::EngineKind;
     // Samples 1, 2, 3: mean 2, sample variance 1, standard error 1/√3.
     let e = Estimate::of(&[1.0, 2.0, 3.0]);
     assert!((e.mean - 2.0).abs() < 1e-15 && (e.se - 1.0 / 3f64.sqrt()).abs() < 1e-15);
     let point = |cost: f64, haff: f64, se: f64| TradePoint {
-        engine: Engine::DemCpu,
+        engine: EngineKind::DemCpu,
         softness: 0.01,
         steps_per_contact: 20.0,
-        precision: DemPrecision::F64,
+        precision: Precision::F64,
         dem: Observables::default(),
         haff_error: Estimate { mean: haff, se },
         a2_error: Estimate::default(),
@@ -247,7 +247,7 @@ fn the_trade_marks_the_pareto_front_and_picks_the_cheapest_accurate_point() {
     // F (2.5, 1%) is dominated by dem-cpu's B (2, 1%), G (0.5, 5%) is on it (the cheapest);
     // dem-cpu's H (0.6, 6%) is dominated by dem-gpu's G alone, and A, B, D stay on it.
     let gpu = |cost, haff| TradePoint {
-        engine: Engine::DemGpu,
+        engine: EngineKind::DemGpu,
         ..point(cost, haff, 0.0)
     };
     pts.extend([
@@ -261,10 +261,10 @@ fn the_trade_marks_the_pareto_front_and_picks_the_cheapest_accurate_point() {
     assert_eq!(front, [true, true, false, true, true, false, true, false]);
     // The default rule per engine: dem-gpu's E and F are within 2% (F: 1%, se 0), F is cheaper;
     // dem-cpu's choice is B as before.
-    let g = choose_default_for(&pts, Engine::DemGpu, 0.02).unwrap();
-    assert_eq!((g.engine, g.cpu_s_per_100cpp), (Engine::DemGpu, 2.5));
-    let c = choose_default_for(&pts, Engine::DemCpu, 0.02).unwrap();
-    assert_eq!((c.engine, c.cpu_s_per_100cpp), (Engine::DemCpu, 2.0));
+    let g = choose_default_for(&pts, EngineKind::DemGpu, 0.02).unwrap();
+    assert_eq!((g.engine, g.cpu_s_per_100cpp), (EngineKind::DemGpu, 2.5));
+    let c = choose_default_for(&pts, EngineKind::DemCpu, 0.02).unwrap();
+    assert_eq!((c.engine, c.cpu_s_per_100cpp), (EngineKind::DemCpu, 2.0));
 }
 
 type CsvRow = std::collections::HashMap<String, String>;

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use granhcs_gpu::protocol::dem::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
+use granhcs_gpu::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use granhcs_gpu::protocol::scene::DEFAULT_N;
 use granhcs_gpu::protocol::Scene;
 use serde_json::Value;

@@ -965,10 +965,11 @@ fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
 #[test]
 #[ignore = "validation: dem-gpu against edmd on lavapipe, about 30 minutes on 2 shared cores"]
 fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
-    use granhcs_gpu::protocol::dem::{
-        gpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
-    };
-    use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_edmd, Scene};
+    use granhcs_gpu::engine::dem_gpu::gpu_engine;
+    use granhcs_gpu::engine::edmd::{melted_state, run_edmd};
+    use granhcs_gpu::precision::Precision;
+    use granhcs_gpu::protocol::dem::DemSettings;
+    use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_engine, Scene};
     let Some(ctx) =
         gpu_or_skip("validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency")
     else {
@@ -1013,14 +1014,14 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
         let settings = DemSettings {
             softness: 0.01,
             steps_per_contact: 50.0,
-            precision: DemPrecision::F32,
+            precision: Precision::F32,
             max_neighbours: None,
         };
         let t = std::time::Instant::now();
         let mut engine = gpu_engine(&ctx, &states, e, &settings).unwrap();
         let mut observers: Vec<Vec<Box<dyn granhcs_gpu::protocol::Observer>>> =
             (0..seeds).map(|_| Vec::new()).collect();
-        let records = run_dem(
+        let records = run_engine(
             &scene(1),
             engine.as_mut(),
             &mut observers,

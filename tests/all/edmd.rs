@@ -348,7 +348,8 @@ fn rescaling_velocities_does_not_change_the_sequence_of_collisions() {
 // Physics validations. Each states the expected value, its source and why the tolerance is what
 // it is. Long ones are ignored by default; TESTING.md has the command and their last results.
 
-use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_edmd, Observer, RunRecord, Scene};
+use granhcs_gpu::engine::edmd::run_edmd;
+use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, Observer, RunRecord, Scene};
 
 use granhcs_gpu::theory::chi::{a2 as a2_sonine, chi as chi_cs};
 use granhcs_gpu::theory::haff::haff_rate as haff_rate_sonine;

@@ -141,7 +141,7 @@ fn energy_error_by_positions<R: Real>(
     how: Positions,
 ) -> Option<(f64, f64)> {
     use granhcs_gpu::dem::contact_law::{pair_force, DIAMETER};
-    use granhcs_gpu::dem::cpu::integrate::{drift_one, kick_one};
+    use granhcs_gpu::dem::integrator::{drift_one, kick_one};
     use granhcs_gpu::dem::real::{sub3, Vec4};
     let law = SpringDashpot::nominal(1.0, t_c);
     let dt = t_c / s;
@@ -314,8 +314,11 @@ fn dem_against_edmd_rescaled(
 ) -> ((f64, f64), (f64, f64)) {
     use granhcs_gpu::dem::cpu::DemCpu;
     use granhcs_gpu::dem::setup::RunSetup;
-    use granhcs_gpu::protocol::dem::{melted_state, run_dem, CpuEngine, DemPrecision, DemSettings};
-    use granhcs_gpu::protocol::{log_temperature_slope, run_edmd, Scene};
+    use granhcs_gpu::engine::dem_cpu::CpuEngine;
+    use granhcs_gpu::engine::edmd::{melted_state, run_edmd};
+    use granhcs_gpu::precision::Precision;
+    use granhcs_gpu::protocol::dem::DemSettings;
+    use granhcs_gpu::protocol::{log_temperature_slope, run_engine, Scene};
     let scene = Scene {
         e,
         phi,
@@ -333,7 +336,7 @@ fn dem_against_edmd_rescaled(
     let settings = DemSettings {
         softness,
         steps_per_contact: s,
-        precision: DemPrecision::F64,
+        precision: Precision::F64,
         max_neighbours: None,
     };
     // As `cpu_engine` makes it (DemCpu::new is from_setup of the calibrated setup).
@@ -345,7 +348,7 @@ fn dem_against_edmd_rescaled(
         engine: DemCpu::from_setup(&state, setup).unwrap(),
         settings,
     };
-    let (dem, _) = run_dem(&scene, &mut engine, &mut [Vec::new()], &[melt], &mut |_| {})
+    let (dem, _) = run_engine(&scene, &mut engine, &mut [Vec::new()], &[melt], &mut |_| {})
         .unwrap()
         .swap_remove(0);
     let m = |rows: &[granhcs_gpu::protocol::Row]| {
@@ -395,7 +398,8 @@ fn dem_cpu_runs_a_million_spheres() {
     // Asserts: it runs 200 steps without error, momentum stays zero, and the peak resident memory
     // stays below 1 kB per particle (the buffers are ~0.4 kB per particle in f64; see
     // TESTING.md for the measured figures).
-    use granhcs_gpu::dem::cpu::{DemConfig, DemCpu};
+    use granhcs_gpu::dem::config::DemConfig;
+    use granhcs_gpu::dem::cpu::DemCpu;
     let n = 1_000_000;
     let clock = std::time::Instant::now();
     let state = granhcs_gpu::state::initial_state(n, 0.05, 1.0, 1).unwrap();
@@ -490,7 +494,7 @@ fn check(
     l_over_d: f64,
     softness: f64,
     s: f64,
-    precision: granhcs_gpu::protocol::dem::DemPrecision,
+    precision: granhcs_gpu::precision::Precision,
 ) -> Result<Vec<String>, granhcs_gpu::error::InputError> {
     use granhcs_gpu::protocol::dem::{check_settings, DemSettings};
     let scene = granhcs_gpu::protocol::Scene {
@@ -544,7 +548,7 @@ fn e_0999_calibrates_to_1e_4_in_both_precisions() {
             }
         }
     }
-    use granhcs_gpu::protocol::dem::DemPrecision::F64;
+    use granhcs_gpu::precision::Precision::F64;
     assert!(check(0.999, 0.05, 28.0, 0.01, 50.0, F64)
         .unwrap()
         .is_empty());
@@ -562,7 +566,7 @@ fn e_005_needs_6_steps_per_contact_and_warns_below_about_26() {
     // S = 5 (a test collision does not end), and its phase spread is 6.2/S of e against 1.9/S at
     // e = 0.4 (MAX_RELATIVE_PHASE_SPREAD's measurement), so it warns below S ≈ 26.
     use granhcs_gpu::dem::calibration::MAX_RELATIVE_PHASE_SPREAD;
-    use granhcs_gpu::protocol::dem::DemPrecision::{F32, F64};
+    use granhcs_gpu::precision::Precision::{F32, F64};
     for s in [6.0, 20.0, 100.0] {
         let c = calibrate::<f64>(0.05, 0.0163, s).unwrap();
         assert!((c.calibrated.mean - 0.05).abs() < 1e-4, "S = {s}: {c:?}");
@@ -619,7 +623,7 @@ fn f32_in_a_large_stiff_box_warns_or_is_refused_naming_precision() {
     // the two-body collisions of `elastic_energy_error` spread over the box, against f64's:
     // ε = 0.003, S = 50 (ρ = 0.196): f32 rms 2.0e-2, f64 1.9e-5 (the integrator's own error).
     use granhcs_gpu::dem::real::{f32_energy_error_per_contact, f32_resolution_ratio};
-    use granhcs_gpu::protocol::dem::DemPrecision::{F32, F64};
+    use granhcs_gpu::precision::Precision::{F32, F64};
     let t_c = contact_time_for_softness(0.003, 0.05, 1.0);
     let (_, rms32) = elastic_energy_error::<f32>(t_c, 50.0, 200.0, 512).unwrap();
     let (_, rms64) = elastic_energy_error::<f64>(t_c, 50.0, 200.0, 512).unwrap();
@@ -942,10 +946,11 @@ fn dem_cpu_runs_through_the_inelastic_collapse_that_stops_edmd() {
     // `a_dense_gas_at_e_005_collapses_and_the_tc_model_prevents_it`); soft spheres cannot (a
     // contact lasts t_c, so no infinite sequence of collisions in finite time). dem-cpu at the
     // default ε = 0.01, S = 50 (no spread warning at e = 0.05) runs 3 cpp and cools.
-    use granhcs_gpu::protocol::dem::{
-        cpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
-    };
-    use granhcs_gpu::protocol::Scene;
+    use granhcs_gpu::engine::dem_cpu::cpu_engine;
+    use granhcs_gpu::engine::edmd::melted_state;
+    use granhcs_gpu::precision::Precision;
+    use granhcs_gpu::protocol::dem::DemSettings;
+    use granhcs_gpu::protocol::{run_engine, Scene};
     let scene = Scene {
         e: 0.05,
         phi: 0.25,
@@ -960,7 +965,7 @@ fn dem_cpu_runs_through_the_inelastic_collapse_that_stops_edmd() {
     let settings = DemSettings {
         softness: 0.01,
         steps_per_contact: 50.0,
-        precision: DemPrecision::F64,
+        precision: Precision::F64,
         max_neighbours: None,
     };
     assert!(
@@ -970,7 +975,7 @@ fn dem_cpu_runs_through_the_inelastic_collapse_that_stops_edmd() {
     );
     let (state, melt) = melted_state(&scene, 1, None).unwrap();
     let mut engine = cpu_engine(&state, 0.05, &settings).unwrap();
-    let (record, _) = run_dem(
+    let (record, _) = run_engine(
         &scene,
         engine.as_mut(),
         &mut [Vec::new()],
@@ -989,7 +994,9 @@ fn dem_cpu_runs_through_the_inelastic_collapse_that_stops_edmd() {
 fn a_box_below_twice_the_list_radius_is_refused_naming_n_or_l() {
     // The cell grid needs L ≥ 2(d + skin) for a unique nearest image: N = 4 at φ = 0.01 has
     // L = 5.94, refused with a skin of 2 (list radius 3), accepted with the default skin.
-    use granhcs_gpu::dem::cpu::{DemConfig, DemCpu, DemError};
+    use granhcs_gpu::dem::config::DemConfig;
+    use granhcs_gpu::dem::cpu::DemCpu;
+    use granhcs_gpu::dem::error::DemError;
     let state = granhcs_gpu::state::initial_state(4, 0.01, 1.0, 1).unwrap();
     let config = DemConfig {
         skin: Some(2.0),
@@ -1011,9 +1018,10 @@ fn elastic_engine(
     rescale_every: Option<u64>,
     seed: u64,
 ) -> granhcs_gpu::dem::cpu::DemCpu<f64> {
-    use granhcs_gpu::dem::cpu::{DemConfig, DemCpu};
+    use granhcs_gpu::dem::config::DemConfig;
+    use granhcs_gpu::dem::cpu::DemCpu;
     use granhcs_gpu::dem::setup::RunSetup;
-    use granhcs_gpu::protocol::dem::melted_state;
+    use granhcs_gpu::engine::edmd::melted_state;
     use granhcs_gpu::protocol::Scene;
     let scene = Scene {
         e: 1.0,

@@ -4,7 +4,8 @@
 use std::path::Path;
 use std::process::Command;
 
-use granhcs_gpu::protocol::{run_edmd, Observer, Scene};
+use granhcs_gpu::engine::edmd::run_edmd;
+use granhcs_gpu::protocol::{Observer, Scene};
 use serde_json::Value;
 
 fn bin() -> Command {

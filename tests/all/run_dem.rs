@@ -502,10 +502,11 @@ fn env_list(name: &str, default: &[f64]) -> Vec<f64> {
 #[ignore = "validation: dem-cpu against edmd at phi 0.05 and 0.15, about 70 s on 2 idle cores"]
 fn validate_dem_cpu_against_edmd_haff_rate_a2_and_collision_frequency() {
     // cargo test --release --test all validate_dem_cpu_against_edmd -- --ignored --nocapture
-    use granhcs_gpu::protocol::dem::{
-        cpu_engine, melted_state, run_dem, DemPrecision, DemSettings,
-    };
-    use granhcs_gpu::protocol::{run_edmd, Observer, Scene};
+    use granhcs_gpu::engine::dem_cpu::cpu_engine;
+    use granhcs_gpu::engine::edmd::{melted_state, run_edmd};
+    use granhcs_gpu::precision::Precision;
+    use granhcs_gpu::protocol::dem::DemSettings;
+    use granhcs_gpu::protocol::{run_engine, Observer, Scene};
     use rayon::prelude::*;
     let phis = env_list("GRANHCS_PHI", &[0.05, 0.15]);
     let softnesses = env_list("GRANHCS_SOFTNESS", &[0.01]);
@@ -546,11 +547,11 @@ fn validate_dem_cpu_against_edmd_haff_rate_a2_and_collision_frequency() {
                         let settings = DemSettings {
                             softness,
                             steps_per_contact: s,
-                            precision: DemPrecision::F64,
+                            precision: Precision::F64,
                             max_neighbours: None,
                         };
                         let mut engine = cpu_engine(&state, sys.e, &settings).unwrap();
-                        let (dem, _) = run_dem(
+                        let (dem, _) = run_engine(
                             &scene,
                             engine.as_mut(),
                             &mut [observers()],

@@ -208,9 +208,10 @@ fn dense_growth_rates_of_real_replicas_follow_the_measured_zeta_theory() {
     // samples about 0.02 (issue 17); the measured-ζ value is ≈ 0.05. Tolerance: 4 standard
     // errors of the six-replica mean (replica scatter ≈ 0.01, so ≈ 0.016) plus 10% for what
     // Navier–Stokes order and the 30–70% window leave out.
+    use granhcs_gpu::engine::edmd::run_edmd;
     use granhcs_gpu::protocol::growth_sampling::GrowthSampler;
     use granhcs_gpu::protocol::observers::SpectraObserver;
-    use granhcs_gpu::protocol::{log_temperature_slope, run_edmd, Observer, Scene};
+    use granhcs_gpu::protocol::{log_temperature_slope, Observer, Scene};
     use granhcs_gpu::scan::brackets::Mode;
     use granhcs_gpu::theory::measured::{evaluate_measured, ZetaScope};
     use granhcs_gpu::theory::Sonine;

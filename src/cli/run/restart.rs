@@ -16,12 +16,12 @@ use clap::ValueEnum;
 
 use super::{QueueArg, RunArgs};
 use crate::dump::{read_dump, Dump};
-use crate::edmd::QueueKind;
 use crate::engine::EngineOptions;
 use crate::error::InputError;
 use crate::precision::Precision;
 use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{EngineChoice, EngineKind};
+use crate::protocol::scene::QueueKind;
 use crate::protocol::start::{check_start_state, Origin};
 use crate::protocol::Scene;
 use crate::state::ParticleState;

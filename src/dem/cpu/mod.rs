@@ -54,12 +54,6 @@
 pub mod fast;
 pub mod mirror;
 
-/// The per-particle velocity-Verlet steps at their old path, for callers outside `dem/`
-/// (tests/all/extremes.rs); they live in [`crate::dem::integrator`].
-pub mod integrate {
-    pub use crate::dem::integrator::{drift_one, drift_wrapped, kick_one};
-}
-
 use crate::dem::contact_law::{SpringDashpot, DIAMETER};
 use crate::dem::params::{GridParams, SimParams};
 use crate::dem::real::{from_dvec3, to_dvec3, Real, Vec4};
@@ -67,16 +61,9 @@ use crate::dem::reduction::Reduction;
 use crate::dem::setup::RunSetup;
 use crate::state::ParticleState;
 
-// The shared core at its old paths, for code outside `dem/` that still imports it from here (to
-// be removed once every caller imports from `dem::config`, `dem::error` and `dem::setup`).
-// (The engine's own code imports the same items: `DemConfig`, `DemError`, `MAX_OVERLAP`,
-// `initial_positions` are used here through these lines.)
-pub use crate::dem::config::{
-    auto_skin, DemConfig, AUTO_SKIN_COEFFICIENT, DEFAULT_SKIN, DEFAULT_SOFTNESS,
-    DEFAULT_STEPS_PER_CONTACT, MAX_OVERLAP,
-};
-pub use crate::dem::error::DemError;
-pub use crate::dem::setup::initial_positions;
+use crate::dem::config::{DemConfig, MAX_OVERLAP};
+use crate::dem::error::DemError;
+use crate::dem::setup::initial_positions;
 
 use crate::dem::params::workgroups;
 use fast::rebuild_bound::{max_of, reduce_max_speed_sq};

@@ -34,6 +34,7 @@ pub mod engine;
 pub mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod growth_fit;
 pub mod machine;
 pub mod pair_correlation;
 pub mod pictures;

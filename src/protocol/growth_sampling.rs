@@ -1,5 +1,5 @@
 //! Dense samples of R(1) and P(1) while a mode grows (issue 17, item 4), for the growth-rate fit
-//! of [`crate::scan::growth`]: at e = 0.25 P(1) grows e-fold in a few cpp and saturates by about
+//! of [`crate::growth_fit`]: at e = 0.25 P(1) grows e-fold in a few cpp and saturates by about
 //! 20 cpp, so the regular samples every 10 cpp leave one or two points in the exponential window.
 //!
 //! An own-cadence observer (no `timeseries.csv` columns, so the detector and its three
@@ -7,7 +7,7 @@
 //! keeps the cost small: shell 1 (6 modes, 3 amplitudes) is computed
 //! - every call while a field is *active*: its last value is more than [`WAKE_RISE`] above its
 //!   floor (the cpp-0 value) in ln and it has not reached its first saturation
-//!   ([`crate::scan::growth::first_saturation`]);
+//!   ([`crate::growth_fit::first_saturation`]);
 //! - otherwise only every [`QUIET_EVERY`] cpp (a stable replica costs a fifth of a dense one).
 //!
 //! Since the fit's window starts at 30% of a rise of at least ln 20 ≈ 3 (0.9 above the floor),
@@ -18,7 +18,7 @@
 use serde_json::{json, Value};
 
 use super::{Observer, RunRecord, Sample};
-use crate::scan::growth::{first_saturation, fit, GrowthFit};
+use crate::growth_fit::{first_saturation, fit, GrowthFit};
 use crate::spectra::{spectra, Method};
 use crate::state::ParticleState;
 

@@ -37,127 +37,9 @@
 use serde_json::{json, Value};
 
 use super::brackets::Mode;
+use crate::growth_fit::{fit, GrowthFit};
 use crate::protocol::RunRecord;
 use crate::theory::{evaluate, Hydro, Sonine};
-
-/// The least rise of ln X(1) above its floor that has an exponential stretch worth fitting.
-pub const MIN_RISE: f64 = 2.995_732_273_553_991; // ln 20
-
-/// Samples without a new maximum that mark the first saturation …
-pub const STALL: usize = 3;
-
-/// … spanning at least this many cpp: with dense samples (every cpp) three samples are too short
-/// a pause, the noise of a slow rise makes them; with the regular 10 cpp, three samples are 30.
-pub const STALL_CPP: f64 = 5.0;
-
-/// Lower and upper cut of the window, as fractions of the rise.
-pub const WINDOW: (f64, f64) = (0.3, 0.7);
-
-/// One fit.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GrowthFit {
-    /// Amplitude growth rate per cpp (half the slope of ln X(1)).
-    pub rate: f64,
-    /// Its standard error from the least-squares residuals.
-    pub stderr: f64,
-    /// cpp of the window's first sample.
-    pub from_cpp: f64,
-    /// cpp of its last sample.
-    pub to_cpp: f64,
-    /// Samples in the window.
-    pub samples: usize,
-}
-
-impl GrowthFit {
-    /// The replica line's object.
-    pub fn to_json(self) -> Value {
-        json!({
-            "rate": self.rate,
-            "stderr": self.stderr,
-            "from_cpp": self.from_cpp,
-            "to_cpp": self.to_cpp,
-            "samples": self.samples,
-        })
-    }
-}
-
-/// Least-squares slope of y against x and its standard error (`None` below 3 points).
-pub fn slope(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
-    let n = x.len();
-    if n < 3 || y.len() != n {
-        return None;
-    }
-    let nf = n as f64;
-    let mx = x.iter().sum::<f64>() / nf;
-    let my = y.iter().sum::<f64>() / nf;
-    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
-    if sxx <= 0.0 {
-        return None;
-    }
-    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let b = sxy / sxx;
-    let ssr: f64 = x
-        .iter()
-        .zip(y)
-        .map(|(a, c)| {
-            let r = c - my - b * (a - mx);
-            r * r
-        })
-        .sum();
-    Some((b, (ssr / (nf - 2.0) / sxx).sqrt()))
-}
-
-/// The first saturation of y = ln X(1) sampled at `cpp` (module documentation): the index of the
-/// running maximum once it is [`MIN_RISE`] above the floor y[0] and has not grown for [`STALL`]
-/// samples spanning at least [`STALL_CPP`]; `None` where that has not happened (yet).
-pub fn first_saturation(cpp: &[f64], y: &[f64]) -> Option<usize> {
-    let floor = *y.first()?;
-    let (mut best, mut best_i, mut since) = (floor, 0, 0);
-    for (i, &v) in y.iter().enumerate().skip(1) {
-        if v > best {
-            (best, best_i, since) = (v, i, 0);
-        } else {
-            since += 1;
-            let long = cpp
-                .get(i)
-                .zip(cpp.get(best_i))
-                .is_some_and(|(a, b)| a - b >= STALL_CPP);
-            if since >= STALL && long && best - floor >= MIN_RISE {
-                return Some(best_i);
-            }
-        }
-    }
-    None
-}
-
-/// Fit the growth of a positive series `x1` sampled at `cpp` by the window rule of the module
-/// documentation; `None` where there is no exponential stretch.
-pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
-    if cpp.len() != x1.len() || cpp.len() < 5 || x1.iter().any(|v| v.is_nan() || *v <= 0.0) {
-        return None;
-    }
-    let y: Vec<f64> = x1.iter().map(|v| v.ln()).collect();
-    let floor = y[0];
-    // Later slow drifts (the nonlinear regime) are not part of the fit.
-    let last = first_saturation(cpp, &y).unwrap_or(y.len() - 1);
-    let y = &y[..=last];
-    let top = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let rise = top - floor;
-    if rise < MIN_RISE {
-        return None;
-    }
-    let (lo, hi) = (floor + WINDOW.0 * rise, floor + WINDOW.1 * rise);
-    let start = (0..y.len().saturating_sub(2)).find(|&i| y[i..i + 3].iter().all(|&v| v >= lo))?;
-    let end = (start..y.len()).find(|&j| y[j] >= hi)?;
-    let (b, se) = slope(&cpp[start..=end], &y[start..=end])?;
-    Some(GrowthFit {
-        rate: 0.5 * b,
-        stderr: 0.5 * se,
-        from_cpp: cpp[start],
-        to_cpp: cpp[end],
-        samples: end - start + 1,
-    })
-}
 
 /// The column `name` of a record's rows with their cpp (`None` when it was not sampled).
 fn column(record: &RunRecord, name: &str) -> Option<(Vec<f64>, Vec<f64>)> {
@@ -455,18 +337,4 @@ pub fn zero_crossings(lines: &[Value]) -> Vec<PointCrossing> {
         }
     }
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn flat_noise_has_no_growth() {
-        let c: Vec<f64> = (0..41).map(|i| 10.0 * i as f64).collect();
-        let x: Vec<f64> = (0..41)
-            .map(|i| 1.0 + 0.3 * ((i * 7 % 5) as f64 / 5.0))
-            .collect();
-        assert_eq!(fit(&c, &x), None);
-    }
 }

@@ -889,7 +889,8 @@ fn bisecting_scan_resumes_shards_over_points_and_reports_the_saving() {
 
 #[test]
 fn growth_fit_recovers_a_noisy_exponential_and_theory_crosses_zero_at_the_critical_size() {
-    use granhcs_gpu::scan::growth::{fit, theory_rate};
+    use granhcs_gpu::growth_fit::fit;
+    use granhcs_gpu::scan::growth::theory_rate;
     use granhcs_gpu::theory::{evaluate, Sonine};
     // X = F (1 + G/(1 + G/S)), G = exp(2 s c): noise floor F, exponential growth of the
     // amplitude at s per cpp, saturation at S·F; times log-normal noise of 10%, sampled every

@@ -123,7 +123,7 @@ fn the_growth_window_recovers_a_known_rate_from_dense_noisy_samples() {
         let mut rates = Vec::new();
         for _ in 0..20 {
             let (c, x) = noisy_growth(&mut rng, s, 1.0);
-            let f = growth::fit(&c, &x).expect("a window");
+            let f = granhcs_gpu::growth_fit::fit(&c, &x).expect("a window");
             assert!(
                 (f.rate - s).abs() <= 0.06 * s + 4.0 * f.stderr,
                 "s = {s}: {f:?}"
@@ -151,9 +151,9 @@ fn sparse_samples_miss_fast_growth_that_dense_samples_resolve() {
     // biased one), every cpp about twenty.
     let mut rng = rand::rngs::StdRng::seed_from_u64(9);
     let (c, x) = noisy_growth(&mut rng, 0.09, 10.0);
-    let sparse = growth::fit(&c, &x);
+    let sparse = granhcs_gpu::growth_fit::fit(&c, &x);
     let (c, x) = noisy_growth(&mut rng, 0.09, 1.0);
-    let dense = growth::fit(&c, &x).unwrap();
+    let dense = granhcs_gpu::growth_fit::fit(&c, &x).unwrap();
     assert!(dense.samples >= 10, "{dense:?}");
     assert!(sparse.is_none_or(|f| f.samples < 5), "{sparse:?}");
 }

@@ -4,10 +4,12 @@
 //! per step the dispatches and pipeline barriers; and from these the rate a bandwidth-bound GPU
 //! gives, N·B / (dispatches · t_dispatch + bytes / bandwidth).
 //!
-//! The tables below are read off `shaders/*.wgsl` (the binding numbers are the shaders'
-//! `@binding`s); the test `gpu_cost_model_matches_the_shaders` (tests/all/gpu_cost.rs) checks,
-//! through naga, that every storage binding of every modelled kernel is listed, with the element
-//! size the shader declares, and that a binding the model writes is `read_write`.
+//! The tables below are read off `shaders/*.wgsl` and name each buffer as the shader and the
+//! kernel registry (`dem_kernels!` in src/dem/gpu/kernels.rs, which holds the binding numbers and
+//! kinds) do; the test `gpu_cost_model_matches_the_shaders` (tests/all/gpu_cost.rs) checks,
+//! through naga and the registry, that every storage binding of every modelled kernel is listed,
+//! with the element size the shader declares, and that a binding the model writes is
+//! `read_write`.
 //!
 //! What the model counts. *Streamed* bytes are accesses at the invocation's own index (or its
 //! own list), which a warp makes to consecutive addresses: device memory must move them. *Gathered*
@@ -94,11 +96,10 @@ pub enum Per {
     Dispatch,
 }
 
-/// One buffer access pattern of a kernel.
+/// One buffer access pattern of a kernel, by the buffer's name in the shader and in the kernel
+/// registry (`crate::dem::gpu::kernels`, which holds its binding number and kind).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Access {
-    /// The shader's `@binding` (group 0).
-    pub binding: u32,
     /// The shader's name of the buffer.
     pub name: &'static str,
     /// Its element type.
@@ -114,7 +115,6 @@ pub struct Access {
 }
 
 const fn a(
-    binding: u32,
     name: &'static str,
     element: Element,
     reads: f64,
@@ -123,7 +123,6 @@ const fn a(
     gathered: bool,
 ) -> Access {
     Access {
-        binding,
         name,
         element,
         reads,
@@ -166,19 +165,19 @@ macro_rules! force_kick_accesses {
     (forces $fw:expr, contacts $cw:expr, collisions $kr:expr, $kw:expr,
      max_overlap $mr:expr, $mw:expr, stats $sw:expr) => {
         [
-            a(2, "positions", Vec4Real, 1.0, 0.0, Particle, false),
-            a(2, "positions", Vec4Real, 1.0, 0.0, ListEntry, true),
-            a(3, "velocities", Vec4Real, 1.0, 0.0, Particle, false),
-            a(3, "velocities", Vec4Real, 1.0, 0.0, Contact, true),
-            a(4, "position_at_build", Vec4Real, 1.0, 0.0, Particle, false),
-            a(5, "neighbours", U32, 1.0, 0.0, ListEntry, false),
-            a(6, "forces", Vec4Real, 0.0, $fw, Particle, false),
-            a(7, "contacts", U32, 0.0, $cw, Particle, false),
-            a(8, "collisions", U32, $kr, $kw, Particle, false),
-            a(9, "max_overlap", Real, $mr, $mw, Particle, false),
-            a(10, "positions_out", Vec4Real, 0.0, 1.0, Particle, false),
-            a(11, "velocities_out", Vec4Real, 0.0, 1.0, Particle, false),
-            a(12, "stats", U32, 0.0, $sw, Dispatch, false),
+            a("positions", Vec4Real, 1.0, 0.0, Particle, false),
+            a("positions", Vec4Real, 1.0, 0.0, ListEntry, true),
+            a("velocities", Vec4Real, 1.0, 0.0, Particle, false),
+            a("velocities", Vec4Real, 1.0, 0.0, Contact, true),
+            a("position_at_build", Vec4Real, 1.0, 0.0, Particle, false),
+            a("neighbours", U32, 1.0, 0.0, ListEntry, false),
+            a("forces", Vec4Real, 0.0, $fw, Particle, false),
+            a("contacts", U32, 0.0, $cw, Particle, false),
+            a("collisions", U32, $kr, $kw, Particle, false),
+            a("max_overlap", Real, $mr, $mw, Particle, false),
+            a("positions_out", Vec4Real, 0.0, 1.0, Particle, false),
+            a("velocities_out", Vec4Real, 0.0, 1.0, Particle, false),
+            a("stats", U32, 0.0, $sw, Dispatch, false),
         ]
     };
 }
@@ -190,9 +189,9 @@ pub const KERNELS: &[KernelCost] = &[
         file: "rebuild_test.wgsl",
         when: When::Step,
         accesses: &[
-            a(0, "full_args", U32, 1.0, 0.0, Dispatch, false),
-            a(1, "dispatch_args", U32, 0.0, 1.0, Dispatch, false),
-            a(2, "stats", U32, 1.0, 1.0, Dispatch, false),
+            a("full_args", U32, 1.0, 0.0, Dispatch, false),
+            a("dispatch_args", U32, 0.0, 1.0, Dispatch, false),
+            a("stats", U32, 1.0, 1.0, Dispatch, false),
         ],
     },
     // Between checks: force, both kicks and the drift (DRIFT = true).
@@ -217,15 +216,15 @@ pub const KERNELS: &[KernelCost] = &[
         file: "reduce_particles.wgsl",
         when: When::Check,
         accesses: &[
-            a(1, "velocities", Vec4Real, 1.0, 0.0, Particle, false),
-            a(2, "contacts", U32, 1.0, 0.0, Particle, false),
-            a(3, "collisions", U32, 1.0, 0.0, Particle, false),
-            a(4, "max_overlap", Real, 1.0, 1.0, Particle, false),
-            a(5, "partials_real", Vec4Real, 0.0, 2.0, Partial, false),
-            a(6, "partials_u32", Vec4U32, 0.0, 1.0, Partial, false),
-            a(7, "last_totals", Vec4Real, 1.0, 0.0, Dispatch, false),
+            a("velocities", Vec4Real, 1.0, 0.0, Particle, false),
+            a("contacts", U32, 1.0, 0.0, Particle, false),
+            a("collisions", U32, 1.0, 0.0, Particle, false),
+            a("max_overlap", Real, 1.0, 1.0, Particle, false),
+            a("partials_real", Vec4Real, 0.0, 2.0, Partial, false),
+            a("partials_u32", Vec4U32, 0.0, 1.0, Partial, false),
+            a("last_totals", Vec4Real, 1.0, 0.0, Dispatch, false),
             // The NaN/overflow bit test reads positions as well as velocities.
-            a(8, "positions", Vec4Real, 1.0, 0.0, Particle, false),
+            a("positions", Vec4Real, 1.0, 0.0, Particle, false),
         ],
     },
     // Every pass of the reduction after reduce_particles (the inner ones and the last, which
@@ -235,13 +234,13 @@ pub const KERNELS: &[KernelCost] = &[
         file: "reduce_final.wgsl",
         when: When::Check,
         accesses: &[
-            a(1, "in_real", Vec4Real, 2.0, 0.0, Partial, false),
-            a(2, "in_u32", Vec4U32, 1.0, 0.0, Partial, false),
-            a(3, "out_real", Vec4Real, 0.0, 2.0 / 256.0, Partial, false),
-            a(4, "out_u32", Vec4U32, 0.0, 1.0 / 256.0, Partial, false),
-            a(5, "history_real", Vec4Real, 0.0, 2.0, Dispatch, false),
-            a(6, "history_u32", Vec4U32, 0.0, 1.0, Dispatch, false),
-            a(7, "stats", U32, 1.0, 1.0, Dispatch, false),
+            a("in_real", Vec4Real, 2.0, 0.0, Partial, false),
+            a("in_u32", Vec4U32, 1.0, 0.0, Partial, false),
+            a("out_real", Vec4Real, 0.0, 2.0 / 256.0, Partial, false),
+            a("out_u32", Vec4U32, 0.0, 1.0 / 256.0, Partial, false),
+            a("history_real", Vec4Real, 0.0, 2.0, Dispatch, false),
+            a("history_u32", Vec4U32, 0.0, 1.0, Dispatch, false),
+            a("stats", U32, 1.0, 1.0, Dispatch, false),
         ],
     },
     KernelCost {
@@ -249,10 +248,10 @@ pub const KERNELS: &[KernelCost] = &[
         file: "rescale.wgsl",
         when: When::Check,
         accesses: &[
-            a(2, "reduction", Vec4Real, 1.0, 0.0, Dispatch, false),
-            a(3, "stats", U32, 1.0, 0.0, Dispatch, false),
-            a(4, "velocities", Vec4Real, 1.0, 1.0, Particle, false),
-            a(5, "history_real", Vec4Real, 0.0, 1.0, Dispatch, false),
+            a("reduction", Vec4Real, 1.0, 0.0, Dispatch, false),
+            a("stats", U32, 1.0, 0.0, Dispatch, false),
+            a("velocities", Vec4Real, 1.0, 1.0, Particle, false),
+            a("history_real", Vec4Real, 0.0, 1.0, Dispatch, false),
         ],
     },
     KernelCost {
@@ -260,9 +259,9 @@ pub const KERNELS: &[KernelCost] = &[
         file: "cpp_gate.wgsl",
         when: When::Check,
         accesses: &[
-            a(0, "reduction_u32", Vec4U32, 1.0, 0.0, Dispatch, false),
-            a(1, "goal", U32, 1.0, 0.0, Dispatch, false),
-            a(2, "gate_args", U32, 0.0, 1.0, Dispatch, false),
+            a("reduction_u32", Vec4U32, 1.0, 0.0, Dispatch, false),
+            a("goal", U32, 1.0, 0.0, Dispatch, false),
+            a("gate_args", U32, 0.0, 1.0, Dispatch, false),
         ],
     },
     // The first step after a check starts with kick_drift (its force was kept by force_kick).
@@ -271,13 +270,13 @@ pub const KERNELS: &[KernelCost] = &[
         file: "kick_drift.wgsl",
         when: When::Check,
         accesses: &[
-            a(2, "forces", Vec4Real, 1.0, 0.0, Particle, false),
-            a(3, "velocities", Vec4Real, 1.0, 1.0, Particle, false),
-            a(4, "positions", Vec4Real, 1.0, 1.0, Particle, false),
-            a(5, "displacement", Vec4Real, 1.0, 1.0, Particle, false),
-            a(6, "displacement_sq", Real, 0.0, 1.0, Particle, false),
-            a(7, "stats", U32, 0.0, 1.0, Dispatch, false),
-            a(8, "position_at_build", Vec4Real, 1.0, 0.0, Particle, false),
+            a("forces", Vec4Real, 1.0, 0.0, Particle, false),
+            a("velocities", Vec4Real, 1.0, 1.0, Particle, false),
+            a("positions", Vec4Real, 1.0, 1.0, Particle, false),
+            a("displacement", Vec4Real, 1.0, 1.0, Particle, false),
+            a("displacement_sq", Real, 0.0, 1.0, Particle, false),
+            a("stats", U32, 0.0, 1.0, Dispatch, false),
+            a("position_at_build", Vec4Real, 1.0, 0.0, Particle, false),
         ],
     },
     KernelCost {
@@ -285,10 +284,10 @@ pub const KERNELS: &[KernelCost] = &[
         file: "cell_count.wgsl",
         when: When::Rebuild,
         accesses: &[
-            a(2, "positions", Vec4Real, 1.0, 0.0, Particle, false),
-            a(3, "cell_of", U32, 0.0, 1.0, Particle, false),
-            a(4, "cell_slot", U32, 0.0, 1.0, Particle, false),
-            a(5, "cell_counts", U32, 1.0, 1.0, Particle, true),
+            a("positions", Vec4Real, 1.0, 0.0, Particle, false),
+            a("cell_of", U32, 0.0, 1.0, Particle, false),
+            a("cell_slot", U32, 0.0, 1.0, Particle, false),
+            a("cell_counts", U32, 1.0, 1.0, Particle, true),
         ],
     },
     // The scan of the cell counts (level 0 scan and add; the higher levels are 1/256 of it).
@@ -297,9 +296,9 @@ pub const KERNELS: &[KernelCost] = &[
         file: "cell_scan.wgsl",
         when: When::Rebuild,
         accesses: &[
-            a(1, "input", U32, 1.0, 1.0, Cell, false),
-            a(2, "output", U32, 1.0, 2.0, Cell, false),
-            a(3, "block_sums", U32, 1.0 / 256.0, 1.0 / 256.0, Cell, false),
+            a("input", U32, 1.0, 1.0, Cell, false),
+            a("output", U32, 1.0, 2.0, Cell, false),
+            a("block_sums", U32, 1.0 / 256.0, 1.0 / 256.0, Cell, false),
         ],
     },
     // Twice per rebuild: once with cell_count's atomic slots, once with cell_rank's (the
@@ -309,10 +308,10 @@ pub const KERNELS: &[KernelCost] = &[
         file: "cell_scatter.wgsl",
         when: When::Rebuild,
         accesses: &[
-            a(1, "cell_of", U32, 2.0, 0.0, Particle, false),
-            a(2, "cell_slot", U32, 2.0, 0.0, Particle, false),
-            a(3, "cell_start", U32, 2.0, 0.0, Particle, true),
-            a(4, "sorted_index", U32, 0.0, 2.0, Particle, true),
+            a("cell_of", U32, 2.0, 0.0, Particle, false),
+            a("cell_slot", U32, 2.0, 0.0, Particle, false),
+            a("cell_start", U32, 2.0, 0.0, Particle, true),
+            a("sorted_index", U32, 0.0, 2.0, Particle, true),
         ],
     },
     // Each particle's rank of index in its cell: its cell's run of the sorted index (the
@@ -322,10 +321,10 @@ pub const KERNELS: &[KernelCost] = &[
         file: "cell_rank.wgsl",
         when: When::Rebuild,
         accesses: &[
-            a(1, "cell_of", U32, 1.0, 0.0, Particle, false),
-            a(2, "cell_start", U32, 2.0, 0.0, Particle, true),
-            a(3, "sorted_index", U32, 1.0 / 27.0, 0.0, Candidate, true),
-            a(4, "cell_slot", U32, 0.0, 1.0, Particle, false),
+            a("cell_of", U32, 1.0, 0.0, Particle, false),
+            a("cell_start", U32, 2.0, 0.0, Particle, true),
+            a("sorted_index", U32, 1.0 / 27.0, 0.0, Candidate, true),
+            a("cell_slot", U32, 0.0, 1.0, Particle, false),
         ],
     },
     // Two dispatches (gather front → back, copy back → front): two of everything per particle.
@@ -334,19 +333,19 @@ pub const KERNELS: &[KernelCost] = &[
         file: "reorder.wgsl",
         when: When::Rebuild,
         accesses: &[
-            a(1, "index", U32, 2.0, 0.0, Particle, false),
-            a(2, "src_positions", Vec4Real, 2.0, 0.0, Particle, false),
-            a(3, "src_velocities", Vec4Real, 2.0, 0.0, Particle, false),
-            a(4, "src_forces", Vec4Real, 2.0, 0.0, Particle, false),
-            a(5, "src_collisions", U32, 2.0, 0.0, Particle, false),
-            a(6, "src_max_overlap", Real, 2.0, 0.0, Particle, false),
-            a(7, "src_particle_id", U32, 2.0, 0.0, Particle, false),
-            a(8, "dst_positions", Vec4Real, 0.0, 2.0, Particle, false),
-            a(9, "dst_velocities", Vec4Real, 0.0, 2.0, Particle, false),
-            a(10, "dst_forces", Vec4Real, 0.0, 2.0, Particle, false),
-            a(11, "dst_collisions", U32, 0.0, 2.0, Particle, false),
-            a(12, "dst_max_overlap", Real, 0.0, 2.0, Particle, false),
-            a(13, "dst_particle_id", U32, 0.0, 2.0, Particle, false),
+            a("index", U32, 2.0, 0.0, Particle, false),
+            a("src_positions", Vec4Real, 2.0, 0.0, Particle, false),
+            a("src_velocities", Vec4Real, 2.0, 0.0, Particle, false),
+            a("src_forces", Vec4Real, 2.0, 0.0, Particle, false),
+            a("src_collisions", U32, 2.0, 0.0, Particle, false),
+            a("src_max_overlap", Real, 2.0, 0.0, Particle, false),
+            a("src_particle_id", U32, 2.0, 0.0, Particle, false),
+            a("dst_positions", Vec4Real, 0.0, 2.0, Particle, false),
+            a("dst_velocities", Vec4Real, 0.0, 2.0, Particle, false),
+            a("dst_forces", Vec4Real, 0.0, 2.0, Particle, false),
+            a("dst_collisions", U32, 0.0, 2.0, Particle, false),
+            a("dst_max_overlap", Real, 0.0, 2.0, Particle, false),
+            a("dst_particle_id", U32, 0.0, 2.0, Particle, false),
         ],
     },
     // 3 × 3 rows of the stencil, two runs of cells each, two cell starts per run.
@@ -355,14 +354,14 @@ pub const KERNELS: &[KernelCost] = &[
         file: "neighbour_build.wgsl",
         when: When::Rebuild,
         accesses: &[
-            a(2, "positions", Vec4Real, 1.0, 0.0, Particle, false),
-            a(2, "positions", Vec4Real, 1.0, 0.0, Candidate, true),
-            a(3, "cell_start", U32, 36.0, 0.0, Particle, true),
-            a(4, "neighbour_count", U32, 0.0, 1.0, Particle, false),
-            a(5, "neighbours", U32, 0.0, 1.0, ListEntry, false),
-            a(6, "position_at_build", Vec4Real, 0.0, 1.0, Particle, false),
-            a(7, "displacement", Vec4Real, 0.0, 1.0, Particle, false),
-            a(8, "stats", U32, 1.0, 0.0, Dispatch, false),
+            a("positions", Vec4Real, 1.0, 0.0, Particle, false),
+            a("positions", Vec4Real, 1.0, 0.0, Candidate, true),
+            a("cell_start", U32, 36.0, 0.0, Particle, true),
+            a("neighbour_count", U32, 0.0, 1.0, Particle, false),
+            a("neighbours", U32, 0.0, 1.0, ListEntry, false),
+            a("position_at_build", Vec4Real, 0.0, 1.0, Particle, false),
+            a("displacement", Vec4Real, 0.0, 1.0, Particle, false),
+            a("stats", U32, 1.0, 0.0, Dispatch, false),
         ],
     },
 ];

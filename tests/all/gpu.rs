@@ -385,7 +385,7 @@ fn dem_params_layouts_match_wgsl() {
 #[test]
 fn dem_kernel_bindings_match_wgsl() {
     // The one Rust declaration of each kernel's bindings against the WGSL's @bindings: same
-    // count, same order, same kind (uniform, read-only or read-write storage).
+    // count, same order, same name, same kind (uniform, read-only or read-write storage).
     for kernel in DEM_KERNELS {
         let file = kernel.kernel.file;
         let module = shaders::parse(
@@ -394,7 +394,7 @@ fn dem_kernel_bindings_match_wgsl() {
             Precision::F32,
         )
         .unwrap();
-        let mut found: Vec<(u32, Binding)> = module
+        let mut found: Vec<(u32, String, Binding)> = module
             .global_variables
             .iter()
             .filter_map(|(_, var)| {
@@ -411,15 +411,16 @@ fn dem_kernel_bindings_match_wgsl() {
                     }
                     other => panic!("{file}: binding in {other:?}"),
                 };
-                Some((binding.binding, kind))
+                Some((binding.binding, var.name.clone().unwrap_or_default(), kind))
             })
             .collect();
-        found.sort_by_key(|&(b, _)| b);
-        let declared: Vec<(u32, Binding)> = kernel
+        found.sort_by_key(|(b, _, _)| *b);
+        let declared: Vec<(u32, String, Binding)> = kernel
             .bindings
             .iter()
+            .zip(kernel.names)
             .enumerate()
-            .map(|(i, &b)| (i as u32, b))
+            .map(|(i, (&b, &name))| (i as u32, name.to_string(), b))
             .collect();
         assert_eq!(found, declared, "{file}: WGSL (left) and Rust (right)");
     }
@@ -477,27 +478,13 @@ fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
 #[test]
 fn every_registered_kernel_names_a_comparison_test_that_exists() {
     // The registry names, for each kernel, the test that compares it with its CPU counterpart;
-    // that test must exist in tests/all/, and a kernel with a CPU mirror file has it under its
-    // own name in src/dem/cpu/mirror/.
+    // that test must exist in tests/all/, and a kernel the registry says is mirrored has its
+    // mirror file under its own name in src/dem/cpu/mirror/ (and no other has one).
     let root = crate::common::source_dir();
     let tests: String = std::fs::read_dir(root.join("tests/all"))
         .unwrap()
         .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap())
         .collect();
-    let mirrored = [
-        "cell_count",
-        "cell_rank",
-        "cell_scan",
-        "cell_scatter",
-        "reorder",
-        "neighbour_build",
-        "contact_forces",
-        "kick_drift",
-        "kick",
-        "rescale",
-        "reduce_particles",
-        "reduce_final",
-    ];
     for kernel in DEM_KERNELS {
         let test = kernel.compared_by;
         assert!(
@@ -509,7 +496,7 @@ fn every_registered_kernel_names_a_comparison_test_that_exists() {
         let mirror = root.join(format!("src/dem/cpu/mirror/{stem}.rs"));
         assert_eq!(
             mirror.exists(),
-            mirrored.contains(&stem),
+            kernel.mirrored,
             "{}: mirror file {}",
             kernel.kernel.file,
             mirror.display()

@@ -54,25 +54,31 @@ fn gpu_cost_model_matches_the_shaders() {
             // Every storage binding of the shader is modelled...
             for (binding, name, _, _) in &bindings {
                 assert!(
-                    k.accesses
-                        .iter()
-                        .any(|a| a.binding == *binding && a.name == name),
+                    k.accesses.iter().any(|a| a.name == name),
                     "{} ({}): the shader's binding {binding} `{name}` is not in the cost model",
                     k.name,
                     k.file
                 );
             }
-            // ... and every modelled access is a storage binding of that name and element size.
+            // ... and every modelled access is a storage binding of that name and element size,
+            // at the binding the registry gives that name.
             for a in k.accesses {
-                let (_, _, stride, writable) = bindings
+                let (registered, kind) = declared.binding(a.name).unwrap_or_else(|| {
+                    panic!(
+                        "{}: the model's buffer `{}` is not in the registry's {}",
+                        k.name, a.name, k.file
+                    )
+                });
+                let (binding, _, stride, writable) = bindings
                     .iter()
-                    .find(|(b, n, _, _)| *b == a.binding && n == a.name)
+                    .find(|(_, n, _, _)| n == a.name)
                     .unwrap_or_else(|| {
                         panic!(
-                            "{}: the model's binding {} `{}` is not in the shader",
-                            k.name, a.binding, a.name
+                            "{}: the model's buffer `{}` is not in the shader",
+                            k.name, a.name
                         )
                     });
+                assert_eq!(*binding, registered, "{}: `{}`", k.name, a.name);
                 assert_eq!(
                     u64::from(*stride),
                     a.element.bytes(real_bytes),
@@ -88,7 +94,7 @@ fn gpu_cost_model_matches_the_shaders() {
                         k.name, a.name
                     );
                     assert_eq!(
-                        declared.bindings[a.binding as usize],
+                        kind,
                         Binding::ReadWrite,
                         "{}: `{}` written but not declared ReadWrite in kernels.rs",
                         k.name,

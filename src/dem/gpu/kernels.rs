@@ -29,26 +29,42 @@ pub enum Binding {
 
 use Binding::{Read, ReadWrite, Uniform};
 
-/// One kernel of the engine: its WGSL file, its bindings in `@binding` order (0, 1, …) and the
-/// test that compares it with its CPU counterpart.
+/// One kernel of the engine: its WGSL file, its bindings in `@binding` order (0, 1, …) with the
+/// shader's names for them, the test that compares it with its CPU counterpart, and whether
+/// that counterpart is a mirror file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DemKernel {
     /// The file in `shaders/` (entry point `main`).
     pub kernel: Kernel,
     /// The bindings of group 0, in order.
     pub bindings: &'static [Binding],
+    /// The shader's name of each binding, in the same order (what dem-gpu's cost model,
+    /// `crate::bench::gpu_cost`, names its accesses by).
+    pub names: &'static [&'static str],
     /// The test function (in tests/all/) that checks this kernel against its CPU mirror or the
     /// host logic it replaces.
     pub compared_by: &'static str,
+    /// Whether it has a CPU mirror, `src/dem/cpu/mirror/<name>.rs` (the mirror rule); without
+    /// one, `compared_by` holds it to the unfused path or host decision it replaces.
+    pub mirrored: bool,
 }
 
-/// The registry: for each kernel, its doc line, `name: CONST [bindings] compared_by "test"`,
-/// then its pipeline variants `variant(OVERRIDE = value)` sharing its layout. The file is
+impl DemKernel {
+    /// The binding named `name` in the shader: its number and kind.
+    pub fn binding(&self, name: &str) -> Option<(u32, Binding)> {
+        let i = self.names.iter().position(|n| *n == name)?;
+        Some((i as u32, self.bindings[i]))
+    }
+}
+
+/// The registry: for each kernel, its doc line, `name: CONST [binding: Kind, …] compared_by
+/// "test" mirror true|false` (the bindings named as in the shader), then its pipeline variants `variant(OVERRIDE = value)` sharing its layout. The file is
 /// `shaders/<name>.wgsl`; the pipeline field of [`DemKernels`] is `<name>`.
 macro_rules! dem_kernels {
     ($(
         $(#[$attr:meta])*
-        $name:ident: $konst:ident [$($binding:ident),* $(,)?] compared_by $test:literal
+        $name:ident: $konst:ident [$($bname:ident: $binding:ident),* $(,)?]
+        compared_by $test:literal mirror $mirror:literal
         $(, $(#[$vattr:meta])* $variant:ident($key:literal = $value:literal))*;
     )*) => {
         $(
@@ -61,7 +77,9 @@ macro_rules! dem_kernels {
                     )),
                 },
                 bindings: &[$($binding),*],
+                names: &[$(stringify!($bname)),*],
                 compared_by: $test,
+                mirrored: $mirror,
             };
         )*
 
@@ -133,88 +151,122 @@ macro_rules! dem_kernels {
 
 dem_kernels! {
     /// `cell_count`: grid, sim, positions, cell of particle, slot in cell, cell counts (atomic).
-    cell_count: CELL_COUNT [Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite]
-        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    cell_count: CELL_COUNT [
+        grid: Uniform, sim: Uniform, positions: Read, cell_of: ReadWrite, cell_slot: ReadWrite,
+        cell_counts: ReadWrite,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `cell_rank`: grid, cell of particle, cell starts, sorted index, slot in cell (the
     /// deterministic slot: rank of index within the cell).
-    cell_rank: CELL_RANK [Uniform, Read, Read, Read, ReadWrite]
-        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    cell_rank: CELL_RANK [
+        grid: Uniform, cell_of: Read, cell_start: Read, sorted_index: Read, cell_slot: ReadWrite,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `cell_scan`: pass params, input (zeroed as read), output, block sums.
-    cell_scan: CELL_SCAN [Uniform, ReadWrite, ReadWrite, ReadWrite]
-        compared_by "the_multi_level_scan_is_exact_for_one_two_and_three_levels";
+    cell_scan: CELL_SCAN [
+        params: Uniform, input: ReadWrite, output: ReadWrite, block_sums: ReadWrite,
+    ]
+        compared_by "the_multi_level_scan_is_exact_for_one_two_and_three_levels" mirror true;
     /// `cell_scatter`: grid, cell of particle, slot in cell, cell starts, sorted index.
-    cell_scatter: CELL_SCATTER [Uniform, Read, Read, Read, ReadWrite]
-        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    cell_scatter: CELL_SCATTER [
+        grid: Uniform, cell_of: Read, cell_slot: Read, cell_start: Read, sorted_index: ReadWrite,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `reorder`: grid, index, six sources (positions, velocities, forces, collisions, max
     /// overlap, particle id), six destinations in the same order.
     reorder: REORDER [
-        Uniform, Read, Read, Read, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite,
-        ReadWrite, ReadWrite, ReadWrite,
-    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+        grid: Uniform, index: Read, src_positions: Read, src_velocities: Read, src_forces: Read,
+        src_collisions: Read, src_max_overlap: Read, src_particle_id: Read,
+        dst_positions: ReadWrite, dst_velocities: ReadWrite, dst_forces: ReadWrite,
+        dst_collisions: ReadWrite, dst_max_overlap: ReadWrite, dst_particle_id: ReadWrite,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `neighbour_build`: grid, sim, positions, cell starts, neighbour counts, neighbours,
     /// positions at build, displacements, stats (atomic; word 0: largest count).
     neighbour_build: NEIGHBOUR_BUILD [
-        Uniform, Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+        grid: Uniform, sim: Uniform, positions: Read, cell_start: Read, neighbour_count: ReadWrite,
+        neighbours: ReadWrite, position_at_build: ReadWrite, displacement: ReadWrite,
+        stats: ReadWrite,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `contact_forces`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
     /// contacts, collisions, max overlap.
     contact_forces: CONTACT_FORCES [
-        Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+        grid: Uniform, sim: Uniform, positions: Read, velocities: Read, neighbour_count: Read,
+        neighbours: Read, forces: ReadWrite, contacts: ReadWrite, collisions: ReadWrite,
+        max_overlap: ReadWrite,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared
     /// displacements, stats (atomic; word 3: the rebuild flag), positions at build (the rebuild
     /// decision).
     kick_drift: KICK_DRIFT [
-        Uniform, Uniform, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite, Read,
-    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32",
+        grid: Uniform, sim: Uniform, forces: Read, velocities: ReadWrite, positions: ReadWrite,
+        displacement: ReadWrite, displacement_sq: ReadWrite, stats: ReadWrite,
+        position_at_build: Read,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true,
         /// [`KICK_DRIFT`] with `KICK_FIRST = true`: the previous step's kick, then kick_drift
         /// (the same bind groups as `kick_drift`).
         kick_kick_drift("KICK_FIRST" = 1.0);
     /// `kick`: grid, sim, forces, velocities.
-    kick: KICK [Uniform, Uniform, Read, ReadWrite]
-        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    kick: KICK [grid: Uniform, sim: Uniform, forces: Read, velocities: ReadWrite]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `force_kick_drift`: grid, sim, positions, velocities, positions at build (with the list
     /// lengths), neighbours, forces, contacts, collisions, max overlap, positions out,
     /// velocities out, stats (atomic; word 3: the rebuild flag).
     force_kick_drift: FORCE_KICK_DRIFT [
-        Uniform, Uniform, Read, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-        ReadWrite, ReadWrite, ReadWrite,
-    ] compared_by "fused_steps_equal_unfused_steps",
+        grid: Uniform, sim: Uniform, positions: Read, velocities: Read, position_at_build: Read,
+        neighbours: Read, forces: ReadWrite, contacts: ReadWrite, collisions: ReadWrite,
+        max_overlap: ReadWrite, positions_out: ReadWrite, velocities_out: ReadWrite,
+        stats: ReadWrite,
+    ]
+        compared_by "fused_steps_equal_unfused_steps" mirror false,
         /// [`FORCE_KICK_DRIFT`] with `DRIFT = false`: force and the first kick only (the step
         /// before a check; the same bind groups as `force_kick_drift`).
         force_kick("DRIFT" = 0.0);
     /// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).
-    rescale: RESCALE [Uniform, Uniform, Read, Read, ReadWrite, ReadWrite]
-        compared_by "a_run_of_1000_steps_matches_dem_cpu_within_1e_9_in_f64";
+    rescale: RESCALE [
+        grid: Uniform, sim: Uniform, reduction: Read, stats: Read, velocities: ReadWrite,
+        history_real: ReadWrite,
+    ]
+        compared_by "a_run_of_1000_steps_matches_dem_cpu_within_1e_9_in_f64" mirror true;
     /// `reduce_particles`: grid, velocities, contacts, collisions, max overlap (reset), partials
     /// (real, u32), the previous reduction's totals (the reference of the a2 moments),
     /// positions (the NaN check).
     reduce_particles: REDUCE_PARTICLES [
-        Uniform, Read, Read, Read, ReadWrite, ReadWrite, ReadWrite, Read, Read,
-    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+        grid: Uniform, velocities: Read, contacts: Read, collisions: Read, max_overlap: ReadWrite,
+        partials_real: ReadWrite, partials_u32: ReadWrite, last_totals: Read, positions: Read,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `reduce_final`: pass params, input partials (real, u32), output partials (real, u32),
     /// history (real, u32), stats (atomic; word 2: reductions recorded).
     reduce_final: REDUCE_FINAL [
-        Uniform, Read, Read, ReadWrite, ReadWrite, ReadWrite, ReadWrite, ReadWrite,
-    ] compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32",
+        params: Uniform, in_real: Read, in_u32: Read, out_real: ReadWrite, out_u32: ReadWrite,
+        history_real: ReadWrite, history_u32: ReadWrite, stats: ReadWrite,
+    ]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true,
         /// [`REDUCE_FINAL`] with `COUNT_ONLY = true`: counts a check in stats word 2 and
         /// nothing else; recorded after the last pass with the `per_replica_reduce` variant
         /// (the same bind group as that pass).
         reduce_count("COUNT_ONLY" = 1.0);
     /// `rebuild_test`: full dispatch arguments, dispatch arguments (indirect), stats (atomic;
     /// word 1: rebuilds, word 3: the rebuild flag, consumed).
-    rebuild_test: REBUILD_TEST [Read, ReadWrite, ReadWrite]
-        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32";
+    rebuild_test: REBUILD_TEST [full_args: Read, dispatch_args: ReadWrite, stats: ReadWrite]
+        compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror false;
     /// `cpp_gate`: the final reduction (u32 part), the goal (collisions low, high; replicas),
     /// the gated dispatches' indirect arguments.
-    cpp_gate: CPP_GATE [Read, Read, ReadWrite]
-        compared_by "advance_to_cpp_stops_at_the_same_check_in_one_submit";
+    cpp_gate: CPP_GATE [reduction_u32: Read, goal: Read, gate_args: ReadWrite]
+        compared_by "advance_to_cpp_stops_at_the_same_check_in_one_submit" mirror false;
     /// `structure_factor`: grid, sim, modes, positions, velocities, partials.
-    structure_factor: STRUCTURE_FACTOR [Uniform, Uniform, Read, Read, Read, ReadWrite]
-        compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance";
+    structure_factor: STRUCTURE_FACTOR [
+        grid: Uniform, sim: Uniform, modes: Read, positions: Read, velocities: Read,
+        partials: ReadWrite,
+    ]
+        compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance" mirror false;
     /// `structure_factor_sum`: pass params (n = workgroups), partials, sums.
-    structure_factor_sum: STRUCTURE_FACTOR_SUM [Uniform, Read, ReadWrite]
-        compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance";
+    structure_factor_sum: STRUCTURE_FACTOR_SUM [params: Uniform, partials: Read, sums: ReadWrite]
+        compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance" mirror false;
 }
 
 /// A compiled kernel of the engine with its bind-group layout.

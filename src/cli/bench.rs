@@ -8,8 +8,10 @@ use std::path::PathBuf;
 
 use clap::ValueEnum;
 
+use crate::bench::device::Device;
+use crate::bench::plan::{BenchPlan, DemPoint, System};
 use crate::bench::trade::{self, TradePlan};
-use crate::bench::{run_plan, table_header, table_line, BenchPlan, DemPoint, Device, System};
+use crate::bench::{run_plan, table_header, table_line};
 use crate::cli::args::{parse_list, DeviceArgs};
 use crate::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use crate::error::InputError;
@@ -352,7 +354,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             plan.systems.len(),
             plan.repeats,
             plan.cpp,
-            crate::bench::MIN_WINDOW_S,
+            crate::bench::window::MIN_WINDOW_S,
             crate::machine::cores(),
             crate::machine::load_average().map_or("?".into(), |l| format!("{l:.2}"))
         );
@@ -417,10 +419,10 @@ fn run_trade(
         let text = std::fs::read_to_string(&path).map_err(|e| {
             InputError::new("--replot", format!("cannot read {}: {e}", path.display()))
         })?;
-        let result = trade::read_csv(&text, plan.systems[0])
+        let result = trade::csv::read_csv(&text, plan.systems[0])
             .map_err(|e| InputError::new("--replot", format!("{}: {e}", path.display())))?;
         for name in ["pareto.svg", "pareto.png"] {
-            trade::plot(&result, &out.join(name))
+            trade::report::plot(&result, &out.join(name))
                 .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
         }
         eprintln!("redrawn from {}", path.display());
@@ -492,8 +494,9 @@ fn run_trade(
         .fold("granhcs-gpu".to_string(), |acc, a| acc + " " + &a);
     let result = trade::measure(&trade_plan, &device, |line| eprintln!("trade: {line}"))
         .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
-    trade::write_all(&result, out, &command).map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
-    let text = trade::markdown(&result, &command);
+    trade::report::write_all(&result, out, &command)
+        .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
+    let text = trade::report::markdown(&result, &command);
     outln!("{text}");
     let files: Vec<PathBuf> = ["trade.csv", "trade.md", "pareto.svg", "pareto.png"]
         .iter()

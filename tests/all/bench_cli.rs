@@ -207,9 +207,8 @@ fn bench_checks_max_neighbours_like_run() {
 /// the default rule (cheapest point within the tolerance at two standard errors).
 #[test]
 fn the_trade_marks_the_pareto_front_and_picks_the_cheapest_accurate_point() {
-    use granhcs_gpu::bench::trade::{
-        choose_default, choose_default_for, mark_pareto, Estimate, Observables, TradePoint,
-    };
+    use granhcs_gpu::bench::trade::pareto::{choose_default, choose_default_for, mark_pareto};
+    use granhcs_gpu::bench::trade::{Estimate, Observables, TradePoint};
     use granhcs_gpu::precision::Precision;
     use granhcs_gpu::protocol::engine::EngineKind;
     // Samples 1, 2, 3: mean 2, sample variance 1, standard error 1/√3.
@@ -315,7 +314,7 @@ fn tiny_trade_with(
     let text = std::fs::read_to_string(dir.join("trade.csv")).unwrap();
     let mut lines = text.lines();
     let header = lines.next().unwrap();
-    assert_eq!(header, granhcs_gpu::bench::trade::CSV_HEADER);
+    assert_eq!(header, granhcs_gpu::bench::trade::csv::CSV_HEADER);
     let keys: Vec<&str> = header.split(',').collect();
     let rows = lines
         .map(|l| {
@@ -365,16 +364,17 @@ fn the_trade_csv_reads_back_and_replots() {
     let dir = std::env::temp_dir().join(format!("granhcs-trade-replot-{}", std::process::id()));
     tiny_trade(&dir, &["--trade-engines", "dem-cpu"]);
     let text = std::fs::read_to_string(dir.join("trade.csv")).unwrap();
-    use granhcs_gpu::bench::{trade, System};
+    use granhcs_gpu::bench::plan::System;
+    use granhcs_gpu::bench::trade;
     let system = System {
         n: 500,
         phi: 0.05,
         e: 0.4,
     };
-    let back = trade::read_csv(&text, system).unwrap();
+    let back = trade::csv::read_csv(&text, system).unwrap();
     assert_eq!(back.points.len(), 2);
-    assert_eq!(trade::csv(&back), text);
-    assert!(trade::read_csv("engine,x\n", system).is_err());
+    assert_eq!(trade::csv::csv(&back), text);
+    assert!(trade::csv::read_csv("engine,x\n", system).is_err());
     for f in ["pareto.svg", "pareto.png"] {
         std::fs::remove_file(dir.join(f)).unwrap();
     }

@@ -1,0 +1,67 @@
+//! What `bench` measures: the systems every engine runs, the soft-sphere settings, the engines,
+//! threads and windows ([`BenchPlan`]).
+
+use crate::precision::Precision;
+use crate::protocol::dem::{default_precision, DemSettings};
+use crate::protocol::engine::EngineKind;
+
+/// One system every engine runs.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct System {
+    /// Particles.
+    pub n: usize,
+    /// Solids fraction.
+    pub phi: f64,
+    /// Restitution.
+    pub e: f64,
+}
+
+/// One soft-sphere setting.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemPoint {
+    /// Softness ε.
+    pub softness: f64,
+    /// Steps per contact S.
+    pub steps_per_contact: f64,
+    /// Precision; `None`: the engine's default (f64 on dem-cpu, f32 on dem-gpu, as in `run`).
+    pub precision: Option<Precision>,
+}
+
+impl DemPoint {
+    /// The settings `engine` runs this point with (its default precision where none is given).
+    pub fn settings(&self, engine: EngineKind, max_neighbours: Option<u32>) -> DemSettings {
+        DemSettings {
+            softness: self.softness,
+            steps_per_contact: self.steps_per_contact,
+            precision: self.precision.unwrap_or_else(|| default_precision(engine)),
+            max_neighbours,
+        }
+    }
+}
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchPlan {
+    /// Engines, in the order of the table (the first one that runs is the ratios' reference).
+    pub engines: Vec<EngineKind>,
+    /// Systems.
+    pub systems: Vec<System>,
+    /// Soft-sphere settings (every dem engine runs each).
+    pub dem_points: Vec<DemPoint>,
+    /// dem-cpu thread counts (each its own rayon pool); edmd is single-threaded.
+    pub threads: Vec<usize>,
+    /// Collisions per particle of one measured window (at least; see [`MIN_WINDOW_S`]).
+    pub cpp: f64,
+    /// Warm-up before the first window, in cpp.
+    pub warmup_cpp: f64,
+    /// Windows per engine; the best is kept.
+    pub repeats: usize,
+    /// edmd's TC model (`--tc`), for systems that collapse without it.
+    pub tc: Option<f64>,
+    /// dem-gpu adapter (substring of its name).
+    pub adapter: Option<String>,
+    /// Seed of the initial state.
+    pub seed: u64,
+    /// dem: neighbour-list capacity per particle (`--max-neighbours`; `None`: the default).
+    pub max_neighbours: Option<u32>,
+}

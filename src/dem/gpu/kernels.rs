@@ -150,30 +150,28 @@ macro_rules! dem_kernels {
 }
 
 dem_kernels! {
-    /// `cell_count`: grid, sim, positions, cell of particle, slot in cell, cell counts (atomic).
+    /// `cell_count`: each particle's cell and a slot in it (cell counts atomic).
     cell_count: CELL_COUNT [
         grid: Uniform, sim: Uniform, positions: Read, cell_of: ReadWrite, cell_slot: ReadWrite,
         cell_counts: ReadWrite,
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
-    /// `cell_rank`: grid, cell of particle, cell starts, sorted index, slot in cell (the
-    /// deterministic slot: rank of index within the cell).
+    /// `cell_rank`: the deterministic slot, the rank of index within the cell.
     cell_rank: CELL_RANK [
         grid: Uniform, cell_of: Read, cell_start: Read, sorted_index: Read, cell_slot: ReadWrite,
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
-    /// `cell_scan`: pass params, input (zeroed as read), output, block sums.
+    /// `cell_scan`: one level of the exclusive scan (its input zeroed as read).
     cell_scan: CELL_SCAN [
         params: Uniform, input: ReadWrite, output: ReadWrite, block_sums: ReadWrite,
     ]
         compared_by "the_multi_level_scan_is_exact_for_one_two_and_three_levels" mirror true;
-    /// `cell_scatter`: grid, cell of particle, slot in cell, cell starts, sorted index.
+    /// `cell_scatter`: the sorted index from each particle's cell start and slot.
     cell_scatter: CELL_SCATTER [
         grid: Uniform, cell_of: Read, cell_slot: Read, cell_start: Read, sorted_index: ReadWrite,
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
-    /// `reorder`: grid, index, six sources (positions, velocities, forces, collisions, max
-    /// overlap, particle id), six destinations in the same order.
+    /// `reorder`: six per-particle buffers gathered in sorted order, sources then destinations.
     reorder: REORDER [
         grid: Uniform, index: Read, src_positions: Read, src_velocities: Read, src_forces: Read,
         src_collisions: Read, src_max_overlap: Read, src_particle_id: Read,
@@ -181,25 +179,22 @@ dem_kernels! {
         dst_collisions: ReadWrite, dst_max_overlap: ReadWrite, dst_particle_id: ReadWrite,
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
-    /// `neighbour_build`: grid, sim, positions, cell starts, neighbour counts, neighbours,
-    /// positions at build, displacements, stats (atomic; word 0: largest count).
+    /// `neighbour_build`: the lists within d + skin (stats atomic; word 0: largest count).
     neighbour_build: NEIGHBOUR_BUILD [
         grid: Uniform, sim: Uniform, positions: Read, cell_start: Read, neighbour_count: ReadWrite,
         neighbours: ReadWrite, position_at_build: ReadWrite, displacement: ReadWrite,
         stats: ReadWrite,
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
-    /// `contact_forces`: grid, sim, positions, velocities, neighbour counts, neighbours, forces,
-    /// contacts, collisions, max overlap.
+    /// `contact_forces`: spring-dashpot forces over the lists, contacts, collisions, overlap.
     contact_forces: CONTACT_FORCES [
         grid: Uniform, sim: Uniform, positions: Read, velocities: Read, neighbour_count: Read,
         neighbours: Read, forces: ReadWrite, contacts: ReadWrite, collisions: ReadWrite,
         max_overlap: ReadWrite,
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
-    /// `kick_drift`: grid, sim, forces, velocities, positions, displacements, squared
-    /// displacements, stats (atomic; word 3: the rebuild flag), positions at build (the rebuild
-    /// decision).
+    /// `kick_drift`: half kick and drift, with the displacements of the rebuild decision (stats
+    /// atomic; word 3: the rebuild flag).
     kick_drift: KICK_DRIFT [
         grid: Uniform, sim: Uniform, forces: Read, velocities: ReadWrite, positions: ReadWrite,
         displacement: ReadWrite, displacement_sq: ReadWrite, stats: ReadWrite,
@@ -209,12 +204,11 @@ dem_kernels! {
         /// [`KICK_DRIFT`] with `KICK_FIRST = true`: the previous step's kick, then kick_drift
         /// (the same bind groups as `kick_drift`).
         kick_kick_drift("KICK_FIRST" = 1.0);
-    /// `kick`: grid, sim, forces, velocities.
+    /// `kick`: the second half kick.
     kick: KICK [grid: Uniform, sim: Uniform, forces: Read, velocities: ReadWrite]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
-    /// `force_kick_drift`: grid, sim, positions, velocities, positions at build (with the list
-    /// lengths), neighbours, forces, contacts, collisions, max overlap, positions out,
-    /// velocities out, stats (atomic; word 3: the rebuild flag).
+    /// `force_kick_drift`: force, both half kicks and the next drift in one pass (positions at
+    /// build carry the list lengths; stats atomic; word 3: the rebuild flag).
     force_kick_drift: FORCE_KICK_DRIFT [
         grid: Uniform, sim: Uniform, positions: Read, velocities: Read, position_at_build: Read,
         neighbours: Read, forces: ReadWrite, contacts: ReadWrite, collisions: ReadWrite,
@@ -225,22 +219,21 @@ dem_kernels! {
         /// [`FORCE_KICK_DRIFT`] with `DRIFT = false`: force and the first kick only (the step
         /// before a check; the same bind groups as `force_kick_drift`).
         force_kick("DRIFT" = 0.0);
-    /// `rescale`: grid, sim, the final reduction, stats, velocities, history (real part).
+    /// `rescale`: velocities to T0 from the final reduction, recorded in the history.
     rescale: RESCALE [
         grid: Uniform, sim: Uniform, reduction: Read, stats: Read, velocities: ReadWrite,
         history_real: ReadWrite,
     ]
         compared_by "a_run_of_1000_steps_matches_dem_cpu_within_1e_9_in_f64" mirror true;
-    /// `reduce_particles`: grid, velocities, contacts, collisions, max overlap (reset), partials
-    /// (real, u32), the previous reduction's totals (the reference of the a2 moments),
-    /// positions (the NaN check).
+    /// `reduce_particles`: per-workgroup partial sums (max overlap reset; the last totals are
+    /// the reference of the a2 moments; positions for the NaN check).
     reduce_particles: REDUCE_PARTICLES [
         grid: Uniform, velocities: Read, contacts: Read, collisions: Read, max_overlap: ReadWrite,
         partials_real: ReadWrite, partials_u32: ReadWrite, last_totals: Read, positions: Read,
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
-    /// `reduce_final`: pass params, input partials (real, u32), output partials (real, u32),
-    /// history (real, u32), stats (atomic; word 2: reductions recorded).
+    /// `reduce_final`: one level of the partial sums, the last into the history (stats atomic;
+    /// word 2: reductions recorded).
     reduce_final: REDUCE_FINAL [
         params: Uniform, in_real: Read, in_u32: Read, out_real: ReadWrite, out_u32: ReadWrite,
         history_real: ReadWrite, history_u32: ReadWrite, stats: ReadWrite,
@@ -250,21 +243,21 @@ dem_kernels! {
         /// nothing else; recorded after the last pass with the `per_replica_reduce` variant
         /// (the same bind group as that pass).
         reduce_count("COUNT_ONLY" = 1.0);
-    /// `rebuild_test`: full dispatch arguments, dispatch arguments (indirect), stats (atomic;
+    /// `rebuild_test`: the rebuild's indirect dispatch arguments from the flag (stats atomic;
     /// word 1: rebuilds, word 3: the rebuild flag, consumed).
     rebuild_test: REBUILD_TEST [full_args: Read, dispatch_args: ReadWrite, stats: ReadWrite]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror false;
-    /// `cpp_gate`: the final reduction (u32 part), the goal (collisions low, high; replicas),
-    /// the gated dispatches' indirect arguments.
+    /// `cpp_gate`: the gated dispatches' arguments from the collisions against the goal
+    /// (collisions low, high; replicas).
     cpp_gate: CPP_GATE [reduction_u32: Read, goal: Read, gate_args: ReadWrite]
         compared_by "advance_to_cpp_stops_at_the_same_check_in_one_submit" mirror false;
-    /// `structure_factor`: grid, sim, modes, positions, velocities, partials.
+    /// `structure_factor`: per-workgroup partial mode sums of ρ̂ and p̂.
     structure_factor: STRUCTURE_FACTOR [
         grid: Uniform, sim: Uniform, modes: Read, positions: Read, velocities: Read,
         partials: ReadWrite,
     ]
         compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance" mirror false;
-    /// `structure_factor_sum`: pass params (n = workgroups), partials, sums.
+    /// `structure_factor_sum`: the partial sums added (n = workgroups).
     structure_factor_sum: STRUCTURE_FACTOR_SUM [params: Uniform, partials: Read, sums: ReadWrite]
         compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance" mirror false;
 }

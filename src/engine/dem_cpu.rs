@@ -6,7 +6,6 @@ use crate::dem::real::Real;
 use crate::precision::Precision;
 use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{Engine, EngineError, EngineKeys, EngineKind};
-use crate::protocol::ProtocolError;
 use crate::state::ParticleState;
 
 /// dem-cpu as a one-replica [`Engine`].
@@ -71,13 +70,13 @@ pub fn cpu_engine(
     state: &ParticleState,
     e: f64,
     settings: &DemSettings,
-) -> Result<Box<dyn Engine>, ProtocolError> {
+) -> Result<Box<dyn Engine>, EngineError> {
     fn make<R: Real + 'static>(
         state: &ParticleState,
         config: &DemConfig,
         settings: &DemSettings,
-    ) -> Result<Box<dyn Engine>, ProtocolError> {
-        let mut engine = DemCpu::<R>::new(state, config).map_err(EngineError::from)?;
+    ) -> Result<Box<dyn Engine>, EngineError> {
+        let mut engine = DemCpu::<R>::new(state, config)?;
         if let Some(c) = settings.max_neighbours {
             engine.set_neighbour_capacity(c);
         }

@@ -11,7 +11,6 @@ use crate::precision::Precision;
 use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{Engine, EngineError, EngineKeys, EngineKind};
 use crate::protocol::observers::SHELLS;
-use crate::protocol::ProtocolError;
 use crate::spectra::Spectra;
 use crate::state::ParticleState;
 
@@ -98,13 +97,13 @@ pub fn gpu_engine(
     states: &[ParticleState],
     e: f64,
     settings: &DemSettings,
-) -> Result<Box<dyn Engine>, ProtocolError> {
+) -> Result<Box<dyn Engine>, EngineError> {
     fn make<R: Real + bytemuck::Pod + 'static>(
         ctx: &GpuContext,
         states: &[ParticleState],
         e: f64,
         settings: &DemSettings,
-    ) -> Result<Box<dyn Engine>, ProtocolError> {
+    ) -> Result<Box<dyn Engine>, EngineError> {
         let kernels = Arc::new(DemKernels::new(ctx, settings.precision).map_err(dem)?);
         let mut engine =
             DemGpu::<R>::new_batch(ctx, kernels, states, &settings.config(e)).map_err(dem)?;

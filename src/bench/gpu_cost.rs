@@ -146,10 +146,9 @@ pub enum When {
 /// One kernel (or pipeline variant of one file) of the fused step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KernelCost {
-    /// The pipeline's name in the model's table.
+    /// The pipeline's name in the kernel registry (`DEM_PIPELINES` of src/dem/gpu/kernels.rs,
+    /// which gives its file and bindings).
     pub name: &'static str,
-    /// Its file in `shaders/`.
-    pub file: &'static str,
     /// When it runs.
     pub when: When,
     /// Its storage accesses (uniforms are left out).
@@ -186,7 +185,6 @@ macro_rules! force_kick_accesses {
 pub const KERNELS: &[KernelCost] = &[
     KernelCost {
         name: "rebuild_test",
-        file: "rebuild_test.wgsl",
         when: When::Step,
         accesses: &[
             a("full_args", U32, 1.0, 0.0, Dispatch, false),
@@ -197,7 +195,6 @@ pub const KERNELS: &[KernelCost] = &[
     // Between checks: force, both kicks and the drift (DRIFT = true).
     KernelCost {
         name: "force_kick_drift",
-        file: "force_kick_drift.wgsl",
         when: When::Step,
         accesses: &force_kick_accesses!(forces 0.0, contacts 0.0, collisions 0.0, 0.0,
             max_overlap 0.0, 0.0, stats 1.0),
@@ -206,14 +203,12 @@ pub const KERNELS: &[KernelCost] = &[
     // what the check reads (forces, contacts, the collisions and overlaps carried in w).
     KernelCost {
         name: "force_kick",
-        file: "force_kick_drift.wgsl",
         when: When::Check,
         accesses: &force_kick_accesses!(forces 1.0, contacts 1.0, collisions 1.0, 1.0,
             max_overlap 1.0, 1.0, stats 0.0),
     },
     KernelCost {
         name: "reduce_particles",
-        file: "reduce_particles.wgsl",
         when: When::Check,
         accesses: &[
             a("velocities", Vec4Real, 1.0, 0.0, Particle, false),
@@ -231,7 +226,6 @@ pub const KERNELS: &[KernelCost] = &[
     // records the history); bytes per partial of the first level (later levels are 1/256 of it).
     KernelCost {
         name: "reduce_final",
-        file: "reduce_final.wgsl",
         when: When::Check,
         accesses: &[
             a("in_real", Vec4Real, 2.0, 0.0, Partial, false),
@@ -245,7 +239,6 @@ pub const KERNELS: &[KernelCost] = &[
     },
     KernelCost {
         name: "rescale",
-        file: "rescale.wgsl",
         when: When::Check,
         accesses: &[
             a("reduction", Vec4Real, 1.0, 0.0, Dispatch, false),
@@ -256,7 +249,6 @@ pub const KERNELS: &[KernelCost] = &[
     },
     KernelCost {
         name: "cpp_gate",
-        file: "cpp_gate.wgsl",
         when: When::Check,
         accesses: &[
             a("reduction_u32", Vec4U32, 1.0, 0.0, Dispatch, false),
@@ -267,7 +259,6 @@ pub const KERNELS: &[KernelCost] = &[
     // The first step after a check starts with kick_drift (its force was kept by force_kick).
     KernelCost {
         name: "kick_drift",
-        file: "kick_drift.wgsl",
         when: When::Check,
         accesses: &[
             a("forces", Vec4Real, 1.0, 0.0, Particle, false),
@@ -281,7 +272,6 @@ pub const KERNELS: &[KernelCost] = &[
     },
     KernelCost {
         name: "cell_count",
-        file: "cell_count.wgsl",
         when: When::Rebuild,
         accesses: &[
             a("positions", Vec4Real, 1.0, 0.0, Particle, false),
@@ -293,7 +283,6 @@ pub const KERNELS: &[KernelCost] = &[
     // The scan of the cell counts (level 0 scan and add; the higher levels are 1/256 of it).
     KernelCost {
         name: "cell_scan",
-        file: "cell_scan.wgsl",
         when: When::Rebuild,
         accesses: &[
             a("input", U32, 1.0, 1.0, Cell, false),
@@ -305,7 +294,6 @@ pub const KERNELS: &[KernelCost] = &[
     // deterministic order within a cell).
     KernelCost {
         name: "cell_scatter",
-        file: "cell_scatter.wgsl",
         when: When::Rebuild,
         accesses: &[
             a("cell_of", U32, 2.0, 0.0, Particle, false),
@@ -318,7 +306,6 @@ pub const KERNELS: &[KernelCost] = &[
     // particles per cell, a 27th of the stencil's candidates) and the run's two ends.
     KernelCost {
         name: "cell_rank",
-        file: "cell_rank.wgsl",
         when: When::Rebuild,
         accesses: &[
             a("cell_of", U32, 1.0, 0.0, Particle, false),
@@ -330,7 +317,6 @@ pub const KERNELS: &[KernelCost] = &[
     // Two dispatches (gather front → back, copy back → front): two of everything per particle.
     KernelCost {
         name: "reorder",
-        file: "reorder.wgsl",
         when: When::Rebuild,
         accesses: &[
             a("index", U32, 2.0, 0.0, Particle, false),
@@ -351,7 +337,6 @@ pub const KERNELS: &[KernelCost] = &[
     // 3 × 3 rows of the stencil, two runs of cells each, two cell starts per run.
     KernelCost {
         name: "neighbour_build",
-        file: "neighbour_build.wgsl",
         when: When::Rebuild,
         accesses: &[
             a("positions", Vec4Real, 1.0, 0.0, Particle, false),

@@ -5,7 +5,7 @@
 //! buffer fails here until the model says what it costs.
 
 use granhcs_gpu::bench::gpu_cost::{Element, KERNELS};
-use granhcs_gpu::dem::gpu::kernels::{Binding, DEM_KERNELS};
+use granhcs_gpu::dem::gpu::kernels::{Binding, DemKernel, DEM_PIPELINES};
 use granhcs_gpu::gpu::shaders;
 use granhcs_gpu::gpu::Precision;
 use wgpu::naga;
@@ -42,22 +42,29 @@ fn storage_bindings(
     out
 }
 
+/// The registry's kernel of the pipeline the model calls `name`.
+fn registered(name: &str) -> DemKernel {
+    DEM_PIPELINES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, k)| *k)
+        .unwrap_or_else(|| panic!("{name}: no such pipeline in DEM_PIPELINES"))
+}
+
 #[test]
 fn gpu_cost_model_matches_the_shaders() {
     for k in KERNELS {
-        let declared = DEM_KERNELS
-            .iter()
-            .find(|d| d.kernel.file == k.file)
-            .unwrap_or_else(|| panic!("{}: no such kernel in DEM_KERNELS", k.file));
+        let declared = registered(k.name);
+        let file = declared.kernel.file;
         for (precision, real_bytes) in [(Precision::F32, 4), (Precision::F64, 8)] {
-            let bindings = storage_bindings(k.file, declared.kernel.source, precision);
+            let bindings = storage_bindings(file, declared.kernel.source, precision);
             // Every storage binding of the shader is modelled...
             for (binding, name, _, _) in &bindings {
                 assert!(
                     k.accesses.iter().any(|a| a.name == name),
                     "{} ({}): the shader's binding {binding} `{name}` is not in the cost model",
                     k.name,
-                    k.file
+                    file
                 );
             }
             // ... and every modelled access is a storage binding of that name and element size,
@@ -66,7 +73,7 @@ fn gpu_cost_model_matches_the_shaders() {
                 let (registered, kind) = declared.binding(a.name).unwrap_or_else(|| {
                     panic!(
                         "{}: the model's buffer `{}` is not in the registry's {}",
-                        k.name, a.name, k.file
+                        k.name, a.name, file
                     )
                 });
                 let (binding, _, stride, writable) = bindings
@@ -128,7 +135,9 @@ fn every_kernel_of_the_fused_step_is_modelled() {
         "neighbour_build.wgsl",
     ] {
         assert!(
-            KERNELS.iter().any(|k| k.file == file),
+            KERNELS
+                .iter()
+                .any(|k| registered(k.name).kernel.file == file),
             "{file} is not modelled"
         );
     }

@@ -86,6 +86,15 @@ macro_rules! dem_kernels {
         /// Every kernel of the engine, in registry order.
         pub const DEM_KERNELS: &[DemKernel] = &[$($konst),*];
 
+        /// Every pipeline of the engine by its [`DemKernels`] field name (a kernel, or a variant
+        /// of one, which has its kernel's bindings), in registry order.
+        pub const DEM_PIPELINES: &[(&str, DemKernel)] = &[
+            $(
+                (stringify!($name), $konst),
+                $((stringify!($variant), $konst),)*
+            )*
+        ];
+
         /// Every pipeline of the engine at one precision, built once per device: one field per
         /// kernel of the registry, with its name, and one per variant.
         #[derive(Debug)]

@@ -22,7 +22,8 @@ use granhcs_gpu::dem::gpu::{
 use granhcs_gpu::dem::params::workgroups;
 use granhcs_gpu::dem::real::{Real, Vec4};
 use granhcs_gpu::dem::reduction::Reduction;
-use granhcs_gpu::gpu::{GpuContext, Precision};
+use granhcs_gpu::gpu::GpuContext;
+use granhcs_gpu::precision::Precision;
 use granhcs_gpu::state::{initial_state, minimum_image, ParticleState};
 
 use crate::common::gpu_or_skip;

@@ -14,7 +14,8 @@ use granhcs_gpu::error::InputError;
 use granhcs_gpu::gpu::adapters::{select_adapter, AdapterDescription, DeviceKind, SelectError};
 use granhcs_gpu::gpu::kernels::{compile_with, dispatch_grid};
 use granhcs_gpu::gpu::shaders::{self, Kernel};
-use granhcs_gpu::gpu::{GpuError, Precision};
+use granhcs_gpu::gpu::GpuError;
+use granhcs_gpu::precision::Precision;
 use wgpu::naga;
 
 use crate::common::gpu_or_skip;

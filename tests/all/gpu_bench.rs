@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use granhcs_gpu::dem::config::DemConfig;
 use granhcs_gpu::dem::gpu::{DemGpu, DemKernels};
-use granhcs_gpu::gpu::Precision;
+use granhcs_gpu::precision::Precision;
 use granhcs_gpu::state::{initial_state, ParticleState};
 
 use crate::common::gpu_or_skip;

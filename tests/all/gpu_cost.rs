@@ -7,7 +7,7 @@
 use granhcs_gpu::bench::gpu_cost::{Element, KERNELS};
 use granhcs_gpu::dem::gpu::kernels::{Binding, DemKernel, DEM_PIPELINES};
 use granhcs_gpu::gpu::shaders;
-use granhcs_gpu::gpu::Precision;
+use granhcs_gpu::precision::Precision;
 use wgpu::naga;
 
 /// naga's view of one storage binding: its element stride in bytes and whether it is writable.

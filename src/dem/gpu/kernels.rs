@@ -12,7 +12,8 @@
 use crate::gpu::kernels::{compile_source, compile_with, CompiledKernel};
 use crate::gpu::shaders;
 use crate::gpu::shaders::Kernel;
-use crate::gpu::{GpuContext, GpuError, Precision};
+use crate::gpu::{GpuContext, GpuError};
+use crate::precision::Precision;
 
 use super::variants::{GpuVariants, WIDE_REDUCE_INVOCATIONS, WIDE_REDUCE_PER_INVOCATION};
 

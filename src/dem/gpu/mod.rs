@@ -141,7 +141,8 @@ use crate::dem::params::{GridParams, SimParams};
 use crate::dem::real::{from_dvec3, to_dvec3, Real, Vec4};
 use crate::dem::reduction::Reduction;
 use crate::dem::setup::{initial_positions, RunSetup};
-use crate::gpu::{GpuContext, GpuError, Precision};
+use crate::gpu::{GpuContext, GpuError};
+use crate::precision::Precision;
 use crate::state::ParticleState;
 
 pub use buffers::{read_buffer, BindGroups, DemGpuBuffers};

@@ -382,7 +382,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             size_option: n_option,
             cpp_option: "--cpp",
         },
-        admission::mem_available_bytes(),
+        crate::machine::mem_available_bytes(),
     )?;
     let cost_note = admitted.note;
     let settings = options.dem_settings(kind)?;

@@ -152,15 +152,6 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
     )
 }
 
-/// The memory this machine has available to a new allocation (`MemAvailable` of /proc/meminfo),
-/// in bytes; `None` where /proc is not there.
-pub fn mem_available_bytes() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024.0)
-}
-
 /// The predicted wall seconds per cpp of `kind` for `n` particles with `options` (the cost
 /// model's prediction; dem-gpu at the adapter `--adapter` selects), or `None` where the model
 /// has no figure (dem-gpu without an adapter).
@@ -175,7 +166,7 @@ pub fn predicted_s_per_cpp(options: &EngineOptions, kind: EngineKind, n: usize) 
         n,
         softness: settings.softness,
         steps_per_contact: settings.steps_per_contact,
-        cores: std::thread::available_parallelism().map_or(1, |c| c.get()),
+        cores: crate::machine::cores(),
         adapter,
     });
     choice

@@ -5,9 +5,9 @@
 //! buffer fails here until the model says what it costs.
 
 use granhcs_gpu::bench::gpu_cost::{Element, KERNELS};
-use granhcs_gpu::dem::gpu::kernels::{Binding, DEM_KERNELS};
+use granhcs_gpu::dem::gpu::kernels::{Binding, DemKernel, DEM_PIPELINES};
 use granhcs_gpu::gpu::shaders;
-use granhcs_gpu::gpu::Precision;
+use granhcs_gpu::precision::Precision;
 use wgpu::naga;
 
 /// naga's view of one storage binding: its element stride in bytes and whether it is writable.
@@ -42,37 +42,50 @@ fn storage_bindings(
     out
 }
 
+/// The registry's kernel of the pipeline the model calls `name`.
+fn registered(name: &str) -> DemKernel {
+    DEM_PIPELINES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, k)| *k)
+        .unwrap_or_else(|| panic!("{name}: no such pipeline in DEM_PIPELINES"))
+}
+
 #[test]
 fn gpu_cost_model_matches_the_shaders() {
     for k in KERNELS {
-        let declared = DEM_KERNELS
-            .iter()
-            .find(|d| d.kernel.file == k.file)
-            .unwrap_or_else(|| panic!("{}: no such kernel in DEM_KERNELS", k.file));
+        let declared = registered(k.name);
+        let file = declared.kernel.file;
         for (precision, real_bytes) in [(Precision::F32, 4), (Precision::F64, 8)] {
-            let bindings = storage_bindings(k.file, declared.kernel.source, precision);
+            let bindings = storage_bindings(file, declared.kernel.source, precision);
             // Every storage binding of the shader is modelled...
             for (binding, name, _, _) in &bindings {
                 assert!(
-                    k.accesses
-                        .iter()
-                        .any(|a| a.binding == *binding && a.name == name),
+                    k.accesses.iter().any(|a| a.name == name),
                     "{} ({}): the shader's binding {binding} `{name}` is not in the cost model",
                     k.name,
-                    k.file
+                    file
                 );
             }
-            // ... and every modelled access is a storage binding of that name and element size.
+            // ... and every modelled access is a storage binding of that name and element size,
+            // at the binding the registry gives that name.
             for a in k.accesses {
-                let (_, _, stride, writable) = bindings
+                let (registered, kind) = declared.binding(a.name).unwrap_or_else(|| {
+                    panic!(
+                        "{}: the model's buffer `{}` is not in the registry's {}",
+                        k.name, a.name, file
+                    )
+                });
+                let (binding, _, stride, writable) = bindings
                     .iter()
-                    .find(|(b, n, _, _)| *b == a.binding && n == a.name)
+                    .find(|(_, n, _, _)| n == a.name)
                     .unwrap_or_else(|| {
                         panic!(
-                            "{}: the model's binding {} `{}` is not in the shader",
-                            k.name, a.binding, a.name
+                            "{}: the model's buffer `{}` is not in the shader",
+                            k.name, a.name
                         )
                     });
+                assert_eq!(*binding, registered, "{}: `{}`", k.name, a.name);
                 assert_eq!(
                     u64::from(*stride),
                     a.element.bytes(real_bytes),
@@ -88,7 +101,7 @@ fn gpu_cost_model_matches_the_shaders() {
                         k.name, a.name
                     );
                     assert_eq!(
-                        declared.bindings[a.binding as usize],
+                        kind,
                         Binding::ReadWrite,
                         "{}: `{}` written but not declared ReadWrite in kernels.rs",
                         k.name,
@@ -122,7 +135,9 @@ fn every_kernel_of_the_fused_step_is_modelled() {
         "neighbour_build.wgsl",
     ] {
         assert!(
-            KERNELS.iter().any(|k| k.file == file),
+            KERNELS
+                .iter()
+                .any(|k| registered(k.name).kernel.file == file),
             "{file} is not modelled"
         );
     }

@@ -1,7 +1,8 @@
 //! `granhcs-gpu run`: the protocol (melt, rescaling, collapse, TC) and the result files' contract
 //! (docs/output-contract.md), through the library and through the binary.
 
-use granhcs_gpu::protocol::{run_edmd, Observer, Scene};
+use granhcs_gpu::engine::edmd::run_edmd;
+use granhcs_gpu::protocol::{Observer, Scene};
 
 use crate::common::bin;
 

@@ -65,3 +65,57 @@ pub struct BenchPlan {
     /// dem: neighbour-list capacity per particle (`--max-neighbours`; `None`: the default).
     pub max_neighbours: Option<u32>,
 }
+
+impl BenchPlan {
+    /// The plan through the one admission ([`crate::engine::admission::admit`]) before any
+    /// state is melted: per dem point (its own softness and steps for the cost model), every
+    /// system's engines, each run for the melt, the warm-up and its windows, all of a system's
+    /// engines alive at once (their windows interleave). Refuses naming `--n` or `--cpp`.
+    pub fn admit(&self) -> Result<(), crate::error::InputError> {
+        use crate::engine::admission::{admit, Request, Work};
+        let melt_cpp = crate::protocol::Scene::default().melt_cpp;
+        let windows_cpp = self.warmup_cpp + self.cpp * self.repeats.max(1) as f64;
+        let points: Vec<Option<&DemPoint>> = if self.dem_points.is_empty() {
+            vec![None]
+        } else {
+            self.dem_points.iter().map(Some).collect()
+        };
+        for point in points {
+            let options = crate::engine::EngineOptions {
+                softness: point.map(|p| p.softness),
+                steps_per_contact: point.map(|p| p.steps_per_contact),
+                precision: point.and_then(|p| p.precision),
+                max_neighbours: self.max_neighbours,
+                adapter: self.adapter.clone(),
+                edmd_only: Vec::new(),
+            };
+            for system in &self.systems {
+                let works: Vec<Work> = self
+                    .engines
+                    .iter()
+                    .map(|&kind| Work {
+                        kind,
+                        n: system.n,
+                        box_length: crate::state::box_length_for(system.n, system.phi),
+                        engine_cpp: melt_cpp + windows_cpp,
+                        runs: 1,
+                        placed: system.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
+                    })
+                    .collect();
+                let held = works.len() * self.threads.len().max(1);
+                admit(
+                    &Request {
+                        options: &options,
+                        works,
+                        at_once: 1,
+                        held: Some(held),
+                        size_option: "--n",
+                        cpp_option: "--cpp",
+                    },
+                    crate::machine::mem_available_bytes(),
+                )?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -344,6 +344,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             return Err(InputError::new(flag.0, "applies to --trade only").into());
         }
     }
+    plan.admit()?;
     let wants_gpu = plan.engines.contains(&EngineKind::DemGpu);
     let device = Device::open(wants_gpu, plan.adapter.as_deref());
     let table = args.format == BenchFormat::Table;
@@ -492,6 +493,7 @@ fn run_trade(
     let command: String = std::env::args()
         .skip(1)
         .fold("granhcs-gpu".to_string(), |acc, a| acc + " " + &a);
+    trade_plan.admit()?;
     let result = trade::measure(&trade_plan, &device, |line| eprintln!("trade: {line}"))
         .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
     trade::report::write_all(&result, out, &command)

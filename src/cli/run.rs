@@ -379,6 +379,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 placed: scene.from.is_none() && scene.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
             }],
             at_once,
+            held: None,
             size_option: n_option,
             cpp_option: "--cpp",
         },

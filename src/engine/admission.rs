@@ -186,6 +186,10 @@ pub struct Request<'a> {
     /// Replica runs held and advanced at once: scan's `--jobs`; for `run`, the replicas of a
     /// dem-gpu batch (one engine advances them together), else 1.
     pub at_once: usize,
+    /// Replica engines alive at once where that is more than `at_once` (bench keeps every
+    /// engine of a system alive to interleave their windows, though only one runs at a time);
+    /// `None`: `at_once`.
+    pub held: Option<usize>,
     /// The option that set N (or the box), named when the memory does not fit.
     pub size_option: &'static str,
     /// The option that set the run length, named when the time is beyond [`MAX_PREDICTED_S`].
@@ -213,7 +217,11 @@ pub struct Admitted {
 pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, InputError> {
     let at_once = request.at_once.max(1);
     let total_runs: usize = request.works.iter().map(|w| w.runs.max(1)).sum();
-    let held = at_once.min(total_runs.max(1));
+    let held = request
+        .held
+        .unwrap_or(at_once)
+        .max(1)
+        .min(total_runs.max(1));
     // Memory: the largest replica, `held` of them at once (a scan's jobs may all take it).
     let mut largest: Option<(&Work, Memory)> = None;
     for work in &request.works {
@@ -383,6 +391,7 @@ mod tests {
             options: OPTIONS.get_or_init(options),
             works,
             at_once,
+            held: None,
             size_option: "--n",
             cpp_option: "--cpp",
         }

@@ -185,6 +185,41 @@ fn bench_refuses_bad_input_naming_the_option() {
     }
 }
 
+/// bench admits its plan through the one admission, as `run` does, before melting anything:
+/// 10⁷ spheres at φ = 0.001 (L = 1736 d) would place them on a 1024³ grid of 24-byte cells
+/// (25.8 GB, engine/admission.rs), beyond this machine class's 24 GB; refused in one line that
+/// names --n and the cell grids, within milliseconds instead of an abort in the allocation.
+#[test]
+fn bench_refuses_a_plan_whose_cell_grids_do_not_fit() {
+    let need = 25.8e9;
+    match granhcs_gpu::machine::mem_available_bytes() {
+        Some(free) if free < need => {}
+        other => {
+            eprintln!("bench_refuses_a_plan_whose_cell_grids_do_not_fit: skipped: {other:?} bytes available, above {need}");
+            return;
+        }
+    }
+    let out = bin()
+        .args([
+            "bench",
+            "--engines",
+            "edmd",
+            "--n",
+            "10000000",
+            "--phi",
+            "0.001",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("error: --n:") && err.contains("cell grids 25.8 GB"),
+        "{err}"
+    );
+}
+
 /// `--max-neighbours` (shared with `run` and `scan`, and now handed to bench's dem engines) is
 /// checked as `run` checks it: refused at 0, naming it, in one line with exit 2.
 #[test]

@@ -78,6 +78,58 @@ impl TradePlan {
         }
     }
 
+    /// The trade through the one admission ([`crate::engine::admission::admit`]) before any
+    /// run: the edmd reference's seeds, then every dem engine's (ε, S) point (its own settings
+    /// for the cost model) with its seeds and precisions, each run one after another for the
+    /// melt and `cpp`. Refuses naming `--n` or `--cpp`.
+    pub fn admit(&self) -> Result<(), crate::error::InputError> {
+        use crate::engine::admission::{admit, Request, Work};
+        let system = self.system;
+        let work = |kind, runs: u64| Work {
+            kind,
+            n: system.n,
+            box_length: crate::state::box_length_for(system.n, system.phi),
+            engine_cpp: crate::protocol::Scene::default().melt_cpp + self.cpp,
+            runs: runs.max(1) as usize,
+            placed: system.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
+        };
+        let check = |options: &crate::engine::EngineOptions, works: Vec<Work>| {
+            admit(
+                &Request {
+                    options,
+                    works,
+                    at_once: 1,
+                    held: None,
+                    size_option: "--n",
+                    cpp_option: "--cpp",
+                },
+                crate::machine::mem_available_bytes(),
+            )
+            .map(|_| ())
+        };
+        check(
+            &crate::engine::EngineOptions::default(),
+            vec![work(EngineKind::Edmd, self.edmd_seeds)],
+        )?;
+        for &engine in &self.engines {
+            let (softness, steps) = self.grid(engine);
+            for (&eps, &s) in softness
+                .iter()
+                .flat_map(|e| steps.iter().map(move |s| (e, s)))
+            {
+                let options = crate::engine::EngineOptions {
+                    softness: Some(eps),
+                    steps_per_contact: Some(s),
+                    max_neighbours: self.max_neighbours,
+                    ..crate::engine::EngineOptions::default()
+                };
+                let runs = self.seeds * self.precisions.len().max(1) as u64;
+                check(&options, vec![work(engine, runs)])?;
+            }
+        }
+        Ok(())
+    }
+
     /// Every S of either grid, in order of first appearance (the plot's colours).
     pub fn all_steps_per_contact(&self) -> Vec<f64> {
         let mut all: Vec<f64> = Vec::new();

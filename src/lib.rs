@@ -22,6 +22,7 @@
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
 //! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).
 //! - [`error`]: the input error shared by all modules.
+//! - [`folder`]: output folders: which one a command may write, its lock.
 //! - [`ranges`]: the accepted ranges of e and φ, checked by the CLI and scene files alike.
 
 pub mod bench;
@@ -32,6 +33,7 @@ pub mod dump;
 pub mod edmd;
 pub mod engine;
 pub mod error;
+pub mod folder;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod pair_correlation;

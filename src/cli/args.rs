@@ -186,27 +186,13 @@ mod tests {
     }
 }
 
-/// Check that `out` can be created: its parent folder must exist.
-pub fn check_out_dir(option: &str, out: &Path) -> Result<(), InputError> {
-    if let Some(parent) = out.parent() {
-        if !parent.as_os_str().is_empty() && !parent.is_dir() {
-            return Err(InputError::new(
-                option,
-                format!(
-                    "the parent folder '{}' of '{}' does not exist",
-                    parent.display(),
-                    out.display()
-                ),
-            ));
-        }
+/// A scan's or merge's error as the command returns it: bad input stays an [`InputError`] (one
+/// line, exit code 2; [`crate::cli::main_with_args`] finds it by its type).
+pub fn scan_error(e: crate::scan::ScanError) -> anyhow::Error {
+    match e {
+        crate::scan::ScanError::Input(input) => input.into(),
+        other => other.into(),
     }
-    if out.exists() && !out.is_dir() {
-        return Err(InputError::new(
-            option,
-            format!("'{}' exists and is not a folder", out.display()),
-        ));
-    }
-    Ok(())
 }
 
 /// The engine options `run` and `scan` share (flattened into both; `bench` takes the dem

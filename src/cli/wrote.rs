@@ -67,24 +67,6 @@ pub fn run_files(dir: &Path, result: &Value) -> Vec<PathBuf> {
     files
 }
 
-/// The files a scan report is made of in `dir` (`crate::scan::report::write_all` writes them):
-/// report.json, report.md, critical.svg and per mode critical-MODE and growth-MODE as SVG and PNG.
-pub fn report_files(dir: &Path) -> Vec<PathBuf> {
-    let mut files = vec![
-        dir.join("report.json"),
-        dir.join("report.md"),
-        dir.join("critical.svg"),
-    ];
-    for kind in ["critical", "growth"] {
-        for mode in crate::scan::brackets::Mode::BOTH {
-            for ext in ["svg", "png"] {
-                files.push(dir.join(format!("{kind}-{}.{ext}", mode.name())));
-            }
-        }
-    }
-    files
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -130,13 +130,13 @@ pub struct Settings {
     pub steering: [bool; 2],
 }
 
-/// Steering modes (`[vortex, cluster]`) as written in the plan (`["vortex", "cluster"]`).
-pub fn steering_names(steering: [bool; 2]) -> Vec<&'static str> {
+/// Steering modes (`[vortex, cluster]`) as the plan lists them (`["vortex", "cluster"]`).
+pub fn steering_modes(steering: [bool; 2]) -> Vec<Mode> {
     Mode::BOTH
         .iter()
         .zip(steering)
         .filter(|(_, s)| *s)
-        .map(|(m, _)| m.name())
+        .map(|(m, _)| *m)
         .collect()
 }
 

@@ -3,7 +3,7 @@
 //! mean, `inconsistent` when lower > upper, the paper's 85% rule, and the unstable fraction per
 //! size with its Clopper–Pearson 95% interval (the beta quantile computed here, no dependency).
 
-use serde_json::Value;
+use super::line::StoredLine;
 
 /// The share of a size's replicas that must reach the final cpp without collapse (the paper's
 /// hard-sphere rule) for the size to count.
@@ -36,23 +36,20 @@ pub struct Replica {
 }
 
 impl Replica {
-    /// Read the fields from a replicas.jsonl line.
-    pub fn from_json(v: &Value) -> Result<Self, String> {
-        let f = |k: &str| -> Result<f64, String> {
-            v[k].as_f64().ok_or_else(|| format!("no number '{k}'"))
-        };
-        Ok(Replica {
-            e: f("e")?,
-            phi: f("phi")?,
-            l_over_d: f("l_over_d")?,
-            replica: v["replica"].as_u64().ok_or("no integer 'replica'")? as usize,
-            collapsed: v["collapsed"].as_bool().ok_or("no boolean 'collapsed'")?,
-            cpp_reached: f("cpp_reached")?,
-            cpp_target: f("cpp_target")?,
-            vortex: v["vortex"]["unstable"].as_bool(),
-            cluster: v["cluster"]["unstable"].as_bool(),
-            planned: v["plan"]["replicas"].as_u64().map(|r| r as usize),
-        })
+    /// What the brackets need of a replicas.jsonl line.
+    pub fn of(line: &StoredLine) -> Self {
+        Replica {
+            e: line.e,
+            phi: line.phi,
+            l_over_d: line.l_over_d,
+            replica: line.replica,
+            collapsed: line.collapsed,
+            cpp_reached: line.cpp_reached,
+            cpp_target: line.cpp_target,
+            vortex: line.unstable(Mode::Vortex),
+            cluster: line.unstable(Mode::Cluster),
+            planned: line.plan.as_ref().map(|p| p.replicas()),
+        }
     }
 
     /// Whether the run reached its final cpp without collapse (the 85% rule's count).
@@ -69,8 +66,9 @@ impl Replica {
     }
 }
 
-/// The two instabilities.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The two instabilities (written by their [`Mode::name`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// Shear (vortex) mode.
     Vortex,

@@ -8,9 +8,8 @@
 //! theory's ζ₀ describes. The rate of a replica is its `haff_rate_measured` (−d ln T/d cpp fitted
 //! over the whole run).
 
-use serde_json::{json, Value};
-
 use super::brackets::{Mode, Replica};
+use super::line::StoredLine;
 use crate::theory::measured::{evaluate_measured, interpolate, self_consistent_length, ZetaScope};
 use crate::theory::Sonine;
 
@@ -28,17 +27,15 @@ pub struct SizeRate {
 }
 
 /// The stable replicas' cooling rates of point (e, φ) per size, ascending L/d.
-pub fn size_rates(lines: &[Value], e: f64, phi: f64) -> Vec<SizeRate> {
+pub fn size_rates(lines: &[StoredLine], e: f64, phi: f64) -> Vec<SizeRate> {
     let mut by_size: Vec<(f64, Vec<f64>)> = Vec::new();
     for v in lines {
-        let Ok(r) = Replica::from_json(v) else {
-            continue;
-        };
+        let r = Replica::of(v);
         let stable = r.vortex == Some(false) && r.cluster == Some(false);
         if r.e != e || r.phi != phi || !stable || !r.reached() {
             continue;
         }
-        let Some(rate) = v["haff_rate_measured"].as_f64() else {
+        let Some(rate) = v.haff_rate_measured else {
             continue;
         };
         match by_size.iter_mut().find(|s| s.0 == r.l_over_d) {
@@ -89,21 +86,4 @@ pub fn self_consistent(
         }
     };
     self_consistent_length(&rate, &critical, (0.5 * first, 2.0 * last))
-}
-
-/// The report's `cooling` list of one point.
-pub fn rates_json(rates: &[SizeRate]) -> Value {
-    Value::Array(
-        rates
-            .iter()
-            .map(|r| {
-                json!({
-                    "l_over_d": r.l_over_d,
-                    "haff_rate_measured": r.mean,
-                    "sem": r.sem,
-                    "replicas": r.replicas,
-                })
-            })
-            .collect(),
-    )
 }

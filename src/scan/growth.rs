@@ -37,6 +37,7 @@
 use serde_json::{json, Value};
 
 use super::brackets::Mode;
+use super::line::{LineFit, LineGrowth, StoredLine};
 use crate::protocol::RunRecord;
 use crate::theory::{evaluate, Hydro, Sonine};
 
@@ -170,33 +171,39 @@ fn column(record: &RunRecord, name: &str) -> Option<(Vec<f64>, Vec<f64>)> {
     Some((c, v))
 }
 
-/// The replica line's `growth`: `{"vortex": fit or null, "cluster": fit or null, "dense": bool}`,
-/// fitted only where the detector found the mode unstable (P(1) for vortices, R(1) for
-/// clusters). `dense`: the fits of the dense sampler
-/// ([`crate::protocol::growth_sampling`], its `growth_dense` value) when it ran, else the
-/// regular samples' columns (`dense: false`).
+/// The replica line's `growth`: per mode the fit or `None`, fitted only where the detector found
+/// the mode unstable (P(1) for vortices, R(1) for clusters), and `dense`: the fits of the dense
+/// sampler ([`crate::protocol::growth_sampling`], its `growth_dense` observer value) when it ran,
+/// else the regular samples' columns (`dense: false`).
 pub fn record_growth(
     record: &RunRecord,
     dense: Option<&Value>,
     vortex: bool,
     cluster: bool,
-) -> Value {
-    let one = |unstable: bool, mode: &str, col: &str| -> Value {
+) -> LineGrowth {
+    let one = |unstable: bool, mode: Mode, col: &str| -> Option<LineFit> {
         if !unstable {
-            return Value::Null;
+            return None;
         }
         match dense {
-            Some(d) => d[mode].clone(),
+            // An observer's value: the open key set of the protocol, read at its boundary.
+            Some(d) => serde_json::from_value(d[mode.name()].clone()).ok(),
             None => column(record, col)
                 .and_then(|(c, v)| fit(&c, &v))
-                .map_or(Value::Null, GrowthFit::to_json),
+                .map(|f| LineFit {
+                    rate: Some(f.rate),
+                    stderr: Some(f.stderr),
+                    from_cpp: Some(f.from_cpp),
+                    to_cpp: Some(f.to_cpp),
+                    samples: f.samples,
+                }),
         }
     };
-    json!({
-        "vortex": one(vortex, "vortex", "P1"),
-        "cluster": one(cluster, "cluster", "R1"),
-        "dense": dense.is_some(),
-    })
+    LineGrowth {
+        vortex: one(vortex, Mode::Vortex, "P1"),
+        cluster: one(cluster, Mode::Cluster, "R1"),
+        dense: dense.is_some(),
+    }
 }
 
 /// The theory's amplitude growth rate per cpp of `mode` at k = 2π/L (L in d): s⊥(k)/ω for
@@ -246,39 +253,12 @@ impl GrowthPoint {
             (self.rates.iter().map(|r| (r - m) * (r - m)).sum::<f64>() / (n - 1) as f64).sqrt()
         })
     }
-
-    /// The report's object.
-    pub fn to_json(&self) -> Value {
-        let n = self.rates.len();
-        json!({
-            "e": self.e,
-            "phi": self.phi,
-            "l_over_d": self.l_over_d,
-            "l_over_d_actual": self.l_actual,
-            "mode": self.mode.name(),
-            "unstable": self.unstable,
-            "fitted": n,
-            "mean": self.mean(),
-            "std": self.std(),
-            "sem": self.std().map(|s| s / (n as f64).sqrt()),
-            "theory": {"standard": self.theory.0, "modified": self.theory.1},
-        })
-    }
 }
 
 /// The growth points of a scan's lines: every (e, φ, L/d) with at least one unstable replica,
 /// per mode, in ascending order.
-pub fn points(lines: &[Value]) -> Vec<GrowthPoint> {
-    let mut keys: Vec<(f64, f64, f64)> = lines
-        .iter()
-        .filter_map(|v| {
-            Some((
-                v["e"].as_f64()?,
-                v["phi"].as_f64()?,
-                v["l_over_d"].as_f64()?,
-            ))
-        })
-        .collect();
+pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
+    let mut keys: Vec<(f64, f64, f64)> = lines.iter().map(|v| (v.e, v.phi, v.l_over_d)).collect();
     keys.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.total_cmp(&b.1))
@@ -288,25 +268,17 @@ pub fn points(lines: &[Value]) -> Vec<GrowthPoint> {
     let mut out = Vec::new();
     for mode in Mode::BOTH {
         for &(e, phi, l) in &keys {
-            let here: Vec<&Value> = lines
+            let here: Vec<&StoredLine> = lines
                 .iter()
-                .filter(|v| {
-                    v["e"].as_f64() == Some(e)
-                        && v["phi"].as_f64() == Some(phi)
-                        && v["l_over_d"].as_f64() == Some(l)
-                        && v[mode.name()]["unstable"].as_bool() == Some(true)
-                })
+                .filter(|v| v.at(e, phi) && v.l_over_d == l && v.unstable(mode) == Some(true))
                 .collect();
             if here.is_empty() {
                 continue;
             }
-            let rates: Vec<f64> = here
-                .iter()
-                .filter_map(|v| v["growth"][mode.name()]["rate"].as_f64())
-                .collect();
+            let rates: Vec<f64> = here.iter().filter_map(|v| v.growth_rate(mode)).collect();
             let ls: Vec<f64> = here
                 .iter()
-                .map(|v| v["l_over_d_actual"].as_f64().unwrap_or(l))
+                .map(|v| v.l_over_d_actual.unwrap_or(l))
                 .collect();
             let l_actual = ls.iter().sum::<f64>() / ls.len() as f64;
             out.push(GrowthPoint {
@@ -346,19 +318,6 @@ pub struct ZeroCrossing {
     pub rates: usize,
     /// Distinct sizes among them.
     pub sizes: usize,
-}
-
-impl ZeroCrossing {
-    /// The report's object.
-    pub fn to_json(self) -> Value {
-        json!({
-            "l_zero": self.l_zero,
-            "l_zero_lower95": self.lower95,
-            "l_zero_upper95": self.upper95,
-            "rates": self.rates,
-            "sizes": self.sizes,
-        })
-    }
 }
 
 /// Student's t two-sided 95% quantile at `dof` degrees of freedom, from the beta quantile:
@@ -426,25 +385,19 @@ pub fn zero_crossing(points: &[(f64, f64)]) -> Option<ZeroCrossing> {
 pub type PointCrossing = (f64, f64, Mode, ZeroCrossing);
 
 /// The zero crossings of a scan's lines per (e, φ, mode) with at least one.
-pub fn zero_crossings(lines: &[Value]) -> Vec<PointCrossing> {
+pub fn zero_crossings(lines: &[StoredLine]) -> Vec<PointCrossing> {
     let mut out = Vec::new();
-    let mut eps: Vec<(f64, f64)> = lines
-        .iter()
-        .filter_map(|v| Some((v["e"].as_f64()?, v["phi"].as_f64()?)))
-        .collect();
+    let mut eps: Vec<(f64, f64)> = lines.iter().map(|v| (v.e, v.phi)).collect();
     eps.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     eps.dedup();
     for mode in Mode::BOTH {
         for &(e, phi) in &eps {
             let mut pts: Vec<(f64, f64)> = lines
                 .iter()
-                .filter(|v| v["e"].as_f64() == Some(e) && v["phi"].as_f64() == Some(phi))
-                .filter(|v| v[mode.name()]["unstable"].as_bool() == Some(true))
+                .filter(|v| v.at(e, phi) && v.unstable(mode) == Some(true))
                 .filter_map(|v| {
-                    let l = v["l_over_d_actual"]
-                        .as_f64()
-                        .or_else(|| v["l_over_d"].as_f64())?;
-                    Some((l, v["growth"][mode.name()]["rate"].as_f64()?))
+                    let l = v.l_over_d_actual.unwrap_or(v.l_over_d);
+                    Some((l, v.growth_rate(mode)?))
                 })
                 .collect();
             // A fixed order, so that a merge of shards (other line order) gives the same sums.

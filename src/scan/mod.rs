@@ -1,22 +1,35 @@
-//! Replica scans of the paper's protocol (docs/model.md §5): the (e, φ, L/d, replica) work list and its
-//! seeds ([`grid`]), running it with resume and shards ([`runner`]), the critical-size brackets with
-//! Clopper–Pearson intervals and the 85% rule ([`brackets`]), bisection in L/d ([`bisect`]),
-//! the R-independent logistic fit of the unstable fraction ([`fit`]), measured growth rates and
-//! their zero crossing ([`growth`]), and `report.json` with its figures ([`report`]).
+//! Replica scans of the paper's protocol (docs/model.md §5): a whole scan from typed options
+//! ([`driver::run_scan`]) and the merge of shards ([`merge::merge`]); the (e, φ, L/d, replica)
+//! work list and its seeds ([`grid`]), running it with resume and shards ([`runner`]), the typed
+//! replica lines ([`line`]) and plan ([`plan`], checked against a folder by [`folder`]), the
+//! critical-size brackets with Clopper–Pearson intervals and the 85% rule ([`brackets`]),
+//! bisection in L/d ([`bisect`]), the R-independent logistic fit of the unstable fraction
+//! ([`fit`]), measured growth rates and their zero crossing ([`growth`]), cooling rates
+//! ([`cooling`]), and `report.json` with report.md and its figures ([`report`]).
 
 pub mod bisect;
 pub mod brackets;
 pub mod cooling;
+pub mod driver;
 pub mod fit;
 pub mod folder;
 pub mod grid;
 pub mod growth;
+pub mod line;
+pub mod merge;
+pub mod plan;
 pub mod report;
 pub mod runner;
 
-/// Failures of a scan or a merge while running (bad input is an [`crate::error::InputError`]).
+use crate::error::InputError;
+
+/// Failures of a scan or a merge: bad input ([`InputError`], one line naming the option), or
+/// while running.
 #[derive(Debug, thiserror::Error)]
 pub enum ScanError {
+    /// Bad input or a folder that may not be written.
+    #[error(transparent)]
+    Input(#[from] InputError),
     /// Reading or writing a scan file failed.
     #[error("{path}: {source}")]
     Io {

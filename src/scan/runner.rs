@@ -8,15 +8,13 @@ use std::io::Write;
 use std::path::Path;
 use std::sync::Mutex;
 
-use serde_json::Value;
-
-use super::brackets::Replica;
+use super::brackets::Mode;
 use super::grid::{key, Key, WorkItem};
+use super::line::{json_number, LineGrowth, Plan, ScanLine, StoredLine};
 use super::{growth, ScanError};
 use crate::engine::{run_replicas, EngineSpec, Finished};
 use crate::protocol::growth_sampling::GrowthSampler;
 use crate::protocol::observers::SpectraObserver;
-use crate::protocol::output::RunResult;
 use crate::protocol::{Observer, ProtocolError, Scene};
 
 /// The file name of the replica records inside a scan folder.
@@ -35,17 +33,15 @@ pub struct RunConfig {
     pub tc: Option<f64>,
     /// Replicas run at the same time (threads on the CPU, the batch size on the GPU).
     pub jobs: usize,
-    /// The scan's plan, stored in every line as `plan` (`{"kind", "replicas", …}`): what the
-    /// report needs to know of the scan beyond the replicas (R for completeness, the bisection's
-    /// ends and tolerance for the saved runs).
-    pub plan: Value,
+    /// The scan's plan, stored in every line as `plan`.
+    pub plan: Plan,
     /// Per-point plans `(e, φ, plan)` that replace `plan` for their point (a bisection's ends).
-    pub plans: Vec<(f64, f64, Value)>,
+    pub plans: Vec<(f64, f64, Plan)>,
 }
 
 impl RunConfig {
     /// The plan stored in the lines of point (e, φ).
-    pub fn plan_of(&self, e: f64, phi: f64) -> Value {
+    pub fn plan_of(&self, e: f64, phi: f64) -> Plan {
         self.plans
             .iter()
             .find(|p| p.0 == e && p.1 == phi)
@@ -57,7 +53,7 @@ impl RunConfig {
 #[derive(Debug, Default)]
 pub struct Existing {
     /// The parsed lines, first occurrence of each key only.
-    pub lines: Vec<Value>,
+    pub lines: Vec<StoredLine>,
     /// What was repaired (or, read only, would be), for the user.
     pub repaired: Option<String>,
     /// Lines that repeat a replica with another verdict (the first is kept), for the user.
@@ -69,18 +65,17 @@ pub struct Existing {
 
 /// The key of a record line: the exact bits of (e, φ, L/d) as written (JSON floats are written
 /// and parsed exactly: serde_json's `float_roundtrip`) and the replica index.
-pub fn line_key(v: &Value) -> Result<Key, String> {
-    let r = Replica::from_json(v)?;
-    Ok(key(r.e, r.phi, r.l_over_d, r.replica))
+pub fn line_key(line: &StoredLine) -> Key {
+    key(line.e, line.phi, line.l_over_d, line.replica)
 }
 
 /// What a line says happened: collapsed, cpp reached, vortex and cluster verdicts.
-fn verdict(v: &Value) -> (Value, Value, Value, Value) {
+fn verdict(line: &StoredLine) -> (bool, f64, Option<bool>, Option<bool>) {
     (
-        v["collapsed"].clone(),
-        v["cpp_reached"].clone(),
-        v["vortex"]["unstable"].clone(),
-        v["cluster"]["unstable"].clone(),
+        line.collapsed,
+        line.cpp_reached,
+        line.unstable(Mode::Vortex),
+        line.unstable(Mode::Cluster),
     )
 }
 
@@ -109,9 +104,10 @@ pub fn read_lines(path: &Path) -> Result<Existing, ScanError> {
             out.needs_rewrite = true;
             continue;
         }
-        let parsed = serde_json::from_str::<Value>(line)
-            .map_err(|e| e.to_string())
-            .and_then(|v| line_key(&v).map(|k| (v, k)));
+        let parsed = StoredLine::parse(line).map(|v| {
+            let k = line_key(&v);
+            (v, k)
+        });
         match parsed {
             Ok((v, k)) => match seen.get(&k) {
                 None => {
@@ -124,10 +120,10 @@ pub fn read_lines(path: &Path) -> Result<Existing, ScanError> {
                             "{}: line {} repeats the replica of line {first} (e = {}, phi = {}, L/d = {}, #{}) with another verdict: line {first} is kept",
                             path.display(),
                             i + 1,
-                            v["e"],
-                            v["phi"],
-                            v["l_over_d"],
-                            v["replica"]
+                            json_number(v.e),
+                            json_number(v.phi),
+                            json_number(v.l_over_d),
+                            v.replica
                         ));
                     }
                 }
@@ -162,9 +158,9 @@ pub fn read_existing(path: &Path) -> Result<Existing, ScanError> {
     Ok(out)
 }
 
-/// Write `lines` to `path`, one per line (replacing it; through a temporary file of this process
-/// and a rename, so a reader never sees half a file).
-pub fn write_lines(path: &Path, lines: &[Value]) -> Result<(), ScanError> {
+/// Write `lines` to `path`, one per line, each as it was read (replacing the file; through a
+/// temporary file of this process and a rename, so a reader never sees half a file).
+pub fn write_lines(path: &Path, lines: &[StoredLine]) -> Result<(), ScanError> {
     let io = |source| ScanError::Io {
         path: path.display().to_string(),
         source,
@@ -172,7 +168,7 @@ pub fn write_lines(path: &Path, lines: &[Value]) -> Result<(), ScanError> {
     let tmp = path.with_extension(format!("jsonl.tmp.{}", std::process::id()));
     let mut text = String::new();
     for v in lines {
-        text.push_str(&v.to_string());
+        text.push_str(&v.text);
         text.push('\n');
     }
     std::fs::write(&tmp, text).map_err(io)?;
@@ -204,38 +200,20 @@ fn failure(item: &WorkItem) -> impl Fn(String) -> ScanError + '_ {
     }
 }
 
-/// The replicas.jsonl record of a finished run: `result.json`'s keys (docs/output-contract.md) with
-/// `l_over_d` the grid value, plus `replica`, `l_over_d_actual`, `cpp_target`, `plan` and
-/// `growth` (the fitted growth rates of [`super::growth`]).
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct ScanLine {
-    /// The run's result, `l_over_d` set to the grid value.
-    #[serde(flatten)]
-    pub result: RunResult,
-    /// Replica number within its size.
-    pub replica: usize,
-    /// The box side the run had (N is rounded from the grid's L/d).
-    pub l_over_d_actual: f64,
-    /// The cpp asked for.
-    pub cpp_target: f64,
-    /// The scan's plan for this point.
-    pub plan: Value,
-    /// The fitted growth rates.
-    pub growth: Value,
-}
-
+/// The replicas.jsonl line (its text) of a finished run.
 fn record_line(
     item: &WorkItem,
     cfg: &RunConfig,
     mut finished: Finished,
-) -> Result<Value, ScanError> {
+) -> Result<String, ScanError> {
     let mut result = finished
         .result(None)
         .map_err(|e| failure(item)(e.to_string()))?;
     result.l_over_d = item.l_over_d;
     let dense = result.observers.remove("growth_dense");
-    let unstable = |v: &Value| v["unstable"].as_bool() == Some(true);
-    let growth = growth::record_growth(
+    // The detector's verdicts are the only keys of `vortex` and `cluster` read here.
+    let unstable = |v: &serde_json::Value| v["unstable"].as_bool() == Some(true);
+    let growth: LineGrowth = growth::record_growth(
         &finished.record,
         dense.as_ref(),
         unstable(&result.vortex),
@@ -249,12 +227,12 @@ fn record_line(
         plan: cfg.plan_of(item.e, item.phi),
         growth,
     };
-    serde_json::to_value(&line).map_err(|e| failure(item)(e.to_string()))
+    serde_json::to_string(&line).map_err(|e| failure(item)(e.to_string()))
 }
 
 /// Run `items` (one (e, φ, L/d), different replicas): one after another, or as one batch on
-/// dem-gpu; their records in order. On dem-gpu `wall_s` of each is the batch's wall time.
-pub fn run_group(items: &[WorkItem], cfg: &RunConfig) -> Result<Vec<Value>, ScanError> {
+/// dem-gpu; their lines' texts in order. On dem-gpu `wall_s` of each is the batch's wall time.
+pub fn run_group(items: &[WorkItem], cfg: &RunConfig) -> Result<Vec<String>, ScanError> {
     let scenes = items
         .iter()
         .map(|w| scene_of(w, cfg).map_err(failure(w)))
@@ -302,8 +280,8 @@ impl From<ScanError> for GroupError {
 }
 
 /// The items of `items` not yet in `existing`.
-pub fn pending(items: &[WorkItem], existing: &[Value]) -> Vec<WorkItem> {
-    let done: HashSet<Key> = existing.iter().filter_map(|v| line_key(v).ok()).collect();
+pub fn pending(items: &[WorkItem], existing: &[StoredLine]) -> Vec<WorkItem> {
+    let done: HashSet<Key> = existing.iter().map(line_key).collect();
     items
         .iter()
         .filter(|w| !done.contains(&w.key()))
@@ -334,9 +312,8 @@ pub fn run_items(
         .num_threads(cfg.jobs.max(1))
         .build()
         .map_err(|e| io(std::io::Error::other(e.to_string())))?;
-    let write = |items: &[WorkItem], lines: Vec<Value>| -> Result<(), ScanError> {
-        for (item, line) in items.iter().zip(lines) {
-            let mut text = line.to_string();
+    let write = |items: &[WorkItem], lines: Vec<String>| -> Result<(), ScanError> {
+        for (item, mut text) in items.iter().zip(lines) {
             text.push('\n');
             {
                 let mut f = file.lock().unwrap_or_else(|p| p.into_inner());

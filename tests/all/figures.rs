@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use granhcs_gpu::scan::brackets::{Bracket, Mode, Status};
-use granhcs_gpu::scan::report::{plot, Caption, Point};
+use granhcs_gpu::scan::report::figures::{plot, Caption};
+use granhcs_gpu::scan::report::Point;
 
 fn bin() -> Command {
     Command::new(crate::common::bin_path())

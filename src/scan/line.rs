@@ -1,0 +1,234 @@
+//! One line of a scan folder's `replicas.jsonl` (docs/output-contract.md), typed both ways:
+//! [`ScanLine`] as a finished replica writes it (result.json's keys, then the scan's), and
+//! [`StoredLine`] as the scan reads one back: the fields that the plan check, the brackets, the
+//! bisection, the growth rates and the cooling rates use, with the line's text, which `merge` and
+//! the repair of a torn file copy unchanged (so no key of a line is lost or reordered by reading).
+
+use serde::{Deserialize, Deserializer, Serialize};
+
+use super::brackets::Mode;
+use crate::protocol::output::RunResult;
+
+/// The replicas.jsonl record of a finished run: `result.json`'s keys with `l_over_d` the grid
+/// value, plus `replica`, `l_over_d_actual`, `cpp_target`, `plan` and `growth` (the fitted growth
+/// rates of [`super::growth`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct ScanLine {
+    /// The run's result, `l_over_d` set to the grid value.
+    #[serde(flatten)]
+    pub result: RunResult,
+    /// Replica number within its size.
+    pub replica: usize,
+    /// The box side the run had (N is rounded from the grid's L/d).
+    pub l_over_d_actual: f64,
+    /// The cpp asked for.
+    pub cpp_target: f64,
+    /// The scan's plan for this point.
+    pub plan: Plan,
+    /// The fitted growth rates.
+    pub growth: LineGrowth,
+}
+
+/// A line's `plan`: what produced it, and what the report needs to know of the scan beyond the
+/// replicas (R for completeness, the bisection's ends and tolerance for the saved runs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Plan {
+    /// A full grid.
+    Grid {
+        /// Replicas per size.
+        replicas: usize,
+    },
+    /// A bisection in L/d ([`super::bisect`]).
+    Bisect {
+        /// Replicas per size.
+        replicas: usize,
+        /// The stable end (d).
+        lo: f64,
+        /// The unstable end (d).
+        hi: f64,
+        /// `--tolerance` as written ([`super::bisect::Tolerance::text`]).
+        tolerance: String,
+        /// Whether a size stopped at its first unstable replica.
+        early_stop: bool,
+        /// The steering modes (absent in lines written before `--modes`, which steered by both).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        modes: Option<Vec<Mode>>,
+    },
+}
+
+impl Plan {
+    /// The replicas planned per size.
+    pub fn replicas(&self) -> usize {
+        match self {
+            Plan::Grid { replicas } | Plan::Bisect { replicas, .. } => *replicas,
+        }
+    }
+}
+
+/// A line's `growth`: per mode the fitted growth ([`LineFit`]) or `null`, and whether the fits used
+/// the dense samples.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LineGrowth {
+    /// The vortex mode's fit (P(1)).
+    #[serde(default)]
+    pub vortex: Option<LineFit>,
+    /// The cluster mode's fit (R(1)).
+    #[serde(default)]
+    pub cluster: Option<LineFit>,
+    /// The fits of the dense sampler (true) or of the regular columns (false; also lines written
+    /// before the key existed).
+    #[serde(default)]
+    pub dense: bool,
+}
+
+impl LineGrowth {
+    /// The fit of `mode`.
+    pub fn of(&self, mode: Mode) -> Option<&LineFit> {
+        match mode {
+            Mode::Vortex => self.vortex.as_ref(),
+            Mode::Cluster => self.cluster.as_ref(),
+        }
+    }
+}
+
+/// One fitted growth as a line stores it (`null` numbers are kept as `None`: a non-finite value is
+/// written as `null`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LineFit {
+    /// Amplitude growth rate per cpp.
+    pub rate: Option<f64>,
+    /// Its standard error.
+    pub stderr: Option<f64>,
+    /// cpp of the window's first sample.
+    pub from_cpp: Option<f64>,
+    /// cpp of its last sample.
+    pub to_cpp: Option<f64>,
+    /// Samples in the window.
+    pub samples: usize,
+}
+
+/// A detector verdict as a line stores it; only `unstable` is read by the scan (the verdict's
+/// other keys stay in the line's text).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+pub struct LineVerdict {
+    /// The mode went unstable (`None`: not measured).
+    #[serde(default)]
+    pub unstable: Option<bool>,
+}
+
+/// The keys of a line's `scene` that a scan's plan records.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+pub struct LineScene {
+    /// cpp between samples.
+    #[serde(default)]
+    pub sample_every: Option<f64>,
+    /// edmd's TC model (`Some(None)`: off; `None`: not recorded).
+    #[serde(default, deserialize_with = "present")]
+    pub tc: Option<Option<f64>>,
+}
+
+/// A replicas.jsonl line as read back. The option fields that a line may lack (older lines, or
+/// keys of the dem engines on an edmd line) are `None` when absent; a key that may be `null` is
+/// `Some(None)` then, so that "not recorded" and "off" stay apart.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct StoredLine {
+    /// Restitution.
+    pub e: f64,
+    /// Solids fraction.
+    pub phi: f64,
+    /// The grid's box size.
+    pub l_over_d: f64,
+    /// Replica index within the size.
+    pub replica: usize,
+    /// Seed of the replica's initial state.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// The engine that ran.
+    #[serde(default)]
+    pub engine: Option<String>,
+    /// Inelastic collapse ended the run.
+    pub collapsed: bool,
+    /// cpp reached.
+    pub cpp_reached: f64,
+    /// cpp asked for.
+    pub cpp_target: f64,
+    /// The vortex verdict.
+    #[serde(default)]
+    pub vortex: Option<LineVerdict>,
+    /// The cluster verdict.
+    #[serde(default)]
+    pub cluster: Option<LineVerdict>,
+    /// −d ln T/d cpp over the run.
+    #[serde(default)]
+    pub haff_rate_measured: Option<f64>,
+    /// The box side run.
+    #[serde(default)]
+    pub l_over_d_actual: Option<f64>,
+    /// The scene's keys a plan records.
+    #[serde(default)]
+    pub scene: Option<LineScene>,
+    /// dem: softness.
+    #[serde(default, deserialize_with = "present")]
+    pub softness: Option<Option<f64>>,
+    /// dem: steps per contact.
+    #[serde(default, deserialize_with = "present")]
+    pub steps_per_contact: Option<Option<f64>>,
+    /// dem: precision.
+    #[serde(default, deserialize_with = "present")]
+    pub precision: Option<Option<String>>,
+    /// dem: neighbour-list capacity.
+    #[serde(default, deserialize_with = "present")]
+    pub max_neighbours: Option<Option<u32>>,
+    /// The plan (absent in lines of older scans).
+    #[serde(default)]
+    pub plan: Option<Plan>,
+    /// The growth fits (absent in lines of older scans).
+    #[serde(default)]
+    pub growth: Option<LineGrowth>,
+    /// The line as it stands in the file (without its newline).
+    #[serde(skip)]
+    pub text: String,
+}
+
+/// A key that is present (possibly `null`) becomes `Some`; with `#[serde(default)]` an absent key
+/// stays `None`.
+pub(crate) fn present<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    T::deserialize(d).map(Some)
+}
+
+impl StoredLine {
+    /// Parse one line of replicas.jsonl.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut line: StoredLine = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        line.text = text.to_string();
+        Ok(line)
+    }
+
+    /// The verdict of `mode` (`None`: not measured).
+    pub fn unstable(&self, mode: Mode) -> Option<bool> {
+        match mode {
+            Mode::Vortex => self.vortex.and_then(|v| v.unstable),
+            Mode::Cluster => self.cluster.and_then(|v| v.unstable),
+        }
+    }
+
+    /// The fitted growth rate of `mode`, if any.
+    pub fn growth_rate(&self, mode: Mode) -> Option<f64> {
+        self.growth.as_ref()?.of(mode)?.rate
+    }
+
+    /// Whether the line belongs to point (e, φ).
+    pub fn at(&self, e: f64, phi: f64) -> bool {
+        self.e == e && self.phi == phi
+    }
+}
+
+/// A number as JSON writes it (`10.0`, not Rust's `10`): how the messages quote a line's values.
+pub fn json_number(x: f64) -> String {
+    serde_json::to_string(&x).unwrap_or_else(|_| x.to_string())
+}

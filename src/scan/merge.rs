@@ -1,0 +1,138 @@
+//! Merging scan folders: the `replicas.jsonl` of scan shards combined (each replica once, by its
+//! (e, φ, L/d, replica) key, the first folder's line kept) into a new folder, and the report
+//! rebuilt from them. Only shards of one scan are merged (same engine, options and seed:
+//! [`super::plan`]), and the shards are only read, never rewritten.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use super::folder;
+use super::line::StoredLine;
+use super::plan::ScanPlan;
+use super::report::{self, Report};
+use super::runner::{line_key, read_lines, write_lines, REPLICAS_FILE};
+use super::ScanError;
+use crate::error::InputError;
+
+/// What a merge is asked to do.
+#[derive(Debug, Clone)]
+pub struct MergeOptions {
+    /// The scan folders to merge, in order (a replica in several is taken from the first).
+    pub dirs: Vec<PathBuf>,
+    /// The folder to merge into.
+    pub out: PathBuf,
+}
+
+/// What a finished merge hands back.
+#[derive(Debug, Clone)]
+pub struct MergeOutcome {
+    /// Replicas in the merged replicas.jsonl.
+    pub replicas: usize,
+    /// report.json as written.
+    pub report: Report,
+    /// report.md as written.
+    pub markdown: String,
+    /// The files written, replicas.jsonl first.
+    pub files: Vec<PathBuf>,
+}
+
+/// One folder read for the merge.
+struct Shard<'a> {
+    dir: &'a Path,
+    plan: ScanPlan,
+    stored_plan: bool,
+    lines: Vec<StoredLine>,
+}
+
+/// Merge `options.dirs` into `options.out`; `notice` gets the warnings (torn last lines left
+/// out, repeated replicas with another verdict).
+pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutcome, ScanError> {
+    for d in &options.dirs {
+        if !d.join(REPLICAS_FILE).is_file() {
+            return Err(InputError::new(
+                "DIR",
+                format!("'{}' has no {REPLICAS_FILE}", d.display()),
+            )
+            .into());
+        }
+    }
+    let out = &options.out;
+    crate::folder::check_parent("--out", out)?;
+    // Read every shard without changing it (a torn last line is left out here, and repaired by
+    // the shard's own scan when it resumes), and check that all are shards of one scan.
+    let mut shards: Vec<Shard> = Vec::new();
+    for d in &options.dirs {
+        let ex = read_lines(&d.join(REPLICAS_FILE))?;
+        if let Some(m) = &ex.repaired {
+            notice(&format!(
+                "warning: {m} (not in the merge; {} is left as it is)",
+                d.display()
+            ));
+        }
+        for c in &ex.conflicts {
+            notice(&format!("warning: {c}"));
+        }
+        let stored = folder::read_plan(d)?;
+        let stored_plan = stored.is_some();
+        let plan = stored.unwrap_or_else(|| folder::plan_of_lines(&ex.lines));
+        folder::check_lines(d, &plan, &ex.lines, "DIR")?;
+        if let Some(first) = shards.first() {
+            if let Some(diff) = first.plan.difference(&plan) {
+                return Err(InputError::new(
+                    "DIR",
+                    format!(
+                        "'{}' and '{}' are not shards of one scan: {} is {} in one and {} in the other",
+                        first.dir.display(),
+                        d.display(),
+                        diff.field,
+                        diff.first,
+                        diff.second
+                    ),
+                )
+                .into());
+            }
+        }
+        shards.push(Shard {
+            dir: d,
+            plan,
+            stored_plan,
+            lines: ex.lines,
+        });
+    }
+    let mut seen = HashSet::new();
+    let mut lines: Vec<StoredLine> = Vec::new();
+    for shard in &shards {
+        for v in &shard.lines {
+            if seen.insert(line_key(v)) {
+                lines.push(v.clone());
+            }
+        }
+    }
+    let _lock = crate::folder::claim(out, crate::folder::Kind::Merge, "--out")?;
+    if options
+        .dirs
+        .iter()
+        .any(|d| d.canonicalize().ok() == out.canonicalize().ok())
+    {
+        return Err(InputError::new(
+            "--out",
+            "is one of the folders merged: merge into a new folder (merge never rewrites its inputs)",
+        )
+        .into());
+    }
+    // The merged folder is a scan folder like the shards: the plan of the shards that store one.
+    if let Some(shard) = shards.iter().find(|s| s.stored_plan) {
+        folder::check_and_store(out, &shard.plan, &[])?;
+    }
+    let path = out.join(REPLICAS_FILE);
+    write_lines(&path, &lines)?;
+    let written = report::write_all(out, &lines)?;
+    let mut files = vec![path];
+    files.extend(written.files);
+    Ok(MergeOutcome {
+        replicas: lines.len(),
+        report: written.report,
+        markdown: written.markdown,
+        files,
+    })
+}

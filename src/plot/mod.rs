@@ -8,6 +8,7 @@
 pub mod axes;
 pub mod font;
 pub mod marks;
+pub mod scan_figures;
 
 use std::path::Path;
 

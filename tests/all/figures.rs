@@ -6,8 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use granhcs_gpu::plot::scan_figures::Caption;
 use granhcs_gpu::scan::brackets::{Bracket, Mode, Status};
-use granhcs_gpu::scan::report::figures::{plot, Caption};
+use granhcs_gpu::scan::report::figures::plot;
 use granhcs_gpu::scan::report::Point;
 
 fn bin() -> Command {

@@ -30,8 +30,10 @@ ARRAY=$(sbatch --parsable ${SBATCH_EXTRA:-} --array=0-$((N - 1)) --job-name=gran
   --wrap="$(printf %q "$BIN") scan$ARGS --shard \$SLURM_ARRAY_TASK_ID/$N --out $(printf %q "$OUT")/shard-\$SLURM_ARRAY_TASK_ID")
 SHARDS=""
 for ((i = 0; i < N; i++)); do SHARDS+=" $(printf %q "$OUT/shard-$i")"; done
+# --force: a resubmitted scan's merge replaces the earlier OUT/merged whole (merge refuses a
+# folder that holds anything otherwise).
 # shellcheck disable=SC2086
 sbatch --parsable ${SBATCH_EXTRA:-} "${WAIT[@]}" --dependency=afterok:"$ARRAY" \
   --job-name=granhcs-merge --output="$OUT/merge.log" \
-  --wrap="$(printf %q "$BIN") merge$SHARDS --out $(printf %q "$OUT/merged")"
+  --wrap="$(printf %q "$BIN") merge$SHARDS --force --out $(printf %q "$OUT/merged")"
 echo "submitted array $ARRAY ($N shards) and its merge; the report will be $OUT/merged/report.json"

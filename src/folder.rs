@@ -1,8 +1,11 @@
 //! Output folders: which folder a command may write, and who holds it. Every command that writes
 //! a folder (`run --out`, `scan --out`, `merge --out`) goes through here: [`check_parent`] before
-//! any work, [`claim`] before the first write. A claim creates the folder and takes its lock
+//! any work, [`claim`] before the first write. A claim creates the folder, takes its lock
 //! (`scan.lock`: one writer per folder, so two processes never append to one `replicas.jsonl`),
-//! and [`Claim::kind`] records which command writes it.
+//! reads what the folder holds ([`Contents`]: whose results, by the files each command writes)
+//! and refuses, with one line naming what would be lost, to write over another command's or an
+//! earlier run's results, unless forced: then the folder is emptied first, so that it is
+//! replaced whole, never left a mix of two commands' files.
 
 use std::path::{Path, PathBuf};
 
@@ -22,6 +25,124 @@ pub enum Kind {
     Scan,
     /// `merge --out` (a scan folder made of others').
     Merge,
+}
+
+impl Kind {
+    /// The command, as the messages name it.
+    pub fn command(self) -> &'static str {
+        match self {
+            Kind::Run => "run",
+            Kind::Replicas => "run --replicas",
+            Kind::Scan => "scan",
+            Kind::Merge => "merge",
+        }
+    }
+}
+
+/// What a folder holds, read from the files each command writes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Contents {
+    /// Whose results the folder holds (`None`: none of ours; a merged folder is a scan folder).
+    pub kind: Option<Kind>,
+    /// Those results in words, e.g. `["8 replicas in replicas.jsonl", "report.json"]`.
+    pub results: Vec<String>,
+    /// Entries of the folder other than a lock.
+    pub entries: usize,
+}
+
+/// Whether `name` is a lock file (or a step of taking one).
+fn is_lock(name: &str) -> bool {
+    name == LOCK_FILE || name.starts_with(&format!("{LOCK_FILE}."))
+}
+
+/// The lines of a file (0 when it cannot be read).
+fn line_count(path: &Path) -> usize {
+    std::fs::read_to_string(path).map_or(0, |t| t.lines().filter(|l| !l.trim().is_empty()).count())
+}
+
+impl Contents {
+    /// Read what `dir` holds (a missing folder holds nothing).
+    pub fn of(dir: &Path) -> Contents {
+        let names: Vec<String> = std::fs::read_dir(dir)
+            .map(|rd| {
+                rd.filter_map(|e| e.ok())
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .filter(|n| !is_lock(n))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let has = |n: &str| names.iter().any(|m| m == n);
+        let count = |pred: &dyn Fn(&str) -> bool| names.iter().filter(|n| pred(n)).count();
+        let replica_dirs = count(&|n| n.starts_with("replica-") && !n.contains('.'));
+        let dumps = count(&|n| n.starts_with("dump-"));
+        let lines = |what: &str| {
+            let k = line_count(&dir.join("replicas.jsonl"));
+            format!("{k} {what} in replicas.jsonl")
+        };
+        let mut results = Vec::new();
+        let kind = if has("scan.json") || (has("replicas.jsonl") && replica_dirs == 0) {
+            results.push(lines("replicas"));
+            for f in ["scan.json", "report.json"] {
+                if has(f) {
+                    results.push(f.to_string());
+                }
+            }
+            Some(Kind::Scan)
+        } else if replica_dirs > 0 {
+            if has("replicas.jsonl") {
+                results.push(lines("replica lines"));
+            }
+            results.push(format!("{replica_dirs} replica-NNN folders"));
+            Some(Kind::Replicas)
+        } else if has("result.json") || has("timeseries.csv") || dumps > 0 {
+            for f in ["result.json", "timeseries.csv"] {
+                if has(f) {
+                    results.push(f.to_string());
+                }
+            }
+            if dumps > 0 {
+                results.push(format!("{dumps} dumps"));
+            }
+            Some(Kind::Run)
+        } else {
+            None
+        };
+        Contents {
+            kind,
+            results,
+            entries: names.len(),
+        }
+    }
+
+    /// Why `kind` may not write into a folder with these contents (`None`: it may): a scan
+    /// resumes its own folder; a merge needs a new or empty folder; a run never writes over
+    /// results, an earlier run's included.
+    pub fn refusal(&self, kind: Kind) -> Option<String> {
+        let allowed = match kind {
+            Kind::Scan => self.kind.is_none() || self.kind == Some(Kind::Scan),
+            Kind::Merge => self.entries == 0,
+            Kind::Run | Kind::Replicas => self.kind.is_none(),
+        };
+        if allowed {
+            return None;
+        }
+        let holds = match self.kind {
+            Some(Kind::Run) => "the results of an earlier run".to_string(),
+            Some(Kind::Replicas) => "the results of a run --replicas".to_string(),
+            Some(Kind::Scan | Kind::Merge) => "the results of a scan".to_string(),
+            None if self.entries == 1 => "an entry".to_string(),
+            None => format!("{} entries", self.entries),
+        };
+        let what = if self.results.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", self.results.join(", "))
+        };
+        Some(format!(
+            "holds {holds}{what}, which {} would replace",
+            kind.command()
+        ))
+    }
 }
 
 /// Check that `out` can be created: its parent folder must exist, and `out` must be a folder if
@@ -48,6 +169,17 @@ pub fn check_parent(option: &str, out: &Path) -> Result<(), InputError> {
     Ok(())
 }
 
+/// May a write replace what the folder holds?
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Replace {
+    /// No: refuse, and say that `--force` would (the command has it).
+    Refuse,
+    /// No, and the command has no `--force`.
+    RefuseNoForce,
+    /// Yes: empty the folder first (`--force`).
+    Force,
+}
+
 /// A folder claimed by this process for one command: created, and locked until this is dropped.
 #[derive(Debug)]
 pub struct Claim {
@@ -55,19 +187,66 @@ pub struct Claim {
     pub dir: PathBuf,
     /// The command writing it.
     pub kind: Kind,
+    /// What the folder held when it was claimed (before a forced replacement emptied it).
+    pub found: Contents,
     _lock: FolderLock,
 }
 
-/// Create `dir` (its parent must exist) and lock it for `kind`, or refuse with one line naming
-/// `option` (the folder cannot be created, or another live process holds it).
-pub fn claim(dir: &Path, kind: Kind, option: &str) -> Result<Claim, InputError> {
+/// Create `dir` (its parent must exist) and lock it for `kind`; then refuse, with one line naming
+/// `option` and what would be lost, a folder that holds results `kind` may not write over
+/// ([`Contents::refusal`]), or with [`Replace::Force`] empty it (every entry but the lock). Also
+/// refused: a folder that cannot be created, or that another live process holds.
+pub fn claim(dir: &Path, kind: Kind, option: &str, replace: Replace) -> Result<Claim, InputError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| InputError::new(option, format!("cannot create '{}': {e}", dir.display())))?;
+    let lock = lock(dir, option)?;
+    let found = Contents::of(dir);
+    if let Some(why) = found.refusal(kind) {
+        let hint = match replace {
+            Replace::Force => {
+                empty(dir).map_err(|e| {
+                    InputError::new(
+                        option,
+                        format!("cannot empty '{}' (--force): {e}", dir.display()),
+                    )
+                })?;
+                None
+            }
+            Replace::Refuse => Some(format!(
+                "choose another {option}, or give --force to replace the folder whole"
+            )),
+            Replace::RefuseNoForce => Some(format!("choose another {option}")),
+        };
+        if let Some(hint) = hint {
+            return Err(InputError::new(
+                option,
+                format!("'{}' {why}: {hint}", dir.display()),
+            ));
+        }
+    }
     Ok(Claim {
         dir: dir.to_path_buf(),
         kind,
-        _lock: lock(dir, option)?,
+        found,
+        _lock: lock,
     })
+}
+
+/// Remove every entry of `dir` but the lock.
+fn empty(dir: &Path) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        if is_lock(&entry.file_name().to_string_lossy()) {
+            continue;
+        }
+        let path = entry.path();
+        if entry.file_type()?.is_dir() {
+            std::fs::remove_dir_all(&path)?;
+        } else {
+            std::fs::remove_file(&path)?;
+        }
+    }
+    Ok(())
 }
 
 /// Ownership of a scan folder: the lock file, removed when this is dropped (a killed process
@@ -131,7 +310,7 @@ fn lock(dir: &Path, option: &str) -> Result<FolderLock, InputError> {
                 return Err(InputError::new(
                     option,
                     format!(
-                        "'{}' is in use by another scan or merge (process {} on host '{}', per {}): wait for it, choose another {option}, or delete the lock if that process is gone",
+                        "'{}' is in use by another scan, merge or run (process {} on host '{}', per {}): wait for it, choose another {option}, or delete the lock if that process is gone",
                         dir.display(),
                         held.split_whitespace().next().unwrap_or("?"),
                         held.split_whitespace().nth(1).unwrap_or(""),
@@ -155,7 +334,7 @@ fn lock(dir: &Path, option: &str) -> Result<FolderLock, InputError> {
         Err(InputError::new(
             option,
             format!(
-                "'{}' is contended by several processes: run one scan per {option}",
+                "'{}' is contended by several processes: run one command per {option}",
                 dir.display()
             ),
         ))

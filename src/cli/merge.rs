@@ -15,9 +15,12 @@ pub struct MergeArgs {
     #[arg(required = true)]
     pub dirs: Vec<PathBuf>,
     /// Output folder for the merged replicas.jsonl, report.json, report.md and critical.svg
-    /// (created if missing; its parent must exist).
+    /// (created if missing; its parent must exist). It must be new or empty.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace --out whole when it holds anything (refused otherwise).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Run `merge`.
@@ -25,6 +28,7 @@ pub fn run(args: MergeArgs) -> anyhow::Result<()> {
     let options = MergeOptions {
         dirs: args.dirs,
         out: args.out,
+        force: args.force,
     };
     let outcome = merge(&options, &|line| eprintln!("{line}")).map_err(scan_error)?;
     crate::cli::write_stdout(&outcome.markdown)?;

@@ -62,9 +62,12 @@ pub struct RunArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Output folder for result.json and timeseries.csv (created if missing; nothing is written
-    /// without it).
+    /// without it). A folder with another run's or command's results is refused.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace --out whole when it holds another run's or command's results.
+    #[arg(long)]
+    pub force: bool,
     /// Start from this extended-XYZ dump instead of a fresh state (no melt). A dump of ours
     /// continues its run: e, the engine and its options, the seed and the TC model are taken
     /// from it, and the cpp count and time go on from its cpp (so --cpp is where the continued
@@ -381,11 +384,24 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
     }
-    if let Some(out) = &args.out {
-        std::fs::create_dir_all(out).map_err(|e| {
-            InputError::new("--out", format!("cannot create '{}': {e}", out.display()))
-        })?;
-    }
+    // The folder guard: created, refused if it holds other results (unless --force), and held
+    // until the run ends.
+    let _claim = match &args.out {
+        Some(out) => {
+            let kind = if replicas > 1 {
+                crate::folder::Kind::Replicas
+            } else {
+                crate::folder::Kind::Run
+            };
+            let replace = if args.force {
+                crate::folder::Replace::Force
+            } else {
+                crate::folder::Replace::Refuse
+            };
+            Some(crate::folder::claim(out, kind, "--out", replace)?)
+        }
+        None => None,
+    };
     let n = scene.particles();
     let dem_words = if kind.is_dem() {
         format!(

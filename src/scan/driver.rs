@@ -291,7 +291,13 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
     let engine = engine_of(options, check_sizes.first().copied(), progress)?;
     let is_gpu = engine.kind() == EngineKind::DemGpu;
     // One owner per folder: held until this function returns.
-    let _lock = crate::folder::claim(out, crate::folder::Kind::Scan, "--out")?;
+    // A scan resumes its own folder and writes into no other command's.
+    let _claim = crate::folder::claim(
+        out,
+        crate::folder::Kind::Scan,
+        "--out",
+        crate::folder::Replace::RefuseNoForce,
+    )?;
     let path = out.join(REPLICAS_FILE);
     // An empty file even for a shard with nothing to do (more shards than points), so that
     // `merge` takes every shard's folder.

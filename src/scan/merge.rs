@@ -19,8 +19,10 @@ use crate::error::InputError;
 pub struct MergeOptions {
     /// The scan folders to merge, in order (a replica in several is taken from the first).
     pub dirs: Vec<PathBuf>,
-    /// The folder to merge into.
+    /// The folder to merge into: new or empty (a merge never mixes its replicas with others').
     pub out: PathBuf,
+    /// Empty `out` first when it holds anything (instead of refusing).
+    pub force: bool,
 }
 
 /// What a finished merge hands back.
@@ -108,7 +110,6 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
             }
         }
     }
-    let _lock = crate::folder::claim(out, crate::folder::Kind::Merge, "--out")?;
     if options
         .dirs
         .iter()
@@ -120,6 +121,12 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
         )
         .into());
     }
+    let replace = if options.force {
+        crate::folder::Replace::Force
+    } else {
+        crate::folder::Replace::Refuse
+    };
+    let _claim = crate::folder::claim(out, crate::folder::Kind::Merge, "--out", replace)?;
     // The merged folder is a scan folder like the shards: the plan of the shards that store one.
     if let Some(shard) = shards.iter().find(|s| s.stored_plan) {
         folder::check_and_store(out, &shard.plan, &[])?;

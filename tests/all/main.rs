@@ -18,6 +18,7 @@ mod engine_contract;
 mod example_scene;
 mod extremes;
 mod figures;
+mod folder_guard;
 mod golden;
 #[cfg(feature = "gpu")]
 mod gpu;

@@ -100,8 +100,10 @@ impl Contents {
                     results.push(f.to_string());
                 }
             }
-            if dumps > 0 {
-                results.push(format!("{dumps} dumps"));
+            match dumps {
+                0 => {}
+                1 => results.push("1 dump".to_string()),
+                _ => results.push(format!("{dumps} dumps")),
             }
             Some(Kind::Run)
         } else {
@@ -341,4 +343,48 @@ fn lock(dir: &Path, option: &str) -> Result<FolderLock, InputError> {
     })();
     let _ = std::fs::remove_file(&mine);
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d =
+            std::env::temp_dir().join(format!("granhcs-folder-unit-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn a_folder_is_read_by_the_files_each_command_writes() {
+        let d = tmp("kinds");
+        // Empty, or only a lock (a killed process's): nothing of ours, and empty for a merge.
+        std::fs::write(d.join(LOCK_FILE), "1 host\n").unwrap();
+        assert_eq!(Contents::of(&d), Contents::default());
+        assert_eq!(Contents::of(&d).refusal(Kind::Merge), None);
+        std::fs::write(d.join("result.json"), "{}").unwrap();
+        std::fs::write(d.join("dump-00010.00.xyz"), "").unwrap();
+        let run = Contents::of(&d);
+        assert_eq!(run.kind, Some(Kind::Run));
+        assert_eq!(run.results, vec!["result.json", "1 dump"]);
+        // A run never writes over a run; a scan never into one.
+        assert!(run.refusal(Kind::Run).unwrap().contains("an earlier run"));
+        assert!(run.refusal(Kind::Scan).is_some());
+        let s = tmp("scan");
+        std::fs::write(s.join("replicas.jsonl"), "{}\n{}\n").unwrap();
+        let scan = Contents::of(&s);
+        assert_eq!(scan.kind, Some(Kind::Scan));
+        assert_eq!(scan.refusal(Kind::Scan), None, "a scan resumes its folder");
+        assert!(scan
+            .refusal(Kind::Replicas)
+            .unwrap()
+            .contains("2 replicas in replicas.jsonl"));
+        std::fs::create_dir(s.join("replica-000")).unwrap();
+        assert_eq!(Contents::of(&s).kind, Some(Kind::Replicas));
+        for dir in [d, s] {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
 }

@@ -232,3 +232,67 @@ impl StoredLine {
 pub fn json_number(x: f64) -> String {
     serde_json::to_string(&x).unwrap_or_else(|_| x.to_string())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The keys every line has had since the first scans.
+    const OLDEST: &str = r#"{"e":0.25,"phi":0.05,"l_over_d":10.0,"replica":1,"collapsed":false,"cpp_reached":50.0,"cpp_target":50.0}"#;
+
+    #[test]
+    fn a_line_without_the_newer_keys_reads_with_them_not_recorded() {
+        let line = StoredLine::parse(OLDEST).unwrap();
+        assert_eq!(
+            (line.replica, line.plan.clone(), line.growth.clone()),
+            (1, None, None)
+        );
+        assert_eq!(line.unstable(Mode::Vortex), None);
+        assert_eq!((line.softness, line.scene), (None, None));
+        // Its text is kept as read: merge and repair copy it unchanged.
+        assert_eq!(line.text, OLDEST);
+    }
+
+    #[test]
+    fn null_and_absent_stay_apart() {
+        // tc off (null) is a value a plan compares; a dem key absent on an edmd line is not.
+        let text = OLDEST.replace(
+            '}',
+            r#","scene":{"sample_every":10.0,"tc":null},"vortex":{"unstable":true}}"#,
+        );
+        let line = StoredLine::parse(&text).unwrap();
+        assert_eq!(line.scene.unwrap().tc, Some(None));
+        assert_eq!(line.softness, None);
+        assert_eq!(line.unstable(Mode::Vortex), Some(true));
+        assert_eq!(line.unstable(Mode::Cluster), None);
+    }
+
+    #[test]
+    fn plans_are_written_key_for_key_as_before() {
+        // The order of the `json!` objects the scan wrote before these types (preserve_order).
+        let bisect = Plan::Bisect {
+            replicas: 2,
+            lo: 10.0,
+            hi: 24.0,
+            tolerance: "1".into(),
+            early_stop: false,
+            modes: Some(vec![Mode::Cluster]),
+        };
+        assert_eq!(
+            serde_json::to_string(&bisect).unwrap(),
+            r#"{"kind":"bisect","replicas":2,"lo":10.0,"hi":24.0,"tolerance":"1","early_stop":false,"modes":["cluster"]}"#
+        );
+        let grid = Plan::Grid { replicas: 50 };
+        assert_eq!(
+            serde_json::to_string(&grid).unwrap(),
+            r#"{"kind":"grid","replicas":50}"#
+        );
+        // A bisection line written before `--modes` reads without modes.
+        let old: Plan = serde_json::from_str(
+            r#"{"kind":"bisect","replicas":2,"lo":10.0,"hi":24.0,"tolerance":"5%","early_stop":true}"#,
+        )
+        .unwrap();
+        assert!(matches!(old, Plan::Bisect { modes: None, .. }));
+        assert_eq!(old.replicas(), 2);
+    }
+}

@@ -154,3 +154,50 @@ impl ScanPlan {
         serde_json::to_string_pretty(self).unwrap_or_default() + "\n"
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn edmd() -> ScanPlan {
+        ScanPlan {
+            engine: Some("edmd".into()),
+            cpp: Some(50.0),
+            sample_every: Some(10.0),
+            seed: Some(7),
+            tc: Some(None),
+            softness: Some(None),
+            steps_per_contact: Some(None),
+            precision: Some(None),
+            max_neighbours: Some(None),
+        }
+    }
+
+    #[test]
+    fn the_plan_file_keeps_its_keys_and_their_order() {
+        assert_eq!(
+            edmd().to_text(),
+            "{\n  \"engine\": \"edmd\",\n  \"cpp\": 50.0,\n  \"sample_every\": 10.0,\n  \"seed\": 7,\n  \"tc\": null,\n  \"softness\": null,\n  \"steps_per_contact\": null,\n  \"precision\": null,\n  \"max_neighbours\": null\n}\n"
+        );
+        let back: ScanPlan = serde_json::from_str(&edmd().to_text()).unwrap();
+        assert_eq!(back, edmd());
+    }
+
+    #[test]
+    fn the_first_difference_names_its_option_and_both_values() {
+        let mut tc = edmd();
+        tc.tc = Some(Some(1e-4));
+        let d = edmd().difference(&tc).unwrap();
+        assert_eq!((d.field, d.option), ("tc", "--tc"));
+        assert_eq!((d.first.as_str(), d.second.as_str()), ("null", "0.0001"));
+        // A field one plan does not state (an older folder's) is not compared.
+        let older = ScanPlan {
+            seed: None,
+            ..edmd()
+        };
+        let mut seeded = edmd();
+        seeded.seed = Some(8);
+        assert_eq!(older.difference(&seeded), None);
+        assert_eq!(edmd().difference(&seeded).unwrap().option, "--seed");
+    }
+}

@@ -56,5 +56,7 @@ with open(f"{out}/scan/replicas.jsonl", "w") as f:
             f.write(json.dumps(r) + "\n")
             k += 1
 PY
-"$bin" merge "$out/scan" --out "$out/report"
+# --force: a rerun's merge replaces the earlier report folder whole (merge refuses a folder that
+# holds anything otherwise).
+"$bin" merge "$out/scan" --force --out "$out/report"
 echo "validation-dem: wall $(($(date +%s) - t0)) s"

@@ -1,7 +1,8 @@
 //! `granhcs-gpu scan`: the paper's replica protocol over a grid of (e, φ, L/d) (docs/model.md §5, docs/output-contract.md):
 //! R replicas per size on edmd, one line per finished replica in `DIR/replicas.jsonl` (resumed
 //! when the command is run again), then `DIR/report.json`, `DIR/report.md`, `DIR/critical.svg`
-//! and the table on stdout.
+//! and the table on stdout. This module parses the flags into [`ScanOptions`] and prints;
+//! [`crate::scan::driver::run_scan`] does the scan.
 
 use super::outln;
 

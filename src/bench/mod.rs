@@ -12,88 +12,24 @@
 //!
 //! The trade between accuracy and cost is in [`trade`].
 
+pub mod device;
 pub mod gpu_cost;
+pub mod plan;
 pub mod trade;
-
-use std::time::Instant;
+pub mod window;
 
 use serde_json::Value;
 
-use crate::engine::edmd::edmd_engine;
-use crate::protocol::dem::{
-    cpu_engine, default_precision, melted_state, DemPrecision, DemSettings,
-};
-use crate::protocol::engine::{Engine as ProtocolEngine, Stop};
+use crate::engine::edmd::melted_state;
+use crate::engine::EngineSpec;
+use crate::machine::{cores, load_average};
+use crate::precision::Precision;
+use crate::protocol::engine::EngineKind;
 use crate::protocol::Scene;
 use crate::state::ParticleState;
-
-/// The shortest measured window (seconds): shorter ones are dominated by timer and scheduling
-/// noise (edmd runs 2 cpp of N = 2096 in about 4 ms).
-pub const MIN_WINDOW_S: f64 = 0.2;
-
-/// The engines `bench` can time: the one engine kind of every layer.
-pub use crate::protocol::engine::EngineKind as Engine;
-
-/// One system every engine runs.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct System {
-    /// Particles.
-    pub n: usize,
-    /// Solids fraction.
-    pub phi: f64,
-    /// Restitution.
-    pub e: f64,
-}
-
-/// One soft-sphere setting.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DemPoint {
-    /// Softness ε.
-    pub softness: f64,
-    /// Steps per contact S.
-    pub steps_per_contact: f64,
-    /// Precision; `None`: the engine's default (f64 on dem-cpu, f32 on dem-gpu, as in `run`).
-    pub precision: Option<DemPrecision>,
-}
-
-impl DemPoint {
-    /// The settings `engine` runs this point with (its default precision where none is given).
-    pub fn settings(&self, engine: Engine, max_neighbours: Option<u32>) -> DemSettings {
-        DemSettings {
-            softness: self.softness,
-            steps_per_contact: self.steps_per_contact,
-            precision: self.precision.unwrap_or_else(|| default_precision(engine)),
-            max_neighbours,
-        }
-    }
-}
-
-/// What to measure.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BenchPlan {
-    /// Engines, in the order of the table (the first one that runs is the ratios' reference).
-    pub engines: Vec<Engine>,
-    /// Systems.
-    pub systems: Vec<System>,
-    /// Soft-sphere settings (every dem engine runs each).
-    pub dem_points: Vec<DemPoint>,
-    /// dem-cpu thread counts (each its own rayon pool); edmd is single-threaded.
-    pub threads: Vec<usize>,
-    /// Collisions per particle of one measured window (at least; see [`MIN_WINDOW_S`]).
-    pub cpp: f64,
-    /// Warm-up before the first window, in cpp.
-    pub warmup_cpp: f64,
-    /// Windows per engine; the best is kept.
-    pub repeats: usize,
-    /// edmd's TC model (`--tc`), for systems that collapse without it.
-    pub tc: Option<f64>,
-    /// dem-gpu adapter (substring of its name).
-    pub adapter: Option<String>,
-    /// Seed of the initial state.
-    pub seed: u64,
-    /// dem: neighbour-list capacity per particle (`--max-neighbours`; `None`: the default).
-    pub max_neighbours: Option<u32>,
-}
+use device::Device;
+use plan::{BenchPlan, System};
+use window::{Timed, Window};
 
 /// One measured (or skipped) engine on one system: a line of the table, an object of the JSON.
 #[derive(Debug, Clone, PartialEq)]
@@ -109,7 +45,7 @@ pub struct Record {
     /// The system.
     pub system: System,
     /// The soft-sphere setting (`None` for edmd).
-    pub dem: Option<(f64, f64, DemPrecision)>,
+    pub dem: Option<(f64, f64, Precision)>,
     /// Best window: collisions per second of wall time.
     pub collisions_per_s: Option<f64>,
     /// Best window: particle-steps per second (dem only).
@@ -201,332 +137,7 @@ struct RecordJson<'a> {
 struct DemColumns {
     softness: Option<f64>,
     steps_per_contact: Option<f64>,
-    precision: Option<DemPrecision>,
-}
-
-/// Cores of this machine.
-pub fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
-/// The 1-minute load average (Linux `/proc/loadavg`), `None` elsewhere.
-pub fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
-}
-
-/// CPU seconds used so far by every thread of this process (Linux: the sum of
-/// `/proc/self/task/*/schedstat`, nanoseconds on a CPU); `None` elsewhere. On a shared machine
-/// wall time includes the time other processes held the cores; CPU time does not, so throughput
-/// per CPU second is the fairer per-core figure (it still includes their cache pollution).
-pub fn process_cpu_s() -> Option<f64> {
-    let mut total = 0u64;
-    for task in std::fs::read_dir("/proc/self/task").ok()? {
-        let path = task.ok()?.path().join("schedstat");
-        // A thread may exit between the listing and the read: skip it.
-        if let Ok(text) = std::fs::read_to_string(path) {
-            total += text.split_whitespace().next()?.parse::<u64>().ok()?;
-        }
-    }
-    Some(total as f64 * 1e-9)
-}
-
-/// One measured window.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Window {
-    /// Wall seconds.
-    pub wall_s: f64,
-    /// CPU seconds of the whole process during the window (0 where unknown).
-    pub cpu_s: f64,
-    /// Collisions per particle advanced.
-    pub cpp: f64,
-    /// Collisions.
-    pub collisions: u64,
-    /// Particle-steps (dem), 0 for edmd.
-    pub particle_steps: u64,
-}
-
-impl Window {
-    fn wall_per_100cpp(&self) -> f64 {
-        100.0 * self.wall_s / self.cpp
-    }
-}
-
-/// CPU seconds since `start` (0 where unknown).
-pub(crate) fn cpu_since(start: Option<f64>) -> f64 {
-    match (start, process_cpu_s()) {
-        (Some(a), Some(b)) => b - a,
-        _ => 0.0,
-    }
-}
-
-/// An engine held across windows.
-trait Runner {
-    /// Advance at least `cpp` and [`MIN_WINDOW_S`]; time it.
-    fn window(&mut self, cpp: f64) -> Result<Window, String>;
-    /// Collapses met so far.
-    fn collapses(&self) -> u64 {
-        0
-    }
-}
-
-/// Makes an engine from the melted state (again after a collapse).
-type Make = Box<dyn Fn() -> Result<Box<dyn ProtocolEngine>, String> + Send + Sync>;
-
-/// Any engine through the protocol's engine interface, rescaled to T0 as in `run` (edmd every
-/// cpp, dem every check); dem-cpu in its own rayon pool. An edmd collapse restarts the engine
-/// from the melted state. dem-gpu's windows end with the check readback, so they include waiting
-/// for the device.
-struct EngineRunner {
-    /// Makes the engine again after a collapse (edmd); `None`: it cannot collapse.
-    restart: Option<Make>,
-    engine: Box<dyn ProtocolEngine>,
-    pool: Option<rayon::ThreadPool>,
-    n: u64,
-    collapses: u64,
-}
-
-impl EngineRunner {
-    /// Warm `engine` up to `warmup_cpp` and wrap it.
-    fn boxed(
-        mut engine: Box<dyn ProtocolEngine>,
-        restart: Option<Make>,
-        pool: Option<rayon::ThreadPool>,
-        n: usize,
-        warmup_cpp: f64,
-    ) -> Result<Box<dyn Runner>, String> {
-        if warmup_cpp > 0.0 {
-            let mut warm = || engine.advance_to_cpp(warmup_cpp);
-            match &pool {
-                Some(p) => p.install(warm),
-                None => warm(),
-            }
-            .map_err(|e| e.to_string())?;
-        }
-        Ok(Box::new(EngineRunner {
-            restart,
-            engine,
-            pool,
-            n: n as u64,
-            collapses: 0,
-        }))
-    }
-
-    fn measure(&mut self, cpp: f64) -> Result<Window, String> {
-        let start = |e: &dyn ProtocolEngine| (e.cpp(0), e.steps(), e.collisions(0));
-        let (mut c0, mut s0, mut k0) = start(self.engine.as_ref());
-        let (mut done_cpp, mut done_steps, mut done_collisions) = (0.0, 0, 0);
-        let cpu0 = process_cpu_s();
-        let clock = Instant::now();
-        let mut goal = c0;
-        while done_cpp + self.engine.cpp(0) - c0 < cpp
-            || clock.elapsed().as_secs_f64() < MIN_WINDOW_S
-        {
-            goal += cpp.min(1.0);
-            self.engine
-                .advance_to_cpp(goal)
-                .map_err(|e| e.to_string())?;
-            match self.engine.stop() {
-                None => {}
-                Some(Stop::Collapsed) => {
-                    self.collapses += 1;
-                    if self.collapses > 100 {
-                        return Err("edmd collapses at every restart: use --tc".into());
-                    }
-                    done_cpp += self.engine.cpp(0) - c0;
-                    done_steps += self.engine.steps() - s0;
-                    done_collisions += self.engine.collisions(0) - k0;
-                    let Some(make) = &self.restart else {
-                        return Err("the engine collapsed and cannot restart".into());
-                    };
-                    self.engine = make()?;
-                    (c0, s0, k0) = start(self.engine.as_ref());
-                    goal = c0;
-                }
-                Some(Stop::NoEvents) => return Err("edmd: no events (box too small)".into()),
-            }
-        }
-        let e = &self.engine;
-        Ok(Window {
-            wall_s: clock.elapsed().as_secs_f64(),
-            cpu_s: cpu_since(cpu0),
-            cpp: done_cpp + e.cpp(0) - c0,
-            collisions: done_collisions + e.collisions(0) - k0,
-            particle_steps: (done_steps + e.steps() - s0) * self.n,
-        })
-    }
-}
-
-impl Runner for EngineRunner {
-    fn window(&mut self, cpp: f64) -> Result<Window, String> {
-        match self.pool.take() {
-            Some(p) => {
-                let w = p.install(|| self.measure(cpp));
-                self.pool = Some(p);
-                w
-            }
-            None => self.measure(cpp),
-        }
-    }
-    fn collapses(&self) -> u64 {
-        self.collapses
-    }
-}
-
-/// edmd from the melted `state` (no melt again), restarted from it after a collapse.
-fn edmd_runner(state: &ParticleState, e: f64, tc: Option<f64>) -> Result<Box<dyn Runner>, String> {
-    let scene = Scene {
-        e,
-        phi: state.phi(),
-        n: Some(state.n()),
-        tc,
-        spectra: false,
-        ..Scene::default()
-    };
-    let start = state.clone();
-    let make: Make = Box::new(move || {
-        edmd_engine(&scene, Some(start.clone()))
-            .map(|(e, _)| e)
-            .map_err(|e| e.to_string())
-    });
-    EngineRunner::boxed(make()?, Some(make), None, state.n(), 0.0)
-}
-
-/// dem-cpu on `threads` threads from `state` with `settings`, warmed up.
-fn dem_cpu_runner(
-    state: &ParticleState,
-    e: f64,
-    settings: &DemSettings,
-    threads: usize,
-    warmup_cpp: f64,
-) -> Result<Box<dyn Runner>, String> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| e.to_string())?;
-    let engine = cpu_engine(state, e, settings).map_err(|e| e.to_string())?;
-    EngineRunner::boxed(engine, None, Some(pool), state.n(), warmup_cpp)
-}
-
-/// The device dem-gpu runs on, or why it cannot run.
-pub struct Device {
-    #[cfg(feature = "gpu")]
-    ctx: Result<crate::gpu::GpuContext, String>,
-}
-
-impl std::fmt::Debug for Device {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.adapter_name())
-    }
-}
-
-impl Device {
-    /// Open the adapter (`name`: a substring of its name) when `wanted`; otherwise none.
-    pub fn open(wanted: bool, name: Option<&str>) -> Self {
-        #[cfg(feature = "gpu")]
-        {
-            let ctx = if wanted {
-                crate::gpu::quiet_vulkan_loader();
-                crate::gpu::GpuContext::new(name).map_err(|e| e.to_string())
-            } else {
-                Err("not asked for".into())
-            };
-            Self { ctx }
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            let _ = (wanted, name);
-            Self {}
-        }
-    }
-
-    /// The adapter's name, or why there is none.
-    pub fn adapter_name(&self) -> String {
-        #[cfg(feature = "gpu")]
-        {
-            match &self.ctx {
-                Ok(c) => c.adapter.name.clone(),
-                Err(e) => format!("none ({e})"),
-            }
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            "none (this build has no gpu feature)".into()
-        }
-    }
-
-    /// Why dem-gpu cannot run `precision` here, or `None` when it can.
-    pub fn unavailable(&self, precision: DemPrecision) -> Option<String> {
-        #[cfg(feature = "gpu")]
-        {
-            match &self.ctx {
-                Err(e) => Some(format!("no adapter: {e}")),
-                Ok(c) if precision == DemPrecision::F64 && !c.has_f64() => Some(format!(
-                    "f64 needs SHADER_F64, which '{}' lacks",
-                    c.adapter.name
-                )),
-                Ok(_) => None,
-            }
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            let _ = precision;
-            Some("this build has no gpu feature (built with --no-default-features)".into())
-        }
-    }
-
-    /// Whether the adapter is a software driver on the CPU cores (lavapipe): its work is then
-    /// CPU time of this process.
-    pub fn is_software(&self) -> bool {
-        #[cfg(feature = "gpu")]
-        {
-            self.ctx
-                .as_ref()
-                .is_ok_and(|c| c.adapter.device_type == crate::gpu::adapters::DeviceKind::Cpu)
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            false
-        }
-    }
-
-    /// dem-gpu as a protocol engine for the batch `states` with `settings` (the trade's runs,
-    /// [`trade`]), or why it cannot be made.
-    pub fn dem_engine(
-        &self,
-        states: &[ParticleState],
-        e: f64,
-        settings: &crate::protocol::dem::DemSettings,
-    ) -> Result<Box<dyn crate::protocol::dem::DemEngine>, String> {
-        #[cfg(feature = "gpu")]
-        {
-            match &self.ctx {
-                Ok(ctx) => crate::protocol::dem::gpu_engine(ctx, states, e, settings)
-                    .map_err(|e| e.to_string()),
-                Err(e) => Err(e.clone()),
-            }
-        }
-        #[cfg(not(feature = "gpu"))]
-        {
-            let _ = (states, e, settings);
-            Err("this build has no gpu feature".into())
-        }
-    }
-
-    fn runner(
-        &self,
-        state: &ParticleState,
-        e: f64,
-        settings: &DemSettings,
-        warmup_cpp: f64,
-    ) -> Result<Box<dyn Runner>, String> {
-        let engine = self.dem_engine(std::slice::from_ref(state), e, settings)?;
-        EngineRunner::boxed(engine, None, None, state.n(), warmup_cpp)
-    }
+    precision: Option<Precision>,
 }
 
 /// The melted state of `system` (seed `seed`): the state every engine starts from.
@@ -558,8 +169,8 @@ pub fn run_plan(
     for &system in &plan.systems {
         let state = melted(system, plan.seed)?;
         // (template record, runner) for every engine setting on this system.
-        let mut runners: Vec<(Record, Option<Box<dyn Runner>>)> = Vec::new();
-        let blank = |engine: Engine, adapter: String, threads: usize, dem| Record {
+        let mut runners: Vec<(Record, Option<Timed>)> = Vec::new();
+        let blank = |engine: EngineKind, adapter: String, threads: usize, dem| Record {
             engine: engine.name(),
             adapter,
             threads,
@@ -579,11 +190,12 @@ pub fn run_plan(
         };
         for &engine in &plan.engines {
             match engine {
-                Engine::Edmd => {
-                    let r = edmd_runner(&state, system.e, plan.tc)?;
+                EngineKind::Edmd => {
+                    // No warm-up: edmd has no lists to grow, and its queue is sized at the start.
+                    let r = Timed::new(EngineSpec::Edmd, &state, system.e, plan.tc, None, 0.0)?;
                     runners.push((blank(engine, "cpu".into(), 1, None), Some(r)));
                 }
-                Engine::DemCpu => {
+                EngineKind::DemCpu => {
                     for p in &plan.dem_points {
                         let settings = p.settings(engine, plan.max_neighbours);
                         let point = (
@@ -592,13 +204,23 @@ pub fn run_plan(
                             settings.precision,
                         );
                         for &t in &plan.threads {
-                            let r =
-                                dem_cpu_runner(&state, system.e, &settings, t, plan.warmup_cpp)?;
+                            let pool = rayon::ThreadPoolBuilder::new()
+                                .num_threads(t)
+                                .build()
+                                .map_err(|e| e.to_string())?;
+                            let r = Timed::new(
+                                EngineSpec::DemCpu(settings),
+                                &state,
+                                system.e,
+                                None,
+                                Some(pool),
+                                plan.warmup_cpp,
+                            )?;
                             runners.push((blank(engine, "cpu".into(), t, Some(point)), Some(r)));
                         }
                     }
                 }
-                Engine::DemGpu => {
+                EngineKind::DemGpu => {
                     for p in &plan.dem_points {
                         let settings = p.settings(engine, plan.max_neighbours);
                         let point = (
@@ -614,8 +236,14 @@ pub fn run_plan(
                                 runners.push((rec, None));
                             }
                             None => {
-                                let r =
-                                    device.runner(&state, system.e, &settings, plan.warmup_cpp)?;
+                                let r = Timed::new(
+                                    device.spec(settings)?,
+                                    &state,
+                                    system.e,
+                                    None,
+                                    None,
+                                    plan.warmup_cpp,
+                                )?;
                                 runners.push((rec, Some(r)));
                             }
                         }
@@ -644,7 +272,7 @@ pub fn run_plan(
                 rec.wall_s_per_100cpp = Some(w.wall_per_100cpp());
                 rec.window_cpp = Some(w.cpp);
                 rec.cpu_per_wall = (w.cpu_s > 0.0).then(|| w.cpu_s / w.wall_s);
-                rec.collapses = runner.collapses();
+                rec.collapses = runner.collapses;
             }
             rec.load_average = load;
             records.push(rec);

@@ -1,11 +1,11 @@
 //! dem-cpu behind the engine interface: one replica per engine, on the caller's rayon pool.
 
-use crate::dem::cpu::{DemConfig, DemCpu};
+use crate::dem::config::DemConfig;
+use crate::dem::cpu::DemCpu;
 use crate::dem::real::Real;
 use crate::precision::Precision;
 use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{Engine, EngineError, EngineKeys, EngineKind};
-use crate::protocol::ProtocolError;
 use crate::state::ParticleState;
 
 /// dem-cpu as a one-replica [`Engine`].
@@ -28,7 +28,7 @@ impl<R: Real> Engine for CpuEngine<R> {
         self.engine
             .advance_to_cpp(cpp, u64::MAX)
             .map(|_| ())
-            .map_err(|e| EngineError::Dem(e.to_string()))
+            .map_err(EngineError::from)
     }
     fn cpp(&self, _r: usize) -> f64 {
         self.engine.cpp()
@@ -70,14 +70,13 @@ pub fn cpu_engine(
     state: &ParticleState,
     e: f64,
     settings: &DemSettings,
-) -> Result<Box<dyn Engine>, ProtocolError> {
+) -> Result<Box<dyn Engine>, EngineError> {
     fn make<R: Real + 'static>(
         state: &ParticleState,
         config: &DemConfig,
         settings: &DemSettings,
-    ) -> Result<Box<dyn Engine>, ProtocolError> {
-        let mut engine =
-            DemCpu::<R>::new(state, config).map_err(|e| ProtocolError::Dem(e.to_string()))?;
+    ) -> Result<Box<dyn Engine>, EngineError> {
+        let mut engine = DemCpu::<R>::new(state, config)?;
         if let Some(c) = settings.max_neighbours {
             engine.set_neighbour_capacity(c);
         }

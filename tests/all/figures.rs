@@ -5,8 +5,10 @@
 
 use std::path::{Path, PathBuf};
 
+use granhcs_gpu::plot::scan_figures::Caption;
 use granhcs_gpu::scan::brackets::{Bracket, Mode, Status};
-use granhcs_gpu::scan::report::{plot, Caption, Point};
+use granhcs_gpu::scan::report::figures::plot;
+use granhcs_gpu::scan::report::Point;
 
 use crate::common::bin;
 

@@ -120,6 +120,13 @@ fn engine_options(args: &RunArgs) -> EngineOptions {
 
 /// Refuse what no engine could accept (replicas without a folder, or from one dump).
 fn check_replicas(args: &RunArgs) -> Result<(), InputError> {
+    // --force replaces the --out folder; without one it would be accepted and mean nothing.
+    if args.force && args.out.is_none() {
+        return Err(InputError::new(
+            "--force",
+            "replaces the --out folder whole, and no --out was given: drop --force or give --out DIR",
+        ));
+    }
     if args.replicas == Some(0) {
         return Err(InputError::new("--replicas", "must be at least 1"));
     }

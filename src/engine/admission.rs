@@ -297,7 +297,14 @@ pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, 
             .fold(0.0, f64::max);
         return Err(InputError::new(
             request.cpp_option,
-            format!("{cpp} cpp is {words}, beyond the one-year bound: ask for fewer cpp"),
+            format!(
+                "{} cpp is {words}, beyond the one-year bound: ask for fewer cpp",
+                if cpp >= 1e6 {
+                    format!("{cpp:e}")
+                } else {
+                    cpp.to_string()
+                }
+            ),
         ));
     }
     Ok(Admitted {

@@ -14,7 +14,7 @@ use super::plan::ScanPlan;
 use super::report::{self, Report};
 use super::runner::{pending, read_existing, run_items, Existing, RunConfig, REPLICAS_FILE};
 use super::ScanError;
-use crate::engine::{EngineOptions, EngineSpec};
+use crate::engine::{admission, EngineOptions, EngineSpec};
 use crate::error::InputError;
 use crate::protocol::engine::{EngineChoice, EngineKind};
 use crate::protocol::Scene;
@@ -278,18 +278,54 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
             check_sizes.extend(sizes.iter().map(|&l| (*e, *phi, l)));
         }
     }
+    let mut scenes = Vec::with_capacity(check_sizes.len());
     for &(e, phi, l) in &check_sizes {
-        Scene {
-            e,
-            phi,
-            l_over_d: Some(l),
-            cpp: options.cpp,
-            ..Default::default()
-        }
-        .resolve()?;
+        scenes.push(
+            Scene {
+                e,
+                phi,
+                l_over_d: Some(l),
+                cpp: options.cpp,
+                ..Default::default()
+            }
+            .resolve()?,
+        );
     }
     let engine = engine_of(options, check_sizes.first().copied(), progress)?;
     let is_gpu = engine.kind() == EngineKind::DemGpu;
+    let jobs = options.jobs.unwrap_or_else(|| {
+        if is_gpu {
+            replicas
+        } else {
+            crate::machine::cores()
+        }
+    });
+    // The one admission, before the folder is claimed or any state allocated: every size (a
+    // bisection's ends and farthest expansions) with all its replicas, `jobs` at once.
+    let admitted = admission::admit(
+        &admission::Request {
+            options: &options.engine,
+            works: scenes
+                .iter()
+                .map(|scene| admission::Work {
+                    kind: engine.kind(),
+                    n: scene.particles(),
+                    box_length: crate::state::box_length_for(scene.particles(), scene.phi),
+                    engine_cpp: scene.melt_cpp + scene.cpp,
+                    runs: replicas,
+                    placed: scene.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
+                })
+                .collect(),
+            at_once: jobs,
+            held: None,
+            size_option: "--l-over-d",
+            cpp_option: "--cpp",
+        },
+        crate::machine::mem_available_bytes(),
+    )?;
+    if let Some(note) = admitted.note {
+        progress.status(&note);
+    }
     // One owner per folder: held until this function returns.
     // A scan resumes its own folder and writes into no other command's.
     let _claim = crate::folder::claim(
@@ -310,13 +346,6 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
     if let Some(m) = &existing.repaired {
         progress.notice(&format!("warning: {m}"));
     }
-    let jobs = options.jobs.unwrap_or_else(|| {
-        if is_gpu {
-            replicas
-        } else {
-            std::thread::available_parallelism().map_or(1, |n| n.get())
-        }
-    });
     let early_stop = options
         .early_stop
         .unwrap_or_else(|| !engine.kind().can_collapse());

@@ -410,3 +410,14 @@ fn on_an_80_column_terminal_the_verdict_stays_and_a_run_without_out_says_so() {
     );
     assert!(text.contains("nothing was written"), "{text:?}");
 }
+
+/// `--force` replaces the `--out` folder; without `--out` there is nothing to replace, and an
+/// accepted flag that does nothing is refused rather than ignored.
+#[test]
+fn force_without_an_out_folder_is_refused() {
+    refused(
+        &["--backend", "edmd", "--n", "100", "--cpp", "20", "--force"],
+        "--force",
+        &["no --out"],
+    );
+}

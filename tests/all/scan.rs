@@ -1018,3 +1018,51 @@ fn dem_gpu_scan_runs_a_size_as_one_batch() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// scan admits its work through the one admission, as `run` does, before it creates its folder:
+/// `--cpp 1e308` is predicted at about 10²⁹⁶ years (beyond the one-year bound) and `--l-over-d
+/// 1000` at φ = 0.05 needs 29 GB (N = 9.5·10⁷; a 1000³ placement grid of 24-byte cells,
+/// engine/admission.rs), beyond this machine class's 24 GB. On 99e4dbd the first started and
+/// never ended and the second aborted in an allocation.
+#[test]
+fn scan_refuses_what_the_admission_refuses_before_creating_its_folder() {
+    let dir = tmp("admission");
+    let mut cases = vec![(
+        ["--l-over-d", "14", "--cpp", "1e308"],
+        "--cpp",
+        "one-year bound",
+    )];
+    let need = 29.3e9;
+    match granhcs_gpu::machine::mem_available_bytes() {
+        Some(free) if free < need => {
+            cases.push((
+                ["--l-over-d", "1000", "--cpp", "400"],
+                "--l-over-d",
+                "cell grids",
+            ));
+        }
+        other => eprintln!(
+            "scan admission memory case: skipped: {other:?} bytes available, above {need}"
+        ),
+    }
+    for (args, option, words) in cases {
+        let out = bin()
+            .args(["scan", "--e", "0.25", "--replicas", "1"])
+            .args(args)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.starts_with(&format!("error: {option}:")) && err.contains(words),
+            "{args:?}: {err}"
+        );
+        assert!(
+            !dir.exists(),
+            "{args:?}: the folder was created before the refusal"
+        );
+    }
+}

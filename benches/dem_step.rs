@@ -115,7 +115,8 @@ fn bench_gpu<R: Real>(
 #[cfg(feature = "gpu")]
 fn dem_gpu_step(c: &mut Criterion) {
     use granhcs_gpu::dem::gpu::DemKernels;
-    use granhcs_gpu::gpu::{GpuContext, Precision};
+    use granhcs_gpu::gpu::GpuContext;
+    use granhcs_gpu::precision::Precision;
     granhcs_gpu::gpu::quiet_vulkan_loader();
     let ctx = match GpuContext::new(None) {
         Ok(ctx) => ctx,

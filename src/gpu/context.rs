@@ -2,7 +2,8 @@
 //! adapter behind them.
 
 use super::adapters::{self, AdapterDescription};
-use super::{GpuError, Precision};
+use super::GpuError;
+use crate::precision::Precision;
 
 /// An opened device and queue, with the description of the adapter and why it was chosen.
 ///

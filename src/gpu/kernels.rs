@@ -4,7 +4,8 @@
 //! (`crate::dem::gpu::kernels`).
 
 use super::shaders::{self, Kernel};
-use super::{GpuContext, GpuError, Precision};
+use super::{GpuContext, GpuError};
+use crate::precision::Precision;
 
 /// One compiled kernel: its pipeline and its workgroup size (read from the WGSL by naga).
 #[derive(Debug)]

@@ -21,9 +21,7 @@ pub use adapters::{select_adapter, AdapterChoice, AdapterDescription, DeviceKind
 pub use context::GpuContext;
 
 use crate::error::InputError;
-
-/// The precision, declared once for every layer (`crate::precision`).
-pub use crate::precision::Precision;
+use crate::precision::Precision;
 
 /// A host scalar type that matches a device [`Precision`] (f32 or f64).
 pub trait GpuReal: bytemuck::Pod {

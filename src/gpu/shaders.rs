@@ -9,7 +9,8 @@
 
 use wgpu::naga;
 
-use super::{GpuError, Precision};
+use super::GpuError;
+use crate::precision::Precision;
 
 /// `shaders/common.wgsl`: declarations shared by every kernel (no entry point).
 pub const COMMON: &str = include_str!("../../shaders/common.wgsl");

@@ -13,8 +13,7 @@ use super::{evaluate, Sonine};
 use crate::error::InputError;
 use crate::plot::axes::{draw_mesh, AxisText, Scale};
 use crate::plot::font::FAMILY;
-pub use crate::plot::ImageFormat;
-use crate::plot::{e2s, render, DrawResult, Figure};
+use crate::plot::{e2s, render, DrawResult, Figure, ImageFormat};
 
 /// Points per curve: smooth at the figure's width.
 const CURVE_POINTS: usize = 201;

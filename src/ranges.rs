@@ -46,6 +46,19 @@ pub fn check_phi(option: &str, values: &[f64]) -> Result<Vec<String>, InputError
     Ok(warnings)
 }
 
+/// `v` if it is a positive finite number, else the one refusal naming `option` (every command's
+/// cpp, sample interval, TC and softness are checked here, so they are refused alike).
+pub fn positive(option: &str, v: f64) -> Result<f64, InputError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(InputError::new(
+            option,
+            format!("{v} must be a positive number"),
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -195,6 +195,17 @@ pub fn scan_error(e: crate::scan::ScanError) -> anyhow::Error {
     }
 }
 
+/// `--tc`, the TC model, as `run`, `scan` and `bench` take it (one flag, one help text, one
+/// check: [`crate::ranges::positive`], where the scene or plan is checked).
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct TcArgs {
+    /// TC model (Luding & McNamara 1998) against inelastic collapse on edmd: collisions within TC
+    /// (rescaled time units d/√(T0/m)) of a partner's previous one are elastic [default: off;
+    /// 1e-4 when given without a value].
+    #[arg(long, value_name = "TC", num_args = 0..=1, default_missing_value = "1e-4")]
+    pub tc: Option<f64>,
+}
+
 /// The engine options `run` and `scan` share (flattened into both; `bench` takes the dem
 /// settings as LISTs and flattens `DeviceArgs`). Their help texts say each default in one
 /// `[default: …]` (tests/all/cli_messages.rs holds them to the code's constants).

@@ -12,12 +12,12 @@ use crate::bench::device::Device;
 use crate::bench::plan::{BenchPlan, DemPoint, System};
 use crate::bench::trade::{self, TradePlan};
 use crate::bench::{run_plan, table_header, table_line};
-use crate::cli::args::{parse_list, DeviceArgs};
+use crate::cli::args::{parse_list, DeviceArgs, TcArgs};
 use crate::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use crate::error::InputError;
 use crate::precision::Precision;
 use crate::protocol::engine::EngineKind;
-use crate::ranges::{check_phi, check_restitution};
+use crate::ranges::{check_phi, check_restitution, positive};
 use crate::state::box_length_for;
 
 /// Output format of `bench`.
@@ -73,9 +73,9 @@ pub struct BenchArgs {
     /// Windows per engine, interleaved between engines; the best is reported [default: 3].
     #[arg(long, value_name = "R")]
     pub repeats: Option<usize>,
-    /// edmd's TC model (as in `run --tc`), for systems that collapse without it.
-    #[arg(long, value_name = "TC", num_args = 0..=1, default_missing_value = "1e-4")]
-    pub tc: Option<f64>,
+    /// `--tc` (edmd's TC model), shared by run, scan and bench.
+    #[command(flatten)]
+    pub collapse: TcArgs,
     /// `--adapter` (dem-gpu) and `--max-neighbours` (dem), as `run`'s.
     #[command(flatten)]
     pub device: DeviceArgs,
@@ -116,17 +116,6 @@ pub struct BenchArgs {
     /// each --n [default: 10000,100000,1000000] and for batches of 16 to 1024 × 2096 spheres.
     #[arg(long)]
     pub cost_model: bool,
-}
-
-fn positive(option: &str, v: f64) -> Result<f64, InputError> {
-    if v > 0.0 && v.is_finite() {
-        Ok(v)
-    } else {
-        Err(InputError::new(
-            option,
-            format!("{v} must be positive and finite"),
-        ))
-    }
 }
 
 fn counts(option: &str, text: &str, lo: usize, hi: usize) -> Result<Vec<usize>, InputError> {
@@ -271,7 +260,7 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<Precision>>), InputEr
     if repeats == 0 {
         return Err(InputError::new("--repeats", "must be at least 1"));
     }
-    if let Some(tc) = args.tc {
+    if let Some(tc) = args.collapse.tc {
         positive("--tc", tc)?;
     }
     let mut systems = Vec::new();
@@ -314,7 +303,7 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<Precision>>), InputEr
             cpp,
             warmup_cpp,
             repeats,
-            tc: args.tc,
+            tc: args.collapse.tc,
             adapter: args.device.adapter.clone(),
             seed: args.seed.unwrap_or(1),
             max_neighbours: args.device.max_neighbours,
@@ -532,7 +521,7 @@ fn cost_model(args: &BenchArgs, plan: &BenchPlan) -> anyhow::Result<()> {
         ("--cpp", args.cpp.is_some()),
         ("--warmup-cpp", args.warmup_cpp.is_some()),
         ("--repeats", args.repeats.is_some()),
-        ("--tc", args.tc.is_some()),
+        ("--tc", args.collapse.tc.is_some()),
         ("--adapter", args.device.adapter.is_some()),
         ("--max-neighbours", args.device.max_neighbours.is_some()),
         ("--seed", args.seed.is_some()),

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::ValueEnum;
 
-use crate::cli::args::DemArgs;
+use crate::cli::args::{DemArgs, TcArgs};
 use crate::engine::{admission, run_replicas_streaming, EngineOptions};
 use crate::error::InputError;
 use crate::protocol::dem::DemSettings;
@@ -84,10 +84,9 @@ pub struct RunArgs {
     /// Draw the paper's Figs. 1–2 of the final state (needs --out).
     #[arg(long)]
     pub pictures: bool,
-    /// TC model (Luding & McNamara 1998) against inelastic collapse: collisions within TC
-    /// (rescaled time units d/√(T0/m)) of a partner's previous one are elastic [default: 1e-4].
-    #[arg(long, value_name = "TC", num_args = 0..=1, default_missing_value = "1e-4")]
-    pub tc: Option<f64>,
+    /// `--tc` (edmd's TC model), shared by run, scan and bench.
+    #[command(flatten)]
+    pub collapse: TcArgs,
     /// Skip the spectra and the instability detector (a Haff-law run).
     #[arg(long)]
     pub no_spectra: bool,
@@ -111,7 +110,7 @@ pub struct RunArgs {
 /// The engine options of `run` as the engine layer takes them.
 fn engine_options(args: &RunArgs) -> EngineOptions {
     let edmd_only = [
-        ("--tc", args.tc.is_some()),
+        ("--tc", args.collapse.tc.is_some()),
         ("--queue", args.queue.is_some()),
     ];
     args.dem
@@ -248,7 +247,7 @@ pub fn scene_from_args(args: &RunArgs) -> Result<Scene, InputError> {
     if let Some(v) = args.seed {
         scene.seed = v;
     }
-    if let Some(v) = args.tc {
+    if let Some(v) = args.collapse.tc {
         scene.tc = Some(v);
     }
     if args.no_spectra {

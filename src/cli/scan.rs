@@ -13,7 +13,7 @@ use std::sync::Mutex;
 
 use clap::ValueEnum;
 
-use crate::cli::args::{parse_list, scan_error, DemArgs};
+use crate::cli::args::{parse_list, scan_error, DemArgs, TcArgs};
 use crate::protocol::engine::EngineChoice;
 use crate::scan::bisect::Tolerance;
 use crate::scan::driver::{run_scan, Progress, ScanOptions};
@@ -132,10 +132,9 @@ pub struct ScanArgs {
     /// CPU cores; R on dem-gpu].
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// TC model against inelastic collapse (rescaled time units d/√(T0/m)) [default: off; 1e-4
-    /// when given without a value].
-    #[arg(long, value_name = "TC", num_args = 0..=1, default_missing_value = "1e-4")]
-    pub tc: Option<f64>,
+    /// `--tc` (edmd's TC model), shared by run, scan and bench.
+    #[command(flatten)]
+    pub collapse: TcArgs,
     /// Output folder (created if missing; its parent must exist). Rerunning with the same
     /// arguments resumes from DIR/replicas.jsonl.
     #[arg(long)]
@@ -157,7 +156,7 @@ impl ScanArgs {
             Some(text) => Some(parse_list("--l-over-d", text)?),
             None => None,
         };
-        let edmd_only = if self.tc.is_some() {
+        let edmd_only = if self.collapse.tc.is_some() {
             vec!["--tc"]
         } else {
             Vec::new()
@@ -194,7 +193,7 @@ impl ScanArgs {
                 None => Shard::ALL,
             },
             jobs: self.jobs,
-            tc: self.tc,
+            tc: self.collapse.tc,
             out: self.out.clone(),
         })
     }

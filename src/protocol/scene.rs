@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::start::Origin;
 use crate::error::InputError;
-use crate::ranges::{check_phi, check_restitution};
+use crate::ranges::{check_phi, check_restitution, positive};
 use crate::state::{box_length_for, n_for};
 
 /// The default N: the paper's Fig. 1 system (e = 0.4, φ = 0.05, N = 2096).
@@ -113,16 +113,6 @@ impl Scene {
     pub fn resolve(mut self) -> Result<Self, InputError> {
         check_restitution("--e", &[self.e])?;
         check_phi("--phi", &[self.phi])?;
-        let positive = |opt: &str, v: f64| -> Result<(), InputError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(InputError::new(
-                    opt,
-                    format!("{v} must be a positive number"),
-                ))
-            }
-        };
         positive("--cpp", self.cpp)?;
         positive("--sample-every", self.sample_every)?;
         positive("rescale_every", self.rescale_every)?;

@@ -18,7 +18,7 @@ use crate::engine::{admission, EngineOptions, EngineSpec};
 use crate::error::InputError;
 use crate::protocol::engine::{EngineChoice, EngineKind};
 use crate::protocol::Scene;
-use crate::ranges::{check_phi, check_restitution};
+use crate::ranges::{check_phi, check_restitution, positive};
 
 /// The sizes of a grid when none are given (d).
 pub const DEFAULT_SIZES: [f64; 6] = [10.0, 12.0, 14.0, 16.0, 18.0, 20.0];
@@ -162,19 +162,9 @@ fn check_numbers(options: &ScanOptions) -> Result<(), InputError> {
     if options.replicas == 0 {
         return Err(InputError::new("--replicas", "must be at least 1"));
     }
-    if !(options.cpp.is_finite() && options.cpp > 0.0) {
-        return Err(InputError::new(
-            "--cpp",
-            format!("{} must be a positive number", options.cpp),
-        ));
-    }
+    positive("--cpp", options.cpp)?;
     if let Some(tc) = options.tc {
-        if !(tc.is_finite() && tc > 0.0) {
-            return Err(InputError::new(
-                "--tc",
-                format!("{tc} must be a positive number"),
-            ));
-        }
+        positive("--tc", tc)?;
     }
     if options.jobs == Some(0) {
         return Err(InputError::new("--jobs", "must be at least 1"));

@@ -367,7 +367,7 @@ pub(super) fn restart(
             scene.tc = t.take(
                 "tc",
                 keys.tc,
-                t.source("--tc", args.tc.is_some(), "tc"),
+                t.source("--tc", args.collapse.tc.is_some(), "tc"),
                 scene.tc,
                 show_tc,
             )?;

@@ -17,7 +17,7 @@ use crate::error::InputError;
 use crate::protocol::dem::DemSettings;
 use crate::protocol::engine::{EngineChoice, EngineKind};
 use crate::protocol::observers::{DumpObserver, PicturesObserver, SpectraObserver};
-use crate::protocol::output::{verdict, ReplicaLine};
+use crate::protocol::output::{verdict, ReplicaLine, RunResult};
 use crate::protocol::{Observer, Progress, Scene};
 
 /// Event queue choice (a developer knob; both give the same collisions).
@@ -301,17 +301,15 @@ fn observers_for(
     observers
 }
 
-fn print_result(result: &serde_json::Value, prefix: &str) {
-    let rate = result["haff_rate_measured"]
-        .as_f64()
-        .map_or(String::new(), |r| {
-            format!(", cooling rate -dlnT/dcpp = {r:.4}")
-        });
+fn print_result(result: &RunResult, prefix: &str) {
+    let rate = result.haff_rate_measured.map_or(String::new(), |r| {
+        format!(", cooling rate -dlnT/dcpp = {r:.4}")
+    });
     outln!(
         "{prefix}reached {:.1} cpp ({} collisions) in {:.2} s{rate}",
-        result["cpp_reached"].as_f64().unwrap_or(0.0),
-        result["collisions"],
-        result["wall_s"].as_f64().unwrap_or(0.0),
+        result.cpp_reached,
+        result.collisions,
+        result.wall_s,
     );
     outln!("{prefix}verdict: {}", verdict(result));
 }
@@ -504,10 +502,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         &|r| out_of(r).map(|d| d.join("timeseries.csv")),
         &mut progress,
         |r, mut finished| -> anyhow::Result<()> {
-            let typed = finished.result(out_of(r).as_deref())?;
-            let result = typed.to_value();
+            let result = finished.result(out_of(r).as_deref())?;
             if let Some(dir) = out_of(r) {
-                written.extend(super::wrote::run_files(&dir, &result));
+                written.extend(super::wrote::run_files(&dir, &result.observers));
             }
             let prefix = if replicas > 1 {
                 format!("replica {r}: ")
@@ -525,7 +522,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 None => print_result(&result, &prefix),
             }
             if let Some((file, path)) = &mut jsonl {
-                let line = serde_json::to_string(&ReplicaLine::new(&typed, r))?;
+                let line = serde_json::to_string(&ReplicaLine::new(&result, r))?;
                 writeln!(file, "{line}")
                     .and_then(|()| file.flush())
                     .with_context(|| format!("writing {}", path.display()))?;

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use serde_json::Value;
+use serde_json::{Map, Value};
 
 /// The `wrote: …` line for `files` in the order given; `None` when there are none.
 pub fn wrote_line(files: &[PathBuf]) -> Option<String> {
@@ -56,11 +56,11 @@ pub fn say_wrote(files: &[PathBuf]) {
 }
 
 /// The files a run wrote into `dir`: result.json, timeseries.csv and the dumps and pictures its
-/// result lists (result.json's `dumps` and `pictures`).
-pub fn run_files(dir: &Path, result: &Value) -> Vec<PathBuf> {
+/// result lists (result.json's `dumps` and `pictures`, among the observers' keys).
+pub fn run_files(dir: &Path, observers: &Map<String, Value>) -> Vec<PathBuf> {
     let mut files = vec![dir.join("result.json"), dir.join("timeseries.csv")];
     for key in ["dumps", "pictures"] {
-        if let Some(list) = result[key].as_array() {
+        if let Some(list) = observers.get(key).and_then(Value::as_array) {
             files.extend(list.iter().filter_map(Value::as_str).map(PathBuf::from));
         }
     }

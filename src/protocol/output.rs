@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value};
 
 use super::engine::{EngineKeys, EngineKind};
 use super::{log_temperature_slope, mean_a2, Row, RunRecord, Scene};
@@ -17,9 +17,31 @@ pub fn git_rev() -> &'static str {
     option_env!("GRANHCS_GIT_REV").unwrap_or("unknown")
 }
 
-/// The detector fields of `result.json` when no detector ran (a scene without spectra).
-pub fn no_verdict() -> Value {
-    json!({"unstable": null, "onset_cpp": null, "mean_pct_diff": null, "shell": null})
+/// The detector's verdict on one mode, as `result.json`'s `vortex` and `cluster` hold it
+/// (docs/output-contract.md): the keys of [`crate::detector::DetectorResult`], each `null` where
+/// there is nothing to say, so that "no verdict" ([`Verdict::default`], a scene without spectra)
+/// has the same four keys as a verdict.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Verdict {
+    /// The mode went unstable; `None`: not judged.
+    pub unstable: Option<bool>,
+    /// cpp of the third consecutive excited sample.
+    pub onset_cpp: Option<f64>,
+    /// The averaged percent difference since onset.
+    pub mean_pct_diff: Option<f64>,
+    /// The excited shell at onset.
+    pub shell: Option<usize>,
+}
+
+impl Verdict {
+    /// The verdict an observer returned under `key` (the detector's keys); none when no observer
+    /// returned one (a scene without spectra) or its keys are not a verdict's.
+    fn take(observers: &mut Map<String, Value>, key: &str) -> Self {
+        observers
+            .remove(key)
+            .and_then(|v| serde_json::from_value(v).ok())
+            .unwrap_or_default()
+    }
 }
 
 /// `result.json` (docs/output-contract.md), typed: the keys every engine has, then the engine's own keys and
@@ -53,10 +75,10 @@ pub struct RunResult {
     pub version: &'static str,
     /// The git revision of the build.
     pub git_rev: &'static str,
-    /// The detector's vortex verdict ([`no_verdict`] without spectra).
-    pub vortex: Value,
+    /// The detector's vortex verdict (the default, all null, without spectra).
+    pub vortex: Verdict,
     /// The detector's cluster verdict.
-    pub cluster: Value,
+    pub cluster: Verdict,
     /// Collisions after the melt.
     pub collisions: u64,
     /// Collisions of the melt.
@@ -107,8 +129,8 @@ impl RunResult {
         wall_s: f64,
     ) -> Self {
         let mut observers: Map<String, Value> = observer_keys.into_iter().collect();
-        let vortex = observers.remove("vortex").unwrap_or_else(no_verdict);
-        let cluster = observers.remove("cluster").unwrap_or_else(no_verdict);
+        let vortex = Verdict::take(&mut observers, "vortex");
+        let cluster = Verdict::take(&mut observers, "cluster");
         let engine_s = record.timing.events_s;
         let per_s = |x: f64| if engine_s > 0.0 { x / engine_s } else { 0.0 };
         // This run's own collisions (a run continued from a dump counts on from the dump's).
@@ -194,9 +216,9 @@ pub struct ReplicaLine {
     /// cpp reached.
     pub cpp_reached: f64,
     /// The vortex verdict.
-    pub vortex: Value,
+    pub vortex: Verdict,
     /// The cluster verdict.
-    pub cluster: Value,
+    pub cluster: Verdict,
     /// dem: softness.
     pub softness: Option<f64>,
     /// dem: steps per contact.
@@ -292,19 +314,18 @@ pub fn write_result(path: &Path, result: &Value) -> std::io::Result<()> {
 }
 
 /// The verdict in plain words, e.g. "stable to vortices; clusters from 140 cpp".
-pub fn verdict(result: &Value) -> String {
-    if result["collapsed"].as_bool() == Some(true) {
+pub fn verdict(result: &RunResult) -> String {
+    if result.collapsed {
         return format!(
             "inelastic collapse at {:.1} cpp: the run is excluded from statistics (try --tc)",
-            result["cpp_reached"].as_f64().unwrap_or(0.0)
+            result.cpp_reached
         );
     }
-    let word = |key: &str, noun: &str| -> String {
-        let r = &result[key];
-        match r["unstable"].as_bool() {
+    let word = |v: &Verdict, noun: &str| -> String {
+        match v.unstable {
             None => format!("{noun}: not measured (no spectra in this scene)"),
             Some(false) => format!("stable to {noun}"),
-            Some(true) => match r["onset_cpp"].as_f64() {
+            Some(true) => match v.onset_cpp {
                 Some(c) => format!("{noun} from {c:.0} cpp"),
                 None => format!("unstable to {noun}"),
             },
@@ -312,7 +333,36 @@ pub fn verdict(result: &Value) -> String {
     };
     format!(
         "{}; {}",
-        word("vortex", "vortices"),
-        word("cluster", "clusters")
+        word(&result.vortex, "vortices"),
+        word(&result.cluster, "clusters")
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_verdict_serialises_as_the_untyped_one_did() {
+        // "No verdict" was `{"unstable": null, "onset_cpp": null, "mean_pct_diff": null,
+        // "shell": null}` built by hand; the typed default must give the same bytes, and a
+        // detector's result must come back through the parse unchanged.
+        let none = serde_json::to_string(&Verdict::default()).unwrap();
+        assert_eq!(
+            none,
+            r#"{"unstable":null,"onset_cpp":null,"mean_pct_diff":null,"shell":null}"#
+        );
+        let detected = crate::detector::DetectorResult {
+            unstable: true,
+            onset_cpp: Some(140.0),
+            mean_pct_diff: Some(12.5),
+            shell: Some(2),
+        };
+        let value = serde_json::to_value(&detected).unwrap();
+        let mut keys = Map::new();
+        keys.insert("cluster".into(), value.clone());
+        let typed = Verdict::take(&mut keys, "cluster");
+        assert_eq!(serde_json::to_value(&typed).unwrap(), value);
+        assert!(keys.is_empty());
+    }
 }

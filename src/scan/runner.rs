@@ -234,7 +234,7 @@ fn record_line(
         .map_err(|e| failure(item)(e.to_string()))?;
     result.l_over_d = item.l_over_d;
     let dense = result.observers.remove("growth_dense");
-    let unstable = |v: &Value| v["unstable"].as_bool() == Some(true);
+    let unstable = |v: &crate::protocol::output::Verdict| v.unstable == Some(true);
     let growth = growth::record_growth(
         &finished.record,
         dense.as_ref(),

@@ -13,7 +13,7 @@ use std::io::Write;
 use super::{Context, DumpError};
 
 /// The keys, in the order they are written.
-pub const KEYS: [&str; 13] = [
+pub const KEYS: [&str; 15] = [
     "e",
     "phi",
     "engine",
@@ -27,6 +27,8 @@ pub const KEYS: [&str; 13] = [
     "steps_per_contact",
     "precision",
     "max_neighbours",
+    "ln_velocity_scale",
+    "ln_time",
 ];
 
 /// The value of `tc` when the TC model is off.
@@ -63,6 +65,11 @@ pub struct RunKeys {
     pub precision: Option<String>,
     /// dem: the neighbour-list capacity asked for (`--max-neighbours`), where one was.
     pub max_neighbours: Option<u32>,
+    /// ln S: exact where S has left f64's range (then `velocity_scale` is absent; issue 24
+    /// item 7).
+    pub ln_velocity_scale: Option<f64>,
+    /// ln of the physical time (`Time`), likewise; absent at time 0.
+    pub ln_time: Option<f64>,
 }
 
 impl RunKeys {
@@ -106,6 +113,8 @@ impl RunKeys {
         if let Some(m) = self.max_neighbours {
             write!(out, " max_neighbours={m}")?;
         }
+        plain(out, "ln_velocity_scale", self.ln_velocity_scale)?;
+        plain(out, "ln_time", self.ln_time)?;
         Ok(())
     }
 
@@ -163,6 +172,8 @@ impl RunKeys {
             steps_per_contact: number("steps_per_contact")?,
             precision: word("precision"),
             max_neighbours,
+            ln_velocity_scale: number("ln_velocity_scale")?,
+            ln_time: number("ln_time")?,
         })
     }
 }

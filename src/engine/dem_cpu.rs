@@ -45,6 +45,13 @@ impl<R: Real> Engine for CpuEngine<R> {
     fn velocity_scale(&self, _r: usize) -> f64 {
         self.engine.log_velocity_scale().exp()
     }
+    fn ln_physical_time(&self, _r: usize) -> f64 {
+        // dem sums its time in plain f64 (src/dem/): exact until S passes 1e308.
+        self.engine.physical_time().ln()
+    }
+    fn ln_velocity_scale(&self, _r: usize) -> f64 {
+        self.engine.log_velocity_scale()
+    }
     fn temperature(&self, _r: usize) -> Option<f64> {
         Some(self.engine.temperature())
     }

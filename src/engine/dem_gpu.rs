@@ -62,6 +62,13 @@ impl<R: Real + bytemuck::Pod> Engine for GpuEngine<R> {
     fn velocity_scale(&self, r: usize) -> f64 {
         self.engine.replica_log_velocity_scale(r).exp()
     }
+    fn ln_physical_time(&self, r: usize) -> f64 {
+        // dem sums its time in plain f64 (src/dem/): exact until S passes 1e308.
+        self.engine.replica_physical_time(r).ln()
+    }
+    fn ln_velocity_scale(&self, r: usize) -> f64 {
+        self.engine.replica_log_velocity_scale(r)
+    }
     fn temperature(&self, r: usize) -> Option<f64> {
         Some(self.engine.replica_temperature(r))
     }

@@ -26,10 +26,12 @@ pub struct EdmdEngine<Q: EventQueue> {
     rescale_every: f64,
     next_rescale: u64,
     tc: Option<f64>,
-    /// Cumulative rescale factor S.
+    /// Cumulative rescale factor S, and its logarithm (which stays in range at any length).
     scale: f64,
-    /// Physical time since the melt, and the engine time already counted in it.
+    ln_scale: f64,
+    /// Physical time since the melt, its logarithm, and the engine time already counted in it.
     time: f64,
+    ln_time: f64,
     engine_time_counted: f64,
     stop: Option<Stop>,
     queue: &'static str,
@@ -169,7 +171,9 @@ impl<Q: EventQueue> EdmdEngine<Q> {
             next_rescale: 1,
             tc: scene.tc,
             scale: 1.0,
+            ln_scale: 0.0,
             time: 0.0,
+            ln_time: f64::NEG_INFINITY,
             engine_time_counted: 0.0,
             stop: None,
             queue: queue_name,
@@ -187,6 +191,8 @@ impl<Q: EventQueue> EdmdEngine<Q> {
     fn count_time(&mut self) {
         let t = self.sim.time();
         self.time += self.scale * (t - self.engine_time_counted);
+        let step = self.ln_scale + (t - self.engine_time_counted).ln();
+        self.ln_time = crate::protocol::scales::ln_add(self.ln_time, step);
         self.engine_time_counted = t;
     }
 }
@@ -209,6 +215,7 @@ impl<Q: EventQueue + Send> Engine for EdmdEngine<Q> {
                     let f = (T0 / t_engine).sqrt();
                     self.sim.scale_velocities(f);
                     self.scale *= f;
+                    self.ln_scale += f.ln();
                     self.engine_time_counted = 0.0;
                 }
                 self.next_rescale += 1;
@@ -255,6 +262,12 @@ impl<Q: EventQueue + Send> Engine for EdmdEngine<Q> {
     }
     fn velocity_scale(&self, _r: usize) -> f64 {
         self.scale
+    }
+    fn ln_physical_time(&self, _r: usize) -> f64 {
+        self.ln_time
+    }
+    fn ln_velocity_scale(&self, _r: usize) -> f64 {
+        self.ln_scale
     }
     fn temperature(&self, _r: usize) -> Option<f64> {
         // From the state at the sample (as the observers see it).

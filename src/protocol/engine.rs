@@ -190,6 +190,11 @@ pub trait Engine: Send {
     fn physical_time(&self, r: usize) -> f64;
     /// Replica `r`'s cumulative velocity rescale factor S.
     fn velocity_scale(&self, r: usize) -> f64;
+    /// ln of [`Engine::physical_time`] (−∞ at time 0), carried as a logarithm so that it stays
+    /// exact where the plain time has overflowed ([`super::scales`]).
+    fn ln_physical_time(&self, r: usize) -> f64;
+    /// ln of [`Engine::velocity_scale`], likewise.
+    fn ln_velocity_scale(&self, r: usize) -> f64;
     /// Engine (rescaled) temperature of replica `r`, where the engine keeps it; `None`: from
     /// the state.
     fn temperature(&self, r: usize) -> Option<f64>;

@@ -18,6 +18,7 @@ pub mod growth_sampling;
 pub mod mode_energy;
 pub mod observers;
 pub mod output;
+pub mod scales;
 pub mod scene;
 pub mod start;
 
@@ -78,6 +79,13 @@ pub struct Sample<'a> {
     pub state: &'a ParticleState,
     /// The cumulative rescale factor S.
     pub velocity_scale: f64,
+    /// ln of the time, the temperature and the rescale factor: exact where the plain values
+    /// above have left f64's range ([`scales`]).
+    pub ln_time: f64,
+    /// ln T (physical).
+    pub ln_temperature: f64,
+    /// ln S.
+    pub ln_velocity_scale: f64,
     /// Shell spectra (shells 1..=4) already computed by the engine (dem-gpu sums the modes on
     /// the device); `None`: observers compute them from `state`.
     pub spectra: Option<&'a crate::spectra::Spectra>,
@@ -125,6 +133,10 @@ pub struct Row {
     pub events: u64,
     /// The observers' columns, in order.
     pub extra: Vec<f64>,
+    /// ln of the physical time (−∞ at time 0), exact at any length ([`scales`]).
+    pub ln_time: f64,
+    /// ln of the physical temperature, exact at any length.
+    pub ln_temperature: f64,
 }
 
 /// Where the wall-clock time went.
@@ -157,6 +169,10 @@ pub struct RunRecord {
     pub time: f64,
     /// The cumulative velocity rescale factor S at the end.
     pub velocity_scale: f64,
+    /// ln of `time` and of `velocity_scale`, exact where those have left f64's range.
+    pub ln_time: f64,
+    /// ln S.
+    pub ln_velocity_scale: f64,
     /// Cells per side of the engine's grid.
     pub cells_per_side: u32,
     /// The engine that ran.
@@ -506,16 +522,25 @@ impl RunLoop {
             let scale = origin.velocity_scale * engine.velocity_scale(r);
             let state = &shown[r];
             let t_engine = engine.temperature(r).unwrap_or_else(|| state.temperature());
+            let (time, temperature) = (
+                origin.time + origin.velocity_scale * engine.physical_time(r),
+                t_engine / (scale * scale),
+            );
+            let ln_scale = origin.scale_at(engine.ln_velocity_scale(r));
+            let ln_s = scales::ln_of(scale, ln_scale);
             let sample = Sample {
                 index: self.next_sample as usize,
                 cpp: origin.cpp + engine.cpp(r),
                 collisions: origin.collisions + engine.collisions(r),
-                time: origin.time + origin.velocity_scale * engine.physical_time(r),
-                temperature: t_engine / (scale * scale),
+                time,
+                temperature,
                 a2: a2.as_ref().map_or_else(|| state.a2(), |a| a[r]),
                 state,
                 velocity_scale: scale,
                 spectra: spectra.as_ref().map(|s| &s[r]),
+                ln_time: scales::ln_of(time, origin.time_at(engine.ln_physical_time(r))),
+                ln_temperature: scales::ln_of(temperature, t_engine.ln() - 2.0 * ln_s),
+                ln_velocity_scale: ln_s,
             };
             let mut extra = Vec::with_capacity(self.columns.len());
             for (k, o) in observers[r].iter_mut().enumerate() {
@@ -547,6 +572,8 @@ impl RunLoop {
                     collisions: sample.collisions,
                     events: engine.events(r),
                     extra,
+                    ln_time: sample.ln_time,
+                    ln_temperature: sample.ln_temperature,
                 });
                 if let (Some(stream), Some(row)) = (&mut self.streams[r], self.rows[r].last()) {
                     stream.row(row)?;
@@ -577,6 +604,8 @@ impl RunLoop {
         for (r, state) in std::mem::take(&mut self.states).into_iter().enumerate() {
             let mut timing = self.timings[r];
             timing.events_s = self.engine_s;
+            let time = origin.time + origin.velocity_scale * engine.physical_time(r);
+            let velocity_scale = origin.velocity_scale * engine.velocity_scale(r);
             let record = RunRecord {
                 n: state.n(),
                 box_length: state.box_length,
@@ -584,8 +613,13 @@ impl RunLoop {
                 collisions: origin.collisions + engine.collisions(r),
                 melt_collisions: self.melt_collisions[r],
                 collapsed,
-                time: origin.time + origin.velocity_scale * engine.physical_time(r),
-                velocity_scale: origin.velocity_scale * engine.velocity_scale(r),
+                time,
+                velocity_scale,
+                ln_time: scales::ln_of(time, origin.time_at(engine.ln_physical_time(r))),
+                ln_velocity_scale: scales::ln_of(
+                    velocity_scale,
+                    origin.scale_at(engine.ln_velocity_scale(r)),
+                ),
                 cells_per_side: engine.cells_per_side(),
                 engine: engine.kind(),
                 adapter: engine.adapter(),
@@ -619,8 +653,8 @@ pub(crate) fn run_engine_with(
 pub fn log_temperature_slope(rows: &[Row], from: f64, to: f64) -> Option<f64> {
     let pts: Vec<(f64, f64)> = rows
         .iter()
-        .filter(|r| r.cpp >= from && r.cpp <= to && r.temperature > 0.0)
-        .map(|r| (r.cpp, r.temperature.ln()))
+        .filter(|r| r.cpp >= from && r.cpp <= to && r.ln_temperature.is_finite())
+        .map(|r| (r.cpp, r.ln_temperature))
         .collect();
     if pts.len() < 2 {
         return None;

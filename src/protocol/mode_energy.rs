@@ -58,7 +58,13 @@ impl ModeEnergyRecorder {
         let ratio = m.thermal_ratio();
         self.samples.push((sample.cpp, v, ratio));
         let mut row = v.to_vec();
-        row.push(sample.temperature * ratio);
+        // NaN, not the 0 it underflows to, where the physical temperature has left f64's range.
+        let thermal = sample.temperature * ratio;
+        row.push(if thermal.is_normal() {
+            thermal
+        } else {
+            f64::NAN
+        });
         row
     }
 

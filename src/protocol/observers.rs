@@ -120,14 +120,18 @@ impl Observer for DumpObserver {
 
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
         let path = self.dir.join(format!("dump-{:08.2}.xyz", sample.cpp));
+        // The plain time and factor where they fit f64, their logarithms always (a restart
+        // reads either, docs/output-contract.md "Dumps").
         let run = RunKeys {
-            velocity_scale: Some(sample.velocity_scale),
+            velocity_scale: super::scales::shown(sample.velocity_scale, sample.ln_velocity_scale),
+            ln_velocity_scale: Some(sample.ln_velocity_scale),
+            ln_time: sample.ln_time.is_finite().then_some(sample.ln_time),
             ..self.run.clone()
         };
         crate::dump::extxyz::write_file_with_run(
             &path,
             sample.state,
-            Some(sample.time),
+            super::scales::shown(sample.time, sample.ln_time),
             Some(sample.cpp),
             &run,
         )

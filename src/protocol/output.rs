@@ -7,7 +7,7 @@ use std::path::Path;
 use serde_json::{Map, Value};
 
 use super::engine::{EngineKeys, EngineKind};
-use super::{log_temperature_slope, mean_a2, Row, RunRecord, Scene};
+use super::{log_temperature_slope, mean_a2, scales, Row, RunRecord, Scene};
 
 /// The crate version.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -85,10 +85,10 @@ pub struct RunResult {
     pub melt_collisions: u64,
     /// Cells per side of the engine's grid.
     pub cells_per_side: u32,
-    /// Physical time at the end.
-    pub time: f64,
-    /// The cumulative velocity rescale factor S at the end.
-    pub velocity_scale: f64,
+    /// Physical time at the end; `None` (null) where it has left f64's range (`ln_time`).
+    pub time: Option<f64>,
+    /// The cumulative velocity rescale factor S at the end; `None` likewise.
+    pub velocity_scale: Option<f64>,
     /// −d ln T/d cpp fitted over the whole run (docs/theory.md's haff_rate is the same quantity).
     pub haff_rate_measured: Option<f64>,
     /// Mean a2 from cpp 50 (or the end, if sooner) on.
@@ -103,6 +103,11 @@ pub struct RunResult {
     /// dem: particle-steps per second of engine time (the batch's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub particle_steps_per_s: Option<f64>,
+    /// ln of the physical time at the end, exact at any length (issue 24 item 7; null only at
+    /// time 0).
+    pub ln_time: Option<f64>,
+    /// ln S at the end, exact at any length.
+    pub ln_velocity_scale: f64,
     /// Every other observer's summary keys, in their order.
     #[serde(flatten)]
     pub observers: Map<String, Value>,
@@ -165,8 +170,8 @@ impl RunResult {
             collisions: record.collisions,
             melt_collisions: record.melt_collisions,
             cells_per_side: record.cells_per_side,
-            time: record.time,
-            velocity_scale: record.velocity_scale,
+            time: scales::shown(record.time, record.ln_time),
+            velocity_scale: scales::shown(record.velocity_scale, record.ln_velocity_scale),
             haff_rate_measured: log_temperature_slope(&record.rows, 0.0, f64::INFINITY).map(|s| -s),
             a2_mean: mean_a2(
                 &record.rows,
@@ -181,6 +186,8 @@ impl RunResult {
             },
             engine_keys: record.engine_keys.clone(),
             particle_steps_per_s,
+            ln_time: record.ln_time.is_finite().then_some(record.ln_time),
+            ln_velocity_scale: record.ln_velocity_scale,
             observers,
         }
     }
@@ -284,27 +291,37 @@ pub fn write_timeseries(path: &Path, record: &RunRecord) -> std::io::Result<()> 
     w.flush()
 }
 
-/// The header line of `timeseries.csv`: the fixed columns, then the observers' `columns`.
+/// The header line of `timeseries.csv`: the fixed columns, the observers' `columns`, then the
+/// logarithms (added by issue 24 item 7, hence last).
 pub fn write_timeseries_header(w: &mut impl Write, columns: &[String]) -> std::io::Result<()> {
     write!(w, "cpp,time,temperature,a2,collisions,events")?;
     for c in columns {
         write!(w, ",{c}")?;
     }
-    writeln!(w)
+    writeln!(w, ",ln_time,ln_temperature")
 }
 
 /// One row of `timeseries.csv` (the same text whether streamed as the run goes or written at
 /// the end).
 pub fn write_timeseries_row(w: &mut impl Write, r: &Row) -> std::io::Result<()> {
+    // A plain value that has left f64's range is an empty cell (docs/output-contract.md), never
+    // the 0 or inf it has become; its logarithm is in the last columns.
+    let cell = |x: f64, keep: bool| if keep { x.to_string() } else { String::new() };
     write!(
         w,
         "{},{},{},{},{},{}",
-        r.cpp, r.time, r.temperature, r.a2, r.collisions, r.events
+        r.cpp,
+        cell(r.time, scales::fits(r.time, r.ln_time)),
+        cell(r.temperature, scales::fits(r.temperature, r.ln_temperature)),
+        r.a2,
+        r.collisions,
+        r.events
     )?;
     for v in &r.extra {
         write!(w, ",{v}")?;
     }
-    writeln!(w)
+    // ln_time is -inf at time 0 (exact, and read back as such by Rust and Python).
+    writeln!(w, ",{},{}", r.ln_time, r.ln_temperature)
 }
 
 /// Write `result.json` (pretty, keys in the order above).

@@ -149,6 +149,11 @@ pub struct Origin {
     pub time: f64,
     /// The factor S between the engine's velocities at its start and the physical ones.
     pub velocity_scale: f64,
+    /// ln of `time` (−∞ at 0) and of `velocity_scale`: exact where those have left f64's
+    /// range ([`crate::protocol::scales`]).
+    pub ln_time: f64,
+    /// ln S.
+    pub ln_velocity_scale: f64,
 }
 
 impl Default for Origin {
@@ -158,23 +163,44 @@ impl Default for Origin {
             collisions: 0,
             time: 0.0,
             velocity_scale: 1.0,
+            ln_time: f64::NEG_INFINITY,
+            ln_velocity_scale: 0.0,
         }
     }
 }
 
 impl Origin {
-    /// The origin of a run continued from a dump of `state` taken at `cpp` and physical `time`
-    /// with cumulative rescaling factor `velocity_scale` (the dump's velocities are that factor
-    /// times the physical ones). Every engine starts by scaling the state to exactly T0, one
-    /// more factor √(T0/T), which the origin's factor includes.
-    pub fn continuing(state: &ParticleState, cpp: f64, time: f64, velocity_scale: f64) -> Self {
+    /// The origin of a run continued from a dump of `state` taken at `cpp` and physical time
+    /// `time` with cumulative rescaling factor S (the dump's velocities are S times the physical
+    /// ones), each as (plain value, logarithm): the plain one as the dump wrote it (infinite
+    /// where it had left f64's range), the logarithm exact. Every engine starts by scaling the
+    /// state to exactly T0, one more factor √(T0/T), which the origin's factor includes.
+    pub fn continuing(
+        state: &ParticleState,
+        cpp: f64,
+        time: (f64, f64),
+        velocity_scale: (f64, f64),
+    ) -> Self {
         let t = state.temperature();
+        let f = (crate::protocol::T0 / t).sqrt();
         Self {
             cpp,
             collisions: crate::protocol::collisions_at(cpp, state.n()),
-            time,
-            velocity_scale: velocity_scale * (crate::protocol::T0 / t).sqrt(),
+            time: time.0,
+            velocity_scale: velocity_scale.0 * f,
+            ln_time: time.1,
+            ln_velocity_scale: velocity_scale.1 + f.ln(),
         }
+    }
+
+    /// ln of the time on the continued clock, given ln of the engine's own physical time.
+    pub fn time_at(&self, ln_engine_time: f64) -> f64 {
+        super::scales::ln_add(self.ln_time, self.ln_velocity_scale + ln_engine_time)
+    }
+
+    /// ln of the cumulative factor, given ln of the engine's own.
+    pub fn scale_at(&self, ln_engine_scale: f64) -> f64 {
+        self.ln_velocity_scale + ln_engine_scale
     }
 
     /// Whether this is the start of a fresh count (cpp 0).

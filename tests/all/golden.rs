@@ -38,14 +38,18 @@ pub(crate) const ADDED: &[(&str, &str)] = &[
     ("mode_energy", "17"),
     // issue 17 item 4: whether the growth fit used the dense samples.
     ("dense", "17"),
+    // issue 24 item 7: the time and the rescaling factor as logarithms (result.json, scan lines).
+    ("ln_time", "24"),
+    ("ln_velocity_scale", "24"),
 ];
 
 /// Keys whose values changed on purpose since 688dfd3 (see the module documentation).
 const CHANGED: &[&str] = &["growth"];
 
-/// timeseries.csv columns added since 688dfd3 (issue 17 item 1), after the old ones.
+/// timeseries.csv columns added since 688dfd3 (issue 17 item 1; issue 24 item 7: the logarithms),
+/// after the old ones.
 fn added_column(c: &str) -> bool {
-    c == "temperature_thermal" || c.starts_with("ke_")
+    c == "temperature_thermal" || c.starts_with("ke_") || c == "ln_time" || c == "ln_temperature"
 }
 
 fn golden(dir: &str) -> PathBuf {

@@ -333,3 +333,171 @@ fn dumps_restart_a_run_and_pictures_are_drawn() {
     let header = std::fs::read_to_string(dir2.join("timeseries.csv")).unwrap();
     assert!(!header.lines().next().unwrap().contains("P1"));
 }
+
+/// `run ARGS --out DIR` on the binary, which must succeed: its stdout.
+fn run_bin(args: &[&str], dir: &std::path::Path) -> String {
+    let out = bin()
+        .arg("run")
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{args:?}: {stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+#[test]
+fn a_long_run_keeps_its_time_and_temperature_exact_in_logarithms() {
+    // Issue 24 item 7: at e = 0.4 the physical temperature falls by e^-0.27 per cpp, so by cpp
+    // 6000 ln T ≈ -1600: T passes below the smallest normal f64 (ln 2.2e-308 = -708.4) near cpp
+    // 2600 and the time (which grows like 1/√T) above the largest (ln 1.8e308 = 709.8) near
+    // cpp 5200. Before, the columns showed 0 and inf and result.json null there; now ln_time
+    // and ln_temperature carry them, the plain cells are empty beyond the range (never 0 or inf),
+    // and Haff's law holds to the end: at late times T ∝ t^-2, so ln T + 2 ln t is constant.
+    let dir = out_dir("long-run-logs");
+    let args = [
+        "--backend",
+        "edmd",
+        "--e",
+        "0.4",
+        "--n",
+        "300",
+        "--cpp",
+        "6000",
+    ];
+    run_bin(
+        &[
+            &args[..],
+            &[
+                "--sample-every",
+                "100",
+                "--seed",
+                "1",
+                "--dump-every",
+                "6000",
+            ],
+        ]
+        .concat(),
+        &dir,
+    );
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    assert_eq!(&header[header.len() - 2..], &["ln_time", "ln_temperature"]);
+    let (c_time, c_temp, c_ln_time, c_ln_temp) = (
+        at("time"),
+        at("temperature"),
+        at("ln_time"),
+        at("ln_temperature"),
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 61, "samples at 0, 100, …, 6000 cpp");
+    let ln_min = f64::MIN_POSITIVE.ln();
+    let ln_max = f64::MAX.ln();
+    let mut previous = (f64::NEG_INFINITY, f64::INFINITY);
+    for (k, r) in rows.iter().enumerate().skip(1) {
+        let (ln_time, ln_temp): (f64, f64) =
+            (r[c_ln_time].parse().unwrap(), r[c_ln_temp].parse().unwrap());
+        assert!(ln_time.is_finite() && ln_temp.is_finite(), "row {k}: {r:?}");
+        // Time goes on and every inelastic collision takes energy away.
+        assert!(
+            ln_time > previous.0 && ln_temp < previous.1,
+            "row {k}: {r:?}"
+        );
+        previous = (ln_time, ln_temp);
+        for (plain, ln) in [(r[c_time], ln_time), (r[c_temp], ln_temp)] {
+            if ln > ln_min && ln < ln_max {
+                let v: f64 = plain.parse().unwrap();
+                assert_eq!(
+                    v.ln(),
+                    ln,
+                    "row {k}: the two columns agree to the bit in range"
+                );
+            } else {
+                assert_eq!(
+                    plain, "",
+                    "row {k}: out of range is an empty cell, not 0 or inf"
+                );
+            }
+        }
+    }
+    let last = |c: usize| rows[60][c].parse::<f64>().unwrap();
+    assert!(
+        last(c_ln_temp) < -1000.0 && last(c_ln_time) > ln_max,
+        "{:?}",
+        rows[60]
+    );
+    let haff = |k: usize| {
+        rows[k][c_ln_temp].parse::<f64>().unwrap()
+            + 2.0 * rows[k][c_ln_time].parse::<f64>().unwrap()
+    };
+    assert!(
+        // Within 0.5 of ln values near ±1700: the cooling rate per collision drifts a little
+        // as the gas's structure changes (0.11 at seed 1); a time off by its rescaling, or
+        // stuck at inf, would be hundreds off.
+        (haff(60) - haff(30)).abs() < 0.5,
+        "ln T + 2 ln t: {} at cpp 3000, {} at 6000",
+        haff(30),
+        haff(60)
+    );
+    let r = read_json(&dir.join("result.json"));
+    assert!(
+        r["time"].is_null() && r["velocity_scale"].is_null(),
+        "beyond the range: {r}"
+    );
+    let ln_s = r["ln_velocity_scale"].as_f64().unwrap();
+    let rate = r["haff_rate_measured"].as_f64().unwrap();
+    // T = T_engine/S²: the engine is rescaled to T0 = 1 every cpp and has cooled since by at
+    // most one cpp's worth (e^-rate), so ln T_engine = ln T + 2 ln S lies in (-rate, 0].
+    let ln_t_engine = last(c_ln_temp) + 2.0 * ln_s;
+    assert!(
+        ln_t_engine <= 1e-9 && ln_t_engine > -1.1 * rate,
+        "ln S {ln_s}, ln T {}",
+        last(c_ln_temp)
+    );
+    assert_eq!(r["ln_time"].as_f64().unwrap(), last(c_ln_time));
+    // The measured cooling rate is that of the whole run, not of the rows before underflow.
+    let mean = -(last(c_ln_temp) - rows[1][c_ln_temp].parse::<f64>().unwrap()) / 5900.0;
+    assert!(
+        (rate / mean - 1.0).abs() < 0.01,
+        "rate {rate}, mean slope {mean}"
+    );
+    // The dump at cpp 6000 carries the clock as logarithms only (Time and velocity_scale would
+    // be inf), and a restart from it continues there: its first row is the dump's sample.
+    let dump = dir.join("dump-06000.00.xyz");
+    let header = std::fs::read_to_string(&dump).unwrap();
+    let header = header.lines().nth(1).unwrap().to_string();
+    assert!(
+        !header.contains(" Time=") && !header.contains(" velocity_scale="),
+        "{header}"
+    );
+    assert!(
+        header.contains(&format!(" ln_time={}", rows[60][c_ln_time])),
+        "{header}"
+    );
+    let again = out_dir("long-run-logs-restart");
+    run_bin(
+        &[
+            "--from",
+            dump.to_str().unwrap(),
+            "--cpp",
+            "6100",
+            "--sample-every",
+            "100",
+        ],
+        &again,
+    );
+    let csv = std::fs::read_to_string(again.join("timeseries.csv")).unwrap();
+    let first: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(first[0], "6000");
+    assert_eq!(first[c_ln_time], rows[60][c_ln_time], "the time to the bit");
+    let ln_temp: f64 = first[c_ln_temp].parse().unwrap();
+    assert!((ln_temp / last(c_ln_temp) - 1.0).abs() < 1e-12, "{ln_temp}");
+}

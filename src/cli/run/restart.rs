@@ -62,6 +62,8 @@ pub(super) fn dump_keys(
         steps_per_contact: (!edmd).then_some(dem.steps_per_contact),
         precision: (!edmd).then(|| dem.precision.name().to_string()),
         max_neighbours: if edmd { None } else { dem.max_neighbours },
+        ln_velocity_scale: None,
+        ln_time: None,
     }
 }
 
@@ -446,11 +448,31 @@ pub(super) fn restart(
     }
 
     // The clock: continued where the dump says where it was (cpp, time and the rescaling
-    // factor, all three: without the factor its time and temperature cannot be continued).
-    let clock = match (dump.cpp, dump.time, keys.velocity_scale) {
+    // factor, all three: without the factor its time and temperature cannot be continued). The
+    // time and the factor are each (plain, ln): from the plain key where the dump wrote one,
+    // else from its logarithm (a long run's, beyond f64's range).
+    let both = |plain: Option<f64>, ln: Option<f64>| match (plain, ln) {
+        (Some(p), l) => Some((p, l.unwrap_or(p.ln()))),
+        (None, Some(l)) => Some((l.exp(), l)),
+        (None, None) => None,
+    };
+    let show = |(p, l): (f64, f64)| {
+        if crate::protocol::scales::fits(p, l) {
+            format!("{p:.6e}")
+        } else {
+            format!("e^{l:.6}")
+        }
+    };
+    let time = both(dump.time, keys.ln_time);
+    let scale = both(keys.velocity_scale, keys.ln_velocity_scale);
+    let clock = match (dump.cpp, time, scale) {
         (Some(cpp), Some(time), Some(scale)) => {
             scene.origin = Origin::continuing(&state, cpp, time, scale);
-            format!("continuing at cpp {cpp} (time {time:.6e}, velocity scale {scale:.6e})")
+            format!(
+                "continuing at cpp {cpp} (time {}, velocity scale {})",
+                show(time),
+                show(scale)
+            )
         }
         (cpp, time, _) => {
             scene.origin = Origin::default();

@@ -31,6 +31,9 @@ pub const KEYS: [&str; 15] = [
     "ln_time",
 ];
 
+/// A key's range in [`RunKeys::check`]: its name, its value, whether it is in range, why not.
+type Range = (&'static str, Option<f64>, fn(f64) -> bool, &'static str);
+
 /// The value of `tc` when the TC model is off.
 pub const TC_OFF: &str = "off";
 
@@ -76,6 +79,62 @@ impl RunKeys {
     /// Whether the file carries none of the keys (an older or a foreign dump).
     pub fn is_empty(&self) -> bool {
         *self == Self::default()
+    }
+
+    /// Refuse what no run can have carried (issue 24 item 8: an edited header): every key in its
+    /// range, and the clock consistent, given the file's `cpp` and `Time`. The error names the
+    /// key and says why, for the caller to put after the option that gave the file.
+    pub fn check(&self, cpp: Option<f64>, time: Option<f64>) -> Result<(), String> {
+        let bad = |key: &str, v: f64, why: &str| Err(format!("{key}={v}, {why}"));
+        let ranges: [Range; 11] = [
+            ("cpp", cpp, |x| x >= 0.0, "but a count of collisions is not negative"),
+            ("Time", time, |x| x >= 0.0, "but the time since the melt is not negative"),
+            ("e", self.e, |x| x > 0.0 && x <= 1.0, "but a restitution coefficient is in (0, 1]"),
+            ("phi", self.phi, |x| x > 0.0 && x < 1.0, "but a solids fraction is in (0, 1)"),
+            ("velocity_scale", self.velocity_scale, |x| x > 0.0, "but the factor S between the dump's velocities and the physical ones is positive (0 makes the physical temperature infinite, a negative one runs time backwards)"),
+            ("rescale_every", self.rescale_every, |x| x > 0.0, "but the cpp between rescalings is positive"),
+            ("melt_cpp", self.melt_cpp, |x| x >= 0.0, "but a melt is not negative"),
+            ("tc", self.tc.flatten(), |x| x >= 0.0, "but the TC model's time is not negative"),
+            ("softness", self.softness, |x| x > 0.0, "but a softness is positive"),
+            ("steps_per_contact", self.steps_per_contact, |x| x > 0.0, "but steps per contact are positive"),
+            ("max_neighbours", self.max_neighbours.map(f64::from), |x| x > 0.0, "but a neighbour list holds at least one"),
+        ];
+        for (key, value, ok, why) in ranges {
+            match value {
+                Some(v) if !ok(v) => return bad(key, v, why),
+                _ => {}
+            }
+        }
+        if let (Some(c), Some(t)) = (cpp, time) {
+            if (c > 0.0) != (t > 0.0) {
+                return Err(format!(
+                    "Time={t} at cpp={c}, but time passes with every collision (both are 0 at the start, neither after)"
+                ));
+            }
+        }
+        // A logarithm and its plain value, both written, agree to round-off (the plain one is
+        // written only where it fits f64, and then its logarithm is its ln exactly).
+        let pairs = [
+            (
+                "ln_velocity_scale",
+                self.ln_velocity_scale,
+                "velocity_scale",
+                self.velocity_scale,
+            ),
+            ("ln_time", self.ln_time, "Time", time),
+        ];
+        for (ln_key, ln, key, plain) in pairs {
+            if let (Some(l), Some(p)) = (ln, plain) {
+                // The plain values passed the ranges above, so p.ln() is a number or −∞ (p = 0).
+                if (p.ln() - l).abs() > 1e-12 * l.abs().max(1.0) {
+                    return Err(format!(
+                        "{ln_key}={l}, but {key}={p} has the logarithm {}: the two say different things",
+                        p.ln()
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Write the keys that are set, each as ` key=value` (a leading space each).

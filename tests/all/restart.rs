@@ -455,3 +455,53 @@ fn a_dump_without_run_keys_runs_as_before_and_says_the_defaults() {
         first.2
     );
 }
+
+#[test]
+fn an_edited_dump_header_is_refused_naming_from_and_the_key() {
+    // Issue 24 item 8: a header no run can have written is refused before anything runs (one
+    // line naming --from and the key, exit 2); before, velocity_scale=0 ran with an infinite
+    // temperature in every row, velocity_scale=-3 with the time running backwards, and a
+    // negative cpp or Time continued from there.
+    let dir = scratch("edited");
+    let dump = an_edmd_dump(&dir);
+    let text = std::fs::read_to_string(&dump).unwrap();
+    let header = text.lines().nth(1).unwrap();
+    let value = |key: &str| {
+        let from = header.find(&format!(" {key}=")).unwrap() + key.len() + 2;
+        header[from..].split(' ').next().unwrap().to_string()
+    };
+    let cases = [
+        ("velocity_scale", "0"),
+        ("velocity_scale", "-3"),
+        ("cpp", "-5"),
+        ("Time", "-1"),
+        ("Time", "0"),
+        ("e", "1.5"),
+        ("rescale_every", "0"),
+        ("ln_velocity_scale", "1"),
+    ];
+    for (key, bad) in cases {
+        let old = format!(" {key}={}", value(key));
+        let edited = text.replacen(&old, &format!(" {key}={bad}"), 1);
+        assert_ne!(edited, text, "{key}");
+        let path = dir.join(format!("edited-{key}{bad}.xyz"));
+        std::fs::write(&path, edited).unwrap();
+        let out = dir.join(format!("out-{key}{bad}"));
+        refused(
+            &[
+                "--from",
+                path.to_str().unwrap(),
+                "--cpp",
+                "30",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            "--from",
+            &[&format!("{key}={bad}")],
+        );
+        assert!(
+            !out.join("result.json").exists(),
+            "{key}={bad}: nothing runs"
+        );
+    }
+}

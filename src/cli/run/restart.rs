@@ -251,6 +251,13 @@ pub(super) fn restart(
     let file = path.display().to_string();
     let state = dump.state;
     let keys = dump.run;
+    // An edited header is refused before anything is built on it (issue 24 item 8).
+    keys.check(dump.cpp, dump.time).map_err(|why| {
+        InputError::new(
+            "--from",
+            format!("'{file}' says {why}: the file was edited or is damaged"),
+        )
+    })?;
     let n = state.n();
     let mut t = Taker {
         file: &file,

@@ -23,6 +23,14 @@ use serde::{Deserialize, Serialize};
 /// measurements show … excitations").
 pub const CONSECUTIVE_REQUIRED: usize = 3;
 
+/// The fewest particles whose verdict means something (issue 24 item 15, docs/run.md
+/// "Verdicts"): the detector reads the lowest shells, and the 26 wavevectors with |n|² ≤ 3 carry
+/// [`crate::spectra::mode_energy::MODE_DEGREES_OF_FREEDOM`] = 78 velocity degrees of freedom. A
+/// gas of N ≤ 26 has no more than that in all (3N ≤ 78): its "modes" are the whole gas, with no
+/// thermal background for an excitation to stand out from (the mode-energy instrument refuses
+/// such states for the same reason). Below this N a run's verdict is withheld.
+pub const MIN_PARTICLES: usize = crate::spectra::mode_energy::MODE_DEGREES_OF_FREEDOM / 3 + 1;
+
 /// Which spectrum a detector watches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

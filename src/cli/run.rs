@@ -302,8 +302,18 @@ fn observers_for(
 }
 
 fn print_result(result: &RunResult, prefix: &str) {
+    // A few particles cool, but not as a gas does (docs/run.md "Verdicts"): said with the rate.
+    let few = if result.n < crate::detector::MIN_PARTICLES {
+        format!(
+            " (of {} particles, below the {} a verdict needs: not Haff's law of a gas)",
+            result.n,
+            crate::detector::MIN_PARTICLES
+        )
+    } else {
+        String::new()
+    };
     let rate = result.haff_rate_measured.map_or(String::new(), |r| {
-        format!(", cooling rate -dlnT/dcpp = {r:.4}")
+        format!(", cooling rate -dlnT/dcpp = {r:.4}{few}")
     });
     outln!(
         "{prefix}reached {:.1} cpp ({} collisions) in {:.2} s{rate}",

@@ -31,16 +31,49 @@ pub struct Verdict {
     pub mean_pct_diff: Option<f64>,
     /// The excited shell at onset.
     pub shell: Option<usize>,
+    /// Why `unstable` is `None` (issue 24 item 15); `None` where there is a verdict.
+    pub withheld: Option<Withheld>,
+}
+
+/// Why a run has no verdict on a mode (docs/run.md "Verdicts").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Withheld {
+    /// The scene sampled no spectra.
+    NoSpectra,
+    /// Fewer particles than [`crate::detector::MIN_PARTICLES`].
+    TooFewParticles,
+    /// The run collapsed before the mode showed an instability: it is not known to be stable.
+    Collapsed,
 }
 
 impl Verdict {
-    /// The verdict an observer returned under `key` (the detector's keys); none when no observer
-    /// returned one (a scene without spectra) or its keys are not a verdict's.
-    fn take(observers: &mut Map<String, Value>, key: &str) -> Self {
-        observers
+    /// The verdict an observer returned under `key` (the detector's keys), withheld where it
+    /// would mean nothing (docs/run.md "Verdicts"): no observer returned one (a scene without
+    /// spectra), the run has fewer than [`crate::detector::MIN_PARTICLES`] particles (`n`), or
+    /// it `collapsed` before the mode went unstable.
+    fn take(observers: &mut Map<String, Value>, key: &str, n: usize, collapsed: bool) -> Self {
+        let found: Option<Verdict> = observers
             .remove(key)
-            .and_then(|v| serde_json::from_value(v).ok())
-            .unwrap_or_default()
+            .and_then(|v| serde_json::from_value(v).ok());
+        let Some(mut v) = found else {
+            return Verdict {
+                withheld: Some(Withheld::NoSpectra),
+                ..Verdict::default()
+            };
+        };
+        let why = if n < crate::detector::MIN_PARTICLES {
+            Some(Withheld::TooFewParticles)
+        } else if collapsed && v.unstable != Some(true) {
+            Some(Withheld::Collapsed)
+        } else {
+            None
+        };
+        if why.is_some() {
+            v.unstable = None;
+            v.withheld = why;
+        }
+        v
     }
 }
 
@@ -134,8 +167,8 @@ impl RunResult {
         wall_s: f64,
     ) -> Self {
         let mut observers: Map<String, Value> = observer_keys.into_iter().collect();
-        let vortex = Verdict::take(&mut observers, "vortex");
-        let cluster = Verdict::take(&mut observers, "cluster");
+        let vortex = Verdict::take(&mut observers, "vortex", record.n, record.collapsed);
+        let cluster = Verdict::take(&mut observers, "cluster", record.n, record.collapsed);
         let engine_s = record.timing.events_s;
         let per_s = |x: f64| if engine_s > 0.0 { x / engine_s } else { 0.0 };
         // This run's own collisions (a run continued from a dump counts on from the dump's).
@@ -340,6 +373,11 @@ pub fn verdict(result: &RunResult) -> String {
     }
     let word = |v: &Verdict, noun: &str| -> String {
         match v.unstable {
+            None if v.withheld == Some(Withheld::TooFewParticles) => format!(
+                "{noun}: no verdict (N = {} is below the {} particles one needs, docs/run.md \"Verdicts\")",
+                result.n,
+                crate::detector::MIN_PARTICLES
+            ),
             None => format!("{noun}: not measured (no spectra in this scene)"),
             Some(false) => format!("stable to {noun}"),
             Some(true) => match v.onset_cpp {
@@ -364,10 +402,11 @@ mod tests {
         // "No verdict" was `{"unstable": null, "onset_cpp": null, "mean_pct_diff": null,
         // "shell": null}` built by hand; the typed default must give the same bytes, and a
         // detector's result must come back through the parse unchanged.
-        let none = serde_json::to_string(&Verdict::default()).unwrap();
+        let none =
+            serde_json::to_string(&Verdict::take(&mut Map::new(), "vortex", 100, false)).unwrap();
         assert_eq!(
             none,
-            r#"{"unstable":null,"onset_cpp":null,"mean_pct_diff":null,"shell":null}"#
+            r#"{"unstable":null,"onset_cpp":null,"mean_pct_diff":null,"shell":null,"withheld":"no_spectra"}"#
         );
         let detected = crate::detector::DetectorResult {
             unstable: true,
@@ -378,8 +417,29 @@ mod tests {
         let value = serde_json::to_value(&detected).unwrap();
         let mut keys = Map::new();
         keys.insert("cluster".into(), value.clone());
-        let typed = Verdict::take(&mut keys, "cluster");
-        assert_eq!(serde_json::to_value(&typed).unwrap(), value);
+        let typed = Verdict::take(&mut keys, "cluster", 100, false);
+        let mut expected = value.clone();
+        expected["withheld"] = Value::Null;
+        assert_eq!(serde_json::to_value(&typed).unwrap(), expected);
         assert!(keys.is_empty());
+        // Withheld: too few particles whatever the detector said; a collapse only where the
+        // mode had not gone unstable (an instability seen before the collapse stands).
+        keys.insert("cluster".into(), value.clone());
+        let few = Verdict::take(&mut keys, "cluster", 2, false);
+        assert_eq!(
+            (few.unstable, few.withheld),
+            (None, Some(Withheld::TooFewParticles))
+        );
+        keys.insert("cluster".into(), value.clone());
+        let seen = Verdict::take(&mut keys, "cluster", 100, true);
+        assert_eq!((seen.unstable, seen.withheld), (Some(true), None));
+        let mut stable = value;
+        stable["unstable"] = Value::Bool(false);
+        keys.insert("cluster".into(), stable);
+        let cut = Verdict::take(&mut keys, "cluster", 100, true);
+        assert_eq!(
+            (cut.unstable, cut.withheld),
+            (None, Some(Withheld::Collapsed))
+        );
     }
 }

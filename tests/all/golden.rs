@@ -41,6 +41,8 @@ pub(crate) const ADDED: &[(&str, &str)] = &[
     // issue 24 item 7: the time and the rescaling factor as logarithms (result.json, scan lines).
     ("ln_time", "24"),
     ("ln_velocity_scale", "24"),
+    // issue 24 item 15: why a verdict is null (in `vortex` and `cluster`).
+    ("withheld", "24"),
 ];
 
 /// Keys whose values changed on purpose since 688dfd3 (see the module documentation).

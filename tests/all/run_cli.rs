@@ -501,3 +501,78 @@ fn a_long_run_keeps_its_time_and_temperature_exact_in_logarithms() {
     let ln_temp: f64 = first[c_ln_temp].parse().unwrap();
     assert!((ln_temp / last(c_ln_temp) - 1.0).abs() < 1e-12, "{ln_temp}");
 }
+
+#[test]
+fn a_verdict_is_withheld_below_27_particles_and_after_a_collapse() {
+    // Issue 24 item 15. Two particles in a box of φ = 0.001 collide with each other alone: the
+    // detector's "stable" meant nothing (docs/run.md "Verdicts": below 27 particles the lowest
+    // 26 modes are the whole gas), and the cooling rate is said to be of 2 particles.
+    let dir = out_dir("verdict-few");
+    let stdout = run_bin(
+        &["--n", "2", "--phi", "0.001", "--cpp", "20", "--seed", "1"],
+        &dir,
+    );
+    assert!(
+        stdout.contains("no verdict") && stdout.contains("of 2 particles"),
+        "{stdout}"
+    );
+    let r = read_json(&dir.join("result.json"));
+    for mode in ["vortex", "cluster"] {
+        assert!(r[mode]["unstable"].is_null(), "{mode}: {}", r[mode]);
+        assert_eq!(r[mode]["withheld"], "too_few_particles");
+    }
+    // e = 0.05, φ = 0.25, N = 1000 collapses within a few cpp (the test above) before any
+    // instability: a run cut short is not known to be stable.
+    let dir = out_dir("verdict-collapse");
+    run_bin(
+        &[
+            "--backend",
+            "edmd",
+            "--e",
+            "0.05",
+            "--phi",
+            "0.25",
+            "--n",
+            "1000",
+            "--cpp",
+            "30",
+            "--sample-every",
+            "1",
+            "--seed",
+            "1",
+        ],
+        &dir,
+    );
+    let r = read_json(&dir.join("result.json"));
+    assert_eq!(r["collapsed"], true);
+    for mode in ["vortex", "cluster"] {
+        let v = &r[mode];
+        assert_ne!(
+            v["unstable"], false,
+            "{mode}: a collapsed run is never called stable: {v}"
+        );
+        if v["unstable"].is_null() {
+            assert_eq!(v["withheld"], "collapsed", "{mode}: {v}");
+        }
+    }
+    // A run of enough particles that ran to its end has a verdict (withheld: null).
+    let dir = out_dir("verdict-given");
+    run_bin(
+        &[
+            "--backend",
+            "edmd",
+            "--n",
+            "300",
+            "--cpp",
+            "20",
+            "--seed",
+            "1",
+        ],
+        &dir,
+    );
+    let r = read_json(&dir.join("result.json"));
+    assert!(
+        r["vortex"]["unstable"].is_boolean() && r["vortex"]["withheld"].is_null(),
+        "{r}"
+    );
+}

@@ -211,8 +211,7 @@ fn record_line(
         .map_err(|e| failure(item)(e.to_string()))?;
     result.l_over_d = item.l_over_d;
     let dense = result.observers.remove("growth_dense");
-    // The detector's verdicts are the only keys of `vortex` and `cluster` read here.
-    let unstable = |v: &serde_json::Value| v["unstable"].as_bool() == Some(true);
+    let unstable = |v: &crate::protocol::output::Verdict| v.unstable == Some(true);
     let growth: LineGrowth = growth::record_growth(
         &finished.record,
         dense.as_ref(),

@@ -127,6 +127,31 @@ fn engine_of(
     Ok(spec)
 }
 
+/// The options with each list value once (first occurrences, in order): `--e 0.25,0.25` would
+/// run every replica twice and write each line twice. A repeat is said in one note per list.
+fn distinct_values(options: &ScanOptions, progress: &dyn Progress) -> ScanOptions {
+    let once = |option: &str, values: &[f64]| -> Vec<f64> {
+        let mut kept: Vec<f64> = Vec::with_capacity(values.len());
+        for &v in values {
+            if !kept.contains(&v) {
+                kept.push(v);
+            }
+        }
+        if kept.len() < values.len() {
+            progress.notice(&format!(
+                "note: {option} repeats {} value(s); each value runs once",
+                values.len() - kept.len()
+            ));
+        }
+        kept
+    };
+    let mut distinct = options.clone();
+    distinct.e = once("--e", &options.e);
+    distinct.phi = once("--phi", &options.phi);
+    distinct.l_over_d = options.l_over_d.as_deref().map(|l| once("--l-over-d", l));
+    distinct
+}
+
 /// The points of the options: `(e, φ, sizes)`, checked.
 fn points_of(
     options: &ScanOptions,
@@ -194,6 +219,7 @@ fn check_numbers(options: &ScanOptions) -> Result<(), InputError> {
 /// Run a scan: every replica of the options' grid (or bisection) not yet in `out`'s
 /// replicas.jsonl, then the report rebuilt from all the folder's lines.
 pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOutcome, ScanError> {
+    let options = &distinct_values(options, progress);
     let points = points_of(options, progress)?;
     check_numbers(options)?;
     let tolerance = options.tolerance.unwrap_or(Tolerance::Absolute(1.0));
@@ -290,6 +316,26 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
             crate::machine::cores()
         }
     });
+    // More threads than replica runs wait for nothing, and far more than the cores only thrash
+    // (`--jobs 2000` for 2 replicas took 49 s instead of 0.5 s): at most the runs, and on the
+    // CPU at most 4 per core. dem-gpu's jobs are its batch, held by one device thread.
+    let cap = if is_gpu {
+        runs
+    } else {
+        runs.min(4 * crate::machine::cores() as u128)
+    }
+    .max(1) as usize;
+    let jobs = if jobs > cap {
+        if options.jobs.is_some() {
+            progress.notice(&format!(
+                "note: --jobs {jobs} is more than this scan can use; running {cap} at once (at most the replica runs{})",
+                if is_gpu { "" } else { " and 4 per CPU core" }
+            ));
+        }
+        cap
+    } else {
+        jobs
+    };
     // The one admission, before the folder is claimed or any state allocated: every size (a
     // bisection's ends and farthest expansions) with all its replicas, `jobs` at once.
     let admitted = admission::admit(

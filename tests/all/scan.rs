@@ -1066,3 +1066,39 @@ fn scan_refuses_what_the_admission_refuses_before_creating_its_folder() {
         );
     }
 }
+
+/// A repeated list value runs once, and `--jobs` beyond the work is capped, each with a note
+/// (issue 24 items 10 and 13): on 99e4dbd `--e 0.25,0.25 --l-over-d 10,10 --replicas 2` ran every
+/// replica four times (8 lines) and `--jobs 2000` for 2 replicas started 2000 threads (49 s).
+/// Expected: 2 lines (one size, two replicas), the notes on stderr.
+#[test]
+fn repeated_list_values_run_once_and_jobs_are_capped_at_the_work() {
+    let dir = tmp("distinct");
+    let out = bin()
+        .args([
+            "scan",
+            "--e",
+            "0.25,0.25",
+            "--l-over-d",
+            "10,10",
+            "--replicas",
+            "2",
+        ])
+        .args(["--cpp", "30", "--jobs", "2000", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let (_, stderr) = crate::common::assert_ok(&out, "scan with repeated values");
+    let lines = std::fs::read_to_string(dir.join("replicas.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 2, "{lines}");
+    assert!(stderr.contains("note: --e repeats 1 value(s)"), "{stderr}");
+    assert!(
+        stderr.contains("note: --l-over-d repeats 1 value(s)"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("--jobs 2000 is more than this scan can use; running 2 at once"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

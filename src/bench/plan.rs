@@ -98,6 +98,7 @@ impl BenchPlan {
                         n: system.n,
                         box_length: crate::state::box_length_for(system.n, system.phi),
                         engine_cpp: melt_cpp + windows_cpp,
+                        melt_cpp,
                         runs: 1,
                         placed: system.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
                     })

@@ -379,6 +379,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         1
     };
+    // A restart has no melt: it runs from the dump's cpp to --cpp.
+    let melt_cpp = if scene.from.is_some() {
+        0.0
+    } else {
+        scene.melt_cpp
+    };
     let admitted = admission::admit(
         &admission::Request {
             options: &options,
@@ -386,12 +392,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 kind,
                 n: scene.particles(),
                 box_length: crate::state::box_length_for(scene.particles(), scene.phi),
-                engine_cpp: scene.cpp - scene.origin.cpp
-                    + if scene.from.is_some() {
-                        0.0
-                    } else {
-                        scene.melt_cpp
-                    },
+                engine_cpp: scene.cpp - scene.origin.cpp + melt_cpp,
+                melt_cpp,
                 runs: replicas,
                 placed: scene.from.is_none() && scene.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
             }],

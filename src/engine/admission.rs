@@ -69,6 +69,9 @@ pub struct Work {
     pub box_length: f64,
     /// Collisions per particle each run makes, melt included (a restart: from the dump's cpp).
     pub engine_cpp: f64,
+    /// The melt's part of `engine_cpp` (0 for a restart), so that a refusal names `--melt-cpp`
+    /// when the melt is what makes the run long.
+    pub melt_cpp: f64,
     /// Replica runs of this work.
     pub runs: usize,
     /// Whether the initial state is placed here (random sequential addition, whose grid is
@@ -290,22 +293,7 @@ pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, 
         ),
     };
     if total > MAX_PREDICTED_S {
-        let cpp = request
-            .works
-            .iter()
-            .map(|w| w.engine_cpp)
-            .fold(0.0, f64::max);
-        return Err(InputError::new(
-            request.cpp_option,
-            format!(
-                "{} cpp is {words}, beyond the one-year bound: ask for fewer cpp",
-                if cpp >= 1e6 {
-                    format!("{cpp:e}")
-                } else {
-                    cpp.to_string()
-                }
-            ),
-        ));
+        return Err(time_refusal(request, &rates, &words));
     }
     Ok(Admitted {
         peak_bytes,
@@ -313,6 +301,59 @@ pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, 
         seconds: Some(total),
         note: (total > NOTE_PREDICTED_S).then(|| format!("cost: {words}")),
     })
+}
+
+/// The one line that refuses a request for its time, naming what the user set that makes it
+/// long: a dem setting whose every cpp costs more than a year (`--softness 1e-320` means 10³²⁰
+/// steps per cpp), else `--melt-cpp` where the melt is most of the run, else the run length.
+fn time_refusal(request: &Request<'_>, rates: &[(&Work, f64, f64)], words: &str) -> InputError {
+    let shown = |cpp: f64| {
+        if cpp >= 1e6 {
+            format!("{cpp:e}")
+        } else {
+            cpp.to_string()
+        }
+    };
+    let options = request.options;
+    if let Some((work, s_per_cpp, _)) = rates
+        .iter()
+        .find(|(w, s, _)| w.kind.is_dem() && !(*s <= MAX_PREDICTED_S))
+    {
+        let (option, value) = match (options.softness, options.steps_per_contact) {
+            (Some(eps), _) => ("--softness", eps.to_string()),
+            (None, Some(s)) => ("--steps-per-contact", s.to_string()),
+            (None, None) => ("--backend", work.kind.name().to_string()),
+        };
+        return InputError::new(
+            option,
+            format!(
+                "{value} makes one cpp on {} cost {s_per_cpp:.2e} s in the cost model, beyond the one-year bound for any run: ask for a larger --softness or fewer --steps-per-contact",
+                work.kind.name()
+            ),
+        );
+    }
+    let cpp = request
+        .works
+        .iter()
+        .map(|w| w.engine_cpp)
+        .fold(0.0, f64::max);
+    let melt = request.works.iter().map(|w| w.melt_cpp).fold(0.0, f64::max);
+    if melt > cpp - melt {
+        return InputError::new(
+            "--melt-cpp",
+            format!(
+                "a melt of {} cpp makes the run {words}, beyond the one-year bound: ask for a shorter melt",
+                shown(melt)
+            ),
+        );
+    }
+    InputError::new(
+        request.cpp_option,
+        format!(
+            "{} cpp is {words}, beyond the one-year bound: ask for fewer cpp",
+            shown(cpp)
+        ),
+    )
 }
 
 /// The one line that refuses `work` for memory: the figure by part, what the machine has, and
@@ -387,6 +428,7 @@ mod tests {
             n,
             box_length,
             engine_cpp,
+            melt_cpp: 0.0,
             runs,
             placed: true,
         }

@@ -139,22 +139,28 @@ impl Scene {
             }
             (None, None) => DEFAULT_N,
         };
+        // The option the user set N with: an error about N names it.
+        let size_option = if self.l_over_d.is_some() {
+            "--l-over-d"
+        } else {
+            "--n"
+        };
         if n < 2 {
             return Err(InputError::new(
-                "--n",
+                size_option,
                 format!("{n} particles: at least 2 are needed"),
             ));
         }
         if n > MAX_N {
             return Err(InputError::new(
-                "--n",
+                size_option,
                 format!("{n} particles is above the limit of {MAX_N} (about 150 bytes each)"),
             ));
         }
         let l = box_length_for(n, self.phi);
         if l < 3.0 {
             return Err(InputError::new(
-                if self.l_over_d.is_some() { "--l-over-d" } else { "--n" },
+                size_option,
                 format!(
                     "N = {n} at phi = {} gives L/d = {l:.3}, below the 3 diameters edmd needs: use more particles or a lower --phi",
                     self.phi

@@ -348,6 +348,7 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
                     n: scene.particles(),
                     box_length: crate::state::box_length_for(scene.particles(), scene.phi),
                     engine_cpp: scene.melt_cpp + scene.cpp,
+                    melt_cpp: scene.melt_cpp,
                     runs: replicas,
                     placed: scene.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
                 })

@@ -90,6 +90,7 @@ impl TradePlan {
             n: system.n,
             box_length: crate::state::box_length_for(system.n, system.phi),
             engine_cpp: crate::protocol::Scene::default().melt_cpp + self.cpp,
+            melt_cpp: crate::protocol::Scene::default().melt_cpp,
             runs: runs.max(1) as usize,
             placed: system.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
         };

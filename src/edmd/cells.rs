@@ -6,6 +6,12 @@
 //! are distinct cells, and each is reached through exactly one periodic image, the shift returned
 //! by [`CellGrid::neighbour`]. Using that shift instead of the minimum image keeps M = 3 correct
 //! (there two spheres in "adjacent" cells can be more than L/2 apart along an axis).
+//!
+//! Fast path: a cell with no face on the box boundary ([`CellGrid::is_interior`], 88% of the
+//! cells at M = 48) reaches its neighbours at fixed index offsets with no shift
+//! ([`CellGrid::full_offsets`], [`CellGrid::face_offsets`]), in the same order as the
+//! [`NEIGHBOURS`] / face loops through [`CellGrid::neighbour`], which stays the control (tested
+//! cell by cell) and serves the boundary cells.
 
 use glam::DVec3;
 
@@ -25,6 +31,55 @@ pub struct CellGrid {
     pub head: Vec<u32>,
     /// Previous particle in the same cell, or [`NONE`] (next links live with the particles).
     pub prev: Vec<u32>,
+    /// Index offsets of the 27 neighbours of an interior cell, in [`NEIGHBOURS`] order.
+    full: [i32; 27],
+    /// Index offsets of the 9 cells that become neighbours after a crossing along axis `k` in
+    /// direction −1 (`[k][0]`) or +1 (`[k][1]`), in [`FACES`] order.
+    face: [[[i32; 9]; 2]; 3],
+}
+
+/// The 27 offsets of a cell's neighbourhood (itself included), x slowest.
+pub const NEIGHBOURS: [[i32; 3]; 27] = {
+    let mut out = [[0; 3]; 27];
+    let mut k = 0;
+    while k < 27 {
+        out[k] = [
+            (k / 9) as i32 - 1,
+            ((k / 3) % 3) as i32 - 1,
+            (k % 3) as i32 - 1,
+        ];
+        k += 1;
+    }
+    out
+};
+
+/// The 9 offsets of the face layer a crossing along axis `k` in direction −1 (`FACES[k][0]`) or
+/// +1 (`FACES[k][1]`) brings into the neighbourhood: d[k] = ±1, the two other axes (k+1, k+2
+/// mod 3) from −1 to 1, the first slowest.
+pub const FACES: [[[[i32; 3]; 9]; 2]; 3] = {
+    let mut out = [[[[0; 3]; 9]; 2]; 3];
+    let mut axis = 0;
+    while axis < 3 {
+        let mut s = 0;
+        while s < 2 {
+            let mut k = 0;
+            while k < 9 {
+                out[axis][s][k][axis] = 2 * s as i32 - 1;
+                out[axis][s][k][(axis + 1) % 3] = (k / 3) as i32 - 1;
+                out[axis][s][k][(axis + 2) % 3] = (k % 3) as i32 - 1;
+                k += 1;
+            }
+            s += 1;
+        }
+        axis += 1;
+    }
+    out
+};
+
+/// The face layer of a crossing along `axis` in direction `dir` (±1): see [`FACES`].
+#[inline]
+pub fn face(axis: usize, dir: i8) -> &'static [[i32; 3]; 9] {
+    &FACES[axis][usize::from(dir > 0)]
 }
 
 /// The cell coordinates of a cell index.
@@ -36,13 +91,38 @@ pub fn coords(cell: u32, m: u32) -> [u32; 3] {
 impl CellGrid {
     /// A grid of `per_side`³ empty cells for `n` particles in a box of side `box_length`.
     pub fn new(box_length: f64, per_side: u32, n: usize) -> Self {
+        let m = per_side as i32;
+        let offset = |d: [i32; 3]| (d[0] * m + d[1]) * m + d[2];
+        let face_offsets = FACES.map(|f| f.map(|layer| layer.map(offset)));
         Self {
             per_side,
             side: box_length / per_side as f64,
             box_length,
             head: vec![NONE; (per_side as usize).pow(3)],
             prev: vec![NONE; n],
+            full: NEIGHBOURS.map(offset),
+            face: face_offsets,
         }
+    }
+
+    /// True if no neighbour of cell `c` lies across the box boundary: its neighbours are then at
+    /// the fixed offsets of [`full_offsets`](Self::full_offsets), seen with no shift.
+    #[inline]
+    pub fn is_interior(&self, c: [u32; 3]) -> bool {
+        let top = self.per_side - 2;
+        c.iter().all(|&k| (1..=top).contains(&k))
+    }
+
+    /// Index offsets of an interior cell's 27 neighbours ([`NEIGHBOURS`] order).
+    #[inline]
+    pub fn full_offsets(&self) -> &[i32; 27] {
+        &self.full
+    }
+
+    /// Index offsets of an interior cell's 9 neighbours of [`face`]`(axis, dir)`.
+    #[inline]
+    pub fn face_offsets(&self, axis: usize, dir: i8) -> &[i32; 9] {
+        &self.face[axis][usize::from(dir > 0)]
     }
 
     /// Index of a cell from its coordinates.
@@ -100,6 +180,37 @@ impl CellGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn interior_offsets_reach_the_cells_neighbour_reaches_with_no_shift() {
+        for m in [3u32, 4, 7] {
+            let g = CellGrid::new(m as f64 * 1.5, m, 0);
+            let mut interior = 0;
+            for cell in 0..m * m * m {
+                let c = coords(cell, m);
+                if !g.is_interior(c) {
+                    continue;
+                }
+                interior += 1;
+                let check = |d: [i32; 3], off: i32| {
+                    let (nc, shift) = g.neighbour(c, d);
+                    assert_eq!((cell as i32 + off) as u32, nc, "m {m} cell {c:?} d {d:?}");
+                    assert_eq!(shift, DVec3::ZERO);
+                };
+                for (d, &off) in NEIGHBOURS.iter().zip(g.full_offsets()) {
+                    check(*d, off);
+                }
+                for axis in 0..3 {
+                    for dir in [-1i8, 1] {
+                        for (d, &off) in face(axis, dir).iter().zip(g.face_offsets(axis, dir)) {
+                            check(*d, off);
+                        }
+                    }
+                }
+            }
+            assert_eq!(interior, (m - 2).pow(3));
+        }
+    }
 
     #[test]
     fn neighbours_across_the_boundary_carry_the_periodic_shift() {

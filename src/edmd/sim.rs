@@ -25,7 +25,7 @@
 
 use glam::DVec3;
 
-use super::cells::{coords, CellGrid};
+use super::cells::{coords, face, CellGrid, NEIGHBOURS};
 use super::collision::collide;
 use super::dynamics::pair_collision_time;
 use super::event::{Collision, NextEvent, QueueEntry, NONE};
@@ -538,9 +538,10 @@ impl<Q: EventQueue> Edmd<Q> {
     }
 
     /// Best collision of particle `i` (at now) with the particles of cell `nc` seen through
-    /// `shift`, folded into `best` = (time, partner, partner count).
+    /// `shift` (none unless `SHIFTED`: an interior cell's neighbours need none, and x + 0.0 is not
+    /// free), folded into `best` = (time, partner, partner count).
     #[inline(always)]
-    fn scan_cell(
+    fn scan_cell<const SHIFTED: bool>(
         &self,
         i: usize,
         xi: DVec3,
@@ -554,7 +555,10 @@ impl<Q: EventQueue> Edmd<Q> {
         while b != NONE {
             let pb = &self.p[b as usize];
             if b as usize != i {
-                let xb = pb.x + pb.v * (now - pb.t) + shift;
+                let mut xb = pb.x + pb.v * (now - pb.t);
+                if SHIFTED {
+                    xb += shift;
+                }
                 if let Some(dt) = pair_collision_time(xi - xb, vi - pb.v) {
                     let t = now + dt;
                     if t < best.0 {
@@ -566,16 +570,39 @@ impl<Q: EventQueue> Edmd<Q> {
         }
     }
 
+    /// Fold into `best` particle `i`'s collisions with the cells at offsets `ds` from cell `c`:
+    /// by the fixed index offsets `offsets` (the same cells, same order) where `c` is interior,
+    /// else through [`CellGrid::neighbour`] and its periodic shifts.
+    #[inline(always)]
+    fn scan_cells(
+        &self,
+        i: usize,
+        c: [u32; 3],
+        ds: &[[i32; 3]],
+        offsets: &[i32],
+        best: &mut (f64, u32, u32),
+    ) {
+        let (xi, vi) = (self.p[i].x, self.p[i].v);
+        if self.grid.is_interior(c) {
+            let ci = self.grid.index(c) as i32;
+            for &off in offsets {
+                self.scan_cell::<false>(i, xi, vi, (ci + off) as u32, DVec3::ZERO, best);
+            }
+        } else {
+            for &d in ds {
+                let (nc, shift) = self.grid.neighbour(c, d);
+                self.scan_cell::<true>(i, xi, vi, nc, shift, best);
+            }
+        }
+    }
+
     /// Predict particle `i`'s collisions against all 27 neighbour cells and its next crossing.
     /// `i` must be at now.
     fn predict_full_record(&mut self, i: usize) {
-        let (xi, vi) = (self.p[i].x, self.p[i].v);
         let c = coords(self.cell[i], self.grid.per_side);
         let mut best = (f64::INFINITY, NONE, 0u32);
-        for d in NEIGHBOURS {
-            let (nc, shift) = self.grid.neighbour(c, d);
-            self.scan_cell(i, xi, vi, nc, shift, &mut best);
-        }
+        self.scan_cells(i, c, &NEIGHBOURS, self.grid.full_offsets(), &mut best);
+        let (xi, vi) = (self.p[i].x, self.p[i].v);
         self.record_prediction(i, c, xi, vi, best);
     }
 
@@ -663,19 +690,10 @@ impl<Q: EventQueue> Edmd<Q> {
         if !partner_valid {
             self.predict_full_record(i);
         } else {
-            let (xi, vi) = (self.p[i].x, self.p[i].v);
             let mut best = (ne.collision_time, ne.partner, ne.partner_count);
-            let mut d = [0i32; 3];
-            d[axis] = dir as i32;
-            let (o1, o2) = ((axis + 1) % 3, (axis + 2) % 3);
-            for a in -1..=1 {
-                for b in -1..=1 {
-                    d[o1] = a;
-                    d[o2] = b;
-                    let (nc, shift) = self.grid.neighbour(c, d);
-                    self.scan_cell(i, xi, vi, nc, shift, &mut best);
-                }
-            }
+            let offsets = self.grid.face_offsets(axis, dir);
+            self.scan_cells(i, c, face(axis, dir), offsets, &mut best);
+            let (xi, vi) = (self.p[i].x, self.p[i].v);
             self.record_prediction(i, c, xi, vi, best);
         }
         self.push(i);
@@ -780,18 +798,3 @@ impl<Q: EventQueue> Edmd<Q> {
         }
     }
 }
-
-/// The 27 offsets of a cell's neighbourhood (itself included).
-const NEIGHBOURS: [[i32; 3]; 27] = {
-    let mut out = [[0; 3]; 27];
-    let mut k = 0;
-    while k < 27 {
-        out[k] = [
-            (k / 9) as i32 - 1,
-            ((k / 3) % 3) as i32 - 1,
-            (k % 3) as i32 - 1,
-        ];
-        k += 1;
-    }
-    out
-};

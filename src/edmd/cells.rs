@@ -162,8 +162,30 @@ impl CellGrid {
 
     /// Time until a particle at `x` moving at `v` leaves cell `c`, with the axis and direction
     /// (+1 or −1) of the wall it crosses.
+    ///
+    /// Written as selects, not branches: the sign of each velocity component is a coin toss, and
+    /// this runs at every event. [`wall_time`] is the same rule with branches, and the control
+    /// it is tested against bit for bit.
     #[inline]
     pub fn crossing(&self, c: [u32; 3], x: DVec3, v: DVec3) -> (f64, u8, i8) {
+        let mut best = (f64::INFINITY, 0u8, 1i8);
+        for k in 0..3 {
+            let lower = c[k] as f64 * self.side;
+            let upper = lower + self.side;
+            let up = v[k] > 0.0;
+            let wall = if up { upper } else { lower };
+            let t = ((wall - x[k]) / v[k]).max(0.0);
+            let t = if v[k] == 0.0 { f64::INFINITY } else { t };
+            let dir = if up { 1 } else { -1 };
+            if t < best.0 {
+                best = (t, k as u8, dir);
+            }
+        }
+        best
+    }
+
+    /// [`crossing`](Self::crossing) through [`wall_time`], the plain statement of the rule.
+    pub fn crossing_by_walls(&self, c: [u32; 3], x: DVec3, v: DVec3) -> (f64, u8, i8) {
         let mut best = (f64::INFINITY, 0u8, 1i8);
         for k in 0..3 {
             let lower = c[k] as f64 * self.side;
@@ -218,6 +240,37 @@ mod tests {
         let (idx, shift) = g.neighbour([0, 2, 1], [-1, 1, 0]);
         assert_eq!(coords(idx, 3), [2, 0, 1]);
         assert_eq!(shift, DVec3::new(-3.0, 3.0, 0.0));
+    }
+
+    #[test]
+    fn the_branch_free_crossing_equals_the_wall_by_wall_rule_bit_for_bit() {
+        let g = CellGrid::new(10.0, 5, 0);
+        // Random points in and a round-off outside cell (1, 2, 3), velocities with zero and
+        // signed-zero components among them.
+        let mut s = 12345u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let comps = [0.0, -0.0, 1e-300, -2.5];
+        for k in 0..20_000 {
+            let x = DVec3::new(1.9 + 2.2 * r(), 3.9 + 2.2 * r(), 5.9 + 2.2 * r());
+            let mut v = DVec3::new(r() - 0.5, r() - 0.5, r() - 0.5) * 4.0;
+            if k % 7 == 0 {
+                v[k % 3] = comps[k % 4];
+            }
+            let (a, b) = (
+                g.crossing([1, 2, 3], x, v),
+                g.crossing_by_walls([1, 2, 3], x, v),
+            );
+            assert_eq!(
+                (a.0.to_bits(), a.1, a.2),
+                (b.0.to_bits(), b.1, b.2),
+                "x {x} v {v}"
+            );
+        }
     }
 
     #[test]

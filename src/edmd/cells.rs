@@ -6,6 +6,12 @@
 //! are distinct cells, and each is reached through exactly one periodic image, the shift returned
 //! by [`CellGrid::neighbour`]. Using that shift instead of the minimum image keeps M = 3 correct
 //! (there two spheres in "adjacent" cells can be more than L/2 apart along an axis).
+//!
+//! Fast path: a cell with no face on the box boundary ([`CellGrid::is_interior`], 88% of the
+//! cells at M = 48) reaches its neighbours at fixed index offsets with no shift
+//! ([`CellGrid::full_offsets`], [`CellGrid::face_offsets`]), in the same order as the
+//! [`NEIGHBOURS`] / face loops through [`CellGrid::neighbour`], which stays the control (tested
+//! cell by cell) and serves the boundary cells.
 
 use glam::DVec3;
 
@@ -25,6 +31,55 @@ pub struct CellGrid {
     pub head: Vec<u32>,
     /// Previous particle in the same cell, or [`NONE`] (next links live with the particles).
     pub prev: Vec<u32>,
+    /// Index offsets of the 27 neighbours of an interior cell, in [`NEIGHBOURS`] order.
+    full: [i32; 27],
+    /// Index offsets of the 9 cells that become neighbours after a crossing along axis `k` in
+    /// direction −1 (`[k][0]`) or +1 (`[k][1]`), in [`FACES`] order.
+    face: [[[i32; 9]; 2]; 3],
+}
+
+/// The 27 offsets of a cell's neighbourhood (itself included), x slowest.
+pub const NEIGHBOURS: [[i32; 3]; 27] = {
+    let mut out = [[0; 3]; 27];
+    let mut k = 0;
+    while k < 27 {
+        out[k] = [
+            (k / 9) as i32 - 1,
+            ((k / 3) % 3) as i32 - 1,
+            (k % 3) as i32 - 1,
+        ];
+        k += 1;
+    }
+    out
+};
+
+/// The 9 offsets of the face layer a crossing along axis `k` in direction −1 (`FACES[k][0]`) or
+/// +1 (`FACES[k][1]`) brings into the neighbourhood: d[k] = ±1, the two other axes (k+1, k+2
+/// mod 3) from −1 to 1, the first slowest.
+pub const FACES: [[[[i32; 3]; 9]; 2]; 3] = {
+    let mut out = [[[[0; 3]; 9]; 2]; 3];
+    let mut axis = 0;
+    while axis < 3 {
+        let mut s = 0;
+        while s < 2 {
+            let mut k = 0;
+            while k < 9 {
+                out[axis][s][k][axis] = 2 * s as i32 - 1;
+                out[axis][s][k][(axis + 1) % 3] = (k / 3) as i32 - 1;
+                out[axis][s][k][(axis + 2) % 3] = (k % 3) as i32 - 1;
+                k += 1;
+            }
+            s += 1;
+        }
+        axis += 1;
+    }
+    out
+};
+
+/// The face layer of a crossing along `axis` in direction `dir` (±1): see [`FACES`].
+#[inline]
+pub fn face(axis: usize, dir: i8) -> &'static [[i32; 3]; 9] {
+    &FACES[axis][usize::from(dir > 0)]
 }
 
 /// The cell coordinates of a cell index.
@@ -36,13 +91,38 @@ pub fn coords(cell: u32, m: u32) -> [u32; 3] {
 impl CellGrid {
     /// A grid of `per_side`³ empty cells for `n` particles in a box of side `box_length`.
     pub fn new(box_length: f64, per_side: u32, n: usize) -> Self {
+        let m = per_side as i32;
+        let offset = |d: [i32; 3]| (d[0] * m + d[1]) * m + d[2];
+        let face_offsets = FACES.map(|f| f.map(|layer| layer.map(offset)));
         Self {
             per_side,
             side: box_length / per_side as f64,
             box_length,
             head: vec![NONE; (per_side as usize).pow(3)],
             prev: vec![NONE; n],
+            full: NEIGHBOURS.map(offset),
+            face: face_offsets,
         }
+    }
+
+    /// True if no neighbour of cell `c` lies across the box boundary: its neighbours are then at
+    /// the fixed offsets of [`full_offsets`](Self::full_offsets), seen with no shift.
+    #[inline]
+    pub fn is_interior(&self, c: [u32; 3]) -> bool {
+        let top = self.per_side - 2;
+        c.iter().all(|&k| (1..=top).contains(&k))
+    }
+
+    /// Index offsets of an interior cell's 27 neighbours ([`NEIGHBOURS`] order).
+    #[inline]
+    pub fn full_offsets(&self) -> &[i32; 27] {
+        &self.full
+    }
+
+    /// Index offsets of an interior cell's 9 neighbours of [`face`]`(axis, dir)`.
+    #[inline]
+    pub fn face_offsets(&self, axis: usize, dir: i8) -> &[i32; 9] {
+        &self.face[axis][usize::from(dir > 0)]
     }
 
     /// Index of a cell from its coordinates.
@@ -82,8 +162,30 @@ impl CellGrid {
 
     /// Time until a particle at `x` moving at `v` leaves cell `c`, with the axis and direction
     /// (+1 or −1) of the wall it crosses.
+    ///
+    /// Written as selects, not branches: the sign of each velocity component is a coin toss, and
+    /// this runs at every event. [`wall_time`] is the same rule with branches, and the control
+    /// it is tested against bit for bit.
     #[inline]
     pub fn crossing(&self, c: [u32; 3], x: DVec3, v: DVec3) -> (f64, u8, i8) {
+        let mut best = (f64::INFINITY, 0u8, 1i8);
+        for k in 0..3 {
+            let lower = c[k] as f64 * self.side;
+            let upper = lower + self.side;
+            let up = v[k] > 0.0;
+            let wall = if up { upper } else { lower };
+            let t = ((wall - x[k]) / v[k]).max(0.0);
+            let t = if v[k] == 0.0 { f64::INFINITY } else { t };
+            let dir = if up { 1 } else { -1 };
+            if t < best.0 {
+                best = (t, k as u8, dir);
+            }
+        }
+        best
+    }
+
+    /// [`crossing`](Self::crossing) through [`wall_time`], the plain statement of the rule.
+    pub fn crossing_by_walls(&self, c: [u32; 3], x: DVec3, v: DVec3) -> (f64, u8, i8) {
         let mut best = (f64::INFINITY, 0u8, 1i8);
         for k in 0..3 {
             let lower = c[k] as f64 * self.side;
@@ -102,11 +204,73 @@ mod tests {
     use super::*;
 
     #[test]
+    fn interior_offsets_reach_the_cells_neighbour_reaches_with_no_shift() {
+        for m in [3u32, 4, 7] {
+            let g = CellGrid::new(m as f64 * 1.5, m, 0);
+            let mut interior = 0;
+            for cell in 0..m * m * m {
+                let c = coords(cell, m);
+                if !g.is_interior(c) {
+                    continue;
+                }
+                interior += 1;
+                let check = |d: [i32; 3], off: i32| {
+                    let (nc, shift) = g.neighbour(c, d);
+                    assert_eq!((cell as i32 + off) as u32, nc, "m {m} cell {c:?} d {d:?}");
+                    assert_eq!(shift, DVec3::ZERO);
+                };
+                for (d, &off) in NEIGHBOURS.iter().zip(g.full_offsets()) {
+                    check(*d, off);
+                }
+                for axis in 0..3 {
+                    for dir in [-1i8, 1] {
+                        for (d, &off) in face(axis, dir).iter().zip(g.face_offsets(axis, dir)) {
+                            check(*d, off);
+                        }
+                    }
+                }
+            }
+            assert_eq!(interior, (m - 2).pow(3));
+        }
+    }
+
+    #[test]
     fn neighbours_across_the_boundary_carry_the_periodic_shift() {
         let g = CellGrid::new(3.0, 3, 0);
         let (idx, shift) = g.neighbour([0, 2, 1], [-1, 1, 0]);
         assert_eq!(coords(idx, 3), [2, 0, 1]);
         assert_eq!(shift, DVec3::new(-3.0, 3.0, 0.0));
+    }
+
+    #[test]
+    fn the_branch_free_crossing_equals_the_wall_by_wall_rule_bit_for_bit() {
+        let g = CellGrid::new(10.0, 5, 0);
+        // Random points in and a round-off outside cell (1, 2, 3), velocities with zero and
+        // signed-zero components among them.
+        let mut s = 12345u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let comps = [0.0, -0.0, 1e-300, -2.5];
+        for k in 0..20_000 {
+            let x = DVec3::new(1.9 + 2.2 * r(), 3.9 + 2.2 * r(), 5.9 + 2.2 * r());
+            let mut v = DVec3::new(r() - 0.5, r() - 0.5, r() - 0.5) * 4.0;
+            if k % 7 == 0 {
+                v[k % 3] = comps[k % 4];
+            }
+            let (a, b) = (
+                g.crossing([1, 2, 3], x, v),
+                g.crossing_by_walls([1, 2, 3], x, v),
+            );
+            assert_eq!(
+                (a.0.to_bits(), a.1, a.2),
+                (b.0.to_bits(), b.1, b.2),
+                "x {x} v {v}"
+            );
+        }
     }
 
     #[test]

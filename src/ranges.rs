@@ -46,6 +46,16 @@ pub fn check_phi(option: &str, values: &[f64]) -> Result<Vec<String>, InputError
     Ok(warnings)
 }
 
+/// `v` as a message shows it: as typed for ordinary magnitudes, in e-notation below 10⁻⁴ or from
+/// 10⁶ (Rust's `{}` writes 1e-320 with 320 digits and 1e30 with 31).
+pub fn shown(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&v.abs()) {
+        v.to_string()
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// `v` if it is a positive finite number, else the one refusal naming `option` (every command's
 /// cpp, sample interval, TC and softness are checked here, so they are refused alike).
 pub fn positive(option: &str, v: f64) -> Result<f64, InputError> {

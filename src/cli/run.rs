@@ -148,8 +148,8 @@ fn check_replicas(args: &RunArgs) -> Result<(), InputError> {
 
 /// Refuse samples the run cannot take: none after the one at its start (`--sample-every` above
 /// the run's length, whether given or the default 10 above a short `--cpp`; `scan` refuses the
-/// same), or finer than one collision (2/N cpp: edmd's clock is whole collisions, so such
-/// samples were silently clipped). A run from a dump is as long as from the dump's cpp to --cpp.
+/// same). A run from a dump is as long as from the dump's cpp to --cpp. (Samples finer than one
+/// collision are refused by `Scene::resolve`, for run and scan alike.)
 fn check_sampling(args: &RunArgs, scene: &Scene) -> Result<(), InputError> {
     let length = scene.cpp - scene.origin.cpp;
     if scene.sample_every > length {
@@ -179,17 +179,6 @@ fn check_sampling(args: &RunArgs, scene: &Scene) -> Result<(), InputError> {
                 ),
             )
         });
-    }
-    let one_collision = 2.0 / scene.particles() as f64;
-    if scene.sample_every < one_collision {
-        return Err(InputError::new(
-            "--sample-every",
-            format!(
-                "{} cpp is finer than one collision (2/N = {one_collision:.3e} cpp at N = {}): samples cannot be closer than that; use --sample-every {one_collision:.3e} or more",
-                scene.sample_every,
-                scene.particles()
-            ),
-        ));
     }
     Ok(())
 }

@@ -15,6 +15,7 @@ use super::cost::{self, AdapterProfile, CostQuery};
 use super::EngineOptions;
 use crate::error::InputError;
 use crate::protocol::engine::EngineKind;
+use crate::ranges::shown;
 
 /// Longest predicted wall time a run accepts: one year. Beyond it a run is a typo or a
 /// misunderstanding of cpp (`--cpp 1e30` would take 10²⁷ s), never a plan.
@@ -307,21 +308,14 @@ pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, 
 /// long: a dem setting whose every cpp costs more than a year (`--softness 1e-320` means 10³²⁰
 /// steps per cpp), else `--melt-cpp` where the melt is most of the run, else the run length.
 fn time_refusal(request: &Request<'_>, rates: &[(&Work, f64, f64)], words: &str) -> InputError {
-    let shown = |cpp: f64| {
-        if cpp >= 1e6 {
-            format!("{cpp:e}")
-        } else {
-            cpp.to_string()
-        }
-    };
     let options = request.options;
     if let Some((work, s_per_cpp, _)) = rates
         .iter()
         .find(|(w, s, _)| w.kind.is_dem() && !(*s <= MAX_PREDICTED_S))
     {
         let (option, value) = match (options.softness, options.steps_per_contact) {
-            (Some(eps), _) => ("--softness", eps.to_string()),
-            (None, Some(s)) => ("--steps-per-contact", s.to_string()),
+            (Some(eps), _) => ("--softness", shown(eps)),
+            (None, Some(s)) => ("--steps-per-contact", shown(s)),
             (None, None) => ("--backend", work.kind.name().to_string()),
         };
         return InputError::new(

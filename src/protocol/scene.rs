@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::start::Origin;
 use crate::error::InputError;
-use crate::ranges::{check_phi, check_restitution, positive};
+use crate::ranges::{check_phi, check_restitution, positive, shown};
 use crate::state::{box_length_for, n_for};
 
 /// The default N: the paper's Fig. 1 system (e = 0.4, φ = 0.05, N = 2096).
@@ -164,6 +164,19 @@ impl Scene {
                 format!(
                     "N = {n} at phi = {} gives L/d = {l:.3}, below the 3 diameters edmd needs: use more particles or a lower --phi",
                     self.phi
+                ),
+            ));
+        }
+        // Samples finer than one collision (2/N cpp) cannot be taken: edmd's clock is whole
+        // collisions, so they were silently clipped. Checked here, so that run and scan refuse
+        // the same interval with the same line.
+        let one_collision = 2.0 / n as f64;
+        if self.sample_every < one_collision {
+            return Err(InputError::new(
+                "--sample-every",
+                format!(
+                    "{} cpp is finer than one collision (2/N = {one_collision:.3e} cpp at N = {n}): samples cannot be closer than that; use --sample-every {one_collision:.3e} or more",
+                    shown(self.sample_every)
                 ),
             ));
         }

@@ -302,6 +302,7 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
                 phi,
                 l_over_d: Some(l),
                 cpp: options.cpp,
+                sample_every: options.sample_every,
                 ..Default::default()
             }
             .resolve()?,

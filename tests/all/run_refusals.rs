@@ -421,3 +421,31 @@ fn force_without_an_out_folder_is_refused() {
         &["no --out"],
     );
 }
+
+/// Each error names what the user typed (issue 24 item 14): on 99e4dbd `--melt-cpp 1e12` and
+/// `--softness 1e-320` were refused under `--cpp`, `--l-over-d 1e5` under `--n`, and `scan
+/// --sample-every 1e-320` was accepted though `run` refuses an interval under 2/N. Numbers are
+/// shown as typed (1e-320, not 320 digits).
+#[test]
+fn each_refusal_names_the_option_the_user_typed() {
+    refused(&["--melt-cpp", "1e12"], "--melt-cpp", &["1e12", "melt"]);
+    refused(
+        &["--backend", "dem-cpu", "--softness", "1e-320"],
+        "--softness",
+        &["1e-320"],
+    );
+    refused(&["--l-over-d", "1e5"], "--l-over-d", &["particles"]);
+    let dir = scratch("scan-sample-every");
+    let out = crate::common::bin()
+        .args(["scan", "--e", "0.25", "--l-over-d", "10", "--replicas", "1"])
+        .args(["--sample-every", "1e-320", "--out"])
+        .arg(dir.join("scan"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("error: --sample-every: 1e-320 cpp is finer than one collision"),
+        "{err}"
+    );
+}

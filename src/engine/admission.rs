@@ -311,7 +311,7 @@ fn time_refusal(request: &Request<'_>, rates: &[(&Work, f64, f64)], words: &str)
     let options = request.options;
     if let Some((work, s_per_cpp, _)) = rates
         .iter()
-        .find(|(w, s, _)| w.kind.is_dem() && !(*s <= MAX_PREDICTED_S))
+        .find(|(w, s, _)| w.kind.is_dem() && (s.is_nan() || *s > MAX_PREDICTED_S))
     {
         let (option, value) = match (options.softness, options.steps_per_contact) {
             (Some(eps), _) => ("--softness", shown(eps)),

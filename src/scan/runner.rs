@@ -288,6 +288,39 @@ pub fn pending(items: &[WorkItem], existing: &[StoredLine]) -> Vec<WorkItem> {
         .collect()
 }
 
+/// A file that a failed append can be cut back on (the real file; a failing one in tests).
+pub trait AppendTarget: Write {
+    /// The length now.
+    fn len_now(&self) -> std::io::Result<u64>;
+    /// Cut back to `len` bytes.
+    fn cut_to(&mut self, len: u64) -> std::io::Result<()>;
+}
+
+impl AppendTarget for std::fs::File {
+    fn len_now(&self) -> std::io::Result<u64> {
+        Ok(self.metadata()?.len())
+    }
+    fn cut_to(&mut self, len: u64) -> std::io::Result<()> {
+        self.set_len(len)
+    }
+}
+
+/// Append `line` (ending in `\n`) whole or not at all: a write that fails part-way (a full
+/// disk) is cut back to where the file ended, so the next line, which another thread may
+/// append at once, never lands on a fragment in the middle of the file (issue 24 item 5: resume
+/// then refused the file). Called under the file's lock.
+pub fn append_whole_line(target: &mut impl AppendTarget, line: &[u8]) -> std::io::Result<()> {
+    let before = target.len_now()?;
+    let written = target.write_all(line).and_then(|()| target.flush());
+    if let Err(e) = written {
+        // Best effort: if even the cut fails, the error that matters is the write's, and
+        // resume repairs a truncated last line.
+        let _ = target.cut_to(before);
+        return Err(e);
+    }
+    Ok(())
+}
+
 /// Run `todo` with `cfg.jobs` threads, appending each finished replica's line to `path` and
 /// flushing it at once. `on_done(item)` is called after each item's line is written (the caller
 /// counts and weighs them: the CLI's progress and ETA).
@@ -316,8 +349,7 @@ pub fn run_items(
             text.push('\n');
             {
                 let mut f = file.lock().unwrap_or_else(|p| p.into_inner());
-                f.write_all(text.as_bytes()).map_err(io)?;
-                f.flush().map_err(io)?;
+                append_whole_line(&mut *f, text.as_bytes()).map_err(io)?;
             }
             on_done(item);
         }
@@ -390,6 +422,55 @@ pub fn batches(todo: &[WorkItem], size: usize) -> Vec<Vec<WorkItem>> {
 
 #[cfg(test)]
 mod tests {
+
+    /// A file that takes at most `room` more bytes, then fails like a full disk.
+    struct FullDisk {
+        bytes: Vec<u8>,
+        room: usize,
+    }
+
+    impl std::io::Write for FullDisk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            if self.room == 0 {
+                return Err(std::io::Error::other("No space left on device"));
+            }
+            let n = buf.len().min(self.room);
+            self.bytes.extend_from_slice(&buf[..n]);
+            self.room -= n;
+            Ok(n)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl super::AppendTarget for FullDisk {
+        fn len_now(&self) -> std::io::Result<u64> {
+            Ok(self.bytes.len() as u64)
+        }
+        fn cut_to(&mut self, len: u64) -> std::io::Result<()> {
+            self.bytes.truncate(len as usize);
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_line_that_fails_part_way_is_cut_back_so_the_next_lands_whole() {
+        // Room for one line and 5 bytes of the next: the second append fails after writing
+        // its first 5 bytes, which must be removed; once room is made (the disk freed), the
+        // third line follows the first, and every line of the file is whole.
+        let mut disk = FullDisk {
+            bytes: Vec::new(),
+            room: 13,
+        };
+        super::append_whole_line(&mut disk, b"{\"a\":1}\n").unwrap();
+        assert!(super::append_whole_line(&mut disk, b"{\"b\":22}\n").is_err());
+        assert_eq!(disk.bytes, b"{\"a\":1}\n", "the fragment was cut back");
+        disk.room = 100;
+        super::append_whole_line(&mut disk, b"{\"c\":3}\n").unwrap();
+        assert_eq!(disk.bytes, b"{\"a\":1}\n{\"c\":3}\n");
+    }
+
     use super::*;
 
     #[test]

@@ -198,11 +198,7 @@ pub fn run_plan(
                 EngineKind::DemCpu => {
                     for p in &plan.dem_points {
                         let settings = p.settings(engine, plan.max_neighbours);
-                        let point = (
-                            settings.softness,
-                            settings.steps_per_contact,
-                            settings.precision,
-                        );
+                        let point = settings.point();
                         for &t in &plan.threads {
                             let pool = rayon::ThreadPoolBuilder::new()
                                 .num_threads(t)
@@ -223,11 +219,7 @@ pub fn run_plan(
                 EngineKind::DemGpu => {
                     for p in &plan.dem_points {
                         let settings = p.settings(engine, plan.max_neighbours);
-                        let point = (
-                            settings.softness,
-                            settings.steps_per_contact,
-                            settings.precision,
-                        );
+                        let point = settings.point();
                         let mut rec = blank(engine, device.adapter_name(), 1, Some(point));
                         match device.unavailable(point.2) {
                             Some(why) => {

@@ -61,6 +61,11 @@ pub struct DemSettings {
 }
 
 impl DemSettings {
+    /// (ε, S, precision): the point a bench record or a trade row names.
+    pub fn point(&self) -> (f64, f64, Precision) {
+        (self.softness, self.steps_per_contact, self.precision)
+    }
+
     /// The settings from `--softness`, `--steps-per-contact`, `--precision` and
     /// `--max-neighbours` (each `None`: the default, the precision's per engine), checked (one
     /// line naming the option); shared by `run`, `scan` and `bench`.

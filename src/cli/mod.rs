@@ -103,12 +103,30 @@ where
                 eprintln!("error: {input}");
                 ExitCode::from(EXIT_BAD_INPUT)
             } else {
-                // `{:#}` joins the context chain on one line: "while X: because Y".
-                eprintln!("error: {err:#}");
+                eprintln!("error: {}", one_line(&err));
                 ExitCode::from(EXIT_FAILURE)
             }
         }
     }
+}
+
+/// The error and its causes on one line, "while X: because Y", each cause said once: an error
+/// whose message already quotes its source (`{path}: {source}`, as most of ours do) would
+/// otherwise print it twice ("No space left on device (os error 28): No space left on device
+/// (os error 28)", issue 24 item 12), which anyhow's `{:#}` does.
+fn one_line(err: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
 }
 
 /// `println!` for status lines that must not panic on a closed pipe (`granhcs-gpu run | head`):
@@ -168,4 +186,33 @@ fn one_line_clap_error(err: &clap::Error) -> String {
         ));
     }
     parts.join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_cause_already_in_the_message_is_said_once_and_a_new_one_is_joined() {
+        // An error whose message quotes its source, as ScanError::Io does ("{path}: {source}").
+        #[derive(Debug, thiserror::Error)]
+        #[error("{path}: {source}")]
+        struct Quoting {
+            path: String,
+            source: std::io::Error,
+        }
+        let full = || std::io::Error::other("No space left on device (os error 28)");
+        let err = anyhow::Error::new(Quoting {
+            path: "out/replicas.jsonl".into(),
+            source: full(),
+        });
+        assert_eq!(
+            super::one_line(&err),
+            "out/replicas.jsonl: No space left on device (os error 28)"
+        );
+        // A context over a plain cause still reads "while X: because Y".
+        let err = anyhow::Error::new(full()).context("writing the report");
+        assert_eq!(
+            super::one_line(&err),
+            "writing the report: No space left on device (os error 28)"
+        );
+    }
 }

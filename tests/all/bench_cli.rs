@@ -211,13 +211,7 @@ fn bench_refuses_a_plan_whose_cell_grids_do_not_fit() {
         ])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
-    assert!(
-        err.starts_with("error: --n:") && err.contains("cell grids 25.8 GB"),
-        "{err}"
-    );
+    crate::common::assert_refused(&out, "--n:", "cell grids 25.8 GB");
 }
 
 /// `--max-neighbours` (shared with `run` and `scan`, and now handed to bench's dem engines) is
@@ -228,13 +222,7 @@ fn bench_checks_max_neighbours_like_run() {
         .args(["bench", "--engines", "dem-cpu", "--max-neighbours", "0"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim().lines().count(), 1, "{err}");
-    assert!(
-        err.starts_with("error:") && err.contains("--max-neighbours"),
-        "{err}"
-    );
+    crate::common::assert_refused(&out, "", "--max-neighbours");
 }
 
 /// The trade's bookkeeping on planted points: the standard error of the mean, the Pareto front

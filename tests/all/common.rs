@@ -57,6 +57,19 @@ pub(crate) fn assert_ok(out: &Output, context: &str) -> (String, String) {
     (stdout, stderr)
 }
 
+/// Assert that `out` is a refusal of bad input: exit 2 and one line on stderr that starts
+/// `error: OPTION:` (the option to change) and holds `words`; returns that line.
+pub(crate) fn assert_refused(out: &Output, option: &str, words: &str) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "not one line: {err}");
+    assert!(
+        err.starts_with(&format!("error: {option}")) && err.contains(words),
+        "expected a refusal naming {option} and saying '{words}': {err}"
+    );
+    err
+}
+
 /// A JSON file, parsed (panics naming the file).
 pub(crate) fn read_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

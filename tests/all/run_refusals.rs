@@ -442,10 +442,9 @@ fn each_refusal_names_the_option_the_user_typed() {
         .arg(dir.join("scan"))
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.starts_with("error: --sample-every: 1e-320 cpp is finer than one collision"),
-        "{err}"
+    crate::common::assert_refused(
+        &out,
+        "--sample-every: 1e-320 cpp is finer than one collision",
+        "",
     );
 }

@@ -1053,13 +1053,7 @@ fn scan_refuses_what_the_admission_refuses_before_creating_its_folder() {
             .arg(&dir)
             .output()
             .unwrap();
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
-        assert!(
-            err.starts_with(&format!("error: {option}:")) && err.contains(words),
-            "{args:?}: {err}"
-        );
+        crate::common::assert_refused(&out, &format!("{option}:"), words);
         assert!(
             !dir.exists(),
             "{args:?}: the folder was created before the refusal"

@@ -19,12 +19,8 @@ const WG_SIZE: u32 = 256u;
 @group(0) @binding(4) var<storage, read_write> cell_slot: array<u32>;
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+fn main(inv: Invocation) {
+    let i = global_index(inv, WG_SIZE);
     // Bounds guard: never past the buffers, whatever grid.n says.
     let n = min(grid.n * grid.replicas, min(arrayLength(&cell_of), arrayLength(&cell_slot)));
     if i >= n {

@@ -33,12 +33,9 @@ const BLOCK: u32 = 256u;
 var<workgroup> sh_scan: array<u32, WG_SIZE>;
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let group = workgroup_index(wid, nwg);
+fn main(inv: Invocation) {
+    let lid = inv.lid;
+    let group = workgroup_index(inv.wid, inv.nwg);
     let first = group * BLOCK + lid * PER_INVOCATION;
     // Bounds guard: never past the buffers, whatever params.n says.
     let n = min(params.n, arrayLength(&output));

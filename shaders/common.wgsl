@@ -169,3 +169,17 @@ fn moved_past_half_skin(x: vec3<real>, at_build: vec3<real>, p: SimParams) -> bo
     let e = minimum_image(x - at_build, p.box_length, p.half_box_length);
     return dot(e, e) > p.rebuild_displacement_sq;
 }
+
+// The builtins of an entry point as one argument: every kernel's `main` takes `inv: Invocation`
+// (WGSL lets an entry point take its builtins as the members of a struct).
+struct Invocation {
+    @builtin(local_invocation_index) lid: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+}
+
+// The invocation's index over the whole dispatch, for the kernels that take one item (particle,
+// slot, mode) per invocation; `wg_size` is the kernel's WG_SIZE.
+fn global_index(inv: Invocation, wg_size: u32) -> u32 {
+    return workgroup_index(inv.wid, inv.nwg) * wg_size + inv.lid;
+}

@@ -5,8 +5,8 @@
 // stay the kernel-by-kernel mirror of dem-cpu and the slow control.
 //
 // One invocation takes one particle i at x_n, v_{n−½} (after the drift and any rebuild of step n):
-// 1. F_n from its own list, exactly as contact_forces.wgsl (the same loop, the same order, and the
-//    pair arithmetic in one place, common.wgsl's add_contact; the test
+// 1. F_n from its own list, exactly as contact_forces.wgsl (the same loop, include/contact_list.wgsl,
+//    and the pair arithmetic in one place, common.wgsl's add_contact; the test
 //    `fused_steps_equal_unfused_steps` compares the paths), with the contact count, the new
 //    collisions and the deepest overlap;
 // 2. v_n = v_{n−½} + F_n·dt/2 (kick.wgsl's arithmetic);
@@ -56,18 +56,12 @@ override DRIFT: bool = true;
 @group(0) @binding(11) var<storage, read_write> velocities_out: array<vec4<real>>;
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 
-// dem-gpu's `slot_major` variant (src/dem/gpu/variants.rs): entry k of particle i's list at
-// k·N + i (the entries k of neighbouring invocations side by side, coalesced across a warp)
-// instead of i·cap + k (each invocation's list contiguous, what lavapipe's lanes want).
-override SLOT_MAJOR: bool = false;
+#include "list_layout.wgsl"
+#include "contact_list.wgsl"
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+fn main(inv: Invocation) {
+    let i = global_index(inv, WG_SIZE);
     // Bounds guard: never past the buffers, whatever grid.n says (the outputs are as long as the
     // inputs: the host binds two buffers of one size).
     let n = min(
@@ -79,39 +73,13 @@ fn main(
         return;
     }
     // 1. The force, as contact_forces.wgsl.
-    let cap = grid.max_neighbours;
     let at_build = position_at_build[i];
-    let count = min(u32(at_build.w), cap);
-    // Entry k at list_start + k·stride: i·cap + k, or k·N + i with SLOT_MAJOR.
-    let stride = select(1u, grid.n * grid.replicas, SLOT_MAJOR);
-    let list_start = select(i * cap, i, SLOT_MAJOR);
-    let list_end = min(list_start + count * stride, arrayLength(&neighbours));
+    let count = min(u32(at_build.w), grid.max_neighbours);
     let xi4 = positions[i];
     let vi4 = velocities[i];
     let xi = xi4.xyz;
     let vi = vi4.xyz;
-    let d2 = sim.diameter * sim.diameter;
-    var sums = ContactSums(vec3<real>(real(0.0)), 0u, 0u, real(0.0));
-    // A do-while over the list: on llvmpipe every loop iteration runs for all 8 lanes of a SIMD
-    // slice, and the iteration whose test ends the loop runs its body masked; most particles
-    // list 0 or 1 partners, so the test after the body saves about one body per slice.
-    var s = list_start;
-    loop {
-        if s < list_end {
-            let j = min(neighbours[s], n - 1u);
-            let r = minimum_image(xi - positions[j].xyz, sim.box_length, sim.half_box_length);
-            let dist2 = dot(r, r);
-            // Not `dist2 < d2`: a NaN separation counts as a contact, as in dem-cpu, so that
-            // it reaches the force and the NaN check.
-            if !(dist2 >= d2) {
-                sums = add_contact(sums, r, dist2, vi - velocities[j].xyz, sim);
-            }
-        }
-        s = s + stride;
-        if s >= list_end {
-            break;
-        }
-    }
+    let sums = list_contact_sums(i, count, n, xi, vi);
     // The new collisions and the deepest overlap since the last check, carried in the w
     // components of v and x (unused otherwise) from one DRIFT step to the next, then added to
     // the buffers by the step before the check (DRIFT = false): the same integer sum and the

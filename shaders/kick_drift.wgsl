@@ -30,12 +30,8 @@ override KICK_FIRST: bool = false;
 @group(0) @binding(8) var<storage, read> position_at_build: array<vec4<real>>;
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+fn main(inv: Invocation) {
+    let i = global_index(inv, WG_SIZE);
     // Bounds guard: never past the buffers, whatever grid.n says.
     let n = min(
         grid.n * grid.replicas,

@@ -35,18 +35,11 @@ fn stencil_cell(c: u32, o: u32) -> u32 {
     return v;
 }
 
-// dem-gpu's `slot_major` variant (src/dem/gpu/variants.rs): entry k of particle i's list at
-// k·N + i (the entries k of neighbouring invocations side by side, coalesced across a warp)
-// instead of i·cap + k (each invocation's list contiguous, what lavapipe's lanes want).
-override SLOT_MAJOR: bool = false;
+#include "list_layout.wgsl"
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let i = workgroup_index(wid, nwg) * WG_SIZE + lid;
+fn main(inv: Invocation) {
+    let i = global_index(inv, WG_SIZE);
     // Bounds guard: never past the buffers, whatever grid.n says.
     let n = min(grid.n * grid.replicas, min(arrayLength(&positions), arrayLength(&neighbour_count)));
     if i >= n {
@@ -56,8 +49,8 @@ fn main(
     let cap = grid.max_neighbours;
     // Entry k at list_start + k·stride: i·cap + k, or k·N + i with SLOT_MAJOR (`count < cap`
     // keeps either inside the list).
-    let stride = select(1u, grid.n * grid.replicas, SLOT_MAJOR);
-    let list_start = select(i * cap, i, SLOT_MAJOR);
+    let stride = list_stride();
+    let list_start = list_first(i);
     let list_end = select(min((i + 1u) * cap, arrayLength(&neighbours)),
                           arrayLength(&neighbours), SLOT_MAJOR);
     let xi = positions[i].xyz;

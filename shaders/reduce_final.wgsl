@@ -32,31 +32,7 @@ override COUNT_ONLY: bool = false;
 @group(0) @binding(6) var<storage, read_write> history_u32: array<vec4<u32>>;
 @group(0) @binding(7) var<storage, read_write> stats: array<atomic<u32>>;
 
-var<workgroup> sh_sum: array<vec4<real>, WG_SIZE>;
-// (max overlap, unused, Σ w², Σ w⁴): see reduce_particles.wgsl.
-var<workgroup> sh_extra: array<vec4<real>, WG_SIZE>;
-var<workgroup> sh_count: array<vec4<u32>, WG_SIZE>;
-
-fn add64(a: vec2<u32>, b: vec2<u32>) -> vec2<u32> {
-    let lo = a.x + b.x;
-    return vec2<u32>(lo, a.y + b.y + select(0u, 1u, lo < a.x));
-}
-
-// The tree over sh_*: on return, element 0 holds the workgroup's combination.
-fn tree(lid: u32) {
-    for (var stride = WG_SIZE / 2u; stride > 0u; stride = stride / 2u) {
-        if lid < stride {
-            sh_sum[lid] = sh_sum[lid] + sh_sum[lid + stride];
-            let e = sh_extra[lid];
-            let f = sh_extra[lid + stride];
-            sh_extra[lid] = vec4<real>(max(e.x, f.x), real(0.0), e.z + f.z, e.w + f.w);
-            let a = sh_count[lid];
-            let b = sh_count[lid + stride];
-            sh_count[lid] = vec4<u32>(a.x + b.x, add64(a.yz, b.yz), a.w + b.w);
-        }
-        workgroupBarrier();
-    }
-}
+#include "workgroup_tree.wgsl"
 
 // Load input partial `index` (or zeros) into this invocation's slot of sh_*.
 fn load(lid: u32, index: u32, valid: bool) {
@@ -75,12 +51,9 @@ fn load(lid: u32, index: u32, valid: bool) {
 }
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let group = workgroup_index(wid, nwg);
+fn main(inv: Invocation) {
+    let lid = inv.lid;
+    let group = workgroup_index(inv.wid, inv.nwg);
     if COUNT_ONLY {
         // After a PER_REPLICA last pass, with its bind group (any grid: only the first invocation counts).
         if group == 0u && lid == 0u {

@@ -40,23 +40,12 @@ const PER_INVOCATION: u32 = 64u;
 @group(0) @binding(7) var<storage, read> last_totals: array<vec4<real>>;
 @group(0) @binding(8) var<storage, read> positions: array<vec4<real>>;
 
-var<workgroup> sh_sum: array<vec4<real>, WG_SIZE>;
-var<workgroup> sh_extra: array<vec4<real>, WG_SIZE>;
-var<workgroup> sh_count: array<vec4<u32>, WG_SIZE>;
-
-// (lo, hi) + (lo, hi) with carry: 64-bit sums of 32-bit counts.
-fn add64(a: vec2<u32>, b: vec2<u32>) -> vec2<u32> {
-    let lo = a.x + b.x;
-    return vec2<u32>(lo, a.y + b.y + select(0u, 1u, lo < a.x));
-}
+#include "workgroup_tree.wgsl"
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let group = workgroup_index(wid, nwg);
+fn main(inv: Invocation) {
+    let lid = inv.lid;
+    let group = workgroup_index(inv.wid, inv.nwg);
     let block = WG_SIZE * PER_INVOCATION;
     let per_replica = (grid.n + block - 1u) / block;
     let replica = group / per_replica;
@@ -103,18 +92,7 @@ fn main(
     sh_count[lid] = count;
     workgroupBarrier();
 
-    for (var stride = WG_SIZE / 2u; stride > 0u; stride = stride / 2u) {
-        if lid < stride {
-            sh_sum[lid] = sh_sum[lid] + sh_sum[lid + stride];
-            let e = sh_extra[lid];
-            let f = sh_extra[lid + stride];
-            sh_extra[lid] = vec4<real>(max(e.x, f.x), real(0.0), e.z + f.z, e.w + f.w);
-            let a = sh_count[lid];
-            let b = sh_count[lid + stride];
-            sh_count[lid] = vec4<u32>(a.x + b.x, add64(a.yz, b.yz), a.w + b.w);
-        }
-        workgroupBarrier();
-    }
+    tree(lid);
 
     if lid == 0u && 2u * group + 1u < arrayLength(&partials_real)
         && group < arrayLength(&partials_u32) {

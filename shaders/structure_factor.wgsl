@@ -25,12 +25,9 @@ var<workgroup> sh_x: array<vec4<real>, WG_SIZE>;
 var<workgroup> sh_v: array<vec4<real>, WG_SIZE>;
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let group = workgroup_index(wid, nwg);
+fn main(inv: Invocation) {
+    let lid = inv.lid;
+    let group = workgroup_index(inv.wid, inv.nwg);
     let per_replica = (grid.n + WG_SIZE - 1u) / WG_SIZE;
     let replica = group / per_replica;
     let first = (group % per_replica) * WG_SIZE;

@@ -13,12 +13,8 @@ const WG_SIZE: u32 = 64u;
 @group(0) @binding(2) var<storage, read_write> sums: array<vec4<real>>;
 
 @compute @workgroup_size(WG_SIZE)
-fn main(
-    @builtin(local_invocation_index) lid: u32,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-) {
-    let q = workgroup_index(wid, nwg) * WG_SIZE + lid;
+fn main(inv: Invocation) {
+    let q = global_index(inv, WG_SIZE);
     // Bounds guard: never past either buffer.
     let width = arrayLength(&sums) / max(params.replicas, 1u);
     if q >= width * params.replicas {

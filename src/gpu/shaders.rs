@@ -1,11 +1,13 @@
 //! The WGSL sources in `shaders/`, and how one kernel's source is put together and checked.
 //!
-//! WGSL has no `#include`: a kernel's source is `common.wgsl` followed by the kernel file. The f64
-//! variant replaces the one line `alias real = f32;` of `common.wgsl` with `alias real = f64;`
-//! (textual substitution; every kernel writes its float type as `real`). [`parse`] runs naga's
-//! parser and validator on the result, so a broken kernel is reported with its file and line
-//! before wgpu sees it, and it gives the kernel's workgroup size, so the host never repeats a
-//! `WG_SIZE`.
+//! WGSL has no `#include`: a kernel's source is `common.wgsl` followed by the kernel file, in
+//! which a line `#include "NAME"` stands for the file `shaders/include/NAME` ([`INCLUDES`]: the
+//! pieces that a few kernels share but that read those kernels' own bindings, so they cannot live
+//! in `common.wgsl`). The f64 variant replaces the one line `alias real = f32;` of `common.wgsl`
+//! with `alias real = f64;` (textual substitution; every kernel writes its float type as `real`).
+//! [`parse`] runs naga's parser and validator on the result, so a broken kernel is reported with
+//! its file and line (mapped back through the `// @source` lines that [`compose`] writes) before
+//! wgpu sees it, and it gives the kernel's workgroup size, so the host never repeats a `WG_SIZE`.
 
 use wgpu::naga;
 
@@ -34,22 +36,90 @@ pub const ENTRY_POINT: &str = "main";
 /// The line of [`COMMON`] that the f64 variant puts in place of [`REAL_F32_LINE`].
 pub const REAL_F64_LINE: &str = "alias real = f64;";
 
+/// The pieces of `shaders/include/` a kernel may name in a line `#include "NAME"`, by name: the
+/// neighbour-list layout (`list_layout.wgsl`: both force kernels and the list build), the sum
+/// over one particle's list (`contact_list.wgsl`: both force kernels, so that the fused and
+/// unfused paths run the same loop) and the workgroup tree of the reductions
+/// (`workgroup_tree.wgsl`). A name missing here is left as written, which naga then rejects at
+/// that line of the kernel.
+pub const INCLUDES: &[(&str, &str)] = &[
+    (
+        "list_layout.wgsl",
+        include_str!("../../shaders/include/list_layout.wgsl"),
+    ),
+    (
+        "contact_list.wgsl",
+        include_str!("../../shaders/include/contact_list.wgsl"),
+    ),
+    (
+        "workgroup_tree.wgsl",
+        include_str!("../../shaders/include/workgroup_tree.wgsl"),
+    ),
+];
+
+/// The start of the marker line [`compose`] writes before each piece: `// @source NAME LINE`
+/// says that the next line is line LINE of NAME (the kernel itself is [`KERNEL_MARK`]).
+const SOURCE_MARK: &str = "// @source ";
+
+/// The name a marker gives the kernel file, which [`parse`] replaces by the file's name.
+const KERNEL_MARK: &str = "<kernel>";
+
+/// The included piece a kernel line names, if it is an `#include "NAME"` line of [`INCLUDES`].
+fn included(line: &str) -> Option<(&'static str, &'static str)> {
+    let name = line.trim().strip_prefix("#include \"")?.strip_suffix('"')?;
+    INCLUDES.iter().copied().find(|(file, _)| *file == name)
+}
+
 /// The complete source of `kernel_source` (a kernel file's text) at `precision`: common
-/// declarations first, then the kernel. For f64, every line of `common.wgsl` that is exactly
-/// [`REAL_F32_LINE`] (there is one; a test checks) becomes [`REAL_F64_LINE`]; whole lines only,
-/// so a mention of the alias in a comment is left alone.
+/// declarations first, then the kernel with its `#include` lines replaced by the pieces they
+/// name, each piece behind a `// @source` marker line. For f64, every line of `common.wgsl` that
+/// is exactly [`REAL_F32_LINE`] (there is one; a test checks) becomes [`REAL_F64_LINE`]; whole
+/// lines only, so a mention of the alias in a comment is left alone.
 pub fn compose(kernel_source: &str, precision: Precision) -> String {
     let mut out = String::with_capacity(COMMON.len() + kernel_source.len() + 1);
-    for line in COMMON.lines() {
-        let line = match precision {
-            Precision::F64 if line.trim() == REAL_F32_LINE => REAL_F64_LINE,
-            _ => line,
-        };
-        out.push_str(line);
-        out.push('\n');
+    let mut push = |name: &str, first_line: usize, text: &str| {
+        out.push_str(&format!("{SOURCE_MARK}{name} {first_line}\n"));
+        for line in text.lines() {
+            let line = match precision {
+                Precision::F64 if line.trim() == REAL_F32_LINE => REAL_F64_LINE,
+                _ => line,
+            };
+            out.push_str(line);
+            out.push('\n');
+        }
+    };
+    push("common.wgsl", 1, COMMON);
+    let lines: Vec<&str> = kernel_source.lines().collect();
+    let mut first = 0;
+    for (index, line) in lines.iter().enumerate() {
+        if let Some((name, text)) = included(line) {
+            push(KERNEL_MARK, first + 1, &lines[first..index].join("\n"));
+            push(name, 1, text);
+            first = index + 1;
+        }
     }
-    out.push_str(kernel_source);
+    push(KERNEL_MARK, first + 1, &lines[first..].join("\n"));
     out
+}
+
+/// Where line `line` (1-based) of a composed source came from: the file (`kernel` for the kernel
+/// itself) and its line there, read off the nearest `// @source` marker above it.
+fn source_place(source: &str, line: u32, kernel: &str) -> (String, u32) {
+    let lines: Vec<&str> = source.lines().collect();
+    let at = (line as usize).clamp(1, lines.len().max(1)) - 1;
+    for marker in (0..=at.min(lines.len().saturating_sub(1))).rev() {
+        let Some(rest) = lines.get(marker).and_then(|l| l.strip_prefix(SOURCE_MARK)) else {
+            continue;
+        };
+        let (name, first) = rest.rsplit_once(' ').unwrap_or((rest, "1"));
+        let first: u32 = first.parse().unwrap_or(1);
+        let name = if name == KERNEL_MARK { kernel } else { name };
+        return (
+            name.to_string(),
+            (first + (at - marker) as u32).saturating_sub(1),
+        );
+    }
+    (kernel.to_string(), line)
 }
 
 /// The precision a composed source declares: `Some` when exactly one line is
@@ -72,19 +142,14 @@ pub fn capabilities(precision: Precision) -> naga::valid::Capabilities {
 }
 
 /// Parse and validate a composed source (from [`compose`]) with naga. Errors are one line,
-/// `FILE:LINE:COLUMN: message: cause: …`, with the position mapped back to `common.wgsl` or to
-/// the kernel file `file`.
+/// `FILE:LINE:COLUMN: message: cause: …`, with the position mapped back to `common.wgsl`, an
+/// included piece or the kernel file `file`.
 pub fn parse(file: &str, source: &str, precision: Precision) -> Result<naga::Module, GpuError> {
     let fail = |location: Option<naga::SourceLocation>, message: String| {
         let place = match location {
             Some(loc) => {
-                let common_lines = COMMON.lines().count() as u32;
-                if loc.line_number <= common_lines {
-                    format!("common.wgsl:{}:{}", loc.line_number, loc.line_position)
-                } else {
-                    let line = loc.line_number - common_lines;
-                    format!("{file}:{line}:{}", loc.line_position)
-                }
+                let (name, line) = source_place(source, loc.line_number, file);
+                format!("{name}:{line}:{}", loc.line_position)
             }
             None => file.to_string(),
         };

@@ -428,6 +428,87 @@ fn dem_kernel_bindings_match_wgsl() {
 }
 
 #[test]
+fn every_piece_of_shaders_include_is_listed_used_and_expanded() {
+    // The files of shaders/include/ are the table `shaders::INCLUDES` (same names, same text),
+    // each is named by some kernel of the registry, and no composed kernel keeps an
+    // `#include` line (a misspelt name would stay and fail naga at that line).
+    let dir = shader_dir().join("include");
+    let mut on_disk: Vec<(String, String)> = std::fs::read_dir(&dir)
+        .expect("shaders/include/ exists")
+        .map(|entry| entry.unwrap().path())
+        .map(|path| {
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read_to_string(&path).unwrap())
+        })
+        .collect();
+    on_disk.sort();
+    let mut listed: Vec<(String, String)> = shaders::INCLUDES
+        .iter()
+        .map(|(name, text)| (name.to_string(), text.to_string()))
+        .collect();
+    listed.sort();
+    assert_eq!(on_disk, listed);
+    for (name, _) in &listed {
+        let line = format!("#include \"{name}\"");
+        assert!(
+            kernel_files()
+                .iter()
+                .any(|k| k.source.lines().any(|l| l.trim() == line)),
+            "{name} is included by no kernel"
+        );
+    }
+    for kernel in kernel_files() {
+        let source = shaders::compose(kernel.source, Precision::F32);
+        assert!(
+            !source
+                .lines()
+                .any(|l| l.trim_start().starts_with("#include")),
+            "{}",
+            kernel.file
+        );
+    }
+}
+
+#[test]
+fn an_error_in_an_included_piece_names_the_piece_and_its_line() {
+    // list_layout.wgsl reads the `grid` its kernel declares; included by a kernel that declares
+    // none, naga fails inside the piece, at a line of the piece that reads `grid`.
+    let kernel =
+        "// lone\n#include \"list_layout.wgsl\"\n@compute @workgroup_size(64)\nfn main() {}\n";
+    let err = shaders::parse(
+        "lone.wgsl",
+        &shaders::compose(kernel, Precision::F32),
+        Precision::F32,
+    )
+    .unwrap_err();
+    let message = err.to_string();
+    let (_, piece) = shaders::INCLUDES
+        .iter()
+        .find(|(name, _)| *name == "list_layout.wgsl")
+        .unwrap();
+    let place = message
+        .split("list_layout.wgsl:")
+        .nth(1)
+        .unwrap_or_else(|| panic!("{message}"));
+    let line: usize = place.split(':').next().unwrap().parse().unwrap();
+    assert!(
+        piece.lines().nth(line - 1).unwrap().contains("grid"),
+        "{message}"
+    );
+    // A line after an include is reported at its own line of the kernel file (line 6).
+    let kernel = "// lone\n#include \"list_layout.wgsl\"\n\
+                  @group(0) @binding(0) var<uniform> grid: GridParams;\n\
+                  @compute @workgroup_size(64)\nfn main() {}\nlet_me_fail\n";
+    let err = shaders::parse(
+        "lone.wgsl",
+        &shaders::compose(kernel, Precision::F32),
+        Precision::F32,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("lone.wgsl:6:1:"), "{err}");
+}
+
+#[test]
 fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
     // naga alone (no device): a type error on the kernel's third line.
     let broken = "// broken\n@compute @workgroup_size(64)\nfn main() { let x: u32 = 1.5; }\n";

@@ -44,20 +44,8 @@ pub struct Coefficients {
     pub nu_eta: f64,
     /// Collision frequency ν_κ* (= ν_μ*).
     pub nu_kappa: f64,
-    /// Kinetic shear viscosity η_k*.
-    pub eta_k: f64,
-    /// Bulk viscosity γ*.
-    pub gamma: f64,
-    /// Shear viscosity η*.
-    pub eta: f64,
-    /// Kinetic thermal conductivity κ_k*.
-    pub kappa_k: f64,
-    /// Thermal conductivity κ*.
-    pub kappa: f64,
-    /// Kinetic diffusive heat conductivity μ_k*.
-    pub mu_k: f64,
-    /// Diffusive heat conductivity μ*.
-    pub mu: f64,
+    /// The transport coefficients η_k*, γ*, η*, κ_k*, κ*, μ_k*, μ* ([`transport::Transport`]).
+    pub transport: transport::Transport,
     /// g = 1 + φ ∂φ ln χ.
     pub g: f64,
     /// C_p = 1 + φ ∂φ ln p*.
@@ -86,7 +74,7 @@ impl Coefficients {
     /// variant below e ≈ 0.19 in the dilute limit, 0.17 at φ = 0.1; never the modified one in
     /// (0, 1]). L_cluster is then `None`, though not because the mode is stable.
     pub fn heat_mode_ill_posed(&self) -> bool {
-        self.zeta0 > 0.0 && self.kappa * self.cp - self.mu <= 0.0
+        self.zeta0 > 0.0 && self.transport.kappa * self.cp - self.transport.mu <= 0.0
     }
 
     /// Which instability sets in at the smaller box: `Some("vortex")`, `Some("cluster")`, or
@@ -139,17 +127,11 @@ pub fn evaluate_with(
         zeta0,
         nu_eta: sonine.nu_eta(e, phi),
         nu_kappa: sonine.nu_kappa(e, phi),
-        eta_k: t.eta_k,
-        gamma: t.gamma,
-        eta: t.eta,
-        kappa_k: t.kappa_k,
-        kappa: t.kappa,
-        mu_k: t.mu_k,
-        mu: t.mu,
         g,
         cp,
         l_vortex: critical::l_vortex(phi, t.eta, zeta0),
         l_cluster: critical::l_cluster(phi, t.kappa, t.mu, zeta0, cp, g),
+        transport: t,
         dlnt_dcpp: zeta_scale * haff::dlnt_dcpp(e),
     }
 }

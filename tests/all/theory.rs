@@ -201,9 +201,9 @@ fn values_agree_with_the_independent_mpmath_transcription() {
             c.chi,
             c.a2,
             c.zeta0,
-            c.eta,
-            c.kappa,
-            c.mu,
+            c.transport.eta,
+            c.transport.kappa,
+            c.transport.mu,
             c.cp,
             c.g,
             c.l_vortex.unwrap(),
@@ -266,9 +266,12 @@ fn dilute_limit_gives_the_bdks98_forms() {
             let eta = 1.0 / (nu_eta - zeta / 2.0);
             let kappa = 2.0 / 3.0 * (1.0 + 2.0 * a) / (nu_kappa - 2.0 * zeta);
             let mu = 2.0 * (zeta * kappa + 2.0 / 3.0 * a) / (2.0 * nu_kappa - 3.0 * zeta);
-            assert_rel(c.eta, eta, 1e-8, &format!("eta e={e} {s}"));
-            assert_rel(c.kappa, kappa, 1e-8, &format!("kappa e={e} {s}"));
-            assert!((c.mu - mu).abs() <= 1e-8 * mu.abs() + 1e-12, "mu e={e} {s}");
+            assert_rel(c.transport.eta, eta, 1e-8, &format!("eta e={e} {s}"));
+            assert_rel(c.transport.kappa, kappa, 1e-8, &format!("kappa e={e} {s}"));
+            assert!(
+                (c.transport.mu - mu).abs() <= 1e-8 * mu.abs() + 1e-12,
+                "mu e={e} {s}"
+            );
             assert_rel(c.zeta0, zeta, 1e-8, "zeta0");
             // g and C_p → 1.
             assert!((c.g - 1.0).abs() < 1e-8 && (c.cp - 1.0).abs() < 1e-8);
@@ -282,9 +285,9 @@ fn dilute_standard_values_match_the_published_bdks98_numbers() {
     // η* = κ* = 1 and μ* = 0 in these units (first Sonine, by construction of η₀ and κ₀).
     for s in Sonine::ALL {
         let c = evaluate(1.0, 1e-12, s);
-        assert_rel(c.eta, 1.0, 1e-10, "eta");
-        assert_rel(c.kappa, 1.0, 1e-10, "kappa");
-        assert_eq!(c.mu, 0.0);
+        assert_rel(c.transport.eta, 1.0, 1e-10, "eta");
+        assert_rel(c.transport.kappa, 1.0, 1e-10, "kappa");
+        assert_eq!(c.transport.mu, 0.0);
     }
 }
 
@@ -298,11 +301,11 @@ fn elastic_limit() {
             let x = chi::chi(phi);
             assert_eq!(c.a2, 0.0);
             assert_eq!(c.zeta0, 0.0);
-            assert_eq!(c.mu, 0.0);
+            assert_eq!(c.transport.mu, 0.0);
             let eta = (1.0 + 1.6 * phi * x).powi(2) / x + 768.0 / (25.0 * PI) * phi * phi * x;
             let kappa = (1.0 + 2.4 * phi * x).powi(2) / x + 512.0 / (25.0 * PI) * phi * phi * x;
-            assert_rel(c.eta, eta, 1e-13, "eta");
-            assert_rel(c.kappa, kappa, 1e-13, "kappa");
+            assert_rel(c.transport.eta, eta, 1e-13, "eta");
+            assert_rel(c.transport.kappa, kappa, 1e-13, "kappa");
             // No instability at any L.
             assert_eq!(c.l_vortex, None);
             assert_eq!(c.l_cluster, None);
@@ -327,7 +330,7 @@ fn l_vortex_grows_as_one_over_sqrt_one_minus_alpha() {
                 * PI
                 * PI.sqrt()
                 * critical::lambda_b(phi)
-                * (el.eta / (5.0 / 6.0 * el.chi)).sqrt();
+                * (el.transport.eta / (5.0 / 6.0 * el.chi)).sqrt();
             let dev = |d: f64| {
                 let c = evaluate(1.0 - d, phi, s);
                 c.l_vortex.unwrap() * d.sqrt() / limit - 1.0
@@ -370,13 +373,18 @@ fn transport_is_what_evaluate_reports() {
     let c = evaluate(0.3, 0.12, Sonine::Modified);
     let t = transport::transport(0.3, 0.12, Sonine::Modified);
     assert_eq!(
-        (c.eta, c.kappa, c.mu, c.gamma),
+        (
+            c.transport.eta,
+            c.transport.kappa,
+            c.transport.mu,
+            c.transport.gamma
+        ),
         (t.eta, t.kappa, t.mu, t.gamma)
     );
     // μ* = μ_k*(1 + (6/5)φχ(1+α)) and κ*, η* assemble from their kinetic parts.
     assert_rel(
-        c.mu,
-        c.mu_k * (1.0 + 1.2 * c.phi * c.chi * 1.3),
+        c.transport.mu,
+        c.transport.mu_k * (1.0 + 1.2 * c.phi * c.chi * 1.3),
         1e-15,
         "mu",
     );
@@ -389,8 +397,8 @@ fn variants_differ_only_in_the_collision_frequencies() {
     for phi in [0.05, 0.2] {
         let a = evaluate(e, phi, Sonine::Standard);
         let b = evaluate(e, phi, Sonine::Modified);
-        assert_rel(a.eta, b.eta, 1e-13, "eta");
-        assert_rel(a.kappa, b.kappa, 1e-13, "kappa");
+        assert_rel(a.transport.eta, b.transport.eta, 1e-13, "eta");
+        assert_rel(a.transport.kappa, b.transport.kappa, 1e-13, "kappa");
         assert_rel(
             a.l_cluster.unwrap(),
             b.l_cluster.unwrap(),
@@ -402,7 +410,7 @@ fn variants_differ_only_in_the_collision_frequencies() {
     let a = evaluate(0.25, 0.1, Sonine::Standard);
     let b = evaluate(0.25, 0.1, Sonine::Modified);
     assert_eq!((a.zeta0, a.chi, a.g, a.cp), (b.zeta0, b.chi, b.g, b.cp));
-    assert!(a.kappa > 1.5 * b.kappa);
+    assert!(a.transport.kappa > 1.5 * b.transport.kappa);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -784,9 +792,9 @@ fn measured_rate_equal_to_haff_is_the_plain_theory() {
                 // R/haff_rate = 1 up to one rounding: 1e-12 leaves ample room.
                 for (a, b, what) in [
                     (m.zeta0, plain.zeta0, "zeta0"),
-                    (m.eta, plain.eta, "eta"),
-                    (m.kappa, plain.kappa, "kappa"),
-                    (m.mu, plain.mu, "mu"),
+                    (m.transport.eta, plain.transport.eta, "eta"),
+                    (m.transport.kappa, plain.transport.kappa, "kappa"),
+                    (m.transport.mu, plain.transport.mu, "mu"),
                     (m.haff_rate(), plain.haff_rate(), "haff"),
                 ] {
                     assert!(
@@ -828,7 +836,7 @@ fn measured_rate_scales_the_lengths_as_derived_by_hand() {
             1e-12,
             "L_cluster",
         );
-        assert_rel(m.eta, p.eta, 1e-15, "eta unchanged");
+        assert_rel(m.transport.eta, p.transport.eta, 1e-15, "eta unchanged");
     }
     // Everywhere, dilute limit (BDKS98): η* = 1/(ν_η* − ζ*/2) with ζ* → 0.8ζ*, so
     // L_vortex(R)/L_vortex = √[(ν_η* − ζ*/2)/(0.8(ν_η* − 0.8ζ*/2))]. At φ = 1e-7 the collisional
@@ -845,6 +853,6 @@ fn measured_rate_scales_the_lengths_as_derived_by_hand() {
         1e-6,
         "dilute vortex ratio",
     );
-    assert_rel(m.eta, 1.0 / (nu - 0.4 * z), 1e-6, "dilute eta");
+    assert_rel(m.transport.eta, 1.0 / (nu - 0.4 * z), 1e-6, "dilute eta");
     assert_rel(m.haff_rate(), r, 1e-15, "the theory cools at R");
 }

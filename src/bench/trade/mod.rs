@@ -209,6 +209,20 @@ pub struct TradePoint {
 }
 
 impl TradePoint {
+    /// The point's three errors as the progress line and report.md write them: the Haff rate
+    /// and ν/√T in percent, a2 absolute, each `± its standard error` (`sep` between them).
+    pub fn errors_text(&self, labels: [&str; 3], sep: &str) -> String {
+        let percent = |e: Estimate| format!("{:+.2}% ± {:.2}", 100.0 * e.mean, 100.0 * e.se);
+        let a2 = format!("{:+.4} ± {:.4}", self.a2_error.mean, self.a2_error.se);
+        let cells = [percent(self.haff_error), a2, percent(self.frequency_error)];
+        labels
+            .iter()
+            .zip(cells)
+            .map(|(label, cell)| format!("{label}{cell}"))
+            .collect::<Vec<_>>()
+            .join(sep)
+    }
+
     /// The error the point is ranked by: max(|Haff-rate error|, |frequency error|).
     pub fn error(&self) -> f64 {
         self.haff_error
@@ -444,21 +458,16 @@ pub fn measure(
                         pareto: false,
                     };
                     progress(&format!(
-                    "{name} eps {eps} S {s} {}: haff {:+.2}% ± {:.2}, a2 {:+.4} ± {:.4}, nu {:+.2}% ± {:.2}, {:.2} CPU s/100cpp{}",
-                    precision.name(),
-                    100.0 * p.haff_error.mean,
-                    100.0 * p.haff_error.se,
-                    p.a2_error.mean,
-                    p.a2_error.se,
-                    100.0 * p.frequency_error.mean,
-                    100.0 * p.frequency_error.se,
-                    p.cpu_s_per_100cpp,
-                    if engine == EngineKind::DemGpu {
-                        format!(" (+ {setup_s:.1} CPU s of engine construction, not counted)")
-                    } else {
-                        String::new()
-                    }
-                ));
+                        "{name} eps {eps} S {s} {}: {}, {:.2} CPU s/100cpp{}",
+                        precision.name(),
+                        p.errors_text(["haff ", "a2 ", "nu "], ", "),
+                        p.cpu_s_per_100cpp,
+                        if engine == EngineKind::DemGpu {
+                            format!(" (+ {setup_s:.1} CPU s of engine construction, not counted)")
+                        } else {
+                            String::new()
+                        }
+                    ));
                     points.push(p);
                 }
             }

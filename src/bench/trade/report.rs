@@ -74,17 +74,12 @@ pub fn markdown(trade: &Trade, command: &str) -> String {
     ));
     for q in &trade.points {
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {:+.2}% ± {:.2} | {:+.4} ± {:.4} | {:+.2}% ± {:.2} | {:.3} | {:.2e} | {} |\n",
+            "| {} | {} | {} | {} | {} | {:.3} | {:.2e} | {} |\n",
             q.engine.name(),
             q.softness,
             q.steps_per_contact,
             q.precision.name(),
-            100.0 * q.haff_error.mean,
-            100.0 * q.haff_error.se,
-            q.a2_error.mean,
-            q.a2_error.se,
-            100.0 * q.frequency_error.mean,
-            100.0 * q.frequency_error.se,
+            q.errors_text(["", "", ""], " | "),
             q.cpu_s_per_100cpp,
             q.particle_steps_per_cpu_s,
             if q.pareto { "★" } else { "" }

@@ -9,7 +9,7 @@
 //! throughput line is particle-steps per second. Threads: rayon's default, or RAYON_NUM_THREADS;
 //! `GRANHCS_BENCH_THREADS=1,2` runs dem-cpu once per listed count, each in its own rayon pool
 //! (group `dem-cpu/PRECISION/tT`), so 1 and 2 threads are measured in the same run (issue 5
-//! item 6). The side-by-side comparison with LAMMPS is `scripts/bench-lammps.sh`.
+//! item 6). The side-by-side comparison with LAMMPS is `scripts/peers/lammps.sh`.
 #![expect(
     missing_docs,
     reason = "criterion_group! generates an undocumented pub fn"

@@ -7,7 +7,7 @@
 # cost model's prediction, measure dem-gpu's particle-steps/s, A/B-time the kernel variants (full
 # mode), and validate dem-gpu against edmd on the device (full mode).
 #
-#   bash PACK_DIR/gpu-check.sh [PACK_DIR]      (default: the folder this script is in)
+# Usage: bash PACK_DIR/gpu-check.sh [PACK_DIR]      (default: the folder this script is in)
 #
 # What comes back (at most 8 files; here 3), in $OUT (else ./gpu-check-out):
 #   gpu-check-summary.txt    the summary, also printed to stdout as it is written (so it is in
@@ -38,6 +38,7 @@
 #   GRANHCS_CHECK_VARIANTS    kernel variants to A/B in full mode (see "A/B of kernel variants")
 # See docs/gpu-check.md.
 set -uo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 
 start_s=$SECONDS
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"

@@ -17,10 +17,11 @@
 #   4. run again with software adapters refused (as on a GPU machine whose driver did not load),
 #      it prints the loader diagnostics, runs no test and exits 1.
 #
-#   bash scripts/gpu-dry-run.sh [PACK_DIR]     (default: build one with scripts/gpu-pack.sh)
+# Usage: bash scripts/gpu-dry-run.sh [PACK_DIR]     (default: build one with scripts/gpu-pack.sh)
 #
 # Exit status 0 when all four hold. See docs/gpu-check.md.
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [[ $# -ge 1 ]]; then

@@ -14,10 +14,11 @@
 #   gpu-check.sh, MANIFEST        the check, and what was built from which commit
 # The pack must stay under 64 MiB (the device tool's carry limit).
 #
-#   bash scripts/gpu-pack.sh [PACK_DIR]      (default .gpu-pack, git-ignored)
+# Usage: bash scripts/gpu-pack.sh [PACK_DIR]      (default .gpu-pack, git-ignored)
 #
 # See docs/gpu-check.md.
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"

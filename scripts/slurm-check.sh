@@ -3,7 +3,10 @@
 # start a one-node cluster on localhost (the steps are in docs/slurm.md), run a small scan as a
 # 3-shard job array, merge it, and check that the merged report.json equals an unsharded scan's.
 # Stops the daemons it started (by their process ids). Needs root. Exit 0 when they agree.
+#
+# Usage: scripts/slurm-check.sh   (as root, no arguments)
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 cd "$(dirname "$0")/.."
 BIN=$PWD/target/release/granhcs-gpu
 [ -x "$BIN" ] || cargo build --release --no-default-features

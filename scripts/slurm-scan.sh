@@ -4,7 +4,7 @@
 # over the (e, phi, L/d, replica) list, or over the (e, phi) points with --bisect; every replica's seed is
 # derived from --seed and its point, so the merged report equals an unsharded scan's).
 #
-# Usage (on the login node; BIN must be visible to the compute nodes):
+# Usage: (on the login node; BIN must be visible to the compute nodes)
 #   scripts/slurm-scan.sh OUT N_SHARDS [scan options without --shard/--out...]
 # e.g.
 #   scripts/slurm-scan.sh /scratch/fig3 64 --e 0.25,0.4 --phi 0.05,0.1,0.15 \
@@ -15,6 +15,7 @@
 # replicas.jsonl is read first. Set SBATCH_EXTRA for site flags (partition, account, time), and
 # SCAN_WAIT=1 to block until the merge has finished (as scripts/slurm-check.sh does).
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 OUT=${1:?usage: slurm-scan.sh OUT N_SHARDS [scan options]}
 N=${2:?usage: slurm-scan.sh OUT N_SHARDS [scan options]}
 shift 2

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Validation (issue 7 item 6, VALIDATION.md): the paper's replica protocol with dem-cpu, driven
-# size by size through `run --backend dem-cpu`, because `scan` has no soft-sphere backend yet.
+# size by size through `run --backend dem-cpu` (written before `scan` had the dem engines;
+# `scan --backend dem-cpu` now runs the same protocol in one command).
 # Each replica is its own `run` into OUT/L<size>/r<k>/ so that a killed run loses one replica at
 # most: a replica whose result.json exists is not rerun. At the end the results are rewritten as
 # scan records (grid L/d, replica index, cpp_target) into OUT/scan/replicas.jsonl and
@@ -10,6 +11,7 @@
 #   engine's default steps per contact), SEED (7)]
 #   e.g. nice scripts/validation-dem.sh /tmp/val/dem-p15-400 0.25 0.15 400 20 9 9.5 10 10.5
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 [ $# -ge 6 ] || { echo "usage: $0 OUT E PHI CPP R SIZE..." >&2; exit 2; }
 out=$1 e=$2 phi=$3 cpp=$4 reps=$5
 shift 5

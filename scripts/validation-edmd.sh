@@ -7,6 +7,7 @@
 # usage: scripts/validation-edmd.sh OUT [NAME...]   [env: BIN, JOBS (1)]
 #   names: p15-400 p10-400 fig3 p15-800 p10-800 (default: all, in this order)
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 [ $# -ge 1 ] || { echo "usage: $0 OUT [NAME...]" >&2; exit 2; }
 out=$1
 shift

@@ -7,6 +7,7 @@
 #
 # usage: scripts/validation-summary.sh SCAN_DIR
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 [ $# -eq 1 ] || { echo "usage: $0 SCAN_DIR" >&2; exit 2; }
 python3 - "$1" <<'PY'
 import collections, json, sys

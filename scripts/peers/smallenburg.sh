@@ -17,6 +17,7 @@
 # His simulated time is set per φ so that each run is about CPP collisions per particle: the
 # Enskog collision rate per particle at T = 1 is 24 φ g(1) / √π (Carnahan–Starling g).
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 src=${1:?usage: smallenburg.sh SRC OUT}; out=${2:?usage: smallenburg.sh SRC OUT}
 POINTS=${POINTS:-"2048:0.05 10976:0.05 10976:0.15 10976:0.30 10976:0.45"}
 CPP=${CPP:-150}; REPS=${REPS:-2}; VARIANTS=${VARIANTS:-"Single Cell"}

@@ -9,21 +9,22 @@
 # 0.2–1.2 (docs/peers/lammps.md); dem-cpu its default auto_skin. Threads: 1 and 2 (LAMMPS: MPI ranks).
 # Repeats are interleaved (LAMMPS, dem-cpu, LAMMPS, …) and the best of REPS is reported.
 #
-# Usage: scripts/bench-lammps.sh [OUT.csv]   (env: LAMMPS_DIR, REPS=3, NS="2048 19652 202612",
+# Usage: scripts/peers/lammps.sh [OUT.csv]   (env: LMP (the LAMMPS binary; default lmp on PATH), LAMMPS_DIR, REPS=3, NS="2048 19652 202612",
 #        PHIS="0.05 0.15", THREADS="1 2", BIN=target/release/granhcs-gpu)
 # Output: one CSV line per run: engine,n,phi,threads,rep,particle_steps_per_s (wall),
 #   particle_steps_per_cpu_s (per CPU second of all threads: LAMMPS from its "% CPU use" line,
 #   dem-cpu from bench's cpu_per_wall; the fairer per-core figure on a shared machine), load1.
 #   Then a summary: best of REPS per engine, and dem-cpu/LAMMPS ratios of both figures.
 set -euo pipefail
-LAMMPS_DIR=${LAMMPS_DIR:-$(cd "$(dirname "$0")/../docs/peers/lammps" && pwd)}
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
+LAMMPS_DIR=${LAMMPS_DIR:-$(cd "$(dirname "$0")/../../docs/peers/lammps" && pwd)}
 REPS=${REPS:-3}
 NS=${NS:-"2048 19652 202612"}
 PHIS=${PHIS:-"0.05 0.15"}
 THREADS=${THREADS:-"1 2"}
 BIN=${BIN:-target/release/granhcs-gpu}
 OUT=${1:-$(mktemp --suffix=.csv)}
-LMP=$(command -v lmp || command -v lmp_serial || true)
+LMP=${LMP:-$(command -v lmp || command -v lmp_serial || true)}
 [ -n "$LMP" ] || { echo "error: no lmp on PATH (apt-get install -y lammps)" >&2; exit 2; }
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

@@ -8,6 +8,7 @@ mod bench_cli;
 mod cli_messages;
 mod cli_theory;
 mod common;
+mod contract_keys;
 mod dem_contact;
 mod dem_cpu;
 #[cfg(feature = "gpu")]

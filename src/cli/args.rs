@@ -139,8 +139,27 @@ pub fn check_output_file(option: &str, path: &Path) -> Result<(), InputError> {
     Ok(())
 }
 
+/// `x` with `decimals` decimals, never `-0.000…`: a value that rounds to zero is written as zero
+/// whatever its sign (a measured cooling rate of −2·10⁻⁷ at e = 1 is no cooling, not a negative
+/// one; issue 27 item 4).
+pub fn fixed(x: f64, decimals: usize) -> String {
+    let text = format!("{x:.decimals$}");
+    match text.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => text,
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_value_that_rounds_to_zero_is_written_without_a_sign() {
+        assert_eq!(super::fixed(-2e-7, 4), "0.0000");
+        assert_eq!(super::fixed(-0.0, 5), "0.00000");
+        assert_eq!(super::fixed(-0.00006, 4), "-0.0001");
+        assert_eq!(super::fixed(0.32308, 3), "0.323");
+    }
+
     use super::*;
 
     #[test]

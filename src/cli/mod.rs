@@ -153,16 +153,38 @@ pub fn write_stdout(text: &str) -> anyhow::Result<()> {
     }
 }
 
-/// Clap's messages span several lines (usage, tips); keep the `error:` line and the list of
-/// allowed values, joined into one line.
+/// What clap says of a whole number it could not parse (Rust's `ParseIntError` text, "invalid
+/// digit found in string" for `--n -5`), in the words of the user's input instead.
+fn whole_number_reason(err: &clap::Error) -> Option<&'static str> {
+    use std::error::Error;
+    use std::num::IntErrorKind;
+    let parse = err.source()?.downcast_ref::<std::num::ParseIntError>()?;
+    Some(match parse.kind() {
+        IntErrorKind::Empty => "a whole number is needed, and the value is empty",
+        IntErrorKind::PosOverflow | IntErrorKind::NegOverflow => "a whole number, but too large",
+        _ => "a whole number is needed (digits only: no sign, no decimal point, no exponent)",
+    })
+}
+
+/// Clap's messages span several lines (usage, tips); keep the `error:` line, the list of allowed
+/// values and clap's tips (`tip: a similar argument exists: '--n'`), joined into one line.
 fn one_line_clap_error(err: &clap::Error) -> String {
-    let text = err.render().to_string();
+    let mut text = err.render().to_string();
+    if let (Some(reason), Some(parse)) = (whole_number_reason(err), std::error::Error::source(err))
+    {
+        text = text.replace(&parse.to_string(), reason);
+    }
     let mut parts: Vec<String> = Vec::new();
     // After "the following required arguments were not provided:" clap lists them one per
     // indented line: those are the options to name, so they join the line (comma-separated).
     let mut listing = false;
     for line in text.lines().map(str::trim) {
-        if line.starts_with("error:") || line.starts_with("[possible values:") {
+        if line.starts_with("tip:") {
+            if let Some(last) = parts.last_mut() {
+                last.push(';');
+            }
+            parts.push(line.to_string());
+        } else if line.starts_with("error:") || line.starts_with("[possible values:") {
             listing = line.ends_with("not provided:");
             parts.push(line.to_string());
         } else if listing && !line.is_empty() {
@@ -190,6 +212,33 @@ fn one_line_clap_error(err: &clap::Error) -> String {
 
 #[cfg(test)]
 mod tests {
+    use clap::Parser;
+
+    /// The one line the program prints for `args`, which clap rejects.
+    fn refusal(args: &[&str]) -> String {
+        let err = super::Cli::try_parse_from(args).unwrap_err();
+        super::one_line_clap_error(&err)
+    }
+
+    #[test]
+    fn a_bad_whole_number_and_a_misspelt_option_are_said_in_the_users_words() {
+        // Issue 27 item 4: `--n -5` said "invalid digit found in string", and `--nn` gave no hint.
+        let line = refusal(&["granhcs-gpu", "run", "--n", "-5"]);
+        assert!(
+            line.contains("'--n <N>'") && line.contains("a whole number is needed"),
+            "{line}"
+        );
+        assert!(!line.contains("invalid digit"), "{line}");
+        let line = refusal(&["granhcs-gpu", "run", "--n", "99999999999999999999999"]);
+        assert!(line.contains("too large"), "{line}");
+        let line = refusal(&["granhcs-gpu", "scan", "--replicass", "4"]);
+        assert!(
+            line.contains("'--replicass'") && line.contains("'--replicas'"),
+            "{line}"
+        );
+        assert_eq!(line.lines().count(), 1, "{line}");
+    }
+
     #[test]
     fn a_cause_already_in_the_message_is_said_once_and_a_new_one_is_joined() {
         // An error whose message quotes its source, as ScanError::Io does ("{path}: {source}").

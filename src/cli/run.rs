@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::ValueEnum;
 
-use crate::cli::args::{DemArgs, TcArgs};
+use crate::cli::args::{fixed, DemArgs, TcArgs};
 use crate::engine::{admission, run_replicas_streaming, EngineOptions};
 use crate::error::InputError;
 use crate::protocol::dem::DemSettings;
@@ -311,7 +311,7 @@ fn print_result(result: &RunResult, prefix: &str) {
         String::new()
     };
     let rate = result.haff_rate_measured.map_or(String::new(), |r| {
-        format!(", cooling rate -dlnT/dcpp = {r:.4}{few}")
+        format!(", cooling rate -dlnT/dcpp = {}{few}", fixed(r, 4))
     });
     outln!(
         "{prefix}reached {:.1} cpp ({} collisions) in {:.2} s{rate}",

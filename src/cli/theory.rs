@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
-use crate::cli::args::{check_output_file, parse_list, parse_number};
+use crate::cli::args::{check_output_file, fixed, parse_list, parse_number};
 use crate::error::InputError;
 use crate::ranges::{check_phi, check_restitution};
 use crate::theory::measured::{evaluate_measured, zeta_scale, ZetaScope};
@@ -516,18 +516,18 @@ fn table(points: &[Coefficients], rows: &[Row], inputs: &Inputs) -> String {
     for c in points {
         let _ = writeln!(
             out,
-            "{:>6.3} {:>6.3} {:>9} {:>8.5} {:>9.5} {:>8.5} {:>8.5} {:>8.5} {:>8.5} {:>7.4} {:>7.4} {:>11} {:>11} {:>8}",
+            "{:>6.3} {:>6.3} {:>9} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>11} {:>11} {:>8}",
             c.e,
             c.phi,
             c.sonine.name(),
-            c.chi,
-            c.a2,
-            c.zeta0,
-            c.transport.eta,
-            c.transport.kappa,
-            c.transport.mu,
-            c.cp,
-            c.g,
+            fixed(c.chi, 5),
+            fixed(c.a2, 5),
+            fixed(c.zeta0, 5),
+            fixed(c.transport.eta, 5),
+            fixed(c.transport.kappa, 5),
+            fixed(c.transport.mu, 5),
+            fixed(c.cp, 4),
+            fixed(c.g, 4),
             opt(c.l_vortex),
             if c.heat_mode_ill_posed() {
                 "ill-posed".to_string()
@@ -539,16 +539,16 @@ fn table(points: &[Coefficients], rows: &[Row], inputs: &Inputs) -> String {
         if measured {
             // The cooling rate on the row's own line, so the columns above stay as they were.
             out.pop();
-            let _ = writeln!(out, "  cooling_rate {:.5}", c.haff_rate());
+            let _ = writeln!(out, "  cooling_rate {}", fixed(c.haff_rate(), 5));
         }
     }
     let _ = writeln!(out);
     for &e in &inputs.es {
         let _ = writeln!(
             out,
-            "e = {e}: Haff cooling d ln T/d(cpp) = {:.5} (haff_rate {:.5}, independent of phi)",
-            crate::theory::haff::dlnt_dcpp(e),
-            crate::theory::haff::haff_rate(e)
+            "e = {e}: Haff cooling d ln T/d(cpp) = {} (haff_rate {}, independent of phi)",
+            fixed(crate::theory::haff::dlnt_dcpp(e), 5),
+            fixed(crate::theory::haff::haff_rate(e), 5)
         );
     }
     // The paper's statements: which instability comes first per variant, and how far apart the

@@ -139,6 +139,10 @@ pub struct ScanArgs {
     /// arguments resumes from DIR/replicas.jsonl.
     #[arg(long)]
     pub out: PathBuf,
+    /// Resume DIR with more sizes (--l-over-d) or more replicas (--replicas) than its scan
+    /// planned; every other option must be the folder's (docs/scan.md "Resume and extend").
+    #[arg(long)]
+    pub extend: bool,
 }
 
 impl ScanArgs {
@@ -195,6 +199,7 @@ impl ScanArgs {
             jobs: self.jobs,
             tc: self.collapse.tc,
             out: self.out.clone(),
+            extend: self.extend,
         })
     }
 }

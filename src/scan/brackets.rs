@@ -153,8 +153,10 @@ pub struct Bracket {
     pub status: Status,
     /// Per size, ascending L/d.
     pub fractions: Vec<Fraction>,
-    /// The most replicas at any size (R).
+    /// The most replicas at any size (R: what the point holds).
     pub replicas: usize,
+    /// The replicas its lines' plan asks per size (0 for lines that state no plan).
+    pub planned: usize,
     /// All runs of this point.
     pub runs: usize,
 }
@@ -164,6 +166,10 @@ pub fn bracket(e: f64, phi: f64, mode: Mode, records: &[&Replica]) -> Bracket {
     let mut sizes: Vec<f64> = records.iter().map(|r| r.l_over_d).collect();
     sizes.sort_by(f64::total_cmp);
     sizes.dedup();
+    // The replicas planned per size: the most any line of the point states, so that after
+    // `--extend` added replicas, a size whose lines all predate it is incomplete too (issue 24
+    // item 9).
+    let planned = records.iter().filter_map(|r| r.planned).max().unwrap_or(0);
     let mut fractions = Vec::new();
     for &l in &sizes {
         let at: Vec<&&Replica> = records.iter().filter(|r| r.l_over_d == l).collect();
@@ -174,7 +180,6 @@ pub fn bracket(e: f64, phi: f64, mode: Mode, records: &[&Replica]) -> Bracket {
             .count();
         let of = reached.len();
         let excluded = (of as f64) < MIN_REACHED_SHARE * at.len() as f64 || of == 0;
-        let planned = at.iter().filter_map(|r| r.planned).max().unwrap_or(0);
         fractions.push(Fraction {
             complete: at.len() >= planned,
             l_over_d: l,
@@ -214,6 +219,7 @@ pub fn bracket(e: f64, phi: f64, mode: Mode, records: &[&Replica]) -> Bracket {
         critical,
         status,
         replicas: fractions.iter().map(|f| f.runs).max().unwrap_or(0),
+        planned,
         runs: records.len(),
         fractions,
     }

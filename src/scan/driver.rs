@@ -10,7 +10,7 @@ use super::bisect::{self, Tolerance};
 use super::brackets::Replica;
 use super::grid::{shard_of, work_list_points, Preset, Shard, WorkItem, MAX_RUNS};
 use super::line::{json_number, Plan, StoredLine};
-use super::plan::ScanPlan;
+use super::plan::{PlanPoint, ScanPlan};
 use super::report::{self, Report};
 use super::runner::{pending, read_existing, run_items, Existing, RunConfig, REPLICAS_FILE};
 use super::ScanError;
@@ -64,6 +64,9 @@ pub struct ScanOptions {
     pub tc: Option<f64>,
     /// The scan folder.
     pub out: PathBuf,
+    /// Resume `out` with more sizes or more replicas than its plan (issue 24 item 9; anything
+    /// else that differs is refused with or without it).
+    pub extend: bool,
 }
 
 /// What a finished scan hands back.
@@ -387,6 +390,38 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
     let early_stop = options
         .early_stop
         .unwrap_or_else(|| !engine.kind().can_collapse());
+    // Every point's plan (all shards'), as its lines state it and scan.json's layout holds it.
+    let layout: Vec<PlanPoint> = if options.bisect {
+        ends.iter()
+            .map(|(e, phi, (lo, hi), steer)| PlanPoint {
+                e: *e,
+                phi: *phi,
+                sizes: None,
+                plan: Plan::Bisect {
+                    replicas,
+                    lo: *lo,
+                    hi: *hi,
+                    tolerance: tolerance.text(),
+                    early_stop,
+                    modes: Some(bisect::steering_modes(*steer)),
+                },
+            })
+            .collect()
+    } else {
+        points
+            .iter()
+            .map(|(e, phi, sizes)| {
+                let mut sizes = sizes.clone();
+                sizes.sort_by(f64::total_cmp);
+                PlanPoint {
+                    e: *e,
+                    phi: *phi,
+                    sizes: Some(sizes),
+                    plan: Plan::Grid { replicas },
+                }
+            })
+            .collect()
+    };
     let mut cfg = RunConfig {
         cpp: options.cpp,
         sample_every: options.sample_every,
@@ -395,8 +430,12 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
         jobs,
         plan: Plan::Grid { replicas },
         plans: Vec::new(),
+        scan_seed: options.seed,
+        protocol: String::new(),
     };
-    check_folder(options, &cfg, &points, &existing, progress)?;
+    let plan = plan_of(options, &cfg, &layout);
+    cfg.protocol = plan.protocol.clone().unwrap_or_default();
+    check_folder(options, &plan, &points, &existing, progress)?;
     if options.bisect {
         let mine: Vec<BisectPoint> = ends
             .iter()
@@ -404,19 +443,11 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
             .filter(|(k, _)| k % shard.count == shard.index)
             .map(|(_, p)| *p)
             .collect();
-        cfg.plans = mine
+        cfg.plans = layout
             .iter()
-            .map(|(e, phi, (lo, hi), steer)| {
-                let plan = Plan::Bisect {
-                    replicas,
-                    lo: *lo,
-                    hi: *hi,
-                    tolerance: tolerance.text(),
-                    early_stop,
-                    modes: Some(bisect::steering_modes(*steer)),
-                };
-                (*e, *phi, plan)
-            })
+            .enumerate()
+            .filter(|(k, _)| k % shard.count == shard.index)
+            .map(|(_, p)| (p.e, p.phi, p.plan.clone()))
             .collect();
         let settings = bisect::Settings {
             replicas,
@@ -469,7 +500,7 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
         run_reporting(&todo, &cfg, &path, None, progress)?;
     }
     let all = read_existing(&path)?;
-    let written = report::write_all(out, &all.lines)?;
+    let written = report::write_all(out, &all.lines, &layout)?;
     let mut files = vec![path];
     files.extend(written.files);
     Ok(ScanOutcome {
@@ -543,10 +574,11 @@ pub fn bisect_pending(
     todo
 }
 
-/// The plan of a scan: the engine and every option that changes a replica's result.
-pub fn plan_of(options: &ScanOptions, cfg: &RunConfig) -> ScanPlan {
+/// The plan of a scan: the engine and every option that changes a replica's result, its
+/// protocol digest, and its `layout` (every point's sizes and plan).
+pub fn plan_of(options: &ScanOptions, cfg: &RunConfig, layout: &[PlanPoint]) -> ScanPlan {
     let dem = cfg.engine.dem_settings();
-    ScanPlan {
+    let mut plan = ScanPlan {
         engine: Some(cfg.engine.kind().name().to_string()),
         cpp: Some(cfg.cpp),
         sample_every: Some(cfg.sample_every),
@@ -556,21 +588,25 @@ pub fn plan_of(options: &ScanOptions, cfg: &RunConfig) -> ScanPlan {
         steps_per_contact: Some(dem.map(|d| d.steps_per_contact)),
         precision: Some(dem.map(|d| d.precision.name().to_string())),
         max_neighbours: Some(dem.and_then(|d| d.max_neighbours)),
-    }
+        protocol: None,
+        points: Some(layout.to_vec()),
+    };
+    plan.protocol = plan.protocol_digest();
+    plan
 }
 
 /// Resume only what this call would have run itself: refuse (one line naming the option) lines
-/// or a stored plan from another engine, seed, run length, sampling or model, store the plan
-/// on first use, and report lines that repeat a replica with another verdict or lie outside this
+/// or a stored plan from another engine, seed, run length, sampling or model, or another layout
+/// that is not an `--extend`ed one, store the plan on first use (or extended), and report lines that repeat a replica with another verdict or lie outside this
 /// call's (e, φ) points.
 fn check_folder(
     options: &ScanOptions,
-    cfg: &RunConfig,
+    plan: &ScanPlan,
     points: &[(f64, f64, Vec<f64>)],
     existing: &Existing,
     progress: &dyn Progress,
 ) -> Result<(), InputError> {
-    super::folder::check_and_store(&options.out, &plan_of(options, cfg), &existing.lines)?;
+    super::folder::check_and_store(&options.out, plan, &existing.lines, options.extend)?;
     for c in &existing.conflicts {
         progress.notice(&format!("warning: {c}"));
     }

@@ -10,8 +10,9 @@ use super::brackets::Mode;
 use crate::protocol::output::RunResult;
 
 /// The replicas.jsonl record of a finished run: `result.json`'s keys with `l_over_d` the grid
-/// value, plus `replica`, `l_over_d_actual`, `cpp_target`, `plan` and `growth` (the fitted growth
-/// rates of [`super::growth`]).
+/// value, plus `replica`, `l_over_d_actual`, `cpp_target`, `plan`, `growth` (the fitted growth
+/// rates of [`super::growth`]) and the scan's identity, `scan_seed` and `protocol`
+/// ([`super::identity`]; issue 24 item 4).
 #[derive(Debug, Clone, Serialize)]
 pub struct ScanLine {
     /// The run's result, `l_over_d` set to the grid value.
@@ -27,6 +28,10 @@ pub struct ScanLine {
     pub plan: Plan,
     /// The fitted growth rates.
     pub growth: LineGrowth,
+    /// The scan's `--seed` (the replica's own seed is `seed`, derived from it and the point).
+    pub scan_seed: u64,
+    /// The scan's protocol digest ([`super::identity::Protocol::digest`]).
+    pub protocol: String,
 }
 
 /// A line's `plan`: what produced it, and what the report needs to know of the scan beyond the
@@ -117,8 +122,8 @@ pub struct LineVerdict {
     pub unstable: Option<bool>,
 }
 
-/// The keys of a line's `scene` that a scan's plan records.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+/// The keys of a line's `scene` that a scan's plan and its protocol ([`super::identity`]) record.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 pub struct LineScene {
     /// cpp between samples.
     #[serde(default)]
@@ -126,6 +131,15 @@ pub struct LineScene {
     /// edmd's TC model (`Some(None)`: off; `None`: not recorded).
     #[serde(default, deserialize_with = "present")]
     pub tc: Option<Option<f64>>,
+    /// The elastic melt's cpp.
+    #[serde(default)]
+    pub melt_cpp: Option<f64>,
+    /// cpp between rescalings.
+    #[serde(default)]
+    pub rescale_every: Option<f64>,
+    /// edmd's event queue.
+    #[serde(default)]
+    pub queue: Option<String>,
 }
 
 /// A replicas.jsonl line as read back. The option fields that a line may lack (older lines, or
@@ -186,6 +200,13 @@ pub struct StoredLine {
     /// The growth fits (absent in lines of older scans).
     #[serde(default)]
     pub growth: Option<LineGrowth>,
+    /// The scan's seed (absent in lines written before issue 24 item 4).
+    #[serde(default)]
+    pub scan_seed: Option<u64>,
+    /// The scan's protocol digest (absent likewise: [`super::identity::line_protocol`] derives
+    /// it).
+    #[serde(default)]
+    pub protocol: Option<String>,
     /// The line as it stands in the file (without its newline).
     #[serde(skip)]
     pub text: String,
@@ -248,7 +269,8 @@ mod tests {
             (1, None, None)
         );
         assert_eq!(line.unstable(Mode::Vortex), None);
-        assert_eq!((line.softness, line.scene), (None, None));
+        assert_eq!((line.softness, line.scene.clone()), (None, None));
+        assert_eq!((line.scan_seed, line.protocol.clone()), (None, None));
         // Its text is kept as read: merge and repair copy it unchanged.
         assert_eq!(line.text, OLDEST);
     }
@@ -261,7 +283,7 @@ mod tests {
             r#","scene":{"sample_every":10.0,"tc":null},"vortex":{"unstable":true}}"#,
         );
         let line = StoredLine::parse(&text).unwrap();
-        assert_eq!(line.scene.unwrap().tc, Some(None));
+        assert_eq!(line.scene.as_ref().unwrap().tc, Some(None));
         assert_eq!(line.softness, None);
         assert_eq!(line.unstable(Mode::Vortex), Some(true));
         assert_eq!(line.unstable(Mode::Cluster), None);

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use super::folder;
 use super::line::StoredLine;
-use super::plan::ScanPlan;
+use super::plan::{layout_change, Known, Layout, ScanPlan, PLAN_FILE};
 use super::report::{self, Report};
 use super::runner::{line_key, read_lines, write_lines, REPLICAS_FILE};
 use super::ScanError;
@@ -79,19 +79,40 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
         let plan = stored.unwrap_or_else(|| folder::plan_of_lines(&ex.lines));
         folder::check_lines(d, &plan, &ex.lines, "DIR")?;
         if let Some(first) = shards.first() {
-            if let Some(diff) = first.plan.difference(&plan) {
-                return Err(InputError::new(
+            let not_one = |what: String| -> ScanError {
+                InputError::new(
                     "DIR",
                     format!(
-                        "'{}' and '{}' are not shards of one scan: {} is {} in one and {} in the other",
+                        "'{}' and '{}' are not shards of one scan: {what}",
                         first.dir.display(),
                         d.display(),
-                        diff.field,
-                        diff.first,
-                        diff.second
                     ),
                 )
-                .into());
+                .into()
+            };
+            if let Some(diff) = first.plan.difference(&plan) {
+                return Err(not_one(format!(
+                    "{} is {} in one and {} in the other",
+                    diff.field, diff.first, diff.second
+                )));
+            }
+            // Shards of one scan store one layout (every shard's scan.json has all points).
+            if let (Some(a), Some(b)) = (&first.plan.points, &plan.points) {
+                match layout_change(a, b, Known::Plan) {
+                    Ok(Layout::Same) => {}
+                    Ok(Layout::Extends(more)) => {
+                        return Err(not_one(format!(
+                            "the second asks more ({}): extend the first with `scan --extend` and the second's options, then merge",
+                            more[0].1
+                        )))
+                    }
+                    Err(diff) => {
+                        return Err(not_one(format!(
+                            "{} is {} in one and {} in the other",
+                            diff.field, diff.first, diff.second
+                        )))
+                    }
+                }
             }
         }
         shards.push(Shard {
@@ -100,6 +121,32 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
             stored_plan,
             lines: ex.lines,
         });
+    }
+    // The scan seed: a folder that states none (no scan.json, and lines written before they
+    // carried `scan_seed`, issue 24 item 16) is checked by its replicas' own seeds against the
+    // seed another folder states. With none stated anywhere, nothing tells the folders to be one
+    // scan's: refused, saying how to record it.
+    let seed = shards.iter().find_map(|s| s.plan.seed);
+    if let (None, true) = (seed, shards.len() > 1) {
+        if let Some(s) = shards.iter().find(|s| !s.lines.is_empty()) {
+            return Err(InputError::new(
+                "DIR",
+                format!(
+                    "'{}' states no scan seed (no {PLAN_FILE}, and its lines were written before they carried scan_seed): rerun each folder's own scan command (its --seed) once, which records its plan, then merge",
+                    s.dir.display()
+                ),
+            )
+            .into());
+        }
+    }
+    if let Some(first) = shards.first() {
+        let reference = ScanPlan {
+            seed,
+            ..first.plan.clone()
+        };
+        for shard in &shards {
+            folder::check_lines(shard.dir, &reference, &shard.lines, "DIR")?;
+        }
     }
     let mut seen = HashSet::new();
     let mut lines: Vec<StoredLine> = Vec::new();
@@ -129,11 +176,18 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
     let _claim = crate::folder::claim(out, crate::folder::Kind::Merge, "--out", replace)?;
     // The merged folder is a scan folder like the shards: the plan of the shards that store one.
     if let Some(shard) = shards.iter().find(|s| s.stored_plan) {
-        folder::check_and_store(out, &shard.plan, &[])?;
+        folder::check_and_store(out, &shard.plan, &[], false)?;
     }
     let path = out.join(REPLICAS_FILE);
     write_lines(&path, &lines)?;
-    let written = report::write_all(out, &lines)?;
+    // The layout the merged folder's plan states (the first stored plan's), as a scan's report
+    // uses its own.
+    let layout = shards
+        .iter()
+        .find(|s| s.stored_plan)
+        .and_then(|s| s.plan.points.clone())
+        .unwrap_or_default();
+    let written = report::write_all(out, &lines, &layout)?;
     let mut files = vec![path];
     files.extend(written.files);
     Ok(MergeOutcome {

@@ -1,7 +1,8 @@
 //! Replica scans of the paper's protocol (docs/model.md §5): a whole scan from typed options
 //! ([`driver::run_scan`]) and the merge of shards ([`merge::merge`]); the (e, φ, L/d, replica)
 //! work list and its seeds ([`grid`]), running it with resume and shards ([`runner`]), the typed
-//! replica lines ([`line`]) and plan ([`plan`], checked against a folder by [`folder`]), the
+//! replica lines ([`line`]) with their scan's identity ([`identity`]) and plan ([`plan`],
+//! checked against a folder by [`folder`]), the
 //! critical-size brackets with Clopper–Pearson intervals and the 85% rule ([`brackets`]),
 //! bisection in L/d ([`bisect`]), the R-independent logistic fit of the unstable fraction
 //! ([`fit`]), measured growth rates and their zero crossing ([`growth`]), cooling rates
@@ -15,6 +16,7 @@ pub mod fit;
 pub mod folder;
 pub mod grid;
 pub mod growth;
+pub mod identity;
 pub mod line;
 pub mod merge;
 pub mod plan;

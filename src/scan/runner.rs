@@ -37,6 +37,10 @@ pub struct RunConfig {
     pub plan: Plan,
     /// Per-point plans `(e, φ, plan)` that replace `plan` for their point (a bisection's ends).
     pub plans: Vec<(f64, f64, Plan)>,
+    /// The scan's `--seed`, stored in every line as `scan_seed`.
+    pub scan_seed: u64,
+    /// The scan's protocol digest ([`super::identity`]), stored in every line as `protocol`.
+    pub protocol: String,
 }
 
 impl RunConfig {
@@ -225,6 +229,8 @@ fn record_line(
         cpp_target: cfg.cpp,
         plan: cfg.plan_of(item.e, item.phi),
         growth,
+        scan_seed: cfg.scan_seed,
+        protocol: cfg.protocol.clone(),
     };
     serde_json::to_string(&line).map_err(|e| failure(item)(e.to_string()))
 }

@@ -214,6 +214,7 @@ fn point(phi: f64, lower: Option<f64>, upper: Option<f64>, status: Status) -> Po
             status,
             fractions: Vec::new(),
             replicas: 10,
+            planned: 10,
             runs: 20,
         },
         standard: Some(20.0),

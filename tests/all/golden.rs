@@ -43,6 +43,9 @@ pub(crate) const ADDED: &[(&str, &str)] = &[
     ("ln_velocity_scale", "24"),
     // issue 24 item 15: why a verdict is null (in `vortex` and `cluster`).
     ("withheld", "24"),
+    // issue 24 item 4: a scan line's identity, its scan's seed and protocol digest.
+    ("scan_seed", "24"),
+    ("protocol", "24"),
 ];
 
 /// Keys whose values changed on purpose since 688dfd3 (see the module documentation).

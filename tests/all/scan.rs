@@ -8,7 +8,10 @@ use std::process::Command;
 
 use granhcs_gpu::scan::brackets::{bracket, clopper_pearson, Mode, Replica, Status};
 use granhcs_gpu::scan::grid::{replica_seed, shard_of, work_list, Shard};
-use serde_json::Value;
+use granhcs_gpu::scan::line::StoredLine;
+use serde_json::{json, Value};
+
+use crate::common::read_json;
 
 fn bin() -> Command {
     Command::new(crate::common::bin_path())
@@ -38,6 +41,32 @@ fn rec(l: f64, replica: usize, unstable: bool, collapsed: bool) -> Replica {
 fn brk(records: &[Replica]) -> granhcs_gpu::scan::brackets::Bracket {
     let refs: Vec<&Replica> = records.iter().collect();
     bracket(0.25, 0.1, Mode::Vortex, &refs)
+}
+
+/// Issue 24 item 9: after `--extend` raised R from 4 to 8, a size whose lines all predate it
+/// holds 4 of 8 and is incomplete (no lower bound), though its own lines planned 4.
+#[test]
+fn a_size_with_fewer_replicas_than_its_point_planned_is_incomplete() {
+    let planned = |l: f64, k: usize, r: usize| Replica {
+        planned: Some(r),
+        ..rec(l, k, false, false)
+    };
+    let mut records: Vec<Replica> = (0..4).map(|k| planned(10.0, k, 4)).collect();
+    records.extend((0..8).map(|k| planned(12.0, k, 8)));
+    records.push(Replica {
+        vortex: Some(true),
+        ..planned(14.0, 0, 8)
+    });
+    records.extend((1..8).map(|k| planned(14.0, k, 8)));
+    let b = brk(&records);
+    let complete: Vec<(f64, bool)> = b
+        .fractions
+        .iter()
+        .map(|f| (f.l_over_d, f.complete))
+        .collect();
+    assert_eq!(complete, [(10.0, false), (12.0, true), (14.0, true)]);
+    assert_eq!((b.replicas, b.planned), (8, 8));
+    assert_eq!((b.lower, b.upper), (Some(12.0), Some(14.0)));
 }
 
 #[test]
@@ -487,6 +516,12 @@ fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
         assert_eq!(v["plan"]["replicas"], 2);
         assert!(v["growth"].get("vortex").is_some() && v["growth"].get("cluster").is_some());
         assert!(v["cpp_reached"].as_f64().unwrap() >= 20.0);
+        // The digest a line states is the one its own keys imply (issue 24 item 16: how a
+        // line written before `protocol` existed is checked) and the one scan.json states.
+        let line = StoredLine::parse(&v.to_string()).unwrap();
+        let implied = granhcs_gpu::scan::identity::Protocol::of_line(&line).unwrap();
+        assert_eq!(v["protocol"], json!(implied.digest()));
+        assert_eq!(v["protocol"], read_json(&out.join("scan.json"))["protocol"]);
     }
     // Same seeds as edmd's scan of the same grid (seeds depend on the point only).
     let o = bin().args(args).arg(&out).output().unwrap();

@@ -1,12 +1,15 @@
 //! A scan folder's numbers, owner and meaning (issue 19, items 1–3): replica keys survive the
 //! JSON round trip (a finished scan run again runs nothing, for random grids), one process owns a
 //! folder at a time, resuming or merging refuses replicas of another seed, sampling, run length or
-//! engine, merge never rewrites its inputs, and a closed stdout pipe ends a scan quietly.
+//! engine, merge never rewrites its inputs, and a closed stdout pipe ends a scan quietly. Issue 24
+//! items 4, 9 and 16: every line carries its scan's identity, a resume is the same plan or an
+//! explicit `--extend`, and folders written before either resume and merge or say how.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
+use crate::common::{assert_ok, assert_refused, read_json};
 use granhcs_gpu::cli::args::parse_list;
 use granhcs_gpu::scan::grid::{replica_seed, work_list};
 use granhcs_gpu::scan::runner::{pending, read_existing};
@@ -69,6 +72,15 @@ fn record(e: f64, phi: f64, l: f64, r: usize) -> Value {
     json!({"e": e, "phi": phi, "l_over_d": l, "replica": r, "collapsed": false,
            "cpp_reached": 10.0, "cpp_target": 10.0,
            "vortex": {"unstable": false}, "cluster": {"unstable": false}})
+}
+
+fn merge(dirs: &[&Path], out: &Path) -> std::process::Output {
+    let mut cmd = bin();
+    cmd.arg("merge");
+    for d in dirs {
+        cmd.arg(d);
+    }
+    cmd.arg("--out").arg(out).output().unwrap()
 }
 
 #[test]
@@ -320,9 +332,11 @@ fn resuming_refuses_every_option_that_changes_a_replica() {
         text(&o).0
     );
     assert!(dir.join("scan.json").exists());
-    // More replicas or more points are fine: they do not change a finished replica.
+    // More replicas are an extension: with --extend they do not change a finished replica
+    // (issue 24 item 9; without it, refused: `resume_is_the_same_plan_or_an_explicit_extension`).
     let mut more: Vec<&str> = SMALL.to_vec();
     more[7] = "3";
+    more.push("--extend");
     let o = scan(&dir, &more);
     assert!(
         text(&o).0.contains("4 already done, 2 to run"),
@@ -370,14 +384,6 @@ fn merge_refuses_shards_of_different_scans_and_never_rewrites_them() {
     assert!(scan(&c, &[&other[..], &["--shard", "1/2"]].concat())
         .status
         .success());
-    let merge = |dirs: &[&Path], out: &Path| {
-        let mut cmd = bin();
-        cmd.arg("merge");
-        for d in dirs {
-            cmd.arg(d);
-        }
-        cmd.arg("--out").arg(out).output().unwrap()
-    };
     // cpp 20 with cpp 10: refused.
     let o = merge(&[&a, &c], &m);
     let (_, err) = text(&o);
@@ -432,6 +438,296 @@ fn merge_refuses_shards_of_different_scans_and_never_rewrites_them() {
         text(&o).0
     );
     for x in [a, b, c, d, e, m] {
+        let _ = std::fs::remove_dir_all(x);
+    }
+}
+
+/// SMALL with the values at `changes` (index into SMALL, value) replaced, then `extra`.
+fn small_with<'a>(changes: &[(usize, &'a str)], extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args: Vec<&str> = SMALL.to_vec();
+    for &(i, v) in changes {
+        args[i] = v;
+    }
+    args.extend_from_slice(extra);
+    args
+}
+
+fn json_lines(dir: &Path) -> Vec<Value> {
+    lines_of(dir)
+        .iter()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// Issue 24 item 4: every line carries its scan's identity (`scan_seed`, `protocol`), so two
+/// scans' shards are told apart when a folder has lost its scan.json, or both have.
+#[test]
+fn merge_tells_two_scans_apart_by_their_lines_alone() {
+    let (a, b, m) = (tmp("id-a"), tmp("id-b"), tmp("id-m"));
+    assert_ok(
+        &scan(&a, &small_with(&[], &["--seed", "7", "--shard", "0/2"])),
+        "a",
+    );
+    assert_ok(
+        &scan(&b, &small_with(&[], &["--seed", "8", "--shard", "1/2"])),
+        "b",
+    );
+    let plan = read_json(&a.join("scan.json"));
+    let digest = plan["protocol"].as_str().unwrap().to_string();
+    assert!(
+        digest.len() == 16 && digest.chars().all(|c| c.is_ascii_hexdigit()),
+        "{digest}"
+    );
+    for (dir, seed) in [(&a, 7), (&b, 8)] {
+        for v in json_lines(dir) {
+            assert_eq!(v["scan_seed"], json!(seed), "{v}");
+            // Another seed, the same protocol: the seed is not part of the digest.
+            assert_eq!(v["protocol"], json!(digest), "{v}");
+            let want = replica_seed(
+                seed,
+                v["e"].as_f64().unwrap(),
+                v["phi"].as_f64().unwrap(),
+                v["l_over_d"].as_f64().unwrap(),
+                v["replica"].as_u64().unwrap() as usize,
+            );
+            assert_eq!(v["seed"], json!(want));
+        }
+    }
+    // The issue's case: b without its scan.json was merged, every size complete.
+    std::fs::remove_file(b.join("scan.json")).unwrap();
+    assert_refused(
+        &merge(&[&a, &b], &m),
+        "DIR",
+        "not shards of one scan: seed is 7 in one and 8 in the other",
+    );
+    // Neither has one: the lines still tell.
+    std::fs::remove_file(a.join("scan.json")).unwrap();
+    assert_refused(
+        &merge(&[&a, &b], &m),
+        "DIR",
+        "seed is 7 in one and 8 in the other",
+    );
+    assert!(!m.join("replicas.jsonl").exists(), "nothing merged");
+    // A line of another protocol (what another melt or queue of a build would write) likewise.
+    let c = tmp("id-c");
+    std::fs::create_dir_all(&c).unwrap();
+    let other: String = lines_of(&a)
+        .iter()
+        .map(|l| l.replace(&digest, "00000000000000ff") + "\n")
+        .collect();
+    std::fs::write(c.join("replicas.jsonl"), other).unwrap();
+    assert_refused(&merge(&[&a, &c], &m), "DIR", "protocol");
+    for x in [a, b, c, m] {
+        let _ = std::fs::remove_dir_all(x);
+    }
+}
+
+/// Issue 24 item 9: a resume asks the folder's plan, or with `--extend` more sizes or more
+/// replicas; everything else is refused before anything runs, and the report says what each
+/// point holds against its plan.
+#[test]
+fn resume_is_the_same_plan_or_an_explicit_extension() {
+    let dir = tmp("extend");
+    assert_ok(&scan(&dir, &SMALL), "scan");
+    let before = lines_of(&dir);
+    let refused: [(Vec<&str>, &str, &str); 9] = [
+        // Fewer replicas (the issue: R = 2 of 8 reported R = 6, pooled without a word).
+        (small_with(&[(7, "1")], &[]), "--replicas", "replicas = 2"),
+        (
+            small_with(&[(7, "1")], &["--extend"]),
+            "--replicas",
+            "never removes",
+        ),
+        // More replicas or sizes without --extend.
+        (small_with(&[(7, "3")], &[]), "--replicas", "add --extend"),
+        (small_with(&[(5, "5,6")], &[]), "--l-over-d", "add --extend"),
+        // A size left out, another e or phi (they only warned), another kind of scan.
+        (
+            small_with(&[(5, "6")], &["--extend"]),
+            "--l-over-d",
+            "sizes = [5.0]",
+        ),
+        (small_with(&[(1, "0.6")], &["--extend"]), "--e", "points"),
+        (small_with(&[(3, "0.1")], &[]), "--phi", "points"),
+        (
+            small_with(&[(5, "5,8")], &["--bisect"]),
+            "--bisect",
+            "a grid",
+        ),
+        // --extend opens the layout only, never the protocol.
+        (
+            small_with(&[(7, "3")], &["--extend", "--seed", "4"]),
+            "--seed",
+            "seed",
+        ),
+    ];
+    for (args, option, words) in &refused {
+        assert_refused(&scan(&dir, args), option, words);
+    }
+    assert_eq!(lines_of(&dir), before, "a refused resume ran nothing");
+    assert_refused(
+        &scan(&tmp("extend-new"), &small_with(&[], &["--extend"])),
+        "--extend",
+        "holds no scan to extend",
+    );
+
+    // Extended to 3 replicas, this shard running one of the two new ones: the point that got
+    // it is complete, the other holds 2 of its 3 and says so.
+    let (out, _) = assert_ok(
+        &scan(
+            &dir,
+            &small_with(&[(7, "3")], &["--extend", "--shard", "1/2"]),
+        ),
+        "extend",
+    );
+    assert!(out.contains("2 already done, 1 to run"), "{out}");
+    assert_eq!(
+        read_json(&dir.join("scan.json"))["points"][0]["plan"]["replicas"],
+        json!(3)
+    );
+    let report = read_json(&dir.join("report.json"));
+    for p in report["points"].as_array().unwrap() {
+        let full = p["phi"] == json!(0.15);
+        assert_eq!(p["planned_replicas"], json!(3), "{p}");
+        assert_eq!(p["replicas"], json!(if full { 3 } else { 2 }), "{p}");
+        assert_eq!(p["complete"], json!(full), "{p}");
+        assert_eq!(p["fractions"][0]["complete"], json!(full), "{p}");
+    }
+    // The extended plan is now the folder's: the same call resumes without --extend, runs the
+    // rest, and every point is complete.
+    let (out, _) = assert_ok(&scan(&dir, &small_with(&[(7, "3")], &[])), "resume");
+    assert!(out.contains("5 already done, 1 to run"), "{out}");
+    let report = read_json(&dir.join("report.json"));
+    for p in report["points"].as_array().unwrap() {
+        assert_eq!(
+            (&p["replicas"], &p["complete"]),
+            (&json!(3), &json!(true)),
+            "{p}"
+        );
+    }
+    // A new size, extended by a shard whose items are all done already: planned but not yet
+    // run, it leaves both points incomplete while every size they hold is complete.
+    let (out, _) = assert_ok(
+        &scan(
+            &dir,
+            &small_with(&[(5, "5,6"), (7, "3")], &["--extend", "--shard", "0/7"]),
+        ),
+        "extend a size",
+    );
+    assert!(out.contains("2 already done, 0 to run"), "{out}");
+    let report = read_json(&dir.join("report.json"));
+    for p in report["points"].as_array().unwrap() {
+        assert_eq!(p["complete"], json!(false), "{p}");
+        assert_eq!(p["fractions"].as_array().unwrap().len(), 1, "{p}");
+        assert_eq!(p["fractions"][0]["complete"], json!(true), "{p}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An "old folder" (issue 24 item 16) as the scans of 99e4dbd left it: their lines had no
+/// `scan_seed` and `protocol`, their scan.json no `protocol` and `points`, every other key was
+/// as now. Emulated by writing a folder with this build and stripping those keys, rather than
+/// a checked-in fixture, so the fixture keeps every other key of the current lines (a fixture
+/// from 99e4dbd would also lack keys added since for other reasons, and would test those too).
+fn make_old(dir: &Path, keep_plan: bool) {
+    let stripped: String = json_lines(dir)
+        .into_iter()
+        .map(|mut v| {
+            let o = v.as_object_mut().unwrap();
+            o.remove("scan_seed");
+            o.remove("protocol");
+            format!("{v}\n")
+        })
+        .collect();
+    std::fs::write(dir.join("replicas.jsonl"), stripped).unwrap();
+    let plan = dir.join("scan.json");
+    if keep_plan {
+        let mut p = read_json(&plan);
+        let o = p.as_object_mut().unwrap();
+        o.remove("protocol");
+        o.remove("points");
+        std::fs::write(&plan, serde_json::to_string_pretty(&p).unwrap()).unwrap();
+    } else {
+        std::fs::remove_file(&plan).unwrap();
+    }
+}
+
+#[test]
+fn old_folders_resume_and_merge_with_their_identity_derived_or_say_how() {
+    // With its scan.json: it resumes (nothing to run), the plan gains the layout and the
+    // protocol, and the old lines stay as they were.
+    let old = tmp("old");
+    assert_ok(&scan(&old, &SMALL), "scan");
+    make_old(&old, true);
+    let old_lines = lines_of(&old);
+    let (out, _) = assert_ok(&scan(&old, &SMALL), "resume");
+    assert!(out.contains("4 already done, 0 to run"), "{out}");
+    assert_eq!(lines_of(&old), old_lines);
+    let plan = read_json(&old.join("scan.json"));
+    assert!(
+        plan["points"].is_array() && plan["protocol"].is_string(),
+        "{plan}"
+    );
+    // Its layout is told by its lines: fewer replicas than they were planned with are refused,
+    // more need --extend.
+    make_old(&old, true);
+    assert_refused(
+        &scan(&old, &small_with(&[(7, "1")], &[])),
+        "--replicas",
+        "replicas = 2",
+    );
+    assert_refused(
+        &scan(&old, &small_with(&[(7, "3")], &[])),
+        "--replicas",
+        "add --extend",
+    );
+    // Another seed is refused from the lines' replica seeds, as before.
+    assert_refused(
+        &scan(&old, &small_with(&[], &["--seed", "4"])),
+        "--seed",
+        "seed",
+    );
+
+    // Two old shards with their scan.json merge: the seed and the protocol come from it.
+    let (a, b, m) = (tmp("old-a"), tmp("old-b"), tmp("old-m"));
+    assert_ok(&scan(&a, &small_with(&[], &["--shard", "0/2"])), "a");
+    assert_ok(&scan(&b, &small_with(&[], &["--shard", "1/2"])), "b");
+    make_old(&a, true);
+    make_old(&b, true);
+    assert_ok(&merge(&[&a, &b], &m), "merge of old shards");
+    assert_eq!(lines_of(&m).len(), 4);
+    // Without scan.json, shards of seeds 1 and 2: nothing tells their scans; refused, saying
+    // how to proceed.
+    let (c, d, n) = (tmp("old-c"), tmp("old-d"), tmp("old-n"));
+    let (sc, sd) = (
+        small_with(&[], &["--shard", "0/2"]),
+        small_with(&[], &["--shard", "1/2", "--seed", "2"]),
+    );
+    assert_ok(&scan(&c, &sc), "c");
+    assert_ok(&scan(&d, &sd), "d");
+    make_old(&c, false);
+    make_old(&d, false);
+    assert_refused(
+        &merge(&[&c, &d], &n),
+        "DIR",
+        "states no scan seed (no scan.json, and its lines were written before they carried scan_seed): rerun each folder's own scan command",
+    );
+    // As it says: each folder's scan rerun (it runs nothing) records its plan, and the merge
+    // then tells the two scans apart.
+    for (dir, args) in [(&c, &sc), (&d, &sd)] {
+        let (out, _) = assert_ok(&scan(dir, args), "rerun");
+        assert!(out.contains("already done, 0 to run"), "{out}");
+    }
+    assert_refused(
+        &merge(&[&c, &d], &n),
+        "DIR",
+        "seed is 1 in one and 2 in the other",
+    );
+    // One old folder without scan.json beside one with it: its replica seeds are checked
+    // against the other's scan seed.
+    make_old(&d, false);
+    assert_refused(&merge(&[&c, &d], &n), "DIR", "another scan seed");
+    for x in [old, a, b, m, c, d, n] {
         let _ = std::fs::remove_dir_all(x);
     }
 }

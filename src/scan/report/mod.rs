@@ -20,6 +20,7 @@ use super::cooling::{self, SizeRate};
 use super::fit::{self, Fit, PAPER_REPLICAS};
 use super::growth::{self, GrowthPoint, ZeroCrossing};
 use super::line::StoredLine;
+use super::plan::PlanPoint;
 use crate::theory::{evaluate, Sonine};
 
 /// One row of the report.
@@ -210,6 +211,12 @@ pub struct ReportPoint {
     pub runs: usize,
     /// Sizes excluded by the 85% rule.
     pub excluded: Vec<f64>,
+    /// The replicas per size the point's lines plan (`plan.replicas`; after `--extend`, the
+    /// extended count; 0 for lines without a plan). Issue 24 item 9.
+    pub planned_replicas: usize,
+    /// Every size holds its planned replicas (`fractions[].complete` all true) and every size
+    /// the folder's plan names has run.
+    pub complete: bool,
 }
 
 /// One size of a point.
@@ -435,6 +442,8 @@ impl ReportPoint {
                 .filter(|f| f.excluded)
                 .map(|f| f.l_over_d)
                 .collect(),
+            planned_replicas: b.planned,
+            complete: b.fractions.iter().all(|f| f.complete),
         }
     }
 }
@@ -454,9 +463,26 @@ pub struct Built {
     pub engine_words: String,
 }
 
-/// Build the report of `lines`.
-pub fn build(lines: &[StoredLine]) -> Built {
-    let records: Vec<Replica> = lines.iter().map(Replica::of).collect();
+/// The records of `lines`, each planned for at least the replicas its point has in `layout`
+/// (the folder's scan.json; empty: the lines alone): after `--extend` a point whose lines all
+/// predate it still lacks replicas (issue 24 item 9).
+fn planned_records(lines: &[StoredLine], layout: &[PlanPoint]) -> Vec<Replica> {
+    lines
+        .iter()
+        .map(|v| {
+            let mut r = Replica::of(v);
+            if let Some(p) = layout.iter().find(|p| v.at(p.e, p.phi)) {
+                r.planned = Some(r.planned.unwrap_or(0).max(p.plan.replicas()));
+            }
+            r
+        })
+        .collect()
+}
+
+/// Build the report of `lines`; `layout` (the folder's plan, or empty) says what each point
+/// was planned to hold.
+pub fn build(lines: &[StoredLine], layout: &[PlanPoint]) -> Built {
+    let records = planned_records(lines, layout);
     let first = lines.first();
     let engine = first
         .and_then(|v| v.engine.clone())
@@ -484,7 +510,22 @@ pub fn build(lines: &[StoredLine]) -> Built {
         cpp,
         version: crate::protocol::output::VERSION,
         git_rev: crate::protocol::output::git_rev(),
-        points: pts.iter().map(ReportPoint::of).collect(),
+        points: pts
+            .iter()
+            .map(|p| {
+                let mut point = ReportPoint::of(p);
+                // A planned size with no line yet leaves the point incomplete too.
+                let planned_sizes = layout
+                    .iter()
+                    .find(|l| l.e == point.e && l.phi == point.phi)
+                    .and_then(|l| l.sizes.as_deref())
+                    .unwrap_or_default();
+                point.complete &= planned_sizes
+                    .iter()
+                    .all(|l| point.fractions.iter().any(|f| f.l_over_d == *l));
+                point
+            })
+            .collect(),
         growth: growth.iter().map(ReportGrowth::of).collect(),
         bisection: bisection::summary(lines),
     };
@@ -526,9 +567,14 @@ pub struct Written {
     pub files: Vec<PathBuf>,
 }
 
-/// Rebuild `report.json`, `report.md` and the figures ([`files`]) in `dir` from `lines`.
-pub fn write_all(dir: &Path, lines: &[StoredLine]) -> Result<Written, super::ScanError> {
-    let built = build(lines);
+/// Rebuild `report.json`, `report.md` and the figures ([`files`]) in `dir` from `lines` and
+/// the folder's `layout` ([`build`]).
+pub fn write_all(
+    dir: &Path,
+    lines: &[StoredLine],
+    layout: &[PlanPoint],
+) -> Result<Written, super::ScanError> {
+    let built = build(lines, layout);
     let io = |p: &Path| {
         let p = p.display().to_string();
         move |source| super::ScanError::Io { path: p, source }

@@ -597,8 +597,8 @@ pub fn plan_of(options: &ScanOptions, cfg: &RunConfig, layout: &[PlanPoint]) -> 
 
 /// Resume only what this call would have run itself: refuse (one line naming the option) lines
 /// or a stored plan from another engine, seed, run length, sampling or model, or another layout
-/// that is not an `--extend`ed one, store the plan on first use (or extended), and report lines that repeat a replica with another verdict or lie outside this
-/// call's (e, φ) points.
+/// that is not an `--extend`ed one, store the plan on first use (or extended), and report lines
+/// that repeat a replica with another verdict or lie outside this call's (e, φ) points.
 fn check_folder(
     options: &ScanOptions,
     plan: &ScanPlan,

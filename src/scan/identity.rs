@@ -139,6 +139,7 @@ pub fn line_protocol(line: &StoredLine) -> Option<String> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::plan::tests::edmd;
     use super::*;
 
     #[test]
@@ -147,21 +148,6 @@ mod tests {
         assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
         assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
         assert_eq!(fnv1a64(b"foobar"), 0x8594_4171_f739_67e8);
-    }
-
-    fn edmd() -> ScanPlan {
-        ScanPlan {
-            engine: Some("edmd".into()),
-            cpp: Some(50.0),
-            sample_every: Some(10.0),
-            seed: Some(7),
-            tc: Some(None),
-            softness: Some(None),
-            steps_per_contact: Some(None),
-            precision: Some(None),
-            max_neighbours: Some(None),
-            ..ScanPlan::default()
-        }
     }
 
     #[test]

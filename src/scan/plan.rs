@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::brackets::Mode;
 use super::identity::{line_protocol, Protocol};
 use super::line::{json_number, present, Plan, StoredLine};
 
@@ -326,45 +327,36 @@ pub fn layout_change(
                     ..
                 },
             ) => {
-                if (lo, hi) != (clo, chi) {
-                    return Err(differ(
+                // A line written before `--modes` steered by both: what `None` means.
+                let both = || Some(vec![Mode::Vortex, Mode::Cluster]);
+                let (m, cm) = (modes.clone().or_else(both), cmodes.clone().or_else(both));
+                let json = |v: &Option<Vec<Mode>>| serde_json::to_string(v).unwrap_or_default();
+                let checks = [
+                    (
+                        (lo, hi) != (clo, chi),
                         "ends",
                         "--l-over-d",
-                        format!("{} {here}", sizes_text(&[*lo, *hi])),
+                        sizes_text(&[*lo, *hi]),
                         sizes_text(&[*clo, *chi]),
-                    ));
-                }
-                if tolerance != ctol {
-                    return Err(differ(
+                    ),
+                    (
+                        tolerance != ctol,
                         "tolerance",
                         "--tolerance",
-                        format!("{tolerance} {here}"),
+                        tolerance.clone(),
                         ctol.clone(),
-                    ));
-                }
-                if early_stop != cearly {
-                    return Err(differ(
+                    ),
+                    (
+                        early_stop != cearly,
                         "early_stop",
                         "--early-stop",
-                        format!("{early_stop} {here}"),
+                        early_stop.to_string(),
                         cearly.to_string(),
-                    ));
-                }
-                // A line written before `--modes` steered by both: what `None` means.
-                let both = || {
-                    Some(vec![
-                        super::brackets::Mode::Vortex,
-                        super::brackets::Mode::Cluster,
-                    ])
-                };
-                let (m, cm) = (modes.clone().or_else(both), cmodes.clone().or_else(both));
-                if m != cm {
-                    return Err(differ(
-                        "modes",
-                        "--modes",
-                        format!("{} {here}", serde_json::to_string(&m).unwrap_or_default()),
-                        serde_json::to_string(&cm).unwrap_or_default(),
-                    ));
+                    ),
+                    (m != cm, "modes", "--modes", json(&m), json(&cm)),
+                ];
+                if let Some((_, field, option, first, second)) = checks.into_iter().find(|c| c.0) {
+                    return Err(differ(field, option, format!("{first} {here}"), second));
                 }
             }
             (hp, _) => {
@@ -447,10 +439,12 @@ pub fn layout_of_lines(lines: &[StoredLine], fallback: &[PlanPoint]) -> Vec<Plan
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn edmd() -> ScanPlan {
+    /// An edmd plan as a scan writes it, without layout and digest (also [`super::super::identity`]'s
+    /// tests' plan).
+    pub(crate) fn edmd() -> ScanPlan {
         ScanPlan {
             engine: Some("edmd".into()),
             cpp: Some(50.0),

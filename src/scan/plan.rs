@@ -442,8 +442,8 @@ pub fn layout_of_lines(lines: &[StoredLine], fallback: &[PlanPoint]) -> Vec<Plan
 pub(crate) mod tests {
     use super::*;
 
-    /// An edmd plan as a scan writes it, without layout and digest (also [`super::super::identity`]'s
-    /// tests' plan).
+    /// An edmd plan as a scan writes it, without layout and digest (also the plan of
+    /// [`super::super::identity`]'s tests).
     pub(crate) fn edmd() -> ScanPlan {
         ScanPlan {
             engine: Some("edmd".into()),

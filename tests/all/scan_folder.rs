@@ -531,7 +531,7 @@ fn resume_is_the_same_plan_or_an_explicit_extension() {
     assert_ok(&scan(&dir, &SMALL), "scan");
     let before = lines_of(&dir);
     let refused: [(Vec<&str>, &str, &str); 9] = [
-        // Fewer replicas (the issue: R = 2 of 8 reported R = 6, pooled without a word).
+        // Fewer replicas (before: `--replicas 2` on a folder of more was accepted without a word).
         (small_with(&[(7, "1")], &[]), "--replicas", "replicas = 2"),
         (
             small_with(&[(7, "1")], &["--extend"]),

@@ -191,17 +191,96 @@ pub struct Claim {
     pub kind: Kind,
     /// What the folder held when it was claimed (before a forced replacement emptied it).
     pub found: Contents,
+    /// The leftovers of interrupted writes removed by the claim ([`remove_leftovers`]), as paths
+    /// inside the folder.
+    pub removed: Vec<String>,
     _lock: FolderLock,
 }
 
-/// Create `dir` (its parent must exist) and lock it for `kind`; then refuse, with one line naming
-/// `option` and what would be lost, a folder that holds results `kind` may not write over
-/// ([`Contents::refusal`]), or with [`Replace::Force`] empty it (every entry but the lock). Also
-/// refused: a folder that cannot be created, or that another live process holds.
+impl Claim {
+    /// The note line a command prints when the claim removed leftovers (`None`: it removed none).
+    pub fn note(&self) -> Option<String> {
+        (!self.removed.is_empty()).then(|| {
+            format!(
+                "note: removed the leftovers of an interrupted write in '{}': {}",
+                self.dir.display(),
+                self.removed.join(", ")
+            )
+        })
+    }
+}
+
+/// The files our commands write whole and never leave empty (result.json, timeseries.csv with
+/// its header, scan.json, report.json and report.md, the figures, dumps, the bench trade's
+/// files): found with 0 bytes, such a file is what a write cut short by a full disk left before
+/// writes went through [`crate::atomic`]. replicas.jsonl may be empty (a shard with nothing to do).
+fn never_empty(name: &str) -> bool {
+    const WHOLE: [&str; 7] = [
+        "result.json",
+        "timeseries.csv",
+        "scan.json",
+        "report.json",
+        "report.md",
+        "trade.csv",
+        "trade.md",
+    ];
+    WHOLE.contains(&name)
+        || name.ends_with(".svg")
+        || name.ends_with(".png")
+        || (name.starts_with("dump-") && name.ends_with(".xyz"))
+}
+
+/// Remove from `dir` (and its `replica-NNN` folders) what interrupted writes left: temporary
+/// files of [`crate::atomic`] (`.NAME.tmp.PID`, and the older `replicas.jsonl.tmp.PID`) and
+/// output files with 0 bytes ([`never_empty`]). Called under the folder's lock, so no writer of
+/// ours is at work there. Returns the paths removed, relative to `dir`, in name order.
+pub fn remove_leftovers(dir: &Path) -> Vec<String> {
+    let mut removed = Vec::new();
+    let mut folders = vec![(dir.to_path_buf(), String::new())];
+    while let Some((folder, prefix)) = folders.pop() {
+        let Ok(entries) = std::fs::read_dir(&folder) else {
+            continue;
+        };
+        let mut entries: Vec<_> = entries.filter_map(|e| e.ok()).collect();
+        entries.sort_by_key(|e| e.file_name());
+        for entry in entries {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let Ok(meta) = entry.metadata() else {
+                continue;
+            };
+            if meta.is_dir() {
+                if prefix.is_empty() && name.starts_with("replica-") {
+                    folders.push((entry.path(), format!("{name}/")));
+                }
+                continue;
+            }
+            let leftover = crate::atomic::is_temp(&name)
+                || (meta.len() == 0 && never_empty(&name) && meta.is_file());
+            if leftover && std::fs::remove_file(entry.path()).is_ok() {
+                let empty = if crate::atomic::is_temp(&name) {
+                    ""
+                } else {
+                    " (empty)"
+                };
+                removed.push(format!("{prefix}{name}{empty}"));
+            }
+        }
+    }
+    removed.sort();
+    removed
+}
+
+/// Create `dir` (its parent must exist) and lock it for `kind`; remove the leftovers of
+/// interrupted writes ([`remove_leftovers`]: they are nobody's results, and [`Claim::note`]
+/// names them); then refuse, with one line naming `option` and what would be lost, a folder that
+/// holds results `kind` may not write over ([`Contents::refusal`]), or with [`Replace::Force`]
+/// empty it (every entry but the lock). Also refused: a folder that cannot be created, or that
+/// another live process holds.
 pub fn claim(dir: &Path, kind: Kind, option: &str, replace: Replace) -> Result<Claim, InputError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| InputError::new(option, format!("cannot create '{}': {e}", dir.display())))?;
     let lock = lock(dir, option)?;
+    let removed = remove_leftovers(dir);
     let found = Contents::of(dir);
     if let Some(why) = found.refusal(kind) {
         let hint = match replace {
@@ -230,6 +309,7 @@ pub fn claim(dir: &Path, kind: Kind, option: &str, replace: Replace) -> Result<C
         dir: dir.to_path_buf(),
         kind,
         found,
+        removed,
         _lock: lock,
     })
 }
@@ -299,7 +379,11 @@ fn lock(dir: &Path, option: &str) -> Result<FolderLock, InputError> {
         )
     };
     let mine = dir.join(format!("{LOCK_FILE}.{}", std::process::id()));
-    std::fs::write(&mine, format!("{} {}\n", std::process::id(), host_name())).map_err(cannot)?;
+    if let Err(e) = std::fs::write(&mine, format!("{} {}\n", std::process::id(), host_name())) {
+        // A full disk: leave no half-written lock step behind.
+        let _ = std::fs::remove_file(&mine);
+        return Err(cannot(e));
+    }
     let result = (|| {
         for _ in 0..3 {
             match std::fs::hard_link(&mine, &lock) {
@@ -386,5 +470,50 @@ mod tests {
         for dir in [d, s] {
             let _ = std::fs::remove_dir_all(dir);
         }
+    }
+
+    #[test]
+    fn a_claim_removes_what_interrupted_writes_left_and_nothing_else() {
+        let d = tmp("leftovers");
+        // An older version's 0-byte result.json (a run cut short by a full disk) and temporary
+        // files: without the cleanup the folder reads as an earlier run's and a run is refused.
+        std::fs::write(d.join("result.json"), "").unwrap();
+        std::fs::write(d.join(".timeseries.csv.tmp.123"), "cpp,ti").unwrap();
+        std::fs::write(d.join("replicas.jsonl.tmp.77"), "").unwrap();
+        std::fs::create_dir(d.join("replica-000")).unwrap();
+        std::fs::write(d.join("replica-000/.result.json.tmp.5"), "{").unwrap();
+        // Kept: an empty replicas.jsonl (a shard with nothing to do) and a file of the user's.
+        std::fs::write(d.join("replicas.jsonl"), "").unwrap();
+        std::fs::write(d.join("notes.txt"), "").unwrap();
+        assert_eq!(
+            remove_leftovers(&d),
+            vec![
+                ".timeseries.csv.tmp.123",
+                "replica-000/.result.json.tmp.5",
+                "replicas.jsonl.tmp.77",
+                "result.json (empty)",
+            ]
+        );
+        assert!(d.join("replicas.jsonl").exists() && d.join("notes.txt").exists());
+        assert!(d.join("replica-000").is_dir());
+        // A run's folder that holds only leftovers is claimed as empty, with a note.
+        let r = tmp("leftover-run");
+        std::fs::write(r.join("result.json"), "").unwrap();
+        std::fs::write(r.join(".dump-00010.00.xyz.tmp.9"), "12\n").unwrap();
+        let c = claim(&r, Kind::Run, "--out", Replace::Refuse).unwrap();
+        assert_eq!(
+            c.note().unwrap(),
+            format!(
+                "note: removed the leftovers of an interrupted write in '{}': .dump-00010.00.xyz.tmp.9, result.json (empty)",
+                r.display()
+            )
+        );
+        assert_eq!(c.found, Contents::default());
+        drop(c);
+        let again = claim(&r, Kind::Run, "--out", Replace::Refuse).unwrap();
+        assert_eq!(again.note(), None, "nothing left to remove");
+        drop(again);
+        let _ = std::fs::remove_dir_all(r);
+        let _ = std::fs::remove_dir_all(d);
     }
 }

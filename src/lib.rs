@@ -22,9 +22,13 @@
 //! - [`detector`]: the instability detector of the paper, one state machine per field.
 //! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).
 //! - [`error`]: the input error shared by all modules.
-//! - [`folder`]: output folders: which one a command may write, its lock.
+//! - [`folder`]: output folders: which one a command may write, its lock, the leftovers of an
+//!   interrupted write removed.
+//! - [`atomic`]: whole files written through a temporary name and a rename; whole-line appends;
+//!   the test-only write-failure hook.
 //! - [`ranges`]: the accepted ranges of e and φ, checked by the CLI and scene files alike.
 
+pub mod atomic;
 pub mod bench;
 pub mod cli;
 pub mod dem;

@@ -5,7 +5,7 @@ mod restart;
 
 use super::outln;
 
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -414,7 +414,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             } else {
                 crate::folder::Replace::Refuse
             };
-            Some(crate::folder::claim(out, kind, "--out", replace)?)
+            let claim = crate::folder::claim(out, kind, "--out", replace)?;
+            if let Some(note) = claim.note() {
+                eprintln!("{note}");
+            }
+            Some(claim)
         }
         None => None,
     };
@@ -508,11 +512,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut jsonl = match (&args.out, replicas > 1) {
         (Some(out), true) => {
             let path = out.join("replicas.jsonl");
-            Some((
-                std::fs::File::create(&path)
-                    .with_context(|| format!("creating {}", path.display()))?,
-                path,
-            ))
+            // Append-only like a scan's (each line whole or not at all), emptied first.
+            let file = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&path)
+                .and_then(|f| f.set_len(0).map(|()| f))
+                .with_context(|| format!("creating {}", path.display()))?;
+            Some((file, path))
         }
         _ => None,
     };
@@ -546,9 +553,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 None => print_result(&result, &prefix),
             }
             if let Some((file, path)) = &mut jsonl {
-                let line = serde_json::to_string(&ReplicaLine::new(&result, r))?;
-                writeln!(file, "{line}")
-                    .and_then(|()| file.flush())
+                let line = serde_json::to_string(&ReplicaLine::new(&result, r))? + "\n";
+                crate::atomic::append_whole_line(file, line.as_bytes())
                     .with_context(|| format!("writing {}", path.display()))?;
             }
             Ok(())

@@ -91,10 +91,11 @@ pub fn write_file_with_run(
         file: path.display().to_string(),
         source,
     };
-    let file = std::fs::File::create(path).map_err(io)?;
-    let mut out = std::io::BufWriter::new(file);
-    write_with_run(&mut out, state, time, cpp, run).map_err(io)?;
-    out.flush().map_err(io)
+    // Whole or not at all: a dump is what `run --from` restarts from.
+    crate::atomic::write_with(path, |mut out| {
+        write_with_run(&mut out, state, time, cpp, run)
+    })
+    .map_err(io)
 }
 
 /// Split the comment line into (key, value) pairs; a bare key gets an empty value. Returns the

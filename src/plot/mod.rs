@@ -64,28 +64,51 @@ impl ImageFormat {
     }
 }
 
-/// Write `figure` to `path` as SVG or PNG by its extension, with the bundled font.
+/// Write `figure` to `path` as SVG or PNG by its extension, with the bundled font. The figure
+/// is drawn in memory and written whole ([`crate::atomic::write`]): a full disk leaves the old
+/// file or none, never half a PNG.
 pub fn render(path: &Path, figure: &impl Figure) -> DrawResult {
     if !font::ensure_registered() {
         return Err("the bundled font assets/fonts/DejaVuSans.ttf could not be registered".into());
     }
     let fail = |m: String| format!("could not draw '{}': {m}", path.display());
-    match ImageFormat::of(path) {
+    let bytes = match ImageFormat::of(path) {
         Some(ImageFormat::Svg) => {
-            let root = SVGBackend::new(path, figure.size()).into_drawing_area();
-            figure.draw(&root).map_err(fail)?;
-            root.present().map_err(|e| fail(e.to_string()))
+            let mut text = String::new();
+            {
+                let root = SVGBackend::with_string(&mut text, figure.size()).into_drawing_area();
+                figure.draw(&root).map_err(fail)?;
+                root.present().map_err(|e| fail(e.to_string()))?;
+            }
+            text.into_bytes()
         }
         Some(ImageFormat::Png) => {
-            let root = BitMapBackend::new(path, figure.size()).into_drawing_area();
-            figure.draw(&root).map_err(fail)?;
-            root.present().map_err(|e| fail(e.to_string()))
+            let (w, h) = figure.size();
+            let mut rgb = vec![0u8; w as usize * h as usize * 3];
+            {
+                let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+                figure.draw(&root).map_err(fail)?;
+                root.present().map_err(|e| fail(e.to_string()))?;
+            }
+            png(&rgb, w, h).map_err(|e| fail(e.to_string()))?
         }
-        None => Err(format!(
-            "'{}': a figure must end in .svg or .png",
-            path.display()
-        )),
-    }
+        None => {
+            return Err(format!(
+                "'{}': a figure must end in .svg or .png",
+                path.display()
+            ))
+        }
+    };
+    crate::atomic::write(path, &bytes)
+        .map_err(|e| format!("could not write '{}': {e}", path.display()))
+}
+
+/// An RGB buffer as PNG, with the encoder and settings of plotters' own file output.
+fn png(rgb: &[u8], w: u32, h: u32) -> image::ImageResult<Vec<u8>> {
+    use image::ImageEncoder;
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out).write_image(rgb, w, h, image::ColorType::Rgb8)?;
+    Ok(out)
 }
 
 /// A drawing error as text.

@@ -252,10 +252,11 @@ pub fn run_engine_streaming(
     )
 }
 
-/// A `timeseries.csv` written row by row as the run goes.
+/// A `timeseries.csv` written row by row as the run goes: append-only, each row whole or not
+/// at all ([`crate::atomic::append_whole_line`]; the run's end replaces the file whole).
 struct StreamedTimeseries {
     path: std::path::PathBuf,
-    file: std::io::BufWriter<std::fs::File>,
+    file: std::fs::File,
 }
 
 impl StreamedTimeseries {
@@ -267,10 +268,21 @@ impl StreamedTimeseries {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(fail)?;
         }
-        let mut file = std::io::BufWriter::new(std::fs::File::create(path).map_err(fail)?);
-        output::write_timeseries_header(&mut file, columns)
-            .and_then(|()| std::io::Write::flush(&mut file))
+        // Opened for appending (a cut-back append then leaves no hole), emptied first.
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .and_then(|f| f.set_len(0).map(|()| f))
             .map_err(fail)?;
+        let mut header = Vec::new();
+        if let Err(e) = output::write_timeseries_header(&mut header, columns)
+            .and_then(|()| crate::atomic::append_whole_line(&mut file, &header))
+        {
+            // No header, no file: an empty timeseries.csv is nobody's result.
+            let _ = std::fs::remove_file(path);
+            return Err(fail(e));
+        }
         Ok(Self {
             path: path.to_path_buf(),
             file,
@@ -278,8 +290,9 @@ impl StreamedTimeseries {
     }
 
     fn row(&mut self, row: &Row) -> Result<(), ProtocolError> {
-        output::write_timeseries_row(&mut self.file, row)
-            .and_then(|()| std::io::Write::flush(&mut self.file))
+        let mut line = Vec::new();
+        output::write_timeseries_row(&mut line, row)
+            .and_then(|()| crate::atomic::append_whole_line(&mut self.file, &line))
             .map_err(|source| ProtocolError::Write {
                 path: self.path.display().to_string(),
                 source,

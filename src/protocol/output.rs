@@ -315,13 +315,15 @@ pub fn result_json(
 
 /// Write `timeseries.csv`: cpp, physical time and temperature, a2, collisions, events, then the
 /// observers' columns.
+/// Written whole ([`crate::atomic::write_with`]): it replaces the file the run streamed.
 pub fn write_timeseries(path: &Path, record: &RunRecord) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    write_timeseries_header(&mut w, &record.columns)?;
-    for r in &record.rows {
-        write_timeseries_row(&mut w, r)?;
-    }
-    w.flush()
+    crate::atomic::write_with(path, |mut w| {
+        write_timeseries_header(&mut w, &record.columns)?;
+        for r in &record.rows {
+            write_timeseries_row(&mut w, r)?;
+        }
+        Ok(())
+    })
 }
 
 /// The header line of `timeseries.csv`: the fixed columns, the observers' `columns`, then the
@@ -357,10 +359,10 @@ pub fn write_timeseries_row(w: &mut impl Write, r: &Row) -> std::io::Result<()> 
     writeln!(w, ",{},{}", r.ln_time, r.ln_temperature)
 }
 
-/// Write `result.json` (pretty, keys in the order above).
+/// Write `result.json` (pretty, keys in the order above), whole ([`crate::atomic::write`]).
 pub fn write_result(path: &Path, result: &Value) -> std::io::Result<()> {
     let text = serde_json::to_string_pretty(result).map_err(std::io::Error::other)?;
-    std::fs::write(path, text + "\n")
+    crate::atomic::write(path, (text + "\n").as_bytes())
 }
 
 /// The verdict in plain words, e.g. "stable to vortices; clusters from 140 cpp".

@@ -366,12 +366,15 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
     }
     // One owner per folder: held until this function returns.
     // A scan resumes its own folder and writes into no other command's.
-    let _claim = crate::folder::claim(
+    let claim = crate::folder::claim(
         out,
         crate::folder::Kind::Scan,
         "--out",
         crate::folder::Replace::RefuseNoForce,
     )?;
+    if let Some(note) = claim.note() {
+        progress.notice(&note);
+    }
     let path = out.join(REPLICAS_FILE);
     // An empty file even for a shard with nothing to do (more shards than points), so that
     // `merge` takes every shard's folder.

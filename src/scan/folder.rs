@@ -35,7 +35,7 @@ pub fn check_and_store(
     }
     check_lines(dir, plan, lines, "--out")?;
     if !file.exists() {
-        std::fs::write(&file, plan.to_text()).map_err(|e| {
+        crate::atomic::write(&file, plan.to_text().as_bytes()).map_err(|e| {
             InputError::new("--out", format!("cannot write '{}': {e}", file.display()))
         })?;
     }
@@ -97,6 +97,12 @@ pub fn read_plan(dir: &Path) -> Result<Option<ScanPlan>, InputError> {
             ))
         }
     };
+    // A plan is never empty: 0 bytes are a write cut short by a full disk before scan.json was
+    // written whole (crate::atomic), not a plan to restore; the folder's own scan removes it
+    // (crate::folder::claim), and until then it counts as no plan.
+    if text.is_empty() {
+        return Ok(None);
+    }
     serde_json::from_str::<ScanPlan>(&text)
         .map(Some)
         .map_err(|_| {

@@ -126,7 +126,10 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
     } else {
         crate::folder::Replace::Refuse
     };
-    let _claim = crate::folder::claim(out, crate::folder::Kind::Merge, "--out", replace)?;
+    let claim = crate::folder::claim(out, crate::folder::Kind::Merge, "--out", replace)?;
+    if let Some(note) = claim.note() {
+        notice(&note);
+    }
     // The merged folder is a scan folder like the shards: the plan of the shards that store one.
     if let Some(shard) = shards.iter().find(|s| s.stored_plan) {
         folder::check_and_store(out, &shard.plan, &[])?;

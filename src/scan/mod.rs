@@ -62,4 +62,8 @@ pub enum ScanError {
         /// The parser's message.
         message: String,
     },
+    /// Drawing or writing a figure failed: the plotting module's message, which names the file
+    /// (so it is not said twice, as `Io`'s "{path}: …" would).
+    #[error("{0}")]
+    Figure(String),
 }

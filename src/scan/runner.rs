@@ -4,7 +4,6 @@
 //! line (the machine died mid-write) is reported, removed and its replica rerun.
 
 use std::collections::{HashMap, HashSet};
-use std::io::Write;
 use std::path::Path;
 use std::sync::Mutex;
 
@@ -158,21 +157,18 @@ pub fn read_existing(path: &Path) -> Result<Existing, ScanError> {
     Ok(out)
 }
 
-/// Write `lines` to `path`, one per line, each as it was read (replacing the file; through a
-/// temporary file of this process and a rename, so a reader never sees half a file).
+/// Write `lines` to `path`, one per line, each as it was read (replacing the file whole:
+/// [`crate::atomic::write`], so a reader never sees half a file).
 pub fn write_lines(path: &Path, lines: &[StoredLine]) -> Result<(), ScanError> {
-    let io = |source| ScanError::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    let tmp = path.with_extension(format!("jsonl.tmp.{}", std::process::id()));
     let mut text = String::new();
     for v in lines {
         text.push_str(&v.text);
         text.push('\n');
     }
-    std::fs::write(&tmp, text).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    crate::atomic::write(path, text.as_bytes()).map_err(|source| ScanError::Io {
+        path: path.display().to_string(),
+        source,
+    })
 }
 
 fn scene_of(item: &WorkItem, cfg: &RunConfig) -> Result<Scene, String> {
@@ -288,38 +284,9 @@ pub fn pending(items: &[WorkItem], existing: &[StoredLine]) -> Vec<WorkItem> {
         .collect()
 }
 
-/// A file that a failed append can be cut back on (the real file; a failing one in tests).
-pub trait AppendTarget: Write {
-    /// The length now.
-    fn len_now(&self) -> std::io::Result<u64>;
-    /// Cut back to `len` bytes.
-    fn cut_to(&mut self, len: u64) -> std::io::Result<()>;
-}
-
-impl AppendTarget for std::fs::File {
-    fn len_now(&self) -> std::io::Result<u64> {
-        Ok(self.metadata()?.len())
-    }
-    fn cut_to(&mut self, len: u64) -> std::io::Result<()> {
-        self.set_len(len)
-    }
-}
-
-/// Append `line` (ending in `\n`) whole or not at all: a write that fails part-way (a full
-/// disk) is cut back to where the file ended, so the next line, which another thread may
-/// append at once, never lands on a fragment in the middle of the file (issue 24 item 5: resume
-/// then refused the file). Called under the file's lock.
-pub fn append_whole_line(target: &mut impl AppendTarget, line: &[u8]) -> std::io::Result<()> {
-    let before = target.len_now()?;
-    let written = target.write_all(line).and_then(|()| target.flush());
-    if let Err(e) = written {
-        // Best effort: if even the cut fails, the error that matters is the write's, and
-        // resume repairs a truncated last line.
-        let _ = target.cut_to(before);
-        return Err(e);
-    }
-    Ok(())
-}
+// The whole-line append (a failed write cut back) is the one of `crate::atomic`, which the run's
+// streamed timeseries.csv shares; named here too, where the scan's appends use it.
+pub use crate::atomic::{append_whole_line, AppendTarget};
 
 /// Run `todo` with `cfg.jobs` threads, appending each finished replica's line to `path` and
 /// flushing it at once. `on_done(item)` is called after each item's line is written (the caller

@@ -42,6 +42,8 @@ const LAYERS: &[(&str, u8)] = &[
     ("machine", 2),
     ("precision", 2),
     ("ranges", 2),
+    // Whole files through a temporary name, whole-line appends, the write-failure hook.
+    ("atomic", 2),
     ("error", 1),
 ];
 

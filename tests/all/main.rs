@@ -4,6 +4,7 @@
 
 mod architecture;
 mod ase;
+mod atomic_writes;
 mod bench_cli;
 mod cli_messages;
 mod cli_theory;

@@ -1,7 +1,6 @@
 //! What `bench --trade` writes: `trade.md` (the numbers with the facts a reader needs to weigh
 //! them), the Pareto plot (drawn by [`crate::plot::trade`] from plain numbers) and the files.
 
-use std::io::Write;
 use std::path::Path;
 
 use super::csv::csv;
@@ -129,8 +128,7 @@ pub fn write_all(trade: &Trade, dir: &Path, command: &str) -> Result<(), String>
     std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
     let write = |name: &str, text: &str| -> Result<(), String> {
         let path = dir.join(name);
-        std::fs::File::create(&path)
-            .and_then(|mut f| f.write_all(text.as_bytes()))
+        crate::atomic::write(&path, text.as_bytes())
             .map_err(|e| format!("writing {}: {e}", path.display()))
     };
     write("trade.csv", &csv(trade))?;

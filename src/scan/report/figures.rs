@@ -29,16 +29,9 @@ pub fn write_figures(
         replicas: pts.iter().map(|p| p.bracket.replicas).max().unwrap_or(0),
         cpp: built.report.cpp,
     };
-    let fig = |name: &str, r: DrawResult| {
-        r.map_err(|m| crate::scan::ScanError::Io {
-            path: dir.join(name).display().to_string(),
-            source: std::io::Error::other(m),
-        })
-    };
-    fig(
-        "critical.svg",
-        plot(&dir.join("critical.svg"), pts, &Mode::BOTH, &caption),
-    )?;
+    // The message names the file already (crate::plot::render).
+    let fig = |r: DrawResult| r.map_err(crate::scan::ScanError::Figure);
+    fig(plot(&dir.join("critical.svg"), pts, &Mode::BOTH, &caption))?;
     let mut pairs: Vec<(f64, f64)> = records.iter().map(|r| (r.e, r.phi)).collect();
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     pairs.dedup();
@@ -53,7 +46,7 @@ pub fn write_figures(
     for mode in Mode::BOTH {
         for ext in ["svg", "png"] {
             let name = format!("critical-{}.{ext}", mode.name());
-            fig(&name, plot(&dir.join(&name), pts, &[mode], &caption))?;
+            fig(plot(&dir.join(&name), pts, &[mode], &caption))?;
             let name = format!("growth-{}.{ext}", mode.name());
             let marks = growth_marks(&built.growth, mode);
             let crossings = crossing_marks(&built.crossings, mode);
@@ -68,7 +61,7 @@ pub fn write_figures(
                 theory: &theory,
                 caption: &caption,
             };
-            fig(&name, plot_growth(&dir.join(&name), &figure))?;
+            fig(plot_growth(&dir.join(&name), &figure))?;
         }
     }
     Ok(())

@@ -535,10 +535,10 @@ pub fn write_all(dir: &Path, lines: &[StoredLine]) -> Result<Written, super::Sca
     };
     let path = dir.join("report.json");
     let text = serde_json::to_string_pretty(&built.report).unwrap_or_default() + "\n";
-    std::fs::write(&path, text).map_err(io(&path))?;
+    crate::atomic::write(&path, text.as_bytes()).map_err(io(&path))?;
     let t = markdown::report_md(&built);
     let path = dir.join("report.md");
-    std::fs::write(&path, &t).map_err(io(&path))?;
+    crate::atomic::write(&path, t.as_bytes()).map_err(io(&path))?;
     figures::write_figures(dir, &built, lines)?;
     Ok(Written {
         report: built.report,

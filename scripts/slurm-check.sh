@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Validation of scripts/slurm-scan.sh against a real Slurm: install slurm-wlm and munge (Debian),
 # start a one-node cluster on localhost (the steps are in docs/slurm.md), run a small scan as a
-# 3-shard job array, merge it, and check that the merged report.json equals an unsharded scan's.
+# 3-shard job array, merge it, and check that the merged report.json and report.md equal an
+# unsharded scan's, byte for byte.
 # Stops the daemons it started (by their process ids). Needs root. Exit 0 when they agree.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -56,10 +57,14 @@ SCAN_WAIT=1 BIN=$BIN scripts/slurm-scan.sh "$W/slurm" 3 "${GRID[@]}"
 python3 - "$W" <<'PY'
 import json, sys
 w = sys.argv[1]
-a = json.load(open(f"{w}/slurm/merged/report.json"))["points"]
-b = json.load(open(f"{w}/plain/report.json"))["points"]
-assert a == b, "merged report differs from the unsharded scan"
+# The whole reports, byte for byte: a report is a function of the set of replica lines, whatever
+# order the shards finished and were merged in (issue 24 item 11, docs/scan.md).
+for name in ("report.json", "report.md"):
+    a = open(f"{w}/slurm/merged/{name}", "rb").read()
+    b = open(f"{w}/plain/{name}", "rb").read()
+    assert a == b, f"merged {name} differs from the unsharded scan's"
+points = json.load(open(f"{w}/plain/report.json"))["points"]
 n = sum(1 for _ in open(f"{w}/slurm/merged/replicas.jsonl"))
 assert n == 2 * 3 * 4, n
-print(f"slurm-check: OK: {len(a)} points, {n} replicas, merged report equals the unsharded scan")
+print(f"slurm-check: OK: {len(points)} points, {n} replicas, merged report.json and report.md equal the unsharded scan's byte for byte")
 PY

@@ -157,11 +157,15 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
             if here.is_empty() {
                 continue;
             }
-            let rates: Vec<f64> = here.iter().filter_map(|v| v.growth_rate(mode)).collect();
-            let ls: Vec<f64> = here
+            // Summed in a fixed order (by value), whatever order the lines came in, so that
+            // the mean, std and sem are the same bits for the same set of lines.
+            let mut rates: Vec<f64> = here.iter().filter_map(|v| v.growth_rate(mode)).collect();
+            rates.sort_by(f64::total_cmp);
+            let mut ls: Vec<f64> = here
                 .iter()
                 .map(|v| v.l_over_d_actual.unwrap_or(l))
                 .collect();
+            ls.sort_by(f64::total_cmp);
             let l_actual = ls.iter().sum::<f64>() / ls.len() as f64;
             out.push(GrowthPoint {
                 e,

@@ -29,6 +29,7 @@ mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
 mod pair_correlation;
+mod report_order;
 mod restart;
 mod run_cli;
 mod run_dem;

@@ -452,10 +452,31 @@ pub struct Built {
     pub report: Report,
     /// The engine as the captions name it (with the dem setting).
     pub engine_words: String,
+    /// The lines it was built from, in [`canonical`] order (what the figures read).
+    pub lines: Vec<StoredLine>,
 }
 
-/// Build the report of `lines`.
+/// `lines` in the one order every reduction of a report reads them in: by (e, φ, L/d,
+/// replica), then by the line's text (so that two lines of one key, which a merge of diverging
+/// shards can hold, have one order too). Lines arrive in the order replicas finished (`--jobs`),
+/// a resume appended them or shards were merged, and a floating-point sum depends on its order:
+/// without this, two identical scans gave growth means 1 ulp apart (issue 24 item 11). The
+/// report is a function of the set of lines, byte for byte.
+pub fn canonical(lines: &[StoredLine]) -> Vec<StoredLine> {
+    let mut out = lines.to_vec();
+    out.sort_by(|a, b| {
+        a.e.total_cmp(&b.e)
+            .then(a.phi.total_cmp(&b.phi))
+            .then(a.l_over_d.total_cmp(&b.l_over_d))
+            .then(a.replica.cmp(&b.replica))
+            .then_with(|| a.text.cmp(&b.text))
+    });
+    out
+}
+
+/// Build the report of `lines` (in any order: they are read in [`canonical`] order).
 pub fn build(lines: &[StoredLine]) -> Built {
+    let lines = &canonical(lines)[..];
     let records: Vec<Replica> = lines.iter().map(Replica::of).collect();
     let first = lines.first();
     let engine = first
@@ -494,6 +515,7 @@ pub fn build(lines: &[StoredLine]) -> Built {
         crossings,
         report,
         engine_words,
+        lines: lines.to_vec(),
     }
 }
 
@@ -539,7 +561,7 @@ pub fn write_all(dir: &Path, lines: &[StoredLine]) -> Result<Written, super::Sca
     let t = markdown::report_md(&built);
     let path = dir.join("report.md");
     crate::atomic::write(&path, t.as_bytes()).map_err(io(&path))?;
-    figures::write_figures(dir, &built, lines)?;
+    figures::write_figures(dir, &built, &built.lines)?;
     Ok(Written {
         report: built.report,
         markdown: t,

@@ -79,13 +79,18 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp.{}", std::process::id()))
 }
 
-/// Whether a file name is the temporary file of an interrupted write: `.NAME.tmp.PID` of
-/// [`temp_path`], or `NAME.tmp.PID` of the versions before it (whose replicas.jsonl rewrite
-/// left `replicas.jsonl.tmp.PID` behind on a full disk).
+/// The file a temporary file of an interrupted write was for: `NAME` of `.NAME.tmp.PID`
+/// ([`temp_path`]) or of `NAME.tmp.PID` (the versions before it, whose replicas.jsonl rewrite
+/// left `replicas.jsonl.tmp.PID` behind on a full disk); `None` for any other name.
+pub fn temp_of(name: &str) -> Option<&str> {
+    let (stem, pid) = name.rsplit_once(".tmp.")?;
+    let stem = stem.strip_prefix('.').unwrap_or(stem);
+    (!stem.is_empty() && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())).then_some(stem)
+}
+
+/// Whether a file name is the temporary file of an interrupted write ([`temp_of`]).
 pub fn is_temp(name: &str) -> bool {
-    name.rsplit_once(".tmp.").is_some_and(|(stem, pid)| {
-        !stem.is_empty() && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
-    })
+    temp_of(name).is_some()
 }
 
 /// Write `bytes` to `path` whole or not at all ([`write_with`]).
@@ -241,6 +246,8 @@ mod tests {
             is_temp("replicas.jsonl.tmp.4242"),
             "the older versions' name"
         );
+        assert_eq!(temp_of(".report.json.tmp.12"), Some("report.json"));
+        assert_eq!(temp_of("replicas.jsonl.tmp.4242"), Some("replicas.jsonl"));
         for name in [
             "report.json",
             "scan.lock.77",

@@ -210,10 +210,13 @@ impl Claim {
     }
 }
 
-/// The files our commands write whole and never leave empty (result.json, timeseries.csv with
-/// its header, scan.json, report.json and report.md, the figures, dumps, the bench trade's
-/// files): found with 0 bytes, such a file is what a write cut short by a full disk left before
-/// writes went through [`crate::atomic`]. replicas.jsonl may be empty (a shard with nothing to do).
+/// The files our commands write whole into a folder they claim, none of them ever empty
+/// (result.json, timeseries.csv with its header, scan.json, report.json and report.md, dumps,
+/// the figures of a scan report, of `run --pictures` and of the bench trade, the trade's
+/// tables). Found with 0 bytes, such a file is what a write cut short by a full disk left before
+/// writes went through [`crate::atomic`]. The names are listed here, not guessed from an
+/// extension, so that a user's own files in a `run --out` folder are never touched.
+/// (replicas.jsonl may be empty: a shard with nothing to do.)
 fn never_empty(name: &str) -> bool {
     const WHOLE: [&str; 7] = [
         "result.json",
@@ -224,15 +227,30 @@ fn never_empty(name: &str) -> bool {
         "trade.csv",
         "trade.md",
     ];
+    const FIGURES: [&str; 9] = [
+        "critical",
+        "critical-vortex",
+        "critical-cluster",
+        "growth-vortex",
+        "growth-cluster",
+        "velocity_field",
+        "particles_slab",
+        "spectra",
+        "pareto",
+    ];
+    let figure = |ext: &str| {
+        name.strip_suffix(ext)
+            .is_some_and(|stem| FIGURES.contains(&stem))
+    };
     WHOLE.contains(&name)
-        || name.ends_with(".svg")
-        || name.ends_with(".png")
+        || figure(".svg")
+        || figure(".png")
         || (name.starts_with("dump-") && name.ends_with(".xyz"))
 }
 
 /// Remove from `dir` (and its `replica-NNN` folders) what interrupted writes left: temporary
-/// files of [`crate::atomic`] (`.NAME.tmp.PID`, and the older `replicas.jsonl.tmp.PID`) and
-/// output files with 0 bytes ([`never_empty`]). Called under the folder's lock, so no writer of
+/// files of [`crate::atomic`] for our files (`.NAME.tmp.PID`, and the older
+/// `replicas.jsonl.tmp.PID`) and our files with 0 bytes ([`never_empty`]). Called under the folder's lock, so no writer of
 /// ours is at work there. Returns the paths removed, relative to `dir`, in name order.
 pub fn remove_leftovers(dir: &Path) -> Vec<String> {
     let mut removed = Vec::new();
@@ -254,14 +272,11 @@ pub fn remove_leftovers(dir: &Path) -> Vec<String> {
                 }
                 continue;
             }
-            let leftover = crate::atomic::is_temp(&name)
-                || (meta.len() == 0 && never_empty(&name) && meta.is_file());
-            if leftover && std::fs::remove_file(entry.path()).is_ok() {
-                let empty = if crate::atomic::is_temp(&name) {
-                    ""
-                } else {
-                    " (empty)"
-                };
+            let temp = crate::atomic::temp_of(&name)
+                .is_some_and(|of| of == "replicas.jsonl" || never_empty(of));
+            let empty = meta.len() == 0 && never_empty(&name);
+            if (temp || empty) && meta.is_file() && std::fs::remove_file(entry.path()).is_ok() {
+                let empty = if temp { "" } else { " (empty)" };
                 removed.push(format!("{prefix}{name}{empty}"));
             }
         }
@@ -485,6 +500,8 @@ mod tests {
         // Kept: an empty replicas.jsonl (a shard with nothing to do) and a file of the user's.
         std::fs::write(d.join("replicas.jsonl"), "").unwrap();
         std::fs::write(d.join("notes.txt"), "").unwrap();
+        std::fs::write(d.join("holiday.png"), "").unwrap();
+        std::fs::write(d.join(".notes.txt.tmp.12"), "x").unwrap();
         assert_eq!(
             remove_leftovers(&d),
             vec![
@@ -494,7 +511,17 @@ mod tests {
                 "result.json (empty)",
             ]
         );
-        assert!(d.join("replicas.jsonl").exists() && d.join("notes.txt").exists());
+        for kept in [
+            "replicas.jsonl",
+            "notes.txt",
+            "holiday.png",
+            ".notes.txt.tmp.12",
+        ] {
+            assert!(
+                d.join(kept).exists(),
+                "{kept} is the user's, not a leftover"
+            );
+        }
         assert!(d.join("replica-000").is_dir());
         // A run's folder that holds only leftovers is claimed as empty, with a note.
         let r = tmp("leftover-run");

@@ -572,7 +572,7 @@ fn check_folder(
     points: &[(f64, f64, Vec<f64>)],
     existing: &Existing,
     progress: &dyn Progress,
-) -> Result<(), InputError> {
+) -> Result<(), ScanError> {
     super::folder::check_and_store(&options.out, &plan_of(options, cfg), &existing.lines)?;
     for c in &existing.conflicts {
         progress.notice(&format!("warning: {c}"));

@@ -7,16 +7,14 @@ use std::path::Path;
 use super::grid::replica_seed;
 use super::line::{json_number, StoredLine};
 use super::plan::{ScanPlan, PLAN_FILE};
+use super::ScanError;
 use crate::error::InputError;
 
 /// Check that the replica `lines` of `dir` and its stored plan agree with `plan` (every field
 /// both state, the scan seed checked against each line's replica seed); refuse with one line
-/// naming the option that differs. Then store `plan` when the folder had none.
-pub fn check_and_store(
-    dir: &Path,
-    plan: &ScanPlan,
-    lines: &[StoredLine],
-) -> Result<(), InputError> {
+/// naming the option that differs. Then store `plan` when the folder had none (a write that
+/// fails, a full disk, is a failure while running, not bad input: [`ScanError::Io`]).
+pub fn check_and_store(dir: &Path, plan: &ScanPlan, lines: &[StoredLine]) -> Result<(), ScanError> {
     let file = dir.join(PLAN_FILE);
     if let Some(stored) = read_plan(dir)? {
         if let Some(d) = stored.difference(plan) {
@@ -30,13 +28,15 @@ pub fn check_and_store(
                     d.second,
                     d.option
                 ),
-            ));
+            )
+            .into());
         }
     }
     check_lines(dir, plan, lines, "--out")?;
     if !file.exists() {
-        crate::atomic::write(&file, plan.to_text().as_bytes()).map_err(|e| {
-            InputError::new("--out", format!("cannot write '{}': {e}", file.display()))
+        crate::atomic::write(&file, plan.to_text().as_bytes()).map_err(|source| ScanError::Io {
+            path: file.display().to_string(),
+            source,
         })?;
     }
     Ok(())

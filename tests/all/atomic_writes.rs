@@ -102,7 +102,7 @@ fn assert_disk_full(out: &Output, context: &str) {
         last.starts_with("error: ") && last.contains("No space left on device"),
         "{context}: {err}"
     );
-    assert!(matches!(out.status.code(), Some(1 | 2)), "{context}: {err}");
+    assert_eq!(out.status.code(), Some(1), "{context}: {err}");
 }
 
 /// `command ARGS --out DIR` (DIR in `out`), with the hook set to `k` and `bytes` when given.

@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # Validation of scripts/slurm-scan.sh against a real Slurm: install slurm-wlm and munge (Debian),
 # start a one-node cluster on localhost (the steps are in docs/slurm.md), run a small scan as a
-# 3-shard job array, merge it, and check that the merged report.json and report.md equal an
-# unsharded scan's, byte for byte.
+# 3-shard job array, merge it, and check that the merged report.json equals an unsharded scan's.
 # Stops the daemons it started (by their process ids). Needs root. Exit 0 when they agree.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -59,10 +59,14 @@ SCAN_WAIT=1 BIN=$BIN scripts/slurm-scan.sh "$W/slurm" 3 "${GRID[@]}"
 python3 - "$W" <<'PY'
 import json, sys
 w = sys.argv[1]
-a = json.load(open(f"{w}/slurm/merged/report.json"))["points"]
-b = json.load(open(f"{w}/plain/report.json"))["points"]
-assert a == b, "merged report differs from the unsharded scan"
+# The whole reports, byte for byte: a report is a function of the set of replica lines, whatever
+# order the shards finished and were merged in (issue 24 item 11, docs/scan.md).
+for name in ("report.json", "report.md"):
+    a = open(f"{w}/slurm/merged/{name}", "rb").read()
+    b = open(f"{w}/plain/{name}", "rb").read()
+    assert a == b, f"merged {name} differs from the unsharded scan's"
+points = json.load(open(f"{w}/plain/report.json"))["points"]
 n = sum(1 for _ in open(f"{w}/slurm/merged/replicas.jsonl"))
 assert n == 2 * 3 * 4, n
-print(f"slurm-check: OK: {len(a)} points, {n} replicas, merged report equals the unsharded scan")
+print(f"slurm-check: OK: {len(points)} points, {n} replicas, merged report.json and report.md equal the unsharded scan's byte for byte")
 PY

@@ -7,6 +7,7 @@ use std::path::Path;
 use super::grid::replica_seed;
 use super::line::{json_number, StoredLine};
 use super::plan::{layout_change, layout_of_lines, Known, Layout, ScanPlan, PLAN_FILE};
+use super::ScanError;
 use crate::error::InputError;
 
 /// Check that the replica `lines` of `dir` and its stored plan agree with `plan` (every field
@@ -15,13 +16,14 @@ use crate::error::InputError;
 /// plan's, or with `extend` more sizes or more replicas ([`layout_change`]); a folder whose plan
 /// states no layout (written before it) is compared with what its lines hold. Then store `plan`
 /// when the folder had none, had one without the layout or protocol (an older version's, now
-/// completed), or is extended.
+/// completed), or is extended (a write that fails, a full disk, is a failure while running,
+/// not bad input: [`ScanError::Io`]).
 pub fn check_and_store(
     dir: &Path,
     plan: &ScanPlan,
     lines: &[StoredLine],
     extend: bool,
-) -> Result<(), InputError> {
+) -> Result<(), ScanError> {
     let file = dir.join(PLAN_FILE);
     let stored = read_plan(dir)?;
     if let Some(stored) = &stored {
@@ -45,7 +47,7 @@ pub fn check_and_store(
                         d.option
                     )
                 },
-            ));
+            ).into());
         }
     }
     check_lines(dir, plan, lines, "--out")?;
@@ -73,7 +75,7 @@ pub fn check_and_store(
                     d.option,
                     if grow { " (--extend adds sizes or replicas, never removes them)" } else { "" }
                 ),
-            ));
+            ).into());
         }
         Ok(Layout::Extends(more)) if !extend => {
             let words: Vec<&str> = more.iter().map(|m| m.1.as_str()).collect();
@@ -84,7 +86,7 @@ pub fn check_and_store(
                     words.join("; "),
                     more[0].0
                 ),
-            ));
+            ).into());
         }
         Ok(Layout::Extends(_)) => true,
         Ok(Layout::Same) => false,
@@ -96,14 +98,15 @@ pub fn check_and_store(
                 "'{}' holds no scan to extend: leave --extend out to start one",
                 dir.display()
             ),
-        ));
+        ).into());
     }
     let complete = stored
         .as_ref()
         .is_some_and(|s| s.points.is_some() && s.protocol.is_some());
     if extended || !complete {
-        std::fs::write(&file, plan.to_text()).map_err(|e| {
-            InputError::new("--out", format!("cannot write '{}': {e}", file.display()))
+        crate::atomic::write(&file, plan.to_text().as_bytes()).map_err(|source| ScanError::Io {
+            path: file.display().to_string(),
+            source,
         })?;
     }
     Ok(())
@@ -185,6 +188,12 @@ pub fn read_plan(dir: &Path) -> Result<Option<ScanPlan>, InputError> {
             ))
         }
     };
+    // A plan is never empty: 0 bytes are a write cut short by a full disk before scan.json was
+    // written whole (crate::atomic), not a plan to restore; the folder's own scan removes it
+    // (crate::folder::claim), and until then it counts as no plan.
+    if text.is_empty() {
+        return Ok(None);
+    }
     serde_json::from_str::<ScanPlan>(&text)
         .map(Some)
         .map_err(|_| {

@@ -4,6 +4,7 @@
 
 mod architecture;
 mod ase;
+mod atomic_writes;
 mod bench_cli;
 mod cli_messages;
 mod cli_theory;
@@ -29,6 +30,7 @@ mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
 mod pair_correlation;
+mod report_order;
 mod repository;
 mod restart;
 mod run_cli;

@@ -461,6 +461,26 @@ pub struct Built {
     pub report: Report,
     /// The engine as the captions name it (with the dem setting).
     pub engine_words: String,
+    /// The lines it was built from, in [`canonical`] order (what the figures read).
+    pub lines: Vec<StoredLine>,
+}
+
+/// `lines` in the one order every reduction of a report reads them in: by (e, φ, L/d,
+/// replica), then by the line's text (so that two lines of one key, which a merge of diverging
+/// shards can hold, have one order too). Lines arrive in the order replicas finished (`--jobs`),
+/// a resume appended them or shards were merged, and a floating-point sum depends on its order:
+/// without this, two identical scans gave growth means 1 ulp apart (issue 24 item 11). The
+/// report is a function of the set of lines, byte for byte.
+pub fn canonical(lines: &[StoredLine]) -> Vec<StoredLine> {
+    let mut out = lines.to_vec();
+    out.sort_by(|a, b| {
+        a.e.total_cmp(&b.e)
+            .then(a.phi.total_cmp(&b.phi))
+            .then(a.l_over_d.total_cmp(&b.l_over_d))
+            .then(a.replica.cmp(&b.replica))
+            .then_with(|| a.text.cmp(&b.text))
+    });
+    out
 }
 
 /// The records of `lines`, each planned for at least the replicas its point has in `layout`
@@ -479,9 +499,10 @@ fn planned_records(lines: &[StoredLine], layout: &[PlanPoint]) -> Vec<Replica> {
         .collect()
 }
 
-/// Build the report of `lines`; `layout` (the folder's plan, or empty) says what each point
-/// was planned to hold.
+/// Build the report of `lines` (in any order: they are read in [`canonical`] order); `layout`
+/// (the folder's plan, or empty) says what each point was planned to hold.
 pub fn build(lines: &[StoredLine], layout: &[PlanPoint]) -> Built {
+    let lines = &canonical(lines)[..];
     let records = planned_records(lines, layout);
     let first = lines.first();
     let engine = first
@@ -535,6 +556,7 @@ pub fn build(lines: &[StoredLine], layout: &[PlanPoint]) -> Built {
         crossings,
         report,
         engine_words,
+        lines: lines.to_vec(),
     }
 }
 
@@ -581,11 +603,11 @@ pub fn write_all(
     };
     let path = dir.join("report.json");
     let text = serde_json::to_string_pretty(&built.report).unwrap_or_default() + "\n";
-    std::fs::write(&path, text).map_err(io(&path))?;
+    crate::atomic::write(&path, text.as_bytes()).map_err(io(&path))?;
     let t = markdown::report_md(&built);
     let path = dir.join("report.md");
-    std::fs::write(&path, &t).map_err(io(&path))?;
-    figures::write_figures(dir, &built, lines)?;
+    crate::atomic::write(&path, t.as_bytes()).map_err(io(&path))?;
+    figures::write_figures(dir, &built, &built.lines)?;
     Ok(Written {
         report: built.report,
         markdown: t,

@@ -98,7 +98,8 @@ pub fn check_and_store(
                 "'{}' holds no scan to extend: leave --extend out to start one",
                 dir.display()
             ),
-        ).into());
+        )
+        .into());
     }
     let complete = stored
         .as_ref()

@@ -20,6 +20,7 @@ mod edmd;
 mod engine_contract;
 mod example_scene;
 mod extremes;
+mod faults;
 mod figures;
 mod folder_guard;
 mod golden;

@@ -39,6 +39,9 @@ fn lines() -> Vec<String> {
                     "haff_rate_measured": 0.3 + rng.random_range(-0.05..0.05),
                     "l_over_d_actual": l + rng.random_range(-0.01..0.01),
                     "growth": growth,
+                    // One scan's identity on every line (a merge refuses folders that state
+                    // none, or different ones: docs/scan.md, "Resume and extend").
+                    "scan_seed": 7, "protocol": "0123456789abcdef",
                 });
                 out.push(line.to_string());
             }

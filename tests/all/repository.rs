@@ -173,3 +173,50 @@ fn every_script_answers_help_with_its_usage_and_does_no_work() {
         }
     }
 }
+
+#[test]
+fn every_test_docs_reliability_names_exists() {
+    // docs/reliability.md names, for each promise, the tests that hold it: `module::test` of
+    // tests/all/module.rs, or `src/path.rs::test` for a unit test. A renamed or removed test
+    // must not leave a promise pointing at nothing.
+    let root = source_dir();
+    let Ok(text) = std::fs::read_to_string(root.join("docs/reliability.md")) else {
+        println!(
+            "skipped: no docs/reliability.md under {} (a carried test binary)",
+            root.display()
+        );
+        return;
+    };
+    let mut named = 0;
+    let mut missing = Vec::new();
+    for (k, span) in text.split('`').enumerate() {
+        let Some((place, test)) = span.rsplit_once("::") else {
+            continue;
+        };
+        let is_name = |s: &str| {
+            !s.is_empty()
+                && s.chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        };
+        if k % 2 == 0 || !is_name(test) {
+            continue;
+        }
+        let file = if place.starts_with("src/") && place.ends_with(".rs") {
+            root.join(place)
+        } else if is_name(place) {
+            root.join("tests/all").join(format!("{place}.rs"))
+        } else {
+            continue;
+        };
+        named += 1;
+        let source = std::fs::read_to_string(&file).unwrap_or_default();
+        if !source.contains(&format!("fn {test}(")) {
+            missing.push(span.to_string());
+        }
+    }
+    assert!(named >= 30, "only {named} tests named");
+    assert!(
+        missing.is_empty(),
+        "docs/reliability.md names tests that do not exist: {missing:?}"
+    );
+}

@@ -98,15 +98,31 @@ impl Default for Scene {
     }
 }
 
+/// A scene file that TOML or the scene's keys reject, as one line with its place:
+/// `FILE:LINE:COLUMN: not a valid scene: MESSAGE (at `THE LINE`)`, the line quoted so that the
+/// key is named (the toml crate's message says "duplicate key" or "invalid type: string \"2096\",
+/// expected usize" without it; issue 27 item 2).
+pub fn scene_file_error(file: &str, text: &str, err: &toml::de::Error) -> InputError {
+    let message = err.message().replace('\n', " ");
+    let Some(span) = err.span() else {
+        return InputError::new(file, format!("not a valid scene: {message}"));
+    };
+    let start = span.start.min(text.len());
+    let line_start = text[..start].rfind('\n').map_or(0, |k| k + 1);
+    let line_end = text[start..].find('\n').map_or(text.len(), |k| start + k);
+    let line = text[..start].matches('\n').count() + 1;
+    let column = text[line_start..start].chars().count() + 1;
+    let quoted = text[line_start..line_end].trim();
+    InputError::new(
+        &format!("{file}:{line}:{column}"),
+        format!("not a valid scene: {message} (at `{quoted}`)"),
+    )
+}
+
 impl Scene {
     /// Parse a scene from TOML text (unknown keys refused, naming the file).
     pub fn from_toml(text: &str, file: &str) -> Result<Self, InputError> {
-        toml::from_str(text).map_err(|e| {
-            InputError::new(
-                file,
-                format!("not a valid scene: {}", e.message().replace('\n', " ")),
-            )
-        })
+        toml::from_str(text).map_err(|e| scene_file_error(file, text, &e))
     }
 
     /// Check every value (naming the option to change) and fill in both N and L/d.
@@ -129,7 +145,7 @@ impl Scene {
             (Some(_), Some(_)) => {
                 return Err(InputError::new(
                     "--n",
-                    "give either --n or --l-over-d, not both",
+                    "give either --n or --l-over-d (in a scene file: n or l_over_d), not both",
                 ))
             }
             (Some(n), None) => n,

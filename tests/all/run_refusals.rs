@@ -448,3 +448,45 @@ fn each_refusal_names_the_option_the_user_typed() {
         "",
     );
 }
+
+#[test]
+fn a_bad_scene_file_is_one_line_with_its_file_line_column_and_the_key() {
+    // Issue 27 item 2: the toml crate's messages ("duplicate key", "invalid type: string
+    // \"2096\", expected usize") lost the place; now FILE:LINE:COLUMN and the line itself.
+    let dir = scratch("bad-scene-files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        (
+            "type.toml",
+            "e = 0.3\nn = \"2096\"\n",
+            ":2:5:",
+            "`n = \"2096\"`",
+        ),
+        (
+            "dup.toml",
+            "e = 0.3\ncpp = 50\ne = 0.4\n",
+            ":3:1:",
+            "`e = 0.4`",
+        ),
+        ("unknown.toml", "e = 0.3\nnn = 20\n", ":2:1:", "`nn = 20`"),
+    ];
+    for (name, text, place, quoted) in cases {
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        let out = crate::common::bin().arg("run").arg(&file).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{name}: {stderr}");
+        assert!(
+            stderr.contains(&format!("{name}{place}")),
+            "{name}: {stderr}"
+        );
+        assert!(stderr.contains(quoted), "{name}: {stderr}");
+    }
+    // Both sizes in one scene file: the message names the scene keys too.
+    let file = dir.join("both.toml");
+    std::fs::write(&file, "n = 100\nl_over_d = 10\n").unwrap();
+    let out = crate::common::bin().arg("run").arg(&file).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("n or l_over_d"), "{stderr}");
+}

@@ -123,7 +123,7 @@ fn scene_file_keys(args: &RunArgs) -> Result<Option<(String, BTreeSet<String>)>,
     let text = std::fs::read_to_string(path)
         .map_err(|e| InputError::new(&name, format!("cannot read the scene file: {e}")))?;
     let table: toml::Table = toml::from_str(&text)
-        .map_err(|e| InputError::new(&name, format!("not a valid scene: {}", e.message())))?;
+        .map_err(|e| crate::protocol::scene::scene_file_error(&name, &text, &e))?;
     Ok(Some((name, table.keys().cloned().collect())))
 }
 

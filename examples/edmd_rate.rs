@@ -1,7 +1,9 @@
 //! Collisions per second of the edmd engine on one core, for BENCHMARKS.md: elastic melt of 10
 //! cpp first (untimed), then `EPP` collisions per particle timed, the way the DynamO recipe in
 //! (docs/peers/dynamo.md) times `dynarun`. Usage:
-//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL] [TC]`.
+//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL] [TC|off] [K]`
+//! (K: at most K cells per particle, `inf` for the uncapped grid; default the engine's,
+//! `granhcs_gpu::cells::CELLS_PER_PARTICLE`).
 
 use std::time::Instant;
 
@@ -32,6 +34,7 @@ struct Case {
     rescale: bool,
     cell: f64,
     tc: Option<f64>,
+    k: f64,
 }
 
 fn run<Q: EventQueue>(case: &Case, q: Q) {
@@ -43,10 +46,12 @@ fn run<Q: EventQueue>(case: &Case, q: Q) {
         rescale,
         cell,
         tc,
+        k,
     } = *case;
     let state = initial_state(n, phi, 1.0, 1).expect("initial state");
     let config = EdmdConfig {
         min_cell_side: cell,
+        cells_per_particle: k,
         ..EdmdConfig::elastic()
     };
     let mut sim = Edmd::new(&state, config, q).expect("engine");
@@ -97,7 +102,14 @@ fn main() {
     let queue = get(5, "heap");
     let rescale = get(6, "rescale") == "rescale";
     let cell: f64 = get(7, "1.0").parse().expect("cell side");
-    let tc: Option<f64> = a.get(8).map(|t| t.parse().expect("tc"));
+    let tc: Option<f64> = a
+        .get(8)
+        .filter(|t| t.as_str() != "off")
+        .map(|t| t.parse().expect("tc"));
+    let k: f64 = match a.get(9) {
+        Some(k) => k.parse().expect("K"),
+        None => granhcs_gpu::cells::CELLS_PER_PARTICLE,
+    };
     let case = Case {
         n,
         phi,
@@ -106,6 +118,7 @@ fn main() {
         rescale,
         cell,
         tc,
+        k,
     };
     match queue.as_str() {
         "calendar" => run(&case, CalendarQueue::new()),

@@ -23,9 +23,11 @@
 //! - [`dump`]: particle dumps, extended XYZ (read and write) and LAMMPS text dumps (read).
 //! - [`error`]: the input error shared by all modules.
 //! - [`folder`]: output folders: which one a command may write, its lock.
+//! - [`cells`]: the one rule for every cell grid's size (cells per side, O(N) cells).
 //! - [`ranges`]: the accepted ranges of e and φ, checked by the CLI and scene files alike.
 
 pub mod bench;
+pub mod cells;
 pub mod cli;
 pub mod dem;
 pub mod detector;

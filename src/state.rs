@@ -229,27 +229,45 @@ pub fn maxwellian_velocities(n: usize, t0: f64, rng: &mut impl Rng) -> Vec<DVec3
     state.velocities
 }
 
-/// Cells per side of the grid that random sequential placement uses for its overlap test: cells
-/// of side ≥ d, so overlaps are only possible with the 27 surrounding cells, at most 2^10 per side.
-/// Its memory grows as (L/d)³, not N: the admission (`engine::admission`) counts it from here.
-pub fn placement_cells_per_side(box_length: f64) -> usize {
-    (box_length.floor() as usize).clamp(1, 1 << 10)
+/// Cells per side of the grid that random sequential placement uses for its overlap test for
+/// `n` spheres in a box of side `box_length`: the one rule of [`crate::cells`] (cells of side
+/// ≥ d, so overlaps are only possible with the 27 surrounding cells; at most k·N cells, at most
+/// 2^10 per side), so a dilute box costs O(N), not (L/d)³. The admission
+/// (`engine::admission`) counts it from here.
+pub fn placement_cells_per_side(box_length: f64, n: usize) -> usize {
+    crate::cells::cells_per_side(box_length, 1.0, n, 1 << 10) as usize
 }
 
-/// Random sequential placement of unit spheres with a cell grid for the overlap test.
+/// Random sequential placement of unit spheres with a cell grid for the overlap test: one head
+/// per cell and one link per sphere (4 B each; a `Vec` per cell was 24 B of header per cell).
+/// The cells only make the test fast: it rejects a candidate that overlaps any placed sphere,
+/// whatever the grid, so the positions are those of the plain all-pairs test for a seed.
 fn random_positions(
     n: usize,
     box_length: f64,
     rng: &mut impl Rng,
 ) -> Result<Vec<DVec3>, StateError> {
-    let cells_per_side = placement_cells_per_side(box_length);
+    let cells_per_side = placement_cells_per_side(box_length, n);
+    random_positions_on(n, box_length, cells_per_side, rng)
+}
+
+/// [`random_positions`] on a grid of `cells_per_side` (below 3: the all-pairs test, the control
+/// its unit test compares the grid's placements with).
+fn random_positions_on(
+    n: usize,
+    box_length: f64,
+    cells_per_side: usize,
+    rng: &mut impl Rng,
+) -> Result<Vec<DVec3>, StateError> {
+    const NONE: u32 = u32::MAX;
     let cell_side = box_length / cells_per_side as f64;
     let cell_of = |x: DVec3| -> [usize; 3] {
         let c = |v: f64| ((v / cell_side) as usize).min(cells_per_side - 1);
         [c(x.x), c(x.y), c(x.z)]
     };
     let index = |c: [usize; 3]| (c[0] * cells_per_side + c[1]) * cells_per_side + c[2];
-    let mut cells: Vec<Vec<u32>> = vec![Vec::new(); cells_per_side.pow(3)];
+    let mut head: Vec<u32> = vec![NONE; cells_per_side.pow(3)];
+    let mut next: Vec<u32> = Vec::with_capacity(n);
     let mut positions: Vec<DVec3> = Vec::with_capacity(n);
     // At φ = 0.3 random sequential addition needs a few tries per sphere at the end; 1000 per
     // sphere on average is far beyond that, so running out means the density is unreachable.
@@ -287,12 +305,14 @@ fn random_positions(
                             (c[1] + dy) % cells_per_side,
                             (c[2] + dz) % cells_per_side,
                         ];
-                        for &j in &cells[index(nc)] {
+                        let mut j = head[index(nc)];
+                        while j != NONE {
                             let r = minimum_image(x - positions[j as usize], box_length);
                             if r.length_squared() < 1.0 {
                                 found = true;
                                 break 'outer;
                             }
+                            j = next[j as usize];
                         }
                     }
                 }
@@ -300,7 +320,9 @@ fn random_positions(
             found
         };
         if !overlaps {
-            cells[index(c)].push(positions.len() as u32);
+            let cell = index(c);
+            next.push(head[cell]);
+            head[cell] = positions.len() as u32;
             positions.push(x);
         }
     }
@@ -348,6 +370,32 @@ fn fcc_positions(n: usize, box_length: f64, rng: &mut impl Rng) -> Result<Vec<DV
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn placement_on_the_capped_grid_is_the_all_pairs_placement() {
+        // N = 60 at φ = 0.002 (L = 25 d): the cap leaves 9 cells per side of the 25 that fit;
+        // the all-pairs test (1 cell), the capped grid and the uncapped one (25 per side) accept
+        // the same candidates, so the same seed places the same spheres, bit for bit.
+        let (n, phi) = (60, 0.002);
+        let l = box_length_for(n, phi);
+        assert_eq!(placement_cells_per_side(l, n), 9);
+        let place = |per_side: usize| {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+            random_positions_on(n, l, per_side, &mut rng).unwrap()
+        };
+        let all_pairs = place(1);
+        assert_eq!(place(9), all_pairs);
+        assert_eq!(place(l.floor() as usize), all_pairs);
+        // Dense enough that candidates are rejected (φ = 0.3, the grid uncapped there), too.
+        let (n, phi) = (400, 0.3);
+        let l = box_length_for(n, phi);
+        let mut a = rand::rngs::StdRng::seed_from_u64(4);
+        let mut b = rand::rngs::StdRng::seed_from_u64(4);
+        assert_eq!(
+            random_positions_on(n, l, placement_cells_per_side(l, n), &mut a).unwrap(),
+            random_positions_on(n, l, 1, &mut b).unwrap()
+        );
+    }
 
     #[test]
     fn a_fresh_state_has_exact_temperature_zero_momentum_and_no_overlaps() {

@@ -406,7 +406,7 @@ pub struct Sizes {
     pub dt: f64,
     /// The default skin ([`auto_skin`]).
     pub skin: f64,
-    /// Cells per replica (cells_per_side³, side ≥ d + skin, as `run_parameters`).
+    /// Cells per replica (cells_per_side³ by `dem::setup::cells_per_side`, as `run_parameters`).
     pub cells_per_replica: f64,
     /// Mean neighbour-list length: pairs within d + skin in a uniform gas, n·4π/3·(d + skin)³
     /// (an underestimate by about the contact value of g(r), χ(φ), near the surface).
@@ -453,8 +453,8 @@ impl Sizes {
         let dt = contact_time_for_softness(c.softness, c.phi, T0) / c.steps_per_contact;
         let skin = auto_skin(dt, density, T0);
         let radius = 1.0 + skin;
-        let side = (box_length / radius).floor().clamp(1.0, 256.0);
-        let cells_per_replica = side.powi(3);
+        let cells_per_replica =
+            crate::cells::cells(crate::dem::setup::cells_per_side(box_length, radius, c.n));
         let list_entries = density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
         let candidates = 27.0_f64.min(cells_per_replica) * c.n as f64 / cells_per_replica;
         let draws = (c.n * c.replicas) as f64;

@@ -70,8 +70,9 @@ impl BenchPlan {
     /// The plan through the one admission ([`crate::engine::admission::admit`]) before any
     /// state is melted: per dem point (its own softness and steps for the cost model), every
     /// system's engines, each run for the melt, the warm-up and its windows, all of a system's
-    /// engines alive at once (their windows interleave). Refuses naming `--n` or `--cpp`.
-    pub fn admit(&self) -> Result<(), crate::error::InputError> {
+    /// engines alive at once (their windows interleave). Refuses naming `--n` or `--cpp`
+    /// (the time only without `no_time_limit`, `--no-time-limit`).
+    pub fn admit(&self, no_time_limit: bool) -> Result<(), crate::error::InputError> {
         use crate::engine::admission::{admit, Request, Work};
         let melt_cpp = crate::protocol::Scene::default().melt_cpp;
         let windows_cpp = self.warmup_cpp + self.cpp * self.repeats.max(1) as f64;
@@ -112,6 +113,7 @@ impl BenchPlan {
                         held: Some(held),
                         size_option: "--n",
                         cpp_option: "--cpp",
+                        no_time_limit,
                     },
                     crate::machine::mem_available_bytes(),
                 )?;

@@ -206,6 +206,17 @@ pub struct TcArgs {
     pub tc: Option<f64>,
 }
 
+/// `--no-time-limit`, as every command that admits work takes it (`run`, `scan`, `bench`): the
+/// one admission (`engine::admission::admit`) then says a prediction beyond its bound instead of
+/// refusing it.
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct AdmissionArgs {
+    /// Run even when the predicted wall time is beyond the 7-day bound of the admission (the
+    /// prediction is still printed; memory that does not fit is still refused) [default: off].
+    #[arg(long)]
+    pub no_time_limit: bool,
+}
+
 /// The engine options `run` and `scan` share (flattened into both; `bench` takes the dem
 /// settings as LISTs and flattens `DeviceArgs`). Their help texts say each default in one
 /// `[default: …]` (tests/all/cli_messages.rs holds them to the code's constants).

@@ -12,7 +12,7 @@ use crate::bench::device::Device;
 use crate::bench::plan::{BenchPlan, DemPoint, System};
 use crate::bench::trade::{self, TradePlan};
 use crate::bench::{run_plan, table_header, table_line};
-use crate::cli::args::{parse_list, DeviceArgs, TcArgs};
+use crate::cli::args::{parse_list, AdmissionArgs, DeviceArgs, TcArgs};
 use crate::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use crate::error::InputError;
 use crate::precision::Precision;
@@ -79,6 +79,9 @@ pub struct BenchArgs {
     /// `--adapter` (dem-gpu) and `--max-neighbours` (dem), as `run`'s.
     #[command(flatten)]
     pub device: DeviceArgs,
+    /// `--no-time-limit`, shared by run, scan and bench.
+    #[command(flatten)]
+    pub admission: AdmissionArgs,
     /// Seed of the initial state [default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
@@ -333,7 +336,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             return Err(InputError::new(flag.0, "applies to --trade only").into());
         }
     }
-    plan.admit()?;
+    plan.admit(args.admission.no_time_limit)?;
     let wants_gpu = plan.engines.contains(&EngineKind::DemGpu);
     let device = Device::open(wants_gpu, plan.adapter.as_deref());
     let table = args.format == BenchFormat::Table;
@@ -482,7 +485,7 @@ fn run_trade(
     let command: String = std::env::args()
         .skip(1)
         .fold("granhcs-gpu".to_string(), |acc, a| acc + " " + &a);
-    trade_plan.admit()?;
+    trade_plan.admit(args.admission.no_time_limit)?;
     let result = trade::measure(&trade_plan, &device, |line| eprintln!("trade: {line}"))
         .map_err(|e| anyhow::anyhow!("bench --trade: {e}"))?;
     trade::report::write_all(&result, out, &command)

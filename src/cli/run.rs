@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::ValueEnum;
 
-use crate::cli::args::{DemArgs, TcArgs};
+use crate::cli::args::{AdmissionArgs, DemArgs, TcArgs};
 use crate::engine::{admission, run_replicas_streaming, EngineOptions};
 use crate::error::InputError;
 use crate::protocol::dem::DemSettings;
@@ -105,6 +105,9 @@ pub struct RunArgs {
     /// [default: 1].
     #[arg(long, value_name = "B")]
     pub replicas: Option<usize>,
+    /// `--no-time-limit`, shared by run, scan and bench.
+    #[command(flatten)]
+    pub admission: AdmissionArgs,
 }
 
 /// The engine options of `run` as the engine layer takes them.
@@ -390,6 +393,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             held: None,
             size_option: n_option,
             cpp_option: "--cpp",
+            no_time_limit: args.admission.no_time_limit,
         },
         crate::machine::mem_available_bytes(),
     )?;
@@ -460,9 +464,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             String::new()
         }
     );
-    if let Some(line) = cost_note {
-        outln!("{line}");
-    }
+    outln!("{cost_note}");
     let (spec, notes) = options.spec(kind)?;
     for line in notes {
         outln!("{line}");

@@ -13,7 +13,7 @@ use std::sync::Mutex;
 
 use clap::ValueEnum;
 
-use crate::cli::args::{parse_list, scan_error, DemArgs, TcArgs};
+use crate::cli::args::{parse_list, scan_error, AdmissionArgs, DemArgs, TcArgs};
 use crate::protocol::engine::EngineChoice;
 use crate::scan::bisect::Tolerance;
 use crate::scan::driver::{run_scan, Progress, ScanOptions};
@@ -135,6 +135,9 @@ pub struct ScanArgs {
     /// `--tc` (edmd's TC model), shared by run, scan and bench.
     #[command(flatten)]
     pub collapse: TcArgs,
+    /// `--no-time-limit`, shared by run, scan and bench.
+    #[command(flatten)]
+    pub admission: AdmissionArgs,
     /// Output folder (created if missing; its parent must exist). Rerunning with the same
     /// arguments resumes from DIR/replicas.jsonl.
     #[arg(long)]
@@ -194,6 +197,7 @@ impl ScanArgs {
             },
             jobs: self.jobs,
             tc: self.collapse.tc,
+            no_time_limit: self.admission.no_time_limit,
             out: self.out.clone(),
         })
     }

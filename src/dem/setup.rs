@@ -136,7 +136,7 @@ pub fn run_parameters<R: Real>(
         });
     }
     let n = state.n();
-    let cells_per_side = cells_per_side(l, list_radius);
+    let cells_per_side = cells_per_side(l, list_radius, n);
     let n_cells = cells_per_side.pow(3);
     let (stencil_start, stencil_width) = if cells_per_side >= 3 {
         (cells_per_side - 1, 3)
@@ -193,11 +193,14 @@ pub fn initial_positions<R: Real>(state: &ParticleState, sim: &SimParams<R>) -> 
         .collect()
 }
 
-/// Cells per side of the contact search's grid in a box of side `l`: cells of side ≥ the list
-/// radius d + skin, at most 2^24 cells (N = 10⁶ at φ = 0.05 needs 4.7·10⁶). Its memory grows as
-/// (L/d)³, not N: the admission (`engine::admission`) counts it from here.
-pub fn cells_per_side(l: f64, list_radius: f64) -> u32 {
-    ((l / list_radius).floor() as u32).clamp(1, 256)
+/// Cells per side of the contact search's grid for `n` particles in a box of side `l`: the one
+/// rule of [`crate::cells`] (cells of side ≥ the list radius d + skin, at most k·N cells, so a
+/// dilute box costs O(N); at most 2^24 cells, 256 per side, which keeps a batch's cell arrays
+/// within a device's storage-binding limits: N = 10⁶ at φ = 0.05 needs 4.7·10⁶). Fewer than 3
+/// per side are searched whole (`stencil_width`). The admission (`engine::admission`) and
+/// dem-gpu's cost model (`bench::gpu_cost`) count it from here.
+pub fn cells_per_side(l: f64, list_radius: f64, n: usize) -> u32 {
+    crate::cells::cells_per_side(l, list_radius, n, 256)
 }
 
 /// Neighbour-list slots per particle for `n` particles in a box of side `l`: twice the expected

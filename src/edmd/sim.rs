@@ -100,6 +100,9 @@ pub struct EdmdConfig {
     /// prediction; see BENCHMARKS.md for the measured best. Ignored where it would leave fewer
     /// than 3 cells per side.
     pub min_cell_side: f64,
+    /// At most this many cells per particle ([`crate::cells::CELLS_PER_PARTICLE`] by default;
+    /// infinite: the uncapped grid of ⌊L/d⌋³ cells, the control in tests/all/edmd.rs).
+    pub cells_per_particle: f64,
 }
 
 impl EdmdConfig {
@@ -110,6 +113,7 @@ impl EdmdConfig {
             tc: None,
             collapse: CollapseCriterion::default(),
             min_cell_side: DEFAULT_MIN_CELL_SIDE,
+            cells_per_particle: crate::cells::CELLS_PER_PARTICLE,
         }
     }
 }
@@ -192,18 +196,24 @@ impl<Q: EventQueue> std::fmt::Debug for Edmd<Q> {
     }
 }
 
-/// Cells per side of the engine's grid in a box of side `l`: cells at least `min_cell_side` (and
-/// d) wide, at least 3 per side (`None`: the box is under 3 d), at most 2^10 per side (10⁹
-/// cells; bigger boxes still work with wider cells). The grid's memory grows as (L/d)³, not N:
-/// the admission (`engine::admission`) counts it from here.
-pub fn cells_per_side(l: f64, min_cell_side: f64) -> Option<u32> {
-    let per_side = if l.is_finite() { l.floor() as u64 } else { 0 };
-    if per_side < 3 {
+/// Cells per side of the engine's grid for `n` particles in a box of side `l`: the one rule of
+/// [`crate::cells`] (cells at least `min_cell_side` wide, and d; at most `cells_per_particle`
+/// cells per particle, at most 2^10 per side so that a cell index fits a u32), and at least 3
+/// per side, which the 27-cell stencil needs to visit 27 distinct cells (`None`: the box is
+/// under 3 d). Where `min_cell_side` leaves fewer than 3 cells, cells of side d are used.
+pub fn cells_per_side(
+    l: f64,
+    min_cell_side: f64,
+    n: usize,
+    cells_per_particle: f64,
+) -> Option<u32> {
+    if !(l.is_finite() && l >= 3.0) {
         return None;
     }
-    let wide = (l / min_cell_side.max(1.0)).floor() as u64;
-    let per_side = if wide >= 3 { wide } else { per_side };
-    Some(per_side.min(1024) as u32)
+    let rule = |side: f64| crate::cells::cells_per_side_with(l, side, n, cells_per_particle, 1024);
+    let wide = rule(min_cell_side.max(1.0));
+    let per_side = if wide >= 3 { wide } else { rule(1.0) };
+    Some(per_side.max(3))
 }
 
 impl<Q: EventQueue> Edmd<Q> {
@@ -213,9 +223,9 @@ impl<Q: EventQueue> Edmd<Q> {
             return Err(EdmdError::Restitution(config.restitution));
         }
         let l = state.box_length;
-        let per_side = cells_per_side(l, config.min_cell_side)
-            .ok_or(EdmdError::BoxTooSmall { box_length: l })?;
         let n = state.n();
+        let per_side = cells_per_side(l, config.min_cell_side, n, config.cells_per_particle)
+            .ok_or(EdmdError::BoxTooSmall { box_length: l })?;
         let mut grid = CellGrid::new(l, per_side, n);
         let mut p = Vec::with_capacity(n);
         let mut cell = Vec::with_capacity(n);

@@ -9,7 +9,8 @@
 //! Cell grids are counted from the engines' own sizing functions ([`crate::state::
 //! placement_cells_per_side`], [`crate::edmd::sim::cells_per_side`], [`crate::dem::setup::
 //! cells_per_side`] and [`crate::dem::setup::max_neighbours`]), so the estimate follows the
-//! code: they grow as (L/d)³, not as N, which is what makes a dilute box expensive today.
+//! code. All of them stand on the one rule of [`crate::cells`]: at most k·N cells, so a grid's
+//! memory is O(N) at any density and a dilute box is as cheap as a dense one of the same N.
 
 use super::cost::{self, AdapterProfile, CostQuery};
 use super::EngineOptions;
@@ -17,12 +18,17 @@ use crate::error::InputError;
 use crate::protocol::engine::EngineKind;
 use crate::ranges::shown;
 
-/// Longest predicted wall time a run accepts: one year. Beyond it a run is a typo or a
-/// misunderstanding of cpp (`--cpp 1e30` would take 10²⁷ s), never a plan.
-pub const MAX_PREDICTED_S: f64 = 365.25 * 86_400.0;
+/// Longest predicted wall time a command accepts without `--no-time-limit`: 7 days. That is
+/// the longest job most cluster queues take (a Slurm partition's usual MaxTime) and 300 times the
+/// longest plan this project runs (the paper's Figs. 3–4 by bisection at R = 50, 21 min on 2
+/// cores); a run predicted longer is a typo or a misreading of cpp (`--cpp 1e308` is 10²⁹⁷
+/// years), or a plan that belongs in shards (`scan --shard`) or is asked for on purpose with
+/// `--no-time-limit`. The cost model is within a factor of about 2 of measured rates
+/// (BENCHMARKS.md), far inside the margin between a plan and a typo.
+pub const MAX_PREDICTED_S: f64 = 7.0 * 86_400.0;
 
-/// A predicted wall time above this is said in one line before the run (one minute).
-pub const NOTE_PREDICTED_S: f64 = 60.0;
+/// [`MAX_PREDICTED_S`] in the words the refusals use.
+const BOUND_WORDS: &str = "the 7-day bound (docs/run.md, \"Admission\")";
 
 /// Bytes per particle of the edmd engine beyond its cell grid: 290 B peak resident at N = 10⁷,
 /// φ = 0.05 (issue 19's VmHWM: state, particles, event queue, cells), less that box's grid
@@ -45,13 +51,14 @@ pub const DEM_BYTES_PER_SLOT: f64 = 9.0;
 /// scratch (one u32 per cell at its first level).
 pub const DEM_BYTES_PER_CELL: f64 = 12.0;
 
-/// Bytes per cell of random sequential placement's grid: one `Vec<u32>` header (24 B) per cell;
-/// the indices themselves are counted per particle ([`PLACEMENT_BYTES_PER_PARTICLE`]).
-pub const PLACEMENT_BYTES_PER_CELL: f64 = 24.0;
+/// Bytes per cell of random sequential placement's grid: one u32 head per cell (`state::
+/// random_positions`); the links are counted per particle ([`PLACEMENT_BYTES_PER_PARTICLE`]).
+pub const PLACEMENT_BYTES_PER_CELL: f64 = 4.0;
 
-/// Bytes per particle while placing: the positions (24 B), the cell entries (4 B, doubled for
-/// the vectors' growth) and the velocities drawn after them (24 B).
-pub const PLACEMENT_BYTES_PER_PARTICLE: f64 = 56.0;
+/// Bytes per particle while placing: the positions (24 B) and the cell links (4 B), then the
+/// velocities drawn after them (24 B, and `maxwellian_velocities`' scratch positions, 24 B):
+/// the two phases summed, an upper bound.
+pub const PLACEMENT_BYTES_PER_PARTICLE: f64 = 76.0;
 
 /// The skin the dem estimate assumes for the list radius d + skin: the engine's
 /// [`crate::dem::config::DEFAULT_SKIN`] (auto's skin is near it at φ = 0.05; at lower density
@@ -87,7 +94,7 @@ pub struct Memory {
     pub particles: f64,
     /// Neighbour lists (dem).
     pub neighbour_lists: f64,
-    /// Cell grids (placement, edmd, dem), which grow as (L/d)³.
+    /// Cell grids (placement, edmd, dem): at most k·N cells each (`crate::cells`).
     pub cell_grids: f64,
     /// dem-gpu's device buffers (held on the host too where the adapter is a CPU driver).
     pub gpu_buffers: f64,
@@ -106,9 +113,8 @@ impl Memory {
 /// largest phase.
 pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memory {
     let n_f = n as f64;
-    let cubed = |m: f64| m * m * m;
     let placement = if placed {
-        let cells = cubed(crate::state::placement_cells_per_side(l) as f64);
+        let cells = crate::cells::cells(crate::state::placement_cells_per_side(l, n) as u32);
         Memory {
             particles: PLACEMENT_BYTES_PER_PARTICLE * n_f,
             cell_grids: PLACEMENT_BYTES_PER_CELL * cells,
@@ -117,8 +123,13 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
     } else {
         Memory::default()
     };
-    let edmd_cells = crate::edmd::sim::cells_per_side(l, crate::edmd::sim::DEFAULT_MIN_CELL_SIDE)
-        .map_or(0.0, |m| cubed(f64::from(m)));
+    let edmd_cells = crate::edmd::sim::cells_per_side(
+        l,
+        crate::edmd::sim::DEFAULT_MIN_CELL_SIDE,
+        n,
+        crate::cells::CELLS_PER_PARTICLE,
+    )
+    .map_or(0.0, crate::cells::cells);
     let edmd = Memory {
         particles: EDMD_BYTES_PER_PARTICLE * n_f,
         cell_grids: EDMD_BYTES_PER_CELL * edmd_cells,
@@ -126,7 +137,7 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
     };
     let dem = || {
         let radius = 1.0 + ASSUMED_SKIN;
-        let cells = cubed(f64::from(crate::dem::setup::cells_per_side(l, radius)));
+        let cells = crate::cells::cells(crate::dem::setup::cells_per_side(l, radius, n));
         let slots = f64::from(crate::dem::setup::max_neighbours(n, l, radius));
         Memory {
             particles: DEM_BYTES_PER_PARTICLE * n_f,
@@ -156,10 +167,16 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
     )
 }
 
-/// The predicted wall seconds per cpp of `kind` for `n` particles with `options` (the cost
-/// model's prediction; dem-gpu at the adapter `--adapter` selects), or `None` where the model
-/// has no figure (dem-gpu without an adapter).
-pub fn predicted_s_per_cpp(options: &EngineOptions, kind: EngineKind, n: usize) -> Option<f64> {
+/// The predicted wall seconds per cpp of `kind` for `n` particles in a box of side `box_length`
+/// with `options` (the cost model's prediction; dem-gpu at the adapter `--adapter` selects;
+/// edmd's scaled by [`cost::edmd_density_factor`] for the cell crossings of a dilute box), or
+/// `None` where the model has no figure (dem-gpu without an adapter).
+pub fn predicted_s_per_cpp(
+    options: &EngineOptions,
+    kind: EngineKind,
+    n: usize,
+    box_length: f64,
+) -> Option<f64> {
     let settings = options.dem_settings(kind).ok()?;
     let adapter = if kind == EngineKind::DemGpu {
         cost::adapter_profile(options.adapter.as_deref())
@@ -173,11 +190,15 @@ pub fn predicted_s_per_cpp(options: &EngineOptions, kind: EngineKind, n: usize) 
         cores: crate::machine::cores(),
         adapter,
     });
+    let factor = match kind {
+        EngineKind::Edmd => cost::edmd_density_factor(n, crate::state::phi_of(n, box_length)),
+        _ => 1.0,
+    };
     choice
         .predictions
         .iter()
         .find(|p| p.engine == kind)
-        .map(|p| p.s_per_cpp)
+        .map(|p| p.s_per_cpp * factor)
 }
 
 /// What an admission is asked: the works a command will start and how it runs them.
@@ -198,6 +219,9 @@ pub struct Request<'a> {
     pub size_option: &'static str,
     /// The option that set the run length, named when the time is beyond [`MAX_PREDICTED_S`].
     pub cpp_option: &'static str,
+    /// `--no-time-limit`: a prediction beyond [`MAX_PREDICTED_S`] is said, not refused (the
+    /// memory is still checked: a run that cannot fit cannot run).
+    pub no_time_limit: bool,
 }
 
 /// What an admitted request will cost.
@@ -210,14 +234,16 @@ pub struct Admitted {
     /// Predicted wall seconds in all (`None`: the cost model has no figure, dem-gpu without an
     /// adapter).
     pub seconds: Option<f64>,
-    /// One line to print before the work when it is predicted to take over
-    /// [`NOTE_PREDICTED_S`].
-    pub note: Option<String>,
+    /// The estimate in one line, printed before the work by `run` and `scan`: `cost: predicted
+    /// … on ENGINE (… s per cpp from the cost model); peak memory about … (particles …, cell
+    /// grids …) of … available`.
+    pub note: String,
 }
 
 /// The one admission: estimate `request`'s peak memory and wall time and refuse, naming the
 /// option, when the memory is above `available` bytes (`None`: unknown, nothing refused) or the
-/// time above [`MAX_PREDICTED_S`]. Called before anything is allocated.
+/// time above [`MAX_PREDICTED_S`] (unless `no_time_limit`). Called before anything is
+/// allocated.
 pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, InputError> {
     let at_once = request.at_once.max(1);
     let total_runs: usize = request.works.iter().map(|w| w.runs.max(1)).sum();
@@ -260,7 +286,7 @@ pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, 
     let mut seconds = Some(0.0);
     let mut rates = Vec::new();
     for work in &request.works {
-        match predicted_s_per_cpp(request.options, work.kind, work.n) {
+        match predicted_s_per_cpp(request.options, work.kind, work.n, work.box_length) {
             Some(s_per_cpp) => {
                 let rounds = work.runs.max(1).div_ceil(at_once) as f64;
                 seconds = seconds.map(|t| t + s_per_cpp * work.engine_cpp * rounds);
@@ -269,19 +295,34 @@ pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, 
             None => seconds = None,
         }
     }
+    let memory_words = memory_words(&largest_memory, held, peak_bytes, available);
     let Some(total) = seconds else {
         return Ok(Admitted {
             peak_bytes,
             largest: largest_memory,
             seconds: None,
-            note: None,
+            note: format!(
+                "cost: no time predicted (the cost model has no figure for dem-gpu without an adapter); {memory_words}"
+            ),
         });
     };
     let words = match rates.as_slice() {
         [(work, s_per_cpp, rounds)] => format!(
-            "predicted {} on {} ({s_per_cpp:.2e} s per cpp from the cost model{})",
+            "predicted {} on {} ({s_per_cpp:.2e} s per cpp from the cost model{}{})",
             duration_words(total),
             work.kind.name(),
+            match work.kind {
+                EngineKind::Edmd => {
+                    let phi = crate::state::phi_of(work.n, work.box_length);
+                    let factor = cost::edmd_density_factor(work.n, phi);
+                    if factor > 1.05 {
+                        format!(", {factor:.2e} times its measured rate's cost for the cell crossings of a box this dilute")
+                    } else {
+                        String::new()
+                    }
+                }
+                _ => String::new(),
+            },
             if *rounds > 1.0 {
                 format!(", {} replicas one after another", work.runs)
             } else {
@@ -293,15 +334,65 @@ pub fn admit(request: &Request<'_>, available: Option<f64>) -> Result<Admitted, 
             duration_words(total)
         ),
     };
-    if total > MAX_PREDICTED_S {
+    // A NaN prediction (a dem setting that makes the cost model's arithmetic meaningless) is
+    // beyond the bound as much as an infinite one.
+    if !request.no_time_limit && (total.is_nan() || total > MAX_PREDICTED_S) {
         return Err(time_refusal(request, &rates, &words));
     }
     Ok(Admitted {
         peak_bytes,
         largest: largest_memory,
         seconds: Some(total),
-        note: (total > NOTE_PREDICTED_S).then(|| format!("cost: {words}")),
+        note: format!("cost: {words}; {memory_words}"),
     })
+}
+
+/// A replica's memory by part, as the estimate and the refusal say it ("particles 2.5 GB, cell
+/// grids 0.4 GB").
+fn memory_parts(memory: &Memory) -> String {
+    let mut parts = vec![format!("particles {}", bytes_words(memory.particles))];
+    if memory.neighbour_lists > 0.0 {
+        parts.push(format!(
+            "neighbour lists {}",
+            bytes_words(memory.neighbour_lists)
+        ));
+    }
+    parts.push(format!("cell grids {}", bytes_words(memory.cell_grids)));
+    if memory.gpu_buffers > 0.0 {
+        parts.push(format!("GPU buffers {}", bytes_words(memory.gpu_buffers)));
+    }
+    parts.join(", ")
+}
+
+/// The memory half of the estimate's line: the peak, its parts, what the machine has.
+fn memory_words(largest: &Memory, held: usize, peak: f64, available: Option<f64>) -> String {
+    format!(
+        "peak memory about {}{} ({}) of {}",
+        bytes_words(peak),
+        if held > 1 {
+            format!(" for {held} replicas at once")
+        } else {
+            String::new()
+        },
+        memory_parts(largest),
+        match available {
+            Some(free) => format!("{} available", bytes_words(free)),
+            None => "an unknown amount available".to_string(),
+        }
+    )
+}
+
+/// Bytes in the unit that keeps them readable ("740 kB", "12.5 GB"; decimal units).
+pub fn bytes_words(b: f64) -> String {
+    if b < 1e3 {
+        format!("{b:.0} B")
+    } else if b < 1e6 {
+        format!("{:.0} kB", b / 1e3)
+    } else if b < 1e9 {
+        format!("{:.1} MB", b / 1e6)
+    } else {
+        format!("{:.1} GB", b / 1e9)
+    }
 }
 
 /// The one line that refuses a request for its time, naming what the user set that makes it
@@ -321,7 +412,7 @@ fn time_refusal(request: &Request<'_>, rates: &[(&Work, f64, f64)], words: &str)
         return InputError::new(
             option,
             format!(
-                "{value} makes one cpp on {} cost {s_per_cpp:.2e} s in the cost model, beyond the one-year bound for any run: ask for a larger --softness or fewer --steps-per-contact",
+                "{value} makes one cpp on {} cost {s_per_cpp:.2e} s in the cost model, beyond {BOUND_WORDS} for any run: ask for a larger --softness or fewer --steps-per-contact, or add --no-time-limit",
                 work.kind.name()
             ),
         );
@@ -336,7 +427,7 @@ fn time_refusal(request: &Request<'_>, rates: &[(&Work, f64, f64)], words: &str)
         return InputError::new(
             "--melt-cpp",
             format!(
-                "a melt of {} cpp makes the run {words}, beyond the one-year bound: ask for a shorter melt",
+                "a melt of {} cpp makes the run {words}, beyond {BOUND_WORDS}: ask for a shorter melt, or add --no-time-limit",
                 shown(melt)
             ),
         );
@@ -344,7 +435,7 @@ fn time_refusal(request: &Request<'_>, rates: &[(&Work, f64, f64)], words: &str)
     InputError::new(
         request.cpp_option,
         format!(
-            "{} cpp is {words}, beyond the one-year bound: ask for fewer cpp",
+            "{} cpp is {words}, beyond {BOUND_WORDS}: ask for fewer cpp, or add --no-time-limit",
             shown(cpp)
         ),
     )
@@ -360,34 +451,19 @@ fn memory_refusal(
     peak: f64,
     free: f64,
 ) -> InputError {
-    let gb = |b: f64| b / 1e9;
-    let mut parts = vec![format!("particles {:.1} GB", gb(memory.particles))];
-    if memory.neighbour_lists > 0.0 {
-        parts.push(format!(
-            "neighbour lists {:.1} GB",
-            gb(memory.neighbour_lists)
-        ));
-    }
-    parts.push(format!("cell grids {:.1} GB", gb(memory.cell_grids)));
-    if memory.gpu_buffers > 0.0 {
-        parts.push(format!("GPU buffers {:.1} GB", gb(memory.gpu_buffers)));
-    }
-    let advice = if memory.cell_grids > 0.5 * memory.total() {
-        "the cell grids grow as (L/d)³, not N: use a smaller box (a higher φ or fewer particles)"
-    } else {
-        "use fewer particles"
-    };
+    // Every part grows as N (the cell grids too, `crate::cells`), so fewer particles (or fewer
+    // at once) is the one change that helps.
     InputError::new(
         request.size_option,
         format!(
-            "N = {}{} in a box of L = {:.4} d on {} needs about {:.1} GB ({}; measured and derived in engine/admission.rs), and this machine has {:.1} GB available (MemAvailable): {advice}",
+            "N = {}{} in a box of L = {:.4} d on {} needs about {} ({}; measured and derived in engine/admission.rs), and this machine has {} available (MemAvailable): use fewer particles",
             work.n,
             if held > 1 { format!(" × {held} replicas at once") } else { String::new() },
             work.box_length,
             work.kind.name(),
-            gb(peak),
-            parts.join(", "),
-            gb(free)
+            bytes_words(peak),
+            memory_parts(memory),
+            bytes_words(free)
         ),
     )
 }
@@ -395,7 +471,9 @@ fn memory_refusal(
 /// A duration in the largest unit that keeps it readable ("3.2 h", "4.1e27 years").
 pub fn duration_words(s: f64) -> String {
     let year = 365.25 * 86_400.0;
-    if s < 120.0 {
+    if s < 10.0 {
+        format!("{s:.1} s")
+    } else if s < 120.0 {
         format!("{s:.0} s")
     } else if s < 7200.0 {
         format!("{:.1} min", s / 60.0)
@@ -437,6 +515,7 @@ mod tests {
             held: None,
             size_option: "--n",
             cpp_option: "--cpp",
+            no_time_limit: false,
         }
     }
 
@@ -450,24 +529,34 @@ mod tests {
     }
 
     #[test]
-    fn a_dilute_box_is_refused_for_its_cell_grids_naming_the_size() {
-        // 100 spheres at φ = 10⁻⁷: L = 806.1 d, and the placement grid's 806³ = 5.2·10⁸ cells of
-        // 24 B dominate: 12 519 843 000 B, to the byte the allocation that aborted `run --phi
-        // 1e-7 --n 100` on 99e4dbd ("memory allocation of 12519843000 bytes failed").
+    fn a_dilute_box_costs_what_its_particles_cost() {
+        // 100 spheres at φ = 10⁻⁷: L = 806.1 d. Before the cap on cells (`crate::cells`) the
+        // placement grid's 806³ = 5.2·10⁸ cells of 24 B were 12 519 843 000 B, to the byte the
+        // allocation that aborted `run --phi 1e-7 --n 100` on 99e4dbd ("memory allocation of
+        // 12519843000 bytes failed"). Now every grid has at most 16 cells per particle: 11³ =
+        // 1331 placement heads of 4 B, as many edmd heads of 4 B; dem's 11³ cells of 12 B.
         let l = crate::state::box_length_for(100, 1e-7);
         let m = replica_memory(EngineKind::Edmd, 100, l, true);
-        assert_eq!(m.cell_grids, 12_519_843_000.0, "{m:?}");
-        let err = admit(
+        assert_eq!(m.cell_grids, 4.0 * 1331.0, "{m:?}");
+        assert!(m.total() < 1e5, "{m:?}");
+        let dem = replica_memory(EngineKind::DemCpu, 100, l, true);
+        let k = crate::cells::CELLS_PER_PARTICLE;
+        assert!(dem.cell_grids <= DEM_BYTES_PER_CELL * k * 100.0, "{dem:?}");
+        // Admitted on a machine with a megabyte free, and the line says the figure.
+        let admitted = admit(
             &request(vec![work(EngineKind::Edmd, 100, l, 420.0, 1)], 1),
-            Some(10e9),
+            Some(1e6),
         )
-        .unwrap_err();
-        assert_eq!(err.option, "--n");
-        assert!(err.message.contains("cell grids 12.5 GB"), "{err}");
-        assert!(err.message.contains("(L/d)³"), "{err}");
-        // The same N in a dense box is cheap: kilobytes.
+        .unwrap();
+        assert!(
+            admitted.note.contains("cell grids 5 kB") && admitted.note.contains("1.0 MB available"),
+            "{}",
+            admitted.note
+        );
+        // The same N in a dense box costs the same order: the grids are O(N) at any density.
         let dense = crate::state::box_length_for(100, 0.05);
-        assert!(replica_memory(EngineKind::Edmd, 100, dense, true).total() < 1e5);
+        let dense = replica_memory(EngineKind::Edmd, 100, dense, true).total();
+        assert!(m.total() < 2.0 * dense, "{m:?} against {dense}");
     }
 
     #[test]
@@ -485,13 +574,18 @@ mod tests {
         let err = one(EngineKind::Edmd, 1, 1, 23e9).unwrap_err();
         assert!(err.message.contains("use fewer particles"), "{err}");
         assert!(err.message.contains("23.0 GB available"), "{err}");
+        assert!(err.message.contains("about 29.0 GB"), "{err}");
         assert!(one(EngineKind::Edmd, 1, 1, 64e9).is_ok());
         // Four replicas held at once (scan --jobs 4, or a dem-gpu batch) need four times that.
         let err = one(EngineKind::Edmd, 8, 4, 64e9).unwrap_err();
         assert!(err.message.contains("× 4 replicas at once"), "{err}");
-        // Placed here instead, the placement grid (1015³ cells of 24 B: 25.1 GB) is the peak.
+        // Placed here instead, the placement phase (1015³ heads of 4 B: 4.2 GB, and 76 B per
+        // particle) stays below the engine's, which is the peak.
         let placed = replica_memory(EngineKind::Edmd, 100_000_000, l, true);
-        assert!((placed.cell_grids / 1e9 - 25.1).abs() < 0.05, "{placed:?}");
+        let from_dump = replica_memory(EngineKind::Edmd, 100_000_000, l, false);
+        assert_eq!(placed, from_dump);
+        let placement_heads = PLACEMENT_BYTES_PER_CELL * 1015f64.powi(3);
+        assert!(placement_heads + 76e8 < placed.total(), "{placed:?}");
         // Without /proc nothing is refused.
         assert!(admit(
             &request(vec![work(EngineKind::DemCpu, 100_000_000, l, 1.0, 1)], 1),
@@ -501,31 +595,55 @@ mod tests {
     }
 
     #[test]
-    fn a_run_beyond_a_year_is_refused_and_a_long_one_is_said() {
+    fn a_run_beyond_the_bound_is_refused_unless_asked_for_and_every_estimate_is_said() {
         // edmd at N = 2096 in the cost model: about 1.7e-3 s per cpp.
         let l = crate::state::box_length_for(2096, 0.05);
-        let s = predicted_s_per_cpp(&options(), EngineKind::Edmd, 2096).unwrap();
-        let run = |cpp: f64, runs| {
+        let s = predicted_s_per_cpp(&options(), EngineKind::Edmd, 2096, l).unwrap();
+        let run = |cpp: f64, runs, no_time_limit| {
             admit(
-                &request(vec![work(EngineKind::Edmd, 2096, l, cpp, runs)], 1),
+                &Request {
+                    no_time_limit,
+                    ..request(vec![work(EngineKind::Edmd, 2096, l, cpp, runs)], 1)
+                },
                 None,
             )
         };
-        let err = run(1e30, 1).unwrap_err();
+        let err = run(1e30, 1, false).unwrap_err();
         assert_eq!(err.option, "--cpp");
         assert!(err.message.contains("years"), "{err}");
-        assert_eq!(run(400.0, 1).unwrap().note, None);
-        // Long enough to be said (over a minute), in the cost model's own figure.
+        assert!(err.message.contains("7-day bound"), "{err}");
+        assert!(err.message.contains("--no-time-limit"), "{err}");
+        // The bound is 7 days: 8 days refused, 6 admitted.
+        let day = 86_400.0;
+        assert!(run(8.0 * day / s, 1, false).is_err());
+        assert!(run(6.0 * day / s, 1, false).is_ok());
+        // --no-time-limit admits what the bound refuses, and still says the prediction.
+        let unlimited = run(1e30, 1, true).unwrap();
+        assert!(
+            unlimited.note.contains("years on edmd"),
+            "{}",
+            unlimited.note
+        );
+        // A short run is said too, time and memory: one line.
+        let short = run(400.0, 1, false).unwrap().note;
+        assert!(
+            short.starts_with("cost: predicted 0.7 s on edmd"),
+            "{short}"
+        );
+        assert!(short.contains("; peak memory about "), "{short}");
+        assert!(short.contains("an unknown amount available"), "{short}");
+        assert_eq!(short.lines().count(), 1);
+        // In the cost model's own figure.
         let cpp = 600.0 / s;
-        let note = run(cpp, 1).unwrap().note.unwrap();
+        let note = run(cpp, 1, false).unwrap().note;
         assert!(
             note.starts_with("cost: predicted 10.0 min on edmd"),
             "{note}"
         );
         // 8 replicas one after another: 8 times that.
-        let eight = run(cpp, 8).unwrap();
+        let eight = run(cpp, 8, false).unwrap();
         assert!((eight.seconds.unwrap() - 4800.0).abs() < 1e-6, "{eight:?}");
-        assert!(eight.note.unwrap().contains("8 replicas one after another"));
+        assert!(eight.note.contains("8 replicas one after another"));
     }
 
     #[test]
@@ -545,7 +663,11 @@ mod tests {
             .collect();
         let expected: f64 = works
             .iter()
-            .map(|w| predicted_s_per_cpp(&options(), w.kind, w.n).unwrap() * w.engine_cpp * 2.0)
+            .map(|w| {
+                predicted_s_per_cpp(&options(), w.kind, w.n, w.box_length).unwrap()
+                    * w.engine_cpp
+                    * 2.0
+            })
             .sum();
         let admitted = admit(&request(works, 2), None).unwrap();
         assert!((admitted.seconds.unwrap() - expected).abs() < 1e-9 * expected);

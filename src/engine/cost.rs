@@ -9,6 +9,16 @@
 //! front": ≤ 0.5% in the Haff rate at the defaults ε = 0.01, S = 20–30, about 1% at ε = 0.03,
 //! S = 20, about 3.5% at ε = 0.1, S = 10), so the user asks for an accuracy by giving them (the
 //! defaults otherwise) and the model prices the dem engines at that setting.
+//!
+//! Density: the rates were measured at φ = 0.05 ([`EDMD_RATES_PHI`]). Below it edmd's cell
+//! crossings outnumber its collisions more and more (3λ/s per collision, the mean free path λ
+//! over the cell side s, [`edmd_events_per_collision`]), so the admission scales edmd's figure by
+//! [`edmd_density_factor`] (×29 at φ = 0.001, ×10⁴ at φ = 10⁻⁷): its printed estimate and its
+//! time bound then hold for a dilute box too. `auto`'s comparison ([`choose`]) stays at the
+//! measured density: a dem engine's cost per cpp does not fall with φ, but its springs do soften
+//! (t_c = ε t_E grows as 1/φ), and below φ ≈ 6·10⁻⁴ the default ε is refused for its overlaps
+//! (`protocol::dem::check_settings`), so an auto that priced edmd's crossings would pick there an
+//! engine that cannot run.
 
 use crate::protocol::engine::EngineKind;
 
@@ -22,6 +32,50 @@ pub const EDMD_COLLISIONS_PER_S: &[(f64, f64)] = &[
     (4.9e4, 2.7e5),
     (1.0e5, 2.2e5),
 ];
+
+/// The solids fraction edmd's rates ([`EDMD_COLLISIONS_PER_S`]) were measured at.
+pub const EDMD_RATES_PHI: f64 = 0.05;
+
+/// edmd's events per collision for `n` spheres at solids fraction `phi`: the collision and the
+/// cell crossings between two collisions, 3λ/s. A sphere crosses the walls normal to each axis
+/// at ⟨|v_k|⟩/s, 3⟨|v_k|⟩/s = 1.5⟨|v|⟩/s in all, and collides at ⟨|v|⟩/λ, two spheres to a
+/// collision; λ = 1/(√2 π n χ(φ)) is Enskog's mean free path and s the side of edmd's cells for
+/// that box (`edmd::sim::cells_per_side`, the one cell rule). Measured (N = 2000, φ = 0.01, 47
+/// cells per side): 35 events per collision, as 1 + 3λ/s = 35.
+pub fn edmd_events_per_collision(n: usize, phi: f64) -> f64 {
+    let l = crate::state::box_length_for(n, phi);
+    let per_side = crate::edmd::sim::cells_per_side(
+        l,
+        crate::edmd::sim::DEFAULT_MIN_CELL_SIDE,
+        n,
+        crate::cells::CELLS_PER_PARTICLE,
+    )
+    .unwrap_or(3);
+    let side = l / f64::from(per_side);
+    let density = 6.0 * phi / std::f64::consts::PI;
+    let free_path = 1.0
+        / (std::f64::consts::SQRT_2
+            * std::f64::consts::PI
+            * density
+            * crate::theory::chi::chi(phi));
+    let events = 1.0 + 3.0 * free_path / side;
+    // A box so dilute that λ and s both overflow: no finite number of events.
+    if events.is_nan() {
+        f64::INFINITY
+    } else {
+        events
+    }
+}
+
+/// The factor on edmd's cost per cpp at `phi` against the measured rates ([`EDMD_RATES_PHI`]):
+/// the ratio of events per collision, at least 1. An upper bound in the dilute limit, where a
+/// crossing (9 cells scanned) costs less than a collision (27, twice): measured 1.3–3× fewer
+/// seconds than it predicts at φ = 10⁻⁴–10⁻³ (BENCHMARKS.md, "edmd: the cell cap"). Above
+/// φ = 0.05 it is 1: fewer crossings there, but each collision scans fuller cells, and the
+/// measured rates at φ = 0.15–0.30 are within 1.5× of those at 0.05.
+pub fn edmd_density_factor(n: usize, phi: f64) -> f64 {
+    (edmd_events_per_collision(n, phi) / edmd_events_per_collision(n, EDMD_RATES_PHI)).max(1.0)
+}
 
 /// dem-cpu's particle-steps per second on one thread against N (BENCHMARKS.md, dem-cpu, "The 2×
 /// target met at every N", 2026-12-15, commit d023fe8, φ = 0.05, best of 3).

@@ -75,7 +75,7 @@ pub fn check_start_state(
 }
 
 /// The first pair (i < j) closer than 1 − [`OVERLAP_TOLERANCE`], by a cell list (cells of side
-/// ≥ 1, so every overlapping pair is in neighbouring cells); all pairs when the box holds fewer
+/// ≥ 1, so every overlapping pair is in neighbouring cells); all pairs when the grid has fewer
 /// than 3 cells a side (neighbours would repeat).
 pub fn first_overlap(state: &ParticleState) -> Option<(usize, usize, f64)> {
     first_closer_than(state, 1.0 - OVERLAP_TOLERANCE)
@@ -90,7 +90,8 @@ pub fn first_closer_than(state: &ParticleState, distance: f64) -> Option<(usize,
         let r2 = minimum_image(state.positions[i] - state.positions[j], l).length_squared();
         (r2 < limit).then(|| (i.min(j), i.max(j), r2.sqrt()))
     };
-    let per_side = (l.floor() as usize).min(1 << 10);
+    // The one cell rule (`crate::cells`): cells of side ≥ 1 ≥ `distance`, at most k·N of them.
+    let per_side = crate::cells::cells_per_side(l, 1.0, state.n(), 1 << 10) as usize;
     if per_side < 3 {
         for i in 0..state.n() {
             for j in (i + 1)..state.n() {
@@ -238,5 +239,18 @@ mod tests {
         state.positions[1] = DVec3::new(l - 0.2, 5.0, 5.0);
         assert!(state.separation(0, 1).length() < 0.31);
         assert!(first_overlap(&state).is_some());
+        // A dilute box (N = 50, φ = 10⁻⁴: L = 64 d, capped at 9 cells per side of side 7.1 d)
+        // finds the same pairs, across its boundary too.
+        let mut state = crate::state::initial_state(50, 1e-4, 1.0, 3).unwrap();
+        let l = state.box_length;
+        assert_eq!(crate::cells::cells_per_side(l, 1.0, 50, 1 << 10), 9);
+        assert_eq!(first_overlap(&state), None);
+        state.positions[30] = state.positions[4] + DVec3::new(0.0, 0.5, 0.4);
+        let hit = first_overlap(&state).expect("the moved sphere overlaps");
+        assert_eq!((hit.0, hit.1), (4, 30));
+        assert!((hit.2 - state.min_pair_distance_all_pairs()).abs() < 1e-12);
+        state.positions[30] = DVec3::new(l - 0.1, l - 0.2, 0.3);
+        state.positions[4] = DVec3::new(0.3, 0.1, l - 0.1);
+        assert_eq!(first_overlap(&state).map(|h| (h.0, h.1)), Some((4, 30)));
     }
 }

@@ -62,6 +62,8 @@ pub struct ScanOptions {
     pub jobs: Option<usize>,
     /// edmd's TC model time.
     pub tc: Option<f64>,
+    /// `--no-time-limit`: the admission says a prediction beyond its bound instead of refusing.
+    pub no_time_limit: bool,
     /// The scan folder.
     pub out: PathBuf,
 }
@@ -358,12 +360,11 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
             held: None,
             size_option: "--l-over-d",
             cpp_option: "--cpp",
+            no_time_limit: options.no_time_limit,
         },
         crate::machine::mem_available_bytes(),
     )?;
-    if let Some(note) = admitted.note {
-        progress.status(&note);
-    }
+    progress.status(&admitted.note);
     // One owner per folder: held until this function returns.
     // A scan resumes its own folder and writes into no other command's.
     let _claim = crate::folder::claim(

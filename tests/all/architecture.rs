@@ -42,6 +42,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("machine", 2),
     ("precision", 2),
     ("ranges", 2),
+    ("cells", 2),
     ("error", 1),
 ];
 

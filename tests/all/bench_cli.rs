@@ -186,19 +186,14 @@ fn bench_refuses_bad_input_naming_the_option() {
 }
 
 /// bench admits its plan through the one admission, as `run` does, before melting anything:
-/// 10⁷ spheres at φ = 0.001 (L = 1736 d) would place them on a 1024³ grid of 24-byte cells
-/// (25.8 GB, engine/admission.rs), beyond this machine class's 24 GB; refused in one line that
-/// names --n and the cell grids, within milliseconds instead of an abort in the allocation.
+/// windows of `--cpp 100000` (bench's largest) at N = 10⁷ on edmd are predicted at 26 days
+/// (22.7 s per cpp in the cost model), beyond the 7-day bound, and refused in one line naming
+/// --cpp and `--no-time-limit`, within milliseconds. (Its memory case, 10⁷ spheres at φ = 0.001
+/// refused for a 25.8 GB placement grid, is gone with the cap on cells: that plan now needs
+/// 3.1 GB, its grids at most 16 cells per particle, engine/admission.rs; and bench takes no N
+/// above 10⁷, which fits this machine class on every engine.)
 #[test]
-fn bench_refuses_a_plan_whose_cell_grids_do_not_fit() {
-    let need = 25.8e9;
-    match granhcs_gpu::machine::mem_available_bytes() {
-        Some(free) if free < need => {}
-        other => {
-            eprintln!("bench_refuses_a_plan_whose_cell_grids_do_not_fit: skipped: {other:?} bytes available, above {need}");
-            return;
-        }
-    }
+fn bench_refuses_a_plan_beyond_the_time_bound() {
     let out = bin()
         .args([
             "bench",
@@ -206,12 +201,13 @@ fn bench_refuses_a_plan_whose_cell_grids_do_not_fit() {
             "edmd",
             "--n",
             "10000000",
-            "--phi",
-            "0.001",
+            "--cpp",
+            "100000",
         ])
         .output()
         .unwrap();
-    crate::common::assert_refused(&out, "--n:", "cell grids 25.8 GB");
+    crate::common::assert_refused(&out, "--cpp:", "7-day bound");
+    crate::common::assert_refused(&out, "--cpp:", "--no-time-limit");
 }
 
 /// `--max-neighbours` (shared with `run` and `scan`, and now handed to bench's dem engines) is

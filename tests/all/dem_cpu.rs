@@ -86,6 +86,9 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
     // the full one), and of 3 and 4 cells per side (the half stencil's smallest). The last case's skin makes 2 cells of 1.9 d
     // hold about 15 particles per stencil run, more than the build gathers without a branch
     // (neighbour_build's RUN_CHUNK = 8), so its fallback, a run tested in pieces, is compared too.
+    // The last is dilute (φ = 0.001, L = 47 d): the cap of `granhcs_gpu::cells` gives it 14 cells
+    // per side (at most 16 per particle) where 36 of side d + skin would fit, so its cells are
+    // wider than the list radius, and its lists must still be the all-pairs ones.
     for (n, phi, skin) in [
         (400, 0.05, None),
         (400, 0.3, None),
@@ -93,11 +96,14 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
         (60, 0.3, Some(0.9)),
         (27, 0.1, Some(0.6)),
         (64, 0.1, Some(0.4)),
+        (200, 0.001, Some(0.3)),
     ] {
         let state = initial_state(n, phi, 1.0, 5).unwrap();
-        // Soft and coarse so that 600 steps move particles by several skins even at φ = 0.3.
+        // Soft and coarse so that 600 steps move particles by several skins even at φ = 0.3
+        // (but at φ = 0.001, where t_E is 70 times longer, ε = 0.005: its contacts at ε = 0.1
+        // would overlap beyond what the calibration reaches).
         let config = DemConfig {
-            softness: 0.1,
+            softness: if phi < 0.01 { 0.005 } else { 0.1 },
             steps_per_contact: 20.0,
             skin,
             ..Default::default()
@@ -109,6 +115,11 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
             // The smallest boxes that take the half-stencil build, where its forward rows wrap.
             27 => assert_eq!(e64.setup().grid.cells_per_side, 3),
             64 => assert_eq!(e64.setup().grid.cells_per_side, 4),
+            200 => {
+                let l = state.box_length;
+                assert_eq!((l / 1.3).floor(), 36.0, "L = {l}");
+                assert_eq!(e64.setup().grid.cells_per_side, 14);
+            }
             _ => {}
         }
         let mut builds = (0, 0);

@@ -25,6 +25,16 @@ fn fast_pairs<Q: EventQueue>(state: &ParticleState, e: f64, q: Q, count: usize) 
     pairs
 }
 
+/// The next `count` collision pairs of the all-pairs reference.
+fn reference_pairs(reference: &mut ReferenceEdmd, count: usize) -> Vec<(u32, u32)> {
+    (0..count)
+        .map(|_| {
+            let (a, b) = reference.step().unwrap();
+            (a as u32, b as u32)
+        })
+        .collect()
+}
+
 #[test]
 fn the_fast_engine_collides_the_same_pairs_as_the_all_pairs_reference() {
     // N = 4000 at phi = 0.05 (L = 34.7, 34 cells per side), 10⁴ collisions ≈ 5 cpp, inelastic so
@@ -34,12 +44,7 @@ fn the_fast_engine_collides_the_same_pairs_as_the_all_pairs_reference() {
     let state = initial_state(4000, 0.05, 1.0, 2024).unwrap();
     let count = 10_000;
     let mut reference = ReferenceEdmd::new(&state, 0.8).unwrap();
-    let expected: Vec<(u32, u32)> = (0..count)
-        .map(|_| {
-            let (a, b) = reference.step().unwrap();
-            (a as u32, b as u32)
-        })
-        .collect();
+    let expected = reference_pairs(&mut reference, count);
     for (name, got) in [
         ("heap", fast_pairs(&state, 0.8, HeapQueue::new(), count)),
         (
@@ -203,10 +208,15 @@ fn a_separating_pair_never_recollides_even_when_overlapping() {
     // the periodic box of side 10 they meet again only through an image, after travelling ~8.
     for state in [two_spheres(1.0 - 1e-12, -1.0), two_spheres(3.0, 1.0)] {
         let mut sim = Edmd::new(&state, config(0.9), HeapQueue::new()).unwrap();
+        // Collisions before t = 6 only: the next event after one at t < 6 may be the image
+        // meeting at t = 8 (with 2 spheres the grid has 3 cells of 3.3 d per side, and its
+        // crossings can be over 2 time units apart).
         let mut times = Vec::new();
         while sim.time() < 6.0 {
             if let Step::Collision(c) = sim.step() {
-                times.push(c.time);
+                if c.time < 6.0 {
+                    times.push(c.time);
+                }
             }
         }
         assert!(times.len() <= 1, "re-collided at {times:?}");
@@ -520,4 +530,127 @@ fn the_elastic_contact_value_of_g_is_carnahan_starling_at_phi_025() {
         "g(1+) = {g_contact}, CS {} ({rel:+.4})",
         chi_cs(0.25)
     );
+}
+
+/// Collisions as (pair, time), in order.
+type Collisions = Vec<((u32, u32), f64)>;
+
+/// The collisions of the fast engine with `config`, its state after `count` collisions and its
+/// cells per side.
+fn collisions_on(
+    state: &ParticleState,
+    config: EdmdConfig,
+    count: usize,
+) -> (Collisions, ParticleState, u32) {
+    let mut sim = Edmd::new(state, config, CalendarQueue::new()).unwrap();
+    let mut seen = Vec::with_capacity(count);
+    assert_eq!(
+        sim.run_collisions(count as u64, |c| seen.push((c.pair, c.time))),
+        RunEnd::Reached
+    );
+    let per_side = sim.cells_per_side();
+    (seen, sim.state(), per_side)
+}
+
+/// Largest difference of two states' positions (nearest image) and velocities.
+fn state_difference(a: &ParticleState, b: &ParticleState) -> f64 {
+    let l = a.box_length;
+    a.positions
+        .iter()
+        .zip(&b.positions)
+        .map(|(x, y)| granhcs_gpu::state::minimum_image(*x - *y, l).length())
+        .chain(
+            a.velocities
+                .iter()
+                .zip(&b.velocities)
+                .map(|(u, w)| (*u - *w).length()),
+        )
+        .fold(0.0, f64::max)
+}
+
+/// The cap on cells (`granhcs_gpu::cells`, at most 16 per particle) changes only how fast the
+/// engine finds events, not which: N = 200 at φ = 0.002 (L = 37.4 d) on the capped grid (14
+/// cells per side, side 2.7 d) and on the uncapped one (37 per side, as before the cap) collide
+/// the same pairs at the same times (to 10⁻⁹) as the all-pairs reference, and end in the same
+/// state to 10⁻⁶ d. 100 collisions: each sphere collides about once; with a mean free path of 58 d a
+/// round-off grows ~58-fold per collision, and by the 190th the reference and the uncapped grid
+/// (the engine before the cap) part on a near-tie, so a longer comparison measures chaos.
+#[test]
+fn the_capped_cell_grid_collides_as_the_uncapped_grid_and_the_reference() {
+    let (n, count) = (200, 100);
+    let state = initial_state(n, 0.002, 1.0, 11).unwrap();
+    let (capped, capped_state, m_capped) = collisions_on(&state, config(0.8), count);
+    let uncapped_config = EdmdConfig {
+        cells_per_particle: f64::INFINITY,
+        ..config(0.8)
+    };
+    let (uncapped, uncapped_state, m_uncapped) = collisions_on(&state, uncapped_config, count);
+    assert_eq!((m_capped, m_uncapped), (14, 37));
+    let mut reference = ReferenceEdmd::new(&state, 0.8).unwrap();
+    let expected = reference_pairs(&mut reference, count);
+    let pairs = |c: &[((u32, u32), f64)]| c.iter().map(|p| p.0).collect::<Vec<_>>();
+    assert_eq!(pairs(&capped), expected, "capped against the reference");
+    assert_eq!(pairs(&uncapped), expected, "uncapped against the reference");
+    for (a, b) in capped.iter().zip(&uncapped) {
+        assert!((a.1 - b.1).abs() <= 1e-9 * b.1, "times {a:?} and {b:?}");
+    }
+    assert!((capped.last().unwrap().1 - reference.time()).abs() < 1e-9 * reference.time());
+    // Measured 5.6e-8 and 2.7e-8: round-offs grown through about one collision per sphere.
+    let d = state_difference(&capped_state, &uncapped_state);
+    assert!(d < 1e-6, "capped and uncapped states differ by {d}");
+    let d = state_difference(&capped_state, &reference.state());
+    assert!(d < 1e-6, "capped and reference states differ by {d}");
+}
+
+/// The fewest cells the engine uses: a very dilute gas (φ = 10⁻⁶, N = 2..30: L = 102–250 d and
+/// mean free paths of 10⁵ d, every sphere crossing the whole box many times between collisions)
+/// on grids of 3 cells per side (k = 1: every N here), 3–4 (k = 4), the default's 3–7 (k = 16)
+/// and 5–12 (k = 64), so the periodic wall crossings with neighbours that are each other's
+/// images on both sides are exercised. Compared with the all-pairs reference: the collisions up
+/// to the first in which a sphere collides again, pair for pair, at their times to 10⁻⁹
+/// (measured 1.4·10⁻¹³; 63 collisions). Not beyond: the two engines move a sphere through 10⁵ d in
+/// different steps and round differently (1.3·10⁻⁹ in the time of a second collision), and at
+/// this density one collision turns a difference in direction into one in position λ/d ≈ 10⁵
+/// times larger, so a grazing second or third collision can be a miss in the other engine (the
+/// uncapped grid of before the cap parts from the reference there too, at N = 4 and 5).
+#[test]
+fn a_very_dilute_gas_on_three_or_more_cells_collides_as_the_reference() {
+    let mut seen_sides = std::collections::BTreeSet::new();
+    let (mut worst, mut compared) = (0.0f64, 0usize);
+    for n in 2..=30usize {
+        let state = initial_state(n, 1e-6, 1.0, 100 + n as u64).unwrap();
+        // The reference's collisions of spheres that have not collided yet.
+        let mut reference = ReferenceEdmd::new(&state, 0.8).unwrap();
+        let mut collided = vec![0u32; n];
+        let mut expected = Vec::new();
+        loop {
+            let (a, b) = reference.step().unwrap();
+            if collided[a] > 0 || collided[b] > 0 {
+                break;
+            }
+            collided[a] += 1;
+            collided[b] += 1;
+            expected.push(((a as u32, b as u32), reference.time()));
+        }
+        compared += expected.len();
+        for k in [1.0, 4.0, granhcs_gpu::cells::CELLS_PER_PARTICLE, 64.0] {
+            let config = EdmdConfig {
+                cells_per_particle: k,
+                ..config(0.8)
+            };
+            let (got, _, per_side) = collisions_on(&state, config, expected.len());
+            seen_sides.insert(per_side);
+            if k == 1.0 {
+                assert_eq!(per_side, 3, "N = {n}: k = 1 leaves the minimum of 3");
+            }
+            for (g, e) in got.iter().zip(&expected) {
+                assert_eq!(g.0, e.0, "N = {n}, {per_side} cells per side");
+                worst = worst.max((g.1 - e.1).abs() / e.1);
+            }
+        }
+    }
+    assert!(worst < 1e-9, "times against the reference: {worst:e}");
+    assert!(compared > 30, "{compared} collisions compared");
+    // Every grid from 3 to 12 cells per side was run.
+    assert_eq!(seen_sides, (3..=12).collect());
 }

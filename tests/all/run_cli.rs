@@ -576,3 +576,56 @@ fn a_verdict_is_withheld_below_27_particles_and_after_a_collapse() {
         "{r}"
     );
 }
+
+/// Issue 24 item 6: a dilute box costs what its particles cost. 100 spheres at φ = 10⁻⁷ (L =
+/// 806 d) asked for 12.5 GB of placement cells and aborted in the allocation; every grid now has
+/// at most k·N cells (`granhcs_gpu::cells`), so the run completes (in about a second), with
+/// result.json's `cells_per_side`³ ≤ k·N (11 per side: 1331 ≤
+/// 1600, where the 806 per side of cells of side d would have been 5.2·10⁸), and the estimate,
+/// time and memory, printed before the work.
+#[test]
+fn a_dilute_box_runs_on_a_grid_of_at_most_k_n_cells() {
+    let dir = crate::common::scratch("run-dilute");
+    let out = bin()
+        .args([
+            "run",
+            "--backend",
+            "edmd",
+            "--phi",
+            "1e-7",
+            "--n",
+            "100",
+            "--cpp",
+            "2",
+            "--sample-every",
+            "1",
+            "--melt-cpp",
+            "0",
+            "--no-spectra",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let (stdout, _) = crate::common::assert_ok(&out, "run --phi 1e-7 --n 100");
+    let result = crate::common::read_json(&dir.join("result.json"));
+    assert_eq!(result["cpp_reached"].as_f64(), Some(2.0), "{result}");
+    let per_side = result["cells_per_side"].as_f64().unwrap();
+    assert_eq!(per_side, 11.0);
+    assert!(per_side.powi(3) <= granhcs_gpu::cells::CELLS_PER_PARTICLE * 100.0);
+    // The estimate is one line before the work, with the cell grids at kilobytes.
+    let cost = stdout
+        .lines()
+        .find(|l| l.starts_with("cost: predicted "))
+        .unwrap_or_else(|| panic!("no estimate line: {stdout}"));
+    assert!(cost.contains("cell grids 5 kB"), "{cost}");
+    assert!(
+        cost.contains("for the cell crossings of a box this dilute"),
+        "{cost}"
+    );
+    let reached = stdout.lines().position(|l| l.starts_with("reached "));
+    assert!(
+        stdout.lines().position(|l| l == cost) < reached,
+        "the estimate comes before the work: {stdout}"
+    );
+}

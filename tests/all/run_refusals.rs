@@ -236,6 +236,40 @@ fn a_run_that_would_never_end_is_refused_with_its_predicted_cost() {
     );
 }
 
+/// Issue 24 item 6: the time bound is 7 days (engine/admission.rs, `MAX_PREDICTED_S`), and its
+/// refusal names `--cpp` and `--no-time-limit`. 1.5·10⁹ cpp at N = 2096 on edmd is about 30
+/// days (1.75e-3 s per cpp in the cost model): within the one-year bound it replaced, beyond a
+/// week. `--no-time-limit` lifts the bound: the same `--cpp 1e308` on dem-cpu then passes the
+/// admission and the next check speaks (a softness whose contacts overlap by more than 0.4 d at
+/// φ = 0.01), where without it the time is refused first.
+#[test]
+fn a_run_beyond_seven_days_names_no_time_limit_which_lifts_the_bound() {
+    refused(
+        &["--cpp", "1e308"],
+        "--cpp",
+        &["7-day bound", "--no-time-limit"],
+    );
+    refused(
+        &["--backend", "edmd", "--cpp", "1.5e9"],
+        "--cpp",
+        &["7-day bound", "--no-time-limit"],
+    );
+    let dem = [
+        "--backend",
+        "dem-cpu",
+        "--phi",
+        "0.01",
+        "--softness",
+        "0.5",
+        "--cpp",
+        "1e308",
+    ];
+    refused(&dem, "--cpp", &["7-day bound"]);
+    let mut lifted = dem.to_vec();
+    lifted.push("--no-time-limit");
+    refused(&lifted, "--softness", &["overlaps"]);
+}
+
 #[test]
 fn replica_seeds_that_would_wrap_past_2_to_the_64_are_refused() {
     let dir = scratch("seed-wrap");

@@ -1020,19 +1020,20 @@ fn dem_gpu_scan_runs_a_size_as_one_batch() {
 }
 
 /// scan admits its work through the one admission, as `run` does, before it creates its folder:
-/// `--cpp 1e308` is predicted at about 10²⁹⁶ years (beyond the one-year bound) and `--l-over-d
-/// 1000` at φ = 0.05 needs 29 GB (N = 9.5·10⁷; a 1000³ placement grid of 24-byte cells,
-/// engine/admission.rs), beyond this machine class's 24 GB. On 99e4dbd the first started and
-/// never ended and the second aborted in an allocation.
+/// `--cpp 1e308` is predicted at about 10²⁹⁶ years (beyond the 7-day bound; the refusal names
+/// `--no-time-limit` too) and `--l-over-d 1000` at φ = 0.05 needs 27.7 GB (N = 9.5·10⁷: 248 B
+/// per particle and a 1000³ edmd grid of 4-byte heads, engine/admission.rs), beyond this machine
+/// class's 24 GB. On 99e4dbd the first started and never ended and the second aborted in an
+/// allocation.
 #[test]
 fn scan_refuses_what_the_admission_refuses_before_creating_its_folder() {
     let dir = tmp("admission");
     let mut cases = vec![(
         ["--l-over-d", "14", "--cpp", "1e308"],
         "--cpp",
-        "one-year bound",
+        "7-day bound (docs/run.md, \"Admission\"): ask for fewer cpp, or add --no-time-limit",
     )];
-    let need = 29.3e9;
+    let need = 27.7e9;
     match granhcs_gpu::machine::mem_available_bytes() {
         Some(free) if free < need => {
             cases.push((
@@ -1059,6 +1060,33 @@ fn scan_refuses_what_the_admission_refuses_before_creating_its_folder() {
             "{args:?}: the folder was created before the refusal"
         );
     }
+}
+
+/// `--no-time-limit` lifts the time bound, not the rest of the admission nor the folder guard:
+/// `--cpp 1e308` with it prints its estimate (10²⁹⁶ years, and the memory) before the folder is
+/// claimed, and the folder, which holds a run's result.json, is then refused naming `--out`.
+/// Without the flag the time is refused first (the test above).
+#[test]
+fn no_time_limit_lets_the_scan_past_the_time_bound_with_its_estimate_said() {
+    let dir = tmp("no-time-limit");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("result.json"), "{}").unwrap();
+    let out = bin()
+        .args(["scan", "--e", "0.25", "--replicas", "1", "--l-over-d", "14"])
+        .args(["--cpp", "1e308", "--no-time-limit", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    crate::common::assert_refused(&out, "--out:", "result.json");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let cost = stdout
+        .lines()
+        .find(|l| l.starts_with("cost: predicted "))
+        .unwrap_or_else(|| panic!("no estimate: {stdout}"));
+    assert!(
+        cost.contains("years") && cost.contains("peak memory about"),
+        "{cost}"
+    );
 }
 
 /// A repeated list value runs once, and `--jobs` beyond the work is capped, each with a note

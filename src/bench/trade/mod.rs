@@ -81,8 +81,9 @@ impl TradePlan {
     /// The trade through the one admission ([`crate::engine::admission::admit`]) before any
     /// run: the edmd reference's seeds, then every dem engine's (ε, S) point (its own settings
     /// for the cost model) with its seeds and precisions, each run one after another for the
-    /// melt and `cpp`. Refuses naming `--n` or `--cpp`.
-    pub fn admit(&self) -> Result<(), crate::error::InputError> {
+    /// melt and `cpp`. Refuses naming `--n` or `--cpp` (the time only without `no_time_limit`,
+    /// `--no-time-limit`).
+    pub fn admit(&self, no_time_limit: bool) -> Result<(), crate::error::InputError> {
         use crate::engine::admission::{admit, Request, Work};
         let system = self.system;
         let work = |kind, runs: u64| Work {
@@ -103,6 +104,7 @@ impl TradePlan {
                     held: None,
                     size_option: "--n",
                     cpp_option: "--cpp",
+                    no_time_limit,
                 },
                 crate::machine::mem_available_bytes(),
             )

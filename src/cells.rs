@@ -20,8 +20,9 @@
 //! mean fewer crossing events (3λ/s per collision, λ the mean free path, s the cell side) and
 //! more spheres per scanned cell; below φ ≈ 0.03 the first wins, measured in instructions at
 //! every k from 8 to 64 and in CPU time from 10⁻⁴ to 0.02. At k = 16 against the uncapped grid:
-//! −40% of the instructions at φ = 0.003, −50% in CPU time per collision at 10⁻³, and ×17 in
-//! collisions per second at 10⁻⁴; the grid's memory is at most 64 B per particle.
+//! −50% of the instructions at φ = 0.003 (−66% at 0.001), ×6.6 collisions per CPU second at
+//! 10⁻³ and ×19 at 10⁻⁴; the grid's memory is at most 64 B per particle. k = 8 was fewer
+//! instructions still, but would change the grids at φ = 0.05 (below).
 
 /// k: a grid has at most k·N cells. 16 is above the 10.5 cells per particle of the paper's
 /// lowest density (φ = 0.05, cells of side d: π/(6φ)), so no grid there or above changes; below

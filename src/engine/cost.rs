@@ -13,7 +13,8 @@
 //! Density: the rates were measured at φ = 0.05 ([`EDMD_RATES_PHI`]). Below it edmd's cell
 //! crossings outnumber its collisions more and more (3λ/s per collision, the mean free path λ
 //! over the cell side s, [`edmd_events_per_collision`]), so the admission scales edmd's figure by
-//! [`edmd_density_factor`] (×29 at φ = 0.001, ×10⁴ at φ = 10⁻⁷): its printed estimate and its
+//! [`edmd_density_factor`] (×18 at φ = 0.001 and N = 2000, ×6.8·10³ at φ = 10⁻⁷ and N = 100):
+//! its printed estimate and its
 //! time bound then hold for a dilute box too. `auto`'s comparison ([`choose`]) stays at the
 //! measured density: a dem engine's cost per cpp does not fall with φ, but its springs do soften
 //! (t_c = ε t_E grows as 1/φ), and below φ ≈ 6·10⁻⁴ the default ε is refused for its overlaps
@@ -69,8 +70,8 @@ pub fn edmd_events_per_collision(n: usize, phi: f64) -> f64 {
 
 /// The factor on edmd's cost per cpp at `phi` against the measured rates ([`EDMD_RATES_PHI`]):
 /// the ratio of events per collision, at least 1. An upper bound in the dilute limit, where a
-/// crossing (9 cells scanned) costs less than a collision (27, twice): measured 1.3–3× fewer
-/// seconds than it predicts at φ = 10⁻⁴–10⁻³ (BENCHMARKS.md, "edmd: the cell cap"). Above
+/// crossing (9 cells scanned) costs less than a collision (27, twice): measured 1–2.6× fewer
+/// seconds than it predicts from φ = 10⁻⁷ to 10⁻³ (BENCHMARKS.md, "edmd: the cell cap"). Above
 /// φ = 0.05 it is 1: fewer crossings there, but each collision scans fuller cells, and the
 /// measured rates at φ = 0.15–0.30 are within 1.5× of those at 0.05.
 pub fn edmd_density_factor(n: usize, phi: f64) -> f64 {

@@ -545,8 +545,10 @@ fn the_multi_level_scan_is_exact_for_one_two_and_three_levels() {
         return;
     };
     // 217 cells + 1 (one workgroup), 1729 (two levels), 74 089 (> 256², three levels); none a
-    // multiple of 256. Counts up to 9, a pattern with long runs of zeros like a dilute gas.
-    for (n, phi, levels) in [(100, 0.1, 1), (1000, 0.15, 2), (2000, 0.008, 3)] {
+    // multiple of 256. Counts up to 9, a pattern with long runs of zeros like a dilute gas. (The
+    // third was N = 2000 at φ = 0.008; its 42³ cells are above the cap of 16 per particle
+    // since `granhcs_gpu::cells`, so 5000 spheres in a box of the same side.)
+    for (n, phi, levels) in [(100, 0.1, 1), (1000, 0.15, 2), (5000, 0.02, 3)] {
         let state = initial_state(n, phi, 1.0, SEED).unwrap();
         let gpu = DemGpu::<f32>::with_law(
             &ctx,

@@ -751,6 +751,8 @@ mod gpu {
             "--steps-per-contact",
             "at least 6",
         );
+        // 100 cpp: the default 400 (and the melt) of 7.6·10⁵ spheres at ε = 0.001 on lavapipe
+        // is predicted at 18 days, beyond the admission's 7-day bound, which speaks first.
         assert_refused(
             &[
                 "--backend",
@@ -761,6 +763,8 @@ mod gpu {
                 "0.001",
                 "--steps-per-contact",
                 "50",
+                "--cpp",
+                "100",
             ],
             "--precision",
             "f32 cannot resolve",

@@ -249,6 +249,12 @@ fn a_run_beyond_seven_days_names_no_time_limit_which_lifts_the_bound() {
         "--cpp",
         &["7-day bound", "--no-time-limit"],
     );
+    // A box so dilute that its cell crossings alone put 410 cpp beyond the bound.
+    refused(
+        &["--phi", "1e-300", "--n", "100"],
+        "--cpp",
+        &["for the cell crossings of a box this dilute", "7-day bound"],
+    );
     refused(
         &["--backend", "edmd", "--cpp", "1.5e9"],
         "--cpp",

@@ -12,6 +12,17 @@
 //! ([`CellGrid::full_offsets`], [`CellGrid::face_offsets`]), in the same order as the
 //! [`NEIGHBOURS`] / face loops through [`CellGrid::neighbour`], which stays the control (tested
 //! cell by cell) and serves the boundary cells.
+//!
+//! How many cells: [`crate::edmd::sim::cells_per_side`], on the one rule of [`crate::cells`]
+//! (cells at least d wide, at most 16 per particle, at least 3 per side). The cap leaves every
+//! box at φ ≥ 0.033 on cells of side d; below, it trades crossings for fuller cells: a dilute gas
+//! crosses 3λ/s walls per collision (λ the mean free path, s the cell side), so wider cells cut
+//! the events per collision, and at φ = 10⁻³ the capped grid does 6.6 times the collisions per
+//! CPU second of the uncapped one (BENCHMARKS.md, "edmd: the cell cap", where k = 8 was better
+//! still below φ = 0.03 but would change the grids at 0.05). M = 3 (N ≤ 3 at k = 16 in a large
+//! box) is the fewest: the interior cell (1, 1, 1) then takes the fast path and every other cell
+//! the shifts; tests/all/edmd.rs runs N = 2..30 at φ = 10⁻⁶ on 3 to 12 cells per side against
+//! the all-pairs reference.
 
 use glam::DVec3;
 

@@ -26,10 +26,12 @@
 //!   interrupted write removed.
 //! - [`atomic`]: whole files written through a temporary name and a rename; whole-line appends;
 //!   the test-only write-failure hook.
+//! - [`cells`]: the one rule for every cell grid's size (cells per side, O(N) cells).
 //! - [`ranges`]: the accepted ranges of e and φ, checked by the CLI and scene files alike.
 
 pub mod atomic;
 pub mod bench;
+pub mod cells;
 pub mod cli;
 pub mod dem;
 pub mod detector;

@@ -44,6 +44,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("ranges", 2),
     // Whole files through a temporary name, whole-line appends, the write-failure hook.
     ("atomic", 2),
+    ("cells", 2),
     ("error", 1),
 ];
 

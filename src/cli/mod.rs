@@ -113,8 +113,9 @@ where
 /// The error and its causes on one line, "while X: because Y", each cause said once: an error
 /// whose message already quotes its source (`{path}: {source}`, as most of ours do) would
 /// otherwise print it twice ("No space left on device (os error 28): No space left on device
-/// (os error 28)", issue 24 item 12), which anyhow's `{:#}` does.
-fn one_line(err: &anyhow::Error) -> String {
+/// (os error 28)", issue 24 item 12), which anyhow's `{:#}` does. Public for the Python
+/// package, whose errors say the same line.
+pub fn one_line(err: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in err.chain() {
         let text = cause.to_string();
@@ -154,8 +155,9 @@ pub fn write_stdout(text: &str) -> anyhow::Result<()> {
 }
 
 /// Clap's messages span several lines (usage, tips); keep the `error:` line and the list of
-/// allowed values, joined into one line.
-fn one_line_clap_error(err: &clap::Error) -> String {
+/// allowed values, joined into one line (public for the Python package, which parses its
+/// keywords as this command line).
+pub fn one_line_clap_error(err: &clap::Error) -> String {
     let text = err.render().to_string();
     let mut parts: Vec<String> = Vec::new();
     // After "the following required arguments were not provided:" clap lists them one per

@@ -322,8 +322,123 @@ fn print_result(result: &RunResult, prefix: &str) {
     outln!("{prefix}verdict: {}", verdict(result));
 }
 
+/// What a caller of [`run_with`] sees of a run while it goes: the CLI prints and draws a bar
+/// ([`run`]); a binding (the Python package) collects the lines, samples and results. The
+/// checks, the admission, the folder guard and the files are [`run_with`]'s, the same for both.
+pub trait RunHooks {
+    /// A status line (the engine chosen, the system, the cost): the CLI prints it on stdout.
+    fn say(&mut self, line: &str);
+    /// A warning without its `warning: ` (the CLI prints it on stderr with it).
+    fn warn(&mut self, line: &str) {
+        eprintln!("warning: {line}");
+    }
+    /// The engines are about to start; the run ends at `target_cpp`.
+    fn start(&mut self, _target_cpp: f64) {}
+    /// The protocol's progress (after each sample).
+    fn progress(&mut self, _progress: &Progress) {}
+    /// Observers to add after replica `replica`'s own (a binding's live samples); none by
+    /// default.
+    fn observers(&mut self, _replica: usize) -> Vec<Box<dyn Observer>> {
+        Vec::new()
+    }
+    /// Replica `replica` of `replicas` has ended: its result (files written where `--out` was
+    /// given) and what the run loop recorded (the time series, the final state).
+    fn finished(
+        &mut self,
+        replica: usize,
+        replicas: usize,
+        result: &RunResult,
+        finished: &crate::engine::Finished,
+    ) -> anyhow::Result<()>;
+    /// Every replica has ended; `written`: the files (empty without `--out`).
+    fn done(&mut self, out: Option<&Path>, written: &[PathBuf]);
+}
+
+/// The CLI's hooks: lines on stdout, a bar on a terminal, the verdicts, the `wrote:` line.
+#[derive(Default)]
+struct CliHooks {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl RunHooks for CliHooks {
+    fn say(&mut self, line: &str) {
+        outln!("{line}");
+    }
+
+    fn start(&mut self, target_cpp: f64) {
+        let interactive = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
+        if interactive {
+            let bar = indicatif::ProgressBar::new((target_cpp * 10.0).round() as u64);
+            // `wide_msg` truncates the message to the terminal's width: a bar line that wrapped
+            // (80 columns) made the final clear erase the line above it, the verdict.
+            if let Ok(style) =
+                indicatif::ProgressStyle::with_template("{bar:30} ETA {eta} {wide_msg}")
+            {
+                bar.set_style(style);
+            }
+            self.bar = Some(bar);
+        }
+    }
+
+    fn progress(&mut self, p: &Progress) {
+        if let Some(bar) = &self.bar {
+            bar.set_position((p.cpp * 10.0).round() as u64);
+            bar.set_message(format!(
+                "{:.1}/{} cpp, {:.2e} collisions/s",
+                p.cpp, p.target_cpp, p.collisions_per_s
+            ));
+        }
+    }
+
+    fn finished(
+        &mut self,
+        r: usize,
+        replicas: usize,
+        result: &RunResult,
+        _finished: &crate::engine::Finished,
+    ) -> anyhow::Result<()> {
+        let prefix = if replicas > 1 {
+            format!("replica {r}: ")
+        } else {
+            String::new()
+        };
+        // The bar is finished (one replica) or set aside (several) before the verdict is
+        // printed, so that no redraw or final clear lands on it.
+        match &self.bar {
+            Some(bar) if replicas == 1 => {
+                bar.finish_and_clear();
+                print_result(result, &prefix);
+            }
+            Some(bar) => bar.suspend(|| print_result(result, &prefix)),
+            None => print_result(result, &prefix),
+        }
+        Ok(())
+    }
+
+    fn done(&mut self, out: Option<&Path>, written: &[PathBuf]) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+        match out {
+            None => {
+                eprintln!("nothing was written (give --out DIR for result.json and timeseries.csv)")
+            }
+            Some(_) => super::wrote::say_wrote(written),
+        }
+    }
+}
+
 /// Run `run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    run_with(args, &mut CliHooks::default())
+}
+
+/// `run` with its lines, progress and results going to `hooks`: every check, the admission, the
+/// folder guard and the files of `run` (the one place they are made, for the CLI and the Python
+/// package alike).
+pub fn run_with(args: RunArgs, hooks: &mut dyn RunHooks) -> anyhow::Result<()> {
+    let hooks = std::cell::RefCell::new(hooks);
+    let say = |line: &str| hooks.borrow_mut().say(line);
     let mut scene = scene_from_args(&args)?;
     let mut options = engine_options(&args);
     // A dump fixes N and L (hence phi), and one of ours the rest of the run it continues
@@ -335,7 +450,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     check_sampling(&args, &scene)?;
     let (start, dumped_engine) = match restart {
         Some(r) => {
-            outln!("{}", r.line);
+            say(&r.line);
             (Some(r.state), r.engine)
         }
         None => (None, None),
@@ -345,7 +460,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         (Some(k), _) => k,
         (None, EngineChoice::Auto) => {
             let choice = options.choose(scene.particles())?;
-            outln!("{}", choice.reason);
+            say(&choice.reason);
             choice.engine
         }
         (None, EngineChoice::Kind(k)) => k,
@@ -397,7 +512,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let settings = options.dem_settings(kind)?;
     if kind.is_dem() {
         for w in crate::protocol::dem::check_settings(&scene, &settings)? {
-            eprintln!("warning: {w}");
+            hooks.borrow_mut().warn(&w);
         }
     }
     // The folder guard: created, refused if it holds other results (unless --force), and held
@@ -447,7 +562,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             }
         )
     };
-    outln!(
+    say(&format!(
         "{}: e = {}, phi = {}, N = {n}, L/d = {:.3}, {span}, seed {}{}{dem_words}",
         kind.name(),
         scene.e,
@@ -459,36 +574,16 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         } else {
             String::new()
         }
-    );
+    ));
     if let Some(line) = cost_note {
-        outln!("{line}");
+        say(&line);
     }
     let (spec, notes) = options.spec(kind)?;
     for line in notes {
-        outln!("{line}");
+        say(&line);
     }
-    let interactive = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
-    let bar = if interactive {
-        let bar = indicatif::ProgressBar::new((scene.cpp * 10.0).round() as u64);
-        // `wide_msg` truncates the message to the terminal's width: a bar line that wrapped (80
-        // columns) made the final clear erase the line above it, the verdict.
-        if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:30} ETA {eta} {wide_msg}")
-        {
-            bar.set_style(style);
-        }
-        Some(bar)
-    } else {
-        None
-    };
-    let mut progress = |p: &Progress| {
-        if let Some(bar) = &bar {
-            bar.set_position((p.cpp * 10.0).round() as u64);
-            bar.set_message(format!(
-                "{:.1}/{} cpp, {:.2e} collisions/s",
-                p.cpp, p.target_cpp, p.collisions_per_s
-            ));
-        }
-    };
+    hooks.borrow_mut().start(scene.cpp);
+    let mut progress = |p: &Progress| hooks.borrow_mut().progress(p);
     // Replica r: seed + r, in DIR/replica-rrr when there are several.
     let scenes: Vec<Scene> = seeds
         .iter()
@@ -522,7 +617,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         &spec,
         &scenes,
         start,
-        &mut |r| observers_for(&scenes[r], out_of(r).as_deref(), kind, &settings),
+        &mut |r| {
+            let mut list = observers_for(&scenes[r], out_of(r).as_deref(), kind, &settings);
+            list.extend(hooks.borrow_mut().observers(r));
+            list
+        },
         &|r| out_of(r).map(|d| d.join("timeseries.csv")),
         &mut progress,
         |r, mut finished| -> anyhow::Result<()> {
@@ -530,21 +629,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             if let Some(dir) = out_of(r) {
                 written.extend(super::wrote::run_files(&dir, &result.observers));
             }
-            let prefix = if replicas > 1 {
-                format!("replica {r}: ")
-            } else {
-                String::new()
-            };
-            // The bar is finished (one replica) or set aside (several) before the verdict is
-            // printed, so that no redraw or final clear lands on it.
-            match &bar {
-                Some(bar) if replicas == 1 => {
-                    bar.finish_and_clear();
-                    print_result(&result, &prefix);
-                }
-                Some(bar) => bar.suspend(|| print_result(&result, &prefix)),
-                None => print_result(&result, &prefix),
-            }
+            hooks
+                .borrow_mut()
+                .finished(r, replicas, &result, &finished)?;
             if let Some((file, path)) = &mut jsonl {
                 let line = serde_json::to_string(&ReplicaLine::new(&result, r))?;
                 writeln!(file, "{line}")
@@ -554,14 +641,6 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             Ok(())
         },
     )?;
-    if let Some(bar) = &bar {
-        bar.finish_and_clear();
-    }
-    match &args.out {
-        None => {
-            eprintln!("nothing was written (give --out DIR for result.json and timeseries.csv)")
-        }
-        Some(_) => super::wrote::say_wrote(&written),
-    }
+    hooks.borrow_mut().done(args.out.as_deref(), &written);
     Ok(())
 }

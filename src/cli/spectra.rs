@@ -99,6 +99,39 @@ struct Output {
     cpp: Option<f64>,
 }
 
+/// `--shells`: 1 to [`MAX_SHELLS`] (the CLI and the Python package's `spectra(shells=)`).
+pub fn check_shells(shells: usize) -> Result<(), InputError> {
+    if shells == 0 || shells > MAX_SHELLS {
+        return Err(InputError::new(
+            "--shells",
+            format!("{shells} is outside the allowed range 1..={MAX_SHELLS}"),
+        ));
+    }
+    Ok(())
+}
+
+impl MethodChoice {
+    /// The method this choice stands for at `n` particles and `shells` shells.
+    pub fn method(self, n: usize, shells: usize) -> Method {
+        match self {
+            MethodChoice::Auto => spectra::choose_method(n, shells),
+            MethodChoice::Direct => Method::Direct,
+            MethodChoice::Mesh => Method::Mesh {
+                window: Window::Tsc,
+                grid: mesh::default_grid(shells),
+            },
+        }
+    }
+}
+
+/// The method as the JSON's `method` says it ("direct", "mesh tsc 32^3").
+pub fn method_name(method: Method) -> String {
+    match method {
+        Method::Mesh { window, grid } => format!("mesh {window:?} {grid}^3").to_lowercase(),
+        _ => "direct".to_string(),
+    }
+}
+
 /// Run `spectra`.
 pub fn run(args: SpectraArgs) -> anyhow::Result<()> {
     let box_length = match &args.box_length {
@@ -111,16 +144,7 @@ pub fn run(args: SpectraArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    if args.shells == 0 || args.shells > MAX_SHELLS {
-        return Err(InputError::new(
-            "--shells",
-            format!(
-                "{} is outside the allowed range 1..={MAX_SHELLS}",
-                args.shells
-            ),
-        )
-        .into());
-    }
+    check_shells(args.shells)?;
     if let Some(plot) = &args.plot {
         check_output_file("--plot", plot)?;
         let ext = plot
@@ -171,20 +195,10 @@ pub fn run(args: SpectraArgs) -> anyhow::Result<()> {
     for note in &d.notes {
         eprintln!("note: {note}");
     }
-    let method = match args.method {
-        MethodChoice::Auto => spectra::choose_method(d.state.n(), args.shells),
-        MethodChoice::Direct => Method::Direct,
-        MethodChoice::Mesh => Method::Mesh {
-            window: Window::Tsc,
-            grid: mesh::default_grid(args.shells),
-        },
-    };
+    let method = args.method.method(d.state.n(), args.shells);
     let mass = d.mass.unwrap_or(1.0);
     let spec = spectra::spectra(&d.state, args.shells, method)?.scaled_to_mass(mass);
-    let method_name = match method {
-        Method::Mesh { window, grid } => format!("mesh {window:?} {grid}^3").to_lowercase(),
-        _ => "direct".to_string(),
-    };
+    let method_name = method_name(method);
 
     let mut written = Vec::new();
     if let Some(plot) = &args.plot {

@@ -401,6 +401,21 @@ pub fn run(args: TheoryArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The rows `theory --format json` prints, as JSON values, and the warnings it prints on stderr
+/// (φ above 0.3): the same checks and rows, for a binding (the Python package). `--format` and
+/// `--plot` are not looked at beyond their checks.
+pub fn json_rows(args: &TheoryArgs) -> anyhow::Result<(Vec<serde_json::Value>, Vec<String>)> {
+    let (inputs, warnings) = validate(args)?;
+    let points = evaluate_all(&inputs);
+    let growth = inputs.growth.as_ref().map(|(l, ks)| (*l, ks.as_slice()));
+    let scope = inputs.cooling.as_ref().map(|c| c.1);
+    let rows = points
+        .iter()
+        .map(|c| serde_json::to_value(Row::new(c, growth, scope)))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((rows, warnings))
+}
+
 /// Every (e, φ, variant) point, once per measured cooling rate when there are any.
 fn evaluate_all(inputs: &Inputs) -> Vec<Coefficients> {
     let mut points = Vec::new();

@@ -28,6 +28,7 @@ mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
 mod pair_correlation;
+mod python;
 mod restart;
 mod run_cli;
 mod run_dem;

@@ -31,6 +31,7 @@ mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
 mod pair_correlation;
+mod python;
 mod report_order;
 mod repository;
 mod restart;

@@ -1,7 +1,7 @@
 """The cost of calling `run` from Python against the CLI (issue 28: at most 5% at the default
 scene), best of R runs of each, interleaved, on the same machine.
 
-    python scripts/python-overhead.py [--bin target/release/granhcs-gpu] [--repeats 5] [-- ARGS]
+usage: python scripts/python-overhead.py [--bin target/release/granhcs-gpu] [--repeats 5] [-- ARGS]
 
 ARGS are `run`'s flags for both (default: none, the default scene). The CLI is timed as a
 process (its start included, nothing written); Python twice: as the `granhcs.run(...)` call in a
@@ -16,15 +16,16 @@ import subprocess
 import sys
 import time
 
-import granhcs
-
 
 def main():
-    p = argparse.ArgumentParser()
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--bin", default="target/release/granhcs-gpu")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("args", nargs="*")
     a = p.parse_args()
+    import granhcs  # after the arguments, so that --help needs no installed package
     kwargs = {}
     it = iter(a.args)
     for flag in it:

@@ -758,10 +758,12 @@ def load_scan(folder: Any, frames: Optional[bool] = None) -> Scan:
 
 def scan(out: Any, *, progress: Any = None, frames: Optional[bool] = None, verbose: bool = False, **options: Any) -> Scan:
     """A replica scan, as ``granhcs-gpu scan --out OUT --option value ...``: the same plan,
-    folder (resumable: run it again to go on), report and refusals. Keywords are scan's options
+    folder (resumable: run it again with the same plan to go on; ``extend=True`` to add sizes or
+    replicas, as ``--extend``), report and refusals. Keywords are scan's options
     (``e``, ``phi``, ``l_over_d`` as numbers, sequences or "start:stop:step"; ``preset``,
     ``replicas``, ``backend``, ``bisect``, ``tolerance``, ``modes``, ``early_stop``, ``seed``,
-    ``cpp``, ``sample_every``, ``shard``, ``jobs``, ``tc``, the dem options).
+    ``cpp``, ``sample_every``, ``shard``, ``jobs``, ``tc``, ``extend``, ``no_time_limit``, the
+    dem options).
     ``progress``: a tqdm bar of replicas when tqdm is installed (None), off (False) or
     ``callable(done, total)``. Returns the folder as :func:`load_scan` reads it, with
     ``markdown`` (what the CLI prints) and ``files``."""

@@ -33,7 +33,12 @@ def test_a_scan_writes_the_clis_folder_and_returns_its_report(cli, tmp_path):
 def test_running_it_again_resumes_and_runs_nothing_new(tmp_path):
     granhcs.scan(tmp_path, **GRID)
     before = (tmp_path / "replicas.jsonl").read_text()
-    again = granhcs.scan(tmp_path, **{**GRID, "replicas": 3})
+    # The same plan again runs nothing; more replicas need extend=, as --extend in the CLI.
+    same = granhcs.scan(tmp_path, **GRID)
+    assert (tmp_path / "replicas.jsonl").read_text() == before and len(same.replicas) == 4
+    with pytest.raises(ValueError, match=r"^replicas=: .*add extend="):
+        granhcs.scan(tmp_path, **{**GRID, "replicas": 3})
+    again = granhcs.scan(tmp_path, **{**GRID, "replicas": 3, "extend": True})
     after = (tmp_path / "replicas.jsonl").read_text()
     assert after.startswith(before) and after.count("\n") == 6
     assert len(again.replicas) == 6

@@ -54,11 +54,11 @@ fn python(test: &str, script: &str) -> Option<String> {
     Some(String::from_utf8_lossy(&o.stdout).into_owned())
 }
 
+/// A fresh, created scratch folder of this module ([`crate::common::scratch`]).
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("granhcs-ase-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    let dir = crate::common::scratch(&format!("ase-{name}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
 
 fn vectors(v: &Value) -> Vec<DVec3> {

@@ -2,13 +2,9 @@
 //! dem-gpu skip, every bad input (exit 2, one `error:` line naming the option), and the trade
 //! (its CSV's engine column, dem-gpu's points, the Pareto front over both engines).
 
-use std::process::Command;
-
 use serde_json::Value;
 
-fn bin() -> Command {
-    Command::new(crate::common::bin_path())
-}
+use crate::common::bin;
 
 fn bench_json(args: &[&str]) -> Vec<Value> {
     let out = bin().arg("bench").args(args).output().unwrap();

@@ -447,9 +447,7 @@ fn dem_cpu_runs_a_million_spheres() {
     }
 }
 
-fn bin() -> std::process::Command {
-    std::process::Command::new(crate::common::bin_path())
-}
+use crate::common::bin;
 
 /// Run `run ARGS`; returns (exit code, stderr).
 fn run_cli(args: &[&str]) -> (Option<i32>, String) {

@@ -12,11 +12,11 @@ use granhcs_gpu::scan::report::Point;
 
 use crate::common::bin;
 
+/// A fresh, created scratch folder of this module ([`crate::common::scratch`]).
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("granhcs-figures-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    let dir = crate::common::scratch(&format!("figures-{name}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
 
 fn run_ok(args: &[&str]) {

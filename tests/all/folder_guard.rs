@@ -5,16 +5,13 @@
 //! left as it was; `--force` (run, merge) replaces the folder whole, never leaving a mix.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(crate::common::bin_path())
-}
+use crate::common::bin;
 
+/// A fresh scratch folder of this module ([`crate::common::scratch`]).
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("granhcs-guard-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    crate::common::scratch(&format!("guard-{name}"))
 }
 
 fn run(args: &[&str], out: &Path) -> Output {

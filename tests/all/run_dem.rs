@@ -3,7 +3,7 @@
 //! naming the option, and a short sanity comparison with edmd. Kept small: lavapipe is slow.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
 
@@ -28,9 +28,7 @@ impl Drop for Scratch {
     }
 }
 
-fn bin() -> Command {
-    Command::new(crate::common::bin_path())
-}
+use crate::common::bin;
 
 fn run(args: &[&str]) -> Output {
     let out = bin().arg("run").args(args).output().unwrap();

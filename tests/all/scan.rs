@@ -4,7 +4,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use granhcs_gpu::scan::brackets::{bracket, clopper_pearson, Mode, Replica, Status};
 use granhcs_gpu::scan::grid::{replica_seed, shard_of, work_list, Shard};
@@ -13,14 +12,11 @@ use serde_json::{json, Value};
 
 use crate::common::read_json;
 
-fn bin() -> Command {
-    Command::new(crate::common::bin_path())
-}
+use crate::common::bin;
 
+/// A fresh scratch folder of this module ([`crate::common::scratch`]).
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("granhcs-scan-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    crate::common::scratch(&format!("scan-{name}"))
 }
 
 fn rec(l: f64, replica: usize, unstable: bool, collapsed: bool) -> Replica {

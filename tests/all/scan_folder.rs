@@ -7,7 +7,7 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 
 use crate::common::{assert_ok, assert_refused, read_json};
 use granhcs_gpu::cli::args::parse_list;
@@ -16,14 +16,11 @@ use granhcs_gpu::scan::runner::{pending, read_existing};
 use rand::{Rng, SeedableRng};
 use serde_json::{json, Value};
 
-fn bin() -> Command {
-    Command::new(crate::common::bin_path())
-}
+use crate::common::bin;
 
+/// A fresh scratch folder of this module ([`crate::common::scratch`]).
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("granhcs-folder-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    crate::common::scratch(&format!("folder-{name}"))
 }
 
 /// A small grid: 2 points × 1 size × 2 replicas of 20 cpp (about a second in release).

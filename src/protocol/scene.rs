@@ -114,7 +114,7 @@ pub fn scene_file_error(file: &str, text: &str, err: &toml::de::Error) -> InputE
     let column = text[line_start..start].chars().count() + 1;
     let quoted = text[line_start..line_end].trim();
     InputError::new(
-        &format!("{file}:{line}:{column}"),
+        format!("{file}:{line}:{column}"),
         format!("not a valid scene: {message} (at `{quoted}`)"),
     )
 }

@@ -451,6 +451,11 @@ pub fn run_with(args: RunArgs, hooks: &mut dyn RunHooks) -> anyhow::Result<()> {
         None => None,
     };
     check_sampling(&args, &scene)?;
+    // An --out that cannot be a folder is said before anything else is (issue 27 item 3: it
+    // came after the engine line, as "cannot create 'afile': File exists").
+    if let Some(out) = &args.out {
+        crate::folder::check_parent("--out", out)?;
+    }
     let (start, dumped_engine) = match restart {
         Some(r) => {
             say(&r.line);

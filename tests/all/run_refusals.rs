@@ -530,3 +530,25 @@ fn a_bad_scene_file_is_one_line_with_its_file_line_column_and_the_key() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("n or l_over_d"), "{stderr}");
 }
+
+#[test]
+fn an_out_that_is_a_file_is_refused_before_anything_is_said() {
+    // Issue 27 item 3: the refusal came after the engine line, as "cannot create 'afile': File
+    // exists (os error 17)"; now one line, the same as scan's, and nothing before it.
+    let dir = scratch("out-is-a-file");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("afile");
+    std::fs::write(&file, "mine").unwrap();
+    let out = crate::common::bin()
+        .args(["run", "--n", "300", "--cpp", "10", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    crate::common::assert_refused(&out, "--out:", "exists and is not a folder");
+    assert!(
+        out.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
+}

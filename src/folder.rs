@@ -162,6 +162,12 @@ pub fn check_parent(option: &str, out: &Path) -> Result<(), InputError> {
             ));
         }
     }
+    check_not_a_file(option, out)
+}
+
+/// Check that `out`, if it exists, is a folder (`run` creates missing parents, so it checks this
+/// part of [`check_parent`] only).
+pub fn check_not_a_file(option: &str, out: &Path) -> Result<(), InputError> {
     if out.exists() && !out.is_dir() {
         return Err(InputError::new(
             option,

@@ -454,7 +454,7 @@ pub fn run_with(args: RunArgs, hooks: &mut dyn RunHooks) -> anyhow::Result<()> {
     // An --out that cannot be a folder is said before anything else is (issue 27 item 3: it
     // came after the engine line, as "cannot create 'afile': File exists").
     if let Some(out) = &args.out {
-        crate::folder::check_parent("--out", out)?;
+        crate::folder::check_not_a_file("--out", out)?;
     }
     let (start, dumped_engine) = match restart {
         Some(r) => {

@@ -251,6 +251,11 @@ fn run_merge_and_scan_aimed_at_a_live_scan_are_refused_and_it_finishes_whole() {
     let long = ["--seed", "7", "--cpp", "400", "--jobs", "1"];
     let want_dir = scratch("faults-live-reference");
     finish(&SCAN_POINTS, &want_dir, &long);
+    // The other scan whose folder `merge` is given, made first so that the live scan is still
+    // young when the attempts come.
+    let other = scratch("faults-live-other");
+    finish(&SCAN_POINTS, &other, &["--cpp", "20", "--seed", "8"]);
+    let o = other.to_str().unwrap();
     let dir = scratch("faults-live");
     let mut owner = spawn(&SCAN_POINTS, &dir, &long);
     let start = Instant::now();
@@ -258,9 +263,6 @@ fn run_merge_and_scan_aimed_at_a_live_scan_are_refused_and_it_finishes_whole() {
         std::thread::sleep(Duration::from_millis(5));
     }
     let d = dir.to_str().unwrap();
-    let other = scratch("faults-live-other");
-    finish(&SCAN_POINTS, &other, &["--cpp", "20", "--seed", "8"]);
-    let o = other.to_str().unwrap();
     let attempts: [&[&str]; 5] = [
         &[
             "run",

@@ -23,7 +23,8 @@ fn run_ok(args: &[&str]) {
     let o = bin().args(args).output().unwrap();
     assert!(
         o.status.success(),
-        "{args:?}: {}",
+        "{args:?}: {}: {}",
+        o.status,
         String::from_utf8_lossy(&o.stderr)
     );
 }

@@ -1,8 +1,6 @@
 //! `granhcs-gpu merge DIR... --out DIR`: combine the `replicas.jsonl` of scan shards and rebuild
 //! the report from them ([`crate::scan::merge`] does it; this parses, calls it and prints).
 
-use super::outln;
-
 use std::path::PathBuf;
 
 use crate::cli::args::scan_error;
@@ -32,7 +30,7 @@ pub fn run(args: MergeArgs) -> anyhow::Result<()> {
     };
     let outcome = merge(&options, &|line| eprintln!("{line}")).map_err(scan_error)?;
     crate::cli::write_stdout(&outcome.markdown)?;
-    outln!(
+    eprintln!(
         "merged {} replicas from {} folders into {}",
         outcome.replicas,
         options.dirs.len(),

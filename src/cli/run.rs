@@ -357,18 +357,33 @@ pub trait RunHooks {
     fn done(&mut self, out: Option<&Path>, written: &[PathBuf]);
 }
 
-/// The CLI's hooks: lines on stdout, a bar on a terminal, the verdicts, the `wrote:` line.
+/// The CLI's hooks: prose on stderr, a bar on a terminal, the results and verdicts on stdout,
+/// the `wrote:` line.
 #[derive(Default)]
 struct CliHooks {
     bar: Option<indicatif::ProgressBar>,
+    /// Prose said before the work starts (the engine chosen, the header, the estimate), held
+    /// until it does: a refusal after them is then the only line the user sees (issue 27
+    /// items 1 and 3: validate first, then talk).
+    held: Vec<String>,
+    started: bool,
 }
 
 impl RunHooks for CliHooks {
     fn say(&mut self, line: &str) {
-        outln!("{line}");
+        // Prose goes to stderr, so that stdout holds the results alone (issue 27 item 1).
+        if self.started {
+            eprintln!("{line}");
+        } else {
+            self.held.push(line.to_string());
+        }
     }
 
     fn start(&mut self, target_cpp: f64) {
+        self.started = true;
+        for line in self.held.drain(..) {
+            eprintln!("{line}");
+        }
         let interactive = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
         if interactive {
             let bar = indicatif::ProgressBar::new((target_cpp * 10.0).round() as u64);

@@ -4,8 +4,6 @@
 //! and the table on stdout. This module parses the flags into [`ScanOptions`] and prints;
 //! [`crate::scan::driver::run_scan`] does the scan.
 
-use super::outln;
-
 pub mod progress;
 
 use std::path::PathBuf;
@@ -211,23 +209,53 @@ impl ScanArgs {
 /// Run `scan`.
 pub fn run(args: ScanArgs) -> anyhow::Result<()> {
     let options = args.options()?;
-    let outcome = run_scan(&options, &CliProgress::default()).map_err(scan_error)?;
+    let progress = CliProgress::default();
+    let outcome = run_scan(&options, &progress).map_err(scan_error)?;
+    // A scan with nothing left to run starts no work: its status lines are said now.
+    progress.release();
     crate::cli::write_stdout(&outcome.markdown)?;
     crate::cli::wrote::say_wrote(&outcome.files);
     Ok(())
 }
 
-/// The scan's [`Progress`] on the command line: status lines on stdout, notices on stderr, and
+/// The scan's [`Progress`] on the command line: status lines (held until the work starts) and
+/// notices on stderr, and
 /// [`progress::ScanProgress`] (a bar with an ETA on a terminal, a plain line per replica
 /// otherwise) for the replicas, each weighed by its N.
-#[derive(Default)]
 struct CliProgress {
     current: Mutex<Option<progress::ScanProgress>>,
+    /// Status lines said before the first replica starts (the estimate, what runs), held until
+    /// it does: a refusal after them (the folder guard, the plan check) is then the only line
+    /// the user sees (issue 27 items 1 and 3: validate first, then talk).
+    held: Mutex<Option<Vec<String>>>,
+}
+
+impl Default for CliProgress {
+    fn default() -> Self {
+        Self {
+            current: Mutex::new(None),
+            held: Mutex::new(Some(Vec::new())),
+        }
+    }
+}
+
+impl CliProgress {
+    /// Say the held status lines (on stderr) and hold no more.
+    fn release(&self) {
+        let held = self.held.lock().unwrap_or_else(|p| p.into_inner()).take();
+        for line in held.unwrap_or_default() {
+            eprintln!("{line}");
+        }
+    }
 }
 
 impl Progress for CliProgress {
     fn status(&self, line: &str) {
-        outln!("{line}");
+        // Prose on stderr, so that stdout is the report's Markdown alone (issue 27 item 1).
+        match self.held.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
+            Some(held) => held.push(line.to_string()),
+            None => eprintln!("{line}"),
+        }
     }
 
     fn notice(&self, line: &str) {
@@ -235,6 +263,7 @@ impl Progress for CliProgress {
     }
 
     fn start(&self, todo: &[WorkItem], round: Option<usize>) {
+        self.release();
         let particles = |w: &WorkItem| {
             crate::protocol::Scene {
                 e: w.e,

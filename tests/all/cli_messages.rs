@@ -539,3 +539,113 @@ fn a_bisecting_scan_says_its_eta_is_the_rounds() {
         "{stderr}"
     );
 }
+
+#[test]
+fn every_commands_stdout_is_its_results_alone_and_parses_as_its_format() {
+    // Issue 27 item 1: prose and progress on stderr, so that a pipe reads results only.
+    use crate::common::{assert_ok, bin as program, scratch as fresh};
+    let stdout =
+        |args: &[&str]| assert_ok(&program().args(args).output().unwrap(), &args.join(" ")).0;
+    for args in [
+        &["theory", "--e", "0.25", "--phi", "0.1", "--format", "json"][..],
+        &[
+            "theory",
+            "--e",
+            "0.25",
+            "--phi",
+            "0.1",
+            "--format",
+            "json",
+            "--k",
+            "1",
+            "--l-over-d",
+            "20",
+        ][..],
+        &[
+            "bench",
+            "--engines",
+            "edmd",
+            "--n",
+            "300",
+            "--cpp",
+            "2",
+            "--repeats",
+            "1",
+            "--format",
+            "json",
+        ][..],
+        &["adapters", "--format", "json"][..],
+    ] {
+        let text = stdout(args);
+        assert!(
+            serde_json::from_str::<serde_json::Value>(&text).is_ok(),
+            "{args:?}: {text}"
+        );
+    }
+    let csv = stdout(&[
+        "theory", "--e", "0.25,0.4", "--phi", "0.1", "--format", "csv",
+    ]);
+    let widths: Vec<usize> = csv.lines().map(|l| l.split(',').count()).collect();
+    assert!(
+        widths.len() == 5 && widths.iter().all(|w| *w == widths[0]),
+        "{csv}"
+    );
+    // run: the result lines only (what it reached, the verdict), per replica with --replicas.
+    let dir = fresh("streams-run");
+    let d = dir.to_str().unwrap();
+    let text = stdout(&[
+        "run",
+        "--n",
+        "300",
+        "--cpp",
+        "20",
+        "--replicas",
+        "2",
+        "--out",
+        d,
+    ]);
+    assert_eq!(text.lines().count(), 4, "{text}");
+    for line in text.lines() {
+        let line = line
+            .split_once(": ")
+            .filter(|(r, _)| r.starts_with("replica "))
+            .map_or(line, |p| p.1);
+        assert!(
+            line.starts_with("reached ") || line.starts_with("verdict: "),
+            "{line}\n{text}"
+        );
+    }
+    // scan and merge: the report's Markdown, exactly report.md.
+    let scan_dir = fresh("streams-scan");
+    let s = scan_dir.to_str().unwrap();
+    let text = stdout(&[
+        "scan",
+        "--e",
+        "0.25",
+        "--l-over-d",
+        "6,8",
+        "--replicas",
+        "2",
+        "--cpp",
+        "20",
+        "--out",
+        s,
+    ]);
+    assert_eq!(
+        text,
+        std::fs::read_to_string(scan_dir.join("report.md")).unwrap()
+    );
+    let merged = fresh("streams-merge");
+    let text = stdout(&["merge", s, "--out", merged.to_str().unwrap()]);
+    assert_eq!(
+        text,
+        std::fs::read_to_string(merged.join("report.md")).unwrap()
+    );
+    // spectra of a dump.
+    let data = crate::common::source_dir().join("tests/data/ours_state.extxyz");
+    let text = stdout(&["spectra", data.to_str().unwrap(), "--format", "json"]);
+    assert!(
+        serde_json::from_str::<serde_json::Value>(&text).is_ok(),
+        "{text}"
+    );
+}

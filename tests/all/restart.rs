@@ -42,10 +42,11 @@ fn run(args: &[&str]) -> (Option<i32>, String, String) {
     )
 }
 
+/// Run to success; what it said (stderr: the prose, such as what a restart took from its dump).
 fn run_ok(args: &[&str]) -> String {
     let (code, out, err) = run(args);
     assert_eq!(code, Some(0), "{args:?}: {out}{err}");
-    out
+    err
 }
 
 fn result(dir: &Path) -> Value {

@@ -607,7 +607,7 @@ fn a_dilute_box_runs_on_a_grid_of_at_most_k_n_cells() {
         .arg(&dir)
         .output()
         .unwrap();
-    let (stdout, _) = crate::common::assert_ok(&out, "run --phi 1e-7 --n 100");
+    let (_, stdout) = crate::common::assert_ok(&out, "run --phi 1e-7 --n 100");
     let result = crate::common::read_json(&dir.join("result.json"));
     assert_eq!(result["cpp_reached"].as_f64(), Some(2.0), "{result}");
     let per_side = result["cells_per_side"].as_f64().unwrap();
@@ -623,9 +623,11 @@ fn a_dilute_box_runs_on_a_grid_of_at_most_k_n_cells() {
         cost.contains("for the cell crossings of a box this dilute"),
         "{cost}"
     );
-    let reached = stdout.lines().position(|l| l.starts_with("reached "));
+    // Said before the work: before the `wrote:` line that ends it (both on stderr; the results
+    // are on stdout).
+    let wrote = stdout.lines().position(|l| l.starts_with("wrote: "));
     assert!(
-        stdout.lines().position(|l| l == cost) < reached,
+        stdout.lines().position(|l| l == cost) < wrote,
         "the estimate comes before the work: {stdout}"
     );
 }

@@ -249,7 +249,7 @@ fn run_auto_says_which_engine_and_why() {
         "1",
         "--no-spectra",
     ]);
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = String::from_utf8_lossy(&out.stderr);
     assert!(
         text.contains("auto chose edmd, the fastest engine for N = 250: predicted"),
         "{text}"

@@ -166,7 +166,7 @@ fn a_scene_file_that_disagrees_with_the_dump_is_refused_and_one_that_agrees_runs
         .args(["--no-spectra", "--backend", "edmd"])
         .output()
         .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = String::from_utf8_lossy(&out.stderr);
     crate::common::assert_ok(&out, "the command");
     assert!(text.contains(&format!("e = 0.7 ({s}: e)")), "{text}");
     // A dump that carries its run (e = 0.5): the file's e = 0.7 contradicts it.

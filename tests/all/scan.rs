@@ -234,8 +234,8 @@ fn resume_after_truncation_and_kill_equals_an_uninterrupted_scan() {
     partial.push_str(&lines[5][..lines[5].len() / 2]);
     std::fs::write(cut.join("replicas.jsonl"), partial).unwrap();
     let o = scan(&cut, &[]);
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("5 already done"), "{stdout}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("5 already done"), "{stderr}");
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("truncated or corrupt"),
         "the repair is reported"
@@ -244,7 +244,7 @@ fn resume_after_truncation_and_kill_equals_an_uninterrupted_scan() {
     assert_eq!(report(&cut), report(&full));
     // Run again: nothing left to do, nothing duplicated.
     let o = scan(&cut, &[]);
-    assert!(String::from_utf8_lossy(&o.stdout).contains("0 to run"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("0 to run"));
     assert_eq!(replicas(&cut), want);
 
     // A corrupt line before the last is an error, not silently skipped.
@@ -521,7 +521,7 @@ fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
     }
     // Same seeds as edmd's scan of the same grid (seeds depend on the point only).
     let o = bin().args(args).arg(&out).output().unwrap();
-    assert!(String::from_utf8_lossy(&o.stdout).contains("0 to run"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("0 to run"));
     assert_eq!(replicas(&out), lines);
     // Resuming with other physics (run length, contact) is refused, naming the option, and the
     // folder is left as it was: pooling two run lengths in one bracket would be silent.
@@ -1093,27 +1093,39 @@ fn scan_refuses_what_the_admission_refuses_before_creating_its_folder() {
     }
 }
 
-/// `--no-time-limit` lifts the time bound, not the rest of the admission nor the folder guard:
-/// `--cpp 1e308` with it prints its estimate (10²⁹⁶ years, and the memory) before the folder is
-/// claimed, and the folder, which holds a run's result.json, is then refused naming `--out`.
-/// Without the flag the time is refused first (the test above).
+/// With `--no-time-limit` a scan predicted at years is admitted: into a folder holding a run's
+/// result.json it is then refused by the folder guard alone (one line: the estimate is held
+/// until the work starts), and into a fresh folder it starts and says its estimate first (then
+/// it is killed). Without the flag the time is refused first (the test above).
 #[test]
 fn no_time_limit_lets_the_scan_past_the_time_bound_with_its_estimate_said() {
+    let args = ["scan", "--e", "0.25", "--replicas", "1", "--l-over-d", "14"];
     let dir = tmp("no-time-limit");
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("result.json"), "{}").unwrap();
     let out = bin()
-        .args(["scan", "--e", "0.25", "--replicas", "1", "--l-over-d", "14"])
+        .args(args)
         .args(["--cpp", "1e308", "--no-time-limit", "--out"])
         .arg(&dir)
         .output()
         .unwrap();
     crate::common::assert_refused(&out, "--out:", "result.json");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let cost = stdout
-        .lines()
-        .find(|l| l.starts_with("cost: predicted "))
-        .unwrap_or_else(|| panic!("no estimate: {stdout}"));
+    let fresh = tmp("no-time-limit-fresh");
+    let mut child = bin()
+        .args(args)
+        .args(["--cpp", "1e308", "--no-time-limit", "--out"])
+        .arg(&fresh)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let cost = std::io::BufRead::lines(stderr)
+        .map_while(Result::ok)
+        .find(|l| l.starts_with("cost: predicted "));
+    let _ = child.kill();
+    let _ = child.wait();
+    let cost = cost.expect("the scan started without saying its estimate");
     assert!(
         cost.contains("years") && cost.contains("peak memory about"),
         "{cost}"

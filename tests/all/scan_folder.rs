@@ -145,9 +145,9 @@ fn the_reported_scans_end_and_rerun_nothing() {
     let o = scan(&dir, &args);
     assert!(o.status.success(), "{}", text(&o).1);
     let o = scan(&dir, &args);
-    let (out, err) = text(&o);
+    let (_, err) = text(&o);
     assert!(o.status.success(), "{err}");
-    assert!(out.contains("45 already done, 0 to run"), "{out}");
+    assert!(err.contains("45 already done, 0 to run"), "{err}");
     assert_eq!(lines_of(&dir).len(), 45);
     // The grid holds the values typed: 0.07, not 0.07000000000000001.
     let mut phis: Vec<f64> = lines_of(&dir)
@@ -324,7 +324,7 @@ fn resuming_refuses_every_option_that_changes_a_replica() {
     // The same arguments resume (and store the plan again).
     let o = scan(&dir, &SMALL);
     assert!(
-        text(&o).0.contains("4 already done, 0 to run"),
+        text(&o).1.contains("4 already done, 0 to run"),
         "{}",
         text(&o).0
     );
@@ -336,7 +336,7 @@ fn resuming_refuses_every_option_that_changes_a_replica() {
     more.push("--extend");
     let o = scan(&dir, &more);
     assert!(
-        text(&o).0.contains("4 already done, 2 to run"),
+        text(&o).1.contains("4 already done, 2 to run"),
         "{}",
         text(&o).0
     );
@@ -430,7 +430,7 @@ fn merge_refuses_shards_of_different_scans_and_never_rewrites_them() {
     // The merged folder is a scan folder of the same plan: the scan resumes it with nothing to do.
     let o = scan(&m, &SMALL);
     assert!(
-        text(&o).0.contains("4 already done, 0 to run"),
+        text(&o).1.contains("4 already done, 0 to run"),
         "{}",
         text(&o).0
     );
@@ -570,7 +570,7 @@ fn resume_is_the_same_plan_or_an_explicit_extension() {
 
     // Extended to 3 replicas, this shard running one of the two new ones: the point that got
     // it is complete, the other holds 2 of its 3 and says so.
-    let (out, _) = assert_ok(
+    let (_, out) = assert_ok(
         &scan(
             &dir,
             &small_with(&[(7, "3")], &["--extend", "--shard", "1/2"]),
@@ -592,7 +592,7 @@ fn resume_is_the_same_plan_or_an_explicit_extension() {
     }
     // The extended plan is now the folder's: the same call resumes without --extend, runs the
     // rest, and every point is complete.
-    let (out, _) = assert_ok(&scan(&dir, &small_with(&[(7, "3")], &[])), "resume");
+    let (_, out) = assert_ok(&scan(&dir, &small_with(&[(7, "3")], &[])), "resume");
     assert!(out.contains("5 already done, 1 to run"), "{out}");
     let report = read_json(&dir.join("report.json"));
     for p in report["points"].as_array().unwrap() {
@@ -604,7 +604,7 @@ fn resume_is_the_same_plan_or_an_explicit_extension() {
     }
     // A new size, extended by a shard whose items are all done already: planned but not yet
     // run, it leaves both points incomplete while every size they hold is complete.
-    let (out, _) = assert_ok(
+    let (_, out) = assert_ok(
         &scan(
             &dir,
             &small_with(&[(5, "5,6"), (7, "3")], &["--extend", "--shard", "0/7"]),
@@ -657,7 +657,7 @@ fn old_folders_resume_and_merge_with_their_identity_derived_or_say_how() {
     assert_ok(&scan(&old, &SMALL), "scan");
     make_old(&old, true);
     let old_lines = lines_of(&old);
-    let (out, _) = assert_ok(&scan(&old, &SMALL), "resume");
+    let (_, out) = assert_ok(&scan(&old, &SMALL), "resume");
     assert!(out.contains("4 already done, 0 to run"), "{out}");
     assert_eq!(lines_of(&old), old_lines);
     let plan = read_json(&old.join("scan.json"));
@@ -712,7 +712,7 @@ fn old_folders_resume_and_merge_with_their_identity_derived_or_say_how() {
     // As it says: each folder's scan rerun (it runs nothing) records its plan, and the merge
     // then tells the two scans apart.
     for (dir, args) in [(&c, &sc), (&d, &sd)] {
-        let (out, _) = assert_ok(&scan(dir, args), "rerun");
+        let (_, out) = assert_ok(&scan(dir, args), "rerun");
         assert!(out.contains("already done, 0 to run"), "{out}");
     }
     assert_refused(

@@ -574,12 +574,20 @@ fn every_commands_stdout_is_its_results_alone_and_parses_as_its_format() {
             "--format",
             "json",
         ][..],
-        &["adapters", "--format", "json"][..],
     ] {
         let text = stdout(args);
         assert!(
             serde_json::from_str::<serde_json::Value>(&text).is_ok(),
             "{args:?}: {text}"
+        );
+    }
+    // `adapters` lists wgpu's adapters: a build without the gpu feature has none to list.
+    #[cfg(feature = "gpu")]
+    {
+        let text = stdout(&["adapters", "--format", "json"]);
+        assert!(
+            serde_json::from_str::<serde_json::Value>(&text).is_ok(),
+            "adapters: {text}"
         );
     }
     let csv = stdout(&[

@@ -125,3 +125,25 @@ mod gpu_helpers {
         }
     }
 }
+
+/// The replica lines of a scan folder by (e, φ, L/d, replica), without the wall-clock fields
+/// (`wall_s`, `timing`, `collisions_per_s`), so that two runs of one replica compare equal; panics
+/// on a replica that stands twice or a torn last line (a missing file is no lines).
+pub(crate) fn replica_lines(dir: &Path) -> std::collections::BTreeMap<String, serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("replicas.jsonl")).unwrap_or_default();
+    assert!(text.is_empty() || text.ends_with('\n'), "a torn last line");
+    let mut by_key = std::collections::BTreeMap::new();
+    for line in text.lines() {
+        let mut v: serde_json::Value = serde_json::from_str(line).unwrap();
+        let o = v.as_object_mut().unwrap();
+        for k in ["wall_s", "timing", "collisions_per_s"] {
+            o.remove(k);
+        }
+        let key = format!("{}/{}/{}/{}", v["e"], v["phi"], v["l_over_d"], v["replica"]);
+        assert!(
+            by_key.insert(key.clone(), v).is_none(),
+            "replica {key} twice"
+        );
+    }
+    by_key
+}

@@ -87,22 +87,7 @@ fn finish(args: &[&str], dir: &Path, extra: &[&str]) -> String {
 /// The replica lines of `dir` by (e, φ, L/d, replica), without the wall-clock fields; panics on
 /// a replica that stands twice or a line that is not whole.
 fn replicas(dir: &Path) -> BTreeMap<String, Value> {
-    let text = std::fs::read_to_string(dir.join("replicas.jsonl")).unwrap_or_default();
-    assert!(text.is_empty() || text.ends_with('\n'), "a torn last line");
-    let mut by_key = BTreeMap::new();
-    for line in text.lines() {
-        let mut v: Value = serde_json::from_str(line).unwrap();
-        let o = v.as_object_mut().unwrap();
-        for k in ["wall_s", "timing", "collisions_per_s"] {
-            o.remove(k);
-        }
-        let key = format!("{}/{}/{}/{}", v["e"], v["phi"], v["l_over_d"], v["replica"]);
-        assert!(
-            by_key.insert(key.clone(), v).is_none(),
-            "replica {key} twice"
-        );
-    }
-    by_key
+    crate::common::replica_lines(dir)
 }
 
 /// report.json and report.md of `dir`, as bytes.
@@ -263,54 +248,17 @@ fn run_merge_and_scan_aimed_at_a_live_scan_are_refused_and_it_finishes_whole() {
         std::thread::sleep(Duration::from_millis(5));
     }
     let d = dir.to_str().unwrap();
-    let attempts: [&[&str]; 5] = [
-        &[
-            "run",
-            "--backend",
-            "edmd",
-            "--n",
-            "200",
-            "--cpp",
-            "5",
-            "--replicas",
-            "2",
-            "--out",
-            d,
-        ],
-        &[
-            "run",
-            "--backend",
-            "edmd",
-            "--n",
-            "200",
-            "--cpp",
-            "5",
-            "--out",
-            d,
-            "--force",
-        ],
-        &["merge", o, "--out", d],
-        &["merge", o, "--out", d, "--force"],
-        &[
-            "scan",
-            "--e",
-            "0.25",
-            "--l-over-d",
-            "14,16",
-            "--replicas",
-            "4",
-            "--cpp",
-            "400",
-            "--seed",
-            "7",
-            "--jobs",
-            "1",
-            "--out",
-            d,
-        ],
+    let run_edmd = ["run", "--backend", "edmd", "--n", "200", "--cpp", "5"];
+    let same_scan = [&SCAN_POINTS[..], &long[..], &["--out", d]].concat();
+    let attempts: [Vec<&str>; 5] = [
+        [&run_edmd[..], &["--replicas", "2", "--out", d]].concat(),
+        [&run_edmd[..], &["--out", d, "--force"]].concat(),
+        vec!["merge", o, "--out", d],
+        vec!["merge", o, "--out", d, "--force"],
+        same_scan,
     ];
     let still_running = owner.try_wait().unwrap().is_none();
-    for args in attempts {
+    for args in &attempts {
         let out = bin().args(args).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         if still_running {

@@ -197,18 +197,7 @@ fn scan(out: &Path, extra: &[&str]) -> std::process::Output {
 
 /// The replicas of a scan folder by key, without the wall-clock fields.
 fn replicas(dir: &Path) -> BTreeMap<String, Value> {
-    let text = std::fs::read_to_string(dir.join("replicas.jsonl")).unwrap();
-    let mut m = BTreeMap::new();
-    for line in text.lines() {
-        let mut v: Value = serde_json::from_str(line).unwrap();
-        let o = v.as_object_mut().unwrap();
-        for k in ["wall_s", "timing", "collisions_per_s"] {
-            o.remove(k);
-        }
-        let key = format!("{}/{}/{}/{}", v["e"], v["phi"], v["l_over_d"], v["replica"]);
-        assert!(m.insert(key, v).is_none(), "a replica appears twice");
-    }
-    m
+    crate::common::replica_lines(dir)
 }
 
 fn report(dir: &Path) -> Value {

@@ -356,14 +356,27 @@ pub fn replay(
 }
 
 /// The initial ends of a point from theory: whole diameters from 0.8× the smallest to 1.2× the
-/// largest critical length of both modes and both Sonine variants (as the presets), at least 3 d.
-pub fn theory_ends(e: f64, phi: f64) -> (f64, f64) {
+/// largest critical length of both Sonine variants (as the presets), at least 3 d, over the
+/// modes that steer (`[vortex, cluster]`). Only the steering modes: a mode that does not steer
+/// gets a verdict at the sizes the others visit, so its theory value must not widen the range —
+/// a vortex-only bisection at e = 0.8, φ = 0.1 would otherwise start at 1.2 × L_cluster = 43 d
+/// (N ≈ 15 000) where L_vortex is 20.7 d (issue 25). Where no steering mode has a theory value
+/// (no instability in either variant) the other mode's values give the range, and with none at
+/// all it is [3 d, 12 d].
+pub fn theory_ends(e: f64, phi: f64, steering: [bool; 2]) -> (f64, f64) {
     use crate::theory::{evaluate, Sonine};
-    let mut ls = Vec::new();
-    for v in [Sonine::Standard, Sonine::Modified] {
-        let c = evaluate(e, phi, v);
-        ls.extend(c.l_vortex);
-        ls.extend(c.l_cluster);
+    let lengths = |use_mode: [bool; 2]| {
+        let mut ls = Vec::new();
+        for v in [Sonine::Standard, Sonine::Modified] {
+            let c = evaluate(e, phi, v);
+            ls.extend(c.l_vortex.filter(|_| use_mode[0]));
+            ls.extend(c.l_cluster.filter(|_| use_mode[1]));
+        }
+        ls
+    };
+    let mut ls = lengths(steering);
+    if ls.is_empty() {
+        ls = lengths([true, true]);
     }
     if ls.is_empty() {
         return (MIN_SIZE, 4.0 * MIN_SIZE);
@@ -387,6 +400,40 @@ pub fn full_grid_runs(ends: (f64, f64), tol: Tolerance, replicas: usize) -> usiz
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ends come from the steering modes' theory values only (issue 25: a vortex-only
+    /// bisection at e = 0.8, φ = 0.1 started at 1.2 × L_cluster = 43 d, where L_vortex is 20.7 d).
+    /// Expected: 0.8× the smallest and 1.2× the largest of the steering modes' lengths over both
+    /// Sonine variants, rounded out to whole diameters — computed here from the theory module.
+    #[test]
+    fn theory_ends_come_from_the_steering_modes_only() {
+        use crate::theory::{evaluate, Sonine};
+        let (e, phi) = (0.8, 0.1);
+        let of = |pick: fn(&crate::theory::Coefficients) -> Option<f64>| -> Vec<f64> {
+            [Sonine::Standard, Sonine::Modified]
+                .iter()
+                .filter_map(|v| pick(&evaluate(e, phi, *v)))
+                .collect()
+        };
+        let vortex = of(|c| c.l_vortex);
+        let cluster = of(|c| c.l_cluster);
+        assert_eq!(
+            (vortex.len(), cluster.len()),
+            (2, 2),
+            "both modes unstable here"
+        );
+        let ends = |ls: &[f64]| {
+            let lo = (0.8 * ls.iter().copied().fold(f64::INFINITY, f64::min)).floor();
+            let hi = (1.2 * ls.iter().copied().fold(0.0, f64::max)).ceil();
+            (lo.max(MIN_SIZE), hi)
+        };
+        let all: Vec<f64> = vortex.iter().chain(&cluster).copied().collect();
+        assert_eq!(theory_ends(e, phi, [true, false]), ends(&vortex));
+        assert_eq!(theory_ends(e, phi, [false, true]), ends(&cluster));
+        assert_eq!(theory_ends(e, phi, [true, true]), ends(&all));
+        // The point of the change: the vortex-only range stops well below 1.2 × L_cluster.
+        assert!(theory_ends(e, phi, [true, false]).1 < 1.2 * cluster[0]);
+    }
 
     #[test]
     fn tolerance_parses_absolute_and_relative() {

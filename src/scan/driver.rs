@@ -252,7 +252,7 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
             } else if options.preset.is_some() {
                 (sizes[0], *sizes.last().unwrap_or(&sizes[0]))
             } else {
-                bisect::theory_ends(*e, *phi)
+                bisect::theory_ends(*e, *phi, steering(*e))
             };
             v.push((*e, *phi, end, steering(*e)));
         }

@@ -16,12 +16,64 @@
 //!
 //! Comparisons are strict: P(1) = P(2) is not an excitation, and an average of exactly 0 is
 //! stable.
+//!
+//! [`Rule`] holds the detector's parameters; [`Rule::PAPER`] is the paper's (3 consecutive
+//! samples, excited above 0%, unstable above 0%, from the first sample, against the next shell)
+//! and the only rule the run protocol uses. The others exist for the detector study
+//! ([`crate::scan::detector_study`], issue 26 item 4): the same stored spectra judged with one
+//! parameter changed, to see whether a threshold belongs to the physics or to the instrument.
 
 use serde::{Deserialize, Serialize};
 
 /// Consecutive excited samples needed before averaging starts (paper: "once 3 consecutive
 /// measurements show … excitations").
 pub const CONSECUTIVE_REQUIRED: usize = 3;
+
+/// What a percent difference is taken against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Reference {
+    /// The next shell: P(1) vs P(2); R(1) vs R(2) and R(2) vs R(3) (the paper).
+    NextShell,
+    /// The mean of every higher shell up to 4: P(1) vs mean P(2..4); R(1) vs mean R(2..4) and
+    /// R(2) vs mean R(3..4). A single shell-2 fluctuation then weighs a third as much.
+    HigherShells,
+}
+
+/// The detector's parameters (module docs); [`Rule::PAPER`] is the paper's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Rule {
+    /// Consecutive excited samples before averaging starts (paper: 3).
+    pub consecutive: usize,
+    /// A sample is excited when its percent difference exceeds this (paper: 0).
+    pub excited_above_pct: f64,
+    /// The run is unstable when the average since onset exceeds this (paper: 0).
+    pub unstable_above_pct: f64,
+    /// Samples before this cpp neither start nor count towards the onset (paper: 0, none).
+    pub earliest_onset_cpp: f64,
+    /// What a shell is compared with (paper: the next shell).
+    pub reference: Reference,
+}
+
+impl Rule {
+    /// The paper's detector.
+    pub const PAPER: Rule = Rule {
+        consecutive: CONSECUTIVE_REQUIRED,
+        excited_above_pct: 0.0,
+        unstable_above_pct: 0.0,
+        earliest_onset_cpp: 0.0,
+        reference: Reference::NextShell,
+    };
+
+    /// Shells a sample must hold for `field` under this rule: 2 (vortices) or 3 (clusters)
+    /// against the next shell, 4 against the higher shells.
+    pub fn shells_needed(&self, field: Field) -> usize {
+        match self.reference {
+            Reference::NextShell => field.shells_needed(),
+            Reference::HigherShells => 4,
+        }
+    }
+}
 
 /// The fewest particles whose verdict means something (issue 24 item 15, docs/run.md
 /// "Verdicts"): the detector reads the lowest shells, and the 26 wavevectors with |n|² ≤ 3 carry
@@ -109,6 +161,7 @@ pub struct DetectorResult {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detector {
     field: Field,
+    rule: Rule,
     consecutive: usize,
     previous_cpp: Option<f64>,
     onset_cpp: Option<f64>,
@@ -118,10 +171,16 @@ pub struct Detector {
 }
 
 impl Detector {
-    /// A fresh detector for `field`.
+    /// A fresh detector for `field` with the paper's rule.
     pub fn new(field: Field) -> Self {
+        Self::with_rule(field, Rule::PAPER)
+    }
+
+    /// A fresh detector for `field` with `rule` (the detector study's variants).
+    pub fn with_rule(field: Field, rule: Rule) -> Self {
         Self {
             field,
+            rule,
             consecutive: 0,
             previous_cpp: None,
             onset_cpp: None,
@@ -139,7 +198,7 @@ impl Detector {
     /// Feed one sample: `spectrum[s − 1]` is P(s) (vortex) or R(s) (cluster) at `cpp`. Extra
     /// shells are ignored. On error the detector is unchanged.
     pub fn push(&mut self, cpp: f64, spectrum: &[f64]) -> Result<(), DetectorError> {
-        let need = self.field.shells_needed();
+        let need = self.rule.shells_needed(self.field);
         if spectrum.len() < need {
             return Err(DetectorError::TooFewShells {
                 cpp,
@@ -166,14 +225,14 @@ impl Detector {
             }
         }
         self.previous_cpp = Some(cpp);
-        let (pct, shell) = percent_difference(self.field, spectrum);
+        let (pct, shell) = percent_difference(self.field, self.rule.reference, spectrum);
         if self.onset_cpp.is_none() {
-            if pct > 0.0 {
+            if pct > self.rule.excited_above_pct && cpp >= self.rule.earliest_onset_cpp {
                 self.consecutive += 1;
             } else {
                 self.consecutive = 0;
             }
-            if self.consecutive >= CONSECUTIVE_REQUIRED {
+            if self.consecutive >= self.rule.consecutive.max(1) {
                 self.onset_cpp = Some(cpp);
                 self.shell = Some(shell);
             }
@@ -189,7 +248,7 @@ impl Detector {
     pub fn result(&self) -> DetectorResult {
         let mean = (self.averaged > 0).then(|| self.sum_pct / self.averaged as f64);
         DetectorResult {
-            unstable: mean.is_some_and(|m| m > 0.0),
+            unstable: mean.is_some_and(|m| m > self.rule.unstable_above_pct),
             onset_cpp: self.onset_cpp,
             mean_pct_diff: mean,
             shell: self.shell,
@@ -197,9 +256,17 @@ impl Detector {
     }
 }
 
-/// The percent difference of one sample and the shell it refers to (module docs).
-fn percent_difference(field: Field, spectrum: &[f64]) -> (f64, usize) {
-    let d = |s: usize| 100.0 * (spectrum[s - 1] - spectrum[s]) / spectrum[s];
+/// The percent difference of one sample and the shell it refers to (module docs), against
+/// `reference`.
+fn percent_difference(field: Field, reference: Reference, spectrum: &[f64]) -> (f64, usize) {
+    let against = |s: usize| match reference {
+        Reference::NextShell => spectrum[s],
+        Reference::HigherShells => {
+            let higher = &spectrum[s..4];
+            higher.iter().sum::<f64>() / higher.len() as f64
+        }
+    };
+    let d = |s: usize| 100.0 * (spectrum[s - 1] - against(s)) / against(s);
     match field {
         Field::Vortex => (d(1), 1),
         Field::Cluster => {
@@ -232,9 +299,14 @@ impl Default for Detectors {
 impl Detectors {
     /// Fresh detectors for both fields.
     pub fn new() -> Self {
+        Self::with_rule(Rule::PAPER)
+    }
+
+    /// Fresh detectors for both fields with `rule`.
+    pub fn with_rule(rule: Rule) -> Self {
         Self {
-            vortex: Detector::new(Field::Vortex),
-            cluster: Detector::new(Field::Cluster),
+            vortex: Detector::with_rule(Field::Vortex, rule),
+            cluster: Detector::with_rule(Field::Cluster, rule),
         }
     }
 

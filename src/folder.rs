@@ -1,5 +1,5 @@
 //! Output folders: which folder a command may write, and who holds it. Every command that writes
-//! a folder (`run --out`, `scan --out`, `merge --out`) goes through here: [`check_parent`] before
+//! a folder (`run --out`, `scan --out`, `merge --out`, `detect --out`) goes through here: [`check_parent`] before
 //! any work, [`claim`] before the first write. A claim creates the folder, takes its lock
 //! (`scan.lock`: one writer per folder, so two processes never append to one `replicas.jsonl`),
 //! reads what the folder holds ([`Contents`]: whose results, by the files each command writes)
@@ -25,6 +25,8 @@ pub enum Kind {
     Scan,
     /// `merge --out` (a scan folder made of others').
     Merge,
+    /// `detect --out` (detect.json, detect.md: scan folders' spectra judged again).
+    Detect,
 }
 
 impl Kind {
@@ -35,6 +37,7 @@ impl Kind {
             Kind::Replicas => "run --replicas",
             Kind::Scan => "scan",
             Kind::Merge => "merge",
+            Kind::Detect => "detect",
         }
     }
 }
@@ -94,6 +97,13 @@ impl Contents {
             }
             results.push(format!("{replica_dirs} replica-NNN folders"));
             Some(Kind::Replicas)
+        } else if has("detect.json") || has("detect.md") {
+            for f in ["detect.json", "detect.md"] {
+                if has(f) {
+                    results.push(f.to_string());
+                }
+            }
+            Some(Kind::Detect)
         } else if has("result.json") || has("timeseries.csv") || dumps > 0 {
             for f in ["result.json", "timeseries.csv"] {
                 if has(f) {
@@ -122,7 +132,7 @@ impl Contents {
     pub fn refusal(&self, kind: Kind) -> Option<String> {
         let allowed = match kind {
             Kind::Scan => self.kind.is_none() || self.kind == Some(Kind::Scan),
-            Kind::Merge => self.entries == 0,
+            Kind::Merge | Kind::Detect => self.entries == 0,
             Kind::Run | Kind::Replicas => self.kind.is_none(),
         };
         if allowed {
@@ -132,6 +142,7 @@ impl Contents {
             Some(Kind::Run) => "the results of an earlier run".to_string(),
             Some(Kind::Replicas) => "the results of a run --replicas".to_string(),
             Some(Kind::Scan | Kind::Merge) => "the results of a scan".to_string(),
+            Some(Kind::Detect) => "the results of a detect".to_string(),
             None if self.entries == 1 => "an entry".to_string(),
             None => format!("{} entries", self.entries),
         };

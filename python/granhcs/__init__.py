@@ -762,7 +762,7 @@ def scan(out: Any, *, progress: Any = None, frames: Optional[bool] = None, verbo
     replicas, as ``--extend``), report and refusals. Keywords are scan's options
     (``e``, ``phi``, ``l_over_d`` as numbers, sequences or "start:stop:step"; ``preset``,
     ``replicas``, ``backend``, ``bisect``, ``tolerance``, ``modes``, ``early_stop``, ``seed``,
-    ``cpp``, ``sample_every``, ``shard``, ``jobs``, ``tc``, ``extend``, ``no_time_limit``, the
+    ``cpp``, ``sample_every``, ``shard``, ``jobs``, ``tc``, ``extend``, ``no_time_limit``, ``keep_spectra``, the
     dem options).
     ``progress``: a tqdm bar of replicas when tqdm is installed (None), off (False) or
     ``callable(done, total)``. Returns the folder as :func:`load_scan` reads it, with

@@ -16,6 +16,7 @@ const SWITCHES: &[&str] = &[
     "--no-spectra",
     "--override-dump",
     "--bisect",
+    "--keep-spectra",
 ];
 
 /// The CLI option of a Python keyword.

@@ -7,6 +7,7 @@
 pub mod adapters;
 pub mod args;
 pub mod bench;
+pub mod detect;
 pub mod merge;
 pub mod run;
 pub mod scan;
@@ -40,6 +41,8 @@ pub enum Command {
     Scan(Box<scan::ScanArgs>),
     /// Combine scan shards (replicas.jsonl of several folders) and rebuild the report.
     Merge(merge::MergeArgs),
+    /// Judge the spectra a scan stored (--keep-spectra) again with the paper's detector and variants of it.
+    Detect(detect::DetectArgs),
     /// Kinetic theory: transport coefficients, critical lengths L_vortex/d and L_cluster/d, growth rates.
     Theory(theory::TheoryArgs),
     /// Spectra R(s), P(s), P⊥(s) of a particle dump (extended XYZ or LAMMPS), ours or another program's.
@@ -56,6 +59,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Run(args) => run::run(*args),
         Command::Scan(args) => scan::run(*args),
         Command::Merge(args) => merge::run(args),
+        Command::Detect(args) => detect::run(args),
         Command::Theory(args) => theory::run(args),
         Command::Bench(args) => bench::run(*args),
         Command::Adapters(args) => adapters::run(args),

@@ -144,6 +144,12 @@ pub struct ScanArgs {
     /// planned; every other option must be the folder's (docs/scan.md "Resume and extend").
     #[arg(long)]
     pub extend: bool,
+    /// Store each replica's shell spectra R(s), P(s) at every sample in its replicas.jsonl line
+    /// (key `spectra`, about 6 kB a line at 400 cpp), so that `detect` can judge them again with
+    /// other detector rules. Not part of the scan's identity: a folder may be resumed with or
+    /// without it.
+    #[arg(long)]
+    pub keep_spectra: bool,
 }
 
 impl ScanArgs {
@@ -202,6 +208,7 @@ impl ScanArgs {
             no_time_limit: self.admission.no_time_limit,
             out: self.out.clone(),
             extend: self.extend,
+            keep_spectra: self.keep_spectra,
         })
     }
 }

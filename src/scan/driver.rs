@@ -69,6 +69,9 @@ pub struct ScanOptions {
     /// Resume `out` with more sizes or more replicas than its plan (issue 24 item 9; anything
     /// else that differs is refused with or without it).
     pub extend: bool,
+    /// Store each replica's shell spectra in its line (`spectra`: what `detect` re-judges). Not
+    /// part of the protocol: a replica is the same run with or without it.
+    pub keep_spectra: bool,
 }
 
 /// What a finished scan hands back.
@@ -436,6 +439,7 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
         plans: Vec::new(),
         scan_seed: options.seed,
         protocol: String::new(),
+        keep_spectra: options.keep_spectra,
     };
     let plan = plan_of(options, &cfg, &layout);
     cfg.protocol = plan.protocol.clone().unwrap_or_default();

@@ -28,6 +28,8 @@ use crate::protocol::Scene;
 ///   (the line's `plan` states them);
 /// - the adapter, `--jobs`, `--shard`, the version and git revision: where and how it ran, so
 ///   shards run on other machines and a resume by a newer build stay one scan.
+/// - `--keep-spectra`: it stores what the replica's detector read, without changing the run, so a
+///   folder resumed with or without it is one scan (`detect` counts the lines without spectra).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Protocol {
     /// The engine's name.

@@ -8,6 +8,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use super::brackets::Mode;
 use crate::protocol::output::RunResult;
+use crate::protocol::{Row, RunRecord};
 
 /// The replicas.jsonl record of a finished run: `result.json`'s keys with `l_over_d` the grid
 /// value, plus `replica`, `l_over_d_actual`, `cpp_target`, `plan`, `growth` (the fitted growth
@@ -32,6 +33,49 @@ pub struct ScanLine {
     pub scan_seed: u64,
     /// The scan's protocol digest ([`super::identity::Protocol::digest`]).
     pub protocol: String,
+    /// The shell spectra at every sample (`scan --keep-spectra`; absent without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spectra: Option<SpectraSeries>,
+}
+
+/// A line's `spectra` (`scan --keep-spectra`): the mass and momentum shell spectra R(s), P(s),
+/// s = 1..=4, at every sample of the run, as the detector read them (timeseries.csv's `R1`…`P4`
+/// columns of a `run`). What `detect` re-judges with other detector rules.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpectraSeries {
+    /// cpp of each sample.
+    pub cpp: Vec<f64>,
+    /// R(1..=4) at each sample.
+    #[serde(rename = "R")]
+    pub r: Vec<Vec<f64>>,
+    /// P(1..=4) at each sample.
+    #[serde(rename = "P")]
+    pub p: Vec<Vec<f64>>,
+}
+
+impl SpectraSeries {
+    /// The series of a finished run, from its time-series columns `R1`… and `P1`… (`None` when
+    /// the run sampled no spectra).
+    pub fn of(record: &RunRecord) -> Option<Self> {
+        let columns = |prefix: char| -> Vec<usize> {
+            (1..)
+                .map_while(|s| {
+                    let name = format!("{prefix}{s}");
+                    record.columns.iter().position(|c| *c == name)
+                })
+                .collect()
+        };
+        let (r, p) = (columns('R'), columns('P'));
+        if r.is_empty() || p.is_empty() {
+            return None;
+        }
+        let pick = |row: &Row, at: &[usize]| at.iter().map(|&i| row.extra[i]).collect();
+        Some(SpectraSeries {
+            cpp: record.rows.iter().map(|row| row.cpp).collect(),
+            r: record.rows.iter().map(|row| pick(row, &r)).collect(),
+            p: record.rows.iter().map(|row| pick(row, &p)).collect(),
+        })
+    }
 }
 
 /// A line's `plan`: what produced it, and what the report needs to know of the scan beyond the
@@ -207,6 +251,9 @@ pub struct StoredLine {
     /// it).
     #[serde(default)]
     pub protocol: Option<String>,
+    /// The shell spectra at every sample (`scan --keep-spectra`).
+    #[serde(default)]
+    pub spectra: Option<SpectraSeries>,
     /// The line as it stands in the file (without its newline).
     #[serde(skip)]
     pub text: String,

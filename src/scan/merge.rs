@@ -10,7 +10,7 @@ use super::folder;
 use super::line::StoredLine;
 use super::plan::{layout_change, Known, Layout, ScanPlan, PLAN_FILE};
 use super::report::{self, Report};
-use super::runner::{line_key, read_lines, write_lines, REPLICAS_FILE};
+use super::runner::{line_key, read_folder, write_lines, REPLICAS_FILE};
 use super::ScanError;
 use crate::error::InputError;
 
@@ -49,31 +49,14 @@ struct Shard<'a> {
 /// Merge `options.dirs` into `options.out`; `notice` gets the warnings (torn last lines left
 /// out, repeated replicas with another verdict).
 pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutcome, ScanError> {
-    for d in &options.dirs {
-        if !d.join(REPLICAS_FILE).is_file() {
-            return Err(InputError::new(
-                "DIR",
-                format!("'{}' has no {REPLICAS_FILE}", d.display()),
-            )
-            .into());
-        }
-    }
     let out = &options.out;
     crate::folder::check_parent("--out", out)?;
-    // Read every shard without changing it (a torn last line is left out here, and repaired by
-    // the shard's own scan when it resumes), and check that all are shards of one scan.
+    // Read every shard without changing it (a folder without replicas.jsonl is refused; a torn
+    // last line is left out here, and repaired by the shard's own scan when it resumes), and
+    // check that all are shards of one scan.
     let mut shards: Vec<Shard> = Vec::new();
     for d in &options.dirs {
-        let ex = read_lines(&d.join(REPLICAS_FILE))?;
-        if let Some(m) = &ex.repaired {
-            notice(&format!(
-                "warning: {m} (not in the merge; {} is left as it is)",
-                d.display()
-            ));
-        }
-        for c in &ex.conflicts {
-            notice(&format!("warning: {c}"));
-        }
+        let ex = read_folder(d, "not in the merge", notice)?;
         let stored = folder::read_plan(d)?;
         let stored_plan = stored.is_some();
         let plan = stored.unwrap_or_else(|| folder::plan_of_lines(&ex.lines));

@@ -6,11 +6,13 @@
 //! critical-size brackets with Clopper–Pearson intervals and the 85% rule ([`brackets`]),
 //! bisection in L/d ([`bisect`]), the R-independent logistic fit of the unstable fraction
 //! ([`fit`]), measured growth rates and their zero crossing ([`growth`]), cooling rates
-//! ([`cooling`]), and `report.json` with report.md and its figures ([`report`]).
+//! ([`cooling`]), and `report.json` with report.md and its figures ([`report`]); the detector
+//! study over stored spectra ([`detector_study`], `granhcs-gpu detect`).
 
 pub mod bisect;
 pub mod brackets;
 pub mod cooling;
+pub mod detector_study;
 pub mod driver;
 pub mod fit;
 pub mod folder;

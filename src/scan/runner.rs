@@ -9,7 +9,7 @@ use std::sync::Mutex;
 
 use super::brackets::Mode;
 use super::grid::{key, Key, WorkItem};
-use super::line::{json_number, LineGrowth, Plan, ScanLine, StoredLine};
+use super::line::{json_number, LineGrowth, Plan, ScanLine, SpectraSeries, StoredLine};
 use super::{growth, ScanError};
 use crate::engine::{run_replicas, EngineSpec, Finished};
 use crate::protocol::growth_sampling::GrowthSampler;
@@ -40,6 +40,8 @@ pub struct RunConfig {
     pub scan_seed: u64,
     /// The scan's protocol digest ([`super::identity`]), stored in every line as `protocol`.
     pub protocol: String,
+    /// Store the shell spectra of every sample in the line (`spectra`; `--keep-spectra`).
+    pub keep_spectra: bool,
 }
 
 impl RunConfig {
@@ -80,6 +82,36 @@ fn verdict(line: &StoredLine) -> (bool, f64, Option<bool>, Option<bool>) {
         line.unstable(Mode::Vortex),
         line.unstable(Mode::Cluster),
     )
+}
+
+/// Read folder `dir`'s replicas.jsonl as a reader of other commands' folders does (`merge`,
+/// `detect`): only read, never repaired (a folder without one is refused, naming `DIR`); a torn last line is left out and said to `notice`,
+/// with `left_out` saying where it is missing (e.g. "not in the merge"), and so is every repeated
+/// replica with another verdict.
+pub fn read_folder(
+    dir: &Path,
+    left_out: &str,
+    notice: &dyn Fn(&str),
+) -> Result<Existing, ScanError> {
+    let path = dir.join(REPLICAS_FILE);
+    if !path.is_file() {
+        return Err(crate::error::InputError::new(
+            "DIR",
+            format!("'{}' has no {REPLICAS_FILE}", dir.display()),
+        )
+        .into());
+    }
+    let ex = read_lines(&path)?;
+    if let Some(m) = &ex.repaired {
+        notice(&format!(
+            "warning: {m} ({left_out}; {} is left as it is)",
+            dir.display()
+        ));
+    }
+    for c in &ex.conflicts {
+        notice(&format!("warning: {c}"));
+    }
+    Ok(ex)
 }
 
 /// Read `path` (missing: empty) without changing it: a bad last line is left out (`repaired`
@@ -227,6 +259,10 @@ fn record_line(
         growth,
         scan_seed: cfg.scan_seed,
         protocol: cfg.protocol.clone(),
+        spectra: cfg
+            .keep_spectra
+            .then(|| SpectraSeries::of(&finished.record))
+            .flatten(),
     };
     serde_json::to_string(&line).map_err(|e| failure(item)(e.to_string()))
 }

@@ -51,7 +51,7 @@ const LAYERS: &[(&str, u8)] = &[
 /// The command modules of `cli/`: none may import another; all may import the shared ones
 /// (`args`, `wrote`, and `cli/mod.rs` itself, which dispatches).
 const CLI_COMMANDS: &[&str] = &[
-    "theory", "adapters", "spectra", "run", "scan", "merge", "bench",
+    "theory", "adapters", "spectra", "run", "scan", "merge", "detect", "bench",
 ];
 
 fn src_dir() -> PathBuf {

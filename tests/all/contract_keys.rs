@@ -123,7 +123,8 @@ fn every_key_a_command_writes_is_named_in_the_output_contract() {
         ]);
         files(&dir, &mut add);
     }
-    // run --replicas, scan and merge: replicas.jsonl, scan.json, report.json.
+    // run --replicas, scan (--keep-spectra), merge and detect: replicas.jsonl, scan.json,
+    // report.json, detect.json.
     let replicas = scratch("contract-replicas");
     run(&[
         "run",
@@ -153,6 +154,7 @@ fn every_key_a_command_writes_is_named_in_the_output_contract() {
         "30",
         "--seed",
         "3",
+        "--keep-spectra",
         "--out",
         s,
     ]);
@@ -160,6 +162,9 @@ fn every_key_a_command_writes_is_named_in_the_output_contract() {
     let merged = scratch("contract-merge");
     run(&["merge", s, "--out", merged.to_str().unwrap()]);
     files(&merged, &mut add);
+    let detected = scratch("contract-detect");
+    run(&["detect", s, "--out", detected.to_str().unwrap()]);
+    files(&detected, &mut add);
     // JSON on stdout: bench, theory (with and without --k and --cooling-rate), spectra.
     let json = |text: &str| {
         let mut keys = BTreeSet::new();

@@ -4,7 +4,7 @@
 //! (P(2) = 4, P(1) = 4·(1 + pct/100) with pct a multiple of 25), so the expected averages are
 //! exact and compared with `==`.
 
-use granhcs_gpu::detector::{detect, Detector, DetectorResult, Field};
+use granhcs_gpu::detector::{detect, Detector, DetectorResult, Field, Reference, Rule};
 
 /// A vortex sample with percent difference `pct` (P(1) vs P(2)) and a growing tail.
 fn p_sample(pct: f64) -> Vec<f64> {
@@ -202,4 +202,84 @@ fn the_pair_of_detectors_takes_a_sample_into_both_or_neither() {
     assert_eq!(vortex.onset_cpp, Some(30.0));
     assert!(vortex.unstable);
     assert_eq!(cluster, NEVER);
+}
+
+/// The vortex detector with `rule` over samples every 10 cpp (cpp 10, 20, …).
+fn vortex_with(rule: Rule, samples: &[Vec<f64>]) -> DetectorResult {
+    let mut d = Detector::with_rule(Field::Vortex, rule);
+    for (i, s) in samples.iter().enumerate() {
+        d.push(10.0 * (i + 1) as f64, s).unwrap();
+    }
+    d.result()
+}
+
+/// Each parameter of [`Rule`] does what its name says, on sequences where it is the only thing
+/// that decides (the detector study, issue 26 item 4, relies on each changing one thing). The
+/// expected verdicts follow from the module docs' rule by hand; values exact in binary as above.
+#[test]
+fn each_rule_parameter_changes_the_verdict_it_names() {
+    let paper = Rule::PAPER;
+    let sample = |pct: f64| p_sample(pct);
+    // One excited sample (+25%), then +0% ties: the paper never starts (3 needed), a rule of 1
+    // starts at cpp 10 and averages (25 + 0 + 0 + 0)/4 > 0: unstable.
+    let once: Vec<Vec<f64>> = [25.0, 0.0, 0.0, 0.0].iter().map(|&p| sample(p)).collect();
+    assert_eq!(vortex_with(paper, &once).onset_cpp, None);
+    let one = Rule {
+        consecutive: 1,
+        ..paper
+    };
+    let r = vortex_with(one, &once);
+    assert_eq!(
+        (r.onset_cpp, r.mean_pct_diff, r.unstable),
+        (Some(10.0), Some(6.25), true)
+    );
+    // Excited from the start: the paper's onset at the third sample (cpp 30); no onset before
+    // cpp 50 makes the third sample from cpp 50 on (cpp 70) the onset.
+    let always: Vec<Vec<f64>> = (0..8).map(|_| sample(25.0)).collect();
+    assert_eq!(vortex_with(paper, &always).onset_cpp, Some(30.0));
+    let late = Rule {
+        earliest_onset_cpp: 50.0,
+        ..paper
+    };
+    assert_eq!(vortex_with(late, &always).onset_cpp, Some(70.0));
+    // +25% samples are not excited above 50%: no onset; above 10% they are.
+    let high = Rule {
+        excited_above_pct: 50.0,
+        ..paper
+    };
+    assert_eq!(vortex_with(high, &always).onset_cpp, None);
+    let low = Rule {
+        excited_above_pct: 10.0,
+        ..paper
+    };
+    assert_eq!(vortex_with(low, &always).onset_cpp, Some(30.0));
+    // A mean of +25% is unstable above 0% and above 10%, stable above 50%, with the same onset.
+    for (above, unstable) in [(0.0, true), (10.0, true), (50.0, false)] {
+        let r = vortex_with(
+            Rule {
+                unstable_above_pct: above,
+                ..paper
+            },
+            &always,
+        );
+        assert_eq!(
+            (r.onset_cpp, r.unstable),
+            (Some(30.0), unstable),
+            "above {above}%"
+        );
+    }
+    // P = 5, 4, 8, 8: +25% against the next shell, (5 − 20/3)/(20/3) = −25% against the mean of
+    // shells 2–4: excited under the paper, never against the higher shells.
+    let dip: Vec<Vec<f64>> = (0..5).map(|_| vec![5.0, 4.0, 8.0, 8.0]).collect();
+    assert!(vortex_with(paper, &dip).unstable);
+    let higher = Rule {
+        reference: Reference::HigherShells,
+        ..paper
+    };
+    let r = vortex_with(higher, &dip);
+    assert_eq!((r.onset_cpp, r.unstable), (None, false));
+    // Against the higher shells a sample needs 4 shells; the paper's vortex rule needs 2.
+    let mut d = Detector::with_rule(Field::Vortex, higher);
+    assert!(d.push(10.0, &[5.0, 4.0, 8.0]).is_err());
+    assert!(Detector::new(Field::Vortex).push(10.0, &[5.0, 4.0]).is_ok());
 }

@@ -14,6 +14,7 @@ mod dem_contact;
 mod dem_cpu;
 #[cfg(feature = "gpu")]
 mod dem_gpu;
+mod detect;
 mod detector;
 mod dump;
 mod edmd;

@@ -9,9 +9,12 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::plot::axes::{draw_mesh, log_axis, AxisText, Scale};
+use crate::plot::audit::Audit;
+use crate::plot::axes::{draw_mesh, figure_number, log_axis, AxisText, Scale};
 use crate::plot::font::FAMILY;
-use crate::plot::{e2s, render, DrawResult, Figure, ImageFormat};
+use crate::plot::legend::{self, Entry, Key};
+use crate::plot::symbol::{self, Shape, Symbol};
+use crate::plot::{e2s, legend_strip, render, DrawResult, Figure, ImageFormat};
 use crate::spectra::Spectra;
 use crate::state::ParticleState;
 
@@ -68,6 +71,7 @@ fn box_chart<'a, DB: DrawingBackend>(
     root: &'a DrawingArea<DB, Shift>,
     caption: &str,
     l: f64,
+    audit: &Audit,
 ) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, String> {
     let mut chart = ChartBuilder::on(root)
         .caption(caption, (FAMILY, 14))
@@ -84,6 +88,7 @@ fn box_chart<'a, DB: DrawingBackend>(
             desc: 14,
             labels: 14,
         },
+        audit,
     )?;
     Ok(chart)
 }
@@ -99,7 +104,7 @@ impl Figure for VelocityField<'_> {
         (640, 640)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
         let l = self.state.box_length;
         let c = FIELD_CELLS;
         let h = l / c as f64;
@@ -123,7 +128,7 @@ impl Figure for VelocityField<'_> {
             self.layer as f64 * h,
             (self.layer + 1) as f64 * h
         );
-        let mut chart = box_chart(root, &caption, l)?;
+        let mut chart = box_chart(root, &caption, l, audit)?;
         let colour = RGBColor(31, 90, 170);
         for (x, y, u) in layer {
             let (dx, dy) = (u.x * scale, u.y * scale);
@@ -165,7 +170,7 @@ impl Figure for Slab<'_> {
         (640, 640)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
         let l = self.state.box_length;
         let thickness = SLAB_FRACTION * l;
         root.fill(&WHITE).map_err(e2s)?;
@@ -183,7 +188,7 @@ impl Figure for Slab<'_> {
             self.z0,
             self.z0 + thickness
         );
-        let mut chart = box_chart(root, &caption, l)?;
+        let mut chart = box_chart(root, &caption, l, audit)?;
         let (xr, _) = chart.plotting_area().get_pixel_range();
         let px_per_d = (xr.end - xr.start) as f64 / l;
         let radius = (0.5 * px_per_d).max(1.0) as i32;
@@ -201,6 +206,10 @@ impl Figure for Slab<'_> {
 /// One curve of the spectra plot: legend, colour, points.
 type Series = (&'static str, RGBColor, Vec<(f64, f64)>);
 
+/// The spectra plot's chart size left of its legend, and the legend's text size, px.
+const SPECTRA_CHART: (u32, u32) = (720, 480);
+const SPECTRA_LEGEND: u32 = 14;
+
 /// Paper Figs. 1c and 2d: R(k) and P(k), each normalised to its value at k = 4π/L (shell 2), on
 /// a logarithmic axis against k = 2πs/L in units of 1/d.
 struct SpectraPlot<'a> {
@@ -209,20 +218,21 @@ struct SpectraPlot<'a> {
     with_p: bool,
 }
 
-impl Figure for SpectraPlot<'_> {
-    fn size(&self) -> (u32, u32) {
-        (720, 480)
+impl SpectraPlot<'_> {
+    fn k(&self, s: usize) -> f64 {
+        2.0 * std::f64::consts::PI * s as f64 / self.box_length
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
-        let k = |s: usize| 2.0 * std::f64::consts::PI * s as f64 / self.box_length;
+    /// The curves drawn: R, and P when the state has velocities (a curve whose shell 2 is
+    /// empty cannot be normalised and is left out).
+    fn series(&self) -> Vec<Series> {
         let normalised = |v: &[f64]| -> Option<Vec<(f64, f64)>> {
             let r2 = *v.get(1)?;
             (r2 > 0.0).then(|| {
                 v.iter()
                     .enumerate()
                     .filter(|(_, &x)| x > 0.0)
-                    .map(|(i, &x)| (k(i + 1), x / r2))
+                    .map(|(i, &x)| (self.k(i + 1), x / r2))
                     .collect()
             })
         };
@@ -243,6 +253,38 @@ impl Figure for SpectraPlot<'_> {
                 ));
             }
         }
+        series
+    }
+
+    fn entries(series: &[Series]) -> Vec<Entry> {
+        series
+            .iter()
+            .map(|(name, colour, _)| Entry::new(*name, spectra_key(*colour)))
+            .collect()
+    }
+}
+
+/// A spectrum's key: a solid line with a dot at each shell.
+fn spectra_key(colour: RGBColor) -> Key {
+    Key::Line {
+        color: colour,
+        dashed: false,
+        marker: Some(Symbol {
+            size: 4,
+            ..Symbol::filled(Shape::Circle, colour)
+        }),
+    }
+}
+
+impl Figure for SpectraPlot<'_> {
+    fn size(&self) -> (u32, u32) {
+        let (w, _) = legend::extent(&Self::entries(&self.series()), SPECTRA_LEGEND);
+        (SPECTRA_CHART.0 + w as u32 + 24, SPECTRA_CHART.1)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
+        let series = self.series();
+        let entries = Self::entries(&series);
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
         for (_, _, pts) in &series {
             for &(_, y) in pts {
@@ -255,18 +297,22 @@ impl Figure for SpectraPlot<'_> {
         }
         let shells = self.spectra.r.len();
         root.fill(&WHITE).map_err(e2s)?;
-        let mut chart = ChartBuilder::on(root)
+        let (lw, _) = legend::extent(&entries, SPECTRA_LEGEND);
+        let (body, strip) = legend_strip(root, lw + 24);
+        // The box side at four significant digits: a melted state's side is 27.99883527, and
+        // the title says what a reader compares, not the round-off.
+        let mut chart = ChartBuilder::on(&body)
             .caption(
                 format!(
                     "shell spectra, k = 2πs/L, L/d = {}; ρ̂, p̂ = (m/2π) Σ_j (1, u_j) exp(ik·x_j)",
-                    crate::plot::axes::tick_label(self.box_length)
+                    figure_number(self.box_length, 4)
                 ),
                 (FAMILY, 15),
             )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..k(shells) * 1.05, log_axis(lo / 2.0..hi * 2.0))
+            .build_cartesian_2d(0.0..self.k(shells) * 1.05, log_axis(lo / 2.0..hi * 2.0))
             .map_err(e2s)?;
         draw_mesh(
             &mut chart,
@@ -279,19 +325,27 @@ impl Figure for SpectraPlot<'_> {
                 desc: 14,
                 labels: 14,
             },
+            audit,
         )?;
-        for (name, colour, pts) in series {
+        for (_, colour, pts) in series {
+            let key = spectra_key(colour);
+            for p in &pts {
+                audit.mark(chart.backend_coord(p), key);
+            }
             chart
                 .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
-                .map_err(e2s)?
-                .label(name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
-            chart
-                .draw_series(pts.into_iter().map(|p| Circle::new(p, 4, colour.filled())))
                 .map_err(e2s)?;
+            if let Key::Line {
+                marker: Some(m), ..
+            } = key
+            {
+                for p in &pts {
+                    symbol::draw(root, chart.backend_coord(p), m)?;
+                }
+            }
         }
-        crate::plot::font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.8)?;
-        Ok(())
+        let top = chart.plotting_area().get_pixel_range().1.start;
+        legend::draw(&strip, (8, top), &entries, SPECTRA_LEGEND, audit)
     }
 }
 

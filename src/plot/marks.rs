@@ -2,11 +2,16 @@
 //! largest stable to the smallest unstable size with a dot at the midpoint; a one-sided bound as
 //! an arrow pointing where the critical size lies (only stable sizes: above the largest; only
 //! unstable ones: below the smallest); an inconsistent pair (a stable size above an unstable one)
-//! as a dashed bar with crosses, never as an ordinary bar; and the legend entries that say so.
+//! as a dashed bar with × at both ends, never as an ordinary bar; and the legend entries that
+//! say so. Drawn in pixels (a bar sits a few px beside its φ, so the marks of one φ stand apart),
+//! each recorded in the figure's audit.
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{e2s, DrawResult, F64Axis};
+use super::audit::Audit;
+use super::legend::{Entry, Key};
+use super::{e2s, DrawResult};
 
 /// What is known of one critical size, in the units of the y axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,128 +49,115 @@ pub struct Drawn {
     pub inconsistent: bool,
 }
 
+impl Drawn {
+    /// Count `b` in.
+    pub fn add(&mut self, b: &Bound) {
+        match b {
+            Bound::Between { .. } => self.between = true,
+            Bound::Above(_) | Bound::Below(_) => self.one_sided = true,
+            Bound::Inconsistent { .. } => self.inconsistent = true,
+        }
+    }
+}
+
 /// Length of a one-sided bound's arrow in pixels.
 const ARROW_PX: i32 = 34;
 /// Half width of the bars' end caps in pixels.
-const CAP_PX: i32 = 5;
+const CAP_PX: i32 = 4;
 
-/// Draw `bound` at `x` in `color`, recording its kind in `drawn`.
-pub fn draw_bound<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    x: f64,
+/// Draw `bound` on `area` (the whole figure) at pixel column `x`, `y_px` mapping a size to its
+/// pixel row, in `color`; its ends go to `audit`.
+pub fn draw_bound<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    x: i32,
+    y_px: &dyn Fn(f64) -> i32,
     bound: Bound,
     color: RGBColor,
-    drawn: &mut Drawn,
-) -> DrawResult
-where
-    DB: DrawingBackend + 'a,
-    X: F64Axis,
-    Y: F64Axis,
-{
-    let cap = |y: f64| {
-        EmptyElement::at((x, y))
-            + PathElement::new(vec![(-CAP_PX, 0), (CAP_PX, 0)], color.stroke_width(2))
+    audit: &Audit,
+) -> DrawResult {
+    let path = |pts: Vec<(i32, i32)>, w: u32| {
+        area.draw(&PathElement::new(pts, color.stroke_width(w)))
+            .map_err(e2s)
     };
+    let cap = |y: i32| path(vec![(x - CAP_PX, y), (x + CAP_PX, y)], 2);
     match bound {
         Bound::Between {
             lower,
             upper,
             critical,
         } => {
-            drawn.between = true;
-            chart
-                .draw_series([PathElement::new(
-                    vec![(x, lower), (x, upper)],
-                    color.stroke_width(3),
-                )])
-                .map_err(e2s)?;
-            chart.draw_series([cap(lower), cap(upper)]).map_err(e2s)?;
+            let (lo, up) = (y_px(lower), y_px(upper));
+            path(vec![(x, lo), (x, up)], 3)?;
+            cap(lo)?;
+            cap(up)?;
             if let Some(c) = critical {
-                chart
-                    .draw_series([Circle::new((x, c), 4, color.filled())])
+                area.draw(&Circle::new((x, y_px(c)), 3, color.filled()))
                     .map_err(e2s)?;
             }
+            for y in [lo, up] {
+                audit.mark((x, y), Key::Bracket(color));
+            }
         }
-        Bound::Above(y) | Bound::Below(y) => {
-            drawn.one_sided = true;
+        Bound::Above(v) | Bound::Below(v) => {
             // Pixel y grows downwards: an upward arrow has negative offsets.
             let dir = if matches!(bound, Bound::Above(_)) {
                 -1
             } else {
                 1
             };
-            chart
-                .draw_series([cap(y)
-                    + PathElement::new(vec![(0, 0), (0, dir * ARROW_PX)], color.stroke_width(3))
-                    + Polygon::new(
-                        vec![
-                            (0, dir * (ARROW_PX + 9)),
-                            (-6, dir * (ARROW_PX - 2)),
-                            (6, dir * (ARROW_PX - 2)),
-                        ],
-                        color.filled(),
-                    )])
-                .map_err(e2s)?;
+            let y = y_px(v);
+            cap(y)?;
+            path(vec![(x, y), (x, y + dir * ARROW_PX)], 3)?;
+            area.draw(&Polygon::new(
+                vec![
+                    (x, y + dir * (ARROW_PX + 9)),
+                    (x - 5, y + dir * (ARROW_PX - 2)),
+                    (x + 5, y + dir * (ARROW_PX - 2)),
+                ],
+                color.filled(),
+            ))
+            .map_err(e2s)?;
+            audit.mark((x, y), Key::Arrow(color));
         }
         Bound::Inconsistent { lower, upper } => {
-            drawn.inconsistent = true;
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(x, upper), (x, lower)],
-                    4,
-                    4,
-                    color.stroke_width(2),
-                ))
-                .map_err(e2s)?;
-            chart
-                .draw_series([lower, upper].map(|y| Cross::new((x, y), 6, color.stroke_width(2))))
-                .map_err(e2s)?;
+            let (lo, up) = (y_px(lower), y_px(upper));
+            let (top, bottom) = (lo.min(up), lo.max(up));
+            let mut y = top;
+            while y < bottom {
+                path(vec![(x, y), (x, (y + 4).min(bottom))], 2)?;
+                y += 8;
+            }
+            for y in [lo, up] {
+                path(vec![(x - 5, y - 5), (x + 5, y + 5)], 2)?;
+                path(vec![(x - 5, y + 5), (x + 5, y - 5)], 2)?;
+                audit.mark((x, y), Key::DashedBar(color));
+            }
         }
     }
     Ok(())
 }
 
-/// Legend entries, in black, for the kinds of mark in `drawn`.
-pub fn legend_entries<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    drawn: Drawn,
-) -> DrawResult
-where
-    DB: DrawingBackend + 'a,
-    X: F64Axis,
-    Y: F64Axis,
-{
-    let none = std::iter::empty::<Circle<(f64, f64), i32>>;
+/// Legend entries, in black, for the kinds of mark in `drawn` (their colour is the mode's, named
+/// by the figure's line entries).
+pub fn legend_entries(drawn: Drawn) -> Vec<Entry> {
+    let mut out = Vec::new();
     if drawn.between {
-        chart
-            .draw_series(none())
-            .map_err(e2s)?
-            .label("MD bracket: largest stable to smallest unstable L/d, ● midpoint")
-            .legend(|(x, y)| {
-                EmptyElement::at((x + 10, y))
-                    + PathElement::new(vec![(0, -7), (0, 7)], BLACK.stroke_width(3))
-                    + Circle::new((0, 0), 3, BLACK.filled())
-            });
+        out.push(Entry::new(
+            "MD bracket: largest stable to smallest unstable L/d, ● midpoint",
+            Key::Bracket(BLACK),
+        ));
     }
     if drawn.one_sided {
-        chart
-            .draw_series(none())
-            .map_err(e2s)?
-            .label("one-sided MD bound: ↑ all sizes stable, ↓ all unstable")
-            .legend(|(x, y)| {
-                EmptyElement::at((x + 10, y))
-                    + PathElement::new(vec![(0, 7), (0, -4)], BLACK.stroke_width(2))
-                    + Polygon::new(vec![(0, -9), (-4, -3), (4, -3)], BLACK.filled())
-            });
+        out.push(Entry::new(
+            "one-sided MD bound: ↑ all sizes stable, ↓ all unstable",
+            Key::Arrow(BLACK),
+        ));
     }
     if drawn.inconsistent {
-        chart
-            .draw_series(none())
-            .map_err(e2s)?
-            .label("inconsistent MD sizes: a stable one (×) above an unstable one (×)")
-            .legend(|(x, y)| {
-                EmptyElement::at((x + 10, y)) + Cross::new((0, 0), 5, BLACK.stroke_width(2))
-            });
+        out.push(Entry::new(
+            "inconsistent MD sizes: a stable one (×) above an unstable one",
+            Key::DashedBar(BLACK),
+        ));
     }
-    Ok(())
+    out
 }

@@ -1,20 +1,28 @@
 //! The drawing every figure of the program shares (theory's critical lengths, the pictures and
 //! spectra plots, a scan's critical-size and growth figures, the bench trade's Pareto plot): the
-//! file output by extension with the bundled font ([`font`]), axes whose ticks read as a person
-//! writes numbers and whose log axes are labelled at every decade ([`axes`]), and the marks of a
-//! critical-size bracket: bars, one-sided bounds as arrows, inconsistent brackets marked as such
-//! ([`marks`]).
+//! file output by extension with the bundled font ([`font`]) and its text laid out the same in
+//! SVG and PNG ([`typeset`]), axes whose ticks read as a person writes numbers and whose log axes
+//! carry at least two labels ([`axes`]), marker shapes ([`symbol`]), the legend outside the axes
+//! ([`legend`]), the marks of a critical-size bracket ([`marks`]), and the record of what each
+//! figure drew that the figure test checks ([`audit`]).
 
+pub mod audit;
 pub mod axes;
 pub mod font;
+pub mod legend;
 pub mod marks;
 pub mod scan_figures;
+pub mod symbol;
 pub mod trade;
+pub mod typeset;
 
 use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+
+use audit::Audit;
+use typeset::Typeset;
 
 /// What drawing returns: the backend's error as text.
 pub type DrawResult = Result<(), String>;
@@ -36,8 +44,8 @@ impl<T> F64Axis for T where
 pub trait Figure {
     /// Pixel size.
     fn size(&self) -> (u32, u32);
-    /// Draw onto `root`.
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult;
+    /// Draw onto `root`, recording what it draws in `audit`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult;
 }
 
 /// The image formats, by extension.
@@ -64,20 +72,23 @@ impl ImageFormat {
     }
 }
 
-/// Write `figure` to `path` as SVG or PNG by its extension, with the bundled font. The figure
-/// is drawn in memory and written whole ([`crate::atomic::write`]): a full disk leaves the old
-/// file or none, never half a PNG.
+/// Write `figure` to `path` as SVG or PNG by its extension, with the bundled font laid out by
+/// [`typeset`]. The figure is drawn in memory and written whole ([`crate::atomic::write`]): a
+/// full disk leaves the old file or none, never half a PNG. What it drew goes to a running
+/// [`audit::capture`].
 pub fn render(path: &Path, figure: &impl Figure) -> DrawResult {
     if !font::ensure_registered() {
         return Err("the bundled font assets/fonts/DejaVuSans.ttf could not be registered".into());
     }
     let fail = |m: String| format!("could not draw '{}': {m}", path.display());
+    let audit = Audit::new(figure.size());
     let bytes = match ImageFormat::of(path) {
         Some(ImageFormat::Svg) => {
             let mut text = String::new();
             {
-                let root = SVGBackend::with_string(&mut text, figure.size()).into_drawing_area();
-                figure.draw(&root).map_err(fail)?;
+                let svg = SVGBackend::with_string(&mut text, figure.size());
+                let root = Typeset::new(svg, false, &audit).into_drawing_area();
+                figure.draw(&root, &audit).map_err(fail)?;
                 root.present().map_err(|e| fail(e.to_string()))?;
             }
             text.into_bytes()
@@ -86,8 +97,9 @@ pub fn render(path: &Path, figure: &impl Figure) -> DrawResult {
             let (w, h) = figure.size();
             let mut rgb = vec![0u8; w as usize * h as usize * 3];
             {
-                let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-                figure.draw(&root).map_err(fail)?;
+                let bitmap = BitMapBackend::with_buffer(&mut rgb, (w, h));
+                let root = Typeset::new(bitmap, true, &audit).into_drawing_area();
+                figure.draw(&root, &audit).map_err(fail)?;
                 root.present().map_err(|e| fail(e.to_string()))?;
             }
             png(&rgb, w, h).map_err(|e| fail(e.to_string()))?
@@ -100,7 +112,19 @@ pub fn render(path: &Path, figure: &impl Figure) -> DrawResult {
         }
     };
     crate::atomic::write(path, &bytes)
-        .map_err(|e| format!("could not write '{}': {e}", path.display()))
+        .map_err(|e| format!("could not write '{}': {e}", path.display()))?;
+    audit::captured(path.to_path_buf(), audit.into_record());
+    Ok(())
+}
+
+/// Split `root` into the plot (left) and a strip of `width` px on the right for the legend,
+/// which so never covers data.
+pub fn legend_strip<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    width: i32,
+) -> (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>) {
+    let w = root.dim_in_pixel().0 as i32;
+    root.split_horizontally(w - width)
 }
 
 /// An RGB buffer as PNG, with the encoder and settings of plotters' own file output.

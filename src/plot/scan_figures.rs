@@ -1,7 +1,9 @@
 //! The figures of a scan's report, from plain data (what the scan measured and a function for
 //! the theory curves; plot/ knows no scan type): the critical sizes against φ per mode (the
 //! paper's Figs. 3–4, [`Critical`]) and the measured growth rates against L/d beside theory
-//! ([`Growth`]).
+//! ([`Growth`]). Both draw one panel per e, as the paper's Fig. 3 a/b does, so that the marks of
+//! two e's never share a vertical line, and the marks of one φ side by side a few pixels apart;
+//! the legend stands right of the panels, outside the axes.
 
 use std::path::Path;
 
@@ -9,20 +11,47 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::axes::{draw_mesh, AxisText, Scale};
+use super::audit::Audit;
+use super::axes::{draw_mesh, tick_label, AxisText, Scale};
 use super::font::FAMILY;
+use super::legend::{self, Entry, Key};
 use super::marks::{draw_bound, legend_entries, Bound, Drawn};
-use super::{render, DrawResult, Figure};
+use super::symbol::{self, Shape, Symbol};
+use super::{e2s, legend_strip, render, DrawResult, Figure};
 
-/// Line colours, one per e (and mode in the combined figure).
-const PALETTE: [RGBColor; 6] = [
+/// Colours of the φ's of a growth panel (ten before a colour repeats; then the marker's shape
+/// changes, [`GROWTH_SHAPES`]).
+const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
     RGBColor(60, 60, 60),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
 ];
+
+/// The measured marks' shapes, one per round of the palette.
+const GROWTH_SHAPES: [Shape; 3] = [Shape::Circle, Shape::Square, Shape::TriangleUp];
+
+/// Vortex in blue and cluster in red, in every critical-size figure.
+fn mode_color(mode: &str) -> RGBColor {
+    if mode == "vortex" {
+        RGBColor(31, 119, 180)
+    } else {
+        RGBColor(214, 39, 40)
+    }
+}
+
+/// A panel's width and the figure's height, px; the legend's text size.
+const PANEL_W: u32 = 540;
+const FIGURE_H: u32 = 680;
+const LEGEND_TEXT: u32 = 14;
+/// The title's height, px.
+const TITLE_H: u32 = 40;
 
 /// What the captions say about the runs.
 #[derive(Debug, Clone)]
@@ -38,7 +67,9 @@ pub struct Caption {
 impl Caption {
     /// The caption's words: engine, R, cpp.
     pub fn text(&self) -> String {
-        let cpp = self.cpp.map_or(String::new(), |c| format!(", {c} cpp"));
+        let cpp = self
+            .cpp
+            .map_or(String::new(), |c| format!(", {} cpp", tick_label(c)));
         format!("{}, R = {}{cpp}", self.engine, self.replicas)
     }
 }
@@ -95,11 +126,11 @@ pub struct CriticalPoint {
 /// The theory's critical length at (e, φ) of a mode in a variant (`None`: stable at every L).
 pub type CriticalTheory<'a> = &'a dyn Fn(f64, f64, &str, Variant) -> Option<f64>;
 
-/// A critical-size figure: L/d against φ for `modes` (the paper's Figs. 3–4).
+/// A critical-size figure: L/d against φ for `modes` (the paper's Figs. 3–4), one panel per e.
 pub struct Critical<'a> {
     /// The points (those of other modes are left out).
     pub points: &'a [CriticalPoint],
-    /// The modes drawn, by name; in a figure of two, the first's bars left of φ.
+    /// The modes drawn, by name; in a figure of two, the first's marks left of φ.
     pub modes: &'a [&'static str],
     /// The theory curves.
     pub theory: CriticalTheory<'a>,
@@ -107,13 +138,125 @@ pub struct Critical<'a> {
     pub caption: &'a Caption,
 }
 
-impl Figure for Critical<'_> {
-    fn size(&self) -> (u32, u32) {
-        (1000, 700)
+/// The e's of `values`, ascending, each once.
+fn distinct(mut values: Vec<f64>) -> Vec<f64> {
+    values.sort_by(f64::total_cmp);
+    values.dedup();
+    values
+}
+
+/// A panel's caption: "(a) e = 0.25".
+fn panel_caption(i: usize, e: f64) -> String {
+    let letter = (b'a' + (i % 26) as u8) as char;
+    format!("({letter}) e = {e}")
+}
+
+/// The figure's size for `panels` panels and a legend of `entries`.
+fn figure_size(panels: usize, entries: &[Entry]) -> (u32, u32) {
+    let (w, h) = legend::extent(entries, LEGEND_TEXT);
+    let height = FIGURE_H.max(h as u32 + TITLE_H + 40);
+    (PANEL_W * panels.max(1) as u32 + w as u32 + 32, height)
+}
+
+/// The pixel offsets of a φ's marks beside it: the bracket, the fit, the measured-ζ modified and
+/// standard lengths, side by side, the group of the first of two modes left of φ, the second's
+/// right.
+fn slots(mode_index: usize, modes: usize) -> [i32; 4] {
+    // 9 px apart alone, 7 px in a figure of two modes (whose groups are 6 px further apart).
+    let (n, step, group) = match (modes, mode_index) {
+        (1, _) => (4, 9, 0),
+        (_, 0) => (8, 7, -3),
+        _ => (8, 7, 3),
+    };
+    [0, 1, 2, 3].map(|j| {
+        let idx = 4 * mode_index as i32 + j;
+        (2 * idx - (n - 1)) * step / 2 + group
+    })
+}
+
+/// The fit's mark (its 95% interval as a thin bar through it) and the measured-ζ marks: modified
+/// Sonine a filled ▲, standard a hollow ▼ (two shapes, so they never read as one).
+fn fit_symbol(c: RGBColor) -> Symbol {
+    Symbol::hollow(Shape::Diamond, c)
+}
+fn zeta_symbol(v: Variant, c: RGBColor) -> Symbol {
+    match v {
+        Variant::Modified => Symbol::filled(Shape::TriangleUp, c),
+        Variant::Standard => Symbol::hollow(Shape::TriangleDown, c),
+    }
+}
+
+/// The theory curves' key: modified solid, standard dashed (as in the paper).
+fn theory_key(color: RGBColor, v: Variant) -> Key {
+    Key::Line {
+        color,
+        dashed: v == Variant::Standard,
+        marker: None,
+    }
+}
+
+impl Critical<'_> {
+    fn here(&self) -> Vec<&CriticalPoint> {
+        self.points
+            .iter()
+            .filter(|p| self.modes.contains(&p.mode))
+            .collect()
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
-        draw_critical(root, self)
+    fn es(&self) -> Vec<f64> {
+        distinct(self.here().iter().map(|p| p.e).collect())
+    }
+
+    /// The legend: both theories per mode in its colour, then each kind of MD mark drawn, in
+    /// black.
+    fn entries(&self) -> Vec<Entry> {
+        let here = self.here();
+        let mut out = Vec::new();
+        for &mode in self.modes {
+            for v in [Variant::Modified, Variant::Standard] {
+                out.push(Entry::new(
+                    format!("{mode}: theory, {} Sonine", v.name()),
+                    theory_key(mode_color(mode), v),
+                ));
+            }
+        }
+        let mut drawn = Drawn::default();
+        for b in here.iter().filter_map(|p| p.bound) {
+            drawn.add(&b);
+        }
+        out.extend(legend_entries(drawn));
+        if here.iter().any(|p| p.fit.is_some()) {
+            out.push(Entry::new(
+                "L½ of the logistic fit, its 95% interval",
+                Key::VerticalBar(fit_symbol(BLACK)),
+            ));
+        }
+        for (v, i) in [(Variant::Modified, 1), (Variant::Standard, 0)] {
+            let has = here.iter().any(|p| {
+                if i == 1 {
+                    p.measured_zeta.1.is_some()
+                } else {
+                    p.measured_zeta.0.is_some()
+                }
+            });
+            if has {
+                out.push(Entry::new(
+                    format!("{} Sonine with measured ζ", v.name()),
+                    Key::Mark(zeta_symbol(v, BLACK)),
+                ));
+            }
+        }
+        out
+    }
+}
+
+impl Figure for Critical<'_> {
+    fn size(&self) -> (u32, u32) {
+        figure_size(self.es().len(), &self.entries())
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
+        draw_critical(root, self, audit)
     }
 }
 
@@ -152,7 +295,7 @@ pub struct CrossingMark {
 /// The theory's growth rate per cpp at (e, φ, L/d) in a variant.
 pub type GrowthTheory<'a> = &'a dyn Fn(f64, f64, f64, Variant) -> f64;
 
-/// A growth-rate figure of one mode against L/d.
+/// A growth-rate figure of one mode against L/d, one panel per e, one colour per φ.
 pub struct Growth<'a> {
     /// The mode's name.
     pub mode: &'a str,
@@ -162,7 +305,7 @@ pub struct Growth<'a> {
     pub marks: &'a [GrowthMark],
     /// The zero crossings of this mode.
     pub crossings: &'a [CrossingMark],
-    /// Every (e, φ) of the scan, ascending: one colour each.
+    /// Every (e, φ) of the scan, ascending.
     pub pairs: &'a [(f64, f64)],
     /// The scan's smallest and largest L/d.
     pub sizes: (f64, f64),
@@ -172,31 +315,168 @@ pub struct Growth<'a> {
     pub caption: &'a Caption,
 }
 
-impl Figure for Growth<'_> {
-    fn size(&self) -> (u32, u32) {
-        (1000, 700)
+impl Growth<'_> {
+    fn es(&self) -> Vec<f64> {
+        distinct(self.pairs.iter().map(|p| p.0).collect())
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
-        draw_growth(root, self)
+    fn phis(&self) -> Vec<f64> {
+        distinct(self.pairs.iter().map(|p| p.1).collect())
+    }
+
+    /// The colour and measured-mark shape of the k-th φ.
+    fn style(k: usize) -> (RGBColor, Shape) {
+        (
+            PALETTE[k % PALETTE.len()],
+            GROWTH_SHAPES[(k / PALETTE.len()) % GROWTH_SHAPES.len()],
+        )
+    }
+
+    /// The legend: one colour per φ, then the line styles and marks in black.
+    fn entries(&self) -> Vec<Entry> {
+        let mut out: Vec<Entry> = self
+            .phis()
+            .iter()
+            .enumerate()
+            .map(|(k, phi)| {
+                let (c, shape) = Self::style(k);
+                Entry::new(format!("φ = {phi}"), Key::Mark(Symbol::filled(shape, c)))
+            })
+            .collect();
+        for v in [Variant::Modified, Variant::Standard] {
+            out.push(Entry::new(
+                format!("theory, {} Sonine", v.name()),
+                theory_key(BLACK, v),
+            ));
+        }
+        out.push(Entry::new(
+            "measured: mean ± sd of the fitted replicas",
+            Key::VerticalBar(Symbol::filled(Shape::Circle, BLACK)),
+        ));
+        if !self.crossings.is_empty() {
+            out.push(Entry::new(
+                "zero crossing L₀ of the fits, its 95% interval",
+                Key::HorizontalBar(Symbol::filled(Shape::Diamond, BLACK)),
+            ));
+        }
+        out
     }
 }
 
-/// Draw critical L/d against φ for `modes` (the paper's Figs. 3–4): both theory curves per
-/// (e, mode), solid modified and dashed standard as in the paper, and the MD brackets as bars
-/// from lower to upper with a dot at the critical value.
-fn draw_critical<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Critical) -> DrawResult {
+impl Figure for Growth<'_> {
+    fn size(&self) -> (u32, u32) {
+        figure_size(self.es().len(), &self.entries())
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
+        draw_growth(root, self, audit)
+    }
+}
+
+/// A panel's chart over `x` × `y` with its caption and mesh.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Split `root` into the title, the panels and the legend strip; draw the title and the legend.
+fn frame<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    panels: usize,
+    entries: &[Entry],
+    audit: &Audit,
+) -> Result<Vec<DrawingArea<DB, Shift>>, String> {
+    root.fill(&WHITE).map_err(e2s)?;
+    let (lw, _) = legend::extent(entries, LEGEND_TEXT);
+    let (body, strip) = legend_strip(root, lw + 32);
+    let (title_area, panels_area) = body.split_vertically(TITLE_H);
+    title_area
+        .draw_text(
+            title,
+            &TextStyle::from((FAMILY, 20)).pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Center,
+            )),
+            (
+                title_area.dim_in_pixel().0 as i32 / 2,
+                TITLE_H as i32 / 2 + 4,
+            ),
+        )
+        .map_err(e2s)?;
+    legend::draw(
+        &strip,
+        (12, TITLE_H as i32 + 20),
+        entries,
+        LEGEND_TEXT,
+        audit,
+    )?;
+    Ok(panels_area.split_evenly((1, panels.max(1))))
+}
+
+/// One panel's chart: its caption, axes and mesh.
+fn panel_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    x: (f64, f64),
+    y: (f64, f64),
+    (x_desc, y_desc): (&str, &str),
+    audit: &Audit,
+) -> Result<Chart<'a, DB>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FAMILY, 18))
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
+        .map_err(e2s)?;
+    draw_mesh(
+        &mut chart,
+        (x_desc, Scale::Linear),
+        (y_desc, Scale::Linear),
+        AxisText {
+            desc: 16,
+            labels: 14,
+        },
+        audit,
+    )?;
+    Ok(chart)
+}
+
+/// Draw `pts` as a solid or dashed line in `key`'s colour, recording each vertex.
+fn draw_line<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    pts: Vec<(f64, f64)>,
+    key: Key,
+    audit: &Audit,
+) -> DrawResult {
+    let Key::Line { color, dashed, .. } = key else {
+        return Err("a line needs a line key".into());
+    };
+    for p in &pts {
+        audit.mark(chart.backend_coord(p), key);
+    }
+    let style = color.stroke_width(2);
+    if dashed {
+        chart
+            .draw_series(DashedLineSeries::new(pts, 8, 5, style))
+            .map_err(e2s)?;
+    } else {
+        chart
+            .draw_series(LineSeries::new(pts, style))
+            .map_err(e2s)?;
+    }
+    Ok(())
+}
+
+/// Draw critical L/d against φ for `modes` (the paper's Figs. 3–4): one panel per e with both
+/// theory curves per mode, solid modified and dashed standard as in the paper, and per φ the MD
+/// bracket, the fit's L½ and the measured-ζ lengths side by side.
+fn draw_critical<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    c: &Critical,
+    audit: &Audit,
+) -> DrawResult {
     let (modes, caption) = (c.modes, c.caption);
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    root.fill(&WHITE).map_err(err)?;
-    let points: Vec<&CriticalPoint> = c
-        .points
-        .iter()
-        .filter(|p| modes.contains(&p.mode))
-        .collect();
-    let mut es: Vec<f64> = points.iter().map(|p| p.e).collect();
-    es.sort_by(f64::total_cmp);
-    es.dedup();
+    let points = c.here();
+    let es = c.es();
     let phi_max = points.iter().map(|p| p.phi).fold(0.0, f64::max);
     let phi_min = points.iter().map(|p| p.phi).fold(f64::INFINITY, f64::min);
     let x0 = if phi_min.is_finite() {
@@ -205,158 +485,70 @@ fn draw_critical<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Critical
         0.005
     };
     let x1 = (phi_max * 1.25).max(x0 + 0.05);
-    let curve = |e: f64, mode: &str, s: Variant| -> Vec<(f64, f64)> {
-        (0..=100)
-            .map(|i| x0 + (x1 - x0) * i as f64 / 100.0)
-            .filter_map(|phi| (c.theory)(e, phi, mode, s).map(|l| (phi, l)))
-            .filter(|p| p.1.is_finite())
-            .collect()
-    };
     let ymax: f64 = points
         .iter()
         .flat_map(|p| p.extent)
         .flatten()
         .fold(0.0, f64::max);
-    let ymax = if ymax > 0.0 { ymax * 1.5 } else { 10.0 };
+    let ymax = if ymax > 0.0 { ymax * 1.3 } else { 10.0 };
     // Curve points above the frame are dropped (plotters would draw them along its top edge).
     let curve = |e: f64, mode: &str, s: Variant| -> Vec<(f64, f64)> {
-        curve(e, mode, s)
-            .into_iter()
-            .filter(|p| p.1 <= ymax)
+        (0..=100)
+            .map(|i| x0 + (x1 - x0) * i as f64 / 100.0)
+            .filter_map(|phi| (c.theory)(e, phi, mode, s).map(|l| (phi, l)))
+            .filter(|p| p.1.is_finite() && p.1 <= ymax)
             .collect()
     };
     let what = match modes {
         [mode] => format!("L_{mode}/d"),
         _ => "Critical L/d".to_string(),
     };
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!("{what}: MD brackets ({}) and theory", caption.text()),
-            (FAMILY, 22),
-        )
-        .margin(16)
-        .x_label_area_size(56)
-        .y_label_area_size(72)
-        .build_cartesian_2d(x0..x1, 0.0..ymax)
-        .map_err(err)?;
-    draw_mesh(
-        &mut chart,
-        ("solids fraction φ", Scale::Linear),
-        ("critical L/d (particle diameters)", Scale::Linear),
-        AxisText {
-            desc: 20,
-            labels: 16,
-        },
-    )?;
-    let mut drawn = Drawn::default();
-    let mut k = 0;
-    for &e in &es {
+    let entries = c.entries();
+    let title = format!("{what}: MD brackets ({}) and theory", caption.text());
+    let areas = frame(root, &title, es.len(), &entries, audit)?;
+    for (i, (&e, area)) in es.iter().zip(&areas).enumerate() {
+        let mut chart = panel_chart(
+            area,
+            &panel_caption(i, e),
+            (x0, x1),
+            (0.0, ymax),
+            ("solids fraction φ", "critical L/d (particle diameters)"),
+            audit,
+        )?;
         for (m, &mode) in modes.iter().enumerate() {
-            let color = PALETTE[k % PALETTE.len()];
-            k += 1;
-            for (s, dashed) in [(Variant::Standard, true), (Variant::Modified, false)] {
-                let pts = curve(e, mode, s);
-                let label = format!("{mode} e = {e}, {} Sonine", s.name());
-                if dashed {
-                    chart
-                        .draw_series(DashedLineSeries::new(pts, 8, 5, color.stroke_width(2)))
-                        .map_err(err)?
-                        .label(label)
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2))
-                        });
-                } else {
-                    chart
-                        .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                        .map_err(err)?
-                        .label(label)
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 21, y)], color.stroke_width(2))
-                        });
-                }
+            let color = mode_color(mode);
+            for v in [Variant::Standard, Variant::Modified] {
+                draw_line(&mut chart, curve(e, mode, v), theory_key(color, v), audit)?;
             }
-            // The first mode's bars (vortices) left of φ, the second's right of it, so both fit
-            // in the combined plot.
-            let dx = match (modes.len(), m) {
-                (1, _) => 0.0,
-                (_, 0) => -0.002,
-                _ => 0.002,
-            };
+            let slot = slots(m, modes.len());
             for p in points.iter().filter(|p| p.e == e && p.mode == mode) {
+                let x = chart.backend_coord(&(p.phi, 0.0)).0;
+                let y_px = |l: f64| chart.backend_coord(&(p.phi, l)).1;
                 if let Some(bound) = p.bound {
-                    draw_bound(&mut chart, p.phi + dx, bound, color, &mut drawn)?;
+                    draw_bound(root, x + slot[0], &y_px, bound, color, audit)?;
+                }
+                if let Some(f) = p.fit {
+                    let fx = x + slot[1];
+                    if let (Some(lo), Some(up)) = (f.lower95, f.upper95) {
+                        let (lo, up) = (y_px(lo.min(ymax)), y_px(up.min(ymax)));
+                        root.draw(&PathElement::new(vec![(fx, lo), (fx, up)], color))
+                            .map_err(e2s)?;
+                    }
+                    let at = (fx, y_px(f.l_half));
+                    symbol::draw(root, at, fit_symbol(color))?;
+                    audit.mark(at, Key::VerticalBar(fit_symbol(color)));
+                }
+                for (v, l, o) in [
+                    (Variant::Modified, p.measured_zeta.1, slot[2]),
+                    (Variant::Standard, p.measured_zeta.0, slot[3]),
+                ] {
+                    if let Some(l) = l {
+                        let at = (x + o, y_px(l));
+                        symbol::draw(root, at, zeta_symbol(v, color))?;
+                        audit.mark(at, Key::Mark(zeta_symbol(v, color)));
+                    }
                 }
             }
-            draw_fit_markers(&mut chart, &points, e, mode, color, dx)?;
-        }
-    }
-    legend_entries(&mut chart, drawn)?;
-    super::font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
-    Ok(())
-}
-
-/// The fit and measured-ζ markers of one (e, mode) on a critical-size chart, beside the
-/// bracket bar at φ + `dx`: the logistic fit's L½ as a cross with its 95% interval as a thin
-/// bar, and the measured-ζ lengths as triangles (modified Sonine filled, standard hollow).
-fn draw_fit_markers<DB: DrawingBackend>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
-    points: &[&CriticalPoint],
-    e: f64,
-    mode: &str,
-    color: RGBColor,
-    dx: f64,
-) -> DrawResult {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    let here: Vec<&&CriticalPoint> = points
-        .iter()
-        .filter(|p| p.e == e && p.mode == mode)
-        .collect();
-    // One legend entry per marker kind (an empty series carries the label).
-    if here.iter().any(|p| p.fit.is_some()) {
-        chart
-            .draw_series(std::iter::empty::<Cross<(f64, f64), i32>>())
-            .map_err(err)?
-            .label(format!("{} e = {e}, L½ of the logistic fit (95%)", mode))
-            .legend(move |(x, y)| Cross::new((x + 10, y), 5, color.stroke_width(2)));
-    }
-    if here.iter().any(|p| p.measured_zeta.1.is_some()) {
-        chart
-            .draw_series(std::iter::empty::<TriangleMarker<(f64, f64), i32>>())
-            .map_err(err)?
-            .label(format!("{} e = {e}, modified Sonine with measured ζ", mode))
-            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, color.filled()));
-    }
-    if here.iter().any(|p| p.measured_zeta.0.is_some()) {
-        chart
-            .draw_series(std::iter::empty::<TriangleMarker<(f64, f64), i32>>())
-            .map_err(err)?
-            .label(format!("{} e = {e}, standard Sonine with measured ζ", mode))
-            .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, color.stroke_width(1)));
-    }
-    for p in here {
-        let x = p.phi + dx + if dx < 0.0 { -0.001 } else { 0.001 };
-        if let Some(f) = p.fit {
-            if let (Some(lo), Some(up)) = (f.lower95, f.upper95) {
-                chart
-                    .draw_series([PathElement::new(
-                        vec![(x, lo), (x, up)],
-                        color.stroke_width(1),
-                    )])
-                    .map_err(err)?;
-            }
-            chart
-                .draw_series([Cross::new((x, f.l_half), 5, color.stroke_width(2))])
-                .map_err(err)?;
-        }
-        if let Some(l) = p.measured_zeta.1 {
-            chart
-                .draw_series([TriangleMarker::new((x, l), 5, color.filled())])
-                .map_err(err)?;
-        }
-        if let Some(l) = p.measured_zeta.0 {
-            chart
-                .draw_series([TriangleMarker::new((x, l), 5, color.stroke_width(1))])
-                .map_err(err)?;
         }
     }
     Ok(())
@@ -368,12 +560,15 @@ pub fn plot_critical(path: &Path, figure: &Critical) -> DrawResult {
 }
 
 /// Draw the measured growth rates of `mode` against L/d (mean ± standard deviation over the
-/// fitted replicas of each size) beside the theory's s(2π/L)/ω of both variants per (e, φ).
-fn draw_growth<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, g: &Growth) -> DrawResult {
-    let (pairs, mode, caption) = (g.pairs, g.mode, g.caption);
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    root.fill(&WHITE).map_err(err)?;
-    let here: Vec<&GrowthMark> = g.marks.iter().collect();
+/// fitted replicas of each size) beside the theory's s(2π/L)/ω of both variants, one panel per
+/// e and one colour per φ; each zero crossing as a ◆ on its 95% interval, in a row of its own
+/// just below the zero line.
+fn draw_growth<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    g: &Growth,
+    audit: &Audit,
+) -> DrawResult {
+    let (mode, caption) = (g.mode, g.caption);
     let (x0, x1) = (0.8 * g.sizes.0, 1.2 * g.sizes.1);
     let curve = |e: f64, phi: f64, s: Variant| -> Vec<(f64, f64)> {
         (0..=120)
@@ -383,131 +578,115 @@ fn draw_growth<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, g: &Growth) ->
             .collect()
     };
     let mut ys: Vec<f64> = Vec::new();
-    for &(e, phi) in pairs {
+    for &(e, phi) in g.pairs {
         ys.extend(curve(e, phi, Variant::Modified).iter().map(|p| p.1));
         ys.extend(curve(e, phi, Variant::Standard).iter().map(|p| p.1));
     }
-    for g in &here {
-        if let Some(m) = g.mean {
-            let sd = g.std.unwrap_or(0.0);
-            ys.extend([m - sd, m + sd]);
+    for m in g.marks {
+        if let Some(mean) = m.mean {
+            let sd = m.std.unwrap_or(0.0);
+            ys.extend([mean - sd, mean + sd]);
         }
     }
-    let ymax = ys.iter().copied().fold(0.01f64, f64::max) * 1.2;
+    let ymax = ys.iter().copied().fold(0.01f64, f64::max) * 1.15;
     let ymin = ys.iter().copied().fold(0.0f64, f64::min).max(-ymax);
-    // Curve points outside the frame are dropped (plotters would draw them along its edge).
-    let curve = |e: f64, phi: f64, s: Variant| -> Vec<(f64, f64)> {
-        curve(e, phi, s)
-            .into_iter()
-            .filter(|p| p.1 >= ymin && p.1 <= ymax)
-            .collect()
-    };
-    let fitted: usize = here.iter().map(|g| g.fitted).sum();
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!(
-                "{mode} growth rate: {fitted} fitted unstable replicas ({}) and theory",
-                caption.text()
-            ),
-            (FAMILY, 22),
-        )
-        .margin(16)
-        .x_label_area_size(56)
-        .y_label_area_size(80)
-        .build_cartesian_2d(x0..x1, ymin..ymax)
-        .map_err(err)?;
-    let field = g.field;
-    draw_mesh(
-        &mut chart,
-        ("box size L/d (particle diameters)", Scale::Linear),
-        (
-            &format!("amplitude growth per cpp, ½ d ln {field}/d cpp"),
-            Scale::Linear,
-        ),
-        AxisText {
-            desc: 18,
-            labels: 16,
-        },
-    )?;
-    chart
-        .draw_series(std::iter::once(PathElement::new(
-            vec![(x0, 0.0), (x1, 0.0)],
-            BLACK.stroke_width(1),
-        )))
-        .map_err(err)?;
-    for (k, &(e, phi)) in pairs.iter().enumerate() {
-        let color = PALETTE[k % PALETTE.len()];
+    let ymin = if ymin < 0.0 { ymin } else { -0.1 * ymax };
+    let fitted: usize = g.marks.iter().map(|m| m.fitted).sum();
+    let entries = g.entries();
+    let title = format!(
+        "{mode} growth rate: {fitted} fitted unstable replicas ({}) and theory",
+        caption.text()
+    );
+    let es = g.es();
+    let phis = g.phis();
+    let areas = frame(root, &title, es.len(), &entries, audit)?;
+    let y_desc = format!("amplitude growth per cpp, ½ d ln {}/d cpp", g.field);
+    for (i, (&e, area)) in es.iter().zip(&areas).enumerate() {
+        let mut chart = panel_chart(
+            area,
+            &panel_caption(i, e),
+            (x0, x1),
+            (ymin, ymax),
+            ("box size L/d (particle diameters)", &y_desc),
+            audit,
+        )?;
         chart
-            .draw_series(LineSeries::new(
-                curve(e, phi, Variant::Modified),
-                color.stroke_width(2),
-            ))
-            .map_err(err)?
-            .label(format!("e = {e}, φ = {phi}, modified Sonine"))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 21, y)], color.stroke_width(2))
-            });
-        chart
-            .draw_series(DashedLineSeries::new(
-                curve(e, phi, Variant::Standard),
-                8,
-                5,
-                color.stroke_width(2),
-            ))
-            .map_err(err)?
-            .label(format!("e = {e}, φ = {phi}, standard Sonine"))
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2))
-            });
-        for g in here.iter().filter(|g| g.e == e && g.phi == phi) {
-            let Some(m) = g.mean else { continue };
-            let sd = g.std.unwrap_or(0.0);
-            let x = g.l_actual;
-            chart
-                .draw_series([PathElement::new(
-                    vec![(x, m - sd), (x, m + sd)],
-                    color.stroke_width(2),
-                )])
-                .map_err(err)?;
-            chart
-                .draw_series(std::iter::once(Circle::new((x, m), 4, color.filled())))
-                .map_err(err)?;
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(x0, 0.0), (x1, 0.0)],
+                BLACK.stroke_width(1),
+            )))
+            .map_err(e2s)?;
+        let mut row = 0;
+        for (k, &phi) in phis.iter().enumerate() {
+            if !g.pairs.contains(&(e, phi)) {
+                continue;
+            }
+            let (color, shape) = Growth::style(k);
+            for v in [Variant::Standard, Variant::Modified] {
+                let pts: Vec<(f64, f64)> = curve(e, phi, v)
+                    .into_iter()
+                    .filter(|p| p.1 >= ymin && p.1 <= ymax)
+                    .collect();
+                draw_line(&mut chart, pts, theory_key(color, v), audit)?;
+            }
+            let mark = Symbol::filled(shape, color);
+            for m in g.marks.iter().filter(|m| m.e == e && m.phi == phi) {
+                let Some(mean) = m.mean else { continue };
+                let sd = m.std.unwrap_or(0.0);
+                let (lo, up) = (
+                    chart.backend_coord(&(m.l_actual, mean - sd)),
+                    chart.backend_coord(&(m.l_actual, mean + sd)),
+                );
+                root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
+                    .map_err(e2s)?;
+                let at = chart.backend_coord(&(m.l_actual, mean));
+                symbol::draw(root, at, Symbol { size: 4, ..mark })?;
+                audit.mark(at, Key::VerticalBar(mark));
+            }
+            for z in g.crossings.iter().filter(|c| c.e == e && c.phi == phi) {
+                row += 1;
+                draw_crossing(root, &chart, z, (x0, x1), row, color, audit)?;
+            }
         }
     }
-    draw_zero_crossings(&mut chart, g.crossings, pairs, (x0, x1))?;
-    super::font::draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14, 0.85)?;
     Ok(())
 }
 
-/// The zero crossings of the fitted growth rates on the growth chart: a diamond at
-/// (L₀, 0) with its 95% interval as a horizontal bar (clipped to the frame [x0, x1]).
-fn draw_zero_crossings<DB: DrawingBackend>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
-    crossings: &[CrossingMark],
-    pairs: &[(f64, f64)],
+/// One zero crossing on a growth panel: a ◆ at L₀ on a bar over its 95% interval (clipped to
+/// the frame [x0, x1]), in row `row` below the zero line (rows 7 px apart, so the crossings of
+/// several φ stand apart and none is taken for the axis).
+fn draw_crossing<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &Chart<'_, DB>,
+    z: &CrossingMark,
     (x0, x1): (f64, f64),
+    row: i32,
+    color: RGBColor,
+    audit: &Audit,
 ) -> DrawResult {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    for (k, &(e, phi)) in pairs.iter().enumerate() {
-        let color = PALETTE[k % PALETTE.len()];
-        for z in crossings.iter().filter(|c| c.e == e && c.phi == phi) {
-            let lo = z.lower95.unwrap_or(x0).max(x0);
-            let up = z.upper95.unwrap_or(x1).min(x1);
-            if lo < up {
-                chart
-                    .draw_series([PathElement::new(
-                        vec![(lo, 0.0), (up, 0.0)],
-                        color.stroke_width(3),
-                    )])
-                    .map_err(err)?;
-            }
-            if z.l_zero >= x0 && z.l_zero <= x1 {
-                chart
-                    .draw_series([EmptyElement::at((z.l_zero, 0.0))
-                        + Polygon::new(vec![(0, -7), (7, 0), (0, 7), (-7, 0)], color.filled())])
-                    .map_err(err)?;
-            }
+    let y = chart.backend_coord(&(x0, 0.0)).1 + 7 * row;
+    let px = |l: f64| chart.backend_coord(&(l, 0.0)).0;
+    let lo = z.lower95.unwrap_or(x0).max(x0);
+    let up = z.upper95.unwrap_or(x1).min(x1);
+    if lo < up {
+        root.draw(&PathElement::new(
+            vec![(px(lo), y), (px(up), y)],
+            color.stroke_width(2),
+        ))
+        .map_err(e2s)?;
+        for end in [lo, up] {
+            root.draw(&PathElement::new(
+                vec![(px(end), y - 3), (px(end), y + 3)],
+                color.stroke_width(2),
+            ))
+            .map_err(e2s)?;
         }
+    }
+    if z.l_zero >= x0 && z.l_zero <= x1 {
+        let mark = Symbol::filled(Shape::Diamond, color);
+        let at = (px(z.l_zero), y);
+        symbol::draw(root, at, mark)?;
+        audit.mark(at, Key::HorizontalBar(mark));
     }
     Ok(())
 }

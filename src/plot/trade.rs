@@ -1,14 +1,17 @@
 //! The Pareto plot of a speed–accuracy trade (`bench --trade`, `crate::bench::trade`): error (%)
 //! against cost (log), error bars of one standard error, the front joined by a line, the exact
-//! reference's cost as a vertical line. It takes plain numbers and labels ([`ParetoPlot`]), so
+//! reference's cost as a vertical line, the legend right of the axes. It takes plain numbers and labels ([`ParetoPlot`]), so
 //! that plot/ knows nothing of the engines it draws.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::audit::Audit;
 use super::axes::{draw_mesh, log_axis, AxisText, Scale};
-use super::font::{draw_legend, FAMILY};
-use super::{DrawResult, Figure};
+use super::font::FAMILY;
+use super::legend::{self, Entry, Key};
+use super::symbol::{self, Shape, Symbol};
+use super::{e2s, legend_strip, DrawResult, Figure};
 
 /// Colours by S (one per listed S); markers by series (see [`Marker`]).
 const COLORS: [RGBColor; 6] = [
@@ -78,19 +81,77 @@ pub struct ParetoPlot {
     pub points: Vec<ParetoPoint>,
 }
 
-impl Figure for ParetoPlot {
-    fn size(&self) -> (u32, u32) {
-        (1000, 700)
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
-        draw(root, self)
+impl Marker {
+    /// The symbol it draws in `color`.
+    fn symbol(self, color: RGBColor) -> Symbol {
+        match self {
+            Marker::FilledCircle => Symbol::filled(Shape::Circle, color),
+            Marker::Triangle => Symbol::hollow(Shape::TriangleUp, color),
+            Marker::FilledSquare => Symbol::filled(Shape::Square, color),
+            Marker::Cross => Symbol::filled(Shape::Cross, color),
+        }
     }
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &ParetoPlot) -> DrawResult {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-    root.fill(&WHITE).map_err(err)?;
+/// The legend's text size, px, and the chart's size left of it.
+const LEGEND_TEXT: u32 = 14;
+const CHART: (u32, u32) = (1000, 700);
+/// The reference's line colour.
+const GRAY: RGBColor = RGBColor(90, 90, 90);
+
+impl ParetoPlot {
+    /// The legend: the reference, the front, one line per S drawn (its colour) and one per
+    /// series drawn (its marker, in black), not one per combination, so that it stays short.
+    fn entries(&self) -> Vec<Entry> {
+        let line = |color| Key::Line {
+            color,
+            dashed: false,
+            marker: None,
+        };
+        let mut out = vec![
+            Entry::new(self.reference_label.clone(), line(GRAY)),
+            Entry::new("Pareto front", line(BLACK)),
+        ];
+        for (k, &s) in self.steps_per_contact.iter().enumerate() {
+            if self.points.iter().any(|q| q.steps_per_contact == s) {
+                out.push(Entry::new(
+                    format!("S = {s}"),
+                    Key::Swatch(COLORS[k % COLORS.len()]),
+                ));
+            }
+        }
+        for (i, series) in self.series.iter().enumerate() {
+            if self.points.iter().any(|q| q.series == i) {
+                out.push(Entry::new(
+                    series.label.clone(),
+                    Key::Mark(series.marker.symbol(BLACK)),
+                ));
+            }
+        }
+        out
+    }
+}
+
+impl Figure for ParetoPlot {
+    fn size(&self) -> (u32, u32) {
+        let (w, _) = legend::extent(&self.entries(), LEGEND_TEXT);
+        (CHART.0 + w as u32 + 32, CHART.1)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
+        draw(root, self, audit)
+    }
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    plot: &ParetoPlot,
+    audit: &Audit,
+) -> DrawResult {
+    root.fill(&WHITE).map_err(e2s)?;
+    let entries = plot.entries();
+    let (lw, _) = legend::extent(&entries, LEGEND_TEXT);
+    let (body, strip) = legend_strip(root, lw + 32);
     let costs = plot
         .points
         .iter()
@@ -98,34 +159,19 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &ParetoPlot) ->
         .chain([plot.reference_cost]);
     let (lo, hi) = costs.fold((f64::INFINITY, 0.0f64), |(l, h), c| (l.min(c), h.max(c)));
     let (lo, hi) = (lo / 1.5, hi * 1.5);
-    // Headroom above the data for the legend in the upper right (the reference, the front, one
-    // line per S and per series), so that it covers no point: each line takes about 3% of the
-    // plot's height.
-    let mut s_seen: Vec<u64> = Vec::new();
-    let mut kinds: Vec<usize> = Vec::new();
-    for q in &plot.points {
-        if !s_seen.contains(&q.steps_per_contact.to_bits()) {
-            s_seen.push(q.steps_per_contact.to_bits());
-        }
-        if !kinds.contains(&q.series) {
-            kinds.push(q.series);
-        }
-    }
-    let legend_lines = (2 + s_seen.len() + kinds.len()) as f64;
     let ymax = plot
         .points
         .iter()
         .map(|p| p.error_pct + p.se_pct)
         .fold(1.0f64, f64::max)
-        * 1.1
-        / (1.0 - 0.032 * legend_lines).max(0.4);
-    let mut chart = ChartBuilder::on(root)
+        * 1.1;
+    let mut chart = ChartBuilder::on(&body)
         .caption(&plot.title, (FAMILY, 22))
         .margin(16)
         .x_label_area_size(56)
         .y_label_area_size(72)
         .build_cartesian_2d(log_axis(lo..hi), 0.0..ymax)
-        .map_err(err)?;
+        .map_err(e2s)?;
     draw_mesh(
         &mut chart,
         (
@@ -140,17 +186,16 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &ParetoPlot) ->
             desc: 18,
             labels: 15,
         },
+        audit,
     )?;
     // The reference: exact, at its cost.
-    let gray = RGBColor(90, 90, 90);
+    let reference = [(plot.reference_cost, 0.0), (plot.reference_cost, ymax)];
+    for p in &reference {
+        audit.mark(chart.backend_coord(p), entries[0].key);
+    }
     chart
-        .draw_series(LineSeries::new(
-            [(plot.reference_cost, 0.0), (plot.reference_cost, ymax)],
-            gray.stroke_width(2),
-        ))
-        .map_err(err)?
-        .label(plot.reference_label.clone())
-        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], gray.stroke_width(2)));
+        .draw_series(LineSeries::new(reference, GRAY.stroke_width(2)))
+        .map_err(e2s)?;
     // The front.
     let mut front: Vec<(f64, f64)> = plot
         .points
@@ -159,100 +204,42 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &ParetoPlot) ->
         .map(|q| (q.cost, q.error_pct))
         .collect();
     front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for p in &front {
+        audit.mark(chart.backend_coord(p), entries[1].key);
+    }
     chart
         .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))
-        .map_err(err)?
-        .label("Pareto front")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        .map_err(e2s)?;
     // Colour by S, marker by series.
     for (k, &s) in plot.steps_per_contact.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
         for (i, series) in plot.series.iter().enumerate() {
-            let pts: Vec<&ParetoPoint> = plot
+            for q in plot
                 .points
                 .iter()
                 .filter(|q| q.series == i && q.steps_per_contact == s)
-                .collect();
-            if pts.is_empty() {
-                continue;
-            }
-            for q in &pts {
+            {
                 let (x, y, se) = (q.cost, q.error_pct, q.se_pct);
                 chart
                     .draw_series(LineSeries::new(
                         [(x, (y - se).max(0.0)), (x, y + se)],
                         color.mix(0.5).stroke_width(1),
                     ))
-                    .map_err(err)?;
+                    .map_err(e2s)?;
                 chart
                     .draw_series([Text::new(
                         format!("ε={}", q.softness),
                         (x * 1.04, y),
                         (FAMILY, 12).into_font().color(&color),
                     )])
-                    .map_err(err)?;
+                    .map_err(e2s)?;
+                let at = chart.backend_coord(&(x, y));
+                let mark = series.marker.symbol(color);
+                symbol::draw(root, at, mark)?;
+                audit.mark(at, Key::Mark(mark));
             }
-            let xy: Vec<(f64, f64)> = pts.iter().map(|q| (q.cost, q.error_pct)).collect();
-            match series.marker {
-                Marker::FilledSquare => chart
-                    .draw_series(xy.iter().map(|&c| {
-                        EmptyElement::at(c) + Rectangle::new([(-5, -5), (5, 5)], color.filled())
-                    }))
-                    .map(|_| ()),
-                Marker::Cross => chart
-                    .draw_series(xy.iter().map(|&c| Cross::new(c, 5, color.stroke_width(2))))
-                    .map(|_| ()),
-                Marker::FilledCircle => chart
-                    .draw_series(xy.iter().map(|&c| Circle::new(c, 5, color.filled())))
-                    .map(|_| ()),
-                Marker::Triangle => chart
-                    .draw_series(
-                        xy.iter()
-                            .map(|&c| TriangleMarker::new(c, 6, color.stroke_width(2))),
-                    )
-                    .map(|_| ()),
-            }
-            .map_err(err)?;
         }
     }
-    // The legend: one line per S (its colour) and one per series drawn (its marker, in grey),
-    // not one per combination, so that it stays short.
-    for (k, &s) in plot.steps_per_contact.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
-        if !plot.points.iter().any(|q| q.steps_per_contact == s) {
-            continue;
-        }
-        chart
-            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-            .map_err(err)?
-            .label(format!("S = {s}"))
-            .legend(move |(x, y)| {
-                Rectangle::new([(x + 3, y - 4), (x + 17, y + 4)], color.filled())
-            });
-    }
-    let grey = RGBColor(80, 80, 80);
-    for (i, series) in plot.series.iter().enumerate() {
-        if !plot.points.iter().any(|q| q.series == i) {
-            continue;
-        }
-        let drawn = chart
-            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-            .map_err(err)?
-            .label(series.label.clone());
-        match series.marker {
-            Marker::FilledSquare => drawn.legend(move |(x, y)| {
-                Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], grey.filled())
-            }),
-            Marker::Cross => {
-                drawn.legend(move |(x, y)| Cross::new((x + 10, y), 5, grey.stroke_width(2)))
-            }
-            Marker::FilledCircle => {
-                drawn.legend(move |(x, y)| Circle::new((x + 10, y), 5, grey.filled()))
-            }
-            Marker::Triangle => drawn
-                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, grey.stroke_width(2))),
-        };
-    }
-    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 14, 0.85)?;
-    Ok(())
+    let top = chart.plotting_area().get_pixel_range().1.start;
+    legend::draw(&strip, (12, top), &entries, LEGEND_TEXT, audit)
 }

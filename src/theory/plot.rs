@@ -1,5 +1,6 @@
 //! The figure of the critical lengths L_vortex/d and L_cluster/d against φ for each e and Sonine
-//! variant (the theory curves of the paper's Figs. 3–4), as SVG or PNG through plotters.
+//! variant (the theory curves of the paper's Figs. 3–4), as SVG or PNG through plotters, the
+//! legend right of the axes.
 //!
 //! Text is laid out with the bundled DejaVu Sans (assets/fonts/, Bitstream Vera licence), so the
 //! figure needs neither system fonts nor fontconfig on a bare machine.
@@ -11,9 +12,12 @@ use plotters::prelude::*;
 
 use super::{evaluate, Sonine};
 use crate::error::InputError;
+use crate::plot::audit::Audit;
 use crate::plot::axes::{draw_mesh, AxisText, Scale};
 use crate::plot::font::FAMILY;
-use crate::plot::{e2s, render, DrawResult, Figure, ImageFormat};
+use crate::plot::legend::{self, Entry, Key};
+use crate::plot::symbol::{self, Shape, Symbol};
+use crate::plot::{e2s, legend_strip, render, DrawResult, Figure, ImageFormat};
 
 /// Points per curve: smooth at the figure's width.
 const CURVE_POINTS: usize = 201;
@@ -120,31 +124,61 @@ struct CriticalLengths<'a> {
     variants: &'a [Sonine],
 }
 
+/// The legend's text size, px.
+const LEGEND_TEXT: u32 = 15;
+/// The chart's size left of the legend, px.
+const CHART: (u32, u32) = (960, 700);
+
+/// A curve's key: its colour, dashed for standard Sonine, a dot at the listed φ.
+fn key(c: &Curve) -> Key {
+    Key::Line {
+        color: c.color,
+        dashed: c.dashed,
+        marker: Some(Symbol {
+            size: 4,
+            ..Symbol::filled(Shape::Circle, c.color)
+        }),
+    }
+}
+
+impl CriticalLengths<'_> {
+    fn entries(&self) -> Vec<Entry> {
+        curves(self.es, self.phis, self.variants)
+            .0
+            .iter()
+            .map(|c| Entry::new(c.label.clone(), key(c)))
+            .collect()
+    }
+}
+
 impl Figure for CriticalLengths<'_> {
     fn size(&self) -> (u32, u32) {
-        (1000, 700)
+        let (w, h) = legend::extent(&self.entries(), LEGEND_TEXT);
+        (CHART.0 + w as u32 + 32, CHART.1.max(h as u32 + 100))
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
-        draw(root, self.es, self.phis, self.variants)
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
+        draw(root, self, audit)
     }
 }
 
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    es: &[f64],
-    phis: &[f64],
-    variants: &[Sonine],
+    f: &CriticalLengths,
+    audit: &Audit,
 ) -> DrawResult {
     root.fill(&WHITE).map_err(e2s)?;
-    let (curves, (lo, hi)) = curves(es, phis, variants);
+    let (curves, (lo, hi)) = curves(f.es, f.phis, f.variants);
+    let entries = f.entries();
+    let (lw, _) = legend::extent(&entries, LEGEND_TEXT);
+    let (body, strip) = legend_strip(root, lw + 32);
     let ymax = curves
         .iter()
         .flat_map(|c| c.points.iter().map(|p| p.1))
         .filter(|y| y.is_finite())
         .fold(0.0f64, f64::max);
     let ymax = if ymax > 0.0 { 1.08 * ymax } else { 1.0 };
-    let mut chart = ChartBuilder::on(root)
+    let mut chart = ChartBuilder::on(&body)
         .caption(
             "Critical lengths of the HCS (Enskog, Navier–Stokes order; Garzó 2005)",
             (FAMILY, 24),
@@ -165,33 +199,33 @@ fn draw<DB: DrawingBackend>(
             desc: 20,
             labels: 16,
         },
+        audit,
     )?;
     for c in &curves {
         let style = c.color.stroke_width(2);
-        let color = c.color;
+        let k = key(c);
+        for p in c.points.iter().chain(&c.markers) {
+            audit.mark(chart.backend_coord(p), k);
+        }
         if c.dashed {
             chart
                 .draw_series(DashedLineSeries::new(c.points.clone(), 10, 6, style))
-                .map_err(e2s)?
-                .label(c.label.clone())
-                .legend(move |(x, y)| {
-                    EmptyElement::at((x, y))
-                        + PathElement::new(vec![(0, 0), (8, 0)], color.stroke_width(2))
-                        + PathElement::new(vec![(13, 0), (21, 0)], color.stroke_width(2))
-                });
+                .map_err(e2s)?;
         } else {
             chart
                 .draw_series(LineSeries::new(c.points.clone(), style))
-                .map_err(e2s)?
-                .label(c.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 21, y)], color.stroke_width(2))
-                });
+                .map_err(e2s)?;
         }
-        chart
-            .draw_series(c.markers.iter().map(|&p| Circle::new(p, 4, color.filled())))
-            .map_err(e2s)?;
+        let Key::Line {
+            marker: Some(m), ..
+        } = k
+        else {
+            continue;
+        };
+        for p in &c.markers {
+            symbol::draw(root, chart.backend_coord(p), m)?;
+        }
     }
-    crate::plot::font::draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15, 0.85)?;
-    Ok(())
+    let top = chart.plotting_area().get_pixel_range().1.start;
+    legend::draw(&strip, (12, top), &entries, LEGEND_TEXT, audit)
 }

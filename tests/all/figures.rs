@@ -2,6 +2,9 @@
 //! typed numbers (no `0.30000000000000004`, no `-0`), log axes labelled at every decade (below 1
 //! too), the critical-size plots' legend naming the MD brackets, one-sided bounds drawn as arrows
 //! and inconsistent brackets as such, and spectra plots that say how R and P are normalised.
+//! And every figure kind, PNG and SVG, through the mechanical checks of `plot::audit` (issue 27
+//! item 9): each series a distinct mark with a legend entry, the legend clear of every mark, two
+//! labelled ticks or more per axis, every character of every text in the bundled font.
 
 use std::path::{Path, PathBuf};
 
@@ -292,7 +295,7 @@ fn fit_and_measured_zeta_markers_are_in_the_legend() {
     plot(&svg, &[p], &[Mode::Cluster], &caption).unwrap();
     let labels = texts(&svg);
     for want in [
-        "L½ of the logistic fit (95%)",
+        "L½ of the logistic fit, its 95% interval",
         "modified Sonine with measured ζ",
         "standard Sonine with measured ζ",
     ] {
@@ -351,5 +354,203 @@ fn the_trade_plot_labels_its_log_axis_at_every_decade() {
         })
         .collect();
     assert!(!decades.is_empty(), "{numbers:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every figure kind, drawn by the library's own calls as PNG and SVG, recorded by
+/// `plot::audit::capture` and held to `Record::problems` (each check of which fails on its fault
+/// in the unit tests of src/plot/audit.rs): theory's critical lengths; a seeded state's velocity
+/// field, slab and four-shell spectra (the case that had one log tick); critical-size figures
+/// with two e's, both modes and every kind of mark (bracket, both one-sided bounds, an
+/// inconsistent pair, the fit, both measured-ζ lengths); a growth figure with zero crossings;
+/// the trade's Pareto plot with all four markers.
+#[test]
+fn every_figure_kind_passes_the_mechanical_checks() {
+    use granhcs_gpu::plot::audit::capture;
+    use granhcs_gpu::plot::scan_figures::{plot_growth, CrossingMark, Growth, GrowthMark, Variant};
+    use granhcs_gpu::plot::trade::{Marker, ParetoPlot, ParetoPoint, ParetoSeries};
+    use granhcs_gpu::theory::Sonine;
+
+    let dir = tmp("audit");
+    let caption = Caption {
+        engine: "edmd".into(),
+        replicas: 50,
+        cpp: Some(400.0),
+    };
+    let mut points = Vec::new();
+    for (e, shift) in [(0.25, 0.0), (0.4, 2.0)] {
+        for mode in [Mode::Vortex, Mode::Cluster] {
+            let mut marks = [
+                point(
+                    0.05,
+                    Some(18.0 + shift),
+                    Some(21.0 + shift),
+                    Status::Bracketed,
+                ),
+                point(0.1, Some(14.0), None, Status::NotBracketed),
+                point(0.15, None, Some(9.0), Status::NotBracketed),
+                point(0.2, Some(12.0), Some(8.0), Status::Inconsistent),
+            ];
+            for p in &mut marks {
+                p.bracket.e = e;
+                p.bracket.mode = mode;
+            }
+            marks[0].fit = Some(granhcs_gpu::scan::fit::Fit {
+                l_half: 19.7 + shift,
+                lower95: Some(18.6 + shift),
+                upper95: Some(24.3 + shift),
+                scale: 0.75,
+            });
+            marks[0].measured_zeta = (Some(17.0 + shift), Some(16.7 + shift));
+            points.extend(marks);
+        }
+    }
+    let pairs: Vec<(f64, f64)> = [0.25, 0.4]
+        .into_iter()
+        .flat_map(|e| [0.05, 0.1].map(|phi| (e, phi)))
+        .collect();
+    let marks: Vec<GrowthMark> = pairs
+        .iter()
+        .flat_map(|&(e, phi)| {
+            [10.0, 14.0, 18.0].map(|l| GrowthMark {
+                e,
+                phi,
+                l_actual: l,
+                mean: Some(0.01 * (l - 9.0) * (1.0 + phi)),
+                std: Some(0.01),
+                fitted: 4,
+            })
+        })
+        .collect();
+    let crossings: Vec<CrossingMark> = pairs
+        .iter()
+        .map(|&(e, phi)| CrossingMark {
+            e,
+            phi,
+            l_zero: 9.0 + 10.0 * phi,
+            lower95: Some(8.0),
+            upper95: Some(11.0 + 10.0 * phi),
+        })
+        .collect();
+    let theory = |_e: f64, phi: f64, l: f64, v: Variant| {
+        let shift = if v == Variant::Standard { 0.5 } else { 0.0 };
+        0.012 * (l - 9.0 - 10.0 * phi - shift)
+    };
+    let pareto = ParetoPlot {
+        title: "dem-cpu against edmd".into(),
+        reference_cost: 0.02,
+        reference_label: "edmd (exact)".into(),
+        steps_per_contact: vec![10.0, 20.0],
+        series: [
+            Marker::FilledCircle,
+            Marker::Triangle,
+            Marker::FilledSquare,
+            Marker::Cross,
+        ]
+        .iter()
+        .enumerate()
+        .map(|(i, &marker)| ParetoSeries {
+            label: format!("series {i}"),
+            marker,
+        })
+        .collect(),
+        points: (0..8)
+            .map(|i| ParetoPoint {
+                cost: 0.3 * (1.0 + i as f64),
+                error_pct: 20.0 - i as f64,
+                se_pct: 1.0,
+                softness: 0.1,
+                steps_per_contact: if i % 2 == 0 { 10.0 } else { 20.0 },
+                series: i / 2,
+                pareto: i % 3 == 0,
+            })
+            .collect(),
+    };
+    let state = granhcs_gpu::state::initial_state(600, 0.1, 1.0, 7).unwrap();
+    let spectra =
+        granhcs_gpu::spectra::spectra(&state, 4, granhcs_gpu::spectra::Method::Direct).unwrap();
+    let pictures = dir.join("pictures");
+    std::fs::create_dir_all(&pictures).unwrap();
+    let ((), records) = capture(|| {
+        for ext in ["png", "svg"] {
+            granhcs_gpu::theory::plot::plot_critical_lengths(
+                &dir.join(format!("theory.{ext}")),
+                &[0.25, 0.4],
+                &[0.02, 0.05, 0.1, 0.2],
+                &[Sonine::Standard, Sonine::Modified],
+            )
+            .unwrap();
+            let modes: [&[Mode]; 3] = [&Mode::BOTH, &[Mode::Vortex], &[Mode::Cluster]];
+            for (i, m) in modes.into_iter().enumerate() {
+                plot(
+                    &dir.join(format!("critical-{i}.{ext}")),
+                    &points,
+                    m,
+                    &caption,
+                )
+                .unwrap();
+            }
+            let growth = Growth {
+                mode: "vortex",
+                field: "P(1)",
+                marks: &marks,
+                crossings: &crossings,
+                pairs: &pairs,
+                sizes: (8.0, 20.0),
+                theory: &theory,
+                caption: &caption,
+            };
+            plot_growth(&dir.join(format!("growth.{ext}")), &growth).unwrap();
+            granhcs_gpu::plot::render(&dir.join(format!("pareto.{ext}")), &pareto).unwrap();
+        }
+        granhcs_gpu::pictures::write_all(&pictures, &state, &spectra, true).unwrap();
+    });
+    let names: Vec<String> = records
+        .iter()
+        .map(|(p, _)| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    for want in [
+        "theory",
+        "critical-0",
+        "critical-1",
+        "critical-2",
+        "growth",
+        "pareto",
+        "velocity_field",
+        "particles_slab",
+        "spectra",
+    ] {
+        for ext in ["png", "svg"] {
+            let name = format!("{want}.{ext}");
+            assert!(names.contains(&name), "{name} not drawn: {names:?}");
+        }
+    }
+    for (path, record) in &records {
+        let problems = record.problems();
+        assert!(problems.is_empty(), "{}: {problems:#?}", path.display());
+        assert!(!record.panels.is_empty(), "{}: no chart", path.display());
+    }
+    let record = |name: &str| &records.iter().find(|(p, _)| p.ends_with(name)).unwrap().1;
+    // The texts that broke in the PNG: the hats of ρ̂ and p̂ (combining U+0302) are drawn, and
+    // the box side reads at four digits, not as 27.99883527.
+    let spectra_texts = &record("spectra.png").texts;
+    assert!(spectra_texts
+        .iter()
+        .any(|t| t.contains("ρ\u{302}") && t.contains("p\u{302}")));
+    // Every series has its entry: the figures have marks, and the legend names each kind of
+    // mark the data has (the critical figure of one mode: two theory lines, bracket, one-sided,
+    // inconsistent, fit, two measured-ζ marks).
+    let critical = record("critical-1.png");
+    assert!(!critical.marks.is_empty());
+    assert_eq!(
+        critical.legend.as_ref().unwrap().1.len(),
+        8,
+        "{critical:#?}"
+    );
+    // Two e's: two panels, side by side.
+    assert_eq!(critical.panels.len(), 2);
+    assert_eq!(record("growth.png").panels.len(), 2);
+    // The four-shell spectra's log axis: two labelled ticks or more (it had one, "1").
+    assert!(record("spectra.png").panels[0].y_ticks.len() >= 2);
     let _ = std::fs::remove_dir_all(&dir);
 }

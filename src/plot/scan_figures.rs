@@ -162,11 +162,12 @@ fn figure_size(panels: usize, entries: &[Entry]) -> (u32, u32) {
 /// standard lengths, side by side, the group of the first of two modes left of φ, the second's
 /// right.
 fn slots(mode_index: usize, modes: usize) -> [i32; 4] {
-    // 9 px apart alone, 7 px in a figure of two modes (whose groups are 6 px further apart).
+    // 8 px apart alone (±12 px about φ), 6 px in a figure of two modes (whose groups are 4 px
+    // further apart, ±23 px): near enough that each reads as its φ's, far enough apart to see.
     let (n, step, group) = match (modes, mode_index) {
-        (1, _) => (4, 9, 0),
-        (_, 0) => (8, 7, -3),
-        _ => (8, 7, 3),
+        (1, _) => (4, 8, 0),
+        (_, 0) => (8, 6, -2),
+        _ => (8, 6, 2),
     };
     [0, 1, 2, 3].map(|j| {
         let idx = 4 * mode_index as i32 + j;

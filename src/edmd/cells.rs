@@ -93,10 +93,34 @@ pub fn face(axis: usize, dir: i8) -> &'static [[i32; 3]; 9] {
     &FACES[axis][usize::from(dir > 0)]
 }
 
-/// The cell coordinates of a cell index.
+/// The cell coordinates of a cell index (three integer divisions: the engine keeps each
+/// particle's cell as [`CellCoords`] instead, and uses this at set-up and in tests).
 #[inline]
 pub fn coords(cell: u32, m: u32) -> [u32; 3] {
     [cell / (m * m), (cell / m) % m, cell % m]
+}
+
+/// A cell's coordinates packed 10 bits each into a u32 (M ≤ 2^10 per side): what the engine
+/// stores per particle, so that the coordinates every event needs are two shifts and masks,
+/// and the cell index two multiplications ([`CellGrid::index`]), where [`coords`] of a stored
+/// index costs three integer divisions (tens of cycles per event, which instruction counts do
+/// not show).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellCoords(u32);
+
+impl CellCoords {
+    /// Pack coordinates, each below 2^10.
+    #[inline]
+    pub fn pack(c: [u32; 3]) -> Self {
+        debug_assert!(c.iter().all(|&k| k < 1 << 10), "{c:?}");
+        Self((c[0] << 20) | (c[1] << 10) | c[2])
+    }
+
+    /// The coordinates.
+    #[inline]
+    pub fn unpack(self) -> [u32; 3] {
+        [self.0 >> 20, (self.0 >> 10) & 1023, self.0 & 1023]
+    }
 }
 
 impl CellGrid {
@@ -171,6 +195,40 @@ impl CellGrid {
         (self.index(n), DVec3::from_array(shift))
     }
 
+    /// For each axis of cell `c` and each offset −1, 0, 1 along it: the neighbour's coordinate
+    /// and the periodic shift of its particles, as [`neighbour`](Self::neighbour) finds them
+    /// axis by axis. A boundary cell's scan computes these 9 once and combines them for its 27
+    /// (or 9) neighbours in [`boundary_neighbour`](Self::boundary_neighbour), instead of 27
+    /// calls of `neighbour` with their 81 unpredictable wrap tests (tested equal cell by cell).
+    #[inline]
+    pub fn boundary_axes(&self, c: [u32; 3]) -> [[(u32, f64); 4]; 3] {
+        let m = self.per_side;
+        c.map(|k| {
+            let below = if k == 0 {
+                (m - 1, -self.box_length)
+            } else {
+                (k - 1, 0.0)
+            };
+            let above = if k == m - 1 {
+                (0, self.box_length)
+            } else {
+                (k + 1, 0.0)
+            };
+            // A fourth, unused entry, so that an index masked to 2 bits needs no bounds check.
+            [below, (k, 0.0), above, (k, 0.0)]
+        })
+    }
+
+    /// The neighbour at offset `d` (each component −1, 0, 1) from the axes of
+    /// [`boundary_axes`](Self::boundary_axes) (`m` cells per side): its index and shift, the
+    /// values [`neighbour`](Self::neighbour) returns.
+    #[inline(always)]
+    pub fn boundary_neighbour(axes: &[[(u32, f64); 4]; 3], m: u32, d: [i32; 3]) -> (u32, DVec3) {
+        let pick = |k: usize| axes[k][(d[k] + 1) as usize & 3];
+        let (a, b, c) = (pick(0), pick(1), pick(2));
+        ((a.0 * m + b.0) * m + c.0, DVec3::new(a.1, b.1, c.1))
+    }
+
     /// Time until a particle at `x` moving at `v` leaves cell `c`, with the axis and direction
     /// (+1 or −1) of the wall it crosses.
     ///
@@ -242,6 +300,46 @@ mod tests {
                 }
             }
             assert_eq!(interior, (m - 2).pow(3));
+        }
+    }
+
+    #[test]
+    fn boundary_axes_give_every_cell_the_neighbours_and_shifts_neighbour_gives() {
+        for m in [3u32, 4, 7] {
+            let g = CellGrid::new(m as f64 * 1.5, m, 0);
+            for cell in 0..m * m * m {
+                let c = coords(cell, m);
+                let axes = g.boundary_axes(c);
+                for d in NEIGHBOURS {
+                    let (a, b) = (g.neighbour(c, d), CellGrid::boundary_neighbour(&axes, m, d));
+                    assert_eq!(a.0, b.0, "m {m} cell {c:?} d {d:?}");
+                    assert_eq!(
+                        a.1.to_array().map(f64::to_bits),
+                        b.1.to_array().map(f64::to_bits)
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn packed_coordinates_round_trip_and_index_like_the_divisions() {
+        for m in [3u32, 27, 1024] {
+            let g = CellGrid::new(m as f64, m, 0);
+            for cell in [
+                0,
+                1,
+                m - 1,
+                m,
+                m * m - 1,
+                m * m,
+                m * m * m / 2,
+                m * m * m - 1,
+            ] {
+                let c = coords(cell, m);
+                assert_eq!(CellCoords::pack(c).unpack(), c);
+                assert_eq!(g.index(CellCoords::pack(c).unpack()), cell);
+            }
         }
     }
 

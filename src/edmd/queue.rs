@@ -89,14 +89,19 @@ impl EventQueue for HeapQueue {
 /// Intrusive: the queue holds at most one entry per particle (a push supersedes that particle's
 /// previous entry, which is unlinked in O(1)), kept in doubly linked lists threaded through
 /// per-particle nodes, so there are no stale entries to pop and no allocation after
-/// [`EventQueue::reset`]. Push is O(1); pop scans the current bucket (about one entry) and skips
-/// empty buckets; the overflow is redistributed each time the calendar completes a cycle. The
-/// bucket width is set by [`EventQueue::reset`] from the mean event delay so that a bucket holds
-/// about one entry. Particle indices must be below the `particles` given to `reset`.
+/// [`EventQueue::reset`]. Push is O(1); pop scans the current bucket (about one entry) and finds
+/// the next non-empty bucket through a bitmap of the occupied buckets (one bit each, 64 to a
+/// word: a `trailing_zeros` instead of a test per empty bucket, whose outcome is a coin toss the
+/// branch predictor loses about once per pop); the overflow is redistributed each time the
+/// calendar completes a cycle. The bucket width is set by [`EventQueue::reset`] from the mean
+/// event delay so that a bucket holds about one entry. Particle indices must be below the
+/// `particles` given to `reset` (the queue grows for larger ones, slowly).
 #[derive(Debug)]
 pub struct CalendarQueue {
     /// First node of each bucket; index `mask + 1` is the overflow list.
     head: Vec<u32>,
+    /// Bit b of word b / 64 is set while bucket b's list is not empty (the overflow has none).
+    occupied: Vec<u64>,
     nodes: Vec<Node>,
     mask: u64,
     origin: f64,
@@ -125,6 +130,10 @@ struct Node {
 
 const NIL: u32 = u32::MAX;
 
+/// Bucket indices beyond this (far-future times) all land in the overflow: 2^62, so that
+/// `current + mask + 1` never overflows a u64.
+const FAR: f64 = 4.611_686_018_427_388e18;
+
 impl Node {
     /// A particle with no entry: in no list, at time 0.
     const EMPTY: Node = Node {
@@ -147,6 +156,7 @@ impl CalendarQueue {
     pub fn new() -> Self {
         let mut q = Self {
             head: Vec::new(),
+            occupied: Vec::new(),
             nodes: Vec::new(),
             mask: 0,
             origin: 0.0,
@@ -166,6 +176,8 @@ impl CalendarQueue {
     /// Re-size the buckets from the entries held now, when the last pops skipped or scanned
     /// too many (a gas cooling without rescaling spreads its events out in time by orders of
     /// magnitude; a heating one crowds them).
+    #[cold]
+    #[inline(never)]
     fn tune(&mut self) {
         let pops = self.pops.max(1);
         let (skipped, scanned) = (self.skipped / pops, self.scanned / pops);
@@ -200,20 +212,29 @@ impl CalendarQueue {
         }
     }
 
+    /// Make room for particle index `i` (callers that did not announce this many particles).
+    #[cold]
+    #[inline(never)]
+    fn grow(&mut self, i: usize) {
+        let n = (i + 1).next_power_of_two();
+        self.nodes.resize(n, Node::EMPTY);
+    }
+
     #[inline]
     fn overflow_slot(&self) -> u32 {
         (self.mask + 1) as u32
     }
 
-    #[inline]
+    /// The absolute bucket of `time`: ⌊(time − origin)/w⌋, at least the current bucket; far
+    /// (or infinite) times give [`FAR`], beyond any calendar. The clamp to [0, FAR] first makes
+    /// the float → int conversion a plain truncation (no saturation to handle).
+    #[inline(always)]
     fn index_of(&self, time: f64) -> u64 {
-        let x = (time - self.origin) * self.inv_width;
-        // Saturating float→int cast: far-future (or infinite) times land in the overflow.
-        let k = (x as u64).min(u64::MAX / 4);
-        k.max(self.current)
+        let x = ((time - self.origin) * self.inv_width).clamp(0.0, FAR);
+        (x as i64 as u64).max(self.current)
     }
 
-    #[inline]
+    #[inline(always)]
     fn link(&mut self, i: u32, slot: u32) {
         let h = self.head[slot as usize];
         let node = &mut self.nodes[i as usize];
@@ -222,17 +243,22 @@ impl CalendarQueue {
         node.slot = slot;
         if h != NIL {
             self.nodes[h as usize].prev = i;
+        } else if slot != self.overflow_slot() {
+            self.occupied[slot as usize >> 6] |= 1 << (slot & 63);
         }
         self.head[slot as usize] = i;
     }
 
-    #[inline]
+    #[inline(always)]
     fn unlink(&mut self, i: u32) {
         let Node {
             next, prev, slot, ..
         } = self.nodes[i as usize];
         if prev == NIL {
             self.head[slot as usize] = next;
+            if next == NIL && slot != self.overflow_slot() {
+                self.occupied[slot as usize >> 6] &= !(1 << (slot & 63));
+            }
         } else {
             self.nodes[prev as usize].next = next;
         }
@@ -243,7 +269,7 @@ impl CalendarQueue {
     }
 
     /// Put node `i` (unlinked) into its bucket or the overflow.
-    #[inline]
+    #[inline(always)]
     fn place(&mut self, i: u32) {
         let k = self.index_of(self.nodes[i as usize].time);
         if k < self.current + self.mask + 1 {
@@ -255,6 +281,8 @@ impl CalendarQueue {
     }
 
     /// Move overflow entries that now fall inside the calendar into their buckets.
+    #[cold]
+    #[inline(never)]
     fn redistribute(&mut self) {
         let horizon = self.current + self.mask + 1;
         let mut i = self.head[self.overflow_slot() as usize];
@@ -268,6 +296,48 @@ impl CalendarQueue {
             i = next;
         }
     }
+
+    /// Every bucket is empty and every entry beyond the calendar: jump to the earliest one.
+    #[cold]
+    #[inline(never)]
+    fn jump_to_overflow(&mut self) {
+        let mut earliest = u64::MAX;
+        let mut j = self.head[self.overflow_slot() as usize];
+        while j != NIL {
+            earliest = earliest.min(self.index_of(self.nodes[j as usize].time));
+            j = self.nodes[j as usize].next;
+        }
+        self.current = earliest;
+        self.redistribute();
+    }
+
+    /// Advance `current` to the next non-empty bucket (redistributing the overflow at each
+    /// completed cycle, jumping ahead when only the overflow holds entries). `len` > 0.
+    #[inline]
+    fn seek(&mut self) {
+        loop {
+            let b = self.current & self.mask;
+            let word = self.occupied[(b >> 6) as usize] >> (b & 63);
+            if word != 0 {
+                let skip = u64::from(word.trailing_zeros());
+                self.current += skip;
+                self.skipped += skip;
+                return;
+            }
+            if self.len == self.overflow_len {
+                self.jump_to_overflow();
+                continue;
+            }
+            // Nothing occupied in the rest of this word: on to the next word (buckets come in
+            // whole words, so a cycle ends at a word's end).
+            let skip = 64 - (b & 63);
+            self.current += skip;
+            self.skipped += skip;
+            if self.current & self.mask == 0 {
+                self.redistribute();
+            }
+        }
+    }
 }
 
 impl EventQueue for CalendarQueue {
@@ -275,9 +345,7 @@ impl EventQueue for CalendarQueue {
     fn push(&mut self, entry: QueueEntry) {
         let i = entry.particle;
         if i as usize >= self.nodes.len() {
-            // Grow for callers that did not announce this many particles.
-            let n = (i as usize + 1).next_power_of_two();
-            self.nodes.resize(n, Node::EMPTY);
+            self.grow(i as usize);
         }
         let slot = self.nodes[i as usize].slot;
         if slot != NIL {
@@ -294,6 +362,7 @@ impl EventQueue for CalendarQueue {
         self.len += 1;
     }
 
+    #[inline]
     fn pop(&mut self) -> Option<QueueEntry> {
         if self.len == 0 {
             return None;
@@ -302,49 +371,29 @@ impl EventQueue for CalendarQueue {
             self.tune();
         }
         self.pops += 1;
-        loop {
-            let mut i = self.head[(self.current & self.mask) as usize];
-            if i != NIL {
-                let mut best = i;
-                let mut best_key = (self.nodes[i as usize].time.to_bits(), i);
-                i = self.nodes[i as usize].next;
-                while i != NIL {
-                    self.scanned += 1;
-                    let key = (self.nodes[i as usize].time.to_bits(), i);
-                    if key < best_key {
-                        best = i;
-                        best_key = key;
-                    }
-                    i = self.nodes[i as usize].next;
-                }
-                self.unlink(best);
-                self.len -= 1;
-                let node = &self.nodes[best as usize];
-                self.now = node.time;
-                return Some(QueueEntry {
-                    time: node.time,
-                    particle: best,
-                    stamp: node.stamp,
-                });
+        self.seek();
+        let mut i = self.head[(self.current & self.mask) as usize];
+        let mut best = i;
+        let mut best_key = (self.nodes[i as usize].time.to_bits(), i);
+        i = self.nodes[i as usize].next;
+        while i != NIL {
+            self.scanned += 1;
+            let key = (self.nodes[i as usize].time.to_bits(), i);
+            if key < best_key {
+                best = i;
+                best_key = key;
             }
-            if self.len == self.overflow_len {
-                // Every entry is beyond the calendar: jump to the earliest one.
-                let mut earliest = u64::MAX;
-                let mut j = self.head[self.overflow_slot() as usize];
-                while j != NIL {
-                    earliest = earliest.min(self.index_of(self.nodes[j as usize].time));
-                    j = self.nodes[j as usize].next;
-                }
-                self.current = earliest;
-                self.redistribute();
-                continue;
-            }
-            self.current += 1;
-            self.skipped += 1;
-            if self.current & self.mask == 0 {
-                self.redistribute();
-            }
+            i = self.nodes[i as usize].next;
         }
+        self.unlink(best);
+        self.len -= 1;
+        let node = &self.nodes[best as usize];
+        self.now = node.time;
+        Some(QueueEntry {
+            time: node.time,
+            particle: best,
+            stamp: node.stamp,
+        })
     }
 
     fn len(&self) -> usize {
@@ -352,9 +401,12 @@ impl EventQueue for CalendarQueue {
     }
 
     fn reset(&mut self, now: f64, mean_delay: f64, particles: usize) {
-        let buckets = (2 * particles.max(1)).next_power_of_two().max(16);
+        // Whole words of the bitmap (64 buckets each): a cycle ends at a word's end.
+        let buckets = (2 * particles.max(1)).next_power_of_two().max(64);
         self.head.clear();
         self.head.resize(buckets + 1, NIL);
+        self.occupied.clear();
+        self.occupied.resize(buckets / 64, 0);
         self.nodes.clear();
         self.nodes.resize(particles.max(1), Node::EMPTY);
         self.mask = buckets as u64 - 1;

@@ -25,7 +25,7 @@
 
 use glam::DVec3;
 
-use super::cells::{coords, face, CellGrid, NEIGHBOURS};
+use super::cells::{coords, face, CellCoords, CellGrid, NEIGHBOURS};
 use super::collision::collide;
 use super::dynamics::pair_collision_time;
 use super::event::{Collision, NextEvent, QueueEntry, NONE};
@@ -170,7 +170,8 @@ pub struct Edmd<Q: EventQueue> {
     /// Original index (as in the starting state) of each internal slot: particles are renumbered
     /// in cell order at every rescale so that neighbours sit close in memory.
     id: Vec<u32>,
-    cell: Vec<u32>,
+    /// Each particle's cell, as coordinates (its index is [`CellGrid::index`] of them).
+    cell: Vec<CellCoords>,
     next: Vec<NextEvent>,
     last_collision: Vec<f64>,
     rapid: Vec<u32>,
@@ -247,7 +248,7 @@ impl<Q: EventQueue> Edmd<Q> {
                 grid.prev[grid.head[c as usize] as usize] = i as u32;
             }
             grid.head[c as usize] = i as u32;
-            cell.push(c);
+            cell.push(CellCoords::pack(coords(c, per_side)));
         }
         let mut sim = Self {
             config,
@@ -275,7 +276,7 @@ impl<Q: EventQueue> Edmd<Q> {
     /// positions to limited precision, and a touching pair is resolved by the overlap rule).
     fn check_overlaps(&self) -> Result<(), EdmdError> {
         for i in 0..self.p.len() {
-            let c = coords(self.cell[i], self.grid.per_side);
+            let c = self.cell[i].unpack();
             for d in NEIGHBOURS {
                 let (nc, shift) = self.grid.neighbour(c, d);
                 let mut b = self.grid.head[nc as usize];
@@ -466,12 +467,11 @@ impl<Q: EventQueue> Edmd<Q> {
         let now = self.now;
         let mean = self.momentum() / self.p.len() as f64;
         let map = |t: f64| (t - now) / factor;
-        let m = self.grid.per_side;
         for i in 0..self.p.len() {
             let p = &mut self.p[i];
             p.v = (p.v - mean) * factor;
             p.t = 0.0;
-            let (dt, axis, dir) = self.grid.crossing(coords(self.cell[i], m), p.x, p.v);
+            let (dt, axis, dir) = self.grid.crossing(self.cell[i].unpack(), p.x, p.v);
             let ne = &mut self.next[i];
             ne.collision_time = map(ne.collision_time);
             ne.crossing_time = dt;
@@ -527,13 +527,13 @@ impl<Q: EventQueue> Edmd<Q> {
         // Rebuild the cell lists in the new numbering.
         self.grid.head.iter_mut().for_each(|h| *h = NONE);
         for i in (0..n).rev() {
-            let c = self.cell[i];
+            let c = self.grid.index(self.cell[i].unpack());
             self.link(i, c);
         }
     }
 
     /// Push particle `i`'s stored next event under a fresh stamp (no push if it has none).
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, i: usize) {
         let ne = &mut self.next[i];
         ne.stamp = ne.stamp.wrapping_add(1);
@@ -547,33 +547,35 @@ impl<Q: EventQueue> Edmd<Q> {
         }
     }
 
-    /// Best collision of particle `i` (at now) with the particles of cell `nc` seen through
-    /// `shift` (none unless `SHIFTED`: an interior cell's neighbours need none, and x + 0.0 is not
-    /// free), folded into `best` = (time, partner, partner count).
+    /// Best collision of particle `i` (at now) with the particles of the cell list starting at
+    /// `b`, seen through `shift` (none unless `SHIFTED`: an interior cell's neighbours need none,
+    /// and x + 0.0 is not free), folded into `best` = (time, partner, partner count).
+    ///
+    /// `i` itself is not skipped by a test: it is at now, so its own separation and relative
+    /// velocity are exactly zero, and [`pair_collision_time`] of a pair that is not approaching
+    /// (r·v = 0) is `None`. That saves a branch per sphere visited.
     #[inline(always)]
-    fn scan_cell<const SHIFTED: bool>(
+    fn scan_list<const SHIFTED: bool>(
         &self,
         i: usize,
         xi: DVec3,
         vi: DVec3,
-        nc: u32,
+        mut b: u32,
         shift: DVec3,
         best: &mut (f64, u32, u32),
     ) {
+        debug_assert_eq!(self.p[i].t, self.now);
         let now = self.now;
-        let mut b = self.grid.head[nc as usize];
         while b != NONE {
             let pb = &self.p[b as usize];
-            if b as usize != i {
-                let mut xb = pb.x + pb.v * (now - pb.t);
-                if SHIFTED {
-                    xb += shift;
-                }
-                if let Some(dt) = pair_collision_time(xi - xb, vi - pb.v) {
-                    let t = now + dt;
-                    if t < best.0 {
-                        *best = (t, b, pb.count);
-                    }
+            let mut xb = pb.x + pb.v * (now - pb.t);
+            if SHIFTED {
+                xb += shift;
+            }
+            if let Some(dt) = pair_collision_time(xi - xb, vi - pb.v) {
+                let t = now + dt;
+                if t < best.0 {
+                    *best = (t, b, pb.count);
                 }
             }
             b = pb.next;
@@ -582,7 +584,11 @@ impl<Q: EventQueue> Edmd<Q> {
 
     /// Fold into `best` particle `i`'s collisions with the cells at offsets `ds` from cell `c`:
     /// by the fixed index offsets `offsets` (the same cells, same order) where `c` is interior,
-    /// else through [`CellGrid::neighbour`] and its periodic shifts.
+    /// else through [`CellGrid::boundary_neighbour`] and its periodic shifts.
+    ///
+    /// The cells' heads are read first and the non-empty ones kept in order without a branch
+    /// (most cells are empty at φ = 0.05, about half at 0.3: a test per cell is a branch the
+    /// predictor loses often); only those lists are walked, in the same order as the cells.
     #[inline(always)]
     fn scan_cells(
         &self,
@@ -592,16 +598,34 @@ impl<Q: EventQueue> Edmd<Q> {
         offsets: &[i32],
         best: &mut (f64, u32, u32),
     ) {
+        debug_assert!(ds.len() == offsets.len() && ds.len() <= 27);
         let (xi, vi) = (self.p[i].x, self.p[i].v);
+        // Room for 32 (an index masked to 5 bits needs no bounds check); at most 27 are used.
+        let mut heads = [NONE; 32];
+        let mut found = 0usize;
         if self.grid.is_interior(c) {
             let ci = self.grid.index(c) as i32;
             for &off in offsets {
-                self.scan_cell::<false>(i, xi, vi, (ci + off) as u32, DVec3::ZERO, best);
+                let h = self.grid.head[(ci + off) as usize];
+                heads[found & 31] = h;
+                found += usize::from(h != NONE);
+            }
+            for &h in &heads[..found] {
+                self.scan_list::<false>(i, xi, vi, h, DVec3::ZERO, best);
             }
         } else {
-            for &d in ds {
-                let (nc, shift) = self.grid.neighbour(c, d);
-                self.scan_cell::<true>(i, xi, vi, nc, shift, best);
+            let axes = self.grid.boundary_axes(c);
+            let m = self.grid.per_side;
+            let mut which = [0u8; 32];
+            for (k, &d) in ds.iter().enumerate() {
+                let h = self.grid.head[CellGrid::boundary_neighbour(&axes, m, d).0 as usize];
+                heads[found & 31] = h;
+                which[found & 31] = k as u8;
+                found += usize::from(h != NONE);
+            }
+            for (&h, &k) in heads[..found].iter().zip(&which[..found]) {
+                let (_, shift) = CellGrid::boundary_neighbour(&axes, m, ds[k as usize]);
+                self.scan_list::<true>(i, xi, vi, h, shift, best);
             }
         }
     }
@@ -609,7 +633,7 @@ impl<Q: EventQueue> Edmd<Q> {
     /// Predict particle `i`'s collisions against all 27 neighbour cells and its next crossing.
     /// `i` must be at now.
     fn predict_full_record(&mut self, i: usize) {
-        let c = coords(self.cell[i], self.grid.per_side);
+        let c = self.cell[i].unpack();
         let mut best = (f64::INFINITY, NONE, 0u32);
         self.scan_cells(i, c, &NEIGHBOURS, self.grid.full_offsets(), &mut best);
         let (xi, vi) = (self.p[i].x, self.p[i].v);
@@ -674,25 +698,28 @@ impl<Q: EventQueue> Edmd<Q> {
     fn cross(&mut self, i: usize, axis: usize, dir: i8) {
         self.advance(i);
         let m = self.grid.per_side;
-        let old = self.cell[i];
-        let mut c = coords(old, m);
-        if dir > 0 {
-            if c[axis] == m - 1 {
-                c[axis] = 0;
-                self.p[i].x[axis] -= self.grid.box_length;
+        let mut c = self.cell[i].unpack();
+        let old = self.grid.index(c);
+        // Selects, not branches, on the direction (a coin toss at every crossing); only the
+        // wrap across the box, one crossing in M along that axis, branches.
+        let up = dir > 0;
+        let k = c[axis];
+        let wraps = k == if up { m - 1 } else { 0 };
+        let stepped = if up { k + 1 } else { k.wrapping_sub(1) };
+        let wrapped = if up { 0 } else { m - 1 };
+        c[axis] = if wraps { wrapped } else { stepped };
+        if wraps {
+            let shift = if up {
+                -self.grid.box_length
             } else {
-                c[axis] += 1;
-            }
-        } else if c[axis] == 0 {
-            c[axis] = m - 1;
-            self.p[i].x[axis] += self.grid.box_length;
-        } else {
-            c[axis] -= 1;
+                self.grid.box_length
+            };
+            self.p[i].x[axis] += shift;
         }
         let new = self.grid.index(c);
         self.unlink(i, old);
         self.link(i, new);
-        self.cell[i] = new;
+        self.cell[i] = CellCoords::pack(c);
 
         let ne = self.next[i];
         let partner_valid =

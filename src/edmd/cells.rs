@@ -203,17 +203,15 @@ impl CellGrid {
     #[inline]
     pub fn boundary_axes(&self, c: [u32; 3]) -> [[(u32, f64); 4]; 3] {
         let m = self.per_side;
+        // Without branches (a boundary cell is on the boundary along one axis, not the others):
+        // the wrapped coordinate by min / mask, the shift L or +0.0 by masking L's bits.
+        let l = self.box_length;
+        let masked =
+            |x: f64, keep: bool| f64::from_bits(x.to_bits() & u64::from(keep).wrapping_neg());
         c.map(|k| {
-            let below = if k == 0 {
-                (m - 1, -self.box_length)
-            } else {
-                (k - 1, 0.0)
-            };
-            let above = if k == m - 1 {
-                (0, self.box_length)
-            } else {
-                (k + 1, 0.0)
-            };
+            let below = (k.wrapping_sub(1).min(m - 1), masked(-l, k == 0));
+            let a = k + 1;
+            let above = (a & u32::from(a != m).wrapping_neg(), masked(l, a == m));
             // A fourth, unused entry, so that an index masked to 2 bits needs no bounds check.
             [below, (k, 0.0), above, (k, 0.0)]
         })

@@ -702,13 +702,15 @@ impl<Q: EventQueue> Edmd<Q> {
         let old = self.grid.index(c);
         // Selects, not branches, on the direction (a coin toss at every crossing); only the
         // wrap across the box, one crossing in M along that axis, branches.
-        let up = dir > 0;
+        // (Written as arithmetic: the compiler turned `if up { … } else { … }` into a branch.)
+        let up = u32::from(dir > 0);
         let k = c[axis];
-        let wraps = k == if up { m - 1 } else { 0 };
-        let stepped = if up { k + 1 } else { k.wrapping_sub(1) };
-        let wrapped = if up { 0 } else { m - 1 };
+        let wraps = k == up * (m - 1);
+        let stepped = (k + 2 * up).wrapping_sub(1);
+        let wrapped = (1 - up) * (m - 1);
         c[axis] = if wraps { wrapped } else { stepped };
         if wraps {
+            let up = up == 1;
             let shift = if up {
                 -self.grid.box_length
             } else {

@@ -70,16 +70,16 @@ def cat_line(f, ln):
     if b == 'queue.rs': return 'queue'
     if b == 'dynamics.rs': return 'prediction: pair times' if 23 <= ln <= 43 else 'streaming (advance)'
     if b == 'cells.rs':
-        if 122 <= ln <= 180: return 'prediction: pair times'
-        if 181 <= ln <= 216: return 'prediction: crossing time'
-        if 92 <= ln <= 103: return 'crossing: move cell'
+        if 126 <= ln <= 232: return 'prediction: pair times'
+        if 233 <= ln <= 270: return 'prediction: crossing time'
+        if 96 <= ln <= 125: return 'crossing: move cell'
         return 'other'
     if b == 'collision.rs': return 'collision: rule, collapse'
     if b == 'sim.rs':
-        for lo, hi, g in [(554, 610, 'prediction: pair times'), (611, 640, 'prediction: crossing time'),
-                          (537, 553, 'queue'), (641, 673, 'dispatch (pop, stale)'),
-                          (674, 737, 'crossing: move cell'), (738, 792, 'collision: rule, collapse'),
-                          (394, 400, 'streaming (advance)'), (793, 810, 'dispatch (pop, stale)')]:
+        for lo, hi, g in [(548, 632, 'prediction: pair times'), (633, 662, 'prediction: crossing time'),
+                          (535, 547, 'queue'), (663, 695, 'dispatch (pop, stale)'),
+                          (696, 765, 'crossing: move cell'), (766, 819, 'collision: rule, collapse'),
+                          (393, 400, 'streaming (advance)'), (820, 845, 'dispatch (pop, stale)')]:
             if lo <= ln <= hi: return g
         return 'other'
     return None

@@ -11,7 +11,9 @@
 //! cells at M = 48) reaches its neighbours at fixed index offsets with no shift
 //! ([`CellGrid::full_offsets`], [`CellGrid::face_offsets`]), in the same order as the
 //! [`NEIGHBOURS`] / face loops through [`CellGrid::neighbour`], which stays the control (tested
-//! cell by cell) and serves the boundary cells.
+//! cell by cell). Boundary cells combine per-axis (coordinate, shift) pairs
+//! ([`CellGrid::boundary_axes`], [`CellGrid::boundary_neighbour`]), tested against `neighbour`
+//! too. Particles keep their cell as packed coordinates ([`CellCoords`]).
 //!
 //! How many cells: [`crate::edmd::sim::cells_per_side`], on the one rule of [`crate::cells`]
 //! (cells at least d wide, at most 16 per particle, at least 3 per side). The cap leaves every

@@ -1,5 +1,7 @@
 //! Criterion benchmarks of the spectra: the phase-table direct sum and the mesh (TSC, 64³), at
-//! N = 10⁴ and 10⁶ particles, S = 4 shells (the detector's needs plus one).
+//! N = 10⁴ and 10⁶ particles, S = 4 shells (the detector's needs plus one); and the observers'
+//! sums at the N of the scan's boxes (2 048 and 7 075 at φ = 0.05): the 4-shell direct sum, the
+//! first-shell sum of the dense growth samples and the mode energies.
 //!
 //! Run: `cargo bench --profile release --no-default-features --bench spectra` (the release
 //! profile reuses the test build). Figures are in BENCHMARKS.md, "Spectra".
@@ -53,11 +55,30 @@ fn bench_spectra(c: &mut Criterion) {
     group.finish();
 }
 
+/// What a scan's replica computes at each sample, in its typical boxes (issue 25 item 2).
+fn bench_observer_sums(c: &mut Criterion) {
+    let mut group = c.benchmark_group("observer_sums");
+    for n in [2048usize, 7075] {
+        let state = gas(n);
+        group.bench_with_input(BenchmarkId::new("direct_s4", n), &state, |b, s| {
+            b.iter(|| spectra::direct::amplitudes(black_box(s), 4))
+        });
+        group.bench_with_input(BenchmarkId::new("first_shell", n), &state, |b, s| {
+            b.iter(|| spectra::first_shell_spectra(black_box(s)).unwrap())
+        });
+        group.bench_with_input(BenchmarkId::new("mode_energy", n), &state, |b, s| {
+            b.iter(|| spectra::mode_energy::mode_energy(black_box(s)))
+        });
+    }
+    group.finish();
+}
+
 /// The benchmark group (what `criterion_group!` would generate, written out so it carries a doc
 /// comment for the crate's missing_docs lint).
 pub fn benches() {
     let mut c = Criterion::default().configure_from_args();
     bench_spectra(&mut c);
+    bench_observer_sums(&mut c);
 }
 
 criterion_main!(benches);

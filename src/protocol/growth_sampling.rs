@@ -3,8 +3,10 @@
 //! 20 cpp, so the regular samples every 10 cpp leave one or two points in the exponential window.
 //!
 //! An own-cadence observer (no `timeseries.csv` columns, so the detector and its three
-//! consecutive samples are untouched), called every [`DENSE_EVERY`] cpp. The adaptive rule
-//! keeps the cost small: shell 1 (6 modes, 3 amplitudes) is computed
+//! consecutive samples are untouched), called every [`DENSE_EVERY`] cpp. Shell 1 (6 modes, 3
+//! amplitudes) is summed by [`crate::spectra::first_shell_spectra`] (no phase tables, vector
+//! lanes: about 50 instructions per particle, issue 25 item 2), and the adaptive rule keeps the
+//! count small: it is computed
 //! - every call while a field is *active*: its last value is more than [`WAKE_RISE`] above its
 //!   floor (the cpp-0 value) in ln and it has not reached its first saturation
 //!   ([`crate::growth_fit::first_saturation`]);
@@ -19,7 +21,7 @@ use serde_json::{json, Value};
 
 use super::{Observer, RunRecord, Sample};
 use crate::growth_fit::{first_saturation, fit, GrowthFit};
-use crate::spectra::{spectra, Method};
+use crate::spectra::first_shell_spectra;
 use crate::state::ParticleState;
 
 /// cpp between calls.
@@ -102,7 +104,7 @@ impl Observer for GrowthSampler {
         if sample.state.n() == 0 || !self.wanted(sample.cpp) {
             return Ok(Vec::new());
         }
-        let sp = spectra(sample.state, 1, Method::Direct).map_err(|e| e.to_string())?;
+        let sp = first_shell_spectra(sample.state).map_err(|e| e.to_string())?;
         self.last_computed = Some(sample.cpp);
         // P(1) over the temperature of the velocities it was computed from: the velocity field
         // in units of the thermal speed (docs/theory.md's w = u/√T), whose growth the theory's s⊥

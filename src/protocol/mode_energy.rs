@@ -16,7 +16,8 @@
 use serde_json::{json, Value};
 
 use super::Sample;
-use crate::spectra::mode_energy::{mode_energy, SQUARED_SHELLS};
+use crate::spectra::mode_energy::{mode_energy, mode_energy_from_amplitudes, SQUARED_SHELLS};
+use crate::spectra::ModeAmplitudes;
 
 /// The column names, in order.
 pub fn columns() -> Vec<String> {
@@ -42,7 +43,17 @@ pub struct ModeEnergyRecorder {
 impl ModeEnergyRecorder {
     /// The row of one sample (one value per [`columns`]).
     pub fn sample(&mut self, sample: &Sample<'_>) -> Vec<f64> {
-        let Some(m) = mode_energy(sample.state) else {
+        self.sample_from(sample, None)
+    }
+
+    /// [`Self::sample`], from the direct-sum amplitudes (at least 2 shells) of the sample's
+    /// state where the caller has them (the spectra observer's), so they are not summed again.
+    pub fn sample_from(&mut self, sample: &Sample<'_>, amps: Option<&ModeAmplitudes>) -> Vec<f64> {
+        let m = match amps {
+            Some(a) => mode_energy_from_amplitudes(sample.state, a),
+            None => mode_energy(sample.state),
+        };
+        let Some(m) = m else {
             return vec![f64::NAN; 13];
         };
         let mut v = [0.0; 12];

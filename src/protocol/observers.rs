@@ -10,7 +10,7 @@ use super::mode_energy::{self, ModeEnergyRecorder};
 use super::{Observer, RunRecord, Sample};
 use crate::detector::Detectors;
 use crate::dump::RunKeys;
-use crate::spectra::{spectra, Method};
+use crate::spectra::{amplitudes, choose_method, spectra, Method};
 use crate::state::ParticleState;
 
 /// Shells written to `timeseries.csv` (R1…R4, P1…P4, docs/output-contract.md); the detector needs 3.
@@ -20,7 +20,8 @@ pub const SHELLS: usize = 4;
 /// and the energy in the lowest momentum modes ([`mode_energy`]).
 ///
 /// P is computed from the rescaled velocities (T ≈ T0): every shell scales by the same factor
-/// S², so the detector's ratios are those of the physical velocities.
+/// S², so the detector's ratios are those of the physical velocities. The mode energies reuse the
+/// 4-shell direct sum's amplitudes where `Method::Auto` chose it (N below about 10⁵).
 #[derive(Debug, Default)]
 pub struct SpectraObserver {
     detectors: Detectors,
@@ -48,11 +49,16 @@ impl Observer for SpectraObserver {
 
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
         let computed;
+        // The direct sum's amplitudes, where it is the method (`Method::Auto`'s choice), serve
+        // the mode energies too (its shells 1–2 are the same bits as their own sum).
+        let mut exact = None;
         let sp = match sample.spectra {
             Some(sp) => sp,
             None => {
-                computed =
-                    spectra(sample.state, SHELLS, Method::Auto).map_err(|e| e.to_string())?;
+                let method = choose_method(sample.state.n(), SHELLS);
+                let amps = amplitudes(sample.state, SHELLS, method).map_err(|e| e.to_string())?;
+                computed = amps.spectra();
+                exact = (method == Method::Direct).then_some(amps);
                 &computed
             }
         };
@@ -61,7 +67,7 @@ impl Observer for SpectraObserver {
             .map_err(|e| e.to_string())?;
         let mut row = sp.r.clone();
         row.extend(&sp.p);
-        row.extend(self.energy.sample(sample));
+        row.extend(self.energy.sample_from(sample, exact.as_ref()));
         Ok(row)
     }
 

@@ -1,73 +1,454 @@
-//! Direct sums over particles for the mode amplitudes ρ̂(k), p̂(k): the phase-table method and
-//! its naive control.
+//! Direct sums over particles for the mode amplitudes ρ̂(k), p̂(k): the phase-table method, the
+//! first-shell sum of the dense growth samples, and their naive control.
 //!
 //! Phase tables: for each particle and axis, one complex exponential e = exp(2πi x/L) and its
 //! powers e^n for |n| ≤ S by repeated multiplication; exp(i k·x) for k = 2π(a, b, c)/L is then
 //! the product of three table entries. That replaces 2·H sin/cos evaluations per particle
 //! (H modes) by 3 and two complex products per mode.
+//!
+//! The kernel ([`amplitudes`]) is laid out for vectors without changing a single rounding:
+//! - the products e_x^a e_y^b are formed once per particle for the rectangle 0 ≤ a ≤ S,
+//!   |b| ≤ S (a vector of b's at a time), and the half space's (a, b) picked out in order of a² + b²;
+//!   the modes of one c ("a column") are then those whose (a, b) come first in that order, so a
+//!   column's products are consecutive entries of split real/imaginary arrays, multiplied by one
+//!   e_z^c, and its accumulators consecutive slots (columns padded to whole vectors of
+//!   [`LANES`] modes; the padding slots are thrown away; 140 slots for the 128 modes of S = 4);
+//! - every mode still adds its particles' terms one after another in particle order, with the
+//!   operations of the per-particle loop it replaced ((e_x^a·e_y^b)·e_z^c, then the term and its
+//!   three velocity multiples), so the amplitudes are the same bits as that loop's (and as before
+//!   this layout: the golden files' R and P did not move). A block of [`BLOCK`] particles is
+//!   added to a vector of accumulators while it sits in registers;
+//! - on x86-64 CPUs with AVX2 the same code is compiled for 256-bit vectors (no FMA: Rust never
+//!   contracts a·b + c, so the bits do not depend on the CPU).
+//!
+//! [`first_shell_amplitudes`] is the cheap sum of shell 1 alone, taken every cpp by the growth
+//! sampler: no tables, the three exponentials from a polynomial that vectorises ([`cis_turns`])
+//! and particles in vector lanes. It agrees with [`amplitudes`] to round-off, not bit for bit.
 
 use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
 
 use super::{modes, ModeAmplitudes};
 use crate::state::ParticleState;
+use glam::DVec3;
 
 /// Particles per parallel work item. Partial sums are added in chunk order, so results do not
 /// depend on the number of threads (reproducible runs from reproducible seeds).
 const CHUNK: usize = 2048;
 
+/// Modes per vector of the phase-table kernel (four f64: one AVX2 register, two SSE2 ones).
+const LANES: usize = 4;
+
+/// Particles added to one vector of accumulators while it is held in registers: the eight
+/// accumulator vectors are loaded and stored once per block instead of once per particle.
+const BLOCK: usize = 32;
+
+/// The eight sums of [`LANES`] slots: ρ re, ρ im, p_x re, p_x im, p_y re, p_y im, p_z re, p_z im.
+type Sums = [[f64; LANES]; 8];
+
 /// (m/2π) with m = 1: the prefactor of paper Eqs. 2–3.
 pub(crate) const PREFACTOR: f64 = 1.0 / (2.0 * std::f64::consts::PI);
+
+/// The modes sharing one c: their (a, b) are a prefix of [`Layout::pair_rect`] (from its second
+/// entry where c ≤ 0, (0, 0) being valid only for c > 0).
+#[derive(Debug, Clone, Copy)]
+struct Column {
+    /// z-table index c + S of the column's factor e_z^c.
+    z: usize,
+    /// Index in [`Layout::pair_rect`] of the column's first (a, b).
+    pair: usize,
+    /// First accumulator slot.
+    slot: usize,
+    /// Vectors of [`LANES`] slots (the column's modes, padded).
+    vectors: usize,
+}
+
+/// The half-space modes of S shells arranged for the kernel.
+#[derive(Debug, Clone)]
+struct Layout {
+    /// Shells S.
+    s: usize,
+    /// Entries of one axis's table, 2S + 1 (n = −S..=S at index n + S).
+    width: usize,
+    /// Index a·`y_width` + b + S in the rectangle of products e_x^a e_y^b of each pair (a, b),
+    /// the pairs ordered by a² + b² ((0, 0) first), so that the (a, b) of any c are a prefix.
+    pair_rect: Vec<usize>,
+    /// Entries of a row of the rectangle: the y table's 2S + 1, padded to whole vectors.
+    y_width: usize,
+    /// Length of a particle's row of products (re or im): the pairs, then zeros, so that a
+    /// column's padded last vector reads finite values.
+    pair_width: usize,
+    columns: Vec<Column>,
+    /// Accumulator slots (modes plus padding).
+    slots: usize,
+    /// Slot of each mode of [`modes::half_modes`], in its order.
+    slot_of_mode: Vec<usize>,
+}
+
+impl Layout {
+    fn new(shells: usize, modes: &[modes::Mode]) -> Self {
+        let s = shells as i32;
+        let width = 2 * shells + 1;
+        let mut keys: Vec<[i32; 2]> = Vec::new();
+        for m in modes {
+            if !keys.contains(&[m[0], m[1]]) {
+                keys.push([m[0], m[1]]);
+            }
+        }
+        if !keys.contains(&[0, 0]) {
+            keys.push([0, 0]);
+        }
+        // Stable: ties keep the modes' order; (0, 0) is the only pair of norm 0.
+        keys.sort_by_key(|k| k[0] * k[0] + k[1] * k[1]);
+        let mut columns = Vec::new();
+        let mut slot = 0;
+        for c in -s..=s {
+            let pair = usize::from(c <= 0);
+            let end = keys
+                .iter()
+                .position(|k| k[0] * k[0] + k[1] * k[1] + c * c > s * s)
+                .unwrap_or(keys.len());
+            if end <= pair {
+                continue;
+            }
+            let vectors = (end - pair).div_ceil(LANES);
+            columns.push(Column {
+                z: (c + s) as usize,
+                pair,
+                slot,
+                vectors,
+            });
+            slot += vectors * LANES;
+        }
+        let y_width = width.next_multiple_of(LANES);
+        let slot_of_mode = modes
+            .iter()
+            .map(|m| {
+                let col = columns.iter().find(|col| col.z == (m[2] + s) as usize);
+                let col = col.expect("every mode's c has a column");
+                let at = keys.iter().position(|k| *k == [m[0], m[1]]).unwrap();
+                col.slot + at - col.pair
+            })
+            .collect();
+        Layout {
+            s: shells,
+            width,
+            pair_width: (keys.len() + LANES).next_multiple_of(LANES),
+            pair_rect: keys
+                .iter()
+                .map(|k| k[0] as usize * y_width + (k[1] + s) as usize)
+                .collect(),
+            y_width,
+            columns,
+            slots: slot,
+            slot_of_mode,
+        }
+    }
+}
 
 /// Amplitudes of the half-space modes of shells 1..=`shells` by phase tables (exact to round-off).
 pub fn amplitudes(state: &ParticleState, shells: usize) -> ModeAmplitudes {
     let modes = modes::half_modes(shells);
-    let h = modes.len();
-    let s = shells as i32;
-    let width = (2 * s + 1) as usize;
+    let layout = Layout::new(shells, &modes);
     let two_pi_over_l = 2.0 * std::f64::consts::PI / state.box_length;
-    // Table offsets of each mode's three factors (index n + S in the table of its axis).
-    let offsets: Vec<[usize; 3]> = modes
-        .iter()
-        .map(|m| {
-            [
-                (m[0] + s) as usize,
-                width + (m[1] + s) as usize,
-                2 * width + (m[2] + s) as usize,
-            ]
-        })
-        .collect();
-
     let partials: Vec<Vec<[Complex64; 4]>> = state
         .positions
         .par_chunks(CHUNK)
         .zip(state.velocities.par_chunks(CHUNK))
         .map(|(xs, us)| {
-            let mut acc = vec![[Complex64::new(0.0, 0.0); 4]; h];
-            let mut table = vec![Complex64::new(0.0, 0.0); 3 * width];
-            for (x, u) in xs.iter().zip(us) {
-                for (axis, &coord) in x.to_array().iter().enumerate() {
-                    let base = axis * width;
-                    let e = Complex64::from_polar(1.0, two_pi_over_l * coord);
-                    let centre = base + s as usize;
-                    table[centre] = Complex64::new(1.0, 0.0);
-                    for n in 1..=s as usize {
-                        table[centre + n] = table[centre + n - 1] * e;
-                        table[centre - n] = table[centre + n].conj();
-                    }
-                }
-                for (a, off) in acc.iter_mut().zip(&offsets) {
-                    let phase = table[off[0]] * table[off[1]] * table[off[2]];
-                    a[0] += phase;
-                    a[1] += phase * u.x;
-                    a[2] += phase * u.y;
-                    a[3] += phase * u.z;
-                }
-            }
-            acc
+            let acc = chunk_sums(&layout, two_pi_over_l, xs, us);
+            layout
+                .slot_of_mode
+                .iter()
+                .map(|&slot| {
+                    let (v, l) = (&acc[slot / LANES], slot % LANES);
+                    [0, 1, 2, 3].map(|c| Complex64::new(v[2 * c][l], v[2 * c + 1][l]))
+                })
+                .collect()
         })
         .collect();
     finish(state, shells, modes, partials)
+}
+
+/// One chunk's sums, on the best vectors this CPU has (the same bits on every path).
+fn chunk_sums(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked on the line above.
+        return unsafe { chunk_sums_avx2(layout, two_pi_over_l, xs, us) };
+    }
+    chunk_sums_portable(layout, two_pi_over_l, xs, us)
+}
+
+/// [`chunk_kernel`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn chunk_sums_avx2(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
+    chunk_kernel(layout, two_pi_over_l, xs, us)
+}
+
+/// [`chunk_kernel`] for the target's baseline (SSE2 on x86-64).
+fn chunk_sums_portable(
+    layout: &Layout,
+    two_pi_over_l: f64,
+    xs: &[DVec3],
+    us: &[DVec3],
+) -> Vec<Sums> {
+    chunk_kernel(layout, two_pi_over_l, xs, us)
+}
+
+/// The sums of one chunk of particles, one [`Sums`] per vector of slots (slot j in lane j % LANES
+/// of vector j / LANES).
+#[inline(always)]
+fn chunk_kernel(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
+    let (s, width, pw) = (layout.s, layout.width, layout.pair_width);
+    assert!(layout
+        .pair_rect
+        .iter()
+        .all(|&i| i < (s + 1) * layout.y_width));
+    let mut acc = vec![[[0.0; LANES]; 8]; layout.slots / LANES];
+    let (mut x_re, mut x_im) = (vec![0.0; width], vec![0.0; width]);
+    // One row per particle of the block: its products e_x^a e_y^b (re, then im, `pw` each) and
+    // its z table (re, then im).
+    let row = 2 * pw + 2 * width;
+    let mut rows = vec![0.0; BLOCK * row];
+    // The y table split re/im (zeros after `width`) and the rectangle of products e_x^a e_y^b.
+    let yw = layout.y_width;
+    let (mut y_re, mut y_im) = (vec![0.0; yw], vec![0.0; yw]);
+    let rect = vec![[0.0; LANES]; (s + 1) * yw / LANES];
+    let (mut rect_re, mut rect_im) = (rect.clone(), rect);
+    for (bx, bu) in xs.chunks(BLOCK).zip(us.chunks(BLOCK)) {
+        for (x, r) in bx.iter().zip(rows.chunks_exact_mut(row)) {
+            let (xy, z) = r.split_at_mut(2 * pw);
+            let (z_re, z_im) = z.split_at_mut(width);
+            powers(two_pi_over_l * x.x, s, &mut x_re, &mut x_im);
+            powers(
+                two_pi_over_l * x.y,
+                s,
+                &mut y_re[..width],
+                &mut y_im[..width],
+            );
+            powers(two_pi_over_l * x.z, s, z_re, z_im);
+            // Every e_x^a e_y^b of the rectangle 0 ≤ a ≤ S, |b| ≤ S, a vector of b's at a time
+            // (Complex64's product, term for term), then the pairs picked out in their order.
+            let (yr, yi) = (y_re.as_chunks::<LANES>().0, y_im.as_chunks::<LANES>().0);
+            for (a, (rr, ri)) in rect_re
+                .chunks_exact_mut(yw / LANES)
+                .zip(rect_im.chunks_exact_mut(yw / LANES))
+                .enumerate()
+            {
+                let (xr, xi) = (x_re[s + a], x_im[s + a]);
+                for ((rr, ri), (yr, yi)) in rr.iter_mut().zip(ri.iter_mut()).zip(yr.iter().zip(yi))
+                {
+                    *rr = std::array::from_fn(|l| xr * yr[l] - xi * yi[l]);
+                    *ri = std::array::from_fn(|l| xr * yi[l] + xi * yr[l]);
+                }
+            }
+            let (rect_re, rect_im) = (rect_re.as_flattened(), rect_im.as_flattened());
+            let (xy_re, xy_im) = xy.split_at_mut(pw);
+            for ((re, im), &i) in xy_re
+                .iter_mut()
+                .zip(xy_im.iter_mut())
+                .zip(&layout.pair_rect)
+            {
+                // SAFETY: `chunk_kernel` asserts every i < (S + 1)·y_width, the rectangle's
+                // length (checked indexing cost more than the copy: a vectorised test of every
+                // index, per particle).
+                unsafe { (*re, *im) = (*rect_re.get_unchecked(i), *rect_im.get_unchecked(i)) };
+            }
+        }
+        for col in &layout.columns {
+            for q in 0..col.vectors {
+                let v = col.slot / LANES + q;
+                let o = col.pair + q * LANES;
+                let mut a = acc[v];
+                for (r, u) in rows.chunks_exact(row).zip(bu) {
+                    let xr: &[f64; LANES] = r[o..o + LANES].try_into().unwrap();
+                    let xi: &[f64; LANES] = r[pw + o..pw + o + LANES].try_into().unwrap();
+                    let (zr, zi) = (r[2 * pw + col.z], r[2 * pw + width + col.z]);
+                    for l in 0..LANES {
+                        // (xr + i xi)(zr + i zi), as Complex64's product forms it.
+                        let pr = xr[l] * zr - xi[l] * zi;
+                        let pi = xr[l] * zi + xi[l] * zr;
+                        a[0][l] += pr;
+                        a[1][l] += pi;
+                        a[2][l] += pr * u.x;
+                        a[3][l] += pi * u.x;
+                        a[4][l] += pr * u.y;
+                        a[5][l] += pi * u.y;
+                        a[6][l] += pr * u.z;
+                        a[7][l] += pi * u.z;
+                    }
+                }
+                acc[v] = a;
+            }
+        }
+    }
+    acc
+}
+
+/// The phase table of one axis, split re/im: e^n at index n + S for |n| ≤ S, e = exp(iθ), by
+/// repeated multiplication and conjugation: Complex64's `from_polar`, product and `conj`
+/// operation for operation (the bits of the per-particle loop this kernel replaced).
+#[inline(always)]
+fn powers(theta: f64, s: usize, re: &mut [f64], im: &mut [f64]) {
+    let e = Complex64::from_polar(1.0, theta);
+    (re[s], im[s]) = (1.0, 0.0);
+    for n in 1..=s {
+        let (pr, pi) = (re[s + n - 1], im[s + n - 1]);
+        (re[s + n], im[s + n]) = (pr * e.re - pi * e.im, pr * e.im + pi * e.re);
+        (re[s - n], im[s - n]) = (re[s + n], -im[s + n]);
+    }
+}
+
+/// exp(2πi t) for a position in turns t (= x/L), accurate to a few ulp, from polynomials that
+/// compile to vector code (no branch, no table, no libm call): t is reduced to the nearest
+/// quarter turn m/4 (m mod 4 taken from m − 4·round(m/4) ∈ {−2, …, 2}), the rest r ∈ [−⅛, ⅛]
+/// turn gives θ = 2πr ∈ [−π/4, π/4], where the Taylor series of cos θ to θ¹⁶ and of sin θ to θ¹⁵
+/// leave remainders below 3·10⁻¹⁸ and 10⁻¹⁶·|sin θ|; the quarter turn rotates the result exactly
+/// (its cos and sin, 0 or ±1, come from exact polynomials in m). Exact reduction for |t| < 2⁴⁹,
+/// beyond which f64 no longer resolves a particle's phase anyway.
+pub fn cis_turns(t: f64) -> (f64, f64) {
+    let (c, s) = cis_lanes([t]);
+    (c[0], s[0])
+}
+
+/// [`cis_turns`] of W values at once, each step written over the lanes so that it compiles to
+/// vector instructions.
+#[inline(always)]
+fn cis_lanes<const W: usize>(t: [f64; W]) -> ([f64; W], [f64; W]) {
+    // Adding and subtracting 1.5·2⁵² rounds to the nearest integer for |y| < 2⁵¹.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    // 1/n! for the series of cos (even n) and sin (odd n).
+    const C: [f64; 9] = [
+        1.0,
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 87_178_291_200.0,
+        1.0 / 20_922_789_888_000.0,
+    ];
+    const S: [f64; 8] = [
+        1.0,
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5_040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 1_307_674_368_000.0,
+    ];
+    let m = t.map(|t| (4.0 * t + ROUND) - ROUND);
+    let theta: [f64; W] =
+        std::array::from_fn(|l| 2.0 * std::f64::consts::PI * (t[l] - 0.25 * m[l]));
+    let z = theta.map(|x| x * x);
+    let mut cos = [C[8]; W];
+    for c in C[..8].iter().rev() {
+        cos = std::array::from_fn(|l| cos[l] * z[l] + c);
+    }
+    let mut sin = [S[7]; W];
+    for c in S[..7].iter().rev() {
+        sin = std::array::from_fn(|l| sin[l] * z[l] + c);
+    }
+    let sin: [f64; W] = std::array::from_fn(|l| sin[l] * theta[l]);
+    // The quarter turns q = m mod 4 as q' = m − 4·round(m/4) ∈ {−2, …, 2}: cos(πq'/2) =
+    // (6 − 7q'² + q'⁴)/6 and sin(πq'/2) = q'(4 − q'²)/3, exact for these integers.
+    let q = m.map(|m| m - 4.0 * ((0.25 * m + ROUND) - ROUND));
+    let q2 = q.map(|q| q * q);
+    let cq: [f64; W] = std::array::from_fn(|l| (6.0 - 7.0 * q2[l] + q2[l] * q2[l]) / 6.0);
+    let sq: [f64; W] = std::array::from_fn(|l| q[l] * (4.0 - q2[l]) / 3.0);
+    (
+        std::array::from_fn(|l| cq[l] * cos[l] - sq[l] * sin[l]),
+        std::array::from_fn(|l| cq[l] * sin[l] + sq[l] * cos[l]),
+    )
+}
+
+/// Particles per lane group of [`first_shell_amplitudes`].
+const SHELL1_LANES: usize = 4;
+
+/// Amplitudes of shell 1 alone (the half-space modes (0,0,1), (0,1,0), (1,0,0), as
+/// [`amplitudes`]`(state, 1)` orders them), cheaply: the growth sampler takes them every cpp.
+/// Each mode's phase is one exponential, exp(2πi x_axis/L), from [`cis_turns`]; particles sit in
+/// [`SHELL1_LANES`] lanes whose sums are added at the end of each chunk, lane by lane (a fixed
+/// order: reproducible, independent of the threads). Equal to [`amplitudes`] to round-off.
+pub fn first_shell_amplitudes(state: &ParticleState) -> ModeAmplitudes {
+    let inv_l = 1.0 / state.box_length;
+    let partials: Vec<Vec<[Complex64; 4]>> = state
+        .positions
+        .par_chunks(CHUNK)
+        .zip(state.velocities.par_chunks(CHUNK))
+        .map(|(xs, us)| first_shell_chunk(inv_l, xs, us))
+        .collect();
+    finish(state, 1, modes::half_modes(1), partials)
+}
+
+/// One chunk of [`first_shell_amplitudes`], on the best vectors this CPU has.
+fn first_shell_chunk(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 4]> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked on the line above.
+        return unsafe { first_shell_avx2(inv_l, xs, us) };
+    }
+    first_shell_kernel(inv_l, xs, us)
+}
+
+/// [`first_shell_kernel`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn first_shell_avx2(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 4]> {
+    first_shell_kernel(inv_l, xs, us)
+}
+
+/// The sums of one chunk for the modes z, y, x (the order of `half_modes(1)`).
+#[inline(always)]
+fn first_shell_kernel(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 4]> {
+    const W: usize = SHELL1_LANES;
+    // acc[mode][component][lane]; components as in [`Sums`].
+    let mut acc = [[[0.0; W]; 8]; 3];
+    for (x, u) in xs.chunks(W).zip(us.chunks(W)) {
+        // Lanes past the end of the chunk: position and velocity 0, weight 0.
+        let valid = x.len();
+        let at = |l: usize| {
+            if l < valid {
+                (x[l], u[l], 1.0)
+            } else {
+                Default::default()
+            }
+        };
+        let lanes: [(DVec3, DVec3, f64); W] = std::array::from_fn(at);
+        let ux: [f64; W] = lanes.map(|p| p.1.x);
+        let uy: [f64; W] = lanes.map(|p| p.1.y);
+        let uz: [f64; W] = lanes.map(|p| p.1.z);
+        let w: [f64; W] = lanes.map(|p| p.2);
+        let coords = [
+            lanes.map(|p| p.0.z * inv_l),
+            lanes.map(|p| p.0.y * inv_l),
+            lanes.map(|p| p.0.x * inv_l),
+        ];
+        for (a, t) in acc.iter_mut().zip(coords) {
+            let (re, im) = cis_lanes(t);
+            for l in 0..W {
+                let (re, im) = (re[l] * w[l], im[l] * w[l]);
+                a[0][l] += re;
+                a[1][l] += im;
+                a[2][l] += re * ux[l];
+                a[3][l] += im * ux[l];
+                a[4][l] += re * uy[l];
+                a[5][l] += im * uy[l];
+                a[6][l] += re * uz[l];
+                a[7][l] += im * uz[l];
+            }
+        }
+    }
+    acc.iter()
+        .map(|a| {
+            let sum = |c: usize| a[c].iter().sum::<f64>();
+            [0, 1, 2, 3].map(|c| Complex64::new(sum(2 * c), sum(2 * c + 1)))
+        })
+        .collect()
 }
 
 /// Sum the per-chunk partials in order and apply the prefactor.
@@ -115,4 +496,150 @@ pub fn naive_amplitudes(state: &ParticleState, shells: usize) -> ModeAmplitudes 
         }
     }
     finish(state, shells, modes, vec![total])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn random_state(n: usize, l: f64, seed: u64) -> ParticleState {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let mut v = || DVec3::new(rng.random(), rng.random(), rng.random());
+        let positions = (0..n).map(|_| v() * l).collect();
+        let velocities = (0..n).map(|_| v() * 2.0 - DVec3::ONE).collect();
+        ParticleState {
+            box_length: l,
+            positions,
+            velocities,
+        }
+    }
+
+    /// The phase-table sum as it was written before the vector layout (per particle, every
+    /// mode's three table entries multiplied and added in turn): the kernel must give its bits,
+    /// which is why the golden files' R and P did not change.
+    fn per_particle(state: &ParticleState, shells: usize) -> ModeAmplitudes {
+        let modes = modes::half_modes(shells);
+        let s = shells as i32;
+        let width = (2 * s + 1) as usize;
+        let two_pi_over_l = 2.0 * std::f64::consts::PI / state.box_length;
+        let partials = state
+            .positions
+            .chunks(CHUNK)
+            .zip(state.velocities.chunks(CHUNK))
+            .map(|(xs, us)| {
+                let mut acc = vec![[Complex64::new(0.0, 0.0); 4]; modes.len()];
+                let mut table = vec![Complex64::new(0.0, 0.0); 3 * width];
+                for (x, u) in xs.iter().zip(us) {
+                    for (axis, &coord) in x.to_array().iter().enumerate() {
+                        let centre = axis * width + s as usize;
+                        let e = Complex64::from_polar(1.0, two_pi_over_l * coord);
+                        table[centre] = Complex64::new(1.0, 0.0);
+                        for n in 1..=s as usize {
+                            table[centre + n] = table[centre + n - 1] * e;
+                            table[centre - n] = table[centre + n].conj();
+                        }
+                    }
+                    for (a, m) in acc.iter_mut().zip(&modes) {
+                        let at = |axis: usize| table[axis * width + (m[axis] + s) as usize];
+                        let phase = at(0) * at(1) * at(2);
+                        a[0] += phase;
+                        a[1] += phase * u.x;
+                        a[2] += phase * u.y;
+                        a[3] += phase * u.z;
+                    }
+                }
+                acc
+            })
+            .collect();
+        finish(state, shells, modes, partials)
+    }
+
+    #[test]
+    fn the_vector_layout_gives_the_per_particle_loop_bit_for_bit() {
+        // Sizes across the lane (4), block (32) and chunk (2048) boundaries; shells 1–6.
+        for (n, shells) in [(1, 1), (5, 2), (33, 3), (100, 4), (2048 + 37, 4), (300, 6)] {
+            let state = random_state(n, 13.7, n as u64);
+            let (fast, slow) = (amplitudes(&state, shells), per_particle(&state, shells));
+            assert_eq!(fast, slow, "N = {n}, S = {shells}");
+        }
+    }
+
+    #[test]
+    fn the_avx2_and_baseline_kernels_give_the_same_bits() {
+        let state = random_state(999, 21.0, 7);
+        let modes = modes::half_modes(4);
+        let layout = Layout::new(4, &modes);
+        let k = 2.0 * std::f64::consts::PI / state.box_length;
+        let (xs, us) = (&state.positions[..], &state.velocities[..]);
+        let base = chunk_sums_portable(&layout, k, xs, us);
+        let best = chunk_sums(&layout, k, xs, us);
+        assert!(base.iter().flatten().flatten().any(|&x| x != 0.0));
+        assert_eq!(base, best);
+        let inv_l = 1.0 / state.box_length;
+        assert_eq!(
+            first_shell_kernel(inv_l, xs, us),
+            first_shell_chunk(inv_l, xs, us)
+        );
+    }
+
+    #[test]
+    fn the_layout_covers_every_mode_once() {
+        for shells in [1, 2, 4, 7] {
+            let modes = modes::half_modes(shells);
+            let layout = Layout::new(shells, &modes);
+            let mut slots = layout.slot_of_mode.clone();
+            slots.sort_unstable();
+            slots.dedup();
+            assert_eq!(slots.len(), modes.len());
+            assert!(layout.slots < modes.len() + LANES * layout.columns.len());
+            assert!(slots.iter().all(|&j| j < layout.slots));
+        }
+    }
+
+    #[test]
+    fn cis_turns_is_cos_and_sin_to_a_few_ulp() {
+        // libm's sin and cos of 2πt are within an ulp of the truth; the polynomial's remainders
+        // are below 10⁻¹⁶ (cis_turns' documentation) and its ~20 roundings stay near 1 ulp, plus
+        // the rounding of 2πt itself (|2πt|·ε, up to 2·10⁻¹⁵ at |t| = 3, in both).
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let mut worst: f64 = 0.0;
+        let specials = [0.0, 0.125, -0.125, 0.25, 0.375, 0.5, -0.5, 0.75, 1.0, 2.999];
+        for i in 0..200_000 {
+            let t: f64 = if i < specials.len() {
+                specials[i]
+            } else {
+                rng.random_range(-3.0..3.0)
+            };
+            let (c, s) = cis_turns(t);
+            let th = 2.0 * std::f64::consts::PI * t;
+            let err = (c - th.cos()).abs().max((s - th.sin()).abs());
+            let allowed = 4.0 * f64::EPSILON * (1.0 + th.abs());
+            assert!(err <= allowed, "t = {t}: {err:e} > {allowed:e}");
+            worst = worst.max(err / (f64::EPSILON * (1.0 + th.abs())));
+        }
+        assert!(worst > 0.0, "the comparison must see some round-off");
+        // The quarter turns are exact.
+        assert_eq!(cis_turns(0.25), (0.0, 1.0));
+        assert_eq!(cis_turns(-0.5), (-1.0, 0.0));
+        assert_eq!(cis_turns(0.75), (0.0, -1.0));
+    }
+
+    #[test]
+    fn the_first_shell_sum_is_the_direct_sum_to_round_off() {
+        for n in [1, 3, 4, 5, 1000, 2048 + 5] {
+            let state = random_state(n, 17.0, 11 + n as u64);
+            let (fast, exact) = (first_shell_amplitudes(&state), amplitudes(&state, 1));
+            assert_eq!(fast.modes, exact.modes);
+            // Each term has |w| ≤ √3 (ρ: 1); N·ε·Σ|w| bounds the summation error of either
+            // sum, and the phases differ by a few ulp (`cis_turns_is_cos_and_sin_to_a_few_ulp`).
+            let tol = (n as f64 + 16.0) * f64::EPSILON * n as f64 * 3f64.sqrt() * PREFACTOR;
+            for i in 0..3 {
+                assert!((fast.rho[i] - exact.rho[i]).norm() <= tol, "N = {n}");
+                for c in 0..3 {
+                    assert!((fast.p[i][c] - exact.p[i][c]).norm() <= tol, "N = {n}");
+                }
+            }
+        }
+    }
 }

@@ -7,7 +7,8 @@
 //! - [`direct::naive_amplitudes`]: sin/cos per particle and mode; the slow, obviously correct
 //!   control;
 //! - [`direct::amplitudes`]: per-axis phase tables (one complex exponential per particle and axis,
-//!   then products), rayon-parallel; exact to round-off;
+//!   then products), laid out for vectors, rayon-parallel; exact to round-off;
+//!   [`direct::first_shell_amplitudes`] is its cheap shell-1 form for the dense growth samples;
 //! - [`mesh::amplitudes`]: deposit onto an M³ grid with a B-spline window, 3-D FFT, deconvolve;
 //!   approximate (aliasing), fast for large N.
 //!
@@ -236,6 +237,13 @@ pub fn amplitudes(
         Method::Direct => Ok(direct::amplitudes(state, shells)),
         Method::Mesh { window, grid } => mesh::amplitudes(state, shells, window, grid),
     }
+}
+
+/// Shell 1's spectra R(1), P(1), P⊥(1) by [`direct::first_shell_amplitudes`]: the cheap sum
+/// the dense growth samples take every cpp (equal to the direct sum's to round-off).
+pub fn first_shell_spectra(state: &ParticleState) -> Result<Spectra, SpectraError> {
+    validate(state, 1)?;
+    Ok(direct::first_shell_amplitudes(state).spectra())
 }
 
 /// Shell spectra R, P, P⊥ of shells 1..=`shells` (m = 1) by `method`.

@@ -26,6 +26,7 @@ use glam::DVec3;
 
 use super::direct;
 use super::modes::norm2;
+use super::ModeAmplitudes;
 use crate::state::ParticleState;
 
 /// The exact shells |n|² = 1, 2, 3 measured.
@@ -106,16 +107,38 @@ impl ModeEnergy {
 /// `None` for a state with fewer particles than the modes' degrees of freedom need
 /// (3N ≤ 78) or no kinetic energy.
 pub fn mode_energy(state: &ParticleState) -> Option<ModeEnergy> {
-    let n = state.n();
-    if 3 * n <= MODE_DEGREES_OF_FREEDOM {
+    let total = measurable(state)?;
+    // |n|² ≤ 3 lies inside the spectra's shells 1 and 2.
+    Some(split(state, total, &direct::amplitudes(state, 2)))
+}
+
+/// [`mode_energy`] from amplitudes already computed: `amps` must be [`direct::amplitudes`] of
+/// `state` with at least 2 shells (the spectra observer's 4-shell sum; the direct sum gives each
+/// mode the same bits whatever the shells, so this equals [`mode_energy`] exactly). `None` where
+/// [`mode_energy`] gives `None`, or where `amps` has fewer than 2 shells or another box.
+pub fn mode_energy_from_amplitudes(
+    state: &ParticleState,
+    amps: &ModeAmplitudes,
+) -> Option<ModeEnergy> {
+    if amps.shells < 2 || amps.box_length != state.box_length {
+        return None;
+    }
+    let total = measurable(state)?;
+    Some(split(state, total, amps))
+}
+
+/// The total kinetic energy, where the state can be measured (see [`mode_energy`]).
+fn measurable(state: &ParticleState) -> Option<f64> {
+    if 3 * state.n() <= MODE_DEGREES_OF_FREEDOM {
         return None;
     }
     let total = state.kinetic_energy();
-    if !(total > 0.0 && total.is_finite()) {
-        return None;
-    }
-    // |n|² ≤ 3 lies inside the spectra's shells 1 and 2.
-    let amps = direct::amplitudes(state, 2);
+    (total > 0.0 && total.is_finite()).then_some(total)
+}
+
+/// The split of `total` by the modes |n|² = 1, 2, 3 of `amps`.
+fn split(state: &ParticleState, total: f64, amps: &ModeAmplitudes) -> ModeEnergy {
+    let n = state.n();
     // The amplitudes carry the paper's 1/2π; p̃ = 2π p̂.
     let unscale = (1.0 / direct::PREFACTOR).powi(2);
     let (mut transverse, mut longitudinal) = ([0.0; 3], [0.0; 3]);
@@ -131,10 +154,10 @@ pub fn mode_energy(state: &ParticleState) -> Option<ModeEnergy> {
         longitudinal[s] += pk / n as f64;
         transverse[s] += (p2 - pk).max(0.0) / n as f64;
     }
-    Some(ModeEnergy {
+    ModeEnergy {
         n,
         total,
         transverse,
         longitudinal,
-    })
+    }
 }

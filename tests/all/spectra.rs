@@ -323,6 +323,107 @@ fn phase_tables_match_the_naive_sum_to_round_off() {
     }
 }
 
+/// The round-off bound of a direct sum against the naive control, for the amplitude of a mode of
+/// shells ≤ S with weights w_j (1 for ρ̂, one velocity component for p̂), positions within R boxes
+/// of the origin (R = max |x|/L, at least 1):
+/// - each term's phase is off by at most (100·R + 20)·S·ε: the naive argument
+///   2π(a x + b y + c z)/L carries ≲ 3ε of its modulus, ≤ 2π·3S·R; the tables' e^n carries n
+///   complex products (≲ 4ε each) and its exponential's argument error 2π·R·2ε, for each of three
+///   factors;
+/// - a sequential sum of N terms adds at most (N − 1)·ε·Σ|w_j| (Higham's γ_{N−1}), in each of the
+///   two sums;
+///
+/// so |fast − naive| ≤ (2N + (100·R + 20)·S)·ε·Σ|w_j|/(2π). A wrong mode, sign or weight moves an
+/// amplitude by O(√N) terms, orders of magnitude above it.
+fn round_off_bound(n: usize, shells: usize, reach: f64, sum_abs_w: f64) -> f64 {
+    let phase = (100.0 * reach.max(1.0) + 20.0) * shells as f64;
+    (2.0 * n as f64 + phase) * f64::EPSILON * sum_abs_w / (2.0 * PI)
+}
+
+/// `fast` against the naive control's amplitudes within [`round_off_bound`], every mode and
+/// component.
+fn assert_within_round_off(state: &ParticleState, fast: &spectra::ModeAmplitudes, what: &str) {
+    let naive = direct::naive_amplitudes(state, fast.shells);
+    assert_eq!(naive.modes, fast.modes);
+    let n = state.n();
+    let reach = state
+        .positions
+        .iter()
+        .map(|x| x.abs().max_element() / state.box_length)
+        .fold(1.0, f64::max);
+    let abs_u = |c: usize| state.velocities.iter().map(|u| u[c].abs()).sum::<f64>();
+    let (rho_tol, p_tol) = (
+        round_off_bound(n, fast.shells, reach, n as f64),
+        [0, 1, 2].map(|c| round_off_bound(n, fast.shells, reach, abs_u(c))),
+    );
+    for i in 0..naive.modes.len() {
+        let d = (naive.rho[i] - fast.rho[i]).norm();
+        assert!(
+            d <= rho_tol,
+            "{what}: ρ̂{:?}: {d:e} > {rho_tol:e}",
+            naive.modes[i]
+        );
+        for c in 0..3 {
+            let d = (naive.p[i][c] - fast.p[i][c]).norm();
+            assert!(
+                d <= p_tol[c],
+                "{what}: p̂{:?}[{c}]: {d:e} > {:e}",
+                naive.modes[i],
+                p_tol[c]
+            );
+        }
+    }
+}
+
+#[test]
+fn the_vectorised_direct_sums_match_the_naive_control_within_their_round_off() {
+    // N across the kernel's lane (4), block (32) and chunk (2048) sizes and the scan's boxes
+    // (N ≈ 2 000 and 7 000 at φ = 0.05: L ≈ 27.6 and 41.9); small, scan-sized and large boxes;
+    // every second case also with positions unwrapped by up to three boxes.
+    let cases = [
+        (2, 3.0, 1),
+        (5, 3.0, 4),
+        (100, 5.0, 2),
+        (2049, 27.6, 4),
+        (2049, 27.6, 6),
+        (7075, 41.9, 4),
+        (300, 200.0, 3),
+    ];
+    for (k, &(n, l, shells)) in cases.iter().enumerate() {
+        let mut state = random_gas(n, l, 100 + k as u64);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(k as u64);
+        for pass in ["wrapped", "unwrapped"] {
+            let what = format!("N = {n}, L = {l}, S = {shells}, {pass}");
+            assert_within_round_off(&state, &direct::amplitudes(&state, shells), &what);
+            let first = direct::first_shell_amplitudes(&state);
+            assert_within_round_off(&state, &first, &format!("{what}, first shell"));
+            if k % 2 == 0 {
+                break;
+            }
+            for x in &mut state.positions {
+                let mut shift = || rng.random_range(-3..=3) as f64 * l;
+                *x += DVec3::new(shift(), shift(), shift());
+            }
+        }
+    }
+}
+
+#[test]
+fn the_first_shell_spectra_are_the_direct_sums_to_round_off_and_refuse_bad_states() {
+    let state = random_gas(3000, 30.0, 9);
+    let fast = spectra::first_shell_spectra(&state).unwrap();
+    let exact = spectra::spectra(&state, 1, Method::Direct).unwrap();
+    // R(1) = 2 Σ|ρ̂|² over 3 modes: a relative error of the amplitudes of δ moves it by ≲ 2δ;
+    // round_off_bound / |ρ̂| ≈ (2N)·ε·N/(2π)/(√N/2π) ~ 10⁻⁹ here.
+    for (a, b) in [(fast.r[0], exact.r[0]), (fast.p[0], exact.p[0])] {
+        assert!((a - b).abs() <= 1e-9 * b, "{a} vs {b}");
+    }
+    assert_eq!(fast.modes_per_shell, vec![6]);
+    let mut bad = state.clone();
+    bad.velocities[7].y = f64::NAN;
+    assert!(spectra::first_shell_spectra(&bad).is_err());
+}
+
 /// Largest relative difference of R and P over shells 1..=S between two spectra.
 fn max_rel_diff(a: &Spectra, b: &Spectra) -> f64 {
     a.r.iter()
@@ -570,4 +671,23 @@ fn mode_energy_of_an_equilibrium_gas_is_equipartition() {
     // The thermal ratio: the 78 mode degrees of freedom out of 3N fluctuate with the same
     // χ² law; σ of one sample ≈ (78/3N)·√(2/78) ≈ 0.0088, over K samples 4.5σ ≈ 0.002.
     assert!((sum_ratio - 1.0).abs() < 0.002, "thermal ratio {sum_ratio}");
+}
+
+#[test]
+fn mode_energy_from_the_spectra_observers_amplitudes_is_mode_energy_bit_for_bit() {
+    use granhcs_gpu::spectra::mode_energy::{mode_energy, mode_energy_from_amplitudes};
+    // The spectra observer hands its 4-shell direct sum to the mode energies (issue 25 item 2);
+    // the direct sum gives each mode the same bits whatever the shells, so nothing may move.
+    for (n, seed) in [(100, 1), (2049, 2)] {
+        let s = random_gas(n, 15.0, seed);
+        let four = direct::amplitudes(&s, 4);
+        assert_eq!(mode_energy_from_amplitudes(&s, &four), mode_energy(&s));
+        assert!(mode_energy(&s).is_some());
+    }
+    // Amplitudes that cannot serve are refused, not misread: one shell lacks |n|² = 2, 3.
+    let s = random_gas(500, 15.0, 3);
+    assert_eq!(
+        mode_energy_from_amplitudes(&s, &direct::amplitudes(&s, 1)),
+        None
+    );
 }

@@ -5,7 +5,7 @@
 //! An own-cadence observer (no `timeseries.csv` columns, so the detector and its three
 //! consecutive samples are untouched), called every [`DENSE_EVERY`] cpp. Shell 1 (6 modes, 3
 //! amplitudes) is summed by [`crate::spectra::first_shell_spectra`] (no phase tables, vector
-//! lanes: about 50 instructions per particle, issue 25 item 2), and the adaptive rule keeps the
+//! lanes: about 120 instructions per particle, issue 25 item 2), and the adaptive rule keeps the
 //! count small: it is computed
 //! - every call while a field is *active*: its last value is more than [`WAKE_RISE`] above its
 //!   floor (the cpp-0 value) in ln and it has not reached its first saturation

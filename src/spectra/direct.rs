@@ -181,9 +181,17 @@ fn chunk_sums(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3]) -
 }
 
 /// [`chunk_kernel`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn chunk_sums_avx2(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
+unsafe fn chunk_sums_avx2(
+    layout: &Layout,
+    two_pi_over_l: f64,
+    xs: &[DVec3],
+    us: &[DVec3],
+) -> Vec<Sums> {
     chunk_kernel(layout, two_pi_over_l, xs, us)
 }
 
@@ -214,7 +222,10 @@ fn chunk_kernel(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3])
     let mut rows = vec![0.0; BLOCK * row];
     // The y table split re/im (zeros after `width`) and the rectangle of products e_x^a e_y^b.
     let yw = layout.y_width;
-    let (mut y_re, mut y_im) = (vec![0.0; yw], vec![0.0; yw]);
+    let (mut y_re, mut y_im) = (
+        vec![[0.0; LANES]; yw / LANES],
+        vec![[0.0; LANES]; yw / LANES],
+    );
     let rect = vec![[0.0; LANES]; (s + 1) * yw / LANES];
     let (mut rect_re, mut rect_im) = (rect.clone(), rect);
     for (bx, bu) in xs.chunks(BLOCK).zip(us.chunks(BLOCK)) {
@@ -225,13 +236,13 @@ fn chunk_kernel(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3])
             powers(
                 two_pi_over_l * x.y,
                 s,
-                &mut y_re[..width],
-                &mut y_im[..width],
+                &mut y_re.as_flattened_mut()[..width],
+                &mut y_im.as_flattened_mut()[..width],
             );
             powers(two_pi_over_l * x.z, s, z_re, z_im);
             // Every e_x^a e_y^b of the rectangle 0 ≤ a ≤ S, |b| ≤ S, a vector of b's at a time
             // (Complex64's product, term for term), then the pairs picked out in their order.
-            let (yr, yi) = (y_re.as_chunks::<LANES>().0, y_im.as_chunks::<LANES>().0);
+            let (yr, yi) = (&y_re, &y_im);
             for (a, (rr, ri)) in rect_re
                 .chunks_exact_mut(yw / LANES)
                 .zip(rect_im.chunks_exact_mut(yw / LANES))
@@ -396,9 +407,12 @@ fn first_shell_chunk(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 
 }
 
 /// [`first_shell_kernel`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn first_shell_avx2(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 4]> {
+unsafe fn first_shell_avx2(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 4]> {
     first_shell_kernel(inv_l, xs, us)
 }
 

@@ -363,13 +363,12 @@ fn assert_within_round_off(state: &ParticleState, fast: &spectra::ModeAmplitudes
             "{what}: ρ̂{:?}: {d:e} > {rho_tol:e}",
             naive.modes[i]
         );
-        for c in 0..3 {
+        for (c, tol) in p_tol.iter().enumerate() {
             let d = (naive.p[i][c] - fast.p[i][c]).norm();
             assert!(
-                d <= p_tol[c],
-                "{what}: p̂{:?}[{c}]: {d:e} > {:e}",
-                naive.modes[i],
-                p_tol[c]
+                d <= *tol,
+                "{what}: p̂{:?}[{c}]: {d:e} > {tol:e}",
+                naive.modes[i]
             );
         }
     }

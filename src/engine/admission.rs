@@ -396,8 +396,9 @@ pub fn bytes_words(b: f64) -> String {
 }
 
 /// The one line that refuses a request for its time, naming what the user set that makes it
-/// long: a dem setting whose every cpp costs more than a year (`--softness 1e-320` means 10³²⁰
-/// steps per cpp), else `--melt-cpp` where the melt is most of the run, else the run length.
+/// long: a dem setting whose every cpp costs more than the bound (`--softness 1e-320` means 10³²⁰
+/// steps per cpp), an edmd box so dilute that one cpp does (`--phi`), else `--melt-cpp` where the
+/// melt is most of the run, else the run length.
 fn time_refusal(request: &Request<'_>, rates: &[(&Work, f64, f64)], words: &str) -> InputError {
     let options = request.options;
     if let Some((work, s_per_cpp, _)) = rates
@@ -414,6 +415,21 @@ fn time_refusal(request: &Request<'_>, rates: &[(&Work, f64, f64)], words: &str)
             format!(
                 "{value} makes one cpp on {} cost {s_per_cpp:.2e} s in the cost model, beyond {BOUND_WORDS} for any run: ask for a larger --softness or fewer --steps-per-contact, or add --no-time-limit",
                 work.kind.name()
+            ),
+        );
+    }
+    // edmd's cost per cpp grows with the cell crossings of a dilute box: where one cpp alone is
+    // beyond the bound, no run length helps, the density does (`run --phi 1e-300` named --cpp).
+    if let Some((work, s_per_cpp, _)) = rates
+        .iter()
+        .find(|(w, s, _)| w.kind == EngineKind::Edmd && (s.is_nan() || *s > MAX_PREDICTED_S))
+    {
+        let phi = work.n as f64 * std::f64::consts::PI / 6.0 / work.box_length.powi(3);
+        return InputError::new(
+            "--phi",
+            format!(
+                "a box this dilute (phi = {phi:.3e}, N = {} in L = {:.4e} d) makes one cpp on edmd cost {s_per_cpp:.2e} s in the cost model (its cell crossings), beyond {BOUND_WORDS} for any run: ask for a larger --phi, or add --no-time-limit",
+                work.n, work.box_length
             ),
         );
     }

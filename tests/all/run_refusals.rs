@@ -249,11 +249,17 @@ fn a_run_beyond_seven_days_names_no_time_limit_which_lifts_the_bound() {
         "--cpp",
         &["7-day bound", "--no-time-limit"],
     );
-    // A box so dilute that its cell crossings alone put 410 cpp beyond the bound.
+    // A box so dilute that its cell crossings alone put one cpp beyond the bound: no run length
+    // helps, so the refusal names --phi (it named --cpp before 2026-12-25).
     refused(
         &["--phi", "1e-300", "--n", "100"],
-        "--cpp",
-        &["for the cell crossings of a box this dilute", "7-day bound"],
+        "--phi",
+        &[
+            "a box this dilute",
+            "for any run",
+            "7-day bound",
+            "--no-time-limit",
+        ],
     );
     refused(
         &["--backend", "edmd", "--cpp", "1.5e9"],

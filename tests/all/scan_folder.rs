@@ -590,6 +590,17 @@ fn resume_is_the_same_plan_or_an_explicit_extension() {
         assert_eq!(p["complete"], json!(full), "{p}");
         assert_eq!(p["fractions"][0]["complete"], json!(full), "{p}");
     }
+    // report.md says which points are incomplete, and only those.
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let said = md
+        .lines()
+        .find(|l| l.starts_with("Incomplete ("))
+        .unwrap_or_else(|| panic!("report.md does not mark the incomplete point: {md}"));
+    assert!(
+        said.contains("phi = 0.1, vortex") && said.contains("phi = 0.1, cluster"),
+        "{said}"
+    );
+    assert!(!said.contains("phi = 0.15"), "{said}");
     // The extended plan is now the folder's: the same call resumes without --extend, runs the
     // rest, and every point is complete.
     let (_, out) = assert_ok(&scan(&dir, &small_with(&[(7, "3")], &[])), "resume");
@@ -602,6 +613,8 @@ fn resume_is_the_same_plan_or_an_explicit_extension() {
             "{p}"
         );
     }
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(!md.contains("Incomplete ("), "{md}");
     // A new size, extended by a shard whose items are all done already: planned but not yet
     // run, it leaves both points incomplete while every size they hold is complete.
     let (_, out) = assert_ok(

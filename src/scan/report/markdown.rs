@@ -9,6 +9,28 @@ use crate::scan::line::json_number;
 /// The whole of `report.md`.
 pub fn report_md(built: &Built) -> String {
     let mut t = table(&built.points);
+    // A point still short of its plan (a shard, a scan killed or extended): its bracket may still
+    // move, which the table alone does not show (report.json says it as `complete: false`).
+    let incomplete: Vec<String> = built
+        .report
+        .points
+        .iter()
+        .filter(|p| !p.complete)
+        .map(|p| {
+            format!(
+                "e = {}, phi = {}, {}",
+                json_number(p.e),
+                json_number(p.phi),
+                p.mode.name()
+            )
+        })
+        .collect();
+    if !incomplete.is_empty() {
+        t.push_str(&format!(
+            "\nIncomplete (not every planned size holds its planned replicas yet; the bracket may still move): {}.\n",
+            incomplete.join("; ")
+        ));
+    }
     if let Some(b) = &built.report.bisection {
         t.push_str(&format!(
             "\nBisection: {} replica runs against {} for the full grid at the tolerance's spacing ({} saved).\n",

@@ -36,7 +36,8 @@ pub enum Reference {
     /// The next shell: P(1) vs P(2); R(1) vs R(2) and R(2) vs R(3) (the paper).
     NextShell,
     /// The mean of every higher shell up to 4: P(1) vs mean P(2..4); R(1) vs mean R(2..4) and
-    /// R(2) vs mean R(3..4). A single shell-2 fluctuation then weighs a third as much.
+    /// R(2) vs mean R(3..4). Shell sums grow with the shell's mode count (6, 26, 90, 134), so this
+    /// is a stricter bar than the next shell, not a neutral one (the detector study says how much).
     HigherShells,
 }
 

@@ -43,8 +43,10 @@ pub struct Variant {
 /// - `excited-above-10`: a sample is excited only when its shell exceeds the next by 10%;
 /// - `unstable-above-10`: the average since onset must exceed 10% (not 0): a stricter verdict with
 ///   the same onset, so its unstable replicas are a subset of the paper's;
-/// - `higher-shells`: each shell against the mean of all higher shells up to 4, not the next one
-///   alone (in a box near threshold P(2) is itself excited above P(3), P(4)).
+/// - `higher-shells`: each shell against the mean of the higher shell sums up to 4, not the next
+///   one alone. Shells are radial (6, 26, 90, 134 modes in shells 1–4, `spectra::modes`), so at
+///   equipartition the mean of P(2..4) sums 83 modes' energy against P(2)'s 26: a bar on P(1)
+///   about 3.2× higher per mode — the excitation threshold raised, not a neutral reference.
 pub const VARIANTS: &[Variant] = &[
     Variant {
         name: "paper",
@@ -93,7 +95,7 @@ pub const VARIANTS: &[Variant] = &[
     },
     Variant {
         name: "higher-shells",
-        change: "each shell against the mean of the higher shells up to 4",
+        change: "each shell against the mean of the higher shell sums up to 4 (a bar about 3.2× higher per mode)",
         rule: Rule {
             reference: Reference::HigherShells,
             ..Rule::PAPER

@@ -14,6 +14,8 @@
 //! - [`edmd`]: event-driven hard spheres, the exact reference engine, and its all-pairs control.
 //! - [`protocol`]: the run protocol (melt, rescaling, cpp clock, observers) and its result files.
 //! - [`pair_correlation`]: g(r) and its contact value against Carnahan–Starling χ.
+//! - [`finite_k`]: transport at finite k from the particles' currents: C⊥(k, t) and the
+//!   longitudinal block, ν(k), the heat and sound modes (`granhcs-gpu transport`).
 //! - [`pictures`]: the paper's Figs. 1–2 from any state (velocity field, slab, spectra).
 //! - [`plot`]: the figures' shared drawing (output, axes and ticks, legends, bracket marks, the
 //!   bundled font).
@@ -39,6 +41,7 @@ pub mod dump;
 pub mod edmd;
 pub mod engine;
 pub mod error;
+pub mod finite_k;
 pub mod folder;
 #[cfg(feature = "gpu")]
 pub mod gpu;

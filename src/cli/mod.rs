@@ -12,6 +12,7 @@ pub mod run;
 pub mod scan;
 pub mod spectra;
 pub mod theory;
+pub mod transport;
 pub mod wrote;
 
 use std::ffi::OsString;
@@ -42,6 +43,8 @@ pub enum Command {
     Merge(merge::MergeArgs),
     /// Kinetic theory: transport coefficients, critical lengths L_vortex/d and L_cluster/d, growth rates.
     Theory(theory::TheoryArgs),
+    /// Transport at finite k from the particles: C⊥(k,t), nu(k), heat and sound modes at the box's lowest wave vectors, beside Enskog.
+    Transport(Box<transport::TransportArgs>),
     /// Spectra R(s), P(s), P⊥(s) of a particle dump (extended XYZ or LAMMPS), ours or another program's.
     Spectra(spectra::SpectraArgs),
     /// Time the engines on identical systems (collisions/s, particle-steps/s, s per 100 cpp, ratios); --trade: error against cost.
@@ -60,6 +63,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(args) => bench::run(*args),
         Command::Adapters(args) => adapters::run(args),
         Command::Spectra(args) => spectra::run(args),
+        Command::Transport(args) => transport::run(*args),
     }
 }
 

@@ -12,6 +12,7 @@
 //! dump's cpp, collisions and time, and its S starts at the dump's: the loop adds the origin to
 //! what the engine counts from its own start, so engines know nothing of restarts.
 
+pub mod currents;
 pub mod dem;
 pub mod engine;
 pub mod growth_sampling;

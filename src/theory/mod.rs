@@ -11,6 +11,7 @@ pub mod critical;
 pub mod eigen;
 pub mod haff;
 pub mod measured;
+pub mod measured_transport;
 pub mod plot;
 pub mod sonine;
 pub mod stability;

@@ -26,6 +26,9 @@ const LAYERS: &[(&str, u8)] = &[
     ("dem", 8),
     // wgpu: adapters, context, shaders.
     ("gpu", 7),
+    // Transport at finite k: an instrument over instruments (it fits with growth_fit's slope),
+    // hence above them and beside gpu, which it never names.
+    ("finite_k", 7),
     // Instruments that read states and spectra.
     ("pictures", 6),
     ("detector", 6),
@@ -51,7 +54,14 @@ const LAYERS: &[(&str, u8)] = &[
 /// The command modules of `cli/`: none may import another; all may import the shared ones
 /// (`args`, `wrote`, and `cli/mod.rs` itself, which dispatches).
 const CLI_COMMANDS: &[&str] = &[
-    "theory", "adapters", "spectra", "run", "scan", "merge", "bench",
+    "theory",
+    "adapters",
+    "spectra",
+    "run",
+    "scan",
+    "merge",
+    "bench",
+    "transport",
 ];
 
 fn src_dir() -> PathBuf {

@@ -22,6 +22,7 @@ mod example_scene;
 mod extremes;
 mod faults;
 mod figures;
+mod finite_k;
 mod folder_guard;
 mod golden;
 #[cfg(feature = "gpu")]

@@ -1,0 +1,185 @@
+//! From the correlations of independent replicas to transport at finite k (docs/finite-k.md
+//! §3–4): the rates of [`super::estimators`] on the replicas' mean correlations, converted to
+//! ν(k), the heat mode's diffusivity and the sound modes with the measured clock, each with a
+//! jackknife standard error over the replicas (every replica left out in turn: the spread of a
+//! nonlinear fit of a mean is what it measures, and the replicas are independent by seed).
+//!
+//! Units: the correlator's lags are in cpp; a rate per cpp times ω, the measured cpp per unit
+//! of the rescaled time (T = T0 = 1, d = m = 1), is a rate per unit time. In the rescaled
+//! cooling state the rescaled transverse current grows at s⊥ = ζ/2 − νk² (docs/finite-k.md
+//! §2), so ν = (Γ⊥ + ζ/2)/k² with Γ⊥ its measured decay rate and ζ = ω·R, R the measured
+//! cooling rate per cpp (0 in the elastic gas).
+
+use super::correlator::Correlations;
+use super::estimators::{exponential_rate, integral_rate, longitudinal_modes, Window};
+
+/// How the rates are fitted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// The sampling interval Δ in cpp (the correlator's lag unit).
+    pub dt: f64,
+    /// The exponential and matrix fits' window (`from` in cpp).
+    pub window: Window,
+    /// Where the integral estimator's trapezoid ends (r first at or below this).
+    pub integral_floor: f64,
+}
+
+/// The measured clock of one replica.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clock {
+    /// cpp per unit of the rescaled time (the collision frequency per particle at T0).
+    pub omega: f64,
+    /// −d ln T/d(cpp) over the measurement (0 in the elastic gas).
+    pub cooling_rate: f64,
+}
+
+/// What one replica measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplicaRun {
+    /// Its correlations.
+    pub correlations: Correlations,
+    /// Its clock.
+    pub clock: Clock,
+}
+
+/// A value with its jackknife standard error over `replicas` replicas (`se` is `None` with one
+/// replica; a 95% interval is value ± t₀.₉₇₅(replicas − 1)·se).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// The estimate from the mean of all replicas.
+    pub value: f64,
+    /// Jackknife standard error.
+    pub se: Option<f64>,
+    /// Replicas.
+    pub replicas: usize,
+}
+
+/// The transport of one |n|² group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroupResult {
+    /// |n|².
+    pub k2: i64,
+    /// |k| = 2π|n|/L (1/d).
+    pub k: f64,
+    /// ±k pairs averaged.
+    pub modes: usize,
+    /// C⊥(k, 0)/N (1 at equipartition).
+    pub c_perp0: Option<Estimate>,
+    /// C_ρρ(k, 0)/N = S(k).
+    pub structure_factor: Option<Estimate>,
+    /// Decay rate of C⊥ per cpp, exponential estimator.
+    pub shear_rate_cpp: Option<Estimate>,
+    /// ν(k) from the exponential estimator (d²/unit time).
+    pub nu: Option<Estimate>,
+    /// ν(k) from the integral (memory-function) estimator.
+    pub nu_integral: Option<Estimate>,
+    /// Heat mode decay rate per cpp (matrix estimator).
+    pub heat_rate_cpp: Option<Estimate>,
+    /// Heat mode diffusivity Γ_h/k² per unit time (with the cooling terms of the granular case
+    /// inside: docs/finite-k.md §4).
+    pub heat_diffusivity: Option<Estimate>,
+    /// Sound damping per cpp.
+    pub sound_damping_cpp: Option<Estimate>,
+    /// Sound speed ω_s/k (units of the thermal speed √(T0/m)).
+    pub sound_speed: Option<Estimate>,
+}
+
+/// The transport of every group, and the clock.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Analysis {
+    /// Per |n|² group.
+    pub groups: Vec<GroupResult>,
+    /// ω (mean over replicas, with its jackknife error).
+    pub omega: Estimate,
+    /// The cooling rate per cpp.
+    pub cooling_rate: Estimate,
+}
+
+/// The mean of the replicas `runs` (correlations and clock).
+fn pooled(runs: &[&ReplicaRun]) -> Option<(Correlations, Clock)> {
+    let c: Vec<Correlations> = runs.iter().map(|r| r.correlations.clone()).collect();
+    let n = runs.len() as f64;
+    Some((
+        Correlations::mean(&c)?,
+        Clock {
+            omega: runs.iter().map(|r| r.clock.omega).sum::<f64>() / n,
+            cooling_rate: runs.iter().map(|r| r.clock.cooling_rate).sum::<f64>() / n,
+        },
+    ))
+}
+
+/// Jackknife of `f` over the pooled sets: `sets[0]` all replicas, `sets[1..]` each one left out.
+fn jackknife(
+    sets: &[(Correlations, Clock)],
+    f: &dyn Fn(&Correlations, &Clock) -> Option<f64>,
+) -> Option<Estimate> {
+    let value = f(&sets[0].0, &sets[0].1)?;
+    let replicas = if sets.len() == 1 { 1 } else { sets.len() - 1 };
+    let se = if replicas < 2 {
+        None
+    } else {
+        let loo: Option<Vec<f64>> = sets[1..].iter().map(|(c, k)| f(c, k)).collect();
+        loo.map(|v| {
+            let r = v.len() as f64;
+            let m = v.iter().sum::<f64>() / r;
+            ((r - 1.0) / r * v.iter().map(|x| (x - m).powi(2)).sum::<f64>()).sqrt()
+        })
+    };
+    Some(Estimate {
+        value,
+        se,
+        replicas,
+    })
+}
+
+/// The transport at every group of the replicas `runs` in a box of side `box_length`; `None`
+/// without replicas or with replicas of different modes.
+pub fn analyse(runs: &[ReplicaRun], settings: &Settings, box_length: f64) -> Option<Analysis> {
+    let all: Vec<&ReplicaRun> = runs.iter().collect();
+    let mut sets = vec![pooled(&all)?];
+    if runs.len() > 1 {
+        for i in 0..runs.len() {
+            let rest: Vec<&ReplicaRun> = all
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, r)| *r)
+                .collect();
+            sets.push(pooled(&rest)?);
+        }
+    }
+    let first = &sets[0].0;
+    let s = *settings;
+    let groups = (0..first.k2.len())
+        .map(|g| {
+            let k = 2.0 * std::f64::consts::PI * (first.k2[g] as f64).sqrt() / box_length;
+            let shear = move |c: &Correlations| exponential_rate(s.dt, &c.perp[g], s.window);
+            let integral = move |c: &Correlations| {
+                integral_rate(s.dt, &c.perp[g], s.integral_floor, shear(c)?.rate)
+            };
+            let long = move |c: &Correlations| longitudinal_modes(s.dt, &c.long[g], s.window);
+            let est = |f: &dyn Fn(&Correlations, &Clock) -> Option<f64>| jackknife(&sets, f);
+            GroupResult {
+                k2: first.k2[g],
+                k,
+                modes: first.modes[g],
+                c_perp0: est(&|c, _| c.perp[g].first().copied()),
+                structure_factor: est(&|c, _| c.long[g].first().map(|b| b[0][0])),
+                shear_rate_cpp: est(&|c, _| Some(shear(c)?.rate)),
+                nu: est(&|c, t| Some(t.omega * (shear(c)?.rate + 0.5 * t.cooling_rate) / (k * k))),
+                nu_integral: est(&|c, t| {
+                    Some(t.omega * (integral(c)? + 0.5 * t.cooling_rate) / (k * k))
+                }),
+                heat_rate_cpp: est(&|c, _| Some(long(c).heat?.rate)),
+                heat_diffusivity: est(&|c, t| Some(t.omega * long(c).heat?.rate / (k * k))),
+                sound_damping_cpp: est(&|c, _| Some(long(c).sound_damping?.rate)),
+                sound_speed: est(&|c, t| Some(t.omega * long(c).sound_frequency?.rate / k)),
+            }
+        })
+        .collect();
+    Some(Analysis {
+        groups,
+        omega: jackknife(&sets, &|_, t| Some(t.omega))?,
+        cooling_rate: jackknife(&sets, &|_, t| Some(t.cooling_rate))?,
+    })
+}

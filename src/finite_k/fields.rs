@@ -1,0 +1,183 @@
+//! The conserved densities of a hard-sphere gas at the box's lowest wave vectors, from the
+//! particles: ρ(k) = Σ_j e^{ik·x_j}, j(k) = Σ_j w_j e^{ik·x_j} split into its longitudinal part
+//! j∥ = j·k̂ and its transverse part j⊥ = j − j∥k̂, and ε(k) = Σ_j (½w_j² − 3/2) e^{ik·x_j}, with
+//! w = u/√T the velocities in units of the state's thermal speed (the paper's rescaling made
+//! exact at every sample). Modes are grouped by |n|² (k = 2πn/L): |n|² = 1, 2, 3 hold 6, 12, 8
+//! wave vectors, i.e. 3, 6, 4 ±k pairs.
+//!
+//! The sums reuse the spectra's phase tables ([`crate::spectra::direct::amplitudes`]): one pass
+//! for ρ and j, one for ε (a state whose x-velocity is ½w² − 3/2). [`naive_fields`] is the slow
+//! control, sin and cos per particle and mode.
+
+use glam::DVec3;
+use rustfft::num_complex::Complex64;
+
+use crate::spectra::direct::PREFACTOR;
+use crate::spectra::modes::{self, Mode};
+use crate::state::ParticleState;
+
+/// The largest |n|² a measurement takes: 9 (shell 3 of the spectra). Beyond it kλ passes 1 in
+/// every box of interest, where hydrodynamics is not what is measured.
+pub const MAX_K2: i64 = 9;
+
+/// The wave vectors measured: every half-space mode with |n|² in `k2` (each stands for its −k).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeSet {
+    /// The |n|² of each group, ascending, every one with at least one mode.
+    pub k2: Vec<i64>,
+    /// The half-space modes, in the order of the spectra's `half_modes(shells)`, those kept.
+    pub modes: Vec<Mode>,
+    /// The group (index into `k2`) of each kept mode.
+    pub group: Vec<usize>,
+    /// Where each kept mode sits among the spectra's half-space modes of `shells` shells.
+    index: Vec<usize>,
+    /// Spectra shells covering |n|² ≤ max k2.
+    shells: usize,
+}
+
+impl ModeSet {
+    /// Every |n|² from 1 to `k2_max` that has modes (|n|² = 7 has none). `Err`: the reason, for
+    /// the option that set it.
+    pub fn up_to(k2_max: i64) -> Result<Self, String> {
+        if !(1..=MAX_K2).contains(&k2_max) {
+            return Err(format!(
+                "{k2_max} is outside 1..={MAX_K2} (|n|^2 of the lowest wave vectors)"
+            ));
+        }
+        let shells = (1..).find(|s: &i64| s * s >= k2_max).unwrap_or(1) as usize;
+        let half = modes::half_modes(shells);
+        let mut k2: Vec<i64> = Vec::new();
+        let (mut kept, mut group, mut index) = (Vec::new(), Vec::new(), Vec::new());
+        for q in 1..=k2_max {
+            let before = kept.len();
+            for (i, &m) in half.iter().enumerate() {
+                if modes::norm2(m) == q {
+                    kept.push(m);
+                    group.push(k2.len());
+                    index.push(i);
+                }
+            }
+            if kept.len() > before {
+                k2.push(q);
+            }
+        }
+        Ok(Self {
+            k2,
+            modes: kept,
+            group,
+            index,
+            shells,
+        })
+    }
+
+    /// Modes (±k pairs) in group `g`.
+    pub fn modes_in(&self, g: usize) -> usize {
+        self.group.iter().filter(|&&x| x == g).count()
+    }
+
+    /// |k| of group `g` in a box of side `l` (units of 1/d).
+    pub fn k(&self, g: usize, l: f64) -> f64 {
+        2.0 * std::f64::consts::PI * (self.k2[g] as f64).sqrt() / l
+    }
+}
+
+/// The densities of one half-space mode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModeField {
+    /// ρ(k) = Σ e^{ik·x}.
+    pub rho: Complex64,
+    /// ε(k) = Σ (½w² − 3/2) e^{ik·x}.
+    pub energy: Complex64,
+    /// j∥(k) = j(k)·k̂.
+    pub j_long: Complex64,
+    /// j⊥(k) = j(k) − j∥k̂ (x, y, z).
+    pub j_perp: [Complex64; 3],
+}
+
+/// The thermal speed the velocities are measured in: √T of the state (T relative to the mean
+/// flow, as [`ParticleState::temperature`]); `Err` for a state without thermal motion.
+fn thermal_speed(state: &ParticleState) -> Result<f64, String> {
+    let t = state.temperature();
+    if !(t.is_finite() && t > 0.0) {
+        return Err(format!(
+            "the state's temperature is {t}: no thermal speed to scale by"
+        ));
+    }
+    Ok(t.sqrt())
+}
+
+/// Split j into j∥ and j⊥ along the mode's unit vector.
+fn project(m: Mode, rho: Complex64, energy: Complex64, j: [Complex64; 3]) -> ModeField {
+    let khat = DVec3::new(m[0] as f64, m[1] as f64, m[2] as f64).normalize();
+    let kh = [khat.x, khat.y, khat.z];
+    let j_long = j[0] * kh[0] + j[1] * kh[1] + j[2] * kh[2];
+    ModeField {
+        rho,
+        energy,
+        j_long,
+        j_perp: [0, 1, 2].map(|a| j[a] - j_long * kh[a]),
+    }
+}
+
+/// The densities of every mode of `set` in `state` (phase tables, exact to round-off).
+pub fn fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeField>, String> {
+    let c = thermal_speed(state)?;
+    let scaled = ParticleState {
+        box_length: state.box_length,
+        positions: state.positions.clone(),
+        velocities: state.velocities.iter().map(|u| *u / c).collect(),
+    };
+    let method = crate::spectra::Method::Direct;
+    let a = crate::spectra::amplitudes(&scaled, set.shells, method).map_err(|e| e.to_string())?;
+    // The ε pass: same positions, the thermal energy ½w² − 3/2 as the x-velocity.
+    let thermal = ParticleState {
+        velocities: scaled
+            .velocities
+            .iter()
+            .map(|w| DVec3::new(0.5 * w.length_squared() - 1.5, 0.0, 0.0))
+            .collect(),
+        ..scaled
+    };
+    let b = crate::spectra::amplitudes(&thermal, set.shells, method).map_err(|e| e.to_string())?;
+    // The spectra carry the paper's 1/(2π); these sums are plain.
+    let plain = 1.0 / PREFACTOR;
+    Ok(set
+        .modes
+        .iter()
+        .zip(&set.index)
+        .map(|(&m, &i)| {
+            project(
+                m,
+                a.rho[i] * plain,
+                b.p[i][0] * plain,
+                a.p[i].map(|z| z * plain),
+            )
+        })
+        .collect())
+}
+
+/// The slow control of [`fields`]: sin and cos of k·x for every particle and mode, serial.
+pub fn naive_fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeField>, String> {
+    let c = thermal_speed(state)?;
+    let two_pi_over_l = 2.0 * std::f64::consts::PI / state.box_length;
+    Ok(set
+        .modes
+        .iter()
+        .map(|&m| {
+            let zero = Complex64::new(0.0, 0.0);
+            let (mut rho, mut energy, mut j) = (zero, zero, [zero; 3]);
+            for (x, u) in state.positions.iter().zip(&state.velocities) {
+                let kx =
+                    two_pi_over_l * (m[0] as f64 * x.x + m[1] as f64 * x.y + m[2] as f64 * x.z);
+                let phase = Complex64::new(kx.cos(), kx.sin());
+                let w = *u / c;
+                rho += phase;
+                energy += phase * (0.5 * w.length_squared() - 1.5);
+                j[0] += phase * w.x;
+                j[1] += phase * w.y;
+                j[2] += phase * w.z;
+            }
+            project(m, rho, energy, j)
+        })
+        .collect())
+}

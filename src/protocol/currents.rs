@@ -1,0 +1,114 @@
+//! The observer of transport at finite k (docs/finite-k.md): at its own cadence (every Δ cpp,
+//! finer than the regular samples) it takes the mode densities of the state ([`fields`]) into a
+//! [`Correlator`], and keeps the clock the rates are converted with: the rescaled time
+//! τ = ∫√(T/T0) dt (the time of the rescaled state, which is the physical time in an elastic
+//! gas) and ln T, whose slope against cpp is the cooling rate. Samples before `from_cpp` (the
+//! gas settling into its equilibrium or its HCS) are left out.
+//!
+//! What it measured is handed at the run's end ([`Observer::finish`]) to a [`Sink`] the caller
+//! holds, so the command reads the correlations back without downcasting the observer.
+
+use std::sync::{Arc, Mutex};
+
+use super::{Observer, Sample};
+use crate::finite_k::analysis::{Clock, ReplicaRun};
+use crate::finite_k::correlator::Correlator;
+use crate::finite_k::fields::{fields, ModeSet};
+
+/// What the observer has measured so far, readable by whoever made it.
+pub type Sink = Arc<Mutex<Option<ReplicaRun>>>;
+
+/// The currents observer of one replica.
+pub struct CurrentsObserver {
+    set: ModeSet,
+    every: f64,
+    lags: usize,
+    from_cpp: f64,
+    correlator: Option<Correlator>,
+    /// (cpp, τ, ln T) of the samples taken.
+    clock: Vec<(f64, f64, f64)>,
+    /// (physical time, T) of the previous sample, for the step of τ.
+    last: Option<(f64, f64)>,
+    tau: f64,
+    sink: Sink,
+}
+
+impl CurrentsObserver {
+    /// Sample the modes `set` every `every` cpp from `from_cpp` on, correlating lags
+    /// 0..=`lags`; the results go to `sink`.
+    pub fn new(set: ModeSet, every: f64, lags: usize, from_cpp: f64, sink: Sink) -> Self {
+        Self {
+            set,
+            every,
+            lags,
+            from_cpp,
+            correlator: None,
+            clock: Vec::new(),
+            last: None,
+            tau: 0.0,
+            sink,
+        }
+    }
+
+    /// The clock of the samples so far: ω = Δcpp/Δτ and the least-squares cooling rate.
+    fn measured_clock(&self) -> Option<Clock> {
+        let (first, last) = (self.clock.first()?, self.clock.last()?);
+        let omega = (last.0 - first.0) / (last.1 - first.1);
+        let cpp: Vec<f64> = self.clock.iter().map(|c| c.0).collect();
+        let ln_t: Vec<f64> = self.clock.iter().map(|c| c.2).collect();
+        let (slope, _) = crate::growth_fit::slope(&cpp, &ln_t)?;
+        omega.is_finite().then_some(Clock {
+            omega,
+            cooling_rate: -slope,
+        })
+    }
+}
+
+impl Observer for CurrentsObserver {
+    fn name(&self) -> &str {
+        "currents"
+    }
+
+    fn cadence(&self) -> Option<f64> {
+        Some(self.every)
+    }
+
+    fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
+        // τ advances by √T dt, with T the geometric mean of the step's ends (exact for the
+        // exponential cooling between two samples up to O(Δ²)).
+        if let Some((t0, temp0)) = self.last {
+            self.tau += (sample.time - t0) * (temp0 * sample.temperature).sqrt().sqrt();
+        }
+        self.last = Some((sample.time, sample.temperature));
+        if sample.cpp + 1e-9 < self.from_cpp {
+            return Ok(Vec::new());
+        }
+        let now = fields(sample.state, &self.set)?;
+        let correlator = self
+            .correlator
+            .get_or_insert_with(|| Correlator::new(self.set.clone(), sample.state.n(), self.lags));
+        correlator.push(now);
+        self.clock
+            .push((sample.cpp, self.tau, sample.ln_temperature));
+        Ok(Vec::new())
+    }
+
+    fn finish(
+        &mut self,
+        _state: &crate::state::ParticleState,
+        _record: &super::RunRecord,
+    ) -> Result<Vec<(String, serde_json::Value)>, String> {
+        let (Some(c), Some(clock)) = (&self.correlator, self.measured_clock()) else {
+            return Err(format!(
+                "no samples after cpp {} to correlate: the run ended before it",
+                self.from_cpp
+            ));
+        };
+        let samples = c.samples();
+        *self.sink.lock().map_err(|e| e.to_string())? = Some(ReplicaRun {
+            correlations: c.correlations(),
+            clock,
+        });
+        Ok(vec![("currents_samples".to_string(), samples.into())])
+    }
+}

@@ -1,0 +1,302 @@
+//! Transport at finite k (docs/finite-k.md): the mode densities by phase tables against the
+//! naive sums, the correlator and estimators on synthetic linear processes whose rates are known,
+//! equipartition in a short elastic run, the measured-input theory against the plain one, and
+//! `transport`'s refusals. The long physical validations are `#[ignore = "validation: …"]`
+//! (docs/finite-k.md §7 records their last results).
+
+use granhcs_gpu::cli::transport::{measure, TransportArgs};
+use granhcs_gpu::finite_k::correlator::Correlator;
+use granhcs_gpu::finite_k::estimators::{
+    exponential_rate, integral_rate, longitudinal_modes, Window,
+};
+use granhcs_gpu::finite_k::fields::{fields, naive_fields, ModeField, ModeSet};
+use granhcs_gpu::theory::measured_transport::{
+    evaluate_measured_transport, heat_combination, MeasuredInputs,
+};
+use granhcs_gpu::theory::{evaluate, haff, measured::ZetaScope, Sonine};
+use rand::{Rng, SeedableRng};
+use rustfft::num_complex::Complex64;
+
+#[test]
+fn the_mode_densities_by_phase_tables_equal_the_naive_sums() {
+    let mut state = granhcs_gpu::state::initial_state(300, 0.1, 1.0, 7).unwrap();
+    // A mean flow and a non-unit temperature: the fields are in the state's thermal units.
+    for v in &mut state.velocities {
+        *v = *v * 1.7 + glam::DVec3::new(0.2, 0.0, 0.0);
+    }
+    let set = ModeSet::up_to(9).unwrap();
+    assert_eq!(
+        set.k2,
+        vec![1, 2, 3, 4, 5, 6, 8, 9],
+        "|n|^2 = 7 has no mode"
+    );
+    assert_eq!(
+        (0..3).map(|g| set.modes_in(g)).collect::<Vec<_>>(),
+        vec![3, 6, 4],
+        "the ±k pairs of |n|^2 = 1, 2, 3"
+    );
+    let fast = fields(&state, &set).unwrap();
+    let slow = naive_fields(&state, &set).unwrap();
+    // Round-off of N = 300 terms of order 1 each: 1e-10 is far above it, far below any error.
+    let close = |a: Complex64, b: Complex64| (a - b).norm() < 1e-10 * (1.0 + b.norm());
+    for (m, (f, s)) in fast.iter().zip(&slow).enumerate() {
+        assert!(close(f.rho, s.rho), "rho of mode {m}");
+        assert!(close(f.energy, s.energy), "energy of mode {m}");
+        assert!(close(f.j_long, s.j_long), "j_long of mode {m}");
+        for c in 0..3 {
+            assert!(close(f.j_perp[c], s.j_perp[c]), "j_perp of mode {m}");
+        }
+        // j⊥ is transverse.
+        let k = set.modes[m];
+        let dot: Complex64 = (0..3).map(|c| f.j_perp[c] * k[c] as f64).sum();
+        assert!(dot.norm() < 1e-9, "j_perp·k = {dot} for mode {m}");
+    }
+}
+
+/// One standard normal deviate (Box–Muller).
+fn normal(rng: &mut impl Rng) -> f64 {
+    let (u, v): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());
+    (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+}
+
+/// A stationary linear process x(t + Δ) = A x(t) + noise with C(0) = I, for A = exp(MΔ) of the
+/// normal matrix M = diag(−Γ_h) ⊕ [[−Γ_s, −ω], [ω, −Γ_s]] (one real mode and a damped pair),
+/// and an independent transverse pair decaying at Γ⊥: `samples` samples of `modes` modes.
+fn synthetic(
+    modes: usize,
+    samples: usize,
+    dt: f64,
+    (g_perp, g_heat, g_sound, w): (f64, f64, f64, f64),
+    seed: u64,
+) -> Correlator {
+    let set = ModeSet::up_to(1).unwrap();
+    assert_eq!(set.modes.len(), 3);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut corr = Correlator::new(set, 1, 60);
+    let (ap, ah, asd) = (
+        (-g_perp * dt).exp(),
+        (-g_heat * dt).exp(),
+        (-g_sound * dt).exp(),
+    );
+    let (c, s) = ((w * dt).cos(), (w * dt).sin());
+    // Each mode: real and imaginary parts run the same real process independently.
+    let mut x = vec![[[0.0f64; 5]; 2]; modes];
+    for _ in 0..samples {
+        for m in x.iter_mut() {
+            for part in m.iter_mut() {
+                let z: Vec<f64> = (0..5).map(|_| normal(&mut rng)).collect();
+                let [p1, p2, h, s1, s2] = *part;
+                // C(0) = I is kept by noise of variance 1 − a² (A is a contraction: normal M).
+                part[0] = ap * p1 + (1.0 - ap * ap).sqrt() * z[0];
+                part[1] = ap * p2 + (1.0 - ap * ap).sqrt() * z[1];
+                part[2] = ah * h + (1.0 - ah * ah).sqrt() * z[2];
+                part[3] = asd * (c * s1 - s * s2) + (1.0 - asd * asd).sqrt() * z[3];
+                part[4] = asd * (s * s1 + c * s2) + (1.0 - asd * asd).sqrt() * z[4];
+            }
+        }
+        let fields: Vec<ModeField> = (0..3)
+            .map(|m| {
+                let z = |i: usize| Complex64::new(x[m][0][i], x[m][1][i]);
+                ModeField {
+                    rho: z(2),
+                    energy: z(3),
+                    // The correlator correlates i·j∥: give j∥ = −i·x so that i·j∥ = x.
+                    j_long: Complex64::new(0.0, -1.0) * z(4),
+                    j_perp: [z(0), z(1), Complex64::new(0.0, 0.0)],
+                }
+            })
+            .collect();
+        corr.push(fields);
+    }
+    corr
+}
+
+#[test]
+fn the_correlator_and_estimators_recover_the_rates_of_a_known_linear_process() {
+    // Γ⊥ = 0.3, Γ_h = 0.25, sound −0.2 ± 0.5i per unit time, sampled every 0.25 over 40 000
+    // samples of 3 modes (re and im parts apart). Expected scatter: C(t)/C(0) over T = 10⁴ with
+    // 2·3·2 = 12 independent transverse series has a standard error ≈ √(1/(12ΓT)) ≈ 0.005, so the
+    // slope of ln r over the window t ∈ [1, ln(1/0.15)/Γ ≈ 6.3] is good to ≈ (0.005/0.15)/5 ≈
+    // 0.007, 2% of Γ⊥. The tolerance, 8%, is four such errors.
+    let dt = 0.25;
+    let corr = synthetic(3, 40_000, dt, (0.3, 0.25, 0.2, 0.5), 11);
+    let c = corr.correlations();
+    let w = Window {
+        from: 1.0,
+        floor: 0.15,
+    };
+    let perp = exponential_rate(dt, &c.perp[0], w).unwrap();
+    assert!((perp.rate / 0.3 - 1.0).abs() < 0.08, "{perp:?}");
+    // For a single exponential the integral route agrees; its trapezoid bias (ΓΔ)²/12 is 0.05%.
+    let int = integral_rate(dt, &c.perp[0], 0.05, perp.rate).unwrap();
+    assert!((int / 0.3 - 1.0).abs() < 0.08, "{int}");
+    // C⊥(0) = ⟨|z|²⟩ = 2 per polarisation (unit variance of the real and the imaginary part,
+    // N = 1), known to ≈ 1/√(12·ΓT) ≈ 0.5%: 5% is ten such errors.
+    assert!((c.perp[0][0] / 2.0 - 1.0).abs() < 0.05, "{}", c.perp[0][0]);
+    let long = longitudinal_modes(dt, &c.long[0], w);
+    let (h, g, f) = (
+        long.heat.unwrap().rate,
+        long.sound_damping.unwrap().rate,
+        long.sound_frequency.unwrap().rate,
+    );
+    // The same scatter argument with 6 series per variable: about 3% each; 12% is four.
+    assert!((h / 0.25 - 1.0).abs() < 0.12, "heat {h}");
+    assert!((g / 0.2 - 1.0).abs() < 0.12, "sound damping {g}");
+    assert!((f / 0.5 - 1.0).abs() < 0.12, "sound frequency {f}");
+}
+
+fn small_elastic(out: Option<std::path::PathBuf>) -> TransportArgs {
+    TransportArgs {
+        e: 1.0,
+        phi: 0.1,
+        l_over_d: Some(10.0),
+        n: None,
+        replicas: 4,
+        seed: 3,
+        cpp: 400.0,
+        melt_cpp: 10.0,
+        from_cpp: 20.0,
+        sample_dt: 0.25,
+        max_lag: 10.0,
+        k2_max: 3,
+        fit_from: 1.0,
+        fit_floor: 0.15,
+        integral_floor: 0.05,
+        out,
+        force: false,
+    }
+}
+
+#[test]
+fn equal_time_correlations_of_the_elastic_gas_are_at_equipartition() {
+    // In equilibrium the velocities of different particles are uncorrelated with each other and
+    // with the positions, so per particle ⟨|j⊥|²⟩/2N = ⟨|i j∥|²⟩/N = T/m = 1 (w in thermal
+    // units) and ⟨|ε|²⟩/N = Var(½w²) = 3/2 for a Maxwellian; the constraint of fixed total
+    // momentum and energy moves these by O(1/N) = 0.5% at N = 191. Tolerance: four jackknife
+    // standard errors over the 4 replicas plus that 1/N, with the errors checked to be small
+    // (under 5%) so the test can fail.
+    let out = crate::common::scratch("finite_k_equipartition");
+    let o = measure(&small_elastic(Some(out.clone())), &mut |_| {}).unwrap();
+    let n = o.scene.particles() as f64;
+    assert_eq!(o.runs.len(), 4);
+    for (g, gr) in o.analysis.groups.iter().enumerate() {
+        let c = gr.c_perp0.unwrap();
+        let se = c.se.unwrap();
+        assert!(se < 0.05, "group {g}: se {se}");
+        assert!((c.value - 1.0).abs() < 4.0 * se + 1.0 / n, "C⊥(0) = {c:?}");
+        let runs: Vec<_> = o.runs.iter().map(|r| r.correlations.clone()).collect();
+        let mean = granhcs_gpu::finite_k::correlator::Correlations::mean(&runs).unwrap();
+        let b = mean.long[g][0];
+        // Same tolerance argument; the replicas' spread of the mean gives the error here.
+        let spread = |f: &dyn Fn(&[[f64; 3]; 3]) -> f64, want: f64| {
+            let v: Vec<f64> = runs.iter().map(|r| f(&r.long[g][0])).collect();
+            let m = v.iter().sum::<f64>() / 4.0;
+            let se = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / 12.0).sqrt();
+            assert!(se < 0.05 * want, "group {g}: se {se}");
+            assert!(
+                (f(&b) - want).abs() < 4.0 * se + want / n,
+                "group {g}: {} vs {want}",
+                f(&b)
+            );
+        };
+        spread(&|b| b[1][1], 1.5);
+        spread(&|b| b[2][2], 1.0);
+    }
+    // The files: transport.json with its keys, correlations.csv with every replica and the mean.
+    let json = crate::common::read_json(&out.join("transport.json"));
+    for key in [
+        "command",
+        "scene",
+        "settings",
+        "omega",
+        "cooling_rate",
+        "groups",
+        "git_rev",
+    ] {
+        assert!(json.get(key).is_some(), "transport.json lacks {key}");
+    }
+    let g0 = &json["groups"][0];
+    for key in [
+        "k",
+        "k_lambda",
+        "nu",
+        "nu_integral",
+        "heat_diffusivity",
+        "sound_speed",
+        "theory",
+    ] {
+        assert!(g0.get(key).is_some(), "groups[0] lacks {key}");
+    }
+    let csv = std::fs::read_to_string(out.join("correlations.csv")).unwrap();
+    let replicas: std::collections::BTreeSet<&str> = csv
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').next())
+        .collect();
+    assert_eq!(
+        replicas,
+        ["0", "1", "2", "3", "mean"].into_iter().collect(),
+        "replica column"
+    );
+}
+
+#[test]
+fn measured_inputs_equal_to_enskogs_give_the_plain_theory_exactly() {
+    // Issue 26 item 2's test: the measured-input theory with the theory's own ζ, η* and
+    // κ*C_p − μ* is the plain theory, bit for bit.
+    for &(e, phi) in &[(0.25, 0.05), (0.25, 0.15), (0.4, 0.1), (0.9, 0.3)] {
+        for sonine in Sonine::ALL {
+            let plain = evaluate(e, phi, sonine);
+            let inputs = MeasuredInputs {
+                cooling_rate: Some(haff::haff_rate(e)),
+                eta: Some(plain.transport.eta),
+                heat: Some(heat_combination(&plain)),
+            };
+            let m = evaluate_measured_transport(e, phi, sonine, inputs, ZetaScope::Everywhere);
+            assert_eq!(m.l_vortex, plain.l_vortex, "{e} {phi} {sonine:?}");
+            assert_eq!(m.l_cluster, plain.l_cluster, "{e} {phi} {sonine:?}");
+            assert_eq!(m.transport, plain.transport, "{e} {phi} {sonine:?}");
+            // And a measured η* four times Enskog's doubles L_vortex (L ∝ √η*), L_cluster kept.
+            let f = evaluate_measured_transport(
+                e,
+                phi,
+                sonine,
+                MeasuredInputs {
+                    eta: Some(4.0 * plain.transport.eta),
+                    ..inputs
+                },
+                ZetaScope::Everywhere,
+            );
+            let ratio = f.l_vortex.unwrap() / plain.l_vortex.unwrap();
+            assert!((ratio - 2.0).abs() < 1e-12, "{ratio}");
+            assert_eq!(f.l_cluster, plain.l_cluster);
+        }
+    }
+}
+
+#[test]
+fn transport_refuses_bad_input_in_one_line_naming_the_option() {
+    let run = |args: &[&str]| {
+        crate::common::bin()
+            .arg("transport")
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    crate::common::assert_refused(&run(&["--replicas", "1"]), "--replicas", "at least 2");
+    crate::common::assert_refused(&run(&["--k2-max", "10"]), "--k2-max", "outside 1..=9");
+    crate::common::assert_refused(&run(&["--cpp", "100"]), "--cpp", "ten times --max-lag");
+    crate::common::assert_refused(
+        &run(&["--sample-dt", "1e-9"]),
+        "--sample-dt",
+        "one collision",
+    );
+    crate::common::assert_refused(&run(&["--max-lag", "0.5"]), "--max-lag", "4 to 100000");
+    crate::common::assert_refused(&run(&["--fit-floor", "1.5"]), "--fit-floor", "(0, 1)");
+    crate::common::assert_refused(&run(&["--e", "1.5"]), "--e", "");
+    // A folder with an earlier transport's files is kept unless --force.
+    let out = crate::common::scratch("finite_k_refusal");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("transport.json"), "{}").unwrap();
+    crate::common::assert_refused(&run(&["--out", out.to_str().unwrap()]), "--out", "--force");
+}

@@ -300,3 +300,110 @@ fn transport_refuses_bad_input_in_one_line_naming_the_option() {
     std::fs::write(out.join("transport.json"), "{}").unwrap();
     crate::common::assert_refused(&run(&["--out", out.to_str().unwrap()]), "--out", "--force");
 }
+
+/// The long elastic measurement of the validations: 8 replicas of 2000 cpp at (φ, L/d).
+fn elastic(phi: f64, l: f64, max_lag: f64, sample_dt: f64) -> granhcs_gpu::cli::transport::Outcome {
+    let args = TransportArgs {
+        phi,
+        l_over_d: Some(l),
+        replicas: 8,
+        seed: 1,
+        cpp: 2000.0,
+        from_cpp: 50.0,
+        max_lag,
+        sample_dt,
+        ..small_elastic(None)
+    };
+    measure(&args, &mut |line| eprintln!("{line}")).unwrap()
+}
+
+/// The 95% half-width of an estimate (jackknife se times t at replicas − 1 dof).
+fn half95(e: &granhcs_gpu::finite_k::analysis::Estimate) -> f64 {
+    granhcs_gpu::scan::growth::student_t95(e.replicas - 1) * e.se.unwrap()
+}
+
+#[test]
+#[ignore = "validation: nu(k) at the lowest k of an L = 40 d box at phi = 0.05 against Enskog, and two halves of the replicas against each other (about 5 min on 2 idle cores); last results in docs/finite-k.md §7"]
+fn validation_nu_at_small_k_is_enskogs_at_phi_005() {
+    // Expected: ν_E = η*η₀/n of `theory` at e = 1 (docs/theory.md §8, the e → 1 forms), 1.984 at
+    // φ = 0.05. At the lowest k of L = 40 d, kλ = 0.33; the k-dependence measured at |n|² = 2, 3
+    // of the same box (−2.5%, −6.4% at kλ = 0.46, 0.57, i.e. about −0.2(kλ)²) puts ν(k₁) about
+    // 2% below ν(0), inside the ±5% 95% interval of 8 replicas: Enskog must lie in that interval.
+    // The dilute gas is where Enskog is exact to O(φ) and MD agrees (AGW70), so a miss is the
+    // instrument's.
+    let o = elastic(0.05, 40.0, 30.0, 0.25);
+    let enskog = evaluate(1.0, 0.05, Sonine::Standard).hydro();
+    let nu_e = enskog.eta / enskog.n;
+    let g1 = &o.analysis.groups[0];
+    let nu = g1.nu.unwrap();
+    let h = half95(&nu);
+    eprintln!(
+        "phi 0.05 L 40: nu(k1) = {} ± {h} (95%), Enskog {nu_e}",
+        nu.value
+    );
+    assert!(h < 0.1 * nu_e, "the interval is too wide to test: ±{h}");
+    assert!(
+        (nu.value - nu_e).abs() < h,
+        "nu(k1) {} ± {h} vs Enskog {nu_e}",
+        nu.value
+    );
+    // The replicas a value is fitted on are not those it is tested on: ν from replicas 0–3 and
+    // from 4–7 agree within their joint 95% interval (independent seeds).
+    let (a, b) = (
+        granhcs_gpu::finite_k::analysis::analyse(
+            &o.runs[..4],
+            &o.settings,
+            o.scene.l_over_d.unwrap(),
+        )
+        .unwrap(),
+        granhcs_gpu::finite_k::analysis::analyse(
+            &o.runs[4..],
+            &o.settings,
+            o.scene.l_over_d.unwrap(),
+        )
+        .unwrap(),
+    );
+    for (ga, gb) in a.groups.iter().zip(&b.groups) {
+        let (na, nb) = (ga.nu.unwrap(), gb.nu.unwrap());
+        let joint = half95(&na).hypot(half95(&nb));
+        assert!(
+            (na.value - nb.value).abs() < joint,
+            "|n|^2 = {}: {} vs {} (joint ±{joint})",
+            ga.k2,
+            na.value,
+            nb.value
+        );
+    }
+}
+
+#[test]
+#[ignore = "validation: nu(k) at phi = 0.15, L = 20 d (k lambda = 0.16) against Enskog and the literature's ratio, and the exponential and integral estimators against each other at small k (about 5 min on 2 idle cores); last results in docs/finite-k.md §7"]
+fn validation_nu_at_small_k_at_phi_015_and_the_two_estimators_agree() {
+    // Expected: MD's shear viscosity over Enskog's at φ = 0.15 (V/V₀ ≈ 4.9) is 1.00–1.05 (AGW70,
+    // unchecked: docs/finite-k.md); at kλ = 0.16 the k-dependence is under 1% (−0.2(kλ)², the
+    // φ = 0.05 box). So ν(k₁)/ν_E must lie in [0.97, 1.08] within its 95% interval. The two
+    // estimators meet as kλ → 0 (docs/finite-k.md §3): at kλ = 0.16 they must agree within their
+    // joint interval.
+    let o = elastic(0.15, 20.0, 120.0, 0.5);
+    let enskog = evaluate(1.0, 0.15, Sonine::Standard).hydro();
+    let nu_e = enskog.eta / enskog.n;
+    let g1 = &o.analysis.groups[0];
+    let (nu, int) = (g1.nu.unwrap(), g1.nu_integral.unwrap());
+    let (h, hi) = (half95(&nu), half95(&int));
+    eprintln!(
+        "phi 0.15 L 20: nu(k1) = {} ± {h}, integral {} ± {hi}, Enskog {nu_e}",
+        nu.value, int.value
+    );
+    let ratio = nu.value / nu_e;
+    assert!(
+        ratio + h / nu_e > 0.97 && ratio - h / nu_e < 1.08,
+        "ratio {ratio} ± {}",
+        h / nu_e
+    );
+    assert!(
+        (nu.value - int.value).abs() < h.hypot(hi),
+        "{} vs {}",
+        nu.value,
+        int.value
+    );
+}

@@ -130,10 +130,10 @@ pub fn propagator_eigenvalues(blocks: &[Block]) -> Option<Vec<[crate::theory::Co
 }
 
 /// The matrix estimator of the heat and sound modes on blocks sampled every `dt` (module
-/// documentation). A lag counts where G(t) has one real eigenvalue and a complex pair; the heat
-/// fit runs while the real one stays above `window.floor`, the sound fits while the pair's
-/// modulus does and its phase has not reached π (past half a period the pair meets the real
-/// axis and the phase can no longer be followed).
+/// documentation). The heat fit takes the lags where the heat eigenvalue can be named (below)
+/// while it stays above `window.floor`; the sound fits run while G(t) has a complex pair whose
+/// modulus stays above the floor and whose phase still rises (past half a period the pair meets
+/// the real axis and the phase can no longer be followed).
 pub fn longitudinal_modes(dt: f64, blocks: &[Block], window: Window) -> LongitudinalFit {
     let none = LongitudinalFit {
         heat: None,
@@ -148,28 +148,36 @@ pub fn longitudinal_modes(dt: f64, blocks: &[Block], window: Window) -> Longitud
     let mut last_phase = 0.0;
     for (l, z) in eigen.iter().enumerate().skip(1) {
         let t = l as f64 * dt;
-        let real: Vec<_> = z.iter().filter(|z| z.im == 0.0).collect();
+        let real: Vec<f64> = z.iter().filter(|z| z.im == 0.0).map(|z| z.re).collect();
         let pair = z.iter().find(|z| z.im > 0.0);
-        let (Some(h), Some(p), 1) = (real.first(), pair, real.len()) else {
-            // Three real eigenvalues: the modes cannot be told apart at this lag.
-            (heat_open, sound_open) = (heat_open && t < window.from, sound_open && t < window.from);
-            continue;
+        // The heat mode: the real eigenvalue beside a complex pair, or, where all three are
+        // real (the sound pair near half a period, both members near −|z|, split by noise), the
+        // only positive one. Elsewhere it cannot be named at this lag, which is skipped.
+        let positive: Vec<f64> = real.iter().copied().filter(|&x| x > 0.0).collect();
+        let heat_now = match (real.len(), positive.len()) {
+            (1, _) => Some(real[0]),
+            (3, 1) => Some(positive[0]),
+            _ => None,
         };
-        heat_open &= h.re > window.floor;
-        // The phase of the pair's upper member rises to π at half a period, then falls (the
-        // members have crossed): the fit stops where it stops rising.
-        let theta = p.im.atan2(p.re);
-        sound_open &= p.abs() > window.floor && theta > last_phase;
-        last_phase = theta;
-        if t < window.from - 1e-12 * dt {
-            continue;
+        if let Some(h) = heat_now {
+            heat_open &= h > window.floor;
+            if heat_open && t >= window.from - 1e-12 * dt {
+                heat.push((t, h.ln()));
+            }
         }
-        if heat_open {
-            heat.push((t, h.re.ln()));
-        }
-        if sound_open {
-            modulus.push((t, p.abs().ln()));
-            phase.push((t, -theta));
+        // The sound pair: its phase rises to π at half a period, then falls (the members have
+        // crossed the real axis): its fits stop there, or where the pair is gone.
+        match (pair, real.len()) {
+            (Some(p), 1) => {
+                let theta = p.im.atan2(p.re);
+                sound_open &= p.abs() > window.floor && theta > last_phase;
+                last_phase = theta;
+                if sound_open && t >= window.from - 1e-12 * dt {
+                    modulus.push((t, p.abs().ln()));
+                    phase.push((t, -theta));
+                }
+            }
+            _ => sound_open &= t < window.from,
         }
     }
     LongitudinalFit {

@@ -27,7 +27,7 @@ pub struct CurrentsObserver {
     correlator: Option<Correlator>,
     /// (cpp, τ, ln T) of the samples taken.
     clock: Vec<(f64, f64, f64)>,
-    /// (physical time, T) of the previous sample, for the step of τ.
+    /// (ln of the physical time, ln T) of the previous sample, for the step of τ.
     last: Option<(f64, f64)>,
     tau: f64,
     sink: Sink,
@@ -75,11 +75,17 @@ impl Observer for CurrentsObserver {
 
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
         // τ advances by √T dt, with T the geometric mean of the step's ends (exact for the
-        // exponential cooling between two samples up to O(Δ²)).
-        if let Some((t0, temp0)) = self.last {
-            self.tau += (sample.time - t0) * (temp0 * sample.temperature).sqrt().sqrt();
+        // exponential cooling between two samples up to O((ζΔt)²)). Written in logarithms: a
+        // cooling run's T leaves f64's range (the product of two such T underflowed to 0 past
+        // ln T ≈ −354, and stopped τ), and so, later, does its physical time.
+        if let Some((ln_t0, ln_temp0)) = self.last {
+            let ln_t1 = sample.ln_time;
+            if ln_t1.is_finite() {
+                let step = -(ln_t0 - ln_t1).exp_m1(); // (t1 − t0)/t1, t0 = 0 included
+                self.tau += (ln_t1 + 0.25 * (ln_temp0 + sample.ln_temperature)).exp() * step;
+            }
         }
-        self.last = Some((sample.time, sample.temperature));
+        self.last = Some((sample.ln_time, sample.ln_temperature));
         if sample.cpp + 1e-9 < self.from_cpp {
             return Ok(Vec::new());
         }

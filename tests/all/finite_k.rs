@@ -241,6 +241,39 @@ fn equal_time_correlations_of_the_elastic_gas_are_at_equipartition() {
 }
 
 #[test]
+fn the_clock_of_a_long_cooling_run_is_the_collision_frequency_at_t0() {
+    // Expected (docs/theory.md §7): in the rescaled HCS, ω = ω_E(1 − a2/16) collisions per
+    // particle per unit of the rescaled time and R = −d ln T/d cpp = haff_rate(e). Over 1500 cpp
+    // at e = 0.25 the physical T falls to e^−480, past where T_a·T_b underflows (a bug this test
+    // caught: τ stopped and ω came out 50% high). Enskog's collision frequency with
+    // Carnahan–Starling's χ and the HCS's a2 is good to a few per cent at φ = 0.1 in a box far
+    // below both critical lengths (L = 8 d against 13 and 11–14 d): 5%. MD cools more slowly
+    // than Haff's law at e = 0.25 (15–27% in a scan's stable boxes, docs/theory-measured-zeta.md;
+    // velocity correlations Enskog leaves out): R must be between 0.6 and 1.02 of Haff's.
+    let args = TransportArgs {
+        e: 0.25,
+        l_over_d: Some(8.0),
+        replicas: 2,
+        cpp: 1500.0,
+        max_lag: 5.0,
+        ..small_elastic(None)
+    };
+    let o = measure(&args, &mut |_| {}).unwrap();
+    let c = evaluate(0.25, 0.1, Sonine::Standard);
+    let omega = c.hydro().omega;
+    let (w, r) = (o.analysis.omega.value, o.analysis.cooling_rate.value);
+    assert!((w / omega - 1.0).abs() < 0.05, "omega {w} vs {omega}");
+    // MD cools more slowly than Haff's law at e = 0.25 (15–27% in a scan's stable boxes,
+    // docs/theory-measured-zeta.md; velocity correlations Enskog leaves out): R must be between
+    // 0.6 and 1.02 of Haff's.
+    let haff = haff::haff_rate(0.25);
+    assert!(
+        r > 0.6 * haff && r < 1.02 * haff,
+        "cooling {r} vs Haff {haff}"
+    );
+}
+
+#[test]
 fn measured_inputs_equal_to_enskogs_give_the_plain_theory_exactly() {
     // Issue 26 item 2's test: the measured-input theory with the theory's own ζ, η* and
     // κ*C_p − μ* is the plain theory, bit for bit.
@@ -384,7 +417,7 @@ fn validation_nu_at_small_k_at_phi_015_and_the_two_estimators_agree() {
     // φ = 0.05 box). So ν(k₁)/ν_E must lie in [0.97, 1.08] within its 95% interval. The two
     // estimators meet as kλ → 0 (docs/finite-k.md §3): at kλ = 0.16 they must agree within their
     // joint interval.
-    let o = elastic(0.15, 20.0, 120.0, 0.5);
+    let o = elastic(0.15, 20.0, 200.0, 0.5);
     let enskog = evaluate(1.0, 0.15, Sonine::Standard).hydro();
     let nu_e = enskog.eta / enskog.n;
     let g1 = &o.analysis.groups[0];

@@ -59,7 +59,7 @@ pub struct Estimate {
 pub struct GroupResult {
     /// |n|².
     pub k2: i64,
-    /// |k| = 2π|n|/L (1/d).
+    /// The wavenumber 2π|n|/L (1/d).
     pub k: f64,
     /// ±k pairs averaged.
     pub modes: usize,

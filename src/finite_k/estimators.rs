@@ -17,6 +17,8 @@
 //!   heat mode) and a complex pair (the sound modes, e^{(−Γ_s ± iω_s)t}). Their logarithms are
 //!   fitted against t as above.
 
+use std::f64::consts::PI;
+
 use glam::DMat3;
 
 use super::correlator::Block;
@@ -166,11 +168,12 @@ pub fn longitudinal_modes(dt: f64, blocks: &[Block], window: Window) -> Longitud
             }
         }
         // The sound pair: its phase rises to π at half a period, then falls (the members have
-        // crossed the real axis): its fits stop there, or where the pair is gone.
+        // crossed the real axis): its fits stop before 0.9π (near π the upper member's phase is
+        // 2π − ωt, which still rises for a lag or two), or where the pair is gone.
         match (pair, real.len()) {
             (Some(p), 1) => {
                 let theta = p.im.atan2(p.re);
-                sound_open &= p.abs() > window.floor && theta > last_phase;
+                sound_open &= p.abs() > window.floor && theta > last_phase && theta < 0.9 * PI;
                 last_phase = theta;
                 if sound_open && t >= window.from - 1e-12 * dt {
                     modulus.push((t, p.abs().ln()));

@@ -334,14 +334,20 @@ fn transport_refuses_bad_input_in_one_line_naming_the_option() {
     crate::common::assert_refused(&run(&["--out", out.to_str().unwrap()]), "--out", "--force");
 }
 
-/// The long elastic measurement of the validations: 8 replicas of 2000 cpp at (φ, L/d).
-fn elastic(phi: f64, l: f64, max_lag: f64, sample_dt: f64) -> granhcs_gpu::cli::transport::Outcome {
+/// The long elastic measurement of the validations: 8 replicas of `cpp` cpp at (φ, L/d).
+fn elastic(
+    phi: f64,
+    l: f64,
+    cpp: f64,
+    max_lag: f64,
+    sample_dt: f64,
+) -> granhcs_gpu::cli::transport::Outcome {
     let args = TransportArgs {
         phi,
         l_over_d: Some(l),
         replicas: 8,
         seed: 1,
-        cpp: 2000.0,
+        cpp,
         from_cpp: 50.0,
         max_lag,
         sample_dt,
@@ -364,7 +370,7 @@ fn validation_nu_at_small_k_is_enskogs_at_phi_005() {
     // 2% below ν(0), inside the ±5% 95% interval of 8 replicas: Enskog must lie in that interval.
     // The dilute gas is where Enskog is exact to O(φ) and MD agrees (AGW70), so a miss is the
     // instrument's.
-    let o = elastic(0.05, 40.0, 30.0, 0.25);
+    let o = elastic(0.05, 40.0, 2000.0, 30.0, 0.25);
     let enskog = evaluate(1.0, 0.05, Sonine::Standard).hydro();
     let nu_e = enskog.eta / enskog.n;
     let g1 = &o.analysis.groups[0];
@@ -417,7 +423,7 @@ fn validation_nu_at_small_k_at_phi_015_and_the_two_estimators_agree() {
     // φ = 0.05 box). So ν(k₁)/ν_E must lie in [0.97, 1.08] within its 95% interval. The two
     // estimators meet as kλ → 0 (docs/finite-k.md §3): at kλ = 0.16 they must agree within their
     // joint interval.
-    let o = elastic(0.15, 20.0, 200.0, 0.5);
+    let o = elastic(0.15, 20.0, 3000.0, 200.0, 0.5);
     let enskog = evaluate(1.0, 0.15, Sonine::Standard).hydro();
     let nu_e = enskog.eta / enskog.n;
     let g1 = &o.analysis.groups[0];
@@ -438,5 +444,20 @@ fn validation_nu_at_small_k_at_phi_015_and_the_two_estimators_agree() {
         "{} vs {}",
         nu.value,
         int.value
+    );
+    // The sound speed at small k is the adiabatic one of the equation of state,
+    // c² = (T/m)(p*C_p + 2p*²/3) (docs/finite-k.md §4), with Carnahan–Starling's p* and C_p
+    // (docs/theory.md §2), accurate to well under 1% at φ = 0.15: within the 95% interval or
+    // 0.5%, whichever is wider.
+    let (p, cp) = (
+        granhcs_gpu::theory::chi::p_star(1.0, 0.15),
+        granhcs_gpu::theory::chi::c_p(1.0, 0.15),
+    );
+    let c = (p * cp + 2.0 * p * p / 3.0).sqrt();
+    let sound = g1.sound_speed.unwrap();
+    eprintln!("sound speed {} ± {} vs {c}", sound.value, half95(&sound));
+    assert!(
+        (sound.value - c).abs() < half95(&sound).max(0.005 * c),
+        "{sound:?} vs {c}"
     );
 }

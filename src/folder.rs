@@ -1,5 +1,5 @@
 //! Output folders: which folder a command may write, and who holds it. Every command that writes
-//! a folder (`run --out`, `scan --out`, `merge --out`, `detect --out`) goes through here: [`check_parent`] before
+//! a folder (`run --out`, `scan --out`, `merge --out`, `detect --out`, `transport --out`) goes through here: [`check_parent`] before
 //! any work, [`claim`] before the first write. A claim creates the folder, takes its lock
 //! (`scan.lock`: one writer per folder, so two processes never append to one `replicas.jsonl`),
 //! reads what the folder holds ([`Contents`]: whose results, by the files each command writes)
@@ -27,6 +27,8 @@ pub enum Kind {
     Merge,
     /// `detect --out` (detect.json, detect.md: scan folders' spectra judged again).
     Detect,
+    /// `transport --out` (transport.json, correlations.csv).
+    Transport,
 }
 
 impl Kind {
@@ -38,6 +40,7 @@ impl Kind {
             Kind::Scan => "scan",
             Kind::Merge => "merge",
             Kind::Detect => "detect",
+            Kind::Transport => "transport",
         }
     }
 }
@@ -97,6 +100,13 @@ impl Contents {
             }
             results.push(format!("{replica_dirs} replica-NNN folders"));
             Some(Kind::Replicas)
+        } else if has("transport.json") || has("correlations.csv") {
+            for f in ["transport.json", "correlations.csv"] {
+                if has(f) {
+                    results.push(f.to_string());
+                }
+            }
+            Some(Kind::Transport)
         } else if has("detect.json") || has("detect.md") {
             for f in ["detect.json", "detect.md"] {
                 if has(f) {
@@ -133,7 +143,7 @@ impl Contents {
         let allowed = match kind {
             Kind::Scan => self.kind.is_none() || self.kind == Some(Kind::Scan),
             Kind::Merge | Kind::Detect => self.entries == 0,
-            Kind::Run | Kind::Replicas => self.kind.is_none(),
+            Kind::Run | Kind::Replicas | Kind::Transport => self.kind.is_none(),
         };
         if allowed {
             return None;
@@ -143,6 +153,7 @@ impl Contents {
             Some(Kind::Replicas) => "the results of a run --replicas".to_string(),
             Some(Kind::Scan | Kind::Merge) => "the results of a scan".to_string(),
             Some(Kind::Detect) => "the results of a detect".to_string(),
+            Some(Kind::Transport) => "the results of a transport".to_string(),
             None if self.entries == 1 => "an entry".to_string(),
             None => format!("{} entries", self.entries),
         };

@@ -85,7 +85,8 @@ pub struct TransportArgs {
     /// Output folder for transport.json and correlations.csv (nothing is written without it).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Overwrite transport.json and correlations.csv where --out holds them.
+    /// Replace --out whole when it holds another transport's or command's results (refused
+    /// otherwise).
     #[arg(long)]
     pub force: bool,
 }
@@ -175,29 +176,9 @@ fn check(args: &TransportArgs) -> Result<(ModeSet, Scene, usize), InputError> {
         }
     }
     if let Some(out) = &args.out {
+        // Whose folder it is, and whether it may be written, is the folder guard's to say, at
+        // the claim before the first replica ([`measure`]); only a file in the way is checked here.
         crate::folder::check_not_a_file("--out", out)?;
-        let held = ["transport.json", "correlations.csv"]
-            .iter()
-            .any(|f| out.join(f).exists());
-        if held && !args.force {
-            return Err(InputError::new(
-                "--out",
-                format!(
-                    "{} holds an earlier transport's files: give another folder, or --force to overwrite them",
-                    out.display()
-                ),
-            ));
-        }
-        if let Some(kind) = crate::folder::Contents::of(out).kind {
-            return Err(InputError::new(
-                "--out",
-                format!(
-                    "{} holds the results of `{}`: give another folder",
-                    out.display(),
-                    kind.command()
-                ),
-            ));
-        }
     }
     Ok((set, scene, lags.round() as usize))
 }
@@ -260,9 +241,27 @@ pub fn measure(args: &TransportArgs, say: &mut dyn FnMut(&str)) -> anyhow::Resul
         },
         integral_floor: args.integral_floor,
     };
+    // The one folder guard: created, locked for this process, refused (naming --out and what
+    // would be lost) when it holds any command's results, an earlier transport's included,
+    // unless --force, which replaces it whole.
+    let claim = match &args.out {
+        Some(out) => {
+            let replace = if args.force {
+                crate::folder::Replace::Force
+            } else {
+                crate::folder::Replace::Refuse
+            };
+            let claim =
+                crate::folder::claim(out, crate::folder::Kind::Transport, "--out", replace)?;
+            if let Some(note) = claim.note() {
+                say(&note);
+            }
+            Some(claim)
+        }
+        None => None,
+    };
     let files = match &args.out {
         Some(out) => {
-            std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
             let csv = out.join("correlations.csv");
             let mut f = std::fs::File::create(&csv)
                 .with_context(|| format!("creating {}", csv.display()))?;
@@ -354,6 +353,8 @@ pub fn measure(args: &TransportArgs, say: &mut dyn FnMut(&str)) -> anyhow::Resul
                 .with_context(|| format!("writing {}", csv_path.display()))?;
         }
     }
+    // The lock is held until every file is whole.
+    drop(claim);
     Ok(Outcome {
         scene,
         settings,

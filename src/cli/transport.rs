@@ -228,11 +228,6 @@ pub fn measure(args: &TransportArgs, say: &mut dyn FnMut(&str)) -> anyhow::Resul
         },
         crate::machine::mem_available_bytes(),
     )?;
-    say(&format!(
-        "transport: edmd, e = {}, phi = {}, N = {n}, L/d = {box_length:.3}, {} replicas of {} cpp (correlated from cpp {}, every {} cpp, lags to {} cpp), |n|^2 = 1..={}",
-        scene.e, scene.phi, args.replicas, args.cpp, args.from_cpp, args.sample_dt, args.max_lag, args.k2_max
-    ));
-    say(&admitted.note);
     let settings = Settings {
         dt: args.sample_dt,
         window: Window {
@@ -260,6 +255,12 @@ pub fn measure(args: &TransportArgs, say: &mut dyn FnMut(&str)) -> anyhow::Resul
         }
         None => None,
     };
+    // The prose after the claim, so that a refused folder is the only line said.
+    say(&format!(
+        "transport: edmd, e = {}, phi = {}, N = {n}, L/d = {box_length:.3}, {} replicas of {} cpp (correlated from cpp {}, every {} cpp, lags to {} cpp), |n|^2 = 1..={}",
+        scene.e, scene.phi, args.replicas, args.cpp, args.from_cpp, args.sample_dt, args.max_lag, args.k2_max
+    ));
+    say(&admitted.note);
     let files = match &args.out {
         Some(out) => {
             let csv = out.join("correlations.csv");

@@ -231,8 +231,11 @@ fn judge(line: &StoredLine, rule: Rule) -> Result<(Option<bool>, Option<bool>), 
 
 /// The study of `lines` (each replica once) under `rules`.
 pub fn study(lines: &[StoredLine], rules: &[Variant]) -> Result<Study, InputError> {
-    let lines = report::canonical(lines);
-    let kept: Vec<&StoredLine> = lines.iter().filter(|l| l.spectra.is_some()).collect();
+    let all = lines.len();
+    let kept: Vec<StoredLine> = report::canonical(lines)
+        .into_iter()
+        .filter(|l| l.spectra.is_some())
+        .collect();
     if kept.is_empty() {
         return Err(InputError::new(
             "DIR",
@@ -298,8 +301,7 @@ pub fn study(lines: &[StoredLine], rules: &[Variant]) -> Result<Study, InputErro
             });
         }
     }
-    let owned: Vec<StoredLine> = kept.iter().map(|l| (*l).clone()).collect();
-    let zero_crossings = growth::zero_crossings(&owned)
+    let zero_crossings = growth::zero_crossings(&kept)
         .into_iter()
         .map(|(e, phi, mode, z)| StudyCrossing {
             e,
@@ -312,8 +314,8 @@ pub fn study(lines: &[StoredLine], rules: &[Variant]) -> Result<Study, InputErro
         .collect();
     Ok(Study {
         rules: rules.to_vec(),
-        lines: lines.len(),
-        without_spectra: lines.len() - kept.len(),
+        lines: all,
+        without_spectra: all - kept.len(),
         paper_mismatches,
         points,
         zero_crossings,
@@ -343,7 +345,6 @@ pub fn markdown(study: &Study) -> String {
     }
     let mut heads: Vec<(f64, f64, Mode)> =
         study.points.iter().map(|p| (p.e, p.phi, p.mode)).collect();
-    heads.dedup();
     heads.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
             .then(a.1.total_cmp(&b.1))

@@ -100,16 +100,17 @@ pub fn first_saturation(cpp: &[f64], y: &[f64]) -> Option<usize> {
     None
 }
 
-/// Fit the growth of a positive series `x1` sampled at `cpp` by the window rule of the module
-/// documentation; `None` where there is no exponential stretch.
-pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
-    if cpp.len() != x1.len() || cpp.len() < 5 || x1.iter().any(|v| v.is_nan() || *v <= 0.0) {
+/// The window of the rule of the module documentation on y = ln X(1) sampled at `cpp`: the
+/// indices of its first and last samples (`None` where there is no exponential stretch). The one
+/// window rule: [`fit`] applies it to one replica's series, the scan's pooled estimator
+/// (`crate::scan::growth_pooled`) to the replicas' mean curve.
+pub fn window(cpp: &[f64], y: &[f64]) -> Option<(usize, usize)> {
+    if cpp.len() != y.len() || y.is_empty() {
         return None;
     }
-    let y: Vec<f64> = x1.iter().map(|v| v.ln()).collect();
     let floor = y[0];
     // Later slow drifts (the nonlinear regime) are not part of the fit.
-    let last = first_saturation(cpp, &y).unwrap_or(y.len() - 1);
+    let last = first_saturation(cpp, y).unwrap_or(y.len() - 1);
     let y = &y[..=last];
     let top = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let rise = top - floor;
@@ -119,6 +120,17 @@ pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
     let (lo, hi) = (floor + WINDOW.0 * rise, floor + WINDOW.1 * rise);
     let start = (0..y.len().saturating_sub(2)).find(|&i| y[i..i + 3].iter().all(|&v| v >= lo))?;
     let end = (start..y.len()).find(|&j| y[j] >= hi)?;
+    Some((start, end))
+}
+
+/// Fit the growth of a positive series `x1` sampled at `cpp` by the window rule of the module
+/// documentation; `None` where there is no exponential stretch.
+pub fn fit(cpp: &[f64], x1: &[f64]) -> Option<GrowthFit> {
+    if cpp.len() != x1.len() || cpp.len() < 5 || x1.iter().any(|v| v.is_nan() || *v <= 0.0) {
+        return None;
+    }
+    let y: Vec<f64> = x1.iter().map(|v| v.ln()).collect();
+    let (start, end) = window(cpp, &y)?;
     let (b, se) = slope(&cpp[start..=end], &y[start..=end])?;
     Some(GrowthFit {
         rate: 0.5 * b,

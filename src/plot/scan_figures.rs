@@ -276,6 +276,10 @@ pub struct GrowthMark {
     pub std: Option<f64>,
     /// Rates fitted.
     pub fitted: usize,
+    /// The pooled rate and its 95% half-width (issue 26 item 3; drawn hollow beside the mean).
+    pub pooled: Option<(f64, Option<f64>)>,
+    /// The modified theory's rate with the measured cooling rate (drawn as a ×).
+    pub measured_zeta: Option<f64>,
 }
 
 /// The zero crossing of one (e, φ)'s fitted rates.
@@ -354,6 +358,18 @@ impl Growth<'_> {
             "measured: mean ± sd of the fitted replicas",
             Key::VerticalBar(Symbol::filled(Shape::Circle, BLACK)),
         ));
+        if self.marks.iter().any(|m| m.pooled.is_some()) {
+            out.push(Entry::new(
+                "measured: pooled rate ± 95% CI (mean curve)",
+                Key::VerticalBar(Symbol::hollow(Shape::Circle, BLACK)),
+            ));
+        }
+        if self.marks.iter().any(|m| m.measured_zeta.is_some()) {
+            out.push(Entry::new(
+                "theory, modified Sonine, measured ζ",
+                Key::Mark(Symbol::filled(Shape::Cross, BLACK)),
+            ));
+        }
         if !self.crossings.is_empty() {
             out.push(Entry::new(
                 "zero crossing L₀ of the fits, its 95% interval",
@@ -588,6 +604,11 @@ fn draw_growth<DB: DrawingBackend>(
             let sd = m.std.unwrap_or(0.0);
             ys.extend([mean - sd, mean + sd]);
         }
+        if let Some((rate, ci)) = m.pooled {
+            let ci = ci.unwrap_or(0.0);
+            ys.extend([rate - ci, rate + ci]);
+        }
+        ys.extend(m.measured_zeta);
     }
     let ymax = ys.iter().copied().fold(0.01f64, f64::max) * 1.15;
     let ymin = ys.iter().copied().fold(0.0f64, f64::min).max(-ymax);
@@ -643,6 +664,30 @@ fn draw_growth<DB: DrawingBackend>(
                 let at = chart.backend_coord(&(m.l_actual, mean));
                 symbol::draw(root, at, Symbol { size: 4, ..mark })?;
                 audit.mark(at, Key::VerticalBar(mark));
+            }
+            // The pooled rates a little to the right of the means, so that both bars show.
+            let hollow = Symbol::hollow(shape, color);
+            let dx = 0.008 * (x1 - x0);
+            for m in g.marks.iter().filter(|m| m.e == e && m.phi == phi) {
+                if let Some((rate, ci)) = m.pooled {
+                    let ci = ci.unwrap_or(0.0);
+                    let x = m.l_actual + dx;
+                    let (lo, up) = (
+                        chart.backend_coord(&(x, rate - ci)),
+                        chart.backend_coord(&(x, rate + ci)),
+                    );
+                    root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
+                        .map_err(e2s)?;
+                    let at = chart.backend_coord(&(x, rate));
+                    symbol::draw(root, at, Symbol { size: 4, ..hollow })?;
+                    audit.mark(at, Key::VerticalBar(hollow));
+                }
+                if let Some(z) = m.measured_zeta {
+                    let cross = Symbol::filled(Shape::Cross, color);
+                    let at = chart.backend_coord(&(m.l_actual, z));
+                    symbol::draw(root, at, Symbol { size: 4, ..cross })?;
+                    audit.mark(at, Key::Mark(cross));
+                }
             }
             for z in g.crossings.iter().filter(|c| c.e == e && c.phi == phi) {
                 row += 1;

@@ -15,7 +15,8 @@
 //! Since the fit's window starts at 30% of a rise of at least ln 20 ≈ 3 (0.9 above the floor),
 //! waking at 0.5 above it puts the window inside the dense stretch. At the end it fits both
 //! fields and returns them as `growth_dense` ({"vortex", "cluster", "samples", "every_cpp"});
-//! the scan keeps a fit only for a mode the detector found unstable.
+//! the scan keeps a fit only for a mode the detector found unstable. Every computed sample goes
+//! out too, as `growth_series` (the scan's pooled estimator fits them across replicas).
 
 use serde_json::{json, Value};
 
@@ -91,6 +92,21 @@ impl GrowthSampler {
     }
 }
 
+impl GrowthSampler {
+    /// Every computed sample of both fields, as the `growth_series` value (issue 26 item 3: the
+    /// pooled estimator of [`crate::scan::growth_pooled`] fits the replicas' series together, not
+    /// each replica's own fit): `{"cpp": [...], "vortex": [P(1)/T, ...], "cluster": [R(1), ...]}`,
+    /// the fields in f32 (7 digits, ample for ln X; a line stays a few kB).
+    pub fn series(&self) -> Value {
+        let f32s = |x: &[f64]| x.iter().map(|&v| v as f32).collect::<Vec<f32>>();
+        json!({
+            "cpp": self.vortex.cpp,
+            "vortex": f32s(&self.vortex.x),
+            "cluster": f32s(&self.cluster.x),
+        })
+    }
+}
+
 impl Observer for GrowthSampler {
     fn name(&self) -> &str {
         "growth-sampling"
@@ -127,6 +143,9 @@ impl Observer for GrowthSampler {
         _state: &ParticleState,
         _record: &RunRecord,
     ) -> Result<Vec<(String, Value)>, String> {
-        Ok(vec![("growth_dense".into(), self.summary())])
+        Ok(vec![
+            ("growth_dense".into(), self.summary()),
+            ("growth_series".into(), self.series()),
+        ])
     }
 }

@@ -37,10 +37,13 @@
 use serde_json::Value;
 
 use super::brackets::Mode;
+use super::cooling::size_rates;
+use super::growth_pooled::{self, PooledGrowth};
 use super::line::{LineFit, LineGrowth, StoredLine};
 use crate::growth_fit::fit;
 use crate::protocol::RunRecord;
-use crate::theory::{evaluate, Hydro, Sonine};
+use crate::theory::measured::{evaluate_measured, interpolate, ZetaScope};
+use crate::theory::{evaluate, Coefficients, Hydro, Sonine};
 
 /// The column `name` of a record's rows with their cpp (`None` when it was not sampled).
 fn column(record: &RunRecord, name: &str) -> Option<(Vec<f64>, Vec<f64>)> {
@@ -92,7 +95,26 @@ pub fn record_growth(
 /// vortices, the largest real longitudinal eigenvalue over ω for clusters (ζ_U = 0, see
 /// [`crate::theory::stability::ZETA_U`]).
 pub fn theory_rate(e: f64, phi: f64, l_over_d: f64, mode: Mode, sonine: Sonine) -> f64 {
-    let h: Hydro = evaluate(e, phi, sonine).hydro();
+    rate_of(&evaluate(e, phi, sonine), l_over_d, mode)
+}
+
+/// [`theory_rate`] with the measured cooling rate `cooling` (−d ln T/d cpp of the stable
+/// replicas, [`super::cooling`]) in place of Haff's ([`evaluate_measured`], the default scope).
+pub fn theory_rate_measured_zeta(
+    e: f64,
+    phi: f64,
+    l_over_d: f64,
+    mode: Mode,
+    sonine: Sonine,
+    cooling: f64,
+) -> f64 {
+    let c = evaluate_measured(e, phi, sonine, cooling, ZetaScope::default());
+    rate_of(&c, l_over_d, mode)
+}
+
+/// The growth rate of `mode` per cpp at k = 2π/L of the theory `c`.
+fn rate_of(c: &Coefficients, l_over_d: f64, mode: Mode) -> f64 {
+    let h: Hydro = c.hydro();
     let k = 2.0 * std::f64::consts::PI / l_over_d;
     match mode {
         Mode::Vortex => h.s_transverse_per_cpp(k),
@@ -119,6 +141,12 @@ pub struct GrowthPoint {
     pub rates: Vec<f64>,
     /// Theory (standard, modified) at k = 2π/l_actual.
     pub theory: (f64, f64),
+    /// The pooled rate and its CI ([`growth_pooled`]; `None` without series or a window).
+    pub pooled: Option<PooledGrowth>,
+    /// Theory (standard, modified) with the stable replicas' measured cooling rate at this size
+    /// (interpolated between the measured sizes, constant beyond: [`super::cooling`]); `None`
+    /// where the point has no stable replica at any size.
+    pub theory_measured_zeta: Option<(f64, f64)>,
 }
 
 impl GrowthPoint {
@@ -167,6 +195,18 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
                 .collect();
             ls.sort_by(f64::total_cmp);
             let l_actual = ls.iter().sum::<f64>() / ls.len() as f64;
+            // The replicas in a fixed order (by seed, then replica), whatever order the lines
+            // came in, so that the pooled sums are the same bits after a merge.
+            let mut pooled_lines = here.clone();
+            pooled_lines.sort_by_key(|v| (v.seed, v.replica));
+            let cooling: Vec<(f64, f64)> = size_rates(lines, e, phi)
+                .iter()
+                .map(|r| (r.l_over_d, r.mean))
+                .collect();
+            let zeta = |sonine| {
+                interpolate(&cooling, l)
+                    .map(|c| theory_rate_measured_zeta(e, phi, l_actual, mode, sonine, c))
+            };
             out.push(GrowthPoint {
                 e,
                 phi,
@@ -179,6 +219,8 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
                     theory_rate(e, phi, l_actual, mode, Sonine::Standard),
                     theory_rate(e, phi, l_actual, mode, Sonine::Modified),
                 ),
+                pooled: growth_pooled::of_lines(&pooled_lines, mode),
+                theory_measured_zeta: zeta(Sonine::Standard).zip(zeta(Sonine::Modified)),
             });
         }
     }

@@ -78,6 +78,29 @@ impl SpectraSeries {
     }
 }
 
+/// A line's `growth_series` (issue 26 item 3): every sample the dense sampler computed
+/// ([`crate::protocol::growth_sampling`]: every cpp while a field grows, else every 5), the
+/// series the pooled estimator ([`super::growth_pooled`]) fits across replicas.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GrowthSeries {
+    /// cpp of each sample.
+    pub cpp: Vec<f64>,
+    /// P(1)/T at each sample (the vortex field).
+    pub vortex: Vec<f64>,
+    /// R(1) at each sample (the cluster field).
+    pub cluster: Vec<f64>,
+}
+
+impl GrowthSeries {
+    /// The field of `mode`.
+    pub fn of(&self, mode: Mode) -> &[f64] {
+        match mode {
+            Mode::Vortex => &self.vortex,
+            Mode::Cluster => &self.cluster,
+        }
+    }
+}
+
 /// A line's `plan`: what produced it, and what the report needs to know of the scan beyond the
 /// replicas (R for completeness, the bisection's ends and tolerance for the saved runs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -254,6 +277,9 @@ pub struct StoredLine {
     /// The shell spectra at every sample (`scan --keep-spectra`).
     #[serde(default)]
     pub spectra: Option<SpectraSeries>,
+    /// Every dense sample of P(1)/T and R(1) (absent in lines written before issue 26 item 3).
+    #[serde(default)]
+    pub growth_series: Option<GrowthSeries>,
     /// The line as it stands in the file (without its newline).
     #[serde(skip)]
     pub text: String,

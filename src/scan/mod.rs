@@ -18,6 +18,7 @@ pub mod fit;
 pub mod folder;
 pub mod grid;
 pub mod growth;
+pub mod growth_pooled;
 pub mod identity;
 pub mod line;
 pub mod merge;

@@ -419,6 +419,8 @@ fn every_figure_kind_passes_the_mechanical_checks() {
                 mean: Some(0.01 * (l - 9.0) * (1.0 + phi)),
                 std: Some(0.01),
                 fitted: 4,
+                pooled: Some((0.01 * (l - 9.0) * (1.0 + phi) + 0.003, Some(0.004))),
+                measured_zeta: Some(0.012 * (l - 8.0 - 10.0 * phi)),
             })
         })
         .collect();

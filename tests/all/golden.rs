@@ -46,6 +46,11 @@ pub(crate) const ADDED: &[(&str, &str)] = &[
     // issue 24 item 4: a scan line's identity, its scan's seed and protocol digest.
     ("scan_seed", "24"),
     ("protocol", "24"),
+    // issue 26 item 3: the dense series in the scan lines, the pooled growth rate and the theory's
+    // rate with the measured cooling rate in report.json's growth points.
+    ("growth_series", "26"),
+    ("pooled", "26"),
+    ("theory_measured_zeta", "26"),
 ];
 
 /// Keys whose values changed on purpose since 688dfd3 (see the module documentation).

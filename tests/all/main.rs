@@ -32,6 +32,7 @@ mod gpu;
 mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
+mod growth_rates;
 mod pair_correlation;
 mod python;
 mod report_order;

@@ -148,6 +148,8 @@ fn growth_marks(growth: &[GrowthPoint], mode: Mode) -> Vec<GrowthMark> {
             mean: g.mean(),
             std: g.std(),
             fitted: g.rates.len(),
+            pooled: g.pooled.map(|p| (p.rate, p.ci95)),
+            measured_zeta: g.theory_measured_zeta.map(|z| z.1),
         })
         .collect()
 }

@@ -166,20 +166,34 @@ pub fn thresholds_table(points: &[Point]) -> String {
     s
 }
 
-/// The Markdown table of the growth rates beside theory.
+/// The Markdown table of the growth rates beside theory: the per-replica fits (mean, std), the
+/// pooled rate with its 95% CI ([`crate::scan::growth_pooled`]) and the theory, plain and with
+/// the measured cooling rate.
 pub fn growth_table(growth: &[GrowthPoint]) -> String {
     if growth.is_empty() {
         return String::new();
     }
     let mut s = String::from(
-        "\nGrowth rates of unstable replicas (amplitude per cpp, ½ d ln X(1)/d cpp over the exponential window) beside theory s(k = 2π/L)/ω:\n\n\
-         | e | phi | L/d | mode | unstable | fitted | mean | std | s std | s mod |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+        "\nGrowth rates of unstable replicas (amplitude per cpp, ½ d ln X(1)/d cpp over the exponential window) beside theory s(k = 2π/L)/ω \
+         (pooled: the replicas' mean curve of ln X(1) over the window rule's window on it [cpp], ± the 95% jackknife CI; ζ meas: theory with the stable replicas' cooling rate):\n\n\
+         | e | phi | L/d | mode | unstable | fitted | mean | std | pooled ± 95% [window] | s std | s mod | s std, ζ meas | s mod, ζ meas |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let f = |v: Option<f64>| v.map_or("–".into(), |x| format!("{x:.4}"));
     for g in growth {
+        let pooled = g.pooled.map_or("–".into(), |p| {
+            format!(
+                "{:.4} ± {} [{}, {}] ({})",
+                p.rate,
+                f(p.ci95),
+                p.from_cpp,
+                p.to_cpp,
+                p.replicas
+            )
+        });
+        let zeta = g.theory_measured_zeta;
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} |\n",
             g.e,
             g.phi,
             g.l_over_d,
@@ -188,8 +202,11 @@ pub fn growth_table(growth: &[GrowthPoint]) -> String {
             g.rates.len(),
             f(g.mean()),
             f(g.std()),
+            pooled,
             g.theory.0,
-            g.theory.1
+            g.theory.1,
+            f(zeta.map(|z| z.0)),
+            f(zeta.map(|z| z.1)),
         ));
     }
     s

@@ -328,6 +328,28 @@ pub struct ReportGrowth {
     pub sem: Option<f64>,
     /// s(2π/L) per cpp.
     pub theory: Variants<f64>,
+    /// The pooled rate with its CI (issue 26 item 3; `null` without dense series or a window).
+    pub pooled: Option<ReportPooled>,
+    /// s(2π/L) per cpp with the stable replicas' measured cooling rate (`null` without one).
+    pub theory_measured_zeta: Option<Variants<f64>>,
+}
+
+/// A growth point's `pooled` ([`crate::scan::growth_pooled`]): the replicas' mean curve of
+/// ln X(1) fitted over the window rule's window on it, the CI the jackknife's over replicas.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReportPooled {
+    /// Amplitude growth rate per cpp.
+    pub rate: f64,
+    /// 95% half-width (`null` below 2 replicas).
+    pub ci95: Option<f64>,
+    /// Jackknife standard error.
+    pub stderr: Option<f64>,
+    /// Window's first cpp.
+    pub from_cpp: f64,
+    /// Its last.
+    pub to_cpp: f64,
+    /// Replicas pooled.
+    pub replicas: usize,
 }
 
 impl ReportGrowth {
@@ -349,6 +371,17 @@ impl ReportGrowth {
                 standard: g.theory.0,
                 modified: g.theory.1,
             },
+            pooled: g.pooled.map(|p| ReportPooled {
+                rate: p.rate,
+                ci95: p.ci95,
+                stderr: p.stderr,
+                from_cpp: p.from_cpp,
+                to_cpp: p.to_cpp,
+                replicas: p.replicas,
+            }),
+            theory_measured_zeta: g
+                .theory_measured_zeta
+                .map(|(standard, modified)| Variants { standard, modified }),
         }
     }
 }

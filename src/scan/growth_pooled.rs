@@ -1,0 +1,214 @@
+//! The pooled growth rate of one (e, φ, L/d, mode) (issue 26 item 3): the replicas' curves of
+//! ln X(1) averaged first, the one window rule applied to the mean curve, and a CI from the
+//! scatter of the replicas about it — in place of a mean of per-replica fits, each on a window
+//! of its own.
+//!
+//! **Why.** Measured at e = 0.25, φ = 0.10, L/d = 16, 18, 20 (R = 50, VALIDATION.md "Growth rates
+//! you can lean on"): the per-replica fits of [`super::growth`] scatter 7–10× more than their own
+//! standard errors say, and the scatter is the window rule's, not the replicas': ln P(1) has no
+//! straight stretch at these sizes (the replica-mean local rate falls steadily from about 0.11 per
+//! cpp over the first 5 cpp to 0.02 by 25 cpp, saturation setting in about e³·⁵ above the thermal
+//! level), so a replica's 30–70% window samples that concave curve wherever its own noise puts the
+//! window, and the fitted rate follows the window's length (correlation 0.8–0.9 with 1/length). The
+//! curves themselves differ little (ln P(1) spreads ±0.3 across replicas at every cpp).
+//!
+//! **Estimator.** Each replica's dense series ([`super::line::GrowthSeries`]: every cpp while a
+//! field grows, every 5 cpp before) is put on the common grid c = 0, 1, …, H cpp by linear
+//! interpolation of y = ln X(1) (H: the shortest series' last cpp), and the replicas' mean curve
+//! m(c) = ⟨y_i(c)⟩ is formed. The window is the window rule of [`crate::growth_fit`]
+//! ([`crate::growth_fit::window`]: floor m(0), the mean curve's first saturation, 30–70% of its
+//! rise of at least ln 20) applied to m, or a window given by the caller (so that a window chosen
+//! on one set of replicas can be tested on another). The rate is half the least-squares slope of
+//! m over the window. The detector's unstable replicas of the point enter (as for the per-replica
+//! rates), those whose line has a `growth_series`.
+//!
+//! **CI.** The replicas are independent (one seed each), so the CI is the jackknife's over them
+//! with the window held: the slope is linear in the curve, so the rate is the mean of the
+//! replicas' own slopes θ_i over the common window, and the jackknife standard error is exactly
+//! sd(θ_i)/√n ([`jackknife_control`] recomputes it by deleting one replica at a time, the slow
+//! control the tests compare with). The 95% half-width is Student's t at n − 1 degrees of freedom
+//! times it (n ≥ 2). It is the statistical error of the rate *at that window*: where the curve is
+//! not straight, another window gives another rate, a systematic the CI does not contain
+//! (VALIDATION.md gives its size).
+
+use super::brackets::Mode;
+use super::growth::student_t95;
+use super::line::StoredLine;
+use crate::growth_fit::{slope, window};
+
+/// cpp between the points of the common grid: the dense sampler's cadence.
+pub const GRID_CPP: f64 = crate::protocol::growth_sampling::DENSE_EVERY;
+
+/// The pooled rate of one point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PooledGrowth {
+    /// Amplitude growth rate per cpp: half the slope of the mean curve of ln X(1) over the window.
+    pub rate: f64,
+    /// Its jackknife standard error over the replicas (`None` below 2 replicas).
+    pub stderr: Option<f64>,
+    /// The 95% half-width, Student's t at n − 1 times `stderr`.
+    pub ci95: Option<f64>,
+    /// cpp of the window's first grid point.
+    pub from_cpp: f64,
+    /// cpp of its last.
+    pub to_cpp: f64,
+    /// Replicas pooled.
+    pub replicas: usize,
+}
+
+/// y = ln x of a series sampled at `cpp` (ascending, starting at 0), linearly interpolated at the
+/// grid points 0, [`GRID_CPP`], …, `points − 1` of them; `None` where the series is shorter than
+/// the grid or a value is not positive.
+pub fn on_grid(cpp: &[f64], x: &[f64], points: usize) -> Option<Vec<f64>> {
+    if cpp.len() != x.len() || cpp.is_empty() || x.iter().any(|v| !(*v > 0.0)) {
+        return None;
+    }
+    let y: Vec<f64> = x.iter().map(|v| v.ln()).collect();
+    let mut out = Vec::with_capacity(points);
+    let mut j = 0;
+    for g in 0..points {
+        let c = g as f64 * GRID_CPP;
+        while j + 1 < cpp.len() && cpp[j + 1] < c {
+            j += 1;
+        }
+        if j + 1 >= cpp.len() {
+            // Only the last sample itself may stand at c.
+            (cpp[j] == c).then(|| out.push(y[j]))?;
+            continue;
+        }
+        let (c0, c1) = (cpp[j], cpp[j + 1]);
+        if c < c0 {
+            return None;
+        }
+        let w = (c - c0) / (c1 - c0);
+        out.push(y[j] + w * (y[j + 1] - y[j]));
+    }
+    Some(out)
+}
+
+/// The grid cpp of `points` points.
+fn grid(points: usize) -> Vec<f64> {
+    (0..points).map(|g| g as f64 * GRID_CPP).collect()
+}
+
+/// The replicas' mean curve (summed in the given order).
+fn mean_curve(curves: &[Vec<f64>]) -> Vec<f64> {
+    let n = curves.len() as f64;
+    let points = curves.iter().map(Vec::len).min().unwrap_or(0);
+    (0..points)
+        .map(|g| curves.iter().map(|c| c[g]).sum::<f64>() / n)
+        .collect()
+}
+
+/// The pooled rate of `curves` (ln X(1) of each replica on the common grid, [`on_grid`]) over
+/// `window` (grid indices of its first and last point), or over the window rule's window on
+/// their mean curve when `window` is `None`; `None` without replicas or a window.
+pub fn pooled(curves: &[Vec<f64>], window_at: Option<(usize, usize)>) -> Option<PooledGrowth> {
+    if curves.is_empty() {
+        return None;
+    }
+    let m = mean_curve(curves);
+    let c = grid(m.len());
+    let (a, b) = match window_at {
+        Some(w) => w,
+        None => window(&c, &m)?,
+    };
+    if b >= m.len() || b < a + 2 {
+        return None;
+    }
+    // Each replica's own slope over the common window: their mean is the mean curve's slope.
+    let theta: Vec<f64> = curves
+        .iter()
+        .map(|y| slope(&c[a..=b], &y[a..=b]).map(|(s, _)| 0.5 * s))
+        .collect::<Option<_>>()?;
+    let n = theta.len();
+    let rate = theta.iter().sum::<f64>() / n as f64;
+    let stderr = (n >= 2).then(|| {
+        let var = theta.iter().map(|t| (t - rate).powi(2)).sum::<f64>() / (n - 1) as f64;
+        (var / n as f64).sqrt()
+    });
+    Some(PooledGrowth {
+        rate,
+        stderr,
+        ci95: stderr.map(|s| student_t95(n - 1) * s),
+        from_cpp: c[a],
+        to_cpp: c[b],
+        replicas: n,
+    })
+}
+
+/// The slow control of [`pooled`]'s rate and standard error: the mean curve's slope over
+/// `window_at`, and the delete-one jackknife over the replicas done literally (n mean curves
+/// without one replica each, each fitted). `None` below 2 replicas.
+pub fn jackknife_control(curves: &[Vec<f64>], window_at: (usize, usize)) -> Option<(f64, f64)> {
+    let n = curves.len();
+    if n < 2 {
+        return None;
+    }
+    let (a, b) = window_at;
+    let fit = |set: &[Vec<f64>]| -> Option<f64> {
+        let m = mean_curve(set);
+        let c = grid(m.len());
+        slope(&c[a..=b], &m[a..=b]).map(|(s, _)| 0.5 * s)
+    };
+    let rate = fit(curves)?;
+    let deleted: Vec<f64> = (0..n)
+        .map(|i| {
+            let rest: Vec<Vec<f64>> = curves
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, c)| c.clone())
+                .collect();
+            fit(&rest)
+        })
+        .collect::<Option<_>>()?;
+    let mean = deleted.iter().sum::<f64>() / n as f64;
+    let var = deleted.iter().map(|d| (d - mean).powi(2)).sum::<f64>();
+    Some((rate, ((n - 1) as f64 / n as f64 * var).sqrt()))
+}
+
+/// The curves of `mode` of `lines` on their common grid (lines without a `growth_series` or
+/// with a field that is not positive are left out), in the order given.
+pub fn curves(lines: &[&StoredLine], mode: Mode) -> Vec<Vec<f64>> {
+    let series: Vec<_> = lines
+        .iter()
+        .filter_map(|v| v.growth_series.as_ref())
+        .collect();
+    let Some(last) = series
+        .iter()
+        .filter_map(|s| s.cpp.last().copied())
+        .min_by(f64::total_cmp)
+    else {
+        return Vec::new();
+    };
+    let points = (last / GRID_CPP).floor() as usize + 1;
+    series
+        .iter()
+        .filter_map(|s| on_grid(&s.cpp, s.of(mode), points))
+        .collect()
+}
+
+/// The pooled rate of `mode` over `lines` (one point's unstable replicas), the window by the
+/// rule on their mean curve.
+pub fn of_lines(lines: &[&StoredLine], mode: Mode) -> Option<PooledGrowth> {
+    pooled(&curves(lines, mode), None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_series_is_interpolated_in_ln_onto_the_grid() {
+        let cpp = [0.0, 5.0, 6.0];
+        let x = [1.0, 32.0_f64.exp(), 33.0_f64.exp()];
+        let y = on_grid(&cpp, &x, 7).unwrap();
+        // ln x: 0 at 0, 32 at 5 (6.4 per cpp between), 33 at 6.
+        for (g, want) in [0.0, 6.4, 12.8, 19.2, 25.6, 32.0, 33.0].iter().enumerate() {
+            assert!((y[g] - want).abs() < 1e-12, "{g}: {} against {want}", y[g]);
+        }
+        // A grid longer than the series is refused.
+        assert_eq!(on_grid(&cpp, &x, 8), None);
+    }
+}

@@ -100,27 +100,41 @@ pub fn first_saturation(cpp: &[f64], y: &[f64]) -> Option<usize> {
     None
 }
 
-/// The window of the rule of the module documentation on y = ln X(1) sampled at `cpp`: the
-/// indices of its first and last samples (`None` where there is no exponential stretch). The one
-/// window rule: [`fit`] applies it to one replica's series, the scan's pooled estimator
-/// (`crate::scan::growth_pooled`) to the replicas' mean curve.
-pub fn window(cpp: &[f64], y: &[f64]) -> Option<(usize, usize)> {
-    if cpp.len() != y.len() || y.is_empty() {
-        return None;
-    }
-    let floor = y[0];
+/// The rise of y = ln X(1) sampled at `cpp` that the window rule measures: the maximum of y up to
+/// its first saturation (the whole series where there is none) above the floor y[0], and the
+/// index of that last sample; `None` for an empty series.
+pub fn rise(cpp: &[f64], y: &[f64]) -> Option<(f64, usize)> {
+    let floor = *y.first()?;
     // Later slow drifts (the nonlinear regime) are not part of the fit.
     let last = first_saturation(cpp, y).unwrap_or(y.len() - 1);
-    let y = &y[..=last];
-    let top = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let rise = top - floor;
-    if rise < MIN_RISE {
-        return None;
-    }
+    let top = y[..=last].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    Some((top - floor, last))
+}
+
+/// The window between the levels `floor + WINDOW.0·rise` and `floor + WINDOW.1·rise` of y: from
+/// the first sample from which y stays above the lower level for three samples to the first later
+/// sample at or above the upper one (indices of both).
+pub fn window_between(y: &[f64], floor: f64, rise: f64) -> Option<(usize, usize)> {
     let (lo, hi) = (floor + WINDOW.0 * rise, floor + WINDOW.1 * rise);
     let start = (0..y.len().saturating_sub(2)).find(|&i| y[i..i + 3].iter().all(|&v| v >= lo))?;
     let end = (start..y.len()).find(|&j| y[j] >= hi)?;
     Some((start, end))
+}
+
+/// The window of the rule of the module documentation on y = ln X(1) sampled at `cpp`: the
+/// indices of its first and last samples (`None` where there is no exponential stretch). The one
+/// window rule: [`fit`] applies it to one replica's series; the scan's pooled estimator
+/// (`crate::scan::growth_pooled`) applies its levels, with the replicas' median [`rise`], to
+/// their mean curve.
+pub fn window(cpp: &[f64], y: &[f64]) -> Option<(usize, usize)> {
+    if cpp.len() != y.len() || y.is_empty() {
+        return None;
+    }
+    let (rise, last) = rise(cpp, y)?;
+    if rise < MIN_RISE {
+        return None;
+    }
+    window_between(&y[..=last], y[0], rise)
 }
 
 /// Fit the growth of a positive series `x1` sampled at `cpp` by the window rule of the module

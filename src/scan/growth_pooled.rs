@@ -1,26 +1,33 @@
 //! The pooled growth rate of one (e, φ, L/d, mode) (issue 26 item 3): the replicas' curves of
-//! ln X(1) averaged first, the one window rule applied to the mean curve, and a CI from the
-//! scatter of the replicas about it — in place of a mean of per-replica fits, each on a window
-//! of its own.
+//! ln X(1) averaged first, the one window rule's levels applied to the mean curve, and a CI from
+//! the scatter of the replicas about it — in place of a mean of per-replica fits, each on a
+//! window of its own.
 //!
-//! **Why.** Measured at e = 0.25, φ = 0.10, L/d = 16, 18, 20 (R = 50, VALIDATION.md "Growth rates
-//! you can lean on"): the per-replica fits of [`super::growth`] scatter 7–10× more than their own
-//! standard errors say, and the scatter is the window rule's, not the replicas': ln P(1) has no
-//! straight stretch at these sizes (the replica-mean local rate falls steadily from about 0.11 per
-//! cpp over the first 5 cpp to 0.02 by 25 cpp, saturation setting in about e³·⁵ above the thermal
-//! level), so a replica's 30–70% window samples that concave curve wherever its own noise puts the
-//! window, and the fitted rate follows the window's length (correlation 0.8–0.9 with 1/length). The
-//! curves themselves differ little (ln P(1) spreads ±0.3 across replicas at every cpp).
+//! **Why.** Measured at e = 0.25, φ = 0.10, L/d = 16, 18, 20 (R = 50, two seeds; VALIDATION.md
+//! "Growth rates you can lean on"): the per-replica fits of [`super::growth`] scatter 7–10× more
+//! than their own standard errors say, and the scatter is the window rule's, not the replicas':
+//! ln P(1) has no straight stretch at these sizes (the replica-mean local rate falls steadily from
+//! about 0.11 per cpp over the first 5 cpp to 0.02 by 25 cpp, saturation setting in about e³·⁵
+//! above the thermal level), so a replica's 30–70% window samples that concave curve wherever its
+//! own floor and first stall put it, and the fitted rate follows the window's length (correlation
+//! 0.8–0.9 with 1/length). The curves themselves differ little (ln P(1) spreads ±0.3 across
+//! replicas at every cpp).
 //!
 //! **Estimator.** Each replica's dense series ([`super::line::GrowthSeries`]: every cpp while a
 //! field grows, every 5 cpp before) is put on the common grid c = 0, 1, …, H cpp by linear
 //! interpolation of y = ln X(1) (H: the shortest series' last cpp), and the replicas' mean curve
-//! m(c) = ⟨y_i(c)⟩ is formed. The window is the window rule of [`crate::growth_fit`]
-//! ([`crate::growth_fit::window`]: floor m(0), the mean curve's first saturation, 30–70% of its
-//! rise of at least ln 20) applied to m, or a window given by the caller (so that a window chosen
-//! on one set of replicas can be tested on another). The rate is half the least-squares slope of
-//! m over the window. The detector's unstable replicas of the point enter (as for the per-replica
-//! rates), those whose line has a `growth_series`.
+//! m(c) = ⟨y_i(c)⟩ is formed. The window has the window rule's levels ([`crate::growth_fit`]:
+//! floor plus 30% and 70% of the rise, the rise at least ln 20) with the floor m(0) and the rise
+//! the *median* of the replicas' own rises (each up to its first saturation,
+//! [`crate::growth_fit::rise`]), found on m: from where m stays above the lower level for three
+//! points to where it reaches the upper. (The mean curve's own first saturation is no good
+//! measure of the rise: averaging smooths away the replicas' stalls, so it lies later and higher
+//! and puts the window further up the concave curve — at e = 0.4, φ = 0.10, L/d = 21 a rate of
+//! 0.042 against the per-replica 0.058 ± 0.004; with the median rise 0.060 ± 0.003.) A caller may
+//! give the window instead, so that a window chosen on one set of replicas is tested on another.
+//! The rate is half the least-squares slope of m over the window. The detector's unstable
+//! replicas of the point enter (as for the per-replica rates), those whose line has a
+//! `growth_series`.
 //!
 //! **CI.** The replicas are independent (one seed each), so the CI is the jackknife's over them
 //! with the window held: the slope is linear in the curve, so the rate is the mean of the
@@ -29,12 +36,13 @@
 //! control the tests compare with). The 95% half-width is Student's t at n − 1 degrees of freedom
 //! times it (n ≥ 2). It is the statistical error of the rate *at that window*: where the curve is
 //! not straight, another window gives another rate, a systematic the CI does not contain
-//! (VALIDATION.md gives its size).
+//! (VALIDATION.md gives its size: ±20–40% between the 10–50% and 40–80% windows at e = 0.25,
+//! φ = 0.10).
 
 use super::brackets::Mode;
 use super::growth::student_t95;
 use super::line::StoredLine;
-use crate::growth_fit::{slope, window};
+use crate::growth_fit::{rise, slope, window_between, MIN_RISE};
 
 /// cpp between the points of the common grid: the dense sampler's cadence.
 pub const GRID_CPP: f64 = crate::protocol::growth_sampling::DENSE_EVERY;
@@ -60,7 +68,7 @@ pub struct PooledGrowth {
 /// grid points 0, [`GRID_CPP`], …, `points − 1` of them; `None` where the series is shorter than
 /// the grid or a value is not positive.
 pub fn on_grid(cpp: &[f64], x: &[f64], points: usize) -> Option<Vec<f64>> {
-    if cpp.len() != x.len() || cpp.is_empty() || x.iter().any(|v| !(*v > 0.0)) {
+    if cpp.len() != x.len() || cpp.is_empty() || x.iter().any(|v| v.is_nan() || *v <= 0.0) {
         return None;
     }
     let y: Vec<f64> = x.iter().map(|v| v.ln()).collect();
@@ -100,9 +108,35 @@ fn mean_curve(curves: &[Vec<f64>]) -> Vec<f64> {
         .collect()
 }
 
+/// The window on the mean curve `m` of `curves`: the window rule's levels, floor m(0) plus 30%
+/// and 70% of the replicas' median own rise ([`rise`]: up to each one's first saturation), found
+/// on m (`None` where that median is below [`MIN_RISE`] or m does not reach the levels).
+fn mean_curve_window(curves: &[Vec<f64>], m: &[f64]) -> Option<(usize, usize)> {
+    let c = grid(m.len());
+    let mut rises: Vec<f64> = curves
+        .iter()
+        .filter_map(|y| rise(&c, &y[..m.len()]).map(|r| r.0))
+        .collect();
+    rises.sort_by(f64::total_cmp);
+    let n = rises.len();
+    if n == 0 {
+        return None;
+    }
+    let median = if n % 2 == 1 {
+        rises[n / 2]
+    } else {
+        0.5 * (rises[n / 2 - 1] + rises[n / 2])
+    };
+    if median < MIN_RISE {
+        return None;
+    }
+    window_between(m, *m.first()?, median)
+}
+
 /// The pooled rate of `curves` (ln X(1) of each replica on the common grid, [`on_grid`]) over
-/// `window` (grid indices of its first and last point), or over the window rule's window on
-/// their mean curve when `window` is `None`; `None` without replicas or a window.
+/// `window_at` (grid indices of its first and last point), or over the window rule's window on
+/// their mean curve ([`mean_curve_window`]) when it is `None`; `None` without replicas or a
+/// window.
 pub fn pooled(curves: &[Vec<f64>], window_at: Option<(usize, usize)>) -> Option<PooledGrowth> {
     if curves.is_empty() {
         return None;
@@ -111,7 +145,7 @@ pub fn pooled(curves: &[Vec<f64>], window_at: Option<(usize, usize)>) -> Option<
     let c = grid(m.len());
     let (a, b) = match window_at {
         Some(w) => w,
-        None => window(&c, &m)?,
+        None => mean_curve_window(curves, &m)?,
     };
     if b >= m.len() || b < a + 2 {
         return None;

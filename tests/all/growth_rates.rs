@@ -20,8 +20,11 @@ const FORCING: f64 = 0.01;
 const SATURATION: f64 = 6.0e4;
 const CPP: usize = 200;
 
+/// One replica's samples: (cpp, X).
+type Series = (Vec<f64>, Vec<f64>);
+
 /// One replica's (cpp, X) series at amplitude rate `s`.
-fn replica(rng: &mut StdRng, s: f64) -> (Vec<f64>, Vec<f64>) {
+fn replica(rng: &mut StdRng, s: f64) -> Series {
     let mut gauss = |var: f64| -> (f64, f64) {
         let k = (0.5 * var).sqrt();
         (
@@ -47,7 +50,7 @@ fn replica(rng: &mut StdRng, s: f64) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// `n` replicas' curves on the pooled estimator's grid, with their series.
-fn curves(rng: &mut StdRng, s: f64, n: usize) -> (Vec<Vec<f64>>, Vec<(Vec<f64>, Vec<f64>)>) {
+fn curves(rng: &mut StdRng, s: f64, n: usize) -> (Vec<Vec<f64>>, Vec<Series>) {
     let series: Vec<_> = (0..n).map(|_| replica(rng, s)).collect();
     let curves = series
         .iter()

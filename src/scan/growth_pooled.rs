@@ -234,6 +234,21 @@ mod tests {
     use super::*;
 
     #[test]
+    fn identical_replicas_give_the_per_replica_rule_s_window_and_rate() {
+        // ln X rising at 0.1 per cpp (rate 0.05) from 0 to 6 at cpp 60, then flat: the window
+        // of the median rise on the mean curve is the per-replica rule's window on each.
+        let cpp: Vec<f64> = (0..=100).map(f64::from).collect();
+        let x: Vec<f64> = cpp.iter().map(|&c| (0.1 * c.min(60.0)).exp()).collect();
+        let one = crate::growth_fit::fit(&cpp, &x).unwrap();
+        let curves = vec![on_grid(&cpp, &x, 101).unwrap(); 3];
+        let p = pooled(&curves, None).unwrap();
+        assert_eq!((p.from_cpp, p.to_cpp), (one.from_cpp, one.to_cpp));
+        assert!((p.rate - one.rate).abs() < 1e-12 && (p.rate - 0.05).abs() < 1e-12);
+        // Identical replicas: no scatter.
+        assert!(p.stderr.unwrap() < 1e-12);
+    }
+
+    #[test]
     fn a_series_is_interpolated_in_ln_onto_the_grid() {
         let cpp = [0.0, 5.0, 6.0];
         let x = [1.0, 32.0_f64.exp(), 33.0_f64.exp()];

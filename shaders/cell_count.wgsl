@@ -10,12 +10,7 @@
 
 const WG_SIZE: u32 = 256u;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> sim: SimParams;
-@group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
-@group(0) @binding(3) var<storage, read_write> cell_of: array<u32>;
-@group(0) @binding(4) var<storage, read_write> cell_slot: array<u32>;
-@group(0) @binding(5) var<storage, read_write> cell_counts: array<atomic<u32>>;
+#bindings
 
 @compute @workgroup_size(WG_SIZE)
 fn main(inv: Invocation) {

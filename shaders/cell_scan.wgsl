@@ -25,10 +25,7 @@ const WG_SIZE: u32 = 64u;
 const PER_INVOCATION: u32 = 4u;
 const BLOCK: u32 = 256u;
 
-@group(0) @binding(0) var<uniform> params: PassParams;
-@group(0) @binding(1) var<storage, read_write> input: array<u32>;
-@group(0) @binding(2) var<storage, read_write> output: array<u32>;
-@group(0) @binding(3) var<storage, read_write> block_sums: array<u32>;
+#bindings
 
 var<workgroup> sh_scan: array<u32, WG_SIZE>;
 

@@ -10,16 +10,7 @@
 
 const WG_SIZE: u32 = 256u;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> sim: SimParams;
-@group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
-@group(0) @binding(3) var<storage, read> velocities: array<vec4<real>>;
-@group(0) @binding(4) var<storage, read> neighbour_count: array<u32>;
-@group(0) @binding(5) var<storage, read> neighbours: array<u32>;
-@group(0) @binding(6) var<storage, read_write> forces: array<vec4<real>>;
-@group(0) @binding(7) var<storage, read_write> contacts: array<u32>;
-@group(0) @binding(8) var<storage, read_write> collisions: array<u32>;
-@group(0) @binding(9) var<storage, read_write> max_overlap: array<real>;
+#bindings
 
 #include "list_layout.wgsl"
 #include "contact_list.wgsl"

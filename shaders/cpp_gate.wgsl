@@ -21,9 +21,7 @@ const WG_SIZE: u32 = 64u;
 
 override PER_REPLICA: bool = false;
 
-@group(0) @binding(0) var<storage, read> reduction_u32: array<vec4<u32>>;
-@group(0) @binding(1) var<storage, read> goal: array<u32>;
-@group(0) @binding(2) var<storage, read_write> gate_args: array<u32>;
+#bindings
 
 var<workgroup> sh_met: u32;
 var<workgroup> sh_short: atomic<u32>;

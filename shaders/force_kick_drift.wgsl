@@ -41,20 +41,9 @@ const WG_SIZE: u32 = 256u;
 // contacts are written, x_n is copied to positions_out unchanged.
 override DRIFT: bool = true;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> sim: SimParams;
-@group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
-@group(0) @binding(3) var<storage, read> velocities: array<vec4<real>>;
-// neighbour_build's positions at the build, the list length in w (neighbour_count's value).
-@group(0) @binding(4) var<storage, read> position_at_build: array<vec4<real>>;
-@group(0) @binding(5) var<storage, read> neighbours: array<u32>;
-@group(0) @binding(6) var<storage, read_write> forces: array<vec4<real>>;
-@group(0) @binding(7) var<storage, read_write> contacts: array<u32>;
-@group(0) @binding(8) var<storage, read_write> collisions: array<u32>;
-@group(0) @binding(9) var<storage, read_write> max_overlap: array<real>;
-@group(0) @binding(10) var<storage, read_write> positions_out: array<vec4<real>>;
-@group(0) @binding(11) var<storage, read_write> velocities_out: array<vec4<real>>;
-@group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
+// position_at_build is neighbour_build's positions at the build, the list length in w
+// (neighbour_count's value).
+#bindings
 
 #include "list_layout.wgsl"
 #include "contact_list.wgsl"

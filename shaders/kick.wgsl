@@ -5,10 +5,7 @@
 
 const WG_SIZE: u32 = 256u;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> sim: SimParams;
-@group(0) @binding(2) var<storage, read> forces: array<vec4<real>>;
-@group(0) @binding(3) var<storage, read_write> velocities: array<vec4<real>>;
+#bindings
 
 @compute @workgroup_size(WG_SIZE)
 fn main(inv: Invocation) {

@@ -19,15 +19,7 @@ const WG_SIZE: u32 = 256u;
 // need no kick dispatch and no second pass over forces and velocities.
 override KICK_FIRST: bool = false;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> sim: SimParams;
-@group(0) @binding(2) var<storage, read> forces: array<vec4<real>>;
-@group(0) @binding(3) var<storage, read_write> velocities: array<vec4<real>>;
-@group(0) @binding(4) var<storage, read_write> positions: array<vec4<real>>;
-@group(0) @binding(5) var<storage, read_write> displacement: array<vec4<real>>;
-@group(0) @binding(6) var<storage, read_write> displacement_sq: array<real>;
-@group(0) @binding(7) var<storage, read_write> stats: array<atomic<u32>>;
-@group(0) @binding(8) var<storage, read> position_at_build: array<vec4<real>>;
+#bindings
 
 @compute @workgroup_size(WG_SIZE)
 fn main(inv: Invocation) {

@@ -12,15 +12,7 @@
 
 const WG_SIZE: u32 = 256u;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> sim: SimParams;
-@group(0) @binding(2) var<storage, read> positions: array<vec4<real>>;
-@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
-@group(0) @binding(4) var<storage, read_write> neighbour_count: array<u32>;
-@group(0) @binding(5) var<storage, read_write> neighbours: array<u32>;
-@group(0) @binding(6) var<storage, read_write> position_at_build: array<vec4<real>>;
-@group(0) @binding(7) var<storage, read_write> displacement: array<vec4<real>>;
-@group(0) @binding(8) var<storage, read_write> stats: array<atomic<u32>>;
+#bindings
 
 // (c + stencil_start + o) mod m for c < m, o < 3, without a division.
 fn stencil_cell(c: u32, o: u32) -> u32 {

@@ -11,9 +11,7 @@
 
 const WG_SIZE: u32 = 64u;
 
-@group(0) @binding(0) var<storage, read> full_args: array<u32>;
-@group(0) @binding(1) var<storage, read_write> dispatch_args: array<u32>;
-@group(0) @binding(2) var<storage, read_write> stats: array<atomic<u32>>;
+#bindings
 
 var<workgroup> sh_rebuild: u32;
 

@@ -23,14 +23,7 @@ const WG_SIZE: u32 = 256u;
 override PER_REPLICA: bool = false;
 override COUNT_ONLY: bool = false;
 
-@group(0) @binding(0) var<uniform> params: PassParams;
-@group(0) @binding(1) var<storage, read> in_real: array<vec4<real>>;
-@group(0) @binding(2) var<storage, read> in_u32: array<vec4<u32>>;
-@group(0) @binding(3) var<storage, read_write> out_real: array<vec4<real>>;
-@group(0) @binding(4) var<storage, read_write> out_u32: array<vec4<u32>>;
-@group(0) @binding(5) var<storage, read_write> history_real: array<vec4<real>>;
-@group(0) @binding(6) var<storage, read_write> history_u32: array<vec4<u32>>;
-@group(0) @binding(7) var<storage, read_write> stats: array<atomic<u32>>;
+#bindings
 
 #include "workgroup_tree.wgsl"
 

@@ -30,15 +30,7 @@ const WG_SIZE: u32 = 64u;
 // Particles each invocation accumulates serially, strided by WG_SIZE.
 const PER_INVOCATION: u32 = 64u;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<storage, read> velocities: array<vec4<real>>;
-@group(0) @binding(2) var<storage, read> contacts: array<u32>;
-@group(0) @binding(3) var<storage, read> collisions: array<u32>;
-@group(0) @binding(4) var<storage, read_write> max_overlap: array<real>;
-@group(0) @binding(5) var<storage, read_write> partials_real: array<vec4<real>>;
-@group(0) @binding(6) var<storage, read_write> partials_u32: array<vec4<u32>>;
-@group(0) @binding(7) var<storage, read> last_totals: array<vec4<real>>;
-@group(0) @binding(8) var<storage, read> positions: array<vec4<real>>;
+#bindings
 
 #include "workgroup_tree.wgsl"
 

@@ -10,20 +10,7 @@
 
 const WG_SIZE: u32 = 256u;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<storage, read> index: array<u32>;
-@group(0) @binding(2) var<storage, read> src_positions: array<vec4<real>>;
-@group(0) @binding(3) var<storage, read> src_velocities: array<vec4<real>>;
-@group(0) @binding(4) var<storage, read> src_forces: array<vec4<real>>;
-@group(0) @binding(5) var<storage, read> src_collisions: array<u32>;
-@group(0) @binding(6) var<storage, read> src_max_overlap: array<real>;
-@group(0) @binding(7) var<storage, read> src_particle_id: array<u32>;
-@group(0) @binding(8) var<storage, read_write> dst_positions: array<vec4<real>>;
-@group(0) @binding(9) var<storage, read_write> dst_velocities: array<vec4<real>>;
-@group(0) @binding(10) var<storage, read_write> dst_forces: array<vec4<real>>;
-@group(0) @binding(11) var<storage, read_write> dst_collisions: array<u32>;
-@group(0) @binding(12) var<storage, read_write> dst_max_overlap: array<real>;
-@group(0) @binding(13) var<storage, read_write> dst_particle_id: array<u32>;
+#bindings
 
 @compute @workgroup_size(WG_SIZE)
 fn main(inv: Invocation) {

@@ -9,12 +9,7 @@
 
 const WG_SIZE: u32 = 256u;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> sim: SimParams;
-@group(0) @binding(2) var<storage, read> reduction: array<vec4<real>>;
-@group(0) @binding(3) var<storage, read> stats: array<u32>;
-@group(0) @binding(4) var<storage, read_write> velocities: array<vec4<real>>;
-@group(0) @binding(5) var<storage, read_write> history_real: array<vec4<real>>;
+#bindings
 
 @compute @workgroup_size(WG_SIZE)
 fn main(inv: Invocation) {

@@ -14,12 +14,7 @@
 
 const WG_SIZE: u32 = 256u;
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> sim: SimParams;
-@group(0) @binding(2) var<storage, read> modes: array<vec4<u32>>;
-@group(0) @binding(3) var<storage, read> positions: array<vec4<real>>;
-@group(0) @binding(4) var<storage, read> velocities: array<vec4<real>>;
-@group(0) @binding(5) var<storage, read_write> partials: array<vec4<real>>;
+#bindings
 
 var<workgroup> sh_x: array<vec4<real>, WG_SIZE>;
 var<workgroup> sh_v: array<vec4<real>, WG_SIZE>;

@@ -8,9 +8,7 @@
 
 const WG_SIZE: u32 = 64u;
 
-@group(0) @binding(0) var<uniform> params: PassParams;
-@group(0) @binding(1) var<storage, read> partials: array<vec4<real>>;
-@group(0) @binding(2) var<storage, read_write> sums: array<vec4<real>>;
+#bindings
 
 @compute @workgroup_size(WG_SIZE)
 fn main(inv: Invocation) {

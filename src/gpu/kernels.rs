@@ -16,8 +16,10 @@ pub struct CompiledKernel {
     pub workgroup_size: u32,
 }
 
-/// Compile `kernel` at `precision` with `layout` and values for its `override` constants: naga
-/// first (file and line in the message), then wgpu inside a validation error scope.
+/// Compile `kernel` at `precision` with `layout` and values for its `override` constants, its
+/// `#bindings` line replaced by `bindings` (the declarations its engine's registry generates;
+/// see [`shaders::compose`]): naga first (file and line in the message), then wgpu inside a
+/// validation error scope.
 ///
 /// Workgroup memory is not zero-initialised: every kernel here writes its `sh_` slots before a
 /// barrier and reads them after it, and wgpu's default zeroing costs a loop and one more barrier
@@ -25,6 +27,7 @@ pub struct CompiledKernel {
 pub fn compile_with(
     ctx: &GpuContext,
     kernel: Kernel,
+    bindings: &str,
     precision: Precision,
     layout: &wgpu::BindGroupLayout,
     constants: &[(&str, f64)],
@@ -33,6 +36,7 @@ pub fn compile_with(
         ctx,
         kernel.file,
         kernel.source,
+        bindings,
         precision,
         layout,
         constants,
@@ -45,11 +49,12 @@ pub fn compile_source(
     ctx: &GpuContext,
     file: &str,
     kernel_source: &str,
+    bindings: &str,
     precision: Precision,
     layout: &wgpu::BindGroupLayout,
     constants: &[(&str, f64)],
 ) -> Result<CompiledKernel, GpuError> {
-    let source = shaders::compose(kernel_source, precision);
+    let source = shaders::compose(kernel_source, bindings, precision);
     if shaders::real_type(&source) != Some(precision) {
         return Err(GpuError::ShaderCompile {
             shader: file.to_string(),

@@ -3,7 +3,9 @@
 //! WGSL has no `#include`: a kernel's source is `common.wgsl` followed by the kernel file, in
 //! which a line `#include "NAME"` stands for the file `shaders/include/NAME` ([`INCLUDES`]: the
 //! pieces that a few kernels share but that read those kernels' own bindings, so they cannot live
-//! in `common.wgsl`). The f64 variant replaces the one line `alias real = f32;` of `common.wgsl`
+//! in `common.wgsl`), and the line `#bindings` stands for the kernel's `@group(0)` declarations,
+//! which its engine's registry generates (`crate::dem::gpu::kernels`: the one list of each
+//! kernel's bindings, their kinds and types, so that no kernel file restates it). The f64 variant replaces the one line `alias real = f32;` of `common.wgsl`
 //! with `alias real = f64;` (textual substitution; every kernel writes its float type as `real`).
 //! [`parse`] runs naga's parser and validator on the result, so a broken kernel is reported with
 //! its file and line (mapped back through the `// @source` lines that [`compose`] writes) before
@@ -64,6 +66,13 @@ const SOURCE_MARK: &str = "// @source ";
 /// The name a marker gives the kernel file, which [`parse`] replaces by the file's name.
 const KERNEL_MARK: &str = "<kernel>";
 
+/// The line of a kernel file that stands for its binding declarations (see [`compose`]).
+pub const BINDINGS_LINE: &str = "#bindings";
+
+/// The name a marker gives the declarations put for [`BINDINGS_LINE`], which [`parse`] reports
+/// as `FILE #bindings` (the kernel's file, the registry's lines).
+const BINDINGS_MARK: &str = "<bindings>";
+
 /// The included piece a kernel line names, if it is an `#include "NAME"` line of [`INCLUDES`].
 fn included(line: &str) -> Option<(&'static str, &'static str)> {
     let name = line.trim().strip_prefix("#include \"")?.strip_suffix('"')?;
@@ -72,11 +81,12 @@ fn included(line: &str) -> Option<(&'static str, &'static str)> {
 
 /// The complete source of `kernel_source` (a kernel file's text) at `precision`: common
 /// declarations first, then the kernel with its `#include` lines replaced by the pieces they
-/// name, each piece behind a `// @source` marker line. For f64, every line of `common.wgsl` that
+/// name and its [`BINDINGS_LINE`] by `bindings` (the declarations of its registry: one line per
+/// binding), each piece behind a `// @source` marker line. For f64, every line of `common.wgsl` that
 /// is exactly [`REAL_F32_LINE`] (there is one; a test checks) becomes [`REAL_F64_LINE`]; whole
 /// lines only, so a mention of the alias in a comment is left alone.
-pub fn compose(kernel_source: &str, precision: Precision) -> String {
-    let mut out = String::with_capacity(COMMON.len() + kernel_source.len() + 1);
+pub fn compose(kernel_source: &str, bindings: &str, precision: Precision) -> String {
+    let mut out = String::with_capacity(COMMON.len() + kernel_source.len() + bindings.len() + 1);
     let mut push = |name: &str, first_line: usize, text: &str| {
         out.push_str(&format!("{SOURCE_MARK}{name} {first_line}\n"));
         for line in text.lines() {
@@ -92,11 +102,14 @@ pub fn compose(kernel_source: &str, precision: Precision) -> String {
     let lines: Vec<&str> = kernel_source.lines().collect();
     let mut first = 0;
     for (index, line) in lines.iter().enumerate() {
-        if let Some((name, text)) = included(line) {
-            push(KERNEL_MARK, first + 1, &lines[first..index].join("\n"));
-            push(name, 1, text);
-            first = index + 1;
-        }
+        let piece = match included(line) {
+            Some(piece) => piece,
+            None if line.trim() == BINDINGS_LINE => (BINDINGS_MARK, bindings),
+            None => continue,
+        };
+        push(KERNEL_MARK, first + 1, &lines[first..index].join("\n"));
+        push(piece.0, 1, piece.1);
+        first = index + 1;
     }
     push(KERNEL_MARK, first + 1, &lines[first..].join("\n"));
     out
@@ -113,11 +126,12 @@ fn source_place(source: &str, line: u32, kernel: &str) -> (String, u32) {
         };
         let (name, first) = rest.rsplit_once(' ').unwrap_or((rest, "1"));
         let first: u32 = first.parse().unwrap_or(1);
-        let name = if name == KERNEL_MARK { kernel } else { name };
-        return (
-            name.to_string(),
-            (first + (at - marker) as u32).saturating_sub(1),
-        );
+        let name = match name {
+            KERNEL_MARK => kernel.to_string(),
+            BINDINGS_MARK => format!("{kernel} {BINDINGS_LINE}"),
+            _ => name.to_string(),
+        };
+        return (name, (first + (at - marker) as u32).saturating_sub(1));
     }
     (kernel.to_string(), line)
 }

@@ -1444,7 +1444,7 @@ fn lists_transpose_to_slot_major_and_back() {
 
 #[test]
 fn the_wide_reduce_source_rewrites_both_sizes_and_validates() {
-    use granhcs_gpu::dem::gpu::kernels::reduce_particles_source;
+    use granhcs_gpu::dem::gpu::kernels::{reduce_particles_source, REDUCE_PARTICLES};
     use granhcs_gpu::gpu::shaders;
     let wide = GpuVariants {
         wide_reduce: true,
@@ -1454,8 +1454,12 @@ fn the_wide_reduce_source_rewrites_both_sizes_and_validates() {
         let source = reduce_particles_source(variants).unwrap();
         for precision in [Precision::F32, Precision::F64] {
             let file = "reduce_particles.wgsl";
-            let module =
-                shaders::parse(file, &shaders::compose(&source, precision), precision).unwrap();
+            let module = shaders::parse(
+                file,
+                &REDUCE_PARTICLES.compose(&source, precision),
+                precision,
+            )
+            .unwrap();
             assert_eq!(shaders::workgroup_size(file, &module).unwrap(), [wg, 1, 1]);
             assert_eq!(shaders::u32_constant(&module, "PER_INVOCATION"), Some(per));
         }

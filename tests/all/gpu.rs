@@ -6,7 +6,7 @@
 
 use std::process::Command;
 
-use granhcs_gpu::dem::gpu::kernels::{Binding, DEM_KERNELS, KICK};
+use granhcs_gpu::dem::gpu::kernels::{Binding, DemKernel, DEM_KERNELS, KICK};
 use granhcs_gpu::dem::gpu::params::{
     sim_params_layout, Member, GRID_PARAMS_LAYOUT, PASS_PARAMS_LAYOUT,
 };
@@ -189,6 +189,14 @@ fn kernel_files() -> Vec<Kernel> {
     DEM_KERNELS.iter().map(|k| k.kernel).collect()
 }
 
+/// The registry's kernel of the file `file`.
+fn registered(file: &str) -> &'static DemKernel {
+    DEM_KERNELS
+        .iter()
+        .find(|k| k.kernel.file == file)
+        .unwrap_or_else(|| panic!("{file}: not in the registry"))
+}
+
 #[test]
 fn every_wgsl_file_in_shaders_validates_with_naga_in_f32_and_f64() {
     let files = wgsl_files();
@@ -197,9 +205,9 @@ fn every_wgsl_file_in_shaders_validates_with_naga_in_f32_and_f64() {
         for precision in [Precision::F32, Precision::F64] {
             let source = if name == "common.wgsl" {
                 // The shared declarations alone: the f64 substitution applied to an empty kernel.
-                shaders::compose("", precision)
+                shaders::compose("", "", precision)
             } else {
-                shaders::compose(text, precision)
+                registered(name).compose(text, precision)
             };
             if let Err(err) = shaders::parse(name, &source, precision) {
                 panic!("{err}");
@@ -214,9 +222,10 @@ fn the_f64_variant_of_every_kernel_really_binds_f64_data() {
     // common.wgsl, which was in its header comment, so the "f64" kernels were f32 kernels that
     // read f64 buffers as pairs of f32 (lavapipe returned garbage and unwritten halves).
     assert_eq!(shaders::real_type(shaders::COMMON), Some(Precision::F32));
-    for kernel in kernel_files() {
+    for registered in DEM_KERNELS {
+        let kernel = registered.kernel;
         for precision in [Precision::F32, Precision::F64] {
-            let source = shaders::compose(kernel.source, precision);
+            let source = registered.compose(kernel.source, precision);
             assert_eq!(
                 shaders::real_type(&source),
                 Some(precision),
@@ -275,13 +284,15 @@ fn every_kernel_file_is_compiled_into_the_program_and_follows_the_house_style() 
             text.starts_with("// "),
             "{name}: must open with a comment saying what it does"
         );
-        for (i, line) in text.lines().enumerate() {
-            assert!(
-                line.matches("@binding").count() <= 1,
-                "{name}:{}: one @binding per line",
-                i + 1
-            );
-        }
+        // The bindings are declared once, by the registry: a kernel file names them with its
+        // one `#bindings` line and declares none of its own (nor does common.wgsl).
+        assert!(!text.contains("@binding"), "{name}: a binding of its own");
+        let marks = text
+            .lines()
+            .filter(|l| l.trim() == shaders::BINDINGS_LINE)
+            .count();
+        let want = usize::from(name != "common.wgsl");
+        assert_eq!(marks, want, "{name}: `{}` lines", shaders::BINDINGS_LINE);
     }
     for (name, text) in kernels {
         let kernel = kernel_files().into_iter().find(|k| k.file == name).unwrap();
@@ -293,7 +304,7 @@ fn every_kernel_file_is_compiled_into_the_program_and_follows_the_house_style() 
         );
         let module = shaders::parse(
             name,
-            &shaders::compose(text, Precision::F32),
+            &registered(name).compose(text, Precision::F32),
             Precision::F32,
         )
         .unwrap();
@@ -322,8 +333,12 @@ fn every_kernel_file_is_compiled_into_the_program_and_follows_the_house_style() 
 /// naga's view of WGSL struct `name` in `common.wgsl` at `precision`: members (name, offset,
 /// scalar type) and size.
 fn wgsl_struct(name: &str, precision: Precision) -> (Vec<(String, usize, String)>, usize) {
-    let module =
-        shaders::parse("common.wgsl", &shaders::compose("", precision), precision).unwrap();
+    let module = shaders::parse(
+        "common.wgsl",
+        &shaders::compose("", "", precision),
+        precision,
+    )
+    .unwrap();
     let (members, size) = module
         .types
         .iter()
@@ -383,48 +398,141 @@ fn dem_params_layouts_match_wgsl() {
     check_layout("SimParams", Precision::F64, (&m64, s64));
 }
 
-#[test]
-fn dem_kernel_bindings_match_wgsl() {
-    // The one Rust declaration of each kernel's bindings against the WGSL's @bindings: same
-    // count, same order, same name, same kind (uniform, read-only or read-write storage).
-    for kernel in DEM_KERNELS {
-        let file = kernel.kernel.file;
-        let module = shaders::parse(
-            file,
-            &shaders::compose(kernel.kernel.source, Precision::F32),
-            Precision::F32,
-        )
-        .unwrap();
-        let mut found: Vec<(u32, String, Binding)> = module
-            .global_variables
-            .iter()
-            .filter_map(|(_, var)| {
-                let binding = var.binding.as_ref()?;
-                assert_eq!(binding.group, 0, "{file}");
-                let kind = match var.space {
-                    naga::AddressSpace::Uniform => Binding::Uniform,
-                    naga::AddressSpace::Storage { access } => {
-                        if access.contains(naga::StorageAccess::STORE) {
-                            Binding::ReadWrite
-                        } else {
-                            Binding::Read
-                        }
+/// Where `kernel`'s composed source and its registry entry disagree, one line each: naga's error
+/// if the shader does not compile with the declarations generated for it (a name it reads that
+/// the registry lacks, a type it uses otherwise, a write to a binding declared `Read`), else a
+/// binding that is not the registry's (number, name, kind), one the shader never reads or
+/// writes (a query such as `arrayLength` alone is no use), one declared `ReadWrite` that it
+/// never writes.
+fn binding_disagreements(kernel: &DemKernel) -> Vec<String> {
+    let file = kernel.kernel.file;
+    let source = kernel.compose(kernel.kernel.source, Precision::F32);
+    let module = match shaders::parse(file, &source, Precision::F32) {
+        Ok(module) => module,
+        Err(err) => return vec![err.to_string()],
+    };
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        shaders::capabilities(Precision::F32),
+    )
+    .validate(&module)
+    .expect("parse validated it");
+    let main = module
+        .entry_points
+        .iter()
+        .position(|ep| ep.name == shaders::ENTRY_POINT)
+        .expect("an entry point main");
+    let uses = info.get_entry_point(main);
+    let mut found: Vec<(u32, String, Binding, naga::valid::GlobalUse)> = module
+        .global_variables
+        .iter()
+        .filter_map(|(handle, var)| {
+            let binding = var.binding.as_ref()?;
+            let kind = match var.space {
+                naga::AddressSpace::Uniform => Binding::Uniform,
+                naga::AddressSpace::Storage { access } => {
+                    if access.contains(naga::StorageAccess::STORE) {
+                        Binding::ReadWrite
+                    } else {
+                        Binding::Read
                     }
-                    other => panic!("{file}: binding in {other:?}"),
-                };
-                Some((binding.binding, var.name.clone().unwrap_or_default(), kind))
-            })
-            .collect();
-        found.sort_by_key(|(b, _, _)| *b);
-        let declared: Vec<(u32, String, Binding)> = kernel
-            .bindings
-            .iter()
-            .zip(kernel.names)
-            .enumerate()
-            .map(|(i, (&b, &name))| (i as u32, name.to_string(), b))
-            .collect();
-        assert_eq!(found, declared, "{file}: WGSL (left) and Rust (right)");
+                }
+                other => panic!("{file}: binding in {other:?}"),
+            };
+            assert_eq!(binding.group, 0, "{file}: only group 0 is generated");
+            let name = var.name.clone().unwrap_or_default();
+            Some((binding.binding, name, kind, uses[handle]))
+        })
+        .collect();
+    found.sort_by_key(|(b, ..)| *b);
+    let mut out = Vec::new();
+    let declared: Vec<(u32, String, Binding)> = kernel
+        .bindings
+        .iter()
+        .zip(kernel.names)
+        .enumerate()
+        .map(|(i, (&b, &name))| (i as u32, name.to_string(), b))
+        .collect();
+    let composed: Vec<(u32, String, Binding)> = found
+        .iter()
+        .map(|(b, name, kind, _)| (*b, name.clone(), *kind))
+        .collect();
+    if composed != declared {
+        out.push(format!(
+            "{file}: bindings {composed:?}, registry {declared:?}"
+        ));
     }
+    use naga::valid::GlobalUse;
+    for (_, name, kind, used) in &found {
+        if !used.intersects(GlobalUse::READ | GlobalUse::WRITE) {
+            out.push(format!("{file}: `{name}` is never read or written"));
+        }
+        if *kind == Binding::ReadWrite && !used.contains(GlobalUse::WRITE) {
+            out.push(format!(
+                "{file}: `{name}` is declared ReadWrite and never written"
+            ));
+        }
+    }
+    out
+}
+
+#[test]
+fn every_kernel_uses_its_registered_bindings_as_declared() {
+    // The registry's declarations are the only ones (the house-style test above forbids a
+    // kernel's own): each kernel compiles with them, and reads or writes every binding it is
+    // given, writing each that is ReadWrite.
+    for kernel in DEM_KERNELS {
+        assert_eq!(binding_disagreements(kernel), Vec::<String>::new());
+    }
+}
+
+#[test]
+fn a_registry_entry_that_disagrees_with_its_shader_is_caught() {
+    // The check above against doctored copies of `kick`'s entry (grid, sim, forces: Read,
+    // velocities: ReadWrite): each way a registry and a shader can part is reported.
+    let doctored = |bindings: &'static [Binding], names: &'static [&'static str]| DemKernel {
+        bindings,
+        names,
+        types: &[
+            "GridParams",
+            "SimParams",
+            "array<vec4<real>>",
+            "array<vec4<real>>",
+            "array<u32>",
+        ],
+        ..KICK
+    };
+    use Binding::{Read, ReadWrite, Uniform};
+    static ALL: [Binding; 5] = [Uniform, Uniform, Read, ReadWrite, Read];
+    static NAMES: [&str; 5] = ["grid", "sim", "forces", "velocities", "spare"];
+    let (all, names) = (&ALL, &NAMES);
+    assert_eq!(
+        binding_disagreements(&doctored(&all[..4], &names[..4])),
+        Vec::<String>::new()
+    );
+    // A binding the shader never uses.
+    let extra = binding_disagreements(&doctored(all, names));
+    assert!(
+        extra.iter().any(|l| l.contains("`spare` is never read")),
+        "{extra:?}"
+    );
+    // Declared ReadWrite, only read.
+    let wide = binding_disagreements(&doctored(
+        &[Uniform, Uniform, ReadWrite, ReadWrite],
+        &names[..4],
+    ));
+    assert!(
+        wide.iter()
+            .any(|l| l.contains("`forces` is declared ReadWrite")),
+        "{wide:?}"
+    );
+    // Declared Read, written: naga refuses the store.
+    let narrow = binding_disagreements(&doctored(&[Uniform, Uniform, Read, Read], &names[..4]));
+    assert!(narrow.iter().any(|l| l.contains("kick.wgsl")), "{narrow:?}");
+    // A name the shader reads that the registry lacks (misspelt): naga refuses it.
+    static RENAMED: [&str; 4] = ["grid", "sim", "force", "velocities"];
+    let missing = binding_disagreements(&doctored(&all[..4], &RENAMED));
+    assert!(missing.iter().any(|l| l.contains("forces")), "{missing:?}");
 }
 
 #[test]
@@ -457,14 +565,12 @@ fn every_piece_of_shaders_include_is_listed_used_and_expanded() {
             "{name} is included by no kernel"
         );
     }
-    for kernel in kernel_files() {
-        let source = shaders::compose(kernel.source, Precision::F32);
+    for kernel in DEM_KERNELS {
+        let source = kernel.compose(kernel.kernel.source, Precision::F32);
         assert!(
-            !source
-                .lines()
-                .any(|l| l.trim_start().starts_with("#include")),
+            !source.lines().any(|l| l.trim_start().starts_with('#')),
             "{}",
-            kernel.file
+            kernel.kernel.file
         );
     }
 }
@@ -477,7 +583,7 @@ fn an_error_in_an_included_piece_names_the_piece_and_its_line() {
         "// lone\n#include \"list_layout.wgsl\"\n@compute @workgroup_size(64)\nfn main() {}\n";
     let err = shaders::parse(
         "lone.wgsl",
-        &shaders::compose(kernel, Precision::F32),
+        &shaders::compose(kernel, "", Precision::F32),
         Precision::F32,
     )
     .unwrap_err();
@@ -501,18 +607,31 @@ fn an_error_in_an_included_piece_names_the_piece_and_its_line() {
                   @compute @workgroup_size(64)\nfn main() {}\nlet_me_fail\n";
     let err = shaders::parse(
         "lone.wgsl",
-        &shaders::compose(kernel, Precision::F32),
+        &shaders::compose(kernel, "", Precision::F32),
         Precision::F32,
     )
     .unwrap_err();
     assert!(err.to_string().contains("lone.wgsl:6:1:"), "{err}");
+    // An error in the declarations put for `#bindings` (here an unknown type on the second)
+    // names the kernel's `#bindings` and the declaration's line; a kernel line after it is
+    // reported at its own line (line 4 of the file).
+    let kernel = "// lone\n#bindings\n@compute @workgroup_size(64)\nfn main() {}\n";
+    let bindings = "@group(0) @binding(0) var<uniform> grid: GridParams;\n\
+                    @group(0) @binding(1) var<uniform> sim: NoSuchParams;\n";
+    let source = shaders::compose(kernel, bindings, Precision::F32);
+    let err = shaders::parse("lone.wgsl", &source, Precision::F32).unwrap_err();
+    assert!(err.to_string().contains("lone.wgsl #bindings:2:"), "{err}");
+    let kernel = "// lone\n#bindings\n@compute @workgroup_size(64)\nlet_me_fail\n";
+    let source = shaders::compose(kernel, "", Precision::F32);
+    let err = shaders::parse("lone.wgsl", &source, Precision::F32).unwrap_err();
+    assert!(err.to_string().contains("lone.wgsl:4:1:"), "{err}");
 }
 
 #[test]
 fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
     // naga alone (no device): a type error on the kernel's third line.
     let broken = "// broken\n@compute @workgroup_size(64)\nfn main() { let x: u32 = 1.5; }\n";
-    let source = shaders::compose(broken, Precision::F32);
+    let source = shaders::compose(broken, "", Precision::F32);
     let err = shaders::parse("broken.wgsl", &source, Precision::F32).unwrap_err();
     let GpuError::ShaderCompile {
         shader, message, ..
@@ -535,7 +654,7 @@ fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
     };
     // Any layout serves: the kernel fails on its workgroup size before the layout matters.
     let layout = granhcs_gpu::dem::gpu::kernels::layout(&ctx.device, &KICK);
-    let err = compile_with(&ctx, odd, Precision::F32, &layout, &[]).unwrap_err();
+    let err = compile_with(&ctx, odd, "", Precision::F32, &layout, &[]).unwrap_err();
     assert!(
         matches!(&err, GpuError::ShaderCompile { shader, .. } if shader == "odd.wgsl"),
         "{err}"
@@ -548,7 +667,7 @@ fn a_broken_kernel_is_a_shader_compile_error_naming_its_file_and_line() {
         source: "// unbound\n@group(0) @binding(7) var<storage, read_write> x: array<f32>;\n\
                  @compute @workgroup_size(64)\nfn main() { x[0] = 1.0; }\n",
     };
-    let err = compile_with(&ctx, unbound, Precision::F32, &layout, &[]).unwrap_err();
+    let err = compile_with(&ctx, unbound, "", Precision::F32, &layout, &[]).unwrap_err();
     assert!(
         matches!(&err, GpuError::ShaderCompile { shader, .. } if shader == "unbound.wgsl"),
         "{err}"

@@ -11,12 +11,10 @@ use granhcs_gpu::precision::Precision;
 use wgpu::naga;
 
 /// naga's view of one storage binding: its element stride in bytes and whether it is writable.
-fn storage_bindings(
-    file: &str,
-    source: &str,
-    precision: Precision,
-) -> Vec<(u32, String, u32, bool)> {
-    let module = shaders::parse(file, &shaders::compose(source, precision), precision).unwrap();
+fn storage_bindings(kernel: &DemKernel, precision: Precision) -> Vec<(u32, String, u32, bool)> {
+    let file = kernel.kernel.file;
+    let source = kernel.compose(kernel.kernel.source, precision);
+    let module = shaders::parse(file, &source, precision).unwrap();
     let mut out = Vec::new();
     for (_, var) in module.global_variables.iter() {
         let naga::AddressSpace::Storage { access } = var.space else {
@@ -57,7 +55,7 @@ fn gpu_cost_model_matches_the_shaders() {
         let declared = registered(k.name);
         let file = declared.kernel.file;
         for (precision, real_bytes) in [(Precision::F32, 4), (Precision::F64, 8)] {
-            let bindings = storage_bindings(file, declared.kernel.source, precision);
+            let bindings = storage_bindings(&declared, precision);
             // Every storage binding of the shader is modelled...
             for (binding, name, _, _) in &bindings {
                 assert!(

@@ -1,13 +1,16 @@
 //! dem-gpu's kernel registry, written once: the `dem_kernels!` table below gives every kernel's
-//! WGSL file (included into the program), its bind-group layout ([`DemKernel::bindings`], in
-//! `@binding` order), the test that compares it with its CPU counterpart
+//! WGSL file (included into the program), its bindings ([`DemKernel::bindings`], in `@binding`
+//! order, with the shader's name and WGSL type of each: the kernel file's `#bindings` line
+//! becomes their declarations, [`DemKernel::declarations`], so a shader never restates them),
+//! the test that compares it with its CPU counterpart
 //! ([`DemKernel::compared_by`]), its pipeline variants (override constants), and from those the
 //! list [`DEM_KERNELS`] and the pipelines [`DemKernels`], built once per device and precision.
 //!
 //! Every kernel shares its name with its file in `shaders/` and, where it has one, with its CPU
-//! mirror in `src/dem/cpu/mirror/` (STYLE principle 1). Tests in tests/all/gpu.rs compare each
-//! declaration here with the `@binding`s naga finds in the WGSL, check that `shaders/` holds
-//! exactly these kernels, and that each named comparison test exists.
+//! mirror in `src/dem/cpu/mirror/` (STYLE principle 1). Tests in tests/all/gpu.rs check, with
+//! naga, that each kernel uses every binding declared here (and writes each `ReadWrite` one),
+//! that no kernel file declares a binding of its own, that `shaders/` holds exactly these
+//! kernels, and that each named comparison test exists.
 
 use crate::gpu::kernels::{compile_source, compile_with, CompiledKernel};
 use crate::gpu::shaders;
@@ -42,6 +45,8 @@ pub struct DemKernel {
     /// The shader's name of each binding, in the same order (what dem-gpu's cost model,
     /// `crate::bench::gpu_cost`, names its accesses by).
     pub names: &'static [&'static str],
+    /// The WGSL type of each binding, in the same order (`GridParams`, `array<vec4<real>>`, …).
+    pub types: &'static [&'static str],
     /// The test function (in tests/all/) that checks this kernel against its CPU mirror or the
     /// host logic it replaces.
     pub compared_by: &'static str,
@@ -56,15 +61,46 @@ impl DemKernel {
         let i = self.names.iter().position(|n| *n == name)?;
         Some((i as u32, self.bindings[i]))
     }
+
+    /// The WGSL declarations of the bindings, one line each in `@binding` order (`@group(0)
+    /// @binding(i) var<…> name: type;`): what the kernel file's `#bindings` line stands for.
+    pub fn declarations(&self) -> String {
+        let mut out = String::new();
+        for (i, ((binding, name), ty)) in self
+            .bindings
+            .iter()
+            .zip(self.names)
+            .zip(self.types)
+            .enumerate()
+        {
+            let space = match binding {
+                Uniform => "uniform",
+                Read => "storage, read",
+                ReadWrite => "storage, read_write",
+            };
+            out.push_str(&format!(
+                "@group(0) @binding({i}) var<{space}> {name}: {ty};\n"
+            ));
+        }
+        out
+    }
+
+    /// The complete source of `kernel_source` (this kernel's file, or a variant of its text) at
+    /// `precision`, its `#bindings` line replaced by [`Self::declarations`]
+    /// ([`shaders::compose`]).
+    pub fn compose(&self, kernel_source: &str, precision: Precision) -> String {
+        shaders::compose(kernel_source, &self.declarations(), precision)
+    }
 }
 
-/// The registry: for each kernel, its doc line, `name: CONST [binding: Kind, …] compared_by
-/// "test" mirror true|false` (the bindings named as in the shader), then its pipeline variants `variant(OVERRIDE = value)` sharing its layout. The file is
-/// `shaders/<name>.wgsl`; the pipeline field of [`DemKernels`] is `<name>`.
+/// The registry: for each kernel, its doc line, `name: CONST [binding: Kind "wgsl type", …]
+/// compared_by "test" mirror true|false` (the bindings named as in the shader, which reads them
+/// by these names), then its pipeline variants `variant(OVERRIDE = value)` sharing its layout.
+/// The file is `shaders/<name>.wgsl`; the pipeline field of [`DemKernels`] is `<name>`.
 macro_rules! dem_kernels {
     ($(
         $(#[$attr:meta])*
-        $name:ident: $konst:ident [$($bname:ident: $binding:ident),* $(,)?]
+        $name:ident: $konst:ident [$($bname:ident: $binding:ident $ty:literal),* $(,)?]
         compared_by $test:literal mirror $mirror:literal
         $(, $(#[$vattr:meta])* $variant:ident($key:literal = $value:literal))*;
     )*) => {
@@ -79,6 +115,7 @@ macro_rules! dem_kernels {
                 },
                 bindings: &[$($binding),*],
                 names: &[$(stringify!($bname)),*],
+                types: &[$($ty),*],
                 compared_by: $test,
                 mirrored: $mirror,
             };
@@ -122,11 +159,18 @@ macro_rules! dem_kernels {
                 variants: GpuVariants,
             ) -> Result<Self, GpuError> {
                 $(
+                    let declarations = $konst.declarations();
                     let $name = {
                         let layout = layout(&ctx.device, &$konst);
                         let constants = variant_constants(stringify!($name), variants);
-                        let compiled =
-                            compile_with(ctx, $konst.kernel, precision, &layout, &constants)?;
+                        let compiled = compile_with(
+                            ctx,
+                            $konst.kernel,
+                            &declarations,
+                            precision,
+                            &layout,
+                            &constants,
+                        )?;
                         DemPipeline { kernel: $konst, layout, compiled }
                     };
                     $(
@@ -137,6 +181,7 @@ macro_rules! dem_kernels {
                             compiled: compile_with(
                                 ctx,
                                 $konst.kernel,
+                                &declarations,
                                 precision,
                                 &$name.layout,
                                 &[
@@ -162,68 +207,84 @@ macro_rules! dem_kernels {
 dem_kernels! {
     /// `cell_count`: each particle's cell and a slot in it (cell counts atomic).
     cell_count: CELL_COUNT [
-        grid: Uniform, sim: Uniform, positions: Read, cell_of: ReadWrite, cell_slot: ReadWrite,
-        cell_counts: ReadWrite,
+        grid: Uniform "GridParams", sim: Uniform "SimParams", positions: Read "array<vec4<real>>",
+        cell_of: ReadWrite "array<u32>", cell_slot: ReadWrite "array<u32>",
+        cell_counts: ReadWrite "array<atomic<u32>>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `cell_rank`: the deterministic slot, the rank of index within the cell.
     cell_rank: CELL_RANK [
-        grid: Uniform, cell_of: Read, cell_start: Read, sorted_index: Read, cell_slot: ReadWrite,
+        grid: Uniform "GridParams", cell_of: Read "array<u32>", cell_start: Read "array<u32>",
+        sorted_index: Read "array<u32>", cell_slot: ReadWrite "array<u32>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `cell_scan`: one level of the exclusive scan (its input zeroed as read).
     cell_scan: CELL_SCAN [
-        params: Uniform, input: ReadWrite, output: ReadWrite, block_sums: ReadWrite,
+        params: Uniform "PassParams", input: ReadWrite "array<u32>", output: ReadWrite "array<u32>",
+        block_sums: ReadWrite "array<u32>",
     ]
         compared_by "the_multi_level_scan_is_exact_for_one_two_and_three_levels" mirror true;
     /// `cell_scatter`: the sorted index from each particle's cell start and slot.
     cell_scatter: CELL_SCATTER [
-        grid: Uniform, cell_of: Read, cell_slot: Read, cell_start: Read, sorted_index: ReadWrite,
+        grid: Uniform "GridParams", cell_of: Read "array<u32>", cell_slot: Read "array<u32>",
+        cell_start: Read "array<u32>", sorted_index: ReadWrite "array<u32>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `reorder`: six per-particle buffers gathered in sorted order, sources then destinations.
     reorder: REORDER [
-        grid: Uniform, index: Read, src_positions: Read, src_velocities: Read, src_forces: Read,
-        src_collisions: Read, src_max_overlap: Read, src_particle_id: Read,
-        dst_positions: ReadWrite, dst_velocities: ReadWrite, dst_forces: ReadWrite,
-        dst_collisions: ReadWrite, dst_max_overlap: ReadWrite, dst_particle_id: ReadWrite,
+        grid: Uniform "GridParams", index: Read "array<u32>",
+        src_positions: Read "array<vec4<real>>", src_velocities: Read "array<vec4<real>>",
+        src_forces: Read "array<vec4<real>>", src_collisions: Read "array<u32>",
+        src_max_overlap: Read "array<real>", src_particle_id: Read "array<u32>",
+        dst_positions: ReadWrite "array<vec4<real>>", dst_velocities: ReadWrite "array<vec4<real>>",
+        dst_forces: ReadWrite "array<vec4<real>>", dst_collisions: ReadWrite "array<u32>",
+        dst_max_overlap: ReadWrite "array<real>", dst_particle_id: ReadWrite "array<u32>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `neighbour_build`: the lists within d + skin (stats atomic; word 0: largest count).
     neighbour_build: NEIGHBOUR_BUILD [
-        grid: Uniform, sim: Uniform, positions: Read, cell_start: Read, neighbour_count: ReadWrite,
-        neighbours: ReadWrite, position_at_build: ReadWrite, displacement: ReadWrite,
-        stats: ReadWrite,
+        grid: Uniform "GridParams", sim: Uniform "SimParams", positions: Read "array<vec4<real>>",
+        cell_start: Read "array<u32>", neighbour_count: ReadWrite "array<u32>",
+        neighbours: ReadWrite "array<u32>", position_at_build: ReadWrite "array<vec4<real>>",
+        displacement: ReadWrite "array<vec4<real>>", stats: ReadWrite "array<atomic<u32>>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `contact_forces`: spring-dashpot forces over the lists, contacts, collisions, overlap.
     contact_forces: CONTACT_FORCES [
-        grid: Uniform, sim: Uniform, positions: Read, velocities: Read, neighbour_count: Read,
-        neighbours: Read, forces: ReadWrite, contacts: ReadWrite, collisions: ReadWrite,
-        max_overlap: ReadWrite,
+        grid: Uniform "GridParams", sim: Uniform "SimParams", positions: Read "array<vec4<real>>",
+        velocities: Read "array<vec4<real>>", neighbour_count: Read "array<u32>",
+        neighbours: Read "array<u32>", forces: ReadWrite "array<vec4<real>>",
+        contacts: ReadWrite "array<u32>", collisions: ReadWrite "array<u32>",
+        max_overlap: ReadWrite "array<real>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `kick_drift`: half kick and drift, with the displacements of the rebuild decision (stats
     /// atomic; word 3: the rebuild flag).
     kick_drift: KICK_DRIFT [
-        grid: Uniform, sim: Uniform, forces: Read, velocities: ReadWrite, positions: ReadWrite,
-        displacement: ReadWrite, displacement_sq: ReadWrite, stats: ReadWrite,
-        position_at_build: Read,
+        grid: Uniform "GridParams", sim: Uniform "SimParams", forces: Read "array<vec4<real>>",
+        velocities: ReadWrite "array<vec4<real>>", positions: ReadWrite "array<vec4<real>>",
+        displacement: ReadWrite "array<vec4<real>>", displacement_sq: ReadWrite "array<real>",
+        stats: ReadWrite "array<atomic<u32>>", position_at_build: Read "array<vec4<real>>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true,
         /// [`KICK_DRIFT`] with `KICK_FIRST = true`: the previous step's kick, then kick_drift
         /// (the same bind groups as `kick_drift`).
         kick_kick_drift("KICK_FIRST" = 1.0);
     /// `kick`: the second half kick.
-    kick: KICK [grid: Uniform, sim: Uniform, forces: Read, velocities: ReadWrite]
+    kick: KICK [
+        grid: Uniform "GridParams", sim: Uniform "SimParams", forces: Read "array<vec4<real>>",
+        velocities: ReadWrite "array<vec4<real>>",
+    ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `force_kick_drift`: force, both half kicks and the next drift in one pass (positions at
     /// build carry the list lengths; stats atomic; word 3: the rebuild flag).
     force_kick_drift: FORCE_KICK_DRIFT [
-        grid: Uniform, sim: Uniform, positions: Read, velocities: Read, position_at_build: Read,
-        neighbours: Read, forces: ReadWrite, contacts: ReadWrite, collisions: ReadWrite,
-        max_overlap: ReadWrite, positions_out: ReadWrite, velocities_out: ReadWrite,
-        stats: ReadWrite,
+        grid: Uniform "GridParams", sim: Uniform "SimParams", positions: Read "array<vec4<real>>",
+        velocities: Read "array<vec4<real>>", position_at_build: Read "array<vec4<real>>",
+        neighbours: Read "array<u32>", forces: ReadWrite "array<vec4<real>>",
+        contacts: ReadWrite "array<u32>", collisions: ReadWrite "array<u32>",
+        max_overlap: ReadWrite "array<real>", positions_out: ReadWrite "array<vec4<real>>",
+        velocities_out: ReadWrite "array<vec4<real>>", stats: ReadWrite "array<atomic<u32>>",
     ]
         compared_by "fused_steps_equal_unfused_steps" mirror false,
         /// [`FORCE_KICK_DRIFT`] with `DRIFT = false`: force and the first kick only (the step
@@ -231,22 +292,28 @@ dem_kernels! {
         force_kick("DRIFT" = 0.0);
     /// `rescale`: velocities to T0 from the final reduction, recorded in the history.
     rescale: RESCALE [
-        grid: Uniform, sim: Uniform, reduction: Read, stats: Read, velocities: ReadWrite,
-        history_real: ReadWrite,
+        grid: Uniform "GridParams", sim: Uniform "SimParams", reduction: Read "array<vec4<real>>",
+        stats: Read "array<u32>", velocities: ReadWrite "array<vec4<real>>",
+        history_real: ReadWrite "array<vec4<real>>",
     ]
         compared_by "a_run_of_1000_steps_matches_dem_cpu_within_1e_9_in_f64" mirror true;
     /// `reduce_particles`: per-workgroup partial sums (max overlap reset; the last totals are
     /// the reference of the a2 moments; positions for the NaN check).
     reduce_particles: REDUCE_PARTICLES [
-        grid: Uniform, velocities: Read, contacts: Read, collisions: Read, max_overlap: ReadWrite,
-        partials_real: ReadWrite, partials_u32: ReadWrite, last_totals: Read, positions: Read,
+        grid: Uniform "GridParams", velocities: Read "array<vec4<real>>",
+        contacts: Read "array<u32>", collisions: Read "array<u32>",
+        max_overlap: ReadWrite "array<real>", partials_real: ReadWrite "array<vec4<real>>",
+        partials_u32: ReadWrite "array<vec4<u32>>", last_totals: Read "array<vec4<real>>",
+        positions: Read "array<vec4<real>>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true;
     /// `reduce_final`: one level of the partial sums, the last into the history (stats atomic;
     /// word 2: reductions recorded).
     reduce_final: REDUCE_FINAL [
-        params: Uniform, in_real: Read, in_u32: Read, out_real: ReadWrite, out_u32: ReadWrite,
-        history_real: ReadWrite, history_u32: ReadWrite, stats: ReadWrite,
+        params: Uniform "PassParams", in_real: Read "array<vec4<real>>",
+        in_u32: Read "array<vec4<u32>>", out_real: ReadWrite "array<vec4<real>>",
+        out_u32: ReadWrite "array<vec4<u32>>", history_real: ReadWrite "array<vec4<real>>",
+        history_u32: ReadWrite "array<vec4<u32>>", stats: ReadWrite "array<atomic<u32>>",
     ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror true,
         /// [`REDUCE_FINAL`] with `COUNT_ONLY = true`: counts a check in stats word 2 and
@@ -255,20 +322,30 @@ dem_kernels! {
         reduce_count("COUNT_ONLY" = 1.0);
     /// `rebuild_test`: the rebuild's indirect dispatch arguments from the flag (stats atomic;
     /// word 1: rebuilds, word 3: the rebuild flag, consumed).
-    rebuild_test: REBUILD_TEST [full_args: Read, dispatch_args: ReadWrite, stats: ReadWrite]
+    rebuild_test: REBUILD_TEST [
+        full_args: Read "array<u32>", dispatch_args: ReadWrite "array<u32>",
+        stats: ReadWrite "array<atomic<u32>>",
+    ]
         compared_by "every_dem_gpu_kernel_matches_dem_cpu_in_f32" mirror false;
     /// `cpp_gate`: the gated dispatches' arguments from the collisions against the goal
     /// (collisions low, high; replicas).
-    cpp_gate: CPP_GATE [reduction_u32: Read, goal: Read, gate_args: ReadWrite]
+    cpp_gate: CPP_GATE [
+        reduction_u32: Read "array<vec4<u32>>", goal: Read "array<u32>",
+        gate_args: ReadWrite "array<u32>",
+    ]
         compared_by "advance_to_cpp_stops_at_the_same_check_in_one_submit" mirror false;
     /// `structure_factor`: per-workgroup partial mode sums of ρ̂ and p̂.
     structure_factor: STRUCTURE_FACTOR [
-        grid: Uniform, sim: Uniform, modes: Read, positions: Read, velocities: Read,
-        partials: ReadWrite,
+        grid: Uniform "GridParams", sim: Uniform "SimParams", modes: Read "array<vec4<u32>>",
+        positions: Read "array<vec4<real>>", velocities: Read "array<vec4<real>>",
+        partials: ReadWrite "array<vec4<real>>",
     ]
         compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance" mirror false;
     /// `structure_factor_sum`: the partial sums added (n = workgroups).
-    structure_factor_sum: STRUCTURE_FACTOR_SUM [params: Uniform, partials: Read, sums: ReadWrite]
+    structure_factor_sum: STRUCTURE_FACTOR_SUM [
+        params: Uniform "PassParams", partials: Read "array<vec4<real>>",
+        sums: ReadWrite "array<vec4<real>>",
+    ]
         compared_by "gpu_mode_sums_equal_the_cpu_direct_sum_within_f32_tolerance" mirror false;
 }
 
@@ -374,7 +451,11 @@ impl DemKernels {
         let mut kernels = Self::build_all(ctx, precision, variants)?;
         let source = reduce_particles_source(variants)?;
         let file = REDUCE_PARTICLES.kernel.file;
-        let module = shaders::parse(file, &shaders::compose(&source, precision), precision)?;
+        let module = shaders::parse(
+            file,
+            &REDUCE_PARTICLES.compose(&source, precision),
+            precision,
+        )?;
         kernels.reduce_per_invocation = shaders::u32_constant(&module, "PER_INVOCATION")
             .ok_or_else(|| GpuError::ShaderCompile {
                 shader: file.to_string(),
@@ -383,8 +464,9 @@ impl DemKernels {
             })?;
         if variants.wide_reduce {
             let layout = &kernels.reduce_particles.layout;
+            let declarations = REDUCE_PARTICLES.declarations();
             kernels.reduce_particles.compiled =
-                compile_source(ctx, file, &source, precision, layout, &[])?;
+                compile_source(ctx, file, &source, &declarations, precision, layout, &[])?;
         }
         Ok(kernels)
     }

@@ -272,6 +272,24 @@ fn tidy(values: Vec<f64>) -> Vec<f64> {
         .collect()
 }
 
+/// Refuse `count` values of `option` (`what` they are) at `rows` points when together they give
+/// more than [`MAX_ROWS`] `gives`.
+fn at_most_max_rows(
+    option: &str,
+    count: usize,
+    what: &str,
+    rows: usize,
+    gives: &str,
+) -> Result<(), InputError> {
+    if count * rows > MAX_ROWS {
+        return Err(InputError::new(
+            option,
+            format!("{count} {what} at {rows} points give more than {MAX_ROWS} {gives}: use fewer"),
+        ));
+    }
+    Ok(())
+}
+
 fn validate(args: &TheoryArgs) -> Result<(Inputs, Vec<String>), InputError> {
     let es = tidy(parse_list("--e", &args.e)?);
     check_restitution("--e", &es)?;
@@ -300,15 +318,7 @@ fn validate(args: &TheoryArgs) -> Result<(Inputs, Vec<String>), InputError> {
                     format!("box length {l} (in units of d) must be positive"),
                 ));
             }
-            if ks.len() * rows > MAX_ROWS {
-                return Err(InputError::new(
-                    "--k",
-                    format!(
-                        "{} wavenumbers at {rows} points give more than {MAX_ROWS} growth rates: use fewer",
-                        ks.len()
-                    ),
-                ));
-            }
+            at_most_max_rows("--k", ks.len(), "wavenumbers", rows, "growth rates")?;
             Some((l, ks))
         }
         (None, None) => None,
@@ -334,15 +344,7 @@ fn validate(args: &TheoryArgs) -> Result<(Inputs, Vec<String>), InputError> {
                     format!("cooling rate {bad} per cpp must be a positive number"),
                 ));
             }
-            if rates.len() * rows > MAX_ROWS {
-                return Err(InputError::new(
-                    "--cooling-rate",
-                    format!(
-                        "{} rates at {rows} points give more than {MAX_ROWS} rows: use fewer",
-                        rates.len()
-                    ),
-                ));
-            }
+            at_most_max_rows("--cooling-rate", rates.len(), "rates", rows, "rows")?;
             if args.plot.is_some() {
                 return Err(InputError::new(
                     "--plot",

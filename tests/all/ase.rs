@@ -46,11 +46,7 @@ fn python(test: &str, script: &str) -> Option<String> {
         return None;
     };
     let o = Command::new(&py).args(["-c", script]).output().unwrap();
-    assert!(
-        o.status.success(),
-        "{test}: {py} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    crate::common::assert_ok(&o, &format!("{test}: {py}"));
     Some(String::from_utf8_lossy(&o.stdout).into_owned())
 }
 

@@ -8,11 +8,7 @@ use crate::common::bin;
 
 fn bench_json(args: &[&str]) -> Vec<Value> {
     let out = bin().arg("bench").args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, &format!("{args:?}"));
     let v: Value = serde_json::from_slice(&out.stdout).expect("bench --format json parses");
     v.as_array().expect("an array of records").clone()
 }
@@ -114,11 +110,7 @@ fn bench_table_lists_every_engine_and_says_why_dem_gpu_was_skipped() {
         ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, "bench");
     let table = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(table.contains("speedup"), "{table}");
@@ -318,11 +310,7 @@ fn tiny_trade_with(
         .args(extra)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{extra:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, &format!("{extra:?}"));
     for f in ["trade.csv", "trade.md", "pareto.svg", "pareto.png"] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
@@ -398,11 +386,7 @@ fn the_trade_csv_reads_back_and_replots() {
         .arg(&dir)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, "bench");
     for f in ["pareto.svg", "pareto.png"] {
         assert!(dir.join(f).is_file(), "{f} not redrawn");
     }

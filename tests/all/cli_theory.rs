@@ -137,20 +137,23 @@ fn defaults_run() {
     assert!(stdout(&o).contains("L_vortex/d"));
 }
 
+/// One point, three wavenumbers, one box: the growth-rate rows of `growth_rates_per_k`.
+const GROWTH_ARGS: &[&str] = &[
+    "--e",
+    "0.25",
+    "--phi",
+    "0.1",
+    "--sonine",
+    "modified",
+    "--k",
+    "1,2,3",
+    "--l-over-d",
+    "40",
+];
+
 #[test]
 fn growth_rates_per_k() {
-    let rows = json(&[
-        "--e",
-        "0.25",
-        "--phi",
-        "0.1",
-        "--sonine",
-        "modified",
-        "--k",
-        "1,2,3",
-        "--l-over-d",
-        "40",
-    ]);
+    let rows = json(GROWTH_ARGS);
     assert_eq!(rows.len(), 1);
     assert_eq!(rows[0]["l_over_d"].as_f64(), Some(40.0));
     let g = rows[0]["growth_rates"].as_array().unwrap();
@@ -171,20 +174,7 @@ fn growth_rates_per_k() {
         assert!(s_long.iter().all(|z| z["im"].is_f64()));
     }
     // CSV: one line per k with the eigenvalue columns.
-    let o = theory(&[
-        "--format",
-        "csv",
-        "--e",
-        "0.25",
-        "--phi",
-        "0.1",
-        "--sonine",
-        "modified",
-        "--k",
-        "1,2,3",
-        "--l-over-d",
-        "40",
-    ]);
+    let o = theory(&[&["--format", "csv"], GROWTH_ARGS].concat());
     let text = stdout(&o);
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 4);

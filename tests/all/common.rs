@@ -147,3 +147,65 @@ pub(crate) fn replica_lines(dir: &Path) -> std::collections::BTreeMap<String, se
     }
     by_key
 }
+
+/// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√(T̄) over the samples (T̄ the geometric mean
+/// of the interval's ends), which removes the cooling: the validations compare engines by it.
+pub(crate) fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
+    let (mut c, mut t) = (0.0, 0.0);
+    for w in rows.windows(2) {
+        c += w[1].cpp - w[0].cpp;
+        t += (w[1].time - w[0].time) * (w[0].temperature * w[1].temperature).powf(0.25);
+    }
+    c / t
+}
+
+/// The keys every engine's `result.json` has (docs/output-contract.md), whatever the engine.
+pub(crate) const RESULT_KEYS: &[&str] = &[
+    "engine",
+    "adapter",
+    "seed",
+    "e",
+    "phi",
+    "n",
+    "l_over_d",
+    "cpp_reached",
+    "collapsed",
+    "wall_s",
+    "scene",
+    "version",
+    "git_rev",
+    "vortex",
+    "cluster",
+];
+
+/// Run `granhcs-gpu COMMAND ARGS --out FOLDER` (a fresh scratch folder named `name`) and assert
+/// that it is refused before any work: exit 2, stderr naming `option`, the folder not created.
+pub(crate) fn assert_refused_before_out(command: &str, args: &[&str], option: &str, name: &str) {
+    let never = scratch(name);
+    let o = bin()
+        .arg(command)
+        .args(args)
+        .arg("--out")
+        .arg(&never)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(option), "{args:?}: {err}");
+    assert!(!never.exists(), "{args:?}: {} was created", never.display());
+}
+
+/// The keys every engine's replica line has (`replicas.jsonl` of `run --replicas` and `scan`;
+/// docs/output-contract.md).
+pub(crate) const REPLICA_LINE_KEYS: &[&str] = &[
+    "e",
+    "phi",
+    "l_over_d",
+    "replica",
+    "seed",
+    "engine",
+    "collapsed",
+    "cpp_reached",
+    "vortex",
+    "cluster",
+];

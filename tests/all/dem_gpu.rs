@@ -940,17 +940,6 @@ fn device_a2_equals_the_a2_of_the_state_read_back() {
     }
 }
 
-/// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√(T̄) over the samples (T̄ the geometric mean
-/// of the interval's ends), which removes the cooling (as in run_dem.rs's dem-cpu validation).
-fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
-    let (mut c, mut t) = (0.0, 0.0);
-    for w in rows.windows(2) {
-        c += w[1].cpp - w[0].cpp;
-        t += (w[1].time - w[0].time) * (w[0].temperature * w[1].temperature).powf(0.25);
-    }
-    c / t
-}
-
 /// Issue 6 item 4 (last part): dem-gpu (ε = 0.01, S = 50, f32, lavapipe or any adapter) against
 /// edmd, the exact hard-sphere reference, from the same melted states: N = 2096, φ = 0.05,
 /// 40 cpp, seeds 1–9 (one batch of 9 replicas), e = 0.4 and 0.8. Nine seeds, not dem-cpu's three:
@@ -1009,7 +998,7 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
             ed[0] += -log_temperature_slope(&edmd.rows, 0.0, 40.0).unwrap() / seeds as f64;
             ed_a2.push(mean_a2(&edmd.rows, 10.0, 40.0).unwrap());
             ed[1] += ed_a2[ed_a2.len() - 1] / seeds as f64;
-            ed[2] += reduced_frequency(&edmd.rows) / seeds as f64;
+            ed[2] += crate::common::reduced_frequency(&edmd.rows) / seeds as f64;
             let (state, melt) = melted_state(&scene(seed), seed, None).unwrap();
             states.push(state);
             melts.push(melt);
@@ -1038,7 +1027,7 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
             dm[0] += -log_temperature_slope(&rec.rows, 0.0, 40.0).unwrap() / seeds as f64;
             dm_a2.push(mean_a2(&rec.rows, 10.0, 40.0).unwrap());
             dm[1] += dm_a2[dm_a2.len() - 1] / seeds as f64;
-            dm[2] += reduced_frequency(&rec.rows) / seeds as f64;
+            dm[2] += crate::common::reduced_frequency(&rec.rows) / seeds as f64;
         }
         let d_rate = dm[0] / ed[0] - 1.0;
         let d_a2 = dm[1] - ed[1];

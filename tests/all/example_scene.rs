@@ -22,11 +22,7 @@ fn the_example_scene_runs_as_the_readme_says() {
         .arg(&out)
         .output()
         .expect("the program starts");
-    assert!(
-        status.status.success(),
-        "run examples/scene.toml failed: {}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    crate::common::assert_ok(&status, "run examples/scene.toml");
     let result: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("result.json")).unwrap()).unwrap();
     let s = &result["scene"];

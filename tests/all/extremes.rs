@@ -272,16 +272,6 @@ impl UlpOf for f32 {
     }
 }
 
-/// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√(T̄) over the samples.
-fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
-    let (mut c, mut t) = (0.0, 0.0);
-    for w in rows.windows(2) {
-        c += w[1].cpp - w[0].cpp;
-        t += (w[1].time - w[0].time) * (w[0].temperature * w[1].temperature).powf(0.25);
-    }
-    c / t
-}
-
 /// edmd and dem-cpu (f64) from the same melted state: (Haff rate per cpp, ν/√T) of each, and
 /// dem-cpu's largest overlap and contacts per particle at the end.
 fn dem_against_edmd(
@@ -354,7 +344,7 @@ fn dem_against_edmd_rescaled(
     let m = |rows: &[granhcs_gpu::protocol::Row]| {
         (
             -log_temperature_slope(rows, 0.0, cpp).unwrap(),
-            reduced_frequency(rows),
+            crate::common::reduced_frequency(rows),
         )
     };
     (m(&edmd.rows), m(&dem.rows))
@@ -793,6 +783,16 @@ mod gpu {
         assert_eq!(code, Some(0), "{err}");
     }
 
+    /// Assert that two identical batched dem-gpu runs ([`replicas_that_differ`]) write the same
+    /// timeseries.csv for every replica, byte for byte.
+    fn assert_same_timeseries(test: &str, n: usize, replicas: usize, cpp: f64, seed: u64) {
+        let differ = replicas_that_differ(test, n, replicas, cpp, seed);
+        assert!(
+            differ.is_empty(),
+            "replicas {differ:?} differ between two identical runs"
+        );
+    }
+
     /// Two identical batched dem-gpu runs (`n` spheres, `replicas` replicas, `cpp` cpp, a sample
     /// every 0.25 cpp, seed `seed`, f32): the replicas whose timeseries.csv differ between them.
     fn replicas_that_differ(
@@ -846,11 +846,7 @@ mod gpu {
         // atomics): two identical batched runs must write the same timeseries.csv for every
         // replica, byte for byte. Small: N = 256, 3 replicas, 2 cpp (a few s on lavapipe).
         let test = "dem_gpu_gives_the_same_timeseries_for_the_same_seed";
-        let differ = replicas_that_differ(test, 256, 3, 2.0, 7);
-        assert!(
-            differ.is_empty(),
-            "replicas {differ:?} differ between two identical runs"
-        );
+        assert_same_timeseries(test, 256, 3, 2.0, 7);
     }
 
     #[test]
@@ -862,11 +858,7 @@ mod gpu {
         // sample) in each of two pairs of runs (2026-12-21), while 1 cpp and N = 256 showed
         // nothing. Engineer dem's deterministic binning (slot by rank of index) is the fix.
         let test = "dem_gpu_gives_the_same_timeseries_for_the_same_seed_at_n_2000";
-        let differ = replicas_that_differ(test, 2000, 4, 2.0, 3);
-        assert!(
-            differ.is_empty(),
-            "replicas {differ:?} differ between two identical runs"
-        );
+        assert_same_timeseries(test, 2000, 4, 2.0, 3);
     }
 
     #[test]

@@ -257,24 +257,23 @@ fn run_dem_cpu_files_are_key_for_key_those_of_688dfd3() {
     run_case("run-demcpu-rep", &args, REPLICAS, false);
 }
 
+/// The dem engines' golden scan (after `--backend`): one size, 2 cpp.
+const DEM_SCAN: &[&str] = &[
+    "--l-over-d",
+    "7",
+    "--cpp",
+    "2",
+    "--sample-every",
+    "1",
+    "--seed",
+    "5",
+];
+
 #[test]
 fn scan_lines_are_key_for_key_and_value_for_value_those_of_688dfd3() {
     let args = ["--l-over-d", "8,10", "--cpp", "20", "--seed", "5"];
     scan_case("scan-edmd", &args, true);
-    let args = [
-        "--backend",
-        "dem-cpu",
-        "--l-over-d",
-        "7",
-        "--cpp",
-        "2",
-        "--sample-every",
-        "1",
-        "--seed",
-        "5",
-        "--jobs",
-        "1",
-    ];
+    let args = [&["--backend", "dem-cpu"], DEM_SCAN, &["--jobs", "1"]].concat();
     scan_case("scan-demcpu", &args, false);
 }
 
@@ -330,17 +329,6 @@ fn run_and_scan_dem_gpu_files_are_key_for_key_those_of_688dfd3() {
     run_case("run-demgpu", &small, SINGLE, false);
     let args: Vec<&str> = small.iter().chain(&["--replicas", "2"]).copied().collect();
     run_case("run-demgpu-rep", &args, REPLICAS, false);
-    let args = [
-        "--backend",
-        "dem-gpu",
-        "--l-over-d",
-        "7",
-        "--cpp",
-        "2",
-        "--sample-every",
-        "1",
-        "--seed",
-        "5",
-    ];
+    let args = [&["--backend", "dem-gpu"], DEM_SCAN].concat();
     scan_case("scan-demgpu", &args, false);
 }

@@ -147,11 +147,7 @@ fn bench_cost_model_prints_the_prediction_and_refuses_flags_it_would_ignore() {
         .args(["bench", "--cost-model", "--n", "1000000", "--phi", "0.15"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::common::assert_ok(&out, "bench --cost-model");
     let text = String::from_utf8(out.stdout).unwrap();
     for want in [
         "force_kick_drift",

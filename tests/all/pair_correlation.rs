@@ -142,38 +142,36 @@ fn contact_tolerance(se: f64, chi: f64) -> f64 {
     3.0 * se + 0.01 * chi
 }
 
+/// The Monte Carlo contact value at φ = 0.2 ([`mc_contact_value`] of `blocks` × `per_block`
+/// samples) asserted to be χ_CS within [`contact_tolerance`]; returns the RSA start's value, χ_CS
+/// and the tolerance.
+fn assert_carnahan_starling_contact(blocks: usize, per_block: usize) -> (f64, f64, f64) {
+    let phi = 0.2;
+    let (contact, se, rsa) = mc_contact_value(blocks, per_block);
+    let chi = carnahan_starling_chi(phi);
+    let tol = contact_tolerance(se, chi);
+    eprintln!(
+        "contact value: MC {contact:.4} ± {se:.4}, RSA start {rsa:.4}, CS {chi:.4}, tol {tol:.4}"
+    );
+    assert!(
+        (contact - chi).abs() < tol,
+        "MC {contact} vs CS {chi} (tol {tol})"
+    );
+    (rsa, chi, tol)
+}
+
 #[test]
 fn equilibrium_hard_spheres_have_the_carnahan_starling_contact_value() {
     // φ = 0.2: χ_CS = 0.9/0.8³ = 1.758. 200 samples (≈ 2 s): standard error ≈ 0.9%, so this
     // catches a normalisation error of g of a few percent, not the 3% between the RSA start and
     // equilibrium; the validation below has the statistics for that.
-    let phi = 0.2;
-    let (contact, se, rsa) = mc_contact_value(10, 20);
-    let chi = carnahan_starling_chi(phi);
-    let tol = contact_tolerance(se, chi);
-    eprintln!(
-        "contact value: MC {contact:.4} ± {se:.4}, RSA start {rsa:.4}, CS {chi:.4}, tol {tol:.4}"
-    );
-    assert!(
-        (contact - chi).abs() < tol,
-        "MC {contact} vs CS {chi} (tol {tol})"
-    );
+    assert_carnahan_starling_contact(10, 20);
 }
 
 #[test]
 #[ignore = "validation: ~15 s; 1000 MC samples tell equilibrium from the RSA start"]
 fn equilibrium_hard_spheres_match_carnahan_starling_closely_enough_to_exclude_rsa() {
-    let phi = 0.2;
-    let (contact, se, rsa) = mc_contact_value(20, 50);
-    let chi = carnahan_starling_chi(phi);
-    let tol = contact_tolerance(se, chi);
-    eprintln!(
-        "contact value: MC {contact:.4} ± {se:.4}, RSA start {rsa:.4}, CS {chi:.4}, tol {tol:.4}"
-    );
-    assert!(
-        (contact - chi).abs() < tol,
-        "MC {contact} vs CS {chi} (tol {tol})"
-    );
+    let (rsa, chi, tol) = assert_carnahan_starling_contact(20, 50);
     assert!(
         (rsa - chi).abs() > tol,
         "the window should exclude the RSA start {rsa}"

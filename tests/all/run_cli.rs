@@ -111,26 +111,8 @@ fn run_writes_result_json_and_timeseries_csv_with_the_contract_keys() {
     );
     assert!(stdout.contains("verdict:"), "{stdout}");
     let r = read_json(&dir.join("result.json"));
-    for key in [
-        "engine",
-        "adapter",
-        "seed",
-        "e",
-        "phi",
-        "n",
-        "l_over_d",
-        "cpp_reached",
-        "collapsed",
-        "wall_s",
-        "scene",
-        "version",
-        "git_rev",
-        "vortex",
-        "cluster",
-        "collisions",
-        "events",
-        "timing",
-    ] {
+    let edmd_keys = ["collisions", "events", "timing"];
+    for key in crate::common::RESULT_KEYS.iter().chain(&edmd_keys) {
         assert!(r.get(key).is_some(), "result.json lacks {key}");
     }
     assert_eq!(r["engine"], "edmd");

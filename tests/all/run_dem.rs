@@ -63,23 +63,6 @@ const SMALL: &[&str] = &[
     "20",
 ];
 
-const CONTRACT: &[&str] = &[
-    "engine",
-    "adapter",
-    "seed",
-    "e",
-    "phi",
-    "n",
-    "l_over_d",
-    "cpp_reached",
-    "collapsed",
-    "wall_s",
-    "scene",
-    "version",
-    "git_rev",
-    "vortex",
-    "cluster",
-];
 const DEM_KEYS: &[&str] = &[
     "steps",
     "dt",
@@ -92,7 +75,7 @@ const DEM_KEYS: &[&str] = &[
 
 fn check_contract(dir: &Path, engine: &str, precision: &str) -> Value {
     let r = read_json(&dir.join("result.json"));
-    for k in CONTRACT.iter().chain(DEM_KEYS) {
+    for k in crate::common::RESULT_KEYS.iter().chain(DEM_KEYS) {
         assert!(
             r.get(*k).is_some_and(|v| !v.is_null()),
             "result.json lacks {k}: {r}"
@@ -151,21 +134,8 @@ fn run_dem_cpu_replicas_write_folders_and_lines_equal_to_single_runs() {
         .collect();
     assert_eq!(lines.len(), 2);
     for (r, line) in lines.iter().enumerate() {
-        for k in [
-            "e",
-            "phi",
-            "l_over_d",
-            "replica",
-            "seed",
-            "engine",
-            "collapsed",
-            "cpp_reached",
-            "vortex",
-            "cluster",
-            "softness",
-            "steps_per_contact",
-            "precision",
-        ] {
+        let dem_keys = ["softness", "steps_per_contact", "precision"];
+        for k in crate::common::REPLICA_LINE_KEYS.iter().chain(&dem_keys) {
             assert!(line.get(k).is_some(), "line {r} lacks {k}");
         }
         assert_eq!(line["replica"], r);
@@ -358,17 +328,6 @@ mod gpu {
     }
 }
 
-/// Reduced collision frequency ν/√T: Σ Δcpp / Σ Δt·√(T̄) over the samples (T̄ the geometric mean
-/// of the interval's ends), which removes the cooling.
-fn reduced_frequency(rows: &[granhcs_gpu::protocol::Row]) -> f64 {
-    let (mut c, mut t) = (0.0, 0.0);
-    for w in rows.windows(2) {
-        c += w[1].cpp - w[0].cpp;
-        t += (w[1].time - w[0].time) * (w[0].temperature * w[1].temperature).powf(0.25);
-    }
-    c / t
-}
-
 /// Mean and standard error over replicas.
 fn mean_se(v: &[f64]) -> (f64, f64) {
     let m = v.len() as f64;
@@ -397,7 +356,7 @@ fn measure(rows: &[granhcs_gpu::protocol::Row], from_cpp: f64, to_cpp: f64) -> R
     ReplicaMeasure {
         haff: -log_temperature_slope(rows, 0.0, to_cpp).unwrap(),
         a2: mean_a2(rows, from_cpp, to_cpp).unwrap(),
-        frequency: reduced_frequency(rows),
+        frequency: crate::common::reduced_frequency(rows),
         spectra,
     }
 }

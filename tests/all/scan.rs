@@ -177,22 +177,21 @@ const GRID: [&str; 10] = [
     "40",
 ];
 
-fn scan(out: &Path, extra: &[&str]) -> std::process::Output {
+/// `scan` with the pieces of `args` in order and `--out out`, asserted to succeed.
+fn scan_ok(out: &Path, args: &[&[&str]]) -> std::process::Output {
     let o = bin()
         .arg("scan")
-        .args(GRID)
-        .args(["--jobs", "2", "--seed", "3"])
-        .args(extra)
+        .args(args.concat())
         .arg("--out")
         .arg(out)
         .output()
         .unwrap();
-    assert!(
-        o.status.success(),
-        "scan failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    crate::common::assert_ok(&o, "scan");
     o
+}
+
+fn scan(out: &Path, extra: &[&str]) -> std::process::Output {
+    scan_ok(out, &[&GRID, &["--jobs", "2", "--seed", "3"], extra])
 }
 
 /// The replicas of a scan folder by key, without the wall-clock fields.
@@ -361,18 +360,7 @@ fn shards_merged_equal_the_unsharded_scan_and_report_has_the_contract() {
         }
     }
     let line = replicas(&full).into_values().next().unwrap();
-    for k in [
-        "e",
-        "phi",
-        "l_over_d",
-        "replica",
-        "seed",
-        "engine",
-        "collapsed",
-        "cpp_reached",
-        "vortex",
-        "cluster",
-    ] {
+    for k in crate::common::REPLICA_LINE_KEYS {
         assert!(line.get(k).is_some(), "replica line lacks '{k}'");
     }
     for d in [full, a, b, m] {
@@ -537,18 +525,7 @@ fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
         ),
         (&["--backend", "dem-cpu", "--adapter", "x"][..], "--adapter"),
     ] {
-        let never = tmp("dem-never");
-        let o = bin()
-            .arg("scan")
-            .args(bad)
-            .arg("--out")
-            .arg(&never)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{bad:?}: {err}");
-        assert!(err.contains(option), "{bad:?}: {err}");
-        assert!(!never.exists());
+        crate::common::assert_refused_before_out("scan", bad, option, "scan-dem-never");
     }
     let _ = std::fs::remove_dir_all(out);
 }
@@ -771,21 +748,7 @@ const BISECT: [&str; 12] = [
 ];
 
 fn bisect_scan(out: &Path, extra: &[&str]) -> std::process::Output {
-    let o = bin()
-        .arg("scan")
-        .args(BISECT)
-        .args(["1", "--seed", "3"])
-        .args(extra)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "scan failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
+    scan_ok(out, &[&BISECT, &["1", "--seed", "3"], extra])
 }
 
 #[test]
@@ -889,18 +852,7 @@ fn bisecting_scan_resumes_shards_over_points_and_reports_the_saving() {
         (&["--tolerance", "1"][..], "--tolerance"),
         (&["--early-stop", "on"][..], "--early-stop"),
     ] {
-        let never = tmp("bisect-never");
-        let o = bin()
-            .arg("scan")
-            .args(bad)
-            .arg("--out")
-            .arg(&never)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{bad:?}: {err}");
-        assert!(err.contains(option), "{bad:?}: {err}");
-        assert!(!never.exists());
+        crate::common::assert_refused_before_out("scan", bad, option, "scan-bisect-never");
     }
     for d in [full, a, b, c, m] {
         let _ = std::fs::remove_dir_all(d);

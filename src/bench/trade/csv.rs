@@ -12,37 +12,29 @@ pub const CSV_HEADER: &str = "engine,softness,steps_per_contact,precision,haff_r
 pub fn csv(trade: &Trade) -> String {
     let mut out = String::from(CSV_HEADER);
     out.push('\n');
-    let o = &trade.edmd;
+    // Each observable's four columns: its mean and standard error, then those of its error
+    // (edmd's are 0 by definition).
+    let observables = |values: [Estimate; 3], errors: [Estimate; 3]| -> String {
+        values
+            .iter()
+            .zip(errors)
+            .map(|(v, e)| format!("{},{},{},{},", v.mean, v.se, e.mean, e.se))
+            .collect()
+    };
+    let exact = [Estimate::default(); 3];
     out.push_str(&format!(
-        "edmd,,,f64,{},{},0,0,{},{},0,0,{},{},0,0,0,{},,true\n",
-        o.haff_rate.mean,
-        o.haff_rate.se,
-        o.a2.mean,
-        o.a2.se,
-        o.frequency.mean,
-        o.frequency.se,
+        "edmd,,,f64,{}0,{},,true\n",
+        observables(trade.edmd.each(), exact),
         trade.edmd_cpu_s_per_100cpp
     ));
     for p in &trade.points {
-        let d = &p.dem;
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{}{},{},{},{}\n",
             p.engine.name(),
             p.softness,
             p.steps_per_contact,
             p.precision.name(),
-            d.haff_rate.mean,
-            d.haff_rate.se,
-            p.haff_error.mean,
-            p.haff_error.se,
-            d.a2.mean,
-            d.a2.se,
-            p.a2_error.mean,
-            p.a2_error.se,
-            d.frequency.mean,
-            d.frequency.se,
-            p.frequency_error.mean,
-            p.frequency_error.se,
+            observables(p.dem.each(), p.errors()),
             p.error(),
             p.cpu_s_per_100cpp,
             p.particle_steps_per_cpu_s,

@@ -183,6 +183,13 @@ pub struct Observables {
     pub frequency: Estimate,
 }
 
+impl Observables {
+    /// The three in the order of trade.csv's columns: Haff rate, a2, ν/√T.
+    pub fn each(&self) -> [Estimate; 3] {
+        [self.haff_rate, self.a2, self.frequency]
+    }
+}
+
 /// One point of the trade.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TradePoint {
@@ -211,6 +218,11 @@ pub struct TradePoint {
 }
 
 impl TradePoint {
+    /// The errors of [`Observables::each`], in its order: Haff rate, a2, ν/√T.
+    pub fn errors(&self) -> [Estimate; 3] {
+        [self.haff_error, self.a2_error, self.frequency_error]
+    }
+
     /// The point's three errors as the progress line and report.md write them: the Haff rate
     /// and ν/√T in percent, a2 absolute, each `± its standard error` (`sep` between them).
     pub fn errors_text(&self, labels: [&str; 3], sep: &str) -> String {

@@ -44,6 +44,54 @@ pub(in crate::dem::cpu) trait Lanes: Real {
     unsafe fn bits(mask: Self::V) -> u32;
 }
 
+/// The methods of [`Lanes`] that are one intrinsic each, for the vector type `$v` and the
+/// intrinsics of its width (the two impls differ only in these names).
+macro_rules! one_intrinsic_lanes {
+    ($v:ty: add $add:ident, sub $sub:ident, mul $mul:ident, blend $blend:ident,
+     cmp $cmp:ident, movemask $movemask:ident) => {
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn v_add(a: $v, b: $v) -> $v {
+            $add(a, b)
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn v_sub(a: $v, b: $v) -> $v {
+            $sub(a, b)
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn v_mul(a: $v, b: $v) -> $v {
+            $mul(a, b)
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn blend(a: $v, if_set: $v, mask: $v) -> $v {
+            $blend(a, if_set, mask)
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn greater(a: $v, b: $v) -> $v {
+            $cmp::<_CMP_GT_OQ>(a, b)
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn less(a: $v, b: $v) -> $v {
+            $cmp::<_CMP_LT_OQ>(a, b)
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn not_at_or_above(a: $v, b: $v) -> $v {
+            $cmp::<_CMP_NGE_UQ>(a, b)
+        }
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn bits(mask: $v) -> u32 {
+            $movemask(mask) as u32
+        }
+    };
+}
+
 impl Lanes for f64 {
     type V = __m256d;
     #[target_feature(enable = "avx2")]
@@ -65,46 +113,8 @@ impl Lanes for f64 {
             _mm256_permute2f128_pd::<0x31>(xz01, xz23),
         ]
     }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn v_add(a: __m256d, b: __m256d) -> __m256d {
-        _mm256_add_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn v_sub(a: __m256d, b: __m256d) -> __m256d {
-        _mm256_sub_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn v_mul(a: __m256d, b: __m256d) -> __m256d {
-        _mm256_mul_pd(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn blend(a: __m256d, if_set: __m256d, mask: __m256d) -> __m256d {
-        _mm256_blendv_pd(a, if_set, mask)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn greater(a: __m256d, b: __m256d) -> __m256d {
-        _mm256_cmp_pd::<_CMP_GT_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn less(a: __m256d, b: __m256d) -> __m256d {
-        _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn not_at_or_above(a: __m256d, b: __m256d) -> __m256d {
-        _mm256_cmp_pd::<_CMP_NGE_UQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn bits(mask: __m256d) -> u32 {
-        _mm256_movemask_pd(mask) as u32
-    }
+    one_intrinsic_lanes!(__m256d: add _mm256_add_pd, sub _mm256_sub_pd, mul _mm256_mul_pd,
+        blend _mm256_blendv_pd, cmp _mm256_cmp_pd, movemask _mm256_movemask_pd);
 }
 
 impl Lanes for f32 {
@@ -128,46 +138,8 @@ impl Lanes for f32 {
             _mm_movelh_ps(zw01, zw23),
         ]
     }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn v_add(a: __m128, b: __m128) -> __m128 {
-        _mm_add_ps(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn v_sub(a: __m128, b: __m128) -> __m128 {
-        _mm_sub_ps(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn v_mul(a: __m128, b: __m128) -> __m128 {
-        _mm_mul_ps(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn blend(a: __m128, if_set: __m128, mask: __m128) -> __m128 {
-        _mm_blendv_ps(a, if_set, mask)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn greater(a: __m128, b: __m128) -> __m128 {
-        _mm_cmp_ps::<_CMP_GT_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn less(a: __m128, b: __m128) -> __m128 {
-        _mm_cmp_ps::<_CMP_LT_OQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn not_at_or_above(a: __m128, b: __m128) -> __m128 {
-        _mm_cmp_ps::<_CMP_NGE_UQ>(a, b)
-    }
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    unsafe fn bits(mask: __m128) -> u32 {
-        _mm_movemask_ps(mask) as u32
-    }
+    one_intrinsic_lanes!(__m128: add _mm_add_ps, sub _mm_sub_ps, mul _mm_mul_ps,
+        blend _mm_blendv_ps, cmp _mm_cmp_ps, movemask _mm_movemask_ps);
 }
 
 /// Whether `R` is `L` (to call a [`Lanes`] path from code generic over [`Real`]).

@@ -137,23 +137,17 @@ fn defaults_run() {
     assert!(stdout(&o).contains("L_vortex/d"));
 }
 
-/// One point, three wavenumbers, one box: the growth-rate rows of `growth_rates_per_k`.
-const GROWTH_ARGS: &[&str] = &[
-    "--e",
-    "0.25",
-    "--phi",
-    "0.1",
-    "--sonine",
-    "modified",
-    "--k",
-    "1,2,3",
-    "--l-over-d",
-    "40",
-];
+/// One point of the theory (e = 0.25, φ = 0.1, modified Sonine).
+const POINT: &[&str] = &["--e", "0.25", "--phi", "0.1", "--sonine", "modified"];
+
+/// [`POINT`] at three wavenumbers in one box: the growth-rate rows of `growth_rates_per_k`.
+fn growth_args() -> Vec<&'static str> {
+    [POINT, &["--k", "1,2,3", "--l-over-d", "40"]].concat()
+}
 
 #[test]
 fn growth_rates_per_k() {
-    let rows = json(GROWTH_ARGS);
+    let rows = json(&growth_args());
     assert_eq!(rows.len(), 1);
     assert_eq!(rows[0]["l_over_d"].as_f64(), Some(40.0));
     let g = rows[0]["growth_rates"].as_array().unwrap();
@@ -174,7 +168,7 @@ fn growth_rates_per_k() {
         assert!(s_long.iter().all(|z| z["im"].is_f64()));
     }
     // CSV: one line per k with the eigenvalue columns.
-    let o = theory(&[&["--format", "csv"], GROWTH_ARGS].concat());
+    let o = theory(&[&["--format", "csv"], &growth_args()[..]].concat());
     let text = stdout(&o);
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 4);
@@ -419,18 +413,8 @@ fn cooling_rate_scales_zeta_and_keeps_the_contract_keys() {
     }
     // Two rates: two rows per point; haff_rate keeps the theory's value, cooling_rate the given
     // one. With the scope `stability` only ζ₀* in L ∝ 1/√ζ₀* changes: L(R) = L·√(haff/R).
-    let rows = json(&[
-        "--e",
-        "0.25",
-        "--phi",
-        "0.1",
-        "--sonine",
-        "modified",
-        "--cooling-rate",
-        "0.25,0.3",
-        "--zeta-scope",
-        "stability",
-    ]);
+    let rates = ["--cooling-rate", "0.25,0.3", "--zeta-scope", "stability"];
+    let rows = json(&[POINT, &rates].concat());
     assert_eq!(rows.len(), 2);
     let l0 = plain[1]["l_vortex"].as_f64().unwrap();
     for (row, r) in rows.iter().zip([0.25, 0.3]) {

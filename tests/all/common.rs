@@ -179,7 +179,8 @@ pub(crate) const RESULT_KEYS: &[&str] = &[
 ];
 
 /// Run `granhcs-gpu COMMAND ARGS --out FOLDER` (a fresh scratch folder named `name`) and assert
-/// that it is refused before any work: exit 2, stderr naming `option`, the folder not created.
+/// that it is refused before any work: exit 2, one line on stderr naming `option`, the folder
+/// not created.
 pub(crate) fn assert_refused_before_out(command: &str, args: &[&str], option: &str, name: &str) {
     let never = scratch(name);
     let o = bin()
@@ -191,6 +192,7 @@ pub(crate) fn assert_refused_before_out(command: &str, args: &[&str], option: &s
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
     assert!(err.contains(option), "{args:?}: {err}");
     assert!(!never.exists(), "{args:?}: {} was created", never.display());
 }

@@ -277,25 +277,10 @@ fn resume_after_truncation_and_kill_equals_an_uninterrupted_scan() {
     }
     let _ = child.kill();
     let _ = child.wait();
-    let o = bin()
-        .arg("scan")
-        .args(&GRID[..8])
-        .args(longer)
-        .args(["--seed", "3", "--out"])
-        .arg(&killed)
-        .output()
-        .unwrap();
-    assert!(o.status.success());
+    let resumed: [&[&str]; 3] = [&GRID[..8], &longer, &["--seed", "3"]];
+    scan_ok(&killed, &resumed);
     let reference = tmp("reference");
-    let o2 = bin()
-        .arg("scan")
-        .args(&GRID[..8])
-        .args(longer)
-        .args(["--seed", "3", "--out"])
-        .arg(&reference)
-        .output()
-        .unwrap();
-    assert!(o2.status.success());
+    scan_ok(&reference, &resumed);
     assert_eq!(replicas(&killed), replicas(&reference));
     assert_eq!(report(&killed), report(&reference));
     for d in [full, cut, bad, killed, reference] {
@@ -370,7 +355,6 @@ fn shards_merged_equal_the_unsharded_scan_and_report_has_the_contract() {
 
 #[test]
 fn bad_scan_input_is_refused_with_one_line_and_exit_2() {
-    let out = tmp("never");
     let cases: [(&[&str], &str); 9] = [
         (&["--replicas", "0"], "--replicas"),
         (&["--shard", "3/2"], "--shard"),
@@ -386,19 +370,8 @@ fn bad_scan_input_is_refused_with_one_line_and_exit_2() {
         (&["--cpp", "0"], "--cpp"),
     ];
     for (args, option) in cases {
-        let o = bin()
-            .arg("scan")
-            .args(args)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
-        assert!(err.contains(option), "{args:?}: {err}");
+        crate::common::assert_refused_before_out("scan", args, option, "scan-never");
     }
-    assert!(!out.exists(), "nothing is written on bad input");
     let o = bin()
         .args(["scan", "--out", "/nonexistent-parent/x"])
         .output()
@@ -407,7 +380,7 @@ fn bad_scan_input_is_refused_with_one_line_and_exit_2() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--out"));
     let o = bin()
         .args(["merge", "/nonexistent-dir", "--out"])
-        .arg(&out)
+        .arg(tmp("never"))
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));

@@ -29,11 +29,8 @@ pub fn csv(trade: &Trade) -> String {
     ));
     for p in &trade.points {
         out.push_str(&format!(
-            "{},{},{},{},{}{},{},{},{}\n",
-            p.engine.name(),
-            p.softness,
-            p.steps_per_contact,
-            p.precision.name(),
+            "{},{}{},{},{},{}\n",
+            p.setting_cells(","),
             observables(p.dem.each(), p.errors()),
             p.error(),
             p.cpu_s_per_100cpp,

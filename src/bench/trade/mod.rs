@@ -218,6 +218,18 @@ pub struct TradePoint {
 }
 
 impl TradePoint {
+    /// What the point is, as the first cells of a row of trade.csv and report.md: engine, ε, S,
+    /// precision, joined by `sep`.
+    pub fn setting_cells(&self, sep: &str) -> String {
+        let cells = [
+            self.engine.name().to_string(),
+            self.softness.to_string(),
+            self.steps_per_contact.to_string(),
+            self.precision.name().to_string(),
+        ];
+        cells.join(sep)
+    }
+
     /// The errors of [`Observables::each`], in its order: Haff rate, a2, ν/√T.
     pub fn errors(&self) -> [Estimate; 3] {
         [self.haff_error, self.a2_error, self.frequency_error]

@@ -73,11 +73,8 @@ pub fn markdown(trade: &Trade, command: &str) -> String {
     ));
     for q in &trade.points {
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {:.3} | {:.2e} | {} |\n",
-            q.engine.name(),
-            q.softness,
-            q.steps_per_contact,
-            q.precision.name(),
+            "| {} | {} | {:.3} | {:.2e} | {} |\n",
+            q.setting_cells(" | "),
             q.errors_text(["", "", ""], " | "),
             q.cpu_s_per_100cpp,
             q.particle_steps_per_cpu_s,

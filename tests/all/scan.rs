@@ -177,22 +177,21 @@ const GRID: [&str; 10] = [
     "40",
 ];
 
-fn scan(out: &Path, extra: &[&str]) -> std::process::Output {
+/// `scan` with the pieces of `args` in order and `--out out`, asserted to succeed.
+fn scan_ok(out: &Path, args: &[&[&str]]) -> std::process::Output {
     let o = bin()
         .arg("scan")
-        .args(GRID)
-        .args(["--jobs", "2", "--seed", "3"])
-        .args(extra)
+        .args(args.concat())
         .arg("--out")
         .arg(out)
         .output()
         .unwrap();
-    assert!(
-        o.status.success(),
-        "scan failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    crate::common::assert_ok(&o, "scan");
     o
+}
+
+fn scan(out: &Path, extra: &[&str]) -> std::process::Output {
+    scan_ok(out, &[&GRID, &["--jobs", "2", "--seed", "3"], extra])
 }
 
 /// The replicas of a scan folder by key, without the wall-clock fields.
@@ -278,25 +277,10 @@ fn resume_after_truncation_and_kill_equals_an_uninterrupted_scan() {
     }
     let _ = child.kill();
     let _ = child.wait();
-    let o = bin()
-        .arg("scan")
-        .args(&GRID[..8])
-        .args(longer)
-        .args(["--seed", "3", "--out"])
-        .arg(&killed)
-        .output()
-        .unwrap();
-    assert!(o.status.success());
+    let resumed: [&[&str]; 3] = [&GRID[..8], &longer, &["--seed", "3"]];
+    scan_ok(&killed, &resumed);
     let reference = tmp("reference");
-    let o2 = bin()
-        .arg("scan")
-        .args(&GRID[..8])
-        .args(longer)
-        .args(["--seed", "3", "--out"])
-        .arg(&reference)
-        .output()
-        .unwrap();
-    assert!(o2.status.success());
+    scan_ok(&reference, &resumed);
     assert_eq!(replicas(&killed), replicas(&reference));
     assert_eq!(report(&killed), report(&reference));
     for d in [full, cut, bad, killed, reference] {
@@ -361,18 +345,7 @@ fn shards_merged_equal_the_unsharded_scan_and_report_has_the_contract() {
         }
     }
     let line = replicas(&full).into_values().next().unwrap();
-    for k in [
-        "e",
-        "phi",
-        "l_over_d",
-        "replica",
-        "seed",
-        "engine",
-        "collapsed",
-        "cpp_reached",
-        "vortex",
-        "cluster",
-    ] {
+    for k in crate::common::REPLICA_LINE_KEYS {
         assert!(line.get(k).is_some(), "replica line lacks '{k}'");
     }
     for d in [full, a, b, m] {
@@ -382,7 +355,6 @@ fn shards_merged_equal_the_unsharded_scan_and_report_has_the_contract() {
 
 #[test]
 fn bad_scan_input_is_refused_with_one_line_and_exit_2() {
-    let out = tmp("never");
     let cases: [(&[&str], &str); 9] = [
         (&["--replicas", "0"], "--replicas"),
         (&["--shard", "3/2"], "--shard"),
@@ -398,19 +370,8 @@ fn bad_scan_input_is_refused_with_one_line_and_exit_2() {
         (&["--cpp", "0"], "--cpp"),
     ];
     for (args, option) in cases {
-        let o = bin()
-            .arg("scan")
-            .args(args)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
-        assert!(err.contains(option), "{args:?}: {err}");
+        crate::common::assert_refused_before_out("scan", args, option, "scan-never");
     }
-    assert!(!out.exists(), "nothing is written on bad input");
     let o = bin()
         .args(["scan", "--out", "/nonexistent-parent/x"])
         .output()
@@ -419,7 +380,7 @@ fn bad_scan_input_is_refused_with_one_line_and_exit_2() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--out"));
     let o = bin()
         .args(["merge", "/nonexistent-dir", "--out"])
-        .arg(&out)
+        .arg(tmp("never"))
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
@@ -537,18 +498,7 @@ fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
         ),
         (&["--backend", "dem-cpu", "--adapter", "x"][..], "--adapter"),
     ] {
-        let never = tmp("dem-never");
-        let o = bin()
-            .arg("scan")
-            .args(bad)
-            .arg("--out")
-            .arg(&never)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{bad:?}: {err}");
-        assert!(err.contains(option), "{bad:?}: {err}");
-        assert!(!never.exists());
+        crate::common::assert_refused_before_out("scan", bad, option, "scan-dem-never");
     }
     let _ = std::fs::remove_dir_all(out);
 }
@@ -771,21 +721,7 @@ const BISECT: [&str; 12] = [
 ];
 
 fn bisect_scan(out: &Path, extra: &[&str]) -> std::process::Output {
-    let o = bin()
-        .arg("scan")
-        .args(BISECT)
-        .args(["1", "--seed", "3"])
-        .args(extra)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "scan failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
+    scan_ok(out, &[&BISECT, &["1", "--seed", "3"], extra])
 }
 
 #[test]
@@ -889,18 +825,7 @@ fn bisecting_scan_resumes_shards_over_points_and_reports_the_saving() {
         (&["--tolerance", "1"][..], "--tolerance"),
         (&["--early-stop", "on"][..], "--early-stop"),
     ] {
-        let never = tmp("bisect-never");
-        let o = bin()
-            .arg("scan")
-            .args(bad)
-            .arg("--out")
-            .arg(&never)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{bad:?}: {err}");
-        assert!(err.contains(option), "{bad:?}: {err}");
-        assert!(!never.exists());
+        crate::common::assert_refused_before_out("scan", bad, option, "scan-bisect-never");
     }
     for d in [full, a, b, c, m] {
         let _ = std::fs::remove_dir_all(d);

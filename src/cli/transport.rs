@@ -23,8 +23,7 @@ use crate::protocol::currents::{CurrentsObserver, Sink};
 use crate::protocol::engine::EngineKind;
 use crate::protocol::{Observer, Scene};
 use crate::theory::measured_transport::{
-    eta0, evaluate_measured_transport, heat_combination, heat_eigenvalue, heat_from_rate,
-    MeasuredInputs,
+    evaluate_measured_transport, heat_combination, heat_eigenvalue, MeasuredInputs,
 };
 use crate::theory::{evaluate, measured::ZetaScope, Sonine};
 
@@ -310,7 +309,7 @@ pub fn measure(args: &TransportArgs, say: &mut dyn FnMut(&str)) -> anyhow::Resul
                     .with_context(|| format!("writing {}", csv_path.display()))?;
                 runs.push(run);
                 if runs.len() >= 2 {
-                    let a = analyse(&runs, &settings, box_length)
+                    let a = analyse(&runs, &settings, box_length, (scene.e, scene.phi))
                         .context("the replicas measured different modes")?;
                     let value =
                         result_json(args, &scene, &a, runs.len(), clock.elapsed().as_secs_f64());
@@ -331,7 +330,7 @@ pub fn measure(args: &TransportArgs, say: &mut dyn FnMut(&str)) -> anyhow::Resul
     let (analysis, json) = match last {
         Some(l) => l,
         None => {
-            let a = analyse(&runs, &settings, box_length).context("no replica finished")?;
+            let a = analyse(&runs, &settings, box_length, (scene.e, scene.phi)).context("no replica finished")?;
             let v = result_json(args, &scene, &a, runs.len(), clock.elapsed().as_secs_f64());
             (a, v)
         }
@@ -436,24 +435,12 @@ fn theory_json(e: f64, phi: f64, sonine: Sonine, g: &GroupResult, a: &Analysis) 
     m.insert("sound_speed".into(), json!(sound.map(|s| s.im / k)));
     m.insert("heat_combination".into(), json!(heat_combination(&c)));
     m.insert("eta_star".into(), json!(c.transport.eta));
-    // The measured inputs at this k: η* = νn/η₀, κ*C_p − μ* by inverting the heat eigenvalue,
-    // and the cooling rate where the gas cools.
-    let n = h.n;
+    // The measured inputs at this k (docs/finite-k.md §4): η* from the shear decay and
+    // κ*C_p − μ* from the longitudinal determinant, both in the theory's clock, and the cooling
+    // rate where the gas cools.
     let rate = (e < 1.0).then_some(a.cooling_rate.value);
-    let with_zeta = evaluate_measured_transport(
-        e,
-        phi,
-        sonine,
-        MeasuredInputs {
-            cooling_rate: rate,
-            ..Default::default()
-        },
-        ZetaScope::Everywhere,
-    );
-    let eta = g.nu.map(|nu| nu.value * n / eta0());
-    let heat = g
-        .heat_rate_cpp
-        .and_then(|r| heat_from_rate(&with_zeta, k, -r.value * a.omega.value));
+    let eta = g.eta_star.map(|x| x.value);
+    let heat = g.heat_combination.map(|x| x.value);
     m.insert("eta_star_measured".into(), json!(eta));
     m.insert("heat_combination_measured".into(), json!(heat));
     let lengths = |inputs: MeasuredInputs| {
@@ -507,6 +494,10 @@ fn result_json(
                 "heat_diffusivity": est(&g.heat_diffusivity),
                 "sound_damping_cpp": est(&g.sound_damping_cpp),
                 "sound_speed": est(&g.sound_speed),
+                "shear_decayed": g.shear_decayed,
+                "eta_star": est(&g.eta_star),
+                "longitudinal_det_cpp": est(&g.longitudinal_det_cpp),
+                "heat_combination": est(&g.heat_combination),
                 "theory": theory,
             })
         })

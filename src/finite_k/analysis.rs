@@ -12,6 +12,8 @@
 
 use super::correlator::Correlations;
 use super::estimators::{exponential_rate, integral_rate, longitudinal_modes, Window};
+use crate::theory::measured_transport::{eta_from_shear_decay, heat_from_determinant};
+use crate::theory::{evaluate, Coefficients, Sonine};
 
 /// How the rates are fitted.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,6 +84,18 @@ pub struct GroupResult {
     pub sound_damping_cpp: Option<Estimate>,
     /// Sound speed ω_s/k (units of the thermal speed √(T0/m)).
     pub sound_speed: Option<Estimate>,
+    /// Whether C⊥(k, t) decayed: a positive rate and at least one e-fold within the lags. A box
+    /// above its vortex threshold has a growing lowest shear mode (not a stationary state):
+    /// there the shear estimates are `None` and this says why.
+    pub shear_decayed: bool,
+    /// η* at this k in the theory's clock ([`eta_from_shear_decay`]: the value that puts the
+    /// theory's zero crossing, with the measured cooling rate, where the measured rate has it).
+    pub eta_star: Option<Estimate>,
+    /// det M(k) = λ_h·|λ_s|² = −Γ_h(Γ_s² + ω_s²) per cpp³, the product of the three measured
+    /// longitudinal eigenvalues (docs/finite-k.md §4).
+    pub longitudinal_det_cpp: Option<Estimate>,
+    /// κ*C_p − μ* at this k from that determinant ([`heat_from_determinant`]).
+    pub heat_combination: Option<Estimate>,
 }
 
 /// The transport of every group, and the clock.
@@ -93,6 +107,13 @@ pub struct Analysis {
     pub omega: Estimate,
     /// The cooling rate per cpp.
     pub cooling_rate: Estimate,
+}
+
+/// det M = λ_h·|λ_s|² per cpp³ of a longitudinal fit: −Γ_h(Γ_s² + ω_s²); `None` unless all
+/// three were fitted.
+fn determinant(f: &super::estimators::LongitudinalFit) -> Option<f64> {
+    let (h, d, w) = (f.heat?.rate, f.sound_damping?.rate, f.sound_frequency?.rate);
+    Some(-h * (d * d + w * w))
 }
 
 /// The mean of the replicas `runs` (correlations and clock).
@@ -132,9 +153,27 @@ fn jackknife(
     })
 }
 
-/// The transport at every group of the replicas `runs` in a box of side `box_length`; `None`
+/// Whether the normalised correlation `c` decays: C(0) > 0 and C(t)/C(0) below 1/e at some lag
+/// (at least one e-fold inside the lags correlated). A growing or barely decaying mode gives no
+/// rate: its state is not stationary, or the lags are too short to say.
+pub fn decays(c: &[f64]) -> bool {
+    match c.first() {
+        Some(&c0) if c0 > 0.0 => c.iter().any(|&v| v / c0 < (-1.0f64).exp()),
+        _ => false,
+    }
+}
+
+/// The transport at every group of the replicas `runs` in a box of side `box_length` of the
+/// scene (e, φ) = `point` (its equation of state and Enskog collision frequency convert the
+/// measured rates to η* and κ*C_p − μ*: the Sonine variant does not enter them); `None`
 /// without replicas or with replicas of different modes.
-pub fn analyse(runs: &[ReplicaRun], settings: &Settings, box_length: f64) -> Option<Analysis> {
+pub fn analyse(
+    runs: &[ReplicaRun],
+    settings: &Settings,
+    box_length: f64,
+    point: (f64, f64),
+) -> Option<Analysis> {
+    let theory: Coefficients = evaluate(point.0, point.1, Sonine::Modified);
     let all: Vec<&ReplicaRun> = runs.iter().collect();
     let mut sets = vec![pooled(&all)?];
     if runs.len() > 1 {
@@ -153,7 +192,11 @@ pub fn analyse(runs: &[ReplicaRun], settings: &Settings, box_length: f64) -> Opt
     let groups = (0..first.k2.len())
         .map(|g| {
             let k = 2.0 * std::f64::consts::PI * (first.k2[g] as f64).sqrt() / box_length;
-            let shear = move |c: &Correlations| exponential_rate(s.dt, &c.perp[g], s.window);
+            // The shear rate only where C⊥ decays (a box above threshold grows: `decays`).
+            let shear = move |c: &Correlations| {
+                exponential_rate(s.dt, &c.perp[g], s.window)
+                    .filter(|f| f.rate > 0.0 && decays(&c.perp[g]))
+            };
             let integral = move |c: &Correlations| {
                 integral_rate(s.dt, &c.perp[g], s.integral_floor, shear(c)?.rate)
             };
@@ -174,6 +217,21 @@ pub fn analyse(runs: &[ReplicaRun], settings: &Settings, box_length: f64) -> Opt
                 heat_diffusivity: est(&|c, t| Some(t.omega * long(c).heat?.rate / (k * k))),
                 sound_damping_cpp: est(&|c, _| Some(long(c).sound_damping?.rate)),
                 sound_speed: est(&|c, t| Some(t.omega * long(c).sound_frequency?.rate / k)),
+                shear_decayed: shear(first).is_some(),
+                eta_star: est(&|c, t| {
+                    Some(eta_from_shear_decay(&theory, k, shear(c)?.rate, t.cooling_rate))
+                }),
+                longitudinal_det_cpp: est(&|c, _| determinant(&long(c))),
+                heat_combination: est(&|c, t| {
+                    let det = determinant(&long(c))?;
+                    Some(heat_from_determinant(
+                        &theory,
+                        k,
+                        det,
+                        t.omega,
+                        t.cooling_rate,
+                    ))
+                }),
             }
         })
         .collect();

@@ -66,12 +66,17 @@ pub fn evaluate_measured_transport(
     c
 }
 
-/// η* from a measured growth rate `s` (per unit time at T = m = d = 1; negative for a decay)
-/// of the rescaled transverse current at wavenumber `k`, in the theory point `c`'s cooling:
-/// s = ζ/2 − ηk²/(mn) ⇒ η* = (ζ/2 − s)·n/(k²η₀).
-pub fn eta_from_shear_rate(c: &Coefficients, k: f64, s: f64) -> f64 {
+/// η* from the measured decay rate `gamma_cpp` (per cpp) of the rescaled transverse current at
+/// wavenumber `k` in a state cooling at `rate_cpp` (−d ln T/d cpp), for the theory point `c`
+/// (its equation of state and density; its own ζ is not used). The rescaled current decays at
+/// Γ = νk² − R/2 per cpp (docs/finite-k.md §2), so ν = (Γ + R/2)/k² per cpp, and η* is the
+/// reduced viscosity that gives this per-cpp rate in the theory's clock (ω of [`Hydro`]):
+/// η* = (Γ + R/2)·ω·n/(k²η₀). Per cpp, so that the theory with the measured cooling rate
+/// ([`measured::zeta_scale`]: ζ = R·ω) and this η* has its zero crossing exactly where the
+/// measured rate has it, whatever the measured collision frequency (docs/finite-k.md §4).
+pub fn eta_from_shear_decay(c: &Coefficients, k: f64, gamma_cpp: f64, rate_cpp: f64) -> f64 {
     let h = Hydro::new(c);
-    (0.5 * h.zeta - s) * h.n / (k * k * eta0())
+    (gamma_cpp + 0.5 * rate_cpp) * h.omega * h.n / (k * k * eta0())
 }
 
 /// The heat mode of the longitudinal matrix at `k`: its real eigenvalue where the other two are
@@ -83,38 +88,37 @@ pub fn heat_eigenvalue(h: &Hydro, k: f64) -> Option<f64> {
     (real.len() == 1).then(|| real[0])
 }
 
-/// κ*C_p − μ* from a measured heat-mode eigenvalue `s` (per unit time at T = 1; negative for a
-/// decay) at `k`: the factor f on κ and μ of the theory point `c` for which the matrix's heat
-/// eigenvalue is `s`, by bisection on ln f over [1/20, 20] (the eigenvalue falls as f grows),
-/// times the theory's combination. `None` where no f in that range gives `s`, or the heat mode
-/// is not defined at some f.
-pub fn heat_from_rate(c: &Coefficients, k: f64, s: f64) -> Option<f64> {
+/// det M(k) of the longitudinal matrix (per unit time³), in closed form: expanding along its
+/// first row (0, 0, −k), det M = k²p*[ζ(g − C_p/2) − k²(C_pD_κ − D_μ)] (docs/finite-k.md §4).
+/// It holds the transport only through C_pD_κ − D_μ ∝ κ*C_p − μ*: neither η, the bulk
+/// viscosity nor ζ_U enter (they sit in the third column's lower entries, which the expansion
+/// never reaches), and it vanishes exactly at the cluster threshold.
+pub fn longitudinal_determinant(h: &Hydro, k: f64) -> f64 {
+    let k2 = k * k;
+    let x = (2.0 / (3.0 * h.n)) * (h.cp * h.kappa - h.n * h.mu);
+    k2 * h.p_star * (h.zeta * (h.g - 0.5 * h.cp) - k2 * x)
+}
+
+/// κ*C_p − μ* from a measured det M(k) = λ₁λ₂λ₃ per cpp³ (`det_cpp`, the product of the three
+/// eigenvalues of G(t) = C(t)C(0)⁻¹'s generator), at wavenumber `k`, in a state cooling at
+/// `rate_cpp` with `omega` collisions per particle per unit time at T0 = 1 (measured), for the
+/// theory point `c`'s equation of state (p*, g, C_p; its transport is not used). Per cpp,
+/// det_cpp = (k²p*/ω²)[R(g − C_p/2) − k²X], X = (C_pD_κ − D_μ)/ω (the pressure couples at k·p*
+/// per unit time, hence ω²); X is then returned in the theory's clock, times 3n/(2κ₀), so that
+/// [`evaluate_measured_transport`] with the measured cooling rate puts its cluster threshold
+/// where the measured determinant changes sign.
+pub fn heat_from_determinant(
+    c: &Coefficients,
+    k: f64,
+    det_cpp: f64,
+    omega: f64,
+    rate_cpp: f64,
+) -> f64 {
     let h = Hydro::new(c);
-    let at = |f: f64| {
-        heat_eigenvalue(
-            &Hydro {
-                kappa: f * h.kappa,
-                mu: f * h.mu,
-                ..h
-            },
-            k,
-        )
-        .map(|v| v - s)
-    };
-    let (mut lo, mut hi) = ((0.05f64).ln(), 20f64.ln());
-    let (flo, fhi) = (at(lo.exp())?, at(hi.exp())?);
-    if flo < 0.0 || fhi > 0.0 {
-        return None;
-    }
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if at(mid.exp())? > 0.0 {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    Some((0.5 * (lo + hi)).exp() * heat_combination(c))
+    let k2 = k * k;
+    let x_cpp = (rate_cpp * (h.g - 0.5 * h.cp) - det_cpp * omega * omega / (k2 * h.p_star)) / k2;
+    let kappa0 = 15.0 * eta0() / 4.0;
+    x_cpp * h.omega * 3.0 * h.n / (2.0 * kappa0)
 }
 
 /// The box size at which a critical length computed with L-dependent measured input equals L:
@@ -136,13 +140,34 @@ mod tests {
 
     #[test]
     fn the_inversions_return_the_theory_inputs_from_the_theory_rates() {
-        let c = super::super::evaluate(0.25, 0.1, Sonine::Modified);
-        let h = c.hydro();
-        let k = 2.0 * PI / 12.0;
-        let eta = eta_from_shear_rate(&c, k, h.s_transverse(k));
-        assert!((eta / c.transport.eta - 1.0).abs() < 1e-12, "{eta}");
-        let s = heat_eigenvalue(&h, k).unwrap();
-        let heat = heat_from_rate(&c, k, s).unwrap();
-        assert!((heat / heat_combination(&c) - 1.0).abs() < 1e-9, "{heat}");
+        for sonine in Sonine::ALL {
+            for &(e, phi, l) in &[(0.25, 0.1, 12.0), (0.3, 0.05, 20.0), (0.25, 0.15, 7.0)] {
+                let c = super::super::evaluate(e, phi, sonine);
+                let h = c.hydro();
+                let k = 2.0 * PI / l;
+                let rate = h.zeta / h.omega;
+                let gamma = -h.s_transverse_per_cpp(k);
+                let eta = eta_from_shear_decay(&c, k, gamma, rate);
+                assert!((eta / c.transport.eta - 1.0).abs() < 1e-12, "{eta}");
+                // The closed-form determinant is the product of the three eigenvalues.
+                let z = h.s_longitudinal(k);
+                let prod = z[0] * z[1] * z[2];
+                let det = longitudinal_determinant(&h, k);
+                assert!((prod.re / det - 1.0).abs() < 1e-9 && prod.im.abs() < 1e-9 * det.abs());
+                let w3 = h.omega.powi(3);
+                let heat = heat_from_determinant(&c, k, det / w3, h.omega, rate);
+                assert!((heat / heat_combination(&c) - 1.0).abs() < 1e-12, "{heat}");
+                // Neither η nor the bulk viscosity moves it.
+                let other = Hydro {
+                    eta: 3.0 * h.eta,
+                    bulk: 5.0 * h.bulk + 1.0,
+                    ..h
+                };
+                let d2 = longitudinal_determinant(&other, k);
+                let z2 = other.s_longitudinal(k);
+                let p2 = z2[0] * z2[1] * z2[2];
+                assert!((p2.re / d2 - 1.0).abs() < 1e-9 && (d2 / det - 1.0).abs() < 1e-15);
+            }
+        }
     }
 }

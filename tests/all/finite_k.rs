@@ -393,12 +393,14 @@ fn validation_nu_at_small_k_is_enskogs_at_phi_005() {
             &o.runs[..4],
             &o.settings,
             o.scene.l_over_d.unwrap(),
+            (o.scene.e, o.scene.phi),
         )
         .unwrap(),
         granhcs_gpu::finite_k::analysis::analyse(
             &o.runs[4..],
             &o.settings,
             o.scene.l_over_d.unwrap(),
+            (o.scene.e, o.scene.phi),
         )
         .unwrap(),
     );

@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# The table of issue 26 item 5 (VALIDATION.md, "Why MD and theory differ: the table"): measures
+# transport at finite k in the rescaled cooling state in boxes below each vortex threshold
+# (`granhcs-gpu transport`, edmd, 16 replicas of 4000 cpp), keeps each box's transport.json in
+# docs/validation/finite-k/, then prints the thresholds with measured ζ and k-dependent
+# transport (`granhcs-gpu transport --thresholds`) beside L½ of the R = 50 scans
+# (scripts/finite-k-table.py).
+#
+#   scripts/finite-k-table.sh            # measure the boxes not yet kept, then print the table
+#   MEASURE=0 scripts/finite-k-table.sh  # print the table from the kept files only
+#   OUT=/tmp/fk-table scripts/finite-k-table.sh   # where the big correlations.csv files go
+#
+# Boxes: 0.8 and 0.9 of the vortex L½ (VALIDATION.md), rounded to 0.25 d; both below the vortex
+# and the cluster thresholds, so stable at |n|² = 1 (their C⊥ decays). Cost on the shared 2-core
+# machine: about 15 CPU minutes for all twelve (2026-12-25).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=${BIN:-target/release/granhcs-gpu}
+OUT=${OUT:-/tmp/finite-k-table}
+KEEP=docs/validation/finite-k
+MEASURE=${MEASURE:-1}
+REPLICAS=${REPLICAS:-16}
+CPP=${CPP:-4000}
+MAX_LAG=${MAX_LAG:-80}
+mkdir -p "$OUT" "$KEEP"
+# e phi L/d, in order of value (e = 0.25 first).
+BOXES="
+0.25 0.10 10.5
+0.25 0.10 11.75
+0.25 0.15 8
+0.25 0.15 9
+0.25 0.05 20
+0.25 0.05 22.5
+0.3 0.10 11.5
+0.3 0.10 13
+0.3 0.15 8
+0.3 0.15 9
+0.3 0.05 21.5
+0.3 0.05 24
+"
+if [ "$MEASURE" = 1 ]; then
+  echo "$BOXES" | while read -r e phi l; do
+    [ -z "$e" ] && continue
+    name="e${e#0.}-p${phi#0.}-L${l}"
+    if [ -f "$KEEP/$name.json" ]; then
+      echo "kept: $KEEP/$name.json" >&2
+      continue
+    fi
+    nice -n 10 "$BIN" transport --e "$e" --phi "$phi" --l-over-d "$l" --replicas "$REPLICAS" \
+      --cpp "$CPP" --max-lag "$MAX_LAG" --out "$OUT/$name" --force >&2
+    cp "$OUT/$name/transport.json" "$KEEP/$name.json"
+  done
+fi
+"$BIN" transport --thresholds "$KEEP" > "$OUT/thresholds.json"
+python3 scripts/finite-k-table.py "$OUT/thresholds.json" \
+  docs/validation/figs-r50/report.json docs/validation/e03-r50/report.json

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The table of issue 26 item 5 (VALIDATION.md, "Why MD and theory differ: the table"): measures
 # transport at finite k in the rescaled cooling state in boxes below each vortex threshold
-# (`granhcs-gpu transport`, edmd, 16 replicas of 4000 cpp), keeps each box's transport.json in
+# (`granhcs-gpu transport`, edmd, 8 replicas of 4000 cpp; the first box kept was measured with 16), keeps each box's transport.json in
 # docs/validation/finite-k/, then prints the thresholds with measured ζ and k-dependent
 # transport (`granhcs-gpu transport --thresholds`) beside L½ of the R = 50 scans
 # (scripts/finite-k-table.py).
@@ -19,7 +19,7 @@ BIN=${BIN:-target/release/granhcs-gpu}
 OUT=${OUT:-/tmp/finite-k-table}
 KEEP=docs/validation/finite-k
 MEASURE=${MEASURE:-1}
-REPLICAS=${REPLICAS:-16}
+REPLICAS=${REPLICAS:-8}
 CPP=${CPP:-4000}
 MAX_LAG=${MAX_LAG:-80}
 mkdir -p "$OUT" "$KEEP"

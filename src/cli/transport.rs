@@ -1,31 +1,14 @@
 //! `granhcs-gpu transport`: transport at finite k measured from the particles (issue 26;
-//! docs/finite-k.md): independent edmd replicas of one scene, elastic (e = 1, the default) or in
-//! the rescaled cooling state, each observed by `protocol::currents`; the shear, heat and sound
-//! rates at |n|² = 1..=K of the box, ν(k) with a jackknife 95% interval over the replicas, and
-//! the theory beside them (Enskog, both Sonine variants; with e < 1 the critical lengths with the
-//! measured inputs). `transport.json` and `correlations.csv` are rewritten and appended as each
-//! replica ends, so a run cut short leaves what it had.
+//! docs/finite-k.md). Parses its flags into `engine::transport::TransportOptions`, calls
+//! `engine::transport::measure` (or, with `--thresholds DIR`, `engine::transport::thresholds`)
+//! and prints one line per |n|² group (or the thresholds' JSON).
 
-use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::Context;
-use serde_json::{json, Map, Value};
-
 use super::outln;
-use crate::engine::{admission, run_replicas, EngineOptions, EngineSpec};
-use crate::error::InputError;
-use crate::finite_k::analysis::{analyse, Analysis, Estimate, GroupResult, ReplicaRun, Settings};
-use crate::finite_k::correlator::LONGITUDINAL;
-use crate::finite_k::estimators::Window;
-use crate::finite_k::fields::ModeSet;
-use crate::protocol::currents::{CurrentsObserver, Sink};
-use crate::protocol::engine::EngineKind;
-use crate::protocol::{Observer, Scene};
-use crate::theory::measured_transport::{
-    evaluate_measured_transport, heat_combination, heat_eigenvalue, MeasuredInputs,
-};
-use crate::theory::{evaluate, measured::ZetaScope, Sonine};
+use crate::engine::transport::{measure, thresholds, TransportOptions};
+use crate::finite_k::analysis::Estimate;
+use crate::theory::{evaluate, Sonine};
 
 /// Options of `transport`.
 #[derive(Debug, clap::Args)]
@@ -88,449 +71,51 @@ pub struct TransportArgs {
     /// otherwise).
     #[arg(long)]
     pub force: bool,
+    /// Measure nothing: read every transport.json-like `*.json` in DIR (one per box, the cooling
+    /// state), group them by (e, φ) and print the self-consistent thresholds with the boxes'
+    /// cooling rate and with their k-dependent η* and κ*C_p − μ* (docs/finite-k.md §5) as JSON.
+    /// Alone: every other option belongs to a measurement.
+    #[arg(long, exclusive = true, value_name = "DIR")]
+    pub thresholds: Option<PathBuf>,
 }
 
-/// Refuse what cannot be measured, naming the option, before any work.
-fn check(args: &TransportArgs) -> Result<(ModeSet, Scene, usize), InputError> {
-    let scene = Scene {
-        e: args.e,
-        phi: args.phi,
-        n: args.n,
-        l_over_d: args.l_over_d.or(args.n.is_none().then_some(20.0)),
-        cpp: args.cpp,
-        sample_every: args.cpp,
-        melt_cpp: args.melt_cpp,
-        seed: args.seed,
-        spectra: false,
-        ..Scene::default()
-    }
-    .resolve()?;
-    if args.replicas < 2 {
-        return Err(InputError::new(
-            "--replicas",
-            format!(
-                "{}: the intervals are jackknife intervals over replicas, so at least 2 are needed",
-                args.replicas
-            ),
-        ));
-    }
-    args.seed
-        .checked_add(args.replicas as u64 - 1)
-        .ok_or_else(|| {
-            InputError::new(
-                "--seed",
-                "SEED + replicas passes 2^64 - 1: use a smaller --seed",
-            )
-        })?;
-    let set = ModeSet::up_to(args.k2_max).map_err(|m| InputError::new("--k2-max", m))?;
-    let one_collision = 2.0 / scene.particles() as f64;
-    if !(args.sample_dt.is_finite() && args.sample_dt >= one_collision) {
-        return Err(InputError::new(
-            "--sample-dt",
-            format!(
-                "{} cpp: must be at least one collision, 2/N = {one_collision:.3e} cpp",
-                args.sample_dt
-            ),
-        ));
-    }
-    let lags = args.max_lag / args.sample_dt;
-    if !(lags.is_finite() && (4.0..=100_000.0).contains(&lags)) {
-        return Err(InputError::new(
-            "--max-lag",
-            format!(
-                "{} cpp is {lags:.0} samples of --sample-dt {}: give 4 to 100000 samples",
-                args.max_lag, args.sample_dt
-            ),
-        ));
-    }
-    if !(args.from_cpp.is_finite() && args.from_cpp >= 0.0) {
-        return Err(InputError::new("--from-cpp", "must be zero or positive"));
-    }
-    // Every lag needs many origins: the run after --from-cpp is at least ten longest lags.
-    if args.cpp - args.from_cpp < 10.0 * args.max_lag {
-        return Err(InputError::new(
-            "--cpp",
-            format!(
-                "{} cpp leaves {} cpp after --from-cpp {}, under ten times --max-lag {}: give --cpp {} or more",
-                args.cpp,
-                args.cpp - args.from_cpp,
-                args.from_cpp,
-                args.max_lag,
-                args.from_cpp + 10.0 * args.max_lag
-            ),
-        ));
-    }
-    if !(args.fit_from.is_finite() && args.fit_from >= 0.0 && args.fit_from < args.max_lag) {
-        return Err(InputError::new(
-            "--fit-from",
-            format!("must be in [0, --max-lag {}) cpp", args.max_lag),
-        ));
-    }
-    for (name, v) in [
-        ("--fit-floor", args.fit_floor),
-        ("--integral-floor", args.integral_floor),
-    ] {
-        if !(v > 0.0 && v < 1.0) {
-            return Err(InputError::new(name, format!("{v}: must be in (0, 1)")));
-        }
-    }
-    if let Some(out) = &args.out {
-        // Whose folder it is, and whether it may be written, is the folder guard's to say, at
-        // the claim before the first replica ([`measure`]); only a file in the way is checked here.
-        crate::folder::check_not_a_file("--out", out)?;
-    }
-    Ok((set, scene, lags.round() as usize))
-}
-
-/// What `transport` measured: the settings, the replicas' runs, and the analysis of them.
-pub struct Outcome {
-    /// The resolved scene (of the first replica).
-    pub scene: Scene,
-    /// The fit settings.
-    pub settings: Settings,
-    /// Each finished replica's correlations and clock.
-    pub runs: Vec<ReplicaRun>,
-    /// The analysis of all of them.
-    pub analysis: Analysis,
-    /// The result file's object.
-    pub json: Value,
-}
-
-/// `transport` without printing: the checks, the admission, the replicas, the files (with
-/// `--out`) and the result. `say` is handed the prose: the work and its cost once admitted, then
-/// a line as each replica ends.
-pub fn measure(args: &TransportArgs, say: &mut dyn FnMut(&str)) -> anyhow::Result<Outcome> {
-    let (set, scene, lags) = check(args)?;
-    let n = scene.particles();
-    let box_length = crate::state::box_length_for(n, scene.phi);
-    let admitted = admission::admit(
-        &admission::Request {
-            options: &EngineOptions::default(),
-            works: vec![admission::Work {
-                kind: EngineKind::Edmd,
-                n,
-                box_length,
-                engine_cpp: scene.cpp + scene.melt_cpp,
-                melt_cpp: scene.melt_cpp,
-                runs: args.replicas,
-                placed: scene.phi <= crate::state::PHI_RANDOM_PLACEMENT_MAX,
-            }],
-            at_once: 1,
-            held: None,
-            size_option: if args.n.is_some() {
-                "--n"
-            } else {
-                "--l-over-d"
-            },
-            cpp_option: "--cpp",
-            no_time_limit: false,
-        },
-        crate::machine::mem_available_bytes(),
-    )?;
-    let settings = Settings {
-        dt: args.sample_dt,
-        window: Window {
-            from: args.fit_from,
-            floor: args.fit_floor,
-        },
-        integral_floor: args.integral_floor,
-    };
-    // The one folder guard: created, locked for this process, refused (naming --out and what
-    // would be lost) when it holds any command's results, an earlier transport's included,
-    // unless --force, which replaces it whole.
-    let claim = match &args.out {
-        Some(out) => {
-            let replace = if args.force {
-                crate::folder::Replace::Force
-            } else {
-                crate::folder::Replace::Refuse
-            };
-            let claim =
-                crate::folder::claim(out, crate::folder::Kind::Transport, "--out", replace)?;
-            if let Some(note) = claim.note() {
-                say(&note);
-            }
-            Some(claim)
-        }
-        None => None,
-    };
-    // The prose after the claim, so that a refused folder is the only line said.
-    say(&format!(
-        "transport: edmd, e = {}, phi = {}, N = {n}, L/d = {box_length:.3}, {} replicas of {} cpp (correlated from cpp {}, every {} cpp, lags to {} cpp), |n|^2 = 1..={}",
-        scene.e, scene.phi, args.replicas, args.cpp, args.from_cpp, args.sample_dt, args.max_lag, args.k2_max
-    ));
-    say(&admitted.note);
-    let files = match &args.out {
-        Some(out) => {
-            let csv = out.join("correlations.csv");
-            let mut f = std::fs::File::create(&csv)
-                .with_context(|| format!("creating {}", csv.display()))?;
-            f.write_all(csv_header().as_bytes())?;
-            Some((out.join("transport.json"), csv, f))
-        }
-        None => None,
-    };
-    let mut files = files;
-    let scenes: Vec<Scene> = (0..args.replicas)
-        .map(|r| Scene {
-            seed: scene.seed + r as u64,
-            ..scene.clone()
-        })
-        .collect();
-    let sinks: Vec<Sink> = (0..args.replicas).map(|_| Sink::default()).collect();
-    let clock = std::time::Instant::now();
-    let mut runs: Vec<ReplicaRun> = Vec::new();
-    let mut last: Option<(Analysis, Value)> = None;
-    run_replicas(
-        &EngineSpec::Edmd,
-        &scenes,
-        None,
-        &mut |r| -> Vec<Box<dyn Observer>> {
-            vec![Box::new(CurrentsObserver::new(
-                set.clone(),
-                args.sample_dt,
-                lags,
-                args.from_cpp,
-                sinks[r].clone(),
-            ))]
-        },
-        &mut |_| {},
-        |r, mut finished| -> anyhow::Result<()> {
-            // The observers' finish hands the correlations to the sink.
-            finished.result(None)?;
-            let run = sinks[r]
-                .lock()
-                .map_err(|e| anyhow::anyhow!("{e}"))?
-                .take()
-                .context("the currents observer measured nothing")?;
-            if let Some((json_path, csv_path, csv)) = &mut files {
-                csv.write_all(csv_rows(&r.to_string(), &run, settings.dt).as_bytes())
-                    .and_then(|()| csv.flush())
-                    .with_context(|| format!("writing {}", csv_path.display()))?;
-                runs.push(run);
-                if runs.len() >= 2 {
-                    let a = analyse(&runs, &settings, box_length, (scene.e, scene.phi))
-                        .context("the replicas measured different modes")?;
-                    let value =
-                        result_json(args, &scene, &a, runs.len(), clock.elapsed().as_secs_f64());
-                    crate::atomic::write(
-                        json_path,
-                        serde_json::to_string_pretty(&value)?.as_bytes(),
-                    )
-                    .with_context(|| format!("writing {}", json_path.display()))?;
-                    last = Some((a, value));
-                }
-            } else {
-                runs.push(run);
-            }
-            say(&format!("replica {} of {} done", r + 1, args.replicas));
-            Ok(())
-        },
-    )?;
-    let (analysis, json) = match last {
-        Some(l) => l,
-        None => {
-            let a = analyse(&runs, &settings, box_length, (scene.e, scene.phi)).context("no replica finished")?;
-            let v = result_json(args, &scene, &a, runs.len(), clock.elapsed().as_secs_f64());
-            (a, v)
-        }
-    };
-    if let Some((_, csv_path, csv)) = &mut files {
-        // The replicas' mean, as the fits saw it.
-        let mean = crate::finite_k::correlator::Correlations::mean(
-            &runs
-                .iter()
-                .map(|r| r.correlations.clone())
-                .collect::<Vec<_>>(),
-        );
-        if let Some(mean) = mean {
-            let pooled = ReplicaRun {
-                correlations: mean,
-                clock: runs[0].clock,
-            };
-            csv.write_all(csv_rows("mean", &pooled, settings.dt).as_bytes())
-                .and_then(|()| csv.flush())
-                .with_context(|| format!("writing {}", csv_path.display()))?;
-        }
-    }
-    // The lock is held until every file is whole.
-    drop(claim);
-    Ok(Outcome {
-        scene,
-        settings,
-        runs,
-        analysis,
-        json,
-    })
-}
-
-/// The header of `correlations.csv` (docs/output-contract.md).
-fn csv_header() -> String {
-    let mut h = vec![
-        "replica".to_string(),
-        "k2".into(),
-        "lag_cpp".into(),
-        "origins".into(),
-        "c_perp".into(),
-    ];
-    for a in LONGITUDINAL {
-        for b in LONGITUDINAL {
-            h.push(format!("c_{a}__{b}"));
-        }
-    }
-    h.join(",") + "\n"
-}
-
-/// The rows of one replica (or of the mean).
-fn csv_rows(replica: &str, run: &ReplicaRun, dt: f64) -> String {
-    let c = &run.correlations;
-    let mut out = String::new();
-    for (g, k2) in c.k2.iter().enumerate() {
-        for l in 0..c.origins.len() {
-            let mut row = vec![
-                replica.to_string(),
-                k2.to_string(),
-                format!("{}", l as f64 * dt),
-                c.origins[l].to_string(),
-                format!("{:e}", c.perp[g][l]),
-            ];
-            row.extend(c.long[g][l].iter().flatten().map(|x| format!("{x:e}")));
-            out.push_str(&(row.join(",") + "\n"));
-        }
-    }
-    out
-}
-
-/// An estimate's object: value, jackknife se and the 95% interval (t at replicas − 1 dof).
-fn est(e: &Option<Estimate>) -> Value {
-    match e {
-        None => Value::Null,
-        Some(e) => {
-            let half =
-                e.se.map(|se| crate::scan::growth::student_t95(e.replicas - 1) * se);
-            json!({
-                "value": e.value,
-                "se": e.se,
-                "ci95": half.map(|h| [e.value - h, e.value + h]),
-            })
+impl TransportArgs {
+    /// The typed options of the measurement.
+    pub fn options(&self) -> TransportOptions {
+        TransportOptions {
+            e: self.e,
+            phi: self.phi,
+            l_over_d: self.l_over_d,
+            n: self.n,
+            replicas: self.replicas,
+            seed: self.seed,
+            cpp: self.cpp,
+            melt_cpp: self.melt_cpp,
+            from_cpp: self.from_cpp,
+            sample_dt: self.sample_dt,
+            max_lag: self.max_lag,
+            k2_max: self.k2_max,
+            fit_from: self.fit_from,
+            fit_floor: self.fit_floor,
+            integral_floor: self.integral_floor,
+            out: self.out.clone(),
+            force: self.force,
         }
     }
 }
 
-/// The theory beside one group, for one Sonine variant: Enskog's ν, heat-mode diffusivity and
-/// sound, and where e < 1 the critical lengths with this box's measured inputs.
-fn theory_json(e: f64, phi: f64, sonine: Sonine, g: &GroupResult, a: &Analysis) -> Value {
-    let c = evaluate(e, phi, sonine);
-    let h = c.hydro();
-    let k = g.k;
-    let z = h.s_longitudinal(k);
-    let sound = z.iter().find(|z| z.im > 0.0);
-    let mut m = Map::new();
-    m.insert("nu".into(), json!(h.eta / h.n));
-    m.insert("shear_rate_cpp".into(), json!(-h.s_transverse_per_cpp(k)));
-    m.insert(
-        "heat_diffusivity".into(),
-        json!(heat_eigenvalue(&h, k).map(|s| -s / (k * k))),
-    );
-    m.insert("sound_speed".into(), json!(sound.map(|s| s.im / k)));
-    m.insert("heat_combination".into(), json!(heat_combination(&c)));
-    m.insert("eta_star".into(), json!(c.transport.eta));
-    // The measured inputs at this k (docs/finite-k.md §4): η* from the shear decay and
-    // κ*C_p − μ* from the longitudinal determinant, both in the theory's clock, and the cooling
-    // rate where the gas cools.
-    let rate = (e < 1.0).then_some(a.cooling_rate.value);
-    let eta = g.eta_star.map(|x| x.value);
-    let heat = g.heat_combination.map(|x| x.value);
-    m.insert("eta_star_measured".into(), json!(eta));
-    m.insert("heat_combination_measured".into(), json!(heat));
-    let lengths = |inputs: MeasuredInputs| {
-        let c = evaluate_measured_transport(e, phi, sonine, inputs, ZetaScope::Everywhere);
-        json!({"l_vortex": c.l_vortex, "l_cluster": c.l_cluster})
-    };
-    m.insert(
-        "critical".into(),
-        json!({
-            "plain": lengths(MeasuredInputs::default()),
-            "measured_zeta": lengths(MeasuredInputs { cooling_rate: rate, ..Default::default() }),
-            "measured_zeta_and_transport": lengths(MeasuredInputs { cooling_rate: rate, eta, heat }),
-        }),
-    );
-    Value::Object(m)
-}
-
-/// `transport.json` (docs/output-contract.md, "transport").
-fn result_json(
-    args: &TransportArgs,
-    scene: &Scene,
-    a: &Analysis,
-    replicas: usize,
-    wall_s: f64,
-) -> Value {
-    let lambda = crate::theory::critical::lambda_b(scene.phi) / crate::theory::chi::chi(scene.phi);
-    let groups: Vec<Value> = a
-        .groups
-        .iter()
-        .map(|g| {
-            let theory: Map<String, Value> = Sonine::ALL
-                .iter()
-                .map(|&s| {
-                    (
-                        s.name().to_string(),
-                        theory_json(scene.e, scene.phi, s, g, a),
-                    )
-                })
-                .collect();
-            json!({
-                "k2": g.k2,
-                "k": g.k,
-                "k_lambda": g.k * lambda,
-                "modes": g.modes,
-                "c_perp0": est(&g.c_perp0),
-                "structure_factor": est(&g.structure_factor),
-                "shear_rate_cpp": est(&g.shear_rate_cpp),
-                "nu": est(&g.nu),
-                "nu_integral": est(&g.nu_integral),
-                "heat_rate_cpp": est(&g.heat_rate_cpp),
-                "heat_diffusivity": est(&g.heat_diffusivity),
-                "sound_damping_cpp": est(&g.sound_damping_cpp),
-                "sound_speed": est(&g.sound_speed),
-                "shear_decayed": g.shear_decayed,
-                "eta_star": est(&g.eta_star),
-                "longitudinal_det_cpp": est(&g.longitudinal_det_cpp),
-                "heat_combination": est(&g.heat_combination),
-                "theory": theory,
-            })
-        })
-        .collect();
-    json!({
-        "command": "transport",
-        "version": crate::protocol::output::VERSION,
-        "git_rev": crate::protocol::output::git_rev(),
-        "engine": "edmd",
-        "scene": scene,
-        "settings": {
-            "replicas": args.replicas,
-            "replicas_done": replicas,
-            "seed": args.seed,
-            "from_cpp": args.from_cpp,
-            "sample_dt": args.sample_dt,
-            "max_lag": args.max_lag,
-            "k2_max": args.k2_max,
-            "fit_from": args.fit_from,
-            "fit_floor": args.fit_floor,
-            "integral_floor": args.integral_floor,
-        },
-        "lambda_enskog": lambda,
-        "omega": est(&Some(a.omega)),
-        "cooling_rate": est(&Some(a.cooling_rate)),
-        "groups": groups,
-        "wall_s": wall_s,
-    })
-}
-
-/// Run `transport`: measure, then print one line per |n|² group.
+/// Run `transport`: measure, then print one line per |n|² group (or, with `--thresholds`, the
+/// thresholds of kept boxes).
 pub fn run(args: TransportArgs) -> anyhow::Result<()> {
-    let outcome = measure(&args, &mut |line| eprintln!("{line}"))?;
+    if let Some(dir) = &args.thresholds {
+        outln!("{}", serde_json::to_string_pretty(&thresholds(dir)?)?);
+        return Ok(());
+    }
+    let outcome = measure(
+        &args.options(),
+        crate::scan::growth::student_t95,
+        &mut |line| eprintln!("{line}"),
+    )?;
     let enskog = evaluate(outcome.scene.e, outcome.scene.phi, Sonine::Standard).hydro();
     outln!(
         "k2  k*d     nu(k) [95%]                 nu_integral   nu_Enskog  heat D(k)  sound c(k)"

@@ -9,6 +9,7 @@ pub mod dem_cpu;
 #[cfg(feature = "gpu")]
 pub mod dem_gpu;
 pub mod edmd;
+pub mod transport;
 
 use std::path::Path;
 use std::time::Instant;

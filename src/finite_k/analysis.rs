@@ -219,7 +219,12 @@ pub fn analyse(
                 sound_speed: est(&|c, t| Some(t.omega * long(c).sound_frequency?.rate / k)),
                 shear_decayed: shear(first).is_some(),
                 eta_star: est(&|c, t| {
-                    Some(eta_from_shear_decay(&theory, k, shear(c)?.rate, t.cooling_rate))
+                    Some(eta_from_shear_decay(
+                        &theory,
+                        k,
+                        shear(c)?.rate,
+                        t.cooling_rate,
+                    ))
                 }),
                 longitudinal_det_cpp: est(&|c, _| determinant(&long(c))),
                 heat_combination: est(&|c, t| {

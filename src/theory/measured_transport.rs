@@ -121,17 +121,162 @@ pub fn heat_from_determinant(
     x_cpp * h.omega * 3.0 * h.n / (2.0 * kappa0)
 }
 
-/// The box size at which a critical length computed with L-dependent measured input equals L:
-/// [`measured::self_consistent_length`] over `(lo, hi)` with `input(L)` interpolated linearly
-/// between the measured `(L, value)` points ([`measured::interpolate`]) and `critical(value)`
-/// the critical length with that input.
-pub fn threshold_with_measured(
-    points: &[(f64, f64)],
-    critical: &dyn Fn(f64) -> Option<f64>,
+/// A measured value and its 95% interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measured {
+    /// The estimate.
+    pub value: f64,
+    /// The interval's lower end.
+    pub lo: f64,
+    /// The interval's upper end.
+    pub hi: f64,
+}
+
+/// What one |n|² shell of a box measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShellTransport {
+    /// Its wavenumber 2π|n|/L (1/d).
+    pub k: f64,
+    /// η* at k ([`eta_from_shear_decay`]); `None` where C⊥ did not decay.
+    pub eta: Option<Measured>,
+    /// κ*C_p − μ* at k ([`heat_from_determinant`]).
+    pub heat: Option<Measured>,
+}
+
+/// What one box of side `l` (d) measured: its cooling rate per cpp and its shells.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxTransport {
+    /// The box side L/d.
+    pub l: f64,
+    /// −d ln T/d cpp of the box.
+    pub cooling_rate: Measured,
+    /// The shells |n|² = 1, 2, ….
+    pub shells: Vec<ShellTransport>,
+}
+
+/// A self-consistent threshold and its interval (`None` where no L in the range solves it).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Threshold {
+    /// critical(inputs(L)) = L with the inputs' estimates.
+    pub value: Option<f64>,
+    /// … with each input at the end of its 95% interval that lowers the critical length (η* and
+    /// κ*C_p − μ* at their lower ends, the cooling rate at its upper end), all together.
+    pub lo: Option<f64>,
+    /// … at the ends that raise it.
+    pub hi: Option<f64>,
+}
+
+/// The thresholds of one (e, φ) from its boxes (docs/finite-k.md §5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasuredThresholds {
+    /// L_vortex with the boxes' cooling rate only, per variant ([`Sonine::ALL`] order).
+    pub vortex_zeta: [Threshold; 2],
+    /// L_cluster with the boxes' cooling rate only, per variant.
+    pub cluster_zeta: [Threshold; 2],
+    /// L_vortex with the cooling rate and η*(k = 2π/L): the same for both variants (η* replaces
+    /// the variant's, and ζ₀* is the HCS's, the same in both).
+    pub vortex: Threshold,
+    /// L_cluster with the cooling rate and κ*C_p − μ* at k = 2π/L (variant-free likewise).
+    pub cluster: Threshold,
+    /// η* at k = 2π/L_vortex as interpolated there (`None` without a vortex threshold).
+    pub eta_at_threshold: Option<f64>,
+    /// κ*C_p − μ* at k = 2π/L_cluster as interpolated there.
+    pub heat_at_threshold: Option<f64>,
+}
+
+/// The self-consistent thresholds of the point (e, φ) from the boxes measured there: the
+/// cooling rate is interpolated in the box size L between the boxes, η* and κ*C_p − μ* in the
+/// length 2π/k between all shells of all boxes ([`measured::interpolate`]: linear inside, the
+/// nearest measured value beyond the ends, which for clusters is the smallest k measured, since
+/// boxes above the vortex threshold are not stationary), and critical(inputs(L)) = L is solved
+/// on `range` by [`measured::self_consistent_length`].
+pub fn thresholds_with_measured(
+    e: f64,
+    phi: f64,
+    boxes: &[BoxTransport],
     range: (f64, f64),
-) -> Option<f64> {
-    let input = |l: f64| measured::interpolate(points, l).unwrap_or(f64::NAN);
-    measured::self_consistent_length(&input, critical, range)
+) -> MeasuredThresholds {
+    let sorted = |mut v: Vec<(f64, Measured)>| {
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        v
+    };
+    let rates = sorted(boxes.iter().map(|b| (b.l, b.cooling_rate)).collect());
+    let shells = |pick: &dyn Fn(&ShellTransport) -> Option<Measured>| {
+        sorted(
+            boxes
+                .iter()
+                .flat_map(|b| b.shells.iter())
+                .filter_map(|s| Some((2.0 * PI / s.k, pick(s)?)))
+                .collect(),
+        )
+    };
+    let etas = shells(&|s| s.eta);
+    let heats = shells(&|s| s.heat);
+    // Which end of each input's interval: 0 the estimate, −1 the end lowering L, +1 raising it.
+    let at = |points: &[(f64, Measured)], l: f64, side: i32, rising: bool| {
+        let pick = |m: &Measured| match (side, rising) {
+            (0, _) => m.value,
+            (s, true) if s < 0 => m.lo,
+            (_, true) => m.hi,
+            (s, false) if s < 0 => m.hi,
+            (_, false) => m.lo,
+        };
+        let p: Vec<(f64, f64)> = points.iter().map(|(x, m)| (*x, pick(m))).collect();
+        measured::interpolate(&p, l)
+    };
+    let solve = |critical: &dyn Fn(f64, i32) -> Option<f64>| {
+        let one =
+            |side: i32| measured::self_consistent_length(&|l| l, &|l| critical(l, side), range);
+        Threshold {
+            value: one(0),
+            lo: one(-1),
+            hi: one(1),
+        }
+    };
+    let lengths = |sonine: Sonine, l: f64, side: i32, eta: bool, heat: bool| {
+        let inputs = MeasuredInputs {
+            // A faster cooling lowers both lengths.
+            cooling_rate: at(&rates, l, side, false),
+            eta: if eta { at(&etas, l, side, true) } else { None },
+            heat: if heat {
+                at(&heats, l, side, true)
+            } else {
+                None
+            },
+        };
+        evaluate_measured_transport(e, phi, sonine, inputs, measured::ZetaScope::Everywhere)
+    };
+    let per_variant = |cluster: bool| {
+        Sonine::ALL.map(|s| {
+            solve(&|l, side| {
+                let c = lengths(s, l, side, false, false);
+                if cluster {
+                    c.l_cluster
+                } else {
+                    c.l_vortex
+                }
+            })
+        })
+    };
+    let (vortex_zeta, cluster_zeta) = (per_variant(false), per_variant(true));
+    let vortex = if etas.is_empty() {
+        Threshold::default()
+    } else {
+        solve(&|l, side| lengths(Sonine::Modified, l, side, true, false).l_vortex)
+    };
+    let cluster = if heats.is_empty() {
+        Threshold::default()
+    } else {
+        solve(&|l, side| lengths(Sonine::Modified, l, side, false, true).l_cluster)
+    };
+    MeasuredThresholds {
+        vortex_zeta,
+        cluster_zeta,
+        vortex,
+        cluster,
+        eta_at_threshold: vortex.value.and_then(|l| at(&etas, l, 0, true)),
+        heat_at_threshold: cluster.value.and_then(|l| at(&heats, l, 0, true)),
+    }
 }
 
 #[cfg(test)]
@@ -169,5 +314,42 @@ mod tests {
                 assert!((p2.re / d2 - 1.0).abs() < 1e-9 && (d2 / det - 1.0).abs() < 1e-15);
             }
         }
+    }
+
+    #[test]
+    fn boxes_measuring_the_theorys_own_inputs_give_its_lengths_and_both_variants_agree() {
+        // Boxes whose η*, κ*C_p − μ* are the modified theory's at every k and whose cooling is
+        // Haff's: the thresholds with measured transport are the plain modified lengths (the
+        // fixed point of a constant input is the critical length itself).
+        let (e, phi) = (0.3, 0.1);
+        let c = super::super::evaluate(e, phi, Sonine::Modified);
+        let m = |v: f64| Measured {
+            value: v,
+            lo: 0.98 * v,
+            hi: 1.02 * v,
+        };
+        let boxes: Vec<BoxTransport> = [10.0, 11.5]
+            .iter()
+            .map(|&l| BoxTransport {
+                l,
+                cooling_rate: m(super::super::haff::haff_rate(e)),
+                shells: (1..=3)
+                    .map(|n| ShellTransport {
+                        k: 2.0 * PI * (n as f64).sqrt() / l,
+                        eta: Some(m(c.transport.eta)),
+                        heat: Some(m(heat_combination(&c))),
+                    })
+                    .collect(),
+            })
+            .collect();
+        let t = thresholds_with_measured(e, phi, &boxes, (4.0, 60.0));
+        let close = |a: Option<f64>, b: Option<f64>| (a.unwrap() / b.unwrap() - 1.0).abs() < 1e-6;
+        assert!(close(t.vortex.value, c.l_vortex), "{t:?}");
+        assert!(close(t.cluster.value, c.l_cluster), "{t:?}");
+        assert!(close(t.vortex_zeta[1].value, c.l_vortex), "{t:?}");
+        // η* 2% low at its lower end: L ∝ √η*, so the lower end is √0.98 of it (ζ 2% faster
+        // too: √(0.98/1.02) in all).
+        let lo = t.vortex.lo.unwrap() / t.vortex.value.unwrap();
+        assert!((lo - (0.98f64 / 1.02).sqrt()).abs() < 1e-3, "{lo}");
     }
 }

@@ -4,7 +4,8 @@
 //! `transport`'s refusals. The long physical validations are `#[ignore = "validation: …"]`
 //! (docs/finite-k.md §7 records their last results).
 
-use granhcs_gpu::cli::transport::{measure, TransportArgs};
+use granhcs_gpu::cli::transport::TransportArgs;
+use granhcs_gpu::engine::transport::measure;
 use granhcs_gpu::finite_k::correlator::Correlator;
 use granhcs_gpu::finite_k::estimators::{
     exponential_rate, integral_rate, longitudinal_modes, Window,
@@ -16,6 +17,9 @@ use granhcs_gpu::theory::measured_transport::{
 use granhcs_gpu::theory::{evaluate, haff, measured::ZetaScope, Sonine};
 use rand::{Rng, SeedableRng};
 use rustfft::num_complex::Complex64;
+
+/// The t quantile the command hands to the driver.
+const T95: fn(usize) -> f64 = granhcs_gpu::scan::growth::student_t95;
 
 #[test]
 fn the_mode_densities_by_phase_tables_equal_the_naive_sums() {
@@ -145,6 +149,133 @@ fn the_correlator_and_estimators_recover_the_rates_of_a_known_linear_process() {
     assert!((f / 0.5 - 1.0).abs() < 0.12, "sound frequency {f}");
 }
 
+/// 3×3 matrix product.
+fn mat_mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = (0..3).map(|l| a[i][l] * b[l][j]).sum();
+        }
+    }
+    c
+}
+
+/// exp(m) by its Taylor series (‖m‖ ≲ 0.5 here: 30 terms are exact to round-off).
+fn mat_exp(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut sum = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let mut term = sum;
+    for n in 1..30 {
+        term = mat_mul(&term, m).map(|r| r.map(|x| x / n as f64));
+        for i in 0..3 {
+            for j in 0..3 {
+                sum[i][j] += term[i][j];
+            }
+        }
+    }
+    sum
+}
+
+#[test]
+fn the_heat_combination_of_the_theorys_own_cooling_matrix_is_returned_by_the_estimators() {
+    // Issue 26 item 1 / docs/finite-k.md §4: a linear process driven by white noise whose
+    // generator is the theory's own longitudinal matrix M(k) of the HCS, ζ terms included
+    // (modified Sonine, e = 0.25, φ = 0.10, k = 2π/10: eigenvalues −0.067 and −0.622 ± 0.384i
+    // per cpp), and a transverse current at the theory's s⊥ = ζ/2 − νk² (−0.105 per cpp), run
+    // through the same correlator, estimators and jackknife as `transport`, must give back
+    // κ*C_p − μ* = 0.787 and η* = 1.281 (the theory's). Regression: C(t) = e^{Mt}C(0) for any
+    // stationary noise, so the estimators are exact up to the noise; the check is against four
+    // of their own jackknife standard errors over 8 replicas, and those errors must be small
+    // (below 5% of the value, which 8 × 5000 cpp gives: the slow real mode, 1/0.067 = 15 cpp,
+    // has ≈ 2700 independent stretches over 3 modes × 2 parts × 8 replicas) so that the test
+    // can fail.
+    use granhcs_gpu::finite_k::analysis::{analyse, Clock, ReplicaRun, Settings};
+    let (e, phi, l) = (0.25, 0.1, 10.0);
+    let c = evaluate(e, phi, Sonine::Modified);
+    let h = c.hydro();
+    let k = 2.0 * std::f64::consts::PI / l;
+    let dt = 0.25;
+    // Per cpp: M/ω; one step of Δ cpp is A = exp(MΔ/ω).
+    let m = h
+        .longitudinal_matrix(k)
+        .map(|r| r.map(|x| x * dt / h.omega));
+    let a = mat_exp(&m);
+    let a_perp = (h.s_transverse_per_cpp(k) * dt).exp();
+    let clock = Clock {
+        omega: h.omega,
+        cooling_rate: h.zeta / h.omega,
+    };
+    let set = ModeSet::up_to(1).unwrap();
+    let runs: Vec<ReplicaRun> = (0..8)
+        .map(|r| {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(100 + r);
+            let mut corr = Correlator::new(set.clone(), 1, 200);
+            // Each mode's real and imaginary parts: a longitudinal triple (unit isotropic noise;
+            // the stationary C(0) is whatever it makes) and two transverse components.
+            let mut x = vec![[[0.0f64; 5]; 2]; 3];
+            for step in 0..(20_000 + 4_000) {
+                for md in x.iter_mut() {
+                    for part in md.iter_mut() {
+                        let z: Vec<f64> = (0..5).map(|_| normal(&mut rng)).collect();
+                        let old = [part[2], part[3], part[4]];
+                        for i in 0..3 {
+                            part[2 + i] = (0..3).map(|j| a[i][j] * old[j]).sum::<f64>() + z[2 + i];
+                        }
+                        let q = (1.0 - a_perp * a_perp).sqrt();
+                        part[0] = a_perp * part[0] + q * z[0];
+                        part[1] = a_perp * part[1] + q * z[1];
+                    }
+                }
+                // 4000 steps (1000 cpp, 15 times the slowest relaxation) to forget the start.
+                if step < 4_000 {
+                    continue;
+                }
+                let fields: Vec<ModeField> = (0..3)
+                    .map(|md| {
+                        let zc = |i: usize| Complex64::new(x[md][0][i], x[md][1][i]);
+                        ModeField {
+                            rho: zc(2),
+                            energy: zc(3),
+                            // i·j∥ is the third variable.
+                            j_long: Complex64::new(0.0, -1.0) * zc(4),
+                            j_perp: [zc(0), zc(1), Complex64::new(0.0, 0.0)],
+                        }
+                    })
+                    .collect();
+                corr.push(fields);
+            }
+            ReplicaRun {
+                correlations: corr.correlations(),
+                clock,
+            }
+        })
+        .collect();
+    let settings = Settings {
+        dt,
+        window: Window {
+            from: 1.0,
+            floor: 0.15,
+        },
+        integral_floor: 0.05,
+    };
+    let an = analyse(&runs, &settings, l, (e, phi)).unwrap();
+    let g = &an.groups[0];
+    assert!(g.shear_decayed);
+    for (name, est, want) in [
+        ("heat combination", g.heat_combination, heat_combination(&c)),
+        ("eta*", g.eta_star, c.transport.eta),
+    ] {
+        let est = est.unwrap_or_else(|| panic!("{name}: no estimate"));
+        let se = est.se.unwrap();
+        eprintln!("{name}: {} ± {se} (want {want})", est.value);
+        assert!(se < 0.05 * want, "{name}: se {se} too large to test");
+        assert!(
+            (est.value - want).abs() < 4.0 * se,
+            "{name}: {} vs {want}",
+            est.value
+        );
+    }
+}
+
 fn small_elastic(out: Option<std::path::PathBuf>) -> TransportArgs {
     TransportArgs {
         e: 1.0,
@@ -164,6 +295,7 @@ fn small_elastic(out: Option<std::path::PathBuf>) -> TransportArgs {
         integral_floor: 0.05,
         out,
         force: false,
+        thresholds: None,
     }
 }
 
@@ -176,7 +308,12 @@ fn equal_time_correlations_of_the_elastic_gas_are_at_equipartition() {
     // standard errors over the 4 replicas plus that 1/N, with the errors checked to be small
     // (under 5%) so the test can fail.
     let out = crate::common::scratch("finite_k_equipartition");
-    let o = measure(&small_elastic(Some(out.clone())), &mut |_| {}).unwrap();
+    let o = measure(
+        &small_elastic(Some(out.clone())).options(),
+        T95,
+        &mut |_| {},
+    )
+    .unwrap();
     let n = o.scene.particles() as f64;
     assert_eq!(o.runs.len(), 4);
     for (g, gr) in o.analysis.groups.iter().enumerate() {
@@ -258,7 +395,7 @@ fn the_clock_of_a_long_cooling_run_is_the_collision_frequency_at_t0() {
         max_lag: 5.0,
         ..small_elastic(None)
     };
-    let o = measure(&args, &mut |_| {}).unwrap();
+    let o = measure(&args.options(), T95, &mut |_| {}).unwrap();
     let c = evaluate(0.25, 0.1, Sonine::Standard);
     let omega = c.hydro().omega;
     let (w, r) = (o.analysis.omega.value, o.analysis.cooling_rate.value);
@@ -332,6 +469,19 @@ fn transport_refuses_bad_input_in_one_line_naming_the_option() {
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("transport.json"), "{}").unwrap();
     crate::common::assert_refused(&run(&["--out", out.to_str().unwrap()]), "--out", "--force");
+    // --thresholds reads kept files and measures nothing: with a measurement's option it is
+    // refused by clap, and a folder without a cooling-state transport.json is refused naming it.
+    let empty = crate::common::scratch("finite_k_thresholds_empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let dir = empty.to_str().unwrap();
+    let both = run(&["--thresholds", dir, "--e", "0.3"]);
+    assert!(!both.status.success());
+    assert!(String::from_utf8_lossy(&both.stderr).contains("--thresholds"));
+    crate::common::assert_refused(
+        &run(&["--thresholds", dir]),
+        "--thresholds",
+        "no transport.json",
+    );
 }
 
 /// The long elastic measurement of the validations: 8 replicas of `cpp` cpp at (φ, L/d).
@@ -341,7 +491,7 @@ fn elastic(
     cpp: f64,
     max_lag: f64,
     sample_dt: f64,
-) -> granhcs_gpu::cli::transport::Outcome {
+) -> granhcs_gpu::engine::transport::Outcome {
     let args = TransportArgs {
         phi,
         l_over_d: Some(l),
@@ -353,7 +503,7 @@ fn elastic(
         sample_dt,
         ..small_elastic(None)
     };
-    measure(&args, &mut |line| eprintln!("{line}")).unwrap()
+    measure(&args.options(), T95, &mut |line| eprintln!("{line}")).unwrap()
 }
 
 /// The 95% half-width of an estimate (jackknife se times t at replicas − 1 dof).

@@ -62,9 +62,8 @@ def main():
             cells.append(f"{fmt(v)} [{fmt(both['lo'])}, {fmt(both['hi'])}]")
             res = "–"
             if v is not None and lh is not None:
-                half = (hi - lh) if v > lh else (lh - lo) if lo is not None else None
-                if v > lh and hi is None:
-                    half = None
+                half = hi if v > lh else lo
+                half = None if half is None else abs(half - lh)
                 if half:
                     r = (v - lh) / half
                     res = f"{r:+.2f}"

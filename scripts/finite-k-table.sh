@@ -10,9 +10,11 @@
 #   MEASURE=0 scripts/finite-k-table.sh  # print the table from the kept files only
 #   OUT=/tmp/fk-table scripts/finite-k-table.sh   # where the big correlations.csv files go
 #
-# Boxes: 0.8 and 0.9 of the vortex L½ (VALIDATION.md), rounded to 0.25 d; both below the vortex
-# and the cluster thresholds, so stable at |n|² = 1 (their C⊥ decays). Cost on the shared 2-core
-# machine: about 15 CPU minutes for all twelve (2026-12-25).
+# Boxes: 0.8 and 0.9 of the vortex L½ (VALIDATION.md), rounded to 0.25 d, below the vortex and
+# the cluster thresholds, so stable at |n|² = 1 (their C⊥ decays); and at φ = 0.10, 0.15 a box at
+# the vortex L½ itself, with longer lags, to see whether C⊥ still decays where the detector calls
+# half the replicas unstable (a box whose C⊥ does not decay is reported so and left out of the
+# thresholds). Cost on the shared 2-core machine: about 40 CPU minutes in all (2026-12-25).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${BIN:-target/release/granhcs-gpu}
@@ -24,6 +26,7 @@ CPP=${CPP:-4000}
 MAX_LAG=${MAX_LAG:-80}
 mkdir -p "$OUT" "$KEEP"
 # e phi L/d, in order of value (e = 0.25 first).
+# e phi L/d [max-lag], in order of value (e = 0.25 first; the boxes at L½ before the last, largest box).
 BOXES="
 0.25 0.10 10.5
 0.25 0.10 11.75
@@ -36,10 +39,14 @@ BOXES="
 0.3 0.15 8
 0.3 0.15 9
 0.3 0.05 21.5
+0.25 0.10 13.05 120
+0.25 0.15 10 120
+0.3 0.10 14.5 120
+0.3 0.15 9.9 120
 0.3 0.05 24
 "
 if [ "$MEASURE" = 1 ]; then
-  echo "$BOXES" | while read -r e phi l; do
+  echo "$BOXES" | while read -r e phi l lag; do
     [ -z "$e" ] && continue
     name="e${e#0.}-p${phi#0.}-L${l}"
     if [ -f "$KEEP/$name.json" ]; then
@@ -47,7 +54,7 @@ if [ "$MEASURE" = 1 ]; then
       continue
     fi
     nice -n 10 "$BIN" transport --e "$e" --phi "$phi" --l-over-d "$l" --replicas "$REPLICAS" \
-      --cpp "$CPP" --max-lag "$MAX_LAG" --out "$OUT/$name" --force >&2
+      --cpp "$CPP" --max-lag "${lag:-$MAX_LAG}" --out "$OUT/$name" --force >&2
     cp "$OUT/$name/transport.json" "$KEEP/$name.json"
   done
 fi

@@ -571,6 +571,10 @@ fn box_transport(v: &Value) -> Option<((f64, f64), BoxTransport)> {
     ))
 }
 
+/// One (e, φ) of `--thresholds`: the boxes used (file name, what it measured) and those left
+/// out (file name, L/d) because their lowest shear mode grew.
+type PointBoxes = ((f64, f64), Vec<(String, BoxTransport)>, Vec<(String, f64)>);
+
 /// `transport --thresholds DIR`: the thresholds of every (e, φ) of the kept boxes in `dir`.
 pub fn thresholds(dir: &std::path::Path) -> anyhow::Result<Value> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -579,7 +583,8 @@ pub fn thresholds(dir: &std::path::Path) -> anyhow::Result<Value> {
         .filter(|p| p.extension().is_some_and(|x| x == "json"))
         .collect();
     files.sort();
-    let mut points: Vec<((f64, f64), Vec<(String, BoxTransport)>)> = Vec::new();
+    // Per (e, φ): the boxes used, and those left out (name, L) because C⊥ grew.
+    let mut points: Vec<PointBoxes> = Vec::new();
     for f in &files {
         let text =
             std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
@@ -603,9 +608,20 @@ pub fn thresholds(dir: &std::path::Path) -> anyhow::Result<Value> {
         let name = f
             .file_name()
             .map_or(String::new(), |n| n.to_string_lossy().into_owned());
-        match points.iter_mut().find(|(p, _)| *p == point) {
-            Some((_, list)) => list.push((name, b)),
-            None => points.push((point, vec![(name, b)])),
+        // A box whose lowest shear mode did not decay is above its vortex threshold: not a
+        // stationary state, so none of its numbers (its cooling rate included) is an input.
+        let decayed = v["groups"][0]["shear_decayed"].as_bool() == Some(true);
+        let at = match points.iter().position(|(p, _, _)| *p == point) {
+            Some(i) => i,
+            None => {
+                points.push((point, Vec::new(), Vec::new()));
+                points.len() - 1
+            }
+        };
+        if decayed {
+            points[at].1.push((name, b));
+        } else {
+            points[at].2.push((name, b.l));
         }
     }
     if points.is_empty() {
@@ -622,7 +638,7 @@ pub fn thresholds(dir: &std::path::Path) -> anyhow::Result<Value> {
     let th = |t: &Threshold| json!({"value": t.value, "lo": t.lo, "hi": t.hi});
     let rows: Vec<Value> = points
         .iter()
-        .map(|((e, phi), list)| {
+        .map(|((e, phi), list, left_out)| {
             let boxes: Vec<BoxTransport> = list.iter().map(|(_, b)| b.clone()).collect();
             let t = thresholds_with_measured(*e, *phi, &boxes, (4.0, 80.0));
             let per = |a: &[Threshold; 2]| -> Map<String, Value> {
@@ -647,6 +663,10 @@ pub fn thresholds(dir: &std::path::Path) -> anyhow::Result<Value> {
                 "e": e,
                 "phi": phi,
                 "boxes": list.iter().map(|(n, b)| json!({"file": n, "l_over_d": b.l})).collect::<Vec<_>>(),
+                "left_out_growing": left_out
+                    .iter()
+                    .map(|(n, l)| json!({"file": n, "l_over_d": l}))
+                    .collect::<Vec<_>>(),
                 "plain": theory,
                 "vortex": {
                     "measured_zeta": per(&t.vortex_zeta),

@@ -79,7 +79,8 @@ def main():
                 inp = m["heat_combination_at_threshold"]
                 plain = t["plain"]["modified"]["heat_combination"]
             cells.append(f"{fmt(inp, 3)} ({fmt(plain, 3)})")
-            cells.append(", ".join(fmt(b["l_over_d"]) for b in t["boxes"]))
+            boxes = sorted(b["l_over_d"] for b in t["boxes"])
+            cells.append(", ".join(fmt(b) for b in boxes))
         out.append("| " + " | ".join(cells) + " |")
     print("\n".join(out))
     print(f"\ninside L½'s 95% interval at e = 0.25 and 0.3: {agree} of {total}")

@@ -18,6 +18,9 @@ def fmt(x, nd=2):
 
 
 def main():
+    if len(sys.argv) < 3 or sys.argv[1] in ("-h", "--help"):
+        print(__doc__.strip().replace("    python3", "usage: python3", 1))
+        sys.exit(0 if len(sys.argv) > 1 and sys.argv[1] in ("-h", "--help") else 2)
     th = json.load(open(sys.argv[1]))
     points = {}
     for p in th["points"]:

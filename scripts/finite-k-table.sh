@@ -6,6 +6,8 @@
 # transport (`granhcs-gpu transport --thresholds`) beside L½ of the R = 50 scans
 # (scripts/finite-k-table.py).
 #
+# usage: scripts/finite-k-table.sh      (no arguments; settings by environment, below)
+#
 #   scripts/finite-k-table.sh            # measure the boxes not yet kept, then print the table
 #   MEASURE=0 scripts/finite-k-table.sh  # print the table from the kept files only
 #   OUT=/tmp/fk-table scripts/finite-k-table.sh   # where the big correlations.csv files go
@@ -16,6 +18,8 @@
 # half the replicas unstable (a box whose C⊥ does not decay is reported so and left out of the
 # thresholds). Cost on the shared 2-core machine: about 40 CPU minutes in all (2026-12-25).
 set -euo pipefail
+case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
+[ $# -eq 0 ] || { echo "usage: $0 (no arguments; MEASURE, OUT, BIN, REPLICAS, CPP, MAX_LAG from the environment)" >&2; exit 2; }
 cd "$(dirname "$0")/.."
 BIN=${BIN:-target/release/granhcs-gpu}
 OUT=${OUT:-/tmp/finite-k-table}

@@ -217,6 +217,33 @@ pub fn cells_per_side(
     Some(per_side.max(3))
 }
 
+/// Reorder `v` in place so that `v[k]` becomes the old `v[order[k]]` (`order` a permutation of
+/// `0..v.len()`): the gather `order.iter().map(|&o| v[o])` without its copy, by following the
+/// permutation's cycles (`seen`: scratch, one bit per element). tests/all/edmd.rs compares it
+/// with that gather on random permutations.
+pub fn permute_in_place<T: Copy>(v: &mut [T], order: &[u32], seen: &mut Vec<u64>) {
+    assert_eq!(v.len(), order.len(), "one source index per element");
+    seen.clear();
+    seen.resize(v.len().div_ceil(64), 0);
+    for start in 0..v.len() {
+        if seen[start / 64] >> (start % 64) & 1 == 1 {
+            continue;
+        }
+        let first = v[start];
+        let mut k = start;
+        loop {
+            seen[k / 64] |= 1 << (k % 64);
+            let from = order[k] as usize;
+            if from == start {
+                v[k] = first;
+                break;
+            }
+            v[k] = v[from];
+            k = from;
+        }
+    }
+}
+
 impl<Q: EventQueue> Edmd<Q> {
     /// An engine at time 0 from `state` (positions wrapped into the box; overlaps refused).
     pub fn new(state: &ParticleState, config: EdmdConfig, queue: Q) -> Result<Self, EdmdError> {
@@ -505,22 +532,20 @@ impl<Q: EventQueue> Edmd<Q> {
         for (new, &old) in order.iter().enumerate() {
             new_of_old[old as usize] = new as u32;
         }
-        let gather = |v: &[f64]| -> Vec<f64> { order.iter().map(|&o| v[o as usize]).collect() };
-        self.p = order.iter().map(|&o| self.p[o as usize]).collect();
-        self.id = order.iter().map(|&o| self.id[o as usize]).collect();
-        self.cell = order.iter().map(|&o| self.cell[o as usize]).collect();
-        self.rapid = order.iter().map(|&o| self.rapid[o as usize]).collect();
-        self.last_collision = gather(&self.last_collision);
-        self.next = order
-            .iter()
-            .map(|&o| {
-                let mut ne = self.next[o as usize];
-                if ne.partner != NONE {
-                    ne.partner = new_of_old[ne.partner as usize];
-                }
-                ne
-            })
-            .collect();
+        // In place, array by array (a gathered copy of each would hold it twice: 64 B per
+        // particle at the peak of a large run, beside the state the run loop holds).
+        let mut seen = Vec::new();
+        permute_in_place(&mut self.p, &order, &mut seen);
+        permute_in_place(&mut self.id, &order, &mut seen);
+        permute_in_place(&mut self.cell, &order, &mut seen);
+        permute_in_place(&mut self.rapid, &order, &mut seen);
+        permute_in_place(&mut self.last_collision, &order, &mut seen);
+        permute_in_place(&mut self.next, &order, &mut seen);
+        for ne in &mut self.next {
+            if ne.partner != NONE {
+                ne.partner = new_of_old[ne.partner as usize];
+            }
+        }
         if let Some(c) = &mut self.collapsed {
             c.particle = new_of_old[c.particle] as usize;
         }

@@ -75,17 +75,20 @@ fn start_state(
 /// The elastic melt (docs/model.md §1): `collisions` elastic collisions of edmd from `state`, so
 /// that positions carry the equilibrium pair structure. Refused where nothing moves (the box is
 /// too small for a collision).
+///
+/// `state` is taken and dropped as soon as the engine holds its own copy, before the melt runs:
+/// the engine's arrays and a second state (48 B per particle) would otherwise be held together
+/// through the melt and its first rescale, the peak of a large run (issue 25's memory).
 fn melt<Q: EventQueue>(
-    state: &ParticleState,
+    state: ParticleState,
     collisions: u64,
     queue: Q,
 ) -> Result<Edmd<Q>, EngineError> {
-    let mut sim = Edmd::new(state, EdmdConfig::elastic(), queue)?;
+    let box_length = state.box_length;
+    let mut sim = Edmd::new(&state, EdmdConfig::elastic(), queue)?;
+    drop(state);
     if collisions > 0 && sim.run_collisions(collisions, |_| {}) == RunEnd::NoEvents {
-        return Err(EdmdError::BoxTooSmall {
-            box_length: state.box_length,
-        }
-        .into());
+        return Err(EdmdError::BoxTooSmall { box_length }.into());
     }
     Ok(sim)
 }
@@ -106,7 +109,7 @@ pub fn melted_state(
     let mut melted = 0;
     // A dump is not melted again, and needs no edmd (a dem dump may hold overlaps).
     if collisions > 0 {
-        let mut sim = melt(&state, collisions, CalendarQueue::new())?;
+        let mut sim = melt(state, collisions, CalendarQueue::new())?;
         melted = sim.collisions();
         state = sim.state();
     }
@@ -152,8 +155,9 @@ impl<Q: EventQueue> EdmdEngine<Q> {
         let (state, collisions) = start_state(scene, scene.seed, start)?;
         let n = state.n();
         let clock = Instant::now();
-        // edmd continues the melt's own simulation (the run goes on from its event sequence).
-        let mut sim = melt(&state, collisions, queue)?;
+        // edmd continues the melt's own simulation (the run goes on from its event sequence);
+        // the state is the melt's to drop.
+        let mut sim = melt(state, collisions, queue)?;
         // Start the dissipative run at exactly T0 (the melt conserves energy to round-off; a
         // dump may be at any temperature, and its physical T is then reported relative to it).
         let t_start = sim.temperature();

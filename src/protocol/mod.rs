@@ -518,6 +518,8 @@ impl RunLoop {
         let read =
             self.states.is_empty() || must_read || a2.is_none() || (regular && spectra.is_none());
         if read {
+            // The old states go first: held beside the new ones they would double the peak.
+            self.states.clear();
             self.states = engine.states()?;
             self.read_at = Some(engine.steps());
         }
@@ -611,6 +613,7 @@ impl RunLoop {
     ) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
         let origin = self.scene.origin;
         if self.states.is_empty() || self.read_at != Some(engine.steps()) {
+            self.states.clear();
             self.states = engine.states()?;
         }
         let collapsed = engine.stop() == Some(Stop::Collapsed);

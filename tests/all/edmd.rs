@@ -324,6 +324,30 @@ fn check_event_queue<Q: EventQueue>(mut q: Q) {
 }
 
 #[test]
+fn the_in_place_permutation_is_the_gather() {
+    // The renumbering at each rescale reorders the engine's arrays in place; the control is the
+    // plain gather v'[k] = v[order[k]], on random permutations (long cycles, fixed points, the
+    // identity, one element).
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let mut seen = Vec::new();
+    for n in [0usize, 1, 2, 63, 64, 65, 1000] {
+        for round in 0..4 {
+            let mut order: Vec<u32> = (0..n as u32).collect();
+            if round > 0 {
+                for k in (1..n).rev() {
+                    order.swap(k, rng.random_range(0..=k));
+                }
+            }
+            let v: Vec<(u64, u8)> = (0..n).map(|k| (rng.random::<u64>(), k as u8)).collect();
+            let gathered: Vec<(u64, u8)> = order.iter().map(|&o| v[o as usize]).collect();
+            let mut w = v.clone();
+            granhcs_gpu::edmd::sim::permute_in_place(&mut w, &order, &mut seen);
+            assert_eq!(w, gathered, "n {n} round {round}");
+        }
+    }
+}
+
+#[test]
 fn every_queue_pops_in_the_order_of_the_reference_list() {
     check_event_queue(HeapQueue::new());
     check_event_queue(CalendarQueue::new());

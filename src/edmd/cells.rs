@@ -40,10 +40,11 @@ pub struct CellGrid {
     pub side: f64,
     /// Box side L.
     pub box_length: f64,
-    /// First particle of each cell, or [`NONE`].
+    /// First particle of each cell, or [`NONE`]. The lists are singly linked, their next links
+    /// living with the particles: a particle leaving a cell is found by walking its list from
+    /// the head (about one particle at φ = 0.05, two at 0.45), which costs less than the 4 B
+    /// per particle of back links (issue 25's memory) costs the large runs.
     pub head: Vec<u32>,
-    /// Previous particle in the same cell, or [`NONE`] (next links live with the particles).
-    pub prev: Vec<u32>,
     /// Index offsets of the 27 neighbours of an interior cell, in [`NEIGHBOURS`] order.
     full: [i32; 27],
     /// Index offsets of the 9 cells that become neighbours after a crossing along axis `k` in
@@ -126,8 +127,8 @@ impl CellCoords {
 }
 
 impl CellGrid {
-    /// A grid of `per_side`³ empty cells for `n` particles in a box of side `box_length`.
-    pub fn new(box_length: f64, per_side: u32, n: usize) -> Self {
+    /// A grid of `per_side`³ empty cells in a box of side `box_length`.
+    pub fn new(box_length: f64, per_side: u32) -> Self {
         let m = per_side as i32;
         let offset = |d: [i32; 3]| (d[0] * m + d[1]) * m + d[2];
         let face_offsets = FACES.map(|f| f.map(|layer| layer.map(offset)));
@@ -136,7 +137,6 @@ impl CellGrid {
             side: box_length / per_side as f64,
             box_length,
             head: vec![NONE; (per_side as usize).pow(3)],
-            prev: vec![NONE; n],
             full: NEIGHBOURS.map(offset),
             face: face_offsets,
         }
@@ -275,7 +275,7 @@ mod tests {
     #[test]
     fn interior_offsets_reach_the_cells_neighbour_reaches_with_no_shift() {
         for m in [3u32, 4, 7] {
-            let g = CellGrid::new(m as f64 * 1.5, m, 0);
+            let g = CellGrid::new(m as f64 * 1.5, m);
             let mut interior = 0;
             for cell in 0..m * m * m {
                 let c = coords(cell, m);
@@ -306,7 +306,7 @@ mod tests {
     #[test]
     fn boundary_axes_give_every_cell_the_neighbours_and_shifts_neighbour_gives() {
         for m in [3u32, 4, 7] {
-            let g = CellGrid::new(m as f64 * 1.5, m, 0);
+            let g = CellGrid::new(m as f64 * 1.5, m);
             for cell in 0..m * m * m {
                 let c = coords(cell, m);
                 let axes = g.boundary_axes(c);
@@ -325,7 +325,7 @@ mod tests {
     #[test]
     fn packed_coordinates_round_trip_and_index_like_the_divisions() {
         for m in [3u32, 27, 1024] {
-            let g = CellGrid::new(m as f64, m, 0);
+            let g = CellGrid::new(m as f64, m);
             for cell in [
                 0,
                 1,
@@ -345,7 +345,7 @@ mod tests {
 
     #[test]
     fn neighbours_across_the_boundary_carry_the_periodic_shift() {
-        let g = CellGrid::new(3.0, 3, 0);
+        let g = CellGrid::new(3.0, 3);
         let (idx, shift) = g.neighbour([0, 2, 1], [-1, 1, 0]);
         assert_eq!(coords(idx, 3), [2, 0, 1]);
         assert_eq!(shift, DVec3::new(-3.0, 3.0, 0.0));
@@ -353,7 +353,7 @@ mod tests {
 
     #[test]
     fn the_branch_free_crossing_equals_the_wall_by_wall_rule_bit_for_bit() {
-        let g = CellGrid::new(10.0, 5, 0);
+        let g = CellGrid::new(10.0, 5);
         // Random points in and a round-off outside cell (1, 2, 3), velocities with zero and
         // signed-zero components among them.
         let mut s = 12345u64;
@@ -384,7 +384,7 @@ mod tests {
 
     #[test]
     fn the_crossing_is_on_the_wall_the_velocity_points_to() {
-        let g = CellGrid::new(10.0, 5, 0);
+        let g = CellGrid::new(10.0, 5);
         let (t, axis, dir) = g.crossing(
             [1, 1, 1],
             DVec3::new(2.5, 3.9, 3.0),

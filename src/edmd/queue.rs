@@ -31,6 +31,16 @@ pub trait EventQueue {
     fn reset(&mut self, now: f64, mean_delay: f64, particles: usize);
     /// A short name for reports and benchmarks.
     fn name(&self) -> &'static str;
+    /// Whether a push supersedes the particle's earlier entry, so that every entry popped is its
+    /// particle's latest and the engine need not compare stamps (a superseding queue need not
+    /// store them: [`CalendarQueue`] returns 0).
+    fn supersedes(&self) -> bool {
+        false
+    }
+    /// Forget `particle`'s entry: its next event is now at no finite time. Without it a
+    /// superseding queue would pop the superseded entry; a lazy queue drops it when popped, by
+    /// its stamp (the default does nothing).
+    fn remove(&mut self, _particle: u32) {}
 }
 
 /// Heap element ordered so that [`BinaryHeap`] (a max-heap) pops the smallest key.
@@ -88,14 +98,18 @@ impl EventQueue for HeapQueue {
 ///
 /// Intrusive: the queue holds at most one entry per particle (a push supersedes that particle's
 /// previous entry, which is unlinked in O(1)), kept in doubly linked lists threaded through
-/// per-particle nodes, so there are no stale entries to pop and no allocation after
-/// [`EventQueue::reset`]. Push is O(1); pop scans the current bucket (about one entry) and finds
-/// the next non-empty bucket through a bitmap of the occupied buckets (one bit each, 64 to a
-/// word: a `trailing_zeros` instead of a test per empty bucket, whose outcome is a coin toss the
-/// branch predictor loses about once per pop); the overflow is redistributed each time the
-/// calendar completes a cycle. The bucket width is set by [`EventQueue::reset`] from the mean
-/// event delay so that a bucket holds about one entry. Particle indices must be below the
+/// per-particle nodes, so there are no stale entries to pop, no stamps to keep, and no
+/// allocation after [`EventQueue::reset`]. Push is O(1); pop scans the current bucket (about one
+/// entry) and finds the next non-empty bucket through a bitmap of the occupied buckets (one bit
+/// each, 64 to a word: a `trailing_zeros` instead of a test per empty bucket, whose outcome is a
+/// coin toss the branch predictor loses about once per pop); the overflow is redistributed each
+/// time the calendar completes a cycle. The bucket width is set by [`EventQueue::reset`] from the
+/// mean event delay so that a bucket holds about one entry. Particle indices must be below the
 /// `particles` given to `reset` (the queue grows for larger ones, slowly).
+///
+/// A node is 16 B (time, next, prev; issue 25's memory): the first node of a list keeps its
+/// list's slot in `prev`, tagged [`HEAD`] (so no node stores its slot), and which nodes are in
+/// the overflow is a bit per particle.
 #[derive(Debug)]
 pub struct CalendarQueue {
     /// First node of each bucket; index `mask + 1` is the overflow list.
@@ -103,6 +117,8 @@ pub struct CalendarQueue {
     /// Bit b of word b / 64 is set while bucket b's list is not empty (the overflow has none).
     occupied: Vec<u64>,
     nodes: Vec<Node>,
+    /// Bit i of word i / 64 is set while particle i's node is in the overflow list.
+    in_overflow: Vec<u64>,
     mask: u64,
     origin: f64,
     inv_width: f64,
@@ -118,17 +134,22 @@ pub struct CalendarQueue {
     now: f64,
 }
 
+/// One particle's entry: its time and its neighbours in its list.
 #[derive(Debug, Clone, Copy)]
 struct Node {
     time: f64,
     next: u32,
+    /// The previous node; `HEAD | slot` for the first node of list `slot`; [`NIL`] while the
+    /// particle has no entry.
     prev: u32,
-    /// The list holding this node, or [`NIL`].
-    slot: u32,
-    stamp: u32,
 }
 
 const NIL: u32 = u32::MAX;
+
+/// The tag of a `prev` that holds the slot of the node's list, not a node: node indices and
+/// slots stay at most 2^30 ([`CalendarQueue::MAX_PARTICLES`] = 2^29, twice as many buckets),
+/// below the tag, so the tagged value never loses its slot or reaches [`NIL`].
+const HEAD: u32 = 1 << 31;
 
 /// Bucket indices beyond this (far-future times) all land in the overflow: 2^62, so that
 /// `current + mask + 1` never overflows a u64.
@@ -140,8 +161,6 @@ impl Node {
         time: 0.0,
         next: NIL,
         prev: NIL,
-        slot: NIL,
-        stamp: 0,
     };
 }
 
@@ -158,6 +177,7 @@ impl CalendarQueue {
             head: Vec::new(),
             occupied: Vec::new(),
             nodes: Vec::new(),
+            in_overflow: Vec::new(),
             mask: 0,
             origin: 0.0,
             inv_width: 1.0,
@@ -190,12 +210,12 @@ impl CalendarQueue {
         let mut held = Vec::with_capacity(self.len);
         let (mut sum, mut count) = (0.0, 0usize);
         for i in 0..self.nodes.len() as u32 {
-            if self.nodes[i as usize].slot != NIL {
+            if self.nodes[i as usize].prev != NIL {
                 let node = self.nodes[i as usize];
                 held.push(QueueEntry {
                     time: node.time,
                     particle: i,
-                    stamp: node.stamp,
+                    stamp: 0,
                 });
                 if node.time.is_finite() {
                     sum += node.time - self.now;
@@ -217,7 +237,44 @@ impl CalendarQueue {
     #[inline(never)]
     fn grow(&mut self, i: usize) {
         let n = (i + 1).next_power_of_two();
+        assert!(
+            n <= Self::MAX_PARTICLES,
+            "particle index {i} beyond the calendar's 2^29"
+        );
         self.nodes.resize(n, Node::EMPTY);
+        self.in_overflow.resize(n.div_ceil(64), 0);
+    }
+
+    /// Most particles a calendar holds: 2^29 (5·10⁸, 100 GB of engine), so that its at most
+    /// 2^30 buckets and the overflow's slot stay below the [`HEAD`] tag.
+    pub const MAX_PARTICLES: usize = 1 << 29;
+
+    #[inline(always)]
+    fn overflow_bit(&self, i: u32) -> bool {
+        self.in_overflow[i as usize >> 6] >> (i & 63) & 1 == 1
+    }
+
+    #[inline(always)]
+    fn set_overflow_bit(&mut self, i: u32, on: bool) {
+        let word = &mut self.in_overflow[i as usize >> 6];
+        *word = (*word & !(1 << (i & 63))) | (u64::from(on) << (i & 63));
+    }
+
+    /// Buckets of the calendar for `particles` entries: 2N rounded up to a power of two (a mask,
+    /// not a division, maps a bucket to its slot), at least one word of the bitmap.
+    pub fn buckets_for(particles: usize) -> usize {
+        (2 * particles.max(1)).next_power_of_two().max(64)
+    }
+
+    /// Bytes a calendar sized for `particles` holds: a node per particle, a head per bucket
+    /// (and the overflow's), a bit per bucket. What the admission counts as the event queue.
+    pub fn bytes_for(particles: usize) -> usize {
+        let buckets = Self::buckets_for(particles);
+        let particles = particles.max(1);
+        particles * std::mem::size_of::<Node>()
+            + particles.div_ceil(64) * std::mem::size_of::<u64>()
+            + (buckets + 1) * std::mem::size_of::<u32>()
+            + buckets / 64 * std::mem::size_of::<u64>()
     }
 
     #[inline]
@@ -239,8 +296,7 @@ impl CalendarQueue {
         let h = self.head[slot as usize];
         let node = &mut self.nodes[i as usize];
         node.next = h;
-        node.prev = NIL;
-        node.slot = slot;
+        node.prev = HEAD | slot;
         if h != NIL {
             self.nodes[h as usize].prev = i;
         } else if slot != self.overflow_slot() {
@@ -249,12 +305,13 @@ impl CalendarQueue {
         self.head[slot as usize] = i;
     }
 
+    /// Take node `i` (linked) out of its list; the first node of a list knows the list's slot.
     #[inline(always)]
     fn unlink(&mut self, i: u32) {
-        let Node {
-            next, prev, slot, ..
-        } = self.nodes[i as usize];
-        if prev == NIL {
+        let Node { next, prev, .. } = self.nodes[i as usize];
+        debug_assert_ne!(prev, NIL, "node {i} is in no list");
+        if prev & HEAD != 0 {
+            let slot = prev & !HEAD;
             self.head[slot as usize] = next;
             if next == NIL && slot != self.overflow_slot() {
                 self.occupied[slot as usize >> 6] &= !(1 << (slot & 63));
@@ -263,9 +320,23 @@ impl CalendarQueue {
             self.nodes[prev as usize].next = next;
         }
         if next != NIL {
+            // The next node takes `i`'s place: its previous node, or its list's tagged slot.
             self.nodes[next as usize].prev = prev;
         }
-        self.nodes[i as usize].slot = NIL;
+        self.nodes[i as usize].prev = NIL;
+    }
+
+    /// Unlink node `i` if it has an entry, keeping the counts.
+    #[inline(always)]
+    fn take_out(&mut self, i: u32) {
+        if self.nodes[i as usize].prev != NIL {
+            if self.overflow_bit(i) {
+                self.set_overflow_bit(i, false);
+                self.overflow_len -= 1;
+            }
+            self.unlink(i);
+            self.len -= 1;
+        }
     }
 
     /// Put node `i` (unlinked) into its bucket or the overflow.
@@ -276,6 +347,7 @@ impl CalendarQueue {
             self.link(i, (k & self.mask) as u32);
         } else {
             self.link(i, self.overflow_slot());
+            self.set_overflow_bit(i, true);
             self.overflow_len += 1;
         }
     }
@@ -290,6 +362,7 @@ impl CalendarQueue {
             let next = self.nodes[i as usize].next;
             if self.index_of(self.nodes[i as usize].time) < horizon {
                 self.unlink(i);
+                self.set_overflow_bit(i, false);
                 self.overflow_len -= 1;
                 self.place(i);
             }
@@ -347,17 +420,8 @@ impl EventQueue for CalendarQueue {
         if i as usize >= self.nodes.len() {
             self.grow(i as usize);
         }
-        let slot = self.nodes[i as usize].slot;
-        if slot != NIL {
-            if slot == self.overflow_slot() {
-                self.overflow_len -= 1;
-            }
-            self.unlink(i);
-            self.len -= 1;
-        }
-        let node = &mut self.nodes[i as usize];
-        node.time = entry.time;
-        node.stamp = entry.stamp;
+        self.take_out(i);
+        self.nodes[i as usize].time = entry.time;
         self.place(i);
         self.len += 1;
     }
@@ -385,14 +449,16 @@ impl EventQueue for CalendarQueue {
             }
             i = self.nodes[i as usize].next;
         }
+        // The current bucket is never the overflow.
         self.unlink(best);
         self.len -= 1;
-        let node = &self.nodes[best as usize];
-        self.now = node.time;
+        let time = self.nodes[best as usize].time;
+        self.now = time;
         Some(QueueEntry {
-            time: node.time,
+            time,
             particle: best,
-            stamp: node.stamp,
+            // No stamps kept: every entry popped is its particle's latest (`supersedes`).
+            stamp: 0,
         })
     }
 
@@ -402,13 +468,19 @@ impl EventQueue for CalendarQueue {
 
     fn reset(&mut self, now: f64, mean_delay: f64, particles: usize) {
         // Whole words of the bitmap (64 buckets each): a cycle ends at a word's end.
-        let buckets = (2 * particles.max(1)).next_power_of_two().max(64);
+        let buckets = Self::buckets_for(particles);
         self.head.clear();
         self.head.resize(buckets + 1, NIL);
         self.occupied.clear();
         self.occupied.resize(buckets / 64, 0);
+        assert!(
+            particles <= Self::MAX_PARTICLES,
+            "{particles} particles: the calendar holds at most 2^29"
+        );
         self.nodes.clear();
         self.nodes.resize(particles.max(1), Node::EMPTY);
+        self.in_overflow.clear();
+        self.in_overflow.resize(particles.max(1).div_ceil(64), 0);
         self.mask = buckets as u64 - 1;
         // N entries spread over ~mean_delay (roughly exponentially): width mean_delay/N puts
         // about one entry per bucket, and the 2N buckets reach 2 mean delays ahead.
@@ -427,6 +499,16 @@ impl EventQueue for CalendarQueue {
 
     fn name(&self) -> &'static str {
         "calendar"
+    }
+
+    fn supersedes(&self) -> bool {
+        true
+    }
+
+    fn remove(&mut self, particle: u32) {
+        if (particle as usize) < self.nodes.len() {
+            self.take_out(particle);
+        }
     }
 }
 

@@ -73,8 +73,9 @@ pub struct CollapseCriterion {
     /// This many consecutive rapid collisions of one particle mean collapse. Default 20: in the
     /// three-sphere collapse the normal velocities shrink by ~2.5 per collision and reach
     /// round-off (after which the cluster moves rigidly) within ~40 collisions, so the count must
-    /// be well below that; a fluid never gives even two such collisions in a row.
-    pub count: u32,
+    /// be well below that; a fluid never gives even two such collisions in a row. A byte: the
+    /// engine counts each particle's run of rapid collisions in one (1 B per particle, not 4).
+    pub count: u8,
 }
 
 impl Default for CollapseCriterion {
@@ -163,6 +164,20 @@ struct Particle {
     next: u32,
 }
 
+/// Bytes the engine holds per particle beside its cell heads and its event queue: the particle
+/// (64 B), its next events (32 B), its original index and its cell (4 B each), its last
+/// collision's time (8 B) and its run of rapid collisions (1 B). The admission counts from it.
+pub const BYTES_PER_PARTICLE: usize = std::mem::size_of::<Particle>()
+    + std::mem::size_of::<NextEvent>()
+    + 2 * std::mem::size_of::<u32>()
+    + std::mem::size_of::<f64>()
+    + std::mem::size_of::<u8>();
+
+/// Scratch bytes per particle of the renumbering at each rescale ([`Edmd::scale_velocities`]):
+/// the cell order and its inverse (4 B each; and a bit per particle, rounded away), held beside
+/// the engine while it runs.
+pub const RENUMBER_BYTES_PER_PARTICLE: usize = 2 * std::mem::size_of::<u32>();
+
 /// The event-driven hard-sphere engine over event queue `Q`.
 pub struct Edmd<Q: EventQueue> {
     config: EdmdConfig,
@@ -174,7 +189,9 @@ pub struct Edmd<Q: EventQueue> {
     cell: Vec<CellCoords>,
     next: Vec<NextEvent>,
     last_collision: Vec<f64>,
-    rapid: Vec<u32>,
+    /// Each particle's run of consecutive rapid collisions (saturating; compared with
+    /// [`CollapseCriterion::count`], a byte too).
+    rapid: Vec<u8>,
     grid: CellGrid,
     queue: Q,
     now: f64,
@@ -254,7 +271,7 @@ impl<Q: EventQueue> Edmd<Q> {
         let n = state.n();
         let per_side = cells_per_side(l, config.min_cell_side, n, config.cells_per_particle)
             .ok_or(EdmdError::BoxTooSmall { box_length: l })?;
-        let mut grid = CellGrid::new(l, per_side, n);
+        let mut grid = CellGrid::new(l, per_side);
         let mut p = Vec::with_capacity(n);
         let mut cell = Vec::with_capacity(n);
         for i in 0..n {
@@ -271,9 +288,6 @@ impl<Q: EventQueue> Edmd<Q> {
                 count: 0,
                 next: grid.head[c as usize],
             });
-            if grid.head[c as usize] != NONE {
-                grid.prev[grid.head[c as usize] as usize] = i as u32;
-            }
             grid.head[c as usize] = i as u32;
             cell.push(CellCoords::pack(coords(c, per_side)));
         }
@@ -569,6 +583,9 @@ impl<Q: EventQueue> Edmd<Q> {
                 particle: i as u32,
                 stamp: ne.stamp,
             });
+        } else {
+            // A superseding queue must forget the old entry; a lazy one drops it by its stamp.
+            self.queue.remove(i as u32);
         }
     }
 
@@ -693,7 +710,8 @@ impl<Q: EventQueue> Edmd<Q> {
                 return Step::Idle;
             };
             let i = entry.particle as usize;
-            if entry.stamp != self.next[i].stamp {
+            // A superseding queue pops only latest entries (and keeps no stamps).
+            if !self.queue.supersedes() && entry.stamp != self.next[i].stamp {
                 self.stale += 1;
                 continue;
             }
@@ -763,28 +781,25 @@ impl<Q: EventQueue> Edmd<Q> {
         self.push(i);
     }
 
+    /// Take particle `i` out of `cell`'s list, found by walking it from the head (singly
+    /// linked: see [`CellGrid::head`]); the other particles keep their order.
     #[inline]
     fn unlink(&mut self, i: usize, cell: u32) {
-        let prev = self.grid.prev[i];
         let next = self.p[i].next;
-        if prev == NONE {
+        let mut b = self.grid.head[cell as usize];
+        if b as usize == i {
             self.grid.head[cell as usize] = next;
-        } else {
-            self.p[prev as usize].next = next;
+            return;
         }
-        if next != NONE {
-            self.grid.prev[next as usize] = prev;
+        while self.p[b as usize].next as usize != i {
+            b = self.p[b as usize].next;
         }
+        self.p[b as usize].next = next;
     }
 
     #[inline]
     fn link(&mut self, i: usize, cell: u32) {
-        let head = self.grid.head[cell as usize];
-        self.p[i].next = head;
-        self.grid.prev[i] = NONE;
-        if head != NONE {
-            self.grid.prev[head as usize] = i as u32;
-        }
+        self.p[i].next = self.grid.head[cell as usize];
         self.grid.head[cell as usize] = i as u32;
     }
 
@@ -810,7 +825,7 @@ impl<Q: EventQueue> Edmd<Q> {
         self.collisions += 1;
         for k in [i, j] {
             if self.now - self.last_collision[k] < self.config.collapse.interval {
-                self.rapid[k] += 1;
+                self.rapid[k] = self.rapid[k].saturating_add(1);
                 if self.rapid[k] >= self.config.collapse.count && self.collapsed.is_none() {
                     self.collapsed = Some(CollapseInfo {
                         particle: k,

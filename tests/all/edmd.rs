@@ -257,8 +257,8 @@ fn a_dense_fcc_start_at_phi_045_melts_without_overlaps() {
 }
 
 /// The queue contract (STYLE principle 8): random pushes (a push supersedes the particle's earlier
-/// entries, as in the engine) and pops, never earlier than the last popped time; the valid
-/// entries popped (latest stamp of their particle) must come in the same order as from the
+/// entries, as in the engine), removals and pops, never earlier than the last popped time; the
+/// valid entries popped (latest stamp of their particle) must come in the same order as from the
 /// reference list.
 fn check_event_queue<Q: EventQueue>(mut q: Q) {
     let mut reference = ReferenceQueue::new();
@@ -268,10 +268,11 @@ fn check_event_queue<Q: EventQueue>(mut q: Q) {
     reference.reset(0.0, 1.0, particles);
     let mut latest = vec![u32::MAX; particles];
     let mut now = 0.0;
+    // A superseding queue (the calendar) pops only latest entries and keeps no stamps.
     let pop_valid = |q: &mut dyn EventQueue, latest: &[u32]| loop {
         match q.pop() {
             None => return None,
-            Some(e) if e.stamp == latest[e.particle as usize] => return Some(e),
+            Some(e) if q.supersedes() || e.stamp == latest[e.particle as usize] => return Some(e),
             Some(_) => continue,
         }
     };
@@ -303,6 +304,14 @@ fn check_event_queue<Q: EventQueue>(mut q: Q) {
             latest[e.particle as usize] = stamp;
             q.push(e);
             reference.push(e);
+        }
+        // Now and then a particle's next event goes to no finite time: its entry is forgotten
+        // (the engine's `remove`; the reference list keeps it, stale by its stamp).
+        if step % 97 == 0 {
+            let p = rng.random_range(0..particles as u32);
+            q.remove(p);
+            reference.remove(p);
+            latest[p as usize] = u32::MAX - 1;
         }
         let (a, b) = (
             pop_valid(&mut q, &latest),
@@ -677,4 +686,99 @@ fn a_very_dilute_gas_on_three_or_more_cells_collides_as_the_reference() {
     assert!(compared > 30, "{compared} collisions compared");
     // Every grid from 3 to 12 cells per side was run.
     assert_eq!(seen_sides, (3..=12).collect());
+}
+
+/// The peak resident memory (VmHWM, kB) of `command` run to its end, polled from
+/// /proc/PID/status every 20 ms (VmHWM only grows, so the last poll before the exit is the peak
+/// up to the final 20 ms, which write the outputs and allocate little); `None` without /proc.
+fn peak_rss_of(command: &mut std::process::Command) -> Option<(u64, std::process::Output)> {
+    let child = command
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the program starts");
+    let status = format!("/proc/{}/status", child.id());
+    let peak = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let watch = {
+        let peak = peak.clone();
+        std::thread::spawn(move || {
+            while let Ok(s) = std::fs::read_to_string(&status) {
+                let kb = s
+                    .lines()
+                    .find(|l| l.starts_with("VmHWM"))
+                    .and_then(|l| l.split_whitespace().nth(1)?.parse().ok());
+                match kb {
+                    Some(kb) => peak.fetch_max(kb, std::sync::atomic::Ordering::Relaxed),
+                    // A zombie has no VmHWM line: the run is over.
+                    None => break,
+                };
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+        })
+    };
+    let out = child.wait_with_output().expect("the program ends");
+    watch.join().unwrap();
+    let kb = peak.load(std::sync::atomic::Ordering::Relaxed);
+    (kb > 0).then_some((kb, out))
+}
+
+#[test]
+#[ignore = "validation: the admission's edmd memory against a measured peak, N = 10⁶, ~1 min, 0.25 GB"]
+fn edmd_peak_memory_is_the_admissions_estimate() {
+    // cargo test --release --test all edmd_peak_memory_is_the_admissions_estimate -- --ignored \
+    //   --nocapture
+    // The whole process of the issue-25 memory run (N = 10⁶, φ = 0.05, e = 1, 4 cpp after a
+    // 2-cpp melt, no spectra): its peak resident memory must be the admission's estimate
+    // (engine/admission.rs, `replica_memory`) within 15%. The estimate counts the engine's
+    // arrays from their layout, the run loop's state and the renumbering's scratch, the calendar
+    // and the cell heads, which are 97% of the peak; the rest is the program itself (about 8 MB:
+    // a 2 000-particle run peaks at 7.7 MB) and the allocator's slack, a few per cent at this N.
+    // Last result: docs/benchmarks-log.md, "edmd memory and recalibration".
+    let n = 1_000_000;
+    let out = crate::common::scratch("edmd_peak_memory");
+    let Some((kb, output)) = peak_rss_of(crate::common::bin().args([
+        "run",
+        "--backend",
+        "edmd",
+        "--n",
+        "1000000",
+        "--phi",
+        "0.05",
+        "--e",
+        "1",
+        "--cpp",
+        "4",
+        "--sample-every",
+        "2",
+        "--melt-cpp",
+        "2",
+        "--no-spectra",
+        "--out",
+        out.to_str().unwrap(),
+    ])) else {
+        eprintln!("edmd peak memory: skipped: no /proc");
+        return;
+    };
+    crate::common::assert_ok(&output, "the N = 10⁶ edmd run");
+    let _ = std::fs::remove_dir_all(&out);
+    let l = granhcs_gpu::state::box_length_for(n, 0.05);
+    let m = granhcs_gpu::engine::admission::replica_memory(
+        granhcs_gpu::protocol::EngineKind::Edmd,
+        n,
+        l,
+        true,
+    );
+    let measured = kb as f64 * 1024.0;
+    println!(
+        "N = {n}: peak resident {:.1} MB ({:.0} B per particle); estimate {:.1} MB ({m:?}), ratio {:.3}",
+        measured / 1e6,
+        measured / n as f64,
+        m.total() / 1e6,
+        m.total() / measured
+    );
+    assert!(
+        (m.total() / measured - 1.0).abs() < 0.15,
+        "estimate {} B against {measured} B measured",
+        m.total()
+    );
 }

@@ -30,10 +30,21 @@ pub const MAX_PREDICTED_S: f64 = 7.0 * 86_400.0;
 /// [`MAX_PREDICTED_S`] in the words the refusals use.
 const BOUND_WORDS: &str = "the 7-day bound (docs/run.md, \"Admission\")";
 
-/// Bytes per particle of the edmd engine beyond its cell grid: 290 B peak resident at N = 10⁷,
-/// φ = 0.05 (issue 19's VmHWM: state, particles, event queue, cells), less that box's grid
-/// heads (10.4 cells per particle at φ = 0.05 with cells of side d, 4 B each: 42 B).
-pub const EDMD_BYTES_PER_PARTICLE: f64 = 248.0;
+/// Bytes per particle of an edmd run beside its cell heads and event queue, counted from the
+/// engine's layout: its own arrays ([`crate::edmd::sim::BYTES_PER_PARTICLE`], 113 B), the state
+/// the run loop holds between samples (positions and velocities, 48 B) and the renumbering's
+/// scratch at each rescale ([`crate::edmd::sim::RENUMBER_BYTES_PER_PARTICLE`], 8 B): 169 B. The
+/// estimate with the queue and the cells is within 4% of the peak resident memory measured at
+/// N = 10⁶, φ = 0.05 (235.2 MB estimated, 243.5 MB measured, 8 MB of which is the program:
+/// docs/benchmarks-log.md, "edmd memory and recalibration"; tests/all/edmd.rs,
+/// `edmd_peak_memory_is_the_admissions_estimate`).
+pub const EDMD_BYTES_PER_PARTICLE: f64 = (crate::edmd::sim::BYTES_PER_PARTICLE
+    + STATE_BYTES_PER_PARTICLE
+    + crate::edmd::sim::RENUMBER_BYTES_PER_PARTICLE)
+    as f64;
+
+/// Bytes per particle of a [`crate::state::ParticleState`]: positions and velocities, f64.
+pub const STATE_BYTES_PER_PARTICLE: usize = 2 * std::mem::size_of::<glam::DVec3>();
 
 /// Bytes per cell of the edmd grid (one u32 head per cell; `edmd::cells::CellGrid::head`).
 pub const EDMD_BYTES_PER_CELL: f64 = 4.0;
@@ -98,12 +109,19 @@ pub struct Memory {
     pub cell_grids: f64,
     /// dem-gpu's device buffers (held on the host too where the adapter is a CPU driver).
     pub gpu_buffers: f64,
+    /// edmd's event queue (the calendar's nodes, bucket heads and bitmap:
+    /// [`crate::edmd::CalendarQueue::bytes_for`]).
+    pub event_queue: f64,
 }
 
 impl Memory {
     /// Bytes in all.
     pub fn total(&self) -> f64 {
-        self.particles + self.neighbour_lists + self.cell_grids + self.gpu_buffers
+        self.particles
+            + self.neighbour_lists
+            + self.cell_grids
+            + self.gpu_buffers
+            + self.event_queue
     }
 }
 
@@ -133,6 +151,7 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
     let edmd = Memory {
         particles: EDMD_BYTES_PER_PARTICLE * n_f,
         cell_grids: EDMD_BYTES_PER_CELL * edmd_cells,
+        event_queue: crate::edmd::CalendarQueue::bytes_for(n) as f64,
         ..Memory::default()
     };
     let dem = || {
@@ -143,7 +162,7 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
             particles: DEM_BYTES_PER_PARTICLE * n_f,
             neighbour_lists: DEM_BYTES_PER_SLOT * slots * n_f,
             cell_grids: DEM_BYTES_PER_CELL * cells,
-            gpu_buffers: 0.0,
+            ..Memory::default()
         }
     };
     let phases = match kind {
@@ -358,6 +377,9 @@ fn memory_parts(memory: &Memory) -> String {
         ));
     }
     parts.push(format!("cell grids {}", bytes_words(memory.cell_grids)));
+    if memory.event_queue > 0.0 {
+        parts.push(format!("event queue {}", bytes_words(memory.event_queue)));
+    }
     if memory.gpu_buffers > 0.0 {
         parts.push(format!("GPU buffers {}", bytes_words(memory.gpu_buffers)));
     }
@@ -537,11 +559,23 @@ mod tests {
 
     #[test]
     fn edmd_memory_is_the_measured_figure_at_the_measured_density() {
-        // N = 10⁷ at φ = 0.05: L = (10⁷·π/6/0.05)^(1/3) = 471.4, 471³ = 1.045·10⁸ cells of 4 B
-        // (0.42 GB) beside 248 B × 10⁷ (2.48 GB): 2.90 GB, the 290 B per particle measured.
-        let l = crate::state::box_length_for(10_000_000, 0.05);
-        let m = replica_memory(EngineKind::Edmd, 10_000_000, l, false);
-        assert!((m.total() / 1e7 - 290.0).abs() < 2.0, "{m:?}");
+        // N = 10⁶ at φ = 0.05: L = 218.8, 218³ = 1.036·10⁷ cells of 4 B (41.4 MB); the calendar's
+        // 10⁶ nodes of 16 B, a bit each, and 2²¹ + 1 heads of 4 B with their bitmap (24.8 MB);
+        // 169 B per particle beside them (169.0 MB): 235.2 MB. Measured: a peak resident
+        // 237 824 kB = 243.5 MB (docs/benchmarks-log.md, "edmd memory and recalibration": the
+        // whole process, `run --backend edmd --n 1000000 --phi 0.05 --e 1 --cpp 4 --sample-every 2
+        // --melt-cpp 2 --no-spectra` under /usr/bin/time -v, of which about 8 MB is the program
+        // itself). The estimate must stay within 15% of it (the validation test
+        // `edmd_peak_memory_is_the_admissions_estimate` measures it again).
+        let l = crate::state::box_length_for(1_000_000, 0.05);
+        let m = replica_memory(EngineKind::Edmd, 1_000_000, l, false);
+        assert_eq!(m.cell_grids, 4.0 * 218f64.powi(3), "{m:?}");
+        let bits = |k: usize| k.div_ceil(64) * 8;
+        let queue = 16 * 1_000_000 + bits(1_000_000) + 4 * ((1 << 21) + 1) + bits(1 << 21);
+        assert_eq!(m.event_queue, queue as f64, "{m:?}");
+        assert_eq!(m.particles, 169e6, "{m:?}");
+        let measured = 237_824.0 * 1024.0;
+        assert!((m.total() / measured - 1.0).abs() < 0.15, "{m:?}");
     }
 
     #[test]
@@ -577,8 +611,8 @@ mod tests {
 
     #[test]
     fn many_particles_are_refused_with_the_figure_and_a_batch_counts_every_replica() {
-        // 10⁸ particles on edmd at φ = 0.05 from a dump: 290 B each is 29 GB, above 23 GB and
-        // below 64 GB.
+        // 10⁸ particles on edmd at φ = 0.05 from a dump: 169 B each, 27 B of calendar and 4 B
+        // for each of 1015³ cells are 23.8 GB, above 23 GB and below 64 GB.
         let l = crate::state::box_length_for(100_000_000, 0.05);
         let one = |kind, runs, at_once, free| {
             let from_dump = Work {
@@ -590,7 +624,7 @@ mod tests {
         let err = one(EngineKind::Edmd, 1, 1, 23e9).unwrap_err();
         assert!(err.message.contains("use fewer particles"), "{err}");
         assert!(err.message.contains("23.0 GB available"), "{err}");
-        assert!(err.message.contains("about 29.0 GB"), "{err}");
+        assert!(err.message.contains("about 23.8 GB"), "{err}");
         assert!(one(EngineKind::Edmd, 1, 1, 64e9).is_ok());
         // Four replicas held at once (scan --jobs 4, or a dem-gpu batch) need four times that.
         let err = one(EngineKind::Edmd, 8, 4, 64e9).unwrap_err();
@@ -612,7 +646,8 @@ mod tests {
 
     #[test]
     fn a_run_beyond_the_bound_is_refused_unless_asked_for_and_every_estimate_is_said() {
-        // edmd at N = 2096 in the cost model: about 1.7e-3 s per cpp.
+        // edmd at N = 2096 in the cost model: about 1.06e-3 s per cpp (1048 collisions at
+        // 9.9e5 per second).
         let l = crate::state::box_length_for(2096, 0.05);
         let s = predicted_s_per_cpp(&options(), EngineKind::Edmd, 2096, l).unwrap();
         let run = |cpp: f64, runs, no_time_limit| {
@@ -643,7 +678,7 @@ mod tests {
         // A short run is said too, time and memory: one line.
         let short = run(400.0, 1, false).unwrap().note;
         assert!(
-            short.starts_with("cost: predicted 0.7 s on edmd"),
+            short.starts_with("cost: predicted 0.4 s on edmd"),
             "{short}"
         );
         assert!(short.contains("; peak memory about "), "{short}");

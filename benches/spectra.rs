@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the spectra: the phase-table direct sum and the mesh (TSC, 64³), at
-//! N = 10⁴ and 10⁶ particles, S = 4 shells (the detector's needs plus one); and the observers'
+//! N = 10⁴ and 10⁶ particles, S = 4 shells (the detector's needs plus one), and both at
+//! N = 10⁵, S = 8 (TSC, 128³), near where `spectra::choose_method` switches; and the observers'
 //! sums at the N of the scan's boxes (2 048 and 7 075 at φ = 0.05): the 4-shell direct sum, the
 //! first-shell sum of the dense growth samples and the mode energies.
 //!
@@ -51,6 +52,20 @@ fn bench_spectra(c: &mut Criterion) {
                 b.iter(|| spectra::spectra(black_box(s), shells, method).unwrap())
             });
         }
+    }
+    group.finish();
+    let mut group = c.benchmark_group("spectra_s8");
+    group.sample_size(10);
+    let (n, shells) = (100_000usize, 8);
+    let state = gas(n);
+    let mesh = Method::Mesh {
+        window: Window::Tsc,
+        grid: mesh::default_grid(shells),
+    };
+    for (name, method) in [("direct", Method::Direct), ("mesh_tsc_128", mesh)] {
+        group.bench_with_input(BenchmarkId::new(name, n), &state, |b, s| {
+            b.iter(|| spectra::spectra(black_box(s), shells, method).unwrap())
+        });
     }
     group.finish();
 }

@@ -4,26 +4,33 @@
 //! Phase tables: for each particle and axis, one complex exponential e = exp(2πi x/L) and its
 //! powers e^n for |n| ≤ S by repeated multiplication; exp(i k·x) for k = 2π(a, b, c)/L is then
 //! the product of three table entries. That replaces 2·H sin/cos evaluations per particle
-//! (H modes) by 3 and two complex products per mode.
+//! (H modes) by 3 exponentials and two complex products per mode. The exponentials come from
+//! [`cis_turns`]' polynomial, four particles per vector (within a few ulp of libm's sin and cos,
+//! which cost ~130 instructions a call and did not vectorise: 14% of the sum, issue 25 item 2).
 //!
 //! The kernel ([`amplitudes`]) is laid out for vectors without changing a single rounding:
-//! - the products e_x^a e_y^b are formed once per particle for the rectangle 0 ≤ a ≤ S,
-//!   |b| ≤ S (a vector of b's at a time), and the half space's (a, b) picked out in order of a² + b²;
-//!   the modes of one c ("a column") are then those whose (a, b) come first in that order, so a
-//!   column's products are consecutive entries of split real/imaginary arrays, multiplied by one
-//!   e_z^c, and its accumulators consecutive slots (columns padded to whole vectors of
-//!   [`LANES`] modes; the padding slots are thrown away; 140 slots for the 128 modes of S = 4);
+//! - the tables and the products e_x^a e_y^b of the pairs (a, b) the modes use are formed four
+//!   particles at a time, one per vector lane (the exponentials, the powers and the products are
+//!   the same operations in every lane), and written to each particle's row, the pairs in order
+//!   of a² + b² ((0, 0) first); the modes of one c ("a column") are then those whose (a, b) come
+//!   first in that order, so a column's products are consecutive entries of split real/imaginary
+//!   arrays, multiplied by one e_z^c, and its accumulators consecutive slots (columns padded to
+//!   whole vectors of [`LANES`] modes; the padding slots are thrown away; 140 slots for the 128
+//!   modes of S = 4);
 //! - every mode still adds its particles' terms one after another in particle order, with the
 //!   operations of the per-particle loop it replaced ((e_x^a·e_y^b)·e_z^c, then the term and its
-//!   three velocity multiples), so the amplitudes are the same bits as that loop's (and as before
-//!   this layout: the golden files' R and P did not move). A block of [`BLOCK`] particles is
+//!   three velocity multiples), so the amplitudes are the same bits as that loop's (the unit
+//!   tests keep it as the control). A block of [`BLOCK`] particles is
 //!   added to a vector of accumulators while it sits in registers;
 //! - on x86-64 CPUs with AVX2 the same code is compiled for 256-bit vectors (no FMA: Rust never
 //!   contracts a·b + c, so the bits do not depend on the CPU).
 //!
 //! [`first_shell_amplitudes`] is the cheap sum of shell 1 alone, taken every cpp by the growth
-//! sampler: no tables, the three exponentials from a polynomial that vectorises ([`cis_turns`])
-//! and particles in vector lanes. It agrees with [`amplitudes`] to round-off, not bit for bit.
+//! sampler: no tables, the same three exponentials ([`cis_turns`]) and particles in vector lanes.
+//! It agrees with [`amplitudes`] to round-off, not bit for bit (its sums run over lanes).
+//!
+//! The mode lists and the layout of each S are built once and kept (a sort of the modes cost
+//! more than a first-shell sum over two thousand particles).
 
 use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
@@ -51,11 +58,11 @@ pub(crate) const PREFACTOR: f64 = 1.0 / (2.0 * std::f64::consts::PI);
 
 /// The modes sharing one c: their (a, b) are a prefix of [`Layout::pair_rect`] (from its second
 /// entry where c ≤ 0, (0, 0) being valid only for c > 0).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Column {
     /// z-table index c + S of the column's factor e_z^c.
     z: usize,
-    /// Index in [`Layout::pair_rect`] of the column's first (a, b).
+    /// Index in [`Layout::pairs`] of the column's first (a, b).
     pair: usize,
     /// First accumulator slot.
     slot: usize,
@@ -64,17 +71,16 @@ struct Column {
 }
 
 /// The half-space modes of S shells arranged for the kernel.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 struct Layout {
     /// Shells S.
     s: usize,
     /// Entries of one axis's table, 2S + 1 (n = −S..=S at index n + S).
     width: usize,
-    /// Index a·`y_width` + b + S in the rectangle of products e_x^a e_y^b of each pair (a, b),
-    /// the pairs ordered by a² + b² ((0, 0) first), so that the (a, b) of any c are a prefix.
-    pair_rect: Vec<usize>,
-    /// Entries of a row of the rectangle: the y table's 2S + 1, padded to whole vectors.
-    y_width: usize,
+    /// The table indices (a + S, b + S) of each pair (a, b) whose products e_x^a e_y^b the
+    /// columns read, the pairs ordered by a² + b² ((0, 0) first), so that the (a, b) of any c
+    /// are a prefix.
+    pairs: Vec<(usize, usize)>,
     /// Length of a particle's row of products (re or im): the pairs, then zeros, so that a
     /// column's padded last vector reads finite values.
     pair_width: usize,
@@ -120,7 +126,6 @@ impl Layout {
             });
             slot += vectors * LANES;
         }
-        let y_width = width.next_multiple_of(LANES);
         let slot_of_mode = modes
             .iter()
             .map(|m| {
@@ -134,11 +139,10 @@ impl Layout {
             s: shells,
             width,
             pair_width: (keys.len() + LANES).next_multiple_of(LANES),
-            pair_rect: keys
+            pairs: keys
                 .iter()
-                .map(|k| k[0] as usize * y_width + (k[1] + s) as usize)
+                .map(|k| ((k[0] + s) as usize, (k[1] + s) as usize))
                 .collect(),
-            y_width,
             columns,
             slots: slot,
             slot_of_mode,
@@ -146,17 +150,33 @@ impl Layout {
     }
 }
 
+/// The layout of S shells, built once for every S up to [`super::MAX_SHELLS`] (`None` above).
+fn kept_layout(shells: usize) -> Option<&'static Layout> {
+    const KEPT: usize = super::MAX_SHELLS;
+    static LAYOUTS: [std::sync::OnceLock<Layout>; KEPT] =
+        [const { std::sync::OnceLock::new() }; KEPT];
+    let slot = LAYOUTS.get(shells.checked_sub(1)?)?;
+    Some(slot.get_or_init(|| Layout::new(shells, &modes::half_modes(shells))))
+}
+
 /// Amplitudes of the half-space modes of shells 1..=`shells` by phase tables (exact to round-off).
 pub fn amplitudes(state: &ParticleState, shells: usize) -> ModeAmplitudes {
     let modes = modes::half_modes(shells);
-    let layout = Layout::new(shells, &modes);
-    let two_pi_over_l = 2.0 * std::f64::consts::PI / state.box_length;
+    let built;
+    let layout = match kept_layout(shells) {
+        Some(kept) => kept,
+        None => {
+            built = Layout::new(shells, &modes);
+            &built
+        }
+    };
+    let inv_l = 1.0 / state.box_length;
     let partials: Vec<Vec<[Complex64; 4]>> = state
         .positions
         .par_chunks(CHUNK)
         .zip(state.velocities.par_chunks(CHUNK))
         .map(|(xs, us)| {
-            let acc = chunk_sums(&layout, two_pi_over_l, xs, us);
+            let acc = chunk_sums(layout, inv_l, xs, us);
             layout
                 .slot_of_mode
                 .iter()
@@ -171,13 +191,13 @@ pub fn amplitudes(state: &ParticleState, shells: usize) -> ModeAmplitudes {
 }
 
 /// One chunk's sums, on the best vectors this CPU has (the same bits on every path).
-fn chunk_sums(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
+fn chunk_sums(layout: &Layout, inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked on the line above.
-        return unsafe { chunk_sums_avx2(layout, two_pi_over_l, xs, us) };
+        return unsafe { chunk_sums_avx2(layout, inv_l, xs, us) };
     }
-    chunk_sums_portable(layout, two_pi_over_l, xs, us)
+    chunk_sums_portable(layout, inv_l, xs, us)
 }
 
 /// [`chunk_kernel`] compiled for AVX2.
@@ -186,86 +206,82 @@ fn chunk_sums(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3]) -
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn chunk_sums_avx2(
-    layout: &Layout,
-    two_pi_over_l: f64,
-    xs: &[DVec3],
-    us: &[DVec3],
-) -> Vec<Sums> {
-    chunk_kernel(layout, two_pi_over_l, xs, us)
+unsafe fn chunk_sums_avx2(layout: &Layout, inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
+    chunk_kernel(layout, inv_l, xs, us)
 }
 
 /// [`chunk_kernel`] for the target's baseline (SSE2 on x86-64).
-fn chunk_sums_portable(
-    layout: &Layout,
-    two_pi_over_l: f64,
-    xs: &[DVec3],
-    us: &[DVec3],
-) -> Vec<Sums> {
-    chunk_kernel(layout, two_pi_over_l, xs, us)
+fn chunk_sums_portable(layout: &Layout, inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
+    chunk_kernel(layout, inv_l, xs, us)
 }
 
 /// The sums of one chunk of particles, one [`Sums`] per vector of slots (slot j in lane j % LANES
-/// of vector j / LANES).
+/// of vector j / LANES); `inv_l` = 1/L.
 #[inline(always)]
-fn chunk_kernel(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
+fn chunk_kernel(layout: &Layout, inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<Sums> {
     let (s, width, pw) = (layout.s, layout.width, layout.pair_width);
-    assert!(layout
-        .pair_rect
-        .iter()
-        .all(|&i| i < (s + 1) * layout.y_width));
+    assert!(layout.pairs.iter().all(|&(a, b)| a < width && b < width));
     let mut acc = vec![[[0.0; LANES]; 8]; layout.slots / LANES];
-    let (mut x_re, mut x_im) = (vec![0.0; width], vec![0.0; width]);
     // One row per particle of the block: its products e_x^a e_y^b (re, then im, `pw` each) and
     // its z table (re, then im).
     let row = 2 * pw + 2 * width;
     let mut rows = vec![0.0; BLOCK * row];
-    // The y table split re/im (zeros after `width`) and the rectangle of products e_x^a e_y^b.
-    let yw = layout.y_width;
-    let (mut y_re, mut y_im) = (
-        vec![[0.0; LANES]; yw / LANES],
-        vec![[0.0; LANES]; yw / LANES],
-    );
-    let rect = vec![[0.0; LANES]; (s + 1) * yw / LANES];
-    let (mut rect_re, mut rect_im) = (rect.clone(), rect);
+    // The three axes' tables of four particles (one per lane): [axis][re, im][n + S].
+    let mut tables: [[Vec<[f64; LANES]>; 2]; 3] =
+        std::array::from_fn(|_| [vec![[0.0; LANES]; width], vec![[0.0; LANES]; width]]);
+    // The pairs' products of four particles, [pair][lane] (zeros past the pairs).
+    let (mut xy_re, mut xy_im) = (vec![[0.0; LANES]; pw], vec![[0.0; LANES]; pw]);
+    let pairs = layout.pairs.len();
     for (bx, bu) in xs.chunks(BLOCK).zip(us.chunks(BLOCK)) {
-        for (x, r) in bx.iter().zip(rows.chunks_exact_mut(row)) {
-            let (xy, z) = r.split_at_mut(2 * pw);
-            let (z_re, z_im) = z.split_at_mut(width);
-            powers(two_pi_over_l * x.x, s, &mut x_re, &mut x_im);
-            powers(
-                two_pi_over_l * x.y,
-                s,
-                &mut y_re.as_flattened_mut()[..width],
-                &mut y_im.as_flattened_mut()[..width],
-            );
-            powers(two_pi_over_l * x.z, s, z_re, z_im);
-            // Every e_x^a e_y^b of the rectangle 0 ≤ a ≤ S, |b| ≤ S, a vector of b's at a time
-            // (Complex64's product, term for term), then the pairs picked out in their order.
-            let (yr, yi) = (&y_re, &y_im);
-            for (a, (rr, ri)) in rect_re
-                .chunks_exact_mut(yw / LANES)
-                .zip(rect_im.chunks_exact_mut(yw / LANES))
-                .enumerate()
-            {
-                let (xr, xi) = (x_re[s + a], x_im[s + a]);
-                for ((rr, ri), (yr, yi)) in rr.iter_mut().zip(ri.iter_mut()).zip(yr.iter().zip(yi))
-                {
-                    *rr = std::array::from_fn(|l| xr * yr[l] - xi * yi[l]);
-                    *ri = std::array::from_fn(|l| xr * yi[l] + xi * yr[l]);
+        let e = block_exponentials(inv_l, bx);
+        // The tables and the products of the pairs, four particles at a time in vector lanes
+        // (Complex64's operations, lane by lane), then each lane's values into its particle's
+        // row, where the columns read them a vector of pairs at a time.
+        for (g, quad) in rows
+            .chunks_mut(LANES * row)
+            .take(bx.len().div_ceil(LANES))
+            .enumerate()
+        {
+            let lanes = g * LANES..(g + 1) * LANES;
+            for (axis, [re, im]) in tables.iter_mut().enumerate() {
+                let er: &[f64; LANES] = e[axis][0][lanes.clone()].try_into().unwrap();
+                let ei: &[f64; LANES] = e[axis][1][lanes.clone()].try_into().unwrap();
+                powers((*er, *ei), s, re, im);
+            }
+            let [[x_re, x_im], [y_re, y_im], [z_re, z_im]] = &tables;
+            for ((&(a, b), pr), pi) in layout.pairs.iter().zip(&mut xy_re).zip(&mut xy_im) {
+                let (xr, xi, yr, yi) = (&x_re[a], &x_im[a], &y_re[b], &y_im[b]);
+                *pr = std::array::from_fn(|l| xr[l] * yr[l] - xi[l] * yi[l]);
+                *pi = std::array::from_fn(|l| xr[l] * yi[l] + xi[l] * yr[l]);
+            }
+            // Into the rows: four pairs of four lanes at a time, a 4×4 transpose (the lane of
+            // every load and store known at compile time: a lane chosen at run time cost a
+            // spill to the stack per value).
+            let valid = (bx.len() - g * LANES).min(LANES);
+            let mut each = quad.chunks_exact_mut(row);
+            let rs: [&mut [f64]; LANES] = std::array::from_fn(|_| each.next().unwrap());
+            let transposed = |v: &[[f64; LANES]]| -> [[f64; LANES]; LANES] {
+                let v: &[[f64; LANES]; LANES] = v.try_into().unwrap();
+                std::array::from_fn(|l| std::array::from_fn(|i| v[i][l]))
+            };
+            for k in (0..pairs).step_by(LANES) {
+                let (t_re, t_im) = (
+                    transposed(&xy_re[k..k + LANES]),
+                    transposed(&xy_im[k..k + LANES]),
+                );
+                for l in 0..LANES {
+                    if l < valid {
+                        rs[l][k..k + LANES].copy_from_slice(&t_re[l]);
+                        rs[l][pw + k..pw + k + LANES].copy_from_slice(&t_im[l]);
+                    }
                 }
             }
-            let (rect_re, rect_im) = (rect_re.as_flattened(), rect_im.as_flattened());
-            let (xy_re, xy_im) = xy.split_at_mut(pw);
-            for ((re, im), &i) in xy_re
-                .iter_mut()
-                .zip(xy_im.iter_mut())
-                .zip(&layout.pair_rect)
-            {
-                // SAFETY: `chunk_kernel` asserts every i < (S + 1)·y_width, the rectangle's
-                // length (checked indexing cost more than the copy: a vectorised test of every
-                // index, per particle).
-                unsafe { (*re, *im) = (*rect_re.get_unchecked(i), *rect_im.get_unchecked(i)) };
+            for (n, (t_re, t_im)) in z_re.iter().zip(z_im).enumerate() {
+                for l in 0..LANES {
+                    if l < valid {
+                        (rs[l][2 * pw + n], rs[l][2 * pw + width + n]) = (t_re[l], t_im[l]);
+                    }
+                }
             }
         }
         for col in &layout.columns {
@@ -298,17 +314,43 @@ fn chunk_kernel(layout: &Layout, two_pi_over_l: f64, xs: &[DVec3], us: &[DVec3])
     acc
 }
 
-/// The phase table of one axis, split re/im: e^n at index n + S for |n| ≤ S, e = exp(iθ), by
-/// repeated multiplication and conjugation: Complex64's `from_polar`, product and `conj`
-/// operation for operation (the bits of the per-particle loop this kernel replaced).
+/// exp(2πi x_axis/L) of each particle of a block, [axis][re, im][particle] ([`BLOCK`] entries;
+/// those past the block's particles are exp(0)), four particles per vector ([`cis_lanes`]).
 #[inline(always)]
-fn powers(theta: f64, s: usize, re: &mut [f64], im: &mut [f64]) {
-    let e = Complex64::from_polar(1.0, theta);
-    (re[s], im[s]) = (1.0, 0.0);
+fn block_exponentials(inv_l: f64, xs: &[DVec3]) -> [[[f64; BLOCK]; 2]; 3] {
+    let mut e = [[[0.0; BLOCK]; 2]; 3];
+    for (g, quad) in xs.chunks(LANES).enumerate() {
+        let lanes = g * LANES..(g + 1) * LANES;
+        for (axis, e) in e.iter_mut().enumerate() {
+            let t: [f64; LANES] =
+                std::array::from_fn(|l| quad.get(l).map_or(0.0, |x| x[axis] * inv_l));
+            let (c, s) = cis_lanes(t);
+            e[0][lanes.clone()].copy_from_slice(&c);
+            e[1][lanes.clone()].copy_from_slice(&s);
+        }
+    }
+    e
+}
+
+/// The phase tables of one axis for W particles (one per lane), split re/im: e^n at index
+/// n + S for |n| ≤ S, from e = (re, im), by repeated multiplication and conjugation
+/// (Complex64's product and `conj`, operation for operation: the bits of the per-particle loop
+/// this kernel replaced).
+#[inline(always)]
+fn powers<const W: usize>(
+    e: ([f64; W], [f64; W]),
+    s: usize,
+    re: &mut [[f64; W]],
+    im: &mut [[f64; W]],
+) {
+    let (er, ei) = e;
+    (re[s], im[s]) = ([1.0; W], [0.0; W]);
     for n in 1..=s {
         let (pr, pi) = (re[s + n - 1], im[s + n - 1]);
-        (re[s + n], im[s + n]) = (pr * e.re - pi * e.im, pr * e.im + pi * e.re);
-        (re[s - n], im[s - n]) = (re[s + n], -im[s + n]);
+        re[s + n] = std::array::from_fn(|l| pr[l] * er[l] - pi[l] * ei[l]);
+        im[s + n] = std::array::from_fn(|l| pr[l] * ei[l] + pi[l] * er[l]);
+        re[s - n] = re[s + n];
+        im[s - n] = im[s + n].map(|v| -v);
     }
 }
 
@@ -422,40 +464,22 @@ fn first_shell_kernel(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64;
     const W: usize = SHELL1_LANES;
     // acc[mode][component][lane]; components as in [`Sums`].
     let mut acc = [[[0.0; W]; 8]; 3];
-    for (x, u) in xs.chunks(W).zip(us.chunks(W)) {
-        // Lanes past the end of the chunk: position and velocity 0, weight 0.
-        let valid = x.len();
-        let at = |l: usize| {
-            if l < valid {
-                (x[l], u[l], 1.0)
-            } else {
-                Default::default()
-            }
+    let whole = xs.len() / W * W;
+    for (x, u) in xs[..whole].chunks_exact(W).zip(us[..whole].chunks_exact(W)) {
+        let lane = |l: usize| (x[l], u[l]);
+        first_shell_add(&mut acc, inv_l, std::array::from_fn(lane), None);
+    }
+    if whole < xs.len() {
+        // Lanes past the end of the chunk: position and velocity 0, weight 0 (a weight of 1
+        // leaves a term's bits as they are, so the whole groups above need none).
+        let (x, u) = (&xs[whole..], &us[whole..]);
+        let lane = |l: usize| {
+            x.get(l)
+                .zip(u.get(l))
+                .map_or_else(Default::default, |(x, u)| (*x, *u))
         };
-        let lanes: [(DVec3, DVec3, f64); W] = std::array::from_fn(at);
-        let ux: [f64; W] = lanes.map(|p| p.1.x);
-        let uy: [f64; W] = lanes.map(|p| p.1.y);
-        let uz: [f64; W] = lanes.map(|p| p.1.z);
-        let w: [f64; W] = lanes.map(|p| p.2);
-        let coords = [
-            lanes.map(|p| p.0.z * inv_l),
-            lanes.map(|p| p.0.y * inv_l),
-            lanes.map(|p| p.0.x * inv_l),
-        ];
-        for (a, t) in acc.iter_mut().zip(coords) {
-            let (re, im) = cis_lanes(t);
-            for l in 0..W {
-                let (re, im) = (re[l] * w[l], im[l] * w[l]);
-                a[0][l] += re;
-                a[1][l] += im;
-                a[2][l] += re * ux[l];
-                a[3][l] += im * ux[l];
-                a[4][l] += re * uy[l];
-                a[5][l] += im * uy[l];
-                a[6][l] += re * uz[l];
-                a[7][l] += im * uz[l];
-            }
-        }
+        let w = std::array::from_fn(|l| if l < x.len() { 1.0 } else { 0.0 });
+        first_shell_add(&mut acc, inv_l, std::array::from_fn(lane), Some(w));
     }
     acc.iter()
         .map(|a| {
@@ -463,6 +487,43 @@ fn first_shell_kernel(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64;
             [0, 1, 2, 3].map(|c| Complex64::new(sum(2 * c), sum(2 * c + 1)))
         })
         .collect()
+}
+
+/// Add W particles (position, velocity) to the first-shell sums `acc`, each term weighted by
+/// `w` where given (the padded lanes of a chunk's last group).
+#[inline(always)]
+fn first_shell_add<const W: usize>(
+    acc: &mut [[[f64; W]; 8]; 3],
+    inv_l: f64,
+    lanes: [(DVec3, DVec3); W],
+    w: Option<[f64; W]>,
+) {
+    let ux: [f64; W] = lanes.map(|p| p.1.x);
+    let uy: [f64; W] = lanes.map(|p| p.1.y);
+    let uz: [f64; W] = lanes.map(|p| p.1.z);
+    let coords = [
+        lanes.map(|p| p.0.z * inv_l),
+        lanes.map(|p| p.0.y * inv_l),
+        lanes.map(|p| p.0.x * inv_l),
+    ];
+    for (a, t) in acc.iter_mut().zip(coords) {
+        let (mut re, mut im) = cis_lanes(t);
+        if let Some(w) = w {
+            re = std::array::from_fn(|l| re[l] * w[l]);
+            im = std::array::from_fn(|l| im[l] * w[l]);
+        }
+        for l in 0..W {
+            let (re, im) = (re[l], im[l]);
+            a[0][l] += re;
+            a[1][l] += im;
+            a[2][l] += re * ux[l];
+            a[3][l] += im * ux[l];
+            a[4][l] += re * uy[l];
+            a[5][l] += im * uy[l];
+            a[6][l] += re * uz[l];
+            a[7][l] += im * uz[l];
+        }
+    }
 }
 
 /// Sum the per-chunk partials in order and apply the prefactor.
@@ -530,13 +591,13 @@ mod tests {
     }
 
     /// The phase-table sum as it was written before the vector layout (per particle, every
-    /// mode's three table entries multiplied and added in turn): the kernel must give its bits,
-    /// which is why the golden files' R and P did not change.
+    /// mode's three table entries multiplied and added in turn), its exponentials from
+    /// [`cis_turns`]: the kernel must give its bits.
     fn per_particle(state: &ParticleState, shells: usize) -> ModeAmplitudes {
         let modes = modes::half_modes(shells);
         let s = shells as i32;
         let width = (2 * s + 1) as usize;
-        let two_pi_over_l = 2.0 * std::f64::consts::PI / state.box_length;
+        let inv_l = 1.0 / state.box_length;
         let partials = state
             .positions
             .chunks(CHUNK)
@@ -547,7 +608,8 @@ mod tests {
                 for (x, u) in xs.iter().zip(us) {
                     for (axis, &coord) in x.to_array().iter().enumerate() {
                         let centre = axis * width + s as usize;
-                        let e = Complex64::from_polar(1.0, two_pi_over_l * coord);
+                        let (re, im) = cis_turns(coord * inv_l);
+                        let e = Complex64::new(re, im);
                         table[centre] = Complex64::new(1.0, 0.0);
                         for n in 1..=s as usize {
                             table[centre + n] = table[centre + n - 1] * e;
@@ -584,13 +646,12 @@ mod tests {
         let state = random_state(999, 21.0, 7);
         let modes = modes::half_modes(4);
         let layout = Layout::new(4, &modes);
-        let k = 2.0 * std::f64::consts::PI / state.box_length;
+        let inv_l = 1.0 / state.box_length;
         let (xs, us) = (&state.positions[..], &state.velocities[..]);
-        let base = chunk_sums_portable(&layout, k, xs, us);
-        let best = chunk_sums(&layout, k, xs, us);
+        let base = chunk_sums_portable(&layout, inv_l, xs, us);
+        let best = chunk_sums(&layout, inv_l, xs, us);
         assert!(base.iter().flatten().flatten().any(|&x| x != 0.0));
         assert_eq!(base, best);
-        let inv_l = 1.0 / state.box_length;
         assert_eq!(
             first_shell_kernel(inv_l, xs, us),
             first_shell_chunk(inv_l, xs, us)
@@ -608,7 +669,60 @@ mod tests {
             assert_eq!(slots.len(), modes.len());
             assert!(layout.slots < modes.len() + LANES * layout.columns.len());
             assert!(slots.iter().all(|&j| j < layout.slots));
+            assert_eq!(kept_layout(shells), Some(&layout));
         }
+        assert_eq!(kept_layout(0), None);
+        assert_eq!(kept_layout(super::super::MAX_SHELLS + 1), None);
+    }
+
+    #[test]
+    fn the_phase_tables_are_libms_phases_to_round_off() {
+        // The kernel's tables (`block_exponentials`, then `powers`) against libm's cos and sin
+        // of n·θ, θ = 2πx/L, for |n| ≤ S. Round-off, per entry e^n (R = |x|/L, |θ| ≤ 2πR):
+        // - the table: t = x·(1/L) carries 2ε|t| (two roundings), i.e. 2ε|θ| of phase; the
+        //   polynomial adds ≤ 4ε (`cis_turns_is_cos_and_sin_to_a_few_ulp`: its remainder and
+        //   roundings, the quarter-turn rotation being exact); each of the n − 1 products of
+        //   unit complex numbers adds ≤ √5·ε (Brent, Percival and Zimmermann's bound for the
+        //   schoolbook product) and carries the factor's error along, so e^n is within
+        //   n·(2|θ| + 4 + 3)ε;
+        // - libm's side: (2π/L)·x carries 3ε|θ|, the product by n one more rounding, cos and sin
+        //   one ulp: (4n|θ| + 1)ε.
+        // Hence |Δ| ≤ (n·(6|θ| + 7) + 1)·ε. A wrong power, sign or axis is off by O(1).
+        let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+        let mut worst: f64 = 0.0;
+        for (n, l, shells) in [(1, 3.0, 1), (32, 27.6, 4), (37, 41.9, 4), (100, 200.0, 8)] {
+            // Positions in the box and unwrapped by up to three boxes either side.
+            let xs: Vec<DVec3> = (0..n)
+                .map(|_| {
+                    let mut c = || rng.random_range(-3.0..4.0) * l;
+                    DVec3::new(c(), c(), c())
+                })
+                .collect();
+            let w = 2 * shells + 1;
+            let (mut re, mut im) = (vec![[0.0]; w], vec![[0.0]; w]);
+            for block in xs.chunks(BLOCK) {
+                let e = block_exponentials(1.0 / l, block);
+                for (j, x) in block.iter().enumerate() {
+                    for axis in 0..3 {
+                        powers(([e[axis][0][j]], [e[axis][1][j]]), shells, &mut re, &mut im);
+                        let theta = 2.0 * std::f64::consts::PI / l * x[axis];
+                        for k in -(shells as i32)..=shells as i32 {
+                            let (c, s) = ((k as f64 * theta).cos(), (k as f64 * theta).sin());
+                            let i = (k + shells as i32) as usize;
+                            let err = (re[i][0] - c).abs().max((im[i][0] - s).abs());
+                            let n = k.unsigned_abs() as f64;
+                            let allowed = (n * (6.0 * theta.abs() + 7.0) + 1.0) * f64::EPSILON;
+                            assert!(
+                                err <= allowed,
+                                "L {l}, S {shells}, n {k}, θ {theta}: {err:e}"
+                            );
+                            worst = worst.max(err / allowed);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(worst > 0.0, "the comparison must see some round-off");
     }
 
     #[test]

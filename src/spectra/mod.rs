@@ -169,9 +169,11 @@ pub enum Method {
 }
 
 /// Cost constants of the rule in [`choose_method`], measured with `benches/spectra.rs` on 2 cores
-/// (BENCHMARKS.md, "Spectra"): seconds per particle-mode product of the direct sum (5.2 ms for
-/// N = 10⁴ × 128 half-space modes) …
-pub const DIRECT_S_PER_PRODUCT: f64 = 4.0e-9;
+/// (BENCHMARKS.md, "Spectra"): seconds per particle-mode product of the direct sum. Recalibrated
+/// after issue 25 item 2 made the sum ~3× cheaper (2026-12-25, a loaded host): 1.4–2.8 ns per
+/// product measured alone, and 0.70–0.93 of the mesh's time at N = 10⁶, S = 4 in the same runs,
+/// i.e. 0.94–1.25 ns against the mesh constants below (measured on a quiet host): 1.3 ns. …
+pub const DIRECT_S_PER_PRODUCT: f64 = 1.3e-9;
 /// … seconds per particle and window cell of the mesh deposit (≈ 0.16 µs per particle for the
 /// 27 cells of TSC, from 172 ms at N = 10⁶) …
 pub const MESH_S_PER_DEPOSIT: f64 = 6.0e-9;
@@ -195,8 +197,10 @@ pub fn estimated_seconds(n: usize, shells: usize) -> (f64, f64) {
 /// The method [`Method::Auto`] uses for `n` particles and `shells` shells: the mesh (TSC window
 /// on a [`mesh::default_grid`]`(S)`³ grid) when [`estimated_seconds`] says it takes less than half
 /// the time of the direct sum and S ≤ [`MESH_MAX_SHELLS`]; otherwise the direct sum. The factor
-/// two favours the exact method where the saving is small. At S = 4 the switch is at
-/// N ≈ 10⁵ (where the TSC mesh is within 6·10⁻⁵ of the direct sum), at S = 8 near N ≈ 4·10⁴.
+/// two favours the exact method where the saving is small. At S = 4 that is never: the 128
+/// modes' direct sum (0.17 µs per particle) costs less than twice the TSC deposit (27 cells,
+/// 0.16 µs), so the exact sum is used at any N (measured: the direct sum is as fast as the mesh
+/// at N = 10⁶). At S = 8 (1 054 modes) the switch is near N ≈ 1.4·10⁵.
 pub fn choose_method(n: usize, shells: usize) -> Method {
     let (direct, mesh_cost) = estimated_seconds(n, shells);
     if shells <= MESH_MAX_SHELLS && mesh_cost < 0.5 * direct {
@@ -209,14 +213,19 @@ pub fn choose_method(n: usize, shells: usize) -> Method {
     }
 }
 
-/// Check the inputs shared by every method.
-fn validate(state: &ParticleState, shells: usize) -> Result<(), SpectraError> {
+/// Check the shells and the box, the inputs shared by every method.
+fn validate_frame(state: &ParticleState, shells: usize) -> Result<(), SpectraError> {
     if shells == 0 || shells > MAX_SHELLS {
         return Err(SpectraError::BadShells(shells));
     }
     if !(state.box_length.is_finite() && state.box_length > 0.0) {
         return Err(SpectraError::BadBox(state.box_length));
     }
+    Ok(())
+}
+
+/// Check that every position and velocity is finite, naming the first that is not.
+fn validate_particles(state: &ParticleState) -> Result<(), SpectraError> {
     for (index, (x, u)) in state.positions.iter().zip(&state.velocities).enumerate() {
         if !(x.is_finite() && u.is_finite()) {
             return Err(SpectraError::NonFinite { index });
@@ -225,25 +234,49 @@ fn validate(state: &ParticleState, shells: usize) -> Result<(), SpectraError> {
     Ok(())
 }
 
+/// A direct sum's amplitudes, with the particles checked after it rather than before: a
+/// non-finite position or velocity always makes an amplitude non-finite (NaN or ±∞ passes
+/// through the exponential, every product and every sum; 0·∞ is NaN), so the pass over the
+/// particles that names it is needed only then (it cost as much as a tenth of the first-shell
+/// sum). Finite particles whose sums overflow are returned as they are, as before.
+fn checked_after(
+    state: &ParticleState,
+    amps: ModeAmplitudes,
+) -> Result<ModeAmplitudes, SpectraError> {
+    let finite =
+        amps.rho.iter().all(|c| c.is_finite()) && amps.p.iter().flatten().all(|c| c.is_finite());
+    if !finite {
+        validate_particles(state)?;
+    }
+    Ok(amps)
+}
+
 /// Amplitudes of shells 1..=`shells` by `method`.
 pub fn amplitudes(
     state: &ParticleState,
     shells: usize,
     method: Method,
 ) -> Result<ModeAmplitudes, SpectraError> {
-    validate(state, shells)?;
+    validate_frame(state, shells)?;
+    let method = match method {
+        Method::Auto => choose_method(state.n(), shells),
+        m => m,
+    };
     match method {
-        Method::Auto => amplitudes(state, shells, choose_method(state.n(), shells)),
-        Method::Direct => Ok(direct::amplitudes(state, shells)),
-        Method::Mesh { window, grid } => mesh::amplitudes(state, shells, window, grid),
+        Method::Auto | Method::Direct => checked_after(state, direct::amplitudes(state, shells)),
+        Method::Mesh { window, grid } => {
+            // The deposit indexes the grid by position: the particles are checked first.
+            validate_particles(state)?;
+            mesh::amplitudes(state, shells, window, grid)
+        }
     }
 }
 
 /// Shell 1's spectra R(1), P(1), P⊥(1) by [`direct::first_shell_amplitudes`]: the cheap sum
 /// the dense growth samples take every cpp (equal to the direct sum's to round-off).
 pub fn first_shell_spectra(state: &ParticleState) -> Result<Spectra, SpectraError> {
-    validate(state, 1)?;
-    Ok(direct::first_shell_amplitudes(state).spectra())
+    validate_frame(state, 1)?;
+    Ok(checked_after(state, direct::first_shell_amplitudes(state))?.spectra())
 }
 
 /// Shell spectra R, P, P⊥ of shells 1..=`shells` (m = 1) by `method`.

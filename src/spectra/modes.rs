@@ -39,6 +39,52 @@ pub fn is_half_space(mode: Mode) -> bool {
 /// All modes of shells 1..=`shells` (both members of each ±n pair), ordered by shell, then
 /// lexicographically.
 pub fn all_modes(shells: usize) -> Vec<Mode> {
+    tables(shells).map_or_else(|| build_all(shells), |t| t.all.clone())
+}
+
+/// The half-space representatives (see [`is_half_space`]) of shells 1..=`shells`.
+pub fn half_modes(shells: usize) -> Vec<Mode> {
+    tables(shells).map_or_else(|| half_of(&build_all(shells)), |t| t.half.clone())
+}
+
+/// Number of modes (both members of each pair) in each shell 1..=`shells`.
+pub fn modes_per_shell(shells: usize) -> Vec<usize> {
+    tables(shells).map_or_else(
+        || per_shell(shells, &build_all(shells)),
+        |t| t.per_shell.clone(),
+    )
+}
+
+/// Shells whose mode lists are built once and kept ([`tables`]): every S the program accepts.
+const KEPT_SHELLS: usize = super::MAX_SHELLS;
+
+/// The three lists of one S, built once: the observers ask for the same S at every sample, and
+/// building them (a sort of the (2S + 1)³ cube by shell) cost more than a first-shell sum over
+/// two thousand particles (issue 25 item 2).
+#[derive(Debug)]
+struct Tables {
+    all: Vec<Mode>,
+    half: Vec<Mode>,
+    per_shell: Vec<usize>,
+}
+
+/// The kept lists of S (`None` for S = 0 or above [`KEPT_SHELLS`]: built on each call).
+fn tables(shells: usize) -> Option<&'static Tables> {
+    static KEPT: [std::sync::OnceLock<Tables>; KEPT_SHELLS] =
+        [const { std::sync::OnceLock::new() }; KEPT_SHELLS];
+    let slot = KEPT.get(shells.checked_sub(1)?)?;
+    Some(slot.get_or_init(|| {
+        let all = build_all(shells);
+        Tables {
+            half: half_of(&all),
+            per_shell: per_shell(shells, &all),
+            all,
+        }
+    }))
+}
+
+/// [`all_modes`], built.
+fn build_all(shells: usize) -> Vec<Mode> {
     let s = shells as i32;
     let mut modes = Vec::new();
     for a in -s..=s {
@@ -56,18 +102,15 @@ pub fn all_modes(shells: usize) -> Vec<Mode> {
     modes
 }
 
-/// The half-space representatives (see [`is_half_space`]) of shells 1..=`shells`.
-pub fn half_modes(shells: usize) -> Vec<Mode> {
-    all_modes(shells)
-        .into_iter()
-        .filter(|&m| is_half_space(m))
-        .collect()
+/// The half-space members of `all`, in its order.
+fn half_of(all: &[Mode]) -> Vec<Mode> {
+    all.iter().copied().filter(|&m| is_half_space(m)).collect()
 }
 
-/// Number of modes (both members of each pair) in each shell 1..=`shells`.
-pub fn modes_per_shell(shells: usize) -> Vec<usize> {
+/// The shell counts of `all`.
+fn per_shell(shells: usize, all: &[Mode]) -> Vec<usize> {
     let mut counts = vec![0; shells];
-    for m in all_modes(shells) {
+    for &m in all {
         counts[shell_of(m) - 1] += 1;
     }
     counts
@@ -91,6 +134,17 @@ mod tests {
             let neg = [-m[0], -m[1], -m[2]];
             assert!(is_half_space(*m) != is_half_space(neg), "{m:?}");
         }
+    }
+
+    #[test]
+    fn the_kept_lists_are_the_built_ones() {
+        for shells in [1, 2, 4, 7, KEPT_SHELLS, KEPT_SHELLS + 1] {
+            let all = build_all(shells);
+            assert_eq!(all_modes(shells), all);
+            assert_eq!(half_modes(shells), half_of(&all));
+            assert_eq!(modes_per_shell(shells), per_shell(shells, &all));
+        }
+        assert!(all_modes(0).is_empty() && modes_per_shell(0).is_empty());
     }
 
     #[test]

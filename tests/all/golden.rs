@@ -10,7 +10,8 @@
 //! so what is compared is:
 //! - edmd: every deterministic value (all but [`VOLATILE`]) and the old columns of
 //!   timeseries.csv byte for byte, except the scan lines' `growth`, which issue 17 item 4
-//!   replaced by a fit of dense samples (the old fit was 2.5–4x low);
+//!   replaced by a fit of dense samples (the old fit was 2.5–4x low), and the spectra columns
+//!   R1…R4, P1…P4, equal to round-off ([`ROUND_OFF_COLUMNS`]);
 //! - dem-cpu: the keys only, since issue 19 item 5 rescales to T0 only as often as the softness
 //!   needs (src/dem/rescaling.rs), which changes every dem trajectory after the first rescale;
 //! - dem-gpu: the keys only: at 688dfd3 three runs of one replica gave `time` 4.648033184,
@@ -50,6 +51,19 @@ pub(crate) const ADDED: &[(&str, &str)] = &[
 
 /// Keys whose values changed on purpose since 688dfd3 (see the module documentation).
 const CHANGED: &[&str] = &["growth"];
+
+/// timeseries.csv columns compared to round-off, not byte for byte: issue 25 item 2 takes the
+/// direct sum's exponentials exp(2πi x/L) from a vectorised polynomial (`spectra::direct::
+/// cis_turns`, within a few ulp of libm's sin and cos) instead of libm, which moves R and P in
+/// their last digits; the trajectory and every other column are unchanged. Bound: the amplitudes
+/// of N particles and S shells stay within Δ = (2N + 130·S)·ε·N/(2π) of the exact sum
+/// (tests/all/spectra.rs, `round_off_bound`), and a shell sum R ~ M·N/(4π²) of M modes then
+/// within 2Δ·2π/√N relative, 3.5·10⁻¹¹ for the golden runs' N ≤ 1 000 and S = 4; measured at
+/// the change: 1.0·10⁻¹⁴ (R1 of run-edmd).
+const ROUND_OFF_COLUMNS: &[&str] = &["R1", "R2", "R3", "R4", "P1", "P2", "P3", "P4"];
+
+/// The relative tolerance of [`ROUND_OFF_COLUMNS`].
+const ROUND_OFF: f64 = 3.5e-11;
 
 /// timeseries.csv columns added since 688dfd3 (issue 17 item 1; issue 24 item 7: the logarithms),
 /// after the old ones.
@@ -119,7 +133,7 @@ fn same_json(at: &str, old: &Value, new: &Value, values: bool) {
 }
 
 /// timeseries.csv: 688dfd3's columns first, in order, then only [`added_column`]s; with
-/// `values`, the old columns of every line byte for byte.
+/// `values`, the old columns of every line byte for byte ([`ROUND_OFF_COLUMNS`] to round-off).
 fn same_csv(at: &str, old: &str, new: &str, values: bool) {
     let cells = |line: &str| line.split(',').map(str::to_string).collect::<Vec<_>>();
     let (old_lines, new_lines): (Vec<&str>, Vec<&str>) =
@@ -134,7 +148,19 @@ fn same_csv(at: &str, old: &str, new: &str, values: bool) {
     if values {
         assert_eq!(old_lines.len(), new_lines.len(), "{at}: rows");
         for (k, (a, b)) in old_lines.iter().zip(&new_lines).enumerate().skip(1) {
-            assert_eq!(cells(a)[..], cells(b)[..oh.len()], "{at}: row {k} changed");
+            let (a, b) = (cells(a), cells(b));
+            for (c, name) in oh.iter().enumerate() {
+                if ROUND_OFF_COLUMNS.contains(&name.as_str()) {
+                    let (x, y): (f64, f64) = (a[c].parse().unwrap(), b[c].parse().unwrap());
+                    let rel = (x - y).abs() / x.abs();
+                    assert!(
+                        rel <= ROUND_OFF,
+                        "{at}: row {k}, {name}: {x} → {y} ({rel:e})"
+                    );
+                } else {
+                    assert_eq!(a[c], b[c], "{at}: row {k}, {name} changed");
+                }
+            }
         }
     }
 }

@@ -326,17 +326,17 @@ fn phase_tables_match_the_naive_sum_to_round_off() {
 /// The round-off bound of a direct sum against the naive control, for the amplitude of a mode of
 /// shells ≤ S with weights w_j (1 for ρ̂, one velocity component for p̂), positions within R boxes
 /// of the origin (R = max |x|/L, at least 1):
-/// - each term's phase is off by at most (100·R + 20)·S·ε: the naive argument
+/// - each term's phase is off by at most (100·R + 30)·S·ε: the naive argument
 ///   2π(a x + b y + c z)/L carries ≲ 3ε of its modulus, ≤ 2π·3S·R; the tables' e^n carries n
-///   complex products (≲ 4ε each) and its exponential's argument error 2π·R·2ε, for each of three
-///   factors;
+///   complex products (≲ 4ε each), its exponential's argument error 2π·R·2ε and the polynomial's
+///   own ≤ 4ε (`cis_turns`), for each of three factors: (57 + 38)·R·S + (12 + 12)·S;
 /// - a sequential sum of N terms adds at most (N − 1)·ε·Σ|w_j| (Higham's γ_{N−1}), in each of the
 ///   two sums;
 ///
 /// so |fast − naive| ≤ (2N + (100·R + 20)·S)·ε·Σ|w_j|/(2π). A wrong mode, sign or weight moves an
 /// amplitude by O(√N) terms, orders of magnitude above it.
 fn round_off_bound(n: usize, shells: usize, reach: f64, sum_abs_w: f64) -> f64 {
-    let phase = (100.0 * reach.max(1.0) + 20.0) * shells as f64;
+    let phase = (100.0 * reach.max(1.0) + 30.0) * shells as f64;
     (2.0 * n as f64 + phase) * f64::EPSILON * sum_abs_w / (2.0 * PI)
 }
 
@@ -423,6 +423,38 @@ fn the_first_shell_spectra_are_the_direct_sums_to_round_off_and_refuse_bad_state
     assert!(spectra::first_shell_spectra(&bad).is_err());
 }
 
+#[test]
+fn a_non_finite_particle_is_named_by_every_method() {
+    // The direct sums check the particles only where their amplitudes came out non-finite
+    // (src/spectra/mod.rs, `checked_after`): every kind of bad value must still be named.
+    let state = random_gas(300, 12.0, 5);
+    let bad_values = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+    for (k, &v) in bad_values.iter().enumerate() {
+        for position in [true, false] {
+            let mut bad = state.clone();
+            let index = 40 + 70 * k;
+            if position {
+                bad.positions[index].z = v;
+            } else {
+                bad.velocities[index].x = v;
+            }
+            let named = Err(spectra::SpectraError::NonFinite { index });
+            for method in [Method::Direct, Method::Auto, tsc(4)] {
+                let got = spectra::amplitudes(&bad, 4, method).map(|_| ());
+                assert_eq!(
+                    got,
+                    named,
+                    "{v} in a {}",
+                    ["velocity", "position"][position as usize]
+                );
+            }
+            let first = spectra::first_shell_spectra(&bad).map(|_| ());
+            assert_eq!(first, named);
+        }
+    }
+    assert!(spectra::amplitudes(&state, 4, Method::Direct).is_ok());
+}
+
 /// Largest relative difference of R and P over shells 1..=S between two spectra.
 fn max_rel_diff(a: &Spectra, b: &Spectra) -> f64 {
     a.r.iter()
@@ -457,7 +489,7 @@ fn mesh_and_direct_agree_on_a_random_gas_of_1e5_particles() {
 fn auto_picks_direct_for_small_systems_and_the_mesh_for_large_ones() {
     assert_eq!(spectra::choose_method(2096, 4), Method::Direct);
     assert!(matches!(
-        spectra::choose_method(1_000_000, 4),
+        spectra::choose_method(1_000_000, 8),
         Method::Mesh { .. }
     ));
     assert_eq!(spectra::choose_method(1_000_000, 12), Method::Direct);
@@ -544,11 +576,12 @@ fn unwrapped_coordinates_give_the_spectra_of_the_wrapped_state() {
 }
 
 #[test]
-fn the_method_rule_switches_to_the_mesh_near_1e5_particles_at_four_shells() {
-    // The documented switch points of spectra::choose_method.
+fn the_method_rule_switches_to_the_mesh_near_1_4e5_particles_at_eight_shells_never_at_four() {
+    // The documented switch points of spectra::choose_method (recalibrated in issue 25 item 2:
+    // the 4-shell direct sum costs less than twice the mesh's deposit at any N).
     let is_mesh = |n, s| matches!(spectra::choose_method(n, s), Method::Mesh { .. });
-    assert!(!is_mesh(50_000, 4) && is_mesh(200_000, 4));
-    assert!(!is_mesh(20_000, 8) && is_mesh(80_000, 8));
+    assert!(!is_mesh(1_000_000, 4) && !is_mesh(100_000_000, 4));
+    assert!(!is_mesh(100_000, 8) && is_mesh(200_000, 8));
 }
 
 // --- Where the kinetic energy is (issue 17, item 1): src/spectra/mode_energy.rs ---

@@ -5,12 +5,14 @@
 //! An own-cadence observer (no `timeseries.csv` columns, so the detector and its three
 //! consecutive samples are untouched), called every [`DENSE_EVERY`] cpp. Shell 1 (6 modes, 3
 //! amplitudes) is summed by [`crate::spectra::first_shell_spectra`] (no phase tables, vector
-//! lanes: about 120 instructions per particle, issue 25 item 2), and the adaptive rule keeps the
+//! lanes: about 95 instructions per particle, issue 25 item 2), and the adaptive rule keeps the
 //! count small: it is computed
 //! - every call while a field is *active*: its last value is more than [`WAKE_RISE`] above its
 //!   floor (the cpp-0 value) in ln and it has not reached its first saturation
 //!   ([`crate::growth_fit::first_saturation`]);
-//! - otherwise only every [`QUIET_EVERY`] cpp (a stable replica costs a fifth of a dense one).
+//! - otherwise only every [`QUIET_EVERY`] cpp (a stable replica costs a fifth of a dense one);
+//!   the calls in between compute nothing, and say so ([`Observer::reads_state`]), so that the
+//!   loop does not copy the engine's state for them.
 //!
 //! Since the fit's window starts at 30% of a rise of at least ln 20 ≈ 3 (0.9 above the floor),
 //! waking at 0.5 above it puts the window inside the dense stretch. At the end it fits both
@@ -38,16 +40,23 @@ pub const WAKE_RISE: f64 = 0.5;
 struct Series {
     cpp: Vec<f64>,
     x: Vec<f64>,
+    /// ln of each `x`, taken once as it is pushed (the rule asks at every call).
+    ln_x: Vec<f64>,
 }
 
 impl Series {
+    fn push(&mut self, cpp: f64, x: f64) {
+        self.cpp.push(cpp);
+        self.x.push(x);
+        self.ln_x.push(x.ln());
+    }
+
     /// Growing and not yet saturated.
     fn active(&self) -> bool {
-        let (Some(&first), Some(&last)) = (self.x.first(), self.x.last()) else {
+        let (Some(&first), Some(&last)) = (self.ln_x.first(), self.ln_x.last()) else {
             return false;
         };
-        let y: Vec<f64> = self.x.iter().map(|v| v.ln()).collect();
-        last.ln() - first.ln() > WAKE_RISE && first_saturation(&self.cpp, &y).is_none()
+        last - first > WAKE_RISE && first_saturation(&self.cpp, &self.ln_x).is_none()
     }
 
     fn fit(&self) -> Option<GrowthFit> {
@@ -100,6 +109,11 @@ impl Observer for GrowthSampler {
         Some(DENSE_EVERY)
     }
 
+    fn reads_state(&self, cpp: f64) -> bool {
+        // A quiet call computes nothing: the loop need not copy the engine's state for it.
+        self.wanted(cpp)
+    }
+
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
         if sample.state.n() == 0 || !self.wanted(sample.cpp) {
             return Ok(Vec::new());
@@ -115,10 +129,8 @@ impl Observer for GrowthSampler {
         } else {
             f64::NAN
         };
-        for (s, v) in [(&mut self.cluster, sp.r[0]), (&mut self.vortex, p1)] {
-            s.cpp.push(sample.cpp);
-            s.x.push(v);
-        }
+        self.cluster.push(sample.cpp, sp.r[0]);
+        self.vortex.push(sample.cpp, p1);
         Ok(Vec::new())
     }
 

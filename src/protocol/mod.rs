@@ -73,7 +73,9 @@ pub struct Sample<'a> {
     pub time: f64,
     /// Physical temperature.
     pub temperature: f64,
-    /// Fourth cumulant a2 of the velocity distribution.
+    /// Fourth cumulant a2 of the velocity distribution (NaN at a sample taken for own-cadence
+    /// observers alone where the engine does not give it: no row needs it, and no such observer
+    /// reads it).
     pub a2: f64,
     /// The state now, with rescaled velocities (T ≈ T0); physical velocities are these divided
     /// by `velocity_scale`.
@@ -104,6 +106,14 @@ pub trait Observer {
     /// instead (from cpp 0; infinite: never), and then it must have no columns.
     fn cadence(&self) -> Option<f64> {
         None
+    }
+    /// Whether the call of an own-cadence observer at `cpp` reads the sample's state. Where no
+    /// observer called at a sample without a row does, the loop does not copy the engine's
+    /// state for it (the growth sampler's quiet calls): the sample then carries a state without
+    /// particles, and `temperature` and `a2` computed from none (NaN where the engine does not
+    /// give them). Regular samples always read it (their rows need T and a2).
+    fn reads_state(&self, _cpp: f64) -> bool {
+        true
     }
     /// Look at one sample; return one value per column of [`Observer::columns`].
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String>;
@@ -458,7 +468,13 @@ impl RunLoop {
             let own_due = due.iter().flatten().any(|&d| d);
             let at_end = self.all_reached(engine, self.scene.cpp);
             if regular || own_due {
-                self.sample(engine, observers, regular, &due, own_due || at_end)?;
+                // The state is copied for the own-cadence observers only where one of those due
+                // reads it (the copy cost as much as a first-shell sum, issue 25 item 2).
+                let own_reads = (0..b).any(|r| {
+                    let cpp = origin.cpp + engine.cpp(r);
+                    (observers[r].iter().zip(&due[r])).any(|(o, &d)| d && o.reads_state(cpp))
+                });
+                self.sample(engine, observers, regular, &due, own_reads || at_end)?;
             }
             if at_end {
                 return Ok(Paused::Over);
@@ -497,7 +513,8 @@ impl RunLoop {
 
     /// Take a sample: the regular one (`regular`: rows and every observer without a cadence of
     /// its own) and/or the own-cadence observers `due`; `must_read`: the state is read back
-    /// whatever the engine gives itself (the last sample, dumps).
+    /// whatever the engine gives itself (the last sample, dumps, an own-cadence observer that
+    /// reads it: [`Observer::reads_state`]).
     fn sample(
         &mut self,
         engine: &mut dyn Engine,
@@ -511,12 +528,13 @@ impl RunLoop {
         let t_obs = Instant::now();
         let spectra = if regular { engine.spectra()? } else { None };
         // Where the engine gives a2 and the spectra (dem-gpu, on the device), the state is read
-        // back only for the first and last samples and for own-cadence observers (dumps); the
-        // other samples see a state without particles, which the spectra observer does not read
-        // when it is handed the spectra.
+        // back only for the first and last samples and for own-cadence observers that read it
+        // (dumps, the growth sampler's computed samples); the other samples see a state without
+        // particles, which the spectra observer does not read when it is handed the spectra.
+        // Other engines' regular samples read it for their rows' a2 and spectra.
         let a2: Option<Vec<f64>> = (0..b).map(|r| engine.a2(r)).collect();
         let read =
-            self.states.is_empty() || must_read || a2.is_none() || (regular && spectra.is_none());
+            self.states.is_empty() || must_read || (regular && (a2.is_none() || spectra.is_none()));
         if read {
             self.states = engine.states()?;
             self.read_at = Some(engine.steps());
@@ -548,7 +566,11 @@ impl RunLoop {
                 collisions: origin.collisions + engine.collisions(r),
                 time,
                 temperature,
-                a2: a2.as_ref().map_or_else(|| state.a2(), |a| a[r]),
+                a2: match &a2 {
+                    Some(a) => a[r],
+                    None if regular => state.a2(),
+                    None => f64::NAN,
+                },
                 state,
                 velocity_scale: scale,
                 spectra: spectra.as_ref().map(|s| &s[r]),

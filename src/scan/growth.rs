@@ -38,7 +38,7 @@ use serde_json::Value;
 
 use super::brackets::Mode;
 use super::cooling::size_rates;
-use super::growth_pooled::{self, PooledGrowth};
+use super::growth_pooled::{self, AlignedGrowth, PooledGrowth};
 use super::line::{LineFit, LineGrowth, StoredLine};
 use crate::growth_fit::fit;
 use crate::protocol::RunRecord;
@@ -143,6 +143,9 @@ pub struct GrowthPoint {
     pub theory: (f64, f64),
     /// The pooled rate and its CI ([`growth_pooled`]; `None` without series or a window).
     pub pooled: Option<PooledGrowth>,
+    /// The pooled rate of the replicas aligned at their half-rise crossings, and its CI
+    /// ([`growth_pooled::aligned`]; `None` without series or a window).
+    pub pooled_aligned: Option<AlignedGrowth>,
     /// Theory (standard, modified) with the stable replicas' measured cooling rate at this size
     /// (interpolated between the measured sizes, constant beyond: [`super::cooling`]); `None`
     /// where the point has no stable replica at any size.
@@ -220,6 +223,7 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
                     theory_rate(e, phi, l_actual, mode, Sonine::Modified),
                 ),
                 pooled: growth_pooled::of_lines(&pooled_lines, mode),
+                pooled_aligned: growth_pooled::aligned_of_lines(&pooled_lines, mode),
                 theory_measured_zeta: zeta(Sonine::Standard).zip(zeta(Sonine::Modified)),
             });
         }

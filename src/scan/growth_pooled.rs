@@ -38,6 +38,22 @@
 //! not straight, another window gives another rate, a systematic the CI does not contain
 //! (VALIDATION.md gives its size: ±20–40% between the 10–50% and 40–80% windows at e = 0.25,
 //! φ = 0.10).
+//!
+//! **Aligned variant** ([`aligned`]; issue 26 item 3, for the clusters). Each replica is shifted
+//! in time so that it crosses its own level floor_i + ½Δ_i at a common time τ = 0 (floor_i =
+//! y_i(0), Δ_i its own [`rise`]; t_i the first grid point at or above that level, up to its first
+//! saturation; a replica with Δ_i below [`MIN_RISE`] has no level and is left out), and
+//! measured from that level: z_i(τ) = y_i(t_i + τ) − (floor_i + ½Δ_i), on the τ range where
+//! every replica is defined. The window is the window rule's on the aligned mean curve
+//! M(τ) = ⟨z_i(τ)⟩ with the replicas' median rise Δ̃: from where M stays above −0.2Δ̃ for three
+//! points to where it reaches +0.2Δ̃ (the 30% and 70% levels about the 50% crossing). The rate is
+//! half M's least-squares slope over the window = the mean of the replicas' own half-slopes there
+//! (a time shift per replica does not bias a slope; averaging unaligned curves whose rises start
+//! at different times smears the mean curve and lowers its slope). **CI**: the jackknife over the
+//! replicas with the window held, which is again exactly sd(θ_i)/√n, times Student's t at n − 1;
+//! the alignment need not be redone inside a jackknife subset, since each replica's shift and
+//! level are its own (they do not depend on the other replicas), so deleting a replica leaves the
+//! others' aligned curves unchanged. The window is held as for [`pooled`].
 
 use super::brackets::Mode;
 use super::growth::student_t95;
@@ -117,16 +133,7 @@ fn mean_curve_window(curves: &[Vec<f64>], m: &[f64]) -> Option<(usize, usize)> {
         .iter()
         .filter_map(|y| rise(&c, &y[..m.len()]).map(|r| r.0))
         .collect();
-    rises.sort_by(f64::total_cmp);
-    let n = rises.len();
-    if n == 0 {
-        return None;
-    }
-    let median = if n % 2 == 1 {
-        rises[n / 2]
-    } else {
-        0.5 * (rises[n / 2 - 1] + rises[n / 2])
-    };
+    let median = median(&mut rises)?;
     if median < MIN_RISE {
         return None;
     }
@@ -227,6 +234,161 @@ pub fn curves(lines: &[&StoredLine], mode: Mode) -> Vec<Vec<f64>> {
 /// rule on their mean curve.
 pub fn of_lines(lines: &[&StoredLine], mode: Mode) -> Option<PooledGrowth> {
     pooled(&curves(lines, mode), None)
+}
+
+/// The aligned pooled rate of one point ([`aligned`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlignedGrowth {
+    /// Amplitude growth rate per cpp: half the slope of the aligned mean curve over the window.
+    pub rate: f64,
+    /// Its jackknife standard error over the replicas (`None` below 2 replicas).
+    pub stderr: Option<f64>,
+    /// The 95% half-width, Student's t at n − 1 times `stderr`.
+    pub ci95: Option<f64>,
+    /// The window's first point, cpp after the replicas' own half-rise crossing (negative: before).
+    pub from_tau: f64,
+    /// Its last.
+    pub to_tau: f64,
+    /// Replicas pooled (those with a rise of their own of at least [`MIN_RISE`]).
+    pub replicas: usize,
+    /// Standard deviation of the replicas' crossing cpp t_i: the onset scatter the alignment
+    /// removed (`None` below 2 replicas).
+    pub crossing_sd: Option<f64>,
+}
+
+/// The median of `v` (sorted in place; `None` when empty).
+fn median(v: &mut [f64]) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    (n > 0).then(|| {
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    })
+}
+
+/// The replicas' curves aligned at their own half-rise crossings (module documentation).
+struct Alignment {
+    /// τ of the first point.
+    tau0: f64,
+    /// The aligned curves z_i on the common τ range.
+    z: Vec<Vec<f64>>,
+    /// Their crossing cpp t_i.
+    t: Vec<f64>,
+    /// Their median rise.
+    rise_median: f64,
+}
+
+/// The [`Alignment`] of `curves`; `None` without a replica that rises [`MIN_RISE`].
+fn align(curves: &[Vec<f64>]) -> Option<Alignment> {
+    let mut kept = Vec::new();
+    for y in curves {
+        let c = grid(y.len());
+        let Some((d, last)) = rise(&c, y) else {
+            continue;
+        };
+        if d < MIN_RISE {
+            continue;
+        }
+        let level = y[0] + 0.5 * d;
+        let t = (0..=last).find(|&i| y[i] >= level)?;
+        kept.push((y, level, t, d));
+    }
+    let before = kept.iter().map(|k| k.2).min()?;
+    let after = kept.iter().map(|k| k.0.len() - 1 - k.2).min()?;
+    let z = kept
+        .iter()
+        .map(|(y, level, t, _)| (t - before..=t + after).map(|i| y[i] - level).collect())
+        .collect();
+    let t = kept.iter().map(|k| k.2 as f64 * GRID_CPP).collect();
+    let mut rises: Vec<f64> = kept.iter().map(|k| k.3).collect();
+    Some(Alignment {
+        tau0: -(before as f64) * GRID_CPP,
+        z,
+        t,
+        rise_median: median(&mut rises)?,
+    })
+}
+
+/// The aligned pooled rate of `curves` (ln X(1) of each replica on the common grid, [`on_grid`]):
+/// the module documentation's aligned variant; `None` without a replica that rises [`MIN_RISE`]
+/// or a window on the aligned mean curve.
+pub fn aligned(curves: &[Vec<f64>]) -> Option<AlignedGrowth> {
+    let Alignment {
+        tau0,
+        z,
+        t,
+        rise_median,
+    } = align(curves)?;
+    let m = mean_curve(&z);
+    // Levels −0.2Δ̃ and +0.2Δ̃: the window rule's 30% and 70% with the floor at −0.5Δ̃.
+    let (a, b) = window_between(&m, -0.5 * rise_median, rise_median)?;
+    if b < a + 2 {
+        return None;
+    }
+    let tau: Vec<f64> = (0..m.len()).map(|g| tau0 + g as f64 * GRID_CPP).collect();
+    let theta: Vec<f64> = z
+        .iter()
+        .map(|y| slope(&tau[a..=b], &y[a..=b]).map(|(s, _)| 0.5 * s))
+        .collect::<Option<_>>()?;
+    let n = theta.len();
+    let sd = |v: &[f64]| {
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+    };
+    let rate = theta.iter().sum::<f64>() / n as f64;
+    let stderr = (n >= 2).then(|| sd(&theta) / (n as f64).sqrt());
+    Some(AlignedGrowth {
+        rate,
+        stderr,
+        ci95: stderr.map(|s| student_t95(n - 1) * s),
+        from_tau: tau[a],
+        to_tau: tau[b],
+        replicas: n,
+        crossing_sd: (n >= 2).then(|| sd(&t)),
+    })
+}
+
+/// The slow control of [`aligned`]'s standard error: the delete-one jackknife done literally,
+/// each subset aligned and averaged afresh, fitted over the full set's window (τ, held).
+/// `None` below 2 aligned replicas.
+pub fn aligned_jackknife_control(curves: &[Vec<f64>]) -> Option<f64> {
+    let full = aligned(curves)?;
+    let n = curves.len();
+    let fit = |set: &[Vec<f64>]| -> Option<f64> {
+        let Alignment { tau0, z, .. } = align(set)?;
+        let m = mean_curve(&z);
+        let (x, y): (Vec<f64>, Vec<f64>) = m
+            .iter()
+            .enumerate()
+            .map(|(g, &v)| (tau0 + g as f64 * GRID_CPP, v))
+            .filter(|(t, _)| *t >= full.from_tau - 1e-9 && *t <= full.to_tau + 1e-9)
+            .unzip();
+        slope(&x, &y).map(|(s, _)| 0.5 * s)
+    };
+    let deleted: Vec<f64> = (0..n)
+        .map(|i| {
+            let rest: Vec<Vec<f64>> = curves
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, c)| c.clone())
+                .collect();
+            fit(&rest)
+        })
+        .collect::<Option<_>>()?;
+    (n >= 2).then(|| {
+        let mean = deleted.iter().sum::<f64>() / n as f64;
+        let var = deleted.iter().map(|d| (d - mean).powi(2)).sum::<f64>();
+        ((n - 1) as f64 / n as f64 * var).sqrt()
+    })
+}
+
+/// The aligned pooled rate of `mode` over `lines` (one point's unstable replicas).
+pub fn aligned_of_lines(lines: &[&StoredLine], mode: Mode) -> Option<AlignedGrowth> {
+    aligned(&curves(lines, mode))
 }
 
 #[cfg(test)]

@@ -50,6 +50,8 @@ pub(crate) const ADDED: &[(&str, &str)] = &[
     // rate with the measured cooling rate in report.json's growth points.
     ("growth_series", "26"),
     ("pooled", "26"),
+    // issue 26 item 3: the pooled rate of the replicas aligned at their half-rise crossings.
+    ("pooled_aligned", "26"),
     ("theory_measured_zeta", "26"),
 ];
 

@@ -5,7 +5,9 @@
 //! can lean on (issue 26 item 3)".
 
 use granhcs_gpu::growth_fit::fit;
-use granhcs_gpu::scan::growth_pooled::{jackknife_control, on_grid, pooled, PooledGrowth};
+use granhcs_gpu::scan::growth_pooled::{
+    aligned, aligned_jackknife_control, jackknife_control, on_grid, pooled, PooledGrowth,
+};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
@@ -47,6 +49,37 @@ fn replica(rng: &mut StdRng, s: f64) -> Series {
         }
     }
     (cpp, x)
+}
+
+/// One replica that stays at the thermal level until cpp `onset` (each mode an AR(1) process of
+/// unit variance, a(c + 1) = ρ a(c) + √(1 − ρ²) η, ρ = 0.5), then grows as [`replica`]'s; the
+/// observed field as there, on the grid directly (every cpp).
+fn late_replica(rng: &mut StdRng, s: f64, onset: usize) -> Vec<f64> {
+    let mut gauss = |var: f64| -> (f64, f64) {
+        let k = (0.5 * var).sqrt();
+        (
+            k * rng.sample::<f64, _>(StandardNormal),
+            k * rng.sample::<f64, _>(StandardNormal),
+        )
+    };
+    let mut a: Vec<(f64, f64)> = (0..MODES).map(|_| gauss(1.0)).collect();
+    let (grow, rho) = (s.exp(), 0.5_f64);
+    let quiet = (1.0 - rho * rho).sqrt();
+    let mut y = Vec::new();
+    for c in 0..=CPP {
+        let lin: f64 = a.iter().map(|(re, im)| re * re + im * im).sum();
+        y.push((lin / (1.0 + lin / SATURATION)).ln());
+        for m in a.iter_mut() {
+            *m = if c < onset {
+                let (dr, di) = gauss(1.0);
+                (rho * m.0 + quiet * dr, rho * m.1 + quiet * di)
+            } else {
+                let (dr, di) = gauss(FORCING);
+                (grow * m.0 + dr, grow * m.1 + di)
+            };
+        }
+    }
+    y
 }
 
 /// `n` replicas' curves on the pooled estimator's grid, with their series.
@@ -164,4 +197,87 @@ fn a_flat_series_has_no_pooled_rate_and_one_replica_no_ci() {
     let (one, _) = curves(&mut rng, 0.05, 1);
     let p = pooled(&one, None).unwrap();
     assert_eq!((p.stderr, p.ci95, p.replicas), (None, None, 1));
+}
+
+#[test]
+fn the_aligned_rate_recovers_a_known_rate_where_onsets_scatter_and_the_unaligned_one_does_not() {
+    // Onsets drawn uniformly in 5..=100 cpp (sd 27 cpp) while the 30–70% window spans 0.4 of a
+    // rise of ln(S/6) ≈ 9.2 at slope 2s: 37 cpp at s = 0.05, 23 at s = 0.08, so the replicas are at different
+    // stages inside any common window and the unaligned mean curve is smeared (its slope is the
+    // mean slope of those that are inside their rise there, lowered by those still on the floor
+    // or already at the top). Aligned at each one's half-rise crossing, the window sees every
+    // replica in its own exponential stretch: the rate is s within the window rule's bias (the
+    // first test's WINDOW_BIAS, the same curve shape) and its CI.
+    for (seed, s) in [(11u64, 0.05), (12, 0.08)] {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let c: Vec<Vec<f64>> = (0..50)
+            .map(|_| {
+                let onset = rng.random_range(5..=100);
+                late_replica(&mut rng, s, onset)
+            })
+            .collect();
+        let p = aligned(&c).expect("a window on the aligned mean curve");
+        let ci = p.ci95.unwrap();
+        let u = pooled(&c, None).expect("a window on the unaligned mean curve");
+        assert_eq!(p.replicas, 50);
+        assert!(
+            p.rate >= s * (1.0 - WINDOW_BIAS.0) - ci && p.rate <= s * (1.0 + WINDOW_BIAS.1) + ci,
+            "s = {s}: aligned {} ± {ci} over τ [{}, {}]",
+            p.rate,
+            p.from_tau,
+            p.to_tau
+        );
+        // The target of issue 26 item 3 is met here: ±10% of the value.
+        assert!(ci <= 0.1 * p.rate, "s = {s}: ci {ci} of {}", p.rate);
+        // The alignment removed the onset scatter: the crossings scatter as the onsets do
+        // (sd of U(5, 100) = 95/√12 = 27.4 cpp; the sample sd of 50 uniform draws has a relative
+        // standard error √((1.8 − 1)/(4·50)) = 6.3%, so ±20% is 3σ; the crossings' own jitter
+        // about onset + 46 cpp, a few cpp, adds in quadrature and is negligible against 27).
+        let sd = p.crossing_sd.unwrap();
+        assert!((21.9..=32.9).contains(&sd), "s = {s}: crossing sd {sd}");
+        // The process does smear the unaligned mean curve: its pooled rate lies below the
+        // window rule's band by more than its CI, i.e. this test tells the two apart.
+        assert!(
+            u.rate + u.ci95.unwrap() < s * (1.0 - WINDOW_BIAS.0),
+            "s = {s}: unaligned {} ± {}",
+            u.rate,
+            u.ci95.unwrap()
+        );
+    }
+}
+
+#[test]
+fn the_aligned_standard_error_is_the_literal_jackknife_with_the_alignment_redone() {
+    // The fast path (sd of the replicas' own slopes over the aligned window / √n) against the
+    // slow control (each delete-one subset aligned and averaged afresh, fitted over the same τ
+    // window): equal to round-off, since each replica's shift and level are its own.
+    let mut rng = StdRng::seed_from_u64(8);
+    let c: Vec<Vec<f64>> = (0..20)
+        .map(|_| {
+            let onset = rng.random_range(5..=40);
+            late_replica(&mut rng, 0.06, onset)
+        })
+        .collect();
+    let p = aligned(&c).unwrap();
+    let control = aligned_jackknife_control(&c).unwrap();
+    let fast = p.stderr.unwrap();
+    assert!((fast - control).abs() <= 1e-9 * control, "{fast} {control}");
+}
+
+#[test]
+fn without_onset_scatter_the_aligned_and_unaligned_rates_agree() {
+    // The first test's process (every replica starts growing at cpp 0): the alignment has
+    // nothing to remove, and the two estimators of the same replicas agree within the
+    // quadrature sum of their 95% half-widths (their windows differ by the crossing jitter, so
+    // they are not identical).
+    let mut rng = StdRng::seed_from_u64(1);
+    let (c, _) = curves(&mut rng, 0.05, 50);
+    let (u, a) = (pooled(&c, None).unwrap(), aligned(&c).unwrap());
+    let tol = u.ci95.unwrap().hypot(a.ci95.unwrap());
+    assert!(
+        (u.rate - a.rate).abs() <= tol,
+        "{} {} ± {tol}",
+        u.rate,
+        a.rate
+    );
 }

@@ -175,9 +175,9 @@ pub fn growth_table(growth: &[GrowthPoint]) -> String {
     }
     let mut s = String::from(
         "\nGrowth rates of unstable replicas (amplitude per cpp, ½ d ln X(1)/d cpp over the exponential window) beside theory s(k = 2π/L)/ω \
-         (pooled: the replicas' mean curve of ln X(1) over the window rule's window on it [cpp], ± the 95% jackknife CI; ζ meas: theory with the stable replicas' cooling rate):\n\n\
-         | e | phi | L/d | mode | unstable | fitted | mean | std | pooled ± 95% [window] | s std | s mod | s std, ζ meas | s mod, ζ meas |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         (pooled: the replicas' mean curve of ln X(1) over the window rule's window on it [cpp], ± the 95% jackknife CI; aligned: the same with each replica shifted to cross its own floor + ½ rise at τ = 0 [window in τ, cpp]; ζ meas: theory with the stable replicas' cooling rate):\n\n\
+         | e | phi | L/d | mode | unstable | fitted | mean | std | pooled ± 95% [window] | aligned ± 95% [τ window] | s std | s mod | s std, ζ meas | s mod, ζ meas |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let f = |v: Option<f64>| v.map_or("–".into(), |x| format!("{x:.4}"));
     for g in growth {
@@ -191,9 +191,19 @@ pub fn growth_table(growth: &[GrowthPoint]) -> String {
                 p.replicas
             )
         });
+        let aligned = g.pooled_aligned.map_or("–".into(), |p| {
+            format!(
+                "{:.4} ± {} [{}, {}] ({})",
+                p.rate,
+                f(p.ci95),
+                p.from_tau,
+                p.to_tau,
+                p.replicas
+            )
+        });
         let zeta = g.theory_measured_zeta;
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} |\n",
             g.e,
             g.phi,
             g.l_over_d,
@@ -203,6 +213,7 @@ pub fn growth_table(growth: &[GrowthPoint]) -> String {
             f(g.mean()),
             f(g.std()),
             pooled,
+            aligned,
             g.theory.0,
             g.theory.1,
             f(zeta.map(|z| z.0)),

@@ -330,6 +330,9 @@ pub struct ReportGrowth {
     pub theory: Variants<f64>,
     /// The pooled rate with its CI (issue 26 item 3; `null` without dense series or a window).
     pub pooled: Option<ReportPooled>,
+    /// The pooled rate of the replicas aligned at their half-rise crossings with its CI (issue
+    /// 26 item 3; `null` without dense series or a window).
+    pub pooled_aligned: Option<ReportAligned>,
     /// s(2π/L) per cpp with the stable replicas' measured cooling rate (`null` without one).
     pub theory_measured_zeta: Option<Variants<f64>>,
 }
@@ -350,6 +353,27 @@ pub struct ReportPooled {
     pub to_cpp: f64,
     /// Replicas pooled.
     pub replicas: usize,
+}
+
+/// A growth point's `pooled_aligned` ([`crate::scan::growth_pooled::aligned`]): each replica
+/// shifted to cross its own floor + ½ rise at τ = 0, the mean curve fitted over the window rule's
+/// window on it, the CI the jackknife's over replicas.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReportAligned {
+    /// Amplitude growth rate per cpp.
+    pub rate: f64,
+    /// 95% half-width (`null` below 2 replicas).
+    pub ci95: Option<f64>,
+    /// Jackknife standard error.
+    pub stderr: Option<f64>,
+    /// Window's first point, cpp after the replicas' own half-rise crossing.
+    pub from_tau: f64,
+    /// Its last.
+    pub to_tau: f64,
+    /// Replicas pooled.
+    pub replicas: usize,
+    /// Standard deviation of the replicas' crossing cpp (`null` below 2 replicas).
+    pub crossing_sd: Option<f64>,
 }
 
 impl ReportGrowth {
@@ -378,6 +402,15 @@ impl ReportGrowth {
                 from_cpp: p.from_cpp,
                 to_cpp: p.to_cpp,
                 replicas: p.replicas,
+            }),
+            pooled_aligned: g.pooled_aligned.map(|p| ReportAligned {
+                rate: p.rate,
+                ci95: p.ci95,
+                stderr: p.stderr,
+                from_tau: p.from_tau,
+                to_tau: p.to_tau,
+                replicas: p.replicas,
+                crossing_sd: p.crossing_sd,
             }),
             theory_measured_zeta: g
                 .theory_measured_zeta

@@ -54,6 +54,12 @@
 //! the alignment need not be redone inside a jackknife subset, since each replica's shift and
 //! level are its own (they do not depend on the other replicas), so deleting a replica leaves the
 //! others' aligned curves unchanged. The window is held as for [`pooled`].
+//! Measured (VALIDATION.md "Growth rates you can lean on"): on a synthetic process with onsets
+//! scattered by 27 cpp it recovers the known rate where the unaligned mean curve is 14–40% low
+//! (tests/all/growth_rates.rs); on the scans it does not bring the clusters within the target
+//! (0 of 9 rows, half-widths 13–20%), since their ln R(1) has no late onset to align (it rises
+//! from cpp 0, barely ln 20, under a noise of sd 0.5), and it moves the vortex rates 2–35% up with
+//! a wider CI (19 of 24 rows against the unaligned 22): [`pooled`] stays the rate of record.
 
 use super::brackets::Mode;
 use super::growth::student_t95;

@@ -56,4 +56,5 @@ pub mod ranges;
 pub mod scan;
 pub mod spectra;
 pub mod state;
+pub mod stats;
 pub mod theory;

@@ -111,11 +111,7 @@ pub fn run(args: TransportArgs) -> anyhow::Result<()> {
         outln!("{}", serde_json::to_string_pretty(&thresholds(dir)?)?);
         return Ok(());
     }
-    let outcome = measure(
-        &args.options(),
-        crate::scan::growth::student_t95,
-        &mut |line| eprintln!("{line}"),
-    )?;
+    let outcome = measure(&args.options(), &mut |line| eprintln!("{line}"))?;
     let enskog = evaluate(outcome.scene.e, outcome.scene.phi, Sonine::Standard).hydro();
     outln!(
         "k2  k*d     nu(k) [95%]                 nu_integral   nu_Enskog  heat D(k)  sound c(k)"

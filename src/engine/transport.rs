@@ -182,16 +182,8 @@ pub struct Outcome {
 
 /// `transport` without printing: the checks, the admission, the replicas, the files (with
 /// `--out`) and the result. `say` is handed the prose: the work and its cost once admitted, then
-/// a line as each replica ends.
-///
-/// `t95(dof)` is Student's t quantile at 97.5% for the 95% intervals: handed in by the caller
-/// (`scan::growth::student_t95`, whose beta quantile lives in `scan/brackets.rs`, a layer
-/// above this one; ARCHITECTURE.md) rather than computed a second time here.
-pub fn measure(
-    opts: &TransportOptions,
-    t95: fn(usize) -> f64,
-    say: &mut dyn FnMut(&str),
-) -> anyhow::Result<Outcome> {
+/// a line as each replica ends. The 95% intervals use [`crate::stats::student_t95`].
+pub fn measure(opts: &TransportOptions, say: &mut dyn FnMut(&str)) -> anyhow::Result<Outcome> {
     let (set, scene, lags) = check(opts)?;
     let n = scene.particles();
     let box_length = crate::state::box_length_for(n, scene.phi);
@@ -303,14 +295,8 @@ pub fn measure(
                 if runs.len() >= 2 {
                     let a = analyse(&runs, &settings, box_length, (scene.e, scene.phi))
                         .context("the replicas measured different modes")?;
-                    let value = result_json(
-                        opts,
-                        t95,
-                        &scene,
-                        &a,
-                        runs.len(),
-                        clock.elapsed().as_secs_f64(),
-                    );
+                    let value =
+                        result_json(opts, &scene, &a, runs.len(), clock.elapsed().as_secs_f64());
                     crate::atomic::write(
                         json_path,
                         serde_json::to_string_pretty(&value)?.as_bytes(),
@@ -330,14 +316,7 @@ pub fn measure(
         None => {
             let a = analyse(&runs, &settings, box_length, (scene.e, scene.phi))
                 .context("no replica finished")?;
-            let v = result_json(
-                opts,
-                t95,
-                &scene,
-                &a,
-                runs.len(),
-                clock.elapsed().as_secs_f64(),
-            );
+            let v = result_json(opts, &scene, &a, runs.len(), clock.elapsed().as_secs_f64());
             (a, v)
         }
     };
@@ -408,11 +387,12 @@ fn csv_rows(replica: &str, run: &ReplicaRun, dt: f64) -> String {
 }
 
 /// An estimate's object: value, jackknife se and the 95% interval (t at replicas − 1 dof).
-fn est(t95: fn(usize) -> f64, e: &Option<Estimate>) -> Value {
+fn est(e: &Option<Estimate>) -> Value {
     match e {
         None => Value::Null,
         Some(e) => {
-            let half = e.se.map(|se| t95(e.replicas - 1) * se);
+            let half =
+                e.se.map(|se| crate::stats::student_t95(e.replicas - 1) * se);
             json!({
                 "value": e.value,
                 "se": e.se,
@@ -466,7 +446,6 @@ fn theory_json(e: f64, phi: f64, sonine: Sonine, g: &GroupResult, a: &Analysis) 
 /// `transport.json` (docs/output-contract.md, "transport").
 fn result_json(
     opts: &TransportOptions,
-    t95: fn(usize) -> f64,
     scene: &Scene,
     a: &Analysis,
     replicas: usize,
@@ -491,19 +470,19 @@ fn result_json(
                 "k": g.k,
                 "k_lambda": g.k * lambda,
                 "modes": g.modes,
-                "c_perp0": est(t95, &g.c_perp0),
-                "structure_factor": est(t95, &g.structure_factor),
-                "shear_rate_cpp": est(t95, &g.shear_rate_cpp),
-                "nu": est(t95, &g.nu),
-                "nu_integral": est(t95, &g.nu_integral),
-                "heat_rate_cpp": est(t95, &g.heat_rate_cpp),
-                "heat_diffusivity": est(t95, &g.heat_diffusivity),
-                "sound_damping_cpp": est(t95, &g.sound_damping_cpp),
-                "sound_speed": est(t95, &g.sound_speed),
+                "c_perp0": est(&g.c_perp0),
+                "structure_factor": est(&g.structure_factor),
+                "shear_rate_cpp": est(&g.shear_rate_cpp),
+                "nu": est(&g.nu),
+                "nu_integral": est(&g.nu_integral),
+                "heat_rate_cpp": est(&g.heat_rate_cpp),
+                "heat_diffusivity": est(&g.heat_diffusivity),
+                "sound_damping_cpp": est(&g.sound_damping_cpp),
+                "sound_speed": est(&g.sound_speed),
                 "shear_decayed": g.shear_decayed,
-                "eta_star": est(t95, &g.eta_star),
-                "longitudinal_det_cpp": est(t95, &g.longitudinal_det_cpp),
-                "heat_combination": est(t95, &g.heat_combination),
+                "eta_star": est(&g.eta_star),
+                "longitudinal_det_cpp": est(&g.longitudinal_det_cpp),
+                "heat_combination": est(&g.heat_combination),
                 "theory": theory,
             })
         })
@@ -527,8 +506,8 @@ fn result_json(
             "integral_floor": opts.integral_floor,
         },
         "lambda_enskog": lambda,
-        "omega": est(t95, &Some(a.omega)),
-        "cooling_rate": est(t95, &Some(a.cooling_rate)),
+        "omega": est(&Some(a.omega)),
+        "cooling_rate": est(&Some(a.cooling_rate)),
         "groups": groups,
         "wall_s": wall_s,
     })

@@ -24,6 +24,22 @@ use plotters::prelude::*;
 use audit::Audit;
 use typeset::Typeset;
 
+/// The series colours of every figure with more than two series (a growth panel's φ's, the
+/// trade's S values): ten before a colour repeats, where a growth panel changes the marker's
+/// shape instead (`scan_figures::GROWTH_SHAPES`).
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(60, 60, 60),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+];
+
 /// What drawing returns: the backend's error as text.
 pub type DrawResult = Result<(), String>;
 

@@ -17,22 +17,7 @@ use super::font::FAMILY;
 use super::legend::{self, Entry, Key};
 use super::marks::{draw_bound, legend_entries, Bound, Drawn};
 use super::symbol::{self, Shape, Symbol};
-use super::{e2s, legend_strip, render, DrawResult, Figure};
-
-/// Colours of the φ's of a growth panel (ten before a colour repeats; then the marker's shape
-/// changes, [`GROWTH_SHAPES`]).
-const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(60, 60, 60),
-    RGBColor(23, 190, 207),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(188, 189, 34),
-];
+use super::{e2s, legend_strip, render, DrawResult, Figure, PALETTE};
 
 /// The measured marks' shapes, one per round of the palette.
 const GROWTH_SHAPES: [Shape; 3] = [Shape::Circle, Shape::Square, Shape::TriangleUp];

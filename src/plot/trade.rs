@@ -11,17 +11,7 @@ use super::axes::{draw_mesh, log_axis, AxisText, Scale};
 use super::font::FAMILY;
 use super::legend::{self, Entry, Key};
 use super::symbol::{self, Shape, Symbol};
-use super::{e2s, legend_strip, DrawResult, Figure};
-
-/// Colours by S (one per listed S); markers by series (see [`Marker`]).
-const COLORS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(60, 60, 60),
-];
+use super::{e2s, legend_strip, DrawResult, Figure, PALETTE};
 
 /// How a series' points are marked.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,7 +106,7 @@ impl ParetoPlot {
             if self.points.iter().any(|q| q.steps_per_contact == s) {
                 out.push(Entry::new(
                     format!("S = {s}"),
-                    Key::Swatch(COLORS[k % COLORS.len()]),
+                    Key::Swatch(PALETTE[k % PALETTE.len()]),
                 ));
             }
         }
@@ -212,7 +202,7 @@ fn draw<DB: DrawingBackend>(
         .map_err(e2s)?;
     // Colour by S, marker by series.
     for (k, &s) in plot.steps_per_contact.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
+        let color = PALETTE[k % PALETTE.len()];
         for (i, series) in plot.series.iter().enumerate() {
             for q in plot
                 .points

@@ -42,6 +42,7 @@ use super::growth_pooled::{self, AlignedGrowth, PooledGrowth};
 use super::line::{LineFit, LineGrowth, StoredLine};
 use crate::growth_fit::fit;
 use crate::protocol::RunRecord;
+use crate::stats::student_t95;
 use crate::theory::measured::{evaluate_measured, interpolate, ZetaScope};
 use crate::theory::{evaluate, Coefficients, Hydro, Sonine};
 
@@ -250,14 +251,6 @@ pub struct ZeroCrossing {
     pub rates: usize,
     /// Distinct sizes among them.
     pub sizes: usize,
-}
-
-/// Student's t two-sided 95% quantile at `dof` degrees of freedom, from the beta quantile:
-/// P(|T| > t) = I_x(ν/2, ½) with x = ν/(ν + t²).
-pub fn student_t95(dof: usize) -> f64 {
-    let nu = dof as f64;
-    let x = super::brackets::beta_quantile(0.05, 0.5 * nu, 0.5);
-    (nu * (1.0 - x) / x).sqrt()
 }
 
 /// The zero crossing of rates `(L, rate)` (module documentation of [`ZeroCrossing`]); `None`

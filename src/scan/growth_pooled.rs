@@ -62,9 +62,9 @@
 //! a wider CI (19 of 24 rows against the unaligned 22): [`pooled`] stays the rate of record.
 
 use super::brackets::Mode;
-use super::growth::student_t95;
 use super::line::StoredLine;
 use crate::growth_fit::{rise, slope, window_between, MIN_RISE};
+use crate::stats::student_t95;
 
 /// cpp between the points of the common grid: the dense sampler's cadence.
 pub const GRID_CPP: f64 = crate::protocol::growth_sampling::DENSE_EVERY;

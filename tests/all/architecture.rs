@@ -48,6 +48,8 @@ const LAYERS: &[(&str, u8)] = &[
     // Whole files through a temporary name, whole-line appends, the write-failure hook.
     ("atomic", 2),
     ("cells", 2),
+    // ln Γ, the incomplete beta, Student's t, Clopper–Pearson: pure f64, for every layer.
+    ("stats", 2),
     ("error", 1),
 ];
 

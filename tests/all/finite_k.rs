@@ -19,7 +19,6 @@ use rand::{Rng, SeedableRng};
 use rustfft::num_complex::Complex64;
 
 /// The t quantile the command hands to the driver.
-const T95: fn(usize) -> f64 = granhcs_gpu::scan::growth::student_t95;
 
 #[test]
 fn the_mode_densities_by_phase_tables_equal_the_naive_sums() {
@@ -308,12 +307,7 @@ fn equal_time_correlations_of_the_elastic_gas_are_at_equipartition() {
     // standard errors over the 4 replicas plus that 1/N, with the errors checked to be small
     // (under 5%) so the test can fail.
     let out = crate::common::scratch("finite_k_equipartition");
-    let o = measure(
-        &small_elastic(Some(out.clone())).options(),
-        T95,
-        &mut |_| {},
-    )
-    .unwrap();
+    let o = measure(&small_elastic(Some(out.clone())).options(), &mut |_| {}).unwrap();
     let n = o.scene.particles() as f64;
     assert_eq!(o.runs.len(), 4);
     for (g, gr) in o.analysis.groups.iter().enumerate() {
@@ -395,7 +389,7 @@ fn the_clock_of_a_long_cooling_run_is_the_collision_frequency_at_t0() {
         max_lag: 5.0,
         ..small_elastic(None)
     };
-    let o = measure(&args.options(), T95, &mut |_| {}).unwrap();
+    let o = measure(&args.options(), &mut |_| {}).unwrap();
     let c = evaluate(0.25, 0.1, Sonine::Standard);
     let omega = c.hydro().omega;
     let (w, r) = (o.analysis.omega.value, o.analysis.cooling_rate.value);
@@ -503,12 +497,12 @@ fn elastic(
         sample_dt,
         ..small_elastic(None)
     };
-    measure(&args.options(), T95, &mut |line| eprintln!("{line}")).unwrap()
+    measure(&args.options(), &mut |line| eprintln!("{line}")).unwrap()
 }
 
 /// The 95% half-width of an estimate (jackknife se times t at replicas − 1 dof).
 fn half95(e: &granhcs_gpu::finite_k::analysis::Estimate) -> f64 {
-    granhcs_gpu::scan::growth::student_t95(e.replicas - 1) * e.se.unwrap()
+    granhcs_gpu::stats::student_t95(e.replicas - 1) * e.se.unwrap()
 }
 
 #[test]

@@ -5,9 +5,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use granhcs_gpu::scan::brackets::{bracket, clopper_pearson, Mode, Replica, Status};
+use granhcs_gpu::scan::brackets::{bracket, Mode, Replica, Status};
 use granhcs_gpu::scan::grid::{replica_seed, shard_of, work_list, Shard};
 use granhcs_gpu::scan::line::StoredLine;
+use granhcs_gpu::stats::clopper_pearson;
 use serde_json::{json, Value};
 
 use crate::common::read_json;

@@ -193,7 +193,10 @@ fn the_zero_crossing_recovers_a_known_threshold_with_honest_intervals() {
 fn student_t_quantiles_match_tables() {
     // Two-sided 95% t quantiles (any statistics table): ν = 1: 12.706, 5: 2.571, 30: 2.042.
     for (nu, t) in [(1, 12.706), (5, 2.571), (30, 2.042)] {
-        assert!((growth::student_t95(nu) - t).abs() < 1e-3, "ν = {nu}");
+        assert!(
+            (granhcs_gpu::stats::student_t95(nu) - t).abs() < 1e-3,
+            "ν = {nu}"
+        );
     }
 }
 

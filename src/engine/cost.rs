@@ -24,20 +24,19 @@
 use crate::protocol::engine::EngineKind;
 
 /// edmd's collisions per second on one core against N: calendar queue, e = 0.4 rescaled every
-/// cpp, φ = 0.05; it falls as the system outgrows the caches. Recalibrated 2026-12-25 (branch
-/// `memory`, docs/benchmarks-log.md, "edmd memory and recalibration"): `bench --engines edmd
-/// --phi 0.05 --e 0.4 --cpp 5` per CPU second (collisions_per_s / cpu_per_wall), best of
-/// interleaved windows, on the 2-core host at load 12–15. A rate measured under such a load is a
-/// lower bound on the unloaded one, so each point is the larger of that measurement and the
-/// 2026-12-14 figure of the older, slower engine at load ≈ 3 (BENCHMARKS.md, edmd): N = 2·10³
-/// and 10⁴ today's (1.0·10⁶ and 7.3·10⁵, from 6.0 and 5.6·10⁵), 4.9·10⁴ and 10⁵ the older ones
-/// (today's 2.5 and 1.7·10⁵ at load 14 are below them); N = 10⁶ new, the whole `run` process at
+/// cpp, φ = 0.05; it falls as the system outgrows the caches. Measured 2026-12-25 06:24 UTC on
+/// the 2-core host, quiet (load 0.7–0.8, nothing else running), main d7afb3e: `bench --engines
+/// edmd --n N --phi 0.05 --e 0.4 --cpp 5 --repeats 3` per CPU second (collisions_per_s /
+/// cpu_per_wall), the better of two such runs, which differed by up to 10% (docs/benchmarks-log.md,
+/// "edmd memory and recalibration"): N = 2·10³, 10⁴, 4.9·10⁴, 10⁵ at 9.95·10⁵, 7.9·10⁵, 3.3·10⁵,
+/// 2.5·10⁵ (the earlier figures of the same day, measured at load 12–15, were 1.0·10⁶, 7.3·10⁵,
+/// and the 2.7 and 2.2·10⁵ of 2026-12-14 kept as lower bounds); N = 10⁶ the whole `run` process at
 /// e = 1 (3·10⁶ collisions in 25.6 s of user time, set-up included).
 pub const EDMD_COLLISIONS_PER_S: &[(f64, f64)] = &[
     (2.0e3, 1.0e6),
-    (1.0e4, 7.3e5),
-    (4.9e4, 2.7e5),
-    (1.0e5, 2.2e5),
+    (1.0e4, 7.9e5),
+    (4.9e4, 3.3e5),
+    (1.0e5, 2.5e5),
     (1.0e6, 1.2e5),
 ];
 
@@ -328,10 +327,10 @@ mod tests {
     fn the_rate_tables_are_interpolated_in_log_log_and_held_constant_beyond_their_ends() {
         assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 100.0), 1.0e6);
         assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e7), 1.2e5);
-        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e4), 7.3e5);
+        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e4), 7.9e5);
         // Halfway in ln N between 10⁴ and 4.9·10⁴: the geometric mean of the rates.
         let mid = (1.0e4_f64 * 4.9e4).sqrt();
-        let want = (7.3e5_f64 * 2.7e5).sqrt();
+        let want = (7.9e5_f64 * 3.3e5).sqrt();
         assert!((rate_at(EDMD_COLLISIONS_PER_S, mid) / want - 1.0).abs() < 1e-12);
     }
 

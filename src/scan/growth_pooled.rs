@@ -163,10 +163,31 @@ pub fn pooled(curves: &[Vec<f64>], window_at: Option<(usize, usize)>) -> Option<
     if b >= m.len() || b < a + 2 {
         return None;
     }
-    // Each replica's own slope over the common window: their mean is the mean curve's slope.
+    let (rate, stderr, ci95, n) = mean_of_replica_slopes(curves, &c, a, b)?;
+    Some(PooledGrowth {
+        rate,
+        stderr,
+        ci95,
+        from_cpp: c[a],
+        to_cpp: c[b],
+        replicas: n,
+    })
+}
+
+/// Half of each replica's own least-squares slope of `curves` against `x` over the grid points
+/// `a..=b`, and their mean: the mean curve's half-slope (a slope is linear in the data), with
+/// its jackknife standard error over the replicas, t·sd/√n (the delete-one jackknife of a mean
+/// is exactly that: [`delete_one_se`] does it literally) and the 95% half-width, and the number
+/// of replicas. `None` where a slope cannot be fitted.
+fn mean_of_replica_slopes(
+    curves: &[Vec<f64>],
+    x: &[f64],
+    a: usize,
+    b: usize,
+) -> Option<(f64, Option<f64>, Option<f64>, usize)> {
     let theta: Vec<f64> = curves
         .iter()
-        .map(|y| slope(&c[a..=b], &y[a..=b]).map(|(s, _)| 0.5 * s))
+        .map(|y| slope(&x[a..=b], &y[a..=b]).map(|(s, _)| 0.5 * s))
         .collect::<Option<_>>()?;
     let n = theta.len();
     let rate = theta.iter().sum::<f64>() / n as f64;
@@ -174,31 +195,17 @@ pub fn pooled(curves: &[Vec<f64>], window_at: Option<(usize, usize)>) -> Option<
         let var = theta.iter().map(|t| (t - rate).powi(2)).sum::<f64>() / (n - 1) as f64;
         (var / n as f64).sqrt()
     });
-    Some(PooledGrowth {
-        rate,
-        stderr,
-        ci95: stderr.map(|s| student_t95(n - 1) * s),
-        from_cpp: c[a],
-        to_cpp: c[b],
-        replicas: n,
-    })
+    Some((rate, stderr, stderr.map(|s| student_t95(n - 1) * s), n))
 }
 
-/// The slow control of [`pooled`]'s rate and standard error: the mean curve's slope over
-/// `window_at`, and the delete-one jackknife over the replicas done literally (n mean curves
-/// without one replica each, each fitted). `None` below 2 replicas.
-pub fn jackknife_control(curves: &[Vec<f64>], window_at: (usize, usize)) -> Option<(f64, f64)> {
+/// The delete-one jackknife's standard error of `fit` over `curves`, done literally: `fit` of
+/// each set without one replica, √((n−1)/n Σ(θ_i − θ̄)²). `None` below 2 replicas or where a
+/// fit fails.
+fn delete_one_se(curves: &[Vec<f64>], fit: impl Fn(&[Vec<f64>]) -> Option<f64>) -> Option<f64> {
     let n = curves.len();
     if n < 2 {
         return None;
     }
-    let (a, b) = window_at;
-    let fit = |set: &[Vec<f64>]| -> Option<f64> {
-        let m = mean_curve(set);
-        let c = grid(m.len());
-        slope(&c[a..=b], &m[a..=b]).map(|(s, _)| 0.5 * s)
-    };
-    let rate = fit(curves)?;
     let deleted: Vec<f64> = (0..n)
         .map(|i| {
             let rest: Vec<Vec<f64>> = curves
@@ -212,7 +219,21 @@ pub fn jackknife_control(curves: &[Vec<f64>], window_at: (usize, usize)) -> Opti
         .collect::<Option<_>>()?;
     let mean = deleted.iter().sum::<f64>() / n as f64;
     let var = deleted.iter().map(|d| (d - mean).powi(2)).sum::<f64>();
-    Some((rate, ((n - 1) as f64 / n as f64 * var).sqrt()))
+    Some(((n - 1) as f64 / n as f64 * var).sqrt())
+}
+
+/// The slow control of [`pooled`]'s rate and standard error: the mean curve's slope over
+/// `window_at`, and the delete-one jackknife over the replicas done literally (n mean curves
+/// without one replica each, each fitted). `None` below 2 replicas.
+pub fn jackknife_control(curves: &[Vec<f64>], window_at: (usize, usize)) -> Option<(f64, f64)> {
+    let (a, b) = window_at;
+    let fit = |set: &[Vec<f64>]| -> Option<f64> {
+        let m = mean_curve(set);
+        let c = grid(m.len());
+        slope(&c[a..=b], &m[a..=b]).map(|(s, _)| 0.5 * s)
+    };
+    let rate = fit(curves)?;
+    Some((rate, delete_one_se(curves, fit)?))
 }
 
 /// The curves of `mode` of `lines` on their common grid (lines without a `growth_series` or
@@ -335,21 +356,15 @@ pub fn aligned(curves: &[Vec<f64>]) -> Option<AlignedGrowth> {
         return None;
     }
     let tau: Vec<f64> = (0..m.len()).map(|g| tau0 + g as f64 * GRID_CPP).collect();
-    let theta: Vec<f64> = z
-        .iter()
-        .map(|y| slope(&tau[a..=b], &y[a..=b]).map(|(s, _)| 0.5 * s))
-        .collect::<Option<_>>()?;
-    let n = theta.len();
+    let (rate, stderr, ci95, n) = mean_of_replica_slopes(&z, &tau, a, b)?;
     let sd = |v: &[f64]| {
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
     };
-    let rate = theta.iter().sum::<f64>() / n as f64;
-    let stderr = (n >= 2).then(|| sd(&theta) / (n as f64).sqrt());
     Some(AlignedGrowth {
         rate,
         stderr,
-        ci95: stderr.map(|s| student_t95(n - 1) * s),
+        ci95,
         from_tau: tau[a],
         to_tau: tau[b],
         replicas: n,
@@ -362,7 +377,6 @@ pub fn aligned(curves: &[Vec<f64>]) -> Option<AlignedGrowth> {
 /// `None` below 2 aligned replicas.
 pub fn aligned_jackknife_control(curves: &[Vec<f64>]) -> Option<f64> {
     let full = aligned(curves)?;
-    let n = curves.len();
     let fit = |set: &[Vec<f64>]| -> Option<f64> {
         let Alignment { tau0, z, .. } = align(set)?;
         let m = mean_curve(&z);
@@ -374,22 +388,7 @@ pub fn aligned_jackknife_control(curves: &[Vec<f64>]) -> Option<f64> {
             .unzip();
         slope(&x, &y).map(|(s, _)| 0.5 * s)
     };
-    let deleted: Vec<f64> = (0..n)
-        .map(|i| {
-            let rest: Vec<Vec<f64>> = curves
-                .iter()
-                .enumerate()
-                .filter(|(j, _)| *j != i)
-                .map(|(_, c)| c.clone())
-                .collect();
-            fit(&rest)
-        })
-        .collect::<Option<_>>()?;
-    (n >= 2).then(|| {
-        let mean = deleted.iter().sum::<f64>() / n as f64;
-        let var = deleted.iter().map(|d| (d - mean).powi(2)).sum::<f64>();
-        ((n - 1) as f64 / n as f64 * var).sqrt()
-    })
+    delete_one_se(curves, fit)
 }
 
 /// The aligned pooled rate of `mode` over `lines` (one point's unstable replicas).

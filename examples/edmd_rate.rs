@@ -10,18 +10,11 @@ use std::time::Instant;
 use granhcs_gpu::edmd::{CalendarQueue, Edmd, EdmdConfig, EventQueue, HeapQueue};
 use granhcs_gpu::state::initial_state;
 
-/// CPU time of this thread in seconds (/proc/thread-self/schedstat; wall time elsewhere), so
-/// that the figure is not distorted by other processes sharing the core.
+/// CPU time of this thread in seconds ([`granhcs_gpu::machine::thread_cpu_s`]; wall time
+/// where the platform has no such clock), so that the figure is not distorted by other
+/// processes sharing the core.
 fn cpu_seconds(wall: &Instant) -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| {
-            s.split_whitespace()
-                .next()
-                .and_then(|v| v.parse::<f64>().ok())
-        })
-        .map(|ns| ns * 1e-9)
-        .unwrap_or_else(|| wall.elapsed().as_secs_f64())
+    granhcs_gpu::machine::thread_cpu_s().unwrap_or_else(|| wall.elapsed().as_secs_f64())
 }
 
 /// One benchmark case.

@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::plot::audit::Audit;
-use crate::plot::axes::{draw_mesh, figure_number, log_axis, AxisText, Scale};
+use crate::plot::axes::{draw_mesh, figure_number, log_axis, log_extent, AxisText, Scale};
 use crate::plot::font::FAMILY;
 use crate::plot::legend::{self, Entry, Key};
 use crate::plot::symbol::{self, Shape, Symbol};
@@ -285,16 +285,12 @@ impl Figure for SpectraPlot<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
         let series = self.series();
         let entries = Self::entries(&series);
-        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-        for (_, _, pts) in &series {
-            for &(_, y) in pts {
-                lo = lo.min(y);
-                hi = hi.max(y);
-            }
-        }
-        if !(lo.is_finite() && hi > 0.0) {
-            (lo, hi) = (0.1, 10.0);
-        }
+        let y_range = log_extent(
+            series
+                .iter()
+                .flat_map(|(_, _, pts)| pts.iter().map(|&(_, y)| y)),
+            2.0,
+        );
         let shells = self.spectra.r.len();
         root.fill(&WHITE).map_err(e2s)?;
         let (lw, _) = legend::extent(&entries, SPECTRA_LEGEND);
@@ -312,7 +308,7 @@ impl Figure for SpectraPlot<'_> {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..self.k(shells) * 1.05, log_axis(lo / 2.0..hi * 2.0))
+            .build_cartesian_2d(0.0..self.k(shells) * 1.05, log_axis(y_range))
             .map_err(e2s)?;
         draw_mesh(
             &mut chart,

@@ -57,16 +57,41 @@ pub fn log_tick_label(v: f64) -> String {
     tick_label(m * 10f64.powi(k as i32))
 }
 
-/// The multiples m·10^k, m in `mantissas`, within [lo, hi].
+/// The range a log axis spans over `values`: their positive, finite ones from the least divided
+/// by `pad` to the greatest times `pad`; 0.1 to 10 when there are none. A value of 0 or below
+/// has no place on a log axis and must not set its range: a CPU cost read as 0 once gave an
+/// axis from 0, whose decades 10^k for k from i32::MIN filled the memory until the kernel
+/// killed the process. The caller draws such a value (or says it cannot).
+pub fn log_extent(values: impl IntoIterator<Item = f64>, pad: f64) -> Range<f64> {
+    let (lo, hi) = values
+        .into_iter()
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, 0.0f64), |(l, h), v| (l.min(v), h.max(v)));
+    if lo.is_finite() {
+        lo / pad..hi * pad
+    } else {
+        0.1..10.0
+    }
+}
+
+/// The multiples m·10^k, m in `mantissas`, within [lo, hi]; none where [lo, hi] is not a
+/// positive, finite range (no log axis has one: see [`log_extent`]).
 fn multiples(lo: f64, hi: f64, mantissas: &[u32]) -> Vec<f64> {
+    if !(lo > 0.0 && hi.is_finite() && hi >= lo) {
+        return Vec::new();
+    }
     (lo.log10().floor() as i32..=hi.log10().ceil() as i32)
         .flat_map(|k| mantissas.iter().map(move |&m| m as f64 * 10f64.powi(k)))
         .filter(|v| *v >= lo * (1.0 - 1e-12) && *v <= hi * (1.0 + 1e-12))
         .collect()
 }
 
-/// The decades 10^k within [lo, hi] (at least one: the nearest below lo when none lies inside).
+/// The decades 10^k within [lo, hi] (at least one: the nearest below lo when none lies inside;
+/// none where [lo, hi] is not a positive, finite range).
 pub fn decades(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi.is_finite() && hi >= lo) {
+        return Vec::new();
+    }
     let (k0, k1) = (lo.log10().ceil() as i32, hi.log10().floor() as i32);
     if k1 < k0 {
         return vec![10f64.powi(k1)];
@@ -216,6 +241,19 @@ mod tests {
         assert_eq!(tick_label(3e7), "3e7");
         assert_eq!(tick_label_in(6.938893904e-18, 0.3), "0");
         assert_eq!(tick_label_in(2e-5, 1e-4), "2e-5");
+    }
+
+    #[test]
+    fn a_log_axis_takes_its_range_from_positive_values_only() {
+        // 0 and negative values have no log coordinate: the range ignores them (2 to 50, padded
+        // by 2: 1 to 100), and a range from 0 gives no ticks rather than 2^31 decades.
+        let r = log_extent([0.0, 2.0, -3.0, 50.0, f64::NAN], 2.0);
+        assert_eq!((r.start, r.end), (1.0, 100.0));
+        let none = log_extent([0.0], 2.0);
+        assert_eq!((none.start, none.end), (0.1, 10.0));
+        assert!(log_ticks(0.0, 1.0).is_empty());
+        assert!(decades(0.0, 1.0).is_empty());
+        assert!(decades(-1.0, f64::INFINITY).is_empty());
     }
 
     #[test]

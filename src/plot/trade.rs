@@ -7,7 +7,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::audit::Audit;
-use super::axes::{draw_mesh, log_axis, AxisText, Scale};
+use super::axes::{draw_mesh, log_axis, log_extent, AxisText, Scale};
 use super::font::FAMILY;
 use super::legend::{self, Entry, Key};
 use super::symbol::{self, Shape, Symbol};
@@ -147,8 +147,6 @@ fn draw<DB: DrawingBackend>(
         .iter()
         .map(|p| p.cost)
         .chain([plot.reference_cost]);
-    let (lo, hi) = costs.fold((f64::INFINITY, 0.0f64), |(l, h), c| (l.min(c), h.max(c)));
-    let (lo, hi) = (lo / 1.5, hi * 1.5);
     let ymax = plot
         .points
         .iter()
@@ -160,7 +158,7 @@ fn draw<DB: DrawingBackend>(
         .margin(16)
         .x_label_area_size(56)
         .y_label_area_size(72)
-        .build_cartesian_2d(log_axis(lo..hi), 0.0..ymax)
+        .build_cartesian_2d(log_axis(log_extent(costs, 1.5)), 0.0..ymax)
         .map_err(e2s)?;
     draw_mesh(
         &mut chart,

@@ -80,25 +80,12 @@ fn bench_dem_gpu_particle_steps() {
     );
 }
 
-/// CPU seconds of this process so far (all threads: lavapipe's workers and rayon's alike), from
-/// the nanosecond run times in /proc/self/task/*/schedstat (threads that have exited are not
-/// counted; lavapipe's and rayon's pools live as long as the process). On a shared host the wall
-/// clock measures the share of the cores a run got; CPU seconds per particle-step measure the
-/// work, whatever the load.
+/// CPU seconds of this process so far (all threads: lavapipe's workers and rayon's alike;
+/// [`granhcs_gpu::machine::process_cpu_s`], NaN where the platform has no such clock). On a
+/// shared host the wall clock measures the share of the cores a run got; CPU seconds per
+/// particle-step measure the work, whatever the load.
 fn cpu_seconds() -> f64 {
-    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
-        return f64::NAN;
-    };
-    let mut ns = 0u64;
-    for t in tasks.flatten() {
-        let stat = std::fs::read_to_string(t.path().join("schedstat")).unwrap_or_default();
-        ns += stat
-            .split_whitespace()
-            .next()
-            .and_then(|v| v.parse::<u64>().ok())
-            .unwrap_or(0);
-    }
-    ns as f64 * 1e-9
+    granhcs_gpu::machine::process_cpu_s().unwrap_or(f64::NAN)
 }
 
 /// Wall and CPU seconds of `f`.

@@ -135,6 +135,19 @@ pub fn write_all(trade: &Trade, dir: &Path, command: &str) -> Result<(), String>
 /// triangle; dem-gpu f64 filled square, f32 cross.
 pub fn plot(trade: &Trade, path: &Path) -> Result<(), String> {
     let p = &trade.plan;
+    // The cost axis is logarithmic: a cost of 0 (no CPU clock on this platform, or a run too
+    // short for it) has no place on it, and drawing it anyway is a wrong figure.
+    let costs = trade.points.iter().map(|q| q.cpu_s_per_100cpp);
+    if let Some(c) = costs
+        .chain([trade.edmd_cpu_s_per_100cpp])
+        .find(|c| !(c.is_finite() && *c > 0.0))
+    {
+        return Err(format!(
+            "{}: a CPU cost of {c} s per 100 cpp cannot be placed on the log cost axis; \
+             raise --cpp so that every run takes measurable CPU time",
+            path.display()
+        ));
+    }
     let mut series = Vec::new();
     for &engine in &p.engines {
         for &precision in &p.precisions {

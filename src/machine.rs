@@ -58,7 +58,7 @@ fn cpu_clock_s(clock: CpuClock) -> Option<f64> {
     };
     // SAFETY: `t` is a valid, writable timespec; clock_gettime writes it and nothing else.
     let rc = unsafe { libc::clock_gettime(id, &mut t) };
-    (rc == 0).then(|| t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9)
+    (rc == 0).then_some(t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9)
 }
 
 #[cfg(not(unix))]

@@ -245,7 +245,10 @@ fn a_second_scan_on_a_folder_in_use_is_refused_and_a_dead_owner_is_taken_over() 
         .spawn()
         .unwrap();
     let file = dir.join("replicas.jsonl");
-    while !file.exists() {
+    // The scan creates replicas.jsonl before it writes scan.json: wait for both, or a loaded
+    // host may kill the owner between the two and find no plan to remove below.
+    let plan = dir.join("scan.json");
+    while !(file.exists() && plan.exists()) {
         assert!(owner.try_wait().unwrap().is_none(), "the owner ended early");
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
@@ -273,7 +276,7 @@ fn a_second_scan_on_a_folder_in_use_is_refused_and_a_dead_owner_is_taken_over() 
         dir.join("scan.lock").exists(),
         "a killed owner leaves its lock"
     );
-    std::fs::remove_file(dir.join("scan.json")).unwrap();
+    std::fs::remove_file(&plan).unwrap();
     std::fs::remove_file(&file).unwrap();
     let o = scan(&dir, &SMALL);
     assert!(o.status.success(), "{}", text(&o).1);

@@ -148,3 +148,19 @@ pub fn quiet_vulkan_loader() {
         std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
     }
 }
+
+/// A new buffer of `size` bytes for `usage`, unmapped: the one description every engine's
+/// buffers are created by (`label` names it in validation errors and GPU captures).
+pub fn new_buffer(
+    device: &wgpu::Device,
+    label: &str,
+    size: u64,
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size,
+        usage,
+        mapped_at_creation: false,
+    })
+}

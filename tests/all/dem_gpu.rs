@@ -22,6 +22,7 @@ use granhcs_gpu::dem::gpu::{
 use granhcs_gpu::dem::params::workgroups;
 use granhcs_gpu::dem::real::{Real, Vec4};
 use granhcs_gpu::dem::reduction::Reduction;
+use granhcs_gpu::dem::setup::RunSetup;
 use granhcs_gpu::gpu::GpuContext;
 use granhcs_gpu::precision::Precision;
 use granhcs_gpu::state::{initial_state, minimum_image, ParticleState};
@@ -804,7 +805,9 @@ fn two_dimensional_workgroup_grids_give_the_same_run() {
     let cpu = DemCpu::<f64>::new(&state, &cfg).unwrap();
     let (law, dt, skin) = (cpu.setup().law, cpu.setup().dt, cpu.setup().skin);
     let mut wide = DemGpu::<f64>::with_law(&ctx, k.clone(), &state, law, dt, skin).unwrap();
-    let mut tall = DemGpu::<f64>::with_dispatch_limit(&ctx, k, &state, law, dt, skin, 3).unwrap();
+    let setup = RunSetup::<f64>::with_law(&state, law, dt, skin).unwrap();
+    let mut tall =
+        DemGpu::batch_from_setup(&ctx, k, std::slice::from_ref(&state), setup, 3).unwrap();
     assert_eq!(tall.buffers().particle_grid, (3, 2));
     assert!(
         tall.buffers().scan_grids[0].1 > 1,

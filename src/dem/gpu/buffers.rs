@@ -8,7 +8,7 @@ use bytemuck::Pod;
 use crate::dem::params::{GridParams, SimParams};
 use crate::dem::real::{Real, Vec4};
 use crate::gpu::kernels::dispatch_grid;
-use crate::gpu::{GpuContext, GpuError};
+use crate::gpu::{new_buffer, GpuContext, GpuError};
 
 use super::kernels::DemKernels;
 use super::params::PassParams;
@@ -200,25 +200,14 @@ impl DemGpuBuffers {
             | wgpu::BufferUsages::COPY_DST
             | wgpu::BufferUsages::COPY_SRC;
         let uniform = |label: &str, bytes: &[u8]| {
-            let b = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: bytes.len() as u64,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
+            let usage = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
+            let b = new_buffer(device, label, bytes.len() as u64, usage);
             ctx.queue.write_buffer(&b, 0, bytes);
             b
         };
         // Exactly sized storage (arrayLength guards depend on it): sizes are multiples of 4,
         // and at least one element.
-        let exact = |label: &str, bytes: u64| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: bytes.max(4),
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let exact = |label: &str, bytes: u64| new_buffer(device, label, bytes.max(4), usage);
         let vec4 = 4 * rb;
         let wg = u64::from(kernels.kick.workgroup_size());
         let groups = |len: u64| len.div_ceil(wg) as u32;
@@ -327,12 +316,12 @@ impl DemGpuBuffers {
         );
         ctx.queue
             .write_buffer(&full_args, 0, bytemuck::cast_slice(&full));
-        let dispatch_args = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("rebuild dispatch arguments"),
-            size: (args_entries * ARGS_WORDS * 4) as u64,
-            usage: usage | wgpu::BufferUsages::INDIRECT,
-            mapped_at_creation: false,
-        });
+        let dispatch_args = new_buffer(
+            device,
+            "rebuild dispatch arguments",
+            (args_entries * ARGS_WORDS * 4) as u64,
+            usage | wgpu::BufferUsages::INDIRECT,
+        );
         let mut gate: Vec<u32> = vec![particle_grid.0, particle_grid.1, 1];
         for &(x, y) in &reduce_grids {
             gate.extend([x, y, 1]);
@@ -340,12 +329,12 @@ impl DemGpuBuffers {
         let gate_full = exact("full gate arguments", (gate.len() * 4) as u64);
         ctx.queue
             .write_buffer(&gate_full, 0, bytemuck::cast_slice(&gate));
-        let gate_args = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("gate arguments"),
-            size: (gate.len() * 4) as u64,
-            usage: usage | wgpu::BufferUsages::INDIRECT,
-            mapped_at_creation: false,
-        });
+        let gate_args = new_buffer(
+            device,
+            "gate arguments",
+            (gate.len() * 4) as u64,
+            usage | wgpu::BufferUsages::INDIRECT,
+        );
         ctx.queue
             .write_buffer(&gate_args, 0, bytemuck::cast_slice(&gate));
         let goal = exact("cpp goal", 12);
@@ -357,12 +346,8 @@ impl DemGpuBuffers {
         // Two, so that a block's readback can be mapped while the next block records
         // (`chunked_submit`); otherwise only the first is used.
         let staging = ["dem-gpu staging 0", "dem-gpu staging 1"].map(|label| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: off + last,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
+            let usage = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
+            new_buffer(device, label, off + last, usage)
         });
 
         let cells = u64::from(grid.n_cells) * replicas + 1;
@@ -418,29 +403,25 @@ impl DemGpuBuffers {
         })
     }
 
-    /// Replace the neighbour lists by a buffer for `max_neighbours` per particle (the bind groups
-    /// must then be made again).
+    /// Replace the neighbour lists by a buffer for `max_neighbours` per particle slot, `particles`
+    /// slots (all replicas'); too large for one binding of `device` is [`GpuError::TooLarge`]. The
+    /// bind groups must then be made again.
     pub fn resize_neighbours(
         &mut self,
-        ctx: &GpuContext,
-        n: u32,
+        device: &wgpu::Device,
+        particles: usize,
         max_neighbours: u32,
     ) -> Result<(), GpuError> {
-        let bytes = u64::from(n) * u64::from(max_neighbours) * 4;
-        let limit = ctx.limits().max_storage_buffer_binding_size;
+        let bytes = particles as u64 * u64::from(max_neighbours) * 4;
+        let limit = device.limits().max_storage_buffer_binding_size;
         if bytes > limit {
             return Err(GpuError::TooLarge {
-                what: format!("the neighbour lists of {n} particles"),
+                what: format!("the neighbour lists of {particles} particles"),
                 bytes,
                 limit,
             });
         }
-        self.neighbours = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("neighbours"),
-            size: bytes.max(4),
-            usage: self.neighbours.usage(),
-            mapped_at_creation: false,
-        });
+        self.neighbours = new_buffer(device, "neighbours", bytes.max(4), self.neighbours.usage());
         Ok(())
     }
 
@@ -693,12 +674,8 @@ pub fn read_buffer<T: Pod>(
     buffer: &wgpu::Buffer,
 ) -> Result<Vec<T>, GpuError> {
     let size = buffer.size();
-    let staging = ctx_device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback"),
-        size,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
+    let usage = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
+    let staging = new_buffer(ctx_device, "readback", size, usage);
     let mut encoder = ctx_device.create_command_encoder(&Default::default());
     encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
     queue.submit([encoder.finish()]);

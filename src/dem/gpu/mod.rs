@@ -277,6 +277,22 @@ fn gated(
     pass.dispatch_workgroups_indirect(gate, (entry * buffers::ARGS_WORDS * 4) as u64);
 }
 
+/// `p` on `bg`: direct over `grid`, or given `args` indirect through their entry `entry` (the
+/// rebuild's arguments from rebuild_test, or the gate's, as [`gated`]).
+fn dispatch_or_indirect(
+    pass: &mut wgpu::ComputePass,
+    p: &DemPipeline,
+    bg: &wgpu::BindGroup,
+    grid: (u32, u32),
+    args: Option<&wgpu::Buffer>,
+    entry: usize,
+) {
+    match args {
+        Some(args) => gated(pass, p, bg, args, entry),
+        None => dispatch(pass, p, bg, grid),
+    }
+}
+
 impl<R: Real> DemGpu<R> {
     /// An engine for `state` with the calibrated law of `config`, as [`DemCpu::new`] sets it up.
     ///
@@ -309,7 +325,8 @@ impl<R: Real> DemGpu<R> {
 
     /// An engine for `state` with an explicit law, time step and skin (as
     /// [`DemCpu::with_law`](crate::dem::cpu::DemCpu::with_law); no rescaling until
-    /// [`Self::set_rescaling`]). `kernels` must be of precision `R`.
+    /// [`Self::set_rescaling`]). `kernels` must be of precision `R`. Other workgroup limits and
+    /// batches of such replicas: [`Self::batch_from_setup`] with [`RunSetup::with_law`].
     pub fn with_law(
         ctx: &GpuContext,
         kernels: Arc<DemKernels>,
@@ -318,46 +335,15 @@ impl<R: Real> DemGpu<R> {
         dt: f64,
         skin: f64,
     ) -> Result<Self, DemGpuError> {
-        let max_dim = ctx.limits().max_compute_workgroups_per_dimension;
-        Self::with_dispatch_limit(ctx, kernels, state, law, dt, skin, max_dim)
-    }
-
-    /// As [`Self::with_law`], with at most `max_per_dimension` workgroups along x per dispatch
-    /// (the device's limit is the default). Tests use a small value to exercise the 2D workgroup
-    /// grids that the scan of 256³ cells or N > 16.7 M need, without allocating gigabytes.
-    pub fn with_dispatch_limit(
-        ctx: &GpuContext,
-        kernels: Arc<DemKernels>,
-        state: &ParticleState,
-        law: SpringDashpot,
-        dt: f64,
-        skin: f64,
-        max_per_dimension: u32,
-    ) -> Result<Self, DemGpuError> {
-        let states = std::slice::from_ref(state);
-        Self::batch_with_dispatch_limit(ctx, kernels, states, law, dt, skin, max_per_dimension)
-    }
-
-    /// A batch of replicas (one per state: same N and box side) with an explicit law, time
-    /// step and skin, and at most `max_per_dimension` workgroups along x per dispatch.
-    pub fn batch_with_dispatch_limit(
-        ctx: &GpuContext,
-        kernels: Arc<DemKernels>,
-        states: &[ParticleState],
-        law: SpringDashpot,
-        dt: f64,
-        skin: f64,
-        max_per_dimension: u32,
-    ) -> Result<Self, DemGpuError> {
-        let state = states
-            .first()
-            .ok_or_else(|| GpuError::InvalidInput("a batch needs at least one state".into()))?;
         let setup = RunSetup::with_law(state, law, dt, skin)?;
-        Self::batch_from_setup(ctx, kernels, states, setup, max_per_dimension)
+        let max_dim = ctx.limits().max_compute_workgroups_per_dimension;
+        Self::batch_from_setup(ctx, kernels, std::slice::from_ref(state), setup, max_dim)
     }
 
     /// A batch of replicas (one per state: same N and box side) with `setup` (made for the first
-    /// state), at most `max_per_dimension` workgroups along x per dispatch.
+    /// state), at most `max_per_dimension` workgroups along x per dispatch (the device's limit is
+    /// the default; tests use a small value to exercise the 2D workgroup grids that the scan of
+    /// 256³ cells or N > 16.7 M need, without allocating gigabytes).
     pub fn batch_from_setup(
         ctx: &GpuContext,
         kernels: Arc<DemKernels>,
@@ -491,22 +477,8 @@ impl<R: Real> DemGpu<R> {
         self.setup.grid.max_neighbours = max_neighbours;
         self.queue
             .write_buffer(&self.buffers.grid, 0, bytemuck::bytes_of(&self.setup.grid));
-        let ctx_limits = self.device.limits().max_storage_buffer_binding_size;
-        let bytes = self.particles() as u64 * u64::from(max_neighbours) * 4;
-        if bytes > ctx_limits {
-            return Err(GpuError::TooLarge {
-                what: format!("the neighbour lists of {} particles", self.particles()),
-                bytes,
-                limit: ctx_limits,
-            }
-            .into());
-        }
-        self.buffers.neighbours = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("neighbours"),
-            size: bytes.max(4),
-            usage: self.buffers.neighbours.usage(),
-            mapped_at_creation: false,
-        });
+        self.buffers
+            .resize_neighbours(&self.device, self.particles(), max_neighbours)?;
         self.bind = [
             self.buffers
                 .bind_groups_for(&self.device, &self.kernels, false),
@@ -548,19 +520,8 @@ impl<R: Real> DemGpu<R> {
         args: Option<&wgpu::Buffer>,
     ) {
         let (k, b, g) = (&self.kernels, &self.bind[cur], &self.buffers);
-        let run = |pass: &mut wgpu::ComputePass,
-                   p: &DemPipeline,
-                   bg: &wgpu::BindGroup,
-                   grid: (u32, u32),
-                   entry: usize| {
-            if let Some(args) = args {
-                pass.set_pipeline(&p.compiled.pipeline);
-                pass.set_bind_group(0, bg, &[]);
-                let offset = (entry * buffers::ARGS_WORDS * 4) as u64;
-                pass.dispatch_workgroups_indirect(args, offset);
-            } else {
-                dispatch(pass, p, bg, grid);
-            }
+        let run = |pass: &mut wgpu::ComputePass, p, bg, grid, entry| {
+            dispatch_or_indirect(pass, p, bg, grid, args, entry);
         };
         let pg = g.particle_grid;
         run(pass, &k.cell_count, &b.cell_count, pg, 0);
@@ -634,16 +595,9 @@ impl<R: Real> DemGpu<R> {
     /// indirect through the gate arguments.
     fn record_check(&self, pass: &mut wgpu::ComputePass, cur: usize, rescale: bool, gated: bool) {
         let (k, b, g) = (&self.kernels, &self.bind[cur], &self.buffers);
-        let run = |pass: &mut wgpu::ComputePass,
-                   p: &DemPipeline,
-                   bg: &wgpu::BindGroup,
-                   grid: (u32, u32),
-                   entry: usize| {
-            if gated {
-                self::gated(pass, p, bg, &g.gate_args, entry);
-            } else {
-                dispatch(pass, p, bg, grid);
-            }
+        let gate = gated.then_some(&g.gate_args);
+        let run = |pass: &mut wgpu::ComputePass, p, bg, grid, entry| {
+            dispatch_or_indirect(pass, p, bg, grid, gate, entry);
         };
         run(
             pass,

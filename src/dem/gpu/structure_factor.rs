@@ -7,6 +7,7 @@ use rustfft::num_complex::Complex64;
 
 use crate::dem::params::GridParams;
 use crate::gpu::kernels::dispatch_grid;
+use crate::gpu::new_buffer;
 use crate::spectra::{modes, ModeAmplitudes};
 
 use super::buffers::{map_read, DemGpuBuffers};
@@ -71,12 +72,7 @@ impl ModeSums {
             | wgpu::BufferUsages::COPY_DST
             | wgpu::BufferUsages::COPY_SRC;
         let buffer = |label: &str, size: u64, usage: wgpu::BufferUsages| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: size.max(16),
-                usage,
-                mapped_at_creation: false,
-            })
+            new_buffer(device, label, size.max(16), usage)
         };
         let vec4 = 4 * real_bytes;
         let mode_buffer = buffer("modes", h * 16, usage);
@@ -88,12 +84,12 @@ impl ModeSums {
             batch * h * 2 * vec4,
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
-        let params = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("mode sum params"),
-            size: std::mem::size_of::<PassParams>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let params = new_buffer(
+            device,
+            "mode sum params",
+            std::mem::size_of::<PassParams>() as u64,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
         queue.write_buffer(
             &params,
             0,

@@ -137,8 +137,31 @@ fn a_name_matching_nothing_is_an_error_listing_every_name() {
 }
 
 #[test]
+fn device_kinds_rank_in_the_documented_order() {
+    let order = [
+        DeviceKind::DiscreteGpu,
+        DeviceKind::IntegratedGpu,
+        DeviceKind::VirtualGpu,
+        DeviceKind::Cpu,
+        DeviceKind::Other,
+    ];
+    for pair in order.windows(2) {
+        assert!(pair[0].rank() < pair[1].rank(), "{pair:?}");
+    }
+}
+
+#[test]
+fn a_single_adapter_is_chosen_and_says_so() {
+    let list = [adapter("llvmpipe (LLVM 15.0.6, 256 bits)", DeviceKind::Cpu)];
+    let choice = select_adapter(&list, None).unwrap();
+    assert_eq!(choice.index, 0);
+    assert!(choice.reason.contains("only adapter"), "{}", choice.reason);
+}
+
+#[test]
 fn an_empty_adapter_list_is_no_adapter() {
     assert_eq!(select_adapter(&[], None), Err(SelectError::NoAdapter));
+    assert_eq!(select_adapter(&[], Some("x")), Err(SelectError::NoAdapter));
     let err = GpuError::from(SelectError::NoAdapter);
     assert!(matches!(err, GpuError::NoAdapter));
     assert!(err.to_string().contains("mesa-vulkan-drivers"), "{err}");

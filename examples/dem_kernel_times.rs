@@ -9,9 +9,7 @@ use std::time::Instant;
 
 use granhcs_gpu::dem::config::DemConfig;
 use granhcs_gpu::dem::cpu::fast::{rebuild_bound, Simd};
-use granhcs_gpu::dem::cpu::mirror::{
-    cell_count, cell_scan, cell_scatter, kick, kick_drift, reorder,
-};
+use granhcs_gpu::dem::cpu::mirror::{kick, kick_drift, reorder};
 use granhcs_gpu::dem::cpu::{DemCpu, ListBuild};
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::machine::process_cpu_s;
@@ -93,23 +91,7 @@ fn measure<R: Real>(n: usize, phi: f64, eps: f64, steps: u64) {
             let t2 = Instant::now();
             if m > half_skin * half_skin {
                 rebuilds += 1;
-                cell_count::clear_counts(&grid, &mut b.cell_counts);
-                cell_count::cell_count(
-                    &grid,
-                    &sim,
-                    &b.positions,
-                    &mut b.cell_of,
-                    &mut b.cell_slot,
-                    &mut b.cell_counts,
-                );
-                cell_scan::cell_scan(&b.cell_counts, &mut b.cell_start, &mut b.scan);
-                cell_scatter::cell_scatter(
-                    &grid,
-                    &b.cell_of,
-                    &b.cell_slot,
-                    &b.cell_start,
-                    &mut b.sorted_index,
-                );
+                b.bin_cells(&grid, &sim);
                 let k = &b.sorted_index;
                 reorder::gather(&grid, k, &b.positions, &mut b.back.positions);
                 reorder::gather(&grid, k, &b.velocities, &mut b.back.velocities);

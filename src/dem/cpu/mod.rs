@@ -195,6 +195,30 @@ impl<R: Real> DemBuffers<R> {
         }
     }
 
+    /// Bin the particles into cells, the counting sort's three passes: each particle's cell and
+    /// slot ([`cell_count::cell_count`], the counts cleared first), the cell starts
+    /// ([`cell_scan::cell_scan`]) and the sorted index ([`cell_scatter::cell_scatter`]), which the
+    /// spatial sort then gathers by.
+    pub fn bin_cells(&mut self, grid: &GridParams, sim: &SimParams<R>) {
+        cell_count::clear_counts(grid, &mut self.cell_counts);
+        cell_count::cell_count(
+            grid,
+            sim,
+            &self.positions,
+            &mut self.cell_of,
+            &mut self.cell_slot,
+            &mut self.cell_counts,
+        );
+        cell_scan::cell_scan(&self.cell_counts, &mut self.cell_start, &mut self.scan);
+        cell_scatter::cell_scatter(
+            grid,
+            &self.cell_of,
+            &self.cell_slot,
+            &self.cell_start,
+            &mut self.sorted_index,
+        );
+    }
+
     /// The unfused force pass ([`contact_forces::contact_forces`]) on these buffers, over each
     /// particle's own list.
     pub fn contact_forces(&mut self, grid: &GridParams, sim: &SimParams<R>) {
@@ -554,23 +578,7 @@ impl<R: Real> DemCpu<R> {
     /// Cell binning and neighbour lists (growing the capacity on overflow).
     fn rebuild(&mut self) {
         let b = &mut self.buffers;
-        cell_count::clear_counts(&self.setup.grid, &mut b.cell_counts);
-        cell_count::cell_count(
-            &self.setup.grid,
-            &self.setup.sim,
-            &b.positions,
-            &mut b.cell_of,
-            &mut b.cell_slot,
-            &mut b.cell_counts,
-        );
-        cell_scan::cell_scan(&b.cell_counts, &mut b.cell_start, &mut b.scan);
-        cell_scatter::cell_scatter(
-            &self.setup.grid,
-            &b.cell_of,
-            &b.cell_slot,
-            &b.cell_start,
-            &mut b.sorted_index,
-        );
+        b.bin_cells(&self.setup.grid, &self.setup.sim);
         // Spatial sort: gather every per-particle buffer into cell order, then swap.
         let g = &self.setup.grid;
         let k = &b.sorted_index;

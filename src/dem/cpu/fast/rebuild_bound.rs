@@ -17,14 +17,7 @@ pub fn reduce_max_displacement<R: Real>(
     displacement_sq: &[R],
     partials: &mut [R],
 ) -> R {
-    let n = grid.n as usize;
-    partials[..workgroups(n)]
-        .par_iter_mut()
-        .zip(displacement_sq[..n].par_chunks(WORKGROUP_SIZE))
-        .for_each(|(partial, block)| {
-            *partial = block.iter().fold(R::ZERO, |m, &d| m.max(d));
-        });
-    max_of(&partials[..workgroups(n)])
+    workgroup_max(grid, displacement_sq, partials, |&d| d)
 }
 
 /// Largest squared speed |v|²: a max per workgroup into `partials`, then over the partials (the
@@ -37,12 +30,25 @@ pub fn reduce_max_speed_sq<R: Real>(
     velocities: &[Vec4<R>],
     partials: &mut [R],
 ) -> R {
+    workgroup_max(grid, velocities, partials, |v| dot3(*v, *v))
+}
+
+/// The largest `value(item)` over the first N `items`: the max of each workgroup's block into
+/// `partials` (in parallel), then [`max_of`] the partials in block order, so that the result is
+/// the same on any number of threads (`value` is inlined into each block's loop).
+#[inline(always)]
+fn workgroup_max<T: Sync, R: Real>(
+    grid: &GridParams,
+    items: &[T],
+    partials: &mut [R],
+    value: impl Fn(&T) -> R + Sync,
+) -> R {
     let n = grid.n as usize;
     partials[..workgroups(n)]
         .par_iter_mut()
-        .zip(velocities[..n].par_chunks(WORKGROUP_SIZE))
+        .zip(items[..n].par_chunks(WORKGROUP_SIZE))
         .for_each(|(partial, block)| {
-            *partial = block.iter().fold(R::ZERO, |m, v| m.max(dot3(*v, *v)));
+            *partial = block.iter().fold(R::ZERO, |m, x| m.max(value(x)));
         });
     max_of(&partials[..workgroups(n)])
 }

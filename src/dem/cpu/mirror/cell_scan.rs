@@ -64,23 +64,7 @@ fn scan_level(input: &[u32], output: &mut [u32], levels: &mut [Vec<u32>]) -> u32
         .zip(totals.par_iter_mut())
         .with_min_len(BLOCKS_PER_TASK)
         .for_each(|((out, inp), total)| *total = scan_block(inp, out));
-    // Pass b: scan the block totals in place (the next level up).
-    let total = if totals.len() <= WORKGROUP_SIZE {
-        scan_in_place(totals)
-    } else {
-        scan_level_in_place(totals, deeper)
-    };
-    // Pass c: add each block's offset.
-    output
-        .par_chunks_mut(WORKGROUP_SIZE)
-        .zip(totals.par_iter())
-        .with_min_len(BLOCKS_PER_TASK)
-        .for_each(|(out, &offset)| {
-            for x in out {
-                *x += offset;
-            }
-        });
-    total
+    add_block_offsets(output, totals, deeper)
 }
 
 /// In-place variant for the block totals: scan blocks in place, recurse on their totals.
@@ -93,11 +77,20 @@ fn scan_level_in_place(values: &mut [u32], levels: &mut [Vec<u32>]) -> u32 {
         .zip(totals.par_iter_mut())
         .with_min_len(BLOCKS_PER_TASK)
         .for_each(|(block, total)| *total = scan_in_place(block));
+    add_block_offsets(values, totals, deeper)
+}
+
+/// Passes b and c of a level whose blocks are scanned (`values`, their totals in `totals`): scan
+/// the block totals in place (the next level up, with the scratch of the levels above in
+/// `deeper`), then add each block's offset to its values. Returns the level's total.
+fn add_block_offsets(values: &mut [u32], totals: &mut [u32], deeper: &mut [Vec<u32>]) -> u32 {
+    // Pass b: scan the block totals in place.
     let total = if totals.len() <= WORKGROUP_SIZE {
         scan_in_place(totals)
     } else {
         scan_level_in_place(totals, deeper)
     };
+    // Pass c: add each block's offset.
     values
         .par_chunks_mut(WORKGROUP_SIZE)
         .zip(totals.par_iter())

@@ -15,6 +15,7 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use super::brackets::{Mode, Replica};
+use super::folder::claim_out;
 use super::growth;
 use super::line::StoredLine;
 use super::report;
@@ -447,15 +448,8 @@ pub fn detect(options: &DetectOptions, notice: &dyn Fn(&str)) -> Result<DetectOu
     let markdown = markdown(&study);
     let mut files = Vec::new();
     if let Some(out) = &options.out {
-        let replace = if options.force {
-            crate::folder::Replace::Force
-        } else {
-            crate::folder::Replace::Refuse
-        };
-        let claim = crate::folder::claim(out, crate::folder::Kind::Detect, "--out", replace)?;
-        if let Some(note) = claim.note() {
-            notice(&note);
-        }
+        // Held (locked) until the files are written.
+        let _claim = claim_out(out, crate::folder::Kind::Detect, options.force, notice)?;
         let json = serde_json::to_string_pretty(&study).map_err(|e| io_error(out, e.into()))?;
         for (name, text) in [
             ("detect.json", json + "\n"),

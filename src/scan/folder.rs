@@ -215,3 +215,25 @@ pub fn plan_of_lines(lines: &[StoredLine]) -> ScanPlan {
     plan.seed = plan.seed.or_else(|| lines.iter().find_map(|v| v.scan_seed));
     plan
 }
+
+/// Claim `out` (`--out`) for `kind` through [`crate::folder::claim`], replacing what it holds
+/// only with `force` (`--force`), and pass the claim's note (the leftovers of interrupted writes
+/// it removed) to `notice`: the claim of `merge` and `detect`. The folder stays locked while the
+/// returned claim lives.
+pub fn claim_out(
+    out: &Path,
+    kind: crate::folder::Kind,
+    force: bool,
+    notice: &dyn Fn(&str),
+) -> Result<crate::folder::Claim, InputError> {
+    let replace = if force {
+        crate::folder::Replace::Force
+    } else {
+        crate::folder::Replace::Refuse
+    };
+    let claim = crate::folder::claim(out, kind, "--out", replace)?;
+    if let Some(note) = claim.note() {
+        notice(&note);
+    }
+    Ok(claim)
+}

@@ -151,15 +151,8 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
         )
         .into());
     }
-    let replace = if options.force {
-        crate::folder::Replace::Force
-    } else {
-        crate::folder::Replace::Refuse
-    };
-    let claim = crate::folder::claim(out, crate::folder::Kind::Merge, "--out", replace)?;
-    if let Some(note) = claim.note() {
-        notice(&note);
-    }
+    // Held (locked) until this function returns.
+    let _claim = folder::claim_out(out, crate::folder::Kind::Merge, options.force, notice)?;
     // The merged folder is a scan folder like the shards: the plan of the shards that store one.
     if let Some(shard) = shards.iter().find(|s| s.stored_plan) {
         folder::check_and_store(out, &shard.plan, &[], false)?;

@@ -231,21 +231,50 @@ fn point(phi: f64, lower: Option<f64>, upper: Option<f64>, status: Status) -> Po
     }
 }
 
-#[test]
-fn brackets_one_sided_bounds_and_inconsistent_points_are_drawn_as_what_they_are() {
-    let dir = tmp("marks");
-    let caption = Caption {
+/// The caption of an edmd scan of `replicas` per size and 400 cpp.
+fn caption(replicas: usize) -> Caption {
+    Caption {
         engine: "edmd".into(),
-        replicas: 10,
+        replicas,
         cpp: Some(400.0),
-    };
-    let svg = dir.join("critical.svg");
-    let points = [
-        point(0.05, Some(18.0), Some(21.0), Status::Bracketed),
+    }
+}
+
+/// One point of each kind of mark at e = 0.25 (cluster): a bracket at φ = 0.05 (its sizes
+/// shifted by `shift`), both one-sided bounds (φ = 0.1 a lower, 0.15 an upper) and an
+/// inconsistent pair (0.2).
+fn every_mark(shift: f64) -> [Point; 4] {
+    [
+        point(
+            0.05,
+            Some(18.0 + shift),
+            Some(21.0 + shift),
+            Status::Bracketed,
+        ),
         point(0.1, Some(14.0), None, Status::NotBracketed),
         point(0.15, None, Some(9.0), Status::NotBracketed),
         point(0.2, Some(12.0), Some(8.0), Status::Inconsistent),
-    ];
+    ]
+}
+
+/// Give `p` the fit's L½ (19.7, 95% interval 18.6–24.3) and both measured-ζ lengths (17.0
+/// modified, 16.7 standard), each shifted by `shift`.
+fn add_fit_marks(p: &mut Point, shift: f64) {
+    p.fit = Some(granhcs_gpu::scan::fit::Fit {
+        l_half: 19.7 + shift,
+        lower95: Some(18.6 + shift),
+        upper95: Some(24.3 + shift),
+        scale: 0.75,
+    });
+    p.measured_zeta = (Some(17.0 + shift), Some(16.7 + shift));
+}
+
+#[test]
+fn brackets_one_sided_bounds_and_inconsistent_points_are_drawn_as_what_they_are() {
+    let dir = tmp("marks");
+    let caption = caption(10);
+    let svg = dir.join("critical.svg");
+    let points = every_mark(0.0);
     plot(&svg, &points, &[Mode::Cluster], &caption).unwrap();
     let labels = texts(&svg);
     for want in [
@@ -278,19 +307,9 @@ fn brackets_one_sided_bounds_and_inconsistent_points_are_drawn_as_what_they_are(
 #[test]
 fn fit_and_measured_zeta_markers_are_in_the_legend() {
     let dir = tmp("fit-marks");
-    let caption = Caption {
-        engine: "edmd".into(),
-        replicas: 50,
-        cpp: Some(400.0),
-    };
+    let caption = caption(50);
     let mut p = point(0.1, Some(16.0), Some(16.6), Status::Bracketed);
-    p.fit = Some(granhcs_gpu::scan::fit::Fit {
-        l_half: 19.7,
-        lower95: Some(18.6),
-        upper95: Some(24.3),
-        scale: 0.75,
-    });
-    p.measured_zeta = (Some(17.0), Some(16.7));
+    add_fit_marks(&mut p, 0.0);
     let svg = dir.join("critical.svg");
     plot(&svg, &[p], &[Mode::Cluster], &caption).unwrap();
     let labels = texts(&svg);
@@ -372,36 +391,16 @@ fn every_figure_kind_passes_the_mechanical_checks() {
     use granhcs_gpu::theory::Sonine;
 
     let dir = tmp("audit");
-    let caption = Caption {
-        engine: "edmd".into(),
-        replicas: 50,
-        cpp: Some(400.0),
-    };
+    let caption = caption(50);
     let mut points = Vec::new();
     for (e, shift) in [(0.25, 0.0), (0.4, 2.0)] {
         for mode in [Mode::Vortex, Mode::Cluster] {
-            let mut marks = [
-                point(
-                    0.05,
-                    Some(18.0 + shift),
-                    Some(21.0 + shift),
-                    Status::Bracketed,
-                ),
-                point(0.1, Some(14.0), None, Status::NotBracketed),
-                point(0.15, None, Some(9.0), Status::NotBracketed),
-                point(0.2, Some(12.0), Some(8.0), Status::Inconsistent),
-            ];
+            let mut marks = every_mark(shift);
             for p in &mut marks {
                 p.bracket.e = e;
                 p.bracket.mode = mode;
             }
-            marks[0].fit = Some(granhcs_gpu::scan::fit::Fit {
-                l_half: 19.7 + shift,
-                lower95: Some(18.6 + shift),
-                upper95: Some(24.3 + shift),
-                scale: 0.75,
-            });
-            marks[0].measured_zeta = (Some(17.0 + shift), Some(16.7 + shift));
+            add_fit_marks(&mut marks[0], shift);
             points.extend(marks);
         }
     }

@@ -325,24 +325,34 @@ fn refused(args: &[&str], option: &str, words: &[&str]) {
     }
 }
 
+/// `run --from DUMP --cpp CPP FLAG VALUE` is refused for each (FLAG, VALUE, what the dump
+/// says), naming the flag, the dump's value and `--override-dump`.
+fn contradictions_refused(dump: &str, cpp: &str, cases: &[(&str, &str, &str)]) {
+    for &(flag, value, dumped) in cases {
+        refused(
+            &["--from", dump, "--cpp", cpp, flag, value],
+            flag,
+            &[dumped, "--override-dump"],
+        );
+    }
+}
+
 #[test]
 fn a_flag_that_contradicts_the_dump_is_refused_naming_it_and_the_override() {
     let dir = scratch("contradict");
     let dump = an_edmd_dump(&dir);
     let d = dump.to_str().unwrap();
-    for (flag, value, dumped) in [
-        ("--e", "0.9", "e = 0.5"),
-        ("--seed", "9", "seed = 4"),
-        ("--tc", "1e-3", "tc = off"),
-        ("--queue", "heap", "queue = calendar"),
-        ("--backend", "dem-cpu", "engine = edmd"),
-    ] {
-        refused(
-            &["--from", d, "--cpp", "40", flag, value],
-            flag,
-            &[dumped, "--override-dump"],
-        );
-    }
+    contradictions_refused(
+        d,
+        "40",
+        &[
+            ("--e", "0.9", "e = 0.5"),
+            ("--seed", "9", "seed = 4"),
+            ("--tc", "1e-3", "tc = off"),
+            ("--queue", "heap", "queue = calendar"),
+            ("--backend", "dem-cpu", "engine = edmd"),
+        ],
+    );
     // The same value as the dump's is no contradiction.
     run_ok(&["--from", d, "--cpp", "40", "--e", "0.5", "--no-spectra"]);
     // The count goes on from the dump's cpp 20, so --cpp must be beyond it.
@@ -370,17 +380,15 @@ fn a_flag_that_contradicts_the_dump_is_refused_naming_it_and_the_override() {
     ]);
     let dem_dump = last_dump(&dem);
     let dd = dem_dump.to_str().unwrap();
-    for (flag, value, dumped) in [
-        ("--softness", "0.05", "softness = 0.1"),
-        ("--steps-per-contact", "20", "steps_per_contact = 10"),
-        ("--precision", "f32", "precision = f64"),
-    ] {
-        refused(
-            &["--from", dd, "--cpp", "4", flag, value],
-            flag,
-            &[dumped, "--override-dump"],
-        );
-    }
+    contradictions_refused(
+        dd,
+        "4",
+        &[
+            ("--softness", "0.05", "softness = 0.1"),
+            ("--steps-per-contact", "20", "steps_per_contact = 10"),
+            ("--precision", "f32", "precision = f64"),
+        ],
+    );
 }
 
 #[test]

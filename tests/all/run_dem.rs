@@ -28,7 +28,7 @@ impl Drop for Scratch {
     }
 }
 
-use crate::common::bin;
+use crate::common::{bin, read_json};
 
 fn run(args: &[&str]) -> Output {
     let out = bin().arg("run").args(args).output().unwrap();
@@ -39,10 +39,6 @@ fn run(args: &[&str]) -> Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
-}
-
-fn read_json(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// A short, soft, coarse dem scene: 250 spheres, 4 cpp at ε = 0.05, S = 20 (400 steps per cpp).
@@ -62,6 +58,12 @@ const SMALL: &[&str] = &[
     "--steps-per-contact",
     "20",
 ];
+
+/// `run --backend BACKEND EXTRA --out OUT` of the [`SMALL`] scene.
+fn run_small(backend: &str, extra: &[&str], out: &Path) -> Output {
+    let out = out.to_str().unwrap();
+    run(&[&["--backend", backend], extra, &["--out", out], SMALL].concat())
+}
 
 const DEM_KEYS: &[&str] = &[
     "steps",
@@ -106,8 +108,7 @@ fn check_contract(dir: &Path, engine: &str, precision: &str) -> Value {
 #[test]
 fn run_dem_cpu_writes_the_whole_contract() {
     let dir = Scratch::new("t1");
-    let out = dir.path().to_str().unwrap();
-    run(&[&["--backend", "dem-cpu", "--out", out], SMALL].concat());
+    run_small("dem-cpu", &[], dir.path());
     check_contract(dir.path(), "dem-cpu", "f64");
 }
 
@@ -115,18 +116,7 @@ fn run_dem_cpu_writes_the_whole_contract() {
 fn run_dem_cpu_replicas_write_folders_and_lines_equal_to_single_runs() {
     let dir = Scratch::new("t2");
     let batch = dir.path().join("batch");
-    run(&[
-        &[
-            "--backend",
-            "dem-cpu",
-            "--replicas",
-            "2",
-            "--out",
-            batch.to_str().unwrap(),
-        ],
-        SMALL,
-    ]
-    .concat());
+    run_small("dem-cpu", &["--replicas", "2"], &batch);
     let lines: Vec<Value> = std::fs::read_to_string(batch.join("replicas.jsonl"))
         .unwrap()
         .lines()
@@ -142,18 +132,7 @@ fn run_dem_cpu_replicas_write_folders_and_lines_equal_to_single_runs() {
         assert_eq!(line["seed"], 1 + r as u64);
         let single = dir.path().join(format!("single-{r}"));
         let seed = (1 + r).to_string();
-        run(&[
-            &[
-                "--backend",
-                "dem-cpu",
-                "--seed",
-                &seed,
-                "--out",
-                single.to_str().unwrap(),
-            ],
-            SMALL,
-        ]
-        .concat());
+        run_small("dem-cpu", &["--seed", &seed], &single);
         let a = check_contract(&batch.join(format!("replica-{r:03}")), "dem-cpu", "f64");
         let b = read_json(&single.join("result.json"));
         for k in [
@@ -292,25 +271,10 @@ mod gpu {
         };
         let dir = Scratch::new("t4");
         let single = dir.path().join("single");
-        run(&[
-            &["--backend", "dem-gpu", "--out", single.to_str().unwrap()],
-            SMALL,
-        ]
-        .concat());
+        run_small("dem-gpu", &[], &single);
         let a = check_contract(&single, "dem-gpu", "f32");
         let batch = dir.path().join("batch");
-        run(&[
-            &[
-                "--backend",
-                "dem-gpu",
-                "--replicas",
-                "2",
-                "--out",
-                batch.to_str().unwrap(),
-            ],
-            SMALL,
-        ]
-        .concat());
+        run_small("dem-gpu", &["--replicas", "2"], &batch);
         let lines = std::fs::read_to_string(batch.join("replicas.jsonl")).unwrap();
         assert_eq!(lines.lines().count(), 2);
         let b = check_contract(&batch.join("replica-000"), "dem-gpu", "f32");

@@ -567,19 +567,37 @@ fn drive(
     }
 }
 
+/// Replicas per size of the bisection tests' oracle.
+const ORACLE_R: usize = 10;
+
+/// The paper's way for the oracle: every whole diameter from 8 to 24, [`ORACLE_R`] replicas each,
+/// as (L/d, replica).
+fn oracle_grid() -> Vec<(f64, usize)> {
+    (8..=24)
+        .flat_map(|l| (0..ORACLE_R).map(move |r| (f64::from(l), r)))
+        .collect()
+}
+
+/// The brackets of both modes (status, lower, upper) that the report computes from the oracle's
+/// replicas at `runs`, (L/d, replica) pairs each planned for [`ORACLE_R`].
+fn oracle_brackets(runs: &[(f64, usize)]) -> [(Status, Option<f64>, Option<f64>); 2] {
+    let recs: Vec<Replica> = runs
+        .iter()
+        .map(|&(l, r)| oracle_record(l, r, ORACLE_R))
+        .collect();
+    let refs: Vec<&Replica> = recs.iter().collect();
+    Mode::BOTH.map(|m| {
+        let b = bracket(0.25, 0.1, m, &refs);
+        (b.status, b.lower, b.upper)
+    })
+}
+
 #[test]
 fn bisection_finds_the_full_grid_bracket_resumes_and_saves_runs() {
     use granhcs_gpu::scan::bisect::{Settings, Tolerance};
-    const R: usize = 10;
-    // The paper's way: every whole diameter from 8 to 24, R replicas each.
-    let grid: Vec<Replica> = (8..=24)
-        .flat_map(|l| (0..R).map(move |r| oracle_record(l as f64, r, R)))
-        .collect();
-    let refs: Vec<&Replica> = grid.iter().collect();
-    let want: Vec<_> = Mode::BOTH
-        .map(|m| bracket(0.25, 0.1, m, &refs))
-        .map(|b| (b.status, b.lower, b.upper))
-        .to_vec();
+    const R: usize = ORACLE_R;
+    let grid = oracle_grid();
+    let want = oracle_brackets(&grid);
     assert!(want.iter().all(|w| w.0 == Status::Bracketed), "{want:?}");
     for (early_stop, chunk) in [(false, 1), (true, 1), (true, 3)] {
         let s = Settings {
@@ -595,12 +613,7 @@ fn bisection_finds_the_full_grid_bracket_resumes_and_saves_runs() {
         let mut order = Vec::new();
         let sizes = drive(&s, &mut done, &mut order);
         // The brackets the report computes from the bisection's replicas equal the grid's.
-        let recs: Vec<Replica> = order.iter().map(|&(l, r)| oracle_record(l, r, R)).collect();
-        let refs: Vec<&Replica> = recs.iter().collect();
-        let got: Vec<_> = Mode::BOTH
-            .map(|m| bracket(0.25, 0.1, m, &refs))
-            .map(|b| (b.status, b.lower, b.upper))
-            .to_vec();
+        let got = oracle_brackets(&order);
         assert_eq!(
             got, want,
             "early stop {early_stop}, chunk {chunk}: sizes {sizes:?}"
@@ -664,12 +677,8 @@ fn bisection_finds_the_full_grid_bracket_resumes_and_saves_runs() {
 #[test]
 fn bisection_steered_by_one_mode_finds_its_bracket_with_fewer_runs() {
     use granhcs_gpu::scan::bisect::{Settings, Tolerance};
-    const R: usize = 10;
-    let grid: Vec<Replica> = (8..=24)
-        .flat_map(|l| (0..R).map(move |r| oracle_record(l as f64, r, R)))
-        .collect();
-    let refs: Vec<&Replica> = grid.iter().collect();
-    let want = Mode::BOTH.map(|m| bracket(0.25, 0.1, m, &refs));
+    const R: usize = ORACLE_R;
+    let want = oracle_brackets(&oracle_grid());
     let both = Settings {
         replicas: R,
         tolerance: Tolerance::Absolute(1.0),
@@ -684,14 +693,8 @@ fn bisection_steered_by_one_mode_finds_its_bracket_with_fewer_runs() {
     for (k, steering) in [(0, [true, false]), (1, [false, true])] {
         let mut order = Vec::new();
         let sizes = drive(&Settings { steering, ..both }, &mut Done::new(), &mut order);
-        let recs: Vec<Replica> = order.iter().map(|&(l, r)| oracle_record(l, r, R)).collect();
-        let refs: Vec<&Replica> = recs.iter().collect();
-        let got = Mode::BOTH.map(|m| bracket(0.25, 0.1, m, &refs));
-        assert_eq!(
-            (got[k].status, got[k].lower, got[k].upper),
-            (want[k].status, want[k].lower, want[k].upper),
-            "steered by {steering:?}: sizes {sizes:?}"
-        );
+        let got = oracle_brackets(&order);
+        assert_eq!(got[k], want[k], "steered by {steering:?}: sizes {sizes:?}");
         assert!(
             order.len() < all_runs.len(),
             "steered by {steering:?}: {} runs, both modes: {}",
@@ -699,9 +702,8 @@ fn bisection_steered_by_one_mode_finds_its_bracket_with_fewer_runs() {
             all_runs.len()
         );
         // The other mode: whatever it has is a true (if wider) bracket of the grid's.
-        let o = &got[1 - k];
-        if let (Some(lo), Some(up)) = (o.lower, o.upper) {
-            assert!(lo <= want[1 - k].lower.unwrap() && up >= want[1 - k].upper.unwrap());
+        if let (_, Some(lo), Some(up)) = got[1 - k] {
+            assert!(lo <= want[1 - k].1.unwrap() && up >= want[1 - k].2.unwrap());
         }
     }
 }

@@ -86,6 +86,19 @@ fn cosine_occupancy(planes: usize, wavenumber: usize) -> Vec<usize> {
         .collect()
 }
 
+/// `values[s]` (the spectrum `what` of shell s + 1) is below `bound` at every `s` of `shells`:
+/// shells the state leaves dark.
+fn assert_dark(values: &[f64], shells: impl IntoIterator<Item = usize>, bound: f64, what: &str) {
+    for s in shells {
+        assert!(
+            values[s] < bound,
+            "{what}({}) = {} should vanish (below {bound})",
+            s + 1,
+            values[s]
+        );
+    }
+}
+
 fn assert_close(got: f64, want: f64, rtol: f64, what: &str) {
     assert!(
         (got - want).abs() <= rtol * want.abs(),
@@ -103,14 +116,7 @@ fn a_density_wave_of_period_l_lights_up_r1_with_its_exact_amplitude() {
     let r1 = 2.0 * PREF2 * (n / 2.0).powi(2);
     for (spec, tol, dark) in all_methods(&state, 4) {
         assert_close(spec.r[0], r1, tol, "R(1)");
-        for s in 1..4 {
-            assert!(
-                spec.r[s] < dark * r1,
-                "R({}) = {} should vanish (tol {tol})",
-                s + 1,
-                spec.r[s]
-            );
-        }
+        assert_dark(&spec.r, 1..4, dark * r1, "R");
     }
 }
 
@@ -122,14 +128,7 @@ fn a_density_wave_of_period_half_l_lights_up_r2_with_its_exact_amplitude() {
     let r2 = 2.0 * PREF2 * (n / 2.0).powi(2);
     for (spec, tol, dark) in all_methods(&state, 4) {
         assert_close(spec.r[1], r2, tol, "R(2)");
-        for s in [0, 2, 3] {
-            assert!(
-                spec.r[s] < dark * r2,
-                "R({}) = {} should vanish",
-                s + 1,
-                spec.r[s]
-            );
-        }
+        assert_dark(&spec.r, [0, 2, 3], dark * r2, "R");
     }
 }
 
@@ -170,17 +169,9 @@ fn a_shear_flow_lights_up_p1_and_its_transverse_part_with_the_exact_amplitude() 
     for (spec, tol, dark) in all_methods(&state, 4) {
         assert_close(spec.p[0], p1, tol, "P(1)");
         assert_close(spec.p_transverse[0], p1, tol, "P⊥(1)");
-        for s in 1..4 {
-            assert!(spec.p[s] < dark * p1, "P({}) = {}", s + 1, spec.p[s]);
-        }
-        for s in 0..4 {
-            assert!(
-                spec.r[s] < dark * p1,
-                "R({}) = {} on a lattice",
-                s + 1,
-                spec.r[s]
-            );
-        }
+        assert_dark(&spec.p, 1..4, dark * p1, "P");
+        // A lattice: no density mode in shells 1–4.
+        assert_dark(&spec.r, 0..4, dark * p1, "R");
     }
 }
 
@@ -193,11 +184,7 @@ fn a_longitudinal_wave_lights_up_p1_but_not_its_transverse_part() {
     let p1 = 2.0 * (u0 * n / (4.0 * PI)).powi(2);
     for (spec, tol, dark) in all_methods(&state, 4) {
         assert_close(spec.p[0], p1, tol, "P(1)");
-        assert!(
-            spec.p_transverse[0] < dark * p1,
-            "P⊥(1) = {}",
-            spec.p_transverse[0]
-        );
+        assert_dark(&spec.p_transverse, [0], dark * p1, "P⊥");
     }
 }
 
@@ -389,7 +376,7 @@ fn the_vectorised_direct_sums_match_the_naive_control_within_their_round_off() {
         (300, 200.0, 3),
     ];
     for (k, &(n, l, shells)) in cases.iter().enumerate() {
-        let mut state = random_gas(n, l, 100 + k as u64);
+        let mut state = ideal_gas(n, l, 100 + k as u64);
         let mut rng = rand::rngs::StdRng::seed_from_u64(k as u64);
         for pass in ["wrapped", "unwrapped"] {
             let what = format!("N = {n}, L = {l}, S = {shells}, {pass}");
@@ -409,7 +396,7 @@ fn the_vectorised_direct_sums_match_the_naive_control_within_their_round_off() {
 
 #[test]
 fn the_first_shell_spectra_are_the_direct_sums_to_round_off_and_refuse_bad_states() {
-    let state = random_gas(3000, 30.0, 9);
+    let state = ideal_gas(3000, 30.0, 9);
     let fast = spectra::first_shell_spectra(&state).unwrap();
     let exact = spectra::spectra(&state, 1, Method::Direct).unwrap();
     // R(1) = 2 Σ|ρ̂|² over 3 modes: a relative error of the amplitudes of δ moves it by ≲ 2δ;
@@ -427,7 +414,7 @@ fn the_first_shell_spectra_are_the_direct_sums_to_round_off_and_refuse_bad_state
 fn a_non_finite_particle_is_named_by_every_method() {
     // The direct sums check the particles only where their amplitudes came out non-finite
     // (src/spectra/mod.rs, `checked_after`): every kind of bad value must still be named.
-    let state = random_gas(300, 12.0, 5);
+    let state = ideal_gas(300, 12.0, 5);
     let bad_values = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
     for (k, &v) in bad_values.iter().enumerate() {
         for position in [true, false] {
@@ -586,19 +573,6 @@ fn the_method_rule_switches_to_the_mesh_near_1_4e5_particles_at_eight_shells_nev
 
 // --- Where the kinetic energy is (issue 17, item 1): src/spectra/mode_energy.rs ---
 
-/// N uniformly random positions in a box of side `l` with Maxwellian velocities at T = 1.
-fn random_gas(n: usize, l: f64, seed: u64) -> ParticleState {
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let positions = (0..n)
-        .map(|_| DVec3::new(rng.random(), rng.random(), rng.random()) * l)
-        .collect();
-    ParticleState {
-        box_length: l,
-        positions,
-        velocities: maxwellian_velocities(n, 1.0, &mut rng),
-    }
-}
-
 /// The mode energies written out as their definition reads, independently of the phase tables
 /// and the half-space doubling: for every n with |n|² = 1, 2, 3 (both members of each pair),
 /// p̃ = Σ_j u_j (cos k·x_j + i sin k·x_j), E⊥ = |p̃ − (p̃·k̂)k̂|²/(2N), E∥ = |p̃·k̂|²/(2N).
@@ -636,7 +610,7 @@ fn mode_energy_matches_a_direct_sum_over_particles() {
     use granhcs_gpu::spectra::mode_energy::mode_energy;
     // A gas with a planted shear wave u_y = 0.5 cos(2πx/L) on |n|² = 1, so the transverse part
     // is far above the thermal level and both paths must agree on a large and a small number.
-    let mut s = random_gas(700, 11.0, 5);
+    let mut s = ideal_gas(700, 11.0, 5);
     for (x, u) in s.positions.iter().zip(s.velocities.iter_mut()) {
         u.y += 0.5 * (2.0 * PI * x.x / 11.0).cos();
     }
@@ -678,7 +652,7 @@ fn mode_energy_of_an_equilibrium_gas_is_equipartition() {
     let mut sum_l = [0.0; 3];
     let mut sum_ratio = 0.0;
     for seed in 0..k as u64 {
-        let m = mode_energy(&random_gas(n, 20.0, 1000 + seed)).unwrap();
+        let m = mode_energy(&ideal_gas(n, 20.0, 1000 + seed)).unwrap();
         let (t, l) = (m.transverse_equipartition(), m.longitudinal_equipartition());
         for q in 0..3 {
             sum_t[q] += t[q] / k as f64;
@@ -711,13 +685,13 @@ fn mode_energy_from_the_spectra_observers_amplitudes_is_mode_energy_bit_for_bit(
     // The spectra observer hands its 4-shell direct sum to the mode energies (issue 25 item 2);
     // the direct sum gives each mode the same bits whatever the shells, so nothing may move.
     for (n, seed) in [(100, 1), (2049, 2)] {
-        let s = random_gas(n, 15.0, seed);
+        let s = ideal_gas(n, 15.0, seed);
         let four = direct::amplitudes(&s, 4);
         assert_eq!(mode_energy_from_amplitudes(&s, &four), mode_energy(&s));
         assert!(mode_energy(&s).is_some());
     }
     // Amplitudes that cannot serve are refused, not misread: one shell lacks |n|² = 2, 3.
-    let s = random_gas(500, 15.0, 3);
+    let s = ideal_gas(500, 15.0, 3);
     assert_eq!(
         mode_energy_from_amplitudes(&s, &direct::amplitudes(&s, 1)),
         None

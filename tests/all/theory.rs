@@ -197,39 +197,22 @@ const REFERENCE: [(f64, f64, Sonine, [f64; 11]); 8] = [
 fn values_agree_with_the_independent_mpmath_transcription() {
     for (e, phi, s, want) in REFERENCE {
         let c = evaluate(e, phi, s);
+        // Each value beside its name, in the order of REFERENCE's columns.
         let got = [
-            c.chi,
-            c.a2,
-            c.zeta0,
-            c.transport.eta,
-            c.transport.kappa,
-            c.transport.mu,
-            c.cp,
-            c.g,
-            c.l_vortex.unwrap(),
-            c.l_cluster.unwrap(),
-            c.haff_rate(),
+            ("chi", c.chi),
+            ("a2", c.a2),
+            ("zeta0", c.zeta0),
+            ("eta", c.transport.eta),
+            ("kappa", c.transport.kappa),
+            ("mu", c.transport.mu),
+            ("cp", c.cp),
+            ("g", c.g),
+            ("l_vortex", c.l_vortex.unwrap()),
+            ("l_cluster", c.l_cluster.unwrap()),
+            ("haff", c.haff_rate()),
         ];
-        let names = [
-            "chi",
-            "a2",
-            "zeta0",
-            "eta",
-            "kappa",
-            "mu",
-            "cp",
-            "g",
-            "l_vortex",
-            "l_cluster",
-            "haff",
-        ];
-        for i in 0..11 {
-            assert_rel(
-                got[i],
-                want[i],
-                1e-12,
-                &format!("{} at e={e} phi={phi} {s}", names[i]),
-            );
+        for ((name, got), want) in got.into_iter().zip(want) {
+            assert_rel(got, want, 1e-12, &format!("{name} at e={e} phi={phi} {s}"));
         }
     }
 }

@@ -22,6 +22,23 @@ fn centre(j: usize, l: f64) -> [f64; 3] {
     a.map(|a| l * ((0.5 + a * (j + 1) as f64) % 1.0))
 }
 
+/// Mean and rms over `trials` of 1 − e_r², the fraction of the normal motion's kinetic energy
+/// lost (or gained) in a collision, with e_r = `restitution(j)` of trial j; `None` if a trial
+/// gives none (its collision did not end).
+fn energy_error_stats(
+    trials: usize,
+    mut restitution: impl FnMut(usize) -> Option<f64>,
+) -> Option<(f64, f64)> {
+    let (mut mean, mut sq) = (0.0, 0.0);
+    for j in 0..trials {
+        let e = restitution(j)?;
+        let err = 1.0 - e * e;
+        mean += err / trials as f64;
+        sq += err * err / trials as f64;
+    }
+    Some((mean, sq.sqrt()))
+}
+
 /// Energy error per contact of an elastic (γ = 0) head-on collision at relative speed 1 in
 /// precision `R`, for contact time `t_c`, S steps per contact, the pair centred at quasi-random
 /// points of a box of side `l` (`l` = 0: at the origin): mean and rms over `trials` phases and
@@ -30,8 +47,7 @@ fn centre(j: usize, l: f64) -> [f64; 3] {
 fn elastic_energy_error<R: Real>(t_c: f64, s: f64, l: f64, trials: usize) -> Option<(f64, f64)> {
     let law = SpringDashpot::nominal(1.0, t_c);
     let dt = t_c / s;
-    let (mut mean, mut sq) = (0.0, 0.0);
-    for j in 0..trials {
+    energy_error_stats(trials, |j| {
         let phase = (j as f64 + 0.5) / trials as f64;
         let o = two_body_collision::<R>(
             law.k,
@@ -43,11 +59,8 @@ fn elastic_energy_error<R: Real>(t_c: f64, s: f64, l: f64, trials: usize) -> Opt
             centre(j, l),
             100 * s as usize,
         )?;
-        let err = 1.0 - o.restitution * o.restitution;
-        mean += err / trials as f64;
-        sq += err * err / trials as f64;
-    }
-    Some((mean, sq.sqrt()))
+        Some(o.restitution)
+    })
 }
 
 #[test]
@@ -154,8 +167,7 @@ fn energy_error_by_positions<R: Real>(
     let direction = [0.3, 0.5, 0.8];
     let norm = direction.iter().map(|c: &f64| c * c).sum::<f64>().sqrt();
     let unit = direction.map(|c| c / norm);
-    let (mut mean, mut sq) = (0.0, 0.0);
-    for j in 0..trials {
+    energy_error_stats(trials, |j| {
         let phase = (j as f64 + 0.5) / trials as f64;
         let c = centre(j, l);
         let separation = DIAMETER + dt * (1.0 + phase);
@@ -219,11 +231,8 @@ fn energy_error_by_positions<R: Real>(
                 break;
             }
         }
-        let err = 1.0 - restitution? * restitution?;
-        mean += err / trials as f64;
-        sq += err * err / trials as f64;
-    }
-    Some((mean, sq.sqrt()))
+        restitution
+    })
 }
 
 #[test]
@@ -273,26 +282,14 @@ impl UlpOf for f32 {
 }
 
 /// edmd and dem-cpu (f64) from the same melted state: (Haff rate per cpp, ν/√T) of each, and
-/// dem-cpu's largest overlap and contacts per particle at the end.
-fn dem_against_edmd(
-    e: f64,
-    phi: f64,
-    n: usize,
-    cpp: f64,
-    softness: f64,
-    s: f64,
-    seed: u64,
-) -> ((f64, f64), (f64, f64)) {
-    dem_against_edmd_rescaled(e, phi, n, cpp, softness, s, seed, None)
-}
-
-/// [`dem_against_edmd`] with the dem engine rescaling every `rescale_every` steps (`Some(1)`: at
-/// every check, as the engines did before issue 19 item 5; `None`: the engine's own interval).
+/// dem-cpu's largest overlap and contacts per particle at the end; the dem engine rescales every
+/// `rescale_every` steps (`Some(1)`: at every check, as the engines did before issue 19 item 5;
+/// `None`: the engine's own interval).
 #[expect(
     clippy::too_many_arguments,
     reason = "the scene, the dem settings and the override"
 )]
-fn dem_against_edmd_rescaled(
+fn dem_against_edmd(
     e: f64,
     phi: f64,
     n: usize,
@@ -357,7 +354,7 @@ fn measure_dense_gas_against_edmd() {
     for softness in [0.03, 0.01, 0.003] {
         for seed in 1..=3 {
             let clock = std::time::Instant::now();
-            let (ed, dm) = dem_against_edmd(0.8, 0.45, 500, 3.0, softness, 50.0, seed);
+            let (ed, dm) = dem_against_edmd(0.8, 0.45, 500, 3.0, softness, 50.0, seed, None);
             println!(
                 "phi 0.45, e 0.8, N 500, eps {softness}, seed {seed}: haff edmd {:.4} dem {:.4} ({:+.2}%), nu/sqrtT edmd {:.4} dem {:.4} ({:+.2}%) [{:.1} s]",
                 ed.0,
@@ -671,7 +668,7 @@ fn a_dense_gas_at_phi_045_runs_on_dem_cpu_and_agrees_with_edmd() {
     // −0.2 … −0.3% (ε = 0.03: ν −0.7 … −1.1%; ε = 0.003: within ±0.05%). Bounds 3% and 1.5%: about
     // 2.5× and 4.5× the largest measured paired difference at ε = 0.01 (paired runs decorrelate within
     // a few cpp, so the scatter of a 3-cpp rate is about ±1%).
-    let (ed, dm) = dem_against_edmd(0.8, 0.45, 500, 3.0, 0.01, 50.0, 1);
+    let (ed, dm) = dem_against_edmd(0.8, 0.45, 500, 3.0, 0.01, 50.0, 1, None);
     assert!((dm.0 / ed.0 - 1.0).abs() < 0.03, "Haff {ed:?} {dm:?}");
     assert!((dm.1 / ed.1 - 1.0).abs() < 0.015, "nu {ed:?} {dm:?}");
 }
@@ -1122,7 +1119,7 @@ fn measure_e_099_against_edmd() {
             let mut ratios = Vec::new();
             for seed in 1..=6 {
                 let ((edmd, _), (dem, _)) =
-                    dem_against_edmd_rescaled(0.99, 0.05, n, 10.0, 0.01, 30.0, seed, every);
+                    dem_against_edmd(0.99, 0.05, n, 10.0, 0.01, 30.0, seed, every);
                 println!("N = {n}, rescale every {every:?}, seed {seed}: Haff per cpp edmd {edmd:.5}, dem {dem:.5}, dem/edmd - 1 = {:+.3}", dem / edmd - 1.0);
                 ratios.push(dem / edmd - 1.0);
             }
@@ -1230,7 +1227,8 @@ fn dem_cools_as_edmd_does_at_e_099() {
     // (a 10-cpp rate carries the noise of 1500 collisions' dissipation on each engine).
     let ratios: Vec<f64> = (1..=6)
         .map(|seed| {
-            let ((edmd, _), (dem, _)) = dem_against_edmd(0.99, 0.05, 300, 10.0, 0.01, 30.0, seed);
+            let ((edmd, _), (dem, _)) =
+                dem_against_edmd(0.99, 0.05, 300, 10.0, 0.01, 30.0, seed, None);
             dem / edmd - 1.0
         })
         .collect();
@@ -1248,7 +1246,7 @@ fn measure_small_n_against_edmd() {
                 let mut ratios = Vec::new();
                 for seed in 1..=8 {
                     let ((edmd, _), (dem, _)) =
-                        dem_against_edmd_rescaled(e, 0.05, n, 20.0, 0.01, 30.0, seed, every);
+                        dem_against_edmd(e, 0.05, n, 20.0, 0.01, 30.0, seed, every);
                     ratios.push(dem / edmd);
                 }
                 let m = ratios.iter().sum::<f64>() / ratios.len() as f64;
@@ -1279,7 +1277,8 @@ fn measure_softness_against_edmd() {
     ] {
         let mut ratios = Vec::new();
         for seed in 1..=3 {
-            let ((edmd, _), (dem, _)) = dem_against_edmd(0.8, phi, 1000, 10.0, eps, 30.0, seed);
+            let ((edmd, _), (dem, _)) =
+                dem_against_edmd(0.8, phi, 1000, 10.0, eps, 30.0, seed, None);
             ratios.push(dem / edmd - 1.0);
         }
         let m = ratios.iter().sum::<f64>() / 3.0;

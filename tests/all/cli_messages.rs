@@ -561,19 +561,7 @@ fn every_commands_stdout_is_its_results_alone_and_parses_as_its_format() {
             "--l-over-d",
             "20",
         ][..],
-        &[
-            "bench",
-            "--engines",
-            "edmd",
-            "--n",
-            "300",
-            "--cpp",
-            "2",
-            "--repeats",
-            "1",
-            "--format",
-            "json",
-        ][..],
+        &crate::common::quick_bench("edmd", "2")[..],
     ] {
         let text = stdout(args);
         assert!(

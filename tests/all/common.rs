@@ -211,3 +211,21 @@ pub(crate) const REPLICA_LINE_KEYS: &[&str] = &[
     "vortex",
     "cluster",
 ];
+
+/// The smallest `bench` the tests run, as its arguments: `engines` at N = 300, `cpp` per window,
+/// one window each, JSON on stdout.
+pub(crate) fn quick_bench<'a>(engines: &'a str, cpp: &'a str) -> [&'a str; 11] {
+    [
+        "bench",
+        "--engines",
+        engines,
+        "--n",
+        "300",
+        "--cpp",
+        cpp,
+        "--repeats",
+        "1",
+        "--format",
+        "json",
+    ]
+}

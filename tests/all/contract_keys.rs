@@ -173,19 +173,7 @@ fn every_key_a_command_writes_is_named_in_the_output_contract() {
     };
     add(
         "bench --format json",
-        json(&run(&[
-            "bench",
-            "--engines",
-            "edmd,dem-cpu",
-            "--n",
-            "300",
-            "--cpp",
-            "2",
-            "--repeats",
-            "1",
-            "--format",
-            "json",
-        ])),
+        json(&run(&crate::common::quick_bench("edmd,dem-cpu", "2"))),
     );
     for extra in [
         &[][..],

@@ -312,22 +312,7 @@ fn scan_lines_are_key_for_key_and_value_for_value_those_of_688dfd3() {
 
 #[test]
 fn bench_json_has_the_keys_and_systems_of_688dfd3() {
-    let text = bin(
-        &[
-            "bench",
-            "--engines",
-            "edmd,dem-cpu",
-            "--n",
-            "300",
-            "--cpp",
-            "0.5",
-            "--repeats",
-            "1",
-            "--format",
-            "json",
-        ],
-        None,
-    );
+    let text = bin(&crate::common::quick_bench("edmd,dem-cpu", "0.5"), None);
     let new: Vec<Value> = serde_json::from_str(&text).unwrap();
     let old: Vec<Value> = serde_json::from_str(&read(&golden("bench.json"))).unwrap();
     assert_eq!(new.len(), 2);

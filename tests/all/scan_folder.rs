@@ -245,7 +245,9 @@ fn a_second_scan_on_a_folder_in_use_is_refused_and_a_dead_owner_is_taken_over() 
         .spawn()
         .unwrap();
     let file = dir.join("replicas.jsonl");
-    while !file.exists() {
+    // Both of the owner's files: it creates replicas.jsonl before it stores scan.json, and on a
+    // loaded machine the kill below came between the two (scan.json missing at its removal).
+    while !file.exists() || !dir.join("scan.json").exists() {
         assert!(owner.try_wait().unwrap().is_none(), "the owner ended early");
         std::thread::sleep(std::time::Duration::from_millis(5));
     }

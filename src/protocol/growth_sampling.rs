@@ -19,10 +19,17 @@
 //! fields and returns them as `growth_dense` ({"vortex", "cluster", "samples", "every_cpp"});
 //! the scan keeps a fit only for a mode the detector found unstable. Every computed sample goes
 //! out too, as `growth_series` (the scan's pooled estimator fits them across replicas).
+//!
+//! The amplitudes (issue 26 item 3, [`Amplitudes`]): at the same computed samples, up to
+//! [`AMPLITUDES_UNTIL_CPP`], the complex ρ, ε, j∥ and j⊥ of shell 1's three half-space wave
+//! vectors ([`crate::finite_k::fields`]), as `growth_amplitudes`: what the scan's regression
+//! estimator ([`crate::scan::growth_regression`]) pairs at lags τ. A separate addition: it takes
+//! no part in the sampling rule, and `growth_dense` and `growth_series` are what they were.
 
 use serde_json::{json, Value};
 
 use super::{Observer, RunRecord, Sample};
+use crate::finite_k::fields::{fields, ModeSet};
 use crate::growth_fit::{first_saturation, fit, GrowthFit};
 use crate::spectra::first_shell_spectra;
 use crate::state::ParticleState;
@@ -35,6 +42,60 @@ pub const QUIET_EVERY: f64 = 5.0;
 
 /// Rise of ln X(1) above its floor that makes a field active.
 pub const WAKE_RISE: f64 = 0.5;
+
+/// The last cpp at which [`Amplitudes`] are recorded: the linear stretch the regression
+/// estimator uses ends by the first saturation, 10–40 cpp at the sizes of interest, and a stable
+/// box's decay is measured well inside 100 cpp; beyond it the amplitudes would only lengthen the
+/// line (36 numbers per sample).
+pub const AMPLITUDES_UNTIL_CPP: f64 = 100.0;
+
+/// The complex amplitudes of shell 1's three half-space wave vectors (0,0,1), (0,1,0), (1,0,0)
+/// at each computed sample up to [`AMPLITUDES_UNTIL_CPP`]: ρ(k), ε(k), j∥(k) and j⊥(k) (x, y, z)
+/// of [`crate::finite_k::fields`] (velocities in units of the state's thermal speed), each
+/// sample's numbers as (re, im) per wave vector, in f32.
+#[derive(Debug, Default)]
+struct Amplitudes {
+    cpp: Vec<f64>,
+    rho: Vec<Vec<f32>>,
+    energy: Vec<Vec<f32>>,
+    j_long: Vec<Vec<f32>>,
+    j_perp: Vec<Vec<f32>>,
+}
+
+impl Amplitudes {
+    /// Record the sample of `state` at `cpp` (nothing past [`AMPLITUDES_UNTIL_CPP`]).
+    fn push(&mut self, cpp: f64, state: &ParticleState) -> Result<(), String> {
+        if cpp > AMPLITUDES_UNTIL_CPP + 1e-9 {
+            return Ok(());
+        }
+        let set = ModeSet::up_to(1)?;
+        let f = fields(state, &set)?;
+        let pairs = |z: &mut dyn Iterator<Item = rustfft::num_complex::Complex64>| {
+            z.flat_map(|z| [z.re as f32, z.im as f32])
+                .collect::<Vec<f32>>()
+        };
+        self.cpp.push(cpp);
+        self.rho.push(pairs(&mut f.iter().map(|m| m.rho)));
+        self.energy.push(pairs(&mut f.iter().map(|m| m.energy)));
+        self.j_long.push(pairs(&mut f.iter().map(|m| m.j_long)));
+        self.j_perp
+            .push(pairs(&mut f.iter().flat_map(|m| m.j_perp.into_iter())));
+        Ok(())
+    }
+
+    /// The `growth_amplitudes` value.
+    fn to_json(&self) -> Value {
+        let modes = ModeSet::up_to(1).map(|s| s.modes).unwrap_or_default();
+        json!({
+            "cpp": self.cpp,
+            "modes": modes,
+            "rho": self.rho,
+            "energy": self.energy,
+            "j_long": self.j_long,
+            "j_perp": self.j_perp,
+        })
+    }
+}
 
 /// One field's dense series.
 #[derive(Debug, Default)]
@@ -71,6 +132,7 @@ pub struct GrowthSampler {
     cluster: Series,
     vortex: Series,
     last_computed: Option<f64>,
+    amplitudes: Amplitudes,
 }
 
 impl GrowthSampler {
@@ -147,6 +209,7 @@ impl Observer for GrowthSampler {
         };
         self.cluster.push(sample.cpp, sp.r[0]);
         self.vortex.push(sample.cpp, p1);
+        self.amplitudes.push(sample.cpp, sample.state)?;
         Ok(Vec::new())
     }
 
@@ -158,6 +221,7 @@ impl Observer for GrowthSampler {
         Ok(vec![
             ("growth_dense".into(), self.summary()),
             ("growth_series".into(), self.series()),
+            ("growth_amplitudes".into(), self.amplitudes.to_json()),
         ])
     }
 }

@@ -39,6 +39,7 @@ use serde_json::Value;
 use super::brackets::Mode;
 use super::cooling::size_rates;
 use super::growth_pooled::{self, AlignedGrowth, PooledGrowth};
+use super::growth_regression::{self, RegressionGrowth};
 use super::line::{LineFit, LineGrowth, StoredLine};
 use crate::growth_fit::fit;
 use crate::protocol::RunRecord;
@@ -147,6 +148,9 @@ pub struct GrowthPoint {
     /// The pooled rate of the replicas aligned at their half-rise crossings, and its CI
     /// ([`growth_pooled::aligned`]; `None` without series or a window).
     pub pooled_aligned: Option<AlignedGrowth>,
+    /// The regression rate of every replica of the size (stable ones included) and its CI
+    /// ([`growth_regression`]; `None` without amplitudes).
+    pub regression: Option<RegressionGrowth>,
     /// Theory (standard, modified) with the stable replicas' measured cooling rate at this size
     /// (interpolated between the measured sizes, constant beyond: [`super::cooling`]); `None`
     /// where the point has no stable replica at any size.
@@ -203,6 +207,13 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
             // came in, so that the pooled sums are the same bits after a merge.
             let mut pooled_lines = here.clone();
             pooled_lines.sort_by_key(|v| (v.seed, v.replica));
+            // The regression takes every replica of the size, in the same fixed order.
+            let mut size_lines: Vec<&StoredLine> = lines
+                .iter()
+                .filter(|v| v.at(e, phi) && v.l_over_d == l)
+                .collect();
+            size_lines.sort_by_key(|v| (v.seed, v.replica));
+            let pooled = growth_pooled::of_lines(&pooled_lines, mode);
             let cooling: Vec<(f64, f64)> = size_rates(lines, e, phi)
                 .iter()
                 .map(|r| (r.l_over_d, r.mean))
@@ -223,7 +234,8 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
                     theory_rate(e, phi, l_actual, mode, Sonine::Standard),
                     theory_rate(e, phi, l_actual, mode, Sonine::Modified),
                 ),
-                pooled: growth_pooled::of_lines(&pooled_lines, mode),
+                regression: growth_regression::of_lines(&size_lines, mode, pooled.as_ref()),
+                pooled,
                 pooled_aligned: growth_pooled::aligned_of_lines(&pooled_lines, mode),
                 theory_measured_zeta: zeta(Sonine::Standard).zip(zeta(Sonine::Modified)),
             });

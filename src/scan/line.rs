@@ -101,6 +101,28 @@ impl GrowthSeries {
     }
 }
 
+/// A line's `growth_amplitudes` (issue 26 item 3): the complex amplitudes of shell 1's three
+/// half-space wave vectors at every sample the dense sampler computed up to
+/// [`crate::protocol::growth_sampling::AMPLITUDES_UNTIL_CPP`], what the regression estimator
+/// ([`super::growth_regression`]) pairs at lags τ. Each sample's row holds (re, im) per wave
+/// vector in the order of `modes`: ρ(k), ε(k) and j∥(k) 6 numbers each, j⊥(k) 18 (x, y, z per
+/// wave vector), velocities in units of the state's thermal speed ([`crate::finite_k::fields`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GrowthAmplitudes {
+    /// cpp of each sample.
+    pub cpp: Vec<f64>,
+    /// The wave vectors n (k = 2πn/L).
+    pub modes: Vec<[i32; 3]>,
+    /// ρ(k) per sample.
+    pub rho: Vec<Vec<f64>>,
+    /// ε(k) per sample.
+    pub energy: Vec<Vec<f64>>,
+    /// j∥(k) per sample.
+    pub j_long: Vec<Vec<f64>>,
+    /// j⊥(k) per sample.
+    pub j_perp: Vec<Vec<f64>>,
+}
+
 /// A line's `plan`: what produced it, and what the report needs to know of the scan beyond the
 /// replicas (R for completeness, the bisection's ends and tolerance for the saved runs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -280,6 +302,10 @@ pub struct StoredLine {
     /// Every dense sample of P(1)/T and R(1) (absent in lines written before issue 26 item 3).
     #[serde(default)]
     pub growth_series: Option<GrowthSeries>,
+    /// The complex amplitudes of shell 1 at the dense samples (absent in lines written before
+    /// issue 26 item 3's regression estimator).
+    #[serde(default)]
+    pub growth_amplitudes: Option<GrowthAmplitudes>,
     /// The line as it stands in the file (without its newline).
     #[serde(skip)]
     pub text: String,

@@ -19,6 +19,7 @@ pub mod folder;
 pub mod grid;
 pub mod growth;
 pub mod growth_pooled;
+pub mod growth_regression;
 pub mod identity;
 pub mod line;
 pub mod merge;

@@ -54,6 +54,10 @@ pub(crate) const ADDED: &[(&str, &str)] = &[
     // issue 26 item 3: the pooled rate of the replicas aligned at their half-rise crossings.
     ("pooled_aligned", "26"),
     ("theory_measured_zeta", "26"),
+    // issue 26 item 3: shell 1's complex amplitudes in the scan lines, the regression growth rate
+    // in report.json's growth points.
+    ("growth_amplitudes", "26"),
+    ("regression", "26"),
 ];
 
 /// Keys whose values changed on purpose since 688dfd3 (see the module documentation).

@@ -33,6 +33,7 @@ mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
 mod growth_rates;
+mod growth_regression;
 mod pair_correlation;
 mod python;
 mod report_order;

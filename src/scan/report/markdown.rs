@@ -175,9 +175,9 @@ pub fn growth_table(growth: &[GrowthPoint]) -> String {
     }
     let mut s = String::from(
         "\nGrowth rates of unstable replicas (amplitude per cpp, ½ d ln X(1)/d cpp over the exponential window) beside theory s(k = 2π/L)/ω \
-         (pooled: the replicas' mean curve of ln X(1) over the window rule's window on it [cpp], ± the 95% jackknife CI; aligned: the same with each replica shifted to cross its own floor + ½ rise at τ = 0 [window in τ, cpp]; ζ meas: theory with the stable replicas' cooling rate):\n\n\
-         | e | phi | L/d | mode | unstable | fitted | mean | std | pooled ± 95% [window] | aligned ± 95% [τ window] | s std | s mod | s std, ζ meas | s mod, ζ meas |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         (pooled: the replicas' mean curve of ln X(1) over the window rule's window on it [cpp], ± the 95% jackknife CI; aligned: the same with each replica shifted to cross its own floor + ½ rise at τ = 0 [window in τ, cpp]; regression: ln λ/τ of the propagator of the shell-1 amplitudes over every replica of the size [origins, cpp] τ, ± the 95% jackknife CI; ζ meas: theory with the stable replicas' cooling rate):\n\n\
+         | e | phi | L/d | mode | unstable | fitted | mean | std | pooled ± 95% [window] | aligned ± 95% [τ window] | regression ± 95% [origins] τ | s std | s mod | s std, ζ meas | s mod, ζ meas |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let f = |v: Option<f64>| v.map_or("–".into(), |x| format!("{x:.4}"));
     for g in growth {
@@ -201,9 +201,20 @@ pub fn growth_table(growth: &[GrowthPoint]) -> String {
                 p.replicas
             )
         });
+        let regression = g.regression.as_ref().map_or("–".into(), |r| {
+            format!(
+                "{:.4} ± {} [{}, {}] {} ({})",
+                r.rate,
+                f(r.ci95),
+                r.window.from_cpp,
+                r.window.to_cpp,
+                r.window.tau,
+                r.replicas
+            )
+        });
         let zeta = g.theory_measured_zeta;
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {} | {} |\n",
             g.e,
             g.phi,
             g.l_over_d,
@@ -214,6 +225,7 @@ pub fn growth_table(growth: &[GrowthPoint]) -> String {
             f(g.std()),
             pooled,
             aligned,
+            regression,
             g.theory.0,
             g.theory.1,
             f(zeta.map(|z| z.0)),

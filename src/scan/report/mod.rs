@@ -333,6 +333,9 @@ pub struct ReportGrowth {
     /// The pooled rate of the replicas aligned at their half-rise crossings with its CI (issue
     /// 26 item 3; `null` without dense series or a window).
     pub pooled_aligned: Option<ReportAligned>,
+    /// The regression rate of every replica of the size with its CI (issue 26 item 3; `null`
+    /// without amplitudes).
+    pub regression: Option<ReportRegression>,
     /// s(2π/L) per cpp with the stable replicas' measured cooling rate (`null` without one).
     pub theory_measured_zeta: Option<Variants<f64>>,
 }
@@ -376,6 +379,33 @@ pub struct ReportAligned {
     pub crossing_sd: Option<f64>,
 }
 
+/// A growth point's `regression` ([`crate::scan::growth_regression`]): the largest real
+/// eigenvalue λ of the propagator G(τ) of shell 1's (ρ, ε, i j∥) amplitudes (clusters) or the
+/// regression of j⊥ (vortices), pooled over every replica of the size, wave vectors and origins.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReportRegression {
+    /// Amplitude growth rate per cpp, ln λ / τ.
+    pub rate: f64,
+    /// 95% half-width (`null` below 2 replicas).
+    pub ci95: Option<f64>,
+    /// Jackknife standard error over replicas.
+    pub stderr: Option<f64>,
+    /// First origin (cpp).
+    pub from_cpp: f64,
+    /// The last time a pair reaches (cpp).
+    pub to_cpp: f64,
+    /// The lag τ (cpp).
+    pub tau: f64,
+    /// Replicas pooled.
+    pub replicas: usize,
+    /// (origin, wave vector) pairs pooled.
+    pub pairs: usize,
+    /// ln λ(τ)/τ at τ = 1, 2, … cpp over the same origins.
+    pub lag_rates: Vec<Option<f64>>,
+    /// The eigenvalues of G(τ), (re, im).
+    pub eigenvalues: Vec<[f64; 2]>,
+}
+
 impl ReportGrowth {
     /// The report's object of a growth point.
     pub fn of(g: &GrowthPoint) -> Self {
@@ -411,6 +441,18 @@ impl ReportGrowth {
                 to_tau: p.to_tau,
                 replicas: p.replicas,
                 crossing_sd: p.crossing_sd,
+            }),
+            regression: g.regression.as_ref().map(|r| ReportRegression {
+                rate: r.rate,
+                ci95: r.ci95,
+                stderr: r.stderr,
+                from_cpp: r.window.from_cpp,
+                to_cpp: r.window.to_cpp,
+                tau: r.window.tau,
+                replicas: r.replicas,
+                pairs: r.pairs,
+                lag_rates: r.lag_rates.clone(),
+                eigenvalues: r.eigenvalues.clone(),
             }),
             theory_measured_zeta: g
                 .theory_measured_zeta

@@ -30,9 +30,11 @@
 //! **Window and τ (the rule, [`default_window`]).** τ = 1 cpp, the dense sampler's cadence (the
 //! most pairs). Origins from [`FROM_CPP`] = 5 cpp (the sampler's first sample after cpp 0; the
 //! melt's equilibrium and the first cpp of cooling are left out) to the last amplitude sample
-//! ([`crate::protocol::growth_sampling::AMPLITUDES_UNTIL_CPP`]) for the cluster mode, whose rate
-//! measured this way does not change with the window within its CI (VALIDATION.md, "The
-//! regression estimator"); for the vortex mode, whose P(1) bends from the start and saturates by
+//! ([`crate::protocol::growth_sampling::AMPLITUDES_UNTIL_CPP`]; τ = 1 pairs exist while the
+//! sampler is dense) for the cluster mode: its rate changes little with the window (the early
+//! origins 5–19 cpp alone agree with the whole window within the joint 95% CI at 9 of 13 scan
+//! folders, VALIDATION.md "The regression estimator") and the long window is what brings the CI
+//! near ±0.005 per cpp at R = 50; for the vortex mode, whose P(1) bends from the start and saturates by
 //! about 20 cpp (beyond it the linear regression of a saturated flow decays), the pooled rate's
 //! window ([`super::growth_pooled`]) where it has one. The estimator takes every replica of the
 //! size (the regression holds for stable and unstable replicas alike, so none is selected by the

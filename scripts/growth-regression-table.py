@@ -10,6 +10,10 @@ and the theory's s(k) per cpp (standard, modified; with the measured ζ where th
 """
 import json, sys
 
+if len(sys.argv) < 2 or sys.argv[1] in ('-h', '--help'):
+    print(__doc__.strip())
+    sys.exit(0)
+
 def met(rate, ci):
     return 'yes' if ci is not None and ci <= max(0.1 * abs(rate), 0.005) else 'no'
 

@@ -249,7 +249,7 @@ fn propagator(mode: Mode, origins: &[(i64, OriginSums)]) -> Option<(f64, Vec<[f6
         // Each origin's sums over the mean |x|² of its pairs: every pair counts alike, at every
         // amplitude (an origin that few replicas reach counts for their pairs only).
         let tr = o.c0[0][0] + o.c0[1][1] + o.c0[2][2];
-        if o.count == 0 || !(tr > 0.0) {
+        if o.count == 0 || tr.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             continue;
         }
         let w = o.count as f64 / tr;
@@ -271,7 +271,7 @@ fn propagator(mode: Mode, origins: &[(i64, OriginSums)]) -> Option<(f64, Vec<[f6
                 DMat3::from_cols_array_2d(&a1).transpose(),
                 DMat3::from_cols_array_2d(&a0).transpose(),
             );
-            if !(m0.determinant().abs() > 0.0) {
+            if m0.determinant().abs().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
                 return None;
             }
             let g = (m1 * m0.inverse()).transpose().to_cols_array_2d();

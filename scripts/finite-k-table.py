@@ -38,6 +38,7 @@ def main():
     )
     out.append("|---|---|---|---|---|---|---|---|---|---|---|")
     agree = total = 0
+    agree04 = total04 = 0
     for p in sorted(rows, key=lambda p: (p["e"], p["mode"] != "vortex", p["phi"])):
         key = (round(p["e"], 4), round(p["phi"], 4), p["mode"])
         if key in seen:
@@ -74,6 +75,9 @@ def main():
                 if p["e"] in (0.25, 0.3):
                     total += 1
                     agree += inside
+                else:
+                    total04 += 1
+                    agree04 += inside
                 res += " (inside)" if inside else ""
             cells.append(res)
             if p["mode"] == "vortex":
@@ -87,6 +91,8 @@ def main():
         out.append("| " + " | ".join(cells) + " |")
     print("\n".join(out))
     print(f"\ninside L½'s 95% interval at e = 0.25 and 0.3: {agree} of {total}")
+    if total04:
+        print(f"inside L½'s 95% interval at the other e (0.4): {agree04} of {total04}")
 
 
 if __name__ == "__main__":

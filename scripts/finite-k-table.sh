@@ -16,7 +16,8 @@
 # the cluster thresholds, so stable at |n|² = 1 (their C⊥ decays); and at φ = 0.10, 0.15 a box at
 # the vortex L½ itself, with longer lags, to see whether C⊥ still decays where the detector calls
 # half the replicas unstable (a box whose C⊥ does not decay is reported so and left out of the
-# thresholds). Cost on the shared 2-core machine: about 40 CPU minutes in all (2026-12-25).
+# thresholds). Cost on the shared 2-core machine: about 40 CPU minutes for e = 0.25 and 0.3, about 15 more
+# for e = 0.4 (2026-12-25).
 set -euo pipefail
 case "${1:-}" in -h | --help) sed -n '2,/^set -[eu]*o pipefail/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;; esac
 [ $# -eq 0 ] || { echo "usage: $0 (no arguments; MEASURE, OUT, BIN, REPLICAS, CPP, MAX_LAG from the environment)" >&2; exit 2; }
@@ -29,8 +30,8 @@ REPLICAS=${REPLICAS:-8}
 CPP=${CPP:-4000}
 MAX_LAG=${MAX_LAG:-80}
 mkdir -p "$OUT" "$KEEP"
-# e phi L/d, in order of value (e = 0.25 first).
-# e phi L/d [max-lag], in order of value (e = 0.25 first; the boxes at L½ before the last, largest box).
+# e phi L/d [max-lag], in order of value (e = 0.25 first; the boxes at L½ before the last, largest box;
+# e = 0.4 added for issue 26 item 5, the same fractions of its L½: 28.00, 14.96, 9.93).
 BOXES="
 0.25 0.10 10.5
 0.25 0.10 11.75
@@ -48,6 +49,14 @@ BOXES="
 0.3 0.10 14.5 120
 0.3 0.15 9.9 120
 0.3 0.05 24
+0.4 0.15 8
+0.4 0.15 9
+0.4 0.10 12
+0.4 0.10 13.5
+0.4 0.15 9.93 120
+0.4 0.10 14.96 120
+0.4 0.05 22.5
+0.4 0.05 25.25
 "
 if [ "$MEASURE" = 1 ]; then
   echo "$BOXES" | while read -r e phi l lag; do

@@ -15,7 +15,9 @@ use serde_json::{json, Map, Value};
 
 use crate::engine::{admission, run_replicas, EngineOptions, EngineSpec};
 use crate::error::InputError;
-use crate::finite_k::analysis::{analyse, Analysis, Estimate, GroupResult, ReplicaRun, Settings};
+use crate::finite_k::analysis::{
+    analyse, Analysis, Estimate, GroupResult, HalfResult, ReplicaRun, Settings,
+};
 use crate::finite_k::correlator::LONGITUDINAL;
 use crate::finite_k::estimators::Window;
 use crate::finite_k::fields::ModeSet;
@@ -402,6 +404,19 @@ fn est(e: &Option<Estimate>) -> Value {
     }
 }
 
+/// The `[small, large]` halves of one split of the origins (finite_k::split).
+fn split_json(h: &[HalfResult; 2]) -> Value {
+    let one = |h: &HalfResult| {
+        json!({
+            "fraction": est(&h.fraction),
+            "c_perp0": est(&h.c_perp0),
+            "shear_rate_cpp": est(&h.shear_rate_cpp),
+            "eta_star": est(&h.eta_star),
+        })
+    };
+    json!({"small": one(&h[0]), "large": one(&h[1])})
+}
+
 /// The theory beside one group, for one Sonine variant: Enskog's ν, heat-mode diffusivity and
 /// sound, and where e < 1 the critical lengths with this box's measured inputs.
 fn theory_json(e: f64, phi: f64, sonine: Sonine, g: &GroupResult, a: &Analysis) -> Value {
@@ -483,6 +498,15 @@ fn result_json(
                 "eta_star": est(&g.eta_star),
                 "longitudinal_det_cpp": est(&g.longitudinal_det_cpp),
                 "heat_combination": est(&g.heat_combination),
+                "c_long0": est(&g.c_long0),
+                "split": {
+                    "own": split_json(&g.split_own),
+                    "others": if g.split_others[0].fraction.is_some() {
+                        split_json(&g.split_others)
+                    } else {
+                        Value::Null
+                    },
+                },
                 "theory": theory,
             })
         })
@@ -508,6 +532,9 @@ fn result_json(
         "lambda_enskog": lambda,
         "omega": est(&Some(a.omega)),
         "cooling_rate": est(&Some(a.cooling_rate)),
+        "contact_value": est(&a.contact),
+        "contact_value_carnahan_starling": crate::theory::chi::chi(scene.phi),
+        "omega_theory": crate::theory::haff::collision_frequency(scene.e, scene.phi),
         "groups": groups,
         "wall_s": wall_s,
     })

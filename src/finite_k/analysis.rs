@@ -33,6 +33,9 @@ pub struct Clock {
     pub omega: f64,
     /// −d ln T/d(cpp) over the measurement (0 in the elastic gas).
     pub cooling_rate: f64,
+    /// The contact value g(d⁺) of the pair correlation, the mean over the states sampled for
+    /// it (`protocol::currents`); `None` where none was.
+    pub contact: Option<f64>,
 }
 
 /// What one replica measured.
@@ -96,6 +99,27 @@ pub struct GroupResult {
     pub longitudinal_det_cpp: Option<Estimate>,
     /// κ*C_p − μ* at this k from that determinant ([`heat_from_determinant`]).
     pub heat_combination: Option<Estimate>,
+    /// C_{i j∥, i j∥}(k, 0)/N (1 at equipartition): with C⊥(0) the energy the shell's
+    /// collective modes hold above equipartition.
+    pub c_long0: Option<Estimate>,
+    /// The shear estimates over the origins split by the shear modes' energy
+    /// ([`super::split`]): `[small, large]` halves of each split.
+    pub split_own: [HalfResult; 2],
+    /// … split by the other groups' energy (every field `None` with one group).
+    pub split_others: [HalfResult; 2],
+}
+
+/// The shear estimates over one half of a split of the origins ([`super::split`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HalfResult {
+    /// C⊥(k, 0)/N over the half's origins.
+    pub c_perp0: Option<Estimate>,
+    /// The decay rate of its C⊥ per cpp (exponential estimator, the same window).
+    pub shear_rate_cpp: Option<Estimate>,
+    /// η* from that rate and the box's cooling rate (as [`GroupResult::eta_star`]).
+    pub eta_star: Option<Estimate>,
+    /// The share of (mode, origin) pairs in this half.
+    pub fraction: Option<Estimate>,
 }
 
 /// The transport of every group, and the clock.
@@ -107,6 +131,8 @@ pub struct Analysis {
     pub omega: Estimate,
     /// The cooling rate per cpp.
     pub cooling_rate: Estimate,
+    /// g(d⁺) (`None` unless every replica sampled it).
+    pub contact: Option<Estimate>,
 }
 
 /// det M = λ_h·|λ_s|² per cpp³ of a longitudinal fit: −Γ_h(Γ_s² + ω_s²); `None` unless all
@@ -114,6 +140,23 @@ pub struct Analysis {
 fn determinant(f: &super::estimators::LongitudinalFit) -> Option<f64> {
     let (h, d, w) = (f.heat?.rate, f.sound_damping?.rate, f.sound_frequency?.rate);
     Some(-h * (d * d + w * w))
+}
+
+/// Picks one half of a split from a replica set's correlations: its C⊥ and its share.
+type Pick = dyn Fn(&Correlations) -> Option<(&Vec<f64>, f64)>;
+
+/// The shear rate of C⊥ `perp`, only where it decays (a box above threshold grows: [`decays`]).
+fn shear_fit(s: Settings, perp: &[f64]) -> Option<super::estimators::RateFit> {
+    exponential_rate(s.dt, perp, s.window).filter(|f| f.rate > 0.0 && decays(perp))
+}
+
+/// The share of a split's (mode, origin) pairs in its small (`true`) or large half.
+fn frac(h: &super::split::Halves, small: bool) -> f64 {
+    if small {
+        h.small_fraction
+    } else {
+        1.0 - h.small_fraction
+    }
 }
 
 /// The mean of the replicas `runs` (correlations and clock).
@@ -125,6 +168,11 @@ fn pooled(runs: &[&ReplicaRun]) -> Option<(Correlations, Clock)> {
         Clock {
             omega: runs.iter().map(|r| r.clock.omega).sum::<f64>() / n,
             cooling_rate: runs.iter().map(|r| r.clock.cooling_rate).sum::<f64>() / n,
+            contact: runs
+                .iter()
+                .map(|r| r.clock.contact)
+                .sum::<Option<f64>>()
+                .map(|x| x / n),
         },
     ))
 }
@@ -189,19 +237,41 @@ pub fn analyse(
     }
     let first = &sets[0].0;
     let s = *settings;
+    let theory = &theory;
+    let sets = &sets;
     let groups = (0..first.k2.len())
         .map(|g| {
             let k = 2.0 * std::f64::consts::PI * (first.k2[g] as f64).sqrt() / box_length;
-            // The shear rate only where C⊥ decays (a box above threshold grows: `decays`).
-            let shear = move |c: &Correlations| {
-                exponential_rate(s.dt, &c.perp[g], s.window)
-                    .filter(|f| f.rate > 0.0 && decays(&c.perp[g]))
-            };
+            let shear = move |c: &Correlations| shear_fit(s, &c.perp[g]);
             let integral = move |c: &Correlations| {
                 integral_rate(s.dt, &c.perp[g], s.integral_floor, shear(c)?.rate)
             };
             let long = move |c: &Correlations| longitudinal_modes(s.dt, &c.long[g], s.window);
-            let est = |f: &dyn Fn(&Correlations, &Clock) -> Option<f64>| jackknife(&sets, f);
+            let est = |f: &dyn Fn(&Correlations, &Clock) -> Option<f64>| jackknife(sets, f);
+            // One half of a split: the same estimators on C⊥ over its origins only.
+            let half = |pick: &Pick| {
+                let rate = |c: &Correlations| Some(shear_fit(s, pick(c)?.0)?.rate);
+                HalfResult {
+                    c_perp0: est(&|c, _| pick(c)?.0.first().copied()),
+                    shear_rate_cpp: est(&|c, _| rate(c)),
+                    eta_star: est(&|c, t| {
+                        Some(eta_from_shear_decay(theory, k, rate(c)?, t.cooling_rate))
+                    }),
+                    fraction: est(&|c, _| Some(pick(c)?.1)),
+                }
+            };
+            let own = |small: bool| {
+                half(&move |c: &Correlations| {
+                    let h = &c.split[g].own;
+                    Some((if small { &h.small } else { &h.large }, frac(h, small)))
+                })
+            };
+            let others = |small: bool| {
+                half(&move |c: &Correlations| {
+                    let h = c.split[g].others.as_ref()?;
+                    Some((if small { &h.small } else { &h.large }, frac(h, small)))
+                })
+            };
             GroupResult {
                 k2: first.k2[g],
                 k,
@@ -220,17 +290,20 @@ pub fn analyse(
                 shear_decayed: shear(first).is_some(),
                 eta_star: est(&|c, t| {
                     Some(eta_from_shear_decay(
-                        &theory,
+                        theory,
                         k,
                         shear(c)?.rate,
                         t.cooling_rate,
                     ))
                 }),
                 longitudinal_det_cpp: est(&|c, _| determinant(&long(c))),
+                c_long0: est(&|c, _| c.long[g].first().map(|b| b[2][2])),
+                split_own: [own(true), own(false)],
+                split_others: [others(true), others(false)],
                 heat_combination: est(&|c, t| {
                     let det = determinant(&long(c))?;
                     Some(heat_from_determinant(
-                        &theory,
+                        theory,
                         k,
                         det,
                         t.omega,
@@ -242,7 +315,8 @@ pub fn analyse(
         .collect();
     Some(Analysis {
         groups,
-        omega: jackknife(&sets, &|_, t| Some(t.omega))?,
-        cooling_rate: jackknife(&sets, &|_, t| Some(t.cooling_rate))?,
+        omega: jackknife(sets, &|_, t| Some(t.omega))?,
+        cooling_rate: jackknife(sets, &|_, t| Some(t.cooling_rate))?,
+        contact: jackknife(sets, &|_, t| t.contact),
     })
 }

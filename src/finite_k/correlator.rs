@@ -12,6 +12,7 @@
 //! in thermal units), C_εε(k, 0) = 3/2 and C_ρρ(k, 0) = S(k), the static structure factor.
 
 use super::fields::{ModeField, ModeSet};
+use super::split::{mean_split, Flags, GroupSplit, RunningMeans, SplitSums};
 
 /// The longitudinal variables, in the order of the block's rows and columns.
 pub const LONGITUDINAL: [&str; 3] = ["rho", "energy", "i_j_long"];
@@ -25,13 +26,16 @@ pub struct Correlator {
     set: ModeSet,
     n: usize,
     lags: usize,
-    /// The last `lags + 1` samples, newest at `(head − 1) mod len`.
-    ring: Vec<Vec<ModeField>>,
+    /// The last `lags + 1` samples with their split flags, newest at `(head − 1) mod len`.
+    ring: Vec<(Vec<ModeField>, Flags)>,
     head: usize,
     filled: usize,
     perp: Vec<Vec<f64>>,
     long: Vec<Vec<Block>>,
     origins: Vec<u64>,
+    /// The running means the origins are split against, and C⊥ over each half ([`super::split`]).
+    means: RunningMeans,
+    split: SplitSums,
 }
 
 /// The longitudinal variables of one mode: (ρ, ε, i j∥).
@@ -45,6 +49,8 @@ impl Correlator {
     pub fn new(set: ModeSet, n: usize, lags: usize) -> Self {
         let groups = set.k2.len();
         Self {
+            means: RunningMeans::new(set.clone(), n),
+            split: SplitSums::new(groups, lags),
             set,
             n,
             lags,
@@ -67,22 +73,25 @@ impl Correlator {
     pub fn push(&mut self, now: Vec<ModeField>) {
         assert_eq!(now.len(), self.set.modes.len(), "one field per mode");
         let len = self.lags + 1;
+        let flags = self.means.flags(&now);
         if self.ring.len() < len {
-            self.ring.push(now);
+            self.ring.push((now, flags));
         } else {
-            self.ring[self.head] = now;
+            self.ring[self.head] = (now, flags);
         }
         let newest = self.head;
         self.head = (self.head + 1) % len;
         self.filled = (self.filled + 1).min(len);
-        let now = &self.ring[newest];
+        let now = &self.ring[newest].0;
         for lag in 0..self.filled {
-            let then = &self.ring[(newest + len - lag) % len];
+            let (then, flags) = &self.ring[(newest + len - lag) % len];
             self.origins[lag] += 1;
             for (m, (a, b)) in now.iter().zip(then).enumerate() {
                 let g = self.set.group[m];
                 let perp: f64 = (0..3).map(|c| (a.j_perp[c] * b.j_perp[c].conj()).re).sum();
                 self.perp[g][lag] += 0.5 * perp;
+                // The origin is `then`: its flags say which half the product belongs to.
+                self.split.add(g, m, lag, flags, 0.5 * perp);
                 let (xa, xb) = (longitudinal(a), longitudinal(b));
                 for (r, xr) in xa.iter().enumerate() {
                     for (c, xc) in xb.iter().enumerate() {
@@ -120,6 +129,7 @@ impl Correlator {
                         .collect()
                 })
                 .collect(),
+            split: self.split.halves(self.n, lags),
         }
     }
 }
@@ -138,6 +148,8 @@ pub struct Correlations {
     pub perp: Vec<Vec<f64>>,
     /// The longitudinal block C_ab(k, lag)/N per group (a, b over [`LONGITUDINAL`]).
     pub long: Vec<Vec<Block>>,
+    /// C⊥ per group over the origins split by the shear modes' energy ([`super::split`]).
+    pub split: Vec<GroupSplit>,
 }
 
 impl Correlations {
@@ -157,6 +169,9 @@ impl Correlations {
             origins: vec![0; lags],
             perp: vec![vec![0.0; lags]; groups],
             long: vec![vec![[[0.0; 3]; 3]; lags]; groups],
+            split: (0..groups)
+                .map(|g| mean_split(&all.iter().map(|c| &c.split[g]).collect::<Vec<_>>(), lags))
+                .collect(),
         };
         for c in all {
             for l in 0..lags {

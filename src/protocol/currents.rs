@@ -5,6 +5,11 @@
 //! gas) and ln T, whose slope against cpp is the cooling rate. Samples before `from_cpp` (the
 //! gas settling into its equilibrium or its HCS) are left out.
 //!
+//! Every [`CONTACT_EVERY`] cpp it also takes the contact value g(d⁺) of the pair correlation
+//! (`pair_correlation`, the line through the bins within 0.1 d of contact), whose mean the
+//! analysis sets beside Carnahan–Starling's χ: the Enskog theory's collision frequency, cooling
+//! rate and collisional transport are all ∝ χ (issue 26 item 5, candidate (d)).
+//!
 //! What it measured is handed at the run's end ([`Observer::finish`]) to a [`Sink`] the caller
 //! holds, so the command reads the correlations back without downcasting the observer.
 
@@ -14,6 +19,15 @@ use super::{Observer, Sample};
 use crate::finite_k::analysis::{Clock, ReplicaRun};
 use crate::finite_k::correlator::Correlator;
 use crate::finite_k::fields::{fields, ModeSet};
+
+/// cpp between the states whose g(d⁺) is taken: 800 states over a 4000-cpp run, each a
+/// histogram of every pair within 1.2 d (O(N) with the cell list), a few per cent of the fields'
+/// cost.
+pub const CONTACT_EVERY: f64 = 5.0;
+
+/// g(r) is histogrammed on [0, `CONTACT_RANGE`] in bins of 0.02 d (as tests/all/pair_correlation.rs
+/// validates the contact line), and the line is fitted over (1, 1.1] d.
+const CONTACT_RANGE: f64 = 1.2;
 
 /// What the observer has measured so far, readable by whoever made it.
 pub type Sink = Arc<Mutex<Option<ReplicaRun>>>;
@@ -30,6 +44,9 @@ pub struct CurrentsObserver {
     /// (ln of the physical time, ln T) of the previous sample, for the step of τ.
     last: Option<(f64, f64)>,
     tau: f64,
+    /// The next cpp at which g(d⁺) is taken, and the sum and count of those taken.
+    next_contact: f64,
+    contact: (f64, u64),
     sink: Sink,
 }
 
@@ -46,6 +63,8 @@ impl CurrentsObserver {
             clock: Vec::new(),
             last: None,
             tau: 0.0,
+            next_contact: from_cpp,
+            contact: (0.0, 0),
             sink,
         }
     }
@@ -57,9 +76,11 @@ impl CurrentsObserver {
         let cpp: Vec<f64> = self.clock.iter().map(|c| c.0).collect();
         let ln_t: Vec<f64> = self.clock.iter().map(|c| c.2).collect();
         let (slope, _) = crate::growth_fit::slope(&cpp, &ln_t)?;
+        let (sum, count) = self.contact;
         omega.is_finite().then_some(Clock {
             omega,
             cooling_rate: -slope,
+            contact: (count > 0).then(|| sum / count as f64),
         })
     }
 }
@@ -88,6 +109,20 @@ impl Observer for CurrentsObserver {
         self.last = Some((sample.ln_time, sample.ln_temperature));
         if sample.cpp + 1e-9 < self.from_cpp {
             return Ok(Vec::new());
+        }
+        if sample.cpp + 1e-9 >= self.next_contact && sample.state.box_length >= 2.0 * CONTACT_RANGE
+        {
+            self.next_contact += CONTACT_EVERY;
+            let g = crate::pair_correlation::pair_correlation(
+                sample.state,
+                CONTACT_RANGE,
+                (CONTACT_RANGE / 0.02).round() as usize,
+            )
+            .map_err(|e| e.to_string())?;
+            if let Some(c) = g.contact_value(0.1) {
+                self.contact.0 += c;
+                self.contact.1 += 1;
+            }
         }
         let now = fields(sample.state, &self.set)?;
         let correlator = self

@@ -202,6 +202,7 @@ fn the_heat_combination_of_the_theorys_own_cooling_matrix_is_returned_by_the_est
     let clock = Clock {
         omega: h.omega,
         cooling_rate: h.zeta / h.omega,
+        contact: None,
     };
     let set = ModeSet::up_to(1).unwrap();
     let runs: Vec<ReplicaRun> = (0..8)

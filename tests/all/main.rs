@@ -24,6 +24,7 @@ mod extremes;
 mod faults;
 mod figures;
 mod finite_k;
+mod finite_k_split;
 mod folder_guard;
 mod golden;
 #[cfg(feature = "gpu")]

@@ -41,6 +41,12 @@ pub trait EventQueue {
     /// superseding queue would pop the superseded entry; a lazy queue drops it when popped, by
     /// its stamp (the default does nothing).
     fn remove(&mut self, _particle: u32) {}
+    /// Drop every entry and give the memory back (a [`EventQueue::reset`] keeps it for the next
+    /// entries). The queue is then empty, as after `reset` for one particle; the engine calls
+    /// it while a sample's state is out and [`EventQueue::reset`]s it, and pushes every
+    /// particle's next event again, before the next pop (`edmd::sim::Edmd::park`, issue 25's
+    /// memory).
+    fn release(&mut self);
 }
 
 /// Heap element ordered so that [`BinaryHeap`] (a max-heap) pops the smallest key.
@@ -90,6 +96,9 @@ impl EventQueue for HeapQueue {
     }
     fn name(&self) -> &'static str {
         "heap"
+    }
+    fn release(&mut self) {
+        self.heap = BinaryHeap::new();
     }
 }
 
@@ -510,6 +519,16 @@ impl EventQueue for CalendarQueue {
             self.take_out(particle);
         }
     }
+
+    fn release(&mut self) {
+        // `reset` keeps the vectors' capacity: new ones give it back, then a calendar for one.
+        self.head = Vec::new();
+        self.occupied = Vec::new();
+        self.nodes = Vec::new();
+        self.in_overflow = Vec::new();
+        let now = self.now;
+        self.reset(now, 1.0, 1);
+    }
 }
 
 /// The slow control: an unsorted list, popped by a full scan. Obviously correct; O(n) per pop.
@@ -546,5 +565,8 @@ impl EventQueue for ReferenceQueue {
     }
     fn name(&self) -> &'static str {
         "reference"
+    }
+    fn release(&mut self) {
+        self.entries = Vec::new();
     }
 }

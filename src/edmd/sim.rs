@@ -174,8 +174,8 @@ pub const BYTES_PER_PARTICLE: usize = std::mem::size_of::<Particle>()
     + std::mem::size_of::<u8>();
 
 /// Scratch bytes per particle of the renumbering at each rescale ([`Edmd::scale_velocities`]):
-/// the cell order and its inverse (4 B each; and a bit per particle, rounded away), held beside
-/// the engine while it runs.
+/// the cell order and its inverse (4 B each; and a bit per particle, rounded away), held while
+/// the engine has given its queue back (it is rebuilt after the renumbering).
 pub const RENUMBER_BYTES_PER_PARTICLE: usize = 2 * std::mem::size_of::<u32>();
 
 /// The event-driven hard-sphere engine over event queue `Q`.
@@ -194,6 +194,9 @@ pub struct Edmd<Q: EventQueue> {
     rapid: Vec<u8>,
     grid: CellGrid,
     queue: Q,
+    /// The cell heads and the queue are given back while a sample's state is out
+    /// ([`Edmd::park`]), rebuilt before the next event.
+    parked: bool,
     now: f64,
     elapsed_before: f64,
     collisions: u64,
@@ -264,6 +267,29 @@ pub fn permute_in_place<T: Copy>(v: &mut [T], order: &[u32], seen: &mut Vec<u64>
 impl<Q: EventQueue> Edmd<Q> {
     /// An engine at time 0 from `state` (positions wrapped into the box; overlaps refused).
     pub fn new(state: &ParticleState, config: EdmdConfig, queue: Q) -> Result<Self, EdmdError> {
+        let (grid, p, cell) = Self::particles_of(state, &config)?;
+        Self::assemble(grid, p, cell, config, queue)
+    }
+
+    /// [`Edmd::new`], taking `state` and dropping it once the particles are copied, before the
+    /// next events and the queue are allocated: the 48 B per particle of the state are then not
+    /// held beside the whole engine (the set-up's peak of a large run, issue 25's memory).
+    pub fn from_state(
+        state: ParticleState,
+        config: EdmdConfig,
+        queue: Q,
+    ) -> Result<Self, EdmdError> {
+        let (grid, p, cell) = Self::particles_of(&state, &config)?;
+        drop(state);
+        Self::assemble(grid, p, cell, config, queue)
+    }
+
+    /// The grid (its lists filled), the particles and their cells from `state`, refused where
+    /// `config` or the state cannot be simulated.
+    fn particles_of(
+        state: &ParticleState,
+        config: &EdmdConfig,
+    ) -> Result<(CellGrid, Vec<Particle>, Vec<CellCoords>), EdmdError> {
         if !(config.restitution > 0.0 && config.restitution <= 1.0) {
             return Err(EdmdError::Restitution(config.restitution));
         }
@@ -291,6 +317,19 @@ impl<Q: EventQueue> Edmd<Q> {
             grid.head[c as usize] = i as u32;
             cell.push(CellCoords::pack(coords(c, per_side)));
         }
+        Ok((grid, p, cell))
+    }
+
+    /// The engine at time 0 over particles `p` in cells `cell` of `grid`: overlaps refused,
+    /// every next event predicted, the queue filled.
+    fn assemble(
+        grid: CellGrid,
+        p: Vec<Particle>,
+        cell: Vec<CellCoords>,
+        config: EdmdConfig,
+        queue: Q,
+    ) -> Result<Self, EdmdError> {
+        let n = p.len();
         let mut sim = Self {
             config,
             p,
@@ -301,6 +340,7 @@ impl<Q: EventQueue> Edmd<Q> {
             rapid: vec![0; n],
             grid,
             queue,
+            parked: false,
             now: 0.0,
             elapsed_before: 0.0,
             collisions: 0,
@@ -523,6 +563,12 @@ impl<Q: EventQueue> Edmd<Q> {
         }
         self.elapsed_before += now;
         self.now = 0.0;
+        // The queue is rebuilt below: given back first, so that the renumbering's scratch is
+        // not held beside it (a large run's peak, issue 25's memory). Parked heads are needed
+        // for the cell order.
+        self.queue.release();
+        self.restore_heads();
+        self.parked = false;
         self.sort_by_cell();
         self.rebuild_queue();
     }
@@ -707,6 +753,10 @@ impl<Q: EventQueue> Edmd<Q> {
     pub fn step(&mut self) -> Step {
         loop {
             let Some(entry) = self.queue.pop() else {
+                if self.parked {
+                    self.unpark();
+                    continue;
+                }
                 return Step::Idle;
             };
             let i = entry.particle as usize;
@@ -803,6 +853,52 @@ impl<Q: EventQueue> Edmd<Q> {
         self.grid.head[cell as usize] = i as u32;
     }
 
+    /// Give up the cell heads and the event queue until the next event: 41 B and 24 B of the
+    /// engine's 178 B per particle at φ = 0.05, which a sample's state (48 B) is then held in
+    /// place of (issue 25's memory: the engine's caller parks it while a large state is out).
+    /// Both come back exactly, before the next event is popped: each cell's head is the one
+    /// particle of that cell no link points to (the lists' order lives in the links), and the
+    /// queue gets every particle's stored next event again, which it pops in the same order
+    /// (by key, whatever its buckets: the queues' contract). tests/all/edmd.rs runs an engine
+    /// parked between events against one never parked, event for event.
+    pub fn park(&mut self) {
+        if !self.parked {
+            self.grid.head = Vec::new();
+            self.queue.release();
+            self.parked = true;
+        }
+    }
+
+    /// Rebuild what [`Edmd::park`] gave up.
+    #[cold]
+    fn unpark(&mut self) {
+        self.restore_heads();
+        self.rebuild_queue();
+        self.parked = false;
+    }
+
+    /// The cell heads again from the links, where parked (the queue is the caller's).
+    fn restore_heads(&mut self) {
+        if !self.parked {
+            return;
+        }
+        let n = self.p.len();
+        let mut linked = vec![0u64; n.div_ceil(64)];
+        for p in &self.p {
+            if p.next != NONE {
+                linked[p.next as usize / 64] |= 1 << (p.next % 64);
+            }
+        }
+        self.grid.head = vec![NONE; (self.grid.per_side as usize).pow(3)];
+        for i in 0..n {
+            if linked[i / 64] >> (i % 64) & 1 == 0 {
+                let c = self.grid.index(self.cell[i].unpack()) as usize;
+                debug_assert_eq!(self.grid.head[c], NONE, "two heads for cell {c}");
+                self.grid.head[c] = i as u32;
+            }
+        }
+    }
+
     /// Collide `i` and `j` now and predict both again.
     fn collide(&mut self, i: usize, j: usize) -> Collision {
         self.advance(i);
@@ -875,5 +971,55 @@ impl<Q: EventQueue> Edmd<Q> {
         } else {
             RunEnd::Reached
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::edmd::{CalendarQueue, HeapQueue};
+    use crate::state::initial_state;
+
+    /// Two engines from one state, `collisions` collisions on: the same numbers everywhere.
+    fn twins<Q: EventQueue>(queue: fn() -> Q, collisions: u64) -> (Edmd<Q>, Edmd<Q>) {
+        let state = initial_state(3000, 0.2, 1.0, 5).unwrap();
+        let run = || {
+            let mut sim = Edmd::new(&state, EdmdConfig::elastic(), queue()).unwrap();
+            sim.run_collisions(collisions, |_| {});
+            sim.scale_velocities(1.3);
+            sim.run_collisions(2 * collisions, |_| {});
+            sim
+        };
+        (run(), run())
+    }
+
+    fn parked_heads_and_queue_come_back_exactly<Q: EventQueue>(queue: fn() -> Q) {
+        let (mut parked, mut kept) = twins(queue, 4000);
+        assert_eq!(parked.grid.head, kept.grid.head, "the twins differ");
+        parked.park();
+        assert!(parked.grid.head.capacity() == 0 && parked.queue.is_empty());
+        parked.restore_heads();
+        assert_eq!(parked.grid.head, kept.grid.head, "{}", kept.queue.name());
+        parked.rebuild_queue();
+        parked.parked = false;
+        // The same entries in the same order (a lazy queue's stale entries dropped).
+        let valid = |sim: &mut Edmd<Q>| {
+            let mut keys = Vec::new();
+            while let Some(e) = sim.queue.pop() {
+                if sim.queue.supersedes() || e.stamp == sim.next[e.particle as usize].stamp {
+                    keys.push(e.key());
+                }
+            }
+            keys
+        };
+        let (a, b) = (valid(&mut parked), valid(&mut kept));
+        assert_eq!(a.len(), 3000, "one entry per particle");
+        assert_eq!(a, b, "{}", kept.queue.name());
+    }
+
+    #[test]
+    fn parking_gives_the_heads_and_queue_back_and_they_come_back_exactly() {
+        parked_heads_and_queue_come_back_exactly(CalendarQueue::new);
+        parked_heads_and_queue_come_back_exactly(HeapQueue::new);
     }
 }

@@ -30,18 +30,14 @@ pub const MAX_PREDICTED_S: f64 = 7.0 * 86_400.0;
 /// [`MAX_PREDICTED_S`] in the words the refusals use.
 const BOUND_WORDS: &str = "the 7-day bound (docs/run.md, \"Admission\")";
 
-/// Bytes per particle of an edmd run beside its cell heads and event queue, counted from the
-/// engine's layout: its own arrays ([`crate::edmd::sim::BYTES_PER_PARTICLE`], 113 B), the state
-/// the run loop holds between samples (positions and velocities, 48 B) and the renumbering's
-/// scratch at each rescale ([`crate::edmd::sim::RENUMBER_BYTES_PER_PARTICLE`], 8 B): 169 B. The
-/// estimate with the queue and the cells is within 4% of the peak resident memory measured at
-/// N = 10⁶, φ = 0.05 (235.2 MB estimated, 243.5 MB measured, 8 MB of which is the program:
-/// docs/benchmarks-log.md, "edmd memory and recalibration"; tests/all/edmd.rs,
-/// `edmd_peak_memory_is_the_admissions_estimate`).
-pub const EDMD_BYTES_PER_PARTICLE: f64 = (crate::edmd::sim::BYTES_PER_PARTICLE
-    + STATE_BYTES_PER_PARTICLE
-    + crate::edmd::sim::RENUMBER_BYTES_PER_PARTICLE)
-    as f64;
+/// Bytes per particle of the edmd engine beside its cell heads and event queue, counted from its
+/// layout ([`crate::edmd::sim::BYTES_PER_PARTICLE`]: the particle 64 B, next events 32 B, index,
+/// cell, last collision and rapid count 17 B). With its queue and cells this is a large run's
+/// peak: a sample's state is held in place of the heads and queue ([`edmd_phases`]). At N = 10⁶,
+/// φ = 0.05 the estimate is within 5% of the peak resident memory measured (179.2 MB against
+/// 187.3 MB, about 8 MB of which is the program: docs/benchmarks-log.md, "edmd memory ≤ 200 B";
+/// tests/all/edmd.rs, `edmd_peak_memory_is_the_admissions_estimate`).
+pub const EDMD_BYTES_PER_PARTICLE: f64 = crate::edmd::sim::BYTES_PER_PARTICLE as f64;
 
 /// Bytes per particle of a [`crate::state::ParticleState`]: positions and velocities, f64.
 pub const STATE_BYTES_PER_PARTICLE: usize = 2 * std::mem::size_of::<glam::DVec3>();
@@ -148,12 +144,10 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
         crate::cells::CELLS_PER_PARTICLE,
     )
     .map_or(0.0, crate::cells::cells);
-    let edmd = Memory {
-        particles: EDMD_BYTES_PER_PARTICLE * n_f,
-        cell_grids: EDMD_BYTES_PER_CELL * edmd_cells,
-        event_queue: crate::edmd::CalendarQueue::bytes_for(n) as f64,
-        ..Memory::default()
-    };
+    // A run parks the engine at its samples from PARK_FROM particles on; the melt of a dem
+    // engine always does (`melted_state`).
+    let edmd = largest(edmd_phases(n, edmd_cells, n >= super::edmd::PARK_FROM));
+    let melt = largest(edmd_phases(n, edmd_cells, true));
     let dem = || {
         let radius = 1.0 + ASSUMED_SKIN;
         let cells = crate::cells::cells(crate::dem::setup::cells_per_side(l, radius, n));
@@ -167,7 +161,7 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
     };
     let phases = match kind {
         EngineKind::Edmd => vec![placement, edmd],
-        EngineKind::DemCpu => vec![placement, edmd, dem()],
+        EngineKind::DemCpu => vec![placement, melt, dem()],
         EngineKind::DemGpu => {
             // The host melts each replica on edmd; the device holds the dem arrays.
             let device = dem();
@@ -175,15 +169,55 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
                 placement,
                 Memory {
                     gpu_buffers: device.total(),
-                    ..edmd
+                    ..melt
                 },
             ]
         }
     };
+    largest(phases)
+}
+
+/// The phase with the most bytes.
+fn largest(phases: impl IntoIterator<Item = Memory>) -> Memory {
     phases.into_iter().fold(
         Memory::default(),
         |a, b| if b.total() > a.total() { b } else { a },
     )
+}
+
+/// The phases of an edmd engine of `n` particles on `cells` cells (the largest is its peak):
+/// running (its arrays, cell heads and calendar); a rescale (the calendar given back while the
+/// renumbering's scratch is held: `Edmd::scale_velocities`); a sample (a state out beside the
+/// engine, which gives up its heads and calendar meanwhile where `parked`: `Edmd::park`). The
+/// set-up holds the starting state beside the particles and heads only (`Edmd::from_state`,
+/// below the running phase at every density).
+fn edmd_phases(n: usize, cells: f64, parked: bool) -> [Memory; 3] {
+    let n_f = n as f64;
+    let running = Memory {
+        particles: EDMD_BYTES_PER_PARTICLE * n_f,
+        cell_grids: EDMD_BYTES_PER_CELL * cells,
+        event_queue: crate::edmd::CalendarQueue::bytes_for(n) as f64,
+        ..Memory::default()
+    };
+    let rescale = Memory {
+        particles: running.particles + crate::edmd::sim::RENUMBER_BYTES_PER_PARTICLE as f64 * n_f,
+        event_queue: 0.0,
+        ..running
+    };
+    let with_state = Memory {
+        particles: running.particles + STATE_BYTES_PER_PARTICLE as f64 * n_f,
+        ..running
+    };
+    let sample = if parked {
+        Memory {
+            cell_grids: 0.0,
+            event_queue: 0.0,
+            ..with_state
+        }
+    } else {
+        with_state
+    };
+    [running, rescale, sample]
 }
 
 /// The predicted wall seconds per cpp of `kind` for `n` particles in a box of side `box_length`
@@ -557,15 +591,18 @@ mod tests {
         }
     }
 
+    use crate::edmd::CalendarQueue;
+
     #[test]
     fn edmd_memory_is_the_measured_figure_at_the_measured_density() {
         // N = 10⁶ at φ = 0.05: L = 218.8, 218³ = 1.036·10⁷ cells of 4 B (41.4 MB); the calendar's
         // 10⁶ nodes of 16 B, a bit each, and 2²¹ + 1 heads of 4 B with their bitmap (24.8 MB);
-        // 169 B per particle beside them (169.0 MB): 235.2 MB. Measured: a peak resident
-        // 237 824 kB = 243.5 MB (docs/benchmarks-log.md, "edmd memory and recalibration": the
-        // whole process, `run --backend edmd --n 1000000 --phi 0.05 --e 1 --cpp 4 --sample-every 2
-        // --melt-cpp 2 --no-spectra` under /usr/bin/time -v, of which about 8 MB is the program
-        // itself). The estimate must stay within 15% of it (the validation test
+        // the engine's 113 B per particle beside them (113.0 MB): 179.2 MB, the running phase
+        // (a sample holds its 48 B state in place of the heads and calendar: 161 MB). Measured:
+        // a peak resident 182 908 kB = 187.3 MB (docs/benchmarks-log.md, "edmd memory ≤ 200 B":
+        // the whole process, `run --backend edmd --n 1000000 --phi 0.05 --e 1 --cpp 4
+        // --sample-every 2 --melt-cpp 2 --no-spectra` under /usr/bin/time -v, of which about 8 MB
+        // is the program itself). The estimate must stay within 15% of it (the validation test
         // `edmd_peak_memory_is_the_admissions_estimate` measures it again).
         let l = crate::state::box_length_for(1_000_000, 0.05);
         let m = replica_memory(EngineKind::Edmd, 1_000_000, l, false);
@@ -573,9 +610,28 @@ mod tests {
         let bits = |k: usize| k.div_ceil(64) * 8;
         let queue = 16 * 1_000_000 + bits(1_000_000) + 4 * ((1 << 21) + 1) + bits(1 << 21);
         assert_eq!(m.event_queue, queue as f64, "{m:?}");
-        assert_eq!(m.particles, 169e6, "{m:?}");
-        let measured = 237_824.0 * 1024.0;
+        assert_eq!(m.particles, 113e6, "{m:?}");
+        let measured = 182_908.0 * 1024.0;
         assert!((m.total() / measured - 1.0).abs() < 0.15, "{m:?}");
+        // At φ = 0.3 the grid is 120³ cells (6.9 MB): the sample, 113 + 48 B per particle with
+        // no heads or calendar (161 MB), is the peak, above the running 144.7 MB.
+        let l = crate::state::box_length_for(1_000_000, 0.3);
+        let dense = replica_memory(EngineKind::Edmd, 1_000_000, l, false);
+        assert_eq!(dense.particles, 161e6, "{dense:?}");
+        assert_eq!(
+            (dense.cell_grids, dense.event_queue),
+            (0.0, 0.0),
+            "{dense:?}"
+        );
+        // Below PARK_FROM the engine keeps its heads and calendar through a sample: N = 10⁵ at
+        // φ = 0.05 (101³ cells) holds the state beside all of them.
+        let n = 100_000;
+        let l = crate::state::box_length_for(n, 0.05);
+        let small = replica_memory(EngineKind::Edmd, n, l, false);
+        assert!(n < crate::engine::edmd::PARK_FROM);
+        assert_eq!(small.particles, 161.0 * n as f64, "{small:?}");
+        assert_eq!(small.cell_grids, 4.0 * 101f64.powi(3), "{small:?}");
+        assert_eq!(small.event_queue, CalendarQueue::bytes_for(n) as f64);
     }
 
     #[test]
@@ -611,8 +667,8 @@ mod tests {
 
     #[test]
     fn many_particles_are_refused_with_the_figure_and_a_batch_counts_every_replica() {
-        // 10⁸ particles on edmd at φ = 0.05 from a dump: 169 B each, 27 B of calendar and 4 B
-        // for each of 1015³ cells are 23.8 GB, above 23 GB and below 64 GB.
+        // 10⁸ particles on edmd at φ = 0.05 from a dump: 113 B each, 27 B of calendar and 4 B
+        // for each of 1015³ cells are 18.2 GB, above 17 GB and below 64 GB.
         let l = crate::state::box_length_for(100_000_000, 0.05);
         let one = |kind, runs, at_once, free| {
             let from_dump = Work {
@@ -621,10 +677,10 @@ mod tests {
             };
             admit(&request(vec![from_dump], at_once), Some(free))
         };
-        let err = one(EngineKind::Edmd, 1, 1, 23e9).unwrap_err();
+        let err = one(EngineKind::Edmd, 1, 1, 17e9).unwrap_err();
         assert!(err.message.contains("use fewer particles"), "{err}");
-        assert!(err.message.contains("23.0 GB available"), "{err}");
-        assert!(err.message.contains("about 23.8 GB"), "{err}");
+        assert!(err.message.contains("17.0 GB available"), "{err}");
+        assert!(err.message.contains("about 18.2 GB"), "{err}");
         assert!(one(EngineKind::Edmd, 1, 1, 64e9).is_ok());
         // Four replicas held at once (scan --jobs 4, or a dem-gpu batch) need four times that.
         let err = one(EngineKind::Edmd, 8, 4, 64e9).unwrap_err();

@@ -15,6 +15,15 @@ use crate::protocol::{
 };
 use crate::state::{initial_state, ParticleState};
 
+/// From this many particles on, the engine gives up its cell heads and event queue while a
+/// sample's state is out ([`Edmd::park`]): at φ = 0.05 they are 65 B of the engine's 178 B per
+/// particle, so the sample's 48 B then take their place instead of adding to the peak (issue
+/// 25's memory: ≤ 200 B per particle at N = 10⁶). Rebuilding them costs about an event's time per
+/// particle at each sample, 1–2% of a run that samples every 2 cpp; below 2^17 particles (every
+/// scan's boxes, whose growth samples come every few hundredths of a cpp) the memory is small
+/// and the engine keeps them. Exact either way: the same events (tests/all/edmd.rs).
+pub const PARK_FROM: usize = 1 << 17;
+
 /// One edmd replica.
 #[derive(Debug)]
 pub struct EdmdEngine<Q: EventQueue> {
@@ -76,17 +85,16 @@ fn start_state(
 /// that positions carry the equilibrium pair structure. Refused where nothing moves (the box is
 /// too small for a collision).
 ///
-/// `state` is taken and dropped as soon as the engine holds its own copy, before the melt runs:
-/// the engine's arrays and a second state (48 B per particle) would otherwise be held together
-/// through the melt and its first rescale, the peak of a large run (issue 25's memory).
+/// `state` is taken and dropped as soon as the engine holds its own copy of the particles, before
+/// the rest of the engine is allocated ([`Edmd::from_state`]): the engine's arrays and a second
+/// state (48 B per particle) would otherwise be held together (issue 25's memory).
 fn melt<Q: EventQueue>(
     state: ParticleState,
     collisions: u64,
     queue: Q,
 ) -> Result<Edmd<Q>, EngineError> {
     let box_length = state.box_length;
-    let mut sim = Edmd::new(&state, EdmdConfig::elastic(), queue)?;
-    drop(state);
+    let mut sim = Edmd::from_state(state, EdmdConfig::elastic(), queue)?;
     if collisions > 0 && sim.run_collisions(collisions, |_| {}) == RunEnd::NoEvents {
         return Err(EdmdError::BoxTooSmall { box_length }.into());
     }
@@ -111,6 +119,8 @@ pub fn melted_state(
     if collisions > 0 {
         let mut sim = melt(state, collisions, CalendarQueue::new())?;
         melted = sim.collisions();
+        // The engine is dropped next: its heads and queue go before the state is copied out.
+        sim.park();
         state = sim.state();
     }
     let t = state.temperature();
@@ -278,6 +288,12 @@ impl<Q: EventQueue + Send> Engine for EdmdEngine<Q> {
         None
     }
     fn states(&mut self) -> Result<Vec<ParticleState>, EngineError> {
+        // A large engine gives up its cell heads and queue while the state is out (the run loop
+        // drops the state after the sample's observers; the engine rebuilds them, exactly, at
+        // its next event): see [`PARK_FROM`].
+        if self.n >= PARK_FROM {
+            self.sim.park();
+        }
         Ok(vec![self.sim.state()])
     }
     fn steps(&self) -> u64 {

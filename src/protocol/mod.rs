@@ -328,7 +328,13 @@ pub struct RunLoop {
     rows: Vec<Vec<Row>>,
     next_sample: u64,
     engine_s: f64,
+    /// The states of the last readback, held only from the sample at the run's end to
+    /// [`RunLoop::finish`]; between samples they are emptied to their box length (what a sample
+    /// that reads no state shows): a state held beside the engine while it runs would be 48 B
+    /// per particle of a large run's peak (issue 25's memory).
     states: Vec<ParticleState>,
+    /// Whether `states` hold their particles (from the sample at the end on).
+    held: bool,
     melt_collisions: Vec<u64>,
     /// Steps at the last state readback (they differ from the steps at the last sample only
     /// where the engine gives a2 and the spectra itself).
@@ -408,6 +414,7 @@ impl RunLoop {
             next_sample: 0,
             engine_s: engine.setup_s(),
             states: Vec::new(),
+            held: false,
             melt_collisions: melt_collisions.to_vec(),
             read_at: None,
         })
@@ -474,7 +481,14 @@ impl RunLoop {
                     let cpp = origin.cpp + engine.cpp(r);
                     (observers[r].iter().zip(&due[r])).any(|(o, &d)| d && o.reads_state(cpp))
                 });
-                self.sample(engine, observers, regular, &due, own_reads || at_end)?;
+                self.sample(
+                    engine,
+                    observers,
+                    regular,
+                    &due,
+                    own_reads || at_end,
+                    at_end,
+                )?;
             }
             if at_end {
                 return Ok(Paused::Over);
@@ -514,7 +528,8 @@ impl RunLoop {
     /// Take a sample: the regular one (`regular`: rows and every observer without a cadence of
     /// its own) and/or the own-cadence observers `due`; `must_read`: the state is read back
     /// whatever the engine gives itself (the last sample, dumps, an own-cadence observer that
-    /// reads it: [`Observer::reads_state`]).
+    /// reads it: [`Observer::reads_state`]); `keep`: the states are held for [`RunLoop::finish`]
+    /// (the sample at the end), else emptied once the observers have seen them.
     fn sample(
         &mut self,
         engine: &mut dyn Engine,
@@ -522,6 +537,7 @@ impl RunLoop {
         regular: bool,
         due: &[Vec<bool>],
         must_read: bool,
+        keep: bool,
     ) -> Result<(), ProtocolError> {
         let b = self.replicas;
         let origin = self.scene.origin;
@@ -534,24 +550,16 @@ impl RunLoop {
         // Other engines' regular samples read it for their rows' a2 and spectra.
         let a2: Option<Vec<f64>> = (0..b).map(|r| engine.a2(r)).collect();
         let read =
-            self.states.is_empty() || must_read || (regular && (a2.is_none() || spectra.is_none()));
+            self.read_at.is_none() || must_read || (regular && (a2.is_none() || spectra.is_none()));
         if read {
             // The old states go first: held beside the new ones they would double the peak.
             self.states.clear();
             self.states = engine.states()?;
+            self.held = true;
             self.read_at = Some(engine.steps());
         }
-        let blank: Vec<ParticleState> = if read {
-            Vec::new()
-        } else {
-            let empty = |s: &ParticleState| ParticleState {
-                box_length: s.box_length,
-                positions: Vec::new(),
-                velocities: Vec::new(),
-            };
-            self.states.iter().map(empty).collect()
-        };
-        let shown = if read { &self.states } else { &blank };
+        // Without a readback the sample shows the last states emptied (their box length only).
+        let shown = &self.states;
         for r in 0..b {
             let scale = origin.velocity_scale * engine.velocity_scale(r);
             let state = &shown[r];
@@ -621,6 +629,13 @@ impl RunLoop {
         if regular {
             self.next_sample += 1;
         }
+        if !keep {
+            for s in &mut self.states {
+                s.positions = Vec::new();
+                s.velocities = Vec::new();
+            }
+            self.held = false;
+        }
         let spent = t_obs.elapsed().as_secs_f64();
         for t in &mut self.timings {
             t.observers_s += spent / b as f64;
@@ -634,7 +649,7 @@ impl RunLoop {
         engine: &mut dyn Engine,
     ) -> Result<Vec<(RunRecord, ParticleState)>, ProtocolError> {
         let origin = self.scene.origin;
-        if self.states.is_empty() || self.read_at != Some(engine.steps()) {
+        if !self.held || self.read_at != Some(engine.steps()) {
             self.states.clear();
             self.states = engine.states()?;
         }

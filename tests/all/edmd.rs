@@ -330,6 +330,23 @@ fn check_event_queue<Q: EventQueue>(mut q: Q) {
         }
     }
     assert!(popped > 100_000, "{popped} valid pops");
+    // Given back (`release`), the queue is empty and, reset, works again from the last time.
+    q.release();
+    assert!(
+        q.is_empty() && q.pop().is_none(),
+        "{} after release",
+        q.name()
+    );
+    q.reset(now, 1.0, particles);
+    for (k, dt) in [3.0, 1.0, 2.0].into_iter().enumerate() {
+        q.push(QueueEntry {
+            time: now + dt,
+            particle: k as u32,
+            stamp: 0,
+        });
+    }
+    let order: Vec<u32> = std::iter::from_fn(|| q.pop()).map(|e| e.particle).collect();
+    assert_eq!(order, [1, 2, 0], "{} after release and reset", q.name());
 }
 
 #[test]
@@ -384,6 +401,85 @@ fn rescaling_velocities_does_not_change_the_sequence_of_collisions() {
         }
         let first_difference = plain.iter().zip(&pairs).position(|(a, b)| a != b);
         assert_eq!(first_difference, None, "factors {factors:?}");
+    }
+}
+
+/// Every collision of `sim` over `rounds` rounds of `every` collisions, as bits, with a sample's
+/// state read after each round (and the engine parked first where `park`), every third round
+/// followed by a rescale to T = 1; and the final state's bits.
+fn sampled_run<Q: EventQueue>(
+    mut sim: Edmd<Q>,
+    park: bool,
+    rounds: u64,
+    every: u64,
+) -> (Vec<[u64; 7]>, u64, Vec<u64>) {
+    let mut seen = Vec::new();
+    let mut record = |c: &granhcs_gpu::edmd::event::Collision| {
+        let n = c.normal.to_array().map(f64::to_bits);
+        let (a, b) = (u64::from(c.pair.0), u64::from(c.pair.1));
+        seen.push([
+            c.time.to_bits(),
+            a << 32 | b,
+            c.approach.to_bits(),
+            n[0],
+            n[1],
+            n[2],
+            c.restitution.to_bits(),
+        ]);
+    };
+    for k in 0..rounds {
+        sim.run_collisions(sim.collisions() + every, &mut record);
+        if park {
+            sim.park();
+        }
+        let _ = sim.state();
+        if k % 3 == 2 {
+            let f = (1.0 / sim.temperature()).sqrt();
+            sim.scale_velocities(f);
+        }
+    }
+    let end = sim.state();
+    let bits = (end.positions.iter().chain(&end.velocities))
+        .flat_map(|v| v.to_array().map(f64::to_bits))
+        .collect();
+    (seen, sim.events(), bits)
+}
+
+#[test]
+fn a_parked_engine_runs_the_same_events_as_one_never_parked() {
+    // `Edmd::park` (issue 25's memory) gives up the cell heads and the queue while a sample's
+    // state is out; they are rebuilt before the next event. Exact by construction: the same
+    // collisions bit for bit (times, pairs, normals, the restitution the TC model applied),
+    // the same events and the same final state as the engine never parked, with samples after
+    // every round, rescales after some of them (a rescale of a parked engine) and each queue.
+    // N = 2000 at φ = 0.05 (cells of one diameter, mostly crossings) and 0.3, e = 0.4 with TC.
+    for (phi, seed) in [(0.05, 3), (0.3, 4)] {
+        let state = initial_state(2000, phi, 1.0, seed).unwrap();
+        let cfg = EdmdConfig {
+            tc: Some(1e-4),
+            ..config(0.4)
+        };
+        let calendar = |park| {
+            let sim = Edmd::new(&state, cfg, CalendarQueue::new()).unwrap();
+            sampled_run(sim, park, 12, 700)
+        };
+        let heap = |park| {
+            let sim = Edmd::new(&state, cfg, HeapQueue::new()).unwrap();
+            sampled_run(sim, park, 12, 700)
+        };
+        for (name, (kept, parked)) in [
+            ("calendar", (calendar(false), calendar(true))),
+            ("heap", (heap(false), heap(true))),
+        ] {
+            assert_eq!(kept.0.len(), 12 * 700, "{name}, φ = {phi}");
+            let first = kept.0.iter().zip(&parked.0).position(|(a, b)| a != b);
+            assert_eq!(first, None, "{name}, φ = {phi}: first differing collision");
+            assert_eq!(
+                (kept.1, &kept.2),
+                (parked.1, &parked.2),
+                "{name}, φ = {phi}"
+            );
+        }
     }
 }
 
@@ -730,10 +826,11 @@ fn edmd_peak_memory_is_the_admissions_estimate() {
     // The whole process of the issue-25 memory run (N = 10⁶, φ = 0.05, e = 1, 4 cpp after a
     // 2-cpp melt, no spectra): its peak resident memory must be the admission's estimate
     // (engine/admission.rs, `replica_memory`) within 15%. The estimate counts the engine's
-    // arrays from their layout, the run loop's state and the renumbering's scratch, the calendar
-    // and the cell heads, which are 97% of the peak; the rest is the program itself (about 8 MB:
-    // a 2 000-particle run peaks at 7.7 MB) and the allocator's slack, a few per cent at this N.
-    // Last result: docs/benchmarks-log.md, "edmd memory and recalibration".
+    // arrays from their layout, the calendar and the cell heads (the running phase: a sample's
+    // state is held while the engine has given its heads and calendar back, `Edmd::park`),
+    // about 96% of the peak; the rest is the program itself (about 8 MB: a 2 000-particle run
+    // peaks at 7.7 MB) and the allocator's slack. Last result: docs/benchmarks-log.md, "edmd
+    // memory ≤ 200 B and e < 1 rates".
     let n = 1_000_000;
     let out = crate::common::scratch("edmd_peak_memory");
     let Some((kb, output)) = peak_rss_of(crate::common::bin().args([

@@ -18,10 +18,12 @@ use crate::state::{initial_state, ParticleState};
 /// From this many particles on, the engine gives up its cell heads and event queue while a
 /// sample's state is out ([`Edmd::park`]): at φ = 0.05 they are 65 B of the engine's 178 B per
 /// particle, so the sample's 48 B then take their place instead of adding to the peak (issue
-/// 25's memory: ≤ 200 B per particle at N = 10⁶). Rebuilding them costs about an event's time per
-/// particle at each sample, 1–2% of a run that samples every 2 cpp; below 2^17 particles (every
-/// scan's boxes, whose growth samples come every few hundredths of a cpp) the memory is small
-/// and the engine keeps them. Exact either way: the same events (tests/all/edmd.rs).
+/// 25's memory: 187 B per particle at N = 10⁶, from 243). Rebuilding them costs about 210
+/// instructions per particle at each sample: +1.6% of a run of N = 2^17 sampled every 2 cpp,
+/// under 1% of the time at N = 10⁶ (docs/benchmarks-log.md, "edmd memory ≤ 200 B"), 20 times
+/// that per cpp for samples every 0.1 cpp; below 2^17 particles (every scan's boxes, whose
+/// growth samples come every few hundredths of a cpp) the memory is small and the engine keeps
+/// them. Exact either way: the same events (tests/all/edmd.rs).
 pub const PARK_FROM: usize = 1 << 17;
 
 /// One edmd replica.

@@ -1,13 +1,14 @@
 //! Collisions per second of the edmd engine on one core, for BENCHMARKS.md: elastic melt of 10
 //! cpp first (untimed), then `EPP` collisions per particle timed, the way the DynamO recipe in
 //! (docs/peers/dynamo.md) times `dynarun`. Usage:
-//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL] [TC|off] [K]`
+//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL] [TC|off] [K] [LISTS]`
 //! (K: at most K cells per particle, `inf` for the uncapped grid; default the engine's,
-//! `granhcs_gpu::cells::CELLS_PER_PARTICLE`).
+//! `granhcs_gpu::cells::CELLS_PER_PARTICLE`; LISTS: `auto` (default), `off` (the 27 cells) or a
+//! neighbour-list shell width δ in d).
 
 use std::time::Instant;
 
-use granhcs_gpu::edmd::{CalendarQueue, Edmd, EdmdConfig, EventQueue, HeapQueue};
+use granhcs_gpu::edmd::{CalendarQueue, Edmd, EdmdConfig, EventQueue, HeapQueue, Lists};
 use granhcs_gpu::state::initial_state;
 
 /// CPU time of this thread in seconds ([`granhcs_gpu::machine::thread_cpu_s`]; wall time
@@ -28,6 +29,7 @@ struct Case {
     cell: f64,
     tc: Option<f64>,
     k: f64,
+    lists: Lists,
 }
 
 fn run<Q: EventQueue>(case: &Case, q: Q) {
@@ -40,11 +42,13 @@ fn run<Q: EventQueue>(case: &Case, q: Q) {
         cell,
         tc,
         k,
+        lists,
     } = *case;
     let state = initial_state(n, phi, 1.0, 1).expect("initial state");
     let config = EdmdConfig {
         min_cell_side: cell,
         cells_per_particle: k,
+        lists,
         ..EdmdConfig::elastic()
     };
     let mut sim = Edmd::new(&state, config, q).expect("engine");
@@ -76,9 +80,10 @@ fn run<Q: EventQueue>(case: &Case, q: Q) {
     let cpu = cpu_seconds(&t0) - c0;
     let coll = sim.collisions() - start;
     println!(
-        "N={n} phi={phi} e={e} tc={tc:?} queue={} cells/side={} collisions={coll} events={} wall={wall:.3}s cpu={cpu:.3}s collisions/s(cpu)={:.3e} events/s(cpu)={:.3e}",
+        "N={n} phi={phi} e={e} tc={tc:?} queue={} cells/side={} shell={:?} collisions={coll} events={} wall={wall:.3}s cpu={cpu:.3}s collisions/s(cpu)={:.3e} events/s(cpu)={:.3e}",
         std::any::type_name::<Q>().rsplit("::").next().unwrap_or("?"),
         sim.cells_per_side(),
+        sim.shell(),
         sim.events() - ev0,
         coll as f64 / cpu,
         (sim.events() - ev0) as f64 / cpu
@@ -103,6 +108,13 @@ fn main() {
         Some(k) => k.parse().expect("K"),
         None => granhcs_gpu::cells::CELLS_PER_PARTICLE,
     };
+    let lists = match a.get(10).map(String::as_str) {
+        None | Some("auto") => Lists::Auto,
+        Some("off") => Lists::Off,
+        Some(d) => Lists::On {
+            delta: d.parse().expect("LISTS: auto, off or a shell width"),
+        },
+    };
     let case = Case {
         n,
         phi,
@@ -112,6 +124,7 @@ fn main() {
         cell,
         tc,
         k,
+        lists,
     };
     match queue.as_str() {
         "calendar" => run(&case, CalendarQueue::new()),

@@ -51,6 +51,61 @@ pub fn wall_time(x: f64, v: f64, lower: f64, upper: f64) -> f64 {
     }
 }
 
+/// Relative margin of [`pair_collision_time_within`]'s bound: it covers the few roundings of
+/// its product and of `limit`, so that no collision the exact rule finds earlier is dropped.
+const WITHIN_MARGIN: f64 = 1e-9;
+
+/// [`pair_collision_time`] where it may be earlier than `limit` (a time from now, ≥ 0 or
+/// infinite); `None` also where the collision is certainly not earlier. The time is
+/// c / (−b + √(b² − v²c)) ≥ c / (−2b) (the root is at most |b|; so also in floating point, where
+/// √fl(b²) = |b|), so a pair with c ≥ −2b · limit · (1 + 10⁻⁹) is skipped before its square
+/// root and division: most approaching candidates once a near collision is known. The margin
+/// makes it exact: a pair it skips has a computed time at least `limit` (tested against the
+/// plain rule on random pairs).
+#[inline(always)]
+pub fn pair_collision_time_within(r: DVec3, v: DVec3, limit: f64) -> Option<f64> {
+    let b = r.dot(v);
+    if b >= 0.0 {
+        return None;
+    }
+    let c = r.length_squared() - 1.0;
+    if c <= 0.0 {
+        return Some(0.0);
+    }
+    if c >= -2.0 * b * (limit * (1.0 + WITHIN_MARGIN)) {
+        return None;
+    }
+    let v2 = v.length_squared();
+    let disc = b * b - v2 * c;
+    if disc < 0.0 {
+        return None;
+    }
+    Some(c / (-b + disc.sqrt()))
+}
+
+/// Time from now until a sphere at offset `r` from its neighbour-list centre, moving at `v`, is
+/// `radius` from that centre (the shell event of [`super::neighbours`]): the positive root of
+/// |r + v t|² = radius², taken in the form without cancellation for either sign of b = r·v.
+/// Zero if it is already there or beyond, infinite if it does not move.
+#[inline]
+pub fn shell_exit_time(r: DVec3, v: DVec3, radius: f64) -> f64 {
+    let c = r.length_squared() - radius * radius;
+    if c >= 0.0 {
+        return 0.0;
+    }
+    let v2 = v.length_squared();
+    if v2 == 0.0 {
+        return f64::INFINITY;
+    }
+    let b = r.dot(v);
+    let root = (b * b - v2 * c).sqrt();
+    if b >= 0.0 {
+        -c / (b + root)
+    } else {
+        (root - b) / v2
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -89,5 +144,75 @@ mod tests {
         .unwrap();
         let gap = (1.0f64 + 1e-12) - 1.0;
         assert!((t - gap / 1e-3).abs() < 1e-6 * t, "t = {t}");
+    }
+    #[test]
+    fn the_shell_exit_is_where_the_sphere_is_the_radius_from_its_centre() {
+        // Both signs of r·v, from the centre, and a start beyond the radius.
+        for (r, v) in [
+            (DVec3::new(0.1, -0.05, 0.02), DVec3::new(0.3, 1.0, -2.0)),
+            (DVec3::new(0.1, -0.05, 0.02), DVec3::new(-0.3, 1.0, -2.0)),
+            (DVec3::new(0.2, 0.0, 0.0), DVec3::new(1e-3, 0.0, 0.0)),
+            (DVec3::ZERO, DVec3::new(0.0, 0.0, 4.0)),
+        ] {
+            let t = shell_exit_time(r, v, 0.25);
+            assert!(t > 0.0);
+            let at = (r + v * t).length();
+            assert!((at - 0.25).abs() < 1e-15, "r {r} v {v}: {at}");
+        }
+        assert_eq!(
+            shell_exit_time(DVec3::new(0.3, 0.0, 0.0), DVec3::X, 0.25),
+            0.0
+        );
+        assert_eq!(
+            shell_exit_time(DVec3::ZERO, DVec3::ZERO, 0.25),
+            f64::INFINITY
+        );
+    }
+    #[test]
+    fn the_bounded_collision_time_drops_only_collisions_at_or_after_the_limit() {
+        // Random pairs near contact (the candidates of a neighbour list) against limits around
+        // their collision times: within a bound, the bounded rule returns the plain time
+        // bit for bit; where it returns None, the plain time is absent or not below the limit.
+        let mut s = 99u64;
+        let mut u = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut skipped, mut kept) = (0, 0);
+        for _ in 0..200_000 {
+            let r = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 4.0;
+            let v = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 3.0;
+            let plain = pair_collision_time(r, v);
+            let t = plain.unwrap_or(1.0);
+            for limit in [
+                0.0,
+                t * (1.0 - 1e-15),
+                t,
+                t * (1.0 + 1e-15),
+                2.0 * t,
+                0.1 * u(),
+                f64::INFINITY,
+            ] {
+                match pair_collision_time_within(r, v, limit) {
+                    Some(x) => {
+                        assert_eq!(Some(x), plain);
+                        kept += 1;
+                    }
+                    None => {
+                        assert!(
+                            plain.map_or(true, |p| p >= limit),
+                            "{r} {v} {limit} {plain:?}"
+                        );
+                        skipped += usize::from(plain.is_some());
+                    }
+                }
+            }
+        }
+        assert!(
+            skipped > 10_000 && kept > 10_000,
+            "{skipped} skipped, {kept} kept"
+        );
     }
 }

@@ -13,6 +13,12 @@
 //! - a popped collision whose partner has collided since (its count changed) is stale: the
 //!   particle predicts again from scratch.
 //!
+//! Dense gases (φ ≥ [`super::neighbours::LIST_PHI`] by default, [`EdmdConfig::lists`]) predict
+//! against neighbour lists instead ([`super::neighbours`]): after a collision a sphere predicts
+//! against its list only, and its second event is the *shell event* (it may have moved δ/2 from
+//! where its list was built; it renews the list through cells of side ≥ d + δ and predicts
+//! against the whole new list) in place of the cell crossings, which the lists do without.
+//!
 //! Velocity rescaling ([`Edmd::scale_velocities`]) synchronises every particle, removes the mean
 //! velocity, maps the predicted times, and renumbers the particles in cell order for memory
 //! locality; collisions and states are always reported with the starting state's indices.
@@ -23,12 +29,15 @@
 //! (Luding & McNamara 1998) makes a collision elastic when either partner collided less than
 //! `tc` before, which removes the collapse.
 
+use std::f64::consts::PI;
+
 use glam::DVec3;
 
 use super::cells::{coords, face, CellCoords, CellGrid, NEIGHBOURS};
 use super::collision::collide;
-use super::dynamics::pair_collision_time;
+use super::dynamics::{pair_collision_time, pair_collision_time_within, shell_exit_time};
 use super::event::{Collision, NextEvent, QueueEntry, NONE};
+use super::neighbours::{code_of, Lists, NeighbourLists, CODE_BITS};
 use super::queue::EventQueue;
 use crate::state::{minimum_image, wrap_position, ParticleState};
 
@@ -57,6 +66,15 @@ pub enum EdmdError {
     /// The restitution coefficient is outside (0, 1].
     #[error("restitution {0} is outside (0, 1]")]
     Restitution(f64),
+    /// Neighbour lists asked for with a shell outside (0, 1) d, or in a box that does not hold
+    /// 3 cells of d + δ per side.
+    #[error("neighbour-list shell δ = {delta} needs 0 < δ < 1 and a box of at least 3(1 + δ) d (L/d = {box_length:.3}): use a smaller shell, more particles (--n) or the cells (Lists::Off)")]
+    Shell {
+        /// Box side in units of d.
+        box_length: f64,
+        /// The shell width asked for.
+        delta: f64,
+    },
 }
 
 /// Default smallest cell side, in units of d.
@@ -104,6 +122,9 @@ pub struct EdmdConfig {
     /// At most this many cells per particle ([`crate::cells::CELLS_PER_PARTICLE`] by default;
     /// infinite: the uncapped grid of ⌊L/d⌋³ cells, the control in tests/all/edmd.rs).
     pub cells_per_particle: f64,
+    /// Neighbour lists or the 27 cells ([`Lists::Auto`]: lists from φ ≥
+    /// [`super::neighbours::LIST_PHI`]). With lists the cells are at least d + δ wide.
+    pub lists: Lists,
 }
 
 impl EdmdConfig {
@@ -115,6 +136,7 @@ impl EdmdConfig {
             collapse: CollapseCriterion::default(),
             min_cell_side: DEFAULT_MIN_CELL_SIDE,
             cells_per_particle: crate::cells::CELLS_PER_PARTICLE,
+            lists: Lists::Auto,
         }
     }
 }
@@ -135,7 +157,7 @@ pub enum RunEnd {
 pub enum Step {
     /// A pair collided.
     Collision(Collision),
-    /// A particle crossed a cell wall.
+    /// A particle crossed a cell wall, or (with neighbour lists) renewed its list.
     Crossing,
     /// The queue is empty.
     Idle,
@@ -193,6 +215,8 @@ pub struct Edmd<Q: EventQueue> {
     /// [`CollapseCriterion::count`], a byte too).
     rapid: Vec<u8>,
     grid: CellGrid,
+    /// The neighbour lists, where they are on (dense gases); `None`: the 27 cells and crossings.
+    lists: Option<NeighbourLists>,
     queue: Q,
     now: f64,
     elapsed_before: f64,
@@ -269,8 +293,19 @@ impl<Q: EventQueue> Edmd<Q> {
         }
         let l = state.box_length;
         let n = state.n();
-        let per_side = cells_per_side(l, config.min_cell_side, n, config.cells_per_particle)
+        let delta = config.lists.delta(n, l);
+        let min_side = config.min_cell_side.max(delta.map_or(1.0, |d| 1.0 + d));
+        let per_side = cells_per_side(l, min_side, n, config.cells_per_particle)
             .ok_or(EdmdError::BoxTooSmall { box_length: l })?;
+        if let Some(delta) = delta {
+            // cells_per_side falls back to cells of d where wide ones leave fewer than 3.
+            if !(delta > 0.0 && delta < 1.0 && l / per_side as f64 >= 1.0 + delta) {
+                return Err(EdmdError::Shell {
+                    box_length: l,
+                    delta,
+                });
+            }
+        }
         let mut grid = CellGrid::new(l, per_side);
         let mut p = Vec::with_capacity(n);
         let mut cell = Vec::with_capacity(n);
@@ -300,6 +335,7 @@ impl<Q: EventQueue> Edmd<Q> {
             last_collision: vec![f64::NEG_INFINITY; n],
             rapid: vec![0; n],
             grid,
+            lists: delta.map(|d| NeighbourLists::new(n, n as f64 * PI / 6.0 / l.powi(3), d, l)),
             queue,
             now: 0.0,
             elapsed_before: 0.0,
@@ -309,6 +345,14 @@ impl<Q: EventQueue> Edmd<Q> {
             collapsed: None,
         };
         sim.check_overlaps()?;
+        if let Some(lists) = &mut sim.lists {
+            lists
+                .centre
+                .copy_from_slice(&sim.p.iter().map(|p| p.x).collect::<Vec<_>>());
+            for i in 0..n {
+                sim.pair_up(i, false);
+            }
+        }
         sim.predict_all();
         Ok(sim)
     }
@@ -512,7 +556,14 @@ impl<Q: EventQueue> Edmd<Q> {
             let p = &mut self.p[i];
             p.v = (p.v - mean) * factor;
             p.t = 0.0;
-            let (dt, axis, dir) = self.grid.crossing(self.cell[i].unpack(), p.x, p.v);
+            let (dt, axis, dir) = match &self.lists {
+                None => self.grid.crossing(self.cell[i].unpack(), p.x, p.v),
+                Some(lists) => (
+                    shell_exit_time(p.x - lists.centre[i], p.v, lists.exit_radius),
+                    0,
+                    1,
+                ),
+            };
             let ne = &mut self.next[i];
             ne.collision_time = map(ne.collision_time);
             ne.crossing_time = dt;
@@ -562,6 +613,9 @@ impl<Q: EventQueue> Edmd<Q> {
         }
         if let Some(c) = &mut self.collapsed {
             c.particle = new_of_old[c.particle] as usize;
+        }
+        if let Some(lists) = &mut self.lists {
+            lists.renumber(&order, &new_of_old, &mut seen);
         }
         // Rebuild the cell lists in the new numbering.
         self.grid.head.iter_mut().for_each(|h| *h = NONE);
@@ -672,9 +726,15 @@ impl<Q: EventQueue> Edmd<Q> {
         }
     }
 
-    /// Predict particle `i`'s collisions against all 27 neighbour cells and its next crossing.
-    /// `i` must be at now.
+    /// Predict particle `i`'s collisions against all its candidates (its neighbour list, else
+    /// the 27 neighbour cells) and its next crossing (shell event, else cell crossing). `i` must
+    /// be at now.
+    #[inline]
     fn predict_full_record(&mut self, i: usize) {
+        if self.lists.is_some() {
+            self.predict_list_record(i);
+            return;
+        }
         let c = self.cell[i].unpack();
         let mut best = (f64::INFINITY, NONE, 0u32);
         self.scan_cells(i, c, &NEIGHBOURS, self.grid.full_offsets(), &mut best);
@@ -719,7 +779,11 @@ impl<Q: EventQueue> Edmd<Q> {
             let ne = self.next[i];
             if ne.crossing_time <= ne.collision_time {
                 self.events += 1;
-                self.cross(i, ne.crossing_axis as usize, ne.crossing_dir);
+                if self.lists.is_some() {
+                    self.renew_list(i);
+                } else {
+                    self.cross(i, ne.crossing_axis as usize, ne.crossing_dir);
+                }
                 return Step::Crossing;
             }
             let j = ne.partner as usize;
@@ -779,6 +843,139 @@ impl<Q: EventQueue> Edmd<Q> {
             self.record_prediction(i, c, xi, vi, best);
         }
         self.push(i);
+    }
+
+    /// [`predict_full_record`](Self::predict_full_record) with lists: the collisions against
+    /// `i`'s list and its shell event. Only collisions before the shell event are kept (the
+    /// search starts from its time): the renewal predicts against the whole new list again, so
+    /// a later one would be found there (as in Smallenburg's code).
+    fn predict_list_record(&mut self, i: usize) {
+        let lists = self.lists.as_ref().expect("lists are on");
+        let (xi, vi) = (self.p[i].x, self.p[i].v);
+        let exit = self.now + shell_exit_time(xi - lists.centre[i], vi, lists.exit_radius);
+        let mut best = (exit, NONE, 0u32);
+        let now = self.now;
+        // Each entry: the neighbour and the image it is seen through (no minimum image). A
+        // candidate that cannot beat `best` is dropped before its root
+        // ([`pair_collision_time_within`]).
+        for &entry in lists.of(i) {
+            let b = entry >> CODE_BITS;
+            let pb = &self.p[b as usize];
+            let shift = lists.shifts[(entry & 31) as usize];
+            let r = xi - (pb.x + pb.v * (now - pb.t) + shift);
+            if let Some(dt) = pair_collision_time_within(r, vi - pb.v, best.0 - now) {
+                let t = now + dt;
+                if t < best.0 {
+                    best = (t, b, pb.count);
+                }
+            }
+        }
+        let ne = &mut self.next[i];
+        ne.collision_time = if best.1 == NONE {
+            f64::INFINITY
+        } else {
+            best.0
+        };
+        ne.partner = best.1;
+        ne.partner_count = best.2;
+        ne.crossing_time = exit;
+        ne.crossing_axis = 0;
+        ne.crossing_dir = 1;
+    }
+
+    /// Pair particle `i` (its list centre set and binned) with every sphere whose centre is
+    /// within d + δ of its own, found in those of the 27 cells around its centre's that reach
+    /// within d + δ of it: all of them (`all`, at
+    /// a renewal) or those of higher index (the first build, which visits every sphere).
+    fn pair_up(&mut self, i: usize, all: bool) {
+        let c = self.cell[i].unpack();
+        let (grid, p) = (&self.grid, &self.p);
+        let lists = self.lists.as_mut().expect("lists are on");
+        let ci = lists.centre[i];
+        let interior = grid.is_interior(c);
+        let (index, m) = (grid.index(c) as i32, grid.per_side);
+        let axes = grid.boundary_axes(c);
+        // The squared distance from the centre to the neighbour layer −1, 0, +1 along each axis:
+        // a cell farther than d + δ can hold no partner (with a side near d + δ, about a quarter
+        // of the 27 cells), skipped with a margin of 10⁻⁹ against round-off.
+        let gap2 = |k: usize| {
+            let lo = c[k] as f64 * grid.side;
+            let (below, above) = (ci[k] - lo, lo + grid.side - ci[k]);
+            [below * below, 0.0, above * above]
+        };
+        let gaps = [gap2(0), gap2(1), gap2(2)];
+        let reach = lists.cut2 * (1.0 + 1e-9);
+        for (d, &off) in NEIGHBOURS.iter().zip(grid.full_offsets()) {
+            let g = |k: usize| gaps[k][(d[k] + 1) as usize];
+            if g(0) + g(1) + g(2) >= reach {
+                continue;
+            }
+            let (nc, shift) = if interior {
+                ((index + off) as u32, DVec3::ZERO)
+            } else {
+                CellGrid::boundary_neighbour(&axes, m, *d)
+            };
+            let code = code_of(shift);
+            let mut b = grid.head[nc as usize];
+            while b != NONE {
+                let j = b as usize;
+                b = p[j].next;
+                if (j > i || (all && j != i))
+                    && (ci - (lists.centre[j] + shift)).length_squared() < lists.cut2
+                {
+                    lists.pair(i, j, code);
+                }
+            }
+        }
+    }
+
+    /// The shell event of particle `i`: it may be δ/2 from its list centre. It is brought to
+    /// now and wrapped into the box (its new centre), moved to its centre's cell, taken out of
+    /// its old neighbours' lists and paired with its new ones, and predicts against them.
+    fn renew_list(&mut self, i: usize) {
+        self.advance(i);
+        let x = wrap_position(self.p[i].x, self.grid.box_length);
+        self.p[i].x = x;
+        let lists = self.lists.as_mut().expect("lists are on");
+        lists.forget(i);
+        lists.centre[i] = x;
+        let old = self.grid.index(self.cell[i].unpack());
+        let new = self.grid.cell_of(x);
+        if new != old {
+            self.unlink(i, old);
+            self.link(i, new);
+            self.cell[i] = CellCoords::pack(coords(new, self.grid.per_side));
+        }
+        self.pair_up(i, true);
+        self.predict_list_record(i);
+        self.push(i);
+    }
+
+    /// The neighbour lists' shell width δ, or `None` where the engine uses the 27 cells.
+    pub fn shell(&self) -> Option<f64> {
+        self.lists.as_ref().map(|l| l.delta)
+    }
+
+    /// The neighbour lists' entries as they are (sorted; internal indices, image codes) and as
+    /// a fresh all-pairs search over the list centres (minimum image, and the code of the shift
+    /// it takes) finds them: the control of the incremental maintenance
+    /// (tests/all/edmd_neighbours.rs). `None` without lists.
+    pub fn lists_and_all_pairs(&self) -> Option<(Vec<Vec<u32>>, Vec<Vec<u32>>)> {
+        let lists = self.lists.as_ref()?;
+        let (n, l) = (self.p.len(), self.grid.box_length);
+        let mut fresh = vec![Vec::new(); n];
+        for i in 0..n {
+            for j in 0..n {
+                let direct = lists.centre[i] - lists.centre[j];
+                let r = minimum_image(direct, l);
+                if j != i && r.length_squared() < lists.cut2 {
+                    // c_i − (c_j + shift) = r.
+                    fresh[i].push((j as u32) << CODE_BITS | code_of(direct - r));
+                }
+            }
+            fresh[i].sort_unstable();
+        }
+        Some((lists.sorted(), fresh))
     }
 
     /// Take particle `i` out of `cell`'s list, found by walking it from the head (singly

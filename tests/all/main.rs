@@ -18,6 +18,7 @@ mod detect;
 mod detector;
 mod dump;
 mod edmd;
+mod edmd_neighbours;
 mod engine_contract;
 mod example_scene;
 mod extremes;

@@ -202,7 +202,7 @@ mod tests {
                     }
                     None => {
                         assert!(
-                            plain.map_or(true, |p| p >= limit),
+                            plain.is_none_or(|p| p >= limit),
                             "{r} {v} {limit} {plain:?}"
                         );
                         skipped += usize::from(plain.is_some());

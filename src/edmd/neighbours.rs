@@ -1,13 +1,15 @@
 //! Neighbour lists of the event-driven engine for dense gases: each sphere keeps the spheres whose
 //! list centres lie within a shell of d + δ of its own, and predicts collisions against those
-//! only (about 13 at φ = 0.45 and δ = 0.5 d, against some 23 in the 27 cells of side d).
+//! only (at φ = 0.45 and δ = 0.6 d some 11 centres by the ideal-gas count, more with the contact
+//! peak of g(r), against some 23 spheres in the 27 cells of side d, and 27 cell heads).
 //!
 //! The rule (after Smallenburg, Eur. Phys. J. E 45, 22 (2022), his "Single" variant; written
 //! here from the rule, not his code). Sphere i's list was built when i was at its *centre*
 //! c_i (its position then, wrapped into the box); i renews its list before it is δ/2 from c_i
 //! (the *shell event*, [`crate::edmd::dynamics::shell_exit_time`], which replaces the cell
-//! crossings while lists are on). Two spheres touch only at distance d, so at a collision
-//! |c_i − c_j| ≤ d + δ/2 + δ/2: listing every pair with |c_i − c_j| < d + δ misses none. The
+//! crossings while lists are on). Two spheres touch only at distance d, so at a collision their
+//! centres are at most d + δ/2 + δ/2 apart: listing every pair with |c_i − c_j| < d + δ misses
+//! none. The
 //! criterion is on the two *centres*, so it is symmetric, and the lists are kept symmetric: a
 //! renewal takes i out of its old neighbours' lists and writes it into its new ones'
 //! ([`NeighbourLists::forget`], [`NeighbourLists::pair`]). The engine's invariant then holds as
@@ -23,8 +25,9 @@
 //! The centres are binned in the engine's cell grid, of cells at least d + δ wide (the 27 around a
 //! centre hold every centre within d + δ); a sphere's cell is its centre's and changes only at its
 //! renewal. Storage: a fixed number of slots per sphere (`stride`, u32 indices) and a u16 count,
-//! the stride doubled on the rare overflow, and the centre (24 B): about 100 B per sphere at the
-//! default δ, held only where lists are on (φ ≥ [`LIST_PHI`]); the dilute layout is untouched.
+//! the stride doubled on the rare overflow, and the centre (24 B): 154 B per sphere at φ = 0.45
+//! and the default δ (32 slots), held only where lists are on ([`Lists::On`], or φ ≥ [`LIST_PHI`],
+//! [`Lists::bytes_per_particle`]); the dilute layout is untouched.
 
 use glam::DVec3;
 
@@ -32,9 +35,14 @@ use glam::DVec3;
 /// "edmd neighbour lists").
 pub const DEFAULT_DELTA: f64 = 0.6;
 
-/// Solids fraction from which [`Lists::Auto`] turns lists on (the measured crossover against the
-/// cell path: docs/benchmarks-log.md, "edmd neighbour lists").
-pub const LIST_PHI: f64 = 0.375;
+/// Solids fraction from which [`Lists::Auto`] turns lists on: 1, that is never (no hard-sphere
+/// fluid is that dense), until lists beat the cells in CPU time. Measured (docs/benchmarks-log.md,
+/// "edmd neighbour lists"): they execute 0.64× the cells' instructions at φ = 0.45 and 0.76× at
+/// 0.40 (callgrind; crossover φ ≈ 0.36), but took 1.15–1.2× their CPU time at φ = 0.45 in four
+/// interleaved pairs on the shared host (load 8): their renewals walk two arrays per visited
+/// sphere, which instruction counts do not price. Where a quiet host shows them ahead, this is
+/// the one constant to lower (0.375 by instructions).
+pub const LIST_PHI: f64 = 1.0;
 
 /// How the engine finds a sphere's collision candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -13,8 +13,8 @@
 //! - a popped collision whose partner has collided since (its count changed) is stale: the
 //!   particle predicts again from scratch.
 //!
-//! Dense gases (φ ≥ [`super::neighbours::LIST_PHI`] by default, [`EdmdConfig::lists`]) predict
-//! against neighbour lists instead ([`super::neighbours`]): after a collision a sphere predicts
+//! With [`EdmdConfig::lists`] on (by default only from φ ≥ [`super::neighbours::LIST_PHI`],
+//! which is never yet: see there) the engine predicts against neighbour lists instead ([`super::neighbours`]): after a collision a sphere predicts
 //! against its list only, and its second event is the *shell event* (it may have moved δ/2 from
 //! where its list was built; it renews the list through cells of side ≥ d + δ and predicts
 //! against the whole new list) in place of the cell crossings, which the lists do without.
@@ -123,7 +123,8 @@ pub struct EdmdConfig {
     /// infinite: the uncapped grid of ⌊L/d⌋³ cells, the control in tests/all/edmd.rs).
     pub cells_per_particle: f64,
     /// Neighbour lists or the 27 cells ([`Lists::Auto`]: lists from φ ≥
-    /// [`super::neighbours::LIST_PHI`]). With lists the cells are at least d + δ wide.
+    /// [`super::neighbours::LIST_PHI`], the cells everywhere for now). With lists the cells are
+    /// at least d + δ wide.
     pub lists: Lists,
 }
 
@@ -189,6 +190,8 @@ struct Particle {
 /// Bytes the engine holds per particle beside its cell heads and its event queue: the particle
 /// (64 B), its next events (32 B), its original index and its cell (4 B each), its last
 /// collision's time (8 B) and its run of rapid collisions (1 B). The admission counts from it.
+/// Lists, where on, are held beside it ([`Lists::bytes_per_particle`]; not counted by the
+/// admission, which never sees them on while [`super::neighbours::LIST_PHI`] is 1).
 pub const BYTES_PER_PARTICLE: usize = std::mem::size_of::<Particle>()
     + std::mem::size_of::<NextEvent>()
     + 2 * std::mem::size_of::<u32>()
@@ -960,22 +963,22 @@ impl<Q: EventQueue> Edmd<Q> {
     /// a fresh all-pairs search over the list centres (minimum image, and the code of the shift
     /// it takes) finds them: the control of the incremental maintenance
     /// (tests/all/edmd_neighbours.rs). `None` without lists.
-    pub fn lists_and_all_pairs(&self) -> Option<(Vec<Vec<u32>>, Vec<Vec<u32>>)> {
+    pub fn lists_and_all_pairs(&self) -> Option<[Vec<Vec<u32>>; 2]> {
         let lists = self.lists.as_ref()?;
         let (n, l) = (self.p.len(), self.grid.box_length);
         let mut fresh = vec![Vec::new(); n];
-        for i in 0..n {
+        for (i, row) in fresh.iter_mut().enumerate() {
             for j in 0..n {
                 let direct = lists.centre[i] - lists.centre[j];
                 let r = minimum_image(direct, l);
                 if j != i && r.length_squared() < lists.cut2 {
                     // c_i − (c_j + shift) = r.
-                    fresh[i].push((j as u32) << CODE_BITS | code_of(direct - r));
+                    row.push((j as u32) << CODE_BITS | code_of(direct - r));
                 }
             }
-            fresh[i].sort_unstable();
+            row.sort_unstable();
         }
-        Some((lists.sorted(), fresh))
+        Some([lists.sorted(), fresh])
     }
 
     /// Take particle `i` out of `cell`'s list, found by walking it from the head (singly

@@ -107,10 +107,10 @@ fn rescaled_lists_collide_as_unrescaled_ones_and_stay_the_all_pairs_lists() {
     let mut sim = Edmd::new(&state, config(0.8, lists), CalendarQueue::new()).unwrap();
     for k in 1..=5 {
         sim.run_collisions(k * 2000, |_| {});
-        let (kept, fresh) = sim.lists_and_all_pairs().unwrap();
+        let [kept, fresh] = sim.lists_and_all_pairs().unwrap();
         assert_eq!(kept, fresh, "after {} collisions", sim.collisions());
         sim.scale_velocities((1.0 / sim.temperature()).sqrt());
-        let (kept, fresh) = sim.lists_and_all_pairs().unwrap();
+        let [kept, fresh] = sim.lists_and_all_pairs().unwrap();
         assert_eq!(
             kept,
             fresh,
@@ -127,10 +127,9 @@ fn rescaled_lists_collide_as_unrescaled_ones_and_stay_the_all_pairs_lists() {
     );
 }
 
-/// Auto turns lists on from φ = `LIST_PHI` (the measured crossover, docs/benchmarks-log.md "edmd
-/// neighbour lists"), with the default shell; the dilute gases keep the cells (and so their
-/// trajectories and golden files), and so does a dense box too small for 3 cells of d + δ.
-/// Bad shells and boxes too small for them are refused.
+/// Auto keeps the cells below `LIST_PHI` (for now 1, everywhere: docs/benchmarks-log.md "edmd
+/// neighbour lists"), and so the trajectories and golden files; lists asked for are on at any
+/// φ; bad shells and boxes too small for them are refused.
 #[test]
 fn lists_are_on_in_dense_gases_only_and_bad_shells_are_refused() {
     let shell = |n: usize, phi: f64, lists: Lists| {
@@ -140,8 +139,20 @@ fn lists_are_on_in_dense_gases_only_and_bad_shells_are_refused() {
     use granhcs_gpu::edmd::neighbours::{DEFAULT_DELTA, LIST_PHI};
     assert_eq!(shell(2048, 0.05, Lists::Auto), Ok(None));
     assert_eq!(shell(2048, 0.3, Lists::Auto), Ok(None));
-    assert_eq!(shell(2048, LIST_PHI, Lists::Auto), Ok(Some(DEFAULT_DELTA)));
-    assert_eq!(shell(2048, 0.45, Lists::Auto), Ok(Some(DEFAULT_DELTA)));
+    assert_eq!(
+        shell(2048, 0.45, Lists::Auto),
+        Ok((0.45 >= LIST_PHI).then_some(DEFAULT_DELTA))
+    );
+    assert_eq!(
+        shell(
+            2048,
+            0.45,
+            Lists::On {
+                delta: DEFAULT_DELTA
+            }
+        ),
+        Ok(Some(DEFAULT_DELTA))
+    );
     assert_eq!(shell(2048, 0.45, Lists::Off), Ok(None));
     assert_eq!(shell(2048, 0.05, Lists::On { delta: 0.3 }), Ok(Some(0.3)));
     // L = 4.43 d at N = 50, φ = 0.3: fewer than 3 cells of 1.6 d.
@@ -149,10 +160,13 @@ fn lists_are_on_in_dense_gases_only_and_bad_shells_are_refused() {
         shell(50, 0.3, Lists::On { delta: 0.6 }),
         Err(EdmdError::Shell { .. })
     ));
-    // A box of 4 d at φ = 0.45 (N = 55) is dense but under 3(1 + δ) = 4.8 d: Auto keeps the
-    // cells; one of 5.2 d at φ = 0.45 (N = 121) takes the lists.
-    assert_eq!(Lists::Auto.delta(55, 4.0), None);
-    assert_eq!(Lists::Auto.delta(121, 5.2), Some(DEFAULT_DELTA));
+    // Auto's rule above LIST_PHI (where it is below 0.6): a box under 3(1 + δ) = 4.8 d keeps
+    // the cells. (n spheres in a box of side l are at φ = nπ/(6l³).)
+    let n_at = |phi: f64, l: f64| (phi * 6.0 * l.powi(3) / std::f64::consts::PI).ceil() as usize;
+    if LIST_PHI < 0.6 {
+        assert_eq!(Lists::Auto.delta(n_at(0.6, 4.0), 4.0), None);
+        assert_eq!(Lists::Auto.delta(n_at(0.6, 5.2), 5.2), Some(DEFAULT_DELTA));
+    }
     for delta in [0.0, 1.0, f64::NAN] {
         assert!(matches!(
             shell(2048, 0.45, Lists::On { delta }),

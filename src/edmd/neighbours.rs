@@ -26,7 +26,7 @@
 //! centre hold every centre within d + δ); a sphere's cell is its centre's and changes only at its
 //! renewal. Storage: a fixed number of slots per sphere (`stride`, u32 indices) and a u16 count,
 //! the stride doubled on the rare overflow, and the centre (24 B): 154 B per sphere at φ = 0.45
-//! and the default δ (32 slots), held only where lists are on ([`Lists::On`], or φ ≥ [`LIST_PHI`],
+//! and the default δ (32 slots), held only where lists are on (φ ≥ [`LIST_PHI`], or [`Lists::On`],
 //! [`Lists::bytes_per_particle`]); the dilute layout is untouched.
 
 use glam::DVec3;
@@ -35,14 +35,14 @@ use glam::DVec3;
 /// "edmd neighbour lists").
 pub const DEFAULT_DELTA: f64 = 0.6;
 
-/// Solids fraction from which [`Lists::Auto`] turns lists on: 1, that is never (no hard-sphere
-/// fluid is that dense), until lists beat the cells in CPU time. Measured (docs/benchmarks-log.md,
-/// "edmd neighbour lists"): they execute 0.64× the cells' instructions at φ = 0.45 and 0.76× at
-/// 0.40 (callgrind; crossover φ ≈ 0.36), but took 1.15–1.2× their CPU time at φ = 0.45 in four
-/// interleaved pairs on the shared host (load 8): their renewals walk two arrays per visited
-/// sphere, which instruction counts do not price. Where a quiet host shows them ahead, this is
-/// the one constant to lower (0.375 by instructions).
-pub const LIST_PHI: f64 = 1.0;
+/// Solids fraction from which [`Lists::Auto`] turns lists on: between the measured loss at 0.40
+/// and win at 0.45 (docs/benchmarks-log.md, "edmd neighbour lists"). On a quiet host (N = 10 976,
+/// interleaved, CPU time) lists ran at 1.2× the cells' rate in the event loop at φ = 0.45 and
+/// 0.74× at 0.40, 0.70× at 0.35, although they execute fewer instructions from φ ≈ 0.36 on
+/// (0.64× at 0.45, 0.76× at 0.40): their renewals walk two arrays per visited sphere, which
+/// instruction counts do not price. Under load (an L3 shared with other builds) they lost at
+/// 0.45 too (0.86×).
+pub const LIST_PHI: f64 = 0.44;
 
 /// How the engine finds a sphere's collision candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]

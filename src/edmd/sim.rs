@@ -13,8 +13,8 @@
 //! - a popped collision whose partner has collided since (its count changed) is stale: the
 //!   particle predicts again from scratch.
 //!
-//! With [`EdmdConfig::lists`] on (by default only from φ ≥ [`super::neighbours::LIST_PHI`],
-//! which is never yet: see there) the engine predicts against neighbour lists instead ([`super::neighbours`]): after a collision a sphere predicts
+//! With [`EdmdConfig::lists`] on (by default from φ ≥ [`super::neighbours::LIST_PHI`], 0.44)
+//! the engine predicts against neighbour lists instead ([`super::neighbours`]): after a collision a sphere predicts
 //! against its list only, and its second event is the *shell event* (it may have moved δ/2 from
 //! where its list was built; it renews the list through cells of side ≥ d + δ and predicts
 //! against the whole new list) in place of the cell crossings, which the lists do without.
@@ -123,8 +123,7 @@ pub struct EdmdConfig {
     /// infinite: the uncapped grid of ⌊L/d⌋³ cells, the control in tests/all/edmd.rs).
     pub cells_per_particle: f64,
     /// Neighbour lists or the 27 cells ([`Lists::Auto`]: lists from φ ≥
-    /// [`super::neighbours::LIST_PHI`], the cells everywhere for now). With lists the cells are
-    /// at least d + δ wide.
+    /// [`super::neighbours::LIST_PHI`]). With lists the cells are at least d + δ wide.
     pub lists: Lists,
 }
 
@@ -190,8 +189,8 @@ struct Particle {
 /// Bytes the engine holds per particle beside its cell heads and its event queue: the particle
 /// (64 B), its next events (32 B), its original index and its cell (4 B each), its last
 /// collision's time (8 B) and its run of rapid collisions (1 B). The admission counts from it.
-/// Lists, where on, are held beside it ([`Lists::bytes_per_particle`]; not counted by the
-/// admission, which never sees them on while [`super::neighbours::LIST_PHI`] is 1).
+/// Lists, where on (φ ≥ [`super::neighbours::LIST_PHI`]), are held beside it
+/// ([`Lists::bytes_per_particle`], 154 B at φ = 0.45; not counted by the admission yet).
 pub const BYTES_PER_PARTICLE: usize = std::mem::size_of::<Particle>()
     + std::mem::size_of::<NextEvent>()
     + 2 * std::mem::size_of::<u32>()

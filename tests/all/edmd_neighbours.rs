@@ -127,9 +127,10 @@ fn rescaled_lists_collide_as_unrescaled_ones_and_stay_the_all_pairs_lists() {
     );
 }
 
-/// Auto keeps the cells below `LIST_PHI` (for now 1, everywhere: docs/benchmarks-log.md "edmd
-/// neighbour lists"), and so the trajectories and golden files; lists asked for are on at any
-/// φ; bad shells and boxes too small for them are refused.
+/// Auto keeps the cells below `LIST_PHI` (0.44, the measured crossover: docs/benchmarks-log.md
+/// "edmd neighbour lists"), and so the dilute trajectories and golden files, and in dense boxes
+/// too small for 3 cells of d + δ; lists asked for are on at any φ; bad shells and boxes too
+/// small for them are refused.
 #[test]
 fn lists_are_on_in_dense_gases_only_and_bad_shells_are_refused() {
     let shell = |n: usize, phi: f64, lists: Lists| {

@@ -35,14 +35,15 @@ use glam::DVec3;
 /// "edmd neighbour lists").
 pub const DEFAULT_DELTA: f64 = 0.6;
 
-/// Solids fraction from which [`Lists::Auto`] turns lists on: between the measured loss at 0.40
-/// and win at 0.45 (docs/benchmarks-log.md, "edmd neighbour lists"). On a quiet host (N = 10 976,
-/// interleaved, CPU time) lists ran at 1.2× the cells' rate in the event loop at φ = 0.45 and
-/// 0.74× at 0.40, 0.70× at 0.35, although they execute fewer instructions from φ ≈ 0.36 on
-/// (0.64× at 0.45, 0.76× at 0.40): their renewals walk two arrays per visited sphere, which
-/// instruction counts do not price. Under load (an L3 shared with other builds) they lost at
-/// 0.45 too (0.86×).
-pub const LIST_PHI: f64 = 0.44;
+/// Solids fraction from which [`Lists::Auto`] turns lists on: 1, above any packing, so `Auto`
+/// keeps the cells everywhere and lists are a choice ([`Lists::On`]). Why: lists execute fewer
+/// instructions from φ ≈ 0.36 on (0.64× the cells' at φ = 0.45, 0.76× at 0.40), but their
+/// renewals walk two arrays per visited sphere, which instruction counts do not price, and in CPU
+/// time they lost at φ = 0.45 in three of four measurements (N = 10 976, interleaved): 0.86× under
+/// load, 0.86× (best of 4 pairs, load 1.3–1.6, 2026-12-25 08:46 UTC) and 0.95× whole process in
+/// the side-by-side with Smallenburg's code (08:38–08:44 UTC); only one quiet minute gave 1.2×
+/// (docs/benchmarks-log.md, "edmd neighbour lists"). Lower it where a machine shows the win.
+pub const LIST_PHI: f64 = 1.0;
 
 /// How the engine finds a sphere's collision candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]

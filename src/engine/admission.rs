@@ -146,8 +146,16 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
     .map_or(0.0, crate::cells::cells);
     // A run parks the engine at its samples from PARK_FROM particles on; the melt of a dem
     // engine always does (`melted_state`).
-    let edmd = largest(edmd_phases(n, edmd_cells, n >= super::edmd::PARK_FROM));
-    let melt = largest(edmd_phases(n, edmd_cells, true));
+    // Dense boxes keep neighbour lists (`crate::edmd::Lists::Auto`, φ ≥ LIST_PHI): their slots
+    // at first width, held through every phase (the melt is at the same density).
+    let edmd_lists = crate::edmd::Lists::Auto.bytes_per_particle(n, l) as f64 * n_f;
+    let edmd = largest(edmd_phases(
+        n,
+        edmd_cells,
+        edmd_lists,
+        n >= super::edmd::PARK_FROM,
+    ));
+    let melt = largest(edmd_phases(n, edmd_cells, edmd_lists, true));
     let dem = || {
         let radius = 1.0 + ASSUMED_SKIN;
         let cells = crate::cells::cells(crate::dem::setup::cells_per_side(l, radius, n));
@@ -185,16 +193,18 @@ fn largest(phases: impl IntoIterator<Item = Memory>) -> Memory {
     )
 }
 
-/// The phases of an edmd engine of `n` particles on `cells` cells (the largest is its peak):
+/// The phases of an edmd engine of `n` particles on `cells` cells with `lists` bytes of
+/// neighbour lists (0 in a dilute box; the largest phase is its peak):
 /// running (its arrays, cell heads and calendar); a rescale (the calendar given back while the
 /// renumbering's scratch is held: `Edmd::scale_velocities`); a sample (a state out beside the
 /// engine, which gives up its heads and calendar meanwhile where `parked`: `Edmd::park`). The
 /// set-up holds the starting state beside the particles and heads only (`Edmd::from_state`,
 /// below the running phase at every density).
-fn edmd_phases(n: usize, cells: f64, parked: bool) -> [Memory; 3] {
+fn edmd_phases(n: usize, cells: f64, lists: f64, parked: bool) -> [Memory; 3] {
     let n_f = n as f64;
     let running = Memory {
         particles: EDMD_BYTES_PER_PARTICLE * n_f,
+        neighbour_lists: lists,
         cell_grids: EDMD_BYTES_PER_CELL * cells,
         event_queue: crate::edmd::CalendarQueue::bytes_for(n) as f64,
         ..Memory::default()
@@ -632,6 +642,20 @@ mod tests {
         assert_eq!(small.particles, 161.0 * n as f64, "{small:?}");
         assert_eq!(small.cell_grids, 4.0 * 101f64.powi(3), "{small:?}");
         assert_eq!(small.event_queue, CalendarQueue::bytes_for(n) as f64);
+        // Where the engine keeps neighbour lists (`Lists::Auto`: φ ≥ LIST_PHI) their slots are
+        // counted, at every phase; a box of φ = 0.3 has none (above: its particles are 161 B).
+        assert_eq!(dense.neighbour_lists, 0.0, "{dense:?}");
+        for phi in [0.45, 0.6] {
+            let l = crate::state::box_length_for(n, phi);
+            let listed = replica_memory(EngineKind::Edmd, n, l, false);
+            let per = crate::edmd::Lists::Auto.bytes_per_particle(n, l);
+            assert_eq!(
+                per > 0,
+                phi >= crate::edmd::neighbours::LIST_PHI,
+                "φ = {phi}"
+            );
+            assert_eq!(listed.neighbour_lists, (per * n) as f64, "{listed:?}");
+        }
     }
 
     #[test]

@@ -156,6 +156,52 @@ pub fn fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeField>, St
         .collect())
 }
 
+/// [`fields`] of shell 1's three modes (|n|² = 1, as [`ModeSet::up_to`]`(1)` orders them) by the
+/// cheap shell-1 sum [`crate::spectra::direct::first_shell_amplitudes`] (one exponential per
+/// axis and particle, no phase tables, no scaled copy of the velocities: the current is summed
+/// in the state's units and divided by the thermal speed once). What the dense growth sampler
+/// records at every sample (`growth_amplitudes`), where [`fields`]' two general passes and
+/// state copies took the observers from 4.6% to 7.0% of the exact protocol's replica time.
+/// `shell1` is the state's own shell-1 amplitudes ([`crate::spectra::first_shell_modes`]),
+/// which the sampler has computed for R(1) and P(1) already: only the ε pass is new work.
+/// Equal to [`fields`] to round-off (tests/all/finite_k.rs).
+pub fn first_shell_fields(
+    state: &ParticleState,
+    shell1: &crate::spectra::ModeAmplitudes,
+) -> Result<Vec<ModeField>, String> {
+    let c = thermal_speed(state)?;
+    let set = ModeSet::up_to(1)?;
+    if shell1.shells != 1 || shell1.rho.len() != set.modes.len() {
+        return Err("first_shell_fields needs shell 1's amplitudes of the state".into());
+    }
+    let a = shell1;
+    // The ε pass: the thermal energy ½w² − 3/2 (w = u/c) as the x-velocity, as in `fields`.
+    let thermal = ParticleState {
+        box_length: state.box_length,
+        positions: state.positions.clone(),
+        velocities: state
+            .velocities
+            .iter()
+            .map(|u| DVec3::new(0.5 * (*u / c).length_squared() - 1.5, 0.0, 0.0))
+            .collect(),
+    };
+    let b = crate::spectra::direct::first_shell_amplitudes(&thermal);
+    let plain = 1.0 / PREFACTOR;
+    Ok(set
+        .modes
+        .iter()
+        .zip(&set.index)
+        .map(|(&m, &i)| {
+            project(
+                m,
+                a.rho[i] * plain,
+                b.p[i][0] * plain,
+                a.p[i].map(|z| z * (plain / c)),
+            )
+        })
+        .collect())
+}
+
 /// The slow control of [`fields`]: sin and cos of k·x for every particle and mode, serial.
 pub fn naive_fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeField>, String> {
     let c = thermal_speed(state)?;

@@ -22,16 +22,16 @@
 //!
 //! The amplitudes (issue 26 item 3, [`Amplitudes`]): at the same computed samples, up to
 //! [`AMPLITUDES_UNTIL_CPP`], the complex ρ, ε, j∥ and j⊥ of shell 1's three half-space wave
-//! vectors ([`crate::finite_k::fields`]), as `growth_amplitudes`: what the scan's regression
+//! vectors ([`crate::finite_k::fields::first_shell_fields`]), as `growth_amplitudes`: what the scan's regression
 //! estimator ([`crate::scan::growth_regression`]) pairs at lags τ. A separate addition: it takes
 //! no part in the sampling rule, and `growth_dense` and `growth_series` are what they were.
 
 use serde_json::{json, Value};
 
 use super::{Observer, RunRecord, Sample};
-use crate::finite_k::fields::{fields, ModeSet};
+use crate::finite_k::fields::{first_shell_fields, ModeSet};
 use crate::growth_fit::{first_saturation, fit, GrowthFit};
-use crate::spectra::first_shell_spectra;
+use crate::spectra::first_shell_modes;
 use crate::state::ParticleState;
 
 /// cpp between calls.
@@ -51,7 +51,7 @@ pub const AMPLITUDES_UNTIL_CPP: f64 = 100.0;
 
 /// The complex amplitudes of shell 1's three half-space wave vectors (0,0,1), (0,1,0), (1,0,0)
 /// at each computed sample up to [`AMPLITUDES_UNTIL_CPP`]: ρ(k), ε(k), j∥(k) and j⊥(k) (x, y, z)
-/// of [`crate::finite_k::fields`] (velocities in units of the state's thermal speed), each
+/// of [`crate::finite_k::fields::first_shell_fields`] (velocities in units of the state's thermal speed), each
 /// sample's numbers as (re, im) per wave vector, in f32.
 #[derive(Debug, Default)]
 struct Amplitudes {
@@ -63,13 +63,18 @@ struct Amplitudes {
 }
 
 impl Amplitudes {
-    /// Record the sample of `state` at `cpp` (nothing past [`AMPLITUDES_UNTIL_CPP`]).
-    fn push(&mut self, cpp: f64, state: &ParticleState) -> Result<(), String> {
+    /// Record the sample of `state` at `cpp`, whose shell-1 amplitudes are `shell1` (nothing
+    /// past [`AMPLITUDES_UNTIL_CPP`]).
+    fn push(
+        &mut self,
+        cpp: f64,
+        state: &ParticleState,
+        shell1: &crate::spectra::ModeAmplitudes,
+    ) -> Result<(), String> {
         if cpp > AMPLITUDES_UNTIL_CPP + 1e-9 {
             return Ok(());
         }
-        let set = ModeSet::up_to(1)?;
-        let f = fields(state, &set)?;
+        let f = first_shell_fields(state, shell1)?;
         let pairs = |z: &mut dyn Iterator<Item = rustfft::num_complex::Complex64>| {
             z.flat_map(|z| [z.re as f32, z.im as f32])
                 .collect::<Vec<f32>>()
@@ -196,7 +201,8 @@ impl Observer for GrowthSampler {
         if sample.state.n() == 0 || !self.wanted(sample.cpp) {
             return Ok(Vec::new());
         }
-        let sp = first_shell_spectra(sample.state).map_err(|e| e.to_string())?;
+        let shell1 = first_shell_modes(sample.state).map_err(|e| e.to_string())?;
+        let sp = shell1.spectra();
         self.last_computed = Some(sample.cpp);
         // P(1) over the temperature of the velocities it was computed from: the velocity field
         // in units of the thermal speed (docs/theory.md's w = u/√T), whose growth the theory's s⊥
@@ -209,7 +215,7 @@ impl Observer for GrowthSampler {
         };
         self.cluster.push(sample.cpp, sp.r[0]);
         self.vortex.push(sample.cpp, p1);
-        self.amplitudes.push(sample.cpp, sample.state)?;
+        self.amplitudes.push(sample.cpp, sample.state, &shell1)?;
         Ok(Vec::new())
     }
 

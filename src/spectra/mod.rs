@@ -275,8 +275,15 @@ pub fn amplitudes(
 /// Shell 1's spectra R(1), P(1), P⊥(1) by [`direct::first_shell_amplitudes`]: the cheap sum
 /// the dense growth samples take every cpp (equal to the direct sum's to round-off).
 pub fn first_shell_spectra(state: &ParticleState) -> Result<Spectra, SpectraError> {
+    Ok(first_shell_modes(state)?.spectra())
+}
+
+/// Shell 1's mode amplitudes ρ̂, p̂ by [`direct::first_shell_amplitudes`], checked as every
+/// spectrum is: what [`first_shell_spectra`] reduces, for a caller that needs the amplitudes
+/// too (the dense growth sampler's `growth_amplitudes`).
+pub fn first_shell_modes(state: &ParticleState) -> Result<ModeAmplitudes, SpectraError> {
     validate_frame(state, 1)?;
-    Ok(checked_after(state, direct::first_shell_amplitudes(state))?.spectra())
+    checked_after(state, direct::first_shell_amplitudes(state))
 }
 
 /// Shell spectra R, P, P⊥ of shells 1..=`shells` (m = 1) by `method`.

@@ -56,6 +56,31 @@ fn the_mode_densities_by_phase_tables_equal_the_naive_sums() {
     }
 }
 
+/// The shell-1 fields of the dense growth sampler (`first_shell_fields`, the cheap shell-1 sum)
+/// are the general `fields` of |n|² = 1 to round-off: the same state with a mean flow and a
+/// non-unit temperature as above; 1e-10 for the same reason.
+#[test]
+fn first_shell_fields_are_the_general_fields_of_shell_one() {
+    let mut state = granhcs_gpu::state::initial_state(300, 0.1, 1.0, 7).unwrap();
+    for v in &mut state.velocities {
+        *v = *v * 1.7 + glam::DVec3::new(0.2, 0.0, 0.0);
+    }
+    let set = ModeSet::up_to(1).unwrap();
+    let general = fields(&state, &set).unwrap();
+    let shell1 = granhcs_gpu::spectra::first_shell_modes(&state).unwrap();
+    let cheap = granhcs_gpu::finite_k::fields::first_shell_fields(&state, &shell1).unwrap();
+    assert_eq!(cheap.len(), 3, "the three |n|^2 = 1 modes");
+    let close = |a: Complex64, b: Complex64| (a - b).norm() < 1e-10 * (1.0 + b.norm());
+    for (m, (f, g)) in cheap.iter().zip(&general).enumerate() {
+        assert!(close(f.rho, g.rho), "rho of mode {m}: {} {}", f.rho, g.rho);
+        assert!(close(f.energy, g.energy), "energy of mode {m}");
+        assert!(close(f.j_long, g.j_long), "j_long of mode {m}");
+        for c in 0..3 {
+            assert!(close(f.j_perp[c], g.j_perp[c]), "j_perp of mode {m}");
+        }
+    }
+}
+
 /// One standard normal deviate (Box–Muller).
 fn normal(rng: &mut impl Rng) -> f64 {
     let (u, v): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());

@@ -14,6 +14,7 @@ use rustfft::num_complex::Complex64;
 
 use crate::spectra::direct::PREFACTOR;
 use crate::spectra::modes::{self, Mode};
+use crate::spectra::ModeAmplitudes;
 use crate::state::ParticleState;
 
 /// The largest |n|² a measurement takes: 9 (shell 3 of the spectra). Beyond it kλ passes 1 in
@@ -129,20 +130,36 @@ pub fn fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeField>, St
     };
     let method = crate::spectra::Method::Direct;
     let a = crate::spectra::amplitudes(&scaled, set.shells, method).map_err(|e| e.to_string())?;
-    // The ε pass: same positions, the thermal energy ½w² − 3/2 as the x-velocity.
-    let thermal = ParticleState {
-        velocities: scaled
+    let thermal = thermal_energy_state(state, c, scaled.positions);
+    let b = crate::spectra::amplitudes(&thermal, set.shells, method).map_err(|e| e.to_string())?;
+    // The spectra carry the paper's 1/(2π); these sums are plain (velocities already in w).
+    Ok(mode_fields(set, &a, &b, 1.0))
+}
+
+/// The state whose "x-velocity" is each particle's thermal energy ½w² − 3/2 (w = u/c), on
+/// `positions` (the state's own): a velocity sum over it is the energy density ε(k).
+fn thermal_energy_state(state: &ParticleState, c: f64, positions: Vec<DVec3>) -> ParticleState {
+    ParticleState {
+        box_length: state.box_length,
+        positions,
+        velocities: state
             .velocities
             .iter()
-            .map(|w| DVec3::new(0.5 * w.length_squared() - 1.5, 0.0, 0.0))
+            .map(|u| DVec3::new(0.5 * (*u / c).length_squared() - 1.5, 0.0, 0.0))
             .collect(),
-        ..scaled
-    };
-    let b = crate::spectra::amplitudes(&thermal, set.shells, method).map_err(|e| e.to_string())?;
-    // The spectra carry the paper's 1/(2π); these sums are plain.
+    }
+}
+
+/// The fields of `set`'s modes from the sums `a` (ρ, p) and `b` (ε as its x-current), without
+/// the spectra's 1/(2π); `current` divides p into w's units (1 where the velocities were w).
+fn mode_fields(
+    set: &ModeSet,
+    a: &ModeAmplitudes,
+    b: &ModeAmplitudes,
+    current: f64,
+) -> Vec<ModeField> {
     let plain = 1.0 / PREFACTOR;
-    Ok(set
-        .modes
+    set.modes
         .iter()
         .zip(&set.index)
         .map(|(&m, &i)| {
@@ -150,10 +167,10 @@ pub fn fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeField>, St
                 m,
                 a.rho[i] * plain,
                 b.p[i][0] * plain,
-                a.p[i].map(|z| z * plain),
+                a.p[i].map(|z| z * (plain / current)),
             )
         })
-        .collect())
+        .collect()
 }
 
 /// [`fields`] of shell 1's three modes (|n|² = 1, as [`ModeSet::up_to`]`(1)` orders them) by the
@@ -167,39 +184,16 @@ pub fn fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeField>, St
 /// Equal to [`fields`] to round-off (tests/all/finite_k.rs).
 pub fn first_shell_fields(
     state: &ParticleState,
-    shell1: &crate::spectra::ModeAmplitudes,
+    shell1: &ModeAmplitudes,
 ) -> Result<Vec<ModeField>, String> {
     let c = thermal_speed(state)?;
     let set = ModeSet::up_to(1)?;
     if shell1.shells != 1 || shell1.rho.len() != set.modes.len() {
         return Err("first_shell_fields needs shell 1's amplitudes of the state".into());
     }
-    let a = shell1;
-    // The ε pass: the thermal energy ½w² − 3/2 (w = u/c) as the x-velocity, as in `fields`.
-    let thermal = ParticleState {
-        box_length: state.box_length,
-        positions: state.positions.clone(),
-        velocities: state
-            .velocities
-            .iter()
-            .map(|u| DVec3::new(0.5 * (*u / c).length_squared() - 1.5, 0.0, 0.0))
-            .collect(),
-    };
+    let thermal = thermal_energy_state(state, c, state.positions.clone());
     let b = crate::spectra::direct::first_shell_amplitudes(&thermal);
-    let plain = 1.0 / PREFACTOR;
-    Ok(set
-        .modes
-        .iter()
-        .zip(&set.index)
-        .map(|(&m, &i)| {
-            project(
-                m,
-                a.rho[i] * plain,
-                b.p[i][0] * plain,
-                a.p[i].map(|z| z * (plain / c)),
-            )
-        })
-        .collect())
+    Ok(mode_fields(&set, shell1, &b, c))
 }
 
 /// The slow control of [`fields`]: sin and cos of k·x for every particle and mode, serial.

@@ -69,6 +69,7 @@ use crate::dem::params::workgroups;
 use fast::rebuild_bound::{max_of, reduce_max_speed_sq};
 use fast::{PackedPairs, Simd, Then};
 use mirror::cell_scan::ScanScratch;
+use mirror::neighbour_build::{Lists, Search};
 use mirror::{
     cell_count, cell_scan, cell_scatter, contact_forces, kick, kick_drift, neighbour_build,
     reduce_final, reduce_particles, reorder, rescale,
@@ -181,15 +182,19 @@ impl<R: Real> DemBuffers<R> {
                 simd,
             ),
             ListBuild::HalfStencil => fast::half_stencil_build(
-                grid,
-                sim,
-                &self.positions,
-                &self.cell_start,
-                &mut self.neighbour_count,
-                &mut self.neighbours,
-                &mut self.position_at_build,
-                &mut self.displacement,
-                simd,
+                Search {
+                    grid,
+                    sim,
+                    positions: &self.positions,
+                    cell_start: &self.cell_start,
+                    simd,
+                },
+                Lists {
+                    neighbour_count: &mut self.neighbour_count,
+                    neighbours: &mut self.neighbours,
+                    position_at_build: &mut self.position_at_build,
+                    displacement: &mut self.displacement,
+                },
                 &mut self.forward_count,
             ),
         }

@@ -3,14 +3,11 @@
 //! half the search.
 
 use crate::dem::cpu::mirror::neighbour_build::{
-    neighbour_build, stencil_cell, z_runs, Lists, Search, CANDIDATES, LANES,
+    stencil_cell, z_runs, Lists, Search, CANDIDATES, LANES,
 };
-use crate::dem::params::{GridParams, SimParams};
-use crate::dem::real::{Real, Vec4};
+use crate::dem::real::Real;
 
-use super::Simd;
-
-/// dem-cpu's fast build (not mirrored on the GPU): the same lists as [`neighbour_build`] as sets,
+/// dem-cpu's fast build (not mirrored on the GPU): the same lists as [`neighbour_build`](crate::dem::cpu::mirror::neighbour_build()) as sets,
 /// from half the search. Each particle tests only the forward half of its stencil (the cells
 /// one row further in x, the next row in y, the next cell in z, and the later slots of its own
 /// cell), which finds each pair once, from one of its two particles; a serial pass then appends
@@ -20,61 +17,37 @@ use super::Simd;
 /// Why: the candidate test and the gathering of stencil runs were most of a rebuild, and a
 /// rebuild was about a quarter of a step at N = 2 048, φ = 0.15, where the lists are rebuilt
 /// every 37 steps (BENCHMARKS.md, dem-cpu). Boxes of fewer than 3 cells per side, where the
-/// stencil wraps onto itself, take [`neighbour_build`].
+/// stencil wraps onto itself, take [`neighbour_build`](crate::dem::cpu::mirror::neighbour_build()).
 ///
-/// Bindings and outputs as [`neighbour_build`]'s (the true counts, possibly above capacity, an
-/// overflow the host grows the capacity for; the lists; the positions at the build; the zeroed
-/// displacements), then the simd choice and a scratch buffer of N counts (overwritten).
-#[expect(clippy::too_many_arguments, reason = "neighbour_build's bindings")]
-pub fn half_stencil_build<R: Real>(
-    grid: &GridParams,
-    sim: &SimParams<R>,
-    positions: &[Vec4<R>],
-    cell_start: &[u32],
-    neighbour_count: &mut [u32],
-    neighbours: &mut [u32],
-    position_at_build: &mut [Vec4<R>],
-    displacement: &mut [Vec4<R>],
-    simd: Simd,
+/// Bindings and outputs as [`neighbour_build`](crate::dem::cpu::mirror::neighbour_build())'s, gathered as its [`Search`] (what it reads) and
+/// [`Lists`] (what it writes: the true counts, possibly above capacity, an overflow the host
+/// grows the capacity for; the lists; the positions at the build; the zeroed displacements),
+/// then a scratch buffer of N counts (overwritten).
+pub(in crate::dem::cpu) fn half_stencil_build<R: Real>(
+    search: Search<'_, R>,
+    mut lists: Lists<'_, R>,
     forward_count: &mut [u32],
 ) {
-    if grid.stencil_width < 3 {
-        neighbour_build(
-            grid,
-            sim,
-            positions,
-            cell_start,
-            neighbour_count,
-            neighbours,
-            position_at_build,
-            displacement,
-            simd,
-        );
+    if search.grid.stencil_width < 3 {
+        // neighbour_build's own pass.
+        lists.fill(search, Search::build_one);
         return;
     }
-    let search = Search {
-        grid,
-        sim,
-        positions,
-        cell_start,
-        simd,
-    };
-    let lists = Lists {
-        neighbour_count: &mut *neighbour_count,
-        neighbours: &mut *neighbours,
-        position_at_build,
-        displacement,
-    };
     lists.fill(search, Search::build_forward);
-    let (n, cap) = (grid.n as usize, grid.max_neighbours as usize);
-    forward_count[..n].copy_from_slice(&neighbour_count[..n]);
-    add_backward_partners(cap, &forward_count[..n], neighbour_count, neighbours);
+    let (n, cap) = (search.grid.n as usize, search.grid.max_neighbours as usize);
+    forward_count[..n].copy_from_slice(&lists.neighbour_count[..n]);
+    add_backward_partners(
+        cap,
+        &forward_count[..n],
+        lists.neighbour_count,
+        lists.neighbours,
+    );
 }
 
 /// The second half of [`half_stencil_build`]: append i to the list of every forward partner j
 /// of i, for i in increasing order (so each list's backward part is in increasing order). A
 /// count can pass the capacity (an overflow, which the host grows the capacity for and
-/// rebuilds): entries past it land on the last place, as in [`neighbour_build`].
+/// rebuilds): entries past it land on the last place, as in [`neighbour_build`](crate::dem::cpu::mirror::neighbour_build()).
 /// `forward` holds each list's forward count, before the backward partners raise `counts`.
 fn add_backward_partners(cap: usize, forward: &[u32], counts: &mut [u32], lists: &mut [u32]) {
     for (i, &forward_i) in forward.iter().enumerate() {

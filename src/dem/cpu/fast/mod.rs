@@ -19,7 +19,7 @@ pub mod pack_pairs;
 pub mod packed_step;
 pub mod rebuild_bound;
 
-pub use half_stencil_build::half_stencil_build;
+pub(in crate::dem::cpu) use half_stencil_build::half_stencil_build;
 pub use kick_drift_max_speed::kick_drift_max_speed;
 pub use pack_pairs::pack_pairs;
 pub use packed_step::{packed_step, PackedPairs, Then};

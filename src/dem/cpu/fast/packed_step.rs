@@ -48,7 +48,7 @@ pub enum Then {
 
 /// The fused pass, one workgroup at a time: first the workgroup's pairs in one flat loop (see
 /// [`super::pack_pairs()`]), accumulating each owner's force, contacts, new collisions and largest
-/// overlap exactly as [`crate::dem::cpu::mirror::contact_forces::contacts_of`] does (same pairs, same order, same
+/// overlap exactly as [`crate::dem::cpu::mirror::contact_forces::ContactInputs::contacts_of`] does (same pairs, same order, same
 /// arithmetic), then a loop over the workgroup's particles for the kicks and the drift. Reads
 /// x_{n+1} (`positions`) and v_{n+½} (`velocities`); writes F_{n+1} (`forces`), the contact
 /// counters as [`crate::dem::cpu::mirror::contact_forces::contact_forces`] does, and the new velocities (and, with
@@ -92,20 +92,32 @@ pub fn packed_step<R: Real>(
         .zip(reduction_partials[..n.div_ceil(w)].par_iter_mut())
         .enumerate()
         .for_each(
-            |(workgroup, (((((((x_wg, v_wg), f_wg), c_wg), n_wg), o_wg), partial), reduction))| {
+            |(
+                workgroup,
+                (
+                    (
+                        (
+                            ((((positions_out, velocities_out), forces), contacts), collisions),
+                            max_overlap,
+                        ),
+                        speed_partial,
+                    ),
+                    reduction,
+                ),
+            )| {
                 let count = pairs.count[workgroup] as usize;
                 let at = workgroup * region;
                 let group = Workgroup {
                     base: workgroup * w,
                     partners: &pairs.partner[at..at + count],
                     owners: &pairs.owner[at..at + count],
-                    positions_out: x_wg,
-                    velocities_out: v_wg,
-                    forces: f_wg,
-                    contacts: c_wg,
-                    collisions: n_wg,
-                    max_overlap: o_wg,
-                    speed_partial: partial,
+                    positions_out,
+                    velocities_out,
+                    forces,
+                    contacts,
+                    collisions,
+                    max_overlap,
+                    speed_partial,
                     reduction,
                 };
                 simd.run(sim, positions, velocities, group, then);
@@ -178,7 +190,7 @@ unsafe fn workgroup_pass_avx2<R: Real, const STOP: bool>(
 
 /// One workgroup (`STOP`: [`Then::Stop`]; `AVX2`: compiled inside [`workgroup_pass_avx2`]):
 /// first its pairs in one flat loop, accumulating each owner's force, contacts, new collisions
-/// and largest overlap exactly as [`crate::dem::cpu::mirror::contact_forces::contacts_of`] does (same pairs, same
+/// and largest overlap exactly as [`crate::dem::cpu::mirror::contact_forces::ContactInputs::contacts_of`] does (same pairs, same
 /// order, same arithmetic), then its particles' kicks and drift.
 #[inline(always)]
 fn workgroup_pass<R: Real, const STOP: bool, const AVX2: bool>(

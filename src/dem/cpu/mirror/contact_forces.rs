@@ -28,47 +28,59 @@ pub struct ParticleContacts<R> {
     pub max_overlap: R,
 }
 
-/// One invocation: particle `gid` against its own list.
-#[inline(always)]
-pub fn contacts_of<R: Real>(
-    gid: usize,
-    grid: &GridParams,
-    sim: &SimParams<R>,
-    positions: &[Vec4<R>],
-    velocities: &[Vec4<R>],
-    neighbour_count: &[u32],
-    neighbours: &[u32],
-) -> ParticleContacts<R> {
-    let cap = grid.max_neighbours as usize;
-    let count = (neighbour_count[gid] as usize).min(cap);
-    let list = &neighbours[gid * cap..gid * cap + count];
-    let (xi, vi) = (positions[gid], velocities[gid]);
-    let d2 = sim.diameter * sim.diameter;
-    let mut out = ParticleContacts {
-        force: [R::ZERO; 4],
-        contacts: 0,
-        new_collisions: 0,
-        max_overlap: R::ZERO,
-    };
-    for &j in list {
-        let j = j as usize;
-        let r = minimum_image3(sub3(xi, positions[j]), sim.box_length, sim.half_box_length);
-        let v_rel = sub3(vi, velocities[j]);
-        if let Some((f, delta)) = pair_force(r, v_rel, sim.diameter, sim.k, sim.gamma_m_eff) {
-            out.force = [
-                out.force[0] + f[0],
-                out.force[1] + f[1],
-                out.force[2] + f[2],
-                R::ZERO,
-            ];
-            out.contacts += 1;
-            out.max_overlap = out.max_overlap.max(delta);
-            if is_new_collision(r, v_rel, sim.dt, d2) {
-                out.new_collisions += 1;
+/// The read-only bindings of [`contact_forces`], in binding order: what every invocation reads.
+#[derive(Clone, Copy)]
+pub struct ContactInputs<'a, R> {
+    /// Grid parameters (N, the list capacity).
+    pub grid: &'a GridParams,
+    /// Simulation parameters (box, law, dt).
+    pub sim: &'a SimParams<R>,
+    /// Positions.
+    pub positions: &'a [Vec4<R>],
+    /// Drift velocities v_{n+½}.
+    pub velocities: &'a [Vec4<R>],
+    /// True neighbour counts (possibly above capacity).
+    pub neighbour_count: &'a [u32],
+    /// Neighbour lists, `max_neighbours` per particle.
+    pub neighbours: &'a [u32],
+}
+
+impl<R: Real> ContactInputs<'_, R> {
+    /// One invocation: particle `gid` against its own list.
+    #[inline(always)]
+    pub fn contacts_of(self, gid: usize) -> ParticleContacts<R> {
+        let (sim, positions, velocities) = (self.sim, self.positions, self.velocities);
+        let cap = self.grid.max_neighbours as usize;
+        let count = (self.neighbour_count[gid] as usize).min(cap);
+        let list = &self.neighbours[gid * cap..gid * cap + count];
+        let (xi, vi) = (positions[gid], velocities[gid]);
+        let d2 = sim.diameter * sim.diameter;
+        let mut out = ParticleContacts {
+            force: [R::ZERO; 4],
+            contacts: 0,
+            new_collisions: 0,
+            max_overlap: R::ZERO,
+        };
+        for &j in list {
+            let j = j as usize;
+            let r = minimum_image3(sub3(xi, positions[j]), sim.box_length, sim.half_box_length);
+            let v_rel = sub3(vi, velocities[j]);
+            if let Some((f, delta)) = pair_force(r, v_rel, sim.diameter, sim.k, sim.gamma_m_eff) {
+                out.force = [
+                    out.force[0] + f[0],
+                    out.force[1] + f[1],
+                    out.force[2] + f[2],
+                    R::ZERO,
+                ];
+                out.contacts += 1;
+                out.max_overlap = out.max_overlap.max(delta);
+                if is_new_collision(r, v_rel, sim.dt, d2) {
+                    out.new_collisions += 1;
+                }
             }
         }
+        out
     }
-    out
 }
 
 /// Whether an overlapping pair at separation `r` (relative drift velocity `v_rel`) was apart
@@ -105,6 +117,14 @@ pub fn contact_forces<R: Real>(
     max_overlap: &mut [R],
 ) {
     let n = grid.n as usize;
+    let inputs = ContactInputs {
+        grid,
+        sim,
+        positions,
+        velocities,
+        neighbour_count,
+        neighbours,
+    };
     forces[..n]
         .par_chunks_mut(WORKGROUP_SIZE)
         .zip(contacts[..n].par_chunks_mut(WORKGROUP_SIZE))
@@ -114,15 +134,7 @@ pub fn contact_forces<R: Real>(
         .for_each(|(workgroup, (((f_wg, c_wg), n_wg), o_wg))| {
             for local in 0..f_wg.len() {
                 let gid = workgroup * WORKGROUP_SIZE + local;
-                let p = contacts_of(
-                    gid,
-                    grid,
-                    sim,
-                    positions,
-                    velocities,
-                    neighbour_count,
-                    neighbours,
-                );
+                let p = inputs.contacts_of(gid);
                 f_wg[local] = p.force;
                 c_wg[local] = p.contacts;
                 n_wg[local] += p.new_collisions;

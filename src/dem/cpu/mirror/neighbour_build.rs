@@ -47,7 +47,7 @@ pub fn neighbour_build<R: Real>(
         cell_start,
         simd,
     };
-    let lists = Lists {
+    let mut lists = Lists {
         neighbour_count,
         neighbours,
         position_at_build,
@@ -70,7 +70,7 @@ impl<R: Real> Lists<'_, R> {
     /// the build and zero its displacement.
     #[inline(always)]
     pub(in crate::dem::cpu) fn fill<'s>(
-        self,
+        &mut self,
         search: Search<'s, R>,
         build_one: impl Fn(Search<'s, R>, usize, &mut [u32], &mut [u32; CANDIDATES + LANES]) -> u32
             + Sync,
@@ -160,7 +160,7 @@ pub(in crate::dem::cpu) struct Search<'a, R> {
 impl<R: Real> Search<'_, R> {
     /// One invocation: scan the stencil cells of particle `gid`, write its list, return its count.
     #[inline(always)]
-    fn build_one(
+    pub(in crate::dem::cpu) fn build_one(
         self,
         gid: usize,
         list: &mut [u32],

@@ -135,9 +135,10 @@ pub struct Fraction {
     pub complete: bool,
 }
 
-/// The bracket of one (e, φ, mode).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Bracket {
+/// Where one mode sets in at one (e, φ), as far as the sizes run tell: the part of a
+/// [`Bracket`] that report.json's points carry as it is (flattened, their first keys).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Bounds {
     /// Restitution.
     pub e: f64,
     /// Solids fraction.
@@ -150,6 +151,13 @@ pub struct Bracket {
     pub upper: Option<f64>,
     /// (lower + upper)/2 when bracketed.
     pub critical: Option<f64>,
+}
+
+/// The bracket of one (e, φ, mode).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bracket {
+    /// The point, the mode and the bounds.
+    pub bounds: Bounds,
     /// Outcome.
     pub status: Status,
     /// Per size, ascending L/d.
@@ -212,12 +220,14 @@ pub fn bracket(e: f64, phi: f64, mode: Mode, records: &[&Replica]) -> Bracket {
         }
     };
     Bracket {
-        e,
-        phi,
-        mode,
-        lower,
-        upper,
-        critical,
+        bounds: Bounds {
+            e,
+            phi,
+            mode,
+            lower,
+            upper,
+            critical,
+        },
         status,
         replicas: fractions.iter().map(|f| f.runs).max().unwrap_or(0),
         planned,

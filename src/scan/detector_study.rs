@@ -279,13 +279,13 @@ pub fn study(lines: &[StoredLine], rules: &[Variant]) -> Result<Study, InputErro
         for p in report::points(&records) {
             let b = &p.bracket;
             points.push(StudyPoint {
-                e: b.e,
-                phi: b.phi,
-                mode: b.mode,
+                e: b.bounds.e,
+                phi: b.bounds.phi,
+                mode: b.bounds.mode,
                 rule: variant.name,
                 status: b.status.name(),
-                lower: b.lower,
-                upper: b.upper,
+                lower: b.bounds.lower,
+                upper: b.bounds.upper,
                 l_half: p.fit.map(|f| f.l_half),
                 l_half_lower95: p.fit.and_then(|f| f.lower95),
                 l_half_upper95: p.fit.and_then(|f| f.upper95),

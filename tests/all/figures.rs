@@ -9,7 +9,7 @@
 use std::path::{Path, PathBuf};
 
 use granhcs_gpu::plot::scan_figures::Caption;
-use granhcs_gpu::scan::brackets::{Bracket, Mode, Status};
+use granhcs_gpu::scan::brackets::{Bounds, Bracket, Mode, Status};
 use granhcs_gpu::scan::report::figures::plot;
 use granhcs_gpu::scan::report::Point;
 
@@ -206,14 +206,16 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 fn point(phi: f64, lower: Option<f64>, upper: Option<f64>, status: Status) -> Point {
     Point {
         bracket: Bracket {
-            e: 0.25,
-            phi,
-            mode: Mode::Cluster,
-            lower,
-            upper,
-            critical: match status {
-                Status::Bracketed => Some(0.5 * (lower.unwrap() + upper.unwrap())),
-                _ => None,
+            bounds: Bounds {
+                e: 0.25,
+                phi,
+                mode: Mode::Cluster,
+                lower,
+                upper,
+                critical: match status {
+                    Status::Bracketed => Some(0.5 * (lower.unwrap() + upper.unwrap())),
+                    _ => None,
+                },
             },
             status,
             fractions: Vec::new(),
@@ -397,8 +399,8 @@ fn every_figure_kind_passes_the_mechanical_checks() {
         for mode in [Mode::Vortex, Mode::Cluster] {
             let mut marks = every_mark(shift);
             for p in &mut marks {
-                p.bracket.e = e;
-                p.bracket.mode = mode;
+                p.bracket.bounds.e = e;
+                p.bracket.bounds.mode = mode;
             }
             add_fit_marks(&mut marks[0], shift);
             points.extend(marks);

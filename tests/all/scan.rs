@@ -63,7 +63,7 @@ fn a_size_with_fewer_replicas_than_its_point_planned_is_incomplete() {
         .collect();
     assert_eq!(complete, [(10.0, false), (12.0, true), (14.0, true)]);
     assert_eq!((b.replicas, b.planned), (8, 8));
-    assert_eq!((b.lower, b.upper), (Some(12.0), Some(14.0)));
+    assert_eq!((b.bounds.lower, b.bounds.upper), (Some(12.0), Some(14.0)));
 }
 
 #[test]
@@ -79,7 +79,7 @@ fn brackets_bracketed_inconsistent_not_bracketed_excluded() {
     let b = brk(&r);
     assert_eq!(b.status, Status::Bracketed);
     assert_eq!(
-        (b.lower, b.upper, b.critical),
+        (b.bounds.lower, b.bounds.upper, b.bounds.critical),
         (Some(10.0), Some(12.0), Some(11.0))
     );
     assert_eq!(b.replicas, 10);
@@ -96,7 +96,7 @@ fn brackets_bracketed_inconsistent_not_bracketed_excluded() {
     let b = brk(&r);
     assert_eq!(b.status, Status::Inconsistent);
     assert_eq!(
-        (b.lower, b.upper, b.critical),
+        (b.bounds.lower, b.bounds.upper, b.bounds.critical),
         (Some(10.0), Some(8.0), None)
     );
 
@@ -104,7 +104,7 @@ fn brackets_bracketed_inconsistent_not_bracketed_excluded() {
     let r: Vec<Replica> = (0..5).map(|k| rec(8.0, k, false, false)).collect();
     let b = brk(&r);
     assert_eq!(b.status, Status::NotBracketed);
-    assert_eq!((b.lower, b.upper), (Some(8.0), None));
+    assert_eq!((b.bounds.lower, b.bounds.upper), (Some(8.0), None));
 
     // 85% rule: 2 of 10 collapsed (80% reached) excludes the size; 1 of 10 (90%) does not.
     let mut r: Vec<Replica> = (0..10).map(|k| rec(8.0, k, false, k < 2)).collect();
@@ -114,7 +114,7 @@ fn brackets_bracketed_inconsistent_not_bracketed_excluded() {
     let b = brk(&r);
     // The excluded size 8 does not count: only 10 (unstable) remains.
     assert_eq!(b.status, Status::NotBracketed);
-    assert_eq!((b.lower, b.upper), (None, Some(10.0)));
+    assert_eq!((b.bounds.lower, b.bounds.upper), (None, Some(10.0)));
     assert_eq!(b.fractions[1].of, 9);
     // An excluded unstable size does not make a bracket inconsistent.
     let mut r: Vec<Replica> = (0..10).map(|k| rec(8.0, k, true, k < 5)).collect();
@@ -122,7 +122,7 @@ fn brackets_bracketed_inconsistent_not_bracketed_excluded() {
     r.extend((0..10).map(|k| rec(12.0, k, k == 1, false)));
     let b = brk(&r);
     assert_eq!(b.status, Status::Bracketed);
-    assert_eq!(b.critical, Some(11.0));
+    assert_eq!(b.bounds.critical, Some(11.0));
 }
 
 #[test]
@@ -588,7 +588,7 @@ fn oracle_brackets(runs: &[(f64, usize)]) -> [(Status, Option<f64>, Option<f64>)
     let refs: Vec<&Replica> = recs.iter().collect();
     Mode::BOTH.map(|m| {
         let b = bracket(0.25, 0.1, m, &refs);
-        (b.status, b.lower, b.upper)
+        (b.status, b.bounds.lower, b.bounds.upper)
     })
 }
 

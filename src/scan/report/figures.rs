@@ -86,14 +86,14 @@ fn mode_named(name: &str) -> Mode {
 
 /// What a bracket says of its critical size, as the shared marks draw it.
 fn bound_of(b: &Bracket) -> Option<Bound> {
-    match (b.status, b.lower, b.upper) {
+    match (b.status, b.bounds.lower, b.bounds.upper) {
         (Status::Inconsistent, Some(lower), Some(upper)) => {
             Some(Bound::Inconsistent { lower, upper })
         }
         (_, Some(lower), Some(upper)) => Some(Bound::Between {
             lower,
             upper,
-            critical: b.critical,
+            critical: b.bounds.critical,
         }),
         (_, Some(lower), None) => Some(Bound::Above(lower)),
         (_, None, Some(upper)) => Some(Bound::Below(upper)),
@@ -109,11 +109,11 @@ pub fn plot(path: &Path, points: &[Point], modes: &[Mode], caption: &Caption) ->
         .map(|p| {
             let b = &p.bracket;
             CriticalPoint {
-                e: b.e,
-                phi: b.phi,
-                mode: b.mode.name(),
+                e: b.bounds.e,
+                phi: b.bounds.phi,
+                mode: b.bounds.mode.name(),
                 bound: bound_of(b),
-                extent: [b.upper, b.lower, p.standard, p.modified],
+                extent: [b.bounds.upper, b.bounds.lower, p.standard, p.modified],
                 fit: p.fit.map(|f| FitMark {
                     l_half: f.l_half,
                     lower95: f.lower95,

@@ -19,9 +19,9 @@ pub fn report_md(built: &Built) -> String {
         .map(|p| {
             format!(
                 "e = {}, phi = {}, {}",
-                json_number(p.e),
-                json_number(p.phi),
-                p.mode.name()
+                json_number(p.bounds.e),
+                json_number(p.bounds.phi),
+                p.bounds.mode.name()
             )
         })
         .collect();
@@ -74,13 +74,13 @@ pub fn table(points: &[Point]) -> String {
         };
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            b.e,
-            b.phi,
-            b.mode.name(),
+            b.bounds.e,
+            b.bounds.phi,
+            b.bounds.mode.name(),
             b.replicas,
-            opt(b.lower),
-            opt(b.upper),
-            opt(b.critical),
+            opt(b.bounds.lower),
+            opt(b.bounds.upper),
+            opt(b.bounds.critical),
             b.status.name(),
             opt(p.standard),
             opt(p.modified),
@@ -125,11 +125,11 @@ pub fn thresholds_table(points: &[Point]) -> String {
         });
         s.push_str(&format!(
             "| {} | {} | {} | [{}, {}] | {half} | {} | {likely} | {} | {} | {} | {} | {zero} |\n",
-            b.e,
-            b.phi,
-            b.mode.name(),
-            f(b.lower),
-            f(b.upper),
+            b.bounds.e,
+            b.bounds.phi,
+            b.bounds.mode.name(),
+            f(b.bounds.lower),
+            f(b.bounds.upper),
             f(fit.map(|fit| fit.width)),
             f(p.standard),
             f(p.modified),
@@ -140,7 +140,7 @@ pub fn thresholds_table(points: &[Point]) -> String {
     let mut seen: Vec<(f64, f64)> = Vec::new();
     let mut rates = String::new();
     for p in points {
-        let (e, phi) = (p.bracket.e, p.bracket.phi);
+        let (e, phi) = (p.bracket.bounds.e, p.bracket.bounds.phi);
         if seen.contains(&(e, phi)) || p.cooling.is_empty() {
             continue;
         }

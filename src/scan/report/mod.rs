@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::brackets::{bracket, Bracket, Mode, Replica, Status};
+use super::brackets::{bracket, Bounds, Bracket, Mode, Replica, Status};
 use super::cooling::{self, SizeRate};
 use super::fit::{self, Fit, PAPER_REPLICAS};
 use super::growth::{self, GrowthPoint, ZeroCrossing};
@@ -51,7 +51,7 @@ impl Point {
         if b.status != Status::Bracketed {
             return None;
         }
-        let (lo, up, t) = (b.lower?, b.upper?, theory?);
+        let (lo, up, t) = (b.bounds.lower?, b.bounds.upper?, theory?);
         let w = self.step.unwrap_or(0.0);
         Some(t >= lo - w && t <= up + w)
     }
@@ -123,9 +123,16 @@ pub fn add_measured(points: &mut [Point], lines: &[StoredLine]) {
     for p in points.iter_mut() {
         p.zero_crossing = crossings
             .iter()
-            .find(|c| (c.0, c.1, c.2) == (p.bracket.e, p.bracket.phi, p.bracket.mode))
+            .find(|c| {
+                (c.0, c.1, c.2)
+                    == (
+                        p.bracket.bounds.e,
+                        p.bracket.bounds.phi,
+                        p.bracket.bounds.mode,
+                    )
+            })
             .map(|c| c.3);
-        let (e, phi, mode) = (p.bracket.e, p.bracket.phi, p.bracket.mode);
+        let Bounds { e, phi, mode, .. } = p.bracket.bounds;
         p.cooling = cooling::size_rates(lines, e, phi);
         let scope = crate::theory::measured::ZetaScope::default();
         let sc = |s| cooling::self_consistent(e, phi, mode, s, &p.cooling, scope);
@@ -175,18 +182,10 @@ pub struct Variants<T> {
 /// A point of `report.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReportPoint {
-    /// Restitution.
-    pub e: f64,
-    /// Solids fraction.
-    pub phi: f64,
-    /// The mode's name.
-    pub mode: Mode,
-    /// Largest size with no unstable replica.
-    pub lower: Option<f64>,
-    /// Smallest size with one.
-    pub upper: Option<f64>,
-    /// (lower + upper)/2.
-    pub critical: Option<f64>,
+    /// e, φ, the mode's name, the largest size with no unstable replica, the smallest with one,
+    /// and (lower + upper)/2: the bracket's own keys.
+    #[serde(flatten)]
+    pub bounds: Bounds,
     /// The bracket's [`Status::name`].
     pub status: &'static str,
     /// Per size.
@@ -490,12 +489,7 @@ impl ReportPoint {
         let b = &p.bracket;
         let (fit, likely) = fit_summary(p);
         ReportPoint {
-            e: b.e,
-            phi: b.phi,
-            mode: b.mode,
-            lower: b.lower,
-            upper: b.upper,
-            critical: b.critical,
+            bounds: b.bounds,
             status: b.status.name(),
             fractions: b
                 .fractions
@@ -646,7 +640,7 @@ pub fn build(lines: &[StoredLine], layout: &[PlanPoint]) -> Built {
                 // A planned size with no line yet leaves the point incomplete too.
                 let planned_sizes = layout
                     .iter()
-                    .find(|l| l.e == point.e && l.phi == point.phi)
+                    .find(|l| l.e == point.bounds.e && l.phi == point.bounds.phi)
                     .and_then(|l| l.sizes.as_deref())
                     .unwrap_or_default();
                 point.complete &= planned_sizes

@@ -78,6 +78,21 @@ pub fn cells_per_side_with(
     fit.min(cap).min(u64::from(ceiling)).max(1) as u32
 }
 
+/// The 27 cells around cell `c` (itself included) of a periodic grid of `per_side` ≥ 3 cells
+/// per side, x outermost and each offset in the order −1, 0, +1: the stencil that the random
+/// placement (`state`) and the dump overlap check (`protocol::start`) sweep.
+pub fn stencil(c: [usize; 3], per_side: usize) -> impl Iterator<Item = [usize; 3]> {
+    let offsets = [per_side - 1, 0, 1];
+    let wrap = move |v: usize, o: usize| (v + o) % per_side;
+    offsets.into_iter().flat_map(move |dx| {
+        offsets.into_iter().flat_map(move |dy| {
+            offsets
+                .into_iter()
+                .map(move |dz| [wrap(c[0], dx), wrap(c[1], dy), wrap(c[2], dz)])
+        })
+    })
+}
+
 /// Cells of a grid of `per_side` cells per side, as a float (the admission's counts).
 pub fn cells(per_side: u32) -> f64 {
     f64::from(per_side).powi(3)

@@ -296,28 +296,17 @@ fn random_positions_on(
                 .iter()
                 .any(|p| minimum_image(x - *p, box_length).length_squared() < 1.0)
         } else {
-            let mut found = false;
-            'outer: for dx in [cells_per_side - 1, 0, 1] {
-                for dy in [cells_per_side - 1, 0, 1] {
-                    for dz in [cells_per_side - 1, 0, 1] {
-                        let nc = [
-                            (c[0] + dx) % cells_per_side,
-                            (c[1] + dy) % cells_per_side,
-                            (c[2] + dz) % cells_per_side,
-                        ];
-                        let mut j = head[index(nc)];
-                        while j != NONE {
-                            let r = minimum_image(x - positions[j as usize], box_length);
-                            if r.length_squared() < 1.0 {
-                                found = true;
-                                break 'outer;
-                            }
-                            j = next[j as usize];
-                        }
+            crate::cells::stencil(c, cells_per_side).any(|nc| {
+                let mut j = head[index(nc)];
+                while j != NONE {
+                    let r = minimum_image(x - positions[j as usize], box_length);
+                    if r.length_squared() < 1.0 {
+                        return true;
                     }
+                    j = next[j as usize];
                 }
-            }
-            found
+                false
+            })
         };
         if !overlaps {
             let cell = index(c);

@@ -2,7 +2,9 @@
 //! incomplete beta and its quantile, Student's t and the Clopper–Pearson binomial interval. They
 //! sit in the lowest layers because the scan's brackets and growth rates (layer 11), the transport
 //! measurement (layer 10) and the finite-k analysis all need them, and none of those may import
-//! another's (ARCHITECTURE.md).
+//! another's (ARCHITECTURE.md). Beside them, the sample's distinct values and their smallest
+//! spacing ([`distinct`], [`smallest_step`]): a scan point's sizes, which the brackets, the
+//! logistic fit, the report and the growth fit each take.
 
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; relative error below 1e-15).
 pub fn ln_gamma(x: f64) -> f64 {
@@ -134,6 +136,18 @@ pub fn student_t95(dof: usize) -> f64 {
     let nu = dof as f64;
     let x = beta_quantile(0.05, 0.5 * nu, 0.5);
     (nu * (1.0 - x) / x).sqrt()
+}
+
+/// `values` ascending, each once (by `f64::total_cmp`).
+pub fn distinct(mut values: Vec<f64>) -> Vec<f64> {
+    values.sort_by(f64::total_cmp);
+    values.dedup();
+    values
+}
+
+/// The smallest difference of neighbours in `sorted` (ascending); `None` below two values.
+pub fn smallest_step(sorted: &[f64]) -> Option<f64> {
+    sorted.windows(2).map(|w| w[1] - w[0]).reduce(f64::min)
 }
 
 #[cfg(test)]

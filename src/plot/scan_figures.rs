@@ -18,6 +18,7 @@ use super::legend::{self, Entry, Key};
 use super::marks::{draw_bound, legend_entries, Bound, Drawn};
 use super::symbol::{self, Shape, Symbol};
 use super::{e2s, legend_strip, render, DrawResult, Figure, PALETTE};
+use crate::stats::distinct;
 
 /// The measured marks' shapes, one per round of the palette.
 const GROWTH_SHAPES: [Shape; 3] = [Shape::Circle, Shape::Square, Shape::TriangleUp];
@@ -121,13 +122,6 @@ pub struct Critical<'a> {
     pub theory: CriticalTheory<'a>,
     /// The caption's words.
     pub caption: &'a Caption,
-}
-
-/// The e's of `values`, ascending, each once.
-fn distinct(mut values: Vec<f64>) -> Vec<f64> {
-    values.sort_by(f64::total_cmp);
-    values.dedup();
-    values
 }
 
 /// A panel's caption: "(a) e = 0.25".

@@ -114,20 +114,11 @@ pub fn first_closer_than(state: &ParticleState, distance: f64) -> Option<(usize,
     }
     for (i, x) in state.positions.iter().enumerate() {
         let c = cell(*x);
-        for dx in [per_side - 1, 0, 1] {
-            for dy in [per_side - 1, 0, 1] {
-                for dz in [per_side - 1, 0, 1] {
-                    let nc = [
-                        (c[0] + dx) % per_side,
-                        (c[1] + dy) % per_side,
-                        (c[2] + dz) % per_side,
-                    ];
-                    for &j in cells.get(&index(nc)).into_iter().flatten() {
-                        if j > i {
-                            if let Some(hit) = close(i, j) {
-                                return Some(hit);
-                            }
-                        }
+        for nc in crate::cells::stencil(c, per_side) {
+            for &j in cells.get(&index(nc)).into_iter().flatten() {
+                if j > i {
+                    if let Some(hit) = close(i, j) {
+                        return Some(hit);
                     }
                 }
             }

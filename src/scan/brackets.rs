@@ -172,9 +172,7 @@ pub struct Bracket {
 
 /// The bracket of `mode` from the replicas of one (e, φ) point (any order).
 pub fn bracket(e: f64, phi: f64, mode: Mode, records: &[&Replica]) -> Bracket {
-    let mut sizes: Vec<f64> = records.iter().map(|r| r.l_over_d).collect();
-    sizes.sort_by(f64::total_cmp);
-    sizes.dedup();
+    let sizes = crate::stats::distinct(records.iter().map(|r| r.l_over_d).collect());
     // The replicas planned per size: the most any line of the point states, so that after
     // `--extend` added replicas, a size whose lines all predate it is incomplete too (issue 24
     // item 9).

@@ -136,14 +136,9 @@ pub fn fit(counts: &[Count]) -> Option<Fit> {
     if counts.len() < 2 || unstable == 0 || unstable == total {
         return None;
     }
-    let mut ls: Vec<f64> = counts.iter().map(|c| c.l).collect();
-    ls.sort_by(f64::total_cmp);
-    ls.dedup();
-    let step = ls
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .fold(f64::INFINITY, f64::min);
-    if ls.len() < 2 || step <= 0.0 {
+    let ls = crate::stats::distinct(counts.iter().map(|c| c.l).collect());
+    let step = crate::stats::smallest_step(&ls)?;
+    if step <= 0.0 {
         return None;
     }
     let beta_max = 50.0 / step;

@@ -269,9 +269,7 @@ pub struct ZeroCrossing {
 /// below 3 rates or 2 sizes, or where the fitted slope in 1/L² is not negative.
 pub fn zero_crossing(points: &[(f64, f64)]) -> Option<ZeroCrossing> {
     let n = points.len();
-    let mut ls: Vec<f64> = points.iter().map(|p| p.0).collect();
-    ls.sort_by(f64::total_cmp);
-    ls.dedup();
+    let ls = crate::stats::distinct(points.iter().map(|p| p.0).collect());
     if n < 3 || ls.len() < 2 {
         return None;
     }

@@ -81,9 +81,7 @@ pub fn summary(lines: &[StoredLine]) -> Option<Summary> {
             continue;
         };
         let here: Vec<&StoredLine> = lines.iter().filter(|v| v.at(e, phi)).collect();
-        let mut sizes: Vec<f64> = here.iter().map(|v| v.l_over_d).collect();
-        sizes.sort_by(f64::total_cmp);
-        sizes.dedup();
+        let sizes = crate::stats::distinct(here.iter().map(|v| v.l_over_d).collect());
         let tol = bisect::Tolerance::parse(tolerance).unwrap_or(bisect::Tolerance::Absolute(1.0));
         let full = bisect::full_grid_runs((*lo, *hi), tol, *replicas);
         runs_all += here.len();

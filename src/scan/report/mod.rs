@@ -77,13 +77,8 @@ pub fn points(records: &[Replica]) -> Vec<Point> {
             .iter()
             .filter(|r| r.e == e && r.phi == phi)
             .collect();
-        let mut sizes: Vec<f64> = here.iter().map(|r| r.l_over_d).collect();
-        sizes.sort_by(f64::total_cmp);
-        sizes.dedup();
-        let step = sizes
-            .windows(2)
-            .map(|w| w[1] - w[0])
-            .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.min(d))));
+        let sizes = crate::stats::distinct(here.iter().map(|r| r.l_over_d).collect());
+        let step = crate::stats::smallest_step(&sizes);
         for mode in Mode::BOTH {
             let bracket = bracket(e, phi, mode, &here);
             out.push(Point {

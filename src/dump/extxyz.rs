@@ -283,13 +283,9 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
     let mut species_mass: Option<(String, f64, usize)> = None;
     for i in 0..n {
         let line_no = i + 3;
-        let line = lines.next().ok_or_else(|| {
-            cx.err(
-                line_no,
-                format!("particle {} of {n} (the file ends early)", i + 1),
-                "",
-            )
-        })?;
+        let line = lines
+            .next()
+            .ok_or_else(|| cx.ends_early(line_no, "particle", i, n))?;
         let tokens: Vec<&str> = line.split_whitespace().collect();
         if tokens.len() < width {
             return Err(cx.err(line_no, format!("{width} columns as Properties says"), line));

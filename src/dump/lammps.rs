@@ -156,13 +156,10 @@ pub(crate) fn parse(text: &str, file: &str, box_override: Option<f64>) -> Result
             let mut mass: Option<f64> = None;
             for k in 0..n {
                 let line_no = atoms_header + 1 + k;
-                let l = lines.get(line_no - 1).copied().ok_or_else(|| {
-                    cx.err(
-                        line_no,
-                        format!("atom {} of {n} (the file ends early)", k + 1),
-                        "",
-                    )
-                })?;
+                let l = lines
+                    .get(line_no - 1)
+                    .copied()
+                    .ok_or_else(|| cx.ends_early(line_no, "atom", k, n))?;
                 let t: Vec<&str> = l.split_whitespace().collect();
                 if t.len() < names.len() {
                     return Err(cx.err(

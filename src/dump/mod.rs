@@ -106,6 +106,16 @@ impl Context<'_> {
         }
     }
 
+    /// The file ends at `line`, where particle `k` (0-based) of `n` was due; `what` names it
+    /// ("particle", "atom").
+    pub(crate) fn ends_early(&self, line: usize, what: &str, k: usize, n: usize) -> DumpError {
+        self.err(
+            line,
+            format!("{what} {} of {n} (the file ends early)", k + 1),
+            "",
+        )
+    }
+
     /// Check a particle's stated radius: lengths here are in units of the diameter d, so every
     /// sphere must have radius ½ (a file in other units would silently give wrong spectra and a
     /// wrong φ). Refused, with the factor that converts the file.

@@ -81,16 +81,25 @@ pub fn cells_per_side_with(
 /// The 27 cells around cell `c` (itself included) of a periodic grid of `per_side` ≥ 3 cells
 /// per side, x outermost and each offset in the order −1, 0, +1: the stencil that the random
 /// placement (`state`) and the dump overlap check (`protocol::start`) sweep.
-pub fn stencil(c: [usize; 3], per_side: usize) -> impl Iterator<Item = [usize; 3]> {
+/// An array, not an iterator: the placement's test over a lazy flat_map cost 2.6× its
+/// instructions (callgrind, N = 400).
+pub fn stencil(c: [usize; 3], per_side: usize) -> [[usize; 3]; 27] {
     let offsets = [per_side - 1, 0, 1];
-    let wrap = move |v: usize, o: usize| (v + o) % per_side;
-    offsets.into_iter().flat_map(move |dx| {
-        offsets.into_iter().flat_map(move |dy| {
-            offsets
-                .into_iter()
-                .map(move |dz| [wrap(c[0], dx), wrap(c[1], dy), wrap(c[2], dz)])
-        })
-    })
+    let mut out = [[0; 3]; 27];
+    let mut k = 0;
+    for dx in offsets {
+        for dy in offsets {
+            for dz in offsets {
+                out[k] = [
+                    (c[0] + dx) % per_side,
+                    (c[1] + dy) % per_side,
+                    (c[2] + dz) % per_side,
+                ];
+                k += 1;
+            }
+        }
+    }
+    out
 }
 
 /// Cells of a grid of `per_side` cells per side, as a float (the admission's counts).

@@ -296,7 +296,7 @@ fn random_positions_on(
                 .iter()
                 .any(|p| minimum_image(x - *p, box_length).length_squared() < 1.0)
         } else {
-            crate::cells::stencil(c, cells_per_side).any(|nc| {
+            crate::cells::stencil(c, cells_per_side).iter().any(|&nc| {
                 let mut j = head[index(nc)];
                 while j != NONE {
                     let r = minimum_image(x - positions[j as usize], box_length);

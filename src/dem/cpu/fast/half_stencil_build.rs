@@ -25,7 +25,7 @@ use crate::dem::real::Real;
 /// then a scratch buffer of N counts (overwritten).
 pub(in crate::dem::cpu) fn half_stencil_build<R: Real>(
     search: Search<'_, R>,
-    mut lists: Lists<'_, R>,
+    lists: Lists<'_, R>,
     forward_count: &mut [u32],
 ) {
     if search.grid.stencil_width < 3 {
@@ -33,15 +33,24 @@ pub(in crate::dem::cpu) fn half_stencil_build<R: Real>(
         lists.fill(search, Search::build_one);
         return;
     }
-    lists.fill(search, Search::build_forward);
+    let Lists {
+        neighbour_count,
+        neighbours,
+        position_at_build,
+        displacement,
+    } = lists;
+    // Rebuilt from its parts, so that `fill` consumes it as neighbour_build's does (a `&mut self`
+    // fill cost the fast build 2% more instructions, callgrind).
+    Lists {
+        neighbour_count: &mut *neighbour_count,
+        neighbours: &mut *neighbours,
+        position_at_build,
+        displacement,
+    }
+    .fill(search, Search::build_forward);
     let (n, cap) = (search.grid.n as usize, search.grid.max_neighbours as usize);
-    forward_count[..n].copy_from_slice(&lists.neighbour_count[..n]);
-    add_backward_partners(
-        cap,
-        &forward_count[..n],
-        lists.neighbour_count,
-        lists.neighbours,
-    );
+    forward_count[..n].copy_from_slice(&neighbour_count[..n]);
+    add_backward_partners(cap, &forward_count[..n], neighbour_count, neighbours);
 }
 
 /// The second half of [`half_stencil_build`]: append i to the list of every forward partner j

@@ -47,7 +47,7 @@ pub fn neighbour_build<R: Real>(
         cell_start,
         simd,
     };
-    let mut lists = Lists {
+    let lists = Lists {
         neighbour_count,
         neighbours,
         position_at_build,
@@ -70,7 +70,7 @@ impl<R: Real> Lists<'_, R> {
     /// the build and zero its displacement.
     #[inline(always)]
     pub(in crate::dem::cpu) fn fill<'s>(
-        &mut self,
+        self,
         search: Search<'s, R>,
         build_one: impl Fn(Search<'s, R>, usize, &mut [u32], &mut [u32; CANDIDATES + LANES]) -> u32
             + Sync,

@@ -19,6 +19,13 @@ pub struct MergeArgs {
     /// Replace --out whole when it holds anything (refused otherwise).
     #[arg(long)]
     pub force: bool,
+    /// A folder (or file) of kept `transport` boxes (transport.json) at the scan's (e, phi), the
+    /// option repeated for more: the
+    /// report's regression table then puts the modified theory with their measured cooling rate,
+    /// η* and κ*C_p − μ* beside the measured growth rate at every size (boxes whose lowest shear
+    /// mode grew are left out, as by `transport --thresholds`) [default: none]
+    #[arg(long, value_name = "DIR")]
+    pub transport: Vec<PathBuf>,
 }
 
 /// Run `merge`.
@@ -27,6 +34,7 @@ pub fn run(args: MergeArgs) -> anyhow::Result<()> {
         dirs: args.dirs,
         out: args.out,
         force: args.force,
+        transport: args.transport,
     };
     let outcome = merge(&options, &|line| eprintln!("{line}")).map_err(scan_error)?;
     crate::cli::write_stdout(&outcome.markdown)?;

@@ -282,6 +282,21 @@ pub struct CrossingMark {
     pub upper95: Option<f64>,
 }
 
+/// The regression rate of one (e, φ, size) (issue 26 item 3): every size, stable ones included.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RegressionMark {
+    /// Restitution.
+    pub e: f64,
+    /// Solids fraction.
+    pub phi: f64,
+    /// Mean actual box side (the x of the mark).
+    pub l_actual: f64,
+    /// The rate per cpp.
+    pub rate: f64,
+    /// Its 95% half-width.
+    pub ci95: Option<f64>,
+}
+
 /// The theory's growth rate per cpp at (e, φ, L/d) in a variant.
 pub type GrowthTheory<'a> = &'a dyn Fn(f64, f64, f64, Variant) -> f64;
 
@@ -295,6 +310,10 @@ pub struct Growth<'a> {
     pub marks: &'a [GrowthMark],
     /// The zero crossings of this mode.
     pub crossings: &'a [CrossingMark],
+    /// The regression rates of this mode at every size (drawn as ◆ left of the means).
+    pub regression: &'a [RegressionMark],
+    /// The regression rates' zero crossings (drawn as ◇ on their 95% intervals).
+    pub regression_crossings: &'a [CrossingMark],
     /// Every (e, φ) of the scan, ascending.
     pub pairs: &'a [(f64, f64)],
     /// The scan's smallest and largest L/d.
@@ -355,10 +374,22 @@ impl Growth<'_> {
                 Key::Mark(Symbol::filled(Shape::Cross, BLACK)),
             ));
         }
+        if !self.regression.is_empty() {
+            out.push(Entry::new(
+                "measured: regression rate ± 95% CI (every replica)",
+                Key::VerticalBar(Symbol::filled(Shape::Diamond, BLACK)),
+            ));
+        }
         if !self.crossings.is_empty() {
             out.push(Entry::new(
                 "zero crossing L₀ of the fits, its 95% interval",
                 Key::HorizontalBar(Symbol::filled(Shape::Diamond, BLACK)),
+            ));
+        }
+        if !self.regression_crossings.is_empty() {
+            out.push(Entry::new(
+                "zero crossing L₀ of the regression rates, 95%",
+                Key::HorizontalBar(Symbol::hollow(Shape::Diamond, BLACK)),
             ));
         }
         out
@@ -562,9 +593,10 @@ pub fn plot_critical(path: &Path, figure: &Critical) -> DrawResult {
 }
 
 /// Draw the measured growth rates of `mode` against L/d (mean ± standard deviation over the
-/// fitted replicas of each size) beside the theory's s(2π/L)/ω of both variants, one panel per
-/// e and one colour per φ; each zero crossing as a ◆ on its 95% interval, in a row of its own
-/// just below the zero line.
+/// fitted replicas of each size, the pooled rate ± 95% hollow to its right, the regression rate
+/// at every size ± 95% as ◆ to its left) beside the theory's s(2π/L)/ω of both variants, one
+/// panel per e and one colour per φ; each zero crossing as a ◆ (the fits') or ◇ (the regression
+/// rates') on its 95% interval, in a row of its own just below the zero line.
 fn draw_growth<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     g: &Growth,
@@ -594,6 +626,10 @@ fn draw_growth<DB: DrawingBackend>(
             ys.extend([rate - ci, rate + ci]);
         }
         ys.extend(m.measured_zeta);
+    }
+    for r in g.regression {
+        let ci = r.ci95.unwrap_or(0.0);
+        ys.extend([r.rate - ci, r.rate + ci]);
     }
     let ymax = ys.iter().copied().fold(0.01f64, f64::max) * 1.15;
     let ymin = ys.iter().copied().fold(0.0f64, f64::min).max(-ymax);
@@ -674,27 +710,56 @@ fn draw_growth<DB: DrawingBackend>(
                     audit.mark(at, Key::Mark(cross));
                 }
             }
+            // The regression rates a little to the left of the means.
+            let diamond = Symbol::filled(Shape::Diamond, color);
+            for r in g.regression.iter().filter(|r| r.e == e && r.phi == phi) {
+                let ci = r.ci95.unwrap_or(0.0);
+                let x = r.l_actual - dx;
+                let (lo, up) = (
+                    chart.backend_coord(&(x, (r.rate - ci).max(ymin))),
+                    chart.backend_coord(&(x, (r.rate + ci).min(ymax))),
+                );
+                root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
+                    .map_err(e2s)?;
+                if r.rate >= ymin && r.rate <= ymax {
+                    let at = chart.backend_coord(&(x, r.rate));
+                    symbol::draw(root, at, Symbol { size: 4, ..diamond })?;
+                    audit.mark(at, Key::VerticalBar(diamond));
+                }
+            }
             for z in g.crossings.iter().filter(|c| c.e == e && c.phi == phi) {
                 row += 1;
-                draw_crossing(root, &chart, z, (x0, x1), row, color, audit)?;
+                let mark = Symbol::filled(Shape::Diamond, color);
+                draw_crossing(root, &chart, z, (x0, x1), row, mark, audit)?;
+            }
+            for z in g
+                .regression_crossings
+                .iter()
+                .filter(|c| c.e == e && c.phi == phi)
+            {
+                row += 1;
+                let mark = Symbol::hollow(Shape::Diamond, color);
+                draw_crossing(root, &chart, z, (x0, x1), row, mark, audit)?;
             }
         }
     }
     Ok(())
 }
 
-/// One zero crossing on a growth panel: a ◆ at L₀ on a bar over its 95% interval (clipped to
-/// the frame [x0, x1]), in row `row` below the zero line (rows 7 px apart, so the crossings of
-/// several φ stand apart and none is taken for the axis).
+/// One zero crossing on a growth panel: `mark` (◆ for the fits', ◇ for the regression rates')
+/// at L₀ on a bar over its 95% interval (clipped to the frame [x0, x1]) in the mark's colour, in
+/// row `row` below the zero line (rows 7 px apart, so the crossings of several φ stand apart and
+/// none is taken for the axis).
 fn draw_crossing<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     chart: &Chart<'_, DB>,
     z: &CrossingMark,
     (x0, x1): (f64, f64),
     row: i32,
-    color: RGBColor,
+    mark: Symbol,
     audit: &Audit,
 ) -> DrawResult {
+    let color = mark.color;
     let y = chart.backend_coord(&(x0, 0.0)).1 + 7 * row;
     let px = |l: f64| chart.backend_coord(&(l, 0.0)).0;
     let lo = z.lower95.unwrap_or(x0).max(x0);
@@ -714,7 +779,6 @@ fn draw_crossing<DB: DrawingBackend>(
         }
     }
     if z.l_zero >= x0 && z.l_zero <= x1 {
-        let mark = Symbol::filled(Shape::Diamond, color);
         let at = (px(z.l_zero), y);
         symbol::draw(root, at, mark)?;
         audit.mark(at, Key::HorizontalBar(mark));

@@ -114,8 +114,9 @@ pub fn theory_rate_measured_zeta(
     rate_of(&c, l_over_d, mode)
 }
 
-/// The growth rate of `mode` per cpp at k = 2π/L of the theory `c`.
-fn rate_of(c: &Coefficients, l_over_d: f64, mode: Mode) -> f64 {
+/// The growth rate of `mode` per cpp at k = 2π/L of the theory `c` (any inputs: plain,
+/// measured ζ, measured transport).
+pub fn rate_of(c: &Coefficients, l_over_d: f64, mode: Mode) -> f64 {
     let h: Hydro = c.hydro();
     let k = 2.0 * std::f64::consts::PI / l_over_d;
     match mode {
@@ -208,20 +209,8 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
             let mut pooled_lines = here.clone();
             pooled_lines.sort_by_key(|v| (v.seed, v.replica));
             // The regression takes every replica of the size, in the same fixed order.
-            let mut size_lines: Vec<&StoredLine> = lines
-                .iter()
-                .filter(|v| v.at(e, phi) && v.l_over_d == l)
-                .collect();
-            size_lines.sort_by_key(|v| (v.seed, v.replica));
+            let size_lines = size_lines(lines, e, phi, l);
             let pooled = growth_pooled::of_lines(&pooled_lines, mode);
-            let cooling: Vec<(f64, f64)> = size_rates(lines, e, phi)
-                .iter()
-                .map(|r| (r.l_over_d, r.mean))
-                .collect();
-            let zeta = |sonine| {
-                interpolate(&cooling, l)
-                    .map(|c| theory_rate_measured_zeta(e, phi, l_actual, mode, sonine, c))
-            };
             out.push(GrowthPoint {
                 e,
                 phi,
@@ -237,11 +226,43 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
                 regression: growth_regression::of_lines(&size_lines, mode, pooled.as_ref()),
                 pooled,
                 pooled_aligned: growth_pooled::aligned_of_lines(&pooled_lines, mode),
-                theory_measured_zeta: zeta(Sonine::Standard).zip(zeta(Sonine::Modified)),
+                theory_measured_zeta: theory_measured_zeta_at(lines, (e, phi, l), l_actual, mode),
             });
         }
     }
     out
+}
+
+/// Every replica line of the size (e, φ, L/d), in the fixed order (seed, replica) that makes a
+/// pooled sum the same bits after a merge.
+pub fn size_lines(lines: &[StoredLine], e: f64, phi: f64, l: f64) -> Vec<&StoredLine> {
+    let mut here: Vec<&StoredLine> = lines
+        .iter()
+        .filter(|v| v.at(e, phi) && v.l_over_d == l)
+        .collect();
+    here.sort_by_key(|v| (v.seed, v.replica));
+    here
+}
+
+/// The theory's rate of `mode` (standard, modified) at the box `l_actual` with the stable
+/// replicas' measured cooling rate at the grid size `l` of point (e, φ) (interpolated between
+/// the measured sizes, constant beyond: [`super::cooling`]); `None` where the point has no stable
+/// replica at any size.
+pub fn theory_measured_zeta_at(
+    lines: &[StoredLine],
+    (e, phi, l): (f64, f64, f64),
+    l_actual: f64,
+    mode: Mode,
+) -> Option<(f64, f64)> {
+    let cooling: Vec<(f64, f64)> = size_rates(lines, e, phi)
+        .iter()
+        .map(|r| (r.l_over_d, r.mean))
+        .collect();
+    let zeta = |sonine| {
+        interpolate(&cooling, l)
+            .map(|c| theory_rate_measured_zeta(e, phi, l_actual, mode, sonine, c))
+    };
+    zeta(Sonine::Standard).zip(zeta(Sonine::Modified))
 }
 
 /// The zero crossing of the measured growth rates of one (e, φ, mode) in L: a fourth threshold

@@ -114,6 +114,10 @@ pub struct RegressionGrowth {
     pub lag_rates: Vec<Option<f64>>,
     /// The eigenvalues of G(τ) (re, im): the cluster mode and the sound pair; one for vortices.
     pub eigenvalues: Vec<[f64; 2]>,
+    /// The delete-one rates θ₋ᵢ, one per replica pooled (in the callers' order; empty where a
+    /// subset had no rate): what a function of several sizes' rates (the zero crossing in L,
+    /// [`super::regression_sizes`]) is jackknifed with.
+    pub jackknife: Vec<f64>,
 }
 
 /// One origin's sums of one replica: C₁ and C₀ (the vortex's scalars in `[0][0]`), and the
@@ -346,6 +350,7 @@ pub fn regression(
         pairs,
         lag_rates,
         eigenvalues,
+        jackknife: if jack.len() == n { jack } else { Vec::new() },
     })
 }
 

@@ -11,6 +11,7 @@ use super::line::StoredLine;
 use super::plan::{layout_change, Known, Layout, ScanPlan, PLAN_FILE};
 use super::report::{self, Report};
 use super::runner::{line_key, read_folder, write_lines, REPLICAS_FILE};
+use super::transport_inputs::{self, PointBoxes};
 use super::ScanError;
 use crate::error::InputError;
 
@@ -23,6 +24,9 @@ pub struct MergeOptions {
     pub out: PathBuf,
     /// Empty `out` first when it holds anything (instead of refusing).
     pub force: bool,
+    /// Folders (or files) of kept transport.json boxes: the theory with their measured
+    /// transport beside the regression rates ([`super::transport_inputs`]; empty: none).
+    pub transport: Vec<PathBuf>,
 }
 
 /// What a finished merge hands back.
@@ -51,6 +55,7 @@ struct Shard<'a> {
 pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutcome, ScanError> {
     let out = &options.out;
     crate::folder::check_parent("--out", out)?;
+    let transport = transport_inputs::read(&options.transport)?;
     // Read every shard without changing it (a folder without replicas.jsonl is refused; a torn
     // last line is left out here, and repaired by the shard's own scan when it resumes), and
     // check that all are shards of one scan.
@@ -140,6 +145,7 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
             }
         }
     }
+    check_transport_points(&transport, &lines, notice)?;
     if options
         .dirs
         .iter()
@@ -166,7 +172,7 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
         .find(|s| s.stored_plan)
         .and_then(|s| s.plan.points.clone())
         .unwrap_or_default();
-    let written = report::write_all(out, &lines, &layout)?;
+    let written = report::write_all_with(out, &lines, &layout, &transport)?;
     let mut files = vec![path];
     files.extend(written.files);
     Ok(MergeOutcome {
@@ -175,4 +181,45 @@ pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutco
         markdown: written.markdown,
         files,
     })
+}
+
+/// Transport boxes are used beside the regression rates, so only at an (e, φ) whose lines hold
+/// amplitudes (`growth_amplitudes`); elsewhere they would be read and never used: with none at
+/// such a point the option is refused, the others are named in a notice.
+fn check_transport_points(
+    transport: &[PointBoxes],
+    lines: &[StoredLine],
+    notice: &dyn Fn(&str),
+) -> Result<(), ScanError> {
+    if transport.is_empty() {
+        return Ok(());
+    }
+    let (used, unused): (Vec<&PointBoxes>, Vec<&PointBoxes>) = transport.iter().partition(|p| {
+        lines
+            .iter()
+            .any(|v| v.at(p.e, p.phi) && v.growth_amplitudes.is_some())
+    });
+    let names = |ps: &[&PointBoxes]| -> String {
+        ps.iter()
+            .map(|p| format!("e = {}, phi = {}", p.e, p.phi))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    if used.is_empty() {
+        return Err(InputError::new(
+            transport_inputs::OPTION,
+            format!(
+                "its boxes ({}) are at no point of the merged scan whose lines hold growth_amplitudes (the regression rates they stand beside): give the boxes of such a point, or leave --transport out",
+                names(&unused)
+            ),
+        )
+        .into());
+    }
+    if !unused.is_empty() {
+        notice(&format!(
+            "notice: --transport boxes at {} match no point of the merged scan with growth_amplitudes and are not used",
+            names(&unused)
+        ));
+    }
+    Ok(())
 }

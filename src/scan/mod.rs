@@ -5,7 +5,9 @@
 //! checked against a folder by [`folder`]), the
 //! critical-size brackets with Clopper–Pearson intervals and the 85% rule ([`brackets`]),
 //! bisection in L/d ([`bisect`]), the R-independent logistic fit of the unstable fraction
-//! ([`fit`]), measured growth rates and their zero crossing ([`growth`]), cooling rates
+//! ([`fit`]), measured growth rates and their zero crossing ([`growth`]; the regression rate at
+//! every size and its zero crossing, [`regression_sizes`], with kept transport boxes as theory
+//! inputs, [`transport_inputs`]), cooling rates
 //! ([`cooling`]), and `report.json` with report.md and its figures ([`report`]); the detector
 //! study over stored spectra ([`detector_study`], `granhcs-gpu detect`).
 
@@ -24,8 +26,10 @@ pub mod identity;
 pub mod line;
 pub mod merge;
 pub mod plan;
+pub mod regression_sizes;
 pub mod report;
 pub mod runner;
+pub mod transport_inputs;
 
 use crate::error::InputError;
 

@@ -381,12 +381,15 @@ fn the_trade_plot_labels_its_log_axis_at_every_decade() {
 /// in the unit tests of src/plot/audit.rs): theory's critical lengths; a seeded state's velocity
 /// field, slab and four-shell spectra (the case that had one log tick); critical-size figures
 /// with two e's, both modes and every kind of mark (bracket, both one-sided bounds, an
-/// inconsistent pair, the fit, both measured-ζ lengths); a growth figure with zero crossings;
+/// inconsistent pair, the fit, both measured-ζ lengths); a growth figure with zero crossings and
+/// the regression rates at every size with theirs;
 /// the trade's Pareto plot with all four markers.
 #[test]
 fn every_figure_kind_passes_the_mechanical_checks() {
     use granhcs_gpu::plot::audit::capture;
-    use granhcs_gpu::plot::scan_figures::{plot_growth, CrossingMark, Growth, GrowthMark, Variant};
+    use granhcs_gpu::plot::scan_figures::{
+        plot_growth, CrossingMark, Growth, GrowthMark, RegressionMark, Variant,
+    };
     use granhcs_gpu::plot::trade::{Marker, ParetoPlot, ParetoPoint, ParetoSeries};
     use granhcs_gpu::theory::Sonine;
 
@@ -431,6 +434,27 @@ fn every_figure_kind_passes_the_mechanical_checks() {
             l_zero: 9.0 + 10.0 * phi,
             lower95: Some(8.0),
             upper95: Some(11.0 + 10.0 * phi),
+        })
+        .collect();
+    // The regression rates at every size, a stable one (L 8, below zero) included, and their
+    // crossings.
+    let regression: Vec<RegressionMark> = pairs
+        .iter()
+        .flat_map(|&(e, phi)| {
+            [8.0, 10.0, 14.0, 18.0].map(|l| RegressionMark {
+                e,
+                phi,
+                l_actual: l,
+                rate: 0.01 * (l - 9.5) * (1.0 + phi),
+                ci95: Some(0.003),
+            })
+        })
+        .collect();
+    let regression_crossings: Vec<CrossingMark> = crossings
+        .iter()
+        .map(|c| CrossingMark {
+            l_zero: c.l_zero + 0.5,
+            ..*c
         })
         .collect();
     let theory = |_e: f64, phi: f64, l: f64, v: Variant| {
@@ -496,6 +520,8 @@ fn every_figure_kind_passes_the_mechanical_checks() {
                 field: "P(1)",
                 marks: &marks,
                 crossings: &crossings,
+                regression: &regression,
+                regression_crossings: &regression_crossings,
                 pairs: &pairs,
                 sizes: (8.0, 20.0),
                 theory: &theory,

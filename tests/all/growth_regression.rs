@@ -17,7 +17,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
 /// Last cpp sampled, and the window fitted: origins 5..=59, τ = 1 (the default rule's lag).
-const CPP: usize = 60;
+pub(crate) const CPP: usize = 60;
 const WINDOW: Window = Window {
     from_cpp: 5.0,
     to_cpp: CPP as f64,
@@ -34,7 +34,7 @@ fn apply(a: &[[f64; 3]; 3], x: &[f64; 3]) -> [f64; 3] {
 
 /// One replica of the process with longitudinal one-step propagator `a` (row-major) and
 /// transverse factor `perp`.
-fn replica(rng: &mut StdRng, a: &[[f64; 3]; 3], perp: f64) -> GrowthAmplitudes {
+pub(crate) fn replica(rng: &mut StdRng, a: &[[f64; 3]; 3], perp: f64) -> GrowthAmplitudes {
     let mut g = || rng.sample::<f64, _>(StandardNormal);
     // Per wave vector: real and imaginary parts of x, and of two transverse polarisations.
     let mut x: Vec<[[f64; 3]; 2]> = (0..3).map(|_| [[g(), g(), g()], [g(), g(), g()]]).collect();
@@ -89,7 +89,7 @@ fn set(rng: &mut StdRng, a: &[[f64; 3]; 3], perp: f64, n: usize) -> Vec<GrowthAm
 
 /// The one-step propagator with a real eigenvalue e^{s} and a damped rotation e^{−γ ± iω}, in a
 /// skewed basis P (A = P·D·P⁻¹: non-normal, as the hydrodynamic matrix is).
-fn propagator(s: f64, gamma: f64, omega: f64) -> [[f64; 3]; 3] {
+pub(crate) fn propagator(s: f64, gamma: f64, omega: f64) -> [[f64; 3]; 3] {
     let p = DMat3::from_cols_array_2d(&[[1.0, 0.2, 0.1], [0.3, 1.0, -0.2], [0.0, 0.4, 1.0]]);
     let e = (-gamma).exp();
     let (c, sn) = (omega.cos(), omega.sin());
@@ -120,7 +120,7 @@ fn estimates(
 }
 
 /// Mean and sample sd.
-fn mean_sd(x: &[f64]) -> (f64, f64) {
+pub(crate) fn mean_sd(x: &[f64]) -> (f64, f64) {
     let n = x.len() as f64;
     let m = x.iter().sum::<f64>() / n;
     (

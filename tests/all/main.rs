@@ -36,6 +36,7 @@ mod gpu_bench;
 mod gpu_cost;
 mod growth_rates;
 mod growth_regression;
+mod growth_regression_sizes;
 mod pair_correlation;
 mod python;
 mod report_order;

@@ -8,12 +8,13 @@ use super::{theory_length, Built, Point};
 use crate::plot::marks::Bound;
 use crate::plot::scan_figures::{
     plot_critical, plot_growth, Caption, Critical, CriticalPoint, CrossingMark, FitMark, Growth,
-    GrowthMark, Variant,
+    GrowthMark, RegressionMark, Variant,
 };
 use crate::plot::DrawResult;
 use crate::scan::brackets::{Bracket, Mode, Replica, Status};
 use crate::scan::growth::{theory_rate, GrowthPoint, PointCrossing};
 use crate::scan::line::StoredLine;
+use crate::scan::regression_sizes::RegressionPoint;
 use crate::theory::Sonine;
 
 /// Draw every figure of the report `built` of `lines` into `dir`.
@@ -50,12 +51,15 @@ pub fn write_figures(
             let name = format!("growth-{}.{ext}", mode.name());
             let marks = growth_marks(&built.growth, mode);
             let crossings = crossing_marks(&built.crossings, mode);
+            let (regression, regression_crossings) = regression_marks(&built.regression, mode);
             let theory = |e, phi, l, v| theory_rate(e, phi, l, mode, sonine(v));
             let figure = Growth {
                 mode: mode.name(),
                 field: if mode == Mode::Vortex { "P(1)" } else { "R(1)" },
                 marks: &marks,
                 crossings: &crossings,
+                regression: &regression,
+                regression_crossings: &regression_crossings,
                 pairs: &pairs,
                 sizes,
                 theory: &theory,
@@ -167,4 +171,35 @@ fn crossing_marks(crossings: &[PointCrossing], mode: Mode) -> Vec<CrossingMark> 
             upper95: c.3.upper95,
         })
         .collect()
+}
+
+/// The growth figure's regression rates of `mode` at every size and their zero crossings.
+fn regression_marks(
+    points: &[RegressionPoint],
+    mode: Mode,
+) -> (Vec<RegressionMark>, Vec<CrossingMark>) {
+    let here = || points.iter().filter(move |p| p.mode == mode);
+    let marks = here()
+        .flat_map(|p| {
+            p.sizes.iter().map(|s| RegressionMark {
+                e: p.e,
+                phi: p.phi,
+                l_actual: s.l_actual,
+                rate: s.regression.rate,
+                ci95: s.regression.ci95,
+            })
+        })
+        .collect();
+    let crossings = here()
+        .filter_map(|p| {
+            p.crossing.as_ref().map(|z| CrossingMark {
+                e: p.e,
+                phi: p.phi,
+                l_zero: z.l_zero,
+                lower95: z.lower95,
+                upper95: z.upper95,
+            })
+        })
+        .collect();
+    (marks, crossings)
 }

@@ -50,6 +50,7 @@ pub fn report_md(built: &Built) -> String {
     }
     t.push_str(&thresholds_table(&built.points));
     t.push_str(&growth_table(&built.growth));
+    t.push_str(&super::regression::regression_table(&built.regression));
     t
 }
 

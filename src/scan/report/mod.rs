@@ -10,6 +10,7 @@
 pub mod bisection;
 pub mod figures;
 pub mod markdown;
+pub mod regression;
 
 use std::path::{Path, PathBuf};
 
@@ -21,6 +22,8 @@ use super::fit::{self, Fit, PAPER_REPLICAS};
 use super::growth::{self, GrowthPoint, ZeroCrossing};
 use super::line::StoredLine;
 use super::plan::PlanPoint;
+use super::regression_sizes::{self, RegressionPoint};
+use super::transport_inputs::PointBoxes;
 use crate::theory::{evaluate, Sonine};
 
 /// One row of the report.
@@ -159,6 +162,10 @@ pub struct Report {
     pub points: Vec<ReportPoint>,
     /// One per (e, φ, L/d, mode) with unstable replicas.
     pub growth: Vec<ReportGrowth>,
+    /// One per (e, φ, mode) with amplitudes: the regression rate at every size and its zero
+    /// crossing ([`regression`]); no key where there is none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub regression_rates: Vec<regression::ReportRegressionPoint>,
     /// `None` (`null`) for a grid.
     pub bisection: Option<bisection::Summary>,
 }
@@ -442,18 +449,7 @@ impl ReportGrowth {
                 replicas: p.replicas,
                 crossing_sd: p.crossing_sd,
             }),
-            regression: g.regression.as_ref().map(|r| ReportRegression {
-                rate: r.rate,
-                ci95: r.ci95,
-                stderr: r.stderr,
-                from_cpp: r.window.from_cpp,
-                to_cpp: r.window.to_cpp,
-                tau: r.window.tau,
-                replicas: r.replicas,
-                pairs: r.pairs,
-                lag_rates: r.lag_rates.clone(),
-                eigenvalues: r.eigenvalues.clone(),
-            }),
+            regression: g.regression.as_ref().map(Into::into),
             theory_measured_zeta: g
                 .theory_measured_zeta
                 .map(|(standard, modified)| Variants { standard, modified }),
@@ -565,6 +561,8 @@ pub struct Built {
     pub growth: Vec<GrowthPoint>,
     /// The growth rates' zero crossings.
     pub crossings: Vec<growth::PointCrossing>,
+    /// The regression rates at every size and their zero crossings.
+    pub regression: Vec<RegressionPoint>,
     /// `report.json`.
     pub report: Report,
     /// The engine as the captions name it (with the dem setting).
@@ -610,6 +608,12 @@ fn planned_records(lines: &[StoredLine], layout: &[PlanPoint]) -> Vec<Replica> {
 /// Build the report of `lines` (in any order: they are read in [`canonical`] order); `layout`
 /// (the folder's plan, or empty) says what each point was planned to hold.
 pub fn build(lines: &[StoredLine], layout: &[PlanPoint]) -> Built {
+    build_with(lines, layout, &[])
+}
+
+/// [`build`] with kept transport boxes as the theory's measured inputs beside the regression
+/// rates (`merge --transport`; empty: none).
+pub fn build_with(lines: &[StoredLine], layout: &[PlanPoint], transport: &[PointBoxes]) -> Built {
     let lines = &canonical(lines)[..];
     let records = planned_records(lines, layout);
     let first = lines.first();
@@ -634,6 +638,7 @@ pub fn build(lines: &[StoredLine], layout: &[PlanPoint]) -> Built {
     add_measured(&mut pts, lines);
     let growth = growth::points(lines);
     let crossings = growth::zero_crossings(lines);
+    let regression = regression_sizes::points(lines, &growth, transport);
     let report = Report {
         engine,
         cpp,
@@ -656,12 +661,14 @@ pub fn build(lines: &[StoredLine], layout: &[PlanPoint]) -> Built {
             })
             .collect(),
         growth: growth.iter().map(ReportGrowth::of).collect(),
+        regression_rates: regression.iter().map(Into::into).collect(),
         bisection: bisection::summary(lines),
     };
     Built {
         points: pts,
         growth,
         crossings,
+        regression,
         report,
         engine_words,
         lines: lines.to_vec(),
@@ -704,7 +711,17 @@ pub fn write_all(
     lines: &[StoredLine],
     layout: &[PlanPoint],
 ) -> Result<Written, super::ScanError> {
-    let built = build(lines, layout);
+    write_all_with(dir, lines, layout, &[])
+}
+
+/// [`write_all`] with kept transport boxes ([`build_with`]).
+pub fn write_all_with(
+    dir: &Path,
+    lines: &[StoredLine],
+    layout: &[PlanPoint],
+    transport: &[PointBoxes],
+) -> Result<Written, super::ScanError> {
+    let built = build_with(lines, layout, transport);
     let io = |p: &Path| {
         let p = p.display().to_string();
         move |source| super::ScanError::Io { path: p, source }

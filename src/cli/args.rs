@@ -225,6 +225,18 @@ pub struct TcArgs {
     pub tc: Option<f64>,
 }
 
+/// `--hold-shear`, the shear hold, as `run` and `scan` take it (one flag, one help text; the
+/// check is [`crate::protocol::shear_hold::check`], where the scene is resolved).
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct HoldArgs {
+    /// edmd: at every rescaling take the transverse current of every wave vector with
+    /// 1 ≤ |n|² ≤ K2 out of the velocities (longitudinal currents kept, momentum zero), so no
+    /// vortex grows there; the energy removed is the `shear_removed` column (docs/run.md
+    /// "Holding the shear modes down") [default: off].
+    #[arg(long, value_name = "K2")]
+    pub hold_shear: Option<u32>,
+}
+
 /// `--no-time-limit`, as every command that admits work takes it (`run`, `scan`, `bench`): the
 /// one admission (`engine::admission::admit`) then says a prediction beyond its bound instead of
 /// refusing it.

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::ValueEnum;
 
-use crate::cli::args::{fixed, AdmissionArgs, DemArgs, TcArgs};
+use crate::cli::args::{fixed, AdmissionArgs, DemArgs, HoldArgs, TcArgs};
 use crate::engine::{admission, run_replicas_streaming, EngineOptions};
 use crate::error::InputError;
 use crate::protocol::dem::DemSettings;
@@ -87,6 +87,9 @@ pub struct RunArgs {
     /// `--tc` (edmd's TC model), shared by run, scan and bench.
     #[command(flatten)]
     pub collapse: TcArgs,
+    /// `--hold-shear` (edmd's shear hold), shared by run and scan.
+    #[command(flatten)]
+    pub hold: HoldArgs,
     /// Skip the spectra and the instability detector (a Haff-law run).
     #[arg(long)]
     pub no_spectra: bool,
@@ -115,6 +118,7 @@ fn engine_options(args: &RunArgs) -> EngineOptions {
     let edmd_only = [
         ("--tc", args.collapse.tc.is_some()),
         ("--queue", args.queue.is_some()),
+        ("--hold-shear", args.hold.hold_shear.is_some()),
     ];
     args.dem
         .options(edmd_only.iter().filter(|o| o.1).map(|o| o.0).collect())
@@ -241,6 +245,9 @@ pub fn scene_from_args(args: &RunArgs) -> Result<Scene, InputError> {
     }
     if let Some(v) = args.collapse.tc {
         scene.tc = Some(v);
+    }
+    if let Some(k2) = args.hold.hold_shear {
+        scene.hold_shear = Some(k2);
     }
     if args.no_spectra {
         scene.spectra = false;

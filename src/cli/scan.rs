@@ -11,7 +11,7 @@ use std::sync::Mutex;
 
 use clap::ValueEnum;
 
-use crate::cli::args::{parse_list, scan_error, AdmissionArgs, DemArgs, TcArgs};
+use crate::cli::args::{parse_list, scan_error, AdmissionArgs, DemArgs, HoldArgs, TcArgs};
 use crate::protocol::engine::EngineChoice;
 use crate::scan::bisect::Tolerance;
 use crate::scan::driver::{run_scan, Progress, ScanOptions};
@@ -133,6 +133,10 @@ pub struct ScanArgs {
     /// `--tc` (edmd's TC model), shared by run, scan and bench.
     #[command(flatten)]
     pub collapse: TcArgs,
+    /// `--hold-shear` (edmd's shear hold), shared by run and scan: another protocol, so part of
+    /// the scan's identity.
+    #[command(flatten)]
+    pub hold: HoldArgs,
     /// `--no-time-limit`, shared by run, scan and bench.
     #[command(flatten)]
     pub admission: AdmissionArgs,
@@ -167,11 +171,13 @@ impl ScanArgs {
             Some(text) => Some(parse_list("--l-over-d", text)?),
             None => None,
         };
-        let edmd_only = if self.collapse.tc.is_some() {
-            vec!["--tc"]
-        } else {
-            Vec::new()
-        };
+        let edmd_only = [
+            ("--tc", self.collapse.tc.is_some()),
+            ("--hold-shear", self.hold.hold_shear.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect();
         Ok(ScanOptions {
             e,
             phi,
@@ -205,6 +211,7 @@ impl ScanArgs {
             },
             jobs: self.jobs,
             tc: self.collapse.tc,
+            hold_shear: self.hold.hold_shear,
             no_time_limit: self.admission.no_time_limit,
             out: self.out.clone(),
             extend: self.extend,

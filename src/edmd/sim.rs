@@ -1174,6 +1174,26 @@ impl<Q: EventQueue> Edmd<Q> {
             RunEnd::Reached
         }
     }
+
+    /// Bring every particle to now, let `change` replace the velocities (it is handed the box
+    /// side, the positions wrapped into the box and the velocities, both in the starting state's
+    /// particle order), and predict every particle's next event again and rebuild the queue, as
+    /// a fresh engine does ([`Edmd::predict_all`]). Unlike [`Edmd::scale_velocities`] this is not a
+    /// relabelling of time: new relative velocities make new collisions, so every stored
+    /// prediction is void. The clock, the collision counts and the collapse bookkeeping go on.
+    /// What the shear hold of the run protocol uses (`--hold-shear`,
+    /// `crate::protocol::shear_hold`).
+    pub fn replace_velocities(&mut self, change: impl FnOnce(f64, &[DVec3], &mut [DVec3])) {
+        let mut state = self.state();
+        change(state.box_length, &state.positions, &mut state.velocities);
+        for (p, &id) in self.p.iter_mut().zip(&self.id) {
+            p.v = state.velocities[id as usize];
+        }
+        // Parked heads are needed by the predictions; the queue is rebuilt by predict_all.
+        self.restore_heads();
+        self.parked = false;
+        self.predict_all();
+    }
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@
 use std::time::Instant;
 
 use crate::edmd::{CalendarQueue, Edmd, EdmdConfig, EdmdError, EventQueue, HeapQueue, RunEnd};
-use crate::protocol::engine::{Engine, EngineError, EngineKeys, EngineKind, Stop};
+use crate::protocol::engine::{Engine, EngineError, EngineKeys, EngineKind, Stop, VelocityChange};
 use crate::protocol::scene::QueueKind;
 use crate::protocol::{
     collisions_at, run_engine_with, Observer, Progress, ProtocolError, RunRecord, Scene, T0,
@@ -313,5 +313,13 @@ impl<Q: EventQueue + Send> Engine for EdmdEngine<Q> {
             queue: self.queue,
             tc: self.tc,
         }
+    }
+    fn replace_velocities(&mut self, _r: usize, change: &mut VelocityChange<'_>) -> bool {
+        // The clock and the rescale factor go on: the new velocities are the rescaled ones.
+        self.sim.replace_velocities(change);
+        true
+    }
+    fn replaces_velocities(&self) -> bool {
+        true
     }
 }

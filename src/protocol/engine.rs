@@ -3,6 +3,8 @@
 //! the engine's own result keys, typed errors. The adapters that implement it live in
 //! `crate::engine`, next to the engines; the protocol knows nothing of an engine's insides.
 
+use glam::DVec3;
+
 use crate::dem::error::DemError;
 use crate::edmd::EdmdError;
 use crate::spectra::Spectra;
@@ -157,6 +159,11 @@ pub struct DemKeys {
     pub melt_engine: &'static str,
 }
 
+/// What [`Engine::replace_velocities`] hands a replica's velocities to: the box side, the
+/// positions (wrapped into the box) and the velocities to change in place, in the state's
+/// particle order.
+pub type VelocityChange<'a> = dyn FnMut(f64, &[DVec3], &mut [DVec3]) + 'a;
+
 /// An engine holding one or more replicas, as the protocol's run loop
 /// ([`super::run_engine`]) drives it.
 pub trait Engine: Send {
@@ -220,4 +227,15 @@ pub trait Engine: Send {
     }
     /// The engine's own result keys for replica `r`.
     fn keys(&self, r: usize) -> EngineKeys;
+    /// Bring replica `r` to one time, hand `change` its box side, positions and (rescaled)
+    /// velocities in the state's particle order, and go on from the velocities it leaves: the
+    /// hook of the shear hold ([`super::shear_hold`]). `false`: this engine cannot (nothing
+    /// was called or changed; the run loop refuses the scene before it starts).
+    fn replace_velocities(&mut self, _r: usize, _change: &mut VelocityChange<'_>) -> bool {
+        false
+    }
+    /// Whether [`Engine::replace_velocities`] works on this engine (edmd).
+    fn replaces_velocities(&self) -> bool {
+        false
+    }
 }

@@ -21,6 +21,7 @@ pub mod observers;
 pub mod output;
 pub mod scales;
 pub mod scene;
+pub mod shear_hold;
 pub mod start;
 
 use std::time::Instant;
@@ -50,6 +51,9 @@ pub enum ProtocolError {
         /// Why.
         source: std::io::Error,
     },
+    /// A scene the run loop cannot run (one line naming the option).
+    #[error(transparent)]
+    Input(#[from] crate::error::InputError),
     /// An observer failed.
     #[error("observer {name}: {message}")]
     Observer {
@@ -339,6 +343,12 @@ pub struct RunLoop {
     /// Steps at the last state readback (they differ from the steps at the last sample only
     /// where the engine gives a2 and the spectra itself).
     read_at: Option<u64>,
+    /// The shear hold (`scene.hold_shear`, [`shear_hold`]): its wave vectors, the index k of
+    /// its next hold (at k·rescale_every cpp of the engine's clock, k ≥ 1), and per replica the
+    /// sum of the removals (in equipartition units) and their count since the last row.
+    hold: Option<crate::finite_k::fields::ModeSet>,
+    next_hold: u64,
+    removed: Vec<(f64, u32)>,
 }
 
 /// Where [`RunLoop::run_to`] left the run.
@@ -371,11 +381,28 @@ impl RunLoop {
         assert_eq!(observers.len(), b, "one observer list per replica");
         assert_eq!(melt_collisions.len(), b, "one melt count per replica");
         let clock = Instant::now();
-        let columns: Vec<String> = observers[0]
+        let hold = match scene.hold_shear {
+            Some(k2) if !engine.replaces_velocities() => {
+                return Err(crate::error::InputError::new(
+                    "--hold-shear",
+                    format!(
+                        "{k2}: applies to --backend edmd only, not {}",
+                        engine.kind().name()
+                    ),
+                )
+                .into())
+            }
+            Some(k2) => Some(shear_hold::check("--hold-shear", k2, scene.particles())?),
+            None => None,
+        };
+        let mut columns: Vec<String> = observers[0]
             .iter()
             .filter(|o| o.cadence().is_none())
             .flat_map(|o| o.columns())
             .collect();
+        if hold.is_some() {
+            columns.push(shear_hold::COLUMN.to_string());
+        }
         let streams: Vec<Option<StreamedTimeseries>> = timeseries
             .iter()
             .map(|p| {
@@ -417,6 +444,9 @@ impl RunLoop {
             held: false,
             melt_collisions: melt_collisions.to_vec(),
             read_at: None,
+            hold,
+            next_hold: 1,
+            removed: vec![(0.0, 0); b],
         })
     }
 
@@ -493,6 +523,7 @@ impl RunLoop {
             if at_end {
                 return Ok(Paused::Over);
             }
+            self.hold_shear(engine)?;
             if self.all_reached(engine, pause) {
                 return Ok(Paused::At);
             }
@@ -506,7 +537,17 @@ impl RunLoop {
                         .collect::<Vec<_>>()
                 })
                 .fold(f64::INFINITY, f64::min);
-            let goal = self.scene.cpp.min(sample_at).min(own).min(pause);
+            let hold_at = match self.hold {
+                Some(_) => origin.cpp + self.next_hold as f64 * self.scene.rescale_every,
+                None => f64::INFINITY,
+            };
+            let goal = self
+                .scene
+                .cpp
+                .min(sample_at)
+                .min(own)
+                .min(pause)
+                .min(hold_at);
             let t_run = Instant::now();
             engine.advance_to_cpp(goal - origin.cpp)?;
             self.engine_s += t_run.elapsed().as_secs_f64();
@@ -609,6 +650,11 @@ impl RunLoop {
                     self.next_own[r][k] += 1;
                 }
             }
+            if regular && self.hold.is_some() {
+                // The mean removal per hold since the previous row (0: none since).
+                let (sum, count) = std::mem::take(&mut self.removed[r]);
+                extra.push(if count > 0 { sum / count as f64 } else { 0.0 });
+            }
             if regular {
                 self.rows[r].push(Row {
                     cpp: sample.cpp,
@@ -640,6 +686,38 @@ impl RunLoop {
         for t in &mut self.timings {
             t.observers_s += spent / b as f64;
         }
+        Ok(())
+    }
+
+    /// The shear hold where it is due: once every replica has reached the next multiple of
+    /// `rescale_every` on the engine's own clock (where the engine rescales next), after that
+    /// cpp's sample and before the rescaling ([`shear_hold`] says why there).
+    fn hold_shear(&mut self, engine: &mut dyn Engine) -> Result<(), ProtocolError> {
+        let Some(set) = &self.hold else {
+            return Ok(());
+        };
+        let at = self.next_hold as f64 * self.scene.rescale_every;
+        if !(0..self.replicas).all(|r| engine.reached(r, at)) {
+            return Ok(());
+        }
+        let t_hold = Instant::now();
+        for r in 0..self.replicas {
+            let mut removal = Err(String::new());
+            let replaced = engine.replace_velocities(r, &mut |l, x, v| {
+                removal = shear_hold::hold(set, l, x, v);
+            });
+            debug_assert!(replaced, "refused in RunLoop::new");
+            let removal = removal.map_err(|message| ProtocolError::Observer {
+                name: "shear hold".into(),
+                message,
+            })?;
+            self.removed[r].0 += removal.relative();
+            self.removed[r].1 += 1;
+        }
+        self.next_hold += 1;
+        // The velocities changed without a step: the next sample reads the state again.
+        self.read_at = None;
+        self.engine_s += t_hold.elapsed().as_secs_f64();
         Ok(())
     }
 

@@ -56,6 +56,11 @@ pub struct Scene {
     /// TC model (Luding & McNamara 1998): collisions within this time (units of d/√(T0/m), the
     /// rescaled clock) of either partner's previous one are elastic. Off by default.
     pub tc: Option<f64>,
+    /// The shear hold (`--hold-shear K2`, edmd only): at every rescaling the transverse current
+    /// of every wave vector with 1 ≤ |n|² ≤ K2 is taken out of the velocities
+    /// ([`super::shear_hold`]; docs/run.md). Off by default, and then absent from result.json.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hold_shear: Option<u32>,
     /// Event queue of edmd (`heap` or `calendar`). Default calendar: as fast or faster than the
     /// heap at every N measured in BENCHMARKS.md (1.5× at N = 10 976, φ = 0.05).
     pub queue: QueueKind,
@@ -88,6 +93,7 @@ impl Default for Scene {
             melt_cpp: 10.0,
             seed: 1,
             tc: None,
+            hold_shear: None,
             queue: QueueKind::Calendar,
             spectra: true,
             dump_every: None,
@@ -195,6 +201,9 @@ impl Scene {
                     shown(self.sample_every)
                 ),
             ));
+        }
+        if let Some(k2) = self.hold_shear {
+            super::shear_hold::check("--hold-shear", k2, n)?;
         }
         self.n = Some(n);
         self.l_over_d = Some(l);

@@ -62,6 +62,8 @@ pub struct ScanOptions {
     pub jobs: Option<usize>,
     /// edmd's TC model time.
     pub tc: Option<f64>,
+    /// edmd's shear hold (`--hold-shear K2`; `None`: off), part of the protocol.
+    pub hold_shear: Option<u32>,
     /// `--no-time-limit`: the admission says a prediction beyond its bound instead of refusing.
     pub no_time_limit: bool,
     /// The scan folder.
@@ -311,6 +313,7 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
                 l_over_d: Some(l),
                 cpp: options.cpp,
                 sample_every: options.sample_every,
+                hold_shear: options.hold_shear,
                 ..Default::default()
             }
             .resolve()?,
@@ -434,6 +437,7 @@ pub fn run_scan(options: &ScanOptions, progress: &dyn Progress) -> Result<ScanOu
         sample_every: options.sample_every,
         engine,
         tc: options.tc,
+        hold_shear: options.hold_shear,
         jobs,
         plan: Plan::Grid { replicas },
         plans: Vec::new(),
@@ -596,6 +600,7 @@ pub fn plan_of(options: &ScanOptions, cfg: &RunConfig, layout: &[PlanPoint]) -> 
         steps_per_contact: Some(dem.map(|d| d.steps_per_contact)),
         precision: Some(dem.map(|d| d.precision.name().to_string())),
         max_neighbours: Some(dem.and_then(|d| d.max_neighbours)),
+        hold_shear: options.hold_shear,
         protocol: None,
         points: Some(layout.to_vec()),
     };

@@ -54,6 +54,10 @@ pub struct Protocol {
     pub precision: Option<String>,
     /// dem: `--max-neighbours` (`None`: the engine's default).
     pub max_neighbours: Option<u32>,
+    /// edmd's shear hold (`--hold-shear K2`): another protocol. Left out of the canonical JSON
+    /// where off, so every digest of a scan without it is the one it always was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hold_shear: Option<u32>,
 }
 
 /// FNV-1a, 64 bits: a short hash that is the same on every platform and release (std's
@@ -88,6 +92,7 @@ impl Protocol {
             steps_per_contact: plan.steps_per_contact?,
             precision: plan.precision.clone()?,
             max_neighbours: plan.max_neighbours?,
+            hold_shear: plan.hold_shear,
             engine,
         })
     }
@@ -120,6 +125,7 @@ impl Protocol {
             steps_per_contact: line.steps_per_contact.flatten(),
             precision: line.precision.clone().flatten(),
             max_neighbours: line.max_neighbours.flatten(),
+            hold_shear: scene.hold_shear,
             engine,
         })
     }

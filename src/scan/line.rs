@@ -229,6 +229,9 @@ pub struct LineScene {
     /// edmd's event queue.
     #[serde(default)]
     pub queue: Option<String>,
+    /// edmd's shear hold (absent: off).
+    #[serde(default)]
+    pub hold_shear: Option<u32>,
 }
 
 /// A replicas.jsonl line as read back. The option fields that a line may lack (older lines, or

@@ -69,6 +69,11 @@ pub struct ScanPlan {
         skip_serializing_if = "Option::is_none"
     )]
     pub max_neighbours: Option<Option<u32>>,
+    /// edmd's shear hold (`--hold-shear K2`), stated only where it is on: absent is off (every
+    /// plan written before it existed held nothing), so a scan without it writes the plan it
+    /// always wrote.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_shear: Option<u32>,
     /// The protocol digest of the fields above ([`super::identity`]; issue 24 item 4), the key
     /// every replica line carries as `protocol`; a plan written before it has the digest its
     /// fields imply ([`ScanPlan::protocol_digest`]).
@@ -142,6 +147,7 @@ impl ScanPlan {
             steps_per_contact: line.steps_per_contact,
             precision: line.precision.clone(),
             max_neighbours: line.max_neighbours,
+            hold_shear: scene.and_then(|s| s.hold_shear),
             protocol: line_protocol(line),
             points: None,
         }
@@ -188,6 +194,11 @@ impl ScanPlan {
                     &a.max_neighbours,
                     &b.max_neighbours,
                 )
+            })
+            .or_else(|| {
+                // Absent is off, in a plan and in a line alike.
+                let k2 = |p: &ScanPlan| Some(p.hold_shear);
+                differ("hold_shear", "--hold-shear", &k2(a), &k2(b))
             })
             .or_else(|| differ("seed", "--seed", &a.seed, &b.seed))
             .or_else(|| {
@@ -455,6 +466,7 @@ pub(crate) mod tests {
             steps_per_contact: Some(None),
             precision: Some(None),
             max_neighbours: Some(None),
+            hold_shear: None,
             protocol: None,
             points: None,
         }

@@ -30,6 +30,8 @@ pub struct RunConfig {
     pub engine: EngineSpec,
     /// edmd's TC model time (off when `None`).
     pub tc: Option<f64>,
+    /// edmd's shear hold (`--hold-shear K2`; off when `None`).
+    pub hold_shear: Option<u32>,
     /// Replicas run at the same time (threads on the CPU, the batch size on the GPU).
     pub jobs: usize,
     /// The scan's plan, stored in every line as `plan`.
@@ -216,6 +218,7 @@ fn scene_of(item: &WorkItem, cfg: &RunConfig) -> Result<Scene, String> {
         sample_every: cfg.sample_every,
         seed: item.seed,
         tc: cfg.tc,
+        hold_shear: cfg.hold_shear,
         ..Scene::default()
     }
     .resolve()

@@ -46,6 +46,7 @@ mod run_dem;
 mod run_refusals;
 mod scan;
 mod scan_folder;
+mod shear_hold;
 mod spectra;
 mod theory;
 mod thresholds;

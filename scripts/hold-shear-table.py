@@ -7,7 +7,7 @@ energy before the onset (mode_energy's transverse equipartition multiples at |n|
 median over replicas), and the regression cluster rate s(k1) with its 95% CI and the theory's
 rates from report.json's growth points (formatting only: every number is the folder's).
 
-    python3 scripts/hold-shear-table.py FOLDER ...
+usage: python3 scripts/hold-shear-table.py FOLDER ...
 """
 
 import json
@@ -69,6 +69,7 @@ def main(folders):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2:
-        sys.exit(__doc__)
+    if len(sys.argv) < 2 or sys.argv[1] in ("-h", "--help"):
+        print(__doc__)
+        sys.exit(0 if len(sys.argv) >= 2 else 2)
     main(sys.argv[1:])

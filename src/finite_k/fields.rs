@@ -6,8 +6,9 @@
 //! wave vectors, i.e. 3, 6, 4 ±k pairs.
 //!
 //! The sums reuse the spectra's phase tables ([`crate::spectra::direct::amplitudes`]): one pass
-//! for ρ and j, one for ε (a state whose x-velocity is ½w² − 3/2). [`naive_fields`] is the slow
-//! control, sin and cos per particle and mode.
+//! for ρ and j, one for ε (a state whose x-velocity is ½w² − 3/2); shell 1 alone
+//! ([`first_shell_fields`]) takes all of them in one pass of the cheap shell-1 sum.
+//! [`naive_fields`] is the slow control, sin and cos per particle and mode.
 
 use glam::DVec3;
 use rustfft::num_complex::Complex64;
@@ -98,13 +99,23 @@ pub struct ModeField {
 /// The thermal speed the velocities are measured in: √T of the state (T relative to the mean
 /// flow, as [`ParticleState::temperature`]); `Err` for a state without thermal motion.
 fn thermal_speed(state: &ParticleState) -> Result<f64, String> {
-    let t = state.temperature();
+    thermal_speed_of(state.temperature())
+}
+
+/// √t for the temperature `t` of a state; `Err` where it is not a positive finite number.
+fn thermal_speed_of(t: f64) -> Result<f64, String> {
     if !(t.is_finite() && t > 0.0) {
         return Err(format!(
             "the state's temperature is {t}: no thermal speed to scale by"
         ));
     }
     Ok(t.sqrt())
+}
+
+/// A particle's thermal energy ½w² − 3/2 in units of T, w = u/c for the thermal speed c: the
+/// weight of the energy density ε(k), written once for every path that sums it.
+fn thermal_energy(u: DVec3, c: f64) -> f64 {
+    0.5 * (u / c).length_squared() - 1.5
 }
 
 /// Split j into j∥ and j⊥ along the mode's unit vector.
@@ -133,7 +144,8 @@ pub fn fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeField>, St
     let thermal = thermal_energy_state(state, c, scaled.positions);
     let b = crate::spectra::amplitudes(&thermal, set.shells, method).map_err(|e| e.to_string())?;
     // The spectra carry the paper's 1/(2π); these sums are plain (velocities already in w).
-    Ok(mode_fields(set, &a, &b, 1.0))
+    let energy: Vec<Complex64> = b.p.iter().map(|p| p[0]).collect();
+    Ok(mode_fields(set, &a, &energy, 1.0))
 }
 
 /// The state whose "x-velocity" is each particle's thermal energy ½w² − 3/2 (w = u/c), on
@@ -145,17 +157,18 @@ fn thermal_energy_state(state: &ParticleState, c: f64, positions: Vec<DVec3>) ->
         velocities: state
             .velocities
             .iter()
-            .map(|u| DVec3::new(0.5 * (*u / c).length_squared() - 1.5, 0.0, 0.0))
+            .map(|u| DVec3::new(thermal_energy(*u, c), 0.0, 0.0))
             .collect(),
     }
 }
 
-/// The fields of `set`'s modes from the sums `a` (ρ, p) and `b` (ε as its x-current), without
-/// the spectra's 1/(2π); `current` divides p into w's units (1 where the velocities were w).
+/// The fields of `set`'s modes from the sums `a` (ρ, p) and `energy` (ε's amplitude of each of
+/// the spectra's modes, with their 1/(2π)), without the spectra's 1/(2π); `current` divides p
+/// into w's units (1 where the velocities were w).
 fn mode_fields(
     set: &ModeSet,
     a: &ModeAmplitudes,
-    b: &ModeAmplitudes,
+    energy: &[Complex64],
     current: f64,
 ) -> Vec<ModeField> {
     let plain = 1.0 / PREFACTOR;
@@ -166,7 +179,7 @@ fn mode_fields(
             project(
                 m,
                 a.rho[i] * plain,
-                b.p[i][0] * plain,
+                energy[i] * plain,
                 a.p[i].map(|z| z * (plain / current)),
             )
         })
@@ -174,26 +187,35 @@ fn mode_fields(
 }
 
 /// [`fields`] of shell 1's three modes (|n|² = 1, as [`ModeSet::up_to`]`(1)` orders them) by the
-/// cheap shell-1 sum [`crate::spectra::direct::first_shell_amplitudes`] (one exponential per
-/// axis and particle, no phase tables, no scaled copy of the velocities: the current is summed
-/// in the state's units and divided by the thermal speed once). What the dense growth sampler
-/// records at every sample (`growth_amplitudes`), where [`fields`]' two general passes and
-/// state copies took the observers from 4.6% to 7.0% of the exact protocol's replica time.
-/// `shell1` is the state's own shell-1 amplitudes ([`crate::spectra::first_shell_modes`]),
-/// which the sampler has computed for R(1) and P(1) already: only the ε pass is new work.
-/// Equal to [`fields`] to round-off (tests/all/finite_k.rs).
+/// cheap shell-1 sum, with the state's shell-1 amplitudes ρ̂, p̂ it comes from
+/// ([`crate::spectra::first_shell_modes_weighted`]: one exponential per axis and particle, no
+/// phase tables, no copy of the state: the current is summed in the state's units and divided by
+/// the thermal speed once, and ε is the weighted density of the same pass). What the dense growth
+/// sampler records at every sample up to cpp 100 (`growth_amplitudes`), where [`fields`]' two
+/// general passes and state copies took the observers from 4.6% to 7.0% of the exact protocol's
+/// replica time and a second shell-1 pass for ε still cost 5.4% (issue 25 item 2). `temperature`
+/// is the state's [`ParticleState::temperature`], which the sampler has taken already (it
+/// divides P(1) by it). The same bits as the separate passes (the shell-1 sum of the state, and
+/// that of a state whose x-velocities are the thermal energies: this module's tests); equal to
+/// [`fields`] to round-off (tests/all/finite_k.rs).
 pub fn first_shell_fields(
     state: &ParticleState,
-    shell1: &ModeAmplitudes,
-) -> Result<Vec<ModeField>, String> {
-    let c = thermal_speed(state)?;
+    temperature: f64,
+) -> Result<(ModeAmplitudes, Vec<ModeField>), String> {
+    let c = match thermal_speed_of(temperature) {
+        Ok(c) => c,
+        // A non-finite particle is named first, as the shell-1 sum names it.
+        Err(e) => {
+            crate::spectra::first_shell_modes(state).map_err(|e| e.to_string())?;
+            return Err(e);
+        }
+    };
     let set = ModeSet::up_to(1)?;
-    if shell1.shells != 1 || shell1.rho.len() != set.modes.len() {
-        return Err("first_shell_fields needs shell 1's amplitudes of the state".into());
-    }
-    let thermal = thermal_energy_state(state, c, state.positions.clone());
-    let b = crate::spectra::direct::first_shell_amplitudes(&thermal);
-    Ok(mode_fields(&set, shell1, &b, c))
+    let (shell1, energy) =
+        crate::spectra::first_shell_modes_weighted(state, &|u| thermal_energy(u, c))
+            .map_err(|e| e.to_string())?;
+    let fields = mode_fields(&set, &shell1, &energy, c);
+    Ok((shell1, fields))
 }
 
 /// The slow control of [`fields`]: sin and cos of k·x for every particle and mode, serial.
@@ -212,7 +234,7 @@ pub fn naive_fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeFiel
                 let phase = Complex64::new(kx.cos(), kx.sin());
                 let w = *u / c;
                 rho += phase;
-                energy += phase * (0.5 * w.length_squared() - 1.5);
+                energy += phase * thermal_energy(*u, c);
                 j[0] += phase * w.x;
                 j[1] += phase * w.y;
                 j[2] += phase * w.z;
@@ -220,4 +242,80 @@ pub fn naive_fields(state: &ParticleState, set: &ModeSet) -> Result<Vec<ModeFiel
             project(m, rho, energy, j)
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What [`first_shell_fields`] computed before ε joined the shell-1 pass: the state's own
+    /// shell-1 sum for ρ and j, and a second one over a copy of the state whose x-velocities are
+    /// the thermal energies for ε. The control of the folded pass.
+    fn separate_passes(state: &ParticleState, t: f64) -> (ModeAmplitudes, Vec<ModeField>) {
+        let c = thermal_speed_of(t).unwrap();
+        let shell1 = crate::spectra::first_shell_modes(state).unwrap();
+        let thermal = thermal_energy_state(state, c, state.positions.clone());
+        let b = crate::spectra::direct::first_shell_amplitudes(&thermal);
+        let energy: Vec<Complex64> = b.p.iter().map(|p| p[0]).collect();
+        let set = ModeSet::up_to(1).unwrap();
+        let fields = mode_fields(&set, &shell1, &energy, c);
+        (shell1, fields)
+    }
+
+    /// Every number of the fields as its bits (`==` would take −0 for +0).
+    fn bits(f: &[ModeField]) -> Vec<u64> {
+        f.iter()
+            .flat_map(|m| {
+                [
+                    m.rho,
+                    m.energy,
+                    m.j_long,
+                    m.j_perp[0],
+                    m.j_perp[1],
+                    m.j_perp[2],
+                ]
+            })
+            .flat_map(|z| [z.re.to_bits(), z.im.to_bits()])
+            .collect()
+    }
+
+    #[test]
+    fn the_folded_shell_one_pass_gives_the_separate_passes_bits() {
+        // Sizes across the lane group (4) and the chunk (2048) boundaries, a mean flow and a
+        // temperature away from 1 (so that the scaling by c is not the identity).
+        for (n, seed) in [
+            (2, 1),
+            (3, 2),
+            (4, 3),
+            (5, 4),
+            (301, 5),
+            (2048 + 7, 6),
+            (5000, 7),
+        ] {
+            let mut state = crate::state::initial_state(n, 0.05, 1.0, seed).unwrap();
+            for v in &mut state.velocities {
+                *v = *v * 1.7 + DVec3::new(0.2, -0.1, 0.05);
+            }
+            let t = state.temperature();
+            let (a, f) = first_shell_fields(&state, t).unwrap();
+            let (b, g) = separate_passes(&state, t);
+            assert_eq!(a, b, "N = {n}: ρ̂, p̂");
+            assert_eq!(bits(&f), bits(&g), "N = {n}: the fields");
+            assert!(
+                f.iter().all(|m| m.energy.norm() > 0.0),
+                "N = {n}: ε is summed"
+            );
+        }
+    }
+
+    #[test]
+    fn a_state_without_thermal_motion_is_refused_after_its_particles_are_checked() {
+        let mut state = crate::state::initial_state(10, 0.05, 1.0, 1).unwrap();
+        state.velocities.iter_mut().for_each(|v| *v = DVec3::X);
+        let e = first_shell_fields(&state, state.temperature()).unwrap_err();
+        assert!(e.contains("no thermal speed"), "{e}");
+        state.velocities[3].y = f64::NAN;
+        let e = first_shell_fields(&state, state.temperature()).unwrap_err();
+        assert!(e.contains("particle 3"), "{e}");
+    }
 }

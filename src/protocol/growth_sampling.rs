@@ -29,7 +29,7 @@
 use serde_json::{json, Value};
 
 use super::{Observer, RunRecord, Sample};
-use crate::finite_k::fields::{first_shell_fields, ModeSet};
+use crate::finite_k::fields::{first_shell_fields, ModeField, ModeSet};
 use crate::growth_fit::{first_saturation, fit, GrowthFit};
 use crate::spectra::first_shell_modes;
 use crate::state::ParticleState;
@@ -63,18 +63,13 @@ struct Amplitudes {
 }
 
 impl Amplitudes {
-    /// Record the sample of `state` at `cpp`, whose shell-1 amplitudes are `shell1` (nothing
-    /// past [`AMPLITUDES_UNTIL_CPP`]).
-    fn push(
-        &mut self,
-        cpp: f64,
-        state: &ParticleState,
-        shell1: &crate::spectra::ModeAmplitudes,
-    ) -> Result<(), String> {
-        if cpp > AMPLITUDES_UNTIL_CPP + 1e-9 {
-            return Ok(());
-        }
-        let f = first_shell_fields(state, shell1)?;
+    /// Whether the sample at `cpp` is recorded (nothing past [`AMPLITUDES_UNTIL_CPP`]).
+    fn wanted(cpp: f64) -> bool {
+        cpp <= AMPLITUDES_UNTIL_CPP + 1e-9
+    }
+
+    /// Record the fields `f` of the sample at `cpp`.
+    fn push(&mut self, cpp: f64, f: &[ModeField]) {
         let pairs = |z: &mut dyn Iterator<Item = rustfft::num_complex::Complex64>| {
             z.flat_map(|z| [z.re as f32, z.im as f32])
                 .collect::<Vec<f32>>()
@@ -85,7 +80,6 @@ impl Amplitudes {
         self.j_long.push(pairs(&mut f.iter().map(|m| m.j_long)));
         self.j_perp
             .push(pairs(&mut f.iter().flat_map(|m| m.j_perp.into_iter())));
-        Ok(())
     }
 
     /// The `growth_amplitudes` value.
@@ -109,6 +103,9 @@ struct Series {
     x: Vec<f64>,
     /// ln of each `x`, taken once as it is pushed (the rule asks at every call).
     ln_x: Vec<f64>,
+    /// [`Series::active`] of the series as it stands, judged once per push: the rule asks at
+    /// every call, and the saturation test reads the whole series.
+    active: bool,
 }
 
 impl Series {
@@ -116,10 +113,16 @@ impl Series {
         self.cpp.push(cpp);
         self.x.push(x);
         self.ln_x.push(x.ln());
+        self.active = self.judge_active();
     }
 
     /// Growing and not yet saturated.
     fn active(&self) -> bool {
+        self.active
+    }
+
+    /// [`Series::active`] from the samples.
+    fn judge_active(&self) -> bool {
         let (Some(&first), Some(&last)) = (self.ln_x.first(), self.ln_x.last()) else {
             return false;
         };
@@ -201,13 +204,21 @@ impl Observer for GrowthSampler {
         if sample.state.n() == 0 || !self.wanted(sample.cpp) {
             return Ok(Vec::new());
         }
-        let shell1 = first_shell_modes(sample.state).map_err(|e| e.to_string())?;
+        // The temperature of the velocities the sums are taken from: P(1) is divided by it,
+        // and the amplitudes' velocities are in units of its square root.
+        let t_engine = sample.state.temperature();
+        let (shell1, fields) = if Amplitudes::wanted(sample.cpp) {
+            let (shell1, fields) = first_shell_fields(sample.state, t_engine)?;
+            (shell1, Some(fields))
+        } else {
+            let shell1 = first_shell_modes(sample.state).map_err(|e| e.to_string())?;
+            (shell1, None)
+        };
         let sp = shell1.spectra();
         self.last_computed = Some(sample.cpp);
         // P(1) over the temperature of the velocities it was computed from: the velocity field
         // in units of the thermal speed (docs/theory.md's w = u/√T), whose growth the theory's s⊥
         // gives, free of the cooling between two rescalings.
-        let t_engine = sample.state.temperature();
         let p1 = if t_engine > 0.0 {
             sp.p[0] / t_engine
         } else {
@@ -215,7 +226,9 @@ impl Observer for GrowthSampler {
         };
         self.cluster.push(sample.cpp, sp.r[0]);
         self.vortex.push(sample.cpp, p1);
-        self.amplitudes.push(sample.cpp, sample.state, &shell1)?;
+        if let Some(f) = fields {
+            self.amplitudes.push(sample.cpp, &f);
+        }
         Ok(Vec::new())
     }
 

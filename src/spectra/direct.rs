@@ -28,6 +28,8 @@
 //! [`first_shell_amplitudes`] is the cheap sum of shell 1 alone, taken every cpp by the growth
 //! sampler: no tables, the same three exponentials ([`cis_turns`]) and particles in vector lanes.
 //! It agrees with [`amplitudes`] to round-off, not bit for bit (its sums run over lanes).
+//! [`first_shell_amplitudes_weighted`] adds one more density (a weight of each particle's
+//! velocity: the sampler's energy density) to that one pass.
 //!
 //! The mode lists and the layout of each S are built once and kept (a sort of the modes cost
 //! more than a first-shell sum over two thousand particles).
@@ -428,24 +430,64 @@ const SHELL1_LANES: usize = 4;
 /// [`SHELL1_LANES`] lanes whose sums are added at the end of each chunk, lane by lane (a fixed
 /// order: reproducible, independent of the threads). Equal to [`amplitudes`] to round-off.
 pub fn first_shell_amplitudes(state: &ParticleState) -> ModeAmplitudes {
+    first_shell_sums::<false>(state, &|_| 0.0).0
+}
+
+/// [`first_shell_amplitudes`] and, in the same pass over the particles (the same exponentials),
+/// the amplitudes of one more density, (1/2π) Σ_j q(u_j) e^{ik·x_j} for a per-particle weight
+/// q of the velocity (the prefactor as ρ̂'s), one per mode: what the dense growth sampler's energy
+/// density ε(k) needs (`finite_k::fields::first_shell_fields`), which took a second shell-1 pass
+/// over a copy of the positions before. Both results are the bits of the separate passes:
+/// `first_shell_amplitudes(state)`, and the x-current p̂_x of `first_shell_amplitudes` of the
+/// state whose x-velocities are q(u_j) (the same products added in the same order;
+/// tests/all/first_shell_weighted.rs).
+pub fn first_shell_amplitudes_weighted(
+    state: &ParticleState,
+    q: &(impl Fn(DVec3) -> f64 + Sync),
+) -> (ModeAmplitudes, Vec<Complex64>) {
+    first_shell_sums::<true>(state, q)
+}
+
+/// The sums of [`first_shell_amplitudes_weighted`]; without `WEIGHTED` the weight's sums are
+/// neither formed nor returned whole (zeros).
+fn first_shell_sums<const WEIGHTED: bool>(
+    state: &ParticleState,
+    q: &(impl Fn(DVec3) -> f64 + Sync),
+) -> (ModeAmplitudes, Vec<Complex64>) {
     let inv_l = 1.0 / state.box_length;
-    let partials: Vec<Vec<[Complex64; 4]>> = state
+    let partials: Vec<Vec<[Complex64; 5]>> = state
         .positions
         .par_chunks(CHUNK)
         .zip(state.velocities.par_chunks(CHUNK))
-        .map(|(xs, us)| first_shell_chunk(inv_l, xs, us))
+        .map(|(xs, us)| first_shell_chunk::<WEIGHTED>(inv_l, xs, us, q))
         .collect();
-    finish(state, 1, modes::half_modes(1), partials)
+    let mut weighted = [Complex64::new(0.0, 0.0); 3];
+    for part in &partials {
+        for (t, p) in weighted.iter_mut().zip(part) {
+            *t += p[4];
+        }
+    }
+    let four = partials
+        .iter()
+        .map(|part| part.iter().map(|p| [p[0], p[1], p[2], p[3]]).collect())
+        .collect();
+    let amps = finish(state, 1, modes::half_modes(1), four);
+    (amps, weighted.iter().map(|t| t * PREFACTOR).collect())
 }
 
-/// One chunk of [`first_shell_amplitudes`], on the best vectors this CPU has.
-fn first_shell_chunk(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 4]> {
+/// One chunk of [`first_shell_sums`], on the best vectors this CPU has.
+fn first_shell_chunk<const WEIGHTED: bool>(
+    inv_l: f64,
+    xs: &[DVec3],
+    us: &[DVec3],
+    q: &impl Fn(DVec3) -> f64,
+) -> Vec<[Complex64; 5]> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked on the line above.
-        return unsafe { first_shell_avx2(inv_l, xs, us) };
+        return unsafe { first_shell_avx2::<WEIGHTED>(inv_l, xs, us, q) };
     }
-    first_shell_kernel(inv_l, xs, us)
+    first_shell_kernel::<WEIGHTED>(inv_l, xs, us, q)
 }
 
 /// [`first_shell_kernel`] compiled for AVX2.
@@ -454,24 +496,41 @@ fn first_shell_chunk(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn first_shell_avx2(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 4]> {
-    first_shell_kernel(inv_l, xs, us)
+unsafe fn first_shell_avx2<const WEIGHTED: bool>(
+    inv_l: f64,
+    xs: &[DVec3],
+    us: &[DVec3],
+    q: &impl Fn(DVec3) -> f64,
+) -> Vec<[Complex64; 5]> {
+    first_shell_kernel::<WEIGHTED>(inv_l, xs, us, q)
 }
 
-/// The sums of one chunk for the modes z, y, x (the order of `half_modes(1)`).
+/// The sums of one chunk for the modes z, y, x (the order of `half_modes(1)`): ρ, p_x, p_y, p_z
+/// and the weight q's density (zero without `WEIGHTED`).
 #[inline(always)]
-fn first_shell_kernel(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64; 4]> {
+fn first_shell_kernel<const WEIGHTED: bool>(
+    inv_l: f64,
+    xs: &[DVec3],
+    us: &[DVec3],
+    q: &impl Fn(DVec3) -> f64,
+) -> Vec<[Complex64; 5]> {
     const W: usize = SHELL1_LANES;
-    // acc[mode][component][lane]; components as in [`Sums`].
-    let mut acc = [[[0.0; W]; 8]; 3];
+    // acc[mode][component][lane]; components as in [`Sums`], then the weight's re, im.
+    let mut acc = [[[0.0; W]; 10]; 3];
     let whole = xs.len() / W * W;
     for (x, u) in xs[..whole].chunks_exact(W).zip(us[..whole].chunks_exact(W)) {
         let lane = |l: usize| (x[l], u[l]);
-        first_shell_add(&mut acc, inv_l, std::array::from_fn(lane), None);
+        let qs = if WEIGHTED {
+            std::array::from_fn(|l| q(u[l]))
+        } else {
+            [0.0; W]
+        };
+        first_shell_add::<W, WEIGHTED>(&mut acc, inv_l, std::array::from_fn(lane), None, qs);
     }
     if whole < xs.len() {
         // Lanes past the end of the chunk: position and velocity 0, weight 0 (a weight of 1
-        // leaves a term's bits as they are, so the whole groups above need none).
+        // leaves a term's bits as they are, so the whole groups above need none), q 0 (as the
+        // x-velocity 0 of a separate pass's padding: the same signed zeros).
         let (x, u) = (&xs[whole..], &us[whole..]);
         let lane = |l: usize| {
             x.get(l)
@@ -479,24 +538,31 @@ fn first_shell_kernel(inv_l: f64, xs: &[DVec3], us: &[DVec3]) -> Vec<[Complex64;
                 .map_or_else(Default::default, |(x, u)| (*x, *u))
         };
         let w = std::array::from_fn(|l| if l < x.len() { 1.0 } else { 0.0 });
-        first_shell_add(&mut acc, inv_l, std::array::from_fn(lane), Some(w));
+        let qs = std::array::from_fn(|l| match u.get(l) {
+            Some(&u) if WEIGHTED => q(u),
+            _ => 0.0,
+        });
+        first_shell_add::<W, WEIGHTED>(&mut acc, inv_l, std::array::from_fn(lane), Some(w), qs);
     }
     acc.iter()
         .map(|a| {
             let sum = |c: usize| a[c].iter().sum::<f64>();
-            [0, 1, 2, 3].map(|c| Complex64::new(sum(2 * c), sum(2 * c + 1)))
+            [0, 1, 2, 3, 4].map(|c| Complex64::new(sum(2 * c), sum(2 * c + 1)))
         })
         .collect()
 }
 
 /// Add W particles (position, velocity) to the first-shell sums `acc`, each term weighted by
-/// `w` where given (the padded lanes of a chunk's last group).
+/// `w` where given (the padded lanes of a chunk's last group), and, with `WEIGHTED`, the
+/// particles' weights `q` to the last two components (as a separate pass would add them as the
+/// x-velocities: the same products).
 #[inline(always)]
-fn first_shell_add<const W: usize>(
-    acc: &mut [[[f64; W]; 8]; 3],
+fn first_shell_add<const W: usize, const WEIGHTED: bool>(
+    acc: &mut [[[f64; W]; 10]; 3],
     inv_l: f64,
     lanes: [(DVec3, DVec3); W],
     w: Option<[f64; W]>,
+    q: [f64; W],
 ) {
     let ux: [f64; W] = lanes.map(|p| p.1.x);
     let uy: [f64; W] = lanes.map(|p| p.1.y);
@@ -522,6 +588,10 @@ fn first_shell_add<const W: usize>(
             a[5][l] += im * uy[l];
             a[6][l] += re * uz[l];
             a[7][l] += im * uz[l];
+            if WEIGHTED {
+                a[8][l] += re * q[l];
+                a[9][l] += im * q[l];
+            }
         }
     }
 }
@@ -652,9 +722,10 @@ mod tests {
         let best = chunk_sums(&layout, inv_l, xs, us);
         assert!(base.iter().flatten().flatten().any(|&x| x != 0.0));
         assert_eq!(base, best);
+        let q = |u: DVec3| u.length_squared() - 1.0;
         assert_eq!(
-            first_shell_kernel(inv_l, xs, us),
-            first_shell_chunk(inv_l, xs, us)
+            first_shell_kernel::<true>(inv_l, xs, us, &q),
+            first_shell_chunk::<true>(inv_l, xs, us, &q)
         );
     }
 

@@ -8,7 +8,8 @@
 //!   control;
 //! - [`direct::amplitudes`]: per-axis phase tables (one complex exponential per particle and axis,
 //!   then products), laid out for vectors, rayon-parallel; exact to round-off;
-//!   [`direct::first_shell_amplitudes`] is its cheap shell-1 form for the dense growth samples;
+//!   [`direct::first_shell_amplitudes`] is its cheap shell-1 form for the dense growth samples
+//!   (with [`direct::first_shell_amplitudes_weighted`], one more density in the same pass);
 //! - [`mesh::amplitudes`]: deposit onto an M³ grid with a B-spline window, 3-D FFT, deconvolve;
 //!   approximate (aliasing), fast for large N.
 //!
@@ -284,6 +285,18 @@ pub fn first_shell_spectra(state: &ParticleState) -> Result<Spectra, SpectraErro
 pub fn first_shell_modes(state: &ParticleState) -> Result<ModeAmplitudes, SpectraError> {
     validate_frame(state, 1)?;
     checked_after(state, direct::first_shell_amplitudes(state))
+}
+
+/// [`first_shell_modes`] and, from the same pass, shell 1's amplitudes of the density
+/// (1/2π) Σ_j q(u_j) e^{ik·x_j} ([`direct::first_shell_amplitudes_weighted`]); ρ̂ and p̂ are
+/// checked as [`first_shell_modes`] checks them.
+pub fn first_shell_modes_weighted(
+    state: &ParticleState,
+    q: &(impl Fn(DVec3) -> f64 + Sync),
+) -> Result<(ModeAmplitudes, Vec<Complex64>), SpectraError> {
+    validate_frame(state, 1)?;
+    let (amps, weighted) = direct::first_shell_amplitudes_weighted(state, q);
+    Ok((checked_after(state, amps)?, weighted))
 }
 
 /// Shell spectra R, P, P⊥ of shells 1..=`shells` (m = 1) by `method`.

@@ -68,7 +68,9 @@ fn first_shell_fields_are_the_general_fields_of_shell_one() {
     let set = ModeSet::up_to(1).unwrap();
     let general = fields(&state, &set).unwrap();
     let shell1 = granhcs_gpu::spectra::first_shell_modes(&state).unwrap();
-    let cheap = granhcs_gpu::finite_k::fields::first_shell_fields(&state, &shell1).unwrap();
+    let (amps, cheap) =
+        granhcs_gpu::finite_k::fields::first_shell_fields(&state, state.temperature()).unwrap();
+    assert_eq!(amps, shell1, "the shell-1 amplitudes it comes from");
     assert_eq!(cheap.len(), 3, "the three |n|^2 = 1 modes");
     let close = |a: Complex64, b: Complex64| (a - b).norm() < 1e-10 * (1.0 + b.norm());
     for (m, (f, g)) in cheap.iter().zip(&general).enumerate() {

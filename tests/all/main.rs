@@ -26,6 +26,7 @@ mod faults;
 mod figures;
 mod finite_k;
 mod finite_k_split;
+mod first_shell_weighted;
 mod folder_guard;
 mod golden;
 #[cfg(feature = "gpu")]

@@ -4,9 +4,10 @@
 //!
 //! An own-cadence observer (no `timeseries.csv` columns, so the detector and its three
 //! consecutive samples are untouched), called every [`DENSE_EVERY`] cpp. Shell 1 (6 modes, 3
-//! amplitudes) is summed by [`crate::spectra::first_shell_spectra`] (no phase tables, vector
-//! lanes: about 95 instructions per particle, issue 25 item 2), and the adaptive rule keeps the
-//! count small: it is computed
+//! amplitudes) is summed by [`crate::spectra::first_shell_modes`] (no phase tables, vector
+//! lanes: about 95 instructions per particle, issue 25 item 2; up to [`AMPLITUDES_UNTIL_CPP`] by
+//! [`crate::finite_k::fields::first_shell_fields`], the same sum with ε in its pass), and the
+//! adaptive rule keeps the count small: it is computed
 //! - every call while a field is *active*: its last value is more than [`WAKE_RISE`] above its
 //!   floor (the cpp-0 value) in ln and it has not reached its first saturation
 //!   ([`crate::growth_fit::first_saturation`]);
@@ -172,6 +173,36 @@ impl GrowthSampler {
 }
 
 impl GrowthSampler {
+    /// Compute the sample: R(1), P(1)/T and, up to [`AMPLITUDES_UNTIL_CPP`], the amplitudes.
+    fn take(&mut self, sample: &Sample<'_>) -> Result<(), String> {
+        // The temperature of the velocities the sums are taken from: P(1) is divided by it,
+        // and the amplitudes' velocities are in units of its square root.
+        let t_engine = sample.state.temperature();
+        let (shell1, fields) = if Amplitudes::wanted(sample.cpp) {
+            let (shell1, fields) = first_shell_fields(sample.state, t_engine)?;
+            (shell1, Some(fields))
+        } else {
+            let shell1 = first_shell_modes(sample.state).map_err(|e| e.to_string())?;
+            (shell1, None)
+        };
+        let sp = shell1.spectra();
+        self.last_computed = Some(sample.cpp);
+        // P(1) over the temperature of the velocities it was computed from: the velocity field
+        // in units of the thermal speed (docs/theory.md's w = u/√T), whose growth the theory's s⊥
+        // gives, free of the cooling between two rescalings.
+        let p1 = if t_engine > 0.0 {
+            sp.p[0] / t_engine
+        } else {
+            f64::NAN
+        };
+        self.cluster.push(sample.cpp, sp.r[0]);
+        self.vortex.push(sample.cpp, p1);
+        if let Some(f) = fields {
+            self.amplitudes.push(sample.cpp, &f);
+        }
+        Ok(())
+    }
+
     /// Every computed sample of both fields, as the `growth_series` value (issue 26 item 3: the
     /// pooled estimator of [`crate::scan::growth_pooled`] fits the replicas' series together, not
     /// each replica's own fit): `{"cpp": [...], "vortex": [P(1)/T, ...], "cluster": [R(1), ...]}`,
@@ -200,38 +231,6 @@ impl Observer for GrowthSampler {
         self.wanted(cpp)
     }
 
-    fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
-        if sample.state.n() == 0 || !self.wanted(sample.cpp) {
-            return Ok(Vec::new());
-        }
-        // The temperature of the velocities the sums are taken from: P(1) is divided by it,
-        // and the amplitudes' velocities are in units of its square root.
-        let t_engine = sample.state.temperature();
-        let (shell1, fields) = if Amplitudes::wanted(sample.cpp) {
-            let (shell1, fields) = first_shell_fields(sample.state, t_engine)?;
-            (shell1, Some(fields))
-        } else {
-            let shell1 = first_shell_modes(sample.state).map_err(|e| e.to_string())?;
-            (shell1, None)
-        };
-        let sp = shell1.spectra();
-        self.last_computed = Some(sample.cpp);
-        // P(1) over the temperature of the velocities it was computed from: the velocity field
-        // in units of the thermal speed (docs/theory.md's w = u/√T), whose growth the theory's s⊥
-        // gives, free of the cooling between two rescalings.
-        let p1 = if t_engine > 0.0 {
-            sp.p[0] / t_engine
-        } else {
-            f64::NAN
-        };
-        self.cluster.push(sample.cpp, sp.r[0]);
-        self.vortex.push(sample.cpp, p1);
-        if let Some(f) = fields {
-            self.amplitudes.push(sample.cpp, &f);
-        }
-        Ok(Vec::new())
-    }
-
     fn finish(
         &mut self,
         _state: &ParticleState,
@@ -242,5 +241,12 @@ impl Observer for GrowthSampler {
             ("growth_series".into(), self.series()),
             ("growth_amplitudes".into(), self.amplitudes.to_json()),
         ])
+    }
+
+    fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
+        if sample.state.n() > 0 && self.wanted(sample.cpp) {
+            self.take(sample)?;
+        }
+        Ok(Vec::new())
     }
 }

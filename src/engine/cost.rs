@@ -31,20 +31,20 @@ use crate::protocol::engine::EngineKind;
 /// --melt-cpp 2 --sample-every 2 --no-spectra`: 3·10⁶ collisions over its user + system
 /// seconds, set-up included).
 ///
-/// Last measured 2026-12-25 10:30–10:42 UTC, commit 8c65ff3 (branch `obs`; edmd as main c87cf76),
-/// K = 2, on the 2-core host **loaded** (load average 12–14: four engineers' builds and tests
-/// beside it): N = 2·10³, 10⁴, 4.9·10⁴, 10⁵, 10⁶ at 9.6·10⁵, 5.9·10⁵, 2.4·10⁵, 1.9·10⁵,
-/// 8.9·10⁴ (docs/benchmarks-log.md, "The cost model's recalibration tool"). Rows more than 25%
-/// off the constants before were replaced (all but N = 2·10³, whose 1.0·10⁶ stays): those were
-/// measured on the quiet host (06:24 UTC, d7afb3e, load 0.7–0.8: 9.95·10⁵, 7.9·10⁵, 3.3·10⁵,
-/// 2.5·10⁵; N = 10⁶ 1.2·10⁵ from 25.6 s of user time), so the 0.71–0.75 of the larger boxes is
-/// at least partly the load's (shared caches): to be rerun on a quiet host.
+/// Measured 2026-12-25 06:24 UTC on the 2-core host, quiet (load 0.7–0.8), main d7afb3e: N =
+/// 2·10³, 10⁴, 4.9·10⁴, 10⁵ at 9.95·10⁵, 7.9·10⁵, 3.3·10⁵, 2.5·10⁵, N = 10⁶ 1.2·10⁵ (3·10⁶
+/// collisions in 25.6 s of user time). Checked with the script 2026-12-25 11:08–11:09 UTC,
+/// commit b6f0d6b (branch `obs`; edmd as main c87cf76), K = 2, load 1.5–2.5: 9.2·10⁵, 7.2·10⁵,
+/// 3.3·10⁵, 2.6·10⁵, 1.3·10⁵ (0.92, 0.92, 1.00, 1.03, 1.07 of these constants: none more than
+/// 25% off, so none changed). A run at load 12–14 an hour earlier gave 0.71–0.75 at N ≥ 10⁴
+/// (the load's shared caches, not the engine: docs/benchmarks-log.md, "The cost model's
+/// recalibration tool").
 pub const EDMD_COLLISIONS_PER_S: &[(f64, f64)] = &[
     (2.0e3, 1.0e6),
-    (1.0e4, 5.9e5),
-    (4.9e4, 2.4e5),
-    (1.0e5, 1.9e5),
-    (1.0e6, 8.9e4),
+    (1.0e4, 7.9e5),
+    (4.9e4, 3.3e5),
+    (1.0e5, 2.5e5),
+    (1.0e6, 1.2e5),
 ];
 
 /// The solids fraction edmd's rates ([`EDMD_COLLISIONS_PER_S`]) were measured at.
@@ -333,11 +333,11 @@ mod tests {
     #[test]
     fn the_rate_tables_are_interpolated_in_log_log_and_held_constant_beyond_their_ends() {
         assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 100.0), 1.0e6);
-        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e7), 8.9e4);
-        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e4), 5.9e5);
+        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e7), 1.2e5);
+        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e4), 7.9e5);
         // Halfway in ln N between 10⁴ and 4.9·10⁴: the geometric mean of the rates.
         let mid = (1.0e4_f64 * 4.9e4).sqrt();
-        let want = (5.9e5_f64 * 2.4e5).sqrt();
+        let want = (7.9e5_f64 * 3.3e5).sqrt();
         assert!((rate_at(EDMD_COLLISIONS_PER_S, mid) / want - 1.0).abs() < 1e-12);
     }
 

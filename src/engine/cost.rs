@@ -24,14 +24,21 @@
 use crate::protocol::engine::EngineKind;
 
 /// edmd's collisions per second on one core against N: calendar queue, e = 0.4 rescaled every
-/// cpp, φ = 0.05; it falls as the system outgrows the caches. Measured 2026-12-25 06:24 UTC on
-/// the 2-core host, quiet (load 0.7–0.8, nothing else running), main d7afb3e: `bench --engines
-/// edmd --n N --phi 0.05 --e 0.4 --cpp 5 --repeats 3` per CPU second (collisions_per_s /
-/// cpu_per_wall), the better of two such runs, which differed by up to 10% (docs/benchmarks-log.md,
-/// "edmd memory and recalibration"): N = 2·10³, 10⁴, 4.9·10⁴, 10⁵ at 9.95·10⁵, 7.9·10⁵, 3.3·10⁵,
-/// 2.5·10⁵ (the earlier figures of the same day, measured at load 12–15, were 1.0·10⁶, 7.3·10⁵,
-/// and the 2.7 and 2.2·10⁵ of 2026-12-14 kept as lower bounds); N = 10⁶ the whole `run` process at
-/// e = 1 (3·10⁶ collisions in 25.6 s of user time, set-up included).
+/// cpp, φ = 0.05; it falls as the system outgrows the caches. Each row as
+/// `scripts/calibrate-cost.sh` measures it (best of K interleaved rounds): N = 2·10³ … 10⁵
+/// `bench --engines edmd --n N --phi 0.05 --e 0.4 --cpp 5 --repeats 3` per CPU second
+/// (collisions_per_s / cpu_per_wall); N = 10⁶ the whole `run` process at e = 1 (`--cpp 4
+/// --melt-cpp 2 --sample-every 2 --no-spectra`: 3·10⁶ collisions over its user + system
+/// seconds, set-up included).
+///
+/// Measured 2026-12-25 06:24 UTC on the 2-core host, quiet (load 0.7–0.8), main d7afb3e: N =
+/// 2·10³, 10⁴, 4.9·10⁴, 10⁵ at 9.95·10⁵, 7.9·10⁵, 3.3·10⁵, 2.5·10⁵, N = 10⁶ 1.2·10⁵ (3·10⁶
+/// collisions in 25.6 s of user time). Checked with the script 2026-12-25 11:08–11:09 UTC,
+/// commit b6f0d6b (branch `obs`; edmd as main c87cf76), K = 2, load 1.5–2.5: 9.2·10⁵, 7.2·10⁵,
+/// 3.3·10⁵, 2.6·10⁵, 1.3·10⁵ (0.92, 0.92, 1.00, 1.03, 1.07 of these constants: none more than
+/// 25% off, so none changed). A run at load 12–14 an hour earlier gave 0.71–0.75 at N ≥ 10⁴
+/// (the load's shared caches, not the engine: docs/benchmarks-log.md, "The cost model's
+/// recalibration tool").
 pub const EDMD_COLLISIONS_PER_S: &[(f64, f64)] = &[
     (2.0e3, 1.0e6),
     (1.0e4, 7.9e5),

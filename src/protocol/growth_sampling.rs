@@ -4,9 +4,10 @@
 //!
 //! An own-cadence observer (no `timeseries.csv` columns, so the detector and its three
 //! consecutive samples are untouched), called every [`DENSE_EVERY`] cpp. Shell 1 (6 modes, 3
-//! amplitudes) is summed by [`crate::spectra::first_shell_spectra`] (no phase tables, vector
-//! lanes: about 95 instructions per particle, issue 25 item 2), and the adaptive rule keeps the
-//! count small: it is computed
+//! amplitudes) is summed by [`crate::spectra::first_shell_modes`] (no phase tables, vector
+//! lanes: about 95 instructions per particle, issue 25 item 2; up to [`AMPLITUDES_UNTIL_CPP`] by
+//! [`crate::finite_k::fields::first_shell_fields`], the same sum with ε in its pass), and the
+//! adaptive rule keeps the count small: it is computed
 //! - every call while a field is *active*: its last value is more than [`WAKE_RISE`] above its
 //!   floor (the cpp-0 value) in ln and it has not reached its first saturation
 //!   ([`crate::growth_fit::first_saturation`]);
@@ -29,7 +30,7 @@
 use serde_json::{json, Value};
 
 use super::{Observer, RunRecord, Sample};
-use crate::finite_k::fields::{first_shell_fields, ModeSet};
+use crate::finite_k::fields::{first_shell_fields, ModeField, ModeSet};
 use crate::growth_fit::{first_saturation, fit, GrowthFit};
 use crate::spectra::first_shell_modes;
 use crate::state::ParticleState;
@@ -63,18 +64,13 @@ struct Amplitudes {
 }
 
 impl Amplitudes {
-    /// Record the sample of `state` at `cpp`, whose shell-1 amplitudes are `shell1` (nothing
-    /// past [`AMPLITUDES_UNTIL_CPP`]).
-    fn push(
-        &mut self,
-        cpp: f64,
-        state: &ParticleState,
-        shell1: &crate::spectra::ModeAmplitudes,
-    ) -> Result<(), String> {
-        if cpp > AMPLITUDES_UNTIL_CPP + 1e-9 {
-            return Ok(());
-        }
-        let f = first_shell_fields(state, shell1)?;
+    /// Whether the sample at `cpp` is recorded (nothing past [`AMPLITUDES_UNTIL_CPP`]).
+    fn wanted(cpp: f64) -> bool {
+        cpp <= AMPLITUDES_UNTIL_CPP + 1e-9
+    }
+
+    /// Record the fields `f` of the sample at `cpp`.
+    fn push(&mut self, cpp: f64, f: &[ModeField]) {
         let pairs = |z: &mut dyn Iterator<Item = rustfft::num_complex::Complex64>| {
             z.flat_map(|z| [z.re as f32, z.im as f32])
                 .collect::<Vec<f32>>()
@@ -85,7 +81,6 @@ impl Amplitudes {
         self.j_long.push(pairs(&mut f.iter().map(|m| m.j_long)));
         self.j_perp
             .push(pairs(&mut f.iter().flat_map(|m| m.j_perp.into_iter())));
-        Ok(())
     }
 
     /// The `growth_amplitudes` value.
@@ -109,6 +104,9 @@ struct Series {
     x: Vec<f64>,
     /// ln of each `x`, taken once as it is pushed (the rule asks at every call).
     ln_x: Vec<f64>,
+    /// [`Series::active`] of the series as it stands, judged once per push: the rule asks at
+    /// every call, and the saturation test reads the whole series.
+    active: bool,
 }
 
 impl Series {
@@ -116,10 +114,16 @@ impl Series {
         self.cpp.push(cpp);
         self.x.push(x);
         self.ln_x.push(x.ln());
+        self.active = self.judge_active();
     }
 
     /// Growing and not yet saturated.
     fn active(&self) -> bool {
+        self.active
+    }
+
+    /// [`Series::active`] from the samples.
+    fn judge_active(&self) -> bool {
         let (Some(&first), Some(&last)) = (self.ln_x.first(), self.ln_x.last()) else {
             return false;
         };
@@ -169,6 +173,36 @@ impl GrowthSampler {
 }
 
 impl GrowthSampler {
+    /// Compute the sample: R(1), P(1)/T and, up to [`AMPLITUDES_UNTIL_CPP`], the amplitudes.
+    fn take(&mut self, sample: &Sample<'_>) -> Result<(), String> {
+        // The temperature of the velocities the sums are taken from: P(1) is divided by it,
+        // and the amplitudes' velocities are in units of its square root.
+        let t_engine = sample.state.temperature();
+        let (shell1, fields) = if Amplitudes::wanted(sample.cpp) {
+            let (shell1, fields) = first_shell_fields(sample.state, t_engine)?;
+            (shell1, Some(fields))
+        } else {
+            let shell1 = first_shell_modes(sample.state).map_err(|e| e.to_string())?;
+            (shell1, None)
+        };
+        let sp = shell1.spectra();
+        self.last_computed = Some(sample.cpp);
+        // P(1) over the temperature of the velocities it was computed from: the velocity field
+        // in units of the thermal speed (docs/theory.md's w = u/√T), whose growth the theory's s⊥
+        // gives, free of the cooling between two rescalings.
+        let p1 = if t_engine > 0.0 {
+            sp.p[0] / t_engine
+        } else {
+            f64::NAN
+        };
+        self.cluster.push(sample.cpp, sp.r[0]);
+        self.vortex.push(sample.cpp, p1);
+        if let Some(f) = fields {
+            self.amplitudes.push(sample.cpp, &f);
+        }
+        Ok(())
+    }
+
     /// Every computed sample of both fields, as the `growth_series` value (issue 26 item 3: the
     /// pooled estimator of [`crate::scan::growth_pooled`] fits the replicas' series together, not
     /// each replica's own fit): `{"cpp": [...], "vortex": [P(1)/T, ...], "cluster": [R(1), ...]}`,
@@ -197,28 +231,6 @@ impl Observer for GrowthSampler {
         self.wanted(cpp)
     }
 
-    fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
-        if sample.state.n() == 0 || !self.wanted(sample.cpp) {
-            return Ok(Vec::new());
-        }
-        let shell1 = first_shell_modes(sample.state).map_err(|e| e.to_string())?;
-        let sp = shell1.spectra();
-        self.last_computed = Some(sample.cpp);
-        // P(1) over the temperature of the velocities it was computed from: the velocity field
-        // in units of the thermal speed (docs/theory.md's w = u/√T), whose growth the theory's s⊥
-        // gives, free of the cooling between two rescalings.
-        let t_engine = sample.state.temperature();
-        let p1 = if t_engine > 0.0 {
-            sp.p[0] / t_engine
-        } else {
-            f64::NAN
-        };
-        self.cluster.push(sample.cpp, sp.r[0]);
-        self.vortex.push(sample.cpp, p1);
-        self.amplitudes.push(sample.cpp, sample.state, &shell1)?;
-        Ok(Vec::new())
-    }
-
     fn finish(
         &mut self,
         _state: &ParticleState,
@@ -229,5 +241,12 @@ impl Observer for GrowthSampler {
             ("growth_series".into(), self.series()),
             ("growth_amplitudes".into(), self.amplitudes.to_json()),
         ])
+    }
+
+    fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
+        if sample.state.n() > 0 && self.wanted(sample.cpp) {
+            self.take(sample)?;
+        }
+        Ok(Vec::new())
     }
 }

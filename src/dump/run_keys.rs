@@ -13,7 +13,7 @@ use std::io::Write;
 use super::{Context, DumpError};
 
 /// The keys, in the order they are written.
-pub const KEYS: [&str; 15] = [
+pub const KEYS: [&str; 16] = [
     "e",
     "phi",
     "engine",
@@ -23,6 +23,7 @@ pub const KEYS: [&str; 15] = [
     "melt_cpp",
     "tc",
     "queue",
+    "hold_shear",
     "softness",
     "steps_per_contact",
     "precision",
@@ -60,6 +61,10 @@ pub struct RunKeys {
     pub tc: Option<Option<f64>>,
     /// edmd's event queue (`calendar`, `heap`).
     pub queue: Option<String>,
+    /// edmd: the shear hold's |n|² bound (`--hold-shear K2`), written only where the run held
+    /// the shear modes, so that `run --from` continues the hold (absent: no hold, or a dump from
+    /// before the option).
+    pub hold_shear: Option<u32>,
     /// dem: softness ε.
     pub softness: Option<f64>,
     /// dem: steps per contact S.
@@ -86,7 +91,7 @@ impl RunKeys {
     /// key and says why, for the caller to put after the option that gave the file.
     pub fn check(&self, cpp: Option<f64>, time: Option<f64>) -> Result<(), String> {
         let bad = |key: &str, v: f64, why: &str| Err(format!("{key}={v}, {why}"));
-        let ranges: [Range; 11] = [
+        let ranges: [Range; 12] = [
             ("cpp", cpp, |x| x >= 0.0, "but a count of collisions is not negative"),
             ("Time", time, |x| x >= 0.0, "but the time since the melt is not negative"),
             ("e", self.e, |x| x > 0.0 && x <= 1.0, "but a restitution coefficient is in (0, 1]"),
@@ -98,6 +103,7 @@ impl RunKeys {
             ("softness", self.softness, |x| x > 0.0, "but a softness is positive"),
             ("steps_per_contact", self.steps_per_contact, |x| x > 0.0, "but steps per contact are positive"),
             ("max_neighbours", self.max_neighbours.map(f64::from), |x| x > 0.0, "but a neighbour list holds at least one"),
+            ("hold_shear", self.hold_shear.map(f64::from), |x| x > 0.0, "but the shear hold's |n|² bound is at least 1"),
         ];
         for (key, value, ok, why) in ranges {
             match value {
@@ -166,6 +172,9 @@ impl RunKeys {
             None => {}
         }
         words(out, "queue", &self.queue)?;
+        if let Some(k2) = self.hold_shear {
+            write!(out, " hold_shear={k2}")?;
+        }
         plain(out, "softness", self.softness)?;
         plain(out, "steps_per_contact", self.steps_per_contact)?;
         words(out, "precision", &self.precision)?;
@@ -206,17 +215,20 @@ impl RunKeys {
                 v,
             )?)),
         };
-        let max_neighbours = whole("max_neighbours")?
-            .map(|m| {
-                u32::try_from(m).map_err(|_| {
-                    cx.err(
-                        2,
-                        "max_neighbours=<a whole number below 2^32>",
-                        &m.to_string(),
-                    )
+        let small = |key: &str| -> Result<Option<u32>, DumpError> {
+            whole(key)?
+                .map(|m| {
+                    u32::try_from(m).map_err(|_| {
+                        cx.err(
+                            2,
+                            format!("{key}=<a whole number below 2^32>"),
+                            &m.to_string(),
+                        )
+                    })
                 })
-            })
-            .transpose()?;
+                .transpose()
+        };
+        let max_neighbours = small("max_neighbours")?;
         Ok(Self {
             e: number("e")?,
             phi: number("phi")?,
@@ -227,6 +239,7 @@ impl RunKeys {
             melt_cpp: number("melt_cpp")?,
             tc,
             queue: word("queue"),
+            hold_shear: small("hold_shear")?,
             softness: number("softness")?,
             steps_per_contact: number("steps_per_contact")?,
             precision: word("precision"),

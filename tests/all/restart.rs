@@ -514,3 +514,60 @@ fn an_edited_dump_header_is_refused_naming_from_and_the_key() {
         );
     }
 }
+
+#[test]
+fn a_held_runs_dump_continues_the_hold_and_refuses_another() {
+    // `--hold-shear K2` changes the dynamics (docs/run.md "Holding the shear modes down"), so a
+    // restart that silently dropped it would continue another experiment: the dump carries
+    // hold_shear=K2 (only where the run held), `run --from` takes it, and a different value is
+    // a contradiction like --e's.
+    let dir = scratch("hold");
+    let first = dir.join("first");
+    let (f, second) = (first.to_str().unwrap(), dir.join("second"));
+    run_ok(&[
+        "--backend",
+        "edmd",
+        "--e",
+        "0.5",
+        "--n",
+        "300",
+        "--cpp",
+        "20",
+        "--seed",
+        "4",
+        "--dump-every",
+        "20",
+        "--no-spectra",
+        "--hold-shear",
+        "1",
+        "--out",
+        f,
+    ]);
+    let dump = first.join("dump-00020.00.xyz");
+    let d = dump.to_str().unwrap();
+    let header = std::fs::read_to_string(&dump).unwrap();
+    assert!(
+        header.lines().nth(1).unwrap().contains(" hold_shear=1"),
+        "the dump does not carry the hold: {}",
+        header.lines().nth(1).unwrap()
+    );
+    run_ok(&[
+        "--from",
+        d,
+        "--cpp",
+        "25",
+        "--no-spectra",
+        "--out",
+        second.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        result(&second)["scene"]["hold_shear"],
+        1,
+        "the restart did not continue the hold"
+    );
+    contradictions_refused(d, "25", &[("--hold-shear", "2", "hold_shear = 1")]);
+    // A run without the hold writes no key, so its dumps read as they did before the option.
+    let plain = an_edmd_dump(&dir);
+    let text = std::fs::read_to_string(plain).unwrap();
+    assert!(!text.lines().nth(1).unwrap().contains("hold_shear"));
+}

@@ -58,6 +58,7 @@ pub(super) fn dump_keys(
         melt_cpp: Some(scene.melt_cpp),
         tc: edmd.then_some(scene.tc),
         queue: edmd.then(|| queue_name(scene.queue).to_string()),
+        hold_shear: if edmd { scene.hold_shear } else { None },
         softness: (!edmd).then_some(dem.softness),
         steps_per_contact: (!edmd).then_some(dem.steps_per_contact),
         precision: (!edmd).then(|| dem.precision.name().to_string()),
@@ -397,6 +398,15 @@ pub(super) fn restart(
                 t.source("--queue", args.queue.is_some(), "queue"),
                 scene.queue,
                 |q| queue_name(*q).to_string(),
+            )?;
+            // The hold continues with the run it held (the dump says hold_shear=K2 only then);
+            // a dump without the key leaves `--hold-shear` as given.
+            scene.hold_shear = t.take(
+                "hold_shear",
+                keys.hold_shear.map(Some),
+                t.source("--hold-shear", args.hold.hold_shear.is_some(), "hold_shear"),
+                scene.hold_shear,
+                |k| k.map_or_else(|| "off".to_string(), |k| k.to_string()),
             )?;
         } else {
             let defaults = DemSettings::from_options(None, None, None, None, kind)?;

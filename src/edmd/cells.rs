@@ -356,13 +356,7 @@ mod tests {
         let g = CellGrid::new(10.0, 5);
         // Random points in and a round-off outside cell (1, 2, 3), velocities with zero and
         // signed-zero components among them.
-        let mut s = 12345u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut r = crate::edmd::uniform(12345u64);
         let comps = [0.0, -0.0, 1e-300, -2.5];
         for k in 0..20_000 {
             let x = DVec3::new(1.9 + 2.2 * r(), 3.9 + 2.2 * r(), 5.9 + 2.2 * r());

@@ -21,20 +21,7 @@ pub fn stream(position: DVec3, velocity: DVec3, dt: f64) -> DVec3 {
 /// Never negative.
 #[inline]
 pub fn pair_collision_time(r: DVec3, v: DVec3) -> Option<f64> {
-    let b = r.dot(v);
-    if b >= 0.0 {
-        return None;
-    }
-    let c = r.length_squared() - 1.0;
-    if c <= 0.0 {
-        return Some(0.0);
-    }
-    let v2 = v.length_squared();
-    let disc = b * b - v2 * c;
-    if disc < 0.0 {
-        return None;
-    }
-    Some(c / (-b + disc.sqrt()))
+    collision_time::<false>(r, v, f64::INFINITY)
 }
 
 /// Time for a coordinate `x` moving at `v` to reach the cell wall at `lower` (if v < 0) or
@@ -64,6 +51,14 @@ const WITHIN_MARGIN: f64 = 1e-9;
 /// plain rule on random pairs).
 #[inline(always)]
 pub fn pair_collision_time_within(r: DVec3, v: DVec3, limit: f64) -> Option<f64> {
+    collision_time::<true>(r, v, limit)
+}
+
+/// The one root finder of both rules: with `BOUNDED`, the skip of
+/// [`pair_collision_time_within`] before the square root; without it (a constant, so the plain
+/// rule compiles to no test of `limit`), the plain [`pair_collision_time`].
+#[inline(always)]
+fn collision_time<const BOUNDED: bool>(r: DVec3, v: DVec3, limit: f64) -> Option<f64> {
     let b = r.dot(v);
     if b >= 0.0 {
         return None;
@@ -72,7 +67,7 @@ pub fn pair_collision_time_within(r: DVec3, v: DVec3, limit: f64) -> Option<f64>
     if c <= 0.0 {
         return Some(0.0);
     }
-    if c >= -2.0 * b * (limit * (1.0 + WITHIN_MARGIN)) {
+    if BOUNDED && c >= -2.0 * b * (limit * (1.0 + WITHIN_MARGIN)) {
         return None;
     }
     let v2 = v.length_squared();
@@ -173,13 +168,7 @@ mod tests {
         // Random pairs near contact (the candidates of a neighbour list) against limits around
         // their collision times: within a bound, the bounded rule returns the plain time
         // bit for bit; where it returns None, the plain time is absent or not below the limit.
-        let mut s = 99u64;
-        let mut u = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut u = crate::edmd::uniform(99u64);
         let (mut skipped, mut kept) = (0, 0);
         for _ in 0..200_000 {
             let r = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 4.0;

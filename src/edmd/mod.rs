@@ -20,3 +20,16 @@ pub use neighbours::Lists;
 pub use queue::{CalendarQueue, EventQueue, HeapQueue, ReferenceQueue};
 pub use reference::ReferenceEdmd;
 pub use sim::{CollapseCriterion, CollapseInfo, Edmd, EdmdConfig, EdmdError, RunEnd, Step};
+
+/// The unit tests' uniform numbers in [0, 1) from `seed`: a 64-bit LCG (Knuth's MMIX constants),
+/// its top 53 bits. Fixed sequences, no dependency.
+#[cfg(test)]
+pub(crate) fn uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

@@ -38,9 +38,9 @@ tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 # group OUT: instructions per group of one callgrind file (--dump-instr=yes, uncompressed), each
 # instruction placed at the innermost frame of its inline chain that lies in src/edmd/.
 group() {
-  python3 - "$1" "$bin" <<'PY'
+  python3 - "$1" "$bin" "$0" <<'PY'
 import collections, json, subprocess, sys
-path, binary = sys.argv[1], sys.argv[2]
+path, binary, script = sys.argv[1], sys.argv[2], sys.argv[3]
 cost = collections.Counter(); sym_of = {}
 ob = fn = None; skip = False
 for raw in open(path):
@@ -64,25 +64,47 @@ chains = {}; cur = None
 for l in res:
     if l.startswith('0x'): cur = int(l, 16); chains[cur] = []
     elif l and cur is not None: chains[cur].append(l.split(' (')[0])
-# Line ranges of src/edmd/ (as of this script's commit; keep them in step with the sources).
+# Each function of src/edmd/ found by its `fn` line in the sources this script sits beside (a
+# function runs to the next `fn` line), and grouped by its name, so that the groups follow the
+# sources as they move.
+import os, re
+src = os.path.join(os.path.dirname(os.path.abspath(script)), '..', 'src', 'edmd')
+GROUPS = {
+    'sim.rs': {'scan_list': 'prediction: pair times', 'scan_cells': 'prediction: pair times',
+               'predict_full_record': 'prediction: pair times',
+               'record_prediction': 'prediction: crossing time', 'push': 'queue',
+               'step': 'dispatch (pop, stale)', 'run_collisions': 'dispatch (pop, stale)',
+               'cross': 'crossing: move cell', 'unlink': 'crossing: move cell',
+               'link': 'crossing: move cell', 'collide': 'collision: rule, collapse',
+               'advance': 'streaming (advance)'},
+    'cells.rs': {'is_interior': 'prediction: pair times', 'full_offsets': 'prediction: pair times',
+                 'face_offsets': 'prediction: pair times', 'index': 'prediction: pair times',
+                 'boundary_axes': 'prediction: pair times',
+                 'boundary_neighbour': 'prediction: pair times', 'neighbour': 'prediction: pair times',
+                 'crossing': 'prediction: crossing time', 'face': 'crossing: move cell',
+                 'coords': 'crossing: move cell', 'pack': 'crossing: move cell',
+                 'unpack': 'crossing: move cell'},
+    'dynamics.rs': {'pair_collision_time': 'prediction: pair times',
+                    'collision_time': 'prediction: pair times',
+                    'pair_collision_time_within': 'prediction: pair times'},
+}
+starts = {}
+for f in GROUPS:
+    rows = []
+    for k, l in enumerate(open(os.path.join(src, f)), 1):
+        m = re.match(r'\s*(?:pub(?:\([a-z]+\))? )?(?:const )?fn ([a-z_0-9]+)', l)
+        if m: rows.append((k, m.group(1)))
+    starts[f] = rows
 def cat_line(f, ln):
     b = f.rsplit('/', 1)[-1]
     if b == 'queue.rs': return 'queue'
-    if b == 'dynamics.rs': return 'prediction: pair times' if 23 <= ln <= 43 else 'streaming (advance)'
-    if b == 'cells.rs':
-        if 126 <= ln <= 232: return 'prediction: pair times'
-        if 233 <= ln <= 270: return 'prediction: crossing time'
-        if 96 <= ln <= 125: return 'crossing: move cell'
-        return 'other'
     if b == 'collision.rs': return 'collision: rule, collapse'
-    if b == 'sim.rs':
-        for lo, hi, g in [(548, 632, 'prediction: pair times'), (633, 662, 'prediction: crossing time'),
-                          (535, 547, 'queue'), (663, 695, 'dispatch (pop, stale)'),
-                          (696, 765, 'crossing: move cell'), (766, 819, 'collision: rule, collapse'),
-                          (393, 400, 'streaming (advance)'), (820, 845, 'dispatch (pop, stale)')]:
-            if lo <= ln <= hi: return g
-        return 'other'
-    return None
+    if b not in starts: return None
+    name = None
+    for k, fn_name in starts[b]:
+        if k > ln: break
+        name = fn_name
+    return GROUPS[b].get(name, 'streaming (advance)' if b == 'dynamics.rs' else 'other')
 def cat(a):
     s = sym_of.get(a, '') or ''
     ch = chains.get(a, [])

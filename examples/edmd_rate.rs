@@ -1,11 +1,14 @@
 //! Collisions per second of the edmd engine on one core, for BENCHMARKS.md: elastic melt of 10
 //! cpp first (untimed), then `EPP` collisions per particle timed, the way the DynamO recipe in
 //! (docs/peers/dynamo.md) times `dynarun`. Usage:
-//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL] [TC|off] [K] [LISTS]`
+//! `cargo run --release --example edmd_rate -- [N] [PHI] [E] [EPP] [heap|calendar] [rescale|plain] [CELL] [TC|off] [K] [LISTS] [RENUMBER]`
 //! (K: at most K cells per particle, `inf` for the uncapped grid; default the engine's,
 //! `granhcs_gpu::cells::CELLS_PER_PARTICLE`; LISTS: `auto` (default), `off` (the 27 cells) or a
-//! neighbour-list shell width δ in d).
+//! neighbour-list shell width δ in d; RENUMBER: renumber in cell order at every RENUMBER-th
+//! rescale, default the engine's, `granhcs_gpu::edmd::sim::RENUMBER_EVERY`). The engine time at
+//! the end (`time=`) tells whether two settings ran the same trajectory.
 
+use std::num::NonZeroU32;
 use std::time::Instant;
 
 use granhcs_gpu::edmd::{CalendarQueue, Edmd, EdmdConfig, EventQueue, HeapQueue, Lists};
@@ -30,6 +33,7 @@ struct Case {
     tc: Option<f64>,
     k: f64,
     lists: Lists,
+    renumber_every: NonZeroU32,
 }
 
 fn run<Q: EventQueue>(case: &Case, q: Q) {
@@ -43,12 +47,14 @@ fn run<Q: EventQueue>(case: &Case, q: Q) {
         tc,
         k,
         lists,
+        renumber_every,
     } = *case;
     let state = initial_state(n, phi, 1.0, 1).expect("initial state");
     let config = EdmdConfig {
         min_cell_side: cell,
         cells_per_particle: k,
         lists,
+        renumber_every,
         ..EdmdConfig::elastic()
     };
     let mut sim = Edmd::new(&state, config, q).expect("engine");
@@ -80,13 +86,14 @@ fn run<Q: EventQueue>(case: &Case, q: Q) {
     let cpu = cpu_seconds(&t0) - c0;
     let coll = sim.collisions() - start;
     println!(
-        "N={n} phi={phi} e={e} tc={tc:?} queue={} cells/side={} shell={:?} collisions={coll} events={} wall={wall:.3}s cpu={cpu:.3}s collisions/s(cpu)={:.3e} events/s(cpu)={:.3e}",
+        "N={n} phi={phi} e={e} tc={tc:?} queue={} cells/side={} shell={:?} collisions={coll} events={} wall={wall:.3}s cpu={cpu:.3}s collisions/s(cpu)={:.3e} events/s(cpu)={:.3e} time={:?}",
         std::any::type_name::<Q>().rsplit("::").next().unwrap_or("?"),
         sim.cells_per_side(),
         sim.shell(),
         sim.events() - ev0,
         coll as f64 / cpu,
-        (sim.events() - ev0) as f64 / cpu
+        (sim.events() - ev0) as f64 / cpu,
+        sim.total_time()
     );
 }
 
@@ -115,6 +122,10 @@ fn main() {
             delta: d.parse().expect("LISTS: auto, off or a shell width"),
         },
     };
+    let renumber_every = match a.get(11) {
+        Some(k) => k.parse().expect("RENUMBER: a whole number ≥ 1"),
+        None => granhcs_gpu::edmd::sim::RENUMBER_EVERY,
+    };
     let case = Case {
         n,
         phi,
@@ -125,6 +136,7 @@ fn main() {
         tc,
         k,
         lists,
+        renumber_every,
     };
     match queue.as_str() {
         "calendar" => run(&case, CalendarQueue::new()),

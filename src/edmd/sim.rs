@@ -20,8 +20,11 @@
 //! against the whole new list) in place of the cell crossings, which the lists do without.
 //!
 //! Velocity rescaling ([`Edmd::scale_velocities`]) synchronises every particle, removes the mean
-//! velocity, maps the predicted times, and renumbers the particles in cell order for memory
-//! locality; collisions and states are always reported with the starting state's indices.
+//! velocity, maps the predicted times, and at every [`EdmdConfig::renumber_every`]-th rescale
+//! renumbers the particles in cell order for memory locality (the sums over the particles run in
+//! the cell order of the last rescale, so that when it renumbers changes no sum; only the
+//! queue's tie-break by slot index still sees the numbering);
+//! collisions and states are always reported with the starting state's indices.
 //!
 //! Inelastic collapse (infinitely many collisions in a finite time, McNamara & Young 1992) is
 //! detected when one particle suffers [`CollapseCriterion::count`] consecutive collisions each
@@ -30,6 +33,7 @@
 //! `tc` before, which removes the collapse.
 
 use std::f64::consts::PI;
+use std::num::NonZeroU32;
 
 use glam::DVec3;
 
@@ -125,7 +129,24 @@ pub struct EdmdConfig {
     /// Neighbour lists or the 27 cells ([`Lists::Auto`]: lists from φ ≥
     /// [`super::neighbours::LIST_PHI`]). With lists the cells are at least d + δ wide.
     pub lists: Lists,
+    /// Renumber the particles in cell order at every this many rescales
+    /// ([`Edmd::scale_velocities`]), the first one included ([`RENUMBER_EVERY`] by default; 1:
+    /// at every rescale, the control in tests/all/edmd.rs). Between renumberings the engine
+    /// keeps the cell order it would have numbered the particles in, and sums over them in that
+    /// order ([`Edmd::momentum`]), so the rescale factors and the removed mean velocity are
+    /// those of renumbering at every rescale. What still depends on the numbering is the
+    /// queue's tie-break (time, then slot index: [`super::event::QueueEntry::key`]): two events
+    /// at the same time to the last bit (an overlapping pair collides at once, at `now`) may
+    /// then be taken in the other order, and the trajectory changes from there.
+    pub renumber_every: NonZeroU32,
 }
+
+/// Default [`EdmdConfig::renumber_every`]: 1, at every rescale, as before it existed. Every 8th
+/// saves 6% of the instructions at N = 10 976, φ = 0.05, but changes the order of tied events
+/// in the edmd golden runs, hence their values (docs/benchmarks-log.md, "edmd at low density
+/// (issue 25, 2026-12-25, branch edmdlow)"): a change of the default comes with new goldens and
+/// its written reason.
+pub const RENUMBER_EVERY: NonZeroU32 = NonZeroU32::new(1).unwrap();
 
 impl EdmdConfig {
     /// Elastic spheres, no TC, default collapse criterion.
@@ -137,6 +158,7 @@ impl EdmdConfig {
             min_cell_side: DEFAULT_MIN_CELL_SIDE,
             cells_per_particle: crate::cells::CELLS_PER_PARTICLE,
             lists: Lists::Auto,
+            renumber_every: RENUMBER_EVERY,
         }
     }
 }
@@ -187,28 +209,38 @@ struct Particle {
 }
 
 /// Bytes the engine holds per particle beside its cell heads and its event queue: the particle
-/// (64 B), its next events (32 B), its original index and its cell (4 B each), its last
-/// collision's time (8 B) and its run of rapid collisions (1 B). The admission counts from it.
+/// (64 B), its next events (32 B), its original index, its cell and its place in the cell order
+/// of the last rescale (4 B each), its last collision's time (8 B) and its run of rapid
+/// collisions (1 B). The admission counts from it.
 /// Lists, where on (φ ≥ [`super::neighbours::LIST_PHI`]), are held beside it
 /// ([`Lists::bytes_per_particle`], 154 B at φ = 0.45; not counted by the admission yet).
 pub const BYTES_PER_PARTICLE: usize = std::mem::size_of::<Particle>()
     + std::mem::size_of::<NextEvent>()
-    + 2 * std::mem::size_of::<u32>()
+    + 3 * std::mem::size_of::<u32>()
     + std::mem::size_of::<f64>()
     + std::mem::size_of::<u8>();
 
-/// Scratch bytes per particle of the renumbering at each rescale ([`Edmd::scale_velocities`]):
-/// the cell order and its inverse (4 B each; and a bit per particle, rounded away), held while
-/// the engine has given its queue back (it is rebuilt after the renumbering).
-pub const RENUMBER_BYTES_PER_PARTICLE: usize = 2 * std::mem::size_of::<u32>();
+/// Scratch bytes per particle of a renumbering at a rescale ([`Edmd::scale_velocities`]): the
+/// inverse of the cell order (4 B; and a bit per particle, rounded away; the cell order itself is
+/// one of [`BYTES_PER_PARTICLE`]), held while the engine has given its queue back (it is rebuilt
+/// after the renumbering).
+pub const RENUMBER_BYTES_PER_PARTICLE: usize = std::mem::size_of::<u32>();
 
 /// The event-driven hard-sphere engine over event queue `Q`.
 pub struct Edmd<Q: EventQueue> {
     config: EdmdConfig,
     p: Vec<Particle>,
     /// Original index (as in the starting state) of each internal slot: particles are renumbered
-    /// in cell order at every rescale so that neighbours sit close in memory.
+    /// in cell order at every [`EdmdConfig::renumber_every`]-th rescale so that neighbours sit
+    /// close in memory.
     id: Vec<u32>,
+    /// The slots in the cell order of the last rescale, where that rescale did not renumber
+    /// (empty where it did, or before the first: then the slots' own order is that order). The
+    /// sums over the particles run in it ([`Edmd::sum_in_cell_order`]): their rounding is then
+    /// that of renumbering at every rescale, whatever `renumber_every`.
+    cell_order: Vec<u32>,
+    /// Rescales so far (a renumbering is due at every `renumber_every`-th, the first included).
+    rescales: u64,
     /// Each particle's cell, as coordinates (its index is [`CellGrid::index`] of them).
     cell: Vec<CellCoords>,
     next: Vec<NextEvent>,
@@ -374,6 +406,8 @@ impl<Q: EventQueue> Edmd<Q> {
             config,
             p,
             id: (0..n as u32).collect(),
+            cell_order: Vec::new(),
+            rescales: 0,
             cell,
             next: vec![NextEvent::EMPTY; n],
             last_collision: vec![f64::NEG_INFINITY; n],
@@ -560,25 +594,39 @@ impl<Q: EventQueue> Edmd<Q> {
         s
     }
 
+    /// `f` of every particle summed in the order the particles would be numbered in had every
+    /// rescale renumbered them: the cell order of the last rescale (`cell_order`), which
+    /// is the slots' own order where that rescale renumbered. A float sum's rounding depends on
+    /// its order, and the rescale factor and the removed mean velocity come from these sums: in
+    /// the slots' order, skipping a renumbering would change every trajectory in its last bits.
+    fn sum_in_cell_order<T: std::iter::Sum<T>>(&self, f: impl Fn(&Particle) -> T) -> T {
+        if self.cell_order.is_empty() {
+            self.p.iter().map(f).sum()
+        } else {
+            self.cell_order
+                .iter()
+                .map(|&s| f(&self.p[s as usize]))
+                .sum()
+        }
+    }
+
     /// Kinetic energy Σ ½ v² (m = 1).
     pub fn kinetic_energy(&self) -> f64 {
-        0.5 * self.p.iter().map(|p| p.v.length_squared()).sum::<f64>()
+        0.5 * self.sum_in_cell_order(|p| p.v.length_squared())
     }
 
-    /// Total momentum Σ v.
+    /// Total momentum Σ v, summed in the cell order of the last rescale (so that it does not
+    /// depend on when the particles were last renumbered: [`EdmdConfig::renumber_every`]).
     pub fn momentum(&self) -> DVec3 {
-        self.p.iter().map(|p| p.v).sum()
+        self.sum_in_cell_order(|p| p.v)
     }
 
-    /// Granular temperature m⟨V²⟩/3 relative to the mean velocity.
+    /// Granular temperature m⟨V²⟩/3 relative to the mean velocity (summed as
+    /// [`Edmd::momentum`] is).
     pub fn temperature(&self) -> f64 {
         let n = self.p.len() as f64;
         let mean = self.momentum() / n;
-        self.p
-            .iter()
-            .map(|p| (p.v - mean).length_squared())
-            .sum::<f64>()
-            / (3.0 * n)
+        self.sum_in_cell_order(|p| (p.v - mean).length_squared()) / (3.0 * n)
     }
 
     /// Replace every velocity v by `factor`·(v − v̄), v̄ the mean velocity, and restart the clock
@@ -619,31 +667,52 @@ impl<Q: EventQueue> Edmd<Q> {
         }
         self.elapsed_before += now;
         self.now = 0.0;
-        // The queue is rebuilt below: given back first, so that the renumbering's scratch is
-        // not held beside it (a large run's peak, issue 25's memory). Parked heads are needed
-        // for the cell order.
+        self.rebuild_after_velocity_change();
+    }
+
+    /// After every particle's velocity changed at one time (all synchronised, every next event
+    /// stored again for the new velocities): the cell order taken, the particles renumbered in
+    /// it where due ([`EdmdConfig::renumber_every`]; else the order kept for the sums,
+    /// [`Edmd::sum_in_cell_order`]), and the queue rebuilt. The queue is given back first, so
+    /// that the renumbering's scratch is not held beside it (a large run's peak, issue 25's
+    /// memory); parked heads are needed for the cell order.
+    fn rebuild_after_velocity_change(&mut self) {
         self.queue.release();
         self.restore_heads();
         self.parked = false;
-        self.sort_by_cell();
+        let mut order = std::mem::take(&mut self.cell_order);
+        self.take_cell_order(&mut order);
+        if self.rescales % u64::from(self.config.renumber_every.get()) == 0 {
+            self.renumber(&order);
+        } else {
+            self.cell_order = order;
+        }
+        self.rescales += 1;
         self.rebuild_queue();
     }
 
-    /// Renumber the particles in cell order (all at the same time stamp, between events), so that
-    /// the particles of neighbouring cells are close in memory: at N = 10⁵ the pair loop is
-    /// otherwise bound by cache misses. Observers never see it: collisions and states use the
-    /// original indices.
-    fn sort_by_cell(&mut self) {
-        let n = self.p.len();
-        let mut order = Vec::with_capacity(n);
-        for c in 0..self.grid.head.len() {
-            let mut b = self.grid.head[c];
+    /// The slots cell by cell, each cell's list in its link order, into `order` (cleared first).
+    /// The lists' order depends on no numbering (arrivals are linked at the head, and
+    /// [`Edmd::renumber`] relinks each list in the order it had), so neither does this one.
+    fn take_cell_order(&self, order: &mut Vec<u32>) {
+        order.clear();
+        order.reserve_exact(self.p.len());
+        for &head in &self.grid.head {
+            let mut b = head;
             while b != NONE {
                 order.push(b);
                 b = self.p[b as usize].next;
             }
         }
-        debug_assert_eq!(order.len(), n);
+        debug_assert_eq!(order.len(), self.p.len());
+    }
+
+    /// Renumber the particles in `order` (the cell order of [`Edmd::take_cell_order`]; all at
+    /// the same time stamp, between events), so that the particles of neighbouring cells are
+    /// close in memory: at N = 10⁵ the pair loop is otherwise bound by cache misses. Observers
+    /// never see it: collisions and states use the original indices.
+    fn renumber(&mut self, order: &[u32]) {
+        let n = self.p.len();
         let mut new_of_old = vec![0u32; n];
         for (new, &old) in order.iter().enumerate() {
             new_of_old[old as usize] = new as u32;
@@ -651,12 +720,12 @@ impl<Q: EventQueue> Edmd<Q> {
         // In place, array by array (a gathered copy of each would hold it twice: 64 B per
         // particle at the peak of a large run, beside the state the run loop holds).
         let mut seen = Vec::new();
-        permute_in_place(&mut self.p, &order, &mut seen);
-        permute_in_place(&mut self.id, &order, &mut seen);
-        permute_in_place(&mut self.cell, &order, &mut seen);
-        permute_in_place(&mut self.rapid, &order, &mut seen);
-        permute_in_place(&mut self.last_collision, &order, &mut seen);
-        permute_in_place(&mut self.next, &order, &mut seen);
+        permute_in_place(&mut self.p, order, &mut seen);
+        permute_in_place(&mut self.id, order, &mut seen);
+        permute_in_place(&mut self.cell, order, &mut seen);
+        permute_in_place(&mut self.rapid, order, &mut seen);
+        permute_in_place(&mut self.last_collision, order, &mut seen);
+        permute_in_place(&mut self.next, order, &mut seen);
         for ne in &mut self.next {
             if ne.partner != NONE {
                 ne.partner = new_of_old[ne.partner as usize];
@@ -666,9 +735,10 @@ impl<Q: EventQueue> Edmd<Q> {
             c.particle = new_of_old[c.particle] as usize;
         }
         if let Some(lists) = &mut self.lists {
-            lists.renumber(&order, &new_of_old, &mut seen);
+            lists.renumber(order, &new_of_old, &mut seen);
         }
-        // Rebuild the cell lists in the new numbering.
+        // Rebuild the cell lists in the new numbering: each in its old order (new indices
+        // ascend along it), linked from the last particle up.
         self.grid.head.iter_mut().for_each(|h| *h = NONE);
         for i in (0..n).rev() {
             let c = self.grid.index(self.cell[i].unpack());

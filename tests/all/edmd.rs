@@ -483,6 +483,59 @@ fn a_parked_engine_runs_the_same_events_as_one_never_parked() {
     }
 }
 
+#[test]
+fn renumbering_at_every_kth_rescale_runs_the_events_of_renumbering_at_every_one() {
+    // `EdmdConfig::renumber_every` (issue 25): the renumbering in cell order only moves the
+    // particles in memory, and the sums that set each rescale (the mean velocity removed, the
+    // temperature) run in the cell order of the last rescale whether it renumbered or not, so
+    // where no two events tie to the last bit (the queue breaks a tie by slot index, the one
+    // thing left that sees the numbering; these runs have none: checked by this test passing)
+    // the collisions must be those of renumbering at every rescale bit for bit (times, pairs,
+    // normals, restitutions), with the same events and final state: 18 rounds of 400 collisions
+    // at N = 2000, a rescale after every third (6 rescales), renumbering at every 2nd, 4th and
+    // only the first; φ = 0.05 and 0.3, e = 0.4 with TC, both queues. The collapse particle
+    // and the lists' renumbering are covered by the same runs' state (no collapse here).
+    // Were the sums in the slots' order instead, the rescale factor would differ in its last
+    // bit after the first skipped renumbering and every later collision with it.
+    for (phi, seed) in [(0.05, 13), (0.3, 14)] {
+        let state = initial_state(2000, phi, 1.0, seed).unwrap();
+        let run = |every: u32, calendar: bool| {
+            let cfg = EdmdConfig {
+                tc: Some(1e-4),
+                renumber_every: std::num::NonZeroU32::new(every).unwrap(),
+                ..config(0.4)
+            };
+            if calendar {
+                sampled_run(
+                    Edmd::new(&state, cfg, CalendarQueue::new()).unwrap(),
+                    false,
+                    18,
+                    400,
+                )
+            } else {
+                sampled_run(
+                    Edmd::new(&state, cfg, HeapQueue::new()).unwrap(),
+                    false,
+                    18,
+                    400,
+                )
+            }
+        };
+        for calendar in [true, false] {
+            let control = run(1, calendar);
+            assert_eq!(control.0.len(), 18 * 400);
+            for every in [2, 4, 1000] {
+                let got = run(every, calendar);
+                let first = control.0.iter().zip(&got.0).position(|(a, b)| a != b);
+                let at =
+                    format!("φ = {phi}, renumbering every {every} rescales, calendar {calendar}");
+                assert_eq!(first, None, "{at}: first differing collision");
+                assert_eq!((control.1, &control.2), (got.1, &got.2), "{at}");
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Physics validations. Each states the expected value, its source and why the tolerance is what
 // it is. Long ones are ignored by default; TESTING.md has the command and their last results.

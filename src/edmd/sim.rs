@@ -209,22 +209,22 @@ struct Particle {
 }
 
 /// Bytes the engine holds per particle beside its cell heads and its event queue: the particle
-/// (64 B), its next events (32 B), its original index, its cell and its place in the cell order
-/// of the last rescale (4 B each), its last collision's time (8 B) and its run of rapid
-/// collisions (1 B). The admission counts from it.
+/// (64 B), its next events (32 B), its original index and its cell (4 B each), its last
+/// collision's time (8 B) and its run of rapid collisions (1 B). The admission counts from it.
+/// With [`EdmdConfig::renumber_every`] above 1 the engine also holds the cell order of the last
+/// rescale between renumberings (4 B, not counted: the default renumbers at every rescale).
 /// Lists, where on (φ ≥ [`super::neighbours::LIST_PHI`]), are held beside it
 /// ([`Lists::bytes_per_particle`], 154 B at φ = 0.45; not counted by the admission yet).
 pub const BYTES_PER_PARTICLE: usize = std::mem::size_of::<Particle>()
     + std::mem::size_of::<NextEvent>()
-    + 3 * std::mem::size_of::<u32>()
+    + 2 * std::mem::size_of::<u32>()
     + std::mem::size_of::<f64>()
     + std::mem::size_of::<u8>();
 
-/// Scratch bytes per particle of a renumbering at a rescale ([`Edmd::scale_velocities`]): the
-/// inverse of the cell order (4 B; and a bit per particle, rounded away; the cell order itself is
-/// one of [`BYTES_PER_PARTICLE`]), held while the engine has given its queue back (it is rebuilt
-/// after the renumbering).
-pub const RENUMBER_BYTES_PER_PARTICLE: usize = std::mem::size_of::<u32>();
+/// Scratch bytes per particle of the renumbering at a rescale ([`Edmd::scale_velocities`]): the
+/// cell order and its inverse (4 B each; and a bit per particle, rounded away), held while the
+/// engine has given its queue back (it is rebuilt after the renumbering).
+pub const RENUMBER_BYTES_PER_PARTICLE: usize = 2 * std::mem::size_of::<u32>();
 
 /// The event-driven hard-sphere engine over event queue `Q`.
 pub struct Edmd<Q: EventQueue> {

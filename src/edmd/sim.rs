@@ -207,16 +207,15 @@ struct Particle {
 }
 
 /// Bytes the engine holds per particle beside its cell heads and its event queue: the particle
-/// (64 B), its next events (32 B), its original index and its cell (4 B each), its last
-/// collision's time (8 B) and its run of rapid collisions (1 B). The admission counts from it.
-/// With [`EdmdConfig::renumber_every`] above 1 (the default) the engine also holds the cell order
-/// of the last rescale between renumberings: 4 B more, not yet counted here (the admission's
-/// tests in engine/admission.rs pin 113 B; within its 15% of the measured peak).
+/// (64 B), its next events (32 B), its original index and its cell (4 B each), the cell order
+/// of the last renumbering that the sums follow between renumberings (4 B; [`EdmdConfig::
+/// renumber_every`]), its last collision's time (8 B) and its run of rapid collisions (1 B): 117 B.
+/// The admission counts from it.
 /// Lists, where on (φ ≥ [`super::neighbours::LIST_PHI`]), are held beside it
 /// ([`Lists::bytes_per_particle`], 154 B at φ = 0.45; not counted by the admission yet).
 pub const BYTES_PER_PARTICLE: usize = std::mem::size_of::<Particle>()
     + std::mem::size_of::<NextEvent>()
-    + 2 * std::mem::size_of::<u32>()
+    + 3 * std::mem::size_of::<u32>()
     + std::mem::size_of::<f64>()
     + std::mem::size_of::<u8>();
 

@@ -32,10 +32,10 @@ const BOUND_WORDS: &str = "the 7-day bound (docs/run.md, \"Admission\")";
 
 /// Bytes per particle of the edmd engine beside its cell heads and event queue, counted from its
 /// layout ([`crate::edmd::sim::BYTES_PER_PARTICLE`]: the particle 64 B, next events 32 B, index,
-/// cell, last collision and rapid count 17 B). With its queue and cells this is a large run's
+/// cell, the kept cell order, last collision and rapid count 21 B). With its queue and cells this is a large run's
 /// peak: a sample's state is held in place of the heads and queue ([`edmd_phases`]). At N = 10⁶,
-/// φ = 0.05 the estimate is within 5% of the peak resident memory measured (179.2 MB against
-/// 187.3 MB, about 8 MB of which is the program: docs/benchmarks-log.md, "edmd memory ≤ 200 B";
+/// φ = 0.05 the estimate is within 5% of the peak resident memory measured (183.2 MB against
+/// 187.3 MB measured before the kept cell order's 4 B, about 8 MB of which is the program: docs/benchmarks-log.md, "edmd memory ≤ 200 B";
 /// tests/all/edmd.rs, `edmd_peak_memory_is_the_admissions_estimate`).
 pub const EDMD_BYTES_PER_PARTICLE: f64 = crate::edmd::sim::BYTES_PER_PARTICLE as f64;
 
@@ -607,8 +607,8 @@ mod tests {
     fn edmd_memory_is_the_measured_figure_at_the_measured_density() {
         // N = 10⁶ at φ = 0.05: L = 218.8, 218³ = 1.036·10⁷ cells of 4 B (41.4 MB); the calendar's
         // 10⁶ nodes of 16 B, a bit each, and 2²¹ + 1 heads of 4 B with their bitmap (24.8 MB);
-        // the engine's 113 B per particle beside them (113.0 MB): 179.2 MB, the running phase
-        // (a sample holds its 48 B state in place of the heads and calendar: 161 MB). Measured:
+        // the engine's 117 B per particle beside them (117.0 MB): 183.2 MB, the running phase
+        // (a sample holds its 48 B state in place of the heads and calendar: 165 MB). Measured:
         // a peak resident 182 908 kB = 187.3 MB (docs/benchmarks-log.md, "edmd memory ≤ 200 B":
         // the whole process, `run --backend edmd --n 1000000 --phi 0.05 --e 1 --cpp 4
         // --sample-every 2 --melt-cpp 2 --no-spectra` under /usr/bin/time -v, of which about 8 MB
@@ -620,14 +620,14 @@ mod tests {
         let bits = |k: usize| k.div_ceil(64) * 8;
         let queue = 16 * 1_000_000 + bits(1_000_000) + 4 * ((1 << 21) + 1) + bits(1 << 21);
         assert_eq!(m.event_queue, queue as f64, "{m:?}");
-        assert_eq!(m.particles, 113e6, "{m:?}");
+        assert_eq!(m.particles, 117e6, "{m:?}");
         let measured = 182_908.0 * 1024.0;
         assert!((m.total() / measured - 1.0).abs() < 0.15, "{m:?}");
-        // At φ = 0.3 the grid is 120³ cells (6.9 MB): the sample, 113 + 48 B per particle with
-        // no heads or calendar (161 MB), is the peak, above the running 144.7 MB.
+        // At φ = 0.3 the grid is 120³ cells (6.9 MB): the sample, 117 + 48 B per particle with
+        // no heads or calendar (165 MB), is the peak, above the running 148.7 MB.
         let l = crate::state::box_length_for(1_000_000, 0.3);
         let dense = replica_memory(EngineKind::Edmd, 1_000_000, l, false);
-        assert_eq!(dense.particles, 161e6, "{dense:?}");
+        assert_eq!(dense.particles, 165e6, "{dense:?}");
         assert_eq!(
             (dense.cell_grids, dense.event_queue),
             (0.0, 0.0),
@@ -639,11 +639,11 @@ mod tests {
         let l = crate::state::box_length_for(n, 0.05);
         let small = replica_memory(EngineKind::Edmd, n, l, false);
         assert!(n < crate::engine::edmd::PARK_FROM);
-        assert_eq!(small.particles, 161.0 * n as f64, "{small:?}");
+        assert_eq!(small.particles, 165.0 * n as f64, "{small:?}");
         assert_eq!(small.cell_grids, 4.0 * 101f64.powi(3), "{small:?}");
         assert_eq!(small.event_queue, CalendarQueue::bytes_for(n) as f64);
         // Where the engine keeps neighbour lists (`Lists::Auto`: φ ≥ LIST_PHI) their slots are
-        // counted, at every phase; a box of φ = 0.3 has none (above: its particles are 161 B).
+        // counted, at every phase; a box of φ = 0.3 has none (above: its particles are 165 B).
         assert_eq!(dense.neighbour_lists, 0.0, "{dense:?}");
         for phi in [0.45, 0.6] {
             let l = crate::state::box_length_for(n, phi);
@@ -691,8 +691,8 @@ mod tests {
 
     #[test]
     fn many_particles_are_refused_with_the_figure_and_a_batch_counts_every_replica() {
-        // 10⁸ particles on edmd at φ = 0.05 from a dump: 113 B each, 27 B of calendar and 4 B
-        // for each of 1015³ cells are 18.2 GB, above 17 GB and below 64 GB.
+        // 10⁸ particles on edmd at φ = 0.05 from a dump: 117 B each, 27 B of calendar and 4 B
+        // for each of 1015³ cells are 18.6 GB, above 17 GB and below 64 GB.
         let l = crate::state::box_length_for(100_000_000, 0.05);
         let one = |kind, runs, at_once, free| {
             let from_dump = Work {

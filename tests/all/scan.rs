@@ -970,8 +970,8 @@ fn dem_gpu_scan_runs_a_size_as_one_batch() {
 /// scan admits its work through the one admission, as `run` does, before it creates its folder:
 /// `--cpp 1e308` is predicted at about 10²⁹⁶ years (beyond the 7-day bound; the refusal names
 /// `--no-time-limit` too) and `--l-over-d 1000` at φ = 0.05 with two replicas held at once
-/// (`--jobs 2`) needs 34.9 GB (N = 9.5·10⁷: 113 B per particle, 28 B of calendar and a 1000³
-/// edmd grid of 4-byte heads, engine/admission.rs; 17.4 GB a replica), beyond this machine
+/// (`--jobs 2`) needs 35.6 GB (N = 9.5·10⁷: 117 B per particle, 28 B of calendar and a 1000³
+/// edmd grid of 4-byte heads, engine/admission.rs; 17.8 GB a replica), beyond this machine
 /// class's 24 GB. On 99e4dbd the first started and never ended and the second aborted in an
 /// allocation. (One replica of that box was refused while the estimate was 27.7 GB; at 22.8 GB,
 /// and since 17.4 GB, a machine with 23 GB free would run it for real, so the case holds two.)
@@ -983,8 +983,8 @@ fn scan_refuses_what_the_admission_refuses_before_creating_its_folder() {
         "--cpp",
         "7-day bound (docs/run.md, \"Admission\"): ask for fewer cpp, or add --no-time-limit",
     )];
-    // The estimate is 2 × 17.44 GB: a machine with less than 34.8 GB free refuses it.
-    let need = 34.8e9;
+    // The estimate is 2 × 17.8 GB: a machine with less than 35.6 GB free refuses it.
+    let need = 35.6e9;
     match granhcs_gpu::machine::mem_available_bytes() {
         Some(free) if free < need => {
             cases.push((

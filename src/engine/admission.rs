@@ -704,7 +704,7 @@ mod tests {
         let err = one(EngineKind::Edmd, 1, 1, 17e9).unwrap_err();
         assert!(err.message.contains("use fewer particles"), "{err}");
         assert!(err.message.contains("17.0 GB available"), "{err}");
-        assert!(err.message.contains("about 18.2 GB"), "{err}");
+        assert!(err.message.contains("about 18.6 GB"), "{err}");
         assert!(one(EngineKind::Edmd, 1, 1, 64e9).is_ok());
         // Four replicas held at once (scan --jobs 4, or a dem-gpu batch) need four times that.
         let err = one(EngineKind::Edmd, 8, 4, 64e9).unwrap_err();

@@ -522,7 +522,7 @@ fn a_held_runs_dump_continues_the_hold_and_refuses_another() {
     // hold_shear=K2 (only where the run held), `run --from` takes it, and a different value is
     // a contradiction like --e's.
     let dir = scratch("hold");
-    let first = dir.join("first");
+    let first = dir.join("held");
     let (f, second) = (first.to_str().unwrap(), dir.join("second"));
     run_ok(&[
         "--backend",
@@ -555,7 +555,7 @@ fn a_held_runs_dump_continues_the_hold_and_refuses_another() {
         "--from",
         d,
         "--cpp",
-        "25",
+        "40",
         "--no-spectra",
         "--out",
         second.to_str().unwrap(),
@@ -565,7 +565,7 @@ fn a_held_runs_dump_continues_the_hold_and_refuses_another() {
         1,
         "the restart did not continue the hold"
     );
-    contradictions_refused(d, "25", &[("--hold-shear", "2", "hold_shear = 1")]);
+    contradictions_refused(d, "40", &[("--hold-shear", "2", "hold_shear = 1")]);
     // A run without the hold writes no key, so its dumps read as they did before the option.
     let plain = an_edmd_dump(&dir);
     let text = std::fs::read_to_string(plain).unwrap();

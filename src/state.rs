@@ -178,8 +178,29 @@ pub fn minimum_image(mut r: DVec3, l: f64) -> DVec3 {
 /// Wrap a position into [0, L)³.
 pub fn wrap_position(mut x: DVec3, l: f64) -> DVec3 {
     for c in [&mut x.x, &mut x.y, &mut x.z] {
+        // Most coordinates are already inside: for c in [+0, L) the rule below gives c itself
+        // (floor 0, c − L·0 = c), and for finite positive doubles the bit patterns order as the
+        // values do (−0 has the sign bit, so it takes the rule, which makes it +0). The test is
+        // what keeps libm's `floor` (a call on the baseline x86-64 target) out of a sample's
+        // state copy; [`wrap_position_by_floor`] is its control.
+        if c.to_bits() < l.to_bits() {
+            continue;
+        }
         *c -= l * (*c / l).floor();
         // `floor` can leave exactly L after round-off for tiny negative inputs.
+        if *c >= l {
+            *c -= l;
+        }
+    }
+    x
+}
+
+/// [`wrap_position`] by its rule alone, every coordinate through `floor`: the control of its
+/// early exit (unit test `wrapping_skips_only_what_the_rule_leaves_alone`).
+#[cfg(test)]
+fn wrap_position_by_floor(mut x: DVec3, l: f64) -> DVec3 {
+    for c in [&mut x.x, &mut x.y, &mut x.z] {
+        *c -= l * (*c / l).floor();
         if *c >= l {
             *c -= l;
         }
@@ -449,6 +470,41 @@ mod tests {
         let x = wrap_position(DVec3::new(-1e-17, 10.0, 23.0), l);
         for c in x.to_array() {
             assert!((0.0..l).contains(&c));
+        }
+    }
+
+    #[test]
+    fn wrapping_skips_only_what_the_rule_leaves_alone() {
+        // The early exit of `wrap_position` must give the bits of the rule itself: the edges
+        // (±0, L and its neighbours, tiny negatives, far images, subnormals) and 10⁵ uniform
+        // coordinates in (−2L, 3L), at two box lengths.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        for l in [10.0_f64, 218.7799306405283] {
+            let below = f64::from_bits(l.to_bits() - 1);
+            let above = f64::from_bits(l.to_bits() + 1);
+            let mut cs = vec![
+                0.0,
+                -0.0,
+                l,
+                below,
+                above,
+                -1e-17,
+                -l,
+                2.0 * l,
+                5e-324,
+                -5e-324,
+                1e-300,
+                -below,
+            ];
+            cs.extend((0..100_000).map(|_| rng.random_range(-2.0 * l..3.0 * l)));
+            for c in cs {
+                let x = DVec3::new(c, l - c, c * 0.5);
+                let (fast, rule) = (wrap_position(x, l), wrap_position_by_floor(x, l));
+                for (a, b) in fast.to_array().iter().zip(rule.to_array()) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "c = {c:e}, l = {l}");
+                }
+            }
         }
     }
 }

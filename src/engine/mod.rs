@@ -10,6 +10,7 @@ pub mod dem_cpu;
 pub mod dem_gpu;
 pub mod edmd;
 pub mod transport;
+pub mod transport_inputs;
 
 use std::path::Path;
 use std::time::Instant;

@@ -26,7 +26,7 @@ use crate::protocol::engine::EngineKind;
 use crate::protocol::{Observer, Scene};
 use crate::theory::measured_transport::{
     evaluate_measured_transport, heat_combination, heat_eigenvalue, thresholds_with_measured,
-    BoxTransport, Measured, MeasuredInputs, ShellTransport, Threshold,
+    BoxTransport, MeasuredInputs, Threshold,
 };
 use crate::theory::{evaluate, measured::ZetaScope, Sonine};
 
@@ -540,111 +540,15 @@ fn result_json(
     })
 }
 
-/// One kept transport.json as the theory's [`BoxTransport`]: its box (from |n|² and k of its
-/// first group), its cooling rate and each shell's η* and κ*C_p − μ* with their intervals.
-fn box_transport(v: &Value) -> Option<((f64, f64), BoxTransport)> {
-    let m = |x: &Value| -> Option<Measured> {
-        let ci = x.get("ci95")?.as_array()?;
-        Some(Measured {
-            value: x.get("value")?.as_f64()?,
-            lo: ci.first()?.as_f64()?,
-            hi: ci.get(1)?.as_f64()?,
-        })
-    };
-    let scene = v.get("scene")?;
-    let point = (scene.get("e")?.as_f64()?, scene.get("phi")?.as_f64()?);
-    let groups = v.get("groups")?.as_array()?;
-    let g0 = groups.first()?;
-    let l =
-        2.0 * std::f64::consts::PI * (g0.get("k2")?.as_f64()?).sqrt() / g0.get("k")?.as_f64()?;
-    let shells = groups
-        .iter()
-        .map(|g| {
-            Some(ShellTransport {
-                k: g.get("k")?.as_f64()?,
-                eta: g.get("eta_star").and_then(m),
-                heat: g.get("heat_combination").and_then(m),
-            })
-        })
-        .collect::<Option<Vec<_>>>()?;
-    Some((
-        point,
-        BoxTransport {
-            l,
-            cooling_rate: m(v.get("cooling_rate")?)?,
-            shells,
-        },
-    ))
-}
-
-/// One (e, φ) of `--thresholds`: the boxes used (file name, what it measured) and those left
-/// out (file name, L/d) because their lowest shear mode grew.
-type PointBoxes = ((f64, f64), Vec<(String, BoxTransport)>, Vec<(String, f64)>);
-
 /// `transport --thresholds DIR`: the thresholds of every (e, φ) of the kept boxes in `dir`.
 pub fn thresholds(dir: &std::path::Path) -> anyhow::Result<Value> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| InputError::new("--thresholds", format!("{}: {e}", dir.display())))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    files.sort();
-    // Per (e, φ): the boxes used, and those left out (name, L) because C⊥ grew.
-    let mut points: Vec<PointBoxes> = Vec::new();
-    for f in &files {
-        let text =
-            std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
-        let v: Value =
-            serde_json::from_str(&text).with_context(|| format!("{} is not JSON", f.display()))?;
-        if v.get("command").and_then(Value::as_str) != Some("transport") {
-            continue;
-        }
-        let (point, b) = box_transport(&v).ok_or_else(|| {
-            InputError::new(
-                "--thresholds",
-                format!(
-                    "{}: not a transport.json of this version (a key is missing)",
-                    f.display()
-                ),
-            )
-        })?;
-        if point.0 >= 1.0 {
-            continue; // the elastic gas has no threshold
-        }
-        let name = f
-            .file_name()
-            .map_or(String::new(), |n| n.to_string_lossy().into_owned());
-        // A box whose lowest shear mode did not decay is above its vortex threshold: not a
-        // stationary state, so none of its numbers (its cooling rate included) is an input.
-        let decayed = v["groups"][0]["shear_decayed"].as_bool() == Some(true);
-        let at = match points.iter().position(|(p, _, _)| *p == point) {
-            Some(i) => i,
-            None => {
-                points.push((point, Vec::new(), Vec::new()));
-                points.len() - 1
-            }
-        };
-        if decayed {
-            points[at].1.push((name, b));
-        } else {
-            points[at].2.push((name, b.l));
-        }
-    }
-    if points.is_empty() {
-        return Err(InputError::new(
-            "--thresholds",
-            format!(
-                "{} holds no transport.json of a cooling state (e < 1)",
-                dir.display()
-            ),
-        )
-        .into());
-    }
-    points.sort_by(|a, b| a.0 .0.total_cmp(&b.0 .0).then(a.0 .1.total_cmp(&b.0 .1)));
+    // The one reader and its rule (boxes whose lowest shear mode grew are left out).
+    let points = super::transport_inputs::read(&[dir.to_path_buf()], "--thresholds")?;
     let th = |t: &Threshold| json!({"value": t.value, "lo": t.lo, "hi": t.hi});
     let rows: Vec<Value> = points
         .iter()
-        .map(|((e, phi), list, left_out)| {
+        .map(|p| {
+            let (e, phi, list, left_out) = (&p.e, &p.phi, &p.boxes, &p.left_out_growing);
             let boxes: Vec<BoxTransport> = list.iter().map(|(_, b)| b.clone()).collect();
             let t = thresholds_with_measured(*e, *phi, &boxes, (4.0, 80.0));
             let per = |a: &[Threshold; 2]| -> Map<String, Value> {

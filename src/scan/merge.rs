@@ -11,7 +11,10 @@ use super::line::StoredLine;
 use super::plan::{layout_change, Known, Layout, ScanPlan, PLAN_FILE};
 use super::report::{self, Report};
 use super::runner::{line_key, read_folder, write_lines, REPLICAS_FILE};
-use super::transport_inputs::{self, PointBoxes};
+use crate::engine::transport_inputs::{self, PointBoxes};
+
+/// The option that names the kept transport boxes.
+const TRANSPORT: &str = "--transport";
 use super::ScanError;
 use crate::error::InputError;
 
@@ -25,7 +28,7 @@ pub struct MergeOptions {
     /// Empty `out` first when it holds anything (instead of refusing).
     pub force: bool,
     /// Folders (or files) of kept transport.json boxes: the theory with their measured
-    /// transport beside the regression rates ([`super::transport_inputs`]; empty: none).
+    /// transport beside the regression rates ([`crate::engine::transport_inputs`]; empty: none).
     pub transport: Vec<PathBuf>,
 }
 
@@ -55,7 +58,16 @@ struct Shard<'a> {
 pub fn merge(options: &MergeOptions, notice: &dyn Fn(&str)) -> Result<MergeOutcome, ScanError> {
     let out = &options.out;
     crate::folder::check_parent("--out", out)?;
-    let transport = transport_inputs::read(&options.transport)?;
+    // Only the boxes whose lowest shear mode decayed are inputs (points with none are dropped).
+    let mut transport = transport_inputs::read(&options.transport, TRANSPORT)?;
+    transport.retain(|p| !p.boxes.is_empty());
+    if transport.is_empty() && !options.transport.is_empty() {
+        return Err(InputError::new(
+            TRANSPORT,
+            "its transport.json boxes all grew (their lowest shear mode did not decay: above the vortex threshold, not a stationary state): give boxes below it, or leave --transport out",
+        )
+        .into());
+    }
     // Read every shard without changing it (a folder without replicas.jsonl is refused; a torn
     // last line is left out here, and repaired by the shard's own scan when it resumes), and
     // check that all are shards of one scan.
@@ -207,7 +219,7 @@ fn check_transport_points(
     };
     if used.is_empty() {
         return Err(InputError::new(
-            transport_inputs::OPTION,
+            TRANSPORT,
             format!(
                 "its boxes ({}) are at no point of the merged scan whose lines hold growth_amplitudes (the regression rates they stand beside): give the boxes of such a point, or leave --transport out",
                 names(&unused)

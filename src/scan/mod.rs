@@ -7,7 +7,7 @@
 //! bisection in L/d ([`bisect`]), the R-independent logistic fit of the unstable fraction
 //! ([`fit`]), measured growth rates and their zero crossing ([`growth`]; the regression rate at
 //! every size and its zero crossing, [`regression_sizes`], with kept transport boxes as theory
-//! inputs, [`transport_inputs`]), cooling rates
+//! inputs, [`crate::engine::transport_inputs`]), cooling rates
 //! ([`cooling`]), and `report.json` with report.md and its figures ([`report`]); the detector
 //! study over stored spectra ([`detector_study`], `granhcs-gpu detect`).
 
@@ -29,7 +29,6 @@ pub mod plan;
 pub mod regression_sizes;
 pub mod report;
 pub mod runner;
-pub mod transport_inputs;
 
 use crate::error::InputError;
 

@@ -13,7 +13,7 @@
 //! **Theory beside it, per input set**, at the size's mean box side: plain standard and modified
 //! Sonine; both with the stable replicas' measured cooling rate ([`super::growth::
 //! theory_measured_zeta_at`]); and, where kept `transport` boxes of the point are given
-//! ([`super::transport_inputs`]), the modified theory with the boxes' cooling rate, η* and
+//! ([`crate::engine::transport_inputs`]), the modified theory with the boxes' cooling rate, η* and
 //! κ*C_p − μ* ([`crate::theory::measured_transport::evaluate_measured_transport`]), interpolated
 //! as `transport --thresholds` does ([`crate::theory::measured_transport::thresholds_with_measured`]:
 //! the cooling rate in the box side L between the boxes, η* and κ*C_p − μ* in the wavelength 2π/k
@@ -45,7 +45,7 @@ use super::brackets::Mode;
 use super::growth::{rate_of, size_lines, theory_measured_zeta_at, theory_rate, GrowthPoint};
 use super::growth_regression::{self, RegressionGrowth};
 use super::line::StoredLine;
-use super::transport_inputs::PointBoxes;
+use crate::engine::transport_inputs::PointBoxes;
 use crate::stats::student_t95;
 use crate::theory::measured::{interpolate, ZetaScope};
 use crate::theory::measured_transport::{

@@ -9,12 +9,12 @@
 
 use std::path::PathBuf;
 
+use granhcs_gpu::engine::transport_inputs;
 use granhcs_gpu::scan::brackets::Mode;
 use granhcs_gpu::scan::growth_regression::{regression, RegressionGrowth, Window};
 use granhcs_gpu::scan::line::{GrowthAmplitudes, StoredLine};
 use granhcs_gpu::scan::regression_sizes::{theory_measured_transport, zero_crossing};
 use granhcs_gpu::scan::report;
-use granhcs_gpu::scan::transport_inputs;
 use granhcs_gpu::stats::student_t95;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -230,7 +230,7 @@ fn the_theory_with_a_boxs_own_measured_transport_is_its_measured_shear_decay() {
     // Γ (theory::measured_transport::eta_from_shear_decay) is −Γ at the box's own k: the
     // interpolation in L and in 2π/k lands on the box itself (rounding only: 1e-9 relative).
     let dir = source_dir().join("docs/validation/finite-k");
-    let points = transport_inputs::read(std::slice::from_ref(&dir)).unwrap();
+    let points = transport_inputs::read(std::slice::from_ref(&dir), "--transport").unwrap();
     let p = points
         .iter()
         .find(|p| p.e == 0.25 && p.phi == 0.1)

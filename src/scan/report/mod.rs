@@ -23,7 +23,7 @@ use super::growth::{self, GrowthPoint, ZeroCrossing};
 use super::line::StoredLine;
 use super::plan::PlanPoint;
 use super::regression_sizes::{self, RegressionPoint};
-use super::transport_inputs::PointBoxes;
+use crate::engine::transport_inputs::PointBoxes;
 use crate::theory::{evaluate, Sonine};
 
 /// One row of the report.

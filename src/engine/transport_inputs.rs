@@ -1,13 +1,13 @@
-//! Kept `transport` boxes as inputs of a scan's report (`merge --transport DIR…`; issue 26 item
-//! 3): each transport.json (docs/output-contract.md, `transport`) read through the typed subset
-//! below into the theory's [`BoxTransport`] (its box, cooling rate, η* and κ*C_p − μ* per shell
-//! with their 95% intervals), grouped by (e, φ), so that the report's regression table can put the
-//! theory with measured transport ([`crate::theory::measured_transport`]) beside the measured
-//! growth rate at every size.
+//! Kept `transport` boxes read back as the theory's inputs, the one reader of transport.json
+//! (docs/output-contract.md, `transport`) for both of its users: `transport --thresholds DIR`
+//! ([`super::transport::thresholds`]) and a scan's report (`merge --transport DIR…`; issue 26
+//! item 3). Each file is read through the typed subset below into the theory's [`BoxTransport`]
+//! (its box, cooling rate, η* and κ*C_p − μ* per shell with their 95% intervals), grouped by
+//! (e, φ).
 //!
-//! The rule of `transport --thresholds` (src/engine/transport.rs) holds here too: a box whose
-//! lowest shear mode did not decay is above its vortex threshold, not a stationary state, and
-//! none of its numbers is an input; elastic boxes (e = 1) have no threshold and are left out.
+//! The one rule: a box whose lowest shear mode did not decay is above its vortex threshold, not a
+//! stationary state, and none of its numbers is an input (it is listed as left out); elastic
+//! boxes (e = 1) have no threshold and are skipped.
 
 use std::path::{Path, PathBuf};
 
@@ -15,9 +15,6 @@ use serde::Deserialize;
 
 use crate::error::InputError;
 use crate::theory::measured_transport::{BoxTransport, Measured, ShellTransport};
-
-/// The option that names the folders.
-pub const OPTION: &str = "--transport";
 
 /// The boxes of one (e, φ), in file-name order.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,6 +25,8 @@ pub struct PointBoxes {
     pub phi: f64,
     /// The boxes used (file name, what it measured).
     pub boxes: Vec<(String, BoxTransport)>,
+    /// The boxes left out because their lowest shear mode grew (file name, L/d).
+    pub left_out_growing: Vec<(String, f64)>,
 }
 
 /// An estimate with its 95% interval, as transport.json writes it.
@@ -76,12 +75,12 @@ struct TransportFile {
 }
 
 /// The .json files of `path` (a folder: its .json files in name order; a file: itself).
-fn files_of(path: &Path) -> Result<Vec<PathBuf>, InputError> {
+fn files_of(path: &Path, option: &str) -> Result<Vec<PathBuf>, InputError> {
     if path.is_file() {
         return Ok(vec![path.to_path_buf()]);
     }
     let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-        .map_err(|e| InputError::new(OPTION, format!("{}: {e}", path.display())))?
+        .map_err(|e| InputError::new(option, format!("{}: {e}", path.display())))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "json"))
         .collect();
@@ -90,15 +89,17 @@ fn files_of(path: &Path) -> Result<Vec<PathBuf>, InputError> {
 }
 
 /// The boxes of `paths` (folders of kept transport.json files, or the files), per (e, φ) in
-/// ascending order. A .json file that is not a transport.json (`command` other than `transport`,
-/// or not JSON of that shape) is skipped; a transport.json of another version (a key missing) is
-/// refused, naming the file; so is a set of paths that holds no cooling-state box at all.
-pub fn read(paths: &[PathBuf]) -> Result<Vec<PointBoxes>, InputError> {
+/// ascending order, every cooling-state point that has a file (its `boxes` empty where all of
+/// them grew). A .json file that is not a transport.json (`command` other than `transport`, or
+/// not JSON) is skipped; a transport.json of another version (a key missing) is refused, naming
+/// the file; so is a set of paths that holds no cooling-state transport.json at all. The errors
+/// name `option`, the flag that gave the paths.
+pub fn read(paths: &[PathBuf], option: &str) -> Result<Vec<PointBoxes>, InputError> {
     let mut out: Vec<PointBoxes> = Vec::new();
     for path in paths {
-        for f in files_of(path)? {
+        for f in files_of(path, option)? {
             let text = std::fs::read_to_string(&f)
-                .map_err(|e| InputError::new(OPTION, format!("{}: {e}", f.display())))?;
+                .map_err(|e| InputError::new(option, format!("{}: {e}", f.display())))?;
             let Ok(value) = serde_json::from_str::<serde_json::Value>(&text) else {
                 continue; // not JSON: not ours to read
             };
@@ -107,7 +108,7 @@ pub fn read(paths: &[PathBuf]) -> Result<Vec<PointBoxes>, InputError> {
             }
             let t: TransportFile = serde_json::from_value(value).map_err(|e| {
                 InputError::new(
-                    OPTION,
+                    option,
                     format!(
                         "{}: not a transport.json of this version ({e})",
                         f.display()
@@ -115,9 +116,8 @@ pub fn read(paths: &[PathBuf]) -> Result<Vec<PointBoxes>, InputError> {
                 )
             })?;
             let Some(g0) = t.groups.first() else { continue };
-            // Above its vortex threshold (its lowest shear mode grew), or elastic: not an input.
-            if t.scene.e >= 1.0 || g0.shear_decayed != Some(true) {
-                continue;
+            if t.scene.e >= 1.0 {
+                continue; // the elastic gas has no threshold
             }
             let b = BoxTransport {
                 l: 2.0 * std::f64::consts::PI * g0.k2.sqrt() / g0.k,
@@ -136,22 +136,32 @@ pub fn read(paths: &[PathBuf]) -> Result<Vec<PointBoxes>, InputError> {
                 .file_name()
                 .map_or(String::new(), |n| n.to_string_lossy().into_owned());
             let (e, phi) = (t.scene.e, t.scene.phi);
-            match out.iter_mut().find(|p| p.e == e && p.phi == phi) {
-                Some(p) => p.boxes.push((name, b)),
-                None => out.push(PointBoxes {
-                    e,
-                    phi,
-                    boxes: vec![(name, b)],
-                }),
+            let at = match out.iter().position(|p| p.e == e && p.phi == phi) {
+                Some(i) => i,
+                None => {
+                    out.push(PointBoxes {
+                        e,
+                        phi,
+                        boxes: Vec::new(),
+                        left_out_growing: Vec::new(),
+                    });
+                    out.len() - 1
+                }
+            };
+            // Above its vortex threshold (its lowest shear mode grew): not an input.
+            if g0.shear_decayed == Some(true) {
+                out[at].boxes.push((name, b));
+            } else {
+                out[at].left_out_growing.push((name, b.l));
             }
         }
     }
     if out.is_empty() && !paths.is_empty() {
         let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
         return Err(InputError::new(
-            OPTION,
+            option,
             format!(
-                "{} holds no transport.json of a cooling state (e < 1) whose lowest shear mode decayed",
+                "{} holds no transport.json of a cooling state (e < 1)",
                 names.join(", ")
             ),
         ));

@@ -382,6 +382,13 @@ fn the_hold_is_part_of_the_scans_identity_and_off_changes_nothing() {
     .unwrap();
     assert_eq!(line["scene"]["hold_shear"], 1);
     assert_eq!(line["protocol"], plan["protocol"]);
+    // report.md says that the thresholds are not the paper's protocol's (a plain scan's report.md
+    // is unchanged: growth_regression_sizes.rs rebuilds a kept one byte for byte).
+    let md = std::fs::read_to_string(folder.join("report.md")).unwrap();
+    assert!(
+        md.starts_with("Shear modes held down (`--hold-shear 1`)"),
+        "{md}"
+    );
     assert_refused(&scan(false), "--hold-shear", "");
 }
 

@@ -8,7 +8,24 @@ use crate::scan::line::json_number;
 
 /// The whole of `report.md`.
 pub fn report_md(built: &Built) -> String {
-    let mut t = table(&built.points);
+    let mut t = String::new();
+    // `--hold-shear` makes another experiment (docs/run.md "Holding the shear modes down"): the
+    // report says so before its thresholds, which are not the paper's protocol's.
+    let mut held: Vec<u32> = built
+        .lines
+        .iter()
+        .filter_map(|l| l.scene.as_ref().and_then(|s| s.hold_shear))
+        .collect();
+    held.sort_unstable();
+    held.dedup();
+    if !held.is_empty() {
+        let k2: Vec<String> = held.iter().map(u32::to_string).collect();
+        t.push_str(&format!(
+            "Shear modes held down (`--hold-shear {}`): the transverse currents of every wave vector with 1 ≤ |n|² ≤ K2 were taken out at every rescaling, so these thresholds are those of a gas without vortices there, not the paper's protocol's.\n\n",
+            k2.join(", ")
+        ));
+    }
+    t.push_str(&table(&built.points));
     // A point still short of its plan (a shard, a scan killed or extended): its bracket may still
     // move, which the table alone does not show (report.json says it as `complete: false`).
     let incomplete: Vec<String> = built

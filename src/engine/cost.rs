@@ -38,12 +38,17 @@ use crate::protocol::engine::EngineKind;
 /// 3.3·10⁵, 2.6·10⁵, 1.3·10⁵ (0.92, 0.92, 1.00, 1.03, 1.07 of these constants: none more than
 /// 25% off, so none changed). A run at load 12–14 an hour earlier gave 0.71–0.75 at N ≥ 10⁴
 /// (the load's shared caches, not the engine: docs/benchmarks-log.md, "The cost model's
-/// recalibration tool").
+/// recalibration tool"). Recalibrated after the day's engine changes (renumbering every 8th
+/// rescale, the folded observers): the script twice, K = 3, 2026-12-25 11:55–11:59 UTC, main
+/// 714463b, load 0.8–1.1 with nothing else running: best of 3 1.02·10⁶ / 9.3·10⁵, 8.1 / 8.3·10⁵,
+/// **7.4 / 7.2·10⁵**, **3.2 / 4.7·10⁵**, 1.26 / 1.45·10⁵ at N = 2·10³ … 10⁶ (the rounds at
+/// 4.9·10⁴ are bimodal, 3.1–3.4·10⁵ or 5.8–7.4·10⁵, in both runs). Changed: the two rows more
+/// than 25% off, each to the lower of the two runs' best (the admission errs on the slow side).
 pub const EDMD_COLLISIONS_PER_S: &[(f64, f64)] = &[
     (2.0e3, 1.0e6),
     (1.0e4, 7.9e5),
-    (4.9e4, 3.3e5),
-    (1.0e5, 2.5e5),
+    (4.9e4, 7.2e5),
+    (1.0e5, 3.2e5),
     (1.0e6, 1.2e5),
 ];
 
@@ -337,7 +342,7 @@ mod tests {
         assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e4), 7.9e5);
         // Halfway in ln N between 10⁴ and 4.9·10⁴: the geometric mean of the rates.
         let mid = (1.0e4_f64 * 4.9e4).sqrt();
-        let want = (7.9e5_f64 * 3.3e5).sqrt();
+        let want = (7.9e5_f64 * 7.2e5).sqrt();
         assert!((rate_at(EDMD_COLLISIONS_PER_S, mid) / want - 1.0).abs() < 1e-12);
     }
 

@@ -174,9 +174,8 @@ impl GrowthPoint {
     }
 }
 
-/// The growth points of a scan's lines: every (e, φ, L/d) with at least one unstable replica,
-/// per mode, in ascending order.
-pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
+/// The distinct (e, φ, L/d) of a scan's lines, in ascending order.
+pub fn size_keys(lines: &[StoredLine]) -> Vec<(f64, f64, f64)> {
     let mut keys: Vec<(f64, f64, f64)> = lines.iter().map(|v| (v.e, v.phi, v.l_over_d)).collect();
     keys.sort_by(|a, b| {
         a.0.total_cmp(&b.0)
@@ -184,6 +183,13 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
             .then(a.2.total_cmp(&b.2))
     });
     keys.dedup();
+    keys
+}
+
+/// The growth points of a scan's lines: every (e, φ, L/d) with at least one unstable replica,
+/// per mode, in ascending order.
+pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
+    let keys = size_keys(lines);
     let mut out = Vec::new();
     for mode in Mode::BOTH {
         for &(e, phi, l) in &keys {

@@ -118,13 +118,7 @@ pub fn points(
     growth: &[GrowthPoint],
     transport: &[PointBoxes],
 ) -> Vec<RegressionPoint> {
-    let mut keys: Vec<(f64, f64, f64)> = lines.iter().map(|v| (v.e, v.phi, v.l_over_d)).collect();
-    keys.sort_by(|a, b| {
-        a.0.total_cmp(&b.0)
-            .then(a.1.total_cmp(&b.1))
-            .then(a.2.total_cmp(&b.2))
-    });
-    keys.dedup();
+    let keys = super::growth::size_keys(lines);
     let mut eps: Vec<(f64, f64)> = keys.iter().map(|k| (k.0, k.1)).collect();
     eps.dedup();
     let mut out = Vec::new();

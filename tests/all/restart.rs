@@ -290,8 +290,13 @@ fn a_dem_cpu_restart_agrees_with_one_run_and_keeps_the_dem_options() {
 
 /// A short edmd run at e = 0.5 that dumps at cpp 20; the dump.
 fn an_edmd_dump(dir: &Path) -> PathBuf {
-    let out = dir.join("first");
-    run_ok(&[
+    an_edmd_dump_with(dir, "first", &[])
+}
+
+/// [`an_edmd_dump`] into `dir/name`, with `extra` flags.
+fn an_edmd_dump_with(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    let out = dir.join(name);
+    let mut args = vec![
         "--backend",
         "edmd",
         "--e",
@@ -307,7 +312,9 @@ fn an_edmd_dump(dir: &Path) -> PathBuf {
         "--no-spectra",
         "--out",
         out.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    run_ok(&args);
     out.join("dump-00020.00.xyz")
 }
 
@@ -522,28 +529,8 @@ fn a_held_runs_dump_continues_the_hold_and_refuses_another() {
     // hold_shear=K2 (only where the run held), `run --from` takes it, and a different value is
     // a contradiction like --e's.
     let dir = scratch("hold");
-    let first = dir.join("held");
-    let (f, second) = (first.to_str().unwrap(), dir.join("second"));
-    run_ok(&[
-        "--backend",
-        "edmd",
-        "--e",
-        "0.5",
-        "--n",
-        "300",
-        "--cpp",
-        "20",
-        "--seed",
-        "4",
-        "--dump-every",
-        "20",
-        "--no-spectra",
-        "--hold-shear",
-        "1",
-        "--out",
-        f,
-    ]);
-    let dump = first.join("dump-00020.00.xyz");
+    let second = dir.join("second");
+    let dump = an_edmd_dump_with(&dir, "held", &["--hold-shear", "1"]);
     let d = dump.to_str().unwrap();
     let header = std::fs::read_to_string(&dump).unwrap();
     assert!(

@@ -204,12 +204,7 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
             // the mean, std and sem are the same bits for the same set of lines.
             let mut rates: Vec<f64> = here.iter().filter_map(|v| v.growth_rate(mode)).collect();
             rates.sort_by(f64::total_cmp);
-            let mut ls: Vec<f64> = here
-                .iter()
-                .map(|v| v.l_over_d_actual.unwrap_or(l))
-                .collect();
-            ls.sort_by(f64::total_cmp);
-            let l_actual = ls.iter().sum::<f64>() / ls.len() as f64;
+            let l_actual = mean_box_side(&here, l);
             // The replicas in a fixed order (by seed, then replica), whatever order the lines
             // came in, so that the pooled sums are the same bits after a merge.
             let mut pooled_lines = here.clone();
@@ -237,6 +232,17 @@ pub fn points(lines: &[StoredLine]) -> Vec<GrowthPoint> {
         }
     }
     out
+}
+
+/// The mean actual box side of a size's lines (`l`, the asked one, where a line does not say),
+/// summed in a fixed order (by value), so that it is the same bits for the same set of lines.
+pub fn mean_box_side(here: &[&StoredLine], l: f64) -> f64 {
+    let mut ls: Vec<f64> = here
+        .iter()
+        .map(|v| v.l_over_d_actual.unwrap_or(l))
+        .collect();
+    ls.sort_by(f64::total_cmp);
+    ls.iter().sum::<f64>() / ls.len() as f64
 }
 
 /// Every replica line of the size (e, φ, L/d), in the fixed order (seed, replica) that makes a

@@ -168,13 +168,7 @@ fn size(
         Some(g) => g.regression.clone(),
         None => growth_regression::of_lines(&here, mode, None),
     }?;
-    // Summed in a fixed order (by value), as the growth points' box sides are.
-    let mut ls: Vec<f64> = here
-        .iter()
-        .map(|v| v.l_over_d_actual.unwrap_or(l))
-        .collect();
-    ls.sort_by(f64::total_cmp);
-    let l_actual = ls.iter().sum::<f64>() / ls.len() as f64;
+    let l_actual = super::growth::mean_box_side(&here, l);
     Some(SizeRegression {
         l_over_d: l,
         l_actual,

@@ -100,43 +100,34 @@ fn run<Q: EventQueue>(case: &Case, q: Q) {
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let get = |i: usize, d: &str| a.get(i).cloned().unwrap_or_else(|| d.to_string());
-    let n: usize = get(1, "10976").parse().expect("N");
-    let phi: f64 = get(2, "0.05").parse().expect("phi");
-    let e: f64 = get(3, "1.0").parse().expect("e");
-    let epp: f64 = get(4, "100").parse().expect("EPP");
     let queue = get(5, "heap");
-    let rescale = get(6, "rescale") == "rescale";
-    let cell: f64 = get(7, "1.0").parse().expect("cell side");
-    let tc: Option<f64> = a
-        .get(8)
-        .filter(|t| t.as_str() != "off")
-        .map(|t| t.parse().expect("tc"));
-    let k: f64 = match a.get(9) {
-        Some(k) => k.parse().expect("K"),
-        None => granhcs_gpu::cells::CELLS_PER_PARTICLE,
-    };
-    let lists = match a.get(10).map(String::as_str) {
-        None | Some("auto") => Lists::Auto,
-        Some("off") => Lists::Off,
-        Some(d) => Lists::On {
-            delta: d.parse().expect("LISTS: auto, off or a shell width"),
-        },
-    };
-    let renumber_every = match a.get(11) {
-        Some(k) => k.parse().expect("RENUMBER: a whole number ≥ 1"),
-        None => granhcs_gpu::edmd::sim::RENUMBER_EVERY,
-    };
+    // Each option parsed straight into its field of the case.
     let case = Case {
-        n,
-        phi,
-        e,
-        epp,
-        rescale,
-        cell,
-        tc,
-        k,
-        lists,
-        renumber_every,
+        n: get(1, "10976").parse().expect("N"),
+        phi: get(2, "0.05").parse().expect("phi"),
+        e: get(3, "1.0").parse().expect("e"),
+        epp: get(4, "100").parse().expect("EPP"),
+        rescale: get(6, "rescale") == "rescale",
+        cell: get(7, "1.0").parse().expect("cell side"),
+        tc: a
+            .get(8)
+            .filter(|t| t.as_str() != "off")
+            .map(|t| t.parse().expect("tc")),
+        k: match a.get(9) {
+            Some(k) => k.parse().expect("K"),
+            None => granhcs_gpu::cells::CELLS_PER_PARTICLE,
+        },
+        lists: match a.get(10).map(String::as_str) {
+            None | Some("auto") => Lists::Auto,
+            Some("off") => Lists::Off,
+            Some(d) => Lists::On {
+                delta: d.parse().expect("LISTS: auto, off or a shell width"),
+            },
+        },
+        renumber_every: match a.get(11) {
+            Some(k) => k.parse().expect("RENUMBER: a whole number ≥ 1"),
+            None => granhcs_gpu::edmd::sim::RENUMBER_EVERY,
+        },
     };
     match queue.as_str() {
         "calendar" => run(&case, CalendarQueue::new()),

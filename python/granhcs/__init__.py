@@ -709,25 +709,6 @@ def _flatten_line(line: dict) -> dict:
     return row
 
 
-_POINT_COLUMNS = [
-    "e",
-    "phi",
-    "mode",
-    "lower",
-    "upper",
-    "critical",
-    "status",
-    "theory_standard",
-    "theory_modified",
-    "fit_l_half",
-    "fit_l_half_lower95",
-    "fit_l_half_upper95",
-    "fit_width",
-    "replicas",
-    "runs",
-]
-
-
 def _point_row(p: dict) -> dict:
     fit = p.get("fit") or {}
     theory_ = p.get("theory") or {}

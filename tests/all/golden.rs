@@ -278,21 +278,16 @@ fn run_dem_cpu_files_are_key_for_key_those_of_688dfd3() {
     ];
     run_case("run-demcpu", &args, SINGLE, false);
     let args = [
-        "--backend",
-        "dem-cpu",
-        "--n",
-        "300",
-        "--cpp",
-        "3",
-        "--sample-every",
-        "3",
-        "--max-neighbours",
-        "40",
-        "--replicas",
-        "2",
-    ];
+        &["--backend", "dem-cpu"],
+        SMALL_DEM_RUN,
+        &["--max-neighbours", "40", "--replicas", "2"],
+    ]
+    .concat();
     run_case("run-demcpu-rep", &args, REPLICAS, false);
 }
+
+/// The small golden dem run (after `--backend`): N = 300, 3 cpp, one sample at the end.
+const SMALL_DEM_RUN: &[&str] = &["--n", "300", "--cpp", "3", "--sample-every", "3"];
 
 /// The dem engines' golden scan (after `--backend`): one size, 2 cpp.
 const DEM_SCAN: &[&str] = &[
@@ -338,16 +333,7 @@ fn run_and_scan_dem_gpu_files_are_key_for_key_those_of_688dfd3() {
     };
     drop(ctx);
     // Keys only: dem-gpu is not reproducible run to run (see the module documentation).
-    let small = [
-        "--backend",
-        "dem-gpu",
-        "--n",
-        "300",
-        "--cpp",
-        "3",
-        "--sample-every",
-        "3",
-    ];
+    let small = [&["--backend", "dem-gpu"], SMALL_DEM_RUN].concat();
     run_case("run-demgpu", &small, SINGLE, false);
     let args: Vec<&str> = small.iter().chain(&["--replicas", "2"]).copied().collect();
     run_case("run-demgpu-rep", &args, REPLICAS, false);

@@ -106,6 +106,16 @@ fn window_of(p: &PooledGrowth) -> (usize, usize) {
 /// pooled rate lies within 6% of s below and 1.5% above (rounded up), plus its statistical error.
 const WINDOW_BIAS: (f64, f64) = (0.06, 0.015);
 
+/// Assert that an estimate `rate` ± `ci` (its 95% interval) recovers the known rate `s`: within
+/// [s(1 − WINDOW_BIAS.0) − ci, s(1 + WINDOW_BIAS.1) + ci], the window rule's bias plus the
+/// estimate's statistical error; `what` says which estimate and window, for the failure message.
+fn assert_recovers_within_window_bias(s: f64, rate: f64, ci: f64, what: &str) {
+    assert!(
+        rate >= s * (1.0 - WINDOW_BIAS.0) - ci && rate <= s * (1.0 + WINDOW_BIAS.1) + ci,
+        "s = {s}: {what}"
+    );
+}
+
 #[test]
 fn the_pooled_rate_recovers_a_known_rate_within_its_ci_and_the_window_rules_bias() {
     for (seed, s) in [(1u64, 0.05), (2, 0.08), (3, 0.03)] {
@@ -114,13 +124,11 @@ fn the_pooled_rate_recovers_a_known_rate_within_its_ci_and_the_window_rules_bias
         let p = pooled(&c, None).expect("a window on the mean curve");
         let ci = p.ci95.unwrap();
         assert_eq!(p.replicas, 50);
-        assert!(
-            p.rate >= s * (1.0 - WINDOW_BIAS.0) - ci && p.rate <= s * (1.0 + WINDOW_BIAS.1) + ci,
-            "s = {s}: pooled {} ± {ci} over [{}, {}]",
-            p.rate,
-            p.from_cpp,
-            p.to_cpp
+        let what = format!(
+            "pooled {} ± {ci} over [{}, {}]",
+            p.rate, p.from_cpp, p.to_cpp
         );
+        assert_recovers_within_window_bias(s, p.rate, ci, &what);
         // On a clean exponential today's per-replica estimator is precise too, and the two
         // agree: the mean of the fits is inside the pooled CI widened by the fits' own t·sem.
         let fits: Vec<f64> = series
@@ -220,13 +228,11 @@ fn the_aligned_rate_recovers_a_known_rate_where_onsets_scatter_and_the_unaligned
         let ci = p.ci95.unwrap();
         let u = pooled(&c, None).expect("a window on the unaligned mean curve");
         assert_eq!(p.replicas, 50);
-        assert!(
-            p.rate >= s * (1.0 - WINDOW_BIAS.0) - ci && p.rate <= s * (1.0 + WINDOW_BIAS.1) + ci,
-            "s = {s}: aligned {} ± {ci} over τ [{}, {}]",
-            p.rate,
-            p.from_tau,
-            p.to_tau
+        let what = format!(
+            "aligned {} ± {ci} over τ [{}, {}]",
+            p.rate, p.from_tau, p.to_tau
         );
+        assert_recovers_within_window_bias(s, p.rate, ci, &what);
         // The target of issue 26 item 3 is met here: ±10% of the value.
         assert!(ci <= 0.1 * p.rate, "s = {s}: ci {ci} of {}", p.rate);
         // The alignment removed the onset scatter: the crossings scatter as the onsets do

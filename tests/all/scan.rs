@@ -422,36 +422,39 @@ fn presets_cover_the_theory_values_and_exclude_explicit_grids() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--preset"));
 }
 
-#[test]
-fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
-    // Tiny boxes (N = 24 and 41 at phi = 0.1) and a soft, coarse contact so that it takes
-    // a fraction of a second; the contract, not the physics, is under test here.
-    let out = tmp("dem-cpu");
-    let args = [
+/// A tiny dem scan's arguments, `scan` first and `--out` last (the folder follows): e = 0.25,
+/// φ = 0.1, the sizes `l_over_d`, 2 replicas of 20 cpp on `backend` with a soft, coarse contact
+/// (ε = 0.05, S = 10), then `extra`. Tiny boxes (N = 24 at L/d = 5, 41 at 6) so that a replica
+/// takes a fraction of a second; the contract, not the physics, is under test with it.
+fn tiny_dem_scan<'a>(backend: &'a str, l_over_d: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let scan = [
         "scan",
         "--e",
         "0.25",
         "--phi",
         "0.1",
         "--l-over-d",
-        "5,6",
+        l_over_d,
         "--replicas",
         "2",
         "--cpp",
         "20",
         "--backend",
-        "dem-cpu",
+        backend,
         "--softness",
         "0.05",
         "--steps-per-contact",
         "10",
-        "--precision",
-        "f32",
-        "--jobs",
-        "2",
-        "--out",
     ];
-    let o = bin().args(args).arg(&out).output().unwrap();
+    [&scan[..], extra, &["--out"]].concat()
+}
+
+#[test]
+fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
+    // L/d = 5 and 6: N = 24 and 41 ([`tiny_dem_scan`]).
+    let out = tmp("dem-cpu");
+    let args = tiny_dem_scan("dem-cpu", "5,6", &["--precision", "f32", "--jobs", "2"]);
+    let o = bin().args(&args).arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let lines = replicas(&out);
     assert_eq!(lines.len(), 4);
@@ -471,13 +474,13 @@ fn dem_cpu_scan_lines_carry_the_dem_options_and_resume() {
         assert_eq!(v["protocol"], read_json(&out.join("scan.json"))["protocol"]);
     }
     // Same seeds as edmd's scan of the same grid (seeds depend on the point only).
-    let o = bin().args(args).arg(&out).output().unwrap();
+    let o = bin().args(&args).arg(&out).output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("0 to run"));
     assert_eq!(replicas(&out), lines);
     // Resuming with other physics (run length, contact) is refused, naming the option, and the
     // folder is left as it was: pooling two run lengths in one bracket would be silent.
     for (i, option, value) in [(10, "--cpp", "30"), (16, "--steps-per-contact", "12")] {
-        let mut other = args;
+        let mut other = args.clone();
         assert_eq!(other[i - 1], option);
         other[i] = value;
         let o = bin().args(other).arg(&out).output().unwrap();
@@ -932,26 +935,7 @@ fn dem_gpu_scan_runs_a_size_as_one_batch() {
     };
     let out = tmp("dem-gpu");
     let o = bin()
-        .args([
-            "scan",
-            "--e",
-            "0.25",
-            "--phi",
-            "0.1",
-            "--l-over-d",
-            "6",
-            "--replicas",
-            "2",
-            "--cpp",
-            "20",
-            "--backend",
-            "dem-gpu",
-            "--softness",
-            "0.05",
-            "--steps-per-contact",
-            "10",
-            "--out",
-        ])
+        .args(tiny_dem_scan("dem-gpu", "6", &[]))
         .arg(&out)
         .output()
         .unwrap();

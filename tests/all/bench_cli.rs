@@ -289,23 +289,8 @@ fn tiny_trade_with(
 ) -> (Vec<CsvRow>, String) {
     let out = bin()
         .envs(env.iter().copied())
-        .args([
-            "bench",
-            "--trade",
-            "--n",
-            "500",
-            "--softness",
-            "0.1",
-            "--steps-per-contact",
-            "10",
-            "--cpp",
-            "2",
-            "--seeds",
-            "1",
-            "--edmd-seeds",
-            "2",
-            "--out",
-        ])
+        .args(crate::common::quick_trade("500"))
+        .arg("--out")
         .arg(dir)
         .args(extra)
         .output()

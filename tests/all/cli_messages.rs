@@ -129,18 +129,9 @@ fn run_names_its_files_dumps_and_pictures_and_without_out_says_nothing_was_writt
 fn spectra_theory_and_merge_name_the_files_they_wrote() {
     let dir = scratch("msg-spectra");
     ok(&bin()
-        .args([
-            "run",
-            "--n",
-            "300",
-            "--cpp",
-            "2",
-            "--sample-every",
-            "1",
-            "--dump-every",
-            "2",
-            "--out",
-        ])
+        .args(["run", "--n", "300"])
+        .args(crate::common::DUMP_AT_CPP_2)
+        .arg("--out")
         .arg(&dir)
         .output()
         .unwrap());

@@ -229,3 +229,62 @@ pub(crate) fn quick_bench<'a>(engines: &'a str, cpp: &'a str) -> [&'a str; 11] {
         "json",
     ]
 }
+
+/// The smallest trade study the tests run (`bench --trade`), as its arguments: N = `n`, ε = 0.1,
+/// S = 10, 2 cpp, one dem seed and two edmd seeds; `--out` and any other flags follow.
+pub(crate) fn quick_trade(n: &str) -> [&str; 14] {
+    [
+        "bench",
+        "--trade",
+        "--n",
+        n,
+        "--softness",
+        "0.1",
+        "--steps-per-contact",
+        "10",
+        "--cpp",
+        "2",
+        "--seeds",
+        "1",
+        "--edmd-seeds",
+        "2",
+    ]
+}
+
+/// The dem settings ε = `softness`, S = `steps_per_contact` in `precision`, with the engine's
+/// default neighbour-list capacity (`max_neighbours: None`): what the tests that build a dem
+/// engine directly, not through the command line, run it with.
+pub(crate) fn dem_settings(
+    softness: f64,
+    steps_per_contact: f64,
+    precision: granhcs_gpu::precision::Precision,
+) -> granhcs_gpu::protocol::dem::DemSettings {
+    granhcs_gpu::protocol::dem::DemSettings {
+        softness,
+        steps_per_contact,
+        precision,
+        max_neighbours: None,
+    }
+}
+
+/// The shortest run that leaves a dump (after the scene's flags): 2 cpp, a sample every cpp (a
+/// `--cpp` below the default sample interval is refused) and one dump at its end,
+/// `dump-00002.00.xyz`.
+pub(crate) const DUMP_AT_CPP_2: &[&str] =
+    &["--cpp", "2", "--sample-every", "1", "--dump-every", "2"];
+
+/// A short edmd run at e = 0.5, N = 300 into `out` that dumps once, at its end (`run --backend
+/// edmd --e 0.5 --n 300 --cpp CPP --dump-every CPP --no-spectra --out OUT`, then `extra`),
+/// asserted to succeed. Returns the dump, which carries its run (e, seed, …) for a restart.
+pub(crate) fn edmd_run_dump(out: &Path, cpp: &str, extra: &[&str]) -> PathBuf {
+    let o = bin()
+        .args(["run", "--backend", "edmd", "--e", "0.5", "--n", "300"])
+        .args(["--cpp", cpp, "--dump-every", cpp, "--no-spectra", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert_ok(&o, &format!("the edmd run to cpp {cpp} {extra:?}"));
+    let at: f64 = cpp.parse().unwrap();
+    out.join(format!("dump-{at:08.2}.xyz"))
+}

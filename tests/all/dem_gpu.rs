@@ -962,8 +962,6 @@ fn device_a2_equals_the_a2_of_the_state_read_back() {
 fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
     use granhcs_gpu::engine::dem_gpu::gpu_engine;
     use granhcs_gpu::engine::edmd::{melted_state, run_edmd};
-    use granhcs_gpu::precision::Precision;
-    use granhcs_gpu::protocol::dem::DemSettings;
     use granhcs_gpu::protocol::{log_temperature_slope, mean_a2, run_engine, Scene};
     let Some(ctx) =
         gpu_or_skip("validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency")
@@ -1006,12 +1004,7 @@ fn validate_dem_gpu_against_edmd_haff_rate_a2_and_collision_frequency() {
             states.push(state);
             melts.push(melt);
         }
-        let settings = DemSettings {
-            softness: 0.01,
-            steps_per_contact: 50.0,
-            precision: Precision::F32,
-            max_neighbours: None,
-        };
+        let settings = crate::common::dem_settings(0.01, 50.0, Precision::F32);
         let t = std::time::Instant::now();
         let mut engine = gpu_engine(&ctx, &states, e, &settings).unwrap();
         let mut observers: Vec<Vec<Box<dyn granhcs_gpu::protocol::Observer>>> =

@@ -304,7 +304,6 @@ fn dem_against_edmd(
     use granhcs_gpu::engine::dem_cpu::CpuEngine;
     use granhcs_gpu::engine::edmd::{melted_state, run_edmd};
     use granhcs_gpu::precision::Precision;
-    use granhcs_gpu::protocol::dem::DemSettings;
     use granhcs_gpu::protocol::{log_temperature_slope, run_engine, Scene};
     let scene = Scene {
         e,
@@ -320,12 +319,7 @@ fn dem_against_edmd(
     .unwrap();
     let (edmd, _) = run_edmd(&scene, None, &mut [], &mut |_| {}).unwrap();
     let (state, melt) = melted_state(&scene, seed, None).unwrap();
-    let settings = DemSettings {
-        softness,
-        steps_per_contact: s,
-        precision: Precision::F64,
-        max_neighbours: None,
-    };
+    let settings = crate::common::dem_settings(softness, s, Precision::F64);
     // As `cpu_engine` makes it (DemCpu::new is from_setup of the calibrated setup).
     let mut setup = RunSetup::<f64>::calibrated(&state, &settings.config(e)).unwrap();
     if let Some(every) = rescale_every {
@@ -445,6 +439,23 @@ fn run_cli(args: &[&str]) -> (Option<i32>, String) {
     )
 }
 
+/// e = 0.05 at 5 steps per contact (after `--backend`): below the 6 that the calibration needs at
+/// that e; both dem engines refuse it (the settings check is the protocol's).
+const TOO_FEW_STEPS_AT_E_0_05: &[&str] = &["--e", "0.05", "--steps-per-contact", "5"];
+
+/// L/d = 200 (N = 763 944 at φ = 0.05), ε = 0.001, S = 50 (after `--backend`): a box where f32
+/// cannot resolve a contact, refused by both dem engines before the state is made. S = 50 as in
+/// the checks of `f32_in_a_large_stiff_box_warns_or_is_refused_naming_precision` (ρ ∝ S: at the
+/// default 30, ρ = 0.35 passes).
+const LARGE_STIFF_BOX: &[&str] = &[
+    "--l-over-d",
+    "200",
+    "--softness",
+    "0.001",
+    "--steps-per-contact",
+    "50",
+];
+
 /// A refusal: exit 2, one `error:` line naming `option` and containing `words`.
 fn assert_refused(args: &[&str], option: &str, words: &str) {
     let clock = std::time::Instant::now();
@@ -481,7 +492,7 @@ fn check(
     s: f64,
     precision: granhcs_gpu::precision::Precision,
 ) -> Result<Vec<String>, granhcs_gpu::error::InputError> {
-    use granhcs_gpu::protocol::dem::{check_settings, DemSettings};
+    use granhcs_gpu::protocol::dem::check_settings;
     let scene = granhcs_gpu::protocol::Scene {
         e,
         phi,
@@ -490,15 +501,7 @@ fn check(
     }
     .resolve()
     .unwrap();
-    check_settings(
-        &scene,
-        &DemSettings {
-            softness,
-            steps_per_contact: s,
-            precision,
-            max_neighbours: None,
-        },
-    )
+    check_settings(&scene, &crate::common::dem_settings(softness, s, precision))
 }
 
 /// The S a spread warning asks for ("use --steps-per-contact S or more").
@@ -589,14 +592,7 @@ fn a_time_step_too_large_for_the_contact_is_refused_with_the_limit() {
         "[5, 100000]",
     );
     assert_refused(
-        &[
-            "--backend",
-            "dem-cpu",
-            "--e",
-            "0.05",
-            "--steps-per-contact",
-            "5",
-        ],
+        &[&["--backend", "dem-cpu"], TOO_FEW_STEPS_AT_E_0_05].concat(),
         "--steps-per-contact",
         "at least 6",
     );
@@ -643,18 +639,10 @@ fn f32_in_a_large_stiff_box_warns_or_is_refused_naming_precision() {
     // Through the CLI: refused before the state of 763 944 spheres is made.
     assert_refused(
         &[
-            "--backend",
-            "dem-cpu",
-            "--precision",
-            "f32",
-            "--l-over-d",
-            "200",
-            "--softness",
-            "0.001",
-            // S = 50 as in the checks above (ρ ∝ S: at the default 30, ρ = 0.35 passes).
-            "--steps-per-contact",
-            "50",
-        ],
+            &["--backend", "dem-cpu", "--precision", "f32"],
+            LARGE_STIFF_BOX,
+        ]
+        .concat(),
         "--precision",
         "f32 cannot resolve",
     );
@@ -725,14 +713,7 @@ mod gpu {
         // The settings check is the protocol's, shared by both dem engines, and runs before the
         // adapter is opened: these refusals need no GPU.
         assert_refused(
-            &[
-                "--backend",
-                "dem-gpu",
-                "--e",
-                "0.05",
-                "--steps-per-contact",
-                "5",
-            ],
+            &[&["--backend", "dem-gpu"], TOO_FEW_STEPS_AT_E_0_05].concat(),
             "--steps-per-contact",
             "at least 6",
         );
@@ -740,17 +721,11 @@ mod gpu {
         // is predicted at 18 days, beyond the admission's 7-day bound, which speaks first.
         assert_refused(
             &[
-                "--backend",
-                "dem-gpu",
-                "--l-over-d",
-                "200",
-                "--softness",
-                "0.001",
-                "--steps-per-contact",
-                "50",
-                "--cpp",
-                "100",
-            ],
+                &["--backend", "dem-gpu"],
+                LARGE_STIFF_BOX,
+                &["--cpp", "100"],
+            ]
+            .concat(),
             "--precision",
             "f32 cannot resolve",
         );
@@ -940,7 +915,6 @@ fn dem_cpu_runs_through_the_inelastic_collapse_that_stops_edmd() {
     use granhcs_gpu::engine::dem_cpu::cpu_engine;
     use granhcs_gpu::engine::edmd::melted_state;
     use granhcs_gpu::precision::Precision;
-    use granhcs_gpu::protocol::dem::DemSettings;
     use granhcs_gpu::protocol::{run_engine, Scene};
     let scene = Scene {
         e: 0.05,
@@ -953,12 +927,7 @@ fn dem_cpu_runs_through_the_inelastic_collapse_that_stops_edmd() {
     }
     .resolve()
     .unwrap();
-    let settings = DemSettings {
-        softness: 0.01,
-        steps_per_contact: 50.0,
-        precision: Precision::F64,
-        max_neighbours: None,
-    };
+    let settings = crate::common::dem_settings(0.01, 50.0, Precision::F64);
     assert!(
         granhcs_gpu::protocol::dem::check_settings(&scene, &settings)
             .unwrap()

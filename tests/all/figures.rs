@@ -342,26 +342,14 @@ fn fit_and_measured_zeta_markers_are_in_the_legend() {
 #[test]
 fn the_trade_plot_labels_its_log_axis_at_every_decade() {
     let dir = tmp("trade");
-    run_ok(&[
-        "bench",
-        "--trade",
-        "--n",
-        "300",
-        "--softness",
-        "0.1",
-        "--steps-per-contact",
-        "10",
-        "--cpp",
-        "2",
-        "--seeds",
-        "1",
-        "--edmd-seeds",
-        "2",
-        "--trade-engines",
-        "dem-cpu",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let trade = crate::common::quick_trade("300");
+    run_ok(
+        &[
+            &trade[..],
+            &["--trade-engines", "dem-cpu", "--out", dir.to_str().unwrap()],
+        ]
+        .concat(),
+    );
     let svg = dir.join("pareto.svg");
     assert_ticks_clean(&svg);
     let labels = texts(&svg);

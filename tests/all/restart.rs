@@ -49,6 +49,25 @@ fn run_ok(args: &[&str]) -> String {
     err
 }
 
+/// Restart from `dump` up to `cpp` into `out` (`run --from DUMP --cpp CPP FLAGS --out OUT`), to
+/// success; what it said.
+fn restart_ok(dump: &Path, cpp: &str, flags: &[&str], out: &Path) -> String {
+    let (d, o) = (dump.to_str().unwrap(), out.to_str().unwrap());
+    run_ok(&[&["--from", d, "--cpp", cpp], flags, &["--out", o]].concat())
+}
+
+/// dem-cpu soft and coarse (ε = 0.1, S = 10: 100 steps per cpp), so that tens of cpp take
+/// seconds; with both options away from the defaults (ε = 0.01, S = 30), a restart that lost
+/// them would differ in the engine keys.
+const SOFT_COARSE_DEM_CPU: &[&str] = &[
+    "--backend",
+    "dem-cpu",
+    "--softness",
+    "0.1",
+    "--steps-per-contact",
+    "10",
+];
+
 fn result(dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap()
 }
@@ -142,16 +161,7 @@ fn restart_agrees_with_one_run(engine: &[&str], n: &str, first: f64, end: f64, s
         );
         run_ok(&[&args[..], &["--cpp", &end_s, "--out", &f_s]].concat());
         let dump = last_dump(&a);
-        let said = run_ok(&[
-            "--from",
-            dump.to_str().unwrap(),
-            "--cpp",
-            &end_s,
-            "--sample-every",
-            every,
-            "--out",
-            r.to_str().unwrap(),
-        ]);
+        let said = restart_ok(&dump, &end_s, &["--sample-every", every], &r);
         assert!(
             said.contains("from the dump: e = 0.5")
                 && said.contains(&format!("seed = {seed}"))
@@ -272,20 +282,7 @@ fn a_dem_cpu_restart_agrees_with_one_run_and_keeps_the_dem_options() {
     // Soft and coarse (ε = 0.1, S = 10: 100 steps per cpp) so that six seeds of 20 + 20 cpp
     // against 40 cpp take seconds; the restart is given neither option, so both come from the
     // dump, and a restart at the defaults (ε = 0.01, S = 30) would differ in the engine keys.
-    restart_agrees_with_one_run(
-        &[
-            "--backend",
-            "dem-cpu",
-            "--softness",
-            "0.1",
-            "--steps-per-contact",
-            "10",
-        ],
-        "200",
-        20.0,
-        40.0,
-        &[1, 2, 3, 4, 5, 6],
-    );
+    restart_agrees_with_one_run(SOFT_COARSE_DEM_CPU, "200", 20.0, 40.0, &[1, 2, 3, 4, 5, 6]);
 }
 
 /// A short edmd run at e = 0.5 that dumps at cpp 20; the dump.
@@ -293,29 +290,11 @@ fn an_edmd_dump(dir: &Path) -> PathBuf {
     an_edmd_dump_with(dir, "first", &[])
 }
 
-/// [`an_edmd_dump`] into `dir/name`, with `extra` flags.
+/// [`an_edmd_dump`] into `dir/name`, with `extra` flags: N = 300, seed 4
+/// ([`crate::common::edmd_run_dump`]).
 fn an_edmd_dump_with(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
-    let out = dir.join(name);
-    let mut args = vec![
-        "--backend",
-        "edmd",
-        "--e",
-        "0.5",
-        "--n",
-        "300",
-        "--cpp",
-        "20",
-        "--seed",
-        "4",
-        "--dump-every",
-        "20",
-        "--no-spectra",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    run_ok(&args);
-    out.join("dump-00020.00.xyz")
+    let flags = [&["--seed", "4"], extra].concat();
+    crate::common::edmd_run_dump(&dir.join(name), "20", &flags)
 }
 
 /// `run ARGS` is refused with one line naming `option` and every word of `words`, exit 2.
@@ -366,25 +345,15 @@ fn a_flag_that_contradicts_the_dump_is_refused_naming_it_and_the_override() {
     refused(&["--from", d, "--cpp", "20"], "--cpp", &["cpp 20"]);
     // A dem dump's options are its run's too.
     let dem = dir.join("dem");
-    run_ok(&[
-        "--backend",
-        "dem-cpu",
-        "--softness",
-        "0.1",
-        "--steps-per-contact",
-        "10",
-        "--n",
-        "200",
-        "--cpp",
-        "2",
-        "--sample-every",
-        "1",
-        "--dump-every",
-        "2",
-        "--no-spectra",
-        "--out",
-        dem.to_str().unwrap(),
-    ]);
+    run_ok(
+        &[
+            SOFT_COARSE_DEM_CPU,
+            &["--n", "200"],
+            crate::common::DUMP_AT_CPP_2,
+            &["--no-spectra", "--out", dem.to_str().unwrap()],
+        ]
+        .concat(),
+    );
     let dem_dump = last_dump(&dem);
     let dd = dem_dump.to_str().unwrap();
     contradictions_refused(
@@ -403,18 +372,12 @@ fn the_override_flag_runs_with_the_given_values_and_says_so() {
     let dir = scratch("override");
     let dump = an_edmd_dump(&dir);
     let out = dir.join("over");
-    let said = run_ok(&[
-        "--from",
-        dump.to_str().unwrap(),
-        "--cpp",
+    let said = restart_ok(
+        &dump,
         "40",
-        "--e",
-        "0.9",
-        "--override-dump",
-        "--no-spectra",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &["--e", "0.9", "--override-dump", "--no-spectra"],
+        &out,
+    );
     assert!(
         said.contains("overridden: e = 0.9 (--e; the dump's 0.5)"),
         "{said}"
@@ -442,17 +405,7 @@ fn a_dump_without_run_keys_runs_as_before_and_says_the_defaults() {
     let old = dir.join("old.xyz");
     granhcs_gpu::dump::extxyz::write_file(&old, &state, Some(7.5), Some(20.0)).unwrap();
     let out = dir.join("run");
-    let said = run_ok(&[
-        "--from",
-        old.to_str().unwrap(),
-        "--cpp",
-        "20",
-        "--seed",
-        "5",
-        "--no-spectra",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let said = restart_ok(&old, "20", &["--seed", "5", "--no-spectra"], &out);
     assert!(
         said.contains("defaults (the dump does not say): e = 0.4")
             && said.contains("given: seed = 5 (--seed)")
@@ -538,15 +491,7 @@ fn a_held_runs_dump_continues_the_hold_and_refuses_another() {
         "the dump does not carry the hold: {}",
         header.lines().nth(1).unwrap()
     );
-    run_ok(&[
-        "--from",
-        d,
-        "--cpp",
-        "40",
-        "--no-spectra",
-        "--out",
-        second.to_str().unwrap(),
-    ]);
+    restart_ok(&dump, "40", &["--no-spectra"], &second);
     assert_eq!(
         result(&second)["scene"]["hold_shear"],
         1,

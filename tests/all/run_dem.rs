@@ -426,7 +426,6 @@ fn validate_dem_cpu_against_edmd_haff_rate_a2_and_collision_frequency() {
     use granhcs_gpu::engine::dem_cpu::cpu_engine;
     use granhcs_gpu::engine::edmd::{melted_state, run_edmd};
     use granhcs_gpu::precision::Precision;
-    use granhcs_gpu::protocol::dem::DemSettings;
     use granhcs_gpu::protocol::{run_engine, Observer, Scene};
     use rayon::prelude::*;
     let phis = env_list("GRANHCS_PHI", &[0.05, 0.15]);
@@ -465,12 +464,7 @@ fn validate_dem_cpu_against_edmd_haff_rate_a2_and_collision_frequency() {
                         let (edmd, _) = run_edmd(&scene, None, &mut obs, &mut |_| {}).unwrap();
                         assert!(!edmd.collapsed, "edmd collapsed, seed {seed}");
                         let (state, melt) = melted_state(&scene, seed, None).unwrap();
-                        let settings = DemSettings {
-                            softness,
-                            steps_per_contact: s,
-                            precision: Precision::F64,
-                            max_neighbours: None,
-                        };
+                        let settings = crate::common::dem_settings(softness, s, Precision::F64);
                         let mut engine = cpu_engine(&state, sys.e, &settings).unwrap();
                         let (dem, _) = run_engine(
                             &scene,

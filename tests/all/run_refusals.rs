@@ -170,32 +170,7 @@ fn a_scene_file_that_disagrees_with_the_dump_is_refused_and_one_that_agrees_runs
     crate::common::assert_ok(&out, "the command");
     assert!(text.contains(&format!("e = 0.7 ({s}: e)")), "{text}");
     // A dump that carries its run (e = 0.5): the file's e = 0.7 contradicts it.
-    let first = dir.join("first");
-    let run = Command::new(crate::common::bin_path())
-        .args([
-            "run",
-            "--backend",
-            "edmd",
-            "--e",
-            "0.5",
-            "--n",
-            "300",
-            "--cpp",
-            "2",
-        ])
-        .args([
-            "--sample-every",
-            "1",
-            "--dump-every",
-            "2",
-            "--no-spectra",
-            "--out",
-        ])
-        .arg(&first)
-        .output()
-        .unwrap();
-    crate::common::assert_ok(&run, "the command");
-    let ours = first.join("dump-00002.00.xyz");
+    let ours = crate::common::edmd_run_dump(&dir.join("first"), "2", &["--sample-every", "1"]);
     refused(
         &[
             s,

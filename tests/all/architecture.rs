@@ -8,6 +8,8 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+use crate::common::rust_files;
+
 /// Top-level modules of `src/` and their layer: a module may name `crate::m` only where `m`'s
 /// layer is strictly lower. Equal layers are siblings that never import each other (scan and
 /// bench; edmd and dem; the instruments).
@@ -69,17 +71,6 @@ const CLI_COMMANDS: &[&str] = &[
 
 fn src_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
-}
-
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
 }
 
 /// The path below `src/` split into its components ("cli/run/restart.rs" → ["cli", "run",

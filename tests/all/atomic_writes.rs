@@ -194,13 +194,7 @@ fn the_next_claim_removes_what_an_interrupted_write_left_and_says_so() {
     std::fs::write(dir.join("replicas.jsonl.tmp.4242"), "").unwrap();
     let merged = scratch("atomic-leftovers-merged");
     assert_ok(
-        &bin()
-            .arg("merge")
-            .arg(&dir)
-            .arg("--out")
-            .arg(&merged)
-            .output()
-            .unwrap(),
+        &crate::common::folders_into("merge", &[&dir], &merged),
         "a merge of a shard with an empty scan.json",
     );
     let _ = std::fs::remove_dir_all(&merged);

@@ -3,7 +3,7 @@
 //! ETA on a terminal and plain lines in a pipe, and the help texts say each default once, with no
 //! rustdoc link syntax, agreeing with the README, docs/run.md and result.json.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use granhcs_gpu::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
@@ -253,13 +253,7 @@ fn scan_in_a_pipe_prints_plain_progress_lines_and_names_its_report_files() {
     }
     // merge says the same of its folder.
     let merged = scratch("msg-scan-merged");
-    let out = bin()
-        .arg("merge")
-        .arg(&dir)
-        .arg("--out")
-        .arg(&merged)
-        .output()
-        .unwrap();
+    let out = crate::common::folders_into("merge", &[&dir], &merged);
     let (_, stderr) = ok(&out);
     let files = wrote(&stderr);
     assert_eq!(files.len(), 12, "{files:?}");
@@ -464,25 +458,13 @@ fn each_default_reads_the_same_in_help_readme_docs_and_result_json() {
     );
 }
 
-/// Every `.rs` file under `dir`, recursively.
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|x| x == "rs") {
-            out.push(path);
-        }
-    }
-}
-
 #[test]
 fn no_doc_comment_holds_a_measured_table() {
     // Measurements live in docs/ (docs/benchmarks-log.md and the pages it names), dated and with
     // their commands; a doc comment links there. A table row is a `///` or `//!` line that starts
     // with `|` and has at least three.
     let mut files = Vec::new();
-    rust_files(&crate::common::source_dir().join("src"), &mut files);
+    crate::common::rust_files(&crate::common::source_dir().join("src"), &mut files);
     let mut rows = Vec::new();
     for f in files {
         let text = std::fs::read_to_string(&f).unwrap();

@@ -238,14 +238,7 @@ fn help_documents_units_and_defaults() {
 /// Exit code 2 and one line `error: …` that names `option`.
 fn assert_bad(args: &[&str], option: &str) {
     let o = theory(args);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
-    assert!(err.starts_with("error:"), "{args:?}: {err}");
-    assert!(
-        err.contains(option),
-        "{args:?}: does not name {option}: {err}"
-    );
+    crate::common::assert_one_line_naming(&o, &format!("{args:?}"), option);
     assert!(
         stdout(&o).is_empty(),
         "{args:?}: printed output despite the error"

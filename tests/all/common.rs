@@ -288,3 +288,104 @@ pub(crate) fn edmd_run_dump(out: &Path, cpp: &str, extra: &[&str]) -> PathBuf {
     let at: f64 = cpp.parse().unwrap();
     out.join(format!("dump-{at:08.2}.xyz"))
 }
+
+/// Every `.rs` file below `dir`, recursively, appended to `out` in the order the folders are read
+/// (callers that need an order sort).
+pub(crate) fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            rust_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
+}
+
+/// A scene file for `run FILE`: `dir/scene.toml` holding `text` (`dir` created); its path.
+pub(crate) fn scene_file(dir: &Path, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let file = dir.join("scene.toml");
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+/// The mean and the sample standard deviation (n − 1 in the denominator) of `x`.
+pub(crate) fn mean_sd(x: &[f64]) -> (f64, f64) {
+    let k = x.len() as f64;
+    let m = x.iter().sum::<f64>() / k;
+    let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (k - 1.0);
+    (m, v.sqrt())
+}
+
+/// `command` started with its stdout and stderr discarded (a run the test kills or waits on and
+/// whose messages it does not read).
+pub(crate) fn spawn_quiet(command: &mut Command) -> std::process::Child {
+    command
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// Poll `file` every `poll_ms` ms until it holds at least `lines` lines or `within_s` seconds have
+/// passed (a file a running child writes); the text last read (empty while the file is missing).
+pub(crate) fn wait_for_lines(file: &Path, lines: usize, within_s: u64, poll_ms: u64) -> String {
+    let start = std::time::Instant::now();
+    let mut text = String::new();
+    while start.elapsed().as_secs() < within_s {
+        text = std::fs::read_to_string(file).unwrap_or_default();
+        if text.lines().count() >= lines {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(poll_ms));
+    }
+    text
+}
+
+/// The two-body collision of `granhcs_gpu::dem::calibration::two_body_collision` in precision
+/// `R` with calibration `c`'s law (k, γ) and step dt, at unit approach speed along `direction`,
+/// at contact `phase`, centred at `center`, within 10 000 steps (a calibrated collision ends in
+/// far fewer: panics if it does not).
+pub(crate) fn calibrated_collision<R: granhcs_gpu::dem::real::Real>(
+    c: &granhcs_gpu::dem::calibration::Calibration,
+    direction: [f64; 3],
+    phase: f64,
+    center: [f64; 3],
+) -> granhcs_gpu::dem::calibration::CollisionOutcome {
+    granhcs_gpu::dem::calibration::two_body_collision::<R>(
+        c.k, c.gamma, c.dt, 1.0, direction, phase, center, 10_000,
+    )
+    .unwrap()
+}
+
+/// `granhcs-gpu COMMAND INPUTS… --out OUT`, the shape of the commands that read folders and write
+/// one (merge, detect); its output, unchecked.
+pub(crate) fn folders_into<P: AsRef<std::ffi::OsStr>>(
+    command: &str,
+    inputs: &[P],
+    out: &Path,
+) -> Output {
+    bin()
+        .arg(command)
+        .args(inputs)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// Assert that `out` is a one-line refusal that names `option` anywhere in its line: exit 2 and
+/// exactly one line on stderr, starting `error: ` (unlike [`assert_refused`], the option need not
+/// come first); `context` (typically the arguments) leads each failure message. Returns stderr.
+pub(crate) fn assert_one_line_naming(out: &Output, context: &str, option: &str) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{context}: {err}");
+    assert_eq!(err.lines().count(), 1, "{context}: not one line: {err}");
+    assert!(err.starts_with("error: "), "{context}: {err}");
+    assert!(
+        err.contains(option),
+        "{context}: does not name {option}: {err}"
+    );
+    err
+}

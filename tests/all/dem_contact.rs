@@ -3,7 +3,7 @@
 
 use granhcs_gpu::dem::calibration::{
     calibrate, contact_time_for_softness, enskog_collision_rate, phase_stats, phase_stats_at,
-    two_body_collision, CalibrationError, CALIBRATION_PHASES, CALIBRATION_TOLERANCE,
+    CalibrationError, CALIBRATION_PHASES, CALIBRATION_TOLERANCE,
 };
 use granhcs_gpu::dem::contact_law::SpringDashpot;
 
@@ -137,17 +137,8 @@ fn the_contact_lasts_t_c_within_one_step_at_every_phase() {
         assert!((t_c_law - T_C).abs() < 0.05 * c.dt, "S = {s}: {t_c_law}");
         for j in 0..64 {
             let phase = (j as f64 + 0.5) / 64.0;
-            let o = two_body_collision::<f64>(
-                c.k,
-                c.gamma,
-                c.dt,
-                1.0,
-                [1.0, 0.0, 0.0],
-                phase,
-                [0.0; 3],
-                10_000,
-            )
-            .unwrap();
+            let o =
+                crate::common::calibrated_collision::<f64>(&c, [1.0, 0.0, 0.0], phase, [0.0; 3]);
             let duration = o.contact_steps as f64 * c.dt;
             assert!(
                 (duration - T_C).abs() <= c.dt * (1.0 + 1e-9),

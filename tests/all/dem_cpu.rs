@@ -8,7 +8,7 @@
 //! BENCHMARKS.md (skin table, throughput against N) and the f32 restitution away from the origin.
 
 use glam::DVec3;
-use granhcs_gpu::dem::calibration::{calibrate, two_body_collision};
+use granhcs_gpu::dem::calibration::calibrate;
 use granhcs_gpu::dem::config::{DemConfig, DEFAULT_SKIN};
 use granhcs_gpu::dem::contact_law::SpringDashpot;
 use granhcs_gpu::dem::cpu::fast::{Simd, Then};
@@ -19,6 +19,8 @@ use granhcs_gpu::dem::cpu::{DemCpu, ListBuild};
 use granhcs_gpu::dem::error::DemError;
 use granhcs_gpu::dem::real::Real;
 use granhcs_gpu::state::{initial_state, ParticleState};
+
+use crate::common::calibrated_collision;
 
 /// The engine's lists as sorted sets, one per particle.
 fn lists_of<R: Real>(engine: &DemCpu<R>) -> Vec<Vec<u32>> {
@@ -62,6 +64,19 @@ fn check_binning<R: Real>(engine: &DemCpu<R>) {
             assert!(!seen[i as usize], "{i} twice");
             seen[i as usize] = true;
         }
+    }
+}
+
+/// Where `engine` has rebuilt since the count `seen` (which is moved on): its binning
+/// ([`check_binning`]) and its lists against all pairs at the build's positions.
+fn check_new_build<R: Real>(engine: &DemCpu<R>, seen: &mut u64) {
+    if engine.rebuilds() != *seen {
+        *seen = engine.rebuilds();
+        check_binning(engine);
+        assert_eq!(
+            lists_of(engine),
+            all_pairs_lists(&engine.setup().sim, &engine.buffers().position_at_build)
+        );
     }
 }
 
@@ -124,22 +139,8 @@ fn binning_scan_and_lists_equal_the_slow_controls_after_every_rebuild() {
         }
         let mut builds = (0, 0);
         for _ in 0..600 {
-            if e64.rebuilds() != builds.0 {
-                builds.0 = e64.rebuilds();
-                check_binning(&e64);
-                assert_eq!(
-                    lists_of(&e64),
-                    all_pairs_lists(&e64.setup().sim, &e64.buffers().position_at_build)
-                );
-            }
-            if e32.rebuilds() != builds.1 {
-                builds.1 = e32.rebuilds();
-                check_binning(&e32);
-                assert_eq!(
-                    lists_of(&e32),
-                    all_pairs_lists(&e32.setup().sim, &e32.buffers().position_at_build)
-                );
-            }
+            check_new_build(&e64, &mut builds.0);
+            check_new_build(&e32, &mut builds.1);
             e64.advance(1).unwrap();
             e32.advance(1).unwrap();
         }
@@ -256,18 +257,9 @@ fn a_two_body_collision_through_the_whole_engine_gives_the_calibrated_restitutio
             (DVec3::X, DVec3::splat(5.0)),
             (DVec3::new(1.0, -2.0, 0.5), DVec3::new(0.1, 9.9, 5.0)),
         ] {
-            let expect = two_body_collision::<f64>(
-                c64.k,
-                c64.gamma,
-                c64.dt,
-                1.0,
-                u.normalize().to_array(),
-                phase,
-                [0.0; 3],
-                10_000,
-            )
-            .unwrap()
-            .restitution;
+            let expect =
+                calibrated_collision::<f64>(&c64, u.normalize().to_array(), phase, [0.0; 3])
+                    .restitution;
             let state = planted_pair(u, center, phase, c64.dt);
             let e64 = run_pair::<f64>(&state, c64.law(), c64.dt, u);
             assert!(
@@ -713,17 +705,7 @@ fn measure_f32_restitution_away_from_the_origin() {
         for j in 0..phases {
             let phase = (j as f64 + 0.5) / phases as f64;
             let center = [l * 0.93, l * 0.71, l * 0.87];
-            let o = two_body_collision::<f32>(
-                c.k,
-                c.gamma,
-                c.dt,
-                1.0,
-                [0.3, 0.5, 0.8],
-                phase,
-                center,
-                10_000,
-            )
-            .unwrap();
+            let o = calibrated_collision::<f32>(&c, [0.3, 0.5, 0.8], phase, center);
             mean += o.restitution / phases as f64;
             lo = lo.min(o.restitution);
             hi = hi.max(o.restitution);

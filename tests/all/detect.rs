@@ -94,13 +94,7 @@ fn the_paper_rule_judged_again_gives_every_stored_verdict_and_the_reports_bracke
     );
 
     let out_dir = scratch("detect-kept-out");
-    let out = bin()
-        .arg("detect")
-        .arg(&dir)
-        .arg("--out")
-        .arg(&out_dir)
-        .output()
-        .unwrap();
+    let out = crate::common::folders_into("detect", &[&dir], &out_dir);
     let (stdout, _) = assert_ok(&out, "detect");
     assert_eq!(
         stdout,
@@ -171,13 +165,7 @@ fn detect_refuses_folders_without_spectra_unknown_rules_and_a_folder_with_result
     );
     // --out into the scan folder itself: it holds a scan's results, which detect would replace.
     let before = std::fs::read_to_string(kept.join("replicas.jsonl")).unwrap();
-    let o = bin()
-        .arg("detect")
-        .arg(&kept)
-        .arg("--out")
-        .arg(&kept)
-        .output()
-        .unwrap();
+    let o = crate::common::folders_into("detect", &[&kept], &kept);
     assert_refused(&o, "--out", "the results of a scan");
     assert_eq!(
         before,

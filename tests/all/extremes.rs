@@ -1092,10 +1092,7 @@ fn measure_e_099_against_edmd() {
                 println!("N = {n}, rescale every {every:?}, seed {seed}: Haff per cpp edmd {edmd:.5}, dem {dem:.5}, dem/edmd - 1 = {:+.3}", dem / edmd - 1.0);
                 ratios.push(dem / edmd - 1.0);
             }
-            let m = ratios.iter().sum::<f64>() / ratios.len() as f64;
-            let sd = (ratios.iter().map(|r| (r - m).powi(2)).sum::<f64>()
-                / (ratios.len() - 1) as f64)
-                .sqrt();
+            let (m, sd) = crate::common::mean_sd(&ratios);
             println!(
                 "N = {n}, rescale every {every:?}: mean {m:+.4} ± {:.4} (sd {sd:.4})",
                 sd / (ratios.len() as f64).sqrt()
@@ -1218,10 +1215,7 @@ fn measure_small_n_against_edmd() {
                         dem_against_edmd(e, 0.05, n, 20.0, 0.01, 30.0, seed, every);
                     ratios.push(dem / edmd);
                 }
-                let m = ratios.iter().sum::<f64>() / ratios.len() as f64;
-                let sd = (ratios.iter().map(|r| (r - m).powi(2)).sum::<f64>()
-                    / (ratios.len() - 1) as f64)
-                    .sqrt();
+                let (m, sd) = crate::common::mean_sd(&ratios);
                 println!(
                     "e = {e}, N = {n}, rescale every {every:?}: dem/edmd Haff rate {m:.3} ± {:.3}",
                     sd / (ratios.len() as f64).sqrt()

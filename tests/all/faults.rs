@@ -192,13 +192,11 @@ fn a_merge_killed_at_twenty_moments_leaves_its_inputs_whole_and_a_rerun_gives_th
     let s0_lines = replicas(&s0);
     let merged_lines = replicas(&reference_merge);
     for _ in 0..KILLS / 2 {
-        let child = bin()
-            .args(["merge", s0.to_str().unwrap(), s1.to_str().unwrap(), "--out"])
-            .arg(&s0)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let child = crate::common::spawn_quiet(
+            bin()
+                .args(["merge", s0.to_str().unwrap(), s1.to_str().unwrap(), "--out"])
+                .arg(&s0),
+        );
         kill_after(child, wall.mul_f64(moments.next()));
         let held = replicas(&s0);
         assert!(

@@ -52,18 +52,15 @@ const SCAN: [&str; 13] = [
     "2",
 ];
 
+/// A small edmd run (N = 60, milliseconds) with `flags` (the run length and what it writes).
+fn small_edmd<'a>(flags: &[&'a str]) -> Vec<&'a str> {
+    [&["run", "--backend", "edmd", "--n", "60"], flags].concat()
+}
+
 /// Two replicas of a small edmd run.
-const REPLICAS: [&str; 9] = [
-    "run",
-    "--backend",
-    "edmd",
-    "--n",
-    "60",
-    "--cpp",
-    "10",
-    "--replicas",
-    "2",
-];
+fn replicas() -> Vec<&'static str> {
+    small_edmd(&["--cpp", "10", "--replicas", "2"])
+}
 
 /// Assert a refusal: exit code 2 (bad input), one line naming `--out` and `lost`.
 fn assert_refused(o: &Output, lost: &str) {
@@ -81,12 +78,12 @@ fn run_replicas_into_a_scan_folder_is_refused_and_force_replaces_the_folder_whol
     assert_eq!(lines(&dir), 4);
     let before = names(&dir);
     // The scan's 4 replicas would go: refused, naming them, and the folder untouched.
-    let o = run(&REPLICAS, &dir);
+    let o = run(&replicas(), &dir);
     assert_refused(&o, "4 replicas in replicas.jsonl");
     assert_eq!(lines(&dir), 4);
     assert_eq!(names(&dir), before, "a refusal leaves the folder as it was");
     // --force: the run's files only, no scan.json or report beside them.
-    let mut forced = REPLICAS.to_vec();
+    let mut forced = replicas();
     forced.push("--force");
     let o = run(&forced, &dir);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -107,25 +104,13 @@ fn merge_out_must_be_new_or_empty() {
     let mut other = SCAN.to_vec();
     other[4] = "7,8";
     assert!(run(&other, &m).status.success());
-    let o = bin()
-        .arg("merge")
-        .arg(&a)
-        .arg("--out")
-        .arg(&m)
-        .output()
-        .unwrap();
+    let o = crate::common::folders_into("merge", &[&a], &m);
     assert_refused(&o, "4 replicas in replicas.jsonl");
     assert_eq!(lines(&m), 4);
     // An empty folder is a new one.
     let empty = tmp("merge-empty");
     std::fs::create_dir(&empty).unwrap();
-    let o = bin()
-        .arg("merge")
-        .arg(&a)
-        .arg("--out")
-        .arg(&empty)
-        .output()
-        .unwrap();
+    let o = crate::common::folders_into("merge", &[&a], &empty);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(lines(&empty), 4);
     // --force replaces the scan folder whole: a's replicas only, not m's beside them.
@@ -150,17 +135,7 @@ fn merge_out_must_be_new_or_empty() {
 #[test]
 fn run_out_into_an_earlier_runs_folder_is_refused_and_force_leaves_no_old_dump() {
     let dir = tmp("run-into-run");
-    let first = [
-        "run",
-        "--backend",
-        "edmd",
-        "--n",
-        "60",
-        "--cpp",
-        "20",
-        "--dump-every",
-        "10",
-    ];
+    let first = small_edmd(&["--cpp", "20", "--dump-every", "10"]);
     assert!(run(&first, &dir).status.success());
     let dumps = |d: &Path| {
         names(d)
@@ -170,7 +145,7 @@ fn run_out_into_an_earlier_runs_folder_is_refused_and_force_leaves_no_old_dump()
     };
     assert_eq!(dumps(&dir), 3, "dumps at cpp 0, 10, 20");
     let result = std::fs::read_to_string(dir.join("result.json")).unwrap();
-    let second = ["run", "--backend", "edmd", "--n", "60", "--cpp", "10"];
+    let second = small_edmd(&["--cpp", "10"]);
     let o = run(&second, &dir);
     assert_refused(&o, "result.json, timeseries.csv, 3 dumps");
     assert_eq!(
@@ -178,7 +153,7 @@ fn run_out_into_an_earlier_runs_folder_is_refused_and_force_leaves_no_old_dump()
         result,
         "the earlier run's result is kept"
     );
-    let mut forced = second.to_vec();
+    let mut forced = second.clone();
     forced.push("--force");
     let o = run(&forced, &dir);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -194,7 +169,7 @@ fn run_out_into_an_earlier_runs_folder_is_refused_and_force_leaves_no_old_dump()
 #[test]
 fn scan_into_a_runs_folder_is_refused_but_resumes_its_own() {
     let dir = tmp("scan-into-run");
-    let one = ["run", "--backend", "edmd", "--n", "60", "--cpp", "10"];
+    let one = small_edmd(&["--cpp", "10"]);
     assert!(run(&one, &dir).status.success());
     let o = run(&SCAN, &dir);
     assert_refused(&o, "result.json");

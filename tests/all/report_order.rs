@@ -11,7 +11,7 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use serde_json::json;
 
-use crate::common::{assert_ok, bin, scratch};
+use crate::common::{assert_ok, scratch};
 
 /// Replica lines of two points × three sizes × 8 replicas: vortex-unstable from L = 10 on with
 /// growth rates and box sides of many magnitudes (so that a sum in another order differs in
@@ -62,16 +62,7 @@ fn shard(name: &str, lines: &[String]) -> PathBuf {
 /// Merge `shards` into a new folder `name` and return it.
 fn merged(name: &str, shards: &[PathBuf]) -> PathBuf {
     let out = scratch(name);
-    assert_ok(
-        &bin()
-            .arg("merge")
-            .args(shards)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap(),
-        name,
-    );
+    assert_ok(&crate::common::folders_into("merge", shards, &out), name);
     out
 }
 

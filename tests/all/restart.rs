@@ -95,14 +95,6 @@ fn last_dump(dir: &Path) -> PathBuf {
         .expect("a dump")
 }
 
-/// Mean and sample standard deviation.
-fn mean_sd(x: &[f64]) -> (f64, f64) {
-    let k = x.len() as f64;
-    let m = x.iter().sum::<f64>() / k;
-    let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (k - 1.0);
-    (m, v.sqrt())
-}
-
 /// The result.json keys of the engine and its options.
 const ENGINE_KEYS: &[&str] = &[
     "engine",
@@ -256,7 +248,7 @@ fn restart_agrees_with_one_run(engine: &[&str], n: &str, first: f64, end: f64, s
     // e = 0.4 or 0.6), tens of standard errors here.
     let k = seeds.len() as f64;
     for (what, d) in [("ln T(end)", &d_ln_t), ("cooling rate", &d_rate)] {
-        let (m, sd) = mean_sd(d);
+        let (m, sd) = crate::common::mean_sd(d);
         assert!(
             m.abs() <= 5.0 * sd / k.sqrt(),
             "{name}: restart − single {what}: mean {m:.4} over {k} seeds, sd {sd:.4}: {d:?}"

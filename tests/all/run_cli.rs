@@ -190,13 +190,10 @@ fn bad_input_is_refused_before_any_work_naming_the_option() {
 #[test]
 fn a_scene_file_sets_the_run_and_flags_override_it() {
     let dir = out_dir("run-scene");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("scene.toml");
-    std::fs::write(
-        &file,
+    let file = crate::common::scene_file(
+        &dir,
         "e = 0.9\nphi = 0.1\nn = 400\ncpp = 10\nspectra = false\n",
-    )
-    .unwrap();
+    );
     let out = bin()
         .arg("run")
         .arg(&file)

@@ -63,14 +63,7 @@ fn refused(args: &[&str], option: &str, words: &[&str]) {
         .args(args)
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
-    assert!(err.starts_with("error: "), "{args:?}: {err}");
-    assert!(
-        err.contains(option),
-        "{args:?}: does not name {option}: {err}"
-    );
+    let err = crate::common::assert_one_line_naming(&out, &format!("{args:?}"), option);
     for w in words {
         assert!(err.contains(w), "{args:?}: does not say '{w}': {err}");
     }
@@ -286,10 +279,7 @@ fn a_missing_required_argument_is_one_line_naming_it() {
         .args(["scan", "--phi", "0.1"])
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert_eq!(err.lines().count(), 1, "not one line: {err}");
-    assert!(err.contains("--out"), "does not name --out: {err}");
+    crate::common::assert_one_line_naming(&out, "scan --phi 0.1", "--out");
 }
 
 #[test]
@@ -353,35 +343,24 @@ fn a_killed_run_leaves_the_timeseries_rows_it_had() {
     // an hour (10⁷ cpp); it is killed as soon as three rows after the header are there, or after
     // 60 s, which fails the test.
     let dir = scratch("killed");
-    let mut child = Command::new(crate::common::bin_path())
-        .args([
-            "run",
-            "--backend",
-            "edmd",
-            "--n",
-            "500",
-            "--cpp",
-            "10000000",
-            "--sample-every",
-            "1",
-            "--no-spectra",
-            "--out",
-        ])
-        .arg(&dir)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let csv = dir.join("timeseries.csv");
-    let waited = std::time::Instant::now();
-    let mut text = String::new();
-    while waited.elapsed().as_secs() < 60 {
-        text = std::fs::read_to_string(&csv).unwrap_or_default();
-        if text.lines().count() >= 4 {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    let mut child = crate::common::spawn_quiet(
+        Command::new(crate::common::bin_path())
+            .args([
+                "run",
+                "--backend",
+                "edmd",
+                "--n",
+                "500",
+                "--cpp",
+                "10000000",
+                "--sample-every",
+                "1",
+                "--no-spectra",
+                "--out",
+            ])
+            .arg(&dir),
+    );
+    let text = crate::common::wait_for_lines(&dir.join("timeseries.csv"), 4, 60, 50);
     child.kill().unwrap();
     child.wait().unwrap();
     let lines: Vec<&str> = text.lines().collect();

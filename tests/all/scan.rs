@@ -257,25 +257,15 @@ fn resume_after_truncation_and_kill_equals_an_uninterrupted_scan() {
     // Killed while running (longer replicas so that the kill lands mid-scan).
     let killed = tmp("killed");
     let longer = ["--cpp", "400", "--jobs", "1"];
-    let mut child = bin()
-        .arg("scan")
-        .args(&GRID[..8])
-        .args(longer)
-        .args(["--seed", "3", "--out"])
-        .arg(&killed)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let file = killed.join("replicas.jsonl");
-    let start = std::time::Instant::now();
-    while start.elapsed().as_secs() < 20 {
-        let n = std::fs::read_to_string(&file).map_or(0, |t| t.lines().count());
-        if n >= 2 {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
+    let mut child = crate::common::spawn_quiet(
+        bin()
+            .arg("scan")
+            .args(&GRID[..8])
+            .args(longer)
+            .args(["--seed", "3", "--out"])
+            .arg(&killed),
+    );
+    crate::common::wait_for_lines(&killed.join("replicas.jsonl"), 2, 20, 2);
     let _ = child.kill();
     let _ = child.wait();
     let resumed: [&[&str]; 3] = [&GRID[..8], &longer, &["--seed", "3"]];
@@ -299,15 +289,7 @@ fn shards_merged_equal_the_unsharded_scan_and_report_has_the_contract() {
     scan(&b, &["--shard", "1/2"]);
     assert_eq!(replicas(&a).len() + replicas(&b).len(), 12);
     // Merging a shard twice does not duplicate it.
-    let o = bin()
-        .arg("merge")
-        .arg(&a)
-        .arg(&b)
-        .arg(&a)
-        .arg("--out")
-        .arg(&m)
-        .output()
-        .unwrap();
+    let o = crate::common::folders_into("merge", &[&a, &b, &a], &m);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(replicas(&m), replicas(&full));
     assert_eq!(report(&m), report(&full));
@@ -773,15 +755,7 @@ fn bisecting_scan_resumes_shards_over_points_and_reports_the_saving() {
         std::fs::read_to_string(c.join("replicas.jsonl")).unwrap(),
         ""
     );
-    let o = bin()
-        .arg("merge")
-        .arg(&a)
-        .arg(&b)
-        .arg(&c)
-        .arg("--out")
-        .arg(&m)
-        .output()
-        .unwrap();
+    let o = crate::common::folders_into("merge", &[&a, &b, &c], &m);
     assert!(o.status.success());
     assert_eq!(replicas(&m), want);
     assert_eq!(report(&m), report(&full));

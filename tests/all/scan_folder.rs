@@ -72,12 +72,7 @@ fn record(e: f64, phi: f64, l: f64, r: usize) -> Value {
 }
 
 fn merge(dirs: &[&Path], out: &Path) -> std::process::Output {
-    let mut cmd = bin();
-    cmd.arg("merge");
-    for d in dirs {
-        cmd.arg(d);
-    }
-    cmd.arg("--out").arg(out).output().unwrap()
+    crate::common::folders_into("merge", dirs, out)
 }
 
 #[test]
@@ -184,13 +179,7 @@ fn the_reported_scans_end_and_rerun_nothing() {
         "--out",
     ];
     let dir2 = tmp("bisect");
-    let mut child = bin()
-        .args(BISECT)
-        .arg(&dir2)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = crate::common::spawn_quiet(bin().args(BISECT).arg(&dir2));
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
@@ -222,28 +211,26 @@ fn the_reported_scans_end_and_rerun_nothing() {
 fn a_second_scan_on_a_folder_in_use_is_refused_and_a_dead_owner_is_taken_over() {
     let dir = tmp("lock");
     // A long scan holds the folder.
-    let mut owner = bin()
-        .args([
-            "scan",
-            "--e",
-            "0.5",
-            "--phi",
-            "0.1",
-            "--l-over-d",
-            "6",
-            "--replicas",
-            "50",
-            "--jobs",
-            "1",
-            "--cpp",
-            "400",
-            "--out",
-        ])
-        .arg(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut owner = crate::common::spawn_quiet(
+        bin()
+            .args([
+                "scan",
+                "--e",
+                "0.5",
+                "--phi",
+                "0.1",
+                "--l-over-d",
+                "6",
+                "--replicas",
+                "50",
+                "--jobs",
+                "1",
+                "--cpp",
+                "400",
+                "--out",
+            ])
+            .arg(&dir),
+    );
     let file = dir.join("replicas.jsonl");
     // Both of the owner's files: it creates replicas.jsonl before it stores scan.json, and on a
     // loaded machine the kill below came between the two (scan.json missing at its removal).

@@ -261,13 +261,10 @@ fn the_hold_is_refused_where_it_cannot_work() {
     assert_refused(&run(&a), "--hold-shear", "a larger box");
     // A scene file's key is refused on dem too (no silent ignoring), by the run loop itself.
     let dir = scratch("shear-hold-scene");
-    std::fs::create_dir_all(&dir).unwrap();
-    let scene = dir.join("scene.toml");
-    std::fs::write(
-        &scene,
+    let scene = crate::common::scene_file(
+        &dir,
         "e = 0.25\nphi = 0.1\nl_over_d = 10\ncpp = 1\nsample_every = 1\nhold_shear = 1\n",
-    )
-    .unwrap();
+    );
     let out = bin()
         .args(["run", scene.to_str().unwrap(), "--backend", "dem-cpu"])
         .output()

@@ -34,9 +34,10 @@ fn python_with_ase() -> Option<String> {
     })
 }
 
-/// Run `script` with a Python that has ASE; its stdout, or `None` (after saying "skipped") when
-/// there is none. With GRANHCS_REQUIRE_ASE=1 a missing ASE panics instead.
-fn python(test: &str, script: &str) -> Option<String> {
+/// Run `script` with a Python that has ASE; the JSON document it prints (every script here prints
+/// one), or `None` (after saying "skipped") when there is none. With GRANHCS_REQUIRE_ASE=1 a
+/// missing ASE panics instead.
+fn python(test: &str, script: &str) -> Option<Value> {
     let Some(py) = python_with_ase() else {
         assert!(
             !require_ase(),
@@ -47,7 +48,8 @@ fn python(test: &str, script: &str) -> Option<String> {
     };
     let o = Command::new(&py).args(["-c", script]).output().unwrap();
     crate::common::assert_ok(&o, &format!("{test}: {py}"));
-    Some(String::from_utf8_lossy(&o.stdout).into_owned())
+    let out = String::from_utf8_lossy(&o.stdout);
+    Some(serde_json::from_str(&out).unwrap_or_else(|e| panic!("{test}: {e}: {out}")))
 }
 
 /// A fresh, created scratch folder of this module ([`crate::common::scratch`]).
@@ -55,6 +57,17 @@ fn tmp(name: &str) -> PathBuf {
     let dir = crate::common::scratch(&format!("ase-{name}"));
     std::fs::create_dir_all(&dir).unwrap();
     dir
+}
+
+/// Assert that every vector of `got` is within `tol` of `want`'s, component by component (the
+/// largest component of the difference); `name` and the index in the failure message.
+fn assert_each_within(name: &str, got: &[DVec3], want: &[DVec3], tol: f64) {
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (*g - *w).abs().max_element() <= tol,
+            "{name} #{i}: {g} vs {w}"
+        );
+    }
 }
 
 fn vectors(v: &Value) -> Vec<DVec3> {
@@ -88,10 +101,9 @@ fn ase_reads_our_velocities_box_and_positions() {
            'cell': a.get_cell().tolist(), 'm': a.get_masses().tolist(), 'pbc': a.get_pbc().tolist()}}))",
         py_path(&file)
     );
-    let Some(out) = python("ase_reads_our_velocities_box_and_positions", &script) else {
+    let Some(v) = python("ase_reads_our_velocities_box_and_positions", &script) else {
         return;
     };
-    let v: Value = serde_json::from_str(&out).unwrap();
     // Written in shortest round-trip form and read by numpy as doubles: exact; the velocities
     // are momenta / mass 1, also exact.
     assert_eq!(vectors(&v["x"]), state.positions);
@@ -150,13 +162,12 @@ fn we_read_what_ase_writes_with_masses_from_the_species() {
         x = py_path(&x),
         heavy = py_path(&heavy),
     );
-    let Some(out) = python(
+    let Some(want) = python(
         "we_read_what_ase_writes_with_masses_from_the_species",
         &script,
     ) else {
         return;
     };
-    let want: Value = serde_json::from_str(&out).unwrap();
     for (name, path, note) in [
         (
             "ar",
@@ -176,28 +187,9 @@ fn we_read_what_ase_writes_with_masses_from_the_species() {
         // ASE writes 8 decimals (%16.8f): positions within 5e-9 (wrapped into the box), the
         // velocities within 5e-9 / m of ASE's own get_velocities().
         let m = d.mass.unwrap();
-        for (i, (got, v)) in d
-            .state
-            .velocities
-            .iter()
-            .zip(vectors(&want[name]["v"]))
-            .enumerate()
-        {
-            assert!(
-                (*got - v).abs().max_element() <= 5.1e-9 / m,
-                "{name} #{i}: {got} vs {v}"
-            );
-        }
-        for (i, (got, x)) in d
-            .state
-            .positions
-            .iter()
-            .zip(vectors(&want[name]["x"]))
-            .enumerate()
-        {
-            let diff = (*got - x).abs();
-            assert!(diff.max_element() <= 5.1e-9, "{name} #{i}: {got} vs {x}");
-        }
+        let v = vectors(&want[name]["v"]);
+        assert_each_within(name, &d.state.velocities, &v, 5.1e-9 / m);
+        assert_each_within(name, &d.state.positions, &vectors(&want[name]["x"]), 5.1e-9);
         match note {
             Some(n) => assert!(
                 d.notes.len() == 1 && d.notes[0].contains(n),
@@ -251,13 +243,12 @@ fn ase_keeps_the_run_keys_of_our_dump_in_info_and_writes_them_back() {
         py_path(&file),
         py_path(&again)
     );
-    let Some(out) = python(
+    let Some(info) = python(
         "ase_keeps_the_run_keys_of_our_dump_in_info_and_writes_them_back",
         &script,
     ) else {
         return;
     };
-    let info: Value = serde_json::from_str(&out).unwrap();
     assert_eq!(info["e"], 0.25, "{info}");
     assert_eq!(info["engine"], "edmd");
     assert_eq!(info["seed"], 7);

@@ -1,6 +1,10 @@
 //! Helpers shared by the integration tests: where the program and the source tree are, the
 //! program as a command, its output checked, scratch folders and JSON files read, the GPU context
-//! (or a skip that says so), the lock that keeps GPU tests serial.
+//! (or a skip that says so), the lock that keeps GPU tests serial; the small runs, scans and
+//! settings several test modules start from (`quick_bench`, `quick_trade`, `DUMP_AT_CPP_2`,
+//! `edmd_run_dump`, `dem_settings`), command runners (`folders_into`, `spawn_quiet`,
+//! `wait_for_lines`) and assertion helpers that state their rule once. Look here before writing
+//! a helper in a test module.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -247,13 +247,7 @@ fn a_second_scan_on_a_folder_in_use_is_refused_and_a_dead_owner_is_taken_over() 
         "{err}"
     );
     // A merge into the folder is refused the same way.
-    let o = bin()
-        .arg("merge")
-        .arg(&dir)
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let o = merge(&[&dir], &dir);
     assert_eq!(o.status.code(), Some(2));
     // Killed (kill -9 leaves the lock behind): the next scan takes the folder over.
     owner.kill().unwrap();

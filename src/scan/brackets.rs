@@ -114,8 +114,9 @@ impl Status {
     }
 }
 
-/// One size of one point.
-#[derive(Debug, Clone, PartialEq)]
+/// One size of one point; serialized as an element of a report.json point's `fractions`
+/// (docs/output-contract.md), its fields in the file's key order.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Fraction {
     /// Grid L/d.
     pub l_over_d: f64,
@@ -123,10 +124,10 @@ pub struct Fraction {
     pub unstable: usize,
     /// Replicas that reached the final cpp without collapse.
     pub of: usize,
+    /// Clopper–Pearson 95% interval of the unstable fraction (written `[lower, upper]`).
+    pub ci95: (f64, f64),
     /// All finished replicas of this size.
     pub runs: usize,
-    /// Clopper–Pearson 95% interval of the unstable fraction.
-    pub ci95: (f64, f64),
     /// Fails the 85% rule.
     pub excluded: bool,
     /// All planned replicas ran (see [`Replica::planned`]); an incomplete size with no unstable

@@ -8,17 +8,21 @@
 //! theory's ζ₀ describes. The rate of a replica is its `haff_rate_measured` (−d ln T/d cpp fitted
 //! over the whole run).
 
+use serde::Serialize;
+
 use super::brackets::{Mode, Replica};
 use super::line::StoredLine;
 use crate::theory::measured::{evaluate_measured, interpolate, self_consistent_length, ZetaScope};
 use crate::theory::Sonine;
 
-/// The cooling rate measured at one size.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The cooling rate measured at one size; serialized as an element of a report.json point's
+/// `cooling` (docs/output-contract.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SizeRate {
     /// Grid L/d.
     pub l_over_d: f64,
-    /// Mean −d ln T/d(cpp) of the stable replicas.
+    /// Mean −d ln T/d(cpp) of the stable replicas (the key `haff_rate_measured`).
+    #[serde(rename = "haff_rate_measured")]
     pub mean: f64,
     /// Its standard error (`None` below two replicas).
     pub sem: Option<f64>,

@@ -34,6 +34,7 @@
 //! X = F(1 + G/(1 + G/S)), G = exp(2sc), S = 10⁴, the local slope inside the window is within 6%
 //! of 2s at both ends (the test derives its tolerance from this).
 
+use serde::Serialize;
 use serde_json::Value;
 
 use super::brackets::Mode;
@@ -284,13 +285,17 @@ pub fn theory_measured_zeta_at(
 /// squares s = a + b·x, and the crossing is x₀ = −a/b, L₀ = x₀^(−1/2). Its 95% interval is
 /// Fieller's for the ratio −a/b with Student's t at n − 2 degrees of freedom (mapped to L); an
 /// end is `None` when the slope is not significantly negative (the interval is unbounded).
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Serialized as a report.json point's `zero_crossing` (docs/output-contract.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ZeroCrossing {
     /// L/d where the fitted rate is zero.
     pub l_zero: f64,
-    /// Lower end of its 95% interval.
+    /// Lower end of its 95% interval (the key `l_zero_lower95`).
+    #[serde(rename = "l_zero_lower95")]
     pub lower95: Option<f64>,
-    /// Upper end.
+    /// Upper end (the key `l_zero_upper95`).
+    #[serde(rename = "l_zero_upper95")]
     pub upper95: Option<f64>,
     /// Fitted rates used.
     pub rates: usize,

@@ -61,6 +61,8 @@
 //! from cpp 0, barely ln 20, under a noise of sd 0.5), and it moves the vortex rates 2–35% up with
 //! a wider CI (19 of 24 rows against the unaligned 22): [`pooled`] stays the rate of record.
 
+use serde::Serialize;
+
 use super::brackets::Mode;
 use super::line::StoredLine;
 use crate::growth_fit::{rise, slope, window_between, MIN_RISE};
@@ -69,15 +71,16 @@ use crate::stats::student_t95;
 /// cpp between the points of the common grid: the dense sampler's cadence.
 pub const GRID_CPP: f64 = crate::protocol::growth_sampling::DENSE_EVERY;
 
-/// The pooled rate of one point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The pooled rate of one point; serialized as a growth point's `pooled` in report.json
+/// (docs/output-contract.md), its fields in the file's key order.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PooledGrowth {
     /// Amplitude growth rate per cpp: half the slope of the mean curve of ln X(1) over the window.
     pub rate: f64,
+    /// The 95% half-width, Student's t at n − 1 times `stderr` (`null` below 2 replicas).
+    pub ci95: Option<f64>,
     /// Its jackknife standard error over the replicas (`None` below 2 replicas).
     pub stderr: Option<f64>,
-    /// The 95% half-width, Student's t at n − 1 times `stderr`.
-    pub ci95: Option<f64>,
     /// cpp of the window's first grid point.
     pub from_cpp: f64,
     /// cpp of its last.
@@ -263,15 +266,16 @@ pub fn of_lines(lines: &[&StoredLine], mode: Mode) -> Option<PooledGrowth> {
     pooled(&curves(lines, mode), None)
 }
 
-/// The aligned pooled rate of one point ([`aligned`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The aligned pooled rate of one point ([`aligned`]); serialized as a growth point's
+/// `pooled_aligned` in report.json (docs/output-contract.md), its fields in the file's key order.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct AlignedGrowth {
     /// Amplitude growth rate per cpp: half the slope of the aligned mean curve over the window.
     pub rate: f64,
+    /// The 95% half-width, Student's t at n − 1 times `stderr` (`null` below 2 replicas).
+    pub ci95: Option<f64>,
     /// Its jackknife standard error over the replicas (`None` below 2 replicas).
     pub stderr: Option<f64>,
-    /// The 95% half-width, Student's t at n − 1 times `stderr`.
-    pub ci95: Option<f64>,
     /// The window's first point, cpp after the replicas' own half-rise crossing (negative: before).
     pub from_tau: f64,
     /// Its last.

@@ -16,10 +16,11 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::brackets::{bracket, Bounds, Bracket, Mode, Replica, Status};
+use super::brackets::{bracket, Bounds, Bracket, Fraction, Mode, Replica, Status};
 use super::cooling::{self, SizeRate};
 use super::fit::{self, Fit, PAPER_REPLICAS};
 use super::growth::{self, GrowthPoint, ZeroCrossing};
+use super::growth_pooled::{AlignedGrowth, PooledGrowth};
 use super::line::StoredLine;
 use super::plan::PlanPoint;
 use super::regression_sizes::{self, RegressionPoint};
@@ -191,7 +192,7 @@ pub struct ReportPoint {
     /// The bracket's [`Status::name`].
     pub status: &'static str,
     /// Per size.
-    pub fractions: Vec<ReportFraction>,
+    pub fractions: Vec<Fraction>,
     /// Both variants' critical length, plain and with the measured cooling rate.
     pub theory: ReportTheory,
     /// Theory inside the widened bracket, per variant.
@@ -201,9 +202,9 @@ pub struct ReportPoint {
     /// The bracket R = 50 would most likely have drawn.
     pub paper_bracket_r50: Option<LikelyBracket>,
     /// The stable replicas' cooling rate per size.
-    pub cooling: Vec<ReportCooling>,
+    pub cooling: Vec<SizeRate>,
     /// The growth rates' zero crossing.
-    pub zero_crossing: Option<ReportZeroCrossing>,
+    pub zero_crossing: Option<ZeroCrossing>,
     /// The widening of `agrees`.
     pub grid_step: Option<f64>,
     /// R.
@@ -217,25 +218,6 @@ pub struct ReportPoint {
     pub planned_replicas: usize,
     /// Every size holds its planned replicas (`fractions[].complete` all true) and every size
     /// the folder's plan names has run.
-    pub complete: bool,
-}
-
-/// One size of a point.
-#[derive(Debug, Clone, Serialize)]
-pub struct ReportFraction {
-    /// The size.
-    pub l_over_d: f64,
-    /// Unstable replicas counted.
-    pub unstable: usize,
-    /// Replicas counted.
-    pub of: usize,
-    /// Clopper–Pearson 95% interval.
-    pub ci95: [f64; 2],
-    /// Replicas run.
-    pub runs: usize,
-    /// The 85% rule failed.
-    pub excluded: bool,
-    /// All R ran.
     pub complete: bool,
 }
 
@@ -276,34 +258,6 @@ pub struct LikelyBracket {
     pub probability: f64,
 }
 
-/// One size of a point's `cooling`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ReportCooling {
-    /// The size.
-    pub l_over_d: f64,
-    /// Mean −d ln T/d cpp.
-    pub haff_rate_measured: f64,
-    /// Its standard error.
-    pub sem: Option<f64>,
-    /// Stable replicas measured.
-    pub replicas: usize,
-}
-
-/// A point's `zero_crossing`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ReportZeroCrossing {
-    /// L/d where the fitted rate is zero.
-    pub l_zero: f64,
-    /// Lower end of its 95% interval.
-    pub l_zero_lower95: Option<f64>,
-    /// Upper end.
-    pub l_zero_upper95: Option<f64>,
-    /// Fitted rates used.
-    pub rates: usize,
-    /// Distinct sizes among them.
-    pub sizes: usize,
-}
-
 /// One (e, φ, L/d, mode) of `growth`.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReportGrowth {
@@ -329,55 +283,20 @@ pub struct ReportGrowth {
     pub sem: Option<f64>,
     /// s(2π/L) per cpp.
     pub theory: Variants<f64>,
-    /// The pooled rate with its CI (issue 26 item 3; `null` without dense series or a window).
-    pub pooled: Option<ReportPooled>,
+    /// The pooled rate with its CI (issue 26 item 3; `null` without dense series or a window):
+    /// the replicas' mean curve of ln X(1) fitted over the window rule's window on it, the CI
+    /// the jackknife's over replicas ([`crate::scan::growth_pooled`]).
+    pub pooled: Option<PooledGrowth>,
     /// The pooled rate of the replicas aligned at their half-rise crossings with its CI (issue
-    /// 26 item 3; `null` without dense series or a window).
-    pub pooled_aligned: Option<ReportAligned>,
+    /// 26 item 3; `null` without dense series or a window): each replica shifted to cross its
+    /// own floor + ½ rise at τ = 0, the mean curve fitted over the window rule's window on it,
+    /// the CI the jackknife's over replicas ([`crate::scan::growth_pooled::aligned`]).
+    pub pooled_aligned: Option<AlignedGrowth>,
     /// The regression rate of every replica of the size with its CI (issue 26 item 3; `null`
     /// without amplitudes).
     pub regression: Option<ReportRegression>,
     /// s(2π/L) per cpp with the stable replicas' measured cooling rate (`null` without one).
     pub theory_measured_zeta: Option<Variants<f64>>,
-}
-
-/// A growth point's `pooled` ([`crate::scan::growth_pooled`]): the replicas' mean curve of
-/// ln X(1) fitted over the window rule's window on it, the CI the jackknife's over replicas.
-#[derive(Debug, Clone, Serialize)]
-pub struct ReportPooled {
-    /// Amplitude growth rate per cpp.
-    pub rate: f64,
-    /// 95% half-width (`null` below 2 replicas).
-    pub ci95: Option<f64>,
-    /// Jackknife standard error.
-    pub stderr: Option<f64>,
-    /// Window's first cpp.
-    pub from_cpp: f64,
-    /// Its last.
-    pub to_cpp: f64,
-    /// Replicas pooled.
-    pub replicas: usize,
-}
-
-/// A growth point's `pooled_aligned` ([`crate::scan::growth_pooled::aligned`]): each replica
-/// shifted to cross its own floor + ½ rise at τ = 0, the mean curve fitted over the window rule's
-/// window on it, the CI the jackknife's over replicas.
-#[derive(Debug, Clone, Serialize)]
-pub struct ReportAligned {
-    /// Amplitude growth rate per cpp.
-    pub rate: f64,
-    /// 95% half-width (`null` below 2 replicas).
-    pub ci95: Option<f64>,
-    /// Jackknife standard error.
-    pub stderr: Option<f64>,
-    /// Window's first point, cpp after the replicas' own half-rise crossing.
-    pub from_tau: f64,
-    /// Its last.
-    pub to_tau: f64,
-    /// Replicas pooled.
-    pub replicas: usize,
-    /// Standard deviation of the replicas' crossing cpp (`null` below 2 replicas).
-    pub crossing_sd: Option<f64>,
 }
 
 /// A growth point's `regression` ([`crate::scan::growth_regression`]): the largest real
@@ -426,23 +345,8 @@ impl ReportGrowth {
                 standard: g.theory.0,
                 modified: g.theory.1,
             },
-            pooled: g.pooled.map(|p| ReportPooled {
-                rate: p.rate,
-                ci95: p.ci95,
-                stderr: p.stderr,
-                from_cpp: p.from_cpp,
-                to_cpp: p.to_cpp,
-                replicas: p.replicas,
-            }),
-            pooled_aligned: g.pooled_aligned.map(|p| ReportAligned {
-                rate: p.rate,
-                ci95: p.ci95,
-                stderr: p.stderr,
-                from_tau: p.from_tau,
-                to_tau: p.to_tau,
-                replicas: p.replicas,
-                crossing_sd: p.crossing_sd,
-            }),
+            pooled: g.pooled,
+            pooled_aligned: g.pooled_aligned,
             regression: g.regression.as_ref().map(Into::into),
             theory_measured_zeta: g
                 .theory_measured_zeta
@@ -482,19 +386,7 @@ impl ReportPoint {
         ReportPoint {
             bounds: b.bounds,
             status: b.status.name(),
-            fractions: b
-                .fractions
-                .iter()
-                .map(|f| ReportFraction {
-                    l_over_d: f.l_over_d,
-                    unstable: f.unstable,
-                    of: f.of,
-                    ci95: [f.ci95.0, f.ci95.1],
-                    runs: f.runs,
-                    excluded: f.excluded,
-                    complete: f.complete,
-                })
-                .collect(),
+            fractions: b.fractions.clone(),
             theory: ReportTheory {
                 standard: p.standard,
                 modified: p.modified,
@@ -509,23 +401,8 @@ impl ReportPoint {
             },
             fit,
             paper_bracket_r50: likely,
-            cooling: p
-                .cooling
-                .iter()
-                .map(|r| ReportCooling {
-                    l_over_d: r.l_over_d,
-                    haff_rate_measured: r.mean,
-                    sem: r.sem,
-                    replicas: r.replicas,
-                })
-                .collect(),
-            zero_crossing: p.zero_crossing.map(|z: ZeroCrossing| ReportZeroCrossing {
-                l_zero: z.l_zero,
-                l_zero_lower95: z.lower95,
-                l_zero_upper95: z.upper95,
-                rates: z.rates,
-                sizes: z.sizes,
-            }),
+            cooling: p.cooling.clone(),
+            zero_crossing: p.zero_crossing,
             grid_step: p.step,
             replicas: b.replicas,
             runs: b.runs,

@@ -292,9 +292,7 @@ impl Figure for SpectraPlot<'_> {
             2.0,
         );
         let shells = self.spectra.r.len();
-        root.fill(&WHITE).map_err(e2s)?;
-        let (lw, _) = legend::extent(&entries, SPECTRA_LEGEND);
-        let (body, strip) = legend_strip(root, lw + 24);
+        let (body, strip) = legend_strip(root, &entries, SPECTRA_LEGEND, 24)?;
         // The box side at four significant digits: a melted state's side is 27.99883527, and
         // the title says what a reader compares, not the round-off.
         let mut chart = ChartBuilder::on(&body)

@@ -109,6 +109,17 @@ pub fn extent(entries: &[Entry], size: u32) -> (i32, i32) {
     (KEY_PX + text + 3 * PAD, row * entries.len() as i32 + PAD)
 }
 
+/// Stroke the segment `from`–`to` of `area` in `style`.
+fn segment<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    from: (i32, i32),
+    to: (i32, i32),
+    style: ShapeStyle,
+) -> DrawResult {
+    area.draw(&PathElement::new(vec![from, to], style))
+        .map_err(e2s)
+}
+
 /// Draw the key `k` centred on pixel (x, y) of `area` in a slot [`KEY_PX`] wide.
 pub fn draw_key<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -125,12 +136,10 @@ pub fn draw_key<DB: DrawingBackend>(
             let style = color.stroke_width(2);
             if dashed {
                 for (a, b) in [(-h, -h / 3 - 2), (-h / 3 + 2, h / 3 - 2), (h / 3 + 2, h)] {
-                    area.draw(&PathElement::new(vec![(x + a, y), (x + b, y)], style))
-                        .map_err(e2s)?;
+                    segment(area, (x + a, y), (x + b, y), style)?;
                 }
             } else {
-                area.draw(&PathElement::new(vec![(x - h, y), (x + h, y)], style))
-                    .map_err(e2s)?;
+                segment(area, (x - h, y), (x + h, y), style)?;
             }
             if let Some(m) = marker {
                 symbol::draw(area, (x, y), m)?;
@@ -138,55 +147,27 @@ pub fn draw_key<DB: DrawingBackend>(
         }
         Key::Mark(m) => symbol::draw(area, (x, y), m)?,
         Key::VerticalBar(m) => {
-            area.draw(&PathElement::new(
-                vec![(x, y - 8), (x, y + 8)],
-                m.color.stroke_width(1),
-            ))
-            .map_err(e2s)?;
+            segment(area, (x, y - 8), (x, y + 8), m.color.stroke_width(1))?;
             symbol::draw(area, (x, y), m)?;
         }
         Key::HorizontalBar(m) => {
-            area.draw(&PathElement::new(
-                vec![(x - h, y), (x + h, y)],
-                m.color.stroke_width(2),
-            ))
-            .map_err(e2s)?;
+            segment(area, (x - h, y), (x + h, y), m.color.stroke_width(2))?;
             for end in [x - h, x + h] {
-                area.draw(&PathElement::new(
-                    vec![(end, y - 4), (end, y + 4)],
-                    m.color.stroke_width(2),
-                ))
-                .map_err(e2s)?;
+                segment(area, (end, y - 4), (end, y + 4), m.color.stroke_width(2))?;
             }
             symbol::draw(area, (x, y), m)?;
         }
         Key::Bracket(color) => {
-            area.draw(&PathElement::new(
-                vec![(x, y - 8), (x, y + 8)],
-                color.stroke_width(3),
-            ))
-            .map_err(e2s)?;
+            segment(area, (x, y - 8), (x, y + 8), color.stroke_width(3))?;
             for end in [y - 8, y + 8] {
-                area.draw(&PathElement::new(
-                    vec![(x - 4, end), (x + 4, end)],
-                    color.stroke_width(2),
-                ))
-                .map_err(e2s)?;
+                segment(area, (x - 4, end), (x + 4, end), color.stroke_width(2))?;
             }
             area.draw(&Circle::new((x, y), 3, color.filled()))
                 .map_err(e2s)?;
         }
         Key::Arrow(color) => {
-            area.draw(&PathElement::new(
-                vec![(x - 4, y + 8), (x + 4, y + 8)],
-                color.stroke_width(2),
-            ))
-            .map_err(e2s)?;
-            area.draw(&PathElement::new(
-                vec![(x, y + 8), (x, y - 3)],
-                color.stroke_width(2),
-            ))
-            .map_err(e2s)?;
+            segment(area, (x - 4, y + 8), (x + 4, y + 8), color.stroke_width(2))?;
+            segment(area, (x, y + 8), (x, y - 3), color.stroke_width(2))?;
             area.draw(&Polygon::new(
                 vec![(x, y - 9), (x - 4, y - 3), (x + 4, y - 3)],
                 color.filled(),
@@ -195,19 +176,16 @@ pub fn draw_key<DB: DrawingBackend>(
         }
         Key::DashedBar(color) => {
             for (a, b) in [(-5, -2), (2, 5)] {
-                area.draw(&PathElement::new(
-                    vec![(x, y + a), (x, y + b)],
-                    color.stroke_width(2),
-                ))
-                .map_err(e2s)?;
+                segment(area, (x, y + a), (x, y + b), color.stroke_width(2))?;
             }
             for end in [y - 8, y + 8] {
                 for d in [-3, 3] {
-                    area.draw(&PathElement::new(
-                        vec![(x - 3, end - d), (x + 3, end + d)],
+                    segment(
+                        area,
+                        (x - 3, end - d),
+                        (x + 3, end + d),
                         color.stroke_width(1),
-                    ))
-                    .map_err(e2s)?;
+                    )?;
                 }
             }
         }

@@ -133,14 +133,18 @@ pub fn render(path: &Path, figure: &impl Figure) -> DrawResult {
     Ok(())
 }
 
-/// Split `root` into the plot (left) and a strip of `width` px on the right for the legend,
-/// which so never covers data.
+/// Fill `root` white and split it into the plot (left) and a strip on the right for the legend
+/// of `entries` at `text` px, `gap` px wider than the legend, which so never covers data.
 pub fn legend_strip<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    width: i32,
-) -> (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>) {
+    entries: &[legend::Entry],
+    text: u32,
+    gap: i32,
+) -> Result<(DrawingArea<DB, Shift>, DrawingArea<DB, Shift>), String> {
+    root.fill(&WHITE).map_err(e2s)?;
+    let (width, _) = legend::extent(entries, text);
     let w = root.dim_in_pixel().0 as i32;
-    root.split_horizontally(w - width)
+    Ok(root.split_horizontally(w - width - gap))
 }
 
 /// An RGB buffer as PNG, with the encoder and settings of plotters' own file output.

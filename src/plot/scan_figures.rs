@@ -411,9 +411,7 @@ fn frame<DB: DrawingBackend>(
     entries: &[Entry],
     audit: &Audit,
 ) -> Result<Vec<DrawingArea<DB, Shift>>, String> {
-    root.fill(&WHITE).map_err(e2s)?;
-    let (lw, _) = legend::extent(entries, LEGEND_TEXT);
-    let (body, strip) = legend_strip(root, lw + 32);
+    let (body, strip) = legend_strip(root, entries, LEGEND_TEXT, 32)?;
     let (title_area, panels_area) = body.split_vertically(TITLE_H);
     title_area
         .draw_text(

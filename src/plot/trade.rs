@@ -138,10 +138,8 @@ fn draw<DB: DrawingBackend>(
     plot: &ParetoPlot,
     audit: &Audit,
 ) -> DrawResult {
-    root.fill(&WHITE).map_err(e2s)?;
     let entries = plot.entries();
-    let (lw, _) = legend::extent(&entries, LEGEND_TEXT);
-    let (body, strip) = legend_strip(root, lw + 32);
+    let (body, strip) = legend_strip(root, &entries, LEGEND_TEXT, 32)?;
     let costs = plot
         .points
         .iter()

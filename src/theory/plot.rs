@@ -167,11 +167,9 @@ fn draw<DB: DrawingBackend>(
     f: &CriticalLengths,
     audit: &Audit,
 ) -> DrawResult {
-    root.fill(&WHITE).map_err(e2s)?;
     let (curves, (lo, hi)) = curves(f.es, f.phis, f.variants);
     let entries = f.entries();
-    let (lw, _) = legend::extent(&entries, LEGEND_TEXT);
-    let (body, strip) = legend_strip(root, lw + 32);
+    let (body, strip) = legend_strip(root, &entries, LEGEND_TEXT, 32)?;
     let ymax = curves
         .iter()
         .flat_map(|c| c.points.iter().map(|p| p.1))

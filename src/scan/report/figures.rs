@@ -163,14 +163,23 @@ fn crossing_marks(crossings: &[PointCrossing], mode: Mode) -> Vec<CrossingMark> 
     crossings
         .iter()
         .filter(|c| c.2 == mode)
-        .map(|c| CrossingMark {
-            e: c.0,
-            phi: c.1,
-            l_zero: c.3.l_zero,
-            lower95: c.3.lower95,
-            upper95: c.3.upper95,
-        })
+        .map(|c| crossing_mark(c.0, c.1, (c.3.l_zero, c.3.lower95, c.3.upper95)))
         .collect()
+}
+
+/// The mark of a zero crossing at (e, φ): L₀ and the ends of its 95% interval.
+fn crossing_mark(
+    e: f64,
+    phi: f64,
+    (l_zero, lower95, upper95): (f64, Option<f64>, Option<f64>),
+) -> CrossingMark {
+    CrossingMark {
+        e,
+        phi,
+        l_zero,
+        lower95,
+        upper95,
+    }
 }
 
 /// The growth figure's regression rates of `mode` at every size and their zero crossings.
@@ -192,13 +201,8 @@ fn regression_marks(
         .collect();
     let crossings = here()
         .filter_map(|p| {
-            p.crossing.as_ref().map(|z| CrossingMark {
-                e: p.e,
-                phi: p.phi,
-                l_zero: z.l_zero,
-                lower95: z.lower95,
-                upper95: z.upper95,
-            })
+            let z = p.crossing.as_ref()?;
+            Some(crossing_mark(p.e, p.phi, (z.l_zero, z.lower95, z.upper95)))
         })
         .collect();
     (marks, crossings)

@@ -235,8 +235,89 @@ impl Figure for Critical<'_> {
         figure_size(self.es().len(), &self.entries())
     }
 
+    /// Draw critical L/d against φ for `modes` (the paper's Figs. 3–4): one panel per e with both
+    /// theory curves per mode, solid modified and dashed standard as in the paper, and per φ the MD
+    /// bracket, the fit's L½ and the measured-ζ lengths side by side.
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
-        draw_critical(root, self, audit)
+        let c = self;
+        let (modes, caption) = (c.modes, c.caption);
+        let points = c.here();
+        let es = c.es();
+        let phi_max = points.iter().map(|p| p.phi).fold(0.0, f64::max);
+        let phi_min = points.iter().map(|p| p.phi).fold(f64::INFINITY, f64::min);
+        let x0 = if phi_min.is_finite() {
+            (0.5 * phi_min).max(0.005)
+        } else {
+            0.005
+        };
+        let x1 = (phi_max * 1.25).max(x0 + 0.05);
+        let ymax: f64 = points
+            .iter()
+            .flat_map(|p| p.extent)
+            .flatten()
+            .fold(0.0, f64::max);
+        let ymax = if ymax > 0.0 { ymax * 1.3 } else { 10.0 };
+        // Curve points above the frame are dropped (plotters would draw them along its top edge).
+        let curve = |e: f64, mode: &str, s: Variant| -> Vec<(f64, f64)> {
+            (0..=100)
+                .map(|i| x0 + (x1 - x0) * i as f64 / 100.0)
+                .filter_map(|phi| (c.theory)(e, phi, mode, s).map(|l| (phi, l)))
+                .filter(|p| p.1.is_finite() && p.1 <= ymax)
+                .collect()
+        };
+        let what = match modes {
+            [mode] => format!("L_{mode}/d"),
+            _ => "Critical L/d".to_string(),
+        };
+        let entries = c.entries();
+        let title = format!("{what}: MD brackets ({}) and theory", caption.text());
+        let areas = frame(root, &title, es.len(), &entries, audit)?;
+        for (i, (&e, area)) in es.iter().zip(&areas).enumerate() {
+            let mut chart = panel_chart(
+                area,
+                &panel_caption(i, e),
+                (x0, x1),
+                (0.0, ymax),
+                ("solids fraction φ", "critical L/d (particle diameters)"),
+                audit,
+            )?;
+            for (m, &mode) in modes.iter().enumerate() {
+                let color = mode_color(mode);
+                for v in [Variant::Standard, Variant::Modified] {
+                    draw_line(&mut chart, curve(e, mode, v), theory_key(color, v), audit)?;
+                }
+                let slot = slots(m, modes.len());
+                for p in points.iter().filter(|p| p.e == e && p.mode == mode) {
+                    let x = chart.backend_coord(&(p.phi, 0.0)).0;
+                    let y_px = |l: f64| chart.backend_coord(&(p.phi, l)).1;
+                    if let Some(bound) = p.bound {
+                        draw_bound(root, x + slot[0], &y_px, bound, color, audit)?;
+                    }
+                    if let Some(f) = p.fit {
+                        let fx = x + slot[1];
+                        if let (Some(lo), Some(up)) = (f.lower95, f.upper95) {
+                            let (lo, up) = (y_px(lo.min(ymax)), y_px(up.min(ymax)));
+                            root.draw(&PathElement::new(vec![(fx, lo), (fx, up)], color))
+                                .map_err(e2s)?;
+                        }
+                        let at = (fx, y_px(f.l_half));
+                        symbol::draw(root, at, fit_symbol(color))?;
+                        audit.mark(at, Key::VerticalBar(fit_symbol(color)));
+                    }
+                    for (v, l, o) in [
+                        (Variant::Modified, p.measured_zeta.1, slot[2]),
+                        (Variant::Standard, p.measured_zeta.0, slot[3]),
+                    ] {
+                        if let Some(l) = l {
+                            let at = (x + o, y_px(l));
+                            symbol::draw(root, at, zeta_symbol(v, color))?;
+                            audit.mark(at, Key::Mark(zeta_symbol(v, color)));
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -395,8 +476,155 @@ impl Figure for Growth<'_> {
         figure_size(self.es().len(), &self.entries())
     }
 
+    /// Draw the measured growth rates of `mode` against L/d (mean ± standard deviation over the
+    /// fitted replicas of each size, the pooled rate ± 95% hollow to its right, the regression rate
+    /// at every size ± 95% as ◆ to its left) beside the theory's s(2π/L)/ω of both variants, one
+    /// panel per e and one colour per φ; each zero crossing as a ◆ (the fits') or ◇ (the regression
+    /// rates') on its 95% interval, in a row of its own just below the zero line.
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
-        draw_growth(root, self, audit)
+        let g = self;
+        let (mode, caption) = (g.mode, g.caption);
+        let (x0, x1) = (0.8 * g.sizes.0, 1.2 * g.sizes.1);
+        let curve = |e: f64, phi: f64, s: Variant| -> Vec<(f64, f64)> {
+            (0..=120)
+                .map(|i| x0 + (x1 - x0) * i as f64 / 120.0)
+                .map(|l| (l, (g.theory)(e, phi, l, s)))
+                .filter(|p| p.1.is_finite())
+                .collect()
+        };
+        let mut ys: Vec<f64> = Vec::new();
+        for &(e, phi) in g.pairs {
+            ys.extend(curve(e, phi, Variant::Modified).iter().map(|p| p.1));
+            ys.extend(curve(e, phi, Variant::Standard).iter().map(|p| p.1));
+        }
+        for m in g.marks {
+            if let Some(mean) = m.mean {
+                let sd = m.std.unwrap_or(0.0);
+                ys.extend([mean - sd, mean + sd]);
+            }
+            if let Some((rate, ci)) = m.pooled {
+                let ci = ci.unwrap_or(0.0);
+                ys.extend([rate - ci, rate + ci]);
+            }
+            ys.extend(m.measured_zeta);
+        }
+        for r in g.regression {
+            let ci = r.ci95.unwrap_or(0.0);
+            ys.extend([r.rate - ci, r.rate + ci]);
+        }
+        let ymax = ys.iter().copied().fold(0.01f64, f64::max) * 1.15;
+        let ymin = ys.iter().copied().fold(0.0f64, f64::min).max(-ymax);
+        let ymin = if ymin < 0.0 { ymin } else { -0.1 * ymax };
+        let fitted: usize = g.marks.iter().map(|m| m.fitted).sum();
+        let entries = g.entries();
+        let title = format!(
+            "{mode} growth rate: {fitted} fitted unstable replicas ({}) and theory",
+            caption.text()
+        );
+        let es = g.es();
+        let phis = g.phis();
+        let areas = frame(root, &title, es.len(), &entries, audit)?;
+        let y_desc = format!("amplitude growth per cpp, ½ d ln {}/d cpp", g.field);
+        for (i, (&e, area)) in es.iter().zip(&areas).enumerate() {
+            let mut chart = panel_chart(
+                area,
+                &panel_caption(i, e),
+                (x0, x1),
+                (ymin, ymax),
+                ("box size L/d (particle diameters)", &y_desc),
+                audit,
+            )?;
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(x0, 0.0), (x1, 0.0)],
+                    BLACK.stroke_width(1),
+                )))
+                .map_err(e2s)?;
+            let mut row = 0;
+            for (k, &phi) in phis.iter().enumerate() {
+                if !g.pairs.contains(&(e, phi)) {
+                    continue;
+                }
+                let (color, shape) = Growth::style(k);
+                for v in [Variant::Standard, Variant::Modified] {
+                    let pts: Vec<(f64, f64)> = curve(e, phi, v)
+                        .into_iter()
+                        .filter(|p| p.1 >= ymin && p.1 <= ymax)
+                        .collect();
+                    draw_line(&mut chart, pts, theory_key(color, v), audit)?;
+                }
+                let mark = Symbol::filled(shape, color);
+                for m in g.marks.iter().filter(|m| m.e == e && m.phi == phi) {
+                    let Some(mean) = m.mean else { continue };
+                    let sd = m.std.unwrap_or(0.0);
+                    let (lo, up) = (
+                        chart.backend_coord(&(m.l_actual, mean - sd)),
+                        chart.backend_coord(&(m.l_actual, mean + sd)),
+                    );
+                    root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
+                        .map_err(e2s)?;
+                    let at = chart.backend_coord(&(m.l_actual, mean));
+                    symbol::draw(root, at, Symbol { size: 4, ..mark })?;
+                    audit.mark(at, Key::VerticalBar(mark));
+                }
+                // The pooled rates a little to the right of the means, so that both bars show.
+                let hollow = Symbol::hollow(shape, color);
+                let dx = 0.008 * (x1 - x0);
+                for m in g.marks.iter().filter(|m| m.e == e && m.phi == phi) {
+                    if let Some((rate, ci)) = m.pooled {
+                        let ci = ci.unwrap_or(0.0);
+                        let x = m.l_actual + dx;
+                        let (lo, up) = (
+                            chart.backend_coord(&(x, rate - ci)),
+                            chart.backend_coord(&(x, rate + ci)),
+                        );
+                        root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
+                            .map_err(e2s)?;
+                        let at = chart.backend_coord(&(x, rate));
+                        symbol::draw(root, at, Symbol { size: 4, ..hollow })?;
+                        audit.mark(at, Key::VerticalBar(hollow));
+                    }
+                    if let Some(z) = m.measured_zeta {
+                        let cross = Symbol::filled(Shape::Cross, color);
+                        let at = chart.backend_coord(&(m.l_actual, z));
+                        symbol::draw(root, at, Symbol { size: 4, ..cross })?;
+                        audit.mark(at, Key::Mark(cross));
+                    }
+                }
+                // The regression rates a little to the left of the means.
+                let diamond = Symbol::filled(Shape::Diamond, color);
+                for r in g.regression.iter().filter(|r| r.e == e && r.phi == phi) {
+                    let ci = r.ci95.unwrap_or(0.0);
+                    let x = r.l_actual - dx;
+                    let (lo, up) = (
+                        chart.backend_coord(&(x, (r.rate - ci).max(ymin))),
+                        chart.backend_coord(&(x, (r.rate + ci).min(ymax))),
+                    );
+                    root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
+                        .map_err(e2s)?;
+                    if r.rate >= ymin && r.rate <= ymax {
+                        let at = chart.backend_coord(&(x, r.rate));
+                        symbol::draw(root, at, Symbol { size: 4, ..diamond })?;
+                        audit.mark(at, Key::VerticalBar(diamond));
+                    }
+                }
+                for z in g.crossings.iter().filter(|c| c.e == e && c.phi == phi) {
+                    row += 1;
+                    let mark = Symbol::filled(Shape::Diamond, color);
+                    draw_crossing(root, &chart, z, (x0, x1), row, mark, audit)?;
+                }
+                for z in g
+                    .regression_crossings
+                    .iter()
+                    .filter(|c| c.e == e && c.phi == phi)
+                {
+                    row += 1;
+                    let mark = Symbol::hollow(Shape::Diamond, color);
+                    draw_crossing(root, &chart, z, (x0, x1), row, mark, audit)?;
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -491,251 +719,9 @@ fn draw_line<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Draw critical L/d against φ for `modes` (the paper's Figs. 3–4): one panel per e with both
-/// theory curves per mode, solid modified and dashed standard as in the paper, and per φ the MD
-/// bracket, the fit's L½ and the measured-ζ lengths side by side.
-fn draw_critical<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    c: &Critical,
-    audit: &Audit,
-) -> DrawResult {
-    let (modes, caption) = (c.modes, c.caption);
-    let points = c.here();
-    let es = c.es();
-    let phi_max = points.iter().map(|p| p.phi).fold(0.0, f64::max);
-    let phi_min = points.iter().map(|p| p.phi).fold(f64::INFINITY, f64::min);
-    let x0 = if phi_min.is_finite() {
-        (0.5 * phi_min).max(0.005)
-    } else {
-        0.005
-    };
-    let x1 = (phi_max * 1.25).max(x0 + 0.05);
-    let ymax: f64 = points
-        .iter()
-        .flat_map(|p| p.extent)
-        .flatten()
-        .fold(0.0, f64::max);
-    let ymax = if ymax > 0.0 { ymax * 1.3 } else { 10.0 };
-    // Curve points above the frame are dropped (plotters would draw them along its top edge).
-    let curve = |e: f64, mode: &str, s: Variant| -> Vec<(f64, f64)> {
-        (0..=100)
-            .map(|i| x0 + (x1 - x0) * i as f64 / 100.0)
-            .filter_map(|phi| (c.theory)(e, phi, mode, s).map(|l| (phi, l)))
-            .filter(|p| p.1.is_finite() && p.1 <= ymax)
-            .collect()
-    };
-    let what = match modes {
-        [mode] => format!("L_{mode}/d"),
-        _ => "Critical L/d".to_string(),
-    };
-    let entries = c.entries();
-    let title = format!("{what}: MD brackets ({}) and theory", caption.text());
-    let areas = frame(root, &title, es.len(), &entries, audit)?;
-    for (i, (&e, area)) in es.iter().zip(&areas).enumerate() {
-        let mut chart = panel_chart(
-            area,
-            &panel_caption(i, e),
-            (x0, x1),
-            (0.0, ymax),
-            ("solids fraction φ", "critical L/d (particle diameters)"),
-            audit,
-        )?;
-        for (m, &mode) in modes.iter().enumerate() {
-            let color = mode_color(mode);
-            for v in [Variant::Standard, Variant::Modified] {
-                draw_line(&mut chart, curve(e, mode, v), theory_key(color, v), audit)?;
-            }
-            let slot = slots(m, modes.len());
-            for p in points.iter().filter(|p| p.e == e && p.mode == mode) {
-                let x = chart.backend_coord(&(p.phi, 0.0)).0;
-                let y_px = |l: f64| chart.backend_coord(&(p.phi, l)).1;
-                if let Some(bound) = p.bound {
-                    draw_bound(root, x + slot[0], &y_px, bound, color, audit)?;
-                }
-                if let Some(f) = p.fit {
-                    let fx = x + slot[1];
-                    if let (Some(lo), Some(up)) = (f.lower95, f.upper95) {
-                        let (lo, up) = (y_px(lo.min(ymax)), y_px(up.min(ymax)));
-                        root.draw(&PathElement::new(vec![(fx, lo), (fx, up)], color))
-                            .map_err(e2s)?;
-                    }
-                    let at = (fx, y_px(f.l_half));
-                    symbol::draw(root, at, fit_symbol(color))?;
-                    audit.mark(at, Key::VerticalBar(fit_symbol(color)));
-                }
-                for (v, l, o) in [
-                    (Variant::Modified, p.measured_zeta.1, slot[2]),
-                    (Variant::Standard, p.measured_zeta.0, slot[3]),
-                ] {
-                    if let Some(l) = l {
-                        let at = (x + o, y_px(l));
-                        symbol::draw(root, at, zeta_symbol(v, color))?;
-                        audit.mark(at, Key::Mark(zeta_symbol(v, color)));
-                    }
-                }
-            }
-        }
-    }
-    Ok(())
-}
-
 /// Draw a critical-size figure into `path` (`.svg` or `.png`).
 pub fn plot_critical(path: &Path, figure: &Critical) -> DrawResult {
     render(path, figure)
-}
-
-/// Draw the measured growth rates of `mode` against L/d (mean ± standard deviation over the
-/// fitted replicas of each size, the pooled rate ± 95% hollow to its right, the regression rate
-/// at every size ± 95% as ◆ to its left) beside the theory's s(2π/L)/ω of both variants, one
-/// panel per e and one colour per φ; each zero crossing as a ◆ (the fits') or ◇ (the regression
-/// rates') on its 95% interval, in a row of its own just below the zero line.
-fn draw_growth<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    g: &Growth,
-    audit: &Audit,
-) -> DrawResult {
-    let (mode, caption) = (g.mode, g.caption);
-    let (x0, x1) = (0.8 * g.sizes.0, 1.2 * g.sizes.1);
-    let curve = |e: f64, phi: f64, s: Variant| -> Vec<(f64, f64)> {
-        (0..=120)
-            .map(|i| x0 + (x1 - x0) * i as f64 / 120.0)
-            .map(|l| (l, (g.theory)(e, phi, l, s)))
-            .filter(|p| p.1.is_finite())
-            .collect()
-    };
-    let mut ys: Vec<f64> = Vec::new();
-    for &(e, phi) in g.pairs {
-        ys.extend(curve(e, phi, Variant::Modified).iter().map(|p| p.1));
-        ys.extend(curve(e, phi, Variant::Standard).iter().map(|p| p.1));
-    }
-    for m in g.marks {
-        if let Some(mean) = m.mean {
-            let sd = m.std.unwrap_or(0.0);
-            ys.extend([mean - sd, mean + sd]);
-        }
-        if let Some((rate, ci)) = m.pooled {
-            let ci = ci.unwrap_or(0.0);
-            ys.extend([rate - ci, rate + ci]);
-        }
-        ys.extend(m.measured_zeta);
-    }
-    for r in g.regression {
-        let ci = r.ci95.unwrap_or(0.0);
-        ys.extend([r.rate - ci, r.rate + ci]);
-    }
-    let ymax = ys.iter().copied().fold(0.01f64, f64::max) * 1.15;
-    let ymin = ys.iter().copied().fold(0.0f64, f64::min).max(-ymax);
-    let ymin = if ymin < 0.0 { ymin } else { -0.1 * ymax };
-    let fitted: usize = g.marks.iter().map(|m| m.fitted).sum();
-    let entries = g.entries();
-    let title = format!(
-        "{mode} growth rate: {fitted} fitted unstable replicas ({}) and theory",
-        caption.text()
-    );
-    let es = g.es();
-    let phis = g.phis();
-    let areas = frame(root, &title, es.len(), &entries, audit)?;
-    let y_desc = format!("amplitude growth per cpp, ½ d ln {}/d cpp", g.field);
-    for (i, (&e, area)) in es.iter().zip(&areas).enumerate() {
-        let mut chart = panel_chart(
-            area,
-            &panel_caption(i, e),
-            (x0, x1),
-            (ymin, ymax),
-            ("box size L/d (particle diameters)", &y_desc),
-            audit,
-        )?;
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(x0, 0.0), (x1, 0.0)],
-                BLACK.stroke_width(1),
-            )))
-            .map_err(e2s)?;
-        let mut row = 0;
-        for (k, &phi) in phis.iter().enumerate() {
-            if !g.pairs.contains(&(e, phi)) {
-                continue;
-            }
-            let (color, shape) = Growth::style(k);
-            for v in [Variant::Standard, Variant::Modified] {
-                let pts: Vec<(f64, f64)> = curve(e, phi, v)
-                    .into_iter()
-                    .filter(|p| p.1 >= ymin && p.1 <= ymax)
-                    .collect();
-                draw_line(&mut chart, pts, theory_key(color, v), audit)?;
-            }
-            let mark = Symbol::filled(shape, color);
-            for m in g.marks.iter().filter(|m| m.e == e && m.phi == phi) {
-                let Some(mean) = m.mean else { continue };
-                let sd = m.std.unwrap_or(0.0);
-                let (lo, up) = (
-                    chart.backend_coord(&(m.l_actual, mean - sd)),
-                    chart.backend_coord(&(m.l_actual, mean + sd)),
-                );
-                root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
-                    .map_err(e2s)?;
-                let at = chart.backend_coord(&(m.l_actual, mean));
-                symbol::draw(root, at, Symbol { size: 4, ..mark })?;
-                audit.mark(at, Key::VerticalBar(mark));
-            }
-            // The pooled rates a little to the right of the means, so that both bars show.
-            let hollow = Symbol::hollow(shape, color);
-            let dx = 0.008 * (x1 - x0);
-            for m in g.marks.iter().filter(|m| m.e == e && m.phi == phi) {
-                if let Some((rate, ci)) = m.pooled {
-                    let ci = ci.unwrap_or(0.0);
-                    let x = m.l_actual + dx;
-                    let (lo, up) = (
-                        chart.backend_coord(&(x, rate - ci)),
-                        chart.backend_coord(&(x, rate + ci)),
-                    );
-                    root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
-                        .map_err(e2s)?;
-                    let at = chart.backend_coord(&(x, rate));
-                    symbol::draw(root, at, Symbol { size: 4, ..hollow })?;
-                    audit.mark(at, Key::VerticalBar(hollow));
-                }
-                if let Some(z) = m.measured_zeta {
-                    let cross = Symbol::filled(Shape::Cross, color);
-                    let at = chart.backend_coord(&(m.l_actual, z));
-                    symbol::draw(root, at, Symbol { size: 4, ..cross })?;
-                    audit.mark(at, Key::Mark(cross));
-                }
-            }
-            // The regression rates a little to the left of the means.
-            let diamond = Symbol::filled(Shape::Diamond, color);
-            for r in g.regression.iter().filter(|r| r.e == e && r.phi == phi) {
-                let ci = r.ci95.unwrap_or(0.0);
-                let x = r.l_actual - dx;
-                let (lo, up) = (
-                    chart.backend_coord(&(x, (r.rate - ci).max(ymin))),
-                    chart.backend_coord(&(x, (r.rate + ci).min(ymax))),
-                );
-                root.draw(&PathElement::new(vec![lo, up], color.stroke_width(1)))
-                    .map_err(e2s)?;
-                if r.rate >= ymin && r.rate <= ymax {
-                    let at = chart.backend_coord(&(x, r.rate));
-                    symbol::draw(root, at, Symbol { size: 4, ..diamond })?;
-                    audit.mark(at, Key::VerticalBar(diamond));
-                }
-            }
-            for z in g.crossings.iter().filter(|c| c.e == e && c.phi == phi) {
-                row += 1;
-                let mark = Symbol::filled(Shape::Diamond, color);
-                draw_crossing(root, &chart, z, (x0, x1), row, mark, audit)?;
-            }
-            for z in g
-                .regression_crossings
-                .iter()
-                .filter(|c| c.e == e && c.phi == phi)
-            {
-                row += 1;
-                let mark = Symbol::hollow(Shape::Diamond, color);
-                draw_crossing(root, &chart, z, (x0, x1), row, mark, audit)?;
-            }
-        }
-    }
-    Ok(())
 }
 
 /// One zero crossing on a growth panel: `mark` (◆ for the fits', ◇ for the regression rates')

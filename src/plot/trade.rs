@@ -129,103 +129,96 @@ impl Figure for ParetoPlot {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
-        draw(root, self, audit)
-    }
-}
-
-fn draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    plot: &ParetoPlot,
-    audit: &Audit,
-) -> DrawResult {
-    let entries = plot.entries();
-    let (body, strip) = legend_strip(root, &entries, LEGEND_TEXT, 32)?;
-    let costs = plot
-        .points
-        .iter()
-        .map(|p| p.cost)
-        .chain([plot.reference_cost]);
-    let ymax = plot
-        .points
-        .iter()
-        .map(|p| p.error_pct + p.se_pct)
-        .fold(1.0f64, f64::max)
-        * 1.1;
-    let mut chart = ChartBuilder::on(&body)
-        .caption(&plot.title, (FAMILY, 22))
-        .margin(16)
-        .x_label_area_size(56)
-        .y_label_area_size(72)
-        .build_cartesian_2d(log_axis(log_extent(costs, 1.5)), 0.0..ymax)
-        .map_err(e2s)?;
-    draw_mesh(
-        &mut chart,
-        (
-            "cost: CPU seconds per 100 collisions per particle (log)",
-            Scale::Log,
-        ),
-        (
-            "error: max(|Haff rate|, |ν/√T|) against edmd (%)",
-            Scale::Linear,
-        ),
-        AxisText {
-            desc: 18,
-            labels: 15,
-        },
-        audit,
-    )?;
-    // The reference: exact, at its cost.
-    let reference = [(plot.reference_cost, 0.0), (plot.reference_cost, ymax)];
-    for p in &reference {
-        audit.mark(chart.backend_coord(p), entries[0].key);
-    }
-    chart
-        .draw_series(LineSeries::new(reference, GRAY.stroke_width(2)))
-        .map_err(e2s)?;
-    // The front.
-    let mut front: Vec<(f64, f64)> = plot
-        .points
-        .iter()
-        .filter(|q| q.pareto)
-        .map(|q| (q.cost, q.error_pct))
-        .collect();
-    front.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for p in &front {
-        audit.mark(chart.backend_coord(p), entries[1].key);
-    }
-    chart
-        .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))
-        .map_err(e2s)?;
-    // Colour by S, marker by series.
-    for (k, &s) in plot.steps_per_contact.iter().enumerate() {
-        let color = PALETTE[k % PALETTE.len()];
-        for (i, series) in plot.series.iter().enumerate() {
-            for q in plot
-                .points
-                .iter()
-                .filter(|q| q.series == i && q.steps_per_contact == s)
-            {
-                let (x, y, se) = (q.cost, q.error_pct, q.se_pct);
-                chart
-                    .draw_series(LineSeries::new(
-                        [(x, (y - se).max(0.0)), (x, y + se)],
-                        color.mix(0.5).stroke_width(1),
-                    ))
-                    .map_err(e2s)?;
-                chart
-                    .draw_series([Text::new(
-                        format!("ε={}", q.softness),
-                        (x * 1.04, y),
-                        (FAMILY, 12).into_font().color(&color),
-                    )])
-                    .map_err(e2s)?;
-                let at = chart.backend_coord(&(x, y));
-                let mark = series.marker.symbol(color);
-                symbol::draw(root, at, mark)?;
-                audit.mark(at, Key::Mark(mark));
+        let plot = self;
+        let entries = plot.entries();
+        let (body, strip) = legend_strip(root, &entries, LEGEND_TEXT, 32)?;
+        let costs = plot
+            .points
+            .iter()
+            .map(|p| p.cost)
+            .chain([plot.reference_cost]);
+        let ymax = plot
+            .points
+            .iter()
+            .map(|p| p.error_pct + p.se_pct)
+            .fold(1.0f64, f64::max)
+            * 1.1;
+        let mut chart = ChartBuilder::on(&body)
+            .caption(&plot.title, (FAMILY, 22))
+            .margin(16)
+            .x_label_area_size(56)
+            .y_label_area_size(72)
+            .build_cartesian_2d(log_axis(log_extent(costs, 1.5)), 0.0..ymax)
+            .map_err(e2s)?;
+        draw_mesh(
+            &mut chart,
+            (
+                "cost: CPU seconds per 100 collisions per particle (log)",
+                Scale::Log,
+            ),
+            (
+                "error: max(|Haff rate|, |ν/√T|) against edmd (%)",
+                Scale::Linear,
+            ),
+            AxisText {
+                desc: 18,
+                labels: 15,
+            },
+            audit,
+        )?;
+        // The reference: exact, at its cost.
+        let reference = [(plot.reference_cost, 0.0), (plot.reference_cost, ymax)];
+        for p in &reference {
+            audit.mark(chart.backend_coord(p), entries[0].key);
+        }
+        chart
+            .draw_series(LineSeries::new(reference, GRAY.stroke_width(2)))
+            .map_err(e2s)?;
+        // The front.
+        let mut front: Vec<(f64, f64)> = plot
+            .points
+            .iter()
+            .filter(|q| q.pareto)
+            .map(|q| (q.cost, q.error_pct))
+            .collect();
+        front.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for p in &front {
+            audit.mark(chart.backend_coord(p), entries[1].key);
+        }
+        chart
+            .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))
+            .map_err(e2s)?;
+        // Colour by S, marker by series.
+        for (k, &s) in plot.steps_per_contact.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            for (i, series) in plot.series.iter().enumerate() {
+                for q in plot
+                    .points
+                    .iter()
+                    .filter(|q| q.series == i && q.steps_per_contact == s)
+                {
+                    let (x, y, se) = (q.cost, q.error_pct, q.se_pct);
+                    chart
+                        .draw_series(LineSeries::new(
+                            [(x, (y - se).max(0.0)), (x, y + se)],
+                            color.mix(0.5).stroke_width(1),
+                        ))
+                        .map_err(e2s)?;
+                    chart
+                        .draw_series([Text::new(
+                            format!("ε={}", q.softness),
+                            (x * 1.04, y),
+                            (FAMILY, 12).into_font().color(&color),
+                        )])
+                        .map_err(e2s)?;
+                    let at = chart.backend_coord(&(x, y));
+                    let mark = series.marker.symbol(color);
+                    symbol::draw(root, at, mark)?;
+                    audit.mark(at, Key::Mark(mark));
+                }
             }
         }
+        let top = chart.plotting_area().get_pixel_range().1.start;
+        legend::draw(&strip, (12, top), &entries, LEGEND_TEXT, audit)
     }
-    let top = chart.plotting_area().get_pixel_range().1.start;
-    legend::draw(&strip, (12, top), &entries, LEGEND_TEXT, audit)
 }

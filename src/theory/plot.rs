@@ -158,72 +158,65 @@ impl Figure for CriticalLengths<'_> {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, audit: &Audit) -> DrawResult {
-        draw(root, self, audit)
+        let f = self;
+        let (curves, (lo, hi)) = curves(f.es, f.phis, f.variants);
+        let entries = f.entries();
+        let (body, strip) = legend_strip(root, &entries, LEGEND_TEXT, 32)?;
+        let ymax = curves
+            .iter()
+            .flat_map(|c| c.points.iter().map(|p| p.1))
+            .filter(|y| y.is_finite())
+            .fold(0.0f64, f64::max);
+        let ymax = if ymax > 0.0 { 1.08 * ymax } else { 1.0 };
+        let mut chart = ChartBuilder::on(&body)
+            .caption(
+                "Critical lengths of the HCS (Enskog, Navier–Stokes order; Garzó 2005)",
+                (FAMILY, 24),
+            )
+            .margin(16)
+            .x_label_area_size(56)
+            .y_label_area_size(72)
+            .build_cartesian_2d(lo..hi, 0.0..ymax)
+            .map_err(e2s)?;
+        draw_mesh(
+            &mut chart,
+            ("solids fraction φ (dimensionless)", Scale::Linear),
+            (
+                "critical box length L/d (particle diameters)",
+                Scale::Linear,
+            ),
+            AxisText {
+                desc: 20,
+                labels: 16,
+            },
+            audit,
+        )?;
+        for c in &curves {
+            let style = c.color.stroke_width(2);
+            let k = key(c);
+            for p in c.points.iter().chain(&c.markers) {
+                audit.mark(chart.backend_coord(p), k);
+            }
+            if c.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(c.points.clone(), 10, 6, style))
+                    .map_err(e2s)?;
+            } else {
+                chart
+                    .draw_series(LineSeries::new(c.points.clone(), style))
+                    .map_err(e2s)?;
+            }
+            let Key::Line {
+                marker: Some(m), ..
+            } = k
+            else {
+                continue;
+            };
+            for p in &c.markers {
+                symbol::draw(root, chart.backend_coord(p), m)?;
+            }
+        }
+        let top = chart.plotting_area().get_pixel_range().1.start;
+        legend::draw(&strip, (12, top), &entries, LEGEND_TEXT, audit)
     }
-}
-
-fn draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    f: &CriticalLengths,
-    audit: &Audit,
-) -> DrawResult {
-    let (curves, (lo, hi)) = curves(f.es, f.phis, f.variants);
-    let entries = f.entries();
-    let (body, strip) = legend_strip(root, &entries, LEGEND_TEXT, 32)?;
-    let ymax = curves
-        .iter()
-        .flat_map(|c| c.points.iter().map(|p| p.1))
-        .filter(|y| y.is_finite())
-        .fold(0.0f64, f64::max);
-    let ymax = if ymax > 0.0 { 1.08 * ymax } else { 1.0 };
-    let mut chart = ChartBuilder::on(&body)
-        .caption(
-            "Critical lengths of the HCS (Enskog, Navier–Stokes order; Garzó 2005)",
-            (FAMILY, 24),
-        )
-        .margin(16)
-        .x_label_area_size(56)
-        .y_label_area_size(72)
-        .build_cartesian_2d(lo..hi, 0.0..ymax)
-        .map_err(e2s)?;
-    draw_mesh(
-        &mut chart,
-        ("solids fraction φ (dimensionless)", Scale::Linear),
-        (
-            "critical box length L/d (particle diameters)",
-            Scale::Linear,
-        ),
-        AxisText {
-            desc: 20,
-            labels: 16,
-        },
-        audit,
-    )?;
-    for c in &curves {
-        let style = c.color.stroke_width(2);
-        let k = key(c);
-        for p in c.points.iter().chain(&c.markers) {
-            audit.mark(chart.backend_coord(p), k);
-        }
-        if c.dashed {
-            chart
-                .draw_series(DashedLineSeries::new(c.points.clone(), 10, 6, style))
-                .map_err(e2s)?;
-        } else {
-            chart
-                .draw_series(LineSeries::new(c.points.clone(), style))
-                .map_err(e2s)?;
-        }
-        let Key::Line {
-            marker: Some(m), ..
-        } = k
-        else {
-            continue;
-        };
-        for p in &c.markers {
-            symbol::draw(root, chart.backend_coord(p), m)?;
-        }
-    }
-    let top = chart.plotting_area().get_pixel_range().1.start;
-    legend::draw(&strip, (12, top), &entries, LEGEND_TEXT, audit)
 }

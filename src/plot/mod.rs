@@ -133,6 +133,9 @@ pub fn render(path: &Path, figure: &impl Figure) -> DrawResult {
     Ok(())
 }
 
+/// A figure split in two: the plot (left) and the legend strip (right).
+pub type Split<DB> = (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>);
+
 /// Fill `root` white and split it into the plot (left) and a strip on the right for the legend
 /// of `entries` at `text` px, `gap` px wider than the legend, which so never covers data.
 pub fn legend_strip<DB: DrawingBackend>(
@@ -140,7 +143,7 @@ pub fn legend_strip<DB: DrawingBackend>(
     entries: &[legend::Entry],
     text: u32,
     gap: i32,
-) -> Result<(DrawingArea<DB, Shift>, DrawingArea<DB, Shift>), String> {
+) -> Result<Split<DB>, String> {
     root.fill(&WHITE).map_err(e2s)?;
     let (width, _) = legend::extent(entries, text);
     let w = root.dim_in_pixel().0 as i32;

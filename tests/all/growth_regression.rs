@@ -250,3 +250,102 @@ fn the_jackknife_is_the_literal_delete_one() {
         assert_eq!(r.replicas, n);
     }
 }
+
+/// `reps` thinned as the dense sampler's adaptive rule thins a replica: every sample while it is
+/// "active", then every 5 cpp once it goes quiet. Here a replica goes quiet at the first cpp
+/// c ≥ 15 at which the |ρ|² of its three wave vectors has fallen below its value at cpp 5: a rule
+/// on the replica's own past and present only, as the sampler's (whether the sample at c + 1 is
+/// computed is decided from the samples up to c), so the pairs (c, c + 1) kept are selected by
+/// x(c) and earlier, never by the forcing that follows.
+fn thinned(reps: &[GrowthAmplitudes]) -> Vec<GrowthAmplitudes> {
+    let rho2 = |a: &GrowthAmplitudes, s: usize| a.rho[s].iter().map(|v| v * v).sum::<f64>();
+    reps.iter()
+        .map(|a| {
+            let at5 = a.cpp.iter().position(|&c| c.round() == 5.0).unwrap();
+            let quiet = (0..a.cpp.len())
+                .find(|&s| a.cpp[s] >= 15.0 && rho2(a, s) < rho2(a, at5))
+                .map_or(f64::INFINITY, |s| a.cpp[s].round());
+            let keep: Vec<usize> = (0..a.cpp.len())
+                .filter(|&s| {
+                    let c = a.cpp[s].round();
+                    c <= quiet || (c - quiet) % 5.0 == 0.0
+                })
+                .collect();
+            let pick = |v: &Vec<Vec<f64>>| keep.iter().map(|&s| v[s].clone()).collect();
+            GrowthAmplitudes {
+                cpp: keep.iter().map(|&s| a.cpp[s]).collect(),
+                modes: a.modes.clone(),
+                rho: pick(&a.rho),
+                energy: pick(&a.energy),
+                j_long: pick(&a.j_long),
+                j_perp: pick(&a.j_perp),
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn the_samplers_quiet_stretch_leaves_the_rate_unbiased_and_widens_its_ci_as_the_pairs_fall() {
+    // What limits the cluster rows' CI on the scans (VALIDATION.md "What limits the cluster
+    // rate's CI"): the τ = 1 pairs that the adaptive sampler leaves. A decaying cluster mode
+    // (−0.02 per cpp, the scans' regime at L 20–24 d) over 40 sets of 50 replicas, each set
+    // estimated twice: every sample (55 origins per wave vector), and thinned by the sampler's
+    // kind of rule (`thinned`). (1) The thinned estimate is unbiased and its CI covers
+    // (`check_known`): a selection on the past does not bias the regression. (2) Its CI is wider
+    // by the square root of the pair ratio: for the least squares of a regression with
+    // independent innovations var ∝ 1/Σ|x|², which with every pair weighted alike at each origin
+    // is ∝ 1/pairs. Tolerance 15%: each set's se scatters by about 10% (`check_known`), their
+    // mean over 40 sets by 1.6%; the rest allows for the thinned origins not being a uniform
+    // sample of the window (they lie early, where the amplitudes are not yet stationary).
+    let a = propagator(-0.02, 0.2, 0.3);
+    let mut rng = StdRng::seed_from_u64(11);
+    let (mut dense, mut thin) = (Vec::new(), Vec::new());
+    for _ in 0..40 {
+        let reps = set(&mut rng, &a, 1.0, 50);
+        let less = thinned(&reps);
+        let r: Vec<&GrowthAmplitudes> = reps.iter().collect();
+        let l: Vec<&GrowthAmplitudes> = less.iter().collect();
+        dense.push(regression(&r, Mode::Cluster, WINDOW).expect("a rate"));
+        thin.push(regression(&l, Mode::Cluster, WINDOW).expect("a rate"));
+    }
+    check_known("dense", -0.02, &dense);
+    check_known("thinned", -0.02, &thin);
+    let mean = |v: &[RegressionGrowth], f: &dyn Fn(&RegressionGrowth) -> f64| {
+        v.iter().map(f).sum::<f64>() / v.len() as f64
+    };
+    let pairs = mean(&dense, &|r| r.pairs as f64) / mean(&thin, &|r| r.pairs as f64);
+    let se = mean(&thin, &|r| r.stderr.unwrap()) / mean(&dense, &|r| r.stderr.unwrap());
+    assert!(pairs > 1.5, "the thinning must drop pairs: ratio {pairs}");
+    assert!(
+        (se / pairs.sqrt() - 1.0).abs() < 0.15,
+        "se ratio {se} against √(pair ratio) {}",
+        pairs.sqrt()
+    );
+    eprintln!(
+        "pairs dense/thinned {pairs:.3}, se thinned/dense {se:.3}, √ {:.3}",
+        pairs.sqrt()
+    );
+}
+
+#[test]
+fn a_markov_process_has_the_same_rate_at_every_lag() {
+    // For x(c + 1) = A x(c) + ξ the lag-τ regression estimates A^τ, whose real eigenvalue is
+    // e^{sτ}: `lag_rates` (τ = 1..5 cpp) must all return s. So the fall of ln λ(τ)/τ with τ on
+    // the scans (by 0.009–0.034 per cpp from τ = 1 to 2, 6–16× its jackknife CI, VALIDATION.md)
+    // is the simulation's dynamics, not the estimator's. Checked over the 40 sets of
+    // `the_regression_measures_a_decaying_mode_as_negative`'s process: each lag's mean within 3 of
+    // its own standard errors (sd/√40) of the truth.
+    let a = propagator(-0.03, 0.2, 0.3);
+    let est = estimates(3, &a, 1.0, 40, Mode::Cluster);
+    for tau in 0..est[0].lag_rates.len() {
+        let r: Vec<f64> = est.iter().map(|e| e.lag_rates[tau].unwrap()).collect();
+        let (m, sd) = mean_sd(&r);
+        assert!(
+            (m + 0.03).abs() < 3.0 * sd / (r.len() as f64).sqrt(),
+            "τ = {}: mean {m} ± {}",
+            tau + 1,
+            sd / (r.len() as f64).sqrt()
+        );
+        eprintln!("τ = {}: {m:.5} (sd {sd:.5})", tau + 1);
+    }
+}

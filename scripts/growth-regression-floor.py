@@ -14,7 +14,8 @@ the τ = 1 pairs; the same 95% half-width from the first-order (delta-method) va
 eigenvalue with independent pairs ("pair floor") and with each replica's pairs summed before
 squaring ("replica"); the largest replicas' shares of the jackknife variance; the variants: weights
 1/σ²(t) from the per-origin residual power of a first fit (GLS), the left eigenvector taken from the
-other folds (5-fold cross-fit) and held at the full fit's (a bound, not an estimator); the lag
+other folds (5-fold cross-fit) and held at the full fit's (a bound, not an estimator); the scalar
+regression of ρ alone (the same origin weights); the lag
 rates s(τ), τ = 1..5, their jackknife half-widths, s(2) − s(1) ± 95% and the χ² of a common rate
 across τ (GLS with the jackknife covariance). --windows adds the rate over sub-windows of origins.
 """
@@ -97,6 +98,13 @@ def projected(P, u, w):
     return np.log(num / den)
 
 
+def rho_rate(P):
+    """The scalar regression of ρ alone (not the mode's rate: ρ is driven by j∥)."""
+    _, X, Y = stack(P)
+    w = {t: len(X[t]) / np.sum(X[t] ** 2) for t in X}
+    return np.log(sum(w[t] * Y[t][:, 0] @ X[t][:, 0] for t in X) / sum(w[t] * X[t][:, 0] @ X[t][:, 0] for t in X))
+
+
 def crossfit_rate(P, folds=5):
     _, _, w = G_of(P)
     num = den = 0.0
@@ -150,8 +158,9 @@ def main(args):
         u = largest_real(G_of(P)[0])[2]
         w = G_of(P)[2]
         ku, kuci, _ = jack(P, lambda Q: projected(Q, u, w))
+        rho, rci, _ = jack(P, rho_rate)
         print(f'  GLS 1/σ²(t) {g:+.4f} ± {gci:.4f}; cross-fit u {cf:+.4f} ± {cfci:.4f}; '
-              f'u held (bound) {ku:+.4f} ± {kuci:.4f}')
+              f'u held (bound) {ku:+.4f} ± {kuci:.4f}; ρ alone {rho:+.4f} ± {rci:.4f}')
         lags = [[p for p in (pairs(r, tau, 5, 100) for r in reps)] for tau in range(1, 6)]
         keep = [i for i in range(len(reps)) if all(lags[k][i] for k in range(5))]
         Ps = [[lags[k][i] for i in keep] for k in range(5)]

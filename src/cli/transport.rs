@@ -64,6 +64,12 @@ pub struct TransportArgs {
     /// exponential tail.
     #[arg(long, default_value_t = 0.05)]
     pub integral_floor: f64,
+    /// Also split the shear decay into its streaming (kinetic) and collisional parts
+    /// (docs/finite-k.md §3.5): edmd sums each collision's impulse transfer at the measured
+    /// wave vectors (the trajectories are the same bits) and the kinetic stress is taken at each
+    /// sample; adds `flux_split` to every group of transport.json.
+    #[arg(long)]
+    pub flux_split: bool,
     /// Output folder for transport.json and correlations.csv (nothing is written without it).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -98,6 +104,7 @@ impl TransportArgs {
             fit_from: self.fit_from,
             fit_floor: self.fit_floor,
             integral_floor: self.integral_floor,
+            flux_split: self.flux_split,
             out: self.out.clone(),
             force: self.force,
         }

@@ -38,7 +38,7 @@ use std::num::NonZeroU32;
 use glam::DVec3;
 
 use super::cells::{coords, face, CellCoords, CellGrid, NEIGHBOURS};
-use super::collision::collide;
+use super::collision::{collide, ImpulseTransfer};
 use super::dynamics::{pair_collision_time, pair_collision_time_within, shell_exit_time};
 use super::event::{Collision, NextEvent, QueueEntry, NONE};
 use super::neighbours::{code_of, Lists, NeighbourLists, CODE_BITS};
@@ -259,6 +259,9 @@ pub struct Edmd<Q: EventQueue> {
     events: u64,
     stale: u64,
     collapsed: Option<CollapseInfo>,
+    /// The collisional change of chosen currents, summed at each collision where one was handed
+    /// over ([`Edmd::set_impulse_transfer`]); `None` (the default): nothing is summed.
+    transfer: Option<ImpulseTransfer>,
 }
 
 impl<Q: EventQueue> std::fmt::Debug for Edmd<Q> {
@@ -420,6 +423,7 @@ impl<Q: EventQueue> Edmd<Q> {
             events: 0,
             stale: 0,
             collapsed: None,
+            transfer: None,
         };
         sim.check_overlaps()?;
         if let Some(lists) = &mut sim.lists {
@@ -640,6 +644,9 @@ impl<Q: EventQueue> Edmd<Q> {
             "rescale factor {factor}"
         );
         self.synchronize();
+        if let Some(t) = &mut self.transfer {
+            t.rescale(factor);
+        }
         let now = self.now;
         let mean = self.momentum() / self.p.len() as f64;
         let map = |t: f64| (t - now) / factor;
@@ -1184,6 +1191,9 @@ impl<Q: EventQueue> Edmd<Q> {
         let (vi, vj) = (self.p[i].v, self.p[j].v);
         let approach = (vi - vj).dot(normal);
         let (vi2, vj2) = collide(vi, vj, normal, e);
+        if let Some(t) = &mut self.transfer {
+            t.add(self.p[i].x, self.p[j].x, vi2 - vi);
+        }
         self.p[i].v = vi2;
         self.p[j].v = vj2;
         self.p[i].count = self.p[i].count.wrapping_add(1);
@@ -1241,6 +1251,24 @@ impl<Q: EventQueue> Edmd<Q> {
         } else {
             RunEnd::Reached
         }
+    }
+
+    /// The box side.
+    pub fn box_length(&self) -> f64 {
+        self.grid.box_length
+    }
+
+    /// Sum the collisional change of the currents `transfer` names from now on (`None`: stop).
+    /// Only read by the engine's collisions: the trajectory is the same bits with it or
+    /// without (tests/all/finite_k_flux.rs). The shear hold's velocity changes
+    /// ([`Edmd::replace_velocities`]) are not collisions and are not summed.
+    pub fn set_impulse_transfer(&mut self, transfer: Option<ImpulseTransfer>) {
+        self.transfer = transfer;
+    }
+
+    /// The collisional sums since the last call, where they are taken ([`ImpulseTransfer::take`]).
+    pub fn take_impulse_transfer(&mut self) -> Option<Vec<[rustfft::num_complex::Complex64; 3]>> {
+        self.transfer.as_mut().map(ImpulseTransfer::take)
     }
 
     /// Bring every particle to now, let `change` replace the velocities (it is handed the box

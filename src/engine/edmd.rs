@@ -322,4 +322,16 @@ impl<Q: EventQueue + Send> Engine for EdmdEngine<Q> {
     fn replaces_velocities(&self) -> bool {
         true
     }
+    fn track_impulse_transfer(&mut self, _r: usize, modes: &[[i64; 3]]) -> bool {
+        let l = self.sim.box_length();
+        self.sim
+            .set_impulse_transfer(Some(crate::edmd::collision::ImpulseTransfer::new(modes, l)));
+        true
+    }
+    fn take_impulse_transfer(
+        &mut self,
+        _r: usize,
+    ) -> Option<Vec<[rustfft::num_complex::Complex64; 3]>> {
+        self.sim.take_impulse_transfer()
+    }
 }

@@ -16,11 +16,12 @@ use serde_json::{json, Map, Value};
 use crate::engine::{admission, run_replicas, EngineOptions, EngineSpec};
 use crate::error::InputError;
 use crate::finite_k::analysis::{
-    analyse, Analysis, Estimate, GroupResult, HalfResult, ReplicaRun, Settings,
+    analyse, Analysis, Estimate, FluxResult, GroupResult, HalfResult, ReplicaRun, Settings,
 };
 use crate::finite_k::correlator::LONGITUDINAL;
 use crate::finite_k::estimators::Window;
 use crate::finite_k::fields::ModeSet;
+use crate::finite_k::flux::PART_NAMES;
 use crate::protocol::currents::{CurrentsObserver, Sink};
 use crate::protocol::engine::EngineKind;
 use crate::protocol::{Observer, Scene};
@@ -69,6 +70,10 @@ pub struct TransportOptions {
     /// The integral estimator integrates until C⊥(t)/C⊥(0) first falls to this, and adds an
     /// exponential tail.
     pub integral_floor: f64,
+    /// Also split the shear decay into its streaming and collisional parts (docs/finite-k.md
+    /// §3.5): edmd sums the collisions' impulse transfer at the measured wave vectors and the
+    /// observer takes the kinetic stress at each sample (the dynamics are the same bits).
+    pub flux_split: bool,
     /// Output folder for transport.json and correlations.csv (nothing is written without it).
     pub out: Option<PathBuf>,
     /// Replace --out whole when it holds another transport's or command's results (refused
@@ -272,13 +277,18 @@ pub fn measure(opts: &TransportOptions, say: &mut dyn FnMut(&str)) -> anyhow::Re
         &scenes,
         None,
         &mut |r| -> Vec<Box<dyn Observer>> {
-            vec![Box::new(CurrentsObserver::new(
+            let o = CurrentsObserver::new(
                 set.clone(),
                 opts.sample_dt,
                 lags,
                 opts.from_cpp,
                 sinks[r].clone(),
-            ))]
+            );
+            vec![Box::new(if opts.flux_split {
+                o.with_flux_split()
+            } else {
+                o
+            })]
         },
         &mut |_| {},
         |r, mut finished| -> anyhow::Result<()> {
@@ -417,6 +427,26 @@ fn split_json(h: &[HalfResult; 2]) -> Value {
     json!({"small": one(&h[0]), "large": one(&h[1])})
 }
 
+/// The shear decay's streaming and collisional parts of one group (finite_k::flux).
+fn flux_json(f: &FluxResult) -> Value {
+    let rates: Map<String, Value> = PART_NAMES
+        .iter()
+        .zip(&f.rates_cpp)
+        .map(|(n, r)| (n.to_string(), est(r)))
+        .collect();
+    json!({
+        "rate_cpp": rates,
+        "rate_sum_cpp": est(&f.sum_cpp),
+        "collisional_share": est(&f.collisional_share),
+        "collisional_share_late": est(&f.collisional_share_late),
+        "collisional_share_stress": est(&f.collisional_share_stress),
+        "eta_star_kinetic": est(&f.eta_star_kinetic),
+        "eta_star_collisional": est(&f.eta_star_collisional),
+        "eta_star_window": est(&f.eta_star_window),
+        "window_cpp": f.window_cpp,
+    })
+}
+
 /// The theory beside one group, for one Sonine variant: Enskog's ν, heat-mode diffusivity and
 /// sound, and where e < 1 the critical lengths with this box's measured inputs.
 fn theory_json(e: f64, phi: f64, sonine: Sonine, g: &GroupResult, a: &Analysis) -> Value {
@@ -435,6 +465,7 @@ fn theory_json(e: f64, phi: f64, sonine: Sonine, g: &GroupResult, a: &Analysis) 
     m.insert("sound_speed".into(), json!(sound.map(|s| s.im / k)));
     m.insert("heat_combination".into(), json!(heat_combination(&c)));
     m.insert("eta_star".into(), json!(c.transport.eta));
+    m.insert("eta_star_kinetic".into(), json!(c.transport.eta_k));
     // The measured inputs at this k (docs/finite-k.md §4): η* from the shear decay and
     // κ*C_p − μ* from the longitudinal determinant, both in the theory's clock, and the cooling
     // rate where the gas cools.
@@ -507,6 +538,7 @@ fn result_json(
                         Value::Null
                     },
                 },
+                "flux_split": g.flux.as_ref().map(flux_json),
                 "theory": theory,
             })
         })
@@ -528,6 +560,7 @@ fn result_json(
             "fit_from": opts.fit_from,
             "fit_floor": opts.fit_floor,
             "integral_floor": opts.integral_floor,
+            "flux_split": opts.flux_split,
         },
         "lambda_enskog": lambda,
         "omega": est(&Some(a.omega)),

@@ -12,6 +12,7 @@
 
 use super::correlator::Correlations;
 use super::estimators::{exponential_rate, integral_rate, longitudinal_modes, Window};
+use super::flux::{part_rates, PARTS};
 use crate::theory::measured_transport::{eta_from_shear_decay, heat_from_determinant};
 use crate::theory::{evaluate, Coefficients, Sonine};
 
@@ -107,6 +108,36 @@ pub struct GroupResult {
     pub split_own: [HalfResult; 2],
     /// … split by the other groups' energy (every field `None` with one group).
     pub split_others: [HalfResult; 2],
+    /// The shear decay split into its streaming and collisional parts ([`super::flux`]), where
+    /// the replicas took the flux correlations and C⊥ decayed.
+    pub flux: Option<FluxResult>,
+}
+
+/// The shear decay's parts over the exponential fit's window ([`super::flux::part_rates`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FluxResult {
+    /// Γ_X per cpp of each part over the window, in [`super::flux::PART_NAMES`]' order
+    /// (kinetic, collisional, ζ, kinetic by the stress); the ζ part is ≈ −R/2 (a growth).
+    pub rates_cpp: [Option<Estimate>; super::flux::PARTS],
+    /// Γ_kin + Γ_coll + Γ_ζ: the window's −ΔC/∫C, to set beside the exponential fit's Γ⊥ (equal
+    /// for an exponential C⊥).
+    pub sum_cpp: Option<Estimate>,
+    /// Γ_coll/(Γ_kin + Γ_coll): the collisional share of the viscous decay over the window.
+    pub collisional_share: Option<Estimate>,
+    /// … over the window's later half only (a share that drifted along the window would differ).
+    pub collisional_share_late: Option<Estimate>,
+    /// … with the kinetic part from the stress trapezoid (the second estimator).
+    pub collisional_share_stress: Option<Estimate>,
+    /// η* of the kinetic part: [`GroupResult::eta_star`] (the exponential fit's, the kept value)
+    /// times 1 − the collisional share.
+    pub eta_star_kinetic: Option<Estimate>,
+    /// … of the collisional part: η* times the collisional share.
+    pub eta_star_collisional: Option<Estimate>,
+    /// η* from the window's parts directly, (Γ_kin + Γ_coll)·ω_th·n/(k²η₀): beside η* it says how
+    /// far the window's mean rate is from the fit's.
+    pub eta_star_window: Option<Estimate>,
+    /// The window's lags [from, to) in cpp (of the fit on all replicas).
+    pub window_cpp: [f64; 2],
 }
 
 /// The shear estimates over one half of a split of the origins ([`super::split`]).
@@ -272,7 +303,53 @@ pub fn analyse(
                     Some((if small { &h.small } else { &h.large }, frac(h, small)))
                 })
             };
+            // The flux parts over the lags of the exponential fit's window (each subset its own).
+            let parts = move |c: &Correlations| {
+                let fit = shear(c)?;
+                let (from, to) = (
+                    (fit.from / s.dt).round() as usize,
+                    (fit.to / s.dt).round() as usize,
+                );
+                part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], from, to)
+            };
+            let late = move |c: &Correlations| {
+                let fit = shear(c)?;
+                let (from, to) = (
+                    (fit.from / s.dt).round() as usize,
+                    (fit.to / s.dt).round() as usize,
+                );
+                part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], (from + to) / 2, to)
+            };
+            let share = |p: [f64; PARTS], kin: usize| p[1] / (p[kin] + p[1]);
+            let eta = move |c: &Correlations, t: &Clock| {
+                Some(eta_from_shear_decay(
+                    theory,
+                    k,
+                    shear(c)?.rate,
+                    t.cooling_rate,
+                ))
+            };
+            let flux = shear(first)
+                .filter(|_| first.flux.is_some())
+                .map(|fit| FluxResult {
+                    rates_cpp: std::array::from_fn(|x| est(&move |c, _| Some(parts(c)?[x]))),
+                    sum_cpp: est(&|c, _| {
+                        let p = parts(c)?;
+                        Some(p[0] + p[1] + p[2])
+                    }),
+                    collisional_share: est(&|c, _| Some(share(parts(c)?, 0))),
+                    collisional_share_late: est(&|c, _| Some(share(late(c)?, 0))),
+                    collisional_share_stress: est(&|c, _| Some(share(parts(c)?, 3))),
+                    eta_star_kinetic: est(&|c, t| Some(eta(c, t)? * (1.0 - share(parts(c)?, 0)))),
+                    eta_star_collisional: est(&|c, t| Some(eta(c, t)? * share(parts(c)?, 0))),
+                    eta_star_window: est(&|c, _| {
+                        let p = parts(c)?;
+                        Some(eta_from_shear_decay(theory, k, p[0] + p[1], 0.0))
+                    }),
+                    window_cpp: [fit.from, fit.to],
+                });
             GroupResult {
+                flux,
                 k2: first.k2[g],
                 k,
                 modes: first.modes[g],

@@ -12,6 +12,7 @@
 //! in thermal units), C_εε(k, 0) = 3/2 and C_ρρ(k, 0) = S(k), the static structure factor.
 
 use super::fields::{ModeField, ModeSet};
+use super::flux::{increments, FluxLags, FluxSample, FluxSums};
 use super::split::{mean_split, Flags, GroupSplit, RunningMeans, SplitSums};
 
 /// The longitudinal variables, in the order of the block's rows and columns.
@@ -36,6 +37,10 @@ pub struct Correlator {
     /// The running means the origins are split against, and C⊥ over each half ([`super::split`]).
     means: RunningMeans,
     split: SplitSums,
+    /// The flux split ([`super::flux`]) where samples come with a [`FluxSample`]: its sums, and
+    /// the previous sample's.
+    flux: Option<FluxSums>,
+    last_flux: Option<FluxSample>,
 }
 
 /// The longitudinal variables of one mode: (ρ, ε, i j∥).
@@ -60,6 +65,8 @@ impl Correlator {
             perp: vec![vec![0.0; lags + 1]; groups],
             long: vec![vec![[[0.0; 3]; 3]; lags + 1]; groups],
             origins: vec![0; lags + 1],
+            flux: None,
+            last_flux: None,
         }
     }
 
@@ -71,6 +78,12 @@ impl Correlator {
     /// Add the sample `now` (the densities of every mode of the set, equally spaced in time
     /// after the previous one) and its products with the samples before it.
     pub fn push(&mut self, now: Vec<ModeField>) {
+        self.push_with_flux(now, None);
+    }
+
+    /// [`Correlator::push`], and where `flux` is given (at every sample of a run, or never) the
+    /// flux split of the interval from the previous sample ([`super::flux`]).
+    pub fn push_with_flux(&mut self, now: Vec<ModeField>, flux: Option<FluxSample>) {
         assert_eq!(now.len(), self.set.modes.len(), "one field per mode");
         let len = self.lags + 1;
         let flags = self.means.flags(&now);
@@ -100,6 +113,31 @@ impl Correlator {
                 }
             }
         }
+        if let Some(q) = flux {
+            self.add_flux(newest, q);
+        }
+    }
+
+    /// The interval from the previous sample to the newest (at ring slot `newest`, whose flux
+    /// sample is `q`), correlated with every origin up to `lags` intervals back.
+    fn add_flux(&mut self, newest: usize, q: FluxSample) {
+        let len = self.lags + 1;
+        let groups = self.set.k2.len();
+        let sums = self
+            .flux
+            .get_or_insert_with(|| FluxSums::new(groups, self.lags));
+        if let Some(p) = &self.last_flux {
+            let prev = (newest + len - 1) % len;
+            let parts = increments((&self.ring[prev].0, p), (&self.ring[newest].0, &q));
+            for lag in 0..self.filled - 1 {
+                let origin = &self.ring[(prev + len - lag) % len].0;
+                sums.count(lag);
+                for (m, part) in parts.iter().enumerate() {
+                    sums.add(self.set.group[m], lag, part, &origin[m].j_perp);
+                }
+            }
+        }
+        self.last_flux = Some(q);
     }
 
     /// Samples taken so far.
@@ -130,6 +168,10 @@ impl Correlator {
                 })
                 .collect(),
             split: self.split.halves(self.n, lags),
+            flux: self.flux.as_ref().map(|f| {
+                let modes: Vec<usize> = (0..groups).map(|g| self.set.modes_in(g)).collect();
+                f.normalised(self.n, &modes)
+            }),
         }
     }
 }
@@ -150,6 +192,8 @@ pub struct Correlations {
     pub long: Vec<Vec<Block>>,
     /// C⊥ per group over the origins split by the shear modes' energy ([`super::split`]).
     pub split: Vec<GroupSplit>,
+    /// The flux correlations F_X(ℓ) per group ([`super::flux`]), where they were taken.
+    pub flux: Option<Vec<FluxLags>>,
 }
 
 impl Correlations {
@@ -172,6 +216,17 @@ impl Correlations {
             split: (0..groups)
                 .map(|g| mean_split(&all.iter().map(|c| &c.split[g]).collect::<Vec<_>>(), lags))
                 .collect(),
+            flux: all
+                .iter()
+                .map(|c| c.flux.as_ref())
+                .collect::<Option<Vec<_>>>()
+                .map(|f| {
+                    let flags = f.iter().flat_map(|g| g.iter().map(FluxLags::lags)).min();
+                    let lags = flags.unwrap_or(0);
+                    (0..groups)
+                        .map(|g| FluxLags::mean(&f.iter().map(|c| &c[g]).collect::<Vec<_>>(), lags))
+                        .collect()
+                }),
         };
         for c in all {
             for l in 0..lags {

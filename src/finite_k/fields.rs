@@ -120,15 +120,90 @@ fn thermal_energy(u: DVec3, c: f64) -> f64 {
 
 /// Split j into j∥ and j⊥ along the mode's unit vector.
 fn project(m: Mode, rho: Complex64, energy: Complex64, j: [Complex64; 3]) -> ModeField {
-    let khat = DVec3::new(m[0] as f64, m[1] as f64, m[2] as f64).normalize();
-    let kh = [khat.x, khat.y, khat.z];
-    let j_long = j[0] * kh[0] + j[1] * kh[1] + j[2] * kh[2];
+    let (j_long, j_perp) = split_along(m, j);
     ModeField {
         rho,
         energy,
         j_long,
-        j_perp: [0, 1, 2].map(|a| j[a] - j_long * kh[a]),
+        j_perp,
     }
+}
+
+/// A vector density j(k) split along mode `m`'s unit vector: (j·k̂, j − (j·k̂)k̂).
+fn split_along(m: Mode, j: [Complex64; 3]) -> (Complex64, [Complex64; 3]) {
+    let khat = DVec3::new(m[0] as f64, m[1] as f64, m[2] as f64).normalize();
+    let kh = [khat.x, khat.y, khat.z];
+    let j_long = j[0] * kh[0] + j[1] * kh[1] + j[2] * kh[2];
+    (j_long, [0, 1, 2].map(|a| j[a] - j_long * kh[a]))
+}
+
+/// The transverse part j − (j·k̂)k̂ of a vector density of mode `m`.
+pub fn transverse(m: Mode, j: [Complex64; 3]) -> [Complex64; 3] {
+    split_along(m, j).1
+}
+
+/// The streaming rate of the transverse currents, per mode of `set`: the transverse part of
+/// P(k) = i Σ_j w_j (k·w_j) e^{ik·x_j} (w = u/√T), the time derivative of j(k) = Σ w e^{ik·x}
+/// between collisions per unit of the rescaled time (docs/finite-k.md §3.5: the divergence of the
+/// kinetic stress Σ w w e^{ik·x}). From the six sums Σ w_a w_b e^{ik·x}, two phase-table passes.
+pub fn kinetic_stress_rate(
+    state: &ParticleState,
+    set: &ModeSet,
+) -> Result<Vec<[Complex64; 3]>, String> {
+    let c = thermal_speed(state)?;
+    let method = crate::spectra::Method::Direct;
+    let with = |f: &dyn Fn(DVec3) -> DVec3| ParticleState {
+        box_length: state.box_length,
+        positions: state.positions.clone(),
+        velocities: state.velocities.iter().map(|u| f(*u / c)).collect(),
+    };
+    let diag = with(&|w| w * w);
+    let off = with(&|w| DVec3::new(w.x * w.y, w.x * w.z, w.y * w.z));
+    let a = crate::spectra::amplitudes(&diag, set.shells, method).map_err(|e| e.to_string())?;
+    let b = crate::spectra::amplitudes(&off, set.shells, method).map_err(|e| e.to_string())?;
+    let plain = 1.0 / PREFACTOR;
+    let base = 2.0 * std::f64::consts::PI / state.box_length;
+    Ok(set
+        .modes
+        .iter()
+        .zip(&set.index)
+        .map(|(&m, &i)| {
+            let (d, o) = (a.p[i], b.p[i]);
+            // T_ab = Σ w_a w_b e^{ik·x}: diagonal from `d`, (xy, xz, yz) from `o`.
+            let t = [[d[0], o[0], o[1]], [o[0], d[1], o[2]], [o[1], o[2], d[2]]];
+            let rate = [0, 1, 2].map(|r| {
+                let kt: Complex64 = (0..3).map(|q| t[r][q] * (m[q] as f64)).sum();
+                Complex64::new(0.0, base * plain) * kt
+            });
+            transverse(m, rate)
+        })
+        .collect())
+}
+
+/// The slow control of [`kinetic_stress_rate`]: sin and cos per particle and mode.
+pub fn naive_kinetic_stress_rate(
+    state: &ParticleState,
+    set: &ModeSet,
+) -> Result<Vec<[Complex64; 3]>, String> {
+    let c = thermal_speed(state)?;
+    let base = 2.0 * std::f64::consts::PI / state.box_length;
+    Ok(set
+        .modes
+        .iter()
+        .map(|&m| {
+            let k = DVec3::new(m[0] as f64, m[1] as f64, m[2] as f64) * base;
+            let mut p = [Complex64::new(0.0, 0.0); 3];
+            for (x, u) in state.positions.iter().zip(&state.velocities) {
+                let w = *u / c;
+                let kx = k.dot(*x);
+                let z = Complex64::new(0.0, 1.0) * Complex64::new(kx.cos(), kx.sin()) * k.dot(w);
+                p[0] += z * w.x;
+                p[1] += z * w.y;
+                p[2] += z * w.z;
+            }
+            transverse(m, p)
+        })
+        .collect())
 }
 
 /// The densities of every mode of `set` in `state` (phase tables, exact to round-off).

@@ -10,6 +10,11 @@
 //! analysis sets beside Carnahan–Starling's χ: the Enskog theory's collision frequency, cooling
 //! rate and collisional transport are all ∝ χ (issue 26 item 5, candidate (d)).
 //!
+//! With the flux split on ([`CurrentsObserver::with_flux_split`]; docs/finite-k.md §3.5) it asks
+//! the engine for the collisional change of the currents between its samples
+//! ([`Observer::impulse_modes`]) and takes the kinetic-stress rate at each, so the correlator
+//! splits the shear decay into its streaming and collisional parts (`finite_k::flux`).
+//!
 //! What it measured is handed at the run's end ([`Observer::finish`]) to a [`Sink`] the caller
 //! holds, so the command reads the correlations back without downcasting the observer.
 
@@ -18,7 +23,7 @@ use std::sync::{Arc, Mutex};
 use super::{Observer, Sample};
 use crate::finite_k::analysis::{Clock, ReplicaRun};
 use crate::finite_k::correlator::Correlator;
-use crate::finite_k::fields::{fields, ModeSet};
+use crate::finite_k::fields::{fields, kinetic_stress_rate, transverse, ModeSet};
 
 /// cpp between the states whose g(d⁺) is taken: 800 states over a 4000-cpp run, each a
 /// histogram of every pair within 1.2 d (O(N) with the cell list), a few per cent of the fields'
@@ -48,6 +53,8 @@ pub struct CurrentsObserver {
     next_contact: f64,
     contact: (f64, u64),
     sink: Sink,
+    /// Whether the flux split is taken.
+    flux: bool,
 }
 
 impl CurrentsObserver {
@@ -66,7 +73,15 @@ impl CurrentsObserver {
             next_contact: from_cpp,
             contact: (0.0, 0),
             sink,
+            flux: false,
         }
+    }
+
+    /// Also split the shear decay into its streaming and collisional parts (the engine must
+    /// give the collisions' impulses: edmd).
+    pub fn with_flux_split(mut self) -> Self {
+        self.flux = true;
+        self
     }
 
     /// The clock of the samples so far: ω = Δcpp/Δτ and the least-squares cooling rate.
@@ -94,6 +109,11 @@ impl Observer for CurrentsObserver {
         Some(self.every)
     }
 
+    fn impulse_modes(&self) -> Option<Vec<[i64; 3]>> {
+        self.flux
+            .then(|| self.set.modes.iter().map(|m| m.map(i64::from)).collect())
+    }
+
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
         // τ advances by √T dt, with T the geometric mean of the step's ends (exact for the
         // exponential cooling between two samples up to O((ζΔt)²)). Written in logarithms: a
@@ -110,6 +130,27 @@ impl Observer for CurrentsObserver {
         if sample.cpp + 1e-9 < self.from_cpp {
             return Ok(Vec::new());
         }
+        let flux = if self.flux {
+            let sums = sample
+                .impulse_transfer
+                .as_ref()
+                .ok_or("the engine gave no collision impulses for the flux split")?;
+            let c = sample.state.temperature().sqrt();
+            Some(crate::finite_k::flux::FluxSample {
+                collisional: self
+                    .set
+                    .modes
+                    .iter()
+                    .zip(sums)
+                    .map(|(&m, s)| transverse(m, s.map(|z| z / c)))
+                    .collect(),
+                stress: kinetic_stress_rate(sample.state, &self.set)?,
+                ln_temperature: sample.ln_temperature,
+                tau: self.tau,
+            })
+        } else {
+            None
+        };
         if sample.cpp + 1e-9 >= self.next_contact && sample.state.box_length >= 2.0 * CONTACT_RANGE
         {
             self.next_contact += CONTACT_EVERY;
@@ -128,7 +169,7 @@ impl Observer for CurrentsObserver {
         let correlator = self
             .correlator
             .get_or_insert_with(|| Correlator::new(self.set.clone(), sample.state.n(), self.lags));
-        correlator.push(now);
+        correlator.push_with_flux(now, flux);
         self.clock
             .push((sample.cpp, self.tau, sample.ln_temperature));
         Ok(Vec::new())

@@ -238,4 +238,18 @@ pub trait Engine: Send {
     fn replaces_velocities(&self) -> bool {
         false
     }
+    /// Sum, from now on, the collisional change of the currents j(k) = Σ v e^{ik·x} of replica
+    /// `r` at the half-space modes `modes` (k = 2πn/L; docs/finite-k.md §3.5). `false`: this
+    /// engine cannot (edmd can; the dem engines have no collision instants).
+    fn track_impulse_transfer(&mut self, _r: usize, _modes: &[[i64; 3]]) -> bool {
+        false
+    }
+    /// Those sums since the last call, per mode (x, y, z), in the units of the (rescaled)
+    /// velocities now, and zero again; `None` where they are not taken.
+    fn take_impulse_transfer(
+        &mut self,
+        _r: usize,
+    ) -> Option<Vec<[rustfft::num_complex::Complex64; 3]>> {
+        None
+    }
 }

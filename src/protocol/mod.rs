@@ -96,6 +96,10 @@ pub struct Sample<'a> {
     /// Shell spectra (shells 1..=4) already computed by the engine (dem-gpu sums the modes on
     /// the device); `None`: observers compute them from `state`.
     pub spectra: Option<&'a crate::spectra::Spectra>,
+    /// The collisional change of the currents an observer asked for since its previous call
+    /// ([`Observer::impulse_modes`], [`Engine::take_impulse_transfer`]), in the units of
+    /// `state`'s velocities; `None` where no observer called at this sample asked.
+    pub impulse_transfer: Option<Vec<[rustfft::num_complex::Complex64; 3]>>,
 }
 
 /// A sampling observer: energy, spectra, detector, dumps, pictures.
@@ -118,6 +122,12 @@ pub trait Observer {
     /// give them). Regular samples always read it (their rows need T and a2).
     fn reads_state(&self, _cpp: f64) -> bool {
         true
+    }
+    /// The half-space modes (k = 2πn/L) whose collisional current changes this observer reads
+    /// from [`Sample::impulse_transfer`]; `None` (the default): none. A run whose engine cannot
+    /// sum them is refused.
+    fn impulse_modes(&self) -> Option<Vec<[i64; 3]>> {
+        None
     }
     /// Look at one sample; return one value per column of [`Observer::columns`].
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String>;
@@ -349,6 +359,11 @@ pub struct RunLoop {
     hold: Option<crate::finite_k::fields::ModeSet>,
     next_hold: u64,
     removed: Vec<(f64, u32)>,
+    /// Whether the observers' impulse sums ([`Observer::impulse_modes`]) were asked of the
+    /// engine (at the first [`RunLoop::run_to`]), and per replica which observers read them
+    /// (the sums are taken from the engine only at a sample that calls one).
+    impulses_asked: bool,
+    impulse_readers: Vec<Vec<bool>>,
 }
 
 /// Where [`RunLoop::run_to`] left the run.
@@ -447,6 +462,8 @@ impl RunLoop {
             hold,
             next_hold: 1,
             removed: vec![(0.0, 0); b],
+            impulses_asked: false,
+            impulse_readers: vec![Vec::new(); b],
         })
     }
 
@@ -483,6 +500,7 @@ impl RunLoop {
     ) -> Result<Paused, ProtocolError> {
         let b = self.replicas;
         let origin = self.scene.origin;
+        self.ask_impulses(engine, observers)?;
         loop {
             if engine.stop().is_some() {
                 return Ok(Paused::Over);
@@ -566,6 +584,42 @@ impl RunLoop {
         }
     }
 
+    /// Once, before the first step: the engine sums the collisional change of the currents an
+    /// observer asks for ([`Observer::impulse_modes`]); an engine that cannot is refused.
+    fn ask_impulses(
+        &mut self,
+        engine: &mut dyn Engine,
+        observers: &[&mut [Box<dyn Observer>]],
+    ) -> Result<(), ProtocolError> {
+        if std::mem::replace(&mut self.impulses_asked, true) {
+            return Ok(());
+        }
+        for (r, os) in observers.iter().enumerate() {
+            self.impulse_readers[r] = os.iter().map(|o| o.impulse_modes().is_some()).collect();
+            if self.impulse_readers[r].iter().filter(|&&x| x).count() > 1 {
+                // The engine's sums are taken (and zeroed) by one reader.
+                return Err(ProtocolError::Observer {
+                    name: "impulse transfer".to_string(),
+                    message: "more than one observer of a replica asks for it".to_string(),
+                });
+            }
+            for o in os.iter() {
+                if let Some(modes) = o.impulse_modes() {
+                    if !engine.track_impulse_transfer(r, &modes) {
+                        return Err(ProtocolError::Observer {
+                            name: o.name().to_string(),
+                            message: format!(
+                                "needs the collisions' impulses, which {} does not give",
+                                engine.kind().name()
+                            ),
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Take a sample: the regular one (`regular`: rows and every observer without a cadence of
     /// its own) and/or the own-cadence observers `due`; `must_read`: the state is read back
     /// whatever the engine gives itself (the last sample, dumps, an own-cadence observer that
@@ -628,6 +682,16 @@ impl RunLoop {
                 ln_time: scales::ln_of(time, origin.time_at(engine.ln_physical_time(r))),
                 ln_temperature: scales::ln_of(temperature, t_engine.ln() - 2.0 * ln_s),
                 ln_velocity_scale: ln_s,
+                impulse_transfer: if self.impulse_readers[r]
+                    .iter()
+                    .zip(&self.cadences[r])
+                    .zip(&due[r])
+                    .any(|((&reads, c), &d)| reads && if c.is_none() { regular } else { d })
+                {
+                    engine.take_impulse_transfer(r)
+                } else {
+                    None
+                },
             };
             let mut extra = Vec::with_capacity(self.columns.len());
             for (k, o) in observers[r].iter_mut().enumerate() {

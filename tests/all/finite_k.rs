@@ -320,6 +320,7 @@ fn small_elastic(out: Option<std::path::PathBuf>) -> TransportArgs {
         fit_from: 1.0,
         fit_floor: 0.15,
         integral_floor: 0.05,
+        flux_split: false,
         out,
         force: false,
         thresholds: None,

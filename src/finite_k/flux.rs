@@ -181,7 +181,7 @@ pub fn part_rates(
         return None;
     }
     let area: f64 = (from..to).map(|l| 0.5 * (perp[l] + perp[l + 1]) * dt).sum();
-    if !(area > 0.0) {
+    if area.is_nan() || area <= 0.0 {
         return None;
     }
     Some(std::array::from_fn(|x| {

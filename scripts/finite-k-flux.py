@@ -5,8 +5,8 @@ Formatting only: every number is a key of the files (the theory's beside it).
 
     python3 scripts/finite-k-flux.py FILE.json ...
 """
+import argparse
 import json
-import sys
 
 
 def ci(x):
@@ -46,6 +46,9 @@ def main(paths):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2:
-        sys.exit(__doc__)
-    main(sys.argv[1:])
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("files", nargs="+", metavar="FILE.json",
+                        help="transport.json files measured with --flux-split")
+    main(parser.parse_args().files)

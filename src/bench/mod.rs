@@ -210,7 +210,7 @@ pub fn run_plan(
                                 system.e,
                                 None,
                                 Some(pool),
-                                plan.warmup_cpp,
+                                plan.windows.warmup_cpp,
                             )?;
                             runners.push((blank(engine, "cpu".into(), t, Some(point)), Some(r)));
                         }
@@ -234,7 +234,7 @@ pub fn run_plan(
                                     system.e,
                                     None,
                                     None,
-                                    plan.warmup_cpp,
+                                    plan.windows.warmup_cpp,
                                 )?;
                                 runners.push((rec, Some(r)));
                             }
@@ -245,10 +245,10 @@ pub fn run_plan(
         }
         // Interleave: every engine's window k before any engine's window k + 1.
         let mut best: Vec<Option<Window>> = vec![None; runners.len()];
-        for _ in 0..plan.repeats.max(1) {
+        for _ in 0..plan.windows.repeats.max(1) {
             for (k, (_, runner)) in runners.iter_mut().enumerate() {
                 let Some(runner) = runner else { continue };
-                let w = runner.window(plan.cpp)?;
+                let w = runner.window(plan.windows.cpp)?;
                 if best[k].is_none_or(|b| w.wall_per_100cpp() < b.wall_per_100cpp()) {
                     best[k] = Some(w);
                 }

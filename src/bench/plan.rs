@@ -39,6 +39,24 @@ impl DemPoint {
     }
 }
 
+/// How each engine setting is timed: a warm-up, then `repeats` windows of `cpp` each.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Windows {
+    /// Collisions per particle of one measured window (at least; see [`MIN_WINDOW_S`]).
+    pub cpp: f64,
+    /// Warm-up before the first window, in cpp.
+    pub warmup_cpp: f64,
+    /// Windows per engine; the best is kept.
+    pub repeats: usize,
+}
+
+impl Windows {
+    /// The cpp one engine setting runs after its melt: the warm-up and every window.
+    pub fn total_cpp(&self) -> f64 {
+        self.warmup_cpp + self.cpp * self.repeats.max(1) as f64
+    }
+}
+
 /// What to measure.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BenchPlan {
@@ -50,12 +68,8 @@ pub struct BenchPlan {
     pub dem_points: Vec<DemPoint>,
     /// dem-cpu thread counts (each its own rayon pool); edmd is single-threaded.
     pub threads: Vec<usize>,
-    /// Collisions per particle of one measured window (at least; see [`MIN_WINDOW_S`]).
-    pub cpp: f64,
-    /// Warm-up before the first window, in cpp.
-    pub warmup_cpp: f64,
-    /// Windows per engine; the best is kept.
-    pub repeats: usize,
+    /// The warm-up and the measured windows of each engine setting.
+    pub windows: Windows,
     /// edmd's TC model (`--tc`), for systems that collapse without it.
     pub tc: Option<f64>,
     /// dem-gpu adapter (substring of its name).
@@ -75,7 +89,7 @@ impl BenchPlan {
     pub fn admit(&self, no_time_limit: bool) -> Result<(), crate::error::InputError> {
         use crate::engine::admission::{admit, Request, Work};
         let melt_cpp = crate::protocol::Scene::default().melt_cpp;
-        let windows_cpp = self.warmup_cpp + self.cpp * self.repeats.max(1) as f64;
+        let windows_cpp = self.windows.total_cpp();
         let points: Vec<Option<&DemPoint>> = if self.dem_points.is_empty() {
             vec![None]
         } else {

@@ -225,6 +225,15 @@ pub struct TcArgs {
     pub tc: Option<f64>,
 }
 
+/// `--seed`, the seed of the initial state, as `run` and `bench` take it (one flag, one help
+/// text; `scan` derives every replica's seed from a scan seed of its own).
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct SeedArgs {
+    /// Seed of the initial state [default: 1].
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
 /// `--hold-shear`, the shear hold, as `run` and `scan` take it (one flag, one help text; the
 /// check is [`crate::protocol::shear_hold::check`], where the scene is resolved).
 #[derive(Debug, Clone, Copy, Default, clap::Args)]

@@ -9,10 +9,10 @@ use std::path::PathBuf;
 use clap::ValueEnum;
 
 use crate::bench::device::Device;
-use crate::bench::plan::{BenchPlan, DemPoint, System};
+use crate::bench::plan::{BenchPlan, DemPoint, System, Windows};
 use crate::bench::trade::{self, TradePlan};
 use crate::bench::{run_plan, table_header, table_line};
-use crate::cli::args::{parse_list, AdmissionArgs, DeviceArgs, TcArgs};
+use crate::cli::args::{parse_list, AdmissionArgs, DeviceArgs, SeedArgs, TcArgs};
 use crate::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
 use crate::error::InputError;
 use crate::precision::Precision;
@@ -82,9 +82,9 @@ pub struct BenchArgs {
     /// `--no-time-limit`, shared by run, scan and bench.
     #[command(flatten)]
     pub admission: AdmissionArgs,
-    /// Seed of the initial state [default: 1].
-    #[arg(long)]
-    pub seed: Option<u64>,
+    /// `--seed`, shared by run and bench.
+    #[command(flatten)]
+    pub initial: SeedArgs,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: BenchFormat,
@@ -303,12 +303,14 @@ fn plan(args: &BenchArgs) -> Result<(BenchPlan, Vec<Option<Precision>>), InputEr
             systems,
             dem_points,
             threads,
-            cpp,
-            warmup_cpp,
-            repeats,
+            windows: Windows {
+                cpp,
+                warmup_cpp,
+                repeats,
+            },
             tc: args.collapse.tc,
             adapter: args.device.adapter.clone(),
-            seed: args.seed.unwrap_or(1),
+            seed: args.initial.seed.unwrap_or(1),
             max_neighbours: args.device.max_neighbours,
         },
         precision,
@@ -324,14 +326,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     if args.trade {
         return run_trade(&args, &plan, &precision);
     }
-    for flag in [
-        ("--seeds", args.seeds.is_some()),
-        ("--edmd-seeds", args.edmd_seeds.is_some()),
-        ("--out", args.out.is_some()),
-        ("--max-steps-per-cpp", args.max_steps_per_cpp.is_some()),
-        ("--trade-engines", args.trade_engines.is_some()),
-        ("--replot", args.replot),
-    ] {
+    for flag in trade_only(&args) {
         if flag.1 {
             return Err(InputError::new(flag.0, "applies to --trade only").into());
         }
@@ -345,8 +340,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             "bench: {} system(s), best of {} windows of ≥ {} cpp (≥ {} s), engines interleaved; \
              {} cores, load average {}",
             plan.systems.len(),
-            plan.repeats,
-            plan.cpp,
+            plan.windows.repeats,
+            plan.windows.cpp,
             crate::bench::window::MIN_WINDOW_S,
             crate::machine::cores(),
             crate::machine::load_average().map_or("?".into(), |l| format!("{l:.2}"))
@@ -465,7 +460,7 @@ fn run_trade(
             .iter()
             .map(|p| p.unwrap_or(Precision::F64))
             .collect(),
-        cpp: plan.cpp,
+        cpp: plan.windows.cpp,
         seeds,
         edmd_seeds: args.edmd_seeds.unwrap_or(16),
         threads: plan.threads[0],
@@ -500,6 +495,18 @@ fn run_trade(
     Ok(())
 }
 
+/// The options only `--trade` reads, and whether each was given.
+fn trade_only(args: &BenchArgs) -> [(&'static str, bool); 6] {
+    [
+        ("--trade-engines", args.trade_engines.is_some()),
+        ("--seeds", args.seeds.is_some()),
+        ("--edmd-seeds", args.edmd_seeds.is_some()),
+        ("--max-steps-per-cpp", args.max_steps_per_cpp.is_some()),
+        ("--out", args.out.is_some()),
+        ("--replot", args.replot),
+    ]
+}
+
 /// One field of the plan's dem points (softness, steps per contact), in order, once each.
 fn distinct_of(plan: &BenchPlan, field: impl Fn(&DemPoint) -> f64) -> Vec<f64> {
     let mut all: Vec<f64> = Vec::new();
@@ -527,15 +534,12 @@ fn cost_model(args: &BenchArgs, plan: &BenchPlan) -> anyhow::Result<()> {
         ("--tc", args.collapse.tc.is_some()),
         ("--adapter", args.device.adapter.is_some()),
         ("--max-neighbours", args.device.max_neighbours.is_some()),
-        ("--seed", args.seed.is_some()),
+        ("--seed", args.initial.seed.is_some()),
         ("--format", args.format != BenchFormat::Table),
-        ("--trade-engines", args.trade_engines.is_some()),
-        ("--seeds", args.seeds.is_some()),
-        ("--edmd-seeds", args.edmd_seeds.is_some()),
-        ("--max-steps-per-cpp", args.max_steps_per_cpp.is_some()),
-        ("--out", args.out.is_some()),
-        ("--replot", args.replot),
-    ] {
+    ]
+    .into_iter()
+    .chain(trade_only(args))
+    {
         if flag.1 {
             return Err(InputError::new(
                 flag.0,

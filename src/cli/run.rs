@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::ValueEnum;
 
-use crate::cli::args::{fixed, AdmissionArgs, DemArgs, HoldArgs, TcArgs};
+use crate::cli::args::{fixed, AdmissionArgs, DemArgs, HoldArgs, SeedArgs, TcArgs};
 use crate::engine::{admission, run_replicas_streaming, EngineOptions};
 use crate::error::InputError;
 use crate::protocol::dem::DemSettings;
@@ -58,9 +58,9 @@ pub struct RunArgs {
     /// Collisions per particle between samples [default: 10].
     #[arg(long)]
     pub sample_every: Option<f64>,
-    /// Seed of the initial state [default: 1].
-    #[arg(long)]
-    pub seed: Option<u64>,
+    /// `--seed`, shared by run and bench.
+    #[command(flatten)]
+    pub initial: SeedArgs,
     /// Output folder for result.json and timeseries.csv (created if missing; nothing is written
     /// without it). A folder with another run's or command's results is refused.
     #[arg(long)]
@@ -240,7 +240,7 @@ pub fn scene_from_args(args: &RunArgs) -> Result<Scene, InputError> {
     if let Some(v) = args.sample_every {
         scene.sample_every = v;
     }
-    if let Some(v) = args.seed {
+    if let Some(v) = args.initial.seed {
         scene.seed = v;
     }
     if let Some(v) = args.collapse.tc {

@@ -89,34 +89,27 @@ macro_rules! impl_real {
                 self as f64
             }
             #[inline(always)]
-            fn sqrt(self) -> Self {
-                <$t>::sqrt(self)
-            }
-            #[inline(always)]
-            fn round(self) -> Self {
-                <$t>::round(self)
-            }
-            #[inline(always)]
-            fn floor(self) -> Self {
-                <$t>::floor(self)
-            }
-            #[inline(always)]
-            fn is_finite(self) -> bool {
-                <$t>::is_finite(self)
-            }
-            #[inline(always)]
-            fn max(self, other: Self) -> Self {
-                <$t>::max(self, other)
-            }
-            #[inline(always)]
-            fn min(self, other: Self) -> Self {
-                <$t>::min(self, other)
-            }
-            #[inline(always)]
             fn to_u32(self) -> u32 {
                 self as u32
             }
+            // The methods that are the type's own inherent ones, forwarded by name.
+            forward_to_inherent!($t:
+                sqrt() -> Self, round() -> Self, floor() -> Self, is_finite() -> bool,
+                max(other) -> Self, min(other) -> Self);
         }
+    };
+}
+
+/// `fn NAME(self, ARGS: Self) -> OUT { <T>::NAME(self, ARGS) }`, `#[inline(always)]`, for each
+/// `NAME(ARGS) -> OUT` listed: the [`Real`] methods that are the float type's inherent methods.
+macro_rules! forward_to_inherent {
+    ($t:ty: $($method:ident($($arg:ident),*) -> $out:ty),* $(,)?) => {
+        $(
+            #[inline(always)]
+            fn $method(self $(, $arg: Self)*) -> $out {
+                <$t>::$method(self $(, $arg)*)
+            }
+        )*
     };
 }
 

@@ -315,7 +315,7 @@ pub(super) fn restart(
     scene.seed = t.take_key(
         "seed",
         keys.seed,
-        ("--seed", args.seed.is_some()),
+        ("--seed", args.initial.seed.is_some()),
         scene.seed,
         num,
     )?;

@@ -7,9 +7,7 @@
 //! are already these ranks and the engine does not run this pass; tests compare the GPU's pass
 //! with this one, and this one with dem-cpu's slots.
 
-use rayon::prelude::*;
-
-use crate::dem::params::{GridParams, WORKGROUP_SIZE};
+use crate::dem::params::GridParams;
 
 /// For each particle (invocation `gid`): the number of particles in its cell's run of
 /// `sorted_index` whose index is below `gid`.
@@ -23,16 +21,9 @@ pub fn cell_rank(
     sorted_index: &[u32],
     cell_slot: &mut [u32],
 ) {
-    let n = grid.n as usize;
-    cell_slot[..n]
-        .par_chunks_mut(WORKGROUP_SIZE)
-        .enumerate()
-        .for_each(|(workgroup, slots)| {
-            for (local, slot) in slots.iter_mut().enumerate() {
-                let gid = workgroup * WORKGROUP_SIZE + local;
-                let c = cell_of[gid] as usize;
-                let run = &sorted_index[cell_start[c] as usize..cell_start[c + 1] as usize];
-                *slot = run.iter().filter(|&&j| (j as usize) < gid).count() as u32;
-            }
-        });
+    super::per_slot(grid, cell_slot, |gid, slot| {
+        let c = cell_of[gid] as usize;
+        let run = &sorted_index[cell_start[c] as usize..cell_start[c + 1] as usize];
+        *slot = run.iter().filter(|&&j| (j as usize) < gid).count() as u32;
+    });
 }

@@ -34,3 +34,26 @@ pub use reduce_final::reduce_final;
 pub use reduce_particles::reduce_particles;
 pub use reorder::gather;
 pub use rescale::rescale;
+
+use rayon::prelude::*;
+
+use crate::dem::params::{GridParams, WORKGROUP_SIZE};
+
+/// The dispatch of a kernel with one per-particle output: one invocation per slot `gid` below
+/// `grid.n`, in workgroups of [`WORKGROUP_SIZE`] slots on rayon, each writing its own slot
+/// `out[gid]` (`invocation(gid, &mut out[gid])`).
+pub fn per_slot<T: Send>(
+    grid: &GridParams,
+    out: &mut [T],
+    invocation: impl Fn(usize, &mut T) + Sync,
+) {
+    let n = grid.n as usize;
+    out[..n]
+        .par_chunks_mut(WORKGROUP_SIZE)
+        .enumerate()
+        .for_each(|(workgroup, slots)| {
+            for (local, slot) in slots.iter_mut().enumerate() {
+                invocation(workgroup * WORKGROUP_SIZE + local, slot);
+            }
+        });
+}

@@ -10,9 +10,7 @@
 //! `cell_start[c] .. cell_start[c + 1]` with no index array in between. The host swaps the front
 //! and back buffers afterwards (no copy, no allocation).
 
-use rayon::prelude::*;
-
-use crate::dem::params::{GridParams, WORKGROUP_SIZE};
+use crate::dem::params::GridParams;
 
 /// `dst[k] = src[sorted_index[k]]` for every slot k (one invocation per slot).
 ///
@@ -26,13 +24,5 @@ pub fn gather<T: Copy + Send + Sync>(
     src: &[T],
     dst: &mut [T],
 ) {
-    let n = grid.n as usize;
-    dst[..n]
-        .par_chunks_mut(WORKGROUP_SIZE)
-        .zip(sorted_index[..n].par_chunks(WORKGROUP_SIZE))
-        .for_each(|(out, idx)| {
-            for (o, &i) in out.iter_mut().zip(idx) {
-                *o = src[i as usize];
-            }
-        });
+    super::per_slot(grid, dst, |k, o| *o = src[sorted_index[k] as usize]);
 }

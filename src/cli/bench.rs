@@ -10,7 +10,7 @@ use clap::ValueEnum;
 
 use crate::bench::device::Device;
 use crate::bench::plan::{BenchPlan, DemPoint, System, Windows};
-use crate::bench::trade::{self, SoftGrid, TradePlan};
+use crate::bench::trade::{self, TradePlan};
 use crate::bench::{run_plan, table_header, table_line};
 use crate::cli::args::{parse_list, AdmissionArgs, DeviceArgs, SeedArgs, TcArgs};
 use crate::dem::config::{DEFAULT_SOFTNESS, DEFAULT_STEPS_PER_CONTACT};
@@ -454,10 +454,8 @@ fn run_trade(
     }
     let trade_plan = TradePlan {
         system: plan.systems[0],
-        grid: SoftGrid {
-            softness,
-            steps_per_contact: spc,
-        },
+        softness,
+        steps_per_contact: spc,
         precisions: precision
             .iter()
             .map(|p| p.unwrap_or(Precision::F64))
@@ -470,15 +468,13 @@ fn run_trade(
         max_neighbours: plan.max_neighbours,
         engines,
         // dem-gpu's smaller default grid (see --softness, --steps-per-contact).
-        gpu_grid: SoftGrid {
-            softness: match args.softness {
-                Some(_) => distinct_of(plan, |p| p.softness),
-                None => vec![0.01, 0.03, 0.1],
-            },
-            steps_per_contact: match args.steps_per_contact {
-                Some(_) => distinct_of(plan, |p| p.steps_per_contact),
-                None => vec![10.0, 20.0, 50.0],
-            },
+        gpu_softness: match args.softness {
+            Some(_) => distinct_of(plan, |p| p.softness),
+            None => vec![0.01, 0.03, 0.1],
+        },
+        gpu_steps_per_contact: match args.steps_per_contact {
+            Some(_) => distinct_of(plan, |p| p.steps_per_contact),
+            None => vec![10.0, 20.0, 50.0],
         },
     };
     let command: String = std::env::args()

@@ -1,6 +1,6 @@
 //! `trade.csv`: the trade's numbers written, and read back for `bench --trade --replot`.
 
-use super::{Estimate, Observables, SoftGrid, Trade, TradePlan, TradePoint};
+use super::{Estimate, Observables, Trade, TradePlan, TradePoint};
 use crate::bench::plan::System;
 use crate::precision::Precision;
 use crate::protocol::engine::EngineKind;
@@ -105,7 +105,7 @@ pub fn read_csv(text: &str, system: System) -> Result<Trade, String> {
     let (edmd, edmd_cost) = edmd.ok_or("no edmd row")?;
     let mut engines: Vec<EngineKind> = Vec::new();
     let mut precisions: Vec<Precision> = Vec::new();
-    let (mut cpu_grid, mut gpu_grid) = (SoftGrid::default(), SoftGrid::default());
+    let (mut cpu_grid, mut gpu_grid) = ((Vec::new(), Vec::new()), (Vec::new(), Vec::new()));
     for q in &points {
         if !engines.contains(&q.engine) {
             engines.push(q.engine);
@@ -113,21 +113,22 @@ pub fn read_csv(text: &str, system: System) -> Result<Trade, String> {
         if !precisions.contains(&q.precision) {
             precisions.push(q.precision);
         }
-        let grid = match q.engine {
+        let (eps, spc): &mut (Vec<f64>, Vec<f64>) = match q.engine {
             EngineKind::DemGpu => &mut gpu_grid,
             _ => &mut cpu_grid,
         };
-        if !grid.softness.contains(&q.softness) {
-            grid.softness.push(q.softness);
+        if !eps.contains(&q.softness) {
+            eps.push(q.softness);
         }
-        if !grid.steps_per_contact.contains(&q.steps_per_contact) {
-            grid.steps_per_contact.push(q.steps_per_contact);
+        if !spc.contains(&q.steps_per_contact) {
+            spc.push(q.steps_per_contact);
         }
     }
     Ok(Trade {
         plan: TradePlan {
             system,
-            grid: cpu_grid,
+            softness: cpu_grid.0,
+            steps_per_contact: cpu_grid.1,
             precisions,
             cpp: 0.0,
             seeds: 0,
@@ -136,7 +137,8 @@ pub fn read_csv(text: &str, system: System) -> Result<Trade, String> {
             max_steps_per_cpp: f64::INFINITY,
             max_neighbours: None,
             engines,
-            gpu_grid,
+            gpu_softness: gpu_grid.0,
+            gpu_steps_per_contact: gpu_grid.1,
         },
         edmd,
         edmd_cpu_s_per_100cpp: edmd_cost,

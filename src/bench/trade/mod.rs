@@ -43,8 +43,10 @@ use pareto::mark_pareto;
 pub struct TradePlan {
     /// The system (e, φ, N) both engines run.
     pub system: System,
-    /// The (ε, S) grid dem-cpu runs.
-    pub grid: SoftGrid,
+    /// Softness values ε.
+    pub softness: Vec<f64>,
+    /// Steps per contact S.
+    pub steps_per_contact: Vec<f64>,
     /// Precisions.
     pub precisions: Vec<Precision>,
     /// cpp per run.
@@ -59,36 +61,20 @@ pub struct TradePlan {
     pub max_steps_per_cpp: f64,
     /// The dem engines measured, in order ([`EngineKind::DemCpu`], [`EngineKind::DemGpu`]).
     pub engines: Vec<EngineKind>,
-    /// dem-gpu's (ε, S) grid (a smaller one: on lavapipe a point costs 10–100× dem-cpu's).
-    pub gpu_grid: SoftGrid,
+    /// dem-gpu's softness values (a smaller grid: on lavapipe a point costs 10–100× dem-cpu's).
+    pub gpu_softness: Vec<f64>,
+    /// dem-gpu's steps per contact.
+    pub gpu_steps_per_contact: Vec<f64>,
     /// Neighbour-list capacity per particle (`--max-neighbours`; `None`: the default).
     pub max_neighbours: Option<u32>,
 }
 
-/// A grid of soft-sphere settings: every softness ε with every steps per contact S.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct SoftGrid {
-    /// Softness values ε.
-    pub softness: Vec<f64>,
-    /// Steps per contact S.
-    pub steps_per_contact: Vec<f64>,
-}
-
-impl SoftGrid {
-    /// Every (ε, S) of the grid, ε the outer loop.
-    pub fn points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
-        self.softness
-            .iter()
-            .flat_map(|&e| self.steps_per_contact.iter().map(move |&s| (e, s)))
-    }
-}
-
 impl TradePlan {
     /// The (ε, S) grid `engine` runs.
-    pub fn grid(&self, engine: EngineKind) -> &SoftGrid {
+    pub fn grid(&self, engine: EngineKind) -> (&[f64], &[f64]) {
         match engine {
-            EngineKind::DemGpu => &self.gpu_grid,
-            _ => &self.grid,
+            EngineKind::DemGpu => (&self.gpu_softness, &self.gpu_steps_per_contact),
+            _ => (&self.softness, &self.steps_per_contact),
         }
     }
 
@@ -129,7 +115,11 @@ impl TradePlan {
             vec![work(EngineKind::Edmd, self.edmd_seeds)],
         )?;
         for &engine in &self.engines {
-            for (eps, s) in self.grid(engine).points() {
+            let (softness, steps) = self.grid(engine);
+            for (&eps, &s) in softness
+                .iter()
+                .flat_map(|e| steps.iter().map(move |s| (e, s)))
+            {
                 let options = crate::engine::EngineOptions {
                     softness: Some(eps),
                     steps_per_contact: Some(s),
@@ -147,10 +137,9 @@ impl TradePlan {
     pub fn all_steps_per_contact(&self) -> Vec<f64> {
         let mut all: Vec<f64> = Vec::new();
         for &s in self
-            .grid
             .steps_per_contact
             .iter()
-            .chain(&self.gpu_grid.steps_per_contact)
+            .chain(&self.gpu_steps_per_contact)
         {
             if !all.contains(&s) {
                 all.push(s);
@@ -430,7 +419,7 @@ pub fn measure(
         if engine == EngineKind::DemGpu {
             gpu_adapter = Some(device.adapter_name());
         }
-        let grid = plan.grid(engine);
+        let (softness, spc) = plan.grid(engine);
         for &precision in &plan.precisions {
             if engine == EngineKind::DemGpu {
                 if let Some(why) = device.unavailable(precision) {
@@ -438,8 +427,8 @@ pub fn measure(
                     continue;
                 }
             }
-            for &s in &grid.steps_per_contact {
-                for &eps in &grid.softness {
+            for &s in spc {
+                for &eps in softness {
                     let name = engine.name();
                     if s / eps > plan.max_steps_per_cpp {
                         progress(&format!(

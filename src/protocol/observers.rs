@@ -151,12 +151,7 @@ impl Observer for DumpObserver {
         _state: &ParticleState,
         _record: &RunRecord,
     ) -> Result<Vec<(String, Value)>, String> {
-        let files: Vec<Value> = self
-            .written
-            .iter()
-            .map(|p| Value::from(p.display().to_string()))
-            .collect();
-        Ok(vec![("dumps".into(), Value::Array(files))])
+        Ok(vec![files_key("dumps", &self.written)])
     }
 }
 
@@ -196,10 +191,12 @@ impl Observer for PicturesObserver {
         let sp = spectra(state, SHELLS, Method::Auto).map_err(|e| e.to_string())?;
         let files =
             crate::pictures::write_all(&self.dir, state, &sp, true).map_err(|e| e.to_string())?;
-        let files: Vec<Value> = files
-            .iter()
-            .map(|p| Value::from(p.display().to_string()))
-            .collect();
-        Ok(vec![("pictures".into(), Value::Array(files))])
+        Ok(vec![files_key("pictures", &files)])
     }
+}
+
+/// An observer's summary key listing the files it wrote: `key` and their paths as strings.
+fn files_key(key: &str, files: &[PathBuf]) -> (String, Value) {
+    let paths = files.iter().map(|p| Value::from(p.display().to_string()));
+    (key.into(), Value::Array(paths.collect()))
 }

@@ -225,7 +225,7 @@ fn the_flux_split_leaves_the_measurement_alone_and_its_two_streaming_estimates_a
 }
 
 #[test]
-#[ignore = "validation: the elastic gas's kinetic/collisional split of eta at the lowest k of the candidates' boxes against Enskog's (about 10 min on 2 idle cores); last results in docs/finite-k.md §7.3"]
+#[ignore = "validation: the elastic gas's kinetic/collisional split of eta at the lowest k of the candidates' boxes against Enskog's (about 1 min on 2 idle cores: 64 s on 2026-12-25); last results in docs/finite-k.md §7.3"]
 fn validation_the_elastic_split_is_enskogs() {
     // Expected: Enskog's collisional share of the shear viscosity, 1 − η_k*/η* of `theory` at
     // e = 1 (docs/theory.md §8's e → 1 forms: η* = η_k*[1 + (4/5)φχ]… with the collisional

@@ -35,15 +35,18 @@ use glam::DVec3;
 /// "edmd neighbour lists").
 pub const DEFAULT_DELTA: f64 = 0.6;
 
-/// Solids fraction from which [`Lists::Auto`] turns lists on: 1, above any packing, so `Auto`
-/// keeps the cells everywhere and lists are a choice ([`Lists::On`]). Why: lists execute fewer
+/// Solids fraction from which [`Lists::Auto`] turns lists on: 0.44. Why: lists execute fewer
 /// instructions from φ ≈ 0.36 on (0.64× the cells' at φ = 0.45, 0.76× at 0.40), but their
-/// renewals walk two arrays per visited sphere, which instruction counts do not price, and in CPU
-/// time they lost at φ = 0.45 in three of four measurements (N = 10 976, interleaved): 0.86× under
-/// load, 0.86× (best of 4 pairs, load 1.3–1.6, 2026-12-25 08:46 UTC) and 0.95× whole process in
-/// the side-by-side with Smallenburg's code (08:38–08:44 UTC); only one quiet minute gave 1.2×
-/// (docs/benchmarks-log.md, "edmd neighbour lists"). Lower it where a machine shows the win.
-pub const LIST_PHI: f64 = 1.0;
+/// renewals walk two arrays per visited sphere, which instruction counts do not price, so CPU
+/// time decides. On a quiet host (2026-12-25 14:25–14:27 UTC, load 0.9–1.2, main 85c743b,
+/// `edmd_rate N PHI E EPP calendar rescale 1.0 off 16 off|0.6`, interleaved pairs) lists won
+/// every pair at φ = 0.45: N = 10 976, e = 1: 7.68, 7.84, 7.44, 7.67 against 6.07, 6.15, 5.92,
+/// 5.15·10⁵ collisions per CPU second (best 1.27×); N = 2 048: best 1.43×; e = 0.4: 7.20, 6.77,
+/// 5.62 against 6.14, 6.04, 6.34 (best 1.14×); at φ = 0.40 they tie (best 6.12 against 5.92) and
+/// from φ = 0.35 down the cells win (1.3–1.7×). It had been 1 (never) after measurements under
+/// load 9–17 that lost in three of four (docs/benchmarks-log.md, "edmd neighbour lists"); the
+/// dilute gases of the paper (φ ≤ 0.15) and the golden files keep the cells either way.
+pub const LIST_PHI: f64 = 0.44;
 
 /// How the engine finds a sphere's collision candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]

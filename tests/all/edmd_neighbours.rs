@@ -127,7 +127,7 @@ fn rescaled_lists_collide_as_unrescaled_ones_and_stay_the_all_pairs_lists() {
     );
 }
 
-/// Auto keeps the cells below `LIST_PHI` (1 since the merge: lists lost in CPU time; docs/benchmarks-log.md
+/// Auto keeps the cells below `LIST_PHI` (0.44: where lists win in CPU time; docs/benchmarks-log.md
 /// "edmd neighbour lists"), and so the dilute trajectories and golden files, and in dense boxes
 /// too small for 3 cells of d + δ; lists asked for are on at any φ; bad shells and boxes too
 /// small for them are refused.

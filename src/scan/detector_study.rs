@@ -308,9 +308,9 @@ pub fn study(lines: &[StoredLine], rules: &[Variant]) -> Result<Study, InputErro
             e,
             phi,
             mode,
-            l_zero: z.l_zero,
-            lower95: z.lower95,
-            upper95: z.upper95,
+            l_zero: z.at.l_zero,
+            lower95: z.at.lower95,
+            upper95: z.at.upper95,
         })
         .collect();
     Ok(Study {

@@ -278,6 +278,22 @@ pub fn theory_measured_zeta_at(
     zeta(Sonine::Standard).zip(zeta(Sonine::Modified))
 }
 
+/// An L/d where fitted growth rates cross zero, with the ends of its 95% interval (`None`: that
+/// end unbounded): what this module's crossing of the per-replica rates and the regression rates'
+/// crossing ([`super::regression_sizes::RegressionCrossing`]) share, serialized as their keys
+/// `l_zero`, `l_zero_lower95`, `l_zero_upper95`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LZero {
+    /// L/d where the fitted rate is zero.
+    pub l_zero: f64,
+    /// Lower end of its 95% interval.
+    #[serde(rename = "l_zero_lower95")]
+    pub lower95: Option<f64>,
+    /// Upper end.
+    #[serde(rename = "l_zero_upper95")]
+    pub upper95: Option<f64>,
+}
+
 /// The zero crossing of the measured growth rates of one (e, φ, mode) in L: a fourth threshold
 /// estimate (issue 17, item 4). Both theories give a rate linear in x = 1/L² near the
 /// threshold (s⊥ = ζ/2 − (η/n)(2π)²x exactly; the longitudinal branch to first order), so the
@@ -289,14 +305,9 @@ pub fn theory_measured_zeta_at(
 /// Serialized as a report.json point's `zero_crossing` (docs/output-contract.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ZeroCrossing {
-    /// L/d where the fitted rate is zero.
-    pub l_zero: f64,
-    /// Lower end of its 95% interval (the key `l_zero_lower95`).
-    #[serde(rename = "l_zero_lower95")]
-    pub lower95: Option<f64>,
-    /// Upper end (the key `l_zero_upper95`).
-    #[serde(rename = "l_zero_upper95")]
-    pub upper95: Option<f64>,
+    /// L₀ and its 95% interval: the keys `l_zero`, `l_zero_lower95`, `l_zero_upper95`.
+    #[serde(flatten)]
+    pub at: LZero,
     /// Fitted rates used.
     pub rates: usize,
     /// Distinct sizes among them.
@@ -346,9 +357,11 @@ pub fn zero_crossing(points: &[(f64, f64)]) -> Option<ZeroCrossing> {
         (None, None)
     };
     Some(ZeroCrossing {
-        l_zero: 1.0 / x0.sqrt(),
-        lower95: lower,
-        upper95: upper,
+        at: LZero {
+            l_zero: 1.0 / x0.sqrt(),
+            lower95: lower,
+            upper95: upper,
+        },
         rates: n,
         sizes: ls.len(),
     })

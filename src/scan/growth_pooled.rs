@@ -71,16 +71,39 @@ use crate::stats::student_t95;
 /// cpp between the points of the common grid: the dense sampler's cadence.
 pub const GRID_CPP: f64 = crate::protocol::growth_sampling::DENSE_EVERY;
 
+/// A growth rate per cpp with its 95% half-width and its jackknife standard error over the
+/// replicas: what the pooled, the aligned and the regression rates share; serialized as their
+/// first three keys `rate`, `ci95`, `stderr` (docs/output-contract.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RateCi {
+    /// Amplitude growth rate per cpp.
+    pub rate: f64,
+    /// The 95% half-width, Student's t at n − 1 times `stderr` (`null` below 2 replicas).
+    pub ci95: Option<f64>,
+    /// The jackknife standard error over the replicas (`None` below 2 replicas).
+    pub stderr: Option<f64>,
+}
+
+impl RateCi {
+    /// `rate` with the standard error `stderr` of a jackknife over `n` replicas and the 95%
+    /// half-width it gives (Student's t at n − 1).
+    pub fn jackknife(rate: f64, stderr: Option<f64>, n: usize) -> Self {
+        RateCi {
+            rate,
+            ci95: stderr.map(|s| student_t95(n - 1) * s),
+            stderr,
+        }
+    }
+}
+
 /// The pooled rate of one point; serialized as a growth point's `pooled` in report.json
 /// (docs/output-contract.md), its fields in the file's key order.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PooledGrowth {
-    /// Amplitude growth rate per cpp: half the slope of the mean curve of ln X(1) over the window.
-    pub rate: f64,
-    /// The 95% half-width, Student's t at n − 1 times `stderr` (`null` below 2 replicas).
-    pub ci95: Option<f64>,
-    /// Its jackknife standard error over the replicas (`None` below 2 replicas).
-    pub stderr: Option<f64>,
+    /// Amplitude growth rate per cpp (half the slope of the mean curve of ln X(1) over the
+    /// window) with its jackknife CI over the replicas: the keys `rate`, `ci95`, `stderr`.
+    #[serde(flatten)]
+    pub estimate: RateCi,
     /// cpp of the window's first grid point.
     pub from_cpp: f64,
     /// cpp of its last.
@@ -166,11 +189,9 @@ pub fn pooled(curves: &[Vec<f64>], window_at: Option<(usize, usize)>) -> Option<
     if b >= m.len() || b < a + 2 {
         return None;
     }
-    let (rate, stderr, ci95, n) = mean_of_replica_slopes(curves, &c, a, b)?;
+    let (estimate, n) = mean_of_replica_slopes(curves, &c, a, b)?;
     Some(PooledGrowth {
-        rate,
-        stderr,
-        ci95,
+        estimate,
         from_cpp: c[a],
         to_cpp: c[b],
         replicas: n,
@@ -187,7 +208,7 @@ fn mean_of_replica_slopes(
     x: &[f64],
     a: usize,
     b: usize,
-) -> Option<(f64, Option<f64>, Option<f64>, usize)> {
+) -> Option<(RateCi, usize)> {
     let theta: Vec<f64> = curves
         .iter()
         .map(|y| slope(&x[a..=b], &y[a..=b]).map(|(s, _)| 0.5 * s))
@@ -198,7 +219,7 @@ fn mean_of_replica_slopes(
         let var = theta.iter().map(|t| (t - rate).powi(2)).sum::<f64>() / (n - 1) as f64;
         (var / n as f64).sqrt()
     });
-    Some((rate, stderr, stderr.map(|s| student_t95(n - 1) * s), n))
+    Some((RateCi::jackknife(rate, stderr, n), n))
 }
 
 /// The delete-one jackknife's standard error of `fit` over `curves`, done literally: `fit` of
@@ -270,12 +291,10 @@ pub fn of_lines(lines: &[&StoredLine], mode: Mode) -> Option<PooledGrowth> {
 /// `pooled_aligned` in report.json (docs/output-contract.md), its fields in the file's key order.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct AlignedGrowth {
-    /// Amplitude growth rate per cpp: half the slope of the aligned mean curve over the window.
-    pub rate: f64,
-    /// The 95% half-width, Student's t at n − 1 times `stderr` (`null` below 2 replicas).
-    pub ci95: Option<f64>,
-    /// Its jackknife standard error over the replicas (`None` below 2 replicas).
-    pub stderr: Option<f64>,
+    /// Amplitude growth rate per cpp (half the slope of the aligned mean curve over the window)
+    /// with its jackknife CI over the replicas: the keys `rate`, `ci95`, `stderr`.
+    #[serde(flatten)]
+    pub estimate: RateCi,
     /// The window's first point, cpp after the replicas' own half-rise crossing (negative: before).
     pub from_tau: f64,
     /// Its last.
@@ -360,15 +379,13 @@ pub fn aligned(curves: &[Vec<f64>]) -> Option<AlignedGrowth> {
         return None;
     }
     let tau: Vec<f64> = (0..m.len()).map(|g| tau0 + g as f64 * GRID_CPP).collect();
-    let (rate, stderr, ci95, n) = mean_of_replica_slopes(&z, &tau, a, b)?;
+    let (estimate, n) = mean_of_replica_slopes(&z, &tau, a, b)?;
     let sd = |v: &[f64]| {
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
     };
     Some(AlignedGrowth {
-        rate,
-        stderr,
-        ci95,
+        estimate,
         from_tau: tau[a],
         to_tau: tau[b],
         replicas: n,
@@ -414,9 +431,11 @@ mod tests {
         let curves = vec![on_grid(&cpp, &x, 101).unwrap(); 3];
         let p = pooled(&curves, None).unwrap();
         assert_eq!((p.from_cpp, p.to_cpp), (one.from_cpp, one.to_cpp));
-        assert!((p.rate - one.rate).abs() < 1e-12 && (p.rate - 0.05).abs() < 1e-12);
+        assert!(
+            (p.estimate.rate - one.rate).abs() < 1e-12 && (p.estimate.rate - 0.05).abs() < 1e-12
+        );
         // Identical replicas: no scatter.
-        assert!(p.stderr.unwrap() < 1e-12);
+        assert!(p.estimate.stderr.unwrap() < 1e-12);
     }
 
     #[test]

@@ -48,12 +48,12 @@
 //! replica; the 95% half-width is Student's t at n − 1 degrees of freedom times se (n ≥ 2).
 
 use glam::DMat3;
+use serde::Serialize;
 
 use super::brackets::Mode;
-use super::growth_pooled::PooledGrowth;
+use super::growth_pooled::{PooledGrowth, RateCi};
 use super::line::{GrowthAmplitudes, StoredLine};
 use crate::protocol::growth_sampling::{AMPLITUDES_UNTIL_CPP, DENSE_EVERY};
-use crate::stats::student_t95;
 use crate::theory::eigen::eigenvalues_3x3;
 
 /// The first origin of the default window (cpp).
@@ -66,7 +66,7 @@ pub const TAU_CPP: f64 = DENSE_EVERY;
 pub const LAG_RATES: usize = 5;
 
 /// The origins and the lag of a regression.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Window {
     /// First origin (cpp).
     pub from_cpp: f64,
@@ -95,15 +95,14 @@ pub fn default_window(mode: Mode, pooled: Option<&PooledGrowth>) -> Window {
 }
 
 /// The regression rate of one point.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RegressionGrowth {
-    /// Amplitude growth rate per cpp, ln λ / τ (negative for a decaying mode).
-    pub rate: f64,
-    /// Jackknife standard error over replicas (`None` below 2).
-    pub stderr: Option<f64>,
-    /// 95% half-width, Student's t at n − 1 times `stderr`.
-    pub ci95: Option<f64>,
-    /// The window and lag used.
+    /// Amplitude growth rate per cpp, ln λ / τ (negative for a decaying mode), with its
+    /// jackknife CI over replicas (`None` below 2): the keys `rate`, `ci95`, `stderr`.
+    #[serde(flatten)]
+    pub estimate: RateCi,
+    /// The window and lag used: the keys `from_cpp`, `to_cpp`, `tau`.
+    #[serde(flatten)]
     pub window: Window,
     /// Replicas pooled.
     pub replicas: usize,
@@ -116,7 +115,8 @@ pub struct RegressionGrowth {
     pub eigenvalues: Vec<[f64; 2]>,
     /// The delete-one rates θ₋ᵢ, one per replica pooled (in the callers' order; empty where a
     /// subset had no rate): what a function of several sizes' rates (the zero crossing in L,
-    /// [`super::regression_sizes`]) is jackknifed with.
+    /// [`super::regression_sizes`]) is jackknifed with. Not in report.json.
+    #[serde(skip)]
     pub jackknife: Vec<f64>,
 }
 
@@ -342,9 +342,7 @@ pub fn regression(
         })
         .collect();
     Some(RegressionGrowth {
-        rate,
-        stderr,
-        ci95: stderr.map(|s| student_t95(n - 1) * s),
+        estimate: RateCi::jackknife(rate, stderr, n),
         window,
         replicas: n,
         pairs,
@@ -406,14 +404,14 @@ mod tests {
             tau: 1.0,
         };
         let c = regression(&[&a, &a], Mode::Cluster, w).unwrap();
-        assert!((c.rate - 1.05f64.ln()).abs() < 1e-9, "{c:?}");
+        assert!((c.estimate.rate - 1.05f64.ln()).abs() < 1e-9, "{c:?}");
         let v = regression(&[&a], Mode::Vortex, w).unwrap();
-        assert!((v.rate - 1.02f64.ln()).abs() < 1e-12, "{v:?}");
+        assert!((v.estimate.rate - 1.02f64.ln()).abs() < 1e-12, "{v:?}");
         assert_eq!(v.replicas, 1);
-        assert_eq!(v.ci95, None);
+        assert_eq!(v.estimate.ci95, None);
         // τ = 2 over the same origins: the same rate for an exact exponential.
         let c2 = regression(&[&a, &a], Mode::Cluster, Window { tau: 2.0, ..w }).unwrap();
-        assert!((c2.rate - 1.05f64.ln()).abs() < 1e-9, "{c2:?}");
+        assert!((c2.estimate.rate - 1.05f64.ln()).abs() < 1e-9, "{c2:?}");
     }
 
     #[test]

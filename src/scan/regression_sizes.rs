@@ -41,10 +41,15 @@
 //! model's misfit over it is reported beside (χ² of the weighted residuals and its degrees of
 //! freedom), not folded in.
 
+use serde::Serialize;
+
 use super::brackets::Mode;
-use super::growth::{rate_of, size_lines, theory_measured_zeta_at, theory_rate, GrowthPoint};
+use super::growth::{
+    rate_of, size_lines, theory_measured_zeta_at, theory_rate, GrowthPoint, LZero,
+};
 use super::growth_regression::{self, RegressionGrowth};
 use super::line::StoredLine;
+use super::report::Variants;
 use crate::engine::transport_inputs::PointBoxes;
 use crate::stats::student_t95;
 use crate::theory::measured::{interpolate, ZetaScope};
@@ -53,39 +58,42 @@ use crate::theory::measured_transport::{
 };
 use crate::theory::Sonine;
 
-/// The regression rate of one size with the theory beside it.
-#[derive(Debug, Clone, PartialEq)]
+/// The regression rate of one size with the theory beside it; serialized as a
+/// `regression_rates` point's `sizes[]` in report.json (docs/output-contract.md), its fields in
+/// the file's key order.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SizeRegression {
     /// Grid L/d.
     pub l_over_d: f64,
     /// Mean actual box side of the size's replicas (what k = 2π/L and x = 1/L² use).
+    #[serde(rename = "l_over_d_actual")]
     pub l_actual: f64,
     /// Replica lines at the size.
     pub replicas: usize,
     /// Those the detector found unstable in the mode.
     pub unstable: usize,
-    /// The regression rate and its CI.
+    /// The regression rate and its CI, as `growth[].regression`.
     pub regression: RegressionGrowth,
-    /// Theory (standard, modified) at k = 2π/l_actual.
-    pub theory: (f64, f64),
-    /// Theory (standard, modified) with the stable replicas' measured cooling rate (`None`
-    /// without stable replicas at the point).
-    pub theory_measured_zeta: Option<(f64, f64)>,
+    /// Theory s(2π/l_actual) per cpp, both variants.
+    pub theory: Variants<f64>,
+    /// Both with the stable replicas' measured cooling rate (`None` without stable replicas at
+    /// the point).
+    pub theory_measured_zeta: Option<Variants<f64>>,
     /// The modified theory with the kept transport boxes' cooling rate, η* and κ*C_p − μ*
     /// (`None` without boxes at the point).
     pub theory_measured_transport: Option<f64>,
 }
 
-/// The zero crossing in L of a point's regression rates (module documentation).
-#[derive(Debug, Clone, PartialEq)]
+/// The zero crossing in L of a point's regression rates (module documentation); serialized as a
+/// `regression_rates` point's `zero_crossing` in report.json (docs/output-contract.md), its
+/// fields in the file's key order.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RegressionCrossing {
-    /// L/d where the fitted rate is zero.
-    pub l_zero: f64,
-    /// Lower end of its 95% interval.
-    pub lower95: Option<f64>,
-    /// Upper end (`None`: unbounded).
-    pub upper95: Option<f64>,
+    /// L/d where the fitted rate is zero and its 95% interval (upper end `None`: unbounded).
+    #[serde(flatten)]
+    pub at: LZero,
     /// The fitted sizes' mean box sides, ascending.
+    #[serde(rename = "sizes_fitted")]
     pub sizes: Vec<f64>,
     /// No sign change among the sizes: the crossing lies outside them.
     pub extrapolated: bool,
@@ -178,11 +186,12 @@ fn size(
             .filter(|v| v.unstable(mode) == Some(true))
             .count(),
         regression,
-        theory: (
-            theory_rate(e, phi, l_actual, mode, Sonine::Standard),
-            theory_rate(e, phi, l_actual, mode, Sonine::Modified),
-        ),
-        theory_measured_zeta: theory_measured_zeta_at(lines, (e, phi, l), l_actual, mode),
+        theory: Variants {
+            standard: theory_rate(e, phi, l_actual, mode, Sonine::Standard),
+            modified: theory_rate(e, phi, l_actual, mode, Sonine::Modified),
+        },
+        theory_measured_zeta: theory_measured_zeta_at(lines, (e, phi, l), l_actual, mode)
+            .map(Into::into),
         theory_measured_transport: theory_measured_transport(e, phi, l_actual, mode, boxes),
     })
 }
@@ -265,20 +274,20 @@ pub fn zero_crossing(sizes: &[(f64, &RegressionGrowth)]) -> Option<RegressionCro
     // Usable: a standard error and the delete-one rates it came from.
     let mut usable: Vec<&(f64, &RegressionGrowth)> = sizes
         .iter()
-        .filter(|(_, r)| r.stderr.is_some_and(|s| s > 0.0) && !r.jackknife.is_empty())
+        .filter(|(_, r)| r.estimate.stderr.is_some_and(|s| s > 0.0) && !r.jackknife.is_empty())
         .collect();
     usable.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let rates: Vec<f64> = usable.iter().map(|(_, r)| r.rate).collect();
+    let rates: Vec<f64> = usable.iter().map(|(_, r)| r.estimate.rate).collect();
     let (idx, extrapolated) = window(&rates);
     if idx.len() < 2 {
         return None;
     }
     let fit: Vec<&(f64, &RegressionGrowth)> = idx.iter().map(|&i| usable[i]).collect();
     let x: Vec<f64> = fit.iter().map(|(l, _)| 1.0 / (l * l)).collect();
-    let y: Vec<f64> = fit.iter().map(|(_, r)| r.rate).collect();
+    let y: Vec<f64> = fit.iter().map(|(_, r)| r.estimate.rate).collect();
     let w: Vec<f64> = fit
         .iter()
-        .map(|(_, r)| r.stderr.map_or(0.0, |s| 1.0 / (s * s)))
+        .map(|(_, r)| r.estimate.stderr.map_or(0.0, |s| 1.0 / (s * s)))
         .collect();
     let (a, b) = wls(&x, &y, &w)?;
     let x0 = -a / b;
@@ -319,9 +328,11 @@ pub fn zero_crossing(sizes: &[(f64, &RegressionGrowth)]) -> Option<RegressionCro
         .map(|((&x, &y), &w)| w * (y - a - b * x).powi(2))
         .sum();
     Some(RegressionCrossing {
-        l_zero: 1.0 / x0.sqrt(),
-        lower95,
-        upper95,
+        at: LZero {
+            l_zero: 1.0 / x0.sqrt(),
+            lower95,
+            upper95,
+        },
         sizes: fit.iter().map(|(l, _)| *l).collect(),
         extrapolated,
         chi2,
@@ -332,6 +343,7 @@ pub fn zero_crossing(sizes: &[(f64, &RegressionGrowth)]) -> Option<RegressionCro
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scan::growth_pooled::RateCi;
     use crate::scan::growth_regression::Window;
 
     /// A size's rate with a given standard error and delete-one rates spread to give it.
@@ -340,9 +352,11 @@ mod tests {
         let n = 10;
         let d = se / ((n - 1) as f64).sqrt();
         RegressionGrowth {
-            rate: s,
-            stderr: Some(se),
-            ci95: Some(2.0 * se),
+            estimate: RateCi {
+                rate: s,
+                ci95: Some(2.0 * se),
+                stderr: Some(se),
+            },
             window: Window {
                 from_cpp: 5.0,
                 to_cpp: 100.0,
@@ -366,16 +380,16 @@ mod tests {
         let r: Vec<RegressionGrowth> = ls.iter().map(|&l| rate(s(l), 0.004)).collect();
         let sizes: Vec<(f64, &RegressionGrowth)> = ls.iter().copied().zip(r.iter()).collect();
         let z = zero_crossing(&sizes).unwrap();
-        assert!((z.l_zero - 20.0).abs() < 1e-9, "{z:?}");
+        assert!((z.at.l_zero - 20.0).abs() < 1e-9, "{z:?}");
         assert_eq!(z.sizes, vec![16.0, 18.0, 22.0, 26.0]);
         assert!(!z.extrapolated && z.dof == 2 && z.chi2 < 1e-20);
-        let (lo, up) = (z.lower95.unwrap(), z.upper95.unwrap());
+        let (lo, up) = (z.at.lower95.unwrap(), z.at.upper95.unwrap());
         assert!(lo < 20.0 && up > 20.0, "{z:?}");
         // Every rate negative: the three largest sizes, extrapolated upwards.
         let neg: Vec<(f64, &RegressionGrowth)> = sizes[..4].to_vec();
         let z = zero_crossing(&neg).unwrap();
         assert!(z.extrapolated && z.sizes == vec![14.0, 16.0, 18.0]);
-        assert!((z.l_zero - 20.0).abs() < 1e-9, "{z:?}");
+        assert!((z.at.l_zero - 20.0).abs() < 1e-9, "{z:?}");
         // A rate falling with L has no crossing; one size is not a fit.
         let falling: Vec<(f64, &RegressionGrowth)> =
             sizes.iter().rev().map(|&(l, r)| (40.0 - l, r)).collect();
@@ -394,12 +408,15 @@ mod tests {
         let (r1, r2) = (rate(s1, se), rate(s2, se));
         let z = zero_crossing(&[(l1, &r1), (l2, &r2)]).unwrap();
         let x0 = (s2 * x1 - s1 * x2) / (s2 - s1);
-        assert!((z.l_zero - 1.0 / x0.sqrt()).abs() < 1e-9);
+        assert!((z.at.l_zero - 1.0 / x0.sqrt()).abs() < 1e-9);
         let d1 = (x2 - x1) * s2 / (s2 - s1).powi(2);
         let d2 = (x1 - x2) * s1 / (s2 - s1).powi(2);
         let sd = ((d1 * se).powi(2) + (d2 * se).powi(2)).sqrt();
         let h = student_t95(9) * sd;
         let lo = 1.0 / (x0 + h).sqrt();
-        assert!((z.lower95.unwrap() / lo - 1.0).abs() < 1e-6, "{z:?} {lo}");
+        assert!(
+            (z.at.lower95.unwrap() / lo - 1.0).abs() < 1e-6,
+            "{z:?} {lo}"
+        );
     }
 }

@@ -122,13 +122,13 @@ fn the_pooled_rate_recovers_a_known_rate_within_its_ci_and_the_window_rules_bias
         let mut rng = StdRng::seed_from_u64(seed);
         let (c, series) = curves(&mut rng, s, 50);
         let p = pooled(&c, None).expect("a window on the mean curve");
-        let ci = p.ci95.unwrap();
+        let ci = p.estimate.ci95.unwrap();
         assert_eq!(p.replicas, 50);
         let what = format!(
             "pooled {} ± {ci} over [{}, {}]",
-            p.rate, p.from_cpp, p.to_cpp
+            p.estimate.rate, p.from_cpp, p.to_cpp
         );
-        assert_recovers_within_window_bias(s, p.rate, ci, &what);
+        assert_recovers_within_window_bias(s, p.estimate.rate, ci, &what);
         // On a clean exponential today's per-replica estimator is precise too, and the two
         // agree: the mean of the fits is inside the pooled CI widened by the fits' own t·sem.
         let fits: Vec<f64> = series
@@ -141,9 +141,9 @@ fn the_pooled_rate_recovers_a_known_rate_within_its_ci_and_the_window_rules_bias
         let sd = (fits.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
         let sem95 = 2.02 * sd / n.sqrt();
         assert!(
-            (mean - p.rate).abs() <= ci + sem95,
+            (mean - p.estimate.rate).abs() <= ci + sem95,
             "s = {s}: per-replica {mean} ± {sem95} against pooled {} ± {ci}",
-            p.rate
+            p.estimate.rate
         );
     }
 }
@@ -160,12 +160,12 @@ fn the_pooled_ci_covers_on_held_out_replicas_at_its_stated_rate() {
     let (a, _) = curves(&mut rng, s, 50);
     let w = window_of(&pooled(&a, None).unwrap());
     let (pool, _) = curves(&mut rng, s, 2000);
-    let limit = pooled(&pool, Some(w)).unwrap().rate;
+    let limit = pooled(&pool, Some(w)).unwrap().estimate.rate;
     let mut covered = 0;
     for _ in 0..100 {
         let (b, _) = curves(&mut rng, s, 50);
         let p = pooled(&b, Some(w)).unwrap();
-        if (p.rate - limit).abs() <= p.ci95.unwrap() {
+        if (p.estimate.rate - limit).abs() <= p.estimate.ci95.unwrap() {
             covered += 1;
         }
     }
@@ -187,11 +187,11 @@ fn the_pooled_standard_error_is_the_literal_jackknife() {
     let p = pooled(&c, None).unwrap();
     let (rate, se) = jackknife_control(&c, window_of(&p)).unwrap();
     assert!(
-        (p.rate - rate).abs() <= 1e-12 * rate.abs(),
+        (p.estimate.rate - rate).abs() <= 1e-12 * rate.abs(),
         "{} {rate}",
-        p.rate
+        p.estimate.rate
     );
-    let fast = p.stderr.unwrap();
+    let fast = p.estimate.stderr.unwrap();
     assert!((fast - se).abs() <= 1e-9 * se, "{fast} {se}");
 }
 
@@ -204,7 +204,10 @@ fn a_flat_series_has_no_pooled_rate_and_one_replica_no_ci() {
     // One growing replica: a rate, no interval.
     let (one, _) = curves(&mut rng, 0.05, 1);
     let p = pooled(&one, None).unwrap();
-    assert_eq!((p.stderr, p.ci95, p.replicas), (None, None, 1));
+    assert_eq!(
+        (p.estimate.stderr, p.estimate.ci95, p.replicas),
+        (None, None, 1)
+    );
 }
 
 #[test]
@@ -225,16 +228,20 @@ fn the_aligned_rate_recovers_a_known_rate_where_onsets_scatter_and_the_unaligned
             })
             .collect();
         let p = aligned(&c).expect("a window on the aligned mean curve");
-        let ci = p.ci95.unwrap();
+        let ci = p.estimate.ci95.unwrap();
         let u = pooled(&c, None).expect("a window on the unaligned mean curve");
         assert_eq!(p.replicas, 50);
         let what = format!(
             "aligned {} ± {ci} over τ [{}, {}]",
-            p.rate, p.from_tau, p.to_tau
+            p.estimate.rate, p.from_tau, p.to_tau
         );
-        assert_recovers_within_window_bias(s, p.rate, ci, &what);
+        assert_recovers_within_window_bias(s, p.estimate.rate, ci, &what);
         // The target of issue 26 item 3 is met here: ±10% of the value.
-        assert!(ci <= 0.1 * p.rate, "s = {s}: ci {ci} of {}", p.rate);
+        assert!(
+            ci <= 0.1 * p.estimate.rate,
+            "s = {s}: ci {ci} of {}",
+            p.estimate.rate
+        );
         // The alignment removed the onset scatter: the crossings scatter as the onsets do
         // (sd of U(5, 100) = 95/√12 = 27.4 cpp; the sample sd of 50 uniform draws has a relative
         // standard error √((1.8 − 1)/(4·50)) = 6.3%, so ±20% is 3σ; the crossings' own jitter
@@ -244,10 +251,10 @@ fn the_aligned_rate_recovers_a_known_rate_where_onsets_scatter_and_the_unaligned
         // The process does smear the unaligned mean curve: its pooled rate lies below the
         // window rule's band by more than its CI, i.e. this test tells the two apart.
         assert!(
-            u.rate + u.ci95.unwrap() < s * (1.0 - WINDOW_BIAS.0),
+            u.estimate.rate + u.estimate.ci95.unwrap() < s * (1.0 - WINDOW_BIAS.0),
             "s = {s}: unaligned {} ± {}",
-            u.rate,
-            u.ci95.unwrap()
+            u.estimate.rate,
+            u.estimate.ci95.unwrap()
         );
     }
 }
@@ -266,7 +273,7 @@ fn the_aligned_standard_error_is_the_literal_jackknife_with_the_alignment_redone
         .collect();
     let p = aligned(&c).unwrap();
     let control = aligned_jackknife_control(&c).unwrap();
-    let fast = p.stderr.unwrap();
+    let fast = p.estimate.stderr.unwrap();
     assert!((fast - control).abs() <= 1e-9 * control, "{fast} {control}");
 }
 
@@ -279,11 +286,11 @@ fn without_onset_scatter_the_aligned_and_unaligned_rates_agree() {
     let mut rng = StdRng::seed_from_u64(1);
     let (c, _) = curves(&mut rng, 0.05, 50);
     let (u, a) = (pooled(&c, None).unwrap(), aligned(&c).unwrap());
-    let tol = u.ci95.unwrap().hypot(a.ci95.unwrap());
+    let tol = u.estimate.ci95.unwrap().hypot(a.estimate.ci95.unwrap());
     assert!(
-        (u.rate - a.rate).abs() <= tol,
+        (u.estimate.rate - a.estimate.rate).abs() <= tol,
         "{} {} ± {tol}",
-        u.rate,
-        a.rate
+        u.estimate.rate,
+        a.estimate.rate
     );
 }

@@ -136,7 +136,7 @@ pub(crate) fn mean_sd(x: &[f64]) -> (f64, f64) {
 /// quotient); (3) the CI covers: at least 34 of 40 intervals contain the truth (95% expected, 38;
 /// binomial sd 1.4; 34 is 2.9 sd below).
 fn check_known(name: &str, truth: f64, est: &[RegressionGrowth]) {
-    let rates: Vec<f64> = est.iter().map(|r| r.rate).collect();
+    let rates: Vec<f64> = est.iter().map(|r| r.estimate.rate).collect();
     let (m, sd) = mean_sd(&rates);
     let n = est.len() as f64;
     assert!(
@@ -144,14 +144,14 @@ fn check_known(name: &str, truth: f64, est: &[RegressionGrowth]) {
         "{name}: mean {m} ± {} against {truth}",
         sd / n.sqrt()
     );
-    let se = est.iter().map(|r| r.stderr.unwrap()).sum::<f64>() / n;
+    let se = est.iter().map(|r| r.estimate.stderr.unwrap()).sum::<f64>() / n;
     assert!(
         (se / sd - 1.0).abs() < 0.3,
         "{name}: jackknife se {se}, sd across sets {sd}"
     );
     let covered = est
         .iter()
-        .filter(|r| (r.rate - truth).abs() <= r.ci95.unwrap())
+        .filter(|r| (r.estimate.rate - truth).abs() <= r.estimate.ci95.unwrap())
         .count();
     assert!(
         covered >= 34,
@@ -236,13 +236,13 @@ fn the_jackknife_is_the_literal_delete_one() {
             .map(|i| {
                 let less: Vec<&GrowthAmplitudes> =
                     (0..n).filter(|&j| j != i).map(|j| refs[j]).collect();
-                regression(&less, mode, WINDOW).unwrap().rate
+                regression(&less, mode, WINDOW).unwrap().estimate.rate
             })
             .collect();
         let m = th.iter().sum::<f64>() / n as f64;
         let se = ((n as f64 - 1.0) / n as f64 * th.iter().map(|x| (x - m) * (x - m)).sum::<f64>())
             .sqrt();
-        let fast = r.stderr.unwrap();
+        let fast = r.estimate.stderr.unwrap();
         assert!(
             (fast / se - 1.0).abs() < 1e-9,
             "{mode:?}: {fast} against {se}"
@@ -314,7 +314,8 @@ fn the_samplers_quiet_stretch_leaves_the_rate_unbiased_and_widens_its_ci_as_the_
         v.iter().map(f).sum::<f64>() / v.len() as f64
     };
     let pairs = mean(&dense, &|r| r.pairs as f64) / mean(&thin, &|r| r.pairs as f64);
-    let se = mean(&thin, &|r| r.stderr.unwrap()) / mean(&dense, &|r| r.stderr.unwrap());
+    let se = mean(&thin, &|r| r.estimate.stderr.unwrap())
+        / mean(&dense, &|r| r.estimate.stderr.unwrap());
     assert!(pairs > 1.5, "the thinning must drop pairs: ratio {pairs}");
     assert!(
         (se / pairs.sqrt() - 1.0).abs() < 0.15,

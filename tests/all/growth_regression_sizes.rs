@@ -88,13 +88,13 @@ fn the_report_has_the_regression_rate_at_every_size_stable_ones_included_and_the
         for s in &p.sizes {
             let r = &s.regression;
             let want = truth(s.l_over_d);
-            let se = r.stderr.unwrap();
+            let se = r.estimate.stderr.unwrap();
             assert!(
-                (r.rate - want).abs() < 4.0 * se,
+                (r.estimate.rate - want).abs() < 4.0 * se,
                 "{:?} L {}: {} ± {se} against {want}",
                 p.mode,
                 s.l_over_d,
-                r.rate
+                r.estimate.rate
             );
             assert_eq!(s.replicas, 50);
             assert_eq!(s.unstable, if want > 0.0 { 50 } else { 0 });
@@ -107,11 +107,11 @@ fn the_report_has_the_regression_rate_at_every_size_stable_ones_included_and_the
         }
         let z = p.crossing.as_ref().expect("a crossing");
         assert!(!z.extrapolated);
-        let (lo, up) = (z.lower95.unwrap(), z.upper95.unwrap());
+        let (lo, up) = (z.at.lower95.unwrap(), z.at.upper95.unwrap());
         assert!(lo <= l0 && l0 <= up, "{:?}: {z:?} against {l0}", p.mode);
         eprintln!(
             "{:?}: L₀ {:.3} [{lo:.3}, {up:.3}] (truth {l0}), sizes {:?}, χ² {:.2} ({})",
-            p.mode, z.l_zero, z.sizes, z.chi2, z.dof
+            p.mode, z.at.l_zero, z.sizes, z.chi2, z.dof
         );
     }
     let json = serde_json::to_value(&built.report).unwrap();
@@ -152,7 +152,7 @@ fn the_crossing_is_unbiased_and_its_jackknife_interval_covers() {
             let input: Vec<(f64, &RegressionGrowth)> =
                 sizes.iter().copied().zip(rates.iter()).collect();
             let z = zero_crossing(&input).expect("a crossing");
-            found[m].push((z.l_zero, z.lower95.unwrap(), z.upper95));
+            found[m].push((z.at.l_zero, z.at.lower95.unwrap(), z.at.upper95));
         }
     }
     for (m, mode) in Mode::BOTH.into_iter().enumerate() {

@@ -177,8 +177,8 @@ fn the_zero_crossing_recovers_a_known_threshold_with_honest_intervals() {
             .map(|l: f64| (l, a - b / (l * l) + noise.sample(&mut rng)))
             .collect();
         let z = zero_crossing(&pts).expect("a crossing");
-        estimates.push(z.l_zero);
-        if z.lower95.is_some_and(|lo| lo <= l0) && z.upper95.is_some_and(|up| up >= l0) {
+        estimates.push(z.at.l_zero);
+        if z.at.lower95.is_some_and(|lo| lo <= l0) && z.at.upper95.is_some_and(|up| up >= l0) {
             covered += 1;
         }
     }

@@ -12,7 +12,7 @@ use crate::plot::scan_figures::{
 };
 use crate::plot::DrawResult;
 use crate::scan::brackets::{Bracket, Mode, Replica, Status};
-use crate::scan::growth::{theory_rate, GrowthPoint, PointCrossing};
+use crate::scan::growth::{theory_rate, GrowthPoint, LZero, PointCrossing};
 use crate::scan::line::StoredLine;
 use crate::scan::regression_sizes::RegressionPoint;
 use crate::theory::Sonine;
@@ -152,7 +152,7 @@ fn growth_marks(growth: &[GrowthPoint], mode: Mode) -> Vec<GrowthMark> {
             mean: g.mean(),
             std: g.std(),
             fitted: g.rates.len(),
-            pooled: g.pooled.map(|p| (p.rate, p.ci95)),
+            pooled: g.pooled.map(|p| (p.estimate.rate, p.estimate.ci95)),
             measured_zeta: g.theory_measured_zeta.map(|z| z.1),
         })
         .collect()
@@ -163,22 +163,18 @@ fn crossing_marks(crossings: &[PointCrossing], mode: Mode) -> Vec<CrossingMark> 
     crossings
         .iter()
         .filter(|c| c.2 == mode)
-        .map(|c| crossing_mark(c.0, c.1, (c.3.l_zero, c.3.lower95, c.3.upper95)))
+        .map(|c| crossing_mark(c.0, c.1, c.3.at))
         .collect()
 }
 
 /// The mark of a zero crossing at (e, φ): L₀ and the ends of its 95% interval.
-fn crossing_mark(
-    e: f64,
-    phi: f64,
-    (l_zero, lower95, upper95): (f64, Option<f64>, Option<f64>),
-) -> CrossingMark {
+fn crossing_mark(e: f64, phi: f64, at: LZero) -> CrossingMark {
     CrossingMark {
         e,
         phi,
-        l_zero,
-        lower95,
-        upper95,
+        l_zero: at.l_zero,
+        lower95: at.lower95,
+        upper95: at.upper95,
     }
 }
 
@@ -194,15 +190,15 @@ fn regression_marks(
                 e: p.e,
                 phi: p.phi,
                 l_actual: s.l_actual,
-                rate: s.regression.rate,
-                ci95: s.regression.ci95,
+                rate: s.regression.estimate.rate,
+                ci95: s.regression.estimate.ci95,
             })
         })
         .collect();
     let crossings = here()
         .filter_map(|p| {
             let z = p.crossing.as_ref()?;
-            Some(crossing_mark(p.e, p.phi, (z.l_zero, z.lower95, z.upper95)))
+            Some(crossing_mark(p.e, p.phi, z.at))
         })
         .collect();
     (marks, crossings)

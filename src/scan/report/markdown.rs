@@ -4,6 +4,7 @@
 
 use super::{fit_summary, Built, Point};
 use crate::scan::growth::GrowthPoint;
+use crate::scan::growth_pooled::RateCi;
 use crate::scan::line::json_number;
 
 /// The whole of `report.md`.
@@ -139,7 +140,12 @@ pub fn thresholds_table(points: &[Point]) -> String {
             )
         });
         let zero = p.zero_crossing.map_or("–".to_string(), |z| {
-            format!("{} [{}, {}]", f(Some(z.l_zero)), f(z.lower95), f(z.upper95))
+            format!(
+                "{} [{}, {}]",
+                f(Some(z.at.l_zero)),
+                f(z.at.lower95),
+                f(z.at.upper95)
+            )
         });
         s.push_str(&format!(
             "| {} | {} | {} | [{}, {}] | {half} | {} | {likely} | {} | {} | {} | {} | {zero} |\n",
@@ -184,6 +190,12 @@ pub fn thresholds_table(points: &[Point]) -> String {
     s
 }
 
+/// A rate's cell in the growth tables: `rate ± ci95 [from, to]`, the window in cpp or τ.
+pub fn rate_cell(e: &RateCi, from: f64, to: f64) -> String {
+    let ci = e.ci95.map_or("–".into(), |x| format!("{x:.4}"));
+    format!("{:.4} ± {ci} [{from}, {to}]", e.rate)
+}
+
 /// The Markdown table of the growth rates beside theory: the per-replica fits (mean, std), the
 /// pooled rate with its 95% CI ([`crate::scan::growth_pooled`]) and the theory, plain and with
 /// the measured cooling rate.
@@ -200,35 +212,17 @@ pub fn growth_table(growth: &[GrowthPoint]) -> String {
     let f = |v: Option<f64>| v.map_or("–".into(), |x| format!("{x:.4}"));
     for g in growth {
         let pooled = g.pooled.map_or("–".into(), |p| {
-            format!(
-                "{:.4} ± {} [{}, {}] ({})",
-                p.rate,
-                f(p.ci95),
-                p.from_cpp,
-                p.to_cpp,
-                p.replicas
-            )
+            let cell = rate_cell(&p.estimate, p.from_cpp, p.to_cpp);
+            format!("{cell} ({})", p.replicas)
         });
         let aligned = g.pooled_aligned.map_or("–".into(), |p| {
-            format!(
-                "{:.4} ± {} [{}, {}] ({})",
-                p.rate,
-                f(p.ci95),
-                p.from_tau,
-                p.to_tau,
-                p.replicas
-            )
+            let cell = rate_cell(&p.estimate, p.from_tau, p.to_tau);
+            format!("{cell} ({})", p.replicas)
         });
         let regression = g.regression.as_ref().map_or("–".into(), |r| {
-            format!(
-                "{:.4} ± {} [{}, {}] {} ({})",
-                r.rate,
-                f(r.ci95),
-                r.window.from_cpp,
-                r.window.to_cpp,
-                r.window.tau,
-                r.replicas
-            )
+            let w = r.window;
+            let cell = rate_cell(&r.estimate, w.from_cpp, w.to_cpp);
+            format!("{cell} {} ({})", w.tau, r.replicas)
         });
         let zeta = g.theory_measured_zeta;
         s.push_str(&format!(

@@ -21,6 +21,7 @@ use super::cooling::{self, SizeRate};
 use super::fit::{self, Fit, PAPER_REPLICAS};
 use super::growth::{self, GrowthPoint, ZeroCrossing};
 use super::growth_pooled::{AlignedGrowth, PooledGrowth};
+use super::growth_regression::RegressionGrowth;
 use super::line::StoredLine;
 use super::plan::PlanPoint;
 use super::regression_sizes::{self, RegressionPoint};
@@ -182,6 +183,13 @@ pub struct Variants<T> {
     pub modified: T,
 }
 
+/// The (standard, modified) pairs of [`GrowthPoint`] and [`crate::scan::regression_sizes`].
+impl<T> From<(T, T)> for Variants<T> {
+    fn from((standard, modified): (T, T)) -> Self {
+        Variants { standard, modified }
+    }
+}
+
 /// A point of `report.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReportPoint {
@@ -293,37 +301,12 @@ pub struct ReportGrowth {
     /// the CI the jackknife's over replicas ([`crate::scan::growth_pooled::aligned`]).
     pub pooled_aligned: Option<AlignedGrowth>,
     /// The regression rate of every replica of the size with its CI (issue 26 item 3; `null`
-    /// without amplitudes).
-    pub regression: Option<ReportRegression>,
+    /// without amplitudes): the largest real eigenvalue λ of the propagator G(τ) of shell 1's
+    /// (ρ, ε, i j∥) amplitudes (clusters) or the regression of j⊥ (vortices), pooled over every
+    /// replica of the size, wave vectors and origins ([`crate::scan::growth_regression`]).
+    pub regression: Option<RegressionGrowth>,
     /// s(2π/L) per cpp with the stable replicas' measured cooling rate (`null` without one).
     pub theory_measured_zeta: Option<Variants<f64>>,
-}
-
-/// A growth point's `regression` ([`crate::scan::growth_regression`]): the largest real
-/// eigenvalue λ of the propagator G(τ) of shell 1's (ρ, ε, i j∥) amplitudes (clusters) or the
-/// regression of j⊥ (vortices), pooled over every replica of the size, wave vectors and origins.
-#[derive(Debug, Clone, Serialize)]
-pub struct ReportRegression {
-    /// Amplitude growth rate per cpp, ln λ / τ.
-    pub rate: f64,
-    /// 95% half-width (`null` below 2 replicas).
-    pub ci95: Option<f64>,
-    /// Jackknife standard error over replicas.
-    pub stderr: Option<f64>,
-    /// First origin (cpp).
-    pub from_cpp: f64,
-    /// The last time a pair reaches (cpp).
-    pub to_cpp: f64,
-    /// The lag τ (cpp).
-    pub tau: f64,
-    /// Replicas pooled.
-    pub replicas: usize,
-    /// (origin, wave vector) pairs pooled.
-    pub pairs: usize,
-    /// ln λ(τ)/τ at τ = 1, 2, … cpp over the same origins.
-    pub lag_rates: Vec<Option<f64>>,
-    /// The eigenvalues of G(τ), (re, im).
-    pub eigenvalues: Vec<[f64; 2]>,
 }
 
 impl ReportGrowth {
@@ -341,16 +324,11 @@ impl ReportGrowth {
             mean: g.mean(),
             std: g.std(),
             sem: g.std().map(|s| s / (n as f64).sqrt()),
-            theory: Variants {
-                standard: g.theory.0,
-                modified: g.theory.1,
-            },
+            theory: g.theory.into(),
             pooled: g.pooled,
             pooled_aligned: g.pooled_aligned,
-            regression: g.regression.as_ref().map(Into::into),
-            theory_measured_zeta: g
-                .theory_measured_zeta
-                .map(|(standard, modified)| Variants { standard, modified }),
+            regression: g.regression.clone(),
+            theory_measured_zeta: g.theory_measured_zeta.map(Into::into),
         }
     }
 }

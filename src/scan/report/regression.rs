@@ -6,28 +6,11 @@
 
 use serde::Serialize;
 
-use super::{theory_length, ReportRegression, Variants};
+use super::markdown::rate_cell;
+use super::theory_length;
 use crate::scan::brackets::Mode;
-use crate::scan::growth_regression::RegressionGrowth;
 use crate::scan::regression_sizes::{RegressionCrossing, RegressionPoint, SizeRegression};
 use crate::theory::Sonine;
-
-impl From<&RegressionGrowth> for ReportRegression {
-    fn from(r: &RegressionGrowth) -> Self {
-        ReportRegression {
-            rate: r.rate,
-            ci95: r.ci95,
-            stderr: r.stderr,
-            from_cpp: r.window.from_cpp,
-            to_cpp: r.window.to_cpp,
-            tau: r.window.tau,
-            replicas: r.replicas,
-            pairs: r.pairs,
-            lag_rates: r.lag_rates.clone(),
-            eigenvalues: r.eigenvalues.clone(),
-        }
-    }
-}
 
 /// One (e, φ, mode) of `regression_rates`.
 #[derive(Debug, Clone, Serialize)]
@@ -39,84 +22,9 @@ pub struct ReportRegressionPoint {
     /// The mode.
     pub mode: Mode,
     /// Every size with a regression rate, ascending.
-    pub sizes: Vec<ReportRegressionSize>,
+    pub sizes: Vec<SizeRegression>,
     /// The rates' zero crossing in L (`null` where the window rule finds no fit).
-    pub zero_crossing: Option<ReportRegressionCrossing>,
-}
-
-/// One size of a `regression_rates` point.
-#[derive(Debug, Clone, Serialize)]
-pub struct ReportRegressionSize {
-    /// Grid size.
-    pub l_over_d: f64,
-    /// Mean actual box side.
-    pub l_over_d_actual: f64,
-    /// Replica lines at the size.
-    pub replicas: usize,
-    /// Those unstable in the mode.
-    pub unstable: usize,
-    /// The regression rate with its CI, as `growth[].regression`.
-    pub regression: ReportRegression,
-    /// s(2π/L) per cpp, plain.
-    pub theory: Variants<f64>,
-    /// s(2π/L) per cpp with the stable replicas' measured cooling rate (`null` without one).
-    pub theory_measured_zeta: Option<Variants<f64>>,
-    /// s(2π/L) per cpp of the modified theory with the kept transport boxes' cooling rate, η*
-    /// and κ*C_p − μ* (`null` without boxes: `merge --transport`).
-    pub theory_measured_transport: Option<f64>,
-}
-
-/// A `regression_rates` point's `zero_crossing`.
-#[derive(Debug, Clone, Serialize)]
-pub struct ReportRegressionCrossing {
-    /// L/d where the fitted rate is zero.
-    pub l_zero: f64,
-    /// Lower end of its 95% interval.
-    pub l_zero_lower95: Option<f64>,
-    /// Upper end (`null`: unbounded).
-    pub l_zero_upper95: Option<f64>,
-    /// The fitted sizes' mean box sides.
-    pub sizes_fitted: Vec<f64>,
-    /// No sign change among the sizes (the crossing lies outside them).
-    pub extrapolated: bool,
-    /// χ² of the weighted residuals.
-    pub chi2: f64,
-    /// Its degrees of freedom.
-    pub dof: usize,
-}
-
-impl From<&SizeRegression> for ReportRegressionSize {
-    fn from(s: &SizeRegression) -> Self {
-        ReportRegressionSize {
-            l_over_d: s.l_over_d,
-            l_over_d_actual: s.l_actual,
-            replicas: s.replicas,
-            unstable: s.unstable,
-            regression: (&s.regression).into(),
-            theory: Variants {
-                standard: s.theory.0,
-                modified: s.theory.1,
-            },
-            theory_measured_zeta: s
-                .theory_measured_zeta
-                .map(|(standard, modified)| Variants { standard, modified }),
-            theory_measured_transport: s.theory_measured_transport,
-        }
-    }
-}
-
-impl From<&RegressionCrossing> for ReportRegressionCrossing {
-    fn from(z: &RegressionCrossing) -> Self {
-        ReportRegressionCrossing {
-            l_zero: z.l_zero,
-            l_zero_lower95: z.lower95,
-            l_zero_upper95: z.upper95,
-            sizes_fitted: z.sizes.clone(),
-            extrapolated: z.extrapolated,
-            chi2: z.chi2,
-            dof: z.dof,
-        }
-    }
+    pub zero_crossing: Option<RegressionCrossing>,
 }
 
 impl From<&RegressionPoint> for ReportRegressionPoint {
@@ -125,8 +33,8 @@ impl From<&RegressionPoint> for ReportRegressionPoint {
             e: p.e,
             phi: p.phi,
             mode: p.mode,
-            sizes: p.sizes.iter().map(Into::into).collect(),
-            zero_crossing: p.crossing.as_ref().map(Into::into),
+            sizes: p.sizes.clone(),
+            zero_crossing: p.crossing.clone(),
         }
     }
 }
@@ -152,23 +60,24 @@ pub fn regression_table(points: &[RegressionPoint]) -> String {
         for z in &p.sizes {
             let r = &z.regression;
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {:.4} ± {} [{}, {}] {} | {} | {:.4} | {:.4} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} {} | {} | {:.4} | {:.4} | {} | {} | {} |\n",
                 p.e,
                 p.phi,
                 p.mode.name(),
                 z.l_over_d,
                 z.replicas,
                 z.unstable,
-                r.rate,
-                f(r.ci95),
-                r.window.from_cpp,
-                r.window.to_cpp,
+                rate_cell(&r.estimate, r.window.from_cpp, r.window.to_cpp),
                 r.window.tau,
-                if meets_target(r.rate, r.ci95) { "yes" } else { "no" },
-                z.theory.0,
-                z.theory.1,
-                f(z.theory_measured_zeta.map(|t| t.0)),
-                f(z.theory_measured_zeta.map(|t| t.1)),
+                if meets_target(r.estimate.rate, r.estimate.ci95) {
+                    "yes"
+                } else {
+                    "no"
+                },
+                z.theory.standard,
+                z.theory.modified,
+                f(z.theory_measured_zeta.map(|t| t.standard)),
+                f(z.theory_measured_zeta.map(|t| t.modified)),
                 f(z.theory_measured_transport),
             ));
         }
@@ -189,7 +98,12 @@ pub fn regression_table(points: &[RegressionPoint]) -> String {
             |z| {
                 let sizes: Vec<String> = z.sizes.iter().map(|x| format!("{x:.2}")).collect();
                 (
-                    format!("{} [{}, {}]", l(Some(z.l_zero)), l(z.lower95), l(z.upper95)),
+                    format!(
+                        "{} [{}, {}]",
+                        l(Some(z.at.l_zero)),
+                        l(z.at.lower95),
+                        l(z.at.upper95)
+                    ),
                     sizes.join(", "),
                     format!("{:.2} ({})", z.chi2, z.dof),
                     if z.extrapolated { "yes" } else { "no" },

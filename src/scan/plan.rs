@@ -17,71 +17,52 @@ use super::line::{json_number, present, Plan, StoredLine};
 /// The file name of the plan inside a scan folder.
 pub const PLAN_FILE: &str = "scan.json";
 
-/// The plan, field for field in the file's order. Every field is optional because older folders
-/// and lines lack some; a field that may be `null` (`tc` off, the dem options on edmd) is
-/// `Some(None)` when it is stated as `null`.
+/// The plan, field for field in the file's order. Every field is optional (absent: `None`, by
+/// the container's `default`) because older folders and lines lack some; a field that may be
+/// `null` (`tc` off, the dem options on edmd) is `Some(None)` when it is stated as `null`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct ScanPlan {
     /// The engine's name (`--backend`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub engine: Option<String>,
     /// Collisions per particle per replica (`--cpp`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub cpp: Option<f64>,
     /// cpp between samples (`--sample-every`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub sample_every: Option<f64>,
     /// The scan seed (`--seed`; lines carry their replica seeds instead).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
     /// edmd's TC model (`--tc`).
-    #[serde(
-        default,
-        deserialize_with = "present",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(deserialize_with = "present", skip_serializing_if = "Option::is_none")]
     pub tc: Option<Option<f64>>,
     /// dem: `--softness`.
-    #[serde(
-        default,
-        deserialize_with = "present",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(deserialize_with = "present", skip_serializing_if = "Option::is_none")]
     pub softness: Option<Option<f64>>,
     /// dem: `--steps-per-contact`.
-    #[serde(
-        default,
-        deserialize_with = "present",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(deserialize_with = "present", skip_serializing_if = "Option::is_none")]
     pub steps_per_contact: Option<Option<f64>>,
     /// dem: `--precision`.
-    #[serde(
-        default,
-        deserialize_with = "present",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(deserialize_with = "present", skip_serializing_if = "Option::is_none")]
     pub precision: Option<Option<String>>,
     /// dem: `--max-neighbours`.
-    #[serde(
-        default,
-        deserialize_with = "present",
-        skip_serializing_if = "Option::is_none"
-    )]
+    #[serde(deserialize_with = "present", skip_serializing_if = "Option::is_none")]
     pub max_neighbours: Option<Option<u32>>,
     /// edmd's shear hold (`--hold-shear K2`), stated only where it is on: absent is off (every
     /// plan written before it existed held nothing), so a scan without it writes the plan it
     /// always wrote.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub hold_shear: Option<u32>,
     /// The protocol digest of the fields above ([`super::identity`]; issue 24 item 4), the key
     /// every replica line carries as `protocol`; a plan written before it has the digest its
     /// fields imply ([`ScanPlan::protocol_digest`]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub protocol: Option<String>,
     /// The layout: every (e, φ) point of the scan (all shards'), with its sizes and its lines'
     /// `plan` (issue 24 item 9); absent in plans written before it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub points: Option<Vec<PlanPoint>>,
 }
 

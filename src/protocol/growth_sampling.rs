@@ -21,11 +21,22 @@
 //! the scan keeps a fit only for a mode the detector found unstable. Every computed sample goes
 //! out too, as `growth_series` (the scan's pooled estimator fits them across replicas).
 //!
-//! The amplitudes (issue 26 item 3, [`Amplitudes`]): at the same computed samples, up to
-//! [`AMPLITUDES_UNTIL_CPP`], the complex ρ, ε, j∥ and j⊥ of shell 1's three half-space wave
-//! vectors ([`crate::finite_k::fields::first_shell_fields`]), as `growth_amplitudes`: what the scan's regression
-//! estimator ([`crate::scan::growth_regression`]) pairs at lags τ. A separate addition: it takes
-//! no part in the sampling rule, and `growth_dense` and `growth_series` are what they were.
+//! The amplitudes (issue 26 item 3, [`Amplitudes`]): at **every** call up to
+//! [`AMPLITUDES_UNTIL_CPP`], whatever the adaptive rule says, the complex ρ, ε, j∥ and j⊥ of
+//! shell 1's three half-space wave vectors ([`crate::finite_k::fields::first_shell_fields`]), as
+//! `growth_amplitudes`: what the scan's regression estimator ([`crate::scan::growth_regression`])
+//! pairs at lags τ. Its CI is set by the number of τ = 1 cpp pairs, which the quiet stretches
+//! would thin to about half where no field grows (VALIDATION.md "What limits the cluster rate's
+//! CI"); a sample at a call costs an O(N) pass beside O(N) collisions per cpp (measured there).
+//! The extra samples are **not** pushed into the series: `growth_dense` and `growth_series` keep
+//! their meaning (the adaptive rule's samples), because the pooled estimator
+//! ([`crate::scan::growth_pooled`]) interpolates the series onto its grid and places its window
+//! on the mean curve, so samples at cpp 1–4 moved a pooled vortex rate (0.0436 → 0.0454 at
+//! e = 0.25, φ = 0.10, L = 16 d). Reading the state at a sample perturbs no trajectory: the
+//! calls lie at whole cpp, where a scan's edmd rescales (`rescale_every` = 1) and so
+//! synchronises every particle anyway, so the read's own synchronisation
+//! ([`crate::edmd::Edmd::write_state`]) leaves the rescale nothing to move (a run with the sampler
+//! against one with no observer, bit for bit: tests/all/growth_sampling.rs).
 
 use serde_json::{json, Value};
 
@@ -173,18 +184,25 @@ impl GrowthSampler {
 }
 
 impl GrowthSampler {
-    /// Compute the sample: R(1), P(1)/T and, up to [`AMPLITUDES_UNTIL_CPP`], the amplitudes.
-    fn take(&mut self, sample: &Sample<'_>) -> Result<(), String> {
+    /// Compute the sample at `sample.cpp`: with `series`, R(1) and P(1)/T into the series (the
+    /// adaptive rule's samples); with `amplitudes`, shell 1's fields into [`Amplitudes`]. Where
+    /// both are asked the series' shell-1 sum is the one the fields' pass takes.
+    fn take(&mut self, sample: &Sample<'_>, series: bool, amplitudes: bool) -> Result<(), String> {
         // The temperature of the velocities the sums are taken from: P(1) is divided by it,
         // and the amplitudes' velocities are in units of its square root.
         let t_engine = sample.state.temperature();
-        let (shell1, fields) = if Amplitudes::wanted(sample.cpp) {
+        let shell1 = if amplitudes {
             let (shell1, fields) = first_shell_fields(sample.state, t_engine)?;
-            (shell1, Some(fields))
+            self.amplitudes.push(sample.cpp, &fields);
+            shell1
+        } else if series {
+            first_shell_modes(sample.state).map_err(|e| e.to_string())?
         } else {
-            let shell1 = first_shell_modes(sample.state).map_err(|e| e.to_string())?;
-            (shell1, None)
+            return Ok(());
         };
+        if !series {
+            return Ok(());
+        }
         let sp = shell1.spectra();
         self.last_computed = Some(sample.cpp);
         // P(1) over the temperature of the velocities it was computed from: the velocity field
@@ -197,9 +215,6 @@ impl GrowthSampler {
         };
         self.cluster.push(sample.cpp, sp.r[0]);
         self.vortex.push(sample.cpp, p1);
-        if let Some(f) = fields {
-            self.amplitudes.push(sample.cpp, &f);
-        }
         Ok(())
     }
 
@@ -227,8 +242,9 @@ impl Observer for GrowthSampler {
     }
 
     fn reads_state(&self, cpp: f64) -> bool {
-        // A quiet call computes nothing: the loop need not copy the engine's state for it.
-        self.wanted(cpp)
+        // A quiet call past the amplitudes' stretch computes nothing: the loop need not copy the
+        // engine's state for it.
+        self.wanted(cpp) || Amplitudes::wanted(cpp)
     }
 
     fn finish(
@@ -244,8 +260,12 @@ impl Observer for GrowthSampler {
     }
 
     fn sample(&mut self, sample: &Sample<'_>) -> Result<Vec<f64>, String> {
-        if sample.state.n() > 0 && self.wanted(sample.cpp) {
-            self.take(sample)?;
+        if sample.state.n() > 0 {
+            self.take(
+                sample,
+                self.wanted(sample.cpp),
+                Amplitudes::wanted(sample.cpp),
+            )?;
         }
         Ok(Vec::new())
     }

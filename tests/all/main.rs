@@ -37,6 +37,7 @@ mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
 mod growth_rates;
+mod growth_sampling;
 mod growth_regression;
 mod growth_regression_sizes;
 mod pair_correlation;

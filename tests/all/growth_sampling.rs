@@ -143,11 +143,20 @@ fn the_comparison_is_sensitive_a_read_between_two_rescalings_moves_the_trajector
     let (r1, s1) = half(false);
     assert_eq!(bits(&r0, &s0).1, bits(&r1, &s1).1, "stops alone");
     assert_eq!((r0.collisions, r0.steps()), (r1.collisions, r1.steps()));
-    assert!((r1.time / r0.time - 1.0).abs() < 1e-12, "{} {}", r0.time, r1.time);
+    assert!(
+        (r1.time / r0.time - 1.0).abs() < 1e-12,
+        "{} {}",
+        r0.time,
+        r1.time
+    );
     // The read is what moves it.
     let (r2, s2) = half(true);
     assert_eq!(r0.collisions, r2.collisions, "the same stopping rule");
-    assert_ne!(bits(&r0, &s0).1, bits(&r2, &s2).1, "reads between rescalings");
+    assert_ne!(
+        bits(&r0, &s0).1,
+        bits(&r2, &s2).1,
+        "reads between rescalings"
+    );
 }
 
 /// The sampler's three outputs of a run.
@@ -208,9 +217,9 @@ fn the_amplitudes_are_taken_at_every_call_and_the_series_keeps_the_adaptive_rule
         assert_eq!(dense["samples"].as_u64().unwrap() as usize, c.len());
         assert!(c.len() < a_cpp.len() + 50, "the series is not every call");
         for i in 0..c.len() - 1 {
-            let active = fields.iter().any(|y| {
-                y[i] - y[0] > WAKE_RISE && first_saturation(&c[..=i], &y[..=i]).is_none()
-            });
+            let active = fields
+                .iter()
+                .any(|y| y[i] - y[0] > WAKE_RISE && first_saturation(&c[..=i], &y[..=i]).is_none());
             let gap = c[i + 1] - c[i];
             let expect = if active { DENSE_EVERY } else { QUIET_EVERY };
             assert!(
@@ -222,5 +231,8 @@ fn the_amplitudes_are_taken_at_every_call_and_the_series_keeps_the_adaptive_rule
             dense_seen |= active;
         }
     }
-    assert!(quiet_seen && dense_seen, "both stretches of the rule were tested");
+    assert!(
+        quiet_seen && dense_seen,
+        "both stretches of the rule were tested"
+    );
 }

@@ -37,9 +37,9 @@ mod gpu_bench;
 #[cfg(feature = "gpu")]
 mod gpu_cost;
 mod growth_rates;
-mod growth_sampling;
 mod growth_regression;
 mod growth_regression_sizes;
+mod growth_sampling;
 mod pair_correlation;
 mod python;
 mod report_order;

@@ -39,6 +39,7 @@ mod gpu_cost;
 mod growth_rates;
 mod growth_regression;
 mod growth_regression_sizes;
+mod growth_sampling;
 mod pair_correlation;
 mod python;
 mod report_order;

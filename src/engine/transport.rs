@@ -16,7 +16,8 @@ use serde_json::{json, Map, Value};
 use crate::engine::{admission, run_replicas, EngineOptions, EngineSpec};
 use crate::error::InputError;
 use crate::finite_k::analysis::{
-    analyse, Analysis, Estimate, FluxResult, GroupResult, HalfResult, ReplicaRun, Settings,
+    analyse, Analysis, ConvectiveResult, Estimate, FluxResult, GroupResult, HalfResult, ReplicaRun,
+    Settings,
 };
 use crate::finite_k::correlator::LONGITUDINAL;
 use crate::finite_k::estimators::Window;
@@ -194,6 +195,15 @@ pub fn measure(opts: &TransportOptions, say: &mut dyn FnMut(&str)) -> anyhow::Re
     let (set, scene, lags) = check(opts)?;
     let n = scene.particles();
     let box_length = crate::state::box_length_for(n, scene.phi);
+    // With the flux split, the streaming part is split further at every cutoff |n|² ≤ C of the
+    // measured shells: the resolved modes' convective stress and the thermal rest (§3.6).
+    let set = if opts.flux_split {
+        let cutoffs = set.k2.clone();
+        set.with_convective(box_length, &cutoffs)
+            .map_err(|m| InputError::new("--k2-max", m))?
+    } else {
+        set
+    };
     let admitted = admission::admit(
         &admission::Request {
             options: &EngineOptions::default(),
@@ -427,6 +437,20 @@ fn split_json(h: &[HalfResult; 2]) -> Value {
     json!({"small": one(&h[0]), "large": one(&h[1])})
 }
 
+/// The streaming part's convective share at each cutoff (finite_k::convective).
+fn convective_json(c: &ConvectiveResult) -> Value {
+    json!({
+        "cutoff_k2": c.cutoff_k2,
+        "pairs": c.pairs,
+        "rate_cpp": est(&c.rate_cpp),
+        "thermal_rate_cpp": est(&c.thermal_rate_cpp),
+        "thermal_rate_stress_cpp": est(&c.thermal_rate_stress_cpp),
+        "share_of_kinetic": est(&c.share_of_kinetic),
+        "eta_star_convective": est(&c.eta_star_convective),
+        "eta_star_thermal": est(&c.eta_star_thermal),
+    })
+}
+
 /// The shear decay's streaming and collisional parts of one group (finite_k::flux).
 fn flux_json(f: &FluxResult) -> Value {
     let rates: Map<String, Value> = PART_NAMES
@@ -444,6 +468,7 @@ fn flux_json(f: &FluxResult) -> Value {
         "eta_star_collisional": est(&f.eta_star_collisional),
         "eta_star_window": est(&f.eta_star_window),
         "window_cpp": f.window_cpp,
+        "convective": f.convective.iter().map(convective_json).collect::<Vec<_>>(),
     })
 }
 

@@ -12,7 +12,7 @@
 
 use super::correlator::Correlations;
 use super::estimators::{exponential_rate, integral_rate, longitudinal_modes, Window};
-use super::flux::{part_rates, PARTS};
+use super::flux::{all_part_rates, part_rates, PARTS};
 use crate::theory::measured_transport::{eta_from_shear_decay, heat_from_determinant};
 use crate::theory::{evaluate, Coefficients, Sonine};
 
@@ -113,8 +113,30 @@ pub struct GroupResult {
     pub flux: Option<FluxResult>,
 }
 
-/// The shear decay's parts over the exponential fit's window ([`super::flux::part_rates`]).
+/// The streaming part's convective share at one cutoff (docs/finite-k.md §3.6).
 #[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConvectiveResult {
+    /// The cutoff |n|² ≤ C of the resolved modes.
+    pub cutoff_k2: i64,
+    /// Ordered pairs (q, k − q) per mode of the group within it.
+    pub pairs: f64,
+    /// Γ_conv per cpp over the window: the resolved modes' convective stress.
+    pub rate_cpp: Option<Estimate>,
+    /// Γ_kin − Γ_conv: the thermal remainder of the streaming part.
+    pub thermal_rate_cpp: Option<Estimate>,
+    /// … with the streaming part from the stress trapezoid.
+    pub thermal_rate_stress_cpp: Option<Estimate>,
+    /// Γ_conv/Γ_kin: the convective share of the streaming part.
+    pub share_of_kinetic: Option<Estimate>,
+    /// η*·Γ_conv/(Γ_kin + Γ_coll): the convective part of η* (apportioned as the other parts).
+    pub eta_star_convective: Option<Estimate>,
+    /// η*·(Γ_kin − Γ_conv)/(Γ_kin + Γ_coll): its thermal remainder; with the convective part it
+    /// sums to [`FluxResult::eta_star_kinetic`].
+    pub eta_star_thermal: Option<Estimate>,
+}
+
+/// The shear decay's parts over the exponential fit's window ([`super::flux::part_rates`]).
+#[derive(Debug, Clone, PartialEq)]
 pub struct FluxResult {
     /// Γ_X per cpp of each part over the window, in [`super::flux::PART_NAMES`]' order
     /// (kinetic, collisional, ζ, kinetic by the stress); the ζ part is ≈ −R/2 (a growth).
@@ -138,6 +160,9 @@ pub struct FluxResult {
     pub eta_star_window: Option<Estimate>,
     /// The window's lags [from, to) in cpp (of the fit on all replicas).
     pub window_cpp: [f64; 2],
+    /// The streaming part split into the resolved modes' convective stress and the thermal
+    /// remainder, per cutoff (empty where it was not measured).
+    pub convective: Vec<ConvectiveResult>,
 }
 
 /// The shear estimates over one half of a split of the origins ([`super::split`]).
@@ -320,6 +345,14 @@ pub fn analyse(
                 );
                 part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], (from + to) / 2, to)
             };
+            let all_parts = move |c: &Correlations| {
+                let fit = shear(c)?;
+                let (from, to) = (
+                    (fit.from / s.dt).round() as usize,
+                    (fit.to / s.dt).round() as usize,
+                );
+                all_part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], from, to)
+            };
             let share = |p: [f64; PARTS], kin: usize| p[1] / (p[kin] + p[1]);
             let eta = move |c: &Correlations, t: &Clock| {
                 Some(eta_from_shear_decay(
@@ -347,6 +380,44 @@ pub fn analyse(
                         Some(eta_from_shear_decay(theory, k, p[0] + p[1], 0.0))
                     }),
                     window_cpp: [fit.from, fit.to],
+                    convective: first.flux.as_ref().map_or_else(Vec::new, |f| {
+                        let f = &f[g];
+                        (0..f.cutoffs.len())
+                            .map(|i| {
+                                let x = PARTS + i;
+                                // The parts of a subset: (Γ_kin, Γ_coll, Γ_stress, Γ_conv).
+                                let p = move |c: &Correlations| {
+                                    let r = all_parts(c)?;
+                                    Some((r[0], r[1], r[3], *r.get(x)?))
+                                };
+                                ConvectiveResult {
+                                    cutoff_k2: f.cutoffs[i],
+                                    pairs: f.pairs[i],
+                                    rate_cpp: est(&|c, _| Some(p(c)?.3)),
+                                    thermal_rate_cpp: est(&|c, _| {
+                                        let (kin, _, _, conv) = p(c)?;
+                                        Some(kin - conv)
+                                    }),
+                                    thermal_rate_stress_cpp: est(&|c, _| {
+                                        let (_, _, stress, conv) = p(c)?;
+                                        Some(stress - conv)
+                                    }),
+                                    share_of_kinetic: est(&|c, _| {
+                                        let (kin, _, _, conv) = p(c)?;
+                                        Some(conv / kin)
+                                    }),
+                                    eta_star_convective: est(&|c, t| {
+                                        let (kin, coll, _, conv) = p(c)?;
+                                        Some(eta(c, t)? * conv / (kin + coll))
+                                    }),
+                                    eta_star_thermal: est(&|c, t| {
+                                        let (kin, coll, _, conv) = p(c)?;
+                                        Some(eta(c, t)? * (kin - conv) / (kin + coll))
+                                    }),
+                                }
+                            })
+                            .collect()
+                    }),
                 });
             GroupResult {
                 flux,

@@ -12,7 +12,7 @@
 //! in thermal units), C_εε(k, 0) = 3/2 and C_ρρ(k, 0) = S(k), the static structure factor.
 
 use super::fields::{ModeField, ModeSet};
-use super::flux::{increments, FluxLags, FluxSample, FluxSums};
+use super::flux::{convective_increments, increments, FluxLags, FluxSample, FluxSums};
 use super::split::{mean_split, Flags, GroupSplit, RunningMeans, SplitSums};
 
 /// The longitudinal variables, in the order of the block's rows and columns.
@@ -41,6 +41,8 @@ pub struct Correlator {
     /// the previous sample's.
     flux: Option<FluxSums>,
     last_flux: Option<FluxSample>,
+    /// The previous sample's convective rates (`[cutoff][mode]`), where the set asks for them.
+    last_convective: Option<Vec<Vec<[rustfft::num_complex::Complex64; 3]>>>,
 }
 
 /// The longitudinal variables of one mode: (ρ, ε, i j∥).
@@ -67,6 +69,7 @@ impl Correlator {
             origins: vec![0; lags + 1],
             flux: None,
             last_flux: None,
+            last_convective: None,
         }
     }
 
@@ -123,12 +126,27 @@ impl Correlator {
     fn add_flux(&mut self, newest: usize, q: FluxSample) {
         let len = self.lags + 1;
         let groups = self.set.k2.len();
-        let sums = self
-            .flux
-            .get_or_insert_with(|| FluxSums::new(groups, self.lags));
+        let (set, lags) = (&self.set, self.lags);
+        let sums = self.flux.get_or_insert_with(|| match set.convective() {
+            Some(c) => FluxSums::with_convective(groups, lags, c, &set.group),
+            None => FluxSums::new(groups, lags),
+        });
+        let conv = set
+            .convective()
+            .map(|c| c.rates(&self.ring[newest].0, &q.stress, self.n));
         if let Some(p) = &self.last_flux {
             let prev = (newest + len - 1) % len;
-            let parts = increments((&self.ring[prev].0, p), (&self.ring[newest].0, &q));
+            let mut parts: Vec<Vec<[rustfft::num_complex::Complex64; 3]>> =
+                increments((&self.ring[prev].0, p), (&self.ring[newest].0, &q))
+                    .into_iter()
+                    .map(|a| a.to_vec())
+                    .collect();
+            if let (Some(a), Some(b)) = (&self.last_convective, &conv) {
+                let extra = convective_increments((a, p), (b, &q));
+                for (part, x) in parts.iter_mut().zip(extra) {
+                    part.extend(x);
+                }
+            }
             for lag in 0..self.filled - 1 {
                 let origin = &self.ring[(prev + len - lag) % len].0;
                 sums.count(lag);
@@ -138,6 +156,7 @@ impl Correlator {
             }
         }
         self.last_flux = Some(q);
+        self.last_convective = conv;
     }
 
     /// Samples taken so far.

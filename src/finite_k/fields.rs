@@ -35,6 +35,9 @@ pub struct ModeSet {
     index: Vec<usize>,
     /// Spectra shells covering |n|² ≤ max k2.
     shells: usize,
+    /// The resolved modes' convective stress to split off the streaming part, where the flux
+    /// split asks for it ([`ModeSet::with_convective`]; `super::convective`).
+    convective: Option<Box<super::convective::Convective>>,
 }
 
 impl ModeSet {
@@ -69,7 +72,22 @@ impl ModeSet {
             group,
             index,
             shells,
+            convective: None,
         })
+    }
+
+    /// The same modes, and with the flux split the convective part of the resolved modes at
+    /// every cutoff |n|² ≤ C of `cutoffs` in a box of side `box_length` (docs/finite-k.md §3.6).
+    /// `Err`: a cutoff outside the measured shells.
+    pub fn with_convective(mut self, box_length: f64, cutoffs: &[i64]) -> Result<Self, String> {
+        let c = super::convective::Convective::new(&self, box_length, cutoffs)?;
+        self.convective = Some(Box::new(c));
+        Ok(self)
+    }
+
+    /// The convective parts asked for, if any.
+    pub fn convective(&self) -> Option<&super::convective::Convective> {
+        self.convective.as_deref()
     }
 
     /// Modes (±k pairs) in group `g`.

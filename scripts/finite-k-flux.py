@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
 """The kinetic/collisional split of η* at the lowest k of transport.json boxes measured with
-`granhcs-gpu transport --flux-split` (docs/finite-k.md §3.5; VALIDATION.md candidate (f)).
-Formatting only: every number is a key of the files (the theory's beside it).
+`granhcs-gpu transport --flux-split` (docs/finite-k.md §3.5; VALIDATION.md candidate (f)), and
+with `--convective` the streaming part's split into the resolved modes' convective stress and the
+thermal remainder at every cutoff |n|² ≤ C (§3.6; candidate (g)). Formatting only: every number
+is a key of the files (the theory's beside it) or a ratio or difference of two.
 
     python3 scripts/finite-k-flux.py FILE.json ...
+    python3 scripts/finite-k-flux.py --convective FILE.json ...
 """
 import argparse
 import json
@@ -14,6 +17,36 @@ def ci(x):
         return "–"
     lo, hi = x["ci95"] if x.get("ci95") else (None, None)
     return f"{x['value']:.3f} [{lo:.3f}, {hi:.3f}]" if lo is not None else f"{x['value']:.3f}"
+
+
+def convective(paths):
+    """Per file and cutoff: η*_conv, η*_thermal, the thermal part over the theory's η_k*, the
+    convective part's share of the kinetic excess η*_kin − η_k*, and the Gaussian mode coupling's
+    η* where the file has it."""
+    print("| box | C (\\|n\\|² ≤) | pairs | η*_kin | η*_conv [95%] | η*_thermal [95%] | thermal / η_k* "
+          "| η*_conv / (η*_kin − η_k*) | mode coupling η* |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for p in paths:
+        d = json.load(open(p))
+        s = d["scene"]
+        g = d["groups"][0]
+        f = g.get("flux_split")
+        if f is None or not f.get("convective"):
+            print(f"| {p}: no convective split (no --flux-split, an older file, or C⊥ did not decay) |")
+            continue
+        eta_k = g["theory"]["modified"]["eta_star_kinetic"]
+        kin = f["eta_star_kinetic"]["value"]
+        for c in f["convective"]:
+            if c["pairs"] == 0:
+                continue
+            conv, th = c["eta_star_convective"], c["eta_star_thermal"]
+            mc = c.get("eta_star_mode_coupling")
+            excess = kin - eta_k
+            print(
+                f"| e = {s['e']}, φ = {s['phi']}, L = {s['l_over_d']:.2f} | {c['cutoff_k2']} "
+                f"| {c['pairs']:.0f} | {kin:.3f} | {ci(conv)} | {ci(th)} | {th['value'] / eta_k:.3f} "
+                f"| {conv['value'] / excess:.2f} | {ci(mc) if mc else '–'} |"
+            )
 
 
 def main(paths):
@@ -51,4 +84,7 @@ if __name__ == "__main__":
     )
     parser.add_argument("files", nargs="+", metavar="FILE.json",
                         help="transport.json files measured with --flux-split")
-    main(parser.parse_args().files)
+    parser.add_argument("--convective", action="store_true",
+                        help="the streaming part's convective/thermal split per cutoff (§3.6)")
+    args = parser.parse_args()
+    (convective if args.convective else main)(args.files)

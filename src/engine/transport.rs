@@ -448,6 +448,8 @@ fn convective_json(c: &ConvectiveResult) -> Value {
         "share_of_kinetic": est(&c.share_of_kinetic),
         "eta_star_convective": est(&c.eta_star_convective),
         "eta_star_thermal": est(&c.eta_star_thermal),
+        "mode_coupling_rate_cpp": est(&c.mode_coupling_rate_cpp),
+        "eta_star_mode_coupling": est(&c.eta_star_mode_coupling),
     })
 }
 

@@ -133,6 +133,12 @@ pub struct ConvectiveResult {
     /// η*·(Γ_kin − Γ_conv)/(Γ_kin + Γ_coll): its thermal remainder; with the convective part it
     /// sums to [`FluxResult::eta_star_kinetic`].
     pub eta_star_thermal: Option<Estimate>,
+    /// Γ_conv per cpp that Gaussian mode coupling of the measured modes gives
+    /// ([`super::convective::Convective::mode_coupling_rate`]): its expectation in an
+    /// equilibrium gas.
+    pub mode_coupling_rate_cpp: Option<Estimate>,
+    /// … as η*, apportioned as [`ConvectiveResult::eta_star_convective`].
+    pub eta_star_mode_coupling: Option<Estimate>,
 }
 
 /// The shear decay's parts over the exponential fit's window ([`super::flux::part_rates`]).
@@ -382,6 +388,18 @@ pub fn analyse(
                     window_cpp: [fit.from, fit.to],
                     convective: first.flux.as_ref().map_or_else(Vec::new, |f| {
                         let f = &f[g];
+                        let top = *first.k2.last().unwrap_or(&1);
+                        let geometry = super::fields::ModeSet::up_to(top).ok().and_then(|set| {
+                            let c =
+                                super::convective::Convective::new(&set, box_length, &f.cutoffs)
+                                    .ok()?;
+                            let members: Vec<usize> = (0..set.modes.len())
+                                .filter(|&m| set.group[m] == g)
+                                .collect();
+                            Some((c, members))
+                        });
+                        let geometry = &geometry;
+                        let n_particles = Some(f.particles).filter(|&n| n > 0);
                         (0..f.cutoffs.len())
                             .map(|i| {
                                 let x = PARTS + i;
@@ -390,7 +408,41 @@ pub fn analyse(
                                     let r = all_parts(c)?;
                                     Some((r[0], r[1], r[3], *r.get(x)?))
                                 };
+                                let cutoff = f.cutoffs[i];
+                                // The mode-coupling expectation over the subset's own window.
+                                let mc = move |c: &Correlations, t: &Clock| {
+                                    let (conv, members) = geometry.as_ref()?;
+                                    let fit = shear(c)?;
+                                    let long: Vec<Vec<f64>> = c
+                                        .long
+                                        .iter()
+                                        .map(|g| g.iter().map(|b| b[2][2]).collect())
+                                        .collect();
+                                    let measured = super::convective::MeasuredModes {
+                                        perp: &c.perp,
+                                        long: &long,
+                                        k2: &c.k2,
+                                    };
+                                    conv.mode_coupling_rate(
+                                        members,
+                                        cutoff,
+                                        &measured,
+                                        g,
+                                        n_particles?,
+                                        s.dt,
+                                        t.omega,
+                                        (
+                                            (fit.from / s.dt).round() as usize,
+                                            (fit.to / s.dt).round() as usize,
+                                        ),
+                                    )
+                                };
                                 ConvectiveResult {
+                                    mode_coupling_rate_cpp: est(&|c, t| mc(c, t)),
+                                    eta_star_mode_coupling: est(&|c, t| {
+                                        let (kin, coll, _, _) = p(c)?;
+                                        Some(eta(c, t)? * mc(c, t)? / (kin + coll))
+                                    }),
                                     cutoff_k2: f.cutoffs[i],
                                     pairs: f.pairs[i],
                                     rate_cpp: est(&|c, _| Some(p(c)?.3)),

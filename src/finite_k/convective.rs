@@ -191,6 +191,113 @@ impl Convective {
     }
 }
 
+/// The measured current correlations the mode-coupling expectation is built from, per |n|²
+/// group of the set and lag: C⊥ and C∥ = C_{i j∥, i j∥} per particle (`correlator`).
+pub struct MeasuredModes<'a> {
+    /// C⊥(|n|², ℓ) per group.
+    pub perp: &'a [Vec<f64>],
+    /// C∥(|n|², ℓ) per group.
+    pub long: &'a [Vec<f64>],
+    /// The |n|² of each group.
+    pub k2: &'a [i64],
+}
+
+impl Convective {
+    /// The convective part's rate that Gaussian mode coupling of the resolved modes gives, per
+    /// cpp, for group `g` (its modes' mean) at cutoff `c`, over the window of lags [`from`, `to`)
+    /// sampled every `dt` cpp, in a state of `n` particles with `omega` cpp per unit time.
+    ///
+    /// The distinct-particle convective rate correlated with itself factorises, for Gaussian
+    /// modes, into pairs of the measured current correlations G_ab(q, t) = (δ_ab − q̂_a q̂_b)
+    /// C⊥(q, t) + q̂_a q̂_b C∥(q, t):
+    ///   K(t) = ½ Σ_{(q, r = k − q)} [tr(P⊥ G(q)) (k·G(r)·k) + (G(q)k)·P⊥(G(r)k)]
+    /// (P⊥ the projector ⊥ k; the ½ per polarisation), the memory M = K/(N C⊥(k, 0)), whose flux
+    /// is f(t) = −∫₀ᵗ M(t − s) C⊥(k, s) ds, and the rate over the window −∫f/∫C⊥, as the
+    /// measured parts are. The leading order of mode-coupling theory (the convective nonlinearity
+    /// at second order; the kinetic stress's own correlation with the pairs is zero at equal
+    /// times for the distinct particles): in an equilibrium gas it is the expectation of the
+    /// measured convective part. `None` where a lag or a group is missing.
+    #[allow(clippy::too_many_arguments)]
+    pub fn mode_coupling_rate(
+        &self,
+        group_modes: &[usize],
+        c: i64,
+        measured: &MeasuredModes<'_>,
+        k_group: usize,
+        n: usize,
+        dt: f64,
+        omega: f64,
+        window: (usize, usize),
+    ) -> Option<f64> {
+        let (from, to) = window;
+        let base = 2.0 * std::f64::consts::PI / self.box_length;
+        let perp_k = measured.perp.get(k_group)?;
+        if to <= from || to >= perp_k.len() {
+            return None;
+        }
+        let group_of = |m: Mode| measured.k2.iter().position(|&x| x == norm2(m));
+        let lags = to + 1;
+        let mut kernel = vec![0.0; lags];
+        for &m in group_modes {
+            let k = self.modes[m].map(|x| x as f64 * base);
+            let k2: f64 = k.iter().map(|x| x * x).sum();
+            let proj = |a: usize, b: usize| f64::from(u8::from(a == b)) - k[a] * k[b] / k2;
+            for p in self.pairs[m].iter().filter(|p| p.level <= c) {
+                let (q, r) = (self.modes[p.q.0], self.modes[p.rest.0]);
+                let (gq, gr) = (group_of(q)?, group_of(r)?);
+                for (l, kl) in kernel.iter_mut().enumerate() {
+                    let g = |v: Mode, gi: usize| -> [[f64; 3]; 3] {
+                        let (cp, cl) = (measured.perp[gi][l], measured.long[gi][l]);
+                        let n2 = norm2(v) as f64;
+                        std::array::from_fn(|a| {
+                            std::array::from_fn(|b| {
+                                let qq = v[a] as f64 * v[b] as f64 / n2;
+                                f64::from(u8::from(a == b)) * cp + qq * (cl - cp)
+                            })
+                        })
+                    };
+                    let (a_, b_) = (g(q, gq), g(r, gr));
+                    let tr: f64 = (0..3)
+                        .flat_map(|a| (0..3).map(move |b| (a, b)))
+                        .map(|(a, b)| proj(a, b) * a_[a][b])
+                        .sum();
+                    let kgk: f64 = (0..3)
+                        .flat_map(|a| (0..3).map(move |b| (a, b)))
+                        .map(|(a, b)| k[a] * b_[a][b] * k[b])
+                        .sum();
+                    let gqk: [f64; 3] =
+                        std::array::from_fn(|a| (0..3).map(|b| a_[a][b] * k[b]).sum());
+                    let grk: [f64; 3] =
+                        std::array::from_fn(|a| (0..3).map(|b| b_[a][b] * k[b]).sum());
+                    let cross: f64 = (0..3)
+                        .flat_map(|a| (0..3).map(move |b| (a, b)))
+                        .map(|(a, b)| gqk[a] * proj(a, b) * grk[b])
+                        .sum();
+                    *kl += 0.5 * (tr * kgk + cross);
+                }
+            }
+        }
+        // Per unit time², per mode of the group, over N C⊥(k, 0); then per cpp².
+        let scale = 1.0 / (group_modes.len() as f64 * n as f64 * perp_k[0] * omega * omega);
+        let memory: Vec<f64> = kernel.iter().map(|x| x * scale).collect();
+        // f(ℓ) = −∫₀^{ℓΔ} M(ℓΔ − s) C⊥(s) ds by the trapezoid.
+        let flux: Vec<f64> = (0..lags)
+            .map(|l| {
+                let terms = (0..=l).map(|s| {
+                    let w = if s == 0 || s == l { 0.5 } else { 1.0 };
+                    w * memory[l - s] * perp_k[s]
+                });
+                -dt * if l == 0 { 0.0 } else { terms.sum::<f64>() }
+            })
+            .collect();
+        let num: f64 = (from..to).map(|l| 0.5 * (flux[l] + flux[l + 1]) * dt).sum();
+        let area: f64 = (from..to)
+            .map(|l| 0.5 * (perp_k[l] + perp_k[l + 1]) * dt)
+            .sum();
+        (area > 0.0).then(|| -num / area)
+    }
+}
+
 /// The whole current j(k) = j∥ k̂ + j⊥ of a mode's fields.
 fn current(m: Mode, f: &ModeField) -> [Complex64; 3] {
     let k = [m[0] as f64, m[1] as f64, m[2] as f64];

@@ -184,6 +184,7 @@ impl FluxSums {
                         .collect(),
                     cutoffs: self.cutoffs.clone(),
                     pairs: self.pairs[g].clone(),
+                    particles: n,
                 }
             })
             .collect()
@@ -199,6 +200,8 @@ pub struct FluxLags {
     pub cutoffs: Vec<i64>,
     /// The ordered pairs (q, k − q) per mode of the group within each cutoff.
     pub pairs: Vec<f64>,
+    /// N of the state.
+    pub particles: usize,
 }
 
 impl FluxLags {
@@ -217,6 +220,7 @@ impl FluxLags {
                 .collect(),
             cutoffs: first.map_or_else(Vec::new, |f| f.cutoffs.clone()),
             pairs: first.map_or_else(Vec::new, |f| f.pairs.clone()),
+            particles: first.map_or(0, |f| f.particles),
         }
     }
 

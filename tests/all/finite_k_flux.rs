@@ -181,7 +181,7 @@ fn the_flux_split_leaves_the_measurement_alone_and_its_two_streaming_estimates_a
     for (a, b) in off.analysis.groups.iter().zip(&on.analysis.groups) {
         assert_eq!(a.eta_star, b.eta_star, "|n|² = {}: η* unchanged", a.k2);
         assert_eq!(a.split_own, b.split_own);
-        let Some(f) = b.flux else {
+        let Some(f) = &b.flux else {
             assert!(
                 !b.shear_decayed,
                 "|n|² = {}: a decayed group is split",
@@ -253,7 +253,7 @@ fn validation_the_elastic_split_is_enskogs() {
             .transport;
         let want = 1.0 - t.eta_k / t.eta;
         let g = &o.analysis.groups[0];
-        let f = g.flux.expect("split");
+        let f = g.flux.as_ref().expect("split");
         let share = f.collisional_share.unwrap();
         let half = granhcs_gpu::stats::student_t95(share.replicas - 1) * share.se.unwrap();
         eprintln!(

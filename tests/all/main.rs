@@ -25,6 +25,7 @@ mod extremes;
 mod faults;
 mod figures;
 mod finite_k;
+mod finite_k_convective;
 mod finite_k_flux;
 mod finite_k_split;
 mod first_shell_weighted;

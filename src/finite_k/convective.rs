@@ -217,7 +217,10 @@ impl Convective {
     /// at second order; the kinetic stress's own correlation with the pairs is zero at equal
     /// times for the distinct particles): in an equilibrium gas it is the expectation of the
     /// measured convective part. `None` where a lag or a group is missing.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the geometry, the measured correlations and the window are all inputs of one formula"
+    )]
     pub fn mode_coupling_rate(
         &self,
         group_modes: &[usize],

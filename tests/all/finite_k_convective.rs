@@ -146,7 +146,7 @@ fn in_the_elastic_gas_the_convective_part_is_of_mode_coupling_size_and_the_parts
     // O(pairs/N) of the decay: at N = 98 and C = 2, 3, 4 (8, 16, 18 pairs) a few per cent of η*.
     // The Gaussian estimate leaves out the collisions' decorrelation of the pairs, so it is an
     // upper size, not the value: measured in 8 × 4000 cpp at φ = 0.15, L = 9 the convective part
-    // is 0.5–0.7 of it at C = 2, 3 and 0.3 at C = 9 (docs/finite-k.md §7.4). Tested: at every cutoff
+    // is 0.47 and 0.41 of it at C = 2, 3 and 0.26 at C = 9 (docs/finite-k.md §7.4). Tested: at every cutoff
     // the convective η* lies in [−4 se, η*_MC + 4 se] (se its jackknife error over the 4
     // replicas), and under 10% of η*; and, algebra, convective + thermal = the streaming part to
     // round-off (rates and η*), zero pairs at C = 1 for |n|² = 1 (no pair q, k − q both on the

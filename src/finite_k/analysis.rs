@@ -335,28 +335,24 @@ pub fn analyse(
                 })
             };
             // The flux parts over the lags of the exponential fit's window (each subset its own).
-            let parts = move |c: &Correlations| {
+            // The exponential fit's window [from, to) in lags (each subset its own).
+            let window = move |c: &Correlations| {
                 let fit = shear(c)?;
-                let (from, to) = (
+                Some((
                     (fit.from / s.dt).round() as usize,
                     (fit.to / s.dt).round() as usize,
-                );
+                ))
+            };
+            let parts = move |c: &Correlations| {
+                let (from, to) = window(c)?;
                 part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], from, to)
             };
             let late = move |c: &Correlations| {
-                let fit = shear(c)?;
-                let (from, to) = (
-                    (fit.from / s.dt).round() as usize,
-                    (fit.to / s.dt).round() as usize,
-                );
+                let (from, to) = window(c)?;
                 part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], (from + to) / 2, to)
             };
             let all_parts = move |c: &Correlations| {
-                let fit = shear(c)?;
-                let (from, to) = (
-                    (fit.from / s.dt).round() as usize,
-                    (fit.to / s.dt).round() as usize,
-                );
+                let (from, to) = window(c)?;
                 all_part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], from, to)
             };
             let share = |p: [f64; PARTS], kin: usize| p[1] / (p[kin] + p[1]);
@@ -412,7 +408,6 @@ pub fn analyse(
                                 // The mode-coupling expectation over the subset's own window.
                                 let mc = move |c: &Correlations, t: &Clock| {
                                     let (conv, members) = geometry.as_ref()?;
-                                    let fit = shear(c)?;
                                     let long: Vec<Vec<f64>> = c
                                         .long
                                         .iter()
@@ -431,10 +426,7 @@ pub fn analyse(
                                         n_particles?,
                                         s.dt,
                                         t.omega,
-                                        (
-                                            (fit.from / s.dt).round() as usize,
-                                            (fit.to / s.dt).round() as usize,
-                                        ),
+                                        window(c)?,
                                     )
                                 };
                                 ConvectiveResult {

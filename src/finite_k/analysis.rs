@@ -12,7 +12,7 @@
 
 use super::correlator::Correlations;
 use super::estimators::{exponential_rate, integral_rate, longitudinal_modes, Window};
-use super::flux::{part_rates, PARTS};
+use super::flux::{all_part_rates, part_rates, PARTS};
 use crate::theory::measured_transport::{eta_from_shear_decay, heat_from_determinant};
 use crate::theory::{evaluate, Coefficients, Sonine};
 
@@ -113,8 +113,36 @@ pub struct GroupResult {
     pub flux: Option<FluxResult>,
 }
 
-/// The shear decay's parts over the exponential fit's window ([`super::flux::part_rates`]).
+/// The streaming part's convective share at one cutoff (docs/finite-k.md §3.6).
 #[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConvectiveResult {
+    /// The cutoff |n|² ≤ C of the resolved modes.
+    pub cutoff_k2: i64,
+    /// Ordered pairs (q, k − q) per mode of the group within it.
+    pub pairs: f64,
+    /// Γ_conv per cpp over the window: the resolved modes' convective stress.
+    pub rate_cpp: Option<Estimate>,
+    /// Γ_kin − Γ_conv: the thermal remainder of the streaming part.
+    pub thermal_rate_cpp: Option<Estimate>,
+    /// … with the streaming part from the stress trapezoid.
+    pub thermal_rate_stress_cpp: Option<Estimate>,
+    /// Γ_conv/Γ_kin: the convective share of the streaming part.
+    pub share_of_kinetic: Option<Estimate>,
+    /// η*·Γ_conv/(Γ_kin + Γ_coll): the convective part of η* (apportioned as the other parts).
+    pub eta_star_convective: Option<Estimate>,
+    /// η*·(Γ_kin − Γ_conv)/(Γ_kin + Γ_coll): its thermal remainder; with the convective part it
+    /// sums to [`FluxResult::eta_star_kinetic`].
+    pub eta_star_thermal: Option<Estimate>,
+    /// Γ_conv per cpp that Gaussian mode coupling of the measured modes gives
+    /// ([`super::convective::Convective::mode_coupling_rate`]): its expectation in an
+    /// equilibrium gas.
+    pub mode_coupling_rate_cpp: Option<Estimate>,
+    /// … as η*, apportioned as [`ConvectiveResult::eta_star_convective`].
+    pub eta_star_mode_coupling: Option<Estimate>,
+}
+
+/// The shear decay's parts over the exponential fit's window ([`super::flux::part_rates`]).
+#[derive(Debug, Clone, PartialEq)]
 pub struct FluxResult {
     /// Γ_X per cpp of each part over the window, in [`super::flux::PART_NAMES`]' order
     /// (kinetic, collisional, ζ, kinetic by the stress); the ζ part is ≈ −R/2 (a growth).
@@ -138,6 +166,9 @@ pub struct FluxResult {
     pub eta_star_window: Option<Estimate>,
     /// The window's lags [from, to) in cpp (of the fit on all replicas).
     pub window_cpp: [f64; 2],
+    /// The streaming part split into the resolved modes' convective stress and the thermal
+    /// remainder, per cutoff (empty where it was not measured).
+    pub convective: Vec<ConvectiveResult>,
 }
 
 /// The shear estimates over one half of a split of the origins ([`super::split`]).
@@ -304,21 +335,25 @@ pub fn analyse(
                 })
             };
             // The flux parts over the lags of the exponential fit's window (each subset its own).
-            let parts = move |c: &Correlations| {
+            // The exponential fit's window [from, to) in lags (each subset its own).
+            let window = move |c: &Correlations| {
                 let fit = shear(c)?;
-                let (from, to) = (
+                Some((
                     (fit.from / s.dt).round() as usize,
                     (fit.to / s.dt).round() as usize,
-                );
+                ))
+            };
+            let parts = move |c: &Correlations| {
+                let (from, to) = window(c)?;
                 part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], from, to)
             };
             let late = move |c: &Correlations| {
-                let fit = shear(c)?;
-                let (from, to) = (
-                    (fit.from / s.dt).round() as usize,
-                    (fit.to / s.dt).round() as usize,
-                );
+                let (from, to) = window(c)?;
                 part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], (from + to) / 2, to)
+            };
+            let all_parts = move |c: &Correlations| {
+                let (from, to) = window(c)?;
+                all_part_rates(s.dt, &c.perp[g], &c.flux.as_ref()?[g], from, to)
             };
             let share = |p: [f64; PARTS], kin: usize| p[1] / (p[kin] + p[1]);
             let eta = move |c: &Correlations, t: &Clock| {
@@ -347,6 +382,86 @@ pub fn analyse(
                         Some(eta_from_shear_decay(theory, k, p[0] + p[1], 0.0))
                     }),
                     window_cpp: [fit.from, fit.to],
+                    convective: first.flux.as_ref().map_or_else(Vec::new, |f| {
+                        let f = &f[g];
+                        let top = *first.k2.last().unwrap_or(&1);
+                        let geometry = super::fields::ModeSet::up_to(top).ok().and_then(|set| {
+                            let c =
+                                super::convective::Convective::new(&set, box_length, &f.cutoffs)
+                                    .ok()?;
+                            let members: Vec<usize> = (0..set.modes.len())
+                                .filter(|&m| set.group[m] == g)
+                                .collect();
+                            Some((c, members))
+                        });
+                        let geometry = &geometry;
+                        let n_particles = Some(f.particles).filter(|&n| n > 0);
+                        (0..f.cutoffs.len())
+                            .map(|i| {
+                                let x = PARTS + i;
+                                // The parts of a subset: (Γ_kin, Γ_coll, Γ_stress, Γ_conv).
+                                let p = move |c: &Correlations| {
+                                    let r = all_parts(c)?;
+                                    Some((r[0], r[1], r[3], *r.get(x)?))
+                                };
+                                let cutoff = f.cutoffs[i];
+                                // The mode-coupling expectation over the subset's own window.
+                                let mc = move |c: &Correlations, t: &Clock| {
+                                    let (conv, members) = geometry.as_ref()?;
+                                    let long: Vec<Vec<f64>> = c
+                                        .long
+                                        .iter()
+                                        .map(|g| g.iter().map(|b| b[2][2]).collect())
+                                        .collect();
+                                    let measured = super::convective::MeasuredModes {
+                                        perp: &c.perp,
+                                        long: &long,
+                                        k2: &c.k2,
+                                    };
+                                    conv.mode_coupling_rate(
+                                        members,
+                                        cutoff,
+                                        &measured,
+                                        g,
+                                        n_particles?,
+                                        s.dt,
+                                        t.omega,
+                                        window(c)?,
+                                    )
+                                };
+                                ConvectiveResult {
+                                    mode_coupling_rate_cpp: est(&|c, t| mc(c, t)),
+                                    eta_star_mode_coupling: est(&|c, t| {
+                                        let (kin, coll, _, _) = p(c)?;
+                                        Some(eta(c, t)? * mc(c, t)? / (kin + coll))
+                                    }),
+                                    cutoff_k2: f.cutoffs[i],
+                                    pairs: f.pairs[i],
+                                    rate_cpp: est(&|c, _| Some(p(c)?.3)),
+                                    thermal_rate_cpp: est(&|c, _| {
+                                        let (kin, _, _, conv) = p(c)?;
+                                        Some(kin - conv)
+                                    }),
+                                    thermal_rate_stress_cpp: est(&|c, _| {
+                                        let (_, _, stress, conv) = p(c)?;
+                                        Some(stress - conv)
+                                    }),
+                                    share_of_kinetic: est(&|c, _| {
+                                        let (kin, _, _, conv) = p(c)?;
+                                        Some(conv / kin)
+                                    }),
+                                    eta_star_convective: est(&|c, t| {
+                                        let (kin, coll, _, conv) = p(c)?;
+                                        Some(eta(c, t)? * conv / (kin + coll))
+                                    }),
+                                    eta_star_thermal: est(&|c, t| {
+                                        let (kin, coll, _, conv) = p(c)?;
+                                        Some(eta(c, t)? * (kin - conv) / (kin + coll))
+                                    }),
+                                }
+                            })
+                            .collect()
+                    }),
                 });
             GroupResult {
                 flux,

@@ -15,6 +15,15 @@
 //! ([`CellGrid::boundary_axes`], [`CellGrid::boundary_neighbour`]), tested against `neighbour`
 //! too. Particles keep their cell as packed coordinates ([`CellCoords`]).
 //!
+//! Which cells hold a particle is also kept as a bitmap ([`CellGrid::occupancy`]: a row of bits
+//! per (x, y), the z cells in order, padded with a copy of each end cell so that the three cells
+//! z − 1, z, z + 1 of a row are three adjacent bits whatever z). A scan asks it for the occupied
+//! cells of a neighbourhood ([`CellGrid::full_mask`], [`CellGrid::face_mask`]: 3 or 9 row reads
+//! of a bitmap that stays in L1, where reading the 27 or 9 heads of the cells touched a cache
+//! line per row of the 4 B heads and cost a load, a store and a compare per cell) and reads the
+//! heads of those cells only. [`CellGrid::mask_by_heads`], the same mask from the heads one
+//! cell at a time through [`CellGrid::neighbour`], is its control (tested cell by cell).
+//!
 //! How many cells: [`crate::edmd::sim::cells_per_side`], on the one rule of [`crate::cells`]
 //! (cells at least d wide, at most 16 per particle, at least 3 per side). The cap leaves every
 //! box at φ ≥ 0.033 on cells of side d; below, it trades crossings for fuller cells: a dilute gas
@@ -45,11 +54,22 @@ pub struct CellGrid {
     /// the head (about one particle at φ = 0.05, two at 0.45), which costs less than the 4 B
     /// per particle of back links (issue 25's memory) costs the large runs.
     pub head: Vec<u32>,
-    /// Index offsets of the 27 neighbours of an interior cell, in [`NEIGHBOURS`] order.
-    full: [i32; 27],
+    /// One bit per cell, set while its list is not empty: row (x, y) is `row_words` words from
+    /// word (x·M + y)·`row_words`, bit z + 1 for cell z, bit 0 a copy of cell M − 1's and bit
+    /// M + 1 of cell 0's, so that cells z − 1, z, z + 1 (wrapped) are bits z, z + 1, z + 2. One
+    /// spare word at the end (a read of two words at a row's last word stays in the vector).
+    /// Kept by [`CellGrid::mark`] where the engine moves a particle between cells and rebuilt
+    /// from the heads by [`CellGrid::fill_occupancy`]; empty where the engine does not scan by
+    /// cells (neighbour lists) or has given its heads back.
+    pub occupancy: Vec<u64>,
+    /// Words per row of `occupancy`: ⌈(M + 2)/64⌉.
+    row_words: usize,
+    /// Index offsets of the 27 neighbours of an interior cell, in [`NEIGHBOURS`] order (5 spare
+    /// zeros: an index below 32 needs no bounds check).
+    full: [i32; 32],
     /// Index offsets of the 9 cells that become neighbours after a crossing along axis `k` in
-    /// direction −1 (`[k][0]`) or +1 (`[k][1]`), in [`FACES`] order.
-    face: [[[i32; 9]; 2]; 3],
+    /// direction −1 (`[k][0]`) or +1 (`[k][1]`), in [`FACES`] order (7 spare zeros, as `full`).
+    face: [[[i32; 16]; 2]; 3],
 }
 
 /// The 27 offsets of a cell's neighbourhood (itself included), x slowest.
@@ -96,6 +116,14 @@ pub fn face(axis: usize, dir: i8) -> &'static [[i32; 3]; 9] {
     &FACES[axis][usize::from(dir > 0)]
 }
 
+/// `offsets` followed by zeros up to `N` (the grid's offset tables: an index masked below `N`
+/// then needs no bounds check).
+fn padded<const N: usize>(offsets: &[i32]) -> [i32; N] {
+    let mut out = [0; N];
+    out[..offsets.len()].copy_from_slice(offsets);
+    out
+}
+
 /// The cell coordinates of a cell index (three integer divisions: the engine keeps each
 /// particle's cell as [`CellCoords`] instead, and uses this at set-up and in tests).
 #[inline]
@@ -131,15 +159,188 @@ impl CellGrid {
     pub fn new(box_length: f64, per_side: u32) -> Self {
         let m = per_side as i32;
         let offset = |d: [i32; 3]| (d[0] * m + d[1]) * m + d[2];
-        let face_offsets = FACES.map(|f| f.map(|layer| layer.map(offset)));
+        let face_offsets = FACES.map(|f| f.map(|layer| padded::<16>(&layer.map(offset))));
         Self {
             per_side,
             side: box_length / per_side as f64,
             box_length,
             head: vec![NONE; (per_side as usize).pow(3)],
-            full: NEIGHBOURS.map(offset),
+            occupancy: Vec::new(),
+            row_words: Self::row_words(per_side),
+            full: padded::<32>(&NEIGHBOURS.map(offset)),
             face: face_offsets,
         }
+    }
+
+    /// Words per occupancy row of a grid of `per_side` cells per side.
+    fn row_words(per_side: u32) -> usize {
+        (per_side as usize + 2).div_ceil(64)
+    }
+
+    /// Bytes of a grid of `per_side` cells per side: a 4 B head per cell and the occupancy
+    /// bitmap ([`CellGrid::occupancy`]). What the admission counts as edmd's cell grid.
+    pub fn bytes_for(per_side: u32) -> usize {
+        let m = per_side as usize;
+        m.pow(3) * std::mem::size_of::<u32>()
+            + (m * m * Self::row_words(per_side) + 1) * std::mem::size_of::<u64>()
+    }
+
+    /// The occupancy bitmap from the heads (every cell whose head is not [`NONE`]).
+    pub fn fill_occupancy(&mut self) {
+        let m = self.per_side as usize;
+        self.occupancy.clear();
+        self.occupancy.resize(m * m * self.row_words + 1, 0);
+        let mut cell = 0;
+        for x in 0..self.per_side {
+            for y in 0..self.per_side {
+                for z in 0..self.per_side {
+                    if self.head[cell] != NONE {
+                        self.mark([x, y, z], true);
+                    }
+                    cell += 1;
+                }
+            }
+        }
+    }
+
+    /// Call `f` with every occupied cell's index, in increasing order (the order of a walk of
+    /// every head that skips the empty ones: 10 cells per particle at φ = 0.05, one in ten
+    /// occupied), from the bitmap's rows without their end copies.
+    pub fn for_each_occupied(&self, mut f: impl FnMut(u32)) {
+        let m = self.per_side as usize;
+        for row in 0..m * m {
+            let words = &self.occupancy[row * self.row_words..(row + 1) * self.row_words];
+            for (k, &word) in words.iter().enumerate() {
+                // Padded positions 64k.. in this word; the cells are positions 1..=M.
+                let first = 64 * k;
+                let mut bits = if k == 0 { word & !1 } else { word };
+                let keep = m + 1 - first;
+                if keep < 64 {
+                    bits &= (1u64 << keep) - 1;
+                }
+                while bits != 0 {
+                    let pos = first + bits.trailing_zeros() as usize;
+                    f((row * m + pos - 1) as u32);
+                    bits &= bits - 1;
+                }
+            }
+        }
+    }
+
+    /// Set (`occupied`) or clear cell `c`'s occupancy bit, and its copy where `c` is at either
+    /// end of its row (a branch taken at 2 crossings in M along z, which the predictor keeps).
+    #[inline(always)]
+    pub fn mark(&mut self, c: [u32; 3], occupied: bool) {
+        let m = self.per_side;
+        let row = (c[0] * m + c[1]) as usize * self.row_words;
+        let z = c[2];
+        let on = u64::from(occupied).wrapping_neg();
+        let mut set = |pos: u32| {
+            let word = &mut self.occupancy[row + (pos >> 6) as usize];
+            let bit = 1u64 << (pos & 63);
+            *word = (*word & !bit) | (bit & on);
+        };
+        set(z + 1);
+        if z == 0 || z == m - 1 {
+            set(if z == 0 { m + 1 } else { 0 });
+        }
+    }
+
+    /// The occupancy bits of cells z − 1, z, z + 1 (wrapped) of row (x, y) = `row`, as bits 0–2.
+    #[inline(always)]
+    fn row_bits(&self, row: u32, z: u32) -> u32 {
+        let word = row as usize * self.row_words + (z >> 6) as usize;
+        let sh = z & 63;
+        let lo = self.occupancy[word] >> sh;
+        let bits = if self.row_words == 1 {
+            lo
+        } else {
+            // The bits above word's end from the next word (shifted in two steps: no shift by 64).
+            lo | (self.occupancy[word + 1] << 1) << (63 - sh)
+        };
+        (bits & 7) as u32
+    }
+
+    /// The occupancy bit of padded position `pos` (cell `pos` − 1, wrapped) of row `row`.
+    #[inline(always)]
+    fn row_bit(&self, row: u32, pos: u32) -> u32 {
+        let word = row as usize * self.row_words + (pos >> 6) as usize;
+        ((self.occupancy[word] >> (pos & 63)) & 1) as u32
+    }
+
+    /// Coordinate `k` − 1, `k`, `k` + 1 along an axis of `m` cells, wrapped (without branches,
+    /// as [`boundary_axes`](Self::boundary_axes)).
+    #[inline(always)]
+    fn around(k: u32, m: u32) -> [u32; 3] {
+        let a = k + 1;
+        [
+            k.wrapping_sub(1).min(m - 1),
+            k,
+            a & u32::from(a != m).wrapping_neg(),
+        ]
+    }
+
+    /// The occupied cells among the 27 neighbours of cell `c`: bit k set where cell
+    /// [`NEIGHBOURS`]`[k]` from `c` holds a particle (9 row reads of the bitmap).
+    #[inline(always)]
+    pub fn full_mask(&self, c: [u32; 3]) -> u32 {
+        let m = self.per_side;
+        let (xs, ys) = (Self::around(c[0], m), Self::around(c[1], m));
+        let mut mask = 0;
+        for (a, &x) in xs.iter().enumerate() {
+            for (b, &y) in ys.iter().enumerate() {
+                mask |= self.row_bits(x * m + y, c[2]) << (9 * a + 3 * b);
+            }
+        }
+        mask
+    }
+
+    /// The occupied cells of the face layer [`face`]`(axis, dir)` of cell `c`: bit k set where
+    /// cell `face(axis, dir)[k]` from `c` holds a particle. Along x the 9 cells are 3 rows of 3
+    /// adjacent bits in [`FACES`] order; along y the same 3 × 3 bits transposed (FACES takes z
+    /// slowest there); along z one bit from each of 9 rows.
+    #[inline(always)]
+    pub fn face_mask(&self, c: [u32; 3], axis: usize, dir: i8) -> u32 {
+        let m = self.per_side;
+        let up = usize::from(dir > 0);
+        let (xs, ys) = (Self::around(c[0], m), Self::around(c[1], m));
+        if axis == 2 {
+            // Padded position of cell z ± 1: z + 1 ± 1, the row's end copies covering the wrap.
+            let pos = c[2] + 2 * up as u32;
+            let mut mask = 0;
+            for (a, &x) in xs.iter().enumerate() {
+                for (b, &y) in ys.iter().enumerate() {
+                    mask |= self.row_bit(x * m + y, pos) << (3 * a + b);
+                }
+            }
+            return mask;
+        }
+        // Along x rows (x ± 1, y + k − 1), along y rows (x + k − 1, y ± 1).
+        let along_x = axis == 0;
+        // Row k's cells (k, dz) for dz = 0, 1, 2 as its bits 0–2; along y FACES wants them at
+        // bit 3·dz + k, along x at 3·k + dz.
+        let spread = |r: u32| (r & 1) | (r & 2) << 2 | (r & 4) << 4;
+        let mut mask = 0;
+        for k in 0..3 {
+            let x = if along_x { xs[2 * up] } else { xs[k] };
+            let y = if along_x { ys[k] } else { ys[2 * up] };
+            let bits = self.row_bits(x * m + y, c[2]);
+            mask |= if along_x {
+                bits << (3 * k)
+            } else {
+                spread(bits) << k
+            };
+        }
+        mask
+    }
+
+    /// [`full_mask`](Self::full_mask) / [`face_mask`](Self::face_mask) the plain way, the
+    /// control they are tested against: bit k set where the head of cell `ds[k]` from `c`
+    /// ([`neighbour`](Self::neighbour)) is not [`NONE`].
+    pub fn mask_by_heads(&self, c: [u32; 3], ds: &[[i32; 3]]) -> u32 {
+        ds.iter().enumerate().fold(0, |mask, (k, &d)| {
+            mask | u32::from(self.head[self.neighbour(c, d).0 as usize] != NONE) << k
+        })
     }
 
     /// True if no neighbour of cell `c` lies across the box boundary: its neighbours are then at
@@ -150,15 +351,17 @@ impl CellGrid {
         c.iter().all(|&k| (1..=top).contains(&k))
     }
 
-    /// Index offsets of an interior cell's 27 neighbours ([`NEIGHBOURS`] order).
+    /// Index offsets of an interior cell's 27 neighbours ([`NEIGHBOURS`] order), padded with
+    /// zeros to 32 (a bit index of a 27-bit mask then needs no bounds check).
     #[inline]
-    pub fn full_offsets(&self) -> &[i32; 27] {
+    pub fn full_offsets(&self) -> &[i32; 32] {
         &self.full
     }
 
-    /// Index offsets of an interior cell's 9 neighbours of [`face`]`(axis, dir)`.
+    /// Index offsets of an interior cell's 9 neighbours of [`face`]`(axis, dir)`, padded with
+    /// zeros to 16.
     #[inline]
-    pub fn face_offsets(&self, axis: usize, dir: i8) -> &[i32; 9] {
+    pub fn face_offsets(&self, axis: usize, dir: i8) -> &[i32; 16] {
         &self.face[axis][usize::from(dir > 0)]
     }
 
@@ -318,6 +521,97 @@ mod tests {
                         b.1.to_array().map(f64::to_bits)
                     );
                 }
+            }
+        }
+    }
+
+    /// Cells of `m` per side to test a mask at: every cell up to M = 8; beyond, every cell whose
+    /// coordinates are at a row's ends, a word's ends (61–65) or the middle.
+    fn test_cells(m: u32) -> Vec<[u32; 3]> {
+        let ks: Vec<u32> = if m <= 8 {
+            (0..m).collect()
+        } else {
+            let mut ks = vec![0, 1, 2, m / 2, m - 2, m - 1];
+            ks.extend((61..66).filter(|&k| k < m));
+            ks.sort_unstable();
+            ks.dedup();
+            ks
+        };
+        let mut out = Vec::new();
+        for &x in &ks {
+            for &y in &ks {
+                for &z in &ks {
+                    out.push([x, y, z]);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_occupancy_masks_and_cells_are_the_heads_cell_by_cell() {
+        // Rows of one word (M ≤ 62), of exactly one word and a bit (63, 64: the end copies
+        // straddle words) and of several (65, 130); a third of the cells occupied at random.
+        let mut r = crate::edmd::uniform(777u64);
+        for m in [3u32, 4, 7, 62, 63, 64, 65, 130] {
+            let mut g = CellGrid::new(m as f64, m);
+            for h in g.head.iter_mut() {
+                if r() < 0.3 {
+                    *h = 5;
+                }
+            }
+            g.fill_occupancy();
+            let mut listed = Vec::new();
+            g.for_each_occupied(|cell| listed.push(cell));
+            let occupied: Vec<u32> = (0..m.pow(3))
+                .filter(|&c| g.head[c as usize] != NONE)
+                .collect();
+            assert_eq!(listed, occupied, "M {m}: the occupied cells in order");
+            for c in test_cells(m) {
+                assert_eq!(
+                    g.full_mask(c),
+                    g.mask_by_heads(c, &NEIGHBOURS),
+                    "M {m} {c:?}"
+                );
+                for axis in 0..3 {
+                    for dir in [-1i8, 1] {
+                        let (got, want) = (
+                            g.face_mask(c, axis, dir),
+                            g.mask_by_heads(c, face(axis, dir)),
+                        );
+                        assert_eq!(got, want, "M {m} {c:?} axis {axis} dir {dir}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn marking_cells_keeps_the_bitmap_a_fresh_fill_gives() {
+        // Random cells emptied and filled one at a time through `mark` (as a crossing does),
+        // the row ends (and their copies) often among them: the bitmap equals one filled from
+        // the heads after every change.
+        let mut r = crate::edmd::uniform(4242u64);
+        for m in [3u32, 5, 63, 64, 66] {
+            let mut g = CellGrid::new(m as f64, m);
+            g.fill_occupancy();
+            for _ in 0..3000 {
+                let pick = |r: &mut dyn FnMut() -> f64| {
+                    let k = (r() * m as f64) as u32;
+                    if r() < 0.3 {
+                        [0, m - 1][usize::from(r() < 0.5)]
+                    } else {
+                        k
+                    }
+                };
+                let c = [pick(&mut r), pick(&mut r), pick(&mut r)];
+                let occupied = r() < 0.5;
+                let cell = g.index(c) as usize;
+                g.head[cell] = if occupied { 1 } else { NONE };
+                g.mark(c, occupied);
+                let mut fresh = g.clone();
+                fresh.fill_occupancy();
+                assert_eq!(g.occupancy, fresh.occupancy, "M {m} after {c:?} {occupied}");
             }
         }
     }

@@ -300,17 +300,21 @@ impl CalendarQueue {
         (x as i64 as u64).max(self.current)
     }
 
+    /// Put node `i` at the head of list `slot`. Without branches (whether the bucket was empty
+    /// is a coin toss the predictor lost at about a third of the pushes): the old head's `prev`
+    /// is written through a select (node `i`'s own, overwritten next, where there is no old
+    /// head), and the bucket's bit is set whether or not it was (the overflow's "bit" is a zero
+    /// OR-ed into word 0).
     #[inline(always)]
     fn link(&mut self, i: u32, slot: u32) {
         let h = self.head[slot as usize];
+        let before = if h != NIL { h } else { i };
+        self.nodes[before as usize].prev = i;
         let node = &mut self.nodes[i as usize];
         node.next = h;
         node.prev = HEAD | slot;
-        if h != NIL {
-            self.nodes[h as usize].prev = i;
-        } else if slot != self.overflow_slot() {
-            self.occupied[slot as usize >> 6] |= 1 << (slot & 63);
-        }
+        let bucket = u64::from(slot != self.overflow_slot()) << (slot & 63);
+        self.occupied[(u64::from(slot) & self.mask) as usize >> 6] |= bucket;
         self.head[slot as usize] = i;
     }
 

@@ -425,6 +425,7 @@ impl<Q: EventQueue> Edmd<Q> {
             collapsed: None,
             transfer: None,
         };
+        sim.refill_occupancy();
         sim.check_overlaps()?;
         if let Some(lists) = &mut sim.lists {
             lists
@@ -702,12 +703,19 @@ impl<Q: EventQueue> Edmd<Q> {
     fn take_cell_order(&self, order: &mut Vec<u32>) {
         order.clear();
         order.reserve_exact(self.p.len());
-        for &head in &self.grid.head {
+        let mut walk = |head: u32| {
             let mut b = head;
             while b != NONE {
                 order.push(b);
                 b = self.p[b as usize].next;
             }
+        };
+        if self.grid.occupancy.is_empty() {
+            self.grid.head.iter().for_each(|&h| walk(h));
+        } else {
+            // The occupied cells only, in the same order (most heads are empty when dilute).
+            self.grid
+                .for_each_occupied(|cell| walk(self.grid.head[cell as usize]));
         }
         debug_assert_eq!(order.len(), self.p.len());
     }
@@ -748,6 +756,18 @@ impl<Q: EventQueue> Edmd<Q> {
         for i in (0..n).rev() {
             let c = self.grid.index(self.cell[i].unpack());
             self.link(i, c);
+        }
+        self.refill_occupancy();
+    }
+
+    /// The grid's occupancy bitmap from its heads, where the engine scans by cells (with
+    /// neighbour lists it is neither kept nor read: empty). After every change of the heads
+    /// that is not a crossing's (which [`CellGrid::mark`]s the two cells itself).
+    fn refill_occupancy(&mut self) {
+        if self.lists.is_none() {
+            self.grid.fill_occupancy();
+        } else {
+            self.grid.occupancy = Vec::new();
         }
     }
 
@@ -804,50 +824,48 @@ impl<Q: EventQueue> Edmd<Q> {
         }
     }
 
-    /// Fold into `best` particle `i`'s collisions with the cells at offsets `ds` from cell `c`:
-    /// by the fixed index offsets `offsets` (the same cells, same order) where `c` is interior,
+    /// Fold into `best` particle `i`'s collisions with the occupied cells among those at
+    /// offsets `ds` from cell `c`: bit k of `occupied` set where cell `ds[k]` holds a particle
+    /// ([`CellGrid::full_mask`], [`CellGrid::face_mask`]). Those cells are visited in the order
+    /// of `ds` (the set bits from the lowest), so the same cells in the same order as a walk of
+    /// every cell, the same ties: by the fixed index offsets `offsets` where `c` is interior,
     /// else through [`CellGrid::boundary_neighbour`] and its periodic shifts.
     ///
-    /// The cells' heads are read first and the non-empty ones kept in order without a branch
-    /// (most cells are empty at φ = 0.05, about half at 0.3: a test per cell is a branch the
-    /// predictor loses often); only those lists are walked, in the same order as the cells.
+    /// Most cells are empty at φ = 0.05, about half at 0.3: the bitmap's rows say which in a few
+    /// reads, where reading each cell's head was a load, a compare and a store per cell on
+    /// cache lines of their own (docs/benchmarks-log.md, "edmd at φ ≤ 0.30: the occupancy
+    /// bitmap").
     #[inline(always)]
-    fn scan_cells(
+    fn scan_cells<const OFFSETS: usize>(
         &self,
         i: usize,
         c: [u32; 3],
         ds: &[[i32; 3]],
-        offsets: &[i32],
+        offsets: &[i32; OFFSETS],
+        occupied: u32,
         best: &mut (f64, u32, u32),
     ) {
-        debug_assert!(ds.len() == offsets.len() && ds.len() <= 27);
+        debug_assert!(ds.len() <= OFFSETS && ds.len() <= 27 && OFFSETS.is_power_of_two());
+        debug_assert_eq!(occupied, self.grid.mask_by_heads(c, ds), "cell {c:?}");
         let (xi, vi) = (self.p[i].x, self.p[i].v);
-        // Room for 32 (an index masked to 5 bits needs no bounds check); at most 27 are used.
-        let mut heads = [NONE; 32];
-        let mut found = 0usize;
+        let mut mask = occupied;
         if self.grid.is_interior(c) {
             let ci = self.grid.index(c) as i32;
-            for &off in offsets {
-                let h = self.grid.head[(ci + off) as usize];
-                heads[found & 31] = h;
-                found += usize::from(h != NONE);
-            }
-            for &h in &heads[..found] {
+            while mask != 0 {
+                let k = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                // k < ds.len() ≤ OFFSETS (a power of two): the mask needs no bounds check.
+                let h = self.grid.head[(ci + offsets[k & (OFFSETS - 1)]) as usize];
                 self.scan_list::<false>(i, xi, vi, h, DVec3::ZERO, best);
             }
         } else {
             let axes = self.grid.boundary_axes(c);
             let m = self.grid.per_side;
-            let mut which = [0u8; 32];
-            for (k, &d) in ds.iter().enumerate() {
-                let h = self.grid.head[CellGrid::boundary_neighbour(&axes, m, d).0 as usize];
-                heads[found & 31] = h;
-                which[found & 31] = k as u8;
-                found += usize::from(h != NONE);
-            }
-            for (&h, &k) in heads[..found].iter().zip(&which[..found]) {
-                let (_, shift) = CellGrid::boundary_neighbour(&axes, m, ds[k as usize]);
-                self.scan_list::<true>(i, xi, vi, h, shift, best);
+            while mask != 0 {
+                let k = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let (nc, shift) = CellGrid::boundary_neighbour(&axes, m, ds[k]);
+                self.scan_list::<true>(i, xi, vi, self.grid.head[nc as usize], shift, best);
             }
         }
     }
@@ -863,7 +881,15 @@ impl<Q: EventQueue> Edmd<Q> {
         }
         let c = self.cell[i].unpack();
         let mut best = (f64::INFINITY, NONE, 0u32);
-        self.scan_cells(i, c, &NEIGHBOURS, self.grid.full_offsets(), &mut best);
+        let occupied = self.grid.full_mask(c);
+        self.scan_cells(
+            i,
+            c,
+            &NEIGHBOURS,
+            self.grid.full_offsets(),
+            occupied,
+            &mut best,
+        );
         let (xi, vi) = (self.p[i].x, self.p[i].v);
         self.record_prediction(i, c, xi, vi, best);
     }
@@ -936,6 +962,7 @@ impl<Q: EventQueue> Edmd<Q> {
         self.advance(i);
         let m = self.grid.per_side;
         let mut c = self.cell[i].unpack();
+        let from = c;
         let old = self.grid.index(c);
         // Selects, not branches, on the direction (a coin toss at every crossing); only the
         // wrap across the box, one crossing in M along that axis, branches.
@@ -957,7 +984,10 @@ impl<Q: EventQueue> Edmd<Q> {
         }
         let new = self.grid.index(c);
         self.unlink(i, old);
+        let left_empty = self.grid.head[old as usize] == NONE;
+        self.grid.mark(from, !left_empty);
         self.link(i, new);
+        self.grid.mark(c, true);
         self.cell[i] = CellCoords::pack(c);
 
         let ne = self.next[i];
@@ -968,7 +998,8 @@ impl<Q: EventQueue> Edmd<Q> {
         } else {
             let mut best = (ne.collision_time, ne.partner, ne.partner_count);
             let offsets = self.grid.face_offsets(axis, dir);
-            self.scan_cells(i, c, face(axis, dir), offsets, &mut best);
+            let occupied = self.grid.face_mask(c, axis, dir);
+            self.scan_cells(i, c, face(axis, dir), offsets, occupied, &mut best);
             let (xi, vi) = (self.p[i].x, self.p[i].v);
             self.record_prediction(i, c, xi, vi, best);
         }
@@ -1081,6 +1112,18 @@ impl<Q: EventQueue> Edmd<Q> {
         self.push(i);
     }
 
+    /// The grid's occupancy bitmap as the crossings kept it and as one filled afresh from the
+    /// heads ([`CellGrid::fill_occupancy`]): the control of its upkeep (tests/all/edmd.rs).
+    /// `None` where it is not kept (neighbour lists, or parked).
+    pub fn occupancy_and_fresh(&self) -> Option<[Vec<u64>; 2]> {
+        if self.lists.is_some() || self.parked {
+            return None;
+        }
+        let mut fresh = self.grid.clone();
+        fresh.fill_occupancy();
+        Some([self.grid.occupancy.clone(), fresh.occupancy])
+    }
+
     /// The neighbour lists' shell width δ, or `None` where the engine uses the 27 cells.
     pub fn shell(&self) -> Option<f64> {
         self.lists.as_ref().map(|l| l.delta)
@@ -1130,7 +1173,8 @@ impl<Q: EventQueue> Edmd<Q> {
         self.grid.head[cell as usize] = i as u32;
     }
 
-    /// Give up the cell heads and the event queue until the next event: 41 B and 24 B of the
+    /// Give up the cell heads (and their occupancy bitmap) and the event queue until the next
+    /// event: 41 B and 24 B of the
     /// engine's 178 B per particle at φ = 0.05, which a sample's state (48 B) is then held in
     /// place of (issue 25's memory: the engine's caller parks it while a large state is out).
     /// Both come back exactly, before the next event is popped: each cell's head is the one
@@ -1141,6 +1185,7 @@ impl<Q: EventQueue> Edmd<Q> {
     pub fn park(&mut self) {
         if !self.parked {
             self.grid.head = Vec::new();
+            self.grid.occupancy = Vec::new();
             self.queue.release();
             self.parked = true;
         }
@@ -1174,6 +1219,7 @@ impl<Q: EventQueue> Edmd<Q> {
                 self.grid.head[c] = i as u32;
             }
         }
+        self.refill_occupancy();
     }
 
     /// Collide `i` and `j` now and predict both again.

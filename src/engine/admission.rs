@@ -42,9 +42,6 @@ pub const EDMD_BYTES_PER_PARTICLE: f64 = crate::edmd::sim::BYTES_PER_PARTICLE as
 /// Bytes per particle of a [`crate::state::ParticleState`]: positions and velocities, f64.
 pub const STATE_BYTES_PER_PARTICLE: usize = 2 * std::mem::size_of::<glam::DVec3>();
 
-/// Bytes per cell of the edmd grid (one u32 head per cell; `edmd::cells::CellGrid::head`).
-pub const EDMD_BYTES_PER_CELL: f64 = 4.0;
-
 /// Bytes per particle of a dem engine beyond its neighbour lists and cell grid: 350 B peak at
 /// N = 10⁶, φ = 0.05, f64 (TESTING.md, "dem extremes": the state twice, 2 × 48 B, and the f64
 /// engine's 205–241 B, taken as 350), less that box's lists (18 slots × 9 B = 162 B).
@@ -143,7 +140,8 @@ pub fn replica_memory(kind: EngineKind, n: usize, l: f64, placed: bool) -> Memor
         n,
         crate::cells::CELLS_PER_PARTICLE,
     )
-    .map_or(0.0, crate::cells::cells);
+    // A u32 head per cell and the occupancy bitmap (`edmd::cells::CellGrid::bytes_for`).
+    .map_or(0.0, |m| crate::edmd::cells::CellGrid::bytes_for(m) as f64);
     // A run parks the engine at its samples from PARK_FROM particles on; the melt of a dem
     // engine always does (`melted_state`).
     // Dense boxes keep neighbour lists (`crate::edmd::Lists::Auto`, φ ≥ LIST_PHI): their slots
@@ -193,19 +191,19 @@ fn largest(phases: impl IntoIterator<Item = Memory>) -> Memory {
     )
 }
 
-/// The phases of an edmd engine of `n` particles on `cells` cells with `lists` bytes of
+/// The phases of an edmd engine of `n` particles on a grid of `grid` bytes with `lists` bytes of
 /// neighbour lists (0 in a dilute box; the largest phase is its peak):
 /// running (its arrays, cell heads and calendar); a rescale (the calendar given back while the
 /// renumbering's scratch is held: `Edmd::scale_velocities`); a sample (a state out beside the
 /// engine, which gives up its heads and calendar meanwhile where `parked`: `Edmd::park`). The
 /// set-up holds the starting state beside the particles and heads only (`Edmd::from_state`,
 /// below the running phase at every density).
-fn edmd_phases(n: usize, cells: f64, lists: f64, parked: bool) -> [Memory; 3] {
+fn edmd_phases(n: usize, grid: f64, lists: f64, parked: bool) -> [Memory; 3] {
     let n_f = n as f64;
     let running = Memory {
         particles: EDMD_BYTES_PER_PARTICLE * n_f,
         neighbour_lists: lists,
-        cell_grids: EDMD_BYTES_PER_CELL * cells,
+        cell_grids: grid,
         event_queue: crate::edmd::CalendarQueue::bytes_for(n) as f64,
         ..Memory::default()
     };
@@ -605,7 +603,8 @@ mod tests {
 
     #[test]
     fn edmd_memory_is_the_measured_figure_at_the_measured_density() {
-        // N = 10⁶ at φ = 0.05: L = 218.8, 218³ = 1.036·10⁷ cells of 4 B (41.4 MB); the calendar's
+        // N = 10⁶ at φ = 0.05: L = 218.8, 218³ = 1.036·10⁷ cells of 4 B (41.4 MB) and
+        // their occupancy bitmap (1.5 MB); the calendar's
         // 10⁶ nodes of 16 B, a bit each, and 2²¹ + 1 heads of 4 B with their bitmap (24.8 MB);
         // the engine's 117 B per particle beside them (117.0 MB): 183.2 MB, the running phase
         // (a sample holds its 48 B state in place of the heads and calendar: 165 MB). Measured:
@@ -616,7 +615,9 @@ mod tests {
         // `edmd_peak_memory_is_the_admissions_estimate` measures it again).
         let l = crate::state::box_length_for(1_000_000, 0.05);
         let m = replica_memory(EngineKind::Edmd, 1_000_000, l, false);
-        assert_eq!(m.cell_grids, 4.0 * 218f64.powi(3), "{m:?}");
+        // The heads and the occupancy bitmap: 218² rows of ⌈220/64⌉ = 4 words, and a spare.
+        let grid = 4.0 * 218f64.powi(3) + 8.0 * (218.0 * 218.0 * 4.0 + 1.0);
+        assert_eq!(m.cell_grids, grid, "{m:?}");
         let bits = |k: usize| k.div_ceil(64) * 8;
         let queue = 16 * 1_000_000 + bits(1_000_000) + 4 * ((1 << 21) + 1) + bits(1 << 21);
         assert_eq!(m.event_queue, queue as f64, "{m:?}");
@@ -640,7 +641,8 @@ mod tests {
         let small = replica_memory(EngineKind::Edmd, n, l, false);
         assert!(n < crate::engine::edmd::PARK_FROM);
         assert_eq!(small.particles, 165.0 * n as f64, "{small:?}");
-        assert_eq!(small.cell_grids, 4.0 * 101f64.powi(3), "{small:?}");
+        let grid = 4.0 * 101f64.powi(3) + 8.0 * (101.0 * 101.0 * 2.0 + 1.0);
+        assert_eq!(small.cell_grids, grid, "{small:?}");
         assert_eq!(small.event_queue, CalendarQueue::bytes_for(n) as f64);
         // Where the engine keeps neighbour lists (`Lists::Auto`: φ ≥ LIST_PHI) their slots are
         // counted, at every phase; a box of φ = 0.3 has none (above: its particles are 165 B).
@@ -664,10 +666,11 @@ mod tests {
         // placement grid's 806³ = 5.2·10⁸ cells of 24 B were 12 519 843 000 B, to the byte the
         // allocation that aborted `run --phi 1e-7 --n 100` on 99e4dbd ("memory allocation of
         // 12519843000 bytes failed"). Now every grid has at most 16 cells per particle: 11³ =
-        // 1331 placement heads of 4 B, as many edmd heads of 4 B; dem's 11³ cells of 12 B.
+        // 1331 placement heads of 4 B, as many edmd heads of 4 B with their occupancy bitmap
+        // (11² rows of a word, and a spare: 976 B); dem's 11³ cells of 12 B.
         let l = crate::state::box_length_for(100, 1e-7);
         let m = replica_memory(EngineKind::Edmd, 100, l, true);
-        assert_eq!(m.cell_grids, 4.0 * 1331.0, "{m:?}");
+        assert_eq!(m.cell_grids, 4.0 * 1331.0 + 8.0 * (121.0 + 1.0), "{m:?}");
         assert!(m.total() < 1e5, "{m:?}");
         let dem = replica_memory(EngineKind::DemCpu, 100, l, true);
         let k = crate::cells::CELLS_PER_PARTICLE;
@@ -679,7 +682,7 @@ mod tests {
         )
         .unwrap();
         assert!(
-            admitted.note.contains("cell grids 5 kB") && admitted.note.contains("1.0 MB available"),
+            admitted.note.contains("cell grids 6 kB") && admitted.note.contains("1.0 MB available"),
             "{}",
             admitted.note
         );
@@ -692,7 +695,8 @@ mod tests {
     #[test]
     fn many_particles_are_refused_with_the_figure_and_a_batch_counts_every_replica() {
         // 10⁸ particles on edmd at φ = 0.05 from a dump: 117 B each, 27 B of calendar and 4 B
-        // for each of 1015³ cells are 18.6 GB, above 17 GB and below 64 GB.
+        // for each of 1015³ cells with their occupancy bitmap (1015² rows of 16 words: 0.13 GB)
+        // are 18.7 GB, above 17 GB and below 64 GB.
         let l = crate::state::box_length_for(100_000_000, 0.05);
         let one = |kind, runs, at_once, free| {
             let from_dump = Work {
@@ -704,7 +708,7 @@ mod tests {
         let err = one(EngineKind::Edmd, 1, 1, 17e9).unwrap_err();
         assert!(err.message.contains("use fewer particles"), "{err}");
         assert!(err.message.contains("17.0 GB available"), "{err}");
-        assert!(err.message.contains("about 18.6 GB"), "{err}");
+        assert!(err.message.contains("about 18.7 GB"), "{err}");
         assert!(one(EngineKind::Edmd, 1, 1, 64e9).is_ok());
         // Four replicas held at once (scan --jobs 4, or a dem-gpu batch) need four times that.
         let err = one(EngineKind::Edmd, 8, 4, 64e9).unwrap_err();

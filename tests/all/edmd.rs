@@ -837,6 +837,92 @@ fn a_very_dilute_gas_on_three_or_more_cells_collides_as_the_reference() {
     assert_eq!(seen_sides, (3..=12).collect());
 }
 
+/// The occupancy bitmap of the cell grid (`CellGrid::occupancy`, which the scans read in place
+/// of every neighbour cell's head) is what a fill from the heads gives after every crossing,
+/// rescale (with its renumbering) and park: checked every 50 events over 4 000 events at
+/// φ = 0.05 (N = 2000, 27 cells per side: rows of one word) and 0.3 (15 per side), and in a
+/// dilute box on the uncapped grid (N = 300, φ = 3·10⁻⁴, 80 per side: rows of two words, whose
+/// end copies straddle words), both queues' engines alike (the bitmap is the grid's). The events
+/// themselves are compared with the all-pairs reference by the tests above and below; this one
+/// holds the upkeep, so that a missed mark shows where it happens, not as a missed collision.
+#[test]
+fn the_occupancy_bitmap_stays_the_heads_through_crossings_rescales_and_parks() {
+    for (n, phi, k, per_side) in [
+        (2000, 0.05, granhcs_gpu::cells::CELLS_PER_PARTICLE, 27),
+        (2000, 0.3, granhcs_gpu::cells::CELLS_PER_PARTICLE, 15),
+        (300, 3e-4, f64::INFINITY, 80),
+    ] {
+        let state = initial_state(n, phi, 1.0, 21).unwrap();
+        let cfg = EdmdConfig {
+            cells_per_particle: k,
+            renumber_every: std::num::NonZeroU32::new(2).unwrap(),
+            ..config(0.8)
+        };
+        let mut sim = Edmd::new(&state, cfg, CalendarQueue::new()).unwrap();
+        assert_eq!(sim.cells_per_side(), per_side, "φ = {phi}");
+        let (mut crossings, mut checks) = (0, 0);
+        for round in 0..80 {
+            for _ in 0..50 {
+                if sim.step() == Step::Crossing {
+                    crossings += 1;
+                }
+            }
+            if round % 20 == 19 {
+                sim.park();
+                assert!(sim.occupancy_and_fresh().is_none(), "parked: none kept");
+                let _ = sim.state();
+                sim.scale_velocities(1.1);
+            }
+            let [kept, fresh] = sim.occupancy_and_fresh().expect("the cells are on");
+            assert_eq!(kept, fresh, "φ = {phi}, after round {round}");
+            checks += 1;
+        }
+        assert!(crossings > 1000, "φ = {phi}: {crossings} crossings");
+        assert_eq!(checks, 80);
+    }
+}
+
+/// The grid of rows of several words (above): its collisions are the all-pairs reference's,
+/// pair for pair at their times to 10⁻⁹, up to the first in which a sphere collides again (as
+/// in the very dilute test above, whose grids are all of one-word rows; beyond that a
+/// difference of rounding between the two engines is amplified λ/d ≈ 400 times per collision).
+/// About 6 such collisions per start of 300 spheres: 8 starts.
+#[test]
+fn a_grid_of_more_than_63_cells_per_side_collides_as_the_reference() {
+    let n = 300;
+    let mut compared = 0;
+    for seed in 33..41 {
+        let state = initial_state(n, 3e-4, 1.0, seed).unwrap();
+        let mut reference = ReferenceEdmd::new(&state, 0.8).unwrap();
+        let mut collided = vec![false; n];
+        let mut expected = Vec::new();
+        loop {
+            let (a, b) = reference.step().unwrap();
+            if collided[a] || collided[b] {
+                break;
+            }
+            collided[a] = true;
+            collided[b] = true;
+            expected.push(((a as u32, b as u32), reference.time()));
+        }
+        let uncapped = EdmdConfig {
+            cells_per_particle: f64::INFINITY,
+            ..config(0.8)
+        };
+        let (got, _, per_side) = collisions_on(&state, uncapped, expected.len());
+        assert_eq!(per_side, 80);
+        for (g, e) in got.iter().zip(&expected) {
+            assert_eq!(g.0, e.0, "seed {seed}");
+            assert!(
+                (g.1 - e.1).abs() <= 1e-9 * e.1,
+                "seed {seed}: {g:?} against {e:?}"
+            );
+        }
+        compared += expected.len();
+    }
+    assert!(compared >= 30, "{compared} collisions compared");
+}
+
 /// The peak resident memory (VmHWM, kB) of `command` run to its end, polled from
 /// /proc/PID/status every 20 ms (VmHWM only grows, so the last poll before the exit is the peak
 /// up to the final 20 ms, which write the outputs and allocate little); `None` without /proc.

@@ -597,7 +597,8 @@ fn a_dilute_box_runs_on_a_grid_of_at_most_k_n_cells() {
         .lines()
         .find(|l| l.starts_with("cost: predicted "))
         .unwrap_or_else(|| panic!("no estimate line: {stdout}"));
-    assert!(cost.contains("cell grids 5 kB"), "{cost}");
+    // 11³ heads of 4 B and their occupancy bitmap (976 B): 6.3 kB.
+    assert!(cost.contains("cell grids 6 kB"), "{cost}");
     assert!(
         cost.contains("for the cell crossings of a box this dilute"),
         "{cost}"

@@ -39,9 +39,9 @@ use glam::DVec3;
 
 use super::cells::{coords, face, CellCoords, CellGrid, NEIGHBOURS};
 use super::collision::{collide, ImpulseTransfer};
-use super::dynamics::{pair_collision_time, pair_collision_time_within, shell_exit_time};
+use super::dynamics::{pair_collision_time, shell_exit_time};
 use super::event::{Collision, NextEvent, QueueEntry, NONE};
-use super::neighbours::{code_of, Lists, NeighbourLists, CODE_BITS};
+use super::neighbours::{code_of, touch_time, Lists, NeighbourLists, CODE_BITS};
 use super::queue::EventQueue;
 use crate::state::{minimum_image, wrap_position, ParticleState};
 
@@ -983,31 +983,30 @@ impl<Q: EventQueue> Edmd<Q> {
         let lists = self.lists.as_ref().expect("lists are on");
         let (xi, vi) = (self.p[i].x, self.p[i].v);
         let exit = self.now + shell_exit_time(xi - lists.centre[i], vi, lists.exit_radius);
-        let mut best = (exit, NONE, 0u32);
         let now = self.now;
-        // Each entry: the neighbour and the image it is seen through (no minimum image). A
-        // candidate that cannot beat `best` is dropped before its root
-        // ([`pair_collision_time_within`]).
+        // Each entry: the neighbour and the image it is seen through (no minimum image). The
+        // least time below the shell event wins (the earlier entry on a tie, as with cells),
+        // kept without a branch: a minimum and a conditional move (see [`touch_time`]).
+        let (mut best_t, mut best_b) = (exit, NONE);
         for &entry in lists.of(i) {
             let b = entry >> CODE_BITS;
             let pb = &self.p[b as usize];
             let shift = lists.shifts[(entry & 31) as usize];
             let r = xi - (pb.x + pb.v * (now - pb.t) + shift);
-            if let Some(dt) = pair_collision_time_within(r, vi - pb.v, best.0 - now) {
-                let t = now + dt;
-                if t < best.0 {
-                    best = (t, b, pb.count);
-                }
-            }
+            let t = touch_time(r, vi - pb.v, now);
+            let less = t < best_t;
+            best_t = if less { t } else { best_t };
+            best_b = if less { b } else { best_b };
         }
         let ne = &mut self.next[i];
-        ne.collision_time = if best.1 == NONE {
-            f64::INFINITY
+        if best_b == NONE {
+            ne.collision_time = f64::INFINITY;
+            ne.partner_count = 0;
         } else {
-            best.0
-        };
-        ne.partner = best.1;
-        ne.partner_count = best.2;
+            ne.collision_time = best_t;
+            ne.partner_count = self.p[best_b as usize].count;
+        }
+        ne.partner = best_b;
         ne.crossing_time = exit;
         ne.crossing_axis = 0;
         ne.crossing_dir = 1;

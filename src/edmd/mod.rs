@@ -3,7 +3,7 @@
 //!
 //! Split as STYLE principle 13 asks: the collision rule ([`collision`]), free flight and root
 //! finding ([`dynamics`]), the cell grid and its crossings ([`cells`]), the event records
-//! ([`event`]), the queues behind a trait ([`queue`]), the neighbour lists of dense gases ([`neighbours`]), the engine itself ([`sim`]) and the slow
+//! ([`event`]), the queues behind a trait ([`queue`]), the neighbour lists of dense gases ([`neighbours`]) and their scan ([`list_scan`]), the engine itself ([`sim`]) and the slow
 //! all-pairs control it is tested against ([`mod@reference`]). Observers see [`event::Collision`]
 //! records and copies of the state; they never touch the engine.
 
@@ -11,6 +11,7 @@ pub mod cells;
 pub mod collision;
 pub mod dynamics;
 pub mod event;
+pub mod list_scan;
 pub mod neighbours;
 pub mod queue;
 pub mod reference;

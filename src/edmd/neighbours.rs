@@ -126,35 +126,6 @@ pub fn index_of(entry: u32) -> usize {
     (entry >> CODE_BITS) as usize
 }
 
-/// The time at which two unit spheres now at separation `r` (x1 − x2) with relative velocity `v`
-/// touch, `now` plus [`crate::edmd::dynamics::pair_collision_time`], computed without a branch:
-/// infinite where they separate (b = r·v ≥ 0), NaN where they miss (b² − v²c < 0: the square
-/// root's NaN carries through, and NaN is less than nothing). A list prediction keeps the
-/// least of its candidates' times with `t < best`, which neither value ever passes.
-///
-/// Why: in the list scan the rule's three tests (separating, overlapping, missing) and the
-/// bound of `pair_collision_time_within` were coin tosses, about 0.7 mispredicted branches per
-/// candidate (half of all an event's mispredictions at φ = 0.45), each flushing the loads of the
-/// candidates behind it; branch-free, every candidate costs its square root and division, and
-/// the candidates' loads overlap. The arithmetic is the rule's own, operation for operation
-/// (b, c = r² − 1, v², b² − v²c, c / (−b + √…), and c ≤ 0 gives 0: then b² − v²c ≥ b² and the
-/// root is finite), so a time it gives is the rule's to the bit (tested on random pairs).
-#[inline(always)]
-pub fn touch_time(r: DVec3, v: DVec3, now: f64) -> f64 {
-    let b = r.dot(v);
-    let c = r.length_squared() - 1.0;
-    let v2 = v.length_squared();
-    let disc = b * b - v2 * c;
-    // maxsd, not f64::max: c is finite, and an overlapping pair (c ≤ 0) collides at once.
-    let gap = if c > 0.0 { c } else { 0.0 };
-    let t = now + gap / (-b + disc.sqrt());
-    if b < 0.0 {
-        t
-    } else {
-        f64::INFINITY
-    }
-}
-
 /// Bytes per sphere of lists with `stride` slots: the slots, the count and the centre.
 pub const fn bytes_per_particle(stride: usize) -> usize {
     stride * std::mem::size_of::<u32>() + std::mem::size_of::<u16>() + std::mem::size_of::<DVec3>()
@@ -205,6 +176,19 @@ impl NeighbourLists {
     pub fn of(&self, i: usize) -> &[u32] {
         let s = i * self.stride;
         &self.slots[s..s + self.count[i] as usize]
+    }
+
+    /// Sphere `i`'s entries ([`Self::of`]) and the slots after them up to a multiple of 4 (the
+    /// stride is a multiple of 8), for a scan four entries at a time that masks the lanes past the
+    /// count ([`super::list_scan::earliest`]). Every slot holds the entry of some sphere: slots
+    /// start at zero (sphere 0), and only entries are ever written (appends, the swap of
+    /// [`Self::forget`], the renumbering's and the widening's copies into zeroed slots), so a
+    /// padding slot indexes a sphere too and its lane reads a real record.
+    #[inline(always)]
+    pub fn padded(&self, i: usize) -> (&[u32], usize) {
+        let s = i * self.stride;
+        let c = self.count[i] as usize;
+        (&self.slots[s..s + c.next_multiple_of(4)], c)
     }
 
     /// Empty every list.
@@ -291,57 +275,5 @@ impl NeighbourLists {
                 l
             })
             .collect()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::edmd::dynamics::pair_collision_time;
-
-    /// [`touch_time`] is `now` + the plain rule's time to the bit where the rule finds one, and
-    /// never less than infinity where it finds none (so that a list scan's `t < best` keeps it
-    /// out). Pairs as a list holds them (separations up to 1.6 d, some overlapping by round-off,
-    /// some grazing), relative velocities of either sign, `now` from 0 (after a rescale) to late.
-    #[test]
-    fn the_branch_free_touch_time_is_the_plain_rule_to_the_bit() {
-        let mut u = crate::edmd::uniform(2025u64);
-        let (mut hits, mut misses) = (0, 0);
-        for k in 0..400_000 {
-            let dir = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5).normalize();
-            let dist = match k % 4 {
-                0 => 1.0 - 1e-12 * u(),
-                1 => 1.0 + 1e-9 * u(),
-                _ => 1.0 + 0.6 * u(),
-            };
-            let r = dir * dist;
-            let v = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 3.0;
-            // Every 8th a grazing one: v nearly perpendicular to r.
-            let v = if k % 8 == 7 {
-                v - r * (v.dot(r) / dist / dist * (1.0 - 1e-6))
-            } else {
-                v
-            };
-            let now = [0.0, 1e-3, 17.25, 4.0e4][k % 4] * u();
-            let fast = touch_time(r, v, now);
-            match pair_collision_time(r, v) {
-                Some(dt) => {
-                    assert_eq!(
-                        fast.to_bits(),
-                        (now + dt).to_bits(),
-                        "r {r} v {v} now {now}"
-                    );
-                    hits += 1;
-                }
-                None => {
-                    assert!(!(fast < f64::INFINITY), "r {r} v {v}: {fast}");
-                    misses += 1;
-                }
-            }
-        }
-        assert!(
-            hits > 100_000 && misses > 100_000,
-            "{hits} hits, {misses} misses"
-        );
     }
 }

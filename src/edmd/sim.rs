@@ -39,9 +39,10 @@ use glam::DVec3;
 
 use super::cells::{coords, face, CellCoords, CellGrid, NEIGHBOURS};
 use super::collision::{collide, ImpulseTransfer};
-use super::dynamics::{pair_collision_time, shell_exit_time};
+use super::dynamics::pair_collision_time;
 use super::event::{Collision, NextEvent, QueueEntry, NONE};
-use super::neighbours::{code_of, touch_time, Lists, NeighbourLists, CODE_BITS};
+use super::list_scan::{earliest, exit_time, Flight};
+use super::neighbours::{code_of, index_of, Lists, NeighbourLists, CODE_BITS};
 use super::queue::EventQueue;
 use crate::state::{minimum_image, wrap_position, ParticleState};
 
@@ -204,6 +205,22 @@ struct Particle {
     t: f64,
     count: u32,
     next: u32,
+}
+
+/// The neighbour-list scan reads a candidate's flight from its record ([`super::list_scan`]).
+impl Flight for Particle {
+    #[inline(always)]
+    fn position(&self) -> DVec3 {
+        self.x
+    }
+    #[inline(always)]
+    fn velocity(&self) -> DVec3 {
+        self.v
+    }
+    #[inline(always)]
+    fn stamp(&self) -> f64 {
+        self.t
+    }
 }
 
 /// Bytes the engine holds per particle beside its cell heads and its event queue: the particle
@@ -657,7 +674,7 @@ impl<Q: EventQueue> Edmd<Q> {
             let (dt, axis, dir) = match &self.lists {
                 None => self.grid.crossing(self.cell[i].unpack(), p.x, p.v),
                 Some(lists) => (
-                    shell_exit_time(p.x - lists.centre[i], p.v, lists.exit_radius),
+                    exit_time(p.x - lists.centre[i], p.v, lists.exit_radius),
                     0,
                     1,
                 ),
@@ -982,31 +999,27 @@ impl<Q: EventQueue> Edmd<Q> {
     fn predict_list_record(&mut self, i: usize) {
         let lists = self.lists.as_ref().expect("lists are on");
         let (xi, vi) = (self.p[i].x, self.p[i].v);
-        let exit = self.now + shell_exit_time(xi - lists.centre[i], vi, lists.exit_radius);
+        let exit = self.now + exit_time(xi - lists.centre[i], vi, lists.exit_radius);
         let now = self.now;
         // Each entry: the neighbour and the image it is seen through (no minimum image). The
         // least time below the shell event wins (the earlier entry on a tie, as with cells),
-        // kept without a branch: a minimum and a conditional move (see [`touch_time`]).
-        let (mut best_t, mut best_b) = (exit, NONE);
-        for &entry in lists.of(i) {
-            let b = entry >> CODE_BITS;
-            let pb = &self.p[b as usize];
-            let shift = lists.shifts[(entry & 31) as usize];
-            let r = xi - (pb.x + pb.v * (now - pb.t) + shift);
-            let t = touch_time(r, vi - pb.v, now);
-            let less = t < best_t;
-            best_t = if less { t } else { best_t };
-            best_b = if less { b } else { best_b };
-        }
+        // four candidates at a time and without a branch ([`super::list_scan`]).
+        let (entries, count) = lists.padded(i);
+        let (t, k) = earliest(&self.p, entries, count, &lists.shifts, xi, vi, now, exit);
         let ne = &mut self.next[i];
-        if best_b == NONE {
-            ne.collision_time = f64::INFINITY;
-            ne.partner_count = 0;
-        } else {
-            ne.collision_time = best_t;
-            ne.partner_count = self.p[best_b as usize].count;
+        match k {
+            None => {
+                ne.collision_time = f64::INFINITY;
+                ne.partner = NONE;
+                ne.partner_count = 0;
+            }
+            Some(k) => {
+                let b = index_of(entries[k]);
+                ne.collision_time = t;
+                ne.partner = b as u32;
+                ne.partner_count = self.p[b].count;
+            }
         }
-        ne.partner = best_b;
         ne.crossing_time = exit;
         ne.crossing_axis = 0;
         ne.crossing_dir = 1;

@@ -193,12 +193,15 @@ pub fn earliest_kernel<P: Flight>(
             best_k[l] = if less { g * LANES + l } else { best_k[l] };
         }
     }
-    let mut best = (limit, usize::MAX);
-    for (&t, &k) in best_t.iter().zip(&best_k) {
-        // `|` and `&`, not `||` and `&&`: no branch.
-        let take = (t < best.0) | ((t == best.0) & (k < best.1));
-        best = if take { (t, k) } else { best };
-    }
+    // The least time (a minimum instruction), then the least k among the lanes holding it
+    // (conditional moves): a select of two times on a compound condition became a branch.
+    let least = best_t.iter().fold(limit, |m, &t| if t < m { t } else { m });
+    let first =
+        best_t.iter().zip(&best_k).fold(
+            usize::MAX,
+            |f, (&t, &k)| if (t == least) & (k < f) { k } else { f },
+        );
+    let best = (least, first);
     (best.0, (best.1 != usize::MAX).then_some(best.1))
 }
 
@@ -212,8 +215,14 @@ pub fn exit_time(r: DVec3, v: DVec3, radius: f64) -> f64 {
     let v2 = v.length_squared();
     let b = r.dot(v);
     let root = (b * b - v2 * c).sqrt();
-    let (ahead, behind) = (-c / (b + root), (root - b) / v2);
-    let t = if b >= 0.0 { ahead } else { behind };
+    // One division of selected operands: a select between two quotients is turned back into a
+    // branch by the compiler (a division is "expensive"), which is the coin toss this removes.
+    let (num, den) = if b >= 0.0 {
+        (-c, b + root)
+    } else {
+        (root - b, v2)
+    };
+    let t = num / den;
     // Rare, so predicted: already outside (a renewal at once), or at rest.
     if c >= 0.0 {
         0.0

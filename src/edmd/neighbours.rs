@@ -204,6 +204,35 @@ impl NeighbourLists {
         self.append(j, (i as u32) << CODE_BITS | (26 - code));
     }
 
+    /// Write `entry` after `i`'s last and count it where `keep` (a renewal's candidate, kept
+    /// without a branch on its distance; [`Self::mirror`] then enters `i` in the lists of those
+    /// kept). A full list is widened only for an entry kept, as [`Self::pair`] widens it.
+    #[inline(always)]
+    pub fn offer(&mut self, i: usize, entry: u32, keep: bool) {
+        let c = self.count[i] as usize;
+        if c == self.stride {
+            if !keep {
+                return;
+            }
+            self.widen();
+        }
+        self.slots[i * self.stride + c] = entry;
+        self.count[i] += u16::from(keep);
+    }
+
+    /// Enter `i` in the list of every sphere of its own, through the opposite image (after
+    /// [`Self::offer`]s: the lists are then what [`Self::pair`] of each would have made, in the
+    /// same order).
+    pub fn mirror(&mut self, i: usize) {
+        for k in 0..self.count[i] as usize {
+            let entry = self.slots[i * self.stride + k];
+            self.append(
+                index_of(entry),
+                (i as u32) << CODE_BITS | (26 - (entry & 31)),
+            );
+        }
+    }
+
     #[inline]
     fn append(&mut self, i: usize, j: u32) {
         if self.count[i] as usize == self.stride {
@@ -235,10 +264,16 @@ impl NeighbourLists {
             let j = index_of(self.slots[s + k]);
             let sj = j * self.stride;
             let cj = self.count[j] as usize;
+            // Found by a scan of the whole list with a conditional move, not a search that
+            // stops at it: the stop was a mispredicted branch per neighbour.
             let at = self.slots[sj..sj + cj]
                 .iter()
-                .position(|&m| index_of(m) == i)
-                .expect("neighbour lists are symmetric");
+                .enumerate()
+                .fold(
+                    usize::MAX,
+                    |at, (k, &m)| if index_of(m) == i { k } else { at },
+                );
+            assert!(at != usize::MAX, "neighbour lists are symmetric");
             self.slots[sj + at] = self.slots[sj + cj - 1];
             self.count[j] -= 1;
         }

@@ -1062,12 +1062,19 @@ impl<Q: EventQueue> Edmd<Q> {
             while b != NONE {
                 let j = b as usize;
                 b = p[j].next;
-                if (j > i || (all && j != i))
-                    && (ci - (lists.centre[j] + shift)).length_squared() < lists.cut2
-                {
+                let near = (ci - (lists.centre[j] + shift)).length_squared() < lists.cut2;
+                if all {
+                    // A renewal: each sphere visited is written after i's last entry and counted
+                    // where near (no branch on the distance, a coin toss at ~1 in 5); i goes
+                    // into its new neighbours' lists after the walk.
+                    lists.offer(i, (j as u32) << CODE_BITS | code, near & (j != i));
+                } else if j > i && near {
                     lists.pair(i, j, code);
                 }
             }
+        }
+        if all {
+            lists.mirror(i);
         }
     }
 

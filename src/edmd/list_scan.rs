@@ -30,6 +30,20 @@ pub trait Flight {
 /// Candidates per step of the kernel.
 const LANES: usize = 4;
 
+/// The sphere whose list is scanned, at `now`: its position and velocity, and the time below
+/// which a collision is kept (its shell event: a later one is found again at the renewal).
+#[derive(Debug, Clone, Copy)]
+pub struct Probe {
+    /// Position at `now`.
+    pub x: DVec3,
+    /// Velocity.
+    pub v: DVec3,
+    /// The engine's time.
+    pub now: f64,
+    /// Only times strictly below this are kept.
+    pub limit: f64,
+}
+
 /// The pair time of one lane: two unit spheres at separation r = (rx, ry, rz) with relative
 /// velocity v touch at `now` + c / (−b + √(b² − v²c)) (b = r·v, c = r² − 1; `now` where they
 /// overlap, c ≤ 0: then b² − v²c ≥ b² and the root is finite), the rule of
@@ -39,7 +53,6 @@ const LANES: usize = 4;
 /// rule's tests were coin tosses, about 0.7 mispredictions per candidate (half of an event's at
 /// φ = 0.45; docs/benchmarks-log.md, "edmd lists at φ = 0.45").
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn touch(rx: f64, ry: f64, rz: f64, vx: f64, vy: f64, vz: f64, now: f64) -> f64 {
     let b = rx * vx + ry * vy + rz * vz;
     let c = rx * rx + ry * ry + rz * rz - 1.0;
@@ -85,11 +98,14 @@ pub fn earliest_plain<P: Flight>(
     p: &[P],
     entries: &[u32],
     shifts: &[DVec3; 32],
-    xi: DVec3,
-    vi: DVec3,
-    now: f64,
-    limit: f64,
+    probe: &Probe,
 ) -> (f64, Option<usize>) {
+    let Probe {
+        x: xi,
+        v: vi,
+        now,
+        limit,
+    } = *probe;
     let mut best = (limit, None);
     for (k, &entry) in entries.iter().enumerate() {
         let t = candidate(p, shifts, entry, xi, vi, now);
@@ -110,17 +126,14 @@ pub fn earliest<P: Flight>(
     padded: &[u32],
     count: usize,
     shifts: &[DVec3; 32],
-    xi: DVec3,
-    vi: DVec3,
-    now: f64,
-    limit: f64,
+    probe: &Probe,
 ) -> (f64, Option<usize>) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked on the line above.
-        return unsafe { earliest_avx2(p, padded, count, shifts, xi, vi, now, limit) };
+        return unsafe { earliest_avx2(p, padded, count, shifts, probe) };
     }
-    earliest_kernel(p, padded, count, shifts, xi, vi, now, limit)
+    earliest_kernel(p, padded, count, shifts, probe)
 }
 
 /// [`earliest_kernel`] compiled for AVX2.
@@ -129,18 +142,14 @@ pub fn earliest<P: Flight>(
 /// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
 pub unsafe fn earliest_avx2<P: Flight>(
     p: &[P],
     padded: &[u32],
     count: usize,
     shifts: &[DVec3; 32],
-    xi: DVec3,
-    vi: DVec3,
-    now: f64,
-    limit: f64,
+    probe: &Probe,
 ) -> (f64, Option<usize>) {
-    earliest_kernel(p, padded, count, shifts, xi, vi, now, limit)
+    earliest_kernel(p, padded, count, shifts, probe)
 }
 
 /// [`earliest_plain`]'s result over `padded[..count]`, [`LANES`] candidates a step (lanes at or
@@ -149,18 +158,20 @@ pub unsafe fn earliest_avx2<P: Flight>(
 /// (least time, least k on a tie: the first of the list attaining the least time, what the
 /// sequential scan keeps). No branch depends on the data.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub fn earliest_kernel<P: Flight>(
     p: &[P],
     padded: &[u32],
     count: usize,
     shifts: &[DVec3; 32],
-    xi: DVec3,
-    vi: DVec3,
-    now: f64,
-    limit: f64,
+    probe: &Probe,
 ) -> (f64, Option<usize>) {
     assert!(padded.len() % LANES == 0 && count <= padded.len());
+    let Probe {
+        x: xi,
+        v: vi,
+        now,
+        limit,
+    } = *probe;
     let mut best_t = [limit; LANES];
     let mut best_k = [usize::MAX; LANES];
     for (g, quad) in padded.chunks_exact(LANES).enumerate() {
@@ -206,31 +217,32 @@ pub fn earliest_kernel<P: Flight>(
 }
 
 /// [`crate::edmd::dynamics::shell_exit_time`] to the bit, without its branch on the sign of r·v
-/// (a coin toss, 1.8 mispredictions per collision at φ = 0.45): both of its forms are computed
-/// and one is kept. The time for a sphere at offset `r` from its list centre, moving at `v`, to
-/// be `radius` from it; zero if it is there or beyond, infinite if it does not move.
+/// (a coin toss, 1.8 mispredictions per collision at φ = 0.45): the operands of its two forms
+/// are selected and divided once. The time for a sphere at offset `r` from its list centre,
+/// moving at `v`, to be `radius` from it; zero if it is there or beyond, infinite if at rest.
 #[inline(always)]
 pub fn exit_time(r: DVec3, v: DVec3, radius: f64) -> f64 {
     let c = r.length_squared() - radius * radius;
+    // Rare, so predicted: already outside (a renewal at once), or at rest. Tested first, as
+    // the rule does: a select of the quotient below against these constants was made a branch
+    // around the division by the compiler (a division is "expensive" to compute for nothing).
+    if c >= 0.0 {
+        return 0.0;
+    }
     let v2 = v.length_squared();
+    if v2 == 0.0 {
+        return f64::INFINITY;
+    }
     let b = r.dot(v);
     let root = (b * b - v2 * c).sqrt();
-    // One division of selected operands: a select between two quotients is turned back into a
-    // branch by the compiler (a division is "expensive"), which is the coin toss this removes.
+    // One division of selected operands: a select between two quotients was likewise turned
+    // back into the branch on the sign of b, the coin toss this removes.
     let (num, den) = if b >= 0.0 {
         (-c, b + root)
     } else {
         (root - b, v2)
     };
-    let t = num / den;
-    // Rare, so predicted: already outside (a renewal at once), or at rest.
-    if c >= 0.0 {
-        0.0
-    } else if v2 == 0.0 {
-        f64::INFINITY
-    } else {
-        t
-    }
+    num / den
 }
 
 #[cfg(test)]
@@ -274,7 +286,10 @@ mod tests {
                     hits += 1;
                 }
                 None => {
-                    assert!(!(fast < f64::INFINITY), "r {r} v {v}: {fast}");
+                    assert!(
+                        fast == f64::INFINITY || fast.is_nan(),
+                        "r {r} v {v}: {fast}"
+                    );
                     misses += 1;
                 }
             }
@@ -353,13 +368,19 @@ mod tests {
             }
             let now = 0.5 + u();
             let limit = [f64::INFINITY, now + 0.3 * u(), now][case % 3];
-            let plain = earliest_plain(&p, &entries, &shifts, xi, vi, now, limit);
+            let probe = Probe {
+                x: xi,
+                v: vi,
+                now,
+                limit,
+            };
+            let plain = earliest_plain(&p, &entries, &shifts, &probe);
             // Padding slots hold other spheres' entries, as a list's do.
             let mut padded = entries.clone();
             while padded.len() % 4 != 0 {
                 padded.push(((u() * 200.0) as u32) << CODE_BITS | (u() * 27.0) as u32);
             }
-            let kernel = earliest_kernel(&p, &padded, len, &shifts, xi, vi, now, limit);
+            let kernel = earliest_kernel(&p, &padded, len, &shifts, &probe);
             assert_eq!(
                 (plain.0.to_bits(), plain.1),
                 (kernel.0.to_bits(), kernel.1),
@@ -368,7 +389,7 @@ mod tests {
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has AVX2.
-                let wide = unsafe { earliest_avx2(&p, &padded, len, &shifts, xi, vi, now, limit) };
+                let wide = unsafe { earliest_avx2(&p, &padded, len, &shifts, &probe) };
                 assert_eq!((plain.0.to_bits(), plain.1), (wide.0.to_bits(), wide.1));
                 avx2 += 1;
             }

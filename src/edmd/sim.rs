@@ -41,7 +41,7 @@ use super::cells::{coords, face, CellCoords, CellGrid, NEIGHBOURS};
 use super::collision::{collide, ImpulseTransfer};
 use super::dynamics::pair_collision_time;
 use super::event::{Collision, NextEvent, QueueEntry, NONE};
-use super::list_scan::{earliest, exit_time, Flight};
+use super::list_scan::{earliest, exit_time, Flight, Probe};
 use super::neighbours::{code_of, index_of, Lists, NeighbourLists, CODE_BITS};
 use super::queue::EventQueue;
 use crate::state::{minimum_image, wrap_position, ParticleState};
@@ -1005,7 +1005,13 @@ impl<Q: EventQueue> Edmd<Q> {
         // least time below the shell event wins (the earlier entry on a tie, as with cells),
         // four candidates at a time and without a branch ([`super::list_scan`]).
         let (entries, count) = lists.padded(i);
-        let (t, k) = earliest(&self.p, entries, count, &lists.shifts, xi, vi, now, exit);
+        let probe = Probe {
+            x: xi,
+            v: vi,
+            now,
+            limit: exit,
+        };
+        let (t, k) = earliest(&self.p, entries, count, &lists.shifts, &probe);
         let ne = &mut self.next[i];
         match k {
             None => {

@@ -178,6 +178,19 @@ impl NeighbourLists {
         &self.slots[s..s + self.count[i] as usize]
     }
 
+    /// Sphere `i`'s entries ([`Self::of`]) and the slots after them up to a multiple of 4 (the
+    /// stride is a multiple of 8), for a scan four entries at a time that masks the lanes past the
+    /// count ([`super::list_scan::earliest`]). Every slot holds the entry of some sphere: slots
+    /// start at zero (sphere 0), and only entries are ever written (appends, the swap of
+    /// [`Self::forget`], the renumbering's and the widening's copies into zeroed slots), so a
+    /// padding slot indexes a sphere too and its lane reads a real record.
+    #[inline(always)]
+    pub fn padded(&self, i: usize) -> (&[u32], usize) {
+        let s = i * self.stride;
+        let c = self.count[i] as usize;
+        (&self.slots[s..s + c.next_multiple_of(4)], c)
+    }
+
     /// Empty every list.
     pub fn clear(&mut self) {
         self.count.iter_mut().for_each(|c| *c = 0);
@@ -189,6 +202,35 @@ impl NeighbourLists {
     pub fn pair(&mut self, i: usize, j: usize, code: u32) {
         self.append(i, (j as u32) << CODE_BITS | code);
         self.append(j, (i as u32) << CODE_BITS | (26 - code));
+    }
+
+    /// Write `entry` after `i`'s last and count it where `keep` (a renewal's candidate, kept
+    /// without a branch on its distance; [`Self::mirror`] then enters `i` in the lists of those
+    /// kept). A full list is widened only for an entry kept, as [`Self::pair`] widens it.
+    #[inline(always)]
+    pub fn offer(&mut self, i: usize, entry: u32, keep: bool) {
+        let c = self.count[i] as usize;
+        if c == self.stride {
+            if !keep {
+                return;
+            }
+            self.widen();
+        }
+        self.slots[i * self.stride + c] = entry;
+        self.count[i] += u16::from(keep);
+    }
+
+    /// Enter `i` in the list of every sphere of its own, through the opposite image (after
+    /// [`Self::offer`]s: the lists are then what [`Self::pair`] of each would have made, in the
+    /// same order).
+    pub fn mirror(&mut self, i: usize) {
+        for k in 0..self.count[i] as usize {
+            let entry = self.slots[i * self.stride + k];
+            self.append(
+                index_of(entry),
+                (i as u32) << CODE_BITS | (26 - (entry & 31)),
+            );
+        }
     }
 
     #[inline]
@@ -222,10 +264,16 @@ impl NeighbourLists {
             let j = index_of(self.slots[s + k]);
             let sj = j * self.stride;
             let cj = self.count[j] as usize;
+            // Found by a scan of the whole list with a conditional move, not a search that
+            // stops at it: the stop was a mispredicted branch per neighbour.
             let at = self.slots[sj..sj + cj]
                 .iter()
-                .position(|&m| index_of(m) == i)
-                .expect("neighbour lists are symmetric");
+                .enumerate()
+                .fold(
+                    usize::MAX,
+                    |at, (k, &m)| if index_of(m) == i { k } else { at },
+                );
+            assert!(at != usize::MAX, "neighbour lists are symmetric");
             self.slots[sj + at] = self.slots[sj + cj - 1];
             self.count[j] -= 1;
         }

@@ -39,9 +39,10 @@ use glam::DVec3;
 
 use super::cells::{coords, face, CellCoords, CellGrid, NEIGHBOURS};
 use super::collision::{collide, ImpulseTransfer};
-use super::dynamics::{pair_collision_time, pair_collision_time_within, shell_exit_time};
+use super::dynamics::pair_collision_time;
 use super::event::{Collision, NextEvent, QueueEntry, NONE};
-use super::neighbours::{code_of, Lists, NeighbourLists, CODE_BITS};
+use super::list_scan::{earliest, exit_time, Flight, Probe};
+use super::neighbours::{code_of, index_of, Lists, NeighbourLists, CODE_BITS};
 use super::queue::EventQueue;
 use crate::state::{minimum_image, wrap_position, ParticleState};
 
@@ -204,6 +205,22 @@ struct Particle {
     t: f64,
     count: u32,
     next: u32,
+}
+
+/// The neighbour-list scan reads a candidate's flight from its record ([`super::list_scan`]).
+impl Flight for Particle {
+    #[inline(always)]
+    fn position(&self) -> DVec3 {
+        self.x
+    }
+    #[inline(always)]
+    fn velocity(&self) -> DVec3 {
+        self.v
+    }
+    #[inline(always)]
+    fn stamp(&self) -> f64 {
+        self.t
+    }
 }
 
 /// Bytes the engine holds per particle beside its cell heads and its event queue: the particle
@@ -658,7 +675,7 @@ impl<Q: EventQueue> Edmd<Q> {
             let (dt, axis, dir) = match &self.lists {
                 None => self.grid.crossing(self.cell[i].unpack(), p.x, p.v),
                 Some(lists) => (
-                    shell_exit_time(p.x - lists.centre[i], p.v, lists.exit_radius),
+                    exit_time(p.x - lists.centre[i], p.v, lists.exit_radius),
                     0,
                     1,
                 ),
@@ -1013,32 +1030,33 @@ impl<Q: EventQueue> Edmd<Q> {
     fn predict_list_record(&mut self, i: usize) {
         let lists = self.lists.as_ref().expect("lists are on");
         let (xi, vi) = (self.p[i].x, self.p[i].v);
-        let exit = self.now + shell_exit_time(xi - lists.centre[i], vi, lists.exit_radius);
-        let mut best = (exit, NONE, 0u32);
+        let exit = self.now + exit_time(xi - lists.centre[i], vi, lists.exit_radius);
         let now = self.now;
-        // Each entry: the neighbour and the image it is seen through (no minimum image). A
-        // candidate that cannot beat `best` is dropped before its root
-        // ([`pair_collision_time_within`]).
-        for &entry in lists.of(i) {
-            let b = entry >> CODE_BITS;
-            let pb = &self.p[b as usize];
-            let shift = lists.shifts[(entry & 31) as usize];
-            let r = xi - (pb.x + pb.v * (now - pb.t) + shift);
-            if let Some(dt) = pair_collision_time_within(r, vi - pb.v, best.0 - now) {
-                let t = now + dt;
-                if t < best.0 {
-                    best = (t, b, pb.count);
-                }
+        // Each entry: the neighbour and the image it is seen through (no minimum image). The
+        // least time below the shell event wins (the earlier entry on a tie, as with cells),
+        // four candidates at a time and without a branch ([`super::list_scan`]).
+        let (entries, count) = lists.padded(i);
+        let probe = Probe {
+            x: xi,
+            v: vi,
+            now,
+            limit: exit,
+        };
+        let (t, k) = earliest(&self.p, entries, count, &lists.shifts, &probe);
+        let ne = &mut self.next[i];
+        match k {
+            None => {
+                ne.collision_time = f64::INFINITY;
+                ne.partner = NONE;
+                ne.partner_count = 0;
+            }
+            Some(k) => {
+                let b = index_of(entries[k]);
+                ne.collision_time = t;
+                ne.partner = b as u32;
+                ne.partner_count = self.p[b].count;
             }
         }
-        let ne = &mut self.next[i];
-        ne.collision_time = if best.1 == NONE {
-            f64::INFINITY
-        } else {
-            best.0
-        };
-        ne.partner = best.1;
-        ne.partner_count = best.2;
         ne.crossing_time = exit;
         ne.crossing_axis = 0;
         ne.crossing_dir = 1;
@@ -1081,12 +1099,19 @@ impl<Q: EventQueue> Edmd<Q> {
             while b != NONE {
                 let j = b as usize;
                 b = p[j].next;
-                if (j > i || (all && j != i))
-                    && (ci - (lists.centre[j] + shift)).length_squared() < lists.cut2
-                {
+                let near = (ci - (lists.centre[j] + shift)).length_squared() < lists.cut2;
+                if all {
+                    // A renewal: each sphere visited is written after i's last entry and counted
+                    // where near (no branch on the distance, a coin toss at ~1 in 5); i goes
+                    // into its new neighbours' lists after the walk.
+                    lists.offer(i, (j as u32) << CODE_BITS | code, near & (j != i));
+                } else if j > i && near {
                     lists.pair(i, j, code);
                 }
             }
+        }
+        if all {
+            lists.mirror(i);
         }
     }
 

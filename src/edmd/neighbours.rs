@@ -35,18 +35,20 @@ use glam::DVec3;
 /// "edmd neighbour lists").
 pub const DEFAULT_DELTA: f64 = 0.6;
 
-/// Solids fraction from which [`Lists::Auto`] turns lists on: 0.44. Why: lists execute fewer
-/// instructions from φ ≈ 0.36 on (0.64× the cells' at φ = 0.45, 0.76× at 0.40), but their
-/// renewals walk two arrays per visited sphere, which instruction counts do not price, so CPU
-/// time decides. On a quiet host (2026-12-25 14:25–14:27 UTC, load 0.9–1.2, main 85c743b,
-/// `edmd_rate N PHI E EPP calendar rescale 1.0 off 16 off|0.6`, interleaved pairs) lists won
-/// every pair at φ = 0.45: N = 10 976, e = 1: 7.68, 7.84, 7.44, 7.67 against 6.07, 6.15, 5.92,
-/// 5.15·10⁵ collisions per CPU second (best 1.27×); N = 2 048: best 1.43×; e = 0.4: 7.20, 6.77,
-/// 5.62 against 6.14, 6.04, 6.34 (best 1.14×); at φ = 0.40 they tie (best 6.12 against 5.92) and
-/// from φ = 0.35 down the cells win (1.3–1.7×). It had been 1 (never) after measurements under
-/// load 9–17 that lost in three of four (docs/benchmarks-log.md, "edmd neighbour lists"); the
-/// dilute gases of the paper (φ ≤ 0.15) and the golden files keep the cells either way.
-pub const LIST_PHI: f64 = 0.44;
+/// Solids fraction from which [`Lists::Auto`] turns lists on: 0.36. Why: CPU time decides (a
+/// renewal walks two arrays per visited sphere, which instruction counts do not price). After the
+/// branch-free list scans (session 16, branch edhigh: one candidate's time without a branch, four
+/// lanes at a time, renewals without a branch on the distance) a quiet host (2026-12-25
+/// 16:36–16:40 UTC, load 1.3–1.7, main 647442a, `edmd_rate N PHI E EPP calendar rescale 1.0 off
+/// 16 off|0.6`, interleaved pairs, collisions per CPU second) gave at N = 10 976, e = 1: φ = 0.45
+/// lists 1.49–1.61·10⁶ against cells 6.7–7.0·10⁵ (2.3×); 0.40 1.26–1.32·10⁶ against 6.2–7.6·10⁵
+/// (1.7×); 0.375 lists won 4 of 4 (best 1.43×); 0.35 won 6 of 7 (best 1.27×), at e = 0.4 a tie
+/// (best 7.92 against 7.81·10⁵); 0.30 the cells won 3 of 3 (best 0.98×; N = 2 048: 0.93×). So
+/// the lists start just above the tie, at 0.36. Before (session 15) the crossover was near 0.43
+/// and the constant 0.44; before that 1 (never), after measurements under load 9–17 that lost in
+/// three of four (docs/benchmarks-log.md, "edmd neighbour lists"). The dilute gases of the paper
+/// (φ ≤ 0.15) and the golden files keep the cells either way.
+pub const LIST_PHI: f64 = 0.36;
 
 /// How the engine finds a sphere's collision candidates.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -13,7 +13,7 @@
 //! - a popped collision whose partner has collided since (its count changed) is stale: the
 //!   particle predicts again from scratch.
 //!
-//! With [`EdmdConfig::lists`] on (on request, or by default from φ ≥ [`super::neighbours::LIST_PHI`], today 0.44)
+//! With [`EdmdConfig::lists`] on (on request, or by default from φ ≥ [`super::neighbours::LIST_PHI`], today 0.36)
 //! the engine predicts against neighbour lists instead ([`super::neighbours`]): after a collision a sphere predicts
 //! against its list only, and its second event is the *shell event* (it may have moved δ/2 from
 //! where its list was built; it renews the list through cells of side ≥ d + δ and predicts

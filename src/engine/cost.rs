@@ -44,9 +44,15 @@ use crate::protocol::engine::EngineKind;
 /// **7.4 / 7.2·10⁵**, **3.2 / 4.7·10⁵**, 1.26 / 1.45·10⁵ at N = 2·10³ … 10⁶ (the rounds at
 /// 4.9·10⁴ are bimodal, 3.1–3.4·10⁵ or 5.8–7.4·10⁵, in both runs). Changed: the two rows more
 /// than 25% off, each to the lower of the two runs' best (the admission errs on the slow side).
+/// Recalibrated after session 16's engine changes (the cells' occupancy bitmap, the branch-free
+/// list scans): the script twice, K = 3, 2026-12-25 16:52–16:57 UTC, main adc73bf, load 1.0–1.3
+/// with nothing else running: best of 3 1.16 / 1.18·10⁶, **1.05 / 1.03·10⁶**, 6.8 / 7.9·10⁵,
+/// 3.95 / 3.65·10⁵, 1.47 / 1.32·10⁵ at N = 2·10³ … 10⁶ (1.16–1.18, 1.31–1.33, 0.95–1.10,
+/// 1.14–1.23, 1.10–1.23 of the constants before). Changed: the one row more than 25% off in both
+/// runs, N = 10⁴, to 1.0·10⁶ (the lower best, rounded down).
 pub const EDMD_COLLISIONS_PER_S: &[(f64, f64)] = &[
     (2.0e3, 1.0e6),
-    (1.0e4, 7.9e5),
+    (1.0e4, 1.0e6),
     (4.9e4, 7.2e5),
     (1.0e5, 3.2e5),
     (1.0e6, 1.2e5),
@@ -337,12 +343,14 @@ mod tests {
 
     #[test]
     fn the_rate_tables_are_interpolated_in_log_log_and_held_constant_beyond_their_ends() {
-        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 100.0), 1.0e6);
-        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e7), 1.2e5);
-        assert_eq!(rate_at(EDMD_COLLISIONS_PER_S, 1.0e4), 7.9e5);
-        // Halfway in ln N between 10⁴ and 4.9·10⁴: the geometric mean of the rates.
-        let mid = (1.0e4_f64 * 4.9e4).sqrt();
-        let want = (7.9e5_f64 * 7.2e5).sqrt();
+        // The table's own rows (recalibrations change them; the rule is what is tested).
+        let t = EDMD_COLLISIONS_PER_S;
+        assert_eq!(rate_at(t, 100.0), t[0].1);
+        assert_eq!(rate_at(t, 1.0e7), t[t.len() - 1].1);
+        assert_eq!(rate_at(t, t[1].0), t[1].1);
+        // Halfway in ln N between two rows: the geometric mean of their rates.
+        let mid = (t[1].0 * t[2].0).sqrt();
+        let want = (t[1].1 * t[2].1).sqrt();
         assert!((rate_at(EDMD_COLLISIONS_PER_S, mid) / want - 1.0).abs() < 1e-12);
     }
 

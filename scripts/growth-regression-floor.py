@@ -25,19 +25,20 @@ import numpy as np
 T95 = 2.0096  # Student's t, 49 degrees of freedom (50 replicas)
 
 
+def amplitudes(d, L):
+    """A replica line's samples (cpp as integers, x of shape (samples, 3 k, 3): ρ, ε, i·j∥), or
+    None where the line has no amplitudes or is not at size L."""
+    a = d.get('growth_amplitudes')
+    if a is None or abs(d['l_over_d'] - L) > 0.01:
+        return None
+    c = np.round(np.array(a['cpp'])).astype(int)
+    z = lambda k: (lambda v: v[..., 0] + 1j * v[..., 1])(np.array(a[k], float).reshape(len(c), -1, 2))
+    return c, np.stack([z('rho'), z('energy'), 1j * z('j_long')], axis=-1)
+
+
 def load(path, L):
     """Per replica: {origin cpp: (x(t), x(t+1) rows)} is built later; here x per sample."""
-    reps = []
-    for line in open(path):
-        d = json.loads(line)
-        a = d.get('growth_amplitudes')
-        if a is None or abs(d['l_over_d'] - L) > 0.01:
-            continue
-        c = np.round(np.array(a['cpp'])).astype(int)
-        z = lambda k: (lambda v: v[..., 0] + 1j * v[..., 1])(np.array(a[k], float).reshape(len(c), -1, 2))
-        x = np.stack([z('rho'), z('energy'), 1j * z('j_long')], axis=-1)  # (samples, 3 k, 3)
-        reps.append((c, x))
-    return reps
+    return [s for s in (amplitudes(json.loads(line), L) for line in open(path)) if s is not None]
 
 
 def pairs(rep, tau, t0, t1):

@@ -29,12 +29,9 @@ def load(path, L):
     out = {}
     for line in open(f'{path}/replicas.jsonl'):
         d = json.loads(line)
-        a = d.get('growth_amplitudes')
-        if a is None or abs(d['l_over_d'] - L) > 0.01:
-            continue
-        c = np.round(np.array(a['cpp'])).astype(int)
-        z = lambda k: (lambda v: v[..., 0] + 1j * v[..., 1])(np.array(a[k], float).reshape(len(c), -1, 2))
-        out[d['replica']] = ((c, np.stack([z('rho'), z('energy'), 1j * z('j_long')], axis=-1)), d['collisions'])
+        s = f.amplitudes(d, L)
+        if s is not None:
+            out[d['replica']] = (s, d['collisions'])
     return out
 
 

@@ -21,7 +21,20 @@ pub fn stream(position: DVec3, velocity: DVec3, dt: f64) -> DVec3 {
 /// Never negative.
 #[inline]
 pub fn pair_collision_time(r: DVec3, v: DVec3) -> Option<f64> {
-    collision_time::<false>(r, v, f64::INFINITY)
+    let b = r.dot(v);
+    if b >= 0.0 {
+        return None;
+    }
+    let c = r.length_squared() - 1.0;
+    if c <= 0.0 {
+        return Some(0.0);
+    }
+    let v2 = v.length_squared();
+    let disc = b * b - v2 * c;
+    if disc < 0.0 {
+        return None;
+    }
+    Some(c / (-b + disc.sqrt()))
 }
 
 /// Time for a coordinate `x` moving at `v` to reach the cell wall at `lower` (if v < 0) or
@@ -36,46 +49,6 @@ pub fn wall_time(x: f64, v: f64, lower: f64, upper: f64) -> f64 {
     } else {
         f64::INFINITY
     }
-}
-
-/// Relative margin of [`pair_collision_time_within`]'s bound: it covers the few roundings of
-/// its product and of `limit`, so that no collision the exact rule finds earlier is dropped.
-const WITHIN_MARGIN: f64 = 1e-9;
-
-/// [`pair_collision_time`] where it may be earlier than `limit` (a time from now, ≥ 0 or
-/// infinite); `None` also where the collision is certainly not earlier. The time is
-/// c / (−b + √(b² − v²c)) ≥ c / (−2b) (the root is at most |b|; so also in floating point, where
-/// √fl(b²) = |b|), so a pair with c ≥ −2b · limit · (1 + 10⁻⁹) is skipped before its square
-/// root and division: most approaching candidates once a near collision is known. The margin
-/// makes it exact: a pair it skips has a computed time at least `limit` (tested against the
-/// plain rule on random pairs).
-#[inline(always)]
-pub fn pair_collision_time_within(r: DVec3, v: DVec3, limit: f64) -> Option<f64> {
-    collision_time::<true>(r, v, limit)
-}
-
-/// The one root finder of both rules: with `BOUNDED`, the skip of
-/// [`pair_collision_time_within`] before the square root; without it (a constant, so the plain
-/// rule compiles to no test of `limit`), the plain [`pair_collision_time`].
-#[inline(always)]
-fn collision_time<const BOUNDED: bool>(r: DVec3, v: DVec3, limit: f64) -> Option<f64> {
-    let b = r.dot(v);
-    if b >= 0.0 {
-        return None;
-    }
-    let c = r.length_squared() - 1.0;
-    if c <= 0.0 {
-        return Some(0.0);
-    }
-    if BOUNDED && c >= -2.0 * b * (limit * (1.0 + WITHIN_MARGIN)) {
-        return None;
-    }
-    let v2 = v.length_squared();
-    let disc = b * b - v2 * c;
-    if disc < 0.0 {
-        return None;
-    }
-    Some(c / (-b + disc.sqrt()))
 }
 
 /// Time from now until a sphere at offset `r` from its neighbour-list centre, moving at `v`, is
@@ -161,47 +134,6 @@ mod tests {
         assert_eq!(
             shell_exit_time(DVec3::ZERO, DVec3::ZERO, 0.25),
             f64::INFINITY
-        );
-    }
-    #[test]
-    fn the_bounded_collision_time_drops_only_collisions_at_or_after_the_limit() {
-        // Random pairs near contact (the candidates of a neighbour list) against limits around
-        // their collision times: within a bound, the bounded rule returns the plain time
-        // bit for bit; where it returns None, the plain time is absent or not below the limit.
-        let mut u = crate::edmd::uniform(99u64);
-        let (mut skipped, mut kept) = (0, 0);
-        for _ in 0..200_000 {
-            let r = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 4.0;
-            let v = DVec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 3.0;
-            let plain = pair_collision_time(r, v);
-            let t = plain.unwrap_or(1.0);
-            for limit in [
-                0.0,
-                t * (1.0 - 1e-15),
-                t,
-                t * (1.0 + 1e-15),
-                2.0 * t,
-                0.1 * u(),
-                f64::INFINITY,
-            ] {
-                match pair_collision_time_within(r, v, limit) {
-                    Some(x) => {
-                        assert_eq!(Some(x), plain);
-                        kept += 1;
-                    }
-                    None => {
-                        assert!(
-                            plain.is_none_or(|p| p >= limit),
-                            "{r} {v} {limit} {plain:?}"
-                        );
-                        skipped += usize::from(plain.is_some());
-                    }
-                }
-            }
-        }
-        assert!(
-            skipped > 10_000 && kept > 10_000,
-            "{skipped} skipped, {kept} kept"
         );
     }
 }
